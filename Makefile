@@ -1,0 +1,70 @@
+# polysimp: `make` builds the command-line program, examples, tests and benches into build/.
+#   make demo       run the whole pipeline on a generated sample scene (writes build/demo/)
+#   make test       build and run every test; ends with "N passed, N failed"
+#   make test-asan  the same under AddressSanitizer and UndefinedBehaviorSanitizer
+#   make test-valgrind  the same under valgrind (memcheck)
+#   make compile-check  the header as C99 (gcc, clang) and C++ (g++, clang++) with -Werror
+#   make bench      speed and memory figures (never asserts)
+#   make fuzz       short libFuzzer runs of every reader (FUZZ_SECONDS each, default 60)
+CC      ?= cc
+STRICT  = -std=c99 -Wall -Wextra -Wpedantic -Werror
+OPT     ?= -O2 -g
+BUILD   ?= build
+HDR_DIR ?= .
+CPPFLAGS += -I$(HDR_DIR) -Itests
+LDLIBS  = -lm
+FUZZ_SECONDS ?= 60
+
+CLI_SRC   := examples/polysimp.c $(sort $(wildcard examples/polysimp_*.c))
+EX_SRC    := $(filter-out $(CLI_SRC),$(sort $(wildcard examples/*.c)))
+TEST_SRC  := $(sort $(wildcard tests/test_*.c))
+BENCH_SRC := $(sort $(wildcard bench/*.c))
+EXAMPLES  := $(patsubst examples/%.c,$(BUILD)/%,$(EX_SRC))
+TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
+BENCHES   := $(patsubst bench/%.c,$(BUILD)/bench/%,$(BENCH_SRC))
+HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h)
+
+.PHONY: all test test-asan test-valgrind compile-check bench demo fuzz clean
+all: $(BUILD)/polysimp $(EXAMPLES) $(TESTS) $(BENCHES)
+
+ifneq ($(wildcard wip/assemble.sh),)
+# development only: the header is assembled from its section fragments
+polysimp.h: $(wildcard wip/*.h) wip/assemble.sh
+	sh wip/assemble.sh
+endif
+
+$(BUILD)/polysimp: $(CLI_SRC) $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -Iexamples $(CLI_SRC) -o $@ $(LDLIBS)
+$(BUILD)/%: examples/%.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
+$(BUILD)/tests/%: tests/%.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
+$(BUILD)/bench/%: bench/%.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) -O2 -g $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
+
+test: $(TESTS) $(BUILD)/polysimp
+	@sh tests/run.sh $(TESTS)
+
+test-asan:
+	$(MAKE) BUILD=build/asan OPT="-O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test
+
+test-valgrind: $(TESTS)
+	@sh tests/run.sh --wrap "valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite" $(TESTS)
+
+compile-check: $(HDR_DIR)/polysimp.h
+	@mkdir -p $(BUILD)
+	@printf '#define POLYSIMP_IMPLEMENTATION\n#include "polysimp.h"\nint main(void){return 0;}\n' > $(BUILD)/cc_check.c
+	gcc -std=c99 -Wall -Wextra -Wpedantic -Werror -I$(HDR_DIR) -c $(BUILD)/cc_check.c -o $(BUILD)/cc_check.o
+	clang -std=c99 -Wall -Wextra -Wpedantic -Werror -I$(HDR_DIR) -c $(BUILD)/cc_check.c -o $(BUILD)/cc_check.o
+	g++ -x c++ -std=c++11 -Wall -Wextra -Wpedantic -Werror -I$(HDR_DIR) -c $(BUILD)/cc_check.c -o $(BUILD)/cc_check.o
+	clang++ -x c++ -std=c++11 -Wall -Wextra -Wpedantic -Werror -I$(HDR_DIR) -c $(BUILD)/cc_check.c -o $(BUILD)/cc_check.o
+
+bench: $(BENCHES)
+	@for b in $(BENCHES); do echo "== $$b"; $$b || exit 1; done
+
+clean:
+	rm -rf build

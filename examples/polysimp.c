@@ -1,0 +1,114 @@
+/* polysimp - command-line driver of polysimp.h: every stage on real files.
+ *
+ *   polysimp partition   IN.txt -o OUT.svg|OUT.obj|OUT.txt [options] [--stats]
+ *   polysimp planes      IN.ply|obj|xyz|las -o OUT.ply [options] [--stats]
+ *   polysimp segments    IN.ply|obj|xyz|las -o OUT.txt [--svg OUT.svg] [--stats]
+ *   polysimp graphcut    IN.txt [-o OUT.txt] [--stats]
+ *   polysimp reconstruct IN.ply|obj|xyz|las -o OUT.obj|OUT.ply|OUT.city.json [options] [--stats]
+ *
+ * `polysimp SUBCOMMAND --help` lists each one's options. Errors go to stderr with exit status 1.
+ * Build: make (gives build/polysimp). */
+#define POLYSIMP_IMPLEMENTATION
+#include "polysimp_cli.h"
+#include <stdio.h>
+#include <string.h>
+#include <strings.h>
+#include <time.h>
+
+double cli_now_ms(void)
+{
+    return 1000.0 * (double)clock() / (double)CLOCKS_PER_SEC;
+}
+
+long cli_peak_kb(void)
+{
+    long kb = 0;
+    FILE *f = fopen("/proc/self/status", "r");
+    char line[256];
+    if (!f) return 0;
+    while (fgets(line, sizeof line, f))
+        if (strncmp(line, "VmHWM:", 6) == 0) { kb = strtol(line + 6, NULL, 10); break; }
+    fclose(f);
+    return kb;
+}
+
+int cli_ends_with(const char *s, const char *suffix)
+{
+    size_t n = strlen(s), m = strlen(suffix);
+    return n >= m && strcasecmp(s + n - m, suffix) == 0;
+}
+
+int cli_parse_double(const char *opt, const char *s, double *out)
+{
+    char *end;
+    double v;
+    if (!s) { fprintf(stderr, "polysimp: %s needs a value\n", opt); return 0; }
+    v = strtod(s, &end);
+    if (end == s || *end != '\0' || !(v - v == 0.0)) {
+        fprintf(stderr, "polysimp: %s: '%s' is not a finite number\n", opt, s);
+        return 0;
+    }
+    *out = v;
+    return 1;
+}
+
+int cli_parse_int(const char *opt, const char *s, int *out)
+{
+    char *end;
+    long v;
+    if (!s) { fprintf(stderr, "polysimp: %s needs a value\n", opt); return 0; }
+    v = strtol(s, &end, 10);
+    if (end == s || *end != '\0' || v < 0 || v > 1000000000L) {
+        fprintf(stderr, "polysimp: %s: '%s' is not a non-negative integer\n", opt, s);
+        return 0;
+    }
+    *out = (int)v;
+    return 1;
+}
+
+int cli_fail(const char *what, const char *message)
+{
+    fprintf(stderr, "polysimp: %s: %s\n", what, message);
+    return 1;
+}
+
+int cli_progress(void *user, const char *stage, double fraction)
+{
+    const int *quiet = (const int *)user;
+    if (quiet && *quiet) return 0;
+    fprintf(stderr, "\r%-12s %3d%%", stage, (int)(fraction * 100.0 + 0.5));
+    if (fraction >= 1.0) fputc('\n', stderr);
+    return 0;
+}
+
+static void usage(FILE *f)
+{
+    fprintf(f,
+            "polysimp %s - point clouds of cities to concise, regular 3D building models\n"
+            "usage:\n"
+            "  polysimp partition   IN.txt -o OUT.svg|OUT.obj|OUT.txt [options] [--stats]\n"
+            "  polysimp planes      IN.ply|obj|xyz|las -o OUT.ply [options] [--stats]\n"
+            "  polysimp segments    IN.ply|obj|xyz|las -o OUT.txt [--svg OUT.svg] [--stats]\n"
+            "  polysimp graphcut    IN.txt [-o OUT.txt] [--stats]\n"
+            "  polysimp reconstruct IN -o OUT.obj|OUT.ply|OUT.city.json [options] [--stats]\n"
+            "'polysimp SUBCOMMAND --help' lists the options of each.\n",
+            psimp_version_string());
+}
+
+int main(int argc, char **argv)
+{
+    static const struct { const char *name; int (*run)(int, char **); } cmds[] = {
+        {"partition", psimp_cli_partition},   {"planes", psimp_cli_planes},
+        {"segments", psimp_cli_segments},     {"graphcut", psimp_cli_graphcut},
+        {"reconstruct", psimp_cli_reconstruct},
+    };
+    size_t i;
+    if (argc < 2) { usage(stderr); return 1; }
+    if (!strcmp(argv[1], "--help") || !strcmp(argv[1], "-h")) { usage(stdout); return 0; }
+    if (!strcmp(argv[1], "--version")) { printf("polysimp %s\n", psimp_version_string()); return 0; }
+    for (i = 0; i < sizeof cmds / sizeof cmds[0]; ++i)
+        if (!strcmp(argv[1], cmds[i].name)) return cmds[i].run(argc - 1, argv + 1);
+    fprintf(stderr, "polysimp: unknown subcommand '%s'\n", argv[1]);
+    usage(stderr);
+    return 1;
+}
