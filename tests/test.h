@@ -8,18 +8,24 @@
 #include <string.h>
 #include <math.h>
 
+#if defined(__GNUC__) || defined(__clang__)
+#define TEST_UNUSED __attribute__((unused))
+#else
+#define TEST_UNUSED
+#endif
+
 static long test_live_blocks;     /* blocks allocated and not yet freed */
 static long test_alloc_count;     /* allocations since the last test_alloc_reset */
 static long test_fail_at = -1;    /* index of the allocation that fails, -1 for none */
 static int  test_fail_happened;
 
-static void test_alloc_reset(long fail_at)
+TEST_UNUSED static void test_alloc_reset(long fail_at)
 {
     test_alloc_count = 0;
     test_fail_at = fail_at;
     test_fail_happened = 0;
 }
-static void *test_malloc(void *ctx, size_t n)
+TEST_UNUSED static void *test_malloc(void *ctx, size_t n)
 {
     void *p;
     (void)ctx;
@@ -29,7 +35,7 @@ static void *test_malloc(void *ctx, size_t n)
     if (p) test_live_blocks++;
     return p;
 }
-static void *test_realloc(void *ctx, void *p, size_t old_size, size_t n)
+TEST_UNUSED static void *test_realloc(void *ctx, void *p, size_t old_size, size_t n)
 {
     void *q;
     (void)ctx; (void)old_size;
@@ -39,7 +45,7 @@ static void *test_realloc(void *ctx, void *p, size_t old_size, size_t n)
     q = realloc(p, n ? n : 1);
     return q;
 }
-static void test_free(void *ctx, void *p, size_t size)
+TEST_UNUSED static void test_free(void *ctx, void *p, size_t size)
 {
     (void)ctx; (void)size;
     if (p) { test_live_blocks--; free(p); }
@@ -65,15 +71,15 @@ static int test_failed_checks, test_passed, test_failed;
 
 /* Deterministic random numbers for tests (xorshift64*). */
 static unsigned long long test_rng_state = 88172645463325252ULL;
-static void test_seed(unsigned long long s) { test_rng_state = s ? s : 88172645463325252ULL; }
-static double test_uniform(void) /* [0, 1) */
+TEST_UNUSED static void test_seed(unsigned long long s) { test_rng_state = s ? s : 88172645463325252ULL; }
+TEST_UNUSED static double test_uniform(void) /* [0, 1) */
 {
     test_rng_state ^= test_rng_state >> 12;
     test_rng_state ^= test_rng_state << 25;
     test_rng_state ^= test_rng_state >> 27;
     return (double)((test_rng_state * 2685821657736338717ULL) >> 11) * (1.0 / 9007199254740992.0);
 }
-static double test_range(double lo, double hi) { return lo + (hi - lo) * test_uniform(); }
+TEST_UNUSED static double test_range(double lo, double hi) { return lo + (hi - lo) * test_uniform(); }
 
 /* Fault injection: runs `body` (a statement that sets `res_var`, a psimp_result, and frees what it
  * made) failing the 0th, 1st, ... allocation until a run succeeds without an injected failure.

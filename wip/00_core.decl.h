@@ -60,7 +60,7 @@ typedef struct psimp_vec3 { double x, y, z; } psimp_vec3;
 /* A 2D segment from (x0, y0) to (x1, y1). */
 typedef struct psimp_segment2 { double x0, y0, x1, y1; } psimp_segment2;
 /* Oriented line a x + b y + c = 0, in Euclidean normal form a^2 + b^2 = 1 (paper 6.1).
- * Its direction is (b, -a); its left side is a x + b y + c < 0. */
+ * Its direction is (b, -a); its left side is a x + b y + c > 0. */
 typedef struct psimp_line2 { double a, b, c; } psimp_line2;
 /* Homogeneous point (x / w, y / w). */
 typedef struct psimp_point2 { double x, y, w; } psimp_point2;

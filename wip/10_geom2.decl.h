@@ -17,7 +17,7 @@ PSIMP_API double       psimp_line2_det(psimp_line2 li, psimp_line2 lj, psimp_lin
 PSIMP_API double       psimp_line2_dot2d(psimp_line2 l1, psimp_line2 l2);
 /* Unoriented angle between two lines, in [0, pi/2] radians. */
 PSIMP_API double       psimp_line2_angle(psimp_line2 l1, psimp_line2 l2);
-/* Signed distance a x + b y + c of p to a normalized line (negative on the left). */
+/* Signed distance a x + b y + c of p to a normalized line (positive on the left of the direction (b, -a)). */
 PSIMP_API double       psimp_line2_distance(psimp_line2 l, psimp_vec2 p);
 /* Euclidean point of a homogeneous one; returns 0 when w == 0 (point at infinity). */
 PSIMP_API int          psimp_point2_euclid(psimp_point2 p, psimp_vec2 *out);
