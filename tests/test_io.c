@@ -12,7 +12,7 @@ static const char *tmp_path(const char *name)
     snprintf(tmp_path_buf, sizeof(tmp_path_buf), TMPDIR "/test_io_%s", name);
     return tmp_path_buf;
 }
-static int write_file(const char *path, const void *data, size_t n)
+PSIMP__MAYBE_UNUSED static int write_file(const char *path, const void *data, size_t n)
 {
     FILE *f = fopen(path, "wb");
     if (!f) return 0;

@@ -174,8 +174,30 @@ static void test_copy_fault_injection(void)
     psimp_partition_free(&p);
 }
 
+static void test_edges_and_mesh(void)
+{
+    psimp_partition p;
+    psimp_segment2 *e = NULL;
+    psimp_mesh m;
+    size_t n = 0, i;
+    double len = 0.0;
+    make_two_squares(&p);
+    CHECK(psimp_partition_edges_world(&p, &e, &n) == PSIMP_OK);
+    CHECK(n == 7);
+    for (i = 0; i < n; ++i) len += hypot(e[i].x1 - e[i].x0, e[i].y1 - e[i].y0);
+    CHECK(fabs(len - 7.0) < 1e-12); /* 2 + 2 + 1 + 1 + the cut 1 */
+    psimp_partition_free_array(&p, e, n * sizeof(*e));
+    CHECK(psimp_partition_to_mesh(&p, 3.0, &m) == PSIMP_OK);
+    CHECK(m.face_count == 2 && m.vertex_count == 6 && m.face_offsets[2] == 8);
+    CHECK(m.positions[2] == 3.0 && fabs(m.positions[3 * 2] - 2.0) < 1e-12);
+    psimp_mesh_free(&m);
+    psimp_mesh_free(&m);
+    psimp_partition_free(&p);
+}
+
 int main(void)
 {
+    RUN(test_edges_and_mesh);
     RUN(test_geometry);
     RUN(test_valid_two_squares);
     RUN(test_broken_partitions);

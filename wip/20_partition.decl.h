@@ -65,6 +65,16 @@ PSIMP_API double psimp_partition_face_area(const psimp_partition *p, psimp_index
 /* Number of pairs of lines meeting at a vertex whose angle is within tol_degrees of 90. */
 PSIMP_API size_t psimp_partition_count_orthogonal(const psimp_partition *p, double tol_degrees);
 
+/* The edges as world segments, one per edge (twins once), in half-edge order.
+ * *out_segments: allocated with p->alloc_ctx; free with psimp_partition_free_array. */
+PSIMP_API psimp_result psimp_partition_edges_world(const psimp_partition *p, psimp_segment2 **out_segments,
+                                                   size_t *out_count);
+/* Frees an array returned by psimp_partition_edges_world (bytes = count * element size). */
+PSIMP_API void psimp_partition_free_array(const psimp_partition *p, void *array, size_t bytes);
+/* The faces as a flat mesh at height z (world units): shared vertices, counter-clockwise seen
+ * from above, input coordinates. out: free with psimp_mesh_free. */
+PSIMP_API psimp_result psimp_partition_to_mesh(const psimp_partition *p, double z, psimp_mesh *out);
+
 /* Verifies every invariant: indices in range; faces convex and counter-clockwise; face areas sum
  * to the box area (1e-9 relative); angles around every interior vertex sum to 2 pi and to pi on
  * the box (so no two faces overlap); twins reversed and on the same line; every edge on its line

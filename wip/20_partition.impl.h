@@ -193,6 +193,73 @@ PSIMP_API size_t psimp_partition_count_orthogonal(const psimp_partition *p, doub
     return count;
 }
 
+PSIMP_API void psimp_partition_free_array(const psimp_partition *p, void *array, size_t bytes)
+{
+    psimp__free(p ? p->alloc_ctx : NULL, array, bytes);
+}
+
+PSIMP_API psimp_result psimp_partition_edges_world(const psimp_partition *p, psimp_segment2 **out_segments,
+                                                   size_t *out_count)
+{
+    size_t h, n, k = 0;
+    psimp_segment2 *s;
+    if (!out_segments || !out_count) return PSIMP_ERR_INVALID_ARGUMENT;
+    *out_segments = NULL;
+    *out_count = 0;
+    if (!p) return PSIMP_ERR_INVALID_ARGUMENT;
+    n = psimp_partition_edge_count(p);
+    if (n == 0) return PSIMP_OK;
+    s = PSIMP__CAST(psimp_segment2 *, psimp__alloc_array(p->alloc_ctx, n, sizeof(psimp_segment2)));
+    if (!s) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (h = 0; h < p->halfedge_count; ++h) {
+        psimp_vec2 a, b;
+        if (p->halfedges[h].twin != PSIMP_NONE && p->halfedges[h].twin < h) continue;
+        a = psimp_partition_vertex_world(p, p->halfedges[h].origin);
+        b = psimp_partition_vertex_world(p, p->halfedges[psimp__partition_next(p, (psimp_index)h)].origin);
+        s[k].x0 = a.x; s[k].y0 = a.y; s[k].x1 = b.x; s[k].y1 = b.y;
+        ++k;
+    }
+    *out_segments = s;
+    *out_count = k;
+    return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_partition_to_mesh(const psimp_partition *p, double z, psimp_mesh *out)
+{
+    size_t v, h;
+    void *ctx;
+    if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
+    memset(out, 0, sizeof(*out));
+    if (!p) return PSIMP_ERR_INVALID_ARGUMENT;
+    ctx = p->alloc_ctx;
+    out->alloc_ctx = ctx;
+    out->positions = PSIMP__CAST(double *, psimp__alloc_array(ctx, p->vertex_count, 3 * sizeof(double)));
+    out->face_offsets = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, p->face_count + 1, sizeof(psimp_index)));
+    out->face_indices = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, p->halfedge_count, sizeof(psimp_index)));
+    if ((p->vertex_count && !out->positions) || !out->face_offsets || (p->halfedge_count && !out->face_indices)) {
+        psimp__free(ctx, out->positions, p->vertex_count * 3 * sizeof(double));
+        psimp__free(ctx, out->face_offsets, (p->face_count + 1) * sizeof(psimp_index));
+        psimp__free(ctx, out->face_indices, p->halfedge_count * sizeof(psimp_index));
+        memset(out, 0, sizeof(*out));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    out->vertex_count = p->vertex_count;
+    out->face_count = p->face_count;
+    for (v = 0; v < p->vertex_count; ++v) {
+        psimp_vec2 w = psimp_partition_vertex_world(p, (psimp_index)v);
+        out->positions[3 * v] = w.x;
+        out->positions[3 * v + 1] = w.y;
+        out->positions[3 * v + 2] = z;
+    }
+    for (v = 0, h = 0; v < p->face_count; ++v) {
+        psimp_index k;
+        out->face_offsets[v] = (psimp_index)h;
+        for (k = 0; k < p->faces[v].count; ++k) out->face_indices[h++] = p->halfedges[p->faces[v].first + k].origin;
+    }
+    out->face_offsets[p->face_count] = (psimp_index)h;
+    return PSIMP_OK;
+}
+
 /* ---- validator ---------------------------------------------------------- */
 
 #define PSIMP__CHECK_FAIL(...) do { \

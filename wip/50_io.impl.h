@@ -14,7 +14,7 @@
 #define PSIMP__IO_CHUNK ((size_t)1 << 20)
 
 /* ---- diagnostics: a tiny formatter (no stdio needed): %s, %z size_t, %d int, %t token ---- */
-static psimp_result psimp__io_fail(psimp_diag *diag, psimp_result r, size_t line, size_t off,
+PSIMP__MAYBE_UNUSED static psimp_result psimp__io_fail(psimp_diag *diag, psimp_result r, size_t line, size_t off,
                                    const char *fmt, ...)
 {
     char buf[256];
@@ -63,7 +63,7 @@ static psimp_result psimp__io_fail(psimp_diag *diag, psimp_result r, size_t line
     return r;
 }
 
-static void psimp__io_diag_reset(psimp_diag *diag)
+PSIMP__MAYBE_UNUSED static void psimp__io_diag_reset(psimp_diag *diag)
 {
     if (diag) memset(diag, 0, sizeof(*diag));
 }
@@ -73,7 +73,7 @@ static const double psimp__io_pow10[23] = {
     1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11,
     1e12, 1e13, 1e14, 1e15, 1e16, 1e17, 1e18, 1e19, 1e20, 1e21, 1e22};
 
-static int psimp__io_ieq(const char *s, size_t n, const char *word)
+PSIMP__MAYBE_UNUSED static int psimp__io_ieq(const char *s, size_t n, const char *word)
 {
     size_t i;
     for (i = 0; i < n; ++i) {
@@ -86,7 +86,7 @@ static int psimp__io_ieq(const char *s, size_t n, const char *word)
 
 /* Parses a whole token as a decimal number. Returns 1 (finite, *out set), 0 (not a number),
  * -1 (NaN, inf or overflow). Hex floats are not numbers here. */
-static int psimp__io_parse_double(const char *s, size_t n, double *out)
+PSIMP__MAYBE_UNUSED static int psimp__io_parse_double(const char *s, size_t n, double *out)
 {
     size_t i = 0, t;
     int neg = 0, inexact = 0, digits = 0, exp_neg = 0;
@@ -141,7 +141,7 @@ static int psimp__io_parse_double(const char *s, size_t n, double *out)
 }
 
 /* Parses a whole token as a decimal integer; 0 on garbage or overflow of long long. */
-static int psimp__io_parse_ll(const char *s, size_t n, long long *out)
+PSIMP__MAYBE_UNUSED static int psimp__io_parse_ll(const char *s, size_t n, long long *out)
 {
     size_t i = 0;
     int neg = 0;
@@ -174,7 +174,7 @@ typedef struct psimp__io_src {
 #endif
 } psimp__io_src;
 
-static void psimp__io_src_memory(psimp__io_src *s, const void *data, size_t size, void *ctx)
+PSIMP__MAYBE_UNUSED static void psimp__io_src_memory(psimp__io_src *s, const void *data, size_t size, void *ctx)
 {
     memset(s, 0, sizeof(*s));
     s->p = PSIMP__CAST(const unsigned char *, data);
@@ -185,16 +185,16 @@ static void psimp__io_src_memory(psimp__io_src *s, const void *data, size_t size
     s->ctx = ctx;
 }
 
-static size_t psimp__io_offset(const psimp__io_src *s) { return s->base + s->pos; }
+PSIMP__MAYBE_UNUSED static size_t psimp__io_offset(const psimp__io_src *s) { return s->base + s->pos; }
 /* Bytes left in the input; SIZE_MAX when unknown. */
-static size_t psimp__io_remaining(const psimp__io_src *s)
+PSIMP__MAYBE_UNUSED static size_t psimp__io_remaining(const psimp__io_src *s)
 {
     return s->total == SIZE_MAX ? SIZE_MAX : s->total - psimp__io_offset(s);
 }
 
 /* Makes at least `need` bytes available from pos. Returns 1, or 0 at end of input (s->err set
  * when the cause is a failed allocation or read). */
-static int psimp__io_fill(psimp__io_src *s, size_t need)
+PSIMP__MAYBE_UNUSED static int psimp__io_fill(psimp__io_src *s, size_t need)
 {
     if (s->len - s->pos >= need) return 1;
 #ifndef POLYSIMP_NO_STDIO
@@ -237,7 +237,7 @@ static int psimp__io_fill(psimp__io_src *s, size_t need)
 }
 
 /* Next text line (without its '\n'); 0 at the end of input. Advances s->line past it. */
-static int psimp__io_next_line(psimp__io_src *s, const char **line, size_t *n)
+PSIMP__MAYBE_UNUSED static int psimp__io_next_line(psimp__io_src *s, const char **line, size_t *n)
 {
     size_t scanned = 0;
     for (;;) {
@@ -262,10 +262,10 @@ static int psimp__io_next_line(psimp__io_src *s, const char **line, size_t *n)
     }
 }
 
-static int psimp__io_is_space(int c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
+PSIMP__MAYBE_UNUSED static int psimp__io_is_space(int c) { return c == ' ' || c == '\t' || c == '\r' || c == '\v' || c == '\f'; }
 
 /* Next whitespace-separated token of a line [*p, end); stops at '#' when hash_comments. */
-static int psimp__io_line_token(const char **p, const char *end, int hash_comments,
+PSIMP__MAYBE_UNUSED static int psimp__io_line_token(const char **p, const char *end, int hash_comments,
                                 const char **tok, size_t *n)
 {
     const char *q = *p;
@@ -279,7 +279,7 @@ static int psimp__io_line_token(const char **p, const char *end, int hash_commen
 }
 
 /* Strips a UTF-8 byte order mark at the start of the input. */
-static void psimp__io_skip_bom(psimp__io_src *s)
+PSIMP__MAYBE_UNUSED static void psimp__io_skip_bom(psimp__io_src *s)
 {
     if (psimp__io_fill(s, 3) && s->p[s->pos] == 0xEF && s->p[s->pos + 1] == 0xBB &&
         s->p[s->pos + 2] == 0xBF)
@@ -287,7 +287,7 @@ static void psimp__io_skip_bom(psimp__io_src *s)
 }
 
 /* Shrinks a block from old_bytes to new_bytes (frees it when new_bytes is 0). */
-static psimp_result psimp__io_shrink(void *ctx, void **p, size_t old_bytes, size_t new_bytes)
+PSIMP__MAYBE_UNUSED static psimp_result psimp__io_shrink(void *ctx, void **p, size_t old_bytes, size_t new_bytes)
 {
     void *q;
     if (old_bytes == new_bytes) return PSIMP_OK;
@@ -299,7 +299,7 @@ static psimp_result psimp__io_shrink(void *ctx, void **p, size_t old_bytes, size
 }
 
 /* ---- segment text ---- */
-static psimp_result psimp__io_segments_run(psimp__io_src *s, psimp_segment2 **out, size_t *out_count,
+PSIMP__MAYBE_UNUSED static psimp_result psimp__io_segments_run(psimp__io_src *s, psimp_segment2 **out, size_t *out_count,
                                            psimp_diag *diag)
 {
     psimp_segment2 *segs = NULL;
@@ -378,7 +378,7 @@ PSIMP_API void psimp_segments_free_array(void *alloc_ctx, psimp_segment2 *segmen
 }
 
 #ifndef POLYSIMP_NO_STDIO
-static psimp_result psimp__io_src_open(psimp__io_src *s, const char *path, void *ctx, psimp_diag *diag)
+PSIMP__MAYBE_UNUSED static psimp_result psimp__io_src_open(psimp__io_src *s, const char *path, void *ctx, psimp_diag *diag)
 {
     long sz;
     memset(s, 0, sizeof(*s));
@@ -396,7 +396,7 @@ static psimp_result psimp__io_src_open(psimp__io_src *s, const char *path, void 
     return PSIMP_OK;
 }
 
-static void psimp__io_src_close(psimp__io_src *s)
+PSIMP__MAYBE_UNUSED static void psimp__io_src_close(psimp__io_src *s)
 {
     if (s->f) fclose(s->f);
     psimp__free(s->ctx, s->buf, s->cap);
@@ -423,7 +423,7 @@ PSIMP_API psimp_result psimp_segments_load_text(const char *path, void *alloc_ct
 }
 
 /* %.17g, with the locale's decimal point turned back into '.'. buf holds >= 32 chars. */
-static void psimp__io_fmt_double(char *buf, double v)
+PSIMP__MAYBE_UNUSED static void psimp__io_fmt_double(char *buf, double v)
 {
     char *q;
     const struct lconv *lc = localeconv();
