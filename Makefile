@@ -66,5 +66,18 @@ compile-check: $(HDR_DIR)/polysimp.h
 bench: $(BENCHES)
 	@for b in $(BENCHES); do echo "== $$b"; $$b || exit 1; done
 
+# The whole pipeline on a generated scene of several buildings (no data needed).
+demo: $(BUILD)/polysimp $(BUILD)/make_scene
+	@mkdir -p $(BUILD)/demo
+	$(BUILD)/make_scene $(BUILD)/demo/scene.ply --seed 7 --buildings 6
+	$(BUILD)/polysimp reconstruct $(BUILD)/demo/scene.ply -o $(BUILD)/demo/city.obj --svg $(BUILD)/demo/city --stats
+	$(BUILD)/polysimp reconstruct $(BUILD)/demo/scene.ply -o $(BUILD)/demo/city.city.json --quiet
+	$(BUILD)/polysimp segments $(BUILD)/demo/scene.ply -o $(BUILD)/demo/segments.txt --svg $(BUILD)/demo/segments.svg --stats
+	$(BUILD)/polysimp partition $(BUILD)/demo/segments.txt -o $(BUILD)/demo/partition.svg --svg-steps $(BUILD)/demo/step --stats --quiet
+	@echo "demo: wrote $(BUILD)/demo/city.obj, city.city.json, city_before.svg, city_after.svg, city_mesh.svg, partition.svg"
+
+fuzz:
+	sh tests/fuzz/run.sh $(FUZZ_SECONDS)
+
 clean:
 	rm -rf build

@@ -8,16 +8,20 @@
  *
  * `polysimp SUBCOMMAND --help` lists each one's options. Errors go to stderr with exit status 1.
  * Build: make (gives build/polysimp). */
+#define _POSIX_C_SOURCE 200809L /* clock_gettime */
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp_cli.h"
 #include <stdio.h>
 #include <string.h>
-#include <strings.h>
+#include <ctype.h>
+#include <stdlib.h>
 #include <time.h>
 
 double cli_now_ms(void)
 {
-    return 1000.0 * (double)clock() / (double)CLOCKS_PER_SEC;
+    struct timespec t;
+    if (clock_gettime(CLOCK_MONOTONIC, &t) != 0) return 1000.0 * (double)clock() / (double)CLOCKS_PER_SEC;
+    return 1000.0 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
 }
 
 long cli_peak_kb(void)
@@ -34,8 +38,11 @@ long cli_peak_kb(void)
 
 int cli_ends_with(const char *s, const char *suffix)
 {
-    size_t n = strlen(s), m = strlen(suffix);
-    return n >= m && strcasecmp(s + n - m, suffix) == 0;
+    size_t n = strlen(s), m = strlen(suffix), i;
+    if (n < m) return 0;
+    for (i = 0; i < m; ++i)
+        if (tolower((unsigned char)s[n - m + i]) != tolower((unsigned char)suffix[i])) return 0;
+    return 1;
 }
 
 int cli_parse_double(const char *opt, const char *s, double *out)
