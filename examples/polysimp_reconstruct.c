@@ -1,8 +1,207 @@
-/* polysimp reconstruct: (being written) */
+/* polysimp reconstruct: a point cloud in, a concise LOD2 building mesh out (the whole pipeline).
+ *
+ *   polysimp reconstruct IN.ply|IN.obj|IN.xyz|IN.las -o OUT.obj|OUT.ply|OUT.city.json
+ *            [--no-simplify] [--svg PREFIX] [--stats] [--quiet] [stage options]
+ *
+ * The stages are called one by one (the library has no clock) so that each is timed; the result
+ * is the same as psimp_reconstruct with the same options. --svg PREFIX writes PREFIX_before.svg
+ * and PREFIX_after.svg (the partition before and after simplification) and PREFIX_mesh.svg (the
+ * mesh seen from above at an angle). --stats prints one line per stage on stdout. */
 #include "polysimp_cli.h"
 #include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+typedef struct cli_rec_args {
+    const char *in, *out, *svg;
+    int stats, quiet, ascii;
+    psimp_reconstruct_options o;
+} cli_rec_args;
+
+static void cli_rec_usage(FILE *f)
+{
+    fprintf(f,
+            "usage: polysimp reconstruct IN.ply|IN.obj|IN.xyz|IN.las -o OUT.obj|OUT.ply|OUT.city.json [options]\n"
+            "  --no-simplify         lift the kinetic partition as it is\n"
+            "  --svg PREFIX          PREFIX_before.svg, PREFIX_after.svg, PREFIX_mesh.svg\n"
+            "  --stats               one line of figures per stage on stdout\n"
+            "  --quiet               no progress on stderr\n"
+            "  --ascii               ASCII PLY output\n"
+            " planes:    --plane-distance F (m)  --plane-angle DEG  --min-region N  --k N\n"
+            " segments:  --min-segment F (m)  --no-outlines\n"
+            " kinetic:   --crossings K  --time-threshold F (m)\n"
+            " simplify:  --lambda1 F (m)  --lambda2 F (m^2)  --epsilon F (m)  --alpha-max DEG\n"
+            " lift:      --epsilon-z F (m, 0.5)  --mu F (m, smallest feature, 0.5)  --facade-floor F (0.05)\n"
+            "            --snap-z F (m, 0.02)  --ground-z F (m, fixed ground height; default fitted)\n"
+            "            --no-ground  --no-bottoms  --max-cycles N\n");
+}
+
+static int cli_rec_double(const char *o, const char *v, double *out, double lo)
+{
+    return cli_parse_double(o, v, out) && *out >= lo;
+}
+
+static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
+{
+    int i, k;
+    memset(a, 0, sizeof(*a));
+    a->o = psimp_reconstruct_options_default();
+    for (i = 1; i < argc; ++i) {
+        const char *o = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        int ok = 1, used = 1;
+        if (!strcmp(o, "-h") || !strcmp(o, "--help")) { cli_rec_usage(stdout); exit(0); }
+        else if (!strcmp(o, "--stats")) { a->stats = 1; used = 0; }
+        else if (!strcmp(o, "--quiet")) { a->quiet = 1; used = 0; }
+        else if (!strcmp(o, "--ascii")) { a->ascii = 1; used = 0; }
+        else if (!strcmp(o, "--no-simplify")) { a->o.no_simplify = 1; used = 0; }
+        else if (!strcmp(o, "--no-outlines")) { a->o.segments.no_boundaries = 1; used = 0; }
+        else if (!strcmp(o, "--no-ground")) { a->o.lift.no_ground = 1; used = 0; }
+        else if (!strcmp(o, "--no-bottoms")) { a->o.lift.no_bottoms = 1; used = 0; }
+        else if (!strcmp(o, "-o")) { ok = v != NULL; a->out = v; }
+        else if (!strcmp(o, "--svg")) { ok = v != NULL; a->svg = v; }
+        else if (!strcmp(o, "--plane-distance")) ok = cli_rec_double(o, v, &a->o.planes.distance_threshold, 0);
+        else if (!strcmp(o, "--plane-angle")) ok = cli_rec_double(o, v, &a->o.planes.normal_threshold, 0);
+        else if (!strcmp(o, "--min-region")) { ok = cli_parse_int(o, v, &k); a->o.planes.min_region_size = (size_t)k; }
+        else if (!strcmp(o, "--k")) ok = cli_parse_int(o, v, &a->o.planes.k);
+        else if (!strcmp(o, "--min-segment")) ok = cli_rec_double(o, v, &a->o.segments.min_length, 0);
+        else if (!strcmp(o, "--crossings")) ok = cli_parse_int(o, v, &a->o.kinetic.crossings);
+        else if (!strcmp(o, "--time-threshold")) ok = cli_rec_double(o, v, &a->o.kinetic.crossing_time_threshold, 0);
+        else if (!strcmp(o, "--lambda1")) ok = cli_rec_double(o, v, &a->o.simplify.lambda1, 0);
+        else if (!strcmp(o, "--lambda2")) ok = cli_rec_double(o, v, &a->o.simplify.lambda2, 0);
+        else if (!strcmp(o, "--epsilon")) ok = cli_rec_double(o, v, &a->o.simplify.epsilon, 0);
+        else if (!strcmp(o, "--alpha-max")) ok = cli_rec_double(o, v, &a->o.simplify.alpha_max, 0);
+        else if (!strcmp(o, "--epsilon-z")) ok = cli_rec_double(o, v, &a->o.lift.epsilon_z, 0);
+        else if (!strcmp(o, "--mu")) ok = cli_rec_double(o, v, &a->o.lift.mu, 0);
+        else if (!strcmp(o, "--facade-floor")) ok = cli_rec_double(o, v, &a->o.lift.facade_floor, 0) && a->o.lift.facade_floor <= 1;
+        else if (!strcmp(o, "--snap-z")) ok = cli_rec_double(o, v, &a->o.lift.snap_z, 0);
+        else if (!strcmp(o, "--ground-z")) { ok = cli_parse_double(o, v, &a->o.lift.ground_z); a->o.lift.ground_mode = PSIMP_GROUND_FIXED; }
+        else if (!strcmp(o, "--max-cycles")) ok = cli_parse_int(o, v, &a->o.lift.max_cycles);
+        else if (o[0] == '-' && o[1] != '\0') { fprintf(stderr, "polysimp reconstruct: unknown option '%s'\n", o); return 0; }
+        else if (!a->in) { a->in = o; used = 0; }
+        else { fprintf(stderr, "polysimp reconstruct: more than one input ('%s')\n", o); return 0; }
+        if (!ok) { fprintf(stderr, "polysimp reconstruct: bad or missing value for %s\n", o); return 0; }
+        i += used;
+    }
+    if (!a->in || !a->out) {
+        fprintf(stderr, "polysimp reconstruct: need an input file and -o OUT\n");
+        cli_rec_usage(stderr);
+        return 0;
+    }
+    if (!cli_ends_with(a->out, ".obj") && !cli_ends_with(a->out, ".ply") && !cli_ends_with(a->out, ".json")) {
+        fprintf(stderr, "polysimp reconstruct: output '%s' must end in .obj, .ply or .city.json\n", a->out);
+        return 0;
+    }
+    return 1;
+}
+
+static int cli_rec_svg(const char *prefix, const char *suffix, const psimp_partition *p, const psimp_mesh *m,
+                       const char *title)
+{
+    char path[4096];
+    psimp_svg_options so = psimp_svg_options_default();
+    psimp_result r;
+    if (strlen(prefix) + strlen(suffix) + 1 > sizeof path) return cli_fail("svg", "prefix too long");
+    strcpy(path, prefix);
+    strcat(path, suffix);
+    so.title = title;
+    r = p ? psimp_svg_partition_save(path, p, &so) : psimp_svg_mesh_save(path, m, &so);
+    if (r != PSIMP_OK) return cli_fail(path, psimp_result_string(r));
+    return 0;
+}
+
+/* The stages one by one, timed; 0 on success, else the exit status. */
+static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_start)
+{
+    psimp_reconstruct_options *o = &a->o;
+    psimp_planes planes;
+    psimp_segment_set segs;
+    psimp_partition part;
+    psimp_simplify_stats st;
+    psimp_mesh mesh;
+    psimp_lift_report lr;
+    psimp_diag diag;
+    psimp_result r;
+    double t;
+    size_t i, unassigned = 0, lines_in, polys_in;
+    int rc = 1;
+    memset(&planes, 0, sizeof planes); memset(&segs, 0, sizeof segs); memset(&part, 0, sizeof part);
+    memset(&mesh, 0, sizeof mesh); memset(&st, 0, sizeof st); memset(&diag, 0, sizeof diag);
+    t = cli_now_ms();
+    if ((r = psimp_planes_detect(cloud, &o->planes, &planes)) != PSIMP_OK) { cli_fail("planes", psimp_result_string(r)); goto done; }
+    for (i = 0; i < planes.point_count; ++i) unassigned += planes.labels[i] < 0;
+    if (a->stats) printf("polysimp stage=planes points=%zu planes=%zu unassigned=%zu ms=%.3f\n", cloud->count,
+                         planes.plane_count, unassigned, cli_now_ms() - t);
+    t = cli_now_ms();
+    if ((r = psimp_segments_extract(cloud, &planes, &o->segments, &segs)) != PSIMP_OK) { cli_fail("segments", psimp_result_string(r)); goto done; }
+    if (a->stats) printf("polysimp stage=segments segments=%zu ms=%.3f\n", segs.count, cli_now_ms() - t);
+    t = cli_now_ms();
+    if ((r = psimp_kinetic_partition(segs.segments, segs.count, &o->kinetic, &part, &diag)) != PSIMP_OK) {
+        cli_fail("kinetic", diag.message[0] ? diag.message : psimp_result_string(r));
+        goto done;
+    }
+    if (a->stats)
+        printf("polysimp stage=kinetic segments=%zu lines=%zu vertices=%zu edges=%zu polygons=%zu ms=%.3f\n", segs.count,
+               part.line_count, part.vertex_count, psimp_partition_edge_count(&part), part.face_count, cli_now_ms() - t);
+    if (a->svg && cli_rec_svg(a->svg, "_before.svg", &part, NULL, "kinetic partition")) goto done;
+    lines_in = part.line_count;
+    polys_in = part.face_count;
+    t = cli_now_ms();
+    if (!o->no_simplify && (r = psimp_simplify(&part, &o->simplify, &st)) != PSIMP_OK) {
+        if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_CANCELLED) { cli_fail("simplify", psimp_result_string(r)); goto done; }
+        fprintf(stderr, "polysimp: simplify: %s; lifting the partition as it is\n", psimp_result_string(r));
+    }
+    if (a->stats)
+        printf("polysimp stage=simplify lines_in=%zu lines_out=%zu vertices_out=%zu polygons_in=%zu polygons_out=%zu "
+               "orthogonal_pairs=%zu iterations=%d ms=%.3f\n", lines_in, part.line_count, part.vertex_count, polys_in,
+               part.face_count, psimp_partition_count_orthogonal(&part, 1e-4), st.iterations, cli_now_ms() - t);
+    if (a->svg && cli_rec_svg(a->svg, "_after.svg", &part, NULL, o->no_simplify ? "not simplified" : "simplified partition"))
+        goto done;
+    t = cli_now_ms();
+    if ((r = psimp_lift_from_detection(cloud, &planes, &segs, &part, &o->lift, &mesh, &lr)) != PSIMP_OK) {
+        cli_fail("lift", psimp_result_string(r));
+        goto done;
+    }
+    if (a->stats)
+        printf("polysimp stage=lift cells=%zu labels=%zu faces=%zu vertices=%zu ms=%.3f labels_used=%zu buildings=%zu "
+               "roof_faces=%zu wall_faces=%zu ground_faces=%zu\n", lr.cells, lr.labels, lr.faces, lr.vertices,
+               cli_now_ms() - t, lr.labels_used, lr.buildings, lr.roof_faces, lr.wall_faces, lr.ground_faces);
+    if (lr.note[0] && !a->quiet) fprintf(stderr, "polysimp: lift: %s (%zu regions)\n", lr.note, lr.fallback_regions);
+    if (cli_ends_with(a->out, ".json")) r = psimp_cityjson_save(a->out, &mesh, NULL);
+    else r = psimp_mesh_save(a->out, &mesh, a->ascii, &diag);
+    if (r != PSIMP_OK) { cli_fail(a->out, psimp_result_string(r)); goto done; }
+    if (a->svg && cli_rec_svg(a->svg, "_mesh.svg", NULL, &mesh, NULL)) goto done;
+    if (a->stats)
+        printf("polysimp stage=total faces=%zu ms=%.3f peak_kb=%ld\n", mesh.face_count, cli_now_ms() - t_start, cli_peak_kb());
+    rc = 0;
+done:
+    psimp_mesh_free(&mesh);
+    psimp_partition_free(&part);
+    psimp_segment_set_free(&segs);
+    psimp_planes_free(&planes);
+    return rc;
+}
+
 int psimp_cli_reconstruct(int argc, char **argv)
 {
-    (void)argc; (void)argv;
-    return cli_fail("reconstruct", "this subcommand is not built yet");
+    cli_rec_args a;
+    psimp_pointcloud cloud;
+    psimp_diag diag;
+    psimp_result r;
+    double t0 = cli_now_ms();
+    int rc;
+    if (!cli_rec_parse(argc, argv, &a)) return 1;
+    a.o.planes.progress = a.o.segments.progress = a.o.kinetic.progress = cli_progress;
+    a.o.simplify.progress = a.o.lift.progress = cli_progress;
+    a.o.planes.progress_user = a.o.segments.progress_user = a.o.kinetic.progress_user = &a.quiet;
+    a.o.simplify.progress_user = a.o.lift.progress_user = &a.quiet;
+    memset(&diag, 0, sizeof diag);
+    memset(&cloud, 0, sizeof cloud);
+    if ((r = psimp_pointcloud_load(a.in, NULL, &cloud, &diag)) != PSIMP_OK) {
+        if (diag.message[0]) fprintf(stderr, "polysimp: %s: %s\n", a.in, diag.message);
+        return cli_fail(a.in, psimp_result_string(r));
+    }
+    if (cloud.count == 0) { psimp_pointcloud_free(&cloud); return cli_fail(a.in, "no points"); }
+    rc = cli_rec_run(&a, &cloud, t0);
+    psimp_pointcloud_free(&cloud);
+    return rc;
 }

@@ -30,7 +30,8 @@ typedef struct psimp_kdtree {
 PSIMP_API psimp_result psimp_kdtree_build(const double *xyz, size_t count, void *alloc_ctx, psimp_kdtree *out);
 /* The k nearest points of q (world coordinates), nearest first, ties by input index.
  * Writes min(k, count) input indices to out_index and, when out_dist2 is not NULL, their squared
- * distances (m^2). Returns the number written. */
+ * distances (m^2). Returns the number written. k > 65 needs out_dist2 (else nothing is written
+ * and 0 is returned). O(log n + k) typical, no allocation. */
 PSIMP_API size_t psimp_kdtree_knn(const psimp_kdtree *tree, const double q[3], size_t k,
                                   psimp_index *out_index, double *out_dist2);
 /* Input indices of the points within `radius` metres of q (distance <= radius), in tree order.
@@ -80,6 +81,9 @@ typedef struct psimp_plane_options {
     double horizontal_angle;   /* degrees: tilt up to this is horizontal; 0 = 5 */
     double vertical_angle;     /* degrees: within this of vertical is vertical; 0 = 10 */
     size_t min_adjacency;      /* neighbour contacts for two regions to be adjacent; 0 = 2 */
+    double merge_angle;        /* degrees: adjacent regions closer than this whose union fits a
+                                  plane within half the distance threshold (RMS) merge; 0 = 10 */
+    int no_merge;              /* 1: keep the regions as grown (0 = merge) */
     void *alloc_ctx;
     psimp_progress_fn progress; /* may be NULL; stages "normals", "planes" */
     void *progress_user;

@@ -20,7 +20,13 @@ typedef struct psimp_maxflow {
     size_t arc_count, arc_capacity;      /* arcs come in pairs: 2 per edge */
     struct psimp__maxflow_node *nodes;   /* private */
     struct psimp__maxflow_arc *arcs;     /* private */
+    struct psimp__maxflow_arc *arcs_scratch; /* private: the other buffer of the arc sort */
+    psimp_index *arc_pos;                /* private scratch, arc_capacity */
     psimp_index *orphans;                /* private scratch, node_capacity */
+    psimp_index *marked;                 /* private: nodes changed since the last solve */
+    size_t marked_count;                 /* private */
+    psimp_index time;                    /* private: clock of the search-tree heuristics */
+    int compact;                         /* private: arcs sorted by tail since the last edge */
     double flow;                         /* the value of the last solve (includes constants) */
     int solved;                          /* 1 after psimp_maxflow_solve until the next change */
     void *alloc_ctx;
@@ -47,8 +53,9 @@ PSIMP_API psimp_result psimp_maxflow_add_edge(psimp_maxflow *mf, psimp_index u, 
 PSIMP_API psimp_result psimp_maxflow_add_tweights(psimp_maxflow *mf, psimp_index u,
                                                   double cap_source, double cap_sink);
 /* Computes a maximum flow, hence a minimum s-t cut. *out_flow (may be NULL) gets its value,
- * constants of add_tweights included. Deterministic. Returns PSIMP_OK or _INVALID_ARGUMENT.
- * The network may be changed afterwards and solved again (from scratch). */
+ * constants of add_tweights included. Deterministic; allocates nothing. Returns PSIMP_OK or
+ * _INVALID_ARGUMENT. The network may be extended afterwards (nodes, edges, terminal weights)
+ * and solved again: the flow found so far is kept and the new value is the new maximum. */
 PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow);
 /* After solve: 1 when node u is on the source side of the minimum cut, else 0. Nodes that
  * either side would fit go to the source side (the sink side is the set of nodes that can still
@@ -84,6 +91,10 @@ typedef struct psimp_graphcut_options {
     void *alloc_ctx;            /* passed to POLYSIMP_MALLOC/REALLOC/FREE */
     psimp_progress_fn progress; /* may be NULL; stage "graphcut"; return non-zero to cancel */
     void *progress_user;
+    int reuse_networks;         /* 0 = default: keep one max-flow network per label and update it
+                                   between moves (flow and search trees reused) when all fit in
+                                   256 MiB (about 68 bytes per node + 36 per edge, per label);
+                                   1 = always; -1 = never (rebuild every move, least memory) */
 } psimp_graphcut_options;
 /* What a run did (psimp_graphcut_expand_stats). */
 typedef struct psimp_graphcut_stats {

@@ -29,7 +29,8 @@ typedef struct psimp_svg_options {
     int angle_bins;            /* bins over |deviation from 90| in [0, 90] degrees; 0 means 18 */
     int length_bins;           /* bins over [0, longest edge] metres; 0 means 20 */
     double azimuth_degrees;    /* mesh: the viewer stands in this direction, counter-clockwise
-                                  from +x (default -60: south-south-east of the scene) */
+                                  from +x; 0 is a valid value (east), the defaults function
+                                  gives -60 (south-south-east of the scene) */
     double elevation_degrees;  /* mesh: above the horizon, 90 = straight down; 0 means 35 */
     int draw_backfaces;        /* mesh: 0 culls faces turned away from the viewer */
     double stroke_px;          /* edge width in pixels; 0 means 0.6 */
@@ -46,17 +47,18 @@ PSIMP_API psimp_svg_options psimp_svg_options_default(void);
 typedef struct psimp_partition_stats {
     size_t line_count, vertex_count, edge_count, face_count;
     size_t pair_count;          /* unordered pairs of distinct lines meeting at a vertex, box
-                                   sides included; two lines meet at most once, so these are
-                                   also the pairs of lines of the partition that intersect */
-    size_t orthogonal_count;    /* pairs within PSIMP_ORTHOGONAL_DEGREES of 90 degrees */
+                                   sides (is_boundary) left out; two lines meet at most once */
+    size_t orthogonal_count;    /* pairs within PSIMP_ORTHOGONAL_DEGREES of 90 degrees: the same
+                                   test and count as psimp_partition_count_orthogonal */
     double angle_range_degrees; /* the angle bins cover [0, this] */
     double length_range;        /* the length bins cover [0, this] metres */
     double length_min, length_max; /* over the edges; 0 when there is none */
 } psimp_partition_stats;
 
 /* Histograms of paper figures 1 and 6. angle_bins[i] counts the pairs of distinct lines meeting
- * at a vertex whose deviation |90 - angle| falls in [i, i + 1) * range / n_angle degrees;
- * length_bins[i] counts edges (twin pairs once) by world length likewise over [0, length_range].
+ * at a vertex (neither a box side) whose deviation |90 - angle| falls in [i, i + 1) * range /
+ * n_angle degrees; length_bins[i] counts edges (twin pairs once) by world length likewise over
+ * [0, length_range].
  * Values at or past the range go to the last bin, so the bins sum to pair_count and edge_count.
  * angle_range_degrees: 0 means 90. length_range: metres, 0 means the longest edge.
  * Either array may be NULL when its count is 0. out may be NULL. alloc_ctx: allocator context.
@@ -108,7 +110,8 @@ PSIMP_API psimp_result psimp_svg_mesh_at(psimp_svg_writer *w, const psimp_mesh *
 /* Writes one line of text (escaped for XML) with its baseline starting at (x, y); size_px
  * 0 means 12. */
 PSIMP_API psimp_result psimp_svg_text(psimp_svg_writer *w, double x, double y, double size_px, const char *text);
-/* Closes the document and flushes. Returns PSIMP_OK or the first write error (PSIMP_ERR_IO). */
+/* Closes the document and flushes. Returns PSIMP_OK or the first write error (PSIMP_ERR_IO);
+ * every writer call returns PSIMP_ERR_INVALID_ARGUMENT on a writer psimp_svg_begin refused. */
 PSIMP_API psimp_result psimp_svg_end(psimp_svg_writer *w);
 /* The height in pixels that psimp_svg_partition / psimp_svg_mesh give a picture width_px wide
  * (0 means opt->width_px); handy to lay out a grid. Returns 0 for a NULL or malformed input. */
@@ -116,8 +119,9 @@ PSIMP_API double psimp_svg_partition_height(const psimp_partition *p, const psim
 PSIMP_API double psimp_svg_mesh_height(const psimp_mesh *mesh, const psimp_svg_options *opt, double width_px);
 
 #ifndef POLYSIMP_NO_STDIO
-/* psimp_svg_partition / psimp_svg_mesh into the file at `path` (overwritten). PSIMP_ERR_IO when
- * it cannot be opened, written or closed (a partial file may remain). */
-PSIMP_API psimp_result psimp_svg_partition_save(const psimp_partition *p, const psimp_svg_options *opt, const char *path);
-PSIMP_API psimp_result psimp_svg_mesh_save(const psimp_mesh *mesh, const psimp_svg_options *opt, const char *path);
+/* psimp_svg_partition / psimp_svg_mesh into the file at `path` (overwritten; path first, like
+ * the other *_save functions). opt may be NULL. PSIMP_ERR_IO when it cannot be opened, written
+ * or closed (a partial file may remain). */
+PSIMP_API psimp_result psimp_svg_partition_save(const char *path, const psimp_partition *p, const psimp_svg_options *opt);
+PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *mesh, const psimp_svg_options *opt);
 #endif

@@ -1,0 +1,32 @@
+#!/bin/sh
+# Builds each libFuzzer target against polysimp.h and runs it for SECONDS seconds.
+# usage: sh tests/fuzz/run.sh SECONDS [TARGET...]   (targets: ply obj xyz las segtext; default all)
+# env: PSIMP_HDR_DIR = directory of polysimp.h (default: the repository root).
+# Corpora live in build/fuzz/corpus_<target>, seeded from generated files; crashes are saved as
+# build/fuzz/crash_<target>-*. Prints "fuzz_<target>: executions=N crashes=K" per target.
+secs=${1:-60}
+[ $# -gt 0 ] && shift
+root=$(cd "$(dirname "$0")/../.." && pwd)
+hdr=${PSIMP_HDR_DIR:-$root}
+out=$root/build/fuzz
+targets=${*:-"ply obj xyz las segtext"}
+mkdir -p "$out"
+cc -std=c99 -O1 -g -I"$root/tests" "$root/tests/fuzz/seeds.c" -o "$out/seeds" && "$out/seeds" "$out/seeds_dir" || exit 1
+status=0
+for t in $targets; do
+  bin=$out/fuzz_$t
+  clang -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -I"$hdr" -I"$root/tests" \
+      "$root/tests/fuzz/fuzz_$t.c" -o "$bin" -lm || { echo "fuzz_$t: build failed"; status=1; continue; }
+  mkdir -p "$out/corpus_$t"
+  cp "$out/seeds_dir/$t/"* "$out/corpus_$t/" 2>/dev/null
+  before=$(ls "$out" | grep -c "^crash_$t-")
+  "$bin" -max_total_time="$secs" -max_len=65536 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
+      -artifact_prefix="$out/crash_$t-" "$out/corpus_$t" > "$out/fuzz_$t.log" 2>&1
+  rc=$?
+  execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$out/fuzz_$t.log" | grep -o '[0-9]*$' | tail -n 1)
+  after=$(ls "$out" | grep -c "^crash_$t-")
+  crashes=$((after - before))
+  echo "fuzz_$t: executions=${execs:-0} crashes=$crashes exit=$rc seconds=$secs corpus=$(ls "$out/corpus_$t" | wc -l) log=$out/fuzz_$t.log"
+  [ "$rc" -ne 0 ] || [ "$crashes" -ne 0 ] && status=1
+done
+exit $status

@@ -1,0 +1,73 @@
+/* tests/fuzz/seeds.c - writes small seed inputs for the fuzz targets into DIR/<target>/.
+ * usage: seeds DIR   (run by tests/fuzz/run.sh) */
+#include "io_samples.h"
+#include <sys/stat.h>
+
+static void save(const char *dir, const char *t, const char *name, const void *p, size_t n)
+{
+    char path[1024];
+    FILE *f;
+    snprintf(path, sizeof(path), "%s/%s", dir, t);
+    mkdir(path, 0777);
+    snprintf(path, sizeof(path), "%s/%s/%s", dir, t, name);
+    f = fopen(path, "wb");
+    if (!f) return;
+    fwrite(p, 1, n, f);
+    fclose(f);
+}
+static void save_s(const char *dir, const char *t, const char *name, const char *s) { save(dir, t, name, s, strlen(s)); }
+
+int main(int argc, char **argv)
+{
+    const char *dir = argc > 1 ? argv[1] : "build/fuzz/seeds";
+    int enc, t;
+    char name[64];
+    mkdir(dir, 0777);
+    for (enc = 0; enc < 3; ++enc) {
+        sb b = {0, 0, 0};
+        int i;
+        sb_printf(&b, "ply\nformat %s 1.0\ncomment seed\nobj_info x\nelement vertex 3\n", sample_enc_name[enc]);
+        for (t = 0; t < 8; ++t) sb_printf(&b, "property %s p%d\n", t & 1 ? sample_type_alias[t] : sample_type_name[t], t);
+        sb_printf(&b, "property float x\nproperty double y\nproperty float z\nproperty int label\n"
+                      "element face 2\nproperty list uchar int vertex_indices\nproperty uchar flags\n"
+                      "element extra 1\nproperty list ushort double stuff\nend_header\n");
+        for (i = 0; i < 3; ++i) {
+            for (t = 0; t < 8; ++t) sb_ply_value(&b, t, 1 + i + t, enc);
+            sb_ply_value(&b, 6, 0.5 * i, enc); sb_ply_value(&b, 7, 1.25 * i, enc); sb_ply_value(&b, 6, -i, enc);
+            sb_ply_value(&b, 4, i, enc);
+            if (!enc) sb_printf(&b, "\n");
+        }
+        for (i = 0; i < 2; ++i) {
+            sb_ply_value(&b, 1, 3, enc); sb_ply_value(&b, 4, 0, enc); sb_ply_value(&b, 4, 1 + i, enc);
+            sb_ply_value(&b, 4, 2 - i, enc); sb_ply_value(&b, 1, 7, enc);
+            if (!enc) sb_printf(&b, "\n");
+        }
+        sb_ply_value(&b, 3, 2, enc); sb_ply_value(&b, 7, 1.5, enc); sb_ply_value(&b, 7, 2.5, enc);
+        snprintf(name, sizeof(name), "seed_%s.ply", sample_enc_name[enc]);
+        save(dir, "ply", name, b.p, b.n);
+        sb_free(&b);
+    }
+    save_s(dir, "ply", "small.ply", "ply\nformat ascii 1.0\nelement vertex 2\nproperty float x\nproperty float y\n"
+                                    "property float z\nend_header\n1 2 3\n4 5 nan\n");
+    save_s(dir, "obj", "a.obj", "# c\nmtllib a.mtl\nv 0 0 0\nv 1 0 0\nv 1 1 0 1.0\nv 0 1 0\nvt 0 0\nvn 0 0 1\n"
+                                "g roof\nf 1 2 3\nf 1/1 3/1 4/1\ng wall\nf -4//1 -3//1 -2//1 -1//1\nusemtl x\ns off\n");
+    save_s(dir, "obj", "b.obj", "v 1e3 2.5 -3\nv 4 5 6\nv 7 8 9\nf 1/2/3 2/3/4 3/4/5\n");
+    save_s(dir, "xyz", "a.xyz", "# x y z\n1 2 3\n4.5 5.5 6.5\n-1e3 2e-3 0\n");
+    save_s(dir, "xyz", "b.xyz", "1,2,3,0,0,1\n4;5;6;0;1;0\n7 8 9 1 0 0 # c\n");
+    save_s(dir, "segtext", "a.txt", "# segments\n0 0 1 1\n1.5 -2 3e2 4 # c\n\n-0.125 7 8 9\n");
+    {
+        double xyz[9] = {500001.5, 5000002.25, 101.0, 500003.0, 5000004.0, 99.5, 499999.0, 4999999.0, 100.0};
+        unsigned char cls[3] = {2, 6, 9};
+        int v, f;
+        for (v = 0; v <= 4; ++v)
+            for (f = 0; f <= 10; ++f) {
+                sb b = {0, 0, 0};
+                if ((v < 4 && f > 5) || (v < 2 && f > 1)) continue;
+                sample_las(&b, v, f, 3, xyz, cls, 0, v == 4 && f >= 6 ? 0 : 3, 3);
+                snprintf(name, sizeof(name), "v1%d_f%d.las", v, f);
+                save(dir, "las", name, b.p, b.n);
+                sb_free(&b);
+            }
+    }
+    return 0;
+}

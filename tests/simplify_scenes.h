@@ -1,0 +1,445 @@
+/* tests/simplify_scenes.h - partitions made by hand for the simplification tests, the fig. 7
+ * example and the bench: the arrangement of full lines in a box (each line carries one input
+ * segment), optionally with random merges of adjacent faces whose union stays convex (which gives
+ * T-junctions and lines made of disjoint pieces, as in a kinetic partition), and building-like
+ * segment sets (rectilinear footprints with jitter, roof lines, collinear pieces).
+ * Include after polysimp.h. Uses malloc directly (test scaffolding, not library code). */
+#ifndef PSIMP_SIMPLIFY_SCENES_H
+#define PSIMP_SIMPLIFY_SCENES_H
+#include <stdlib.h>
+#include <string.h>
+#include <math.h>
+
+#define SCENE_MAXF 48 /* longest face cycle kept by the face merges */
+
+typedef struct scene_face { int n; int v[SCENE_MAXF]; int l[SCENE_MAXF]; } scene_face;
+typedef struct scene {
+    int nl, nv, nf, capv, capf;
+    double (*L)[3];      /* normalized lines */
+    int *boundary;
+    double (*P)[2];      /* normalized vertex positions */
+    scene_face *f;
+} scene;
+
+static unsigned long long scene_rng = 1;
+static double scene_uniform(void)
+{
+    scene_rng ^= scene_rng >> 12; scene_rng ^= scene_rng << 25; scene_rng ^= scene_rng >> 27;
+    return (double)((scene_rng * 2685821657736338717ULL) >> 11) * (1.0 / 9007199254740992.0);
+}
+static double scene_range(double a, double b) { return a + (b - a) * scene_uniform(); }
+
+static void scene_meet(const double *x, const double *y, double *out)
+{
+    double w = x[0] * y[1] - x[1] * y[0];
+    out[0] = (x[1] * y[2] - x[2] * y[1]) / w;
+    out[1] = (x[2] * y[0] - x[0] * y[2]) / w;
+}
+
+static int scene_add_vertex(scene *s, int la, int lb)
+{
+    (void)0;
+    if (s->nv == s->capv) {
+        s->capv = s->capv ? 2 * s->capv : 256;
+        s->P = (double (*)[2])realloc(s->P, (size_t)s->capv * sizeof(*s->P));
+    }
+    scene_meet(s->L[la], s->L[lb], s->P[s->nv]);
+    return s->nv++;
+}
+
+static scene_face *scene_new_face(scene *s)
+{
+    if (s->nf == s->capf) {
+        s->capf = s->capf ? 2 * s->capf : 256;
+        s->f = (scene_face *)realloc(s->f, (size_t)s->capf * sizeof(*s->f));
+    }
+    memset(&s->f[s->nf], 0, sizeof(scene_face));
+    return &s->f[s->nf++];
+}
+
+static double scene_eval(const double *l, const double *p) { return l[0] * p[0] + l[1] * p[1] + l[2]; }
+
+/* Cuts every face by line li (a full line). Edge k of a face runs from v[k] to v[k + 1] on l[k].
+ * New vertices are shared between the two faces of a cut edge through a small (edge -> vertex)
+ * memo, so the arrangement stays conforming. Returns 0 when the line passes within 1e-9 of a
+ * vertex (the caller drops the line). */
+typedef struct scene_memo { int a, b, v; } scene_memo;
+static int scene_cut(scene *s, int li)
+{
+    int nf0 = s->nf, f, k, nm = 0, capm = 64;
+    scene_memo *memo = (scene_memo *)malloc((size_t)capm * sizeof(scene_memo));
+    const double *L = s->L[li];
+    for (f = 0; f < nf0; ++f)
+        for (k = 0; k < s->f[f].n; ++k)
+            if (fabs(scene_eval(L, s->P[s->f[f].v[k]])) < 1e-9) { free(memo); return 0; }
+    for (f = 0; f < nf0; ++f) {
+        scene_face F = s->f[f], *A, *B;
+        int n = F.n, ka = -1, kb = -1, va = -1, vb = -1, m, i;
+        for (k = 0; k < n; ++k) {
+            double s0 = scene_eval(L, s->P[F.v[k]]), s1 = scene_eval(L, s->P[F.v[(k + 1) % n]]);
+            if (s0 > 0 && s1 < 0) ka = k;
+            if (s0 < 0 && s1 > 0) kb = k;
+        }
+        if (ka < 0 || kb < 0) continue;
+        for (i = 0; i < 2; ++i) {
+            int kk = i == 0 ? ka : kb, a = F.v[kk], b = F.v[(kk + 1) % n], v = -1, j;
+            for (j = 0; j < nm; ++j)
+                if ((memo[j].a == a && memo[j].b == b) || (memo[j].a == b && memo[j].b == a)) v = memo[j].v;
+            if (v < 0) {
+                v = scene_add_vertex(s, F.l[kk], li);
+                if (nm == capm) { capm *= 2; memo = (scene_memo *)realloc(memo, (size_t)capm * sizeof(scene_memo)); }
+                memo[nm].a = a; memo[nm].b = b; memo[nm].v = v; ++nm;
+            }
+            if (i == 0) va = v; else vb = v;
+        }
+        /* positive part: from vb along the edges kb+1 .. ka, then va -> vb on li */
+        A = &s->f[f];
+        B = scene_new_face(s);
+        A = &s->f[f];
+        A->n = 0; B->n = 0;
+        A->v[A->n] = vb; A->l[A->n++] = F.l[kb];
+        for (m = (kb + 1) % n; ; m = (m + 1) % n) {
+            A->v[A->n] = F.v[m]; A->l[A->n++] = F.l[m];
+            if (m == ka) break;
+        }
+        A->v[A->n] = va; A->l[A->n++] = li;
+        B->v[B->n] = va; B->l[B->n++] = F.l[ka];
+        for (m = (ka + 1) % n; ; m = (m + 1) % n) {
+            B->v[B->n] = F.v[m]; B->l[B->n++] = F.l[m];
+            if (m == kb) break;
+        }
+        B->v[B->n] = vb; B->l[B->n++] = li;
+    }
+    /* faces not cut but bordering a cut edge get the new vertex inserted */
+    for (f = 0; f < s->nf; ++f) {
+        scene_face *F = &s->f[f];
+        for (k = 0; k < F->n; ++k) {
+            int a = F->v[k], b = F->v[(k + 1) % F->n], j;
+            for (j = 0; j < nm; ++j)
+                if ((memo[j].a == a && memo[j].b == b) || (memo[j].a == b && memo[j].b == a)) {
+                    if (F->n >= SCENE_MAXF) break;
+                    memmove(F->v + k + 2, F->v + k + 1, (size_t)(F->n - k - 1) * sizeof(int));
+                    memmove(F->l + k + 2, F->l + k + 1, (size_t)(F->n - k - 1) * sizeof(int));
+                    F->v[k + 1] = memo[j].v; F->l[k + 1] = F->l[k];
+                    F->n++;
+                    break;
+                }
+        }
+    }
+    free(memo);
+    return 1;
+}
+
+static double scene_turn(const double *a, const double *b, const double *c)
+{
+    return (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
+}
+
+/* Merges up to `count` random pairs of adjacent faces whose union is strictly convex, then drops
+ * vertices left between two edges of one line. */
+static void scene_merge_faces(scene *s, int count)
+{
+    int it;
+    for (it = 0; it < count * 20 && count > 0; ++it) {
+        int f = (int)(scene_uniform() * s->nf), k, g, j, n, m;
+        scene_face *F = &s->f[f], *G = NULL, U;
+        int u, v, found = 0;
+        if (F->n == 0) continue;
+        k = (int)(scene_uniform() * F->n);
+        u = F->v[k]; v = F->v[(k + 1) % F->n];
+        if (s->boundary[F->l[k]]) continue;
+        for (g = 0; g < s->nf && !found; ++g) {
+            if (g == f || s->f[g].n == 0) continue;
+            for (j = 0; j < s->f[g].n; ++j)
+                if (s->f[g].v[j] == v && s->f[g].v[(j + 1) % s->f[g].n] == u) { found = 1; G = &s->f[g]; break; }
+        }
+        if (!found) continue;
+        --g;
+        n = F->n; m = G->n;
+        if (n + m - 2 > SCENE_MAXF) continue;
+        U.n = 0;
+        for (k = (k + 1) % n, j = 0; j < n - 1; ++j, k = (k + 1) % n) { U.v[U.n] = F->v[k]; U.l[U.n++] = F->l[k]; }
+        /* now at u's successor in G: find u in G */
+        for (j = 0; j < m; ++j) if (G->v[j] == u) break;
+        for (k = 0; k < m - 1; ++k) { int t = (j + k) % m; U.v[U.n] = G->v[t]; U.l[U.n++] = G->l[t]; }
+        /* U: v .. u (F without u->v), then u .. v (G without v->u); fix: the first entry of U is
+         * F's edge from v, the entry from u is G's edge from u */
+        {
+            int ok = 1, a;
+            for (a = 0; a < U.n; ++a) {
+                const double *p0 = s->P[U.v[(a + U.n - 1) % U.n]], *p1 = s->P[U.v[a]], *p2 = s->P[U.v[(a + 1) % U.n]];
+                if (scene_turn(p0, p1, p2) < -1e-12) ok = 0;
+                if (U.v[a] == U.v[(a + 1) % U.n]) ok = 0;
+            }
+            if (!ok) continue;
+        }
+        s->f[f] = U;
+        s->f[g].n = 0;
+        --count;
+    }
+    /* compact faces, then drop vertices left with edges of a single line */
+    {
+        int a, b = 0, *l0 = (int *)malloc((size_t)s->nv * sizeof(int)), *l1 = (int *)malloc((size_t)s->nv * sizeof(int));
+        for (a = 0; a < s->nf; ++a) if (s->f[a].n) s->f[b++] = s->f[a];
+        s->nf = b;
+        for (a = 0; a < s->nv; ++a) l0[a] = l1[a] = -1;
+        for (a = 0; a < s->nf; ++a)
+            for (b = 0; b < s->f[a].n; ++b) {
+                int ends[2], e, l = s->f[a].l[b];
+                ends[0] = s->f[a].v[b]; ends[1] = s->f[a].v[(b + 1) % s->f[a].n];
+                for (e = 0; e < 2; ++e) {
+                    int v = ends[e];
+                    if (l0[v] < 0) l0[v] = l;
+                    else if (l0[v] != l && l1[v] < 0) l1[v] = l;
+                }
+            }
+        for (a = 0; a < s->nf; ++a)
+            for (b = 0; b < s->f[a].n; ++b)
+                if (l1[s->f[a].v[b]] < 0) {
+                    scene_face *F = &s->f[a];
+                    memmove(F->v + b, F->v + b + 1, (size_t)(F->n - b - 1) * sizeof(int));
+                    memmove(F->l + b, F->l + b + 1, (size_t)(F->n - b - 1) * sizeof(int));
+                    F->n--;
+                    --b;
+                }
+        free(l0); free(l1);
+    }
+}
+
+static void scene_free(scene *s)
+{
+    free(s->L); free(s->boundary); free(s->P); free(s->f);
+    memset(s, 0, sizeof(*s));
+}
+
+static int scene_cmp_u64(const void *a, const void *b)
+{
+    unsigned long long x = *(const unsigned long long *)a, y = *(const unsigned long long *)b;
+    return (x > y) - (x < y);
+}
+
+/* Builds a partition of the box [x0, x1] x [y0, y1] (world) cut by the full lines through the
+ * given world segments (one segment per line), then `merges` random convex face merges.
+ * Returns 0 and a valid partition, or -1. Lines that pass through an existing vertex are dropped. */
+static void scene_partition_free_malloc(psimp_partition *p);
+static int scene_build(const psimp_segment2 *segs, int nseg, const double box[4], int merges,
+                       unsigned long long seed, psimp_partition *result)
+{
+    psimp_partition tmpp, *out = &tmpp;
+    scene s;
+    psimp_frame fr;
+    int i, k, f, nh = 0, nlive;
+    int *map_line, *map_vert;
+    unsigned long long *keys;
+    memset(&s, 0, sizeof(s));
+    memset(out, 0, sizeof(*out));
+    scene_rng = seed ? seed : 1;
+    fr.cx = 0.5 * (box[0] + box[2]); fr.cy = 0.5 * (box[1] + box[3]);
+    fr.scale = 0.5 * sqrt((box[2] - box[0]) * (box[2] - box[0]) + (box[3] - box[1]) * (box[3] - box[1]));
+    s.L = (double (*)[3])malloc((size_t)(nseg + 4) * sizeof(*s.L));
+    s.boundary = (int *)calloc((size_t)(nseg + 4), sizeof(int));
+    /* box lines: bottom (y = y0), right, top, left, oriented so the box is on their positive side */
+    {
+        double hx = 0.5 * (box[2] - box[0]) / fr.scale, hy = 0.5 * (box[3] - box[1]) / fr.scale;
+        double B[4][3] = {{0, 1, 0}, {-1, 0, 0}, {0, -1, 0}, {1, 0, 0}};
+        B[0][2] = hy; B[1][2] = hx; B[2][2] = hy; B[3][2] = hx;
+        for (i = 0; i < 4; ++i) { memcpy(s.L[i], B[i], sizeof(B[i])); s.boundary[i] = 1; }
+        s.nl = 4;
+        for (i = 0; i < 4; ++i) scene_add_vertex(&s, (i + 3) % 4, i); /* corner before edge i */
+        scene_new_face(&s);
+        s.f[0].n = 4;
+        for (i = 0; i < 4; ++i) { s.f[0].v[i] = i; s.f[0].l[i] = i; }
+    }
+    map_line = (int *)malloc((size_t)(nseg + 4) * sizeof(int));
+    for (i = 0; i < 4; ++i) map_line[i] = -1;
+    for (i = 0; i < nseg; ++i) {
+        psimp_vec2 a, b;
+        psimp_line2 l;
+        a.x = (segs[i].x0 - fr.cx) / fr.scale; a.y = (segs[i].y0 - fr.cy) / fr.scale;
+        b.x = (segs[i].x1 - fr.cx) / fr.scale; b.y = (segs[i].y1 - fr.cy) / fr.scale;
+        l = psimp_line2_join(a, b);
+        s.L[s.nl][0] = l.a; s.L[s.nl][1] = l.b; s.L[s.nl][2] = l.c;
+        if (fabs(l.c) >= 0.999 * (fabs(l.a) * 0.5 * (box[2] - box[0]) + fabs(l.b) * 0.5 * (box[3] - box[1])) / fr.scale)
+            continue; /* misses the box */
+        if (!scene_cut(&s, s.nl)) continue;
+        map_line[s.nl] = i;
+        s.nl++;
+    }
+    scene_merge_faces(&s, merges);
+    /* compact vertices that are still used */
+    map_vert = (int *)malloc((size_t)s.nv * sizeof(int));
+    for (i = 0; i < s.nv; ++i) map_vert[i] = -1;
+    for (f = 0; f < s.nf; ++f) for (k = 0; k < s.f[f].n; ++k) map_vert[s.f[f].v[k]] = 0;
+    for (i = 0, nlive = 0; i < s.nv; ++i) if (map_vert[i] == 0) map_vert[i] = nlive++;
+    for (f = 0; f < s.nf; ++f) nh += s.f[f].n;
+    out->frame = fr;
+    memcpy(out->box, box, 4 * sizeof(double));
+    out->line_count = (size_t)s.nl;
+    out->vertex_count = (size_t)nlive;
+    out->face_count = (size_t)s.nf;
+    out->halfedge_count = (size_t)nh;
+    out->lines = (psimp_partition_line *)calloc((size_t)s.nl, sizeof(psimp_partition_line));
+    out->vertices = (psimp_partition_vertex *)calloc((size_t)nlive, sizeof(psimp_partition_vertex));
+    out->faces = (psimp_partition_face *)calloc((size_t)s.nf, sizeof(psimp_partition_face));
+    out->halfedges = (psimp_partition_halfedge *)calloc((size_t)nh, sizeof(psimp_partition_halfedge));
+    out->segment_count = (size_t)nseg;
+    out->segments = (psimp_segment2 *)malloc((size_t)(nseg ? nseg : 1) * sizeof(psimp_segment2));
+    memcpy(out->segments, segs, (size_t)nseg * sizeof(psimp_segment2));
+    out->line_segment_count = (size_t)(s.nl - 4);
+    out->line_segments = (psimp_index *)malloc((size_t)(s.nl - 4 + 1) * sizeof(psimp_index));
+    for (i = 0; i < s.nl; ++i) {
+        psimp_partition_line *pl = &out->lines[i];
+        pl->line.a = s.L[i][0]; pl->line.b = s.L[i][1]; pl->line.c = s.L[i][2];
+        pl->is_boundary = s.boundary[i];
+        if (i >= 4) {
+            const psimp_segment2 *g = &segs[map_line[i]];
+            double x0 = (g->x0 - fr.cx) / fr.scale, y0 = (g->y0 - fr.cy) / fr.scale;
+            double x1 = (g->x1 - fr.cx) / fr.scale, y1 = (g->y1 - fr.cy) / fr.scale;
+            pl->fidelity[0] = 0.5 * (x0 * x0 + x1 * x1);
+            pl->fidelity[1] = 0.5 * (x0 * y0 + x1 * y1);
+            pl->fidelity[2] = 0.5 * (x0 + x1);
+            pl->fidelity[3] = 0.5 * (y0 * y0 + y1 * y1);
+            pl->fidelity[4] = 0.5 * (y0 + y1);
+            pl->fidelity[5] = 1.0;
+            pl->segment_first = (psimp_index)(i - 4);
+            pl->segment_count = 1;
+            out->line_segments[i - 4] = (psimp_index)map_line[i];
+        }
+    }
+    for (i = 0; i < s.nv; ++i)
+        if (map_vert[i] >= 0) { out->vertices[map_vert[i]].x = s.P[i][0]; out->vertices[map_vert[i]].y = s.P[i][1]; }
+    keys = (unsigned long long *)malloc((size_t)(nh ? nh : 1) * 2 * sizeof(unsigned long long));
+    for (f = 0, nh = 0; f < s.nf; ++f) {
+        out->faces[f].first = (psimp_index)nh;
+        out->faces[f].count = (psimp_index)s.f[f].n;
+        for (k = 0; k < s.f[f].n; ++k) {
+            psimp_partition_halfedge *e = &out->halfedges[nh];
+            int lp = s.f[f].l[(k + s.f[f].n - 1) % s.f[f].n], o = map_vert[s.f[f].v[k]];
+            int d = map_vert[s.f[f].v[(k + 1) % s.f[f].n]];
+            e->origin = (psimp_index)o; e->line = (psimp_index)s.f[f].l[k]; e->face = (psimp_index)f;
+            e->twin = PSIMP_NONE;
+            if (lp != s.f[f].l[k]) { out->vertices[o].line0 = (psimp_index)lp; out->vertices[o].line1 = (psimp_index)s.f[f].l[k]; }
+            keys[2 * nh] = ((unsigned long long)o << 32) | (unsigned long long)d;
+            keys[2 * nh + 1] = (unsigned long long)nh;
+            ++nh;
+        }
+    }
+    qsort(keys, (size_t)nh, 2 * sizeof(unsigned long long), scene_cmp_u64);
+    for (i = 0; i < nh; ++i) {
+        unsigned long long rev = (keys[2 * i] << 32) | (keys[2 * i] >> 32);
+        int lo = 0, hi = nh;
+        while (lo < hi) { int mid = (lo + hi) / 2; if (keys[2 * mid] < rev) lo = mid + 1; else hi = mid; }
+        if (lo < nh && keys[2 * lo] == rev) out->halfedges[keys[2 * i + 1]].twin = (psimp_index)keys[2 * lo + 1];
+    }
+    /* vertex coordinates from their defining pair (exact meet) */
+    for (i = 0; i < nlive; ++i) {
+        double q[2];
+        scene_meet(s.L[out->vertices[i].line0], s.L[out->vertices[i].line1], q);
+        out->vertices[i].x = q[0]; out->vertices[i].y = q[1];
+    }
+    free(keys); free(map_vert); free(map_line);
+    scene_free(&s);
+    {
+        psimp_result r = psimp_partition_copy(out, result);
+        scene_partition_free_malloc(out);
+        return r == PSIMP_OK ? 0 : -1;
+    }
+}
+
+/* Frees the malloc-built temporary of scene_build (the result is a library copy: psimp_partition_free). */
+static void scene_partition_free_malloc(psimp_partition *p)
+{
+    free(p->lines); free(p->vertices); free(p->halfedges); free(p->faces); free(p->segments); free(p->line_segments);
+    memset(p, 0, sizeof(*p));
+}
+
+/* ---- building-like segment sets (world metres) --------------------------- */
+
+typedef struct scene_segs { int n, cap; psimp_segment2 *s; } scene_segs;
+static void scene_segs_add(scene_segs *g, double x0, double y0, double x1, double y1)
+{
+    if (g->n == g->cap) { g->cap = g->cap ? 2 * g->cap : 64; g->s = (psimp_segment2 *)realloc(g->s, (size_t)g->cap * sizeof(psimp_segment2)); }
+    g->s[g->n].x0 = x0; g->s[g->n].y0 = y0; g->s[g->n].x1 = x1; g->s[g->n].y1 = y1;
+    g->n++;
+}
+
+/* Adds segment p->q rotated by `rot` radians about (ox, oy), split in `pieces` collinear pieces,
+ * each jittered by up to jit_deg degrees and jit_m metres. */
+static void scene_segs_wall(scene_segs *g, double ox, double oy, double rot, double px, double py, double qx,
+                            double qy, int pieces, double jit_deg, double jit_m)
+{
+    int i;
+    double c = cos(rot), s = sin(rot);
+    for (i = 0; i < pieces; ++i) {
+        double t0 = (double)i / pieces + 0.05 / pieces, t1 = (double)(i + 1) / pieces - 0.05 / pieces;
+        double ax = px + (qx - px) * t0, ay = py + (qy - py) * t0, bx = px + (qx - px) * t1, by = py + (qy - py) * t1;
+        double mx = 0.5 * (ax + bx), my = 0.5 * (ay + by), ang = scene_range(-jit_deg, jit_deg) * 3.14159265358979323846 / 180.0;
+        double dx = 0.5 * (bx - ax), dy = 0.5 * (by - ay), len = sqrt(dx * dx + dy * dy), nx = -dy / len, ny = dx / len;
+        double off = scene_range(-jit_m, jit_m), ca = cos(ang), sa = sin(ang);
+        double ex = ca * dx - sa * dy, ey = sa * dx + ca * dy;
+        mx += off * nx; my += off * ny;
+        ax = mx - ex; ay = my - ey; bx = mx + ex; by = my + ey;
+        scene_segs_add(g, ox + c * ax - s * ay, oy + s * ax + c * ay, ox + c * bx - s * by, oy + s * bx + c * by);
+    }
+}
+
+/* A polygon footprint (closed, n corners, local metres) with walls in `pieces` pieces. */
+static void scene_segs_polygon(scene_segs *g, double ox, double oy, double rot, const double *xy, int n, int pieces,
+                               double jit_deg, double jit_m)
+{
+    int i;
+    for (i = 0; i < n; ++i)
+        scene_segs_wall(g, ox, oy, rot, xy[2 * i], xy[2 * i + 1], xy[2 * ((i + 1) % n)], xy[2 * ((i + 1) % n) + 1],
+                        pieces, jit_deg, jit_m);
+}
+
+/* The L- and U-shaped rectilinear test scene with inner roof lines, rotated by 20 degrees. */
+static void scene_segs_lu(scene_segs *g, double jit_deg, double jit_m)
+{
+    static const double Lsh[] = {0, 0, 14, 0, 14, 6, 6, 6, 6, 16, 0, 16};
+    static const double Ush[] = {20, 0, 38, 0, 38, 16, 32, 16, 32, 6, 26, 6, 26, 16, 20, 16};
+    double rot = 20.0 * 3.14159265358979323846 / 180.0;
+    scene_segs_polygon(g, 0, 0, rot, Lsh, 6, 2, jit_deg, jit_m);
+    scene_segs_polygon(g, 0, 0, rot, Ush, 8, 2, jit_deg, jit_m);
+    /* roof ridges and hips inside the footprints */
+    scene_segs_wall(g, 0, 0, rot, 3, 1, 3, 15, 1, jit_deg, jit_m);
+    scene_segs_wall(g, 0, 0, rot, 1, 3, 13, 3, 1, jit_deg, jit_m);
+    scene_segs_wall(g, 0, 0, rot, 21, 3, 37, 3, 2, jit_deg, jit_m);
+    scene_segs_wall(g, 0, 0, rot, 23, 1, 23, 15, 1, jit_deg, jit_m);
+    scene_segs_wall(g, 0, 0, rot, 35, 1, 35, 15, 1, jit_deg, jit_m);
+}
+
+/* A footprint with 60 and 120 degree corners (a hexagon and a parallelogram). */
+static void scene_segs_hex(scene_segs *g, double jit_deg, double jit_m)
+{
+    double xy[12], par[8];
+    int i;
+    for (i = 0; i < 6; ++i) {
+        xy[2 * i] = 10 * cos(i * 3.14159265358979323846 / 3.0);
+        xy[2 * i + 1] = 10 * sin(i * 3.14159265358979323846 / 3.0);
+    }
+    par[0] = 14; par[1] = -8; par[2] = 28; par[3] = -8;
+    par[4] = 28 + 6; par[5] = -8 + 6 * sqrt(3.0); par[6] = 14 + 6; par[7] = -8 + 6 * sqrt(3.0);
+    scene_segs_polygon(g, 0, 0, 0.1, xy, 6, 1, jit_deg, jit_m);
+    scene_segs_polygon(g, 0, 0, 0.1, par, 4, 1, jit_deg, jit_m);
+}
+
+/* Bounding box of segments with a margin. */
+static void scene_segs_box(const scene_segs *g, double margin, double box[4])
+{
+    int i;
+    box[0] = box[1] = 1e300; box[2] = box[3] = -1e300;
+    for (i = 0; i < g->n; ++i) {
+        double xs[2], ys[2];
+        int k;
+        xs[0] = g->s[i].x0; xs[1] = g->s[i].x1; ys[0] = g->s[i].y0; ys[1] = g->s[i].y1;
+        for (k = 0; k < 2; ++k) {
+            if (xs[k] < box[0]) box[0] = xs[k];
+            if (xs[k] > box[2]) box[2] = xs[k];
+            if (ys[k] < box[1]) box[1] = ys[k];
+            if (ys[k] > box[3]) box[3] = ys[k];
+        }
+    }
+    box[0] -= margin; box[1] -= margin; box[2] += margin; box[3] += margin;
+}
+#endif

@@ -1,0 +1,511 @@
+/* tests/test_kinetic.c - the kinetic partition (paper 5): known answers, degenerate families,
+ * random sets checked by psimp_partition_check, grid against all-pairs reference, determinism,
+ * NaN rejection, cancellation, fault injection. */
+#include "test.h"
+#define POLYSIMP_IMPLEMENTATION
+#include "polysimp.h"
+
+static psimp_segment2 seg(double x0, double y0, double x1, double y1)
+{
+    psimp_segment2 s;
+    s.x0 = x0; s.y0 = y0; s.x1 = x1; s.y1 = y1;
+    return s;
+}
+
+static long test_sets; /* random sets built and checked */
+
+/* Builds (grid_max 0: the public function) and validates; returns the face count or -1. */
+static long build_check_g(const psimp_segment2 *s, size_t n, const psimp_kinetic_options *o, psimp_partition *keep,
+                          const char *what, size_t grid_max)
+{
+    psimp_partition p;
+    psimp_diag d;
+    psimp_result r;
+    long faces;
+    memset(&d, 0, sizeof(d));
+    r = grid_max ? psimp__kin_partition(s, n, o, &p, &d, grid_max) : psimp_kinetic_partition(s, n, o, &p, &d);
+    CHECKM(r == PSIMP_OK, "%s: kinetic returned %d (%s)", what, (int)r, psimp_result_string(r));
+    if (r != PSIMP_OK) return -1;
+    r = psimp_partition_check(&p, 0.0, &d);
+    CHECKM(r == PSIMP_OK, "%s (n=%lu): check failed: %s", what, (unsigned long)n, d.message);
+    faces = r == PSIMP_OK ? (long)p.face_count : -1;
+    test_sets++;
+    if (keep && faces >= 0) *keep = p;
+    else psimp_partition_free(&p);
+    return faces;
+}
+static long build_check(const psimp_segment2 *s, size_t n, const psimp_kinetic_options *o, psimp_partition *keep,
+                        const char *what)
+{
+    return build_check_g(s, n, o, keep, what, 0);
+}
+
+static int same_partition(const psimp_partition *a, const psimp_partition *b)
+{
+    if (a->line_count != b->line_count || a->vertex_count != b->vertex_count || a->halfedge_count != b->halfedge_count ||
+        a->face_count != b->face_count || a->segment_count != b->segment_count ||
+        a->line_segment_count != b->line_segment_count)
+        return 0;
+    if (memcmp(&a->frame, &b->frame, sizeof(a->frame)) || memcmp(a->box, b->box, sizeof(a->box))) return 0;
+    if (a->line_count && memcmp(a->lines, b->lines, a->line_count * sizeof(*a->lines))) return 0;
+    if (a->vertex_count && memcmp(a->vertices, b->vertices, a->vertex_count * sizeof(*a->vertices))) return 0;
+    if (a->halfedge_count && memcmp(a->halfedges, b->halfedges, a->halfedge_count * sizeof(*a->halfedges))) return 0;
+    if (a->face_count && memcmp(a->faces, b->faces, a->face_count * sizeof(*a->faces))) return 0;
+    if (a->segment_count && memcmp(a->segments, b->segments, a->segment_count * sizeof(*a->segments))) return 0;
+    if (a->line_segment_count && memcmp(a->line_segments, b->line_segments, a->line_segment_count * sizeof(psimp_index)))
+        return 0;
+    return 1;
+}
+
+/* Index of the vertex at world (x, y) within tol, or -1. */
+static long find_vertex(const psimp_partition *p, double x, double y, double tol)
+{
+    size_t i;
+    for (i = 0; i < p->vertex_count; ++i) {
+        psimp_vec2 v = psimp_partition_vertex_world(p, (psimp_index)i);
+        if (fabs(v.x - x) <= tol && fabs(v.y - y) <= tol) return (long)i;
+    }
+    return -1;
+}
+/* Number of half-edges leaving vertex v. */
+static long degree(const psimp_partition *p, long v)
+{
+    size_t i;
+    long d = 0;
+    for (i = 0; i < p->halfedge_count; ++i) d += p->halfedges[i].origin == (psimp_index)v;
+    return d;
+}
+/* Smallest world y over the vertices of half-edges on line l. */
+static double line_min_y(const psimp_partition *p, psimp_index l)
+{
+    size_t i;
+    double m = 1e300;
+    for (i = 0; i < p->halfedge_count; ++i)
+        if (p->halfedges[i].line == l) {
+            psimp_vec2 v = psimp_partition_vertex_world(p, p->halfedges[i].origin);
+            if (v.y < m) m = v.y;
+        }
+    return m;
+}
+
+/* ---- known answers ------------------------------------------------------------------------ */
+
+static void test_two_crossing(void)
+{
+    psimp_segment2 s[2];
+    psimp_partition p;
+    s[0] = seg(0, 0, 10, 8);
+    s[1] = seg(0, 9, 10, 1);
+    CHECK(build_check(s, 2, NULL, &p, "two crossing") == 4);
+    CHECK(p.line_count == 6 && p.vertex_count == 9);
+    CHECK(p.lines[0].is_boundary && p.lines[3].is_boundary && !p.lines[4].is_boundary);
+    CHECK(p.lines[4].segment_count == 1 && p.line_segments[p.lines[4].segment_first] == 0);
+    CHECK(p.lines[0].segment_count == 0 && p.lines[0].fidelity[5] == 0.0);
+    CHECK(fabs(p.lines[4].fidelity[5] - 1.0) < 1e-15);
+    CHECK(find_vertex(&p, 5.625, 4.5, 1e-9) >= 0);
+    CHECK(p.segment_count == 2 && p.segments[1].x0 == 0 && p.segments[1].y0 == 9);
+    /* line 4 oriented along segment 0: direction (b, -a) points to +x +y */
+    CHECK(p.lines[4].line.b > 0 && -p.lines[4].line.a > 0);
+    psimp_partition_free(&p);
+}
+
+static void test_empty_and_one(void)
+{
+    psimp_segment2 s[1];
+    psimp_partition p;
+    CHECK(build_check(NULL, 0, NULL, &p, "empty") == 1);
+    CHECK(p.vertex_count == 4 && p.line_count == 4);
+    psimp_partition_free(&p);
+    s[0] = seg(1, 2, 5, 3);
+    CHECK(build_check(s, 1, NULL, NULL, "one") == 2);
+}
+
+static void test_short_stopped_by_long(void)
+{
+    psimp_segment2 s[2];
+    psimp_partition p;
+    s[0] = seg(0, 0, 10, 0);
+    s[1] = seg(5, 1, 5, 2);
+    CHECK(build_check(s, 2, NULL, &p, "short stopped") == 3);
+    /* the short one reaches the long line and stops there: its lowest vertex is at y = 0 */
+    CHECK(fabs(line_min_y(&p, 5) - 0.0) < 1e-9);
+    CHECK(degree(&p, find_vertex(&p, 5, 0, 1e-9)) == 3); /* T-junction */
+    psimp_partition_free(&p);
+}
+
+static void test_crossings_k1(void)
+{
+    psimp_segment2 s[3];
+    psimp_kinetic_options o = psimp_kinetic_options_default();
+    psimp_partition p;
+    s[0] = seg(0, 0, 10, 0);
+    s[1] = seg(0, -2, 10, -2);
+    s[2] = seg(5, 1, 5, 2);
+    CHECK(build_check(s, 3, &o, &p, "K=0") == 4);
+    CHECK(fabs(line_min_y(&p, 6) - 0.0) < 1e-9);
+    psimp_partition_free(&p);
+    o.crossings = 1;
+    CHECK(build_check(s, 3, &o, &p, "K=1") == 5);
+    CHECK(fabs(line_min_y(&p, 6) + 2.0) < 1e-9); /* crossed y = 0, stopped at y = -2 */
+    psimp_partition_free(&p);
+}
+
+static void test_collinear_pieces(void)
+{
+    psimp_segment2 s[4];
+    psimp_partition p;
+    psimp_diag d;
+    /* two disjoint pieces of one line and a vertical between them */
+    s[0] = seg(0, 0, 2, 0);
+    s[1] = seg(5, 0, 8, 0);
+    s[2] = seg(3, -5, 3, 5);
+    CHECK(build_check(s, 3, NULL, &p, "pieces + vertical") == 4);
+    CHECK(p.line_count == 6);
+    CHECK(p.lines[4].segment_count == 2);
+    CHECK(p.line_segments[p.lines[4].segment_first] == 0 && p.line_segments[p.lines[4].segment_first + 1] == 1);
+    psimp_partition_free(&p);
+    /* the two pieces alone join: one covered line, no vertex between them */
+    CHECK(build_check(s, 2, NULL, &p, "pieces join") == 2);
+    CHECK(p.line_count == 5 && p.vertex_count == 6);
+    psimp_partition_free(&p);
+    /* overlapping and duplicated collinear pieces unite */
+    s[0] = seg(0, 0, 4, 0);
+    s[1] = seg(2, 0, 6, 0);
+    s[2] = seg(6, 0, 0, 0);
+    s[3] = seg(1, 1, 1, 1); /* zero length: skipped */
+    memset(&d, 0, sizeof(d));
+    CHECK(psimp_kinetic_partition(s, 4, NULL, &p, &d) == PSIMP_OK);
+    CHECK(psimp_partition_check(&p, 0.0, NULL) == PSIMP_OK);
+    CHECK(p.line_count == 5 && p.face_count == 2 && d.skipped == 1);
+    CHECK(p.lines[4].segment_count == 3 && p.line_segment_count == 3 && p.segment_count == 4);
+    psimp_partition_free(&p);
+    /* three segments, two of them collinear, the third crossing the gap and a piece */
+    s[0] = seg(0, 0, 4, 0);
+    s[1] = seg(6, 0, 10, 0);
+    s[2] = seg(5, -3, 2, 3);
+    CHECK(build_check(s, 3, NULL, NULL, "three, two collinear") > 0);
+}
+
+static void test_star(void)
+{
+    psimp_segment2 s[20];
+    psimp_partition p;
+    int k, n;
+    for (n = 4; n <= 20; ++n) {
+        long v;
+        for (k = 0; k < n; ++k) {
+            double a = 6.283185307179586 * k / n + 0.1;
+            s[k] = seg(3, 4, 3 + 5 * cos(a), 4 + 5 * sin(a)); /* rays from one point */
+        }
+        CHECK(build_check(s, (size_t)n, NULL, &p, "star") > 0);
+        v = find_vertex(&p, 3, 4, 1e-9);
+        /* one vertex; at this L-junction of n rays the first end (index order) passes the centre */
+        CHECKM(v >= 0 && degree(&p, v) >= n && degree(&p, v) <= n + 1, "star of %d: centre degree %ld", n,
+               v >= 0 ? degree(&p, v) : -1);
+        psimp_partition_free(&p);
+    }
+}
+
+static void test_nan_and_arguments(void)
+{
+    psimp_segment2 s[20];
+    psimp_partition p;
+    psimp_diag d;
+    psimp_kinetic_options o = psimp_kinetic_options_default();
+    double sp[2] = {1.0, 0.0};
+    int i;
+    for (i = 0; i < 20; ++i) s[i] = seg(i, 0, i, 1);
+    s[17].y1 = NAN;
+    memset(&d, 0, sizeof(d));
+    CHECK(psimp_kinetic_partition(s, 20, NULL, &p, &d) == PSIMP_ERR_NONFINITE);
+    CHECK(strcmp(d.message, "segment 17 has a NaN or infinite coordinate") == 0);
+    CHECK(d.byte_offset == 17 && d.line == 18);
+    CHECK(p.lines == NULL && p.face_count == 0);
+    s[17].y1 = 1.0; s[3].x0 = INFINITY;
+    CHECK(psimp_kinetic_partition(s, 20, NULL, &p, &d) == PSIMP_ERR_NONFINITE && d.byte_offset == 3);
+    CHECK(psimp_kinetic_partition(NULL, 3, NULL, &p, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_kinetic_partition(s, 2, NULL, NULL, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    o.crossings = -1;
+    CHECK(psimp_kinetic_partition(s + 10, 2, &o, &p, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    o.crossings = 0; o.speeds = sp;
+    CHECK(psimp_kinetic_partition(s + 10, 2, &o, &p, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    o.speeds = NULL; o.box_margin = -1.0;
+    CHECK(psimp_kinetic_partition(s + 10, 2, &o, &p, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    psimp_partition_free(&p);
+}
+
+static int cancel_now(void *user, const char *stage, double f)
+{
+    (void)f;
+    ++*(int *)user;
+    return strcmp(stage, "kinetic") == 0;
+}
+static void test_cancel(void)
+{
+    psimp_segment2 s[3];
+    psimp_partition p;
+    psimp_kinetic_options o = psimp_kinetic_options_default();
+    int calls = 0;
+    s[0] = seg(0, 0, 1, 1); s[1] = seg(0, 1, 1, 0); s[2] = seg(0.5, 0, 0.5, 1);
+    o.progress = cancel_now; o.progress_user = &calls;
+    CHECK(psimp_kinetic_partition(s, 3, &o, &p, NULL) == PSIMP_ERR_CANCELLED);
+    CHECK(calls >= 1 && p.vertices == NULL);
+}
+
+/* ---- random families ------------------------------------------------------------------------ */
+
+enum { FAM_UNIFORM, FAM_GRID, FAM_AXIS, FAM_ZERO_DUP, FAM_PARALLEL, FAM_STAR, FAM_COLLINEAR, FAM_COUNT, FAM_SHORT };
+
+static size_t make_family(int fam, psimp_segment2 *s, size_t n, double ox, double oy, double sc)
+{
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        double x0, y0, x1, y1;
+        switch (fam) {
+        case FAM_GRID: /* small integers: T, L, X junctions, overlaps, duplicates, stars */
+            x0 = (double)(int)test_range(0, 7); y0 = (double)(int)test_range(0, 7);
+            x1 = (double)(int)test_range(0, 7); y1 = (double)(int)test_range(0, 7);
+            break;
+        case FAM_AXIS: /* building-like: axis-aligned, snapped to 0.5 */
+            x0 = 0.5 * (int)test_range(0, 40); y0 = 0.5 * (int)test_range(0, 40);
+            if (test_uniform() < 0.5) { x1 = x0 + 0.5 * (int)test_range(1, 20); y1 = y0; }
+            else { x1 = x0; y1 = y0 + 0.5 * (int)test_range(1, 20); }
+            break;
+        case FAM_ZERO_DUP:
+            if (i > 0 && test_uniform() < 0.3) { s[i] = s[(size_t)test_range(0, (double)i)]; continue; }
+            x0 = test_range(0, 10); y0 = test_range(0, 10);
+            if (test_uniform() < 0.3) { x1 = x0; y1 = y0; }
+            else { x1 = test_range(0, 10); y1 = test_range(0, 10); }
+            break;
+        case FAM_PARALLEL:
+            x0 = test_range(0, 10); y0 = test_range(0, 10);
+            x1 = x0 + 3.0 * test_range(0.1, 2); y1 = y0 + 1.0 * (x1 - x0) / 3.0 * 0.0 + (x1 - x0) * 0.5;
+            break;
+        case FAM_STAR: { /* exactly concurrent: through one of two centres (dyadic offsets), and rays */
+            double dx = (int)test_range(-64, 65) / 16.0, dy = (int)test_range(-64, 65) / 16.0, f = (int)test_range(1, 4) / 2.0;
+            double cx = test_uniform() < 0.5 ? 2.0 : 5.5;
+            if (dx == 0 && dy == 0) dx = 1;
+            x0 = cx + dx; y0 = 3.0 + dy;
+            if (test_uniform() < 0.5) { x1 = cx; y1 = 3.0; }
+            else { x1 = cx - f * dx; y1 = 3.0 - f * dy; }
+            break;
+        }
+        case FAM_COLLINEAR: /* pieces on a few lines, some touching, some overlapping */
+            if (test_uniform() < 0.5) { y0 = y1 = (double)(int)test_range(0, 3); x0 = (int)test_range(0, 10); x1 = x0 + (int)test_range(1, 4); }
+            else { x0 = x1 = (double)(int)test_range(0, 3) * 1.5 + 0.25; y0 = (int)test_range(-2, 6); y1 = y0 + (int)test_range(1, 4); }
+            break;
+        case FAM_SHORT: { /* random directions, lengths 0.05 to 1 in a 10 x 10 square */
+            double a = test_range(0, 6.283185307179586), l = test_range(0.05, 1.0);
+            x0 = test_range(0, 10); y0 = test_range(0, 10); x1 = x0 + l * cos(a); y1 = y0 + l * sin(a);
+            break;
+        }
+        default:
+            x0 = test_range(0, 10); y0 = test_range(0, 10); x1 = test_range(0, 10); y1 = test_range(0, 10);
+            break;
+        }
+        s[i] = seg(ox + sc * x0, oy + sc * y0, ox + sc * x1, oy + sc * y1);
+    }
+    return n;
+}
+
+static void random_options(psimp_kinetic_options *o, double *speeds, size_t n)
+{
+    size_t i;
+    static const int ks[6] = {0, 0, 1, 2, 3, 10};
+    *o = psimp_kinetic_options_default();
+    o->crossings = ks[(int)test_range(0, 6)];
+    if (test_uniform() < 0.2) o->crossing_time_threshold = test_range(0.0, 2.0);
+    if (test_uniform() < 0.2) {
+        for (i = 0; i < n; ++i) speeds[i] = test_range(0.2, 3.0);
+        o->speeds = speeds;
+    }
+    if (test_uniform() < 0.1) o->box_margin = 1e-13; /* segments on the box boundary */
+}
+
+static void test_random_small(void)
+{
+    psimp_segment2 s[40];
+    double speeds[40];
+    psimp_kinetic_options o;
+    int it;
+    test_seed(1234);
+    for (it = 0; it < 9800; ++it) {
+        int fam = it % FAM_COUNT;
+        size_t n = 1 + (size_t)test_range(0, it % 5 == 0 ? 40 : 12);
+        double ox = 0, oy = 0;
+        char what[64];
+        psimp_partition a, b;
+        long fa, fb;
+        if (it % 7 == 3) { ox = 548875.0; oy = 4176972.0; }
+        make_family(fam, s, n, ox, oy, 1.0);
+        random_options(&o, speeds, n);
+        sprintf(what, "random it=%d fam=%d K=%d", it, fam, o.crossings);
+        fa = build_check(s, n, &o, &a, what);
+        if (fa < 0) continue;
+        if (it % 4 == 0) { /* the grid must give exactly the all-pairs answer */
+            fb = build_check_g(s, n, &o, &b, what, 1);
+            CHECKM(fb == fa && same_partition(&a, &b), "%s: grid and all-pairs differ (%ld vs %ld faces)", what, fa, fb);
+            if (fb >= 0) psimp_partition_free(&b);
+        }
+        psimp_partition_free(&a);
+    }
+}
+
+static void test_random_large(void)
+{
+    static psimp_segment2 s[3000];
+    static const size_t ns[3] = {30, 300, 3000};
+    static const int ks[3] = {2, 3, 10};
+    psimp_kinetic_options o = psimp_kinetic_options_default();
+    int i, j;
+    test_seed(99);
+    for (i = 0; i < 3; ++i)
+        for (j = 0; j < 3; ++j) {
+            char what[64];
+            psimp_partition a, b;
+            long fa, fb;
+            make_family(i == 0 ? FAM_UNIFORM : (j == 1 ? FAM_AXIS : FAM_SHORT), s, ns[i], 0, 0, 10.0);
+            o.crossings = ks[j];
+            sprintf(what, "large n=%lu K=%d", (unsigned long)ns[i], o.crossings);
+            fa = build_check(s, ns[i], &o, &a, what);
+            CHECK(fa > (long)ns[i] / 10);
+            if (fa >= 0 && ns[i] <= 300) {
+                fb = build_check_g(s, ns[i], &o, &b, what, 1);
+                CHECKM(fb == fa && same_partition(&a, &b), "%s: grid and all-pairs differ", what);
+                if (fb >= 0) psimp_partition_free(&b);
+            }
+            if (fa >= 0) psimp_partition_free(&a);
+        }
+}
+
+/* A small axis-aligned pattern with no touching and no ties gives the same face count under any
+ * rotation, scale and translation. */
+static void test_transform_invariance(void)
+{
+    static const double pat[][4] = {{0, 0, 7, 0}, {0, 0.3, 0, 5.2}, {1.1, 2.2, 6.3, 2.2}, {3.7, -1.4, 3.7, 4.1},
+                                    {5.2, 3.1, 5.2, 6.9}, {-1.9, 4.4, 2.6, 4.4}, {8.1, -2.3, 8.1, 1.7}, {4.4, 5.6, 9.7, 5.6}};
+    psimp_segment2 s[8];
+    long ref = -1, f;
+    int it;
+    size_t i, n = sizeof(pat) / sizeof(pat[0]);
+    test_seed(7);
+    for (it = 0; it < 100; ++it) {
+        double a = it ? test_range(0, 6.283185307179586) : 0.0, c = cos(a), sn = sin(a);
+        double sc = it ? exp(test_range(log(0.1), log(10.0))) : 1.0;
+        double tx = it % 3 == 0 ? 548875.0 : test_range(-100, 100), ty = it % 3 == 0 ? 4176972.0 : test_range(-100, 100);
+        for (i = 0; i < n; ++i)
+            s[i] = seg(tx + sc * (c * pat[i][0] - sn * pat[i][1]), ty + sc * (sn * pat[i][0] + c * pat[i][1]),
+                       tx + sc * (c * pat[i][2] - sn * pat[i][3]), ty + sc * (sn * pat[i][2] + c * pat[i][3]));
+        f = build_check(s, n, NULL, NULL, "transform");
+        if (it == 0) ref = f;
+        CHECKM(f == ref, "iteration %d (angle %.3f scale %.3f): %ld faces, expected %ld", it, a, sc, f, ref);
+    }
+    CHECK(ref > 8);
+}
+
+/* Stars whose segments pass through the centre only in decimal (not exactly in binary): the
+ * snapped lines are nearly concurrent, their pairwise intersections lie within ~1e-12 and are
+ * contracted to one vertex. A few configurations cannot be contracted without a 2-gon; there
+ * tiny faces stay, which doubles cannot show with a positive area (the known limit, < 2%). */
+static void test_near_concurrent(void)
+{
+    psimp_segment2 s[16];
+    int it, invalid = 0, total = 0;
+    size_t i, n;
+    test_seed(77);
+    for (it = 0; it < 1000; ++it) {
+        psimp_partition p;
+        double cx = 0.1 * (int)test_range(0, 100), cy = 0.1 * (int)test_range(0, 100);
+        n = 3 + (size_t)test_range(0, 12);
+        for (i = 0; i < n; ++i) {
+            if (it % 2) {
+                double dx = 0.1 * (int)test_range(-30, 30), dy = 0.1 * (int)test_range(-30, 30);
+                s[i] = seg(cx + dx, cy + dy, cx - dx, cy - dy);
+            } else {
+                double a = test_range(0, 3.14159), r0 = test_range(0.5, 4), r1 = test_range(0.5, 4);
+                s[i] = seg(cx + r0 * cos(a), cy + r0 * sin(a), cx - r1 * cos(a), cy - r1 * sin(a));
+            }
+        }
+        CHECK(psimp_kinetic_partition(s, n, NULL, &p, NULL) == PSIMP_OK);
+        total++;
+        invalid += psimp_partition_check(&p, 0.0, NULL) != PSIMP_OK;
+        psimp_partition_free(&p);
+    }
+    test_sets += total;
+    CHECKM(invalid * 50 < total, "%d of %d near-concurrent stars fail the check", invalid, total);
+}
+
+static void test_box_boundary(void)
+{
+    psimp_segment2 s[4];
+    psimp_kinetic_options o = psimp_kinetic_options_default();
+    psimp_partition p;
+    o.box_margin = 1e-14;
+    s[0] = seg(0, 0, 10, 0);    /* bottom of the box */
+    s[1] = seg(0, 0, 0, 10);    /* left side */
+    s[2] = seg(3, 0, 3, 10);    /* spans the box */
+    s[3] = seg(0, 10, 10, 10);  /* top */
+    CHECK(build_check(s, 4, &o, &p, "box boundary") == 2);
+    CHECK(p.line_count == 5); /* three of them merged into box sides */
+    psimp_partition_free(&p);
+}
+
+static void test_determinism(void)
+{
+    static psimp_segment2 s[500];
+    psimp_partition a, b;
+    psimp_kinetic_options o = psimp_kinetic_options_default();
+    test_seed(4242);
+    make_family(FAM_UNIFORM, s, 250, 548875.0, 4176972.0, 30.0);
+    make_family(FAM_GRID, s + 250, 250, 548875.0, 4176972.0, 40.0);
+    o.crossings = 1;
+    CHECK(build_check(s, 500, &o, &a, "determinism 1") > 0);
+    CHECK(build_check(s, 500, &o, &b, "determinism 2") > 0);
+    CHECK(same_partition(&a, &b));
+    psimp_partition_free(&a);
+    psimp_partition_free(&b);
+}
+
+static void test_fault_injection(void)
+{
+    int i;
+    psimp_segment2 s[12];
+    psimp_partition p;
+    psimp_result r;
+    test_seed(5);
+    make_family(FAM_GRID, s, 12, 0, 0, 1.0);
+    FAULT_INJECT(r, { r = psimp_kinetic_partition(s, 12, NULL, &p, NULL); psimp_partition_free(&p); });
+    make_family(FAM_COLLINEAR, s, 12, 0, 0, 1.0);
+    FAULT_INJECT(r, { r = psimp_kinetic_partition(s, 12, NULL, &p, NULL); psimp_partition_free(&p); });
+    /* a decimal star through (0.1, 0.1): 24 exact vertices contracted to 15, so the cluster
+     * contraction runs (and its allocations fail) too */
+    for (i = 0; i < 5; ++i) {
+        static const double d[5][2] = {{-2.3, -1.9}, {-1.0, -0.2}, {0.3, 1.5}, {1.6, -2.9}, {2.9, -1.2}};
+        s[i] = seg(0.1 + d[i][0], 0.1 + d[i][1], 0.1 - d[i][0], 0.1 - d[i][1]);
+    }
+    CHECK(build_check(s, 5, NULL, &p, "decimal star") > 0);
+    CHECK(p.vertex_count == 15);
+    psimp_partition_free(&p);
+    FAULT_INJECT(r, { r = psimp_kinetic_partition(s, 5, NULL, &p, NULL); psimp_partition_free(&p); });
+}
+
+int main(void)
+{
+    RUN(test_two_crossing);
+    RUN(test_empty_and_one);
+    RUN(test_short_stopped_by_long);
+    RUN(test_crossings_k1);
+    RUN(test_collinear_pieces);
+    RUN(test_star);
+    RUN(test_nan_and_arguments);
+    RUN(test_cancel);
+    RUN(test_near_concurrent);
+    RUN(test_box_boundary);
+    RUN(test_transform_invariance);
+    RUN(test_determinism);
+    RUN(test_fault_injection);
+    RUN(test_random_small);
+    RUN(test_random_large);
+    printf("%ld partitions built and checked\n", test_sets);
+    return TEST_END();
+}

@@ -1,0 +1,289 @@
+/* tests/test_pipeline.c - psimp_reconstruct on generated scenes with ground truth
+ * (examples/psimp_synth.h): facet counts, RMS distance of the points to the mesh, exact right
+ * angles of the footprints, simplification on versus off, mesh validity, determinism, errors.
+ *
+ * Measures (printed as "metric ..." lines):
+ *   facets: output roof + wall faces of the buildings (footprints and ground cells left out), to
+ *     compare with the ground truth's roof facets + footprint and step edges (one wall each).
+ *   rms: root mean square of the distance from every input point except the generator's
+ *     outliers to the nearest output face (exact point-polygon distance).
+ *   right angles: corners of the building outlines (footprint faces) within 10 degrees of 90
+ *     must be within 1e-4 degrees of it. */
+#include "test.h"
+#define POLYSIMP_IMPLEMENTATION
+#include "polysimp.h"
+#include "psimp_synth.h"
+
+/* ---- distance from a point to a planar polygon of the mesh ---- */
+typedef struct face_geo { double lo[3], hi[3], n[3], d; int axis; } face_geo;
+
+static void face_geometry(const psimp_mesh *m, size_t f, face_geo *g)
+{
+    size_t s = m->face_offsets[f], e = m->face_offsets[f + 1], i, k;
+    double N[3] = {0, 0, 0}, len;
+    const double *o = m->positions + 3 * (size_t)m->face_indices[s];
+    for (k = 0; k < 3; ++k) { g->lo[k] = HUGE_VAL; g->hi[k] = -HUGE_VAL; }
+    for (i = s; i < e; ++i) {
+        const double *p = m->positions + 3 * (size_t)m->face_indices[i];
+        const double *q = m->positions + 3 * (size_t)m->face_indices[i + 1 < e ? i + 1 : s];
+        N[0] += (p[1] - q[1]) * (p[2] - o[2] + q[2] - o[2]);
+        N[1] += (p[2] - q[2]) * (p[0] - o[0] + q[0] - o[0]);
+        N[2] += (p[0] - q[0]) * (p[1] - o[1] + q[1] - o[1]);
+        for (k = 0; k < 3; ++k) { if (p[k] < g->lo[k]) g->lo[k] = p[k]; if (p[k] > g->hi[k]) g->hi[k] = p[k]; }
+    }
+    len = sqrt(N[0] * N[0] + N[1] * N[1] + N[2] * N[2]);
+    for (k = 0; k < 3; ++k) g->n[k] = len > 0 ? N[k] / len : 0;
+    g->d = -(g->n[0] * o[0] + g->n[1] * o[1] + g->n[2] * o[2]);
+    g->axis = fabs(g->n[0]) > fabs(g->n[1]) ? (fabs(g->n[0]) > fabs(g->n[2]) ? 0 : 2) : (fabs(g->n[1]) > fabs(g->n[2]) ? 1 : 2);
+}
+
+static double seg_dist2(const double *p, const double *a, const double *b)
+{
+    double ab[3], ap[3], t, dd = 0, x;
+    int k;
+    for (k = 0; k < 3; ++k) { ab[k] = b[k] - a[k]; ap[k] = p[k] - a[k]; }
+    t = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
+    t = t > 0 ? (ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / t : 0;
+    if (t < 0) t = 0;
+    if (t > 1) t = 1;
+    for (k = 0; k < 3; ++k) { x = ap[k] - t * ab[k]; dd += x * x; }
+    return dd;
+}
+
+static double face_dist2(const psimp_mesh *m, size_t f, const face_geo *g, const double *p)
+{
+    size_t s = m->face_offsets[f], e = m->face_offsets[f + 1], i;
+    double h = g->n[0] * p[0] + g->n[1] * p[1] + g->n[2] * p[2] + g->d, q[3], best = HUGE_VAL;
+    int u = (g->axis + 1) % 3, v = (g->axis + 2) % 3, inside = 0;
+    q[0] = p[0] - h * g->n[0]; q[1] = p[1] - h * g->n[1]; q[2] = p[2] - h * g->n[2];
+    for (i = s; i < e; ++i) { /* crossing number in the projection */
+        const double *a = m->positions + 3 * (size_t)m->face_indices[i];
+        const double *b = m->positions + 3 * (size_t)m->face_indices[i + 1 < e ? i + 1 : s];
+        if ((a[v] > q[v]) != (b[v] > q[v]) && q[u] < a[u] + (q[v] - a[v]) * (b[u] - a[u]) / (b[v] - a[v])) inside = !inside;
+    }
+    if (inside) return h * h;
+    for (i = s; i < e; ++i) {
+        double d = seg_dist2(p, m->positions + 3 * (size_t)m->face_indices[i],
+                             m->positions + 3 * (size_t)m->face_indices[i + 1 < e ? i + 1 : s]);
+        if (d < best) best = d;
+    }
+    return best;
+}
+
+static double box_dist2(const face_geo *g, const double *p)
+{
+    double dd = 0, x;
+    int k;
+    for (k = 0; k < 3; ++k) {
+        x = p[k] < g->lo[k] ? g->lo[k] - p[k] : (p[k] > g->hi[k] ? p[k] - g->hi[k] : 0);
+        dd += x * x;
+    }
+    return dd;
+}
+
+/* RMS distance of the non-outlier points to the mesh. */
+static double mesh_rms(const psimp_mesh *m, const synth_scene *s)
+{
+    face_geo *g = (face_geo *)malloc((m->face_count + 1) * sizeof(face_geo));
+    size_t i, f, n = 0, last = 0;
+    double sum = 0;
+    for (f = 0; f < m->face_count; ++f) face_geometry(m, f, &g[f]);
+    for (i = 0; i < s->point_count; ++i) {
+        const double *p = s->xyz + 3 * i;
+        double best;
+        if (s->truth[i] == SYNTH_OUTLIER) continue;
+        best = m->face_count ? face_dist2(m, last, &g[last], p) : 1e6;
+        for (f = 0; f < m->face_count; ++f) {
+            double d;
+            if (box_dist2(&g[f], p) >= best) continue;
+            d = face_dist2(m, f, &g[f], p);
+            if (d < best) { best = d; last = f; }
+        }
+        sum += best;
+        n++;
+    }
+    free(g);
+    return n ? sqrt(sum / (double)n) : 0;
+}
+
+/* Building roof + wall faces. */
+static size_t building_facets(const psimp_mesh *m)
+{
+    size_t f, n = 0;
+    for (f = 0; f < m->face_count; ++f) {
+        const psimp_mesh_group *g = &m->groups[m->face_group[f]];
+        if (g->building != PSIMP_NONE && (g->kind == PSIMP_SURFACE_ROOF || g->kind == PSIMP_SURFACE_WALL)) n++;
+    }
+    return n;
+}
+
+static size_t truth_facets(const synth_scene *s)
+{
+    size_t e, n = s->facet_count;
+    for (e = 0; e < s->edge_count; ++e)
+        if (s->edges[e].kind == SYNTH_EDGE_FOOTPRINT || s->edges[e].kind == SYNTH_EDGE_STEP) n++;
+    return n;
+}
+
+/* Corners of building footprint faces whose two sides are outline edges (not shared with another
+ * footprint face) and whose angle is within 10 degrees of 90: count and worst deviation. */
+static void right_angles(const psimp_mesh *m, size_t *count, double *worst_deg)
+{
+    size_t f, g, i, j;
+    *count = 0;
+    *worst_deg = 0;
+    for (f = 0; f < m->face_count; ++f) {
+        const psimp_mesh_group *gr = &m->groups[m->face_group[f]];
+        size_t s = m->face_offsets[f], n = m->face_offsets[f + 1] - s;
+        if (gr->kind != PSIMP_SURFACE_GROUND || gr->building == PSIMP_NONE) continue;
+        for (i = 0; i < n; ++i) {
+            psimp_index a = m->face_indices[s + (i + n - 1) % n], b = m->face_indices[s + i], c = m->face_indices[s + (i + 1) % n];
+            const double *A = m->positions + 3 * (size_t)a, *B = m->positions + 3 * (size_t)b, *C = m->positions + 3 * (size_t)c;
+            double u[2], v[2], cosang, dev;
+            int shared = 0;
+            for (g = 0; g < m->face_count && !shared; ++g) { /* is edge a-b or b-c in another footprint face? */
+                size_t s2 = m->face_offsets[g], n2 = m->face_offsets[g + 1] - s2;
+                if (g == f || m->face_group[g] != m->face_group[f]) continue;
+                for (j = 0; j < n2; ++j) {
+                    psimp_index x = m->face_indices[s2 + j], y = m->face_indices[s2 + (j + 1) % n2];
+                    if ((x == b && (y == a || y == c)) || (y == b && (x == a || x == c))) shared = 1;
+                }
+            }
+            if (shared) continue;
+            u[0] = A[0] - B[0]; u[1] = A[1] - B[1]; v[0] = C[0] - B[0]; v[1] = C[1] - B[1];
+            cosang = (u[0] * v[0] + u[1] * v[1]) / (sqrt(u[0] * u[0] + u[1] * u[1]) * sqrt(v[0] * v[0] + v[1] * v[1]));
+            dev = fabs(90.0 - acos(cosang < -1 ? -1 : (cosang > 1 ? 1 : cosang)) * 180.0 / 3.14159265358979323846);
+            if (dev > 10.0) continue;
+            (*count)++;
+            if (dev > *worst_deg) *worst_deg = dev;
+        }
+    }
+}
+
+typedef struct metrics {
+    psimp_result r;
+    size_t facets, truth, points, right_count, buildings_out, buildings_truth;
+    double rms, worst_right;
+    int valid;
+    psimp_mesh_check_report check;
+} metrics;
+
+static void run_scene(unsigned roof_mask, unsigned long long seed, int buildings, int simplify, metrics *mt)
+{
+    synth_options so = synth_options_default();
+    synth_scene s;
+    psimp_pointcloud c;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_reconstruct_report rep;
+    psimp_mesh m;
+    psimp_mesh_check_options co = psimp_mesh_check_options_default();
+    memset(mt, 0, sizeof(*mt));
+    so.seed = seed;
+    so.building_count = buildings;
+    so.roof_mask = roof_mask;
+    CHECK(synth_make(&so, &s) == 0);
+    c = synth_cloud(&s);
+    c.labels = NULL;
+    o.no_simplify = !simplify;
+    mt->r = psimp_reconstruct(&c, &o, &m, &rep);
+    CHECKM(mt->r == PSIMP_OK, "reconstruct: %s at stage %s", psimp_result_string(mt->r),
+           rep.failed_stage ? rep.failed_stage : "?");
+    mt->points = s.point_count;
+    mt->truth = truth_facets(&s);
+    mt->buildings_truth = s.building_count;
+    if (mt->r == PSIMP_OK) {
+        mt->facets = building_facets(&m);
+        mt->rms = mesh_rms(&m, &s);
+        mt->buildings_out = rep.lift.buildings;
+        right_angles(&m, &mt->right_count, &mt->worst_right);
+        co.require_closed = 1;
+        CHECK(psimp_mesh_check(&m, &co, &mt->check) == PSIMP_OK);
+        mt->valid = mt->check.valid;
+    }
+    printf("metric roofs=%x seed=%llu simplify=%d points=%zu facets=%zu truth=%zu rms=%.4f bound=%.4f "
+           "buildings=%zu/%zu right_angles=%zu worst_deg=%.3g valid=%d problems=%zu\n", roof_mask, seed, simplify,
+           mt->points, mt->facets, mt->truth, mt->rms, 2 * so.sigma + 0.05, mt->buildings_out, mt->buildings_truth,
+           mt->right_count, mt->worst_right, mt->valid, mt->check.problem_count);
+    psimp_mesh_free(&m);
+    synth_free(&s);
+}
+
+/* 10 buildings of one roof type (over two scenes of 5). */
+static void quality(unsigned roof)
+{
+    metrics a, b;
+    run_scene(roof, 11, 5, 1, &a);
+    run_scene(roof, 12, 5, 1, &b);
+    CHECKM(a.facets + b.facets <= 1.5 * (double)(a.truth + b.truth), "facets %zu > 1.5 x %zu", a.facets + b.facets,
+           a.truth + b.truth);
+    CHECKM(a.rms <= 2 * 0.05 + 0.05 && b.rms <= 2 * 0.05 + 0.05, "rms %.4f %.4f > 0.15", a.rms, b.rms);
+    CHECKM(a.right_count > 0 && a.worst_right <= 1e-4 && b.worst_right <= 1e-4, "right angles off by %.3g / %.3g deg",
+           a.worst_right, b.worst_right);
+    CHECKM(a.valid && b.valid, "mesh check: %zu, %zu problems (first kinds %d, %d)", a.check.problem_count,
+           b.check.problem_count, a.check.problem_count ? a.check.problems[0].kind : 0,
+           b.check.problem_count ? b.check.problems[0].kind : 0);
+}
+static void test_quality_flat(void) { quality(SYNTH_ROOF_FLAT); }
+static void test_quality_gabled(void) { quality(SYNTH_ROOF_GABLED); }
+static void test_quality_hipped(void) { quality(SYNTH_ROOF_HIPPED); }
+static void test_quality_shed(void) { quality(SYNTH_ROOF_SHED); }
+
+/* Simplification on versus off on a mixed scene: fewer facets, RMS at most 10% higher. */
+static void test_simplify_on_off(void)
+{
+    metrics on, off;
+    run_scene(SYNTH_ROOF_ALL, 21, 8, 1, &on);
+    run_scene(SYNTH_ROOF_ALL, 21, 8, 0, &off);
+    CHECKM(on.facets < off.facets, "facets on %zu, off %zu", on.facets, off.facets);
+    CHECKM(on.rms <= 1.1 * off.rms, "rms on %.4f, off %.4f", on.rms, off.rms);
+    CHECK(off.valid);
+}
+
+static int cancel_in_lift(void *user, const char *stage, double f)
+{
+    (void)user; (void)f;
+    return strcmp(stage, "lift") == 0;
+}
+
+static void test_determinism_and_errors(void)
+{
+    synth_options so = synth_options_default();
+    synth_scene s;
+    psimp_pointcloud c;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_reconstruct_report rep;
+    psimp_mesh a, b;
+    psimp_result r;
+    so.seed = 5;
+    so.building_count = 2;
+    CHECK(synth_make(&so, &s) == 0);
+    c = synth_cloud(&s);
+    c.labels = NULL;
+    CHECK(psimp_reconstruct(&c, NULL, &a, &rep) == PSIMP_OK);
+    CHECK(psimp_reconstruct(&c, NULL, &b, NULL) == PSIMP_OK);
+    CHECK(a.vertex_count == b.vertex_count && a.face_count == b.face_count && a.face_count > 0);
+    if (a.vertex_count == b.vertex_count && a.face_count == b.face_count && a.face_count > 0) {
+        CHECK(memcmp(a.positions, b.positions, a.vertex_count * 3 * sizeof(double)) == 0);
+        CHECK(memcmp(a.face_indices, b.face_indices, a.face_offsets[a.face_count] * sizeof(psimp_index)) == 0);
+    }
+    CHECK(rep.faces == a.face_count && rep.points == s.point_count && rep.failed_stage == NULL);
+    psimp_mesh_free(&a);
+    psimp_mesh_free(&b);
+    o.progress = cancel_in_lift;
+    r = psimp_reconstruct(&c, &o, &a, &rep);
+    CHECK(r == PSIMP_ERR_CANCELLED && a.face_count == 0 && rep.failed_stage && strcmp(rep.failed_stage, "lift") == 0);
+    CHECK(psimp_reconstruct(NULL, NULL, &a, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_reconstruct(&c, NULL, NULL, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
+    synth_free(&s);
+}
+
+int main(void)
+{
+    RUN(test_determinism_and_errors);
+    RUN(test_quality_flat);
+    RUN(test_quality_gabled);
+    RUN(test_quality_hipped);
+    RUN(test_quality_shed);
+    RUN(test_simplify_on_off);
+    return TEST_END();
+}

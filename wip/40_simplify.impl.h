@@ -1,0 +1,1584 @@
+/* =========================================================================
+ * >>simplify   Energy, Riemannian gradient, robust reductions (paper 6, A)  [impl]
+ * =========================================================================
+ * Per round (Algorithm 1): build the terms from the partition, descend with alpha_k = alpha0 r^k
+ * (alpha restarts at alpha0 every round: read literally, the pseudo-code never resets alpha and
+ * every later round would be one tiny step), then decide reductions and rebuild the partition.
+ * Decisions where the paper is silent:
+ * - triplets come from edges: an edge on line i from a vertex on lines {i, j..} to one on
+ *   {i, k..} gives (i, j, k) (linear in size; all pairs along a line would be quadratic), plus
+ *   (line0, line1, m) for every extra line m of a vertex, which keeps fused points concurrent;
+ *   triplets and pairs are sets (deduplicated), box lines take part but never move.
+ * - the descent is guarded: a line whose step would invert an edge by more than d_p or make a
+ *   corner reflex retries with half its step (down to no step), so every face stays convex.
+ * - reductions: every triplet with |det| < eta is classified as in appendix A; besides, edges
+ *   shorter than d_p (also slightly inverted ones) are point fusions and lines within d_l at a
+ *   common vertex are line fusions (the conditions the eta test proves, tested directly). Case
+ *   (b2) cannot move a vertex of a convex partition out of the disk (the guard stops it first), so
+ *   it is counted and changes nothing. Merges go through union-find; the stack of the paper is
+ *   run in passes until two lines share at most one vertex and no two vertices of a line are
+ *   within d_p; then the partition is rebuilt from the face cycles (collapsed edges, dead
+ *   vertices, spikes and empty faces dropped, edges split at vertices of their line, twins and
+ *   vertex coordinates recomputed). A merged line keeps the coordinates of its heavier part
+ *   (the box line if any), M_f = M_i + M_j and the union of the segments. A rebuild that fails
+ *   psimp_partition_check is undone, and retried with stricter thresholds. */
+
+/* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
+ * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */
+#define PSIMP__SIMPLIFY_CONCURRENT 1e-12
+
+typedef struct psimp__simplify_params {
+    double lambda1, lambda2, epsilon, sin_amax, lmin2, alpha0, r, alpha_min, d_p, d_l, eta, radius;
+    double fuse_p, fuse_l; /* direct tests: d_p capped at 1e-6, d_l */
+    double max_turn, max_move; /* trust region of one line step (radians, normalized length) */
+    int max_rounds;
+} psimp__simplify_params;
+
+PSIMP_API psimp_simplify_options psimp_simplify_options_default(void)
+{
+    psimp_simplify_options o;
+    memset(&o, 0, sizeof(o));
+    o.lambda1 = 0.6;
+    o.lambda2 = 6.0;
+    o.epsilon = 0.5;
+    o.alpha_max = 5.0;
+    o.l_min = 1.0;
+    o.alpha0 = 0.05;
+    o.r = 0.8;
+    o.alpha_min = 1e-13;
+    o.d_p = 1e-5;
+    o.d_l = 1e-5;
+    o.max_rounds = 400;
+    return o;
+}
+
+PSIMP_API double psimp_simplify_eta(double d_p, double d_l, double radius)
+{
+    return d_p * d_l * d_l / (5.0 * (1.0 + radius * radius));
+}
+
+/* The one place where world-unit options become normalized-frame parameters (scale s: lengths
+ * divide by s, E_world = s^2 E_normalized, so lambda1 / s and lambda2 / s^2). */
+static psimp_result psimp__simplify_params_make(const psimp_simplify_options *o, const psimp_partition *p,
+                                                psimp__simplify_params *pr)
+{
+    psimp_simplify_options d = psimp_simplify_options_default();
+    double s = p->frame.scale, rad = 1.0, cx[2], cy[2];
+    int i, j;
+    if (!(s > 0.0) || !psimp__isfinite(s)) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (!o) o = &d;
+    if (!(o->lambda1 >= 0.0) || !(o->lambda2 >= 0.0) || !psimp__isfinite(o->lambda1) ||
+        !psimp__isfinite(o->lambda2) || !psimp__isfinite(o->epsilon) || !psimp__isfinite(o->alpha_max) ||
+        !psimp__isfinite(o->l_min) || !psimp__isfinite(o->alpha0) || !psimp__isfinite(o->r) ||
+        !psimp__isfinite(o->alpha_min) || !psimp__isfinite(o->d_p) || !psimp__isfinite(o->d_l))
+        return PSIMP_ERR_INVALID_ARGUMENT;
+    pr->lambda1 = o->lambda1 / s;
+    pr->lambda2 = o->lambda2 / (s * s);
+    pr->epsilon = (o->epsilon > 0.0 ? o->epsilon : d.epsilon) / s;
+    pr->sin_amax = sin((o->alpha_max > 0.0 ? o->alpha_max : d.alpha_max) * 3.14159265358979323846 / 180.0);
+    pr->lmin2 = (o->l_min > 0.0 ? o->l_min : d.l_min) / s;
+    pr->lmin2 *= pr->lmin2;
+    pr->alpha0 = o->alpha0 > 0.0 ? o->alpha0 : d.alpha0;
+    pr->r = (o->r > 0.0 && o->r < 1.0) ? o->r : d.r;
+    pr->alpha_min = o->alpha_min > 0.0 ? o->alpha_min : d.alpha_min;
+    pr->d_p = o->d_p > 0.0 ? o->d_p : d.d_p;
+    pr->d_l = o->d_l > 0.0 ? o->d_l : d.d_l;
+    pr->max_rounds = o->max_rounds > 0 ? o->max_rounds : d.max_rounds;
+    /* R: the normalized box must fit the disk; it does for frames made as documented (R = 1) */
+    cx[0] = (p->box[0] - p->frame.cx) / s; cx[1] = (p->box[2] - p->frame.cx) / s;
+    cy[0] = (p->box[1] - p->frame.cy) / s; cy[1] = (p->box[3] - p->frame.cy) / s;
+    for (i = 0; i < 2; ++i)
+        for (j = 0; j < 2; ++j)
+            if (sqrt(cx[i] * cx[i] + cy[j] * cy[j]) > rad) rad = sqrt(cx[i] * cx[i] + cy[j] * cy[j]);
+    pr->radius = rad;
+    pr->eta = psimp_simplify_eta(pr->d_p, pr->d_l, rad);
+    /* A point fused at distance d moves its extra lines by about d when they are refitted through
+     * it, and so the vertices those lines define: 1e-6 keeps that far below feature sizes, while
+     * edges much shorter than that bend flat corners beyond the check's 1e-9 rad by rounding. */
+    pr->fuse_p = pr->d_p < 1e-6 ? pr->d_p : 1e-6;
+    /* a line fused within d_l moves the vertices defined by it, which stay exact (recomputed);
+     * only vertices where it is an extra line would be left off it, and the rebuild checks
+     * catch those (the fusion is then retried without them) */
+    pr->fuse_l = pr->d_l;
+    pr->max_turn = 0.25 * asin(pr->sin_amax);
+    pr->max_move = 0.25 * pr->epsilon;
+    return PSIMP_OK;
+}
+
+/* ---- one line: metric, gradient, step (eq. 10-12) ----------------------- */
+
+PSIMP_API int psimp_simplify_line_gradient(psimp_line2 l, const double m[6], const double dv[3], double g[3])
+{
+    double a = l.a, b = l.b, A, B, C, det, d1, d2, g1, g2;
+    int ok = 1;
+    A = b * b * m[0] - 2.0 * a * b * m[1] + a * a * m[3]; /* u1 M u1, u1 = (-b, a, 0) */
+    B = -b * m[2] + a * m[4];                             /* u1 M e3 */
+    C = m[5];                                             /* e3 M e3 */
+    d1 = -b * dv[0] + a * dv[1];                          /* D' = D U */
+    d2 = dv[2];
+    det = A * C - B * B;
+    if (!(det > 1e-300 * (A * C > 1.0 ? A * C : 1.0)) || !psimp__isfinite(det)) {
+        g1 = d1; g2 = d2; ok = 0;
+    } else {
+        g1 = (C * d1 - B * d2) / det;
+        g2 = (A * d2 - B * d1) / det;
+    }
+    g[0] = -b * g1;
+    g[1] = a * g1;
+    g[2] = g2;
+    return ok;
+}
+
+PSIMP_API psimp_line2 psimp_simplify_line_step(psimp_line2 l, const double g[3], double alpha)
+{
+    psimp_line2 r;
+    r.a = l.a - alpha * g[0];
+    r.b = l.b - alpha * g[1];
+    r.c = l.c - alpha * g[2];
+    return psimp_line2_normalize(r);
+}
+
+static double psimp__simplify_line_dist(const double *x, const double *y)
+{
+    double m = (x[0] - y[0]) * (x[0] - y[0]) + (x[1] - y[1]) * (x[1] - y[1]) + (x[2] - y[2]) * (x[2] - y[2]);
+    double q = (x[0] + y[0]) * (x[0] + y[0]) + (x[1] + y[1]) * (x[1] + y[1]) + (x[2] + y[2]) * (x[2] + y[2]);
+    return sqrt(m < q ? m : q);
+}
+
+static psimp_line2 psimp__simplify_L(const double *x)
+{
+    psimp_line2 l;
+    l.a = x[0]; l.b = x[1]; l.c = x[2];
+    return l;
+}
+
+PSIMP_API int psimp_simplify_classify(psimp_line2 li, psimp_line2 lj, psimp_line2 lk, double d_p, double d_l,
+                                      double radius)
+{
+    double xi[3], xj[3], xk[3], ux, uy, vx, vy;
+    psimp_point2 pij, pik;
+    xi[0] = li.a; xi[1] = li.b; xi[2] = li.c;
+    xj[0] = lj.a; xj[1] = lj.b; xj[2] = lj.c;
+    xk[0] = lk.a; xk[1] = lk.b; xk[2] = lk.c;
+    if (psimp__simplify_line_dist(xi, xj) < d_l) return PSIMP_REDUCE_LINES_IJ;
+    if (psimp__simplify_line_dist(xi, xk) < d_l) return PSIMP_REDUCE_LINES_IK;
+    if (psimp__simplify_line_dist(xj, xk) < d_l) return PSIMP_REDUCE_LINES_JK;
+    pij = psimp_line2_meet(li, lj);
+    pik = psimp_line2_meet(li, lk);
+    if (pij.w != 0.0 && pik.w != 0.0) {
+        ux = pij.x / pij.w; uy = pij.y / pij.w;
+        vx = pik.x / pik.w; vy = pik.y / pik.w;
+        if (psimp__isfinite(ux) && psimp__isfinite(uy) && psimp__isfinite(vx) && psimp__isfinite(vy) &&
+            (ux - vx) * (ux - vx) + (uy - vy) * (uy - vy) < d_p * d_p)
+            return PSIMP_REDUCE_POINTS;
+    }
+    if (pij.x * pij.x + pij.y * pij.y > radius * radius * pij.w * pij.w ||
+        pik.x * pik.x + pik.y * pik.y > radius * radius * pik.w * pik.w)
+        return PSIMP_REDUCE_OUTSIDE;
+    return PSIMP_REDUCE_NONE;
+}
+
+/* ---- terms of the energy -------------------------------------------------- */
+
+/* Per-round working state over the current partition (normalized frame). */
+typedef struct psimp__simplify_work {
+    void *ctx;
+    size_t nl, nv, nh;
+    double *L, *L0, *M, *D, *G, *P, *step;
+    psimp_index *dest;       /* destination vertex of each half-edge */
+    signed char *hsign;      /* +1 when the half-edge runs along its line's direction (b, -a) */
+    unsigned char *mark;     /* lines touched by an invalid element (guard) */
+    unsigned char *fixed;    /* box lines: they never move and carry no fidelity */
+    psimp_index *vl_first;   /* vertex -> its distinct lines: vl[vl_first[v] .. vl_first[v + 1]) */
+    psimp_index *vl;
+    size_t vl_cap;
+    psimp_index *tri;        /* 3 per triplet, sorted and unique */
+    size_t ntri, tri_cap;
+    psimp_index *pair;       /* 2 per pair */
+    size_t npair, pair_cap;
+    psimp_index *xl_first;   /* line -> vertices where it is an extra line (not line0/line1) */
+    psimp_index *xl;
+    size_t xl_cap;
+} psimp__simplify_work;
+
+static void psimp__simplify_work_free(psimp__simplify_work *w)
+{
+    void *c = w->ctx;
+    psimp__free(c, w->L, w->nl * 3 * sizeof(double));
+    psimp__free(c, w->L0, w->nl * 3 * sizeof(double));
+    psimp__free(c, w->M, w->nl * 6 * sizeof(double));
+    psimp__free(c, w->D, w->nl * 3 * sizeof(double));
+    psimp__free(c, w->G, w->nl * 3 * sizeof(double));
+    psimp__free(c, w->step, w->nl * sizeof(double));
+    psimp__free(c, w->mark, w->nl);
+    psimp__free(c, w->fixed, w->nl);
+    psimp__free(c, w->P, w->nv * 2 * sizeof(double));
+    psimp__free(c, w->vl_first, (w->nv + 1) * sizeof(psimp_index));
+    psimp__free(c, w->vl, w->vl_cap * sizeof(psimp_index));
+    psimp__free(c, w->dest, w->nh * sizeof(psimp_index));
+    psimp__free(c, w->hsign, w->nh);
+    psimp__free(c, w->tri, w->tri_cap * 3 * sizeof(psimp_index));
+    psimp__free(c, w->pair, w->pair_cap * 2 * sizeof(psimp_index));
+    psimp__free(c, w->xl_first, (w->nl + 1) * sizeof(psimp_index));
+    psimp__free(c, w->xl, w->xl_cap * sizeof(psimp_index));
+    memset(w, 0, sizeof(*w));
+    w->ctx = c;
+}
+
+/* Distinct values per key, sorted: keys[i] in [0, n). first has n + 1 entries. */
+static psimp_result psimp__simplify_csr(void *ctx, size_t n, const psimp_index *keys, const psimp_index *vals,
+                                        size_t m, psimp_index **out_first, psimp_index **out_items, size_t *out_cap)
+{
+    psimp_index *first, *items, *fill;
+    size_t i, k;
+    *out_first = NULL; *out_items = NULL; *out_cap = 0;
+    first = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, n + 1, sizeof(psimp_index)));
+    items = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m ? m : 1, sizeof(psimp_index)));
+    fill = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n + 1, sizeof(psimp_index)));
+    if (!first || !items || !fill) {
+        psimp__free(ctx, first, (n + 1) * sizeof(psimp_index));
+        psimp__free(ctx, items, (m ? m : 1) * sizeof(psimp_index));
+        psimp__free(ctx, fill, (n + 1) * sizeof(psimp_index));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (i = 0; i < m; ++i) first[keys[i] + 1]++;
+    for (k = 0; k < n; ++k) first[k + 1] += first[k];
+    memcpy(fill, first, (n + 1) * sizeof(psimp_index));
+    for (i = 0; i < m; ++i) items[fill[keys[i]]++] = vals[i];
+    /* sort each run (short: insertion sort), then compact unique values in place */
+    for (k = 0, i = 0; k < n; ++k) {
+        size_t a = first[k], b = first[k + 1], x, y;
+        for (x = a + 1; x < b; ++x) {
+            psimp_index t = items[x];
+            for (y = x; y > a && items[y - 1] > t; --y) items[y] = items[y - 1];
+            items[y] = t;
+        }
+        first[k] = (psimp_index)i;
+        for (x = a; x < b; ++x)
+            if (x == a || items[x] != items[x - 1]) items[i++] = items[x];
+    }
+    first[n] = (psimp_index)i;
+    psimp__free(ctx, fill, (n + 1) * sizeof(psimp_index));
+    *out_first = first; *out_items = items; *out_cap = m ? m : 1;
+    return PSIMP_OK;
+}
+
+static int psimp__simplify_cmp_tri(const void *x, const void *y, void *ctx)
+{
+    const psimp_index *a = (const psimp_index *)x, *b = (const psimp_index *)y;
+    size_t k, n = *(const size_t *)ctx;
+    for (k = 0; k < n; ++k)
+        if (a[k] != b[k]) return a[k] < b[k] ? -1 : 1;
+    return 0;
+}
+
+static void psimp__simplify_sort3(psimp_index *t)
+{
+    psimp_index x;
+    if (t[0] > t[1]) { x = t[0]; t[0] = t[1]; t[1] = x; }
+    if (t[1] > t[2]) { x = t[1]; t[1] = t[2]; t[2] = x; }
+    if (t[0] > t[1]) { x = t[0]; t[0] = t[1]; t[1] = x; }
+}
+
+static psimp_result psimp__simplify_push(void *ctx, psimp_index **arr, size_t *count, size_t *cap, size_t width,
+                                         const psimp_index *v)
+{
+    if (*count + 1 > *cap) {
+        size_t nc = *cap ? *cap * 2 : 64, bytes;
+        void *q;
+        if (!psimp__size_mul(nc, width * sizeof(psimp_index), &bytes)) return PSIMP_ERR_TOO_LARGE;
+        q = psimp__realloc(ctx, *arr, *cap * width * sizeof(psimp_index), bytes);
+        if (!q) return PSIMP_ERR_OUT_OF_MEMORY;
+        *arr = PSIMP__CAST(psimp_index *, q);
+        *cap = nc;
+    }
+    memcpy(*arr + *count * width, v, width * sizeof(psimp_index));
+    ++*count;
+    return PSIMP_OK;
+}
+
+/* Sorts and deduplicates an array of `count` tuples of `width` indices. */
+static psimp_result psimp__simplify_unique(void *ctx, psimp_index *arr, size_t *count, size_t width)
+{
+    size_t i, k = 0;
+    psimp_result r = psimp__sort(ctx, arr, *count, width * sizeof(psimp_index), psimp__simplify_cmp_tri, &width);
+    if (r != PSIMP_OK) return r;
+    for (i = 0; i < *count; ++i)
+        if (k == 0 || psimp__simplify_cmp_tri(arr + i * width, arr + (k - 1) * width, &width) != 0)
+            memmove(arr + (k++) * width, arr + i * width, width * sizeof(psimp_index));
+    *count = k;
+    return PSIMP_OK;
+}
+
+static psimp_index psimp__simplify_next(const psimp_partition *p, size_t h)
+{
+    const psimp_partition_face *f = &p->faces[p->halfedges[h].face];
+    return (psimp_index)((h + 1 < (size_t)f->first + f->count) ? h + 1 : f->first);
+}
+
+/* Incidences, triplets and pairs of the current partition. */
+static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simplify_work *w)
+{
+    void *ctx = w->ctx;
+    psimp_index *keys = NULL, *vals = NULL, t[3];
+    size_t h, v, m = 2 * p->halfedge_count, a, b;
+    psimp_result r = PSIMP_OK;
+    keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m ? m : 1, sizeof(psimp_index)));
+    vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m ? m : 1, sizeof(psimp_index)));
+    if (!keys || !vals) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (h = 0; h < p->halfedge_count; ++h) {
+        w->dest[h] = p->halfedges[psimp__simplify_next(p, h)].origin;
+        keys[2 * h] = p->halfedges[h].origin; vals[2 * h] = p->halfedges[h].line;
+        keys[2 * h + 1] = w->dest[h]; vals[2 * h + 1] = p->halfedges[h].line;
+    }
+    if ((r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vl_first, &w->vl, &w->vl_cap)) != PSIMP_OK)
+        goto done;
+    for (h = 0; h < p->halfedge_count && r == PSIMP_OK; ++h) {
+        psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->dest[h];
+        if (p->halfedges[h].twin != PSIMP_NONE && p->halfedges[h].twin < h) continue;
+        for (a = w->vl_first[u]; a < w->vl_first[u + 1] && r == PSIMP_OK; ++a)
+            for (b = w->vl_first[d]; b < w->vl_first[d + 1]; ++b) {
+                if (w->vl[a] == i || w->vl[b] == i || w->vl[a] == w->vl[b]) continue;
+                t[0] = i; t[1] = w->vl[a]; t[2] = w->vl[b];
+                psimp__simplify_sort3(t);
+                if ((r = psimp__simplify_push(ctx, &w->tri, &w->ntri, &w->tri_cap, 3, t)) != PSIMP_OK) break;
+            }
+    }
+    for (v = 0; v < p->vertex_count && r == PSIMP_OK; ++v) {
+        psimp_index l0 = p->vertices[v].line0, l1 = p->vertices[v].line1;
+        for (a = w->vl_first[v]; a < w->vl_first[v + 1] && r == PSIMP_OK; ++a) {
+            if (w->vl[a] != l0 && w->vl[a] != l1) {
+                t[0] = l0; t[1] = l1; t[2] = w->vl[a];
+                psimp__simplify_sort3(t);
+                if ((r = psimp__simplify_push(ctx, &w->tri, &w->ntri, &w->tri_cap, 3, t)) != PSIMP_OK) break;
+            }
+            for (b = a + 1; b < w->vl_first[v + 1]; ++b) {
+                t[0] = w->vl[a]; t[1] = w->vl[b];
+                if ((r = psimp__simplify_push(ctx, &w->pair, &w->npair, &w->pair_cap, 2, t)) != PSIMP_OK) break;
+            }
+        }
+    }
+    if (r == PSIMP_OK) r = psimp__simplify_unique(ctx, w->tri, &w->ntri, 3);
+    if (r == PSIMP_OK) r = psimp__simplify_unique(ctx, w->pair, &w->npair, 2);
+    if (r == PSIMP_OK) { /* extra incidences, line -> vertex (keys and vals reused) */
+        size_t n = 0;
+        for (v = 0; v < p->vertex_count; ++v)
+            for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
+                if (w->vl[a] != p->vertices[v].line0 && w->vl[a] != p->vertices[v].line1) {
+                    keys[n] = w->vl[a];
+                    vals[n++] = (psimp_index)v;
+                }
+        r = psimp__simplify_csr(ctx, p->line_count, keys, vals, n, &w->xl_first, &w->xl, &w->xl_cap);
+    }
+done:
+    psimp__free(ctx, keys, (m ? m : 1) * sizeof(psimp_index));
+    psimp__free(ctx, vals, (m ? m : 1) * sizeof(psimp_index));
+    return r;
+}
+
+/* Allocates the work arrays and fills lines, metrics, positions, terms, half-edge signs. */
+static psimp_result psimp__simplify_work_init(const psimp_partition *p, const psimp__simplify_params *pr,
+                                              psimp__simplify_work *w)
+{
+    void *ctx = p->alloc_ctx;
+    size_t i, f;
+    memset(w, 0, sizeof(*w));
+    w->ctx = ctx;
+    w->nl = p->line_count; w->nv = p->vertex_count; w->nh = p->halfedge_count;
+    w->L = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
+    w->L0 = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
+    w->M = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 6 * sizeof(double)));
+    w->D = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
+    w->G = PSIMP__CAST(double *, psimp__calloc_array(ctx, w->nl, 3 * sizeof(double)));
+    w->step = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
+    w->mark = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
+    w->fixed = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
+    w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
+    w->dest = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nh, sizeof(psimp_index)));
+    w->hsign = PSIMP__CAST(signed char *, psimp__alloc_array(ctx, w->nh, 1));
+    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign)
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < w->nl; ++i) {
+        const psimp_partition_line *l = &p->lines[i];
+        double n = l->segment_count > 0 ? (double)l->segment_count : 1.0;
+        w->fixed[i] = (unsigned char)(l->is_boundary != 0);
+        w->L[3 * i] = l->line.a; w->L[3 * i + 1] = l->line.b; w->L[3 * i + 2] = l->line.c;
+        memcpy(w->M + 6 * i, l->fidelity, 6 * sizeof(double));
+        w->M[6 * i] += 0.5 * n * pr->lmin2; /* eq. 3: l_min^2 / 2 per segment on the rotation part */
+        w->M[6 * i + 3] += 0.5 * n * pr->lmin2;
+        if (!(w->M[6 * i + 5] > 0.0)) w->M[6 * i + 5] = 1.0; /* a line without segments: unit metric */
+    }
+    memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
+    for (i = 0; i < w->nv; ++i) { w->P[2 * i] = p->vertices[i].x; w->P[2 * i + 1] = p->vertices[i].y; }
+    /* travel direction of each half-edge from the side of its face's centroid (convex faces) */
+    for (f = 0; f < p->face_count; ++f) {
+        const psimp_partition_face *fc = &p->faces[f];
+        double cx = 0.0, cy = 0.0;
+        size_t k;
+        for (k = 0; k < fc->count; ++k) {
+            cx += p->vertices[p->halfedges[fc->first + k].origin].x;
+            cy += p->vertices[p->halfedges[fc->first + k].origin].y;
+        }
+        cx /= (double)fc->count; cy /= (double)fc->count;
+        for (k = 0; k < fc->count; ++k) {
+            const double *l = w->L + 3 * p->halfedges[fc->first + k].line;
+            /* the left of direction (b, -a) is where a x + b y + c > 0 */
+            w->hsign[fc->first + k] = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
+        }
+    }
+    return psimp__simplify_terms(p, w);
+}
+
+/* E (normalized frame) of lines L with metrics M; D (3 per line) receives dE/dL when not NULL. */
+static double psimp__simplify_eval(const psimp__simplify_params *pr, const psimp__simplify_work *w,
+                                   const double *L, double *D)
+{
+    double e_fid = 0.0, e_con = 0.0, e_ort = 0.0;
+    size_t i;
+    for (i = 0; i < w->nl; ++i) {
+        const double *m = w->M + 6 * i, *l = L + 3 * i;
+        if (w->fixed[i]) { if (D) D[3 * i] = D[3 * i + 1] = D[3 * i + 2] = 0.0; continue; } /* box lines never move */
+        double q0 = m[0] * l[0] + m[1] * l[1] + m[2] * l[2];
+        double q1 = m[1] * l[0] + m[3] * l[1] + m[4] * l[2];
+        double q2 = m[2] * l[0] + m[4] * l[1] + m[5] * l[2];
+        e_fid += 0.5 * (l[0] * q0 + l[1] * q1 + l[2] * q2);
+        if (D) { D[3 * i] = q0; D[3 * i + 1] = q1; D[3 * i + 2] = q2; } /* d(1/2 L^T M L) = M L */
+    }
+    for (i = 0; i < w->ntri; ++i) {
+        const psimp_index *t = w->tri + 3 * i;
+        const double *x = L + 3 * t[0], *y = L + 3 * t[1], *z = L + 3 * t[2];
+        double xy0 = x[1] * y[2] - x[2] * y[1], xy1 = x[2] * y[0] - x[0] * y[2], xy2 = x[0] * y[1] - x[1] * y[0];
+        double det = xy0 * z[0] + xy1 * z[1] + xy2 * z[2], s;
+        if (!(fabs(det) < pr->epsilon)) { e_con += pr->epsilon; continue; }
+        e_con += fabs(det);
+        if (!D || det == 0.0) continue;
+        s = det > 0.0 ? pr->lambda1 : -pr->lambda1;
+        D[3 * t[0]] += s * (y[1] * z[2] - y[2] * z[1]);
+        D[3 * t[0] + 1] += s * (y[2] * z[0] - y[0] * z[2]);
+        D[3 * t[0] + 2] += s * (y[0] * z[1] - y[1] * z[0]);
+        D[3 * t[1]] += s * (z[1] * x[2] - z[2] * x[1]);
+        D[3 * t[1] + 1] += s * (z[2] * x[0] - z[0] * x[2]);
+        D[3 * t[1] + 2] += s * (z[0] * x[1] - z[1] * x[0]);
+        D[3 * t[2]] += s * xy0;
+        D[3 * t[2] + 1] += s * xy1;
+        D[3 * t[2] + 2] += s * xy2;
+    }
+    for (i = 0; i < w->npair; ++i) {
+        const double *x = L + 3 * w->pair[2 * i], *y = L + 3 * w->pair[2 * i + 1];
+        double d = x[0] * y[0] + x[1] * y[1], s;
+        if (!(fabs(d) < pr->sin_amax)) { e_ort += pr->sin_amax; continue; }
+        e_ort += fabs(d);
+        if (!D || d == 0.0) continue;
+        s = d > 0.0 ? pr->lambda2 : -pr->lambda2;
+        D[3 * w->pair[2 * i]] += s * y[0];
+        D[3 * w->pair[2 * i] + 1] += s * y[1];
+        D[3 * w->pair[2 * i + 1]] += s * x[0];
+        D[3 * w->pair[2 * i + 1] + 1] += s * x[1];
+    }
+    return e_fid + pr->lambda1 * e_con + pr->lambda2 * e_ort;
+}
+
+PSIMP_API psimp_result psimp_simplify_energy(const psimp_partition *p, const psimp_simplify_options *opt,
+                                             double *out_energy, double *out_derivative)
+{
+    psimp__simplify_params pr;
+    psimp__simplify_work w;
+    psimp_result r;
+    double e;
+    if (!p || (p->line_count && !p->lines)) return PSIMP_ERR_INVALID_ARGUMENT;
+    if ((r = psimp__simplify_params_make(opt, p, &pr)) != PSIMP_OK) return r;
+    r = psimp__simplify_work_init(p, &pr, &w);
+    if (r == PSIMP_OK) {
+        e = psimp__simplify_eval(&pr, &w, w.L, w.D);
+        if (out_energy) *out_energy = e;
+        if (out_derivative) memcpy(out_derivative, w.D, w.nl * 3 * sizeof(double));
+    }
+    psimp__simplify_work_free(&w);
+    return r;
+}
+
+/* ---- guarded descent (eq. 12, Algorithm 1 inner loop) --------------------- */
+
+static void psimp__simplify_mark_vertex(const psimp_partition *p, psimp__simplify_work *w, psimp_index v)
+{
+    w->mark[p->vertices[v].line0] = 1;
+    w->mark[p->vertices[v].line1] = 1;
+}
+
+/* Recomputes vertex positions from their defining lines and marks the lines of every element
+ * that is no longer valid: an edge inverted by more than d_p, a reflex corner, a vertex at
+ * infinity. Returns the number of such elements. */
+static size_t psimp__simplify_guard(const psimp_partition *p, psimp__simplify_work *w, double d_p)
+{
+    size_t v, f, bad = 0;
+    memset(w->mark, 0, w->nl);
+    for (v = 0; v < w->nv; ++v) {
+        const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
+        double hx = x[1] * y[2] - x[2] * y[1], hy = x[2] * y[0] - x[0] * y[2], hw = x[0] * y[1] - x[1] * y[0];
+        double px = hx / hw, py = hy / hw;
+        if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py) || px * px + py * py > 4.0) {
+            psimp__simplify_mark_vertex(p, w, (psimp_index)v);
+            ++bad;
+            continue;
+        }
+        w->P[2 * v] = px;
+        w->P[2 * v + 1] = py;
+    }
+    for (v = 0; v < w->nl; ++v) {
+        size_t a;
+        const double *l = w->L + 3 * v;
+        for (a = w->xl_first[v]; a < w->xl_first[v + 1]; ++a) {
+            psimp_index x = w->xl[a];
+            if (!(fabs(l[0] * w->P[2 * x] + l[1] * w->P[2 * x + 1] + l[2]) <= PSIMP__SIMPLIFY_CONCURRENT)) {
+                w->mark[v] = 1;
+                psimp__simplify_mark_vertex(p, w, x);
+                ++bad;
+            }
+        }
+    }
+    for (f = 0; f < p->face_count; ++f) {
+        const psimp_partition_face *fc = &p->faces[f];
+        size_t k, hp = (size_t)fc->first + fc->count - 1;
+        for (k = 0; k < fc->count; hp = fc->first + k, ++k) {
+            size_t h = fc->first + k;
+            psimp_index li = p->halfedges[h].line, lp = p->halfedges[hp].line;
+            psimp_index u = p->halfedges[h].origin, d = w->dest[h];
+            const double *l = w->L + 3 * li, *q = w->L + 3 * lp;
+            double s = (double)w->hsign[h], sp = (double)w->hsign[hp];
+            double len = s * ((w->P[2 * d] - w->P[2 * u]) * l[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * l[0]);
+            if (!(len >= -d_p)) {
+                w->mark[li] = 1;
+                psimp__simplify_mark_vertex(p, w, u);
+                psimp__simplify_mark_vertex(p, w, d);
+                ++bad;
+            }
+            if (li != lp) {
+                /* directions (b, -a) of the incoming and outgoing edges must turn left */
+                double cr = sp * s * (q[1] * (-l[0]) - (-q[0]) * l[1]);
+                if (!(cr >= -1e-12)) {
+                    w->mark[li] = 1;
+                    w->mark[lp] = 1;
+                    psimp__simplify_mark_vertex(p, w, u);
+                    ++bad;
+                }
+            }
+        }
+    }
+    return bad;
+}
+
+static void psimp__simplify_positions(const psimp_partition *p, psimp__simplify_work *w)
+{
+    size_t v;
+    for (v = 0; v < w->nv; ++v) {
+        const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
+        double hw = x[0] * y[1] - x[1] * y[0];
+        double px = (x[1] * y[2] - x[2] * y[1]) / hw, py = (x[2] * y[0] - x[0] * y[2]) / hw;
+        if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py)) continue;
+        w->P[2 * v] = px;
+        w->P[2 * v + 1] = py;
+    }
+}
+
+/* Keeps fused points fused during the descent: a line that is an extra line of some vertices is
+ * refitted through them (translated through one, the line through two, the orthogonal regression
+ * line through more), keeping its orientation. The guard then checks what is left. */
+static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_work *w)
+{
+    size_t i, a, it;
+    for (it = 0; it < 2; ++it) {
+        psimp__simplify_positions(p, w);
+        for (i = 0; i < w->nl; ++i) {
+            size_t n = w->xl_first[i + 1] - w->xl_first[i];
+            double *l = w->L + 3 * i, cx = 0.0, cy = 0.0, sxx = 0.0, sxy = 0.0, syy = 0.0, na, nb, nn;
+            if (n == 0 || p->lines[i].is_boundary || !(w->step[i] > 0.0)) continue;
+            for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) { cx += w->P[2 * w->xl[a]]; cy += w->P[2 * w->xl[a] + 1]; }
+            cx /= (double)n; cy /= (double)n;
+            for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) {
+                double dx = w->P[2 * w->xl[a]] - cx, dy = w->P[2 * w->xl[a] + 1] - cy;
+                sxx += dx * dx; sxy += dx * dy; syy += dy * dy;
+            }
+            na = l[0]; nb = l[1];
+            if (n >= 2 && sxx + syy > 1e-12) {
+                /* normal = eigenvector of the smaller eigenvalue of the scatter matrix */
+                double t = 0.5 * atan2(2.0 * sxy, sxx - syy);
+                double ux = cos(t), uy = sin(t);     /* principal direction */
+                na = -uy; nb = ux;
+                if (na * l[0] + nb * l[1] < 0.0) { na = -na; nb = -nb; }
+            }
+            nn = sqrt(na * na + nb * nb);
+            l[0] = na / nn; l[1] = nb / nn;
+            l[2] = -(l[0] * cx + l[1] * cy);
+        }
+    }
+}
+
+/* Number of edges shorter than fuse_p (collapsed or slightly inverted): due for point fusion. */
+static size_t psimp__simplify_collapsed(const psimp_partition *p, const psimp__simplify_work *w, double fuse_p)
+{
+    size_t h, n = 0;
+    for (h = 0; h < w->nh; ++h) {
+        psimp_index u = p->halfedges[h].origin, d = w->dest[h];
+        const double *l = w->L + 3 * p->halfedges[h].line;
+        double len = (double)w->hsign[h] * ((w->P[2 * d] - w->P[2 * u]) * l[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * l[0]);
+        if (len < fuse_p) ++n;
+    }
+    return n;
+}
+
+/* One gradient step at alpha; lines whose move breaks validity retry with half their step, down
+ * to no move. Returns the number of halvings; *frozen counts the lines left with no move. */
+static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
+                                   psimp__simplify_work *w, double alpha, size_t *frozen)
+{
+    size_t i, halvings = 0, bad = 0;
+    int pass;
+    psimp__simplify_eval(pr, w, w->L, w->D);
+    memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
+    for (i = 0; i < w->nl; ++i) {
+        const double *m = w->M + 6 * i, *g = w->G + 3 * i;
+        double rot, mov, x, y, s = alpha;
+        w->step[i] = 0.0;
+        if (p->lines[i].is_boundary) continue;
+        psimp_simplify_line_gradient(psimp__simplify_L(w->L0 + 3 * i), w->M + 6 * i, w->D + 3 * i, w->G + 3 * i);
+        /* trust region: a step turns a line by at most max_turn and moves the centre of its
+         * segments by at most max_move, so large early steps cannot throw lines across the scene */
+        x = m[2] / m[5]; y = m[4] / m[5];
+        rot = alpha * sqrt(g[0] * g[0] + g[1] * g[1]);
+        mov = alpha * fabs(g[0] * x + g[1] * y + g[2]);
+        if (rot > pr->max_turn) s *= pr->max_turn / rot;
+        if (s / alpha * mov > pr->max_move) s *= pr->max_move / (s / alpha * mov);
+        w->step[i] = s;
+    }
+    *frozen = 0;
+    for (pass = 0; pass < 64; ++pass) {
+        int any = 0;
+        for (i = 0; i < w->nl; ++i) {
+            psimp_line2 l;
+            if (pass > 0 && !w->mark[i]) continue;
+            if (pass > 0 && w->step[i] > 0.0) {
+                w->step[i] = w->step[i] < alpha * (1.0 / 1048576.0) ? 0.0 : 0.5 * w->step[i];
+                if (w->step[i] == 0.0) ++*frozen;
+                ++halvings;
+                any = 1;
+            }
+            if (w->step[i] > 0.0) {
+                l = psimp_simplify_line_step(psimp__simplify_L(w->L0 + 3 * i), w->G + 3 * i, w->step[i]);
+                if (l.a == 0.0 && l.b == 0.0) l = psimp__simplify_L(w->L0 + 3 * i);
+                w->L[3 * i] = l.a; w->L[3 * i + 1] = l.b; w->L[3 * i + 2] = l.c;
+            } else {
+                memcpy(w->L + 3 * i, w->L0 + 3 * i, 3 * sizeof(double));
+            }
+        }
+        if (pass > 0 && !any) break;
+        psimp__simplify_project(p, w);
+        if ((bad = psimp__simplify_guard(p, w, pr->fuse_p)) == 0) break;
+    }
+    if (bad) { /* what is still invalid was not made by this step alone: take no step at all */
+        memcpy(w->L, w->L0, w->nl * 3 * sizeof(double));
+        for (i = 0; i < w->nl; ++i) w->step[i] = 0.0;
+        *frozen = w->nl;
+    }
+    psimp__simplify_positions(p, w); /* P matches L whichever way the loop ended */
+    return halvings;
+}
+
+/* The inner loop of Algorithm 1: alpha_k = alpha0 r^k while alpha > alpha_min, from *alpha.
+ * It also ends early (returns 1, *alpha kept) when edges have collapsed and block lines: their
+ * point fusions are due before the descent can go on (the reductions are interlaced). */
+static int psimp__simplify_descend(const psimp_partition *p, const psimp__simplify_params *pr,
+                                   psimp__simplify_work *w, double *alpha, int may_stop, psimp_simplify_stats *st)
+{
+    size_t frozen;
+    for (; *alpha > pr->alpha_min; *alpha *= pr->r) {
+        st->rejected_lines += psimp__simplify_step(p, pr, w, *alpha, &frozen);
+        st->gradient_steps++;
+        if (may_stop && frozen > 0 && psimp__simplify_collapsed(p, w, pr->fuse_p) > 0) {
+            *alpha *= pr->r;
+            return 1;
+        }
+    }
+    return 0;
+}
+
+/* ---- reductions: union-find decisions and their propagation (6.4) --------- */
+
+typedef struct psimp__simplify_merge {
+    void *ctx;
+    size_t nl, nv;
+    psimp_index *lpar, *vpar;   /* union-find parents over lines and vertices */
+    double *Lrep;               /* coordinates of each root line */
+    double *lw;                 /* weight (m22) of each root line */
+    unsigned char *lb;          /* root line contains a box line */
+    psimp_index *vl_first, *vl; /* root vertex -> root lines (last propagation pass) */
+    size_t vl_cap;
+    double *Q;                  /* position of each root vertex */
+    unsigned char *qok;         /* root vertex has two lines or more */
+    unsigned char *lockv, *lockl; /* elements that first decisions leave alone (caller's arrays) */
+    int forced;                   /* propagation: merges required by the invariants ignore locks */
+    int inconsistent;             /* propagation met a conflict that no merge resolves */
+    size_t line_merges, point_merges, removals;
+} psimp__simplify_merge;
+
+static void psimp__simplify_merge_free(psimp__simplify_merge *g)
+{
+    void *c = g->ctx;
+    psimp__free(c, g->lpar, g->nl * sizeof(psimp_index));
+    psimp__free(c, g->vpar, g->nv * sizeof(psimp_index));
+    psimp__free(c, g->Lrep, g->nl * 3 * sizeof(double));
+    psimp__free(c, g->lw, g->nl * sizeof(double));
+    psimp__free(c, g->lb, g->nl);
+    psimp__free(c, g->vl_first, (g->nv + 1) * sizeof(psimp_index));
+    psimp__free(c, g->vl, g->vl_cap * sizeof(psimp_index));
+    psimp__free(c, g->Q, g->nv * 2 * sizeof(double));
+    psimp__free(c, g->qok, g->nv);
+    memset(g, 0, sizeof(*g));
+    g->ctx = c;
+}
+
+static psimp_index psimp__simplify_find(psimp_index *par, psimp_index x)
+{
+    while (par[x] != x) {
+        par[x] = par[par[x]];
+        x = par[x];
+    }
+    return x;
+}
+
+static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, psimp_index b)
+{
+    psimp_index ra = psimp__simplify_find(g->lpar, a), rb = psimp__simplify_find(g->lpar, b), root, other, keep;
+    if (ra == rb || (g->lb[ra] && g->lb[rb]) || (!g->forced && (g->lockl[ra] || g->lockl[rb]))) return 0;
+    root = ra < rb ? ra : rb;
+    other = ra < rb ? rb : ra;
+    /* the merged line keeps the box line, else the heavier line, else the lower index */
+    if (g->lb[ra] != g->lb[rb]) keep = g->lb[ra] ? ra : rb;
+    else if (g->lw[ra] != g->lw[rb]) keep = g->lw[ra] > g->lw[rb] ? ra : rb;
+    else keep = root;
+    memmove(g->Lrep + 3 * root, g->Lrep + 3 * keep, 3 * sizeof(double));
+    g->lw[root] = g->lw[ra] + g->lw[rb];
+    g->lb[root] = (unsigned char)(g->lb[ra] | g->lb[rb]);
+    g->lpar[other] = root;
+    g->line_merges++;
+    return 1;
+}
+
+static int psimp__simplify_unite_vertices(psimp__simplify_merge *g, psimp_index a, psimp_index b)
+{
+    psimp_index ra = psimp__simplify_find(g->vpar, a), rb = psimp__simplify_find(g->vpar, b);
+    if (ra == rb || (!g->forced && (g->lockv[ra] || g->lockv[rb]))) return 0;
+    if (ra < rb) g->vpar[rb] = ra;
+    else g->vpar[ra] = rb;
+    g->point_merges++;
+    return 1;
+}
+
+static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const psimp__simplify_work *w,
+                                               psimp__simplify_merge *g)
+{
+    size_t i;
+    memset(g, 0, sizeof(*g));
+    g->ctx = p->alloc_ctx;
+    g->nl = p->line_count; g->nv = p->vertex_count;
+    g->lpar = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->nl, sizeof(psimp_index)));
+    g->vpar = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->nv, sizeof(psimp_index)));
+    g->Lrep = PSIMP__CAST(double *, psimp__alloc_array(g->ctx, g->nl, 3 * sizeof(double)));
+    g->lw = PSIMP__CAST(double *, psimp__alloc_array(g->ctx, g->nl, sizeof(double)));
+    g->lb = PSIMP__CAST(unsigned char *, psimp__alloc_array(g->ctx, g->nl, 1));
+    g->Q = PSIMP__CAST(double *, psimp__alloc_array(g->ctx, g->nv, 2 * sizeof(double)));
+    g->qok = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nv, 1));
+    if (!g->lpar || !g->vpar || !g->Lrep || !g->lw || !g->lb || !g->Q || !g->qok) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < g->nl; ++i) {
+        g->lpar[i] = (psimp_index)i;
+        g->lw[i] = w->M[6 * i + 5];
+        g->lb[i] = (unsigned char)(p->lines[i].is_boundary != 0);
+    }
+    memcpy(g->Lrep, w->L, g->nl * 3 * sizeof(double));
+    for (i = 0; i < g->nv; ++i) g->vpar[i] = (psimp_index)i;
+    memcpy(g->Q, w->P, g->nv * 2 * sizeof(double));
+    return PSIMP_OK;
+}
+
+/* First decisions of a round: the eta triplets of appendix A, and their conditions tested
+ * directly on edges (shorter than d_p) and on lines meeting at a vertex (within d_l). */
+static void psimp__simplify_decide(const psimp_partition *p, const psimp__simplify_work *w,
+                                   const psimp__simplify_params *pr, double strict, psimp__simplify_merge *g)
+{
+    size_t h, a, b, v;
+    for (h = 0; h < p->halfedge_count; ++h) {
+        psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->dest[h];
+        const double *li = w->L + 3 * i;
+        double len = (double)w->hsign[h] *
+                     ((w->P[2 * d] - w->P[2 * u]) * li[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * li[0]);
+        if (p->halfedges[h].twin != PSIMP_NONE && p->halfedges[h].twin < h) continue;
+        if (fabs(len) < strict * pr->fuse_p) psimp__simplify_unite_vertices(g, u, d);
+        for (a = w->vl_first[u]; a < w->vl_first[u + 1]; ++a)
+            for (b = w->vl_first[d]; b < w->vl_first[d + 1]; ++b) {
+                psimp_index j = w->vl[a], k = w->vl[b];
+                psimp_line2 Li, Lj, Lk;
+                int c;
+                if (j == i || k == i || j == k) continue;
+                Li = psimp__simplify_L(li); Lj = psimp__simplify_L(w->L + 3 * j); Lk = psimp__simplify_L(w->L + 3 * k);
+                if (!(fabs(psimp_line2_det(Li, Lj, Lk)) < pr->eta)) continue;
+                c = psimp_simplify_classify(Li, Lj, Lk, pr->fuse_p, pr->fuse_l, pr->radius);
+                if (c == PSIMP_REDUCE_LINES_IJ) psimp__simplify_unite_lines(g, i, j);
+                else if (c == PSIMP_REDUCE_LINES_IK) psimp__simplify_unite_lines(g, i, k);
+                else if (c == PSIMP_REDUCE_LINES_JK) psimp__simplify_unite_lines(g, j, k);
+                else if (c == PSIMP_REDUCE_POINTS && fabs(len) < pr->fuse_p) psimp__simplify_unite_vertices(g, u, d);
+                else if (c == PSIMP_REDUCE_OUTSIDE) g->removals++;
+            }
+    }
+    for (v = 0; v < p->vertex_count; ++v)
+        for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
+            for (b = a + 1; b < w->vl_first[v + 1]; ++b)
+                if (psimp__simplify_line_dist(w->L + 3 * w->vl[a], w->L + 3 * w->vl[b]) < strict * pr->fuse_l)
+                    psimp__simplify_unite_lines(g, w->vl[a], w->vl[b]);
+}
+
+typedef struct psimp__simplify_key { psimp_index a, b, v, pad; double t; } psimp__simplify_key;
+
+static int psimp__simplify_cmp_key(const void *x, const void *y, void *ctx)
+{
+    const psimp__simplify_key *p = (const psimp__simplify_key *)x, *q = (const psimp__simplify_key *)y;
+    (void)ctx;
+    if (p->a != q->a) return p->a < q->a ? -1 : 1;
+    if (p->b != q->b) return p->b < q->b ? -1 : 1;
+    if (p->t != q->t) return p->t < q->t ? -1 : 1;
+    if (p->v != q->v) return p->v < q->v ? -1 : 1;
+    return 0;
+}
+
+/* Root vertex -> root lines over the edges that did not collapse, and root positions from the
+ * most transverse pair of their lines. */
+static psimp_result psimp__simplify_incidence(const psimp_partition *p, const psimp__simplify_work *w,
+                                              psimp__simplify_merge *g)
+{
+    size_t h, m = 0, v;
+    psimp_index *keys, *vals;
+    psimp_result r;
+    keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, 2 * p->halfedge_count + 1, sizeof(psimp_index)));
+    vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, 2 * p->halfedge_count + 1, sizeof(psimp_index)));
+    if (!keys || !vals) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (h = 0; h < p->halfedge_count; ++h) {
+        psimp_index u = psimp__simplify_find(g->vpar, p->halfedges[h].origin);
+        psimp_index d = psimp__simplify_find(g->vpar, w->dest[h]);
+        psimp_index l = psimp__simplify_find(g->lpar, p->halfedges[h].line);
+        if (u == d) continue;
+        keys[m] = u; vals[m++] = l;
+        keys[m] = d; vals[m++] = l;
+    }
+    psimp__free(g->ctx, g->vl_first, (g->nv + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, g->vl, g->vl_cap * sizeof(psimp_index));
+    g->vl_first = NULL; g->vl = NULL; g->vl_cap = 0;
+    if ((r = psimp__simplify_csr(g->ctx, g->nv, keys, vals, m, &g->vl_first, &g->vl, &g->vl_cap)) != PSIMP_OK) goto done;
+    for (v = 0; v < g->nv; ++v) {
+        size_t a, b, n = g->vl_first[v + 1] - g->vl_first[v];
+        double best = -1.0;
+        g->qok[v] = 0;
+        if (g->vpar[v] != v || n < 2) continue;
+        for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a)
+            for (b = a + 1; b < g->vl_first[v + 1]; ++b) {
+                psimp_point2 q = psimp_line2_meet(psimp__simplify_L(g->Lrep + 3 * g->vl[a]),
+                                                  psimp__simplify_L(g->Lrep + 3 * g->vl[b]));
+                if (fabs(q.w) > best && q.w != 0.0) {
+                    best = fabs(q.w);
+                    g->Q[2 * v] = q.x / q.w;
+                    g->Q[2 * v + 1] = q.y / q.w;
+                }
+            }
+        g->qok[v] = (unsigned char)(best > 0.0 && psimp__isfinite(g->Q[2 * v]) && psimp__isfinite(g->Q[2 * v + 1]));
+    }
+    r = PSIMP_OK;
+done:
+    psimp__free(g->ctx, keys, (2 * p->halfedge_count + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, vals, (2 * p->halfedge_count + 1) * sizeof(psimp_index));
+    return r;
+}
+
+/* Parameter of point (x, y) along the direction (b, -a) of line l. */
+static double psimp__simplify_param(const double *l, const double *q) { return q[0] * l[1] - q[1] * l[0]; }
+
+/* One propagation pass (the stack of 6.4, processed in passes): lines within d_l at a vertex
+ * fuse; two lines sharing two vertices fuse those points or the lines; two vertices of a line
+ * closer than d_p fuse. *changed tells whether anything merged. */
+static psimp_result psimp__simplify_propagate(const psimp_partition *p, const psimp__simplify_work *w,
+                                              const psimp__simplify_params *pr, psimp__simplify_merge *g, int *changed)
+{
+    psimp__simplify_key *keys = NULL;
+    size_t nk = 0, cap = 0, v, a, b, i;
+    psimp_result r;
+    *changed = 0;
+    if ((r = psimp__simplify_incidence(p, w, g)) != PSIMP_OK) return r;
+    g->forced = 0; /* lines meeting within d_l and points closer than fuse_p: decisions */
+    for (v = 0; v < g->nv; ++v)
+        for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a)
+            for (b = a + 1; b < g->vl_first[v + 1]; ++b)
+                if (psimp__simplify_line_dist(g->Lrep + 3 * g->vl[a], g->Lrep + 3 * g->vl[b]) < pr->fuse_l)
+                    *changed |= psimp__simplify_unite_lines(g, g->vl[a], g->vl[b]);
+    if (*changed) return PSIMP_OK;
+    /* pairs of lines at two vertices, and vertices along each line */
+    for (v = 0; v < g->nv && r == PSIMP_OK; ++v) {
+        if (!g->qok[v]) continue;
+        for (a = g->vl_first[v]; a < g->vl_first[v + 1] && r == PSIMP_OK; ++a) {
+            for (b = a; b < g->vl_first[v + 1]; ++b) {
+                psimp__simplify_key k;
+                if ((r = PSIMP__GROW(g->ctx, keys, cap, nk + 1)) != PSIMP_OK) break;
+                k.a = g->vl[a]; k.b = b == a ? PSIMP_NONE : g->vl[b]; k.v = (psimp_index)v; k.pad = 0;
+                k.t = b == a ? psimp__simplify_param(g->Lrep + 3 * k.a, g->Q + 2 * v) : 0.0;
+                keys[nk++] = k;
+            }
+        }
+    }
+    if (r == PSIMP_OK) r = psimp__sort(g->ctx, keys, nk, sizeof(*keys), psimp__simplify_cmp_key, NULL);
+    for (i = 1; i < nk && r == PSIMP_OK; ++i) {
+        const psimp__simplify_key *x = &keys[i - 1], *y = &keys[i];
+        if (x->a != y->a || x->b != y->b || x->v == y->v) continue;
+        if (x->b == PSIMP_NONE) {
+            g->forced = 0;
+            if (y->t - x->t < pr->fuse_p) *changed |= psimp__simplify_unite_vertices(g, x->v, y->v);
+        } else {
+            g->forced = 1; /* two lines sharing two vertices: a merge is required */
+            double dx = g->Q[2 * x->v] - g->Q[2 * y->v], dy = g->Q[2 * x->v + 1] - g->Q[2 * y->v + 1];
+            double dp = sqrt(dx * dx + dy * dy) / pr->d_p;
+            double dl = psimp__simplify_line_dist(g->Lrep + 3 * x->a, g->Lrep + 3 * x->b) / pr->d_l;
+            if (dp > 1.0 && dl > 1.0) {
+                /* neither the points nor the lines are close: earlier merges were inconsistent;
+                 * keep the first decisions away from both groups and retry */
+                size_t z;
+                for (z = 0; z < g->nv; ++z) {
+                    psimp_index rz = psimp__simplify_find(g->vpar, (psimp_index)z);
+                    if (rz == x->v || rz == y->v) g->lockv[z] = 1;
+                }
+                for (z = 0; z < g->nl; ++z) {
+                    psimp_index rz = psimp__simplify_find(g->lpar, (psimp_index)z);
+                    if (rz == x->a || rz == x->b) g->lockl[z] = 1;
+                }
+                g->inconsistent = 1;
+            } else if (dp <= dl) {
+                *changed |= psimp__simplify_unite_vertices(g, x->v, y->v);
+            } else {
+                *changed |= psimp__simplify_unite_lines(g, x->a, x->b);
+            }
+        }
+    }
+    psimp__free(g->ctx, keys, cap * sizeof(*keys));
+    return r;
+}
+
+/* ---- rebuild of the partition after the merges ---------------------------- */
+
+typedef struct psimp__simplify_cycles {
+    void *ctx;
+    psimp_index *cv, *cl;   /* entries: vertex (root), line (root) of the edge leaving it */
+    size_t n, cap;
+    psimp_index *fo;        /* face offsets, nf + 1 */
+    size_t nf, fo_cap;
+} psimp__simplify_cycles;
+
+static void psimp__simplify_cycles_free(psimp__simplify_cycles *c)
+{
+    psimp__free(c->ctx, c->cv, c->cap * sizeof(psimp_index));
+    psimp__free(c->ctx, c->cl, c->cap * sizeof(psimp_index));
+    psimp__free(c->ctx, c->fo, c->fo_cap * sizeof(psimp_index));
+    c->cv = c->cl = c->fo = NULL;
+    c->n = c->cap = c->nf = c->fo_cap = 0;
+}
+
+static psimp_result psimp__simplify_cycles_push(psimp__simplify_cycles *c, psimp_index v, psimp_index l)
+{
+    if (c->n + 1 > c->cap) {
+        size_t nc = c->cap ? 2 * c->cap : 256;
+        psimp_index *a = PSIMP__CAST(psimp_index *, psimp__realloc(c->ctx, c->cv, c->cap * sizeof(psimp_index), nc * sizeof(psimp_index)));
+        if (!a) return PSIMP_ERR_OUT_OF_MEMORY;
+        c->cv = a;
+        a = PSIMP__CAST(psimp_index *, psimp__realloc(c->ctx, c->cl, c->cap * sizeof(psimp_index), nc * sizeof(psimp_index)));
+        if (!a) return PSIMP_ERR_OUT_OF_MEMORY; /* cv already grown: cap stays, both freed at cap */
+        c->cl = a;
+        c->cap = nc;
+    }
+    c->cv[c->n] = v;
+    c->cl[c->n++] = l;
+    return PSIMP_OK;
+}
+
+static psimp_result psimp__simplify_cycles_close(psimp__simplify_cycles *c)
+{
+    psimp_result r = PSIMP__GROW(c->ctx, c->fo, c->fo_cap, c->nf + 2);
+    if (r != PSIMP_OK) return r;
+    if (c->nf == 0) c->fo[0] = 0;
+    c->fo[++c->nf] = (psimp_index)c->n;
+    return PSIMP_OK;
+}
+
+static void psimp__simplify_remove_at(psimp_index *tv, psimp_index *tl, size_t *n, size_t at)
+{
+    memmove(tv + at, tv + at + 1, (*n - at - 1) * sizeof(*tv));
+    memmove(tl + at, tl + at + 1, (*n - at - 1) * sizeof(*tl));
+    --*n;
+}
+
+/* Removes collapsed edges, dead vertices and spikes from one mapped face cycle (in place).
+ * Entry k is the edge from tv[k] to tv[k + 1] on line tl[k]. Returns the new length. */
+static size_t psimp__simplify_clean_cycle(psimp_index *tv, psimp_index *tl, size_t n, const unsigned char *alive)
+{
+    int again = 1;
+    while (again && n >= 2) {
+        size_t k;
+        again = 0;
+        for (k = 0; k < n && n >= 2; ++k) {
+            size_t k1 = (k + 1) % n, k2 = (k + 2) % n;
+            if (tv[k] == tv[k1] || !alive[tv[k]]) {
+                psimp__simplify_remove_at(tv, tl, &n, k); /* collapsed edge, or a vertex left with one line */
+            } else if (n >= 3 && tv[k] == tv[k2]) {       /* spike v -> w -> v: drop both edges */
+                psimp__simplify_remove_at(tv, tl, &n, k1 > k ? k1 : k);
+                psimp__simplify_remove_at(tv, tl, &n, k1 > k ? k : k1);
+            } else {
+                continue;
+            }
+            again = 1;
+            break;
+        }
+    }
+    return n;
+}
+
+/* Maps every face through the unions, cleans it and keeps it if it still bounds an area. */
+static psimp_result psimp__simplify_map_faces(const psimp_partition *p, psimp__simplify_merge *g,
+                                              psimp__simplify_cycles *c)
+{
+    size_t f, maxc = 0, k;
+    psimp_index *tv, *tl;
+    psimp_result r = PSIMP_OK;
+    for (f = 0; f < p->face_count; ++f) if (p->faces[f].count > maxc) maxc = p->faces[f].count;
+    tv = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, maxc + 1, sizeof(psimp_index)));
+    tl = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, maxc + 1, sizeof(psimp_index)));
+    if (!tv || !tl) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (f = 0; f < p->face_count && r == PSIMP_OK; ++f) {
+        const psimp_partition_face *fc = &p->faces[f];
+        size_t n = fc->count, a, b, lines = 0;
+        double area = 0.0;
+        for (k = 0; k < n; ++k) {
+            tv[k] = psimp__simplify_find(g->vpar, p->halfedges[fc->first + k].origin);
+            tl[k] = psimp__simplify_find(g->lpar, p->halfedges[fc->first + k].line);
+        }
+        n = psimp__simplify_clean_cycle(tv, tl, n, g->qok);
+        if (n < 3) continue;
+        for (a = 0; a < n && lines < 3; ++a) {
+            for (b = 0; b < a && tl[b] != tl[a]; ++b) {}
+            if (b == a) ++lines;
+        }
+        for (k = 0; k < n; ++k) {
+            const double *x = g->Q + 2 * tv[k], *y = g->Q + 2 * tv[(k + 1) % n];
+            area += x[0] * y[1] - y[0] * x[1];
+        }
+        if (lines < 3 || !(area > 0.0)) continue;
+        for (k = 0; k < n && r == PSIMP_OK; ++k) r = psimp__simplify_cycles_push(c, tv[k], tl[k]);
+        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(c);
+    }
+done:
+    psimp__free(g->ctx, tv, (maxc + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, tl, (maxc + 1) * sizeof(psimp_index));
+    return r;
+}
+
+/* Finds (t, v) in keys[lo, hi) sorted by psimp__simplify_cmp_key; returns hi when absent. */
+static size_t psimp__simplify_bsearch(const psimp__simplify_key *keys, size_t lo, size_t hi, const psimp__simplify_key *k)
+{
+    size_t end = hi;
+    while (lo < hi) {
+        size_t mid = lo + (hi - lo) / 2;
+        int c = psimp__simplify_cmp_key(&keys[mid], k, NULL);
+        if (c == 0) return mid;
+        if (c < 0) lo = mid + 1;
+        else hi = mid;
+    }
+    return end;
+}
+
+/* Splits every edge at the vertices of its line lying strictly between its ends (after fusions
+ * the two sides of a merged line carry the vertices of both). */
+static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp__simplify_cycles *in,
+                                          psimp__simplify_cycles *out)
+{
+    psimp__simplify_key *keys = NULL;
+    psimp_index *lfirst = NULL;
+    size_t nk = 0, cap = 0, f, k, i;
+    psimp_result r = PSIMP_OK;
+    /* the vertices of each line that the surviving faces use, sorted along the line */
+    for (f = 0; f < in->nf && r == PSIMP_OK; ++f) {
+        size_t s = in->fo[f], n = in->fo[f + 1] - s;
+        for (k = 0; k < 2 * n; ++k) {
+            psimp__simplify_key kk;
+            if ((r = PSIMP__GROW(g->ctx, keys, cap, nk + 1)) != PSIMP_OK) break;
+            kk.a = in->cl[s + k / 2]; kk.b = PSIMP_NONE; kk.pad = 0;
+            kk.v = in->cv[s + (k / 2 + (k & 1)) % n];
+            kk.t = psimp__simplify_param(g->Lrep + 3 * kk.a, g->Q + 2 * kk.v);
+            keys[nk++] = kk;
+        }
+    }
+    if (r == PSIMP_OK) r = psimp__sort(g->ctx, keys, nk, sizeof(*keys), psimp__simplify_cmp_key, NULL);
+    if (r != PSIMP_OK) goto done;
+    for (i = 0, k = 0; i < nk; ++i)
+        if (k == 0 || psimp__simplify_cmp_key(&keys[i], &keys[k - 1], NULL) != 0) keys[k++] = keys[i];
+    nk = k;
+    lfirst = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, g->nl + 1, sizeof(psimp_index)));
+    if (!lfirst) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < nk; ++i) lfirst[keys[i].a + 1]++;
+    for (i = 0; i < g->nl; ++i) lfirst[i + 1] += lfirst[i];
+    for (f = 0; f < in->nf && r == PSIMP_OK; ++f) {
+        size_t s = in->fo[f], n = in->fo[f + 1] - s;
+        for (k = 0; k < n && r == PSIMP_OK; ++k) {
+            psimp_index u = in->cv[s + k], d = in->cv[s + (k + 1) % n], l = in->cl[s + k];
+            psimp__simplify_key ku, kd;
+            size_t iu, id, lo = lfirst[l], hi = lfirst[l + 1];
+            if ((r = psimp__simplify_cycles_push(out, u, l)) != PSIMP_OK) break;
+            ku.a = kd.a = l; ku.b = kd.b = PSIMP_NONE; ku.pad = kd.pad = 0;
+            ku.v = u; ku.t = psimp__simplify_param(g->Lrep + 3 * l, g->Q + 2 * u);
+            kd.v = d; kd.t = psimp__simplify_param(g->Lrep + 3 * l, g->Q + 2 * d);
+            iu = psimp__simplify_bsearch(keys, lo, hi, &ku);
+            id = psimp__simplify_bsearch(keys, lo, hi, &kd);
+            if (iu == hi || id == hi) continue;
+            if (iu < id) for (i = iu + 1; i < id && r == PSIMP_OK; ++i) r = psimp__simplify_cycles_push(out, keys[i].v, l);
+            else for (i = iu; i > id + 1 && r == PSIMP_OK; --i) r = psimp__simplify_cycles_push(out, keys[i - 1].v, l);
+        }
+        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(out);
+    }
+done:
+    psimp__free(g->ctx, keys, cap * sizeof(*keys));
+    psimp__free(g->ctx, lfirst, (g->nl + 1) * sizeof(psimp_index));
+    return r;
+}
+
+static int psimp__simplify_cmp_u64(const void *x, const void *y, void *ctx)
+{
+    uint64_t a = *(const uint64_t *)x, b = *(const uint64_t *)y;
+    (void)ctx;
+    return (a > b) - (a < b);
+}
+
+static void psimp__simplify_partition_release(psimp_partition *q)
+{
+    /* frees what a rebuild allocated; segments belong to the source partition */
+    void *c = q->alloc_ctx;
+    psimp__free(c, q->lines, q->line_count * sizeof(*q->lines));
+    psimp__free(c, q->vertices, q->vertex_count * sizeof(*q->vertices));
+    psimp__free(c, q->halfedges, q->halfedge_count * sizeof(*q->halfedges));
+    psimp__free(c, q->faces, q->face_count * sizeof(*q->faces));
+    psimp__free(c, q->line_segments, q->line_segment_count * sizeof(*q->line_segments));
+    q->lines = NULL; q->vertices = NULL; q->halfedges = NULL; q->faces = NULL; q->line_segments = NULL;
+}
+
+/* Lines of the rebuilt partition: root coordinates, summed fidelity (M_f = M_i + M_j), the union
+ * of the segments in the order of the old lines. newl maps old roots to new indices. */
+static psimp_result psimp__simplify_build_lines(const psimp_partition *p, psimp__simplify_merge *g,
+                                                const psimp_index *newl, size_t nl, psimp_partition *q)
+{
+    size_t i, k, total = 0;
+    psimp_index *fill;
+    q->lines = PSIMP__CAST(psimp_partition_line *, psimp__calloc_array(q->alloc_ctx, nl, sizeof(*q->lines)));
+    fill = PSIMP__CAST(psimp_index *, psimp__calloc_array(q->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    if (!q->lines || !fill) {
+        psimp__free(q->alloc_ctx, fill, (nl + 1) * sizeof(psimp_index));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    q->line_count = nl;
+    for (i = 0; i < p->line_count; ++i) {
+        psimp_index r = psimp__simplify_find(g->lpar, (psimp_index)i), n = newl[r];
+        psimp_partition_line *d = &q->lines[n == PSIMP_NONE ? 0 : n];
+        if (n == PSIMP_NONE) continue;
+        d->line = psimp__simplify_L(g->Lrep + 3 * r);
+        for (k = 0; k < 6; ++k) d->fidelity[k] += p->lines[i].fidelity[k];
+        d->segment_count += p->lines[i].segment_count;
+        d->is_boundary |= p->lines[i].is_boundary;
+        total += p->lines[i].segment_count;
+    }
+    for (i = 0; i < nl; ++i) fill[i + 1] = fill[i] + q->lines[i].segment_count;
+    for (i = 0; i < nl; ++i) q->lines[i].segment_first = fill[i];
+    q->line_segments = PSIMP__CAST(psimp_index *, psimp__alloc_array(q->alloc_ctx, total, sizeof(psimp_index)));
+    if (total && !q->line_segments) {
+        psimp__free(q->alloc_ctx, fill, (nl + 1) * sizeof(psimp_index));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    q->line_segment_count = total;
+    for (i = 0; i < p->line_count; ++i) {
+        psimp_index n = newl[psimp__simplify_find(g->lpar, (psimp_index)i)];
+        if (n == PSIMP_NONE) continue;
+        for (k = 0; k < p->lines[i].segment_count; ++k)
+            q->line_segments[fill[n]++] = p->line_segments[p->lines[i].segment_first + k];
+    }
+    psimp__free(q->alloc_ctx, fill, (nl + 1) * sizeof(psimp_index));
+    return PSIMP_OK;
+}
+
+/* Vertices (most transverse pair of their lines), faces, half-edges and twins from the cycles. */
+static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles *c, const psimp_index *newv,
+                                                   const psimp_index *newl, size_t nv, psimp_partition *q,
+                                                   unsigned char *badv)
+{
+    void *ctx = q->alloc_ctx;
+    psimp_index *keys = NULL, *vals = NULL, *first = NULL, *items = NULL;
+    unsigned char *thru = NULL;
+    uint64_t *ends = NULL;
+    size_t items_cap = 0, f, k, h, v, nh = c->n;
+    psimp_result r = PSIMP_OK;
+    q->vertices = PSIMP__CAST(psimp_partition_vertex *, psimp__alloc_array(ctx, nv, sizeof(*q->vertices)));
+    q->faces = PSIMP__CAST(psimp_partition_face *, psimp__alloc_array(ctx, c->nf, sizeof(*q->faces)));
+    q->halfedges = PSIMP__CAST(psimp_partition_halfedge *, psimp__alloc_array(ctx, nh, sizeof(*q->halfedges)));
+    keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, 2 * nh, sizeof(psimp_index)));
+    vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, 2 * nh, sizeof(psimp_index)));
+    ends = PSIMP__CAST(uint64_t *, psimp__alloc_array(ctx, nh, 2 * sizeof(uint64_t)));
+    if (!q->vertices || !q->faces || !q->halfedges || !keys || !vals || !ends) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    q->vertex_count = nv; q->face_count = c->nf; q->halfedge_count = nh;
+    for (f = 0; f < c->nf; ++f) {
+        size_t s = c->fo[f], n = c->fo[f + 1] - s;
+        q->faces[f].first = (psimp_index)s;
+        q->faces[f].count = (psimp_index)n;
+        for (k = 0; k < n; ++k) {
+            psimp_partition_halfedge *e = &q->halfedges[s + k];
+            e->origin = newv[c->cv[s + k]];
+            e->line = newl[c->cl[s + k]];
+            e->face = (psimp_index)f;
+            e->twin = PSIMP_NONE;
+            keys[2 * (s + k)] = e->origin; vals[2 * (s + k)] = e->line;
+            keys[2 * (s + k) + 1] = newv[c->cv[s + (k + 1) % n]]; vals[2 * (s + k) + 1] = e->line;
+            ends[2 * (s + k)] = ((uint64_t)e->origin << 32) | keys[2 * (s + k) + 1];
+            ends[2 * (s + k) + 1] = s + k;
+        }
+    }
+    if ((r = psimp__simplify_csr(ctx, nv, keys, vals, 2 * nh, &first, &items, &items_cap)) != PSIMP_OK) goto done;
+    /* lines that run straight through a vertex (flat corner) or are box lines are preferred in
+     * its defining pair: a flat corner on a line off the vertex would be a reflex corner */
+    thru = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, items_cap, 1));
+    if (!thru) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (f = 0; f < c->nf; ++f) {
+        size_t s = c->fo[f], n = c->fo[f + 1] - s, a;
+        for (k = 0; k < n; ++k) {
+            psimp_index vv = newv[c->cv[s + k]], l = newl[c->cl[s + k]];
+            if (newl[c->cl[s + (k + n - 1) % n]] != l) continue;
+            for (a = first[vv]; a < first[vv + 1]; ++a) if (items[a] == l) thru[a] = 1;
+        }
+    }
+    for (v = 0; v < nv; ++v)
+        for (k = first[v]; k < first[v + 1]; ++k) thru[k] |= (unsigned char)(q->lines[items[k]].is_boundary != 0);
+    for (v = 0; v < nv; ++v) {
+        size_t a, b;
+        double best = -1.0;
+        psimp_partition_vertex *pv = &q->vertices[v];
+        pv->line0 = pv->line1 = PSIMP_NONE;
+        pv->x = pv->y = 0.0;
+        for (a = first[v]; a < first[v + 1]; ++a)
+            for (b = a + 1; b < first[v + 1]; ++b) {
+                psimp_point2 m = psimp_line2_meet(q->lines[items[a]].line, q->lines[items[b]].line);
+                double score = fabs(m.w) * (thru[a] ? 4.0 : 1.0) * (thru[b] ? 4.0 : 1.0);
+                if (score > best && m.w != 0.0) {
+                    best = score;
+                    pv->line0 = items[a]; pv->line1 = items[b];
+                    pv->x = m.x / m.w; pv->y = m.y / m.w;
+                }
+            }
+        if (pv->line0 == PSIMP_NONE) { /* one line left: not a vertex; its merges are undone */
+            badv[v] = 1;
+            pv->line0 = pv->line1 = items[first[v]];
+        }
+    }
+    /* twins: sort (origin, destination) with the half-edge index, look up the reverse */
+    if ((r = psimp__sort(ctx, ends, nh, 2 * sizeof(uint64_t), psimp__simplify_cmp_u64, NULL)) != PSIMP_OK) goto done;
+    for (h = 0; h < nh; ++h) {
+        uint64_t key = ends[2 * h], rev = (key << 32) | (key >> 32);
+        size_t lo = 0, hi = nh;
+        if (h > 0 && ends[2 * (h - 1)] == key) { badv[key >> 32] = 1; badv[key & 0xFFFFFFFFu] = 1; }
+        while (lo < hi) {
+            size_t mid = lo + (hi - lo) / 2;
+            if (ends[2 * mid] < rev) lo = mid + 1;
+            else hi = mid;
+        }
+        if (lo < nh && ends[2 * lo] == rev) q->halfedges[ends[2 * h + 1]].twin = (psimp_index)ends[2 * lo + 1];
+    }
+done:
+    psimp__free(ctx, keys, 2 * nh * sizeof(psimp_index));
+    psimp__free(ctx, vals, 2 * nh * sizeof(psimp_index));
+    psimp__free(ctx, ends, nh * 2 * sizeof(uint64_t));
+    psimp__free(ctx, first, (nv + 1) * sizeof(psimp_index));
+    psimp__free(ctx, items, items_cap * sizeof(psimp_index));
+    psimp__free(ctx, thru, items_cap);
+    return r;
+}
+
+/* The rebuilt partition q from p and the merges; q's segments are p's (not copied). */
+static void psimp__simplify_write_back(psimp_partition *p, const double *L, const double *P);
+
+/* After fusions, the extra lines of every fused vertex are refitted through it (as in the
+ * descent), then vertex coordinates follow: fused points become concurrent to rounding. */
+static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simplify_params *pr)
+{
+    psimp__simplify_work w;
+    size_t i;
+    psimp_result r = psimp__simplify_work_init(q, pr, &w);
+    if (r == PSIMP_OK) {
+        for (i = 0; i < w.nl; ++i) w.step[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
+        for (i = 0; i < 3; ++i) psimp__simplify_project(q, &w);
+        psimp__simplify_positions(q, &w);
+        psimp__simplify_write_back(q, w.L, w.P);
+    }
+    psimp__simplify_work_free(&w);
+    return r;
+}
+
+/* Marks rebuilt vertices that cannot stay: farther than a third of the check tolerance from the
+ * line of one of their edges, or on a face that is not strictly convex; then locks their merged
+ * groups (vertices and lines) for the next attempt. *out_bad counts the marked vertices. */
+static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__simplify_merge *g,
+                                             const psimp_index *newv, const psimp_index *newl,
+                                             const psimp_partition *q, unsigned char *badv, size_t *out_bad)
+{
+    unsigned char *badl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->line_count + 1, 1));
+    size_t h, i, f;
+    *out_bad = 0;
+    if (!badl) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (h = 0; h < q->halfedge_count; ++h) {
+        const psimp_partition_halfedge *e = &q->halfedges[h];
+        psimp_index ends[2], k;
+        ends[0] = e->origin; ends[1] = q->halfedges[psimp__simplify_next(q, h)].origin;
+        for (k = 0; k < 2; ++k) {
+            const psimp_partition_vertex *v = &q->vertices[ends[k]];
+            psimp_line2 l = q->lines[e->line].line;
+            if (fabs(l.a * v->x + l.b * v->y + l.c) > PSIMP_SIMPLIFY_TOLERANCE / 3.0) badv[ends[k]] = 1;
+            if (e->twin == PSIMP_NONE && !q->lines[e->line].is_boundary) badv[ends[k]] = 1;
+        }
+    }
+    for (f = 0; f < q->face_count; ++f) {
+        const psimp_partition_face *fc = &q->faces[f];
+        int convex = 1;
+        size_t k;
+        for (k = 0; k < fc->count && convex; ++k) {
+            const psimp_partition_vertex *a = &q->vertices[q->halfedges[fc->first + k].origin];
+            const psimp_partition_vertex *b = &q->vertices[q->halfedges[fc->first + (k + 1) % fc->count].origin];
+            const psimp_partition_vertex *c = &q->vertices[q->halfedges[fc->first + (k + 2) % fc->count].origin];
+            double ux = b->x - a->x, uy = b->y - a->y, vx = c->x - b->x, vy = c->y - b->y;
+            double cr = ux * vy - uy * vx, nu = sqrt(ux * ux + uy * uy), nv = sqrt(vx * vx + vy * vy);
+            /* the check allows 1e-9 rad beyond pi: stay just inside it */
+            if (!(nu > 0.0) || !(cr >= -0.9e-9 * nu * nv) || (cr <= 0.9e-9 * nu * nv && ux * vx + uy * vy < 0.0)) convex = 0;
+        }
+        if (!convex)
+            for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = 1;
+    }
+    for (i = 0; i < q->vertex_count; ++i) *out_bad += badv[i];
+    /* lock the faces around every bad vertex: the merges that broke them are nearby */
+    for (f = 0; f < q->face_count && *out_bad; ++f) {
+        const psimp_partition_face *fc = &q->faces[f];
+        size_t k, hit = 0;
+        for (k = 0; k < fc->count; ++k) hit |= badv[q->halfedges[fc->first + k].origin] == 1;
+        if (!hit) continue;
+        for (k = 0; k < fc->count; ++k) {
+            const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
+            if (!badv[e->origin]) badv[e->origin] = 2;
+            badl[e->line] = 1;
+        }
+    }
+    for (i = 0; i < p->vertex_count && *out_bad; ++i) {
+        psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)];
+        if (n != PSIMP_NONE && badv[n]) g->lockv[i] = 1;
+    }
+    for (i = 0; i < p->line_count && *out_bad; ++i) {
+        psimp_index n = newl[psimp__simplify_find(g->lpar, (psimp_index)i)];
+        if (n != PSIMP_NONE && badl[n]) g->lockl[i] = 1;
+    }
+    psimp__free(g->ctx, badl, q->line_count + 1);
+    return PSIMP_OK;
+}
+
+static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psimp__simplify_params *pr,
+                                            psimp__simplify_merge *g, psimp_partition *q, size_t *out_bad)
+{
+    psimp__simplify_cycles c0, c1;
+    psimp_index *newv = NULL, *newl = NULL;
+    unsigned char *badv = NULL;
+    size_t i, nv = 0, nl = 0;
+    psimp_result r;
+    memset(&c0, 0, sizeof(c0)); memset(&c1, 0, sizeof(c1));
+    c0.ctx = c1.ctx = g->ctx;
+    *q = *p;
+    q->lines = NULL; q->vertices = NULL; q->halfedges = NULL; q->faces = NULL; q->line_segments = NULL;
+    q->line_count = q->vertex_count = q->halfedge_count = q->face_count = q->line_segment_count = 0;
+    if ((r = psimp__simplify_map_faces(p, g, &c0)) != PSIMP_OK) goto done;
+    if ((r = psimp__simplify_split(g, &c0, &c1)) != PSIMP_OK) goto done;
+    newv = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->nv, sizeof(psimp_index)));
+    newl = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->nl, sizeof(psimp_index)));
+    if ((g->nv && !newv) || (g->nl && !newl)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < g->nv; ++i) newv[i] = PSIMP_NONE;
+    for (i = 0; i < g->nl; ++i) newl[i] = PSIMP_NONE;
+    for (i = 0; i < c1.n; ++i) { newv[c1.cv[i]] = 0; newl[c1.cl[i]] = 0; }
+    for (i = 0; i < g->nv; ++i) if (newv[i] == 0) newv[i] = (psimp_index)nv++;
+    for (i = 0; i < g->nl; ++i) if (newl[i] == 0) newl[i] = (psimp_index)nl++;
+    if (c1.nf == 0) { r = PSIMP_ERR_INTERNAL; goto done; }
+    if ((r = psimp__simplify_build_lines(p, g, newl, nl, q)) != PSIMP_OK) goto done;
+    badv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nv + 1, 1));
+    if (!badv) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv)) != PSIMP_OK) goto done;
+    if ((r = psimp__simplify_polish(q, pr)) != PSIMP_OK) goto done;
+    r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad);
+done:
+    psimp__free(g->ctx, badv, nv + 1);
+    if (r != PSIMP_OK) psimp__simplify_partition_release(q);
+    psimp__simplify_cycles_free(&c0);
+    psimp__simplify_cycles_free(&c1);
+    psimp__free(g->ctx, newv, g->nv * sizeof(psimp_index));
+    psimp__free(g->ctx, newl, g->nl * sizeof(psimp_index));
+    return r;
+}
+
+/* ---- Algorithm 1 ----------------------------------------------------------- */
+
+/* Reductions(C, L) at one strictness (1: all the tests; 0: the eta triplets and propagation
+ * only). Merged groups that would leave a vertex off its lines are locked out and the decisions
+ * retried. *built: 1 when q holds a valid rebuilt partition, 0 when nothing merged, -1 when the
+ * rebuild was invalid (q empty). */
+static psimp_result psimp__simplify_reductions(const psimp_partition *p, const psimp__simplify_work *w,
+                                               const psimp__simplify_params *pr, double strict,
+                                               psimp_partition *q, psimp_simplify_stats *st, int *built)
+{
+    psimp__simplify_merge g;
+    psimp_result r = PSIMP_OK;
+    unsigned char *lockv, *lockl;
+    int changed, pass, attempt;
+    *built = 0;
+    memset(&g, 0, sizeof(g));
+    g.ctx = p->alloc_ctx;
+    lockv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count, 1));
+    lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count, 1));
+    if (!lockv || !lockl) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (attempt = 0; ; ++attempt) {
+        size_t bad = 0;
+        psimp__simplify_merge_free(&g);
+        if ((r = psimp__simplify_merge_init(p, w, &g)) != PSIMP_OK) goto done;
+        g.lockv = lockv; g.lockl = lockl;
+        psimp__simplify_decide(p, w, pr, strict, &g);
+        for (pass = 0, changed = 1; changed && pass < 100000; ++pass)
+            if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
+        if (g.line_merges + g.point_merges == 0) goto done;
+        if (g.inconsistent) {
+            if (attempt == 8) { *built = -1; goto done; }
+            continue;
+        }
+        r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
+        if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = -1; goto done; }
+        if (r != PSIMP_OK) goto done;
+        if (bad == 0 || attempt == 8) break;
+        psimp__simplify_partition_release(q);
+    }
+    r = psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
+    if (r == PSIMP_ERR_OUT_OF_MEMORY) { psimp__simplify_partition_release(q); goto done; }
+    if (r != PSIMP_OK) { r = PSIMP_OK; psimp__simplify_partition_release(q); *built = -1; goto done; }
+    *built = 1;
+    st->line_merges += g.line_merges;
+    st->point_merges += g.point_merges;
+    st->point_removals += g.removals;
+done:
+    psimp__simplify_merge_free(&g);
+    psimp__free(p->alloc_ctx, lockv, p->vertex_count);
+    psimp__free(p->alloc_ctx, lockl, p->line_count);
+    return r;
+}
+
+/* Replaces p's arrays (not its segments) by q's. */
+static void psimp__simplify_adopt(psimp_partition *p, psimp_partition *q)
+{
+    psimp__simplify_partition_release(p);
+    p->lines = q->lines; p->line_count = q->line_count;
+    p->vertices = q->vertices; p->vertex_count = q->vertex_count;
+    p->halfedges = q->halfedges; p->halfedge_count = q->halfedge_count;
+    p->faces = q->faces; p->face_count = q->face_count;
+    p->line_segments = q->line_segments; p->line_segment_count = q->line_segment_count;
+}
+
+static void psimp__simplify_write_back(psimp_partition *p, const double *L, const double *P)
+{
+    size_t i;
+    for (i = 0; i < p->line_count; ++i) p->lines[i].line = psimp__simplify_L(L + 3 * i);
+    for (i = 0; i < p->vertex_count; ++i) { p->vertices[i].x = P[2 * i]; p->vertices[i].y = P[2 * i + 1]; }
+}
+
+/* One outer round: descent, then reductions (strict, then eta only when the strict rebuild is
+ * invalid). *reduced tells whether the partition changed combinatorially. */
+static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
+                                          psimp_simplify_stats *st, double *alpha, int *may_stop, int *reduced,
+                                          double *energy)
+{
+    psimp__simplify_work w;
+    psimp_partition q;
+    double *snapL = NULL, *snapP = NULL;
+    psimp_result r;
+    int built = 0, stopped = 0;
+    *reduced = 0;
+    memset(&q, 0, sizeof(q));
+    if ((r = psimp__simplify_work_init(p, pr, &w)) != PSIMP_OK) goto done;
+    snapL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl, 3 * sizeof(double)));
+    snapP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv, 2 * sizeof(double)));
+    if ((w.nl && !snapL) || (w.nv && !snapP)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    memcpy(snapL, w.L, w.nl * 3 * sizeof(double));
+    memcpy(snapP, w.P, w.nv * 2 * sizeof(double));
+    stopped = psimp__simplify_descend(p, pr, &w, alpha, *may_stop, st);
+    *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
+    psimp__simplify_write_back(p, w.L, w.P);
+    r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built);
+    if (r == PSIMP_OK && built < 0) {
+        st->rejected_rounds++;
+        r = psimp__simplify_reductions(p, &w, pr, 0.0, &q, st, &built);
+    }
+    if (r != PSIMP_OK) goto done;
+    /* next round: go on from this alpha after an early stop, else restart at alpha0; an early
+     * stop that reduced nothing goes on without early stops, so the round count stays bounded */
+    *may_stop = built > 0 || !stopped;
+    if (!stopped) *alpha = pr->alpha0;
+    if (built > 0) {
+        psimp__simplify_adopt(p, &q);
+        *reduced = 1;
+    } else if (psimp_partition_check(p, PSIMP_SIMPLIFY_TOLERANCE, NULL) != PSIMP_OK) {
+        psimp__simplify_write_back(p, snapL, snapP); /* the descent alone left it invalid: undo */
+    }
+done:
+    if (r != PSIMP_OK && snapL && snapP) psimp__simplify_write_back(p, snapL, snapP);
+    psimp__free(w.ctx, snapL, w.nl * 3 * sizeof(double));
+    psimp__free(w.ctx, snapP, w.nv * 2 * sizeof(double));
+    psimp__simplify_work_free(&w);
+    return r;
+}
+
+PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_options *opt,
+                                      psimp_simplify_stats *out_stats)
+{
+    psimp_simplify_options d = psimp_simplify_options_default();
+    psimp__simplify_params pr;
+    psimp_simplify_stats st;
+    psimp_result r;
+    double s2, e = 0.0, alpha;
+    int round, reduced = 1, may_stop = 1;
+    memset(&st, 0, sizeof(st));
+    if (out_stats) *out_stats = st;
+    if (!p) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (!opt) opt = &d;
+    if ((r = psimp__simplify_params_make(opt, p, &pr)) != PSIMP_OK) return r;
+    r = psimp_partition_check(p, 1e-6, NULL);
+    if (r != PSIMP_OK) return r == PSIMP_ERR_OUT_OF_MEMORY ? r : PSIMP_ERR_INVALID_ARGUMENT;
+    s2 = p->frame.scale * p->frame.scale;
+    st.lines_in = p->line_count; st.vertices_in = p->vertex_count; st.faces_in = p->face_count;
+    if ((r = psimp_simplify_energy(p, opt, &e, NULL)) != PSIMP_OK) return r;
+    st.energy_before = e * s2;
+    alpha = pr.alpha0;
+    for (round = 1; round <= pr.max_rounds && (reduced || !may_stop); ++round) {
+        if ((r = psimp__simplify_round(p, &pr, &st, &alpha, &may_stop, &reduced, &e)) != PSIMP_OK) break;
+        st.iterations = round;
+        if (opt->callback && opt->callback(opt->callback_user, round, e * s2, p->line_count, p->vertex_count,
+                                           p->face_count, p)) { r = PSIMP_ERR_CANCELLED; break; }
+        if (opt->progress && opt->progress(opt->progress_user, "simplify", (double)round / pr.max_rounds)) {
+            r = PSIMP_ERR_CANCELLED;
+            break;
+        }
+    }
+    if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
+        if (psimp_simplify_energy(p, opt, &e, NULL) == PSIMP_OK) st.energy_after = e * s2;
+    }
+    st.lines_out = p->line_count; st.vertices_out = p->vertex_count; st.faces_out = p->face_count;
+    if (out_stats) *out_stats = st;
+    return r;
+}
