@@ -18,9 +18,10 @@ FUZZ_SECONDS ?= 60
 CLI_SRC   := examples/polysimp.c $(sort $(wildcard examples/polysimp_*.c))
 EX_SRC    := $(filter-out $(CLI_SRC),$(sort $(wildcard examples/*.c)))
 TEST_SRC  := $(sort $(wildcard tests/test_*.c))
+CXX     ?= c++
 BENCH_SRC := $(sort $(wildcard bench/*.c))
 EXAMPLES  := $(patsubst examples/%.c,$(BUILD)/%,$(EX_SRC))
-TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC))
+TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC)) $(BUILD)/tests/test_build_cpp
 BENCHES   := $(patsubst bench/%.c,$(BUILD)/bench/%,$(BENCH_SRC))
 HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h)
 
@@ -42,6 +43,16 @@ $(BUILD)/%: examples/%.c $(HEADERS)
 $(BUILD)/tests/%: tests/%.c $(HEADERS)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
+# multi-file and C++ build tests
+$(BUILD)/tests/test_link: tests/test_link.c tests/link_impl.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) tests/test_link.c tests/link_impl.c -o $@ $(LDLIBS)
+$(BUILD)/tests/test_static: tests/test_static.c tests/static_other.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) tests/test_static.c tests/static_other.c -o $@ $(LDLIBS)
+$(BUILD)/tests/test_build_cpp: tests/test_build_cpp.cpp $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CXX) -std=c++11 -Wall -Wextra -Wpedantic -Werror $(OPT) $(CPPFLAGS) $< -o $@ $(LDLIBS)
 $(BUILD)/bench/%: bench/%.c $(HEADERS)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O2 -g $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)

@@ -60,7 +60,7 @@ static void bench_machine(void)
     char model[256] = "unknown";
     if (f) {
         while (fgets(line, sizeof line, f)) {
-            if (strncmp(line, "model name", 10) == 0 && cpus == 0) {
+            if (strncmp(line, "model name", 10) == 0 && strcmp(model, "unknown") == 0) {
                 char *c = strchr(line, ':');
                 if (c) { strncpy(model, c + 2, sizeof model - 1); model[strcspn(model, "\n")] = 0; }
             }
@@ -139,7 +139,7 @@ int main(int argc, char **argv)
     if (runs < 1) runs = 1;
     printf("command: %s %d\n", argv[0], runs);
     bench_machine();
-    bench_scene(42, runs);   /* ~1.0 M points */
+    bench_scene(46, runs);   /* ~1.0 M points */
     if (!getenv("BENCH_SMALL")) bench_scene(283, runs);  /* ~6.3 M points */
     return 0;
 }

@@ -15,6 +15,9 @@
 #include <string.h>
 #include <math.h>
 #include <time.h>
+#ifdef __GLIBC__
+#include <malloc.h>
+#endif
 
 static unsigned long long rng = 88172645463325252ULL;
 static double uni(void)
@@ -154,7 +157,7 @@ static double cpu_ms(void)
 static void run_opt(const char *name, const bench_problem *b, int runs, int reuse)
 {
     psimp_index *lab = (psimp_index *)malloc(b->p.node_count * sizeof(psimp_index));
-    double t[32], c[32], eb = 0.0, ea = 0.0;
+    double t[32], c[32], eb = 0.0, ea = 0.0, first = 0.0;
     psimp_graphcut_options o = psimp_graphcut_options_default();
     psimp_graphcut_stats st;
     psimp_result r = PSIMP_OK;
@@ -171,12 +174,13 @@ static void run_opt(const char *name, const bench_problem *b, int runs, int reus
         r = psimp_graphcut_expand_stats(&b->p, &o, lab, &eb, &ea, &st);
         c[k] = cpu_ms() - c0;
         t[k] = now_ms() - t0;
+        if (k == 0) first = t[0];
     }
     qsort(t, (size_t)runs, sizeof(double), cmp_double);
     qsort(c, (size_t)runs, sizeof(double), cmp_double);
-    printf("%-36s nodes=%zu labels=%zu edges=%zu reuse=%d  median_ms=%.2f min_ms=%.2f cpu_median_ms=%.2f"
+    printf("%-40s nodes=%zu labels=%zu edges=%zu reuse=%d  median_ms=%.2f min_ms=%.2f first_ms=%.2f cpu_median_ms=%.2f"
            "  energy_before=%.6f energy_after=%.6f  cycles=%d moves=%zu accepted=%zu  %s\n",
-           name, b->p.node_count, b->p.label_count, b->p.edge_count, reuse, t[runs / 2], t[0], c[runs / 2], eb, ea,
+           name, b->p.node_count, b->p.label_count, b->p.edge_count, reuse, t[runs / 2], t[0], first, c[runs / 2], eb, ea,
            st.cycles, st.moves_tried, st.moves_accepted, psimp_result_string(r));
     fflush(stdout);
     free(lab);
@@ -192,6 +196,12 @@ int main(int argc, char **argv)
     int runs = argc > 1 ? atoi(argv[1]) : 7;
     bench_problem b;
     if (runs < 1) runs = 1;
+#ifdef __GLIBC__
+    /* Keep freed memory in the process between runs, as a long-lived program's heap would: on
+     * this VM a first touch of a page costs ~20 us (the first_ms column shows the cold run). */
+    mallopt(M_MMAP_THRESHOLD, 256 << 20);
+    mallopt(M_TRIM_THRESHOLD, 1 << 30);
+#endif
     printf("bench_graphcut: polysimp %s, %d runs each (median), CLOCK_MONOTONIC; command: %s %d\n",
            psimp_version_string(), runs, argv[0], runs);
     print_machine();

@@ -9,6 +9,7 @@
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include "fuzz/io_samples.h" /* the LAS writer of the tests (needs -Itests, as the Makefile gives) */
 
 static double now_s(void)
 {
@@ -147,6 +148,9 @@ int main(int argc, char **argv)
         psimp_pointcloud_free(&c);
     }
     printf("file %s: %.1f MB\n", path, mb);
+    median(tf, runs); /* sorts: [0] is the best run */
+    median(tw, runs);
+    median(tr, runs);
     printf("plain fread loop (1 MiB buffer):      median %7.1f ms, %5.0f MB/s (best %5.0f MB/s)\n", 1e3 * median(tf, runs), mb / median(tf, runs), mb / tf[0]);
     printf("plain fread of the whole file (new buffer): median %7.1f ms, %5.0f MB/s (best %5.0f MB/s)\n", 1e3 * median(tw, runs), mb / median(tw, runs), mb / tw[0]);
     printf("psimp_pointcloud_load:                median %7.1f ms, %5.0f MB/s (best %5.0f MB/s)\n", 1e3 * median(tr, runs), mb / median(tr, runs), mb / tr[0]);
@@ -170,6 +174,38 @@ int main(int argc, char **argv)
         printf("ASCII PLY (%%.17g doubles), %lu points, %.1f MB: median %.1f ms, %.0f MB/s, %.1f Mpoints/s\n",
                (unsigned long)a.count, (double)bytes / 1e6, 1e3 * median(tr, 3), (double)bytes / 1e6 / median(tr, 3),
                (double)a.count / 1e6 / median(tr, 3));
+    }
+    { /* LAS 1.2 point format 1 (28-byte records), a third of the points */
+        sb b = {0, 0, 0};
+        size_t m = n / 3, i;
+        double *xyz = (double *)malloc(3 * m * sizeof(double));
+        unsigned char *cls = (unsigned char *)malloc(m);
+        FILE *f;
+        char path3[512];
+        if (!xyz || !cls) return 0;
+        for (i = 0; i < m; ++i) {
+            xyz[3 * i] = 500000.0 + (double)(i % 1000); xyz[3 * i + 1] = 5000000.0 + (double)(i / 1000) * 0.01;
+            xyz[3 * i + 2] = 100.0 + (double)(i % 7); cls[i] = (unsigned char)(i % 3 ? 6 : 2);
+        }
+        sample_las(&b, 2, 1, m, xyz, cls, 0, (uint32_t)m, 0);
+        free(xyz);
+        free(cls);
+        snprintf(path3, sizeof(path3), "%s/bench_io_%lu.las", dir, (unsigned long)m);
+        f = fopen(path3, "wb");
+        if (!f) return 0;
+        fwrite(b.p, 1, b.n, f);
+        fclose(f);
+        bytes = (long)b.n;
+        sb_free(&b);
+        for (i = 0; i < 5; ++i) {
+            double t0 = now_s();
+            if (psimp_pointcloud_load(path3, NULL, &c, &d) != PSIMP_OK) { printf("LAS read failed: %s\n", d.message); return 0; }
+            tr[i] = now_s() - t0;
+            psimp_pointcloud_free(&c);
+        }
+        printf("LAS 1.2 format 1, %lu points, %.1f MB: median %.1f ms, %.0f MB/s\n", (unsigned long)m,
+               (double)bytes / 1e6, 1e3 * median(tr, 5), (double)bytes / 1e6 / median(tr, 5));
+        remove(path3);
     }
     remove(path);
     remove(path2);

@@ -1,6 +1,8 @@
 /* bench/bench_kinetic.c - speed and memory of the kinetic partition (paper 5) on building-like and
  * random segment sets of 213, 813, 1681, 10,000 and 100,000 segments. Prints segments, polygons,
- * median milliseconds over several runs and the peak resident memory (VmHWM). Never asserts.
+ * median wall-clock milliseconds over several runs (also the minimum, and the median CPU time of
+ * the process, which a loaded machine does not inflate), and the peak resident memory (VmHWM,
+ * cumulative over the program). Never asserts.
  * Build: cc -std=c99 -O2 -Ibuild/h_kin bench/bench_kinetic.c -o build/bench_kinetic -lm
  * Run:   build/bench_kinetic [max_n]      (default 100000) */
 #define _POSIX_C_SOURCE 200809L
@@ -20,12 +22,15 @@ static double uni(void)
 }
 static double range(double a, double b) { return a + (b - a) * uni(); }
 
-static double now_ms(void)
+static double clock_ms(clockid_t id)
 {
     struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
+    clock_gettime(id, &t);
     return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
 }
+static double now_ms(void) { return clock_ms(CLOCK_MONOTONIC); }
+/* CPU time of this process: shows what a loaded machine adds to the wall-clock figures. */
+static double cpu_ms(void) { return clock_ms(CLOCK_PROCESS_CPUTIME_ID); }
 static long vmhwm_kb(void)
 {
     FILE *f = fopen("/proc/self/status", "r");
@@ -125,7 +130,7 @@ static int cmp_double(const void *a, const void *b)
 
 static void run(const char *kind, psimp_segment2 *s, size_t n, int K, int runs)
 {
-    double t[9];
+    double t[9], c[9];
     int r;
     size_t faces = 0, lines = 0;
     psimp_kinetic_options o = psimp_kinetic_options_default();
@@ -133,16 +138,19 @@ static void run(const char *kind, psimp_segment2 *s, size_t n, int K, int runs)
     for (r = 0; r < runs; ++r) {
         psimp_partition p;
         psimp_result res;
-        double t0 = now_ms();
+        double t0 = now_ms(), c0 = cpu_ms();
         res = psimp_kinetic_partition(s, n, &o, &p, NULL);
         t[r] = now_ms() - t0;
+        c[r] = cpu_ms() - c0;
         if (res != PSIMP_OK) { printf("%s n=%lu: error %s\n", kind, (unsigned long)n, psimp_result_string(res)); return; }
         faces = p.face_count; lines = p.line_count;
         psimp_partition_free(&p);
     }
     qsort(t, (size_t)runs, sizeof(double), cmp_double);
-    printf("%-13s K=%d segments=%-7lu lines=%-7lu polygons=%-8lu median_ms=%-9.2f min_ms=%-9.2f runs=%d vmhwm_kb=%ld\n",
-           kind, K, (unsigned long)n, (unsigned long)lines, (unsigned long)faces, t[runs / 2], t[0], runs, vmhwm_kb());
+    qsort(c, (size_t)runs, sizeof(double), cmp_double);
+    printf("%-13s K=%d segments=%-7lu lines=%-7lu polygons=%-8lu median_ms=%-9.2f min_ms=%-9.2f median_cpu_ms=%-9.2f "
+           "runs=%d vmhwm_kb=%ld\n", kind, K, (unsigned long)n, (unsigned long)lines, (unsigned long)faces, t[runs / 2], t[0],
+           c[runs / 2], runs, vmhwm_kb());
     fflush(stdout);
 }
 

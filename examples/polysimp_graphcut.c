@@ -109,6 +109,15 @@ int psimp_cli_graphcut(int argc, char **argv)
             fprintf(stderr, "polysimp: graphcut: %s: %s\n", in, psimp_result_string(r));
         return 1;
     }
+    for (k = 0; k < prob.problem.node_count; ++k) { /* name the node the solver would refuse */
+        size_t l, K = prob.problem.label_count;
+        for (l = 0; l < K && !(prob.unary[k * K + l] <= 1.7976931348623157e308); ++l) {}
+        if (l == K) {
+            fprintf(stderr, "polysimp: graphcut: %s: node %lu has every label forbidden (inf)\n", in, (unsigned long)k);
+            psimp_graphcut_text_free(&prob);
+            return 1;
+        }
+    }
     labels = (psimp_index *)malloc((prob.problem.node_count ? prob.problem.node_count : 1) * sizeof(psimp_index));
     if (!labels) { psimp_graphcut_text_free(&prob); return cli_fail("graphcut", "out of memory"); }
     for (k = 0; k < prob.problem.node_count; ++k) labels[k] = PSIMP_NONE;

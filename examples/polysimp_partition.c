@@ -104,8 +104,8 @@ static psimp_result cli_partition_write(const char *path, const psimp_partition 
 
 typedef struct cli_partition_steps { const char *prefix; int quiet; int failed; } cli_partition_steps;
 
-static int cli_partition_round(void *user, const psimp_partition *p, int iteration, double energy,
-                               size_t lines, size_t vertices, size_t faces)
+static int cli_partition_round(void *user, int iteration, double energy, size_t lines, size_t vertices,
+                               size_t faces, const psimp_partition *p)
 {
     cli_partition_steps *s = (cli_partition_steps *)user;
     if (!s->quiet)

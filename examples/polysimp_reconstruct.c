@@ -33,7 +33,8 @@ static void cli_rec_usage(FILE *f)
             " simplify:  --lambda1 F (m)  --lambda2 F (m^2)  --epsilon F (m)  --alpha-max DEG\n"
             " lift:      --epsilon-z F (m, 0.5)  --mu F (m, smallest feature, 0.5)  --facade-floor F (0.05)\n"
             "            --snap-z F (m, 0.02)  --ground-z F (m, fixed ground height; default fitted)\n"
-            "            --no-ground  --no-bottoms  --max-cycles N\n");
+            "            --pairwise-cap F (m, height differences counted in eq. 15 up to this; 2 epsilon-z;\n"
+            "            negative: no cap)  --no-ground  --no-bottoms  --max-cycles N\n");
 }
 
 static int cli_rec_double(const char *o, const char *v, double *out, double lo)
@@ -76,6 +77,7 @@ static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
         else if (!strcmp(o, "--snap-z")) ok = cli_rec_double(o, v, &a->o.lift.snap_z, 0);
         else if (!strcmp(o, "--ground-z")) { ok = cli_parse_double(o, v, &a->o.lift.ground_z); a->o.lift.ground_mode = PSIMP_GROUND_FIXED; }
         else if (!strcmp(o, "--max-cycles")) ok = cli_parse_int(o, v, &a->o.lift.max_cycles);
+        else if (!strcmp(o, "--pairwise-cap")) ok = cli_parse_double(o, v, &a->o.lift.pairwise_cap);
         else if (o[0] == '-' && o[1] != '\0') { fprintf(stderr, "polysimp reconstruct: unknown option '%s'\n", o); return 0; }
         else if (!a->in) { a->in = o; used = 0; }
         else { fprintf(stderr, "polysimp reconstruct: more than one input ('%s')\n", o); return 0; }

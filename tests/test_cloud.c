@@ -125,6 +125,22 @@ static void test_eigen(void)
     }
     psimp__cloud_eigen3(id, w, v);
     CHECK(w[0] == 1.0 && w[2] == 1.0);
+    CHECK(!psimp__cloud_eigen3_fast(id, w, v[0])); /* degenerate: falls back to Jacobi */
+    test_seed(5);
+    for (i = 0; i < 2000; ++i) { /* the closed form agrees with Jacobi on random covariances */
+        double m[6], wj[3], vj[3][3], wf[3], vf[3], a[3][3], dot;
+        int r, c2, k;
+        for (r = 0; r < 3; ++r) for (c2 = 0; c2 < 3; ++c2) a[r][c2] = test_range(-1, 1) * (r == 2 ? 0.05 : 1.0);
+        m[0] = m[1] = m[2] = m[3] = m[4] = m[5] = 0;
+        for (k = 0; k < 3; ++k) { /* A A^T: symmetric positive, one small direction */
+            m[0] += a[0][k] * a[0][k]; m[1] += a[0][k] * a[1][k]; m[2] += a[0][k] * a[2][k];
+            m[3] += a[1][k] * a[1][k]; m[4] += a[1][k] * a[2][k]; m[5] += a[2][k] * a[2][k];
+        }
+        psimp__cloud_eigen3(m, wj, vj);
+        if (!psimp__cloud_eigen3_fast(m, wf, vf)) continue;
+        dot = fabs(vf[0] * vj[0][0] + vf[1] * vj[0][1] + vf[2] * vj[0][2]);
+        CHECKM(fabs(wf[0] - wj[0]) < 1e-9 * (1 + wj[2]) && dot > 1 - 1e-6, "matrix %d: %g vs %g, dot %g", i, wf[0], wj[0], dot);
+    }
 }
 
 /* Majority detected label of each facet's points; checks normals (1 degree) and offsets (2 sigma). */
@@ -175,7 +191,7 @@ static void check_scene_planes(const synth_scene *s, const psimp_planes *P, doub
 static void test_planes_synthetic(void)
 {
     unsigned long long seed;
-    for (seed = 1; seed <= 3; ++seed) {
+    for (seed = 1; seed <= 4; ++seed) { /* 4: dense, photogrammetry-like */
         synth_options o = synth_options_default();
         synth_scene s;
         psimp_pointcloud c;
@@ -185,6 +201,7 @@ static void test_planes_synthetic(void)
         o.offset_x = 548875.0; o.offset_y = 4176972.0; o.offset_z = 40.0 * (double)seed;
         if (seed == 2) { o.density = 20.0; o.sigma = 0.03; }
         if (seed == 3) { o.density = 6.0; o.rotate = 0; }
+        if (seed == 4) { o.density = 120.0; o.sigma = 0.015; o.building_count = 2; o.cell = 32.0; o.wall_density = 30.0; }
         CHECK(synth_make(&o, &s) == 0);
         c = synth_cloud(&s);
         c.labels = NULL;
@@ -232,6 +249,35 @@ static void test_planes_file_normals(void)
     check_scene_planes(&s, &P, 8.0);
     psimp_planes_free(&P);
     free(c.normals);
+    synth_free(&s);
+}
+
+static void test_estimate_normals(void)
+{
+    synth_options o = synth_options_default();
+    synth_scene s;
+    psimp_pointcloud c;
+    double *nrm, *pl;
+    size_t i, good = 0, roof = 0;
+    psimp_result r;
+    o.seed = 17; o.building_count = 2; o.sigma = 0.02;
+    CHECK(synth_make(&o, &s) == 0);
+    c = synth_cloud(&s);
+    nrm = (double *)malloc(s.point_count * 3 * sizeof(double));
+    pl = (double *)malloc(s.point_count * sizeof(double));
+    CHECK(psimp_pointcloud_estimate_normals(&c, 0, PSIMP_ORIENT_UP, NULL, nrm, pl) == PSIMP_OK);
+    for (i = 0; i < s.point_count; ++i) {
+        const psimp_plane3 *t;
+        if (s.truth[i] < 0) continue;
+        t = &s.facets[s.truth[i]].plane;
+        roof++;
+        CHECK(nrm[3 * i + 2] >= 0.0 && pl[i] >= 0.0 && pl[i] <= 1.0);
+        if (nrm[3 * i] * t->nx + nrm[3 * i + 1] * t->ny + nrm[3 * i + 2] * t->nz > cos(10.0 * 3.14159265358979 / 180.0)) good++;
+    }
+    CHECKM(good * 10 > roof * 9, "%zu of %zu roof normals within 10 degrees", good, roof);
+    FAULT_INJECT(r, r = psimp_pointcloud_estimate_normals(&c, 8, PSIMP_ORIENT_NONE, NULL, nrm, NULL));
+    CHECK(psimp_pointcloud_estimate_normals(&c, 8, 0, NULL, NULL, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    free(nrm); free(pl);
     synth_free(&s);
 }
 
@@ -334,6 +380,7 @@ int main(void)
     RUN(test_eigen);
     RUN(test_planes_synthetic);
     RUN(test_planes_file_normals);
+    RUN(test_estimate_normals);
     RUN(test_determinism);
     RUN(test_faults_and_cancel);
     RUN(test_degenerate);

@@ -165,11 +165,26 @@ static const double type_vals[8][3] = {
     {-1.5, 0.100000001490116119384765625, 3.4028234663852886e38}, {654321.123456789, -1e-300, 4.9406564584124654e-324}};
 static const double label_vals[3] = {-5, 0, 2147483647.0};
 
+/* Reads from an exact-size copy, so that AddressSanitizer sees any read past the end. */
 static psimp_result read_cloud(const sb *b, psimp_file_format f, const char *label, psimp_pointcloud *c, psimp_diag *d)
 {
     psimp_read_options o = psimp_read_options_default();
+    unsigned char *copy = (unsigned char *)malloc(b->n ? b->n : 1);
+    psimp_result r;
     o.label_property = label;
-    return psimp_pointcloud_read_memory(b->p, b->n, f, &o, c, d);
+    memcpy(copy, b->p, b->n);
+    r = psimp_pointcloud_read_memory(copy, b->n, f, &o, c, d);
+    free(copy);
+    return r;
+}
+static psimp_result read_mesh(const sb *b, psimp_file_format f, psimp_mesh *m, psimp_diag *d)
+{
+    unsigned char *copy = (unsigned char *)malloc(b->n ? b->n : 1);
+    psimp_result r;
+    memcpy(copy, b->p, b->n);
+    r = psimp_mesh_read_memory(copy, b->n, f, NULL, m, d);
+    free(copy);
+    return r;
 }
 
 static void test_ply_every_type_and_encoding(void)
@@ -266,7 +281,7 @@ static void test_ply_lists_and_extra_elements(void)
                     CHECK(c.normals[3 * i] == 0 && c.normals[3 * i + 2] == 1);
                 }
                 psimp_pointcloud_free(&c);
-                r = psimp_mesh_read_memory(b.p, b.n, PSIMP_FORMAT_AUTO, NULL, &m, &d);
+                r = read_mesh(&b, PSIMP_FORMAT_AUTO, &m, &d);
                 CHECKM(r == PSIMP_OK, "mesh enc %d ct %d it %d: %s", enc, ct, it, d.message);
                 CHECK(m.vertex_count == 4 && m.face_count == 2);
                 if (m.face_count == 2) {
@@ -360,6 +375,29 @@ static void test_pointcloud_save_roundtrip(void)
         psimp_pointcloud_free(&r2);
         free(c.xyz); free(c.normals); free(c.labels); free(c.classification); free(rgb);
     }
+}
+
+/* Faces before vertices, faces of 0..2 vertices dropped and counted, a long label name. */
+static void test_ply_face_order_and_degenerate(void)
+{
+    const char *t = "ply\nformat ascii 1.0\nelement face 3\nproperty list uchar uint vertex_indices\n"
+                    "element vertex 3\nproperty double x\nproperty double y\nproperty double z\nend_header\n"
+                    "3 0 1 2\n2 0 1\n0\n0 0 0\n1 0 0\n0 1 0\n";
+    psimp_mesh m;
+    psimp_pointcloud c;
+    psimp_diag d;
+    psimp_read_options o = psimp_read_options_default();
+    CHECK(psimp_mesh_read_memory(t, strlen(t), PSIMP_FORMAT_PLY, NULL, &m, &d) == PSIMP_OK);
+    CHECK(m.face_count == 1 && m.vertex_count == 3 && d.skipped == 2 && m.face_offsets[1] == 3 && m.positions[3] == 1);
+    psimp_mesh_free(&m);
+    o.label_property = "a_label_name_that_is_much_longer_than_sixty_three_characters_in_total_x";
+    CHECK(psimp_pointcloud_read_memory(t, strlen(t), PSIMP_FORMAT_PLY, &o, &c, &d) == PSIMP_ERR_NOT_FOUND);
+    CHECK(psimp_pointcloud_read_memory(t, strlen(t), PSIMP_FORMAT_PLY, NULL, &c, &d) == PSIMP_OK && c.count == 3);
+    psimp_pointcloud_free(&c);
+    CHECK(psimp_pointcloud_save_ply(NULL, &c, NULL, 0, &d) == PSIMP_ERR_INVALID_ARGUMENT);
+    c.count = 3;
+    c.xyz = NULL;
+    CHECK(psimp_pointcloud_save_ply(tmp_path("x.ply"), &c, NULL, 0, &d) == PSIMP_ERR_INVALID_ARGUMENT);
 }
 
 /* ======================= meshes and OBJ ======================= */
@@ -572,11 +610,11 @@ static void run_bad(bad_case *c)
     o.label_property = c->label;
     io_max_alloc = 0;
     if (c->mesh) {
-        r = psimp_mesh_read_memory(c->data.p, c->data.n, c->fmt, NULL, &m, &d);
+        r = read_mesh(&c->data, c->fmt, &m, &d);
         CHECK(m.vertex_count == 0 && m.positions == NULL && m.face_offsets == NULL);
         psimp_mesh_free(&m);
     } else {
-        r = psimp_pointcloud_read_memory(c->data.p, c->data.n, c->fmt, &o, &pc, &d);
+        r = read_cloud(&c->data, c->fmt, c->label, &pc, &d);
         CHECK(pc.count == 0 && pc.xyz == NULL);
         psimp_pointcloud_free(&pc);
     }
@@ -808,6 +846,7 @@ int main(void)
     RUN(test_ply_lists_and_extra_elements);
     RUN(test_ply_fast_paths_and_files);
     RUN(test_pointcloud_save_roundtrip);
+    RUN(test_ply_face_order_and_degenerate);
     RUN(test_mesh_save_roundtrip);
     RUN(test_obj_forms);
     RUN(test_obj_many_groups);

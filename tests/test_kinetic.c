@@ -150,6 +150,40 @@ static void test_crossings_k1(void)
     psimp_partition_free(&p);
 }
 
+/* Paper's third rule: a blocked end still crosses when its next intersection is near enough. */
+static void test_third_rule(void)
+{
+    psimp_segment2 s[3];
+    psimp_kinetic_options o = psimp_kinetic_options_default();
+    psimp_partition p;
+    double sp[3] = {1.0, 1.0, 1.0};
+    s[0] = seg(0, 0, 10, 0);
+    s[1] = seg(0, -0.3, 10, -0.3);
+    s[2] = seg(5, 1, 5, 2);
+    CHECK(build_check(s, 3, &o, &p, "rule off") == 4);
+    CHECK(fabs(line_min_y(&p, 6) - 0.0) < 1e-9);
+    psimp_partition_free(&p);
+    o.crossing_time_threshold = 0.4; /* B is 0.3 beyond A: cross A; the box is 0.5 beyond B: stop */
+    CHECK(build_check(s, 3, &o, &p, "rule on") == 5);
+    CHECK(fabs(line_min_y(&p, 6) + 0.3) < 1e-9);
+    psimp_partition_free(&p);
+    o.crossing_time_threshold = 0.2; /* too small: stops at A again */
+    CHECK(build_check(s, 3, &o, &p, "rule small") == 4);
+    psimp_partition_free(&p);
+    /* speeds decide who arrives last at X = (6, 0): A's end needs 2, C's end 1 */
+    o.crossing_time_threshold = 0.0;
+    s[0] = seg(0, 0, 4, 0);
+    s[1] = seg(6, 1, 6, 3);
+    CHECK(build_check(s, 2, &o, &p, "equal speeds") == 3);
+    CHECK(line_min_y(&p, 5) < -0.1); /* C came first and passed */
+    psimp_partition_free(&p);
+    sp[0] = 4.0; /* A now needs 0.5: C arrives last and stops */
+    o.speeds = sp;
+    CHECK(build_check(s, 2, &o, &p, "fast A") == 3);
+    CHECK(fabs(line_min_y(&p, 5) - 0.0) < 1e-9);
+    psimp_partition_free(&p);
+}
+
 static void test_collinear_pieces(void)
 {
     psimp_segment2 s[4];
@@ -435,6 +469,22 @@ static void test_near_concurrent(void)
     CHECKM(invalid * 50 < total, "%d of %d near-concurrent stars fail the check", invalid, total);
 }
 
+/* The same little scene at extreme magnitudes and offsets: the frame handles all of them. */
+static void test_extreme_coordinates(void)
+{
+    static const double sc[6][3] = {{1e300, 0, 0}, {1e150, 0, 0}, {1e-300, 0, 0}, {1e-200, 0, 0}, {1, 1e15, 1e15},
+                                    {3, 548875.1, 4176972.3}};
+    psimp_segment2 s[3];
+    int i;
+    for (i = 0; i < 6; ++i) {
+        double k = sc[i][0], ox = sc[i][1], oy = sc[i][2];
+        s[0] = seg(ox - k, oy - k, ox + k, oy + k);
+        s[1] = seg(ox - k, oy + k, ox + k, oy - k);
+        s[2] = seg(ox, oy + 0.5 * k, ox + k, oy + 0.5 * k);
+        CHECKM(build_check(s, 3, NULL, NULL, "extreme") == 6, "scale %g offset %g", k, ox);
+    }
+}
+
 static void test_box_boundary(void)
 {
     psimp_segment2 s[4];
@@ -495,11 +545,13 @@ int main(void)
     RUN(test_empty_and_one);
     RUN(test_short_stopped_by_long);
     RUN(test_crossings_k1);
+    RUN(test_third_rule);
     RUN(test_collinear_pieces);
     RUN(test_star);
     RUN(test_nan_and_arguments);
     RUN(test_cancel);
     RUN(test_near_concurrent);
+    RUN(test_extreme_coordinates);
     RUN(test_box_boundary);
     RUN(test_transform_invariance);
     RUN(test_determinism);

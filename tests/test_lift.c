@@ -598,6 +598,52 @@ static void test_faults_and_errors(void)
     grid_free(&g);
 }
 
+/* A small tall tower (6 x 6 m, 15 m) on unknown facade evidence (p_e = 0.5): with the capped
+ * pairwise term (default) it stays; with the paper's raw height difference it is flattened. */
+static void test_pairwise_cap(void)
+{
+    static const double xs[4] = {0, 12, 18, 30}, ys[4] = {0, 12, 18, 30};
+    scene_block b[1] = {{12, 12, 18, 18, 0, 0, 15}};
+    psimp_lift_options o = psimp_lift_options_default();
+    psimp_index lab[9];
+    psimp_mesh m;
+    psimp_lift_report rep;
+    run_scene(xs, 4, ys, 4, b, 1, NULL, NULL, &m, &rep, lab);
+    CHECK(lab[4] == 2 && rep.buildings == 1);
+    check_mesh_valid(&m, 1);
+    psimp_mesh_free(&m);
+    o.pairwise_cap = -1.0;
+    run_scene(xs, 4, ys, 4, b, 1, NULL, &o, &m, &rep, lab);
+    CHECK(lab[4] == 0 && rep.buildings == 0);
+    psimp_mesh_free(&m);
+}
+
+/* One roof detected as two planes a few millimetres apart: one label, one roof polygon. */
+static void test_duplicate_planes(void)
+{
+    static const double xs[5] = {0, 10, 15, 20, 30}, ys[4] = {0, 10, 20, 30}, box[4] = {0, 0, 30, 30};
+    scene_block b[2] = {{10, 10, 15, 20, 0, 0, 6}, {15, 10, 20, 20, 0.0002, 0, 6.001}};
+    double facade[9] = {0, 1, 0, 1, 0, 0, 1, 1, 0};
+    grid_part g;
+    scene s;
+    psimp_lift_input in;
+    psimp_lift_labelling l;
+    psimp_mesh m;
+    psimp_lift_report rep;
+    CHECK(grid_make(xs, 5, ys, 4, &g) == PSIMP_OK);
+    scene_make(&s, box, 0.5, b, 2, 0.03);
+    in = scene_input(&s, &g, facade);
+    CHECK(psimp_lift_label(&in, NULL, &l) == PSIMP_OK);
+    CHECK(l.face_label[5] == 2 && l.face_label[6] == 2 && l.label_usable[3] == 0);
+    CHECK(psimp_lift_mesh(&g.p, &l, NULL, &m, &rep) == PSIMP_OK);
+    CHECKM(rep.roof_faces == 1 && rep.wall_faces == 4, "roof %zu wall %zu", rep.roof_faces, rep.wall_faces);
+    check_mesh_valid(&m, 1);
+    psimp_mesh_free(&m);
+    psimp_lift_labelling_free(&l);
+    scene_free(&s);
+    grid_free(&g);
+}
+
 int main(void)
 {
     RUN(test_box_building);
@@ -605,6 +651,8 @@ int main(void)
     RUN(test_step_building);
     RUN(test_crossing_planes);
     RUN(test_empty_cell);
+    RUN(test_pairwise_cap);
+    RUN(test_duplicate_planes);
     RUN(test_options_and_utm);
     RUN(test_checker_broken);
     RUN(test_checker_bowtie);

@@ -132,6 +132,23 @@ static void test_flat_airborne(void)
     synth_free(&s);
 }
 
+/* dense photogrammetry-like sampling: the same call, no tuning (defaults follow the spacing) */
+static void test_dense(void)
+{
+    synth_options o = synth_options_default();
+    synth_scene s;
+    psimp_planes P;
+    psimp_segment_set S;
+    o.seed = 31; o.building_count = 2; o.cell = 32.0; o.density = 120.0; o.sigma = 0.015;
+    o.wall_density = 30.0; o.max_levels = 2;
+    run_scene(&o, &S, &s, &P);
+    CHECKM(P.spacing < 0.12 && P.noise < 0.03, "spacing %.3f noise %.4f", P.spacing, P.noise);
+    check_coverage(&s, &S, "dense");
+    psimp_segment_set_free(&S);
+    psimp_planes_free(&P);
+    synth_free(&s);
+}
+
 static void test_determinism_and_footprints(void)
 {
     synth_options o = synth_options_default();
@@ -235,6 +252,7 @@ int main(void)
 {
     RUN(test_coverage_scenes);
     RUN(test_flat_airborne);
+    RUN(test_dense);
     RUN(test_determinism_and_footprints);
     RUN(test_faults_and_cancel);
     RUN(test_degenerate);

@@ -4,8 +4,8 @@
  * Signs of small polynomials in double inputs, always exact: a floating-point filter first, then
  * Shewchuk-style expansions (two_sum, two_product by Dekker's split, no FMA reliance; grow, scale
  * and sum with zero elimination). Overflow and underflow are out of scope (keep |x| < 1e100).
- * How the kinetic partition uses them: input coordinates are normalized (scene in the unit disk)
- * and snapped to the grid 2^-40 (psimp_exact_snap). Collinearity of input segments is then an
+ * How the kinetic partition uses them: input coordinates are normalized (scene in the unit disk,
+ * power-of-two scale) and snapped to the grid 2^-40 (psimp_exact_snap). Collinearity of input segments is then an
  * exact property of the snapped points, differences of coordinates are exact doubles, and every
  * combinatorial decision (order of intersection points along a line, side tests, angular order
  * around a vertex) is a sign computed by the functions below, so no two decisions contradict. */

@@ -5,7 +5,7 @@
  * arrives last (the other line already covers the point) unless it has crossings left; the box
  * stops everything. Input segments collinear after snapping to the 2^-40 grid (or within 2^-38 of
  * the scene radius) share one line; their overlapping pieces unite, disjoint pieces grow towards
- * each other and join. Decisions use the exact predicates of >>exact (see there); times of
+ * each other and join. Decisions use the exact predicates of the exact section; times of
  * arrival are only an ordering key, computed once per (end, line) by one function, ties broken
  * by end index, so both lines of an intersection always agree on who came last. Snapping works
  * in a frame with a power-of-two scale, so dyadic world input (integers, halves) keeps its exact
@@ -19,7 +19,10 @@ typedef struct psimp_kinetic_options {
                                        the time (distance at unit speed) from the blocking point to
                                        its next intersection is below this; 0 = off (default) */
     double box_margin;              /* metres added around the bounding box of the segments;
-                                       0 = default (5% of the box diagonal, at least 1e-3 of it) */
+                                       0 = default (5% of the box diagonal); a positive value is
+                                       used as given, so a tiny one puts the outermost segments on
+                                       the box, where the box sides absorb them; a flat box is
+                                       widened by 1e-3 of its diagonal */
     const double *speeds;           /* per-segment speed factor (> 0), or NULL for all 1 */
     void *alloc_ctx;                /* passed to POLYSIMP_MALLOC/REALLOC/FREE */
     psimp_progress_fn progress;     /* may be NULL; stage "kinetic"; non-zero cancels */
@@ -33,11 +36,14 @@ PSIMP_API psimp_kinetic_options psimp_kinetic_options_default(void);
  * Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT (NULL segments with count > 0, NULL out, negative
  * K, margin or threshold, speed <= 0 or not finite), PSIMP_ERR_NONFINITE (diag names the segment:
  * byte_offset = its index, line = index + 1, as in a one-segment-per-line file),
- * PSIMP_ERR_OUT_OF_MEMORY, PSIMP_ERR_TOO_LARGE (more than about 2^30 segments) or
- * PSIMP_ERR_CANCELLED; `out` is zeroed on failure.
+ * PSIMP_ERR_OUT_OF_MEMORY, PSIMP_ERR_TOO_LARGE (more than about 2^30 segments, or a scene too
+ * small or too large for doubles, e.g. denormal extents) or PSIMP_ERR_CANCELLED; `out` is zeroed
+ * on failure.
  * segments: world units (metres); segment_count may be 0 (the box alone, one face). Segments of
  * zero length after snapping are kept in out->segments but get no line (counted in
- * diag->skipped). opt: may be NULL for defaults. diag: may be NULL.
+ * diag->skipped). Segments on a box side merge with it: kept in out->segments, listed under no
+ * line, not counted. opt: may be NULL for defaults. diag: may be NULL. Vertices: line0/line1
+ * are the most transverse pair of the lines through them.
  * out: lines 0..3 are the box sides (is_boundary = 1, no segments, zero fidelity); free it with
  * psimp_partition_free. Near O(n log n) on building-like input (uniform grid, lazy sweep). */
 PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, size_t segment_count,

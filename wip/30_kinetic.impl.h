@@ -1,24 +1,17 @@
 /* =========================================================================
  * >>kinetic   Kinetic partition of 2D segments (paper section 5)         [impl]
  * =========================================================================
- * 1. Frame: box = bbox + margin, normalized (R = 1), every coordinate snapped to 2^-40.
- * 2. Lines: segments sorted by length; each joins the first line (lowest id) within 2^-38 of both
- *    of its endpoints (hash on angle and offset), else starts one. A line's members unite into
- *    disjoint pieces; each piece has two growing ends.
- * 3. Simulation: a point on line L is a "cut" by another line (or by the perpendicular through an
- *    endpoint), compared exactly with psimp_exact_line_order. Ends walk the uniform grid lazily
- *    (step events register them in cells; a registration pairs them with what is there), and
- *    events pop from one binary heap in (time, end, line) order. An end at X = L x M is blocked iff
- *    M covers X then (original piece, or an end of M whose time to X is earlier and which did not
- *    stop before X). Every "covers" answer is a commitment: the end that covers X never stops
- *    before X afterwards, so float ties can never leave a dangling edge.
- * 4. Arrangement from the final extents: exact sort of vertices along lines, edges where covered,
- *    exact angular sort at vertices, faces by next pointers, the outer cycle dropped. Vertices are
- *    numbered by their two lowest lines, so the grid and the all-pairs reference agree bit for bit.
- * 5. Vertices closer than 2^-36 (nearly concurrent lines) are contracted when that stays valid.
- * Paper-silent choices: ties in time go to the lower end index (at an L-junction of two original
- * endpoints one end passes, the other stops); K counts crossings per end; the third rule asks the
- * lines registered ahead within the threshold; pieces of one line join where their ends meet. */
+ * 1. Box = bbox + margin; coordinates snapped to 2^-40 in a power-of-two frame. 2. Lines: by
+ *    decreasing length each segment joins the lowest line within 2^-38 of both endpoints; members
+ *    unite into disjoint pieces with two growing ends each. 3. A point on a line is a "cut" by
+ *    another line (or by the perpendicular through an endpoint), ordered exactly. Ends walk a
+ *    uniform grid lazily; registrations pair them with what is in the cell; one binary heap in
+ *    (time, end, line) order. An end at X = L x M stops iff M covers X then; every "covers" answer
+ *    commits the covering end never to stop before X, so float ties cannot leave a dangling edge.
+ * 4. Arrangement from the final extents (exact sorts along lines and around vertices), vertices
+ *    numbered by their two lowest lines (grid and all-pairs agree bit for bit). 5. Vertices closer
+ *    than 2^-36 (near-concurrency) are contracted when that stays valid. Paper-silent choices: time
+ *    ties go to the lower end index (at an L-junction one end passes); K counts per end. */
 
 #define PSIMP__KIN_TOL (1.0 / 274877906944.0) /* 2^-38: collinearity tolerance, normalized */
 #define PSIMP__KIN_CODE_STEP 0u
@@ -38,8 +31,8 @@ typedef struct psimp__kin_piece {
 typedef struct psimp__kin_end {
     psimp_index line, start, stop, commit, exit_line, neighbour;
     int dir, alive, crossings;
-    double s0, speed, s_exit;
-    uint32_t step;
+    double s0, speed, s_exit, s_join;
+    uint32_t step, pushed;     /* pushed: 1 exit event, 2 join event (scheduled one step ahead) */
     uint32_t cells[4];         /* cells of its previous stretch (+ 1, 0 = none): already registered */
 } psimp__kin_end;
 typedef struct psimp__kin_entry { psimp_index line, tag, next; } psimp__kin_entry;
@@ -150,21 +143,23 @@ static void psimp__kin_push(psimp__kin *k, double t, psimp_index end, uint32_t c
     if (PSIMP__GROW(k->ac, k->heap, k->cheap, k->nheap + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
     ev.t = t; ev.end = end; ev.code = code;
     i = k->nheap++;
-    while (i > 0 && psimp__kin_less(&ev, &k->heap[(i - 1) / 2])) {
-        k->heap[i] = k->heap[(i - 1) / 2];
-        i = (i - 1) / 2;
+    while (i > 0 && psimp__kin_less(&ev, &k->heap[(i - 1) / 4])) { /* 4-ary: half the depth */
+        k->heap[i] = k->heap[(i - 1) / 4];
+        i = (i - 1) / 4;
     }
     k->heap[i] = ev;
 }
 static psimp__kin_event psimp__kin_pop(psimp__kin *k)
 {
     psimp__kin_event top = k->heap[0], last = k->heap[--k->nheap];
-    size_t i = 0, n = k->nheap, c;
-    while ((c = 2 * i + 1) < n) {
-        if (c + 1 < n && psimp__kin_less(&k->heap[c + 1], &k->heap[c])) ++c;
-        if (!psimp__kin_less(&k->heap[c], &last)) break;
-        k->heap[i] = k->heap[c];
-        i = c;
+    size_t i = 0, n = k->nheap, c, j, m;
+    while ((c = 4 * i + 1) < n) {
+        m = c;
+        for (j = c + 1; j < c + 4 && j < n; ++j)
+            if (psimp__kin_less(&k->heap[j], &k->heap[m])) m = j;
+        if (!psimp__kin_less(&k->heap[m], &last)) break;
+        k->heap[i] = k->heap[m];
+        i = m;
     }
     if (n > 0) k->heap[i] = last;
     return top;
@@ -336,7 +331,10 @@ static void psimp__kin_register_stretch(psimp__kin *k, psimp_index line, double 
     if (j0 < 0) j0 = 0;
     if (i1 >= (long)k->gw) i1 = (long)k->gw - 1;
     if (j1 >= (long)k->gh) j1 = (long)k->gh - 1;
-    k->stamp++;
+    if (++k->stamp == 0) { /* wrapped after 2^32 stretches: forget the old stamps */
+        memset(k->line_stamp, 0, k->nlines * sizeof(psimp_index));
+        k->stamp = 1;
+    }
     if (tag < (psimp_index)k->nends) { /* a growing end: skip the cells of its previous stretch */
         uint32_t *prev = k->ends[tag].cells, now[4] = {0, 0, 0, 0};
         int nn = 0;
@@ -367,7 +365,18 @@ static void psimp__kin_step(psimp__kin *k, psimp_index e)
 {
     psimp__kin_end *en = &k->ends[e];
     double sa = en->s0 + en->dir * (double)en->step * k->step, sb = sa + en->dir * k->step;
+    double ahead = sb + en->dir * k->step;
     int last = en->dir * (sb - en->s_exit) >= 0.0;
+    /* the box and the next piece get their events one step before the walk gets there, which
+     * keeps the heap small */
+    if (!(en->pushed & 1u) && en->dir * (ahead - en->s_exit) >= 0.0) {
+        en->pushed |= 1u;
+        psimp__kin_push(k, psimp__kin_time(k, e, en->exit_line), e, en->exit_line + 1u);
+    }
+    if (en->neighbour != PSIMP_NONE && !(en->pushed & 2u) && en->dir * (ahead - en->s_join) >= 0.0) {
+        en->pushed |= 2u;
+        psimp__kin_push(k, psimp__kin_time(k, e, k->ends[en->neighbour].start), e, PSIMP__KIN_CODE_JOIN);
+    }
     if (last) sb = en->s_exit;
     psimp__kin_register_stretch(k, en->line, sa, sb, e);
     en->step++;
@@ -813,9 +822,7 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     for (e = 0; e < k->nends; ++e) {
         psimp__kin_end *en = &k->ends[e];
         psimp__kin_push(k, 0.0, (psimp_index)e, PSIMP__KIN_CODE_STEP);
-        psimp__kin_push(k, psimp__kin_time(k, (psimp_index)e, en->exit_line), (psimp_index)e, en->exit_line + 1u);
-        if (en->neighbour != PSIMP_NONE)
-            psimp__kin_push(k, psimp__kin_time(k, (psimp_index)e, k->ends[en->neighbour].start), (psimp_index)e, PSIMP__KIN_CODE_JOIN);
+        if (en->neighbour != PSIMP_NONE) en->s_join = psimp__kin_s(k, en->line, k->ends[en->neighbour].start);
     }
     return k->err;
 }
@@ -1446,6 +1453,15 @@ static void psimp__kin_diag_nonfinite(psimp_diag *diag, size_t index)
     psimp__diag_set(diag, index + 1, index, msg);
 }
 
+/* sqrt(a^2 + b^2) without underflow or overflow in the squares. */
+static double psimp__kin_hypot(double a, double b)
+{
+    double x = fabs(a), y = fabs(b), t;
+    if (x < y) { t = x; x = y; y = t; }
+    if (x == 0.0) return 0.0;
+    t = y / x;
+    return x * sqrt(1.0 + t * t);
+}
 /* Frame and snapped box: bbox + margin, centre, half diagonal. Snapping happens in a frame with
  * a power-of-two scale and a round centre, so that world coordinates on a dyadic grid (integers,
  * halves, ...) stay exact and world-exact collinearity and concurrency survive the snapping. */
@@ -1463,14 +1479,14 @@ static void psimp__kin_frame(const psimp_segment2 *s, size_t n, double margin, p
         if (i == 0 || xb > x1) x1 = xb;
         if (i == 0 || yb > y1) y1 = yb;
     }
-    diag = sqrt((x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0));
+    diag = psimp__kin_hypot(x1 - x0, y1 - y0);
     if (!(diag > 0.0)) diag = 1.0;
     m = margin > 0.0 ? margin : 0.05 * diag;
     x0 -= m; y0 -= m; x1 += m; y1 += m;
     if (!(x1 - x0 > 1e-9 * diag)) { x0 -= 1e-3 * diag; x1 += 1e-3 * diag; }
     if (!(y1 - y0 > 1e-9 * diag)) { y0 -= 1e-3 * diag; y1 += 1e-3 * diag; }
     cx = 0.5 * (x0 + x1); cy = 0.5 * (y0 + y1);
-    sc = 0.5 * sqrt((x1 - x0) * (x1 - x0) + (y1 - y0) * (y1 - y0));
+    sc = 0.5 * psimp__kin_hypot(x1 - x0, y1 - y0);
     out->frame.cx = cx; out->frame.cy = cy; out->frame.scale = sc;
     out->box[0] = x0; out->box[1] = y0; out->box[2] = x1; out->box[3] = y1;
     (void)frexp(sc, &ex);
@@ -1526,6 +1542,12 @@ static psimp_result psimp__kin_partition(const psimp_segment2 *segments, size_t 
     }
     k.ac = o.alloc_ctx; k.nseg = n; k.K = o.crossings; k.err = PSIMP_OK;
     psimp__kin_frame(segments, n, o.box_margin, out, &k);
+    if (!(out->frame.scale > 0.0) || !psimp__isfinite(out->frame.scale * 4.0) || !psimp__isfinite(k.ssc) ||
+        !(k.bx1 > k.bx0 && k.by1 > k.by0)) {
+        psimp__diag_set(diag, 0, 0, "coordinates too large or too small for the normalized frame");
+        memset(out, 0, sizeof(*out));
+        return PSIMP_ERR_TOO_LARGE;
+    }
     k.thr = o.crossing_time_threshold / k.ssc;
     w.sn = PSIMP__CAST(double *, psimp__alloc_array(k.ac, 4 * n, sizeof(double)));
     w.seg_line = PSIMP__CAST(psimp_index *, psimp__alloc_array(k.ac, n, sizeof(psimp_index)));

@@ -22,7 +22,7 @@ typedef int (*psimp_simplify_callback_fn)(void *user, int iteration, double ener
 
 typedef struct psimp_simplify_options {
     double lambda1;     /* metres, >= 0; weight of concurrency (eq. 1, 6); 0 turns it off. Default 0.6 */
-    double lambda2;     /* m^2, >= 0; weight of orthogonality (eq. 1, 7); 0 turns it off. Default 6 */
+    double lambda2;     /* m^2, >= 0; weight of orthogonality (eq. 1, 7); 0 turns it off. Default 20 */
     double epsilon;     /* metres; largest |det| (edge length times sines) pulled to an edge
                            collapse (eq. 6); <= 0 means default 0.5 */
     double alpha_max;   /* degrees; largest deviation from 90 pulled to exact orthogonality
@@ -30,7 +30,7 @@ typedef struct psimp_simplify_options {
     double l_min;       /* metres; eq. 3 rotation stabilization; <= 0 means default 1 */
     double alpha0;      /* first step of each round (unitless; 1 is a Newton step of the fidelity
                            term; a step never turns a line by more than alpha_max / 4 nor moves it
-                           by more than epsilon / 4); <= 0 means default 0.05 */
+                           by more than epsilon / 4); <= 0 means default 0.5 */
     double r;           /* step ratio alpha_k = alpha0 r^k (eq. 12 schedule); outside (0, 1) means
                            default 0.8 */
     double alpha_min;   /* a round's descent stops when alpha <= alpha_min (Algorithm 1); small

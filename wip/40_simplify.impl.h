@@ -26,6 +26,9 @@
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */
 #define PSIMP__SIMPLIFY_CONCURRENT 1e-12
+#ifndef PSIMP__SIMPLIFY_MIN_STEPS
+#define PSIMP__SIMPLIFY_MIN_STEPS 16
+#endif
 
 typedef struct psimp__simplify_params {
     double lambda1, lambda2, epsilon, sin_amax, lmin2, alpha0, r, alpha_min, d_p, d_l, eta, radius;
@@ -39,11 +42,11 @@ PSIMP_API psimp_simplify_options psimp_simplify_options_default(void)
     psimp_simplify_options o;
     memset(&o, 0, sizeof(o));
     o.lambda1 = 0.6;
-    o.lambda2 = 6.0;
+    o.lambda2 = 20.0;
     o.epsilon = 0.5;
     o.alpha_max = 5.0;
     o.l_min = 1.0;
-    o.alpha0 = 0.05;
+    o.alpha0 = 0.5;
     o.r = 0.8;
     o.alpha_min = 1e-13;
     o.d_p = 1e-5;
@@ -657,7 +660,8 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
             psimp_line2 l;
             if (pass > 0 && !w->mark[i]) continue;
             if (pass > 0 && w->step[i] > 0.0) {
-                w->step[i] = w->step[i] < alpha * (1.0 / 1048576.0) ? 0.0 : 0.5 * w->step[i];
+                /* halve (retry the step with alpha / 2 for this line); after a few tries, stop it */
+                w->step[i] = (pass >= 12 || w->step[i] < alpha * (1.0 / 1048576.0)) ? 0.0 : 0.5 * w->step[i];
                 if (w->step[i] == 0.0) ++*frozen;
                 ++halvings;
                 any = 1;
@@ -674,11 +678,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         psimp__simplify_project(p, w);
         if ((bad = psimp__simplify_guard(p, w, pr->fuse_p)) == 0) break;
     }
-    if (bad) { /* what is still invalid was not made by this step alone: take no step at all */
-        memcpy(w->L, w->L0, w->nl * 3 * sizeof(double));
-        for (i = 0; i < w->nl; ++i) w->step[i] = 0.0;
-        *frozen = w->nl;
-    }
+    (void)bad; /* what is still marked now was so before the step: every line it touches stays */
     psimp__simplify_positions(p, w); /* P matches L whichever way the loop ended */
     return halvings;
 }
@@ -690,10 +690,13 @@ static int psimp__simplify_descend(const psimp_partition *p, const psimp__simpli
                                    psimp__simplify_work *w, double *alpha, int may_stop, psimp_simplify_stats *st)
 {
     size_t frozen;
+    int steps = 0;
     for (; *alpha > pr->alpha_min; *alpha *= pr->r) {
         st->rejected_lines += psimp__simplify_step(p, pr, w, *alpha, &frozen);
         st->gradient_steps++;
-        if (may_stop && frozen > 0 && psimp__simplify_collapsed(p, w, pr->fuse_p) > 0) {
+        /* at least 16 steps per round, so that large scenes, where some edge is always
+         * collapsing, still make their way down the schedule */
+        if (may_stop && ++steps >= PSIMP__SIMPLIFY_MIN_STEPS && frozen > 0 && psimp__simplify_collapsed(p, w, pr->fuse_p) > 0) {
             *alpha *= pr->r;
             return 1;
         }
@@ -811,7 +814,10 @@ static void psimp__simplify_decide(const psimp_partition *p, const psimp__simpli
         double len = (double)w->hsign[h] *
                      ((w->P[2 * d] - w->P[2 * u]) * li[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * li[0]);
         if (p->halfedges[h].twin != PSIMP_NONE && p->halfedges[h].twin < h) continue;
-        if (fabs(len) < strict * pr->fuse_p) psimp__simplify_unite_vertices(g, u, d);
+        /* a collapsed (or slightly inverted) edge must go, locked or not: it is invalid as is */
+        g->forced = 1;
+        if (fabs(len) < pr->fuse_p) psimp__simplify_unite_vertices(g, u, d);
+        g->forced = 0;
         for (a = w->vl_first[u]; a < w->vl_first[u + 1]; ++a)
             for (b = w->vl_first[d]; b < w->vl_first[d + 1]; ++b) {
                 psimp_index j = w->vl[a], k = w->vl[b];
@@ -941,9 +947,11 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
             double dx = g->Q[2 * x->v] - g->Q[2 * y->v], dy = g->Q[2 * x->v + 1] - g->Q[2 * y->v + 1];
             double dp = sqrt(dx * dx + dy * dy) / pr->d_p;
             double dl = psimp__simplify_line_dist(g->Lrep + 3 * x->a, g->Lrep + 3 * x->b) / pr->d_l;
-            if (dp > 1.0 && dl > 1.0) {
+            if (dp > 1.0 && dl > 1000.0) {
                 /* neither the points nor the lines are close: earlier merges were inconsistent;
-                 * keep the first decisions away from both groups and retry */
+                 * keep the first decisions away from both groups and retry. (Two lines that a
+                 * short collapsed sliver joins at both ends differ by up to 2 fuse_p / length:
+                 * they are fused, below.) */
                 size_t z;
                 for (z = 0; z < g->nv; ++z) {
                     psimp_index rz = psimp__simplify_find(g->vpar, (psimp_index)z);
@@ -1362,6 +1370,43 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
         if (!convex)
             for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = 1;
     }
+    /* faces around each vertex must cover 2 pi (pi on the box, pi / 2 at its corners) */
+    {
+        double *sum = PSIMP__CAST(double *, psimp__calloc_array(g->ctx, q->vertex_count + 1, sizeof(double)));
+        unsigned char *box = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
+        if (!sum || !box) {
+            psimp__free(g->ctx, sum, (q->vertex_count + 1) * sizeof(double));
+            psimp__free(g->ctx, box, q->vertex_count + 1);
+            psimp__free(g->ctx, badl, q->line_count + 1);
+            return PSIMP_ERR_OUT_OF_MEMORY;
+        }
+        for (f = 0; f < q->face_count; ++f) {
+            const psimp_partition_face *fc = &q->faces[f];
+            size_t k;
+            for (k = 0; k < fc->count; ++k) {
+                const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
+                const psimp_partition_vertex *o = &q->vertices[e->origin];
+                const psimp_partition_vertex *d = &q->vertices[q->halfedges[fc->first + (k + 1) % fc->count].origin];
+                const psimp_partition_vertex *b = &q->vertices[q->halfedges[fc->first + (k + fc->count - 1) % fc->count].origin];
+                double ox = d->x - o->x, oy = d->y - o->y, ix = b->x - o->x, iy = b->y - o->y;
+                double a = atan2(ox * iy - oy * ix, ox * ix + oy * iy);
+                if (a < 0.0) a += 2.0 * 3.14159265358979323846;
+                sum[e->origin] += a;
+                if (e->twin == PSIMP_NONE) {
+                    box[e->origin] = 1;
+                    box[q->halfedges[fc->first + (k + 1) % fc->count].origin] = 1;
+                }
+            }
+        }
+        for (i = 0; i < q->vertex_count; ++i) {
+            double want = box[i] ? 3.14159265358979323846 : 2.0 * 3.14159265358979323846;
+            if (box[i] && q->lines[q->vertices[i].line0].is_boundary && q->lines[q->vertices[i].line1].is_boundary)
+                want = 0.5 * 3.14159265358979323846;
+            if (!(fabs(sum[i] - want) <= 1e-7)) badv[i] = 1;
+        }
+        psimp__free(g->ctx, sum, (q->vertex_count + 1) * sizeof(double));
+        psimp__free(g->ctx, box, q->vertex_count + 1);
+    }
     for (i = 0; i < q->vertex_count; ++i) *out_bad += badv[i];
     /* lock the faces around every bad vertex: the merges that broke them are nearby */
     for (f = 0; f < q->face_count && *out_bad; ++f) {
@@ -1501,14 +1546,14 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
 /* One outer round: descent, then reductions (strict, then eta only when the strict rebuild is
  * invalid). *reduced tells whether the partition changed combinatorially. */
 static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
-                                          psimp_simplify_stats *st, double *alpha, int *may_stop, int *reduced,
-                                          double *energy)
+                                          psimp_simplify_stats *st, double *alpha, int may_stop, int *stopped,
+                                          int *reduced, double *energy)
 {
     psimp__simplify_work w;
     psimp_partition q;
     double *snapL = NULL, *snapP = NULL;
     psimp_result r;
-    int built = 0, stopped = 0;
+    int built = 0;
     *reduced = 0;
     memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w)) != PSIMP_OK) goto done;
@@ -1517,7 +1562,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     if ((w.nl && !snapL) || (w.nv && !snapP)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     memcpy(snapL, w.L, w.nl * 3 * sizeof(double));
     memcpy(snapP, w.P, w.nv * 2 * sizeof(double));
-    stopped = psimp__simplify_descend(p, pr, &w, alpha, *may_stop, st);
+    *stopped = psimp__simplify_descend(p, pr, &w, alpha, may_stop, st);
     *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
     psimp__simplify_write_back(p, w.L, w.P);
     r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built);
@@ -1526,15 +1571,12 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         r = psimp__simplify_reductions(p, &w, pr, 0.0, &q, st, &built);
     }
     if (r != PSIMP_OK) goto done;
-    /* next round: go on from this alpha after an early stop, else restart at alpha0; an early
-     * stop that reduced nothing goes on without early stops, so the round count stays bounded */
-    *may_stop = built > 0 || !stopped;
-    if (!stopped) *alpha = pr->alpha0;
     if (built > 0) {
         psimp__simplify_adopt(p, &q);
         *reduced = 1;
-    } else if (psimp_partition_check(p, PSIMP_SIMPLIFY_TOLERANCE, NULL) != PSIMP_OK) {
+    } else if ((r = psimp_partition_check(p, PSIMP_SIMPLIFY_TOLERANCE, NULL)) != PSIMP_OK) {
         psimp__simplify_write_back(p, snapL, snapP); /* the descent alone left it invalid: undo */
+        if (r != PSIMP_ERR_OUT_OF_MEMORY) r = PSIMP_OK;
     }
 done:
     if (r != PSIMP_OK && snapL && snapP) psimp__simplify_write_back(p, snapL, snapP);
@@ -1552,7 +1594,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     psimp_simplify_stats st;
     psimp_result r;
     double s2, e = 0.0, alpha;
-    int round, reduced = 1, may_stop = 1;
+    int round, reduced = 1, may_stop = 1, fresh = 1;
     memset(&st, 0, sizeof(st));
     if (out_stats) *out_stats = st;
     if (!p) return PSIMP_ERR_INVALID_ARGUMENT;
@@ -1565,8 +1607,9 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     if ((r = psimp_simplify_energy(p, opt, &e, NULL)) != PSIMP_OK) return r;
     st.energy_before = e * s2;
     alpha = pr.alpha0;
-    for (round = 1; round <= pr.max_rounds && (reduced || !may_stop); ++round) {
-        if ((r = psimp__simplify_round(p, &pr, &st, &alpha, &may_stop, &reduced, &e)) != PSIMP_OK) break;
+    for (round = 1; round <= pr.max_rounds; ++round) {
+        int stopped = 0;
+        if ((r = psimp__simplify_round(p, &pr, &st, &alpha, may_stop, &stopped, &reduced, &e)) != PSIMP_OK) break;
         st.iterations = round;
         if (opt->callback && opt->callback(opt->callback_user, round, e * s2, p->line_count, p->vertex_count,
                                            p->face_count, p)) { r = PSIMP_ERR_CANCELLED; break; }
@@ -1574,9 +1617,23 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
             r = PSIMP_ERR_CANCELLED;
             break;
         }
+        /* Algorithm 1 ends when a whole descent, alpha0 down to alpha_min, is followed by no
+         * reduction. An early stop keeps alpha (the descent goes on after the fusions); one that
+         * fused nothing turns early stops off until alpha_min. */
+        if (stopped) {
+            if (reduced) fresh = 0; /* a stop that fused nothing leaves the descent whole */
+            may_stop = reduced;
+        } else {
+            if (!reduced && fresh) break;
+            alpha = pr.alpha0;
+            fresh = 1;
+            may_stop = 1;
+        }
     }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
-        if (psimp_simplify_energy(p, opt, &e, NULL) == PSIMP_OK) st.energy_after = e * s2;
+        psimp_result re = psimp_simplify_energy(p, opt, &e, NULL);
+        if (re == PSIMP_OK) st.energy_after = e * s2;
+        else if (r == PSIMP_OK) r = re;
     }
     st.lines_out = p->line_count; st.vertices_out = p->vertex_count; st.faces_out = p->face_count;
     if (out_stats) *out_stats = st;

@@ -27,7 +27,8 @@ PSIMP_API void psimp_segments_free_array(void *alloc_ctx, psimp_segment2 *segmen
 
 /* ---- point clouds and meshes ---- */
 
-/* File formats; AUTO sniffs the content ("ply", "LASF", OBJ "v " lines, else XYZ). */
+/* File formats; AUTO sniffs the content: "ply", "LASF", a first statement that starts with a
+ * letter (OBJ: v, f, g, mtllib, ...), else XYZ. */
 typedef enum psimp_file_format {
     PSIMP_FORMAT_AUTO = 0,
     PSIMP_FORMAT_PLY = 1,
@@ -52,12 +53,20 @@ PSIMP_API psimp_read_options psimp_read_options_default(void);
 /* Marks LAS classification `cls` (0..255) to be dropped, e.g. 7 (low noise) or 2 (ground). */
 PSIMP_API void psimp_read_options_drop_las_class(psimp_read_options *opt, unsigned cls);
 
-/* Reads a point cloud from memory. format: PSIMP_FORMAT_* (AUTO sniffs). PLY: vertex x, y, z
- * (+ nx, ny, nz when all present, + opt->label_property); OBJ: `v` lines; XYZ: "x y z [nx ny nz]"
- * lines ('#' comments, ',' and ';' also separate numbers); LAS 1.0-1.4 point formats 0-10:
- * scaled x, y, z and classification (cloud->classification). Points with a NaN or infinite
- * coordinate are skipped and counted in diag->skipped. opt: may be NULL (defaults).
- * out: zeroed on failure; free with psimp_pointcloud_free. diag: may be NULL. */
+/* Reads a point cloud from memory. format: PSIMP_FORMAT_* (AUTO sniffs).
+ * PLY (ascii, binary little / big endian, every scalar type and alias, lists, extra elements):
+ *   vertex x, y, z (+ nx, ny, nz when all three exist, + opt->label_property, converted to int32).
+ * OBJ: `v` lines (a 4th coordinate or colours after x y z are ignored); other statements ignored.
+ * XYZ: numbers separated by blanks, ',' or ';', '#' comments; the first data line fixes the
+ *   column count (at least 3; exactly 6 means x y z nx ny nz; other counts keep x y z only) and a
+ *   line with another count is PSIMP_ERR_PARSE. Empty text is 0 points.
+ * LAS 1.0-1.4, point formats 0-10, uncompressed: scaled x, y, z and classification (formats 0-5:
+ *   low 5 bits of byte 15; 6-10: byte 16) in cloud->classification; opt->las_drop_classes
+ *   filters. LAZ (compressed) is PSIMP_ERR_UNSUPPORTED.
+ * Points with a NaN or infinite coordinate are skipped, counted in diag->skipped and reported in
+ * diag->message (the call still returns PSIMP_OK). Empty PLY or LAS input is PSIMP_ERR_PARSE.
+ * opt: may be NULL (defaults). out: zeroed on failure; free with psimp_pointcloud_free.
+ * diag: may be NULL. data need not be NUL-terminated. */
 PSIMP_API psimp_result psimp_pointcloud_read_memory(const void *data, size_t size,
                                                     psimp_file_format format,
                                                     const psimp_read_options *opt,

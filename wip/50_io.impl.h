@@ -41,7 +41,7 @@ PSIMP__MAYBE_UNUSED static void psimp__io_hint_huge(void *p, size_t bytes)
 #endif
 }
 
-/* ---- diagnostics: a tiny formatter (no stdio needed): %s, %z size_t, %d int, %t token ---- */
+/* ---- diagnostics: a tiny formatter (no stdio needed): %s, %z size_t, %d int, %t token (quoted) ---- */
 PSIMP__MAYBE_UNUSED static psimp_result psimp__io_fail(psimp_diag *diag, psimp_result r, size_t line, size_t off,
                                    const char *fmt, ...)
 {
@@ -77,11 +77,13 @@ PSIMP__MAYBE_UNUSED static psimp_result psimp__io_fail(psimp_diag *diag, psimp_r
             const char *t = va_arg(ap, const char *);
             size_t tn = va_arg(ap, size_t);
             size_t lim = tn > 40 ? 37 : tn;
+            buf[n++] = '\'';
             for (k = 0; k < lim && n < sizeof(buf) - 1; ++k) {
                 unsigned char c = (unsigned char)t[k];
                 buf[n++] = (c >= 32 && c < 127) ? (char)c : '?';
             }
-            if (tn > lim) { s = "..."; slen = 3; } else continue;
+            s = tn > lim ? "...'" : "'";
+            slen = strlen(s);
         } else { buf[n++] = *fmt; continue; }
         for (k = 0; k < slen && n < sizeof(buf) - 1; ++k) buf[n++] = s[k];
     }
@@ -1131,6 +1133,41 @@ static size_t psimp__io_fast_f64(const unsigned char *p, size_t rows, size_t str
     return n;
 }
 
+/* Host-order float x y z (and nx ny nz) at any offsets, with an optional small-integer label:
+ * the layout of most binary PLY point clouds with normals. Returns the rows kept. */
+static size_t psimp__io_fast_f32_any(const unsigned char *p, size_t rows, size_t stride, const size_t *off,
+                                     int normals, int lab_type, psimp__io_pts *b)
+{
+    size_t i, n = b->count;
+    for (i = 0; i < rows; ++i, p += stride) {
+        float f[6];
+        double x, y, z;
+        memcpy(&f[0], p + off[0], 4); memcpy(&f[1], p + off[1], 4); memcpy(&f[2], p + off[2], 4);
+        x = (double)f[0]; y = (double)f[1]; z = (double)f[2];
+        b->xyz[3 * n] = x; b->xyz[3 * n + 1] = y; b->xyz[3 * n + 2] = z;
+        if (normals) {
+            memcpy(&f[3], p + off[3], 4); memcpy(&f[4], p + off[4], 4); memcpy(&f[5], p + off[5], 4);
+            b->nrm[3 * n] = (double)f[3]; b->nrm[3 * n + 1] = (double)f[4]; b->nrm[3 * n + 2] = (double)f[5];
+        }
+        if (lab_type >= 0) {
+            const unsigned char *q = p + off[PSIMP__IO_SLAB];
+            int32_t v;
+            switch (lab_type) {
+            case PSIMP__IO_I8: { int8_t t; memcpy(&t, q, 1); v = t; break; }
+            case PSIMP__IO_U8: v = q[0]; break;
+            case PSIMP__IO_I16: { int16_t t; memcpy(&t, q, 2); v = t; break; }
+            case PSIMP__IO_U16: { uint16_t t; memcpy(&t, q, 2); v = t; break; }
+            default: memcpy(&v, q, 4); break;
+            }
+            b->lab[n] = v;
+        }
+        n += (size_t)((x - x == 0.0) & (y - y == 0.0) & (z - z == 0.0));
+    }
+    rows = n - b->count;
+    b->count = n;
+    return rows;
+}
+
 /* Binary vertices with fixed-size rows, in window-sized batches. */
 static psimp_result psimp__io_ply_vert_fixed(psimp__io_src *s, psimp__io_ply *h, const psimp__io_ply_elem *e,
                                              const int *slot, psimp__io_pts *b, psimp__io_msh *m, psimp_diag *diag)
@@ -1138,7 +1175,7 @@ static psimp_result psimp__io_ply_vert_fixed(psimp__io_src *s, psimp__io_ply *h,
     size_t off[PSIMP__IO_NSLOT], typ[PSIMP__IO_NSLOT], row = 0, j, done = 0, nslot = 3;
     int fast = 0;
     psimp_result r;
-    for (j = 0; j < PSIMP__IO_NSLOT; ++j) { off[j] = 0; typ[j] = PSIMP__IO_F64; }
+    for (j = 0; j < PSIMP__IO_NSLOT; ++j) { off[j] = 0; typ[j] = PSIMP__IO_U8; } /* unused slots: 1 byte, in the row */
     for (j = 0; j < e->nprops; ++j) {
         const psimp__io_ply_prop *pr = &h->props[e->first + j];
         if (slot[j] >= 0) { off[slot[j]] = row; typ[slot[j]] = (size_t)pr->type; }
@@ -1150,6 +1187,13 @@ static psimp_result psimp__io_ply_vert_fixed(psimp__io_src *s, psimp__io_ply *h,
         off[0] == 0 && off[1] == 4 && off[2] == 8) fast = 1;
     if (!h->swap && nslot == 3 && typ[0] == PSIMP__IO_F64 && typ[1] == PSIMP__IO_F64 && typ[2] == PSIMP__IO_F64 &&
         off[0] == 0 && off[1] == 8 && off[2] == 16) fast = 2;
+    if (!fast && !h->swap && b) {
+        fast = 3;
+        for (j = 0; j < (nslot == 7 ? 6u : (size_t)nslot); ++j)
+            if (typ[j] != PSIMP__IO_F32 && (j < 3 || b->want_normals)) fast = 0;
+        if (nslot == 7 && typ[PSIMP__IO_SLAB] > PSIMP__IO_I32) fast = 0;
+        if (nslot == 7 && typ[PSIMP__IO_SLAB] == PSIMP__IO_U32) fast = 0; /* may not fit int32 */
+    }
     while (done < e->count) {
         size_t rows, i;
         const unsigned char *p;
@@ -1161,9 +1205,13 @@ static psimp_result psimp__io_ply_vert_fixed(psimp__io_src *s, psimp__io_ply *h,
             size_t kept;
             r = psimp__io_pts_room(b, b->count + rows, 0);
             if (r) return r;
-            kept = fast == 1 ? psimp__io_fast_f32(p, rows, row, b->xyz + 3 * b->count)
-                             : psimp__io_fast_f64(p, rows, row, b->xyz + 3 * b->count);
-            b->count += kept;
+            if (fast == 3) {
+                kept = psimp__io_fast_f32_any(p, rows, row, off, b->want_normals, nslot == 7 ? (int)typ[PSIMP__IO_SLAB] : -1, b);
+            } else {
+                kept = fast == 1 ? psimp__io_fast_f32(p, rows, row, b->xyz + 3 * b->count)
+                                 : psimp__io_fast_f64(p, rows, row, b->xyz + 3 * b->count);
+                b->count += kept;
+            }
             b->skipped += rows - kept;
         } else if (b) {
             for (i = 0; i < rows; ++i, p += row) {

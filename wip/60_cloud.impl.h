@@ -3,13 +3,15 @@
  * =========================================================================
  * The kd-tree is implicit and balanced: node i has children 2i+1 and 2i+2, splits at the median
  * (ties by input index) along the widest axis of the node's box, leaves at one depth. Detection
- * works in tree order (neighbours are close in memory) and maps labels back at the end.
+ * uses a column grid instead (measured faster, see below) and works in grid order (neighbours
+ * are close in memory), mapping labels back at the end.
  * Decisions where the paper is silent: point normals are PCA over the point and its k neighbours;
  * the seed planarity score is lambda0 / (lambda0 + lambda1 + lambda2); a region is refitted when
  * its size doubles and once more when its growth stops (then the growth resumes); regions below
  * min_region_size give their points back; two regions are adjacent when at least min_adjacency
  * points either lie in one and have a kNN neighbour in the other, or lie in none and have kNN
- * neighbours in both (the unassigned strip along a ridge, where PCA normals blend). */
+ * neighbours in both (the unassigned strip along a ridge, where PCA normals blend); adjacent
+ * coplanar regions then merge (psimp__cloud_merge: a noisy facade grows in fragments). */
 
 #define PSIMP__CLOUD_LEAF 8
 #define PSIMP__CLOUD_KMAX 64
@@ -648,8 +650,8 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
     for (col = 0; col < cells; ++col) {
         size_t lo = t->start[col], hi = t->start[col + 1], ix = col % t->nx, iy = col / t->nx, rg[6], total = 0, r;
         if (lo == hi) continue;
-        for (r = 0; r < 3; ++r) {
-            size_t row = iy + r, c0 = ix > 0 ? ix - 1 : 0, c1 = ix + 1 < t->nx ? ix + 1 : t->nx - 1;
+        for (r = 0; r < 3; ++r) { /* the own row first: near candidates tighten the bound early */
+            size_t row = iy + (r == 0 ? 1 : r == 1 ? 0 : 2), c0 = ix > 0 ? ix - 1 : 0, c1 = ix + 1 < t->nx ? ix + 1 : t->nx - 1;
             rg[2 * r] = rg[2 * r + 1] = 0;
             if (row < 1 || row - 1 >= t->ny) continue;
             rg[2 * r] = t->start[(row - 1) * t->nx + c0];
@@ -1143,6 +1145,46 @@ static psimp_result psimp__cloud_alloc(psimp__cloud_run *R, psimp_planes *out)
     if (!R->nbr || !R->normal || !R->score || !R->lab || !R->queue || !R->samples || !out->labels)
         return PSIMP_ERR_OUT_OF_MEMORY;
     return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_pointcloud_estimate_normals(const psimp_pointcloud *cloud, int k, int orientation,
+                                                         void *alloc_ctx, double *out_normals,
+                                                         double *out_planarity)
+{
+    psimp_plane_options o = psimp_plane_options_default();
+    psimp_planes dummy;
+    psimp__cloud_run R;
+    psimp_result r;
+    size_t i, nsamples_alloc;
+    if (!cloud || !out_normals || (cloud->count && !cloud->xyz) || k < 0) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (cloud->count == 0) return PSIMP_OK;
+    if (cloud->count >= (size_t)PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
+    for (i = 0; i < 3 * cloud->count; ++i) if (!psimp__isfinite(cloud->xyz[i])) return PSIMP_ERR_NONFINITE;
+    o.alloc_ctx = alloc_ctx;
+    memset(&R, 0, sizeof R);
+    memset(&dummy, 0, sizeof dummy);
+    R.cloud = cloud; R.opt = &o; R.ctx = alloc_ctx; R.n = cloud->count;
+    R.k = k ? (size_t)k : 10;
+    if (R.k < 3) R.k = 3;
+    if (R.k > PSIMP__CLOUD_KMAX) R.k = PSIMP__CLOUD_KMAX;
+    R.orient_up = orientation == PSIMP_ORIENT_UP;
+    R.grid.ctx = alloc_ctx;
+    r = psimp__cloud_grid_build(&R.grid, cloud->xyz, R.n, R.k + 1);
+    if (r == PSIMP_OK) r = psimp__cloud_alloc(&R, &dummy);
+    nsamples_alloc = R.nsamples;
+    if (r == PSIMP_OK) r = psimp__cloud_neighbours(&R);
+    if (r == PSIMP_OK)
+        for (i = 0; i < R.n; ++i) {
+            size_t j = R.grid.order[i];
+            out_normals[3 * j] = (double)R.normal[3 * i];
+            out_normals[3 * j + 1] = (double)R.normal[3 * i + 1];
+            out_normals[3 * j + 2] = (double)R.normal[3 * i + 2];
+            if (out_planarity) out_planarity[j] = (double)R.score[i];
+        }
+    R.nsamples = nsamples_alloc;
+    psimp__cloud_run_free(&R);
+    psimp_planes_free(&dummy);
+    return r;
 }
 
 PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const psimp_plane_options *opt,

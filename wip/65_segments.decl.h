@@ -30,6 +30,8 @@ typedef struct psimp_segment_options {
     double step_height;         /* metres: height jump that makes an outline a facade; 0 = 1 */
     double spacing;             /* metres; 0 = the spacing recorded by psimp_planes_detect */
     int no_boundaries;          /* 1: skip region outlines (0 = extract them) */
+    size_t min_outline_points;  /* regions with fewer points give no outline; 0 = 32 (about
+                                   (2 min_length)^2 / 2 of area at the default lengths) */
     const psimp_segment2 *footprints; /* may be NULL: appended with provenance FOOTPRINT */
     size_t footprint_count;
     void *alloc_ctx;

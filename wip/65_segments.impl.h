@@ -24,6 +24,7 @@ typedef struct psimp__seg_run {
     void *ctx;
     double ref[3];
     double spacing, tau, gap, minlen, par_cos, cell, tol, step, band;
+    size_t min_outline;          /* regions with fewer points give no outline */
     psimp_index *rstart, *rpts;  /* points of each region: rpts[rstart[r] .. rstart[r + 1]) */
     size_t nrpts;
     double *rbox;                /* 4 per region: local xmin, ymin, xmax, ymax */
@@ -293,6 +294,7 @@ static void psimp__seg_loop_free(void *ctx, psimp__seg_loop *L)
 }
 
 static int psimp__seg_occ(const psimp__seg_grid *g, size_t c) { return g->start[c + 1] > g->start[c]; }
+#define PSIMP__SEG_OCC 16u /* flags bit: occupied after hole filling; bits 0..3: sides visited */
 
 /* Follows the outline from (cell c, side s) with the occupied cells on the left (sides S, E, N,
  * W = 0..3; at a vertex: left turn, else straight, else right turn). Marks visited sides. */
@@ -318,8 +320,8 @@ static psimp_result psimp__seg_trace(void *ctx, const psimp__seg_grid *g, unsign
         left = dx[(ss + 1) % 4] + dy[(ss + 1) % 4] * nx;
         al = (size_t)((ptrdiff_t)cc + dir);
         ar = (size_t)((ptrdiff_t)cc + dir - left);
-        if (!psimp__seg_occ(g, al)) ss = (ss + 1) % 4;
-        else if (!psimp__seg_occ(g, ar)) cc = al;
+        if (!(vis[al] & PSIMP__SEG_OCC)) ss = (ss + 1) % 4;
+        else if (!(vis[ar] & PSIMP__SEG_OCC)) cc = al;
         else { cc = ar; ss = (ss + 3) % 4; }
     } while (cc != c || ss != s);
     return PSIMP_OK;
@@ -541,27 +543,58 @@ static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g
                            PSIMP_SEGMENT_BOUNDARY, lik, reg, PSIMP_NONE);
 }
 
-/* Outlines of region reg: occupancy grid, loops, simplification, pieces. */
+/* Occupancy of the region grid in R->flags: occupied cells, plus empty cells with at least
+ * three occupied side neighbours (one-cell holes of the sampling are not outlines). */
+static void psimp__seg_occupancy(const psimp__seg_grid *g, unsigned char *flags)
+{
+    size_t c, cells = g->nx * g->ny;
+    for (c = 0; c < cells; ++c) flags[c] = psimp__seg_occ(g, c) ? (unsigned char)PSIMP__SEG_OCC : 0;
+    for (c = g->nx; c + g->nx < cells; ++c) {
+        int nb;
+        if (flags[c] || c % g->nx == 0 || c % g->nx == g->nx - 1) continue;
+        nb = psimp__seg_occ(g, c - 1) + psimp__seg_occ(g, c + 1) + psimp__seg_occ(g, c - g->nx) + psimp__seg_occ(g, c + g->nx);
+        if (nb >= 3) flags[c] = 2 * PSIMP__SEG_OCC; /* marked apart first: the rule reads counts only */
+    }
+    for (c = 0; c < cells; ++c) if (flags[c]) flags[c] = (unsigned char)PSIMP__SEG_OCC;
+}
+
+/* 1 when the loop's box is at least `size` wide or high. */
+static int psimp__seg_loop_big(const psimp__seg_grid *g, const psimp__seg_loop *L, double size)
+{
+    size_t i, w = g->nx + 1, x0 = L->v[0] % w, x1 = x0, y0 = L->v[0] / w, y1 = y0;
+    for (i = 1; i < L->n; ++i) {
+        size_t x = L->v[i] % w, y = L->v[i] / w;
+        if (x < x0) x0 = x;
+        if (x > x1) x1 = x;
+        if (y < y0) y0 = y;
+        if (y > y1) y1 = y;
+    }
+    return (double)(x1 - x0) * g->cell >= size || (double)(y1 - y0) * g->cell >= size;
+}
+
+/* Outlines of region reg: occupancy grid, loops, simplification, pieces. Regions of fewer than
+ * min_outline points (about (2 min_length)^2 / 2 of area) and loops smaller than two minimum
+ * lengths across (specks, small holes) give none. */
 static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp__seg_loop *L)
 {
+    static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
     psimp__seg_grid g;
     size_t cells, c, lo = R->rstart[reg], n = R->rstart[reg + 1] - lo, b;
     psimp_result r;
     int s;
-    if (n < 3) return PSIMP_OK;
+    if (n < R->min_outline) return PSIMP_OK;
     r = psimp__seg_grid_build(R, &g, R->rpts + lo, n, R->rbox + 4 * (size_t)reg, R->cell);
     cells = g.nx * g.ny;
     if (r == PSIMP_OK) r = psimp__seg_need_flags(R, cells);
-    if (r == PSIMP_OK) memset(R->flags, 0, cells);
+    if (r == PSIMP_OK) psimp__seg_occupancy(&g, R->flags);
     for (c = 0; r == PSIMP_OK && c < cells; ++c) {
-        static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
-        if (!psimp__seg_occ(&g, c)) continue;
+        if (!(R->flags[c] & PSIMP__SEG_OCC)) continue;
         if (c < g.nx || c >= cells - g.nx || c % g.nx == 0 || c % g.nx == g.nx - 1) continue; /* defensive */
         for (s = 0; s < 4 && r == PSIMP_OK; ++s) {
             size_t nb = (size_t)((ptrdiff_t)c + dx[s] + dy[s] * (ptrdiff_t)g.nx);
-            if (psimp__seg_occ(&g, nb) || (R->flags[c] & (1u << s))) continue;
+            if ((R->flags[nb] & PSIMP__SEG_OCC) || (R->flags[c] & (1u << s))) continue;
             r = psimp__seg_trace(R->ctx, &g, R->flags, c, s, L);
-            if (r != PSIMP_OK || (double)L->n * g.cell < 2.0 * R->minlen) continue;
+            if (r != PSIMP_OK || !psimp__seg_loop_big(&g, L, 2.0 * R->minlen)) continue;
             r = psimp__seg_simplify(R->ctx, &g, L, R->tol);
             for (b = 0; r == PSIMP_OK && b < L->nb; ++b)
                 r = psimp__seg_piece(R, &g, L, L->brk[b], b + 1 < L->nb ? L->brk[b + 1] : L->n, reg);
@@ -605,6 +638,7 @@ static void psimp__seg_scales(psimp__seg_run *R)
     R->tol = o->boundary_tolerance > 0.0 ? o->boundary_tolerance : 2.0 * R->cell;
     R->step = o->step_height > 0.0 ? o->step_height : 1.0;
     R->band = 2.0 * R->cell > 3.0 * s ? 2.0 * R->cell : 3.0 * s;
+    R->min_outline = o->min_outline_points ? o->min_outline_points : 32;
 }
 
 /* Points of each region (counting sort by label), region boxes, the reference point. */

@@ -114,15 +114,20 @@ PSIMP_API double psimp_graphcut_energy(const psimp_graphcut_problem *problem, co
  * labels: in: the initial labelling, or all PSIMP_NONE to start from each node's cheapest label
  * (ties to the lowest); a PSIMP_NONE entry or a forbidden initial label is replaced by the
  * node's cheapest label. out: the result. Labels where unary is INFINITY are never chosen.
- * Each move solves a max-flow over the nodes that may take alpha and do not have it yet; a label
- * no node can take is skipped, and so is a label tried since the labelling last changed.
+ * Each move is an exact minimum cut (Kolmogorov-Zabih construction, ties to "keep") over the
+ * nodes that may take alpha; a label no node can take is skipped, and so is a label tried since
+ * the labelling last changed. A pairwise term that is not regular for a move (the triangle
+ * inequality V(a,c) <= V(a,b) + V(b,c) fails) is truncated for that move: V(l_u,l_v) is taken
+ * as V(l_u,alpha) + V(alpha,l_v), so the move is then only approximately best; with a metric
+ * (Potts, |h(a) - h(b)| w) every move is optimal and the BVZ bound E <= 2c E* holds.
  * out_energy_before / out_energy_after (may be NULL): energy of the given labelling and of the
  * result; after <= before always. opt may be NULL (defaults). Reaching max_cycles is not an
  * error (the labelling is still the best found).
  * Returns PSIMP_OK; _INVALID_ARGUMENT (bad index, a label out of range, a repeated sparse
  * label, a node with no allowed label); _NONFINITE (NaN or -INFINITY cost, a non-finite edge
  * weight or pairwise value); _OUT_OF_MEMORY; _TOO_LARGE; _CANCELLED. On error `labels` is left
- * as given and the energies are 0. Memory: O(nodes + edges + sparse entries + labels). */
+ * as given and the energies are 0. Memory: O(nodes + edges + sparse entries + labels), times
+ * the label count when networks are kept (options.reuse_networks). */
 PSIMP_API psimp_result psimp_graphcut_expand(const psimp_graphcut_problem *problem,
                                              const psimp_graphcut_options *opt, psimp_index *labels,
                                              double *out_energy_before, double *out_energy_after);

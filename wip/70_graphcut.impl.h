@@ -663,8 +663,6 @@ typedef struct psimp__gc {
     double *lab_cost;
     double *cur;               /* unary of the current label (n) */
     double *scratch_cost;      /* (n) */
-    double *scratch_edge;      /* (m) */
-    unsigned char *touched;    /* (n), all 0 between uses */
     psimp_index *list;         /* (n) scratch */
     psimp_index *init;         /* labelling as given, restored on error (n) */
     psimp_index *start;        /* the starting labelling, kept if rounding made the result worse (n) */
@@ -698,8 +696,6 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__free(c, g->lab_cost, g->nnz * sizeof(double));
     psimp__free(c, g->cur, g->n * sizeof(double));
     psimp__free(c, g->scratch_cost, g->n * sizeof(double));
-    psimp__free(c, g->scratch_edge, g->m * sizeof(double));
-    psimp__free(c, g->touched, g->n);
     psimp__free(c, g->list, g->n * sizeof(psimp_index));
     psimp__free(c, g->init, g->n * sizeof(psimp_index));
     psimp__free(c, g->start, g->n * sizeof(psimp_index));
@@ -817,6 +813,24 @@ static void psimp__gc_edge_terms(const psimp__gc *g, const psimp__gc_net *net, p
     int inu = net->gmap[u] != PSIMP_NONE, inv = net->gmap[v] != PSIMP_NONE;
     *cu = *cv = *cap = 0.0;
     if (u == v) return;
+    if (g->potts) { /* the same with V = w [labels differ], without the indirections */
+        double w = g->p->edge_weights ? g->p->edge_weights[e] : 1.0;
+        if (inu && inv) {
+            double a = lu != lv ? w : 0.0, b = lu != alpha ? w : 0.0, c = lv != alpha ? w : 0.0, k;
+            int lo_is_u = u < v;
+            if (!lo_is_u) { double x = b; b = c; c = x; }
+            k = b + c - a;
+            if (k < 0.0) { a = b + c; k = 0.0; }
+            *cap = k;
+            *(lo_is_u ? cu : cv) = c - a;
+            *(lo_is_u ? cv : cu) = -c;
+        } else if (inu) {
+            *cu = (lv != alpha ? w : 0.0) - (lu != lv ? w : 0.0);
+        } else if (inv) {
+            *cv = (lu != alpha ? w : 0.0) - (lu != lv ? w : 0.0);
+        }
+        return;
+    }
     if (inu && inv) {
         int lo_is_u = u < v;
         psimp_index llo = lo_is_u ? lu : lv, lhi = lo_is_u ? lv : lu;
@@ -866,8 +880,11 @@ static psimp_result psimp__gc_net_alloc(psimp__gc *g, psimp__gc_net *net, size_t
     return PSIMP_OK;
 }
 
-/* Collects the nodes that may take alpha (into net->var, net->ac, net->gmap); returns how many. */
-static size_t psimp__gc_net_nodes(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, int count_only)
+/* Collects the nodes of the network of alpha (into net->var, net->ac, net->gmap); returns how
+ * many: the nodes that may take alpha; a rebuilt network leaves out those that have it (they
+ * are constants), a kept one needs them for later moves. */
+#define PSIMP__GC_SKIP(g, labels, i, alpha) (!(g)->reuse && (labels)[i] == (alpha))
+static size_t psimp__gc_net_nodes(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels, int count_only)
 {
     const psimp_graphcut_problem *p = g->p;
     size_t nv = 0, i, t;
@@ -875,7 +892,7 @@ static size_t psimp__gc_net_nodes(psimp__gc *g, psimp__gc_net *net, psimp_index 
         const double *col = p->unary_dense + alpha;
         for (i = 0; i < g->n; ++i) {
             double c = col[i * g->k];
-            if (!(c <= DBL_MAX)) continue;
+            if (!(c <= DBL_MAX) || PSIMP__GC_SKIP(g, labels, i, alpha)) continue;
             if (!count_only) { net->gmap[i] = (psimp_index)nv; net->var[nv] = (psimp_index)i; net->ac[nv] = c; }
             nv++;
         }
@@ -885,15 +902,16 @@ static size_t psimp__gc_net_nodes(psimp__gc *g, psimp__gc_net *net, psimp_index 
         for (i = 0; i < g->n; ++i) g->scratch_cost[i] = p->unary_missing;
         for (t = g->lab_off[alpha]; t < g->lab_off[alpha + 1]; ++t) g->scratch_cost[g->lab_node[t]] = g->lab_cost[t];
         for (i = 0; i < g->n; ++i) {
-            if (!(g->scratch_cost[i] <= DBL_MAX)) continue;
+            if (!(g->scratch_cost[i] <= DBL_MAX) || PSIMP__GC_SKIP(g, labels, i, alpha)) continue;
             if (!count_only) { net->gmap[i] = (psimp_index)nv; net->var[nv] = (psimp_index)i; net->ac[nv] = g->scratch_cost[i]; }
             nv++;
         }
         return nv;
     }
     for (t = g->lab_off[alpha]; t < g->lab_off[alpha + 1]; ++t) {
-        if (!(g->lab_cost[t] <= DBL_MAX)) continue;
-        if (!count_only) { i = g->lab_node[t]; net->gmap[i] = (psimp_index)nv; net->var[nv] = (psimp_index)i; net->ac[nv] = g->lab_cost[t]; }
+        i = g->lab_node[t];
+        if (!(g->lab_cost[t] <= DBL_MAX) || PSIMP__GC_SKIP(g, labels, i, alpha)) continue;
+        if (!count_only) { net->gmap[i] = (psimp_index)nv; net->var[nv] = (psimp_index)i; net->ac[nv] = g->lab_cost[t]; }
         nv++;
     }
     return nv;
@@ -919,40 +937,25 @@ static psimp_result psimp__mf_init_direct(psimp_maxflow *mf, size_t nodes, size_
     return PSIMP_OK;
 }
 
-/* Builds the network of alpha from scratch, its arcs directly sorted by tail, and solves it. */
+/* Builds the network of alpha from scratch, its arcs directly sorted by tail, and solves it.
+ * Two passes over the incident edges: degrees, then terms and arcs. */
 static psimp_result psimp__gc_net_build(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels)
 {
     const psimp_index *en = g->p->edge_nodes;
     psimp_maxflow *mf = &net->mf;
     psimp_index *cursor = g->list, acc = 0;
-    double *tr = g->scratch_cost, *ecap = g->scratch_edge;
+    double *tr = g->scratch_cost;
     psimp_result r;
-    size_t nv = psimp__gc_net_nodes(g, net, alpha, 1), ne = 0, gi, t;
+    size_t nv = psimp__gc_net_nodes(g, net, alpha, labels, 1), ne = 0, gi, t;
     r = psimp__gc_net_alloc(g, net, nv);
     if (r != PSIMP_OK) return r;
-    net->nv = psimp__gc_net_nodes(g, net, alpha, 0);
-    for (gi = 0; gi < nv; ++gi) { /* scratch_cost accumulates the terminal weights */
+    net->nv = psimp__gc_net_nodes(g, net, alpha, labels, 0);
+    for (gi = 0; gi < nv; ++gi) { /* degrees: every inner edge once, from its lower end */
         psimp_index i = net->var[gi];
-        tr[gi] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi);
-        if (g->reuse) net->un0[gi] = tr[gi];
         cursor[gi] = 0;
-    }
-    for (gi = 0; gi < nv; ++gi) { /* every edge once: from its lower end when both are inside */
-        psimp_index i = net->var[gi];
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u, gj = net->gmap[j];
-            double cu, cv, cap;
-            if (j == i || (gj != PSIMP_NONE && j < i)) continue;
-            psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
-            if (!psimp__isfinite(cu) || !psimp__isfinite(cv) || !psimp__isfinite(cap)) return PSIMP_ERR_NONFINITE;
-            if (net->gmap[u] != PSIMP_NONE) tr[net->gmap[u]] += cu;
-            if (net->gmap[v] != PSIMP_NONE) tr[net->gmap[v]] += cv;
-            if (gj == PSIMP_NONE) continue;
-            ecap[e] = cap;
-            if (!g->reuse && cap == 0.0) continue; /* a reused network keeps every arc */
-            cursor[gi]++;
-            cursor[gj]++;
-            ne++;
+            psimp_index e = g->adj[t], j = en[2 * e] == i ? en[2 * e + 1] : en[2 * e];
+            if (j < i && net->gmap[j] != PSIMP_NONE) { cursor[gi]++; cursor[net->gmap[j]]++; ne++; }
         }
     }
     if (!mf->nodes || nv > mf->node_capacity || 2 * ne > mf->arc_capacity) {
@@ -963,29 +966,37 @@ static psimp_result psimp__gc_net_build(psimp__gc *g, psimp__gc_net *net, psimp_
     psimp_maxflow_clear(mf);
     if (psimp_maxflow_add_node(mf, nv, NULL) != PSIMP_OK) return PSIMP_ERR_INTERNAL; /* reserved */
     for (gi = 0; gi < nv; ++gi) {
-        psimp_index d = cursor[gi];
+        psimp_index d = cursor[gi], i = net->var[gi];
         mf->nodes[gi].first = acc;
-        mf->nodes[gi].tr_cap = tr[gi];
         cursor[gi] = acc;
         acc += d;
+        tr[gi] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi);
+        if (g->reuse) net->un0[gi] = tr[gi];
     }
     mf->nodes[nv].first = acc;
-    for (gi = 0; gi < nv; ++gi) {
+    for (gi = 0; gi < nv; ++gi) { /* every edge once: from its lower end when both are inside */
         psimp_index i = net->var[gi];
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], j = en[2 * e] == i ? en[2 * e + 1] : en[2 * e], gj, a, b;
-            if (j <= i || (gj = net->gmap[j]) == PSIMP_NONE || (!g->reuse && ecap[e] == 0.0)) continue;
-            a = cursor[gi]++;
-            b = cursor[gj]++;
-            mf->arcs[a].head = gj;
+            psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u, gj = net->gmap[j], a, b;
+            double cu, cv, cap;
+            if (j == i || (gj != PSIMP_NONE && j > i)) continue;
+            psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
+            if (!psimp__isfinite(cu) || !psimp__isfinite(cv) || !psimp__isfinite(cap)) return PSIMP_ERR_NONFINITE;
+            if (net->gmap[u] != PSIMP_NONE) tr[net->gmap[u]] += cu;
+            if (net->gmap[v] != PSIMP_NONE) tr[net->gmap[v]] += cv;
+            if (gj == PSIMP_NONE) continue;
+            a = cursor[gj]++; /* the arc lo -> hi: gj is the lower end here */
+            b = cursor[gi]++;
+            mf->arcs[a].head = (psimp_index)gi;
             mf->arcs[a].sister = b;
-            mf->arcs[a].r_cap = ecap[e];
-            mf->arcs[b].head = (psimp_index)gi;
+            mf->arcs[a].r_cap = cap;
+            mf->arcs[b].head = gj;
             mf->arcs[b].sister = a;
             mf->arcs[b].r_cap = 0.0;
             if (g->reuse) net->earc[e] = a;
         }
     }
+    for (gi = 0; gi < nv; ++gi) mf->nodes[gi].tr_cap = tr[gi];
     mf->arc_count = 2 * ne;
     mf->compact = 1;
     r = psimp_maxflow_solve(mf, NULL);
@@ -1128,8 +1139,6 @@ static psimp_result psimp__gc_setup(psimp__gc *g, const psimp_graphcut_problem *
     g->lab_cost = PSIMP__CAST(double *, psimp__alloc_array(ctx, g->nnz, sizeof(double)));
     g->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, g->n, sizeof(double)));
     g->scratch_cost = PSIMP__CAST(double *, psimp__alloc_array(ctx, g->n, sizeof(double)));
-    g->scratch_edge = PSIMP__CAST(double *, psimp__alloc_array(ctx, g->m, sizeof(double)));
-    g->touched = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, g->n, 1));
     g->list = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
     g->init = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
     g->start = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
@@ -1137,7 +1146,7 @@ static psimp_result psimp__gc_setup(psimp__gc *g, const psimp_graphcut_problem *
     g->nets = PSIMP__CAST(psimp__gc_net *, psimp__calloc_array(ctx, nets, sizeof(psimp__gc_net)));
     if (g->nets) g->net_count = nets;
     if (!g->adj_off || (g->m && !g->adj) || !g->lab_off || (g->nnz && (!g->lab_node || !g->lab_cost)) ||
-        !g->cur || !g->scratch_cost || (g->m && !g->scratch_edge) || !g->touched || !g->list || !g->init || !g->start || !g->last_try || !g->nets)
+        !g->cur || !g->scratch_cost || !g->list || !g->init || !g->start || !g->last_try || !g->nets)
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < nets; ++i) g->nets[i].mf.alloc_ctx = ctx;
     psimp__gc_build_adjacency(g);

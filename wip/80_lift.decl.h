@@ -10,6 +10,9 @@
  *   CHEAP: the weight used is max(1 - p_e, facade_floor), not p_e (with p_e the printed formula
  *   would make jumps along facades the most expensive of all and smooth buildings away).
  * - Cells without points cost 0 for every candidate: the smoothness term alone decides.
+ * - The height difference in eq. 15 is capped (2 epsilon_z by default): with the raw difference a
+ *   10 m step costs 20 times a 0.5 m one, and a whole small building is cheaper to flatten than
+ *   to keep; capped, the term stays a metric and mu behaves as the length it is meant to be.
  * - Ground: a plane fitted to the lowest point of each grid cell (trimmed least squares), or a
  *   fixed height; detected planes that coincide with it are merged into it. */
 
@@ -32,6 +35,9 @@ typedef struct psimp_lift_options {
     int no_bottoms;         /* 1: no footprint under each building (default 0: every building is
                                a closed solid: roof, walls and a downward footprint) */
     int max_cycles;         /* alpha-expansion cycles; 0 = default 100 */
+    double pairwise_cap;    /* metres: height differences in eq. 15 are capped here, as eq. 14
+                               caps the data term; 0 = default 2 epsilon_z; negative = no cap
+                               (the paper's raw formula) */
     void *alloc_ctx;        /* passed to POLYSIMP_MALLOC/REALLOC/FREE */
     psimp_progress_fn progress; /* may be NULL; stage "lift"; return non-zero to cancel */
     void *progress_user;

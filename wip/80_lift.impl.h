@@ -46,7 +46,7 @@ static void psimp__lift_tmp_free(psimp__lift_tmp *t)
 #define PSIMP__LIFT_TMP(t, T, count, zero) PSIMP__CAST(T *, psimp__lift_tmp_alloc((t), (count), sizeof(T), (zero)))
 
 typedef struct psimp__lift_cfg {
-    double eps, mu, floor, vnz, snap, gcell;
+    double eps, mu, floor, vnz, snap, gcell, cap;
     size_t min_in;
     int max_cycles;
 } psimp__lift_cfg;
@@ -62,6 +62,8 @@ static void psimp__lift_config(const psimp_lift_options *o, psimp__lift_cfg *c)
     c->gcell = (o && o->ground_cell > 0.0) ? o->ground_cell : 0.0;
     c->min_in = (o && o->min_inliers > 0) ? o->min_inliers : 3;
     c->max_cycles = (o && o->max_cycles > 0) ? o->max_cycles : 100;
+    c->cap = (o && o->pairwise_cap != 0.0) ? o->pairwise_cap : 2.0 * c->eps;
+    if (!(c->cap > 0.0)) c->cap = HUGE_VAL;
 }
 
 PSIMP_API psimp_lift_options psimp_lift_options_default(void)
@@ -326,13 +328,14 @@ static int psimp__lift_cmp_double(const void *a, const void *b, void *ctx)
     return (x > y) - (x < y);
 }
 
+#define PSIMP__LIFT_LOW 8 /* robust minimum of a ground cell: its 8th lowest point (outliers) */
 static psimp_result psimp__lift_fit_ground(psimp__lift_tmp *t, const psimp_lift_input *in,
                                            const psimp__lift_cfg *cfg, double abc[3])
 {
     const psimp_partition *p = in->partition;
     double ox = p->frame.cx, oy = p->frame.cy, x0 = p->box[0] - ox, y0 = p->box[1] - oy;
-    double w = p->box[2] - p->box[0], h = p->box[3] - p->box[1], gc = cfg->gcell, *mz, win;
-    size_t nx, ny, i, c, m = 0, it;
+    double w = p->box[2] - p->box[0], h = p->box[3] - p->box[1], gc = cfg->gcell, *mz, *low, win;
+    size_t nx, ny, i, c, m = 0, it, j, *lown;
     size_t *minima;
     psimp_result r;
     abc[0] = abc[1] = abc[2] = 0.0;
@@ -340,21 +343,33 @@ static psimp_result psimp__lift_fit_ground(psimp__lift_tmp *t, const psimp_lift_
     if (!(gc > 0.0)) gc = sqrt(w * w + h * h) / 16.0;
     if (!(gc >= 10.0)) gc = 10.0;
     nx = (size_t)(w / gc) + 1; ny = (size_t)(h / gc) + 1;
-    if (nx > 512) nx = 512;
-    if (ny > 512) ny = 512;
-    minima = PSIMP__LIFT_TMP(t, size_t, nx * ny, 0);
+    if (nx > 256) nx = 256;
+    if (ny > 256) ny = 256;
+    minima = PSIMP__LIFT_TMP(t, size_t, nx * ny * PSIMP__LIFT_LOW, 0);
+    low = PSIMP__LIFT_TMP(t, double, nx * ny * PSIMP__LIFT_LOW, 0);
+    lown = PSIMP__LIFT_TMP(t, size_t, nx * ny, 1);
     mz = PSIMP__LIFT_TMP(t, double, nx * ny, 0);
-    if (!minima || !mz) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (c = 0; c < nx * ny; ++c) minima[c] = (size_t)-1;
-    for (i = 0; i < in->point_count; ++i) {
+    if (!minima || !low || !lown || !mz) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < in->point_count; ++i) { /* the PSIMP__LIFT_LOW lowest points of each cell */
         const double *q = in->xyz + 3 * i;
-        double gx = (q[0] - ox - x0) / gc, gy = (q[1] - oy - y0) / gc;
+        double gx = (q[0] - ox - x0) / gc, gy = (q[1] - oy - y0) / gc, *L;
+        size_t *I, n;
         if (!(gx >= 0.0 && gy >= 0.0 && gx < (double)nx && gy < (double)ny) || !psimp__isfinite(q[2])) continue;
         c = (size_t)gy * nx + (size_t)gx;
-        if (minima[c] == (size_t)-1 || q[2] < in->xyz[3 * minima[c] + 2]) minima[c] = i;
+        L = low + c * PSIMP__LIFT_LOW;
+        I = minima + c * PSIMP__LIFT_LOW;
+        n = lown[c];
+        if (n == PSIMP__LIFT_LOW && q[2] >= L[n - 1]) continue;
+        if (n < PSIMP__LIFT_LOW) lown[c] = ++n;
+        for (j = n - 1; j > 0 && L[j - 1] > q[2]; --j) { L[j] = L[j - 1]; I[j] = I[j - 1]; }
+        L[j] = q[2];
+        I[j] = i;
     }
-    for (c = 0; c < nx * ny; ++c)
-        if (minima[c] != (size_t)-1) mz[m++] = in->xyz[3 * minima[c] + 2];
+    for (c = 0; c < nx * ny; ++c) {
+        if (lown[c] < PSIMP__LIFT_LOW) { lown[c] = 0; continue; }
+        minima[c] = minima[c * PSIMP__LIFT_LOW + PSIMP__LIFT_LOW - 1]; /* c <= c * LOW + LOW - 1 */
+        mz[m++] = low[c * PSIMP__LIFT_LOW + PSIMP__LIFT_LOW - 1];
+    }
     if (m == 0) return PSIMP_OK;
     if ((r = psimp__sort(t->ctx, mz, m, sizeof(double), psimp__lift_cmp_double, NULL)) != PSIMP_OK) return r;
     abc[2] = mz[m / 10];
@@ -363,7 +378,7 @@ static psimp_result psimp__lift_fit_ground(psimp__lift_tmp *t, const psimp_lift_
         memset(&s, 0, sizeof s);
         for (c = 0; c < nx * ny; ++c) {
             const double *q;
-            if (minima[c] == (size_t)-1) continue;
+            if (lown[c] == 0) continue;
             q = in->xyz + 3 * minima[c];
             if (fabs(q[2] - psimp__lift_h(abc, q[0] - ox, q[1] - oy)) < 1.0)
                 psimp__lift_ls_add(&s, q[0] - ox, q[1] - oy, q[2]);
@@ -391,6 +406,7 @@ static psimp_result psimp__lift_fit_ground(psimp__lift_tmp *t, const psimp_lift_
 
 /* ---- labelling ---- */
 typedef struct psimp__lift_pair_user {
+    double cap;          /* largest height difference counted */
     const double *abc;   /* 3 per label */
     const double *exy;   /* 4 per edge: local x1 y1 x2 y2 */
     const double *w;     /* mu * weight * length per edge */
@@ -402,7 +418,7 @@ static double psimp__lift_pairwise(void *user, psimp_index e, psimp_index lu, ps
     const double *a = u->abc + 3 * (size_t)lu, *b = u->abc + 3 * (size_t)lv, *q = u->exy + 4 * (size_t)e;
     double d1 = fabs(psimp__lift_h(a, q[0], q[1]) - psimp__lift_h(b, q[0], q[1]));
     double d2 = fabs(psimp__lift_h(a, q[2], q[3]) - psimp__lift_h(b, q[2], q[3]));
-    return u->w[e] * 0.5 * (d1 + d2);
+    return u->w[e] * 0.5 * ((d1 < u->cap ? d1 : u->cap) + (d2 < u->cap ? d2 : u->cap));
 }
 
 /* p_e of the edge from (x1, y1) to (x2, y2) (world) on partition line `line`: mean facade
@@ -459,6 +475,7 @@ typedef struct psimp__lift_lab {
     const psimp_lift_input *in;
     const psimp__lift_cfg *cfg;
     const unsigned char *usable;
+    const psimp_index *alias;
     size_t label_count;
     const size_t *pt_off;
     const psimp_index *pt_ids;
@@ -474,7 +491,7 @@ static size_t psimp__lift_own(psimp__lift_lab *s, psimp_index c, psimp_index *ou
         int32_t k = s->in->point_planes[s->pt_ids[i]];
         psimp_index lab;
         if (k < 0 || (size_t)k >= s->in->plane_count) continue;
-        lab = (psimp_index)k + 1;
+        lab = s->alias[(psimp_index)k + 1];
         if (!s->usable[lab]) continue;
         if (s->stamp[lab] != c) { s->stamp[lab] = c; s->cnt[lab] = 0; s->touched[nt++] = lab; }
         s->cnt[lab]++;
@@ -521,27 +538,56 @@ static size_t psimp__lift_candidates(psimp__lift_lab *s, const psimp_partition *
     return n;
 }
 
+/* Planes detected twice (one roof split into regions): slopes within 3 degrees and heights
+ * within eps/4 at both inlier centroids. The later plane becomes an alias of the earlier one, so
+ * one roof is one label (fewer facets). O(planes^2). */
+static void psimp__lift_alias(size_t n, const psimp__lift_cfg *cfg, const double *abc, unsigned char *usable,
+                              const size_t *num, const double *cxy, psimp_index *alias)
+{
+    size_t k, l;
+    for (l = 0; l < n; ++l) {
+        const double *b = abc + 3 * (l + 1);
+        if (!usable[l + 1] || !num[l]) continue;
+        for (k = 0; k < l; ++k) {
+            const double *a = abc + 3 * (k + 1);
+            if (!usable[k + 1] || !num[k] || fabs(a[0] - b[0]) + fabs(a[1] - b[1]) > 0.05) continue;
+            if (fabs(psimp__lift_h(a, cxy[2 * l], cxy[2 * l + 1]) - psimp__lift_h(b, cxy[2 * l], cxy[2 * l + 1])) > 0.25 * cfg->eps ||
+                fabs(psimp__lift_h(a, cxy[2 * k], cxy[2 * k + 1]) - psimp__lift_h(b, cxy[2 * k], cxy[2 * k + 1])) > 0.25 * cfg->eps)
+                continue;
+            alias[l + 1] = (psimp_index)(k + 1);
+            usable[l + 1] = 0;
+            break;
+        }
+    }
+}
+
 /* Label planes in local coordinates; marks vertical planes and planes that are the ground. */
 static psimp_result psimp__lift_labels(const psimp_lift_input *in, const psimp__lift_cfg *cfg,
                                        const double gabc[3], double *abc, unsigned char *usable,
-                                       psimp__lift_tmp *t)
+                                       psimp_index *alias, psimp__lift_tmp *t)
 {
     double ox = in->partition->frame.cx, oy = in->partition->frame.cy;
-    double *sum = NULL;
+    double *sum = NULL, *cxy = NULL;
     size_t *num = NULL, k, i;
     abc[0] = gabc[0]; abc[1] = gabc[1]; abc[2] = gabc[2];
     usable[0] = 1;
+    for (k = 0; k <= in->plane_count; ++k) alias[k] = (psimp_index)k;
     if (in->point_planes && in->plane_count) {
         sum = PSIMP__LIFT_TMP(t, double, in->plane_count, 1);
         num = PSIMP__LIFT_TMP(t, size_t, in->plane_count, 1);
-        if (!sum || !num) return PSIMP_ERR_OUT_OF_MEMORY;
+        cxy = PSIMP__LIFT_TMP(t, double, 2 * in->plane_count, 1);
+        if (!sum || !num || !cxy) return PSIMP_ERR_OUT_OF_MEMORY;
         for (i = 0; i < in->point_count; ++i) {
             int32_t pl = in->point_planes[i];
             const double *q = in->xyz + 3 * i;
             if (pl < 0 || (size_t)pl >= in->plane_count) continue;
             sum[pl] += q[2] - psimp__lift_h(gabc, q[0] - ox, q[1] - oy);
+            cxy[2 * pl] += q[0] - ox;
+            cxy[2 * pl + 1] += q[1] - oy;
             num[pl]++;
         }
+        for (k = 0; k < in->plane_count; ++k)
+            if (num[k]) { cxy[2 * k] /= (double)num[k]; cxy[2 * k + 1] /= (double)num[k]; }
     }
     for (k = 0; k < in->plane_count; ++k) {
         const psimp_plane3 *pl = &in->planes[k];
@@ -561,6 +607,7 @@ static psimp_result psimp__lift_labels(const psimp_lift_input *in, const psimp__
             if (fabs(off) < 0.5 * cfg->eps) usable[k + 1] = 0;
         }
     }
+    if (cxy) psimp__lift_alias(in->plane_count, cfg, abc, usable, num, cxy, alias);
     return PSIMP_OK;
 }
 
@@ -744,7 +791,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     psimp_graphcut_problem prob;
     psimp_graphcut_options go;
     const psimp_partition *p;
-    psimp_index *u_off = NULL, *u_lab = NULL, *e_nodes = NULL, *pt_ids = NULL;
+    psimp_index *u_off = NULL, *u_lab = NULL, *e_nodes = NULL, *pt_ids = NULL, *alias = NULL;
     size_t *pt_off = NULL;
     double *u_cost = NULL, *e_w = NULL, *e_xy = NULL, gabc[3];
     size_t i, E = 0, L, F;
@@ -782,7 +829,9 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     } else if ((r = psimp__lift_fit_ground(&t, in, &cfg, gabc)) != PSIMP_OK) {
         goto done;
     }
-    if ((r = psimp__lift_labels(in, &cfg, gabc, out->label_abc, out->label_usable, &t)) != PSIMP_OK) goto done;
+    if (!(alias = PSIMP__LIFT_TMP(&t, psimp_index, L, 0))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if ((r = psimp__lift_labels(in, &cfg, gabc, out->label_abc, out->label_usable, alias, &t)) != PSIMP_OK) goto done;
+    s.alias = alias;
     for (i = 0; i < L; ++i) out->usable_labels += out->label_usable[i];
     s.in = in; s.cfg = &cfg; s.usable = out->label_usable; s.label_count = L;
     if ((r = psimp__lift_bin(&t, in, &pt_off, &pt_ids, &out->assigned_points)) != PSIMP_OK) goto done;
@@ -810,7 +859,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     prob.unary_missing = HUGE_VAL;
     prob.edge_nodes = e_nodes;
     prob.edge_weights = e_w;
-    pu.abc = out->label_abc; pu.exy = e_xy; pu.w = e_w;
+    pu.cap = cfg.cap; pu.abc = out->label_abc; pu.exy = e_xy; pu.w = e_w;
     prob.pairwise = psimp__lift_pairwise;
     prob.pairwise_user = &pu;
     go = psimp_graphcut_options_default();

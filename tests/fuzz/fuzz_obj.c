@@ -14,6 +14,7 @@ static const char *fuzz_file(const char *name, const uint8_t *data, size_t size)
     static char path[256];
     static const char *dir = NULL;
     FILE *f;
+    if (size % 4 != 1) return NULL; /* one input in four: file I/O costs more than parsing */
     if (!dir) {
         f = fopen("/dev/shm/psimp_fuzz_probe", "wb");
         dir = f ? "/dev/shm" : "/tmp";

@@ -9,8 +9,14 @@
 #include <string.h>
 #include <stdint.h>
 
+#if defined(__GNUC__) || defined(__clang__)
+#define SAMPLE_UNUSED __attribute__((unused))
+#else
+#define SAMPLE_UNUSED
+#endif
+
 typedef struct sb { unsigned char *p; size_t n, cap; } sb;
-static void sb_put(sb *b, const void *d, size_t n)
+SAMPLE_UNUSED static void sb_put(sb *b, const void *d, size_t n)
 {
     if (b->n + n + 1 > b->cap) {
         size_t c = b->cap ? b->cap : 256;
@@ -23,7 +29,7 @@ static void sb_put(sb *b, const void *d, size_t n)
     b->n += n;
     b->p[b->n] = 0;
 }
-static void sb_printf(sb *b, const char *fmt, ...)
+SAMPLE_UNUSED static void sb_printf(sb *b, const char *fmt, ...)
 {
     char tmp[4096];
     va_list ap;
@@ -33,10 +39,10 @@ static void sb_printf(sb *b, const char *fmt, ...)
     va_end(ap);
     if (k > 0) sb_put(b, tmp, (size_t)k < sizeof(tmp) ? (size_t)k : sizeof(tmp) - 1);
 }
-static void sb_free(sb *b) { free(b->p); b->p = NULL; b->n = b->cap = 0; }
-static int sb_host_le(void) { const uint16_t one = 1; unsigned char c; memcpy(&c, &one, 1); return c == 1; }
+SAMPLE_UNUSED static void sb_free(sb *b) { free(b->p); b->p = NULL; b->n = b->cap = 0; }
+SAMPLE_UNUSED static int sb_host_le(void) { const uint16_t one = 1; unsigned char c; memcpy(&c, &one, 1); return c == 1; }
 /* Appends the n bytes of v in little (big = 0) or big (big = 1) endian order. */
-static void sb_bytes(sb *b, const void *v, size_t n, int big)
+SAMPLE_UNUSED static void sb_bytes(sb *b, const void *v, size_t n, int big)
 {
     unsigned char t[8];
     size_t i;
@@ -49,7 +55,7 @@ static void sb_bytes(sb *b, const void *v, size_t n, int big)
 static const char *const sample_type_name[8] = {"char", "uchar", "short", "ushort", "int", "uint", "float", "double"};
 static const char *const sample_type_alias[8] = {"int8", "uint8", "int16", "uint16", "int32", "uint32", "float32", "float64"};
 /* Appends value v as PLY type t; enc 0 ascii (with separator), 1 little, 2 big endian. */
-static void sb_ply_value(sb *b, int t, double v, int enc)
+SAMPLE_UNUSED static void sb_ply_value(sb *b, int t, double v, int enc)
 {
     if (enc == 0) {
         if (t >= 6) sb_printf(b, "%.17g ", v);
@@ -72,12 +78,12 @@ static const char *const sample_enc_name[3] = {"ascii", "binary_little_endian", 
 /* A LAS file: version 1.minor, point format fmt, n points (x y z in metres, classes), record
  * length reclen (0 = the minimum of the format), scale 0.001 and an offset. */
 static const unsigned sample_las_min[11] = {20, 28, 26, 34, 57, 63, 30, 36, 38, 59, 67};
-static void sb_u16(sb *b, unsigned v) { uint16_t x = (uint16_t)v; sb_bytes(b, &x, 2, 0); }
-static void sb_u32(sb *b, uint32_t v) { sb_bytes(b, &v, 4, 0); }
-static void sb_u64(sb *b, uint64_t v) { sb_bytes(b, &v, 8, 0); }
-static void sb_f64(sb *b, double v) { sb_bytes(b, &v, 8, 0); }
-static void sb_zero(sb *b, size_t n) { static const unsigned char z[64] = {0}; while (n) { size_t k = n > 64 ? 64 : n; sb_put(b, z, k); n -= k; } }
-static void sample_las(sb *b, int minor, int fmt, size_t n, const double *xyz, const unsigned char *cls,
+SAMPLE_UNUSED static void sb_u16(sb *b, unsigned v) { uint16_t x = (uint16_t)v; sb_bytes(b, &x, 2, 0); }
+SAMPLE_UNUSED static void sb_u32(sb *b, uint32_t v) { sb_bytes(b, &v, 4, 0); }
+SAMPLE_UNUSED static void sb_u64(sb *b, uint64_t v) { sb_bytes(b, &v, 8, 0); }
+SAMPLE_UNUSED static void sb_f64(sb *b, double v) { sb_bytes(b, &v, 8, 0); }
+SAMPLE_UNUSED static void sb_zero(sb *b, size_t n) { static const unsigned char z[64] = {0}; while (n) { size_t k = n > 64 ? 64 : n; sb_put(b, z, k); n -= k; } }
+SAMPLE_UNUSED static void sample_las(sb *b, int minor, int fmt, size_t n, const double *xyz, const unsigned char *cls,
                        unsigned reclen, uint32_t legacy_count, uint64_t count64)
 {
     unsigned hsize = minor >= 4 ? 375 : (minor == 3 ? 235 : 227);

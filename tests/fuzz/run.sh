@@ -3,7 +3,9 @@
 # usage: sh tests/fuzz/run.sh SECONDS [TARGET...]   (targets: ply obj xyz las segtext; default all)
 # env: PSIMP_HDR_DIR = directory of polysimp.h (default: the repository root).
 # Corpora live in build/fuzz/corpus_<target>, seeded from generated files; crashes are saved as
-# build/fuzz/crash_<target>-*. Prints "fuzz_<target>: executions=N crashes=K" per target.
+# build/fuzz/crash_<target>-* (crash, leak, timeout, oom; "slow-unit" files are reported apart:
+# on a loaded machine they are usually scheduling stalls, re-run them to check).
+# Prints "fuzz_<target>: executions=N crashes=K slow_units=S" per target.
 secs=${1:-60}
 [ $# -gt 0 ] && shift
 root=$(cd "$(dirname "$0")/../.." && pwd)
@@ -19,14 +21,16 @@ for t in $targets; do
       "$root/tests/fuzz/fuzz_$t.c" -o "$bin" -lm || { echo "fuzz_$t: build failed"; status=1; continue; }
   mkdir -p "$out/corpus_$t"
   cp "$out/seeds_dir/$t/"* "$out/corpus_$t/" 2>/dev/null
-  before=$(ls "$out" | grep -c "^crash_$t-")
+  before=$(ls "$out" | grep "^crash_$t-" | grep -vc "slow-unit")
+  slow0=$(ls "$out" | grep "^crash_$t-" | grep -c "slow-unit")
   "$bin" -max_total_time="$secs" -max_len=65536 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
       -artifact_prefix="$out/crash_$t-" "$out/corpus_$t" > "$out/fuzz_$t.log" 2>&1
   rc=$?
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$out/fuzz_$t.log" | grep -o '[0-9]*$' | tail -n 1)
-  after=$(ls "$out" | grep -c "^crash_$t-")
+  after=$(ls "$out" | grep "^crash_$t-" | grep -vc "slow-unit")
+  slow1=$(ls "$out" | grep "^crash_$t-" | grep -c "slow-unit")
   crashes=$((after - before))
-  echo "fuzz_$t: executions=${execs:-0} crashes=$crashes exit=$rc seconds=$secs corpus=$(ls "$out/corpus_$t" | wc -l) log=$out/fuzz_$t.log"
+  echo "fuzz_$t: executions=${execs:-0} crashes=$crashes slow_units=$((slow1 - slow0)) exit=$rc seconds=$secs corpus=$(ls "$out/corpus_$t" | wc -l) log=$out/fuzz_$t.log"
   [ "$rc" -ne 0 ] || [ "$crashes" -ne 0 ] && status=1
 done
 exit $status

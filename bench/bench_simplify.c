@@ -1,0 +1,129 @@
+/* bench_simplify.c - speed of psimp_simplify on kinetic partitions of building-like segments:
+ * blocks of rectilinear footprints (rectangles, L and U shapes, random sizes and orientations)
+ * with walls in 1 to 3 jittered collinear pieces (1 degree, 5 cm) and roof lines, sized to give
+ * about 330, 1422, 2724 (the paper's three scenes, table 1) and 30,000 polygons.
+ * Prints per scene: segments, polygons and lines before and after, outer rounds, gradient steps,
+ * triplets of the first round per step, the median time of 3 runs (ms) and the peak memory.
+ *
+ *   cc -std=c99 -O2 -I. -Itests bench/bench_simplify.c -o bench_simplify -lm && ./bench_simplify
+ * (polysimp.h with the kinetic and simplify sections). Never asserts. */
+#define _POSIX_C_SOURCE 200809L
+#define POLYSIMP_IMPLEMENTATION
+#include "polysimp.h"
+#include "simplify_scenes.h"
+#include <stdio.h>
+#include <time.h>
+
+static double now_ms(void)
+{
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
+}
+
+static long peak_kb(void)
+{
+    FILE *f = fopen("/proc/self/status", "r");
+    char line[256];
+    long kb = -1;
+    if (!f) return -1;
+    while (fgets(line, sizeof(line), f))
+        if (strncmp(line, "VmHWM:", 6) == 0) kb = strtol(line + 6, NULL, 10);
+    fclose(f);
+    return kb;
+}
+
+/* `count` buildings on a jittered grid, 45 m apart. */
+static void city(int count, unsigned long long seed, scene_segs *g)
+{
+    int b, side = 1;
+    memset(g, 0, sizeof(*g));
+    scene_rng = seed;
+    while (side * side < count) ++side;
+    for (b = 0; b < count; ++b) {
+        double ox = (b % side) * 45.0 + scene_range(-4, 4), oy = (b / side) * 45.0 + scene_range(-4, 4);
+        double rot = scene_range(0, 3.14159265358979), w = scene_range(12, 30), h = scene_range(10, 24);
+        double a = scene_range(0.3, 0.7) * w, c = scene_range(0.3, 0.7) * h;
+        int kind = (int)(scene_uniform() * 3), pieces = 1 + (int)(scene_uniform() * 3);
+        double xy[16];
+        int n;
+        if (kind == 0) { /* rectangle */
+            double q[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+            q[2] = w; q[4] = w; q[5] = h; q[7] = h;
+            memcpy(xy, q, sizeof(q)); n = 4;
+        } else if (kind == 1) { /* L */
+            double q[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+            q[2] = w; q[4] = w; q[5] = c; q[6] = a; q[7] = c; q[8] = a; q[9] = h; q[11] = h;
+            memcpy(xy, q, sizeof(q)); n = 6;
+        } else { /* U */
+            double q[16] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+            double t = w / 3;
+            q[2] = w; q[4] = w; q[5] = h; q[6] = w - t; q[7] = h; q[8] = w - t; q[9] = c;
+            q[10] = t; q[11] = c; q[12] = t; q[13] = h; q[15] = h;
+            memcpy(xy, q, sizeof(q)); n = 8;
+        }
+        scene_segs_polygon(g, ox, oy, rot, xy, n, pieces, 1.0, 0.05);
+        /* roof lines: a ridge along the long side and two hips */
+        scene_segs_wall(g, ox, oy, rot, 1, h * 0.5, w - 1, h * 0.5, pieces, 1.0, 0.05);
+        scene_segs_wall(g, ox, oy, rot, w * 0.25, 1, w * 0.25, h - 1, 1, 1.0, 0.05);
+        scene_segs_wall(g, ox, oy, rot, w * 0.75, 1, w * 0.75, h * 0.5 - 1, 1, 1.0, 0.05);
+    }
+}
+
+typedef struct counter { size_t triplets; } counter;
+
+static void run(int buildings, unsigned long long seed)
+{
+    scene_segs g;
+    psimp_partition p0;
+    psimp_simplify_stats st;
+    double t[3], tmp;
+    int k, a, b;
+    size_t tri = 0;
+    city(buildings, seed, &g);
+    if (psimp_kinetic_partition(g.s, (size_t)g.n, NULL, &p0, NULL) != PSIMP_OK) {
+        printf("buildings %d: kinetic partition failed\n", buildings);
+        free(g.s);
+        return;
+    }
+    for (k = 0; k < 3; ++k) {
+        psimp_partition p;
+        psimp_result r;
+        double t0;
+        psimp_partition_copy(&p0, &p);
+        t0 = now_ms();
+        r = psimp_simplify(&p, NULL, &st);
+        t[k] = now_ms() - t0;
+        if (r != PSIMP_OK) printf("  simplify: %s\n", psimp_result_string(r));
+        psimp_partition_free(&p);
+    }
+    for (a = 0; a < 3; ++a)
+        for (b = a + 1; b < 3; ++b)
+            if (t[b] < t[a]) { tmp = t[a]; t[a] = t[b]; t[b] = tmp; }
+    /* triplets of the input, the size of one gradient step */
+    {
+        size_t h;
+        for (h = 0; h < p0.halfedge_count; ++h)
+            if (p0.halfedges[h].twin == PSIMP_NONE || p0.halfedges[h].twin > h) ++tri;
+    }
+    printf("buildings %5d segments %6d | polygons %6lu -> %6lu | lines %6lu -> %6lu | rounds %4d steps %6lu | "
+           "edges %6lu | median %9.1f ms | peak %ld kB\n"
+           "      merges: lines %lu points %lu, halved line steps %lu, undone rounds %d\n",
+           buildings, g.n, (unsigned long)st.faces_in, (unsigned long)st.faces_out, (unsigned long)st.lines_in,
+           (unsigned long)st.lines_out, st.iterations, (unsigned long)st.gradient_steps, (unsigned long)tri, t[1],
+           peak_kb(), (unsigned long)st.line_merges, (unsigned long)st.point_merges, (unsigned long)st.rejected_lines,
+           st.rejected_rounds);
+    fflush(stdout);
+    psimp_partition_free(&p0);
+    free(g.s);
+}
+
+int main(int argc, char **argv)
+{
+    static const int sizes[] = {20, 85, 160, 1750};
+    int i, n = argc > 1 ? atoi(argv[1]) : 4;
+    printf("bench_simplify: psimp_simplify with default options on kinetic partitions of building-like\n"
+           "segments (tests/simplify_scenes.h); median of 3 runs; peak = VmHWM of the whole process\n");
+    for (i = 0; i < n && i < 4; ++i) run(sizes[i], 100 + (unsigned long long)i);
+    return 0;
+}

@@ -1,0 +1,471 @@
+/* tests/test_simplify.c - the simplification of partitions (>>simplify, paper 6 and appendix A). */
+#include "test.h"
+#define POLYSIMP_IMPLEMENTATION
+#include "polysimp.h"
+#include "simplify_scenes.h"
+
+#define PI_ 3.14159265358979323846
+
+/* Kinetic partition of a segment set (the realistic input of the simplification). */
+static int make_kinetic(const scene_segs *g, psimp_partition *p)
+{
+    psimp_result r = psimp_kinetic_partition(g->s, (size_t)g->n, NULL, p, NULL);
+    return r == PSIMP_OK && psimp_partition_check(p, 1e-7, NULL) == PSIMP_OK;
+}
+
+static void make_lu(double jit_deg, double jit_m, unsigned long long seed, scene_segs *g)
+{
+    memset(g, 0, sizeof(*g));
+    scene_rng = seed;
+    scene_segs_lu(g, jit_deg, jit_m);
+}
+
+/* ---- energy and gradient -------------------------------------------------- */
+
+static void test_derivative_matches_finite_differences(void)
+{
+    scene_segs g;
+    psimp_partition p;
+    psimp_simplify_options o = psimp_simplify_options_default();
+    double *D, e0, ep, em, ep2, em2;
+    size_t i, k, tested = 0, agree = 0;
+    make_lu(1.0, 0.05, 11, &g);
+    CHECK(make_kinetic(&g, &p));
+    o.epsilon = 2.0; /* more active concurrency terms */
+    D = (double *)malloc(p.line_count * 3 * sizeof(double));
+    CHECK(psimp_simplify_energy(&p, &o, &e0, D) == PSIMP_OK);
+    for (i = 4; i < p.line_count; ++i)
+        for (k = 0; k < 3; ++k) {
+            double *x = k == 0 ? &p.lines[i].line.a : k == 1 ? &p.lines[i].line.b : &p.lines[i].line.c;
+            double x0 = *x, h = 1e-7, fd, fd2;
+            *x = x0 + h; psimp_simplify_energy(&p, &o, &ep, NULL);
+            *x = x0 - h; psimp_simplify_energy(&p, &o, &em, NULL);
+            *x = x0 + 2 * h; psimp_simplify_energy(&p, &o, &ep2, NULL);
+            *x = x0 - 2 * h; psimp_simplify_energy(&p, &o, &em2, NULL);
+            *x = x0;
+            fd = (ep - em) / (2 * h);
+            fd2 = (ep2 - em2) / (4 * h);
+            /* smooth there when both step sizes agree (no kink of |.| or min within 2h) */
+            if (fabs(fd - fd2) > 1e-6 * (1.0 + fabs(fd))) continue;
+            ++tested;
+            if (fabs(fd - D[3 * i + k]) <= 1e-5 * (1.0 + fabs(fd))) ++agree;
+            else fprintf(stderr, "  line %lu coord %lu: analytic %.10g, finite differences %.10g\n",
+                         (unsigned long)i, (unsigned long)k, D[3 * i + k], fd);
+        }
+    CHECKM(tested >= 30, "only %lu smooth coordinates", (unsigned long)tested);
+    CHECKM(agree == tested, "%lu of %lu derivatives agree", (unsigned long)agree, (unsigned long)tested);
+    free(D);
+    free(g.s);
+    psimp_partition_free(&p);
+}
+
+static void test_riemannian_step_tangent_and_normalized(void)
+{
+    int t, bad_tangent = 0, bad_norm = 0, bad_solve = 0, bad_descent = 0;
+    test_seed(5);
+    for (t = 0; t < 2000; ++t) {
+        double ang = test_range(0, 2 * PI_), x0 = test_range(-1, 1), y0 = test_range(-1, 1);
+        double len = test_range(0.001, 0.5), lmin = 0.02, M[6], D[3], G[3], a, b, A, B, C;
+        double x1 = x0 + len * cos(ang), y1 = y0 + len * sin(ang), alpha = test_range(1e-6, 1.0);
+        psimp_vec2 p0, p1;
+        psimp_line2 L, L2;
+        p0.x = x0; p0.y = y0; p1.x = x1; p1.y = y1;
+        L = psimp_line2_join(p0, p1);
+        L.c += test_range(-0.01, 0.01); /* off its segment, so the fidelity pulls */
+        M[0] = 0.5 * (x0 * x0 + x1 * x1 + lmin * lmin); M[1] = 0.5 * (x0 * y0 + x1 * y1); M[2] = 0.5 * (x0 + x1);
+        M[3] = 0.5 * (y0 * y0 + y1 * y1 + lmin * lmin); M[4] = 0.5 * (y0 + y1); M[5] = 1.0;
+        D[0] = test_range(-1, 1); D[1] = test_range(-1, 1); D[2] = test_range(-1, 1);
+        CHECK(psimp_simplify_line_gradient(L, M, D, G) == 1);
+        a = L.a; b = L.b;
+        if (fabs(G[0] * a + G[1] * b) > 1e-12 * (1 + fabs(G[0]) + fabs(G[1]))) ++bad_tangent;
+        /* (U^T M U) g = U^T D with g = (g1, g2), G = U g */
+        {
+            double g1 = -b * G[0] + a * G[1], g2 = G[2], d1 = -b * D[0] + a * D[1], d2 = D[2];
+            A = b * b * M[0] - 2 * a * b * M[1] + a * a * M[3];
+            B = -b * M[2] + a * M[4];
+            C = M[5];
+            if (fabs(A * g1 + B * g2 - d1) > 1e-8 * (1 + fabs(d1)) || fabs(B * g1 + C * g2 - d2) > 1e-8 * (1 + fabs(d2)))
+                ++bad_solve;
+            /* a descent direction: D . G = D'^T M'^-1 D' > 0 */
+            if (!(d1 * g1 + d2 * g2 > 0.0) && (fabs(d1) + fabs(d2)) > 0) ++bad_descent;
+        }
+        L2 = psimp_simplify_line_step(L, G, alpha);
+        if (fabs(L2.a * L2.a + L2.b * L2.b - 1.0) > 1e-14) ++bad_norm;
+    }
+    CHECKM(bad_tangent == 0, "%d gradients not tangent", bad_tangent);
+    CHECKM(bad_solve == 0, "%d gradients do not solve the metric system", bad_solve);
+    CHECKM(bad_descent == 0, "%d gradients are not descent directions", bad_descent);
+    CHECKM(bad_norm == 0, "%d steps lost a^2 + b^2 = 1", bad_norm);
+}
+
+/* ---- appendix A ------------------------------------------------------------- */
+
+static psimp_line2 line_through(double x, double y, double ang)
+{
+    psimp_vec2 p, q;
+    p.x = x; p.y = y; q.x = x + cos(ang); q.y = y + sin(ang);
+    return psimp_line2_join(p, q);
+}
+
+static void test_eta_bound(void)
+{
+    double dp = 1e-5, dl = 1e-5, eta = psimp_simplify_eta(dp, dl, 1.0);
+    long tested = 0, failed = 0, kinds[6] = {0, 0, 0, 0, 0, 0};
+    int t;
+    CHECK(fabs(eta - 1e-16) < 1e-30);
+    test_seed(9);
+    for (t = 0; t < 200000; ++t) {
+        psimp_line2 li, lj, lk;
+        int kind = t % 5, c;
+        double x = test_range(-0.7, 0.7), y = test_range(-0.7, 0.7), a0 = test_range(0, PI_);
+        if (kind == 0) { /* concurrent at a point of the disk, up to rounding */
+            li = line_through(x, y, a0); lj = line_through(x, y, test_range(0, PI_));
+            lk = line_through(x, y, test_range(0, PI_));
+        } else if (kind == 1) { /* two lines equal up to noise */
+            li = line_through(x, y, a0); lj = li; lj.c += test_range(-1e-17, 1e-17);
+            lk = line_through(test_range(-0.7, 0.7), test_range(-0.7, 0.7), test_range(0, PI_));
+            if (t & 8) { lj.a = -lj.a; lj.b = -lj.b; lj.c = -lj.c; } /* opposite orientation */
+        } else if (kind == 2) { /* parallel lines: the points go to infinity */
+            li = line_through(x, y, a0);
+            lj = line_through(test_range(-0.7, 0.7), test_range(-0.7, 0.7), a0);
+            lk = line_through(test_range(-0.7, 0.7), test_range(-0.7, 0.7), a0);
+        } else if (kind == 3) { /* nearly parallel to li, meeting it close together */
+            double da = test_range(1e-9, 1e-3), off = test_range(-1e-6, 1e-6);
+            li = line_through(x, y, a0); lj = line_through(x, y, a0 + da);
+            lk = line_through(x + off * cos(a0), y + off * sin(a0), a0 - da);
+        } else { /* generic random triplets: almost all have |det| >= eta and are skipped */
+            li = line_through(x, y, a0);
+            lj = line_through(test_range(-0.7, 0.7), test_range(-0.7, 0.7), test_range(0, PI_));
+            lk = line_through(test_range(-0.7, 0.7), test_range(-0.7, 0.7), test_range(0, PI_));
+        }
+        if (!(fabs(psimp_line2_det(li, lj, lk)) < eta)) continue;
+        ++tested;
+        c = psimp_simplify_classify(li, lj, lk, dp, dl, 1.0);
+        kinds[c]++;
+        if (c == PSIMP_REDUCE_NONE) ++failed;
+    }
+    CHECKM(tested >= 20000, "only %ld triplets below eta", tested);
+    CHECKM(failed == 0, "%ld of %ld triplets below eta fit none of the three cases", failed, tested);
+    CHECKM(kinds[PSIMP_REDUCE_POINTS] > 0 && kinds[PSIMP_REDUCE_OUTSIDE] > 0, "points %ld outside %ld lines %ld",
+           kinds[PSIMP_REDUCE_POINTS], kinds[PSIMP_REDUCE_OUTSIDE],
+           kinds[PSIMP_REDUCE_LINES_IJ] + kinds[PSIMP_REDUCE_LINES_IK] + kinds[PSIMP_REDUCE_LINES_JK]);
+    CHECK(kinds[PSIMP_REDUCE_LINES_IJ] + kinds[PSIMP_REDUCE_LINES_IK] + kinds[PSIMP_REDUCE_LINES_JK] > 0);
+    /* and the classification itself: two far apart transverse lines and a third through neither */
+    CHECK(psimp_simplify_classify(line_through(0, 0, 0), line_through(0, 0, 1.0), line_through(0.5, 0, 2.0), dp, dl, 1.0)
+          == PSIMP_REDUCE_NONE);
+}
+
+/* ---- building partitions ------------------------------------------------------ */
+
+typedef struct round_check { int rounds, invalid; char msg[256]; } round_check;
+static int check_each_round(void *user, int it, double e, size_t l, size_t v, size_t f, const psimp_partition *p)
+{
+    round_check *rc = (round_check *)user;
+    psimp_diag dg;
+    (void)it; (void)e; (void)l; (void)v; (void)f;
+    rc->rounds++;
+    if (psimp_partition_check(p, 1e-6, &dg) != PSIMP_OK) {
+        if (!rc->invalid) memcpy(rc->msg, dg.message, sizeof(rc->msg));
+        rc->invalid++;
+    }
+    return 0;
+}
+
+/* Pairs of non-box lines meeting at a vertex: how many are within 3 degrees of 90, and how many
+ * of those within 1e-4 degrees. */
+static void count_right_angles(const psimp_partition *p, size_t *near, size_t *exact)
+{
+    *near = psimp_partition_count_orthogonal(p, 3.0);
+    *exact = psimp_partition_count_orthogonal(p, 1e-4);
+}
+
+/* Largest distance (metres) from an input segment endpoint to the output line carrying it. */
+static double worst_fidelity(const psimp_partition *p)
+{
+    size_t i, k;
+    double worst = 0.0;
+    for (i = 0; i < p->line_count; ++i) {
+        psimp_line2 L = psimp_frame_line_to_world(&p->frame, p->lines[i].line);
+        for (k = 0; k < p->lines[i].segment_count; ++k) {
+            const psimp_segment2 *s = &p->segments[p->line_segments[p->lines[i].segment_first + k]];
+            psimp_vec2 a, b;
+            a.x = s->x0; a.y = s->y0; b.x = s->x1; b.y = s->y1;
+            if (fabs(psimp_line2_distance(L, a)) > worst) worst = fabs(psimp_line2_distance(L, a));
+            if (fabs(psimp_line2_distance(L, b)) > worst) worst = fabs(psimp_line2_distance(L, b));
+        }
+    }
+    return worst;
+}
+
+static void test_rectilinear_building(void)
+{
+    scene_segs g;
+    psimp_partition p;
+    psimp_simplify_options o = psimp_simplify_options_default();
+    psimp_simplify_stats st;
+    round_check rc;
+    size_t near, exact, lines_in;
+    memset(&rc, 0, sizeof(rc));
+    make_lu(1.0, 0.05, 7, &g);
+    CHECK(make_kinetic(&g, &p));
+    lines_in = p.line_count - 4;
+    o.callback = check_each_round; o.callback_user = &rc;
+    CHECK(psimp_simplify(&p, &o, &st) == PSIMP_OK);
+    CHECKM(rc.invalid == 0, "%d invalid rounds: %s", rc.invalid, rc.msg);
+    count_right_angles(&p, &near, &exact);
+    printf("  rectilinear: lines %lu -> %lu, faces %lu -> %lu, right angles %lu exact of %lu, rounds %d, worst %.3g m\n",
+           (unsigned long)lines_in, (unsigned long)(p.line_count - 4), (unsigned long)st.faces_in,
+           (unsigned long)st.faces_out, (unsigned long)exact, (unsigned long)near, st.iterations, worst_fidelity(&p));
+    CHECKM(p.line_count - 4 <= (size_t)(0.6 * (double)lines_in), "%lu lines of %lu: less than 40%% fewer",
+           (unsigned long)(p.line_count - 4), (unsigned long)lines_in);
+    CHECKM(near > 0 && (double)exact >= 0.95 * (double)near, "%lu of %lu right angles exact", (unsigned long)exact,
+           (unsigned long)near);
+    CHECKM(worst_fidelity(&p) <= o.epsilon, "an input endpoint is %.3g m from its output line", worst_fidelity(&p));
+    free(g.s);
+    psimp_partition_free(&p);
+}
+
+static void test_non_rectilinear_keeps_angles(void)
+{
+    scene_segs g;
+    psimp_partition p;
+    size_t h, sixty = 0;
+    memset(&g, 0, sizeof(g));
+    scene_rng = 3;
+    scene_segs_hex(&g, 0.5, 0.03);
+    CHECK(make_kinetic(&g, &p));
+    CHECK(psimp_simplify(&p, NULL, NULL) == PSIMP_OK);
+    CHECK(psimp_partition_check(&p, 1e-6, NULL) == PSIMP_OK);
+    CHECKM(psimp_partition_count_orthogonal(&p, 1.0) == 0, "%lu pairs pulled to 90 degrees",
+           (unsigned long)psimp_partition_count_orthogonal(&p, 1.0));
+    for (h = 0; h < p.halfedge_count; ++h) {
+        const psimp_partition_vertex *v = &p.vertices[p.halfedges[h].origin];
+        double ang = psimp_line2_angle(p.lines[v->line0].line, p.lines[v->line1].line) * 180.0 / PI_;
+        if (p.lines[v->line0].is_boundary || p.lines[v->line1].is_boundary) continue;
+        if (fabs(ang - 60.0) < 1.0) ++sixty;
+    }
+    CHECKM(sixty > 0, "no 60/120 degree corner left");
+    free(g.s);
+    psimp_partition_free(&p);
+}
+
+static void test_zero_weights_change_nothing(void)
+{
+    scene_segs g;
+    psimp_partition p, q;
+    psimp_simplify_options o = psimp_simplify_options_default();
+    psimp_simplify_stats st;
+    size_t i;
+    double worst = 0.0;
+    make_lu(1.0, 0.05, 21, &g);
+    CHECK(make_kinetic(&g, &p));
+    CHECK(psimp_partition_copy(&p, &q) == PSIMP_OK);
+    o.lambda1 = 0.0; o.lambda2 = 0.0;
+    CHECK(psimp_simplify(&p, &o, &st) == PSIMP_OK);
+    CHECK(p.line_count == q.line_count && p.face_count == q.face_count && p.vertex_count == q.vertex_count);
+    CHECK(st.line_merges == 0 && st.point_merges == 0);
+    for (i = 0; i < p.line_count && i < q.line_count; ++i) {
+        double d = fabs(p.lines[i].line.a - q.lines[i].line.a) + fabs(p.lines[i].line.b - q.lines[i].line.b) +
+                   fabs(p.lines[i].line.c - q.lines[i].line.c);
+        if (d > worst) worst = d;
+    }
+    CHECKM(worst < 1e-9, "lines moved by %.3g with zero weights", worst);
+    /* exact duplicates do merge: the same segment twice gives one line in the kinetic partition;
+     * two copies of a partition line meeting at a vertex would be fused by the d_l test */
+    psimp_partition_free(&p);
+    psimp_partition_free(&q);
+    free(g.s);
+}
+
+static void test_larger_lambda1_never_more_lines(void)
+{
+    static const double l1[] = {0.1, 0.3, 0.6, 1.2, 2.5};
+    unsigned long long seeds[3] = {7, 21, 33};
+    int s, k, ok = 1;
+    for (s = 0; s < 3; ++s) {
+        size_t prev = (size_t)-1;
+        for (k = 0; k < 5; ++k) {
+            scene_segs g;
+            psimp_partition p;
+            psimp_simplify_options o = psimp_simplify_options_default();
+            make_lu(1.0, 0.05, seeds[s], &g);
+            CHECK(make_kinetic(&g, &p));
+            o.lambda1 = l1[k];
+            CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_OK);
+            if (p.line_count > prev) {
+                ok = 0;
+                fprintf(stderr, "  seed %llu: lambda1 %.2f gives %lu lines, the smaller one %lu\n", seeds[s], l1[k],
+                        (unsigned long)p.line_count, (unsigned long)prev);
+            }
+            prev = p.line_count;
+            psimp_partition_free(&p);
+            free(g.s);
+        }
+    }
+    CHECK(ok);
+}
+
+/* Random partitions: full-line arrangements with near-parallel and near-concurrent lines, and
+ * kinetic partitions of random short segments; every round must leave a valid partition. */
+static void test_validity_every_round_random(void)
+{
+    int t, invalid = 0, rounds = 0, failed_runs = 0, reduced = 0;
+    char first[256] = "";
+    for (t = 0; t < 1000; ++t) {
+        scene_segs g;
+        psimp_partition p;
+        psimp_simplify_options o = psimp_simplify_options_default();
+        psimp_simplify_stats st;
+        round_check rc;
+        double box[4] = {0, 0, 40, 30};
+        int n, i, ok;
+        memset(&g, 0, sizeof(g));
+        memset(&rc, 0, sizeof(rc));
+        scene_rng = 1000 + (unsigned long long)t;
+        n = 3 + (int)(scene_uniform() * 8);
+        for (i = 0; i < n; ++i) {
+            double x = scene_range(5, 35), y = scene_range(5, 25), a = scene_range(0, PI_), l = scene_range(1, 12);
+            if (i > 0 && scene_uniform() < 0.4) { /* near a previous segment's line */
+                const psimp_segment2 *q = &g.s[(int)(scene_uniform() * g.n)];
+                a = atan2(q->y1 - q->y0, q->x1 - q->x0) + scene_range(-0.02, 0.02);
+                x = q->x1 + scene_range(-0.2, 0.2); y = q->y1 + scene_range(-0.2, 0.2);
+            } else if (scene_uniform() < 0.3) {
+                a = scene_uniform() < 0.5 ? scene_range(-0.03, 0.03) : PI_ / 2 + scene_range(-0.03, 0.03);
+            }
+            scene_segs_add(&g, x, y, x + l * cos(a), y + l * sin(a));
+        }
+        o.lambda1 = scene_range(0.1, 2.0);
+        o.lambda2 = scene_range(0.5, 30.0);
+        o.callback = check_each_round; o.callback_user = &rc;
+        if (t % 2) ok = scene_build(g.s, g.n, box, 0, (unsigned long long)t, &p) == 0;
+        else ok = make_kinetic(&g, &p);
+        if (!ok) { ++failed_runs; free(g.s); continue; }
+        if (psimp_simplify(&p, &o, &st) != PSIMP_OK) ++failed_runs;
+        if (rc.invalid && !first[0]) memcpy(first, rc.msg, sizeof(first));
+        invalid += rc.invalid;
+        rounds += rc.rounds;
+        reduced += st.line_merges + st.point_merges > 0;
+        psimp_partition_free(&p);
+        free(g.s);
+    }
+    printf("  random: %d rounds checked, %d runs with reductions\n", rounds, reduced);
+    CHECKM(failed_runs == 0, "%d runs failed", failed_runs);
+    CHECKM(invalid == 0, "%d invalid rounds; first: %s", invalid, first);
+    CHECK(rounds >= 1000 && reduced >= 200);
+}
+
+static void test_determinism(void)
+{
+    scene_segs g;
+    psimp_partition a, b;
+    int same;
+    make_lu(1.0, 0.05, 7, &g);
+    CHECK(make_kinetic(&g, &a));
+    CHECK(make_kinetic(&g, &b));
+    CHECK(psimp_simplify(&a, NULL, NULL) == PSIMP_OK);
+    CHECK(psimp_simplify(&b, NULL, NULL) == PSIMP_OK);
+    same = a.line_count == b.line_count && a.vertex_count == b.vertex_count && a.halfedge_count == b.halfedge_count &&
+           a.face_count == b.face_count && a.line_segment_count == b.line_segment_count;
+    if (same) {
+        same = memcmp(a.lines, b.lines, a.line_count * sizeof(*a.lines)) == 0 &&
+               memcmp(a.vertices, b.vertices, a.vertex_count * sizeof(*a.vertices)) == 0 &&
+               memcmp(a.halfedges, b.halfedges, a.halfedge_count * sizeof(*a.halfedges)) == 0 &&
+               memcmp(a.faces, b.faces, a.face_count * sizeof(*a.faces)) == 0 &&
+               memcmp(a.line_segments, b.line_segments, a.line_segment_count * sizeof(psimp_index)) == 0;
+    }
+    CHECK(same);
+    psimp_partition_free(&a);
+    psimp_partition_free(&b);
+    free(g.s);
+}
+
+static void test_arguments(void)
+{
+    scene_segs g;
+    psimp_partition p, q;
+    psimp_simplify_options o = psimp_simplify_options_default();
+    make_lu(0.5, 0.02, 5, &g);
+    CHECK(make_kinetic(&g, &p));
+    CHECK(psimp_simplify(NULL, NULL, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    o.lambda1 = -1.0;
+    CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    o.lambda1 = 0.5;
+    { volatile double z = 0.0; o.lambda2 = z / z; }
+    CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    /* an invalid partition is refused and left as it was */
+    CHECK(psimp_partition_copy(&p, &q) == PSIMP_OK);
+    q.vertices[0].x += 0.1;
+    CHECK(psimp_simplify(&q, NULL, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(q.line_count == p.line_count);
+    psimp_partition_free(&q);
+    psimp_partition_free(&p);
+    free(g.s);
+}
+
+static int cancel_at_two(void *user, int it, double e, size_t l, size_t v, size_t f, const psimp_partition *p)
+{
+    (void)user; (void)e; (void)l; (void)v; (void)f; (void)p;
+    return it >= 2;
+}
+
+static void test_cancel_leaves_valid(void)
+{
+    scene_segs g;
+    psimp_partition p;
+    psimp_simplify_options o = psimp_simplify_options_default();
+    psimp_simplify_stats st;
+    make_lu(1.0, 0.05, 7, &g);
+    CHECK(make_kinetic(&g, &p));
+    o.callback = cancel_at_two;
+    CHECK(psimp_simplify(&p, &o, &st) == PSIMP_ERR_CANCELLED);
+    CHECK(st.iterations == 2);
+    CHECK(psimp_partition_check(&p, 1e-6, NULL) == PSIMP_OK);
+    psimp_partition_free(&p);
+    free(g.s);
+}
+
+static void test_fault_injection(void)
+{
+    scene_segs g;
+    psimp_partition p0;
+    psimp_result r = PSIMP_OK;
+    make_lu(1.0, 0.05, 7, &g);
+    CHECK(make_kinetic(&g, &p0));
+    FAULT_INJECT(r, {
+        psimp_partition p;
+        psimp_simplify_options o = psimp_simplify_options_default();
+        o.max_rounds = 3;
+        test_alloc_reset(-1);
+        if (psimp_partition_copy(&p0, &p) != PSIMP_OK) { r = PSIMP_ERR_INTERNAL; }
+        else {
+            test_alloc_reset(k_);
+            r = psimp_simplify(&p, &o, NULL);
+            {   /* on failure p is still a valid partition (checked without injected failures) */
+                int happened = test_fail_happened;
+                test_alloc_reset(-1);
+                if (psimp_partition_check(&p, 1e-6, NULL) != PSIMP_OK) r = PSIMP_ERR_INTERNAL;
+                test_fail_happened = happened;
+            }
+            psimp_partition_free(&p);
+        }
+    });
+    psimp_partition_free(&p0);
+    free(g.s);
+}
+
+int main(void)
+{
+    RUN(test_derivative_matches_finite_differences);
+    RUN(test_riemannian_step_tangent_and_normalized);
+    RUN(test_eta_bound);
+    RUN(test_rectilinear_building);
+    RUN(test_non_rectilinear_keeps_angles);
+    RUN(test_zero_weights_change_nothing);
+    RUN(test_larger_lambda1_never_more_lines);
+    RUN(test_validity_every_round_random);
+    RUN(test_determinism);
+    RUN(test_arguments);
+    RUN(test_cancel_leaves_valid);
+    RUN(test_fault_injection);
+    return TEST_END();
+}
