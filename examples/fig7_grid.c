@@ -23,7 +23,7 @@ int main(int argc, char **argv)
     static const double l1[] = {0.0, 0.2, 0.6, 1.5};
     static const double l2[] = {0.0, 5.0, 20.0, 60.0};
     const char *path = argc > 1 ? argv[1] : "fig7.svg";
-    const double panel_w = 300.0, panel_h = 230.0, text_h = 34.0, left = 90.0, top = 40.0;
+    const double panel_w = 300.0, panel_h = 230.0, text_h = 34.0, left = 90.0, top = 52.0;
     scene_segs g;
     psimp_partition base;
     psimp_svg_writer w;
@@ -43,7 +43,7 @@ int main(int argc, char **argv)
     so.draw_histograms = 0;
     so.draw_segments = 0;
     psimp_svg_begin(&w, write_file, f, left + 4 * panel_w, top + 4 * (panel_h + text_h));
-    psimp_svg_text(&w, left, 24, 16, "polysimp: lambda1 (rows, metres) x lambda2 (columns, m^2), figure 7");
+    psimp_svg_text(&w, left, 20, 16, "polysimp: lambda1 (rows, metres) x lambda2 (columns, m^2), figure 7");
     for (j = 0; j < 4; ++j) {
         snprintf(line, sizeof(line), "lambda2 = %g", l2[j]);
         psimp_svg_text(&w, left + j * panel_w + 10, top - 4, 13, line);

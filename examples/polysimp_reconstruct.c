@@ -14,7 +14,7 @@
 
 typedef struct cli_rec_args {
     const char *in, *out, *svg;
-    int stats, quiet, ascii;
+    int stats, quiet, ascii, epsg;
     psimp_reconstruct_options o;
 } cli_rec_args;
 
@@ -27,6 +27,7 @@ static void cli_rec_usage(FILE *f)
             "  --stats               one line of figures per stage on stdout\n"
             "  --quiet               no progress on stderr\n"
             "  --ascii               ASCII PLY output\n"
+            "  --epsg N              CityJSON metadata.referenceSystem EPSG:N (e.g. 32631 for UTM 31N)\n"
             " planes:    --plane-distance F (m)  --plane-angle DEG  --min-region N  --k N\n"
             " segments:  --min-segment F (m)  --no-outlines\n"
             " kinetic:   --crossings K  --time-threshold F (m)\n"
@@ -77,6 +78,7 @@ static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
         else if (!strcmp(o, "--snap-z")) ok = cli_rec_double(o, v, &a->o.lift.snap_z, 0);
         else if (!strcmp(o, "--ground-z")) { ok = cli_parse_double(o, v, &a->o.lift.ground_z); a->o.lift.ground_mode = PSIMP_GROUND_FIXED; }
         else if (!strcmp(o, "--max-cycles")) ok = cli_parse_int(o, v, &a->o.lift.max_cycles);
+        else if (!strcmp(o, "--epsg")) ok = cli_parse_int(o, v, &a->epsg);
         else if (!strcmp(o, "--pairwise-cap")) ok = cli_parse_double(o, v, &a->o.lift.pairwise_cap);
         else if (o[0] == '-' && o[1] != '\0') { fprintf(stderr, "polysimp reconstruct: unknown option '%s'\n", o); return 0; }
         else if (!a->in) { a->in = o; used = 0; }
@@ -165,11 +167,21 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
     }
     if (a->stats)
         printf("polysimp stage=lift cells=%zu labels=%zu faces=%zu vertices=%zu ms=%.3f labels_used=%zu buildings=%zu "
-               "roof_faces=%zu wall_faces=%zu ground_faces=%zu\n", lr.cells, lr.labels, lr.faces, lr.vertices,
-               cli_now_ms() - t, lr.labels_used, lr.buildings, lr.roof_faces, lr.wall_faces, lr.ground_faces);
+               "roof_faces=%zu wall_faces=%zu ground_faces=%zu outside_points=%zu\n", lr.cells, lr.labels, lr.faces, lr.vertices,
+               cli_now_ms() - t, lr.labels_used, lr.buildings, lr.roof_faces, lr.wall_faces, lr.ground_faces,
+               lr.unassigned_points);
     if (lr.note[0] && !a->quiet) fprintf(stderr, "polysimp: lift: %s (%zu regions)\n", lr.note, lr.fallback_regions);
-    if (cli_ends_with(a->out, ".json")) r = psimp_cityjson_save(a->out, &mesh, NULL);
-    else r = psimp_mesh_save(a->out, &mesh, a->ascii, &diag);
+    if (cli_ends_with(a->out, ".json")) {
+        psimp_cityjson_options co = psimp_cityjson_options_default();
+        char crs[96];
+        if (a->epsg > 0) {
+            sprintf(crs, "https://www.opengis.net/def/crs/EPSG/0/%d", a->epsg);
+            co.reference_system = crs;
+        }
+        r = psimp_cityjson_save(a->out, &mesh, &co);
+    } else {
+        r = psimp_mesh_save(a->out, &mesh, a->ascii, &diag);
+    }
     if (r != PSIMP_OK) { cli_fail(a->out, psimp_result_string(r)); goto done; }
     if (a->svg && cli_rec_svg(a->svg, "_mesh.svg", NULL, &mesh, NULL)) goto done;
     if (a->stats)

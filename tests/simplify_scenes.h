@@ -1,8 +1,7 @@
 /* tests/simplify_scenes.h - partitions made by hand for the simplification tests, the fig. 7
  * example and the bench: the arrangement of full lines in a box (each line carries one input
- * segment), optionally with random merges of adjacent faces whose union stays convex (which gives
- * T-junctions and lines made of disjoint pieces, as in a kinetic partition), and building-like
- * segment sets (rectilinear footprints with jitter, roof lines, collinear pieces).
+ * segment; T-junctions come from the kinetic partition instead), and building-like segment sets
+ * (rectilinear footprints with jitter, roof lines, collinear pieces).
  * Include after polysimp.h. Uses malloc directly (test scaffolding, not library code). */
 #ifndef PSIMP_SIMPLIFY_SCENES_H
 #define PSIMP_SIMPLIFY_SCENES_H
@@ -10,7 +9,12 @@
 #include <string.h>
 #include <math.h>
 
-#define SCENE_MAXF 48 /* longest face cycle kept by the face merges */
+#define SCENE_MAXF 48 /* longest face cycle */
+#if defined(__GNUC__) || defined(__clang__)
+#define SCENE_FN static __attribute__((unused))
+#else
+#define SCENE_FN static
+#endif
 
 typedef struct scene_face { int n; int v[SCENE_MAXF]; int l[SCENE_MAXF]; } scene_face;
 typedef struct scene {
@@ -22,21 +26,21 @@ typedef struct scene {
 } scene;
 
 static unsigned long long scene_rng = 1;
-static double scene_uniform(void)
+SCENE_FN double scene_uniform(void)
 {
     scene_rng ^= scene_rng >> 12; scene_rng ^= scene_rng << 25; scene_rng ^= scene_rng >> 27;
     return (double)((scene_rng * 2685821657736338717ULL) >> 11) * (1.0 / 9007199254740992.0);
 }
-static double scene_range(double a, double b) { return a + (b - a) * scene_uniform(); }
+SCENE_FN double scene_range(double a, double b) { return a + (b - a) * scene_uniform(); }
 
-static void scene_meet(const double *x, const double *y, double *out)
+SCENE_FN void scene_meet(const double *x, const double *y, double *out)
 {
     double w = x[0] * y[1] - x[1] * y[0];
     out[0] = (x[1] * y[2] - x[2] * y[1]) / w;
     out[1] = (x[2] * y[0] - x[0] * y[2]) / w;
 }
 
-static int scene_add_vertex(scene *s, int la, int lb)
+SCENE_FN int scene_add_vertex(scene *s, int la, int lb)
 {
     (void)0;
     if (s->nv == s->capv) {
@@ -47,7 +51,7 @@ static int scene_add_vertex(scene *s, int la, int lb)
     return s->nv++;
 }
 
-static scene_face *scene_new_face(scene *s)
+SCENE_FN scene_face *scene_new_face(scene *s)
 {
     if (s->nf == s->capf) {
         s->capf = s->capf ? 2 * s->capf : 256;
@@ -57,14 +61,14 @@ static scene_face *scene_new_face(scene *s)
     return &s->f[s->nf++];
 }
 
-static double scene_eval(const double *l, const double *p) { return l[0] * p[0] + l[1] * p[1] + l[2]; }
+SCENE_FN double scene_eval(const double *l, const double *p) { return l[0] * p[0] + l[1] * p[1] + l[2]; }
 
 /* Cuts every face by line li (a full line). Edge k of a face runs from v[k] to v[k + 1] on l[k].
  * New vertices are shared between the two faces of a cut edge through a small (edge -> vertex)
  * memo, so the arrangement stays conforming. Returns 0 when the line passes within 1e-9 of a
  * vertex (the caller drops the line). */
 typedef struct scene_memo { int a, b, v; } scene_memo;
-static int scene_cut(scene *s, int li)
+SCENE_FN int scene_cut(scene *s, int li)
 {
     int nf0 = s->nf, f, k, nm = 0, capm = 64;
     scene_memo *memo = (scene_memo *)malloc((size_t)capm * sizeof(scene_memo));
@@ -130,99 +134,23 @@ static int scene_cut(scene *s, int li)
     return 1;
 }
 
-static double scene_turn(const double *a, const double *b, const double *c)
-{
-    return (b[0] - a[0]) * (c[1] - b[1]) - (b[1] - a[1]) * (c[0] - b[0]);
-}
-
-/* Merges up to `count` random pairs of adjacent faces whose union is strictly convex, then drops
- * vertices left between two edges of one line. */
-static void scene_merge_faces(scene *s, int count)
-{
-    int it;
-    for (it = 0; it < count * 20 && count > 0; ++it) {
-        int f = (int)(scene_uniform() * s->nf), k, g, j, n, m;
-        scene_face *F = &s->f[f], *G = NULL, U;
-        int u, v, found = 0;
-        if (F->n == 0) continue;
-        k = (int)(scene_uniform() * F->n);
-        u = F->v[k]; v = F->v[(k + 1) % F->n];
-        if (s->boundary[F->l[k]]) continue;
-        for (g = 0; g < s->nf && !found; ++g) {
-            if (g == f || s->f[g].n == 0) continue;
-            for (j = 0; j < s->f[g].n; ++j)
-                if (s->f[g].v[j] == v && s->f[g].v[(j + 1) % s->f[g].n] == u) { found = 1; G = &s->f[g]; break; }
-        }
-        if (!found) continue;
-        --g;
-        n = F->n; m = G->n;
-        if (n + m - 2 > SCENE_MAXF) continue;
-        U.n = 0;
-        for (k = (k + 1) % n, j = 0; j < n - 1; ++j, k = (k + 1) % n) { U.v[U.n] = F->v[k]; U.l[U.n++] = F->l[k]; }
-        /* now at u's successor in G: find u in G */
-        for (j = 0; j < m; ++j) if (G->v[j] == u) break;
-        for (k = 0; k < m - 1; ++k) { int t = (j + k) % m; U.v[U.n] = G->v[t]; U.l[U.n++] = G->l[t]; }
-        /* U: v .. u (F without u->v), then u .. v (G without v->u); fix: the first entry of U is
-         * F's edge from v, the entry from u is G's edge from u */
-        {
-            int ok = 1, a;
-            for (a = 0; a < U.n; ++a) {
-                const double *p0 = s->P[U.v[(a + U.n - 1) % U.n]], *p1 = s->P[U.v[a]], *p2 = s->P[U.v[(a + 1) % U.n]];
-                if (scene_turn(p0, p1, p2) < -1e-12) ok = 0;
-                if (U.v[a] == U.v[(a + 1) % U.n]) ok = 0;
-            }
-            if (!ok) continue;
-        }
-        s->f[f] = U;
-        s->f[g].n = 0;
-        --count;
-    }
-    /* compact faces, then drop vertices left with edges of a single line */
-    {
-        int a, b = 0, *l0 = (int *)malloc((size_t)s->nv * sizeof(int)), *l1 = (int *)malloc((size_t)s->nv * sizeof(int));
-        for (a = 0; a < s->nf; ++a) if (s->f[a].n) s->f[b++] = s->f[a];
-        s->nf = b;
-        for (a = 0; a < s->nv; ++a) l0[a] = l1[a] = -1;
-        for (a = 0; a < s->nf; ++a)
-            for (b = 0; b < s->f[a].n; ++b) {
-                int ends[2], e, l = s->f[a].l[b];
-                ends[0] = s->f[a].v[b]; ends[1] = s->f[a].v[(b + 1) % s->f[a].n];
-                for (e = 0; e < 2; ++e) {
-                    int v = ends[e];
-                    if (l0[v] < 0) l0[v] = l;
-                    else if (l0[v] != l && l1[v] < 0) l1[v] = l;
-                }
-            }
-        for (a = 0; a < s->nf; ++a)
-            for (b = 0; b < s->f[a].n; ++b)
-                if (l1[s->f[a].v[b]] < 0) {
-                    scene_face *F = &s->f[a];
-                    memmove(F->v + b, F->v + b + 1, (size_t)(F->n - b - 1) * sizeof(int));
-                    memmove(F->l + b, F->l + b + 1, (size_t)(F->n - b - 1) * sizeof(int));
-                    F->n--;
-                    --b;
-                }
-        free(l0); free(l1);
-    }
-}
-
-static void scene_free(scene *s)
+SCENE_FN void scene_free(scene *s)
 {
     free(s->L); free(s->boundary); free(s->P); free(s->f);
     memset(s, 0, sizeof(*s));
 }
 
-static int scene_cmp_u64(const void *a, const void *b)
+SCENE_FN int scene_cmp_u64(const void *a, const void *b)
 {
     unsigned long long x = *(const unsigned long long *)a, y = *(const unsigned long long *)b;
     return (x > y) - (x < y);
 }
 
 /* Builds a partition of the box [x0, x1] x [y0, y1] (world) cut by the full lines through the
- * given world segments (one segment per line), then `merges` random convex face merges.
+ * given world segments (one segment per line); `merges` and `seed` are unused (must be 0).
  * Returns 0 and a valid partition, or -1. Lines that pass through an existing vertex are dropped. */
-static void scene_partition_free_malloc(psimp_partition *p);
-static int scene_build(const psimp_segment2 *segs, int nseg, const double box[4], int merges,
+SCENE_FN void scene_partition_free_malloc(psimp_partition *p);
+SCENE_FN int scene_build(const psimp_segment2 *segs, int nseg, const double box[4], int merges,
                        unsigned long long seed, psimp_partition *result)
 {
     psimp_partition tmpp, *out = &tmpp;
@@ -265,7 +193,7 @@ static int scene_build(const psimp_segment2 *segs, int nseg, const double box[4]
         map_line[s.nl] = i;
         s.nl++;
     }
-    scene_merge_faces(&s, merges);
+    (void)merges; (void)seed;
     /* compact vertices that are still used */
     map_vert = (int *)malloc((size_t)s.nv * sizeof(int));
     for (i = 0; i < s.nv; ++i) map_vert[i] = -1;
@@ -347,7 +275,7 @@ static int scene_build(const psimp_segment2 *segs, int nseg, const double box[4]
 }
 
 /* Frees the malloc-built temporary of scene_build (the result is a library copy: psimp_partition_free). */
-static void scene_partition_free_malloc(psimp_partition *p)
+SCENE_FN void scene_partition_free_malloc(psimp_partition *p)
 {
     free(p->lines); free(p->vertices); free(p->halfedges); free(p->faces); free(p->segments); free(p->line_segments);
     memset(p, 0, sizeof(*p));
@@ -356,7 +284,7 @@ static void scene_partition_free_malloc(psimp_partition *p)
 /* ---- building-like segment sets (world metres) --------------------------- */
 
 typedef struct scene_segs { int n, cap; psimp_segment2 *s; } scene_segs;
-static void scene_segs_add(scene_segs *g, double x0, double y0, double x1, double y1)
+SCENE_FN void scene_segs_add(scene_segs *g, double x0, double y0, double x1, double y1)
 {
     if (g->n == g->cap) { g->cap = g->cap ? 2 * g->cap : 64; g->s = (psimp_segment2 *)realloc(g->s, (size_t)g->cap * sizeof(psimp_segment2)); }
     g->s[g->n].x0 = x0; g->s[g->n].y0 = y0; g->s[g->n].x1 = x1; g->s[g->n].y1 = y1;
@@ -365,7 +293,7 @@ static void scene_segs_add(scene_segs *g, double x0, double y0, double x1, doubl
 
 /* Adds segment p->q rotated by `rot` radians about (ox, oy), split in `pieces` collinear pieces,
  * each jittered by up to jit_deg degrees and jit_m metres. */
-static void scene_segs_wall(scene_segs *g, double ox, double oy, double rot, double px, double py, double qx,
+SCENE_FN void scene_segs_wall(scene_segs *g, double ox, double oy, double rot, double px, double py, double qx,
                             double qy, int pieces, double jit_deg, double jit_m)
 {
     int i;
@@ -384,7 +312,7 @@ static void scene_segs_wall(scene_segs *g, double ox, double oy, double rot, dou
 }
 
 /* A polygon footprint (closed, n corners, local metres) with walls in `pieces` pieces. */
-static void scene_segs_polygon(scene_segs *g, double ox, double oy, double rot, const double *xy, int n, int pieces,
+SCENE_FN void scene_segs_polygon(scene_segs *g, double ox, double oy, double rot, const double *xy, int n, int pieces,
                                double jit_deg, double jit_m)
 {
     int i;
@@ -394,7 +322,7 @@ static void scene_segs_polygon(scene_segs *g, double ox, double oy, double rot, 
 }
 
 /* The L- and U-shaped rectilinear test scene with inner roof lines, rotated by 20 degrees. */
-static void scene_segs_lu(scene_segs *g, double jit_deg, double jit_m)
+SCENE_FN void scene_segs_lu(scene_segs *g, double jit_deg, double jit_m)
 {
     static const double Lsh[] = {0, 0, 14, 0, 14, 6, 6, 6, 6, 16, 0, 16};
     static const double Ush[] = {20, 0, 38, 0, 38, 16, 32, 16, 32, 6, 26, 6, 26, 16, 20, 16};
@@ -410,7 +338,7 @@ static void scene_segs_lu(scene_segs *g, double jit_deg, double jit_m)
 }
 
 /* A footprint with 60 and 120 degree corners (a hexagon and a parallelogram). */
-static void scene_segs_hex(scene_segs *g, double jit_deg, double jit_m)
+SCENE_FN void scene_segs_hex(scene_segs *g, double jit_deg, double jit_m)
 {
     double xy[12], par[8];
     int i;
@@ -425,7 +353,7 @@ static void scene_segs_hex(scene_segs *g, double jit_deg, double jit_m)
 }
 
 /* Bounding box of segments with a margin. */
-static void scene_segs_box(const scene_segs *g, double margin, double box[4])
+SCENE_FN void scene_segs_box(const scene_segs *g, double margin, double box[4])
 {
     int i;
     box[0] = box[1] = 1e300; box[2] = box[3] = -1e300;

@@ -277,9 +277,97 @@ static void test_determinism_and_errors(void)
     synth_free(&s);
 }
 
+/* The lift alone on ideal partitions: the kinetic partition of the ground-truth edges (footprint,
+ * step, ridge), detected planes, p_e = 1 on footprints and steps and 0 on ridges. Separates the
+ * lift's quality from segment extraction and simplification. 10 buildings of each roof type. */
+static void lift_on_truth(unsigned roof, unsigned long long seed, metrics *mt)
+{
+    synth_options so = synth_options_default();
+    synth_scene s;
+    psimp_pointcloud c;
+    psimp_planes planes;
+    psimp_partition part;
+    psimp_segment_set set;
+    psimp_mesh m;
+    psimp_lift_report lr;
+    psimp_mesh_check_options co = psimp_mesh_check_options_default();
+    size_t i;
+    memset(mt, 0, sizeof(*mt));
+    so.seed = seed;
+    so.building_count = 10;
+    so.roof_mask = roof;
+    CHECK(synth_make(&so, &s) == 0);
+    c = synth_cloud(&s);
+    c.labels = NULL;
+    CHECK(psimp_planes_detect(&c, NULL, &planes) == PSIMP_OK);
+    memset(&set, 0, sizeof set);
+    set.count = s.edge_count + 2;
+    set.segments = (psimp_segment2 *)malloc((s.edge_count + 2) * sizeof(psimp_segment2));
+    set.facade_likelihood = (double *)malloc((s.edge_count + 2) * sizeof(double));
+    for (i = 0; i < s.edge_count; ++i) {
+        set.segments[i] = s.edges[i].seg;
+        set.facade_likelihood[i] = s.edges[i].kind == SYNTH_EDGE_RIDGE ? 0.0 : 1.0;
+    }
+    for (i = 0; i < 2; ++i) { /* two diagonal-corner ticks so the box covers every point */
+        psimp_segment2 *g = &set.segments[s.edge_count + i];
+        g->x0 = s.bounds[2 * i] - 1.0; g->y0 = s.bounds[2 * i + 1] - 1.0;
+        g->x1 = s.bounds[2 * i] + (i ? -1.5 : 1.5); g->y1 = s.bounds[2 * i + 1] - 1.0;
+        set.facade_likelihood[s.edge_count + i] = 0.0;
+    }
+    CHECK(psimp_kinetic_partition(set.segments, set.count, NULL, &part, NULL) == PSIMP_OK);
+    mt->r = psimp_lift_from_detection(&c, &planes, &set, &part, NULL, &m, &lr);
+    CHECK(mt->r == PSIMP_OK);
+    mt->truth = truth_facets(&s);
+    mt->points = s.point_count;
+    mt->buildings_truth = s.building_count;
+    if (mt->r == PSIMP_OK) {
+        mt->facets = building_facets(&m);
+        mt->rms = mesh_rms(&m, &s);
+        mt->buildings_out = lr.buildings;
+        right_angles(&m, &mt->right_count, &mt->worst_right);
+        co.require_closed = 1;
+        CHECK(psimp_mesh_check(&m, &co, &mt->check) == PSIMP_OK);
+    }
+    printf("metric truth-partition roofs=%x seed=%llu points=%zu facets=%zu truth=%zu rms=%.4f buildings=%zu/%zu "
+           "right_angles=%zu worst_deg=%.3g problems=%zu nonmanifold=%zu\n", roof, seed, mt->points, mt->facets,
+           mt->truth, mt->rms, mt->buildings_out, mt->buildings_truth, mt->right_count, mt->worst_right,
+           mt->check.problem_count, mt->check.nonmanifold_edges);
+    psimp_mesh_free(&m);
+    psimp_partition_free(&part);
+    psimp_planes_free(&planes);
+    free(set.segments);
+    free(set.facade_likelihood);
+    synth_free(&s);
+}
+
+/* Problems other than non-manifold edges: those are inherent in 2.5D models where two blocks
+ * touch along a vertical line (4 faces on the edge) and are reported, not failed. */
+static size_t hard_problems(const psimp_mesh_check_report *r)
+{
+    return r->problem_count - r->nonmanifold_edges;
+}
+
+static void test_lift_on_truth_partitions(void)
+{
+    static const unsigned roofs[4] = {SYNTH_ROOF_FLAT, SYNTH_ROOF_GABLED, SYNTH_ROOF_HIPPED, SYNTH_ROOF_SHED};
+    int k;
+    for (k = 0; k < 4; ++k) {
+        metrics mt;
+        lift_on_truth(roofs[k], 31 + (unsigned long long)k, &mt);
+        CHECKM(mt.facets <= 1.5 * (double)mt.truth, "roofs %x: facets %zu > 1.5 x %zu", roofs[k], mt.facets, mt.truth);
+        CHECKM(mt.rms <= 2 * 0.05 + 0.05, "roofs %x: rms %.4f", roofs[k], mt.rms);
+        CHECKM(mt.buildings_out == mt.buildings_truth, "roofs %x: %zu buildings of %zu", roofs[k], mt.buildings_out,
+               mt.buildings_truth);
+        CHECKM(mt.right_count > 0 && mt.worst_right <= 1e-4, "roofs %x: right angles off by %.3g deg", roofs[k], mt.worst_right);
+        CHECKM(hard_problems(&mt.check) == 0, "roofs %x: %zu mesh problems (first kind %d)", roofs[k],
+               mt.check.problem_count, mt.check.problem_count ? mt.check.problems[0].kind : 0);
+    }
+}
+
 int main(void)
 {
     RUN(test_determinism_and_errors);
+    RUN(test_lift_on_truth_partitions);
     RUN(test_quality_flat);
     RUN(test_quality_gabled);
     RUN(test_quality_hipped);

@@ -92,14 +92,15 @@ static psimp_index psimp__partition_next(const psimp_partition *p, psimp_index h
 
 static double psimp__partition_face_area_normalized(const psimp_partition *p, psimp_index f)
 {
+    /* relative to the first vertex: tiny faces far from the origin keep their sign */
     const psimp_partition_face *fc = &p->faces[f];
+    const psimp_partition_vertex *o = &p->vertices[p->halfedges[fc->first].origin];
     double a = 0.0;
     psimp_index k;
-    for (k = 0; k < fc->count; ++k) {
+    for (k = 1; k + 1 < fc->count; ++k) {
         const psimp_partition_vertex *u = &p->vertices[p->halfedges[fc->first + k].origin];
-        const psimp_partition_vertex *w =
-            &p->vertices[p->halfedges[fc->first + (k + 1) % fc->count].origin];
-        a += u->x * w->y - w->x * u->y;
+        const psimp_partition_vertex *w = &p->vertices[p->halfedges[fc->first + k + 1].origin];
+        a += (u->x - o->x) * (w->y - o->y) - (w->x - o->x) * (u->y - o->y);
     }
     return 0.5 * a;
 }
@@ -344,13 +345,14 @@ done:
 static psimp_result psimp__partition_check_geometry(const psimp_partition *p, double tol, psimp_diag *diag)
 {
     psimp_result r = PSIMP_OK;
-    double *angle = NULL;
+    double *angle = NULL, *slack = NULL;
     unsigned char *on_box = NULL;
     size_t i, f;
     const double two_pi = 6.28318530717958647692;
     angle = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, sizeof(double)));
+    slack = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, sizeof(double)));
     on_box = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, 1));
-    if (p->vertex_count && (!angle || !on_box)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if (p->vertex_count && (!angle || !slack || !on_box)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (f = 0; f < p->face_count; ++f) {
         const psimp_partition_face *fc = &p->faces[f];
         psimp_index k;
@@ -364,7 +366,7 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
             const psimp_partition_vertex *d = &p->vertices[p->halfedges[hn].origin];
             const psimp_partition_vertex *q = &p->vertices[p->halfedges[hp].origin];
             psimp_line2 L = p->lines[e->line].line;
-            double ox = d->x - o->x, oy = d->y - o->y, ix = q->x - o->x, iy = q->y - o->y, cr, dt, len, a;
+            double ox = d->x - o->x, oy = d->y - o->y, ix = q->x - o->x, iy = q->y - o->y, cr, dt, len, a, tol_a;
             psimp_vec2 po, pd;
             po.x = o->x; po.y = o->y; pd.x = d->x; pd.y = d->y;
             len = sqrt(ox * ox + oy * oy);
@@ -389,7 +391,10 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
             dt = ox * ix + oy * iy;
             a = atan2(cr, dt);
             if (a < 0.0) a += two_pi;
-            if (!(a <= 3.14159265358979323846 + 1e-9) || !(a > 0.0))
+            /* coordinates carry ~1e-16 of error: on an edge of length l that is 1e-16 / l of angle */
+            tol_a = 1e-9 + 1e-15 / len + 1e-15 / sqrt(ix * ix + iy * iy);
+            slack[e->origin] += tol_a;
+            if (!(a <= 3.14159265358979323846 + tol_a) || !(a > 0.0))
                 PSIMP__CHECK_FAIL("face %lu is not convex at vertex %lu (angle %.17g)", (unsigned long)f,
                                   (unsigned long)e->origin, a);
             angle[e->origin] += a;
@@ -399,12 +404,13 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
         double want = on_box[i] ? 3.14159265358979323846 : two_pi;
         if (on_box[i] && p->lines[p->vertices[i].line0].is_boundary && p->lines[p->vertices[i].line1].is_boundary)
             want = 0.5 * 3.14159265358979323846;
-        if (!(fabs(angle[i] - want) <= 1e-6))
+        if (!(fabs(angle[i] - want) <= 1e-6 + slack[i]))
             PSIMP__CHECK_FAIL("faces around vertex %lu cover %.17g rad, not %.17g: faces overlap or leave a gap",
                               (unsigned long)i, angle[i], want);
     }
 done:
     psimp__free(p->alloc_ctx, angle, p->vertex_count * sizeof(double));
+    psimp__free(p->alloc_ctx, slack, p->vertex_count * sizeof(double));
     psimp__free(p->alloc_ctx, on_box, p->vertex_count);
     return r;
 }

@@ -52,6 +52,8 @@ typedef struct psimp__kin {
     double gx0, gy0, cs, step;
     size_t gw, gh;
     psimp_index *cell_head;
+    psimp_index *cell_dir;      /* line of the first entry; PSIMP_NONE once the cell holds two
+                                   directions (until then nothing in it can meet anything) */
     psimp__kin_entry *entries;
     size_t nentries, centries;
     psimp_index *line_stamp;
@@ -297,7 +299,10 @@ static void psimp__kin_register(psimp__kin *k, size_t c, psimp_index line, psimp
 {
     psimp_index q, h = k->cell_head[c], nend = (psimp_index)k->nends;
     if (h != PSIMP_NONE && k->entries[h].line == line && k->entries[h].tag == tag) return;
-    for (q = h; q != PSIMP_NONE; q = k->entries[q].next) {
+    if (h == PSIMP_NONE) k->cell_dir[c] = line;
+    else if (k->cell_dir[c] != PSIMP_NONE && !psimp__kin_parallel(k, k->cell_dir[c], line)) k->cell_dir[c] = PSIMP_NONE;
+    /* a cell of parallel lines only (all parallel input, long parallel rays) needs no pairing */
+    for (q = k->cell_dir[c] == PSIMP_NONE ? h : PSIMP_NONE; q != PSIMP_NONE; q = k->entries[q].next) {
         psimp_index m = k->entries[q].line, t = k->entries[q].tag;
         if (m == line || !psimp__kin_in_cell(k, c, line, m)) continue;
         if (tag >= nend && t >= nend) { psimp__kin_pair_pieces(k, tag - nend, t - nend); continue; }
@@ -801,8 +806,9 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     k->step = 0.5 * k->cs;
     cells = k->gw * k->gh;
     k->cell_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, cells, sizeof(psimp_index)));
+    k->cell_dir = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, cells, sizeof(psimp_index)));
     k->line_stamp = PSIMP__CAST(psimp_index *, psimp__calloc_array(k->ac, k->nlines, sizeof(psimp_index)));
-    if (!k->cell_head || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (!k->cell_head || !k->cell_dir || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
     for (p = 0; p < cells; ++p) k->cell_head[p] = PSIMP_NONE;
     /* typical sizes up front: fewer regrowth copies (everything still grows on demand) */
     if (PSIMP__GROW(k->ac, k->heap, k->cheap, 4 * k->nends + 16) != PSIMP_OK ||
@@ -1506,6 +1512,7 @@ static void psimp__kin_free(psimp__kin *k)
     psimp__free(k->ac, k->pieces, k->nseg * sizeof(psimp__kin_piece));
     psimp__free(k->ac, k->ends, k->nends * sizeof(psimp__kin_end));
     psimp__free(k->ac, k->cell_head, k->gw * k->gh * sizeof(psimp_index));
+    psimp__free(k->ac, k->cell_dir, k->gw * k->gh * sizeof(psimp_index));
     psimp__free(k->ac, k->entries, k->centries * sizeof(psimp__kin_entry));
     psimp__free(k->ac, k->line_stamp, k->nlines * sizeof(psimp_index));
     psimp__free(k->ac, k->heap, k->cheap * sizeof(psimp__kin_event));

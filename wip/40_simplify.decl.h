@@ -11,8 +11,9 @@
  * degrees wins when d < 4 lambda2 / l^2). After every round the partition passes
  * psimp_partition_check at tolerance PSIMP_SIMPLIFY_TOLERANCE (normalized units). */
 
-/* Vertices produced by the reductions lie on all their lines within this distance (normalized
- * frame, R = 1); rounds whose rebuilt partition would not are undone. */
+/* After every round the partition passes psimp_partition_check at this tolerance (normalized
+ * frame, R = 1): rebuilt vertices lie on all their lines within it (in practice within 1e-12, as
+ * fused points are made concurrent by refitting their extra lines). */
 #define PSIMP_SIMPLIFY_TOLERANCE 1e-7
 
 /* Called after each outer round with the partition as it now is (valid). Return non-zero to
@@ -40,7 +41,8 @@ typedef struct psimp_simplify_options {
     double d_l;         /* normalized frame: lines with ||L -+ L'|| below this are one line;
                            <= 0 means default 1e-5. eta = d_p d_l^2 / (5 (1 + R^2)) (eq. 13) */
     int max_rounds;     /* bound on outer rounds; <= 0 means default 400 */
-    void *alloc_ctx;    /* passed to POLYSIMP_MALLOC/REALLOC/FREE */
+    void *alloc_ctx;    /* unused: the rebuilt arrays belong to the partition, so every allocation
+                           uses p->alloc_ctx */
     psimp_simplify_callback_fn callback; /* may be NULL; after each outer round */
     void *callback_user;
     psimp_progress_fn progress;          /* may be NULL; stage "simplify", fraction of max_rounds */
@@ -57,7 +59,9 @@ typedef struct psimp_simplify_stats {
     size_t line_merges, point_merges, point_removals; /* reductions of kinds (a), (b1), (b2) */
     double energy_before, energy_after; /* eq. 1 in m^2 */
     size_t rejected_lines;   /* line steps halved by the validity guard of the descent */
-    int rejected_rounds;     /* reduction rounds undone because the rebuilt partition was invalid */
+    int rejected_rounds;     /* rounds whose merges were all undone: the rebuilt partition stayed
+                                invalid after the retries (then the round's descent is kept only
+                                if it is valid) */
 } psimp_simplify_stats;
 
 /* Simplifies p in place (paper Algorithm 1). opt may be NULL for defaults; out_stats may be NULL.
@@ -71,12 +75,12 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
 /* eta = d_p d_l^2 / (5 (1 + R^2)) (eq. 13): below it a triplet's |det| proves a reduction. */
 PSIMP_API double psimp_simplify_eta(double d_p, double d_l, double radius);
 
-/* Energy (eq. 1) of p's current lines in the normalized frame (divide by scale^2 to get... it is
- * E_world / scale^2), and if out_derivative is not NULL its Euclidean derivative D_i (3 doubles per
- * line, d E / d(a, b, c) in the normalized frame; sub-gradients: sign(0) = 0, zero where a min
- * clamps). The terms are those psimp_simplify uses: triplets from edges and from vertices with
- * three or more lines, pairs of lines meeting at vertices (box lines included).
- * opt may be NULL. Returns PSIMP_OK or an error (out_energy untouched). */
+/* Energy (eq. 1) of p's current lines in the normalized frame (that is E_world / scale^2), and if
+ * out_derivative is not NULL (3 doubles per line) its Euclidean derivative D_i = dE/d(a, b, c) in
+ * the normalized frame (sub-gradients: sign(0) = 0; zero where a min clamps; zero for box lines,
+ * which never move and carry no fidelity). The terms are those psimp_simplify uses: triplets from
+ * edges and from vertices with three or more lines, pairs of lines meeting at vertices (box lines
+ * take part). opt may be NULL; out_energy may be NULL. Returns PSIMP_OK or an error. */
 PSIMP_API psimp_result psimp_simplify_energy(const psimp_partition *p, const psimp_simplify_options *opt,
                                              double *out_energy, double *out_derivative);
 

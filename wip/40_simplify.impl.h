@@ -1,34 +1,39 @@
 /* =========================================================================
  * >>simplify   Energy, Riemannian gradient, robust reductions (paper 6, A)  [impl]
  * =========================================================================
- * Per round (Algorithm 1): build the terms from the partition, descend with alpha_k = alpha0 r^k
- * (alpha restarts at alpha0 every round: read literally, the pseudo-code never resets alpha and
- * every later round would be one tiny step), then decide reductions and rebuild the partition.
- * Decisions where the paper is silent:
- * - triplets come from edges: an edge on line i from a vertex on lines {i, j..} to one on
- *   {i, k..} gives (i, j, k) (linear in size; all pairs along a line would be quadratic), plus
- *   (line0, line1, m) for every extra line m of a vertex, which keeps fused points concurrent;
- *   triplets and pairs are sets (deduplicated), box lines take part but never move.
- * - the descent is guarded: a line whose step would invert an edge by more than d_p or make a
- *   corner reflex retries with half its step (down to no step), so every face stays convex.
- * - reductions: every triplet with |det| < eta is classified as in appendix A; besides, edges
- *   shorter than d_p (also slightly inverted ones) are point fusions and lines within d_l at a
- *   common vertex are line fusions (the conditions the eta test proves, tested directly). Case
- *   (b2) cannot move a vertex of a convex partition out of the disk (the guard stops it first), so
- *   it is counted and changes nothing. Merges go through union-find; the stack of the paper is
- *   run in passes until two lines share at most one vertex and no two vertices of a line are
- *   within d_p; then the partition is rebuilt from the face cycles (collapsed edges, dead
- *   vertices, spikes and empty faces dropped, edges split at vertices of their line, twins and
- *   vertex coordinates recomputed). A merged line keeps the coordinates of its heavier part
- *   (the box line if any), M_f = M_i + M_j and the union of the segments. A rebuild that fails
- *   psimp_partition_check is undone, and retried with stricter thresholds. */
+ * Per round (Algorithm 1): build the terms from the partition, descend with alpha_k = alpha0 r^k,
+ * then decide reductions and rebuild the partition. Decisions where the paper is silent:
+ * - alpha restarts at alpha0 after a whole descent (read literally the pseudo-code never resets
+ *   it); a descent also stops early, keeping alpha, when collapsed edges block lines (their point
+ *   fusions are due); the algorithm ends after a whole descent followed by no reduction.
+ * - triplets come from edges: an edge on line i from a vertex on lines {i, j..} to one on {i, k..}
+ *   gives (i, j, k) (linear in size; all pairs along a line would be quadratic), plus (line0,
+ *   line1, m) for every extra line m of a vertex; triplets and pairs are sets; box lines take part
+ *   but never move and carry no fidelity.
+ * - guarded descent: a step turns a line by at most alpha_max / 4 and moves it by at most
+ *   epsilon / 4; a line whose step would invert an edge by more than fuse_p, make a corner reflex
+ *   or lift a fused point off it retries with half its step (six times, then no step); a line that
+ *   is an extra line of fused points is refitted through them after each step (projection).
+ * - reductions: the |det| < eta triplets are classified as in appendix A; besides, edges shorter
+ *   than fuse_p = min(d_p, 1e-6) and lines within d_l at a common vertex are fused directly (the
+ *   conditions the eta test proves, tested directly, since |det| < 1e-16 is at rounding level).
+ *   (b2) never moves a vertex of a convex partition out of the disk (the guard stops it first):
+ *   counted, no change. Merges use union-find; the paper's stack runs in passes until two lines
+ *   share at most one vertex (points or lines fused, whichever is closer) and no two vertices of a
+ *   line are within fuse_p. The partition is then rebuilt from the face cycles (collapsed edges,
+ *   dead vertices, spikes and empty faces dropped; edges split at the vertices of their line;
+ *   twins, vertex pairs and coordinates recomputed; extra lines refitted through fused points).
+ *   A merged line keeps the coordinates of its heavier part (the box line if any), M_f = M_i +
+ *   M_j and the union of the segments. A rebuilt partition with invalid spots is redone with the
+ *   first decisions near them locked out (up to 8 times); if psimp_partition_check still fails,
+ *   the round's merges are undone. */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */
 #define PSIMP__SIMPLIFY_CONCURRENT 1e-12
-#ifndef PSIMP__SIMPLIFY_MIN_STEPS
+/* A descent makes at least this many steps before an early stop (large scenes always have some
+ * edge collapsing somewhere). */
 #define PSIMP__SIMPLIFY_MIN_STEPS 16
-#endif
 
 typedef struct psimp__simplify_params {
     double lambda1, lambda2, epsilon, sin_amax, lmin2, alpha0, r, alpha_min, d_p, d_l, eta, radius;
@@ -661,7 +666,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
             if (pass > 0 && !w->mark[i]) continue;
             if (pass > 0 && w->step[i] > 0.0) {
                 /* halve (retry the step with alpha / 2 for this line); after a few tries, stop it */
-                w->step[i] = (pass >= 12 || w->step[i] < alpha * (1.0 / 1048576.0)) ? 0.0 : 0.5 * w->step[i];
+                w->step[i] = (pass >= 6 || w->step[i] < alpha * (1.0 / 1048576.0)) ? 0.0 : 0.5 * w->step[i];
                 if (w->step[i] == 0.0) ++*frozen;
                 ++halvings;
                 any = 1;
@@ -1595,6 +1600,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     psimp_result r;
     double s2, e = 0.0, alpha;
     int round, reduced = 1, may_stop = 1, fresh = 1;
+    psimp__simplify_params slow;
+    const psimp__simplify_params *cur = &pr;
     memset(&st, 0, sizeof(st));
     if (out_stats) *out_stats = st;
     if (!p) return PSIMP_ERR_INVALID_ARGUMENT;
@@ -1607,9 +1614,11 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     if ((r = psimp_simplify_energy(p, opt, &e, NULL)) != PSIMP_OK) return r;
     st.energy_before = e * s2;
     alpha = pr.alpha0;
+    slow = pr;
+    slow.r = sqrt(sqrt(pr.r));
     for (round = 1; round <= pr.max_rounds; ++round) {
         int stopped = 0;
-        if ((r = psimp__simplify_round(p, &pr, &st, &alpha, may_stop, &stopped, &reduced, &e)) != PSIMP_OK) break;
+        if ((r = psimp__simplify_round(p, cur, &st, &alpha, may_stop, &stopped, &reduced, &e)) != PSIMP_OK) break;
         st.iterations = round;
         if (opt->callback && opt->callback(opt->callback_user, round, e * s2, p->line_count, p->vertex_count,
                                            p->face_count, p)) { r = PSIMP_ERR_CANCELLED; break; }
@@ -1624,7 +1633,12 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
             if (reduced) fresh = 0; /* a stop that fused nothing leaves the descent whole */
             may_stop = reduced;
         } else {
-            if (!reduced && fresh) break;
+            if (!reduced && fresh) {
+                /* converged: the rounds go on with a slower schedule (r^(1/4)), which lets the
+                 * coupled L1 terms of orthogonality and concurrency settle exactly */
+                if (cur == &slow) break;
+                cur = &slow;
+            }
             alpha = pr.alpha0;
             fresh = 1;
             may_stop = 1;

@@ -5,9 +5,11 @@
  * refilled in 1 MiB chunks (grown only to hold one line or token, so lines of any length work).
  * Header counts are checked against the bytes that remain before anything is reserved; when the
  * size is unknown (a pipe) arrays grow by doubling, so memory stays proportional to the input.
- * Numbers: a Clinger fast path (<= 19 digits, |exp| <= 22, exact) else strtod on a copy with the
- * locale's decimal point, so setlocale() in the host program does not break parsing.
- * Binary PLY vertices with fixed-size rows take specialised loops (float/double xyz first). */
+ * Numbers: Clinger's fast path (integer mantissa <= 2^53, |exp10| <= 22: one correctly rounded
+ * operation) else strtod on a copy with the locale's decimal point, so that setlocale() in the
+ * host program does not break parsing. Binary PLY vertices with fixed-size rows in host byte
+ * order take specialised loops (float or double x y z first; float x y z [nx ny nz] + small-int
+ * label anywhere); other layouts go through one generic loader per value. */
 #include <stdarg.h>
 #include <locale.h>
 

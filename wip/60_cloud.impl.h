@@ -799,7 +799,7 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
     const double *P = R->grid.points;
     size_t k = R->k, head = 0, tail = 0, next_fit = 2 * (k + 1), pass, j, before;
     psimp__cloud_acc acc;
-    double hint[3];
+    double hint[3], w[3], eps = R->eps;
     hint[0] = R->normal[3 * seed]; hint[1] = R->normal[3 * seed + 1]; hint[2] = R->normal[3 * seed + 2];
     /* initial plane: the seed's neighbourhood */
     psimp__cloud_acc_init(&acc, P + 3 * seed);
@@ -826,7 +826,7 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
                 if (R->lab[q] != -1) continue;
                 p = P + 3 * (size_t)q;
                 dist = nrm[0] * (p[0] - cen[0]) + nrm[1] * (p[1] - cen[1]) + nrm[2] * (p[2] - cen[2]);
-                if (fabs(dist) > R->eps) continue;
+                if (fabs(dist) > eps) continue;
                 qn = R->normal + 3 * (size_t)q;
                 dot = nrm[0] * (double)qn[0] + nrm[1] * (double)qn[1] + nrm[2] * (double)qn[2];
                 if (fabs(dot) < R->cos_th) continue;
@@ -835,8 +835,12 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
                 psimp__cloud_acc_add(&acc, p);
             }
             if (tail >= next_fit) {
-                psimp__cloud_acc_fit(&acc, nrm, nrm, cen, NULL);
+                psimp__cloud_acc_fit(&acc, nrm, nrm, cen, w);
                 next_fit = 2 * tail;
+                /* a surface noisier than the median (a rough facade) may use 3 x its own RMS,
+                 * up to twice the threshold, once it is large enough for its RMS to mean it */
+                if (tail >= 8 * (k + 1) && 3.0 * sqrt(w[0] > 0.0 ? w[0] : 0.0) > eps)
+                    eps = 3.0 * sqrt(w[0]) < 2.0 * R->eps ? 3.0 * sqrt(w[0]) : 2.0 * R->eps;
             }
         }
         if (tail >= 3) psimp__cloud_acc_fit(&acc, nrm, nrm, cen, NULL);

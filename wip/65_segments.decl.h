@@ -28,7 +28,8 @@ typedef struct psimp_segment_options {
     double boundary_cell;       /* metres: occupancy cell of region outlines; 0 = 1.5 spacing */
     double boundary_tolerance;  /* metres: outline simplification tolerance; 0 = 2 cells */
     double step_height;         /* metres: height jump that makes an outline a facade; 0 = 1 */
-    double spacing;             /* metres; 0 = the spacing recorded by psimp_planes_detect */
+    double spacing;             /* metres; 0 = the spacing recorded by psimp_planes_detect (when
+                                   that is 0 too: sqrt(xy box area / points), else 0.1) */
     int no_boundaries;          /* 1: skip region outlines (0 = extract them) */
     size_t min_outline_points;  /* regions with fewer points give no outline; 0 = 32 (about
                                    (2 min_length)^2 / 2 of area at the default lengths) */

@@ -627,7 +627,19 @@ static void psimp__seg_scales(psimp__seg_run *R)
 {
     const psimp_segment_options *o = R->opt;
     double s = o->spacing > 0.0 ? o->spacing : R->pl->spacing, pa;
-    if (!(s > 0.0)) s = 0.1;
+    if (!(s > 0.0) && R->cloud->count > 1) { /* planes made elsewhere: 2.5D guess from the xy box */
+        double b[4] = {1e300, 1e300, -1e300, -1e300};
+        size_t i;
+        for (i = 0; i < R->cloud->count; ++i) {
+            double x = R->cloud->xyz[3 * i], y = R->cloud->xyz[3 * i + 1];
+            if (x < b[0]) b[0] = x;
+            if (y < b[1]) b[1] = y;
+            if (x > b[2]) b[2] = x;
+            if (y > b[3]) b[3] = y;
+        }
+        s = sqrt((b[2] - b[0]) * (b[3] - b[1]) / (double)R->cloud->count);
+    }
+    if (!(s > 0.0) || !psimp__isfinite(s)) s = 0.1;
     R->spacing = s;
     R->tau = o->support_distance > 0.0 ? o->support_distance : 3.0 * s;
     R->gap = o->gap > 0.0 ? o->gap : 4.0 * s;
