@@ -1,9 +1,9 @@
 /* bench/bench_kinetic.c - speed and memory of the kinetic partition (paper 5) on building-like and
- * random segment sets of 213, 813, 1681, 10,000 and 100,000 segments. Prints segments, polygons,
+ * random segment sets (and all-parallel ones) of 213, 813, 1681, 10,000 and 100,000 segments. Prints segments, polygons,
  * median wall-clock milliseconds over several runs (also the minimum, and the median CPU time of
  * the process, which a loaded machine does not inflate), and the peak resident memory (VmHWM,
  * cumulative over the program). Never asserts.
- * Build: cc -std=c99 -O2 -Ibuild/h_kin bench/bench_kinetic.c -o build/bench_kinetic -lm
+ * Build: cc -std=c99 -O2 -Ibuild/h_kin2 bench/bench_kinetic.c -o build/bench_kinetic -lm
  * Run:   build/bench_kinetic [max_n]      (default 100000) */
 #define _POSIX_C_SOURCE 200809L
 #define POLYSIMP_IMPLEMENTATION
@@ -104,6 +104,18 @@ static size_t make_random(psimp_segment2 *s, size_t cap)
     return cap;
 }
 
+/* All parallel (the pathological case of the lazy walk): one direction, lengths 0.5 to 50 m. */
+static size_t make_parallel(psimp_segment2 *s, size_t cap)
+{
+    size_t i;
+    double side = sqrt((double)cap * 120.0), c = cos(0.3), sn = sin(0.3);
+    for (i = 0; i < cap; ++i) {
+        double x = range(0, side), y = range(0, side), l = range(0.5, 50.0);
+        s[i].x0 = x; s[i].y0 = y; s[i].x1 = x + l * c; s[i].y1 = y + l * sn;
+    }
+    return cap;
+}
+
 /* First line of /proc/<file> that starts with `key` (or the whole first line when key is ""). */
 static void proc_line(const char *path, const char *key, char *out, size_t cap)
 {
@@ -175,6 +187,9 @@ int main(int argc, char **argv)
         rng = 7654321 + i;
         n = make_random(s, sizes[i]);
         run("random", s, n, 0, runs);
+        rng = 55555 + i;
+        n = make_parallel(s, sizes[i]);
+        run("all-parallel", s, n, 0, runs);
     }
     free(s);
     return 0;

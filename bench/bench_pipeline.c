@@ -37,6 +37,23 @@ static long peak_kb(void)
     return kb;
 }
 
+static void print_machine(void)
+{
+    char line[256], model[256] = "unknown CPU";
+    int cpus = 0;
+    FILE *f = fopen("/proc/cpuinfo", "r");
+    if (f) {
+        while (fgets(line, sizeof line, f)) {
+            if (strncmp(line, "model name", 10) == 0 && cpus++ == 0) {
+                char *c = strchr(line, ':');
+                if (c) { strncpy(model, c + 2, sizeof model - 1); model[strcspn(model, "\n")] = '\0'; }
+            }
+        }
+        fclose(f);
+    }
+    printf("machine: %s, %d logical CPUs (the pipeline uses one)\n", model, cpus);
+}
+
 typedef struct row {
     const char *name;
     int buildings;
@@ -131,11 +148,13 @@ int main(int argc, char **argv)
     if (runs < 1) runs = 1;
     if (runs > 16) runs = 16;
     memset(rows, 0, sizeof rows);
-    rows[0].name = "BarnMVS-like";  rows[0].buildings = 6;  rows[0].density = 51.0; rows[0].seed = 101;
-    rows[1].name = "Block-like";    rows[1].buildings = 24; rows[1].density = 20.5; rows[1].seed = 102;
-    rows[2].name = "Dublin-like";   rows[2].buildings = 52; rows[2].density = 60.0; rows[2].seed = 103;
+    rows[0].name = "BarnMVS-like";  rows[0].buildings = 6;  rows[0].density = 50.0; rows[0].seed = 101;
+    rows[1].name = "Block-like";    rows[1].buildings = 24; rows[1].density = 19.2; rows[1].seed = 102;
+    rows[2].name = "Dublin-like";   rows[2].buildings = 52; rows[2].density = 55.0; rows[2].seed = 103;
     printf("bench_pipeline: polysimp %s, generated scenes (examples/psimp_synth.h), median of %d run(s), "
            "single thread\n", psimp_version_string(), runs);
+    printf("command: bench_pipeline%s --runs %d\n", n == 2 ? " --small" : "", runs);
+    print_machine();
     for (i = 0; i < n; ++i) run_row(&rows[i], runs);
     printf("%-26s", "");
     for (i = 0; i < n; ++i) printf(" %14s", rows[i].name);

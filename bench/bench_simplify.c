@@ -3,7 +3,8 @@
  * with walls in 1 to 3 jittered collinear pieces (1 degree, 5 cm) and roof lines, sized to give
  * about 330, 1422, 2724 (the paper's three scenes, table 1) and 30,000 polygons.
  * Prints per scene: segments, polygons and lines before and after, outer rounds, gradient steps,
- * triplets of the first round per step, the median time of 3 runs (ms) and the peak memory.
+ * edges of the input (one gradient step is linear in them), the median time of 3 runs (wall
+ * and CPU ms: the machine is shared) and the peak memory.
  *
  *   cc -std=c99 -O2 -I. -Itests bench/bench_simplify.c -o bench_simplify -lm && ./bench_simplify
  * (polysimp.h with the kinetic and simplify sections). Never asserts. */
@@ -77,12 +78,20 @@ static void run(int buildings, unsigned long long seed)
     scene_segs g;
     psimp_partition p0;
     psimp_simplify_stats st;
-    double t[3], tmp;
+    double t[3], c[3], tmp;
     int k, a, b;
     size_t tri = 0;
+    psimp_diag dg;
     city(buildings, seed, &g);
     if (psimp_kinetic_partition(g.s, (size_t)g.n, NULL, &p0, NULL) != PSIMP_OK) {
         printf("buildings %d: kinetic partition failed\n", buildings);
+        free(g.s);
+        return;
+    }
+    if (psimp_partition_check(&p0, 1e-6, &dg) != PSIMP_OK) {
+        printf("buildings %d segments %d: the kinetic partition (%lu polygons) fails psimp_partition_check (%s);"
+               " psimp_simplify refuses it\n", buildings, g.n, (unsigned long)p0.face_count, dg.message);
+        psimp_partition_free(&p0);
         free(g.s);
         return;
     }
@@ -92,14 +101,19 @@ static void run(int buildings, unsigned long long seed)
         double t0;
         psimp_partition_copy(&p0, &p);
         t0 = now_ms();
+        c[k] = (double)clock();
         r = psimp_simplify(&p, NULL, &st);
         t[k] = now_ms() - t0;
+        c[k] = ((double)clock() - c[k]) * 1000.0 / CLOCKS_PER_SEC;
         if (r != PSIMP_OK) printf("  simplify: %s\n", psimp_result_string(r));
         psimp_partition_free(&p);
     }
     for (a = 0; a < 3; ++a)
         for (b = a + 1; b < 3; ++b)
+        {
             if (t[b] < t[a]) { tmp = t[a]; t[a] = t[b]; t[b] = tmp; }
+            if (c[b] < c[a]) { tmp = c[a]; c[a] = c[b]; c[b] = tmp; }
+        }
     /* triplets of the input, the size of one gradient step */
     {
         size_t h;
@@ -107,11 +121,11 @@ static void run(int buildings, unsigned long long seed)
             if (p0.halfedges[h].twin == PSIMP_NONE || p0.halfedges[h].twin > h) ++tri;
     }
     printf("buildings %5d segments %6d | polygons %6lu -> %6lu | lines %6lu -> %6lu | rounds %4d steps %6lu | "
-           "edges %6lu | median %9.1f ms | peak %ld kB\n"
+           "edges %6lu | median %9.1f ms wall, %9.1f ms cpu | peak %ld kB\n"
            "      merges: lines %lu points %lu, halved line steps %lu, undone rounds %d\n",
            buildings, g.n, (unsigned long)st.faces_in, (unsigned long)st.faces_out, (unsigned long)st.lines_in,
            (unsigned long)st.lines_out, st.iterations, (unsigned long)st.gradient_steps, (unsigned long)tri, t[1],
-           peak_kb(), (unsigned long)st.line_merges, (unsigned long)st.point_merges, (unsigned long)st.rejected_lines,
+           c[1], peak_kb(), (unsigned long)st.line_merges, (unsigned long)st.point_merges, (unsigned long)st.rejected_lines,
            st.rejected_rounds);
     fflush(stdout);
     psimp_partition_free(&p0);

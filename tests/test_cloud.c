@@ -105,6 +105,26 @@ static void test_grid_vs_kdtree(void)
             if (G.order[pa[j]] != pb[j]) break;
         }
     }
+    { /* the detection's block search (3 x 3 columns, then rings) gives the same answers */
+        size_t col, cells = G.nx * G.ny;
+        for (col = 0; col < cells; col += 3) {
+            size_t lo = G.start[col], hi = G.start[col + 1], ix = col % G.nx, iy = col / G.nx, rg[6], r;
+            for (r = 0; r < 3; ++r) {
+                size_t row = iy + r, c0 = ix > 0 ? ix - 1 : 0, c1 = ix + 1 < G.nx ? ix + 1 : G.nx - 1;
+                rg[2 * r] = rg[2 * r + 1] = 0;
+                if (row < 1 || row - 1 >= G.ny) continue;
+                rg[2 * r] = G.start[(row - 1) * G.nx + c0];
+                rg[2 * r + 1] = G.start[(row - 1) * G.nx + c1 + 1];
+            }
+            for (i = lo; i < hi; ++i) {
+                psimp_index pa[16], pb[16];
+                double da[16], db[16];
+                size_t na = psimp__cloud_knn_block(&G, i, rg, k, pa, da), nb = psimp__cloud_grid_knn(&G, G.points + 3 * i, k, pb, db);
+                CHECK(na == nb);
+                for (j = 0; j < na && j < nb; ++j) CHECKM(pa[j] == pb[j], "block: point %zu rank %zu", i, j);
+            }
+        }
+    }
     psimp__cloud_grid_free(&G);
     psimp_kdtree_free(&T);
     free(xyz);

@@ -764,6 +764,12 @@ static void test_files_missing(void)
     CHECK(psimp_pointcloud_load(tmp_path("missing.ply"), NULL, &c, &d) == PSIMP_ERR_IO && c.count == 0);
     CHECK(psimp_mesh_load(tmp_path("missing.obj"), NULL, &m, &d) == PSIMP_ERR_IO && m.vertex_count == 0);
     CHECK(psimp_pointcloud_load(tmp_path("x.LAZ"), NULL, &c, &d) == PSIMP_ERR_UNSUPPORTED);
+    {   /* a directory opens on Linux but cannot be read */
+        psimp_segment2 *s;
+        size_t n;
+        CHECK(psimp_pointcloud_load(tmp_dir, NULL, &c, &d) == PSIMP_ERR_IO && c.count == 0 && d.message[0]);
+        CHECK(psimp_segments_load_text(tmp_dir, NULL, &s, &n, &d) == PSIMP_ERR_IO && n == 0 && s == NULL);
+    }
     CHECK(write_file(tmp_path("empty.ply"), "", 0));
     CHECK(psimp_pointcloud_load(tmp_path("empty.ply"), NULL, &c, &d) == PSIMP_ERR_PARSE);
     CHECK(write_file(tmp_path("empty.xyz"), "", 0));

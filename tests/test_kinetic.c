@@ -441,32 +441,95 @@ static void test_transform_invariance(void)
  * snapped lines are nearly concurrent, their pairwise intersections lie within ~1e-12 and are
  * contracted to one vertex. A few configurations cannot be contracted without a 2-gon; there
  * tiny faces stay, which doubles cannot show with a positive area (the known limit, < 2%). */
+/* Stars through a decimal centre (concurrent in decimal, not in binary: the snapped lines meet
+ * in clusters of vertices 1e-16 to 1e-11 of R apart), symmetric decimal directions and random
+ * angles, 3 to 20 segments, eight seeds, some at UTM offsets. Every one must pass the check. */
 static void test_near_concurrent(void)
 {
-    psimp_segment2 s[16];
-    int it, invalid = 0, total = 0;
+    psimp_segment2 s[20];
+    int it, invalid = 0, total = 0, seed;
     size_t i, n;
-    test_seed(77);
-    for (it = 0; it < 1000; ++it) {
-        psimp_partition p;
-        double cx = 0.1 * (int)test_range(0, 100), cy = 0.1 * (int)test_range(0, 100);
-        n = 3 + (size_t)test_range(0, 12);
-        for (i = 0; i < n; ++i) {
-            if (it % 2) {
-                double dx = 0.1 * (int)test_range(-30, 30), dy = 0.1 * (int)test_range(-30, 30);
-                s[i] = seg(cx + dx, cy + dy, cx - dx, cy - dy);
-            } else {
-                double a = test_range(0, 3.14159), r0 = test_range(0.5, 4), r1 = test_range(0.5, 4);
-                s[i] = seg(cx + r0 * cos(a), cy + r0 * sin(a), cx - r1 * cos(a), cy - r1 * sin(a));
+    for (seed = 0; seed < 8; ++seed) {
+        test_seed(77u + 1000u * (unsigned)seed);
+        for (it = 0; it < 1500; ++it) {
+            psimp_partition p;
+            psimp_diag d;
+            double ox = (seed & 4) ? 548875.0 : 0.0, oy = (seed & 4) ? 4176972.0 : 0.0;
+            double cx = ox + 0.1 * (int)test_range(0, 100), cy = oy + 0.1 * (int)test_range(0, 100);
+            n = 3 + (size_t)test_range(0, 18);
+            for (i = 0; i < n; ++i) {
+                if (it % 2) {
+                    double dx = 0.1 * (int)test_range(-30, 30), dy = 0.1 * (int)test_range(-30, 30);
+                    s[i] = seg(cx + dx, cy + dy, cx - dx, cy - dy);
+                } else {
+                    double a = test_range(0, 3.14159), r0 = test_range(0.5, 4), r1 = test_range(0.5, 4);
+                    s[i] = seg(cx + r0 * cos(a), cy + r0 * sin(a), cx - r1 * cos(a), cy - r1 * sin(a));
+                }
             }
+            memset(&d, 0, sizeof(d));
+            CHECK(psimp_kinetic_partition(s, n, NULL, &p, NULL) == PSIMP_OK);
+            total++;
+            if (psimp_partition_check(&p, 0.0, &d) != PSIMP_OK) {
+                invalid++;
+                CHECKM(0, "near-concurrent star (seed %d, case %d, n=%lu): %s", seed, it, (unsigned long)n, d.message);
+            }
+            psimp_partition_free(&p);
         }
-        CHECK(psimp_kinetic_partition(s, n, NULL, &p, NULL) == PSIMP_OK);
-        total++;
-        invalid += psimp_partition_check(&p, 0.0, NULL) != PSIMP_OK;
-        psimp_partition_free(&p);
     }
     test_sets += total;
-    CHECKM(invalid * 50 < total, "%d of %d near-concurrent stars fail the check", invalid, total);
+    CHECKM(invalid == 0, "%d of %d near-concurrent stars fail the check", invalid, total);
+}
+
+/* The clusters found by the stress runs that the all-or-nothing contraction left invalid: a
+ * 2-gon elsewhere froze everything (now only the offending cluster is frozen, and the finer
+ * levels contract its core). */
+static void test_near_concurrent_regressions(void)
+{
+    static const double c1[16][4] = {
+        {2.965360463789013, 3.4773988009273795, 2.5421033917526197, 0.0043891898617440805},
+        {5.1681110950416311, 1.4013649621673741, 1.5713269120675266, 1.2536455611388602},
+        {1.6031439925485038, 4.3805078907767792, 3.72714350232655, -1.5847210959155487},
+        {2.1045775037857717, 4.6790681392517079, 3.0250127525885611, -0.54447219261155611},
+        {1.4094171401748665, 1.5447806820759709, 3.7793525483954742, 1.0952826887593412},
+        {-1.2095237735153672, 1.695173624718554, 5.9542433848805416, 0.97106194293242998},
+        {5.1246437208592299, 1.8134089122553836, 0.6570253993387789, 0.86740804495632928},
+        {0.56707005572571845, 4.1685033659529491, 4.4511476732518984, -1.05505765601357},
+        {2.9777052208409316, 3.5319372313191293, 2.4547933355667957, -0.67074394949718341},
+        {3.1530778158511574, 1.6176590458018065, 1.8422539588585618, 0.69862253362063287},
+        {2.3133800249510759, 2.5400922007475537, 3.1615503351039456, -0.1804330033449344},
+        {2.0940525081963823, 4.7428726338835245, 2.9936333555157075, -0.36836608414918115},
+        {2.1975324054503309, 3.1874538388511384, 3.1433223023447745, -0.36528227986303596},
+        {-0.91298973850477916, 1.5344856898090447, 3.5013863335128934, 1.2479894378844598},
+        {1.8964534452355619, 1.3763322911611613, 5.0023900183208667, 1.0812862189465298},
+        {1.4067033902407924, 3.6984112086810903, 4.1234705856480778, -1.3398181067542068}};
+    psimp_segment2 s[16];
+    size_t i;
+    for (i = 0; i < 16; ++i) s[i] = seg(c1[i][0], c1[i][1], c1[i][2], c1[i][3]);
+    CHECK(build_check(s, 16, NULL, NULL, "near-concurrent regression") > 0);
+}
+
+/* Pathological for the lazy walk: everything parallel (no end walks the grid any more). The
+ * answer is known: every line spans the box, n + 1 strips. Also with collinear pieces. */
+static void test_all_parallel(void)
+{
+    psimp_segment2 s[400];
+    size_t i;
+    long f;
+    test_seed(4242);
+    for (i = 0; i < 300; ++i) {
+        double x = test_range(0, 100), y = test_range(0, 100), l = test_range(0.5, 20);
+        s[i] = seg(x, y, x + l * cos(0.3), y + l * sin(0.3));
+    }
+    f = build_check(s, 300, NULL, NULL, "all parallel");
+    CHECKM(f == 301, "all parallel: %ld faces, want 301", f);
+    for (i = 0; i < 100; ++i) { /* 3 pieces on each of 100 horizontal lines, with gaps */
+        double y = (double)i;
+        s[3 * i] = seg(0, y, 1, y); s[3 * i + 1] = seg(3, y, 4, y); s[3 * i + 2] = seg(7.5, y, 8, y);
+    }
+    f = build_check(s, 300, NULL, NULL, "all parallel pieces");
+    CHECKM(f == 101, "all parallel pieces: %ld faces, want 101", f);
+    f = build_check_g(s, 300, NULL, NULL, "all parallel pieces, all pairs", 1);
+    CHECK(f == 101);
 }
 
 /* The same little scene at extreme magnitudes and offsets: the frame handles all of them. */
@@ -551,6 +614,8 @@ int main(void)
     RUN(test_nan_and_arguments);
     RUN(test_cancel);
     RUN(test_near_concurrent);
+    RUN(test_near_concurrent_regressions);
+    RUN(test_all_parallel);
     RUN(test_extreme_coordinates);
     RUN(test_box_boundary);
     RUN(test_transform_invariance);

@@ -790,11 +790,28 @@ static void psimp__kin_init_ends(psimp__kin *k)
     }
 }
 
+/* All the lines parallel (one direction class): nothing can meet anything but the box and the
+ * next piece of its own line, so no end walks the grid (that walk would cost O(n^1.5)); each end
+ * gets its exit and join events at once, in the same (time, end, code) order as a walk. */
+static psimp_result psimp__kin_start_parallel(psimp__kin *k)
+{
+    size_t e;
+    for (e = 0; e < k->nends; ++e) {
+        psimp__kin_end *en = &k->ends[e];
+        en->pushed = 3u;
+        psimp__kin_push(k, psimp__kin_time(k, (psimp_index)e, en->exit_line), (psimp_index)e, en->exit_line + 1u);
+        if (en->neighbour != PSIMP_NONE)
+            psimp__kin_push(k, psimp__kin_time(k, (psimp_index)e, k->ends[en->neighbour].start), (psimp_index)e,
+                            PSIMP__KIN_CODE_JOIN);
+    }
+    return k->err;
+}
 /* Grid, original pieces in their cells, first events. */
 static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
 {
     double w = k->bx1 - k->bx0, h = k->by1 - k->by0, big = w > h ? w : h, sa, sb;
     size_t G = 1, cells, p, e;
+    int one_dir;
     while (G * G < k->npieces && G < grid_max) G++;
     k->cs = big / (double)G;
     k->gw = (size_t)ceil(w / k->cs); k->gh = (size_t)ceil(h / k->cs);
@@ -814,6 +831,8 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     if (PSIMP__GROW(k->ac, k->heap, k->cheap, 4 * k->nends + 16) != PSIMP_OK ||
         PSIMP__GROW(k->ac, k->entries, k->centries, 4 * k->nends + 16) != PSIMP_OK)
         return PSIMP_ERR_OUT_OF_MEMORY;
+    for (p = 5, one_dir = 1; p < k->nlines && one_dir; ++p) one_dir = psimp__kin_parallel(k, 4, (psimp_index)p);
+    if (one_dir) return psimp__kin_start_parallel(k);
     for (p = 0; p < k->npieces && k->err == PSIMP_OK; ++p) {
         psimp_index l = k->pieces[p].line, base = (psimp_index)k->nlines;
         double s0 = psimp__kin_s(k, l, base + 2 * (psimp_index)p), s1 = psimp__kin_s(k, l, base + 2 * (psimp_index)p + 1);
@@ -1209,12 +1228,15 @@ static psimp_result psimp__kin_output_lines(const psimp__kin *k, const psimp__ki
 
 /* ---- contraction of float-degenerate clusters -------------------------------------------- */
 
-/* Vertices that are exactly distinct but closer than PSIMP__KIN_CLUSTER (nearly concurrent lines,
- * 1e-11 of R) cannot be represented faithfully in doubles: their faces would have zero or
- * negative float area. Such clusters are contracted to one vertex (at the intersection of its
- * most transverse pair of lines), the edges inside them and the faces inside them dropped. When
- * that would create a 2-gon, a repeated edge or two lines sharing two vertices, nothing changes. */
-#define PSIMP__KIN_CLUSTER (1.0 / 68719476736.0) /* 2^-36 */
+/* Vertices that are exactly distinct but closer than a threshold T (nearly concurrent lines)
+ * cannot be represented faithfully in doubles: their faces would have zero or negative float
+ * area. Such clusters are contracted to one vertex (at the intersection of its most transverse
+ * pair of lines), the edges and faces inside them dropped. A cluster whose contraction would
+ * create a 2-gon, a repeated edge or two lines sharing two vertices is frozen (left as is) and the
+ * others are retried; then T shrinks by 16 (2^-36 down to 2^-52 of R), so a frozen cluster is
+ * still contracted at the finer scale where only its float-degenerate core goes. */
+#define PSIMP__KIN_CLUSTER (1.0 / 68719476736.0)        /* 2^-36: the coarsest threshold */
+#define PSIMP__KIN_CLUSTER_MIN (1.0 / 4503599627370496.0) /* 2^-52: the finest */
 
 static psimp_index psimp__kin_hnext(const psimp_partition *p, psimp_index h)
 {
@@ -1227,16 +1249,34 @@ static int psimp__kin_cmp_u64(const void *a, const void *b, void *ctx)
     (void)ctx;
     return (x > y) - (x < y);
 }
-/* Scratch of the contraction. */
+/* A pair of lines (la << 32 | lb) at a contracted vertex v. */
+typedef struct psimp__kin_pv { uint64_t key; psimp_index v, pad; } psimp__kin_pv;
+static int psimp__kin_cmp_pv(const void *a, const void *b, void *ctx)
+{
+    const psimp__kin_pv *x = PSIMP__CAST(const psimp__kin_pv *, a), *y = PSIMP__CAST(const psimp__kin_pv *, b);
+    (void)ctx;
+    if (x->key != y->key) return x->key < y->key ? -1 : 1;
+    return (x->v > y->v) - (x->v < y->v);
+}
+/* Scratch of the contraction; fz per vertex: bit 1 frozen, bit 2 root of an offending cluster. */
 typedef struct psimp__kin_ctr {
     psimp_index *cl, *hnew, *fcount, *vnew;
-    uint64_t *keys, *pairs;
+    uint64_t *keys;
+    psimp__kin_pv *pairs;
+    unsigned char *fz;
+    double T;
     size_t nkeys, npairs, cpairs;
 } psimp__kin_ctr;
 
-/* Clusters by union-find (root = lowest vertex) over edges shorter than the threshold; marks
- * the internal half-edges (PSIMP_NONE in hnew) and counts what stays of every face. Returns 1
- * when some cluster has two or more vertices. */
+static int psimp__kin_ctr_unite(psimp__kin_ctr *c, psimp_index a, psimp_index b)
+{
+    psimp_index x, y;
+    if ((c->fz[a] | c->fz[b]) & 1u) return 0;
+    x = psimp__kin_find(c->cl, a); y = psimp__kin_find(c->cl, b);
+    if (x == y) return 0;
+    c->cl[x > y ? x : y] = x < y ? x : y;
+    return 1;
+}
 /* Unites all the vertices of face f when its bounding box is below `times` thresholds; returns
  * 1 when something was united. */
 static int psimp__kin_ctr_face(const psimp_partition *p, psimp__kin_ctr *c, psimp_index fi, double times)
@@ -1250,14 +1290,26 @@ static int psimp__kin_ctr_face(const psimp_partition *p, psimp__kin_ctr *c, psim
         x0 = v->x < x0 ? v->x : x0; x1 = v->x > x1 ? v->x : x1;
         y0 = v->y < y0 ? v->y : y0; y1 = v->y > y1 ? v->y : y1;
     }
-    if (!(x1 - x0 < times * PSIMP__KIN_CLUSTER && y1 - y0 < times * PSIMP__KIN_CLUSTER)) return 0;
-    for (h = f->first + 1; h < f->first + f->count; ++h) {
-        psimp_index x = psimp__kin_find(c->cl, p->halfedges[f->first].origin);
-        psimp_index y = psimp__kin_find(c->cl, p->halfedges[h].origin);
-        if (x != y) { c->cl[x > y ? x : y] = x < y ? x : y; any = 1; }
-    }
+    if (!(x1 - x0 < times * c->T && y1 - y0 < times * c->T)) return 0;
+    for (h = f->first + 1; h < f->first + f->count; ++h)
+        any |= psimp__kin_ctr_unite(c, p->halfedges[f->first].origin, p->halfedges[h].origin);
     return any;
 }
+/* Flattens the clusters, marks the internal half-edges (PSIMP_NONE in hnew) and counts what stays
+ * of every face. */
+static void psimp__kin_ctr_count(const psimp_partition *p, psimp__kin_ctr *c)
+{
+    size_t i;
+    for (i = 0; i < p->vertex_count; ++i) c->cl[i] = psimp__kin_find(c->cl, (psimp_index)i);
+    for (i = 0; i < p->face_count; ++i) c->fcount[i] = 0;
+    for (i = 0; i < p->halfedge_count; ++i) {
+        psimp_index u = c->cl[p->halfedges[i].origin], v = c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
+        c->hnew[i] = u == v ? PSIMP_NONE : 0;
+        if (u != v) c->fcount[p->halfedges[i].face]++;
+    }
+}
+/* Clusters by union-find (root = lowest vertex) over edges shorter than T, skipping frozen
+ * vertices. Returns 1 when some cluster has two or more vertices. */
 static int psimp__kin_ctr_clusters(const psimp_partition *p, psimp__kin_ctr *c)
 {
     size_t i;
@@ -1266,54 +1318,60 @@ static int psimp__kin_ctr_clusters(const psimp_partition *p, psimp__kin_ctr *c)
     for (i = 0; i < p->halfedge_count; ++i) {
         psimp_index o = p->halfedges[i].origin, d = p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin;
         const psimp_partition_vertex *a = &p->vertices[o], *b = &p->vertices[d];
-        if (fabs(a->x - b->x) < PSIMP__KIN_CLUSTER && fabs(a->y - b->y) < PSIMP__KIN_CLUSTER) {
-            psimp_index x = psimp__kin_find(c->cl, o), y = psimp__kin_find(c->cl, d);
-            if (x != y) { c->cl[x > y ? x : y] = x < y ? x : y; any = 1; }
-        }
+        if (fabs(a->x - b->x) < c->T && fabs(a->y - b->y) < c->T) any |= psimp__kin_ctr_unite(c, o, d);
     }
     if (!any) return 0;
     for (i = 0; i < p->face_count; ++i) (void)psimp__kin_ctr_face(p, c, (psimp_index)i, 4.0);
     for (round = 0; round < 4; ++round) { /* faces left with 1 or 2 edges (slivers) go whole too */
         int more = 0;
-        for (i = 0; i < p->vertex_count; ++i) c->cl[i] = psimp__kin_find(c->cl, (psimp_index)i);
-        for (i = 0; i < p->face_count; ++i) c->fcount[i] = 0;
-        for (i = 0; i < p->halfedge_count; ++i) {
-            psimp_index u = c->cl[p->halfedges[i].origin], v = c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
-            c->hnew[i] = u == v ? PSIMP_NONE : 0;
-            if (u != v) c->fcount[p->halfedges[i].face]++;
-        }
+        psimp__kin_ctr_count(p, c);
         for (i = 0; i < p->face_count; ++i)
             if (c->fcount[i] == 1 || c->fcount[i] == 2) more |= psimp__kin_ctr_face(p, c, (psimp_index)i, 64.0);
         if (!more) break;
     }
+    psimp__kin_ctr_count(p, c);
     return 1;
 }
-/* Would the contracted partition stay valid: no 2-gon, no repeated edge, no two lines meeting at
- * two vertices? Returns 1 when yes (r is set on allocation failure). */
-static int psimp__kin_ctr_valid(void *ac, const psimp_partition *p, psimp__kin_ctr *c, psimp_result *r)
+/* Marks the cluster of vertex v as offending. */
+static void psimp__kin_ctr_bad(psimp__kin_ctr *c, psimp_index v) { c->fz[c->cl[v]] |= 2u; }
+/* Marks the clusters whose contraction would leave a 2-gon or a repeated edge. */
+static psimp_result psimp__kin_ctr_check_edges(void *ac, const psimp_partition *p, psimp__kin_ctr *c)
 {
-    size_t i, j, n = 0, s;
+    size_t i, n = 0;
+    psimp_result r;
     for (i = 0; i < p->face_count; ++i)
-        if (c->fcount[i] == 1 || c->fcount[i] == 2) return 0;
+        if (c->fcount[i] == 1 || c->fcount[i] == 2) {
+            psimp_index h;
+            for (h = p->faces[i].first; h < p->faces[i].first + p->faces[i].count; ++h) psimp__kin_ctr_bad(c, p->halfedges[h].origin);
+        }
     for (i = 0; i < p->halfedge_count; ++i)
         if (c->hnew[i] != PSIMP_NONE)
             c->keys[n++] = ((uint64_t)c->cl[p->halfedges[i].origin] << 32) |
                            c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
-    if ((*r = psimp__sort(ac, c->keys, n, sizeof(uint64_t), psimp__kin_cmp_u64, NULL)) != PSIMP_OK) return 0;
+    if ((r = psimp__sort(ac, c->keys, n, sizeof(uint64_t), psimp__kin_cmp_u64, NULL)) != PSIMP_OK) return r;
     for (i = 1; i < n; ++i)
-        if (c->keys[i] == c->keys[i - 1]) return 0;
-    /* (vertex, line) incidences, then every pair of lines at a vertex */
-    for (i = 0, n = 0; i < p->halfedge_count; ++i)
+        if (c->keys[i] == c->keys[i - 1]) {
+            psimp__kin_ctr_bad(c, (psimp_index)(c->keys[i] >> 32));
+            psimp__kin_ctr_bad(c, (psimp_index)(c->keys[i] & 0xFFFFFFFFu));
+        }
+    return PSIMP_OK;
+}
+/* Marks the clusters where two lines would meet a second time; leaves the sorted unique (vertex,
+ * line) incidences in keys[0, nkeys). */
+static psimp_result psimp__kin_ctr_check_pairs(void *ac, const psimp_partition *p, psimp__kin_ctr *c)
+{
+    size_t i, j, n = 0, s;
+    psimp_result r;
+    for (i = 0; i < p->halfedge_count; ++i)
         if (c->hnew[i] != PSIMP_NONE) {
             c->keys[n++] = ((uint64_t)c->cl[p->halfedges[i].origin] << 32) | p->halfedges[i].line;
             c->keys[n++] = ((uint64_t)c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin] << 32) |
                            p->halfedges[i].line;
         }
-    if ((*r = psimp__sort(ac, c->keys, n, sizeof(uint64_t), psimp__kin_cmp_u64, NULL)) != PSIMP_OK) return 0;
+    if ((r = psimp__sort(ac, c->keys, n, sizeof(uint64_t), psimp__kin_cmp_u64, NULL)) != PSIMP_OK) return r;
     for (i = 0, j = 0; i < n; ++i) /* unique (vertex, line) */
         if (j == 0 || c->keys[i] != c->keys[j - 1]) c->keys[j++] = c->keys[i];
-    n = j;
-    c->nkeys = n;
+    c->nkeys = n = j;
     c->npairs = 0;
     for (s = 0; s < n; s = j) {
         size_t a, b;
@@ -1321,14 +1379,33 @@ static int psimp__kin_ctr_valid(void *ac, const psimp_partition *p, psimp__kin_c
         for (a = s; a < j; ++a)
             for (b = a + 1; b < j; ++b) {
                 uint32_t la = (uint32_t)c->keys[a], lb = (uint32_t)c->keys[b];
-                if (PSIMP__GROW(ac, c->pairs, c->cpairs, c->npairs + 1) != PSIMP_OK) { *r = PSIMP_ERR_OUT_OF_MEMORY; return 0; }
-                c->pairs[c->npairs++] = la < lb ? ((uint64_t)la << 32) | lb : ((uint64_t)lb << 32) | la;
+                if (PSIMP__GROW(ac, c->pairs, c->cpairs, c->npairs + 1) != PSIMP_OK) return PSIMP_ERR_OUT_OF_MEMORY;
+                c->pairs[c->npairs].key = la < lb ? ((uint64_t)la << 32) | lb : ((uint64_t)lb << 32) | la;
+                c->pairs[c->npairs].v = (psimp_index)(c->keys[s] >> 32); c->pairs[c->npairs].pad = 0;
+                c->npairs++;
             }
     }
-    if ((*r = psimp__sort(ac, c->pairs, c->npairs, sizeof(uint64_t), psimp__kin_cmp_u64, NULL)) != PSIMP_OK) return 0;
+    if ((r = psimp__sort(ac, c->pairs, c->npairs, sizeof(psimp__kin_pv), psimp__kin_cmp_pv, NULL)) != PSIMP_OK) return r;
     for (i = 1; i < c->npairs; ++i)
-        if (c->pairs[i] == c->pairs[i - 1]) return 0;
-    return 1;
+        if (c->pairs[i].key == c->pairs[i - 1].key) {
+            psimp__kin_ctr_bad(c, c->pairs[i].v);
+            psimp__kin_ctr_bad(c, c->pairs[i - 1].v);
+        }
+    return PSIMP_OK;
+}
+/* Freezes the offending clusters; *ok = 1 when there was none (the contraction is valid). */
+static psimp_result psimp__kin_ctr_valid(void *ac, const psimp_partition *p, psimp__kin_ctr *c, int *ok)
+{
+    size_t i;
+    psimp_result r;
+    *ok = 0;
+    if ((r = psimp__kin_ctr_check_edges(ac, p, c)) != PSIMP_OK) return r;
+    if ((r = psimp__kin_ctr_check_pairs(ac, p, c)) != PSIMP_OK) return r;
+    *ok = 1;
+    for (i = 0; i < p->vertex_count; ++i)
+        if (c->fz[c->cl[i]] & 2u) { c->fz[i] |= 1u; *ok = 0; }
+    for (i = 0; i < p->vertex_count; ++i) c->fz[i] &= 1u;
+    return PSIMP_OK;
 }
 /* Rewrites the partition in place with the clusters contracted (arrays only shrink). The keys
  * still hold the sorted (vertex, line) incidences. */
@@ -1397,16 +1474,37 @@ static psimp_result psimp__kin_shrink(void *ac, void **arr, size_t *count, size_
     *arr = q; *count = now;
     return PSIMP_OK;
 }
-static psimp_result psimp__kin_contract(void *ac, psimp_partition *p)
+/* Applies the contraction and shrinks the arrays to the new counts. */
+static psimp_result psimp__kin_ctr_commit(void *ac, psimp_partition *p, psimp__kin_ctr *c)
+{
+    size_t nv = p->vertex_count, nh = p->halfedge_count, nf = p->face_count, vn, hn, fn;
+    void *v, *h, *f;
+    psimp_result r;
+    psimp__kin_ctr_apply(p, c, c->nkeys);
+    vn = p->vertex_count; hn = p->halfedge_count; fn = p->face_count;
+    v = p->vertices; h = p->halfedges; f = p->faces;
+    p->vertex_count = nv; p->halfedge_count = nh; p->face_count = nf;
+    r = psimp__kin_shrink(ac, &v, &p->vertex_count, nv, vn, sizeof(psimp_partition_vertex));
+    p->vertices = PSIMP__CAST(psimp_partition_vertex *, v);
+    if (r == PSIMP_OK) r = psimp__kin_shrink(ac, &h, &p->halfedge_count, nh, hn, sizeof(psimp_partition_halfedge));
+    p->halfedges = PSIMP__CAST(psimp_partition_halfedge *, h);
+    if (r == PSIMP_OK) r = psimp__kin_shrink(ac, &f, &p->face_count, nf, fn, sizeof(psimp_partition_face));
+    p->faces = PSIMP__CAST(psimp_partition_face *, f);
+    return r;
+}
+/* One level of the contraction, threshold T: freeze offending clusters until the rest is valid. */
+static psimp_result psimp__kin_contract_level(void *ac, psimp_partition *p, double T)
 {
     psimp__kin_ctr c;
     psimp_result r = PSIMP_OK;
     size_t nv = p->vertex_count, nh = p->halfedge_count, nf = p->face_count, keys = 2 * nh, i;
+    int ok = 0, round;
     memset(&c, 0, sizeof(c));
+    c.T = T;
     for (i = 0; i < nh; ++i) { /* most partitions have no short edge at all */
         const psimp_partition_vertex *a = &p->vertices[p->halfedges[i].origin];
         const psimp_partition_vertex *b = &p->vertices[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
-        if (fabs(a->x - b->x) < PSIMP__KIN_CLUSTER && fabs(a->y - b->y) < PSIMP__KIN_CLUSTER) break;
+        if (fabs(a->x - b->x) < T && fabs(a->y - b->y) < T) break;
     }
     if (i == nh) return PSIMP_OK;
     c.cl = PSIMP__CAST(psimp_index *, psimp__alloc_array(ac, nv, sizeof(psimp_index)));
@@ -1414,28 +1512,30 @@ static psimp_result psimp__kin_contract(void *ac, psimp_partition *p)
     c.hnew = PSIMP__CAST(psimp_index *, psimp__alloc_array(ac, nh, sizeof(psimp_index)));
     c.fcount = PSIMP__CAST(psimp_index *, psimp__alloc_array(ac, nf, sizeof(psimp_index)));
     c.keys = PSIMP__CAST(uint64_t *, psimp__alloc_array(ac, keys, sizeof(uint64_t)));
-    if (!c.cl || !c.vnew || !c.hnew || !c.fcount || !c.keys) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    if (psimp__kin_ctr_clusters(p, &c) && psimp__kin_ctr_valid(ac, p, &c, &r) && r == PSIMP_OK) {
-        psimp__kin_ctr_apply(p, &c, c.nkeys);
-        {
-            size_t vn = p->vertex_count, hn = p->halfedge_count, fn = p->face_count;
-            void *v = p->vertices, *h = p->halfedges, *f = p->faces;
-            p->vertex_count = nv; p->halfedge_count = nh; p->face_count = nf;
-            r = psimp__kin_shrink(ac, &v, &p->vertex_count, nv, vn, sizeof(psimp_partition_vertex));
-            p->vertices = PSIMP__CAST(psimp_partition_vertex *, v);
-            if (r == PSIMP_OK) r = psimp__kin_shrink(ac, &h, &p->halfedge_count, nh, hn, sizeof(psimp_partition_halfedge));
-            p->halfedges = PSIMP__CAST(psimp_partition_halfedge *, h);
-            if (r == PSIMP_OK) r = psimp__kin_shrink(ac, &f, &p->face_count, nf, fn, sizeof(psimp_partition_face));
-            p->faces = PSIMP__CAST(psimp_partition_face *, f);
-        }
+    c.fz = PSIMP__CAST(unsigned char *, psimp__calloc_array(ac, nv, 1));
+    if (!c.cl || !c.vnew || !c.hnew || !c.fcount || !c.keys || !c.fz) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    /* every round freezes at least one vertex of a non-trivial cluster, so this terminates */
+    for (round = 0; round < 1000 && !ok; ++round) {
+        if (!psimp__kin_ctr_clusters(p, &c)) break;
+        if ((r = psimp__kin_ctr_valid(ac, p, &c, &ok)) != PSIMP_OK) goto done;
     }
+    if (ok) r = psimp__kin_ctr_commit(ac, p, &c);
 done:
     psimp__free(ac, c.cl, nv * sizeof(psimp_index));
     psimp__free(ac, c.vnew, nv * sizeof(psimp_index));
     psimp__free(ac, c.hnew, nh * sizeof(psimp_index));
     psimp__free(ac, c.fcount, nf * sizeof(psimp_index));
     psimp__free(ac, c.keys, keys * sizeof(uint64_t));
-    psimp__free(ac, c.pairs, c.cpairs * sizeof(uint64_t));
+    psimp__free(ac, c.fz, nv);
+    psimp__free(ac, c.pairs, c.cpairs * sizeof(psimp__kin_pv));
+    return r;
+}
+static psimp_result psimp__kin_contract(void *ac, psimp_partition *p)
+{
+    double T;
+    psimp_result r = PSIMP_OK;
+    for (T = PSIMP__KIN_CLUSTER; T >= PSIMP__KIN_CLUSTER_MIN && r == PSIMP_OK; T *= 1.0 / 16.0)
+        r = psimp__kin_contract_level(ac, p, T);
     return r;
 }
 

@@ -32,7 +32,9 @@ typedef struct psimp_simplify_options {
     double alpha0;      /* first step of each round (unitless; 1 is a Newton step of the fidelity
                            term; a step never turns a line by more than alpha_max / 4 nor moves it
                            by more than epsilon / 4); <= 0 means default 0.5 */
-    double r;           /* step ratio alpha_k = alpha0 r^k (eq. 12 schedule); outside (0, 1) means
+    double r;           /* step ratio alpha_k = alpha0 r^k (eq. 12 schedule); once a whole descent
+                           reduces nothing, the rounds go on with r^(1/4) (so that coupled L1 terms
+                           settle exactly) until one again reduces nothing; outside (0, 1) means
                            default 0.8 */
     double alpha_min;   /* a round's descent stops when alpha <= alpha_min (Algorithm 1); small
                            enough for terms to fall below eta; <= 0 means default 1e-13 */

@@ -445,10 +445,10 @@ static double psimp__simplify_eval(const psimp__simplify_params *pr, const psimp
     size_t i;
     for (i = 0; i < w->nl; ++i) {
         const double *m = w->M + 6 * i, *l = L + 3 * i;
-        if (w->fixed[i]) { if (D) D[3 * i] = D[3 * i + 1] = D[3 * i + 2] = 0.0; continue; } /* box lines never move */
         double q0 = m[0] * l[0] + m[1] * l[1] + m[2] * l[2];
         double q1 = m[1] * l[0] + m[3] * l[1] + m[4] * l[2];
         double q2 = m[2] * l[0] + m[4] * l[1] + m[5] * l[2];
+        if (w->fixed[i]) { if (D) D[3 * i] = D[3 * i + 1] = D[3 * i + 2] = 0.0; continue; } /* box lines never move */
         e_fid += 0.5 * (l[0] * q0 + l[1] * q1 + l[2] * q2);
         if (D) { D[3 * i] = q0; D[3 * i + 1] = q1; D[3 * i + 2] = q2; } /* d(1/2 L^T M L) = M L */
     }
@@ -724,7 +724,6 @@ typedef struct psimp__simplify_merge {
     unsigned char *qok;         /* root vertex has two lines or more */
     unsigned char *lockv, *lockl; /* elements that first decisions leave alone (caller's arrays) */
     int forced;                   /* propagation: merges required by the invariants ignore locks */
-    int inconsistent;             /* propagation met a conflict that no merge resolves */
     size_t line_merges, point_merges, removals;
 } psimp__simplify_merge;
 
@@ -948,26 +947,13 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
             g->forced = 0;
             if (y->t - x->t < pr->fuse_p) *changed |= psimp__simplify_unite_vertices(g, x->v, y->v);
         } else {
-            g->forced = 1; /* two lines sharing two vertices: a merge is required */
             double dx = g->Q[2 * x->v] - g->Q[2 * y->v], dy = g->Q[2 * x->v + 1] - g->Q[2 * y->v + 1];
             double dp = sqrt(dx * dx + dy * dy) / pr->d_p;
             double dl = psimp__simplify_line_dist(g->Lrep + 3 * x->a, g->Lrep + 3 * x->b) / pr->d_l;
-            if (dp > 1.0 && dl > 1000.0) {
-                /* neither the points nor the lines are close: earlier merges were inconsistent;
-                 * keep the first decisions away from both groups and retry. (Two lines that a
-                 * short collapsed sliver joins at both ends differ by up to 2 fuse_p / length:
-                 * they are fused, below.) */
-                size_t z;
-                for (z = 0; z < g->nv; ++z) {
-                    psimp_index rz = psimp__simplify_find(g->vpar, (psimp_index)z);
-                    if (rz == x->v || rz == y->v) g->lockv[z] = 1;
-                }
-                for (z = 0; z < g->nl; ++z) {
-                    psimp_index rz = psimp__simplify_find(g->lpar, (psimp_index)z);
-                    if (rz == x->a || rz == x->b) g->lockl[z] = 1;
-                }
-                g->inconsistent = 1;
-            } else if (dp <= dl) {
+            g->forced = 1; /* two lines sharing two vertices: a merge is required */
+            /* both vertices lie on both lines: whichever pair is closer, relative to its
+             * tolerance, is one (a short sliver collapsed at both ends joins its two lines) */
+            if (dp <= dl) {
                 *changed |= psimp__simplify_unite_vertices(g, x->v, y->v);
             } else {
                 *changed |= psimp__simplify_unite_lines(g, x->a, x->b);
@@ -1506,10 +1492,6 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         for (pass = 0, changed = 1; changed && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
         if (g.line_merges + g.point_merges == 0) goto done;
-        if (g.inconsistent) {
-            if (attempt == 8) { *built = -1; goto done; }
-            continue;
-        }
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = -1; goto done; }
         if (r != PSIMP_OK) goto done;

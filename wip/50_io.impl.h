@@ -382,7 +382,10 @@ PSIMP__MAYBE_UNUSED static psimp_result psimp__io_segments_run(psimp__io_src *s,
         segs[count].x0 = v[0]; segs[count].y0 = v[1]; segs[count].x1 = v[2]; segs[count].y1 = v[3];
         ++count;
     }
-    if (s->err) { r = psimp__io_fail(diag, s->err, lineno, psimp__io_offset(s), "segments: read failed"); goto fail; }
+    if (s->err) {
+        r = psimp__io_fail(diag, s->err, lineno, off0, s->err == PSIMP_ERR_IO ? "segments: read failed" : "segments: out of memory");
+        goto fail;
+    }
     r = psimp__io_shrink(s->ctx, (void **)(void *)&segs, cap * sizeof(*segs), count * sizeof(*segs));
     if (r != PSIMP_OK) goto fail;
     *out = segs;
@@ -1461,7 +1464,8 @@ static psimp_result psimp__io_obj_read(psimp__io_src *s, psimp__io_pts *b, psimp
         if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_TOO_LARGE)
             psimp__io_fail(diag, r, lineno, psimp__io_offset(s), "OBJ line %z: out of memory", lineno);
     }
-    if (r == PSIMP_OK && s->err) r = psimp__io_fail(diag, s->err, lineno, psimp__io_offset(s), "OBJ: read failed");
+    if (r == PSIMP_OK && s->err)
+        r = psimp__io_fail(diag, s->err, lineno, psimp__io_offset(s), s->err == PSIMP_ERR_IO ? "OBJ: read failed" : "OBJ: out of memory");
     return r;
 }
 
@@ -1512,8 +1516,9 @@ static psimp_result psimp__io_xyz_read(psimp__io_src *s, psimp__io_pts *b, psimp
         r = psimp__io_pts_push(b, v, lineno, diag);
     }
     if (r == PSIMP_OK && s->err) r = s->err;
-    if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_TOO_LARGE || r == PSIMP_ERR_IO)
-        psimp__io_fail(diag, r, lineno, psimp__io_offset(s), "XYZ line %z: out of memory or read failure", lineno);
+    if (r == PSIMP_ERR_IO) psimp__io_fail(diag, r, lineno, psimp__io_offset(s), "XYZ: read failed after line %z", lineno);
+    if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_TOO_LARGE)
+        psimp__io_fail(diag, r, lineno, psimp__io_offset(s), "XYZ line %z: out of memory", lineno);
     return r;
 }
 

@@ -542,34 +542,41 @@ static void psimp__cloud_grid_scan(const psimp__cloud_grid *g, size_t ix, size_t
     }
 }
 
-/* Exact k nearest grid positions of q (grid frame), rings of columns outwards. */
-static size_t psimp__cloud_grid_knn(const psimp__cloud_grid *g, const double *q, size_t k, psimp_index *pos, double *d2)
+/* Continues an exact k-nearest search of q (grid frame) in h with the rings of columns at
+ * Chebyshev distance r0, r0 + 1, ... from q's column (rings below r0 are already in h). */
+static size_t psimp__cloud_grid_rings(const psimp__cloud_grid *g, const double *q, psimp__cloud_knn *h, size_t r0)
 {
-    psimp__cloud_knn h;
     size_t col = psimp__cloud_grid_col(g, q[0], q[1]), cx = col % g->nx, cy = col / g->nx, r, i;
     double fx = q[0] - (g->x0 + (double)cx * g->cell), fy = q[1] - (g->y0 + (double)cy * g->cell), m;
-    h.k = k; h.n = 0; h.d2 = d2; h.pos = pos; h.order = g->order;
     /* distance from q to its own column's border */
     m = fx; if (g->cell - fx < m) m = g->cell - fx;
     if (fy < m) m = fy;
     if (g->cell - fy < m) m = g->cell - fy;
     if (m < 0.0) m = 0.0;
-    for (r = 0;; ++r) {
+    for (r = r0;; ++r) {
         double gr;
-        if (r == 0) psimp__cloud_grid_scan(g, cx, cy, q, &h);
+        if (r == 0) psimp__cloud_grid_scan(g, cx, cy, q, h);
         else {
             size_t x0 = cx >= r ? cx - r : 0, x1 = cx + r < g->nx ? cx + r : g->nx - 1;
             size_t y0 = cy >= r ? cy - r : 0, y1 = cy + r < g->ny ? cy + r : g->ny - 1;
-            if (cy >= r) for (i = x0; i <= x1; ++i) psimp__cloud_grid_scan(g, i, cy - r, q, &h);
-            if (cy + r < g->ny) for (i = x0; i <= x1; ++i) psimp__cloud_grid_scan(g, i, cy + r, q, &h);
-            if (cx >= r) for (i = y0; i <= y1; ++i) if (i != cy - r && i != cy + r) psimp__cloud_grid_scan(g, cx - r, i, q, &h);
-            if (cx + r < g->nx) for (i = y0; i <= y1; ++i) if (i != cy - r && i != cy + r) psimp__cloud_grid_scan(g, cx + r, i, q, &h);
+            if (cy >= r) for (i = x0; i <= x1; ++i) psimp__cloud_grid_scan(g, i, cy - r, q, h);
+            if (cy + r < g->ny) for (i = x0; i <= x1; ++i) psimp__cloud_grid_scan(g, i, cy + r, q, h);
+            if (cx >= r) for (i = y0; i <= y1; ++i) if (i != cy - r && i != cy + r) psimp__cloud_grid_scan(g, cx - r, i, q, h);
+            if (cx + r < g->nx) for (i = y0; i <= y1; ++i) if (i != cy - r && i != cy + r) psimp__cloud_grid_scan(g, cx + r, i, q, h);
         }
         if (cx < r + 1 && cy < r + 1 && cx + r + 1 >= g->nx && cy + r + 1 >= g->ny) break; /* whole grid seen */
         gr = (double)r * g->cell + m;
-        if (h.n == h.k && h.d2[h.n - 1] < gr * gr) break;
+        if (h->n == h->k && h->d2[h->n - 1] < gr * gr) break;
     }
-    return h.n;
+    return h->n;
+}
+
+/* Exact k nearest grid positions of q (grid frame), rings of columns outwards. */
+static size_t psimp__cloud_grid_knn(const psimp__cloud_grid *g, const double *q, size_t k, psimp_index *pos, double *d2)
+{
+    psimp__cloud_knn h;
+    h.k = k; h.n = 0; h.d2 = d2; h.pos = pos; h.order = g->order;
+    return psimp__cloud_grid_rings(g, q, &h, 0);
 }
 
 /* The per-point fit: like psimp__cloud_acc_fit (no hint, no centroid) with the closed form. */
@@ -616,7 +623,7 @@ static int psimp__cloud_progress(const psimp_plane_options *o, const char *stage
 
 /* kNN graph, PCA normals, planarity; samples for the spacing and noise estimates. */
 /* kNN of grid position i by brute force over the 3 x 3 columns around its own (three contiguous
- * position ranges rg[0..5]); 0 when that cannot be proven exact (then the ring search runs). */
+ * position ranges rg[0..5]), then the rings beyond while that is not proven exact. */
 static size_t psimp__cloud_knn_block(const psimp__cloud_grid *g, size_t i, const size_t *rg, size_t k,
                                      psimp_index *pos, double *d2)
 {
@@ -634,7 +641,7 @@ static size_t psimp__cloud_knn_block(const psimp__cloud_grid *g, size_t i, const
     if (fy < b) b = fy;
     if (g->cell - fy < b) b = g->cell - fy;
     b += g->cell; /* every point outside the block is at least this far */
-    if (h.n < h.k || !(h.d2[h.n - 1] < b * b)) return 0;
+    if (h.n < h.k || !(h.d2[h.n - 1] < b * b)) return psimp__cloud_grid_rings(g, q, &h, 2);
     return h.n;
 }
 
@@ -666,7 +673,7 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
             if ((i & 65535u) == 0 && psimp__cloud_progress(R->opt, "normals", (double)i / (double)n))
                 return PSIMP_ERR_CANCELLED;
             if (total <= 160) got = psimp__cloud_knn_block(t, i, rg, k + 1, pos, d2);
-            if (!got) got = psimp__cloud_grid_knn(t, q, k + 1, pos, d2);
+            else got = psimp__cloud_grid_knn(t, q, k + 1, pos, d2);
             psimp__cloud_acc_init(&acc, q);
             psimp__cloud_acc_add(&acc, q);
             for (j = 0; j < got; ++j) {

@@ -1489,6 +1489,62 @@ static psimp_result psimp__lift_weld(psimp__lift_mesher *m)
     return PSIMP_OK;
 }
 
+/* Splits every polygon that visits a vertex twice (a pinch, possible after welding on partitions
+ * with near-coincident vertices) into simple loops; each loop keeps the group and the edges, so
+ * edge pairing is unchanged. Loops of (almost) no area are dropped. */
+static psimp_result psimp__lift_split_pinches(psimp__lift_mesher *m)
+{
+    size_t P = m->poly_count, N = m->idx_count, i, j, k, maxn = 3, cap_i = 0, cap_s = 0, cap_g = 0, ni = 0, np = 0, wn;
+    psimp_index *mark = PSIMP__LIFT_TMP(&m->t, psimp_index, m->pos_count, 0), *work, *nidx = NULL, *nst = NULL, *ngr = NULL;
+    psimp_result r = PSIMP_OK;
+    if (!mark) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < m->pos_count; ++i) mark[i] = PSIMP_NONE;
+    m->pstart[P] = (psimp_index)N;
+    for (i = 0; i < P; ++i) if (m->pstart[i + 1] - m->pstart[i] > maxn) maxn = m->pstart[i + 1] - m->pstart[i];
+    if (!(work = PSIMP__LIFT_TMP(&m->t, psimp_index, maxn, 0))) return PSIMP_ERR_OUT_OF_MEMORY;
+    if ((r = PSIMP__GROW(m->ctx, nidx, cap_i, N + 1)) != PSIMP_OK) goto fail;
+    for (i = 0; i < P && r == PSIMP_OK; ++i) {
+        wn = m->pstart[i + 1] - m->pstart[i];
+        memcpy(work, m->idx + m->pstart[i], wn * sizeof(psimp_index));
+        for (;;) { /* cut off the first loop between two visits of one vertex, until none is left */
+            size_t a = wn, b = wn, len, start;
+            for (j = 0; j < wn; ++j) {
+                if (mark[work[j]] != PSIMP_NONE) { a = mark[work[j]]; b = j; break; }
+                mark[work[j]] = (psimp_index)j;
+            }
+            for (k = 0; k < (b < wn ? b : wn); ++k) mark[work[k]] = PSIMP_NONE;
+            start = a < wn ? a : 0;
+            len = a < wn ? b - a : wn;
+            if (len >= 3 && psimp__lift_poly_area2(m, work + start, len) >= 1e-24) {
+                if ((r = PSIMP__GROW(m->ctx, nst, cap_s, np + 2)) != PSIMP_OK) break;
+                if ((r = PSIMP__GROW(m->ctx, ngr, cap_g, np + 1)) != PSIMP_OK) break;
+                nst[np] = (psimp_index)ni;
+                ngr[np++] = m->pgroup[i];
+                memcpy(nidx + ni, work + start, len * sizeof(psimp_index));
+                ni += len;
+            }
+            if (a == wn) break;
+            memmove(work + a, work + b, (wn - b) * sizeof(psimp_index));
+            wn -= b - a;
+        }
+    }
+    if (r != PSIMP_OK) goto fail;
+    if ((r = PSIMP__GROW(m->ctx, nst, cap_s, np + 1)) != PSIMP_OK) goto fail;
+    psimp__free(m->ctx, m->idx, m->idx_cap * sizeof(psimp_index));
+    psimp__free(m->ctx, m->pstart, m->poly_cap * sizeof(psimp_index));
+    psimp__free(m->ctx, m->pgroup, m->pgroup_cap * sizeof(psimp_index));
+    m->idx = nidx; m->idx_cap = cap_i; m->idx_count = ni;
+    m->pstart = nst; m->poly_cap = cap_s; m->poly_count = np;
+    m->pgroup = ngr; m->pgroup_cap = cap_g;
+    m->pstart[np] = (psimp_index)ni;
+    return PSIMP_OK;
+fail:
+    psimp__free(m->ctx, nidx, cap_i * sizeof(psimp_index));
+    psimp__free(m->ctx, nst, cap_s * sizeof(psimp_index));
+    psimp__free(m->ctx, ngr, cap_g * sizeof(psimp_index));
+    return r;
+}
+
 /* Drops removable vertices (degree 2 and collinear in every face using them), unused vertices
  * and groups, and writes the mesh in world coordinates. */
 static psimp_result psimp__lift_finish(psimp__lift_mesher *m, psimp_mesh *out, psimp_lift_report *rep)
@@ -1505,6 +1561,7 @@ static psimp_result psimp__lift_finish(psimp__lift_mesher *m, psimp_mesh *out, p
     if (!keys || !deg || !vmap || !rem || !gmap) return PSIMP_ERR_OUT_OF_MEMORY;
     if ((r = PSIMP__GROW(ctx, m->pstart, m->poly_cap, P + 1)) != PSIMP_OK) return r;
     if ((r = psimp__lift_weld(m)) != PSIMP_OK) return r;
+    if ((r = psimp__lift_split_pinches(m)) != PSIMP_OK) return r;
     P = m->poly_count;
     N = m->idx_count;
     m->pstart[P] = (psimp_index)N;

@@ -13,14 +13,15 @@ hdr=${PSIMP_HDR_DIR:-$root}
 out=$root/build/fuzz
 targets=${*:-"ply obj xyz las segtext"}
 mkdir -p "$out"
-cc -std=c99 -O1 -g -I"$root/tests" "$root/tests/fuzz/seeds.c" -o "$out/seeds" && "$out/seeds" "$out/seeds_dir" || exit 1
+seeds=$out/seeds_$$   # per run, so that two runs at once do not race
+cc -std=c99 -O1 -g -I"$root/tests" "$root/tests/fuzz/seeds.c" -o "$seeds.bin" && "$seeds.bin" "$seeds" || exit 1
 status=0
 for t in $targets; do
   bin=$out/fuzz_$t
   clang -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -I"$hdr" -I"$root/tests" \
       "$root/tests/fuzz/fuzz_$t.c" -o "$bin" -lm || { echo "fuzz_$t: build failed"; status=1; continue; }
   mkdir -p "$out/corpus_$t"
-  cp "$out/seeds_dir/$t/"* "$out/corpus_$t/" 2>/dev/null
+  cp "$seeds/$t/"* "$out/corpus_$t/" 2>/dev/null
   before=$(ls "$out" | grep "^crash_$t-" | grep -vc "slow-unit")
   slow0=$(ls "$out" | grep "^crash_$t-" | grep -c "slow-unit")
   "$bin" -max_total_time="$secs" -max_len=65536 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
@@ -33,4 +34,5 @@ for t in $targets; do
   echo "fuzz_$t: executions=${execs:-0} crashes=$crashes slow_units=$((slow1 - slow0)) exit=$rc seconds=$secs corpus=$(ls "$out/corpus_$t" | wc -l) log=$out/fuzz_$t.log"
   [ "$rc" -ne 0 ] || [ "$crashes" -ne 0 ] && status=1
 done
+rm -rf "$seeds" "$seeds.bin"
 exit $status
