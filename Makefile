@@ -57,8 +57,8 @@ $(BUILD)/bench/%: bench/%.c $(HEADERS)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O2 -g $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
 
-test: $(TESTS) $(BUILD)/polysimp
-	@sh tests/run.sh $(TESTS)
+test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene
+	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)"
 
 test-asan:
 	$(MAKE) BUILD=build/asan OPT="-O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test

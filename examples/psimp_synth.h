@@ -6,7 +6,8 @@
  *
  *   synth_options o = synth_options_default();   then set fields (all used as given):
  *     seed, building_count, roof_mask (SYNTH_ROOF_*), shape_mask (SYNTH_SHAPE_*), max_levels
- *     (blocks of different heights per building, 1..3), density (roof/ground points per m^2),
+ *     (>= 2 lets a rectangle be two blocks; L and U shapes are always 2 and 3 blocks, each block
+ *     at its own height), density (roof/ground points per m^2),
  *     wall_density (points per m^2 on walls), sigma (Gaussian noise per axis, metres),
  *     outlier_fraction (extra points, fraction of the sampled count), hole_fraction (fraction of
  *     roof area dropped in discs), rotate (1: random footprint rotation), offset_x/y/z (added to
@@ -263,7 +264,7 @@ static void synth_layout(synth_rng *r, synth_building *B, int shape, int levels)
 }
 
 /* Roof type and heights of each block: stacked so that every step is >= 2.5 m. */
-static void synth_roofs(synth_rng *r, synth_building *B, unsigned roof_mask, int levels)
+static void synth_roofs(synth_rng *r, synth_building *B, unsigned roof_mask)
 {
     int k;
     double base = synth_range(r, 3.0, 8.0);
@@ -282,8 +283,7 @@ static void synth_roofs(synth_rng *r, synth_building *B, unsigned roof_mask, int
         if (K->roof == SYNTH_ROOF_FLAT) K->rise = 0.0;
         else if (K->roof == SYNTH_ROOF_SHED) K->rise = Wb * tan(0.5 * pitch);
         else K->rise = 0.5 * Wb * tan(pitch);
-        if (levels > 1 || B->block_count == 1) base = K->h + K->rise + synth_range(r, 2.5, 5.0);
-        else base = K->h + K->rise + synth_range(r, 2.5, 5.0); /* blocks always differ */
+        base = K->h + K->rise + synth_range(r, 2.5, 5.0); /* adjacent blocks always differ */
     }
 }
 
@@ -346,7 +346,6 @@ static int synth_add_facets(synth_scene *s, size_t *cap, int bi)
         for (f = 0; f < nf; ++f) {
             synth_facet *F;
             double p[3][3], e1[3], e2[3], n[3], len, ca = 0, cb = 0;
-            int dummy;
             if (s->facet_count == *cap) {
                 size_t nc = *cap ? *cap * 2 : 64;
                 synth_facet *q = SYNTH_CAST(synth_facet *, realloc(s->facets, nc * sizeof *q));
@@ -375,7 +374,6 @@ static int synth_add_facets(synth_scene *s, size_t *cap, int bi)
                 synth_to_world(B, s, u, v, &p[i][0], &p[i][1]);
                 p[i][2] = z + s->offset[2];
             }
-            (void)dummy;
             for (i = 0; i < 3; ++i) { e1[i] = p[1][i] - p[0][i]; e2[i] = p[2][i] - p[0][i]; }
             n[0] = e1[1] * e2[2] - e1[2] * e2[1];
             n[1] = e1[2] * e2[0] - e1[0] * e2[2];
@@ -571,7 +569,7 @@ static void synth_make_building(synth_scene *s, synth_rng *r, const synth_option
     B->shape = shape;
     levels = 1 + (int)(synth_uniform(r) * levels);
     synth_layout(r, B, shape, levels);
-    synth_roofs(r, B, o->roof_mask, levels);
+    synth_roofs(r, B, o->roof_mask);
     B->angle = o->rotate ? synth_range(r, 0.0, 3.141592653589793) : 0.0;
     B->cx = ((bi % s->cols) + 0.5) * s->cell;
     B->cy = ((bi / s->cols) + 0.5) * s->cell;

@@ -6,7 +6,7 @@ if [ "$1" = "--wrap" ]; then wrap="$2"; shift 2; fi
 passed=0; failed=0
 for t in "$@"; do
   echo "== $t"
-  out=$($wrap "$t" 2>&1); rc=$?
+  out=$($wrap $t 2>&1); rc=$?
   printf '%s\n' "$out" | grep -v '^pass ' 
   line=$(printf '%s\n' "$out" | grep -E '^[0-9]+ passed, [0-9]+ failed$' | tail -n 1)
   if [ -z "$line" ]; then

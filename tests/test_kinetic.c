@@ -513,15 +513,23 @@ static void test_near_concurrent_regressions(void)
 static void test_all_parallel(void)
 {
     psimp_segment2 s[400];
-    size_t i;
+    psimp_partition p;
+    size_t i, same = 0;
     long f;
     test_seed(4242);
     for (i = 0; i < 300; ++i) {
         double x = test_range(0, 100), y = test_range(0, 100), l = test_range(0.5, 20);
         s[i] = seg(x, y, x + l * cos(0.3), y + l * sin(0.3));
     }
-    f = build_check(s, 300, NULL, NULL, "all parallel");
+    f = build_check(s, 300, NULL, &p, "all parallel");
     CHECKM(f == 301, "all parallel: %ld faces, want 301", f);
+    if (f >= 0) { /* parallel in the world, not after snapping: one exact direction class */
+        for (i = 5; i < p.line_count; ++i) same += fabs(p.lines[i].line.a) == fabs(p.lines[4].line.a) &&
+                                                 fabs(p.lines[i].line.b) == fabs(p.lines[4].line.b);
+        CHECKM(same + 5 == p.line_count, "%lu of %lu lines in the direction class", (unsigned long)same,
+               (unsigned long)p.line_count - 5);
+        psimp_partition_free(&p);
+    }
     for (i = 0; i < 100; ++i) { /* 3 pieces on each of 100 horizontal lines, with gaps */
         double y = (double)i;
         s[3 * i] = seg(0, y, 1, y); s[3 * i + 1] = seg(3, y, 4, y); s[3 * i + 2] = seg(7.5, y, 8, y);

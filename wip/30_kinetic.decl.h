@@ -9,9 +9,11 @@
  * arrival are only an ordering key, computed once per (end, line) by one function, ties broken
  * by end index, so both lines of an intersection always agree on who came last. Snapping works
  * in a frame with a power-of-two scale, so dyadic world input (integers, halves) keeps its exact
- * collinearities and concurrencies. Exactly distinct vertices closer than 2^-36 R (segments that
- * are concurrent only in decimal) are contracted to one vertex; where that would create a 2-gon,
- * tiny faces remain that doubles cannot represent faithfully (rare: see tests/test_kinetic.c). */
+ * collinearities and concurrencies. Lines parallel only up to snapping (within 2^-38 R over their
+ * extent) are made exactly parallel. Exactly distinct vertices closer than 2^-36 R (segments that
+ * are concurrent only in decimal) are contracted to one vertex; a cluster whose contraction would
+ * create a 2-gon or make two lines meet twice is kept and retried at finer thresholds (down to
+ * 2^-52 R), so only its float-degenerate core goes (tests/test_kinetic.c: 12,000 decimal stars). */
 
 typedef struct psimp_kinetic_options {
     int crossings;                  /* K: crossings a growing end may make before it stops; default 0 */

@@ -2,16 +2,18 @@
  * >>kinetic   Kinetic partition of 2D segments (paper section 5)         [impl]
  * =========================================================================
  * 1. Box = bbox + margin; coordinates snapped to 2^-40 in a power-of-two frame. 2. Lines: by
- *    decreasing length each segment joins the lowest line within 2^-38 of both endpoints; members
- *    unite into disjoint pieces with two growing ends each. 3. A point on a line is a "cut" by
- *    another line (or by the perpendicular through an endpoint), ordered exactly. Ends walk a
- *    uniform grid lazily; registrations pair them with what is in the cell; one binary heap in
- *    (time, end, line) order. An end at X = L x M stops iff M covers X then; every "covers" answer
- *    commits the covering end never to stop before X, so float ties cannot leave a dangling edge.
+ *    decreasing length each segment joins the lowest line within 2^-38 of both endpoints; nearly
+ *    parallel lines take one exact class direction; members unite into disjoint pieces with two
+ *    growing ends each. 3. A point on a line is a "cut" by another line (or by the perpendicular
+ *    through an endpoint), ordered exactly. Ends walk a uniform grid lazily (not at all when every
+ *    line is parallel); registrations pair them with what is in the cell; one heap in (time, end,
+ *    line) order. An end at X = L x M stops iff M covers X then; every "covers" answer commits
+ *    the covering end never to stop before X, so float ties cannot leave a dangling edge.
  * 4. Arrangement from the final extents (exact sorts along lines and around vertices), vertices
  *    numbered by their two lowest lines (grid and all-pairs agree bit for bit). 5. Vertices closer
- *    than 2^-36 (near-concurrency) are contracted when that stays valid. Paper-silent choices: time
- *    ties go to the lower end index (at an L-junction one end passes); K counts per end. */
+ *    than 2^-36 (near-concurrency) are contracted cluster by cluster where that stays valid, the
+ *    rest at finer thresholds down to 2^-52. Paper-silent choices: time ties go to the lower end
+ *    index (at an L-junction one end passes); K counts per end. */
 
 #define PSIMP__KIN_TOL (1.0 / 274877906944.0) /* 2^-38: collinearity tolerance, normalized */
 #define PSIMP__KIN_CODE_STEP 0u
@@ -695,6 +697,97 @@ static psimp_result psimp__kin_members(psimp__kin *k, psimp__kin_work *w, size_t
     return PSIMP_OK;
 }
 
+/* Direction classes: a line whose direction is within d_L = 2^-38 / (extent of its members from
+ * its point) of a class takes the class direction exactly (its members move by at most 2^-38), so
+ * nearly parallel input (parallel in the world, not after snapping) is exactly parallel: rays of
+ * one class never pair, cells of one class are skipped, all-parallel input needs no walk.
+ * Classes are founded by the longest lines first (box sides first of all); float decisions,
+ * deterministic, only a choice of representation: every later decision is exact on the result. */
+typedef struct psimp__kin_cslot { int32_t ti; psimp_index head; } psimp__kin_cslot;
+static int psimp__kin_class_find(const psimp__kin *k, const psimp__kin_cslot *sl, size_t cap, const psimp_index *next,
+                                 psimp_index i, double dl)
+{
+    const psimp__kin_line *L = &k->lines[i];
+    double th, c, w = dl + 1e-15;
+    int pass;
+    int32_t ti;
+    psimp_index best = PSIMP_NONE;
+    psimp__kin_theta_c(0.0, 0.0, L->ux, L->uy, &th, &c);
+    for (pass = 0; pass < 3; ++pass) {
+        double t2 = th;
+        if (pass == 1) { if (th - w >= 0.0) continue; t2 = th + 3.141592653589793; }
+        if (pass == 2) { if (th + w < 3.141592653589793) continue; t2 = th - 3.141592653589793; }
+        for (ti = (int32_t)floor((t2 - w) / PSIMP__KIN_HASH_STEP); ti <= (int32_t)floor((t2 + w) / PSIMP__KIN_HASH_STEP); ++ti) {
+            size_t h = psimp__kin_hash(ti, 0, cap), n;
+            for (n = 0; n < cap && sl[h].head != PSIMP_NONE && sl[h].ti != ti; ++n) h = (h + 1) & (cap - 1);
+            if (sl[h].head != PSIMP_NONE && sl[h].ti == ti) {
+                psimp_index r;
+                for (r = sl[h].head; r != PSIMP_NONE; r = next[r]) {
+                    const psimp__kin_line *R = &k->lines[r];
+                    if (fabs(L->ux * R->uy - L->uy * R->ux) <= dl && r < best) best = r;
+                }
+            }
+        }
+    }
+    return (int)(best == PSIMP_NONE ? -1 : (long)best);
+}
+static void psimp__kin_class_add(const psimp__kin *k, psimp__kin_cslot *sl, size_t cap, psimp_index *next, psimp_index i)
+{
+    double th, c;
+    size_t h;
+    int32_t ti;
+    psimp__kin_theta_c(0.0, 0.0, k->lines[i].ux, k->lines[i].uy, &th, &c);
+    ti = (int32_t)floor(th / PSIMP__KIN_HASH_STEP);
+    h = psimp__kin_hash(ti, 0, cap);
+    while (sl[h].head != PSIMP_NONE && sl[h].ti != ti) h = (h + 1) & (cap - 1);
+    sl[h].ti = ti;
+    next[i] = sl[h].head;
+    sl[h].head = i;
+}
+static psimp_result psimp__kin_classes(psimp__kin *k, const psimp__kin_work *w)
+{
+    size_t nl = k->nlines, cap = 64, i, j;
+    psimp__kin_lensort *ord = PSIMP__CAST(psimp__kin_lensort *, psimp__alloc_array(k->ac, nl, sizeof(psimp__kin_lensort)));
+    psimp__kin_cslot *sl;
+    psimp_index *next = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, nl, sizeof(psimp_index)));
+    psimp_result r = PSIMP_OK;
+    while (cap < 4 * nl) cap *= 2;
+    sl = PSIMP__CAST(psimp__kin_cslot *, psimp__alloc_array(k->ac, cap, sizeof(psimp__kin_cslot)));
+    if (!ord || !next || !sl) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < cap; ++i) sl[i].head = PSIMP_NONE;
+    for (i = 0; i < nl; ++i) { /* extent of the members from the line's point */
+        const psimp__kin_line *L = &k->lines[i];
+        double ext = i < 4 ? 1e300 : 0.0;
+        for (j = i < 4 ? 0 : w->member_first[i]; i >= 4 && j < w->member_first[i + 1]; ++j) {
+            const double *q = w->sn + 4 * w->members[j];
+            double a = fabs((q[0] - L->px) * L->ux + (q[1] - L->py) * L->uy), b = fabs((q[2] - L->px) * L->ux + (q[3] - L->py) * L->uy);
+            ext = a > ext ? a : ext; ext = b > ext ? b : ext;
+        }
+        ord[i].len = ext; ord[i].seg = (psimp_index)i;
+    }
+    if ((r = psimp__sort(k->ac, ord, nl, sizeof(psimp__kin_lensort), psimp__kin_cmp_len, NULL)) != PSIMP_OK) goto done;
+    for (i = 0; i < nl; ++i) {
+        psimp_index l = ord[i].seg;
+        psimp__kin_line *L = &k->lines[l];
+        double dl = l < 4 ? 0.0 : PSIMP__KIN_TOL / (ord[i].len > 1e-300 ? ord[i].len : 1e-300);
+        int c;
+        if (dl > 1e-6) dl = 1e-6;
+        c = l < 4 ? -1 : psimp__kin_class_find(k, sl, cap, next, l, dl);
+        if (c < 0) { if (l < 2 || l >= 4) psimp__kin_class_add(k, sl, cap, next, l); continue; }
+        {
+            const psimp__kin_line *R = &k->lines[c];
+            double sg = L->dx * R->dx + L->dy * R->dy < 0.0 ? -1.0 : 1.0;
+            L->dx = sg * R->dx; L->dy = sg * R->dy;
+            L->len = R->len; L->ux = sg * R->ux; L->uy = sg * R->uy;
+        }
+    }
+done:
+    psimp__free(k->ac, ord, nl * sizeof(psimp__kin_lensort));
+    psimp__free(k->ac, next, nl * sizeof(psimp_index));
+    psimp__free(k->ac, sl, cap * sizeof(psimp__kin_cslot));
+    return r;
+}
+
 /* Unites the members of every line into disjoint pieces and creates their two ends. */
 static psimp_result psimp__kin_pieces(psimp__kin *k, psimp__kin_work *w, size_t n, const double *speeds)
 {
@@ -1237,6 +1330,7 @@ static psimp_result psimp__kin_output_lines(const psimp__kin *k, const psimp__ki
  * still contracted at the finer scale where only its float-degenerate core goes. */
 #define PSIMP__KIN_CLUSTER (1.0 / 68719476736.0)        /* 2^-36: the coarsest threshold */
 #define PSIMP__KIN_CLUSTER_MIN (1.0 / 4503599627370496.0) /* 2^-52: the finest */
+#define PSIMP__KIN_SLIVER (1.0 / 1099511627776.0)         /* 2^-40: smallest reach of a sliver */
 
 static psimp_index psimp__kin_hnext(const psimp_partition *p, psimp_index h)
 {
@@ -1258,12 +1352,14 @@ static int psimp__kin_cmp_pv(const void *a, const void *b, void *ctx)
     if (x->key != y->key) return x->key < y->key ? -1 : 1;
     return (x->v > y->v) - (x->v < y->v);
 }
-/* Scratch of the contraction; fz per vertex: bit 1 frozen, bit 2 root of an offending cluster. */
+/* Scratch of the contraction; fz per vertex: bit 1 frozen, bits 2, 8 and 16 root of an offending
+ * cluster (16: the narrower end of a repeated edge), bit 4 to be frozen. */
 typedef struct psimp__kin_ctr {
     psimp_index *cl, *hnew, *fcount, *vnew;
     uint64_t *keys;
     psimp__kin_pv *pairs;
-    unsigned char *fz;
+    unsigned char *fz, *lm;     /* lm per line: 1 when it meets another line twice */
+    double *ext;                /* per cluster root: extent, -1 for a singleton */
     double T;
     size_t nkeys, npairs, cpairs;
 } psimp__kin_ctr;
@@ -1300,7 +1396,12 @@ static int psimp__kin_ctr_face(const psimp_partition *p, psimp__kin_ctr *c, psim
 static void psimp__kin_ctr_count(const psimp_partition *p, psimp__kin_ctr *c)
 {
     size_t i;
-    for (i = 0; i < p->vertex_count; ++i) c->cl[i] = psimp__kin_find(c->cl, (psimp_index)i);
+    for (i = 0; i < p->vertex_count; ++i) { c->cl[i] = psimp__kin_find(c->cl, (psimp_index)i); c->ext[i] = -1.0; }
+    for (i = 0; i < p->vertex_count; ++i) { /* extent of every non-trivial cluster (-1: singleton) */
+        const psimp_partition_vertex *a = &p->vertices[i], *b = &p->vertices[c->cl[i]];
+        double d = fabs(a->x - b->x) > fabs(a->y - b->y) ? fabs(a->x - b->x) : fabs(a->y - b->y);
+        if (c->cl[i] != i && d > c->ext[c->cl[i]]) c->ext[c->cl[i]] = d;
+    }
     for (i = 0; i < p->face_count; ++i) c->fcount[i] = 0;
     for (i = 0; i < p->halfedge_count; ++i) {
         psimp_index u = c->cl[p->halfedges[i].origin], v = c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
@@ -1314,6 +1415,7 @@ static int psimp__kin_ctr_clusters(const psimp_partition *p, psimp__kin_ctr *c)
 {
     size_t i;
     int any = 0, round;
+    double sliver;
     for (i = 0; i < p->vertex_count; ++i) c->cl[i] = (psimp_index)i;
     for (i = 0; i < p->halfedge_count; ++i) {
         psimp_index o = p->halfedges[i].origin, d = p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin;
@@ -1322,27 +1424,44 @@ static int psimp__kin_ctr_clusters(const psimp_partition *p, psimp__kin_ctr *c)
     }
     if (!any) return 0;
     for (i = 0; i < p->face_count; ++i) (void)psimp__kin_ctr_face(p, c, (psimp_index)i, 4.0);
-    for (round = 0; round < 4; ++round) { /* faces left with 1 or 2 edges (slivers) go whole too */
+    /* faces left with 1 or 2 edges (slivers) go whole too, up to 64 T but at least 2^-40 (a
+     * sliver may be far longer than the sub-ulp edge that seeds it) */
+    sliver = 64.0 * c->T > PSIMP__KIN_SLIVER ? 64.0 : PSIMP__KIN_SLIVER / c->T;
+    for (round = 0; round < 4; ++round) {
         int more = 0;
         psimp__kin_ctr_count(p, c);
         for (i = 0; i < p->face_count; ++i)
-            if (c->fcount[i] == 1 || c->fcount[i] == 2) more |= psimp__kin_ctr_face(p, c, (psimp_index)i, 64.0);
+            if (c->fcount[i] == 1 || c->fcount[i] == 2) more |= psimp__kin_ctr_face(p, c, (psimp_index)i, sliver);
         if (!more) break;
     }
     psimp__kin_ctr_count(p, c);
     return 1;
 }
-/* Marks the cluster of vertex v as offending. */
-static void psimp__kin_ctr_bad(psimp__kin_ctr *c, psimp_index v) { c->fz[c->cl[v]] |= 2u; }
+/* Of two offending clusters a, b, marks the wider one (both when as wide) with `bit`, the other
+ * with `other`: only the wider one loses its vertices on the offending lines or edges. */
+static void psimp__kin_ctr_bad(psimp__kin_ctr *c, psimp_index a, psimp_index b, unsigned bit, unsigned other)
+{
+    double ea = c->ext[c->cl[a]], eb = c->ext[c->cl[b]];
+    c->fz[c->cl[a]] |= (unsigned char)(ea >= eb ? bit : other);
+    c->fz[c->cl[b]] |= (unsigned char)(eb >= ea ? bit : other);
+}
 /* Marks the clusters whose contraction would leave a 2-gon or a repeated edge. */
 static psimp_result psimp__kin_ctr_check_edges(void *ac, const psimp_partition *p, psimp__kin_ctr *c)
 {
     size_t i, n = 0;
     psimp_result r;
     for (i = 0; i < p->face_count; ++i)
-        if (c->fcount[i] == 1 || c->fcount[i] == 2) {
-            psimp_index h;
-            for (h = p->faces[i].first; h < p->faces[i].first + p->faces[i].count; ++h) psimp__kin_ctr_bad(c, p->halfedges[h].origin);
+        if (c->fcount[i] == 1 || c->fcount[i] == 2) { /* keep its longest collapsed edge */
+            psimp_index h, best = PSIMP_NONE;
+            double bl = -1.0;
+            for (h = p->faces[i].first; h < p->faces[i].first + p->faces[i].count; ++h) {
+                const psimp_partition_vertex *u = &p->vertices[p->halfedges[h].origin];
+                const psimp_partition_vertex *v = &p->vertices[p->halfedges[psimp__kin_hnext(p, h)].origin];
+                double l = fabs(u->x - v->x) + fabs(u->y - v->y);
+                if (c->hnew[h] == PSIMP_NONE && l > bl) { bl = l; best = h; }
+            }
+            c->fz[p->halfedges[best].origin] |= 4u;
+            c->fz[p->halfedges[psimp__kin_hnext(p, best)].origin] |= 4u;
         }
     for (i = 0; i < p->halfedge_count; ++i)
         if (c->hnew[i] != PSIMP_NONE)
@@ -1351,8 +1470,7 @@ static psimp_result psimp__kin_ctr_check_edges(void *ac, const psimp_partition *
     if ((r = psimp__sort(ac, c->keys, n, sizeof(uint64_t), psimp__kin_cmp_u64, NULL)) != PSIMP_OK) return r;
     for (i = 1; i < n; ++i)
         if (c->keys[i] == c->keys[i - 1]) {
-            psimp__kin_ctr_bad(c, (psimp_index)(c->keys[i] >> 32));
-            psimp__kin_ctr_bad(c, (psimp_index)(c->keys[i] & 0xFFFFFFFFu));
+            psimp__kin_ctr_bad(c, (psimp_index)(c->keys[i] >> 32), (psimp_index)(c->keys[i] & 0xFFFFFFFFu), 2u, 16u);
         }
     return PSIMP_OK;
 }
@@ -1388,12 +1506,14 @@ static psimp_result psimp__kin_ctr_check_pairs(void *ac, const psimp_partition *
     if ((r = psimp__sort(ac, c->pairs, c->npairs, sizeof(psimp__kin_pv), psimp__kin_cmp_pv, NULL)) != PSIMP_OK) return r;
     for (i = 1; i < c->npairs; ++i)
         if (c->pairs[i].key == c->pairs[i - 1].key) {
-            psimp__kin_ctr_bad(c, c->pairs[i].v);
-            psimp__kin_ctr_bad(c, c->pairs[i - 1].v);
+            psimp__kin_ctr_bad(c, c->pairs[i].v, c->pairs[i - 1].v, 8u, 0u);
+            c->lm[c->pairs[i].key >> 32] = 1; c->lm[(uint32_t)c->pairs[i].key] = 1;
         }
     return PSIMP_OK;
 }
-/* Freezes the offending clusters; *ok = 1 when there was none (the contraction is valid). */
+/* Freezes the vertices behind the offences (not whole clusters: a chain of tiny faces can unite
+ * a whole star, and most of it may still go); *ok = 1 when there was none. Every offence involves
+ * a non-trivial cluster, whose vertices are not frozen yet, so every round freezes something. */
 static psimp_result psimp__kin_ctr_valid(void *ac, const psimp_partition *p, psimp__kin_ctr *c, int *ok)
 {
     size_t i;
@@ -1401,10 +1521,22 @@ static psimp_result psimp__kin_ctr_valid(void *ac, const psimp_partition *p, psi
     *ok = 0;
     if ((r = psimp__kin_ctr_check_edges(ac, p, c)) != PSIMP_OK) return r;
     if ((r = psimp__kin_ctr_check_pairs(ac, p, c)) != PSIMP_OK) return r;
+    for (i = 0; i < p->halfedge_count; ++i) { /* the edges between offending clusters */
+        psimp_index o = p->halfedges[i].origin, d = p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin;
+        unsigned fo = c->fz[c->cl[o]], fd = c->fz[c->cl[d]];
+        if (c->hnew[i] == PSIMP_NONE) continue;
+        if ((fo & 2u) && (fd & 18u)) c->fz[o] |= 4u;
+        if ((fd & 2u) && (fo & 18u)) c->fz[d] |= 4u;
+        if (c->lm[p->halfedges[i].line]) {
+            if (fo & 8u) c->fz[o] |= 4u;
+            if (fd & 8u) c->fz[d] |= 4u;
+        }
+    }
     *ok = 1;
     for (i = 0; i < p->vertex_count; ++i)
-        if (c->fz[c->cl[i]] & 2u) { c->fz[i] |= 1u; *ok = 0; }
+        if (c->fz[i] & 4u) { c->fz[i] = 1u; *ok = 0; }
     for (i = 0; i < p->vertex_count; ++i) c->fz[i] &= 1u;
+    for (i = 0; i < p->line_count; ++i) c->lm[i] = 0;
     return PSIMP_OK;
 }
 /* Rewrites the partition in place with the clusters contracted (arrays only shrink). The keys
@@ -1513,7 +1645,9 @@ static psimp_result psimp__kin_contract_level(void *ac, psimp_partition *p, doub
     c.fcount = PSIMP__CAST(psimp_index *, psimp__alloc_array(ac, nf, sizeof(psimp_index)));
     c.keys = PSIMP__CAST(uint64_t *, psimp__alloc_array(ac, keys, sizeof(uint64_t)));
     c.fz = PSIMP__CAST(unsigned char *, psimp__calloc_array(ac, nv, 1));
-    if (!c.cl || !c.vnew || !c.hnew || !c.fcount || !c.keys || !c.fz) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    c.lm = PSIMP__CAST(unsigned char *, psimp__calloc_array(ac, p->line_count, 1));
+    c.ext = PSIMP__CAST(double *, psimp__alloc_array(ac, nv, sizeof(double)));
+    if (!c.cl || !c.vnew || !c.hnew || !c.fcount || !c.keys || !c.fz || !c.lm || !c.ext) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     /* every round freezes at least one vertex of a non-trivial cluster, so this terminates */
     for (round = 0; round < 1000 && !ok; ++round) {
         if (!psimp__kin_ctr_clusters(p, &c)) break;
@@ -1527,6 +1661,8 @@ done:
     psimp__free(ac, c.fcount, nf * sizeof(psimp_index));
     psimp__free(ac, c.keys, keys * sizeof(uint64_t));
     psimp__free(ac, c.fz, nv);
+    psimp__free(ac, c.lm, p->line_count);
+    psimp__free(ac, c.ext, nv * sizeof(double));
     psimp__free(ac, c.pairs, c.cpairs * sizeof(psimp__kin_pv));
     return r;
 }
@@ -1669,6 +1805,7 @@ static psimp_result psimp__kin_partition(const psimp_segment2 *segments, size_t 
     }
     if ((r = psimp__kin_group_lines(&k, &w, n, &skipped)) != PSIMP_OK) goto done;
     if ((r = psimp__kin_members(&k, &w, n)) != PSIMP_OK) goto done;
+    if ((r = psimp__kin_classes(&k, &w)) != PSIMP_OK) goto done;
     if ((r = psimp__kin_pieces(&k, &w, n, o.speeds)) != PSIMP_OK) goto done;
     psimp__kin_init_ends(&k);
     if ((r = psimp__kin_start(&k, grid_max)) != PSIMP_OK) goto done;

@@ -34,6 +34,12 @@
 /* A descent makes at least this many steps before an early stop (large scenes always have some
  * edge collapsing somewhere). */
 #define PSIMP__SIMPLIFY_MIN_STEPS 16
+#ifdef PSIMP_SIMPLIFY_DEBUG
+static size_t psimp__sdbg[8];
+#define PSIMP__SDBG(k) (psimp__sdbg[k]++)
+#else
+#define PSIMP__SDBG(k) ((void)0)
+#endif
 
 typedef struct psimp__simplify_params {
     double lambda1, lambda2, epsilon, sin_amax, lmin2, alpha0, r, alpha_min, d_p, d_l, eta, radius;
@@ -207,6 +213,15 @@ typedef struct psimp__simplify_work {
     psimp_index *xl_first;   /* line -> vertices where it is an extra line (not line0/line1) */
     psimp_index *xl;
     size_t xl_cap;
+    /* local guard: line -> vertices it defines, vertex -> incident half-edges, and the
+     * bisection state of each line's step (fractions of its step: valid lo, invalid hi, tried) */
+    psimp_index *ld_first, *ld, *vh_first, *vh;
+    size_t ld_cap, vh_cap;
+    double *lo, *hi, *cur;
+    psimp_index *mlist, *clist, *clist2, *vlist; /* marked lines, changed lines, touched vertices */
+    size_t nm;
+    unsigned *lstamp, *vstamp;
+    unsigned stamp;
 } psimp__simplify_work;
 
 static void psimp__simplify_work_free(psimp__simplify_work *w)
@@ -229,6 +244,19 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->pair, w->pair_cap * 2 * sizeof(psimp_index));
     psimp__free(c, w->xl_first, (w->nl + 1) * sizeof(psimp_index));
     psimp__free(c, w->xl, w->xl_cap * sizeof(psimp_index));
+    psimp__free(c, w->ld_first, (w->nl + 1) * sizeof(psimp_index));
+    psimp__free(c, w->ld, w->ld_cap * sizeof(psimp_index));
+    psimp__free(c, w->vh_first, (w->nv + 1) * sizeof(psimp_index));
+    psimp__free(c, w->vh, w->vh_cap * sizeof(psimp_index));
+    psimp__free(c, w->lo, w->nl * sizeof(double));
+    psimp__free(c, w->hi, w->nl * sizeof(double));
+    psimp__free(c, w->cur, w->nl * sizeof(double));
+    psimp__free(c, w->mlist, w->nl * sizeof(psimp_index));
+    psimp__free(c, w->clist, w->nl * sizeof(psimp_index));
+    psimp__free(c, w->clist2, w->nl * sizeof(psimp_index));
+    psimp__free(c, w->vlist, w->nv * sizeof(psimp_index));
+    psimp__free(c, w->lstamp, w->nl * sizeof(unsigned));
+    psimp__free(c, w->vstamp, w->nv * sizeof(unsigned));
     memset(w, 0, sizeof(*w));
     w->ctx = c;
 }
@@ -329,10 +357,10 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
 {
     void *ctx = w->ctx;
     psimp_index *keys = NULL, *vals = NULL, t[3];
-    size_t h, v, m = 2 * p->halfedge_count, a, b;
+    size_t h, v, m = 2 * p->halfedge_count, a, b, mk = m > 2 * p->vertex_count ? m : 2 * p->vertex_count;
     psimp_result r = PSIMP_OK;
-    keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m ? m : 1, sizeof(psimp_index)));
-    vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m ? m : 1, sizeof(psimp_index)));
+    keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, mk ? mk : 1, sizeof(psimp_index)));
+    vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, mk ? mk : 1, sizeof(psimp_index)));
     if (!keys || !vals) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (h = 0; h < p->halfedge_count; ++h) {
         w->dest[h] = p->halfedges[psimp__simplify_next(p, h)].origin;
@@ -378,9 +406,23 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
                 }
         r = psimp__simplify_csr(ctx, p->line_count, keys, vals, n, &w->xl_first, &w->xl, &w->xl_cap);
     }
+    if (r == PSIMP_OK) { /* line -> vertices it defines */
+        for (v = 0; v < p->vertex_count; ++v) {
+            keys[2 * v] = p->vertices[v].line0; vals[2 * v] = (psimp_index)v;
+            keys[2 * v + 1] = p->vertices[v].line1; vals[2 * v + 1] = (psimp_index)v;
+        }
+        r = psimp__simplify_csr(ctx, p->line_count, keys, vals, 2 * p->vertex_count, &w->ld_first, &w->ld, &w->ld_cap);
+    }
+    if (r == PSIMP_OK) { /* vertex -> half-edges that start or end there */
+        for (h = 0; h < p->halfedge_count; ++h) {
+            keys[2 * h] = p->halfedges[h].origin; vals[2 * h] = (psimp_index)h;
+            keys[2 * h + 1] = w->dest[h]; vals[2 * h + 1] = (psimp_index)h;
+        }
+        r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vh_first, &w->vh, &w->vh_cap);
+    }
 done:
-    psimp__free(ctx, keys, (m ? m : 1) * sizeof(psimp_index));
-    psimp__free(ctx, vals, (m ? m : 1) * sizeof(psimp_index));
+    psimp__free(ctx, keys, (mk ? mk : 1) * sizeof(psimp_index));
+    psimp__free(ctx, vals, (mk ? mk : 1) * sizeof(psimp_index));
     return r;
 }
 
@@ -404,8 +446,20 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
     w->dest = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nh, sizeof(psimp_index)));
     w->hsign = PSIMP__CAST(signed char *, psimp__alloc_array(ctx, w->nh, 1));
-    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign)
+    w->lo = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
+    w->hi = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
+    w->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
+    w->mlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+    w->clist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+    w->clist2 = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+    w->vlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv, sizeof(psimp_index)));
+    w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
+    w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
+    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign ||
+        !w->lo || !w->hi || !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp)
         return PSIMP_ERR_OUT_OF_MEMORY;
+    memset(w->mark, 0, w->nl);
+    for (i = 0; i < w->nl; ++i) { w->lo[i] = 0.0; w->hi[i] = 1.0; w->cur[i] = 0.0; w->step[i] = 0.0; }
     for (i = 0; i < w->nl; ++i) {
         const psimp_partition_line *l = &p->lines[i];
         double n = l->segment_count > 0 ? (double)l->segment_count : 1.0;
@@ -430,8 +484,14 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
         cx /= (double)fc->count; cy /= (double)fc->count;
         for (k = 0; k < fc->count; ++k) {
             const double *l = w->L + 3 * p->halfedges[fc->first + k].line;
-            /* the left of direction (b, -a) is where a x + b y + c > 0 */
-            w->hsign[fc->first + k] = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
+            /* from the edge itself (valid input: positive length); on a zero-length edge, from
+             * the side of the centroid: the left of direction (b, -a) is where a x + b y + c > 0 */
+            size_t h = fc->first + k, hn = fc->first + (k + 1) % fc->count;
+            const psimp_partition_vertex *o = &p->vertices[p->halfedges[h].origin];
+            const psimp_partition_vertex *e = &p->vertices[p->halfedges[hn].origin];
+            double t = (e->x - o->x) * l[1] - (e->y - o->y) * l[0];
+            if (t != 0.0) w->hsign[h] = (signed char)(t > 0.0 ? 1 : -1);
+            else w->hsign[h] = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
         }
     }
     return psimp__simplify_terms(p, w);
@@ -507,69 +567,119 @@ PSIMP_API psimp_result psimp_simplify_energy(const psimp_partition *p, const psi
 
 /* ---- guarded descent (eq. 12, Algorithm 1 inner loop) --------------------- */
 
+static void psimp__simplify_mark(psimp__simplify_work *w, psimp_index l)
+{
+    if (w->mark[l]) return;
+    w->mark[l] = 1;
+    w->mlist[w->nm++] = l;
+}
+
 static void psimp__simplify_mark_vertex(const psimp_partition *p, psimp__simplify_work *w, psimp_index v)
 {
-    w->mark[p->vertices[v].line0] = 1;
-    w->mark[p->vertices[v].line1] = 1;
+    psimp__simplify_mark(w, p->vertices[v].line0);
+    psimp__simplify_mark(w, p->vertices[v].line1);
+}
+
+/* Position of v from its defining lines; 0 (and lines marked) when at infinity or far out. */
+static int psimp__simplify_vertex_pos(const psimp_partition *p, psimp__simplify_work *w, size_t v)
+{
+    const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
+    double hx = x[1] * y[2] - x[2] * y[1], hy = x[2] * y[0] - x[0] * y[2], hw = x[0] * y[1] - x[1] * y[0];
+    double px = hx / hw, py = hy / hw;
+    if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py) || px * px + py * py > 4.0) {
+        psimp__simplify_mark_vertex(p, w, (psimp_index)v);
+        PSIMP__SDBG(0);
+        return 0;
+    }
+    w->P[2 * v] = px;
+    w->P[2 * v + 1] = py;
+    return 1;
+}
+
+/* Extra lines of v must pass through it (fused points stay fused). */
+static size_t psimp__simplify_check_extra(const psimp_partition *p, psimp__simplify_work *w, size_t v)
+{
+    size_t a, bad = 0;
+    for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a) {
+        psimp_index m = w->vl[a];
+        const double *l = w->L + 3 * m;
+        if (m == p->vertices[v].line0 || m == p->vertices[v].line1) continue;
+        if (!(fabs(l[0] * w->P[2 * v] + l[1] * w->P[2 * v + 1] + l[2]) <= PSIMP__SIMPLIFY_CONCURRENT)) {
+            psimp__simplify_mark(w, m);
+            psimp__simplify_mark_vertex(p, w, (psimp_index)v);
+            PSIMP__SDBG(1);
+            ++bad;
+        }
+    }
+    return bad;
+}
+
+/* Half-edge h not inverted by more than d_p, and the corner at its origin turns left. */
+static size_t psimp__simplify_check_edge(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
+{
+    const psimp_partition_face *fc = &p->faces[p->halfedges[h].face];
+    size_t hp = h == (size_t)fc->first ? (size_t)fc->first + fc->count - 1 : h - 1, bad = 0;
+    psimp_index li = p->halfedges[h].line, lp = p->halfedges[hp].line;
+    psimp_index u = p->halfedges[h].origin, d = w->dest[h];
+    const double *l = w->L + 3 * li, *q = w->L + 3 * lp;
+    double s = (double)w->hsign[h], sp = (double)w->hsign[hp];
+    double len = s * ((w->P[2 * d] - w->P[2 * u]) * l[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * l[0]);
+    if (!(len >= -d_p)) {
+        psimp__simplify_mark(w, li);
+        psimp__simplify_mark_vertex(p, w, u);
+        psimp__simplify_mark_vertex(p, w, d);
+        PSIMP__SDBG(2);
+        ++bad;
+    }
+    if (li != lp) {
+        /* directions (b, -a) of the incoming and outgoing edges must turn left */
+        double cr = sp * s * (q[1] * (-l[0]) - (-q[0]) * l[1]);
+        if (!(cr >= -1e-12)) {
+            psimp__simplify_mark(w, li);
+            psimp__simplify_mark(w, lp);
+            psimp__simplify_mark_vertex(p, w, u);
+            PSIMP__SDBG(3);
+            ++bad;
+        }
+    }
+    return bad;
 }
 
 /* Recomputes vertex positions from their defining lines and marks the lines of every element
  * that is no longer valid: an edge inverted by more than d_p, a reflex corner, a vertex at
- * infinity. Returns the number of such elements. */
+ * infinity, a fused point off one of its lines. Returns the number of such elements. O(n). */
 static size_t psimp__simplify_guard(const psimp_partition *p, psimp__simplify_work *w, double d_p)
 {
-    size_t v, f, bad = 0;
-    memset(w->mark, 0, w->nl);
-    for (v = 0; v < w->nv; ++v) {
-        const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
-        double hx = x[1] * y[2] - x[2] * y[1], hy = x[2] * y[0] - x[0] * y[2], hw = x[0] * y[1] - x[1] * y[0];
-        double px = hx / hw, py = hy / hw;
-        if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py) || px * px + py * py > 4.0) {
-            psimp__simplify_mark_vertex(p, w, (psimp_index)v);
-            ++bad;
-            continue;
-        }
-        w->P[2 * v] = px;
-        w->P[2 * v + 1] = py;
+    size_t v, h, bad = 0;
+    for (v = 0; v < w->nv; ++v) bad += (size_t)!psimp__simplify_vertex_pos(p, w, v);
+    for (v = 0; v < w->nv; ++v) bad += psimp__simplify_check_extra(p, w, v);
+    for (h = 0; h < w->nh; ++h) bad += psimp__simplify_check_edge(p, w, h, d_p);
+    return bad;
+}
+
+/* The same, only around the lines lines[0 .. n): the vertices on them (defined or extra), the
+ * half-edges at those vertices and their corners. Cost: the size of that neighbourhood. */
+static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simplify_work *w, double d_p,
+                                          const psimp_index *lines, size_t n)
+{
+    size_t k, a, nvx = 0, bad = 0;
+    if (++w->stamp == 0) { memset(w->vstamp, 0, w->nv * sizeof(unsigned)); w->stamp = 1; }
+    for (k = 0; k < n; ++k) {
+        psimp_index l = lines[k];
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a)
+            if (w->vstamp[w->ld[a]] != w->stamp) { w->vstamp[w->ld[a]] = w->stamp; w->vlist[nvx++] = w->ld[a]; }
+        for (a = w->xl_first[l]; a < w->xl_first[l + 1]; ++a)
+            if (w->vstamp[w->xl[a]] != w->stamp) { w->vstamp[w->xl[a]] = w->stamp; w->vlist[nvx++] = w->xl[a]; }
     }
-    for (v = 0; v < w->nl; ++v) {
-        size_t a;
-        const double *l = w->L + 3 * v;
-        for (a = w->xl_first[v]; a < w->xl_first[v + 1]; ++a) {
-            psimp_index x = w->xl[a];
-            if (!(fabs(l[0] * w->P[2 * x] + l[1] * w->P[2 * x + 1] + l[2]) <= PSIMP__SIMPLIFY_CONCURRENT)) {
-                w->mark[v] = 1;
-                psimp__simplify_mark_vertex(p, w, x);
-                ++bad;
-            }
-        }
-    }
-    for (f = 0; f < p->face_count; ++f) {
-        const psimp_partition_face *fc = &p->faces[f];
-        size_t k, hp = (size_t)fc->first + fc->count - 1;
-        for (k = 0; k < fc->count; hp = fc->first + k, ++k) {
-            size_t h = fc->first + k;
-            psimp_index li = p->halfedges[h].line, lp = p->halfedges[hp].line;
-            psimp_index u = p->halfedges[h].origin, d = w->dest[h];
-            const double *l = w->L + 3 * li, *q = w->L + 3 * lp;
-            double s = (double)w->hsign[h], sp = (double)w->hsign[hp];
-            double len = s * ((w->P[2 * d] - w->P[2 * u]) * l[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * l[0]);
-            if (!(len >= -d_p)) {
-                w->mark[li] = 1;
-                psimp__simplify_mark_vertex(p, w, u);
-                psimp__simplify_mark_vertex(p, w, d);
-                ++bad;
-            }
-            if (li != lp) {
-                /* directions (b, -a) of the incoming and outgoing edges must turn left */
-                double cr = sp * s * (q[1] * (-l[0]) - (-q[0]) * l[1]);
-                if (!(cr >= -1e-12)) {
-                    w->mark[li] = 1;
-                    w->mark[lp] = 1;
-                    psimp__simplify_mark_vertex(p, w, u);
-                    ++bad;
-                }
-            }
+    for (k = 0; k < nvx; ++k) bad += (size_t)!psimp__simplify_vertex_pos(p, w, w->vlist[k]);
+    for (k = 0; k < nvx; ++k) {
+        psimp_index v = w->vlist[k];
+        bad += psimp__simplify_check_extra(p, w, v);
+        for (a = w->vh_first[v]; a < w->vh_first[v + 1]; ++a) {
+            psimp_index h = w->vh[a];
+            /* each edge once: from its origin when the origin is in the list */
+            if (p->halfedges[h].origin != v && w->vstamp[p->halfedges[h].origin] == w->stamp) continue;
+            bad += psimp__simplify_check_edge(p, w, h, d_p);
         }
     }
     return bad;
@@ -588,39 +698,6 @@ static void psimp__simplify_positions(const psimp_partition *p, psimp__simplify_
     }
 }
 
-/* Keeps fused points fused during the descent: a line that is an extra line of some vertices is
- * refitted through them (translated through one, the line through two, the orthogonal regression
- * line through more), keeping its orientation. The guard then checks what is left. */
-static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_work *w)
-{
-    size_t i, a, it;
-    for (it = 0; it < 2; ++it) {
-        psimp__simplify_positions(p, w);
-        for (i = 0; i < w->nl; ++i) {
-            size_t n = w->xl_first[i + 1] - w->xl_first[i];
-            double *l = w->L + 3 * i, cx = 0.0, cy = 0.0, sxx = 0.0, sxy = 0.0, syy = 0.0, na, nb, nn;
-            if (n == 0 || p->lines[i].is_boundary || !(w->step[i] > 0.0)) continue;
-            for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) { cx += w->P[2 * w->xl[a]]; cy += w->P[2 * w->xl[a] + 1]; }
-            cx /= (double)n; cy /= (double)n;
-            for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) {
-                double dx = w->P[2 * w->xl[a]] - cx, dy = w->P[2 * w->xl[a] + 1] - cy;
-                sxx += dx * dx; sxy += dx * dy; syy += dy * dy;
-            }
-            na = l[0]; nb = l[1];
-            if (n >= 2 && sxx + syy > 1e-12) {
-                /* normal = eigenvector of the smaller eigenvalue of the scatter matrix */
-                double t = 0.5 * atan2(2.0 * sxy, sxx - syy);
-                double ux = cos(t), uy = sin(t);     /* principal direction */
-                na = -uy; nb = ux;
-                if (na * l[0] + nb * l[1] < 0.0) { na = -na; nb = -nb; }
-            }
-            nn = sqrt(na * na + nb * nb);
-            l[0] = na / nn; l[1] = nb / nn;
-            l[2] = -(l[0] * cx + l[1] * cy);
-        }
-    }
-}
-
 /* Number of edges shorter than fuse_p (collapsed or slightly inverted): due for point fusion. */
 static size_t psimp__simplify_collapsed(const psimp_partition *p, const psimp__simplify_work *w, double fuse_p)
 {
@@ -634,12 +711,103 @@ static size_t psimp__simplify_collapsed(const psimp_partition *p, const psimp__s
     return n;
 }
 
-/* One gradient step at alpha; lines whose move breaks validity retry with half their step, down
- * to no move. Returns the number of halvings; *frozen counts the lines left with no move. */
+/* Refits line i through the vertices where it is an extra line (translated through one, the line
+ * through two, the orthogonal regression line through more), keeping its orientation. */
+static void psimp__simplify_refit(psimp__simplify_work *w, size_t i)
+{
+    size_t a, n = w->xl_first[i + 1] - w->xl_first[i];
+    double *l = w->L + 3 * i, cx = 0.0, cy = 0.0, sxx = 0.0, sxy = 0.0, syy = 0.0, na, nb, nn;
+    for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) { cx += w->P[2 * w->xl[a]]; cy += w->P[2 * w->xl[a] + 1]; }
+    cx /= (double)n; cy /= (double)n;
+    for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) {
+        double dx = w->P[2 * w->xl[a]] - cx, dy = w->P[2 * w->xl[a] + 1] - cy;
+        sxx += dx * dx; sxy += dx * dy; syy += dy * dy;
+    }
+    na = l[0]; nb = l[1];
+    if (n >= 2 && sxx + syy > 1e-12) {
+        /* normal = eigenvector of the smaller eigenvalue of the scatter matrix */
+        double t = 0.5 * atan2(2.0 * sxy, sxx - syy);
+        double ux = cos(t), uy = sin(t);     /* principal direction */
+        na = -uy; nb = ux;
+        if (na * l[0] + nb * l[1] < 0.0) { na = -na; nb = -nb; }
+    }
+    nn = sqrt(na * na + nb * nb);
+    l[0] = na / nn; l[1] = nb / nn;
+    l[2] = -(l[0] * cx + l[1] * cy);
+}
+
+/* Keeps fused points fused during the descent: every line that is an extra line of some vertices
+ * is refitted through them. The guard then checks what is left. */
+static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_work *w)
+{
+    size_t i, it;
+    for (it = 0; it < 2; ++it) {
+        psimp__simplify_positions(p, w);
+        for (i = 0; i < w->nl; ++i)
+            if (w->xl_first[i + 1] > w->xl_first[i] && !p->lines[i].is_boundary && w->step[i] > 0.0 && w->cur[i] > 0.0)
+                psimp__simplify_refit(w, i);
+    }
+}
+
+/* Line i at fraction cur[i] of its step from L0. */
+static void psimp__simplify_apply(psimp__simplify_work *w, size_t i)
+{
+    if (w->step[i] > 0.0 && w->cur[i] > 0.0) {
+        psimp_line2 l = psimp_simplify_line_step(psimp__simplify_L(w->L0 + 3 * i), w->G + 3 * i, w->step[i] * w->cur[i]);
+        if (l.a == 0.0 && l.b == 0.0) l = psimp__simplify_L(w->L0 + 3 * i);
+        w->L[3 * i] = l.a; w->L[3 * i + 1] = l.b; w->L[3 * i + 2] = l.c;
+    } else {
+        memcpy(w->L + 3 * i, w->L0 + 3 * i, 3 * sizeof(double));
+    }
+}
+
+/* Local projection after lines list[0 .. *n) moved: the vertices they define are recomputed and
+ * the extra lines through those vertices refitted; refitted lines join the list. */
+static void psimp__simplify_project_local(const psimp_partition *p, psimp__simplify_work *w, psimp_index *list,
+                                          size_t *n)
+{
+    size_t k, a, b, n0 = *n;
+    for (k = 0; k < n0; ++k) {
+        psimp_index l = list[k];
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
+            psimp_index v = w->ld[a];
+            const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
+            double hw = x[0] * y[1] - x[1] * y[0];
+            double px = (x[1] * y[2] - x[2] * y[1]) / hw, py = (x[2] * y[0] - x[0] * y[2]) / hw;
+            if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py)) continue;
+            w->P[2 * v] = px; w->P[2 * v + 1] = py;
+        }
+    }
+    for (k = 0; k < n0; ++k) /* a line through fused points stays through them */
+        if (w->xl_first[list[k] + 1] > w->xl_first[list[k]] && !p->lines[list[k]].is_boundary && w->step[list[k]] > 0.0 &&
+            w->cur[list[k]] > 0.0)
+            psimp__simplify_refit(w, list[k]);
+    for (k = 0; k < n0; ++k) {
+        psimp_index l = list[k];
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
+            psimp_index v = w->ld[a];
+            for (b = w->vl_first[v]; b < w->vl_first[v + 1]; ++b) {
+                psimp_index m = w->vl[b];
+                if (m == p->vertices[v].line0 || m == p->vertices[v].line1) continue;
+                if (p->lines[m].is_boundary || !(w->step[m] > 0.0) || !(w->cur[m] > 0.0)) continue;
+                psimp__simplify_apply(w, m);
+                psimp__simplify_refit(w, m);
+                if (w->lstamp[m] != w->stamp) { w->lstamp[m] = w->stamp; list[(*n)++] = m; }
+            }
+        }
+    }
+}
+
+/* One gradient step at alpha. Every line takes its whole step; then the lines of invalid
+ * elements bisect their own step fraction (largest valid fraction, to 2^-20), checking only the
+ * neighbourhood of the lines that moved, so that an edge being collapsed ends within rounding of
+ * zero length (due for point fusion) instead of stalling far from it. Returns the number of
+ * reduced trials; *frozen counts the lines held below their whole step. */
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
-    size_t i, halvings = 0, bad = 0;
+    size_t i, k, halvings = 0, nc = 0, n2;
+    const double tol = 1.0 / 1048576.0;
     int pass;
     psimp__simplify_eval(pr, w, w->L, w->D);
     memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
@@ -647,6 +815,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         const double *m = w->M + 6 * i, *g = w->G + 3 * i;
         double rot, mov, x, y, s = alpha;
         w->step[i] = 0.0;
+        w->lo[i] = 0.0; w->hi[i] = 1.0; w->cur[i] = 0.0;
         if (p->lines[i].is_boundary) continue;
         psimp_simplify_line_gradient(psimp__simplify_L(w->L0 + 3 * i), w->M + 6 * i, w->D + 3 * i, w->G + 3 * i);
         /* trust region: a step turns a line by at most max_turn and moves the centre of its
@@ -657,34 +826,70 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         if (rot > pr->max_turn) s *= pr->max_turn / rot;
         if (s / alpha * mov > pr->max_move) s *= pr->max_move / (s / alpha * mov);
         w->step[i] = s;
+        w->cur[i] = s > 0.0 ? 1.0 : 0.0;
+        psimp__simplify_apply(w, i);
     }
+    psimp__simplify_project(p, w);
+    w->nm = 0;
+    psimp__simplify_guard(p, w, 0.5 * pr->fuse_p);
     *frozen = 0;
-    for (pass = 0; pass < 64; ++pass) {
-        int any = 0;
-        for (i = 0; i < w->nl; ++i) {
-            psimp_line2 l;
-            if (pass > 0 && !w->mark[i]) continue;
-            if (pass > 0 && w->step[i] > 0.0) {
-                /* halve (retry the step with alpha / 2 for this line); after a few tries, stop it */
-                w->step[i] = (pass >= 6 || w->step[i] < alpha * (1.0 / 1048576.0)) ? 0.0 : 0.5 * w->step[i];
-                if (w->step[i] == 0.0) ++*frozen;
-                ++halvings;
-                any = 1;
-            }
-            if (w->step[i] > 0.0) {
-                l = psimp_simplify_line_step(psimp__simplify_L(w->L0 + 3 * i), w->G + 3 * i, w->step[i]);
-                if (l.a == 0.0 && l.b == 0.0) l = psimp__simplify_L(w->L0 + 3 * i);
-                w->L[3 * i] = l.a; w->L[3 * i + 1] = l.b; w->L[3 * i + 2] = l.c;
-            } else {
-                memcpy(w->L + 3 * i, w->L0 + 3 * i, 3 * sizeof(double));
-            }
+    for (pass = 1; pass < 64 && w->nm > 0; ++pass) {
+        if (++w->stamp == 0) { memset(w->lstamp, 0, w->nl * sizeof(unsigned)); w->stamp = 1; }
+        n2 = 0;
+        for (k = 0; k < w->nm; ++k) {
+            i = w->mlist[k];
+            w->mark[i] = 0;
+            if (!(w->cur[i] > 0.0)) continue;
+            /* halve this line's step; after a few tries, stop it */
+            w->cur[i] = (pass >= 6 || w->cur[i] < 1.0 / 1048576.0) ? 0.0 : 0.5 * w->cur[i];
+            if (w->cur[i] == 0.0) ++*frozen;
+            ++halvings;
+            w->lstamp[i] = w->stamp; w->clist2[n2++] = (psimp_index)i;
         }
-        if (pass > 0 && !any) break;
-        psimp__simplify_project(p, w);
-        if ((bad = psimp__simplify_guard(p, w, pr->fuse_p)) == 0) break;
+        w->nm = 0;
+        if (n2 == 0) break;
+        for (k = 0; k < n2; ++k) psimp__simplify_apply(w, w->clist2[k]);
+        psimp__simplify_project_local(p, w, w->clist2, &n2);
+        psimp__simplify_guard_local(p, w, 0.5 * pr->fuse_p, w->clist2, n2);
     }
-    (void)bad; /* what is still marked now was so before the step: every line it touches stays */
+    (void)nc; (void)tol;
+    /* the coupled bisection is a heuristic: one global check decides; lines of what is still
+     * invalid take no step, and if that does not settle it the whole step is refused */
+    for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
+    for (pass = 0; pass <= 6; ++pass) {
+        size_t moved = 0;
+        w->nm = 0;
+        psimp__simplify_project(p, w);
+        psimp__simplify_guard(p, w, 0.5 * pr->fuse_p);
+        for (k = 0; k < w->nm; ++k) {
+            i = w->mlist[k];
+            w->mark[i] = 0;
+            if (!(w->cur[i] > 0.0)) continue; /* bad before the step: stays */
+            if (pass == 6) { moved = w->nl; break; }
+            w->cur[i] = 0.0;
+            psimp__simplify_apply(w, i);
+            ++moved;
+        }
+        for (; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
+        w->nm = 0;
+        if (moved == 0) break;
+        if (moved == w->nl) {
+            for (i = 0; i < w->nl; ++i) w->cur[i] = 0.0;
+            memcpy(w->L, w->L0, w->nl * 3 * sizeof(double));
+            break;
+        }
+    }
+
     psimp__simplify_positions(p, w); /* P matches L whichever way the loop ended */
+#ifdef PSIMP_SIMPLIFY_DEBUG
+    { size_t b0, b1; size_t sv[4]; memset(psimp__sdbg, 0, sizeof(psimp__sdbg)); b0 = psimp__simplify_guard(p, w, 0.5 * pr->fuse_p); memcpy(sv, psimp__sdbg, sizeof(sv)); double *T = (double*)malloc(w->nl*3*sizeof(double));
+      memcpy(T, w->L, w->nl*3*sizeof(double)); memcpy(w->L, w->L0, w->nl*3*sizeof(double));
+      for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0; w->nm = 0;
+      b1 = psimp__simplify_guard(p, w, 0.5 * pr->fuse_p);
+      for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0; w->nm = 0;
+      memcpy(w->L, T, w->nl*3*sizeof(double)); free(T); psimp__simplify_positions(p, w);
+      if (b0 > b1) fprintf(stderr, "step: bad after %lu before %lu: %lu %lu %lu %lu\n", (unsigned long)b0, (unsigned long)b1, (unsigned long)sv[0], (unsigned long)sv[1], (unsigned long)sv[2], (unsigned long)sv[3]); }
+#endif
     return halvings;
 }
 
@@ -1314,7 +1519,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     size_t i;
     psimp_result r = psimp__simplify_work_init(q, pr, &w);
     if (r == PSIMP_OK) {
-        for (i = 0; i < w.nl; ++i) w.step[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
+        for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
         for (i = 0; i < 3; ++i) psimp__simplify_project(q, &w);
         psimp__simplify_positions(q, &w);
         psimp__simplify_write_back(q, w.L, w.P);
@@ -1498,7 +1703,12 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         if (bad == 0 || attempt == 8) break;
         psimp__simplify_partition_release(q);
     }
+#ifdef PSIMP_SIMPLIFY_DEBUG
+    { psimp_diag dg; memset(&dg, 0, sizeof(dg)); r = psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, &dg);
+      if (r != PSIMP_OK) fprintf(stderr, "rebuild invalid (strict %g, attempt %d): %s\n", strict, attempt, dg.message); }
+#else
     r = psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
+#endif
     if (r == PSIMP_ERR_OUT_OF_MEMORY) { psimp__simplify_partition_release(q); goto done; }
     if (r != PSIMP_OK) { r = PSIMP_OK; psimp__simplify_partition_release(q); *built = -1; goto done; }
     *built = 1;
@@ -1562,6 +1772,9 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         psimp__simplify_adopt(p, &q);
         *reduced = 1;
     } else if ((r = psimp_partition_check(p, PSIMP_SIMPLIFY_TOLERANCE, NULL)) != PSIMP_OK) {
+#ifdef PSIMP_SIMPLIFY_DEBUG
+        fprintf(stderr, "descent left it invalid: undone\n");
+#endif
         psimp__simplify_write_back(p, snapL, snapP); /* the descent alone left it invalid: undo */
         if (r != PSIMP_ERR_OUT_OF_MEMORY) r = PSIMP_OK;
     }

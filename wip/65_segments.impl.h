@@ -5,10 +5,11 @@
  * points (support and height queries), one per region (its occupancy). Decisions where the paper
  * is silent: intersection support is binned along the line at the point spacing; a bin counts
  * when both regions have points within support_distance in it or its two neighbours; gaps longer
- * than `gap` split. Outlines: the occupancy cells of a region are traced into loops (inside on
- * the left), simplified by Douglas-Peucker, each piece refitted by total least squares on its
- * cells' points; its offset is then moved to the edge of the region's points by the fixed point
- * e = mean(s | s >= e - D) + D / 2 (unbiased for a uniform density, insensitive to noise). */
+ * than `gap` split. Outlines: the occupancy cells of a region (one-cell holes filled) are traced
+ * into loops (inside on the left), simplified by Douglas-Peucker, each piece fitted by total
+ * least squares on its cells' points, then moved onto the edge of the region's points: at up to
+ * 8 stations along it, the fixed point e = mean(s | s >= e - D) + D / 2 of the points' outward
+ * offsets s (unbiased for a uniform density, insensitive to noise), and a line through them. */
 
 typedef struct psimp__seg_grid {
     double x0, y0, cell;

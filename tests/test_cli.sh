@@ -1,0 +1,96 @@
+#!/bin/sh
+# tests/test_cli.sh - the command-line contract seen from outside: the exact --stats lines of
+# every subcommand, outputs written, and bad input giving exit status 1 (never a crash).
+# usage: sh tests/test_cli.sh BUILD_DIR  (needs BUILD_DIR/polysimp and BUILD_DIR/make_scene)
+b=${1:-build}
+bin="$b/polysimp"
+tmp="$b/cli_tmp"
+rm -rf "$tmp"; mkdir -p "$tmp"
+pass=0; fail=0
+ok()   { pass=$((pass + 1)); echo "pass $1"; }
+bad()  { fail=$((fail + 1)); echo "FAIL $1"; }
+# expect_line NAME FILE REGEX: some line of FILE matches REGEX (extended, anchored by caller)
+expect_line() { if grep -Eq "$3" "$2"; then ok "$1"; else bad "$1"; echo "  no line matching: $3"; sed 's/^/  | /' "$2" | head -20; fi; }
+# expect_fail NAME CMD...: exit status exactly 1 (not a signal) and a message on stderr
+expect_fail() {
+  name=$1; shift
+  "$@" >"$tmp/out" 2>"$tmp/err"; rc=$?
+  if [ "$rc" -eq 1 ] && [ -s "$tmp/err" ]; then ok "$name"; else bad "$name"; echo "  exit $rc"; head -3 "$tmp/err"; fi
+}
+N='[0-9]+'; F='[0-9]+(\.[0-9]+)?([eE][-+]?[0-9]+)?'
+
+cat > "$tmp/seg.txt" <<'SEG'
+# an L-shaped outline with an inner roof line, slightly noisy
+0 0 20 0.05
+20.02 0 20 10
+20 10 10 10.03   # trailing comment
+10 10 10 20
+
+10 20 0 20
+0 20 0.03 0
+5 0 5 20
+SEG
+"$bin" partition "$tmp/seg.txt" -o "$tmp/p.svg" --stats --quiet > "$tmp/stats" 2>"$tmp/err"
+expect_line partition_kinetic_stats "$tmp/stats" "^polysimp stage=kinetic segments=7 lines=$N vertices=$N edges=$N polygons=$N ms=$F( |\$)"
+expect_line partition_simplify_stats "$tmp/stats" "^polysimp stage=simplify lines_in=$N lines_out=$N vertices_out=$N polygons_in=$N polygons_out=$N orthogonal_pairs=$N iterations=$N ms=$F( |\$)"
+if grep -q '^<svg' "$tmp/p.svg" && tail -c 20 "$tmp/p.svg" | grep -q '</svg>'; then ok partition_svg; else bad partition_svg; fi
+"$bin" partition "$tmp/seg.txt" -o "$tmp/p.obj" --no-simplify --stats --quiet > "$tmp/stats" 2>"$tmp/err"
+faces=$(grep -c '^f ' "$tmp/p.obj"); polys=$(sed -n 's/.*polygons=\([0-9]*\).*/\1/p' "$tmp/stats")
+if [ -n "$polys" ] && [ "$faces" = "$polys" ] && ! grep -q 'stage=simplify' "$tmp/stats"; then ok partition_obj_no_simplify; else bad partition_obj_no_simplify; echo "  faces $faces polygons $polys"; fi
+"$bin" partition "$tmp/seg.txt" -o "$tmp/p.txt" --crossings 1 --quiet 2>"$tmp/err"
+if [ "$(grep -c . "$tmp/p.txt")" -gt 10 ] && awk 'NF != 4 { exit 1 }' "$tmp/p.txt"; then ok partition_txt; else bad partition_txt; fi
+"$bin" partition "$tmp/seg.txt" -o "$tmp/steps.svg" --svg-steps "$tmp/step" --quiet 2>"$tmp/err"
+if ls "$tmp"/step_*.svg >/dev/null 2>&1; then ok partition_svg_steps; else bad partition_svg_steps; fi
+
+printf '0 0 1 1\n0 0 1 banana\n' > "$tmp/bad.txt"
+expect_fail partition_bad_line "$bin" partition "$tmp/bad.txt" -o "$tmp/x.svg"
+if grep -q '2' "$tmp/err"; then ok partition_bad_line_number; else bad partition_bad_line_number; fi
+printf '0 0 1 nan\n' > "$tmp/nan.txt"
+expect_fail partition_nan "$bin" partition "$tmp/nan.txt" -o "$tmp/x.svg"
+expect_fail partition_missing_file "$bin" partition "$tmp/does_not_exist.txt" -o "$tmp/x.svg"
+expect_fail partition_bad_option "$bin" partition "$tmp/seg.txt" -o "$tmp/x.svg" --lambda1 abc
+expect_fail partition_unknown_option "$bin" partition "$tmp/seg.txt" -o "$tmp/x.svg" --frobnicate
+expect_fail partition_bad_extension "$bin" partition "$tmp/seg.txt" -o "$tmp/x.png"
+expect_fail unknown_subcommand "$bin" frobnicate
+
+cat > "$tmp/gc.txt" <<'GC'
+# three nodes, two labels
+nodes 3 labels 2 edges 2
+0 5
+5 0
+1 1.5
+0 2 3
+1 2 3
+GC
+"$bin" graphcut "$tmp/gc.txt" -o "$tmp/labels.txt" --stats > "$tmp/stats" 2>"$tmp/err"
+expect_line graphcut_stats "$tmp/stats" "^polysimp stage=graphcut nodes=3 labels=2 edges=2 energy_before=$F energy_after=$F ms=$F( |\$)"
+if [ "$(grep -c . "$tmp/labels.txt")" = 3 ]; then ok graphcut_labels; else bad graphcut_labels; fi
+printf 'nodes 4000000000 labels 8 edges 1\n0 1\n' > "$tmp/gc_bad.txt"
+expect_fail graphcut_lying_header "$bin" graphcut "$tmp/gc_bad.txt"
+
+"$b/make_scene" "$tmp/scene.ply" --seed 3 --buildings 2 > /dev/null 2>&1
+"$bin" planes "$tmp/scene.ply" -o "$tmp/planes.ply" --stats > "$tmp/stats" 2>"$tmp/err"
+expect_line planes_stats "$tmp/stats" "^polysimp stage=planes points=$N planes=$N unassigned=$N ms=$F( |\$)"
+if head -c 3 "$tmp/planes.ply" | grep -q ply; then ok planes_ply; else bad planes_ply; fi
+"$bin" segments "$tmp/scene.ply" -o "$tmp/segs.txt" --svg "$tmp/segs.svg" --stats > "$tmp/stats" 2>"$tmp/err"
+expect_line segments_stats "$tmp/stats" "^polysimp stage=segments segments=$N ms=$F( |\$)"
+"$bin" partition "$tmp/segs.txt" -o "$tmp/segs_part.svg" --quiet 2>"$tmp/err"
+if [ $? -eq 0 ]; then ok segments_feed_partition; else bad segments_feed_partition; head -3 "$tmp/err"; fi
+"$bin" reconstruct "$tmp/scene.ply" -o "$tmp/city.obj" --svg "$tmp/city" --stats --quiet > "$tmp/stats" 2>"$tmp/err"
+for st in "planes points=$N planes=$N unassigned=$N ms=$F" "segments segments=$N ms=$F" \
+          "kinetic segments=$N lines=$N vertices=$N edges=$N polygons=$N ms=$F" \
+          "simplify lines_in=$N lines_out=$N vertices_out=$N polygons_in=$N polygons_out=$N orthogonal_pairs=$N iterations=$N ms=$F" \
+          "lift cells=$N labels=$N faces=$N vertices=$N ms=$F" "total faces=$N ms=$F peak_kb=$N"; do
+  expect_line "reconstruct_$(echo "$st" | cut -d' ' -f1)_stats" "$tmp/stats" "^polysimp stage=$st( |\$)"
+done
+if grep -q '^f ' "$tmp/city.obj" && [ -s "$tmp/city_before.svg" ] && [ -s "$tmp/city_after.svg" ]; then ok reconstruct_outputs; else bad reconstruct_outputs; fi
+"$bin" reconstruct "$tmp/scene.ply" -o "$tmp/city.city.json" --quiet 2>"$tmp/err"
+if grep -q '"CityJSON"' "$tmp/city.city.json" && grep -q 'RoofSurface' "$tmp/city.city.json"; then ok reconstruct_cityjson; else bad reconstruct_cityjson; fi
+printf 'ply\nformat binary_little_endian 1.0\nelement vertex 100000000\nproperty float x\nend_header\n' > "$tmp/lie.ply"
+expect_fail reconstruct_truncated_ply "$bin" reconstruct "$tmp/lie.ply" -o "$tmp/x.obj" --quiet
+printf 'LASF' > "$tmp/x.laz"
+expect_fail reconstruct_laz "$bin" reconstruct "$tmp/x.laz" -o "$tmp/x.obj" --quiet
+if grep -qi 'compress' "$tmp/err"; then ok laz_message; else bad laz_message; fi
+
+echo "$pass passed, $fail failed"
+[ "$fail" -eq 0 ]
