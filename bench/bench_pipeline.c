@@ -88,7 +88,11 @@ static int run_once(const psimp_pointcloud *c, row *r, double t[5])
     if (psimp_planes_detect(c, NULL, &planes) != PSIMP_OK) goto done;
     if (psimp_segments_extract(c, &planes, NULL, &segs) != PSIMP_OK) goto done;
     t1 = now_ms(); t[0] = t1 - t0; t0 = t1;
-    if (psimp_kinetic_partition(segs.segments, segs.count, NULL, &part, NULL) != PSIMP_OK) goto done;
+    {
+        psimp_kinetic_options ko = psimp_kinetic_options_default();
+        ko.box_margin = psimp_reconstruct_box_margin(c, &segs, 0.0);
+        if (psimp_kinetic_partition(segs.segments, segs.count, &ko, &part, NULL) != PSIMP_OK) goto done;
+    }
     t1 = now_ms(); t[1] = t1 - t0; t0 = t1;
     r->segments = segs.count;
     r->polygons = part.face_count;

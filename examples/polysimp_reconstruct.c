@@ -139,6 +139,7 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
     if ((r = psimp_segments_extract(cloud, &planes, &o->segments, &segs)) != PSIMP_OK) { cli_fail("segments", psimp_result_string(r)); goto done; }
     if (a->stats) printf("polysimp stage=segments segments=%zu ms=%.3f\n", segs.count, cli_now_ms() - t);
     t = cli_now_ms();
+    o->kinetic.box_margin = psimp_reconstruct_box_margin(cloud, &segs, o->kinetic.box_margin);
     if ((r = psimp_kinetic_partition(segs.segments, segs.count, &o->kinetic, &part, &diag)) != PSIMP_OK) {
         cli_fail("kinetic", diag.message[0] ? diag.message : psimp_result_string(r));
         goto done;

@@ -224,7 +224,8 @@ static void test_degenerate(void)
         CHECK(psimp_planes_detect(&c, NULL, &P) == PSIMP_OK);
         CHECK(psimp_segments_extract(&c, &P, NULL, &S) == PSIMP_OK);
         for (i = 0; i < S.count; ++i) CHECK(psimp__isfinite(S.segments[i].x0) && psimp__isfinite(S.segments[i].y1));
-        if (t == 4) CHECKM(S.count >= 4, "flat square: %zu segments", S.count);
+        /* a lone flat square is all data extent: its outline is where the scan ends, not an edge */
+        if (t == 4) CHECKM(S.count == 0, "flat square: %zu segments", S.count);
         if (t == 5) CHECK(S.count == 1 && S.provenance[0] == PSIMP_SEGMENT_FACADE);
         psimp_segment_set_free(&S);
         psimp_planes_free(&P);

@@ -1175,6 +1175,15 @@ static psimp_result psimp__kin_faces(const psimp__kin *k, psimp__kin_bw *b, size
     return PSIMP_OK;
 }
 
+/* a b - c d rounded from its exact expansion: the meet of two nearly parallel lines keeps full
+ * precision (the plain formula loses eps / sin(angle), 1e-13 of R at 1e-3 rad). */
+static double psimp__kin_cross_acc(double a, double b, double c, double d)
+{
+    double h[4], s = 0.0;
+    int n = psimp__exact_cross2(a, b, c, d, h), i;
+    for (i = 0; i < n; ++i) s += h[i];
+    return s;
+}
 typedef struct psimp__kin_vkey { psimp_index l0, l1, v; } psimp__kin_vkey;
 static int psimp__kin_cmp_vkey(const void *a, const void *b, void *ctx)
 {
@@ -1230,7 +1239,8 @@ static psimp_result psimp__kin_output_vertices(const psimp__kin *k, psimp__kin_b
         if (a0 == PSIMP_NONE) { r = PSIMP_ERR_INTERNAL; goto done; }
         pv->line0 = a0; pv->line1 = a1;
         la = &k->lines[a0]; lb = &k->lines[a1];
-        tt = ((lb->px - la->px) * lb->dy - (lb->py - la->py) * lb->dx) / (la->dx * lb->dy - la->dy * lb->dx);
+        tt = psimp__kin_cross_acc(lb->px - la->px, lb->dy, lb->py - la->py, lb->dx) /
+             psimp__kin_cross_acc(la->dx, lb->dy, la->dy, lb->dx);
         pv->x = k->ox + k->osc * (la->px + tt * la->dx);
         pv->y = k->oy + k->osc * (la->py + tt * la->dy);
     }
@@ -1666,12 +1676,37 @@ done:
     psimp__free(ac, c.pairs, c.cpairs * sizeof(psimp__kin_pv));
     return r;
 }
+/* Last resort for an edge shorter than an ulp that no contraction could remove (its ends sit on
+ * lines that meet again nearby): its end moves a few ulps along the edge's line, away from its
+ * origin, on the side that keeps the face (the rest of which is far away in comparison) on the
+ * left. Off its other line by a few ulps, far below any tolerance. */
+static void psimp__kin_nudge(psimp_partition *p)
+{
+    size_t i;
+    for (i = 0; i < p->halfedge_count; ++i) {
+        const psimp_partition_halfedge *he = &p->halfedges[i];
+        const psimp_partition_face *f = &p->faces[he->face];
+        psimp_partition_vertex *o = &p->vertices[he->origin];
+        psimp_partition_vertex *d = &p->vertices[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
+        double ux = p->lines[he->line].line.b, uy = -p->lines[he->line].line.a, cx = 0.0, cy = 0.0, del;
+        psimp_index h;
+        if (o == d || o->x != d->x || o->y != d->y) continue;
+        for (h = f->first; h < f->first + f->count; ++h) {
+            cx += p->vertices[p->halfedges[h].origin].x - o->x;
+            cy += p->vertices[p->halfedges[h].origin].y - o->y;
+        }
+        if (ux * cy - uy * cx < 0.0) { ux = -ux; uy = -uy; }
+        del = 8.0 * 2.220446049250313e-16 * (fabs(o->x) + fabs(o->y) + 1e-300);
+        d->x = o->x + ux * del; d->y = o->y + uy * del;
+    }
+}
 static psimp_result psimp__kin_contract(void *ac, psimp_partition *p)
 {
     double T;
     psimp_result r = PSIMP_OK;
     for (T = PSIMP__KIN_CLUSTER; T >= PSIMP__KIN_CLUSTER_MIN && r == PSIMP_OK; T *= 1.0 / 16.0)
         r = psimp__kin_contract_level(ac, p, T);
+    if (r == PSIMP_OK) psimp__kin_nudge(p);
     return r;
 }
 

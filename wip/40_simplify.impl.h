@@ -34,11 +34,14 @@
 /* A descent makes at least this many steps before an early stop (large scenes always have some
  * edge collapsing somewhere). */
 #define PSIMP__SIMPLIFY_MIN_STEPS 16
-#ifdef PSIMP_SIMPLIFY_DEBUG
-static size_t psimp__sdbg[8];
-#define PSIMP__SDBG(k) (psimp__sdbg[k]++)
-#else
-#define PSIMP__SDBG(k) ((void)0)
+/* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
+ * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
+ * be left out of the round (the local fallback needs every first decision to be optional). */
+
+/* A line that breaks something halves its step this many times before it stays put this step:
+ * (more tries cost time and did not help on the bench scenes). */
+#ifndef PSIMP__SIMPLIFY_HALVINGS
+#define PSIMP__SIMPLIFY_HALVINGS 6
 #endif
 
 typedef struct psimp__simplify_params {
@@ -213,11 +216,10 @@ typedef struct psimp__simplify_work {
     psimp_index *xl_first;   /* line -> vertices where it is an extra line (not line0/line1) */
     psimp_index *xl;
     size_t xl_cap;
-    /* local guard: line -> vertices it defines, vertex -> incident half-edges, and the
-     * bisection state of each line's step (fractions of its step: valid lo, invalid hi, tried) */
+    /* local guard: line -> vertices it defines, vertex -> incident half-edges */
     psimp_index *ld_first, *ld, *vh_first, *vh;
     size_t ld_cap, vh_cap;
-    double *lo, *hi, *cur;
+    double *cur;             /* fraction of its step each line takes */
     psimp_index *mlist, *clist, *clist2, *vlist; /* marked lines, changed lines, touched vertices */
     size_t nm;
     unsigned *lstamp, *vstamp;
@@ -248,8 +250,6 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->ld, w->ld_cap * sizeof(psimp_index));
     psimp__free(c, w->vh_first, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->vh, w->vh_cap * sizeof(psimp_index));
-    psimp__free(c, w->lo, w->nl * sizeof(double));
-    psimp__free(c, w->hi, w->nl * sizeof(double));
     psimp__free(c, w->cur, w->nl * sizeof(double));
     psimp__free(c, w->mlist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist, w->nl * sizeof(psimp_index));
@@ -446,8 +446,6 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
     w->dest = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nh, sizeof(psimp_index)));
     w->hsign = PSIMP__CAST(signed char *, psimp__alloc_array(ctx, w->nh, 1));
-    w->lo = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
-    w->hi = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
     w->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
     w->mlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
     w->clist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
@@ -456,10 +454,10 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
     if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign ||
-        !w->lo || !w->hi || !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp)
+        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp)
         return PSIMP_ERR_OUT_OF_MEMORY;
     memset(w->mark, 0, w->nl);
-    for (i = 0; i < w->nl; ++i) { w->lo[i] = 0.0; w->hi[i] = 1.0; w->cur[i] = 0.0; w->step[i] = 0.0; }
+    for (i = 0; i < w->nl; ++i) { w->cur[i] = 0.0; w->step[i] = 0.0; }
     for (i = 0; i < w->nl; ++i) {
         const psimp_partition_line *l = &p->lines[i];
         double n = l->segment_count > 0 ? (double)l->segment_count : 1.0;
@@ -588,7 +586,6 @@ static int psimp__simplify_vertex_pos(const psimp_partition *p, psimp__simplify_
     double px = hx / hw, py = hy / hw;
     if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py) || px * px + py * py > 4.0) {
         psimp__simplify_mark_vertex(p, w, (psimp_index)v);
-        PSIMP__SDBG(0);
         return 0;
     }
     w->P[2 * v] = px;
@@ -607,7 +604,6 @@ static size_t psimp__simplify_check_extra(const psimp_partition *p, psimp__simpl
         if (!(fabs(l[0] * w->P[2 * v] + l[1] * w->P[2 * v + 1] + l[2]) <= PSIMP__SIMPLIFY_CONCURRENT)) {
             psimp__simplify_mark(w, m);
             psimp__simplify_mark_vertex(p, w, (psimp_index)v);
-            PSIMP__SDBG(1);
             ++bad;
         }
     }
@@ -628,7 +624,6 @@ static size_t psimp__simplify_check_edge(const psimp_partition *p, psimp__simpli
         psimp__simplify_mark(w, li);
         psimp__simplify_mark_vertex(p, w, u);
         psimp__simplify_mark_vertex(p, w, d);
-        PSIMP__SDBG(2);
         ++bad;
     }
     if (li != lp) {
@@ -638,7 +633,6 @@ static size_t psimp__simplify_check_edge(const psimp_partition *p, psimp__simpli
             psimp__simplify_mark(w, li);
             psimp__simplify_mark(w, lp);
             psimp__simplify_mark_vertex(p, w, u);
-            PSIMP__SDBG(3);
             ++bad;
         }
     }
@@ -798,16 +792,17 @@ static void psimp__simplify_project_local(const psimp_partition *p, psimp__simpl
     }
 }
 
-/* One gradient step at alpha. Every line takes its whole step; then the lines of invalid
- * elements bisect their own step fraction (largest valid fraction, to 2^-20), checking only the
- * neighbourhood of the lines that moved, so that an edge being collapsed ends within rounding of
- * zero length (due for point fusion) instead of stalling far from it. Returns the number of
- * reduced trials; *frozen counts the lines held below their whole step. */
+/* One gradient step at alpha. Every line takes its whole step (one O(n) check); the lines of
+ * invalid elements then halve their own step (PSIMP__SIMPLIFY_HALVINGS times, then no move),
+ * each retry checking only the neighbourhood of the lines it moved. A final O(n) check decides:
+ * lines of what is still invalid (and was not before the step) take no step, and if that does
+ * not settle within a few passes the whole step is refused, so a descent never leaves invalid
+ * spots behind (they used to make whole rounds undone). Returns the number of halvings;
+ * *frozen counts the lines left with no move. */
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
-    size_t i, k, halvings = 0, nc = 0, n2;
-    const double tol = 1.0 / 1048576.0;
+    size_t i, k, halvings = 0, n2;
     int pass;
     psimp__simplify_eval(pr, w, w->L, w->D);
     memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
@@ -815,7 +810,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         const double *m = w->M + 6 * i, *g = w->G + 3 * i;
         double rot, mov, x, y, s = alpha;
         w->step[i] = 0.0;
-        w->lo[i] = 0.0; w->hi[i] = 1.0; w->cur[i] = 0.0;
+        w->cur[i] = 0.0;
         if (p->lines[i].is_boundary) continue;
         psimp_simplify_line_gradient(psimp__simplify_L(w->L0 + 3 * i), w->M + 6 * i, w->D + 3 * i, w->G + 3 * i);
         /* trust region: a step turns a line by at most max_turn and moves the centre of its
@@ -831,7 +826,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
     }
     psimp__simplify_project(p, w);
     w->nm = 0;
-    psimp__simplify_guard(p, w, 0.5 * pr->fuse_p);
+    psimp__simplify_guard(p, w, pr->fuse_p);
     *frozen = 0;
     for (pass = 1; pass < 64 && w->nm > 0; ++pass) {
         if (++w->stamp == 0) { memset(w->lstamp, 0, w->nl * sizeof(unsigned)); w->stamp = 1; }
@@ -841,7 +836,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
             w->mark[i] = 0;
             if (!(w->cur[i] > 0.0)) continue;
             /* halve this line's step; after a few tries, stop it */
-            w->cur[i] = (pass >= 6 || w->cur[i] < 1.0 / 1048576.0) ? 0.0 : 0.5 * w->cur[i];
+            w->cur[i] = (pass >= PSIMP__SIMPLIFY_HALVINGS || w->cur[i] < 1.0 / 1048576.0) ? 0.0 : 0.5 * w->cur[i];
             if (w->cur[i] == 0.0) ++*frozen;
             ++halvings;
             w->lstamp[i] = w->stamp; w->clist2[n2++] = (psimp_index)i;
@@ -850,17 +845,16 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         if (n2 == 0) break;
         for (k = 0; k < n2; ++k) psimp__simplify_apply(w, w->clist2[k]);
         psimp__simplify_project_local(p, w, w->clist2, &n2);
-        psimp__simplify_guard_local(p, w, 0.5 * pr->fuse_p, w->clist2, n2);
+        psimp__simplify_guard_local(p, w, pr->fuse_p, w->clist2, n2);
     }
-    (void)nc; (void)tol;
-    /* the coupled bisection is a heuristic: one global check decides; lines of what is still
-     * invalid take no step, and if that does not settle it the whole step is refused */
+    /* the local retries can leave something invalid (coupled lines): one global check decides */
     for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
+    w->nm = 0;
     for (pass = 0; pass <= 6; ++pass) {
         size_t moved = 0;
         w->nm = 0;
         psimp__simplify_project(p, w);
-        psimp__simplify_guard(p, w, 0.5 * pr->fuse_p);
+        psimp__simplify_guard(p, w, pr->fuse_p);
         for (k = 0; k < w->nm; ++k) {
             i = w->mlist[k];
             w->mark[i] = 0;
@@ -869,6 +863,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
             w->cur[i] = 0.0;
             psimp__simplify_apply(w, i);
             ++moved;
+            ++*frozen;
         }
         for (; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
         w->nm = 0;
@@ -879,17 +874,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
             break;
         }
     }
-
     psimp__simplify_positions(p, w); /* P matches L whichever way the loop ended */
-#ifdef PSIMP_SIMPLIFY_DEBUG
-    { size_t b0, b1; size_t sv[4]; memset(psimp__sdbg, 0, sizeof(psimp__sdbg)); b0 = psimp__simplify_guard(p, w, 0.5 * pr->fuse_p); memcpy(sv, psimp__sdbg, sizeof(sv)); double *T = (double*)malloc(w->nl*3*sizeof(double));
-      memcpy(T, w->L, w->nl*3*sizeof(double)); memcpy(w->L, w->L0, w->nl*3*sizeof(double));
-      for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0; w->nm = 0;
-      b1 = psimp__simplify_guard(p, w, 0.5 * pr->fuse_p);
-      for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0; w->nm = 0;
-      memcpy(w->L, T, w->nl*3*sizeof(double)); free(T); psimp__simplify_positions(p, w);
-      if (b0 > b1) fprintf(stderr, "step: bad after %lu before %lu: %lu %lu %lu %lu\n", (unsigned long)b0, (unsigned long)b1, (unsigned long)sv[0], (unsigned long)sv[1], (unsigned long)sv[2], (unsigned long)sv[3]); }
-#endif
     return halvings;
 }
 
@@ -1703,12 +1688,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         if (bad == 0 || attempt == 8) break;
         psimp__simplify_partition_release(q);
     }
-#ifdef PSIMP_SIMPLIFY_DEBUG
-    { psimp_diag dg; memset(&dg, 0, sizeof(dg)); r = psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, &dg);
-      if (r != PSIMP_OK) fprintf(stderr, "rebuild invalid (strict %g, attempt %d): %s\n", strict, attempt, dg.message); }
-#else
     r = psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
-#endif
     if (r == PSIMP_ERR_OUT_OF_MEMORY) { psimp__simplify_partition_release(q); goto done; }
     if (r != PSIMP_OK) { r = PSIMP_OK; psimp__simplify_partition_release(q); *built = -1; goto done; }
     *built = 1;
@@ -1760,8 +1740,8 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     memcpy(snapL, w.L, w.nl * 3 * sizeof(double));
     memcpy(snapP, w.P, w.nv * 2 * sizeof(double));
     *stopped = psimp__simplify_descend(p, pr, &w, alpha, may_stop, st);
-    *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
     psimp__simplify_write_back(p, w.L, w.P);
+    *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
     r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built);
     if (r == PSIMP_OK && built < 0) {
         st->rejected_rounds++;
@@ -1772,9 +1752,6 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         psimp__simplify_adopt(p, &q);
         *reduced = 1;
     } else if ((r = psimp_partition_check(p, PSIMP_SIMPLIFY_TOLERANCE, NULL)) != PSIMP_OK) {
-#ifdef PSIMP_SIMPLIFY_DEBUG
-        fprintf(stderr, "descent left it invalid: undone\n");
-#endif
         psimp__simplify_write_back(p, snapL, snapP); /* the descent alone left it invalid: undo */
         if (r != PSIMP_ERR_OUT_OF_MEMORY) r = PSIMP_OK;
     }

@@ -31,6 +31,10 @@ typedef struct psimp_segment_options {
     double spacing;             /* metres; 0 = the spacing recorded by psimp_planes_detect (when
                                    that is 0 too: sqrt(xy box area / points), else 0.1) */
     int no_boundaries;          /* 1: skip region outlines (0 = extract them) */
+    int no_regularize;          /* 1: keep directions and duplicates as detected (0 = snap
+                                   near-parallel/orthogonal directions of one building to a common
+                                   orientation, then merge near-collinear overlapping segments) */
+    double snap_angle;          /* degrees: directions this close (modulo 90) are snapped; 0 = 8 */
     size_t min_outline_points;  /* regions with fewer points give no outline; 0 = 32 (about
                                    (2 min_length)^2 / 2 of area at the default lengths) */
     const psimp_segment2 *footprints; /* may be NULL: appended with provenance FOOTPRINT */

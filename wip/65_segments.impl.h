@@ -24,7 +24,7 @@ typedef struct psimp__seg_run {
     const psimp_segment_options *opt;
     void *ctx;
     double ref[3];
-    double spacing, tau, gap, minlen, par_cos, cell, tol, step, band;
+    double spacing, tau, gap, minlen, par_cos, cell, tol, step, band, link, snap, cut;
     size_t min_outline;          /* regions with fewer points give no outline */
     psimp_index *rstart, *rpts;  /* points of each region: rpts[rstart[r] .. rstart[r + 1]) */
     size_t nrpts;
@@ -486,7 +486,7 @@ static psimp_result psimp__seg_to_edge(psimp__seg_run *R, const psimp__seg_grid 
 /* Facade likelihood of an outline: share of the points just outside it whose height differs
  * from the region's plane by more than step_height (0.7 when nothing is outside). */
 static double psimp__seg_outline_likelihood(const psimp__seg_run *R, psimp_index reg, const double *c, const double *u,
-                                            const double *nout, double e, double ta, double tb)
+                                            const double *nout, double e, double ta, double tb, double *outside)
 {
     const psimp_detected_plane *P = &R->pl->planes[reg];
     const psimp__seg_grid *g = &R->all;
@@ -497,7 +497,7 @@ static double psimp__seg_outline_likelihood(const psimp__seg_run *R, psimp_index
     pb[0] = c[0] + tb * u[0] + e * nout[0]; pb[1] = c[1] + tb * u[1] + e * nout[1];
     bx[0] = (pa[0] < pb[0] ? pa[0] : pb[0]) - D; bx[2] = (pa[0] > pb[0] ? pa[0] : pb[0]) + D;
     bx[1] = (pa[1] < pb[1] ? pa[1] : pb[1]) - D; bx[3] = (pa[1] > pb[1] ? pa[1] : pb[1]) + D;
-    if (fabs(nz) < 0.1) return 0.5;
+    *outside = 0.0;
     psimp__seg_grid_range(g, bx[0], bx[1], bx[2], bx[3], &x0, &y0, &x1, &y1);
     for (iy = y0; iy <= y1; ++iy)
         for (ix = x0; ix <= x1; ++ix)
@@ -507,10 +507,13 @@ static double psimp__seg_outline_likelihood(const psimp__seg_run *R, psimp_index
                 double t = (x - c[0]) * u[0] + (y - c[1]) * u[1], s = (x - c[0]) * nout[0] + (y - c[1]) * nout[1] - e;
                 double zp;
                 if (t < ta || t > tb || s < 0.5 * R->spacing || s > D || R->pl->labels[p] == (int32_t)reg) continue;
+                *outside += 1.0;
+                if (fabs(nz) < 0.1) continue;
                 zp = -(P->plane.nx * x + P->plane.ny * y + dl) / nz;
                 tot += 1.0;
                 if (fabs(z - zp) > R->step) steps += 1.0;
             }
+    if (fabs(nz) < 0.1) return 0.5;
     return tot > 0.0 ? 0.2 + 0.7 * steps / tot : 0.7;
 }
 
@@ -518,7 +521,7 @@ static double psimp__seg_outline_likelihood(const psimp__seg_run *R, psimp_index
 static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
                                      size_t ia, size_t ib, psimp_index reg)
 {
-    double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, lik;
+    double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, lik, outside, expect;
     psimp_result r;
     psimp__seg_vertex(g, L->v[ia % L->n], &pa[0], &pa[1]);
     psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
@@ -539,7 +542,10 @@ static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g
     ta = (pa[0] - c[0]) * u[0] + (pa[1] - c[1]) * u[1] - 0.5 * g->cell;
     tb = (pb[0] - c[0]) * u[0] + (pb[1] - c[1]) * u[1] + 0.5 * g->cell;
     if (tb - ta < R->minlen) return PSIMP_OK;
-    lik = psimp__seg_outline_likelihood(R, reg, c, u, nout, 0.0, ta, tb);
+    lik = psimp__seg_outline_likelihood(R, reg, c, u, nout, 0.0, ta, tb, &outside);
+    /* the region meets the data extent (nothing beyond it: the scan ends): not a building edge */
+    expect = (tb - ta) * (R->band - 0.5 * R->spacing) / (R->spacing * R->spacing);
+    if (outside < 0.05 * expect) return PSIMP_OK;
     return psimp__seg_push(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0], c[1] + tb * u[1],
                            PSIMP_SEGMENT_BOUNDARY, lik, reg, PSIMP_NONE);
 }
@@ -605,6 +611,214 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
     return r;
 }
 
+/* ---- regularization and merging (our decision beyond the paper) ---- */
+
+#define PSIMP__SEG_REG_MAX 8000   /* more segments: no regularization (the pair loops are quadratic) */
+#define PSIMP__SEG_PI 3.14159265358979323846
+
+static int psimp__seg_find(psimp_index *par, psimp_index i)
+{
+    while (par[i] != i) { par[i] = par[par[i]]; i = par[i]; }
+    return (int)i;
+}
+
+/* Distance between two 2D segments (0 when they cross). */
+static double psimp__seg_dist(const psimp_segment2 *a, const psimp_segment2 *b)
+{
+    const psimp_segment2 *s[2];
+    double best = 1e300, d1, d2, d3, d4;
+    int k;
+    s[0] = a; s[1] = b;
+    d1 = (a->x1 - a->x0) * (b->y0 - a->y0) - (a->y1 - a->y0) * (b->x0 - a->x0);
+    d2 = (a->x1 - a->x0) * (b->y1 - a->y0) - (a->y1 - a->y0) * (b->x1 - a->x0);
+    d3 = (b->x1 - b->x0) * (a->y0 - b->y0) - (b->y1 - b->y0) * (a->x0 - b->x0);
+    d4 = (b->x1 - b->x0) * (a->y1 - b->y0) - (b->y1 - b->y0) * (a->x1 - b->x0);
+    if (d1 * d2 < 0.0 && d3 * d4 < 0.0) return 0.0;
+    for (k = 0; k < 4; ++k) {
+        const psimp_segment2 *g = s[k / 2 ? 0 : 1], *p = s[k / 2];
+        double px = (k & 1) ? p->x1 : p->x0, py = (k & 1) ? p->y1 : p->y0;
+        double vx = g->x1 - g->x0, vy = g->y1 - g->y0, l2 = vx * vx + vy * vy, t, dx, dy;
+        t = l2 > 0.0 ? ((px - g->x0) * vx + (py - g->y0) * vy) / l2 : 0.0;
+        t = t < 0.0 ? 0.0 : t > 1.0 ? 1.0 : t;
+        dx = px - g->x0 - t * vx; dy = py - g->y0 - t * vy;
+        if (dx * dx + dy * dy < best) best = dx * dx + dy * dy;
+    }
+    return sqrt(best);
+}
+
+typedef struct psimp__seg_key { psimp_index comp; double len; psimp_index i; } psimp__seg_key;
+
+static int psimp__seg_cmp_key(const void *a, const void *b, void *ctx)
+{
+    const psimp__seg_key *x = PSIMP__CAST(const psimp__seg_key *, a), *y = PSIMP__CAST(const psimp__seg_key *, b);
+    (void)ctx;
+    if (x->comp != y->comp) return x->comp < y->comp ? -1 : 1;
+    if (x->len != y->len) return x->len > y->len ? -1 : 1;
+    return x->i < y->i ? -1 : x->i > y->i ? 1 : 0;
+}
+
+/* Angle of segment i modulo 90 degrees, in [0, pi/2). */
+static double psimp__seg_ang90(const psimp_segment2 *s)
+{
+    double a = atan2(s->y1 - s->y0, s->x1 - s->x0);
+    a = fmod(a, 0.5 * PSIMP__SEG_PI);
+    if (a < 0.0) a += 0.5 * PSIMP__SEG_PI;
+    return a;
+}
+
+static double psimp__seg_adiff90(double a, double b)
+{
+    double d = fabs(a - b);
+    return d > 0.25 * PSIMP__SEG_PI ? 0.5 * PSIMP__SEG_PI - d : d;
+}
+
+/* Rotates segment s about its midpoint onto the line direction theta or theta + 90 degrees,
+ * whichever is nearer; both use the same (cos, sin) pair so orthogonality is exact. */
+static void psimp__seg_snap(psimp_segment2 *s, double ct, double st)
+{
+    double mx = 0.5 * (s->x0 + s->x1), my = 0.5 * (s->y0 + s->y1), vx = s->x1 - s->x0, vy = s->y1 - s->y0;
+    double h = 0.5 * sqrt(vx * vx + vy * vy), ux, uy;
+    if (fabs(vx * ct + vy * st) >= fabs(vy * ct - vx * st)) { ux = ct; uy = st; } else { ux = -st; uy = ct; }
+    if (vx * ux + vy * uy < 0.0) { ux = -ux; uy = -uy; }
+    s->x0 = mx - h * ux; s->y0 = my - h * uy; s->x1 = mx + h * ux; s->y1 = my + h * uy;
+}
+
+/* Groups segments closer than `link` (buildings), then within each group greedily clusters
+ * directions modulo 90 degrees around the longest unassigned segment (within `snap` radians),
+ * and snaps each member to the cluster's length-weighted mean direction. */
+static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double link, double snap)
+{
+    psimp_segment2 *S = R->out->segments;
+    psimp_index *par = PSIMP__CAST(psimp_index *, psimp__alloc_array(R->ctx, n ? n : 1, sizeof(psimp_index)));
+    psimp__seg_key *key = PSIMP__CAST(psimp__seg_key *, psimp__alloc_array(R->ctx, n ? n : 1, sizeof(psimp__seg_key)));
+    unsigned char *done = PSIMP__CAST(unsigned char *, psimp__calloc_array(R->ctx, n ? n : 1, 1));
+    psimp_result r = PSIMP_OK;
+    size_t i, j, a, b;
+    int pass;
+    if (!par || !key || !done) { r = PSIMP_ERR_OUT_OF_MEMORY; goto out; }
+    for (i = 0; i < n; ++i) par[i] = (psimp_index)i;
+    for (i = 0; i < n; ++i)
+        for (j = i + 1; j < n; ++j)
+            if (psimp__seg_dist(&S[i], &S[j]) < link) {
+                int ri = psimp__seg_find(par, (psimp_index)i), rj = psimp__seg_find(par, (psimp_index)j);
+                if (ri != rj) par[ri > rj ? ri : rj] = (psimp_index)(ri < rj ? ri : rj);
+            }
+    for (i = 0; i < n; ++i) {
+        key[i].comp = (psimp_index)psimp__seg_find(par, (psimp_index)i);
+        key[i].len = sqrt((S[i].x1 - S[i].x0) * (S[i].x1 - S[i].x0) + (S[i].y1 - S[i].y0) * (S[i].y1 - S[i].y0));
+        key[i].i = (psimp_index)i;
+    }
+    if ((r = psimp__sort(R->ctx, key, n, sizeof *key, psimp__seg_cmp_key, NULL)) != PSIMP_OK) goto out;
+    for (a = 0; a < n; a = b) {
+        double wmax = 0.0;
+        for (b = a; b < n && key[b].comp == key[a].comp; ++b) {}
+        for (i = a; i < b; ++i) {
+            double t0, sc = 0.0, ss = 0.0, th, ct, st, w = 0.0;
+            if (done[i]) continue;
+            t0 = psimp__seg_ang90(&S[key[i].i]);
+            for (pass = 0; pass < 2; ++pass) { /* members around the seed, then around their mean */
+                sc = ss = w = 0.0;
+                for (j = i; j < b; ++j) {
+                    double aj;
+                    if (done[j]) continue;
+                    aj = psimp__seg_ang90(&S[key[j].i]);
+                    if (psimp__seg_adiff90(aj, t0) > snap) continue;
+                    sc += key[j].len * cos(4.0 * aj); ss += key[j].len * sin(4.0 * aj);
+                    w += key[j].len;
+                }
+                th = 0.25 * atan2(ss, sc);
+                if (th < 0.0) th += 0.5 * PSIMP__SEG_PI;
+                if (pass == 0) t0 = th;
+            }
+            if (w > wmax) wmax = w; /* the first cluster (longest seed) is nearly always the heaviest */
+            ct = cos(th); st = sin(th);
+            for (j = i; j < b; ++j) {
+                if (done[j] || psimp__seg_adiff90(psimp__seg_ang90(&S[key[j].i]), t0) > snap) continue;
+                done[j] = 1;
+                psimp__seg_snap(&S[key[j].i], ct, st);
+                /* a short outline piece off every main direction of its building is a corner cut
+                 * of the occupancy tracing, not an edge: dropped (provenance -1, compacted later) */
+                if (w < 0.2 * wmax && key[j].len < R->cut && R->out->provenance[key[j].i] == PSIMP_SEGMENT_BOUNDARY)
+                    R->out->provenance[key[j].i] = -1;
+            }
+        }
+    }
+out:
+    psimp__free(R->ctx, par, (n ? n : 1) * sizeof(psimp_index));
+    psimp__free(R->ctx, key, (n ? n : 1) * sizeof(psimp__seg_key));
+    psimp__free(R->ctx, done, n ? n : 1);
+    return r;
+}
+
+/* Merges j into i when they are parallel (within 1e-9 after snapping, else 2 degrees), j's ends
+ * lie within `dist` of i's line and their extents overlap or touch: one segment over the union,
+ * at the length-weighted mean offset, along the longer one's direction. Returns 1 if merged. */
+static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double dist)
+{
+    psimp_segment_set *o = R->out;
+    psimp_segment2 *A = &o->segments[i], *B = &o->segments[j];
+    double ax = A->x1 - A->x0, ay = A->y1 - A->y0, bx = B->x1 - B->x0, by = B->y1 - B->y0;
+    double la = sqrt(ax * ax + ay * ay), lb = sqrt(bx * bx + by * by), ux, uy, nx, ny, ox, oy;
+    double ta0, ta1, tb0, tb1, ea, eb, e, lo, hi, tmp;
+    if (!(la > 0.0) || !(lb > 0.0)) return 0;
+    if (fabs(ax * by - ay * bx) > sin(2.0 * PSIMP__SEG_PI / 180.0) * la * lb) return 0;
+    if (lb > la) { ux = bx / lb; uy = by / lb; } else { ux = ax / la; uy = ay / la; }
+    nx = -uy; ny = ux;
+    ox = A->x0; oy = A->y0; /* local origin: UTM magnitudes */
+    ta0 = 0.0; ta1 = ax * ux + ay * uy;
+    tb0 = (B->x0 - ox) * ux + (B->y0 - oy) * uy; tb1 = (B->x1 - ox) * ux + (B->y1 - oy) * uy;
+    ea = 0.5 * (ax * nx + ay * ny);
+    {
+        double e0 = (B->x0 - ox) * nx + (B->y0 - oy) * ny, e1 = (B->x1 - ox) * nx + (B->y1 - oy) * ny;
+        if (fabs(e0 - ea) > dist || fabs(e1 - ea) > dist || fabs(-ea) > dist) return 0;
+        if (fabs(ax * nx + ay * ny) > dist) return 0;
+        eb = 0.5 * (e0 + e1);
+    }
+    if (ta0 > ta1) { tmp = ta0; ta0 = ta1; ta1 = tmp; }
+    if (tb0 > tb1) { tmp = tb0; tb0 = tb1; tb1 = tmp; }
+    if (tb0 > ta1 + R->spacing || ta0 > tb1 + R->spacing) return 0;
+    e = (la * ea + lb * eb) / (la + lb);
+    lo = ta0 < tb0 ? ta0 : tb0; hi = ta1 > tb1 ? ta1 : tb1;
+    if (lb > la) { /* keep the longer one's provenance and planes */
+        o->provenance[i] = o->provenance[j];
+        o->planes[2 * i] = o->planes[2 * j]; o->planes[2 * i + 1] = o->planes[2 * j + 1];
+    }
+    if (o->facade_likelihood[j] > o->facade_likelihood[i]) o->facade_likelihood[i] = o->facade_likelihood[j];
+    A->x0 = ox + lo * ux + e * nx; A->y0 = oy + lo * uy + e * ny;
+    A->x1 = ox + hi * ux + e * nx; A->y1 = oy + hi * uy + e * ny;
+    return 1;
+}
+
+/* Merges near-collinear overlapping segments of [0, n) (see above) and compacts the set. */
+static psimp_result psimp__seg_merge_all(psimp__seg_run *R, size_t n, double dist)
+{
+    psimp_segment_set *o = R->out;
+    size_t i, j, w, tail = o->count - n;
+    unsigned char *dead = PSIMP__CAST(unsigned char *, psimp__calloc_array(R->ctx, n ? n : 1, 1));
+    if (!dead) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < n; ++i) if (o->provenance[i] < 0) dead[i] = 1;
+    for (i = 0; i < n; ++i) {
+        int again = 1, rounds = 0;
+        if (dead[i]) continue;
+        while (again && rounds++ < 64) {
+            again = 0;
+            for (j = i + 1; j < n; ++j)
+                if (!dead[j] && psimp__seg_try_merge(R, i, j, dist)) { dead[j] = 1; again = 1; }
+        }
+    }
+    for (i = 0, w = 0; i < o->count; ++i) {
+        if (i < n && (dead[i] || o->provenance[i] < 0)) continue;
+        o->segments[w] = o->segments[i]; o->provenance[w] = o->provenance[i];
+        o->facade_likelihood[w] = o->facade_likelihood[i];
+        o->planes[2 * w] = o->planes[2 * i]; o->planes[2 * w + 1] = o->planes[2 * i + 1];
+        w++;
+    }
+    (void)tail;
+    o->count = w;
+    psimp__free(R->ctx, dead, n ? n : 1);
+    return PSIMP_OK;
+}
+
 PSIMP_API psimp_segment_options psimp_segment_options_default(void)
 {
     psimp_segment_options o;
@@ -652,6 +866,9 @@ static void psimp__seg_scales(psimp__seg_run *R)
     R->step = o->step_height > 0.0 ? o->step_height : 1.0;
     R->band = 2.0 * R->cell > 3.0 * s ? 2.0 * R->cell : 3.0 * s;
     R->min_outline = o->min_outline_points ? o->min_outline_points : 32;
+    R->link = 4.0 * s > 1.0 ? 4.0 * s : 1.0;
+    R->cut = 5.0 > 12.0 * s ? 5.0 : 12.0 * s;
+    R->snap = (o->snap_angle > 0.0 ? o->snap_angle : 8.0) * 3.14159265358979323846 / 180.0;
 }
 
 /* Points of each region (counting sort by label), region boxes, the reference point. */
@@ -725,6 +942,12 @@ static psimp_result psimp__seg_all(psimp__seg_run *R)
         if (P->planes[i].kind != PSIMP_PLANE_VERTICAL) r = psimp__seg_outline(R, (psimp_index)i, &L);
     }
     psimp__seg_loop_free(R->ctx, &L);
+    if (r == PSIMP_OK && !R->opt->no_regularize && R->out->count <= PSIMP__SEG_REG_MAX) {
+        size_t n = R->out->count;
+        double md = R->spacing < 0.1 ? 0.1 : R->spacing > 0.3 ? 0.3 : R->spacing;
+        r = psimp__seg_regularize(R, n, R->link, R->snap);
+        if (r == PSIMP_OK) r = psimp__seg_merge_all(R, n, md);
+    }
     for (i = 0; r == PSIMP_OK && i < R->opt->footprint_count; ++i) {
         const psimp_segment2 *f = &R->opt->footprints[i];
         r = psimp__seg_push(R, f->x0 - R->ref[0], f->y0 - R->ref[1], f->x1 - R->ref[0], f->y1 - R->ref[1],

@@ -53,3 +53,10 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
                                                  const psimp_partition *partition,
                                                  const psimp_lift_options *opt, psimp_mesh *out,
                                                  psimp_lift_report *report);
+
+/* The kinetic box margin (metres) that makes the box around `segments` cover the xy extent of
+ * `cloud` (segments stop short of the scan border, whose outlines are dropped): `margin` itself
+ * when positive (the user's choice), else 0 (the kinetic default) when the default 5% of the
+ * diagonal already covers it, else the largest shortfall plus 1% of the diagonal plus 0.1. */
+PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, const psimp_segment_set *segments,
+                                              double margin);

@@ -54,6 +54,40 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
     return r;
 }
 
+PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, const psimp_segment_set *segments,
+                                              double margin)
+{
+    double sb[4] = {1e300, 1e300, -1e300, -1e300}, cb[4] = {1e300, 1e300, -1e300, -1e300}, need = 0.0, diag;
+    size_t i;
+    if (margin > 0.0 || !cloud || !segments || !segments->count || !cloud->count || !cloud->xyz) return margin;
+    for (i = 0; i < segments->count; ++i) {
+        const psimp_segment2 *g = &segments->segments[i];
+        if (g->x0 < sb[0]) sb[0] = g->x0;
+        if (g->x1 < sb[0]) sb[0] = g->x1;
+        if (g->y0 < sb[1]) sb[1] = g->y0;
+        if (g->y1 < sb[1]) sb[1] = g->y1;
+        if (g->x0 > sb[2]) sb[2] = g->x0;
+        if (g->x1 > sb[2]) sb[2] = g->x1;
+        if (g->y0 > sb[3]) sb[3] = g->y0;
+        if (g->y1 > sb[3]) sb[3] = g->y1;
+    }
+    for (i = 0; i < cloud->count; ++i) {
+        double x = cloud->xyz[3 * i], y = cloud->xyz[3 * i + 1];
+        if (!psimp__isfinite(x) || !psimp__isfinite(y)) continue;
+        if (x < cb[0]) cb[0] = x;
+        if (y < cb[1]) cb[1] = y;
+        if (x > cb[2]) cb[2] = x;
+        if (y > cb[3]) cb[3] = y;
+    }
+    diag = sqrt((sb[2] - sb[0]) * (sb[2] - sb[0]) + (sb[3] - sb[1]) * (sb[3] - sb[1]));
+    if (sb[0] - cb[0] > need) need = sb[0] - cb[0];
+    if (sb[1] - cb[1] > need) need = sb[1] - cb[1];
+    if (cb[2] - sb[2] > need) need = cb[2] - sb[2];
+    if (cb[3] - sb[3] > need) need = cb[3] - sb[3];
+    need += 0.01 * diag + 0.1;
+    return need > 0.05 * diag ? need : 0.0;
+}
+
 static void psimp__pipeline_counts(const psimp_partition *p, size_t *lines, size_t *vertices, size_t *edges,
                                    size_t *faces)
 {
@@ -100,6 +134,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     if ((r = psimp_segments_extract(cloud, &planes, &o.segments, &segs)) != PSIMP_OK) goto done;
     rep.segments = segs.count;
     rep.failed_stage = "kinetic";
+    o.kinetic.box_margin = psimp_reconstruct_box_margin(cloud, &segs, o.kinetic.box_margin);
     if ((r = psimp_kinetic_partition(segs.segments, segs.count, &o.kinetic, &part, NULL)) != PSIMP_OK) goto done;
     psimp__pipeline_counts(&part, &rep.kinetic_lines, &rep.kinetic_vertices, &rep.kinetic_edges, &rep.kinetic_polygons);
     if (!o.no_simplify) {
