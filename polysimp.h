@@ -350,9 +350,11 @@ PSIMP_API psimp_result psimp_partition_check(const psimp_partition *p, double to
  * arrival are only an ordering key, computed once per (end, line) by one function, ties broken
  * by end index, so both lines of an intersection always agree on who came last. Snapping works
  * in a frame with a power-of-two scale, so dyadic world input (integers, halves) keeps its exact
- * collinearities and concurrencies. Exactly distinct vertices closer than 2^-36 R (segments that
- * are concurrent only in decimal) are contracted to one vertex; where that would create a 2-gon,
- * tiny faces remain that doubles cannot represent faithfully (rare: see tests/test_kinetic.c). */
+ * collinearities and concurrencies. Lines parallel only up to snapping (within 2^-38 R over their
+ * extent) are made exactly parallel. Exactly distinct vertices closer than 2^-36 R (segments that
+ * are concurrent only in decimal) are contracted to one vertex; a cluster whose contraction would
+ * create a 2-gon or make two lines meet twice is kept and retried at finer thresholds (down to
+ * 2^-52 R), so only its float-degenerate core goes (tests/test_kinetic.c: 12,000 decimal stars). */
 
 typedef struct psimp_kinetic_options {
     int crossings;                  /* K: crossings a growing end may make before it stops; default 0 */
@@ -462,8 +464,9 @@ typedef struct psimp_simplify_stats {
 /* Simplifies p in place (paper Algorithm 1). opt may be NULL for defaults; out_stats may be NULL.
  * Returns PSIMP_OK; PSIMP_ERR_INVALID_ARGUMENT (bad options, no frame); PSIMP_ERR_OUT_OF_MEMORY;
  * PSIMP_ERR_CANCELLED. On any error p is left valid, at the last completed round.
- * Cost per round: O(T) per gradient step (T = number of triplets, linear in the edges) times about
- * log(alpha_min / alpha0) / log(r) steps, plus an O(n log n) rebuild. */
+ * Cost per round: O(T) per gradient step (T = number of triplets, linear in the edges; the retries
+ * of blocked lines are local) times about log(alpha_min / alpha0) / log(r) steps, plus the
+ * reductions: O(n log n) per propagation pass and per rebuild attempt. */
 PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_options *opt,
                                       psimp_simplify_stats *out_stats);
 
@@ -771,6 +774,10 @@ typedef struct psimp_segment_options {
     double spacing;             /* metres; 0 = the spacing recorded by psimp_planes_detect (when
                                    that is 0 too: sqrt(xy box area / points), else 0.1) */
     int no_boundaries;          /* 1: skip region outlines (0 = extract them) */
+    int no_regularize;          /* 1: keep directions and duplicates as detected (0 = snap
+                                   near-parallel/orthogonal directions of one building to a common
+                                   orientation, then merge near-collinear overlapping segments) */
+    double snap_angle;          /* degrees: directions this close (modulo 90) are snapped; 0 = 8 */
     size_t min_outline_points;  /* regions with fewer points give no outline; 0 = 32 (about
                                    (2 min_length)^2 / 2 of area at the default lengths) */
     const psimp_segment2 *footprints; /* may be NULL: appended with provenance FOOTPRINT */
@@ -1339,6 +1346,13 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
                                                  const psimp_partition *partition,
                                                  const psimp_lift_options *opt, psimp_mesh *out,
                                                  psimp_lift_report *report);
+
+/* The kinetic box margin (metres) that makes the box around `segments` cover the xy extent of
+ * `cloud` (segments stop short of the scan border, whose outlines are dropped): `margin` itself
+ * when positive (the user's choice), else 0 (the kinetic default) when the default 5% of the
+ * diagonal already covers it, else the largest shortfall plus 1% of the diagonal plus 0.1. */
+PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, const psimp_segment_set *segments,
+                                              double margin);
 
 #ifdef __cplusplus
 }
@@ -2409,16 +2423,18 @@ PSIMP_API psimp_result psimp_partition_check(const psimp_partition *p, double to
  * >>kinetic   Kinetic partition of 2D segments (paper section 5)         [impl]
  * =========================================================================
  * 1. Box = bbox + margin; coordinates snapped to 2^-40 in a power-of-two frame. 2. Lines: by
- *    decreasing length each segment joins the lowest line within 2^-38 of both endpoints; members
- *    unite into disjoint pieces with two growing ends each. 3. A point on a line is a "cut" by
- *    another line (or by the perpendicular through an endpoint), ordered exactly. Ends walk a
- *    uniform grid lazily; registrations pair them with what is in the cell; one binary heap in
- *    (time, end, line) order. An end at X = L x M stops iff M covers X then; every "covers" answer
- *    commits the covering end never to stop before X, so float ties cannot leave a dangling edge.
+ *    decreasing length each segment joins the lowest line within 2^-38 of both endpoints; nearly
+ *    parallel lines take one exact class direction; members unite into disjoint pieces with two
+ *    growing ends each. 3. A point on a line is a "cut" by another line (or by the perpendicular
+ *    through an endpoint), ordered exactly. Ends walk a uniform grid lazily (not at all when every
+ *    line is parallel); registrations pair them with what is in the cell; one heap in (time, end,
+ *    line) order. An end at X = L x M stops iff M covers X then; every "covers" answer commits
+ *    the covering end never to stop before X, so float ties cannot leave a dangling edge.
  * 4. Arrangement from the final extents (exact sorts along lines and around vertices), vertices
  *    numbered by their two lowest lines (grid and all-pairs agree bit for bit). 5. Vertices closer
- *    than 2^-36 (near-concurrency) are contracted when that stays valid. Paper-silent choices: time
- *    ties go to the lower end index (at an L-junction one end passes); K counts per end. */
+ *    than 2^-36 (near-concurrency) are contracted cluster by cluster where that stays valid, the
+ *    rest at finer thresholds down to 2^-52. Paper-silent choices: time ties go to the lower end
+ *    index (at an L-junction one end passes); K counts per end. */
 
 #define PSIMP__KIN_TOL (1.0 / 274877906944.0) /* 2^-38: collinearity tolerance, normalized */
 #define PSIMP__KIN_CODE_STEP 0u
@@ -3102,6 +3118,97 @@ static psimp_result psimp__kin_members(psimp__kin *k, psimp__kin_work *w, size_t
     return PSIMP_OK;
 }
 
+/* Direction classes: a line whose direction is within d_L = 2^-38 / (extent of its members from
+ * its point) of a class takes the class direction exactly (its members move by at most 2^-38), so
+ * nearly parallel input (parallel in the world, not after snapping) is exactly parallel: rays of
+ * one class never pair, cells of one class are skipped, all-parallel input needs no walk.
+ * Classes are founded by the longest lines first (box sides first of all); float decisions,
+ * deterministic, only a choice of representation: every later decision is exact on the result. */
+typedef struct psimp__kin_cslot { int32_t ti; psimp_index head; } psimp__kin_cslot;
+static int psimp__kin_class_find(const psimp__kin *k, const psimp__kin_cslot *sl, size_t cap, const psimp_index *next,
+                                 psimp_index i, double dl)
+{
+    const psimp__kin_line *L = &k->lines[i];
+    double th, c, w = dl + 1e-15;
+    int pass;
+    int32_t ti;
+    psimp_index best = PSIMP_NONE;
+    psimp__kin_theta_c(0.0, 0.0, L->ux, L->uy, &th, &c);
+    for (pass = 0; pass < 3; ++pass) {
+        double t2 = th;
+        if (pass == 1) { if (th - w >= 0.0) continue; t2 = th + 3.141592653589793; }
+        if (pass == 2) { if (th + w < 3.141592653589793) continue; t2 = th - 3.141592653589793; }
+        for (ti = (int32_t)floor((t2 - w) / PSIMP__KIN_HASH_STEP); ti <= (int32_t)floor((t2 + w) / PSIMP__KIN_HASH_STEP); ++ti) {
+            size_t h = psimp__kin_hash(ti, 0, cap), n;
+            for (n = 0; n < cap && sl[h].head != PSIMP_NONE && sl[h].ti != ti; ++n) h = (h + 1) & (cap - 1);
+            if (sl[h].head != PSIMP_NONE && sl[h].ti == ti) {
+                psimp_index r;
+                for (r = sl[h].head; r != PSIMP_NONE; r = next[r]) {
+                    const psimp__kin_line *R = &k->lines[r];
+                    if (fabs(L->ux * R->uy - L->uy * R->ux) <= dl && r < best) best = r;
+                }
+            }
+        }
+    }
+    return (int)(best == PSIMP_NONE ? -1 : (long)best);
+}
+static void psimp__kin_class_add(const psimp__kin *k, psimp__kin_cslot *sl, size_t cap, psimp_index *next, psimp_index i)
+{
+    double th, c;
+    size_t h;
+    int32_t ti;
+    psimp__kin_theta_c(0.0, 0.0, k->lines[i].ux, k->lines[i].uy, &th, &c);
+    ti = (int32_t)floor(th / PSIMP__KIN_HASH_STEP);
+    h = psimp__kin_hash(ti, 0, cap);
+    while (sl[h].head != PSIMP_NONE && sl[h].ti != ti) h = (h + 1) & (cap - 1);
+    sl[h].ti = ti;
+    next[i] = sl[h].head;
+    sl[h].head = i;
+}
+static psimp_result psimp__kin_classes(psimp__kin *k, const psimp__kin_work *w)
+{
+    size_t nl = k->nlines, cap = 64, i, j;
+    psimp__kin_lensort *ord = PSIMP__CAST(psimp__kin_lensort *, psimp__alloc_array(k->ac, nl, sizeof(psimp__kin_lensort)));
+    psimp__kin_cslot *sl;
+    psimp_index *next = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, nl, sizeof(psimp_index)));
+    psimp_result r = PSIMP_OK;
+    while (cap < 4 * nl) cap *= 2;
+    sl = PSIMP__CAST(psimp__kin_cslot *, psimp__alloc_array(k->ac, cap, sizeof(psimp__kin_cslot)));
+    if (!ord || !next || !sl) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < cap; ++i) sl[i].head = PSIMP_NONE;
+    for (i = 0; i < nl; ++i) { /* extent of the members from the line's point */
+        const psimp__kin_line *L = &k->lines[i];
+        double ext = i < 4 ? 1e300 : 0.0;
+        for (j = i < 4 ? 0 : w->member_first[i]; i >= 4 && j < w->member_first[i + 1]; ++j) {
+            const double *q = w->sn + 4 * w->members[j];
+            double a = fabs((q[0] - L->px) * L->ux + (q[1] - L->py) * L->uy), b = fabs((q[2] - L->px) * L->ux + (q[3] - L->py) * L->uy);
+            ext = a > ext ? a : ext; ext = b > ext ? b : ext;
+        }
+        ord[i].len = ext; ord[i].seg = (psimp_index)i;
+    }
+    if ((r = psimp__sort(k->ac, ord, nl, sizeof(psimp__kin_lensort), psimp__kin_cmp_len, NULL)) != PSIMP_OK) goto done;
+    for (i = 0; i < nl; ++i) {
+        psimp_index l = ord[i].seg;
+        psimp__kin_line *L = &k->lines[l];
+        double dl = l < 4 ? 0.0 : PSIMP__KIN_TOL / (ord[i].len > 1e-300 ? ord[i].len : 1e-300);
+        int c;
+        if (dl > 1e-6) dl = 1e-6;
+        c = l < 4 ? -1 : psimp__kin_class_find(k, sl, cap, next, l, dl);
+        if (c < 0) { if (l < 2 || l >= 4) psimp__kin_class_add(k, sl, cap, next, l); continue; }
+        {
+            const psimp__kin_line *R = &k->lines[c];
+            double sg = L->dx * R->dx + L->dy * R->dy < 0.0 ? -1.0 : 1.0;
+            L->dx = sg * R->dx; L->dy = sg * R->dy;
+            L->len = R->len; L->ux = sg * R->ux; L->uy = sg * R->uy;
+        }
+    }
+done:
+    psimp__free(k->ac, ord, nl * sizeof(psimp__kin_lensort));
+    psimp__free(k->ac, next, nl * sizeof(psimp_index));
+    psimp__free(k->ac, sl, cap * sizeof(psimp__kin_cslot));
+    return r;
+}
+
 /* Unites the members of every line into disjoint pieces and creates their two ends. */
 static psimp_result psimp__kin_pieces(psimp__kin *k, psimp__kin_work *w, size_t n, const double *speeds)
 {
@@ -3489,6 +3596,15 @@ static psimp_result psimp__kin_faces(const psimp__kin *k, psimp__kin_bw *b, size
     return PSIMP_OK;
 }
 
+/* a b - c d rounded from its exact expansion: the meet of two nearly parallel lines keeps full
+ * precision (the plain formula loses eps / sin(angle), 1e-13 of R at 1e-3 rad). */
+static double psimp__kin_cross_acc(double a, double b, double c, double d)
+{
+    double h[4], s = 0.0;
+    int n = psimp__exact_cross2(a, b, c, d, h), i;
+    for (i = 0; i < n; ++i) s += h[i];
+    return s;
+}
 typedef struct psimp__kin_vkey { psimp_index l0, l1, v; } psimp__kin_vkey;
 static int psimp__kin_cmp_vkey(const void *a, const void *b, void *ctx)
 {
@@ -3544,7 +3660,8 @@ static psimp_result psimp__kin_output_vertices(const psimp__kin *k, psimp__kin_b
         if (a0 == PSIMP_NONE) { r = PSIMP_ERR_INTERNAL; goto done; }
         pv->line0 = a0; pv->line1 = a1;
         la = &k->lines[a0]; lb = &k->lines[a1];
-        tt = ((lb->px - la->px) * lb->dy - (lb->py - la->py) * lb->dx) / (la->dx * lb->dy - la->dy * lb->dx);
+        tt = psimp__kin_cross_acc(lb->px - la->px, lb->dy, lb->py - la->py, lb->dx) /
+             psimp__kin_cross_acc(la->dx, lb->dy, la->dy, lb->dx);
         pv->x = k->ox + k->osc * (la->px + tt * la->dx);
         pv->y = k->oy + k->osc * (la->py + tt * la->dy);
     }
@@ -3644,6 +3761,7 @@ static psimp_result psimp__kin_output_lines(const psimp__kin *k, const psimp__ki
  * still contracted at the finer scale where only its float-degenerate core goes. */
 #define PSIMP__KIN_CLUSTER (1.0 / 68719476736.0)        /* 2^-36: the coarsest threshold */
 #define PSIMP__KIN_CLUSTER_MIN (1.0 / 4503599627370496.0) /* 2^-52: the finest */
+#define PSIMP__KIN_SLIVER (1.0 / 1099511627776.0)         /* 2^-40: smallest reach of a sliver */
 
 static psimp_index psimp__kin_hnext(const psimp_partition *p, psimp_index h)
 {
@@ -3665,12 +3783,14 @@ static int psimp__kin_cmp_pv(const void *a, const void *b, void *ctx)
     if (x->key != y->key) return x->key < y->key ? -1 : 1;
     return (x->v > y->v) - (x->v < y->v);
 }
-/* Scratch of the contraction; fz per vertex: bit 1 frozen, bit 2 root of an offending cluster. */
+/* Scratch of the contraction; fz per vertex: bit 1 frozen, bits 2, 8 and 16 root of an offending
+ * cluster (16: the narrower end of a repeated edge), bit 4 to be frozen. */
 typedef struct psimp__kin_ctr {
     psimp_index *cl, *hnew, *fcount, *vnew;
     uint64_t *keys;
     psimp__kin_pv *pairs;
-    unsigned char *fz;
+    unsigned char *fz, *lm;     /* lm per line: 1 when it meets another line twice */
+    double *ext;                /* per cluster root: extent, -1 for a singleton */
     double T;
     size_t nkeys, npairs, cpairs;
 } psimp__kin_ctr;
@@ -3707,7 +3827,12 @@ static int psimp__kin_ctr_face(const psimp_partition *p, psimp__kin_ctr *c, psim
 static void psimp__kin_ctr_count(const psimp_partition *p, psimp__kin_ctr *c)
 {
     size_t i;
-    for (i = 0; i < p->vertex_count; ++i) c->cl[i] = psimp__kin_find(c->cl, (psimp_index)i);
+    for (i = 0; i < p->vertex_count; ++i) { c->cl[i] = psimp__kin_find(c->cl, (psimp_index)i); c->ext[i] = -1.0; }
+    for (i = 0; i < p->vertex_count; ++i) { /* extent of every non-trivial cluster (-1: singleton) */
+        const psimp_partition_vertex *a = &p->vertices[i], *b = &p->vertices[c->cl[i]];
+        double d = fabs(a->x - b->x) > fabs(a->y - b->y) ? fabs(a->x - b->x) : fabs(a->y - b->y);
+        if (c->cl[i] != i && d > c->ext[c->cl[i]]) c->ext[c->cl[i]] = d;
+    }
     for (i = 0; i < p->face_count; ++i) c->fcount[i] = 0;
     for (i = 0; i < p->halfedge_count; ++i) {
         psimp_index u = c->cl[p->halfedges[i].origin], v = c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
@@ -3721,6 +3846,7 @@ static int psimp__kin_ctr_clusters(const psimp_partition *p, psimp__kin_ctr *c)
 {
     size_t i;
     int any = 0, round;
+    double sliver;
     for (i = 0; i < p->vertex_count; ++i) c->cl[i] = (psimp_index)i;
     for (i = 0; i < p->halfedge_count; ++i) {
         psimp_index o = p->halfedges[i].origin, d = p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin;
@@ -3729,27 +3855,44 @@ static int psimp__kin_ctr_clusters(const psimp_partition *p, psimp__kin_ctr *c)
     }
     if (!any) return 0;
     for (i = 0; i < p->face_count; ++i) (void)psimp__kin_ctr_face(p, c, (psimp_index)i, 4.0);
-    for (round = 0; round < 4; ++round) { /* faces left with 1 or 2 edges (slivers) go whole too */
+    /* faces left with 1 or 2 edges (slivers) go whole too, up to 64 T but at least 2^-40 (a
+     * sliver may be far longer than the sub-ulp edge that seeds it) */
+    sliver = 64.0 * c->T > PSIMP__KIN_SLIVER ? 64.0 : PSIMP__KIN_SLIVER / c->T;
+    for (round = 0; round < 4; ++round) {
         int more = 0;
         psimp__kin_ctr_count(p, c);
         for (i = 0; i < p->face_count; ++i)
-            if (c->fcount[i] == 1 || c->fcount[i] == 2) more |= psimp__kin_ctr_face(p, c, (psimp_index)i, 64.0);
+            if (c->fcount[i] == 1 || c->fcount[i] == 2) more |= psimp__kin_ctr_face(p, c, (psimp_index)i, sliver);
         if (!more) break;
     }
     psimp__kin_ctr_count(p, c);
     return 1;
 }
-/* Marks the cluster of vertex v as offending. */
-static void psimp__kin_ctr_bad(psimp__kin_ctr *c, psimp_index v) { c->fz[c->cl[v]] |= 2u; }
+/* Of two offending clusters a, b, marks the wider one (both when as wide) with `bit`, the other
+ * with `other`: only the wider one loses its vertices on the offending lines or edges. */
+static void psimp__kin_ctr_bad(psimp__kin_ctr *c, psimp_index a, psimp_index b, unsigned bit, unsigned other)
+{
+    double ea = c->ext[c->cl[a]], eb = c->ext[c->cl[b]];
+    c->fz[c->cl[a]] |= (unsigned char)(ea >= eb ? bit : other);
+    c->fz[c->cl[b]] |= (unsigned char)(eb >= ea ? bit : other);
+}
 /* Marks the clusters whose contraction would leave a 2-gon or a repeated edge. */
 static psimp_result psimp__kin_ctr_check_edges(void *ac, const psimp_partition *p, psimp__kin_ctr *c)
 {
     size_t i, n = 0;
     psimp_result r;
     for (i = 0; i < p->face_count; ++i)
-        if (c->fcount[i] == 1 || c->fcount[i] == 2) {
-            psimp_index h;
-            for (h = p->faces[i].first; h < p->faces[i].first + p->faces[i].count; ++h) psimp__kin_ctr_bad(c, p->halfedges[h].origin);
+        if (c->fcount[i] == 1 || c->fcount[i] == 2) { /* keep its longest collapsed edge */
+            psimp_index h, best = PSIMP_NONE;
+            double bl = -1.0;
+            for (h = p->faces[i].first; h < p->faces[i].first + p->faces[i].count; ++h) {
+                const psimp_partition_vertex *u = &p->vertices[p->halfedges[h].origin];
+                const psimp_partition_vertex *v = &p->vertices[p->halfedges[psimp__kin_hnext(p, h)].origin];
+                double l = fabs(u->x - v->x) + fabs(u->y - v->y);
+                if (c->hnew[h] == PSIMP_NONE && l > bl) { bl = l; best = h; }
+            }
+            c->fz[p->halfedges[best].origin] |= 4u;
+            c->fz[p->halfedges[psimp__kin_hnext(p, best)].origin] |= 4u;
         }
     for (i = 0; i < p->halfedge_count; ++i)
         if (c->hnew[i] != PSIMP_NONE)
@@ -3758,8 +3901,7 @@ static psimp_result psimp__kin_ctr_check_edges(void *ac, const psimp_partition *
     if ((r = psimp__sort(ac, c->keys, n, sizeof(uint64_t), psimp__kin_cmp_u64, NULL)) != PSIMP_OK) return r;
     for (i = 1; i < n; ++i)
         if (c->keys[i] == c->keys[i - 1]) {
-            psimp__kin_ctr_bad(c, (psimp_index)(c->keys[i] >> 32));
-            psimp__kin_ctr_bad(c, (psimp_index)(c->keys[i] & 0xFFFFFFFFu));
+            psimp__kin_ctr_bad(c, (psimp_index)(c->keys[i] >> 32), (psimp_index)(c->keys[i] & 0xFFFFFFFFu), 2u, 16u);
         }
     return PSIMP_OK;
 }
@@ -3795,12 +3937,14 @@ static psimp_result psimp__kin_ctr_check_pairs(void *ac, const psimp_partition *
     if ((r = psimp__sort(ac, c->pairs, c->npairs, sizeof(psimp__kin_pv), psimp__kin_cmp_pv, NULL)) != PSIMP_OK) return r;
     for (i = 1; i < c->npairs; ++i)
         if (c->pairs[i].key == c->pairs[i - 1].key) {
-            psimp__kin_ctr_bad(c, c->pairs[i].v);
-            psimp__kin_ctr_bad(c, c->pairs[i - 1].v);
+            psimp__kin_ctr_bad(c, c->pairs[i].v, c->pairs[i - 1].v, 8u, 0u);
+            c->lm[c->pairs[i].key >> 32] = 1; c->lm[(uint32_t)c->pairs[i].key] = 1;
         }
     return PSIMP_OK;
 }
-/* Freezes the offending clusters; *ok = 1 when there was none (the contraction is valid). */
+/* Freezes the vertices behind the offences (not whole clusters: a chain of tiny faces can unite
+ * a whole star, and most of it may still go); *ok = 1 when there was none. Every offence involves
+ * a non-trivial cluster, whose vertices are not frozen yet, so every round freezes something. */
 static psimp_result psimp__kin_ctr_valid(void *ac, const psimp_partition *p, psimp__kin_ctr *c, int *ok)
 {
     size_t i;
@@ -3808,10 +3952,22 @@ static psimp_result psimp__kin_ctr_valid(void *ac, const psimp_partition *p, psi
     *ok = 0;
     if ((r = psimp__kin_ctr_check_edges(ac, p, c)) != PSIMP_OK) return r;
     if ((r = psimp__kin_ctr_check_pairs(ac, p, c)) != PSIMP_OK) return r;
+    for (i = 0; i < p->halfedge_count; ++i) { /* the edges between offending clusters */
+        psimp_index o = p->halfedges[i].origin, d = p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin;
+        unsigned fo = c->fz[c->cl[o]], fd = c->fz[c->cl[d]];
+        if (c->hnew[i] == PSIMP_NONE) continue;
+        if ((fo & 2u) && (fd & 18u)) c->fz[o] |= 4u;
+        if ((fd & 2u) && (fo & 18u)) c->fz[d] |= 4u;
+        if (c->lm[p->halfedges[i].line]) {
+            if (fo & 8u) c->fz[o] |= 4u;
+            if (fd & 8u) c->fz[d] |= 4u;
+        }
+    }
     *ok = 1;
     for (i = 0; i < p->vertex_count; ++i)
-        if (c->fz[c->cl[i]] & 2u) { c->fz[i] |= 1u; *ok = 0; }
+        if (c->fz[i] & 4u) { c->fz[i] = 1u; *ok = 0; }
     for (i = 0; i < p->vertex_count; ++i) c->fz[i] &= 1u;
+    for (i = 0; i < p->line_count; ++i) c->lm[i] = 0;
     return PSIMP_OK;
 }
 /* Rewrites the partition in place with the clusters contracted (arrays only shrink). The keys
@@ -3920,7 +4076,9 @@ static psimp_result psimp__kin_contract_level(void *ac, psimp_partition *p, doub
     c.fcount = PSIMP__CAST(psimp_index *, psimp__alloc_array(ac, nf, sizeof(psimp_index)));
     c.keys = PSIMP__CAST(uint64_t *, psimp__alloc_array(ac, keys, sizeof(uint64_t)));
     c.fz = PSIMP__CAST(unsigned char *, psimp__calloc_array(ac, nv, 1));
-    if (!c.cl || !c.vnew || !c.hnew || !c.fcount || !c.keys || !c.fz) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    c.lm = PSIMP__CAST(unsigned char *, psimp__calloc_array(ac, p->line_count, 1));
+    c.ext = PSIMP__CAST(double *, psimp__alloc_array(ac, nv, sizeof(double)));
+    if (!c.cl || !c.vnew || !c.hnew || !c.fcount || !c.keys || !c.fz || !c.lm || !c.ext) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     /* every round freezes at least one vertex of a non-trivial cluster, so this terminates */
     for (round = 0; round < 1000 && !ok; ++round) {
         if (!psimp__kin_ctr_clusters(p, &c)) break;
@@ -3934,8 +4092,34 @@ done:
     psimp__free(ac, c.fcount, nf * sizeof(psimp_index));
     psimp__free(ac, c.keys, keys * sizeof(uint64_t));
     psimp__free(ac, c.fz, nv);
+    psimp__free(ac, c.lm, p->line_count);
+    psimp__free(ac, c.ext, nv * sizeof(double));
     psimp__free(ac, c.pairs, c.cpairs * sizeof(psimp__kin_pv));
     return r;
+}
+/* Last resort for an edge shorter than an ulp that no contraction could remove (its ends sit on
+ * lines that meet again nearby): its end moves a few ulps along the edge's line, away from its
+ * origin, on the side that keeps the face (the rest of which is far away in comparison) on the
+ * left. Off its other line by a few ulps, far below any tolerance. */
+static void psimp__kin_nudge(psimp_partition *p)
+{
+    size_t i;
+    for (i = 0; i < p->halfedge_count; ++i) {
+        const psimp_partition_halfedge *he = &p->halfedges[i];
+        const psimp_partition_face *f = &p->faces[he->face];
+        psimp_partition_vertex *o = &p->vertices[he->origin];
+        psimp_partition_vertex *d = &p->vertices[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
+        double ux = p->lines[he->line].line.b, uy = -p->lines[he->line].line.a, cx = 0.0, cy = 0.0, del;
+        psimp_index h;
+        if (o == d || o->x != d->x || o->y != d->y) continue;
+        for (h = f->first; h < f->first + f->count; ++h) {
+            cx += p->vertices[p->halfedges[h].origin].x - o->x;
+            cy += p->vertices[p->halfedges[h].origin].y - o->y;
+        }
+        if (ux * cy - uy * cx < 0.0) { ux = -ux; uy = -uy; }
+        del = 8.0 * 2.220446049250313e-16 * (fabs(o->x) + fabs(o->y) + 1e-300);
+        d->x = o->x + ux * del; d->y = o->y + uy * del;
+    }
 }
 static psimp_result psimp__kin_contract(void *ac, psimp_partition *p)
 {
@@ -3943,6 +4127,7 @@ static psimp_result psimp__kin_contract(void *ac, psimp_partition *p)
     psimp_result r = PSIMP_OK;
     for (T = PSIMP__KIN_CLUSTER; T >= PSIMP__KIN_CLUSTER_MIN && r == PSIMP_OK; T *= 1.0 / 16.0)
         r = psimp__kin_contract_level(ac, p, T);
+    if (r == PSIMP_OK) psimp__kin_nudge(p);
     return r;
 }
 
@@ -4076,6 +4261,7 @@ static psimp_result psimp__kin_partition(const psimp_segment2 *segments, size_t 
     }
     if ((r = psimp__kin_group_lines(&k, &w, n, &skipped)) != PSIMP_OK) goto done;
     if ((r = psimp__kin_members(&k, &w, n)) != PSIMP_OK) goto done;
+    if ((r = psimp__kin_classes(&k, &w)) != PSIMP_OK) goto done;
     if ((r = psimp__kin_pieces(&k, &w, n, o.speeds)) != PSIMP_OK) goto done;
     psimp__kin_init_ends(&k);
     if ((r = psimp__kin_start(&k, grid_max)) != PSIMP_OK) goto done;
@@ -4123,8 +4309,11 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   but never move and carry no fidelity.
  * - guarded descent: a step turns a line by at most alpha_max / 4 and moves it by at most
  *   epsilon / 4; a line whose step would invert an edge by more than fuse_p, make a corner reflex
- *   or lift a fused point off it retries with half its step (six times, then no step); a line that
- *   is an extra line of fused points is refitted through them after each step (projection).
+ *   or lift a fused point off it retries with half its step (six times, then no step), each retry
+ *   checked only around the lines it moved; a final O(n) check per step gives no step to the lines
+ *   of anything still invalid (so a descent never leaves the partition invalid, which used to undo
+ *   whole rounds on large scenes); a line that is an extra line of fused points is refitted
+ *   through them after each step (projection).
  * - reductions: the |det| < eta triplets are classified as in appendix A; besides, edges shorter
  *   than fuse_p = min(d_p, 1e-6) and lines within d_l at a common vertex are fused directly (the
  *   conditions the eta test proves, tested directly, since |det| < 1e-16 is at rounding level).
@@ -4145,6 +4334,15 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
 /* A descent makes at least this many steps before an early stop (large scenes always have some
  * edge collapsing somewhere). */
 #define PSIMP__SIMPLIFY_MIN_STEPS 16
+/* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
+ * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
+ * be left out of the round (the local fallback needs every first decision to be optional). */
+
+/* A line that breaks something halves its step this many times before it stays put this step:
+ * (more tries cost time and did not help on the bench scenes). */
+#ifndef PSIMP__SIMPLIFY_HALVINGS
+#define PSIMP__SIMPLIFY_HALVINGS 6
+#endif
 
 typedef struct psimp__simplify_params {
     double lambda1, lambda2, epsilon, sin_amax, lmin2, alpha0, r, alpha_min, d_p, d_l, eta, radius;
@@ -4318,6 +4516,14 @@ typedef struct psimp__simplify_work {
     psimp_index *xl_first;   /* line -> vertices where it is an extra line (not line0/line1) */
     psimp_index *xl;
     size_t xl_cap;
+    /* local guard: line -> vertices it defines, vertex -> incident half-edges */
+    psimp_index *ld_first, *ld, *vh_first, *vh;
+    size_t ld_cap, vh_cap;
+    double *cur;             /* fraction of its step each line takes */
+    psimp_index *mlist, *clist, *clist2, *vlist; /* marked lines, changed lines, touched vertices */
+    size_t nm;
+    unsigned *lstamp, *vstamp;
+    unsigned stamp;
 } psimp__simplify_work;
 
 static void psimp__simplify_work_free(psimp__simplify_work *w)
@@ -4340,6 +4546,17 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->pair, w->pair_cap * 2 * sizeof(psimp_index));
     psimp__free(c, w->xl_first, (w->nl + 1) * sizeof(psimp_index));
     psimp__free(c, w->xl, w->xl_cap * sizeof(psimp_index));
+    psimp__free(c, w->ld_first, (w->nl + 1) * sizeof(psimp_index));
+    psimp__free(c, w->ld, w->ld_cap * sizeof(psimp_index));
+    psimp__free(c, w->vh_first, (w->nv + 1) * sizeof(psimp_index));
+    psimp__free(c, w->vh, w->vh_cap * sizeof(psimp_index));
+    psimp__free(c, w->cur, w->nl * sizeof(double));
+    psimp__free(c, w->mlist, w->nl * sizeof(psimp_index));
+    psimp__free(c, w->clist, w->nl * sizeof(psimp_index));
+    psimp__free(c, w->clist2, w->nl * sizeof(psimp_index));
+    psimp__free(c, w->vlist, w->nv * sizeof(psimp_index));
+    psimp__free(c, w->lstamp, w->nl * sizeof(unsigned));
+    psimp__free(c, w->vstamp, w->nv * sizeof(unsigned));
     memset(w, 0, sizeof(*w));
     w->ctx = c;
 }
@@ -4440,10 +4657,10 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
 {
     void *ctx = w->ctx;
     psimp_index *keys = NULL, *vals = NULL, t[3];
-    size_t h, v, m = 2 * p->halfedge_count, a, b;
+    size_t h, v, m = 2 * p->halfedge_count, a, b, mk = m > 2 * p->vertex_count ? m : 2 * p->vertex_count;
     psimp_result r = PSIMP_OK;
-    keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m ? m : 1, sizeof(psimp_index)));
-    vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m ? m : 1, sizeof(psimp_index)));
+    keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, mk ? mk : 1, sizeof(psimp_index)));
+    vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, mk ? mk : 1, sizeof(psimp_index)));
     if (!keys || !vals) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (h = 0; h < p->halfedge_count; ++h) {
         w->dest[h] = p->halfedges[psimp__simplify_next(p, h)].origin;
@@ -4489,9 +4706,23 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
                 }
         r = psimp__simplify_csr(ctx, p->line_count, keys, vals, n, &w->xl_first, &w->xl, &w->xl_cap);
     }
+    if (r == PSIMP_OK) { /* line -> vertices it defines */
+        for (v = 0; v < p->vertex_count; ++v) {
+            keys[2 * v] = p->vertices[v].line0; vals[2 * v] = (psimp_index)v;
+            keys[2 * v + 1] = p->vertices[v].line1; vals[2 * v + 1] = (psimp_index)v;
+        }
+        r = psimp__simplify_csr(ctx, p->line_count, keys, vals, 2 * p->vertex_count, &w->ld_first, &w->ld, &w->ld_cap);
+    }
+    if (r == PSIMP_OK) { /* vertex -> half-edges that start or end there */
+        for (h = 0; h < p->halfedge_count; ++h) {
+            keys[2 * h] = p->halfedges[h].origin; vals[2 * h] = (psimp_index)h;
+            keys[2 * h + 1] = w->dest[h]; vals[2 * h + 1] = (psimp_index)h;
+        }
+        r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vh_first, &w->vh, &w->vh_cap);
+    }
 done:
-    psimp__free(ctx, keys, (m ? m : 1) * sizeof(psimp_index));
-    psimp__free(ctx, vals, (m ? m : 1) * sizeof(psimp_index));
+    psimp__free(ctx, keys, (mk ? mk : 1) * sizeof(psimp_index));
+    psimp__free(ctx, vals, (mk ? mk : 1) * sizeof(psimp_index));
     return r;
 }
 
@@ -4515,8 +4746,18 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
     w->dest = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nh, sizeof(psimp_index)));
     w->hsign = PSIMP__CAST(signed char *, psimp__alloc_array(ctx, w->nh, 1));
-    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign)
+    w->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
+    w->mlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+    w->clist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+    w->clist2 = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+    w->vlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv, sizeof(psimp_index)));
+    w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
+    w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
+    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign ||
+        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp)
         return PSIMP_ERR_OUT_OF_MEMORY;
+    memset(w->mark, 0, w->nl);
+    for (i = 0; i < w->nl; ++i) { w->cur[i] = 0.0; w->step[i] = 0.0; }
     for (i = 0; i < w->nl; ++i) {
         const psimp_partition_line *l = &p->lines[i];
         double n = l->segment_count > 0 ? (double)l->segment_count : 1.0;
@@ -4541,8 +4782,14 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
         cx /= (double)fc->count; cy /= (double)fc->count;
         for (k = 0; k < fc->count; ++k) {
             const double *l = w->L + 3 * p->halfedges[fc->first + k].line;
-            /* the left of direction (b, -a) is where a x + b y + c > 0 */
-            w->hsign[fc->first + k] = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
+            /* from the edge itself (valid input: positive length); on a zero-length edge, from
+             * the side of the centroid: the left of direction (b, -a) is where a x + b y + c > 0 */
+            size_t h = fc->first + k, hn = fc->first + (k + 1) % fc->count;
+            const psimp_partition_vertex *o = &p->vertices[p->halfedges[h].origin];
+            const psimp_partition_vertex *e = &p->vertices[p->halfedges[hn].origin];
+            double t = (e->x - o->x) * l[1] - (e->y - o->y) * l[0];
+            if (t != 0.0) w->hsign[h] = (signed char)(t > 0.0 ? 1 : -1);
+            else w->hsign[h] = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
         }
     }
     return psimp__simplify_terms(p, w);
@@ -4618,69 +4865,115 @@ PSIMP_API psimp_result psimp_simplify_energy(const psimp_partition *p, const psi
 
 /* ---- guarded descent (eq. 12, Algorithm 1 inner loop) --------------------- */
 
+static void psimp__simplify_mark(psimp__simplify_work *w, psimp_index l)
+{
+    if (w->mark[l]) return;
+    w->mark[l] = 1;
+    w->mlist[w->nm++] = l;
+}
+
 static void psimp__simplify_mark_vertex(const psimp_partition *p, psimp__simplify_work *w, psimp_index v)
 {
-    w->mark[p->vertices[v].line0] = 1;
-    w->mark[p->vertices[v].line1] = 1;
+    psimp__simplify_mark(w, p->vertices[v].line0);
+    psimp__simplify_mark(w, p->vertices[v].line1);
+}
+
+/* Position of v from its defining lines; 0 (and lines marked) when at infinity or far out. */
+static int psimp__simplify_vertex_pos(const psimp_partition *p, psimp__simplify_work *w, size_t v)
+{
+    const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
+    double hx = x[1] * y[2] - x[2] * y[1], hy = x[2] * y[0] - x[0] * y[2], hw = x[0] * y[1] - x[1] * y[0];
+    double px = hx / hw, py = hy / hw;
+    if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py) || px * px + py * py > 4.0) {
+        psimp__simplify_mark_vertex(p, w, (psimp_index)v);
+        return 0;
+    }
+    w->P[2 * v] = px;
+    w->P[2 * v + 1] = py;
+    return 1;
+}
+
+/* Extra lines of v must pass through it (fused points stay fused). */
+static size_t psimp__simplify_check_extra(const psimp_partition *p, psimp__simplify_work *w, size_t v)
+{
+    size_t a, bad = 0;
+    for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a) {
+        psimp_index m = w->vl[a];
+        const double *l = w->L + 3 * m;
+        if (m == p->vertices[v].line0 || m == p->vertices[v].line1) continue;
+        if (!(fabs(l[0] * w->P[2 * v] + l[1] * w->P[2 * v + 1] + l[2]) <= PSIMP__SIMPLIFY_CONCURRENT)) {
+            psimp__simplify_mark(w, m);
+            psimp__simplify_mark_vertex(p, w, (psimp_index)v);
+            ++bad;
+        }
+    }
+    return bad;
+}
+
+/* Half-edge h not inverted by more than d_p, and the corner at its origin turns left. */
+static size_t psimp__simplify_check_edge(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
+{
+    const psimp_partition_face *fc = &p->faces[p->halfedges[h].face];
+    size_t hp = h == (size_t)fc->first ? (size_t)fc->first + fc->count - 1 : h - 1, bad = 0;
+    psimp_index li = p->halfedges[h].line, lp = p->halfedges[hp].line;
+    psimp_index u = p->halfedges[h].origin, d = w->dest[h];
+    const double *l = w->L + 3 * li, *q = w->L + 3 * lp;
+    double s = (double)w->hsign[h], sp = (double)w->hsign[hp];
+    double len = s * ((w->P[2 * d] - w->P[2 * u]) * l[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * l[0]);
+    if (!(len >= -d_p)) {
+        psimp__simplify_mark(w, li);
+        psimp__simplify_mark_vertex(p, w, u);
+        psimp__simplify_mark_vertex(p, w, d);
+        ++bad;
+    }
+    if (li != lp) {
+        /* directions (b, -a) of the incoming and outgoing edges must turn left */
+        double cr = sp * s * (q[1] * (-l[0]) - (-q[0]) * l[1]);
+        if (!(cr >= -1e-12)) {
+            psimp__simplify_mark(w, li);
+            psimp__simplify_mark(w, lp);
+            psimp__simplify_mark_vertex(p, w, u);
+            ++bad;
+        }
+    }
+    return bad;
 }
 
 /* Recomputes vertex positions from their defining lines and marks the lines of every element
  * that is no longer valid: an edge inverted by more than d_p, a reflex corner, a vertex at
- * infinity. Returns the number of such elements. */
+ * infinity, a fused point off one of its lines. Returns the number of such elements. O(n). */
 static size_t psimp__simplify_guard(const psimp_partition *p, psimp__simplify_work *w, double d_p)
 {
-    size_t v, f, bad = 0;
-    memset(w->mark, 0, w->nl);
-    for (v = 0; v < w->nv; ++v) {
-        const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
-        double hx = x[1] * y[2] - x[2] * y[1], hy = x[2] * y[0] - x[0] * y[2], hw = x[0] * y[1] - x[1] * y[0];
-        double px = hx / hw, py = hy / hw;
-        if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py) || px * px + py * py > 4.0) {
-            psimp__simplify_mark_vertex(p, w, (psimp_index)v);
-            ++bad;
-            continue;
-        }
-        w->P[2 * v] = px;
-        w->P[2 * v + 1] = py;
+    size_t v, h, bad = 0;
+    for (v = 0; v < w->nv; ++v) bad += (size_t)!psimp__simplify_vertex_pos(p, w, v);
+    for (v = 0; v < w->nv; ++v) bad += psimp__simplify_check_extra(p, w, v);
+    for (h = 0; h < w->nh; ++h) bad += psimp__simplify_check_edge(p, w, h, d_p);
+    return bad;
+}
+
+/* The same, only around the lines lines[0 .. n): the vertices on them (defined or extra), the
+ * half-edges at those vertices and their corners. Cost: the size of that neighbourhood. */
+static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simplify_work *w, double d_p,
+                                          const psimp_index *lines, size_t n)
+{
+    size_t k, a, nvx = 0, bad = 0;
+    if (++w->stamp == 0) { memset(w->vstamp, 0, w->nv * sizeof(unsigned)); w->stamp = 1; }
+    for (k = 0; k < n; ++k) {
+        psimp_index l = lines[k];
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a)
+            if (w->vstamp[w->ld[a]] != w->stamp) { w->vstamp[w->ld[a]] = w->stamp; w->vlist[nvx++] = w->ld[a]; }
+        for (a = w->xl_first[l]; a < w->xl_first[l + 1]; ++a)
+            if (w->vstamp[w->xl[a]] != w->stamp) { w->vstamp[w->xl[a]] = w->stamp; w->vlist[nvx++] = w->xl[a]; }
     }
-    for (v = 0; v < w->nl; ++v) {
-        size_t a;
-        const double *l = w->L + 3 * v;
-        for (a = w->xl_first[v]; a < w->xl_first[v + 1]; ++a) {
-            psimp_index x = w->xl[a];
-            if (!(fabs(l[0] * w->P[2 * x] + l[1] * w->P[2 * x + 1] + l[2]) <= PSIMP__SIMPLIFY_CONCURRENT)) {
-                w->mark[v] = 1;
-                psimp__simplify_mark_vertex(p, w, x);
-                ++bad;
-            }
-        }
-    }
-    for (f = 0; f < p->face_count; ++f) {
-        const psimp_partition_face *fc = &p->faces[f];
-        size_t k, hp = (size_t)fc->first + fc->count - 1;
-        for (k = 0; k < fc->count; hp = fc->first + k, ++k) {
-            size_t h = fc->first + k;
-            psimp_index li = p->halfedges[h].line, lp = p->halfedges[hp].line;
-            psimp_index u = p->halfedges[h].origin, d = w->dest[h];
-            const double *l = w->L + 3 * li, *q = w->L + 3 * lp;
-            double s = (double)w->hsign[h], sp = (double)w->hsign[hp];
-            double len = s * ((w->P[2 * d] - w->P[2 * u]) * l[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * l[0]);
-            if (!(len >= -d_p)) {
-                w->mark[li] = 1;
-                psimp__simplify_mark_vertex(p, w, u);
-                psimp__simplify_mark_vertex(p, w, d);
-                ++bad;
-            }
-            if (li != lp) {
-                /* directions (b, -a) of the incoming and outgoing edges must turn left */
-                double cr = sp * s * (q[1] * (-l[0]) - (-q[0]) * l[1]);
-                if (!(cr >= -1e-12)) {
-                    w->mark[li] = 1;
-                    w->mark[lp] = 1;
-                    psimp__simplify_mark_vertex(p, w, u);
-                    ++bad;
-                }
-            }
+    for (k = 0; k < nvx; ++k) bad += (size_t)!psimp__simplify_vertex_pos(p, w, w->vlist[k]);
+    for (k = 0; k < nvx; ++k) {
+        psimp_index v = w->vlist[k];
+        bad += psimp__simplify_check_extra(p, w, v);
+        for (a = w->vh_first[v]; a < w->vh_first[v + 1]; ++a) {
+            psimp_index h = w->vh[a];
+            /* each edge once: from its origin when the origin is in the list */
+            if (p->halfedges[h].origin != v && w->vstamp[p->halfedges[h].origin] == w->stamp) continue;
+            bad += psimp__simplify_check_edge(p, w, h, d_p);
         }
     }
     return bad;
@@ -4699,39 +4992,6 @@ static void psimp__simplify_positions(const psimp_partition *p, psimp__simplify_
     }
 }
 
-/* Keeps fused points fused during the descent: a line that is an extra line of some vertices is
- * refitted through them (translated through one, the line through two, the orthogonal regression
- * line through more), keeping its orientation. The guard then checks what is left. */
-static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_work *w)
-{
-    size_t i, a, it;
-    for (it = 0; it < 2; ++it) {
-        psimp__simplify_positions(p, w);
-        for (i = 0; i < w->nl; ++i) {
-            size_t n = w->xl_first[i + 1] - w->xl_first[i];
-            double *l = w->L + 3 * i, cx = 0.0, cy = 0.0, sxx = 0.0, sxy = 0.0, syy = 0.0, na, nb, nn;
-            if (n == 0 || p->lines[i].is_boundary || !(w->step[i] > 0.0)) continue;
-            for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) { cx += w->P[2 * w->xl[a]]; cy += w->P[2 * w->xl[a] + 1]; }
-            cx /= (double)n; cy /= (double)n;
-            for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) {
-                double dx = w->P[2 * w->xl[a]] - cx, dy = w->P[2 * w->xl[a] + 1] - cy;
-                sxx += dx * dx; sxy += dx * dy; syy += dy * dy;
-            }
-            na = l[0]; nb = l[1];
-            if (n >= 2 && sxx + syy > 1e-12) {
-                /* normal = eigenvector of the smaller eigenvalue of the scatter matrix */
-                double t = 0.5 * atan2(2.0 * sxy, sxx - syy);
-                double ux = cos(t), uy = sin(t);     /* principal direction */
-                na = -uy; nb = ux;
-                if (na * l[0] + nb * l[1] < 0.0) { na = -na; nb = -nb; }
-            }
-            nn = sqrt(na * na + nb * nb);
-            l[0] = na / nn; l[1] = nb / nn;
-            l[2] = -(l[0] * cx + l[1] * cy);
-        }
-    }
-}
-
 /* Number of edges shorter than fuse_p (collapsed or slightly inverted): due for point fusion. */
 static size_t psimp__simplify_collapsed(const psimp_partition *p, const psimp__simplify_work *w, double fuse_p)
 {
@@ -4745,12 +5005,104 @@ static size_t psimp__simplify_collapsed(const psimp_partition *p, const psimp__s
     return n;
 }
 
-/* One gradient step at alpha; lines whose move breaks validity retry with half their step, down
- * to no move. Returns the number of halvings; *frozen counts the lines left with no move. */
+/* Refits line i through the vertices where it is an extra line (translated through one, the line
+ * through two, the orthogonal regression line through more), keeping its orientation. */
+static void psimp__simplify_refit(psimp__simplify_work *w, size_t i)
+{
+    size_t a, n = w->xl_first[i + 1] - w->xl_first[i];
+    double *l = w->L + 3 * i, cx = 0.0, cy = 0.0, sxx = 0.0, sxy = 0.0, syy = 0.0, na, nb, nn;
+    for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) { cx += w->P[2 * w->xl[a]]; cy += w->P[2 * w->xl[a] + 1]; }
+    cx /= (double)n; cy /= (double)n;
+    for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) {
+        double dx = w->P[2 * w->xl[a]] - cx, dy = w->P[2 * w->xl[a] + 1] - cy;
+        sxx += dx * dx; sxy += dx * dy; syy += dy * dy;
+    }
+    na = l[0]; nb = l[1];
+    if (n >= 2 && sxx + syy > 1e-12) {
+        /* normal = eigenvector of the smaller eigenvalue of the scatter matrix */
+        double t = 0.5 * atan2(2.0 * sxy, sxx - syy);
+        double ux = cos(t), uy = sin(t);     /* principal direction */
+        na = -uy; nb = ux;
+        if (na * l[0] + nb * l[1] < 0.0) { na = -na; nb = -nb; }
+    }
+    nn = sqrt(na * na + nb * nb);
+    l[0] = na / nn; l[1] = nb / nn;
+    l[2] = -(l[0] * cx + l[1] * cy);
+}
+
+/* Keeps fused points fused during the descent: every line that is an extra line of some vertices
+ * is refitted through them. The guard then checks what is left. */
+static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_work *w)
+{
+    size_t i, it;
+    for (it = 0; it < 2; ++it) {
+        psimp__simplify_positions(p, w);
+        for (i = 0; i < w->nl; ++i)
+            if (w->xl_first[i + 1] > w->xl_first[i] && !p->lines[i].is_boundary && w->step[i] > 0.0 && w->cur[i] > 0.0)
+                psimp__simplify_refit(w, i);
+    }
+}
+
+/* Line i at fraction cur[i] of its step from L0. */
+static void psimp__simplify_apply(psimp__simplify_work *w, size_t i)
+{
+    if (w->step[i] > 0.0 && w->cur[i] > 0.0) {
+        psimp_line2 l = psimp_simplify_line_step(psimp__simplify_L(w->L0 + 3 * i), w->G + 3 * i, w->step[i] * w->cur[i]);
+        if (l.a == 0.0 && l.b == 0.0) l = psimp__simplify_L(w->L0 + 3 * i);
+        w->L[3 * i] = l.a; w->L[3 * i + 1] = l.b; w->L[3 * i + 2] = l.c;
+    } else {
+        memcpy(w->L + 3 * i, w->L0 + 3 * i, 3 * sizeof(double));
+    }
+}
+
+/* Local projection after lines list[0 .. *n) moved: the vertices they define are recomputed and
+ * the extra lines through those vertices refitted; refitted lines join the list. */
+static void psimp__simplify_project_local(const psimp_partition *p, psimp__simplify_work *w, psimp_index *list,
+                                          size_t *n)
+{
+    size_t k, a, b, n0 = *n;
+    for (k = 0; k < n0; ++k) {
+        psimp_index l = list[k];
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
+            psimp_index v = w->ld[a];
+            const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
+            double hw = x[0] * y[1] - x[1] * y[0];
+            double px = (x[1] * y[2] - x[2] * y[1]) / hw, py = (x[2] * y[0] - x[0] * y[2]) / hw;
+            if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py)) continue;
+            w->P[2 * v] = px; w->P[2 * v + 1] = py;
+        }
+    }
+    for (k = 0; k < n0; ++k) /* a line through fused points stays through them */
+        if (w->xl_first[list[k] + 1] > w->xl_first[list[k]] && !p->lines[list[k]].is_boundary && w->step[list[k]] > 0.0 &&
+            w->cur[list[k]] > 0.0)
+            psimp__simplify_refit(w, list[k]);
+    for (k = 0; k < n0; ++k) {
+        psimp_index l = list[k];
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
+            psimp_index v = w->ld[a];
+            for (b = w->vl_first[v]; b < w->vl_first[v + 1]; ++b) {
+                psimp_index m = w->vl[b];
+                if (m == p->vertices[v].line0 || m == p->vertices[v].line1) continue;
+                if (p->lines[m].is_boundary || !(w->step[m] > 0.0) || !(w->cur[m] > 0.0)) continue;
+                psimp__simplify_apply(w, m);
+                psimp__simplify_refit(w, m);
+                if (w->lstamp[m] != w->stamp) { w->lstamp[m] = w->stamp; list[(*n)++] = m; }
+            }
+        }
+    }
+}
+
+/* One gradient step at alpha. Every line takes its whole step (one O(n) check); the lines of
+ * invalid elements then halve their own step (PSIMP__SIMPLIFY_HALVINGS times, then no move),
+ * each retry checking only the neighbourhood of the lines it moved. A final O(n) check decides:
+ * lines of what is still invalid (and was not before the step) take no step, and if that does
+ * not settle within a few passes the whole step is refused, so a descent never leaves invalid
+ * spots behind (they used to make whole rounds undone). Returns the number of halvings;
+ * *frozen counts the lines left with no move. */
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
-    size_t i, halvings = 0, bad = 0;
+    size_t i, k, halvings = 0, n2;
     int pass;
     psimp__simplify_eval(pr, w, w->L, w->D);
     memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
@@ -4758,6 +5110,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         const double *m = w->M + 6 * i, *g = w->G + 3 * i;
         double rot, mov, x, y, s = alpha;
         w->step[i] = 0.0;
+        w->cur[i] = 0.0;
         if (p->lines[i].is_boundary) continue;
         psimp_simplify_line_gradient(psimp__simplify_L(w->L0 + 3 * i), w->M + 6 * i, w->D + 3 * i, w->G + 3 * i);
         /* trust region: a step turns a line by at most max_turn and moves the centre of its
@@ -4768,33 +5121,59 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         if (rot > pr->max_turn) s *= pr->max_turn / rot;
         if (s / alpha * mov > pr->max_move) s *= pr->max_move / (s / alpha * mov);
         w->step[i] = s;
+        w->cur[i] = s > 0.0 ? 1.0 : 0.0;
+        psimp__simplify_apply(w, i);
     }
+    psimp__simplify_project(p, w);
+    w->nm = 0;
+    psimp__simplify_guard(p, w, pr->fuse_p);
     *frozen = 0;
-    for (pass = 0; pass < 64; ++pass) {
-        int any = 0;
-        for (i = 0; i < w->nl; ++i) {
-            psimp_line2 l;
-            if (pass > 0 && !w->mark[i]) continue;
-            if (pass > 0 && w->step[i] > 0.0) {
-                /* halve (retry the step with alpha / 2 for this line); after a few tries, stop it */
-                w->step[i] = (pass >= 6 || w->step[i] < alpha * (1.0 / 1048576.0)) ? 0.0 : 0.5 * w->step[i];
-                if (w->step[i] == 0.0) ++*frozen;
-                ++halvings;
-                any = 1;
-            }
-            if (w->step[i] > 0.0) {
-                l = psimp_simplify_line_step(psimp__simplify_L(w->L0 + 3 * i), w->G + 3 * i, w->step[i]);
-                if (l.a == 0.0 && l.b == 0.0) l = psimp__simplify_L(w->L0 + 3 * i);
-                w->L[3 * i] = l.a; w->L[3 * i + 1] = l.b; w->L[3 * i + 2] = l.c;
-            } else {
-                memcpy(w->L + 3 * i, w->L0 + 3 * i, 3 * sizeof(double));
-            }
+    for (pass = 1; pass < 64 && w->nm > 0; ++pass) {
+        if (++w->stamp == 0) { memset(w->lstamp, 0, w->nl * sizeof(unsigned)); w->stamp = 1; }
+        n2 = 0;
+        for (k = 0; k < w->nm; ++k) {
+            i = w->mlist[k];
+            w->mark[i] = 0;
+            if (!(w->cur[i] > 0.0)) continue;
+            /* halve this line's step; after a few tries, stop it */
+            w->cur[i] = (pass >= PSIMP__SIMPLIFY_HALVINGS || w->cur[i] < 1.0 / 1048576.0) ? 0.0 : 0.5 * w->cur[i];
+            if (w->cur[i] == 0.0) ++*frozen;
+            ++halvings;
+            w->lstamp[i] = w->stamp; w->clist2[n2++] = (psimp_index)i;
         }
-        if (pass > 0 && !any) break;
-        psimp__simplify_project(p, w);
-        if ((bad = psimp__simplify_guard(p, w, pr->fuse_p)) == 0) break;
+        w->nm = 0;
+        if (n2 == 0) break;
+        for (k = 0; k < n2; ++k) psimp__simplify_apply(w, w->clist2[k]);
+        psimp__simplify_project_local(p, w, w->clist2, &n2);
+        psimp__simplify_guard_local(p, w, pr->fuse_p, w->clist2, n2);
     }
-    (void)bad; /* what is still marked now was so before the step: every line it touches stays */
+    /* the local retries can leave something invalid (coupled lines): one global check decides */
+    for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
+    w->nm = 0;
+    for (pass = 0; pass <= 6; ++pass) {
+        size_t moved = 0;
+        w->nm = 0;
+        psimp__simplify_project(p, w);
+        psimp__simplify_guard(p, w, pr->fuse_p);
+        for (k = 0; k < w->nm; ++k) {
+            i = w->mlist[k];
+            w->mark[i] = 0;
+            if (!(w->cur[i] > 0.0)) continue; /* bad before the step: stays */
+            if (pass == 6) { moved = w->nl; break; }
+            w->cur[i] = 0.0;
+            psimp__simplify_apply(w, i);
+            ++moved;
+            ++*frozen;
+        }
+        for (; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
+        w->nm = 0;
+        if (moved == 0) break;
+        if (moved == w->nl) {
+            for (i = 0; i < w->nl; ++i) w->cur[i] = 0.0;
+            memcpy(w->L, w->L0, w->nl * 3 * sizeof(double));
+            break;
+        }
+    }
     psimp__simplify_positions(p, w); /* P matches L whichever way the loop ended */
     return halvings;
 }
@@ -5425,7 +5804,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     size_t i;
     psimp_result r = psimp__simplify_work_init(q, pr, &w);
     if (r == PSIMP_OK) {
-        for (i = 0; i < w.nl; ++i) w.step[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
+        for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
         for (i = 0; i < 3; ++i) psimp__simplify_project(q, &w);
         psimp__simplify_positions(q, &w);
         psimp__simplify_write_back(q, w.L, w.P);
@@ -5661,8 +6040,8 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     memcpy(snapL, w.L, w.nl * 3 * sizeof(double));
     memcpy(snapP, w.P, w.nv * 2 * sizeof(double));
     *stopped = psimp__simplify_descend(p, pr, &w, alpha, may_stop, st);
-    *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
     psimp__simplify_write_back(p, w.L, w.P);
+    *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
     r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built);
     if (r == PSIMP_OK && built < 0) {
         st->rejected_rounds++;
@@ -9086,10 +9465,11 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
  * points (support and height queries), one per region (its occupancy). Decisions where the paper
  * is silent: intersection support is binned along the line at the point spacing; a bin counts
  * when both regions have points within support_distance in it or its two neighbours; gaps longer
- * than `gap` split. Outlines: the occupancy cells of a region are traced into loops (inside on
- * the left), simplified by Douglas-Peucker, each piece refitted by total least squares on its
- * cells' points; its offset is then moved to the edge of the region's points by the fixed point
- * e = mean(s | s >= e - D) + D / 2 (unbiased for a uniform density, insensitive to noise). */
+ * than `gap` split. Outlines: the occupancy cells of a region (one-cell holes filled) are traced
+ * into loops (inside on the left), simplified by Douglas-Peucker, each piece fitted by total
+ * least squares on its cells' points, then moved onto the edge of the region's points: at up to
+ * 8 stations along it, the fixed point e = mean(s | s >= e - D) + D / 2 of the points' outward
+ * offsets s (unbiased for a uniform density, insensitive to noise), and a line through them. */
 
 typedef struct psimp__seg_grid {
     double x0, y0, cell;
@@ -9104,7 +9484,7 @@ typedef struct psimp__seg_run {
     const psimp_segment_options *opt;
     void *ctx;
     double ref[3];
-    double spacing, tau, gap, minlen, par_cos, cell, tol, step, band;
+    double spacing, tau, gap, minlen, par_cos, cell, tol, step, band, link, snap, cut;
     size_t min_outline;          /* regions with fewer points give no outline */
     psimp_index *rstart, *rpts;  /* points of each region: rpts[rstart[r] .. rstart[r + 1]) */
     size_t nrpts;
@@ -9566,7 +9946,7 @@ static psimp_result psimp__seg_to_edge(psimp__seg_run *R, const psimp__seg_grid 
 /* Facade likelihood of an outline: share of the points just outside it whose height differs
  * from the region's plane by more than step_height (0.7 when nothing is outside). */
 static double psimp__seg_outline_likelihood(const psimp__seg_run *R, psimp_index reg, const double *c, const double *u,
-                                            const double *nout, double e, double ta, double tb)
+                                            const double *nout, double e, double ta, double tb, double *outside)
 {
     const psimp_detected_plane *P = &R->pl->planes[reg];
     const psimp__seg_grid *g = &R->all;
@@ -9577,7 +9957,7 @@ static double psimp__seg_outline_likelihood(const psimp__seg_run *R, psimp_index
     pb[0] = c[0] + tb * u[0] + e * nout[0]; pb[1] = c[1] + tb * u[1] + e * nout[1];
     bx[0] = (pa[0] < pb[0] ? pa[0] : pb[0]) - D; bx[2] = (pa[0] > pb[0] ? pa[0] : pb[0]) + D;
     bx[1] = (pa[1] < pb[1] ? pa[1] : pb[1]) - D; bx[3] = (pa[1] > pb[1] ? pa[1] : pb[1]) + D;
-    if (fabs(nz) < 0.1) return 0.5;
+    *outside = 0.0;
     psimp__seg_grid_range(g, bx[0], bx[1], bx[2], bx[3], &x0, &y0, &x1, &y1);
     for (iy = y0; iy <= y1; ++iy)
         for (ix = x0; ix <= x1; ++ix)
@@ -9587,10 +9967,13 @@ static double psimp__seg_outline_likelihood(const psimp__seg_run *R, psimp_index
                 double t = (x - c[0]) * u[0] + (y - c[1]) * u[1], s = (x - c[0]) * nout[0] + (y - c[1]) * nout[1] - e;
                 double zp;
                 if (t < ta || t > tb || s < 0.5 * R->spacing || s > D || R->pl->labels[p] == (int32_t)reg) continue;
+                *outside += 1.0;
+                if (fabs(nz) < 0.1) continue;
                 zp = -(P->plane.nx * x + P->plane.ny * y + dl) / nz;
                 tot += 1.0;
                 if (fabs(z - zp) > R->step) steps += 1.0;
             }
+    if (fabs(nz) < 0.1) return 0.5;
     return tot > 0.0 ? 0.2 + 0.7 * steps / tot : 0.7;
 }
 
@@ -9598,7 +9981,7 @@ static double psimp__seg_outline_likelihood(const psimp__seg_run *R, psimp_index
 static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
                                      size_t ia, size_t ib, psimp_index reg)
 {
-    double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, lik;
+    double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, lik, outside, expect;
     psimp_result r;
     psimp__seg_vertex(g, L->v[ia % L->n], &pa[0], &pa[1]);
     psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
@@ -9619,7 +10002,10 @@ static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g
     ta = (pa[0] - c[0]) * u[0] + (pa[1] - c[1]) * u[1] - 0.5 * g->cell;
     tb = (pb[0] - c[0]) * u[0] + (pb[1] - c[1]) * u[1] + 0.5 * g->cell;
     if (tb - ta < R->minlen) return PSIMP_OK;
-    lik = psimp__seg_outline_likelihood(R, reg, c, u, nout, 0.0, ta, tb);
+    lik = psimp__seg_outline_likelihood(R, reg, c, u, nout, 0.0, ta, tb, &outside);
+    /* the region meets the data extent (nothing beyond it: the scan ends): not a building edge */
+    expect = (tb - ta) * (R->band - 0.5 * R->spacing) / (R->spacing * R->spacing);
+    if (outside < 0.05 * expect) return PSIMP_OK;
     return psimp__seg_push(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0], c[1] + tb * u[1],
                            PSIMP_SEGMENT_BOUNDARY, lik, reg, PSIMP_NONE);
 }
@@ -9685,6 +10071,218 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
     return r;
 }
 
+/* ---- regularization and merging (our decision beyond the paper) ---- */
+
+#define PSIMP__SEG_REG_MAX 8000   /* more segments: no regularization (the pair loops are quadratic) */
+#define PSIMP__SEG_PI 3.14159265358979323846
+
+static int psimp__seg_find(psimp_index *par, psimp_index i)
+{
+    while (par[i] != i) { par[i] = par[par[i]]; i = par[i]; }
+    return (int)i;
+}
+
+/* Distance between two 2D segments (0 when they cross). */
+static double psimp__seg_dist(const psimp_segment2 *a, const psimp_segment2 *b)
+{
+    const psimp_segment2 *s[2];
+    double best = 1e300, d1, d2, d3, d4;
+    int k;
+    s[0] = a; s[1] = b;
+    d1 = (a->x1 - a->x0) * (b->y0 - a->y0) - (a->y1 - a->y0) * (b->x0 - a->x0);
+    d2 = (a->x1 - a->x0) * (b->y1 - a->y0) - (a->y1 - a->y0) * (b->x1 - a->x0);
+    d3 = (b->x1 - b->x0) * (a->y0 - b->y0) - (b->y1 - b->y0) * (a->x0 - b->x0);
+    d4 = (b->x1 - b->x0) * (a->y1 - b->y0) - (b->y1 - b->y0) * (a->x1 - b->x0);
+    if (d1 * d2 < 0.0 && d3 * d4 < 0.0) return 0.0;
+    for (k = 0; k < 4; ++k) {
+        const psimp_segment2 *g = s[k / 2 ? 0 : 1], *p = s[k / 2];
+        double px = (k & 1) ? p->x1 : p->x0, py = (k & 1) ? p->y1 : p->y0;
+        double vx = g->x1 - g->x0, vy = g->y1 - g->y0, l2 = vx * vx + vy * vy, t, dx, dy;
+        t = l2 > 0.0 ? ((px - g->x0) * vx + (py - g->y0) * vy) / l2 : 0.0;
+        t = t < 0.0 ? 0.0 : t > 1.0 ? 1.0 : t;
+        dx = px - g->x0 - t * vx; dy = py - g->y0 - t * vy;
+        if (dx * dx + dy * dy < best) best = dx * dx + dy * dy;
+    }
+    return sqrt(best);
+}
+
+typedef struct psimp__seg_key { psimp_index comp; double len; psimp_index i; } psimp__seg_key;
+
+static int psimp__seg_cmp_key(const void *a, const void *b, void *ctx)
+{
+    const psimp__seg_key *x = PSIMP__CAST(const psimp__seg_key *, a), *y = PSIMP__CAST(const psimp__seg_key *, b);
+    (void)ctx;
+    if (x->comp != y->comp) return x->comp < y->comp ? -1 : 1;
+    if (x->len != y->len) return x->len > y->len ? -1 : 1;
+    return x->i < y->i ? -1 : x->i > y->i ? 1 : 0;
+}
+
+/* Angle of segment i modulo 90 degrees, in [0, pi/2). */
+static double psimp__seg_ang90(const psimp_segment2 *s)
+{
+    double a = atan2(s->y1 - s->y0, s->x1 - s->x0);
+    a = fmod(a, 0.5 * PSIMP__SEG_PI);
+    if (a < 0.0) a += 0.5 * PSIMP__SEG_PI;
+    return a;
+}
+
+static double psimp__seg_adiff90(double a, double b)
+{
+    double d = fabs(a - b);
+    return d > 0.25 * PSIMP__SEG_PI ? 0.5 * PSIMP__SEG_PI - d : d;
+}
+
+/* Rotates segment s about its midpoint onto the line direction theta or theta + 90 degrees,
+ * whichever is nearer; both use the same (cos, sin) pair so orthogonality is exact. */
+static void psimp__seg_snap(psimp_segment2 *s, double ct, double st)
+{
+    double mx = 0.5 * (s->x0 + s->x1), my = 0.5 * (s->y0 + s->y1), vx = s->x1 - s->x0, vy = s->y1 - s->y0;
+    double h = 0.5 * sqrt(vx * vx + vy * vy), ux, uy;
+    if (fabs(vx * ct + vy * st) >= fabs(vy * ct - vx * st)) { ux = ct; uy = st; } else { ux = -st; uy = ct; }
+    if (vx * ux + vy * uy < 0.0) { ux = -ux; uy = -uy; }
+    s->x0 = mx - h * ux; s->y0 = my - h * uy; s->x1 = mx + h * ux; s->y1 = my + h * uy;
+}
+
+/* Groups segments closer than `link` (buildings), then within each group greedily clusters
+ * directions modulo 90 degrees around the longest unassigned segment (within `snap` radians),
+ * and snaps each member to the cluster's length-weighted mean direction. */
+static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double link, double snap)
+{
+    psimp_segment2 *S = R->out->segments;
+    psimp_index *par = PSIMP__CAST(psimp_index *, psimp__alloc_array(R->ctx, n ? n : 1, sizeof(psimp_index)));
+    psimp__seg_key *key = PSIMP__CAST(psimp__seg_key *, psimp__alloc_array(R->ctx, n ? n : 1, sizeof(psimp__seg_key)));
+    unsigned char *done = PSIMP__CAST(unsigned char *, psimp__calloc_array(R->ctx, n ? n : 1, 1));
+    psimp_result r = PSIMP_OK;
+    size_t i, j, a, b;
+    int pass;
+    if (!par || !key || !done) { r = PSIMP_ERR_OUT_OF_MEMORY; goto out; }
+    for (i = 0; i < n; ++i) par[i] = (psimp_index)i;
+    for (i = 0; i < n; ++i)
+        for (j = i + 1; j < n; ++j)
+            if (psimp__seg_dist(&S[i], &S[j]) < link) {
+                int ri = psimp__seg_find(par, (psimp_index)i), rj = psimp__seg_find(par, (psimp_index)j);
+                if (ri != rj) par[ri > rj ? ri : rj] = (psimp_index)(ri < rj ? ri : rj);
+            }
+    for (i = 0; i < n; ++i) {
+        key[i].comp = (psimp_index)psimp__seg_find(par, (psimp_index)i);
+        key[i].len = sqrt((S[i].x1 - S[i].x0) * (S[i].x1 - S[i].x0) + (S[i].y1 - S[i].y0) * (S[i].y1 - S[i].y0));
+        key[i].i = (psimp_index)i;
+    }
+    if ((r = psimp__sort(R->ctx, key, n, sizeof *key, psimp__seg_cmp_key, NULL)) != PSIMP_OK) goto out;
+    for (a = 0; a < n; a = b) {
+        double wmax = 0.0;
+        for (b = a; b < n && key[b].comp == key[a].comp; ++b) {}
+        for (i = a; i < b; ++i) {
+            double t0, sc = 0.0, ss = 0.0, th, ct, st, w = 0.0;
+            if (done[i]) continue;
+            t0 = psimp__seg_ang90(&S[key[i].i]);
+            for (pass = 0; pass < 2; ++pass) { /* members around the seed, then around their mean */
+                sc = ss = w = 0.0;
+                for (j = i; j < b; ++j) {
+                    double aj;
+                    if (done[j]) continue;
+                    aj = psimp__seg_ang90(&S[key[j].i]);
+                    if (psimp__seg_adiff90(aj, t0) > snap) continue;
+                    sc += key[j].len * cos(4.0 * aj); ss += key[j].len * sin(4.0 * aj);
+                    w += key[j].len;
+                }
+                th = 0.25 * atan2(ss, sc);
+                if (th < 0.0) th += 0.5 * PSIMP__SEG_PI;
+                if (pass == 0) t0 = th;
+            }
+            if (w > wmax) wmax = w; /* the first cluster (longest seed) is nearly always the heaviest */
+            ct = cos(th); st = sin(th);
+            for (j = i; j < b; ++j) {
+                if (done[j] || psimp__seg_adiff90(psimp__seg_ang90(&S[key[j].i]), t0) > snap) continue;
+                done[j] = 1;
+                psimp__seg_snap(&S[key[j].i], ct, st);
+                /* a short outline piece off every main direction of its building is a corner cut
+                 * of the occupancy tracing, not an edge: dropped (provenance -1, compacted later) */
+                if (w < 0.2 * wmax && key[j].len < R->cut && R->out->provenance[key[j].i] == PSIMP_SEGMENT_BOUNDARY)
+                    R->out->provenance[key[j].i] = -1;
+            }
+        }
+    }
+out:
+    psimp__free(R->ctx, par, (n ? n : 1) * sizeof(psimp_index));
+    psimp__free(R->ctx, key, (n ? n : 1) * sizeof(psimp__seg_key));
+    psimp__free(R->ctx, done, n ? n : 1);
+    return r;
+}
+
+/* Merges j into i when they are parallel (within 2 degrees), j's ends lie within `dist` of i's
+ * line and their extents overlap or touch: one segment over the union, at the length-weighted
+ * mean offset, along the longer one's direction. Returns 1 if merged. */
+static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double dist)
+{
+    psimp_segment_set *o = R->out;
+    psimp_segment2 *A = &o->segments[i], *B = &o->segments[j];
+    double ax = A->x1 - A->x0, ay = A->y1 - A->y0, bx = B->x1 - B->x0, by = B->y1 - B->y0;
+    double la = sqrt(ax * ax + ay * ay), lb = sqrt(bx * bx + by * by), ux, uy, nx, ny, ox, oy;
+    double ta0, ta1, tb0, tb1, ea, eb, e, lo, hi, tmp;
+    int refb = lb > la;
+    if (!(la > 0.0) || !(lb > 0.0)) return 0;
+    if (fabs(ax * by - ay * bx) > sin(2.0 * PSIMP__SEG_PI / 180.0) * la * lb) return 0;
+    if (refb) { ux = bx / lb; uy = by / lb; } else { ux = ax / la; uy = ay / la; }
+    nx = -uy; ny = ux;
+    ox = A->x0; oy = A->y0; /* local origin: UTM magnitudes */
+    ta0 = 0.0; ta1 = ax * ux + ay * uy;
+    tb0 = (B->x0 - ox) * ux + (B->y0 - oy) * uy; tb1 = (B->x1 - ox) * ux + (B->y1 - oy) * uy;
+    ea = 0.5 * (ax * nx + ay * ny);
+    {
+        double e0 = (B->x0 - ox) * nx + (B->y0 - oy) * ny, e1 = (B->x1 - ox) * nx + (B->y1 - oy) * ny;
+        if (fabs(e0 - ea) > dist || fabs(e1 - ea) > dist || fabs(-ea) > dist) return 0;
+        if (fabs(ax * nx + ay * ny) > dist) return 0;
+        eb = 0.5 * (e0 + e1);
+    }
+    if (ta0 > ta1) { tmp = ta0; ta0 = ta1; ta1 = tmp; }
+    if (tb0 > tb1) { tmp = tb0; tb0 = tb1; tb1 = tmp; }
+    if (tb0 > ta1 + R->spacing || ta0 > tb1 + R->spacing) return 0;
+    e = (la * ea + lb * eb) / (la + lb);
+    lo = ta0 < tb0 ? ta0 : tb0; hi = ta1 > tb1 ? ta1 : tb1;
+    if (refb) { /* keep the longer one's provenance and planes */
+        o->provenance[i] = o->provenance[j];
+        o->planes[2 * i] = o->planes[2 * j]; o->planes[2 * i + 1] = o->planes[2 * j + 1];
+    }
+    if (o->facade_likelihood[j] > o->facade_likelihood[i]) o->facade_likelihood[i] = o->facade_likelihood[j];
+    A->x0 = ox + lo * ux + e * nx; A->y0 = oy + lo * uy + e * ny;
+    A->x1 = ox + hi * ux + e * nx; A->y1 = oy + hi * uy + e * ny;
+    return 1;
+}
+
+/* Merges near-collinear overlapping segments of [0, n) (see above) and compacts the set. */
+static psimp_result psimp__seg_merge_all(psimp__seg_run *R, size_t n, double dist)
+{
+    psimp_segment_set *o = R->out;
+    size_t i, j, w, tail = o->count - n;
+    unsigned char *dead = PSIMP__CAST(unsigned char *, psimp__calloc_array(R->ctx, n ? n : 1, 1));
+    if (!dead) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < n; ++i) if (o->provenance[i] < 0) dead[i] = 1;
+    for (i = 0; i < n; ++i) {
+        int again = 1, rounds = 0;
+        if (dead[i]) continue;
+        while (again && rounds++ < 64) {
+            again = 0;
+            for (j = i + 1; j < n; ++j)
+                if (!dead[j] && psimp__seg_try_merge(R, i, j, dist)) {
+                    dead[j] = 1;
+                    again = 1;
+                }
+        }
+    }
+    for (i = 0, w = 0; i < o->count; ++i) {
+        if (i < n && (dead[i] || o->provenance[i] < 0)) continue;
+        o->segments[w] = o->segments[i]; o->provenance[w] = o->provenance[i];
+        o->facade_likelihood[w] = o->facade_likelihood[i];
+        o->planes[2 * w] = o->planes[2 * i]; o->planes[2 * w + 1] = o->planes[2 * i + 1];
+        w++;
+    }
+    (void)tail;
+    o->count = w;
+    psimp__free(R->ctx, dead, n ? n : 1);
+    return PSIMP_OK;
+}
+
 PSIMP_API psimp_segment_options psimp_segment_options_default(void)
 {
     psimp_segment_options o;
@@ -9732,6 +10330,9 @@ static void psimp__seg_scales(psimp__seg_run *R)
     R->step = o->step_height > 0.0 ? o->step_height : 1.0;
     R->band = 2.0 * R->cell > 3.0 * s ? 2.0 * R->cell : 3.0 * s;
     R->min_outline = o->min_outline_points ? o->min_outline_points : 32;
+    R->link = 4.0 * s > 1.0 ? 4.0 * s : 1.0;
+    R->cut = 5.0 > 12.0 * s ? 5.0 : 12.0 * s;
+    R->snap = (o->snap_angle > 0.0 ? o->snap_angle : 8.0) * 3.14159265358979323846 / 180.0;
 }
 
 /* Points of each region (counting sort by label), region boxes, the reference point. */
@@ -9805,6 +10406,12 @@ static psimp_result psimp__seg_all(psimp__seg_run *R)
         if (P->planes[i].kind != PSIMP_PLANE_VERTICAL) r = psimp__seg_outline(R, (psimp_index)i, &L);
     }
     psimp__seg_loop_free(R->ctx, &L);
+    if (r == PSIMP_OK && !R->opt->no_regularize && R->out->count <= PSIMP__SEG_REG_MAX) {
+        size_t n = R->out->count;
+        double md = R->spacing < 0.1 ? 0.1 : R->spacing > 0.3 ? 0.3 : R->spacing;
+        r = psimp__seg_regularize(R, n, R->link, R->snap);
+        if (r == PSIMP_OK) r = psimp__seg_merge_all(R, n, md);
+    }
     for (i = 0; r == PSIMP_OK && i < R->opt->footprint_count; ++i) {
         const psimp_segment2 *f = &R->opt->footprints[i];
         r = psimp__seg_push(R, f->x0 - R->ref[0], f->y0 - R->ref[1], f->x1 - R->ref[0], f->y1 - R->ref[1],
@@ -14748,6 +15355,40 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
     return r;
 }
 
+PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, const psimp_segment_set *segments,
+                                              double margin)
+{
+    double sb[4] = {1e300, 1e300, -1e300, -1e300}, cb[4] = {1e300, 1e300, -1e300, -1e300}, need = 0.0, diag;
+    size_t i;
+    if (margin > 0.0 || !cloud || !segments || !segments->count || !cloud->count || !cloud->xyz) return margin;
+    for (i = 0; i < segments->count; ++i) {
+        const psimp_segment2 *g = &segments->segments[i];
+        if (g->x0 < sb[0]) sb[0] = g->x0;
+        if (g->x1 < sb[0]) sb[0] = g->x1;
+        if (g->y0 < sb[1]) sb[1] = g->y0;
+        if (g->y1 < sb[1]) sb[1] = g->y1;
+        if (g->x0 > sb[2]) sb[2] = g->x0;
+        if (g->x1 > sb[2]) sb[2] = g->x1;
+        if (g->y0 > sb[3]) sb[3] = g->y0;
+        if (g->y1 > sb[3]) sb[3] = g->y1;
+    }
+    for (i = 0; i < cloud->count; ++i) {
+        double x = cloud->xyz[3 * i], y = cloud->xyz[3 * i + 1];
+        if (!psimp__isfinite(x) || !psimp__isfinite(y)) continue;
+        if (x < cb[0]) cb[0] = x;
+        if (y < cb[1]) cb[1] = y;
+        if (x > cb[2]) cb[2] = x;
+        if (y > cb[3]) cb[3] = y;
+    }
+    diag = sqrt((sb[2] - sb[0]) * (sb[2] - sb[0]) + (sb[3] - sb[1]) * (sb[3] - sb[1]));
+    if (sb[0] - cb[0] > need) need = sb[0] - cb[0];
+    if (sb[1] - cb[1] > need) need = sb[1] - cb[1];
+    if (cb[2] - sb[2] > need) need = cb[2] - sb[2];
+    if (cb[3] - sb[3] > need) need = cb[3] - sb[3];
+    need += 0.01 * diag + 0.1;
+    return need > 0.05 * diag ? need : 0.0;
+}
+
 static void psimp__pipeline_counts(const psimp_partition *p, size_t *lines, size_t *vertices, size_t *edges,
                                    size_t *faces)
 {
@@ -14794,6 +15435,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     if ((r = psimp_segments_extract(cloud, &planes, &o.segments, &segs)) != PSIMP_OK) goto done;
     rep.segments = segs.count;
     rep.failed_stage = "kinetic";
+    o.kinetic.box_margin = psimp_reconstruct_box_margin(cloud, &segs, o.kinetic.box_margin);
     if ((r = psimp_kinetic_partition(segs.segments, segs.count, &o.kinetic, &part, NULL)) != PSIMP_OK) goto done;
     psimp__pipeline_counts(&part, &rep.kinetic_lines, &rep.kinetic_vertices, &rep.kinetic_edges, &rep.kinetic_polygons);
     if (!o.no_simplify) {

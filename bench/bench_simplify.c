@@ -6,7 +6,8 @@
  * edges of the input (one gradient step is linear in them), the median time of 3 runs (wall
  * and CPU ms: the machine is shared) and the peak memory.
  *
- *   cc -std=c99 -O2 -I. -Itests bench/bench_simplify.c -o bench_simplify -lm && ./bench_simplify
+ *   cc -std=c99 -O2 -I. -Itests bench/bench_simplify.c -o bench_simplify -lm && ./bench_simplify [N [RUNS [FIRST]]]
+ * (scenes FIRST .. N-1 of the four, default 0 .. 3; RUNS 1 to 3 runs each, default 3)
  * (polysimp.h with the kinetic and simplify sections). Never asserts. */
 #define _POSIX_C_SOURCE 200809L
 #define POLYSIMP_IMPLEMENTATION
@@ -73,7 +74,7 @@ static void city(int count, unsigned long long seed, scene_segs *g)
 
 typedef struct counter { size_t triplets; } counter;
 
-static void run(int buildings, unsigned long long seed)
+static void run(int buildings, unsigned long long seed, int runs)
 {
     scene_segs g;
     psimp_partition p0;
@@ -95,7 +96,7 @@ static void run(int buildings, unsigned long long seed)
         free(g.s);
         return;
     }
-    for (k = 0; k < 3; ++k) {
+    for (k = 0; k < runs; ++k) {
         psimp_partition p;
         psimp_result r;
         double t0;
@@ -108,8 +109,8 @@ static void run(int buildings, unsigned long long seed)
         if (r != PSIMP_OK) printf("  simplify: %s\n", psimp_result_string(r));
         psimp_partition_free(&p);
     }
-    for (a = 0; a < 3; ++a)
-        for (b = a + 1; b < 3; ++b)
+    for (a = 0; a < runs; ++a)
+        for (b = a + 1; b < runs; ++b)
         {
             if (t[b] < t[a]) { tmp = t[a]; t[a] = t[b]; t[b] = tmp; }
             if (c[b] < c[a]) { tmp = c[a]; c[a] = c[b]; c[b] = tmp; }
@@ -124,8 +125,8 @@ static void run(int buildings, unsigned long long seed)
            "edges %6lu | median %9.1f ms wall, %9.1f ms cpu | peak %ld kB\n"
            "      merges: lines %lu points %lu, halved line steps %lu, undone rounds %d\n",
            buildings, g.n, (unsigned long)st.faces_in, (unsigned long)st.faces_out, (unsigned long)st.lines_in,
-           (unsigned long)st.lines_out, st.iterations, (unsigned long)st.gradient_steps, (unsigned long)tri, t[1],
-           c[1], peak_kb(), (unsigned long)st.line_merges, (unsigned long)st.point_merges, (unsigned long)st.rejected_lines,
+           (unsigned long)st.lines_out, st.iterations, (unsigned long)st.gradient_steps, (unsigned long)tri, t[runs / 2],
+           c[runs / 2], peak_kb(), (unsigned long)st.line_merges, (unsigned long)st.point_merges, (unsigned long)st.rejected_lines,
            st.rejected_rounds);
     fflush(stdout);
     psimp_partition_free(&p0);
@@ -135,9 +136,11 @@ static void run(int buildings, unsigned long long seed)
 int main(int argc, char **argv)
 {
     static const int sizes[] = {20, 85, 160, 1750};
-    int i, n = argc > 1 ? atoi(argv[1]) : 4;
+    int i, n = argc > 1 ? atoi(argv[1]) : 4, runs = argc > 2 ? atoi(argv[2]) : 3, first = argc > 3 ? atoi(argv[3]) : 0;
     printf("bench_simplify: psimp_simplify with default options on kinetic partitions of building-like\n"
            "segments (tests/simplify_scenes.h); median of 3 runs; peak = VmHWM of the whole process\n");
-    for (i = 0; i < n && i < 4; ++i) run(sizes[i], 100 + (unsigned long long)i);
+    if (runs < 1 || runs > 3) runs = 3;
+    if (first < 0 || first > 3) first = 0;
+    for (i = first; i < n && i < 4; ++i) run(sizes[i], 100 + (unsigned long long)i, runs);
     return 0;
 }

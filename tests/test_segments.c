@@ -249,6 +249,65 @@ static void test_degenerate(void)
     psimp_planes_free(&P);
 }
 
+/* The scan border gives no segments; regularized directions are exactly parallel/orthogonal
+ * within a building; no_regularize keeps the raw directions. */
+static void test_extent_and_regularize(void)
+{
+    synth_options o = synth_options_default();
+    synth_scene s;
+    psimp_pointcloud c;
+    psimp_planes P;
+    psimp_segment_set S, raw;
+    psimp_segment_options so = psimp_segment_options_default();
+    double box[4] = {1e300, 1e300, -1e300, -1e300};
+    size_t i, j, border = 0, longs = 0, paired = 0, raw_paired = 0, raw_longs = 0;
+    o.seed = 5; o.building_count = 4;
+    CHECK(synth_make(&o, &s) == 0);
+    c = synth_cloud(&s);
+    for (i = 0; i < c.count; ++i) {
+        double x = c.xyz[3 * i], y = c.xyz[3 * i + 1];
+        if (x < box[0]) box[0] = x;
+        if (y < box[1]) box[1] = y;
+        if (x > box[2]) box[2] = x;
+        if (y > box[3]) box[3] = y;
+    }
+    CHECK(psimp_planes_detect(&c, NULL, &P) == PSIMP_OK);
+    CHECK(psimp_segments_extract(&c, &P, NULL, &S) == PSIMP_OK);
+    so.no_regularize = 1;
+    CHECK(psimp_segments_extract(&c, &P, &so, &raw) == PSIMP_OK);
+    CHECK(S.count > 0 && S.count < raw.count);
+    for (i = 0; i < S.count; ++i) {
+        const psimp_segment2 *g = &S.segments[i];
+        double mx = 0.5 * (g->x0 + g->x1), my = 0.5 * (g->y0 + g->y1);
+        if (mx - box[0] < 1.0 || box[2] - mx < 1.0 || my - box[1] < 1.0 || box[3] - my < 1.0) border++;
+    }
+    CHECKM(border == 0, "%zu segments along the data extent", border);
+    for (j = 0; j < 2; ++j) {
+        const psimp_segment_set *T = j ? &raw : &S;
+        for (i = 0; i < T->count; ++i) {
+            const psimp_segment2 *a = &T->segments[i];
+            size_t k, found = 0;
+            if (hypot(a->x1 - a->x0, a->y1 - a->y0) < 4.0) continue;
+            for (k = 0; k < T->count && !found; ++k) {
+                const psimp_segment2 *b = &T->segments[k];
+                double cr, dt;
+                if (k == i || hypot(b->x1 - b->x0, b->y1 - b->y0) < 4.0) continue;
+                cr = (a->x1 - a->x0) * (b->y1 - b->y0) - (a->y1 - a->y0) * (b->x1 - b->x0);
+                dt = (a->x1 - a->x0) * (b->x1 - b->x0) + (a->y1 - a->y0) * (b->y1 - b->y0);
+                /* parallel or orthogonal within 1e-6 degrees */
+                if (fabs(cr) < 1.8e-8 * fabs(dt) || fabs(dt) < 1.8e-8 * fabs(cr)) found = 1;
+            }
+            if (j) { raw_longs++; raw_paired += found; } else { longs++; paired += found; }
+        }
+    }
+    CHECKM(longs > 0 && paired >= longs * 9 / 10, "%zu of %zu long segments exactly parallel/orthogonal to another", paired, longs);
+    CHECKM(raw_paired < raw_longs / 2, "raw: %zu of %zu", raw_paired, raw_longs);
+    psimp_segment_set_free(&S);
+    psimp_segment_set_free(&raw);
+    psimp_planes_free(&P);
+    synth_free(&s);
+}
+
 int main(void)
 {
     RUN(test_coverage_scenes);
@@ -257,5 +316,6 @@ int main(void)
     RUN(test_determinism_and_footprints);
     RUN(test_faults_and_cancel);
     RUN(test_degenerate);
+    RUN(test_extent_and_regularize);
     return TEST_END();
 }

@@ -69,8 +69,9 @@ typedef struct psimp_simplify_stats {
 /* Simplifies p in place (paper Algorithm 1). opt may be NULL for defaults; out_stats may be NULL.
  * Returns PSIMP_OK; PSIMP_ERR_INVALID_ARGUMENT (bad options, no frame); PSIMP_ERR_OUT_OF_MEMORY;
  * PSIMP_ERR_CANCELLED. On any error p is left valid, at the last completed round.
- * Cost per round: O(T) per gradient step (T = number of triplets, linear in the edges) times about
- * log(alpha_min / alpha0) / log(r) steps, plus an O(n log n) rebuild. */
+ * Cost per round: O(T) per gradient step (T = number of triplets, linear in the edges; the retries
+ * of blocked lines are local) times about log(alpha_min / alpha0) / log(r) steps, plus the
+ * reductions: O(n log n) per propagation pass and per rebuild attempt. */
 PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_options *opt,
                                       psimp_simplify_stats *out_stats);
 

@@ -12,8 +12,11 @@
  *   but never move and carry no fidelity.
  * - guarded descent: a step turns a line by at most alpha_max / 4 and moves it by at most
  *   epsilon / 4; a line whose step would invert an edge by more than fuse_p, make a corner reflex
- *   or lift a fused point off it retries with half its step (six times, then no step); a line that
- *   is an extra line of fused points is refitted through them after each step (projection).
+ *   or lift a fused point off it retries with half its step (six times, then no step), each retry
+ *   checked only around the lines it moved; a final O(n) check per step gives no step to the lines
+ *   of anything still invalid (so a descent never leaves the partition invalid, which used to undo
+ *   whole rounds on large scenes); a line that is an extra line of fused points is refitted
+ *   through them after each step (projection).
  * - reductions: the |det| < eta triplets are classified as in appendix A; besides, edges shorter
  *   than fuse_p = min(d_p, 1e-6) and lines within d_l at a common vertex are fused directly (the
  *   conditions the eta test proves, tested directly, since |det| < 1e-16 is at rounding level).
@@ -1653,6 +1656,189 @@ done:
     return r;
 }
 
+/* ---- group testing over independent merge groups -------------------------- */
+
+/* Groups of the merges decided in g: the connected components of the union-find classes, a
+ * merged line class joined with every vertex on it (its geometry moves them) and vertex classes
+ * with their members. comp[x] (lines 0 .. nl, vertices nl .. nl + nv) is the group of x in
+ * 0 .. *ngroups (numbered by smallest element), PSIMP_NONE for elements nothing merged. */
+static psimp_result psimp__simplify_groups(const psimp_partition *p, const psimp__simplify_work *w,
+                                           psimp__simplify_merge *g, psimp_index *comp, size_t *ngroups)
+{
+    size_t nl = g->nl, nv = g->nv, n = nl + nv, i, h;
+    psimp_index *par = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, n + 1, sizeof(psimp_index)));
+    unsigned char *nt = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, n + 1, 1));
+    *ngroups = 0;
+    if (!par || !nt) {
+        psimp__free(g->ctx, par, (n + 1) * sizeof(psimp_index));
+        psimp__free(g->ctx, nt, n + 1);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (i = 0; i < n; ++i) par[i] = (psimp_index)i;
+#define PSIMP__SIMPLIFY_JOIN(x, y) do { psimp_index ra_ = psimp__simplify_find(par, (psimp_index)(x)), \
+    rb_ = psimp__simplify_find(par, (psimp_index)(y)); \
+    if (ra_ < rb_) par[rb_] = ra_; else if (rb_ < ra_) par[ra_] = rb_; } while (0)
+    for (i = 0; i < nl; ++i) {
+        psimp_index r = psimp__simplify_find(g->lpar, (psimp_index)i);
+        if (r != i) { nt[i] = nt[r] = 1; PSIMP__SIMPLIFY_JOIN(i, r); }
+    }
+    for (i = 0; i < nv; ++i) {
+        psimp_index r = psimp__simplify_find(g->vpar, (psimp_index)i);
+        if (r != i) { nt[nl + i] = nt[nl + r] = 1; PSIMP__SIMPLIFY_JOIN(nl + i, nl + r); }
+    }
+    for (h = 0; h < p->halfedge_count; ++h) {
+        psimp_index l = psimp__simplify_find(g->lpar, p->halfedges[h].line);
+        if (!nt[l]) continue;
+        PSIMP__SIMPLIFY_JOIN(l, nl + p->halfedges[h].origin);
+        PSIMP__SIMPLIFY_JOIN(l, nl + w->dest[h]);
+    }
+#undef PSIMP__SIMPLIFY_JOIN
+    /* roots are the smallest elements: numbering in index order keeps the order of the groups */
+    for (i = 0; i < n; ++i) comp[i] = PSIMP_NONE;
+    for (i = 0; i < n; ++i) {
+        psimp_index r = psimp__simplify_find(par, (psimp_index)i);
+        if (!nt[i]) continue;
+        if (comp[r] == PSIMP_NONE) comp[r] = (psimp_index)(*ngroups)++;
+        comp[i] = comp[r];
+    }
+    psimp__free(g->ctx, par, (n + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, nt, n + 1);
+    return PSIMP_OK;
+}
+
+/* g2 := the merges of g restricted to the groups with on[group] set; positions recomputed. */
+static psimp_result psimp__simplify_restrict(const psimp_partition *p, const psimp__simplify_work *w,
+                                             psimp__simplify_merge *g, const psimp_index *comp,
+                                             const unsigned char *on, psimp__simplify_merge *g2)
+{
+    size_t i, nl = g->nl;
+    psimp_result r;
+    psimp__simplify_merge_free(g2);
+    if ((r = psimp__simplify_merge_init(p, w, g2)) != PSIMP_OK) return r;
+    g2->lockv = g->lockv; g2->lockl = g->lockl;
+    for (i = 0; i < nl; ++i) {
+        psimp_index rt;
+        if (comp[i] == PSIMP_NONE || !on[comp[i]]) continue;
+        rt = psimp__simplify_find(g->lpar, (psimp_index)i);
+        g2->lpar[i] = rt;
+        if (rt == i) {
+            memcpy(g2->Lrep + 3 * i, g->Lrep + 3 * i, 3 * sizeof(double));
+            g2->lw[i] = g->lw[i];
+            g2->lb[i] = g->lb[i];
+        } else {
+            g2->line_merges++;
+        }
+    }
+    for (i = 0; i < g->nv; ++i) {
+        psimp_index rt;
+        if (comp[nl + i] == PSIMP_NONE || !on[comp[nl + i]]) continue;
+        rt = psimp__simplify_find(g->vpar, (psimp_index)i);
+        g2->vpar[i] = rt;
+        if (rt != i) g2->point_merges++;
+    }
+    return psimp__simplify_incidence(p, w, g2);
+}
+
+typedef struct psimp__simplify_bisect {
+    const psimp_partition *p;
+    const psimp__simplify_work *w;
+    const psimp__simplify_params *pr;
+    psimp__simplify_merge *g, g2;
+    const psimp_index *comp;
+    unsigned char *on;       /* groups accepted so far, plus the ones being tried */
+    psimp_partition best;    /* the valid rebuild of the accepted groups (empty before one) */
+    int have;
+    size_t line_merges, point_merges, rebuilds;
+} psimp__simplify_bisect;
+
+/* Tries the accepted groups plus groups [lo, hi): keeps them when the rebuild is valid. *ok. */
+static psimp_result psimp__simplify_bisect_try(psimp__simplify_bisect *b, size_t lo, size_t hi, int *ok)
+{
+    psimp_partition q;
+    size_t i, bad = 0;
+    psimp_result r;
+    *ok = 0;
+    for (i = lo; i < hi; ++i) b->on[i] = 1;
+    memset(&q, 0, sizeof(q));
+    r = psimp__simplify_restrict(b->p, b->w, b->g, b->comp, b->on, &b->g2);
+    if (r == PSIMP_OK) {
+        b->rebuilds++;
+        r = psimp__simplify_rebuild(b->p, b->pr, &b->g2, &q, &bad);
+        if (r == PSIMP_ERR_INTERNAL) {
+            r = PSIMP_OK;
+        } else if (r == PSIMP_OK) {
+            r = psimp_partition_check(&q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
+            if (r == PSIMP_OK) *ok = 1;
+            else if (r != PSIMP_ERR_OUT_OF_MEMORY) r = PSIMP_OK;
+            if (!*ok) psimp__simplify_partition_release(&q);
+        }
+    }
+    if (*ok) {
+        if (b->have) psimp__simplify_partition_release(&b->best);
+        b->best = q;
+        b->have = 1;
+        b->line_merges = b->g2.line_merges;
+        b->point_merges = b->g2.point_merges;
+    } else {
+        for (i = lo; i < hi; ++i) b->on[i] = 0;
+    }
+    return r;
+}
+
+/* Group testing: groups [lo, hi) as a whole, else each half on top of what was kept; a single
+ * invalid group is dropped. known_bad: the whole range is already known to be invalid. */
+static psimp_result psimp__simplify_bisect_run(psimp__simplify_bisect *b, size_t lo, size_t hi, int known_bad)
+{
+    psimp_result r;
+    int ok = 0;
+    size_t mid;
+    if (lo >= hi) return PSIMP_OK;
+    if (!known_bad) {
+        if ((r = psimp__simplify_bisect_try(b, lo, hi, &ok)) != PSIMP_OK || ok) return r;
+    }
+    if (hi - lo == 1) return PSIMP_OK;
+    mid = lo + (hi - lo) / 2;
+    if ((r = psimp__simplify_bisect_run(b, lo, mid, 0)) != PSIMP_OK) return r;
+    return psimp__simplify_bisect_run(b, mid, hi, 0);
+}
+
+/* The merges of g (whose whole rebuild is invalid) in groups, kept by group testing: the valid
+ * rebuild of the kept groups goes to q (*built 1), or *built -1 when no group is valid alone. */
+static psimp_result psimp__simplify_bisect_groups(const psimp_partition *p, const psimp__simplify_work *w,
+                                                  const psimp__simplify_params *pr, psimp__simplify_merge *g,
+                                                  psimp_partition *q, psimp_simplify_stats *st, int *built)
+{
+    psimp__simplify_bisect b;
+    psimp_index *comp;
+    size_t ng = 0, n = g->nl + g->nv;
+    psimp_result r;
+    *built = -1;
+    memset(&b, 0, sizeof(b));
+    b.g2.ctx = g->ctx;
+    comp = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, n + 1, sizeof(psimp_index)));
+    if (!comp) return PSIMP_ERR_OUT_OF_MEMORY;
+    r = psimp__simplify_groups(p, w, g, comp, &ng);
+    if (r == PSIMP_OK && ng > 1) {
+        b.on = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, ng, 1));
+        if (!b.on) r = PSIMP_ERR_OUT_OF_MEMORY;
+        b.p = p; b.w = w; b.pr = pr; b.g = g; b.comp = comp;
+        if (r == PSIMP_OK) r = psimp__simplify_bisect_run(&b, 0, ng, 1);
+    }
+    if (r == PSIMP_OK && b.have) {
+        *q = b.best;
+        b.have = 0;
+        *built = 1;
+        st->line_merges += b.line_merges;
+        st->point_merges += b.point_merges;
+        st->point_removals += g->removals;
+    }
+    if (b.have) psimp__simplify_partition_release(&b.best);
+    psimp__simplify_merge_free(&b.g2);
+    psimp__free(g->ctx, b.on, ng);
+    psimp__free(g->ctx, comp, (n + 1) * sizeof(psimp_index));
+    return r;
+}
+
 /* ---- Algorithm 1 ----------------------------------------------------------- */
 
 /* Reductions(C, L) at one strictness (1: all the tests; 0: the eta triplets and propagation
@@ -1683,14 +1869,19 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
             if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
         if (g.line_merges + g.point_merges == 0) goto done;
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
-        if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = -1; goto done; }
+        if (r == PSIMP_ERR_INTERNAL) { r = psimp__simplify_bisect_groups(p, w, pr, &g, q, st, built); goto done; }
         if (r != PSIMP_OK) goto done;
         if (bad == 0 || attempt == 8) break;
         psimp__simplify_partition_release(q);
     }
     r = psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
     if (r == PSIMP_ERR_OUT_OF_MEMORY) { psimp__simplify_partition_release(q); goto done; }
-    if (r != PSIMP_OK) { r = PSIMP_OK; psimp__simplify_partition_release(q); *built = -1; goto done; }
+    if (r != PSIMP_OK) {
+        /* some spot is still invalid: keep the merge groups that are valid (group testing) */
+        psimp__simplify_partition_release(q);
+        r = psimp__simplify_bisect_groups(p, w, pr, &g, q, st, built);
+        goto done;
+    }
     *built = 1;
     st->line_merges += g.line_merges;
     st->point_merges += g.point_merges;

@@ -9,7 +9,14 @@
  * into loops (inside on the left), simplified by Douglas-Peucker, each piece fitted by total
  * least squares on its cells' points, then moved onto the edge of the region's points: at up to
  * 8 stations along it, the fixed point e = mean(s | s >= e - D) + D / 2 of the points' outward
- * offsets s (unbiased for a uniform density, insensitive to noise), and a line through them. */
+ * offsets s (unbiased for a uniform density, insensitive to noise), and a line through them.
+ * An outline piece with (almost) no points of other regions beyond it is the data extent (the
+ * scan ends there), not an edge: dropped. Beyond the paper (our decision, a known urban pre-step):
+ * segments closer than max(1 m, 4 spacing) form groups (buildings); within a group, directions
+ * within snap_angle modulo 90 degrees of a greedy cluster (longest first) are snapped to the
+ * cluster's length-weighted mean, so parallel/orthogonal lines are exact; short outline pieces of
+ * minor clusters (corner cuts of the tracing) are dropped; near-collinear overlapping segments
+ * are merged into one (exact duplicates of one edge only add slivers to the partition). */
 
 typedef struct psimp__seg_grid {
     double x0, y0, cell;
@@ -750,9 +757,9 @@ out:
     return r;
 }
 
-/* Merges j into i when they are parallel (within 1e-9 after snapping, else 2 degrees), j's ends
- * lie within `dist` of i's line and their extents overlap or touch: one segment over the union,
- * at the length-weighted mean offset, along the longer one's direction. Returns 1 if merged. */
+/* Merges j into i when they are parallel (within 2 degrees), j's ends lie within `dist` of i's
+ * line and their extents overlap or touch: one segment over the union, at the length-weighted
+ * mean offset, along the longer one's direction. Returns 1 if merged. */
 static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double dist)
 {
     psimp_segment_set *o = R->out;
@@ -760,9 +767,10 @@ static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double di
     double ax = A->x1 - A->x0, ay = A->y1 - A->y0, bx = B->x1 - B->x0, by = B->y1 - B->y0;
     double la = sqrt(ax * ax + ay * ay), lb = sqrt(bx * bx + by * by), ux, uy, nx, ny, ox, oy;
     double ta0, ta1, tb0, tb1, ea, eb, e, lo, hi, tmp;
+    int refb = lb > la;
     if (!(la > 0.0) || !(lb > 0.0)) return 0;
     if (fabs(ax * by - ay * bx) > sin(2.0 * PSIMP__SEG_PI / 180.0) * la * lb) return 0;
-    if (lb > la) { ux = bx / lb; uy = by / lb; } else { ux = ax / la; uy = ay / la; }
+    if (refb) { ux = bx / lb; uy = by / lb; } else { ux = ax / la; uy = ay / la; }
     nx = -uy; ny = ux;
     ox = A->x0; oy = A->y0; /* local origin: UTM magnitudes */
     ta0 = 0.0; ta1 = ax * ux + ay * uy;
@@ -779,7 +787,7 @@ static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double di
     if (tb0 > ta1 + R->spacing || ta0 > tb1 + R->spacing) return 0;
     e = (la * ea + lb * eb) / (la + lb);
     lo = ta0 < tb0 ? ta0 : tb0; hi = ta1 > tb1 ? ta1 : tb1;
-    if (lb > la) { /* keep the longer one's provenance and planes */
+    if (refb) { /* keep the longer one's provenance and planes */
         o->provenance[i] = o->provenance[j];
         o->planes[2 * i] = o->planes[2 * j]; o->planes[2 * i + 1] = o->planes[2 * j + 1];
     }
@@ -803,7 +811,10 @@ static psimp_result psimp__seg_merge_all(psimp__seg_run *R, size_t n, double dis
         while (again && rounds++ < 64) {
             again = 0;
             for (j = i + 1; j < n; ++j)
-                if (!dead[j] && psimp__seg_try_merge(R, i, j, dist)) { dead[j] = 1; again = 1; }
+                if (!dead[j] && psimp__seg_try_merge(R, i, j, dist)) {
+                    dead[j] = 1;
+                    again = 1;
+                }
         }
     }
     for (i = 0, w = 0; i < o->count; ++i) {
