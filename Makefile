@@ -25,7 +25,7 @@ TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC)) $(BUILD)/tests/t
 BENCHES   := $(patsubst bench/%.c,$(BUILD)/bench/%,$(BENCH_SRC))
 HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h)
 
-.PHONY: all test test-asan test-valgrind compile-check bench demo fuzz clean
+.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench demo fuzz clean
 all: $(BUILD)/polysimp $(EXAMPLES) $(TESTS) $(BENCHES)
 
 ifneq ($(wildcard wip/assemble.sh),)
@@ -59,6 +59,11 @@ $(BUILD)/bench/%: bench/%.c $(HEADERS)
 
 test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene
 	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)"
+
+# The acceptance tests of issue targets not met yet (ACCEPT in tests/test.h): expected to fail
+# until those issues are resolved; not part of `make test` or CI.
+test-acceptance: $(TESTS)
+	@PSIMP_ACCEPTANCE=1 sh tests/run.sh $(TESTS)
 
 test-asan:
 	$(MAKE) BUILD=build/asan OPT="-O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test

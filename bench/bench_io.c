@@ -2,7 +2,13 @@
  * (x y z), from a warm page cache, against a plain fread loop over the same file; also an ASCII
  * PLY and LAS figure. Prints MB/s (file bytes / time, median of runs) and peak memory (VmHWM).
  * usage: bench_io [POINTS] [DIR]   (default 10000000 points, files in /tmp). Never asserts. */
-#define _POSIX_C_SOURCE 200809L
+#define _DEFAULT_SOURCE /* madvise, clock_gettime */
+#include <sys/mman.h>
+/* The library's optional hint for large output blocks (see >>io): transparent huge pages cut the
+ * first-touch page faults that dominate reading 10 M points. Build with -DBENCH_NO_HINT to compare. */
+#ifndef BENCH_NO_HINT
+#define POLYSIMP_ADVISE_LARGE(ptr, bytes) ((void)madvise((ptr), (bytes), MADV_HUGEPAGE))
+#endif
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
 #include <stdio.h>
@@ -129,8 +135,8 @@ int main(int argc, char **argv)
     printf("bench_io: %s, binary_little_endian PLY of %lu float points (x y z), warm cache, %d runs\n",
            argv[0], (unsigned long)n, runs);
     print_machine();
-#ifdef PSIMP__IO_HUGEPAGE
-    printf("transparent huge page hint: on (build with -DPOLYSIMP_NO_HUGEPAGE_HINT to compare)\n");
+#ifdef POLYSIMP_ADVISE_LARGE
+    printf("transparent huge page hint: on, through POLYSIMP_ADVISE_LARGE (build with -DBENCH_NO_HINT to compare)\n");
 #else
     printf("transparent huge page hint: off\n");
 #endif

@@ -67,7 +67,13 @@ static int test_failed_checks, test_passed, test_failed;
     if (test_live_blocks != live_) { fprintf(stderr, "  %s leaked %ld blocks\n", #fn, test_live_blocks - live_); test_failed_checks++; } \
     if (test_failed_checks == before_) { test_passed++; printf("pass %s\n", #fn); } \
     else { test_failed++; printf("FAIL %s\n", #fn); } fflush(stdout); } while (0)
-#define TEST_END() (printf("%d passed, %d failed\n", test_passed, test_failed), test_failed ? 1 : 0)
+/* ACCEPT(fn): an acceptance test of an issue target that the code does not meet yet. `make test`
+ * skips it (and says so); `make test-acceptance` (PSIMP_ACCEPTANCE=1) runs it like RUN. */
+static int test_skipped;
+#define ACCEPT(fn) do { if (getenv("PSIMP_ACCEPTANCE")) RUN(fn); else { test_skipped++; \
+    printf("skip %s (open acceptance target: make test-acceptance)\n", #fn); } } while (0)
+#define TEST_END() (test_skipped ? printf("%d passed, %d failed, %d skipped\n", test_passed, test_failed, test_skipped) \
+                                 : printf("%d passed, %d failed\n", test_passed, test_failed), test_failed ? 1 : 0)
 
 /* Deterministic random numbers for tests (xorshift64*). */
 static unsigned long long test_rng_state = 88172645463325252ULL;

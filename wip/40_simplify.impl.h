@@ -1746,6 +1746,7 @@ typedef struct psimp__simplify_bisect {
     psimp__simplify_merge *g, g2;
     const psimp_index *comp;
     unsigned char *on;       /* groups accepted so far, plus the ones being tried */
+    const psimp_index *order; /* the groups that are tried, in index order */
     psimp_partition best;    /* the valid rebuild of the accepted groups (empty before one) */
     int have;
     size_t line_merges, point_merges, rebuilds;
@@ -1758,7 +1759,7 @@ static psimp_result psimp__simplify_bisect_try(psimp__simplify_bisect *b, size_t
     size_t i, bad = 0;
     psimp_result r;
     *ok = 0;
-    for (i = lo; i < hi; ++i) b->on[i] = 1;
+    for (i = lo; i < hi; ++i) b->on[b->order[i]] = 1;
     memset(&q, 0, sizeof(q));
     r = psimp__simplify_restrict(b->p, b->w, b->g, b->comp, b->on, &b->g2);
     if (r == PSIMP_OK) {
@@ -1780,7 +1781,7 @@ static psimp_result psimp__simplify_bisect_try(psimp__simplify_bisect *b, size_t
         b->line_merges = b->g2.line_merges;
         b->point_merges = b->g2.point_merges;
     } else {
-        for (i = lo; i < hi; ++i) b->on[i] = 0;
+        for (i = lo; i < hi; ++i) b->on[b->order[i]] = 0;
     }
     return r;
 }
@@ -1809,9 +1810,10 @@ static psimp_result psimp__simplify_bisect_groups(const psimp_partition *p, cons
                                                   psimp_partition *q, psimp_simplify_stats *st, int *built)
 {
     psimp__simplify_bisect b;
-    psimp_index *comp;
-    size_t ng = 0, n = g->nl + g->nv;
+    psimp_index *comp, *order = NULL;
+    size_t ng = 0, n = g->nl + g->nv, no = 0, i, h;
     psimp_result r;
+    int ok = 0;
     *built = -1;
     memset(&b, 0, sizeof(b));
     b.g2.ctx = g->ctx;
@@ -1820,11 +1822,23 @@ static psimp_result psimp__simplify_bisect_groups(const psimp_partition *p, cons
     r = psimp__simplify_groups(p, w, g, comp, &ng);
     if (r == PSIMP_OK && ng > 1) {
         b.on = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, ng, 1));
-        if (!b.on) r = PSIMP_ERR_OUT_OF_MEMORY;
-        b.p = p; b.w = w; b.pr = pr; b.g = g; b.comp = comp;
-        if (r == PSIMP_OK) r = psimp__simplify_bisect_run(&b, 0, ng, 1);
+        order = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, ng, sizeof(psimp_index)));
+        if (!b.on || !order) r = PSIMP_ERR_OUT_OF_MEMORY;
+        b.p = p; b.w = w; b.pr = pr; b.g = g; b.comp = comp; b.order = order;
+        /* groups with a collapsed edge are required (the edge is invalid as it is): always on */
+        for (h = 0; h < p->halfedge_count && r == PSIMP_OK; ++h) {
+            psimp_index u = p->halfedges[h].origin, d = w->dest[h];
+            const double *li = w->L + 3 * p->halfedges[h].line;
+            double len = (w->P[2 * d] - w->P[2 * u]) * li[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * li[0];
+            if (fabs(len) < pr->fuse_p && comp[g->nl + u] != PSIMP_NONE) b.on[comp[g->nl + u]] = 1;
+        }
+        for (i = 0; i < ng; ++i) if (!b.on[i]) order[no++] = (psimp_index)i;
+        /* the required groups alone first: when they are invalid no subset is tried */
+        if (r == PSIMP_OK && no < ng) r = psimp__simplify_bisect_try(&b, 0, 0, &ok);
+        else ok = 1;
+        if (r == PSIMP_OK && ok) r = psimp__simplify_bisect_run(&b, 0, no, 1); /* all of them together are invalid */
     }
-    if (r == PSIMP_OK && b.have) {
+    if (r == PSIMP_OK && b.have && b.line_merges + b.point_merges > 0) {
         *q = b.best;
         b.have = 0;
         *built = 1;
@@ -1835,6 +1849,7 @@ static psimp_result psimp__simplify_bisect_groups(const psimp_partition *p, cons
     if (b.have) psimp__simplify_partition_release(&b.best);
     psimp__simplify_merge_free(&b.g2);
     psimp__free(g->ctx, b.on, ng);
+    psimp__free(g->ctx, order, ng * sizeof(psimp_index));
     psimp__free(g->ctx, comp, (n + 1) * sizeof(psimp_index));
     return r;
 }

@@ -18,24 +18,17 @@
 #endif
 
 /* Large outputs (>= 32 MiB, e.g. 10 M points) spend most of their read time in first-touch page
- * faults on VMs; on Linux we ask for transparent huge pages on the page-aligned interior of the
- * block (a hint: failure is ignored). Define POLYSIMP_NO_HUGEPAGE_HINT to drop it. */
-#if defined(__linux__) && !defined(POLYSIMP_NO_HUGEPAGE_HINT) && \
-    (defined(__x86_64__) || defined(__i386__) || defined(__aarch64__) || defined(__arm__) || defined(__riscv))
-#define PSIMP__IO_HUGEPAGE 1
-#ifdef __cplusplus
-#include <sys/mman.h>
-#else
-extern int madvise(void *addr, size_t length, int advice); /* <sys/mman.h> hides it under -std=c99 */
-#endif
-#endif
+ * faults on VMs. The header includes only the C library, so the platform hint is the user's:
+ * define POLYSIMP_ADVISE_LARGE(ptr, bytes) in the implementation file, for example on Linux to
+ * madvise((void *)aligned_ptr, bytes, MADV_HUGEPAGE) (bench/bench_io.c shows how); the default
+ * does nothing. It is called on the page-aligned interior of each large output block. */
 PSIMP__MAYBE_UNUSED static void psimp__io_hint_huge(void *p, size_t bytes)
 {
-#ifdef PSIMP__IO_HUGEPAGE
+#ifdef POLYSIMP_ADVISE_LARGE
     if (p && bytes >= ((size_t)32 << 20)) {
         uintptr_t a = ((uintptr_t)p + 4095u) & ~(uintptr_t)4095u;
         uintptr_t e = ((uintptr_t)p + bytes) & ~(uintptr_t)4095u;
-        if (e > a) (void)madvise((void *)a, (size_t)(e - a), 14 /* MADV_HUGEPAGE */);
+        if (e > a) POLYSIMP_ADVISE_LARGE((void *)a, (size_t)(e - a));
     }
 #else
     (void)p;
