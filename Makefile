@@ -28,11 +28,6 @@ HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h)
 .PHONY: all test test-acceptance test-asan test-valgrind compile-check bench demo fuzz clean
 all: $(BUILD)/polysimp $(EXAMPLES) $(TESTS) $(BENCHES)
 
-ifneq ($(wildcard wip/assemble.sh),)
-# development only: the header is assembled from its section fragments
-polysimp.h: $(wildcard wip/*.h) wip/assemble.sh
-	sh wip/assemble.sh
-endif
 
 $(BUILD)/polysimp: $(CLI_SRC) $(HEADERS)
 	@mkdir -p $(dir $@)

@@ -749,7 +749,9 @@ PSIMP_API void psimp_planes_free(psimp_planes *planes);
  * and the outlines of every non-vertical region (needed for airborne data, where walls are
  * barely sampled and a flat roof is parallel to the ground), plus user footprints. Every
  * segment is 2D (world xy) and keeps its provenance, its planes and a facade likelihood for the
- * lift's p_e (paper 7). Over-detection is preferred to missing segments (paper 4). */
+ * lift's p_e (paper 7). Over-detection is preferred to missing segments (paper 4), but outlines
+ * where a region meets the data extent are dropped, and (beyond the paper, see the impl banner)
+ * directions of one building are regularized and near-collinear duplicates merged. */
 
 enum { PSIMP_SEGMENT_INTERSECTION = 0, PSIMP_SEGMENT_FACADE = 1, PSIMP_SEGMENT_BOUNDARY = 2, PSIMP_SEGMENT_FOOTPRINT = 3 };
 
@@ -791,8 +793,8 @@ typedef struct psimp_segment_options {
 PSIMP_API psimp_segment_options psimp_segment_options_default(void);
 /* Extracts 2D segments from the cloud and its planes (from psimp_planes_detect on the same
  * cloud: planes->point_count must equal cloud->count). opt may be NULL for defaults.
- * Order: intersections (in adjacency order), facades (plane order), outlines (plane order),
- * footprints. Facade likelihood: facades 1, intersections with a vertical plane 0.9, other
+ * Order: intersections (in adjacency order), facades (plane order), outlines (plane order), with
+ * merged ones in the place of the first, then footprints (never regularized or merged). Facade likelihood: facades 1, intersections with a vertical plane 0.9, other
  * intersections (ridges, hips) 0.1, outlines 0.2..0.9 from the height jump across them,
  * footprints 1. Returns PSIMP_OK (also with no segments), PSIMP_ERR_INVALID_ARGUMENT,
  * PSIMP_ERR_NONFINITE, PSIMP_ERR_OUT_OF_MEMORY, PSIMP_ERR_TOO_LARGE or PSIMP_ERR_CANCELLED, with
@@ -6146,24 +6148,17 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
 #endif
 
 /* Large outputs (>= 32 MiB, e.g. 10 M points) spend most of their read time in first-touch page
- * faults on VMs; on Linux we ask for transparent huge pages on the page-aligned interior of the
- * block (a hint: failure is ignored). Define POLYSIMP_NO_HUGEPAGE_HINT to drop it. */
-#if defined(__linux__) && !defined(POLYSIMP_NO_HUGEPAGE_HINT) && \
-    (defined(__x86_64__) || defined(__i386__) || defined(__aarch64__) || defined(__arm__) || defined(__riscv))
-#define PSIMP__IO_HUGEPAGE 1
-#ifdef __cplusplus
-#include <sys/mman.h>
-#else
-extern int madvise(void *addr, size_t length, int advice); /* <sys/mman.h> hides it under -std=c99 */
-#endif
-#endif
+ * faults on VMs. The header includes only the C library, so the platform hint is the user's:
+ * define POLYSIMP_ADVISE_LARGE(ptr, bytes) in the implementation file, for example on Linux to
+ * madvise((void *)aligned_ptr, bytes, MADV_HUGEPAGE) (bench/bench_io.c shows how); the default
+ * does nothing. It is called on the page-aligned interior of each large output block. */
 PSIMP__MAYBE_UNUSED static void psimp__io_hint_huge(void *p, size_t bytes)
 {
-#ifdef PSIMP__IO_HUGEPAGE
+#ifdef POLYSIMP_ADVISE_LARGE
     if (p && bytes >= ((size_t)32 << 20)) {
         uintptr_t a = ((uintptr_t)p + 4095u) & ~(uintptr_t)4095u;
         uintptr_t e = ((uintptr_t)p + bytes) & ~(uintptr_t)4095u;
-        if (e > a) (void)madvise((void *)a, (size_t)(e - a), 14 /* MADV_HUGEPAGE */);
+        if (e > a) POLYSIMP_ADVISE_LARGE((void *)a, (size_t)(e - a));
     }
 #else
     (void)p;
@@ -9469,7 +9464,14 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
  * into loops (inside on the left), simplified by Douglas-Peucker, each piece fitted by total
  * least squares on its cells' points, then moved onto the edge of the region's points: at up to
  * 8 stations along it, the fixed point e = mean(s | s >= e - D) + D / 2 of the points' outward
- * offsets s (unbiased for a uniform density, insensitive to noise), and a line through them. */
+ * offsets s (unbiased for a uniform density, insensitive to noise), and a line through them.
+ * An outline piece with (almost) no points of other regions beyond it is the data extent (the
+ * scan ends there), not an edge: dropped. Beyond the paper (our decision, a known urban pre-step):
+ * segments closer than max(1 m, 4 spacing) form groups (buildings); within a group, directions
+ * within snap_angle modulo 90 degrees of a greedy cluster (longest first) are snapped to the
+ * cluster's length-weighted mean, so parallel/orthogonal lines are exact; short outline pieces of
+ * minor clusters (corner cuts of the tracing) are dropped; near-collinear overlapping segments
+ * are merged into one (exact duplicates of one edge only add slivers to the partition). */
 
 typedef struct psimp__seg_grid {
     double x0, y0, cell;
