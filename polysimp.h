@@ -6,10 +6,10 @@
    combinatorial merges, and a graph-cut lift to a 2.5D mesh. C99, no dependencies but libc/libm.
 
    QUICK START
-     In exactly one C or C++ file:
-         #define POLYSIMP_IMPLEMENTATION
-         #include "polysimp.h"
-     Everywhere else just #include "polysimp.h".
+     In exactly one C or C++ file, define POLYSIMP_IMPLEMENTATION before including this header:
+         | #define POLYSIMP_IMPLEMENTATION
+         | #include "polysimp.h"
+     Everywhere else just include "polysimp.h".
 
    CONFIGURATION (define before the include that has POLYSIMP_IMPLEMENTATION, unless noted)
      POLYSIMP_IMPLEMENTATION  unset        compile the implementation in this file
@@ -6136,12 +6136,22 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
  * Header counts are checked against the bytes that remain before anything is reserved; when the
  * size is unknown (a pipe) arrays grow by doubling, so memory stays proportional to the input.
  * Numbers: Clinger's fast path (integer mantissa <= 2^53, |exp10| <= 22: one correctly rounded
- * operation) else strtod on a copy with the locale's decimal point, so that setlocale() in the
- * host program does not break parsing. Binary PLY vertices with fixed-size rows in host byte
- * order take specialised loops (float or double x y z first; float x y z [nx ny nz] + small-int
- * label anywhere); other layouts go through one generic loader per value. */
+ * operation) else strtod on a copy with the C library's current decimal point (probed with
+ * strtod itself, so no <locale.h>), so that setlocale() in the host program does not break
+ * parsing. Binary PLY vertices with fixed-size rows in host byte order take specialised loops
+ * (float or double x y z first; float x y z [nx ny nz] + small-int label anywhere); other layouts
+ * go through one generic loader per value. */
 #include <stdarg.h>
-#include <locale.h>
+
+/* The decimal point strtod expects under the current locale: '.' or, where "0.5" does not parse
+ * whole, ','. (Locales with other decimal points are not known to exist in practice.) */
+static char psimp__io_decimal_point(void)
+{
+    static const char probe[] = "0.5";
+    char *end = NULL;
+    double v = strtod(probe, &end);
+    return (end == probe + 3 && v == 0.5) ? '.' : ',';
+}
 
 #ifndef PSIMP__IO_CHUNK /* private; the tests and fuzzers shrink it to stress the refills */
 #define PSIMP__IO_CHUNK ((size_t)1 << 20)
@@ -6283,8 +6293,7 @@ PSIMP__MAYBE_UNUSED static int psimp__io_parse_double(const char *s, size_t n, d
     }
     if (n >= sizeof(buf)) return 0; /* a valid number this long is not worth a heap copy */
     {
-        const struct lconv *lc = localeconv();
-        char dp = (lc && lc->decimal_point && lc->decimal_point[0]) ? lc->decimal_point[0] : '.';
+        char dp = psimp__io_decimal_point();
         for (t = 0; t < n; ++t) buf[t] = (s[t] == '.') ? dp : s[t];
         buf[n] = '\0';
     }
@@ -6589,8 +6598,7 @@ PSIMP_API psimp_result psimp_segments_load_text(const char *path, void *alloc_ct
 PSIMP__MAYBE_UNUSED static void psimp__io_fmt_double(char *buf, double v)
 {
     char *q;
-    const struct lconv *lc = localeconv();
-    char dp = (lc && lc->decimal_point && lc->decimal_point[0]) ? lc->decimal_point[0] : '.';
+    char dp = psimp__io_decimal_point();
     snprintf(buf, 32, "%.17g", v);
     if (dp != '.')
         for (q = buf; *q; ++q)
