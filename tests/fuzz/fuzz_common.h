@@ -13,6 +13,7 @@
 #include "polysimp.h"
 #include <stdint.h>
 #include <stdio.h>
+#include <unistd.h> /* getpid: the harness is POSIX-only, the library is not */
 
 /* Writes the input to a scratch file, for the differential file-versus-memory check; in /dev/shm
  * when there is one (a file in /tmp costs ~0.3 ms per run here, a tmpfs one ~0.03 ms). */
@@ -27,7 +28,8 @@ FUZZ_UNUSED static const char *fuzz_file(const char *name, const uint8_t *data, 
         dir = f ? "/dev/shm" : "/tmp";
         if (f) { fclose(f); remove("/dev/shm/psimp_fuzz_probe"); }
     }
-    snprintf(path, sizeof(path), "%s/%s", dir, name);
+    /* per process: two fuzzers of one target running at once must not share the scratch file */
+    snprintf(path, sizeof(path), "%s/%ld_%s", dir, (long)getpid(), name);
     name = path;
     f = fopen(name, "wb");
     if (!f) return NULL;
