@@ -33,7 +33,7 @@ static int build_all_sections(void)
     seg[0].x0 = 0; seg[0].y0 = 0; seg[0].x1 = 10; seg[0].y1 = 10;
     seg[1].x0 = 0; seg[1].y0 = 10; seg[1].x1 = 10; seg[1].y1 = 0;
     bad += psimp_kinetic_partition(seg, 2, NULL, &part, NULL) != PSIMP_OK;
-    bad += part.face_count != 4 && part.face_count != 8;
+    bad += part.face_count != 4; /* the two diagonals reach the box: four triangles */
     bad += psimp_partition_check(&part, 0, NULL) != PSIMP_OK;
     so = psimp_simplify_options_default();
     bad += psimp_simplify(&part, &so, NULL) != PSIMP_OK;
