@@ -23,7 +23,7 @@ BENCH_SRC := $(sort $(wildcard bench/*.c))
 EXAMPLES  := $(patsubst examples/%.c,$(BUILD)/%,$(EX_SRC))
 TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC)) $(BUILD)/tests/test_build_cpp
 BENCHES   := $(patsubst bench/%.c,$(BUILD)/bench/%,$(BENCH_SRC))
-HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h)
+HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h bench/*.h)
 
 .PHONY: all test test-acceptance test-asan test-valgrind compile-check bench demo fuzz clean
 all: $(BUILD)/polysimp $(EXAMPLES) $(TESTS) $(BENCHES)

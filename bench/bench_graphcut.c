@@ -10,6 +10,7 @@
 #define _POSIX_C_SOURCE 200809L
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
+#include "bench_util.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -33,17 +34,6 @@ static double now_ms(void)
     return (double)ts.tv_sec * 1000.0 + (double)ts.tv_nsec / 1e6;
 }
 
-static long peak_kb(void)
-{
-    long kb = 0;
-    char line[256];
-    FILE *f = fopen("/proc/self/status", "r");
-    if (!f) return 0;
-    while (fgets(line, sizeof line, f))
-        if (strncmp(line, "VmHWM:", 6) == 0) { kb = strtol(line + 6, NULL, 10); break; }
-    fclose(f);
-    return kb;
-}
 
 typedef struct bench_problem {
     psimp_graphcut_problem p;

@@ -12,6 +12,7 @@
 #define _POSIX_C_SOURCE 199309L
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
+#include "bench_util.h"
 #include "psimp_synth.h"
 #include <stdio.h>
 #include <stdlib.h>
@@ -25,17 +26,6 @@ static double now_ms(void)
     return 1000.0 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
 }
 
-static long peak_kb(void)
-{
-    long kb = 0;
-    char line[256];
-    FILE *f = fopen("/proc/self/status", "r");
-    if (!f) return 0;
-    while (fgets(line, sizeof line, f))
-        if (strncmp(line, "VmHWM:", 6) == 0) { kb = strtol(line + 6, NULL, 10); break; }
-    fclose(f);
-    return kb;
-}
 
 static void print_machine(void)
 {
