@@ -334,7 +334,9 @@ PSIMP_API psimp_result psimp_partition_to_mesh(const psimp_partition *p, double 
  * the box (so no two faces overlap); twins reversed and on the same line; every edge on its line
  * and every vertex on all its lines within `tolerance` (normalized units, R = 1; 0 means 1e-7);
  * Euler's formula V - E + F = 1; two lines share at most one vertex; two vertices at most one
- * edge. Returns PSIMP_OK or PSIMP_ERR_INTERNAL with the first violation in `diag` (may be NULL).
+ * edge. A vertex where more than two lines meet (a fused point) is exact only to `tolerance`, so
+ * the corners at it and at its neighbours may bend past flat by tolerance / edge length.
+ * Returns PSIMP_OK or PSIMP_ERR_INTERNAL with the first violation in `diag` (may be NULL).
  * O(n log n). */
 PSIMP_API psimp_result psimp_partition_check(const psimp_partition *p, double tolerance, psimp_diag *diag);
 
@@ -407,9 +409,11 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * psimp_partition_check at tolerance PSIMP_SIMPLIFY_TOLERANCE (normalized units). */
 
 /* After every round the partition passes psimp_partition_check at this tolerance (normalized
- * frame, R = 1): rebuilt vertices lie on all their lines within it (in practice within 1e-12, as
- * fused points are made concurrent by refitting their extra lines). */
-#define PSIMP_SIMPLIFY_TOLERANCE 1e-7
+ * frame, R = 1): rebuilt vertices lie on all their lines within it. Fused points are made
+ * concurrent by refitting their extra lines; where refits are coupled in a cycle they settle only
+ * to about the fusion distance (1e-6), so the tolerance is 4e-6: a few millimetres at city scale,
+ * below the paper's d_P = 1e-5 at which points are identical anyway. */
+#define PSIMP_SIMPLIFY_TOLERANCE 4e-6
 
 /* Called after each outer round with the partition as it now is (valid). Return non-zero to
  * cancel: psimp_simplify then returns PSIMP_ERR_CANCELLED and leaves that partition. */
@@ -455,10 +459,9 @@ typedef struct psimp_simplify_stats {
     size_t gradient_steps;   /* accepted gradient steps, over all rounds */
     size_t line_merges, point_merges, point_removals; /* reductions of kinds (a), (b1), (b2) */
     double energy_before, energy_after; /* eq. 1 in m^2 */
-    size_t rejected_lines;   /* line steps halved by the validity guard of the descent */
-    int rejected_rounds;     /* rounds whose merges were all undone: the rebuilt partition stayed
-                                invalid after the retries (then the round's descent is kept only
-                                if it is valid) */
+    size_t rejected_lines;   /* line steps refused by the validity guard of the descent (no step) */
+    int rejected_rounds;     /* rounds whose first rebuild stayed invalid after the retries (then
+                                lines near the bad spots were held and the round retried) */
 } psimp_simplify_stats;
 
 /* Simplifies p in place (paper Algorithm 1). opt may be NULL for defaults; out_stats may be NULL.
@@ -2281,13 +2284,21 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
 {
     psimp_result r = PSIMP_OK;
     double *angle = NULL, *slack = NULL;
-    unsigned char *on_box = NULL;
+    unsigned char *on_box = NULL, *multi = NULL;
     size_t i, f;
     const double two_pi = 6.28318530717958647692;
     angle = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, sizeof(double)));
     slack = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, sizeof(double)));
     on_box = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, 1));
-    if (p->vertex_count && (!angle || !slack || !on_box)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    multi = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, 1));
+    if (p->vertex_count && (!angle || !slack || !on_box || !multi)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    /* vertices with an edge on a line other than the two that define them */
+    for (f = 0; f < p->face_count; ++f)
+        for (i = 0; i < p->faces[f].count; ++i) {
+            const psimp_partition_halfedge *e = &p->halfedges[p->faces[f].first + i];
+            const psimp_partition_vertex *o = &p->vertices[e->origin];
+            if (e->line != o->line0 && e->line != o->line1) multi[e->origin] = 1;
+        }
     for (f = 0; f < p->face_count; ++f) {
         const psimp_partition_face *fc = &p->faces[f];
         psimp_index k;
@@ -2328,6 +2339,8 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
             if (a < 0.0) a += two_pi;
             /* coordinates carry ~1e-16 of error: on an edge of length l that is 1e-16 / l of angle */
             tol_a = 1e-9 + 1e-15 / len + 1e-15 / sqrt(ix * ix + iy * iy);
+            if (multi[e->origin] || multi[p->halfedges[hn].origin] || multi[p->halfedges[hp].origin])
+                tol_a += 2.0 * tol / len + 2.0 * tol / sqrt(ix * ix + iy * iy);
             slack[e->origin] += tol_a;
             if (!(a <= 3.14159265358979323846 + tol_a) || !(a > 0.0))
                 PSIMP__CHECK_FAIL("face %lu is not convex at vertex %lu (angle %.17g)", (unsigned long)f,
@@ -2347,6 +2360,7 @@ done:
     psimp__free(p->alloc_ctx, angle, p->vertex_count * sizeof(double));
     psimp__free(p->alloc_ctx, slack, p->vertex_count * sizeof(double));
     psimp__free(p->alloc_ctx, on_box, p->vertex_count);
+    psimp__free(p->alloc_ctx, multi, p->vertex_count);
     return r;
 }
 
@@ -4300,51 +4314,55 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
 /* =========================================================================
  * >>simplify   Energy, Riemannian gradient, robust reductions (paper 6, A)  [impl]
  * =========================================================================
- * Per round (Algorithm 1): build the terms from the partition, descend with alpha_k = alpha0 r^k,
- * then decide reductions and rebuild the partition. Decisions where the paper is silent:
- * - alpha restarts at alpha0 after a whole descent (read literally the pseudo-code never resets
- *   it); a descent also stops early, keeping alpha, when collapsed edges block lines (their point
- *   fusions are due); the algorithm ends after a whole descent followed by no reduction.
+ * Per round (Algorithm 1): build the terms from the partition, descend with alpha_k = alpha0 r^k
+ * down to alpha_min, then decide reductions and rebuild the partition. Decisions where the paper
+ * is silent:
+ * - alpha restarts at alpha0 after each whole descent (read literally the pseudo-code never
+ *   resets it, so every round after the first would be one step at alpha_min). The algorithm ends
+ *   after a whole descent followed by no reduction, once at r and once more at r^(1/4).
  * - triplets come from edges: an edge on line i from a vertex on lines {i, j..} to one on {i, k..}
  *   gives (i, j, k) (linear in size; all pairs along a line would be quadratic), plus (line0,
  *   line1, m) for every extra line m of a vertex; triplets and pairs are sets; box lines take part
  *   but never move and carry no fidelity.
  * - guarded descent: a step turns a line by at most alpha_max / 4 and moves it by at most
  *   epsilon / 4; a line whose step would invert an edge by more than fuse_p, make a corner reflex
- *   or lift a fused point off it retries with half its step (six times, then no step), each retry
- *   checked only around the lines it moved; a final O(n) check per step gives no step to the lines
- *   of anything still invalid (so a descent never leaves the partition invalid, which used to undo
- *   whole rounds on large scenes); a line that is an extra line of fused points is refitted
- *   through them after each step (projection).
+ *   or lift a fused point off it retries with half its step twice, then takes no step (each retry
+ *   checked only around the lines it moved), so a descent never leaves the partition invalid; a
+ *   line that is an extra line of fused points is refitted through them after each step.
  * - reductions: the |det| < eta triplets are classified as in appendix A; besides, edges shorter
  *   than fuse_p = min(d_p, 1e-6) and lines within d_l at a common vertex are fused directly (the
  *   conditions the eta test proves, tested directly, since |det| < 1e-16 is at rounding level).
  *   (b2) never moves a vertex of a convex partition out of the disk (the guard stops it first):
  *   counted, no change. Merges use union-find; the paper's stack runs in passes until two lines
  *   share at most one vertex (points or lines fused, whichever is closer) and no two vertices of a
- *   line are within fuse_p. The partition is then rebuilt from the face cycles (collapsed edges,
- *   dead vertices, spikes and empty faces dropped; edges split at the vertices of their line;
- *   twins, vertex pairs and coordinates recomputed; extra lines refitted through fused points).
- *   A merged line keeps the coordinates of its heavier part (the box line if any), M_f = M_i +
- *   M_j and the union of the segments. A rebuilt partition with invalid spots is redone with the
- *   first decisions near them locked out (up to 8 times); if psimp_partition_check still fails,
- *   the round's merges are undone. */
+ *   line are within fuse_p. Only the fusion of an edge shorter than 1e-10 (or inverted) is forced;
+ *   every other first decision is optional. The partition is then rebuilt from the face cycles
+ *   (collapsed edges, dead vertices, spikes and empty faces dropped; edges split at the vertices
+ *   of their line; twins, vertex pairs and coordinates recomputed; extra lines refitted through
+ *   fused points until they settle). A merged line keeps the coordinates of its heavier part (the
+ *   box line if any), M_f = M_i + M_j and the union of the segments.
+ * - a rebuilt partition with invalid spots is redone with the first decisions near them locked
+ *   out (8 retries, the locked region growing by a ring of faces every second retry). If it stays
+ *   invalid, the lines around the spots left are put back where the round began (with any line
+ *   whose neighbourhood that breaks) and the reductions run once more; those lines are then held
+ *   still, and those vertices locked, for the rest of the run (a spot that failed once fails the
+ *   same way again, and one spot must not undo the reductions of a whole city). Only if that too
+ *   fails is the round undone. */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */
 #define PSIMP__SIMPLIFY_CONCURRENT 1e-12
-/* A descent makes at least this many steps before an early stop (large scenes always have some
- * edge collapsing somewhere). */
-#define PSIMP__SIMPLIFY_MIN_STEPS 16
+/* A blocked line halves its step while the fraction left is above this, then takes no step.
+ * Measured: 0.25 (two retries) kept every right angle exact on the test scenes; both fewer and
+ * more retries left some corners short of 90 degrees on one scene or another. */
+#define PSIMP__SIMPLIFY_RETRY 0.25
+/* Edges shorter than this (normalized) are zero for the reductions: their fusion is forced, so a
+ * rebuild never leaves one (it would be forced again next round, locks or not). */
+#define PSIMP__SIMPLIFY_ZERO_EDGE 1e-10
 /* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
  * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
  * be left out of the round (the local fallback needs every first decision to be optional). */
 
-/* A line that breaks something halves its step this many times before it stays put this step:
- * (more tries cost time and did not help on the bench scenes). */
-#ifndef PSIMP__SIMPLIFY_HALVINGS
-#define PSIMP__SIMPLIFY_HALVINGS 6
-#endif
 
 typedef struct psimp__simplify_params {
     double lambda1, lambda2, epsilon, sin_amax, lmin2, alpha0, r, alpha_min, d_p, d_l, eta, radius;
@@ -4508,6 +4526,7 @@ typedef struct psimp__simplify_work {
     signed char *hsign;      /* +1 when the half-edge runs along its line's direction (b, -a) */
     unsigned char *mark;     /* lines touched by an invalid element (guard) */
     unsigned char *fixed;    /* box lines: they never move and carry no fidelity */
+    const unsigned char *hold; /* lines held still this round (near spots a rebuild broke), or NULL */
     psimp_index *vl_first;   /* vertex -> its distinct lines: vl[vl_first[v] .. vl_first[v + 1]) */
     psimp_index *vl;
     size_t vl_cap;
@@ -4994,19 +5013,6 @@ static void psimp__simplify_positions(const psimp_partition *p, psimp__simplify_
     }
 }
 
-/* Number of edges shorter than fuse_p (collapsed or slightly inverted): due for point fusion. */
-static size_t psimp__simplify_collapsed(const psimp_partition *p, const psimp__simplify_work *w, double fuse_p)
-{
-    size_t h, n = 0;
-    for (h = 0; h < w->nh; ++h) {
-        psimp_index u = p->halfedges[h].origin, d = w->dest[h];
-        const double *l = w->L + 3 * p->halfedges[h].line;
-        double len = (double)w->hsign[h] * ((w->P[2 * d] - w->P[2 * u]) * l[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * l[0]);
-        if (len < fuse_p) ++n;
-    }
-    return n;
-}
-
 /* Refits line i through the vertices where it is an extra line (translated through one, the line
  * through two, the orthogonal regression line through more), keeping its orientation. */
 static void psimp__simplify_refit(psimp__simplify_work *w, size_t i)
@@ -5095,16 +5101,15 @@ static void psimp__simplify_project_local(const psimp_partition *p, psimp__simpl
 }
 
 /* One gradient step at alpha. Every line takes its whole step (one O(n) check); the lines of
- * invalid elements then halve their own step (PSIMP__SIMPLIFY_HALVINGS times, then no move),
- * each retry checking only the neighbourhood of the lines it moved. A final O(n) check decides:
- * lines of what is still invalid (and was not before the step) take no step, and if that does
- * not settle within a few passes the whole step is refused, so a descent never leaves invalid
- * spots behind (they used to make whole rounds undone). Returns the number of halvings;
- * *frozen counts the lines left with no move. */
+ * invalid elements then halve it twice and else take no step this time, the neighbourhoods of
+ * the lines that went back checked again (locally) until nothing new is invalid. Few retries:
+ * alpha shrinks from step to step anyway, so a line next to an edge that is collapsing closes in
+ * on it over the next steps (six halvings and a global recheck per step cost most of the time on
+ * large scenes). Returns the number of lines left with no step; *frozen counts the same. */
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
-    size_t i, k, halvings = 0, n2;
+    size_t i, k, n2;
     int pass;
     psimp__simplify_eval(pr, w, w->L, w->D);
     memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
@@ -5113,7 +5118,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         double rot, mov, x, y, s = alpha;
         w->step[i] = 0.0;
         w->cur[i] = 0.0;
-        if (p->lines[i].is_boundary) continue;
+        if (p->lines[i].is_boundary || (w->hold && w->hold[i])) continue;
         psimp_simplify_line_gradient(psimp__simplify_L(w->L0 + 3 * i), w->M + 6 * i, w->D + 3 * i, w->G + 3 * i);
         /* trust region: a step turns a line by at most max_turn and moves the centre of its
          * segments by at most max_move, so large early steps cannot throw lines across the scene */
@@ -5130,17 +5135,17 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
     w->nm = 0;
     psimp__simplify_guard(p, w, pr->fuse_p);
     *frozen = 0;
-    for (pass = 1; pass < 64 && w->nm > 0; ++pass) {
+    for (pass = 0; pass < 256 && w->nm > 0; ++pass) {
         if (++w->stamp == 0) { memset(w->lstamp, 0, w->nl * sizeof(unsigned)); w->stamp = 1; }
         n2 = 0;
         for (k = 0; k < w->nm; ++k) {
             i = w->mlist[k];
             w->mark[i] = 0;
-            if (!(w->cur[i] > 0.0)) continue;
-            /* halve this line's step; after a few tries, stop it */
-            w->cur[i] = (pass >= PSIMP__SIMPLIFY_HALVINGS || w->cur[i] < 1.0 / 1048576.0) ? 0.0 : 0.5 * w->cur[i];
+            if (!(w->cur[i] > 0.0)) continue; /* already still (or invalid before the step) */
+            /* half the step, then a quarter (a line next to a collapsing edge can still turn),
+             * then no step */
+            w->cur[i] = w->cur[i] > PSIMP__SIMPLIFY_RETRY ? 0.5 * w->cur[i] : 0.0;
             if (w->cur[i] == 0.0) ++*frozen;
-            ++halvings;
             w->lstamp[i] = w->stamp; w->clist2[n2++] = (psimp_index)i;
         }
         w->nm = 0;
@@ -5149,56 +5154,23 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         psimp__simplify_project_local(p, w, w->clist2, &n2);
         psimp__simplify_guard_local(p, w, pr->fuse_p, w->clist2, n2);
     }
-    /* the local retries can leave something invalid (coupled lines): one global check decides */
     for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
     w->nm = 0;
-    for (pass = 0; pass <= 6; ++pass) {
-        size_t moved = 0;
-        w->nm = 0;
-        psimp__simplify_project(p, w);
-        psimp__simplify_guard(p, w, pr->fuse_p);
-        for (k = 0; k < w->nm; ++k) {
-            i = w->mlist[k];
-            w->mark[i] = 0;
-            if (!(w->cur[i] > 0.0)) continue; /* bad before the step: stays */
-            if (pass == 6) { moved = w->nl; break; }
-            w->cur[i] = 0.0;
-            psimp__simplify_apply(w, i);
-            ++moved;
-            ++*frozen;
-        }
-        for (; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
-        w->nm = 0;
-        if (moved == 0) break;
-        if (moved == w->nl) {
-            for (i = 0; i < w->nl; ++i) w->cur[i] = 0.0;
-            memcpy(w->L, w->L0, w->nl * 3 * sizeof(double));
-            break;
-        }
-    }
-    psimp__simplify_positions(p, w); /* P matches L whichever way the loop ended */
-    return halvings;
+    return *frozen;
 }
 
-/* The inner loop of Algorithm 1: alpha_k = alpha0 r^k while alpha > alpha_min, from *alpha.
- * It also ends early (returns 1, *alpha kept) when edges have collapsed and block lines: their
- * point fusions are due before the descent can go on (the reductions are interlaced). */
-static int psimp__simplify_descend(const psimp_partition *p, const psimp__simplify_params *pr,
-                                   psimp__simplify_work *w, double *alpha, int may_stop, psimp_simplify_stats *st)
+/* The inner loop of Algorithm 1: alpha_k = alpha0 r^k while alpha > alpha_min. (Stopping the
+ * descent early when edges collapse, for their fusions, was tried: on large scenes some edge is
+ * always collapsing, so the rounds multiplied and each fused little.) */
+static void psimp__simplify_descend(const psimp_partition *p, const psimp__simplify_params *pr,
+                                    psimp__simplify_work *w, psimp_simplify_stats *st)
 {
     size_t frozen;
-    int steps = 0;
-    for (; *alpha > pr->alpha_min; *alpha *= pr->r) {
-        st->rejected_lines += psimp__simplify_step(p, pr, w, *alpha, &frozen);
+    double alpha;
+    for (alpha = pr->alpha0; alpha > pr->alpha_min; alpha *= pr->r) {
+        st->rejected_lines += psimp__simplify_step(p, pr, w, alpha, &frozen);
         st->gradient_steps++;
-        /* at least 16 steps per round, so that large scenes, where some edge is always
-         * collapsing, still make their way down the schedule */
-        if (may_stop && ++steps >= PSIMP__SIMPLIFY_MIN_STEPS && frozen > 0 && psimp__simplify_collapsed(p, w, pr->fuse_p) > 0) {
-            *alpha *= pr->r;
-            return 1;
-        }
     }
-    return 0;
 }
 
 /* ---- reductions: union-find decisions and their propagation (6.4) --------- */
@@ -5216,6 +5188,10 @@ typedef struct psimp__simplify_merge {
     unsigned char *qok;         /* root vertex has two lines or more */
     unsigned char *lockv, *lockl; /* elements that first decisions leave alone (caller's arrays) */
     int forced;                   /* propagation: merges required by the invariants ignore locks */
+    const unsigned char *carry_l, *carry_v; /* flags on p's lines / vertices to map onto q, or NULL */
+    unsigned char *carried_l, *carried_v;   /* the same flags on q's elements (rebuild output) */
+    unsigned char *lastv, *lastl; /* p's elements near the last rebuild's bad spots (caller's arrays) */
+    size_t carried_nl, carried_nv;
     size_t line_merges, point_merges, removals;
 } psimp__simplify_merge;
 
@@ -5231,6 +5207,8 @@ static void psimp__simplify_merge_free(psimp__simplify_merge *g)
     psimp__free(c, g->vl, g->vl_cap * sizeof(psimp_index));
     psimp__free(c, g->Q, g->nv * 2 * sizeof(double));
     psimp__free(c, g->qok, g->nv);
+    psimp__free(c, g->carried_l, g->carried_nl);
+    psimp__free(c, g->carried_v, g->carried_nv);
     memset(g, 0, sizeof(*g));
     g->ctx = c;
 }
@@ -5310,8 +5288,10 @@ static void psimp__simplify_decide(const psimp_partition *p, const psimp__simpli
         double len = (double)w->hsign[h] *
                      ((w->P[2 * d] - w->P[2 * u]) * li[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * li[0]);
         if (p->halfedges[h].twin != PSIMP_NONE && p->halfedges[h].twin < h) continue;
-        /* a collapsed (or slightly inverted) edge must go, locked or not: it is invalid as is */
-        g->forced = 1;
+        /* an edge of zero length (or inverted) must go, locked or not: it is invalid as is; a
+         * short edge that is still positive is a decision like any other, so a merge group it
+         * starts can be locked out when its rebuild is invalid */
+        g->forced = len < PSIMP__SIMPLIFY_ZERO_EDGE;
         if (fabs(len) < pr->fuse_p) psimp__simplify_unite_vertices(g, u, d);
         g->forced = 0;
         for (a = w->vl_first[u]; a < w->vl_first[u + 1]; ++a)
@@ -5807,8 +5787,21 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     psimp_result r = psimp__simplify_work_init(q, pr, &w);
     if (r == PSIMP_OK) {
         for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
-        for (i = 0; i < 3; ++i) psimp__simplify_project(q, &w);
-        psimp__simplify_positions(q, &w);
+        /* refits are coupled when a refitted line defines a fused point of another refitted line:
+         * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines */
+        for (i = 0; i < 64; ++i) {
+            size_t v, a;
+            double worst = 0.0;
+            psimp__simplify_project(q, &w);
+            psimp__simplify_positions(q, &w);
+            for (v = 0; v < w.nv; ++v)
+                for (a = w.vl_first[v]; a < w.vl_first[v + 1]; ++a) {
+                    const double *l = w.L + 3 * w.vl[a];
+                    double d = fabs(l[0] * w.P[2 * v] + l[1] * w.P[2 * v + 1] + l[2]);
+                    if (d > worst) worst = d;
+                }
+            if (i >= 2 && worst < 1e-14) break;
+        }
         psimp__simplify_write_back(q, w.L, w.P);
     }
     psimp__simplify_work_free(&w);
@@ -5823,13 +5816,29 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
                                              const psimp_partition *q, unsigned char *badv, size_t *out_bad)
 {
     unsigned char *badl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->line_count + 1, 1));
+    unsigned char *multi = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
+    const double tol = PSIMP_SIMPLIFY_TOLERANCE;
     size_t h, i, f;
     *out_bad = 0;
-    if (!badl) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (!badl || !multi) {
+        psimp__free(g->ctx, badl, q->line_count + 1);
+        psimp__free(g->ctx, multi, q->vertex_count + 1);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (h = 0; h < q->halfedge_count; ++h) { /* as the check: fused points bend corners a little */
+        const psimp_partition_vertex *o = &q->vertices[q->halfedges[h].origin];
+        if (q->halfedges[h].line != o->line0 && q->halfedges[h].line != o->line1) multi[q->halfedges[h].origin] = 1;
+    }
     for (h = 0; h < q->halfedge_count; ++h) {
         const psimp_partition_halfedge *e = &q->halfedges[h];
         psimp_index ends[2], k;
         ends[0] = e->origin; ends[1] = q->halfedges[psimp__simplify_next(q, h)].origin;
+        {
+            const psimp_partition_vertex *a = &q->vertices[ends[0]], *b = &q->vertices[ends[1]];
+            if (!((a->x - b->x) * (a->x - b->x) + (a->y - b->y) * (a->y - b->y) >=
+                  PSIMP__SIMPLIFY_ZERO_EDGE * PSIMP__SIMPLIFY_ZERO_EDGE))
+                badv[ends[0]] = badv[ends[1]] = 1;
+        }
         for (k = 0; k < 2; ++k) {
             const psimp_partition_vertex *v = &q->vertices[ends[k]];
             psimp_line2 l = q->lines[e->line].line;
@@ -5842,13 +5851,14 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
         int convex = 1;
         size_t k;
         for (k = 0; k < fc->count && convex; ++k) {
-            const psimp_partition_vertex *a = &q->vertices[q->halfedges[fc->first + k].origin];
-            const psimp_partition_vertex *b = &q->vertices[q->halfedges[fc->first + (k + 1) % fc->count].origin];
-            const psimp_partition_vertex *c = &q->vertices[q->halfedges[fc->first + (k + 2) % fc->count].origin];
+            psimp_index ia = q->halfedges[fc->first + k].origin, ib = q->halfedges[fc->first + (k + 1) % fc->count].origin;
+            psimp_index ic = q->halfedges[fc->first + (k + 2) % fc->count].origin;
+            const psimp_partition_vertex *a = &q->vertices[ia], *b = &q->vertices[ib], *c = &q->vertices[ic];
             double ux = b->x - a->x, uy = b->y - a->y, vx = c->x - b->x, vy = c->y - b->y;
-            double cr = ux * vy - uy * vx, nu = sqrt(ux * ux + uy * uy), nv = sqrt(vx * vx + vy * vy);
-            /* the check allows 1e-9 rad beyond pi: stay just inside it */
-            if (!(nu > 0.0) || !(cr >= -0.9e-9 * nu * nv) || (cr <= 0.9e-9 * nu * nv && ux * vx + uy * vy < 0.0)) convex = 0;
+            double cr = ux * vy - uy * vx, nu = sqrt(ux * ux + uy * uy), nv = sqrt(vx * vx + vy * vy), lim = 0.9e-9;
+            /* the check allows 1e-9 rad beyond pi (more at fused points): stay just inside it */
+            if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
+            if (!(nu > 0.0) || !(cr >= -lim * nu * nv) || (cr <= 0.9e-9 * nu * nv && ux * vx + uy * vy < 0.0)) convex = 0;
         }
         if (!convex)
             for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = 1;
@@ -5861,6 +5871,7 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             psimp__free(g->ctx, sum, (q->vertex_count + 1) * sizeof(double));
             psimp__free(g->ctx, box, q->vertex_count + 1);
             psimp__free(g->ctx, badl, q->line_count + 1);
+            psimp__free(g->ctx, multi, q->vertex_count + 1);
             return PSIMP_ERR_OUT_OF_MEMORY;
         }
         for (f = 0; f < q->face_count; ++f) {
@@ -5906,12 +5917,15 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
     for (i = 0; i < p->vertex_count && *out_bad; ++i) {
         psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)];
         if (n != PSIMP_NONE && badv[n]) g->lockv[i] = 1;
+        if (g->lastv) g->lastv[i] = (unsigned char)(n != PSIMP_NONE && badv[n]);
     }
     for (i = 0; i < p->line_count && *out_bad; ++i) {
         psimp_index n = newl[psimp__simplify_find(g->lpar, (psimp_index)i)];
         if (n != PSIMP_NONE && badl[n]) g->lockl[i] = 1;
+        if (g->lastl) g->lastl[i] = (unsigned char)(n != PSIMP_NONE && badl[n]);
     }
     psimp__free(g->ctx, badl, q->line_count + 1);
+    psimp__free(g->ctx, multi, q->vertex_count + 1);
     return PSIMP_OK;
 }
 
@@ -5944,7 +5958,24 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     if (!badv) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv)) != PSIMP_OK) goto done;
     if ((r = psimp__simplify_polish(q, pr)) != PSIMP_OK) goto done;
-    r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad);
+    if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad)) != PSIMP_OK) goto done;
+    if (g->carry_l && g->carry_v && *out_bad == 0) { /* flags follow their elements into q */
+        psimp__free(g->ctx, g->carried_l, g->carried_nl);
+        psimp__free(g->ctx, g->carried_v, g->carried_nv);
+        g->carried_nl = q->line_count ? q->line_count : 1;
+        g->carried_nv = q->vertex_count ? q->vertex_count : 1;
+        g->carried_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->carried_nl, 1));
+        g->carried_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->carried_nv, 1));
+        if (!g->carried_l || !g->carried_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0; i < g->nl; ++i) {
+            psimp_index n = g->carry_l[i] ? newl[psimp__simplify_find(g->lpar, (psimp_index)i)] : PSIMP_NONE;
+            if (n != PSIMP_NONE) g->carried_l[n] = 1;
+        }
+        for (i = 0; i < g->nv; ++i) {
+            psimp_index n = g->carry_v[i] ? newv[psimp__simplify_find(g->vpar, (psimp_index)i)] : PSIMP_NONE;
+            if (n != PSIMP_NONE) g->carried_v[n] = 1;
+        }
+    }
 done:
     psimp__free(g->ctx, badv, nv + 1);
     if (r != PSIMP_OK) psimp__simplify_partition_release(q);
@@ -5957,29 +5988,64 @@ done:
 
 /* ---- Algorithm 1 ----------------------------------------------------------- */
 
+/* Grows the locked region by one ring of faces of p: every face with a locked vertex locks all
+ * its vertices and lines (lines do not spread it: one long line would lock the scene). */
+static void psimp__simplify_dilate_locks(const psimp_partition *p, unsigned char *lockv, unsigned char *lockl)
+{
+    size_t f, k;
+    unsigned char *hit = lockv; /* marks of this pass use value 2 so a ring grows once */
+    for (f = 0; f < p->face_count; ++f) {
+        const psimp_partition_face *fc = &p->faces[f];
+        int any = 0;
+        for (k = 0; k < fc->count && !any; ++k) {
+            const psimp_partition_halfedge *e = &p->halfedges[fc->first + k];
+            any = hit[e->origin] == 1;
+        }
+        if (!any) continue;
+        for (k = 0; k < fc->count; ++k) {
+            const psimp_partition_halfedge *e = &p->halfedges[fc->first + k];
+            if (!lockv[e->origin]) lockv[e->origin] = 2;
+            if (!lockl[e->line]) lockl[e->line] = 2;
+        }
+    }
+    for (k = 0; k < p->vertex_count; ++k) if (lockv[k]) lockv[k] = 1;
+    for (k = 0; k < p->line_count; ++k) if (lockl[k]) lockl[k] = 1;
+}
+
 /* Reductions(C, L) at one strictness (1: all the tests; 0: the eta triplets and propagation
  * only). Merged groups that would leave a vertex off its lines are locked out and the decisions
  * retried. *built: 1 when q holds a valid rebuilt partition, 0 when nothing merged, -1 when the
  * rebuild was invalid (q empty). */
 static psimp_result psimp__simplify_reductions(const psimp_partition *p, const psimp__simplify_work *w,
                                                const psimp__simplify_params *pr, double strict,
-                                               psimp_partition *q, psimp_simplify_stats *st, int *built)
+                                               psimp_partition *q, psimp_simplify_stats *st, int *built,
+                                               unsigned char *hold, unsigned char *keepv, size_t *built_held)
 {
     psimp__simplify_merge g;
     psimp_result r = PSIMP_OK;
-    unsigned char *lockv, *lockl;
+    unsigned char *lockv, *lockl, *prevv, *prevl;
+    size_t i;
     int changed, pass, attempt;
     *built = 0;
     memset(&g, 0, sizeof(g));
     g.ctx = p->alloc_ctx;
-    lockv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count, 1));
-    lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count, 1));
-    if (!lockv || !lockl) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    lockv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count + 1, 1));
+    lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
+    prevv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count + 1, 1));
+    prevl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
+    if (!lockv || !lockl || !prevv || !prevl) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    /* locks left by undone rounds stay (the partition is the same one) */
+    if (hold) memcpy(lockl, hold, p->line_count);
+    if (keepv) memcpy(lockv, keepv, p->vertex_count);
     for (attempt = 0; ; ++attempt) {
         size_t bad = 0;
         psimp__simplify_merge_free(&g);
         if ((r = psimp__simplify_merge_init(p, w, &g)) != PSIMP_OK) goto done;
         g.lockv = lockv; g.lockl = lockl;
+        g.carry_l = hold; g.carry_v = keepv;
+        g.lastv = prevv; g.lastl = prevl;
+        memset(prevv, 0, p->vertex_count);
+        memset(prevl, 0, p->line_count);
         psimp__simplify_decide(p, w, pr, strict, &g);
         for (pass = 0, changed = 1; changed && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
@@ -5989,18 +6055,49 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         if (r != PSIMP_OK) goto done;
         if (bad == 0 || attempt == 8) break;
         psimp__simplify_partition_release(q);
+        /* from the second retry on, the locked region grows by a ring of faces each time: the
+         * merge that broke a spot can sit a few faces away (a line merge moves all its vertices) */
+        if (attempt >= 1 && attempt % 2 == 0) psimp__simplify_dilate_locks(p, lockv, lockl);
     }
     r = psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
     if (r == PSIMP_ERR_OUT_OF_MEMORY) { psimp__simplify_partition_release(q); goto done; }
-    if (r != PSIMP_OK) { r = PSIMP_OK; psimp__simplify_partition_release(q); *built = -1; goto done; }
+    if (r != PSIMP_OK) {
+        r = PSIMP_OK;
+        psimp__simplify_partition_release(q);
+        *built = -1;
+        /* the round is undone: what stayed broken in the last attempt (the faces around its bad
+         * vertices, not the grown retry region) is held still and locked from now on */
+        if (hold && keepv) {
+            size_t before = *built_held;
+            for (i = 0; i < p->line_count; ++i)
+                if (prevl[i] && !p->lines[i].is_boundary && !hold[i]) { hold[i] = 1; ++*built_held; }
+            for (i = 0; i < p->vertex_count; ++i)
+                if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
+            if (*built_held == before) { /* that spot is held already: hold the whole retry region */
+                for (i = 0; i < p->line_count; ++i)
+                    if (lockl[i] && !p->lines[i].is_boundary && !hold[i]) { hold[i] = 1; ++*built_held; }
+                for (i = 0; i < p->vertex_count; ++i)
+                    if (lockv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
+            }
+        }
+        goto done;
+    }
     *built = 1;
+    if (hold && keepv && g.carried_l && g.carried_v) { /* held spots keep their hold in q */
+        memset(hold, 0, p->line_count);
+        memset(keepv, 0, p->vertex_count);
+        memcpy(hold, g.carried_l, q->line_count);
+        memcpy(keepv, g.carried_v, q->vertex_count);
+    }
     st->line_merges += g.line_merges;
     st->point_merges += g.point_merges;
     st->point_removals += g.removals;
 done:
     psimp__simplify_merge_free(&g);
-    psimp__free(p->alloc_ctx, lockv, p->vertex_count);
-    psimp__free(p->alloc_ctx, lockl, p->line_count);
+    psimp__free(p->alloc_ctx, lockv, p->vertex_count + 1);
+    psimp__free(p->alloc_ctx, lockl, p->line_count + 1);
+    psimp__free(p->alloc_ctx, prevv, p->vertex_count + 1);
+    psimp__free(p->alloc_ctx, prevl, p->line_count + 1);
     return r;
 }
 
@@ -6025,8 +6122,8 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
 /* One outer round: descent, then reductions (strict, then eta only when the strict rebuild is
  * invalid). *reduced tells whether the partition changed combinatorially. */
 static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
-                                          psimp_simplify_stats *st, double *alpha, int may_stop, int *stopped,
-                                          int *reduced, double *energy)
+                                          psimp_simplify_stats *st, int *reduced, double *energy,
+                                          unsigned char *hold, unsigned char *keepv, size_t *held)
 {
     psimp__simplify_work w;
     psimp_partition q;
@@ -6036,18 +6133,50 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     *reduced = 0;
     memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w)) != PSIMP_OK) goto done;
+    w.hold = hold;
     snapL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl, 3 * sizeof(double)));
     snapP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv, 2 * sizeof(double)));
     if ((w.nl && !snapL) || (w.nv && !snapP)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     memcpy(snapL, w.L, w.nl * 3 * sizeof(double));
     memcpy(snapP, w.P, w.nv * 2 * sizeof(double));
-    *stopped = psimp__simplify_descend(p, pr, &w, alpha, may_stop, st);
+    psimp__simplify_descend(p, pr, &w, st);
     psimp__simplify_write_back(p, w.L, w.P);
     *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
-    r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built);
+    *held = 0;
+    r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held);
     if (r == PSIMP_OK && built < 0) {
         st->rejected_rounds++;
-        r = psimp__simplify_reductions(p, &w, pr, 0.0, &q, st, &built);
+        r = psimp__simplify_reductions(p, &w, pr, 0.0, &q, st, &built, hold, keepv, held);
+    }
+    if (r == PSIMP_OK && built < 0 && hold) {
+        /* rather than undo the whole round for a few spots: put the held lines back where the
+         * round began (and, as in a step, any line whose neighbourhood that breaks), then
+         * reduce again around them */
+        size_t i, k, n = 0;
+        int pass;
+        if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
+        for (i = 0; i < w.nl; ++i)
+            if (hold[i]) { w.clist2[n++] = (psimp_index)i; w.lstamp[i] = w.stamp; }
+        w.nm = 0;
+        for (pass = 0; pass < 256 && n > 0; ++pass) {
+            for (k = 0; k < n; ++k) {
+                i = w.clist2[k];
+                memcpy(w.L + 3 * i, snapL + 3 * i, 3 * sizeof(double));
+                w.step[i] = w.cur[i] = 0.0;
+            }
+            psimp__simplify_project_local(p, &w, w.clist2, &n);
+            psimp__simplify_guard_local(p, &w, pr->fuse_p, w.clist2, n);
+            n = 0;
+            for (k = 0; k < w.nm; ++k) {
+                i = w.mlist[k];
+                w.mark[i] = 0;
+                if (memcmp(w.L + 3 * i, snapL + 3 * i, 3 * sizeof(double)) != 0) w.clist2[n++] = (psimp_index)i;
+            }
+            w.nm = 0;
+        }
+        psimp__simplify_positions(p, &w);
+        psimp__simplify_write_back(p, w.L, w.P);
+        r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held);
     }
     if (r != PSIMP_OK) goto done;
     if (built > 0) {
@@ -6072,8 +6201,10 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     psimp__simplify_params pr;
     psimp_simplify_stats st;
     psimp_result r;
-    double s2, e = 0.0, alpha;
-    int round, reduced = 1, may_stop = 1, fresh = 1;
+    double s2, e = 0.0;
+    int round, reduced = 1, holds = 0;
+    size_t held = 0, hold_n, keep_n;
+    unsigned char *hold, *keepv;
     psimp__simplify_params slow;
     const psimp__simplify_params *cur = &pr;
     memset(&st, 0, sizeof(st));
@@ -6087,13 +6218,29 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     st.lines_in = p->line_count; st.vertices_in = p->vertex_count; st.faces_in = p->face_count;
     if ((r = psimp_simplify_energy(p, opt, &e, NULL)) != PSIMP_OK) return r;
     st.energy_before = e * s2;
-    alpha = pr.alpha0;
+    hold_n = p->line_count;
+    keep_n = p->vertex_count;
+    /* lines held still and vertices locked after an undone round, until a round reduces */
+    hold = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, hold_n ? hold_n : 1, 1));
+    keepv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, keep_n ? keep_n : 1, 1));
+    if (!hold || !keepv) {
+        psimp__free(p->alloc_ctx, hold, hold_n ? hold_n : 1);
+        psimp__free(p->alloc_ctx, keepv, keep_n ? keep_n : 1);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
     slow = pr;
     slow.r = sqrt(sqrt(pr.r));
     for (round = 1; round <= pr.max_rounds; ++round) {
-        int stopped = 0;
-        if ((r = psimp__simplify_round(p, cur, &st, &alpha, may_stop, &stopped, &reduced, &e)) != PSIMP_OK) break;
+        if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held)) != PSIMP_OK) break;
         st.iterations = round;
+        /* a round undone with new lines held still is retried without them moving (a few times in
+         * a row at most); a reduced round renumbers the lines and releases them all */
+        if (reduced) {
+            holds = 0;
+        } else if (held > 0 && holds < 6) {
+            ++holds;
+            reduced = 1;
+        }
         if (opt->callback && opt->callback(opt->callback_user, round, e * s2, p->line_count, p->vertex_count,
                                            p->face_count, p)) { r = PSIMP_ERR_CANCELLED; break; }
         if (opt->progress && opt->progress(opt->progress_user, "simplify", (double)round / pr.max_rounds)) {
@@ -6101,21 +6248,11 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
             break;
         }
         /* Algorithm 1 ends when a whole descent, alpha0 down to alpha_min, is followed by no
-         * reduction. An early stop keeps alpha (the descent goes on after the fusions); one that
-         * fused nothing turns early stops off until alpha_min. */
-        if (stopped) {
-            if (reduced) fresh = 0; /* a stop that fused nothing leaves the descent whole */
-            may_stop = reduced;
-        } else {
-            if (!reduced && fresh) {
-                /* converged: the rounds go on with a slower schedule (r^(1/4)), which lets the
-                 * coupled L1 terms of orthogonality and concurrency settle exactly */
-                if (cur == &slow) break;
-                cur = &slow;
-            }
-            alpha = pr.alpha0;
-            fresh = 1;
-            may_stop = 1;
+         * reduction. Ours then goes on with a slower schedule (r^(1/4)) until that too reduces
+         * nothing: it lets the coupled L1 terms of orthogonality and concurrency settle exactly. */
+        if (!reduced) {
+            if (cur == &slow) break;
+            cur = &slow;
         }
     }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
@@ -6125,6 +6262,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     }
     st.lines_out = p->line_count; st.vertices_out = p->vertex_count; st.faces_out = p->face_count;
     if (out_stats) *out_stats = st;
+    psimp__free(p->alloc_ctx, hold, hold_n ? hold_n : 1);
+    psimp__free(p->alloc_ctx, keepv, keep_n ? keep_n : 1);
     return r;
 }
 
