@@ -5910,8 +5910,11 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
         if (!hit) continue;
         for (k = 0; k < fc->count; ++k) {
             const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
+            psimp_index d = q->halfedges[fc->first + (k + 1) % fc->count].origin;
             if (!badv[e->origin]) badv[e->origin] = 2;
-            badl[e->line] = 1;
+            /* 2: a line of these faces; 3: a line through a bad vertex (what gets held) */
+            if (badl[e->line] < 2) badl[e->line] = 2;
+            if (badv[e->origin] == 1 || badv[d] == 1) badl[e->line] = 3;
         }
     }
     for (i = 0; i < p->vertex_count && *out_bad; ++i) {
@@ -5922,7 +5925,7 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
     for (i = 0; i < p->line_count && *out_bad; ++i) {
         psimp_index n = newl[psimp__simplify_find(g->lpar, (psimp_index)i)];
         if (n != PSIMP_NONE && badl[n]) g->lockl[i] = 1;
-        if (g->lastl) g->lastl[i] = (unsigned char)(n != PSIMP_NONE && badl[n]);
+        if (g->lastl) g->lastl[i] = (unsigned char)(n != PSIMP_NONE && badl[n] == 3);
     }
     psimp__free(g->ctx, badl, q->line_count + 1);
     psimp__free(g->ctx, multi, q->vertex_count + 1);
@@ -6068,12 +6071,11 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         /* the round is undone: what stayed broken in the last attempt (the faces around its bad
          * vertices, not the grown retry region) is held still and locked from now on */
         if (hold && keepv) {
-            size_t before = *built_held;
             for (i = 0; i < p->line_count; ++i)
                 if (prevl[i] && !p->lines[i].is_boundary && !hold[i]) { hold[i] = 1; ++*built_held; }
             for (i = 0; i < p->vertex_count; ++i)
                 if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
-            if (*built_held == before) { /* that spot is held already: hold the whole retry region */
+            if (*built_held == 0) { /* that spot was held already: hold the whole retry region */
                 for (i = 0; i < p->line_count; ++i)
                     if (lockl[i] && !p->lines[i].is_boundary && !hold[i]) { hold[i] = 1; ++*built_held; }
                 for (i = 0; i < p->vertex_count; ++i)
