@@ -4356,6 +4356,8 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * Measured: 0.25 (two retries) kept every right angle exact on the test scenes; both fewer and
  * more retries left some corners short of 90 degrees on one scene or another. */
 #define PSIMP__SIMPLIFY_RETRY 0.25
+/* Rebuild retries with growing locks before the last resort (fewer made more rounds, no faster). */
+#define PSIMP__SIMPLIFY_ATTEMPTS 8
 /* Edges shorter than this (normalized) are zero for the reductions: their fusion is forced, so a
  * rebuild never leaves one (it would be forced again next round, locks or not). */
 #define PSIMP__SIMPLIFY_ZERO_EDGE 1e-10
@@ -4674,7 +4676,7 @@ static psimp_index psimp__simplify_next(const psimp_partition *p, size_t h)
 }
 
 /* Incidences, triplets and pairs of the current partition. */
-static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simplify_work *w)
+static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simplify_work *w, int energy_terms)
 {
     void *ctx = w->ctx;
     psimp_index *keys = NULL, *vals = NULL, t[3];
@@ -4690,7 +4692,7 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
     }
     if ((r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vl_first, &w->vl, &w->vl_cap)) != PSIMP_OK)
         goto done;
-    for (h = 0; h < p->halfedge_count && r == PSIMP_OK; ++h) {
+    for (h = 0; h < p->halfedge_count && r == PSIMP_OK && energy_terms; ++h) {
         psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->dest[h];
         if (p->halfedges[h].twin != PSIMP_NONE && p->halfedges[h].twin < h) continue;
         for (a = w->vl_first[u]; a < w->vl_first[u + 1] && r == PSIMP_OK; ++a)
@@ -4701,7 +4703,7 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
                 if ((r = psimp__simplify_push(ctx, &w->tri, &w->ntri, &w->tri_cap, 3, t)) != PSIMP_OK) break;
             }
     }
-    for (v = 0; v < p->vertex_count && r == PSIMP_OK; ++v) {
+    for (v = 0; v < p->vertex_count && r == PSIMP_OK && energy_terms; ++v) {
         psimp_index l0 = p->vertices[v].line0, l1 = p->vertices[v].line1;
         for (a = w->vl_first[v]; a < w->vl_first[v + 1] && r == PSIMP_OK; ++a) {
             if (w->vl[a] != l0 && w->vl[a] != l1) {
@@ -4747,9 +4749,10 @@ done:
     return r;
 }
 
-/* Allocates the work arrays and fills lines, metrics, positions, terms, half-edge signs. */
+/* Allocates the work arrays and fills lines, metrics, positions, incidences, half-edge signs and,
+ * when energy_terms, the triplets and pairs of the energy. */
 static psimp_result psimp__simplify_work_init(const psimp_partition *p, const psimp__simplify_params *pr,
-                                              psimp__simplify_work *w)
+                                              psimp__simplify_work *w, int energy_terms)
 {
     void *ctx = p->alloc_ctx;
     size_t i, f;
@@ -4813,7 +4816,7 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
             else w->hsign[h] = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
         }
     }
-    return psimp__simplify_terms(p, w);
+    return psimp__simplify_terms(p, w, energy_terms);
 }
 
 /* E (normalized frame) of lines L with metrics M; D (3 per line) receives dE/dL when not NULL. */
@@ -4874,7 +4877,7 @@ PSIMP_API psimp_result psimp_simplify_energy(const psimp_partition *p, const psi
     double e;
     if (!p || (p->line_count && !p->lines)) return PSIMP_ERR_INVALID_ARGUMENT;
     if ((r = psimp__simplify_params_make(opt, p, &pr)) != PSIMP_OK) return r;
-    r = psimp__simplify_work_init(p, &pr, &w);
+    r = psimp__simplify_work_init(p, &pr, &w, 1);
     if (r == PSIMP_OK) {
         e = psimp__simplify_eval(&pr, &w, w.L, w.D);
         if (out_energy) *out_energy = e;
@@ -5784,7 +5787,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
 {
     psimp__simplify_work w;
     size_t i;
-    psimp_result r = psimp__simplify_work_init(q, pr, &w);
+    psimp_result r = psimp__simplify_work_init(q, pr, &w, 0); /* incidences only: no triplets */
     if (r == PSIMP_OK) {
         for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
@@ -6056,7 +6059,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = -1; goto done; }
         if (r != PSIMP_OK) goto done;
-        if (bad == 0 || attempt == 8) break;
+        if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS) break;
         psimp__simplify_partition_release(q);
         /* from the second retry on, the locked region grows by a ring of faces each time: the
          * merge that broke a spot can sit a few faces away (a line merge moves all its vertices) */
@@ -6134,7 +6137,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     int built = 0;
     *reduced = 0;
     memset(&q, 0, sizeof(q));
-    if ((r = psimp__simplify_work_init(p, pr, &w)) != PSIMP_OK) goto done;
+    if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
     w.hold = hold;
     snapL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl, 3 * sizeof(double)));
     snapP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv, 2 * sizeof(double)));
