@@ -974,7 +974,14 @@ PSIMP_API void psimp_graphcut_text_free(psimp_graphcut_text *t);
  * - p_e (eq. 15) is the prior that the edge lies on a facade, and a height jump there must be
  *   CHEAP: the weight used is max(1 - p_e, facade_floor), not p_e (with p_e the printed formula
  *   would make jumps along facades the most expensive of all and smooth buildings away).
- * - Cells without points cost 0 for every candidate: the smoothness term alone decides.
+ * - Cells without points cost 0 for every candidate: the smoothness term alone decides. They are
+ *   transparent for candidates: a cluster of empty slivers inside a roof takes its candidates
+ *   from the non-empty cells around it (else the ground would be its only choice: holes).
+ * - After the graph cut the used planes are refitted to the points of their cells, and two roof
+ *   planes that meet along an edge within epsilon_z at both ends, at an angle (a ridge or a hip),
+ *   are constrained to meet exactly on that edge, greedily and only while no plane fits its
+ *   points worse than 1.5 times its free fit: the partition is never moved (footprint angles
+ *   stay), and ridges need no sliver walls. no_refit keeps the detected planes.
  * - The height difference in eq. 15 is capped (2 epsilon_z by default): with the raw difference a
  *   10 m step costs 20 times a 0.5 m one, and a whole small building is cheaper to flatten than
  *   to keep; capped, the term stays a metric and mu behaves as the length it is meant to be.
@@ -1006,6 +1013,9 @@ typedef struct psimp_lift_options {
     void *alloc_ctx;        /* passed to POLYSIMP_MALLOC/REALLOC/FREE */
     psimp_progress_fn progress; /* may be NULL; stage "lift"; return non-zero to cancel */
     void *progress_user;
+    int no_refit;           /* 1: keep the detected planes (default 0: after the graph cut the used
+                               planes are refitted to their cells' points, and roofs meeting along
+                               an edge within epsilon_z are made to meet exactly there) */
 } psimp_lift_options;
 /* Defaults: every field 0 (see each field), ground fitted, ground and footprints on. */
 PSIMP_API psimp_lift_options psimp_lift_options_default(void);
@@ -11937,7 +11947,8 @@ PSIMP_API psimp_result psimp_graphcut_parse_text(const char *text, size_t size, 
  * =========================================================================
  * Work is in "local" coordinates: world minus the partition's frame centre, metres, so UTM
  * magnitudes never meet the plane arithmetic. Labelling: grid over face bounding boxes -> point
- * bins -> candidates -> sparse unaries (eq. 14) + metric pairwise (eq. 15) -> alpha-expansion.
+ * bins -> candidates -> sparse unaries (eq. 14) + metric pairwise (eq. 15) -> alpha-expansion
+ * -> refit of the used planes with ridge constraints.
  * Mesh: 3D vertices are (partition vertex, height) pairs, one per cluster of heights closer than
  * snap_z; crossings of two planes above an edge add a vertex on the edge. Same-label cells grow
  * into regions only while the region stays a disk, so each region is one simple polygon. Walls
@@ -12416,6 +12427,7 @@ typedef struct psimp__lift_lab {
     const size_t *own_off;
     psimp_index *own;
     psimp_index *stamp, *cnt, *touched;
+    psimp_index *cvis, *queue;   /* face_count stamps, PSIMP__LIFT_REACH queue */
 } psimp__lift_lab;
 
 static size_t psimp__lift_own(psimp__lift_lab *s, psimp_index c, psimp_index *out)
@@ -12440,11 +12452,14 @@ static size_t psimp__lift_own(psimp__lift_lab *s, psimp_index c, psimp_index *ou
     return no;
 }
 
+#define PSIMP__LIFT_REACH 64 /* cells visited for the candidates of one cell, at most */
+/* Cells without points are transparent: the candidates of a cell come from the cell, its
+ * neighbours and, through empty neighbours, the first non-empty cells beyond them (a cluster of
+ * slivers inside a roof would otherwise have the ground as its only candidate). */
 static size_t psimp__lift_candidates(psimp__lift_lab *s, const psimp_partition *p, psimp_index c,
                                      psimp_index mark, psimp_index *out)
 {
-    const psimp_partition_face *fc = &p->faces[c];
-    size_t n = 0, i;
+    size_t n = 0, i, head = 0, tail = 0;
     psimp_index k;
     if (out) out[n] = 0;
     n++;
@@ -12453,19 +12468,26 @@ static size_t psimp__lift_candidates(psimp__lift_lab *s, const psimp_partition *
             if (s->usable[i]) { if (out) out[n] = (psimp_index)i; n++; }
         return n;
     }
-    for (k = 0; k <= fc->count; ++k) {
-        psimp_index g = c;
-        if (k < fc->count) {
-            psimp_index t = p->halfedges[fc->first + k].twin;
-            if (t == PSIMP_NONE) continue;
-            g = p->halfedges[t].face;
-        }
+    s->queue[tail++] = c;
+    s->cvis[c] = mark;
+    while (head < tail) {
+        psimp_index g = s->queue[head++];
+        const psimp_partition_face *fc = &p->faces[g];
         for (i = s->own_off[g]; i < s->own_off[g + 1]; ++i) {
             psimp_index lab = s->own[i];
             if (s->stamp[lab] == mark) continue;
             s->stamp[lab] = mark;
             if (out) out[n] = lab;
             n++;
+        }
+        if (g != c && s->pt_off[g + 1] > s->pt_off[g]) continue; /* not transparent */
+        for (k = 0; k < fc->count && tail < PSIMP__LIFT_REACH; ++k) {
+            psimp_index t = p->halfedges[fc->first + k].twin, h;
+            if (t == PSIMP_NONE) continue;
+            h = p->halfedges[t].face;
+            if (s->cvis[h] == mark) continue;
+            s->cvis[h] = mark;
+            s->queue[tail++] = h;
         }
     }
     if (out) psimp__lift_sort_idx(out, n);
@@ -12604,6 +12626,7 @@ static psimp_result psimp__lift_unaries(psimp__lift_tmp *t, psimp__lift_lab *s, 
     off = PSIMP__LIFT_TMP(t, psimp_index, F + 1, 1);
     if (!off) return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < s->label_count; ++i) s->stamp[i] = PSIMP_NONE;
+    for (c = 0; c < F; ++c) s->cvis[c] = PSIMP_NONE;
     for (c = 0; c < F; ++c) {
         n = psimp__lift_candidates(s, p, (psimp_index)c, (psimp_index)c, NULL);
         total += n;
@@ -12614,6 +12637,7 @@ static psimp_result psimp__lift_unaries(psimp__lift_tmp *t, psimp__lift_lab *s, 
     cost = PSIMP__LIFT_TMP(t, double, total, 1);
     if (!lab || !cost) return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < s->label_count; ++i) s->stamp[i] = PSIMP_NONE;
+    for (c = 0; c < F; ++c) s->cvis[c] = PSIMP_NONE;
     for (c = 0; c < F; ++c) {
         size_t np = s->pt_off[c + 1] - s->pt_off[c];
         double area = fabs(psimp__lift_face_area(p, (psimp_index)c));
@@ -12715,6 +12739,387 @@ static psimp_result psimp__lift_validate_input(const psimp_lift_input *in)
     return PSIMP_OK;
 }
 
+/* ---- refit of the used planes, with ridge constraints ----
+ * Decision where the paper is silent: the detected planes come from region growing on the whole
+ * cloud, and the partition lines from the simplified 2D arrangement, so two roof planes rarely
+ * meet exactly on the edge between their cells; the mesh would need a sliver wall along every
+ * ridge and hip. After the graph cut each used label is refitted (least squares) to the points
+ * of its cells within a window around it, and every edge between two labels that cross at an
+ * angle and lie within epsilon_z of each other at both ends (a ridge or a hip, not a step)
+ * may constrain the two planes to meet at both ends. The 2D partition is never moved, so
+ * footprint angles stay as they are. The edges are taken greedily, smallest gap first, and one
+ * stays a wall when its group of labels could then not be fitted with every plane within 1.5
+ * times its free RMS (an inconsistent set of constraints would flatten a whole roof). */
+typedef struct psimp__lift_rf {
+    double A[6];   /* normal matrix in (u, v, 1), u = x - cx, v = y - cy: uu uv u vv v 1 */
+    double R[3];   /* sum of residual * (u, v, 1), residuals to the labelling's plane */
+    double S, n;   /* sum of squared residuals, inlier count */
+    double cx, cy, win;
+    double d[3];   /* correction of the free fit: dz = d0 u + d1 v + d2 */
+    double rms_free;
+} psimp__lift_rf;
+typedef struct psimp__lift_rc { psimp_index k, l; double x, y, dz, mul; } psimp__lift_rc;
+
+/* Cholesky factor in place of the dense SPD matrix a (n x n, row major). Returns 0 when not SPD. */
+static int psimp__lift_chol(double *a, size_t n)
+{
+    size_t i, j, k;
+    for (j = 0; j < n; ++j) {
+        double s = a[j * n + j];
+        for (k = 0; k < j; ++k) s -= a[j * n + k] * a[j * n + k];
+        if (!(s > 0.0)) return 0;
+        a[j * n + j] = sqrt(s);
+        for (i = j + 1; i < n; ++i) {
+            double t = a[i * n + j];
+            for (k = 0; k < j; ++k) t -= a[i * n + k] * a[j * n + k];
+            a[i * n + j] = t / a[j * n + j];
+        }
+    }
+    return 1;
+}
+static void psimp__lift_chol_solve(const double *a, size_t n, double *x)
+{
+    size_t i, k;
+    for (i = 0; i < n; ++i) {
+        double s = x[i];
+        for (k = 0; k < i; ++k) s -= a[i * n + k] * x[k];
+        x[i] = s / a[i * n + i];
+    }
+    for (i = n; i-- > 0;) {
+        double s = x[i];
+        for (k = i + 1; k < n; ++k) s -= a[k * n + i] * x[k];
+        x[i] = s / a[i * n + i];
+    }
+}
+
+static void psimp__lift_sym3(const double *A, double M[9])
+{
+    M[0] = A[0]; M[1] = A[1]; M[2] = A[2];
+    M[3] = A[1]; M[4] = A[3]; M[5] = A[4];
+    M[6] = A[2]; M[7] = A[4]; M[8] = A[5];
+}
+/* Sum of squared residuals of label fit f after the correction d. */
+static double psimp__lift_rss(const psimp__lift_rf *f, const double d[3])
+{
+    double M[9], q = 0.0;
+    int i, j;
+    psimp__lift_sym3(f->A, M);
+    for (i = 0; i < 3; ++i)
+        for (j = 0; j < 3; ++j) q += d[i] * M[3 * i + j] * d[j];
+    q += f->S - 2.0 * (f->R[0] * d[0] + f->R[1] * d[1] + f->R[2] * d[2]);
+    return q > 0.0 ? q : 0.0;
+}
+/* Height of label k at local (x, y) after the correction d of its fit. */
+static double psimp__lift_rf_h(const double *abc, const psimp__lift_rf *f, const double *d, double x, double y)
+{
+    return psimp__lift_h(abc, x, y) + d[0] * (x - f->cx) + d[1] * (y - f->cy) + d[2];
+}
+
+/* Normal equations of every used label on the points of its cells (two passes: window eps,
+ * then three times the RMS of that), and the free fit of each. */
+static void psimp__lift_rf_gather(const psimp_lift_input *in, const psimp__lift_cfg *cfg, const size_t *pt_off,
+                                  const psimp_index *pt_ids, const psimp_lift_labelling *l, psimp__lift_rf *rf)
+{
+    const psimp_partition *p = in->partition;
+    double ox = p->frame.cx, oy = p->frame.cy;
+    size_t f, i, k, pass;
+    for (pass = 0; pass < 2; ++pass) {
+        for (f = 0; f < p->face_count; ++f) {
+            psimp_index lab = l->face_label[f];
+            psimp__lift_rf *q = &rf[lab];
+            const double *abc = l->label_abc + 3 * (size_t)lab;
+            if (lab == 0) continue;
+            for (i = pt_off[f]; i < pt_off[f + 1]; ++i) {
+                const double *P = in->xyz + 3 * (size_t)pt_ids[i];
+                double x = P[0] - ox, y = P[1] - oy, r = P[2] - psimp__lift_h(abc, x, y), u, v;
+                if (pass == 0) {
+                    if (!(fabs(r) < cfg->eps)) continue;
+                    q->cx += x; q->cy += y; q->S += r * r; q->n += 1.0;
+                    continue;
+                }
+                if (!(fabs(r) < q->win)) continue;
+                u = x - q->cx; v = y - q->cy;
+                q->A[0] += u * u; q->A[1] += u * v; q->A[2] += u; q->A[3] += v * v; q->A[4] += v; q->A[5] += 1.0;
+                q->R[0] += r * u; q->R[1] += r * v; q->R[2] += r; q->S += r * r; q->n += 1.0;
+            }
+        }
+        if (pass > 0) break;
+        for (k = 0; k < l->label_count; ++k) {
+            psimp__lift_rf *q = &rf[k];
+            if (q->n > 0.0) {
+                q->cx /= q->n; q->cy /= q->n;
+                q->win = 3.0 * sqrt(q->S / q->n);
+                if (q->win > cfg->eps) q->win = cfg->eps;
+                if (q->win < 1e-3) q->win = 1e-3;
+            }
+            q->S = q->n = 0.0;
+        }
+    }
+    for (k = 1; k < l->label_count; ++k) { /* free fits: 3 x 3 solves */
+        psimp__lift_rf *q = &rf[k];
+        double M[9];
+        q->d[0] = q->d[1] = q->d[2] = 0.0;
+        if (q->n >= 3.0) {
+            psimp__lift_sym3(q->A, M);
+            q->d[0] = q->R[0]; q->d[1] = q->R[1]; q->d[2] = q->R[2];
+            if (!psimp__lift_chol(M, 3)) { q->d[0] = q->d[1] = q->d[2] = 0.0; }
+            else psimp__lift_chol_solve(M, 3, q->d);
+            if (!psimp__isfinite(q->d[0]) || !psimp__isfinite(q->d[1]) || !psimp__isfinite(q->d[2]))
+                q->d[0] = q->d[1] = q->d[2] = 0.0;
+        }
+        q->rms_free = q->n > 0.0 ? sqrt(psimp__lift_rss(q, q->d) / q->n) : 0.0;
+    }
+}
+
+#define PSIMP__LIFT_RIDGE_SLOPE 0.05 /* planes whose slopes differ less never form a ridge */
+#define PSIMP__LIFT_RF_MAX 128       /* labels in one constrained group, at most */
+
+/* Ridge constraints (see above), heights measured with the free fits; dz is the height
+ * difference of the labelling's planes at the point. */
+static psimp_result psimp__lift_rf_constraints(const psimp_partition *p, const psimp__lift_cfg *cfg,
+                                               const psimp_lift_labelling *l, const psimp__lift_rf *rf, void *ctx,
+                                               psimp__lift_rc **out, size_t *count, size_t *cap)
+{
+    size_t h;
+    psimp_result r;
+    for (h = 0; h < p->halfedge_count; ++h) {
+        const psimp_partition_halfedge *he = &p->halfedges[h];
+        psimp_index k, b;
+        const double *ak, *ab;
+        double ga, gb, xy[4], key = 0.0;
+        int end, ok = 1;
+        if (he->twin == PSIMP_NONE || he->twin < h) continue;
+        k = l->face_label[he->face];
+        b = l->face_label[p->halfedges[he->twin].face];
+        if (k == b || k == 0 || b == 0) continue;
+        ak = l->label_abc + 3 * (size_t)k;
+        ab = l->label_abc + 3 * (size_t)b;
+        ga = ak[0] + rf[k].d[0] - ab[0] - rf[b].d[0];
+        gb = ak[1] + rf[k].d[1] - ab[1] - rf[b].d[1];
+        if (!(ga * ga + gb * gb >= PSIMP__LIFT_RIDGE_SLOPE * PSIMP__LIFT_RIDGE_SLOPE)) continue;
+        psimp__lift_vxy(p, he->origin, &xy[0], &xy[1]);
+        psimp__lift_vxy(p, p->halfedges[he->twin].origin, &xy[2], &xy[3]);
+        for (end = 0; end < 2; ++end) {
+            double x = xy[2 * end], y = xy[2 * end + 1];
+            double dz = psimp__lift_rf_h(ak, &rf[k], rf[k].d, x, y) - psimp__lift_rf_h(ab, &rf[b], rf[b].d, x, y);
+            if (!(fabs(dz) <= cfg->eps)) ok = 0;
+            if (fabs(dz) > key) key = fabs(dz);
+        }
+        if (!ok) continue;
+        if ((r = PSIMP__GROW(ctx, *out, *cap, *count + 2)) != PSIMP_OK) return r;
+        for (end = 0; end < 2; ++end) {
+            psimp__lift_rc *c = &(*out)[(*count)++];
+            c->k = k; c->l = b;
+            c->x = xy[2 * end]; c->y = xy[2 * end + 1];
+            c->dz = psimp__lift_h(ak, c->x, c->y) - psimp__lift_h(ab, c->x, c->y);
+            c->mul = key; /* the sort key until the constraint is solved */
+        }
+    }
+    return PSIMP_OK;
+}
+
+/* Solves one group: members mem[0..n) (local index in loc[]), constraints con[0..m) (indices
+ * into rc), by a penalty W with multiplier updates (augmented Lagrangian) on the dense normal
+ * equations. Writes the corrections to d (3 per label). mat: (3n)^2 scratch, rhs: 3n. */
+static void psimp__lift_rf_group(const psimp__lift_rf *rf, psimp__lift_rc *rc, const psimp_index *con, size_t m,
+                                 const psimp_index *mem, size_t n, const psimp_index *loc, double *mat, double *rhs,
+                                 double *d)
+{
+    size_t K = 3 * n, i, j, a, b, it, ix[6];
+    double scale = 1.0, cmax = 1.0, W, cv[6];
+    for (i = 0; i < n; ++i) {
+        const psimp__lift_rf *q = &rf[mem[i]];
+        if (q->A[0] > scale) scale = q->A[0];
+        if (q->A[3] > scale) scale = q->A[3];
+        if (q->A[5] > scale) scale = q->A[5];
+    }
+    for (j = 0; j < m; ++j) {
+        psimp__lift_rc *c = &rc[con[j]];
+        double u = c->x - rf[c->k].cx, v = c->y - rf[c->k].cy, s = u * u + v * v + 1.0;
+        if (s > cmax) cmax = s;
+        u = c->x - rf[c->l].cx; v = c->y - rf[c->l].cy; s = u * u + v * v + 1.0;
+        if (s > cmax) cmax = s;
+        c->mul = 0.0;
+    }
+    W = 1e3 * scale / cmax;
+    memset(mat, 0, K * K * sizeof(double));
+    for (i = 0; i < n; ++i) {
+        double M[9];
+        psimp__lift_sym3(rf[mem[i]].A, M);
+        for (a = 0; a < 3; ++a) {
+            for (b = 0; b < 3; ++b) mat[(3 * i + a) * K + 3 * i + b] = M[3 * a + b];
+            mat[(3 * i + a) * K + 3 * i + a] += 1e-6 * scale; /* keeps labels without points solvable */
+        }
+    }
+#define PSIMP__LIFT_RC_ROW(c)                                                                        \
+    do {                                                                                             \
+        cv[0] = (c)->x - rf[(c)->k].cx; cv[1] = (c)->y - rf[(c)->k].cy; cv[2] = 1.0;                 \
+        cv[3] = -((c)->x - rf[(c)->l].cx); cv[4] = -((c)->y - rf[(c)->l].cy); cv[5] = -1.0;          \
+        for (a = 0; a < 3; ++a) { ix[a] = 3 * (size_t)loc[(c)->k] + a; ix[3 + a] = 3 * (size_t)loc[(c)->l] + a; } \
+    } while (0)
+    for (j = 0; j < m; ++j) {
+        PSIMP__LIFT_RC_ROW(&rc[con[j]]);
+        for (a = 0; a < 6; ++a)
+            for (b = 0; b < 6; ++b) mat[ix[a] * K + ix[b]] += W * cv[a] * cv[b];
+    }
+    if (!psimp__lift_chol(mat, K)) { /* not expected (the diagonal shift): keep the free fits */
+        for (i = 0; i < n; ++i)
+            for (a = 0; a < 3; ++a) d[3 * (size_t)mem[i] + a] = rf[mem[i]].d[a];
+        return;
+    }
+    for (it = 0; it < 16; ++it) { /* W (c . x + dz + mul)^2, then mul += c . x + dz */
+        double worst = 0.0;
+        for (i = 0; i < n; ++i)
+            for (a = 0; a < 3; ++a) rhs[3 * i + a] = rf[mem[i]].R[a];
+        for (j = 0; j < m; ++j) {
+            const psimp__lift_rc *c = &rc[con[j]];
+            PSIMP__LIFT_RC_ROW(c);
+            for (a = 0; a < 6; ++a) rhs[ix[a]] -= W * cv[a] * (c->dz + c->mul);
+        }
+        psimp__lift_chol_solve(mat, K, rhs);
+        for (j = 0; j < m; ++j) {
+            psimp__lift_rc *c = &rc[con[j]];
+            double g = c->dz;
+            PSIMP__LIFT_RC_ROW(c);
+            for (a = 0; a < 6; ++a) g += cv[a] * rhs[ix[a]];
+            c->mul += g;
+            if (fabs(g) > worst) worst = fabs(g);
+        }
+        if (worst < 1e-9) break;
+    }
+#undef PSIMP__LIFT_RC_ROW
+    for (i = 0; i < n; ++i)
+        for (a = 0; a < 3; ++a) d[3 * (size_t)mem[i] + a] = rhs[3 * i + a];
+}
+
+/* Greedy over the ridge edges, most consistent first (smallest height gap of the free fits):
+ * an edge joins the constraints when the group of labels it connects (through the edges
+ * already in) can still be fitted with no plane worse than its free fit by more than half its
+ * free RMS; else it stays a wall. Each trial solves that group only. */
+typedef struct psimp__lift_rfs {
+    psimp__lift_rf *rf; psimp__lift_rc *rc; size_t nrc, L, ne;
+    size_t *le_off; psimp_index *le;        /* candidate edges of each label (CSR) */
+    psimp_index *order, *mem, *loc, *con, *estamp, *lstamp;
+    unsigned char *active, *solved;
+    double *d, *dtry, *mat, *rhs;
+} psimp__lift_rfs;
+
+static int psimp__lift_rc_cmp(const void *a, const void *b, void *ctx)
+{
+    const psimp__lift_rc *rc = PSIMP__CAST(const psimp__lift_rc *, ctx);
+    psimp_index i = *(const psimp_index *)a, j = *(const psimp_index *)b;
+    double x = rc[2 * (size_t)i].mul, y = rc[2 * (size_t)j].mul; /* mul holds the sort key here */
+    if (x != y) return x < y ? -1 : 1;
+    return (i > j) - (i < j);
+}
+
+/* Tries edge e: its group through the active edges, solved and checked. 1 when accepted. */
+static int psimp__lift_rf_try(psimp__lift_rfs *s, psimp_index e)
+{
+    size_t n = 0, m = 0, head = 0, i, j, a;
+    psimp_index start = s->rc[2 * (size_t)e].k;
+    s->active[e] = 1;
+    s->mem[n++] = start;
+    s->lstamp[start] = e;
+    while (head < n) { /* labels and constraints of the group */
+        psimp_index k = s->mem[head++];
+        for (j = s->le_off[k]; j < s->le_off[k + 1]; ++j) {
+            psimp_index f = s->le[j], o;
+            if (!s->active[f] || s->estamp[f] == e) continue;
+            s->estamp[f] = e;
+            s->con[m++] = 2 * f;
+            s->con[m++] = 2 * f + 1;
+            o = s->rc[2 * (size_t)f].k == k ? s->rc[2 * (size_t)f].l : s->rc[2 * (size_t)f].k;
+            if (s->lstamp[o] == e) continue;
+            if (n >= PSIMP__LIFT_RF_MAX) { s->active[e] = 0; return 0; }
+            s->lstamp[o] = e;
+            s->mem[n++] = o;
+        }
+    }
+    for (i = 0; i < n; ++i) s->loc[s->mem[i]] = (psimp_index)i;
+    psimp__lift_rf_group(s->rf, s->rc, s->con, m, s->mem, n, s->loc, s->mat, s->rhs, s->dtry);
+    for (i = 0; i < n; ++i) {
+        const psimp__lift_rf *q = &s->rf[s->mem[i]];
+        if (q->n < 3.0) continue;
+        if (sqrt(psimp__lift_rss(q, s->dtry + 3 * (size_t)s->mem[i]) / q->n) > 1.5 * q->rms_free + 1e-3) {
+            s->active[e] = 0;
+            return 0;
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        s->solved[s->mem[i]] = 1;
+        for (a = 0; a < 3; ++a) s->d[3 * (size_t)s->mem[i] + a] = s->dtry[3 * (size_t)s->mem[i] + a];
+    }
+    return 1;
+}
+
+/* Refits the planes of the used labels (see above) into l->label_abc. */
+static psimp_result psimp__lift_refit(const psimp_lift_input *in, const psimp__lift_cfg *cfg, const size_t *pt_off,
+                                      const psimp_index *pt_ids, psimp_lift_labelling *l, void *ctx)
+{
+    psimp__lift_tmp t;
+    psimp__lift_rfs s;
+    size_t L = l->label_count, k, cap = 0, maxn, e, j;
+    psimp_result r = PSIMP_OK;
+    memset(&t, 0, sizeof t);
+    memset(&s, 0, sizeof s);
+    t.ctx = ctx;
+    s.L = L;
+    maxn = L < PSIMP__LIFT_RF_MAX ? L : PSIMP__LIFT_RF_MAX;
+    s.rf = PSIMP__LIFT_TMP(&t, psimp__lift_rf, L, 1);
+    s.le_off = PSIMP__LIFT_TMP(&t, size_t, L + 1, 1);
+    s.mem = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
+    s.loc = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
+    s.lstamp = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
+    s.solved = PSIMP__LIFT_TMP(&t, unsigned char, L, 1);
+    s.d = PSIMP__LIFT_TMP(&t, double, 3 * L, 1);
+    s.dtry = PSIMP__LIFT_TMP(&t, double, 3 * L, 1);
+    s.rhs = PSIMP__LIFT_TMP(&t, double, 3 * maxn, 0);
+    s.mat = PSIMP__LIFT_TMP(&t, double, 9 * maxn * maxn, 0);
+    if (!s.rf || !s.le_off || !s.mem || !s.loc || !s.lstamp || !s.solved || !s.d || !s.dtry || !s.rhs || !s.mat) {
+        r = PSIMP_ERR_OUT_OF_MEMORY;
+        goto done;
+    }
+    psimp__lift_rf_gather(in, cfg, pt_off, pt_ids, l, s.rf);
+    if ((r = psimp__lift_rf_constraints(in->partition, cfg, l, s.rf, ctx, &s.rc, &s.nrc, &cap)) != PSIMP_OK) goto done;
+    s.ne = s.nrc / 2;
+    s.order = PSIMP__LIFT_TMP(&t, psimp_index, s.ne, 0);
+    s.estamp = PSIMP__LIFT_TMP(&t, psimp_index, s.ne, 0);
+    s.active = PSIMP__LIFT_TMP(&t, unsigned char, s.ne, 1);
+    s.con = PSIMP__LIFT_TMP(&t, psimp_index, s.nrc, 0);
+    s.le = PSIMP__LIFT_TMP(&t, psimp_index, s.nrc, 0);
+    if (!s.order || !s.estamp || !s.active || !s.con || !s.le) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (k = 0; k < L; ++k) s.lstamp[k] = PSIMP_NONE;
+    for (e = 0; e < s.ne; ++e) {
+        s.order[e] = (psimp_index)e;
+        s.estamp[e] = PSIMP_NONE;
+        s.le_off[s.rc[2 * e].k + 1]++;
+        s.le_off[s.rc[2 * e].l + 1]++;
+    }
+    for (k = 0; k < L; ++k) s.le_off[k + 1] += s.le_off[k];
+    for (k = 0; k < L; ++k) s.lstamp[k] = 0; /* fill cursors, reset below */
+    for (e = 0; e < s.ne; ++e) {
+        psimp_index a = s.rc[2 * e].k, b = s.rc[2 * e].l;
+        s.le[s.le_off[a] + s.lstamp[a]++] = (psimp_index)e;
+        s.le[s.le_off[b] + s.lstamp[b]++] = (psimp_index)e;
+    }
+    for (k = 0; k < L; ++k) s.lstamp[k] = PSIMP_NONE;
+    if ((r = psimp__sort(ctx, s.order, s.ne, sizeof(psimp_index), psimp__lift_rc_cmp, s.rc)) != PSIMP_OK) goto done;
+    for (j = 0; j < s.ne; ++j) psimp__lift_rf_try(&s, s.order[j]);
+    for (k = 1; k < L; ++k) {
+        double *abc = l->label_abc + 3 * k;
+        const double *d = s.solved[k] ? s.d + 3 * k : s.rf[k].d;
+        if (!s.solved[k] && s.rf[k].n < 3.0) continue;
+        abc[0] += d[0];
+        abc[1] += d[1];
+        abc[2] += d[2] - d[0] * s.rf[k].cx - d[1] * s.rf[k].cy;
+    }
+done:
+    psimp__free(ctx, s.rc, cap * sizeof(psimp__lift_rc));
+    psimp__lift_tmp_free(&t);
+    return r;
+}
+
 PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_lift_options *opt,
                                         psimp_lift_labelling *out)
 {
@@ -12777,7 +13182,9 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     s.stamp = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
     s.cnt = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
     s.touched = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
-    if (!s.stamp || !s.cnt || !s.touched) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    s.cvis = PSIMP__LIFT_TMP(&t, psimp_index, F, 0);
+    s.queue = PSIMP__LIFT_TMP(&t, psimp_index, PSIMP__LIFT_REACH, 0);
+    if (!s.stamp || !s.cnt || !s.touched || !s.cvis || !s.queue) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (i = 0; i < L; ++i) s.stamp[i] = PSIMP_NONE;
     if ((r = psimp__lift_unaries(&t, &s, out->label_abc, &u_off, &u_lab, &u_cost, &out->candidate_entries)) != PSIMP_OK)
         goto done;
@@ -12805,6 +13212,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     if (F > 0 &&
         (r = psimp_graphcut_expand(&prob, &go, out->face_label, &out->energy_before, &out->energy_after)) != PSIMP_OK)
         goto done;
+    if (!(opt && opt->no_refit) && (r = psimp__lift_refit(in, &cfg, pt_off, pt_ids, out, ctx)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_buildings(&t, p, out)) != PSIMP_OK) goto done;
     if (psimp__lift_progress(opt, 0.7)) r = PSIMP_ERR_CANCELLED;
 done:
