@@ -1075,7 +1075,9 @@ typedef struct psimp_lift_report {
 /* Builds the 2.5D mesh of a labelling: roofs (cells of one label merged into simple polygons,
  * collinear vertices dropped), walls (vertical polygons along every edge whose sides differ in
  * height, split where the two planes cross, merged along straight runs), the box border closed
- * down to the ground, ground polygons and building footprints unless switched off. Groups:
+ * down to the ground, ground polygons and building footprints unless switched off. A straight
+ * facade is one wall polygon even where the roof above it (or below it) steps: its top (bottom)
+ * climbs the step. Groups:
  * "ground" and "building_<id>_roof|wall|ground" with kind and building id. World coordinates.
  * Faces are counter-clockwise seen from outside. Returns PSIMP_OK, _INVALID_ARGUMENT (labelling
  * not of this partition), _OUT_OF_MEMORY, _TOO_LARGE or _CANCELLED; `out` zeroed on failure.
@@ -11953,9 +11955,9 @@ PSIMP_API psimp_result psimp_graphcut_parse_text(const char *text, size_t size, 
  * snap_z; crossings of two planes above an edge add a vertex on the edge. Same-label cells grow
  * into regions only while the region stays a disk, so each region is one simple polygon. Walls
  * are vertical pieces per edge, chained along a line through vertices where only those two
- * pieces meet; every vertical side lists all the vertex heights between its ends, so each mesh
- * edge is shared by exactly two faces. A last pass drops vertices of degree 2 that are collinear
- * in every face that uses them. */
+ * pieces meet on it (also where one side of the wall steps); every vertical side lists all the
+ * vertex heights between its ends, so each mesh edge is shared by exactly two faces. A last
+ * pass drops vertices of degree 2 that are collinear in every face that uses them. */
 
 /* ---- scratch blocks freed together: one cleanup path ---- */
 #define PSIMP__LIFT_MAX_TMP 40
@@ -13610,40 +13612,57 @@ static psimp_result psimp__lift_pieces(psimp__lift_mesher *m)
     return r;
 }
 
-/* Joins two pieces at vertex v when they are the only pieces with a vertical side there, lie on
- * one line and have the same vertical side: their union is one planar wall polygon. */
+/* 1 when piece ends sp and sq (same_dir: one ends where the other starts) continue each other
+ * at their vertex: the same vertical side, or one side shared and the higher side on the same
+ * side of the line (the roof above a straight facade steps, or the roof below a step wall
+ * does): the union is one planar polygon whose top or bottom climbs there. */
+static int psimp__lift_joinable(const psimp__lift_mesher *m, const psimp__lift_station *sp,
+                                const psimp__lift_station *sq, int same_dir)
+{
+    psimp_index qa = same_dir ? sq->a : sq->b, qb = same_dir ? sq->b : sq->a; /* in sp's orientation */
+    double za = m->pos[3 * (size_t)sp->a + 2], zb = m->pos[3 * (size_t)sp->b + 2];
+    double wa = m->pos[3 * (size_t)qa + 2], wb = m->pos[3 * (size_t)qb + 2];
+    if (sp->a == qa && sp->b == qb) return 1;
+    if ((za > zb) != (wa > wb)) return 0;
+    return sp->a == qa || sp->b == qb;
+}
+
+/* Joins two pieces at vertex v when they are the only piece ends on one line there with a
+ * vertical side, and continue each other (psimp__lift_joinable). */
 static psimp_result psimp__lift_link_pieces(psimp__lift_mesher *m)
 {
     const psimp_partition *p = m->p;
-    size_t V = p->vertex_count, i;
+    size_t V = p->vertex_count, i, j, k, v;
     int e;
-    psimp_index *cnt = m->rc, *first = m->out_b; /* region scratch, restored below */
-    psimp_index *sec = PSIMP__LIFT_TMP(&m->t, psimp_index, V, 0);
-    if (!sec) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < V; ++i) { cnt[i] = 0; first[i] = sec[i] = PSIMP_NONE; }
+    size_t *off = PSIMP__LIFT_TMP(&m->t, size_t, V + 1, 1);
+    psimp_index *ends = PSIMP__LIFT_TMP(&m->t, psimp_index, 2 * m->piece_count, 0), *fill = m->rc;
+    if (!off || !ends) return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < m->piece_count; ++i)
         for (e = 0; e < 2; ++e) {
             const psimp__lift_station *s = &m->pieces[i].s[e];
-            if (s->v == PSIMP_NONE || s->a == s->b) continue;
-            if (cnt[s->v] == 0) first[s->v] = (psimp_index)(2 * i + (size_t)e);
-            else if (cnt[s->v] == 1) sec[s->v] = (psimp_index)(2 * i + (size_t)e);
-            if (cnt[s->v] < 3) cnt[s->v]++;
+            if (s->v != PSIMP_NONE && s->a != s->b) off[s->v + 1]++;
         }
-    for (i = 0; i < V; ++i) {
-        psimp__lift_piece *P, *Q;
-        const psimp__lift_station *sp, *sq;
-        int ep, eq, same_dir;
-        if (cnt[i] != 2) continue;
-        P = &m->pieces[first[i] / 2]; ep = (int)(first[i] % 2);
-        Q = &m->pieces[sec[i] / 2]; eq = (int)(sec[i] % 2);
-        if (P == Q || p->halfedges[P->he].line != p->halfedges[Q->he].line) continue;
-        sp = &P->s[ep]; sq = &Q->s[eq];
-        same_dir = ep != eq; /* one ends at v, the other starts there */
-        if (same_dir ? (sp->a != sq->a || sp->b != sq->b) : (sp->a != sq->b || sp->b != sq->a)) continue;
-        P->link[ep] = sec[i];
-        Q->link[eq] = first[i];
+    for (v = 0; v < V; ++v) { off[v + 1] += off[v]; fill[v] = 0; }
+    for (i = 0; i < m->piece_count; ++i)
+        for (e = 0; e < 2; ++e) {
+            const psimp__lift_station *s = &m->pieces[i].s[e];
+            if (s->v != PSIMP_NONE && s->a != s->b) ends[off[s->v] + fill[s->v]++] = (psimp_index)(2 * i + (size_t)e);
+        }
+    for (v = 0; v < V; ++v) {
+        fill[v] = 0; /* region scratch, restored */
+        for (i = off[v]; i < off[v + 1]; ++i)
+            for (j = i + 1; j < off[v + 1]; ++j) {
+                psimp__lift_piece *P = &m->pieces[ends[i] / 2], *Q = &m->pieces[ends[j] / 2];
+                int ep = (int)(ends[i] % 2), eq = (int)(ends[j] % 2), others = 0;
+                psimp_index line = p->halfedges[P->he].line;
+                if (P == Q || line != p->halfedges[Q->he].line) continue;
+                for (k = off[v]; k < off[v + 1]; ++k)
+                    if (k != i && k != j && p->halfedges[m->pieces[ends[k] / 2].he].line == line) others = 1;
+                if (others || !psimp__lift_joinable(m, &P->s[ep], &Q->s[eq], ep != eq)) continue;
+                P->link[ep] = ends[j];
+                Q->link[eq] = ends[i];
+            }
     }
-    for (i = 0; i < V; ++i) { m->rc[i] = 0; m->out_b[i] = PSIMP_NONE; }
     return PSIMP_OK;
 }
 
@@ -13668,13 +13687,38 @@ static psimp_result psimp__lift_vertical(psimp__lift_mesher *m, psimp_index v, p
     return r;
 }
 
-/* Emits the chained wall polygons. st: scratch of piece_count + 1 stations. */
+/* The station of end `end` of piece P, in the orientation of a walk that enters P by end e
+ * (sides swapped when the walk runs the piece backwards). */
+static psimp__lift_station psimp__lift_station_at(const psimp__lift_piece *P, int end, int e)
+{
+    psimp__lift_station s = P->s[end];
+    if (e) { s.a = P->s[end].b; s.b = P->s[end].a; }
+    return s;
+}
+
+/* Pushes the sides of stations st[0..n) (side 0: the b sides forward, 1: the a sides backward),
+ * with the vertical run between two consecutive stations at one vertex (a step in the chain). */
+static psimp_result psimp__lift_wall_side(psimp__lift_mesher *m, const psimp__lift_station *st, size_t n, int top)
+{
+    psimp_result r = PSIMP_OK;
+    size_t j;
+    for (j = 0; j < n && r == PSIMP_OK; ++j) {
+        const psimp__lift_station *s = top ? &st[n - 1 - j] : &st[j], *t;
+        r = psimp__lift_poly_push(m, top ? s->a : s->b);
+        if (r != PSIMP_OK || j + 1 >= n) break;
+        t = top ? &st[n - 2 - j] : &st[j + 1];
+        if (s->v != PSIMP_NONE && s->v == t->v) r = top ? psimp__lift_vertical(m, s->v, s->a, t->a) : psimp__lift_vertical(m, s->v, s->b, t->b);
+    }
+    return r;
+}
+
+/* Emits the chained wall polygons. st: scratch of 2 piece_count + 2 stations. */
 static psimp_result psimp__lift_walls(psimp__lift_mesher *m)
 {
     size_t i, n, j, pass;
     psimp_result r = PSIMP_OK;
     unsigned char *seen = PSIMP__LIFT_TMP(&m->t, unsigned char, m->piece_count, 1);
-    psimp__lift_station *st = PSIMP__LIFT_TMP(&m->t, psimp__lift_station, m->piece_count + 1, 0);
+    psimp__lift_station *st = PSIMP__LIFT_TMP(&m->t, psimp__lift_station, 2 * m->piece_count + 2, 0);
     if (!seen || !st) return PSIMP_ERR_OUT_OF_MEMORY;
     for (pass = 0; pass < 2; ++pass) /* chain ends first, then whatever is left (cycles) */
     for (i = 0; i < m->piece_count && r == PSIMP_OK; ++i) {
@@ -13687,15 +13731,13 @@ static psimp_result psimp__lift_walls(psimp__lift_mesher *m)
         n = 0;
         for (;;) { /* walk the chain from end e of piece cur */
             const psimp__lift_piece *P = &m->pieces[cur];
-            psimp__lift_station s;
+            psimp__lift_station s = psimp__lift_station_at(P, e, e);
             psimp_index nx;
             seen[cur] = 1;
-            if (n == 0) { s = P->s[e]; if (e) { s.a = P->s[e].b; s.b = P->s[e].a; } st[n++] = s; }
-            s = P->s[1 - e];
-            if (e) { s.a = P->s[1 - e].b; s.b = P->s[1 - e].a; }
-            st[n++] = s;
+            if (n == 0 || st[n - 1].a != s.a || st[n - 1].b != s.b) st[n++] = s; /* a step: both */
+            st[n++] = psimp__lift_station_at(P, 1 - e, e);
             nx = P->link[1 - e];
-            if (nx == PSIMP_NONE || seen[nx / 2] || n > m->piece_count) break;
+            if (nx == PSIMP_NONE || seen[nx / 2] || n > 2 * m->piece_count) break;
             cur = nx / 2;
             e = (int)(nx % 2);
         }
@@ -13707,9 +13749,9 @@ static psimp_result psimp__lift_walls(psimp__lift_mesher *m)
         }
         /* outward normal to the right, towards the lower side: bottom forward, top back */
         if ((r = psimp__lift_poly_begin(m, psimp__lift_group(building, PSIMP_SURFACE_WALL))) != PSIMP_OK) break;
-        for (j = 0; j < n && r == PSIMP_OK; ++j) r = psimp__lift_poly_push(m, st[j].b);
+        r = psimp__lift_wall_side(m, st, n, 0);
         if (r == PSIMP_OK) r = psimp__lift_vertical(m, st[n - 1].v, st[n - 1].b, st[n - 1].a);
-        for (j = n; j > 0 && r == PSIMP_OK; --j) r = psimp__lift_poly_push(m, st[j - 1].a);
+        if (r == PSIMP_OK) r = psimp__lift_wall_side(m, st, n, 1);
         if (r == PSIMP_OK) r = psimp__lift_vertical(m, st[0].v, st[0].a, st[0].b);
         if (r == PSIMP_OK) psimp__lift_poly_end(m, 0);
     }

@@ -256,7 +256,9 @@ static void test_step_building(void)
     psimp_lift_report rep;
     psimp_mesh_check_report cr;
     run_scene(xs, 5, ys, 4, b, 2, facade, NULL, &m, &rep, NULL);
-    CHECKM(rep.roof_faces == 2 && rep.wall_faces == 7, "roof %zu wall %zu", rep.roof_faces, rep.wall_faces);
+    /* west, east, the step, and one polygon each for the straight north and south facades (their
+     * tops climb the step) */
+    CHECKM(rep.roof_faces == 2 && rep.wall_faces == 5, "roof %zu wall %zu", rep.roof_faces, rep.wall_faces);
     check_mesh_valid(&m, 1);
     CHECK(psimp_mesh_check(&m, NULL, &cr) == PSIMP_OK);
     CHECK(cr.closed_shells == 1 && cr.shells == 2);
@@ -271,7 +273,9 @@ static void test_crossing_planes(void)
     psimp_mesh m;
     psimp_lift_report rep;
     run_scene(xs, 5, ys, 4, b, 2, facade, NULL, &m, &rep, NULL);
-    CHECKM(rep.roof_faces == 2 && rep.wall_faces == 8, "roof %zu wall %zu", rep.roof_faces, rep.wall_faces);
+    /* west, east, the two halves of the wall between the blocks (split where the planes
+     * cross), one polygon each for the north and south facades */
+    CHECKM(rep.roof_faces == 2 && rep.wall_faces == 6, "roof %zu wall %zu", rep.roof_faces, rep.wall_faces);
     check_mesh_valid(&m, 1);
     psimp_mesh_free(&m);
 }
