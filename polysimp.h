@@ -980,8 +980,9 @@ PSIMP_API void psimp_graphcut_text_free(psimp_graphcut_text *t);
  * - After the graph cut the used planes are refitted to the points of their cells, and two roof
  *   planes that meet along an edge within epsilon_z at both ends, at an angle (a ridge or a hip),
  *   are constrained to meet exactly on that edge, greedily and only while no plane fits its
- *   points worse than 1.5 times its free fit: the partition is never moved (footprint angles
- *   stay), and ridges need no sliver walls. no_refit keeps the detected planes.
+ *   points worse than 1.5 times its free fit (or the pooled RMS of all fits, if larger): the
+ *   partition is never moved (footprint angles stay), and ridges need no sliver walls.
+ *   no_refit keeps the detected planes.
  * - The height difference in eq. 15 is capped (2 epsilon_z by default): with the raw difference a
  *   10 m step costs 20 times a 0.5 m one, and a whole small building is cheaper to flatten than
  *   to keep; capped, the term stays a metric and mu behaves as the length it is meant to be.
@@ -12751,7 +12752,9 @@ static psimp_result psimp__lift_validate_input(const psimp_lift_input *in)
  * may constrain the two planes to meet at both ends. The 2D partition is never moved, so
  * footprint angles stay as they are. The edges are taken greedily, smallest gap first, and one
  * stays a wall when its group of labels could then not be fitted with every plane within 1.5
- * times its free RMS (an inconsistent set of constraints would flatten a whole roof). */
+ * times its free RMS, or of the pooled RMS of all free fits when larger (a plane of a few points
+ * fits them too well to judge by); an inconsistent set of constraints would flatten a roof.
+ * Groups hold at most PSIMP__LIFT_RF_MAX labels (dense solves per trial). */
 typedef struct psimp__lift_rf {
     double A[6];   /* normal matrix in (u, v, 1), u = x - cx, v = y - cy: uu uv u vv v 1 */
     double R[3];   /* sum of residual * (u, v, 1), residuals to the labelling's plane */
@@ -12874,7 +12877,7 @@ static void psimp__lift_rf_gather(const psimp_lift_input *in, const psimp__lift_
 }
 
 #define PSIMP__LIFT_RIDGE_SLOPE 0.05 /* planes whose slopes differ less never form a ridge */
-#define PSIMP__LIFT_RF_MAX 128       /* labels in one constrained group, at most */
+#define PSIMP__LIFT_RF_MAX 32        /* labels in one constrained group, at most (dense solves) */
 
 /* Ridge constraints (see above), heights measured with the free fits; dz is the height
  * difference of the labelling's planes at the point. */
@@ -13004,6 +13007,7 @@ typedef struct psimp__lift_rfs {
     psimp_index *order, *mem, *loc, *con, *estamp, *lstamp;
     unsigned char *active, *solved;
     double *d, *dtry, *mat, *rhs;
+    double sigma;                           /* pooled RMS of the free fits (the noise) */
 } psimp__lift_rfs;
 
 static int psimp__lift_rc_cmp(const void *a, const void *b, void *ctx)
@@ -13043,7 +13047,8 @@ static int psimp__lift_rf_try(psimp__lift_rfs *s, psimp_index e)
     for (i = 0; i < n; ++i) {
         const psimp__lift_rf *q = &s->rf[s->mem[i]];
         if (q->n < 3.0) continue;
-        if (sqrt(psimp__lift_rss(q, s->dtry + 3 * (size_t)s->mem[i]) / q->n) > 1.5 * q->rms_free + 1e-3) {
+        if (sqrt(psimp__lift_rss(q, s->dtry + 3 * (size_t)s->mem[i]) / q->n) >
+            1.5 * (q->rms_free > s->sigma ? q->rms_free : s->sigma) + 1e-3) {
             s->active[e] = 0;
             return 0;
         }
@@ -13083,6 +13088,12 @@ static psimp_result psimp__lift_refit(const psimp_lift_input *in, const psimp__l
         goto done;
     }
     psimp__lift_rf_gather(in, cfg, pt_off, pt_ids, l, s.rf);
+    { /* a plane of a few points fits them too well to judge a constraint by its own RMS */
+        double rss = 0.0, dof = 0.0;
+        for (k = 1; k < L; ++k)
+            if (s.rf[k].n >= 10.0) { rss += s.rf[k].rms_free * s.rf[k].rms_free * s.rf[k].n; dof += s.rf[k].n - 3.0; }
+        s.sigma = dof > 0.0 ? sqrt(rss / dof) : 0.0;
+    }
     if ((r = psimp__lift_rf_constraints(in->partition, cfg, l, s.rf, ctx, &s.rc, &s.nrc, &cap)) != PSIMP_OK) goto done;
     s.ne = s.nrc / 2;
     s.order = PSIMP__LIFT_TMP(&t, psimp_index, s.ne, 0);
