@@ -280,6 +280,80 @@ static void test_crossing_planes(void)
     psimp_mesh_free(&m);
 }
 
+/* z = a x + b y + c as a plane (n . p + d = 0). */
+static psimp_plane3 plane_abc(double a, double b, double c)
+{
+    psimp_plane3 q;
+    double len = sqrt(a * a + b * b + 1.0);
+    q.nx = -a / len; q.ny = -b / len; q.nz = 1.0 / len; q.d = -c / len;
+    return q;
+}
+
+/* The gabled roof of test_gabled, but with detected planes that miss the partition's ridge (one
+ * end right, the other 0.2 m apart: tilted along the ridge). The refit makes the two roofs
+ * meet on the ridge: 2 roofs and 4 walls (the gable ends are single pentagons); without it the
+ * ridge needs a sliver wall and each gable end splits. */
+static void test_refit_ridge(void)
+{
+    static const double xs[5] = {0, 10, 15, 20, 30}, ys[4] = {0, 10, 20, 30}, box[4] = {0, 0, 30, 30};
+    scene_block b[2] = {{10, 10, 15, 20, 0.5, 0, 0}, {15, 10, 20, 20, -0.5, 0, 15}};
+    double facade[9] = {0, 1, 0, 1, 0, 0, 1, 1, 0};
+    grid_part g;
+    scene s;
+    psimp_lift_input in;
+    psimp_lift_labelling l;
+    psimp_mesh m;
+    psimp_lift_report rep;
+    psimp_lift_options o = psimp_lift_options_default();
+    int pass;
+    test_seed(7);
+    CHECK(grid_make(xs, 5, ys, 4, &g) == PSIMP_OK);
+    scene_make(&s, box, 0.5, b, 2, 0.05);
+    s.planes[1] = plane_abc(0.5, 0.01, 0.05 - 0.15);   /* 7.5 at (15, 10), 7.6 at (15, 20) */
+    s.planes[2] = plane_abc(-0.5, -0.01, 15.0 + 0.1);  /* 7.5 at (15, 10), 7.4 at (15, 20) */
+    in = scene_input(&s, &g, facade);
+    for (pass = 0; pass < 2; ++pass) {
+        o.no_refit = pass;
+        CHECK(psimp_lift_label(&in, &o, &l) == PSIMP_OK);
+        CHECK(psimp_lift_mesh(&g.p, &l, &o, &m, &rep) == PSIMP_OK);
+        if (pass == 0) {
+            const double *p1 = l.label_abc + 3 * 2, *p2 = l.label_abc + 3 * 3;
+            double x = 15.0 - l.origin_x, y0 = 10.0 - l.origin_y, y1 = 20.0 - l.origin_y;
+            CHECKM(rep.roof_faces == 2 && rep.wall_faces == 4, "roof %zu wall %zu", rep.roof_faces, rep.wall_faces);
+            CHECK(fabs((p1[0] * x + p1[1] * y0 + p1[2]) - (p2[0] * x + p2[1] * y0 + p2[2])) < 1e-6);
+            CHECK(fabs((p1[0] * x + p1[1] * y1 + p1[2]) - (p2[0] * x + p2[1] * y1 + p2[2])) < 1e-6);
+            CHECK(fabs(p1[0] - 0.5) < 0.02 && fabs(p2[0] + 0.5) < 0.02); /* the slopes of the data */
+        } else {
+            CHECKM(rep.wall_faces > 4, "no refit: wall %zu", rep.wall_faces);
+        }
+        check_mesh_valid(&m, 1);
+        psimp_mesh_free(&m);
+        psimp_lift_labelling_free(&l);
+    }
+    scene_free(&s);
+    grid_free(&g);
+}
+
+/* A flat building crossed by three columns of cells too thin to hold a point: the middle column
+ * touches only empty cells, yet takes the roof (empty cells pass candidates through), so the
+ * roof has no hole: 1 roof, 4 walls. */
+static void test_empty_strip(void)
+{
+    static const double xs[8] = {0, 10, 14.85, 14.95, 15.05, 15.15, 20, 30}, ys[4] = {0, 10, 20, 30};
+    scene_block b[1] = {{10, 10, 20, 20, 0, 0, 6}};
+    double facade[12] = {0, 1, 0, 0, 0, 0, 1, 0, 0, 1, 1, 0};
+    psimp_index lab[21];
+    psimp_mesh m;
+    psimp_lift_report rep;
+    int f, roof = 0;
+    run_scene(xs, 8, ys, 4, b, 1, facade, NULL, &m, &rep, lab);
+    for (f = 0; f < 21; ++f) roof += lab[f] != 0;
+    CHECKM(roof == 5, "%d roof cells", roof);
+    CHECKM(rep.roof_faces == 1 && rep.wall_faces == 4, "roof %zu wall %zu", rep.roof_faces, rep.wall_faces);
+    check_mesh_valid(&m, 1);
+    psimp_mesh_free(&m);
+}
+
 /* A 3 x 3 block building whose middle cell has no point: the smoothness gives it the roof. */
 static void test_empty_cell(void)
 {
@@ -654,6 +728,8 @@ int main(void)
     RUN(test_gabled);
     RUN(test_step_building);
     RUN(test_crossing_planes);
+    RUN(test_refit_ridge);
+    RUN(test_empty_strip);
     RUN(test_empty_cell);
     RUN(test_pairwise_cap);
     RUN(test_duplicate_planes);
