@@ -630,8 +630,9 @@ PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh,
  * time a region doubles), merges adjacent coplanar regions, and reports planes, a label per
  * point and the region adjacency.
  * Thresholds left at 0 are derived from the data: the point spacing (from the median distance to
- * the k-th neighbour) and the noise (from the PCA residuals), so the same call works on airborne
- * LiDAR and on dense photogrammetry. Everything runs relative to the cloud centre (UTM data). */
+ * the k-th neighbour) and the noise (from the PCA residuals, measured apart on facades, which are
+ * often much noisier and sparser than roofs), so the same call works on airborne LiDAR and on
+ * dense photogrammetry. Everything runs relative to the cloud centre (UTM data). */
 
 /* A kd-tree over 3D points. Points are stored in tree order, relative to `centre`;
  * order[i] is the input index of tree point i. Free with psimp_kdtree_free. */
@@ -690,18 +691,25 @@ typedef struct psimp_planes {
     double spacing;          /* metres: point spacing */
     double noise;            /* metres: noise */
     double distance_threshold; /* metres: distance threshold of the growth */
+    double facade_noise;     /* metres: noise measured on facades (normals within 30 degrees of
+                                horizontal); equal to `noise` when given or too few facade points */
+    double facade_distance_threshold; /* metres: the growth threshold of facade regions */
 } psimp_planes;
 
 typedef struct psimp_plane_options {
-    double distance_threshold; /* metres: max point-to-plane distance; 0 = max(3 noise, 0.1 spacing) */
+    double distance_threshold; /* metres: max point-to-plane distance; 0 = max(3 noise, 0.1 spacing),
+                                  and for facade regions max(that, 3 x the facade noise) */
     double normal_threshold;   /* degrees: max normal deviation from the region plane; 0 = 5 x the
-                                  angular noise of a PCA normal (from noise and spacing), clamped
-                                  to [15, 45] */
-    size_t min_region_size;    /* points; 0 = max(10, k) */
+                                  angular noise of a PCA normal (from noise and spacing, per class),
+                                  clamped to [15, 45], widened to 45 once a facade region has
+                                  8 (k + 1) points */
+    size_t min_region_size;    /* points; 0 = max(10, 2 (k + 1)) */
     int k;                     /* neighbours for normals and growth; 0 = 10 (clamped to [3, 64]) */
     double spacing;            /* metres; 0 = measured: median k-th neighbour distance * sqrt(pi/k) */
     double noise;              /* metres; 0 = measured: median PCA residual sqrt(lambda0), unbiased
-                                  by sqrt((k + 1) / (k - 2)) */
+                                  by sqrt((k + 1) / (k - 2)), over the points whose PCA normal is
+                                  more than 30 degrees from horizontal; the facade points (the
+                                  others) get their own figure. Given, it serves both */
     int normals;               /* PSIMP_NORMALS_AUTO (file normals when present, else PCA) or _PCA */
     int orientation;           /* PSIMP_ORIENT_UP (normals nz >= 0, aerial data) or _NONE */
     double horizontal_angle;   /* degrees: tilt up to this is horizontal; 0 = 5 */
@@ -8211,10 +8219,19 @@ PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh,
  * Decisions where the paper is silent: point normals are PCA over the point and its k neighbours;
  * the seed planarity score is lambda0 / (lambda0 + lambda1 + lambda2); a region is refitted when
  * its size doubles and once more when its growth stops (then the growth resumes); regions below
- * min_region_size give their points back; two regions are adjacent when at least min_adjacency
- * points either lie in one and have a kNN neighbour in the other, or lie in none and have kNN
- * neighbours in both (the unassigned strip along a ridge, where PCA normals blend); adjacent
- * coplanar regions then merge (psimp__cloud_merge: a noisy facade grows in fragments). */
+ * min_region_size give their points back (default 2 (k + 1): smaller ones never refitted their
+ * seed's plane); a seed whose own neighbourhood does not fit a plane within the threshold starts
+ * no region (vegetation); facades (normal within 30 degrees of horizontal) have their own noise
+ * figure and thresholds, and an established facade region accepts point normals up to 45 degrees
+ * off (rough facades have heavy-tailed normals; the distance test holds the region to its slab,
+ * and its neighbours, the ground and other walls, are near 90 degrees away; roofs keep the tight
+ * test, which is what stops growth across a low ridge); after the growth, unassigned points
+ * within a neighbouring region's threshold of its plane join it without a normal test (their
+ * normals were spoilt by another surface nearby: the foot and top of a sparse facade); two
+ * regions are adjacent when at least min_adjacency points either lie in one and have a kNN
+ * neighbour in the other, or lie in none and have kNN neighbours in both (the unassigned strip
+ * along a ridge, where PCA normals blend); adjacent coplanar regions then merge
+ * (psimp__cloud_merge: a noisy facade grows in fragments). */
 
 #define PSIMP__CLOUD_LEAF 8
 #define PSIMP__CLOUD_KMAX 64
@@ -8809,9 +8826,10 @@ typedef struct psimp__cloud_run {
     float *score;            /* n */
     int32_t *lab;            /* n, tree order */
     psimp_index *queue;      /* n */
-    double *samples;         /* 2 * nsamples: k-th neighbour distance, PCA residual */
+    double *samples;         /* 3 * nsamples: k-th neighbour distance, PCA residual, |PCA nz| */
     size_t nsamples, stride;
     double spacing, noise, eps, cos_th, rk_median;
+    double noise_v, eps_v, cos_th_v; /* the same for facades (near-vertical surfaces) */
     int use_file_normals, orient_up;
     const psimp_plane_options *opt;
     psimp_detected_plane *planes;
@@ -8872,7 +8890,7 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
             const double *q = t->points + 3 * i;
             size_t got = 0, m = 0;
             psimp__cloud_acc acc;
-            double nrm[3], w[3], sc, rk = 0.0;
+            double nrm[3], w[3], sc, rk = 0.0, pca_nz;
             if ((i & 65535u) == 0 && psimp__cloud_progress(R->opt, "normals", (double)i / (double)n))
                 return PSIMP_ERR_CANCELLED;
             if (total <= 160) got = psimp__cloud_knn_block(t, i, rg, k + 1, pos, d2);
@@ -8887,6 +8905,7 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
             }
             for (j = m; j < k; ++j) R->nbr[i * k + j] = PSIMP_NONE;
             sc = psimp__cloud_acc_fit_fast(&acc, nrm, w);
+            pca_nz = fabs(nrm[2]);
             if (R->use_file_normals) {
                 const double *fn = R->cloud->normals + 3 * (size_t)t->order[i];
                 double len = sqrt(fn[0] * fn[0] + fn[1] * fn[1] + fn[2] * fn[2]);
@@ -8896,8 +8915,9 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
             R->normal[3 * i] = (float)nrm[0]; R->normal[3 * i + 1] = (float)nrm[1]; R->normal[3 * i + 2] = (float)nrm[2];
             R->score[i] = (float)sc;
             if (i % R->stride == 0 && ns < R->nsamples && m == k) {
-                R->samples[2 * ns] = sqrt(rk);
-                R->samples[2 * ns + 1] = sqrt(w[0] > 0.0 ? w[0] : 0.0);
+                R->samples[3 * ns] = sqrt(rk);
+                R->samples[3 * ns + 1] = sqrt(w[0] > 0.0 ? w[0] : 0.0);
+                R->samples[3 * ns + 2] = pca_nz;
                 ns++;
             }
         }
@@ -8913,48 +8933,79 @@ static int psimp__cloud_cmp_double(const void *a, const void *b, void *ctx)
     return x < y ? -1 : x > y ? 1 : 0;
 }
 
-/* Median of the samples' column `col` (sorted in place). */
-static psimp_result psimp__cloud_median(psimp__cloud_run *R, int col, double *out)
+/* A sample is a facade sample when its PCA normal is within 30 degrees of horizontal. */
+#define PSIMP__CLOUD_FACADE_NZ 0.5
+#define PSIMP__CLOUD_COS45 0.70710678118654752
+/* Median of the samples' column `col` over the samples of class `cls` (0 all, 1 not facade,
+ * 2 facade); *count gets their number (the median is 0 when there are none). */
+static psimp_result psimp__cloud_median(psimp__cloud_run *R, int col, int cls, double *out, size_t *count)
 {
-    size_t i, n = R->nsamples;
+    size_t i, n = R->nsamples, m = 0;
     double *tmp;
     psimp_result r;
     *out = 0.0;
+    *count = 0;
     if (n == 0) return PSIMP_OK;
     tmp = PSIMP__CAST(double *, psimp__alloc_array(R->ctx, n, sizeof(double)));
     if (!tmp) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < n; ++i) tmp[i] = R->samples[2 * i + (size_t)col];
-    r = psimp__sort(R->ctx, tmp, n, sizeof(double), psimp__cloud_cmp_double, NULL);
-    if (r == PSIMP_OK) *out = tmp[n / 2];
+    for (i = 0; i < n; ++i) {
+        int facade = R->samples[3 * i + 2] < PSIMP__CLOUD_FACADE_NZ;
+        if (cls == 0 || (cls == 2) == facade) tmp[m++] = R->samples[3 * i + (size_t)col];
+    }
+    r = psimp__sort(R->ctx, tmp, m, sizeof(double), psimp__cloud_cmp_double, NULL);
+    if (r == PSIMP_OK && m) *out = tmp[m / 2];
+    *count = m;
     psimp__free(R->ctx, tmp, n * sizeof(double));
     return r;
 }
 
-/* Spacing, noise and thresholds: given, or derived from the samples. */
-static psimp_result psimp__cloud_scales(psimp__cloud_run *R)
+/* Normal threshold (cosine) from the noise and the k-th neighbour distance of a class:
+ * 5 x the angular noise of a PCA normal over k points of radius rk, noise / (rk sqrt(k / 2)),
+ * clamped to [15, 45] degrees; or the user's. */
+static double psimp__cloud_cos_threshold(const psimp__cloud_run *R, double noise, double rk)
 {
-    const psimp_plane_options *o = R->opt;
-    double rk, res, th, sig_th;
-    psimp_result r = psimp__cloud_median(R, 0, &rk);
-    if (r == PSIMP_OK) r = psimp__cloud_median(R, 1, &res);
-    if (r != PSIMP_OK) return r;
-    R->rk_median = rk;
-    R->spacing = o->spacing > 0.0 ? o->spacing : rk * sqrt(PSIMP__CLOUD_PI / (double)R->k);
-    /* k + 1 points fitted by a plane (3 parameters): unbias the residual */
-    R->noise = o->noise > 0.0 ? o->noise : res * sqrt((double)(R->k + 1) / (double)(R->k - 2));
-    R->eps = o->distance_threshold > 0.0 ? o->distance_threshold : 3.0 * R->noise;
-    if (o->distance_threshold <= 0.0 && R->eps < 0.1 * R->spacing) R->eps = 0.1 * R->spacing;
-    if (!(R->eps > 0.0)) R->eps = 1e-9;
-    if (o->normal_threshold > 0.0) th = o->normal_threshold;
+    double th, sig_th;
+    if (R->opt->normal_threshold > 0.0) th = R->opt->normal_threshold;
     else {
-        /* angular noise of a PCA normal over k points of radius rk: noise / (rk sqrt(k / 2)) */
-        sig_th = rk > 0.0 ? atan(R->noise / (rk * sqrt(0.5 * (double)R->k))) : 0.0;
+        sig_th = rk > 0.0 ? atan(noise / (rk * sqrt(0.5 * (double)R->k))) : 0.0;
         th = 5.0 * sig_th * 180.0 / PSIMP__CLOUD_PI;
         if (th < 15.0) th = 15.0;
         if (th > 45.0) th = 45.0;
     }
     if (th > 89.0) th = 89.0;
-    R->cos_th = cos(th * PSIMP__CLOUD_PI / 180.0);
+    return cos(th * PSIMP__CLOUD_PI / 180.0);
+}
+
+/* Spacing, noise and thresholds: given, or derived from the samples. The noise is measured twice:
+ * on facade samples (PCA normal within 30 degrees of horizontal) and on the others, because the
+ * two differ in real data (photogrammetry sees facades at grazing angles; airborne LiDAR samples
+ * them sparsely): one median over both lets the many roof and ground points set a threshold that
+ * cuts a noisy facade into fragments. A class with fewer than 64 samples uses the other's. */
+static psimp_result psimp__cloud_scales(psimp__cloud_run *R)
+{
+    const psimp_plane_options *o = R->opt;
+    double rk, res, rk_v, res_v, unbias = sqrt((double)(R->k + 1) / (double)(R->k - 2));
+    size_t n_all, n_top, n_v;
+    psimp_result r = psimp__cloud_median(R, 0, 0, &rk, &n_all);
+    if (r == PSIMP_OK) r = psimp__cloud_median(R, 1, 1, &res, &n_top);
+    if (r == PSIMP_OK && n_top < 64) r = psimp__cloud_median(R, 1, 0, &res, &n_top);
+    if (r == PSIMP_OK) r = psimp__cloud_median(R, 1, 2, &res_v, &n_v);
+    if (r == PSIMP_OK && n_v >= 64) r = psimp__cloud_median(R, 0, 2, &rk_v, &n_v);
+    if (r != PSIMP_OK) return r;
+    R->rk_median = rk;
+    R->spacing = o->spacing > 0.0 ? o->spacing : rk * sqrt(PSIMP__CLOUD_PI / (double)R->k);
+    /* k + 1 points fitted by a plane (3 parameters): unbias the residual */
+    R->noise = o->noise > 0.0 ? o->noise : res * unbias;
+    R->noise_v = o->noise > 0.0 || n_v < 64 ? R->noise : res_v * unbias;
+    if (n_v < 64) rk_v = rk;
+    R->eps = o->distance_threshold > 0.0 ? o->distance_threshold : 3.0 * R->noise;
+    if (o->distance_threshold <= 0.0 && R->eps < 0.1 * R->spacing) R->eps = 0.1 * R->spacing;
+    if (!(R->eps > 0.0)) R->eps = 1e-9;
+    /* a facade is never held tighter than a roof */
+    R->eps_v = o->distance_threshold > 0.0 || !(3.0 * R->noise_v > R->eps) ? R->eps : 3.0 * R->noise_v;
+    R->cos_th = psimp__cloud_cos_threshold(R, R->noise, rk);
+    R->cos_th_v = psimp__cloud_cos_threshold(R, R->noise_v, rk_v);
+    if (R->cos_th_v > R->cos_th) R->cos_th_v = R->cos_th;
     return PSIMP_OK;
 }
 
@@ -9009,14 +9060,23 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
     const double *P = R->grid.points;
     size_t k = R->k, head = 0, tail = 0, next_fit = 2 * (k + 1), pass, j, before;
     psimp__cloud_acc acc;
-    double hint[3], w[3], eps = R->eps;
+    double hint[3], w[3], eps, eps0, cos_th;
+    int facade;
     hint[0] = R->normal[3 * seed]; hint[1] = R->normal[3 * seed + 1]; hint[2] = R->normal[3 * seed + 2];
+    /* a facade seed grows with the facade thresholds */
+    facade = fabs(hint[2]) < PSIMP__CLOUD_FACADE_NZ;
+    eps0 = facade ? R->eps_v : R->eps;
+    cos_th = facade ? R->cos_th_v : R->cos_th;
+    eps = eps0;
     /* initial plane: the seed's neighbourhood */
     psimp__cloud_acc_init(&acc, P + 3 * seed);
     psimp__cloud_acc_add(&acc, P + 3 * seed);
     for (j = 0; j < k && R->nbr[seed * k + j] != PSIMP_NONE; ++j)
         psimp__cloud_acc_add(&acc, P + 3 * (size_t)R->nbr[seed * k + j]);
-    psimp__cloud_acc_fit(&acc, hint, nrm, cen, NULL);
+    psimp__cloud_acc_fit(&acc, hint, nrm, cen, w);
+    /* a seed whose own neighbourhood does not fit a plane within the threshold (vegetation,
+     * clutter) starts nothing; its points may still join a region grown from elsewhere */
+    if (!(sqrt(w[0] > 0.0 ? w[0] : 0.0) <= eps0)) return 0;
     if (R->use_file_normals) { nrm[0] = hint[0]; nrm[1] = hint[1]; nrm[2] = hint[2]; }
     psimp__cloud_acc_init(&acc, P + 3 * seed);
     R->lab[seed] = label;
@@ -9039,7 +9099,7 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
                 if (fabs(dist) > eps) continue;
                 qn = R->normal + 3 * (size_t)q;
                 dot = nrm[0] * (double)qn[0] + nrm[1] * (double)qn[1] + nrm[2] * (double)qn[2];
-                if (fabs(dot) < R->cos_th) continue;
+                if (fabs(dot) < cos_th) continue;
                 R->lab[q] = label;
                 R->queue[tail++] = q;
                 psimp__cloud_acc_add(&acc, p);
@@ -9050,7 +9110,12 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
                 /* a surface noisier than the median (a rough facade) may use 3 x its own RMS,
                  * up to twice the threshold, once it is large enough for its RMS to mean it */
                 if (tail >= 8 * (k + 1) && 3.0 * sqrt(w[0] > 0.0 ? w[0] : 0.0) > eps)
-                    eps = 3.0 * sqrt(w[0]) < 2.0 * R->eps ? 3.0 * sqrt(w[0]) : 2.0 * R->eps;
+                    eps = 3.0 * sqrt(w[0]) < 2.0 * eps0 ? 3.0 * sqrt(w[0]) : 2.0 * eps0;
+                /* an established facade: point normals only need to keep the growth off the
+                 * ground and the other walls, near 90 degrees away (the distance test holds it
+                 * to its slab), so the heavy tail of normals on rough facades passes */
+                if (facade && tail >= 8 * (k + 1) && R->opt->normal_threshold <= 0.0 && cos_th > PSIMP__CLOUD_COS45)
+                    cos_th = PSIMP__CLOUD_COS45;
             }
         }
         if (tail >= 3) psimp__cloud_acc_fit(&acc, nrm, nrm, cen, NULL);
@@ -9129,6 +9194,69 @@ static psimp_result psimp__cloud_regions(psimp__cloud_run *R)
     }
     psimp__free(R->ctx, seeds, n * sizeof(psimp__cloud_seed));
     return r;
+}
+
+/* Completion: an unassigned point with a kNN neighbour in a region, within that region's distance
+ * threshold of its plane, joins it (the nearest plane; ties to the lower label), in two sweeps
+ * that each read only the labels of the sweep before (so the order of the points does not
+ * matter). No normal test: these are the points whose PCA normal was spoilt by another surface
+ * in their neighbourhood, such as a sparse facade's points next to the dense ground, which
+ * otherwise stay holes along every facade foot and top. Counts and RMS are then recomputed. */
+static psimp_result psimp__cloud_complete(psimp__cloud_run *R)
+{
+    size_t np = R->plane_count, n = R->n, k = R->k, i, j, sweep, m;
+    const double *P = R->grid.points;
+    double *pl;
+    if (np == 0) return PSIMP_OK;
+    pl = PSIMP__CAST(double *, psimp__alloc_array(R->ctx, np, 9 * sizeof(double)));
+    if (!pl) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < np; ++i) { /* normal, centroid (grid frame), threshold, sum of squares, count */
+        const psimp_detected_plane *D = &R->planes[i];
+        double *q = pl + 9 * i, ec = fabs(D->plane.nz) < PSIMP__CLOUD_FACADE_NZ ? R->eps_v : R->eps, e = 3.0 * D->rms;
+        q[0] = D->plane.nx; q[1] = D->plane.ny; q[2] = D->plane.nz;
+        for (j = 0; j < 3; ++j) q[3 + j] = D->centroid[j] - R->grid.centre[j];
+        q[6] = e < ec ? ec : e > 2.0 * ec ? 2.0 * ec : e;
+        q[7] = 0.0; q[8] = 0.0;
+    }
+    for (sweep = 0; sweep < 2; ++sweep) {
+        for (m = 0, i = 0; i < n; ++i) {
+            int32_t best = -1;
+            double bd = 0.0;
+            if (R->lab[i] != -1) continue;
+            for (j = 0; j < k; ++j) {
+                psimp_index q = R->nbr[i * k + j];
+                const double *c, *p = P + 3 * i;
+                int32_t b;
+                double d;
+                if (q == PSIMP_NONE) break;
+                b = R->lab[q];
+                if (b < 0 || b == best) continue;
+                c = pl + 9 * (size_t)b;
+                d = fabs(c[0] * (p[0] - c[3]) + c[1] * (p[1] - c[4]) + c[2] * (p[2] - c[5]));
+                if (d > c[6]) continue;
+                if (best < 0 || d < bd || (d == bd && b < best)) { best = b; bd = d; }
+            }
+            if (best >= 0) { R->lab[i] = -2 - best; R->queue[m++] = (psimp_index)i; }
+        }
+        for (j = 0; j < m; ++j) R->lab[R->queue[j]] = -2 - R->lab[R->queue[j]];
+        if (m == 0) break;
+    }
+    for (i = 0; i < n; ++i) {
+        double *c;
+        const double *p = P + 3 * i;
+        double d;
+        if (R->lab[i] < 0) continue;
+        c = pl + 9 * (size_t)R->lab[i];
+        d = c[0] * (p[0] - c[3]) + c[1] * (p[1] - c[4]) + c[2] * (p[2] - c[5]);
+        c[7] += d * d;
+        c[8] += 1.0;
+    }
+    for (i = 0; i < np; ++i) {
+        R->planes[i].inlier_count = (size_t)pl[9 * i + 8];
+        R->planes[i].rms = pl[9 * i + 8] > 0.0 ? sqrt(pl[9 * i + 7] / pl[9 * i + 8]) : 0.0;
+    }
+    psimp__free(R->ctx, pl, np * 9 * sizeof(double));
+    return PSIMP_OK;
 }
 
 static int psimp__cloud_cmp_u64(const void *a, const void *b, void *ctx)
@@ -9263,11 +9391,12 @@ static psimp_result psimp__cloud_merge(psimp__cloud_run *R)
         psimp_index a = psimp__cloud_find(parent, (psimp_index)(pairs[i].key >> 32));
         psimp_index b = psimp__cloud_find(parent, (psimp_index)(pairs[i].key & 0xFFFFFFFFu));
         psimp__cloud_acc u;
-        double na[3], nb[3], nu[3], cen[3], w[3], ra, lim;
+        double na[3], nb[3], nu[3], cen[3], w[3], ra, lim, epsc;
         if (pairs[i].count < R->min_adj || a == b) continue;
         psimp__cloud_acc_fit(&acc[a], NULL, na, cen, NULL);
         psimp__cloud_acc_fit(&acc[b], NULL, nb, cen, NULL);
         if (fabs(na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2]) < cm) continue;
+        epsc = fabs(na[2]) < PSIMP__CLOUD_FACADE_NZ || fabs(nb[2]) < PSIMP__CLOUD_FACADE_NZ ? R->eps_v : R->eps;
         psimp__cloud_acc_fit(&acc[a], NULL, na, cen, w);
         ra = w[0];
         psimp__cloud_acc_fit(&acc[b], NULL, nb, cen, w);
@@ -9276,9 +9405,9 @@ static psimp_result psimp__cloud_merge(psimp__cloud_run *R)
         psimp__cloud_acc_merge(&u, &acc[b]);
         psimp__cloud_acc_fit(&u, na, nu, cen, w);
         /* the union must fit as well as its noisier part (1.2 x its RMS), or within eps / 2 */
-        lim = 0.5 * R->eps;
+        lim = 0.5 * epsc;
         if (1.2 * sqrt(ra > 0.0 ? ra : 0.0) > lim) lim = 1.2 * sqrt(ra > 0.0 ? ra : 0.0);
-        if (lim > R->eps) lim = R->eps; /* no drift through chains of merges */
+        if (lim > epsc) lim = epsc; /* no drift through chains of merges */
         if (!(sqrt(w[0] > 0.0 ? w[0] : 0.0) <= lim)) continue;
         if (b < a) { psimp_index t = a; a = b; b = t; }
         parent[b] = a;
@@ -9336,7 +9465,7 @@ static void psimp__cloud_run_free(psimp__cloud_run *R)
     psimp__free(R->ctx, R->score, n * sizeof(float));
     psimp__free(R->ctx, R->lab, n * sizeof(int32_t));
     psimp__free(R->ctx, R->queue, n * sizeof(psimp_index));
-    psimp__free(R->ctx, R->samples, R->nsamples * 2 * sizeof(double));
+    psimp__free(R->ctx, R->samples, R->nsamples * 3 * sizeof(double));
     psimp__free(R->ctx, R->planes, R->plane_cap * sizeof(psimp_detected_plane));
     psimp__cloud_grid_free(&R->grid);
 }
@@ -9353,7 +9482,7 @@ static psimp_result psimp__cloud_alloc(psimp__cloud_run *R, psimp_planes *out)
     R->queue = PSIMP__CAST(psimp_index *, psimp__alloc_array(R->ctx, n, sizeof(psimp_index)));
     R->nsamples = n < 65536 ? n : 65536;
     R->stride = n / R->nsamples;
-    R->samples = PSIMP__CAST(double *, psimp__alloc_array(R->ctx, R->nsamples, 2 * sizeof(double)));
+    R->samples = PSIMP__CAST(double *, psimp__alloc_array(R->ctx, R->nsamples, 3 * sizeof(double)));
     out->labels = PSIMP__CAST(int32_t *, psimp__alloc_array(R->ctx, n, sizeof(int32_t)));
     if (out->labels) out->point_count = n;
     if (!R->nbr || !R->normal || !R->score || !R->lab || !R->queue || !R->samples || !out->labels)
@@ -9420,7 +9549,8 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
     R.k = opt->k ? (size_t)opt->k : 10;
     if (R.k < 3) R.k = 3;
     if (R.k > PSIMP__CLOUD_KMAX) R.k = PSIMP__CLOUD_KMAX;
-    R.min_size = opt->min_region_size ? opt->min_region_size : (R.k > 10 ? R.k : 10);
+    /* below 2 (k + 1) points the growth never refitted the seed's plane */
+    R.min_size = opt->min_region_size ? opt->min_region_size : (2 * (R.k + 1) > 10 ? 2 * (R.k + 1) : 10);
     if (R.min_size < 3) R.min_size = 3;
     R.min_adj = opt->min_adjacency ? opt->min_adjacency : 2;
     R.use_file_normals = opt->normals == PSIMP_NORMALS_AUTO && cloud->normals != NULL;
@@ -9435,6 +9565,7 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
     if (r == PSIMP_OK) r = psimp__cloud_neighbours(&R);
     if (r == PSIMP_OK) r = psimp__cloud_scales(&R);
     if (r == PSIMP_OK) r = psimp__cloud_regions(&R);
+    if (r == PSIMP_OK) r = psimp__cloud_complete(&R);
     if (r == PSIMP_OK) r = psimp__cloud_merge(&R);
     if (r == PSIMP_OK) r = psimp__cloud_adjacency(&R, out);
     if (r == PSIMP_OK && psimp__cloud_progress(opt, "planes", 1.0)) r = PSIMP_ERR_CANCELLED;
@@ -9450,6 +9581,7 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
         out->plane_count = R.plane_count;
         R.planes = NULL; R.plane_cap = 0;
         out->spacing = R.spacing; out->noise = R.noise; out->distance_threshold = R.eps;
+        out->facade_noise = R.noise_v; out->facade_distance_threshold = R.eps_v;
     }
     R.nsamples = nsamples_alloc;
     psimp__cloud_run_free(&R);
@@ -10222,7 +10354,8 @@ out:
 
 /* Merges j into i when they are parallel (within 2 degrees), j's ends lie within `dist` of i's
  * line and their extents overlap or touch: one segment over the union, at the length-weighted
- * mean offset, along the longer one's direction. Returns 1 if merged. */
+ * mean offset, along the leading one's direction, with its provenance and planes (the leading
+ * one: an intersection or facade over an outline piece, else the longer). Returns 1 if merged. */
 static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double dist)
 {
     psimp_segment_set *o = R->out;
@@ -10230,7 +10363,10 @@ static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double di
     double ax = A->x1 - A->x0, ay = A->y1 - A->y0, bx = B->x1 - B->x0, by = B->y1 - B->y0;
     double la = sqrt(ax * ax + ay * ay), lb = sqrt(bx * bx + by * by), ux, uy, nx, ny, ox, oy;
     double ta0, ta1, tb0, tb1, ea, eb, e, lo, hi, tmp;
-    int refb = lb > la;
+    /* the longer one leads, but a plane intersection or a facade trace (exact lines) leads an
+     * outline piece (a traced approximation) whatever their lengths */
+    int pa = o->provenance[i] == PSIMP_SEGMENT_BOUNDARY, pb = o->provenance[j] == PSIMP_SEGMENT_BOUNDARY;
+    int refb = pa != pb ? pa : lb > la;
     if (!(la > 0.0) || !(lb > 0.0)) return 0;
     if (fabs(ax * by - ay * bx) > sin(2.0 * PSIMP__SEG_PI / 180.0) * la * lb) return 0;
     if (refb) { ux = bx / lb; uy = by / lb; } else { ux = ax / la; uy = ay / la; }
@@ -10250,7 +10386,7 @@ static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double di
     if (tb0 > ta1 + R->spacing || ta0 > tb1 + R->spacing) return 0;
     e = (la * ea + lb * eb) / (la + lb);
     lo = ta0 < tb0 ? ta0 : tb0; hi = ta1 > tb1 ? ta1 : tb1;
-    if (refb) { /* keep the longer one's provenance and planes */
+    if (refb) { /* keep the leading one's provenance and planes */
         o->provenance[i] = o->provenance[j];
         o->planes[2 * i] = o->planes[2 * j]; o->planes[2 * i + 1] = o->planes[2 * j + 1];
     }

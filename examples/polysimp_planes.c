@@ -6,7 +6,8 @@
  *
  * OUT.ply: the points coloured by plane (a fixed colour per label, grey for none) with the
  * plane index as the `label` property. --stats prints
- *   polysimp stage=planes points=N planes=N unassigned=N ms=F spacing=F noise=F threshold=F ... */
+ *   polysimp stage=planes points=N planes=N unassigned=N ms=F spacing=F noise=F threshold=F ...
+ *   (then adjacent, peak_kb, facade_noise, facade_threshold) */
 #include "polysimp_cli.h"
 #include <stdio.h>
 #include <stdlib.h>
@@ -69,9 +70,10 @@ int psimp_cli_load_and_detect(const char *what, const char *in, const psimp_read
     for (i = 0; i < planes->point_count; ++i) unassigned += planes->labels[i] < 0;
     if (stats)
         printf("polysimp stage=planes points=%zu planes=%zu unassigned=%zu ms=%.1f spacing=%.4f noise=%.4f "
-               "threshold=%.4f adjacent=%zu peak_kb=%ld\n",
+               "threshold=%.4f adjacent=%zu peak_kb=%ld facade_noise=%.4f facade_threshold=%.4f\n",
                cloud->count, planes->plane_count, unassigned, cli_now_ms() - t0, planes->spacing, planes->noise,
-               planes->distance_threshold, planes->adjacency_count, cli_peak_kb());
+               planes->distance_threshold, planes->adjacency_count, cli_peak_kb(), planes->facade_noise,
+               planes->facade_distance_threshold);
     return 0;
 }
 
@@ -82,7 +84,7 @@ static void cli_planes_usage(FILE *f)
             "  --k N            neighbours for normals and growth (10)\n"
             "  --distance F     metres: max point-to-plane distance (3 x measured noise)\n"
             "  --angle DEG      max normal deviation from the plane (from noise, 15..45)\n"
-            "  --min-size N     smallest region in points (10)\n"
+            "  --min-size N     smallest region in points (max(10, 2 (k + 1)))\n"
             "  --spacing F      metres: point spacing (measured)\n"
             "  --noise F        metres: noise (measured)\n"
             "  --pca-normals    ignore the file's normals\n"

@@ -12,11 +12,14 @@
  *     outlier_fraction (extra points, fraction of the sampled count), hole_fraction (fraction of
  *     roof area dropped in discs), rotate (1: random footprint rotation), offset_x/y/z (added to
  *     every world coordinate, e.g. 548875, 4176972, 0 for UTM-like data), cell (metres of ground
- *     per building; buildings sit on a grid of cells).
+ *     per building; buildings sit on a grid of cells), wall_sigma (Gaussian noise per axis on
+ *     walls, metres; 0 = sigma: photogrammetry sees facades at grazing angles, so they are
+ *     often several times noisier than roofs).
  *   synth_scene s; if (synth_make(&o, &s) != 0) -> out of memory (s is zeroed).
  *   psimp_pointcloud c = synth_cloud(&s);   a VIEW of s.xyz (labels = s.truth): never pass it to
  *                                            psimp_pointcloud_free; valid while s lives.
  *   s.truth[i]: global facet index (>= 0) or SYNTH_GROUND / SYNTH_WALL / SYNTH_OUTLIER.
+ *   s.wall[i]: for a wall point, the index in s.edges of the edge it stands under; else -1.
  *   s.facets[f]: roof facet: building, block, plane (world, nz > 0), polygon (world xy, CCW), area.
  *   s.edges[e]: 2D ground-truth edges (world xy) with kind SYNTH_EDGE_FOOTPRINT (outline),
  *     SYNTH_EDGE_STEP (between blocks of different heights), SYNTH_EDGE_RIDGE (ridges and hips).
@@ -61,6 +64,7 @@ typedef struct synth_options {
     int rotate;
     double offset_x, offset_y, offset_z;
     double cell;
+    double wall_sigma;
 } synth_options;
 
 typedef struct synth_facet {
@@ -93,6 +97,7 @@ typedef struct synth_scene {
     size_t point_count;
     double *xyz;              /* 3 * point_count, world */
     int32_t *truth;           /* point_count */
+    int32_t *wall;            /* point_count: edge index of wall points, -1 for the others */
     size_t facet_count, edge_count, building_count;
     synth_facet *facets;
     synth_edge *edges;
@@ -459,9 +464,9 @@ static int synth_add_edges(synth_scene *s, size_t *cap, int bi)
 }
 
 /* ---- sampling ---- */
-typedef struct synth_pts { size_t n, cap; double *xyz; int32_t *truth; } synth_pts;
-static int synth_push_point(synth_scene *s, synth_pts *P, synth_rng *r, double x, double y, double z,
-                            int32_t truth)
+typedef struct synth_pts { size_t n, cap; double *xyz; int32_t *truth, *wall; } synth_pts;
+static int synth_push_point_s(synth_scene *s, synth_pts *P, synth_rng *r, double x, double y, double z,
+                              int32_t truth, double sigma, int32_t wall)
 {
     if (P->n == P->cap) {
         size_t nc = P->cap ? P->cap * 2 : 4096;
@@ -471,13 +476,23 @@ static int synth_push_point(synth_scene *s, synth_pts *P, synth_rng *r, double x
         P->xyz = q;
         t = SYNTH_CAST(int32_t *, realloc(P->truth, nc * sizeof(int32_t)));
         if (!t) return -1;
-        P->truth = t; P->cap = nc;
+        P->truth = t;
+        t = SYNTH_CAST(int32_t *, realloc(P->wall, nc * sizeof(int32_t)));
+        if (!t) return -1;
+        P->wall = t; P->cap = nc;
     }
-    P->xyz[3 * P->n + 0] = x + s->sigma * synth_gauss(r);
-    P->xyz[3 * P->n + 1] = y + s->sigma * synth_gauss(r);
-    P->xyz[3 * P->n + 2] = z + s->sigma * synth_gauss(r);
+    (void)s;
+    P->xyz[3 * P->n + 0] = x + sigma * synth_gauss(r);
+    P->xyz[3 * P->n + 1] = y + sigma * synth_gauss(r);
+    P->xyz[3 * P->n + 2] = z + sigma * synth_gauss(r);
+    P->wall[P->n] = wall;
     P->truth[P->n++] = truth;
     return 0;
+}
+static int synth_push_point(synth_scene *s, synth_pts *P, synth_rng *r, double x, double y, double z,
+                            int32_t truth)
+{
+    return synth_push_point_s(s, P, r, x, y, z, truth, s->sigma, -1);
 }
 
 static int synth_in_hole(const synth_building *B, const synth_scene *s, double x, double y)
@@ -511,7 +526,7 @@ static int synth_sample_top(synth_scene *s, synth_pts *P, synth_rng *r, double d
 }
 
 /* Sparse wall points under every outline and step edge, between the heights on both sides. */
-static int synth_sample_walls(synth_scene *s, synth_pts *P, synth_rng *r, double wd)
+static int synth_sample_walls(synth_scene *s, synth_pts *P, synth_rng *r, double wd, double wsigma)
 {
     size_t e;
     double sp;
@@ -533,7 +548,7 @@ static int synth_sample_walls(synth_scene *s, synth_pts *P, synth_rng *r, double
             size_t nz = (size_t)floor((hi - lo) / sp), iz;
             for (iz = 0; iz < nz; ++iz) {
                 double z = lo + ((double)iz + synth_uniform(r)) * (hi - lo) / (double)nz;
-                if (synth_push_point(s, P, r, x, y, z + s->offset[2], SYNTH_WALL)) return -1;
+                if (synth_push_point_s(s, P, r, x, y, z + s->offset[2], SYNTH_WALL, wsigma, (int32_t)e)) return -1;
             }
         }
     }
@@ -555,7 +570,7 @@ static int synth_sample_outliers(synth_scene *s, synth_pts *P, synth_rng *r, dou
 SYNTH_UNUSED static void synth_free(synth_scene *s)
 {
     if (!s) return;
-    free(s->xyz); free(s->truth); free(s->facets); free(s->edges); free(s->buildings);
+    free(s->xyz); free(s->truth); free(s->wall); free(s->facets); free(s->edges); free(s->buildings);
     memset(s, 0, sizeof *s);
 }
 
@@ -614,12 +629,12 @@ SYNTH_UNUSED static int synth_make(const synth_options *o, synth_scene *s)
     for (bi = 0; bi < nb; ++bi)
         if (synth_add_facets(s, &fcap, bi) || synth_add_edges(s, &ecap, bi)) goto fail;
     if (synth_sample_top(s, &P, &r, o->density > 0 ? o->density : 10.0)) goto fail;
-    if (synth_sample_walls(s, &P, &r, o->wall_density)) goto fail;
+    if (synth_sample_walls(s, &P, &r, o->wall_density, o->wall_sigma > 0 ? o->wall_sigma : s->sigma)) goto fail;
     if (synth_sample_outliers(s, &P, &r, o->outlier_fraction)) goto fail;
-    s->xyz = P.xyz; s->truth = P.truth; s->point_count = P.n;
+    s->xyz = P.xyz; s->truth = P.truth; s->wall = P.wall; s->point_count = P.n;
     return 0;
 fail:
-    free(P.xyz); free(P.truth);
+    free(P.xyz); free(P.truth); free(P.wall);
     synth_free(s);
     return -1;
 }

@@ -246,6 +246,60 @@ static void test_planes_synthetic(void)
     }
 }
 
+/* Sparse, noisy facades (photogrammetry sees walls at grazing angles: here 4 to 5 times the roof
+ * noise, at a fraction of the roof density). With one noise figure for the whole cloud, the roofs
+ * set a threshold that cut every wall into dozens of fragments (building.ply of the shared data:
+ * 765 planes for 19). Each wall must come out as (mostly) one vertical plane, and the roofs as
+ * before. */
+static void test_planes_noisy_facades(void)
+{
+    int variant;
+    for (variant = 0; variant < 2; ++variant) {
+        synth_options o = synth_options_default();
+        synth_scene s;
+        psimp_pointcloud c;
+        psimp_planes P;
+        size_t e, i, walls = 0, whole = 0, vertical = 0, *cnt;
+        o.seed = 21 + (unsigned long long)variant; o.building_count = 6; o.max_levels = 3;
+        o.offset_x = 548875.0; o.offset_y = 4176972.0;
+        o.density = 10.0; o.sigma = 0.03;
+        o.wall_density = variant ? 2.0 : 4.0; o.wall_sigma = variant ? 0.15 : 0.12;
+        CHECK(synth_make(&o, &s) == 0);
+        c = synth_cloud(&s);
+        c.labels = NULL;
+        CHECK(psimp_planes_detect(&c, NULL, &P) == PSIMP_OK);
+        CHECKM(fabs(P.noise - s.sigma) < 0.35 * s.sigma, "noise %.4f vs %.4f", P.noise, s.sigma);
+        CHECKM(fabs(P.facade_noise - o.wall_sigma) < 0.35 * o.wall_sigma, "facade noise %.4f vs %.4f", P.facade_noise, o.wall_sigma);
+        check_scene_planes(&s, &P, 8.0);
+        cnt = (size_t *)calloc(P.plane_count + 1, sizeof(size_t));
+        for (e = 0; e < s.edge_count; ++e) {
+            size_t total = 0, best = 0;
+            int32_t bl = -1;
+            memset(cnt, 0, (P.plane_count + 1) * sizeof(size_t));
+            for (i = 0; i < s.point_count; ++i)
+                if (s.wall[i] == (int32_t)e) { total++; if (P.labels[i] >= 0) cnt[P.labels[i]]++; }
+            if (total < 40) continue;
+            for (i = 0; i < P.plane_count; ++i) if (cnt[i] > best) { best = cnt[i]; bl = (int32_t)i; }
+            walls++;
+            if (bl >= 0 && best * 10 >= total * 7 && P.planes[bl].kind == PSIMP_PLANE_VERTICAL) whole++;
+        }
+        for (i = 0; i < P.plane_count; ++i) vertical += P.planes[i].kind == PSIMP_PLANE_VERTICAL;
+        printf("  variant %d: %zu of %zu walls in one plane, %zu vertical planes, %zu planes\n", variant, whole, walls,
+               vertical, P.plane_count);
+        /* before the facade noise class: 3 of 54 and 0 of 62 walls whole, 177 and 219 vertical planes */
+        CHECKM(walls >= 30 && whole * 10 >= walls * 9, "variant %d: %zu of %zu walls in one plane", variant, whole, walls);
+        CHECKM(vertical <= walls, "variant %d: %zu vertical planes for %zu walls", variant, vertical, walls);
+        for (i = 0; i < P.plane_count; ++i) {
+            const psimp_detected_plane *D = &P.planes[i];
+            CHECK(D->inlier_count >= 10);
+            CHECK(D->rms <= 2.0 * (D->kind == PSIMP_PLANE_VERTICAL ? P.facade_distance_threshold : P.distance_threshold));
+        }
+        free(cnt);
+        psimp_planes_free(&P);
+        synth_free(&s);
+    }
+}
+
 /* normals given by the file are used (here: exact ones) */
 static void test_planes_file_normals(void)
 {
@@ -399,6 +453,7 @@ int main(void)
     RUN(test_grid_vs_kdtree);
     RUN(test_eigen);
     RUN(test_planes_synthetic);
+    RUN(test_planes_noisy_facades);
     RUN(test_planes_file_normals);
     RUN(test_estimate_normals);
     RUN(test_determinism);
