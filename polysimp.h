@@ -8349,7 +8349,7 @@ typedef struct psimp__cloud_knn {
     const psimp_index *order;
 } psimp__cloud_knn;
 
-static void psimp__cloud_knn_insert(psimp__cloud_knn *h, double d2, psimp_index pos)
+static inline void psimp__cloud_knn_insert(psimp__cloud_knn *h, double d2, psimp_index pos)
 {
     size_t i;
     if (h->n == h->k) {
@@ -8529,25 +8529,35 @@ static void psimp__cloud_eigen3(const double c[6], double w[3], double v[3][3])
     }
 }
 
-/* Smallest eigenpair of the symmetric 3x3 matrix c in closed form (trigonometric eigenvalues,
- * eigenvector from the largest cross product of two rows of c - w0 I): ~5x faster than Jacobi,
- * used for the per-point normals. Returns 0 when that is ill-conditioned (the caller then uses
- * Jacobi). w: eigenvalues ascending. */
+/* Smallest eigenpair of the symmetric 3x3 matrix c (positive semi-definite, a covariance):
+ * the smallest root of the characteristic cubic by Newton's method from 0, the other two from
+ * the remaining quadratic, and the eigenvector from the largest cross product of two rows of
+ * c - w0 I. Left of its smallest root the cubic x^3 - t2 x^2 + t1 x - t0 is increasing and
+ * concave, so the iterates rise monotonically to it (a few steps: the first is already within
+ * w0^2 / w1 of it for a flat neighbourhood). Measured 2x faster than the trigonometric closed
+ * form it replaced and ~10x faster than Jacobi; used for the per-point normals. Returns 0 when
+ * ill-conditioned (the caller then uses Jacobi). w: eigenvalues ascending. */
 static int psimp__cloud_eigen3_fast(const double c[6], double w[3], double *v0)
 {
-    double p1 = c[1] * c[1] + c[2] * c[2] + c[4] * c[4], q = (c[0] + c[3] + c[5]) / 3.0, p2, p, b[6], r, phi;
-    double m[3][3], x[3][3], best = 0.0, n2, scale;
+    double t2 = c[0] + c[3] + c[5];
+    double t1 = c[0] * c[3] - c[1] * c[1] + c[0] * c[5] - c[2] * c[2] + c[3] * c[5] - c[4] * c[4];
+    double t0 = c[0] * (c[3] * c[5] - c[4] * c[4]) - c[1] * (c[1] * c[5] - c[4] * c[2]) + c[2] * (c[1] * c[4] - c[3] * c[2]);
+    double m[3][3], x[3][3], best = 0.0, n2, scale, r = 0.0, sm, pr, disc;
     int i, bi = 0;
-    p2 = (c[0] - q) * (c[0] - q) + (c[3] - q) * (c[3] - q) + (c[5] - q) * (c[5] - q) + 2.0 * p1;
-    if (!(p2 > 0.0)) return 0;
-    p = sqrt(p2 / 6.0);
-    b[0] = (c[0] - q) / p; b[1] = c[1] / p; b[2] = c[2] / p; b[3] = (c[3] - q) / p; b[4] = c[4] / p; b[5] = (c[5] - q) / p;
-    r = 0.5 * (b[0] * (b[3] * b[5] - b[4] * b[4]) - b[1] * (b[1] * b[5] - b[4] * b[2]) + b[2] * (b[1] * b[4] - b[3] * b[2]));
-    r = r < -1.0 ? -1.0 : r > 1.0 ? 1.0 : r;
-    phi = acos(r) / 3.0;
-    w[2] = q + 2.0 * p * cos(phi);
-    w[0] = q + 2.0 * p * cos(phi + 2.0943951023931953);
-    w[1] = 3.0 * q - w[0] - w[2];
+    if (!(t2 > 0.0) || !psimp__isfinite(t0) || !psimp__isfinite(t1)) return 0;
+    if (t0 < 0.0) t0 = 0.0;
+    for (i = 0; i < 32; ++i) {
+        double f = ((r - t2) * r + t1) * r - t0, d = (3.0 * r - 2.0 * t2) * r + t1, nr;
+        if (!(d > 0.0)) break;
+        nr = r - f / d;
+        if (!(nr > r)) break;
+        r = nr;
+    }
+    if (i == 32) return 0; /* slow convergence: a (near) double root */
+    w[0] = r;
+    sm = t2 - r; pr = t1 - r * sm; disc = sm * sm - 4.0 * pr;
+    w[2] = 0.5 * (sm + (disc > 0.0 ? sqrt(disc) : 0.0));
+    w[1] = sm - w[2];
     m[0][0] = c[0] - w[0]; m[0][1] = c[1]; m[0][2] = c[2];
     m[1][0] = c[1]; m[1][1] = c[3] - w[0]; m[1][2] = c[4];
     m[2][0] = c[2]; m[2][1] = c[4]; m[2][2] = c[5] - w[0];
@@ -8558,7 +8568,9 @@ static int psimp__cloud_eigen3_fast(const double c[6], double w[3], double *v0)
         if (n2 > best) { best = n2; bi = i; }
     }
     scale = (w[2] - w[0]) * (w[1] - w[0]);
-    if (!(best > 1e-12 * scale * scale) || !(w[1] - w[0] > 1e-6 * (w[2] > 0.0 ? w[2] : 1.0))) return 0;
+    /* near a double or triple root Newton stops ~sqrt(eps) or ~cbrt(eps) short: demand a gap well
+     * above that, which also bounds the eigenvector's error (~eps w2 / gap) */
+    if (!(best > 1e-12 * scale * scale) || !(w[1] - w[0] > 1e-4 * (w[2] > 0.0 ? w[2] : 1.0))) return 0;
     n2 = sqrt(best);
     v0[0] = x[bi][0] / n2; v0[1] = x[bi][1] / n2; v0[2] = x[bi][2] / n2;
     return 1;
@@ -8572,7 +8584,7 @@ static void psimp__cloud_acc_init(psimp__cloud_acc *a, const double *o)
     memset(a, 0, sizeof *a);
     a->o[0] = o[0]; a->o[1] = o[1]; a->o[2] = o[2];
 }
-static void psimp__cloud_acc_add(psimp__cloud_acc *a, const double *p)
+static inline void psimp__cloud_acc_add(psimp__cloud_acc *a, const double *p)
 {
     double x = p[0] - a->o[0], y = p[1] - a->o[1], z = p[2] - a->o[2];
     a->n += 1.0;
@@ -8666,7 +8678,7 @@ static int psimp__cloud_cmp_z(const void *a, const void *b, void *ctx)
     return x < y ? -1 : x > y ? 1 : 0;
 }
 
-/* Builds the grid over xyz (validated finite, n < 2^32 - 1, n > 0). */
+/* Builds the grid over xyz (n < 2^32 - 1, n > 0); PSIMP_ERR_NONFINITE on a NaN or infinity. */
 static psimp_result psimp__cloud_grid_build(psimp__cloud_grid *g, const double *xyz, size_t n, size_t k)
 {
     double mn[2], mx[2], c, w, h, cmin;
@@ -8675,6 +8687,10 @@ static psimp_result psimp__cloud_grid_build(psimp__cloud_grid *g, const double *
     zc.xyz = xyz;
     memset(g->centre, 0, sizeof g->centre);
     for (i = 0; i < n; ++i) { g->centre[0] += xyz[3 * i]; g->centre[1] += xyz[3 * i + 1]; g->centre[2] += xyz[3 * i + 2]; }
+    /* a NaN or an infinity makes its sum non-finite: one pass serves both (the exact scan runs
+     * only then, as a sum can also overflow) */
+    if (!psimp__isfinite(g->centre[0] + g->centre[1] + g->centre[2]))
+        for (i = 0; i < 3 * n; ++i) if (!psimp__isfinite(xyz[i])) return PSIMP_ERR_NONFINITE;
     for (i = 0; i < 3; ++i) g->centre[i] /= (double)n;
     mn[0] = mx[0] = xyz[0] - g->centre[0]; mn[1] = mx[1] = xyz[1] - g->centre[1];
     for (i = 0; i < n; ++i) {
@@ -8826,6 +8842,7 @@ typedef struct psimp__cloud_run {
     float *score;            /* n */
     int32_t *lab;            /* n, tree order */
     psimp_index *queue;      /* n */
+    psimp_index *front;      /* n: the growth's frontier (allocated by psimp__cloud_regions) */
     double *samples;         /* 3 * nsamples: k-th neighbour distance, PCA residual, |PCA nz| */
     size_t nsamples, stride;
     double spacing, noise, eps, cos_th, rk_median;
@@ -8926,11 +8943,26 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
     return PSIMP_OK;
 }
 
-static int psimp__cloud_cmp_double(const void *a, const void *b, void *ctx)
+
+/* The value of rank `want` of a[0, n) (n > want), by quickselect (a is permuted): the medians
+ * below need no full sort. */
+static double psimp__cloud_nth(double *a, size_t n, size_t want)
 {
-    double x = *PSIMP__CAST(const double *, a), y = *PSIMP__CAST(const double *, b);
-    (void)ctx;
-    return x < y ? -1 : x > y ? 1 : 0;
+    size_t lo = 0, hi = n;
+    while (hi - lo > 1) {
+        size_t m = lo + (hi - lo) / 2, lt = lo, i = lo, gt = hi;
+        double piv, t, x = a[lo], y = a[m], z = a[hi - 1];
+        piv = x < y ? (y < z ? y : x < z ? z : x) : (x < z ? x : y < z ? z : y); /* median of three */
+        while (i < gt) { /* three-way: [lo, lt) < piv, [lt, gt) == piv, [gt, hi) > piv */
+            if (a[i] < piv) { t = a[i]; a[i] = a[lt]; a[lt] = t; ++lt; ++i; }
+            else if (a[i] > piv) { --gt; t = a[i]; a[i] = a[gt]; a[gt] = t; }
+            else ++i;
+        }
+        if (want < lt) hi = lt;
+        else if (want >= gt) lo = gt;
+        else return piv;
+    }
+    return a[lo];
 }
 
 /* A sample is a facade sample when its PCA normal is within 30 degrees of horizontal. */
@@ -8952,8 +8984,8 @@ static psimp_result psimp__cloud_median(psimp__cloud_run *R, int col, int cls, d
         int facade = R->samples[3 * i + 2] < PSIMP__CLOUD_FACADE_NZ;
         if (cls == 0 || (cls == 2) == facade) tmp[m++] = R->samples[3 * i + (size_t)col];
     }
-    r = psimp__sort(R->ctx, tmp, m, sizeof(double), psimp__cloud_cmp_double, NULL);
-    if (r == PSIMP_OK && m) *out = tmp[m / 2];
+    r = PSIMP_OK;
+    if (m) *out = psimp__cloud_nth(tmp, m, m / 2);
     *count = m;
     psimp__free(R->ctx, tmp, n * sizeof(double));
     return r;
@@ -9058,7 +9090,7 @@ static psimp_result psimp__cloud_sort_seeds(void *ctx, psimp__cloud_seed *seeds,
 static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label, double *nrm, double *cen)
 {
     const double *P = R->grid.points;
-    size_t k = R->k, head = 0, tail = 0, next_fit = 2 * (k + 1), pass, j, before;
+    size_t k = R->k, head = 0, tail = 0, next_fit = 2 * (k + 1), pass, j, before, nf;
     psimp__cloud_acc acc;
     double hint[3], w[3], eps, eps0, cos_th;
     int facade;
@@ -9082,11 +9114,16 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
     R->lab[seed] = label;
     R->queue[tail++] = (psimp_index)seed;
     psimp__cloud_acc_add(&acc, P + 3 * seed);
-    for (pass = 0; pass < 3; ++pass) {
+    /* Pass 0 is a breadth-first growth; passes 1 and 2 (after a refit) rescan only the frontier:
+     * the members that still had an unassigned neighbour when scanned (labels never return to
+     * -1 during a growth, so the others cannot give anything), then the members they add. */
+    for (pass = 0, nf = 0; pass < 3; ++pass) {
+        size_t fr = 0, nf_next = 0;
         before = tail;
-        head = 0;
-        while (head < tail) {
-            size_t i = R->queue[head++];
+        head = pass == 0 ? 0 : before;
+        while ((pass > 0 && fr < nf) || head < tail) {
+            size_t i = pass > 0 && fr < nf ? R->front[fr++] : R->queue[head++];
+            int open = 0;
             for (j = 0; j < k; ++j) {
                 psimp_index q = R->nbr[i * k + j];
                 const double *p;
@@ -9094,6 +9131,7 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
                 double dist, dot;
                 if (q == PSIMP_NONE) break;
                 if (R->lab[q] != -1) continue;
+                open = 1;
                 p = P + 3 * (size_t)q;
                 dist = nrm[0] * (p[0] - cen[0]) + nrm[1] * (p[1] - cen[1]) + nrm[2] * (p[2] - cen[2]);
                 if (fabs(dist) > eps) continue;
@@ -9104,6 +9142,8 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
                 R->queue[tail++] = q;
                 psimp__cloud_acc_add(&acc, p);
             }
+            /* in place: nf_next never passes the read position fr while front is being read */
+            if (open) R->front[nf_next++] = (psimp_index)i;
             if (tail >= next_fit) {
                 psimp__cloud_acc_fit(&acc, nrm, nrm, cen, w);
                 next_fit = 2 * tail;
@@ -9118,6 +9158,7 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
                     cos_th = PSIMP__CLOUD_COS45;
             }
         }
+        nf = nf_next;
         if (tail >= 3) psimp__cloud_acc_fit(&acc, nrm, nrm, cen, NULL);
         if (pass > 0 && tail == before) break;
     }
@@ -9168,7 +9209,13 @@ static psimp_result psimp__cloud_regions(psimp__cloud_run *R)
     size_t n = R->n, i;
     psimp__cloud_seed *seeds = PSIMP__CAST(psimp__cloud_seed *, psimp__alloc_array(R->ctx, n, sizeof(psimp__cloud_seed)));
     psimp_result r = PSIMP_OK;
-    if (!seeds) return PSIMP_ERR_OUT_OF_MEMORY;
+    R->front = PSIMP__CAST(psimp_index *, psimp__alloc_array(R->ctx, n, sizeof(psimp_index)));
+    if (!seeds || !R->front) {
+        psimp__free(R->ctx, seeds, seeds ? n * sizeof(psimp__cloud_seed) : 0);
+        psimp__free(R->ctx, R->front, R->front ? n * sizeof(psimp_index) : 0);
+        R->front = NULL;
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
     for (i = 0; i < n; ++i) {
         float sc = R->score[i];
         seeds[i].score = sc > 0.0f ? sc : 0.0f; /* also maps -0 to +0 for the radix sort */
@@ -9193,6 +9240,8 @@ static psimp_result psimp__cloud_regions(psimp__cloud_run *R)
         r = psimp__cloud_commit(R, size, nrm, cen);
     }
     psimp__free(R->ctx, seeds, n * sizeof(psimp__cloud_seed));
+    psimp__free(R->ctx, R->front, n * sizeof(psimp_index));
+    R->front = NULL;
     return r;
 }
 
@@ -9502,7 +9551,6 @@ PSIMP_API psimp_result psimp_pointcloud_estimate_normals(const psimp_pointcloud 
     if (!cloud || !out_normals || (cloud->count && !cloud->xyz) || k < 0) return PSIMP_ERR_INVALID_ARGUMENT;
     if (cloud->count == 0) return PSIMP_OK;
     if (cloud->count >= (size_t)PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
-    for (i = 0; i < 3 * cloud->count; ++i) if (!psimp__isfinite(cloud->xyz[i])) return PSIMP_ERR_NONFINITE;
     o.alloc_ctx = alloc_ctx;
     memset(&R, 0, sizeof R);
     memset(&dummy, 0, sizeof dummy);
@@ -9557,7 +9605,6 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
     R.orient_up = opt->orientation == PSIMP_ORIENT_UP;
     if (R.n == 0) return PSIMP_OK;
     if (R.n >= (size_t)PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
-    for (i = 0; i < 3 * R.n; ++i) if (!psimp__isfinite(cloud->xyz[i])) return PSIMP_ERR_NONFINITE;
     R.grid.ctx = R.ctx;
     r = psimp__cloud_grid_build(&R.grid, cloud->xyz, R.n, R.k + 1);
     if (r == PSIMP_OK) r = psimp__cloud_alloc(&R, out);
