@@ -8859,28 +8859,47 @@ static int psimp__cloud_progress(const psimp_plane_options *o, const char *stage
     return o->progress && o->progress(o->progress_user, stage, f) != 0;
 }
 
-/* kNN graph, PCA normals, planarity; samples for the spacing and noise estimates. */
+/* Brute force over grid positions [lo, hi). */
+static void psimp__cloud_knn_range(const double *P, const double *q, size_t lo, size_t hi, psimp__cloud_knn *h)
+{
+    size_t m;
+    for (m = lo; m < hi; ++m) {
+        double ex = P[3 * m] - q[0], ey = P[3 * m + 1] - q[1], ez = P[3 * m + 2] - q[2], dd = ex * ex + ey * ey + ez * ez;
+        if (h->n < h->k || dd <= h->d2[h->n - 1]) psimp__cloud_knn_insert(h, dd, (psimp_index)m);
+    }
+}
+
 /* kNN of grid position i by brute force over the 3 x 3 columns around its own (three contiguous
- * position ranges rg[0..5]), then the rings beyond while that is not proven exact. */
+ * position ranges rg[0..5]); while that is not proven exact, over the ring of 16 columns around
+ * them (two ranges of 5 columns, 6 single columns: a quarter of the points needs it, and brute
+ * force is 3x cheaper there than the z-sorted ring scan), then the rings beyond. */
 static size_t psimp__cloud_knn_block(const psimp__cloud_grid *g, size_t i, const size_t *rg, size_t k,
                                      psimp_index *pos, double *d2)
 {
     const double *q = g->points + 3 * i, *P = g->points;
     psimp__cloud_knn h;
-    size_t r, m, col = psimp__cloud_grid_col(g, q[0], q[1]);
-    double fx = q[0] - (g->x0 + (double)(col % g->nx) * g->cell), fy = q[1] - (g->y0 + (double)(col / g->nx) * g->cell), b;
+    size_t r, col = psimp__cloud_grid_col(g, q[0], q[1]), cx = col % g->nx, cy = col / g->nx, nx = g->nx;
+    double fx = q[0] - (g->x0 + (double)cx * g->cell), fy = q[1] - (g->y0 + (double)cy * g->cell), b;
     h.k = k; h.n = 0; h.d2 = d2; h.pos = pos; h.order = g->order;
-    for (r = 0; r < 3; ++r)
-        for (m = rg[2 * r]; m < rg[2 * r + 1]; ++m) {
-            double ex = P[3 * m] - q[0], ey = P[3 * m + 1] - q[1], ez = P[3 * m + 2] - q[2], dd = ex * ex + ey * ey + ez * ez;
-            if (h.n < h.k || dd <= h.d2[h.n - 1]) psimp__cloud_knn_insert(&h, dd, (psimp_index)m);
-        }
+    for (r = 0; r < 3; ++r) psimp__cloud_knn_range(P, q, rg[2 * r], rg[2 * r + 1], &h);
     b = fx; if (g->cell - fx < b) b = g->cell - fx;
     if (fy < b) b = fy;
     if (g->cell - fy < b) b = g->cell - fy;
-    b += g->cell; /* every point outside the block is at least this far */
-    if (h.n < h.k || !(h.d2[h.n - 1] < b * b)) return psimp__cloud_grid_rings(g, q, &h, 2);
-    return h.n;
+    if (b < 0.0) b = 0.0;
+    /* every point outside the block is at least b + cell away */
+    if (h.n == h.k && h.d2[h.n - 1] < (b + g->cell) * (b + g->cell)) return h.n;
+    {
+        size_t c0 = cx >= 2 ? cx - 2 : 0, c1 = cx + 2 < nx ? cx + 2 : nx - 1, y0 = cy >= 1 ? cy - 1 : 0;
+        size_t y1 = cy + 1 < g->ny ? cy + 1 : g->ny - 1, y;
+        if (cy >= 2) psimp__cloud_knn_range(P, q, g->start[(cy - 2) * nx + c0], g->start[(cy - 2) * nx + c1 + 1], &h);
+        if (cy + 2 < g->ny) psimp__cloud_knn_range(P, q, g->start[(cy + 2) * nx + c0], g->start[(cy + 2) * nx + c1 + 1], &h);
+        for (y = y0; y <= y1; ++y) {
+            if (cx >= 2) psimp__cloud_knn_range(P, q, g->start[y * nx + cx - 2], g->start[y * nx + cx - 1], &h);
+            if (cx + 2 < nx) psimp__cloud_knn_range(P, q, g->start[y * nx + cx + 2], g->start[y * nx + cx + 3], &h);
+        }
+    }
+    if (h.n == h.k && h.d2[h.n - 1] < (b + 2.0 * g->cell) * (b + 2.0 * g->cell)) return h.n;
+    return psimp__cloud_grid_rings(g, q, &h, 3);
 }
 
 /* kNN graph, PCA normals, planarity; samples for the spacing and noise estimates. Column by
