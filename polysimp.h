@@ -633,8 +633,9 @@ PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh,
  * time a region doubles), merges adjacent coplanar regions, and reports planes, a label per
  * point and the region adjacency.
  * Thresholds left at 0 are derived from the data: the point spacing (from the median distance to
- * the k-th neighbour) and the noise (from the PCA residuals), so the same call works on airborne
- * LiDAR and on dense photogrammetry. Everything runs relative to the cloud centre (UTM data). */
+ * the k-th neighbour) and the noise (from the PCA residuals, measured apart on facades, which are
+ * often much noisier and sparser than roofs), so the same call works on airborne LiDAR and on
+ * dense photogrammetry. Everything runs relative to the cloud centre (UTM data). */
 
 /* A kd-tree over 3D points. Points are stored in tree order, relative to `centre`;
  * order[i] is the input index of tree point i. Free with psimp_kdtree_free. */
@@ -693,18 +694,25 @@ typedef struct psimp_planes {
     double spacing;          /* metres: point spacing */
     double noise;            /* metres: noise */
     double distance_threshold; /* metres: distance threshold of the growth */
+    double facade_noise;     /* metres: noise measured on facades (normals within 30 degrees of
+                                horizontal); equal to `noise` when given or too few facade points */
+    double facade_distance_threshold; /* metres: the growth threshold of facade regions */
 } psimp_planes;
 
 typedef struct psimp_plane_options {
-    double distance_threshold; /* metres: max point-to-plane distance; 0 = max(3 noise, 0.1 spacing) */
+    double distance_threshold; /* metres: max point-to-plane distance; 0 = max(3 noise, 0.1 spacing),
+                                  and for facade regions max(that, 3 x the facade noise) */
     double normal_threshold;   /* degrees: max normal deviation from the region plane; 0 = 5 x the
-                                  angular noise of a PCA normal (from noise and spacing), clamped
-                                  to [15, 45] */
-    size_t min_region_size;    /* points; 0 = max(10, k) */
+                                  angular noise of a PCA normal (from noise and spacing, per class),
+                                  clamped to [15, 45], widened to 45 once a facade region has
+                                  8 (k + 1) points */
+    size_t min_region_size;    /* points; 0 = max(10, 2 (k + 1)) */
     int k;                     /* neighbours for normals and growth; 0 = 10 (clamped to [3, 64]) */
     double spacing;            /* metres; 0 = measured: median k-th neighbour distance * sqrt(pi/k) */
     double noise;              /* metres; 0 = measured: median PCA residual sqrt(lambda0), unbiased
-                                  by sqrt((k + 1) / (k - 2)) */
+                                  by sqrt((k + 1) / (k - 2)), over the points whose PCA normal is
+                                  more than 30 degrees from horizontal; the facade points (the
+                                  others) get their own figure. Given, it serves both */
     int normals;               /* PSIMP_NORMALS_AUTO (file normals when present, else PCA) or _PCA */
     int orientation;           /* PSIMP_ORIENT_UP (normals nz >= 0, aerial data) or _NONE */
     double horizontal_angle;   /* degrees: tilt up to this is horizontal; 0 = 5 */
@@ -8368,10 +8376,19 @@ PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh,
  * Decisions where the paper is silent: point normals are PCA over the point and its k neighbours;
  * the seed planarity score is lambda0 / (lambda0 + lambda1 + lambda2); a region is refitted when
  * its size doubles and once more when its growth stops (then the growth resumes); regions below
- * min_region_size give their points back; two regions are adjacent when at least min_adjacency
- * points either lie in one and have a kNN neighbour in the other, or lie in none and have kNN
- * neighbours in both (the unassigned strip along a ridge, where PCA normals blend); adjacent
- * coplanar regions then merge (psimp__cloud_merge: a noisy facade grows in fragments). */
+ * min_region_size give their points back (default 2 (k + 1): smaller ones never refitted their
+ * seed's plane); a seed whose own neighbourhood does not fit a plane within the threshold starts
+ * no region (vegetation); facades (normal within 30 degrees of horizontal) have their own noise
+ * figure and thresholds, and an established facade region accepts point normals up to 45 degrees
+ * off (rough facades have heavy-tailed normals; the distance test holds the region to its slab,
+ * and its neighbours, the ground and other walls, are near 90 degrees away; roofs keep the tight
+ * test, which is what stops growth across a low ridge); after the growth, unassigned points
+ * within a neighbouring region's threshold of its plane join it without a normal test (their
+ * normals were spoilt by another surface nearby: the foot and top of a sparse facade); two
+ * regions are adjacent when at least min_adjacency points either lie in one and have a kNN
+ * neighbour in the other, or lie in none and have kNN neighbours in both (the unassigned strip
+ * along a ridge, where PCA normals blend); adjacent coplanar regions then merge
+ * (psimp__cloud_merge: a noisy facade grows in fragments). */
 
 #define PSIMP__CLOUD_LEAF 8
 #define PSIMP__CLOUD_KMAX 64
@@ -8489,7 +8506,7 @@ typedef struct psimp__cloud_knn {
     const psimp_index *order;
 } psimp__cloud_knn;
 
-static void psimp__cloud_knn_insert(psimp__cloud_knn *h, double d2, psimp_index pos)
+static inline void psimp__cloud_knn_insert(psimp__cloud_knn *h, double d2, psimp_index pos)
 {
     size_t i;
     if (h->n == h->k) {
@@ -8669,25 +8686,35 @@ static void psimp__cloud_eigen3(const double c[6], double w[3], double v[3][3])
     }
 }
 
-/* Smallest eigenpair of the symmetric 3x3 matrix c in closed form (trigonometric eigenvalues,
- * eigenvector from the largest cross product of two rows of c - w0 I): ~5x faster than Jacobi,
- * used for the per-point normals. Returns 0 when that is ill-conditioned (the caller then uses
- * Jacobi). w: eigenvalues ascending. */
+/* Smallest eigenpair of the symmetric 3x3 matrix c (positive semi-definite, a covariance):
+ * the smallest root of the characteristic cubic by Newton's method from 0, the other two from
+ * the remaining quadratic, and the eigenvector from the largest cross product of two rows of
+ * c - w0 I. Left of its smallest root the cubic x^3 - t2 x^2 + t1 x - t0 is increasing and
+ * concave, so the iterates rise monotonically to it (a few steps: the first is already within
+ * w0^2 / w1 of it for a flat neighbourhood). Measured 2x faster than the trigonometric closed
+ * form it replaced and ~10x faster than Jacobi; used for the per-point normals. Returns 0 when
+ * ill-conditioned (the caller then uses Jacobi). w: eigenvalues ascending. */
 static int psimp__cloud_eigen3_fast(const double c[6], double w[3], double *v0)
 {
-    double p1 = c[1] * c[1] + c[2] * c[2] + c[4] * c[4], q = (c[0] + c[3] + c[5]) / 3.0, p2, p, b[6], r, phi;
-    double m[3][3], x[3][3], best = 0.0, n2, scale;
+    double t2 = c[0] + c[3] + c[5];
+    double t1 = c[0] * c[3] - c[1] * c[1] + c[0] * c[5] - c[2] * c[2] + c[3] * c[5] - c[4] * c[4];
+    double t0 = c[0] * (c[3] * c[5] - c[4] * c[4]) - c[1] * (c[1] * c[5] - c[4] * c[2]) + c[2] * (c[1] * c[4] - c[3] * c[2]);
+    double m[3][3], x[3][3], best = 0.0, n2, scale, r = 0.0, sm, pr, disc;
     int i, bi = 0;
-    p2 = (c[0] - q) * (c[0] - q) + (c[3] - q) * (c[3] - q) + (c[5] - q) * (c[5] - q) + 2.0 * p1;
-    if (!(p2 > 0.0)) return 0;
-    p = sqrt(p2 / 6.0);
-    b[0] = (c[0] - q) / p; b[1] = c[1] / p; b[2] = c[2] / p; b[3] = (c[3] - q) / p; b[4] = c[4] / p; b[5] = (c[5] - q) / p;
-    r = 0.5 * (b[0] * (b[3] * b[5] - b[4] * b[4]) - b[1] * (b[1] * b[5] - b[4] * b[2]) + b[2] * (b[1] * b[4] - b[3] * b[2]));
-    r = r < -1.0 ? -1.0 : r > 1.0 ? 1.0 : r;
-    phi = acos(r) / 3.0;
-    w[2] = q + 2.0 * p * cos(phi);
-    w[0] = q + 2.0 * p * cos(phi + 2.0943951023931953);
-    w[1] = 3.0 * q - w[0] - w[2];
+    if (!(t2 > 0.0) || !psimp__isfinite(t0) || !psimp__isfinite(t1)) return 0;
+    if (t0 < 0.0) t0 = 0.0;
+    for (i = 0; i < 32; ++i) {
+        double f = ((r - t2) * r + t1) * r - t0, d = (3.0 * r - 2.0 * t2) * r + t1, nr;
+        if (!(d > 0.0)) break;
+        nr = r - f / d;
+        if (!(nr > r)) break;
+        r = nr;
+    }
+    if (i == 32) return 0; /* slow convergence: a (near) double root */
+    w[0] = r;
+    sm = t2 - r; pr = t1 - r * sm; disc = sm * sm - 4.0 * pr;
+    w[2] = 0.5 * (sm + (disc > 0.0 ? sqrt(disc) : 0.0));
+    w[1] = sm - w[2];
     m[0][0] = c[0] - w[0]; m[0][1] = c[1]; m[0][2] = c[2];
     m[1][0] = c[1]; m[1][1] = c[3] - w[0]; m[1][2] = c[4];
     m[2][0] = c[2]; m[2][1] = c[4]; m[2][2] = c[5] - w[0];
@@ -8698,7 +8725,9 @@ static int psimp__cloud_eigen3_fast(const double c[6], double w[3], double *v0)
         if (n2 > best) { best = n2; bi = i; }
     }
     scale = (w[2] - w[0]) * (w[1] - w[0]);
-    if (!(best > 1e-12 * scale * scale) || !(w[1] - w[0] > 1e-6 * (w[2] > 0.0 ? w[2] : 1.0))) return 0;
+    /* near a double or triple root Newton stops ~sqrt(eps) or ~cbrt(eps) short: demand a gap well
+     * above that, which also bounds the eigenvector's error (~eps w2 / gap) */
+    if (!(best > 1e-12 * scale * scale) || !(w[1] - w[0] > 1e-4 * (w[2] > 0.0 ? w[2] : 1.0))) return 0;
     n2 = sqrt(best);
     v0[0] = x[bi][0] / n2; v0[1] = x[bi][1] / n2; v0[2] = x[bi][2] / n2;
     return 1;
@@ -8712,7 +8741,7 @@ static void psimp__cloud_acc_init(psimp__cloud_acc *a, const double *o)
     memset(a, 0, sizeof *a);
     a->o[0] = o[0]; a->o[1] = o[1]; a->o[2] = o[2];
 }
-static void psimp__cloud_acc_add(psimp__cloud_acc *a, const double *p)
+static inline void psimp__cloud_acc_add(psimp__cloud_acc *a, const double *p)
 {
     double x = p[0] - a->o[0], y = p[1] - a->o[1], z = p[2] - a->o[2];
     a->n += 1.0;
@@ -8806,7 +8835,7 @@ static int psimp__cloud_cmp_z(const void *a, const void *b, void *ctx)
     return x < y ? -1 : x > y ? 1 : 0;
 }
 
-/* Builds the grid over xyz (validated finite, n < 2^32 - 1, n > 0). */
+/* Builds the grid over xyz (n < 2^32 - 1, n > 0); PSIMP_ERR_NONFINITE on a NaN or infinity. */
 static psimp_result psimp__cloud_grid_build(psimp__cloud_grid *g, const double *xyz, size_t n, size_t k)
 {
     double mn[2], mx[2], c, w, h, cmin;
@@ -8815,6 +8844,10 @@ static psimp_result psimp__cloud_grid_build(psimp__cloud_grid *g, const double *
     zc.xyz = xyz;
     memset(g->centre, 0, sizeof g->centre);
     for (i = 0; i < n; ++i) { g->centre[0] += xyz[3 * i]; g->centre[1] += xyz[3 * i + 1]; g->centre[2] += xyz[3 * i + 2]; }
+    /* a NaN or an infinity makes its sum non-finite: one pass serves both (the exact scan runs
+     * only then, as a sum can also overflow) */
+    if (!psimp__isfinite(g->centre[0] + g->centre[1] + g->centre[2]))
+        for (i = 0; i < 3 * n; ++i) if (!psimp__isfinite(xyz[i])) return PSIMP_ERR_NONFINITE;
     for (i = 0; i < 3; ++i) g->centre[i] /= (double)n;
     mn[0] = mx[0] = xyz[0] - g->centre[0]; mn[1] = mx[1] = xyz[1] - g->centre[1];
     for (i = 0; i < n; ++i) {
@@ -8966,9 +8999,11 @@ typedef struct psimp__cloud_run {
     float *score;            /* n */
     int32_t *lab;            /* n, tree order */
     psimp_index *queue;      /* n */
-    double *samples;         /* 2 * nsamples: k-th neighbour distance, PCA residual */
+    psimp_index *front;      /* n: the growth's frontier (allocated by psimp__cloud_regions) */
+    double *samples;         /* 3 * nsamples: k-th neighbour distance, PCA residual, |PCA nz| */
     size_t nsamples, stride;
     double spacing, noise, eps, cos_th, rk_median;
+    double noise_v, eps_v, cos_th_v; /* the same for facades (near-vertical surfaces) */
     int use_file_normals, orient_up;
     const psimp_plane_options *opt;
     psimp_detected_plane *planes;
@@ -8981,28 +9016,47 @@ static int psimp__cloud_progress(const psimp_plane_options *o, const char *stage
     return o->progress && o->progress(o->progress_user, stage, f) != 0;
 }
 
-/* kNN graph, PCA normals, planarity; samples for the spacing and noise estimates. */
+/* Brute force over grid positions [lo, hi). */
+static void psimp__cloud_knn_range(const double *P, const double *q, size_t lo, size_t hi, psimp__cloud_knn *h)
+{
+    size_t m;
+    for (m = lo; m < hi; ++m) {
+        double ex = P[3 * m] - q[0], ey = P[3 * m + 1] - q[1], ez = P[3 * m + 2] - q[2], dd = ex * ex + ey * ey + ez * ez;
+        if (h->n < h->k || dd <= h->d2[h->n - 1]) psimp__cloud_knn_insert(h, dd, (psimp_index)m);
+    }
+}
+
 /* kNN of grid position i by brute force over the 3 x 3 columns around its own (three contiguous
- * position ranges rg[0..5]), then the rings beyond while that is not proven exact. */
+ * position ranges rg[0..5]); while that is not proven exact, over the ring of 16 columns around
+ * them (two ranges of 5 columns, 6 single columns: a quarter of the points needs it, and brute
+ * force is 3x cheaper there than the z-sorted ring scan), then the rings beyond. */
 static size_t psimp__cloud_knn_block(const psimp__cloud_grid *g, size_t i, const size_t *rg, size_t k,
                                      psimp_index *pos, double *d2)
 {
     const double *q = g->points + 3 * i, *P = g->points;
     psimp__cloud_knn h;
-    size_t r, m, col = psimp__cloud_grid_col(g, q[0], q[1]);
-    double fx = q[0] - (g->x0 + (double)(col % g->nx) * g->cell), fy = q[1] - (g->y0 + (double)(col / g->nx) * g->cell), b;
+    size_t r, col = psimp__cloud_grid_col(g, q[0], q[1]), cx = col % g->nx, cy = col / g->nx, nx = g->nx;
+    double fx = q[0] - (g->x0 + (double)cx * g->cell), fy = q[1] - (g->y0 + (double)cy * g->cell), b;
     h.k = k; h.n = 0; h.d2 = d2; h.pos = pos; h.order = g->order;
-    for (r = 0; r < 3; ++r)
-        for (m = rg[2 * r]; m < rg[2 * r + 1]; ++m) {
-            double ex = P[3 * m] - q[0], ey = P[3 * m + 1] - q[1], ez = P[3 * m + 2] - q[2], dd = ex * ex + ey * ey + ez * ez;
-            if (h.n < h.k || dd <= h.d2[h.n - 1]) psimp__cloud_knn_insert(&h, dd, (psimp_index)m);
-        }
+    for (r = 0; r < 3; ++r) psimp__cloud_knn_range(P, q, rg[2 * r], rg[2 * r + 1], &h);
     b = fx; if (g->cell - fx < b) b = g->cell - fx;
     if (fy < b) b = fy;
     if (g->cell - fy < b) b = g->cell - fy;
-    b += g->cell; /* every point outside the block is at least this far */
-    if (h.n < h.k || !(h.d2[h.n - 1] < b * b)) return psimp__cloud_grid_rings(g, q, &h, 2);
-    return h.n;
+    if (b < 0.0) b = 0.0;
+    /* every point outside the block is at least b + cell away */
+    if (h.n == h.k && h.d2[h.n - 1] < (b + g->cell) * (b + g->cell)) return h.n;
+    {
+        size_t c0 = cx >= 2 ? cx - 2 : 0, c1 = cx + 2 < nx ? cx + 2 : nx - 1, y0 = cy >= 1 ? cy - 1 : 0;
+        size_t y1 = cy + 1 < g->ny ? cy + 1 : g->ny - 1, y;
+        if (cy >= 2) psimp__cloud_knn_range(P, q, g->start[(cy - 2) * nx + c0], g->start[(cy - 2) * nx + c1 + 1], &h);
+        if (cy + 2 < g->ny) psimp__cloud_knn_range(P, q, g->start[(cy + 2) * nx + c0], g->start[(cy + 2) * nx + c1 + 1], &h);
+        for (y = y0; y <= y1; ++y) {
+            if (cx >= 2) psimp__cloud_knn_range(P, q, g->start[y * nx + cx - 2], g->start[y * nx + cx - 1], &h);
+            if (cx + 2 < nx) psimp__cloud_knn_range(P, q, g->start[y * nx + cx + 2], g->start[y * nx + cx + 3], &h);
+        }
+    }
+    if (h.n == h.k && h.d2[h.n - 1] < (b + 2.0 * g->cell) * (b + 2.0 * g->cell)) return h.n;
+    return psimp__cloud_grid_rings(g, q, &h, 3);
 }
 
 /* kNN graph, PCA normals, planarity; samples for the spacing and noise estimates. Column by
@@ -9029,7 +9083,7 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
             const double *q = t->points + 3 * i;
             size_t got = 0, m = 0;
             psimp__cloud_acc acc;
-            double nrm[3], w[3], sc, rk = 0.0;
+            double nrm[3], w[3], sc, rk = 0.0, pca_nz;
             if ((i & 65535u) == 0 && psimp__cloud_progress(R->opt, "normals", (double)i / (double)n))
                 return PSIMP_ERR_CANCELLED;
             if (total <= 160) got = psimp__cloud_knn_block(t, i, rg, k + 1, pos, d2);
@@ -9044,6 +9098,7 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
             }
             for (j = m; j < k; ++j) R->nbr[i * k + j] = PSIMP_NONE;
             sc = psimp__cloud_acc_fit_fast(&acc, nrm, w);
+            pca_nz = fabs(nrm[2]);
             if (R->use_file_normals) {
                 const double *fn = R->cloud->normals + 3 * (size_t)t->order[i];
                 double len = sqrt(fn[0] * fn[0] + fn[1] * fn[1] + fn[2] * fn[2]);
@@ -9053,8 +9108,9 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
             R->normal[3 * i] = (float)nrm[0]; R->normal[3 * i + 1] = (float)nrm[1]; R->normal[3 * i + 2] = (float)nrm[2];
             R->score[i] = (float)sc;
             if (i % R->stride == 0 && ns < R->nsamples && m == k) {
-                R->samples[2 * ns] = sqrt(rk);
-                R->samples[2 * ns + 1] = sqrt(w[0] > 0.0 ? w[0] : 0.0);
+                R->samples[3 * ns] = sqrt(rk);
+                R->samples[3 * ns + 1] = sqrt(w[0] > 0.0 ? w[0] : 0.0);
+                R->samples[3 * ns + 2] = pca_nz;
                 ns++;
             }
         }
@@ -9063,55 +9119,101 @@ static psimp_result psimp__cloud_neighbours(psimp__cloud_run *R)
     return PSIMP_OK;
 }
 
-static int psimp__cloud_cmp_double(const void *a, const void *b, void *ctx)
+
+/* The value of rank `want` of a[0, n) (n > want), by quickselect (a is permuted): the medians
+ * below need no full sort. */
+static double psimp__cloud_nth(double *a, size_t n, size_t want)
 {
-    double x = *PSIMP__CAST(const double *, a), y = *PSIMP__CAST(const double *, b);
-    (void)ctx;
-    return x < y ? -1 : x > y ? 1 : 0;
+    size_t lo = 0, hi = n;
+    while (hi - lo > 1) {
+        size_t m = lo + (hi - lo) / 2, lt = lo, i = lo, gt = hi;
+        double piv, t, x = a[lo], y = a[m], z = a[hi - 1];
+        piv = x < y ? (y < z ? y : x < z ? z : x) : (x < z ? x : y < z ? z : y); /* median of three */
+        while (i < gt) { /* three-way: [lo, lt) < piv, [lt, gt) == piv, [gt, hi) > piv */
+            if (a[i] < piv) { t = a[i]; a[i] = a[lt]; a[lt] = t; ++lt; ++i; }
+            else if (a[i] > piv) { --gt; t = a[i]; a[i] = a[gt]; a[gt] = t; }
+            else ++i;
+        }
+        if (want < lt) hi = lt;
+        else if (want >= gt) lo = gt;
+        else return piv;
+    }
+    return a[lo];
 }
 
-/* Median of the samples' column `col` (sorted in place). */
-static psimp_result psimp__cloud_median(psimp__cloud_run *R, int col, double *out)
+/* A sample is a facade sample when its PCA normal is within 30 degrees of horizontal. */
+#define PSIMP__CLOUD_FACADE_NZ 0.5
+#define PSIMP__CLOUD_COS45 0.70710678118654752
+/* Median of the samples' column `col` over the samples of class `cls` (0 all, 1 not facade,
+ * 2 facade); *count gets their number (the median is 0 when there are none). */
+static psimp_result psimp__cloud_median(psimp__cloud_run *R, int col, int cls, double *out, size_t *count)
 {
-    size_t i, n = R->nsamples;
+    size_t i, n = R->nsamples, m = 0;
     double *tmp;
     psimp_result r;
     *out = 0.0;
+    *count = 0;
     if (n == 0) return PSIMP_OK;
     tmp = PSIMP__CAST(double *, psimp__alloc_array(R->ctx, n, sizeof(double)));
     if (!tmp) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < n; ++i) tmp[i] = R->samples[2 * i + (size_t)col];
-    r = psimp__sort(R->ctx, tmp, n, sizeof(double), psimp__cloud_cmp_double, NULL);
-    if (r == PSIMP_OK) *out = tmp[n / 2];
+    for (i = 0; i < n; ++i) {
+        int facade = R->samples[3 * i + 2] < PSIMP__CLOUD_FACADE_NZ;
+        if (cls == 0 || (cls == 2) == facade) tmp[m++] = R->samples[3 * i + (size_t)col];
+    }
+    r = PSIMP_OK;
+    if (m) *out = psimp__cloud_nth(tmp, m, m / 2);
+    *count = m;
     psimp__free(R->ctx, tmp, n * sizeof(double));
     return r;
 }
 
-/* Spacing, noise and thresholds: given, or derived from the samples. */
-static psimp_result psimp__cloud_scales(psimp__cloud_run *R)
+/* Normal threshold (cosine) from the noise and the k-th neighbour distance of a class:
+ * 5 x the angular noise of a PCA normal over k points of radius rk, noise / (rk sqrt(k / 2)),
+ * clamped to [15, 45] degrees; or the user's. */
+static double psimp__cloud_cos_threshold(const psimp__cloud_run *R, double noise, double rk)
 {
-    const psimp_plane_options *o = R->opt;
-    double rk, res, th, sig_th;
-    psimp_result r = psimp__cloud_median(R, 0, &rk);
-    if (r == PSIMP_OK) r = psimp__cloud_median(R, 1, &res);
-    if (r != PSIMP_OK) return r;
-    R->rk_median = rk;
-    R->spacing = o->spacing > 0.0 ? o->spacing : rk * sqrt(PSIMP__CLOUD_PI / (double)R->k);
-    /* k + 1 points fitted by a plane (3 parameters): unbias the residual */
-    R->noise = o->noise > 0.0 ? o->noise : res * sqrt((double)(R->k + 1) / (double)(R->k - 2));
-    R->eps = o->distance_threshold > 0.0 ? o->distance_threshold : 3.0 * R->noise;
-    if (o->distance_threshold <= 0.0 && R->eps < 0.1 * R->spacing) R->eps = 0.1 * R->spacing;
-    if (!(R->eps > 0.0)) R->eps = 1e-9;
-    if (o->normal_threshold > 0.0) th = o->normal_threshold;
+    double th, sig_th;
+    if (R->opt->normal_threshold > 0.0) th = R->opt->normal_threshold;
     else {
-        /* angular noise of a PCA normal over k points of radius rk: noise / (rk sqrt(k / 2)) */
-        sig_th = rk > 0.0 ? atan(R->noise / (rk * sqrt(0.5 * (double)R->k))) : 0.0;
+        sig_th = rk > 0.0 ? atan(noise / (rk * sqrt(0.5 * (double)R->k))) : 0.0;
         th = 5.0 * sig_th * 180.0 / PSIMP__CLOUD_PI;
         if (th < 15.0) th = 15.0;
         if (th > 45.0) th = 45.0;
     }
     if (th > 89.0) th = 89.0;
-    R->cos_th = cos(th * PSIMP__CLOUD_PI / 180.0);
+    return cos(th * PSIMP__CLOUD_PI / 180.0);
+}
+
+/* Spacing, noise and thresholds: given, or derived from the samples. The noise is measured twice:
+ * on facade samples (PCA normal within 30 degrees of horizontal) and on the others, because the
+ * two differ in real data (photogrammetry sees facades at grazing angles; airborne LiDAR samples
+ * them sparsely): one median over both lets the many roof and ground points set a threshold that
+ * cuts a noisy facade into fragments. A class with fewer than 64 samples uses the other's. */
+static psimp_result psimp__cloud_scales(psimp__cloud_run *R)
+{
+    const psimp_plane_options *o = R->opt;
+    double rk, res, rk_v, res_v, unbias = sqrt((double)(R->k + 1) / (double)(R->k - 2));
+    size_t n_all, n_top, n_v;
+    psimp_result r = psimp__cloud_median(R, 0, 0, &rk, &n_all);
+    if (r == PSIMP_OK) r = psimp__cloud_median(R, 1, 1, &res, &n_top);
+    if (r == PSIMP_OK && n_top < 64) r = psimp__cloud_median(R, 1, 0, &res, &n_top);
+    if (r == PSIMP_OK) r = psimp__cloud_median(R, 1, 2, &res_v, &n_v);
+    if (r == PSIMP_OK && n_v >= 64) r = psimp__cloud_median(R, 0, 2, &rk_v, &n_v);
+    if (r != PSIMP_OK) return r;
+    R->rk_median = rk;
+    R->spacing = o->spacing > 0.0 ? o->spacing : rk * sqrt(PSIMP__CLOUD_PI / (double)R->k);
+    /* k + 1 points fitted by a plane (3 parameters): unbias the residual */
+    R->noise = o->noise > 0.0 ? o->noise : res * unbias;
+    R->noise_v = o->noise > 0.0 || n_v < 64 ? R->noise : res_v * unbias;
+    if (n_v < 64) rk_v = rk;
+    R->eps = o->distance_threshold > 0.0 ? o->distance_threshold : 3.0 * R->noise;
+    if (o->distance_threshold <= 0.0 && R->eps < 0.1 * R->spacing) R->eps = 0.1 * R->spacing;
+    if (!(R->eps > 0.0)) R->eps = 1e-9;
+    /* a facade is never held tighter than a roof */
+    R->eps_v = o->distance_threshold > 0.0 || !(3.0 * R->noise_v > R->eps) ? R->eps : 3.0 * R->noise_v;
+    R->cos_th = psimp__cloud_cos_threshold(R, R->noise, rk);
+    R->cos_th_v = psimp__cloud_cos_threshold(R, R->noise_v, rk_v);
+    if (R->cos_th_v > R->cos_th) R->cos_th_v = R->cos_th;
     return PSIMP_OK;
 }
 
@@ -9164,26 +9266,40 @@ static psimp_result psimp__cloud_sort_seeds(void *ctx, psimp__cloud_seed *seeds,
 static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label, double *nrm, double *cen)
 {
     const double *P = R->grid.points;
-    size_t k = R->k, head = 0, tail = 0, next_fit = 2 * (k + 1), pass, j, before;
+    size_t k = R->k, head = 0, tail = 0, next_fit = 2 * (k + 1), pass, j, before, nf;
     psimp__cloud_acc acc;
-    double hint[3], w[3], eps = R->eps;
+    double hint[3], w[3], eps, eps0, cos_th;
+    int facade;
     hint[0] = R->normal[3 * seed]; hint[1] = R->normal[3 * seed + 1]; hint[2] = R->normal[3 * seed + 2];
+    /* a facade seed grows with the facade thresholds */
+    facade = fabs(hint[2]) < PSIMP__CLOUD_FACADE_NZ;
+    eps0 = facade ? R->eps_v : R->eps;
+    cos_th = facade ? R->cos_th_v : R->cos_th;
+    eps = eps0;
     /* initial plane: the seed's neighbourhood */
     psimp__cloud_acc_init(&acc, P + 3 * seed);
     psimp__cloud_acc_add(&acc, P + 3 * seed);
     for (j = 0; j < k && R->nbr[seed * k + j] != PSIMP_NONE; ++j)
         psimp__cloud_acc_add(&acc, P + 3 * (size_t)R->nbr[seed * k + j]);
-    psimp__cloud_acc_fit(&acc, hint, nrm, cen, NULL);
+    psimp__cloud_acc_fit(&acc, hint, nrm, cen, w);
+    /* a seed whose own neighbourhood does not fit a plane within the threshold (vegetation,
+     * clutter) starts nothing; its points may still join a region grown from elsewhere */
+    if (!(sqrt(w[0] > 0.0 ? w[0] : 0.0) <= eps0)) return 0;
     if (R->use_file_normals) { nrm[0] = hint[0]; nrm[1] = hint[1]; nrm[2] = hint[2]; }
     psimp__cloud_acc_init(&acc, P + 3 * seed);
     R->lab[seed] = label;
     R->queue[tail++] = (psimp_index)seed;
     psimp__cloud_acc_add(&acc, P + 3 * seed);
-    for (pass = 0; pass < 3; ++pass) {
+    /* Pass 0 is a breadth-first growth; passes 1 and 2 (after a refit) rescan only the frontier:
+     * the members that still had an unassigned neighbour when scanned (labels never return to
+     * -1 during a growth, so the others cannot give anything), then the members they add. */
+    for (pass = 0, nf = 0; pass < 3; ++pass) {
+        size_t fr = 0, nf_next = 0;
         before = tail;
-        head = 0;
-        while (head < tail) {
-            size_t i = R->queue[head++];
+        head = pass == 0 ? 0 : before;
+        while ((pass > 0 && fr < nf) || head < tail) {
+            size_t i = pass > 0 && fr < nf ? R->front[fr++] : R->queue[head++];
+            int open = 0;
             for (j = 0; j < k; ++j) {
                 psimp_index q = R->nbr[i * k + j];
                 const double *p;
@@ -9191,25 +9307,34 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
                 double dist, dot;
                 if (q == PSIMP_NONE) break;
                 if (R->lab[q] != -1) continue;
+                open = 1;
                 p = P + 3 * (size_t)q;
                 dist = nrm[0] * (p[0] - cen[0]) + nrm[1] * (p[1] - cen[1]) + nrm[2] * (p[2] - cen[2]);
                 if (fabs(dist) > eps) continue;
                 qn = R->normal + 3 * (size_t)q;
                 dot = nrm[0] * (double)qn[0] + nrm[1] * (double)qn[1] + nrm[2] * (double)qn[2];
-                if (fabs(dot) < R->cos_th) continue;
+                if (fabs(dot) < cos_th) continue;
                 R->lab[q] = label;
                 R->queue[tail++] = q;
                 psimp__cloud_acc_add(&acc, p);
             }
+            /* in place: nf_next never passes the read position fr while front is being read */
+            if (open) R->front[nf_next++] = (psimp_index)i;
             if (tail >= next_fit) {
                 psimp__cloud_acc_fit(&acc, nrm, nrm, cen, w);
                 next_fit = 2 * tail;
                 /* a surface noisier than the median (a rough facade) may use 3 x its own RMS,
                  * up to twice the threshold, once it is large enough for its RMS to mean it */
                 if (tail >= 8 * (k + 1) && 3.0 * sqrt(w[0] > 0.0 ? w[0] : 0.0) > eps)
-                    eps = 3.0 * sqrt(w[0]) < 2.0 * R->eps ? 3.0 * sqrt(w[0]) : 2.0 * R->eps;
+                    eps = 3.0 * sqrt(w[0]) < 2.0 * eps0 ? 3.0 * sqrt(w[0]) : 2.0 * eps0;
+                /* an established facade: point normals only need to keep the growth off the
+                 * ground and the other walls, near 90 degrees away (the distance test holds it
+                 * to its slab), so the heavy tail of normals on rough facades passes */
+                if (facade && tail >= 8 * (k + 1) && R->opt->normal_threshold <= 0.0 && cos_th > PSIMP__CLOUD_COS45)
+                    cos_th = PSIMP__CLOUD_COS45;
             }
         }
+        nf = nf_next;
         if (tail >= 3) psimp__cloud_acc_fit(&acc, nrm, nrm, cen, NULL);
         if (pass > 0 && tail == before) break;
     }
@@ -9260,7 +9385,13 @@ static psimp_result psimp__cloud_regions(psimp__cloud_run *R)
     size_t n = R->n, i;
     psimp__cloud_seed *seeds = PSIMP__CAST(psimp__cloud_seed *, psimp__alloc_array(R->ctx, n, sizeof(psimp__cloud_seed)));
     psimp_result r = PSIMP_OK;
-    if (!seeds) return PSIMP_ERR_OUT_OF_MEMORY;
+    R->front = PSIMP__CAST(psimp_index *, psimp__alloc_array(R->ctx, n, sizeof(psimp_index)));
+    if (!seeds || !R->front) {
+        psimp__free(R->ctx, seeds, seeds ? n * sizeof(psimp__cloud_seed) : 0);
+        psimp__free(R->ctx, R->front, R->front ? n * sizeof(psimp_index) : 0);
+        R->front = NULL;
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
     for (i = 0; i < n; ++i) {
         float sc = R->score[i];
         seeds[i].score = sc > 0.0f ? sc : 0.0f; /* also maps -0 to +0 for the radix sort */
@@ -9285,7 +9416,72 @@ static psimp_result psimp__cloud_regions(psimp__cloud_run *R)
         r = psimp__cloud_commit(R, size, nrm, cen);
     }
     psimp__free(R->ctx, seeds, n * sizeof(psimp__cloud_seed));
+    psimp__free(R->ctx, R->front, n * sizeof(psimp_index));
+    R->front = NULL;
     return r;
+}
+
+/* Completion: an unassigned point with a kNN neighbour in a region, within that region's distance
+ * threshold of its plane, joins it (the nearest plane; ties to the lower label), in two sweeps
+ * that each read only the labels of the sweep before (so the order of the points does not
+ * matter). No normal test: these are the points whose PCA normal was spoilt by another surface
+ * in their neighbourhood, such as a sparse facade's points next to the dense ground, which
+ * otherwise stay holes along every facade foot and top. Counts and RMS are then recomputed. */
+static psimp_result psimp__cloud_complete(psimp__cloud_run *R)
+{
+    size_t np = R->plane_count, n = R->n, k = R->k, i, j, sweep, m;
+    const double *P = R->grid.points;
+    double *pl;
+    if (np == 0) return PSIMP_OK;
+    pl = PSIMP__CAST(double *, psimp__alloc_array(R->ctx, np, 9 * sizeof(double)));
+    if (!pl) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < np; ++i) { /* normal, centroid (grid frame), threshold, sum of squares, count */
+        const psimp_detected_plane *D = &R->planes[i];
+        double *q = pl + 9 * i, ec = fabs(D->plane.nz) < PSIMP__CLOUD_FACADE_NZ ? R->eps_v : R->eps, e = 3.0 * D->rms;
+        q[0] = D->plane.nx; q[1] = D->plane.ny; q[2] = D->plane.nz;
+        for (j = 0; j < 3; ++j) q[3 + j] = D->centroid[j] - R->grid.centre[j];
+        q[6] = e < ec ? ec : e > 2.0 * ec ? 2.0 * ec : e;
+        q[7] = 0.0; q[8] = 0.0;
+    }
+    for (sweep = 0; sweep < 2; ++sweep) {
+        for (m = 0, i = 0; i < n; ++i) {
+            int32_t best = -1;
+            double bd = 0.0;
+            if (R->lab[i] != -1) continue;
+            for (j = 0; j < k; ++j) {
+                psimp_index q = R->nbr[i * k + j];
+                const double *c, *p = P + 3 * i;
+                int32_t b;
+                double d;
+                if (q == PSIMP_NONE) break;
+                b = R->lab[q];
+                if (b < 0 || b == best) continue;
+                c = pl + 9 * (size_t)b;
+                d = fabs(c[0] * (p[0] - c[3]) + c[1] * (p[1] - c[4]) + c[2] * (p[2] - c[5]));
+                if (d > c[6]) continue;
+                if (best < 0 || d < bd || (d == bd && b < best)) { best = b; bd = d; }
+            }
+            if (best >= 0) { R->lab[i] = -2 - best; R->queue[m++] = (psimp_index)i; }
+        }
+        for (j = 0; j < m; ++j) R->lab[R->queue[j]] = -2 - R->lab[R->queue[j]];
+        if (m == 0) break;
+    }
+    for (i = 0; i < n; ++i) {
+        double *c;
+        const double *p = P + 3 * i;
+        double d;
+        if (R->lab[i] < 0) continue;
+        c = pl + 9 * (size_t)R->lab[i];
+        d = c[0] * (p[0] - c[3]) + c[1] * (p[1] - c[4]) + c[2] * (p[2] - c[5]);
+        c[7] += d * d;
+        c[8] += 1.0;
+    }
+    for (i = 0; i < np; ++i) {
+        R->planes[i].inlier_count = (size_t)pl[9 * i + 8];
+        R->planes[i].rms = pl[9 * i + 8] > 0.0 ? sqrt(pl[9 * i + 7] / pl[9 * i + 8]) : 0.0;
+    }
+    psimp__free(R->ctx, pl, np * 9 * sizeof(double));
+    return PSIMP_OK;
 }
 
 static int psimp__cloud_cmp_u64(const void *a, const void *b, void *ctx)
@@ -9420,11 +9616,12 @@ static psimp_result psimp__cloud_merge(psimp__cloud_run *R)
         psimp_index a = psimp__cloud_find(parent, (psimp_index)(pairs[i].key >> 32));
         psimp_index b = psimp__cloud_find(parent, (psimp_index)(pairs[i].key & 0xFFFFFFFFu));
         psimp__cloud_acc u;
-        double na[3], nb[3], nu[3], cen[3], w[3], ra, lim;
+        double na[3], nb[3], nu[3], cen[3], w[3], ra, lim, epsc;
         if (pairs[i].count < R->min_adj || a == b) continue;
         psimp__cloud_acc_fit(&acc[a], NULL, na, cen, NULL);
         psimp__cloud_acc_fit(&acc[b], NULL, nb, cen, NULL);
         if (fabs(na[0] * nb[0] + na[1] * nb[1] + na[2] * nb[2]) < cm) continue;
+        epsc = fabs(na[2]) < PSIMP__CLOUD_FACADE_NZ || fabs(nb[2]) < PSIMP__CLOUD_FACADE_NZ ? R->eps_v : R->eps;
         psimp__cloud_acc_fit(&acc[a], NULL, na, cen, w);
         ra = w[0];
         psimp__cloud_acc_fit(&acc[b], NULL, nb, cen, w);
@@ -9433,9 +9630,9 @@ static psimp_result psimp__cloud_merge(psimp__cloud_run *R)
         psimp__cloud_acc_merge(&u, &acc[b]);
         psimp__cloud_acc_fit(&u, na, nu, cen, w);
         /* the union must fit as well as its noisier part (1.2 x its RMS), or within eps / 2 */
-        lim = 0.5 * R->eps;
+        lim = 0.5 * epsc;
         if (1.2 * sqrt(ra > 0.0 ? ra : 0.0) > lim) lim = 1.2 * sqrt(ra > 0.0 ? ra : 0.0);
-        if (lim > R->eps) lim = R->eps; /* no drift through chains of merges */
+        if (lim > epsc) lim = epsc; /* no drift through chains of merges */
         if (!(sqrt(w[0] > 0.0 ? w[0] : 0.0) <= lim)) continue;
         if (b < a) { psimp_index t = a; a = b; b = t; }
         parent[b] = a;
@@ -9493,7 +9690,7 @@ static void psimp__cloud_run_free(psimp__cloud_run *R)
     psimp__free(R->ctx, R->score, n * sizeof(float));
     psimp__free(R->ctx, R->lab, n * sizeof(int32_t));
     psimp__free(R->ctx, R->queue, n * sizeof(psimp_index));
-    psimp__free(R->ctx, R->samples, R->nsamples * 2 * sizeof(double));
+    psimp__free(R->ctx, R->samples, R->nsamples * 3 * sizeof(double));
     psimp__free(R->ctx, R->planes, R->plane_cap * sizeof(psimp_detected_plane));
     psimp__cloud_grid_free(&R->grid);
 }
@@ -9510,7 +9707,7 @@ static psimp_result psimp__cloud_alloc(psimp__cloud_run *R, psimp_planes *out)
     R->queue = PSIMP__CAST(psimp_index *, psimp__alloc_array(R->ctx, n, sizeof(psimp_index)));
     R->nsamples = n < 65536 ? n : 65536;
     R->stride = n / R->nsamples;
-    R->samples = PSIMP__CAST(double *, psimp__alloc_array(R->ctx, R->nsamples, 2 * sizeof(double)));
+    R->samples = PSIMP__CAST(double *, psimp__alloc_array(R->ctx, R->nsamples, 3 * sizeof(double)));
     out->labels = PSIMP__CAST(int32_t *, psimp__alloc_array(R->ctx, n, sizeof(int32_t)));
     if (out->labels) out->point_count = n;
     if (!R->nbr || !R->normal || !R->score || !R->lab || !R->queue || !R->samples || !out->labels)
@@ -9530,7 +9727,6 @@ PSIMP_API psimp_result psimp_pointcloud_estimate_normals(const psimp_pointcloud 
     if (!cloud || !out_normals || (cloud->count && !cloud->xyz) || k < 0) return PSIMP_ERR_INVALID_ARGUMENT;
     if (cloud->count == 0) return PSIMP_OK;
     if (cloud->count >= (size_t)PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
-    for (i = 0; i < 3 * cloud->count; ++i) if (!psimp__isfinite(cloud->xyz[i])) return PSIMP_ERR_NONFINITE;
     o.alloc_ctx = alloc_ctx;
     memset(&R, 0, sizeof R);
     memset(&dummy, 0, sizeof dummy);
@@ -9577,14 +9773,14 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
     R.k = opt->k ? (size_t)opt->k : 10;
     if (R.k < 3) R.k = 3;
     if (R.k > PSIMP__CLOUD_KMAX) R.k = PSIMP__CLOUD_KMAX;
-    R.min_size = opt->min_region_size ? opt->min_region_size : (R.k > 10 ? R.k : 10);
+    /* below 2 (k + 1) points the growth never refitted the seed's plane */
+    R.min_size = opt->min_region_size ? opt->min_region_size : (2 * (R.k + 1) > 10 ? 2 * (R.k + 1) : 10);
     if (R.min_size < 3) R.min_size = 3;
     R.min_adj = opt->min_adjacency ? opt->min_adjacency : 2;
     R.use_file_normals = opt->normals == PSIMP_NORMALS_AUTO && cloud->normals != NULL;
     R.orient_up = opt->orientation == PSIMP_ORIENT_UP;
     if (R.n == 0) return PSIMP_OK;
     if (R.n >= (size_t)PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
-    for (i = 0; i < 3 * R.n; ++i) if (!psimp__isfinite(cloud->xyz[i])) return PSIMP_ERR_NONFINITE;
     R.grid.ctx = R.ctx;
     r = psimp__cloud_grid_build(&R.grid, cloud->xyz, R.n, R.k + 1);
     if (r == PSIMP_OK) r = psimp__cloud_alloc(&R, out);
@@ -9592,6 +9788,7 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
     if (r == PSIMP_OK) r = psimp__cloud_neighbours(&R);
     if (r == PSIMP_OK) r = psimp__cloud_scales(&R);
     if (r == PSIMP_OK) r = psimp__cloud_regions(&R);
+    if (r == PSIMP_OK) r = psimp__cloud_complete(&R);
     if (r == PSIMP_OK) r = psimp__cloud_merge(&R);
     if (r == PSIMP_OK) r = psimp__cloud_adjacency(&R, out);
     if (r == PSIMP_OK && psimp__cloud_progress(opt, "planes", 1.0)) r = PSIMP_ERR_CANCELLED;
@@ -9607,6 +9804,7 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
         out->plane_count = R.plane_count;
         R.planes = NULL; R.plane_cap = 0;
         out->spacing = R.spacing; out->noise = R.noise; out->distance_threshold = R.eps;
+        out->facade_noise = R.noise_v; out->facade_distance_threshold = R.eps_v;
     }
     R.nsamples = nsamples_alloc;
     psimp__cloud_run_free(&R);
@@ -10379,7 +10577,8 @@ out:
 
 /* Merges j into i when they are parallel (within 2 degrees), j's ends lie within `dist` of i's
  * line and their extents overlap or touch: one segment over the union, at the length-weighted
- * mean offset, along the longer one's direction. Returns 1 if merged. */
+ * mean offset, along the leading one's direction, with its provenance and planes (the leading
+ * one: an intersection or facade over an outline piece, else the longer). Returns 1 if merged. */
 static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double dist)
 {
     psimp_segment_set *o = R->out;
@@ -10387,7 +10586,10 @@ static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double di
     double ax = A->x1 - A->x0, ay = A->y1 - A->y0, bx = B->x1 - B->x0, by = B->y1 - B->y0;
     double la = sqrt(ax * ax + ay * ay), lb = sqrt(bx * bx + by * by), ux, uy, nx, ny, ox, oy;
     double ta0, ta1, tb0, tb1, ea, eb, e, lo, hi, tmp;
-    int refb = lb > la;
+    /* the longer one leads, but a plane intersection or a facade trace (exact lines) leads an
+     * outline piece (a traced approximation) whatever their lengths */
+    int pa = o->provenance[i] == PSIMP_SEGMENT_BOUNDARY, pb = o->provenance[j] == PSIMP_SEGMENT_BOUNDARY;
+    int refb = pa != pb ? pa : lb > la;
     if (!(la > 0.0) || !(lb > 0.0)) return 0;
     if (fabs(ax * by - ay * bx) > sin(2.0 * PSIMP__SEG_PI / 180.0) * la * lb) return 0;
     if (refb) { ux = bx / lb; uy = by / lb; } else { ux = ax / la; uy = ay / la; }
@@ -10407,7 +10609,7 @@ static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double di
     if (tb0 > ta1 + R->spacing || ta0 > tb1 + R->spacing) return 0;
     e = (la * ea + lb * eb) / (la + lb);
     lo = ta0 < tb0 ? ta0 : tb0; hi = ta1 > tb1 ? ta1 : tb1;
-    if (refb) { /* keep the longer one's provenance and planes */
+    if (refb) { /* keep the leading one's provenance and planes */
         o->provenance[i] = o->provenance[j];
         o->planes[2 * i] = o->planes[2 * j]; o->planes[2 * i + 1] = o->planes[2 * j + 1];
     }
