@@ -462,6 +462,7 @@ typedef struct psimp_simplify_stats {
     size_t rejected_lines;   /* line steps refused by the validity guard of the descent (no step) */
     int rejected_rounds;     /* rounds whose first rebuild stayed invalid after the retries (then
                                 lines near the bad spots were held and the round retried) */
+    size_t squared_lines;    /* lines the last pass turned onto exact right angles (lambda2 > 0) */
 } psimp_simplify_stats;
 
 /* Simplifies p in place (paper Algorithm 1). opt may be NULL for defaults; out_stats may be NULL.
@@ -4368,7 +4369,12 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   whose neighbourhood that breaks) and the reductions run once more; those lines are then held
  *   still, and those vertices locked, for the rest of the run (a spot that failed once fails the
  *   same way again, and one spot must not undo the reductions of a whole city). Only if that too
- *   fails is the round undone. */
+ *   fails is the round undone.
+ * - beyond the paper, a last pass squares what the descent left near-square: lines meeting within
+ *   alpha_max of 90 degrees are grouped and turned onto their group's direction where that keeps
+ *   the partition valid (psimp__simplify_square). The descent's guard holds a line next to an
+ *   edge that closed, and a line through two fused points cannot turn at all, so on partitions of
+ *   detected segments many right angles of the input ended short of exact. */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */
@@ -6220,6 +6226,152 @@ done:
     return r;
 }
 
+/* ---- last pass: exact right angles (beyond the paper) ---------------------- */
+
+/* The guarded descent can leave a near-right angle short of exact: a line next to an edge that
+ * closed is held where it was. This pass groups lines that meet at vertices within alpha_max of
+ * 90 degrees (union-find over those pairs; box lines excluded: their direction is arbitrary),
+ * picks per group the direction (mod 90 degrees) carried by the most fidelity weight among lines
+ * that already agree exactly, and turns the other lines of the group onto it about the centre of
+ * their segments. Lines through two fused points or more keep their direction (the points fix
+ * it) and count with a large weight. As in a descent step, a line whose turn would break the
+ * partition stays put, and the pass is kept only if the whole partition stays valid.
+ * *snapped: the lines turned. */
+typedef struct psimp__simplify_sq { psimp_index g, i; double a; } psimp__simplify_sq;
+
+static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
+{
+    const psimp__simplify_sq *p = (const psimp__simplify_sq *)x, *q = (const psimp__simplify_sq *)y;
+    (void)ctx;
+    if (p->g != q->g) return p->g < q->g ? -1 : 1;
+    if (p->a != q->a) return p->a < q->a ? -1 : 1;
+    return p->i < q->i ? -1 : (p->i > q->i ? 1 : 0);
+}
+
+static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simplify_params *pr, size_t *snapped)
+{
+    psimp__simplify_work w;
+    psimp_index *par = NULL;
+    double *ang = NULL, *wt = NULL, *best = NULL, *bestw = NULL;
+    size_t i, k, n2;
+    int pass;
+    psimp_result r;
+    const double quarter = 0.5 * 3.14159265358979323846;
+    *snapped = 0;
+    if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
+    par = PSIMP__CAST(psimp_index *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(psimp_index)));
+    ang = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
+    wt = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
+    best = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
+    bestw = PSIMP__CAST(double *, psimp__calloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
+    if (!par || !ang || !wt || !best || !bestw) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < w.nl; ++i) {
+        size_t extra = w.xl_first[i + 1] - w.xl_first[i];
+        par[i] = (psimp_index)i;
+        /* direction of the normal mod 90 degrees, in [0, pi/2) */
+        ang[i] = fmod(atan2(w.L[3 * i + 1], w.L[3 * i]) + 4.0 * quarter, quarter);
+        if (!(ang[i] >= 0.0 && ang[i] < quarter)) ang[i] = 0.0;
+        wt[i] = (extra >= 2 ? 1e9 : 1.0) * w.M[6 * i + 5];
+    }
+    for (k = 0; k < w.npair; ++k) {
+        psimp_index a = w.pair[2 * k], b = w.pair[2 * k + 1], ra, rb;
+        double d = fabs(w.L[3 * a] * w.L[3 * b] + w.L[3 * a + 1] * w.L[3 * b + 1]);
+        if (p->lines[a].is_boundary || p->lines[b].is_boundary || !(d < pr->sin_amax)) continue;
+        ra = psimp__simplify_find(par, a); rb = psimp__simplify_find(par, b);
+        if (ra != rb) par[ra < rb ? rb : ra] = ra < rb ? ra : rb;
+    }
+    /* per group: the exactly agreeing direction with the most weight (lines sorted by group,
+     * then direction; runs of equal direction summed) */
+    {
+        psimp__simplify_sq *e = PSIMP__CAST(psimp__simplify_sq *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(psimp__simplify_sq)));
+        size_t n = 0, a, b;
+        if (!e) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0; i < w.nl; ++i)
+            if (!p->lines[i].is_boundary) {
+                e[n].g = psimp__simplify_find(par, (psimp_index)i); e[n].i = (psimp_index)i; e[n].a = ang[i];
+                ++n;
+            }
+        r = psimp__sort(w.ctx, e, n, sizeof(*e), psimp__simplify_cmp_sq, NULL);
+        for (a = 0; a < n && r == PSIMP_OK; a = b) {
+            double sum = 0.0;
+            for (b = a; b < n && e[b].g == e[a].g && e[b].a - e[a].a < 1e-12; ++b) sum += wt[e[b].i];
+            if (sum > bestw[e[a].g]) { bestw[e[a].g] = sum; best[e[a].g] = e[a].a; }
+        }
+        psimp__free(w.ctx, e, (w.nl ? w.nl : 1) * sizeof(psimp__simplify_sq));
+        if (r != PSIMP_OK) goto done;
+    }
+    memcpy(w.L0, w.L, w.nl * 3 * sizeof(double));
+    for (i = 0; i < w.nl; ++i) { w.step[i] = 0.0; w.cur[i] = 0.0; }
+    for (i = 0; i < w.nl; ++i) {
+        psimp_index g = psimp__simplify_find(par, (psimp_index)i);
+        const double *m = w.M + 6 * i;
+        double *l = w.L + 3 * i, dlt, cs, sn, na, nb, cx, cy, off;
+        if (p->lines[i].is_boundary) continue;
+        if (w.xl_first[i + 1] - w.xl_first[i] >= 2 || !(bestw[g] > 0.0)) continue;
+        dlt = best[g] - ang[i];
+        if (dlt > 0.5 * quarter) dlt -= quarter;
+        if (dlt < -0.5 * quarter) dlt += quarter;
+        if (fabs(dlt) < 1e-15 || !(fabs(dlt) < asin(pr->sin_amax))) continue;
+        cs = cos(dlt); sn = sin(dlt);
+        cx = m[2] / m[5]; cy = m[4] / m[5];
+        off = l[0] * cx + l[1] * cy + l[2];
+        na = cs * l[0] - sn * l[1]; nb = sn * l[0] + cs * l[1];
+        l[0] = na; l[1] = nb; l[2] = off - na * cx - nb * cy;
+        w.step[i] = 1.0; w.cur[i] = 1.0;
+        ++*snapped;
+    }
+    if (*snapped == 0) goto done;
+    psimp__simplify_project(p, &w);
+    w.nm = 0;
+    psimp__simplify_guard(p, &w, pr->fuse_p);
+    for (pass = 0; pass < 256 && w.nm > 0; ++pass) {
+        if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
+        n2 = 0;
+        for (k = 0; k < w.nm; ++k) {
+            i = w.mlist[k];
+            w.mark[i] = 0;
+            if (!(w.cur[i] > 0.0)) continue;
+            w.cur[i] = 0.0;
+            --*snapped;
+            memcpy(w.L + 3 * i, w.L0 + 3 * i, 3 * sizeof(double));
+            w.lstamp[i] = w.stamp; w.clist2[n2++] = (psimp_index)i;
+        }
+        w.nm = 0;
+        if (n2 == 0) break;
+        psimp__simplify_project_local(p, &w, w.clist2, &n2);
+        psimp__simplify_guard_local(p, &w, pr->fuse_p, w.clist2, n2);
+    }
+    for (k = 0; k < w.nm; ++k) w.mark[w.mlist[k]] = 0;
+    psimp__simplify_positions(p, &w);
+    {
+        double *keepL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, 3 * sizeof(double)));
+        double *keepP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv ? w.nv : 1, 2 * sizeof(double)));
+        if (!keepL || !keepP) {
+            r = PSIMP_ERR_OUT_OF_MEMORY;
+        } else {
+            for (i = 0; i < w.nl; ++i) { keepL[3 * i] = p->lines[i].line.a; keepL[3 * i + 1] = p->lines[i].line.b; keepL[3 * i + 2] = p->lines[i].line.c; }
+            for (i = 0; i < w.nv; ++i) { keepP[2 * i] = p->vertices[i].x; keepP[2 * i + 1] = p->vertices[i].y; }
+            psimp__simplify_write_back(p, w.L, w.P);
+            r = psimp_partition_check(p, PSIMP_SIMPLIFY_TOLERANCE, NULL);
+            if (r != PSIMP_OK) { /* not valid everywhere: the pass is dropped */
+                psimp__simplify_write_back(p, keepL, keepP);
+                *snapped = 0;
+                if (r != PSIMP_ERR_OUT_OF_MEMORY) r = PSIMP_OK;
+            }
+        }
+        psimp__free(w.ctx, keepL, (w.nl ? w.nl : 1) * 3 * sizeof(double));
+        psimp__free(w.ctx, keepP, (w.nv ? w.nv : 1) * 2 * sizeof(double));
+    }
+done:
+    psimp__free(w.ctx, par, (w.nl ? w.nl : 1) * sizeof(psimp_index));
+    psimp__free(w.ctx, ang, (w.nl ? w.nl : 1) * sizeof(double));
+    psimp__free(w.ctx, wt, (w.nl ? w.nl : 1) * sizeof(double));
+    psimp__free(w.ctx, best, (w.nl ? w.nl : 1) * sizeof(double));
+    psimp__free(w.ctx, bestw, (w.nl ? w.nl : 1) * sizeof(double));
+    psimp__simplify_work_free(&w);
+    return r;
+}
+
 PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_options *opt,
                                       psimp_simplify_stats *out_stats)
 {
@@ -6281,6 +6433,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
             cur = &slow;
         }
     }
+    if (r == PSIMP_OK && pr.lambda2 > 0.0) r = psimp__simplify_square(p, &pr, &st.squared_lines);
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
         psimp_result re = psimp_simplify_energy(p, opt, &e, NULL);
         if (re == PSIMP_OK) st.energy_after = e * s2;
