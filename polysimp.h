@@ -6186,13 +6186,15 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
          * reduce again around them */
         size_t i, k, n = 0;
         int pass;
-        if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
         for (i = 0; i < w.nl; ++i)
-            if (hold[i]) { w.clist2[n++] = (psimp_index)i; w.lstamp[i] = w.stamp; }
+            if (hold[i]) w.clist2[n++] = (psimp_index)i;
         w.nm = 0;
         for (pass = 0; pass < 256 && n > 0; ++pass) {
+            /* stamped: project_local adds each refitted line once (the list holds nl at most) */
+            if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
             for (k = 0; k < n; ++k) {
                 i = w.clist2[k];
+                w.lstamp[i] = w.stamp;
                 memcpy(w.L + 3 * i, snapL + 3 * i, 3 * sizeof(double));
                 w.step[i] = w.cur[i] = 0.0;
             }
