@@ -5130,6 +5130,37 @@ static void psimp__simplify_project_local(const psimp_partition *p, psimp__simpl
     }
 }
 
+/* After a check marked lines: each marked line that moved (cur > 0) halves its move while the
+ * fraction left is above `retry`, else goes back to L0 (retry >= 1: back at once); the lines
+ * that went back and their neighbourhoods are checked again, locally, until nothing new is
+ * marked. Returns the number of lines sent back to L0. */
+static size_t psimp__simplify_settle(const psimp_partition *p, const psimp__simplify_params *pr,
+                                     psimp__simplify_work *w, double retry)
+{
+    size_t i, k, n2, back = 0;
+    int pass;
+    for (pass = 0; pass < 256 && w->nm > 0; ++pass) {
+        if (++w->stamp == 0) { memset(w->lstamp, 0, w->nl * sizeof(unsigned)); w->stamp = 1; }
+        n2 = 0;
+        for (k = 0; k < w->nm; ++k) {
+            i = w->mlist[k];
+            w->mark[i] = 0;
+            if (!(w->cur[i] > 0.0)) continue; /* already still (or invalid before the move) */
+            w->cur[i] = w->cur[i] > retry ? 0.5 * w->cur[i] : 0.0;
+            if (w->cur[i] == 0.0) ++back;
+            w->lstamp[i] = w->stamp; w->clist2[n2++] = (psimp_index)i;
+        }
+        w->nm = 0;
+        if (n2 == 0) break;
+        for (k = 0; k < n2; ++k) psimp__simplify_apply(w, w->clist2[k]);
+        psimp__simplify_project_local(p, w, w->clist2, &n2);
+        psimp__simplify_guard_local(p, w, pr->fuse_p, w->clist2, n2);
+    }
+    for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
+    w->nm = 0;
+    return back;
+}
+
 /* One gradient step at alpha. Every line takes its whole step (one O(n) check); the lines of
  * invalid elements then halve it twice and else take no step this time, the neighbourhoods of
  * the lines that went back checked again (locally) until nothing new is invalid. Few retries:
@@ -5139,8 +5170,7 @@ static void psimp__simplify_project_local(const psimp_partition *p, psimp__simpl
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
-    size_t i, k, n2;
-    int pass;
+    size_t i;
     psimp__simplify_eval(pr, w, w->L, w->D);
     memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
     for (i = 0; i < w->nl; ++i) {
@@ -5164,28 +5194,9 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
     psimp__simplify_project(p, w);
     w->nm = 0;
     psimp__simplify_guard(p, w, pr->fuse_p);
-    *frozen = 0;
-    for (pass = 0; pass < 256 && w->nm > 0; ++pass) {
-        if (++w->stamp == 0) { memset(w->lstamp, 0, w->nl * sizeof(unsigned)); w->stamp = 1; }
-        n2 = 0;
-        for (k = 0; k < w->nm; ++k) {
-            i = w->mlist[k];
-            w->mark[i] = 0;
-            if (!(w->cur[i] > 0.0)) continue; /* already still (or invalid before the step) */
-            /* half the step, then a quarter (a line next to a collapsing edge can still turn),
-             * then no step */
-            w->cur[i] = w->cur[i] > PSIMP__SIMPLIFY_RETRY ? 0.5 * w->cur[i] : 0.0;
-            if (w->cur[i] == 0.0) ++*frozen;
-            w->lstamp[i] = w->stamp; w->clist2[n2++] = (psimp_index)i;
-        }
-        w->nm = 0;
-        if (n2 == 0) break;
-        for (k = 0; k < n2; ++k) psimp__simplify_apply(w, w->clist2[k]);
-        psimp__simplify_project_local(p, w, w->clist2, &n2);
-        psimp__simplify_guard_local(p, w, pr->fuse_p, w->clist2, n2);
-    }
-    for (k = 0; k < w->nm; ++k) w->mark[w->mlist[k]] = 0;
-    w->nm = 0;
+    /* half the step, then a quarter (a line next to a collapsing edge can still turn), then no
+     * step */
+    *frozen = psimp__simplify_settle(p, pr, w, PSIMP__SIMPLIFY_RETRY);
     return *frozen;
 }
 
@@ -6184,30 +6195,20 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         /* rather than undo the whole round for a few spots: put the held lines back where the
          * round began (and, as in a step, any line whose neighbourhood that breaks), then
          * reduce again around them */
-        size_t i, k, n = 0;
-        int pass;
-        for (i = 0; i < w.nl; ++i)
-            if (hold[i]) w.clist2[n++] = (psimp_index)i;
-        w.nm = 0;
-        for (pass = 0; pass < 256 && n > 0; ++pass) {
-            /* stamped: project_local adds each refitted line once (the list holds nl at most) */
-            if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
-            for (k = 0; k < n; ++k) {
-                i = w.clist2[k];
-                w.lstamp[i] = w.stamp;
-                memcpy(w.L + 3 * i, snapL + 3 * i, 3 * sizeof(double));
-                w.step[i] = w.cur[i] = 0.0;
-            }
-            psimp__simplify_project_local(p, &w, w.clist2, &n);
-            psimp__simplify_guard_local(p, &w, pr->fuse_p, w.clist2, n);
-            n = 0;
-            for (k = 0; k < w.nm; ++k) {
-                i = w.mlist[k];
-                w.mark[i] = 0;
-                if (memcmp(w.L + 3 * i, snapL + 3 * i, 3 * sizeof(double)) != 0) w.clist2[n++] = (psimp_index)i;
-            }
-            w.nm = 0;
+        size_t i, n = 0;
+        memcpy(w.L0, snapL, w.nl * 3 * sizeof(double)); /* "back" now means where the round began */
+        if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
+        for (i = 0; i < w.nl; ++i) {
+            w.cur[i] = memcmp(w.L + 3 * i, snapL + 3 * i, 3 * sizeof(double)) != 0 ? 1.0 : 0.0;
+            if (!hold[i]) continue;
+            w.cur[i] = 0.0;
+            psimp__simplify_apply(&w, i);
+            w.lstamp[i] = w.stamp; w.clist2[n++] = (psimp_index)i;
         }
+        w.nm = 0;
+        psimp__simplify_project_local(p, &w, w.clist2, &n);
+        psimp__simplify_guard_local(p, &w, pr->fuse_p, w.clist2, n);
+        psimp__simplify_settle(p, pr, &w, 2.0);
         psimp__simplify_positions(p, &w);
         psimp__simplify_write_back(p, w.L, w.P);
         r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held);
@@ -6255,8 +6256,7 @@ static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simp
     psimp__simplify_work w;
     psimp_index *par = NULL;
     double *ang = NULL, *wt = NULL, *best = NULL, *bestw = NULL;
-    size_t i, k, n2;
-    int pass;
+    size_t i, k;
     psimp_result r;
     const double quarter = 0.5 * 3.14159265358979323846;
     *snapped = 0;
@@ -6326,24 +6326,7 @@ static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simp
     psimp__simplify_project(p, &w);
     w.nm = 0;
     psimp__simplify_guard(p, &w, pr->fuse_p);
-    for (pass = 0; pass < 256 && w.nm > 0; ++pass) {
-        if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
-        n2 = 0;
-        for (k = 0; k < w.nm; ++k) {
-            i = w.mlist[k];
-            w.mark[i] = 0;
-            if (!(w.cur[i] > 0.0)) continue;
-            w.cur[i] = 0.0;
-            --*snapped;
-            memcpy(w.L + 3 * i, w.L0 + 3 * i, 3 * sizeof(double));
-            w.lstamp[i] = w.stamp; w.clist2[n2++] = (psimp_index)i;
-        }
-        w.nm = 0;
-        if (n2 == 0) break;
-        psimp__simplify_project_local(p, &w, w.clist2, &n2);
-        psimp__simplify_guard_local(p, &w, pr->fuse_p, w.clist2, n2);
-    }
-    for (k = 0; k < w.nm; ++k) w.mark[w.mlist[k]] = 0;
+    *snapped -= psimp__simplify_settle(p, pr, &w, 2.0); /* a turn that breaks something: none */
     psimp__simplify_positions(p, &w);
     {
         double *keepL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, 3 * sizeof(double)));
