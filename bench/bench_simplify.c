@@ -13,6 +13,7 @@
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
 #include "simplify_scenes.h"
+#include "bench_util.h"
 #include <stdio.h>
 #include <time.h>
 
@@ -23,17 +24,6 @@ static double now_ms(void)
     return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
 }
 
-static long peak_kb(void)
-{
-    FILE *f = fopen("/proc/self/status", "r");
-    char line[256];
-    long kb = -1;
-    if (!f) return -1;
-    while (fgets(line, sizeof(line), f))
-        if (strncmp(line, "VmHWM:", 6) == 0) kb = strtol(line + 6, NULL, 10);
-    fclose(f);
-    return kb;
-}
 
 /* `count` buildings on a jittered grid, 45 m apart. */
 static void city(int count, unsigned long long seed, scene_segs *g)
