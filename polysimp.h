@@ -4556,6 +4556,7 @@ typedef struct psimp__simplify_work {
     unsigned char *mark;     /* lines touched by an invalid element (guard) */
     unsigned char *fixed;    /* box lines: they never move and carry no fidelity */
     const unsigned char *hold; /* lines held still this round (near spots a rebuild broke), or NULL */
+    unsigned char *fixdir;   /* lines that only translate this round (right angles kept), or NULL */
     psimp_index *vl_first;   /* vertex -> its distinct lines: vl[vl_first[v] .. vl_first[v + 1]) */
     psimp_index *vl;
     size_t vl_cap;
@@ -4587,6 +4588,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->step, w->nl * sizeof(double));
     psimp__free(c, w->mark, w->nl);
     psimp__free(c, w->fixed, w->nl);
+    psimp__free(c, w->fixdir, w->nl ? w->nl : 1);
     psimp__free(c, w->P, w->nv * 2 * sizeof(double));
     psimp__free(c, w->vl_first, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->vl, w->vl_cap * sizeof(psimp_index));
@@ -5056,7 +5058,7 @@ static void psimp__simplify_refit(psimp__simplify_work *w, size_t i)
         sxx += dx * dx; sxy += dx * dy; syy += dy * dy;
     }
     na = l[0]; nb = l[1];
-    if (n >= 2 && sxx + syy > 1e-12) {
+    if (n >= 2 && sxx + syy > 1e-12 && !(w->fixdir && w->fixdir[i])) {
         /* normal = eigenvector of the smaller eigenvalue of the scatter matrix */
         double t = 0.5 * atan2(2.0 * sxy, sxx - syy);
         double ux = cos(t), uy = sin(t);     /* principal direction */
@@ -5079,6 +5081,31 @@ static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_wo
             if (w->xl_first[i + 1] > w->xl_first[i] && !p->lines[i].is_boundary && w->step[i] > 0.0 && w->cur[i] > 0.0)
                 psimp__simplify_refit(w, i);
     }
+}
+
+/* Right angles already there stay: the lines of every pair that meets at a vertex within 1e-4
+ * degrees of 90 (the orthogonal_pairs test; box lines left out) only translate (w->fixdir).
+ * Beyond the paper: the guarded descent holds some lines still at times, and a right angle whose
+ * other line turned on meanwhile was lost for good. With `carried`, the flags are bit 2 of it
+ * instead (the input's right angles, carried through the rebuilds): right angles the descent
+ * makes along the way are not frozen, as two groups squared apart would then stay apart. */
+static psimp_result psimp__simplify_fix_directions(const psimp_partition *p, psimp__simplify_work *w,
+                                                   const unsigned char *carried)
+{
+    size_t k;
+    const double tol = sin(1e-4 * 3.14159265358979323846 / 180.0);
+    w->fixdir = PSIMP__CAST(unsigned char *, psimp__calloc_array(w->ctx, w->nl ? w->nl : 1, 1));
+    if (!w->fixdir) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (carried) {
+        for (k = 0; k < w->nl; ++k) w->fixdir[k] = (unsigned char)((carried[k] & 2) != 0 && !p->lines[k].is_boundary);
+        return PSIMP_OK;
+    }
+    for (k = 0; k < w->npair; ++k) {
+        psimp_index a = w->pair[2 * k], b = w->pair[2 * k + 1];
+        if (p->lines[a].is_boundary || p->lines[b].is_boundary) continue;
+        if (fabs(w->L[3 * a] * w->L[3 * b] + w->L[3 * a + 1] * w->L[3 * b + 1]) <= tol) w->fixdir[a] = w->fixdir[b] = 1;
+    }
+    return PSIMP_OK;
 }
 
 /* Line i at fraction cur[i] of its step from L0. */
@@ -5178,8 +5205,12 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         double rot, mov, x, y, s = alpha;
         w->step[i] = 0.0;
         w->cur[i] = 0.0;
-        if (p->lines[i].is_boundary || (w->hold && w->hold[i])) continue;
-        psimp_simplify_line_gradient(psimp__simplify_L(w->L0 + 3 * i), w->M + 6 * i, w->D + 3 * i, w->G + 3 * i);
+        if (p->lines[i].is_boundary || (w->hold && (w->hold[i] & 1))) continue;
+        if (w->fixdir && w->fixdir[i]) { /* translation only: the metric of c is m22 */
+            w->G[3 * i] = 0.0; w->G[3 * i + 1] = 0.0; w->G[3 * i + 2] = w->D[3 * i + 2] / m[5];
+        } else {
+            psimp_simplify_line_gradient(psimp__simplify_L(w->L0 + 3 * i), w->M + 6 * i, w->D + 3 * i, w->G + 3 * i);
+        }
         /* trust region: a step turns a line by at most max_turn and moves the centre of its
          * segments by at most max_move, so large early steps cannot throw lines across the scene */
         x = m[2] / m[5]; y = m[4] / m[5];
@@ -6013,7 +6044,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
         if (!g->carried_l || !g->carried_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         for (i = 0; i < g->nl; ++i) {
             psimp_index n = g->carry_l[i] ? newl[psimp__simplify_find(g->lpar, (psimp_index)i)] : PSIMP_NONE;
-            if (n != PSIMP_NONE) g->carried_l[n] = 1;
+            if (n != PSIMP_NONE) g->carried_l[n] |= g->carry_l[i]; /* bits: see psimp__simplify_round */
         }
         for (i = 0; i < g->nv; ++i) {
             psimp_index n = g->carry_v[i] ? newv[psimp__simplify_find(g->vpar, (psimp_index)i)] : PSIMP_NONE;
@@ -6079,7 +6110,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     prevl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
     if (!lockv || !lockl || !prevv || !prevl) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     /* locks left by undone rounds stay (the partition is the same one) */
-    if (hold) memcpy(lockl, hold, p->line_count);
+    if (hold) for (i = 0; i < p->line_count; ++i) lockl[i] = (unsigned char)(hold[i] & 1);
     if (keepv) memcpy(lockv, keepv, p->vertex_count);
     for (attempt = 0; ; ++attempt) {
         size_t bad = 0;
@@ -6113,12 +6144,12 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
          * vertices, not the grown retry region) is held still and locked from now on */
         if (hold && keepv) {
             for (i = 0; i < p->line_count; ++i)
-                if (prevl[i] && !p->lines[i].is_boundary && !hold[i]) { hold[i] = 1; ++*built_held; }
+                if (prevl[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) { hold[i] |= 1; ++*built_held; }
             for (i = 0; i < p->vertex_count; ++i)
                 if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
             if (*built_held == 0) { /* that spot was held already: hold the whole retry region */
                 for (i = 0; i < p->line_count; ++i)
-                    if (lockl[i] && !p->lines[i].is_boundary && !hold[i]) { hold[i] = 1; ++*built_held; }
+                    if (lockl[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) { hold[i] |= 1; ++*built_held; }
                 for (i = 0; i < p->vertex_count; ++i)
                     if (lockv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
             }
@@ -6166,17 +6197,23 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
  * invalid). *reduced tells whether the partition changed combinatorially. */
 static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
                                           psimp_simplify_stats *st, int *reduced, double *energy,
-                                          unsigned char *hold, unsigned char *keepv, size_t *held)
+                                          unsigned char *hold, unsigned char *keepv, size_t *held, int first)
 {
     psimp__simplify_work w;
     psimp_partition q;
     double *snapL = NULL, *snapP = NULL;
     psimp_result r;
+    size_t li;
     int built = 0;
     *reduced = 0;
     memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
     w.hold = hold;
+    /* hold[i]: bit 1 = held still (near spots a rebuild broke), bit 2 = a line of the input's
+     * right angles (set in the first round, carried by the rebuilds like the hold) */
+    if ((r = psimp__simplify_fix_directions(p, &w, first || !hold ? NULL : hold)) != PSIMP_OK) goto done;
+    if (first && hold)
+        for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? 2 : 0));
     snapL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl, 3 * sizeof(double)));
     snapP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv, 2 * sizeof(double)));
     if ((w.nl && !snapL) || (w.nv && !snapP)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
@@ -6200,7 +6237,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
         for (i = 0; i < w.nl; ++i) {
             w.cur[i] = memcmp(w.L + 3 * i, snapL + 3 * i, 3 * sizeof(double)) != 0 ? 1.0 : 0.0;
-            if (!hold[i]) continue;
+            if (!(hold[i] & 1)) continue;
             w.cur[i] = 0.0;
             psimp__simplify_apply(&w, i);
             w.lstamp[i] = w.stamp; w.clist2[n++] = (psimp_index)i;
@@ -6259,6 +6296,7 @@ static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simp
     size_t i, k;
     psimp_result r;
     const double quarter = 0.5 * 3.14159265358979323846;
+    const double sqtol = sin(1e-4 * 3.14159265358979323846 / 180.0); /* orthogonal_pairs' test */
     *snapped = 0;
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
     par = PSIMP__CAST(psimp_index *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(psimp_index)));
@@ -6267,8 +6305,9 @@ static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simp
     best = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
     bestw = PSIMP__CAST(double *, psimp__calloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
     if (!par || !ang || !wt || !best || !bestw) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if ((r = psimp__simplify_fix_directions(p, &w, NULL)) != PSIMP_OK) goto done;
     for (i = 0; i < w.nl; ++i) {
-        size_t extra = w.xl_first[i + 1] - w.xl_first[i];
+        size_t extra = w.xl_first[i + 1] - w.xl_first[i] + (w.fixdir[i] ? 2 : 0);
         par[i] = (psimp_index)i;
         /* direction of the normal mod 90 degrees, in [0, pi/2) */
         ang[i] = fmod(atan2(w.L[3 * i + 1], w.L[3 * i]) + 4.0 * quarter, quarter);
@@ -6296,7 +6335,7 @@ static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simp
         r = psimp__sort(w.ctx, e, n, sizeof(*e), psimp__simplify_cmp_sq, NULL);
         for (a = 0; a < n && r == PSIMP_OK; a = b) {
             double sum = 0.0;
-            for (b = a; b < n && e[b].g == e[a].g && e[b].a - e[a].a < 1e-12; ++b) sum += wt[e[b].i];
+            for (b = a; b < n && e[b].g == e[a].g && e[b].a - e[a].a < sqtol; ++b) sum += wt[e[b].i];
             if (sum > bestw[e[a].g]) { bestw[e[a].g] = sum; best[e[a].g] = e[a].a; }
         }
         psimp__free(w.ctx, e, (w.nl ? w.nl : 1) * sizeof(psimp__simplify_sq));
@@ -6309,7 +6348,7 @@ static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simp
         const double *m = w.M + 6 * i;
         double *l = w.L + 3 * i, dlt, cs, sn, na, nb, cx, cy, off;
         if (p->lines[i].is_boundary) continue;
-        if (w.xl_first[i + 1] - w.xl_first[i] >= 2 || !(bestw[g] > 0.0)) continue;
+        if (w.xl_first[i + 1] - w.xl_first[i] >= 2 || w.fixdir[i] || !(bestw[g] > 0.0)) continue;
         dlt = best[g] - ang[i];
         if (dlt > 0.5 * quarter) dlt -= quarter;
         if (dlt < -0.5 * quarter) dlt += quarter;
@@ -6394,7 +6433,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     slow = pr;
     slow.r = sqrt(sqrt(pr.r));
     for (round = 1; round <= pr.max_rounds; ++round) {
-        if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held)) != PSIMP_OK) break;
+        if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held, round == 1)) != PSIMP_OK) break;
         st.iterations = round;
         /* a round undone with new lines held still is retried without them moving (a few times in
          * a row at most); a reduced round renumbers the lines and releases them all */

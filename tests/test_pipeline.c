@@ -369,9 +369,9 @@ int main(void)
     RUN(test_determinism_and_errors);
     RUN(test_lift_on_truth_partitions);
     RUN(test_quality_flat);
-    ACCEPT(test_quality_gabled); /* issue 5: facets <= 1.5 x truth, exact right angles: not met yet */
-    ACCEPT(test_quality_hipped); /* issue 5: same targets, hipped roofs: not met yet */
+    RUN(test_quality_gabled);
+    RUN(test_quality_hipped);
     RUN(test_quality_shed);
-    ACCEPT(test_simplify_on_off); /* issue 5: simplification on: fewer facets, RMS <= +10%: not met yet */
+    ACCEPT(test_simplify_on_off); /* issue 5: simplification on: fewer facets (RMS <= +10% is met): not met yet */
     return TEST_END();
 }
