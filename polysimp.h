@@ -6441,9 +6441,9 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
  * Numbers: Clinger's fast path (integer mantissa <= 2^53, |exp10| <= 22: one correctly rounded
  * operation) else strtod on a copy with the C library's current decimal point (probed with
  * strtod itself, so no <locale.h>), so that setlocale() in the host program does not break
- * parsing. Binary PLY vertices with fixed-size rows in host byte order take specialised loops
- * (float or double x y z first; float x y z [nx ny nz] + small-int label anywhere); other layouts
- * go through one generic loader per value. */
+ * parsing. Binary PLY vertices with fixed-size rows (no list property; any types, either byte
+ * order) are converted a window at a time, column by column (x y z of one float type in one
+ * pass); rows with lists go through one generic loader per value. */
 #include <stdarg.h>
 
 /* The decimal point strtod expects under the current locale: '.' or, where "0.5" does not parse
@@ -6464,7 +6464,8 @@ static char psimp__io_decimal_point(void)
  * faults on VMs. The header includes only the C library, so the platform hint is the user's:
  * define POLYSIMP_ADVISE_LARGE(ptr, bytes) in the implementation file, for example on Linux to
  * madvise((void *)aligned_ptr, bytes, MADV_HUGEPAGE) (bench/bench_io.c shows how); the default
- * does nothing. It is called on the page-aligned interior of each large output block. */
+ * does nothing. It is called on the page-aligned interior of each large output block. With glibc,
+ * GLIBC_TUNABLES=glibc.malloc.hugetlb=1 in the environment has the same effect without the hint. */
 PSIMP__MAYBE_UNUSED static void psimp__io_hint_huge(void *p, size_t bytes)
 {
 #ifdef POLYSIMP_ADVISE_LARGE
@@ -7546,92 +7547,231 @@ static psimp_result psimp__io_pts_push(psimp__io_pts *b, const double *v, size_t
     return PSIMP_OK;
 }
 
-/* Tight loops for the common binary layouts: float or double x y z first, host byte order. */
-static size_t psimp__io_fast_f32(const unsigned char *p, size_t rows, size_t stride, double *out)
+/* Unsigned loads in host order or byte-swapped (the shifts compile to bswap). */
+static uint16_t psimp__io_ld16(const unsigned char *p, int swap)
 {
-    size_t i, n = 0;
-    for (i = 0; i < rows; ++i, p += stride) {
-        float f[3];
-        double x, y, z;
-        memcpy(f, p, sizeof(f));
-        x = (double)f[0]; y = (double)f[1]; z = (double)f[2];
-        out[3 * n] = x; out[3 * n + 1] = y; out[3 * n + 2] = z;
-        n += (size_t)((x - x == 0.0) & (y - y == 0.0) & (z - z == 0.0));
-    }
-    return n;
+    uint16_t u;
+    memcpy(&u, p, 2);
+    return swap ? (uint16_t)((u >> 8) | (u << 8)) : u;
 }
-static size_t psimp__io_fast_f64(const unsigned char *p, size_t rows, size_t stride, double *out)
+static uint32_t psimp__io_ld32(const unsigned char *p, int swap)
 {
-    size_t i, n = 0;
-    for (i = 0; i < rows; ++i, p += stride) {
-        double d[3];
-        memcpy(d, p, sizeof(d));
-        out[3 * n] = d[0]; out[3 * n + 1] = d[1]; out[3 * n + 2] = d[2];
-        n += (size_t)((d[0] - d[0] == 0.0) & (d[1] - d[1] == 0.0) & (d[2] - d[2] == 0.0));
+    uint32_t u;
+    memcpy(&u, p, 4);
+    if (swap) u = (u >> 24) | ((u >> 8) & 0xFF00u) | ((u << 8) & 0xFF0000u) | (u << 24);
+    return u;
+}
+static uint64_t psimp__io_ld64(const unsigned char *p, int swap)
+{
+    uint64_t u;
+    memcpy(&u, p, 8);
+    if (swap) {
+        u = (u >> 32) | (u << 32);
+        u = ((u >> 16) & 0x0000FFFF0000FFFFull) | ((u & 0x0000FFFF0000FFFFull) << 16);
+        u = ((u >> 8) & 0x00FF00FF00FF00FFull) | ((u & 0x00FF00FF00FF00FFull) << 8);
+    }
+    return u;
+}
+
+/* One property of `rows` fixed-size records (`stride` bytes apart) as doubles, to out[0],
+ * out[ostride], ...: the values of psimp__io_bin_value, with one type switch per column instead
+ * of one per value. */
+static void psimp__io_col(const unsigned char *p, size_t rows, size_t stride, int type, int swap,
+                          double *out, size_t ostride)
+{
+    size_t i;
+    switch (type) {
+    case PSIMP__IO_I8:
+        for (i = 0; i < rows; ++i, p += stride, out += ostride) { int8_t v; memcpy(&v, p, 1); *out = (double)v; }
+        break;
+    case PSIMP__IO_U8:
+        for (i = 0; i < rows; ++i, p += stride, out += ostride) *out = (double)p[0];
+        break;
+    case PSIMP__IO_I16:
+        for (i = 0; i < rows; ++i, p += stride, out += ostride) {
+            uint16_t u = psimp__io_ld16(p, swap);
+            int16_t v;
+            memcpy(&v, &u, 2);
+            *out = (double)v;
+        }
+        break;
+    case PSIMP__IO_U16:
+        for (i = 0; i < rows; ++i, p += stride, out += ostride) *out = (double)psimp__io_ld16(p, swap);
+        break;
+    case PSIMP__IO_I32:
+        for (i = 0; i < rows; ++i, p += stride, out += ostride) {
+            uint32_t u = psimp__io_ld32(p, swap);
+            int32_t v;
+            memcpy(&v, &u, 4);
+            *out = (double)v;
+        }
+        break;
+    case PSIMP__IO_U32:
+        for (i = 0; i < rows; ++i, p += stride, out += ostride) *out = (double)psimp__io_ld32(p, swap);
+        break;
+    case PSIMP__IO_F32:
+        for (i = 0; i < rows; ++i, p += stride, out += ostride) {
+            uint32_t u = psimp__io_ld32(p, swap);
+            float v;
+            memcpy(&v, &u, 4);
+            *out = (double)v;
+        }
+        break;
+    default:
+        for (i = 0; i < rows; ++i, p += stride, out += ostride) {
+            uint64_t u = psimp__io_ld64(p, swap);
+            memcpy(out, &u, 8);
+        }
+        break;
+    }
+}
+
+static double psimp__io_f32(const unsigned char *p, int swap)
+{
+    uint32_t u = psimp__io_ld32(p, swap);
+    float f;
+    memcpy(&f, &u, 4);
+    return (double)f;
+}
+static double psimp__io_f64(const unsigned char *p, int swap)
+{
+    uint64_t u = psimp__io_ld64(p, swap);
+    double d;
+    memcpy(&d, &u, 8);
+    return d;
+}
+
+/* Three float or double properties of one type (x y z) in one pass, to out[3 i + k], and when
+ * nout is given the next three (off[3..5], nx ny nz) to nout: the layouts of nearly every binary
+ * cloud. Returns the rows whose first three values are finite. */
+static size_t psimp__io_col3(const unsigned char *p, size_t rows, size_t stride, const size_t *off, int type,
+                             int swap, double *out, double *nout)
+{
+    size_t i, n = 0, o0 = off[0], o1 = off[1], o2 = off[2], o3 = nout ? off[3] : 0, o4 = nout ? off[4] : 0,
+           o5 = nout ? off[5] : 0;
+    int f32 = type == PSIMP__IO_F32;
+    for (i = 0; i < rows; ++i, p += stride, out += 3) {
+        double x, y, z;
+        if (f32) { x = psimp__io_f32(p + o0, swap); y = psimp__io_f32(p + o1, swap); z = psimp__io_f32(p + o2, swap); }
+        else { x = psimp__io_f64(p + o0, swap); y = psimp__io_f64(p + o1, swap); z = psimp__io_f64(p + o2, swap); }
+        out[0] = x; out[1] = y; out[2] = z;
+        if (nout) {
+            if (f32) {
+                nout[0] = psimp__io_f32(p + o3, swap); nout[1] = psimp__io_f32(p + o4, swap);
+                nout[2] = psimp__io_f32(p + o5, swap);
+            } else {
+                nout[0] = psimp__io_f64(p + o3, swap); nout[1] = psimp__io_f64(p + o4, swap);
+                nout[2] = psimp__io_f64(p + o5, swap);
+            }
+            nout += 3;
+        }
+        n += (size_t)((x - x == 0.0) & (y - y == 0.0) & (z - z == 0.0));
     }
     return n;
 }
 
-/* Host-order float x y z (and nx ny nz) at any offsets, with an optional small-integer label:
- * the layout of most binary PLY point clouds with normals. Returns the rows kept. */
-static size_t psimp__io_fast_f32_any(const unsigned char *p, size_t rows, size_t stride, const size_t *off,
-                                     int normals, int lab_type, psimp__io_pts *b)
+/* Three properties (x y z, or nx ny nz) of any types to out[3 i + k]; returns the rows whose
+ * three values are finite. */
+static size_t psimp__io_xyz_cols(const unsigned char *p, size_t rows, size_t stride, const size_t *off,
+                                 const size_t *typ, int swap, double *out)
 {
-    size_t i, n = b->count;
-    for (i = 0; i < rows; ++i, p += stride) {
-        float f[6];
-        double x, y, z;
-        memcpy(&f[0], p + off[0], 4); memcpy(&f[1], p + off[1], 4); memcpy(&f[2], p + off[2], 4);
-        x = (double)f[0]; y = (double)f[1]; z = (double)f[2];
-        b->xyz[3 * n] = x; b->xyz[3 * n + 1] = y; b->xyz[3 * n + 2] = z;
-        if (normals) {
-            memcpy(&f[3], p + off[3], 4); memcpy(&f[4], p + off[4], 4); memcpy(&f[5], p + off[5], 4);
-            b->nrm[3 * n] = (double)f[3]; b->nrm[3 * n + 1] = (double)f[4]; b->nrm[3 * n + 2] = (double)f[5];
+    size_t i, j, n = 0;
+    if (typ[0] >= PSIMP__IO_F32 && typ[1] == typ[0] && typ[2] == typ[0])
+        return psimp__io_col3(p, rows, stride, off, (int)typ[0], swap, out, NULL);
+    for (j = 0; j < 3; ++j) psimp__io_col(p + off[j], rows, stride, (int)typ[j], swap, out + j, 3);
+    for (i = 0; i < rows; ++i, out += 3)
+        n += (size_t)((out[0] - out[0] == 0.0) & (out[1] - out[1] == 0.0) & (out[2] - out[2] == 0.0));
+    return n;
+}
+
+/* A label column of an integer type (int8 .. uint32) as int32. Returns 0 when a uint32 value
+ * does not fit (the caller then checks the rows it keeps). */
+static int psimp__io_col_i32(const unsigned char *p, size_t rows, size_t stride, int type, int swap, int32_t *out)
+{
+    size_t i;
+    uint32_t big = 0;
+    switch (type) {
+    case PSIMP__IO_I8:
+        for (i = 0; i < rows; ++i, p += stride) { int8_t v; memcpy(&v, p, 1); out[i] = v; }
+        break;
+    case PSIMP__IO_U8:
+        for (i = 0; i < rows; ++i, p += stride) out[i] = p[0];
+        break;
+    case PSIMP__IO_I16:
+        for (i = 0; i < rows; ++i, p += stride) {
+            uint16_t u = psimp__io_ld16(p, swap);
+            int16_t v;
+            memcpy(&v, &u, 2);
+            out[i] = v;
         }
-        if (lab_type >= 0) {
-            const unsigned char *q = p + off[PSIMP__IO_SLAB];
-            int32_t v;
-            switch (lab_type) {
-            case PSIMP__IO_I8: { int8_t t; memcpy(&t, q, 1); v = t; break; }
-            case PSIMP__IO_U8: v = q[0]; break;
-            case PSIMP__IO_I16: { int16_t t; memcpy(&t, q, 2); v = t; break; }
-            case PSIMP__IO_U16: { uint16_t t; memcpy(&t, q, 2); v = t; break; }
-            default: memcpy(&v, q, 4); break;
-            }
-            b->lab[n] = v;
+        break;
+    case PSIMP__IO_U16:
+        for (i = 0; i < rows; ++i, p += stride) out[i] = psimp__io_ld16(p, swap);
+        break;
+    default:
+        for (i = 0; i < rows; ++i, p += stride) {
+            uint32_t u = psimp__io_ld32(p, swap);
+            big |= u;
+            memcpy(&out[i], &u, 4);
         }
-        n += (size_t)((x - x == 0.0) & (y - y == 0.0) & (z - z == 0.0));
+        break;
     }
-    rows = n - b->count;
+    return type != PSIMP__IO_U32 || big <= 0x7FFFFFFFu;
+}
+
+/* Converts `rows` records at p, column by column, into the builder from b->count on, then drops
+ * the rows with a non-finite coordinate (counted in b->skipped). A label that may not fit int32
+ * (float, double, or a uint32 above INT32_MAX in this chunk) is checked on the rows kept only.
+ * row0: vertex index of the first record. Room for b->count + rows points must exist. */
+static psimp_result psimp__io_ply_cols(const unsigned char *p, size_t rows, size_t stride, const size_t *off,
+                                       const size_t *typ, int swap, size_t row0, psimp__io_pts *b, psimp_diag *diag)
+{
+    size_t c = b->count, n = c, i;
+    int lab_chk = b->want_labels && typ[PSIMP__IO_SLAB] >= PSIMP__IO_F32;
+    double *q = b->xyz + 3 * c, *nq = b->want_normals ? b->nrm + 3 * c : NULL;
+    if (nq && typ[0] >= PSIMP__IO_F32 && typ[1] == typ[0] && typ[2] == typ[0] && typ[3] == typ[0] &&
+        typ[4] == typ[0] && typ[5] == typ[0]) {
+        n += psimp__io_col3(p, rows, stride, off, (int)typ[0], swap, q, nq);
+    } else {
+        n += psimp__io_xyz_cols(p, rows, stride, off, typ, swap, q);
+        if (nq) psimp__io_xyz_cols(p, rows, stride, off + 3, typ + 3, swap, nq);
+    }
+    if (b->want_labels && !lab_chk)
+        lab_chk = !psimp__io_col_i32(p + off[PSIMP__IO_SLAB], rows, stride, (int)typ[PSIMP__IO_SLAB], swap, b->lab + c);
+    if (n != c + rows || lab_chk) {
+        for (i = 0, n = c; i < rows; ++i) {
+            const double *x = q + 3 * i;
+            if (!psimp__isfinite(x[0]) || !psimp__isfinite(x[1]) || !psimp__isfinite(x[2])) continue;
+            if (lab_chk) {
+                double v = psimp__io_bin_value(p + i * stride + off[PSIMP__IO_SLAB], (int)typ[PSIMP__IO_SLAB], swap);
+                if (!(v >= -2147483648.0 && v <= 2147483647.0))
+                    return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, row0 + i,
+                                          "PLY: label of vertex %z does not fit a 32-bit int", row0 + i);
+                b->lab[n] = (int32_t)v;
+            } else if (b->want_labels) b->lab[n] = b->lab[c + i];
+            if (n != c + i) {
+                memmove(b->xyz + 3 * n, x, 3 * sizeof(double));
+                if (nq) memmove(b->nrm + 3 * n, nq + 3 * i, 3 * sizeof(double));
+            }
+            ++n;
+        }
+    }
+    b->skipped += rows - (n - c);
     b->count = n;
-    return rows;
+    return PSIMP_OK;
 }
 
 /* Binary vertices with fixed-size rows, in window-sized batches. */
 static psimp_result psimp__io_ply_vert_fixed(psimp__io_src *s, psimp__io_ply *h, const psimp__io_ply_elem *e,
                                              const int *slot, psimp__io_pts *b, psimp__io_msh *m, psimp_diag *diag)
 {
-    size_t off[PSIMP__IO_NSLOT], typ[PSIMP__IO_NSLOT], row = 0, j, done = 0, nslot = 3;
-    int fast = 0;
+    size_t off[PSIMP__IO_NSLOT], typ[PSIMP__IO_NSLOT], row = 0, j, done = 0;
     psimp_result r;
     for (j = 0; j < PSIMP__IO_NSLOT; ++j) { off[j] = 0; typ[j] = PSIMP__IO_U8; } /* unused slots: 1 byte, in the row */
     for (j = 0; j < e->nprops; ++j) {
         const psimp__io_ply_prop *pr = &h->props[e->first + j];
         if (slot[j] >= 0) { off[slot[j]] = row; typ[slot[j]] = (size_t)pr->type; }
         row += psimp__io_type_size[pr->type];
-    }
-    if (b && b->want_normals) nslot = 6;
-    if (b && b->want_labels) nslot = 7;
-    if (!h->swap && nslot == 3 && typ[0] == PSIMP__IO_F32 && typ[1] == PSIMP__IO_F32 && typ[2] == PSIMP__IO_F32 &&
-        off[0] == 0 && off[1] == 4 && off[2] == 8) fast = 1;
-    if (!h->swap && nslot == 3 && typ[0] == PSIMP__IO_F64 && typ[1] == PSIMP__IO_F64 && typ[2] == PSIMP__IO_F64 &&
-        off[0] == 0 && off[1] == 8 && off[2] == 16) fast = 2;
-    if (!fast && !h->swap && b) {
-        fast = 3;
-        for (j = 0; j < (nslot == 7 ? 6u : (size_t)nslot); ++j)
-            if (typ[j] != PSIMP__IO_F32 && (j < 3 || b->want_normals)) fast = 0;
-        if (nslot == 7 && typ[PSIMP__IO_SLAB] > PSIMP__IO_I32) fast = 0;
-        if (nslot == 7 && typ[PSIMP__IO_SLAB] == PSIMP__IO_U32) fast = 0; /* may not fit int32 */
     }
     while (done < e->count) {
         size_t rows, i;
@@ -7640,37 +7780,23 @@ static psimp_result psimp__io_ply_vert_fixed(psimp__io_src *s, psimp__io_ply *h,
         rows = (s->len - s->pos) / row;
         if (rows > e->count - done) rows = e->count - done;
         p = s->p + s->pos;
-        if (b && fast) {
-            size_t kept;
+        if (b) {
             r = psimp__io_pts_room(b, b->count + rows, 0);
             if (r) return r;
-            if (fast == 3) {
-                kept = psimp__io_fast_f32_any(p, rows, row, off, b->want_normals, nslot == 7 ? (int)typ[PSIMP__IO_SLAB] : -1, b);
-            } else {
-                kept = fast == 1 ? psimp__io_fast_f32(p, rows, row, b->xyz + 3 * b->count)
-                                 : psimp__io_fast_f64(p, rows, row, b->xyz + 3 * b->count);
-                b->count += kept;
-            }
-            b->skipped += rows - kept;
-        } else if (b) {
-            for (i = 0; i < rows; ++i, p += row) {
-                double v[PSIMP__IO_NSLOT];
-                for (j = 0; j < nslot; ++j) v[j] = psimp__io_bin_value(p + off[j], (int)typ[j], h->swap);
-                r = psimp__io_pts_push(b, v, done + i, diag);
-                if (r) return r;
-            }
+            r = psimp__io_ply_cols(p, rows, row, off, typ, h->swap, done, b, diag);
+            if (r) return r;
         } else {
+            double *q;
             r = PSIMP__GROW(m->ctx, m->pos, m->cap_pos, 3 * (m->nv + rows));
             if (r) return r;
-            for (i = 0; i < rows; ++i, p += row) {
-                double *q = m->pos + 3 * m->nv;
-                for (j = 0; j < 3; ++j) q[j] = psimp__io_bin_value(p + off[j], (int)typ[j], h->swap);
-                if (!psimp__isfinite(q[0]) || !psimp__isfinite(q[1]) || !psimp__isfinite(q[2]))
-                    return psimp__io_fail(diag, PSIMP_ERR_NONFINITE, 0, psimp__io_offset(s) + i * row,
-                                          "PLY byte %z: vertex %z has a NaN or infinite coordinate",
-                                          psimp__io_offset(s) + i * row, done + i);
-                m->nv++;
-            }
+            q = m->pos + 3 * m->nv;
+            if (psimp__io_xyz_cols(p, rows, row, off, typ, h->swap, q) != rows)
+                for (i = 0; i < rows; ++i)
+                    if (!psimp__isfinite(q[3 * i]) || !psimp__isfinite(q[3 * i + 1]) || !psimp__isfinite(q[3 * i + 2]))
+                        return psimp__io_fail(diag, PSIMP_ERR_NONFINITE, 0, psimp__io_offset(s) + i * row,
+                                              "PLY byte %z: vertex %z has a NaN or infinite coordinate",
+                                              psimp__io_offset(s) + i * row, done + i);
+            m->nv += rows;
         }
         s->pos += rows * row;
         done += rows;

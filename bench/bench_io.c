@@ -1,20 +1,28 @@
 /* bench/bench_io.c - reading speed of a binary little-endian PLY of 10 million float points
- * (x y z), from a warm page cache, against a plain fread loop over the same file; also an ASCII
- * PLY and LAS figure. Prints MB/s (file bytes / time, median of runs) and peak memory (VmHWM).
+ * (x y z), from a warm page cache, against a plain fread loop over the same file, with and
+ * without the library's huge-page hint; then a double x y z PLY (checked bit-exact), an ASCII
+ * PLY and a LAS figure. Prints MB/s (file bytes / time, median of runs) for wall and CPU time
+ * (the machine may be shared: CPU time is the steadier figure), minor page faults and peak
+ * memory (VmHWM).
  * usage: bench_io [POINTS] [DIR]   (default 10000000 points, files in /tmp). Never asserts. */
-#define _DEFAULT_SOURCE /* madvise, clock_gettime */
+#define _DEFAULT_SOURCE /* madvise, clock_gettime, getrusage */
 #include <sys/mman.h>
+#include <sys/resource.h>
 /* The library's optional hint for large output blocks (see >>io): transparent huge pages cut the
- * first-touch page faults that dominate reading 10 M points. Build with -DBENCH_NO_HINT to compare. */
-#ifndef BENCH_NO_HINT
-#define POLYSIMP_ADVISE_LARGE(ptr, bytes) ((void)madvise((ptr), (bytes), MADV_HUGEPAGE))
-#endif
+ * first-touch page faults that dominate reading 10 M points. Switched per run, to print both. */
+static int bench_hint = 1;
+static void bench_advise(void *p, size_t bytes)
+{
+    if (bench_hint) (void)madvise(p, bytes, MADV_HUGEPAGE);
+}
+#define POLYSIMP_ADVISE_LARGE(ptr, bytes) bench_advise((ptr), (bytes))
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
+#include "bench_util.h"
 #include "fuzz/io_samples.h" /* the LAS writer of the tests (needs -Itests, as the Makefile gives) */
 
 static double now_s(void)
@@ -23,16 +31,16 @@ static double now_s(void)
     clock_gettime(CLOCK_MONOTONIC, &ts);
     return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
 }
-static long peak_kb(void)
+static double cpu_s(void)
 {
-    FILE *f = fopen("/proc/self/status", "r");
-    char line[256];
-    long kb = 0;
-    if (!f) return 0;
-    while (fgets(line, sizeof(line), f))
-        if (!strncmp(line, "VmHWM:", 6)) kb = atol(line + 6);
-    fclose(f);
-    return kb;
+    struct timespec ts;
+    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &ts);
+    return (double)ts.tv_sec + 1e-9 * (double)ts.tv_nsec;
+}
+static long minor_faults(void)
+{
+    struct rusage u;
+    return getrusage(RUSAGE_SELF, &u) == 0 ? u.ru_minflt : 0;
 }
 /* The machine: CPU model, online CPUs and the load average (other work skews the figures). */
 static void print_machine(void)
@@ -120,14 +128,61 @@ static double fread_loop(const char *path)
     return now_s() - t0;
 }
 
+/* A double x y z PLY of n points whose values a float cannot hold; xyz keeps what was written. */
+static int write_double_ply(const char *path, size_t n, double *xyz)
+{
+    FILE *f = fopen(path, "wb");
+    size_t i;
+    if (!f) return 0;
+    fprintf(f, "ply\nformat binary_little_endian 1.0\nelement vertex %lu\nproperty double x\nproperty double y\n"
+               "property double z\nend_header\n", (unsigned long)n);
+    for (i = 0; i < n; ++i) {
+        xyz[3 * i] = 500000.0 + (double)i / 3.0;
+        xyz[3 * i + 1] = 5000000.0 + 1.0 / (double)(i + 7);
+        xyz[3 * i + 2] = 0.1 * (double)(i % 1000) + 1e-9;
+    }
+    if (n) fwrite(xyz, 3 * sizeof(double), n, f);
+    return fclose(f) == 0;
+}
+/* The floor of any reader that returns 24 bytes per point: first touch of a new block that size. */
+static double touch_new_block(size_t bytes)
+{
+    double t0 = cpu_s();
+    unsigned char *p = (unsigned char *)malloc(bytes);
+    if (!p) return -1;
+    memset(p, 1, bytes);
+    if (p[bytes / 2] != 1) printf(" ");
+    free(p);
+    return cpu_s() - t0;
+}
+/* Wall and CPU seconds and minor faults of one psimp_pointcloud_load; 0 on failure. */
+static int timed_load(const char *path, double *wall, double *cpu, long *faults, psimp_pointcloud *c)
+{
+    psimp_diag d;
+    double t0 = now_s(), c0 = cpu_s();
+    long f0 = minor_faults();
+    if (psimp_pointcloud_load(path, NULL, c, &d) != PSIMP_OK) { printf("read failed: %s\n", d.message); return 0; }
+    *wall = now_s() - t0;
+    *cpu = cpu_s() - c0;
+    *faults = minor_faults() - f0;
+    return 1;
+}
+static void print_load(const char *what, double mb, double *tw, double *tc, int runs, long faults)
+{
+    double w = median(tw, runs), c = median(tc, runs); /* median sorts: [0] is then the best run */
+    printf("%-40s median %7.1f ms, %5.0f MB/s wall; %7.1f ms, %5.0f MB/s CPU (best %5.0f MB/s); %ld minor faults\n",
+           what, 1e3 * w, mb / w, 1e3 * c, mb / c, mb / tc[0], faults);
+}
+
 int main(int argc, char **argv)
 {
     size_t n = argc > 1 ? (size_t)strtoull(argv[1], NULL, 10) : 10000000u;
     const char *dir = argc > 2 ? argv[2] : "/tmp";
+    const char *tun = getenv("GLIBC_TUNABLES");
     char path[512], path2[512];
-    double tr[7], tf[7], tw[7], mb;
-    int k, runs = 7;
-    long bytes;
+    double tr[7], tc[7], tf[7], tw[7], tt[7], mb;
+    int k, hint, runs = 7;
+    long bytes, faults = 0;
     psimp_pointcloud c;
     psimp_diag d;
     snprintf(path, sizeof(path), "%s/bench_io_%lu.ply", dir, (unsigned long)n);
@@ -135,32 +190,52 @@ int main(int argc, char **argv)
     printf("bench_io: %s, binary_little_endian PLY of %lu float points (x y z), warm cache, %d runs\n",
            argv[0], (unsigned long)n, runs);
     print_machine();
-#ifdef POLYSIMP_ADVISE_LARGE
-    printf("transparent huge page hint: on, through POLYSIMP_ADVISE_LARGE (build with -DBENCH_NO_HINT to compare)\n");
-#else
-    printf("transparent huge page hint: off\n");
-#endif
+    if (tun) printf("GLIBC_TUNABLES=%s (glibc.malloc.hugetlb=1 gives huge pages without the hint)\n", tun);
     if (!write_float_ply(path, n)) { printf("cannot write %s\n", path); return 0; }
     bytes = file_size(path);
     mb = (double)bytes / 1e6;
     fread_loop(path); /* warm the page cache */
     for (k = 0; k < runs; ++k) {
-        double t0;
         tf[k] = fread_loop(path);
         tw[k] = fread_whole(path, bytes);
-        t0 = now_s();
-        if (psimp_pointcloud_load(path, NULL, &c, &d) != PSIMP_OK) { printf("read failed: %s\n", d.message); return 0; }
-        tr[k] = now_s() - t0;
-        psimp_pointcloud_free(&c);
+        tt[k] = touch_new_block(24 * n);
     }
     printf("file %s: %.1f MB\n", path, mb);
-    median(tf, runs); /* sorts: [0] is the best run */
+    median(tf, runs);
     median(tw, runs);
-    median(tr, runs);
-    printf("plain fread loop (1 MiB buffer):      median %7.1f ms, %5.0f MB/s (best %5.0f MB/s)\n", 1e3 * median(tf, runs), mb / median(tf, runs), mb / tf[0]);
+    median(tt, runs);
+    printf("plain fread loop (1 MiB buffer):         median %7.1f ms, %5.0f MB/s (best %5.0f MB/s)\n", 1e3 * median(tf, runs), mb / median(tf, runs), mb / tf[0]);
     printf("plain fread of the whole file (new buffer): median %7.1f ms, %5.0f MB/s (best %5.0f MB/s)\n", 1e3 * median(tw, runs), mb / median(tw, runs), mb / tw[0]);
-    printf("psimp_pointcloud_load:                median %7.1f ms, %5.0f MB/s (best %5.0f MB/s)\n", 1e3 * median(tr, runs), mb / median(tr, runs), mb / tr[0]);
+    printf("first touch of a new %.0f MB block (the output, memset), CPU: median %7.1f ms, so at most %5.0f MB/s without huge pages\n",
+           24.0 * (double)n / 1e6, 1e3 * median(tt, runs), mb / median(tt, runs));
+    for (hint = 0; hint < 2; ++hint) {
+        bench_hint = hint;
+        for (k = 0; k < runs; ++k) {
+            if (!timed_load(path, &tr[k], &tc[k], &faults, &c)) return 0;
+            psimp_pointcloud_free(&c);
+        }
+        print_load(hint ? "psimp_pointcloud_load, huge-page hint:" : "psimp_pointcloud_load, no hint:", mb, tr, tc, runs, faults);
+    }
     printf("peak memory (VmHWM) %ld KiB (output %.0f MB of doubles)\n", peak_kb(), 24.0 * (double)n / 1e6);
+    { /* double x y z, a third of the points: read back bit for bit */
+        size_t m = n / 3, i, same = 0;
+        double *xyz = (double *)malloc(3 * (m ? m : 1) * sizeof(double)), dmb;
+        char path4[512];
+        snprintf(path4, sizeof(path4), "%s/bench_io_%lu_double.ply", dir, (unsigned long)m);
+        if (!xyz || !write_double_ply(path4, m, xyz)) { printf("cannot write %s\n", path4); return 0; }
+        dmb = (double)file_size(path4) / 1e6;
+        for (k = 0; k < runs; ++k) {
+            if (!timed_load(path4, &tr[k], &tc[k], &faults, &c)) return 0;
+            if (k == 0 && c.count == m)
+                for (i = 0; i < 3 * m; ++i) same += memcmp(&c.xyz[i], &xyz[i], sizeof(double)) == 0;
+            psimp_pointcloud_free(&c);
+        }
+        printf("double x y z PLY, %lu points, %.1f MB, huge-page hint: bit-exact %s (%lu of %lu values)\n", (unsigned long)m,
+               dmb, same == 3 * m ? "yes" : "NO", (unsigned long)same, (unsigned long)(3 * m));
+        print_load("  psimp_pointcloud_load:", dmb, tr, tc, runs, faults);
+        free(xyz);
+        remove(path4);
+    }
     { /* ASCII, a tenth of the points, written by the library */
         psimp_pointcloud a;
         size_t i;
@@ -177,7 +252,7 @@ int main(int argc, char **argv)
             tr[i] = now_s() - t0;
             psimp_pointcloud_free(&c);
         }
-        printf("ASCII PLY (%%.17g doubles), %lu points, %.1f MB: median %.1f ms, %.0f MB/s, %.1f Mpoints/s\n",
+        printf("ASCII PLY (%%.17g doubles, huge-page hint), %lu points, %.1f MB: median %.1f ms, %.0f MB/s, %.1f Mpoints/s\n",
                (unsigned long)a.count, (double)bytes / 1e6, 1e3 * median(tr, 3), (double)bytes / 1e6 / median(tr, 3),
                (double)a.count / 1e6 / median(tr, 3));
     }
@@ -209,7 +284,7 @@ int main(int argc, char **argv)
             tr[i] = now_s() - t0;
             psimp_pointcloud_free(&c);
         }
-        printf("LAS 1.2 format 1, %lu points, %.1f MB: median %.1f ms, %.0f MB/s\n", (unsigned long)m,
+        printf("LAS 1.2 format 1 (huge-page hint), %lu points, %.1f MB: median %.1f ms, %.0f MB/s\n", (unsigned long)m,
                (double)bytes / 1e6, 1e3 * median(tr, 5), (double)bytes / 1e6 / median(tr, 5));
         remove(path3);
     }

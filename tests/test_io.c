@@ -343,6 +343,100 @@ static void test_ply_fast_paths_and_files(void)
     }
 }
 
+/* Fixed-size binary rows (the column loaders): every label type in both byte orders, with float
+ * or double normals and NaN rows dropped between the kept ones; a label that does not fit int32
+ * fails only on a kept row, naming that vertex; a NaN mesh vertex names its byte. */
+static void test_ply_fixed_rows_labels(void)
+{
+    int enc, lt, nt;
+    for (enc = 1; enc < 3; ++enc)
+        for (lt = 0; lt < 8; ++lt)
+            for (nt = 6; nt < 8; ++nt) {
+                sb b = {0, 0, 0};
+                size_t n = 3001, i, j = 0, ok = 1;
+                psimp_pointcloud c;
+                psimp_diag d;
+                psimp_result r;
+                sb_printf(&b, "ply\nformat %s 1.0\nelement vertex %u\nproperty uchar q\nproperty %s nz\nproperty %s label\n"
+                              "property float x\nproperty float y\nproperty %s ny\nproperty float z\nproperty %s nx\nend_header\n",
+                          sample_enc_name[enc], (unsigned)n, sample_type_name[nt], sample_type_name[lt], sample_type_name[nt],
+                          sample_type_name[nt]);
+                for (i = 0; i < n; ++i) {
+                    double lab = (double)(i % 100) + (lt >= 6 ? 0.75 : 0.0) - (lt % 2 == 0 ? 50.0 : 0.0);
+                    sb_ply_value(&b, 1, 9.0, enc);
+                    sb_ply_value(&b, nt, 0.25, enc);
+                    sb_ply_value(&b, lt, lab, enc);
+                    sb_ply_value(&b, 6, (double)i, enc);
+                    sb_ply_value(&b, 6, i % 7 == 3 ? INFINITY : -1.0, enc);
+                    sb_ply_value(&b, nt, -0.5, enc);
+                    sb_ply_value(&b, 6, i % 11 == 5 ? NAN : 2.0, enc);
+                    sb_ply_value(&b, nt, (double)(i % 3), enc);
+                }
+                r = read_cloud(&b, PSIMP_FORMAT_PLY, "label", &c, &d);
+                CHECKM(r == PSIMP_OK, "enc %d label %s normals %s: %s", enc, sample_type_name[lt], sample_type_name[nt], d.message);
+                for (i = 0; i < n && r == PSIMP_OK && c.labels && c.normals; ++i) {
+                    double lab = (double)(i % 100) + (lt >= 6 ? 0.75 : 0.0) - (lt % 2 == 0 ? 50.0 : 0.0);
+                    if (i % 7 == 3 || i % 11 == 5) continue;
+                    if (j >= c.count) { ok = 0; break; }
+                    ok &= c.xyz[3 * j] == (double)i && c.xyz[3 * j + 1] == -1.0 && c.xyz[3 * j + 2] == 2.0;
+                    ok &= c.normals[3 * j] == (double)(i % 3) && c.normals[3 * j + 1] == -0.5 && c.normals[3 * j + 2] == 0.25;
+                    ok &= c.labels[j] == (int32_t)lab;
+                    ++j;
+                }
+                CHECKM(ok && r == PSIMP_OK && j == c.count && d.skipped == n - c.count, "enc %d label %s normals %s",
+                       enc, sample_type_name[lt], sample_type_name[nt]);
+                psimp_pointcloud_free(&c);
+                sb_free(&b);
+            }
+    for (enc = 1; enc < 3; ++enc)
+        for (lt = 5; lt < 8; ++lt) { /* uint, float, double labels too large for int32 */
+            int kept;
+            for (kept = 0; kept < 2; ++kept) {
+                sb b = {0, 0, 0};
+                psimp_pointcloud c;
+                psimp_diag d;
+                psimp_result r;
+                size_t i;
+                sb_printf(&b, "ply\nformat %s 1.0\nelement vertex 2000\nproperty double x\nproperty double y\n"
+                              "property double z\nproperty %s label\nend_header\n", sample_enc_name[enc], sample_type_name[lt]);
+                for (i = 0; i < 2000; ++i) {
+                    sb_ply_value(&b, 7, 1.0, enc);
+                    sb_ply_value(&b, 7, i == 1234 && !kept ? NAN : 2.0, enc);
+                    sb_ply_value(&b, 7, 3.0, enc);
+                    sb_ply_value(&b, lt, i == 1234 ? 3000000000.0 : 7.0, enc);
+                }
+                r = read_cloud(&b, PSIMP_FORMAT_PLY, "label", &c, &d);
+                if (kept) CHECKM(r == PSIMP_ERR_PARSE && d.byte_offset == 1234 && c.count == 0, "label %s: %d %s",
+                                 sample_type_name[lt], (int)r, d.message);
+                else CHECKM(r == PSIMP_OK && c.count == 1999 && d.skipped == 1 && c.labels[1500] == 7, "label %s: %s",
+                            sample_type_name[lt], d.message);
+                psimp_pointcloud_free(&c);
+                sb_free(&b);
+            }
+        }
+    for (enc = 1; enc < 3; ++enc) {
+        sb b = {0, 0, 0};
+        psimp_mesh m;
+        psimp_diag d;
+        psimp_result r;
+        size_t i, head;
+        sb_printf(&b, "ply\nformat %s 1.0\nelement vertex 500\nproperty short x\nproperty double y\nproperty float z\n"
+                      "property uchar q\nend_header\n", sample_enc_name[enc]);
+        head = b.n;
+        for (i = 0; i < 500; ++i) {
+            sb_ply_value(&b, 2, (double)i, enc);
+            sb_ply_value(&b, 7, i == 321 ? -INFINITY : 1.5, enc);
+            sb_ply_value(&b, 6, 2.5, enc);
+            sb_ply_value(&b, 1, 1.0, enc);
+        }
+        r = read_mesh(&b, PSIMP_FORMAT_PLY, &m, &d);
+        CHECKM(r == PSIMP_ERR_NONFINITE && d.byte_offset == head + 321 * 15 && strstr(d.message, "vertex 321") != NULL,
+               "mesh enc %d: %d %s", enc, (int)r, d.message);
+        psimp_mesh_free(&m);
+        sb_free(&b);
+    }
+}
+
 static void test_pointcloud_save_roundtrip(void)
 {
     int ascii;
@@ -851,6 +945,7 @@ int main(void)
     RUN(test_ply_every_type_and_encoding);
     RUN(test_ply_lists_and_extra_elements);
     RUN(test_ply_fast_paths_and_files);
+    RUN(test_ply_fixed_rows_labels);
     RUN(test_pointcloud_save_roundtrip);
     RUN(test_ply_face_order_and_degenerate);
     RUN(test_mesh_save_roundtrip);
