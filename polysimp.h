@@ -4557,6 +4557,7 @@ typedef struct psimp__simplify_work {
     unsigned char *fixed;    /* box lines: they never move and carry no fidelity */
     const unsigned char *hold; /* lines held still this round (near spots a rebuild broke), or NULL */
     unsigned char *fixdir;   /* lines that only translate this round (right angles kept), or NULL */
+    double *fidlim;          /* per line: farthest its segment ends may lie (normalized), or NULL */
     psimp_index *vl_first;   /* vertex -> its distinct lines: vl[vl_first[v] .. vl_first[v + 1]) */
     psimp_index *vl;
     size_t vl_cap;
@@ -4589,6 +4590,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->mark, w->nl);
     psimp__free(c, w->fixed, w->nl);
     psimp__free(c, w->fixdir, w->nl ? w->nl : 1);
+    psimp__free(c, w->fidlim, (w->nl ? w->nl : 1) * sizeof(double));
     psimp__free(c, w->P, w->nv * 2 * sizeof(double));
     psimp__free(c, w->vl_first, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->vl, w->vl_cap * sizeof(psimp_index));
@@ -4780,6 +4782,22 @@ done:
 
 /* Allocates the work arrays and fills lines, metrics, positions, incidences, half-edge signs and,
  * when energy_terms, the triplets and pairs of the energy. */
+/* Distance (normalized) of the farthest end of line i's input segments from L. */
+static double psimp__simplify_farthest(const psimp_partition *p, const double *L, size_t i)
+{
+    const psimp_partition_line *ln = &p->lines[i];
+    double worst = 0.0, s = p->frame.scale, cx = p->frame.cx, cy = p->frame.cy;
+    size_t k;
+    for (k = 0; k < ln->segment_count; ++k) {
+        const psimp_segment2 *g = &p->segments[p->line_segments[ln->segment_first + k]];
+        double d0 = fabs(L[0] * ((g->x0 - cx) / s) + L[1] * ((g->y0 - cy) / s) + L[2]);
+        double d1 = fabs(L[0] * ((g->x1 - cx) / s) + L[1] * ((g->y1 - cy) / s) + L[2]);
+        if (d0 > worst) worst = d0;
+        if (d1 > worst) worst = d1;
+    }
+    return worst;
+}
+
 static psimp_result psimp__simplify_work_init(const psimp_partition *p, const psimp__simplify_params *pr,
                                               psimp__simplify_work *w, int energy_terms)
 {
@@ -4843,6 +4861,14 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
             double t = (e->x - o->x) * l[1] - (e->y - o->y) * l[0];
             if (t != 0.0) w->hsign[h] = (signed char)(t > 0.0 ? 1 : -1);
             else w->hsign[h] = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
+        }
+    }
+    if (energy_terms) {
+        w->fidlim = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
+        if (!w->fidlim) return PSIMP_ERR_OUT_OF_MEMORY;
+        for (i = 0; i < w->nl; ++i) {
+            double d = psimp__simplify_farthest(p, w->L + 3 * i, i);
+            w->fidlim[i] = d > pr->epsilon ? d : pr->epsilon;
         }
     }
     return psimp__simplify_terms(p, w, energy_terms);
@@ -4992,6 +5018,20 @@ static size_t psimp__simplify_check_edge(const psimp_partition *p, psimp__simpli
     return bad;
 }
 
+/* A line may not leave its input segments by more than its limit (epsilon, or where it was at
+ * the start of the round if farther): refits through fused points can drag a line far from
+ * its data (a line through two fused points close together turns with them), and the descent
+ * alone does not see that cost. The line and the lines defining its fused points are marked. */
+static size_t psimp__simplify_check_fidelity(const psimp_partition *p, psimp__simplify_work *w, size_t i)
+{
+    size_t a;
+    if (!w->fidlim || p->lines[i].is_boundary) return 0;
+    if (psimp__simplify_farthest(p, w->L + 3 * i, i) <= w->fidlim[i]) return 0;
+    psimp__simplify_mark(w, (psimp_index)i);
+    for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) psimp__simplify_mark_vertex(p, w, w->xl[a]);
+    return 1;
+}
+
 /* Recomputes vertex positions from their defining lines and marks the lines of every element
  * that is no longer valid: an edge inverted by more than d_p, a reflex corner, a vertex at
  * infinity, a fused point off one of its lines. Returns the number of such elements. O(n). */
@@ -5001,6 +5041,7 @@ static size_t psimp__simplify_guard(const psimp_partition *p, psimp__simplify_wo
     for (v = 0; v < w->nv; ++v) bad += (size_t)!psimp__simplify_vertex_pos(p, w, v);
     for (v = 0; v < w->nv; ++v) bad += psimp__simplify_check_extra(p, w, v);
     for (h = 0; h < w->nh; ++h) bad += psimp__simplify_check_edge(p, w, h, d_p);
+    for (v = 0; v < w->nl; ++v) bad += psimp__simplify_check_fidelity(p, w, v);
     return bad;
 }
 
@@ -5019,6 +5060,7 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
             if (w->vstamp[w->xl[a]] != w->stamp) { w->vstamp[w->xl[a]] = w->stamp; w->vlist[nvx++] = w->xl[a]; }
     }
     for (k = 0; k < nvx; ++k) bad += (size_t)!psimp__simplify_vertex_pos(p, w, w->vlist[k]);
+    for (k = 0; k < n; ++k) bad += psimp__simplify_check_fidelity(p, w, lines[k]);
     for (k = 0; k < nvx; ++k) {
         psimp_index v = w->vlist[k];
         bad += psimp__simplify_check_extra(p, w, v);

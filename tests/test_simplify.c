@@ -305,6 +305,33 @@ static void test_larger_lambda1_never_more_lines(void)
     CHECK(ok);
 }
 
+/* No output line leaves its input segments by more than epsilon, whatever lambda1: a line refitted
+ * through fused points used to turn with them (seed 33, lambda1 1.2: 15 m from its segments). */
+static void test_fidelity_bound_every_lambda1(void)
+{
+    static const double l1[] = {0.1, 0.3, 0.6, 1.2, 2.5, 5.0};
+    unsigned long long seeds[3] = {7, 21, 33};
+    int s, k;
+    for (s = 0; s < 3; ++s) {
+        for (k = 0; k < 6; ++k) {
+            scene_segs g;
+            psimp_partition p;
+            psimp_simplify_options o = psimp_simplify_options_default();
+            double worst;
+            make_lu(1.0, 0.05, seeds[s], &g);
+            CHECK(make_kinetic(&g, &p));
+            o.lambda1 = l1[k];
+            CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_OK);
+            worst = worst_fidelity(&p);
+            CHECKM(worst <= o.epsilon + 1e-9, "seed %llu, lambda1 %.1f: an input endpoint is %.3g m from its line",
+                   seeds[s], l1[k], worst);
+            CHECK(psimp_partition_check(&p, PSIMP_SIMPLIFY_TOLERANCE, NULL) == PSIMP_OK);
+            psimp_partition_free(&p);
+            free(g.s);
+        }
+    }
+}
+
 /* Random partitions: full-line arrangements with near-parallel and near-concurrent lines, and
  * kinetic partitions of random short segments; every round must leave a valid partition. */
 static void test_validity_every_round_random(void)
@@ -462,6 +489,7 @@ int main(void)
     RUN(test_non_rectilinear_keeps_angles);
     RUN(test_zero_weights_change_nothing);
     ACCEPT(test_larger_lambda1_never_more_lines); /* issue 3: not met yet on every seed */
+    RUN(test_fidelity_bound_every_lambda1);
     RUN(test_validity_every_round_random);
     RUN(test_determinism);
     RUN(test_arguments);
