@@ -830,21 +830,26 @@ PSIMP_API void psimp_segment_set_free(psimp_segment_set *s);
 
 /* ---- max-flow ---- */
 struct psimp__maxflow_node;
-struct psimp__maxflow_arc;
 /* A flow network: nodes 0..node_count-1 plus the source s and the sink t.
  * Zero it or psimp_maxflow_init it; free with psimp_maxflow_free. Fields are read-only. */
 typedef struct psimp_maxflow {
     size_t node_count, node_capacity;
     size_t arc_count, arc_capacity;      /* arcs come in pairs: 2 per edge */
-    struct psimp__maxflow_node *nodes;   /* private */
-    struct psimp__maxflow_arc *arcs;     /* private */
-    struct psimp__maxflow_arc *arcs_scratch; /* private: the other buffer of the arc sort */
-    psimp_index *arc_pos;                /* private scratch, arc_capacity */
-    psimp_index *orphans;                /* private scratch, node_capacity */
+    struct psimp__maxflow_node *nodes;   /* private: search trees (node_capacity) */
+    unsigned char *sink;                 /* private: tree sides (node_capacity) */
+    double *tr;                          /* private: terminal residuals (node_capacity) */
+    psimp_index *first;                  /* private: arcs of node i, once sorted (node_capacity + 1) */
+    psimp_index *head, *sister;          /* private (arc_capacity) */
+    double *rcap;                        /* private: residual capacities (arc_capacity) */
+    psimp_index *head_b, *sister_b;      /* private: the other buffers of the arc sort */
+    double *rcap_b;                      /* private */
+    psimp_index *arc_pos;                /* private: position of each added arc after the sort */
+    psimp_index *orphans;                /* private scratch (node_capacity) */
     psimp_index *marked;                 /* private: nodes changed since the last solve */
+    unsigned char *mark;                 /* private: flags of `marked` (node_capacity) */
     size_t marked_count;                 /* private */
     psimp_index time;                    /* private: clock of the search-tree heuristics */
-    int compact;                         /* private: arcs sorted by tail since the last edge */
+    int compact;                         /* private: arcs sorted by tail since the last change */
     double flow;                         /* the value of the last solve (includes constants) */
     int solved;                          /* 1 after psimp_maxflow_solve until the next change */
     void *alloc_ctx;
@@ -10994,16 +10999,21 @@ PSIMP_API psimp_result psimp_segments_extract(const psimp_pointcloud *cloud, con
 /* Max-flow: Boykov-Kolmogorov (PAMI 2004) as in Kolmogorov's maxflow 3: a source tree and a
  * sink tree grown from active nodes in FIFO order, augmentation where they touch, adoption of
  * orphans with the timestamp/distance heuristic; one greedy pass first saturates the paths
- * s -> i -> j -> t. Arcs are sorted by tail before a solve (contiguous per node; sisters
- * explicit). No recursion; the orphan list needs <= node_count slots per adoption phase.
+ * s -> i -> j -> t. Flat arrays: arcs sorted by tail (node i's arcs are [first[i], first[i+1])),
+ * head, sister and residual apart so that the networks of an expansion can share one topology;
+ * a node's tree state takes 16 bytes (its side and terminal residual are apart), so that a
+ * network of 10^4 nodes stays in the L2 cache. No recursion; the orphan list needs <= node_count
+ * slots per adoption phase.
  * Expansion of alpha: x_i = 1 (sink side) means "switch to alpha"; the network holds every node
- * that may take alpha (those that have it are isolated, weight 0), neighbours outside it are
- * constants. Ties go to "keep": only nodes that still reach the sink switch. The gain of a move
- * is recomputed from the true costs and the move kept only if it lowers the energy beyond
- * rounding. When memory allows, each label keeps its network between its moves and only the
- * terms of changed nodes are updated in the residual network, reusing flow and search trees
- * (Kohli-Torr dynamic cuts, the "recycle" of Alahari-Kohli-Torr): the later cycles, where few
- * labels change, then cost a fraction of a fresh max-flow. Each move stays exactly optimal. */
+ * that may take alpha (those that have it are isolated: weight 0, arcs 0), neighbours outside
+ * it are constants. When every node may take alpha the network uses the topology of the graph
+ * itself, built once and shared by the labels. Ties go to "keep": only nodes that still reach
+ * the sink switch. The gain of a move is recomputed from the true costs and the move kept only
+ * if it lowers the energy beyond rounding. When memory allows, each label keeps its network
+ * between its moves and only the terms of changed nodes are updated in the residual network,
+ * reusing flow and search trees (Kohli-Torr dynamic cuts, the "recycle" of Alahari-Kohli-Torr):
+ * the later cycles, where few labels change, then cost a fraction of a fresh max-flow. Each move
+ * stays exactly optimal. */
 
 #define PSIMP__MF_TERMINAL ((psimp_index)0xFFFFFFFEu)
 #define PSIMP__MF_ORPHAN ((psimp_index)0xFFFFFFFDu)
@@ -11011,24 +11021,19 @@ PSIMP_API psimp_result psimp_segments_extract(const psimp_pointcloud *cloud, con
 #define PSIMP__MF_MAX_ARCS ((size_t)0xFFFFFFFCu)
 
 struct psimp__maxflow_node {
-    psimp_index first;       /* first outgoing arc once compact; node i's arcs end at nodes[i + 1].first */
     psimp_index parent;      /* arc to the parent, PSIMP__MF_TERMINAL, PSIMP__MF_ORPHAN, or NONE (free) */
     psimp_index next_active; /* NONE: not active; itself: last of the queue */
     psimp_index ts;          /* time of the last distance check */
     psimp_index dist;        /* distance to the terminal, valid when ts is recent */
-    unsigned char is_sink;   /* tree of the node when parent != NONE */
-    unsigned char is_marked; /* in the list of nodes changed since the last solve */
-    double tr_cap;           /* > 0: residual s -> node; < 0: residual node -> t */
-};
-struct psimp__maxflow_arc {
-    psimp_index head, sister;
-    double r_cap;
 };
 
-/* State of one solve. */
+/* State of one solve over a network's arrays. */
 typedef struct psimp__mf_run {
     struct psimp__maxflow_node *nodes;
-    struct psimp__maxflow_arc *arcs;
+    unsigned char *sink;     /* tree of a node when its parent != NONE: 1 = sink */
+    double *tr;              /* > 0: residual s -> node; < 0: residual node -> t */
+    double *rcap;            /* residual of each arc */
+    const psimp_index *first, *head, *sister;
     psimp_index *orphans;
     size_t orphan_head, orphan_tail;
     psimp_index queue_first, queue_last;
@@ -11036,16 +11041,322 @@ typedef struct psimp__mf_run {
     double flow;
 } psimp__mf_run;
 
-/* Node arrays hold capacity + 1 entries (the sentinel that ends the last node's arcs). */
+static void psimp__mf_set_active(psimp__mf_run *run, psimp_index i)
+{
+    struct psimp__maxflow_node *nodes = run->nodes;
+    if (nodes[i].next_active != PSIMP_NONE) return;
+    if (run->queue_last != PSIMP_NONE) nodes[run->queue_last].next_active = i;
+    else run->queue_first = i;
+    run->queue_last = i;
+    nodes[i].next_active = i;
+}
+
+/* Pops the next active node that is still in a tree, or NONE. */
+static psimp_index psimp__mf_next_active(psimp__mf_run *run)
+{
+    struct psimp__maxflow_node *nodes = run->nodes;
+    psimp_index i;
+    for (;;) {
+        i = run->queue_first;
+        if (i == PSIMP_NONE) return PSIMP_NONE;
+        if (nodes[i].next_active == i) run->queue_first = run->queue_last = PSIMP_NONE;
+        else run->queue_first = nodes[i].next_active;
+        nodes[i].next_active = PSIMP_NONE;
+        if (nodes[i].parent != PSIMP_NONE) return i;
+    }
+}
+
+static void psimp__mf_set_orphan(psimp__mf_run *run, psimp_index i)
+{
+    run->nodes[i].parent = PSIMP__MF_ORPHAN;
+    run->orphans[run->orphan_tail++] = i;
+}
+
+static void psimp__mf_augment(psimp__mf_run *run, psimp_index middle)
+{
+    struct psimp__maxflow_node *nodes = run->nodes;
+    const psimp_index *head = run->head, *sister = run->sister;
+    double *rcap = run->rcap, *tr = run->tr;
+    psimp_index i, a, ms = sister[middle];
+    double b = rcap[middle];
+    for (i = head[ms];; i = head[a]) { /* source tree: bottleneck */
+        a = nodes[i].parent;
+        if (a == PSIMP__MF_TERMINAL) break;
+        if (b > rcap[sister[a]]) b = rcap[sister[a]];
+    }
+    if (b > tr[i]) b = tr[i];
+    for (i = head[middle];; i = head[a]) { /* sink tree */
+        a = nodes[i].parent;
+        if (a == PSIMP__MF_TERMINAL) break;
+        if (b > rcap[a]) b = rcap[a];
+    }
+    if (b > -tr[i]) b = -tr[i];
+
+    rcap[ms] += b;
+    rcap[middle] -= b;
+    for (i = head[ms];; i = head[a]) {
+        psimp_index s;
+        a = nodes[i].parent;
+        if (a == PSIMP__MF_TERMINAL) break;
+        s = sister[a];
+        rcap[a] += b;
+        rcap[s] -= b;
+        if (rcap[s] <= 0.0) { rcap[s] = 0.0; psimp__mf_set_orphan(run, i); }
+    }
+    tr[i] -= b;
+    if (tr[i] <= 0.0) { tr[i] = 0.0; psimp__mf_set_orphan(run, i); }
+    for (i = head[middle];; i = head[a]) {
+        a = nodes[i].parent;
+        if (a == PSIMP__MF_TERMINAL) break;
+        rcap[sister[a]] += b;
+        rcap[a] -= b;
+        if (rcap[a] <= 0.0) { rcap[a] = 0.0; psimp__mf_set_orphan(run, i); }
+    }
+    tr[i] += b;
+    if (tr[i] >= 0.0) { tr[i] = 0.0; psimp__mf_set_orphan(run, i); }
+    run->flow += b;
+}
+
+/* Distance from the head of a0 to its terminal through valid parents, or PSIMP_NONE when the
+ * chain meets an orphan; marks the chain with the current time. */
+static psimp_index psimp__mf_origin(psimp__mf_run *run, psimp_index a0)
+{
+    struct psimp__maxflow_node *nodes = run->nodes;
+    const psimp_index *head = run->head;
+    psimp_index j = head[a0], a, d = 0;
+    for (;;) {
+        if (nodes[j].ts == run->time) { d += nodes[j].dist; break; }
+        a = nodes[j].parent;
+        d++;
+        if (a == PSIMP__MF_TERMINAL) { nodes[j].ts = run->time; nodes[j].dist = 1; break; }
+        if (a == PSIMP__MF_ORPHAN) return PSIMP_NONE;
+        j = head[a];
+    }
+    for (j = head[a0]; nodes[j].ts != run->time; j = head[nodes[j].parent]) {
+        nodes[j].ts = run->time;
+        nodes[j].dist = d--;
+    }
+    return nodes[head[a0]].dist;
+}
+
+/* Finds a new parent for orphan i in its own tree, or frees it (and orphans its children). */
+static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
+{
+    struct psimp__maxflow_node *nodes = run->nodes;
+    const unsigned char *sk = run->sink;
+    const psimp_index *head = run->head, *sister = run->sister;
+    const double *rcap = run->rcap;
+    int sink = sk[i];
+    psimp_index a0, a, j, d, d_min = PSIMP_NONE, a0_min = PSIMP_NONE, end = run->first[i + 1];
+    for (a0 = run->first[i]; a0 < end; ++a0) {
+        if ((sink ? rcap[a0] : rcap[sister[a0]]) <= 0.0) continue;
+        j = head[a0];
+        if (sk[j] != sink || nodes[j].parent == PSIMP_NONE) continue;
+        d = psimp__mf_origin(run, a0);
+        if (d != PSIMP_NONE && d < d_min) { a0_min = a0; d_min = d; }
+    }
+    nodes[i].parent = a0_min;
+    if (a0_min != PSIMP_NONE) {
+        nodes[i].ts = run->time;
+        nodes[i].dist = d_min + 1;
+        return;
+    }
+    for (a0 = run->first[i]; a0 < end; ++a0) {
+        j = head[a0];
+        a = nodes[j].parent;
+        if (sk[j] != sink || a == PSIMP_NONE) continue;
+        if ((sink ? rcap[a0] : rcap[sister[a0]]) > 0.0) psimp__mf_set_active(run, j);
+        if (a != PSIMP__MF_TERMINAL && a != PSIMP__MF_ORPHAN && head[a] == i) psimp__mf_set_orphan(run, j);
+    }
+}
+
+/* Grows the tree of active node i by one layer; returns the arc from the source tree to the
+ * sink tree when the trees meet, else PSIMP_NONE. */
+static psimp_index psimp__mf_grow(psimp__mf_run *run, psimp_index i)
+{
+    struct psimp__maxflow_node *nodes = run->nodes;
+    unsigned char *sk = run->sink;
+    const psimp_index *head = run->head, *sister = run->sister;
+    const double *rcap = run->rcap;
+    psimp_index a, j, end = run->first[i + 1], ts = nodes[i].ts, dist = nodes[i].dist;
+    int sink = sk[i];
+    for (a = run->first[i]; a < end; ++a) {
+        struct psimp__maxflow_node *nj;
+        if ((sink ? rcap[sister[a]] : rcap[a]) <= 0.0) continue;
+        j = head[a];
+        nj = &nodes[j];
+        if (nj->parent == PSIMP_NONE) {
+            sk[j] = (unsigned char)sink;
+            nj->parent = sister[a];
+            nj->ts = ts;
+            nj->dist = dist + 1;
+            psimp__mf_set_active(run, j);
+        } else if (sk[j] != sink) {
+            return sink ? sister[a] : a;
+        } else if (nj->ts <= ts && nj->dist > dist) {
+            nj->parent = sister[a];
+            nj->ts = ts;
+            nj->dist = dist + 1;
+        }
+    }
+    return PSIMP_NONE;
+}
+
+/* Saturates the paths s -> i -> j -> t of one arc before the trees are built: on expansion
+ * graphs (every node has a terminal arc) this is much of the flow, at a fraction of the cost of
+ * the tree machinery (no orphans). Exact: `d` is one of the three values, so one becomes 0. */
+static double psimp__mf_greedy(psimp__mf_run *run, size_t n)
+{
+    const psimp_index *first = run->first, *head = run->head, *sister = run->sister;
+    double *tr = run->tr, *rcap = run->rcap, flow = 0.0;
+    size_t i;
+    for (i = 0; i < n; ++i) {
+        psimp_index a, end = first[i + 1];
+        if (tr[i] <= 0.0) continue;
+        for (a = first[i]; a < end; ++a) {
+            psimp_index j = head[a];
+            double d = tr[i];
+            if (tr[j] >= 0.0 || rcap[a] <= 0.0) continue;
+            if (d > rcap[a]) d = rcap[a];
+            if (d > -tr[j]) d = -tr[j];
+            tr[i] = d == tr[i] ? 0.0 : tr[i] - d;
+            tr[j] = d == -tr[j] ? 0.0 : tr[j] + d;
+            rcap[a] = d == rcap[a] ? 0.0 : rcap[a] - d;
+            rcap[sister[a]] += d;
+            flow += d;
+            if (tr[i] <= 0.0) break;
+        }
+    }
+    return flow;
+}
+
+/* The BK main loop: grow, augment, adopt until no node is active. */
+static void psimp__mf_loop(psimp__mf_run *run)
+{
+    psimp_index i, a, current = PSIMP_NONE;
+    for (;;) {
+        i = current;
+        if (i != PSIMP_NONE) {
+            run->nodes[i].next_active = PSIMP_NONE;
+            if (run->nodes[i].parent == PSIMP_NONE) i = PSIMP_NONE;
+        }
+        if (i == PSIMP_NONE) {
+            i = psimp__mf_next_active(run);
+            if (i == PSIMP_NONE) break;
+        }
+        a = psimp__mf_grow(run, i);
+        run->time++;
+        if (a == PSIMP_NONE) { current = PSIMP_NONE; continue; }
+        run->nodes[i].next_active = i; /* keep i active without queueing it twice */
+        current = i;
+        psimp__mf_augment(run, a);
+        while (run->orphan_head < run->orphan_tail) psimp__mf_adopt(run, run->orphans[run->orphan_head++]);
+        run->orphan_head = run->orphan_tail = 0;
+    }
+}
+
+static void psimp__mf_run_init(psimp__mf_run *run, struct psimp__maxflow_node *nodes, unsigned char *sink, double *tr,
+                               double *rcap, const psimp_index *first, const psimp_index *head,
+                               const psimp_index *sister, psimp_index *orphans, psimp_index time)
+{
+    run->nodes = nodes;
+    run->sink = sink;
+    run->tr = tr;
+    run->rcap = rcap;
+    run->first = first;
+    run->head = head;
+    run->sister = sister;
+    run->orphans = orphans;
+    run->orphan_head = run->orphan_tail = 0;
+    run->queue_first = run->queue_last = PSIMP_NONE;
+    run->time = time;
+    run->flow = 0.0;
+}
+
+/* A maximum flow from scratch (the residuals as they are): greedy pass, trees, main loop. */
+static void psimp__mf_solve_fresh(psimp__mf_run *run, size_t n)
+{
+    struct psimp__maxflow_node *nodes = run->nodes;
+    size_t k;
+    run->flow += psimp__mf_greedy(run, n);
+    for (k = 0; k < n; ++k) {
+        struct psimp__maxflow_node *nd = &nodes[k];
+        nd->next_active = PSIMP_NONE;
+        nd->ts = 0;
+        nd->dist = 1;
+        nd->parent = PSIMP_NONE;
+        if (run->tr[k] != 0.0) {
+            run->sink[k] = (unsigned char)(run->tr[k] < 0.0);
+            nd->parent = PSIMP__MF_TERMINAL;
+            psimp__mf_set_active(run, (psimp_index)k);
+        }
+    }
+    psimp__mf_loop(run);
+}
+
+/* Re-roots the nodes whose residuals changed (marked[0..count), flagged in mark[], cleared
+ * here) as in Kolmogorov's maxflow 3 (reuse_trees), then the main loop: the flow and the search
+ * trees of the last solve are kept (Kohli and Torr's dynamic graph cuts). */
+static void psimp__mf_solve_marked(psimp__mf_run *run, const psimp_index *marked, size_t count, unsigned char *mark)
+{
+    struct psimp__maxflow_node *nodes = run->nodes;
+    unsigned char *sk = run->sink;
+    const psimp_index *head = run->head, *sister = run->sister;
+    const double *rcap = run->rcap;
+    size_t k;
+    run->time++;
+    for (k = 0; k < count; ++k) {
+        psimp_index i = marked[k], a, end = run->first[i + 1];
+        int sink;
+        mark[i] = 0;
+        psimp__mf_set_active(run, i);
+        if (run->tr[i] == 0.0) {
+            if (nodes[i].parent != PSIMP_NONE && nodes[i].parent != PSIMP__MF_ORPHAN) psimp__mf_set_orphan(run, i);
+            continue;
+        }
+        sink = run->tr[i] < 0.0;
+        if (nodes[i].parent == PSIMP_NONE || nodes[i].parent == PSIMP__MF_ORPHAN || sk[i] != sink) {
+            sk[i] = (unsigned char)sink;
+            for (a = run->first[i]; a < end; ++a) {
+                psimp_index j = head[a];
+                if (mark[j]) continue;
+                if (nodes[j].parent == sister[a]) psimp__mf_set_orphan(run, j);
+                if (nodes[j].parent != PSIMP_NONE && sk[j] != sink && (sink ? rcap[sister[a]] : rcap[a]) > 0.0)
+                    psimp__mf_set_active(run, j);
+            }
+        }
+        nodes[i].parent = PSIMP__MF_TERMINAL;
+        nodes[i].ts = run->time;
+        nodes[i].dist = 1;
+    }
+    while (run->orphan_head < run->orphan_tail) {
+        psimp_index i = run->orphans[run->orphan_head++];
+        if (nodes[i].parent == PSIMP__MF_ORPHAN) psimp__mf_adopt(run, i);
+    }
+    run->orphan_head = run->orphan_tail = 0;
+    psimp__mf_loop(run);
+}
+
+/* ---- the public network ---- */
+
 static void psimp__maxflow_free_arrays(psimp_maxflow *mf)
 {
     void *c = mf->alloc_ctx;
-    if (mf->nodes) psimp__free(c, mf->nodes, (mf->node_capacity + 1) * sizeof(*mf->nodes));
-    psimp__free(c, mf->orphans, mf->node_capacity * sizeof(*mf->orphans));
-    psimp__free(c, mf->arcs, mf->arc_capacity * sizeof(*mf->arcs));
-    psimp__free(c, mf->arcs_scratch, mf->arc_capacity * sizeof(*mf->arcs_scratch));
-    psimp__free(c, mf->arc_pos, mf->arc_capacity * sizeof(*mf->arc_pos));
-    psimp__free(c, mf->marked, mf->node_capacity * sizeof(*mf->marked));
+    size_t nc = mf->node_capacity, ac = mf->arc_capacity;
+    psimp__free(c, mf->nodes, nc * sizeof(*mf->nodes));
+    psimp__free(c, mf->sink, nc);
+    psimp__free(c, mf->tr, nc * sizeof(double));
+    psimp__free(c, mf->first, (nc + 1) * sizeof(psimp_index));
+    psimp__free(c, mf->orphans, nc * sizeof(psimp_index));
+    psimp__free(c, mf->marked, nc * sizeof(psimp_index));
+    psimp__free(c, mf->mark, nc);
+    psimp__free(c, mf->head, ac * sizeof(psimp_index));
+    psimp__free(c, mf->sister, ac * sizeof(psimp_index));
+    psimp__free(c, mf->rcap, ac * sizeof(double));
+    psimp__free(c, mf->head_b, ac * sizeof(psimp_index));
+    psimp__free(c, mf->sister_b, ac * sizeof(psimp_index));
+    psimp__free(c, mf->rcap_b, ac * sizeof(double));
+    psimp__free(c, mf->arc_pos, ac * sizeof(psimp_index));
 }
 
 /* Room for `nodes` nodes and `arcs` arcs: all arrays are replaced together or not at all. */
@@ -11053,25 +11364,45 @@ static psimp_result psimp__maxflow_reserve(psimp_maxflow *mf, size_t nodes, size
 {
     psimp_maxflow t = *mf;
     void *c = mf->alloc_ctx;
+    size_t n = mf->node_count, m = mf->arc_count;
     if (nodes > PSIMP__MF_MAX_NODES || arcs > PSIMP__MF_MAX_ARCS) return PSIMP_ERR_TOO_LARGE;
-    if (nodes <= mf->node_capacity && arcs <= mf->arc_capacity && mf->nodes) return PSIMP_OK;
+    if (nodes <= mf->node_capacity && arcs <= mf->arc_capacity && mf->first) return PSIMP_OK;
     t.node_capacity = nodes > mf->node_capacity ? (nodes > 2 * mf->node_capacity ? nodes : 2 * mf->node_capacity) : mf->node_capacity;
     t.arc_capacity = arcs > mf->arc_capacity ? (arcs > 2 * mf->arc_capacity ? arcs : 2 * mf->arc_capacity) : mf->arc_capacity;
     if (t.node_capacity > PSIMP__MF_MAX_NODES) t.node_capacity = nodes;
     if (t.arc_capacity > PSIMP__MF_MAX_ARCS) t.arc_capacity = arcs;
-    t.nodes = PSIMP__CAST(struct psimp__maxflow_node *, psimp__alloc_array(c, t.node_capacity + 1, sizeof(*t.nodes)));
-    t.orphans = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.node_capacity, sizeof(*t.orphans)));
-    t.arcs = PSIMP__CAST(struct psimp__maxflow_arc *, psimp__alloc_array(c, t.arc_capacity, sizeof(*t.arcs)));
-    t.arcs_scratch = PSIMP__CAST(struct psimp__maxflow_arc *, psimp__alloc_array(c, t.arc_capacity, sizeof(*t.arcs)));
-    t.arc_pos = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.arc_capacity, sizeof(*t.arc_pos)));
-    t.marked = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.node_capacity, sizeof(*t.marked)));
-    if (!t.nodes || (t.node_capacity && (!t.orphans || !t.marked)) || (t.arc_capacity && (!t.arcs || !t.arcs_scratch || !t.arc_pos))) {
+    t.nodes = PSIMP__CAST(struct psimp__maxflow_node *, psimp__alloc_array(c, t.node_capacity, sizeof(*t.nodes)));
+    t.sink = PSIMP__CAST(unsigned char *, psimp__alloc_array(c, t.node_capacity, 1));
+    t.tr = PSIMP__CAST(double *, psimp__alloc_array(c, t.node_capacity, sizeof(double)));
+    t.first = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.node_capacity + 1, sizeof(psimp_index)));
+    t.orphans = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.node_capacity, sizeof(psimp_index)));
+    t.marked = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.node_capacity, sizeof(psimp_index)));
+    t.mark = PSIMP__CAST(unsigned char *, psimp__calloc_array(c, t.node_capacity, 1));
+    t.head = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.arc_capacity, sizeof(psimp_index)));
+    t.sister = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.arc_capacity, sizeof(psimp_index)));
+    t.rcap = PSIMP__CAST(double *, psimp__alloc_array(c, t.arc_capacity, sizeof(double)));
+    t.head_b = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.arc_capacity, sizeof(psimp_index)));
+    t.sister_b = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.arc_capacity, sizeof(psimp_index)));
+    t.rcap_b = PSIMP__CAST(double *, psimp__alloc_array(c, t.arc_capacity, sizeof(double)));
+    t.arc_pos = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.arc_capacity, sizeof(psimp_index)));
+    if (!t.first || (t.node_capacity && (!t.nodes || !t.sink || !t.tr || !t.orphans || !t.marked || !t.mark)) ||
+        (t.arc_capacity && (!t.head || !t.sister || !t.rcap || !t.head_b || !t.sister_b || !t.rcap_b || !t.arc_pos))) {
         psimp__maxflow_free_arrays(&t);
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
-    if (mf->node_count) memcpy(t.nodes, mf->nodes, (mf->node_count + 1) * sizeof(*t.nodes));
-    if (mf->arc_count) memcpy(t.arcs, mf->arcs, mf->arc_count * sizeof(*t.arcs));
-    if (mf->marked_count) memcpy(t.marked, mf->marked, mf->marked_count * sizeof(*t.marked));
+    if (n) {
+        memcpy(t.nodes, mf->nodes, n * sizeof(*t.nodes));
+        memcpy(t.sink, mf->sink, n);
+        memcpy(t.tr, mf->tr, n * sizeof(double));
+        memcpy(t.first, mf->first, (n + 1) * sizeof(psimp_index));
+        memcpy(t.mark, mf->mark, n);
+    }
+    if (mf->marked_count) memcpy(t.marked, mf->marked, mf->marked_count * sizeof(psimp_index));
+    if (m) {
+        memcpy(t.head, mf->head, m * sizeof(psimp_index));
+        memcpy(t.sister, mf->sister, m * sizeof(psimp_index));
+        memcpy(t.rcap, mf->rcap, m * sizeof(double));
+    }
     psimp__maxflow_free_arrays(mf);
     *mf = t;
     return PSIMP_OK;
@@ -11103,9 +11434,9 @@ PSIMP_API void psimp_maxflow_free(psimp_maxflow *mf)
 PSIMP_API void psimp_maxflow_clear(psimp_maxflow *mf)
 {
     if (!mf) return;
+    for (; mf->marked_count > 0; --mf->marked_count) mf->mark[mf->marked[mf->marked_count - 1]] = 0;
     mf->node_count = 0;
     mf->arc_count = 0;
-    mf->marked_count = 0;
     mf->flow = 0.0;
     mf->solved = 0;
     mf->compact = 0;
@@ -11120,40 +11451,24 @@ PSIMP_API psimp_result psimp_maxflow_add_node(psimp_maxflow *mf, size_t count, p
     r = psimp__maxflow_reserve(mf, need, mf->arc_count);
     if (r != PSIMP_OK) return r;
     for (i = mf->node_count; i < need; ++i) {
-        struct psimp__maxflow_node *n = &mf->nodes[i];
-        n->first = 0;
-        n->parent = PSIMP_NONE;
-        n->next_active = PSIMP_NONE;
-        n->ts = 0;
-        n->dist = 0;
-        n->is_sink = 0;
-        n->is_marked = 0;
-        n->tr_cap = 0.0;
+        mf->nodes[i].parent = PSIMP_NONE;
+        mf->nodes[i].next_active = PSIMP_NONE;
+        mf->nodes[i].ts = 0;
+        mf->nodes[i].dist = 0;
+        mf->sink[i] = 0;
+        mf->tr[i] = 0.0;
     }
     if (out_first) *out_first = (psimp_index)mf->node_count;
     mf->node_count = need;
     mf->solved = 0;
-    return PSIMP_OK;
-}
-
-/* Appends the arc pair u -> v (cap), v -> u (rev_cap); room must be reserved. */
-static void psimp__maxflow_push_edge(psimp_maxflow *mf, psimp_index u, psimp_index v, double cap, double rev_cap)
-{
-    psimp_index a = (psimp_index)mf->arc_count;
-    struct psimp__maxflow_arc *arcs = mf->arcs;
-    arcs[a].head = v;
-    arcs[a].sister = a + 1;
-    arcs[a].r_cap = cap;
-    arcs[a + 1].head = u;
-    arcs[a + 1].sister = a;
-    arcs[a + 1].r_cap = rev_cap;
-    mf->arc_count += 2;
     mf->compact = 0;
+    return PSIMP_OK;
 }
 
 PSIMP_API psimp_result psimp_maxflow_add_edge(psimp_maxflow *mf, psimp_index u, psimp_index v, double cap, double rev_cap)
 {
     psimp_result r;
+    size_t a;
     if (!mf || u >= mf->node_count || v >= mf->node_count) return PSIMP_ERR_INVALID_ARGUMENT;
     if (!psimp__isfinite(cap) || !psimp__isfinite(rev_cap)) return PSIMP_ERR_NONFINITE;
     if (cap < 0.0 || rev_cap < 0.0) return PSIMP_ERR_INVALID_ARGUMENT;
@@ -11162,7 +11477,15 @@ PSIMP_API psimp_result psimp_maxflow_add_edge(psimp_maxflow *mf, psimp_index u, 
         r = psimp__maxflow_reserve(mf, mf->node_count, mf->arc_count + 2);
         if (r != PSIMP_OK) return r;
     }
-    psimp__maxflow_push_edge(mf, u, v, cap, rev_cap);
+    a = mf->arc_count;
+    mf->head[a] = v;
+    mf->sister[a] = (psimp_index)(a + 1);
+    mf->rcap[a] = cap;
+    mf->head[a + 1] = u;
+    mf->sister[a + 1] = (psimp_index)a;
+    mf->rcap[a + 1] = rev_cap;
+    mf->arc_count += 2;
+    mf->compact = 0;
     mf->solved = 0;
     return PSIMP_OK;
 }
@@ -11172,377 +11495,124 @@ PSIMP_API psimp_result psimp_maxflow_add_tweights(psimp_maxflow *mf, psimp_index
     double delta;
     if (!mf || u >= mf->node_count) return PSIMP_ERR_INVALID_ARGUMENT;
     if (!psimp__isfinite(cap_source) || !psimp__isfinite(cap_sink)) return PSIMP_ERR_NONFINITE;
-    delta = mf->nodes[u].tr_cap;
+    delta = mf->tr[u];
     if (delta > 0.0) cap_source += delta;
     else cap_sink -= delta;
     mf->flow += cap_source < cap_sink ? cap_source : cap_sink;
-    mf->nodes[u].tr_cap = cap_source - cap_sink;
+    mf->tr[u] = cap_source - cap_sink;
     mf->solved = 0;
     return PSIMP_OK;
 }
 
-/* Sorts the arcs by tail (stable), fixing sisters: node i's arcs become
- * [nodes[i].first, nodes[i + 1].first). Uses `dist` as a cursor (reset by the solve). */
+/* Sorts the arcs by tail (stable) into the other buffers, fixing sisters: node i's arcs become
+ * [first[i], first[i + 1]); arc_pos keeps where each arc went. Uses `dist` as a cursor (reset by
+ * the solve). */
 static void psimp__mf_compact(psimp_maxflow *mf)
 {
     struct psimp__maxflow_node *nodes = mf->nodes;
-    struct psimp__maxflow_arc *arcs = mf->arcs, *out = mf->arcs_scratch;
-    psimp_index *pos = mf->arc_pos;
+    psimp_index *first = mf->first, *head = mf->head, *sister = mf->sister, *pos = mf->arc_pos, *t;
+    double *rcap = mf->rcap, *tc;
     size_t i, n = mf->node_count, m = mf->arc_count;
-    for (i = 0; i <= n; ++i) nodes[i].first = 0;
-    for (i = 0; i < m; ++i) nodes[arcs[arcs[i].sister].head + 1].first++;
-    for (i = 0; i < n; ++i) { nodes[i + 1].first += nodes[i].first; nodes[i].dist = nodes[i].first; }
-    for (i = 0; i < m; ++i) pos[i] = nodes[arcs[arcs[i].sister].head].dist++;
+    for (i = 0; i <= n; ++i) first[i] = 0;
+    for (i = 0; i < m; ++i) first[head[sister[i]] + 1]++;
+    for (i = 0; i < n; ++i) { first[i + 1] += first[i]; nodes[i].dist = first[i]; }
+    for (i = 0; i < m; ++i) pos[i] = nodes[head[sister[i]]].dist++;
     for (i = 0; i < m; ++i) {
-        struct psimp__maxflow_arc *o = &out[pos[i]];
-        o->head = arcs[i].head;
-        o->sister = pos[arcs[i].sister];
-        o->r_cap = arcs[i].r_cap;
+        mf->head_b[pos[i]] = head[i];
+        mf->sister_b[pos[i]] = pos[sister[i]];
+        mf->rcap_b[pos[i]] = rcap[i];
     }
-    mf->arcs = out;
-    mf->arcs_scratch = arcs;
+    t = mf->head; mf->head = mf->head_b; mf->head_b = t;
+    t = mf->sister; mf->sister = mf->sister_b; mf->sister_b = t;
+    tc = mf->rcap; mf->rcap = mf->rcap_b; mf->rcap_b = tc;
     mf->compact = 1;
-}
-
-static void psimp__mf_set_active(psimp__mf_run *run, psimp_index i)
-{
-    if (run->nodes[i].next_active != PSIMP_NONE) return;
-    if (run->queue_last != PSIMP_NONE) run->nodes[run->queue_last].next_active = i;
-    else run->queue_first = i;
-    run->queue_last = i;
-    run->nodes[i].next_active = i;
-}
-
-/* Pops the next active node that is still in a tree, or NONE. */
-static psimp_index psimp__mf_next_active(psimp__mf_run *run)
-{
-    psimp_index i;
-    for (;;) {
-        i = run->queue_first;
-        if (i == PSIMP_NONE) return PSIMP_NONE;
-        if (run->nodes[i].next_active == i) run->queue_first = run->queue_last = PSIMP_NONE;
-        else run->queue_first = run->nodes[i].next_active;
-        run->nodes[i].next_active = PSIMP_NONE;
-        if (run->nodes[i].parent != PSIMP_NONE) return i;
-    }
-}
-
-static void psimp__mf_set_orphan(psimp__mf_run *run, psimp_index i)
-{
-    run->nodes[i].parent = PSIMP__MF_ORPHAN;
-    run->orphans[run->orphan_tail++] = i;
-}
-
-static void psimp__mf_augment(psimp__mf_run *run, psimp_index middle)
-{
-    struct psimp__maxflow_node *nodes = run->nodes;
-    struct psimp__maxflow_arc *arcs = run->arcs;
-    psimp_index i, a, ms = arcs[middle].sister;
-    double b = arcs[middle].r_cap;
-    for (i = arcs[ms].head;; i = arcs[a].head) { /* source tree: bottleneck */
-        a = nodes[i].parent;
-        if (a == PSIMP__MF_TERMINAL) break;
-        if (b > arcs[arcs[a].sister].r_cap) b = arcs[arcs[a].sister].r_cap;
-    }
-    if (b > nodes[i].tr_cap) b = nodes[i].tr_cap;
-    for (i = arcs[middle].head;; i = arcs[a].head) { /* sink tree */
-        a = nodes[i].parent;
-        if (a == PSIMP__MF_TERMINAL) break;
-        if (b > arcs[a].r_cap) b = arcs[a].r_cap;
-    }
-    if (b > -nodes[i].tr_cap) b = -nodes[i].tr_cap;
-
-    arcs[ms].r_cap += b;
-    arcs[middle].r_cap -= b;
-    for (i = arcs[ms].head;; i = arcs[a].head) {
-        psimp_index s;
-        a = nodes[i].parent;
-        if (a == PSIMP__MF_TERMINAL) break;
-        s = arcs[a].sister;
-        arcs[a].r_cap += b;
-        arcs[s].r_cap -= b;
-        if (arcs[s].r_cap <= 0.0) { arcs[s].r_cap = 0.0; psimp__mf_set_orphan(run, i); }
-    }
-    nodes[i].tr_cap -= b;
-    if (nodes[i].tr_cap <= 0.0) { nodes[i].tr_cap = 0.0; psimp__mf_set_orphan(run, i); }
-    for (i = arcs[middle].head;; i = arcs[a].head) {
-        a = nodes[i].parent;
-        if (a == PSIMP__MF_TERMINAL) break;
-        arcs[arcs[a].sister].r_cap += b;
-        arcs[a].r_cap -= b;
-        if (arcs[a].r_cap <= 0.0) { arcs[a].r_cap = 0.0; psimp__mf_set_orphan(run, i); }
-    }
-    nodes[i].tr_cap += b;
-    if (nodes[i].tr_cap >= 0.0) { nodes[i].tr_cap = 0.0; psimp__mf_set_orphan(run, i); }
-    run->flow += b;
-}
-
-/* Distance from the head of a0 to its terminal through valid parents, or PSIMP_NONE when the
- * chain meets an orphan; marks the chain with the current time. */
-static psimp_index psimp__mf_origin(psimp__mf_run *run, psimp_index a0)
-{
-    struct psimp__maxflow_node *nodes = run->nodes;
-    const struct psimp__maxflow_arc *arcs = run->arcs;
-    psimp_index j = arcs[a0].head, a, d = 0;
-    for (;;) {
-        if (nodes[j].ts == run->time) { d += nodes[j].dist; break; }
-        a = nodes[j].parent;
-        d++;
-        if (a == PSIMP__MF_TERMINAL) { nodes[j].ts = run->time; nodes[j].dist = 1; break; }
-        if (a == PSIMP__MF_ORPHAN) return PSIMP_NONE;
-        j = arcs[a].head;
-    }
-    for (j = arcs[a0].head; nodes[j].ts != run->time; j = arcs[nodes[j].parent].head) {
-        nodes[j].ts = run->time;
-        nodes[j].dist = d--;
-    }
-    return nodes[arcs[a0].head].dist;
-}
-
-/* Finds a new parent for orphan i in its own tree, or frees it (and orphans its children). */
-static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
-{
-    struct psimp__maxflow_node *nodes = run->nodes;
-    const struct psimp__maxflow_arc *arcs = run->arcs;
-    int sink = nodes[i].is_sink;
-    psimp_index a0, a, j, d, d_min = PSIMP_NONE, a0_min = PSIMP_NONE, end = nodes[i + 1].first;
-    for (a0 = nodes[i].first; a0 < end; ++a0) {
-        if ((sink ? arcs[a0].r_cap : arcs[arcs[a0].sister].r_cap) <= 0.0) continue;
-        j = arcs[a0].head;
-        if (nodes[j].is_sink != sink || nodes[j].parent == PSIMP_NONE) continue;
-        d = psimp__mf_origin(run, a0);
-        if (d != PSIMP_NONE && d < d_min) { a0_min = a0; d_min = d; }
-    }
-    nodes[i].parent = a0_min;
-    if (a0_min != PSIMP_NONE) {
-        nodes[i].ts = run->time;
-        nodes[i].dist = d_min + 1;
-        return;
-    }
-    for (a0 = nodes[i].first; a0 < end; ++a0) {
-        j = arcs[a0].head;
-        a = nodes[j].parent;
-        if (nodes[j].is_sink != sink || a == PSIMP_NONE) continue;
-        if ((sink ? arcs[a0].r_cap : arcs[arcs[a0].sister].r_cap) > 0.0) psimp__mf_set_active(run, j);
-        if (a != PSIMP__MF_TERMINAL && a != PSIMP__MF_ORPHAN && arcs[a].head == i) psimp__mf_set_orphan(run, j);
-    }
-}
-
-/* Grows the tree of active node i by one layer; returns the arc from the source tree to the
- * sink tree when the trees meet, else PSIMP_NONE. */
-static psimp_index psimp__mf_grow(psimp__mf_run *run, psimp_index i)
-{
-    struct psimp__maxflow_node *nodes = run->nodes;
-    const struct psimp__maxflow_arc *arcs = run->arcs;
-    struct psimp__maxflow_node *ni = &nodes[i];
-    psimp_index a, j, end = nodes[i + 1].first;
-    int sink = ni->is_sink;
-    for (a = ni->first; a < end; ++a) {
-        struct psimp__maxflow_node *nj;
-        if ((sink ? arcs[arcs[a].sister].r_cap : arcs[a].r_cap) <= 0.0) continue;
-        j = arcs[a].head;
-        nj = &nodes[j];
-        if (nj->parent == PSIMP_NONE) {
-            nj->is_sink = (unsigned char)sink;
-            nj->parent = arcs[a].sister;
-            nj->ts = ni->ts;
-            nj->dist = ni->dist + 1;
-            psimp__mf_set_active(run, j);
-        } else if (nj->is_sink != sink) {
-            return sink ? arcs[a].sister : a;
-        } else if (nj->ts <= ni->ts && nj->dist > ni->dist) {
-            nj->parent = arcs[a].sister;
-            nj->ts = ni->ts;
-            nj->dist = ni->dist + 1;
-        }
-    }
-    return PSIMP_NONE;
-}
-
-/* Saturates the paths s -> i -> j -> t of one arc before the trees are built: on expansion
- * graphs (every node has a terminal arc) this is much of the flow, at a fraction of the cost of
- * the tree machinery (no orphans). Exact: `d` is one of the three values, so one becomes 0. */
-static double psimp__mf_greedy(psimp_maxflow *mf)
-{
-    struct psimp__maxflow_node *nodes = mf->nodes;
-    struct psimp__maxflow_arc *arcs = mf->arcs;
-    double flow = 0.0;
-    size_t i;
-    for (i = 0; i < mf->node_count; ++i) {
-        psimp_index a, end = nodes[i + 1].first;
-        if (nodes[i].tr_cap <= 0.0) continue;
-        for (a = nodes[i].first; a < end; ++a) {
-            struct psimp__maxflow_node *nj = &nodes[arcs[a].head];
-            double d = nodes[i].tr_cap;
-            if (nj->tr_cap >= 0.0 || arcs[a].r_cap <= 0.0) continue;
-            if (d > arcs[a].r_cap) d = arcs[a].r_cap;
-            if (d > -nj->tr_cap) d = -nj->tr_cap;
-            nodes[i].tr_cap = d == nodes[i].tr_cap ? 0.0 : nodes[i].tr_cap - d;
-            nj->tr_cap = d == -nj->tr_cap ? 0.0 : nj->tr_cap + d;
-            arcs[a].r_cap = d == arcs[a].r_cap ? 0.0 : arcs[a].r_cap - d;
-            arcs[arcs[a].sister].r_cap += d;
-            flow += d;
-            if (nodes[i].tr_cap <= 0.0) break;
-        }
-    }
-    return flow;
-}
-
-/* The BK main loop: grow, augment, adopt until no node is active. */
-static void psimp__mf_loop(psimp__mf_run *run)
-{
-    psimp_index i, a, current = PSIMP_NONE;
-    for (;;) {
-        i = current;
-        if (i != PSIMP_NONE) {
-            run->nodes[i].next_active = PSIMP_NONE;
-            if (run->nodes[i].parent == PSIMP_NONE) i = PSIMP_NONE;
-        }
-        if (i == PSIMP_NONE) {
-            i = psimp__mf_next_active(run);
-            if (i == PSIMP_NONE) break;
-        }
-        a = psimp__mf_grow(run, i);
-        run->time++;
-        if (a == PSIMP_NONE) { current = PSIMP_NONE; continue; }
-        run->nodes[i].next_active = i; /* keep i active without queueing it twice */
-        current = i;
-        psimp__mf_augment(run, a);
-        while (run->orphan_head < run->orphan_tail) psimp__mf_adopt(run, run->orphans[run->orphan_head++]);
-        run->orphan_head = run->orphan_tail = 0;
-    }
-}
-
-static void psimp__mf_run_init(psimp__mf_run *run, psimp_maxflow *mf)
-{
-    run->nodes = mf->nodes;
-    run->arcs = mf->arcs;
-    run->orphans = mf->orphans;
-    run->orphan_head = run->orphan_tail = 0;
-    run->queue_first = run->queue_last = PSIMP_NONE;
-    run->time = mf->time;
-    run->flow = mf->flow;
 }
 
 PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow)
 {
     psimp__mf_run run;
-    size_t k;
     if (out_flow) *out_flow = 0.0;
     if (!mf) return PSIMP_ERR_INVALID_ARGUMENT;
-    if (!mf->nodes) { mf->solved = 1; if (out_flow) *out_flow = mf->flow; return PSIMP_OK; }
+    if (!mf->first) { mf->solved = 1; if (out_flow) *out_flow = mf->flow; return PSIMP_OK; }
     if (!mf->compact) psimp__mf_compact(mf);
-    mf->time = 0;
-    psimp__mf_run_init(&run, mf);
-    run.flow += psimp__mf_greedy(mf);
-    for (k = 0; k < mf->node_count; ++k) {
-        struct psimp__maxflow_node *n = &run.nodes[k];
-        n->next_active = PSIMP_NONE;
-        n->ts = 0;
-        n->dist = 1;
-        n->parent = PSIMP_NONE;
-        n->is_marked = 0;
-        if (n->tr_cap != 0.0) {
-            n->is_sink = (unsigned char)(n->tr_cap < 0.0);
-            n->parent = PSIMP__MF_TERMINAL;
-            psimp__mf_set_active(&run, (psimp_index)k);
-        }
-    }
-    mf->marked_count = 0;
-    psimp__mf_loop(&run);
+    psimp__mf_run_init(&run, mf->nodes, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister, mf->orphans, 0);
+    run.flow = mf->flow;
+    psimp__mf_solve_fresh(&run, mf->node_count);
+    for (; mf->marked_count > 0; --mf->marked_count) mf->mark[mf->marked[mf->marked_count - 1]] = 0;
     mf->flow = run.flow;
     mf->time = run.time;
     mf->solved = 1;
-    if (out_flow) *out_flow = run.flow;
+    if (out_flow) *out_flow = mf->flow;
     return PSIMP_OK;
-}
-
-/* ---- incremental changes of a solved network (search trees and flow reused, as in
- * Kohli and Torr's dynamic graph cuts): change residuals, mark the nodes, solve again. ---- */
-static void psimp__mf_mark(psimp_maxflow *mf, psimp_index i)
-{
-    if (mf->nodes[i].is_marked) return;
-    mf->nodes[i].is_marked = 1;
-    mf->marked[mf->marked_count++] = i;
-}
-
-/* Adds delta to the terminal weight (cap_source - cap_sink) of node i. */
-static void psimp__mf_change_tr(psimp_maxflow *mf, psimp_index i, double delta)
-{
-    mf->nodes[i].tr_cap += delta;
-    psimp__mf_mark(mf, i);
-}
-
-/* Adds delta to the capacity of arc a. When the flow on it exceeds the new capacity, the
- * excess goes through the terminals of its two ends (a constant change of every cut). */
-static void psimp__mf_change_cap(psimp_maxflow *mf, psimp_index a, double delta)
-{
-    struct psimp__maxflow_arc *arcs = mf->arcs;
-    psimp_index sis = arcs[a].sister, i = arcs[sis].head, j = arcs[a].head;
-    double r = arcs[a].r_cap + delta;
-    if (r < 0.0) {
-        arcs[a].r_cap = 0.0;
-        arcs[sis].r_cap += r;
-        if (arcs[sis].r_cap < 0.0) arcs[sis].r_cap = 0.0; /* rounding */
-        mf->nodes[i].tr_cap -= r;
-        mf->nodes[j].tr_cap += r;
-    } else {
-        arcs[a].r_cap = r;
-    }
-    psimp__mf_mark(mf, i);
-    psimp__mf_mark(mf, j);
-}
-
-/* Re-roots the marked nodes (Kolmogorov's maxflow 3, reuse_trees), then the main loop. */
-static void psimp__mf_solve_reuse(psimp_maxflow *mf)
-{
-    psimp__mf_run run;
-    struct psimp__maxflow_node *nodes = mf->nodes;
-    const struct psimp__maxflow_arc *arcs;
-    size_t k;
-    psimp__mf_run_init(&run, mf);
-    arcs = run.arcs;
-    run.time++;
-    for (k = 0; k < mf->marked_count; ++k) {
-        psimp_index i = mf->marked[k], a, end = nodes[i + 1].first;
-        int sink;
-        nodes[i].is_marked = 0;
-        psimp__mf_set_active(&run, i);
-        if (nodes[i].tr_cap == 0.0) {
-            if (nodes[i].parent != PSIMP_NONE && nodes[i].parent != PSIMP__MF_ORPHAN) psimp__mf_set_orphan(&run, i);
-            continue;
-        }
-        sink = nodes[i].tr_cap < 0.0;
-        if (nodes[i].parent == PSIMP_NONE || nodes[i].parent == PSIMP__MF_ORPHAN || nodes[i].is_sink != sink) {
-            nodes[i].is_sink = (unsigned char)sink;
-            for (a = nodes[i].first; a < end; ++a) {
-                psimp_index j = arcs[a].head;
-                if (nodes[j].is_marked) continue;
-                if (nodes[j].parent == arcs[a].sister) psimp__mf_set_orphan(&run, j);
-                if (nodes[j].parent != PSIMP_NONE && nodes[j].is_sink != sink &&
-                    (sink ? arcs[arcs[a].sister].r_cap : arcs[a].r_cap) > 0.0)
-                    psimp__mf_set_active(&run, j);
-            }
-        }
-        nodes[i].parent = PSIMP__MF_TERMINAL;
-        nodes[i].ts = run.time;
-        nodes[i].dist = 1;
-    }
-    mf->marked_count = 0;
-    while (run.orphan_head < run.orphan_tail) {
-        psimp_index i = run.orphans[run.orphan_head++];
-        if (nodes[i].parent == PSIMP__MF_ORPHAN) psimp__mf_adopt(&run, i);
-    }
-    run.orphan_head = run.orphan_tail = 0;
-    psimp__mf_loop(&run);
-    mf->time = run.time;
-    mf->solved = 1;
 }
 
 PSIMP_API int psimp_maxflow_is_source_side(const psimp_maxflow *mf, psimp_index u)
 {
     if (!mf || u >= mf->node_count) return 1;
-    return !(mf->nodes[u].parent != PSIMP_NONE && mf->nodes[u].is_sink);
+    return !(mf->nodes[u].parent != PSIMP_NONE && mf->sink[u]);
+}
+
+/* ---- incremental changes of a solved network (search trees and flow reused, as in Kohli and
+ * Torr's dynamic graph cuts): change residuals, mark the nodes, solve again. The expansion
+ * uses these on its own networks; the public network has them privately (tests). ---- */
+typedef struct psimp__mf_marks {
+    psimp_index *list;   /* nodes whose residuals changed since the last solve */
+    unsigned char *flag; /* flag[i]: i is in list */
+    size_t count;
+} psimp__mf_marks;
+
+static void psimp__mf_mark(psimp__mf_marks *mk, psimp_index i)
+{
+    if (mk->flag[i]) return;
+    mk->flag[i] = 1;
+    mk->list[mk->count++] = i;
+}
+
+/* Adds delta to the capacity of arc a. When the flow on it exceeds the new capacity, the
+ * excess goes through the terminals of its two ends (a constant change of every cut). */
+static void psimp__mf_add_cap(double *rcap, double *tr, const psimp_index *head, const psimp_index *sister,
+                              psimp__mf_marks *mk, psimp_index a, double delta)
+{
+    psimp_index sis = sister[a], i = head[sis], j = head[a];
+    double r = rcap[a] + delta;
+    if (r < 0.0) {
+        rcap[a] = 0.0;
+        rcap[sis] += r;
+        if (rcap[sis] < 0.0) rcap[sis] = 0.0; /* rounding */
+        tr[i] -= r;
+        tr[j] += r;
+    } else {
+        rcap[a] = r;
+    }
+    psimp__mf_mark(mk, i);
+    psimp__mf_mark(mk, j);
+}
+
+PSIMP__MAYBE_UNUSED static void psimp__mf_change_tr(psimp_maxflow *mf, psimp_index i, double delta)
+{
+    psimp__mf_marks mk;
+    mk.list = mf->marked; mk.flag = mf->mark; mk.count = mf->marked_count;
+    mf->tr[i] += delta;
+    psimp__mf_mark(&mk, i);
+    mf->marked_count = mk.count;
+}
+
+PSIMP__MAYBE_UNUSED static void psimp__mf_change_cap(psimp_maxflow *mf, psimp_index a, double delta)
+{
+    psimp__mf_marks mk;
+    mk.list = mf->marked; mk.flag = mf->mark; mk.count = mf->marked_count;
+    psimp__mf_add_cap(mf->rcap, mf->tr, mf->head, mf->sister, &mk, a, delta);
+    mf->marked_count = mk.count;
+}
+
+PSIMP__MAYBE_UNUSED static void psimp__mf_solve_reuse(psimp_maxflow *mf)
+{
+    psimp__mf_run run;
+    psimp__mf_run_init(&run, mf->nodes, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister, mf->orphans, mf->time);
+    psimp__mf_solve_marked(&run, mf->marked, mf->marked_count, mf->mark);
+    mf->marked_count = 0;
+    mf->time = run.time;
+    mf->solved = 1;
 }
 
 /* ---- alpha-expansion ---- */
@@ -11625,19 +11695,28 @@ static psimp_result psimp__gc_validate(const psimp_graphcut_problem *p, const ps
     return PSIMP_OK;
 }
 
+
 /* The max-flow network of the expansion of one label: every node that may take the label (its
- * graph node gi), every edge between two of them as an arc from the lower node to the higher. */
+ * graph node gi), every edge between two of them as an arc from the lower node to the higher.
+ * A full network (every node may take the label) uses the shared topology of the graph, and
+ * gi == i; a partial one has its own. */
 typedef struct psimp__gc_net {
-    psimp_maxflow mf;
-    psimp_index *gmap;   /* node -> graph node, or NONE (n) */
-    psimp_index *var;    /* graph node -> node (cap_nodes) */
-    double *ac;          /* unary of the label per graph node */
-    double *un0;         /* reuse: unary part of the terminal weight, as last set */
-    psimp_index *labs;   /* reuse: the labelling the network reflects (n); edge terms are
-                            recomputed from it rather than stored, to keep networks small */
-    psimp_index *earc;   /* reuse: forward arc of each inner edge (m) */
-    size_t nv, cap_nodes;
-    int built;
+    struct psimp__maxflow_node *nodes; /* search trees (cap_nodes) */
+    unsigned char *sink;               /* tree sides (cap_nodes) */
+    double *tr;                        /* terminal residuals (cap_nodes) */
+    double *ac;                        /* unary of the label per graph node (cap_nodes) */
+    double *un0;                       /* reuse: unary part of the terminal weight, as last set (cap_nodes) */
+    double *rcap;                      /* arc residuals (cap_arcs) */
+    psimp_index *labs;                 /* reuse: the labelling the network reflects (n); edge terms are
+                                          recomputed from it rather than stored, to keep networks small */
+    const psimp_index *first, *head, *sister; /* in use: own, or the shared ones when full */
+    const psimp_index *earc;           /* reuse: forward arc of each inner edge (m) */
+    const psimp_index *gmap;           /* node -> graph node, or NONE (n) */
+    const psimp_index *var;            /* graph node -> node */
+    psimp_index *o_first, *o_head, *o_sister, *o_earc, *o_gmap, *o_var; /* own topology (partial) */
+    size_t nv, cap_nodes, cap_arcs, own_nodes, own_arcs;
+    psimp_index time;                  /* clock of the search-tree heuristics */
+    int built, full;
 } psimp__gc_net;
 
 /* Working state of one psimp_graphcut_expand call. */
@@ -11659,18 +11738,32 @@ typedef struct psimp__gc {
     size_t *last_try;          /* accepted-move count when each label was last tried (k) */
     psimp__gc_net *nets;       /* k networks when reusing, else 1 */
     size_t net_count;
+    psimp_index *orphans;      /* (n) scratch of the solves */
+    psimp__mf_marks mk;        /* changed nodes of the network being updated (n, n) */
+    /* the graph as one network (self-loops left out), shared by the full networks; built once */
+    psimp_index *ident;        /* i -> i (n): gmap and var of a full network */
+    psimp_index *full_first, *full_head, *full_sister, *full_earc;
+    size_t full_arcs;
+    int full_ready;
 } psimp__gc;
 
 static void psimp__gc_net_free(const psimp__gc *g, psimp__gc_net *net)
 {
     void *c = g->ctx;
-    psimp__free(c, net->gmap, g->n * sizeof(psimp_index));
-    psimp__free(c, net->var, net->cap_nodes * sizeof(psimp_index));
-    psimp__free(c, net->ac, net->cap_nodes * sizeof(double));
-    psimp__free(c, net->un0, net->cap_nodes * sizeof(double));
+    size_t cn = net->cap_nodes, ca = net->cap_arcs, on = net->own_nodes, oa = net->own_arcs;
+    psimp__free(c, net->nodes, cn * sizeof(*net->nodes));
+    psimp__free(c, net->sink, cn);
+    psimp__free(c, net->tr, cn * sizeof(double));
+    psimp__free(c, net->ac, cn * sizeof(double));
+    psimp__free(c, net->un0, cn * sizeof(double));
+    psimp__free(c, net->rcap, ca * sizeof(double));
     psimp__free(c, net->labs, g->n * sizeof(psimp_index));
-    psimp__free(c, net->earc, g->m * sizeof(psimp_index));
-    psimp_maxflow_free(&net->mf);
+    psimp__free(c, net->o_first, (on + 1) * sizeof(psimp_index));
+    psimp__free(c, net->o_var, on * sizeof(psimp_index));
+    psimp__free(c, net->o_head, oa * sizeof(psimp_index));
+    psimp__free(c, net->o_sister, oa * sizeof(psimp_index));
+    psimp__free(c, net->o_earc, g->m * sizeof(psimp_index));
+    psimp__free(c, net->o_gmap, g->n * sizeof(psimp_index));
 }
 
 static void psimp__gc_free(psimp__gc *g)
@@ -11690,6 +11783,14 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__free(c, g->init, g->n * sizeof(psimp_index));
     psimp__free(c, g->start, g->n * sizeof(psimp_index));
     psimp__free(c, g->last_try, g->k * sizeof(size_t));
+    psimp__free(c, g->orphans, g->n * sizeof(psimp_index));
+    psimp__free(c, g->mk.list, g->n * sizeof(psimp_index));
+    psimp__free(c, g->mk.flag, g->n);
+    psimp__free(c, g->ident, g->n * sizeof(psimp_index));
+    psimp__free(c, g->full_first, (g->n + 1) * sizeof(psimp_index));
+    psimp__free(c, g->full_head, g->full_arcs * sizeof(psimp_index));
+    psimp__free(c, g->full_sister, g->full_arcs * sizeof(psimp_index));
+    psimp__free(c, g->full_earc, g->m * sizeof(psimp_index));
 }
 
 /* Incident edges of every node, counting sort by node (stable: by edge index). */
@@ -11837,110 +11938,248 @@ static void psimp__gc_edge_terms(const psimp__gc *g, const psimp__gc_net *net, p
     }
 }
 
+/* The Potts terms of an edge between lo < hi, both in the network (as psimp__gc_edge_terms). */
+static inline void psimp__gc_potts_terms(double w, psimp_index llo, psimp_index lhi, psimp_index alpha, double *clo,
+                                         double *chi, double *cap)
+{
+    double a = llo != lhi ? w : 0.0, b = llo != alpha ? w : 0.0, c = lhi != alpha ? w : 0.0, k = b + c - a;
+    if (k < 0.0) { a = b + c; k = 0.0; }
+    *cap = k;
+    *clo = c - a;
+    *chi = -c;
+}
+
 /* Unary part of the terminal weight of node i (graph node gi). */
 #define PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi) \
     ((labels)[i] == (alpha) ? 0.0 : (net)->ac[gi] - (g)->cur[i])
 
-/* Allocates the node arrays of a network for nv nodes. */
-static psimp_result psimp__gc_net_alloc(psimp__gc *g, psimp__gc_net *net, size_t nv)
+
+
+/* Node arrays for nv nodes and residuals for na arcs: a kept network takes its own size, the
+ * one network of rebuilds the largest once. */
+static psimp_result psimp__gc_net_reserve(psimp__gc *g, psimp__gc_net *net, size_t nv, size_t na)
 {
     void *c = g->ctx;
-    size_t i;
-    if (!net->gmap) {
-        net->gmap = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
-        if (!net->gmap) return PSIMP_ERR_OUT_OF_MEMORY;
-        for (i = 0; i < g->n; ++i) net->gmap[i] = PSIMP_NONE;
-    }
     if (nv > net->cap_nodes) {
-        size_t cap = g->reuse ? nv : g->n; /* the shared network takes the largest once */
-        psimp__free(c, net->var, net->cap_nodes * sizeof(psimp_index));
-        psimp__free(c, net->ac, net->cap_nodes * sizeof(double));
-        psimp__free(c, net->un0, net->cap_nodes * sizeof(double));
-        net->var = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
+        size_t cap = g->reuse ? nv : g->n, old = net->cap_nodes;
+        psimp__free(c, net->nodes, old * sizeof(*net->nodes));
+        psimp__free(c, net->sink, old);
+        psimp__free(c, net->tr, old * sizeof(double));
+        psimp__free(c, net->ac, old * sizeof(double));
+        psimp__free(c, net->un0, old * sizeof(double));
+        net->nodes = PSIMP__CAST(struct psimp__maxflow_node *, psimp__alloc_array(c, cap, sizeof(*net->nodes)));
+        net->sink = PSIMP__CAST(unsigned char *, psimp__alloc_array(c, cap, 1));
+        net->tr = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
         net->ac = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
         net->un0 = g->reuse ? PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double))) : NULL;
         net->cap_nodes = cap;
-        if (!net->var || !net->ac || (g->reuse && !net->un0)) return PSIMP_ERR_OUT_OF_MEMORY;
+        if (!net->nodes || !net->sink || !net->tr || !net->ac || (g->reuse && !net->un0)) return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    if (na > net->cap_arcs) {
+        size_t cap = g->reuse ? na : 2 * g->m;
+        psimp__free(c, net->rcap, net->cap_arcs * sizeof(double));
+        net->rcap = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
+        net->cap_arcs = cap;
+        if (!net->rcap) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     if (g->reuse && !net->labs) {
         net->labs = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
-        net->earc = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->m, sizeof(psimp_index)));
-        if (!net->labs || (g->m && !net->earc)) return PSIMP_ERR_OUT_OF_MEMORY;
+        if (!net->labs) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     return PSIMP_OK;
 }
 
-/* Collects the nodes of the network of alpha (into net->var, net->ac, net->gmap); returns how
- * many: the nodes that may take alpha; a rebuilt network leaves out those that have it (they
- * are constants), a kept one needs them for later moves. */
-#define PSIMP__GC_SKIP(g, labels, i, alpha) (!(g)->reuse && (labels)[i] == (alpha))
-static size_t psimp__gc_net_nodes(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels, int count_only)
+/* Own topology arrays of a partial network for nv nodes and na arcs. */
+static psimp_result psimp__gc_net_reserve_own(psimp__gc *g, psimp__gc_net *net, size_t nv, size_t na)
+{
+    void *c = g->ctx;
+    size_t i;
+    if (!net->o_gmap) {
+        net->o_gmap = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
+        if (!net->o_gmap) return PSIMP_ERR_OUT_OF_MEMORY;
+        for (i = 0; i < g->n; ++i) net->o_gmap[i] = PSIMP_NONE;
+    }
+    if (nv > net->own_nodes || !net->o_first) {
+        size_t cap = g->reuse ? nv : g->n, old = net->own_nodes;
+        psimp__free(c, net->o_first, (old + 1) * sizeof(psimp_index));
+        psimp__free(c, net->o_var, old * sizeof(psimp_index));
+        net->o_first = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap + 1, sizeof(psimp_index)));
+        net->o_var = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
+        net->own_nodes = cap;
+        if (!net->o_first || (cap && !net->o_var)) return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    if (na > net->own_arcs) {
+        size_t cap = g->reuse ? na : 2 * g->m, old = net->own_arcs;
+        psimp__free(c, net->o_head, old * sizeof(psimp_index));
+        psimp__free(c, net->o_sister, old * sizeof(psimp_index));
+        net->o_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
+        net->o_sister = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
+        net->own_arcs = cap;
+        if (!net->o_head || !net->o_sister) return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    if (g->reuse && g->m && !net->o_earc) {
+        net->o_earc = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->m, sizeof(psimp_index)));
+        if (!net->o_earc) return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    return PSIMP_OK;
+}
+
+/* The nodes that may take alpha, in increasing order (without those labelled alpha when
+ * skip_alpha); returns how many. fill 1: a partial network's gmap, var, ac; 2: a full one's ac. */
+static size_t psimp__gc_net_nodes(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels,
+                                  int skip_alpha, int fill)
 {
     const psimp_graphcut_problem *p = g->p;
     size_t nv = 0, i, t;
-    if (p->unary_dense) {
-        const double *col = p->unary_dense + alpha;
-        for (i = 0; i < g->n; ++i) {
-            double c = col[i * g->k];
-            if (!(c <= DBL_MAX) || PSIMP__GC_SKIP(g, labels, i, alpha)) continue;
-            if (!count_only) { net->gmap[i] = (psimp_index)nv; net->var[nv] = (psimp_index)i; net->ac[nv] = c; }
-            nv++;
+    if (p->unary_dense || g->missing_allowed) {
+        if (!p->unary_dense) {
+            for (i = 0; i < g->n; ++i) g->scratch_cost[i] = p->unary_missing;
+            for (t = g->lab_off[alpha]; t < g->lab_off[alpha + 1]; ++t) g->scratch_cost[g->lab_node[t]] = g->lab_cost[t];
         }
-        return nv;
-    }
-    if (g->missing_allowed) {
-        for (i = 0; i < g->n; ++i) g->scratch_cost[i] = p->unary_missing;
-        for (t = g->lab_off[alpha]; t < g->lab_off[alpha + 1]; ++t) g->scratch_cost[g->lab_node[t]] = g->lab_cost[t];
         for (i = 0; i < g->n; ++i) {
-            if (!(g->scratch_cost[i] <= DBL_MAX) || PSIMP__GC_SKIP(g, labels, i, alpha)) continue;
-            if (!count_only) { net->gmap[i] = (psimp_index)nv; net->var[nv] = (psimp_index)i; net->ac[nv] = g->scratch_cost[i]; }
+            double c = p->unary_dense ? p->unary_dense[i * g->k + alpha] : g->scratch_cost[i];
+            if (!(c <= DBL_MAX) || (skip_alpha && labels[i] == alpha)) continue;
+            if (fill == 1) { net->o_gmap[i] = (psimp_index)nv; net->o_var[nv] = (psimp_index)i; net->ac[nv] = c; }
+            else if (fill == 2) net->ac[i] = c;
             nv++;
         }
         return nv;
     }
     for (t = g->lab_off[alpha]; t < g->lab_off[alpha + 1]; ++t) {
         i = g->lab_node[t];
-        if (!(g->lab_cost[t] <= DBL_MAX) || PSIMP__GC_SKIP(g, labels, i, alpha)) continue;
-        if (!count_only) { net->gmap[i] = (psimp_index)nv; net->var[nv] = (psimp_index)i; net->ac[nv] = g->lab_cost[t]; }
+        if (!(g->lab_cost[t] <= DBL_MAX) || (skip_alpha && labels[i] == alpha)) continue;
+        if (fill == 1) { net->o_gmap[i] = (psimp_index)nv; net->o_var[nv] = (psimp_index)i; net->ac[nv] = g->lab_cost[t]; }
+        else if (fill == 2) net->ac[i] = g->lab_cost[t];
         nv++;
     }
     return nv;
 }
 
-/* Allocates a network of `nodes` nodes and `arcs` arcs that are written directly in sorted
- * order (no sort buffers). */
-static psimp_result psimp__mf_init_direct(psimp_maxflow *mf, size_t nodes, size_t arcs, void *c)
+/* The graph as one network, arcs sorted by tail in the order a partial build would give them;
+ * shared by every full network. */
+static psimp_result psimp__gc_full_topology(psimp__gc *g)
 {
-    memset(mf, 0, sizeof(*mf));
-    mf->alloc_ctx = c;
-    if (nodes > PSIMP__MF_MAX_NODES || arcs > PSIMP__MF_MAX_ARCS) return PSIMP_ERR_TOO_LARGE;
-    mf->node_capacity = nodes;
-    mf->arc_capacity = arcs;
-    mf->nodes = PSIMP__CAST(struct psimp__maxflow_node *, psimp__alloc_array(c, nodes + 1, sizeof(*mf->nodes)));
-    mf->orphans = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, nodes, sizeof(*mf->orphans)));
-    mf->marked = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, nodes, sizeof(*mf->marked)));
-    mf->arcs = PSIMP__CAST(struct psimp__maxflow_arc *, psimp__alloc_array(c, arcs, sizeof(*mf->arcs)));
-    if (!mf->nodes || (nodes && (!mf->orphans || !mf->marked)) || (arcs && !mf->arcs)) {
-        psimp_maxflow_free(mf);
+    const psimp_index *en = g->p->edge_nodes;
+    psimp_index *cursor = g->list, acc = 0;
+    void *c = g->ctx;
+    size_t i, t, ne = 0;
+    if (g->full_ready) return PSIMP_OK;
+    for (i = 0; i < g->m; ++i) ne += en[2 * i] != en[2 * i + 1];
+    g->full_arcs = 2 * ne;
+    g->ident = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
+    g->full_first = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n + 1, sizeof(psimp_index)));
+    g->full_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
+    g->full_sister = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
+    g->full_earc = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->m, sizeof(psimp_index)));
+    if (!g->ident || !g->full_first || (ne && (!g->full_head || !g->full_sister || !g->full_earc)))
         return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < g->n; ++i) { /* degrees: every edge once, from its higher end */
+        g->ident[i] = (psimp_index)i;
+        cursor[i] = 0;
+        for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
+            psimp_index e = g->adj[t], j = en[2 * e] == i ? en[2 * e + 1] : en[2 * e];
+            if (j < i) { cursor[i]++; cursor[j]++; }
+        }
     }
+    for (i = 0; i < g->n; ++i) {
+        psimp_index d = cursor[i];
+        g->full_first[i] = acc;
+        cursor[i] = acc;
+        acc += d;
+    }
+    g->full_first[g->n] = acc;
+    for (i = 0; i < g->n; ++i) {
+        for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
+            psimp_index e = g->adj[t], j = en[2 * e] == i ? en[2 * e + 1] : en[2 * e], a, b;
+            if (j >= i) continue;
+            a = cursor[j]++; /* the arc lo -> hi */
+            b = cursor[i]++;
+            g->full_head[a] = (psimp_index)i;
+            g->full_sister[a] = b;
+            g->full_head[b] = j;
+            g->full_sister[b] = a;
+            g->full_earc[e] = a;
+        }
+    }
+    g->full_ready = 1;
     return PSIMP_OK;
 }
 
-/* Builds the network of alpha from scratch, its arcs directly sorted by tail, and solves it.
- * Two passes over the incident edges: degrees, then terms and arcs. */
-static psimp_result psimp__gc_net_build(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels)
+/* Solves a freshly built network; a kept one records the labelling it reflects. */
+static void psimp__gc_net_solve(psimp__gc *g, psimp__gc_net *net, const psimp_index *labels)
+{
+    psimp__mf_run run;
+    psimp__mf_run_init(&run, net->nodes, net->sink, net->tr, net->rcap, net->first, net->head, net->sister, g->orphans, 0);
+    psimp__mf_solve_fresh(&run, net->nv);
+    net->time = run.time;
+    if (!g->reuse) return;
+    memcpy(net->labs, labels, g->n * sizeof(psimp_index));
+    net->built = 1;
+}
+
+/* Builds the full network of alpha on the shared topology and solves it. */
+static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels)
 {
     const psimp_index *en = g->p->edge_nodes;
-    psimp_maxflow *mf = &net->mf;
-    psimp_index *cursor = g->list, acc = 0;
-    double *tr = g->scratch_cost;
+    const double *w = g->p->edge_weights;
     psimp_result r;
-    size_t nv = psimp__gc_net_nodes(g, net, alpha, labels, 1), ne = 0, gi, t;
-    r = psimp__gc_net_alloc(g, net, nv);
-    if (r != PSIMP_OK) return r;
-    net->nv = psimp__gc_net_nodes(g, net, alpha, labels, 0);
-    for (gi = 0; gi < nv; ++gi) { /* degrees: every inner edge once, from its lower end */
+    double *tr;
+    size_t i, t;
+    if ((r = psimp__gc_full_topology(g)) != PSIMP_OK) return r;
+    if ((r = psimp__gc_net_reserve(g, net, g->n, g->full_arcs)) != PSIMP_OK) return r;
+    net->full = 1;
+    net->first = g->full_first;
+    net->head = g->full_head;
+    net->sister = g->full_sister;
+    net->earc = g->full_earc;
+    net->gmap = net->var = g->ident;
+    net->nv = g->n;
+    tr = net->tr;
+    psimp__gc_net_nodes(g, net, alpha, labels, 0, 2);
+    for (i = 0; i < g->n; ++i) {
+        tr[i] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, i);
+        if (g->reuse) net->un0[i] = tr[i];
+    }
+    for (i = 0; i < g->n; ++i) { /* every edge once, from its higher end */
+        for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
+            psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u, a;
+            double cu, cv, cap;
+            if (j >= i) continue;
+            if (g->potts) { /* j is the lower end */
+                psimp__gc_potts_terms(w ? w[e] : 1.0, labels[j], labels[i], alpha, j == u ? &cu : &cv, j == u ? &cv : &cu, &cap);
+                if (!(cap <= DBL_MAX)) return PSIMP_ERR_NONFINITE;
+            } else {
+                psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
+                if (!psimp__isfinite(cu) || !psimp__isfinite(cv) || !psimp__isfinite(cap)) return PSIMP_ERR_NONFINITE;
+            }
+            tr[u] += cu;
+            tr[v] += cv;
+            a = g->full_earc[e];
+            net->rcap[a] = cap;
+            net->rcap[g->full_sister[a]] = 0.0;
+        }
+    }
+    psimp__gc_net_solve(g, net, labels);
+    return PSIMP_OK;
+}
+
+/* Builds a partial network of alpha (nv nodes) with its own topology, arcs directly sorted by
+ * tail, and solves it. Two passes over the incident edges: degrees, then terms and arcs. */
+static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels,
+                                            size_t nv)
+{
+    const psimp_index *en = g->p->edge_nodes;
+    psimp_index *cursor = g->list, acc = 0, *first, *head, *sister;
+    psimp_result r;
+    double *tr;
+    size_t ne = 0, gi, t;
+    net->full = 0;
+    if ((r = psimp__gc_net_reserve_own(g, net, nv, 0)) != PSIMP_OK) return r;
+    if ((r = psimp__gc_net_reserve(g, net, nv, 0)) != PSIMP_OK) return r;
+    net->gmap = net->o_gmap;
+    net->var = net->o_var;
+    net->nv = psimp__gc_net_nodes(g, net, alpha, labels, !g->reuse, 1);
+    for (gi = 0; gi < nv; ++gi) { /* degrees: every inner edge once, from its higher end */
         psimp_index i = net->var[gi];
         cursor[gi] = 0;
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
@@ -11948,23 +12187,23 @@ static psimp_result psimp__gc_net_build(psimp__gc *g, psimp__gc_net *net, psimp_
             if (j < i && net->gmap[j] != PSIMP_NONE) { cursor[gi]++; cursor[net->gmap[j]]++; ne++; }
         }
     }
-    if (!mf->nodes || nv > mf->node_capacity || 2 * ne > mf->arc_capacity) {
-        psimp_maxflow_free(mf);
-        r = psimp__mf_init_direct(mf, g->reuse ? nv : g->n, g->reuse ? 2 * ne : 2 * g->m, g->ctx);
-        if (r != PSIMP_OK) return r;
-    }
-    psimp_maxflow_clear(mf);
-    if (psimp_maxflow_add_node(mf, nv, NULL) != PSIMP_OK) return PSIMP_ERR_INTERNAL; /* reserved */
+    if ((r = psimp__gc_net_reserve_own(g, net, nv, 2 * ne)) != PSIMP_OK) return r;
+    if ((r = psimp__gc_net_reserve(g, net, nv, 2 * ne)) != PSIMP_OK) return r;
+    net->first = first = net->o_first;
+    net->head = head = net->o_head;
+    net->sister = sister = net->o_sister;
+    net->earc = net->o_earc;
+    tr = net->tr;
     for (gi = 0; gi < nv; ++gi) {
         psimp_index d = cursor[gi], i = net->var[gi];
-        mf->nodes[gi].first = acc;
+        first[gi] = acc;
         cursor[gi] = acc;
         acc += d;
         tr[gi] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi);
         if (g->reuse) net->un0[gi] = tr[gi];
     }
-    mf->nodes[nv].first = acc;
-    for (gi = 0; gi < nv; ++gi) { /* every edge once: from its lower end when both are inside */
+    first[nv] = acc;
+    for (gi = 0; gi < nv; ++gi) { /* every edge once: from its higher end when both are inside */
         psimp_index i = net->var[gi];
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
             psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u, gj = net->gmap[j], a, b;
@@ -11977,28 +12216,75 @@ static psimp_result psimp__gc_net_build(psimp__gc *g, psimp__gc_net *net, psimp_
             if (gj == PSIMP_NONE) continue;
             a = cursor[gj]++; /* the arc lo -> hi: gj is the lower end here */
             b = cursor[gi]++;
-            mf->arcs[a].head = (psimp_index)gi;
-            mf->arcs[a].sister = b;
-            mf->arcs[a].r_cap = cap;
-            mf->arcs[b].head = gj;
-            mf->arcs[b].sister = a;
-            mf->arcs[b].r_cap = 0.0;
-            if (g->reuse) net->earc[e] = a;
+            head[a] = (psimp_index)gi;
+            sister[a] = b;
+            net->rcap[a] = cap;
+            head[b] = gj;
+            sister[b] = a;
+            net->rcap[b] = 0.0;
+            if (g->reuse) net->o_earc[e] = a;
         }
     }
-    for (gi = 0; gi < nv; ++gi) mf->nodes[gi].tr_cap = tr[gi];
-    mf->arc_count = 2 * ne;
-    mf->compact = 1;
-    r = psimp_maxflow_solve(mf, NULL);
-    if (r != PSIMP_OK || !g->reuse) return r;
-    memcpy(net->labs, labels, g->n * sizeof(psimp_index));
-    net->built = 1;
+    psimp__gc_net_solve(g, net, labels);
     return PSIMP_OK;
 }
 
+/* Builds the network of alpha from scratch and solves it: full when every node may take alpha. */
+static psimp_result psimp__gc_net_build(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels)
+{
+    size_t all;
+    net->nv = 0;
+    if (g->p->unary_dense) all = (size_t)(g->lab_off[alpha + 1] - g->lab_off[alpha]);
+    else all = psimp__gc_net_nodes(g, net, alpha, labels, 0, 0);
+    if (all == g->n) return psimp__gc_build_full(g, net, alpha, labels);
+    return psimp__gc_build_partial(g, net, alpha, labels, g->reuse ? all : psimp__gc_net_nodes(g, net, alpha, labels, 1, 0));
+}
+
 /* Applies a new value of a stored term: the difference goes into the residual network. */
-#define PSIMP__GC_SET_TR(mf, stored, value, gnode)                                         \
-    do { if ((value) != (stored)) { psimp__mf_change_tr((mf), (gnode), (value) - (stored)); (stored) = (value); } } while (0)
+#define PSIMP__GC_SET_TR(g, net, stored, value, gnode)                                        \
+    do {                                                                                       \
+        if ((value) != (stored)) {                                                             \
+            (net)->tr[gnode] += (value) - (stored);                                            \
+            psimp__mf_mark(&(g)->mk, (gnode));                                                 \
+            (stored) = (value);                                                                \
+        }                                                                                      \
+    } while (0)
+
+/* psimp__gc_net_update's terms for a full network and Potts costs: the same operations in the
+ * same order, without the indirections. */
+static psimp_result psimp__gc_update_full_potts(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels,
+                                                size_t *out_count)
+{
+    const psimp_index *en = g->p->edge_nodes, *labs = net->labs, *earc = net->earc;
+    const double *w = g->p->edge_weights;
+    double *un0 = net->un0;
+    size_t i, count = 0;
+    psimp_result r = PSIMP_OK;
+    for (i = 0; i < g->n; ++i) {
+        psimp_index t, li = labels[i];
+        double un;
+        if (li == labs[i]) continue;
+        g->list[count++] = (psimp_index)i;
+        un = li == alpha ? 0.0 : net->ac[i] - g->cur[i];
+        PSIMP__GC_SET_TR(g, net, un0[i], un, (psimp_index)i);
+        for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
+            psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u, lo, hi;
+            double we, clo, chi, cap, olo, ohi, ocap;
+            if (j == i || (j < i && labels[j] != labs[j])) continue; /* done from j */
+            we = w ? w[e] : 1.0;
+            lo = u < v ? u : v;
+            hi = u < v ? v : u;
+            psimp__gc_potts_terms(we, labels[lo], labels[hi], alpha, &clo, &chi, &cap);
+            psimp__gc_potts_terms(we, labs[lo], labs[hi], alpha, &olo, &ohi, &ocap); /* as last set */
+            if (!(cap <= DBL_MAX)) { r = PSIMP_ERR_NONFINITE; continue; }
+            if (u == lo) { PSIMP__GC_SET_TR(g, net, olo, clo, lo); PSIMP__GC_SET_TR(g, net, ohi, chi, hi); }
+            else { PSIMP__GC_SET_TR(g, net, ohi, chi, hi); PSIMP__GC_SET_TR(g, net, olo, clo, lo); }
+            if (cap != ocap) psimp__mf_add_cap(net->rcap, net->tr, net->head, net->sister, &g->mk, earc[e], cap - ocap);
+        }
+    }
+    *out_count = count;
+    return r;
+}
 
 /* Brings the solved network of alpha up to the current labelling and solves it again, reusing
  * its flow and search trees (Kohli and Torr): only the terms of nodes whose label changed, and of
@@ -12006,16 +12292,16 @@ static psimp_result psimp__gc_net_build(psimp__gc *g, psimp__gc_net *net, psimp_
 static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels)
 {
     const psimp_index *en = g->p->edge_nodes;
-    psimp_maxflow *mf = &net->mf;
     size_t i, count = 0, k;
     psimp_result r = PSIMP_OK;
-    for (i = 0; i < g->n; ++i) {
+    if (net->full && g->potts) r = psimp__gc_update_full_potts(g, net, alpha, labels, &count);
+    for (i = 0; i < g->n && !(net->full && g->potts); ++i) {
         psimp_index gi = net->gmap[i], t;
         if (labels[i] == net->labs[i]) continue;
         g->list[count++] = (psimp_index)i;
         if (gi != PSIMP_NONE) {
             double un = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi);
-            PSIMP__GC_SET_TR(mf, net->un0[gi], un, gi);
+            PSIMP__GC_SET_TR(g, net, net->un0[gi], un, gi);
         }
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
             psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u;
@@ -12024,19 +12310,27 @@ static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp
             psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
             psimp__gc_edge_terms(g, net, alpha, net->labs, e, &ou, &ov, &ocap); /* as last set */
             if (!psimp__isfinite(cu) || !psimp__isfinite(cv) || !psimp__isfinite(cap)) { r = PSIMP_ERR_NONFINITE; continue; }
-            if (net->gmap[u] != PSIMP_NONE) PSIMP__GC_SET_TR(mf, ou, cu, net->gmap[u]);
-            if (net->gmap[v] != PSIMP_NONE) PSIMP__GC_SET_TR(mf, ov, cv, net->gmap[v]);
+            if (net->gmap[u] != PSIMP_NONE) PSIMP__GC_SET_TR(g, net, ou, cu, net->gmap[u]);
+            if (net->gmap[v] != PSIMP_NONE) PSIMP__GC_SET_TR(g, net, ov, cv, net->gmap[v]);
             if (net->gmap[u] != PSIMP_NONE && net->gmap[v] != PSIMP_NONE && cap != ocap)
-                psimp__mf_change_cap(mf, net->earc[e], cap - ocap);
+                psimp__mf_add_cap(net->rcap, net->tr, net->head, net->sister, &g->mk, net->earc[e], cap - ocap);
         }
     }
     for (k = 0; k < count; ++k) net->labs[g->list[k]] = labels[g->list[k]];
-    if (r == PSIMP_OK && mf->marked_count) psimp__mf_solve_reuse(mf);
+    if (r == PSIMP_OK && g->mk.count) {
+        psimp__mf_run run;
+        psimp__mf_run_init(&run, net->nodes, net->sink, net->tr, net->rcap, net->first, net->head, net->sister, g->orphans,
+                           net->time);
+        psimp__mf_solve_marked(&run, g->mk.list, g->mk.count, g->mk.flag);
+        g->mk.count = 0;
+        net->time = run.time;
+    }
     return r;
 }
 
 /* Graph node gj is on the sink side of the cut (it can still reach the sink). */
-#define PSIMP__GC_SINK(net, gj) ((net)->mf.nodes[gj].parent != PSIMP_NONE && (net)->mf.nodes[gj].is_sink)
+#define PSIMP__GC_SINK(net, gj) ((net)->nodes[gj].parent != PSIMP_NONE && (net)->sink[gj])
+
 /* Node j of the network switches to alpha in the cut. */
 #define PSIMP__GC_SWITCHES(net, labels, alpha, j) \
     ((net)->gmap[j] != PSIMP_NONE && (labels)[j] != (alpha) && PSIMP__GC_SINK((net), (net)->gmap[j]))
@@ -12098,10 +12392,11 @@ static psimp_result psimp__gc_move(psimp__gc *g, psimp_index alpha, psimp_index 
             }
         }
     }
-    if (!g->reuse && net->gmap)
-        for (t = 0; t < net->nv; ++t) net->gmap[net->var[t]] = PSIMP_NONE;
+    if (!g->reuse && !net->full && net->o_gmap)
+        for (t = 0; t < net->nv; ++t) net->o_gmap[net->o_var[t]] = PSIMP_NONE;
     return r;
 }
+
 
 /* Allocates the working state and the label buckets. */
 static psimp_result psimp__gc_setup(psimp__gc *g, const psimp_graphcut_problem *p, const psimp_graphcut_options *o)
@@ -12133,16 +12428,20 @@ static psimp_result psimp__gc_setup(psimp__gc *g, const psimp_graphcut_problem *
     g->init = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
     g->start = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
     g->last_try = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, g->k, sizeof(size_t)));
+    g->orphans = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
+    g->mk.list = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
+    g->mk.flag = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, g->n, 1));
     g->nets = PSIMP__CAST(psimp__gc_net *, psimp__calloc_array(ctx, nets, sizeof(psimp__gc_net)));
     if (g->nets) g->net_count = nets;
     if (!g->adj_off || (g->m && !g->adj) || !g->lab_off || (g->nnz && (!g->lab_node || !g->lab_cost)) ||
-        !g->cur || !g->scratch_cost || !g->list || !g->init || !g->start || !g->last_try || !g->nets)
+        !g->cur || !g->scratch_cost || !g->list || !g->init || !g->start || !g->last_try || !g->orphans ||
+        !g->mk.list || !g->mk.flag || !g->nets)
         return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < nets; ++i) g->nets[i].mf.alloc_ctx = ctx;
     psimp__gc_build_adjacency(g);
     for (i = 0; i < g->k; ++i) g->last_try[i] = (size_t)-1;
     return psimp__gc_build_buckets(g);
 }
+
 
 /* Replaces PSIMP_NONE labels by the cheapest (when `forbidden` is 0) or forbidden ones (when 1);
  * fills g->cur. Returns PSIMP_ERR_INVALID_ARGUMENT for a node with no allowed label. */
