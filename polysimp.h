@@ -11727,7 +11727,8 @@ typedef struct psimp__gc {
     int missing_allowed;       /* unary_missing finite: every node may take every label */
     int reuse;                 /* one network per label, updated between moves */
     int potts;                 /* pairwise == NULL */
-    psimp_index *adj_off, *adj; /* incident edges of each node (n + 1, 2m), by edge index */
+    psimp_index *adj_off, *adj; /* incident half-edges 2e + (node is edge_nodes[2e + 1]) of each node (n + 1, 2m), by edge */
+    psimp_index *adj_nb;       /* the other end of each (2m) */
     psimp_index *lab_off, *lab_node; /* candidate nodes of each label (k + 1, nnz), by node */
     double *lab_cost;
     double *cur;               /* unary of the current label (n) */
@@ -11743,6 +11744,8 @@ typedef struct psimp__gc {
     /* the graph as one network (self-loops left out), shared by the full networks; built once */
     psimp_index *ident;        /* i -> i (n): gmap and var of a full network */
     psimp_index *full_first, *full_head, *full_sister, *full_earc;
+    psimp_index *full_low;     /* node i's arcs to lower nodes are [full_first[i], full_low[i]) */
+    psimp_index *full_half;    /* the half-edge of each arc, at its tail */
     size_t full_arcs;
     int full_ready;
 } psimp__gc;
@@ -11774,6 +11777,7 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__free(c, g->nets, g->net_count * sizeof(psimp__gc_net));
     psimp__free(c, g->adj_off, (g->n + 1) * sizeof(psimp_index));
     psimp__free(c, g->adj, 2 * g->m * sizeof(psimp_index));
+    psimp__free(c, g->adj_nb, 2 * g->m * sizeof(psimp_index));
     psimp__free(c, g->lab_off, (g->k + 1) * sizeof(psimp_index));
     psimp__free(c, g->lab_node, g->nnz * sizeof(psimp_index));
     psimp__free(c, g->lab_cost, g->nnz * sizeof(double));
@@ -11791,6 +11795,8 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__free(c, g->full_head, g->full_arcs * sizeof(psimp_index));
     psimp__free(c, g->full_sister, g->full_arcs * sizeof(psimp_index));
     psimp__free(c, g->full_earc, g->m * sizeof(psimp_index));
+    psimp__free(c, g->full_low, g->n * sizeof(psimp_index));
+    psimp__free(c, g->full_half, g->full_arcs * sizeof(psimp_index));
 }
 
 /* Incident edges of every node, counting sort by node (stable: by edge index). */
@@ -11801,7 +11807,11 @@ static void psimp__gc_build_adjacency(psimp__gc *g)
     memset(g->adj_off, 0, (g->n + 1) * sizeof(psimp_index));
     for (i = 0; i < 2 * g->m; ++i) g->adj_off[en[i] + 1]++;
     for (i = 0; i < g->n; ++i) g->adj_off[i + 1] += g->adj_off[i];
-    for (i = 0; i < 2 * g->m; ++i) g->adj[g->adj_off[en[i]]++] = (psimp_index)(i / 2);
+    for (i = 0; i < 2 * g->m; ++i) {
+        psimp_index pos = g->adj_off[en[i]]++;
+        g->adj[pos] = (psimp_index)i;
+        g->adj_nb[pos] = en[i ^ 1];
+    }
     for (i = g->n; i > 0; --i) g->adj_off[i] = g->adj_off[i - 1];
     g->adj_off[0] = 0;
 }
@@ -11942,7 +11952,7 @@ static void psimp__gc_edge_terms(const psimp__gc *g, const psimp__gc_net *net, p
 static inline void psimp__gc_potts_terms(double w, psimp_index llo, psimp_index lhi, psimp_index alpha, double *clo,
                                          double *chi, double *cap)
 {
-    double a = llo != lhi ? w : 0.0, b = llo != alpha ? w : 0.0, c = lhi != alpha ? w : 0.0, k = b + c - a;
+    double a = w * (double)(llo != lhi), b = w * (double)(llo != alpha), c = w * (double)(lhi != alpha), k = b + c - a;
     if (k < 0.0) { a = b + c; k = 0.0; }
     *cap = k;
     *clo = c - a;
@@ -12071,13 +12081,15 @@ static psimp_result psimp__gc_full_topology(psimp__gc *g)
     g->full_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
     g->full_sister = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
     g->full_earc = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->m, sizeof(psimp_index)));
-    if (!g->ident || !g->full_first || (ne && (!g->full_head || !g->full_sister || !g->full_earc)))
+    g->full_low = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
+    g->full_half = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
+    if (!g->ident || !g->full_first || !g->full_low || (ne && (!g->full_head || !g->full_sister || !g->full_earc || !g->full_half)))
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < g->n; ++i) { /* degrees: every edge once, from its higher end */
         g->ident[i] = (psimp_index)i;
         cursor[i] = 0;
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], j = en[2 * e] == i ? en[2 * e + 1] : en[2 * e];
+            psimp_index j = g->adj_nb[t];
             if (j < i) { cursor[i]++; cursor[j]++; }
         }
     }
@@ -12088,18 +12100,21 @@ static psimp_result psimp__gc_full_topology(psimp__gc *g)
         acc += d;
     }
     g->full_first[g->n] = acc;
-    for (i = 0; i < g->n; ++i) {
+    for (i = 0; i < g->n; ++i) { /* a node's arcs to lower nodes come first: they are added here */
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], j = en[2 * e] == i ? en[2 * e + 1] : en[2 * e], a, b;
+            psimp_index h = g->adj[t], j = g->adj_nb[t], a, b;
             if (j >= i) continue;
             a = cursor[j]++; /* the arc lo -> hi */
             b = cursor[i]++;
             g->full_head[a] = (psimp_index)i;
             g->full_sister[a] = b;
+            g->full_half[a] = h ^ 1;
             g->full_head[b] = j;
             g->full_sister[b] = a;
-            g->full_earc[e] = a;
+            g->full_half[b] = h;
+            g->full_earc[h >> 1] = a;
         }
+        g->full_low[i] = cursor[i];
     }
     g->full_ready = 1;
     return PSIMP_OK;
@@ -12120,11 +12135,10 @@ static void psimp__gc_net_solve(psimp__gc *g, psimp__gc_net *net, const psimp_in
 /* Builds the full network of alpha on the shared topology and solves it. */
 static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels)
 {
-    const psimp_index *en = g->p->edge_nodes;
     const double *w = g->p->edge_weights;
     psimp_result r;
     double *tr;
-    size_t i, t;
+    size_t i;
     if ((r = psimp__gc_full_topology(g)) != PSIMP_OK) return r;
     if ((r = psimp__gc_net_reserve(g, net, g->n, g->full_arcs)) != PSIMP_OK) return r;
     net->full = 1;
@@ -12140,23 +12154,22 @@ static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp
         tr[i] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, i);
         if (g->reuse) net->un0[i] = tr[i];
     }
-    for (i = 0; i < g->n; ++i) { /* every edge once, from its higher end */
-        for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u, a;
-            double cu, cv, cap;
-            if (j >= i) continue;
-            if (g->potts) { /* j is the lower end */
-                psimp__gc_potts_terms(w ? w[e] : 1.0, labels[j], labels[i], alpha, j == u ? &cu : &cv, j == u ? &cv : &cu, &cap);
+    for (i = 0; i < g->n; ++i) { /* every edge once, from its higher end: the arcs b = i -> j < i */
+        psimp_index b, end = g->full_low[i];
+        for (b = g->full_first[i]; b < end; ++b) {
+            psimp_index h = g->full_half[b], e = h >> 1, j = g->full_head[b];
+            double cj, ci, cap;
+            if (g->potts) {
+                psimp__gc_potts_terms(w ? w[e] : 1.0, labels[j], labels[i], alpha, &cj, &ci, &cap);
                 if (!(cap <= DBL_MAX)) return PSIMP_ERR_NONFINITE;
             } else {
-                psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
-                if (!psimp__isfinite(cu) || !psimp__isfinite(cv) || !psimp__isfinite(cap)) return PSIMP_ERR_NONFINITE;
+                psimp__gc_edge_terms(g, net, alpha, labels, e, (h & 1) ? &cj : &ci, (h & 1) ? &ci : &cj, &cap);
+                if (!psimp__isfinite(ci) || !psimp__isfinite(cj) || !psimp__isfinite(cap)) return PSIMP_ERR_NONFINITE;
             }
-            tr[u] += cu;
-            tr[v] += cv;
-            a = g->full_earc[e];
-            net->rcap[a] = cap;
-            net->rcap[g->full_sister[a]] = 0.0;
+            tr[j] += cj;
+            tr[i] += ci;
+            net->rcap[g->full_sister[b]] = cap;
+            net->rcap[b] = 0.0;
         }
     }
     psimp__gc_net_solve(g, net, labels);
@@ -12168,7 +12181,6 @@ static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp
 static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels,
                                             size_t nv)
 {
-    const psimp_index *en = g->p->edge_nodes;
     psimp_index *cursor = g->list, acc = 0, *first, *head, *sister;
     psimp_result r;
     double *tr;
@@ -12183,7 +12195,7 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
         psimp_index i = net->var[gi];
         cursor[gi] = 0;
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], j = en[2 * e] == i ? en[2 * e + 1] : en[2 * e];
+            psimp_index j = g->adj_nb[t];
             if (j < i && net->gmap[j] != PSIMP_NONE) { cursor[gi]++; cursor[net->gmap[j]]++; ne++; }
         }
     }
@@ -12206,7 +12218,7 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
     for (gi = 0; gi < nv; ++gi) { /* every edge once: from its higher end when both are inside */
         psimp_index i = net->var[gi];
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u, gj = net->gmap[j], a, b;
+            psimp_index h = g->adj[t], e = h >> 1, j = g->adj_nb[t], u = (h & 1) ? j : i, v = (h & 1) ? i : j, gj = net->gmap[j], a, b;
             double cu, cv, cap;
             if (j == i || (gj != PSIMP_NONE && j > i)) continue;
             psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
@@ -12255,31 +12267,39 @@ static psimp_result psimp__gc_net_build(psimp__gc *g, psimp__gc_net *net, psimp_
 static psimp_result psimp__gc_update_full_potts(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels,
                                                 size_t *out_count)
 {
-    const psimp_index *en = g->p->edge_nodes, *labs = net->labs, *earc = net->earc;
+    const psimp_index *labs = net->labs, *first = g->full_first, *low = g->full_low, *head = g->full_head;
+    const psimp_index *sister = g->full_sister, *half = g->full_half;
     const double *w = g->p->edge_weights;
     double *un0 = net->un0;
     size_t i, count = 0;
     psimp_result r = PSIMP_OK;
     for (i = 0; i < g->n; ++i) {
-        psimp_index t, li = labels[i];
-        double un;
+        psimp_index a, li = labels[i], ii = (psimp_index)i;
+        double un, clo, chi, cap, olo, ohi, ocap, we;
         if (li == labs[i]) continue;
-        g->list[count++] = (psimp_index)i;
+        g->list[count++] = ii;
         un = li == alpha ? 0.0 : net->ac[i] - g->cur[i];
-        PSIMP__GC_SET_TR(g, net, un0[i], un, (psimp_index)i);
-        for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u, lo, hi;
-            double we, clo, chi, cap, olo, ohi, ocap;
-            if (j == i || (j < i && labels[j] != labs[j])) continue; /* done from j */
-            we = w ? w[e] : 1.0;
-            lo = u < v ? u : v;
-            hi = u < v ? v : u;
-            psimp__gc_potts_terms(we, labels[lo], labels[hi], alpha, &clo, &chi, &cap);
-            psimp__gc_potts_terms(we, labs[lo], labs[hi], alpha, &olo, &ohi, &ocap); /* as last set */
+        PSIMP__GC_SET_TR(g, net, un0[i], un, ii);
+        for (a = first[i]; a < low[i]; ++a) { /* edges to lower nodes, unless done from there */
+            psimp_index j = head[a], lj = labels[j], oj = labs[j];
+            if (lj != oj) continue;
+            we = w ? w[half[a] >> 1] : 1.0;
+            psimp__gc_potts_terms(we, lj, li, alpha, &clo, &chi, &cap);
+            psimp__gc_potts_terms(we, oj, labs[i], alpha, &olo, &ohi, &ocap); /* as last set */
             if (!(cap <= DBL_MAX)) { r = PSIMP_ERR_NONFINITE; continue; }
-            if (u == lo) { PSIMP__GC_SET_TR(g, net, olo, clo, lo); PSIMP__GC_SET_TR(g, net, ohi, chi, hi); }
-            else { PSIMP__GC_SET_TR(g, net, ohi, chi, hi); PSIMP__GC_SET_TR(g, net, olo, clo, lo); }
-            if (cap != ocap) psimp__mf_add_cap(net->rcap, net->tr, net->head, net->sister, &g->mk, earc[e], cap - ocap);
+            PSIMP__GC_SET_TR(g, net, olo, clo, j);
+            PSIMP__GC_SET_TR(g, net, ohi, chi, ii);
+            if (cap != ocap) psimp__mf_add_cap(net->rcap, net->tr, head, sister, &g->mk, sister[a], cap - ocap);
+        }
+        for (a = low[i]; a < first[i + 1]; ++a) { /* edges to higher nodes */
+            psimp_index j = head[a];
+            we = w ? w[half[a] >> 1] : 1.0;
+            psimp__gc_potts_terms(we, li, labels[j], alpha, &clo, &chi, &cap);
+            psimp__gc_potts_terms(we, labs[i], labs[j], alpha, &olo, &ohi, &ocap);
+            if (!(cap <= DBL_MAX)) { r = PSIMP_ERR_NONFINITE; continue; }
+            PSIMP__GC_SET_TR(g, net, olo, clo, ii);
+            PSIMP__GC_SET_TR(g, net, ohi, chi, j);
+            if (cap != ocap) psimp__mf_add_cap(net->rcap, net->tr, head, sister, &g->mk, a, cap - ocap);
         }
     }
     *out_count = count;
@@ -12291,7 +12311,6 @@ static psimp_result psimp__gc_update_full_potts(psimp__gc *g, psimp__gc_net *net
  * their edges, are recomputed; their differences go into the residual network. */
 static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels)
 {
-    const psimp_index *en = g->p->edge_nodes;
     size_t i, count = 0, k;
     psimp_result r = PSIMP_OK;
     if (net->full && g->potts) r = psimp__gc_update_full_potts(g, net, alpha, labels, &count);
@@ -12304,7 +12323,7 @@ static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp
             PSIMP__GC_SET_TR(g, net, net->un0[gi], un, gi);
         }
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], u = en[2 * e], v = en[2 * e + 1], j = u == i ? v : u;
+            psimp_index h = g->adj[t], e = h >> 1, j = g->adj_nb[t], u = (h & 1) ? j : (psimp_index)i, v = (h & 1) ? (psimp_index)i : j;
             double cu, cv, cap, ou, ov, ocap;
             if (j == i || (j < i && labels[j] != net->labs[j])) continue; /* done from j */
             psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
@@ -12335,23 +12354,22 @@ static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp
 #define PSIMP__GC_SWITCHES(net, labels, alpha, j) \
     ((net)->gmap[j] != PSIMP_NONE && (labels)[j] != (alpha) && PSIMP__GC_SINK((net), (net)->gmap[j]))
 
-/* True change of energy if the nodes on the sink side switch to alpha; *out_mag gets the sum of
- * the magnitudes involved (the scale of its rounding error). */
-static double psimp__gc_gain(const psimp__gc *g, const psimp__gc_net *net, psimp_index alpha, const psimp_index *labels, double *out_mag)
+/* True change of energy if the graph nodes sw[0..ns) (those on the sink side that do not have
+ * alpha) switch to alpha; *out_mag gets the sum of the magnitudes involved (the scale of its
+ * rounding error). */
+static double psimp__gc_gain(const psimp__gc *g, const psimp__gc_net *net, psimp_index alpha, const psimp_index *labels,
+                             const psimp_index *sw, size_t ns, double *out_mag)
 {
-    const psimp_index *en = g->p->edge_nodes;
     double delta = 0.0, mag = 0.0;
-    size_t gi, t;
-    for (gi = 0; gi < net->nv; ++gi) {
-        psimp_index i = net->var[gi];
-        if (!PSIMP__GC_SWITCHES(net, labels, alpha, i)) continue;
+    size_t k, t;
+    for (k = 0; k < ns; ++k) {
+        psimp_index gi = sw[k], i = net->var[gi];
         delta += net->ac[gi] - g->cur[i];
         mag += fabs(net->ac[gi]) + fabs(g->cur[i]);
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index e = g->adj[t], j, nl;
-            int i_is_u = en[2 * e] == i, js;
+            psimp_index e = g->adj[t] >> 1, j = g->adj_nb[t], nl;
+            int i_is_u = !(g->adj[t] & 1), js;
             double vn, vo;
-            j = i_is_u ? en[2 * e + 1] : en[2 * e];
             if (j == i) continue;
             js = PSIMP__GC_SWITCHES(net, labels, alpha, j);
             if (js && j < i) continue; /* counted from the lower node */
@@ -12371,24 +12389,22 @@ static psimp_result psimp__gc_move(psimp__gc *g, psimp_index alpha, psimp_index 
 {
     psimp__gc_net *net = g->reuse ? &g->nets[alpha] : &g->nets[0];
     psimp_result r;
-    size_t t;
+    size_t t, ns = 0;
     double delta, mag;
     *out_tried = *out_accepted = 0;
     r = g->reuse && net->built ? psimp__gc_net_update(g, net, alpha, labels) : psimp__gc_net_build(g, net, alpha, labels);
     if (r == PSIMP_OK && net->nv) {
         *out_tried = 1;
-        delta = psimp__gc_gain(g, net, alpha, labels, &mag);
+        for (t = 0; t < net->nv; ++t) /* the switching nodes, read before any label changes */
+            if (labels[net->var[t]] != alpha && PSIMP__GC_SINK(net, t)) g->list[ns++] = (psimp_index)t;
+        delta = psimp__gc_gain(g, net, alpha, labels, g->list, ns, &mag);
         if (!(delta - delta == 0.0)) r = PSIMP_ERR_NONFINITE;
         else if (delta < -1e-12 * mag) {
             *out_accepted = 1;
-            for (t = 0; t < net->nv; ++t) { /* the sides are read before any label changes */
-                psimp_index i = net->var[t];
-                g->list[t] = (psimp_index)PSIMP__GC_SWITCHES(net, labels, alpha, i);
-            }
-            for (t = 0; t < net->nv; ++t) {
-                if (!g->list[t]) continue;
-                labels[net->var[t]] = alpha;
-                g->cur[net->var[t]] = net->ac[t];
+            for (t = 0; t < ns; ++t) {
+                psimp_index gi = g->list[t];
+                labels[net->var[gi]] = alpha;
+                g->cur[net->var[gi]] = net->ac[gi];
             }
         }
     }
@@ -12419,6 +12435,7 @@ static psimp_result psimp__gc_setup(psimp__gc *g, const psimp_graphcut_problem *
     nets = g->reuse ? g->k : 1;
     g->adj_off = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n + 1, sizeof(psimp_index)));
     g->adj = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, 2 * g->m, sizeof(psimp_index)));
+    g->adj_nb = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, 2 * g->m, sizeof(psimp_index)));
     g->lab_off = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->k + 1, sizeof(psimp_index)));
     g->lab_node = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->nnz, sizeof(psimp_index)));
     g->lab_cost = PSIMP__CAST(double *, psimp__alloc_array(ctx, g->nnz, sizeof(double)));
@@ -12433,7 +12450,7 @@ static psimp_result psimp__gc_setup(psimp__gc *g, const psimp_graphcut_problem *
     g->mk.flag = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, g->n, 1));
     g->nets = PSIMP__CAST(psimp__gc_net *, psimp__calloc_array(ctx, nets, sizeof(psimp__gc_net)));
     if (g->nets) g->net_count = nets;
-    if (!g->adj_off || (g->m && !g->adj) || !g->lab_off || (g->nnz && (!g->lab_node || !g->lab_cost)) ||
+    if (!g->adj_off || (g->m && (!g->adj || !g->adj_nb)) || !g->lab_off || (g->nnz && (!g->lab_node || !g->lab_cost)) ||
         !g->cur || !g->scratch_cost || !g->list || !g->init || !g->start || !g->last_try || !g->orphans ||
         !g->mk.list || !g->mk.flag || !g->nets)
         return PSIMP_ERR_OUT_OF_MEMORY;
