@@ -11153,7 +11153,7 @@ static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
         j = head[a0];
         if (sk[j] != sink || nodes[j].parent == PSIMP_NONE) continue;
         d = psimp__mf_origin(run, a0);
-        if (d != PSIMP_NONE && d < d_min) { a0_min = a0; d_min = d; }
+        if (d != PSIMP_NONE && d < d_min) { a0_min = a0; d_min = d; break; }
     }
     nodes[i].parent = a0_min;
     if (a0_min != PSIMP_NONE) {
@@ -11193,10 +11193,6 @@ static psimp_index psimp__mf_grow(psimp__mf_run *run, psimp_index i)
             psimp__mf_set_active(run, j);
         } else if (sk[j] != sink) {
             return sink ? sister[a] : a;
-        } else if (nj->ts <= ts && nj->dist > dist) {
-            nj->parent = sister[a];
-            nj->ts = ts;
-            nj->dist = dist + 1;
         }
     }
     return PSIMP_NONE;
@@ -12392,6 +12388,11 @@ static psimp_result psimp__gc_move(psimp__gc *g, psimp_index alpha, psimp_index 
     size_t t, ns = 0;
     double delta, mag;
     *out_tried = *out_accepted = 0;
+    if (g->reuse && net->built && net->full) { /* many changed nodes: a fresh network is cheaper than an update */
+        size_t changed = 0;
+        for (t = 0; t < g->n; ++t) changed += labels[t] != net->labs[t];
+        if (changed > g->n / 5 * 2) net->built = 0;
+    }
     r = g->reuse && net->built ? psimp__gc_net_update(g, net, alpha, labels) : psimp__gc_net_build(g, net, alpha, labels);
     if (r == PSIMP_OK && net->nv) {
         *out_tried = 1;
