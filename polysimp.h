@@ -12145,11 +12145,17 @@ static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp
     net->gmap = net->var = g->ident;
     net->nv = g->n;
     tr = net->tr;
-    psimp__gc_net_nodes(g, net, alpha, labels, 0, 2);
-    for (i = 0; i < g->n; ++i) {
-        tr[i] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, i);
-        if (g->reuse) net->un0[i] = tr[i];
+    if (g->p->unary_dense) {
+        const double *col = g->p->unary_dense + alpha;
+        for (i = 0; i < g->n; ++i) {
+            net->ac[i] = col[i * g->k];
+            tr[i] = labels[i] == alpha ? 0.0 : net->ac[i] - g->cur[i];
+        }
+    } else {
+        psimp__gc_net_nodes(g, net, alpha, labels, 0, 2);
+        for (i = 0; i < g->n; ++i) tr[i] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, i);
     }
+    if (g->reuse) memcpy(net->un0, tr, g->n * sizeof(double));
     for (i = 0; i < g->n; ++i) { /* every edge once, from its higher end: the arcs b = i -> j < i */
         psimp_index b, end = g->full_low[i];
         for (b = g->full_first[i]; b < end; ++b) {
@@ -12397,7 +12403,7 @@ static psimp_result psimp__gc_move(psimp__gc *g, psimp_index alpha, psimp_index 
     if (r == PSIMP_OK && net->nv) {
         *out_tried = 1;
         for (t = 0; t < net->nv; ++t) /* the switching nodes, read before any label changes */
-            if (labels[net->var[t]] != alpha && PSIMP__GC_SINK(net, t)) g->list[ns++] = (psimp_index)t;
+            if (net->sink[t] && net->nodes[t].parent != PSIMP_NONE && labels[net->var[t]] != alpha) g->list[ns++] = (psimp_index)t;
         delta = psimp__gc_gain(g, net, alpha, labels, g->list, ns, &mag);
         if (!(delta - delta == 0.0)) r = PSIMP_ERR_NONFINITE;
         else if (delta < -1e-12 * mag) {
