@@ -11178,24 +11178,29 @@ static psimp_index psimp__mf_grow(psimp__mf_run *run, psimp_index i)
     unsigned char *sk = run->sink;
     const psimp_index *head = run->head, *sister = run->sister;
     const double *rcap = run->rcap;
-    psimp_index a, j, end = run->first[i + 1], ts = nodes[i].ts, dist = nodes[i].dist;
+    psimp_index a = run->first[i], end = run->first[i + 1], ts = nodes[i].ts, dist = nodes[i].dist, found = PSIMP_NONE;
+    psimp_index grab[16];
     int sink = sk[i];
-    for (a = run->first[i]; a < end; ++a) {
-        struct psimp__maxflow_node *nj;
-        if ((sink ? rcap[sister[a]] : rcap[a]) <= 0.0) continue;
-        j = head[a];
-        nj = &nodes[j];
-        if (nj->parent == PSIMP_NONE) {
+    while (a < end && found == PSIMP_NONE) { /* chunks: the tests are branch-free, the rare cases branch */
+        psimp_index stop = end - a > 16 ? a + 16 : end;
+        size_t cnt = 0, k;
+        for (; a < stop; ++a) {
+            psimp_index j = head[a], p = nodes[j].parent;
+            int ok = (sink ? rcap[sister[a]] : rcap[a]) > 0.0;
+            grab[cnt] = a;
+            cnt += (size_t)(ok & (p == PSIMP_NONE));
+            if (ok & (p != PSIMP_NONE) & (sk[j] != sink)) { found = sink ? sister[a] : a; break; }
+        }
+        for (k = 0; k < cnt; ++k) { /* free neighbours join the tree */
+            psimp_index b = grab[k], j = head[b];
             sk[j] = (unsigned char)sink;
-            nj->parent = sister[a];
-            nj->ts = ts;
-            nj->dist = dist + 1;
+            nodes[j].parent = sister[b];
+            nodes[j].ts = ts;
+            nodes[j].dist = dist + 1;
             psimp__mf_set_active(run, j);
-        } else if (sk[j] != sink) {
-            return sink ? sister[a] : a;
         }
     }
-    return PSIMP_NONE;
+    return found;
 }
 
 /* Saturates the paths s -> i -> j -> t of one arc before the trees are built: on expansion
