@@ -11147,13 +11147,19 @@ static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
     const psimp_index *head = run->head, *sister = run->sister;
     const double *rcap = run->rcap;
     int sink = sk[i];
-    psimp_index a0, a, j, d, d_min = PSIMP_NONE, a0_min = PSIMP_NONE, end = run->first[i + 1];
-    for (a0 = run->first[i]; a0 < end; ++a0) {
-        if ((sink ? rcap[a0] : rcap[sister[a0]]) <= 0.0) continue;
-        j = head[a0];
-        if (sk[j] != sink || nodes[j].parent == PSIMP_NONE) continue;
-        d = psimp__mf_origin(run, a0);
-        if (d != PSIMP_NONE && d < d_min) { a0_min = a0; d_min = d; break; }
+    psimp_index a0, d, d_min = PSIMP_NONE, a0_min = PSIMP_NONE, first = run->first[i], end = run->first[i + 1], buf[16], buf2[16];
+    size_t cnt, cnt2, k;
+    for (a0 = first; a0 < end && a0_min == PSIMP_NONE;) { /* the first neighbour in the tree that still roots */
+        psimp_index stop = end - a0 > 16 ? a0 + 16 : end;
+        for (cnt = 0; a0 < stop; ++a0) {
+            psimp_index j = head[a0], p = nodes[j].parent;
+            buf[cnt] = a0;
+            cnt += (size_t)(((sink ? rcap[a0] : rcap[sister[a0]]) > 0.0) & (p != PSIMP_NONE) & (sk[j] == sink));
+        }
+        for (k = 0; k < cnt; ++k) {
+            d = psimp__mf_origin(run, buf[k]);
+            if (d != PSIMP_NONE) { a0_min = buf[k]; d_min = d; break; }
+        }
     }
     nodes[i].parent = a0_min;
     if (a0_min != PSIMP_NONE) {
@@ -11161,12 +11167,21 @@ static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
         nodes[i].dist = d_min + 1;
         return;
     }
-    for (a0 = run->first[i]; a0 < end; ++a0) {
-        j = head[a0];
-        a = nodes[j].parent;
-        if (sk[j] != sink || a == PSIMP_NONE) continue;
-        if ((sink ? rcap[a0] : rcap[sister[a0]]) > 0.0) psimp__mf_set_active(run, j);
-        if (a != PSIMP__MF_TERMINAL && a != PSIMP__MF_ORPHAN && head[a] == i) psimp__mf_set_orphan(run, j);
+    for (a0 = first; a0 < end;) { /* freed: its neighbours in the tree become active, its children orphans */
+        psimp_index stop = end - a0 > 16 ? a0 + 16 : end;
+        for (cnt = cnt2 = 0; a0 < stop; ++a0) {
+            psimp_index j = head[a0], p = nodes[j].parent;
+            int same = (p != PSIMP_NONE) & (sk[j] == sink);
+            buf[cnt] = j;
+            cnt += (size_t)(same & ((sink ? rcap[a0] : rcap[sister[a0]]) > 0.0));
+            buf2[cnt2] = j;
+            cnt2 += (size_t)(same & (p != PSIMP__MF_TERMINAL) & (p != PSIMP__MF_ORPHAN));
+        }
+        for (k = 0; k < cnt; ++k) psimp__mf_set_active(run, buf[k]);
+        for (k = 0; k < cnt2; ++k) { /* parent read again: a parallel arc may have orphaned it already */
+            psimp_index j = buf2[k], p = nodes[j].parent;
+            if (p != PSIMP__MF_TERMINAL && p != PSIMP__MF_ORPHAN && head[p] == i) psimp__mf_set_orphan(run, j);
+        }
     }
 }
 
