@@ -11764,6 +11764,8 @@ typedef struct psimp__gc {
     psimp_index *full_half;    /* the half-edge of each arc, at its tail */
     size_t full_arcs;
     int full_ready;
+    psimp_index *pe_lo, *pe_hi, *pe_e; /* scratch of a partial build: its inner edges (m) */
+    double *pe_cap;
 } psimp__gc;
 
 static void psimp__gc_net_free(const psimp__gc *g, psimp__gc_net *net)
@@ -11813,6 +11815,10 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__free(c, g->full_earc, g->m * sizeof(psimp_index));
     psimp__free(c, g->full_low, g->n * sizeof(psimp_index));
     psimp__free(c, g->full_half, g->full_arcs * sizeof(psimp_index));
+    psimp__free(c, g->pe_lo, g->m * sizeof(psimp_index));
+    psimp__free(c, g->pe_hi, g->m * sizeof(psimp_index));
+    psimp__free(c, g->pe_e, g->m * sizeof(psimp_index));
+    psimp__free(c, g->pe_cap, g->m * sizeof(double));
 }
 
 /* Incident edges of every node, counting sort by node (stable: by edge index). */
@@ -12198,27 +12204,49 @@ static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp
     return PSIMP_OK;
 }
 
-/* Builds a partial network of alpha (nv nodes) with its own topology, arcs directly sorted by
- * tail, and solves it. Two passes over the incident edges: degrees, then terms and arcs. */
+/* Builds a partial network of alpha (at most nv nodes) with its own topology, arcs directly
+ * sorted by tail, and solves it: one pass over the incident edges for the terms, then the arcs. */
 static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels,
                                             size_t nv)
 {
     psimp_index *cursor = g->list, acc = 0, *first, *head, *sister;
     psimp_result r;
     double *tr;
-    size_t ne = 0, gi, t;
+    size_t ne = 0, gi, t, k;
     net->full = 0;
     if ((r = psimp__gc_net_reserve_own(g, net, nv, 0)) != PSIMP_OK) return r;
     if ((r = psimp__gc_net_reserve(g, net, nv, 0)) != PSIMP_OK) return r;
+    if (!g->pe_lo && g->m) { /* the inner edges of a build (m each) */
+        g->pe_lo = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
+        g->pe_hi = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
+        g->pe_e = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
+        g->pe_cap = PSIMP__CAST(double *, psimp__alloc_array(g->ctx, g->m, sizeof(double)));
+        if (!g->pe_lo || !g->pe_hi || !g->pe_e || !g->pe_cap) return PSIMP_ERR_OUT_OF_MEMORY;
+    }
     net->gmap = net->o_gmap;
     net->var = net->o_var;
-    net->nv = psimp__gc_net_nodes(g, net, alpha, labels, !g->reuse, 1);
-    for (gi = 0; gi < nv; ++gi) { /* degrees: every inner edge once, from its higher end */
+    net->nv = nv = psimp__gc_net_nodes(g, net, alpha, labels, !g->reuse, 1);
+    tr = net->tr;
+    for (gi = 0; gi < nv; ++gi) cursor[gi] = 0;
+    for (gi = 0; gi < nv; ++gi) { /* one pass: terms of every edge (from its higher end when both are inside) */
         psimp_index i = net->var[gi];
-        cursor[gi] = 0;
+        tr[gi] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi);
+        if (g->reuse) net->un0[gi] = tr[gi];
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index j = g->adj_nb[t];
-            if (j < i && net->gmap[j] != PSIMP_NONE) { cursor[gi]++; cursor[net->gmap[j]]++; ne++; }
+            psimp_index h = g->adj[t], e = h >> 1, j = g->adj_nb[t], gj = net->gmap[j];
+            double cu, cv, cap;
+            if (j == i || (gj != PSIMP_NONE && j > i)) continue;
+            psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
+            if (!psimp__isfinite(cu) || !psimp__isfinite(cv) || !psimp__isfinite(cap)) return PSIMP_ERR_NONFINITE;
+            tr[gi] += (h & 1) ? cv : cu;
+            if (gj == PSIMP_NONE) continue;
+            tr[gj] += (h & 1) ? cu : cv;
+            g->pe_lo[ne] = gj;
+            g->pe_hi[ne] = (psimp_index)gi;
+            g->pe_e[ne] = e;
+            g->pe_cap[ne++] = cap;
+            cursor[gi]++;
+            cursor[gj]++;
         }
     }
     if ((r = psimp__gc_net_reserve_own(g, net, nv, 2 * ne)) != PSIMP_OK) return r;
@@ -12227,37 +12255,22 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
     net->head = head = net->o_head;
     net->sister = sister = net->o_sister;
     net->earc = net->o_earc;
-    tr = net->tr;
     for (gi = 0; gi < nv; ++gi) {
-        psimp_index d = cursor[gi], i = net->var[gi];
+        psimp_index d = cursor[gi];
         first[gi] = acc;
         cursor[gi] = acc;
         acc += d;
-        tr[gi] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi);
-        if (g->reuse) net->un0[gi] = tr[gi];
     }
     first[nv] = acc;
-    for (gi = 0; gi < nv; ++gi) { /* every edge once: from its higher end when both are inside */
-        psimp_index i = net->var[gi];
-        for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index h = g->adj[t], e = h >> 1, j = g->adj_nb[t], u = (h & 1) ? j : i, v = (h & 1) ? i : j, gj = net->gmap[j], a, b;
-            double cu, cv, cap;
-            if (j == i || (gj != PSIMP_NONE && j > i)) continue;
-            psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
-            if (!psimp__isfinite(cu) || !psimp__isfinite(cv) || !psimp__isfinite(cap)) return PSIMP_ERR_NONFINITE;
-            if (net->gmap[u] != PSIMP_NONE) tr[net->gmap[u]] += cu;
-            if (net->gmap[v] != PSIMP_NONE) tr[net->gmap[v]] += cv;
-            if (gj == PSIMP_NONE) continue;
-            a = cursor[gj]++; /* the arc lo -> hi: gj is the lower end here */
-            b = cursor[gi]++;
-            head[a] = (psimp_index)gi;
-            sister[a] = b;
-            net->rcap[a] = cap;
-            head[b] = gj;
-            sister[b] = a;
-            net->rcap[b] = 0.0;
-            if (g->reuse) net->o_earc[e] = a;
-        }
+    for (k = 0; k < ne; ++k) { /* arcs sorted by tail: lo -> hi at lo, its sister at hi */
+        psimp_index lo = g->pe_lo[k], hi = g->pe_hi[k], a = cursor[lo]++, b = cursor[hi]++;
+        head[a] = hi;
+        sister[a] = b;
+        net->rcap[a] = g->pe_cap[k];
+        head[b] = lo;
+        sister[b] = a;
+        net->rcap[b] = 0.0;
+        if (g->reuse) net->o_earc[g->pe_e[k]] = a;
     }
     psimp__gc_net_solve(g, net, labels);
     return PSIMP_OK;
@@ -12266,12 +12279,13 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
 /* Builds the network of alpha from scratch and solves it: full when every node may take alpha. */
 static psimp_result psimp__gc_net_build(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels)
 {
-    size_t all;
+    size_t all, listed = (size_t)(g->lab_off[alpha + 1] - g->lab_off[alpha]);
     net->nv = 0;
-    if (g->p->unary_dense) all = (size_t)(g->lab_off[alpha + 1] - g->lab_off[alpha]);
+    if (g->p->unary_dense) all = listed;
+    else if (!g->missing_allowed && listed < g->n && !g->reuse) all = listed; /* a bound is enough here */
     else all = psimp__gc_net_nodes(g, net, alpha, labels, 0, 0);
     if (all == g->n) return psimp__gc_build_full(g, net, alpha, labels);
-    return psimp__gc_build_partial(g, net, alpha, labels, g->reuse ? all : psimp__gc_net_nodes(g, net, alpha, labels, 1, 0));
+    return psimp__gc_build_partial(g, net, alpha, labels, all);
 }
 
 /* Applies a new value of a stored term: the difference goes into the residual network. */
