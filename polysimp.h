@@ -11726,10 +11726,10 @@ typedef struct psimp__gc_net {
     psimp_index *labs;                 /* reuse: the labelling the network reflects (n); edge terms are
                                           recomputed from it rather than stored, to keep networks small */
     const psimp_index *first, *head, *sister; /* in use: own, or the shared ones when full */
-    const psimp_index *earc;           /* reuse: forward arc of each inner edge (m) */
+    const psimp_index *half;           /* reuse: the half-edge of each arc at its tail */
     const psimp_index *gmap;           /* node -> graph node, or NONE (n) */
     const psimp_index *var;            /* graph node -> node */
-    psimp_index *o_first, *o_head, *o_sister, *o_earc, *o_gmap, *o_var; /* own topology (partial) */
+    psimp_index *o_first, *o_head, *o_sister, *o_half, *o_gmap, *o_var; /* own topology (partial) */
     size_t nv, cap_nodes, cap_arcs, own_nodes, own_arcs;
     psimp_index time;                  /* clock of the search-tree heuristics */
     int built, full;
@@ -11759,12 +11759,12 @@ typedef struct psimp__gc {
     psimp__mf_marks mk;        /* changed nodes of the network being updated (n, n) */
     /* the graph as one network (self-loops left out), shared by the full networks; built once */
     psimp_index *ident;        /* i -> i (n): gmap and var of a full network */
-    psimp_index *full_first, *full_head, *full_sister, *full_earc;
+    psimp_index *full_first, *full_head, *full_sister;
     psimp_index *full_low;     /* node i's arcs to lower nodes are [full_first[i], full_low[i]) */
     psimp_index *full_half;    /* the half-edge of each arc, at its tail */
     size_t full_arcs;
     int full_ready;
-    psimp_index *pe_lo, *pe_hi, *pe_e; /* scratch of a partial build: its inner edges (m) */
+    psimp_index *pe_lo, *pe_hi, *pe_e; /* scratch of a partial build: its inner edges, the half-edge at hi (m) */
     double *pe_cap;
 } psimp__gc;
 
@@ -11783,7 +11783,7 @@ static void psimp__gc_net_free(const psimp__gc *g, psimp__gc_net *net)
     psimp__free(c, net->o_var, on * sizeof(psimp_index));
     psimp__free(c, net->o_head, oa * sizeof(psimp_index));
     psimp__free(c, net->o_sister, oa * sizeof(psimp_index));
-    psimp__free(c, net->o_earc, g->m * sizeof(psimp_index));
+    psimp__free(c, net->o_half, oa * sizeof(psimp_index));
     psimp__free(c, net->o_gmap, g->n * sizeof(psimp_index));
 }
 
@@ -11812,7 +11812,6 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__free(c, g->full_first, (g->n + 1) * sizeof(psimp_index));
     psimp__free(c, g->full_head, g->full_arcs * sizeof(psimp_index));
     psimp__free(c, g->full_sister, g->full_arcs * sizeof(psimp_index));
-    psimp__free(c, g->full_earc, g->m * sizeof(psimp_index));
     psimp__free(c, g->full_low, g->n * sizeof(psimp_index));
     psimp__free(c, g->full_half, g->full_arcs * sizeof(psimp_index));
     psimp__free(c, g->pe_lo, g->m * sizeof(psimp_index));
@@ -12044,14 +12043,12 @@ static psimp_result psimp__gc_net_reserve_own(psimp__gc *g, psimp__gc_net *net, 
         size_t cap = g->reuse ? na : 2 * g->m, old = net->own_arcs;
         psimp__free(c, net->o_head, old * sizeof(psimp_index));
         psimp__free(c, net->o_sister, old * sizeof(psimp_index));
+        psimp__free(c, net->o_half, old * sizeof(psimp_index));
         net->o_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
         net->o_sister = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
+        net->o_half = g->reuse ? PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index))) : NULL;
         net->own_arcs = cap;
-        if (!net->o_head || !net->o_sister) return PSIMP_ERR_OUT_OF_MEMORY;
-    }
-    if (g->reuse && g->m && !net->o_earc) {
-        net->o_earc = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->m, sizeof(psimp_index)));
-        if (!net->o_earc) return PSIMP_ERR_OUT_OF_MEMORY;
+        if (!net->o_head || !net->o_sister || (g->reuse && !net->o_half)) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     return PSIMP_OK;
 }
@@ -12102,10 +12099,9 @@ static psimp_result psimp__gc_full_topology(psimp__gc *g)
     g->full_first = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n + 1, sizeof(psimp_index)));
     g->full_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
     g->full_sister = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
-    g->full_earc = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->m, sizeof(psimp_index)));
     g->full_low = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
     g->full_half = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
-    if (!g->ident || !g->full_first || !g->full_low || (ne && (!g->full_head || !g->full_sister || !g->full_earc || !g->full_half)))
+    if (!g->ident || !g->full_first || !g->full_low || (ne && (!g->full_head || !g->full_sister || !g->full_half)))
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < g->n; ++i) { /* degrees: every edge once, from its higher end */
         g->ident[i] = (psimp_index)i;
@@ -12134,7 +12130,6 @@ static psimp_result psimp__gc_full_topology(psimp__gc *g)
             g->full_head[b] = j;
             g->full_sister[b] = a;
             g->full_half[b] = h;
-            g->full_earc[h >> 1] = a;
         }
         g->full_low[i] = cursor[i];
     }
@@ -12167,7 +12162,7 @@ static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp
     net->first = g->full_first;
     net->head = g->full_head;
     net->sister = g->full_sister;
-    net->earc = g->full_earc;
+    net->half = g->full_half;
     net->gmap = net->var = g->ident;
     net->nv = g->n;
     tr = net->tr;
@@ -12243,7 +12238,7 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
             tr[gj] += (h & 1) ? cu : cv;
             g->pe_lo[ne] = gj;
             g->pe_hi[ne] = (psimp_index)gi;
-            g->pe_e[ne] = e;
+            g->pe_e[ne] = h;
             g->pe_cap[ne++] = cap;
             cursor[gi]++;
             cursor[gj]++;
@@ -12254,7 +12249,7 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
     net->first = first = net->o_first;
     net->head = head = net->o_head;
     net->sister = sister = net->o_sister;
-    net->earc = net->o_earc;
+    net->half = net->o_half;
     for (gi = 0; gi < nv; ++gi) {
         psimp_index d = cursor[gi];
         first[gi] = acc;
@@ -12270,7 +12265,7 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
         head[b] = lo;
         sister[b] = a;
         net->rcap[b] = 0.0;
-        if (g->reuse) net->o_earc[g->pe_e[k]] = a;
+        if (g->reuse) { net->o_half[a] = g->pe_e[k] ^ 1; net->o_half[b] = g->pe_e[k]; }
     }
     psimp__gc_net_solve(g, net, labels);
     return PSIMP_OK;
@@ -12347,28 +12342,39 @@ static psimp_result psimp__gc_update_full_potts(psimp__gc *g, psimp__gc_net *net
  * their edges, are recomputed; their differences go into the residual network. */
 static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp_index alpha, const psimp_index *labels)
 {
+    const psimp_index *labs = net->labs;
     size_t i, count = 0, k;
     psimp_result r = PSIMP_OK;
     if (net->full && g->potts) r = psimp__gc_update_full_potts(g, net, alpha, labels, &count);
     for (i = 0; i < g->n && !(net->full && g->potts); ++i) {
-        psimp_index gi = net->gmap[i], t;
-        if (labels[i] == net->labs[i]) continue;
-        g->list[count++] = (psimp_index)i;
+        psimp_index gi = net->gmap[i], t, a, ii = (psimp_index)i;
+        double cu, cv, cap, ou, ov, ocap;
+        if (labels[i] == labs[i]) continue;
+        g->list[count++] = ii;
         if (gi != PSIMP_NONE) {
             double un = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi);
             PSIMP__GC_SET_TR(g, net, net->un0[gi], un, gi);
         }
-        for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
-            psimp_index h = g->adj[t], e = h >> 1, j = g->adj_nb[t], u = (h & 1) ? j : (psimp_index)i, v = (h & 1) ? (psimp_index)i : j;
-            double cu, cv, cap, ou, ov, ocap;
-            if (j == i || (j < i && labels[j] != net->labs[j])) continue; /* done from j */
-            psimp__gc_edge_terms(g, net, alpha, labels, e, &cu, &cv, &cap);
-            psimp__gc_edge_terms(g, net, alpha, net->labs, e, &ou, &ov, &ocap); /* as last set */
+        for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) { /* edges with one end in the network */
+            psimp_index h = g->adj[t], j = g->adj_nb[t], gj = net->gmap[j];
+            if (j == i || (gi == PSIMP_NONE) == (gj == PSIMP_NONE)) continue; /* inner (below) or outside */
+            if (j < i && labels[j] != labs[j]) continue; /* done from j */
+            psimp__gc_edge_terms(g, net, alpha, labels, h >> 1, &cu, &cv, &cap);
+            psimp__gc_edge_terms(g, net, alpha, labs, h >> 1, &ou, &ov, &ocap); /* as last set */
+            if (!psimp__isfinite(cu) || !psimp__isfinite(cv)) { r = PSIMP_ERR_NONFINITE; continue; }
+            if ((gi != PSIMP_NONE) == !(h & 1)) PSIMP__GC_SET_TR(g, net, ou, cu, gi != PSIMP_NONE ? gi : gj); /* the end inside is u */
+            else PSIMP__GC_SET_TR(g, net, ov, cv, gi != PSIMP_NONE ? gi : gj);
+        }
+        if (gi == PSIMP_NONE) continue;
+        for (a = net->first[gi]; a < net->first[gi + 1]; ++a) { /* inner edges: one arc of gi each */
+            psimp_index gj = net->head[a], j = net->var[gj], h = net->half[a];
+            if (j < ii && labels[j] != labs[j]) continue; /* done from j */
+            psimp__gc_edge_terms(g, net, alpha, labels, h >> 1, &cu, &cv, &cap);
+            psimp__gc_edge_terms(g, net, alpha, labs, h >> 1, &ou, &ov, &ocap);
             if (!psimp__isfinite(cu) || !psimp__isfinite(cv) || !psimp__isfinite(cap)) { r = PSIMP_ERR_NONFINITE; continue; }
-            if (net->gmap[u] != PSIMP_NONE) PSIMP__GC_SET_TR(g, net, ou, cu, net->gmap[u]);
-            if (net->gmap[v] != PSIMP_NONE) PSIMP__GC_SET_TR(g, net, ov, cv, net->gmap[v]);
-            if (net->gmap[u] != PSIMP_NONE && net->gmap[v] != PSIMP_NONE && cap != ocap)
-                psimp__mf_add_cap(net->rcap, net->tr, net->head, net->sister, &g->mk, net->earc[e], cap - ocap);
+            if (!(h & 1)) { PSIMP__GC_SET_TR(g, net, ou, cu, gi); PSIMP__GC_SET_TR(g, net, ov, cv, gj); } /* i is u */
+            else { PSIMP__GC_SET_TR(g, net, ou, cu, gj); PSIMP__GC_SET_TR(g, net, ov, cv, gi); }
+            if (cap != ocap) psimp__mf_add_cap(net->rcap, net->tr, net->head, net->sister, &g->mk, gi < gj ? a : net->sister[a], cap - ocap);
         }
     }
     for (k = 0; k < count; ++k) net->labs[g->list[k]] = labels[g->list[k]];
