@@ -441,6 +441,55 @@ static void test_move_sequence_optimal(void)
         }
 }
 
+/* Sparse candidate lists (partial networks whose edges to nodes outside are unaries; a finite or
+ * infinite missing cost): every move through kept and rebuilt networks is the best expansion. */
+static void test_sparse_move_sequence_optimal(void)
+{
+    int trial, mode;
+    test_seed(35);
+    for (mode = 0; mode < 2; ++mode)
+        for (trial = 0; trial < 200; ++trial) {
+            prob q;
+            psimp__gc g;
+            psimp_graphcut_options gopt = psimp_graphcut_options_default();
+            psimp_index lab[16], off[17], cand[96], alpha;
+            double cost[96];
+            int n = 2 + (int)(test_uniform() * 9.0), k = 2 + (int)(test_uniform() * 5.0), i, l, step, tried, acc, nnz = 0;
+            prob_random(&q, n, k, (int)(test_uniform() * 2.5 * n), trial % 3 == 2 ? 0 : 1 + trial % 2);
+            if (q.p.pairwise) q.kind = 1; /* a metric: every move exact */
+            for (i = 0; i < n; ++i) { /* each label listed with probability 1/2, at least one */
+                off[i] = (psimp_index)nnz;
+                for (l = 0; l < k; ++l)
+                    if (test_uniform() < 0.5 || (l == k - 1 && (int)off[i] == nnz)) {
+                        cand[nnz] = (psimp_index)((l + i) % k);
+                        cost[nnz++] = test_uniform() < 0.1 ? HUGE_VAL : test_range(0.0, 4.0);
+                    }
+                if (!(cost[nnz - 1] <= DBL_MAX)) cost[nnz - 1] = 1.0; /* one allowed label */
+            }
+            off[n] = (psimp_index)nnz;
+            q.p.unary_dense = NULL;
+            q.p.unary_offsets = off;
+            q.p.unary_labels = cand;
+            q.p.unary_costs = cost;
+            q.p.unary_missing = trial % 5 == 4 ? 2.5 : HUGE_VAL;
+            for (i = 0; i < n; ++i) lab[i] = (psimp_index)(test_uniform() * k);
+            gopt.reuse_networks = mode ? -1 : 1;
+            memset(&g, 0, sizeof(g));
+            CHECK(psimp__gc_setup(&g, &q.p, &gopt) == PSIMP_OK);
+            CHECK(psimp__gc_fix_labels(&g, lab, 1) == PSIMP_OK);
+            for (step = 0; step < 4 * k; ++step) {
+                double best, before = psimp_graphcut_energy(&q.p, lab), after;
+                alpha = (psimp_index)((step * 5 + trial) % k);
+                best = brute_move(&q.p, lab, alpha);
+                CHECK(psimp__gc_move(&g, alpha, lab, &tried, &acc) == PSIMP_OK);
+                after = psimp_graphcut_energy(&q.p, lab);
+                CHECKM(fabs(after - best) <= 1e-9 * (1.0 + fabs(best)), "mode %d trial %d step %d: move gives %.17g, best %.17g (from %.17g)",
+                       mode, trial, step, after, best, before);
+            }
+            psimp__gc_free(&g);
+        }
+}
+
 static void test_potts_factor_two(void)
 {
     int trial;
@@ -955,6 +1004,7 @@ int main(void)
     RUN(test_maxflow_errors);
     RUN(test_move_optimal);
     RUN(test_move_sequence_optimal);
+    RUN(test_sparse_move_sequence_optimal);
     RUN(test_energy_never_increases);
     RUN(test_potts_factor_two);
     RUN(test_metric_pairwise);
