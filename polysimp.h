@@ -835,7 +835,8 @@ struct psimp__maxflow_node;
 typedef struct psimp_maxflow {
     size_t node_count, node_capacity;
     size_t arc_count, arc_capacity;      /* arcs come in pairs: 2 per edge */
-    struct psimp__maxflow_node *nodes;   /* private: search trees (node_capacity) */
+    psimp_index *parent;                 /* private: search trees (node_capacity) */
+    struct psimp__maxflow_node *nodes;   /* private: search state (node_capacity) */
     unsigned char *sink;                 /* private: tree sides (node_capacity) */
     double *tr;                          /* private: terminal residuals (node_capacity) */
     psimp_index *first;                  /* private: arcs of node i, once sorted (node_capacity + 1) */
@@ -11019,9 +11020,12 @@ PSIMP_API psimp_result psimp_segments_extract(const psimp_pointcloud *cloud, con
 #define PSIMP__MF_ORPHAN ((psimp_index)0xFFFFFFFDu)
 #define PSIMP__MF_MAX_NODES ((size_t)0xFFFFFFFCu)
 #define PSIMP__MF_MAX_ARCS ((size_t)0xFFFFFFFCu)
+#define PSIMP__MF_CLOCK_MAX ((psimp_index)0x7FFFFFFFu) /* before a solve; a solve adds less than 2^31 */
 
+/* The state of a node during a solve (the expansion shares one array between its networks: only
+ * the parent arc and the tree side are kept between solves; every solve ends with no active node
+ * and `ts` below the clock, which only grows). */
 struct psimp__maxflow_node {
-    psimp_index parent;      /* arc to the parent, PSIMP__MF_TERMINAL, PSIMP__MF_ORPHAN, or NONE (free) */
     psimp_index next_active; /* NONE: not active; itself: last of the queue */
     psimp_index ts;          /* time of the last distance check */
     psimp_index dist;        /* distance to the terminal, valid when ts is recent */
@@ -11029,6 +11033,7 @@ struct psimp__maxflow_node {
 
 /* State of one solve over a network's arrays. */
 typedef struct psimp__mf_run {
+    psimp_index *parent;     /* arc to the parent, PSIMP__MF_TERMINAL, PSIMP__MF_ORPHAN, or NONE (free) */
     struct psimp__maxflow_node *nodes;
     unsigned char *sink;     /* tree of a node when its parent != NONE: 1 = sink */
     double *tr;              /* > 0: residual s -> node; < 0: residual node -> t */
@@ -11055,6 +11060,7 @@ static void psimp__mf_set_active(psimp__mf_run *run, psimp_index i)
 static psimp_index psimp__mf_next_active(psimp__mf_run *run)
 {
     struct psimp__maxflow_node *nodes = run->nodes;
+    psimp_index *parent = run->parent;
     psimp_index i;
     for (;;) {
         i = run->queue_first;
@@ -11062,31 +11068,31 @@ static psimp_index psimp__mf_next_active(psimp__mf_run *run)
         if (nodes[i].next_active == i) run->queue_first = run->queue_last = PSIMP_NONE;
         else run->queue_first = nodes[i].next_active;
         nodes[i].next_active = PSIMP_NONE;
-        if (nodes[i].parent != PSIMP_NONE) return i;
+        if (parent[i] != PSIMP_NONE) return i;
     }
 }
 
 static void psimp__mf_set_orphan(psimp__mf_run *run, psimp_index i)
 {
-    run->nodes[i].parent = PSIMP__MF_ORPHAN;
+    run->parent[i] = PSIMP__MF_ORPHAN;
     run->orphans[run->orphan_tail++] = i;
 }
 
 static void psimp__mf_augment(psimp__mf_run *run, psimp_index middle)
 {
-    struct psimp__maxflow_node *nodes = run->nodes;
+    const psimp_index *parent = run->parent;
     const psimp_index *head = run->head, *sister = run->sister;
     double *rcap = run->rcap, *tr = run->tr;
     psimp_index i, a, ms = sister[middle];
     double b = rcap[middle];
     for (i = head[ms];; i = head[a]) { /* source tree: bottleneck */
-        a = nodes[i].parent;
+        a = parent[i];
         if (a == PSIMP__MF_TERMINAL) break;
         if (b > rcap[sister[a]]) b = rcap[sister[a]];
     }
     if (b > tr[i]) b = tr[i];
     for (i = head[middle];; i = head[a]) { /* sink tree */
-        a = nodes[i].parent;
+        a = parent[i];
         if (a == PSIMP__MF_TERMINAL) break;
         if (b > rcap[a]) b = rcap[a];
     }
@@ -11096,7 +11102,7 @@ static void psimp__mf_augment(psimp__mf_run *run, psimp_index middle)
     rcap[middle] -= b;
     for (i = head[ms];; i = head[a]) {
         psimp_index s;
-        a = nodes[i].parent;
+        a = parent[i];
         if (a == PSIMP__MF_TERMINAL) break;
         s = sister[a];
         rcap[a] += b;
@@ -11106,7 +11112,7 @@ static void psimp__mf_augment(psimp__mf_run *run, psimp_index middle)
     tr[i] -= b;
     if (tr[i] <= 0.0) { tr[i] = 0.0; psimp__mf_set_orphan(run, i); }
     for (i = head[middle];; i = head[a]) {
-        a = nodes[i].parent;
+        a = parent[i];
         if (a == PSIMP__MF_TERMINAL) break;
         rcap[sister[a]] += b;
         rcap[a] -= b;
@@ -11122,17 +11128,18 @@ static void psimp__mf_augment(psimp__mf_run *run, psimp_index middle)
 static psimp_index psimp__mf_origin(psimp__mf_run *run, psimp_index a0)
 {
     struct psimp__maxflow_node *nodes = run->nodes;
+    psimp_index *parent = run->parent;
     const psimp_index *head = run->head;
     psimp_index j = head[a0], a, d = 0;
     for (;;) {
         if (nodes[j].ts == run->time) { d += nodes[j].dist; break; }
-        a = nodes[j].parent;
+        a = parent[j];
         d++;
         if (a == PSIMP__MF_TERMINAL) { nodes[j].ts = run->time; nodes[j].dist = 1; break; }
         if (a == PSIMP__MF_ORPHAN) return PSIMP_NONE;
         j = head[a];
     }
-    for (j = head[a0]; nodes[j].ts != run->time; j = head[nodes[j].parent]) {
+    for (j = head[a0]; nodes[j].ts != run->time; j = head[parent[j]]) {
         nodes[j].ts = run->time;
         nodes[j].dist = d--;
     }
@@ -11143,6 +11150,7 @@ static psimp_index psimp__mf_origin(psimp__mf_run *run, psimp_index a0)
 static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
 {
     struct psimp__maxflow_node *nodes = run->nodes;
+    psimp_index *parent = run->parent;
     const unsigned char *sk = run->sink;
     const psimp_index *head = run->head, *sister = run->sister;
     const double *rcap = run->rcap;
@@ -11152,7 +11160,7 @@ static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
     for (a0 = first; a0 < end && a0_min == PSIMP_NONE;) { /* the first neighbour in the tree that still roots */
         psimp_index stop = end - a0 > 16 ? a0 + 16 : end;
         for (cnt = 0; a0 < stop; ++a0) {
-            psimp_index j = head[a0], p = nodes[j].parent;
+            psimp_index j = head[a0], p = parent[j];
             buf[cnt] = a0;
             cnt += (size_t)(((sink ? rcap[a0] : rcap[sister[a0]]) > 0.0) & (p != PSIMP_NONE) & (sk[j] == sink));
         }
@@ -11161,7 +11169,7 @@ static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
             if (d != PSIMP_NONE) { a0_min = buf[k]; d_min = d; break; }
         }
     }
-    nodes[i].parent = a0_min;
+    parent[i] = a0_min;
     if (a0_min != PSIMP_NONE) {
         nodes[i].ts = run->time;
         nodes[i].dist = d_min + 1;
@@ -11170,7 +11178,7 @@ static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
     for (a0 = first; a0 < end;) { /* freed: its neighbours in the tree become active, its children orphans */
         psimp_index stop = end - a0 > 16 ? a0 + 16 : end;
         for (cnt = cnt2 = 0; a0 < stop; ++a0) {
-            psimp_index j = head[a0], p = nodes[j].parent;
+            psimp_index j = head[a0], p = parent[j];
             int same = (p != PSIMP_NONE) & (sk[j] == sink);
             buf[cnt] = j;
             cnt += (size_t)(same & ((sink ? rcap[a0] : rcap[sister[a0]]) > 0.0));
@@ -11179,7 +11187,7 @@ static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
         }
         for (k = 0; k < cnt; ++k) psimp__mf_set_active(run, buf[k]);
         for (k = 0; k < cnt2; ++k) { /* parent read again: a parallel arc may have orphaned it already */
-            psimp_index j = buf2[k], p = nodes[j].parent;
+            psimp_index j = buf2[k], p = parent[j];
             if (p != PSIMP__MF_TERMINAL && p != PSIMP__MF_ORPHAN && head[p] == i) psimp__mf_set_orphan(run, j);
         }
     }
@@ -11190,6 +11198,7 @@ static void psimp__mf_adopt(psimp__mf_run *run, psimp_index i)
 static psimp_index psimp__mf_grow(psimp__mf_run *run, psimp_index i)
 {
     struct psimp__maxflow_node *nodes = run->nodes;
+    psimp_index *parent = run->parent;
     unsigned char *sk = run->sink;
     const psimp_index *head = run->head, *sister = run->sister;
     const double *rcap = run->rcap;
@@ -11200,7 +11209,7 @@ static psimp_index psimp__mf_grow(psimp__mf_run *run, psimp_index i)
         psimp_index stop = end - a > 16 ? a + 16 : end;
         size_t cnt = 0, k;
         for (; a < stop; ++a) {
-            psimp_index j = head[a], p = nodes[j].parent;
+            psimp_index j = head[a], p = parent[j];
             int ok = (sink ? rcap[sister[a]] : rcap[a]) > 0.0;
             grab[cnt] = a;
             cnt += (size_t)(ok & (p == PSIMP_NONE));
@@ -11209,7 +11218,7 @@ static psimp_index psimp__mf_grow(psimp__mf_run *run, psimp_index i)
         for (k = 0; k < cnt; ++k) { /* free neighbours join the tree */
             psimp_index b = grab[k], j = head[b];
             sk[j] = (unsigned char)sink;
-            nodes[j].parent = sister[b];
+            parent[j] = sister[b];
             nodes[j].ts = ts;
             nodes[j].dist = dist + 1;
             psimp__mf_set_active(run, j);
@@ -11254,7 +11263,7 @@ static void psimp__mf_loop(psimp__mf_run *run)
         i = current;
         if (i != PSIMP_NONE) {
             run->nodes[i].next_active = PSIMP_NONE;
-            if (run->nodes[i].parent == PSIMP_NONE) i = PSIMP_NONE;
+            if (run->parent[i] == PSIMP_NONE) i = PSIMP_NONE;
         }
         if (i == PSIMP_NONE) {
             i = psimp__mf_next_active(run);
@@ -11271,10 +11280,11 @@ static void psimp__mf_loop(psimp__mf_run *run)
     }
 }
 
-static void psimp__mf_run_init(psimp__mf_run *run, struct psimp__maxflow_node *nodes, unsigned char *sink, double *tr,
-                               double *rcap, const psimp_index *first, const psimp_index *head,
+static void psimp__mf_run_init(psimp__mf_run *run, psimp_index *parent, struct psimp__maxflow_node *nodes, unsigned char *sink,
+                               double *tr, double *rcap, const psimp_index *first, const psimp_index *head,
                                const psimp_index *sister, psimp_index *orphans, psimp_index time)
 {
+    run->parent = parent;
     run->nodes = nodes;
     run->sink = sink;
     run->tr = tr;
@@ -11293,6 +11303,7 @@ static void psimp__mf_run_init(psimp__mf_run *run, struct psimp__maxflow_node *n
 static void psimp__mf_solve_fresh(psimp__mf_run *run, size_t n)
 {
     struct psimp__maxflow_node *nodes = run->nodes;
+    psimp_index *parent = run->parent;
     size_t k;
     run->flow += psimp__mf_greedy(run, n);
     for (k = 0; k < n; ++k) {
@@ -11300,10 +11311,10 @@ static void psimp__mf_solve_fresh(psimp__mf_run *run, size_t n)
         nd->next_active = PSIMP_NONE;
         nd->ts = 0;
         nd->dist = 1;
-        nd->parent = PSIMP_NONE;
+        parent[k] = PSIMP_NONE;
         if (run->tr[k] != 0.0) {
             run->sink[k] = (unsigned char)(run->tr[k] < 0.0);
-            nd->parent = PSIMP__MF_TERMINAL;
+            parent[k] = PSIMP__MF_TERMINAL;
             psimp__mf_set_active(run, (psimp_index)k);
         }
     }
@@ -11316,6 +11327,7 @@ static void psimp__mf_solve_fresh(psimp__mf_run *run, size_t n)
 static void psimp__mf_solve_marked(psimp__mf_run *run, const psimp_index *marked, size_t count, unsigned char *mark)
 {
     struct psimp__maxflow_node *nodes = run->nodes;
+    psimp_index *parent = run->parent;
     unsigned char *sk = run->sink;
     const psimp_index *head = run->head, *sister = run->sister;
     const double *rcap = run->rcap;
@@ -11327,27 +11339,27 @@ static void psimp__mf_solve_marked(psimp__mf_run *run, const psimp_index *marked
         mark[i] = 0;
         psimp__mf_set_active(run, i);
         if (run->tr[i] == 0.0) {
-            if (nodes[i].parent != PSIMP_NONE && nodes[i].parent != PSIMP__MF_ORPHAN) psimp__mf_set_orphan(run, i);
+            if (parent[i] != PSIMP_NONE && parent[i] != PSIMP__MF_ORPHAN) psimp__mf_set_orphan(run, i);
             continue;
         }
         sink = run->tr[i] < 0.0;
-        if (nodes[i].parent == PSIMP_NONE || nodes[i].parent == PSIMP__MF_ORPHAN || sk[i] != sink) {
+        if (parent[i] == PSIMP_NONE || parent[i] == PSIMP__MF_ORPHAN || sk[i] != sink) {
             sk[i] = (unsigned char)sink;
             for (a = run->first[i]; a < end; ++a) {
                 psimp_index j = head[a];
                 if (mark[j]) continue;
-                if (nodes[j].parent == sister[a]) psimp__mf_set_orphan(run, j);
-                if (nodes[j].parent != PSIMP_NONE && sk[j] != sink && (sink ? rcap[sister[a]] : rcap[a]) > 0.0)
+                if (parent[j] == sister[a]) psimp__mf_set_orphan(run, j);
+                if (parent[j] != PSIMP_NONE && sk[j] != sink && (sink ? rcap[sister[a]] : rcap[a]) > 0.0)
                     psimp__mf_set_active(run, j);
             }
         }
-        nodes[i].parent = PSIMP__MF_TERMINAL;
+        parent[i] = PSIMP__MF_TERMINAL;
         nodes[i].ts = run->time;
         nodes[i].dist = 1;
     }
     while (run->orphan_head < run->orphan_tail) {
         psimp_index i = run->orphans[run->orphan_head++];
-        if (nodes[i].parent == PSIMP__MF_ORPHAN) psimp__mf_adopt(run, i);
+        if (parent[i] == PSIMP__MF_ORPHAN) psimp__mf_adopt(run, i);
     }
     run->orphan_head = run->orphan_tail = 0;
     psimp__mf_loop(run);
@@ -11359,6 +11371,7 @@ static void psimp__maxflow_free_arrays(psimp_maxflow *mf)
 {
     void *c = mf->alloc_ctx;
     size_t nc = mf->node_capacity, ac = mf->arc_capacity;
+    psimp__free(c, mf->parent, nc * sizeof(psimp_index));
     psimp__free(c, mf->nodes, nc * sizeof(*mf->nodes));
     psimp__free(c, mf->sink, nc);
     psimp__free(c, mf->tr, nc * sizeof(double));
@@ -11387,6 +11400,7 @@ static psimp_result psimp__maxflow_reserve(psimp_maxflow *mf, size_t nodes, size
     t.arc_capacity = arcs > mf->arc_capacity ? (arcs > 2 * mf->arc_capacity ? arcs : 2 * mf->arc_capacity) : mf->arc_capacity;
     if (t.node_capacity > PSIMP__MF_MAX_NODES) t.node_capacity = nodes;
     if (t.arc_capacity > PSIMP__MF_MAX_ARCS) t.arc_capacity = arcs;
+    t.parent = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.node_capacity, sizeof(psimp_index)));
     t.nodes = PSIMP__CAST(struct psimp__maxflow_node *, psimp__alloc_array(c, t.node_capacity, sizeof(*t.nodes)));
     t.sink = PSIMP__CAST(unsigned char *, psimp__alloc_array(c, t.node_capacity, 1));
     t.tr = PSIMP__CAST(double *, psimp__alloc_array(c, t.node_capacity, sizeof(double)));
@@ -11401,12 +11415,13 @@ static psimp_result psimp__maxflow_reserve(psimp_maxflow *mf, size_t nodes, size
     t.sister_b = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.arc_capacity, sizeof(psimp_index)));
     t.rcap_b = PSIMP__CAST(double *, psimp__alloc_array(c, t.arc_capacity, sizeof(double)));
     t.arc_pos = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, t.arc_capacity, sizeof(psimp_index)));
-    if (!t.first || (t.node_capacity && (!t.nodes || !t.sink || !t.tr || !t.orphans || !t.marked || !t.mark)) ||
+    if (!t.first || (t.node_capacity && (!t.parent || !t.nodes || !t.sink || !t.tr || !t.orphans || !t.marked || !t.mark)) ||
         (t.arc_capacity && (!t.head || !t.sister || !t.rcap || !t.head_b || !t.sister_b || !t.rcap_b || !t.arc_pos))) {
         psimp__maxflow_free_arrays(&t);
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
     if (n) {
+        memcpy(t.parent, mf->parent, n * sizeof(psimp_index));
         memcpy(t.nodes, mf->nodes, n * sizeof(*t.nodes));
         memcpy(t.sink, mf->sink, n);
         memcpy(t.tr, mf->tr, n * sizeof(double));
@@ -11467,7 +11482,7 @@ PSIMP_API psimp_result psimp_maxflow_add_node(psimp_maxflow *mf, size_t count, p
     r = psimp__maxflow_reserve(mf, need, mf->arc_count);
     if (r != PSIMP_OK) return r;
     for (i = mf->node_count; i < need; ++i) {
-        mf->nodes[i].parent = PSIMP_NONE;
+        mf->parent[i] = PSIMP_NONE;
         mf->nodes[i].next_active = PSIMP_NONE;
         mf->nodes[i].ts = 0;
         mf->nodes[i].dist = 0;
@@ -11551,7 +11566,7 @@ PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow)
     if (!mf) return PSIMP_ERR_INVALID_ARGUMENT;
     if (!mf->first) { mf->solved = 1; if (out_flow) *out_flow = mf->flow; return PSIMP_OK; }
     if (!mf->compact) psimp__mf_compact(mf);
-    psimp__mf_run_init(&run, mf->nodes, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister, mf->orphans, 0);
+    psimp__mf_run_init(&run, mf->parent, mf->nodes, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister, mf->orphans, 0);
     run.flow = mf->flow;
     psimp__mf_solve_fresh(&run, mf->node_count);
     for (; mf->marked_count > 0; --mf->marked_count) mf->mark[mf->marked[mf->marked_count - 1]] = 0;
@@ -11565,7 +11580,7 @@ PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow)
 PSIMP_API int psimp_maxflow_is_source_side(const psimp_maxflow *mf, psimp_index u)
 {
     if (!mf || u >= mf->node_count) return 1;
-    return !(mf->nodes[u].parent != PSIMP_NONE && mf->sink[u]);
+    return !(mf->parent[u] != PSIMP_NONE && mf->sink[u]);
 }
 
 /* ---- incremental changes of a solved network (search trees and flow reused, as in Kohli and
@@ -11624,7 +11639,12 @@ PSIMP__MAYBE_UNUSED static void psimp__mf_change_cap(psimp_maxflow *mf, psimp_in
 PSIMP__MAYBE_UNUSED static void psimp__mf_solve_reuse(psimp_maxflow *mf)
 {
     psimp__mf_run run;
-    psimp__mf_run_init(&run, mf->nodes, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister, mf->orphans, mf->time);
+    if (mf->time > PSIMP__MF_CLOCK_MAX) { /* the clock only grows: start it again (ts only matter within a solve) */
+        size_t k;
+        for (k = 0; k < mf->node_count; ++k) mf->nodes[k].ts = 0;
+        mf->time = 1;
+    }
+    psimp__mf_run_init(&run, mf->parent, mf->nodes, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister, mf->orphans, mf->time);
     psimp__mf_solve_marked(&run, mf->marked, mf->marked_count, mf->mark);
     mf->marked_count = 0;
     mf->time = run.time;
@@ -11717,7 +11737,7 @@ static psimp_result psimp__gc_validate(const psimp_graphcut_problem *p, const ps
  * A full network (every node may take the label) uses the shared topology of the graph, and
  * gi == i; a partial one has its own. */
 typedef struct psimp__gc_net {
-    struct psimp__maxflow_node *nodes; /* search trees (cap_nodes) */
+    psimp_index *parent;               /* search trees (cap_nodes) */
     unsigned char *sink;               /* tree sides (cap_nodes) */
     double *tr;                        /* terminal residuals (cap_nodes) */
     double *ac;                        /* unary of the label per graph node (cap_nodes) */
@@ -11731,7 +11751,6 @@ typedef struct psimp__gc_net {
     const psimp_index *var;            /* graph node -> node */
     psimp_index *o_first, *o_head, *o_sister, *o_half, *o_gmap, *o_var; /* own topology (partial) */
     size_t nv, cap_nodes, cap_arcs, own_nodes, own_arcs;
-    psimp_index time;                  /* clock of the search-tree heuristics */
     int built, full;
 } psimp__gc_net;
 
@@ -11756,6 +11775,8 @@ typedef struct psimp__gc {
     psimp__gc_net *nets;       /* k networks when reusing, else 1 */
     size_t net_count;
     psimp_index *orphans;      /* (n) scratch of the solves */
+    struct psimp__maxflow_node *state; /* (n) the solve state of the nodes of the network being solved */
+    psimp_index clock;         /* of the search-tree heuristics, for every network */
     psimp__mf_marks mk;        /* changed nodes of the network being updated (n, n) */
     /* the graph as one network (self-loops left out), shared by the full networks; built once */
     psimp_index *ident;        /* i -> i (n): gmap and var of a full network */
@@ -11772,7 +11793,7 @@ static void psimp__gc_net_free(const psimp__gc *g, psimp__gc_net *net)
 {
     void *c = g->ctx;
     size_t cn = net->cap_nodes, ca = net->cap_arcs, on = net->own_nodes, oa = net->own_arcs;
-    psimp__free(c, net->nodes, cn * sizeof(*net->nodes));
+    psimp__free(c, net->parent, cn * sizeof(psimp_index));
     psimp__free(c, net->sink, cn);
     psimp__free(c, net->tr, cn * sizeof(double));
     psimp__free(c, net->ac, cn * sizeof(double));
@@ -11806,6 +11827,7 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__free(c, g->start, g->n * sizeof(psimp_index));
     psimp__free(c, g->last_try, g->k * sizeof(size_t));
     psimp__free(c, g->orphans, g->n * sizeof(psimp_index));
+    psimp__free(c, g->state, g->n * sizeof(*g->state));
     psimp__free(c, g->mk.list, g->n * sizeof(psimp_index));
     psimp__free(c, g->mk.flag, g->n);
     psimp__free(c, g->ident, g->n * sizeof(psimp_index));
@@ -11993,18 +12015,18 @@ static psimp_result psimp__gc_net_reserve(psimp__gc *g, psimp__gc_net *net, size
     void *c = g->ctx;
     if (nv > net->cap_nodes) {
         size_t cap = g->reuse ? nv : g->n, old = net->cap_nodes;
-        psimp__free(c, net->nodes, old * sizeof(*net->nodes));
+        psimp__free(c, net->parent, old * sizeof(psimp_index));
         psimp__free(c, net->sink, old);
         psimp__free(c, net->tr, old * sizeof(double));
         psimp__free(c, net->ac, old * sizeof(double));
         psimp__free(c, net->un0, old * sizeof(double));
-        net->nodes = PSIMP__CAST(struct psimp__maxflow_node *, psimp__alloc_array(c, cap, sizeof(*net->nodes)));
+        net->parent = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
         net->sink = PSIMP__CAST(unsigned char *, psimp__alloc_array(c, cap, 1));
         net->tr = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
         net->ac = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
         net->un0 = g->reuse ? PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double))) : NULL;
         net->cap_nodes = cap;
-        if (!net->nodes || !net->sink || !net->tr || !net->ac || (g->reuse && !net->un0)) return PSIMP_ERR_OUT_OF_MEMORY;
+        if (!net->parent || !net->sink || !net->tr || !net->ac || (g->reuse && !net->un0)) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     if (na > net->cap_arcs) {
         size_t cap = g->reuse ? na : 2 * g->m;
@@ -12137,13 +12159,24 @@ static psimp_result psimp__gc_full_topology(psimp__gc *g)
     return PSIMP_OK;
 }
 
+/* Starts the shared clock again before it could wrap (ts only matter within a solve). */
+static void psimp__gc_clock(psimp__gc *g)
+{
+    size_t k;
+    if (g->clock <= PSIMP__MF_CLOCK_MAX) return;
+    for (k = 0; k < g->n; ++k) g->state[k].ts = 0;
+    g->clock = 1;
+}
+
 /* Solves a freshly built network; a kept one records the labelling it reflects. */
 static void psimp__gc_net_solve(psimp__gc *g, psimp__gc_net *net, const psimp_index *labels)
 {
     psimp__mf_run run;
-    psimp__mf_run_init(&run, net->nodes, net->sink, net->tr, net->rcap, net->first, net->head, net->sister, g->orphans, 0);
+    psimp__gc_clock(g);
+    psimp__mf_run_init(&run, net->parent, g->state, net->sink, net->tr, net->rcap, net->first, net->head, net->sister, g->orphans,
+                       g->clock);
     psimp__mf_solve_fresh(&run, net->nv);
-    net->time = run.time;
+    g->clock = run.time;
     if (!g->reuse) return;
     memcpy(net->labs, labels, g->n * sizeof(psimp_index));
     net->built = 1;
@@ -12380,17 +12413,18 @@ static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp
     for (k = 0; k < count; ++k) net->labs[g->list[k]] = labels[g->list[k]];
     if (r == PSIMP_OK && g->mk.count) {
         psimp__mf_run run;
-        psimp__mf_run_init(&run, net->nodes, net->sink, net->tr, net->rcap, net->first, net->head, net->sister, g->orphans,
-                           net->time);
+        psimp__gc_clock(g);
+        psimp__mf_run_init(&run, net->parent, g->state, net->sink, net->tr, net->rcap, net->first, net->head, net->sister, g->orphans,
+                           g->clock);
         psimp__mf_solve_marked(&run, g->mk.list, g->mk.count, g->mk.flag);
         g->mk.count = 0;
-        net->time = run.time;
+        g->clock = run.time;
     }
     return r;
 }
 
 /* Graph node gj is on the sink side of the cut (it can still reach the sink). */
-#define PSIMP__GC_SINK(net, gj) ((net)->nodes[gj].parent != PSIMP_NONE && (net)->sink[gj])
+#define PSIMP__GC_SINK(net, gj) ((net)->parent[gj] != PSIMP_NONE && (net)->sink[gj])
 
 /* Node j of the network switches to alpha in the cut. */
 #define PSIMP__GC_SWITCHES(net, labels, alpha, j) \
@@ -12443,7 +12477,7 @@ static psimp_result psimp__gc_move(psimp__gc *g, psimp_index alpha, psimp_index 
     if (r == PSIMP_OK && net->nv) {
         *out_tried = 1;
         for (t = 0; t < net->nv; ++t) /* the switching nodes, read before any label changes */
-            if (net->sink[t] && net->nodes[t].parent != PSIMP_NONE && labels[net->var[t]] != alpha) g->list[ns++] = (psimp_index)t;
+            if (net->sink[t] && net->parent[t] != PSIMP_NONE && labels[net->var[t]] != alpha) g->list[ns++] = (psimp_index)t;
         delta = psimp__gc_gain(g, net, alpha, labels, g->list, ns, &mag);
         if (!(delta - delta == 0.0)) r = PSIMP_ERR_NONFINITE;
         else if (delta < -1e-12 * mag) {
@@ -12493,12 +12527,13 @@ static psimp_result psimp__gc_setup(psimp__gc *g, const psimp_graphcut_problem *
     g->start = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
     g->last_try = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, g->k, sizeof(size_t)));
     g->orphans = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
+    g->state = PSIMP__CAST(struct psimp__maxflow_node *, psimp__alloc_array(ctx, g->n, sizeof(*g->state)));
     g->mk.list = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
     g->mk.flag = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, g->n, 1));
     g->nets = PSIMP__CAST(psimp__gc_net *, psimp__calloc_array(ctx, nets, sizeof(psimp__gc_net)));
     if (g->nets) g->net_count = nets;
     if (!g->adj_off || (g->m && (!g->adj || !g->adj_nb)) || !g->lab_off || (g->nnz && (!g->lab_node || !g->lab_cost)) ||
-        !g->cur || !g->scratch_cost || !g->list || !g->init || !g->start || !g->last_try || !g->orphans ||
+        !g->cur || !g->scratch_cost || !g->list || !g->init || !g->start || !g->last_try || !g->orphans || !g->state ||
         !g->mk.list || !g->mk.flag || !g->nets)
         return PSIMP_ERR_OUT_OF_MEMORY;
     psimp__gc_build_adjacency(g);
