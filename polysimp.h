@@ -11740,8 +11740,8 @@ typedef struct psimp__gc_net {
     psimp_index *parent;               /* search trees (cap_nodes) */
     unsigned char *sink;               /* tree sides (cap_nodes) */
     double *tr;                        /* terminal residuals (cap_nodes) */
-    double *ac;                        /* unary of the label per graph node (cap_nodes) */
-    double *un0;                       /* reuse: unary part of the terminal weight, as last set (cap_nodes) */
+    double *ac;                        /* unary of the label per graph node (cap_nodes); not used by a
+                                          full network of dense unaries (read in place) */
     double *rcap;                      /* arc residuals (cap_arcs) */
     psimp_index *labs;                 /* reuse: the labelling the network reflects (n); edge terms are
                                           recomputed from it rather than stored, to keep networks small */
@@ -11750,7 +11750,7 @@ typedef struct psimp__gc_net {
     const psimp_index *gmap;           /* node -> graph node, or NONE (n) */
     const psimp_index *var;            /* graph node -> node */
     psimp_index *o_first, *o_head, *o_sister, *o_half, *o_gmap, *o_var; /* own topology (partial) */
-    size_t nv, cap_nodes, cap_arcs, own_nodes, own_arcs;
+    size_t nv, cap_nodes, cap_arcs, cap_ac, own_nodes, own_arcs;
     int built, full;
 } psimp__gc_net;
 
@@ -11796,8 +11796,7 @@ static void psimp__gc_net_free(const psimp__gc *g, psimp__gc_net *net)
     psimp__free(c, net->parent, cn * sizeof(psimp_index));
     psimp__free(c, net->sink, cn);
     psimp__free(c, net->tr, cn * sizeof(double));
-    psimp__free(c, net->ac, cn * sizeof(double));
-    psimp__free(c, net->un0, cn * sizeof(double));
+    psimp__free(c, net->ac, net->cap_ac * sizeof(double));
     psimp__free(c, net->rcap, ca * sizeof(double));
     psimp__free(c, net->labs, g->n * sizeof(psimp_index));
     psimp__free(c, net->o_first, (on + 1) * sizeof(psimp_index));
@@ -12004,13 +12003,16 @@ static inline void psimp__gc_potts_terms(double w, psimp_index llo, psimp_index 
 
 /* Unary part of the terminal weight of node i (graph node gi). */
 #define PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi) \
-    ((labels)[i] == (alpha) ? 0.0 : (net)->ac[gi] - (g)->cur[i])
+    ((labels)[i] == (alpha) ? 0.0 : PSIMP__GC_AC(g, net, alpha, i, gi) - (g)->cur[i])
+/* The unary of alpha for node i (graph node gi). */
+#define PSIMP__GC_AC(g, net, alpha, i, gi) \
+    ((net)->full && (g)->p->unary_dense ? (g)->p->unary_dense[(size_t)(i) * (g)->k + (alpha)] : (net)->ac[gi])
 
 
 
-/* Node arrays for nv nodes and residuals for na arcs: a kept network takes its own size, the
- * one network of rebuilds the largest once. */
-static psimp_result psimp__gc_net_reserve(psimp__gc *g, psimp__gc_net *net, size_t nv, size_t na)
+/* Node arrays for nv nodes (with the unaries of alpha when with_ac) and residuals for na arcs: a
+ * kept network takes its own size, the one network of rebuilds the largest once. */
+static psimp_result psimp__gc_net_reserve(psimp__gc *g, psimp__gc_net *net, size_t nv, size_t na, int with_ac)
 {
     void *c = g->ctx;
     if (nv > net->cap_nodes) {
@@ -12018,15 +12020,18 @@ static psimp_result psimp__gc_net_reserve(psimp__gc *g, psimp__gc_net *net, size
         psimp__free(c, net->parent, old * sizeof(psimp_index));
         psimp__free(c, net->sink, old);
         psimp__free(c, net->tr, old * sizeof(double));
-        psimp__free(c, net->ac, old * sizeof(double));
-        psimp__free(c, net->un0, old * sizeof(double));
         net->parent = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
         net->sink = PSIMP__CAST(unsigned char *, psimp__alloc_array(c, cap, 1));
         net->tr = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
-        net->ac = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
-        net->un0 = g->reuse ? PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double))) : NULL;
         net->cap_nodes = cap;
-        if (!net->parent || !net->sink || !net->tr || !net->ac || (g->reuse && !net->un0)) return PSIMP_ERR_OUT_OF_MEMORY;
+        if (!net->parent || !net->sink || !net->tr) return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    if (with_ac && nv > net->cap_ac) {
+        size_t cap = g->reuse ? nv : g->n;
+        psimp__free(c, net->ac, net->cap_ac * sizeof(double));
+        net->ac = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
+        net->cap_ac = cap;
+        if (!net->ac) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     if (na > net->cap_arcs) {
         size_t cap = g->reuse ? na : 2 * g->m;
@@ -12190,7 +12195,7 @@ static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp
     double *tr;
     size_t i;
     if ((r = psimp__gc_full_topology(g)) != PSIMP_OK) return r;
-    if ((r = psimp__gc_net_reserve(g, net, g->n, g->full_arcs)) != PSIMP_OK) return r;
+    if ((r = psimp__gc_net_reserve(g, net, g->n, g->full_arcs, !g->p->unary_dense)) != PSIMP_OK) return r;
     net->full = 1;
     net->first = g->full_first;
     net->head = g->full_head;
@@ -12201,15 +12206,11 @@ static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp
     tr = net->tr;
     if (g->p->unary_dense) {
         const double *col = g->p->unary_dense + alpha;
-        for (i = 0; i < g->n; ++i) {
-            net->ac[i] = col[i * g->k];
-            tr[i] = labels[i] == alpha ? 0.0 : net->ac[i] - g->cur[i];
-        }
+        for (i = 0; i < g->n; ++i) tr[i] = labels[i] == alpha ? 0.0 : col[i * g->k] - g->cur[i];
     } else {
         psimp__gc_net_nodes(g, net, alpha, labels, 0, 2);
         for (i = 0; i < g->n; ++i) tr[i] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, i);
     }
-    if (g->reuse) memcpy(net->un0, tr, g->n * sizeof(double));
     for (i = 0; i < g->n; ++i) { /* every edge once, from its higher end: the arcs b = i -> j < i */
         psimp_index b, end = g->full_low[i];
         for (b = g->full_first[i]; b < end; ++b) {
@@ -12243,7 +12244,7 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
     size_t ne = 0, gi, t, k;
     net->full = 0;
     if ((r = psimp__gc_net_reserve_own(g, net, nv, 0)) != PSIMP_OK) return r;
-    if ((r = psimp__gc_net_reserve(g, net, nv, 0)) != PSIMP_OK) return r;
+    if ((r = psimp__gc_net_reserve(g, net, nv, 0, 1)) != PSIMP_OK) return r;
     if (!g->pe_lo && g->m) { /* the inner edges of a build (m each) */
         g->pe_lo = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
         g->pe_hi = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
@@ -12259,7 +12260,6 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
     for (gi = 0; gi < nv; ++gi) { /* one pass: terms of every edge (from its higher end when both are inside) */
         psimp_index i = net->var[gi];
         tr[gi] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi);
-        if (g->reuse) net->un0[gi] = tr[gi];
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
             psimp_index h = g->adj[t], e = h >> 1, j = g->adj_nb[t], gj = net->gmap[j];
             double cu, cv, cap;
@@ -12278,7 +12278,7 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
         }
     }
     if ((r = psimp__gc_net_reserve_own(g, net, nv, 2 * ne)) != PSIMP_OK) return r;
-    if ((r = psimp__gc_net_reserve(g, net, nv, 2 * ne)) != PSIMP_OK) return r;
+    if ((r = psimp__gc_net_reserve(g, net, nv, 2 * ne, 1)) != PSIMP_OK) return r;
     net->first = first = net->o_first;
     net->head = head = net->o_head;
     net->sister = sister = net->o_sister;
@@ -12334,16 +12334,16 @@ static psimp_result psimp__gc_update_full_potts(psimp__gc *g, psimp__gc_net *net
     const psimp_index *labs = net->labs, *first = g->full_first, *low = g->full_low, *head = g->full_head;
     const psimp_index *sister = g->full_sister, *half = g->full_half;
     const double *w = g->p->edge_weights;
-    double *un0 = net->un0;
     size_t i, count = 0;
     psimp_result r = PSIMP_OK;
     for (i = 0; i < g->n; ++i) {
         psimp_index a, li = labels[i], ii = (psimp_index)i;
-        double un, clo, chi, cap, olo, ohi, ocap, we;
+        double un, un0, clo, chi, cap, olo, ohi, ocap, we;
         if (li == labs[i]) continue;
         g->list[count++] = ii;
-        un = li == alpha ? 0.0 : net->ac[i] - g->cur[i];
-        PSIMP__GC_SET_TR(g, net, un0[i], un, ii);
+        un = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, i);
+        un0 = labs[i] == alpha ? 0.0 : PSIMP__GC_AC(g, net, alpha, i, i) - psimp__gc_unary(g->p, i, labs[i]); /* as last set */
+        PSIMP__GC_SET_TR(g, net, un0, un, ii);
         for (a = first[i]; a < low[i]; ++a) { /* edges to lower nodes, unless done from there */
             psimp_index j = head[a], lj = labels[j], oj = labs[j];
             if (lj != oj) continue;
@@ -12386,7 +12386,8 @@ static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp
         g->list[count++] = ii;
         if (gi != PSIMP_NONE) {
             double un = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, gi);
-            PSIMP__GC_SET_TR(g, net, net->un0[gi], un, gi);
+            double un0 = labs[i] == alpha ? 0.0 : PSIMP__GC_AC(g, net, alpha, i, gi) - psimp__gc_unary(g->p, i, labs[i]);
+            PSIMP__GC_SET_TR(g, net, un0, un, gi);
         }
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) { /* edges with one end in the network */
             psimp_index h = g->adj[t], j = g->adj_nb[t], gj = net->gmap[j];
@@ -12440,8 +12441,9 @@ static double psimp__gc_gain(const psimp__gc *g, const psimp__gc_net *net, psimp
     size_t k, t;
     for (k = 0; k < ns; ++k) {
         psimp_index gi = sw[k], i = net->var[gi];
-        delta += net->ac[gi] - g->cur[i];
-        mag += fabs(net->ac[gi]) + fabs(g->cur[i]);
+        double ac = PSIMP__GC_AC(g, net, alpha, i, gi);
+        delta += ac - g->cur[i];
+        mag += fabs(ac) + fabs(g->cur[i]);
         for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
             psimp_index e = g->adj[t] >> 1, j = g->adj_nb[t], nl;
             int i_is_u = !(g->adj[t] & 1), js;
@@ -12485,7 +12487,7 @@ static psimp_result psimp__gc_move(psimp__gc *g, psimp_index alpha, psimp_index 
             for (t = 0; t < ns; ++t) {
                 psimp_index gi = g->list[t];
                 labels[net->var[gi]] = alpha;
-                g->cur[net->var[gi]] = net->ac[gi];
+                g->cur[net->var[gi]] = PSIMP__GC_AC(g, net, alpha, net->var[gi], gi);
             }
         }
     }
