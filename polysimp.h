@@ -11020,7 +11020,7 @@ PSIMP_API psimp_result psimp_segments_extract(const psimp_pointcloud *cloud, con
 #define PSIMP__MF_ORPHAN ((psimp_index)0xFFFFFFFDu)
 #define PSIMP__MF_MAX_NODES ((size_t)0xFFFFFFFCu)
 #define PSIMP__MF_MAX_ARCS ((size_t)0xFFFFFFFCu)
-#define PSIMP__MF_CLOCK_MAX ((psimp_index)0x7FFFFFFFu) /* before a solve; a solve adds less than 2^31 */
+#define PSIMP__MF_CLOCK_MAX ((psimp_index)0xFFFFFF00u)
 
 /* The state of a node during a solve (the expansion shares one array between its networks: only
  * the parent arc and the tree side are kept between solves; every solve ends with no active node
@@ -11042,9 +11042,20 @@ typedef struct psimp__mf_run {
     psimp_index *orphans;
     size_t orphan_head, orphan_tail;
     psimp_index queue_first, queue_last;
-    psimp_index time;
+    psimp_index time;        /* the clock: only grows, restarted before it wraps */
+    size_t state_count;      /* entries of `nodes` (the clock restart clears them all) */
     double flow;
 } psimp__mf_run;
+
+/* Advances the clock; before it wraps, clears every timestamp and starts again (timestamps only
+ * matter within one adoption phase, and there is none in progress here). */
+static void psimp__mf_tick(psimp__mf_run *run)
+{
+    size_t k;
+    if (++run->time < PSIMP__MF_CLOCK_MAX) return;
+    for (k = 0; k < run->state_count; ++k) run->nodes[k].ts = 0;
+    run->time = 1;
+}
 
 static void psimp__mf_set_active(psimp__mf_run *run, psimp_index i)
 {
@@ -11270,7 +11281,7 @@ static void psimp__mf_loop(psimp__mf_run *run)
             if (i == PSIMP_NONE) break;
         }
         a = psimp__mf_grow(run, i);
-        run->time++;
+        psimp__mf_tick(run);
         if (a == PSIMP_NONE) { current = PSIMP_NONE; continue; }
         run->nodes[i].next_active = i; /* keep i active without queueing it twice */
         current = i;
@@ -11280,10 +11291,11 @@ static void psimp__mf_loop(psimp__mf_run *run)
     }
 }
 
-static void psimp__mf_run_init(psimp__mf_run *run, psimp_index *parent, struct psimp__maxflow_node *nodes, unsigned char *sink,
-                               double *tr, double *rcap, const psimp_index *first, const psimp_index *head,
-                               const psimp_index *sister, psimp_index *orphans, psimp_index time)
+static void psimp__mf_run_init(psimp__mf_run *run, psimp_index *parent, struct psimp__maxflow_node *nodes, size_t state_count,
+                               unsigned char *sink, double *tr, double *rcap, const psimp_index *first,
+                               const psimp_index *head, const psimp_index *sister, psimp_index *orphans, psimp_index time)
 {
+    run->state_count = state_count;
     run->parent = parent;
     run->nodes = nodes;
     run->sink = sink;
@@ -11332,7 +11344,7 @@ static void psimp__mf_solve_marked(psimp__mf_run *run, const psimp_index *marked
     const psimp_index *head = run->head, *sister = run->sister;
     const double *rcap = run->rcap;
     size_t k;
-    run->time++;
+    psimp__mf_tick(run);
     for (k = 0; k < count; ++k) {
         psimp_index i = marked[k], a, end = run->first[i + 1];
         int sink;
@@ -11566,7 +11578,8 @@ PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow)
     if (!mf) return PSIMP_ERR_INVALID_ARGUMENT;
     if (!mf->first) { mf->solved = 1; if (out_flow) *out_flow = mf->flow; return PSIMP_OK; }
     if (!mf->compact) psimp__mf_compact(mf);
-    psimp__mf_run_init(&run, mf->parent, mf->nodes, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister, mf->orphans, 0);
+    psimp__mf_run_init(&run, mf->parent, mf->nodes, mf->node_count, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister,
+                       mf->orphans, 0);
     run.flow = mf->flow;
     psimp__mf_solve_fresh(&run, mf->node_count);
     for (; mf->marked_count > 0; --mf->marked_count) mf->mark[mf->marked[mf->marked_count - 1]] = 0;
@@ -11639,12 +11652,8 @@ PSIMP__MAYBE_UNUSED static void psimp__mf_change_cap(psimp_maxflow *mf, psimp_in
 PSIMP__MAYBE_UNUSED static void psimp__mf_solve_reuse(psimp_maxflow *mf)
 {
     psimp__mf_run run;
-    if (mf->time > PSIMP__MF_CLOCK_MAX) { /* the clock only grows: start it again (ts only matter within a solve) */
-        size_t k;
-        for (k = 0; k < mf->node_count; ++k) mf->nodes[k].ts = 0;
-        mf->time = 1;
-    }
-    psimp__mf_run_init(&run, mf->parent, mf->nodes, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister, mf->orphans, mf->time);
+    psimp__mf_run_init(&run, mf->parent, mf->nodes, mf->node_count, mf->sink, mf->tr, mf->rcap, mf->first, mf->head, mf->sister,
+                       mf->orphans, mf->time);
     psimp__mf_solve_marked(&run, mf->marked, mf->marked_count, mf->mark);
     mf->marked_count = 0;
     mf->time = run.time;
@@ -12164,22 +12173,12 @@ static psimp_result psimp__gc_full_topology(psimp__gc *g)
     return PSIMP_OK;
 }
 
-/* Starts the shared clock again before it could wrap (ts only matter within a solve). */
-static void psimp__gc_clock(psimp__gc *g)
-{
-    size_t k;
-    if (g->clock <= PSIMP__MF_CLOCK_MAX) return;
-    for (k = 0; k < g->n; ++k) g->state[k].ts = 0;
-    g->clock = 1;
-}
-
 /* Solves a freshly built network; a kept one records the labelling it reflects. */
 static void psimp__gc_net_solve(psimp__gc *g, psimp__gc_net *net, const psimp_index *labels)
 {
     psimp__mf_run run;
-    psimp__gc_clock(g);
-    psimp__mf_run_init(&run, net->parent, g->state, net->sink, net->tr, net->rcap, net->first, net->head, net->sister, g->orphans,
-                       g->clock);
+    psimp__mf_run_init(&run, net->parent, g->state, g->n, net->sink, net->tr, net->rcap, net->first, net->head, net->sister,
+                       g->orphans, g->clock);
     psimp__mf_solve_fresh(&run, net->nv);
     g->clock = run.time;
     if (!g->reuse) return;
@@ -12414,9 +12413,8 @@ static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp
     for (k = 0; k < count; ++k) net->labs[g->list[k]] = labels[g->list[k]];
     if (r == PSIMP_OK && g->mk.count) {
         psimp__mf_run run;
-        psimp__gc_clock(g);
-        psimp__mf_run_init(&run, net->parent, g->state, net->sink, net->tr, net->rcap, net->first, net->head, net->sister, g->orphans,
-                           g->clock);
+        psimp__mf_run_init(&run, net->parent, g->state, g->n, net->sink, net->tr, net->rcap, net->first, net->head, net->sister,
+                           g->orphans, g->clock);
         psimp__mf_solve_marked(&run, g->mk.list, g->mk.count, g->mk.flag);
         g->mk.count = 0;
         g->clock = run.time;
