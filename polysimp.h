@@ -917,7 +917,7 @@ typedef struct psimp_graphcut_options {
     void *progress_user;
     int reuse_networks;         /* 0 = default: keep one max-flow network per label and update it
                                    between moves (flow and search trees reused) when all fit in
-                                   256 MiB (about 68 bytes per node + 36 per edge, per label);
+                                   256 MiB (counted as 68 bytes per node + 36 per edge, per label);
                                    1 = always; -1 = never (rebuild every move, least memory) */
 } psimp_graphcut_options;
 /* What a run did (psimp_graphcut_expand_stats). */
@@ -10997,24 +10997,27 @@ PSIMP_API psimp_result psimp_segments_extract(const psimp_pointcloud *cloud, con
 /* =========================================================================
  * >>graphcut   Max-flow and alpha-expansion (paper section 7, [BVZ01])     [impl]
  * ========================================================================= */
-/* Max-flow: Boykov-Kolmogorov (PAMI 2004) as in Kolmogorov's maxflow 3: a source tree and a
+/* Max-flow: Boykov-Kolmogorov (PAMI 2004) after Kolmogorov's maxflow 3: a source tree and a
  * sink tree grown from active nodes in FIFO order, augmentation where they touch, adoption of
- * orphans with the timestamp/distance heuristic; one greedy pass first saturates the paths
- * s -> i -> j -> t. Flat arrays: arcs sorted by tail (node i's arcs are [first[i], first[i+1])),
- * head, sister and residual apart so that the networks of an expansion can share one topology;
- * a node's tree state takes 16 bytes (its side and terminal residual are apart), so that a
- * network of 10^4 nodes stays in the L2 cache. No recursion; the orphan list needs <= node_count
- * slots per adoption phase.
+ * orphans (timestamps cache the checks of a chain to its terminal); one greedy pass first
+ * saturates the paths s -> i -> j -> t. Two changes measured on expansion graphs: an orphan
+ * takes the first neighbour that still reaches the terminal rather than the nearest, and the
+ * growth does not re-hang nodes on shorter paths. The scans of growth and adoption test 16 arcs
+ * at a time without branches (the tests are unpredictable; mispredictions were most of the
+ * time). Flat arrays: arcs sorted by tail (node i's arcs are [first[i], first[i+1])), head,
+ * sister and residual apart, so that the networks of an expansion share one topology; between
+ * solves a network keeps only its parent arcs, sides and residuals (the rest of the state is
+ * one array for all). No recursion; the orphan list needs <= node_count slots per phase.
  * Expansion of alpha: x_i = 1 (sink side) means "switch to alpha"; the network holds every node
  * that may take alpha (those that have it are isolated: weight 0, arcs 0), neighbours outside
- * it are constants. When every node may take alpha the network uses the topology of the graph
- * itself, built once and shared by the labels. Ties go to "keep": only nodes that still reach
- * the sink switch. The gain of a move is recomputed from the true costs and the move kept only
- * if it lowers the energy beyond rounding. When memory allows, each label keeps its network
+ * it are constants. When every node may take alpha the network is the graph itself: its
+ * topology is built once and shared by those labels. Ties go to "keep": only nodes that still
+ * reach the sink switch. The gain of a move is recomputed from the true costs and the move kept
+ * only if it lowers the energy beyond rounding. When memory allows, each label keeps its network
  * between its moves and only the terms of changed nodes are updated in the residual network,
  * reusing flow and search trees (Kohli-Torr dynamic cuts, the "recycle" of Alahari-Kohli-Torr):
- * the later cycles, where few labels change, then cost a fraction of a fresh max-flow. Each move
- * stays exactly optimal. */
+ * the later cycles, where few labels change, then cost a fraction of a fresh max-flow; when 40%
+ * of the nodes changed, a fresh network is cheaper. Each move stays exactly optimal. */
 
 #define PSIMP__MF_TERMINAL ((psimp_index)0xFFFFFFFEu)
 #define PSIMP__MF_ORPHAN ((psimp_index)0xFFFFFFFDu)
