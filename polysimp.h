@@ -11327,8 +11327,8 @@ static void psimp__mf_solve_fresh(psimp__mf_run *run, size_t n)
         nd->ts = 0;
         nd->dist = 1;
         parent[k] = PSIMP_NONE;
+        run->sink[k] = (unsigned char)(run->tr[k] < 0.0); /* defined for free nodes too: read without branches */
         if (run->tr[k] != 0.0) {
-            run->sink[k] = (unsigned char)(run->tr[k] < 0.0);
             parent[k] = PSIMP__MF_TERMINAL;
             psimp__mf_set_active(run, (psimp_index)k);
         }
@@ -11774,7 +11774,7 @@ typedef struct psimp__gc {
     int missing_allowed;       /* unary_missing finite: every node may take every label */
     int reuse;                 /* one network per label, updated between moves */
     int potts;                 /* pairwise == NULL */
-    psimp_index *adj_off, *adj; /* incident half-edges 2e + (node is edge_nodes[2e + 1]) of each node (n + 1, 2m), by edge */
+    psimp_index *adj_off, *adj; /* incident half-edges of each node (n + 1, 2m), by edge: 2e at edge_nodes[2e], else 2e + 1 */
     psimp_index *adj_nb;       /* the other end of each (2m) */
     psimp_index *lab_off, *lab_node; /* candidate nodes of each label (k + 1, nnz), by node */
     double *lab_cost;
@@ -11797,7 +11797,7 @@ typedef struct psimp__gc {
     psimp_index *full_half;    /* the half-edge of each arc, at its tail */
     size_t full_arcs;
     int full_ready;
-    psimp_index *pe_lo, *pe_hi, *pe_e; /* scratch of a partial build: its inner edges, the half-edge at hi (m) */
+    psimp_index *pe_lo, *pe_hi, *pe_h; /* scratch of a partial build: its inner edges (ends, half-edge at hi; m) */
     double *pe_cap;
 } psimp__gc;
 
@@ -11849,7 +11849,7 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__free(c, g->full_half, g->full_arcs * sizeof(psimp_index));
     psimp__free(c, g->pe_lo, g->m * sizeof(psimp_index));
     psimp__free(c, g->pe_hi, g->m * sizeof(psimp_index));
-    psimp__free(c, g->pe_e, g->m * sizeof(psimp_index));
+    psimp__free(c, g->pe_h, g->m * sizeof(psimp_index));
     psimp__free(c, g->pe_cap, g->m * sizeof(double));
 }
 
@@ -12250,9 +12250,9 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
     if (!g->pe_lo && g->m) { /* the inner edges of a build (m each) */
         g->pe_lo = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
         g->pe_hi = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
-        g->pe_e = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
+        g->pe_h = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
         g->pe_cap = PSIMP__CAST(double *, psimp__alloc_array(g->ctx, g->m, sizeof(double)));
-        if (!g->pe_lo || !g->pe_hi || !g->pe_e || !g->pe_cap) return PSIMP_ERR_OUT_OF_MEMORY;
+        if (!g->pe_lo || !g->pe_hi || !g->pe_h || !g->pe_cap) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     net->gmap = net->o_gmap;
     net->var = net->o_var;
@@ -12273,7 +12273,7 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
             tr[gj] += (h & 1) ? cu : cv;
             g->pe_lo[ne] = gj;
             g->pe_hi[ne] = (psimp_index)gi;
-            g->pe_e[ne] = h;
+            g->pe_h[ne] = h;
             g->pe_cap[ne++] = cap;
             cursor[gi]++;
             cursor[gj]++;
@@ -12300,7 +12300,7 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
         head[b] = lo;
         sister[b] = a;
         net->rcap[b] = 0.0;
-        if (g->reuse) { net->o_half[a] = g->pe_e[k] ^ 1; net->o_half[b] = g->pe_e[k]; }
+        if (g->reuse) { net->o_half[a] = g->pe_h[k] ^ 1; net->o_half[b] = g->pe_h[k]; }
     }
     psimp__gc_net_solve(g, net, labels);
     return PSIMP_OK;
