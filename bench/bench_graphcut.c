@@ -2,8 +2,9 @@
  *
  * Generates grid-like graphs (a 4-connected grid plus random short "diagonal" edges) with random
  * unaries in [0, 10) and random Potts weights in [0, 3), solves them from each node's cheapest
- * label, and prints the median of several runs. Also a sparse problem with 1000 labels and a
- * metric (|height difference| x weight) pairwise term, as the lift uses.
+ * label, and prints the median of several runs. Also sparse problems with 100 to 3000 labels and
+ * a metric (|height difference| x weight) pairwise term, as the lift uses (with 100 labels the
+ * networks are partial and kept between moves).
  * Target (issue 5): < 38 ms for 10,000 nodes / 30,000 edges / 8 labels (gco-v3: ~190 ms).
  *   cc -std=c99 -O2 -Ibuild/h_gc bench/bench_graphcut.c -o build/h_gc/bench_graphcut -lm
  *   ./build/h_gc/bench_graphcut [runs]                                                     */
@@ -211,6 +212,9 @@ int main(int argc, char **argv)
     free_problem(&b);
     make_sparse(&b, 317, 300000, 3000, 8);
     run("grid 317x317 sparse metric 3000L", &b, runs);
+    free_problem(&b);
+    make_sparse(&b, 100, 30000, 100, 8); /* last, so that the graphs above stay the same */
+    run("grid 100x100 sparse metric 100L (kept)", &b, runs);
     free_problem(&b);
     printf("peak_kb=%ld\n", peak_kb());
     return 0;
