@@ -878,6 +878,20 @@ static void test_fault_injection(void)
     }
     free(lab);
     sparse_free(&s);
+    { /* dense: full networks (Potts, metric), and partial ones (a forbidden entry), kept and rebuilt */
+        int kind, mode;
+        for (kind = 0; kind < 3; ++kind)
+            for (mode = 0; mode < 2; ++mode) {
+                prob q;
+                psimp_graphcut_options o = psimp_graphcut_options_default();
+                psimp_index dl[12];
+                prob_random(&q, 12, 3, 24, kind == 1);
+                if (kind == 2) q.unary[5] = HUGE_VAL;
+                o.reuse_networks = mode ? -1 : 1;
+                FAULT_INJECT(r, { for (i = 0; i < 12; ++i) dl[i] = PSIMP_NONE;
+                                  r = psimp_graphcut_expand(&q.p, &o, dl, &eb, &ea); });
+            }
+    }
     FAULT_INJECT(r, { psimp_maxflow mf; psimp_index k;
                       r = psimp_maxflow_init(&mf, 2, 1, NULL);
                       for (k = 0; r == PSIMP_OK && k < 40; ++k) r = psimp_maxflow_add_node(&mf, 1, NULL);
