@@ -4380,7 +4380,15 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   alpha_max of 90 degrees are grouped and turned onto their group's direction where that keeps
  *   the partition valid (psimp__simplify_square). The descent's guard holds a line next to an
  *   edge that closed, and a line through two fused points cannot turn at all, so on partitions of
- *   detected segments many right angles of the input ended short of exact. */
+ *   detected segments many right angles of the input ended short of exact.
+ * - beyond the paper, the right angles of the input stay: lines of a pair within 1e-4 degrees of
+ *   90 in the partition given to psimp_simplify only translate for the whole run (segment
+ *   extraction squares buildings; the descent was losing those right angles). Right angles the
+ *   descent makes are not frozen: two groups squared apart would then stay apart.
+ * - beyond the paper, no line leaves its input segments by more than epsilon (or by what it
+ *   started a round with, if more): the guard checks the farthest segment end. A line refitted
+ *   through fused points follows the lines defining them, a cost the descent does not see; at
+ *   lambda1 = 1.2 such a line had turned 15 m off its segments. */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */

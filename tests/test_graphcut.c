@@ -407,6 +407,22 @@ static void test_energy_never_increases(void)
     }
 }
 
+/* 4k expansion moves (alpha = (step * mul + trial) mod k) through g, each checked against the
+ * brute-force best expansion from the current labelling. */
+static void check_moves(prob *q, psimp__gc *g, psimp_index *lab, int k, int mul, int trial, int mode)
+{
+    int step, tried, acc;
+    for (step = 0; step < 4 * k; ++step) {
+        double best, before = psimp_graphcut_energy(&q->p, lab), after;
+        psimp_index alpha = (psimp_index)((step * mul + trial) % k);
+        best = brute_move(&q->p, lab, alpha);
+        CHECK(psimp__gc_move(g, alpha, lab, &tried, &acc) == PSIMP_OK);
+        after = psimp_graphcut_energy(&q->p, lab);
+        CHECKM(fabs(after - best) <= 1e-9 * (1.0 + fabs(best)), "mode %d trial %d step %d: move gives %.17g, best %.17g (from %.17g)",
+               mode, trial, step, after, best, before);
+    }
+}
+
 /* Sequences of moves through the kept networks (updated between moves) and through rebuilt
  * ones: every move is the best expansion, by brute force. */
 static void test_move_sequence_optimal(void)
@@ -418,8 +434,8 @@ static void test_move_sequence_optimal(void)
             prob q;
             psimp__gc g;
             psimp_graphcut_options gopt = psimp_graphcut_options_default();
-            psimp_index lab[16], alpha;
-            int n = 2 + (int)(test_uniform() * 9.0), k = 2 + (int)(test_uniform() * 4.0), i, step, tried, acc;
+            psimp_index lab[16];
+            int n = 2 + (int)(test_uniform() * 9.0), k = 2 + (int)(test_uniform() * 4.0), i;
             prob_random(&q, n, k, (int)(test_uniform() * 2.5 * n), trial % 2);
             if (trial % 4 == 0) q.unary[(int)(test_uniform() * n * k)] = HUGE_VAL;
             for (i = 0; i < n; ++i) lab[i] = (psimp_index)(test_uniform() * k);
@@ -428,15 +444,7 @@ static void test_move_sequence_optimal(void)
             CHECK(psimp__gc_setup(&g, &q.p, &gopt) == PSIMP_OK);
             CHECK(g.reuse == !mode);
             CHECK(psimp__gc_fix_labels(&g, lab, 1) == PSIMP_OK);
-            for (step = 0; step < 4 * k; ++step) {
-                double best, before = psimp_graphcut_energy(&q.p, lab), after;
-                alpha = (psimp_index)((step * 7 + trial) % k);
-                best = brute_move(&q.p, lab, alpha);
-                CHECK(psimp__gc_move(&g, alpha, lab, &tried, &acc) == PSIMP_OK);
-                after = psimp_graphcut_energy(&q.p, lab);
-                CHECKM(fabs(after - best) <= 1e-9 * (1.0 + fabs(best)), "mode %d trial %d step %d: move gives %.17g, best %.17g (from %.17g)",
-                       mode, trial, step, after, best, before);
-            }
+            check_moves(&q, &g, lab, k, 7, trial, mode);
             psimp__gc_free(&g);
         }
 }
@@ -452,9 +460,9 @@ static void test_sparse_move_sequence_optimal(void)
             prob q;
             psimp__gc g;
             psimp_graphcut_options gopt = psimp_graphcut_options_default();
-            psimp_index lab[16], off[17], cand[96], alpha;
+            psimp_index lab[16], off[17], cand[96];
             double cost[96];
-            int n = 2 + (int)(test_uniform() * 9.0), k = 2 + (int)(test_uniform() * 5.0), i, l, step, tried, acc, nnz = 0;
+            int n = 2 + (int)(test_uniform() * 9.0), k = 2 + (int)(test_uniform() * 5.0), i, l, nnz = 0;
             prob_random(&q, n, k, (int)(test_uniform() * 2.5 * n), trial % 3 == 2 ? 0 : 1 + trial % 2);
             if (q.p.pairwise) q.kind = 1; /* a metric: every move exact */
             for (i = 0; i < n; ++i) { /* each label listed with probability 1/2, at least one */
@@ -477,15 +485,7 @@ static void test_sparse_move_sequence_optimal(void)
             memset(&g, 0, sizeof(g));
             CHECK(psimp__gc_setup(&g, &q.p, &gopt) == PSIMP_OK);
             CHECK(psimp__gc_fix_labels(&g, lab, 1) == PSIMP_OK);
-            for (step = 0; step < 4 * k; ++step) {
-                double best, before = psimp_graphcut_energy(&q.p, lab), after;
-                alpha = (psimp_index)((step * 5 + trial) % k);
-                best = brute_move(&q.p, lab, alpha);
-                CHECK(psimp__gc_move(&g, alpha, lab, &tried, &acc) == PSIMP_OK);
-                after = psimp_graphcut_energy(&q.p, lab);
-                CHECKM(fabs(after - best) <= 1e-9 * (1.0 + fabs(best)), "mode %d trial %d step %d: move gives %.17g, best %.17g (from %.17g)",
-                       mode, trial, step, after, best, before);
-            }
+            check_moves(&q, &g, lab, k, 5, trial, mode);
             psimp__gc_free(&g);
         }
 }
