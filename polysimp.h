@@ -4402,6 +4402,10 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
 /* Edges shorter than this (normalized) are zero for the reductions: their fusion is forced, so a
  * rebuild never leaves one (it would be forced again next round, locks or not). */
 #define PSIMP__SIMPLIFY_ZERO_EDGE 1e-10
+/* Rings of lines around the last reductions that descend in a round after the first (see
+ * psimp__simplify_activate). Measured on the 160-building bench scene: 1 ring 2,099 polygons
+ * out, 2 rings 2,112, 3 rings 2,059 (all rounds whole: 2,074), 3 taking a few more rounds. */
+#define PSIMP__SIMPLIFY_RINGS 3
 /* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
  * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
  * be left out of the round (the local fallback needs every first decision to be optional). */
@@ -4586,6 +4590,9 @@ typedef struct psimp__simplify_work {
     psimp_index *ld_first, *ld, *vh_first, *vh;
     size_t ld_cap, vh_cap;
     double *cur;             /* fraction of its step each line takes */
+    psimp_index *act;        /* the lines that descend this round, or NULL: all (psimp__simplify_activate) */
+    psimp_index *act_tri, *act_pair; /* the triplets and pairs with an active line in them */
+    size_t nact, nact_tri, nact_pair;
     psimp_index *mlist, *clist, *clist2, *vlist; /* marked lines, changed lines, touched vertices */
     size_t nm;
     unsigned *lstamp, *vstamp;
@@ -4619,6 +4626,9 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->vh_first, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->vh, w->vh_cap * sizeof(psimp_index));
     psimp__free(c, w->cur, w->nl * sizeof(double));
+    psimp__free(c, w->act, (w->nl ? w->nl : 1) * sizeof(psimp_index));
+    psimp__free(c, w->act_tri, (w->ntri ? w->ntri : 1) * sizeof(psimp_index));
+    psimp__free(c, w->act_pair, (w->npair ? w->npair : 1) * sizeof(psimp_index));
     psimp__free(c, w->mlist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist2, w->nl * sizeof(psimp_index));
@@ -4888,53 +4898,78 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     return psimp__simplify_terms(p, w, energy_terms);
 }
 
+/* Fidelity of line i (eq. 2, 3); its derivative M L is written to D when not NULL. */
+static double psimp__simplify_fid_term(const psimp__simplify_work *w, const double *L, size_t i, double *D)
+{
+    const double *m = w->M + 6 * i, *l = L + 3 * i;
+    double q0 = m[0] * l[0] + m[1] * l[1] + m[2] * l[2];
+    double q1 = m[1] * l[0] + m[3] * l[1] + m[4] * l[2];
+    double q2 = m[2] * l[0] + m[4] * l[1] + m[5] * l[2];
+    if (w->fixed[i]) { if (D) D[3 * i] = D[3 * i + 1] = D[3 * i + 2] = 0.0; return 0.0; } /* box lines never move */
+    if (D) { D[3 * i] = q0; D[3 * i + 1] = q1; D[3 * i + 2] = q2; } /* d(1/2 L^T M L) = M L */
+    return 0.5 * (l[0] * q0 + l[1] * q1 + l[2] * q2);
+}
+
+/* min(epsilon, |det|) of triplet k (eq. 6); lambda1 times its sub-gradient is added to D. */
+static double psimp__simplify_tri_term(const psimp__simplify_params *pr, const psimp__simplify_work *w,
+                                       const double *L, size_t k, double *D)
+{
+    const psimp_index *t = w->tri + 3 * k;
+    const double *x = L + 3 * t[0], *y = L + 3 * t[1], *z = L + 3 * t[2];
+    double xy0 = x[1] * y[2] - x[2] * y[1], xy1 = x[2] * y[0] - x[0] * y[2], xy2 = x[0] * y[1] - x[1] * y[0];
+    double det = xy0 * z[0] + xy1 * z[1] + xy2 * z[2], s;
+    if (!(fabs(det) < pr->epsilon)) return pr->epsilon;
+    if (!D || det == 0.0) return fabs(det);
+    s = det > 0.0 ? pr->lambda1 : -pr->lambda1;
+    D[3 * t[0]] += s * (y[1] * z[2] - y[2] * z[1]);
+    D[3 * t[0] + 1] += s * (y[2] * z[0] - y[0] * z[2]);
+    D[3 * t[0] + 2] += s * (y[0] * z[1] - y[1] * z[0]);
+    D[3 * t[1]] += s * (z[1] * x[2] - z[2] * x[1]);
+    D[3 * t[1] + 1] += s * (z[2] * x[0] - z[0] * x[2]);
+    D[3 * t[1] + 2] += s * (z[0] * x[1] - z[1] * x[0]);
+    D[3 * t[2]] += s * xy0;
+    D[3 * t[2] + 1] += s * xy1;
+    D[3 * t[2] + 2] += s * xy2;
+    return fabs(det);
+}
+
+/* min(sin alpha_max, |dot2d|) of pair k (eq. 7); lambda2 times its sub-gradient is added to D. */
+static double psimp__simplify_pair_term(const psimp__simplify_params *pr, const psimp__simplify_work *w,
+                                        const double *L, size_t k, double *D)
+{
+    psimp_index a = w->pair[2 * k], b = w->pair[2 * k + 1];
+    const double *x = L + 3 * a, *y = L + 3 * b;
+    double d = x[0] * y[0] + x[1] * y[1], s;
+    if (!(fabs(d) < pr->sin_amax)) return pr->sin_amax;
+    if (!D || d == 0.0) return fabs(d);
+    s = d > 0.0 ? pr->lambda2 : -pr->lambda2;
+    D[3 * a] += s * y[0];
+    D[3 * a + 1] += s * y[1];
+    D[3 * b] += s * x[0];
+    D[3 * b + 1] += s * x[1];
+    return fabs(d);
+}
+
 /* E (normalized frame) of lines L with metrics M; D (3 per line) receives dE/dL when not NULL. */
 static double psimp__simplify_eval(const psimp__simplify_params *pr, const psimp__simplify_work *w,
                                    const double *L, double *D)
 {
     double e_fid = 0.0, e_con = 0.0, e_ort = 0.0;
     size_t i;
-    for (i = 0; i < w->nl; ++i) {
-        const double *m = w->M + 6 * i, *l = L + 3 * i;
-        double q0 = m[0] * l[0] + m[1] * l[1] + m[2] * l[2];
-        double q1 = m[1] * l[0] + m[3] * l[1] + m[4] * l[2];
-        double q2 = m[2] * l[0] + m[4] * l[1] + m[5] * l[2];
-        if (w->fixed[i]) { if (D) D[3 * i] = D[3 * i + 1] = D[3 * i + 2] = 0.0; continue; } /* box lines never move */
-        e_fid += 0.5 * (l[0] * q0 + l[1] * q1 + l[2] * q2);
-        if (D) { D[3 * i] = q0; D[3 * i + 1] = q1; D[3 * i + 2] = q2; } /* d(1/2 L^T M L) = M L */
-    }
-    for (i = 0; i < w->ntri; ++i) {
-        const psimp_index *t = w->tri + 3 * i;
-        const double *x = L + 3 * t[0], *y = L + 3 * t[1], *z = L + 3 * t[2];
-        double xy0 = x[1] * y[2] - x[2] * y[1], xy1 = x[2] * y[0] - x[0] * y[2], xy2 = x[0] * y[1] - x[1] * y[0];
-        double det = xy0 * z[0] + xy1 * z[1] + xy2 * z[2], s;
-        if (!(fabs(det) < pr->epsilon)) { e_con += pr->epsilon; continue; }
-        e_con += fabs(det);
-        if (!D || det == 0.0) continue;
-        s = det > 0.0 ? pr->lambda1 : -pr->lambda1;
-        D[3 * t[0]] += s * (y[1] * z[2] - y[2] * z[1]);
-        D[3 * t[0] + 1] += s * (y[2] * z[0] - y[0] * z[2]);
-        D[3 * t[0] + 2] += s * (y[0] * z[1] - y[1] * z[0]);
-        D[3 * t[1]] += s * (z[1] * x[2] - z[2] * x[1]);
-        D[3 * t[1] + 1] += s * (z[2] * x[0] - z[0] * x[2]);
-        D[3 * t[1] + 2] += s * (z[0] * x[1] - z[1] * x[0]);
-        D[3 * t[2]] += s * xy0;
-        D[3 * t[2] + 1] += s * xy1;
-        D[3 * t[2] + 2] += s * xy2;
-    }
-    for (i = 0; i < w->npair; ++i) {
-        const double *x = L + 3 * w->pair[2 * i], *y = L + 3 * w->pair[2 * i + 1];
-        double d = x[0] * y[0] + x[1] * y[1], s;
-        if (!(fabs(d) < pr->sin_amax)) { e_ort += pr->sin_amax; continue; }
-        e_ort += fabs(d);
-        if (!D || d == 0.0) continue;
-        s = d > 0.0 ? pr->lambda2 : -pr->lambda2;
-        D[3 * w->pair[2 * i]] += s * y[0];
-        D[3 * w->pair[2 * i] + 1] += s * y[1];
-        D[3 * w->pair[2 * i + 1]] += s * x[0];
-        D[3 * w->pair[2 * i + 1] + 1] += s * x[1];
-    }
+    for (i = 0; i < w->nl; ++i) e_fid += psimp__simplify_fid_term(w, L, i, D);
+    for (i = 0; i < w->ntri; ++i) e_con += psimp__simplify_tri_term(pr, w, L, i, D);
+    for (i = 0; i < w->npair; ++i) e_ort += psimp__simplify_pair_term(pr, w, L, i, D);
     return e_fid + pr->lambda1 * e_con + pr->lambda2 * e_ort;
+}
+
+/* D of the active lines only (w->act): their fidelity and every term with one of them in it. The
+ * D of the other lines is left stale; nothing reads it. */
+static void psimp__simplify_eval_active(const psimp__simplify_params *pr, psimp__simplify_work *w)
+{
+    size_t k;
+    for (k = 0; k < w->nact; ++k) (void)psimp__simplify_fid_term(w, w->L, w->act[k], w->D);
+    for (k = 0; k < w->nact_tri; ++k) (void)psimp__simplify_tri_term(pr, w, w->L, w->act_tri[k], w->D);
+    for (k = 0; k < w->nact_pair; ++k) (void)psimp__simplify_pair_term(pr, w, w->L, w->act_pair[k], w->D);
 }
 
 PSIMP_API psimp_result psimp_simplify_energy(const psimp_partition *p, const psimp_simplify_options *opt,
@@ -5088,17 +5123,21 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
     return bad;
 }
 
+/* Vertex v where its defining lines meet (kept where they are parallel or the point is not finite). */
+static void psimp__simplify_position(const psimp_partition *p, psimp__simplify_work *w, size_t v)
+{
+    const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
+    double hw = x[0] * y[1] - x[1] * y[0];
+    double px = (x[1] * y[2] - x[2] * y[1]) / hw, py = (x[2] * y[0] - x[0] * y[2]) / hw;
+    if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py)) return;
+    w->P[2 * v] = px;
+    w->P[2 * v + 1] = py;
+}
+
 static void psimp__simplify_positions(const psimp_partition *p, psimp__simplify_work *w)
 {
     size_t v;
-    for (v = 0; v < w->nv; ++v) {
-        const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
-        double hw = x[0] * y[1] - x[1] * y[0];
-        double px = (x[1] * y[2] - x[2] * y[1]) / hw, py = (x[2] * y[0] - x[0] * y[2]) / hw;
-        if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py)) continue;
-        w->P[2 * v] = px;
-        w->P[2 * v + 1] = py;
-    }
+    for (v = 0; v < w->nv; ++v) psimp__simplify_position(p, w, v);
 }
 
 /* Refits line i through the vertices where it is an extra line (translated through one, the line
@@ -5130,12 +5169,20 @@ static void psimp__simplify_refit(psimp__simplify_work *w, size_t i)
  * is refitted through them. The guard then checks what is left. */
 static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_work *w)
 {
-    size_t i, it;
+    size_t i, k, a, it;
     for (it = 0; it < 2; ++it) {
-        psimp__simplify_positions(p, w);
-        for (i = 0; i < w->nl; ++i)
+        if (!w->act) {
+            psimp__simplify_positions(p, w);
+        } else { /* only the vertices of active lines can have moved */
+            for (k = 0; k < w->nact; ++k)
+                for (a = w->ld_first[w->act[k]]; a < w->ld_first[w->act[k] + 1]; ++a)
+                    psimp__simplify_position(p, w, w->ld[a]);
+        }
+        for (k = 0; k < (w->act ? w->nact : w->nl); ++k) {
+            i = w->act ? w->act[k] : k;
             if (w->xl_first[i + 1] > w->xl_first[i] && !p->lines[i].is_boundary && w->step[i] > 0.0 && w->cur[i] > 0.0)
                 psimp__simplify_refit(w, i);
+        }
     }
 }
 
@@ -5164,6 +5211,50 @@ static psimp_result psimp__simplify_fix_directions(const psimp_partition *p, psi
     return PSIMP_OK;
 }
 
+/* Beyond the paper: after the first round, a round descends only near the last reductions. The
+ * lines of merged elements (bit 3 of hold, set by the reductions and carried through the rebuild
+ * like the other bits) and PSIMP__SIMPLIFY_RINGS rings of lines around them (lines sharing a
+ * vertex) are active; the others keep still as if held. Elsewhere the terms are the ones the last
+ * whole descent already settled: descending there again only shuffles lines about the same
+ * minimum (measured: most lines moved by 1e-4 to 1e-2 per round without a reduction following),
+ * so the rounds after the first cost what changed, not the size of the city. Clears bit 3. */
+static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__simplify_work *w, unsigned char *hold)
+{
+    unsigned char *on;
+    size_t i, v, a, k;
+    int ring;
+    w->act = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->nl ? w->nl : 1, sizeof(psimp_index)));
+    w->act_tri = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->ntri ? w->ntri : 1, sizeof(psimp_index)));
+    w->act_pair = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->npair ? w->npair : 1, sizeof(psimp_index)));
+    on = PSIMP__CAST(unsigned char *, psimp__calloc_array(w->ctx, w->nl ? w->nl : 1, 1));
+    if (!w->act || !w->act_tri || !w->act_pair || !on) {
+        psimp__free(w->ctx, on, w->nl ? w->nl : 1);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (i = 0; i < w->nl; ++i) on[i] = (unsigned char)((hold[i] & 4) != 0);
+    for (ring = 0; ring < PSIMP__SIMPLIFY_RINGS; ++ring) {
+        for (v = 0; v < w->nv; ++v) {
+            int any = 0;
+            for (a = w->vl_first[v]; a < w->vl_first[v + 1] && !any; ++a) any = on[w->vl[a]] == 1;
+            if (any)
+                for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a) if (!on[w->vl[a]]) on[w->vl[a]] = 2;
+        }
+        for (i = 0; i < w->nl; ++i) if (on[i]) on[i] = 1;
+    }
+    w->nact = w->nact_tri = w->nact_pair = 0;
+    for (i = 0; i < w->nl; ++i) {
+        hold[i] = (unsigned char)(hold[i] & ~4);
+        if (on[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) w->act[w->nact++] = (psimp_index)i;
+        else on[i] = 0;
+    }
+    for (k = 0; k < w->ntri; ++k)
+        if (on[w->tri[3 * k]] || on[w->tri[3 * k + 1]] || on[w->tri[3 * k + 2]]) w->act_tri[w->nact_tri++] = (psimp_index)k;
+    for (k = 0; k < w->npair; ++k)
+        if (on[w->pair[2 * k]] || on[w->pair[2 * k + 1]]) w->act_pair[w->nact_pair++] = (psimp_index)k;
+    psimp__free(w->ctx, on, w->nl ? w->nl : 1);
+    return PSIMP_OK;
+}
+
 /* Line i at fraction cur[i] of its step from L0. */
 static void psimp__simplify_apply(psimp__simplify_work *w, size_t i)
 {
@@ -5184,14 +5275,7 @@ static void psimp__simplify_project_local(const psimp_partition *p, psimp__simpl
     size_t k, a, b, n0 = *n;
     for (k = 0; k < n0; ++k) {
         psimp_index l = list[k];
-        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
-            psimp_index v = w->ld[a];
-            const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
-            double hw = x[0] * y[1] - x[1] * y[0];
-            double px = (x[1] * y[2] - x[2] * y[1]) / hw, py = (x[2] * y[0] - x[0] * y[2]) / hw;
-            if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py)) continue;
-            w->P[2 * v] = px; w->P[2 * v + 1] = py;
-        }
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) psimp__simplify_position(p, w, w->ld[a]);
     }
     for (k = 0; k < n0; ++k) /* a line through fused points stays through them */
         if (w->xl_first[list[k] + 1] > w->xl_first[list[k]] && !p->lines[list[k]].is_boundary && w->step[list[k]] > 0.0 &&
@@ -5253,12 +5337,19 @@ static size_t psimp__simplify_settle(const psimp_partition *p, const psimp__simp
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
-    size_t i;
-    psimp__simplify_eval(pr, w, w->L, w->D);
-    memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
-    for (i = 0; i < w->nl; ++i) {
-        const double *m = w->M + 6 * i, *g = w->G + 3 * i;
+    size_t i, k, n = w->act ? w->nact : w->nl;
+    if (w->act) { /* only the active lines move: the others keep L0 = L and no step */
+        psimp__simplify_eval_active(pr, w);
+        for (k = 0; k < n; ++k) memcpy(w->L0 + 3 * w->act[k], w->L + 3 * w->act[k], 3 * sizeof(double));
+    } else {
+        psimp__simplify_eval(pr, w, w->L, w->D);
+        memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
+    }
+    for (k = 0; k < n; ++k) {
+        const double *m, *g;
         double rot, mov, x, y, s = alpha;
+        i = w->act ? w->act[k] : k;
+        m = w->M + 6 * i; g = w->G + 3 * i;
         w->step[i] = 0.0;
         w->cur[i] = 0.0;
         if (p->lines[i].is_boundary || (w->hold && (w->hold[i] & 1))) continue;
@@ -5278,9 +5369,14 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         w->cur[i] = s > 0.0 ? 1.0 : 0.0;
         psimp__simplify_apply(w, i);
     }
-    psimp__simplify_project(p, w);
     w->nm = 0;
-    psimp__simplify_guard(p, w, pr->fuse_p);
+    if (w->act) { /* the same projection and checks, around the active lines */
+        psimp__simplify_project(p, w);
+        psimp__simplify_guard_local(p, w, pr->fuse_p, w->act, w->nact);
+    } else {
+        psimp__simplify_project(p, w);
+        psimp__simplify_guard(p, w, pr->fuse_p);
+    }
     /* half the step, then a quarter (a line next to a collapsing edge can still turn), then no
      * step */
     *frozen = psimp__simplify_settle(p, pr, w, PSIMP__SIMPLIFY_RETRY);
@@ -6143,6 +6239,24 @@ static void psimp__simplify_dilate_locks(const psimp_partition *p, unsigned char
     for (k = 0; k < p->line_count; ++k) if (lockl[k]) lockl[k] = 1;
 }
 
+/* Bit 3 of hold on the lines of every element a merge group joins (see psimp__simplify_activate):
+ * both lines of a line merge, every line through a vertex of a point merge. */
+static void psimp__simplify_mark_busy(const psimp_partition *p, const psimp__simplify_work *w,
+                                      psimp__simplify_merge *g, unsigned char *hold)
+{
+    size_t i, a;
+    for (i = 0; i < p->line_count; ++i) {
+        psimp_index rt = psimp__simplify_find(g->lpar, (psimp_index)i);
+        if (rt != (psimp_index)i) { hold[i] |= 4; hold[rt] |= 4; }
+    }
+    for (i = 0; i < p->vertex_count; ++i) {
+        psimp_index rt = psimp__simplify_find(g->vpar, (psimp_index)i);
+        if (rt == (psimp_index)i) continue;
+        for (a = w->vl_first[i]; a < w->vl_first[i + 1]; ++a) hold[w->vl[a]] |= 4;
+        for (a = w->vl_first[rt]; a < w->vl_first[rt + 1]; ++a) hold[w->vl[a]] |= 4;
+    }
+}
+
 /* Reductions(C, L) at one strictness (1: all the tests; 0: the eta triplets and propagation
  * only). Merged groups that would leave a vertex off its lines are locked out and the decisions
  * retried. *built: 1 when q holds a valid rebuilt partition, 0 when nothing merged, -1 when the
@@ -6157,6 +6271,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     unsigned char *lockv, *lockl, *prevv, *prevl;
     size_t i;
     int changed, pass, attempt;
+    size_t last_bad = (size_t)-1;
     *built = 0;
     memset(&g, 0, sizeof(g));
     g.ctx = p->alloc_ctx;
@@ -6181,10 +6296,14 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         for (pass = 0, changed = 1; changed && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
         if (g.line_merges + g.point_merges == 0) goto done;
+        if (hold) psimp__simplify_mark_busy(p, w, &g, hold);
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = -1; goto done; }
         if (r != PSIMP_OK) goto done;
-        if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS) break;
+        /* a retry whose locks left as many bad spots as the one before will not do better: the
+         * spots come from merges the locks do not reach (measured: the same count to the end) */
+        if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && bad >= last_bad)) break;
+        last_bad = bad;
         psimp__simplify_partition_release(q);
         /* from the second retry on, the locked region grows by a ring of faces each time: the
          * merge that broke a spot can sit a few faces away (a line merge moves all its vertices) */
@@ -6253,7 +6372,8 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
  * invalid). *reduced tells whether the partition changed combinatorially. */
 static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
                                           psimp_simplify_stats *st, int *reduced, double *energy,
-                                          unsigned char *hold, unsigned char *keepv, size_t *held, int first)
+                                          unsigned char *hold, unsigned char *keepv, size_t *held, int first,
+                                          int local)
 {
     psimp__simplify_work w;
     psimp_partition q;
@@ -6266,10 +6386,14 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
     w.hold = hold;
     /* hold[i]: bit 1 = held still (near spots a rebuild broke), bit 2 = a line of the input's
-     * right angles (set in the first round, carried by the rebuilds like the hold) */
+     * right angles (set in the first round), bit 3 = a line of the last reductions; all carried
+     * by the rebuilds */
     if ((r = psimp__simplify_fix_directions(p, &w, first || !hold ? NULL : hold)) != PSIMP_OK) goto done;
     if (first && hold)
         for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? 2 : 0));
+    /* hold bit 3: lines of the last reductions (psimp__simplify_activate) */
+    if (hold && local && (r = psimp__simplify_activate(p, &w, hold)) != PSIMP_OK) goto done;
+    if (hold) for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] & ~4);
     snapL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl, 3 * sizeof(double)));
     snapP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv, 2 * sizeof(double)));
     if ((w.nl && !snapL) || (w.nv && !snapP)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
@@ -6460,7 +6584,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     psimp_simplify_stats st;
     psimp_result r;
     double s2, e = 0.0;
-    int round, reduced = 1, holds = 0;
+    int round, reduced = 1, holds = 0, whole = 1;
     size_t held = 0, hold_n, keep_n;
     unsigned char *hold, *keepv;
     psimp__simplify_params slow;
@@ -6489,7 +6613,10 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     slow = pr;
     slow.r = sqrt(sqrt(pr.r));
     for (round = 1; round <= pr.max_rounds; ++round) {
-        if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held, round == 1)) != PSIMP_OK) break;
+        /* whole descents: the first round and the first at the slower schedule; local after */
+        if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held, round == 1, !whole)) != PSIMP_OK)
+            break;
+        whole = 0;
         st.iterations = round;
         /* a round undone with new lines held still is retried without them moving (a few times in
          * a row at most); a reduced round renumbers the lines and releases them all */
@@ -6511,6 +6638,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         if (!reduced) {
             if (cur == &slow) break;
             cur = &slow;
+            whole = 1;
         }
     }
     if (r == PSIMP_OK && pr.lambda2 > 0.0) r = psimp__simplify_square(p, &pr, &st.squared_lines);
