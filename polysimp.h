@@ -4406,6 +4406,13 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * psimp__simplify_activate). Measured on the 160-building bench scene: 1 ring 2,099 polygons
  * out, 2 rings 2,112, 3 rings 2,059 (all rounds whole: 2,074), 3 taking a few more rounds. */
 #define PSIMP__SIMPLIFY_RINGS 3
+/* Near-collinear merges (psimp__simplify_decide_collinear): the farthest segment end of the
+ * merged-away line from the kept one, as a fraction of epsilon, and the bound on the end passes.
+ * Measured over 15 L + U buildings x 5 lambda1 (mean lines out; 160-building bench scene):
+ * none 25.8 (2,059 polygons); 0.3: 22.9 (2,068); 0.5: 23.3 (1,919); 1.0: 23.2 (1,778), but the
+ * rectilinear test's worst segment end went from 0.27 m (0.5) to 0.45 m (1.0). */
+#define PSIMP__SIMPLIFY_COLLINEAR 0.5
+#define PSIMP__SIMPLIFY_END_PASSES 8
 /* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
  * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
  * be left out of the round (the local fallback needs every first decision to be optional). */
@@ -5500,12 +5507,42 @@ static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const p
     return PSIMP_OK;
 }
 
+/* Near-collinear line merges (beyond the paper), among the first decisions of every round and
+ * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
+ * line when every segment end of the lighter one lies within PSIMP__SIMPLIFY_COLLINEAR epsilon
+ * of the heavier one (which the merge keeps, psimp__simplify_unite_lines). Why: with a strong
+ * lambda1 (2.5 on the L + U test building) edges close into fused points before the pieces of a
+ * jittered wall can fuse, and the pieces, held through those points, stay apart as slivers (29
+ * lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain of pieces fuses over
+ * successive rounds, each checked against the line that is kept. */
+static void psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
+                                             const psimp__simplify_params *pr, psimp__simplify_merge *g)
+{
+    size_t a, b, v;
+    for (v = 0; v < p->vertex_count; ++v)
+        for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
+            for (b = a + 1; b < w->vl_first[v + 1]; ++b) {
+                psimp_index i = w->vl[a], j = w->vl[b], keep, other;
+                const double *li = w->L + 3 * i, *lj = w->L + 3 * j;
+                if (p->lines[i].is_boundary || p->lines[j].is_boundary) continue;
+                if (psimp__simplify_find(g->lpar, i) != i || psimp__simplify_find(g->lpar, j) != j) continue;
+                if (g->lw[i] != w->M[6 * i + 5] || g->lw[j] != w->M[6 * j + 5]) continue; /* merged this pass */
+                if (!(fabs(li[0] * lj[1] - li[1] * lj[0]) < pr->sin_amax)) continue;
+                keep = g->lw[i] > g->lw[j] || (g->lw[i] == g->lw[j] && i < j) ? i : j;
+                other = keep == i ? j : i;
+                if (!(psimp__simplify_farthest(p, w->L + 3 * keep, other) <= PSIMP__SIMPLIFY_COLLINEAR * pr->epsilon))
+                    continue;
+                psimp__simplify_unite_lines(g, i, j);
+            }
+}
+
 /* First decisions of a round: the eta triplets of appendix A, and their conditions tested
  * directly on edges (shorter than d_p) and on lines meeting at a vertex (within d_l). */
 static void psimp__simplify_decide(const psimp_partition *p, const psimp__simplify_work *w,
                                    const psimp__simplify_params *pr, double strict, psimp__simplify_merge *g)
 {
     size_t h, a, b, v;
+    if (strict < 0.0) { psimp__simplify_decide_collinear(p, w, pr, g); return; }
     for (h = 0; h < p->halfedge_count; ++h) {
         psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->dest[h];
         const double *li = w->L + 3 * i;
@@ -5539,6 +5576,7 @@ static void psimp__simplify_decide(const psimp_partition *p, const psimp__simpli
             for (b = a + 1; b < w->vl_first[v + 1]; ++b)
                 if (psimp__simplify_line_dist(w->L + 3 * w->vl[a], w->L + 3 * w->vl[b]) < strict * pr->fuse_l)
                     psimp__simplify_unite_lines(g, w->vl[a], w->vl[b]);
+    if (strict >= 1.0) psimp__simplify_decide_collinear(p, w, pr, g);
 }
 
 typedef struct psimp__simplify_key { psimp_index a, b, v, pad; double t; } psimp__simplify_key;
@@ -6373,7 +6411,7 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
 static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
                                           psimp_simplify_stats *st, int *reduced, double *energy,
                                           unsigned char *hold, unsigned char *keepv, size_t *held, int first,
-                                          int local)
+                                          int local, int collinear)
 {
     psimp__simplify_work w;
     psimp_partition q;
@@ -6399,6 +6437,13 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     if ((w.nl && !snapL) || (w.nv && !snapP)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     memcpy(snapL, w.L, w.nl * 3 * sizeof(double));
     memcpy(snapP, w.P, w.nv * 2 * sizeof(double));
+    if (collinear) { /* the end pass: its merges only, no descent */
+        *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
+        *held = 0;
+        r = psimp__simplify_reductions(p, &w, pr, -1.0, &q, st, &built, hold, keepv, held);
+        if (r == PSIMP_OK && built > 0) { psimp__simplify_adopt(p, &q); *reduced = 1; }
+        goto done;
+    }
     psimp__simplify_descend(p, pr, &w, st);
     psimp__simplify_write_back(p, w.L, w.P);
     *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
@@ -6584,7 +6629,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     psimp_simplify_stats st;
     psimp_result r;
     double s2, e = 0.0;
-    int round, reduced = 1, holds = 0, whole = 1;
+    int round, reduced = 1, holds = 0, whole = 1, collinear = 0, ends = 0;
     size_t held = 0, hold_n, keep_n;
     unsigned char *hold, *keepv;
     psimp__simplify_params slow;
@@ -6614,7 +6659,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     slow.r = sqrt(sqrt(pr.r));
     for (round = 1; round <= pr.max_rounds; ++round) {
         /* whole descents: the first round and the first at the slower schedule; local after */
-        if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held, round == 1, !whole)) != PSIMP_OK)
+        if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held, round == 1, !whole,
+                                       collinear)) != PSIMP_OK)
             break;
         whole = 0;
         st.iterations = round;
@@ -6636,10 +6682,12 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
          * reduction. Ours then goes on with a slower schedule (r^(1/4)) until that too reduces
          * nothing: it lets the coupled L1 terms of orthogonality and concurrency settle exactly. */
         if (!reduced) {
-            if (cur == &slow) break;
+            if (cur == &slow && (collinear || ends == PSIMP__SIMPLIFY_END_PASSES)) break;
+            if (cur == &slow) { collinear = 1; ++ends; continue; } /* the end pass, then local rounds again */
             cur = &slow;
             whole = 1;
         }
+        collinear = 0;
     }
     if (r == PSIMP_OK && pr.lambda2 > 0.0) r = psimp__simplify_square(p, &pr, &st.squared_lines);
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
