@@ -5418,6 +5418,8 @@ typedef struct psimp__simplify_merge {
     double *Q;                  /* position of each root vertex */
     unsigned char *qok;         /* root vertex has two lines or more */
     unsigned char *lockv, *lockl; /* elements that first decisions leave alone (caller's arrays) */
+    unsigned char *lockc, *colm;  /* lines near-collinear merges leave alone; lines they merged */
+    unsigned char *busy;          /* p's lines of this attempt's merges: bit 3 of their flags in q */
     int forced;                   /* propagation: merges required by the invariants ignore locks */
     const unsigned char *carry_l, *carry_v; /* flags on p's lines / vertices to map onto q, or NULL */
     unsigned char *carried_l, *carried_v;   /* the same flags on q's elements (rebuild output) */
@@ -5515,6 +5517,31 @@ static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const p
  * jittered wall can fuse, and the pieces, held through those points, stay apart as slivers (29
  * lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain of pieces fuses over
  * successive rounds, each checked against the line that is kept. */
+/* 1 when line `keep` passes within fuse_p of every fused point of line `other` (a vertex of
+ * three lines or more, or one at an edge shorter than fuse_p, whose fusion is pending): merged
+ * onto `keep`, `other` moves, and a fused point the kept line misses would split into vertices a
+ * millimetre apart, folding the faces around it (measured: every bad spot of these merges). */
+static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__simplify_work *w,
+                                       const psimp__simplify_params *pr, psimp_index keep, psimp_index other)
+{
+    const double *l = w->L + 3 * keep;
+    size_t a, b, pass;
+    for (pass = 0; pass < 2; ++pass) {
+        const psimp_index *first = pass ? w->xl_first : w->ld_first, *list = pass ? w->xl : w->ld;
+        for (a = first[other]; a < first[other + 1]; ++a) {
+            psimp_index v = list[a];
+            int fused = w->vl_first[v + 1] - w->vl_first[v] >= 3;
+            for (b = w->vh_first[v]; b < w->vh_first[v + 1] && !fused; ++b) {
+                psimp_index h = w->vh[b], u = p->halfedges[h].origin, d = w->dest[h];
+                double dx = w->P[2 * d] - w->P[2 * u], dy = w->P[2 * d + 1] - w->P[2 * u + 1];
+                fused = dx * dx + dy * dy < pr->fuse_p * pr->fuse_p;
+            }
+            if (fused && !(fabs(l[0] * w->P[2 * v] + l[1] * w->P[2 * v + 1] + l[2]) <= pr->fuse_p)) return 0;
+        }
+    }
+    return 1;
+}
+
 static void psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
                                              const psimp__simplify_params *pr, psimp__simplify_merge *g)
 {
@@ -5525,14 +5552,24 @@ static void psimp__simplify_decide_collinear(const psimp_partition *p, const psi
                 psimp_index i = w->vl[a], j = w->vl[b], keep, other;
                 const double *li = w->L + 3 * i, *lj = w->L + 3 * j;
                 if (p->lines[i].is_boundary || p->lines[j].is_boundary) continue;
+                if (g->lockc && (g->lockc[i] || g->lockc[j])) continue;
                 if (psimp__simplify_find(g->lpar, i) != i || psimp__simplify_find(g->lpar, j) != j) continue;
                 if (g->lw[i] != w->M[6 * i + 5] || g->lw[j] != w->M[6 * j + 5]) continue; /* merged this pass */
                 if (!(fabs(li[0] * lj[1] - li[1] * lj[0]) < pr->sin_amax)) continue;
                 keep = g->lw[i] > g->lw[j] || (g->lw[i] == g->lw[j] && i < j) ? i : j;
                 other = keep == i ? j : i;
+                /* the merged line takes the coordinates of the heavier line, or of the lighter
+                 * one when only that keeps every fused point of both */
+                if (!psimp__simplify_keeps_fused(p, w, pr, keep, other)) {
+                    psimp_index t = keep;
+                    keep = other; other = t;
+                    if (!psimp__simplify_keeps_fused(p, w, pr, keep, other)) continue;
+                }
                 if (!(psimp__simplify_farthest(p, w->L + 3 * keep, other) <= PSIMP__SIMPLIFY_COLLINEAR * pr->epsilon))
                     continue;
-                psimp__simplify_unite_lines(g, i, j);
+                if (!psimp__simplify_unite_lines(g, i, j)) continue;
+                memcpy(g->Lrep + 3 * psimp__simplify_find(g->lpar, i), w->L + 3 * keep, 3 * sizeof(double));
+                if (g->colm) g->colm[i] = g->colm[j] = 1;
             }
 }
 
@@ -6233,8 +6270,9 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
         g->carried_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->carried_nv, 1));
         if (!g->carried_l || !g->carried_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         for (i = 0; i < g->nl; ++i) {
-            psimp_index n = g->carry_l[i] ? newl[psimp__simplify_find(g->lpar, (psimp_index)i)] : PSIMP_NONE;
-            if (n != PSIMP_NONE) g->carried_l[n] |= g->carry_l[i]; /* bits: see psimp__simplify_round */
+            unsigned char flags = (unsigned char)(g->carry_l[i] | (g->busy && g->busy[i] ? 4 : 0));
+            psimp_index n = flags ? newl[psimp__simplify_find(g->lpar, (psimp_index)i)] : PSIMP_NONE;
+            if (n != PSIMP_NONE) g->carried_l[n] |= flags; /* bits: see psimp__simplify_round */
         }
         for (i = 0; i < g->nv; ++i) {
             psimp_index n = g->carry_v[i] ? newv[psimp__simplify_find(g->vpar, (psimp_index)i)] : PSIMP_NONE;
@@ -6277,21 +6315,24 @@ static void psimp__simplify_dilate_locks(const psimp_partition *p, unsigned char
     for (k = 0; k < p->line_count; ++k) if (lockl[k]) lockl[k] = 1;
 }
 
-/* Bit 3 of hold on the lines of every element a merge group joins (see psimp__simplify_activate):
- * both lines of a line merge, every line through a vertex of a point merge. */
+/* Marks in g->busy the lines of every element a merge group joins (bit 3 of their flags in the
+ * rebuilt partition, see psimp__simplify_activate): both lines of a line merge, every line
+ * through a vertex of a point merge. Only the attempt that is kept counts. */
 static void psimp__simplify_mark_busy(const psimp_partition *p, const psimp__simplify_work *w,
-                                      psimp__simplify_merge *g, unsigned char *hold)
+                                      psimp__simplify_merge *g)
 {
+    unsigned char *busy = g->busy;
     size_t i, a;
+    memset(busy, 0, p->line_count);
     for (i = 0; i < p->line_count; ++i) {
         psimp_index rt = psimp__simplify_find(g->lpar, (psimp_index)i);
-        if (rt != (psimp_index)i) { hold[i] |= 4; hold[rt] |= 4; }
+        if (rt != (psimp_index)i) { busy[i] = 1; busy[rt] = 1; }
     }
     for (i = 0; i < p->vertex_count; ++i) {
         psimp_index rt = psimp__simplify_find(g->vpar, (psimp_index)i);
         if (rt == (psimp_index)i) continue;
-        for (a = w->vl_first[i]; a < w->vl_first[i + 1]; ++a) hold[w->vl[a]] |= 4;
-        for (a = w->vl_first[rt]; a < w->vl_first[rt + 1]; ++a) hold[w->vl[a]] |= 4;
+        for (a = w->vl_first[i]; a < w->vl_first[i + 1]; ++a) busy[w->vl[a]] = 1;
+        for (a = w->vl_first[rt]; a < w->vl_first[rt + 1]; ++a) busy[w->vl[a]] = 1;
     }
 }
 
@@ -6306,7 +6347,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
 {
     psimp__simplify_merge g;
     psimp_result r = PSIMP_OK;
-    unsigned char *lockv, *lockl, *prevv, *prevl;
+    unsigned char *lockv, *lockl, *prevv, *prevl, *lockc, *colm, *snapl, *snapv, *busy;
     size_t i;
     int changed, pass, attempt;
     size_t last_bad = (size_t)-1;
@@ -6317,7 +6358,15 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
     prevv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count + 1, 1));
     prevl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
-    if (!lockv || !lockl || !prevv || !prevl) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    lockc = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
+    colm = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
+    snapl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
+    snapv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count + 1, 1));
+    busy = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
+    if (!lockv || !lockl || !prevv || !prevl || !lockc || !colm || !snapl || !snapv || !busy) {
+        r = PSIMP_ERR_OUT_OF_MEMORY;
+        goto done;
+    }
     /* locks left by undone rounds stay (the partition is the same one) */
     if (hold) for (i = 0; i < p->line_count; ++i) lockl[i] = (unsigned char)(hold[i] & 1);
     if (keepv) memcpy(lockv, keepv, p->vertex_count);
@@ -6326,18 +6375,35 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         psimp__simplify_merge_free(&g);
         if ((r = psimp__simplify_merge_init(p, w, &g)) != PSIMP_OK) goto done;
         g.lockv = lockv; g.lockl = lockl;
+        g.lockc = lockc; g.colm = colm;
         g.carry_l = hold; g.carry_v = keepv;
         g.lastv = prevv; g.lastl = prevl;
         memset(prevv, 0, p->vertex_count);
         memset(prevl, 0, p->line_count);
+        memset(colm, 0, p->line_count);
         psimp__simplify_decide(p, w, pr, strict, &g);
         for (pass = 0, changed = 1; changed && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
         if (g.line_merges + g.point_merges == 0) goto done;
-        if (hold) psimp__simplify_mark_busy(p, w, &g, hold);
+        if (hold) { g.busy = busy; psimp__simplify_mark_busy(p, w, &g); }
+        memcpy(snapl, lockl, p->line_count);
+        memcpy(snapv, lockv, p->vertex_count);
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = -1; goto done; }
         if (r != PSIMP_OK) goto done;
+        if (bad > 0 && attempt < PSIMP__SIMPLIFY_ATTEMPTS) {
+            /* bad spots near a near-collinear merge: only those merges are locked out there, and
+             * the other decisions of the round keep their chance */
+            int near_colm = 0;
+            for (i = 0; i < p->line_count && !near_colm; ++i) near_colm = lockl[i] && !snapl[i] && colm[i];
+            if (near_colm) {
+                for (i = 0; i < p->line_count; ++i) if (lockl[i] && !snapl[i]) lockc[i] = 1;
+                memcpy(lockl, snapl, p->line_count);
+                memcpy(lockv, snapv, p->vertex_count);
+                psimp__simplify_partition_release(q);
+                continue;
+            }
+        }
         /* a retry whose locks left as many bad spots as the one before will not do better: the
          * spots come from merges the locks do not reach (measured: the same count to the end) */
         if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && bad >= last_bad)) break;
@@ -6385,6 +6451,11 @@ done:
     psimp__free(p->alloc_ctx, lockl, p->line_count + 1);
     psimp__free(p->alloc_ctx, prevv, p->vertex_count + 1);
     psimp__free(p->alloc_ctx, prevl, p->line_count + 1);
+    psimp__free(p->alloc_ctx, lockc, p->line_count + 1);
+    psimp__free(p->alloc_ctx, colm, p->line_count + 1);
+    psimp__free(p->alloc_ctx, snapl, p->line_count + 1);
+    psimp__free(p->alloc_ctx, snapv, p->vertex_count + 1);
+    psimp__free(p->alloc_ctx, busy, p->line_count + 1);
     return r;
 }
 
