@@ -469,8 +469,9 @@ typedef struct psimp_simplify_stats {
  * Returns PSIMP_OK; PSIMP_ERR_INVALID_ARGUMENT (bad options, no frame); PSIMP_ERR_OUT_OF_MEMORY;
  * PSIMP_ERR_CANCELLED. On any error p is left valid, at the last completed round.
  * Cost per round: O(T) per gradient step (T = number of triplets, linear in the edges; the retries
- * of blocked lines are local) times about log(alpha_min / alpha0) / log(r) steps, plus the
- * reductions: O(n log n) per propagation pass and per rebuild attempt. */
+ * of blocked lines are local; after the first round only the terms near the last reductions)
+ * times about log(alpha_min / alpha0) / log(r) steps, plus the reductions: O(n log n) per
+ * propagation pass and per rebuild attempt. */
 PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_options *opt,
                                       psimp_simplify_stats *out_stats);
 
@@ -1534,6 +1535,21 @@ PSIMP__MAYBE_UNUSED static psimp_result psimp__grow(void *ctx, void **ptr, size_
 /* Stable merge sort with a context, so orderings never depend on pointers or on qsort's
  * unspecified tie order (determinism). `scratch` must hold count * elem bytes. */
 typedef int (*psimp__cmp_fn)(const void *a, const void *b, void *ctx);
+/* One element: constant sizes let the compiler inline the copy (a call per element of a
+ * variable-size memcpy was a fifth of psimp_simplify's time). */
+static void psimp__move(unsigned char *dst, const unsigned char *src, size_t elem)
+{
+    switch (elem) {
+    case 4: memcpy(dst, src, 4); break;
+    case 8: memcpy(dst, src, 8); break;
+    case 12: memcpy(dst, src, 12); break;
+    case 16: memcpy(dst, src, 16); break;
+    case 24: memcpy(dst, src, 24); break;
+    case 32: memcpy(dst, src, 32); break;
+    default: memcpy(dst, src, elem); break;
+    }
+}
+
 static void psimp__msort_rec(unsigned char *a, unsigned char *tmp, size_t n, size_t elem,
                              psimp__cmp_fn cmp, void *ctx)
 {
@@ -1541,13 +1557,13 @@ static void psimp__msort_rec(unsigned char *a, unsigned char *tmp, size_t n, siz
     if (n < 2) return;
     if (n <= 12) { /* insertion sort for short runs */
         for (i = 1; i < n; ++i) {
-            memcpy(tmp, a + i * elem, elem);
+            psimp__move(tmp, a + i * elem, elem);
             j = i;
             while (j > 0 && cmp(a + (j - 1) * elem, tmp, ctx) > 0) {
-                memcpy(a + j * elem, a + (j - 1) * elem, elem);
+                psimp__move(a + j * elem, a + (j - 1) * elem, elem);
                 --j;
             }
-            memcpy(a + j * elem, tmp, elem);
+            psimp__move(a + j * elem, tmp, elem);
         }
         return;
     }
@@ -1558,11 +1574,11 @@ static void psimp__msort_rec(unsigned char *a, unsigned char *tmp, size_t n, siz
     memcpy(tmp, a, n * elem);
     i = 0; j = half; k = 0;
     while (i < half && j < n) {
-        if (cmp(tmp + j * elem, tmp + i * elem, ctx) < 0) memcpy(a + (k++) * elem, tmp + (j++) * elem, elem);
-        else memcpy(a + (k++) * elem, tmp + (i++) * elem, elem);
+        if (cmp(tmp + j * elem, tmp + i * elem, ctx) < 0) psimp__move(a + (k++) * elem, tmp + (j++) * elem, elem);
+        else psimp__move(a + (k++) * elem, tmp + (i++) * elem, elem);
     }
-    while (i < half) memcpy(a + (k++) * elem, tmp + (i++) * elem, elem);
-    while (j < n) memcpy(a + (k++) * elem, tmp + (j++) * elem, elem);
+    if (i < half) memcpy(a + k * elem, tmp + i * elem, (half - i) * elem);
+    /* the rest of the right run is in place already */
 }
 /* Sorts base[0..count) stably. Returns PSIMP_OK or PSIMP_ERR_OUT_OF_MEMORY (base unchanged). */
 PSIMP__MAYBE_UNUSED static psimp_result psimp__sort(void *alloc_ctx, void *base, size_t count, size_t elem,
@@ -4388,7 +4404,17 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * - beyond the paper, no line leaves its input segments by more than epsilon (or by what it
  *   started a round with, if more): the guard checks the farthest segment end. A line refitted
  *   through fused points follows the lines defining them, a cost the descent does not see; at
- *   lambda1 = 1.2 such a line had turned 15 m off its segments. */
+ *   lambda1 = 1.2 such a line had turned 15 m off its segments.
+ * - beyond the paper, the rounds after the first (and after the first at the slower schedule)
+ *   descend only near the last reductions (psimp__simplify_activate): elsewhere a new descent
+ *   only shuffled lines about the minimum the last one found. 160-building bench scene: 21 s
+ *   to 4.5 s, 2,074 polygons out to 2,059.
+ * - beyond the paper, lines meeting within alpha_max of parallel merge when the lighter one's
+ *   segments lie within epsilon / 2 of the other (psimp__simplify_decide_collinear): a strong
+ *   lambda1 closes edges into fused points first, and the pieces of a jittered wall held
+ *   through them stayed apart as slivers. The merged line takes coordinates that keep every
+ *   fused point of both; a merge whose rebuild is still invalid is locked out on its own.
+ * - a rebuild retry whose locks leave as many bad spots as the one before ends the retries. */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */
@@ -4408,9 +4434,9 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
 #define PSIMP__SIMPLIFY_RINGS 3
 /* Near-collinear merges (psimp__simplify_decide_collinear): the farthest segment end of the
  * merged-away line from the kept one, as a fraction of epsilon, and the bound on the end passes.
- * Measured over 15 L + U buildings x 5 lambda1 (mean lines out; 160-building bench scene):
- * none 25.8 (2,059 polygons); 0.3: 22.9 (2,068); 0.5: 23.3 (1,919); 1.0: 23.2 (1,778), but the
- * rectilinear test's worst segment end went from 0.27 m (0.5) to 0.45 m (1.0). */
+ * Measured over 15 L + U buildings x 5 lambda1 (mean lines out, runs left with 25 lines or more
+ * of 75; polygons out of the 160-building bench scene): no such merges 25.8, 42 (2,059);
+ * 0.3: 22.5, 14 (2,086); 0.5: 22.7, 15 (1,817); 1.0: 22.8, 19 (1,834). */
 #define PSIMP__SIMPLIFY_COLLINEAR 0.5
 #define PSIMP__SIMPLIFY_END_PASSES 8
 /* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
@@ -4597,6 +4623,7 @@ typedef struct psimp__simplify_work {
     psimp_index *ld_first, *ld, *vh_first, *vh;
     size_t ld_cap, vh_cap;
     double *cur;             /* fraction of its step each line takes */
+    double *lastcur;         /* the fraction each line ended the last step with (1 at first) */
     psimp_index *act;        /* the lines that descend this round, or NULL: all (psimp__simplify_activate) */
     psimp_index *act_tri, *act_pair; /* the triplets and pairs with an active line in them */
     size_t nact, nact_tri, nact_pair;
@@ -4633,6 +4660,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->vh_first, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->vh, w->vh_cap * sizeof(psimp_index));
     psimp__free(c, w->cur, w->nl * sizeof(double));
+    psimp__free(c, w->lastcur, (w->nl ? w->nl : 1) * sizeof(double));
     psimp__free(c, w->act, (w->nl ? w->nl : 1) * sizeof(psimp_index));
     psimp__free(c, w->act_tri, (w->ntri ? w->ntri : 1) * sizeof(psimp_index));
     psimp__free(c, w->act_pair, (w->npair ? w->npair : 1) * sizeof(psimp_index));
@@ -4855,6 +4883,9 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->vlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv, sizeof(psimp_index)));
     w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
+    w->lastcur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
+    if (!w->lastcur) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
     if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign ||
         !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp)
         return PSIMP_ERR_OUT_OF_MEMORY;
@@ -5335,12 +5366,16 @@ static size_t psimp__simplify_settle(const psimp_partition *p, const psimp__simp
     return back;
 }
 
-/* One gradient step at alpha. Every line takes its whole step (one O(n) check); the lines of
- * invalid elements then halve it twice and else take no step this time, the neighbourhoods of
- * the lines that went back checked again (locally) until nothing new is invalid. Few retries:
- * alpha shrinks from step to step anyway, so a line next to an edge that is collapsing closes in
- * on it over the next steps (six halvings and a global recheck per step cost most of the time on
- * large scenes). Returns the number of lines left with no step; *frozen counts the same. */
+/* One gradient step at alpha. Every line takes its whole step (one O(n) check), or half or a
+ * quarter of it when the last step cut it short; the lines of invalid elements then halve it
+ * down to a quarter and else take no step this time, the neighbourhoods of the lines that went
+ * back checked again (locally) until nothing new is invalid. Few retries: alpha shrinks from
+ * step to step anyway, so a line next to an edge that is collapsing closes in on it over the
+ * next steps (six halvings and a global recheck per step cost most of the time on large
+ * scenes). Measured, starting blocked lines lower (160-building bench scene): 3.97 s to 3.25 s,
+ * 1,817 polygons out to 1,806; over 15 L + U buildings x 5 lambda1, runs left with 25 lines or
+ * more went from 15 of 75 to 5. Returns the number of lines left with no step; *frozen counts
+ * the same. */
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
@@ -5373,7 +5408,10 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         if (rot > pr->max_turn) s *= pr->max_turn / rot;
         if (s / alpha * mov > pr->max_move) s *= pr->max_move / (s / alpha * mov);
         w->step[i] = s;
-        w->cur[i] = s > 0.0 ? 1.0 : 0.0;
+        /* a line cut short in the last step starts from twice what it took (a quarter if it took
+         * nothing): next to an edge that has closed it would halve to nothing at every step */
+        w->cur[i] = !(s > 0.0) ? 0.0 : w->lastcur[i] >= 0.5 ? 1.0 : w->lastcur[i] >= PSIMP__SIMPLIFY_RETRY ? 0.5
+                                                                                       : PSIMP__SIMPLIFY_RETRY;
         psimp__simplify_apply(w, i);
     }
     w->nm = 0;
@@ -5387,6 +5425,10 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
     /* half the step, then a quarter (a line next to a collapsing edge can still turn), then no
      * step */
     *frozen = psimp__simplify_settle(p, pr, w, PSIMP__SIMPLIFY_RETRY);
+    for (k = 0; k < (w->act ? w->nact : w->nl); ++k) {
+        i = w->act ? w->act[k] : k;
+        w->lastcur[i] = w->step[i] > 0.0 ? w->cur[i] : 1.0;
+    }
     return *frozen;
 }
 
