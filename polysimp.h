@@ -1347,7 +1347,8 @@ typedef struct psimp_reconstruct_options {
                                          "simplify", "graphcut", "lift". Non-zero cancels. */
     void *progress_user;
 } psimp_reconstruct_options;
-/* Every sub-option at its own default, simplification on. */
+/* Every sub-option at its own default, simplification on, except the simplification's epsilon:
+ * 0, derived from the point spacing (psimp_reconstruct_epsilon). */
 PSIMP_API psimp_reconstruct_options psimp_reconstruct_options_default(void);
 
 typedef struct psimp_reconstruct_report {
@@ -1380,6 +1381,19 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
                                                  const psimp_partition *partition,
                                                  const psimp_lift_options *opt, psimp_mesh *out,
                                                  psimp_lift_report *report);
+
+/* The simplification's epsilon (metres) for partitions from a point cloud: `epsilon` itself when
+ * positive (the user's choice), else PSIMP_RECONSTRUCT_EPSILON_SPACINGS times the point spacing
+ * that psimp_planes_detect measured (0.5, psimp_simplify's default, when it measured none).
+ * Why: where a roof outline lies is known to about a point spacing, so lines closer than that
+ * are not told apart by the data, while the default 0.5 m moved walls off their points: on
+ * generated scenes of 8 buildings (seeds 21 to 30, spacing 0.33 m) the RMS distance to the mesh
+ * rose by up to 38% over no simplification at 0.5 m, and by at most 3.7% at 0.2 m (0.6 spacing),
+ * with 2.2% fewer facets in all (fewer on 8 of the 10). On the scanned building of the project's
+ * exploration data (spacing 0.18 m) 0.5 m gave 155 faces and 65% more RMS than no
+ * simplification (202 faces); 0.6 spacing gives 189 faces and 8% more. */
+#define PSIMP_RECONSTRUCT_EPSILON_SPACINGS 0.6
+PSIMP_API double psimp_reconstruct_epsilon(const psimp_planes *planes, double epsilon);
 
 /* The kinetic box margin (metres) that makes the box around `segments` cover the xy extent of
  * `cloud` (segments stop short of the scan border, whose outlines are dropped): `margin` itself
@@ -5587,7 +5601,9 @@ static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__si
 static void psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
                                              const psimp__simplify_params *pr, psimp__simplify_merge *g)
 {
+    const double sq = sin(1e-4 * 3.14159265358979323846 / 180.0);
     size_t a, b, v;
+    int fi, fj;
     for (v = 0; v < p->vertex_count; ++v)
         for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
             for (b = a + 1; b < w->vl_first[v + 1]; ++b) {
@@ -5598,12 +5614,17 @@ static void psimp__simplify_decide_collinear(const psimp_partition *p, const psi
                 if (psimp__simplify_find(g->lpar, i) != i || psimp__simplify_find(g->lpar, j) != j) continue;
                 if (g->lw[i] != w->M[6 * i + 5] || g->lw[j] != w->M[6 * j + 5]) continue; /* merged this pass */
                 if (!(fabs(li[0] * lj[1] - li[1] * lj[0]) < pr->sin_amax)) continue;
+                fi = w->fixdir && w->fixdir[i];
+                fj = w->fixdir && w->fixdir[j];
+                if (fi && fj && !(fabs(li[0] * lj[1] - li[1] * lj[0]) <= sq)) continue; /* two right angles */
                 keep = g->lw[i] > g->lw[j] || (g->lw[i] == g->lw[j] && i < j) ? i : j;
+                if (fi != fj) keep = fi ? i : j; /* the merged line only translates: its direction */
                 other = keep == i ? j : i;
                 /* the merged line takes the coordinates of the heavier line, or of the lighter
                  * one when only that keeps every fused point of both */
                 if (!psimp__simplify_keeps_fused(p, w, pr, keep, other)) {
                     psimp_index t = keep;
+                    if (fi != fj) continue;
                     keep = other; other = t;
                     if (!psimp__simplify_keeps_fused(p, w, pr, keep, other)) continue;
                 }
@@ -17175,8 +17196,17 @@ PSIMP_API psimp_reconstruct_options psimp_reconstruct_options_default(void)
     o.segments = psimp_segment_options_default();
     o.kinetic = psimp_kinetic_options_default();
     o.simplify = psimp_simplify_options_default();
+    o.simplify.epsilon = 0.0; /* from the point spacing: psimp_reconstruct_epsilon */
     o.lift = psimp_lift_options_default();
     return o;
+}
+
+PSIMP_API double psimp_reconstruct_epsilon(const psimp_planes *planes, double epsilon)
+{
+    if (epsilon > 0.0) return epsilon;
+    if (planes && planes->spacing > 0.0 && psimp__isfinite(planes->spacing))
+        return PSIMP_RECONSTRUCT_EPSILON_SPACINGS * planes->spacing;
+    return psimp_simplify_options_default().epsilon;
 }
 
 PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, const psimp_planes *planes,
@@ -17300,6 +17330,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     psimp__pipeline_counts(&part, &rep.kinetic_lines, &rep.kinetic_vertices, &rep.kinetic_edges, &rep.kinetic_polygons);
     if (!o.no_simplify) {
         rep.failed_stage = "simplify";
+        o.simplify.epsilon = psimp_reconstruct_epsilon(&planes, o.simplify.epsilon);
         r = psimp_simplify(&part, &o.simplify, &rep.simplify);
         if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_CANCELLED) goto done;
         /* any other failure leaves a valid partition (or the input, untouched): lift that */

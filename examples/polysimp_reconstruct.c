@@ -31,7 +31,7 @@ static void cli_rec_usage(FILE *f)
             " planes:    --plane-distance F (m)  --plane-angle DEG  --min-region N  --k N\n"
             " segments:  --min-segment F (m)  --no-outlines\n"
             " kinetic:   --crossings K  --time-threshold F (m)\n"
-            " simplify:  --lambda1 F (m)  --lambda2 F (m^2)  --epsilon F (m)  --alpha-max DEG\n"
+            " simplify:  --lambda1 F (m)  --lambda2 F (m^2)  --epsilon F (m; default 0.6 point spacings)  --alpha-max DEG\n"
             " lift:      --epsilon-z F (m, 0.5)  --mu F (m, smallest feature, 0.5)  --facade-floor F (0.05)\n"
             "            --snap-z F (m, 0.02)  --ground-z F (m, fixed ground height; default fitted)\n"
             "            --pairwise-cap F (m, height differences counted in eq. 15 up to this; 2 epsilon-z;\n"
@@ -150,6 +150,7 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
     if (a->svg && cli_rec_svg(a->svg, "_before.svg", &part, NULL, "kinetic partition")) goto done;
     lines_in = part.line_count;
     polys_in = part.face_count;
+    o->simplify.epsilon = psimp_reconstruct_epsilon(&planes, o->simplify.epsilon); /* from the spacing */
     t = cli_now_ms();
     if (!o->no_simplify && (r = psimp_simplify(&part, &o->simplify, &st)) != PSIMP_OK) {
         if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_CANCELLED) { cli_fail("simplify", psimp_result_string(r)); goto done; }
@@ -157,8 +158,9 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
     }
     if (a->stats)
         printf("polysimp stage=simplify lines_in=%zu lines_out=%zu vertices_out=%zu polygons_in=%zu polygons_out=%zu "
-               "orthogonal_pairs=%zu iterations=%d ms=%.3f\n", lines_in, part.line_count, part.vertex_count, polys_in,
-               part.face_count, psimp_partition_count_orthogonal(&part, 1e-4), st.iterations, cli_now_ms() - t);
+               "orthogonal_pairs=%zu iterations=%d ms=%.3f epsilon=%.4f\n", lines_in, part.line_count, part.vertex_count,
+               polys_in, part.face_count, psimp_partition_count_orthogonal(&part, 1e-4), st.iterations, cli_now_ms() - t,
+               o->simplify.epsilon);
     if (a->svg && cli_rec_svg(a->svg, "_after.svg", &part, NULL, o->no_simplify ? "not simplified" : "simplified partition"))
         goto done;
     t = cli_now_ms();
