@@ -1388,10 +1388,11 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
  * Why: where a roof outline lies is known to about a point spacing, so lines closer than that
  * are not told apart by the data, while the default 0.5 m moved walls off their points: on
  * generated scenes of 8 buildings (seeds 21 to 30, spacing 0.33 m) the RMS distance to the mesh
- * rose by up to 38% over no simplification at 0.5 m, and by at most 3.7% at 0.2 m (0.6 spacing),
- * with 2.2% fewer facets in all (fewer on 8 of the 10). On the scanned building of the project's
- * exploration data (spacing 0.18 m) 0.5 m gave 155 faces and 65% more RMS than no
- * simplification (202 faces); 0.6 spacing gives 189 faces and 8% more. */
+ * rose by up to 38% over no simplification at 0.5 m, and by at most 4.1% at 0.6 spacing, with
+ * 2.1% fewer facets in all (fewer on 7 of the 10). On the scanned building of the project's
+ * exploration data (spacing 0.18 m; RMS of all its points, clutter included) 0.5 m gave 155
+ * faces and 65% more RMS than no simplification (202 faces); 0.6 spacing gives 187 faces and
+ * 22% more, all of the excess in cells on the scan border. */
 #define PSIMP_RECONSTRUCT_EPSILON_SPACINGS 0.6
 PSIMP_API double psimp_reconstruct_epsilon(const psimp_planes *planes, double epsilon);
 
@@ -5565,14 +5566,6 @@ static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const p
     return PSIMP_OK;
 }
 
-/* Near-collinear line merges (beyond the paper), among the first decisions of every round and
- * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
- * line when every segment end of the lighter one lies within PSIMP__SIMPLIFY_COLLINEAR epsilon
- * of the heavier one (which the merge keeps, psimp__simplify_unite_lines). Why: with a strong
- * lambda1 (2.5 on the L + U test building) edges close into fused points before the pieces of a
- * jittered wall can fuse, and the pieces, held through those points, stay apart as slivers (29
- * lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain of pieces fuses over
- * successive rounds, each checked against the line that is kept. */
 /* 1 when line `keep` passes within fuse_p of every fused point of line `other` (a vertex of
  * three lines or more, or one at an edge shorter than fuse_p, whose fusion is pending): merged
  * onto `keep`, `other` moves, and a fused point the kept line misses would split into vertices a
@@ -5598,12 +5591,25 @@ static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__si
     return 1;
 }
 
+/* Near-collinear line merges (beyond the paper), among the first decisions of every round and
+ * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
+ * line when every segment end of the one merged away lies within PSIMP__SIMPLIFY_COLLINEAR
+ * epsilon of the one kept. The kept line, whose coordinates the merged line takes, is a line of
+ * the input's right angles if one of the two is (it only translates), else the heavier, else the
+ * lighter when only that passes through the fused points of both (psimp__simplify_keeps_fused).
+ * Why: with a strong lambda1 (2.5 on the L + U test building) edges close into fused points
+ * before the pieces of a jittered wall can fuse, and the pieces, held through those points, stay
+ * apart as slivers (29 lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain
+ * of pieces fuses over successive rounds, each checked against the line that is kept. They stand
+ * for what concurrency would do, so lambda1 = 0 turns them off (with both weights 0 nothing but
+ * exact duplicates may merge). */
 static void psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
                                              const psimp__simplify_params *pr, psimp__simplify_merge *g)
 {
     const double sq = sin(1e-4 * 3.14159265358979323846 / 180.0);
     size_t a, b, v;
     int fi, fj;
+    if (!(pr->lambda1 > 0.0)) return;
     for (v = 0; v < p->vertex_count; ++v)
         for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
             for (b = a + 1; b < w->vl_first[v + 1]; ++b) {

@@ -249,32 +249,39 @@ static void test_non_rectilinear_keeps_angles(void)
     psimp_partition_free(&p);
 }
 
+/* Eight buildings: the near-collinear merges once merged lines at zero weights on most of them
+ * (seed 21 alone had none). */
 static void test_zero_weights_change_nothing(void)
 {
-    scene_segs g;
-    psimp_partition p, q;
-    psimp_simplify_options o = psimp_simplify_options_default();
-    psimp_simplify_stats st;
-    size_t i;
-    double worst = 0.0;
-    make_lu(1.0, 0.05, 21, &g);
-    CHECK(make_kinetic(&g, &p));
-    CHECK(psimp_partition_copy(&p, &q) == PSIMP_OK);
-    o.lambda1 = 0.0; o.lambda2 = 0.0;
-    CHECK(psimp_simplify(&p, &o, &st) == PSIMP_OK);
-    CHECK(p.line_count == q.line_count && p.face_count == q.face_count && p.vertex_count == q.vertex_count);
-    CHECK(st.line_merges == 0 && st.point_merges == 0);
-    for (i = 0; i < p.line_count && i < q.line_count; ++i) {
-        double d = fabs(p.lines[i].line.a - q.lines[i].line.a) + fabs(p.lines[i].line.b - q.lines[i].line.b) +
-                   fabs(p.lines[i].line.c - q.lines[i].line.c);
-        if (d > worst) worst = d;
+    static const unsigned long long seeds[8] = {21, 1, 3, 5, 14, 22, 32, 39};
+    int s;
+    for (s = 0; s < 8; ++s) {
+        scene_segs g;
+        psimp_partition p, q;
+        psimp_simplify_options o = psimp_simplify_options_default();
+        psimp_simplify_stats st;
+        size_t i;
+        double worst = 0.0;
+        make_lu(1.0, 0.05, seeds[s], &g);
+        CHECK(make_kinetic(&g, &p));
+        CHECK(psimp_partition_copy(&p, &q) == PSIMP_OK);
+        o.lambda1 = 0.0; o.lambda2 = 0.0;
+        CHECK(psimp_simplify(&p, &o, &st) == PSIMP_OK);
+        CHECKM(p.line_count == q.line_count && p.face_count == q.face_count && p.vertex_count == q.vertex_count,
+               "seed %llu: %lu -> %lu lines", seeds[s], (unsigned long)q.line_count, (unsigned long)p.line_count);
+        CHECK(st.line_merges == 0 && st.point_merges == 0);
+        for (i = 0; i < p.line_count && i < q.line_count; ++i) {
+            double d = fabs(p.lines[i].line.a - q.lines[i].line.a) + fabs(p.lines[i].line.b - q.lines[i].line.b) +
+                       fabs(p.lines[i].line.c - q.lines[i].line.c);
+            if (d > worst) worst = d;
+        }
+        CHECKM(worst < 1e-9, "seed %llu: lines moved by %.3g with zero weights", seeds[s], worst);
+        /* exact duplicates do merge: the same segment twice gives one line in the kinetic partition;
+         * two copies of a partition line meeting at a vertex would be fused by the d_l test */
+        psimp_partition_free(&p);
+        psimp_partition_free(&q);
+        free(g.s);
     }
-    CHECKM(worst < 1e-9, "lines moved by %.3g with zero weights", worst);
-    /* exact duplicates do merge: the same segment twice gives one line in the kinetic partition;
-     * two copies of a partition line meeting at a vertex would be fused by the d_l test */
-    psimp_partition_free(&p);
-    psimp_partition_free(&q);
-    free(g.s);
 }
 
 static void test_larger_lambda1_never_more_lines(void)
