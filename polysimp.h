@@ -5591,6 +5591,40 @@ static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__si
     return 1;
 }
 
+/* 1 when moving line `other` onto `keep` slides none of its vertices past another vertex along
+ * the line that crosses it there (a vertex on `keep` itself excepted: the moved one joins it).
+ * Such a slide folds the faces between the two, and the rebuild is then invalid. Measured on the
+ * 160-building bench scene: 61 rebuilds to 41, 2,884 polygons to 1,711 (was 1,806). */
+static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__simplify_work *w,
+                                        const psimp__simplify_params *pr, psimp_index keep, psimp_index other)
+{
+    const double *k = w->L + 3 * keep;
+    size_t a, b, pass;
+    for (a = w->ld_first[other]; a < w->ld_first[other + 1]; ++a) {
+        psimp_index v = w->ld[a];
+        psimp_index dl = p->vertices[v].line0 == other ? p->vertices[v].line1 : p->vertices[v].line0;
+        const double *d = w->L + 3 * dl;
+        double hw = k[0] * d[1] - k[1] * d[0], qx, qy, t0, t1;
+        if (dl == keep) continue; /* the vertex where the two meet */
+        if (!(fabs(hw) > 1e-12)) return 0;
+        qx = (k[1] * d[2] - k[2] * d[1]) / hw;
+        qy = (k[2] * d[0] - k[0] * d[2]) / hw;
+        t0 = w->P[2 * v] * d[1] - w->P[2 * v + 1] * d[0];
+        t1 = qx * d[1] - qy * d[0];
+        if (t0 > t1) { double t = t0; t0 = t1; t1 = t; }
+        for (pass = 0; pass < 2; ++pass) {
+            const psimp_index *first = pass ? w->xl_first : w->ld_first, *list = pass ? w->xl : w->ld;
+            for (b = first[dl]; b < first[dl + 1]; ++b) {
+                psimp_index u = list[b];
+                double t = w->P[2 * u] * d[1] - w->P[2 * u + 1] * d[0];
+                if (u == v || !(t > t0 + pr->fuse_p && t < t1 - pr->fuse_p)) continue;
+                if (!(fabs(k[0] * w->P[2 * u] + k[1] * w->P[2 * u + 1] + k[2]) <= pr->fuse_p)) return 0;
+            }
+        }
+    }
+    return 1;
+}
+
 /* Near-collinear line merges (beyond the paper), among the first decisions of every round and
  * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
  * line when every segment end of the one merged away lies within PSIMP__SIMPLIFY_COLLINEAR
@@ -5636,6 +5670,7 @@ static void psimp__simplify_decide_collinear(const psimp_partition *p, const psi
                 }
                 if (!(psimp__simplify_farthest(p, w->L + 3 * keep, other) <= PSIMP__SIMPLIFY_COLLINEAR * pr->epsilon))
                     continue;
+                if (!psimp__simplify_slides_clear(p, w, pr, keep, other)) continue;
                 if (!psimp__simplify_unite_lines(g, i, j)) continue;
                 memcpy(g->Lrep + 3 * psimp__simplify_find(g->lpar, i), w->L + 3 * keep, 3 * sizeof(double));
                 if (g->colm) g->colm[i] = g->colm[j] = 1;
