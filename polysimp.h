@@ -4424,11 +4424,12 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   descend only near the last reductions (psimp__simplify_activate): elsewhere a new descent
  *   only shuffled lines about the minimum the last one found. 160-building bench scene: 21 s
  *   to 4.5 s, 2,074 polygons out to 2,059.
- * - beyond the paper, lines meeting within alpha_max of parallel merge when the lighter one's
- *   segments lie within epsilon / 2 of the other (psimp__simplify_decide_collinear): a strong
+ * - beyond the paper, lines meeting within alpha_max of parallel merge when the segments of one
+ *   lie within epsilon of the other (psimp__simplify_decide_collinear): a strong
  *   lambda1 closes edges into fused points first, and the pieces of a jittered wall held
  *   through them stayed apart as slivers. The merged line takes coordinates that keep every
- *   fused point of both; a merge whose rebuild is still invalid is locked out on its own.
+ *   fused point of both, no merge slides a vertex past another, and a merge whose rebuild is
+ *   still invalid is locked out on its own.
  * - a rebuild retry whose locks leave as many bad spots as the one before ends the retries. */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
@@ -4447,12 +4448,7 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * psimp__simplify_activate). Measured on the 160-building bench scene: 1 ring 2,099 polygons
  * out, 2 rings 2,112, 3 rings 2,059 (all rounds whole: 2,074), 3 taking a few more rounds. */
 #define PSIMP__SIMPLIFY_RINGS 3
-/* Near-collinear merges (psimp__simplify_decide_collinear): the farthest segment end of the
- * merged-away line from the kept one, as a fraction of epsilon, and the bound on the end passes.
- * Measured over 15 L + U buildings x 5 lambda1 (mean lines out, runs left with 25 lines or more
- * of 75; polygons out of the 160-building bench scene): no such merges 25.8, 42 (2,059);
- * 0.3: 22.5, 14 (2,086); 0.5: 22.7, 15 (1,817); 1.0: 22.8, 19 (1,834). */
-#define PSIMP__SIMPLIFY_COLLINEAR 0.5
+/* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8
 /* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
  * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
@@ -5627,8 +5623,11 @@ static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__s
 
 /* Near-collinear line merges (beyond the paper), among the first decisions of every round and
  * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
- * line when every segment end of the one merged away lies within PSIMP__SIMPLIFY_COLLINEAR
- * epsilon of the one kept. The kept line, whose coordinates the merged line takes, is a line of
+ * line when every segment end of the one merged away lies within epsilon of the one kept (the
+ * bound every line keeps to its segments). Measured, against epsilon / 2 and epsilon / 3, over 15
+ * L + U buildings x 5 lambda1: mean lines out 21.65 (21.69, 21.77; 25.8 without these merges),
+ * a larger lambda1 giving more lines 8 times in 60 (11, 16), 160-building bench scene 1,706
+ * polygons out (1,711, 1,716). The kept line, whose coordinates the merged line takes, is a line of
  * the input's right angles if one of the two is (it only translates), else the heavier, else the
  * lighter when only that passes through the fused points of both (psimp__simplify_keeps_fused).
  * Why: with a strong lambda1 (2.5 on the L + U test building) edges close into fused points
@@ -5668,8 +5667,7 @@ static void psimp__simplify_decide_collinear(const psimp_partition *p, const psi
                     keep = other; other = t;
                     if (!psimp__simplify_keeps_fused(p, w, pr, keep, other)) continue;
                 }
-                if (!(psimp__simplify_farthest(p, w->L + 3 * keep, other) <= PSIMP__SIMPLIFY_COLLINEAR * pr->epsilon))
-                    continue;
+                if (!(psimp__simplify_farthest(p, w->L + 3 * keep, other) <= pr->epsilon)) continue;
                 if (!psimp__simplify_slides_clear(p, w, pr, keep, other)) continue;
                 if (!psimp__simplify_unite_lines(g, i, j)) continue;
                 memcpy(g->Lrep + 3 * psimp__simplify_find(g->lpar, i), w->L + 3 * keep, 3 * sizeof(double));
