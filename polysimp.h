@@ -4895,11 +4895,10 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
     w->lastcur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
-    if (!w->lastcur) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
     if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign ||
-        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp)
+        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp || !w->lastcur)
         return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
     memset(w->mark, 0, w->nl);
     for (i = 0; i < w->nl; ++i) { w->cur[i] = 0.0; w->step[i] = 0.0; }
     for (i = 0; i < w->nl; ++i) {
@@ -5426,13 +5425,9 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         psimp__simplify_apply(w, i);
     }
     w->nm = 0;
-    if (w->act) { /* the same projection and checks, around the active lines */
-        psimp__simplify_project(p, w);
-        psimp__simplify_guard_local(p, w, pr->fuse_p, w->act, w->nact);
-    } else {
-        psimp__simplify_project(p, w);
-        psimp__simplify_guard(p, w, pr->fuse_p);
-    }
+    psimp__simplify_project(p, w);
+    if (w->act) psimp__simplify_guard_local(p, w, pr->fuse_p, w->act, w->nact); /* around the active lines */
+    else psimp__simplify_guard(p, w, pr->fuse_p);
     /* half the step, then a quarter (a line next to a collapsing edge can still turn), then no
      * step */
     *frozen = psimp__simplify_settle(p, pr, w, PSIMP__SIMPLIFY_RETRY);
@@ -6603,7 +6598,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     if (first && hold)
         for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? 2 : 0));
     /* hold bit 3: lines of the last reductions (psimp__simplify_activate) */
-    if (hold && local && (r = psimp__simplify_activate(p, &w, hold)) != PSIMP_OK) goto done;
+    if (hold && local && !collinear && (r = psimp__simplify_activate(p, &w, hold)) != PSIMP_OK) goto done;
     if (hold) for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] & ~4);
     snapL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl, 3 * sizeof(double)));
     snapP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv, 2 * sizeof(double)));
