@@ -1390,7 +1390,7 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
  * generated scenes of 8 buildings (seeds 21 to 30, spacing 0.33 m) the RMS distance to the mesh
  * rose by up to 38% over no simplification at 0.5 m, and by at most 4.1% at 0.6 spacing, with
  * 2.1% fewer facets in all (fewer on 7 of the 10). On the scanned building of the project's
- * exploration data (spacing 0.18 m; RMS of all its points, clutter included) 0.5 m gave 155
+ * exploration data (spacing 0.18 m; RMS of all its points, clutter included) 0.5 m gives 158
  * faces and 65% more RMS than no simplification (202 faces); 0.6 spacing gives 187 faces and
  * 22% more, all of the excess in cells on the scan border. */
 #define PSIMP_RECONSTRUCT_EPSILON_SPACINGS 0.6
