@@ -423,6 +423,24 @@ static void check_moves(prob *q, psimp__gc *g, psimp_index *lab, int k, int mul,
     }
 }
 
+/* Random starting labels, the solver's networks kept (mode 0) or rebuilt for every move (mode 1),
+ * then check_moves. want_reuse: what g.reuse must be, or -1 for no check. */
+static void run_move_sequence(prob *q, int n, int k, int mul, int trial, int mode, int want_reuse)
+{
+    psimp__gc g;
+    psimp_graphcut_options gopt = psimp_graphcut_options_default();
+    psimp_index lab[16];
+    int i;
+    for (i = 0; i < n; ++i) lab[i] = (psimp_index)(test_uniform() * k);
+    gopt.reuse_networks = mode ? -1 : 1;
+    memset(&g, 0, sizeof(g));
+    CHECK(psimp__gc_setup(&g, &q->p, &gopt) == PSIMP_OK);
+    if (want_reuse >= 0) CHECK(g.reuse == want_reuse);
+    CHECK(psimp__gc_fix_labels(&g, lab, 1) == PSIMP_OK);
+    check_moves(q, &g, lab, k, mul, trial, mode);
+    psimp__gc_free(&g);
+}
+
 /* Sequences of moves through the kept networks (updated between moves) and through rebuilt
  * ones: every move is the best expansion, by brute force. */
 static void test_move_sequence_optimal(void)
@@ -432,20 +450,10 @@ static void test_move_sequence_optimal(void)
     for (mode = 0; mode < 2; ++mode)
         for (trial = 0; trial < 150; ++trial) {
             prob q;
-            psimp__gc g;
-            psimp_graphcut_options gopt = psimp_graphcut_options_default();
-            psimp_index lab[16];
-            int n = 2 + (int)(test_uniform() * 9.0), k = 2 + (int)(test_uniform() * 4.0), i;
+            int n = 2 + (int)(test_uniform() * 9.0), k = 2 + (int)(test_uniform() * 4.0);
             prob_random(&q, n, k, (int)(test_uniform() * 2.5 * n), trial % 2);
             if (trial % 4 == 0) q.unary[(int)(test_uniform() * n * k)] = HUGE_VAL;
-            for (i = 0; i < n; ++i) lab[i] = (psimp_index)(test_uniform() * k);
-            gopt.reuse_networks = mode ? -1 : 1;
-            memset(&g, 0, sizeof(g));
-            CHECK(psimp__gc_setup(&g, &q.p, &gopt) == PSIMP_OK);
-            CHECK(g.reuse == !mode);
-            CHECK(psimp__gc_fix_labels(&g, lab, 1) == PSIMP_OK);
-            check_moves(&q, &g, lab, k, 7, trial, mode);
-            psimp__gc_free(&g);
+            run_move_sequence(&q, n, k, 7, trial, mode, !mode);
         }
 }
 
@@ -458,9 +466,7 @@ static void test_sparse_move_sequence_optimal(void)
     for (mode = 0; mode < 2; ++mode)
         for (trial = 0; trial < 200; ++trial) {
             prob q;
-            psimp__gc g;
-            psimp_graphcut_options gopt = psimp_graphcut_options_default();
-            psimp_index lab[16], off[17], cand[96];
+            psimp_index off[17], cand[96];
             double cost[96];
             int n = 2 + (int)(test_uniform() * 9.0), k = 2 + (int)(test_uniform() * 5.0), i, l, nnz = 0;
             prob_random(&q, n, k, (int)(test_uniform() * 2.5 * n), trial % 3 == 2 ? 0 : 1 + trial % 2);
@@ -480,13 +486,7 @@ static void test_sparse_move_sequence_optimal(void)
             q.p.unary_labels = cand;
             q.p.unary_costs = cost;
             q.p.unary_missing = trial % 5 == 4 ? 2.5 : HUGE_VAL;
-            for (i = 0; i < n; ++i) lab[i] = (psimp_index)(test_uniform() * k);
-            gopt.reuse_networks = mode ? -1 : 1;
-            memset(&g, 0, sizeof(g));
-            CHECK(psimp__gc_setup(&g, &q.p, &gopt) == PSIMP_OK);
-            CHECK(psimp__gc_fix_labels(&g, lab, 1) == PSIMP_OK);
-            check_moves(&q, &g, lab, k, 5, trial, mode);
-            psimp__gc_free(&g);
+            run_move_sequence(&q, n, k, 5, trial, mode, -1);
         }
 }
 
