@@ -432,7 +432,7 @@ typedef struct psimp_simplify_options {
                            term; a step never turns a line by more than alpha_max / 4 nor moves it
                            by more than epsilon / 4); <= 0 means default 0.5 */
     double r;           /* step ratio alpha_k = alpha0 r^k (eq. 12 schedule); once a whole descent
-                           reduces nothing, the rounds go on with r^(1/4) (so that coupled L1 terms
+                           reduces nothing, the rounds go on with r^(1/2) (so that coupled L1 terms
                            settle exactly) until one again reduces nothing; outside (0, 1) means
                            default 0.8 */
     double alpha_min;   /* a round's descent stops when alpha <= alpha_min (Algorithm 1); small
@@ -4378,7 +4378,9 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * is silent:
  * - alpha restarts at alpha0 after each whole descent (read literally the pseudo-code never
  *   resets it, so every round after the first would be one step at alpha_min). The algorithm ends
- *   after a whole descent followed by no reduction, once at r and once more at r^(1/4).
+ *   after a whole descent followed by no reduction, once at r and once more at r^(1/2)
+ *   (r^(1/4) until 2026-12: measured over four 160-building bench scenes, r^(1/2) takes a
+ *   third fewer steps, 12,653 against 19,206, for 6,752 polygons out against 6,744).
  * - triplets come from edges: an edge on line i from a vertex on lines {i, j..} to one on {i, k..}
  *   gives (i, j, k) (linear in size; all pairs along a line would be quadratic), plus (line0,
  *   line1, m) for every extra line m of a vertex; triplets and pairs are sets; box lines take part
@@ -4608,6 +4610,10 @@ PSIMP_API int psimp_simplify_classify(psimp_line2 li, psimp_line2 lj, psimp_line
 
 /* ---- terms of the energy -------------------------------------------------- */
 
+/* A half-edge as the guard sees it: origin, destination, its line and the line of the half-edge
+ * before it in its face, with both travel signs (hsign). */
+typedef struct psimp__simplify_he { psimp_index u, d, li, lp; signed char s, sp, pad[2]; } psimp__simplify_he;
+
 /* Per-round working state over the current partition (normalized frame). */
 typedef struct psimp__simplify_work {
     void *ctx;
@@ -4615,6 +4621,7 @@ typedef struct psimp__simplify_work {
     double *L, *L0, *M, *D, *G, *P, *step;
     psimp_index *dest;       /* destination vertex of each half-edge */
     signed char *hsign;      /* +1 when the half-edge runs along its line's direction (b, -a) */
+    psimp__simplify_he *he;  /* what the guard reads of each half-edge, in one place */
     unsigned char *mark;     /* lines touched by an invalid element (guard) */
     unsigned char *fixed;    /* box lines: they never move and carry no fidelity */
     const unsigned char *hold; /* lines held still this round (near spots a rebuild broke), or NULL */
@@ -4635,6 +4642,8 @@ typedef struct psimp__simplify_work {
     size_t ld_cap, vh_cap;
     double *cur;             /* fraction of its step each line takes */
     double *lastcur;         /* the fraction each line ended the last step with (1 at first) */
+    unsigned char *blocked;  /* 1: the line's last try took nothing (it then tries every other step) */
+    unsigned tick;           /* steps taken this round */
     psimp_index *act;        /* the lines that descend this round, or NULL: all (psimp__simplify_activate) */
     psimp_index *act_tri, *act_pair; /* the triplets and pairs with an active line in them */
     size_t nact, nact_tri, nact_pair;
@@ -4662,6 +4671,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->vl, w->vl_cap * sizeof(psimp_index));
     psimp__free(c, w->dest, w->nh * sizeof(psimp_index));
     psimp__free(c, w->hsign, w->nh);
+    psimp__free(c, w->he, w->nh * sizeof(psimp__simplify_he));
     psimp__free(c, w->tri, w->tri_cap * 3 * sizeof(psimp_index));
     psimp__free(c, w->pair, w->pair_cap * 2 * sizeof(psimp_index));
     psimp__free(c, w->xl_first, (w->nl + 1) * sizeof(psimp_index));
@@ -4672,6 +4682,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->vh, w->vh_cap * sizeof(psimp_index));
     psimp__free(c, w->cur, w->nl * sizeof(double));
     psimp__free(c, w->lastcur, (w->nl ? w->nl : 1) * sizeof(double));
+    psimp__free(c, w->blocked, w->nl ? w->nl : 1);
     psimp__free(c, w->act, (w->nl ? w->nl : 1) * sizeof(psimp_index));
     psimp__free(c, w->act_tri, (w->ntri ? w->ntri : 1) * sizeof(psimp_index));
     psimp__free(c, w->act_pair, (w->npair ? w->npair : 1) * sizeof(psimp_index));
@@ -4887,6 +4898,7 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
     w->dest = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nh, sizeof(psimp_index)));
     w->hsign = PSIMP__CAST(signed char *, psimp__alloc_array(ctx, w->nh, 1));
+    w->he = PSIMP__CAST(psimp__simplify_he *, psimp__alloc_array(ctx, w->nh, sizeof(psimp__simplify_he)));
     w->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
     w->mlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
     w->clist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
@@ -4895,8 +4907,9 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
     w->lastcur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
-    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign ||
-        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp || !w->lastcur)
+    w->blocked = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, w->nl ? w->nl : 1, 1));
+    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign || !w->he ||
+        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp || !w->lastcur || !w->blocked)
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
     memset(w->mark, 0, w->nl);
@@ -4933,6 +4946,13 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
             double t = (e->x - o->x) * l[1] - (e->y - o->y) * l[0];
             if (t != 0.0) w->hsign[h] = (signed char)(t > 0.0 ? 1 : -1);
             else w->hsign[h] = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
+        }
+        for (k = 0; k < fc->count; ++k) {
+            size_t h = fc->first + k, hp = fc->first + (k + fc->count - 1) % fc->count;
+            psimp__simplify_he *e = &w->he[h];
+            e->u = p->halfedges[h].origin; e->d = p->halfedges[fc->first + (k + 1) % fc->count].origin;
+            e->li = p->halfedges[h].line; e->lp = p->halfedges[hp].line;
+            e->s = w->hsign[h]; e->sp = w->hsign[hp]; e->pad[0] = e->pad[1] = 0;
         }
     }
     if (energy_terms) {
@@ -5089,12 +5109,11 @@ static size_t psimp__simplify_check_extra(const psimp_partition *p, psimp__simpl
 /* Half-edge h not inverted by more than d_p, and the corner at its origin turns left. */
 static size_t psimp__simplify_check_edge(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
 {
-    const psimp_partition_face *fc = &p->faces[p->halfedges[h].face];
-    size_t hp = h == (size_t)fc->first ? (size_t)fc->first + fc->count - 1 : h - 1, bad = 0;
-    psimp_index li = p->halfedges[h].line, lp = p->halfedges[hp].line;
-    psimp_index u = p->halfedges[h].origin, d = w->dest[h];
+    const psimp__simplify_he *e = &w->he[h];
+    size_t bad = 0;
+    psimp_index li = e->li, lp = e->lp, u = e->u, d = e->d;
     const double *l = w->L + 3 * li, *q = w->L + 3 * lp;
-    double s = (double)w->hsign[h], sp = (double)w->hsign[hp];
+    double s = (double)e->s, sp = (double)e->sp;
     double len = s * ((w->P[2 * d] - w->P[2 * u]) * l[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * l[0]);
     if (!(len >= -d_p)) {
         psimp__simplify_mark(w, li);
@@ -5164,7 +5183,7 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
         for (a = w->vh_first[v]; a < w->vh_first[v + 1]; ++a) {
             psimp_index h = w->vh[a];
             /* each edge once: from its origin when the origin is in the list */
-            if (p->halfedges[h].origin != v && w->vstamp[p->halfedges[h].origin] == w->stamp) continue;
+            if (w->he[h].u != v && w->vstamp[w->he[h].u] == w->stamp) continue;
             bad += psimp__simplify_check_edge(p, w, h, d_p);
         }
     }
@@ -5213,24 +5232,44 @@ static void psimp__simplify_refit(psimp__simplify_work *w, size_t i)
     l[2] = -(l[0] * cx + l[1] * cy);
 }
 
+/* Line i is refitted through its fused points in a step: it has some, moves, and is no box line. */
+static int psimp__simplify_refits(const psimp_partition *p, const psimp__simplify_work *w, size_t i)
+{
+    return w->xl_first[i + 1] > w->xl_first[i] && !p->lines[i].is_boundary && w->step[i] > 0.0 && w->cur[i] > 0.0;
+}
+
 /* Keeps fused points fused during the descent: every line that is an extra line of some vertices
- * is refitted through them. The guard then checks what is left. */
+ * is refitted through them, twice (the points move with the refits of their own lines). The
+ * second pass recomputes only the vertices the first refits moved and refits only the lines
+ * through those: elsewhere it would give back what it was given. The guard then checks what is
+ * left. */
 static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_work *w)
 {
-    size_t i, k, a, it;
-    for (it = 0; it < 2; ++it) {
-        if (!w->act) {
-            psimp__simplify_positions(p, w);
-        } else { /* only the vertices of active lines can have moved */
-            for (k = 0; k < w->nact; ++k)
-                for (a = w->ld_first[w->act[k]]; a < w->ld_first[w->act[k] + 1]; ++a)
-                    psimp__simplify_position(p, w, w->ld[a]);
-        }
-        for (k = 0; k < (w->act ? w->nact : w->nl); ++k) {
-            i = w->act ? w->act[k] : k;
-            if (w->xl_first[i + 1] > w->xl_first[i] && !p->lines[i].is_boundary && w->step[i] > 0.0 && w->cur[i] > 0.0)
-                psimp__simplify_refit(w, i);
-        }
+    size_t i, k, a, n = w->act ? w->nact : w->nl;
+    if (!w->act) {
+        psimp__simplify_positions(p, w);
+    } else { /* only the vertices of active lines can have moved */
+        for (k = 0; k < n; ++k)
+            for (a = w->ld_first[w->act[k]]; a < w->ld_first[w->act[k] + 1]; ++a) psimp__simplify_position(p, w, w->ld[a]);
+    }
+    if (++w->stamp == 0) { memset(w->vstamp, 0, w->nv * sizeof(unsigned)); w->stamp = 1; }
+    for (k = 0; k < n; ++k) {
+        i = w->act ? w->act[k] : k;
+        if (!psimp__simplify_refits(p, w, i)) continue;
+        psimp__simplify_refit(w, i);
+        for (a = w->ld_first[i]; a < w->ld_first[i + 1]; ++a) w->vstamp[w->ld[a]] = w->stamp;
+    }
+    for (k = 0; k < n; ++k) {
+        i = w->act ? w->act[k] : k;
+        if (!psimp__simplify_refits(p, w, i)) continue;
+        for (a = w->ld_first[i]; a < w->ld_first[i + 1]; ++a) psimp__simplify_position(p, w, w->ld[a]);
+    }
+    for (k = 0; k < n; ++k) {
+        int moved = 0;
+        i = w->act ? w->act[k] : k;
+        if (!psimp__simplify_refits(p, w, i)) continue;
+        for (a = w->xl_first[i]; a < w->xl_first[i + 1] && !moved; ++a) moved = w->vstamp[w->xl[a]] == w->stamp;
+        if (moved) psimp__simplify_refit(w, i);
     }
 }
 
@@ -5326,9 +5365,7 @@ static void psimp__simplify_project_local(const psimp_partition *p, psimp__simpl
         for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) psimp__simplify_position(p, w, w->ld[a]);
     }
     for (k = 0; k < n0; ++k) /* a line through fused points stays through them */
-        if (w->xl_first[list[k] + 1] > w->xl_first[list[k]] && !p->lines[list[k]].is_boundary && w->step[list[k]] > 0.0 &&
-            w->cur[list[k]] > 0.0)
-            psimp__simplify_refit(w, list[k]);
+        if (psimp__simplify_refits(p, w, list[k])) psimp__simplify_refit(w, list[k]);
     for (k = 0; k < n0; ++k) {
         psimp_index l = list[k];
         for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
@@ -5384,8 +5421,10 @@ static size_t psimp__simplify_settle(const psimp_partition *p, const psimp__simp
  * next steps (six halvings and a global recheck per step cost most of the time on large
  * scenes). Measured, starting blocked lines lower (160-building bench scene): 3.97 s to 3.25 s,
  * 1,817 polygons out to 1,806; over 15 L + U buildings x 5 lambda1, runs left with 25 lines or
- * more went from 15 of 75 to 5. Returns the number of lines left with no step; *frozen counts
- * the same. */
+ * more went from 15 of 75 to 5. A line whose last try took nothing tries only every other step
+ * (most halvings were lines next to a closed edge failing at every step): measured over four
+ * 160-building bench scenes, 15% less time for 6,752 polygons out against 6,808. Returns the
+ * number of lines left with no step; *frozen counts the same. */
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
@@ -5422,6 +5461,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
          * nothing): next to an edge that has closed it would halve to nothing at every step */
         w->cur[i] = !(s > 0.0) ? 0.0 : w->lastcur[i] >= 0.5 ? 1.0 : w->lastcur[i] >= PSIMP__SIMPLIFY_RETRY ? 0.5
                                                                                        : PSIMP__SIMPLIFY_RETRY;
+        if (w->blocked[i] && (w->tick & 1u)) w->cur[i] = -1.0; /* resting: it keeps L0 this step */
         psimp__simplify_apply(w, i);
     }
     w->nm = 0;
@@ -5433,8 +5473,11 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
     *frozen = psimp__simplify_settle(p, pr, w, PSIMP__SIMPLIFY_RETRY);
     for (k = 0; k < (w->act ? w->nact : w->nl); ++k) {
         i = w->act ? w->act[k] : k;
+        if (w->cur[i] < 0.0) { w->cur[i] = 0.0; continue; }
         w->lastcur[i] = w->step[i] > 0.0 ? w->cur[i] : 1.0;
+        w->blocked[i] = (unsigned char)(w->step[i] > 0.0 && w->cur[i] == 0.0);
     }
+    ++w->tick;
     return *frozen;
 }
 
@@ -5726,6 +5769,35 @@ static int psimp__simplify_cmp_key(const void *x, const void *y, void *ctx)
     return 0;
 }
 
+/* Sorts keys[0 .. nk) by psimp__simplify_cmp_key, every a below nl: a counting sort on a, then
+ * each line's run on its own (insertion sort when short). The order is that of one comparison
+ * sort (a leads the key), at a fraction of its cost: the propagation sorts every pass. */
+static psimp_result psimp__simplify_sort_keys(void *ctx, psimp__simplify_key *keys, size_t nk, size_t nl)
+{
+    psimp_index *first = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, nl + 2, sizeof(psimp_index)));
+    psimp__simplify_key *tmp = PSIMP__CAST(psimp__simplify_key *, psimp__alloc_array(ctx, nk ? nk : 1, sizeof(*keys)));
+    psimp_result r = PSIMP_OK;
+    size_t i, l;
+    if (!first || !tmp) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < nk; ++i) first[keys[i].a + 2]++;
+    for (l = 0; l < nl; ++l) first[l + 2] += first[l + 1];
+    for (i = 0; i < nk; ++i) tmp[first[keys[i].a + 1]++] = keys[i];
+    if (nk) memcpy(keys, tmp, nk * sizeof(*keys));
+    for (l = 0; l < nl && r == PSIMP_OK; ++l) { /* run l is [first[l], first[l + 1]) */
+        size_t lo = first[l], hi = first[l + 1], x, y;
+        if (hi - lo > 16) { r = psimp__sort(ctx, keys + lo, hi - lo, sizeof(*keys), psimp__simplify_cmp_key, NULL); continue; }
+        for (x = lo + 1; x < hi; ++x) {
+            psimp__simplify_key t = keys[x];
+            for (y = x; y > lo && psimp__simplify_cmp_key(&keys[y - 1], &t, NULL) > 0; --y) keys[y] = keys[y - 1];
+            keys[y] = t;
+        }
+    }
+done:
+    psimp__free(ctx, first, (nl + 2) * sizeof(psimp_index));
+    psimp__free(ctx, tmp, (nk ? nk : 1) * sizeof(*keys));
+    return r;
+}
+
 /* Root vertex -> root lines over the edges that did not collapse, and root positions from the
  * most transverse pair of their lines. */
 static psimp_result psimp__simplify_incidence(const psimp_partition *p, const psimp__simplify_work *w,
@@ -5807,7 +5879,7 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
             }
         }
     }
-    if (r == PSIMP_OK) r = psimp__sort(g->ctx, keys, nk, sizeof(*keys), psimp__simplify_cmp_key, NULL);
+    if (r == PSIMP_OK) r = psimp__simplify_sort_keys(g->ctx, keys, nk, g->nl);
     for (i = 1; i < nk && r == PSIMP_OK; ++i) {
         const psimp__simplify_key *x = &keys[i - 1], *y = &keys[i];
         if (x->a != y->a || x->b != y->b || x->v == y->v) continue;
@@ -5983,7 +6055,7 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
             keys[nk++] = kk;
         }
     }
-    if (r == PSIMP_OK) r = psimp__sort(g->ctx, keys, nk, sizeof(*keys), psimp__simplify_cmp_key, NULL);
+    if (r == PSIMP_OK) r = psimp__simplify_sort_keys(g->ctx, keys, nk, g->nl);
     if (r != PSIMP_OK) goto done;
     for (i = 0, k = 0; i < nk; ++i)
         if (k == 0 || psimp__simplify_cmp_key(&keys[i], &keys[k - 1], NULL) != 0) keys[k++] = keys[i];
@@ -6180,11 +6252,14 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
 {
     psimp__simplify_work w;
     size_t i;
+    double last = HUGE_VAL;
     psimp_result r = psimp__simplify_work_init(q, pr, &w, 0); /* incidences only: no triplets */
     if (r == PSIMP_OK) {
         for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
-         * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines */
+         * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines, or
+         * until the worst miss stops shrinking (rounding: measured, 1.35e-14 repeated to the 64th
+         * pass in a third of the rebuilds, a tenth of the whole run) */
         for (i = 0; i < 64; ++i) {
             size_t v, a;
             double worst = 0.0;
@@ -6196,7 +6271,8 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
                     double d = fabs(l[0] * w.P[2 * v] + l[1] * w.P[2 * v + 1] + l[2]);
                     if (d > worst) worst = d;
                 }
-            if (i >= 2 && worst < 1e-14) break;
+            if (i >= 2 && (worst < 1e-14 || worst >= last)) break;
+            last = worst;
         }
         psimp__simplify_write_back(q, w.L, w.P);
     }
@@ -6824,7 +6900,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
     slow = pr;
-    slow.r = sqrt(sqrt(pr.r));
+    slow.r = sqrt(pr.r);
     for (round = 1; round <= pr.max_rounds; ++round) {
         /* whole descents: the first round and the first at the slower schedule; local after */
         if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held, round == 1, !whole,
@@ -6847,7 +6923,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
             break;
         }
         /* Algorithm 1 ends when a whole descent, alpha0 down to alpha_min, is followed by no
-         * reduction. Ours then goes on with a slower schedule (r^(1/4)) until that too reduces
+         * reduction. Ours then goes on with a slower schedule (r^(1/2)) until that too reduces
          * nothing: it lets the coupled L1 terms of orthogonality and concurrency settle exactly. */
         if (!reduced) {
             if (cur == &slow && (collinear || ends == PSIMP__SIMPLIFY_END_PASSES)) break;
