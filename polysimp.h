@@ -6258,8 +6258,9 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
         for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
          * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines, or
-         * until the worst miss stops shrinking (rounding: measured, 1.35e-14 repeated to the 64th
-         * pass in a third of the rebuilds, a tenth of the whole run) */
+         * until the worst miss shrinks by less than a tenth a pass: measured, most rebuilds ran all
+         * 64 passes, a tenth of the whole run, stuck at 1.35e-14 (rounding) or creeping down from
+         * 1e-6 by 1e-9 a pass (a spot that cannot close; the check then decides) */
         for (i = 0; i < 64; ++i) {
             size_t v, a;
             double worst = 0.0;
@@ -6271,7 +6272,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
                     double d = fabs(l[0] * w.P[2 * v] + l[1] * w.P[2 * v + 1] + l[2]);
                     if (d > worst) worst = d;
                 }
-            if (i >= 2 && (worst < 1e-14 || worst >= last)) break;
+            if (i >= 2 && (worst < 1e-14 || worst > 0.9 * last)) break;
             last = worst;
         }
         psimp__simplify_write_back(q, w.L, w.P);
