@@ -4610,8 +4610,9 @@ PSIMP_API int psimp_simplify_classify(psimp_line2 li, psimp_line2 lj, psimp_line
 
 /* ---- terms of the energy -------------------------------------------------- */
 
-/* A half-edge as the guard sees it: origin, destination, its line and the line of the half-edge
- * before it in its face, with both travel signs (hsign). */
+/* A half-edge as the guard sees it, in one place: origin u, destination d, its line li and the
+ * line lp of the half-edge before it in its face; s, sp: +1 when the half-edge (the one before)
+ * runs along its line's direction (b, -a), else -1. */
 typedef struct psimp__simplify_he { psimp_index u, d, li, lp; signed char s, sp, pad[2]; } psimp__simplify_he;
 
 /* Per-round working state over the current partition (normalized frame). */
@@ -4619,9 +4620,7 @@ typedef struct psimp__simplify_work {
     void *ctx;
     size_t nl, nv, nh;
     double *L, *L0, *M, *D, *G, *P, *step;
-    psimp_index *dest;       /* destination vertex of each half-edge */
-    signed char *hsign;      /* +1 when the half-edge runs along its line's direction (b, -a) */
-    psimp__simplify_he *he;  /* what the guard reads of each half-edge, in one place */
+    psimp__simplify_he *he;  /* per half-edge: its ends, lines and travel signs */
     unsigned char *mark;     /* lines touched by an invalid element (guard) */
     unsigned char *fixed;    /* box lines: they never move and carry no fidelity */
     const unsigned char *hold; /* lines held still this round (near spots a rebuild broke), or NULL */
@@ -4669,8 +4668,6 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->P, w->nv * 2 * sizeof(double));
     psimp__free(c, w->vl_first, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->vl, w->vl_cap * sizeof(psimp_index));
-    psimp__free(c, w->dest, w->nh * sizeof(psimp_index));
-    psimp__free(c, w->hsign, w->nh);
     psimp__free(c, w->he, w->nh * sizeof(psimp__simplify_he));
     psimp__free(c, w->tri, w->tri_cap * 3 * sizeof(psimp_index));
     psimp__free(c, w->pair, w->pair_cap * 2 * sizeof(psimp_index));
@@ -4798,14 +4795,13 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
     vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, mk ? mk : 1, sizeof(psimp_index)));
     if (!keys || !vals) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (h = 0; h < p->halfedge_count; ++h) {
-        w->dest[h] = p->halfedges[psimp__simplify_next(p, h)].origin;
         keys[2 * h] = p->halfedges[h].origin; vals[2 * h] = p->halfedges[h].line;
-        keys[2 * h + 1] = w->dest[h]; vals[2 * h + 1] = p->halfedges[h].line;
+        keys[2 * h + 1] = w->he[h].d; vals[2 * h + 1] = p->halfedges[h].line;
     }
     if ((r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vl_first, &w->vl, &w->vl_cap)) != PSIMP_OK)
         goto done;
     for (h = 0; h < p->halfedge_count && r == PSIMP_OK && energy_terms; ++h) {
-        psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->dest[h];
+        psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->he[h].d;
         if (p->halfedges[h].twin != PSIMP_NONE && p->halfedges[h].twin < h) continue;
         for (a = w->vl_first[u]; a < w->vl_first[u + 1] && r == PSIMP_OK; ++a)
             for (b = w->vl_first[d]; b < w->vl_first[d + 1]; ++b) {
@@ -4851,7 +4847,7 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
     if (r == PSIMP_OK) { /* vertex -> half-edges that start or end there */
         for (h = 0; h < p->halfedge_count; ++h) {
             keys[2 * h] = p->halfedges[h].origin; vals[2 * h] = (psimp_index)h;
-            keys[2 * h + 1] = w->dest[h]; vals[2 * h + 1] = (psimp_index)h;
+            keys[2 * h + 1] = w->he[h].d; vals[2 * h + 1] = (psimp_index)h;
         }
         r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vh_first, &w->vh, &w->vh_cap);
     }
@@ -4896,8 +4892,6 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->mark = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
     w->fixed = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
     w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
-    w->dest = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nh, sizeof(psimp_index)));
-    w->hsign = PSIMP__CAST(signed char *, psimp__alloc_array(ctx, w->nh, 1));
     w->he = PSIMP__CAST(psimp__simplify_he *, psimp__alloc_array(ctx, w->nh, sizeof(psimp__simplify_he)));
     w->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
     w->mlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
@@ -4908,7 +4902,7 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
     w->lastcur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
     w->blocked = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, w->nl ? w->nl : 1, 1));
-    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->dest || !w->hsign || !w->he ||
+    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->he ||
         !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp || !w->lastcur || !w->blocked)
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
@@ -4944,15 +4938,15 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
             const psimp_partition_vertex *o = &p->vertices[p->halfedges[h].origin];
             const psimp_partition_vertex *e = &p->vertices[p->halfedges[hn].origin];
             double t = (e->x - o->x) * l[1] - (e->y - o->y) * l[0];
-            if (t != 0.0) w->hsign[h] = (signed char)(t > 0.0 ? 1 : -1);
-            else w->hsign[h] = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
+            if (t != 0.0) w->he[h].s = (signed char)(t > 0.0 ? 1 : -1);
+            else w->he[h].s = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
         }
         for (k = 0; k < fc->count; ++k) {
             size_t h = fc->first + k, hp = fc->first + (k + fc->count - 1) % fc->count;
             psimp__simplify_he *e = &w->he[h];
             e->u = p->halfedges[h].origin; e->d = p->halfedges[fc->first + (k + 1) % fc->count].origin;
             e->li = p->halfedges[h].line; e->lp = p->halfedges[hp].line;
-            e->s = w->hsign[h]; e->sp = w->hsign[hp]; e->pad[0] = e->pad[1] = 0;
+            e->sp = w->he[hp].s; e->pad[0] = e->pad[1] = 0;
         }
     }
     if (energy_terms) {
@@ -5615,7 +5609,7 @@ static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__si
             psimp_index v = list[a];
             int fused = w->vl_first[v + 1] - w->vl_first[v] >= 3;
             for (b = w->vh_first[v]; b < w->vh_first[v + 1] && !fused; ++b) {
-                psimp_index h = w->vh[b], u = p->halfedges[h].origin, d = w->dest[h];
+                psimp_index h = w->vh[b], u = p->halfedges[h].origin, d = w->he[h].d;
                 double dx = w->P[2 * d] - w->P[2 * u], dy = w->P[2 * d + 1] - w->P[2 * u + 1];
                 fused = dx * dx + dy * dy < pr->fuse_p * pr->fuse_p;
             }
@@ -5721,9 +5715,9 @@ static void psimp__simplify_decide(const psimp_partition *p, const psimp__simpli
     size_t h, a, b, v;
     if (strict < 0.0) { psimp__simplify_decide_collinear(p, w, pr, g); return; }
     for (h = 0; h < p->halfedge_count; ++h) {
-        psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->dest[h];
+        psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->he[h].d;
         const double *li = w->L + 3 * i;
-        double len = (double)w->hsign[h] *
+        double len = (double)w->he[h].s *
                      ((w->P[2 * d] - w->P[2 * u]) * li[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * li[0]);
         if (p->halfedges[h].twin != PSIMP_NONE && p->halfedges[h].twin < h) continue;
         /* an edge of zero length (or inverted) must go, locked or not: it is invalid as is; a
@@ -5811,7 +5805,7 @@ static psimp_result psimp__simplify_incidence(const psimp_partition *p, const ps
     if (!keys || !vals) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (h = 0; h < p->halfedge_count; ++h) {
         psimp_index u = psimp__simplify_find(g->vpar, p->halfedges[h].origin);
-        psimp_index d = psimp__simplify_find(g->vpar, w->dest[h]);
+        psimp_index d = psimp__simplify_find(g->vpar, w->he[h].d);
         psimp_index l = psimp__simplify_find(g->lpar, p->halfedges[h].line);
         if (u == d) continue;
         keys[m] = u; vals[m++] = l;
