@@ -4973,8 +4973,8 @@ static double psimp__simplify_fid_term(const psimp__simplify_work *w, const doub
 }
 
 /* min(epsilon, |det|) of triplet k (eq. 6); lambda1 times its sub-gradient is added to D. */
-static double psimp__simplify_tri_term(const psimp__simplify_params *pr, const psimp__simplify_work *w,
-                                       const double *L, size_t k, double *D)
+static inline double psimp__simplify_tri_term(const psimp__simplify_params *pr, const psimp__simplify_work *w,
+                                              const double *L, size_t k, double *D)
 {
     const psimp_index *t = w->tri + 3 * k;
     const double *x = L + 3 * t[0], *y = L + 3 * t[1], *z = L + 3 * t[2];
@@ -4996,8 +4996,8 @@ static double psimp__simplify_tri_term(const psimp__simplify_params *pr, const p
 }
 
 /* min(sin alpha_max, |dot2d|) of pair k (eq. 7); lambda2 times its sub-gradient is added to D. */
-static double psimp__simplify_pair_term(const psimp__simplify_params *pr, const psimp__simplify_work *w,
-                                        const double *L, size_t k, double *D)
+static inline double psimp__simplify_pair_term(const psimp__simplify_params *pr, const psimp__simplify_work *w,
+                                               const double *L, size_t k, double *D)
 {
     psimp_index a = w->pair[2 * k], b = w->pair[2 * k + 1];
     const double *x = L + 3 * a, *y = L + 3 * b;
@@ -5069,11 +5069,11 @@ static void psimp__simplify_mark_vertex(const psimp_partition *p, psimp__simplif
 }
 
 /* Position of v from its defining lines; 0 (and lines marked) when at infinity or far out. */
-static int psimp__simplify_vertex_pos(const psimp_partition *p, psimp__simplify_work *w, size_t v)
+static inline int psimp__simplify_vertex_pos(const psimp_partition *p, psimp__simplify_work *w, size_t v)
 {
     const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
     double hx = x[1] * y[2] - x[2] * y[1], hy = x[2] * y[0] - x[0] * y[2], hw = x[0] * y[1] - x[1] * y[0];
-    double px = hx / hw, py = hy / hw;
+    double iw = 1.0 / hw, px = hx * iw, py = hy * iw;
     if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py) || px * px + py * py > 4.0) {
         psimp__simplify_mark_vertex(p, w, (psimp_index)v);
         return 0;
@@ -5083,10 +5083,12 @@ static int psimp__simplify_vertex_pos(const psimp_partition *p, psimp__simplify_
     return 1;
 }
 
-/* Extra lines of v must pass through it (fused points stay fused). */
-static size_t psimp__simplify_check_extra(const psimp_partition *p, psimp__simplify_work *w, size_t v)
+/* Extra lines of v must pass through it (fused points stay fused). Inline, as most vertices have
+ * only their two lines. */
+static inline size_t psimp__simplify_check_extra(const psimp_partition *p, psimp__simplify_work *w, size_t v)
 {
     size_t a, bad = 0;
+    if (w->vl_first[v + 1] - w->vl_first[v] <= 2) return 0;
     for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a) {
         psimp_index m = w->vl[a];
         const double *l = w->L + 3 * m;
@@ -5100,32 +5102,35 @@ static size_t psimp__simplify_check_extra(const psimp_partition *p, psimp__simpl
     return bad;
 }
 
-/* Half-edge h not inverted by more than d_p, and the corner at its origin turns left. */
-static size_t psimp__simplify_check_edge(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
+/* Marks the lines of half-edge h found invalid by psimp__simplify_check_edge (the rare path). */
+static size_t psimp__simplify_mark_edge(const psimp_partition *p, psimp__simplify_work *w, size_t h, int inverted,
+                                        int reflex)
 {
     const psimp__simplify_he *e = &w->he[h];
-    size_t bad = 0;
-    psimp_index li = e->li, lp = e->lp, u = e->u, d = e->d;
-    const double *l = w->L + 3 * li, *q = w->L + 3 * lp;
-    double s = (double)e->s, sp = (double)e->sp;
-    double len = s * ((w->P[2 * d] - w->P[2 * u]) * l[1] - (w->P[2 * d + 1] - w->P[2 * u + 1]) * l[0]);
-    if (!(len >= -d_p)) {
-        psimp__simplify_mark(w, li);
-        psimp__simplify_mark_vertex(p, w, u);
-        psimp__simplify_mark_vertex(p, w, d);
-        ++bad;
+    if (inverted) {
+        psimp__simplify_mark(w, e->li);
+        psimp__simplify_mark_vertex(p, w, e->u);
+        psimp__simplify_mark_vertex(p, w, e->d);
     }
-    if (li != lp) {
-        /* directions (b, -a) of the incoming and outgoing edges must turn left */
-        double cr = sp * s * (q[1] * (-l[0]) - (-q[0]) * l[1]);
-        if (!(cr >= -1e-12)) {
-            psimp__simplify_mark(w, li);
-            psimp__simplify_mark(w, lp);
-            psimp__simplify_mark_vertex(p, w, u);
-            ++bad;
-        }
+    if (reflex) {
+        psimp__simplify_mark(w, e->li);
+        psimp__simplify_mark(w, e->lp);
+        psimp__simplify_mark_vertex(p, w, e->u);
     }
-    return bad;
+    return (size_t)(inverted + reflex);
+}
+
+/* Half-edge h not inverted by more than d_p, and the corner at its origin turns left (the
+ * directions (b, -a) of the incoming and outgoing edges). Inline: the guard's inner loop. */
+static inline size_t psimp__simplify_check_edge(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
+{
+    const psimp__simplify_he *e = &w->he[h];
+    const double *l = w->L + 3 * e->li, *q = w->L + 3 * e->lp, *pu = w->P + 2 * e->u, *pd = w->P + 2 * e->d;
+    double s = (double)e->s;
+    double len = s * ((pd[0] - pu[0]) * l[1] - (pd[1] - pu[1]) * l[0]);
+    double cr = (double)e->sp * s * (q[0] * l[1] - q[1] * l[0]);
+    int inverted = !(len >= -d_p), reflex = e->li != e->lp && !(cr >= -1e-12);
+    return inverted || reflex ? psimp__simplify_mark_edge(p, w, h, inverted, reflex) : 0;
 }
 
 /* A line may not leave its input segments by more than its limit (epsilon, or where it was at
@@ -5185,11 +5190,11 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
 }
 
 /* Vertex v where its defining lines meet (kept where they are parallel or the point is not finite). */
-static void psimp__simplify_position(const psimp_partition *p, psimp__simplify_work *w, size_t v)
+static inline void psimp__simplify_position(const psimp_partition *p, psimp__simplify_work *w, size_t v)
 {
     const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
-    double hw = x[0] * y[1] - x[1] * y[0];
-    double px = (x[1] * y[2] - x[2] * y[1]) / hw, py = (x[2] * y[0] - x[0] * y[2]) / hw;
+    double hw = x[0] * y[1] - x[1] * y[0], iw = 1.0 / hw;
+    double px = (x[1] * y[2] - x[2] * y[1]) * iw, py = (x[2] * y[0] - x[0] * y[2]) * iw;
     if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py)) return;
     w->P[2 * v] = px;
     w->P[2 * v + 1] = py;
@@ -5460,7 +5465,9 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
     }
     w->nm = 0;
     psimp__simplify_project(p, w);
-    if (w->act) psimp__simplify_guard_local(p, w, pr->fuse_p, w->act, w->nact); /* around the active lines */
+    /* around the active lines; the whole guard when they are most of them (early rounds): it has
+     * no lists to build */
+    if (w->act && 10 * w->nact < 9 * w->nl) psimp__simplify_guard_local(p, w, pr->fuse_p, w->act, w->nact);
     else psimp__simplify_guard(p, w, pr->fuse_p);
     /* half the step, then a quarter (a line next to a collapsing edge can still turn), then no
      * step */
