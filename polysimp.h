@@ -1608,6 +1608,46 @@ PSIMP__MAYBE_UNUSED static psimp_result psimp__sort(void *alloc_ctx, void *base,
     return PSIMP_OK;
 }
 
+/* Sorts base[0..count) of records of elem bytes (a multiple of 8, a uint64_t key first) stably by
+ * that key: the order psimp__sort gives with a u64 comparison, at a fraction of its cost (an LSD
+ * radix sort on 11-bit digits, the digits that every key shares skipped). Returns PSIMP_OK or
+ * PSIMP_ERR_OUT_OF_MEMORY (base unchanged). */
+PSIMP__MAYBE_UNUSED static int psimp__cmp_u64_key(const void *a, const void *b, void *ctx)
+{
+    uint64_t x, y;
+    memcpy(&x, a, 8); memcpy(&y, b, 8);
+    (void)ctx;
+    return (x > y) - (x < y);
+}
+
+PSIMP__MAYBE_UNUSED static psimp_result psimp__sort_u64(void *alloc_ctx, void *base, size_t count, size_t elem)
+{
+    size_t cnt[2048], i, d;
+    uint64_t any = 0, all = ~(uint64_t)0, k;
+    unsigned char *src = PSIMP__CAST(unsigned char *, base), *dst, *tmp;
+    if (count < 64) return psimp__sort(alloc_ctx, base, count, elem, psimp__cmp_u64_key, NULL);
+    tmp = PSIMP__CAST(unsigned char *, psimp__alloc_array(alloc_ctx, count, elem));
+    if (!tmp) return PSIMP_ERR_OUT_OF_MEMORY;
+    dst = tmp;
+    for (i = 0; i < count; ++i) { memcpy(&k, src + i * elem, 8); any |= k; all &= k; }
+    for (d = 0; d < 64; d += 11) {
+        size_t sum = 0;
+        unsigned char *t;
+        if ((((any ^ all) >> d) & 2047u) == 0) continue; /* every key has this digit */
+        memset(cnt, 0, sizeof(cnt));
+        for (i = 0; i < count; ++i) { memcpy(&k, src + i * elem, 8); cnt[(k >> d) & 2047u]++; }
+        for (i = 0; i < 2048; ++i) { size_t c = cnt[i]; cnt[i] = sum; sum += c; }
+        for (i = 0; i < count; ++i) {
+            memcpy(&k, src + i * elem, 8);
+            psimp__move(dst + cnt[(k >> d) & 2047u]++ * elem, src + i * elem, elem);
+        }
+        t = src; src = dst; dst = t;
+    }
+    if (src != PSIMP__CAST(unsigned char *, base)) memcpy(base, src, count * elem);
+    psimp__free(alloc_ctx, tmp, count * elem);
+    return PSIMP_OK;
+}
+
 PSIMP__MAYBE_UNUSED static void psimp__diag_set(psimp_diag *diag, size_t line, size_t offset, const char *msg)
 {
     size_t n;
@@ -2107,13 +2147,6 @@ PSIMP_API double psimp_partition_face_area(const psimp_partition *p, psimp_index
     return psimp__partition_face_area_normalized(p, f) * p->frame.scale * p->frame.scale;
 }
 
-static int psimp__partition_cmp_u64(const void *a, const void *b, void *ctx)
-{
-    uint64_t x = *(const uint64_t *)a, y = *(const uint64_t *)b;
-    (void)ctx;
-    return (x > y) - (x < y);
-}
-
 /* Sorted, unique (vertex << 32 | line) incidences: every line that has an edge ending at the
  * vertex. A vertex's lines are a contiguous run. */
 static psimp_result psimp__partition_incidences(const psimp_partition *p, uint64_t **out, size_t *out_count)
@@ -2132,7 +2165,7 @@ static psimp_result psimp__partition_incidences(const psimp_partition *p, uint64
         a[n++] = ((uint64_t)p->halfedges[h].origin << 32) | line;
         a[n++] = ((uint64_t)p->halfedges[psimp__partition_next(p, (psimp_index)h)].origin << 32) | line;
     }
-    r = psimp__sort(p->alloc_ctx, a, n, sizeof(uint64_t), psimp__partition_cmp_u64, NULL);
+    r = psimp__sort_u64(p->alloc_ctx, a, n, sizeof(uint64_t));
     if (r != PSIMP_OK) { psimp__free(p->alloc_ctx, a, m * sizeof(uint64_t)); return r; }
     for (i = 0, m = 0; i < n; ++i)
         if (m == 0 || a[i] != a[m - 1]) a[m++] = a[i];
@@ -2158,7 +2191,7 @@ static psimp_result psimp__partition_line_pairs(const psimp_partition *p, const 
             }
     }
     if (r == PSIMP_OK)
-        r = psimp__sort(p->alloc_ctx, pairs, count, sizeof(uint64_t), psimp__partition_cmp_u64, NULL);
+        r = psimp__sort_u64(p->alloc_ctx, pairs, count, sizeof(uint64_t));
     if (r != PSIMP_OK) {
         psimp__free(p->alloc_ctx, pairs, cap * sizeof(uint64_t));
         pairs = NULL;
@@ -2465,7 +2498,7 @@ static psimp_result psimp__partition_check_combinatorics(const psimp_partition *
     for (i = 0; i < p->halfedge_count; ++i)
         ends[i] = ((uint64_t)p->halfedges[i].origin << 32) |
                   p->halfedges[psimp__partition_next(p, (psimp_index)i)].origin;
-    if ((r = psimp__sort(p->alloc_ctx, ends, p->halfedge_count, sizeof(uint64_t), psimp__partition_cmp_u64, NULL)) != PSIMP_OK)
+    if ((r = psimp__sort_u64(p->alloc_ctx, ends, p->halfedge_count, sizeof(uint64_t))) != PSIMP_OK)
         goto done;
     for (i = 1; i < p->halfedge_count; ++i)
         if (ends[i] == ends[i - 1])
@@ -6089,13 +6122,6 @@ done:
     return r;
 }
 
-static int psimp__simplify_cmp_u64(const void *x, const void *y, void *ctx)
-{
-    uint64_t a = *(const uint64_t *)x, b = *(const uint64_t *)y;
-    (void)ctx;
-    return (a > b) - (a < b);
-}
-
 static void psimp__simplify_partition_release(psimp_partition *q)
 {
     /* frees what a rebuild allocated; segments belong to the source partition */
@@ -6222,7 +6248,7 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
         }
     }
     /* twins: sort (origin, destination) with the half-edge index, look up the reverse */
-    if ((r = psimp__sort(ctx, ends, nh, 2 * sizeof(uint64_t), psimp__simplify_cmp_u64, NULL)) != PSIMP_OK) goto done;
+    if ((r = psimp__sort_u64(ctx, ends, nh, 2 * sizeof(uint64_t))) != PSIMP_OK) goto done;
     for (h = 0; h < nh; ++h) {
         uint64_t key = ends[2 * h], rev = (key << 32) | (key >> 32);
         size_t lo = 0, hi = nh;

@@ -195,9 +195,48 @@ static void test_edges_and_mesh(void)
     psimp_partition_free(&p);
 }
 
+/* The radix sort of u64-keyed records (psimp__sort_u64, used by the validator and the
+ * simplification's rebuild) orders exactly as the stable merge sort: records of 8 and 16 bytes,
+ * keys with many ties, keys that differ only in high or only in low bits, sizes around its
+ * switch to the merge sort. The payload of a 16-byte record is its input index, so stability is
+ * checked too. */
+static void test_sort_u64_matches_merge_sort(void)
+{
+    static const size_t sizes[] = {0, 1, 2, 63, 64, 65, 1000, 4099};
+    uint64_t state = 12345;
+    size_t si, i;
+    int mode, width;
+    for (si = 0; si < sizeof(sizes) / sizeof(sizes[0]); ++si)
+        for (mode = 0; mode < 4; ++mode)
+            for (width = 1; width <= 2; ++width) {
+                size_t n = sizes[si];
+                uint64_t *a = (uint64_t *)malloc((n ? n : 1) * 2 * sizeof(uint64_t));
+                uint64_t *b = (uint64_t *)malloc((n ? n : 1) * 2 * sizeof(uint64_t));
+                for (i = 0; i < n; ++i) {
+                    uint64_t k;
+                    state = state * 6364136223846793005ull + 1442695040888963407ull;
+                    k = state;
+                    if (mode == 1) k = (k >> 60) << 32 | (k >> 61); /* few distinct keys: ties */
+                    if (mode == 2) k &= 0xFFFF000000000000ull;      /* high bits only */
+                    if (mode == 3) k &= 0x7FFull;                   /* one digit only */
+                    a[width * i] = k;
+                    if (width == 2) a[width * i + 1] = (uint64_t)i;
+                }
+                if (n) memcpy(b, a, n * width * sizeof(uint64_t));
+                CHECK(psimp__sort_u64(NULL, a, n, width * sizeof(uint64_t)) == PSIMP_OK);
+                CHECK(psimp__sort(NULL, b, n, width * sizeof(uint64_t), psimp__cmp_u64_key, NULL) == PSIMP_OK);
+                CHECKM(n == 0 || memcmp(a, b, n * width * sizeof(uint64_t)) == 0, "size %lu mode %d width %d",
+                       (unsigned long)n, mode, width);
+                for (i = 1; i < n; ++i) CHECK(a[width * (i - 1)] <= a[width * i]);
+                free(a);
+                free(b);
+            }
+}
+
 int main(void)
 {
     RUN(test_edges_and_mesh);
+    RUN(test_sort_u64_matches_merge_sort);
     RUN(test_geometry);
     RUN(test_valid_two_squares);
     RUN(test_broken_partitions);
