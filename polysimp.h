@@ -4659,6 +4659,9 @@ typedef struct psimp__simplify_work {
     const unsigned char *hold; /* lines held still this round (near spots a rebuild broke), or NULL */
     unsigned char *fixdir;   /* lines that only translate this round (right angles kept), or NULL */
     double *fidlim;          /* per line: farthest its segment ends may lie (normalized), or NULL */
+    double *far;             /* with fidlim, 5 per line: the farthest segment end from the line as it
+                                was when last measured, those coordinates, and the largest |x|, |y|
+                                of its segment ends (psimp__simplify_check_fidelity) */
     psimp_index *vl_first;   /* vertex -> its distinct lines: vl[vl_first[v] .. vl_first[v + 1]) */
     psimp_index *vl;
     size_t vl_cap;
@@ -4698,6 +4701,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->fixed, w->nl);
     psimp__free(c, w->fixdir, w->nl ? w->nl : 1);
     psimp__free(c, w->fidlim, (w->nl ? w->nl : 1) * sizeof(double));
+    psimp__free(c, w->far, (w->nl ? w->nl : 1) * 5 * sizeof(double));
     psimp__free(c, w->P, w->nv * 2 * sizeof(double));
     psimp__free(c, w->vl_first, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->vl, w->vl_cap * sizeof(psimp_index));
@@ -4877,12 +4881,14 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
         }
         r = psimp__simplify_csr(ctx, p->line_count, keys, vals, 2 * p->vertex_count, &w->ld_first, &w->ld, &w->ld_cap);
     }
-    if (r == PSIMP_OK) { /* vertex -> half-edges that start or end there */
+    if (r == PSIMP_OK) { /* vertex -> half-edges that start there, and those without a twin (the
+                          * box side) that end there: every edge at the vertex, every corner */
+        size_t n = 0;
         for (h = 0; h < p->halfedge_count; ++h) {
-            keys[2 * h] = p->halfedges[h].origin; vals[2 * h] = (psimp_index)h;
-            keys[2 * h + 1] = w->he[h].d; vals[2 * h + 1] = (psimp_index)h;
+            keys[n] = p->halfedges[h].origin; vals[n++] = (psimp_index)h;
+            if (p->halfedges[h].twin == PSIMP_NONE) { keys[n] = w->he[h].d; vals[n++] = (psimp_index)h; }
         }
-        r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vh_first, &w->vh, &w->vh_cap);
+        r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, n, &w->vh_first, &w->vh, &w->vh_cap);
     }
 done:
     psimp__free(ctx, keys, (mk ? mk : 1) * sizeof(psimp_index));
@@ -4984,10 +4990,24 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     }
     if (energy_terms) {
         w->fidlim = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
-        if (!w->fidlim) return PSIMP_ERR_OUT_OF_MEMORY;
+        w->far = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, 5 * sizeof(double)));
+        if (!w->fidlim || !w->far) return PSIMP_ERR_OUT_OF_MEMORY;
         for (i = 0; i < w->nl; ++i) {
-            double d = psimp__simplify_farthest(p, w->L + 3 * i, i);
+            const psimp_partition_line *ln = &p->lines[i];
+            double d = psimp__simplify_farthest(p, w->L + 3 * i, i), ext = 0.0, s = p->frame.scale;
+            size_t k;
             w->fidlim[i] = d > pr->epsilon ? d : pr->epsilon;
+            for (k = 0; k < ln->segment_count; ++k) {
+                const psimp_segment2 *g = &p->segments[p->line_segments[ln->segment_first + k]];
+                double e = fabs(g->x0 - p->frame.cx), f;
+                if ((f = fabs(g->y0 - p->frame.cy)) > e) e = f;
+                if ((f = fabs(g->x1 - p->frame.cx)) > e) e = f;
+                if ((f = fabs(g->y1 - p->frame.cy)) > e) e = f;
+                if (e / s > ext) ext = e / s;
+            }
+            w->far[5 * i] = d;
+            memcpy(w->far + 5 * i + 1, w->L + 3 * i, 3 * sizeof(double));
+            w->far[5 * i + 4] = ext * (1.0 + 1e-12);
         }
     }
     return psimp__simplify_terms(p, w, energy_terms);
@@ -5173,8 +5193,16 @@ static inline size_t psimp__simplify_check_edge(const psimp_partition *p, psimp_
 static size_t psimp__simplify_check_fidelity(const psimp_partition *p, psimp__simplify_work *w, size_t i)
 {
     size_t a;
+    const double *l = w->L + 3 * i;
+    double *f = w->far ? w->far + 5 * i : NULL, d;
     if (!w->fidlim || p->lines[i].is_boundary) return 0;
-    if (psimp__simplify_farthest(p, w->L + 3 * i, i) <= w->fidlim[i]) return 0;
+    /* a segment end (x, y) moves off the line by at most |da| |x| + |db| |y| + |dc| since the line
+     * was last measured (1e-15: rounding): most steps need no new measure */
+    if (f[0] + (fabs(l[0] - f[1]) + fabs(l[1] - f[2])) * f[4] + fabs(l[2] - f[3]) + 1e-15 <= w->fidlim[i]) return 0;
+    d = psimp__simplify_farthest(p, l, i);
+    f[0] = d;
+    memcpy(f + 1, l, 3 * sizeof(double));
+    if (d <= w->fidlim[i]) return 0;
     psimp__simplify_mark(w, (psimp_index)i);
     for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) psimp__simplify_mark_vertex(p, w, w->xl[a]);
     return 1;
