@@ -5293,24 +5293,24 @@ static void psimp__simplify_refit(psimp__simplify_work *w, size_t i)
 }
 
 /* Line i is refitted through its fused points in a step: it has some, moves, and is no box line. */
-static int psimp__simplify_refits(const psimp_partition *p, const psimp__simplify_work *w, size_t i)
+static inline int psimp__simplify_refits(const psimp_partition *p, const psimp__simplify_work *w, size_t i)
 {
     return w->xl_first[i + 1] > w->xl_first[i] && !p->lines[i].is_boundary && w->step[i] > 0.0 && w->cur[i] > 0.0;
 }
 
 /* Keeps fused points fused during the descent: every line that is an extra line of some vertices
- * is refitted through them, twice (the points move with the refits of their own lines). The
- * second pass recomputes only the vertices the first refits moved and refits only the lines
- * through those: elsewhere it would give back what it was given. The guard then checks what is
- * left. */
+ * is refitted through them, twice (the points move with the refits of their own lines). Only the
+ * refits' inputs are brought up to date here, the fused points where their lines meet; the second
+ * pass refits only the lines through a point that the first pass moved (elsewhere it would give
+ * back what it was given). Every caller then recomputes the positions it needs (the guard: all
+ * around the moved lines) and checks what is left. */
 static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_work *w)
 {
     size_t i, k, a, n = w->act ? w->nact : w->nl;
-    if (!w->act) {
-        psimp__simplify_positions(p, w);
-    } else { /* only the vertices of active lines can have moved */
-        for (k = 0; k < n; ++k)
-            for (a = w->ld_first[w->act[k]]; a < w->ld_first[w->act[k] + 1]; ++a) psimp__simplify_position(p, w, w->ld[a]);
+    for (k = 0; k < n; ++k) {
+        i = w->act ? w->act[k] : k;
+        if (!psimp__simplify_refits(p, w, i)) continue;
+        for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) psimp__simplify_position(p, w, w->xl[a]);
     }
     if (++w->stamp == 0) { memset(w->vstamp, 0, w->nv * sizeof(unsigned)); w->stamp = 1; }
     for (k = 0; k < n; ++k) {
@@ -5322,7 +5322,8 @@ static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_wo
     for (k = 0; k < n; ++k) {
         i = w->act ? w->act[k] : k;
         if (!psimp__simplify_refits(p, w, i)) continue;
-        for (a = w->ld_first[i]; a < w->ld_first[i + 1]; ++a) psimp__simplify_position(p, w, w->ld[a]);
+        for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a)
+            if (w->vstamp[w->xl[a]] == w->stamp) psimp__simplify_position(p, w, w->xl[a]);
     }
     for (k = 0; k < n; ++k) {
         int moved = 0;
