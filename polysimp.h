@@ -5025,26 +5025,34 @@ static double psimp__simplify_fid_term(const psimp__simplify_work *w, const doub
     return 0.5 * (l[0] * q0 + l[1] * q1 + l[2] * q2);
 }
 
-/* min(epsilon, |det|) of triplet k (eq. 6); lambda1 times its sub-gradient is added to D. */
-static inline double psimp__simplify_tri_term(const psimp__simplify_params *pr, const psimp__simplify_work *w,
-                                              const double *L, size_t k, double *D)
+/* lambda1 sign(det) times the derivative of det(L_i, L_j, L_k) of triplet k, added to D. */
+static void psimp__simplify_tri_grad(const psimp__simplify_params *pr, const psimp__simplify_work *w,
+                                     const double *L, size_t k, double det, double *D)
 {
     const psimp_index *t = w->tri + 3 * k;
     const double *x = L + 3 * t[0], *y = L + 3 * t[1], *z = L + 3 * t[2];
-    double xy0 = x[1] * y[2] - x[2] * y[1], xy1 = x[2] * y[0] - x[0] * y[2], xy2 = x[0] * y[1] - x[1] * y[0];
-    double det = xy0 * z[0] + xy1 * z[1] + xy2 * z[2], s;
-    if (!(fabs(det) < pr->epsilon)) return pr->epsilon;
-    if (!D || det == 0.0) return fabs(det);
-    s = det > 0.0 ? pr->lambda1 : -pr->lambda1;
+    double s = det > 0.0 ? pr->lambda1 : -pr->lambda1;
     D[3 * t[0]] += s * (y[1] * z[2] - y[2] * z[1]);
     D[3 * t[0] + 1] += s * (y[2] * z[0] - y[0] * z[2]);
     D[3 * t[0] + 2] += s * (y[0] * z[1] - y[1] * z[0]);
     D[3 * t[1]] += s * (z[1] * x[2] - z[2] * x[1]);
     D[3 * t[1] + 1] += s * (z[2] * x[0] - z[0] * x[2]);
     D[3 * t[1] + 2] += s * (z[0] * x[1] - z[1] * x[0]);
-    D[3 * t[2]] += s * xy0;
-    D[3 * t[2] + 1] += s * xy1;
-    D[3 * t[2] + 2] += s * xy2;
+    D[3 * t[2]] += s * (x[1] * y[2] - x[2] * y[1]);
+    D[3 * t[2] + 1] += s * (x[2] * y[0] - x[0] * y[2]);
+    D[3 * t[2] + 2] += s * (x[0] * y[1] - x[1] * y[0]);
+}
+
+/* min(epsilon, |det|) of triplet k (eq. 6); lambda1 times its sub-gradient is added to D. The
+ * determinant inline, the gradient apart: most triplets are clamped (no gradient). */
+static inline double psimp__simplify_tri_term(const psimp__simplify_params *pr, const psimp__simplify_work *w,
+                                              const double *L, size_t k, double *D)
+{
+    const psimp_index *t = w->tri + 3 * k;
+    const double *x = L + 3 * t[0], *y = L + 3 * t[1], *z = L + 3 * t[2];
+    double det = (x[1] * y[2] - x[2] * y[1]) * z[0] + (x[2] * y[0] - x[0] * y[2]) * z[1] + (x[0] * y[1] - x[1] * y[0]) * z[2];
+    if (!(fabs(det) < pr->epsilon)) return pr->epsilon;
+    if (D && det != 0.0) psimp__simplify_tri_grad(pr, w, L, k, det, D);
     return fabs(det);
 }
 
