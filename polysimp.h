@@ -5014,7 +5014,7 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
 }
 
 /* Fidelity of line i (eq. 2, 3); its derivative M L is written to D when not NULL. */
-static double psimp__simplify_fid_term(const psimp__simplify_work *w, const double *L, size_t i, double *D)
+static inline double psimp__simplify_fid_term(const psimp__simplify_work *w, const double *L, size_t i, double *D)
 {
     const double *m = w->M + 6 * i, *l = L + 3 * i;
     double q0 = m[0] * l[0] + m[1] * l[1] + m[2] * l[2];
@@ -5513,6 +5513,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         w->step[i] = 0.0;
         w->cur[i] = 0.0;
         if (p->lines[i].is_boundary || (w->hold && (w->hold[i] & 1))) continue;
+        if (w->blocked[i] && (w->tick & 1u)) { w->cur[i] = -1.0; continue; } /* resting: L stays L0 */
         if (w->fixdir && w->fixdir[i]) { /* translation only: the metric of c is m22 */
             w->G[3 * i] = 0.0; w->G[3 * i + 1] = 0.0; w->G[3 * i + 2] = w->D[3 * i + 2] / m[5];
         } else {
@@ -5530,7 +5531,6 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
          * nothing): next to an edge that has closed it would halve to nothing at every step */
         w->cur[i] = !(s > 0.0) ? 0.0 : w->lastcur[i] >= 0.5 ? 1.0 : w->lastcur[i] >= PSIMP__SIMPLIFY_RETRY ? 0.5
                                                                                        : PSIMP__SIMPLIFY_RETRY;
-        if (w->blocked[i] && (w->tick & 1u)) w->cur[i] = -1.0; /* resting: it keeps L0 this step */
         psimp__simplify_apply(w, i);
     }
     w->nm = 0;
