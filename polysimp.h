@@ -4462,9 +4462,9 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * - beyond the paper, lines meeting within alpha_max of parallel merge when the segments of one
  *   lie within epsilon of the other (psimp__simplify_decide_collinear): a strong
  *   lambda1 closes edges into fused points first, and the pieces of a jittered wall held
- *   through them stayed apart as slivers. The merged line takes coordinates that keep every
- *   fused point of both, no merge slides a vertex past another, and a merge whose rebuild is
- *   still invalid is locked out on its own.
+ *   through them stayed apart as slivers. The merged line takes coordinates that pass within
+ *   epsilon / 8 of every fused point of both, no merge slides a vertex past another, and a merge
+ *   whose rebuild is still invalid is locked out on its own.
  * - a rebuild retry whose locks leave as many bad spots as the one before ends the retries. */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
@@ -4485,6 +4485,13 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
 #define PSIMP__SIMPLIFY_RINGS 3
 /* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8
+/* How far (a fraction of epsilon) the line kept by a near-collinear merge may miss a fused point
+ * of the other (psimp__simplify_keeps_fused). Measured (2026-12-15), against fuse_p (1e-6, the
+ * bound before), over six 160-building bench scenes: 10,948 polygons out to 10,197, right angles
+ * exact 64% to 75% of the near-right pairs, 18% more instructions; over 15 L + U buildings x 5
+ * lambda1: mean lines out 21.88 to 21.61, a larger lambda1 giving more lines 7 to 9 times in 60.
+ * epsilon / 16 and epsilon / 4 gave 10,893 and 10,474 polygons (21.41 and 22.04 lines). */
+#define PSIMP__SIMPLIFY_COLLINEAR_FUSED 0.125
 /* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
  * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
  * be left out of the round (the local fallback needs every first decision to be optional). */
@@ -5671,14 +5678,18 @@ static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const p
     return PSIMP_OK;
 }
 
-/* 1 when line `keep` passes within fuse_p of every fused point of line `other` (a vertex of
- * three lines or more, or one at an edge shorter than fuse_p, whose fusion is pending): merged
- * onto `keep`, `other` moves, and a fused point the kept line misses would split into vertices a
- * millimetre apart, folding the faces around it (measured: every bad spot of these merges). */
+/* 1 when line `keep` passes within PSIMP__SIMPLIFY_COLLINEAR_FUSED epsilon of every fused point
+ * of line `other` (a vertex of three lines or more, or one at an edge shorter than fuse_p, whose
+ * fusion is pending): merged onto `keep`, `other` moves, and its fused points move onto `keep`
+ * with it, their other lines refitted through them by the rebuild. A point the kept line misses
+ * by more would drag those lines too far, and the faces around it fold (measured, with no bound:
+ * every bad spot of these merges); the rebuild's check still decides each merge. */
 static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__simplify_work *w,
                                        const psimp__simplify_params *pr, psimp_index keep, psimp_index other)
 {
     const double *l = w->L + 3 * keep;
+    double tol = PSIMP__SIMPLIFY_COLLINEAR_FUSED * pr->epsilon > pr->fuse_p ? PSIMP__SIMPLIFY_COLLINEAR_FUSED * pr->epsilon
+                                                                             : pr->fuse_p;
     size_t a, b, pass;
     for (pass = 0; pass < 2; ++pass) {
         const psimp_index *first = pass ? w->xl_first : w->ld_first, *list = pass ? w->xl : w->ld;
@@ -5690,7 +5701,7 @@ static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__si
                 double dx = w->P[2 * d] - w->P[2 * u], dy = w->P[2 * d + 1] - w->P[2 * u + 1];
                 fused = dx * dx + dy * dy < pr->fuse_p * pr->fuse_p;
             }
-            if (fused && !(fabs(l[0] * w->P[2 * v] + l[1] * w->P[2 * v + 1] + l[2]) <= pr->fuse_p)) return 0;
+            if (fused && !(fabs(l[0] * w->P[2 * v] + l[1] * w->P[2 * v + 1] + l[2]) <= tol)) return 0;
         }
     }
     return 1;
@@ -5738,7 +5749,7 @@ static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__s
  * a larger lambda1 giving more lines 8 times in 60 (11, 16), 160-building bench scene 1,706
  * polygons out (1,711, 1,716). The kept line, whose coordinates the merged line takes, is a line of
  * the input's right angles if one of the two is (it only translates), else the heavier, else the
- * lighter when only that passes through the fused points of both (psimp__simplify_keeps_fused).
+ * lighter when only that passes near the fused points of both (psimp__simplify_keeps_fused).
  * Why: with a strong lambda1 (2.5 on the L + U test building) edges close into fused points
  * before the pieces of a jittered wall can fuse, and the pieces, held through those points, stay
  * apart as slivers (29 lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain
@@ -5769,7 +5780,7 @@ static void psimp__simplify_decide_collinear(const psimp_partition *p, const psi
                 if (fi != fj) keep = fi ? i : j; /* the merged line only translates: its direction */
                 other = keep == i ? j : i;
                 /* the merged line takes the coordinates of the heavier line, or of the lighter
-                 * one when only that keeps every fused point of both */
+                 * one when only that passes near every fused point of both */
                 if (!psimp__simplify_keeps_fused(p, w, pr, keep, other)) {
                     psimp_index t = keep;
                     if (fi != fj) continue;
