@@ -4486,11 +4486,12 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
 /* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8
 /* How far (a fraction of epsilon) the line kept by a near-collinear merge may miss a fused point
- * of the other (psimp__simplify_keeps_fused). Measured (2026-12-15), against fuse_p (1e-6, the
- * bound before), over six 160-building bench scenes: 10,948 polygons out to 10,197, right angles
- * exact 64% to 75% of the near-right pairs, 18% more instructions; over 15 L + U buildings x 5
- * lambda1: mean lines out 21.88 to 21.61, a larger lambda1 giving more lines 7 to 9 times in 60.
- * epsilon / 16 and epsilon / 4 gave 10,893 and 10,474 polygons (21.41 and 22.04 lines). */
+ * of the other (psimp__simplify_keeps_fused). Measured (2026-12-15) against fuse_p (1e-6, the
+ * bound before): over 15 L + U buildings x 5 lambda1, mean lines out 21.88 to 21.61, right angles
+ * exact 84% to 88% of the near-right pairs, a larger lambda1 giving more lines 7 to 9 times in 60
+ * (the three test buildings: none); over 24 160-building bench scenes the same polygons out
+ * (within 0.3%) except one scene that fuse_p left stuck at 2,453 (1,701 now); 18% more
+ * instructions on the bench scene. epsilon / 16 and epsilon / 4: 21.41 and 22.04 lines. */
 #define PSIMP__SIMPLIFY_COLLINEAR_FUSED 0.125
 /* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
  * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
