@@ -5210,8 +5210,9 @@ static size_t psimp__simplify_check_fidelity(const psimp_partition *p, psimp__si
 {
     size_t a;
     const double *l = w->L + 3 * i;
-    double *f = w->far ? w->far + 5 * i : NULL, d;
+    double *f, d;
     if (!w->fidlim || p->lines[i].is_boundary) return 0;
+    f = w->far + 5 * i; /* allocated with fidlim */
     /* a segment end (x, y) moves off the line by at most |da| |x| + |db| |y| + |dc| since the line
      * was last measured (1e-15: rounding): most steps need no new measure */
     if (f[0] + (fabs(l[0] - f[1]) + fabs(l[1] - f[2])) * f[4] + fabs(l[2] - f[3]) + 1e-15 <= w->fidlim[i]) return 0;
