@@ -3876,12 +3876,6 @@ static psimp_index psimp__kin_hnext(const psimp_partition *p, psimp_index h)
     const psimp_partition_face *f = &p->faces[p->halfedges[h].face];
     return h + 1 < f->first + f->count ? h + 1 : f->first;
 }
-static int psimp__kin_cmp_u64(const void *a, const void *b, void *ctx)
-{
-    uint64_t x = *PSIMP__CAST(const uint64_t *, a), y = *PSIMP__CAST(const uint64_t *, b);
-    (void)ctx;
-    return (x > y) - (x < y);
-}
 /* A pair of lines (la << 32 | lb) at a contracted vertex v. */
 typedef struct psimp__kin_pv { uint64_t key; psimp_index v, pad; } psimp__kin_pv;
 static int psimp__kin_cmp_pv(const void *a, const void *b, void *ctx)
@@ -4006,7 +4000,7 @@ static psimp_result psimp__kin_ctr_check_edges(void *ac, const psimp_partition *
         if (c->hnew[i] != PSIMP_NONE)
             c->keys[n++] = ((uint64_t)c->cl[p->halfedges[i].origin] << 32) |
                            c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
-    if ((r = psimp__sort(ac, c->keys, n, sizeof(uint64_t), psimp__kin_cmp_u64, NULL)) != PSIMP_OK) return r;
+    if ((r = psimp__sort_u64(ac, c->keys, n, sizeof(uint64_t))) != PSIMP_OK) return r;
     for (i = 1; i < n; ++i)
         if (c->keys[i] == c->keys[i - 1]) {
             psimp__kin_ctr_bad(c, (psimp_index)(c->keys[i] >> 32), (psimp_index)(c->keys[i] & 0xFFFFFFFFu), 2u, 16u);
@@ -4025,7 +4019,7 @@ static psimp_result psimp__kin_ctr_check_pairs(void *ac, const psimp_partition *
             c->keys[n++] = ((uint64_t)c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin] << 32) |
                            p->halfedges[i].line;
         }
-    if ((r = psimp__sort(ac, c->keys, n, sizeof(uint64_t), psimp__kin_cmp_u64, NULL)) != PSIMP_OK) return r;
+    if ((r = psimp__sort_u64(ac, c->keys, n, sizeof(uint64_t))) != PSIMP_OK) return r;
     for (i = 0, j = 0; i < n; ++i) /* unique (vertex, line) */
         if (j == 0 || c->keys[i] != c->keys[j - 1]) c->keys[j++] = c->keys[i];
     c->nkeys = n = j;
@@ -10341,12 +10335,6 @@ static psimp_result psimp__cloud_complete(psimp__cloud_run *R)
     return PSIMP_OK;
 }
 
-static int psimp__cloud_cmp_u64(const void *a, const void *b, void *ctx)
-{
-    uint64_t x = *PSIMP__CAST(const uint64_t *, a), y = *PSIMP__CAST(const uint64_t *, b);
-    (void)ctx;
-    return x < y ? -1 : x > y ? 1 : 0;
-}
 
 /* Contacts between regions, sorted (a pair appears once per point that links it): a point of a
  * region with a kNN neighbour in another, or an unassigned point with neighbours in both. */
@@ -10380,7 +10368,7 @@ static psimp_result psimp__cloud_contacts(psimp__cloud_run *R, uint64_t **out_ke
         r = PSIMP__GROW(R->ctx, keys, cap, nk + nl);
         if (r == PSIMP_OK) for (m = 0; m < nl; ++m) keys[nk++] = local[m];
     }
-    if (r == PSIMP_OK) r = psimp__sort(R->ctx, keys, nk, sizeof(uint64_t), psimp__cloud_cmp_u64, NULL);
+    if (r == PSIMP_OK) r = psimp__sort_u64(R->ctx, keys, nk, sizeof(uint64_t));
     if (r != PSIMP_OK) { psimp__free(R->ctx, keys, cap * sizeof(uint64_t)); keys = NULL; cap = nk = 0; }
     *out_keys = keys; *out_cap = cap; *out_n = nk;
     return r;
@@ -15367,12 +15355,6 @@ static psimp_result psimp__lift_walls(psimp__lift_mesher *m)
     return r;
 }
 
-static int psimp__lift_cmp_u64(const void *a, const void *b, void *ctx)
-{
-    uint64_t x = *(const uint64_t *)a, y = *(const uint64_t *)b;
-    (void)ctx;
-    return (x > y) - (x < y);
-}
 
 /* 1 when u lies on the segment a-b (3D) within 1e-6 m, strictly between its ends. */
 static int psimp__lift_collinear(const double *a, const double *u, const double *b)
@@ -15563,7 +15545,7 @@ static psimp_result psimp__lift_finish(psimp__lift_mesher *m, psimp_mesh *out, p
             uint64_t u = m->idx[j], v = m->idx[j + 1 < m->pstart[i + 1] ? j + 1 : m->pstart[i]];
             keys[nk++] = u < v ? (u << 32 | v) : (v << 32 | u);
         }
-    if ((r = psimp__sort(ctx, keys, nk, sizeof(uint64_t), psimp__lift_cmp_u64, NULL)) != PSIMP_OK) return r;
+    if ((r = psimp__sort_u64(ctx, keys, nk, sizeof(uint64_t))) != PSIMP_OK) return r;
     for (i = 0; i < nk; ++i)
         if (i == 0 || keys[i] != keys[i - 1]) { deg[keys[i] >> 32]++; deg[keys[i] & 0xFFFFFFFFu]++; }
     for (i = 0; i < V; ++i) { rem[i] = deg[i] == 2; vmap[i] = PSIMP_NONE; }
