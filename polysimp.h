@@ -4678,8 +4678,8 @@ typedef struct psimp__simplify_work {
     psimp_index *ld_first, *ld, *vh_first, *vh;
     size_t ld_cap, vh_cap;
     double *cur;             /* fraction of its step each line takes */
-    double *lastcur;         /* the fraction each line ended the last step with (1 at first) */
-    unsigned char *blocked;  /* 1: the line's last try took nothing (it then tries every other step) */
+    double *lastcur;         /* the fraction each line ended its last try with (1 at first); 0: it
+                                took nothing, and then tries only every other step */
     unsigned tick;           /* steps taken this round */
     psimp_index *act;        /* the lines that descend this round, or NULL: all (psimp__simplify_activate) */
     psimp_index *act_tri, *act_pair; /* the triplets and pairs with an active line in them */
@@ -4718,7 +4718,6 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->vh, w->vh_cap * sizeof(psimp_index));
     psimp__free(c, w->cur, w->nl * sizeof(double));
     psimp__free(c, w->lastcur, (w->nl ? w->nl : 1) * sizeof(double));
-    psimp__free(c, w->blocked, w->nl ? w->nl : 1);
     psimp__free(c, w->act, (w->nl ? w->nl : 1) * sizeof(psimp_index));
     psimp__free(c, w->act_tri, (w->ntri ? w->ntri : 1) * sizeof(psimp_index));
     psimp__free(c, w->act_pair, (w->npair ? w->npair : 1) * sizeof(psimp_index));
@@ -4942,9 +4941,8 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
     w->lastcur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
-    w->blocked = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, w->nl ? w->nl : 1, 1));
     if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->he ||
-        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp || !w->lastcur || !w->blocked)
+        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp || !w->lastcur)
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
     memset(w->mark, 0, w->nl);
@@ -5516,7 +5514,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         w->step[i] = 0.0;
         w->cur[i] = 0.0;
         if (p->lines[i].is_boundary || (w->hold && (w->hold[i] & 1))) continue;
-        if (w->blocked[i] && (w->tick & 1u)) { w->cur[i] = -1.0; continue; } /* resting: L stays L0 */
+        if (w->lastcur[i] == 0.0 && (w->tick & 1u)) { w->cur[i] = -1.0; continue; } /* resting: L stays L0 */
         if (w->fixdir && w->fixdir[i]) { /* translation only: the metric of c is m22 */
             w->G[3 * i] = 0.0; w->G[3 * i + 1] = 0.0; w->G[3 * i + 2] = w->D[3 * i + 2] / m[5];
         } else {
@@ -5549,7 +5547,6 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         i = w->act ? w->act[k] : k;
         if (w->cur[i] < 0.0) { w->cur[i] = 0.0; continue; }
         w->lastcur[i] = w->step[i] > 0.0 ? w->cur[i] : 1.0;
-        w->blocked[i] = (unsigned char)(w->step[i] > 0.0 && w->cur[i] == 0.0);
     }
     ++w->tick;
     return *frozen;
