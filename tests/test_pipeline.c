@@ -229,7 +229,8 @@ static void test_quality_hipped(void) { quality(SYNTH_ROOF_HIPPED); }
 static void test_quality_shed(void) { quality(SYNTH_ROOF_SHED); }
 
 /* Simplification on versus off, the paper's claim of figure 10 for a whole city: over ten mixed
- * scenes of 8 buildings, fewer facets in all, and on every scene an RMS at most 10% higher.
+ * scenes of 8 buildings, fewer facets over the ten together, and on every scene an RMS at most
+ * 10% higher.
  * (Per scene the facet counts are within a few of each other: the segment stage already
  * regularizes, and the lift merges cells of one plane, so one scene alone decides nothing.) */
 static void test_simplify_on_off(void)
