@@ -4677,6 +4677,14 @@ typedef struct psimp__simplify_work {
     /* local guard: line -> vertices it defines, vertex -> incident half-edges */
     psimp_index *ld_first, *ld, *vh_first, *vh;
     size_t ld_cap, vh_cap;
+    /* what the guard checks (psimp__simplify_guard_lists): vsig[v] = +1 or -1 when every corner
+     * at v is between its two lines, convex while vsig[v] times their cross product stays above
+     * -1e-12 (checked with the position), 2 when v's corners are checked one by one (corner
+     * lists them), 0 when v has no corner; elen: one half-edge per edge (a half-edge and its twin
+     * have the same length) */
+    signed char *vsig;
+    psimp_index *elen, *corner;
+    size_t nelen, ncorner;
     double *cur;             /* fraction of its step each line takes */
     double *lastcur;         /* the fraction each line ended its last try with (1 at first); 0: it
                                 took nothing, and then tries only every other step */
@@ -4716,6 +4724,9 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->ld, w->ld_cap * sizeof(psimp_index));
     psimp__free(c, w->vh_first, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->vh, w->vh_cap * sizeof(psimp_index));
+    psimp__free(c, w->vsig, w->nv ? w->nv : 1);
+    psimp__free(c, w->elen, (w->nh ? w->nh : 1) * sizeof(psimp_index));
+    psimp__free(c, w->corner, (w->nh ? w->nh : 1) * sizeof(psimp_index));
     psimp__free(c, w->cur, w->nl * sizeof(double));
     psimp__free(c, w->lastcur, (w->nl ? w->nl : 1) * sizeof(double));
     psimp__free(c, w->act, (w->nl ? w->nl : 1) * sizeof(psimp_index));
@@ -4822,6 +4833,37 @@ static psimp_index psimp__simplify_next(const psimp_partition *p, size_t h)
     return (psimp_index)((h + 1 < (size_t)f->first + f->count) ? h + 1 : f->first);
 }
 
+/* The guard's lists (see vsig in psimp__simplify_work). At a vertex of two lines every corner
+ * is between those two lines, and its turn is +-(their cross product) to the bit (the product
+ * of the same two coordinates in either order): the corners there are checked once, with the
+ * position, not once per half-edge. Needs he and vl. */
+static psimp_result psimp__simplify_guard_lists(const psimp_partition *p, psimp__simplify_work *w)
+{
+    size_t h, nh = w->nh;
+    w->vsig = PSIMP__CAST(signed char *, psimp__calloc_array(w->ctx, w->nv ? w->nv : 1, 1));
+    w->elen = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, nh ? nh : 1, sizeof(psimp_index)));
+    w->corner = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, nh ? nh : 1, sizeof(psimp_index)));
+    if (!w->vsig || !w->elen || !w->corner) return PSIMP_ERR_OUT_OF_MEMORY;
+    w->nelen = w->ncorner = 0;
+    for (h = 0; h < nh; ++h) {
+        const psimp__simplify_he *e = &w->he[h];
+        psimp_index u = e->u, l0 = p->vertices[u].line0, l1 = p->vertices[u].line1, t = p->halfedges[h].twin;
+        signed char c;
+        if (t == PSIMP_NONE || t > h) w->elen[w->nelen++] = (psimp_index)h;
+        if (e->li == e->lp || w->vsig[u] == 2) continue;
+        if (w->vl_first[u + 1] - w->vl_first[u] != 2 || !((e->lp == l0 && e->li == l1) || (e->lp == l1 && e->li == l0))) {
+            w->vsig[u] = 2;
+            continue;
+        }
+        c = (signed char)(e->sp * e->s * (e->lp == l0 ? 1 : -1));
+        if (w->vsig[u] == 0) w->vsig[u] = c;
+        else if (w->vsig[u] != c) w->vsig[u] = 2;
+    }
+    for (h = 0; h < nh; ++h)
+        if (w->he[h].li != w->he[h].lp && w->vsig[w->he[h].u] == 2) w->corner[w->ncorner++] = (psimp_index)h;
+    return PSIMP_OK;
+}
+
 /* Incidences, triplets and pairs of the current partition. */
 static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simplify_work *w, int energy_terms)
 {
@@ -4891,6 +4933,7 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
         }
         r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, n, &w->vh_first, &w->vh, &w->vh_cap);
     }
+    if (r == PSIMP_OK) r = psimp__simplify_guard_lists(p, w);
 done:
     psimp__free(ctx, keys, (mk ? mk : 1) * sizeof(psimp_index));
     psimp__free(ctx, vals, (mk ? mk : 1) * sizeof(psimp_index));
@@ -5129,18 +5172,25 @@ static void psimp__simplify_mark_vertex(const psimp_partition *p, psimp__simplif
     psimp__simplify_mark(w, p->vertices[v].line1);
 }
 
-/* Position of v from its defining lines; 0 (and lines marked) when at infinity or far out. */
+/* Position of v from its defining lines, and the corners there when they are all between those
+ * two lines (vsig +-1). Returns 0 with the lines marked when the point is at infinity or far out
+ * (P kept) or a corner there turned reflex. */
 static inline int psimp__simplify_vertex_pos(const psimp_partition *p, psimp__simplify_work *w, size_t v)
 {
     const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
     double hx = x[1] * y[2] - x[2] * y[1], hy = x[2] * y[0] - x[0] * y[2], hw = x[0] * y[1] - x[1] * y[0];
     double iw = 1.0 / hw, px = hx * iw, py = hy * iw;
+    int sg = w->vsig[v];
     if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py) || px * px + py * py > 4.0) {
         psimp__simplify_mark_vertex(p, w, (psimp_index)v);
         return 0;
     }
     w->P[2 * v] = px;
     w->P[2 * v + 1] = py;
+    if ((sg == 1 || sg == -1) && !((double)sg * hw >= -1e-12)) {
+        psimp__simplify_mark_vertex(p, w, (psimp_index)v);
+        return 0;
+    }
     return 1;
 }
 
@@ -5163,7 +5213,8 @@ static inline size_t psimp__simplify_check_extra(const psimp_partition *p, psimp
     return bad;
 }
 
-/* Marks the lines of half-edge h found invalid by psimp__simplify_check_edge (the rare path). */
+/* Marks the lines of half-edge h found invalid by psimp__simplify_check_len or _corner (the rare
+ * path). */
 static size_t psimp__simplify_mark_edge(const psimp_partition *p, psimp__simplify_work *w, size_t h, int inverted,
                                         int reflex)
 {
@@ -5181,17 +5232,23 @@ static size_t psimp__simplify_mark_edge(const psimp_partition *p, psimp__simplif
     return (size_t)(inverted + reflex);
 }
 
-/* Half-edge h not inverted by more than d_p, and the corner at its origin turns left (the
- * directions (b, -a) of the incoming and outgoing edges). Inline: the guard's inner loop. */
-static inline size_t psimp__simplify_check_edge(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
+/* Half-edge h (and so its twin) not inverted by more than d_p. Inline: the guard's inner loop. */
+static inline size_t psimp__simplify_check_len(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
 {
     const psimp__simplify_he *e = &w->he[h];
-    const double *l = w->L + 3 * e->li, *q = w->L + 3 * e->lp, *pu = w->P + 2 * e->u, *pd = w->P + 2 * e->d;
-    double s = (double)e->s;
-    double len = s * ((pd[0] - pu[0]) * l[1] - (pd[1] - pu[1]) * l[0]);
-    double cr = (double)e->sp * s * (q[0] * l[1] - q[1] * l[0]);
-    int inverted = !(len >= -d_p), reflex = e->li != e->lp && !(cr >= -1e-12);
-    return inverted || reflex ? psimp__simplify_mark_edge(p, w, h, inverted, reflex) : 0;
+    const double *l = w->L + 3 * e->li, *pu = w->P + 2 * e->u, *pd = w->P + 2 * e->d;
+    double len = (double)e->s * ((pd[0] - pu[0]) * l[1] - (pd[1] - pu[1]) * l[0]);
+    return len >= -d_p ? 0 : psimp__simplify_mark_edge(p, w, h, 1, 0);
+}
+
+/* The corner at the origin of half-edge h turns left (the directions (b, -a) of the incoming and
+ * outgoing edges); flat corners (one line) always do. */
+static inline size_t psimp__simplify_check_corner(const psimp_partition *p, psimp__simplify_work *w, size_t h)
+{
+    const psimp__simplify_he *e = &w->he[h];
+    const double *l = w->L + 3 * e->li, *q = w->L + 3 * e->lp;
+    double cr = (double)e->sp * (double)e->s * (q[0] * l[1] - q[1] * l[0]);
+    return e->li == e->lp || cr >= -1e-12 ? 0 : psimp__simplify_mark_edge(p, w, h, 0, 1);
 }
 
 /* A line may not leave its input segments by more than its limit (epsilon, or where it was at
@@ -5225,7 +5282,8 @@ static size_t psimp__simplify_guard(const psimp_partition *p, psimp__simplify_wo
     size_t v, h, bad = 0;
     for (v = 0; v < w->nv; ++v) bad += (size_t)!psimp__simplify_vertex_pos(p, w, v);
     for (v = 0; v < w->nv; ++v) bad += psimp__simplify_check_extra(p, w, v);
-    for (h = 0; h < w->nh; ++h) bad += psimp__simplify_check_edge(p, w, h, d_p);
+    for (h = 0; h < w->nelen; ++h) bad += psimp__simplify_check_len(p, w, w->elen[h], d_p);
+    for (h = 0; h < w->ncorner; ++h) bad += psimp__simplify_check_corner(p, w, w->corner[h]);
     for (v = 0; v < w->nl; ++v) bad += psimp__simplify_check_fidelity(p, w, v);
     return bad;
 }
@@ -5248,12 +5306,18 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
     for (k = 0; k < n; ++k) bad += psimp__simplify_check_fidelity(p, w, lines[k]);
     for (k = 0; k < nvx; ++k) {
         psimp_index v = w->vlist[k];
+        int corners = w->vsig[v] == 2;
         bad += psimp__simplify_check_extra(p, w, v);
         for (a = w->vh_first[v]; a < w->vh_first[v + 1]; ++a) {
-            psimp_index h = w->vh[a];
-            /* each edge once: from its origin when the origin is in the list */
-            if (w->he[h].u != v && w->vstamp[w->he[h].u] == w->stamp) continue;
-            bad += psimp__simplify_check_edge(p, w, h, d_p);
+            psimp_index h = w->vh[a], t = p->halfedges[h].twin, o;
+            if (w->he[h].u != v) { /* a box side ending here: from its origin when that is listed */
+                if (w->vstamp[w->he[h].u] != w->stamp) bad += psimp__simplify_check_len(p, w, h, d_p);
+                continue;
+            }
+            if (corners) bad += psimp__simplify_check_corner(p, w, h);
+            /* each edge once: from the origin of its first half-edge when that is listed */
+            o = w->he[h].d;
+            if (t == PSIMP_NONE || t > h || w->vstamp[o] != w->stamp) bad += psimp__simplify_check_len(p, w, h, d_p);
         }
     }
     return bad;
