@@ -6173,20 +6173,28 @@ static size_t psimp__simplify_bsearch(const psimp__simplify_key *keys, size_t lo
     return end;
 }
 
-/* Splits every edge at the vertices of its line lying strictly between its ends (after fusions
- * the two sides of a merged line carry the vertices of both). */
+/* Splits every edge of a merged line at the vertices of that line lying strictly between its ends
+ * (after fusions the two sides of a merged line carry the vertices of both). The edges of other
+ * lines keep their ends: nothing lands between them (vertices of a line closer than fuse_p have
+ * fused; a point that slides far along a line does so with a merged line through it, and a fold
+ * it makes is the rebuild check's to find). */
 static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp__simplify_cycles *in,
                                           psimp__simplify_cycles *out)
 {
     psimp__simplify_key *keys = NULL;
     psimp_index *lfirst = NULL;
+    unsigned char *merged = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nl ? g->nl : 1, 1));
     size_t nk = 0, cap = 0, f, k, i;
     psimp_result r = PSIMP_OK;
-    /* the vertices of each line that the surviving faces use, sorted along the line */
+    if (!merged) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < g->nl; ++i)
+        if (g->lpar[i] != (psimp_index)i) merged[psimp__simplify_find(g->lpar, (psimp_index)i)] = 1;
+    /* the vertices of each merged line that the surviving faces use, sorted along the line */
     for (f = 0; f < in->nf && r == PSIMP_OK; ++f) {
         size_t s = in->fo[f], n = in->fo[f + 1] - s;
         for (k = 0; k < 2 * n; ++k) {
             psimp__simplify_key kk;
+            if (!merged[in->cl[s + k / 2]]) continue;
             if ((r = PSIMP__GROW(g->ctx, keys, cap, nk + 1)) != PSIMP_OK) break;
             kk.a = in->cl[s + k / 2]; kk.b = PSIMP_NONE; kk.pad = 0;
             kk.v = in->cv[s + (k / 2 + (k & 1)) % n];
@@ -6210,6 +6218,7 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
             psimp__simplify_key ku, kd;
             size_t iu, id, lo = lfirst[l], hi = lfirst[l + 1];
             if ((r = psimp__simplify_cycles_push(out, u, l)) != PSIMP_OK) break;
+            if (!merged[l]) continue;
             ku.a = kd.a = l; ku.b = kd.b = PSIMP_NONE; ku.pad = kd.pad = 0;
             ku.v = u; ku.t = psimp__simplify_param(g->Lrep + 3 * l, g->Q + 2 * u);
             kd.v = d; kd.t = psimp__simplify_param(g->Lrep + 3 * l, g->Q + 2 * d);
@@ -6224,6 +6233,7 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
 done:
     psimp__free(g->ctx, keys, cap * sizeof(*keys));
     psimp__free(g->ctx, lfirst, (g->nl + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, merged, g->nl ? g->nl : 1);
     return r;
 }
 
