@@ -4647,8 +4647,9 @@ PSIMP_API int psimp_simplify_classify(psimp_line2 li, psimp_line2 lj, psimp_line
 
 /* A half-edge as the guard sees it, in one place: origin u, destination d, its line li and the
  * line lp of the half-edge before it in its face; s, sp: +1 when the half-edge (the one before)
- * runs along its line's direction (b, -a), else -1. */
-typedef struct psimp__simplify_he { psimp_index u, d, li, lp; signed char s, sp, pad[2]; } psimp__simplify_he;
+ * runs along its line's direction (b, -a), else -1; first: 1 when it has no twin or comes before
+ * its twin (the half-edge that stands for the edge). */
+typedef struct psimp__simplify_he { psimp_index u, d, li, lp; signed char s, sp, first, pad; } psimp__simplify_he;
 
 /* Per-round working state over the current partition (normalized frame). */
 typedef struct psimp__simplify_work {
@@ -4847,9 +4848,9 @@ static psimp_result psimp__simplify_guard_lists(const psimp_partition *p, psimp_
     w->nelen = w->ncorner = 0;
     for (h = 0; h < nh; ++h) {
         const psimp__simplify_he *e = &w->he[h];
-        psimp_index u = e->u, l0 = p->vertices[u].line0, l1 = p->vertices[u].line1, t = p->halfedges[h].twin;
+        psimp_index u = e->u, l0 = p->vertices[u].line0, l1 = p->vertices[u].line1;
         signed char c;
-        if (t == PSIMP_NONE || t > h) w->elen[w->nelen++] = (psimp_index)h;
+        if (e->first) w->elen[w->nelen++] = (psimp_index)h;
         if (e->li == e->lp || w->vsig[u] == 2) continue;
         if (w->vl_first[u + 1] - w->vl_first[u] != 2 || !((e->lp == l0 && e->li == l1) || (e->lp == l1 && e->li == l0))) {
             w->vsig[u] = 2;
@@ -5028,7 +5029,8 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
             psimp__simplify_he *e = &w->he[h];
             e->u = p->halfedges[h].origin; e->d = p->halfedges[fc->first + (k + 1) % fc->count].origin;
             e->li = p->halfedges[h].line; e->lp = p->halfedges[hp].line;
-            e->sp = w->he[hp].s; e->pad[0] = e->pad[1] = 0;
+            e->sp = w->he[hp].s; e->pad = 0;
+            e->first = (signed char)(p->halfedges[h].twin == PSIMP_NONE || p->halfedges[h].twin > h);
         }
     }
     if (energy_terms) {
@@ -5309,15 +5311,15 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
         int corners = w->vsig[v] == 2;
         bad += psimp__simplify_check_extra(p, w, v);
         for (a = w->vh_first[v]; a < w->vh_first[v + 1]; ++a) {
-            psimp_index h = w->vh[a], t = p->halfedges[h].twin, o;
-            if (w->he[h].u != v) { /* a box side ending here: from its origin when that is listed */
-                if (w->vstamp[w->he[h].u] != w->stamp) bad += psimp__simplify_check_len(p, w, h, d_p);
+            psimp_index h = w->vh[a];
+            const psimp__simplify_he *e = &w->he[h];
+            if (e->u != v) { /* a box side ending here: from its origin when that is listed */
+                if (w->vstamp[e->u] != w->stamp) bad += psimp__simplify_check_len(p, w, h, d_p);
                 continue;
             }
             if (corners) bad += psimp__simplify_check_corner(p, w, h);
             /* each edge once: from the origin of its first half-edge when that is listed */
-            o = w->he[h].d;
-            if (t == PSIMP_NONE || t > h || w->vstamp[o] != w->stamp) bad += psimp__simplify_check_len(p, w, h, d_p);
+            if (e->first || w->vstamp[e->d] != w->stamp) bad += psimp__simplify_check_len(p, w, h, d_p);
         }
     }
     return bad;
@@ -6005,13 +6007,18 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
                 if (psimp__simplify_line_dist(g->Lrep + 3 * g->vl[a], g->Lrep + 3 * g->vl[b]) < pr->fuse_l)
                     *changed |= psimp__simplify_unite_lines(g, g->vl[a], g->vl[b]);
     if (*changed) return PSIMP_OK;
-    /* pairs of lines at two vertices, and vertices along each line */
-    for (v = 0; v < g->nv && r == PSIMP_OK; ++v) {
+    /* pairs of lines at two vertices, and vertices along each line (the keys counted first) */
+    for (v = 0; v < g->nv; ++v) {
+        size_t n = g->vl_first[v + 1] - g->vl_first[v];
+        if (g->qok[v]) nk += n * (n + 1) / 2;
+    }
+    if ((r = PSIMP__GROW(g->ctx, keys, cap, nk ? nk : 1)) != PSIMP_OK) return r;
+    nk = 0;
+    for (v = 0; v < g->nv; ++v) {
         if (!g->qok[v]) continue;
-        for (a = g->vl_first[v]; a < g->vl_first[v + 1] && r == PSIMP_OK; ++a) {
+        for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a) {
             for (b = a; b < g->vl_first[v + 1]; ++b) {
                 psimp__simplify_key k;
-                if ((r = PSIMP__GROW(g->ctx, keys, cap, nk + 1)) != PSIMP_OK) break;
                 k.a = g->vl[a]; k.b = b == a ? PSIMP_NONE : g->vl[b]; k.v = (psimp_index)v; k.pad = 0;
                 k.t = b == a ? psimp__simplify_param(g->Lrep + 3 * k.a, g->Q + 2 * v) : 0.0;
                 keys[nk++] = k;
