@@ -4693,6 +4693,9 @@ typedef struct psimp__simplify_work {
     psimp_index *act;        /* the lines that descend this round, or NULL: all (psimp__simplify_activate) */
     psimp_index *act_tri, *act_pair; /* the triplets and pairs with an active line in them */
     size_t nact, nact_tri, nact_pair;
+    psimp_index *reg_v, *reg_len, *reg_corner; /* with act: what the guard checks every step (the
+                                  vertices on active lines, the edges and listed corners at them) */
+    size_t nreg_v, nreg_len, nreg_corner;
     psimp_index *mlist, *clist, *clist2, *vlist; /* marked lines, changed lines, touched vertices */
     size_t nm;
     unsigned *lstamp, *vstamp;
@@ -4733,6 +4736,9 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->act, (w->nl ? w->nl : 1) * sizeof(psimp_index));
     psimp__free(c, w->act_tri, (w->ntri ? w->ntri : 1) * sizeof(psimp_index));
     psimp__free(c, w->act_pair, (w->npair ? w->npair : 1) * sizeof(psimp_index));
+    psimp__free(c, w->reg_v, (w->nv ? w->nv : 1) * sizeof(psimp_index));
+    psimp__free(c, w->reg_len, (w->nh ? w->nh : 1) * sizeof(psimp_index));
+    psimp__free(c, w->reg_corner, (w->nh ? w->nh : 1) * sizeof(psimp_index));
     psimp__free(c, w->mlist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist2, w->nl * sizeof(psimp_index));
@@ -4815,11 +4821,37 @@ static psimp_result psimp__simplify_push(void *ctx, psimp_index **arr, size_t *c
     return PSIMP_OK;
 }
 
-/* Sorts and deduplicates an array of `count` tuples of `width` indices. */
+/* Sorts and deduplicates an array of `count` tuples of `width` indices: pairs, and triplets of
+ * indices below 2^21, packed into one u64 key each (same order) for the radix sort. */
 static psimp_result psimp__simplify_unique(void *ctx, psimp_index *arr, size_t *count, size_t width)
 {
-    size_t i, k = 0;
-    psimp_result r = psimp__sort(ctx, arr, *count, width * sizeof(psimp_index), psimp__simplify_cmp_tri, &width);
+    size_t i, k = 0, n = *count;
+    psimp_result r;
+    int packed = (width == 2 || width == 3) && n > 1;
+    for (i = 0; i < n * width && packed && width == 3; ++i) packed = arr[i] < ((psimp_index)1 << 21);
+    if (packed) {
+        uint64_t *key = PSIMP__CAST(uint64_t *, psimp__alloc_array(ctx, n, sizeof(uint64_t)));
+        if (!key) return PSIMP_ERR_OUT_OF_MEMORY;
+        for (i = 0; i < n; ++i)
+            key[i] = width == 2 ? ((uint64_t)arr[2 * i] << 32) | arr[2 * i + 1]
+                                : ((uint64_t)arr[3 * i] << 42) | ((uint64_t)arr[3 * i + 1] << 21) | arr[3 * i + 2];
+        if ((r = psimp__sort_u64(ctx, key, n, sizeof(uint64_t))) == PSIMP_OK) {
+            for (i = 0; i < n; ++i)
+                if (k == 0 || key[i] != key[k - 1]) key[k++] = key[i];
+            for (i = 0; i < k; ++i) {
+                if (width == 2) { arr[2 * i] = (psimp_index)(key[i] >> 32); arr[2 * i + 1] = (psimp_index)(key[i] & 0xFFFFFFFFu); }
+                else {
+                    arr[3 * i] = (psimp_index)(key[i] >> 42);
+                    arr[3 * i + 1] = (psimp_index)((key[i] >> 21) & 0x1FFFFFu);
+                    arr[3 * i + 2] = (psimp_index)(key[i] & 0x1FFFFFu);
+                }
+            }
+            *count = k;
+        }
+        psimp__free(ctx, key, n * sizeof(uint64_t));
+        return r;
+    }
+    r = psimp__sort(ctx, arr, *count, width * sizeof(psimp_index), psimp__simplify_cmp_tri, &width);
     if (r != PSIMP_OK) return r;
     for (i = 0; i < *count; ++i)
         if (k == 0 || psimp__simplify_cmp_tri(arr + i * width, arr + (k - 1) * width, &width) != 0)
@@ -5325,6 +5357,18 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
     return bad;
 }
 
+/* The same, around the active lines of a local round (w->act): the region activate listed. */
+static size_t psimp__simplify_guard_region(const psimp_partition *p, psimp__simplify_work *w, double d_p)
+{
+    size_t k, bad = 0;
+    for (k = 0; k < w->nreg_v; ++k) bad += (size_t)!psimp__simplify_vertex_pos(p, w, w->reg_v[k]);
+    for (k = 0; k < w->nact; ++k) bad += psimp__simplify_check_fidelity(p, w, w->act[k]);
+    for (k = 0; k < w->nreg_v; ++k) bad += psimp__simplify_check_extra(p, w, w->reg_v[k]);
+    for (k = 0; k < w->nreg_len; ++k) bad += psimp__simplify_check_len(p, w, w->reg_len[k], d_p);
+    for (k = 0; k < w->nreg_corner; ++k) bad += psimp__simplify_check_corner(p, w, w->reg_corner[k]);
+    return bad;
+}
+
 /* Vertex v where its defining lines meet (kept where they are parallel or the point is not finite). */
 static inline void psimp__simplify_position(const psimp_partition *p, psimp__simplify_work *w, size_t v)
 {
@@ -5475,6 +5519,30 @@ static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__si
     for (k = 0; k < w->npair; ++k)
         if (on[w->pair[2 * k]] || on[w->pair[2 * k + 1]]) w->act_pair[w->nact_pair++] = (psimp_index)k;
     psimp__free(w->ctx, on, w->nl ? w->nl : 1);
+    /* the guard's region: the vertices on active lines (defined or extra), every edge with an end
+     * among them, the listed corners there (what psimp__simplify_guard_local finds each time) */
+    w->reg_v = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->nv ? w->nv : 1, sizeof(psimp_index)));
+    w->reg_len = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->nh ? w->nh : 1, sizeof(psimp_index)));
+    w->reg_corner = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->nh ? w->nh : 1, sizeof(psimp_index)));
+    on = PSIMP__CAST(unsigned char *, psimp__calloc_array(w->ctx, w->nv ? w->nv : 1, 1));
+    if (!w->reg_v || !w->reg_len || !w->reg_corner || !on) {
+        psimp__free(w->ctx, on, w->nv ? w->nv : 1);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (k = 0; k < w->nact; ++k) {
+        psimp_index l = w->act[k];
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) on[w->ld[a]] = 1;
+        for (a = w->xl_first[l]; a < w->xl_first[l + 1]; ++a) on[w->xl[a]] = 1;
+    }
+    w->nreg_v = w->nreg_len = w->nreg_corner = 0;
+    for (v = 0; v < w->nv; ++v) if (on[v]) w->reg_v[w->nreg_v++] = (psimp_index)v;
+    for (k = 0; k < w->nelen; ++k) {
+        const psimp__simplify_he *e = &w->he[w->elen[k]];
+        if (on[e->u] || on[e->d]) w->reg_len[w->nreg_len++] = w->elen[k];
+    }
+    for (k = 0; k < w->ncorner; ++k)
+        if (on[w->he[w->corner[k]].u]) w->reg_corner[w->nreg_corner++] = w->corner[k];
+    psimp__free(w->ctx, on, w->nv ? w->nv : 1);
     return PSIMP_OK;
 }
 
@@ -5604,7 +5672,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
     psimp__simplify_project(p, w);
     /* around the active lines; the whole guard when they are most of them (early rounds): it has
      * no lists to build */
-    if (w->act && 10 * w->nact < 9 * w->nl) psimp__simplify_guard_local(p, w, pr->fuse_p, w->act, w->nact);
+    if (w->act && 10 * w->nact < 9 * w->nl) psimp__simplify_guard_region(p, w, pr->fuse_p);
     else psimp__simplify_guard(p, w, pr->fuse_p);
     /* half the step, then a quarter (a line next to a collapsing edge can still turn), then no
      * step */
