@@ -4957,8 +4957,9 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
         }
         r = psimp__simplify_csr(ctx, p->line_count, keys, vals, 2 * p->vertex_count, &w->ld_first, &w->ld, &w->ld_cap);
     }
-    if (r == PSIMP_OK) { /* vertex -> half-edges that start there, and those without a twin (the
-                          * box side) that end there: every edge at the vertex, every corner */
+    if (r == PSIMP_OK && energy_terms) { /* vertex -> half-edges that start there, and those without
+                                          * a twin (the box side) that end there: every edge at the
+                                          * vertex, every corner (the guard's; the polish has none) */
         size_t n = 0;
         for (h = 0; h < p->halfedge_count; ++h) {
             keys[n] = p->halfedges[h].origin; vals[n++] = (psimp_index)h;
@@ -4966,7 +4967,7 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
         }
         r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, n, &w->vh_first, &w->vh, &w->vh_cap);
     }
-    if (r == PSIMP_OK) r = psimp__simplify_guard_lists(p, w);
+    if (r == PSIMP_OK && energy_terms) r = psimp__simplify_guard_lists(p, w);
 done:
     psimp__free(ctx, keys, (mk ? mk : 1) * sizeof(psimp_index));
     psimp__free(ctx, vals, (mk ? mk : 1) * sizeof(psimp_index));
@@ -5215,7 +5216,8 @@ static inline int psimp__simplify_vertex_pos(const psimp_partition *p, psimp__si
     double hx = x[1] * y[2] - x[2] * y[1], hy = x[2] * y[0] - x[0] * y[2], hw = x[0] * y[1] - x[1] * y[0];
     double iw = 1.0 / hw, px = hx * iw, py = hy * iw;
     int sg = w->vsig[v];
-    if (hw == 0.0 || !psimp__isfinite(px) || !psimp__isfinite(py) || px * px + py * py > 4.0) {
+    /* one test for all: hw = 0 or an overflow gives an infinite or NaN square, and NaN fails it */
+    if (!(px * px + py * py <= 4.0)) {
         psimp__simplify_mark_vertex(p, w, (psimp_index)v);
         return 0;
     }
