@@ -4675,6 +4675,9 @@ typedef struct psimp__simplify_work {
     psimp_index *xl_first;   /* line -> vertices where it is an extra line (not line0/line1) */
     psimp_index *xl;
     size_t xl_cap;
+    psimp_index *xlist;      /* the lines (active ones, in a local round) with such vertices, no box
+                                line: the ones a step may refit, ascending */
+    size_t nxlist;
     /* local guard: line -> vertices it defines, vertex -> incident half-edges */
     psimp_index *ld_first, *ld, *vh_first, *vh;
     size_t ld_cap, vh_cap;
@@ -4724,6 +4727,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->pair, w->pair_cap * 2 * sizeof(psimp_index));
     psimp__free(c, w->xl_first, (w->nl + 1) * sizeof(psimp_index));
     psimp__free(c, w->xl, w->xl_cap * sizeof(psimp_index));
+    psimp__free(c, w->xlist, (w->nl ? w->nl : 1) * sizeof(psimp_index));
     psimp__free(c, w->ld_first, (w->nl + 1) * sizeof(psimp_index));
     psimp__free(c, w->ld, w->ld_cap * sizeof(psimp_index));
     psimp__free(c, w->vh_first, (w->nv + 1) * sizeof(psimp_index));
@@ -4949,6 +4953,12 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
                     vals[n++] = (psimp_index)v;
                 }
         r = psimp__simplify_csr(ctx, p->line_count, keys, vals, n, &w->xl_first, &w->xl, &w->xl_cap);
+    }
+    if (r == PSIMP_OK) {
+        w->xlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, p->line_count ? p->line_count : 1, sizeof(psimp_index)));
+        if (!w->xlist) r = PSIMP_ERR_OUT_OF_MEMORY;
+        for (h = 0, w->nxlist = 0; h < p->line_count && r == PSIMP_OK; ++h)
+            if (w->xl_first[h + 1] > w->xl_first[h] && !p->lines[h].is_boundary) w->xlist[w->nxlist++] = (psimp_index)h;
     }
     if (r == PSIMP_OK) { /* line -> vertices it defines */
         for (v = 0; v < p->vertex_count; ++v) {
@@ -5427,28 +5437,28 @@ static inline int psimp__simplify_refits(const psimp_partition *p, const psimp__
  * around the moved lines) and checks what is left. */
 static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_work *w)
 {
-    size_t i, k, a, n = w->act ? w->nact : w->nl;
+    size_t i, k, a, n = w->nxlist;
     for (k = 0; k < n; ++k) {
-        i = w->act ? w->act[k] : k;
+        i = w->xlist[k];
         if (!psimp__simplify_refits(p, w, i)) continue;
         for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) psimp__simplify_position(p, w, w->xl[a]);
     }
     if (++w->stamp == 0) { memset(w->vstamp, 0, w->nv * sizeof(unsigned)); w->stamp = 1; }
     for (k = 0; k < n; ++k) {
-        i = w->act ? w->act[k] : k;
+        i = w->xlist[k];
         if (!psimp__simplify_refits(p, w, i)) continue;
         psimp__simplify_refit(w, i);
         for (a = w->ld_first[i]; a < w->ld_first[i + 1]; ++a) w->vstamp[w->ld[a]] = w->stamp;
     }
     for (k = 0; k < n; ++k) {
-        i = w->act ? w->act[k] : k;
+        i = w->xlist[k];
         if (!psimp__simplify_refits(p, w, i)) continue;
         for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a)
             if (w->vstamp[w->xl[a]] == w->stamp) psimp__simplify_position(p, w, w->xl[a]);
     }
     for (k = 0; k < n; ++k) {
         int moved = 0;
-        i = w->act ? w->act[k] : k;
+        i = w->xlist[k];
         if (!psimp__simplify_refits(p, w, i)) continue;
         for (a = w->xl_first[i]; a < w->xl_first[i + 1] && !moved; ++a) moved = w->vstamp[w->xl[a]] == w->stamp;
         if (moved) psimp__simplify_refit(w, i);
@@ -5516,6 +5526,8 @@ static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__si
         if (on[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) w->act[w->nact++] = (psimp_index)i;
         else on[i] = 0;
     }
+    for (k = 0, w->nxlist = 0; k < w->nact; ++k) /* the refits: active lines only */
+        if (w->xl_first[w->act[k] + 1] > w->xl_first[w->act[k]]) w->xlist[w->nxlist++] = w->act[k];
     for (k = 0; k < w->ntri; ++k)
         if (on[w->tri[3 * k]] || on[w->tri[3 * k + 1]] || on[w->tri[3 * k + 2]]) w->act_tri[w->nact_tri++] = (psimp_index)k;
     for (k = 0; k < w->npair; ++k)
