@@ -4572,9 +4572,10 @@ static psimp_result psimp__simplify_params_make(const psimp_simplify_options *o,
 
 /* ---- one line: metric, gradient, step (eq. 10-12) ----------------------- */
 
-PSIMP_API int psimp_simplify_line_gradient(psimp_line2 l, const double m[6], const double dv[3], double g[3])
+/* psimp_simplify_line_gradient on raw coordinates; inline, the descent calls it per line and step. */
+static inline int psimp__simplify_gradient(const double *l, const double m[6], const double dv[3], double g[3])
 {
-    double a = l.a, b = l.b, A, B, C, det, d1, d2, g1, g2;
+    double a = l[0], b = l[1], A, B, C, det, d1, d2, g1, g2;
     int ok = 1;
     A = b * b * m[0] - 2.0 * a * b * m[1] + a * a * m[3]; /* u1 M u1, u1 = (-b, a, 0) */
     B = -b * m[2] + a * m[4];                             /* u1 M e3 */
@@ -4592,6 +4593,13 @@ PSIMP_API int psimp_simplify_line_gradient(psimp_line2 l, const double m[6], con
     g[1] = a * g1;
     g[2] = g2;
     return ok;
+}
+
+PSIMP_API int psimp_simplify_line_gradient(psimp_line2 l, const double m[6], const double dv[3], double g[3])
+{
+    double x[3];
+    x[0] = l.a; x[1] = l.b; x[2] = l.c;
+    return psimp__simplify_gradient(x, m, dv, g);
 }
 
 PSIMP_API psimp_line2 psimp_simplify_line_step(psimp_line2 l, const double g[3], double alpha)
@@ -5301,23 +5309,28 @@ static inline size_t psimp__simplify_check_corner(const psimp_partition *p, psim
  * the start of the round if farther): refits through fused points can drag a line far from
  * its data (a line through two fused points close together turns with them), and the descent
  * alone does not see that cost. The line and the lines defining its fused points are marked. */
-static size_t psimp__simplify_check_fidelity(const psimp_partition *p, psimp__simplify_work *w, size_t i)
+static size_t psimp__simplify_measure_fidelity(const psimp_partition *p, psimp__simplify_work *w, size_t i)
 {
     size_t a;
     const double *l = w->L + 3 * i;
-    double *f, d;
-    if (!w->fidlim || p->lines[i].is_boundary) return 0;
-    f = w->far + 5 * i; /* allocated with fidlim */
-    /* a segment end (x, y) moves off the line by at most |da| |x| + |db| |y| + |dc| since the line
-     * was last measured (1e-15: rounding): most steps need no new measure */
-    if (f[0] + (fabs(l[0] - f[1]) + fabs(l[1] - f[2])) * f[4] + fabs(l[2] - f[3]) + 1e-15 <= w->fidlim[i]) return 0;
-    d = psimp__simplify_farthest(p, l, i);
+    double *f = w->far + 5 * i, d = psimp__simplify_farthest(p, l, i);
     f[0] = d;
     memcpy(f + 1, l, 3 * sizeof(double));
     if (d <= w->fidlim[i]) return 0;
     psimp__simplify_mark(w, (psimp_index)i);
     for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) psimp__simplify_mark_vertex(p, w, w->xl[a]);
     return 1;
+}
+
+/* The bound first, inline (most steps need no new measure): a segment end (x, y) moves off the
+ * line by at most |da| |x| + |db| |y| + |dc| since the line was last measured (1e-15: rounding). */
+static inline size_t psimp__simplify_check_fidelity(const psimp_partition *p, psimp__simplify_work *w, size_t i)
+{
+    const double *l = w->L + 3 * i, *f;
+    if (!w->fidlim || w->fixed[i]) return 0;
+    f = w->far + 5 * i; /* allocated with fidlim */
+    if (f[0] + (fabs(l[0] - f[1]) + fabs(l[1] - f[2])) * f[4] + fabs(l[2] - f[3]) + 1e-15 <= w->fidlim[i]) return 0;
+    return psimp__simplify_measure_fidelity(p, w, i);
 }
 
 /* Recomputes vertex positions from their defining lines and marks the lines of every element
@@ -5424,9 +5437,9 @@ static void psimp__simplify_refit(psimp__simplify_work *w, size_t i)
 }
 
 /* Line i is refitted through its fused points in a step: it has some, moves, and is no box line. */
-static inline int psimp__simplify_refits(const psimp_partition *p, const psimp__simplify_work *w, size_t i)
+static inline int psimp__simplify_refits(const psimp__simplify_work *w, size_t i)
 {
-    return w->xl_first[i + 1] > w->xl_first[i] && !p->lines[i].is_boundary && w->step[i] > 0.0 && w->cur[i] > 0.0;
+    return w->xl_first[i + 1] > w->xl_first[i] && !w->fixed[i] && w->step[i] > 0.0 && w->cur[i] > 0.0;
 }
 
 /* Keeps fused points fused during the descent: every line that is an extra line of some vertices
@@ -5440,26 +5453,26 @@ static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_wo
     size_t i, k, a, n = w->nxlist;
     for (k = 0; k < n; ++k) {
         i = w->xlist[k];
-        if (!psimp__simplify_refits(p, w, i)) continue;
+        if (!psimp__simplify_refits(w, i)) continue;
         for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a) psimp__simplify_position(p, w, w->xl[a]);
     }
     if (++w->stamp == 0) { memset(w->vstamp, 0, w->nv * sizeof(unsigned)); w->stamp = 1; }
     for (k = 0; k < n; ++k) {
         i = w->xlist[k];
-        if (!psimp__simplify_refits(p, w, i)) continue;
+        if (!psimp__simplify_refits(w, i)) continue;
         psimp__simplify_refit(w, i);
         for (a = w->ld_first[i]; a < w->ld_first[i + 1]; ++a) w->vstamp[w->ld[a]] = w->stamp;
     }
     for (k = 0; k < n; ++k) {
         i = w->xlist[k];
-        if (!psimp__simplify_refits(p, w, i)) continue;
+        if (!psimp__simplify_refits(w, i)) continue;
         for (a = w->xl_first[i]; a < w->xl_first[i + 1]; ++a)
             if (w->vstamp[w->xl[a]] == w->stamp) psimp__simplify_position(p, w, w->xl[a]);
     }
     for (k = 0; k < n; ++k) {
         int moved = 0;
         i = w->xlist[k];
-        if (!psimp__simplify_refits(p, w, i)) continue;
+        if (!psimp__simplify_refits(w, i)) continue;
         for (a = w->xl_first[i]; a < w->xl_first[i + 1] && !moved; ++a) moved = w->vstamp[w->xl[a]] == w->stamp;
         if (moved) psimp__simplify_refit(w, i);
     }
@@ -5561,15 +5574,16 @@ static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__si
 }
 
 /* Line i at fraction cur[i] of its step from L0. */
-static void psimp__simplify_apply(psimp__simplify_work *w, size_t i)
+static inline void psimp__simplify_apply(psimp__simplify_work *w, size_t i)
 {
-    if (w->step[i] > 0.0 && w->cur[i] > 0.0) {
-        psimp_line2 l = psimp_simplify_line_step(psimp__simplify_L(w->L0 + 3 * i), w->G + 3 * i, w->step[i] * w->cur[i]);
-        if (l.a == 0.0 && l.b == 0.0) l = psimp__simplify_L(w->L0 + 3 * i);
-        w->L[3 * i] = l.a; w->L[3 * i + 1] = l.b; w->L[3 * i + 2] = l.c;
-    } else {
-        memcpy(w->L + 3 * i, w->L0 + 3 * i, 3 * sizeof(double));
+    const double *l0 = w->L0 + 3 * i, *g = w->G + 3 * i;
+    double *l = w->L + 3 * i;
+    if (w->step[i] > 0.0 && w->cur[i] > 0.0) { /* psimp_simplify_line_step, inline */
+        double t = w->step[i] * w->cur[i], a = l0[0] - t * g[0], b = l0[1] - t * g[1], c = l0[2] - t * g[2];
+        double n = sqrt(a * a + b * b);
+        if (n > 0.0 && psimp__isfinite(n)) { l[0] = a / n; l[1] = b / n; l[2] = c / n; return; }
     }
+    memcpy(l, l0, 3 * sizeof(double));
 }
 
 /* Local projection after lines list[0 .. *n) moved: the vertices they define are recomputed and
@@ -5583,7 +5597,7 @@ static void psimp__simplify_project_local(const psimp_partition *p, psimp__simpl
         for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) psimp__simplify_position(p, w, w->ld[a]);
     }
     for (k = 0; k < n0; ++k) /* a line through fused points stays through them */
-        if (psimp__simplify_refits(p, w, list[k])) psimp__simplify_refit(w, list[k]);
+        if (psimp__simplify_refits(w, list[k])) psimp__simplify_refit(w, list[k]);
     for (k = 0; k < n0; ++k) {
         psimp_index l = list[k];
         for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
@@ -5591,7 +5605,7 @@ static void psimp__simplify_project_local(const psimp_partition *p, psimp__simpl
             for (b = w->vl_first[v]; b < w->vl_first[v + 1]; ++b) {
                 psimp_index m = w->vl[b];
                 if (m == p->vertices[v].line0 || m == p->vertices[v].line1) continue;
-                if (p->lines[m].is_boundary || !(w->step[m] > 0.0) || !(w->cur[m] > 0.0)) continue;
+                if (w->fixed[m] || !(w->step[m] > 0.0) || !(w->cur[m] > 0.0)) continue;
                 psimp__simplify_apply(w, m);
                 psimp__simplify_refit(w, m);
                 if (w->lstamp[m] != w->stamp) { w->lstamp[m] = w->stamp; list[(*n)++] = m; }
@@ -5661,12 +5675,12 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         m = w->M + 6 * i; g = w->G + 3 * i;
         w->step[i] = 0.0;
         w->cur[i] = 0.0;
-        if (p->lines[i].is_boundary || (w->hold && (w->hold[i] & 1))) continue;
+        if (w->fixed[i] || (w->hold && (w->hold[i] & 1))) continue;
         if (w->lastcur[i] == 0.0 && (w->tick & 1u)) { w->cur[i] = -1.0; continue; } /* resting: L stays L0 */
         if (w->fixdir && w->fixdir[i]) { /* translation only: the metric of c is m22 */
             w->G[3 * i] = 0.0; w->G[3 * i + 1] = 0.0; w->G[3 * i + 2] = w->D[3 * i + 2] / m[5];
         } else {
-            psimp_simplify_line_gradient(psimp__simplify_L(w->L0 + 3 * i), w->M + 6 * i, w->D + 3 * i, w->G + 3 * i);
+            psimp__simplify_gradient(w->L0 + 3 * i, w->M + 6 * i, w->D + 3 * i, w->G + 3 * i);
         }
         /* trust region: a step turns a line by at most max_turn and moves the centre of its
          * segments by at most max_move, so large early steps cannot throw lines across the scene */
