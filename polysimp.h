@@ -6400,7 +6400,7 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
                                                    unsigned char *badv)
 {
     void *ctx = q->alloc_ctx;
-    psimp_index *keys = NULL, *vals = NULL, *first = NULL, *items = NULL;
+    psimp_index *keys = NULL, *vals = NULL, *first = NULL, *items = NULL, *ofirst = NULL, *oh = NULL;
     unsigned char *thru = NULL;
     uint64_t *ends = NULL;
     size_t items_cap = 0, f, k, h, v, nh = c->n;
@@ -6410,7 +6410,7 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
     q->halfedges = PSIMP__CAST(psimp_partition_halfedge *, psimp__alloc_array(ctx, nh, sizeof(*q->halfedges)));
     keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, 2 * nh, sizeof(psimp_index)));
     vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, 2 * nh, sizeof(psimp_index)));
-    ends = PSIMP__CAST(uint64_t *, psimp__alloc_array(ctx, nh, 2 * sizeof(uint64_t)));
+    ends = PSIMP__CAST(uint64_t *, psimp__alloc_array(ctx, nh, sizeof(uint64_t))); /* origin << 32 | destination */
     if (!q->vertices || !q->faces || !q->halfedges || !keys || !vals || !ends) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     q->vertex_count = nv; q->face_count = c->nf; q->halfedge_count = nh;
     for (f = 0; f < c->nf; ++f) {
@@ -6425,8 +6425,7 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
             e->twin = PSIMP_NONE;
             keys[2 * (s + k)] = e->origin; vals[2 * (s + k)] = e->line;
             keys[2 * (s + k) + 1] = newv[c->cv[s + (k + 1) % n]]; vals[2 * (s + k) + 1] = e->line;
-            ends[2 * (s + k)] = ((uint64_t)e->origin << 32) | keys[2 * (s + k) + 1];
-            ends[2 * (s + k) + 1] = s + k;
+            ends[s + k] = ((uint64_t)e->origin << 32) | keys[2 * (s + k) + 1];
         }
     }
     if ((r = psimp__simplify_csr(ctx, nv, keys, vals, 2 * nh, &first, &items, &items_cap)) != PSIMP_OK) goto done;
@@ -6465,23 +6464,30 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
             pv->line0 = pv->line1 = items[first[v]];
         }
     }
-    /* twins: sort (origin, destination) with the half-edge index, look up the reverse */
-    if ((r = psimp__sort_u64(ctx, ends, nh, 2 * sizeof(uint64_t))) != PSIMP_OK) goto done;
+    /* twins: the half-edges by origin (a counting sort, ascending within each origin); the twin of
+     * u -> d is the first d -> u in d's run; two u -> d are a fold */
+    ofirst = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, nv + 1, sizeof(psimp_index)));
+    oh = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nh ? nh : 1, sizeof(psimp_index)));
+    if (!ofirst || !oh) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (h = 0; h < nh; ++h) ofirst[(ends[h] >> 32) + 1]++;
+    for (v = 0; v < nv; ++v) ofirst[v + 1] += ofirst[v];
+    for (h = 0; h < nh; ++h) oh[ofirst[ends[h] >> 32]++] = (psimp_index)h;
+    for (v = nv; v > 0; --v) ofirst[v] = ofirst[v - 1];
+    ofirst[0] = 0;
     for (h = 0; h < nh; ++h) {
-        uint64_t key = ends[2 * h], rev = (key << 32) | (key >> 32);
-        size_t lo = 0, hi = nh;
-        if (h > 0 && ends[2 * (h - 1)] == key) { badv[key >> 32] = 1; badv[key & 0xFFFFFFFFu] = 1; }
-        while (lo < hi) {
-            size_t mid = lo + (hi - lo) / 2;
-            if (ends[2 * mid] < rev) lo = mid + 1;
-            else hi = mid;
-        }
-        if (lo < nh && ends[2 * lo] == rev) q->halfedges[ends[2 * h + 1]].twin = (psimp_index)ends[2 * lo + 1];
+        psimp_index u = (psimp_index)(ends[h] >> 32), d = (psimp_index)(ends[h] & 0xFFFFFFFFu);
+        size_t a;
+        for (a = ofirst[u]; a < ofirst[u + 1]; ++a)
+            if (oh[a] != h && (ends[oh[a]] & 0xFFFFFFFFu) == d) { badv[u] = 1; badv[d] = 1; }
+        for (a = ofirst[d]; a < ofirst[d + 1]; ++a)
+            if ((ends[oh[a]] & 0xFFFFFFFFu) == u) { q->halfedges[h].twin = oh[a]; break; }
     }
 done:
+    psimp__free(ctx, ofirst, (nv + 1) * sizeof(psimp_index));
+    psimp__free(ctx, oh, (nh ? nh : 1) * sizeof(psimp_index));
     psimp__free(ctx, keys, 2 * nh * sizeof(psimp_index));
     psimp__free(ctx, vals, 2 * nh * sizeof(psimp_index));
-    psimp__free(ctx, ends, nh * 2 * sizeof(uint64_t));
+    psimp__free(ctx, ends, nh * sizeof(uint64_t));
     psimp__free(ctx, first, (nv + 1) * sizeof(psimp_index));
     psimp__free(ctx, items, items_cap * sizeof(psimp_index));
     psimp__free(ctx, thru, items_cap);
