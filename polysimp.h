@@ -5748,6 +5748,10 @@ typedef struct psimp__simplify_merge {
     const unsigned char *carry_l, *carry_v; /* flags on p's lines / vertices to map onto q, or NULL */
     unsigned char *carried_l, *carried_v;   /* the same flags on q's elements (rebuild output) */
     unsigned char *lastv, *lastl; /* p's elements near the last rebuild's bad spots (caller's arrays) */
+    /* propagation: roots that took part in a union since the last pass that scanned every key
+     * (aff_l, aff_v), the lines those touch (tl), and whether such a pass has run (restricted) */
+    unsigned char *aff_l, *aff_v, *tl;
+    int restricted;
     size_t carried_nl, carried_nv;
     size_t line_merges, point_merges, removals;
 } psimp__simplify_merge;
@@ -5764,6 +5768,9 @@ static void psimp__simplify_merge_free(psimp__simplify_merge *g)
     psimp__free(c, g->vl, g->vl_cap * sizeof(psimp_index));
     psimp__free(c, g->Q, g->nv * 2 * sizeof(double));
     psimp__free(c, g->qok, g->nv);
+    psimp__free(c, g->aff_l, g->nl ? g->nl : 1);
+    psimp__free(c, g->aff_v, g->nv ? g->nv : 1);
+    psimp__free(c, g->tl, g->nl ? g->nl : 1);
     psimp__free(c, g->carried_l, g->carried_nl);
     psimp__free(c, g->carried_v, g->carried_nv);
     memset(g, 0, sizeof(*g));
@@ -5794,6 +5801,7 @@ static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, 
     g->lb[root] = (unsigned char)(g->lb[ra] | g->lb[rb]);
     g->lpar[other] = root;
     g->line_merges++;
+    g->aff_l[root] = 1;
     return 1;
 }
 
@@ -5804,6 +5812,7 @@ static int psimp__simplify_unite_vertices(psimp__simplify_merge *g, psimp_index 
     if (ra < rb) g->vpar[rb] = ra;
     else g->vpar[ra] = rb;
     g->point_merges++;
+    g->aff_v[ra < rb ? ra : rb] = 1;
     return 1;
 }
 
@@ -5821,7 +5830,11 @@ static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const p
     g->lb = PSIMP__CAST(unsigned char *, psimp__alloc_array(g->ctx, g->nl, 1));
     g->Q = PSIMP__CAST(double *, psimp__alloc_array(g->ctx, g->nv, 2 * sizeof(double)));
     g->qok = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nv, 1));
-    if (!g->lpar || !g->vpar || !g->Lrep || !g->lw || !g->lb || !g->Q || !g->qok) return PSIMP_ERR_OUT_OF_MEMORY;
+    g->aff_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nl ? g->nl : 1, 1));
+    g->aff_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nv ? g->nv : 1, 1));
+    g->tl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nl ? g->nl : 1, 1));
+    if (!g->lpar || !g->vpar || !g->Lrep || !g->lw || !g->lb || !g->Q || !g->qok || !g->aff_l || !g->aff_v || !g->tl)
+        return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < g->nl; ++i) {
         g->lpar[i] = (psimp_index)i;
         g->lw[i] = w->M[6 * i + 5];
@@ -6087,21 +6100,35 @@ static double psimp__simplify_param(const double *l, const double *q) { return q
 
 /* One propagation pass (the stack of 6.4, processed in passes): lines within d_l at a vertex
  * fuse; two lines sharing two vertices fuse those points or the lines; two vertices of a line
- * closer than d_p fuse. *changed tells whether anything merged. */
+ * closer than d_p fuse. *changed tells whether anything merged. Once a pass has scanned every
+ * key, the next ones scan only the lines that unions since touched (a root line that took one,
+ * or a line through a root vertex that did) and the vertices on them: elsewhere nothing changed,
+ * so nothing new can merge (the same tests on the same values, the same locks). */
 static psimp_result psimp__simplify_propagate(const psimp_partition *p, const psimp__simplify_work *w,
                                               const psimp__simplify_params *pr, psimp__simplify_merge *g, int *changed)
 {
     psimp__simplify_key *keys = NULL;
     size_t nk = 0, cap = 0, v, a, b, i;
     psimp_result r;
+    const unsigned char *tl = g->restricted ? g->tl : NULL;
     *changed = 0;
     if ((r = psimp__simplify_incidence(p, w, g)) != PSIMP_OK) return r;
+    if (tl) {
+        for (i = 0; i < g->nl; ++i) g->tl[i] = (unsigned char)(g->lpar[i] == (psimp_index)i && g->aff_l[i]);
+        for (v = 0; v < g->nv; ++v)
+            if (g->aff_v[v] && g->vpar[v] == (psimp_index)v)
+                for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a) g->tl[g->vl[a]] = 1;
+    }
     g->forced = 0; /* lines meeting within d_l and points closer than fuse_p: decisions */
-    for (v = 0; v < g->nv; ++v)
+    for (v = 0; v < g->nv; ++v) {
+        int touched = !tl;
+        for (a = g->vl_first[v]; a < g->vl_first[v + 1] && !touched; ++a) touched = tl[g->vl[a]];
+        if (!touched) continue;
         for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a)
             for (b = a + 1; b < g->vl_first[v + 1]; ++b)
                 if (psimp__simplify_line_dist(g->Lrep + 3 * g->vl[a], g->Lrep + 3 * g->vl[b]) < pr->fuse_l)
                     *changed |= psimp__simplify_unite_lines(g, g->vl[a], g->vl[b]);
+    }
     if (*changed) return PSIMP_OK;
     /* pairs of lines at two vertices, and vertices along each line (the keys counted first) */
     for (v = 0; v < g->nv; ++v) {
@@ -6115,6 +6142,7 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
         for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a) {
             for (b = a; b < g->vl_first[v + 1]; ++b) {
                 psimp__simplify_key k;
+                if (tl && !tl[g->vl[a]] && !tl[g->vl[b]]) continue;
                 k.a = g->vl[a]; k.b = b == a ? PSIMP_NONE : g->vl[b]; k.v = (psimp_index)v; k.pad = 0;
                 k.t = b == a ? psimp__simplify_param(g->Lrep + 3 * k.a, g->Q + 2 * v) : 0.0;
                 keys[nk++] = k;
@@ -6122,6 +6150,11 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
         }
     }
     if (r == PSIMP_OK) r = psimp__simplify_sort_keys(g->ctx, keys, nk, g->nl);
+    if (!tl) { /* every key is scanned: from here on only what the unions touch */
+        memset(g->aff_l, 0, g->nl);
+        memset(g->aff_v, 0, g->nv);
+        g->restricted = 1;
+    }
     for (i = 1; i < nk && r == PSIMP_OK; ++i) {
         const psimp__simplify_key *x = &keys[i - 1], *y = &keys[i];
         if (x->a != y->a || x->b != y->b || x->v == y->v) continue;
