@@ -6048,8 +6048,18 @@ done:
     return r;
 }
 
+/* The lines the unions since the last full scan touched (g->tl, see psimp__simplify_propagate). */
+static void psimp__simplify_touched(psimp__simplify_merge *g)
+{
+    size_t i, v, a;
+    for (i = 0; i < g->nl; ++i) g->tl[i] = (unsigned char)(g->lpar[i] == (psimp_index)i && g->aff_l[i]);
+    for (v = 0; v < g->nv; ++v)
+        if (g->aff_v[v] && g->vpar[v] == (psimp_index)v)
+            for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a) g->tl[g->vl[a]] = 1;
+}
+
 /* Root vertex -> root lines over the edges that did not collapse, and root positions from the
- * most transverse pair of their lines. */
+ * most transverse pair of their lines (after a full scan, only where unions touched lines). */
 static psimp_result psimp__simplify_incidence(const psimp_partition *p, const psimp__simplify_work *w,
                                               psimp__simplify_merge *g)
 {
@@ -6071,9 +6081,15 @@ static psimp_result psimp__simplify_incidence(const psimp_partition *p, const ps
     psimp__free(g->ctx, g->vl, g->vl_cap * sizeof(psimp_index));
     g->vl_first = NULL; g->vl = NULL; g->vl_cap = 0;
     if ((r = psimp__simplify_csr(g->ctx, g->nv, keys, vals, m, &g->vl_first, &g->vl, &g->vl_cap)) != PSIMP_OK) goto done;
+    if (g->restricted) psimp__simplify_touched(g);
     for (v = 0; v < g->nv; ++v) {
         size_t a, b, n = g->vl_first[v + 1] - g->vl_first[v];
         double best = -1.0;
+        if (g->restricted) { /* elsewhere the lines and the members are those of the last pass */
+            int touched = 0;
+            for (a = g->vl_first[v]; a < g->vl_first[v + 1] && !touched; ++a) touched = g->tl[g->vl[a]];
+            if (!touched) continue;
+        }
         g->qok[v] = 0;
         if (g->vpar[v] != v || n < 2) continue;
         for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a)
@@ -6113,12 +6129,6 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
     const unsigned char *tl = g->restricted ? g->tl : NULL;
     *changed = 0;
     if ((r = psimp__simplify_incidence(p, w, g)) != PSIMP_OK) return r;
-    if (tl) {
-        for (i = 0; i < g->nl; ++i) g->tl[i] = (unsigned char)(g->lpar[i] == (psimp_index)i && g->aff_l[i]);
-        for (v = 0; v < g->nv; ++v)
-            if (g->aff_v[v] && g->vpar[v] == (psimp_index)v)
-                for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a) g->tl[g->vl[a]] = 1;
-    }
     g->forced = 0; /* lines meeting within d_l and points closer than fuse_p: decisions */
     for (v = 0; v < g->nv; ++v) {
         int touched = !tl;
