@@ -6048,7 +6048,9 @@ done:
     return r;
 }
 
-/* The lines the unions since the last full scan touched (g->tl, see psimp__simplify_propagate). */
+/* The lines the unions since the last full scan touched (g->tl, see psimp__simplify_propagate):
+ * 1 for a root line that took one or a line through a root vertex that did, 2 for the other
+ * lines through a vertex on those (the vertex may have moved along them). */
 static void psimp__simplify_touched(psimp__simplify_merge *g)
 {
     size_t i, v, a;
@@ -6056,6 +6058,12 @@ static void psimp__simplify_touched(psimp__simplify_merge *g)
     for (v = 0; v < g->nv; ++v)
         if (g->aff_v[v] && g->vpar[v] == (psimp_index)v)
             for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a) g->tl[g->vl[a]] = 1;
+    for (v = 0; v < g->nv; ++v) {
+        int hit = 0;
+        for (a = g->vl_first[v]; a < g->vl_first[v + 1] && !hit; ++a) hit = g->tl[g->vl[a]] == 1;
+        if (hit)
+            for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a) if (!g->tl[g->vl[a]]) g->tl[g->vl[a]] = 2;
+    }
 }
 
 /* Root vertex -> root lines over the edges that did not collapse, and root positions from the
@@ -6118,8 +6126,9 @@ static double psimp__simplify_param(const double *l, const double *q) { return q
  * fuse; two lines sharing two vertices fuse those points or the lines; two vertices of a line
  * closer than d_p fuse. *changed tells whether anything merged. Once a pass has scanned every
  * key, the next ones scan only the lines that unions since touched (a root line that took one,
- * or a line through a root vertex that did) and the vertices on them: elsewhere nothing changed,
- * so nothing new can merge (the same tests on the same values, the same locks). */
+ * a line through a root vertex that did, and the other lines through a vertex on those, along
+ * which it may have moved) and the vertices on them: elsewhere nothing changed, so nothing new
+ * can merge (the same tests on the same values, the same locks). */
 static psimp_result psimp__simplify_propagate(const psimp_partition *p, const psimp__simplify_work *w,
                                               const psimp__simplify_params *pr, psimp__simplify_merge *g, int *changed)
 {
