@@ -4761,9 +4761,11 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     w->ctx = c;
 }
 
-/* Distinct values per key, sorted: keys[i] in [0, n). first has n + 1 entries. */
+/* Distinct values per key, sorted: keys[i] in [0, n). first has n + 1 entries. sorted: the
+ * values of each key come in ascending order already (no sort). */
 static psimp_result psimp__simplify_csr(void *ctx, size_t n, const psimp_index *keys, const psimp_index *vals,
-                                        size_t m, psimp_index **out_first, psimp_index **out_items, size_t *out_cap)
+                                        size_t m, psimp_index **out_first, psimp_index **out_items, size_t *out_cap,
+                                        int sorted)
 {
     psimp_index *first, *items, *fill;
     size_t i, k;
@@ -4784,7 +4786,7 @@ static psimp_result psimp__simplify_csr(void *ctx, size_t n, const psimp_index *
     /* sort each run (short: insertion sort), then compact unique values in place */
     for (k = 0, i = 0; k < n; ++k) {
         size_t a = first[k], b = first[k + 1], x, y;
-        for (x = a + 1; x < b; ++x) {
+        for (x = a + 1; x < b && !sorted; ++x) {
             psimp_index t = items[x];
             for (y = x; y > a && items[y - 1] > t; --y) items[y] = items[y - 1];
             items[y] = t;
@@ -4923,7 +4925,7 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
         keys[2 * h] = p->halfedges[h].origin; vals[2 * h] = p->halfedges[h].line;
         keys[2 * h + 1] = w->he[h].d; vals[2 * h + 1] = p->halfedges[h].line;
     }
-    if ((r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vl_first, &w->vl, &w->vl_cap)) != PSIMP_OK)
+    if ((r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vl_first, &w->vl, &w->vl_cap, 0)) != PSIMP_OK)
         goto done;
     for (h = 0; h < p->halfedge_count && r == PSIMP_OK && energy_terms; ++h) {
         psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->he[h].d;
@@ -4960,7 +4962,7 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
                     keys[n] = w->vl[a];
                     vals[n++] = (psimp_index)v;
                 }
-        r = psimp__simplify_csr(ctx, p->line_count, keys, vals, n, &w->xl_first, &w->xl, &w->xl_cap);
+        r = psimp__simplify_csr(ctx, p->line_count, keys, vals, n, &w->xl_first, &w->xl, &w->xl_cap, 1);
     }
     if (r == PSIMP_OK) {
         w->xlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, p->line_count ? p->line_count : 1, sizeof(psimp_index)));
@@ -4973,7 +4975,7 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
             keys[2 * v] = p->vertices[v].line0; vals[2 * v] = (psimp_index)v;
             keys[2 * v + 1] = p->vertices[v].line1; vals[2 * v + 1] = (psimp_index)v;
         }
-        r = psimp__simplify_csr(ctx, p->line_count, keys, vals, 2 * p->vertex_count, &w->ld_first, &w->ld, &w->ld_cap);
+        r = psimp__simplify_csr(ctx, p->line_count, keys, vals, 2 * p->vertex_count, &w->ld_first, &w->ld, &w->ld_cap, 1);
     }
     if (r == PSIMP_OK && energy_terms) { /* vertex -> half-edges that start there, and those without
                                           * a twin (the box side) that end there: every edge at the
@@ -4983,7 +4985,7 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
             keys[n] = p->halfedges[h].origin; vals[n++] = (psimp_index)h;
             if (p->halfedges[h].twin == PSIMP_NONE) { keys[n] = w->he[h].d; vals[n++] = (psimp_index)h; }
         }
-        r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, n, &w->vh_first, &w->vh, &w->vh_cap);
+        r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, n, &w->vh_first, &w->vh, &w->vh_cap, 1);
     }
     if (r == PSIMP_OK && energy_terms) r = psimp__simplify_guard_lists(p, w);
 done:
@@ -5602,6 +5604,7 @@ static void psimp__simplify_project_local(const psimp_partition *p, psimp__simpl
         psimp_index l = list[k];
         for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
             psimp_index v = w->ld[a];
+            if (w->vl_first[v + 1] - w->vl_first[v] <= 2) continue; /* no extra line (as check_extra) */
             for (b = w->vl_first[v]; b < w->vl_first[v + 1]; ++b) {
                 psimp_index m = w->vl[b];
                 if (m == p->vertices[v].line0 || m == p->vertices[v].line1) continue;
@@ -6088,7 +6091,7 @@ static psimp_result psimp__simplify_incidence(const psimp_partition *p, const ps
     psimp__free(g->ctx, g->vl_first, (g->nv + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, g->vl, g->vl_cap * sizeof(psimp_index));
     g->vl_first = NULL; g->vl = NULL; g->vl_cap = 0;
-    if ((r = psimp__simplify_csr(g->ctx, g->nv, keys, vals, m, &g->vl_first, &g->vl, &g->vl_cap)) != PSIMP_OK) goto done;
+    if ((r = psimp__simplify_csr(g->ctx, g->nv, keys, vals, m, &g->vl_first, &g->vl, &g->vl_cap, 0)) != PSIMP_OK) goto done;
     if (g->restricted) psimp__simplify_touched(g);
     for (v = 0; v < g->nv; ++v) {
         size_t a, b, n = g->vl_first[v + 1] - g->vl_first[v];
@@ -6480,7 +6483,7 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
             ends[s + k] = ((uint64_t)e->origin << 32) | keys[2 * (s + k) + 1];
         }
     }
-    if ((r = psimp__simplify_csr(ctx, nv, keys, vals, 2 * nh, &first, &items, &items_cap)) != PSIMP_OK) goto done;
+    if ((r = psimp__simplify_csr(ctx, nv, keys, vals, 2 * nh, &first, &items, &items_cap, 0)) != PSIMP_OK) goto done;
     /* lines that run straight through a vertex (flat corner) or are box lines are preferred in
      * its defining pair: a flat corner on a line off the vertex would be a reflex corner */
     thru = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, items_cap, 1));
