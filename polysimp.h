@@ -4695,8 +4695,8 @@ typedef struct psimp__simplify_work {
      * lists them), 0 when v has no corner; elen: one half-edge per edge (a half-edge and its twin
      * have the same length) */
     signed char *vsig;
-    psimp_index *elen, *corner;
-    size_t nelen, ncorner;
+    psimp_index *elen, *corner, *xv; /* xv: the vertices with extra lines (fused points) */
+    size_t nelen, ncorner, nxv;
     double *cur;             /* fraction of its step each line takes */
     double *lastcur;         /* the fraction each line ended its last try with (1 at first); 0: it
                                 took nothing, and then tries only every other step */
@@ -4704,9 +4704,10 @@ typedef struct psimp__simplify_work {
     psimp_index *act;        /* the lines that descend this round, or NULL: all (psimp__simplify_activate) */
     psimp_index *act_tri, *act_pair; /* the triplets and pairs with an active line in them */
     size_t nact, nact_tri, nact_pair;
-    psimp_index *reg_v, *reg_len, *reg_corner; /* with act: what the guard checks every step (the
-                                  vertices on active lines, the edges and listed corners at them) */
-    size_t nreg_v, nreg_len, nreg_corner;
+    psimp_index *reg_v, *reg_len, *reg_corner, *reg_xv; /* with act: what the guard checks every
+                                  step (the vertices on active lines, the edges and listed corners
+                                  at them, those vertices with extra lines) */
+    size_t nreg_v, nreg_len, nreg_corner, nreg_xv;
     psimp_index *mlist, *clist, *clist2, *vlist; /* marked lines, changed lines, touched vertices */
     size_t nm;
     unsigned *lstamp, *vstamp;
@@ -4743,6 +4744,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->vsig, w->nv ? w->nv : 1);
     psimp__free(c, w->elen, (w->nh ? w->nh : 1) * sizeof(psimp_index));
     psimp__free(c, w->corner, (w->nh ? w->nh : 1) * sizeof(psimp_index));
+    psimp__free(c, w->xv, (w->nv ? w->nv : 1) * sizeof(psimp_index));
     psimp__free(c, w->cur, w->nl * sizeof(double));
     psimp__free(c, w->lastcur, (w->nl ? w->nl : 1) * sizeof(double));
     psimp__free(c, w->act, (w->nl ? w->nl : 1) * sizeof(psimp_index));
@@ -4751,6 +4753,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->reg_v, (w->nv ? w->nv : 1) * sizeof(psimp_index));
     psimp__free(c, w->reg_len, (w->nh ? w->nh : 1) * sizeof(psimp_index));
     psimp__free(c, w->reg_corner, (w->nh ? w->nh : 1) * sizeof(psimp_index));
+    psimp__free(c, w->reg_xv, (w->nv ? w->nv : 1) * sizeof(psimp_index));
     psimp__free(c, w->mlist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist2, w->nl * sizeof(psimp_index));
@@ -4890,8 +4893,11 @@ static psimp_result psimp__simplify_guard_lists(const psimp_partition *p, psimp_
     w->vsig = PSIMP__CAST(signed char *, psimp__calloc_array(w->ctx, w->nv ? w->nv : 1, 1));
     w->elen = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, nh ? nh : 1, sizeof(psimp_index)));
     w->corner = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, nh ? nh : 1, sizeof(psimp_index)));
-    if (!w->vsig || !w->elen || !w->corner) return PSIMP_ERR_OUT_OF_MEMORY;
-    w->nelen = w->ncorner = 0;
+    w->xv = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->nv ? w->nv : 1, sizeof(psimp_index)));
+    if (!w->vsig || !w->elen || !w->corner || !w->xv) return PSIMP_ERR_OUT_OF_MEMORY;
+    w->nelen = w->ncorner = w->nxv = 0;
+    for (h = 0; h < w->nv; ++h)
+        if (w->vl_first[h + 1] - w->vl_first[h] > 2) w->xv[w->nxv++] = (psimp_index)h;
     for (h = 0; h < nh; ++h) {
         const psimp__simplify_he *e = &w->he[h];
         psimp_index u = e->u, l0 = p->vertices[u].line0, l1 = p->vertices[u].line1;
@@ -5342,7 +5348,7 @@ static size_t psimp__simplify_guard(const psimp_partition *p, psimp__simplify_wo
 {
     size_t v, h, bad = 0;
     for (v = 0; v < w->nv; ++v) bad += (size_t)!psimp__simplify_vertex_pos(p, w, v);
-    for (v = 0; v < w->nv; ++v) bad += psimp__simplify_check_extra(p, w, v);
+    for (v = 0; v < w->nxv; ++v) bad += psimp__simplify_check_extra(p, w, w->xv[v]);
     for (h = 0; h < w->nelen; ++h) bad += psimp__simplify_check_len(p, w, w->elen[h], d_p);
     for (h = 0; h < w->ncorner; ++h) bad += psimp__simplify_check_corner(p, w, w->corner[h]);
     for (v = 0; v < w->nl; ++v) bad += psimp__simplify_check_fidelity(p, w, v);
@@ -5390,7 +5396,7 @@ static size_t psimp__simplify_guard_region(const psimp_partition *p, psimp__simp
     size_t k, bad = 0;
     for (k = 0; k < w->nreg_v; ++k) bad += (size_t)!psimp__simplify_vertex_pos(p, w, w->reg_v[k]);
     for (k = 0; k < w->nact; ++k) bad += psimp__simplify_check_fidelity(p, w, w->act[k]);
-    for (k = 0; k < w->nreg_v; ++k) bad += psimp__simplify_check_extra(p, w, w->reg_v[k]);
+    for (k = 0; k < w->nreg_xv; ++k) bad += psimp__simplify_check_extra(p, w, w->reg_xv[k]);
     for (k = 0; k < w->nreg_len; ++k) bad += psimp__simplify_check_len(p, w, w->reg_len[k], d_p);
     for (k = 0; k < w->nreg_corner; ++k) bad += psimp__simplify_check_corner(p, w, w->reg_corner[k]);
     return bad;
@@ -5553,8 +5559,9 @@ static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__si
     w->reg_v = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->nv ? w->nv : 1, sizeof(psimp_index)));
     w->reg_len = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->nh ? w->nh : 1, sizeof(psimp_index)));
     w->reg_corner = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->nh ? w->nh : 1, sizeof(psimp_index)));
+    w->reg_xv = PSIMP__CAST(psimp_index *, psimp__alloc_array(w->ctx, w->nv ? w->nv : 1, sizeof(psimp_index)));
     on = PSIMP__CAST(unsigned char *, psimp__calloc_array(w->ctx, w->nv ? w->nv : 1, 1));
-    if (!w->reg_v || !w->reg_len || !w->reg_corner || !on) {
+    if (!w->reg_v || !w->reg_len || !w->reg_corner || !w->reg_xv || !on) {
         psimp__free(w->ctx, on, w->nv ? w->nv : 1);
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
@@ -5563,8 +5570,9 @@ static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__si
         for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) on[w->ld[a]] = 1;
         for (a = w->xl_first[l]; a < w->xl_first[l + 1]; ++a) on[w->xl[a]] = 1;
     }
-    w->nreg_v = w->nreg_len = w->nreg_corner = 0;
+    w->nreg_v = w->nreg_len = w->nreg_corner = w->nreg_xv = 0;
     for (v = 0; v < w->nv; ++v) if (on[v]) w->reg_v[w->nreg_v++] = (psimp_index)v;
+    for (k = 0; k < w->nxv; ++k) if (on[w->xv[k]]) w->reg_xv[w->nreg_xv++] = w->xv[k];
     for (k = 0; k < w->nelen; ++k) {
         const psimp__simplify_he *e = &w->he[w->elen[k]];
         if (on[e->u] || on[e->d]) w->reg_len[w->nreg_len++] = w->elen[k];
