@@ -4927,9 +4927,10 @@ static psimp_result psimp__simplify_terms(const psimp_partition *p, psimp__simpl
     keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, mk ? mk : 1, sizeof(psimp_index)));
     vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, mk ? mk : 1, sizeof(psimp_index)));
     if (!keys || !vals) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    for (h = 0; h < p->halfedge_count; ++h) {
-        keys[2 * h] = p->halfedges[h].origin; vals[2 * h] = p->halfedges[h].line;
-        keys[2 * h + 1] = w->he[h].d; vals[2 * h + 1] = p->halfedges[h].line;
+    for (h = 0, m = 0; h < p->halfedge_count; ++h) { /* each edge once: its twin gives the same pair */
+        if (!w->he[h].first) continue;
+        keys[m] = p->halfedges[h].origin; vals[m++] = p->halfedges[h].line;
+        keys[m] = w->he[h].d; vals[m++] = p->halfedges[h].line;
     }
     if ((r = psimp__simplify_csr(ctx, p->vertex_count, keys, vals, m, &w->vl_first, &w->vl, &w->vl_cap, 0)) != PSIMP_OK)
         goto done;
@@ -6089,9 +6090,11 @@ static psimp_result psimp__simplify_incidence(const psimp_partition *p, const ps
     vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, 2 * p->halfedge_count + 1, sizeof(psimp_index)));
     if (!keys || !vals) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (h = 0; h < p->halfedge_count; ++h) {
-        psimp_index u = psimp__simplify_find(g->vpar, p->halfedges[h].origin);
-        psimp_index d = psimp__simplify_find(g->vpar, w->he[h].d);
-        psimp_index l = psimp__simplify_find(g->lpar, p->halfedges[h].line);
+        psimp_index u, d, l;
+        if (!w->he[h].first) continue; /* each edge once: its twin gives the same pairs */
+        u = psimp__simplify_find(g->vpar, p->halfedges[h].origin);
+        d = psimp__simplify_find(g->vpar, w->he[h].d);
+        l = psimp__simplify_find(g->lpar, p->halfedges[h].line);
         if (u == d) continue;
         keys[m] = u; vals[m++] = l;
         keys[m] = d; vals[m++] = l;
