@@ -4670,6 +4670,7 @@ typedef struct psimp__simplify_work {
     const unsigned char *hold; /* lines held still this round (near spots a rebuild broke), or NULL */
     unsigned char *fixdir;   /* lines that only translate this round (right angles kept), or NULL */
     double *fidlim;          /* per line: farthest its segment ends may lie (normalized), or NULL */
+    double *cen;             /* with fidlim, 2 per line: m02 / m22, m12 / m22 (the trust region's centre) */
     double *far;             /* with fidlim, 5 per line: the farthest segment end from the line as it
                                 was when last measured, those coordinates, and the largest |x|, |y|
                                 of its segment ends (psimp__simplify_check_fidelity) */
@@ -4727,6 +4728,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->fixed, w->nl);
     psimp__free(c, w->fixdir, w->nl ? w->nl : 1);
     psimp__free(c, w->fidlim, (w->nl ? w->nl : 1) * sizeof(double));
+    psimp__free(c, w->cen, (w->nl ? w->nl : 1) * 2 * sizeof(double));
     psimp__free(c, w->far, (w->nl ? w->nl : 1) * 5 * sizeof(double));
     psimp__free(c, w->P, w->nv * 2 * sizeof(double));
     psimp__free(c, w->vl_first, (w->nv + 1) * sizeof(psimp_index));
@@ -5096,7 +5098,12 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     if (energy_terms) {
         w->fidlim = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
         w->far = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, 5 * sizeof(double)));
-        if (!w->fidlim || !w->far) return PSIMP_ERR_OUT_OF_MEMORY;
+        w->cen = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, 2 * sizeof(double)));
+        if (!w->fidlim || !w->far || !w->cen) return PSIMP_ERR_OUT_OF_MEMORY;
+        for (i = 0; i < w->nl; ++i) {
+            w->cen[2 * i] = w->M[6 * i + 2] / w->M[6 * i + 5];
+            w->cen[2 * i + 1] = w->M[6 * i + 4] / w->M[6 * i + 5];
+        }
         for (i = 0; i < w->nl; ++i) {
             const psimp_partition_line *ln = &p->lines[i];
             double d = psimp__simplify_farthest(p, w->L + 3 * i, i), ext = 0.0, s = p->frame.scale;
@@ -5696,7 +5703,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         }
         /* trust region: a step turns a line by at most max_turn and moves the centre of its
          * segments by at most max_move, so large early steps cannot throw lines across the scene */
-        x = m[2] / m[5]; y = m[4] / m[5];
+        x = w->cen[2 * i]; y = w->cen[2 * i + 1];
         rot = alpha * sqrt(g[0] * g[0] + g[1] * g[1]);
         mov = alpha * fabs(g[0] * x + g[1] * y + g[2]);
         if (rot > pr->max_turn) s *= pr->max_turn / rot;
