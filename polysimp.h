@@ -5243,7 +5243,7 @@ static void psimp__simplify_mark_vertex(const psimp_partition *p, psimp__simplif
 
 /* Position of v from its defining lines, and the corners there when they are all between those
  * two lines (vsig +-1). Returns 0 with the lines marked when the point is at infinity or far out
- * (P kept) or a corner there turned reflex. */
+ * (P is then left as it was) or a corner there turned reflex. */
 static inline int psimp__simplify_vertex_pos(const psimp_partition *p, psimp__simplify_work *w, size_t v)
 {
     const double *x = w->L + 3 * p->vertices[v].line0, *y = w->L + 3 * p->vertices[v].line1;
@@ -5717,8 +5717,8 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
     }
     w->nm = 0;
     psimp__simplify_project(p, w);
-    /* around the active lines; the whole guard when they are most of them (early rounds): it has
-     * no lists to build */
+    /* around the active lines (the region activate listed); the whole guard when they are most
+     * of them (early rounds): the same checks without the indirection */
     if (w->act && 10 * w->nact < 9 * w->nl) psimp__simplify_guard_region(p, w, pr->fuse_p);
     else psimp__simplify_guard(p, w, pr->fuse_p);
     /* half the step, then a quarter (a line next to a collapsing edge can still turn), then no
