@@ -6476,7 +6476,7 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
     psimp_index *keys = NULL, *vals = NULL, *first = NULL, *items = NULL, *ofirst = NULL, *oh = NULL;
     unsigned char *thru = NULL;
     uint64_t *ends = NULL;
-    size_t items_cap = 0, f, k, h, v, nh = c->n;
+    size_t items_cap = 0, oh_cap = 0, f, k, h, v, nh = c->n;
     psimp_result r = PSIMP_OK;
     q->vertices = PSIMP__CAST(psimp_partition_vertex *, psimp__alloc_array(ctx, nv, sizeof(*q->vertices)));
     q->faces = PSIMP__CAST(psimp_partition_face *, psimp__alloc_array(ctx, c->nf, sizeof(*q->faces)));
@@ -6537,16 +6537,10 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
             pv->line0 = pv->line1 = items[first[v]];
         }
     }
-    /* twins: the half-edges by origin (a counting sort, ascending within each origin); the twin of
-     * u -> d is the first d -> u in d's run; two u -> d are a fold */
-    ofirst = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, nv + 1, sizeof(psimp_index)));
-    oh = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nh ? nh : 1, sizeof(psimp_index)));
-    if (!ofirst || !oh) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    for (h = 0; h < nh; ++h) ofirst[(ends[h] >> 32) + 1]++;
-    for (v = 0; v < nv; ++v) ofirst[v + 1] += ofirst[v];
-    for (h = 0; h < nh; ++h) oh[ofirst[ends[h] >> 32]++] = (psimp_index)h;
-    for (v = nv; v > 0; --v) ofirst[v] = ofirst[v - 1];
-    ofirst[0] = 0;
+    /* twins: the half-edges by origin (ascending within each origin); the twin of u -> d is the
+     * first d -> u in d's run; two u -> d are a fold */
+    for (h = 0; h < nh; ++h) { keys[h] = (psimp_index)(ends[h] >> 32); vals[h] = (psimp_index)h; }
+    if ((r = psimp__simplify_csr(ctx, nv, keys, vals, nh, &ofirst, &oh, &oh_cap, 1)) != PSIMP_OK) goto done;
     for (h = 0; h < nh; ++h) {
         psimp_index u = (psimp_index)(ends[h] >> 32), d = (psimp_index)(ends[h] & 0xFFFFFFFFu);
         size_t a;
@@ -6557,7 +6551,7 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
     }
 done:
     psimp__free(ctx, ofirst, (nv + 1) * sizeof(psimp_index));
-    psimp__free(ctx, oh, (nh ? nh : 1) * sizeof(psimp_index));
+    psimp__free(ctx, oh, oh_cap * sizeof(psimp_index));
     psimp__free(ctx, keys, 2 * nh * sizeof(psimp_index));
     psimp__free(ctx, vals, 2 * nh * sizeof(psimp_index));
     psimp__free(ctx, ends, nh * sizeof(uint64_t));
