@@ -6349,23 +6349,36 @@ static size_t psimp__simplify_bsearch(const psimp__simplify_key *keys, size_t lo
     return end;
 }
 
-/* Splits every edge of a merged line at the vertices of that line lying strictly between its ends
- * (after fusions the two sides of a merged line carry the vertices of both). The edges of other
- * lines keep their ends: nothing lands between them (vertices of a line closer than fuse_p have
- * fused; a point that slides far along a line does so with a merged line through it, and a fold
- * it makes is the rebuild check's to find). */
+/* Splits every edge at the vertices of its line lying strictly between its ends (after fusions
+ * the two sides of a merged line carry the vertices of both, and a vertex can slide along a line
+ * through it). Only lines where that can happen are looked at: merged lines, and the lines through
+ * a merged vertex or through a vertex on a merged line (the vertex moves along them); on the
+ * others every vertex sits where it was, and their edges keep their ends. Uses g->vl, the
+ * incidence of the last propagation pass (after every union). */
 static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp__simplify_cycles *in,
                                           psimp__simplify_cycles *out)
 {
     psimp__simplify_key *keys = NULL;
     psimp_index *lfirst = NULL;
     unsigned char *merged = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nl ? g->nl : 1, 1));
-    size_t nk = 0, cap = 0, f, k, i;
+    unsigned char *vm = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nv ? g->nv : 1, 1));
+    size_t nk = 0, cap = 0, f, k, i, a;
     psimp_result r = PSIMP_OK;
-    if (!merged) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (!merged || !vm) {
+        psimp__free(g->ctx, merged, g->nl ? g->nl : 1);
+        psimp__free(g->ctx, vm, g->nv ? g->nv : 1);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
     for (i = 0; i < g->nl; ++i)
         if (g->lpar[i] != (psimp_index)i) merged[psimp__simplify_find(g->lpar, (psimp_index)i)] = 1;
-    /* the vertices of each merged line that the surviving faces use, sorted along the line */
+    for (i = 0; i < g->nv; ++i)
+        if (g->vpar[i] != (psimp_index)i) vm[psimp__simplify_find(g->vpar, (psimp_index)i)] = 1;
+    for (i = 0; i < g->nv; ++i) /* a vertex on a merged line moves too */
+        for (a = g->vl_first[i]; a < g->vl_first[i + 1] && !vm[i]; ++a) vm[i] = (unsigned char)(merged[g->vl[a]] == 1);
+    for (i = 0; i < g->nv; ++i)
+        if (vm[i])
+            for (a = g->vl_first[i]; a < g->vl_first[i + 1]; ++a) if (!merged[g->vl[a]]) merged[g->vl[a]] = 2;
+    /* the vertices of each such line that the surviving faces use, sorted along the line */
     for (f = 0; f < in->nf && r == PSIMP_OK; ++f) {
         size_t s = in->fo[f], n = in->fo[f + 1] - s;
         for (k = 0; k < 2 * n; ++k) {
@@ -6410,6 +6423,7 @@ done:
     psimp__free(g->ctx, keys, cap * sizeof(*keys));
     psimp__free(g->ctx, lfirst, (g->nl + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, merged, g->nl ? g->nl : 1);
+    psimp__free(g->ctx, vm, g->nv ? g->nv : 1);
     return r;
 }
 
