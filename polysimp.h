@@ -6360,6 +6360,8 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
 {
     psimp__simplify_key *keys = NULL;
     psimp_index *lfirst = NULL;
+    /* merged: 1 for a merged root line, 2 for a line a vertex may slide along (both are split);
+     * vm: a root vertex that merged or lies on a merged line */
     unsigned char *merged = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nl ? g->nl : 1, 1));
     unsigned char *vm = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nv ? g->nv : 1, 1));
     size_t nk = 0, cap = 0, f, k, i, a;
