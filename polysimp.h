@@ -4602,13 +4602,23 @@ PSIMP_API int psimp_simplify_line_gradient(psimp_line2 l, const double m[6], con
     return psimp__simplify_gradient(x, m, dv, g);
 }
 
+/* l - alpha g renormalized (eq. 12) into out; 0 and out untouched when (a, b) vanishes or is not
+ * finite. Inline: the descent's line update. */
+static inline int psimp__simplify_update(const double *l, const double *g, double alpha, double *out)
+{
+    double a = l[0] - alpha * g[0], b = l[1] - alpha * g[1], c = l[2] - alpha * g[2], n = sqrt(a * a + b * b);
+    if (!(n > 0.0 && psimp__isfinite(n))) return 0;
+    out[0] = a / n; out[1] = b / n; out[2] = c / n;
+    return 1;
+}
+
 PSIMP_API psimp_line2 psimp_simplify_line_step(psimp_line2 l, const double g[3], double alpha)
 {
-    psimp_line2 r;
-    r.a = l.a - alpha * g[0];
-    r.b = l.b - alpha * g[1];
-    r.c = l.c - alpha * g[2];
-    return psimp_line2_normalize(r);
+    psimp_line2 r = {0.0, 0.0, 0.0};
+    double x[3], y[3];
+    x[0] = l.a; x[1] = l.b; x[2] = l.c;
+    if (psimp__simplify_update(x, g, alpha, y)) { r.a = y[0]; r.b = y[1]; r.c = y[2]; }
+    return r;
 }
 
 static double psimp__simplify_line_dist(const double *x, const double *y)
@@ -5594,14 +5604,10 @@ static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__si
 /* Line i at fraction cur[i] of its step from L0. */
 static inline void psimp__simplify_apply(psimp__simplify_work *w, size_t i)
 {
-    const double *l0 = w->L0 + 3 * i, *g = w->G + 3 * i;
-    double *l = w->L + 3 * i;
-    if (w->step[i] > 0.0 && w->cur[i] > 0.0) { /* psimp_simplify_line_step, inline */
-        double t = w->step[i] * w->cur[i], a = l0[0] - t * g[0], b = l0[1] - t * g[1], c = l0[2] - t * g[2];
-        double n = sqrt(a * a + b * b);
-        if (n > 0.0 && psimp__isfinite(n)) { l[0] = a / n; l[1] = b / n; l[2] = c / n; return; }
-    }
-    memcpy(l, l0, 3 * sizeof(double));
+    if (w->step[i] > 0.0 && w->cur[i] > 0.0 &&
+        psimp__simplify_update(w->L0 + 3 * i, w->G + 3 * i, w->step[i] * w->cur[i], w->L + 3 * i))
+        return;
+    memcpy(w->L + 3 * i, w->L0 + 3 * i, 3 * sizeof(double));
 }
 
 /* Local projection after lines list[0 .. *n) moved: the vertices they define are recomputed and
