@@ -5770,14 +5770,14 @@ typedef struct psimp__simplify_merge {
     unsigned char *lockc, *colm;  /* lines near-collinear merges leave alone; lines they merged */
     unsigned char *busy;          /* p's lines of this attempt's merges: bit 3 of their flags in q */
     int forced;                   /* propagation: merges required by the invariants ignore locks */
-    const unsigned char *carry_l, *carry_v; /* flags on p's lines / vertices to map onto q, or NULL */
-    unsigned char *carried_l, *carried_v;   /* the same flags on q's elements (rebuild output) */
+    const unsigned char *carry_l; /* flags on p's lines to map onto q (psimp__simplify_round), or NULL */
+    unsigned char *carried_l;     /* what they become on q's lines (rebuild output) */
     unsigned char *lastv, *lastl; /* p's elements near the last rebuild's bad spots (caller's arrays) */
     /* propagation: roots that took part in a union since the last pass that scanned every key
      * (aff_l, aff_v), the lines those touch (tl), and whether such a pass has run (restricted) */
     unsigned char *aff_l, *aff_v, *tl;
     int restricted;
-    size_t carried_nl, carried_nv;
+    size_t carried_nl;
     size_t line_merges, point_merges, removals;
 } psimp__simplify_merge;
 
@@ -5797,7 +5797,6 @@ static void psimp__simplify_merge_free(psimp__simplify_merge *g)
     psimp__free(c, g->aff_v, g->nv ? g->nv : 1);
     psimp__free(c, g->tl, g->nl ? g->nl : 1);
     psimp__free(c, g->carried_l, g->carried_nl);
-    psimp__free(c, g->carried_v, g->carried_nv);
     memset(g, 0, sizeof(*g));
     g->ctx = c;
 }
@@ -6775,22 +6774,20 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv)) != PSIMP_OK) goto done;
     if ((r = psimp__simplify_polish(q, pr)) != PSIMP_OK) goto done;
     if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad)) != PSIMP_OK) goto done;
-    if (g->carry_l && g->carry_v && *out_bad == 0) { /* flags follow their elements into q */
+    /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
+     * (the check passes them). Once, only attempts without any were mapped, and a round kept with
+     * bad spots left p's flags on q's renumbered lines: lines held at random, no line active in
+     * the next round (seed 205 of the 160-building bench scene stopped at 1,895 polygons, against
+     * 1,678 now). The holds (bit 1) end here: a round that reduces releases them. */
+    if (g->carry_l) {
         psimp__free(g->ctx, g->carried_l, g->carried_nl);
-        psimp__free(g->ctx, g->carried_v, g->carried_nv);
         g->carried_nl = q->line_count ? q->line_count : 1;
-        g->carried_nv = q->vertex_count ? q->vertex_count : 1;
         g->carried_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->carried_nl, 1));
-        g->carried_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->carried_nv, 1));
-        if (!g->carried_l || !g->carried_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        if (!g->carried_l) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         for (i = 0; i < g->nl; ++i) {
-            unsigned char flags = (unsigned char)(g->carry_l[i] | (g->busy && g->busy[i] ? 4 : 0));
+            unsigned char flags = (unsigned char)((g->carry_l[i] & 2) | (g->busy && g->busy[i] ? 4 : 0));
             psimp_index n = flags ? newl[psimp__simplify_find(g->lpar, (psimp_index)i)] : PSIMP_NONE;
             if (n != PSIMP_NONE) g->carried_l[n] |= flags; /* bits: see psimp__simplify_round */
-        }
-        for (i = 0; i < g->nv; ++i) {
-            psimp_index n = g->carry_v[i] ? newv[psimp__simplify_find(g->vpar, (psimp_index)i)] : PSIMP_NONE;
-            if (n != PSIMP_NONE) g->carried_v[n] = 1;
         }
     }
 done:
@@ -6890,7 +6887,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         if ((r = psimp__simplify_merge_init(p, w, &g)) != PSIMP_OK) goto done;
         g.lockv = lockv; g.lockl = lockl;
         g.lockc = lockc; g.colm = colm;
-        g.carry_l = hold; g.carry_v = keepv;
+        g.carry_l = hold;
         g.lastv = prevv; g.lastl = prevl;
         memset(prevv, 0, p->vertex_count);
         memset(prevl, 0, p->line_count);
@@ -6950,11 +6947,10 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         goto done;
     }
     *built = 1;
-    if (hold && keepv && g.carried_l && g.carried_v) { /* held spots keep their hold in q */
+    if (hold && keepv && g.carried_l) { /* q's flags; the holds and vertex locks are released */
         memset(hold, 0, p->line_count);
         memset(keepv, 0, p->vertex_count);
         memcpy(hold, g.carried_l, q->line_count);
-        memcpy(keepv, g.carried_v, q->vertex_count);
     }
     st->line_merges += g.line_merges;
     st->point_merges += g.point_merges;
@@ -7008,9 +7004,9 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
     w.hold = hold;
-    /* hold[i]: bit 1 = held still (near spots a rebuild broke), bit 2 = a line of the input's
-     * right angles (set in the first round), bit 3 = a line of the last reductions; all carried
-     * by the rebuilds */
+    /* hold[i]: bit 1 = held still (near spots a rebuild broke, until a round reduces), bit 2 = a
+     * line of the input's right angles (set in the first round), bit 3 = a line of the last
+     * reductions; bits 2 and 3 are carried by the rebuilds */
     if ((r = psimp__simplify_fix_directions(p, &w, first || !hold ? NULL : hold)) != PSIMP_OK) goto done;
     if (first && hold)
         for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? 2 : 0));
