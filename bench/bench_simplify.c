@@ -25,43 +25,6 @@ static double now_ms(void)
 }
 
 
-/* `count` buildings on a jittered grid, 45 m apart. */
-static void city(int count, unsigned long long seed, scene_segs *g)
-{
-    int b, side = 1;
-    memset(g, 0, sizeof(*g));
-    scene_rng = seed;
-    while (side * side < count) ++side;
-    for (b = 0; b < count; ++b) {
-        double ox = (b % side) * 45.0 + scene_range(-4, 4), oy = (b / side) * 45.0 + scene_range(-4, 4);
-        double rot = scene_range(0, 3.14159265358979), w = scene_range(12, 30), h = scene_range(10, 24);
-        double a = scene_range(0.3, 0.7) * w, c = scene_range(0.3, 0.7) * h;
-        int kind = (int)(scene_uniform() * 3), pieces = 1 + (int)(scene_uniform() * 3);
-        double xy[16];
-        int n;
-        if (kind == 0) { /* rectangle */
-            double q[8] = {0, 0, 0, 0, 0, 0, 0, 0};
-            q[2] = w; q[4] = w; q[5] = h; q[7] = h;
-            memcpy(xy, q, sizeof(q)); n = 4;
-        } else if (kind == 1) { /* L */
-            double q[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
-            q[2] = w; q[4] = w; q[5] = c; q[6] = a; q[7] = c; q[8] = a; q[9] = h; q[11] = h;
-            memcpy(xy, q, sizeof(q)); n = 6;
-        } else { /* U */
-            double q[16] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
-            double t = w / 3;
-            q[2] = w; q[4] = w; q[5] = h; q[6] = w - t; q[7] = h; q[8] = w - t; q[9] = c;
-            q[10] = t; q[11] = c; q[12] = t; q[13] = h; q[15] = h;
-            memcpy(xy, q, sizeof(q)); n = 8;
-        }
-        scene_segs_polygon(g, ox, oy, rot, xy, n, pieces, 1.0, 0.05);
-        /* roof lines: a ridge along the long side and two hips */
-        scene_segs_wall(g, ox, oy, rot, 1, h * 0.5, w - 1, h * 0.5, pieces, 1.0, 0.05);
-        scene_segs_wall(g, ox, oy, rot, w * 0.25, 1, w * 0.25, h - 1, 1, 1.0, 0.05);
-        scene_segs_wall(g, ox, oy, rot, w * 0.75, 1, w * 0.75, h * 0.5 - 1, 1, 1.0, 0.05);
-    }
-}
-
 typedef struct counter { size_t triplets; } counter;
 
 static void run(int buildings, unsigned long long seed, int runs)
@@ -73,7 +36,7 @@ static void run(int buildings, unsigned long long seed, int runs)
     int k, a, b;
     size_t tri = 0;
     psimp_diag dg;
-    city(buildings, seed, &g);
+    scene_segs_city(buildings, seed, &g);
     if (psimp_kinetic_partition(g.s, (size_t)g.n, NULL, &p0, NULL) != PSIMP_OK) {
         printf("buildings %d: kinetic partition failed\n", buildings);
         free(g.s);

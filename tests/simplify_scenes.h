@@ -352,6 +352,45 @@ SCENE_FN void scene_segs_hex(scene_segs *g, double jit_deg, double jit_m)
     scene_segs_polygon(g, 0, 0, 0.1, par, 4, 1, jit_deg, jit_m);
 }
 
+/* A city for the bench and the tests: `count` buildings (rectangles, L and U shapes of random
+ * sizes and orientations, walls in 1 to 3 jittered pieces, a ridge and two hips each) on a
+ * jittered grid 45 m apart. */
+SCENE_FN void scene_segs_city(int count, unsigned long long seed, scene_segs *g)
+{
+    int b, side = 1;
+    memset(g, 0, sizeof(*g));
+    scene_rng = seed;
+    while (side * side < count) ++side;
+    for (b = 0; b < count; ++b) {
+        double ox = (b % side) * 45.0 + scene_range(-4, 4), oy = (b / side) * 45.0 + scene_range(-4, 4);
+        double rot = scene_range(0, 3.14159265358979), w = scene_range(12, 30), h = scene_range(10, 24);
+        double a = scene_range(0.3, 0.7) * w, c = scene_range(0.3, 0.7) * h;
+        int kind = (int)(scene_uniform() * 3), pieces = 1 + (int)(scene_uniform() * 3);
+        double xy[16];
+        int n;
+        if (kind == 0) { /* rectangle */
+            double q[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+            q[2] = w; q[4] = w; q[5] = h; q[7] = h;
+            memcpy(xy, q, sizeof(q)); n = 4;
+        } else if (kind == 1) { /* L */
+            double q[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+            q[2] = w; q[4] = w; q[5] = c; q[6] = a; q[7] = c; q[8] = a; q[9] = h; q[11] = h;
+            memcpy(xy, q, sizeof(q)); n = 6;
+        } else { /* U */
+            double q[16] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+            double t = w / 3;
+            q[2] = w; q[4] = w; q[5] = h; q[6] = w - t; q[7] = h; q[8] = w - t; q[9] = c;
+            q[10] = t; q[11] = c; q[12] = t; q[13] = h; q[15] = h;
+            memcpy(xy, q, sizeof(q)); n = 8;
+        }
+        scene_segs_polygon(g, ox, oy, rot, xy, n, pieces, 1.0, 0.05);
+        /* roof lines: a ridge along the long side and two hips */
+        scene_segs_wall(g, ox, oy, rot, 1, h * 0.5, w - 1, h * 0.5, pieces, 1.0, 0.05);
+        scene_segs_wall(g, ox, oy, rot, w * 0.25, 1, w * 0.25, h - 1, 1, 1.0, 0.05);
+        scene_segs_wall(g, ox, oy, rot, w * 0.75, 1, w * 0.75, h * 0.5 - 1, 1, 1.0, 0.05);
+    }
+}
+
 /* Bounding box of segments with a margin. */
 SCENE_FN void scene_segs_box(const scene_segs *g, double margin, double box[4])
 {

@@ -490,6 +490,31 @@ static void test_fault_injection(void)
     free(g.s);
 }
 
+/* A city of 160 buildings (the bench's scene, seed 205): every round valid, and the simplification
+ * goes the whole way. Its rounds are kept with bad spots left (the check passes them); the line
+ * flags of such rounds were once left on the renumbered lines of the new partition, which held
+ * lines at random and left no line active in the next round: 1,895 polygons out of 2,854 (over 48
+ * such cities, 1,633 to 1,779 otherwise; 1,678 here now). */
+static void test_city_goes_the_whole_way(void)
+{
+    scene_segs g;
+    psimp_partition p;
+    psimp_simplify_options o = psimp_simplify_options_default();
+    psimp_simplify_stats st;
+    round_check rc;
+    memset(&rc, 0, sizeof(rc));
+    scene_segs_city(160, 205, &g);
+    CHECK(make_kinetic(&g, &p));
+    o.callback = check_each_round; o.callback_user = &rc;
+    CHECK(psimp_simplify(&p, &o, &st) == PSIMP_OK);
+    printf("  city: polygons %lu -> %lu, rounds %d (%d undone)\n", (unsigned long)st.faces_in,
+           (unsigned long)st.faces_out, st.iterations, st.rejected_rounds);
+    CHECKM(rc.invalid == 0, "%d invalid rounds: %s", rc.invalid, rc.msg);
+    CHECKM(st.faces_out < 1850, "%lu polygons out of %lu", (unsigned long)st.faces_out, (unsigned long)st.faces_in);
+    free(g.s);
+    psimp_partition_free(&p);
+}
+
 int main(void)
 {
     RUN(test_derivative_matches_finite_differences);
@@ -501,6 +526,7 @@ int main(void)
     RUN(test_larger_lambda1_never_more_lines); /* issue 3, on its three test buildings */
     RUN(test_fidelity_bound_every_lambda1);
     RUN(test_validity_every_round_random);
+    RUN(test_city_goes_the_whole_way);
     RUN(test_determinism);
     RUN(test_arguments);
     RUN(test_cancel_leaves_valid);
