@@ -2127,6 +2127,18 @@ static psimp_index psimp__partition_next(const psimp_partition *p, psimp_index h
     return (h + 1 < f->first + f->count) ? h + 1 : f->first;
 }
 
+/* Rounding error of vertex v's stored position (normalized units): the intersection of its two
+ * lines, which is off each line by about 1e-16 / |sin| of their angle (an intersection of near
+ * parallel lines is badly conditioned); the angle checks allow it over an edge's length. Capped
+ * for lines closer than 1e-6 rad to parallel. */
+static double psimp__partition_vertex_error(const psimp_partition *p, psimp_index v)
+{
+    const psimp_partition_vertex *o = &p->vertices[v];
+    psimp_line2 a = p->lines[o->line0].line, b = p->lines[o->line1].line;
+    double s = fabs(a.a * b.b - a.b * b.a);
+    return 0.5e-15 / (s >= 1.0 ? 1.0 : s > 1e-6 ? s : 1e-6);
+}
+
 static double psimp__partition_face_area_normalized(const psimp_partition *p, psimp_index f)
 {
     /* relative to the first vertex: tiny faces far from the origin keep their sign */
@@ -2429,8 +2441,16 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
             dt = ox * ix + oy * iy;
             a = atan2(cr, dt);
             if (a < 0.0) a += two_pi;
-            /* coordinates carry ~1e-16 of error: on an edge of length l that is 1e-16 / l of angle */
-            tol_a = 1e-9 + 1e-15 / len + 1e-15 / sqrt(ix * ix + iy * iy);
+            /* coordinates carry rounding error (psimp__partition_vertex_error): on an edge of length
+             * l that is error / l of angle. Was 1e-15 / l for every vertex: an intersection of
+             * lines 0.2 degrees apart carries ~1e-14, and a flat corner next to an edge of 4e-6
+             * then bent beyond it by rounding alone (the simplification's rounds were undone
+             * there again and again, and a 500-building city came out unsimplified) */
+            {
+                double eo = psimp__partition_vertex_error(p, e->origin);
+                tol_a = 1e-9 + (eo + psimp__partition_vertex_error(p, p->halfedges[hn].origin)) / len +
+                        (eo + psimp__partition_vertex_error(p, p->halfedges[hp].origin)) / sqrt(ix * ix + iy * iy);
+            }
             if (multi[e->origin] || multi[p->halfedges[hn].origin] || multi[p->halfedges[hp].origin])
                 tol_a += 2.0 * tol / len + 2.0 * tol / sqrt(ix * ix + iy * iy);
             slack[e->origin] += tol_a;
@@ -6668,7 +6688,11 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             const psimp_partition_vertex *a = &q->vertices[ia], *b = &q->vertices[ib], *c = &q->vertices[ic];
             double ux = b->x - a->x, uy = b->y - a->y, vx = c->x - b->x, vy = c->y - b->y;
             double cr = ux * vy - uy * vx, nu = sqrt(ux * ux + uy * uy), nv = sqrt(vx * vx + vy * vy), lim = 0.9e-9;
-            /* the check allows 1e-9 rad beyond pi (more at fused points): stay just inside it */
+            double eb = psimp__partition_vertex_error(q, ib);
+            /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay just
+             * inside it */
+            if (nu > 0.0 && nv > 0.0)
+                lim += 0.9 * ((eb + psimp__partition_vertex_error(q, ia)) / nu + (eb + psimp__partition_vertex_error(q, ic)) / nv);
             if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
             if (!(nu > 0.0) || !(cr >= -lim * nu * nv) || (cr <= 0.9e-9 * nu * nv && ux * vx + uy * vy < 0.0)) convex = 0;
         }
