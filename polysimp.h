@@ -6809,7 +6809,8 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
         g->carried_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->carried_nl, 1));
         if (!g->carried_l) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         for (i = 0; i < g->nl; ++i) {
-            unsigned char flags = (unsigned char)((g->carry_l[i] & 2) | (g->busy && g->busy[i] ? 4 : 0));
+            unsigned char flags = (unsigned char)((g->carry_l[i] & 2) | (g->busy && g->busy[i] ? 4 : 0) |
+                                                  (g->lockc && g->lockc[i] ? 16 : 0));
             psimp_index n = flags ? newl[psimp__simplify_find(g->lpar, (psimp_index)i)] : PSIMP_NONE;
             if (n != PSIMP_NONE) g->carried_l[n] |= flags; /* bits: see psimp__simplify_round */
         }
@@ -6903,7 +6904,11 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         goto done;
     }
     /* locks left by undone rounds stay (the partition is the same one) */
-    if (hold) for (i = 0; i < p->line_count; ++i) lockl[i] = (unsigned char)(hold[i] & 1);
+    if (hold)
+        for (i = 0; i < p->line_count; ++i) {
+            lockl[i] = (unsigned char)(hold[i] & 1);
+            lockc[i] = (unsigned char)((hold[i] & 16) != 0);
+        }
     if (keepv) memcpy(lockv, keepv, p->vertex_count);
     for (attempt = 0; ; ++attempt) {
         size_t bad = 0;
@@ -7030,7 +7035,8 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     w.hold = hold;
     /* hold[i]: bit 1 = held still (near spots a rebuild broke, until a round reduces), bit 2 = a
      * line of the input's right angles (set in the first round), bit 3 = a line of the last
-     * reductions; bits 2 and 3 are carried by the rebuilds */
+     * reductions, bit 5 = a line whose near-collinear merge broke a rebuild (lockc; dropped
+     * below when the line moves); bits 2, 3 and 5 are carried by the rebuilds */
     if ((r = psimp__simplify_fix_directions(p, &w, first || !hold ? NULL : hold)) != PSIMP_OK) goto done;
     if (first && hold)
         for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? 2 : 0));
@@ -7051,6 +7057,16 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     }
     psimp__simplify_descend(p, pr, &w, st);
     psimp__simplify_write_back(p, w.L, w.P);
+    /* Near-collinear merges that broke a rebuild stay out while their lines stay put: in local
+     * rounds most lines do not move, and the same merges were decided, rebuilt and locked out
+     * again every round (3 to 8 rebuilds a round on the 160-building bench scene). Measured
+     * against forgetting them each round: 48 160-building scenes 81,348 -> 80,775 polygons out,
+     * 8 500-building scenes 42,497 -> 42,222, the 31k scene 18,514 -> 18,350 in 25 rounds
+     * instead of 36; time the same on the first two, 15% less on the last. */
+    if (hold)
+        for (li = 0; li < w.nl; ++li)
+            if ((hold[li] & 16) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
+                hold[li] = (unsigned char)(hold[li] & ~16);
     *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
     *held = 0;
     r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held);
