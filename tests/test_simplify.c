@@ -493,8 +493,8 @@ static void test_fault_injection(void)
 /* A city of 160 buildings (the bench's scene, seed 205): every round valid, and the simplification
  * goes the whole way. Its rounds are kept with bad spots left (the check passes them); the line
  * flags of such rounds were once left on the renumbered lines of the new partition, which held
- * lines at random and left no line active in the next round: 1,895 polygons out of 2,854 (over 48
- * such cities, 1,633 to 1,779 otherwise; 1,678 here now). */
+ * lines at random and left no line active in the next round: 1,895 polygons out of 2,854, where
+ * 48 such cities (seeds 200 to 247) now give 1,624 to 1,752 (this one 1,668). */
 static void test_city_goes_the_whole_way(void)
 {
     scene_segs g;
