@@ -233,6 +233,47 @@ static void test_sort_u64_matches_merge_sort(void)
             }
 }
 
+/* A flat corner next to a short edge, at a T-junction whose two lines are 0.2 degrees apart: the
+ * junction is off its lines by rounding of about 1e-16 / sin(0.2 deg) (an intersection of near
+ * parallel lines is badly conditioned), which the convexity check allows over the short edge;
+ * a bend a few times larger still fails. Left face: (-1,-1) (0,-1) t (0,1e-4) (-1,1e-4), the
+ * corner at t = (0, 0) flat, the edge after it 1e-4 long. */
+static void test_flat_corner_rounding(void)
+{
+    psimp_segment2 s[3];
+    psimp_partition p;
+    psimp_vec2 wt, wd;
+    psimp_index t = PSIMP_NONE, d = PSIMP_NONE;
+    size_t i;
+    double len, x0, ang = 0.2 * 3.14159265358979323846 / 180.0;
+    psimp_diag dg;
+    s[0].x0 = 0; s[0].y0 = -1; s[0].x1 = 0; s[0].y1 = 1;       /* V: x = 0 */
+    s[1].x0 = -1; s[1].y0 = 1e-4; s[1].x1 = 1; s[1].y1 = 1e-4; /* G: y = 1e-4 */
+    s[2].x0 = 0; s[2].y0 = 0; s[2].x1 = sin(ang); s[2].y1 = -cos(ang); /* H: from V, 0.2 deg off it */
+    CHECK(psimp_kinetic_partition(s, 3, NULL, &p, NULL) == PSIMP_OK);
+    CHECK(psimp_partition_check(&p, 1e-6, NULL) == PSIMP_OK);
+    wt.x = 0; wt.y = 0; wd.x = 0; wd.y = 1e-4;
+    wt = psimp_frame_from_world(&p.frame, wt);
+    wd = psimp_frame_from_world(&p.frame, wd);
+    for (i = 0; i < p.vertex_count; ++i) {
+        double et = fabs(p.vertices[i].x - wt.x) + fabs(p.vertices[i].y - wt.y);
+        double ed = fabs(p.vertices[i].x - wd.x) + fabs(p.vertices[i].y - wd.y);
+        if (et < 1e-12) t = (psimp_index)i;
+        if (ed < 1e-12) d = (psimp_index)i;
+    }
+    CHECK(t != PSIMP_NONE && d != PSIMP_NONE);
+    if (t == PSIMP_NONE || d == PSIMP_NONE) { psimp_partition_free(&p); return; }
+    len = p.vertices[d].y - p.vertices[t].y;
+    x0 = p.vertices[t].x;
+    /* t into the left face: its corner there turns reflex by delta / len */
+    p.vertices[t].x = x0 - 1.5e-9 * len;
+    CHECKM(psimp_partition_check(&p, 1e-6, &dg) == PSIMP_OK, "a bend of 1.5e-9 rad at t: %s", dg.message);
+    p.vertices[t].x = x0 - 6e-9 * len;
+    CHECK(psimp_partition_check(&p, 1e-6, &dg) != PSIMP_OK && strstr(dg.message, "not convex") != NULL);
+    p.vertices[t].x = x0;
+    psimp_partition_free(&p);
+}
+
 int main(void)
 {
     RUN(test_edges_and_mesh);
@@ -240,6 +281,7 @@ int main(void)
     RUN(test_geometry);
     RUN(test_valid_two_squares);
     RUN(test_broken_partitions);
+    RUN(test_flat_corner_rounding);
     RUN(test_result_strings);
     RUN(test_copy_fault_injection);
     return TEST_END();
