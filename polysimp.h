@@ -2387,15 +2387,17 @@ done:
 static psimp_result psimp__partition_check_geometry(const psimp_partition *p, double tol, psimp_diag *diag)
 {
     psimp_result r = PSIMP_OK;
-    double *angle = NULL, *slack = NULL;
+    double *angle = NULL, *slack = NULL, *err = NULL;
     unsigned char *on_box = NULL, *multi = NULL;
     size_t i, f;
     const double two_pi = 6.28318530717958647692;
     angle = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, sizeof(double)));
     slack = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, sizeof(double)));
+    err = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, sizeof(double)));
     on_box = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, 1));
     multi = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, p->vertex_count, 1));
-    if (p->vertex_count && (!angle || !slack || !on_box || !multi)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if (p->vertex_count && (!angle || !slack || !err || !on_box || !multi)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < p->vertex_count; ++i) err[i] = psimp__partition_vertex_error(p, (psimp_index)i);
     /* vertices with an edge on a line other than the two that define them */
     for (f = 0; f < p->face_count; ++f)
         for (i = 0; i < p->faces[f].count; ++i) {
@@ -2446,11 +2448,8 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
              * lines 0.2 degrees apart carries ~1e-14, and a flat corner next to an edge of 4e-6
              * then bent beyond it by rounding alone (the simplification's rounds were undone
              * there again and again, and a 500-building city came out unsimplified) */
-            {
-                double eo = psimp__partition_vertex_error(p, e->origin);
-                tol_a = 1e-9 + (eo + psimp__partition_vertex_error(p, p->halfedges[hn].origin)) / len +
-                        (eo + psimp__partition_vertex_error(p, p->halfedges[hp].origin)) / sqrt(ix * ix + iy * iy);
-            }
+            tol_a = 1e-9 + (err[e->origin] + err[p->halfedges[hn].origin]) / len +
+                    (err[e->origin] + err[p->halfedges[hp].origin]) / sqrt(ix * ix + iy * iy);
             if (multi[e->origin] || multi[p->halfedges[hn].origin] || multi[p->halfedges[hp].origin])
                 tol_a += 2.0 * tol / len + 2.0 * tol / sqrt(ix * ix + iy * iy);
             slack[e->origin] += tol_a;
@@ -2471,6 +2470,7 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
 done:
     psimp__free(p->alloc_ctx, angle, p->vertex_count * sizeof(double));
     psimp__free(p->alloc_ctx, slack, p->vertex_count * sizeof(double));
+    psimp__free(p->alloc_ctx, err, p->vertex_count * sizeof(double));
     psimp__free(p->alloc_ctx, on_box, p->vertex_count);
     psimp__free(p->alloc_ctx, multi, p->vertex_count);
     return r;
@@ -6649,14 +6649,17 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
 {
     unsigned char *badl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->line_count + 1, 1));
     unsigned char *multi = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
+    double *err = PSIMP__CAST(double *, psimp__calloc_array(g->ctx, q->vertex_count + 1, sizeof(double)));
     const double tol = PSIMP_SIMPLIFY_TOLERANCE;
     size_t h, i, f;
     *out_bad = 0;
-    if (!badl || !multi) {
+    if (!badl || !multi || !err) {
         psimp__free(g->ctx, badl, q->line_count + 1);
         psimp__free(g->ctx, multi, q->vertex_count + 1);
+        psimp__free(g->ctx, err, (q->vertex_count + 1) * sizeof(double));
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
+    for (i = 0; i < q->vertex_count; ++i) err[i] = psimp__partition_vertex_error(q, (psimp_index)i);
     for (h = 0; h < q->halfedge_count; ++h) { /* as the check: fused points bend corners a little */
         const psimp_partition_vertex *o = &q->vertices[q->halfedges[h].origin];
         if (q->halfedges[h].line != o->line0 && q->halfedges[h].line != o->line1) multi[q->halfedges[h].origin] = 1;
@@ -6688,11 +6691,9 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             const psimp_partition_vertex *a = &q->vertices[ia], *b = &q->vertices[ib], *c = &q->vertices[ic];
             double ux = b->x - a->x, uy = b->y - a->y, vx = c->x - b->x, vy = c->y - b->y;
             double cr = ux * vy - uy * vx, nu = sqrt(ux * ux + uy * uy), nv = sqrt(vx * vx + vy * vy), lim = 0.9e-9;
-            double eb = psimp__partition_vertex_error(q, ib);
             /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay just
              * inside it */
-            if (nu > 0.0 && nv > 0.0)
-                lim += 0.9 * ((eb + psimp__partition_vertex_error(q, ia)) / nu + (eb + psimp__partition_vertex_error(q, ic)) / nv);
+            if (nu > 0.0 && nv > 0.0) lim += 0.9 * ((err[ib] + err[ia]) / nu + (err[ib] + err[ic]) / nv);
             if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
             if (!(nu > 0.0) || !(cr >= -lim * nu * nv) || (cr <= 0.9e-9 * nu * nv && ux * vx + uy * vy < 0.0)) convex = 0;
         }
@@ -6708,6 +6709,7 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             psimp__free(g->ctx, box, q->vertex_count + 1);
             psimp__free(g->ctx, badl, q->line_count + 1);
             psimp__free(g->ctx, multi, q->vertex_count + 1);
+            psimp__free(g->ctx, err, (q->vertex_count + 1) * sizeof(double));
             return PSIMP_ERR_OUT_OF_MEMORY;
         }
         for (f = 0; f < q->face_count; ++f) {
@@ -6765,6 +6767,7 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
     }
     psimp__free(g->ctx, badl, q->line_count + 1);
     psimp__free(g->ctx, multi, q->vertex_count + 1);
+    psimp__free(g->ctx, err, (q->vertex_count + 1) * sizeof(double));
     return PSIMP_OK;
 }
 
@@ -6801,8 +6804,8 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
      * (the check passes them). Once, only attempts without any were mapped, and a round kept with
      * bad spots left p's flags on q's renumbered lines: lines held at random, no line active in
-     * the next round (seed 205 of the 160-building bench scene stopped at 1,895 polygons, against
-     * 1,678 now). The holds (bit 1) end here: a round that reduces releases them. */
+     * the next round (seed 205 of the 160-building bench scene stopped at 1,895 polygons; 1,678
+     * with the mapping fixed). The holds (bit 1) end here: a round that reduces releases them. */
     if (g->carry_l) {
         psimp__free(g->ctx, g->carried_l, g->carried_nl);
         g->carried_nl = q->line_count ? q->line_count : 1;
