@@ -24,9 +24,7 @@ static double now_ms(void)
     return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
 }
 
-
-typedef struct counter { size_t triplets; } counter;
-
+/* buildings from scene_segs_city (tests/simplify_scenes.h) */
 static void run(int buildings, unsigned long long seed, int runs)
 {
     scene_segs g;
