@@ -335,7 +335,9 @@ PSIMP_API psimp_result psimp_partition_to_mesh(const psimp_partition *p, double 
  * and every vertex on all its lines within `tolerance` (normalized units, R = 1; 0 means 1e-7);
  * Euler's formula V - E + F = 1; two lines share at most one vertex; two vertices at most one
  * edge. A vertex where more than two lines meet (a fused point) is exact only to `tolerance`, so
- * the corners at it and at its neighbours may bend past flat by tolerance / edge length.
+ * the corners at it and at its neighbours may bend past flat by tolerance / edge length; any
+ * vertex is off its lines by rounding, about 1e-16 / sin of their angle, and corners may bend by
+ * that over the edge length too (besides 1e-9 rad).
  * Returns PSIMP_OK or PSIMP_ERR_INTERNAL with the first violation in `diag` (may be NULL).
  * O(n log n). */
 PSIMP_API psimp_result psimp_partition_check(const psimp_partition *p, double tolerance, psimp_diag *diag);
