@@ -6878,13 +6878,16 @@ static void psimp__simplify_mark_busy(const psimp_partition *p, const psimp__sim
 }
 
 /* Reductions(C, L) at one strictness (1: all the tests; 0: the eta triplets and propagation
- * only). Merged groups that would leave a vertex off its lines are locked out and the decisions
- * retried. *built: 1 when q holds a valid rebuilt partition, 0 when nothing merged, -1 when the
- * rebuild was invalid (q empty). */
+ * only; -1: the end pass's near-collinear merges). Merged groups that would leave a vertex off
+ * its lines are locked out and the decisions retried. *built: 1 when q holds a valid rebuilt
+ * partition, 0 when nothing merged, -1 when the rebuild was invalid (q empty). relock_l and
+ * relock_v (p's lines and vertices, or NULL): locks to start from (lines: bit 1 every merge, bit
+ * 2 near-collinear merges), and, when the rebuild is invalid, the locks the retries ended with. */
 static psimp_result psimp__simplify_reductions(const psimp_partition *p, const psimp__simplify_work *w,
                                                const psimp__simplify_params *pr, double strict,
                                                psimp_partition *q, psimp_simplify_stats *st, int *built,
-                                               unsigned char *hold, unsigned char *keepv, size_t *built_held)
+                                               unsigned char *hold, unsigned char *keepv, size_t *built_held,
+                                               unsigned char *relock_l, unsigned char *relock_v)
 {
     psimp__simplify_merge g;
     psimp_result r = PSIMP_OK;
@@ -6915,6 +6918,13 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
             lockc[i] = (unsigned char)((hold[i] & 16) != 0);
         }
     if (keepv) memcpy(lockv, keepv, p->vertex_count);
+    if (relock_l && relock_v) {
+        for (i = 0; i < p->line_count; ++i) {
+            lockl[i] = (unsigned char)(lockl[i] | (relock_l[i] & 1));
+            lockc[i] = (unsigned char)(lockc[i] | ((relock_l[i] >> 1) & 1));
+        }
+        for (i = 0; i < p->vertex_count; ++i) lockv[i] = (unsigned char)(lockv[i] | relock_v[i]);
+    }
     for (attempt = 0; ; ++attempt) {
         size_t bad = 0;
         psimp__simplify_merge_free(&g);
@@ -6964,6 +6974,10 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         r = PSIMP_OK;
         psimp__simplify_partition_release(q);
         *built = -1;
+        if (relock_l && relock_v) {
+            for (i = 0; i < p->line_count; ++i) relock_l[i] = (unsigned char)(lockl[i] | (lockc[i] << 1));
+            memcpy(relock_v, lockv, p->vertex_count);
+        }
         /* the round is undone: what stayed broken in the last attempt (the faces around its bad
          * vertices, not the grown retry region) is held still and locked from now on */
         if (hold && keepv) {
@@ -7021,8 +7035,8 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
     for (i = 0; i < p->vertex_count; ++i) { p->vertices[i].x = P[2 * i]; p->vertices[i].y = P[2 * i + 1]; }
 }
 
-/* One outer round: descent, then reductions (strict, then eta only when the strict rebuild is
- * invalid). *reduced tells whether the partition changed combinatorially. */
+/* One outer round: descent, then reductions (again with the held lines put back when the
+ * rebuild is invalid). *reduced tells whether the partition changed combinatorially. */
 static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
                                           psimp_simplify_stats *st, int *reduced, double *energy,
                                           unsigned char *hold, unsigned char *keepv, size_t *held, int first,
@@ -7031,6 +7045,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     psimp__simplify_work w;
     psimp_partition q;
     double *snapL = NULL, *snapP = NULL;
+    unsigned char *relock_l = NULL, *relock_v = NULL; /* see psimp__simplify_reductions */
     psimp_result r;
     size_t li;
     int built = 0;
@@ -7056,7 +7071,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     if (collinear) { /* the end pass: its merges only, no descent */
         *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
         *held = 0;
-        r = psimp__simplify_reductions(p, &w, pr, -1.0, &q, st, &built, hold, keepv, held);
+        r = psimp__simplify_reductions(p, &w, pr, -1.0, &q, st, &built, hold, keepv, held, NULL, NULL);
         if (r == PSIMP_OK && built > 0) { psimp__simplify_adopt(p, &q); *reduced = 1; }
         goto done;
     }
@@ -7074,15 +7089,22 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
                 hold[li] = (unsigned char)(hold[li] & ~16);
     *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
     *held = 0;
-    r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held);
-    if (r == PSIMP_OK && built < 0) {
-        st->rejected_rounds++;
-        r = psimp__simplify_reductions(p, &w, pr, 0.0, &q, st, &built, hold, keepv, held);
-    }
+    relock_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
+    relock_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
+    if (!relock_l || !relock_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
+    if (r == PSIMP_OK && built < 0) st->rejected_rounds++;
     if (r == PSIMP_OK && built < 0 && hold) {
         /* rather than undo the whole round for a few spots: put the held lines back where the
          * round began (and, as in a step, any line whose neighbourhood that breaks), then
-         * reduce again around them */
+         * reduce again around them, from the locks the first call's retries ended with (the
+         * lines away from the held ones are where they were, so are their merges' problems).
+         * Once a second call at strictness 0 (the eta triplets only) came first: in this
+         * tree it never made a valid rebuild where the first call had not. Measured against
+         * it and no starting locks (bench city, default options): 48 scenes of 160 buildings
+         * 80,775 polygons out both, 24.8 s to 23.9 s; 8 of 500 42,222 to 42,661 (within the
+         * chaos, see psimp_simplify), 20.0 s to 15.8 s; 1,750 buildings 18,350 to 18,325,
+         * 12.9 s to 12.6 s; the bench scene 572 to 467 ms. */
         size_t i, n = 0;
         memcpy(w.L0, snapL, w.nl * 3 * sizeof(double)); /* "back" now means where the round began */
         if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
@@ -7099,7 +7121,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         psimp__simplify_settle(p, pr, &w, 2.0);
         psimp__simplify_positions(p, &w);
         psimp__simplify_write_back(p, w.L, w.P);
-        r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held);
+        r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
     }
     if (r != PSIMP_OK) goto done;
     if (built > 0) {
@@ -7113,6 +7135,8 @@ done:
     if (r != PSIMP_OK && snapL && snapP) psimp__simplify_write_back(p, snapL, snapP);
     psimp__free(w.ctx, snapL, w.nl * 3 * sizeof(double));
     psimp__free(w.ctx, snapP, w.nv * 2 * sizeof(double));
+    psimp__free(w.ctx, relock_l, w.nl + 1);
+    psimp__free(w.ctx, relock_v, w.nv + 1);
     psimp__simplify_work_free(&w);
     return r;
 }
