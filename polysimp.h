@@ -6510,10 +6510,11 @@ static psimp_result psimp__simplify_build_lines(const psimp_partition *p, psimp_
     return PSIMP_OK;
 }
 
-/* Vertices (most transverse pair of their lines), faces, half-edges and twins from the cycles. */
+/* Vertices (the pair of their lines in pair0 when it has one and both are there, else the most
+ * transverse pair), faces, half-edges and twins from the cycles. */
 static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles *c, const psimp_index *newv,
                                                    const psimp_index *newl, size_t nv, psimp_partition *q,
-                                                   unsigned char *badv)
+                                                   unsigned char *badv, const psimp_index *pair0)
 {
     void *ctx = q->alloc_ctx;
     psimp_index *keys = NULL, *vals = NULL, *first = NULL, *items = NULL, *ofirst = NULL, *oh = NULL;
@@ -6565,6 +6566,18 @@ static psimp_result psimp__simplify_build_topology(const psimp__simplify_cycles 
         psimp_partition_vertex *pv = &q->vertices[v];
         pv->line0 = pv->line1 = PSIMP_NONE;
         pv->x = pv->y = 0.0;
+        if (pair0 && pair0[2 * v] != PSIMP_NONE) { /* p's pair, when both lines are still there */
+            int h0 = 0, h1 = 0;
+            for (a = first[v]; a < first[v + 1]; ++a) { h0 |= items[a] == pair0[2 * v]; h1 |= items[a] == pair0[2 * v + 1]; }
+            if (h0 && h1) {
+                psimp_point2 m = psimp_line2_meet(q->lines[pair0[2 * v]].line, q->lines[pair0[2 * v + 1]].line);
+                if (m.w != 0.0) {
+                    pv->line0 = pair0[2 * v]; pv->line1 = pair0[2 * v + 1];
+                    pv->x = m.x / m.w; pv->y = m.y / m.w;
+                    continue;
+                }
+            }
+        }
         for (a = first[v]; a < first[v + 1]; ++a)
             for (b = a + 1; b < first[v + 1]; ++b) {
                 psimp_point2 m = psimp_line2_meet(q->lines[items[a]].line, q->lines[items[b]].line);
@@ -6779,6 +6792,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     psimp__simplify_cycles c0, c1;
     psimp_index *newv = NULL, *newl = NULL;
     unsigned char *badv = NULL;
+    psimp_index *pair0 = NULL, *cnt = NULL;
     size_t i, nv = 0, nl = 0;
     psimp_result r;
     memset(&c0, 0, sizeof(c0)); memset(&c1, 0, sizeof(c1));
@@ -6800,7 +6814,29 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     if ((r = psimp__simplify_build_lines(p, g, newl, nl, q)) != PSIMP_OK) goto done;
     badv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nv + 1, 1));
     if (!badv) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv)) != PSIMP_OK) goto done;
+    /* A vertex no fusion touched keeps the lines that defined it in p. Choosing the best
+     * conditioned pair again at every rebuild made a rebuild of a valid partition without any
+     * merge nearby invalid: where three lines nearly meet, another pair puts the vertex up to
+     * 1e-4 away, the polish refits a line through it, and a junction of that line with a
+     * near-parallel one slides by metres; no lock reaches that, and one such spot ended the
+     * simplification of a whole city (1,750 buildings: 21,056 polygons where 18,300 is usual). */
+    pair0 = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, nv + 1, 2 * sizeof(psimp_index)));
+    cnt = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, nv + 1, sizeof(psimp_index)));
+    if (!pair0 || !cnt) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < 2 * nv; ++i) pair0[i] = PSIMP_NONE;
+    for (i = 0; i < g->nv; ++i) {
+        psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)];
+        if (n != PSIMP_NONE) ++cnt[n];
+    }
+    for (i = 0; i < g->nv; ++i) {
+        psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)], l0, l1;
+        if (n == PSIMP_NONE || cnt[n] != 1) continue;
+        l0 = newl[psimp__simplify_find(g->lpar, p->vertices[i].line0)];
+        l1 = newl[psimp__simplify_find(g->lpar, p->vertices[i].line1)];
+        if (l0 == PSIMP_NONE || l1 == PSIMP_NONE || l0 == l1) continue;
+        pair0[2 * n] = l0; pair0[2 * n + 1] = l1;
+    }
+    if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv, pair0)) != PSIMP_OK) goto done;
     if ((r = psimp__simplify_polish(q, pr)) != PSIMP_OK) goto done;
     if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
@@ -6822,6 +6858,8 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     }
 done:
     psimp__free(g->ctx, badv, nv + 1);
+    psimp__free(g->ctx, pair0, (nv + 1) * 2 * sizeof(psimp_index));
+    psimp__free(g->ctx, cnt, (nv + 1) * sizeof(psimp_index));
     if (r != PSIMP_OK) psimp__simplify_partition_release(q);
     psimp__simplify_cycles_free(&c0);
     psimp__simplify_cycles_free(&c1);
@@ -6893,7 +6931,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     psimp_result r = PSIMP_OK;
     unsigned char *lockv, *lockl, *prevv, *prevl, *lockc, *colm, *snapl, *snapv, *busy;
     size_t i;
-    int changed, pass, attempt;
+    int changed, pass, attempt, grown = 0;
     size_t last_bad = (size_t)-1;
     *built = 0;
     memset(&g, 0, sizeof(g));
@@ -6959,9 +6997,29 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
                 continue;
             }
         }
-        /* a retry whose locks left as many bad spots as the one before will not do better: the
-         * spots come from merges the locks do not reach (measured: the same count to the end) */
-        if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && bad >= last_bad)) break;
+        if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS) break;
+        /* a retry whose locks left nearly as many bad spots as the one before will not do better
+         * with the same kind of locks: the spots come from merges they do not reach (a forced
+         * merge, or a fusion farther along a line through the spot). Once per call the locked
+         * region then grows by two rings of faces and the decisions are tried again; after that
+         * the call ends (with the held lines put back, psimp__simplify_round tries again from
+         * these locks). Measured against ending the call there at once, over the bench city
+         * (default options): 48 scenes of 160 buildings 80,908 -> 80,809 polygons
+         * out, 8 of 500 42,311 -> 42,295, and no run stopped early (three did: 1,830 polygons
+         * where the others give 1,620 to 1,760, 5,651 where they give 5,200 to 5,420, and 21,056
+         * against 18,300 on 1,750 buildings, with one or the other of the two earlier rules); 5%
+         * more instructions on four 160-building scenes.
+         * Ending at a drop of less than a quarter rather than none: the 1,750-building scene
+         * 12.6 s -> 10.3 s, the others the same. */
+        if (attempt >= 1 && 4 * bad > 3 * last_bad) {
+            if (grown) break;
+            grown = 1;
+            last_bad = bad;
+            psimp__simplify_partition_release(q);
+            psimp__simplify_dilate_locks(p, lockv, lockl);
+            psimp__simplify_dilate_locks(p, lockv, lockl);
+            continue;
+        }
         last_bad = bad;
         psimp__simplify_partition_release(q);
         /* from the second retry on, the locked region grows by a ring of faces each time: the
