@@ -6792,7 +6792,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     psimp__simplify_cycles c0, c1;
     psimp_index *newv = NULL, *newl = NULL;
     unsigned char *badv = NULL;
-    psimp_index *pair0 = NULL, *cnt = NULL;
+    psimp_index *pair0 = NULL, *cnt = NULL, *lcnt = NULL; /* p's pairs; p's vertices, lines per q's */
     size_t i, nv = 0, nl = 0;
     psimp_result r;
     memset(&c0, 0, sizeof(c0)); memset(&c1, 0, sizeof(c1));
@@ -6814,23 +6814,40 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     if ((r = psimp__simplify_build_lines(p, g, newl, nl, q)) != PSIMP_OK) goto done;
     badv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nv + 1, 1));
     if (!badv) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    /* A vertex no fusion touched keeps the lines that defined it in p. Choosing the best
-     * conditioned pair again at every rebuild made a rebuild of a valid partition without any
-     * merge nearby invalid: where three lines nearly meet, another pair puts the vertex up to
-     * 1e-4 away, the polish refits a line through it, and a junction of that line with a
-     * near-parallel one slides by metres; no lock reaches that, and one such spot ended the
-     * simplification of a whole city (1,750 buildings: 21,056 polygons where 18,300 is usual). */
+    /* A vertex no merge touched (no fusion, no merged line through it) keeps the lines that
+     * defined it in p. Choosing the best conditioned pair again at every rebuild made a rebuild
+     * of a valid partition invalid with no merge nearby: where three lines nearly meet, another
+     * pair puts the vertex up to 1e-4 away, the polish refits a line through it, and a junction
+     * of that line with a near-parallel one slides by metres; no lock reaches that, and one such
+     * spot ended the simplification of a whole city (1,750 buildings: 21,056 polygons where
+     * 18,300 is usual). Where a merged line passes, the pair is chosen again: the merge can
+     * make the vertex a flat corner of another line (keeping p's pair there gave seed 7 of the
+     * L + U buildings 3 more lines at lambda1 1.2). Measured with the rule below, against the
+     * tree before: 48 scenes of 160 buildings 80,775 -> 80,770 polygons out, 8 of 500 42,661 ->
+     * 42,207 (the largest 5,651 -> 5,383), 15 L + U buildings x 5 lambda1 2,152 -> 2,175 exact
+     * right angles; 2% more instructions on four 160-building scenes. */
     pair0 = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, nv + 1, 2 * sizeof(psimp_index)));
     cnt = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, nv + 1, sizeof(psimp_index)));
-    if (!pair0 || !cnt) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    lcnt = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, nl + 1, sizeof(psimp_index)));
+    if (!pair0 || !cnt || !lcnt) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (i = 0; i < 2 * nv; ++i) pair0[i] = PSIMP_NONE;
     for (i = 0; i < g->nv; ++i) {
         psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)];
         if (n != PSIMP_NONE) ++cnt[n];
     }
+    for (i = 0; i < g->nl; ++i) {
+        psimp_index n = newl[psimp__simplify_find(g->lpar, (psimp_index)i)];
+        if (n != PSIMP_NONE) ++lcnt[n];
+    }
     for (i = 0; i < g->nv; ++i) {
-        psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)], l0, l1;
+        psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)], l0, l1, a;
+        int merged = 0;
         if (n == PSIMP_NONE || cnt[n] != 1) continue;
+        for (a = g->vl_first[i]; a < g->vl_first[i + 1] && !merged; ++a) {
+            psimp_index m = newl[psimp__simplify_find(g->lpar, g->vl[a])];
+            merged = m == PSIMP_NONE || lcnt[m] != 1;
+        }
+        if (merged) continue;
         l0 = newl[psimp__simplify_find(g->lpar, p->vertices[i].line0)];
         l1 = newl[psimp__simplify_find(g->lpar, p->vertices[i].line1)];
         if (l0 == PSIMP_NONE || l1 == PSIMP_NONE || l0 == l1) continue;
@@ -6860,6 +6877,7 @@ done:
     psimp__free(g->ctx, badv, nv + 1);
     psimp__free(g->ctx, pair0, (nv + 1) * 2 * sizeof(psimp_index));
     psimp__free(g->ctx, cnt, (nv + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, lcnt, (nl + 1) * sizeof(psimp_index));
     if (r != PSIMP_OK) psimp__simplify_partition_release(q);
     psimp__simplify_cycles_free(&c0);
     psimp__simplify_cycles_free(&c1);
@@ -6931,7 +6949,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     psimp_result r = PSIMP_OK;
     unsigned char *lockv, *lockl, *prevv, *prevl, *lockc, *colm, *snapl, *snapv, *busy;
     size_t i;
-    int changed, pass, attempt, grown = 0;
+    int changed, pass, attempt;
     size_t last_bad = (size_t)-1;
     *built = 0;
     memset(&g, 0, sizeof(g));
@@ -6997,29 +7015,16 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
                 continue;
             }
         }
-        if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS) break;
-        /* a retry whose locks left nearly as many bad spots as the one before will not do better
-         * with the same kind of locks: the spots come from merges they do not reach (a forced
-         * merge, or a fusion farther along a line through the spot). Once per call the locked
-         * region then grows by two rings of faces and the decisions are tried again; after that
-         * the call ends (with the held lines put back, psimp__simplify_round tries again from
-         * these locks). Measured against ending the call there at once, over the bench city
-         * (default options): 48 scenes of 160 buildings 80,908 -> 80,809 polygons
-         * out, 8 of 500 42,311 -> 42,295, and no run stopped early (three did: 1,830 polygons
-         * where the others give 1,620 to 1,760, 5,651 where they give 5,200 to 5,420, and 21,056
-         * against 18,300 on 1,750 buildings, with one or the other of the two earlier rules); 5%
-         * more instructions on four 160-building scenes.
-         * Ending at a drop of less than a quarter rather than none: the 1,750-building scene
-         * 12.6 s -> 10.3 s, the others the same. */
-        if (attempt >= 1 && 4 * bad > 3 * last_bad) {
-            if (grown) break;
-            grown = 1;
-            last_bad = bad;
-            psimp__simplify_partition_release(q);
-            psimp__simplify_dilate_locks(p, lockv, lockl);
-            psimp__simplify_dilate_locks(p, lockv, lockl);
-            continue;
-        }
+        /* a retry whose locks took away less than a quarter of the bad spots left by the one
+         * before will not do much better: the spots come from merges the locks do not reach (a
+         * forced merge, or a fusion farther along a line through the spot), and with the held
+         * lines put back psimp__simplify_round tries again from these locks. Measured against
+         * ending only when none went away, over the bench city (default options): 1,750
+         * buildings 12.6 s -> 10.3 s, the other scenes the same. Growing the locked region by two
+         * rings of faces once instead, before ending: no better (48 scenes of 160 buildings
+         * 80,749 polygons out against 80,770, 8 of 500 42,256 against 42,207), 50% more rebuilds
+         * on a 500-building scene. */
+        if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && 4 * bad > 3 * last_bad)) break;
         last_bad = bad;
         psimp__simplify_partition_release(q);
         /* from the second retry on, the locked region grows by a ring of faces each time: the
