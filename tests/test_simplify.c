@@ -515,6 +515,57 @@ static void test_city_goes_the_whole_way(void)
     psimp_partition_free(&p);
 }
 
+/* A rebuild that merges nothing gives the partition back: every vertex where it was. Rebuilds
+ * once chose the defining pair of every vertex of three lines or more again; where three lines
+ * nearly meet another pair moved the vertex, the polish refitted a line through it, and a
+ * junction of that line with a near-parallel one slid far: a spot no lock could mend, that
+ * ended the simplification of a whole city. */
+static void test_rebuild_without_merges_keeps_partition(void)
+{
+    scene_segs g;
+    psimp_partition p, q;
+    psimp_simplify_options o = psimp_simplify_options_default();
+    psimp__simplify_params pr;
+    psimp__simplify_work w;
+    psimp__simplify_merge mg;
+    unsigned char *lockv, *lockl;
+    size_t i, bad = 0, moved = 0, multi = 0;
+    double worst = 0.0;
+    int changed = 0;
+    scene_segs_city(85, 101, &g);
+    CHECK(make_kinetic(&g, &p));
+    CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_OK);
+    CHECK(psimp__simplify_params_make(&o, &p, &pr) == PSIMP_OK);
+    CHECK(psimp__simplify_work_init(&p, &pr, &w, 1) == PSIMP_OK);
+    CHECK(psimp__simplify_merge_init(&p, &w, &mg) == PSIMP_OK);
+    lockv = (unsigned char *)calloc(p.vertex_count + 1, 1);
+    lockl = (unsigned char *)calloc(p.line_count + 1, 1);
+    CHECK(lockv && lockl);
+    mg.lockv = lockv; mg.lockl = lockl;
+    CHECK(psimp__simplify_propagate(&p, &w, &pr, &mg, &changed) == PSIMP_OK); /* incidences, no decision */
+    CHECK(mg.line_merges + mg.point_merges == 0);
+    CHECK(psimp__simplify_rebuild(&p, &pr, &mg, &q, &bad) == PSIMP_OK);
+    CHECK(q.vertex_count == p.vertex_count && q.line_count == p.line_count && q.face_count == p.face_count);
+    for (i = 0; i < p.vertex_count && i < q.vertex_count; ++i) {
+        double d = hypot(q.vertices[i].x - p.vertices[i].x, q.vertices[i].y - p.vertices[i].y);
+        if (d > worst) worst = d;
+        moved += d > 1e-10;
+    }
+    for (i = 0; i < w.nv; ++i) multi += w.vl_first[i + 1] - w.vl_first[i] > 2;
+    printf("  rebuild without merges: %lu vertices (%lu of three lines or more), %lu moved, worst %.3g, %lu bad\n",
+           (unsigned long)p.vertex_count, (unsigned long)multi, (unsigned long)moved, worst, (unsigned long)bad);
+    CHECK(multi > 0); /* the scene has fused points: the case the test is about */
+    CHECKM(moved == 0, "%lu vertices moved, the worst by %.3g", (unsigned long)moved, worst);
+    CHECK(bad == 0);
+    CHECK(psimp_partition_check(&q, PSIMP_SIMPLIFY_TOLERANCE, NULL) == PSIMP_OK);
+    psimp__simplify_partition_release(&q);
+    psimp__simplify_merge_free(&mg);
+    psimp__simplify_work_free(&w);
+    free(lockv); free(lockl);
+    psimp_partition_free(&p);
+    free(g.s);
+}
+
 int main(void)
 {
     RUN(test_derivative_matches_finite_differences);
@@ -527,6 +578,7 @@ int main(void)
     RUN(test_fidelity_bound_every_lambda1);
     RUN(test_validity_every_round_random);
     RUN(test_city_goes_the_whole_way);
+    RUN(test_rebuild_without_merges_keeps_partition);
     RUN(test_determinism);
     RUN(test_arguments);
     RUN(test_cancel_leaves_valid);
