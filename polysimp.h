@@ -7162,12 +7162,13 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
          * round began (and, as in a step, any line whose neighbourhood that breaks), then
          * reduce again around them, from the locks the first call's retries ended with (the
          * lines away from the held ones are where they were, so are their merges' problems).
-         * Once a second call at strictness 0 (the eta triplets only) came first: in this
-         * tree it never made a valid rebuild where the first call had not. Measured against
-         * it and no starting locks (bench city, default options): 48 scenes of 160 buildings
-         * 80,775 polygons out both, 24.8 s to 23.9 s; 8 of 500 42,222 to 42,661 (within the
-         * chaos, see psimp_simplify), 20.0 s to 15.8 s; 1,750 buildings 18,350 to 18,325,
-         * 12.9 s to 12.6 s; the bench scene 572 to 467 ms. */
+         * Once a second call at strictness 0 (the eta triplets only) came first; over 13 scenes
+         * it never made a valid rebuild where the first call had not (71 tries), only other
+         * lines held. Measured against it and no starting locks (bench city, default options):
+         * 48 scenes of 160 buildings 80,775 polygons out both, 24.8 s to 23.9 s; 8 of 500 42,222
+         * to 42,661 (rounding-only changes move such sums by 2%: the simplification is chaotic),
+         * 20.0 s to 15.8 s; 1,750 buildings 18,350 to 18,325, 12.9 s to 12.6 s; the bench scene
+         * 572 to 467 ms. */
         size_t i, n = 0;
         memcpy(w.L0, snapL, w.nl * 3 * sizeof(double)); /* "back" now means where the round began */
         if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
