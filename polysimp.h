@@ -6010,12 +6010,13 @@ static void psimp__simplify_decide_collinear(const psimp_partition *p, const psi
 }
 
 /* First decisions of a round: the eta triplets of appendix A, and their conditions tested
- * directly on edges (shorter than d_p) and on lines meeting at a vertex (within d_l). */
+ * directly on edges (shorter than d_p) and on lines meeting at a vertex (within d_l), then the
+ * near-collinear merges; at the end pass (end_pass), only those. */
 static void psimp__simplify_decide(const psimp_partition *p, const psimp__simplify_work *w,
-                                   const psimp__simplify_params *pr, double strict, psimp__simplify_merge *g)
+                                   const psimp__simplify_params *pr, int end_pass, psimp__simplify_merge *g)
 {
     size_t h, a, b, v;
-    if (strict < 0.0) { psimp__simplify_decide_collinear(p, w, pr, g); return; }
+    if (end_pass) { psimp__simplify_decide_collinear(p, w, pr, g); return; }
     for (h = 0; h < p->halfedge_count; ++h) {
         psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->he[h].d;
         const double *li = w->L + 3 * i;
@@ -6047,9 +6048,9 @@ static void psimp__simplify_decide(const psimp_partition *p, const psimp__simpli
     for (v = 0; v < p->vertex_count; ++v)
         for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
             for (b = a + 1; b < w->vl_first[v + 1]; ++b)
-                if (psimp__simplify_line_dist(w->L + 3 * w->vl[a], w->L + 3 * w->vl[b]) < strict * pr->fuse_l)
+                if (psimp__simplify_line_dist(w->L + 3 * w->vl[a], w->L + 3 * w->vl[b]) < pr->fuse_l)
                     psimp__simplify_unite_lines(g, w->vl[a], w->vl[b]);
-    if (strict >= 1.0) psimp__simplify_decide_collinear(p, w, pr, g);
+    psimp__simplify_decide_collinear(p, w, pr, g);
 }
 
 typedef struct psimp__simplify_key { psimp_index a, b, v, pad; double t; } psimp__simplify_key;
@@ -6933,14 +6934,14 @@ static void psimp__simplify_mark_busy(const psimp_partition *p, const psimp__sim
     }
 }
 
-/* Reductions(C, L) at one strictness (1: all the tests; 0: the eta triplets and propagation
- * only; -1: the end pass's near-collinear merges). Merged groups that would leave a vertex off
- * its lines are locked out and the decisions retried. *built: 1 when q holds a valid rebuilt
- * partition, 0 when nothing merged, -1 when the rebuild was invalid (q empty). relock_l and
+/* Reductions(C, L): all the tests, or (end_pass) the end pass's near-collinear merges only.
+ * Merged groups that would leave a vertex off its lines are locked out and the decisions
+ * retried. *built: 1 when q holds a valid rebuilt partition, 0 when nothing merged, -1 when the
+ * rebuild was invalid (q empty). relock_l and
  * relock_v (p's lines and vertices, or NULL): locks to start from (lines: bit 1 every merge, bit
  * 2 near-collinear merges), and, when the rebuild is invalid, the locks the retries ended with. */
 static psimp_result psimp__simplify_reductions(const psimp_partition *p, const psimp__simplify_work *w,
-                                               const psimp__simplify_params *pr, double strict,
+                                               const psimp__simplify_params *pr, int end_pass,
                                                psimp_partition *q, psimp_simplify_stats *st, int *built,
                                                unsigned char *hold, unsigned char *keepv, size_t *built_held,
                                                unsigned char *relock_l, unsigned char *relock_v)
@@ -6992,7 +6993,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         memset(prevv, 0, p->vertex_count);
         memset(prevl, 0, p->line_count);
         memset(colm, 0, p->line_count);
-        psimp__simplify_decide(p, w, pr, strict, &g);
+        psimp__simplify_decide(p, w, pr, end_pass, &g);
         for (pass = 0, changed = 1; changed && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
         if (g.line_merges + g.point_merges == 0) goto done;
@@ -7134,7 +7135,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     if (collinear) { /* the end pass: its merges only, no descent */
         *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
         *held = 0;
-        r = psimp__simplify_reductions(p, &w, pr, -1.0, &q, st, &built, hold, keepv, held, NULL, NULL);
+        r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, hold, keepv, held, NULL, NULL);
         if (r == PSIMP_OK && built > 0) { psimp__simplify_adopt(p, &q); *reduced = 1; }
         goto done;
     }
@@ -7155,14 +7156,14 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     relock_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
     relock_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
     if (!relock_l || !relock_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
+    r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
     if (r == PSIMP_OK && built < 0) st->rejected_rounds++;
     if (r == PSIMP_OK && built < 0 && hold) {
         /* rather than undo the whole round for a few spots: put the held lines back where the
          * round began (and, as in a step, any line whose neighbourhood that breaks), then
          * reduce again around them, from the locks the first call's retries ended with (the
          * lines away from the held ones are where they were, so are their merges' problems).
-         * Once a second call at strictness 0 (the eta triplets only) came first; over 13 scenes
+         * Once a second call with the eta triplets only came first; over 13 scenes
          * it never made a valid rebuild where the first call had not (71 tries), only other
          * lines held. Measured against it and no starting locks (bench city, default options):
          * 48 scenes of 160 buildings 80,775 polygons out both, 24.8 s to 23.9 s; 8 of 500 42,222
@@ -7185,7 +7186,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         psimp__simplify_settle(p, pr, &w, 2.0);
         psimp__simplify_positions(p, &w);
         psimp__simplify_write_back(p, w.L, w.P);
-        r = psimp__simplify_reductions(p, &w, pr, 1.0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
+        r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
     }
     if (r != PSIMP_OK) goto done;
     if (built > 0) {
