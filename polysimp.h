@@ -7023,8 +7023,8 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
          * ending only when none went away, over the bench city (default options): 1,750
          * buildings 12.6 s -> 10.3 s, the other scenes the same. Growing the locked region by two
          * rings of faces once instead, before ending: no better (48 scenes of 160 buildings
-         * 80,749 polygons out against 80,770, 8 of 500 42,256 against 42,207), 50% more rebuilds
-         * on a 500-building scene. */
+         * 80,749 polygons out against 80,770, 8 of 500 42,256 against 42,207), and slower (a
+         * 500-building scene: 3.3 s against 2.1 s). */
         if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && 4 * bad > 3 * last_bad)) break;
         last_bad = bad;
         psimp__simplify_partition_release(q);
