@@ -4498,7 +4498,8 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
 /* Rings of lines around the last reductions that descend in a round after the first (see
  * psimp__simplify_activate). A trade of a little simplification for time, measured (2026-12-15,
  * bench city, default options, 3 rings -> 2 -> 1): 48 scenes of 160 buildings 80,770 -> 81,146
- * -> 81,235 polygons out, 26.0 -> 22.8 -> 20.8 s; 8 of 500 buildings 42,207 -> 42,258 -> 43,870;
+ * -> 81,235 polygons out (interleaved: 26.0 s against 22.8 s for 2 rings; in another run 24.1 s
+ * for 2 against 20.8 s for 1); 8 of 500 buildings 42,207 -> 42,258 -> 43,870;
  * 1,750 buildings (two scenes) 18,361 and 18,344 -> 18,412 and 18,494 polygons, 15.6 and 17.4 s
  * -> 11.0 and 11.3 s; 15 L + U buildings x 5 lambda1 the same (17.53 -> 17.54 lines, 2,175 of
  * 2,423 -> 2,196 of 2,425 right angles exact). (Once, on one scene: 1 ring 2,099, 2 rings
