@@ -4452,12 +4452,12 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   fused points until they settle). A merged line keeps the coordinates of its heavier part (the
  *   box line if any), M_f = M_i + M_j and the union of the segments.
  * - a rebuilt partition with invalid spots is redone with the first decisions near them locked
- *   out (8 retries, the locked region growing by a ring of faces every second retry). If it stays
- *   invalid, the lines around the spots left are put back where the round began (with any line
- *   whose neighbourhood that breaks) and the reductions run once more; those lines are then held
- *   still, and those vertices locked, for the rest of the run (a spot that failed once fails the
- *   same way again, and one spot must not undo the reductions of a whole city). Only if that too
- *   fails is the round undone.
+ *   out (and back along the lines the polish refitted far; 8 retries, the locked region growing
+ *   by a ring of faces every second retry). If it stays invalid, the lines around the spots left
+ *   are put back where the round began (with any line whose neighbourhood that breaks) and the
+ *   reductions run once more; those lines are then held still, and those vertices locked, for
+ *   the rest of the run (a spot that failed once fails the same way again, and one spot must not
+ *   undo the reductions of a whole city). Only if that too fails is the round undone.
  * - beyond the paper, a last pass squares what the descent left near-square: lines meeting within
  *   alpha_max of 90 degrees are grouped and turned onto their group's direction where that keeps
  *   the partition valid (psimp__simplify_square). The descent's guard holds a line next to an
@@ -6628,8 +6628,12 @@ done:
 static void psimp__simplify_write_back(psimp_partition *p, const double *L, const double *P);
 
 /* After fusions, the extra lines of every fused vertex are refitted through it (as in the
- * descent), then vertex coordinates follow: fused points become concurrent to rounding. */
-static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simplify_params *pr)
+ * descent), then vertex coordinates follow: fused points become concurrent to rounding.
+ * moved[i] (q's lines): line i ended farther than 4 max(d_p, d_l) from where the rebuild put it,
+ * more than following a point fusion asks (psimp__simplify_lock_bad traces bad spots back along
+ * such lines). */
+static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simplify_params *pr,
+                                           unsigned char *moved)
 {
     psimp__simplify_work w;
     size_t i;
@@ -6656,6 +6660,11 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
             if (i >= 2 && (worst < 1e-14 || worst > 0.9 * last)) break;
             last = worst;
         }
+        for (i = 0; i < w.nl; ++i) {
+            double x[3];
+            x[0] = q->lines[i].line.a; x[1] = q->lines[i].line.b; x[2] = q->lines[i].line.c;
+            moved[i] = (unsigned char)(psimp__simplify_line_dist(x, w.L + 3 * i) > 4.0 * (pr->d_p > pr->d_l ? pr->d_p : pr->d_l));
+        }
         psimp__simplify_write_back(q, w.L, w.P);
     }
     psimp__simplify_work_free(&w);
@@ -6664,10 +6673,12 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
 
 /* Marks rebuilt vertices that cannot stay: farther than a third of the check tolerance from the
  * line of one of their edges, or on a face that is not strictly convex; then locks their merged
- * groups (vertices and lines) for the next attempt. *out_bad counts the marked vertices. */
+ * groups (vertices and lines) for the next attempt, and those back along the lines the polish
+ * moved (`moved`, see psimp__simplify_polish). *out_bad counts the marked vertices. */
 static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__simplify_merge *g,
                                              const psimp_index *newv, const psimp_index *newl,
-                                             const psimp_partition *q, unsigned char *badv, size_t *out_bad)
+                                             const psimp_partition *q, unsigned char *badv, size_t *out_bad,
+                                             const unsigned char *moved)
 {
     unsigned char *badl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->line_count + 1, 1));
     unsigned char *multi = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
@@ -6777,6 +6788,30 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             if (badv[e->origin] == 1 || badv[d] == 1) badl[e->line] = 3;
         }
     }
+    /* A line the polish moved far was refitted through a fused point that moved, maybe because
+     * of another such line: the merge that started it can be several fused points away from the
+     * faces that broke, out of reach of their locks, and then every later round broke the same
+     * way (the 160-building bench city, seed 218: a near-collinear merge moved a line by 1.2e-4,
+     * three refits on, a line through two fused points turned by 0.012 rad; 1,801 polygons out
+     * where the other 47 scenes give 1,640 to 1,780). So the lines defining the fused points of
+     * such a line on those faces are locked too, and so on along the chain. Measured against the
+     * tree before (bench city, default options): 48 scenes of 160 buildings 81,146 -> 81,043
+     * polygons out (seed 218: 1,743), 8 of 500 42,258 -> 42,194, 1,750 buildings 18,412 and
+     * 18,494 -> 18,349 and 18,442; 2% more instructions on four 160-building scenes. */
+    if (*out_bad) {
+        int changed = 1, pass;
+        for (pass = 0; pass < 64 && changed; ++pass) {
+            changed = 0;
+            for (h = 0; h < q->halfedge_count; ++h) {
+                const psimp_partition_halfedge *e = &q->halfedges[h];
+                const psimp_partition_vertex *o = &q->vertices[e->origin];
+                if (e->line == o->line0 || e->line == o->line1 || !moved[e->line] || badl[e->line] < 2) continue;
+                if (!badv[e->origin]) badv[e->origin] = 2;
+                if (badl[o->line0] < 2) { badl[o->line0] = 2; changed = 1; }
+                if (badl[o->line1] < 2) { badl[o->line1] = 2; changed = 1; }
+            }
+        }
+    }
     for (i = 0; i < p->vertex_count && *out_bad; ++i) {
         psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)];
         if (n != PSIMP_NONE && badv[n]) g->lockv[i] = 1;
@@ -6800,6 +6835,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     psimp_index *newv = NULL, *newl = NULL;
     unsigned char *badv = NULL;
     psimp_index *pair0 = NULL, *cnt = NULL, *lcnt = NULL; /* p's pairs; p's vertices, lines per q's */
+    unsigned char *moved = NULL;                          /* q's lines the polish moved far */
     size_t i, nv = 0, nl = 0;
     psimp_result r;
     memset(&c0, 0, sizeof(c0)); memset(&c1, 0, sizeof(c1));
@@ -6861,8 +6897,10 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
         pair0[2 * n] = l0; pair0[2 * n + 1] = l1;
     }
     if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv, pair0)) != PSIMP_OK) goto done;
-    if ((r = psimp__simplify_polish(q, pr)) != PSIMP_OK) goto done;
-    if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad)) != PSIMP_OK) goto done;
+    moved = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nl + 1, 1));
+    if (!moved) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if ((r = psimp__simplify_polish(q, pr, moved)) != PSIMP_OK) goto done;
+    if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
      * (the check passes them). Once, only attempts without any were mapped, and a round kept with
      * bad spots left p's flags on q's renumbered lines: lines held at random, no line active in
@@ -6885,6 +6923,7 @@ done:
     psimp__free(g->ctx, pair0, (nv + 1) * 2 * sizeof(psimp_index));
     psimp__free(g->ctx, cnt, (nv + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, lcnt, (nl + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, moved, nl + 1);
     if (r != PSIMP_OK) psimp__simplify_partition_release(q);
     psimp__simplify_cycles_free(&c0);
     psimp__simplify_cycles_free(&c1);
