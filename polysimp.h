@@ -6638,6 +6638,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     psimp__simplify_work w;
     size_t i;
     double last = HUGE_VAL;
+    const double far_move = 4.0 * (pr->d_p > pr->d_l ? pr->d_p : pr->d_l);
     psimp_result r = psimp__simplify_work_init(q, pr, &w, 0); /* incidences only: no triplets */
     if (r == PSIMP_OK) {
         for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
@@ -6663,7 +6664,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
         for (i = 0; i < w.nl; ++i) {
             double x[3];
             x[0] = q->lines[i].line.a; x[1] = q->lines[i].line.b; x[2] = q->lines[i].line.c;
-            moved[i] = (unsigned char)(psimp__simplify_line_dist(x, w.L + 3 * i) > 4.0 * (pr->d_p > pr->d_l ? pr->d_p : pr->d_l));
+            moved[i] = (unsigned char)(psimp__simplify_line_dist(x, w.L + 3 * i) > far_move);
         }
         psimp__simplify_write_back(q, w.L, w.P);
     }
