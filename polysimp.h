@@ -155,6 +155,7 @@ typedef struct psimp_pointcloud {
     int32_t *labels;         /* count, or NULL: the integer property asked for by name */
     uint8_t *classification; /* count, or NULL: LAS classification */
     void *alloc_ctx;
+    uint8_t *returns; /* count, or NULL: LAS return number (low 4 bits) and number of returns (high 4 bits) */
 } psimp_pointcloud;
 PSIMP_API void psimp_pointcloud_free(psimp_pointcloud *cloud);
 
@@ -574,8 +575,8 @@ PSIMP_API void psimp_read_options_drop_las_class(psimp_read_options *opt, unsign
  *   column count (at least 3; exactly 6 means x y z nx ny nz; other counts keep x y z only) and a
  *   line with another count is PSIMP_ERR_PARSE. Empty text is 0 points.
  * LAS 1.0-1.4, point formats 0-10, uncompressed: scaled x, y, z and classification (formats 0-5:
- *   low 5 bits of byte 15; 6-10: byte 16) in cloud->classification; opt->las_drop_classes
- *   filters. LAZ (compressed) is PSIMP_ERR_UNSUPPORTED.
+ *   low 5 bits of byte 15; 6-10: byte 16) in cloud->classification, return number and number
+ *   of returns in cloud->returns (byte 14); opt->las_drop_classes filters. LAZ (compressed) is PSIMP_ERR_UNSUPPORTED.
  * Points with a NaN or infinite coordinate are skipped, counted in diag->skipped and reported in
  * diag->message (the call still returns PSIMP_OK). Empty PLY or LAS input is PSIMP_ERR_PARSE.
  * opt: may be NULL (defaults). out: zeroed on failure; free with psimp_pointcloud_free.
@@ -1671,7 +1672,8 @@ PSIMP_API void psimp_pointcloud_free(psimp_pointcloud *c)
     psimp__free(c->alloc_ctx, c->normals, c->count * 3 * sizeof(double));
     psimp__free(c->alloc_ctx, c->labels, c->count * sizeof(int32_t));
     psimp__free(c->alloc_ctx, c->classification, c->count);
-    c->xyz = NULL; c->normals = NULL; c->labels = NULL; c->classification = NULL;
+    psimp__free(c->alloc_ctx, c->returns, c->count);
+    c->xyz = NULL; c->normals = NULL; c->labels = NULL; c->classification = NULL; c->returns = NULL;
     c->count = 0;
 }
 
@@ -7996,8 +7998,8 @@ typedef struct psimp__io_pts {
     int want_normals, want_labels, want_class;
     double *xyz, *nrm;
     int32_t *lab;
-    uint8_t *cls;
-    size_t cap_xyz, cap_nrm, cap_lab, cap_cls; /* in elements of each array */
+    uint8_t *cls, *ret;                        /* ret: with cls (LAS returns) */
+    size_t cap_xyz, cap_nrm, cap_lab, cap_cls, cap_ret; /* in elements of each array */
 } psimp__io_pts;
 
 /* Makes room for `need` points; exact when `exact`, else by doubling. */
@@ -8011,11 +8013,13 @@ PSIMP__MAYBE_UNUSED static psimp_result psimp__io_pts_room(psimp__io_pts *b, siz
         if (r == PSIMP_OK && b->want_normals) r = PSIMP__IO_RESERVE(b->ctx, b->nrm, b->cap_nrm, n3);
         if (r == PSIMP_OK && b->want_labels) r = PSIMP__IO_RESERVE(b->ctx, b->lab, b->cap_lab, need);
         if (r == PSIMP_OK && b->want_class) r = PSIMP__IO_RESERVE(b->ctx, b->cls, b->cap_cls, need);
+        if (r == PSIMP_OK && b->want_class) r = PSIMP__IO_RESERVE(b->ctx, b->ret, b->cap_ret, need);
     } else {
         r = PSIMP__GROW(b->ctx, b->xyz, b->cap_xyz, n3);
         if (r == PSIMP_OK && b->want_normals) r = PSIMP__GROW(b->ctx, b->nrm, b->cap_nrm, n3);
         if (r == PSIMP_OK && b->want_labels) r = PSIMP__GROW(b->ctx, b->lab, b->cap_lab, need);
         if (r == PSIMP_OK && b->want_class) r = PSIMP__GROW(b->ctx, b->cls, b->cap_cls, need);
+        if (r == PSIMP_OK && b->want_class) r = PSIMP__GROW(b->ctx, b->ret, b->cap_ret, need);
     }
     return r;
 }
@@ -8026,10 +8030,11 @@ PSIMP__MAYBE_UNUSED static void psimp__io_pts_free(psimp__io_pts *b)
     psimp__free(b->ctx, b->nrm, b->cap_nrm * sizeof(double));
     psimp__free(b->ctx, b->lab, b->cap_lab * sizeof(int32_t));
     psimp__free(b->ctx, b->cls, b->cap_cls);
+    psimp__free(b->ctx, b->ret, b->cap_ret);
     b->xyz = b->nrm = NULL;
     b->lab = NULL;
-    b->cls = NULL;
-    b->cap_xyz = b->cap_nrm = b->cap_lab = b->cap_cls = 0;
+    b->cls = b->ret = NULL;
+    b->cap_xyz = b->cap_nrm = b->cap_lab = b->cap_cls = b->cap_ret = 0;
 }
 
 /* Shrinks every array to the point count and moves them into `out`. */
@@ -8054,6 +8059,9 @@ PSIMP__MAYBE_UNUSED static psimp_result psimp__io_pts_finish(psimp__io_pts *b, p
         r = psimp__io_shrink(b->ctx, (void **)(void *)&b->cls, b->cap_cls, n);
         if (r) return r;
         b->cap_cls = n;
+        r = psimp__io_shrink(b->ctx, (void **)(void *)&b->ret, b->cap_ret, n);
+        if (r) return r;
+        b->cap_ret = n;
     }
     memset(out, 0, sizeof(*out));
     out->count = n;
@@ -8061,6 +8069,7 @@ PSIMP__MAYBE_UNUSED static psimp_result psimp__io_pts_finish(psimp__io_pts *b, p
     out->normals = b->want_normals && n ? b->nrm : NULL;
     out->labels = b->want_labels && n ? b->lab : NULL;
     out->classification = b->want_class && n ? b->cls : NULL;
+    out->returns = b->want_class && n ? b->ret : NULL;
     out->alloc_ctx = b->ctx;
     memset(b, 0, sizeof(*b));
     return PSIMP_OK;
@@ -9234,6 +9243,8 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
         p = s->p + s->pos;
         for (i = 0; i < rows; ++i, p += li.reclen) {
             unsigned cls = li.fmt >= 6 ? p[16] : (p[15] & 0x1Fu);
+            /* formats 0-5 pack return number and count in 3 bits each, 6-10 in 4 bits each */
+            unsigned ret = li.fmt >= 6 ? p[14] : ((p[14] & 7u) | ((p[14] & 0x38u) << 1));
             double x, y, z, *q;
             if ((opt->las_drop_classes[cls >> 5] >> (cls & 31u)) & 1u) continue;
             x = psimp__io_le32s(p) * li.sc[0] + li.of[0];
@@ -9242,6 +9253,7 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
             if (!psimp__isfinite(x) || !psimp__isfinite(y) || !psimp__isfinite(z)) { b->skipped++; continue; }
             q = b->xyz + 3 * b->count;
             q[0] = x; q[1] = y; q[2] = z;
+            b->ret[b->count] = (uint8_t)ret;
             b->cls[b->count++] = (uint8_t)cls;
         }
         s->pos += rows * li.reclen;

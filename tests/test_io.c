@@ -691,6 +691,33 @@ static void test_las_versions_and_formats(void)
             }
 }
 
+/* Return number and number of returns: 3 bits each in byte 14 for formats 0-5 (bits 6-7 are the
+ * scan direction and edge flags, which must not leak in), 4 bits each for formats 6-10. */
+static void test_las_returns(void)
+{
+    double xyz[6] = {500001.5, 5000002.25, 101.0, 500003.0, 5000004.0, 99.5};
+    unsigned char cls[2] = {2, 6};
+    int f;
+    for (f = 0; f <= 10; ++f) {
+        sb b = {0, 0, 0};
+        psimp_pointcloud c;
+        psimp_diag d;
+        size_t rec0 = (f >= 6 ? 375u : 235u) + 54u, rl = sample_las_min[f];
+        sample_las(&b, f >= 6 ? 4 : 3, f, 2, xyz, cls, 0, 2, 2);
+        if (f < 6) { b.p[rec0 + 14] = 0xEB; b.p[rec0 + rl + 14] = 0x0F; } /* 3 of 5; 7 of 1 */
+        else { b.p[rec0 + 14] = 0xF3; b.p[rec0 + rl + 14] = 0x2C; }
+        CHECKM(psimp_pointcloud_read_memory(b.p, b.n, PSIMP_FORMAT_LAS, NULL, &c, &d) == PSIMP_OK, "f%d: %s", f, d.message);
+        CHECKM(c.count == 2 && c.returns, "format %d", f);
+        if (c.count == 2 && c.returns) {
+            CHECKM(c.returns[0] == (f < 6 ? 0x53 : 0xF3), "format %d: %02x", f, c.returns[0]);
+            CHECKM(c.returns[1] == (f < 6 ? 0x17 : 0x2C), "format %d: %02x", f, c.returns[1]);
+        }
+        psimp_pointcloud_free(&c);
+        CHECK(c.returns == NULL);
+        sb_free(&b);
+    }
+}
+
 /* ======================= bad inputs ======================= */
 typedef struct bad_case { const char *name; sb data; psimp_file_format fmt; int mesh; psimp_result expect; size_t line; const char *label; } bad_case;
 
@@ -953,6 +980,7 @@ int main(void)
     RUN(test_obj_many_groups);
     RUN(test_xyz);
     RUN(test_las_versions_and_formats);
+    RUN(test_las_returns);
     RUN(test_bad_inputs);
     RUN(test_bad_inputs_more);
     RUN(test_files_missing);
