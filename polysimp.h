@@ -39,6 +39,7 @@
      >>simplify   energy, Riemannian gradient, robust reductions (paper 6, appendix A)
      >>io         PLY, OBJ, XYZ, LAS readers and writers; segment text files
      >>cloud      kd-tree, normals, plane detection by region growing (paper 4)
+     >>terrain    ground filter (SMRF) and terrain model: a filled grid of heights
      >>segments   3D line segments and their projection to 2D (paper 4)
      >>graphcut   max-flow and alpha-expansion
      >>lift       labelling cells with planes, the 2.5D mesh (paper 7)
@@ -755,6 +756,67 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
                                            psimp_planes *out);
 /* Frees the planes; accepts a zeroed object and may be called twice. */
 PSIMP_API void psimp_planes_free(psimp_planes *planes);
+
+/* =========================================================================
+ * >>terrain   Ground filter (SMRF) and terrain model                      [api]
+ * =========================================================================
+ * psimp_ground_filter labels the points of a cloud ground / not ground when the file has no
+ * classes: the simple morphological filter (SMRF, Pingel, Clarke and McBride 2013) on a grid of
+ * lowest points, opened by growing windows with slope-scaled thresholds, then every point tested
+ * against the interpolated provisional terrain with a slope-dependent tolerance.
+ * psimp_terrain_build turns ground points into a regular grid of heights with every hole filled
+ * (water, under buildings), for the ground faces, the foot of the walls and the lift's ground
+ * label. Both run in O(n + grid) time and memory, deterministic, in world metres. */
+
+/* ---- ground filter ---- */
+typedef struct psimp_ground_options {
+    double cell;             /* metres: grid cell of the filter; 0 = derived (about 1 m, from the point spacing) */
+    double max_window;       /* metres: largest morphological window (the largest building to remove); 0 = 20 */
+    double slope;            /* rise over run of the terrain the filter keeps; 0 = 0.15 */
+    double elevation_threshold; /* metres; 0 = derived default */
+    double elevation_scale;  /* SMRF's scaling factor; 0 = derived default */
+    void *alloc_ctx;
+    psimp_progress_fn progress; void *progress_user; /* stage "ground" */
+} psimp_ground_options;
+/* Defaults: every field 0 (derived), no allocation context, no progress. */
+PSIMP_API psimp_ground_options psimp_ground_options_default(void);
+/* Labels every point of the cloud. out_class: cloud->count bytes, 2 = ground, 1 = not ground.
+ * opt may be NULL (defaults). Returns PSIMP_OK (also for 0 points), PSIMP_ERR_INVALID_ARGUMENT,
+ * PSIMP_ERR_NONFINITE, PSIMP_ERR_TOO_LARGE (the grid would exceed 2^27 cells),
+ * PSIMP_ERR_OUT_OF_MEMORY or PSIMP_ERR_CANCELLED (out_class then untouched). */
+PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const psimp_ground_options *opt, uint8_t *out_class);
+
+/* ---- terrain model: a regular grid of heights over the xy box of the points given, holes filled ---- */
+typedef struct psimp_terrain {
+    double x0, y0, cell;     /* world metres: lower-left corner of node (0,0), node spacing */
+    size_t nx, ny;           /* nodes */
+    double *z;               /* nx * ny heights (world metres), row-major (y then x); every node filled */
+    unsigned char *support;  /* nx * ny: 1 where a ground point lies within one cell of the node, 0 where the height was filled */
+    unsigned char *covered;  /* nx * ny: 1 where any input point (ground or not) lies within about 2 m (xy) of the node: the data area */
+    double rms;              /* metres: RMS of the ground points' residuals to the surface */
+    void *alloc_ctx;
+} psimp_terrain;
+/* xyz: 3*count world coords; is_ground: count bytes, nonzero = a ground point (NULL = all ground).
+ * Every point (ground or not) marks `covered`. cell: 0 = derived (about 1 m, at least 2 point spacings of the ground points).
+ * A node's height is the median of the ground points nearest to it (within half a cell in x and y);
+ * nodes without one are filled smoothly from the others (coarse-to-fine membrane fill).
+ * Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT (xyz NULL with count > 0, cell < 0, no point),
+ * PSIMP_ERR_NONFINITE, PSIMP_ERR_DEGENERATE (no ground point), PSIMP_ERR_TOO_LARGE (more than
+ * 2^27 nodes) or PSIMP_ERR_OUT_OF_MEMORY; `out` zeroed on failure. Free with psimp_terrain_free. */
+PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, const uint8_t *is_ground, double cell, void *alloc_ctx, psimp_terrain *out);
+/* bilinear height at world (x, y); outside the grid: the height at the nearest point of the grid (clamped). */
+PSIMP_API double psimp_terrain_height(const psimp_terrain *t, double x, double y);
+/* 1 when (x, y) is in the data area (nearest node covered), else 0 */
+PSIMP_API int psimp_terrain_covered(const psimp_terrain *t, double x, double y);
+/* Frees the terrain; accepts a zeroed object and may be called twice. */
+PSIMP_API void psimp_terrain_free(psimp_terrain *t);
+/* The terrain as a mesh: two triangles per grid square whose 4 nodes pass `keep` (a callback
+ * returning nonzero for a square (i, j) to emit; NULL = every square with all 4 nodes covered),
+ * one group "ground" of kind PSIMP_SURFACE_GROUND, building PSIMP_NONE, faces counter-clockwise seen from above.
+ * Square (i, j) has the nodes (i, j), (i + 1, j), (i + 1, j + 1), (i, j + 1); only nodes of emitted
+ * squares become vertices, in node order. `out` zeroed on failure; free with psimp_mesh_free. */
+typedef int (*psimp_terrain_keep_fn)(void *user, const psimp_terrain *t, size_t i, size_t j);
+PSIMP_API psimp_result psimp_terrain_mesh(const psimp_terrain *t, psimp_terrain_keep_fn keep, void *user, void *alloc_ctx, psimp_mesh *out);
 
 /* =========================================================================
  * >>segments   3D line segments and their projection to 2D (paper 4)      [api]
@@ -11103,6 +11165,638 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
         memset(out, 0, sizeof *out);
         out->alloc_ctx = opt->alloc_ctx;
     }
+    return r;
+}
+
+/* =========================================================================
+ * >>terrain   Ground filter (SMRF) and terrain model                     [impl]
+ * =========================================================================
+ * Both halves work on regular xy grids whose nodes sit at x0 + i cell, y0 + j cell, x0, y0 the
+ * lower-left corner of the points' box; a point belongs to its nearest node. Holes are filled by
+ * a coarse-to-fine membrane fill (psimp__terrain_fill): linear in the grid, no iteration count
+ * that grows with the hole size (a canal or a big roof is hundreds of cells). Decisions where
+ * SMRF's paper is silent or that differ from it: the openings use square windows (separable
+ * van Herk / Gil-Werman min and max filters, O(grid) per window whatever its size); single-cell
+ * pits in the minimum surface (low noise) are replaced by the next lowest point above them
+ * before the openings, since one low point would otherwise drag a whole window down. */
+
+/* Grids beyond this many nodes are refused (each costs tens of bytes a node). */
+#define PSIMP__TERRAIN_MAX_NODES ((size_t)1 << 27)
+
+typedef struct psimp__tgrid {
+    double x0, y0, cell;
+    size_t nx, ny;
+} psimp__tgrid;
+
+/* The xy box of the points; PSIMP_ERR_NONFINITE for a NaN or infinite coordinate. */
+static psimp_result psimp__terrain_box(const double *xyz, size_t n, double box[4])
+{
+    size_t i;
+    box[0] = box[1] = box[2] = box[3] = 0.0;
+    for (i = 0; i < n; ++i) {
+        const double *p = xyz + 3 * i;
+        if (!psimp__isfinite(p[0]) || !psimp__isfinite(p[1]) || !psimp__isfinite(p[2])) return PSIMP_ERR_NONFINITE;
+        if (i == 0 || p[0] < box[0]) box[0] = p[0];
+        if (i == 0 || p[1] < box[1]) box[1] = p[1];
+        if (i == 0 || p[0] > box[2]) box[2] = p[0];
+        if (i == 0 || p[1] > box[3]) box[3] = p[1];
+    }
+    return PSIMP_OK;
+}
+
+/* Nodes at the given spacing covering the box (every point's nearest node exists). */
+static psimp_result psimp__terrain_grid(const double box[4], double cell, psimp__tgrid *g)
+{
+    double wx = (box[2] - box[0]) / cell, wy = (box[3] - box[1]) / cell;
+    g->x0 = box[0]; g->y0 = box[1]; g->cell = cell;
+    if (!(wx < 1e9) || !(wy < 1e9)) return PSIMP_ERR_TOO_LARGE;
+    g->nx = (size_t)floor(wx + 0.5) + 1;
+    g->ny = (size_t)floor(wy + 0.5) + 1;
+    if (g->nx > PSIMP__TERRAIN_MAX_NODES / g->ny) return PSIMP_ERR_TOO_LARGE;
+    return PSIMP_OK;
+}
+
+static size_t psimp__terrain_node(const psimp__tgrid *g, double x, double y)
+{
+    double fx = floor((x - g->x0) / g->cell + 0.5), fy = floor((y - g->y0) / g->cell + 0.5);
+    size_t i = fx <= 0.0 ? 0 : (size_t)fx, j = fy <= 0.0 ? 0 : (size_t)fy;
+    if (i >= g->nx) i = g->nx - 1;
+    if (j >= g->ny) j = g->ny - 1;
+    return j * g->nx + i;
+}
+
+/* Bilinear value of a node grid at world (x, y), clamped to the grid's box. */
+static double psimp__terrain_bilinear(const double *z, const psimp__tgrid *g, double x, double y)
+{
+    double fx = (x - g->x0) / g->cell, fy = (y - g->y0) / g->cell, tx, ty;
+    size_t i, j, i1, j1;
+    if (!(fx > 0.0)) fx = 0.0;
+    if (!(fy > 0.0)) fy = 0.0;
+    if (fx > (double)(g->nx - 1)) fx = (double)(g->nx - 1);
+    if (fy > (double)(g->ny - 1)) fy = (double)(g->ny - 1);
+    i = (size_t)fx; j = (size_t)fy;
+    i1 = i + 1 < g->nx ? i + 1 : i; j1 = j + 1 < g->ny ? j + 1 : j;
+    tx = fx - (double)i; ty = fy - (double)j;
+    return (1.0 - ty) * ((1.0 - tx) * z[j * g->nx + i] + tx * z[j * g->nx + i1]) +
+           ty * ((1.0 - tx) * z[j1 * g->nx + i] + tx * z[j1 * g->nx + i1]);
+}
+
+/* Point spacing of the flagged points (flags NULL = all): sqrt(occupied area / count), the area
+ * counted in 4 m cells (coarse enough that sparse airborne data fills most of them). */
+static psimp_result psimp__terrain_spacing(void *ctx, const double *xyz, size_t n, const uint8_t *flags,
+                                           const double box[4], double *out)
+{
+    psimp__tgrid g;
+    unsigned char *occ;
+    size_t i, m = 0, cells = 0, nodes;
+    psimp_result r = psimp__terrain_grid(box, 4.0, &g);
+    *out = 1.0;
+    if (r != PSIMP_OK) return r;
+    nodes = g.nx * g.ny;
+    occ = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, nodes, 1));
+    if (!occ) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < n; ++i) {
+        size_t k;
+        if (flags && !flags[i]) continue;
+        k = psimp__terrain_node(&g, xyz[3 * i], xyz[3 * i + 1]);
+        m++;
+        if (!occ[k]) { occ[k] = 1; cells++; }
+    }
+    psimp__free(ctx, occ, nodes);
+    if (m > 0) *out = sqrt((double)cells * 16.0 / (double)m);
+    return PSIMP_OK;
+}
+
+/* One level of the fill: z[k] valid where known[k]; fills the others. Averages the known nodes
+ * onto a grid of half the resolution (tent weights around the even nodes), fills that level
+ * recursively, takes its bilinear value at the unknown nodes, then relaxes them with Gauss-Seidel
+ * sweeps of the Laplace equation (the known nodes stay fixed). */
+static psimp_result psimp__terrain_fill_level(void *ctx, double *z, unsigned char *known, size_t nx, size_t ny)
+{
+    size_t cnx = (nx + 1) / 2, cny = (ny + 1) / 2, i, j, n = nx * ny, cn, unknown = 0, s;
+    double *cz;
+    unsigned char *ck;
+    psimp_result r;
+    for (i = 0; i < n; ++i) unknown += !known[i];
+    if (unknown == 0) return PSIMP_OK;
+    if (unknown == n || n == 1) return PSIMP_ERR_DEGENERATE; /* the caller guarantees a known node */
+    cn = cnx * cny;
+    cz = PSIMP__CAST(double *, psimp__alloc_array(ctx, cn, sizeof(double)));
+    ck = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, cn, 1));
+    if (!cz || !ck) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (j = 0; j < cny; ++j)
+        for (i = 0; i < cnx; ++i) {
+            double sw = 0.0, sz = 0.0;
+            int di, dj;
+            for (dj = -1; dj <= 1; ++dj)
+                for (di = -1; di <= 1; ++di) {
+                    long fi = (long)(2 * i) + di, fj = (long)(2 * j) + dj;
+                    size_t k;
+                    double w;
+                    if (fi < 0 || fj < 0 || fi >= (long)nx || fj >= (long)ny) continue;
+                    k = (size_t)fj * nx + (size_t)fi;
+                    if (!known[k]) continue;
+                    w = (double)((2 - (di < 0 ? -di : di)) * (2 - (dj < 0 ? -dj : dj)));
+                    sw += w; sz += w * z[k];
+                }
+            ck[j * cnx + i] = sw > 0.0;
+            cz[j * cnx + i] = sw > 0.0 ? sz / sw : 0.0;
+        }
+    if (cn == n) { r = PSIMP_ERR_INTERNAL; goto done; }
+    r = psimp__terrain_fill_level(ctx, cz, ck, cnx, cny);
+    if (r != PSIMP_OK) goto done;
+    for (j = 0; j < ny; ++j)
+        for (i = 0; i < nx; ++i) {
+            size_t i0 = i / 2, j0 = j / 2, i1 = (i & 1) && i0 + 1 < cnx ? i0 + 1 : i0;
+            size_t j1 = (j & 1) && j0 + 1 < cny ? j0 + 1 : j0;
+            if (known[j * nx + i]) continue;
+            z[j * nx + i] = 0.25 * (cz[j0 * cnx + i0] + cz[j0 * cnx + i1] + cz[j1 * cnx + i0] + cz[j1 * cnx + i1]);
+        }
+    /* a few sweeps smooth the blocky upsampled values; the coarse level already carries the
+       long-range shape, so their number need not grow with the hole */
+    for (s = 0; s < 4; ++s)
+        for (j = 0; j < ny; ++j)
+            for (i = 0; i < nx; ++i) {
+                size_t k = j * nx + i;
+                double sum = 0.0;
+                int c = 0;
+                if (known[k]) continue;
+                if (i > 0) { sum += z[k - 1]; c++; }
+                if (i + 1 < nx) { sum += z[k + 1]; c++; }
+                if (j > 0) { sum += z[k - nx]; c++; }
+                if (j + 1 < ny) { sum += z[k + nx]; c++; }
+                if (c) z[k] = sum / c;
+            }
+done:
+    psimp__free(ctx, cz, cn * sizeof(double));
+    psimp__free(ctx, ck, cn);
+    return r;
+}
+
+/* Fills the nodes of z (nx * ny) where known is 0; known is left as it was.
+ * PSIMP_ERR_DEGENERATE when no node is known. */
+static psimp_result psimp__terrain_fill(void *ctx, double *z, const unsigned char *known, size_t nx, size_t ny)
+{
+    size_t n = nx * ny;
+    unsigned char *k = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, n, 1));
+    psimp_result r;
+    if (!k) return PSIMP_ERR_OUT_OF_MEMORY;
+    memcpy(k, known, n);
+    r = psimp__terrain_fill_level(ctx, z, k, nx, ny);
+    psimp__free(ctx, k, n);
+    return r;
+}
+
+/* Marks the nodes within `radius` nodes (Euclidean, in node units) of a marked node: per row the
+ * distance to the nearest mark, then the disk test over the rows within reach. */
+static psimp_result psimp__terrain_dilate(void *ctx, unsigned char *mark, size_t nx, size_t ny, size_t radius)
+{
+    size_t n = nx * ny, i, j, far = nx + radius + 1;
+    size_t *d = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, n, sizeof(size_t)));
+    if (!d) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (j = 0; j < ny; ++j) {
+        size_t *row = d + j * nx, last = far;
+        for (i = 0; i < nx; ++i) {
+            if (mark[j * nx + i]) last = 0; else if (last < far) last++;
+            row[i] = last;
+        }
+        last = far;
+        for (i = nx; i-- > 0;) {
+            if (mark[j * nx + i]) last = 0; else if (last < far) last++;
+            if (last < row[i]) row[i] = last;
+        }
+    }
+    for (j = 0; j < ny; ++j)
+        for (i = 0; i < nx; ++i) {
+            size_t j0 = j >= radius ? j - radius : 0, j1 = j + radius < ny ? j + radius : ny - 1, jj;
+            if (mark[j * nx + i]) continue;
+            for (jj = j0; jj <= j1; ++jj) {
+                size_t dy = jj > j ? jj - j : j - jj, dx = d[jj * nx + i];
+                if (dx <= radius && dx * dx + dy * dy <= radius * radius) { mark[j * nx + i] = 2; break; }
+            }
+        }
+    for (i = 0; i < n; ++i) mark[i] = mark[i] != 0;
+    psimp__free(ctx, d, n * sizeof(size_t));
+    return PSIMP_OK;
+}
+
+/* Deterministic selection of the k-th smallest value of a[0..n) (a is reordered). */
+static double psimp__terrain_select(double *a, size_t n, size_t k)
+{
+    size_t lo = 0, hi = n - 1;
+    while (lo < hi) {
+        double x = a[lo + (hi - lo) / 2], t;
+        size_t i = lo, j = hi;
+        while (i <= j) {
+            while (a[i] < x) i++;
+            while (a[j] > x) j--;
+            if (i <= j) { t = a[i]; a[i] = a[j]; a[j] = t; i++; if (j == 0) break; j--; }
+        }
+        if (k <= j) hi = j;
+        else if (k >= i) lo = i;
+        else break;
+    }
+    return a[k];
+}
+
+PSIMP_API void psimp_terrain_free(psimp_terrain *t)
+{
+    size_t n;
+    if (!t) return;
+    n = t->nx * t->ny;
+    psimp__free(t->alloc_ctx, t->z, n * sizeof(double));
+    psimp__free(t->alloc_ctx, t->support, n);
+    psimp__free(t->alloc_ctx, t->covered, n);
+    t->z = NULL; t->support = NULL; t->covered = NULL;
+    t->nx = t->ny = 0;
+}
+
+/* The node heights: per node the lower median of its ground points (bucketed by a counting sort). */
+static psimp_result psimp__terrain_heights(void *ctx, const double *xyz, size_t count, const uint8_t *is_ground,
+                                           const psimp__tgrid *g, psimp_terrain *t)
+{
+    size_t n = g->nx * g->ny, i, m = 0;
+    size_t *start = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, n + 1, sizeof(size_t)));
+    double *zs = NULL;
+    for (i = 0; start && i < count; ++i)
+        if (!is_ground || is_ground[i]) { start[psimp__terrain_node(g, xyz[3 * i], xyz[3 * i + 1]) + 1]++; m++; }
+    zs = PSIMP__CAST(double *, psimp__alloc_array(ctx, m, sizeof(double)));
+    if (!start || !zs) {
+        psimp__free(ctx, start, (n + 1) * sizeof(size_t));
+        psimp__free(ctx, zs, m * sizeof(double));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (i = 0; i < n; ++i) start[i + 1] += start[i];
+    for (i = 0; i < count; ++i)
+        if (!is_ground || is_ground[i]) zs[start[psimp__terrain_node(g, xyz[3 * i], xyz[3 * i + 1])]++] = xyz[3 * i + 2];
+    for (i = n; i > 0; --i) start[i] = start[i - 1];
+    start[0] = 0;
+    for (i = 0; i < n; ++i) {
+        size_t c = start[i + 1] - start[i];
+        t->support[i] = c > 0;
+        t->z[i] = c > 0 ? psimp__terrain_select(zs + start[i], c, (c - 1) / 2) : 0.0;
+    }
+    psimp__free(ctx, start, (n + 1) * sizeof(size_t));
+    psimp__free(ctx, zs, m * sizeof(double));
+    return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, const uint8_t *is_ground, double cell,
+                                           void *alloc_ctx, psimp_terrain *out)
+{
+    double box[4];
+    psimp__tgrid g;
+    psimp_result r;
+    size_t i, n, ground = 0, radius;
+    double ss = 0.0;
+    if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
+    memset(out, 0, sizeof *out);
+    out->alloc_ctx = alloc_ctx;
+    if (!xyz || count == 0 || !(cell >= 0.0) || !psimp__isfinite(cell)) return PSIMP_ERR_INVALID_ARGUMENT;
+    if ((r = psimp__terrain_box(xyz, count, box)) != PSIMP_OK) return r;
+    for (i = 0; i < count; ++i) ground += !is_ground || is_ground[i];
+    if (ground == 0) return PSIMP_ERR_DEGENERATE;
+    if (cell == 0.0) {
+        double sp;
+        if ((r = psimp__terrain_spacing(alloc_ctx, xyz, count, is_ground, box, &sp)) != PSIMP_OK) return r;
+        /* two spacings put a few ground points in most cells, so the median means something */
+        cell = 2.0 * sp > 1.0 ? 2.0 * sp : 1.0;
+    }
+    if ((r = psimp__terrain_grid(box, cell, &g)) != PSIMP_OK) return r;
+    n = g.nx * g.ny;
+    out->x0 = g.x0; out->y0 = g.y0; out->cell = g.cell; out->nx = g.nx; out->ny = g.ny;
+    out->z = PSIMP__CAST(double *, psimp__alloc_array(alloc_ctx, n, sizeof(double)));
+    out->support = PSIMP__CAST(unsigned char *, psimp__alloc_array(alloc_ctx, n, 1));
+    out->covered = PSIMP__CAST(unsigned char *, psimp__calloc_array(alloc_ctx, n, 1));
+    if (!out->z || !out->support || !out->covered) { r = PSIMP_ERR_OUT_OF_MEMORY; goto fail; }
+    if ((r = psimp__terrain_heights(alloc_ctx, xyz, count, is_ground, &g, out)) != PSIMP_OK) goto fail;
+    if ((r = psimp__terrain_fill(alloc_ctx, out->z, out->support, g.nx, g.ny)) != PSIMP_OK) goto fail;
+    for (i = 0; i < count; ++i) out->covered[psimp__terrain_node(&g, xyz[3 * i], xyz[3 * i + 1])] = 1;
+    /* "about 2 m": the data area reaches a little past the last points, not across a street */
+    radius = (size_t)floor(2.0 / cell + 0.5);
+    if (radius > 0 && (r = psimp__terrain_dilate(alloc_ctx, out->covered, g.nx, g.ny, radius)) != PSIMP_OK) goto fail;
+    for (i = 0; i < count; ++i)
+        if (!is_ground || is_ground[i]) {
+            double e = xyz[3 * i + 2] - psimp__terrain_bilinear(out->z, &g, xyz[3 * i], xyz[3 * i + 1]);
+            ss += e * e;
+        }
+    out->rms = sqrt(ss / (double)ground);
+    return PSIMP_OK;
+fail:
+    psimp_terrain_free(out);
+    memset(out, 0, sizeof *out);
+    out->alloc_ctx = alloc_ctx;
+    return r;
+}
+
+PSIMP_API double psimp_terrain_height(const psimp_terrain *t, double x, double y)
+{
+    psimp__tgrid g;
+    if (!t || !t->z || t->nx == 0 || t->ny == 0) return 0.0;
+    g.x0 = t->x0; g.y0 = t->y0; g.cell = t->cell; g.nx = t->nx; g.ny = t->ny;
+    return psimp__terrain_bilinear(t->z, &g, x, y);
+}
+
+PSIMP_API int psimp_terrain_covered(const psimp_terrain *t, double x, double y)
+{
+    psimp__tgrid g;
+    if (!t || !t->covered || t->nx == 0 || t->ny == 0 || !psimp__isfinite(x) || !psimp__isfinite(y)) return 0;
+    g.x0 = t->x0; g.y0 = t->y0; g.cell = t->cell; g.nx = t->nx; g.ny = t->ny;
+    return t->covered[psimp__terrain_node(&g, x, y)] != 0;
+}
+
+PSIMP_API psimp_result psimp_terrain_mesh(const psimp_terrain *t, psimp_terrain_keep_fn keep, void *user,
+                                          void *alloc_ctx, psimp_mesh *out)
+{
+    size_t nx, ny, i, j, squares = 0, verts = 0, f = 0, sq_n;
+    unsigned char *sq = NULL;
+    psimp_index *vmap = NULL;
+    psimp_result r = PSIMP_OK;
+    if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
+    memset(out, 0, sizeof *out);
+    out->alloc_ctx = alloc_ctx;
+    if (!t || !t->z || !t->covered || t->nx == 0 || t->ny == 0) return PSIMP_ERR_INVALID_ARGUMENT;
+    nx = t->nx; ny = t->ny;
+    sq_n = (nx - 1) * (ny - 1);
+    sq = PSIMP__CAST(unsigned char *, psimp__calloc_array(alloc_ctx, sq_n, 1));
+    vmap = PSIMP__CAST(psimp_index *, psimp__alloc_array(alloc_ctx, nx * ny, sizeof(psimp_index)));
+    if ((sq_n && !sq) || !vmap) { r = PSIMP_ERR_OUT_OF_MEMORY; goto fail; }
+    for (i = 0; i < nx * ny; ++i) vmap[i] = PSIMP_NONE;
+    for (j = 0; j + 1 < ny; ++j)
+        for (i = 0; i + 1 < nx; ++i) {
+            size_t k = j * nx + i;
+            int on = keep ? keep(user, t, i, j) != 0
+                          : (t->covered[k] && t->covered[k + 1] && t->covered[k + nx] && t->covered[k + nx + 1]);
+            if (!on) continue;
+            sq[j * (nx - 1) + i] = 1;
+            squares++;
+            vmap[k] = vmap[k + 1] = vmap[k + nx] = vmap[k + nx + 1] = 0;
+        }
+    for (i = 0; i < nx * ny; ++i) verts += vmap[i] == 0;
+    if (verts >= (size_t)PSIMP_NONE || squares >= (size_t)PSIMP_NONE / 6) { r = PSIMP_ERR_TOO_LARGE; goto fail; }
+    out->positions = PSIMP__CAST(double *, psimp__alloc_array(alloc_ctx, verts, 3 * sizeof(double)));
+    out->face_offsets = PSIMP__CAST(psimp_index *, psimp__alloc_array(alloc_ctx, 2 * squares + 1, sizeof(psimp_index)));
+    out->face_indices = PSIMP__CAST(psimp_index *, psimp__alloc_array(alloc_ctx, 6 * squares, sizeof(psimp_index)));
+    out->face_group = PSIMP__CAST(psimp_index *, psimp__calloc_array(alloc_ctx, 2 * squares, sizeof(psimp_index)));
+    out->groups = PSIMP__CAST(psimp_mesh_group *, psimp__calloc_array(alloc_ctx, 1, sizeof(psimp_mesh_group)));
+    if ((verts && !out->positions) || !out->face_offsets || (squares && (!out->face_indices || !out->face_group)) ||
+        !out->groups) { r = PSIMP_ERR_OUT_OF_MEMORY; goto fail; }
+    out->vertex_count = verts; out->face_count = 2 * squares; out->group_count = 1;
+    memcpy(out->groups[0].name, "ground", 7);
+    out->groups[0].kind = PSIMP_SURFACE_GROUND;
+    out->groups[0].building = PSIMP_NONE;
+    verts = 0;
+    for (j = 0; j < ny; ++j)
+        for (i = 0; i < nx; ++i) {
+            size_t k = j * nx + i;
+            if (vmap[k] == PSIMP_NONE) continue;
+            vmap[k] = (psimp_index)verts;
+            out->positions[3 * verts] = t->x0 + (double)i * t->cell;
+            out->positions[3 * verts + 1] = t->y0 + (double)j * t->cell;
+            out->positions[3 * verts + 2] = t->z[k];
+            verts++;
+        }
+    out->face_offsets[0] = 0;
+    for (j = 0; j + 1 < ny; ++j)
+        for (i = 0; i + 1 < nx; ++i) {
+            size_t k = j * nx + i;
+            psimp_index *fi;
+            if (!sq[j * (nx - 1) + i]) continue;
+            fi = out->face_indices + 3 * f;
+            /* (i, j) -> (i + 1, j) -> (i + 1, j + 1) turns left seen from above (x east, y north) */
+            fi[0] = vmap[k]; fi[1] = vmap[k + 1]; fi[2] = vmap[k + nx + 1];
+            fi[3] = vmap[k]; fi[4] = vmap[k + nx + 1]; fi[5] = vmap[k + nx];
+            out->face_offsets[f + 1] = (psimp_index)(3 * f + 3);
+            out->face_offsets[f + 2] = (psimp_index)(3 * f + 6);
+            f += 2;
+        }
+    psimp__free(alloc_ctx, sq, sq_n);
+    psimp__free(alloc_ctx, vmap, nx * ny * sizeof(psimp_index));
+    return PSIMP_OK;
+fail:
+    psimp__free(alloc_ctx, sq, sq_n);
+    psimp__free(alloc_ctx, vmap, nx * ny * sizeof(psimp_index));
+    psimp__free(alloc_ctx, out->positions, verts * 3 * sizeof(double));
+    psimp__free(alloc_ctx, out->face_offsets, (2 * squares + 1) * sizeof(psimp_index));
+    psimp__free(alloc_ctx, out->face_indices, 6 * squares * sizeof(psimp_index));
+    psimp__free(alloc_ctx, out->face_group, 2 * squares * sizeof(psimp_index));
+    psimp__free(alloc_ctx, out->groups, sizeof(psimp_mesh_group));
+    memset(out, 0, sizeof *out);
+    out->alloc_ctx = alloc_ctx;
+    return r;
+}
+
+/* ---- ground filter (SMRF) ---- */
+
+PSIMP_API psimp_ground_options psimp_ground_options_default(void)
+{
+    psimp_ground_options o;
+    memset(&o, 0, sizeof o);
+    return o;
+}
+
+static int psimp__ground_progress(const psimp_ground_options *o, double f)
+{
+    return o->progress && o->progress(o->progress_user, "ground", f) != 0;
+}
+
+/* Sliding minimum (mx = 0) or maximum (mx = 1) of a[0..n) over the windows [i - r, i + r]
+ * clipped to the line (van Herk / Gil-Werman: prefix and suffix runs in blocks of 2r + 1).
+ * out may be a; g and h are n-element scratch. */
+static void psimp__ground_slide(const double *a, size_t n, size_t r, int mx, double *g, double *h, double *out)
+{
+    size_t w = 2 * r + 1, i;
+    if (r == 0 || n < 2) { if (out != a) memcpy(out, a, n * sizeof(double)); return; }
+#define PSIMP__GROUND_OP(u, v) (mx ? ((u) > (v) ? (u) : (v)) : ((u) < (v) ? (u) : (v)))
+    for (i = 0; i < n; ++i) g[i] = i % w == 0 ? a[i] : PSIMP__GROUND_OP(g[i - 1], a[i]);
+    for (i = n; i-- > 0;) h[i] = (i % w == w - 1 || i == n - 1) ? a[i] : PSIMP__GROUND_OP(h[i + 1], a[i]);
+    for (i = 0; i < n; ++i) {
+        size_t lo = i >= r ? i - r : 0, hi = i + r < n ? i + r : n - 1;
+        if (lo / w == hi / w) out[i] = lo % w == 0 ? g[hi] : h[lo];
+        else out[i] = PSIMP__GROUND_OP(h[lo], g[hi]);
+    }
+#undef PSIMP__GROUND_OP
+}
+
+/* Square-window erosion (mx = 0) or dilation (mx = 1) of the grid z, half-width r cells, in
+ * place: rows then columns. line, g, h: max(nx, ny) doubles each. */
+static void psimp__ground_morph(double *z, size_t nx, size_t ny, size_t r, int mx, double *line, double *g, double *h)
+{
+    size_t i, j;
+    for (j = 0; j < ny; ++j) psimp__ground_slide(z + j * nx, nx, r, mx, g, h, z + j * nx);
+    for (i = 0; i < nx; ++i) {
+        for (j = 0; j < ny; ++j) line[j] = z[j * nx + i];
+        psimp__ground_slide(line, ny, r, mx, g, h, line);
+        for (j = 0; j < ny; ++j) z[j * nx + i] = line[j];
+    }
+}
+
+typedef struct psimp__ground_run {
+    const psimp_pointcloud *cloud;
+    const psimp_ground_options *opt;
+    void *ctx;
+    psimp__tgrid g;
+    size_t nodes;
+    double cell, window, slope, et, es;
+    double *zmin, *a, *b, *c, *line, *gs, *hs;  /* grids (nodes) and line scratch (max(nx, ny)) */
+    unsigned char *known, *obj;
+} psimp__ground_run;
+
+/* Lowest point per cell; a cell far below the closing of its neighbourhood (a pit: low noise)
+ * takes the lowest of its points that are not that far below instead, or none. */
+static psimp_result psimp__ground_minimum(psimp__ground_run *R)
+{
+    const double *xyz = R->cloud->xyz;
+    size_t n = R->cloud->count, i, k, pits = 0;
+    /* low noise lies metres under the ground; a one-cell hole that deep in real ground is rare,
+       and its points still get tested against the terrain at the end */
+    const double pit_depth = 1.0;
+    psimp_result r;
+    for (k = 0; k < R->nodes; ++k) R->zmin[k] = HUGE_VAL;
+    for (i = 0; i < n; ++i) {
+        k = psimp__terrain_node(&R->g, xyz[3 * i], xyz[3 * i + 1]);
+        if (xyz[3 * i + 2] < R->zmin[k]) R->zmin[k] = xyz[3 * i + 2];
+    }
+    for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
+    memcpy(R->a, R->zmin, R->nodes * sizeof(double));
+    if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, R->g.nx, R->g.ny)) != PSIMP_OK) return r;
+    psimp__ground_morph(R->a, R->g.nx, R->g.ny, 1, 1, R->line, R->gs, R->hs);
+    psimp__ground_morph(R->a, R->g.nx, R->g.ny, 1, 0, R->line, R->gs, R->hs);
+    for (k = 0; k < R->nodes; ++k) {
+        R->b[k] = -HUGE_VAL; /* the floor of a cell's points; -inf = no pit */
+        if (R->known[k] && R->a[k] - R->zmin[k] > pit_depth) { R->b[k] = R->a[k] - pit_depth; R->zmin[k] = HUGE_VAL; pits++; }
+    }
+    if (pits == 0) return PSIMP_OK;
+    for (i = 0; i < n; ++i) {
+        double z = xyz[3 * i + 2];
+        k = psimp__terrain_node(&R->g, xyz[3 * i], xyz[3 * i + 1]);
+        if (R->b[k] > -HUGE_VAL && z >= R->b[k] && z < R->zmin[k]) R->zmin[k] = z;
+    }
+    for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
+    return PSIMP_OK;
+}
+
+/* SMRF's progressive opening: windows of half-width 1 .. max_window / cell cells; a cell whose
+ * opened height drops by more than slope x window from the previous window's is an object. */
+static psimp_result psimp__ground_open(psimp__ground_run *R)
+{
+    size_t radius, k, last = (size_t)ceil(R->window / R->cell);
+    psimp_result r;
+    memcpy(R->a, R->zmin, R->nodes * sizeof(double));
+    if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, R->g.nx, R->g.ny)) != PSIMP_OK) return r;
+    memcpy(R->c, R->a, R->nodes * sizeof(double));
+    memset(R->obj, 0, R->nodes);
+    if (last < 1) last = 1;
+    for (radius = 1; radius <= last; ++radius) {
+        double thr = R->slope * (double)radius * R->cell;
+        memcpy(R->b, R->a, R->nodes * sizeof(double));
+        psimp__ground_morph(R->b, R->g.nx, R->g.ny, radius, 0, R->line, R->gs, R->hs);
+        psimp__ground_morph(R->b, R->g.nx, R->g.ny, radius, 1, R->line, R->gs, R->hs);
+        for (k = 0; k < R->nodes; ++k) {
+            if (R->c[k] - R->b[k] > thr) R->obj[k] = 1;
+            R->c[k] = R->b[k];
+        }
+        if (psimp__ground_progress(R->opt, 0.1 + 0.8 * (double)radius / (double)last)) return PSIMP_ERR_CANCELLED;
+    }
+    return PSIMP_OK;
+}
+
+/* The provisional terrain (the lowest points of the cells that are no object, filled) in R->a,
+ * its slope (rise over run, central differences) in R->b. PSIMP_ERR_DEGENERATE: no such cell. */
+static psimp_result psimp__ground_dtm(psimp__ground_run *R)
+{
+    size_t nx = R->g.nx, ny = R->g.ny, i, j, k;
+    psimp_result r;
+    for (k = 0; k < R->nodes; ++k) {
+        R->obj[k] = R->known[k] && !R->obj[k]; /* reused: cells that keep their height */
+        R->a[k] = R->zmin[k];
+    }
+    if ((r = psimp__terrain_fill(R->ctx, R->a, R->obj, nx, ny)) != PSIMP_OK) return r;
+    for (j = 0; j < ny; ++j)
+        for (i = 0; i < nx; ++i) {
+            size_t il = i > 0 ? i - 1 : i, ir = i + 1 < nx ? i + 1 : i;
+            size_t jl = j > 0 ? j - 1 : j, jr = j + 1 < ny ? j + 1 : j;
+            double gx = ir > il ? (R->a[j * nx + ir] - R->a[j * nx + il]) / ((double)(ir - il) * R->cell) : 0.0;
+            double gy = jr > jl ? (R->a[jr * nx + i] - R->a[jl * nx + i]) / ((double)(jr - jl) * R->cell) : 0.0;
+            R->b[j * nx + i] = sqrt(gx * gx + gy * gy);
+        }
+    return PSIMP_OK;
+}
+
+static void psimp__ground_free(psimp__ground_run *R)
+{
+    size_t line = R->g.nx > R->g.ny ? R->g.nx : R->g.ny;
+    psimp__free(R->ctx, R->zmin, R->nodes * sizeof(double));
+    psimp__free(R->ctx, R->a, R->nodes * sizeof(double));
+    psimp__free(R->ctx, R->b, R->nodes * sizeof(double));
+    psimp__free(R->ctx, R->c, R->nodes * sizeof(double));
+    psimp__free(R->ctx, R->line, line * sizeof(double));
+    psimp__free(R->ctx, R->gs, line * sizeof(double));
+    psimp__free(R->ctx, R->hs, line * sizeof(double));
+    psimp__free(R->ctx, R->known, R->nodes);
+    psimp__free(R->ctx, R->obj, R->nodes);
+}
+
+PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const psimp_ground_options *opt, uint8_t *out_class)
+{
+    psimp_ground_options defaults = psimp_ground_options_default();
+    psimp__ground_run R;
+    double box[4];
+    size_t i, n, line;
+    psimp_result r;
+    if (!opt) opt = &defaults;
+    if (!cloud || !out_class || (cloud->count && !cloud->xyz)) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (!(opt->cell >= 0.0) || !(opt->max_window >= 0.0) || !(opt->slope >= 0.0) ||
+        !(opt->elevation_threshold >= 0.0) || !(opt->elevation_scale >= 0.0) || !psimp__isfinite(opt->cell) ||
+        !psimp__isfinite(opt->max_window) || !psimp__isfinite(opt->slope) ||
+        !psimp__isfinite(opt->elevation_threshold) || !psimp__isfinite(opt->elevation_scale))
+        return PSIMP_ERR_INVALID_ARGUMENT;
+    n = cloud->count;
+    if (n == 0) return PSIMP_OK;
+    if ((r = psimp__terrain_box(cloud->xyz, n, box)) != PSIMP_OK) return r;
+    memset(&R, 0, sizeof R);
+    R.cloud = cloud; R.opt = opt; R.ctx = opt->alloc_ctx;
+    R.cell = opt->cell;
+    if (R.cell == 0.0) {
+        double sp;
+        if ((r = psimp__terrain_spacing(R.ctx, cloud->xyz, n, NULL, box, &sp)) != PSIMP_OK) return r;
+        /* SMRF's 1 m, coarser where the points are sparser than one a cell */
+        R.cell = sp > 1.0 ? sp : 1.0;
+    }
+    R.window = opt->max_window > 0.0 ? opt->max_window : 20.0;
+    R.slope = opt->slope > 0.0 ? opt->slope : 0.15;
+    R.et = opt->elevation_threshold > 0.0 ? opt->elevation_threshold : 0.5;
+    R.es = opt->elevation_scale > 0.0 ? opt->elevation_scale : 1.25;
+    if ((r = psimp__terrain_grid(box, R.cell, &R.g)) != PSIMP_OK) return r;
+    R.nodes = R.g.nx * R.g.ny;
+    line = R.g.nx > R.g.ny ? R.g.nx : R.g.ny;
+    R.zmin = PSIMP__CAST(double *, psimp__alloc_array(R.ctx, R.nodes, sizeof(double)));
+    R.a = PSIMP__CAST(double *, psimp__alloc_array(R.ctx, R.nodes, sizeof(double)));
+    R.b = PSIMP__CAST(double *, psimp__alloc_array(R.ctx, R.nodes, sizeof(double)));
+    R.c = PSIMP__CAST(double *, psimp__alloc_array(R.ctx, R.nodes, sizeof(double)));
+    R.line = PSIMP__CAST(double *, psimp__alloc_array(R.ctx, line, sizeof(double)));
+    R.gs = PSIMP__CAST(double *, psimp__alloc_array(R.ctx, line, sizeof(double)));
+    R.hs = PSIMP__CAST(double *, psimp__alloc_array(R.ctx, line, sizeof(double)));
+    R.known = PSIMP__CAST(unsigned char *, psimp__alloc_array(R.ctx, R.nodes, 1));
+    R.obj = PSIMP__CAST(unsigned char *, psimp__alloc_array(R.ctx, R.nodes, 1));
+    if (!R.zmin || !R.a || !R.b || !R.c || !R.line || !R.gs || !R.hs || !R.known || !R.obj) r = PSIMP_ERR_OUT_OF_MEMORY;
+    if (r == PSIMP_OK && psimp__ground_progress(opt, 0.0)) r = PSIMP_ERR_CANCELLED;
+    if (r == PSIMP_OK) r = psimp__ground_minimum(&R);
+    if (r == PSIMP_OK) r = psimp__ground_open(&R);
+    if (r == PSIMP_OK) r = psimp__ground_dtm(&R);
+    if (r == PSIMP_OK && psimp__ground_progress(opt, 0.95)) r = PSIMP_ERR_CANCELLED;
+    if (r == PSIMP_OK) {
+        for (i = 0; i < n; ++i) {
+            const double *p = cloud->xyz + 3 * i;
+            double h = psimp__terrain_bilinear(R.a, &R.g, p[0], p[1]);
+            double s = R.b[psimp__terrain_node(&R.g, p[0], p[1])];
+            out_class[i] = fabs(p[2] - h) <= R.et + R.es * s ? 2 : 1;
+        }
+    } else if (r == PSIMP_ERR_DEGENERATE) { /* every cell an object: no ground */
+        memset(out_class, 1, n);
+        r = PSIMP_OK;
+    }
+    psimp__ground_free(&R);
     return r;
 }
 

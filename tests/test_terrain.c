@@ -1,0 +1,290 @@
+/* tests/test_terrain.c - the terrain model and the ground filter (>>terrain) on generated
+ * ground: planes and undulating slopes with holes, boxes for buildings, trees, low outliers. */
+#include "test.h"
+#define POLYSIMP_IMPLEMENTATION
+#include "polysimp.h"
+#include "terrain_scene.h"
+
+static double plane_z(double x, double y) { return 5.0 + 0.1 * x - 0.04 * y; }
+
+/* Random ground points on a tilted plane over 60 x 40 m with a 12 x 12 m hole (no points), plus
+ * non-ground points high above inside the hole (they mark the data area, not the heights). */
+static size_t plane_points(double *xyz, uint8_t *gr, size_t cap)
+{
+    size_t n = 0;
+    test_seed(7);
+    while (n < cap) {
+        double x = test_range(0.0, 60.0), y = test_range(0.0, 40.0);
+        int hole = x > 20.0 && x < 32.0 && y > 14.0 && y < 26.0;
+        if (hole && n % 3 != 0) continue;
+        xyz[3 * n] = x; xyz[3 * n + 1] = y;
+        xyz[3 * n + 2] = hole ? plane_z(x, y) + 8.0 : plane_z(x, y);
+        gr[n] = !hole;
+        n++;
+    }
+    return n;
+}
+
+static void test_plane_with_hole(void)
+{
+    enum { N = 12000 };
+    static double xyz[3 * N];
+    static uint8_t gr[N];
+    psimp_terrain t;
+    size_t n = plane_points(xyz, gr, N), i, j, holes = 0;
+    double worst = 0.0, x, y;
+    CHECK(psimp_terrain_build(xyz, n, gr, 0.0, NULL, &t) == PSIMP_OK);
+    /* 5 points per m^2: the derived cell is the 1 m floor */
+    CHECKM(fabs(t.cell - 1.0) < 1e-12, "cell %g", t.cell);
+    CHECK(t.nx == 61 && t.ny == 41);
+    CHECKM(t.rms < 0.03, "rms %g", t.rms);
+    for (j = 0; j < t.ny; ++j)
+        for (i = 0; i < t.nx; ++i) {
+            double e = t.z[j * t.nx + i] - plane_z(t.x0 + (double)i * t.cell, t.y0 + (double)j * t.cell);
+            if (!t.support[j * t.nx + i]) holes++;
+            if (fabs(e) > worst) worst = fabs(e);
+            CHECK(t.covered[j * t.nx + i] == 1); /* the hole has non-ground points */
+        }
+    CHECKM(holes >= 100 && holes <= 170, "%lu filled nodes", (unsigned long)holes);
+    /* the fill of a plane stays on the plane within a few cm across a 12 m hole */
+    CHECKM(worst < 0.15, "worst node error %g", worst);
+    x = 26.0; y = 20.0;
+    CHECKM(fabs(psimp_terrain_height(&t, x, y) - plane_z(x, y)) < 0.15, "centre of the hole %g", psimp_terrain_height(&t, x, y) - plane_z(x, y));
+    /* bilinear between nodes, clamped outside the grid */
+    x = 10.3; y = 7.7;
+    CHECK(fabs(psimp_terrain_height(&t, x, y) - plane_z(x, y)) < 0.05);
+    CHECK(fabs(psimp_terrain_height(&t, -50.0, 7.0) - psimp_terrain_height(&t, t.x0, 7.0)) < 1e-12);
+    CHECK(fabs(psimp_terrain_height(&t, 500.0, 500.0) - t.z[t.nx * t.ny - 1]) < 1e-12);
+    CHECK(psimp_terrain_covered(&t, 30.0, 20.0) == 1);
+    psimp_terrain_free(&t);
+    psimp_terrain_free(&t);
+    CHECK(t.z == NULL && t.nx == 0);
+}
+
+/* Two clusters 30 m apart: the data area is about 2 m around each, not the gap. */
+static void test_covered_and_mesh(void)
+{
+    enum { N = 2000 };
+    static double xyz[3 * N];
+    psimp_terrain t;
+    psimp_mesh m;
+    size_t i, f, covered = 0;
+    test_seed(11);
+    for (i = 0; i < N; ++i) {
+        double ox = i < N / 2 ? 0.0 : 40.0;
+        xyz[3 * i] = ox + test_range(0.0, 10.0);
+        xyz[3 * i + 1] = test_range(0.0, 10.0);
+        xyz[3 * i + 2] = 1.0 + 0.2 * xyz[3 * i];
+    }
+    CHECK(psimp_terrain_build(xyz, N, NULL, 1.0, NULL, &t) == PSIMP_OK);
+    CHECK(psimp_terrain_covered(&t, 5.0, 5.0) == 1);
+    CHECK(psimp_terrain_covered(&t, 11.0, 5.0) == 1);
+    CHECK(psimp_terrain_covered(&t, 25.0, 5.0) == 0);
+    CHECK(psimp_terrain_covered(&t, 38.5, 5.0) == 1);
+    for (i = 0; i < t.nx * t.ny; ++i) covered += t.covered[i];
+    /* two 11 x 11 node blocks at the ends of the grid, grown by 2 nodes towards each other */
+    CHECKM(covered >= 2 * 12 * 11 && covered <= 2 * 13 * 11, "%lu covered", (unsigned long)covered);
+    CHECK(psimp_terrain_mesh(&t, NULL, NULL, NULL, &m) == PSIMP_OK);
+    CHECK(m.group_count == 1 && m.groups[0].kind == PSIMP_SURFACE_GROUND && m.groups[0].building == PSIMP_NONE);
+    CHECK(strcmp(m.groups[0].name, "ground") == 0);
+    CHECK(m.face_count > 0 && m.face_count % 2 == 0);
+    for (f = 0; f < m.face_count; ++f) {
+        const psimp_index *v = m.face_indices + m.face_offsets[f];
+        const double *a = m.positions + 3 * v[0], *b = m.positions + 3 * v[1], *c = m.positions + 3 * v[2];
+        double cross = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+        CHECK(m.face_offsets[f + 1] - m.face_offsets[f] == 3);
+        CHECK(m.face_group[f] == 0);
+        CHECKM(cross > 0.0, "face %lu not counter-clockwise", (unsigned long)f);
+        CHECK(psimp_terrain_covered(&t, (a[0] + b[0] + c[0]) / 3.0, (a[1] + b[1] + c[1]) / 3.0));
+        CHECK(fabs(a[2] - (1.0 + 0.2 * a[0])) < 0.2);
+    }
+    psimp_mesh_free(&m);
+    psimp_terrain_free(&t);
+}
+
+static int keep_left(void *user, const psimp_terrain *t, size_t i, size_t j)
+{
+    (void)t; (void)j;
+    return i < *(const size_t *)user;
+}
+
+static void test_mesh_keep(void)
+{
+    double xyz[12] = {0, 0, 1, 4, 0, 2, 0, 3, 3, 4, 3, 4};
+    psimp_terrain t;
+    psimp_mesh m;
+    size_t lim = 2;
+    CHECK(psimp_terrain_build(xyz, 4, NULL, 1.0, NULL, &t) == PSIMP_OK);
+    CHECK(t.nx == 5 && t.ny == 4);
+    CHECK(psimp_terrain_mesh(&t, keep_left, &lim, NULL, &m) == PSIMP_OK);
+    CHECK(m.face_count == 2 * 2 * 3);
+    CHECK(m.vertex_count == 3 * 4);
+    psimp_mesh_free(&m);
+    lim = 0;
+    CHECK(psimp_terrain_mesh(&t, keep_left, &lim, NULL, &m) == PSIMP_OK);
+    CHECK(m.face_count == 0 && m.vertex_count == 0 && m.group_count == 1);
+    psimp_mesh_free(&m);
+    psimp_terrain_free(&t);
+}
+
+static void test_select(void)
+{
+    double a[64], b[64];
+    int rep;
+    test_seed(3);
+    for (rep = 0; rep < 200; ++rep) {
+        size_t n = 1 + (size_t)(test_uniform() * 40.0), k, i, below = 0, equal = 0;
+        double v;
+        for (i = 0; i < n; ++i) a[i] = b[i] = (double)(int)(test_uniform() * 6.0);
+        k = (size_t)(test_uniform() * (double)n);
+        v = psimp__terrain_select(a, n, k);
+        for (i = 0; i < n; ++i) { below += b[i] < v; equal += b[i] == v; }
+        CHECKM(below <= k && k < below + equal, "n %lu k %lu", (unsigned long)n, (unsigned long)k);
+    }
+}
+
+static void test_terrain_errors(void)
+{
+    double xyz[6] = {0, 0, 0, 1, 1, 1};
+    uint8_t none[2] = {0, 0};
+    psimp_terrain t;
+    psimp_mesh m;
+    psimp_result r;
+    CHECK(psimp_terrain_build(NULL, 2, NULL, 0.0, NULL, &t) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_terrain_build(xyz, 0, NULL, 0.0, NULL, &t) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_terrain_build(xyz, 2, NULL, -1.0, NULL, &t) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_terrain_build(xyz, 2, none, 0.0, NULL, &t) == PSIMP_ERR_DEGENERATE);
+    CHECK(t.z == NULL && t.nx == 0);
+    xyz[4] = HUGE_VAL;
+    CHECK(psimp_terrain_build(xyz, 2, NULL, 0.0, NULL, &t) == PSIMP_ERR_NONFINITE);
+    xyz[4] = 1e12;
+    CHECK(psimp_terrain_build(xyz, 2, NULL, 0.01, NULL, &t) == PSIMP_ERR_TOO_LARGE);
+    xyz[4] = 1.0;
+    memset(&t, 0, sizeof t);
+    CHECK(psimp_terrain_mesh(&t, NULL, NULL, NULL, &m) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(m.face_count == 0 && m.positions == NULL);
+    CHECK(psimp_terrain_height(&t, 1.0, 1.0) == 0.0 && psimp_terrain_covered(&t, 1.0, 1.0) == 0);
+    /* a single point: a one-node grid */
+    CHECK(psimp_terrain_build(xyz, 1, NULL, 0.0, NULL, &t) == PSIMP_OK);
+    CHECK(t.nx == 1 && t.ny == 1 && t.z[0] == 0.0 && t.rms == 0.0);
+    CHECK(psimp_terrain_mesh(&t, NULL, NULL, NULL, &m) == PSIMP_OK && m.face_count == 0);
+    psimp_mesh_free(&m);
+    psimp_terrain_free(&t);
+    {
+        enum { N = 3000 };
+        static double p[3 * N];
+        static uint8_t g[N];
+        size_t n = plane_points(p, g, N);
+        FAULT_INJECT(r, { r = psimp_terrain_build(p, n, g, 0.0, NULL, &t);
+                          if (r == PSIMP_OK) { r = psimp_terrain_mesh(&t, NULL, NULL, NULL, &m); psimp_mesh_free(&m); }
+                          psimp_terrain_free(&t); });
+    }
+}
+
+/* ---- the ground filter ---- */
+
+static void scene_score(const terrain_scene *s, const uint8_t *cls, double *acc, double *ground_ok, double *other_ok)
+{
+    size_t i, ok = 0, ng = 0, gok = 0, oo = 0;
+    for (i = 0; i < s->count; ++i) {
+        ok += cls[i] == s->truth[i];
+        if (s->truth[i] == 2) { ng++; gok += cls[i] == 2; } else oo += cls[i] == 1;
+    }
+    *acc = (double)ok / (double)s->count;
+    *ground_ok = (double)gok / (double)ng;
+    *other_ok = (double)oo / (double)(s->count - ng);
+}
+
+static void test_filter_scene(void)
+{
+    terrain_scene s;
+    psimp_pointcloud cloud;
+    uint8_t *cls, *cls2;
+    psimp_terrain t;
+    double acc, gok, ook, ss = 0.0;
+    size_t i, low_ok = 0, low = 0;
+    CHECK(terrain_scene_make(&s, 200.0, 3.0, 5));
+    memset(&cloud, 0, sizeof cloud);
+    cloud.count = s.count; cloud.xyz = s.xyz;
+    cls = (uint8_t *)malloc(s.count);
+    cls2 = (uint8_t *)malloc(s.count);
+    CHECK(psimp_ground_filter(&cloud, NULL, cls) == PSIMP_OK);
+    scene_score(&s, cls, &acc, &gok, &ook);
+    printf("  scene: %lu points, %.2f%% right, ground kept %.2f%%, the rest rejected %.2f%%\n",
+           (unsigned long)s.count, 100.0 * acc, 100.0 * gok, 100.0 * ook);
+    CHECKM(acc >= 0.97, "accuracy %.4f", acc);
+    CHECKM(gok >= 0.97 && ook >= 0.95, "ground %.4f, other %.4f", gok, ook);
+    for (i = 0; i < s.count; ++i)
+        if (s.xyz[3 * i + 2] < terrain_scene_ground(s.xyz[3 * i], s.xyz[3 * i + 1]) - 1.0) { low++; low_ok += cls[i] == 1; }
+    CHECKM(low > 0 && low_ok == low, "%lu of %lu low outliers rejected", (unsigned long)low_ok, (unsigned long)low);
+    CHECK(psimp_ground_filter(&cloud, NULL, cls2) == PSIMP_OK);
+    CHECK(memcmp(cls, cls2, s.count) == 0);
+    /* the terrain model from the filter's ground follows the true ground */
+    for (i = 0; i < s.count; ++i) cls2[i] = cls[i] == 2;
+    CHECK(psimp_terrain_build(s.xyz, s.count, cls2, 0.0, NULL, &t) == PSIMP_OK);
+    for (i = 0; i < t.nx * t.ny; ++i) {
+        double e = t.z[i] - terrain_scene_ground(t.x0 + (double)(i % t.nx) * t.cell, t.y0 + (double)(i / t.nx) * t.cell);
+        ss += e * e;
+    }
+    ss = sqrt(ss / (double)(t.nx * t.ny));
+    printf("  terrain: %lu x %lu nodes of %.2f m, RMS to the true ground %.3f m, to its points %.3f m\n",
+           (unsigned long)t.nx, (unsigned long)t.ny, t.cell, ss, t.rms);
+    CHECKM(ss < 0.15, "terrain RMS to the true ground %g", ss);
+    CHECKM(t.rms < 0.05, "terrain RMS to its points %g", t.rms);
+    psimp_terrain_free(&t);
+    free(cls); free(cls2);
+    terrain_scene_free(&s);
+}
+
+static int cancel_at_half(void *user, const char *stage, double f)
+{
+    (void)user;
+    return strcmp(stage, "ground") == 0 && f > 0.5;
+}
+
+static void test_filter_errors(void)
+{
+    terrain_scene s;
+    psimp_pointcloud cloud;
+    psimp_ground_options o = psimp_ground_options_default();
+    uint8_t *cls;
+    psimp_result r;
+    CHECK(terrain_scene_make(&s, 60.0, 2.0, 9));
+    memset(&cloud, 0, sizeof cloud);
+    cloud.count = s.count; cloud.xyz = s.xyz;
+    cls = (uint8_t *)malloc(s.count);
+    CHECK(psimp_ground_filter(NULL, &o, cls) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_ground_filter(&cloud, &o, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    o.slope = -1.0;
+    CHECK(psimp_ground_filter(&cloud, &o, cls) == PSIMP_ERR_INVALID_ARGUMENT);
+    o.slope = 0.0; o.cell = 0.001;
+    s.xyz[0] = 1e7;
+    CHECK(psimp_ground_filter(&cloud, &o, cls) == PSIMP_ERR_TOO_LARGE);
+    s.xyz[0] = NAN;
+    CHECK(psimp_ground_filter(&cloud, NULL, cls) == PSIMP_ERR_NONFINITE);
+    s.xyz[0] = 1.0;
+    o.cell = 0.0;
+    o.progress = cancel_at_half;
+    CHECK(psimp_ground_filter(&cloud, &o, cls) == PSIMP_ERR_CANCELLED);
+    o.progress = NULL;
+    cloud.count = 0;
+    CHECK(psimp_ground_filter(&cloud, &o, cls) == PSIMP_OK);
+    cloud.count = 1;
+    CHECK(psimp_ground_filter(&cloud, &o, cls) == PSIMP_OK && cls[0] == 2);
+    cloud.count = s.count;
+    FAULT_INJECT(r, { r = psimp_ground_filter(&cloud, &o, cls); });
+    free(cls);
+    terrain_scene_free(&s);
+}
+
+int main(void)
+{
+    RUN(test_plane_with_hole);
+    RUN(test_covered_and_mesh);
+    RUN(test_mesh_keep);
+    RUN(test_select);
+    RUN(test_terrain_errors);
+    RUN(test_filter_scene);
+    RUN(test_filter_errors);
+    return TEST_END();
+}
