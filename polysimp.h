@@ -45,6 +45,7 @@
      >>lift       labelling cells with planes, the 2.5D mesh (paper 7)
      >>mesh       mesh checker and CityJSON writer
      >>svg        SVG pictures of partitions and meshes
+     >>classes    point roles (ground, building, vegetation, ignored), the lift of a scene
      >>pipeline   psimp_reconstruct: the whole pipeline in one call
 
    The ABI is not promised across minor versions; new option fields go at the end.
@@ -1116,7 +1117,21 @@ typedef struct psimp_lift_input {
     const psimp_plane3 *planes;       /* world coordinates (n . p + d = 0) */
     const double *segment_facade;     /* partition->segment_count values in [0, 1]: the prior p_e
                                          of each input segment; may be NULL (0.5 everywhere) */
+    /* Terrain mode (set by psimp_reconstruct from >>classes): the ground label follows the
+     * terrain instead of a fitted plane, and a cell takes a roof only where its own non-ground
+     * points support one: a cell of expected point count area / point_spacing^2 of at least
+     * PSIMP_LIFT_SUPPORT_MIN_EXPECTED with fewer non-ground points than PSIMP_LIFT_SUPPORT_SHARE
+     * of that count is ground, and lends no roof to empty cells beside it. */
+    const psimp_terrain *terrain;     /* may be NULL (no terrain mode) */
+    const uint8_t *point_ground;      /* point_count flags, nonzero for ground points; may be NULL */
+    double point_spacing;             /* metres: spacing of the non-ground points; 0 = no support test */
 } psimp_lift_input;
+/* Cells smaller than this many expected points are below what the data resolves: they follow
+ * their neighbours (slivers between near-parallel lines inside a roof). */
+#define PSIMP_LIFT_SUPPORT_MIN_EXPECTED 2.0
+/* Roofs are sampled densely from above; a cell with under a quarter of its expected points is
+ * mostly over water, a gap or beyond the data, and a roof there would be invented. */
+#define PSIMP_LIFT_SUPPORT_SHARE 0.25
 
 /* A labelling of the partition's faces. Label 0 is the ground, label k + 1 is planes[k].
  * Heights are z = a (x - origin_x) + b (y - origin_y) + c, so UTM-sized coordinates keep their
@@ -1391,6 +1406,116 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
 #endif
 
 /* =========================================================================
+ * >>classes   Point roles: ground, building, vegetation, ignored            [api]
+ * =========================================================================
+ * Real airborne tiles hold terrain, trees, cars and water besides buildings. Before planes are
+ * detected every point gets a role: GROUND (makes the terrain model of >>terrain), BUILDING
+ * (makes roofs and walls), OTHER (neither: vegetation, clutter, low objects; it votes nowhere)
+ * or IGNORED (noise, water, classes the user drops). With LAS classes (unless no_classes) the
+ * roles come from them: ground_classes are the ground; when any point has one of the
+ * building_classes only those make buildings; ignore_classes are dropped. Without classes, or
+ * with no ground class present (a file of class 1 only), the ground filter of >>terrain finds the
+ * ground (with classes it still runs over the ground class alone: the points of it that stand
+ * above the filtered terrain, misclassified roofs or cars, become OTHER), and a non-ground point
+ * is a building point when it stands at least min_height above
+ * the terrain and is not vegetation: its neighbourhood is not mostly multiple returns (where the
+ * file has return numbers) and not scattered (PCA planarity). Planes of building points that
+ * are small, rough or mostly multiple returns are rejected afterwards (psimp_planes_reject). */
+
+enum { PSIMP_ROLE_IGNORED = 0, PSIMP_ROLE_GROUND = 1, PSIMP_ROLE_BUILDING = 2, PSIMP_ROLE_OTHER = 3 };
+/* Where a role came from (psimp_point_roles.ground_source and .building_source). */
+enum { PSIMP_ROLES_NONE = 0, PSIMP_ROLES_CLASSES = 1, PSIMP_ROLES_FILTER = 2 };
+
+typedef struct psimp_class_options {
+    int no_classes;              /* 1: never use the file's classification (default 0: use it) */
+    uint32_t ground_classes[8];  /* class bitsets over 0..255 (psimp_class_set_add); the default */
+    uint32_t building_classes[8]; /* sets are {2}, {6} and {3, 4, 5, 7, 9, 18} (vegetation, */
+    uint32_t ignore_classes[8];  /* noise, water); an empty ground set means "run the filter" */
+    double min_height;           /* metres above the terrain for a building point found without
+                                    building classes; 0 = 2 */
+    double vegetation_returns;   /* a point whose k neighbours are more than this fraction of
+                                    multiple returns is vegetation; 0 = 0.5; negative: no test */
+    double vegetation_planarity; /* a point whose PCA planarity score lambda0 / (l0 + l1 + l2)
+                                    over its neighbours exceeds this is vegetation; 0 = 0.06;
+                                    negative: no test */
+    int k;                       /* neighbours of the vegetation tests; 0 = 10 */
+    double terrain_cell;         /* metres: terrain grid; 0 = derived (psimp_terrain_build) */
+    psimp_ground_options ground; /* the ground filter, when it runs */
+    void *alloc_ctx;
+    psimp_progress_fn progress;  /* may be NULL; stage "classes" (and "ground" for the filter) */
+    void *progress_user;
+} psimp_class_options;
+
+/* The roles of every point and the terrain model built from the ground points. */
+typedef struct psimp_point_roles {
+    size_t count;
+    uint8_t *role;               /* count: PSIMP_ROLE_* */
+    psimp_terrain terrain;       /* from the GROUND points (every point marks the data area) */
+    int ground_source, building_source; /* PSIMP_ROLES_* */
+    size_t ground, building, other, ignored; /* points of each role */
+    size_t vegetation;           /* OTHER points high enough for a building but taken for
+                                    vegetation (0 when building classes decided) */
+    size_t ground_rejected;      /* ground-class points the ground filter rejected (OTHER) */
+    uint32_t classes_present[8]; /* the classes found in the file (all zero without classes) */
+    void *alloc_ctx;
+} psimp_point_roles;
+
+/* Defaults: the class sets above, every threshold 0 (its default), no allocation context. */
+PSIMP_API psimp_class_options psimp_class_options_default(void);
+/* Class bitsets: add, remove, test, clear (cls 0..255; larger values are ignored / absent). */
+PSIMP_API void psimp_class_set_add(uint32_t set[8], unsigned cls);
+PSIMP_API int psimp_class_set_has(const uint32_t set[8], unsigned cls);
+PSIMP_API void psimp_class_set_clear(uint32_t set[8]);
+/* Gives every point of `cloud` its role and builds the terrain. opt may be NULL (defaults).
+ * Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT, PSIMP_ERR_NONFINITE, PSIMP_ERR_OUT_OF_MEMORY,
+ * PSIMP_ERR_TOO_LARGE or PSIMP_ERR_CANCELLED; `out` zeroed on failure. A cloud whose ground is
+ * empty after all (no ground class point and no filter result) still gets a terrain: the
+ * lowest points. Free with psimp_point_roles_free. */
+PSIMP_API psimp_result psimp_point_roles_compute(const psimp_pointcloud *cloud, const psimp_class_options *opt,
+                                                 psimp_point_roles *out);
+PSIMP_API void psimp_point_roles_free(psimp_point_roles *roles);
+
+/* The points of one role as a cloud of their own (xyz, normals, classification and returns
+ * copied; `index` of each kept point's input index in *out_index when out_index is not NULL,
+ * freed with the allocator: psimp_index_array_free). */
+PSIMP_API psimp_result psimp_pointcloud_subset(const psimp_pointcloud *cloud, const uint8_t *role, int which,
+                                               void *alloc_ctx, psimp_pointcloud *out, psimp_index **out_index);
+PSIMP_API void psimp_index_array_free(void *alloc_ctx, psimp_index *a, size_t count);
+
+/* Drops detected planes that are not roofs or walls of buildings: fewer than min_points
+ * inliers or less than min_area m^2 of support (inliers times spacing^2) for non-vertical
+ * planes, an RMS above max_rms, or (cloud with returns) more than `max_multi` of the inliers
+ * from pulses of several returns. Labels of the dropped planes become -1; planes, labels and
+ * adjacency are renumbered in order. Zero thresholds: min_area 2.5 m^2, max_rms 3 x the noise
+ * the detection measured (at least 0.1 m), max_multi 0.5. Returns the number dropped in
+ * *dropped (may be NULL). PSIMP_OK or PSIMP_ERR_OUT_OF_MEMORY (the planes untouched, or freed
+ * when the shrinking of the renumbered arrays failed). */
+typedef struct psimp_plane_reject_options {
+    double min_area, max_rms, max_multi;
+    void *alloc_ctx;
+} psimp_plane_reject_options;
+PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
+                                           psimp_planes *planes, size_t *dropped);
+
+/* Planes detected on a subset (psimp_pointcloud_subset with its index array) made planes of the
+ * whole cloud: labels grow to `count` points, -1 where the subset had no point. Segments and
+ * the lift then see every point (an outline with ground beyond it is no edge of the data).
+ * PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT or PSIMP_ERR_OUT_OF_MEMORY (planes untouched). */
+PSIMP_API psimp_result psimp_planes_expand(psimp_planes *planes, const psimp_index *index, size_t count);
+
+/* The lift of a scene (psimp_lift_label then psimp_lift_mesh in terrain mode): the BUILDING
+ * points of `cloud` (by `roles`) vote for the planes (`planes` of the whole cloud, see
+ * psimp_planes_expand), its GROUND points for the ground label, which follows roles->terrain;
+ * buildings stand on the terrain; the ground is the terrain mesh over the data area
+ * (PSIMP_SURFACE_GROUND, group "ground") outside the buildings. partition may be NULL (no
+ * building: the terrain alone). opt->no_ground drops the ground mesh. Returns as
+ * psimp_lift_mesh; `out` zeroed on failure. report may be NULL. */
+PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
+                                        const psimp_planes *planes, const psimp_segment_set *segments,
+                                        const psimp_partition *partition, const psimp_lift_options *opt,
+                                        psimp_mesh *out, psimp_lift_report *report);
+
+/* =========================================================================
  * >>pipeline   psimp_reconstruct: the whole pipeline in one call (paper 3) [api]
  * =========================================================================
  * Point cloud -> planes (>>cloud) -> 2D segments (>>segments) -> kinetic partition (>>kinetic)
@@ -1411,6 +1536,11 @@ typedef struct psimp_reconstruct_options {
                                          names are "normals", "planes", "segments", "kinetic",
                                          "simplify", "graphcut", "lift". Non-zero cancels. */
     void *progress_user;
+    psimp_class_options classes;      /* point roles and the terrain (>>classes) */
+    psimp_plane_reject_options reject; /* planes that are not buildings' (psimp_planes_reject) */
+    int no_roles;                     /* 1: every point is a building point and the ground one
+                                         fitted plane (the paper's setting, for clouds of buildings
+                                         alone); default 0: roles, terrain, vegetation tests */
 } psimp_reconstruct_options;
 /* Every sub-option at its own default, simplification on, except the simplification's epsilon:
  * 0, derived from the point spacing (psimp_reconstruct_epsilon). */
@@ -1430,6 +1560,10 @@ typedef struct psimp_reconstruct_report {
     psimp_result simplify_result;                 /* a failed simplification (not for lack of
                                                      memory or a cancel) does not stop the run:
                                                      the partition it left is lifted; its code */
+    size_t ground_points, building_points, other_points, ignored_points; /* roles (>>classes) */
+    size_t vegetation_points;                     /* of other_points: taken for vegetation */
+    int ground_source, building_source;           /* PSIMP_ROLES_* */
+    size_t planes_rejected;                       /* by psimp_planes_reject */
 } psimp_reconstruct_report;
 
 /* Runs the whole pipeline on `cloud` (world coordinates, metres; the mesh keeps them).
@@ -15095,14 +15229,19 @@ typedef struct psimp__lift_pair_user {
     const double *abc;   /* 3 per label */
     const double *exy;   /* 4 per edge: local x1 y1 x2 y2 */
     const double *w;     /* mu * weight * length per edge */
+    const double *ez;    /* terrain mode: 2 per edge, the ground label's heights at its ends */
 } psimp__lift_pair_user;
 
 static double psimp__lift_pairwise(void *user, psimp_index e, psimp_index lu, psimp_index lv)
 {
     const psimp__lift_pair_user *u = PSIMP__CAST(const psimp__lift_pair_user *, user);
     const double *a = u->abc + 3 * (size_t)lu, *b = u->abc + 3 * (size_t)lv, *q = u->exy + 4 * (size_t)e;
-    double d1 = fabs(psimp__lift_h(a, q[0], q[1]) - psimp__lift_h(b, q[0], q[1]));
-    double d2 = fabs(psimp__lift_h(a, q[2], q[3]) - psimp__lift_h(b, q[2], q[3]));
+    double a1 = psimp__lift_h(a, q[0], q[1]), a2 = psimp__lift_h(a, q[2], q[3]);
+    double b1 = psimp__lift_h(b, q[0], q[1]), b2 = psimp__lift_h(b, q[2], q[3]), d1, d2;
+    if (u->ez && lu == 0) { a1 = u->ez[2 * (size_t)e]; a2 = u->ez[2 * (size_t)e + 1]; }
+    if (u->ez && lv == 0) { b1 = u->ez[2 * (size_t)e]; b2 = u->ez[2 * (size_t)e + 1]; }
+    d1 = fabs(a1 - b1);
+    d2 = fabs(a2 - b2);
     return u->w[e] * 0.5 * ((d1 < u->cap ? d1 : u->cap) + (d2 < u->cap ? d2 : u->cap));
 }
 
@@ -15168,6 +15307,8 @@ typedef struct psimp__lift_lab {
     psimp_index *own;
     psimp_index *stamp, *cnt, *touched;
     psimp_index *cvis, *queue;   /* face_count stamps, PSIMP__LIFT_REACH queue */
+    const double *tz;            /* terrain mode: terrain height under each point, else NULL */
+    const unsigned char *forced; /* terrain mode: 1 for cells without support (ground only) */
 } psimp__lift_lab;
 
 static size_t psimp__lift_own(psimp__lift_lab *s, psimp_index c, psimp_index *out)
@@ -15203,6 +15344,7 @@ static size_t psimp__lift_candidates(psimp__lift_lab *s, const psimp_partition *
     psimp_index k;
     if (out) out[n] = 0;
     n++;
+    if (s->forced && s->forced[c]) return n;
     if (!s->in->point_planes) {
         for (i = 1; i < s->label_count; ++i)
             if (s->usable[i]) { if (out) out[n] = (psimp_index)i; n++; }
@@ -15220,7 +15362,7 @@ static size_t psimp__lift_candidates(psimp__lift_lab *s, const psimp_partition *
             if (out) out[n] = lab;
             n++;
         }
-        if (g != c && s->pt_off[g + 1] > s->pt_off[g]) continue; /* not transparent */
+        if (g != c && (s->pt_off[g + 1] > s->pt_off[g] || (s->forced && s->forced[g]))) continue; /* not transparent */
         for (k = 0; k < fc->count && tail < PSIMP__LIFT_REACH; ++k) {
             psimp_index t = p->halfedges[fc->first + k].twin, h;
             if (t == PSIMP_NONE) continue;
@@ -15259,8 +15401,8 @@ static void psimp__lift_alias(size_t n, const psimp__lift_cfg *cfg, const double
 
 /* Label planes in local coordinates; marks vertical planes and planes that are the ground. */
 static psimp_result psimp__lift_labels(const psimp_lift_input *in, const psimp__lift_cfg *cfg,
-                                       const double gabc[3], double *abc, unsigned char *usable,
-                                       psimp_index *alias, psimp__lift_tmp *t)
+                                       const double gabc[3], const double *tz, double *abc,
+                                       unsigned char *usable, psimp_index *alias, psimp__lift_tmp *t)
 {
     double ox = in->partition->frame.cx, oy = in->partition->frame.cy;
     double *sum = NULL, *cxy = NULL;
@@ -15277,7 +15419,7 @@ static psimp_result psimp__lift_labels(const psimp_lift_input *in, const psimp__
             int32_t pl = in->point_planes[i];
             const double *q = in->xyz + 3 * i;
             if (pl < 0 || (size_t)pl >= in->plane_count) continue;
-            sum[pl] += q[2] - psimp__lift_h(gabc, q[0] - ox, q[1] - oy);
+            sum[pl] += tz ? fabs(q[2] - tz[i]) : q[2] - psimp__lift_h(gabc, q[0] - ox, q[1] - oy);
             cxy[2 * pl] += q[0] - ox;
             cxy[2 * pl + 1] += q[1] - oy;
             num[pl]++;
@@ -15297,8 +15439,11 @@ static psimp_result psimp__lift_labels(const psimp_lift_input *in, const psimp__
         a[1] = -pl->ny / pl->nz;
         a[2] = -(pl->nx * ox + pl->ny * oy + pl->d) / pl->nz;
         usable[k + 1] = 1;
-        /* a near-horizontal plane within eps/2 of the ground (on its inliers) is the ground */
-        if (fabs(a[0] - gabc[0]) < 0.05 && fabs(a[1] - gabc[1]) < 0.05) {
+        /* a near-horizontal plane within eps/2 of the ground (on its inliers) is the ground; with
+         * a terrain, one whose inliers lie on it within eps/2 on average */
+        if (tz) {
+            if (num && num[k] && sum[k] / (double)num[k] < 0.5 * cfg->eps) usable[k + 1] = 0;
+        } else if (fabs(a[0] - gabc[0]) < 0.05 && fabs(a[1] - gabc[1]) < 0.05) {
             off = (num && num[k]) ? sum[k] / (double)num[k] : a[2] - gabc[2];
             if (fabs(off) < 0.5 * cfg->eps) usable[k + 1] = 0;
         }
@@ -15388,7 +15533,7 @@ static psimp_result psimp__lift_unaries(psimp__lift_tmp *t, psimp__lift_lab *s, 
             double sum = 0.0;
             for (i = s->pt_off[c]; i < s->pt_off[c + 1]; ++i) {
                 const double *q = s->in->xyz + 3 * (size_t)s->pt_ids[i];
-                double d = fabs(q[2] - psimp__lift_h(a, q[0] - ox, q[1] - oy));
+                double d = fabs(q[2] - (lab[k] == 0 && s->tz ? s->tz[s->pt_ids[i]] : psimp__lift_h(a, q[0] - ox, q[1] - oy)));
                 sum += d < s->cfg->eps ? d : s->cfg->eps;
             }
             cost[k] = area * sum / (double)np;
@@ -15870,6 +16015,49 @@ done:
     return r;
 }
 
+/* Terrain mode: the ground label's plane (used where one height function is needed: the
+ * mesh of ground cells) is the least-squares plane of the terrain nodes that have ground points,
+ * and tz holds the terrain height under every point. */
+static psimp_result psimp__lift_terrain(psimp__lift_tmp *t, const psimp_lift_input *in, double gabc[3], double **tz_out)
+{
+    const psimp_terrain *T = in->terrain;
+    double ox = in->partition->frame.cx, oy = in->partition->frame.cy, *tz;
+    psimp__lift_ls ls;
+    size_t i, j;
+    memset(&ls, 0, sizeof ls);
+    gabc[0] = gabc[1] = gabc[2] = 0.0;
+    for (j = 0; j < T->ny; ++j)
+        for (i = 0; i < T->nx; ++i)
+            if (!T->support || T->support[j * T->nx + i])
+                psimp__lift_ls_add(&ls, T->x0 + (double)i * T->cell - ox, T->y0 + (double)j * T->cell - oy,
+                                   T->z[j * T->nx + i]);
+    psimp__lift_ls_solve(&ls, 1.0, gabc);
+    if (!(tz = PSIMP__LIFT_TMP(t, double, in->point_count, 0))) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < in->point_count; ++i) tz[i] = psimp_terrain_height(T, in->xyz[3 * i], in->xyz[3 * i + 1]);
+    *tz_out = tz;
+    return PSIMP_OK;
+}
+
+/* Terrain mode: the cells whose own non-ground points cannot support a roof (see
+ * psimp_lift_input). */
+static unsigned char *psimp__lift_forced(psimp__lift_tmp *t, const psimp_lift_input *in, const size_t *pt_off,
+                                         const psimp_index *pt_ids)
+{
+    const psimp_partition *p = in->partition;
+    unsigned char *forced = PSIMP__LIFT_TMP(t, unsigned char, p->face_count, 1);
+    double s2 = in->point_spacing * in->point_spacing;
+    size_t f, i;
+    if (!forced) return NULL;
+    for (f = 0; f < p->face_count; ++f) {
+        double expect = fabs(psimp__lift_face_area(p, (psimp_index)f)) / s2;
+        size_t own = 0;
+        if (expect < PSIMP_LIFT_SUPPORT_MIN_EXPECTED) continue;
+        for (i = pt_off[f]; i < pt_off[f + 1]; ++i) own += !(in->point_ground && in->point_ground[pt_ids[i]]);
+        forced[f] = (double)own < PSIMP_LIFT_SUPPORT_SHARE * expect;
+    }
+    return forced;
+}
+
 PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_lift_options *opt,
                                         psimp_lift_labelling *out)
 {
@@ -15882,7 +16070,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     const psimp_partition *p;
     psimp_index *u_off = NULL, *u_lab = NULL, *e_nodes = NULL, *pt_ids = NULL, *alias = NULL;
     size_t *pt_off = NULL;
-    double *u_cost = NULL, *e_w = NULL, *e_xy = NULL, gabc[3];
+    double *u_cost = NULL, *e_w = NULL, *e_xy = NULL, gabc[3], *tz = NULL, *ez = NULL;
     size_t i, E = 0, L, F;
     psimp_result r;
     void *ctx = opt ? opt->alloc_ctx : NULL;
@@ -15911,7 +16099,9 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
         goto done;
     }
     if (psimp__lift_progress(opt, 0.0)) { r = PSIMP_ERR_CANCELLED; goto done; }
-    if (opt && opt->ground_mode == PSIMP_GROUND_FIXED) {
+    if (in->terrain) {
+        if ((r = psimp__lift_terrain(&t, in, gabc, &tz)) != PSIMP_OK) goto done;
+    } else if (opt && opt->ground_mode == PSIMP_GROUND_FIXED) {
         if (!psimp__isfinite(opt->ground_z)) { r = PSIMP_ERR_NONFINITE; goto done; }
         gabc[0] = gabc[1] = 0.0;
         gabc[2] = opt->ground_z;
@@ -15919,7 +16109,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
         goto done;
     }
     if (!(alias = PSIMP__LIFT_TMP(&t, psimp_index, L, 0))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    if ((r = psimp__lift_labels(in, &cfg, gabc, out->label_abc, out->label_usable, alias, &t)) != PSIMP_OK) goto done;
+    if ((r = psimp__lift_labels(in, &cfg, gabc, tz, out->label_abc, out->label_usable, alias, &t)) != PSIMP_OK) goto done;
     s.alias = alias;
     for (i = 0; i < L; ++i) out->usable_labels += out->label_usable[i];
     s.in = in; s.cfg = &cfg; s.usable = out->label_usable; s.label_count = L;
@@ -15928,6 +16118,11 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     s.pt_ids = pt_ids;
     out->unassigned_points = in->point_count - out->assigned_points;
     for (i = 0; i < F; ++i) out->face_points[i] = s.pt_off[i + 1] - s.pt_off[i];
+    s.tz = tz;
+    if (in->terrain && in->point_spacing > 0.0 && !(s.forced = psimp__lift_forced(&t, in, pt_off, pt_ids))) {
+        r = PSIMP_ERR_OUT_OF_MEMORY;
+        goto done;
+    }
     if (psimp__lift_progress(opt, 0.3)) { r = PSIMP_ERR_CANCELLED; goto done; }
     s.stamp = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
     s.cnt = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
@@ -15939,6 +16134,11 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     if ((r = psimp__lift_unaries(&t, &s, out->label_abc, &u_off, &u_lab, &u_cost, &out->candidate_entries)) != PSIMP_OK)
         goto done;
     if ((r = psimp__lift_edges(&t, in, &cfg, &e_nodes, &e_w, &e_xy, &E)) != PSIMP_OK) goto done;
+    if (in->terrain) { /* the ground label's heights at the edge ends */
+        if (!(ez = PSIMP__LIFT_TMP(&t, double, 2 * E, 0))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0; i < 2 * E; ++i)
+            ez[i] = psimp_terrain_height(in->terrain, e_xy[2 * i] + p->frame.cx, e_xy[2 * i + 1] + p->frame.cy);
+    }
     if (psimp__lift_progress(opt, 0.5)) { r = PSIMP_ERR_CANCELLED; goto done; }
     memset(&prob, 0, sizeof prob);
     prob.node_count = F;
@@ -15950,7 +16150,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     prob.unary_missing = HUGE_VAL;
     prob.edge_nodes = e_nodes;
     prob.edge_weights = e_w;
-    pu.cap = cfg.cap; pu.abc = out->label_abc; pu.exy = e_xy; pu.w = e_w;
+    pu.cap = cfg.cap; pu.abc = out->label_abc; pu.exy = e_xy; pu.w = e_w; pu.ez = ez;
     prob.pairwise = psimp__lift_pairwise;
     prob.pairwise_user = &pu;
     go = psimp_graphcut_options_default();
@@ -18502,6 +18702,553 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
 #endif
 
 /* =========================================================================
+ * >>classes   Point roles: ground, building, vegetation, ignored           [impl]
+ * =========================================================================
+ * Decisions where the paper is silent (its input is building points only):
+ * - Classes are trusted where they exist, but a file whose ground class is empty (class 1
+ *   only, as many surveys deliver) gets the ground filter: the terrain must come from somewhere.
+ * - Without building classes, height above the terrain decides first (a roof under min_height
+ *   is a shed or a car, not a building of a city model); vegetation is then told apart per point,
+ *   from its neighbourhood: tree crowns give several returns per pulse and scattered points,
+ *   roofs give single returns on a surface. A point test alone would carve roof edges (a
+ *   pulse splits on an eave), so the share of multiple returns is taken over the k neighbours. */
+
+/* metres above the lowest point that carry the terrain of a cloud without ground points */
+#define PSIMP__CLASS_LOWEST 0.5
+
+PSIMP_API void psimp_class_set_add(uint32_t set[8], unsigned cls)
+{
+    if (cls < 256) set[cls >> 5] |= 1u << (cls & 31);
+}
+PSIMP_API int psimp_class_set_has(const uint32_t set[8], unsigned cls)
+{
+    return cls < 256 && (set[cls >> 5] >> (cls & 31) & 1u);
+}
+PSIMP_API void psimp_class_set_clear(uint32_t set[8]) { memset(set, 0, 8 * sizeof(uint32_t)); }
+
+PSIMP_API psimp_class_options psimp_class_options_default(void)
+{
+    static const unsigned ignored[] = {3, 4, 5, 7, 9, 18}; /* vegetation, low noise, water, high noise */
+    psimp_class_options o;
+    size_t i;
+    memset(&o, 0, sizeof o);
+    psimp_class_set_add(o.ground_classes, 2);
+    psimp_class_set_add(o.building_classes, 6);
+    for (i = 0; i < sizeof ignored / sizeof ignored[0]; ++i) psimp_class_set_add(o.ignore_classes, ignored[i]);
+    o.ground = psimp_ground_options_default();
+    return o;
+}
+
+PSIMP_API void psimp_point_roles_free(psimp_point_roles *r)
+{
+    if (!r) return;
+    psimp__free(r->alloc_ctx, r->role, r->count);
+    psimp_terrain_free(&r->terrain);
+    r->role = NULL;
+    r->count = 0;
+}
+
+PSIMP_API void psimp_index_array_free(void *alloc_ctx, psimp_index *a, size_t count)
+{
+    psimp__free(alloc_ctx, a, count * sizeof(psimp_index));
+}
+
+PSIMP_API psimp_result psimp_pointcloud_subset(const psimp_pointcloud *cloud, const uint8_t *role, int which,
+                                               void *alloc_ctx, psimp_pointcloud *out, psimp_index **out_index)
+{
+    size_t i, n = 0, j = 0;
+    psimp_index *idx = NULL;
+    if (out_index) *out_index = NULL;
+    if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
+    memset(out, 0, sizeof(*out));
+    out->alloc_ctx = alloc_ctx;
+    if (!cloud || !role || (cloud->count && !cloud->xyz)) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (cloud->count >= (size_t)PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
+    for (i = 0; i < cloud->count; ++i) n += role[i] == which;
+    if (n == 0) return PSIMP_OK;
+    out->xyz = PSIMP__CAST(double *, psimp__alloc_array(alloc_ctx, n, 3 * sizeof(double)));
+    if (cloud->normals) out->normals = PSIMP__CAST(double *, psimp__alloc_array(alloc_ctx, n, 3 * sizeof(double)));
+    if (cloud->classification) out->classification = PSIMP__CAST(uint8_t *, psimp__alloc_array(alloc_ctx, n, 1));
+    if (cloud->returns) out->returns = PSIMP__CAST(uint8_t *, psimp__alloc_array(alloc_ctx, n, 1));
+    if (out_index) idx = PSIMP__CAST(psimp_index *, psimp__alloc_array(alloc_ctx, n, sizeof(psimp_index)));
+    out->count = n;
+    if (!out->xyz || (cloud->normals && !out->normals) || (cloud->classification && !out->classification) ||
+        (cloud->returns && !out->returns) || (out_index && !idx)) {
+        psimp_pointcloud_free(out);
+        psimp__free(alloc_ctx, idx, n * sizeof(psimp_index));
+        memset(out, 0, sizeof(*out));
+        out->alloc_ctx = alloc_ctx;
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (i = 0; i < cloud->count; ++i) {
+        if (role[i] != which) continue;
+        memcpy(out->xyz + 3 * j, cloud->xyz + 3 * i, 3 * sizeof(double));
+        if (out->normals) memcpy(out->normals + 3 * j, cloud->normals + 3 * i, 3 * sizeof(double));
+        if (out->classification) out->classification[j] = cloud->classification[i];
+        if (out->returns) out->returns[j] = cloud->returns[i];
+        if (idx) idx[j] = (psimp_index)i;
+        j++;
+    }
+    if (out_index) *out_index = idx;
+    return PSIMP_OK;
+}
+
+/* Number of returns of the point's pulse (high nibble of returns), 1 when unknown. */
+static unsigned psimp__class_nret(const psimp_pointcloud *c, size_t i)
+{
+    unsigned n = c->returns ? (unsigned)(c->returns[i] >> 4) : 1u;
+    return n ? n : 1u;
+}
+
+/* Vegetation among the candidate points (role BUILDING on entry): those whose neighbourhood is
+ * mostly multiple returns or scattered become OTHER. */
+static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const psimp_class_options *o,
+                                            psimp_point_roles *out)
+{
+    void *ctx = o->alloc_ctx;
+    psimp_pointcloud sub;
+    psimp_index *idx = NULL, nb[65];
+    double *nrm = NULL, *plan = NULL, ret_max = o->vegetation_returns, plan_max = o->vegetation_planarity;
+    size_t i, j, k = o->k > 0 ? (size_t)o->k : 10;
+    psimp_kdtree tree;
+    psimp_result r;
+    int use_ret = cloud->returns != NULL;
+    if (k > 64) k = 64;
+    if (k < 3) k = 3;
+    if (ret_max == 0.0) ret_max = 0.5;
+    if (plan_max == 0.0) plan_max = 0.06;
+    if (ret_max < 0.0) use_ret = 0;
+    memset(&tree, 0, sizeof tree);
+    if ((r = psimp_pointcloud_subset(cloud, out->role, PSIMP_ROLE_BUILDING, ctx, &sub, &idx)) != PSIMP_OK) return r;
+    if (sub.count <= k) goto done; /* too few to judge: they stay candidates, plane tests decide */
+    if (plan_max > 0.0) {
+        nrm = PSIMP__CAST(double *, psimp__alloc_array(ctx, sub.count, 3 * sizeof(double)));
+        plan = PSIMP__CAST(double *, psimp__alloc_array(ctx, sub.count, sizeof(double)));
+        if (!nrm || !plan) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        if ((r = psimp_pointcloud_estimate_normals(&sub, (int)k, PSIMP_ORIENT_UP, ctx, nrm, plan)) != PSIMP_OK) goto done;
+    }
+    if (use_ret && (r = psimp_kdtree_build(sub.xyz, sub.count, ctx, &tree)) != PSIMP_OK) goto done;
+    for (i = 0; i < sub.count; ++i) {
+        int veg = plan && plan[i] > plan_max;
+        if (!veg && use_ret) {
+            size_t m = psimp_kdtree_knn(&tree, sub.xyz + 3 * i, k + 1, nb, NULL), multi = 0;
+            for (j = 0; j < m; ++j) multi += psimp__class_nret(&sub, nb[j]) > 1;
+            veg = m > 0 && (double)multi > ret_max * (double)m;
+        }
+        if (veg) { out->role[idx[i]] = PSIMP_ROLE_OTHER; out->vegetation++; }
+    }
+done:
+    psimp_kdtree_free(&tree);
+    psimp__free(ctx, nrm, sub.count * 3 * sizeof(double));
+    psimp__free(ctx, plan, sub.count * sizeof(double));
+    psimp__free(ctx, idx, sub.count * sizeof(psimp_index));
+    psimp_pointcloud_free(&sub);
+    return r;
+}
+
+PSIMP_API psimp_result psimp_point_roles_compute(const psimp_pointcloud *cloud, const psimp_class_options *opt,
+                                                 psimp_point_roles *out)
+{
+    psimp_class_options o = opt ? *opt : psimp_class_options_default();
+    void *ctx = o.alloc_ctx;
+    int use_classes, have_building = 0, have_ground = 0;
+    double hmin = o.min_height > 0.0 ? o.min_height : 2.0;
+    uint8_t *is_ground = NULL;
+    psimp_result r = PSIMP_OK;
+    size_t i, n, m;
+    if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
+    memset(out, 0, sizeof(*out));
+    out->alloc_ctx = ctx;
+    if (!cloud || (cloud->count && !cloud->xyz)) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (cloud->count >= (size_t)PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
+    n = cloud->count;
+    for (i = 0; i < 3 * n; ++i)
+        if (!psimp__isfinite(cloud->xyz[i])) return PSIMP_ERR_NONFINITE;
+    if (n == 0) return PSIMP_OK;
+    if (o.progress && o.progress(o.progress_user, "classes", 0.0)) return PSIMP_ERR_CANCELLED;
+    out->count = n;
+    out->role = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, n, 1));
+    is_ground = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, n, 1));
+    if (!out->role || !is_ground) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    use_classes = cloud->classification && !o.no_classes;
+    if (cloud->classification)
+        for (i = 0; i < n; ++i) psimp_class_set_add(out->classes_present, cloud->classification[i]);
+    if (use_classes) {
+        for (i = 0; i < n; ++i) {
+            unsigned c = cloud->classification[i];
+            have_ground |= psimp_class_set_has(o.ground_classes, c) && !psimp_class_set_has(o.ignore_classes, c);
+            have_building |= psimp_class_set_has(o.building_classes, c) && !psimp_class_set_has(o.ignore_classes, c);
+        }
+    }
+    for (i = 0; i < n; ++i) {
+        unsigned c = use_classes ? cloud->classification[i] : 0u;
+        uint8_t role = PSIMP_ROLE_OTHER;
+        if (use_classes && psimp_class_set_has(o.ignore_classes, c)) role = PSIMP_ROLE_IGNORED;
+        else if (have_ground && psimp_class_set_has(o.ground_classes, c)) role = PSIMP_ROLE_GROUND;
+        else if (have_building && psimp_class_set_has(o.building_classes, c)) role = PSIMP_ROLE_BUILDING;
+        out->role[i] = role;
+    }
+    /* The filter: over every point not ignored when no class gives the ground; over the ground
+     * class alone otherwise, where it finds the misclassified points (a roof point labelled 2
+     * would raise the terrain under its building). */
+    for (i = 0; i < n; ++i)
+        is_ground[i] = have_ground ? out->role[i] == PSIMP_ROLE_GROUND : out->role[i] != PSIMP_ROLE_IGNORED;
+    {
+        psimp_pointcloud kept;
+        psimp_index *idx = NULL;
+        uint8_t *cls;
+        psimp_ground_options go = o.ground;
+        go.alloc_ctx = ctx;
+        if (!go.progress) { go.progress = o.progress; go.progress_user = o.progress_user; }
+        if ((r = psimp_pointcloud_subset(cloud, is_ground, 1, ctx, &kept, &idx)) != PSIMP_OK) goto done;
+        cls = kept.count ? PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, kept.count, 1)) : NULL;
+        if (kept.count && !cls) r = PSIMP_ERR_OUT_OF_MEMORY;
+        if (r == PSIMP_OK && kept.count) r = psimp_ground_filter(&kept, &go, cls);
+        if (r == PSIMP_OK)
+            for (i = 0; i < kept.count; ++i) {
+                uint8_t *role = &out->role[idx[i]];
+                if (have_ground && cls[i] != 2) { *role = PSIMP_ROLE_OTHER; out->ground_rejected++; }
+                else if (!have_ground && cls[i] == 2 && *role != PSIMP_ROLE_BUILDING) *role = PSIMP_ROLE_GROUND;
+            }
+        psimp__free(ctx, cls, kept.count);
+        psimp__free(ctx, idx, kept.count * sizeof(psimp_index));
+        psimp_pointcloud_free(&kept);
+        if (r != PSIMP_OK) goto done;
+        out->ground_source = have_ground ? PSIMP_ROLES_CLASSES : PSIMP_ROLES_FILTER;
+    }
+    for (i = 0, m = 0; i < n; ++i) m += is_ground[i] = out->role[i] == PSIMP_ROLE_GROUND;
+    if (m == 0) { /* no ground at all (a cloud of roofs): the lowest points carry a flat terrain */
+        double zmin = HUGE_VAL;
+        for (i = 0; i < n; ++i)
+            if (out->role[i] != PSIMP_ROLE_IGNORED && cloud->xyz[3 * i + 2] < zmin) zmin = cloud->xyz[3 * i + 2];
+        for (i = 0; i < n; ++i)
+            is_ground[i] = out->role[i] != PSIMP_ROLE_IGNORED && cloud->xyz[3 * i + 2] <= zmin + PSIMP__CLASS_LOWEST;
+    }
+    if ((r = psimp_terrain_build(cloud->xyz, n, is_ground, o.terrain_cell, ctx, &out->terrain)) != PSIMP_OK) goto done;
+    if (o.progress && o.progress(o.progress_user, "classes", 0.5)) { r = PSIMP_ERR_CANCELLED; goto done; }
+    if (have_building) {
+        out->building_source = PSIMP_ROLES_CLASSES;
+    } else {
+        out->building_source = PSIMP_ROLES_FILTER;
+        for (i = 0; i < n; ++i) {
+            const double *q = cloud->xyz + 3 * i;
+            if (out->role[i] == PSIMP_ROLE_OTHER && q[2] - psimp_terrain_height(&out->terrain, q[0], q[1]) >= hmin)
+                out->role[i] = PSIMP_ROLE_BUILDING;
+        }
+        if ((r = psimp__class_vegetation(cloud, &o, out)) != PSIMP_OK) goto done;
+    }
+    for (i = 0; i < n; ++i) {
+        switch (out->role[i]) {
+        case PSIMP_ROLE_GROUND: out->ground++; break;
+        case PSIMP_ROLE_BUILDING: out->building++; break;
+        case PSIMP_ROLE_OTHER: out->other++; break;
+        default: out->ignored++; break;
+        }
+    }
+    if (o.progress && o.progress(o.progress_user, "classes", 1.0)) r = PSIMP_ERR_CANCELLED;
+done:
+    psimp__free(ctx, is_ground, n);
+    if (r != PSIMP_OK) {
+        psimp_point_roles_free(out);
+        memset(out, 0, sizeof(*out));
+        out->alloc_ctx = ctx;
+    }
+    return r;
+}
+
+/* Shrinks the arrays of `pl` to `planes` planes and `adj` adjacency pairs (the allocation sizes
+ * stay what psimp_planes_free will pass to the hooks). */
+static psimp_result psimp__planes_shrink(psimp_planes *pl, size_t planes, size_t adj)
+{
+    void *ctx = pl->alloc_ctx, *p;
+    if (planes < pl->plane_count) {
+        if (planes == 0) {
+            psimp__free(ctx, pl->planes, pl->plane_count * sizeof(psimp_detected_plane));
+            pl->planes = NULL;
+        } else {
+            p = psimp__realloc(ctx, pl->planes, pl->plane_count * sizeof(psimp_detected_plane),
+                               planes * sizeof(psimp_detected_plane));
+            if (!p) { psimp_planes_free(pl); return PSIMP_ERR_OUT_OF_MEMORY; }
+            pl->planes = PSIMP__CAST(psimp_detected_plane *, p);
+        }
+        pl->plane_count = planes;
+    }
+    if (adj < pl->adjacency_count) {
+        if (adj == 0) {
+            psimp__free(ctx, pl->adjacency, pl->adjacency_count * 2 * sizeof(psimp_index));
+            pl->adjacency = NULL;
+        } else {
+            p = psimp__realloc(ctx, pl->adjacency, pl->adjacency_count * 2 * sizeof(psimp_index),
+                               adj * 2 * sizeof(psimp_index));
+            if (!p) { psimp_planes_free(pl); return PSIMP_ERR_OUT_OF_MEMORY; }
+            pl->adjacency = PSIMP__CAST(psimp_index *, p);
+        }
+        pl->adjacency_count = adj;
+    }
+    return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
+                                           psimp_planes *pl, size_t *dropped)
+{
+    void *ctx = opt ? opt->alloc_ctx : pl ? pl->alloc_ctx : NULL;
+    double min_area = opt && opt->min_area > 0.0 ? opt->min_area : 2.5;
+    double max_rms = opt && opt->max_rms > 0.0 ? opt->max_rms : 3.0 * (pl ? pl->noise : 0.0);
+    double max_multi = opt && opt->max_multi > 0.0 ? opt->max_multi : 0.5, s2;
+    size_t *multi = NULL, k, i, kept = 0, a, na = 0;
+    int32_t *remap = NULL;
+    if (dropped) *dropped = 0;
+    if (!pl || !cloud || (pl->labels && pl->point_count != cloud->count)) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (pl->plane_count == 0) return PSIMP_OK;
+    if (max_rms < 0.1) max_rms = 0.1;
+    s2 = pl->spacing > 0.0 ? pl->spacing * pl->spacing : 0.0;
+    multi = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, pl->plane_count, sizeof(size_t)));
+    remap = PSIMP__CAST(int32_t *, psimp__alloc_array(ctx, pl->plane_count, sizeof(int32_t)));
+    if (!multi || !remap) {
+        psimp__free(ctx, multi, pl->plane_count * sizeof(size_t));
+        psimp__free(ctx, remap, pl->plane_count * sizeof(int32_t));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    if (cloud->returns && pl->labels)
+        for (i = 0; i < cloud->count; ++i)
+            if (pl->labels[i] >= 0 && psimp__class_nret(cloud, i) > 1) multi[pl->labels[i]]++;
+    for (k = 0; k < pl->plane_count; ++k) {
+        const psimp_detected_plane *d = &pl->planes[k];
+        int bad = d->rms > max_rms;
+        if (d->kind != PSIMP_PLANE_VERTICAL && s2 > 0.0 && (double)d->inlier_count * s2 < min_area) bad = 1;
+        if (cloud->returns && (double)multi[k] > max_multi * (double)d->inlier_count) bad = 1;
+        remap[k] = bad ? -1 : (int32_t)kept;
+        if (!bad) pl->planes[kept++] = *d;
+    }
+    if (pl->labels)
+        for (i = 0; i < pl->point_count; ++i)
+            if (pl->labels[i] >= 0) pl->labels[i] = remap[pl->labels[i]];
+    for (a = 0; a < pl->adjacency_count; ++a) {
+        int32_t u = remap[pl->adjacency[2 * a]], v = remap[pl->adjacency[2 * a + 1]];
+        if (u < 0 || v < 0) continue;
+        pl->adjacency[2 * na] = (psimp_index)u;
+        pl->adjacency[2 * na + 1] = (psimp_index)v;
+        na++;
+    }
+    if (dropped) *dropped = pl->plane_count - kept;
+    psimp__free(ctx, multi, pl->plane_count * sizeof(size_t));
+    psimp__free(ctx, remap, pl->plane_count * sizeof(int32_t));
+    return psimp__planes_shrink(pl, kept, na);
+}
+
+/* ---- the lift of a scene with roles: building points on planes, ground on the terrain ---- */
+
+/* Squares of the terrain grid whose centre lies in a building cell: the ground mesh leaves
+ * them out (the building's bottom closes its solid there). Scanline fill of every building
+ * face, centres on the half-open spans. */
+static void psimp__scene_mask_face(const psimp_partition *p, psimp_index f, const psimp_terrain *T, unsigned char *mask)
+{
+    const psimp_partition_face *fc = &p->faces[f];
+    double ymin = 1e300, ymax = -1e300, xs[64];
+    size_t sx = T->nx - 1, sy = T->ny - 1, j, k;
+    psimp_index e;
+    for (e = 0; e < fc->count; ++e) {
+        double y = p->frame.cy + p->frame.scale * p->vertices[p->halfedges[fc->first + e].origin].y;
+        if (y < ymin) ymin = y;
+        if (y > ymax) ymax = y;
+    }
+    for (j = 0; j < sy; ++j) {
+        double yc = T->y0 + ((double)j + 0.5) * T->cell;
+        size_t nxs = 0;
+        if (yc < ymin || yc >= ymax) continue;
+        for (e = 0; e < fc->count; ++e) {
+            psimp_index a = p->halfedges[fc->first + e].origin;
+            psimp_index b = p->halfedges[fc->first + (e + 1 == fc->count ? 0 : e + 1)].origin;
+            double ya = p->frame.cy + p->frame.scale * p->vertices[a].y, yb = p->frame.cy + p->frame.scale * p->vertices[b].y;
+            double xa = p->frame.cx + p->frame.scale * p->vertices[a].x, xb = p->frame.cx + p->frame.scale * p->vertices[b].x;
+            if ((ya <= yc) == (yb <= yc)) continue;
+            if (nxs < sizeof xs / sizeof xs[0]) xs[nxs++] = xa + (yc - ya) / (yb - ya) * (xb - xa);
+        }
+        for (k = 1; k < nxs; ++k) { /* insertion sort: a few crossings */
+            double x = xs[k];
+            size_t m = k;
+            for (; m > 0 && xs[m - 1] > x; --m) xs[m] = xs[m - 1];
+            xs[m] = x;
+        }
+        for (k = 0; k + 1 < nxs; k += 2) {
+            double ia = ceil((xs[k] - T->x0) / T->cell - 0.5), ib = ceil((xs[k + 1] - T->x0) / T->cell - 0.5);
+            size_t i;
+            if (ia < 0.0) ia = 0.0;
+            if (ib > (double)sx) ib = (double)sx;
+            for (i = (size_t)(ia < ib ? ia : ib); (double)i < ib; ++i) mask[j * sx + i] = 1;
+        }
+    }
+}
+
+typedef struct psimp__scene_keep { const unsigned char *mask; } psimp__scene_keep;
+static int psimp__scene_keep_square(void *user, const psimp_terrain *T, size_t i, size_t j)
+{
+    const psimp__scene_keep *k = PSIMP__CAST(const psimp__scene_keep *, user);
+    size_t nx = T->nx;
+    if (k->mask[j * (nx - 1) + i]) return 0;
+    return T->covered[j * nx + i] && T->covered[j * nx + i + 1] && T->covered[(j + 1) * nx + i] &&
+           T->covered[(j + 1) * nx + i + 1];
+}
+
+/* Appends mesh b to mesh a (groups of b after a's, b freed). */
+static psimp_result psimp__scene_append(psimp_mesh *a, psimp_mesh *b)
+{
+    void *ctx = a->alloc_ctx;
+    size_t nv = a->vertex_count + b->vertex_count, nf = a->face_count + b->face_count, ng = a->group_count + b->group_count;
+    size_t ni_a = a->face_count ? a->face_offsets[a->face_count] : 0, ni_b = b->face_count ? b->face_offsets[b->face_count] : 0;
+    size_t f, i;
+    double *pos;
+    psimp_index *off, *idx, *grp;
+    psimp_mesh_group *groups;
+    if (b->face_count == 0) { psimp_mesh_free(b); return PSIMP_OK; }
+    if (nv >= PSIMP_NONE || ni_a + ni_b >= PSIMP_NONE || ng >= PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
+    pos = PSIMP__CAST(double *, psimp__alloc_array(ctx, nv, 3 * sizeof(double)));
+    off = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nf + 1, sizeof(psimp_index)));
+    idx = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, ni_a + ni_b, sizeof(psimp_index)));
+    grp = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nf, sizeof(psimp_index)));
+    groups = PSIMP__CAST(psimp_mesh_group *, psimp__alloc_array(ctx, ng ? ng : 1, sizeof(psimp_mesh_group)));
+    if (!pos || !off || !idx || !grp || !groups) {
+        psimp__free(ctx, pos, nv * 3 * sizeof(double));
+        psimp__free(ctx, off, (nf + 1) * sizeof(psimp_index));
+        psimp__free(ctx, idx, (ni_a + ni_b) * sizeof(psimp_index));
+        psimp__free(ctx, grp, nf * sizeof(psimp_index));
+        psimp__free(ctx, groups, (ng ? ng : 1) * sizeof(psimp_mesh_group));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    if (a->vertex_count) memcpy(pos, a->positions, a->vertex_count * 3 * sizeof(double));
+    memcpy(pos + 3 * a->vertex_count, b->positions, b->vertex_count * 3 * sizeof(double));
+    off[0] = 0;
+    for (f = 0; f < a->face_count; ++f) {
+        off[f + 1] = a->face_offsets[f + 1];
+        grp[f] = a->face_group ? a->face_group[f] : PSIMP_NONE;
+    }
+    if (ni_a) memcpy(idx, a->face_indices, ni_a * sizeof(psimp_index));
+    for (f = 0; f < b->face_count; ++f) {
+        off[a->face_count + f + 1] = (psimp_index)(ni_a + b->face_offsets[f + 1]);
+        grp[a->face_count + f] = b->face_group && b->face_group[f] != PSIMP_NONE
+                                     ? (psimp_index)(a->group_count + b->face_group[f]) : PSIMP_NONE;
+    }
+    for (i = 0; i < ni_b; ++i) idx[ni_a + i] = (psimp_index)(a->vertex_count + b->face_indices[i]);
+    if (a->group_count) memcpy(groups, a->groups, a->group_count * sizeof(psimp_mesh_group));
+    if (b->group_count) memcpy(groups + a->group_count, b->groups, b->group_count * sizeof(psimp_mesh_group));
+    psimp_mesh_free(a);
+    a->positions = pos; a->vertex_count = nv;
+    a->face_offsets = off; a->face_indices = idx; a->face_count = nf;
+    a->face_group = grp; a->groups = groups; a->group_count = ng;
+    psimp_mesh_free(b);
+    return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_planes_expand(psimp_planes *pl, const psimp_index *index, size_t count)
+{
+    int32_t *lab;
+    size_t i;
+    if (!pl || (pl->point_count && (!index || !pl->labels)) || count < pl->point_count) return PSIMP_ERR_INVALID_ARGUMENT;
+    for (i = 0; i < pl->point_count; ++i)
+        if (index[i] >= count) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (count == 0) return PSIMP_OK;
+    lab = PSIMP__CAST(int32_t *, psimp__alloc_array(pl->alloc_ctx, count, sizeof(int32_t)));
+    if (!lab) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < count; ++i) lab[i] = -1;
+    for (i = 0; i < pl->point_count; ++i) lab[index[i]] = pl->labels[i];
+    psimp__free(pl->alloc_ctx, pl->labels, pl->point_count * sizeof(int32_t));
+    pl->labels = lab;
+    pl->point_count = count;
+    return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
+                                        const psimp_planes *planes, const psimp_segment_set *segments,
+                                        const psimp_partition *partition, const psimp_lift_options *opt,
+                                        psimp_mesh *out, psimp_lift_report *report)
+{
+    psimp_lift_options lo = opt ? *opt : psimp_lift_options_default();
+    void *ctx = lo.alloc_ctx;
+    psimp_lift_input in;
+    psimp_lift_labelling lab;
+    psimp_plane3 *pl = NULL;
+    psimp_mesh ground;
+    psimp__scene_keep keep;
+    unsigned char *mask = NULL;
+    uint8_t *is_ground = NULL;
+    int32_t *labels = NULL;
+    double *xyz = NULL;
+    size_t nb = 0, ng = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, squares = 0;
+    const psimp_terrain *T;
+    psimp_result r = PSIMP_OK;
+    if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
+    memset(out, 0, sizeof(*out));
+    out->alloc_ctx = ctx;
+    if (report) memset(report, 0, sizeof(*report));
+    memset(&lab, 0, sizeof lab);
+    memset(&ground, 0, sizeof ground);
+    if (!cloud || !roles || roles->count != cloud->count || (cloud->count && !roles->role)) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (planes && planes->labels && planes->point_count != cloud->count) return PSIMP_ERR_INVALID_ARGUMENT;
+    T = &roles->terrain;
+    for (i = 0; i < cloud->count; ++i) {
+        ng += roles->role[i] == PSIMP_ROLE_GROUND;
+        nb += roles->role[i] == PSIMP_ROLE_BUILDING;
+    }
+    if (partition) {
+        n = nb + ng;
+        xyz = PSIMP__CAST(double *, psimp__alloc_array(ctx, n, 3 * sizeof(double)));
+        labels = PSIMP__CAST(int32_t *, psimp__alloc_array(ctx, n, sizeof(int32_t)));
+        is_ground = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, n, 1));
+        if (np) pl = PSIMP__CAST(psimp_plane3 *, psimp__alloc_array(ctx, np, sizeof(psimp_plane3)));
+        if ((n && (!xyz || !labels || !is_ground)) || (np && !pl)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0, j = 0; i < cloud->count; ++i) { /* in input order: determinism of the binning */
+            if (roles->role[i] != PSIMP_ROLE_GROUND && roles->role[i] != PSIMP_ROLE_BUILDING) continue;
+            memcpy(xyz + 3 * j, cloud->xyz + 3 * i, 3 * sizeof(double));
+            is_ground[j] = roles->role[i] == PSIMP_ROLE_GROUND;
+            labels[j] = !is_ground[j] && planes && planes->labels ? planes->labels[i] : -1;
+            j++;
+        }
+        for (i = 0; i < np; ++i) pl[i] = planes->planes[i].plane;
+        memset(&in, 0, sizeof in);
+        in.partition = partition;
+        in.point_count = n;
+        in.xyz = xyz;
+        in.point_planes = labels;
+        in.plane_count = np;
+        in.planes = pl;
+        if (segments && segments->facade_likelihood && segments->count == partition->segment_count)
+            in.segment_facade = segments->facade_likelihood;
+        in.terrain = T->z ? T : NULL;
+        in.point_ground = is_ground;
+        in.point_spacing = planes ? planes->spacing : 0.0;
+        lo.no_ground = 1; /* the terrain mesh below replaces the ground cells */
+        if ((r = psimp_lift_label(&in, &lo, &lab)) != PSIMP_OK) goto done;
+        if ((r = psimp_lift_mesh(partition, &lab, &lo, out, report)) != PSIMP_OK) goto done;
+    }
+    if (!(opt && opt->no_ground) && T->z && T->nx > 1 && T->ny > 1) {
+        squares = (T->nx - 1) * (T->ny - 1);
+        if (!(mask = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, squares, 1)))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        if (partition)
+            for (i = 0; i < partition->face_count; ++i)
+                if (lab.face_building[i] != PSIMP_NONE) psimp__scene_mask_face(partition, (psimp_index)i, T, mask);
+        keep.mask = mask;
+        if ((r = psimp_terrain_mesh(T, psimp__scene_keep_square, &keep, ctx, &ground)) != PSIMP_OK) goto done;
+        if (report) report->ground_faces += ground.face_count;
+        if ((r = psimp__scene_append(out, &ground)) != PSIMP_OK) goto done;
+        if (report) { report->faces = out->face_count; report->vertices = out->vertex_count; }
+    }
+done:
+    psimp_lift_labelling_free(&lab);
+    psimp_mesh_free(&ground);
+    psimp__free(ctx, mask, squares);
+    psimp__free(ctx, xyz, n * 3 * sizeof(double));
+    psimp__free(ctx, labels, n * sizeof(int32_t));
+    psimp__free(ctx, is_ground, n);
+    psimp__free(ctx, pl, np * sizeof(psimp_plane3));
+    if (r != PSIMP_OK) {
+        psimp_mesh_free(out);
+        memset(out, 0, sizeof(*out));
+        out->alloc_ctx = ctx;
+    }
+    return r;
+}
+
+/* =========================================================================
  * >>pipeline   psimp_reconstruct: the whole pipeline in one call          [impl]
  * =========================================================================
  * The stages run in order with one allocation context and one progress callback; the first
@@ -18519,6 +19266,7 @@ PSIMP_API psimp_reconstruct_options psimp_reconstruct_options_default(void)
     o.simplify = psimp_simplify_options_default();
     o.simplify.epsilon = 0.0; /* from the point spacing: psimp_reconstruct_epsilon */
     o.lift = psimp_lift_options_default();
+    o.classes = psimp_class_options_default();
     return o;
 }
 
@@ -18617,8 +19365,14 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     psimp_planes planes;
     psimp_segment_set segs;
     psimp_partition part;
+    psimp_point_roles roles;
+    psimp_pointcloud bcloud;
+    const psimp_pointcloud *pc = cloud;
+    psimp_index *bindex = NULL;
     psimp_result r;
     size_t i;
+    memset(&roles, 0, sizeof roles);
+    memset(&bcloud, 0, sizeof bcloud);
     memset(&rep, 0, sizeof rep);
     memset(&planes, 0, sizeof planes);
     memset(&segs, 0, sizeof segs);
@@ -18630,21 +19384,48 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     if (!cloud) return PSIMP_ERR_INVALID_ARGUMENT;
     o.planes.alloc_ctx = o.segments.alloc_ctx = o.kinetic.alloc_ctx = o.alloc_ctx;
     o.simplify.alloc_ctx = o.lift.alloc_ctx = o.alloc_ctx;
+    o.classes.alloc_ctx = o.classes.ground.alloc_ctx = o.reject.alloc_ctx = o.alloc_ctx;
 #define PSIMP__PIPE_PROGRESS(s) do { if (!(s).progress) { (s).progress = o.progress; (s).progress_user = o.progress_user; } } while (0)
     PSIMP__PIPE_PROGRESS(o.planes);
     PSIMP__PIPE_PROGRESS(o.segments);
     PSIMP__PIPE_PROGRESS(o.kinetic);
     PSIMP__PIPE_PROGRESS(o.simplify);
     PSIMP__PIPE_PROGRESS(o.lift);
+    PSIMP__PIPE_PROGRESS(o.classes);
 #undef PSIMP__PIPE_PROGRESS
     rep.points = cloud->count;
+    if (!o.no_roles) {
+        rep.failed_stage = "classes";
+        if ((r = psimp_point_roles_compute(cloud, &o.classes, &roles)) != PSIMP_OK) goto done;
+        rep.ground_points = roles.ground;
+        rep.building_points = roles.building;
+        rep.other_points = roles.other;
+        rep.ignored_points = roles.ignored;
+        rep.vegetation_points = roles.vegetation;
+        rep.ground_source = roles.ground_source;
+        rep.building_source = roles.building_source;
+        if ((r = psimp_pointcloud_subset(cloud, roles.role, PSIMP_ROLE_BUILDING, o.alloc_ctx, &bcloud, &bindex)) != PSIMP_OK)
+            goto done;
+        pc = &bcloud;
+    }
     rep.failed_stage = "planes";
-    if ((r = psimp_planes_detect(cloud, &o.planes, &planes)) != PSIMP_OK) goto done;
+    if ((r = psimp_planes_detect(pc, &o.planes, &planes)) != PSIMP_OK) goto done;
+    if (!o.no_roles) {
+        if ((r = psimp_planes_reject(pc, &o.reject, &planes, &rep.planes_rejected)) != PSIMP_OK) goto done;
+        if ((r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK) goto done;
+    }
     rep.planes = planes.plane_count;
-    for (i = 0; i < planes.point_count; ++i) rep.unassigned_points += planes.labels[i] < 0;
+    for (i = 0; i < planes.point_count; ++i) rep.unassigned_points += planes.labels[i] < 0 && (o.no_roles || roles.role[i] == PSIMP_ROLE_BUILDING);
     rep.failed_stage = "segments";
     if ((r = psimp_segments_extract(cloud, &planes, &o.segments, &segs)) != PSIMP_OK) goto done;
     rep.segments = segs.count;
+    if (!o.no_roles && segs.count == 0) { /* no building: the terrain alone */
+        rep.failed_stage = "lift";
+        if ((r = psimp_lift_scene(cloud, &roles, &planes, &segs, NULL, &o.lift, out, &rep.lift)) != PSIMP_OK) goto done;
+        rep.faces = out->face_count;
+        rep.failed_stage = NULL;
+        goto done;
+    }
     rep.failed_stage = "kinetic";
     o.kinetic.box_margin = psimp_reconstruct_box_margin(cloud, &segs, o.kinetic.box_margin);
     if ((r = psimp_kinetic_partition(segs.segments, segs.count, &o.kinetic, &part, NULL)) != PSIMP_OK) goto done;
@@ -18662,10 +19443,15 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     psimp__pipeline_counts(&part, &rep.lines_out, &rep.vertices_out, &rep.edges_out, &rep.polygons_out);
     rep.orthogonal_pairs = psimp_partition_count_orthogonal(&part, 1e-4);
     rep.failed_stage = "lift";
-    if ((r = psimp_lift_from_detection(cloud, &planes, &segs, &part, &o.lift, out, &rep.lift)) != PSIMP_OK) goto done;
+    r = o.no_roles ? psimp_lift_from_detection(cloud, &planes, &segs, &part, &o.lift, out, &rep.lift)
+                   : psimp_lift_scene(cloud, &roles, &planes, &segs, &part, &o.lift, out, &rep.lift);
+    if (r != PSIMP_OK) goto done;
     rep.faces = out->face_count;
     rep.failed_stage = NULL;
 done:
+    psimp_index_array_free(o.alloc_ctx, bindex, bcloud.count);
+    psimp_pointcloud_free(&bcloud);
+    psimp_point_roles_free(&roles);
     psimp_partition_free(&part);
     psimp_segment_set_free(&segs);
     psimp_planes_free(&planes);

@@ -13,10 +13,12 @@
 #include <string.h>
 
 typedef struct cli_rec_args {
-    const char *in, *out, *svg;
+    const char *in, *out, *svg, *class_property;
     int stats, quiet, ascii, epsg;
+    int classes_given;                /* CLI_REC_GROUND | CLI_REC_BUILDING | CLI_REC_IGNORE: set by an option */
     psimp_reconstruct_options o;
 } cli_rec_args;
+enum { CLI_REC_GROUND = 1, CLI_REC_BUILDING = 2, CLI_REC_IGNORE = 4 };
 
 static void cli_rec_usage(FILE *f)
 {
@@ -28,6 +30,11 @@ static void cli_rec_usage(FILE *f)
             "  --quiet               no progress on stderr\n"
             "  --ascii               ASCII PLY output\n"
             "  --epsg N              CityJSON metadata.referenceSystem EPSG:N (e.g. 32631 for UTM 31N)\n"
+            " classes:   --ground-classes LIST (2)  --building-classes LIST (6)  --ignore-classes LIST\n"
+            "            (3,4,5,7,9,18; 'none' for an empty list)  --no-classes (ground filter, height and\n"
+            "            vegetation tests instead)  --class-property NAME (PLY: integer property as classes)\n"
+            "            --min-height F (m above terrain for buildings without classes, 2)\n"
+            "            --no-roles (every point a building point, one ground plane: the paper's setting)\n"
             " planes:    --plane-distance F (m)  --plane-angle DEG  --min-region N  --k N\n"
             " segments:  --min-segment F (m)  --no-outlines\n"
             " kinetic:   --crossings K  --time-threshold F (m)\n"
@@ -41,6 +48,37 @@ static void cli_rec_usage(FILE *f)
 static int cli_rec_double(const char *o, const char *v, double *out, double lo)
 {
     return cli_parse_double(o, v, out) && *out >= lo;
+}
+
+/* "2,9,26" or "none" into a class set; 0 on a bad list. */
+static int cli_rec_classes(const char *o, const char *v, uint32_t set[8])
+{
+    psimp_class_set_clear(set);
+    if (!v) return 0;
+    if (!strcmp(v, "none")) return 1;
+    while (*v) {
+        char *end;
+        long c = strtol(v, &end, 10);
+        if (end == v || c < 0 || c > 255 || (*end && *end != ',')) {
+            fprintf(stderr, "polysimp reconstruct: %s takes class numbers 0..255 separated by commas, or 'none'\n", o);
+            return 0;
+        }
+        psimp_class_set_add(set, (unsigned)c);
+        v = *end ? end + 1 : end;
+    }
+    return 1;
+}
+
+/* The classes of `set` as "2,6" ("none" when empty) into buf. */
+static const char *cli_rec_list(const uint32_t set[8], char *buf, size_t cap)
+{
+    size_t n = 0;
+    unsigned c;
+    buf[0] = '\0';
+    for (c = 0; c < 256 && n + 5 < cap; ++c)
+        if (psimp_class_set_has(set, c)) n += (size_t)sprintf(buf + n, n ? ",%u" : "%u", c);
+    if (!n) strcpy(buf, "none");
+    return buf;
 }
 
 static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
@@ -80,6 +118,13 @@ static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
         else if (!strcmp(o, "--max-cycles")) ok = cli_parse_int(o, v, &a->o.lift.max_cycles);
         else if (!strcmp(o, "--epsg")) ok = cli_parse_int(o, v, &a->epsg);
         else if (!strcmp(o, "--pairwise-cap")) ok = cli_parse_double(o, v, &a->o.lift.pairwise_cap);
+        else if (!strcmp(o, "--ground-classes")) { ok = cli_rec_classes(o, v, a->o.classes.ground_classes); a->classes_given |= CLI_REC_GROUND; }
+        else if (!strcmp(o, "--building-classes")) { ok = cli_rec_classes(o, v, a->o.classes.building_classes); a->classes_given |= CLI_REC_BUILDING; }
+        else if (!strcmp(o, "--ignore-classes")) { ok = cli_rec_classes(o, v, a->o.classes.ignore_classes); a->classes_given |= CLI_REC_IGNORE; }
+        else if (!strcmp(o, "--no-classes")) { a->o.classes.no_classes = 1; used = 0; }
+        else if (!strcmp(o, "--no-roles")) { a->o.no_roles = 1; used = 0; }
+        else if (!strcmp(o, "--class-property")) { ok = v != NULL; a->class_property = v; }
+        else if (!strcmp(o, "--min-height")) ok = cli_rec_double(o, v, &a->o.classes.min_height, 0);
         else if (o[0] == '-' && o[1] != '\0') { fprintf(stderr, "polysimp reconstruct: unknown option '%s'\n", o); return 0; }
         else if (!a->in) { a->in = o; used = 0; }
         else { fprintf(stderr, "polysimp reconstruct: more than one input ('%s')\n", o); return 0; }
@@ -117,6 +162,11 @@ static int cli_rec_svg(const char *prefix, const char *suffix, const psimp_parti
 static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_start)
 {
     psimp_reconstruct_options *o = &a->o;
+    psimp_point_roles roles;
+    psimp_pointcloud bcloud;
+    const psimp_pointcloud *pc = cloud;
+    psimp_index *bindex = NULL;
+    size_t rejected = 0;
     psimp_planes planes;
     psimp_segment_set segs;
     psimp_partition part;
@@ -130,14 +180,56 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
     int rc = 1;
     memset(&planes, 0, sizeof planes); memset(&segs, 0, sizeof segs); memset(&part, 0, sizeof part);
     memset(&mesh, 0, sizeof mesh); memset(&st, 0, sizeof st); memset(&diag, 0, sizeof diag);
+    memset(&roles, 0, sizeof roles); memset(&bcloud, 0, sizeof bcloud); memset(&lr, 0, sizeof lr);
+    if (!o->no_roles) {
+        char g[1024], b[1024], ig[1024];
+        t = cli_now_ms();
+        if ((r = psimp_point_roles_compute(cloud, &o->classes, &roles)) != PSIMP_OK) { cli_fail("classes", psimp_result_string(r)); goto done; }
+        if ((r = psimp_pointcloud_subset(cloud, roles.role, PSIMP_ROLE_BUILDING, NULL, &bcloud, &bindex)) != PSIMP_OK) {
+            cli_fail("classes", psimp_result_string(r));
+            goto done;
+        }
+        pc = &bcloud;
+        if (a->stats) {
+            uint32_t used[8];
+            int k;
+            for (k = 0; k < 8; ++k) used[k] = o->classes.ground_classes[k] & roles.classes_present[k];
+            cli_rec_list(used, g, sizeof g);
+            for (k = 0; k < 8; ++k) used[k] = o->classes.building_classes[k] & roles.classes_present[k];
+            cli_rec_list(used, b, sizeof b);
+            for (k = 0; k < 8; ++k) used[k] = o->classes.ignore_classes[k] & roles.classes_present[k];
+            cli_rec_list(used, ig, sizeof ig);
+            printf("polysimp stage=classes ground_from=%s buildings_from=%s ground_classes=%s building_classes=%s "
+                   "ignore_classes=%s ground=%zu building=%zu other=%zu ignored=%zu vegetation=%zu terrain_cell=%.3f "
+                   "terrain_rms=%.4f ms=%.3f\n",
+                   roles.ground_source == PSIMP_ROLES_CLASSES ? "classes" : "filter",
+                   roles.building_source == PSIMP_ROLES_CLASSES ? "classes" : "height",
+                   roles.ground_source == PSIMP_ROLES_CLASSES ? g : "none",
+                   roles.building_source == PSIMP_ROLES_CLASSES ? b : "none", ig, roles.ground, roles.building,
+                   roles.other, roles.ignored, roles.vegetation, roles.terrain.cell, roles.terrain.rms, cli_now_ms() - t);
+        }
+    }
     t = cli_now_ms();
-    if ((r = psimp_planes_detect(cloud, &o->planes, &planes)) != PSIMP_OK) { cli_fail("planes", psimp_result_string(r)); goto done; }
-    for (i = 0; i < planes.point_count; ++i) unassigned += planes.labels[i] < 0;
-    if (a->stats) printf("polysimp stage=planes points=%zu planes=%zu unassigned=%zu ms=%.3f\n", cloud->count,
-                         planes.plane_count, unassigned, cli_now_ms() - t);
+    if ((r = psimp_planes_detect(pc, &o->planes, &planes)) != PSIMP_OK) { cli_fail("planes", psimp_result_string(r)); goto done; }
+    if (!o->no_roles && ((r = psimp_planes_reject(pc, &o->reject, &planes, &rejected)) != PSIMP_OK ||
+                         (r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK)) {
+        cli_fail("planes", psimp_result_string(r));
+        goto done;
+    }
+    for (i = 0; i < planes.point_count; ++i) unassigned += planes.labels[i] < 0 && (o->no_roles || roles.role[i] == PSIMP_ROLE_BUILDING);
+    if (a->stats) printf("polysimp stage=planes points=%zu planes=%zu unassigned=%zu ms=%.3f building_points=%zu rejected=%zu\n",
+                         cloud->count, planes.plane_count, unassigned, cli_now_ms() - t, pc->count, rejected);
     t = cli_now_ms();
     if ((r = psimp_segments_extract(cloud, &planes, &o->segments, &segs)) != PSIMP_OK) { cli_fail("segments", psimp_result_string(r)); goto done; }
     if (a->stats) printf("polysimp stage=segments segments=%zu ms=%.3f\n", segs.count, cli_now_ms() - t);
+    if (!o->no_roles && segs.count == 0) { /* no building: the terrain alone */
+        t = cli_now_ms();
+        if ((r = psimp_lift_scene(cloud, &roles, &planes, &segs, NULL, &o->lift, &mesh, &lr)) != PSIMP_OK) {
+            cli_fail("lift", psimp_result_string(r));
+            goto done;
+        }
+        goto lifted;
+    }
     t = cli_now_ms();
     o->kinetic.box_margin = psimp_reconstruct_box_margin(cloud, &segs, o->kinetic.box_margin);
     if ((r = psimp_kinetic_partition(segs.segments, segs.count, &o->kinetic, &part, &diag)) != PSIMP_OK) {
@@ -164,10 +256,13 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
     if (a->svg && cli_rec_svg(a->svg, "_after.svg", &part, NULL, o->no_simplify ? "not simplified" : "simplified partition"))
         goto done;
     t = cli_now_ms();
-    if ((r = psimp_lift_from_detection(cloud, &planes, &segs, &part, &o->lift, &mesh, &lr)) != PSIMP_OK) {
+    r = o->no_roles ? psimp_lift_from_detection(cloud, &planes, &segs, &part, &o->lift, &mesh, &lr)
+                    : psimp_lift_scene(cloud, &roles, &planes, &segs, &part, &o->lift, &mesh, &lr);
+    if (r != PSIMP_OK) {
         cli_fail("lift", psimp_result_string(r));
         goto done;
     }
+lifted:
     if (a->stats)
         printf("polysimp stage=lift cells=%zu labels=%zu faces=%zu vertices=%zu ms=%.3f labels_used=%zu buildings=%zu "
                "roof_faces=%zu wall_faces=%zu ground_faces=%zu outside_points=%zu\n", lr.cells, lr.labels, lr.faces, lr.vertices,
@@ -191,6 +286,9 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
         printf("polysimp stage=total faces=%zu ms=%.3f peak_kb=%ld\n", mesh.face_count, cli_now_ms() - t_start, cli_peak_kb());
     rc = 0;
 done:
+    psimp_index_array_free(NULL, bindex, bcloud.count);
+    psimp_pointcloud_free(&bcloud);
+    psimp_point_roles_free(&roles);
     psimp_mesh_free(&mesh);
     psimp_partition_free(&part);
     psimp_segment_set_free(&segs);
@@ -198,10 +296,59 @@ done:
     return rc;
 }
 
+/* --class-property: the integer property read as labels becomes the classification. */
+static int cli_rec_class_property(psimp_pointcloud *cloud, const char *path)
+{
+    size_t i;
+    if (!cloud->labels) return cli_fail(path, "the class property was not read");
+    if (!cloud->classification) {
+        cloud->classification = (uint8_t *)malloc(cloud->count);
+        if (!cloud->classification) return cli_fail(path, "out of memory");
+    }
+    for (i = 0; i < cloud->count; ++i) {
+        int32_t c = cloud->labels[i];
+        if (c < 0 || c > 255) {
+            fprintf(stderr, "polysimp: %s: point %zu has class %ld, outside 0..255\n", path, i, (long)c);
+            return 1;
+        }
+        cloud->classification[i] = (uint8_t)c;
+    }
+    return 0;
+}
+
+/* A class option that names no class of the file is a mistake (another survey's codes?). */
+static int cli_rec_check_classes(const cli_rec_args *a, const psimp_pointcloud *cloud)
+{
+    static const struct { int bit; const char *name; } opts[] = {
+        {CLI_REC_GROUND, "--ground-classes"}, {CLI_REC_BUILDING, "--building-classes"}, {CLI_REC_IGNORE, "--ignore-classes"}};
+    const uint32_t *sets[3];
+    uint32_t present[8];
+    char want[1024], have[1024];
+    size_t i, k;
+    if (!a->classes_given || a->o.classes.no_classes) return 0;
+    sets[0] = a->o.classes.ground_classes; sets[1] = a->o.classes.building_classes; sets[2] = a->o.classes.ignore_classes;
+    psimp_class_set_clear(present);
+    if (cloud->classification)
+        for (i = 0; i < cloud->count; ++i) psimp_class_set_add(present, cloud->classification[i]);
+    for (k = 0; k < 3; ++k) {
+        int any = 0, named = 0, w;
+        if (!(a->classes_given & opts[k].bit)) continue;
+        for (w = 0; w < 8; ++w) { any |= (sets[k][w] & present[w]) != 0; named |= sets[k][w] != 0; }
+        if (named && !any) {
+            fprintf(stderr, "polysimp reconstruct: %s: none of the classes %s is in %s (classes present: %s)\n", opts[k].name,
+                    cli_rec_list(sets[k], want, sizeof want), a->in,
+                    cloud->classification ? cli_rec_list(present, have, sizeof have) : "none, the file has no classification");
+            return 1;
+        }
+    }
+    return 0;
+}
+
 int psimp_cli_reconstruct(int argc, char **argv)
 {
     cli_rec_args a;
     psimp_pointcloud cloud;
+    psimp_read_options ro;
     psimp_diag diag;
     psimp_result r;
     double t0 = cli_now_ms();
@@ -213,11 +360,15 @@ int psimp_cli_reconstruct(int argc, char **argv)
     a.o.simplify.progress_user = a.o.lift.progress_user = &a.quiet;
     memset(&diag, 0, sizeof diag);
     memset(&cloud, 0, sizeof cloud);
-    if ((r = psimp_pointcloud_load(a.in, NULL, &cloud, &diag)) != PSIMP_OK) {
+    ro = psimp_read_options_default();
+    ro.label_property = a.class_property;
+    if ((r = psimp_pointcloud_load(a.in, &ro, &cloud, &diag)) != PSIMP_OK) {
         if (diag.message[0]) fprintf(stderr, "polysimp: %s: %s\n", a.in, diag.message);
         return cli_fail(a.in, psimp_result_string(r));
     }
     if (cloud.count == 0) { psimp_pointcloud_free(&cloud); return cli_fail(a.in, "no points"); }
+    if (a.class_property && (rc = cli_rec_class_property(&cloud, a.in)) != 0) { psimp_pointcloud_free(&cloud); return rc; }
+    if ((rc = cli_rec_check_classes(&a, &cloud)) != 0) { psimp_pointcloud_free(&cloud); return rc; }
     rc = cli_rec_run(&a, &cloud, t0);
     psimp_pointcloud_free(&cloud);
     return rc;
