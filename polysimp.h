@@ -1073,6 +1073,7 @@ typedef struct psimp_lift_labelling {
     size_t usable_labels;        /* labels that some cell may take */
     double energy_before, energy_after; /* graph-cut energy of the start labelling and the result */
     void *alloc_ctx;
+    double *building_floor; /* building_count: z of the building's bottom (world metres) */
 } psimp_lift_labelling;
 PSIMP_API void psimp_lift_labelling_free(psimp_lift_labelling *l);
 
@@ -1092,6 +1093,7 @@ typedef struct psimp_lift_report {
     size_t fallback_regions;     /* merged regions emitted cell by cell because their boundary
                                     could not be walked as one loop (mesh still closed) */
     char note[128];              /* first such reason, "" when none */
+    size_t valid_solids;         /* buildings whose shell psimp_mesh_check finds closed and valid */
 } psimp_lift_report;
 
 /* Builds the 2.5D mesh of a labelling: roofs (cells of one label merged into simple polygons,
@@ -1164,6 +1166,7 @@ typedef struct psimp_mesh_check_report {
     size_t problem_count;                   /* all problems found */
     psimp_mesh_problem problems[PSIMP_MESH_MAX_PROBLEMS]; /* the first ones */
     int valid;                              /* 1 when problem_count == 0 */
+    size_t valid_shells; /* building shells that are closed and have no problem of any kind */
 } psimp_mesh_check_report;
 
 /* Checks the mesh and fills *report (counts and the first problems). Returns PSIMP_OK when the
@@ -14062,6 +14065,7 @@ PSIMP_API void psimp_lift_labelling_free(psimp_lift_labelling *l)
     psimp__free(ctx, l->face_points, l->face_count * sizeof(size_t));
     psimp__free(ctx, l->label_abc, l->label_count * 3 * sizeof(double));
     psimp__free(ctx, l->label_usable, l->label_count);
+    psimp__free(ctx, l->building_floor, l->building_count * sizeof(double));
     memset(l, 0, sizeof(*l));
     l->alloc_ctx = ctx;
 }
@@ -15164,6 +15168,8 @@ done:
     return r;
 }
 
+static psimp_result psimp__lift_floors(const psimp_partition *p, psimp_lift_labelling *l);
+
 PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_lift_options *opt,
                                         psimp_lift_labelling *out)
 {
@@ -15258,6 +15264,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
         goto done;
     if (!(opt && opt->no_refit) && (r = psimp__lift_refit(in, &cfg, pt_off, pt_ids, out, ctx)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_buildings(&t, p, out)) != PSIMP_OK) goto done;
+    if ((r = psimp__lift_floors(p, out)) != PSIMP_OK) goto done;
     if (psimp__lift_progress(opt, 0.7)) r = PSIMP_ERR_CANCELLED;
 done:
     psimp__lift_tmp_free(&t);
@@ -15266,6 +15273,36 @@ done:
 }
 
 /* ---- the 2.5D mesh ---- */
+/* The lowest ground height at each building's vertices (fl: building_count values). */
+static void psimp__lift_default_floors(const psimp_partition *p, const psimp_lift_labelling *l, double *fl)
+{
+    size_t f, b;
+    psimp_index k;
+    for (b = 0; b < l->building_count; ++b) fl[b] = HUGE_VAL;
+    for (f = 0; f < p->face_count; ++f) {
+        const psimp_partition_face *fc = &p->faces[f];
+        psimp_index bf = l->face_building[f];
+        if (bf == PSIMP_NONE) continue;
+        for (k = 0; k < fc->count; ++k) {
+            double x, y, z;
+            psimp__lift_vxy(p, p->halfedges[fc->first + k].origin, &x, &y);
+            z = psimp__lift_h(l->label_abc, x, y);
+            if (z < fl[bf]) fl[bf] = z;
+        }
+    }
+    for (b = 0; b < l->building_count; ++b)
+        if (!(fl[b] < HUGE_VAL)) fl[b] = 0.0;
+}
+
+static psimp_result psimp__lift_floors(const psimp_partition *p, psimp_lift_labelling *l)
+{
+    if (l->building_count == 0) return PSIMP_OK;
+    l->building_floor = PSIMP__CAST(double *, psimp__alloc_array(l->alloc_ctx, l->building_count, sizeof(double)));
+    if (!l->building_floor) return PSIMP_ERR_OUT_OF_MEMORY;
+    psimp__lift_default_floors(p, l, l->building_floor);
+    return PSIMP_OK;
+}
+
 typedef struct psimp__lift_station { psimp_index v, a, b; } psimp__lift_station; /* v: NONE at a crossing */
 typedef struct psimp__lift_piece {
     psimp_index he, building;
@@ -15283,7 +15320,10 @@ typedef struct psimp__lift_mesher {
     size_t *vz_off; psimp_index *vz_n, *vz_id; /* mesh vertices at each vertex, ascending z */
     psimp_index *vg;                      /* ground-height mesh vertex of each vertex, or NONE */
     psimp_index *he_vid;                  /* mesh vertex of (origin, label of the face) */
+    psimp_index *he_floor;                /* floor vertex of the face's building at the origin */
     psimp_index *cross;                   /* crossing vertex on the edge, or NONE */
+    double *floor;                        /* building_count: the floor height used */
+    psimp_index *own; size_t own_cap;     /* building of each mesh vertex, NONE: the ground's */
     psimp_index *region_of, *rc, *out_b;  /* region growing scratch */
     double *pos; size_t pos_count, pos_cap;            /* 3 per mesh vertex, local */
     psimp_index *idx; size_t idx_count, idx_cap;       /* polygon vertex lists */
@@ -15296,12 +15336,15 @@ typedef struct psimp__lift_mesher {
 static psimp_index psimp__lift_label_of(const psimp__lift_mesher *m, psimp_index f) { return m->l->face_label[f]; }
 static const double *psimp__lift_abc(const psimp__lift_mesher *m, psimp_index lab) { return m->l->label_abc + 3 * (size_t)lab; }
 
-static psimp_result psimp__lift_new_vertex(psimp__lift_mesher *m, double x, double y, double z, psimp_index *id)
+static psimp_result psimp__lift_new_vertex(psimp__lift_mesher *m, double x, double y, double z, psimp_index owner,
+                                           psimp_index *id)
 {
     psimp_result r;
     if (m->pos_count >= PSIMP_NONE - 1) return PSIMP_ERR_TOO_LARGE;
     if ((r = psimp__grow(m->ctx, (void **)(void *)&m->pos, &m->pos_cap, 3 * (m->pos_count + 1), sizeof(double))) != PSIMP_OK)
         return r;
+    if ((r = PSIMP__GROW(m->ctx, m->own, m->own_cap, m->pos_count + 1)) != PSIMP_OK) return r;
+    m->own[m->pos_count] = owner;
     m->pos[3 * m->pos_count] = x;
     m->pos[3 * m->pos_count + 1] = y;
     m->pos[3 * m->pos_count + 2] = z;
@@ -15353,13 +15396,40 @@ static psimp_index psimp__lift_group(psimp_index building, int kind)
     return building == PSIMP_NONE ? 0 : 3 * building + (psimp_index)kind;
 }
 
-typedef struct psimp__lift_zent { double z; psimp_index he; } psimp__lift_zent; /* he NONE: ground */
+typedef struct psimp__lift_zent { double z; psimp_index he, b; } psimp__lift_zent;
 
-/* Mesh vertices at every partition vertex: one per cluster of heights within snap_z. */
+/* The floor of each building: labelling->building_floor (or the lowest ground height at its
+ * vertices), lowered where needed to 2 snap_z under its lowest roof vertex, so every wall down to
+ * it has a positive height and the floor never snaps onto a roof. */
+static psimp_result psimp__lift_mesh_floors(psimp__lift_mesher *m)
+{
+    const psimp_partition *p = m->p;
+    size_t f, B = m->l->building_count;
+    psimp_index k;
+    if (!(m->floor = PSIMP__LIFT_TMP(&m->t, double, B, 0))) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (m->l->building_floor) memcpy(m->floor, m->l->building_floor, B * sizeof(double));
+    else psimp__lift_default_floors(p, m->l, m->floor);
+    for (f = 0; f < p->face_count; ++f) {
+        const psimp_partition_face *fc = &p->faces[f];
+        psimp_index b = m->l->face_building[f];
+        if (b == PSIMP_NONE) continue;
+        for (k = 0; k < fc->count; ++k) {
+            double x, y, z;
+            psimp__lift_vxy(p, p->halfedges[fc->first + k].origin, &x, &y);
+            z = psimp__lift_h(psimp__lift_abc(m, m->l->face_label[f]), x, y) - 2.0 * m->cfg.snap;
+            if (z < m->floor[b]) m->floor[b] = z;
+        }
+    }
+    return PSIMP_OK;
+}
+
+/* Mesh vertices at every partition vertex, each building its own: its floor and one vertex per
+ * cluster of its roof heights within snap_z; one ground vertex for the ground cells. The list
+ * at a vertex (vz_id) runs building by building, each from its floor up. */
 static psimp_result psimp__lift_vertices(psimp__lift_mesher *m)
 {
     const psimp_partition *p = m->p;
-    size_t v, i, j, n, c0, V = p->vertex_count, H = p->halfedge_count;
+    size_t v, i, j, n, c0, r0, r1, V = p->vertex_count;
     psimp__lift_zent ent[64];
     psimp__lift_zent *e = ent, *heap = NULL;
     size_t heap_n = 0;
@@ -15367,46 +15437,56 @@ static psimp_result psimp__lift_vertices(psimp__lift_mesher *m)
     for (v = 0; v < V && r == PSIMP_OK; ++v) {
         size_t deg = m->vout_off[v + 1] - m->vout_off[v];
         double x, y;
-        int building = 0;
+        int ground = 0;
         psimp__lift_vxy(p, (psimp_index)v, &x, &y);
-        if (deg + 1 > 64 && deg + 1 > heap_n) {
+        if (deg > 64 && deg > heap_n) {
             psimp__free(m->ctx, heap, heap_n * sizeof(*heap));
-            heap_n = deg + 1;
+            heap_n = deg;
             heap = PSIMP__CAST(psimp__lift_zent *, psimp__alloc_array(m->ctx, heap_n, sizeof(*heap)));
             if (!heap) { heap_n = 0; r = PSIMP_ERR_OUT_OF_MEMORY; break; }
         }
-        e = deg + 1 > 64 ? heap : ent;
+        e = deg > 64 ? heap : ent;
         n = 0;
-        for (i = m->vout_off[v]; i < m->vout_off[v + 1]; ++i) {
-            psimp_index h = m->vout[i], lab = psimp__lift_label_of(m, p->halfedges[h].face);
-            e[n].z = psimp__lift_h(psimp__lift_abc(m, lab), x, y);
-            e[n].he = h;
-            if (lab != 0) building = 1;
-            n++;
-        }
-        if (building) { e[n].z = psimp__lift_h(psimp__lift_abc(m, 0), x, y); e[n].he = PSIMP_NONE; n++; }
-        for (i = 1; i < n; ++i) { /* insertion sort by z, then half-edge */
-            psimp__lift_zent k = e[i];
-            for (j = i; j > 0 && (e[j - 1].z > k.z || (e[j - 1].z == k.z && e[j - 1].he > k.he)); --j) e[j] = e[j - 1];
-            e[j] = k;
-        }
         m->vz_n[v] = 0;
         m->vg[v] = PSIMP_NONE;
-        for (c0 = 0; c0 < n && r == PSIMP_OK; c0 = j) {
-            psimp_index id;
-            for (j = c0; j < n && e[j].z - e[c0].z <= m->cfg.snap; ++j) {}
-            /* midrange: no plane of the cluster moves by more than snap_z / 2 */
-            if ((r = psimp__lift_new_vertex(m, x, y, 0.5 * (e[c0].z + e[j - 1].z), &id)) != PSIMP_OK) break;
-            m->vz_id[m->vz_off[v] + m->vz_n[v]++] = id;
-            for (i = c0; i < j; ++i) {
-                if (e[i].he == PSIMP_NONE) { m->vg[v] = id; continue; }
-                m->he_vid[e[i].he] = id;
-                if (psimp__lift_label_of(m, p->halfedges[e[i].he].face) == 0) m->vg[v] = id;
+        for (i = m->vout_off[v]; i < m->vout_off[v + 1]; ++i) {
+            psimp_index h = m->vout[i], f = p->halfedges[h].face;
+            m->he_floor[h] = PSIMP_NONE;
+            if (m->l->face_building[f] == PSIMP_NONE) { ground = 1; continue; }
+            e[n].z = psimp__lift_h(psimp__lift_abc(m, psimp__lift_label_of(m, f)), x, y);
+            e[n].he = h;
+            e[n].b = m->l->face_building[f];
+            n++;
+        }
+        if (ground) {
+            if ((r = psimp__lift_new_vertex(m, x, y, psimp__lift_h(psimp__lift_abc(m, 0), x, y), PSIMP_NONE, &m->vg[v])) != PSIMP_OK)
+                break;
+            for (i = m->vout_off[v]; i < m->vout_off[v + 1]; ++i)
+                if (m->l->face_building[p->halfedges[m->vout[i]].face] == PSIMP_NONE) m->he_vid[m->vout[i]] = m->vg[v];
+        }
+        for (i = 1; i < n; ++i) { /* insertion sort by building, z, then half-edge */
+            psimp__lift_zent k = e[i];
+            for (j = i; j > 0 && (e[j - 1].b > k.b || (e[j - 1].b == k.b && (e[j - 1].z > k.z ||
+                                                        (e[j - 1].z == k.z && e[j - 1].he > k.he)))); --j)
+                e[j] = e[j - 1];
+            e[j] = k;
+        }
+        for (r0 = 0; r0 < n && r == PSIMP_OK; r0 = r1) {
+            psimp_index b = e[r0].b, fid;
+            for (r1 = r0; r1 < n && e[r1].b == b; ++r1) {}
+            if ((r = psimp__lift_new_vertex(m, x, y, m->floor[b], b, &fid)) != PSIMP_OK) break;
+            m->vz_id[m->vz_off[v] + m->vz_n[v]++] = fid;
+            for (c0 = r0; c0 < r1 && r == PSIMP_OK; c0 = j) {
+                psimp_index id;
+                for (j = c0; j < r1 && e[j].z - e[c0].z <= m->cfg.snap; ++j) {}
+                /* midrange: no plane of the cluster moves by more than snap_z / 2 */
+                if ((r = psimp__lift_new_vertex(m, x, y, 0.5 * (e[c0].z + e[j - 1].z), b, &id)) != PSIMP_OK) break;
+                m->vz_id[m->vz_off[v] + m->vz_n[v]++] = id;
+                for (i = c0; i < j; ++i) { m->he_vid[e[i].he] = id; m->he_floor[e[i].he] = fid; }
             }
         }
     }
     psimp__free(m->ctx, heap, heap_n * sizeof(*heap));
-    (void)H;
     return r;
 }
 
@@ -15433,7 +15513,8 @@ static void psimp__lift_sides(const psimp__lift_mesher *m, psimp_index h, psimp_
     }
 }
 
-/* Crossing vertices where the two planes of an edge cross above its interior. */
+/* Crossing vertices where the two roof planes of an edge inside a building cross above its
+ * interior (walls to the outside go down to the floor, under every roof). */
 static psimp_result psimp__lift_crossings(psimp__lift_mesher *m)
 {
     const psimp_partition *p = m->p;
@@ -15441,10 +15522,10 @@ static psimp_result psimp__lift_crossings(psimp__lift_mesher *m)
     psimp_result r;
     for (h = 0; h < p->halfedge_count; ++h) m->cross[h] = PSIMP_NONE;
     for (h = 0; h < p->halfedge_count; ++h) {
-        psimp_index k, l, tw = p->halfedges[h].twin, id;
+        psimp_index k, l, tw = p->halfedges[h].twin, id, b = m->l->face_building[p->halfedges[h].face];
         psimp__lift_station sa, sb;
         double xa, ya, xb, yb, da, db, tt, x, y;
-        if (tw != PSIMP_NONE && tw < h) continue;
+        if (tw == PSIMP_NONE || tw < h || b == PSIMP_NONE || m->l->face_building[p->halfedges[tw].face] != b) continue;
         psimp__lift_sides(m, (psimp_index)h, &k, &l, &sa, &sb);
         if (k == l || sa.a == sa.b || sb.a == sb.b) continue;
         psimp__lift_vxy(p, sa.v, &xa, &ya);
@@ -15455,9 +15536,9 @@ static psimp_result psimp__lift_crossings(psimp__lift_mesher *m)
         tt = da / (da - db);
         x = xa + tt * (xb - xa);
         y = ya + tt * (yb - ya);
-        if ((r = psimp__lift_new_vertex(m, x, y, psimp__lift_h(psimp__lift_abc(m, k), x, y), &id)) != PSIMP_OK) return r;
+        if ((r = psimp__lift_new_vertex(m, x, y, psimp__lift_h(psimp__lift_abc(m, k), x, y), b, &id)) != PSIMP_OK) return r;
         m->cross[h] = id;
-        if (tw != PSIMP_NONE) m->cross[tw] = id;
+        m->cross[tw] = id;
     }
     return PSIMP_OK;
 }
@@ -15506,15 +15587,8 @@ static void psimp__lift_region_add(psimp__lift_mesher *m, psimp_index f, psimp_i
 /* Appends the part of a region's boundary that half-edge h contributes. */
 static psimp_result psimp__lift_emit_he(psimp__lift_mesher *m, psimp_index h, int bottoms)
 {
-    const psimp_partition *p = m->p;
     psimp_result r;
-    psimp_index tw = p->halfedges[h].twin;
-    if (bottoms) {
-        if ((r = psimp__lift_poly_push(m, m->vg[p->halfedges[h].origin])) != PSIMP_OK) return r;
-        if (m->cross[h] != PSIMP_NONE && (tw == PSIMP_NONE || psimp__lift_label_of(m, p->halfedges[tw].face) == 0))
-            return psimp__lift_poly_push(m, m->cross[h]);
-        return PSIMP_OK;
-    }
+    if (bottoms) return psimp__lift_poly_push(m, m->he_floor[h]);
     if ((r = psimp__lift_poly_push(m, m->he_vid[h])) != PSIMP_OK) return r;
     if (m->cross[h] != PSIMP_NONE) return psimp__lift_poly_push(m, m->cross[h]);
     return PSIMP_OK;
@@ -15629,19 +15703,28 @@ static psimp_result psimp__lift_add_piece(psimp__lift_mesher *m, psimp_index h, 
     return PSIMP_OK;
 }
 
-/* Wall pieces: one per edge with a height difference, two when the planes cross above it. */
+/* Wall pieces: inside a building one per edge with a height difference (two when the planes
+ * cross above it); on a building's outline, whatever lies beyond (ground, another building, the
+ * box border), one from its roof down to its own floor. */
 static psimp_result psimp__lift_pieces(psimp__lift_mesher *m)
 {
     const psimp_partition *p = m->p;
     size_t h;
     psimp_result r = PSIMP_OK;
     for (h = 0; h < p->halfedge_count && r == PSIMP_OK; ++h) {
-        psimp_index k, l, tw = p->halfedges[h].twin, b;
+        psimp_index k, l, tw = p->halfedges[h].twin, b = m->l->face_building[p->halfedges[h].face];
         psimp__lift_station sa, sb, sc;
-        if (tw != PSIMP_NONE && tw < h) continue;
+        if (b == PSIMP_NONE) continue;
+        if (tw == PSIMP_NONE || m->l->face_building[p->halfedges[tw].face] != b) {
+            psimp_index nx = psimp__lift_next(p, (psimp_index)h);
+            sa.v = p->halfedges[h].origin; sa.a = m->he_vid[h]; sa.b = m->he_floor[h];
+            sb.v = p->halfedges[nx].origin; sb.a = m->he_vid[nx]; sb.b = m->he_floor[nx];
+            r = psimp__lift_add_piece(m, (psimp_index)h, b, sa, sb);
+            continue;
+        }
+        if (tw < h) continue;
         psimp__lift_sides(m, (psimp_index)h, &k, &l, &sa, &sb);
         if (k == l) continue;
-        b = k != 0 ? m->l->face_building[p->halfedges[h].face] : m->l->face_building[p->halfedges[tw].face];
         if (m->cross[h] == PSIMP_NONE) {
             r = psimp__lift_add_piece(m, (psimp_index)h, b, sa, sb);
         } else {
@@ -15697,9 +15780,11 @@ static psimp_result psimp__lift_link_pieces(psimp__lift_mesher *m)
                 psimp__lift_piece *P = &m->pieces[ends[i] / 2], *Q = &m->pieces[ends[j] / 2];
                 int ep = (int)(ends[i] % 2), eq = (int)(ends[j] % 2), others = 0;
                 psimp_index line = p->halfedges[P->he].line;
-                if (P == Q || line != p->halfedges[Q->he].line) continue;
+                if (P == Q || line != p->halfedges[Q->he].line || P->building != Q->building) continue;
                 for (k = off[v]; k < off[v + 1]; ++k)
-                    if (k != i && k != j && p->halfedges[m->pieces[ends[k] / 2].he].line == line) others = 1;
+                    if (k != i && k != j && p->halfedges[m->pieces[ends[k] / 2].he].line == line &&
+                        m->pieces[ends[k] / 2].building == P->building)
+                        others = 1;
                 if (others || !psimp__lift_joinable(m, &P->s[ep], &Q->s[eq], ep != eq)) continue;
                 P->link[ep] = ends[j];
                 Q->link[eq] = ends[i];
@@ -15854,8 +15939,8 @@ static double psimp__lift_poly_area2(const psimp__lift_mesher *m, const psimp_in
     return N[0] * N[0] + N[1] * N[1] + N[2] * N[2];
 }
 
-/* Welds mesh vertices closer than 1e-6 m (partitions may hold vertices that close: a zero-length
- * side), then cleans every polygon: no repeated neighbours, no spikes a-b-a, at least 3 corners.
+/* Welds mesh vertices of one owner closer than 1e-6 m (partitions may hold vertices that close:
+ * a zero-length side), then cleans every polygon: no repeated neighbours, no spikes a-b-a, at least 3 corners.
  * Polygons are rewritten in place. */
 static psimp_result psimp__lift_weld(psimp__lift_mesher *m)
 {
@@ -15870,7 +15955,9 @@ static psimp_result psimp__lift_weld(psimp__lift_mesher *m)
         const double *a = m->pos + 3 * (size_t)ord[i];
         for (j = i + 1; j < V && m->pos[3 * (size_t)ord[j]] - a[0] <= tol; ++j) {
             const double *b = m->pos + 3 * (size_t)ord[j];
-            if (rep[ord[j]] != ord[j] || fabs(b[1] - a[1]) > tol || fabs(b[2] - a[2]) > tol) continue;
+            if (rep[ord[j]] != ord[j] || m->own[ord[j]] != m->own[ord[i]] || fabs(b[1] - a[1]) > tol ||
+                fabs(b[2] - a[2]) > tol)
+                continue;
             rep[ord[j]] = rep[ord[i]];
         }
     }
@@ -16098,6 +16185,8 @@ static psimp_result psimp__lift_check_labelling(const psimp_partition *p, const 
     }
     for (f = 0; f < 3 * l->label_count; ++f)
         if (!psimp__isfinite(l->label_abc[f])) return PSIMP_ERR_NONFINITE;
+    for (f = 0; l->building_floor && f < l->building_count; ++f)
+        if (!psimp__isfinite(l->building_floor[f])) return PSIMP_ERR_NONFINITE;
     return PSIMP_OK;
 }
 
@@ -16110,19 +16199,20 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
     m->vout = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
     m->vz_off = PSIMP__LIFT_TMP(t, size_t, V + 1, 1);
     m->vz_n = PSIMP__LIFT_TMP(t, psimp_index, V, 1);
-    m->vz_id = PSIMP__LIFT_TMP(t, psimp_index, H + V, 0);
+    m->vz_id = PSIMP__LIFT_TMP(t, psimp_index, 2 * H + V, 0);
     m->vg = PSIMP__LIFT_TMP(t, psimp_index, V, 0);
     m->he_vid = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
+    m->he_floor = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
     m->cross = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
     m->region_of = PSIMP__LIFT_TMP(t, psimp_index, F, 0);
     m->rc = PSIMP__LIFT_TMP(t, psimp_index, V, 1);
     m->out_b = PSIMP__LIFT_TMP(t, psimp_index, V, 0);
-    if (!m->vout_off || !m->vout || !m->vz_off || !m->vz_n || !m->vz_id || !m->vg || !m->he_vid || !m->cross ||
+    if (!m->vout_off || !m->vout || !m->vz_off || !m->vz_n || !m->vz_id || !m->vg || !m->he_vid || !m->he_floor || !m->cross ||
         !m->region_of || !m->rc || !m->out_b)
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (h = 0; h < H; ++h) { m->vout_off[p->halfedges[h].origin + 1]++; m->he_vid[h] = PSIMP_NONE; }
     for (v = 0; v < V; ++v) {
-        m->vz_off[v + 1] = m->vz_off[v] + m->vout_off[v + 1] + 1;
+        m->vz_off[v + 1] = m->vz_off[v] + 2 * m->vout_off[v + 1] + 1; /* a floor and a roof per half-edge */
         m->vout_off[v + 1] += m->vout_off[v];
         m->out_b[v] = PSIMP_NONE;
     }
@@ -16159,6 +16249,7 @@ PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lif
     members = PSIMP__LIFT_TMP(&m.t, psimp_index, p->face_count, 0);
     bnd = PSIMP__LIFT_TMP(&m.t, psimp_index, p->halfedge_count, 0);
     if (!members || !bnd) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if ((r = psimp__lift_mesh_floors(&m)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_vertices(&m)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_crossings(&m)) != PSIMP_OK) goto done;
     if (psimp__lift_progress(opt, 0.75)) { r = PSIMP_ERR_CANCELLED; goto done; }
@@ -16185,6 +16276,14 @@ PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lif
         rep->energy_before = l->energy_before;
         rep->energy_after = l->energy_after;
         rep->fallback_regions = m.fallback;
+        {
+            psimp_mesh_check_options co = psimp_mesh_check_options_default();
+            psimp_mesh_check_report cr;
+            co.require_closed = 1;
+            co.alloc_ctx = ctx;
+            if ((r = psimp_mesh_check(out, &co, &cr)) != PSIMP_OK) goto done;
+            rep->valid_solids = cr.valid_shells;
+        }
         if (m.note) {
             size_t n = strlen(m.note);
             if (n >= sizeof rep->note) n = sizeof rep->note - 1;
@@ -16195,6 +16294,7 @@ PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lif
     if (psimp__lift_progress(opt, 1.0)) r = PSIMP_ERR_CANCELLED;
 done:
     psimp__free(ctx, m.pos, m.pos_cap * sizeof(double));
+    psimp__free(ctx, m.own, m.own_cap * sizeof(psimp_index));
     psimp__free(ctx, m.idx, m.idx_cap * sizeof(psimp_index));
     psimp__free(ctx, m.pstart, m.poly_cap * sizeof(psimp_index));
     psimp__free(ctx, m.pgroup, m.pgroup_cap * sizeof(psimp_index));
@@ -16443,7 +16543,9 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
             psimp__mesh_problem(r, PSIMP_MESH_PROBLEM_INDEX, f, PSIMP_NONE, PSIMP_NONE, 0.0);
             continue;
         }
+        i = r->problem_count;
         psimp__mesh_check_face(m, f, ptol, atol, xy, r);
+        if (r->problem_count != i) has[sh] = 3; /* a face problem: the shell is not valid */
         for (i = 0; i < n; ++i) {
             uint64_t u = m->face_indices[s + i], v = m->face_indices[s + (i + 1) % n];
             e[ne].key = u < v ? (u << 32 | v) : (v << 32 | u);
@@ -16478,6 +16580,8 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
         if (!(vol[i] > 0.0)) {
             r->inverted_shells++;
             psimp__mesh_problem(r, PSIMP_MESH_PROBLEM_INVERTED, 0, (psimp_index)i, PSIMP_NONE, vol[i]);
+        } else if (i != 0 && has[i] == 1) {
+            r->valid_shells++;
         }
     }
     r->valid = r->problem_count == 0;
