@@ -188,7 +188,8 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
     if (r != PSIMP_OK) { cli_fail(a->out, psimp_result_string(r)); goto done; }
     if (a->svg && cli_rec_svg(a->svg, "_mesh.svg", NULL, &mesh, NULL)) goto done;
     if (a->stats)
-        printf("polysimp stage=total faces=%zu ms=%.3f peak_kb=%ld\n", mesh.face_count, cli_now_ms() - t_start, cli_peak_kb());
+        printf("polysimp stage=total faces=%zu ms=%.3f peak_kb=%ld buildings=%zu valid_solids=%zu\n", mesh.face_count,
+               cli_now_ms() - t_start, cli_peak_kb(), lr.buildings, lr.valid_solids);
     rc = 0;
 done:
     psimp_mesh_free(&mesh);

@@ -166,6 +166,12 @@ static void check_mesh_valid(const psimp_mesh *m, int closed)
            r.problem_count ? r.problems[0].face : 0, r.nonplanar_faces, r.degenerate_faces,
            r.self_intersecting_faces, r.orientation_errors, r.boundary_edges, r.nonmanifold_edges, r.inverted_shells);
     if (closed) CHECKM(r.closed_shells + 1 >= r.shells, "closed %zu of %zu shells", r.closed_shells, r.shells);
+    if (closed) {
+        size_t g, nb = 0;
+        for (g = 0; g < m->group_count; ++g)
+            if (m->groups[g].building != PSIMP_NONE && m->groups[g].building + 1 > nb) nb = m->groups[g].building + 1;
+        CHECKM(r.valid_shells == nb, "valid shells %zu of %zu buildings", r.valid_shells, nb);
+    }
 }
 
 /* One flat box building in the middle of a 3 x 3 grid. */
@@ -192,7 +198,9 @@ static void test_box_building(void)
     CHECK(l.building_count == 1);
     CHECK(l.assigned_points == s.n && l.unassigned_points == 0);
     CHECK(l.energy_after <= l.energy_before);
+    CHECK(l.building_floor && fabs(l.building_floor[0]) < 0.1); /* the fitted ground, z = 0 */
     CHECK(psimp_lift_mesh(&g.p, &l, NULL, &m, &rep) == PSIMP_OK);
+    CHECK(rep.valid_solids == 1);
     CHECK(count_kind(&m, PSIMP_SURFACE_ROOF) == 1);
     CHECK(count_kind(&m, PSIMP_SURFACE_WALL) == 4);
     CHECKM(rep.roof_faces == 1 && rep.wall_faces == 4, "roof %zu wall %zu", rep.roof_faces, rep.wall_faces);
@@ -606,6 +614,150 @@ static void test_cityjson(void)
     psimp_mesh_free(&m);
 }
 
+/* A hand-made labelling of grid g: per face a label (0: ground) and a building (-1: none); label k
+ * is z = abc[k][0] x + abc[k][1] y + abc[k][2] in world coordinates. Free with
+ * psimp_lift_labelling_free. */
+static void hand_labelling(const grid_part *g, const int *lab, const int *bld, int nb, const double (*abc)[3], int nl,
+                           psimp_lift_labelling *l)
+{
+    size_t f, F = g->p.face_count;
+    int k;
+    memset(l, 0, sizeof(*l));
+    l->face_count = F;
+    l->face_label = (psimp_index *)test_malloc(NULL, F * sizeof(psimp_index));
+    l->face_building = (psimp_index *)test_malloc(NULL, F * sizeof(psimp_index));
+    l->label_count = (size_t)nl;
+    l->label_abc = (double *)test_malloc(NULL, (size_t)nl * 3 * sizeof(double));
+    l->origin_x = g->p.frame.cx;
+    l->origin_y = g->p.frame.cy;
+    l->building_count = (size_t)nb;
+    for (f = 0; f < F; ++f) {
+        l->face_label[f] = (psimp_index)lab[f];
+        l->face_building[f] = bld[f] < 0 ? PSIMP_NONE : (psimp_index)bld[f];
+    }
+    for (k = 0; k < nl; ++k) {
+        l->label_abc[3 * k] = abc[k][0];
+        l->label_abc[3 * k + 1] = abc[k][1];
+        l->label_abc[3 * k + 2] = abc[k][2] + abc[k][0] * l->origin_x + abc[k][1] * l->origin_y;
+    }
+}
+
+/* 1 when no mesh vertex is used by faces of two different buildings. */
+static int buildings_apart(const psimp_mesh *m)
+{
+    psimp_index *owner = (psimp_index *)malloc((m->vertex_count + 1) * sizeof(psimp_index));
+    size_t f, j;
+    int ok = 1;
+    for (j = 0; j < m->vertex_count; ++j) owner[j] = PSIMP_NONE;
+    for (f = 0; f < m->face_count; ++f) {
+        psimp_index b = m->groups[m->face_group[f]].building;
+        if (b == PSIMP_NONE) continue;
+        for (j = m->face_offsets[f]; j < m->face_offsets[f + 1]; ++j) {
+            psimp_index v = m->face_indices[j];
+            if (owner[v] != PSIMP_NONE && owner[v] != b) ok = 0;
+            owner[v] = b;
+        }
+    }
+    free(owner);
+    return ok;
+}
+
+/* Lowest z of building b's vertices. */
+static double building_min_z(const psimp_mesh *m, psimp_index b)
+{
+    size_t f, j;
+    double z = HUGE_VAL;
+    for (f = 0; f < m->face_count; ++f)
+        if (m->groups[m->face_group[f]].building == b)
+            for (j = m->face_offsets[f]; j < m->face_offsets[f + 1]; ++j)
+                if (m->positions[3 * (size_t)m->face_indices[j] + 2] < z) z = m->positions[3 * (size_t)m->face_indices[j] + 2];
+    return z;
+}
+
+/* Row houses of different heights and roofs touching each other (each its own building), an
+ * L-shaped building touching the last of them and the box border, and a tiny building in the box
+ * corner: every building a valid solid of its own, written as a Solid; the floors given are used
+ * (one above its roof is lowered under it). */
+static void test_touching_solids(void)
+{
+    static const double xs[7] = {0, 0.4, 10, 16, 22, 28, 40}, ys[6] = {0, 0.4, 10, 15, 20, 30};
+    static const double abc[8][3] = {
+        {0.01, 0.005, 0.2},                          /* ground, slightly sloped */
+        {0, 0.4, 4 - 4}, {0, -0.4, 4 + 8},           /* gable of house 1, ridge 6 m at y = 15 */
+        {0, 0, 9},                                   /* flat house 2 */
+        {0, 0.3, 3 - 3}, {0, -0.3, 3 + 6},           /* lower gable of house 3, ridge 4.5 m */
+        {0, 0, 3},                                   /* the tiny building */
+        {0, 0, 5}};                                  /* the L */
+    int lab[30], bld[30], i, j, pass;
+    grid_part g;
+    psimp_lift_labelling l;
+    psimp_mesh m;
+    psimp_lift_report rep;
+    psimp_mesh_check_options co = psimp_mesh_check_options_default();
+    psimp_mesh_check_report cr;
+    membuf buf;
+    CHECK(grid_make(xs, 7, ys, 6, &g) == PSIMP_OK);
+    for (i = 0; i < 30; ++i) { lab[i] = 0; bld[i] = -1; }
+#define CELL(ii, jj) ((jj) * 6 + (ii))
+    lab[CELL(0, 0)] = 6; bld[CELL(0, 0)] = 0;
+    lab[CELL(2, 2)] = 1; lab[CELL(2, 3)] = 2; bld[CELL(2, 2)] = bld[CELL(2, 3)] = 1;
+    lab[CELL(3, 2)] = 3; lab[CELL(3, 3)] = 3; bld[CELL(3, 2)] = bld[CELL(3, 3)] = 2;
+    lab[CELL(4, 2)] = 4; lab[CELL(4, 3)] = 5; bld[CELL(4, 2)] = bld[CELL(4, 3)] = 3;
+    lab[CELL(5, 3)] = lab[CELL(5, 4)] = lab[CELL(4, 4)] = 7;
+    bld[CELL(5, 3)] = bld[CELL(5, 4)] = bld[CELL(4, 4)] = 4;
+#undef CELL
+    for (pass = 0; pass < 2; ++pass) {
+        hand_labelling(&g, lab, bld, 5, abc, 8, &l);
+        if (pass == 1) { /* given floors: one far down, one above its roof */
+            l.building_floor = (double *)test_malloc(NULL, 5 * sizeof(double));
+            for (j = 0; j < 5; ++j) l.building_floor[j] = -0.5 - j;
+            l.building_floor[0] = 10.0;
+        }
+        CHECK(psimp_lift_mesh(&g.p, &l, NULL, &m, &rep) == PSIMP_OK);
+        CHECKM(rep.buildings == 5 && rep.valid_solids == 5, "pass %d: %zu of %zu valid", pass, rep.valid_solids,
+               rep.buildings);
+        check_mesh_valid(&m, 1);
+        co.require_closed = 1;
+        CHECK(psimp_mesh_check(&m, &co, &cr) == PSIMP_OK);
+        CHECK(cr.valid_shells == 5);
+        CHECK(buildings_apart(&m));
+        /* the touching houses: one roof polygon per plane, each house 4 walls around */
+        CHECKM(rep.roof_faces == 7, "roof faces %zu", rep.roof_faces);
+        if (pass == 0) {
+            /* default floor: the lowest ground height at the building's vertices */
+            CHECKM(fabs(building_min_z(&m, 2) - (0.2 + 0.01 * 16 + 0.005 * 10)) < 1e-9, "floor %g", building_min_z(&m, 2));
+        } else {
+            CHECK(fabs(building_min_z(&m, 2) + 2.5) < 1e-9);
+            CHECK(fabs(building_min_z(&m, 4) + 4.5) < 1e-9);
+            CHECKM(building_min_z(&m, 0) < 3.0 && building_min_z(&m, 0) > 2.5, "tiny floor %g", building_min_z(&m, 0));
+        }
+        memset(&buf, 0, sizeof buf);
+        buf.fail_after = -1;
+        CHECK(psimp_cityjson_write(&m, NULL, membuf_write, &buf) == PSIMP_OK);
+        CHECK(buf.data && count_str(buf.data, "\"type\":\"Solid\"") == 5);
+        CHECK(buf.data && count_str(buf.data, "MultiSurface") == 0);
+        free(buf.data);
+        psimp_mesh_free(&m);
+        psimp_lift_labelling_free(&l);
+    }
+    /* the same without bottoms is open, and the checker says so */
+    hand_labelling(&g, lab, bld, 5, abc, 8, &l);
+    {
+        psimp_lift_options o = psimp_lift_options_default();
+        o.no_bottoms = 1;
+        CHECK(psimp_lift_mesh(&g.p, &l, &o, &m, &rep) == PSIMP_OK);
+        CHECK(rep.valid_solids == 0);
+        psimp_mesh_free(&m);
+    }
+    /* a non-finite floor is refused */
+    l.building_floor = (double *)test_malloc(NULL, 5 * sizeof(double));
+    for (j = 0; j < 5; ++j) l.building_floor[j] = 0.0;
+    l.building_floor[3] = HUGE_VAL;
+    CHECK(psimp_lift_mesh(&g.p, &l, NULL, &m, &rep) == PSIMP_ERR_NONFINITE);
+    psimp_lift_labelling_free(&l);
+    grid_free(&g);
+}
+
 /* Same input twice: identical bytes. */
 static void test_determinism(void)
 {
@@ -737,6 +889,7 @@ int main(void)
     RUN(test_checker_broken);
     RUN(test_checker_bowtie);
     RUN(test_cityjson);
+    RUN(test_touching_solids);
     RUN(test_determinism);
     RUN(test_faults_and_errors);
     return TEST_END();
