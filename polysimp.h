@@ -1073,7 +1073,9 @@ typedef struct psimp_lift_labelling {
     size_t usable_labels;        /* labels that some cell may take */
     double energy_before, energy_after; /* graph-cut energy of the start labelling and the result */
     void *alloc_ctx;
-    double *building_floor; /* building_count: z of the building's bottom (world metres) */
+    double *building_floor; /* building_count: z of the building's bottom (world metres); may be
+                               NULL (psimp_lift_mesh then uses the default of psimp_lift_label:
+                               the lowest ground height at the building's vertices) */
 } psimp_lift_labelling;
 PSIMP_API void psimp_lift_labelling_free(psimp_lift_labelling *l);
 
@@ -1096,12 +1098,16 @@ typedef struct psimp_lift_report {
     size_t valid_solids;         /* buildings whose shell psimp_mesh_check finds closed and valid */
 } psimp_lift_report;
 
-/* Builds the 2.5D mesh of a labelling: roofs (cells of one label merged into simple polygons,
- * collinear vertices dropped), walls (vertical polygons along every edge whose sides differ in
- * height, split where the two planes cross, merged along straight runs), the box border closed
- * down to the ground, ground polygons and building footprints unless switched off. A straight
- * facade is one wall polygon even where the roof above it (or below it) steps: its top (bottom)
- * climbs the step. Groups:
+/* Builds the 2.5D mesh of a labelling: every building its own closed solid with its own vertices
+ * (roofs: cells of one label merged into simple polygons, collinear vertices dropped; walls:
+ * vertical polygons merged along straight runs, between two cells of the building at different
+ * heights (split where the two planes cross) and along its whole outline, whatever lies beyond
+ * (ground, another building: each writes its own wall, or the box border), down to its floor;
+ * a horizontal footprint at the floor unless no_bottoms), and the ground polygons (an open
+ * surface of their own) unless no_ground. The floor is labelling->building_floor (NULL: the
+ * lowest ground height at the building's vertices), lowered where a roof vertex would be less
+ * than 2 snap_z above it. A straight facade is one wall polygon even where the roof above it (or
+ * below it) steps: its top (bottom) climbs the step. Groups:
  * "ground" and "building_<id>_roof|wall|ground" with kind and building id. World coordinates.
  * Faces are counter-clockwise seen from outside. Returns PSIMP_OK, _INVALID_ARGUMENT (labelling
  * not of this partition), _OUT_OF_MEMORY, _TOO_LARGE or _CANCELLED; `out` zeroed on failure.
