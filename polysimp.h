@@ -11605,15 +11605,23 @@ static int psimp__ground_progress(const psimp_ground_options *o, double f)
  * out may be a; g and h are n-element scratch. */
 static void psimp__ground_slide(const double *a, size_t n, size_t r, int mx, double *g, double *h, double *out)
 {
-    size_t w = 2 * r + 1, i;
+    size_t w = 2 * r + 1, i, b, e, last;
     if (r == 0 || n < 2) { if (out != a) memcpy(out, a, n * sizeof(double)); return; }
 #define PSIMP__GROUND_OP(u, v) (mx ? ((u) > (v) ? (u) : (v)) : ((u) < (v) ? (u) : (v)))
-    for (i = 0; i < n; ++i) g[i] = i % w == 0 ? a[i] : PSIMP__GROUND_OP(g[i - 1], a[i]);
-    for (i = n; i-- > 0;) h[i] = (i % w == w - 1 || i == n - 1) ? a[i] : PSIMP__GROUND_OP(h[i + 1], a[i]);
+    for (b = 0; b < n; b += w) {
+        e = b + w < n ? b + w : n;
+        g[b] = a[b];
+        for (i = b + 1; i < e; ++i) g[i] = PSIMP__GROUND_OP(g[i - 1], a[i]);
+        h[e - 1] = a[e - 1];
+        for (i = e - 1; i-- > b;) h[i] = PSIMP__GROUND_OP(h[i + 1], a[i]);
+    }
+    last = (n - 1) / w * w; /* start of the last block */
+    /* a full window [i - r, i + r] spans at most two blocks; clipped ones lie within the first
+       block, or end in the last */
     for (i = 0; i < n; ++i) {
-        size_t lo = i >= r ? i - r : 0, hi = i + r < n ? i + r : n - 1;
-        if (lo / w == hi / w) out[i] = lo % w == 0 ? g[hi] : h[lo];
-        else out[i] = PSIMP__GROUND_OP(h[lo], g[hi]);
+        if (i < r) out[i] = g[i + r < n ? i + r : n - 1];
+        else if (i + r >= n) out[i] = i - r >= last ? h[i - r] : PSIMP__GROUND_OP(h[i - r], g[n - 1]);
+        else out[i] = PSIMP__GROUND_OP(h[i - r], g[i + r]);
     }
 #undef PSIMP__GROUND_OP
 }
@@ -11642,8 +11650,8 @@ typedef struct psimp__ground_run {
     unsigned char *known, *obj;
 } psimp__ground_run;
 
-/* Lowest point per cell; a cell far below the closing of its neighbourhood (a pit: low noise)
- * takes the lowest of its points that are not that far below instead, or none. */
+/* Lowest point per cell; a cell far below all of its 8 neighbours (a pit: low noise) takes the
+ * lowest of its points that are not that far below them instead, or none. */
 static psimp_result psimp__ground_minimum(psimp__ground_run *R)
 {
     const double *xyz = R->cloud->xyz;
@@ -11660,11 +11668,16 @@ static psimp_result psimp__ground_minimum(psimp__ground_run *R)
     for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
     memcpy(R->a, R->zmin, R->nodes * sizeof(double));
     if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, R->g.nx, R->g.ny)) != PSIMP_OK) return r;
-    psimp__ground_morph(R->a, R->g.nx, R->g.ny, 1, 1, R->line, R->gs, R->hs);
-    psimp__ground_morph(R->a, R->g.nx, R->g.ny, 1, 0, R->line, R->gs, R->hs);
     for (k = 0; k < R->nodes; ++k) {
+        size_t ci = k % R->g.nx, cj = k / R->g.nx, i0 = ci ? ci - 1 : 0, j0 = cj ? cj - 1 : 0, ii, jj;
+        double low = HUGE_VAL;
         R->b[k] = -HUGE_VAL; /* the floor of a cell's points; -inf = no pit */
-        if (R->known[k] && R->a[k] - R->zmin[k] > pit_depth) { R->b[k] = R->a[k] - pit_depth; R->zmin[k] = HUGE_VAL; pits++; }
+        if (!R->known[k]) continue;
+        for (jj = j0; jj <= cj + 1 && jj < R->g.ny; ++jj)
+            for (ii = i0; ii <= ci + 1 && ii < R->g.nx; ++ii)
+                if ((ii != ci || jj != cj) && R->a[jj * R->g.nx + ii] < low) low = R->a[jj * R->g.nx + ii];
+        /* below every neighbour: a concave bank or a ditch has some neighbour as low as itself */
+        if (low < HUGE_VAL && low - R->zmin[k] > pit_depth) { R->b[k] = low - pit_depth; R->zmin[k] = HUGE_VAL; pits++; }
     }
     if (pits == 0) return PSIMP_OK;
     for (i = 0; i < n; ++i) {
@@ -11676,6 +11689,68 @@ static psimp_result psimp__ground_minimum(psimp__ground_run *R)
     return PSIMP_OK;
 }
 
+/* Fills the cells of z where known is 0 with the lowest known neighbour, layer by layer from the
+ * known cells (breadth first, 8-neighbours): an empty canal takes the height of its water or of
+ * its lowest bank, so a bridge over it stands out as an object, where a smooth fill would carry
+ * the streets across and make the bridge ground. PSIMP_ERR_DEGENERATE when nothing is known. */
+static psimp_result psimp__ground_fill_low(void *ctx, double *z, const unsigned char *known, size_t nx, size_t ny)
+{
+    size_t n = nx * ny, head = 0, tail = 0, layer_end, k, q;
+    unsigned char *st = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, n, 1));
+    uint32_t *queue = PSIMP__CAST(uint32_t *, psimp__alloc_array(ctx, n, sizeof(uint32_t)));
+    int d;
+    static const int dx[8] = {-1, 0, 1, -1, 1, -1, 0, 1}, dy[8] = {-1, -1, -1, 0, 0, 1, 1, 1};
+    if (!st || !queue) {
+        psimp__free(ctx, st, n);
+        psimp__free(ctx, queue, n * sizeof(uint32_t));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (k = 0; k < n; ++k) st[k] = known[k] ? 1 : 0; /* 1 = has a height, 2 = queued */
+    for (k = 0; k < n; ++k) {
+        size_t i = k % nx, j = k / nx;
+        if (st[k]) continue;
+        for (d = 0; d < 8; ++d) {
+            long ii = (long)i + dx[d], jj = (long)j + dy[d];
+            if (ii < 0 || jj < 0 || ii >= (long)nx || jj >= (long)ny) continue;
+            if (st[(size_t)jj * nx + (size_t)ii] == 1) { st[k] = 2; queue[tail++] = (uint32_t)k; break; }
+        }
+    }
+    if (tail == 0 && !known[0]) {
+        for (k = 0; k < n && !known[k]; ++k) {}
+        if (k == n) { psimp__free(ctx, st, n); psimp__free(ctx, queue, n * sizeof(uint32_t)); return PSIMP_ERR_DEGENERATE; }
+    }
+    while (head < tail) {
+        layer_end = tail;
+        for (q = head; q < layer_end; ++q) { /* heights from the layers before */
+            size_t c = queue[q], i = c % nx, j = c / nx;
+            double m = HUGE_VAL;
+            for (d = 0; d < 8; ++d) {
+                long ii = (long)i + dx[d], jj = (long)j + dy[d];
+                size_t nb;
+                if (ii < 0 || jj < 0 || ii >= (long)nx || jj >= (long)ny) continue;
+                nb = (size_t)jj * nx + (size_t)ii;
+                if (st[nb] == 1 && z[nb] < m) m = z[nb];
+            }
+            z[c] = m;
+        }
+        for (q = head; q < layer_end; ++q) st[queue[q]] = 1;
+        for (q = head; q < layer_end; ++q) { /* the next layer */
+            size_t c = queue[q], i = c % nx, j = c / nx;
+            for (d = 0; d < 8; ++d) {
+                long ii = (long)i + dx[d], jj = (long)j + dy[d];
+                size_t nb;
+                if (ii < 0 || jj < 0 || ii >= (long)nx || jj >= (long)ny) continue;
+                nb = (size_t)jj * nx + (size_t)ii;
+                if (st[nb] == 0) { st[nb] = 2; queue[tail++] = (uint32_t)nb; }
+            }
+        }
+        head = layer_end;
+    }
+    psimp__free(ctx, st, n);
+    psimp__free(ctx, queue, n * sizeof(uint32_t));
+    return PSIMP_OK;
+}
+
 /* SMRF's progressive opening: windows of half-width 1 .. max_window / cell cells; a cell whose
  * opened height drops by more than slope x window from the previous window's is an object. */
 static psimp_result psimp__ground_open(psimp__ground_run *R)
@@ -11683,7 +11758,7 @@ static psimp_result psimp__ground_open(psimp__ground_run *R)
     size_t radius, k, last = (size_t)ceil(R->window / R->cell);
     psimp_result r;
     memcpy(R->a, R->zmin, R->nodes * sizeof(double));
-    if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, R->g.nx, R->g.ny)) != PSIMP_OK) return r;
+    if ((r = psimp__ground_fill_low(R->ctx, R->a, R->known, R->g.nx, R->g.ny)) != PSIMP_OK) return r;
     memcpy(R->c, R->a, R->nodes * sizeof(double));
     memset(R->obj, 0, R->nodes);
     if (last < 1) last = 1;

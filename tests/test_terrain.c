@@ -143,6 +143,25 @@ static void test_select(void)
     }
 }
 
+/* the van Herk / Gil-Werman sliding min and max against the plain definition */
+static void test_slide(void)
+{
+    double a[50], g[50], h[50], out[50];
+    int rep;
+    test_seed(4);
+    for (rep = 0; rep < 400; ++rep) {
+        size_t n = 1 + (size_t)(test_uniform() * 49.0), r = (size_t)(test_uniform() * 30.0), i, k;
+        int mx = rep & 1;
+        for (i = 0; i < n; ++i) a[i] = (double)(int)(test_uniform() * 100.0);
+        psimp__ground_slide(a, n, r, mx, g, h, out);
+        for (i = 0; i < n; ++i) {
+            double best = a[i];
+            for (k = i >= r ? i - r : 0; k <= i + r && k < n; ++k) best = mx ? (a[k] > best ? a[k] : best) : (a[k] < best ? a[k] : best);
+            CHECKM(out[i] == best, "n %lu r %lu i %lu", (unsigned long)n, (unsigned long)r, (unsigned long)i);
+        }
+    }
+}
+
 static void test_terrain_errors(void)
 {
     double xyz[6] = {0, 0, 0, 1, 1, 1};
@@ -283,6 +302,7 @@ int main(void)
     RUN(test_covered_and_mesh);
     RUN(test_mesh_keep);
     RUN(test_select);
+    RUN(test_slide);
     RUN(test_terrain_errors);
     RUN(test_filter_scene);
     RUN(test_filter_errors);
