@@ -783,7 +783,7 @@ PSIMP_API psimp_ground_options psimp_ground_options_default(void);
 /* Labels every point of the cloud. out_class: cloud->count bytes, 2 = ground, 1 = not ground.
  * opt may be NULL (defaults). Returns PSIMP_OK (also for 0 points), PSIMP_ERR_INVALID_ARGUMENT,
  * PSIMP_ERR_NONFINITE, PSIMP_ERR_TOO_LARGE (the grid would exceed 2^27 cells),
- * PSIMP_ERR_OUT_OF_MEMORY or PSIMP_ERR_CANCELLED (out_class then untouched). */
+ * PSIMP_ERR_OUT_OF_MEMORY or PSIMP_ERR_CANCELLED; out_class is meaningful only on PSIMP_OK. */
 PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const psimp_ground_options *opt, uint8_t *out_class);
 
 /* ---- terrain model: a regular grid of heights over the xy box of the points given, holes filled ---- */
@@ -11867,6 +11867,7 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
             double s = R.b[psimp__terrain_node(&R.g, p[0], p[1])];
             out_class[i] = fabs(p[2] - h) <= R.et + R.es * s ? 2 : 1;
         }
+        if (psimp__ground_progress(opt, 1.0)) r = PSIMP_ERR_CANCELLED;
     } else if (r == PSIMP_ERR_DEGENERATE) { /* every cell an object: no ground */
         memset(out_class, 1, n);
         r = PSIMP_OK;

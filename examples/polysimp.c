@@ -2,6 +2,7 @@
  *
  *   polysimp partition   IN.txt -o OUT.svg|OUT.obj|OUT.txt [options] [--stats]
  *   polysimp planes      IN.ply|obj|xyz|las -o OUT.ply [options] [--stats]
+ *   polysimp ground      IN.ply|obj|xyz|las -o OUT.ply [--no-classes] [options] [--stats]
  *   polysimp segments    IN.ply|obj|xyz|las -o OUT.txt [--svg OUT.svg] [--stats]
  *   polysimp graphcut    IN.txt [-o OUT.txt] [--stats]
  *   polysimp reconstruct IN.ply|obj|xyz|las -o OUT.obj|OUT.ply|OUT.city.json [options] [--stats]
@@ -106,6 +107,7 @@ static void usage(FILE *f)
             "usage:\n"
             "  polysimp partition   IN.txt -o OUT.svg|OUT.obj|OUT.txt [options] [--stats]\n"
             "  polysimp planes      IN.ply|obj|xyz|las -o OUT.ply [options] [--stats]\n"
+            "  polysimp ground      IN.ply|obj|xyz|las -o OUT.ply [--no-classes] [options] [--stats]\n"
             "  polysimp segments    IN.ply|obj|xyz|las -o OUT.txt [--svg OUT.svg] [--stats]\n"
             "  polysimp graphcut    IN.txt [-o OUT.txt] [--stats]\n"
             "  polysimp reconstruct IN -o OUT.obj|OUT.ply|OUT.city.json [options] [--stats]\n"
@@ -118,7 +120,7 @@ int main(int argc, char **argv)
     static const struct { const char *name; int (*run)(int, char **); } cmds[] = {
         {"partition", psimp_cli_partition},   {"planes", psimp_cli_planes},
         {"segments", psimp_cli_segments},     {"graphcut", psimp_cli_graphcut},
-        {"reconstruct", psimp_cli_reconstruct},
+        {"reconstruct", psimp_cli_reconstruct}, {"ground", psimp_cli_ground},
     };
     size_t i;
     if (argc < 2) { usage(stderr); return 1; }

@@ -86,6 +86,32 @@ done
 if grep -q '^f ' "$tmp/city.obj" && [ -s "$tmp/city_before.svg" ] && [ -s "$tmp/city_after.svg" ]; then ok reconstruct_outputs; else bad reconstruct_outputs; fi
 "$bin" reconstruct "$tmp/scene.ply" -o "$tmp/city.city.json" --quiet 2>"$tmp/err"
 if grep -q '"CityJSON"' "$tmp/city.city.json" && grep -q 'RoofSurface' "$tmp/city.city.json"; then ok reconstruct_cityjson; else bad reconstruct_cityjson; fi
+"$bin" ground "$tmp/scene.ply" -o "$tmp/ground.ply" --ascii --stats --quiet > "$tmp/stats" 2>"$tmp/err"
+expect_line ground_stats "$tmp/stats" "^polysimp stage=ground points=$N ground=$N ms=$F\$"
+pts=$(sed -n 's/.*points=\([0-9]*\).*/\1/p' "$tmp/stats"); gr=$(sed -n 's/.*ground=\([0-9]*\).*/\1/p' "$tmp/stats")
+rows=$(sed '1,/^end_header/d' "$tmp/ground.ply" | awk '$4 == 1 || $4 == 2' | wc -l)
+g2=$(sed '1,/^end_header/d' "$tmp/ground.ply" | awk '$4 == 2' | wc -l)
+if grep -q '^property uchar classification' "$tmp/ground.ply" && [ "$rows" -eq "$pts" ] && [ "$g2" -eq "$gr" ] && [ "$gr" -gt 0 ] && [ "$gr" -lt "$pts" ]; then ok ground_ply; else bad ground_ply; echo "  points $pts ground $gr rows $rows"; fi
+# a LAS 1.2 file of three points (format 0): classes 2, 6 and 1
+las3() {
+  printf 'LASF'; head -c 20 /dev/zero; printf '\001\002'; head -c 68 /dev/zero
+  printf '\343\000\343\000\000\000\000\000\000\000\000\024\000\003\000\000\000'; head -c 20 /dev/zero
+  for k in 1 2 3; do printf '\000\000\000\000\000\000\360\077'; done; head -c 72 /dev/zero
+  printf '\000\000\000\000\000\000\000\000\000\000\000\000\000\000\000\002\000\000\000\000'
+  printf '\001\000\000\000\000\000\000\000\005\000\000\000\000\000\000\006\000\000\000\000'
+  printf '\000\000\000\000\001\000\000\000\000\000\000\000\000\000\000\001\000\000\000\000'
+}
+las3 > "$tmp/three.las"
+"$bin" ground "$tmp/three.las" -o "$tmp/three.ply" --ascii --stats --quiet > "$tmp/stats" 2>"$tmp/err"
+if grep -q '^polysimp stage=ground points=3 ground=1 ' "$tmp/stats" && [ "$(sed '1,/^end_header/d' "$tmp/three.ply" | awk '{printf "%s%s", $4, " "}')" = "2 1 1 " ]; then ok ground_file_classes; else bad ground_file_classes; cat "$tmp/stats" "$tmp/err" | head -5; fi
+"$bin" ground "$tmp/three.las" -o "$tmp/three.ply" --no-classes --stats --quiet > "$tmp/stats" 2>"$tmp/err"
+expect_line ground_no_classes "$tmp/stats" "^polysimp stage=ground points=3 ground=$N ms=$F\$"
+expect_fail ground_no_output "$bin" ground "$tmp/scene.ply" --quiet
+expect_fail ground_bad_extension "$bin" ground "$tmp/scene.ply" -o "$tmp/g.obj" --quiet
+expect_fail ground_bad_cell "$bin" ground "$tmp/scene.ply" -o "$tmp/g.ply" --cell -1 --quiet
+expect_fail ground_missing_input "$bin" ground "$tmp/none.ply" -o "$tmp/g.ply" --quiet
+printf '' > "$tmp/empty.xyz"
+expect_fail ground_empty_input "$bin" ground "$tmp/empty.xyz" -o "$tmp/g.ply" --quiet
 printf 'ply\nformat binary_little_endian 1.0\nelement vertex 100000000\nproperty float x\nend_header\n' > "$tmp/lie.ply"
 expect_fail reconstruct_truncated_ply "$bin" reconstruct "$tmp/lie.ply" -o "$tmp/x.obj" --quiet
 printf 'LASF' > "$tmp/x.laz"
