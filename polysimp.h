@@ -778,7 +778,12 @@ typedef struct psimp_ground_options {
     void *alloc_ctx;
     psimp_progress_fn progress; void *progress_user; /* stage "ground" */
 } psimp_ground_options;
-/* Defaults: every field 0 (derived), no allocation context, no progress. */
+/* Defaults: every field 0 (derived), no allocation context, no progress. The derived values:
+ * cell = max(1 m, point spacing), the spacing from the points' occupied area; max_window = 20 m,
+ * the half-width of the largest square window (objects up to about 40 m across are removed);
+ * slope = 0.15; elevation_threshold = 0.3 x cell; elevation_scale = 1.25 (a point is ground when
+ * it lies within elevation_threshold + elevation_scale x the local slope of the provisional
+ * terrain, above or below). */
 PSIMP_API psimp_ground_options psimp_ground_options_default(void);
 /* Labels every point of the cloud. out_class: cloud->count bytes, 2 = ground, 1 = not ground.
  * opt may be NULL (defaults). Returns PSIMP_OK (also for 0 points), PSIMP_ERR_INVALID_ARGUMENT,
@@ -11840,7 +11845,10 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
     }
     R.window = opt->max_window > 0.0 ? opt->max_window : 20.0;
     R.slope = opt->slope > 0.0 ? opt->slope : 0.15;
-    R.et = opt->elevation_threshold > 0.0 ? opt->elevation_threshold : 0.5;
+    /* the lowest point of a cell and the bilinear surface between cells drift from the ground
+       with the cell: 0.3 m at SMRF's 1 m cell, where 0.5 took the low clutter (kerbs, cars'
+       sills, bushes) for ground */
+    R.et = opt->elevation_threshold > 0.0 ? opt->elevation_threshold : 0.3 * R.cell;
     R.es = opt->elevation_scale > 0.0 ? opt->elevation_scale : 1.25;
     if ((r = psimp__terrain_grid(box, R.cell, &R.g)) != PSIMP_OK) return r;
     R.nodes = R.g.nx * R.g.ny;

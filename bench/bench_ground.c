@@ -2,13 +2,14 @@
  * and on generated scenes, with its time.
  *
  *   make build/bench/bench_ground && build/bench/bench_ground [DATA_DIR] [--cell F] [--slope F]
- *        [--max-window F] [--et F] [--es F]
+ *        [--max-window F] [--et F] [--es F] [--density F]
  *
  * DATA_DIR (default ../shared/data) holds ahn3_delft_2.las and autzen_trim.las; a missing file is
  * skipped. For each file: the share of every class labelled ground, the agreement with the file's
  * class 2 over all points and Cohen's kappa, and the agreement on the points of classes 2 and 6
  * only. Then generated tiles (tests/terrain_scene.h) of about 130 k and 1 M points: accuracy
- * against their truth and the time. Never asserts. */
+ * against their truth and the time (--density: points per m^2 of the first; the second only at
+ * the default 3). Never asserts. */
 #define _POSIX_C_SOURCE 200809L
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
@@ -93,6 +94,7 @@ int main(int argc, char **argv)
 {
     psimp_ground_options o = psimp_ground_options_default();
     const char *dir = "../shared/data";
+    double density = 3.0;
     int i;
     for (i = 1; i < argc; ++i) {
         if (i + 1 < argc && strcmp(argv[i], "--cell") == 0) o.cell = atof(argv[++i]);
@@ -100,6 +102,7 @@ int main(int argc, char **argv)
         else if (i + 1 < argc && strcmp(argv[i], "--max-window") == 0) o.max_window = atof(argv[++i]);
         else if (i + 1 < argc && strcmp(argv[i], "--et") == 0) o.elevation_threshold = atof(argv[++i]);
         else if (i + 1 < argc && strcmp(argv[i], "--es") == 0) o.elevation_scale = atof(argv[++i]);
+        else if (i + 1 < argc && strcmp(argv[i], "--density") == 0) density = atof(argv[++i]);
         else dir = argv[i];
     }
     printf("bench_ground: cell %g, slope %g, max_window %g, et %g, es %g (0 = default)\n", o.cell, o.slope,
@@ -107,7 +110,7 @@ int main(int argc, char **argv)
     run_file(dir, "ahn3_delft_2.las", &o);
     run_file(dir, "autzen_trim.las", &o);
     if (getenv("BENCH_GROUND_FILES_ONLY")) return 0;
-    run_scene(200.0, 3.0, &o);
-    run_scene(580.0, 3.0, &o);
+    run_scene(200.0, density, &o);
+    if (density == 3.0) run_scene(580.0, 3.0, &o);
     return 0;
 }
