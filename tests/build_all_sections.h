@@ -49,6 +49,9 @@ static int build_all_sections(void)
     bad += psimp_segment_options_default().alloc_ctx != NULL;
     bad += psimp_lift_options_default().alloc_ctx != NULL;
     (void)psimp_reconstruct_options_default();
+    /* >>terrain */
+    bad += psimp_ground_options_default().max_window != 0.0;
+    psimp_terrain_free(NULL);
     /* >>graphcut: a two-node Potts problem whose optimum pays the edge */
     gp.node_count = 2; gp.label_count = 2; gp.edge_count = 1;
     gp.unary_dense = unary; gp.edge_nodes = nodes;
