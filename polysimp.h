@@ -576,7 +576,14 @@ PSIMP_API void psimp_read_options_drop_las_class(psimp_read_options *opt, unsign
  *   line with another count is PSIMP_ERR_PARSE. Empty text is 0 points.
  * LAS 1.0-1.4, point formats 0-10, uncompressed: scaled x, y, z and classification (formats 0-5:
  *   low 5 bits of byte 15; 6-10: byte 16) in cloud->classification, return number and number
- *   of returns in cloud->returns (byte 14); opt->las_drop_classes filters. LAZ (compressed) is PSIMP_ERR_UNSUPPORTED.
+ *   of returns in cloud->returns (byte 14); opt->las_drop_classes filters.
+ * LAZ (LASzip-compressed LAS: point format byte with bit 7 or 6 set and the "laszip encoded"
+ *   VLR 22204), point formats 0-5: items point10, gpstime11, rgb12, byte (version 2) and
+ *   wavepacket13, fixed or variable chunks with the chunk table; complete records are decoded
+ *   chunk by chunk and read as LAS above. Point formats 6-10 (layered chunks, LAS 1.4 and COPC),
+ *   version 1 items and unchunked files are PSIMP_ERR_UNSUPPORTED. A corrupt or truncated chunk,
+ *   a chunk table that does not fit the file and impossible coder states are PSIMP_ERR_PARSE with
+ *   diag->byte_offset where the decoding stopped.
  * Points with a NaN or infinite coordinate are skipped, counted in diag->skipped and reported in
  * diag->message (the call still returns PSIMP_OK). Empty PLY or LAS input is PSIMP_ERR_PARSE.
  * opt: may be NULL (defaults). out: zeroed on failure; free with psimp_pointcloud_free.
@@ -605,8 +612,9 @@ PSIMP_API psimp_result psimp_segments_load_text(const char *path, void *alloc_ct
 PSIMP_API psimp_result psimp_segments_save_text(const char *path, const psimp_segment2 *segments,
                                                 size_t count, psimp_diag *diag);
 
-/* Reads a point cloud, choosing the reader by extension (.ply .obj .xyz .txt .las,
- * case-insensitive); .laz is PSIMP_ERR_UNSUPPORTED; other extensions sniff the content.
+/* Reads a point cloud, choosing the reader by extension (.ply .obj .xyz .txt .las .laz,
+ * case-insensitive; .las and .laz both go to the LAS reader, which tells them apart by content);
+ * other extensions sniff the content.
  * Large binary files are read in chunks (peak memory is the cloud plus about 1 MiB).
  * See psimp_pointcloud_read_memory for the rest. */
 PSIMP_API psimp_result psimp_pointcloud_load(const char *path, const psimp_read_options *opt,
@@ -9164,9 +9172,9 @@ static int psimp__io_skip(psimp__io_src *s, size_t bytes)
 static const unsigned char psimp__io_las_reclen[11] = {20, 28, 26, 34, 57, 63, 30, 36, 38, 59, 67};
 
 typedef struct psimp__io_las_info {
-    unsigned fmt, reclen;
+    unsigned fmt, reclen, hsize, laz;
     uint64_t count;
-    size_t offset;
+    size_t offset, nvlr;
     double sc[3], of[3];
 } psimp__io_las_info;
 
@@ -9186,10 +9194,12 @@ static psimp_result psimp__io_las_header(psimp__io_src *s, psimp__io_las_info *l
     li->fmt = h[104];
     li->reclen = (unsigned)h[105] | ((unsigned)h[106] << 8);
     li->count = psimp__io_le32(h + 107);
+    li->hsize = hsize;
+    li->nvlr = psimp__io_le32(h + 100);
     if (h[24] != 1 || minor > 4)
         return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, 24, "LAS byte 24: version %d.%d is not 1.0 to 1.4", (int)h[24], (int)minor);
-    if (li->fmt & 0xC0u) /* LASzip marks compressed point formats with bit 7 (bit 6 in old versions) */
-        return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, 104, "LAZ is compressed and not supported; decompress with laszip first");
+    li->laz = (li->fmt & 0xC0u) != 0; /* LASzip marks compressed point formats with bit 7 (bit 6 in old versions) */
+    li->fmt &= 0x3Fu;
     if (li->fmt > 10) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, 104, "LAS byte 104: unknown point format %d", (int)li->fmt);
     if (li->reclen < psimp__io_las_reclen[li->fmt])
         return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, 105, "LAS byte 105: record length %d is too short for point format %d",
@@ -9211,6 +9221,1008 @@ static psimp_result psimp__io_las_header(psimp__io_src *s, psimp__io_las_info *l
     return PSIMP_OK;
 }
 
+/* Appends the point of record p (room made by the caller) unless its class is dropped. */
+static void psimp__io_las_put(psimp__io_pts *b, const psimp_read_options *opt, const psimp__io_las_info *li, const unsigned char *p)
+{
+    unsigned cls = li->fmt >= 6 ? p[16] : (p[15] & 0x1Fu);
+    /* formats 0-5 pack return number and count in 3 bits each, 6-10 in 4 bits each */
+    unsigned ret = li->fmt >= 6 ? p[14] : ((p[14] & 7u) | ((p[14] & 0x38u) << 1));
+    double x, y, z, *q;
+    if ((opt->las_drop_classes[cls >> 5] >> (cls & 31u)) & 1u) return;
+    x = psimp__io_le32s(p) * li->sc[0] + li->of[0];
+    y = psimp__io_le32s(p + 4) * li->sc[1] + li->of[1];
+    z = psimp__io_le32s(p + 8) * li->sc[2] + li->of[2];
+    if (!psimp__isfinite(x) || !psimp__isfinite(y) || !psimp__isfinite(z)) { b->skipped++; return; }
+    q = b->xyz + 3 * b->count;
+    q[0] = x; q[1] = y; q[2] = z;
+    b->ret[b->count] = (uint8_t)ret;
+    b->cls[b->count++] = (uint8_t)cls;
+}
+
+/* ---- LAZ (LASzip-compressed LAS) ----
+ * Written from the LAZ format's description. The points are cut in chunks that decode on their
+ * own: the first point of a chunk is stored raw, the others through one adaptive arithmetic
+ * decoder (Said's FastAC scheme: 32-bit interval, byte-wise renormalisation) shared by per-item
+ * predictors. Integers go through the "integer compressor": a symbol k (the bit length of the
+ * correction from a prediction), then the correction's value in that bit range. The chunk table
+ * after the last chunk gives each chunk's size in bytes (and its point count for variable chunks).
+ * Each chunk is decoded from a window over its bytes; a read past its end or a state that no
+ * encoder can produce marks the stream bad, which ends the read with the byte offset. */
+#define PSIMP__LAZ_MINLEN 0x01000000u  /* renormalise below 2^24 (the coder keeps 8 bits spare) */
+#define PSIMP__LAZ_BM_SHIFT 13         /* bit models: probabilities in 13 bits */
+#define PSIMP__LAZ_DM_SHIFT 15         /* symbol models: distributions in 15 bits */
+#define PSIMP__LAZ_MAX_EXTRA 1024      /* extra bytes per point (a model each) beyond this: unsupported */
+/* A point costs at least ~0.007 bits (every model's most likely symbol at its probability
+ * ceiling), so no encoder puts more than ~1,100 points in a byte: a chunk that claims more lies. */
+#define PSIMP__LAZ_MAX_PTS_PER_BYTE 4096u
+
+typedef struct psimp__laz_ac {
+    const unsigned char *p, *end; /* the bytes of the stream not read yet */
+    uint32_t value, length;
+    int bad;
+} psimp__laz_ac;
+
+static void psimp__laz_renorm(psimp__laz_ac *a)
+{
+    if (!a->length) { a->bad = 1; a->length = 0xFFFFFFFFu; a->value = 0; return; }
+    do {
+        unsigned c = 0;
+        if (a->p < a->end) c = *a->p++;
+        else a->bad = 1;
+        a->value = (a->value << 8) | c;
+        a->length <<= 8;
+    } while (a->length < PSIMP__LAZ_MINLEN);
+    /* the value always lies inside the interval for a real stream; keeping it there keeps every
+     * table look-up below in range whatever the bytes */
+    if (a->value >= a->length) { a->bad = 1; a->value = a->length - 1; }
+}
+
+static void psimp__laz_ac_init(psimp__laz_ac *a, const unsigned char *p, const unsigned char *end)
+{
+    int i;
+    a->p = p; a->end = end; a->bad = 0; a->value = 0; a->length = 0xFFFFFFFFu;
+    for (i = 0; i < 4; ++i) {
+        unsigned c = 0;
+        if (a->p < a->end) c = *a->p++;
+        else a->bad = 1;
+        a->value = (a->value << 8) | c;
+    }
+    if (a->value == 0xFFFFFFFFu) { a->bad = 1; a->value = 0xFFFFFFFEu; }
+}
+
+/* Adaptive bit model. */
+typedef struct psimp__laz_bit { uint32_t p0, c0, n, cycle, until; } psimp__laz_bit;
+static void psimp__laz_bit_init(psimp__laz_bit *m)
+{
+    m->c0 = 1; m->n = 2; m->p0 = 1u << (PSIMP__LAZ_BM_SHIFT - 1); m->cycle = m->until = 4;
+}
+static void psimp__laz_bit_update(psimp__laz_bit *m)
+{
+    if ((m->n += m->cycle) > (1u << PSIMP__LAZ_BM_SHIFT)) {
+        m->n = (m->n + 1) >> 1;
+        m->c0 = (m->c0 + 1) >> 1;
+        if (m->c0 == m->n) ++m->n;
+    }
+    m->p0 = (m->c0 * (0x80000000u / m->n)) >> (31 - PSIMP__LAZ_BM_SHIFT);
+    m->cycle = (5 * m->cycle) >> 2;
+    if (m->cycle > 64) m->cycle = 64;
+    m->until = m->cycle;
+}
+static unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *m)
+{
+    uint32_t x = m->p0 * (a->length >> PSIMP__LAZ_BM_SHIFT);
+    unsigned sym = a->value >= x;
+    if (!sym) { a->length = x; ++m->c0; }
+    else { a->value -= x; a->length -= x; }
+    if (a->length < PSIMP__LAZ_MINLEN) psimp__laz_renorm(a);
+    if (--m->until == 0) psimp__laz_bit_update(m);
+    return sym;
+}
+
+/* Adaptive model of n symbols (2..2048); above 16 symbols a table narrows the search. */
+typedef struct psimp__laz_model {
+    uint32_t *dist, *cnt, *tab; /* one block: dist[n], cnt[n], tab[tsize + 2] */
+    uint32_t n, tshift, tsize, total, cycle, until, gen;
+} psimp__laz_model;
+
+static size_t psimp__laz_model_words(const psimp__laz_model *m) { return 2 * (size_t)m->n + (m->tsize ? m->tsize + 2 : 0); }
+static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint32_t n)
+{
+    memset(m, 0, sizeof(*m));
+    m->n = n;
+    if (n > 16) {
+        uint32_t tb = 3;
+        while (n > (1u << (tb + 2))) ++tb;
+        m->tsize = 1u << tb;
+        m->tshift = PSIMP__LAZ_DM_SHIFT - tb;
+    }
+    m->dist = PSIMP__CAST(uint32_t *, psimp__alloc_array(ctx, psimp__laz_model_words(m), sizeof(uint32_t)));
+    if (!m->dist) return PSIMP_ERR_OUT_OF_MEMORY;
+    m->cnt = m->dist + n;
+    m->tab = m->tsize ? m->cnt + n : NULL;
+    return PSIMP_OK;
+}
+static void psimp__laz_model_free(void *ctx, psimp__laz_model *m)
+{
+    if (m->dist) psimp__free(ctx, m->dist, psimp__laz_model_words(m) * sizeof(uint32_t));
+    m->dist = NULL;
+}
+static void psimp__laz_model_update(psimp__laz_model *m)
+{
+    uint32_t k, sum = 0, s = 0, scale;
+    if ((m->total += m->cycle) > (1u << PSIMP__LAZ_DM_SHIFT)) {
+        m->total = 0;
+        for (k = 0; k < m->n; ++k) m->total += (m->cnt[k] = (m->cnt[k] + 1) >> 1);
+    }
+    scale = 0x80000000u / m->total;
+    if (!m->tsize) {
+        for (k = 0; k < m->n; ++k) { m->dist[k] = (scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT); sum += m->cnt[k]; }
+    } else {
+        for (k = 0; k < m->n; ++k) {
+            uint32_t w;
+            m->dist[k] = (scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT);
+            sum += m->cnt[k];
+            w = m->dist[k] >> m->tshift;
+            while (s < w) m->tab[++s] = k - 1;
+        }
+        m->tab[0] = 0;
+        while (s <= m->tsize) m->tab[++s] = m->n - 1;
+    }
+    m->cycle = (5 * m->cycle) >> 2;
+    k = (m->n + 6) << 3;
+    if (m->cycle > k) m->cycle = k;
+    m->until = m->cycle;
+}
+static void psimp__laz_model_init(psimp__laz_model *m)
+{
+    uint32_t k;
+    for (k = 0; k < m->n; ++k) m->cnt[k] = 1;
+    m->total = 0;
+    m->cycle = m->n;
+    psimp__laz_model_update(m);
+    m->cycle = m->until = (m->n + 6) >> 1;
+}
+static uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
+{
+    uint32_t n, sym, x, y = a->length;
+    a->length >>= PSIMP__LAZ_DM_SHIFT;
+    if (m->tab) {
+        uint32_t dv = a->value / a->length, t = dv >> m->tshift;
+        if (t > m->tsize) t = m->tsize;
+        sym = m->tab[t];
+        n = m->tab[t + 1] + 1;
+        while (n > sym + 1) {
+            uint32_t k = (sym + n) >> 1;
+            if (m->dist[k] > dv) n = k;
+            else sym = k;
+        }
+        x = m->dist[sym] * a->length;
+        if (sym != m->n - 1) y = m->dist[sym + 1] * a->length;
+    } else {
+        uint32_t k;
+        x = sym = 0;
+        n = m->n;
+        k = n >> 1;
+        do {
+            uint32_t z = a->length * m->dist[k];
+            if (z > a->value) { n = k; y = z; }
+            else { sym = k; x = z; }
+        } while ((k = (sym + n) >> 1) != sym);
+    }
+    a->value -= x;
+    a->length = y - x;
+    if (a->length < PSIMP__LAZ_MINLEN) psimp__laz_renorm(a);
+    ++m->cnt[sym];
+    if (--m->until == 0) psimp__laz_model_update(m);
+    return sym;
+}
+/* `bits` raw bits (at most 32), low 16 first when more than 19. */
+static uint32_t psimp__laz_raw(psimp__laz_ac *a, unsigned bits)
+{
+    uint32_t sym, lo;
+    if (bits > 19) {
+        lo = psimp__laz_raw(a, 16);
+        return (psimp__laz_raw(a, bits - 16) << 16) | lo;
+    }
+    a->length >>= bits;
+    sym = a->value / a->length;
+    a->value -= a->length * sym;
+    if (a->length < PSIMP__LAZ_MINLEN) psimp__laz_renorm(a);
+    return sym;
+}
+
+/* Two's-complement reading of a uint32 (no implementation-defined conversion). */
+static int32_t psimp__laz_i32(uint32_t u)
+{
+    return u < 0x80000000u ? (int32_t)u : (int32_t)(u - 0x80000000u) - (int32_t)0x7FFFFFFF - 1;
+}
+
+/* The integer compressor: corrections of `bits` bits (32: any), `ctxs` contexts, the k-th
+ * corrector a model of 2^min(k, 8) symbols, the bits beyond 8 raw. */
+typedef struct psimp__laz_ic {
+    uint32_t bits, ctxs, range, k;
+    psimp__laz_model *mb;   /* ctxs models of bits + 1 symbols: k */
+    psimp__laz_model *corr; /* corr[k - 1], 1 <= k <= bits (k = 32 is the minimum itself) */
+    psimp__laz_bit c0;      /* k = 0: the correction is 0 or 1 */
+} psimp__laz_ic;
+#define PSIMP__LAZ_IC_HIGH 8u
+
+static void psimp__laz_ic_free(void *ctx, psimp__laz_ic *ic)
+{
+    uint32_t i;
+    if (ic->mb) {
+        for (i = 0; i < ic->ctxs; ++i) psimp__laz_model_free(ctx, &ic->mb[i]);
+        psimp__free(ctx, ic->mb, ic->ctxs * sizeof(psimp__laz_model));
+    }
+    if (ic->corr) {
+        for (i = 0; i < ic->bits; ++i) psimp__laz_model_free(ctx, &ic->corr[i]);
+        psimp__free(ctx, ic->corr, ic->bits * sizeof(psimp__laz_model));
+    }
+    ic->mb = ic->corr = NULL;
+}
+static psimp_result psimp__laz_ic_alloc(void *ctx, psimp__laz_ic *ic, uint32_t bits, uint32_t ctxs)
+{
+    uint32_t i;
+    memset(ic, 0, sizeof(*ic));
+    ic->bits = bits; ic->ctxs = ctxs;
+    ic->range = bits < 32 ? 1u << bits : 0;
+    ic->mb = PSIMP__CAST(psimp__laz_model *, psimp__alloc_array(ctx, ctxs, sizeof(psimp__laz_model)));
+    ic->corr = PSIMP__CAST(psimp__laz_model *, psimp__alloc_array(ctx, bits, sizeof(psimp__laz_model)));
+    if (!ic->mb || !ic->corr) { psimp__laz_ic_free(ctx, ic); return PSIMP_ERR_OUT_OF_MEMORY; }
+    memset(ic->mb, 0, ctxs * sizeof(psimp__laz_model));
+    memset(ic->corr, 0, bits * sizeof(psimp__laz_model));
+    for (i = 0; i < ctxs; ++i)
+        if (psimp__laz_model_alloc(ctx, &ic->mb[i], bits + 1)) { psimp__laz_ic_free(ctx, ic); return PSIMP_ERR_OUT_OF_MEMORY; }
+    for (i = 1; i <= bits; ++i)
+        if (psimp__laz_model_alloc(ctx, &ic->corr[i - 1], 1u << (i < PSIMP__LAZ_IC_HIGH ? i : PSIMP__LAZ_IC_HIGH))) {
+            psimp__laz_ic_free(ctx, ic);
+            return PSIMP_ERR_OUT_OF_MEMORY;
+        }
+    return PSIMP_OK;
+}
+static void psimp__laz_ic_init(psimp__laz_ic *ic)
+{
+    uint32_t i;
+    for (i = 0; i < ic->ctxs; ++i) psimp__laz_model_init(&ic->mb[i]);
+    for (i = 0; i < ic->bits; ++i) psimp__laz_model_init(&ic->corr[i]);
+    psimp__laz_bit_init(&ic->c0);
+    ic->k = 0;
+}
+/* pred + the decoded correction, folded into the range of `bits` bits (mod 2^32 for 32). */
+static uint32_t psimp__laz_ic_dec(psimp__laz_ac *a, psimp__laz_ic *ic, uint32_t pred, uint32_t ctx)
+{
+    uint32_t k = psimp__laz_sym(a, &ic->mb[ctx]), c, real;
+    ic->k = k;
+    if (!k) c = psimp__laz_bit_dec(a, &ic->c0);
+    else if (k < 32) {
+        if (k <= PSIMP__LAZ_IC_HIGH) c = psimp__laz_sym(a, &ic->corr[k - 1]);
+        else {
+            uint32_t k1 = k - PSIMP__LAZ_IC_HIGH;
+            c = psimp__laz_sym(a, &ic->corr[k - 1]);
+            c = (c << k1) | psimp__laz_raw(a, k1);
+        }
+        /* c in [0, 2^k) stands for [-(2^k - 1), -2^(k-1)] and [2^(k-1) + 1, 2^k] */
+        if (c >= (1u << (k - 1))) c += 1;
+        else c -= (uint32_t)((((uint64_t)1) << k) - 1);
+    } else c = 0x80000000u; /* the minimum of 32 bits */
+    real = pred + c;
+    if (ic->range) {
+        if (psimp__laz_i32(real) < 0) real += ic->range;
+        else if (real >= ic->range) real -= ic->range;
+    }
+    return real;
+}
+
+static unsigned psimp__laz_le16(const unsigned char *p) { return (unsigned)p[0] | ((unsigned)p[1] << 8); }
+static void psimp__laz_put16(unsigned char *p, unsigned v) { p[0] = (unsigned char)v; p[1] = (unsigned char)(v >> 8); }
+static void psimp__laz_put32(unsigned char *p, uint32_t v)
+{
+    p[0] = (unsigned char)v; p[1] = (unsigned char)(v >> 8); p[2] = (unsigned char)(v >> 16); p[3] = (unsigned char)(v >> 24);
+}
+static void psimp__laz_put64(unsigned char *p, uint64_t v) { psimp__laz_put32(p, (uint32_t)v); psimp__laz_put32(p + 4, (uint32_t)(v >> 32)); }
+
+/* Running median of the last five values (the x and y predictors). */
+typedef struct psimp__laz_med5 { int32_t v[5]; int high; } psimp__laz_med5;
+static void psimp__laz_med5_init(psimp__laz_med5 *m) { memset(m->v, 0, sizeof(m->v)); m->high = 1; }
+static void psimp__laz_med5_add(psimp__laz_med5 *m, int32_t x)
+{
+    int32_t *v = m->v;
+    if (m->high) {
+        if (x < v[2]) {
+            v[4] = v[3]; v[3] = v[2];
+            if (x < v[0]) { v[2] = v[1]; v[1] = v[0]; v[0] = x; }
+            else if (x < v[1]) { v[2] = v[1]; v[1] = x; }
+            else v[2] = x;
+        } else {
+            if (x < v[3]) { v[4] = v[3]; v[3] = x; }
+            else v[4] = x;
+            m->high = 0;
+        }
+    } else {
+        if (v[2] < x) {
+            v[0] = v[1]; v[1] = v[2];
+            if (v[4] < x) { v[2] = v[3]; v[3] = v[4]; v[4] = x; }
+            else if (v[3] < x) { v[2] = v[3]; v[3] = x; }
+            else v[2] = x;
+        } else {
+            if (v[1] < x) { v[0] = v[1]; v[1] = x; }
+            else v[0] = x;
+            m->high = 1;
+        }
+    }
+}
+
+/* Return number r and number of returns n -> which of 16 predictors (map) and 8 heights (level). */
+static const unsigned char psimp__laz_rmap[8][8] = {
+    {15, 14, 13, 12, 11, 10, 9, 8}, {14, 0, 1, 3, 6, 10, 10, 9}, {13, 1, 2, 4, 7, 11, 11, 10}, {12, 3, 4, 5, 8, 12, 12, 11},
+    {11, 6, 7, 8, 9, 13, 13, 12}, {10, 10, 11, 12, 13, 14, 14, 13}, {9, 10, 11, 12, 13, 14, 15, 14}, {8, 9, 10, 11, 12, 13, 14, 15}};
+static const unsigned char psimp__laz_rlevel[8][8] = {
+    {0, 1, 2, 3, 4, 5, 6, 7}, {1, 0, 1, 2, 3, 4, 5, 6}, {2, 1, 0, 1, 2, 3, 4, 5}, {3, 2, 1, 0, 1, 2, 3, 4},
+    {4, 3, 2, 1, 0, 1, 2, 3}, {5, 4, 3, 2, 1, 0, 1, 2}, {6, 5, 4, 3, 2, 1, 0, 1}, {7, 6, 5, 4, 3, 2, 1, 0}};
+
+/* Item point10 version 2 (the 20 bytes of point formats 0-5). */
+typedef struct psimp__laz_p10 {
+    unsigned char last[20];
+    uint16_t lint[16];
+    uint32_t lh[8];
+    psimp__laz_med5 mx[16], my[16];
+    psimp__laz_model changed, scan[2];
+    psimp__laz_model *lazy[3][256]; /* the flag byte, classification, user data: by their last value */
+    uint32_t gen;                  /* chunk stamp: a lazy model is fresh when its gen differs */
+    psimp__laz_ic ic_int, ic_psid, ic_dx, ic_dy, ic_z;
+} psimp__laz_p10;
+
+typedef struct psimp__laz_gps {
+    uint64_t lt[4];
+    int32_t ld[4], mec[4];
+    unsigned last, next;
+    psimp__laz_model multi, zero;
+    psimp__laz_ic ic;
+} psimp__laz_gps;
+#define PSIMP__LAZ_GPS_MULTI 500
+#define PSIMP__LAZ_GPS_MINUS (-10)
+#define PSIMP__LAZ_GPS_UNCHANGED (PSIMP__LAZ_GPS_MULTI - PSIMP__LAZ_GPS_MINUS + 1)
+#define PSIMP__LAZ_GPS_FULL (PSIMP__LAZ_GPS_MULTI - PSIMP__LAZ_GPS_MINUS + 2)
+#define PSIMP__LAZ_GPS_TOTAL (PSIMP__LAZ_GPS_MULTI - PSIMP__LAZ_GPS_MINUS + 6)
+
+typedef struct psimp__laz_rgb { unsigned last[3]; psimp__laz_model used, d[6]; } psimp__laz_rgb;
+
+typedef struct psimp__laz_byte { unsigned n; unsigned char *last; psimp__laz_model *m; } psimp__laz_byte;
+
+typedef struct psimp__laz_wp {
+    unsigned char last[28];
+    uint32_t ld, sym;
+    psimp__laz_model index, off[4];
+    psimp__laz_ic ic_off, ic_size, ic_rp, ic_xyz;
+} psimp__laz_wp;
+
+enum { PSIMP__LAZ_BYTE = 0, PSIMP__LAZ_POINT10 = 6, PSIMP__LAZ_GPSTIME11 = 7, PSIMP__LAZ_RGB12 = 8,
+       PSIMP__LAZ_WAVEPACKET13 = 9, PSIMP__LAZ_POINT14 = 10 };
+#define PSIMP__LAZ_MAX_ITEMS 8
+
+typedef struct psimp__laz {
+    void *ctx;
+    unsigned compressor, nitems;
+    uint32_t chunk_size;
+    unsigned type[PSIMP__LAZ_MAX_ITEMS], size[PSIMP__LAZ_MAX_ITEMS], version[PSIMP__LAZ_MAX_ITEMS], off[PSIMP__LAZ_MAX_ITEMS];
+    psimp__laz_ac ac;
+    psimp__laz_p10 *p10;
+    psimp__laz_gps *gps;
+    psimp__laz_rgb *rgb;
+    psimp__laz_byte *byt;
+    psimp__laz_wp *wp;
+} psimp__laz;
+
+static psimp_result psimp__laz_p10_alloc(void *ctx, psimp__laz_p10 *s)
+{
+    memset(s, 0, sizeof(*s));
+    if (psimp__laz_model_alloc(ctx, &s->changed, 64) || psimp__laz_model_alloc(ctx, &s->scan[0], 256) ||
+        psimp__laz_model_alloc(ctx, &s->scan[1], 256) || psimp__laz_ic_alloc(ctx, &s->ic_int, 16, 4) ||
+        psimp__laz_ic_alloc(ctx, &s->ic_psid, 16, 1) || psimp__laz_ic_alloc(ctx, &s->ic_dx, 32, 2) ||
+        psimp__laz_ic_alloc(ctx, &s->ic_dy, 32, 22) || psimp__laz_ic_alloc(ctx, &s->ic_z, 32, 20))
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    return PSIMP_OK;
+}
+static void psimp__laz_p10_free(void *ctx, psimp__laz_p10 *s)
+{
+    int i, j;
+    psimp__laz_model_free(ctx, &s->changed);
+    psimp__laz_model_free(ctx, &s->scan[0]);
+    psimp__laz_model_free(ctx, &s->scan[1]);
+    psimp__laz_ic_free(ctx, &s->ic_int); psimp__laz_ic_free(ctx, &s->ic_psid);
+    psimp__laz_ic_free(ctx, &s->ic_dx); psimp__laz_ic_free(ctx, &s->ic_dy); psimp__laz_ic_free(ctx, &s->ic_z);
+    for (i = 0; i < 3; ++i)
+        for (j = 0; j < 256; ++j)
+            if (s->lazy[i][j]) {
+                psimp__laz_model_free(ctx, s->lazy[i][j]);
+                psimp__free(ctx, s->lazy[i][j], sizeof(psimp__laz_model));
+                s->lazy[i][j] = NULL;
+            }
+}
+static void psimp__laz_p10_init(psimp__laz_p10 *s, const unsigned char *item)
+{
+    int i;
+    for (i = 0; i < 16; ++i) {
+        psimp__laz_med5_init(&s->mx[i]);
+        psimp__laz_med5_init(&s->my[i]);
+        s->lint[i] = 0;
+        s->lh[i / 2] = 0;
+    }
+    psimp__laz_model_init(&s->changed);
+    psimp__laz_model_init(&s->scan[0]);
+    psimp__laz_model_init(&s->scan[1]);
+    psimp__laz_ic_init(&s->ic_int); psimp__laz_ic_init(&s->ic_psid);
+    psimp__laz_ic_init(&s->ic_dx); psimp__laz_ic_init(&s->ic_dy); psimp__laz_ic_init(&s->ic_z);
+    s->gen++;
+    if (!s->gen) s->gen = 1; /* 0 marks a model never initialised */
+    memcpy(s->last, item, 20);
+    s->last[12] = s->last[13] = 0; /* the intensity predictor starts from 0 */
+}
+/* The lazy model `which` for context value v, fresh in this chunk; NULL when out of memory. */
+static psimp__laz_model *psimp__laz_p10_lazy(void *ctx, psimp__laz_p10 *s, int which, unsigned v)
+{
+    psimp__laz_model *m = s->lazy[which][v];
+    if (!m) {
+        m = PSIMP__CAST(psimp__laz_model *, psimp__alloc(ctx, sizeof(psimp__laz_model)));
+        if (!m) return NULL;
+        if (psimp__laz_model_alloc(ctx, m, 256)) { psimp__free(ctx, m, sizeof(*m)); return NULL; }
+        s->lazy[which][v] = m;
+    }
+    if (m->gen != s->gen) { psimp__laz_model_init(m); m->gen = s->gen; }
+    return m;
+}
+static psimp_result psimp__laz_p10_read(void *ctx, psimp__laz_ac *a, psimp__laz_p10 *s, unsigned char *item)
+{
+    unsigned char *l = s->last;
+    uint32_t cv = psimp__laz_sym(a, &s->changed), d, kb;
+    unsigned r, n, m, lv, one;
+    if (cv) {
+        psimp__laz_model *mm;
+        if (cv & 32) {
+            if (!(mm = psimp__laz_p10_lazy(ctx, s, 0, l[14]))) return PSIMP_ERR_OUT_OF_MEMORY;
+            l[14] = (unsigned char)psimp__laz_sym(a, mm);
+        }
+        r = l[14] & 7u; n = (l[14] >> 3) & 7u;
+        m = psimp__laz_rmap[n][r]; lv = psimp__laz_rlevel[n][r];
+        if (cv & 16) s->lint[m] = (uint16_t)psimp__laz_ic_dec(a, &s->ic_int, s->lint[m], m < 3 ? m : 3);
+        psimp__laz_put16(l + 12, s->lint[m]);
+        if (cv & 8) {
+            if (!(mm = psimp__laz_p10_lazy(ctx, s, 1, l[15]))) return PSIMP_ERR_OUT_OF_MEMORY;
+            l[15] = (unsigned char)psimp__laz_sym(a, mm);
+        }
+        if (cv & 4) l[16] = (unsigned char)(psimp__laz_sym(a, &s->scan[(l[14] >> 6) & 1u]) + l[16]);
+        if (cv & 2) {
+            if (!(mm = psimp__laz_p10_lazy(ctx, s, 2, l[17]))) return PSIMP_ERR_OUT_OF_MEMORY;
+            l[17] = (unsigned char)psimp__laz_sym(a, mm);
+        }
+        if (cv & 1) psimp__laz_put16(l + 18, (uint16_t)psimp__laz_ic_dec(a, &s->ic_psid, psimp__laz_le16(l + 18), 0));
+    } else {
+        r = l[14] & 7u; n = (l[14] >> 3) & 7u;
+        m = psimp__laz_rmap[n][r]; lv = psimp__laz_rlevel[n][r];
+    }
+    one = n == 1;
+    d = psimp__laz_ic_dec(a, &s->ic_dx, (uint32_t)s->mx[m].v[2], one);
+    psimp__laz_put32(l, psimp__io_le32(l) + d);
+    psimp__laz_med5_add(&s->mx[m], psimp__laz_i32(d));
+    kb = s->ic_dx.k;
+    d = psimp__laz_ic_dec(a, &s->ic_dy, (uint32_t)s->my[m].v[2], one + (kb < 20 ? kb & ~1u : 20));
+    psimp__laz_put32(l + 4, psimp__io_le32(l + 4) + d);
+    psimp__laz_med5_add(&s->my[m], psimp__laz_i32(d));
+    kb = (s->ic_dx.k + s->ic_dy.k) / 2;
+    s->lh[lv] = psimp__laz_ic_dec(a, &s->ic_z, s->lh[lv], one + (kb < 18 ? kb & ~1u : 18));
+    psimp__laz_put32(l + 8, s->lh[lv]);
+    memcpy(item, l, 20);
+    return PSIMP_OK;
+}
+
+/* Item gpstime11 version 2: four interleaved time sequences, each with its last difference;
+ * a difference is coded as a multiple of the last one plus a correction. */
+static void psimp__laz_gps_init(psimp__laz_gps *s, const unsigned char *item)
+{
+    memset(s->ld, 0, sizeof(s->ld));
+    memset(s->mec, 0, sizeof(s->mec));
+    s->last = s->next = 0;
+    psimp__laz_model_init(&s->multi);
+    psimp__laz_model_init(&s->zero);
+    psimp__laz_ic_init(&s->ic);
+    s->lt[0] = psimp__io_le64(item);
+    s->lt[1] = s->lt[2] = s->lt[3] = 0;
+}
+static void psimp__laz_gps_full(psimp__laz_ac *a, psimp__laz_gps *s)
+{
+    uint32_t hi = psimp__laz_ic_dec(a, &s->ic, (uint32_t)(s->lt[s->last] >> 32), 8);
+    s->next = (s->next + 1) & 3u;
+    s->lt[s->next] = ((uint64_t)hi << 32) | psimp__laz_raw(a, 32);
+    s->last = s->next;
+    s->ld[s->last] = 0;
+    s->mec[s->last] = 0;
+}
+static void psimp__laz_gps_read(psimp__laz_ac *a, psimp__laz_gps *s, unsigned char *item)
+{
+    int guard;
+    for (guard = 0;; ++guard) {
+        unsigned L = s->last;
+        uint32_t mul;
+        if (guard == 4) { a->bad = 1; break; } /* an encoder switches sequence once per point */
+        if (s->ld[L] == 0) {
+            mul = psimp__laz_sym(a, &s->zero);
+            if (mul == 1) {
+                s->ld[L] = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, 0, 0));
+                s->lt[L] += (uint64_t)(int64_t)s->ld[L];
+                s->mec[L] = 0;
+            } else if (mul == 2) psimp__laz_gps_full(a, s);
+            else if (mul > 2) { s->last = (L + mul - 2) & 3u; continue; }
+        } else {
+            mul = psimp__laz_sym(a, &s->multi);
+            if (mul == 1) {
+                s->lt[L] += (uint64_t)(int64_t)psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (uint32_t)s->ld[L], 1));
+                s->mec[L] = 0;
+            } else if (mul < PSIMP__LAZ_GPS_UNCHANGED) {
+                uint32_t ld = (uint32_t)s->ld[L];
+                int32_t d;
+                int extreme = 0;
+                if (mul == 0) { d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, 0, 7)); extreme = 1; }
+                else if (mul < PSIMP__LAZ_GPS_MULTI) d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, mul * ld, mul < 10 ? 2 : 3));
+                else if (mul == PSIMP__LAZ_GPS_MULTI) {
+                    d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (uint32_t)PSIMP__LAZ_GPS_MULTI * ld, 4));
+                    extreme = 1;
+                } else {
+                    uint32_t neg = mul - PSIMP__LAZ_GPS_MULTI; /* the multiple is -neg, 1 <= neg <= 10 */
+                    if (neg < 10) d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (0u - neg) * ld, 5));
+                    else { d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (0u - 10u) * ld, 6)); extreme = 1; }
+                }
+                if (extreme && ++s->mec[L] > 3) { s->ld[L] = d; s->mec[L] = 0; }
+                s->lt[L] += (uint64_t)(int64_t)d;
+            } else if (mul == PSIMP__LAZ_GPS_FULL) psimp__laz_gps_full(a, s);
+            else if (mul > PSIMP__LAZ_GPS_FULL) { s->last = (L + mul - PSIMP__LAZ_GPS_FULL) & 3u; continue; }
+        }
+        break;
+    }
+    psimp__laz_put64(item, s->lt[s->last]);
+}
+
+/* Item rgb12 version 2: which bytes changed, then each changed byte from the last one (green
+ * and blue also from red's change). */
+static void psimp__laz_rgb_init(psimp__laz_rgb *s, const unsigned char *item)
+{
+    int i;
+    psimp__laz_model_init(&s->used);
+    for (i = 0; i < 6; ++i) psimp__laz_model_init(&s->d[i]);
+    for (i = 0; i < 3; ++i) s->last[i] = psimp__laz_le16(item + 2 * i);
+}
+static unsigned psimp__laz_fold(int v) { return (unsigned)(v < 0 ? v + 256 : v > 255 ? v - 256 : v); }
+static int psimp__laz_clamp(int v) { return v <= 0 ? 0 : v >= 255 ? 255 : v; }
+static void psimp__laz_rgb_read(psimp__laz_ac *a, psimp__laz_rgb *s, unsigned char *item)
+{
+    unsigned sym = psimp__laz_sym(a, &s->used), c[3], *l = s->last;
+    int diff;
+    c[0] = (sym & 1u) ? psimp__laz_fold((int)psimp__laz_sym(a, &s->d[0]) + (int)(l[0] & 255u)) : (l[0] & 255u);
+    c[0] |= (sym & 2u) ? psimp__laz_fold((int)psimp__laz_sym(a, &s->d[1]) + (int)(l[0] >> 8)) << 8 : (l[0] & 0xFF00u);
+    if (sym & 64u) {
+        diff = (int)(c[0] & 255u) - (int)(l[0] & 255u);
+        c[1] = (sym & 4u) ? psimp__laz_fold((int)psimp__laz_sym(a, &s->d[2]) + psimp__laz_clamp(diff + (int)(l[1] & 255u)))
+                          : (l[1] & 255u);
+        if (sym & 16u) {
+            diff = (diff + ((int)(c[1] & 255u) - (int)(l[1] & 255u))) / 2;
+            c[2] = psimp__laz_fold((int)psimp__laz_sym(a, &s->d[4]) + psimp__laz_clamp(diff + (int)(l[2] & 255u)));
+        } else c[2] = l[2] & 255u;
+        diff = (int)(c[0] >> 8) - (int)(l[0] >> 8);
+        c[1] |= (sym & 8u) ? psimp__laz_fold((int)psimp__laz_sym(a, &s->d[3]) + psimp__laz_clamp(diff + (int)(l[1] >> 8))) << 8
+                           : (l[1] & 0xFF00u);
+        if (sym & 32u) {
+            diff = (diff + ((int)(c[1] >> 8) - (int)(l[1] >> 8))) / 2;
+            c[2] |= psimp__laz_fold((int)psimp__laz_sym(a, &s->d[5]) + psimp__laz_clamp(diff + (int)(l[2] >> 8))) << 8;
+        } else c[2] |= l[2] & 0xFF00u;
+    } else {
+        c[1] = c[2] = c[0];
+    }
+    for (diff = 0; diff < 3; ++diff) { l[diff] = c[diff]; psimp__laz_put16(item + 2 * diff, c[diff]); }
+}
+
+/* Item byte version 2 (extra bytes): each byte the last one plus a symbol of its own model. */
+static void psimp__laz_byte_init(psimp__laz_byte *s, const unsigned char *item)
+{
+    unsigned i;
+    for (i = 0; i < s->n; ++i) psimp__laz_model_init(&s->m[i]);
+    memcpy(s->last, item, s->n);
+}
+static void psimp__laz_byte_read(psimp__laz_ac *a, psimp__laz_byte *s, unsigned char *item)
+{
+    unsigned i;
+    for (i = 0; i < s->n; ++i) s->last[i] = (unsigned char)(s->last[i] + psimp__laz_sym(a, &s->m[i]));
+    memcpy(item, s->last, s->n);
+}
+
+/* Item wavepacket13 version 1 (point formats 4, 5): descriptor index, offset, size, return
+ * point and direction, each predicted from the last packet. */
+static void psimp__laz_wp_init(psimp__laz_wp *s, const unsigned char *item)
+{
+    int i;
+    s->ld = 0; s->sym = 0;
+    psimp__laz_model_init(&s->index);
+    for (i = 0; i < 4; ++i) psimp__laz_model_init(&s->off[i]);
+    psimp__laz_ic_init(&s->ic_off); psimp__laz_ic_init(&s->ic_size);
+    psimp__laz_ic_init(&s->ic_rp); psimp__laz_ic_init(&s->ic_xyz);
+    memcpy(s->last, item + 1, 28);
+}
+static void psimp__laz_wp_read(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char *item)
+{
+    unsigned char *t = item + 1, *l = s->last;
+    uint64_t off = psimp__io_le64(l);
+    int i;
+    item[0] = (unsigned char)psimp__laz_sym(a, &s->index);
+    s->sym = psimp__laz_sym(a, &s->off[s->sym]);
+    if (s->sym == 1) off += psimp__io_le32(l + 8);
+    else if (s->sym == 2) {
+        s->ld = psimp__laz_ic_dec(a, &s->ic_off, s->ld, 0);
+        off += (uint64_t)(int64_t)psimp__laz_i32(s->ld);
+    } else if (s->sym == 3) {
+        uint64_t lo = psimp__laz_raw(a, 32);
+        off = lo | ((uint64_t)psimp__laz_raw(a, 32) << 32);
+    }
+    psimp__laz_put64(t, off);
+    psimp__laz_put32(t + 8, psimp__laz_ic_dec(a, &s->ic_size, psimp__io_le32(l + 8), 0));
+    psimp__laz_put32(t + 12, psimp__laz_ic_dec(a, &s->ic_rp, psimp__io_le32(l + 12), 0));
+    for (i = 0; i < 3; ++i) psimp__laz_put32(t + 16 + 4 * i, psimp__laz_ic_dec(a, &s->ic_xyz, psimp__io_le32(l + 16 + 4 * i), (uint32_t)i));
+    memcpy(l, t, 28);
+}
+
+static void psimp__laz_free(psimp__laz *z)
+{
+    void *ctx = z->ctx;
+    if (z->p10) { psimp__laz_p10_free(ctx, z->p10); psimp__free(ctx, z->p10, sizeof(*z->p10)); }
+    if (z->gps) {
+        psimp__laz_model_free(ctx, &z->gps->multi); psimp__laz_model_free(ctx, &z->gps->zero);
+        psimp__laz_ic_free(ctx, &z->gps->ic);
+        psimp__free(ctx, z->gps, sizeof(*z->gps));
+    }
+    if (z->rgb) {
+        int i;
+        psimp__laz_model_free(ctx, &z->rgb->used);
+        for (i = 0; i < 6; ++i) psimp__laz_model_free(ctx, &z->rgb->d[i]);
+        psimp__free(ctx, z->rgb, sizeof(*z->rgb));
+    }
+    if (z->byt) {
+        unsigned i;
+        if (z->byt->m) {
+            for (i = 0; i < z->byt->n; ++i) psimp__laz_model_free(ctx, &z->byt->m[i]);
+            psimp__free(ctx, z->byt->m, z->byt->n * sizeof(psimp__laz_model));
+        }
+        psimp__free(ctx, z->byt->last, z->byt->n);
+        psimp__free(ctx, z->byt, sizeof(*z->byt));
+    }
+    if (z->wp) {
+        int i;
+        psimp__laz_model_free(ctx, &z->wp->index);
+        for (i = 0; i < 4; ++i) psimp__laz_model_free(ctx, &z->wp->off[i]);
+        psimp__laz_ic_free(ctx, &z->wp->ic_off); psimp__laz_ic_free(ctx, &z->wp->ic_size);
+        psimp__laz_ic_free(ctx, &z->wp->ic_rp); psimp__laz_ic_free(ctx, &z->wp->ic_xyz);
+        psimp__free(ctx, z->wp, sizeof(*z->wp));
+    }
+    z->p10 = NULL; z->gps = NULL; z->rgb = NULL; z->byt = NULL; z->wp = NULL;
+}
+
+/* Allocates a zeroed block for an item's state. */
+static void *psimp__laz_state(void *ctx, size_t n)
+{
+    void *p = psimp__alloc(ctx, n);
+    if (p) memset(p, 0, n);
+    return p;
+}
+
+/* Parses the laszip VLR (payload v of len bytes at file offset voff) and builds the item decoders. */
+static psimp_result psimp__laz_setup(psimp__laz *z, const unsigned char *v, size_t len, size_t voff, unsigned fmt,
+                                     unsigned reclen, psimp_diag *diag)
+{
+    unsigned i, sum = 0, coder, seen = 0;
+    static const char *const names[11] = {"byte", "short", "int", "long", "float", "double", "point10", "gpstime11",
+                                          "rgb12", "wavepacket13", "point14"};
+    if (len < 34) return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, voff, "LAZ byte %z: laszip VLR shorter than 34 bytes", voff);
+    z->compressor = psimp__laz_le16(v);
+    coder = psimp__laz_le16(v + 2);
+    z->chunk_size = psimp__io_le32(v + 12);
+    z->nitems = psimp__laz_le16(v + 32);
+    if (coder != 0) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, voff + 2, "LAZ byte %z: unknown coder %d", voff + 2, (int)coder);
+    if (fmt >= 6 || z->compressor == 3)
+        return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, 104,
+                              "LAZ point format %d (LAS 1.4 layered chunks) is not supported yet; decompress with laszip first", (int)fmt);
+    if (z->compressor != 2)
+        return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, voff, "LAZ byte %z: compressor %d is not supported (only chunked, 2)",
+                              voff, (int)z->compressor);
+    if (z->chunk_size == 0) return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, voff + 12, "LAZ byte %z: chunk size 0", voff + 12);
+    if (z->nitems == 0 || z->nitems > PSIMP__LAZ_MAX_ITEMS || len < 34 + 6 * (size_t)z->nitems)
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, voff + 32, "LAZ byte %z: bad item count %d for a VLR of %z bytes",
+                              voff + 32, (int)z->nitems, len);
+    for (i = 0; i < z->nitems; ++i) {
+        const unsigned char *q = v + 34 + 6 * i;
+        unsigned t = psimp__laz_le16(q), sz = psimp__laz_le16(q + 2), ver = psimp__laz_le16(q + 4), want = 0, wver = 2;
+        size_t at = voff + 34 + 6 * i;
+        z->type[i] = t; z->size[i] = sz; z->version[i] = ver; z->off[i] = sum;
+        switch (t) {
+        case PSIMP__LAZ_BYTE: want = sz; break;
+        case PSIMP__LAZ_POINT10: want = 20; break;
+        case PSIMP__LAZ_GPSTIME11: want = 8; break;
+        case PSIMP__LAZ_RGB12: want = 6; break;
+        case PSIMP__LAZ_WAVEPACKET13: want = 29; wver = 1; break;
+        default:
+            return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at, "LAZ byte %z: item type %d (%s) is not supported", at, (int)t,
+                                  t <= 10 ? names[t] : "unknown");
+        }
+        if (sz != want || sz == 0)
+            return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + 2, "LAZ byte %z: item %s has size %d", at + 2, names[t], (int)sz);
+        if (ver != wver)
+            return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at + 4, "LAZ byte %z: item %s version %d is not supported (only %d)",
+                                  at + 4, names[t], (int)ver, (int)wver);
+        if (seen & (1u << t)) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at, "LAZ byte %z: item %s twice", at, names[t]);
+        seen |= 1u << t;
+        if ((i == 0) != (t == PSIMP__LAZ_POINT10))
+            return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at, "LAZ byte %z: point10 must be the first item", at);
+        if (t == PSIMP__LAZ_BYTE && sz > PSIMP__LAZ_MAX_EXTRA)
+            return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at + 2, "LAZ byte %z: %d extra bytes per point (at most %d)", at + 2,
+                                  (int)sz, PSIMP__LAZ_MAX_EXTRA);
+        sum += sz;
+    }
+    if (sum != reclen)
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, 105, "LAZ byte 105: the items make %d bytes, the record length is %d",
+                              (int)sum, (int)reclen);
+    for (i = 0; i < z->nitems; ++i) {
+        psimp_result r = PSIMP_OK;
+        void *ctx = z->ctx;
+        switch (z->type[i]) {
+        case PSIMP__LAZ_POINT10:
+            if (!(z->p10 = PSIMP__CAST(psimp__laz_p10 *, psimp__laz_state(ctx, sizeof(psimp__laz_p10))))) return PSIMP_ERR_OUT_OF_MEMORY;
+            r = psimp__laz_p10_alloc(ctx, z->p10);
+            break;
+        case PSIMP__LAZ_GPSTIME11:
+            if (!(z->gps = PSIMP__CAST(psimp__laz_gps *, psimp__laz_state(ctx, sizeof(psimp__laz_gps))))) return PSIMP_ERR_OUT_OF_MEMORY;
+            if (psimp__laz_model_alloc(ctx, &z->gps->multi, PSIMP__LAZ_GPS_TOTAL) || psimp__laz_model_alloc(ctx, &z->gps->zero, 6) ||
+                psimp__laz_ic_alloc(ctx, &z->gps->ic, 32, 9))
+                r = PSIMP_ERR_OUT_OF_MEMORY;
+            break;
+        case PSIMP__LAZ_RGB12: {
+            int k;
+            if (!(z->rgb = PSIMP__CAST(psimp__laz_rgb *, psimp__laz_state(ctx, sizeof(psimp__laz_rgb))))) return PSIMP_ERR_OUT_OF_MEMORY;
+            r = psimp__laz_model_alloc(ctx, &z->rgb->used, 128);
+            for (k = 0; k < 6 && !r; ++k) r = psimp__laz_model_alloc(ctx, &z->rgb->d[k], 256);
+            break;
+        }
+        case PSIMP__LAZ_BYTE: {
+            unsigned k;
+            if (!(z->byt = PSIMP__CAST(psimp__laz_byte *, psimp__laz_state(ctx, sizeof(psimp__laz_byte))))) return PSIMP_ERR_OUT_OF_MEMORY;
+            z->byt->m = PSIMP__CAST(psimp__laz_model *, psimp__laz_state(ctx, z->size[i] * sizeof(psimp__laz_model)));
+            z->byt->last = PSIMP__CAST(unsigned char *, psimp__alloc(ctx, z->size[i]));
+            if (!z->byt->m || !z->byt->last) {
+                if (z->byt->m) psimp__free(ctx, z->byt->m, z->size[i] * sizeof(psimp__laz_model));
+                if (z->byt->last) psimp__free(ctx, z->byt->last, z->size[i]);
+                z->byt->m = NULL; z->byt->last = NULL;
+                return PSIMP_ERR_OUT_OF_MEMORY;
+            }
+            z->byt->n = z->size[i];
+            for (k = 0; k < z->byt->n && !r; ++k) r = psimp__laz_model_alloc(ctx, &z->byt->m[k], 256);
+            break;
+        }
+        default: { /* wavepacket13 */
+            int k;
+            if (!(z->wp = PSIMP__CAST(psimp__laz_wp *, psimp__laz_state(ctx, sizeof(psimp__laz_wp))))) return PSIMP_ERR_OUT_OF_MEMORY;
+            r = psimp__laz_model_alloc(ctx, &z->wp->index, 256);
+            for (k = 0; k < 4 && !r; ++k) r = psimp__laz_model_alloc(ctx, &z->wp->off[k], 4);
+            if (!r && (psimp__laz_ic_alloc(ctx, &z->wp->ic_off, 32, 1) || psimp__laz_ic_alloc(ctx, &z->wp->ic_size, 32, 1) ||
+                       psimp__laz_ic_alloc(ctx, &z->wp->ic_rp, 32, 1) || psimp__laz_ic_alloc(ctx, &z->wp->ic_xyz, 32, 3)))
+                r = PSIMP_ERR_OUT_OF_MEMORY;
+            break;
+        }
+        }
+        if (r) return r;
+    }
+    return PSIMP_OK;
+}
+
+/* Starts a chunk: rec is its first (raw) record. */
+static void psimp__laz_chunk_init(psimp__laz *z, const unsigned char *rec)
+{
+    unsigned i;
+    for (i = 0; i < z->nitems; ++i) {
+        const unsigned char *q = rec + z->off[i];
+        switch (z->type[i]) {
+        case PSIMP__LAZ_POINT10: psimp__laz_p10_init(z->p10, q); break;
+        case PSIMP__LAZ_GPSTIME11: psimp__laz_gps_init(z->gps, q); break;
+        case PSIMP__LAZ_RGB12: psimp__laz_rgb_init(z->rgb, q); break;
+        case PSIMP__LAZ_BYTE: psimp__laz_byte_init(z->byt, q); break;
+        default: psimp__laz_wp_init(z->wp, q); break;
+        }
+    }
+}
+/* Decodes the next record of the chunk into rec. */
+static psimp_result psimp__laz_next(psimp__laz *z, unsigned char *rec)
+{
+    unsigned i;
+    for (i = 0; i < z->nitems; ++i) {
+        unsigned char *q = rec + z->off[i];
+        switch (z->type[i]) {
+        case PSIMP__LAZ_POINT10:
+            if (psimp__laz_p10_read(z->ctx, &z->ac, z->p10, q)) return PSIMP_ERR_OUT_OF_MEMORY;
+            break;
+        case PSIMP__LAZ_GPSTIME11: psimp__laz_gps_read(&z->ac, z->gps, q); break;
+        case PSIMP__LAZ_RGB12: psimp__laz_rgb_read(&z->ac, z->rgb, q); break;
+        case PSIMP__LAZ_BYTE: psimp__laz_byte_read(&z->ac, z->byt, q); break;
+        default: psimp__laz_wp_read(&z->ac, z->wp, q); break;
+        }
+    }
+    return PSIMP_OK;
+}
+
+/* Moves the read position to absolute offset off (the chunk table sits after the chunks). */
+static int psimp__io_seek(psimp__io_src *s, size_t off)
+{
+    if (off >= s->base && off - s->base <= s->len) { s->pos = off - s->base; return 1; }
+#ifndef POLYSIMP_NO_STDIO
+    if (s->f && !s->err && off <= (size_t)LONG_MAX && fseek(s->f, (long)off, SEEK_SET) == 0) {
+        s->base = off;
+        s->pos = s->len = 0;
+        s->eof = 0;
+        return 1;
+    }
+#endif
+    return 0;
+}
+
+typedef psimp_result (*psimp__laz_visit_fn)(void *user, const unsigned char *rec);
+
+/* Decodes every record of a LAZ file; s is at the point data (li->offset), z set up. */
+static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *li, psimp__laz *z, psimp__laz_visit_fn visit,
+                                    void *user, psimp_diag *diag)
+{
+    size_t total = s->total, data = li->offset, first = data + 8, table, nch, i, avail, at, done = 0, count;
+    uint64_t t64;
+    uint64_t *sizes = NULL, *pts = NULL;
+    unsigned char *rec = NULL;
+    int variable = z->chunk_size == 0xFFFFFFFFu;
+    psimp_result r = PSIMP_OK;
+    if (total == SIZE_MAX) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, data, "LAZ: the input must be seekable (size unknown)");
+    if (li->count > (uint64_t)SIZE_MAX) return psimp__io_fail(diag, PSIMP_ERR_TOO_LARGE, 0, 107, "LAZ: point count too large");
+    count = (size_t)li->count;
+    if (!psimp__io_fill(s, 8))
+        return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, data, "LAZ byte %z: file ends before the chunk table offset", data);
+    t64 = psimp__io_le64(s->p + s->pos);
+    if (t64 == 0xFFFFFFFFFFFFFFFFull) { /* written by a streaming writer: the offset ends the file */
+        if (total < first + 8 || !psimp__io_seek(s, total - 8) || !psimp__io_fill(s, 8))
+            return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, total, "LAZ: cannot read the chunk table offset at the end");
+        t64 = psimp__io_le64(s->p + s->pos);
+    }
+    if (t64 < (uint64_t)first || t64 > (uint64_t)total || total - (size_t)t64 < 8)
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, data, "LAZ byte %z: chunk table offset %z is outside the file", data,
+                              (size_t)(t64 > (uint64_t)SIZE_MAX ? SIZE_MAX : t64));
+    table = (size_t)t64;
+    if (!psimp__io_seek(s, table) || !psimp__io_fill(s, 8))
+        return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_IO, 0, table, "LAZ byte %z: cannot read the chunk table", table);
+    if (psimp__io_le32(s->p + s->pos) != 0)
+        return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, table, "LAZ byte %z: chunk table version %z (only 0)", table,
+                              (size_t)psimp__io_le32(s->p + s->pos));
+    nch = psimp__io_le32(s->p + s->pos + 4);
+    /* every chunk holds at least its raw first record */
+    if (nch > (table - first) / li->reclen || (count && !nch) ||
+        (!variable && nch < count / z->chunk_size + (count % z->chunk_size != 0)))
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, table + 4, "LAZ byte %z: %z chunks do not fit %z points in %z bytes",
+                              table + 4, nch, count, table - first);
+    s->pos += 8;
+    sizes = PSIMP__CAST(uint64_t *, psimp__alloc_array(z->ctx, nch ? nch : 1, sizeof(uint64_t)));
+    if (variable) pts = PSIMP__CAST(uint64_t *, psimp__alloc_array(z->ctx, nch ? nch : 1, sizeof(uint64_t)));
+    rec = PSIMP__CAST(unsigned char *, psimp__alloc(z->ctx, li->reclen));
+    if (!sizes || (variable && !pts) || !rec) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if (nch) { /* the table: sizes (and counts) through a 32-bit integer compressor, each predicted by the last */
+        psimp__laz_ic ic;
+        uint32_t ls = 0, lp = 0;
+        avail = total - (table + 8);
+        if (avail / 32 > nch + 1) avail = 32 * (nch + 1); /* at most ~14 bytes a chunk: never more is read */
+        if (!psimp__io_fill(s, avail)) { r = s->err ? s->err : PSIMP_ERR_IO; goto done; }
+        if ((r = psimp__laz_ic_alloc(z->ctx, &ic, 32, 2)) != PSIMP_OK) goto done;
+        psimp__laz_ic_init(&ic);
+        psimp__laz_ac_init(&z->ac, s->p + s->pos, s->p + s->pos + avail);
+        for (i = 0; i < nch; ++i) {
+            if (variable) pts[i] = lp = psimp__laz_ic_dec(&z->ac, &ic, lp, 0);
+            sizes[i] = ls = psimp__laz_ic_dec(&z->ac, &ic, ls, 1);
+        }
+        psimp__laz_ic_free(z->ctx, &ic);
+        if (z->ac.bad) {
+            r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, table + 8, "LAZ byte %z: the chunk table is corrupt or truncated", table + 8);
+            goto done;
+        }
+    }
+    if (!psimp__io_seek(s, first)) { r = psimp__io_fail(diag, PSIMP_ERR_IO, 0, first, "LAZ byte %z: cannot seek to the chunks", first); goto done; }
+    at = first;
+    for (i = 0; i < nch && done < count; ++i) {
+        size_t n = variable ? (pts[i] < (uint64_t)(count - done) ? (size_t)pts[i] : count - done)
+                            : (z->chunk_size < count - done ? z->chunk_size : count - done);
+        size_t bytes = (size_t)sizes[i], j;
+        const unsigned char *p;
+        if (sizes[i] < li->reclen || sizes[i] > (uint64_t)(table - at) || (variable && pts[i] == 0)) {
+            r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at, "LAZ byte %z: chunk %z of %z bytes (%z points) does not fit before the chunk table",
+                               at, i, (size_t)(sizes[i] > (uint64_t)SIZE_MAX ? SIZE_MAX : sizes[i]), n);
+            goto done;
+        }
+        if (n / PSIMP__LAZ_MAX_PTS_PER_BYTE > bytes) {
+            r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at, "LAZ byte %z: chunk %z claims %z points in %z bytes", at, i, n, bytes);
+            goto done;
+        }
+        if (!psimp__io_fill(s, bytes)) {
+            r = psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, at, "LAZ byte %z: file ends inside chunk %z", at, i);
+            goto done;
+        }
+        p = s->p + s->pos;
+        memcpy(rec, p, li->reclen);
+        psimp__laz_chunk_init(z, rec);
+        if ((r = visit(user, rec)) != PSIMP_OK) goto done;
+        psimp__laz_ac_init(&z->ac, p + li->reclen, p + bytes);
+        for (j = 1; j < n; ++j) {
+            if ((r = psimp__laz_next(z, rec)) != PSIMP_OK) goto done;
+            if (z->ac.bad) break;
+            if ((r = visit(user, rec)) != PSIMP_OK) goto done;
+        }
+        if (z->ac.bad) {
+            size_t where = at + (size_t)(z->ac.p - p);
+            r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, where,
+                               "LAZ byte %z: chunk %z (byte %z) is corrupt or ends early, at its point %z of %z", where, i, at, j, n);
+            goto done;
+        }
+        s->pos += bytes;
+        at += bytes;
+        done += n;
+    }
+    if (done < count)
+        r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, table, "LAZ byte %z: the chunk table holds %z of the header's %z points", table, done, count);
+done:
+    psimp__free(z->ctx, rec, li->reclen);
+    psimp__free(z->ctx, sizes, (nch ? nch : 1) * sizeof(uint64_t));
+    if (pts) psimp__free(z->ctx, pts, (nch ? nch : 1) * sizeof(uint64_t));
+    return r;
+}
+
+/* Walks the VLRs of a LAZ file for the laszip one, sets z up from it and moves s to the point
+ * data. s is at byte 0 with the header read into li. */
+static psimp_result psimp__io_laz_open(psimp__io_src *s, const psimp__io_las_info *li, psimp__laz *z, psimp_diag *diag)
+{
+    size_t i;
+    int found = 0;
+    if (!psimp__io_skip(s, li->hsize)) return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, 0, "LAS: file shorter than its header");
+    for (i = 0; i < li->nvlr && !found; ++i) {
+        size_t at = psimp__io_offset(s), len;
+        const unsigned char *v;
+        if (at > li->offset || li->offset - at < 54 || !psimp__io_fill(s, 54))
+            return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, at, "LAS byte %z: VLR %z runs past the point data", at, i);
+        v = s->p + s->pos;
+        len = psimp__laz_le16(v + 20);
+        if (li->offset - at - 54 < len)
+            return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + 20, "LAS byte %z: VLR %z runs past the point data", at + 20, i);
+        if (memcmp(v + 2, "laszip encoded", 14) == 0 && v[16] == 0 && psimp__laz_le16(v + 18) == 22204) {
+            psimp_result r;
+            s->pos += 54;
+            if (!psimp__io_fill(s, len)) return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, at, "LAS byte %z: truncated VLR", at);
+            r = psimp__laz_setup(z, s->p + s->pos, len, at + 54, li->fmt, li->reclen, diag);
+            if (r) return r;
+            found = 1;
+            s->pos += len;
+        } else if (!psimp__io_skip(s, 54 + len))
+            return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, at, "LAS byte %z: truncated VLR", at);
+    }
+    if (!found)
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, 104, "LAZ: compressed point format but no laszip VLR (user \"laszip encoded\", record 22204)");
+    if (psimp__io_offset(s) > li->offset || !psimp__io_skip(s, li->offset - psimp__io_offset(s)))
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, li->offset, "LAS byte 96: point data offset %z is past the end of the file", li->offset);
+    return PSIMP_OK;
+}
+
+typedef struct psimp__io_las_vis { psimp__io_pts *b; const psimp_read_options *opt; const psimp__io_las_info *li; } psimp__io_las_vis;
+static psimp_result psimp__io_las_visit(void *user, const unsigned char *rec)
+{
+    psimp__io_las_vis *v = PSIMP__CAST(psimp__io_las_vis *, user);
+    if (v->b->count >= v->b->cap_cls || v->b->count >= v->b->cap_ret || v->b->cap_xyz / 3 <= v->b->count) {
+        psimp_result r = psimp__io_pts_room(v->b, v->b->count + 1, 0);
+        if (r) return r;
+    }
+    psimp__io_las_put(v->b, v->opt, v->li, rec);
+    return PSIMP_OK;
+}
+
 static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_options *opt, psimp__io_pts *b, psimp_diag *diag)
 {
     psimp__io_las_info li;
@@ -9219,6 +10231,18 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
     memset(&li, 0, sizeof(li));
     r = psimp__io_las_header(s, &li, diag);
     if (r || li.reclen == 0) return r ? r : PSIMP_ERR_INTERNAL;
+    if (li.laz) {
+        psimp__laz z;
+        psimp__io_las_vis vis;
+        memset(&z, 0, sizeof(z));
+        z.ctx = b->ctx;
+        b->want_class = 1;
+        vis.b = b; vis.opt = opt; vis.li = &li;
+        r = psimp__io_laz_open(s, &li, &z, diag);
+        if (r == PSIMP_OK) r = psimp__laz_read(s, &li, &z, psimp__io_las_visit, &vis, diag);
+        psimp__laz_free(&z);
+        return r;
+    }
     if (!psimp__io_skip(s, li.offset - psimp__io_offset(s)))
         return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, li.offset, "LAS byte 96: point data offset %z is past the end of the file", li.offset);
     rem = psimp__io_remaining(s);
@@ -9241,21 +10265,7 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
         r = psimp__io_pts_room(b, b->count + rows, 0);
         if (r) return r;
         p = s->p + s->pos;
-        for (i = 0; i < rows; ++i, p += li.reclen) {
-            unsigned cls = li.fmt >= 6 ? p[16] : (p[15] & 0x1Fu);
-            /* formats 0-5 pack return number and count in 3 bits each, 6-10 in 4 bits each */
-            unsigned ret = li.fmt >= 6 ? p[14] : ((p[14] & 7u) | ((p[14] & 0x38u) << 1));
-            double x, y, z, *q;
-            if ((opt->las_drop_classes[cls >> 5] >> (cls & 31u)) & 1u) continue;
-            x = psimp__io_le32s(p) * li.sc[0] + li.of[0];
-            y = psimp__io_le32s(p + 4) * li.sc[1] + li.of[1];
-            z = psimp__io_le32s(p + 8) * li.sc[2] + li.of[2];
-            if (!psimp__isfinite(x) || !psimp__isfinite(y) || !psimp__isfinite(z)) { b->skipped++; continue; }
-            q = b->xyz + 3 * b->count;
-            q[0] = x; q[1] = y; q[2] = z;
-            b->ret[b->count] = (uint8_t)ret;
-            b->cls[b->count++] = (uint8_t)cls;
-        }
+        for (i = 0; i < rows; ++i, p += li.reclen) psimp__io_las_put(b, opt, &li, p);
         s->pos += rows * li.reclen;
         done += rows;
     }
@@ -9408,12 +10418,10 @@ PSIMP_API psimp_result psimp_pointcloud_load(const char *path, const psimp_read_
     if (out) memset(out, 0, sizeof(*out));
     if (!out || !path) return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "NULL argument");
     if (!opt) opt = &def;
-    if (psimp__io_has_ext(path, "laz"))
-        return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, 0, "LAZ is compressed and not supported; decompress with laszip first");
     if (psimp__io_has_ext(path, "ply")) fmt = PSIMP_FORMAT_PLY;
     else if (psimp__io_has_ext(path, "obj")) fmt = PSIMP_FORMAT_OBJ;
     else if (psimp__io_has_ext(path, "xyz") || psimp__io_has_ext(path, "txt")) fmt = PSIMP_FORMAT_XYZ;
-    else if (psimp__io_has_ext(path, "las")) fmt = PSIMP_FORMAT_LAS;
+    else if (psimp__io_has_ext(path, "las") || psimp__io_has_ext(path, "laz")) fmt = PSIMP_FORMAT_LAS;
     r = psimp__io_src_open(&s, path, opt->alloc_ctx, diag);
     if (r == PSIMP_OK) r = psimp__io_cloud_run(&s, fmt, opt, out, diag);
     psimp__io_src_close(&s);

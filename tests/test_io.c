@@ -684,8 +684,9 @@ static void test_las_versions_and_formats(void)
                     CHECK(psimp_pointcloud_load(tmp_path("a.las"), NULL, &c, &d) == PSIMP_OK && c.count == 4);
                     psimp_pointcloud_free(&c);
                     CHECK(write_file(tmp_path("a.laz"), b.p, b.n));
-                    CHECK(psimp_pointcloud_load(tmp_path("a.laz"), NULL, &c, &d) == PSIMP_ERR_UNSUPPORTED &&
-                          strstr(d.message, "laszip") != NULL);
+                    /* the content decides: an uncompressed file named .laz reads as LAS */
+                    CHECK(psimp_pointcloud_load(tmp_path("a.laz"), NULL, &c, &d) == PSIMP_OK && c.count == 4);
+                    psimp_pointcloud_free(&c);
                 }
                 sb_free(&b);
             }
@@ -838,7 +839,7 @@ static void test_bad_inputs(void)
     { sb b = {0, 0, 0}; sample_las(&b, 4, 6, 2, xyz, cls, 0, 0, 0x7fffffffffffffffull);
       BAD("las 1.4 lying 64-bit count", b, PSIMP_FORMAT_LAS, 0, PSIMP_ERR_PARSE, 0, NULL); }
     { sb b = {0, 0, 0}; sample_las(&b, 2, 1, 2, xyz, cls, 0, 2, 0); b.p[104] |= 0x80;
-      BAD("laz content", b, PSIMP_FORMAT_AUTO, 0, PSIMP_ERR_UNSUPPORTED, 0, NULL); }
+      BAD("laz without its VLR", b, PSIMP_FORMAT_AUTO, 0, PSIMP_ERR_PARSE, 0, NULL); }
     { sb b = {0, 0, 0}; sample_las(&b, 2, 1, 2, xyz, cls, 0, 2, 0); b.p[104] = 11;
       BAD("las format 11", b, PSIMP_FORMAT_LAS, 0, PSIMP_ERR_UNSUPPORTED, 0, NULL); }
     { sb b = {0, 0, 0}; sample_las(&b, 2, 1, 2, xyz, cls, 0, 2, 0); b.p[105] = 19; b.p[106] = 0;
@@ -884,7 +885,7 @@ static void test_files_missing(void)
     psimp_diag d;
     CHECK(psimp_pointcloud_load(tmp_path("missing.ply"), NULL, &c, &d) == PSIMP_ERR_IO && c.count == 0);
     CHECK(psimp_mesh_load(tmp_path("missing.obj"), NULL, &m, &d) == PSIMP_ERR_IO && m.vertex_count == 0);
-    CHECK(psimp_pointcloud_load(tmp_path("x.LAZ"), NULL, &c, &d) == PSIMP_ERR_UNSUPPORTED);
+    CHECK(psimp_pointcloud_load(tmp_path("x.LAZ"), NULL, &c, &d) == PSIMP_ERR_IO && c.count == 0);
     {   /* a directory opens on Linux but cannot be read */
         psimp_segment2 *s;
         size_t n;
