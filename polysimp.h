@@ -9308,7 +9308,7 @@ static void psimp__laz_bit_update(psimp__laz_bit *m)
     if (m->cycle > 64) m->cycle = 64;
     m->until = m->cycle;
 }
-static unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *m)
+static inline unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *m)
 {
     uint32_t x = m->p0 * (a->length >> PSIMP__LAZ_BM_SHIFT);
     unsigned sym = a->value >= x;
@@ -9382,7 +9382,7 @@ static void psimp__laz_model_init(psimp__laz_model *m)
     psimp__laz_model_update(m);
     m->cycle = m->until = (m->n + 6) >> 1;
 }
-static uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
+static inline uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
 {
     uint32_t n, sym, x, y = a->length;
     a->length >>= PSIMP__LAZ_DM_SHIFT;
@@ -9489,7 +9489,7 @@ static void psimp__laz_ic_init(psimp__laz_ic *ic)
     ic->k = 0;
 }
 /* pred + the decoded correction, folded into the range of `bits` bits (mod 2^32 for 32). */
-static uint32_t psimp__laz_ic_dec(psimp__laz_ac *a, psimp__laz_ic *ic, uint32_t pred, uint32_t ctx)
+static inline uint32_t psimp__laz_ic_dec(psimp__laz_ac *a, psimp__laz_ic *ic, uint32_t pred, uint32_t ctx)
 {
     uint32_t k = psimp__laz_sym(a, &ic->mb[ctx]), c, real;
     ic->k = k;
@@ -10162,6 +10162,12 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
             size_t where = at + (size_t)(z->ac.p - p);
             r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, where,
                                "LAZ byte %z: chunk %z (byte %z) is corrupt or ends early, at its point %z of %z", where, i, at, j, n);
+            goto done;
+        }
+        if (z->ac.p != p + bytes) { /* the encoder flushes so that the decoder reads exactly the chunk */
+            r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + (size_t)(z->ac.p - p),
+                               "LAZ byte %z: chunk %z (byte %z) decoded from %z of its %z bytes (corrupt data or chunk table)",
+                               at + (size_t)(z->ac.p - p), i, at, (size_t)(z->ac.p - p), bytes);
             goto done;
         }
         s->pos += bytes;
