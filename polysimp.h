@@ -10164,7 +10164,9 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
                                "LAZ byte %z: chunk %z (byte %z) is corrupt or ends early, at its point %z of %z", where, i, at, j, n);
             goto done;
         }
-        if (z->ac.p != p + bytes) { /* the encoder flushes so that the decoder reads exactly the chunk */
+        /* the encoder flushes so that the decoder reads exactly the chunk (unless the header's count
+         * stopped us inside it) */
+        if (z->ac.p != p + bytes && (variable ? n == pts[i] : (n == z->chunk_size || i + 1 == nch))) {
             r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + (size_t)(z->ac.p - p),
                                "LAZ byte %z: chunk %z (byte %z) decoded from %z of its %z bytes (corrupt data or chunk table)",
                                at + (size_t)(z->ac.p - p), i, at, (size_t)(z->ac.p - p), bytes);

@@ -1,6 +1,6 @@
 #!/bin/sh
 # Builds each libFuzzer target against polysimp.h and runs it for SECONDS seconds.
-# usage: sh tests/fuzz/run.sh SECONDS [TARGET...]   (targets: ply obj xyz las segtext; default all)
+# usage: sh tests/fuzz/run.sh SECONDS [TARGET...]   (targets: ply obj xyz las laz segtext; default all)
 # env: PSIMP_HDR_DIR = directory of polysimp.h (default: the repository root).
 # Corpora live in build/fuzz/corpus_<target>, seeded from generated files; crashes are saved as
 # build/fuzz/crash_<target>-* (crash, leak, timeout, oom; "slow-unit" files are reported apart:
@@ -11,10 +11,14 @@ secs=${1:-60}
 root=$(cd "$(dirname "$0")/../.." && pwd)
 hdr=${PSIMP_HDR_DIR:-$root}
 out=$root/build/fuzz
-targets=${*:-"ply obj xyz las segtext"}
+targets=${*:-"ply obj xyz las laz segtext"}
 mkdir -p "$out"
 seeds=$out/seeds_$$   # per run, so that two runs at once do not race
 cc -std=c99 -O1 -g -I"$root/tests" "$root/tests/fuzz/seeds.c" -o "$seeds.bin" && "$seeds.bin" "$seeds" || exit 1
+# LAZ seeds are cut from the real file in tests/data (the coder has no hand-written form)
+mkdir -p "$seeds/laz"
+cc -std=c99 -O1 -g -I"$hdr" -I"$root/tests" "$root/tests/fuzz/laz_seeds.c" -o "$seeds.laz" -lm &&
+    "$seeds.laz" "$root/tests/data/autzen_trim.laz" "$seeds/laz" || exit 1
 status=0
 for t in $targets; do
   bin=$out/fuzz_$t
@@ -34,5 +38,5 @@ for t in $targets; do
   echo "fuzz_$t: executions=${execs:-0} crashes=$crashes slow_units=$((slow1 - slow0)) exit=$rc seconds=$secs corpus=$(ls "$out/corpus_$t" | wc -l) log=$out/fuzz_$t.log"
   [ "$rc" -ne 0 ] || [ "$crashes" -ne 0 ] && status=1
 done
-rm -rf "$seeds" "$seeds.bin"
+rm -rf "$seeds" "$seeds.bin" "$seeds.laz"
 exit $status
