@@ -9467,10 +9467,10 @@ static psimp_result psimp__laz_ic_alloc(void *ctx, psimp__laz_ic *ic, uint32_t b
     ic->bits = bits; ic->ctxs = ctxs;
     ic->range = bits < 32 ? 1u << bits : 0;
     ic->mb = PSIMP__CAST(psimp__laz_model *, psimp__alloc_array(ctx, ctxs, sizeof(psimp__laz_model)));
+    if (ic->mb) memset(ic->mb, 0, ctxs * sizeof(psimp__laz_model));
     ic->corr = PSIMP__CAST(psimp__laz_model *, psimp__alloc_array(ctx, bits, sizeof(psimp__laz_model)));
+    if (ic->corr) memset(ic->corr, 0, bits * sizeof(psimp__laz_model));
     if (!ic->mb || !ic->corr) { psimp__laz_ic_free(ctx, ic); return PSIMP_ERR_OUT_OF_MEMORY; }
-    memset(ic->mb, 0, ctxs * sizeof(psimp__laz_model));
-    memset(ic->corr, 0, bits * sizeof(psimp__laz_model));
     for (i = 0; i < ctxs; ++i)
         if (psimp__laz_model_alloc(ctx, &ic->mb[i], bits + 1)) { psimp__laz_ic_free(ctx, ic); return PSIMP_ERR_OUT_OF_MEMORY; }
     for (i = 1; i <= bits; ++i)

@@ -1,0 +1,328 @@
+/* tests/test_laz.c - the LAZ reader (>>io): conformance on a real LASzip file, chunk-table
+ * variants, bad input, allocation failures.
+ * Fixture: tests/data/autzen_trim.laz (PDAL sample data, point format 3, 110,000 points in three
+ * fixed chunks of 50,000; see tests/data/README.md). Its records must hash to the value computed
+ * once from the uncompressed autzen_trim.las. The variants (variable chunks, the table offset at
+ * the end, prefixes, two chunks, lying tables) are built from its bytes by re-encoding the chunk
+ * table (tests/fuzz/laz_samples.h); the re-encoder is checked to reproduce the file's own table. */
+#include "test.h"
+static size_t io_max_alloc;
+static void *io_malloc(void *ctx, size_t n) { if (n > io_max_alloc) io_max_alloc = n; return test_malloc(ctx, n); }
+static void *io_realloc(void *ctx, void *p, size_t o, size_t n) { if (n > io_max_alloc) io_max_alloc = n; return test_realloc(ctx, p, o, n); }
+#undef POLYSIMP_MALLOC
+#undef POLYSIMP_REALLOC
+#define POLYSIMP_MALLOC(ctx, size) io_malloc((ctx), (size))
+#define POLYSIMP_REALLOC(ctx, ptr, old_size, new_size) io_realloc((ctx), (ptr), (old_size), (new_size))
+/* small read chunks: the file reader refills, grows its window for a chunk and seeks */
+#define PSIMP__IO_CHUNK ((size_t)1000)
+#define POLYSIMP_IMPLEMENTATION
+#include "polysimp.h"
+#include "fuzz/io_samples.h"
+#include "fuzz/laz_samples.h"
+
+/* FNV-1a 64 of the 110,000 point records of autzen_trim.las (3,740,000 bytes). */
+#define AUTZEN_RECORDS_FNV 0x77ffea0676ab2716ull
+#define AUTZEN_POINTS 110000u
+
+static sb autzen;      /* the fixture's bytes */
+static laz_layout AL;  /* and its layout */
+
+static const char *tmp_dir = "build";
+static char tmp_buf[256];
+static const char *tmp_path(const char *name)
+{
+    snprintf(tmp_buf, sizeof(tmp_buf), "%s/test_laz_%s", tmp_dir, name);
+    return tmp_buf;
+}
+static int write_file(const char *path, const void *data, size_t n)
+{
+    FILE *f = fopen(path, "wb");
+    if (!f) return 0;
+    if (n && fwrite(data, 1, n, f) != n) { fclose(f); return 0; }
+    return fclose(f) == 0;
+}
+static int load_fixture(void)
+{
+    static const char *const where[3] = {"tests/data/autzen_trim.laz", "../tests/data/autzen_trim.laz", "data/autzen_trim.laz"};
+    unsigned char buf[65536];
+    size_t got;
+    int i;
+    FILE *f = NULL;
+    for (i = 0; i < 3 && !f; ++i) f = fopen(where[i], "rb");
+    if (!f) return 0;
+    while ((got = fread(buf, 1, sizeof(buf), f)) > 0) sb_put(&autzen, buf, got);
+    fclose(f);
+    { FILE *p = fopen(tmp_path("probe"), "wb"); if (p) { fclose(p); remove(tmp_path("probe")); } else tmp_dir = "/tmp"; }
+    return laz_parse(autzen.p, autzen.n, &AL);
+}
+
+/* Decodes the records of a LAZ buffer through the reader's own path, hashing them. */
+typedef struct rec_hash { uint64_t h; size_t n, reclen, stop; } rec_hash;
+static psimp_result hash_visit(void *user, const unsigned char *rec)
+{
+    rec_hash *c = (rec_hash *)user;
+    size_t k;
+    if (c->n < c->stop)
+        for (k = 0; k < c->reclen; ++k) c->h = (c->h ^ rec[k]) * 1099511628211ull;
+    c->n++;
+    return PSIMP_OK;
+}
+static psimp_result decode_hash(const unsigned char *p, size_t n, rec_hash *c, psimp_diag *d)
+{
+    psimp__io_src s;
+    psimp__io_las_info li;
+    psimp__laz z;
+    psimp_result r;
+    memset(&li, 0, sizeof(li));
+    memset(&z, 0, sizeof(z));
+    c->h = 14695981039346656037ull;
+    c->n = 0;
+    if (!c->stop) c->stop = (size_t)-1;
+    psimp__io_src_memory(&s, p, n, NULL);
+    r = psimp__io_las_header(&s, &li, d);
+    c->reclen = li.reclen;
+    if (!r) r = psimp__io_laz_open(&s, &li, &z, d);
+    if (!r) r = psimp__laz_read(&s, &li, &z, hash_visit, c, d);
+    psimp__laz_free(&z);
+    return r;
+}
+
+static void test_laz_conformance(void)
+{
+    rec_hash c;
+    psimp_diag d;
+    sb t = {0, 0, 0};
+    memset(&c, 0, sizeof(c));
+    CHECKM(decode_hash(autzen.p, autzen.n, &c, &d) == PSIMP_OK, "%s", d.message);
+    CHECKM(c.n == AUTZEN_POINTS && c.reclen == 34, "%zu records of %zu bytes", c.n, c.reclen);
+    CHECKM(c.h == AUTZEN_RECORDS_FNV, "records hash to %016llx", (unsigned long long)c.h);
+    /* the re-encoder of the variants writes the table LASzip wrote */
+    CHECK(AL.nch == 3 && AL.chunk_size == 50000 && AL.table + 8 < autzen.n);
+    laz_put_table(&t, AL.nch, AL.sizes, NULL);
+    CHECK(t.n == autzen.n - AL.table && memcmp(t.p, autzen.p + AL.table, t.n) == 0);
+    sb_free(&t);
+}
+
+/* psimp_pointcloud_load of the .laz against read_memory and against the records themselves. */
+static void test_laz_load(void)
+{
+    psimp_pointcloud a, b;
+    psimp_diag d;
+    psimp_read_options o = psimp_read_options_default();
+    const unsigned char *r0 = autzen.p + AL.first; /* the raw first record */
+    double sx, ox;
+    size_t i, ground = 0;
+    CHECK(write_file(tmp_path("autzen.LAZ"), autzen.p, autzen.n));
+    CHECKM(psimp_pointcloud_load(tmp_path("autzen.LAZ"), NULL, &a, &d) == PSIMP_OK, "%s", d.message);
+    CHECKM(psimp_pointcloud_read_memory(autzen.p, autzen.n, PSIMP_FORMAT_AUTO, NULL, &b, &d) == PSIMP_OK, "%s", d.message);
+    CHECK(a.count == AUTZEN_POINTS && b.count == AUTZEN_POINTS && a.classification && a.returns);
+    if (a.count == AUTZEN_POINTS && b.count == AUTZEN_POINTS) {
+        CHECK(memcmp(a.xyz, b.xyz, 3 * a.count * sizeof(double)) == 0);
+        CHECK(memcmp(a.classification, b.classification, a.count) == 0 && memcmp(a.returns, b.returns, a.count) == 0);
+        memcpy(&sx, autzen.p + 131, 8);
+        memcpy(&ox, autzen.p + 155, 8);
+        CHECK(a.xyz[0] == psimp__io_le32s(r0) * sx + ox);
+        CHECK(a.classification[0] == (r0[15] & 31u));
+        CHECK(a.returns[0] == ((r0[14] & 7u) | ((r0[14] & 0x38u) << 1)));
+        for (i = 0; i < a.count; ++i) {
+            ground += a.classification[i] == 2;
+            CHECK((a.returns[i] & 15u) >= 1 && (a.returns[i] & 15u) <= (a.returns[i] >> 4));
+        }
+    }
+    psimp_pointcloud_free(&b);
+    psimp_read_options_drop_las_class(&o, 2);
+    CHECK(psimp_pointcloud_load(tmp_path("autzen.LAZ"), &o, &b, &d) == PSIMP_OK);
+    CHECKM(ground > 0 && b.count == a.count - ground, "%zu ground of %zu, %zu kept", ground, a.count, b.count);
+    psimp_pointcloud_free(&a);
+    psimp_pointcloud_free(&b);
+    remove(tmp_path("autzen.LAZ"));
+}
+
+/* The same chunks under other tables: each must decode to the same records. */
+static void test_laz_variants(void)
+{
+    uint64_t counts[3] = {50000, 50000, 10000};
+    size_t data = AL.table - AL.first;
+    int v;
+    for (v = 0; v < 4; ++v) {
+        sb o = {0, 0, 0};
+        rec_hash c;
+        psimp_diag d;
+        psimp_pointcloud a, b;
+        memset(&c, 0, sizeof(c));
+        laz_rebuild(&o, autzen.p, &AL, AUTZEN_POINTS, v & 1 ? 0xFFFFFFFFu : 50000u, autzen.p + AL.first, data, 3, AL.sizes,
+                    counts, v >= 2);
+        CHECKM(decode_hash(o.p, o.n, &c, &d) == PSIMP_OK, "variant %d: %s", v, d.message);
+        CHECKM(c.n == AUTZEN_POINTS && c.h == AUTZEN_RECORDS_FNV, "variant %d: %zu records", v, c.n);
+        CHECK(write_file(tmp_path("v.laz"), o.p, o.n));
+        CHECKM(psimp_pointcloud_load(tmp_path("v.laz"), NULL, &a, &d) == PSIMP_OK, "variant %d from a file: %s", v, d.message);
+        CHECK(psimp_pointcloud_read_memory(o.p, o.n, PSIMP_FORMAT_LAS, NULL, &b, &d) == PSIMP_OK);
+        CHECK(a.count == AUTZEN_POINTS && b.count == a.count && memcmp(a.xyz, b.xyz, 3 * a.count * sizeof(double)) == 0);
+        psimp_pointcloud_free(&a);
+        psimp_pointcloud_free(&b);
+        sb_free(&o);
+    }
+    { /* a header count below the table's: the first records only */
+        sb o = {0, 0, 0};
+        rec_hash c, full;
+        psimp_diag d;
+        memset(&c, 0, sizeof(c));
+        memset(&full, 0, sizeof(full));
+        full.stop = 60001;
+        CHECK(decode_hash(autzen.p, autzen.n, &full, &d) == PSIMP_OK);
+        laz_rebuild(&o, autzen.p, &AL, 60001, 50000u, autzen.p + AL.first, data, 3, AL.sizes, NULL, 0);
+        CHECKM(decode_hash(o.p, o.n, &c, &d) == PSIMP_OK, "%s", d.message);
+        CHECK(c.n == 60001 && c.h == full.h);
+        sb_free(&o);
+    }
+    { /* two chunks that are each the first 40 points of the file's first chunk, fixed and variable */
+        size_t u = laz_prefix_bytes(autzen.p, autzen.n, 40);
+        uint64_t sz[2], ct[2] = {40, 40};
+        sb two = {0, 0, 0}, o = {0, 0, 0};
+        rec_hash c, head;
+        psimp_diag d;
+        memset(&head, 0, sizeof(head));
+        head.stop = 40;
+        CHECK(u > 34 && decode_hash(autzen.p, autzen.n, &head, &d) == PSIMP_OK);
+        sz[0] = sz[1] = u;
+        sb_put(&two, autzen.p + AL.first, u);
+        sb_put(&two, autzen.p + AL.first, u);
+        for (v = 0; v < 2; ++v) {
+            memset(&c, 0, sizeof(c));
+            c.stop = 40;
+            o.n = 0;
+            laz_rebuild(&o, autzen.p, &AL, 80, v ? 0xFFFFFFFFu : 40u, two.p, two.n, 2, sz, ct, 0);
+            CHECKM(decode_hash(o.p, o.n, &c, &d) == PSIMP_OK, "%s", d.message);
+            CHECK(c.n == 80 && c.h == head.h);
+        }
+        sb_free(&two);
+        sb_free(&o);
+    }
+}
+
+/* A copy of the fixture with a change; expect `want`, a message and (when off_min > 0) a byte
+ * offset at or past off_min; no leak (RUN checks), the output zeroed. */
+static void bad_case(const char *name, const sb *b, psimp_result want, size_t off_min)
+{
+    psimp_pointcloud c;
+    psimp_diag d;
+    psimp_result r = psimp_pointcloud_read_memory(b->p, b->n, PSIMP_FORMAT_AUTO, NULL, &c, &d);
+    CHECKM(r == want, "%s: got %d (%s), expected %d", name, (int)r, d.message, (int)want);
+    CHECKM(d.message[0] && c.count == 0 && c.xyz == NULL, "%s: no message or output not zeroed", name);
+    CHECKM(d.byte_offset >= off_min, "%s: byte offset %zu, expected at least %zu (%s)", name, d.byte_offset, off_min, d.message);
+    if (r == PSIMP_OK) psimp_pointcloud_free(&c);
+    { /* and from a file, through the seeking reader */
+        psimp_diag d2;
+        CHECK(write_file(tmp_path("bad.laz"), b->p, b->n));
+        r = psimp_pointcloud_load(tmp_path("bad.laz"), NULL, &c, &d2);
+        CHECKM(r == want && d2.byte_offset == d.byte_offset, "%s from a file: %d (%s)", name, (int)r, d2.message);
+        if (r == PSIMP_OK) psimp_pointcloud_free(&c);
+        remove(tmp_path("bad.laz"));
+    }
+}
+static sb fixture_copy(void)
+{
+    sb b = {0, 0, 0};
+    sb_put(&b, autzen.p, autzen.n);
+    return b;
+}
+static sb with_table(const uint64_t *sizes, size_t nch, uint64_t count)
+{
+    sb o = {0, 0, 0};
+    laz_rebuild(&o, autzen.p, &AL, count, 50000u, autzen.p + AL.first, AL.table - AL.first, nch, sizes, NULL, 0);
+    return o;
+}
+
+static void test_laz_bad_input(void)
+{
+    size_t vi = AL.vlr + 34; /* the first item */
+    sb b;
+    uint64_t sz[3];
+#define BAD_EDIT(name, edit, want, off) do { b = fixture_copy(); edit; bad_case(name, &b, want, off); sb_free(&b); } while (0)
+    BAD_EDIT("truncated inside chunk 0", b.n = AL.first + 1000, PSIMP_ERR_PARSE, AL.data);
+    BAD_EDIT("truncated inside chunk 2", b.n = AL.first + (size_t)(AL.sizes[0] + AL.sizes[1]) + 500, PSIMP_ERR_PARSE, AL.data);
+    BAD_EDIT("truncated inside the table", b.n = AL.table + 10, PSIMP_ERR_PARSE, AL.table);
+    BAD_EDIT("table offset 0", laz_set64(b.p + AL.data, 0), PSIMP_ERR_PARSE, AL.data);
+    BAD_EDIT("table offset past the end", laz_set64(b.p + AL.data, autzen.n + 3), PSIMP_ERR_PARSE, AL.data);
+    BAD_EDIT("table offset -1 without a trailer", laz_set64(b.p + AL.data, ~(uint64_t)0), PSIMP_ERR_PARSE, 1);
+    BAD_EDIT("table version 1", b.p[AL.table] = 1, PSIMP_ERR_UNSUPPORTED, AL.table);
+    BAD_EDIT("too few chunks", laz_set32(b.p + AL.table + 4, 2), PSIMP_ERR_PARSE, AL.table);
+    BAD_EDIT("absurd chunk count", laz_set32(b.p + AL.table + 4, 4000000000u), PSIMP_ERR_PARSE, AL.table);
+    BAD_EDIT("absurd point count", laz_set32(b.p + 107, 4000000000u), PSIMP_ERR_PARSE, AL.table);
+    BAD_EDIT("chunk bytes corrupt", b.p[AL.first + (size_t)AL.sizes[0] + 5000] ^= 0x5A, PSIMP_ERR_PARSE, AL.first + (size_t)AL.sizes[0]);
+    BAD_EDIT("first chunk corrupt", b.p[AL.first + 100] ^= 0xFF, PSIMP_ERR_PARSE, AL.first);
+    BAD_EDIT("unknown item type", b.p[vi] = 99, PSIMP_ERR_UNSUPPORTED, vi);
+    BAD_EDIT("point14 item", b.p[vi] = 10, PSIMP_ERR_UNSUPPORTED, vi);
+    BAD_EDIT("item version 1", b.p[vi + 4] = 1, PSIMP_ERR_UNSUPPORTED, vi);
+    BAD_EDIT("item version 9", b.p[vi + 6 + 4] = 9, PSIMP_ERR_UNSUPPORTED, vi);
+    BAD_EDIT("item size", b.p[vi + 2] = 21, PSIMP_ERR_PARSE, vi);
+    BAD_EDIT("item twice", memcpy(b.p + vi + 12, b.p + vi + 6, 6), PSIMP_ERR_UNSUPPORTED, vi);
+    BAD_EDIT("items do not make the record", b.p[105] = 35, PSIMP_ERR_PARSE, 105);
+    BAD_EDIT("no items", b.p[AL.vlr + 32] = 0, PSIMP_ERR_PARSE, AL.vlr);
+    BAD_EDIT("many items", b.p[AL.vlr + 32] = 200, PSIMP_ERR_PARSE, AL.vlr);
+    BAD_EDIT("coder 1", b.p[AL.vlr + 2] = 1, PSIMP_ERR_UNSUPPORTED, AL.vlr);
+    BAD_EDIT("compressor 1 (pointwise)", b.p[AL.vlr] = 1, PSIMP_ERR_UNSUPPORTED, AL.vlr);
+    BAD_EDIT("chunk size 0", laz_set32(b.p + AL.vlr + 12, 0), PSIMP_ERR_PARSE, AL.vlr);
+    BAD_EDIT("no laszip VLR", b.p[AL.vlr - 54 + 2] = 'X', PSIMP_ERR_PARSE, 1);
+    BAD_EDIT("point format 6", b.p[104] = 0x86, PSIMP_ERR_UNSUPPORTED, 1);
+    BAD_EDIT("point format 6 (bit 6)", b.p[104] = 0x46, PSIMP_ERR_UNSUPPORTED, 1);
+    /* the chunk table lies */
+    memcpy(sz, AL.sizes, sizeof(sz));
+    sz[0] += 10; sz[1] -= 10;
+    b = with_table(sz, 3, AUTZEN_POINTS); bad_case("chunk 0 said longer", &b, PSIMP_ERR_PARSE, AL.first); sb_free(&b);
+    memcpy(sz, AL.sizes, sizeof(sz));
+    sz[0] -= 10; sz[1] += 10;
+    b = with_table(sz, 3, AUTZEN_POINTS); bad_case("chunk 0 said shorter", &b, PSIMP_ERR_PARSE, AL.first); sb_free(&b);
+    memcpy(sz, AL.sizes, sizeof(sz));
+    sz[2] += 1000;
+    b = with_table(sz, 3, AUTZEN_POINTS); bad_case("chunk 2 past the table", &b, PSIMP_ERR_PARSE, AL.first); sb_free(&b);
+    sz[2] = 20;
+    b = with_table(sz, 3, AUTZEN_POINTS); bad_case("chunk shorter than a record", &b, PSIMP_ERR_PARSE, AL.first); sb_free(&b);
+    { /* a variable chunk claiming a billion points in its bytes: refused before any allocation for them */
+        size_t u = laz_prefix_bytes(autzen.p, autzen.n, 40);
+        uint64_t s1[1], c1[1] = {1000000000u};
+        sb o = {0, 0, 0};
+        s1[0] = u;
+        laz_rebuild(&o, autzen.p, &AL, 1000000000u, 0xFFFFFFFFu, autzen.p + AL.first, u, 1, s1, c1, 0);
+        io_max_alloc = 0;
+        bad_case("a billion points in one chunk", &o, PSIMP_ERR_PARSE, AL.first);
+        CHECKM(io_max_alloc < (1u << 20), "largest allocation %zu bytes", io_max_alloc);
+        sb_free(&o);
+    }
+#undef BAD_EDIT
+}
+
+/* Every allocation failing in turn: PSIMP_ERR_OUT_OF_MEMORY, nothing leaked. */
+static void test_laz_fault_injection(void)
+{
+    size_t u = laz_prefix_bytes(autzen.p, autzen.n, 40);
+    uint64_t sz[2], ct[2] = {40, 40};
+    sb two = {0, 0, 0}, o = {0, 0, 0};
+    psimp_pointcloud c;
+    psimp_result r;
+    sz[0] = sz[1] = u;
+    sb_put(&two, autzen.p + AL.first, u);
+    sb_put(&two, autzen.p + AL.first, u);
+    laz_rebuild(&o, autzen.p, &AL, 80, 0xFFFFFFFFu, two.p, two.n, 2, sz, ct, 0);
+    FAULT_INJECT(r, { r = psimp_pointcloud_read_memory(o.p, o.n, PSIMP_FORMAT_AUTO, NULL, &c, NULL);
+                      if (r == PSIMP_OK) { CHECK(c.count == 80 && c.returns); }
+                      psimp_pointcloud_free(&c); });
+    sb_free(&two);
+    sb_free(&o);
+}
+
+int main(void)
+{
+    if (!load_fixture()) {
+        fprintf(stderr, "test_laz: cannot read tests/data/autzen_trim.laz (run from the repository root)\n");
+        printf("0 passed, 1 failed\n");
+        return 1;
+    }
+    RUN(test_laz_conformance);
+    RUN(test_laz_load);
+    RUN(test_laz_variants);
+    RUN(test_laz_bad_input);
+    RUN(test_laz_fault_injection);
+    sb_free(&autzen);
+    return TEST_END();
+}
