@@ -675,4 +675,990 @@ SYNTH_UNUSED static int synth_save_xyz(const synth_scene *s, const char *path)
         fprintf(f, "%.4f %.4f %.4f\n", s->xyz[3 * i], s->xyz[3 * i + 1], s->xyz[3 * i + 2]);
     return fclose(f) == 0 ? 0 : -1;
 }
+
+/* ======== realistic airborne scenes: synth_city_* ========
+ * Terrain relief, attached row houses, trees with multiple returns, hedges, cars, a canal without
+ * points, occlusion gaps, LAS classes with errors, sampled like an airborne survey (vertical
+ * pulses on a jittered grid, sparse wall points, no normals). Coordinates of everything stored
+ * (points, facets, buildings, trees, boxes) are world coordinates (offset included).
+ * The synth_make scenes above are separate and unchanged. */
+enum { SYNTH_TREE = -5, SYNTH_HEDGE = -6, SYNTH_CAR = -7 };
+enum { SYNTH_LAS_OTHER = 1, SYNTH_LAS_GROUND = 2, SYNTH_LAS_LOW_VEG = 3, SYNTH_LAS_MEDIUM_VEG = 4,
+       SYNTH_LAS_HIGH_VEG = 5, SYNTH_LAS_BUILDING = 6, SYNTH_LAS_NOISE = 7, SYNTH_LAS_WATER = 9 };
+enum { SYNTH_SCENE_TERRAIN = 0, SYNTH_SCENE_TREE = 1, SYNTH_SCENE_TREES = 2, SYNTH_SCENE_HOUSE_TREE = 3,
+       SYNTH_SCENE_ROW_SLOPE = 4, SYNTH_SCENE_TOWN = 5, SYNTH_SCENE_COUNT = 6 };
+#define SYNTH_CITY_MAX_RETURNS 4
+
+typedef struct synth_city_options {
+    unsigned long long seed;
+    double size_x, size_y;        /* extent of the scene, metres */
+    double density;               /* pulses per m^2 (AHN3-like 12; sparse 1) */
+    double wall_density;          /* wall points per m^2 of facade */
+    double sigma;                 /* Gaussian noise per axis, metres */
+    double outlier_fraction;      /* extra noise points (class 7), fraction of the sampled count */
+    double class_error;           /* fraction of points given a neighbouring wrong class */
+    double slope;                 /* terrain gradient (rise over run), clamped to 0..0.15 */
+    double undulation;            /* peak-to-peak height of the low-frequency relief, metres */
+    int houses;                   /* detached houses (1 or 2 units) */
+    int rows, row_units;          /* rows of attached houses; units per row (0: 3 to 8 at random) */
+    int trees, trees_touching;    /* trees; how many of them overhang a building */
+    int hedges, cars;
+    int canal;                    /* 1: a canal (water, no points) across the scene */
+    int occlusions;               /* gaps of missing points next to tall objects */
+    unsigned roof_mask;           /* SYNTH_ROOF_* */
+    int align;                    /* 1: buildings face the slope direction (rows climb the slope) */
+    double offset_x, offset_y, offset_z;
+} synth_city_options;
+
+typedef struct synth_unit {       /* one house of a row: a rectangle of the building frame */
+    int building, roof, ridge_u;  /* ridge_u: the ridge (or shed slope axis) runs along u */
+    double ox, oy, sx, sy;
+    double base, h, rise;         /* base: world z of the terrain at its centre; eave h above it */
+    int facet_begin, facet_count;
+} synth_unit;
+
+typedef struct synth_city_building {
+    int unit_begin, unit_count, row; /* units side by side along u, all of depth wy */
+    double cx, cy, angle, wx, wy;    /* world centre, rotation (radians), frame size */
+    double poly[4][2];               /* world footprint, counter-clockwise */
+    double bbox[4];                  /* world xmin, ymin, xmax, ymax */
+    int facet_begin, facet_count;
+    int roof_planes, wall_planes, planar_regions; /* true planar regions = roof + wall planes */
+} synth_city_building;
+
+typedef struct synth_tree {
+    double x, y, z0;                 /* trunk (world), terrain z there */
+    double base, top, radius;        /* crown base and top above z0, crown radius */
+    int cone, touches;               /* conifer crown; building the crown overhangs, or -1 */
+} synth_tree;
+
+typedef struct synth_box { double cx, cy, angle, lx, ly, h, z0; } synth_box; /* hedge, car, canal */
+
+typedef struct synth_city {
+    size_t point_count;
+    double *xyz;                     /* 3 * point_count, world */
+    uint8_t *cls;                    /* LAS class as a classifier would give it (with errors) */
+    uint8_t *true_cls;               /* true LAS class */
+    uint8_t *returns;                /* return number (low 4 bits), number of returns (high 4) */
+    int32_t *surface;                /* roof facet (>= 0) or SYNTH_GROUND/WALL/TREE/HEDGE/CAR/OUTLIER */
+    int32_t *object;                 /* building, tree, hedge or car index; -1 for ground, outliers */
+    uint32_t *pulse;                 /* pulse of the point (returns of one pulse share it) */
+    size_t pulse_count;
+    size_t building_count, unit_count, facet_count, tree_count, hedge_count, car_count, occlusion_count;
+    synth_city_building *buildings;
+    synth_unit *units;
+    synth_facet *facets;             /* roof planes; facet.block = unit index within its building */
+    synth_tree *trees;
+    synth_box *hedges, *cars;
+    double (*occlusions)[3];         /* world x, y, radius */
+    int canal;
+    synth_box water;                 /* the canal when canal != 0 (h unused) */
+    double slope, slope_dir, undulation;
+    double wave[3][4];               /* relief: kx, ky, phase, amplitude */
+    double sigma, spacing, class_error;
+    double offset[3], bounds[4], size[2];
+} synth_city;
+
+SYNTH_UNUSED static synth_city_options synth_city_options_default(void)
+{
+    synth_city_options o;
+    memset(&o, 0, sizeof o);
+    o.seed = 1;
+    o.size_x = 100.0; o.size_y = 100.0;
+    o.density = 12.0;
+    o.wall_density = 0.5;
+    o.sigma = 0.05;
+    o.outlier_fraction = 0.0005;
+    o.class_error = 0.03;
+    o.slope = 0.05;
+    o.undulation = 1.5;
+    o.houses = 6; o.rows = 1; o.row_units = 0;
+    o.trees = 12; o.trees_touching = 2;
+    o.hedges = 4; o.cars = 6; o.canal = 0; o.occlusions = 4;
+    o.roof_mask = SYNTH_ROOF_ALL;
+    return o;
+}
+
+/* Options of the special scenes (SYNTH_SCENE_*); returns 0, or -1 for an unknown kind. */
+SYNTH_UNUSED static int synth_city_scene_options(int kind, unsigned long long seed, synth_city_options *o)
+{
+    *o = synth_city_options_default();
+    o->seed = seed;
+    o->houses = 0; o->rows = 0; o->trees = 0; o->trees_touching = 0; o->hedges = 0; o->cars = 0;
+    o->occlusions = 0;
+    switch (kind) {
+    case SYNTH_SCENE_TERRAIN: o->slope = 0.12; o->undulation = 3.0; return 0;
+    case SYNTH_SCENE_TREE: o->size_x = o->size_y = 40.0; o->trees = 1; o->slope = 0.06; o->undulation = 0.5; return 0;
+    case SYNTH_SCENE_TREES: o->size_x = o->size_y = 70.0; o->trees = 6; o->slope = 0.08; o->undulation = 1.5; return 0;
+    case SYNTH_SCENE_HOUSE_TREE:
+        o->size_x = o->size_y = 45.0; o->houses = 1; o->trees = 1; o->trees_touching = 1; o->slope = 0.03;
+        o->undulation = 0.5; return 0;
+    case SYNTH_SCENE_ROW_SLOPE:
+        o->size_x = o->size_y = 80.0; o->rows = 1; o->row_units = 6; o->slope = 0.10; o->undulation = 0.0;
+        o->align = 1; return 0;
+    case SYNTH_SCENE_TOWN:
+        o->size_x = 200.0; o->size_y = 160.0; o->houses = 22; o->rows = 4; o->trees = 40;
+        o->trees_touching = 8; o->hedges = 16; o->cars = 24; o->canal = 1; o->occlusions = 16;
+        o->slope = 0.03; o->undulation = 1.5; return 0;
+    default: return -1;
+    }
+}
+
+/* ---- terrain ---- */
+/* Terrain z (world) at world (x, y): a plane of gradient `slope` plus the low-frequency waves. */
+SYNTH_UNUSED static double synth_city_terrain_z(const synth_city *s, double x, double y)
+{
+    double lx = x - s->offset[0] - 0.5 * s->size[0], ly = y - s->offset[1] - 0.5 * s->size[1];
+    double z = s->offset[2] + s->slope * (cos(s->slope_dir) * lx + sin(s->slope_dir) * ly);
+    int k;
+    for (k = 0; k < 3; ++k) z += s->wave[k][3] * sin(s->wave[k][0] * lx + s->wave[k][1] * ly + s->wave[k][2]);
+    return z;
+}
+
+/* ---- placement: oriented rectangles that must not overlap ---- */
+typedef struct synth_obb { double cx, cy, c, s, hx, hy; int kind; } synth_obb;
+enum { SYNTH_OBB_WATER = 1, SYNTH_OBB_BUILDING = 2, SYNTH_OBB_TRUNK = 4, SYNTH_OBB_HEDGE = 8, SYNTH_OBB_CAR = 16 };
+static synth_obb synth_obb_make(double cx, double cy, double angle, double hx, double hy, int kind)
+{
+    synth_obb b;
+    b.cx = cx; b.cy = cy; b.c = cos(angle); b.s = sin(angle); b.hx = hx; b.hy = hy; b.kind = kind;
+    return b;
+}
+static int synth_obb_overlap(const synth_obb *A, const synth_obb *B, double margin)
+{
+    double ax[4][2];
+    int k;
+    ax[0][0] = A->c; ax[0][1] = A->s; ax[1][0] = -A->s; ax[1][1] = A->c;
+    ax[2][0] = B->c; ax[2][1] = B->s; ax[3][0] = -B->s; ax[3][1] = B->c;
+    for (k = 0; k < 4; ++k) { /* separating axis test */
+        double d = fabs((B->cx - A->cx) * ax[k][0] + (B->cy - A->cy) * ax[k][1]);
+        double ra = A->hx * fabs(A->c * ax[k][0] + A->s * ax[k][1]) + A->hy * fabs(-A->s * ax[k][0] + A->c * ax[k][1]);
+        double rb = B->hx * fabs(B->c * ax[k][0] + B->s * ax[k][1]) + B->hy * fabs(-B->s * ax[k][0] + B->c * ax[k][1]);
+        if (d > ra + rb + margin) return 0;
+    }
+    return 1;
+}
+/* 1 when b overlaps none of the n obstacles of a kind in mask (except index skip). */
+static int synth_obb_free(const synth_obb *list, size_t n, const synth_obb *b, int mask, double margin, long skip)
+{
+    size_t i;
+    for (i = 0; i < n; ++i)
+        if ((long)i != skip && (list[i].kind & mask) && synth_obb_overlap(&list[i], b, margin)) return 0;
+    return 1;
+}
+/* 1 when the rectangle (local centre, half sizes, angle) lies inside the scene with a border. */
+static int synth_obb_inside(const synth_city *s, const synth_obb *b, double border)
+{
+    double ex = b->hx * fabs(b->c) + b->hy * fabs(b->s), ey = b->hx * fabs(b->s) + b->hy * fabs(b->c);
+    return b->cx - ex >= border && b->cy - ey >= border && b->cx + ex <= s->size[0] - border &&
+           b->cy + ey <= s->size[1] - border;
+}
+
+/* ---- buildings ---- */
+static void synth_city_to_frame(const synth_city_building *B, double x, double y, double *u, double *v)
+{
+    double c = cos(B->angle), sn = sin(B->angle), dx = x - B->cx, dy = y - B->cy;
+    *u = c * dx + sn * dy + 0.5 * B->wx;
+    *v = -sn * dx + c * dy + 0.5 * B->wy;
+}
+static void synth_city_to_world(const synth_city_building *B, double u, double v, double *x, double *y)
+{
+    double c = cos(B->angle), sn = sin(B->angle), du = u - 0.5 * B->wx, dv = v - 0.5 * B->wy;
+    *x = B->cx + c * du - sn * dv;
+    *y = B->cy + sn * du + c * dv;
+}
+static void synth_unit_ab(const synth_unit *U, double u, double v, double *a, double *b, double *La, double *Wb)
+{
+    if (U->ridge_u) { *a = u - U->ox; *b = v - U->oy; *La = U->sx; *Wb = U->sy; }
+    else { *a = v - U->oy; *b = u - U->ox; *La = U->sy; *Wb = U->sx; }
+}
+static void synth_unit_uv(const synth_unit *U, double a, double b, double *u, double *v)
+{
+    if (U->ridge_u) { *u = U->ox + a; *v = U->oy + b; }
+    else { *u = U->ox + b; *v = U->oy + a; }
+}
+/* Roof z (world) of unit U at frame (u, v); local facet index in *facet. */
+static double synth_unit_roof(const synth_unit *U, double u, double v, int *facet)
+{
+    synth_block K;
+    double a, b, La, Wb;
+    memset(&K, 0, sizeof K);
+    K.roof = U->roof; K.h = U->h; K.rise = U->rise;
+    synth_unit_ab(U, u, v, &a, &b, &La, &Wb);
+    return U->base + synth_roof_z(&K, a, b, La, Wb, facet);
+}
+/* Facet polygons of a roof in (a, b) for any La, Wb (the ridge need not be the long side). */
+static int synth_unit_polys(int roof, double La, double Wb, double P[4][4][2], int nv[4])
+{
+    double h = 0.5 * Wb;
+    int i;
+    for (i = 0; i < 4; ++i) nv[i] = 0;
+#define SYNTH_V(f, a_, b_) do { P[f][nv[f]][0] = (a_); P[f][nv[f]][1] = (b_); nv[f]++; } while (0)
+    switch (roof) {
+    case SYNTH_ROOF_GABLED:
+        SYNTH_V(0, 0, 0); SYNTH_V(0, La, 0); SYNTH_V(0, La, h); SYNTH_V(0, 0, h);
+        SYNTH_V(1, 0, h); SYNTH_V(1, La, h); SYNTH_V(1, La, Wb); SYNTH_V(1, 0, Wb);
+        return 2;
+    case SYNTH_ROOF_HIPPED:
+        SYNTH_V(0, 0, 0); SYNTH_V(0, La, 0); SYNTH_V(0, La - h, h); SYNTH_V(0, h, h);
+        SYNTH_V(1, h, h); SYNTH_V(1, La - h, h); SYNTH_V(1, La, Wb); SYNTH_V(1, 0, Wb);
+        SYNTH_V(2, 0, 0); SYNTH_V(2, h, h); SYNTH_V(2, 0, Wb);
+        SYNTH_V(3, La, 0); SYNTH_V(3, La, Wb); SYNTH_V(3, La - h, h);
+        return 4;
+    default:
+        SYNTH_V(0, 0, 0); SYNTH_V(0, La, 0); SYNTH_V(0, La, Wb); SYNTH_V(0, 0, Wb);
+        return 1;
+    }
+#undef SYNTH_V
+}
+
+/* Roof type, eave height and rise of a unit; hipped roofs need a ridge 3 m longer than the width. */
+static void synth_unit_roof_type(synth_rng *r, synth_unit *U, unsigned mask, double hlo, double hhi)
+{
+    double La = U->ridge_u ? U->sx : U->sy, Wb = U->ridge_u ? U->sy : U->sx;
+    double pitch = synth_range(r, 25.0, 45.0) * 3.141592653589793 / 180.0;
+    U->roof = synth_pick_bit(r, mask, SYNTH_ROOF_ALL);
+    if (U->roof == SYNTH_ROOF_HIPPED && La - Wb < 3.0) U->roof = SYNTH_ROOF_GABLED;
+    U->h = synth_range(r, hlo, hhi);
+    if (U->roof == SYNTH_ROOF_FLAT) U->rise = 0.0;
+    else if (U->roof == SYNTH_ROOF_SHED) U->rise = Wb * tan(0.5 * pitch);
+    else U->rise = 0.5 * Wb * tan(pitch);
+}
+
+/* Makes the neighbouring units' roofs lie in disjoint height ranges at least 1 m apart, so that
+ * every shared wall shows one step and no two roofs of a building are coplanar. */
+static void synth_unit_stack(synth_rng *r, const synth_unit *P, synth_unit *U)
+{
+    const double step = 1.0;
+    double eP = P->base + P->h, tP = eP + P->rise, eU = U->base + U->h, tU = eU + U->rise;
+    double lower;
+    if (tP + step <= eU || tU + step <= eP) return;
+    lower = eP - step - U->rise - U->base;
+    if (lower >= 3.0 && synth_uniform(r) < 0.5) U->h = lower;
+    else U->h = tP + step - U->base;
+}
+
+static int synth_city_add_facets(synth_city *s, size_t *cap, int bi)
+{
+    synth_city_building *B = &s->buildings[bi];
+    int k;
+    B->facet_begin = (int)s->facet_count;
+    for (k = 0; k < B->unit_count; ++k) {
+        synth_unit *U = &s->units[B->unit_begin + k];
+        double La = U->ridge_u ? U->sx : U->sy, Wb = U->ridge_u ? U->sy : U->sx, P[4][4][2];
+        int nv[4], nf = synth_unit_polys(U->roof, La, Wb, P, nv), f, i;
+        U->facet_begin = (int)s->facet_count; U->facet_count = nf;
+        for (f = 0; f < nf; ++f) {
+            synth_facet *F;
+            double p[3][3], e1[3], e2[3], n[3], len, ca = 0, cb = 0;
+            if (s->facet_count == *cap) {
+                size_t nc = *cap ? *cap * 2 : 64;
+                synth_facet *q = SYNTH_CAST(synth_facet *, realloc(s->facets, nc * sizeof *q));
+                if (!q) return -1;
+                s->facets = q; *cap = nc;
+            }
+            F = &s->facets[s->facet_count++];
+            memset(F, 0, sizeof *F);
+            F->building = bi; F->block = k; F->sloped = U->roof != SYNTH_ROOF_FLAT;
+            F->vertex_count = nv[f];
+            for (i = 0; i < nv[f]; ++i) {
+                double u, v;
+                ca += P[f][i][0] / nv[f]; cb += P[f][i][1] / nv[f];
+                synth_unit_uv(U, P[f][i][0], P[f][i][1], &u, &v);
+                synth_city_to_world(B, u, v, &F->xy[i][0], &F->xy[i][1]);
+            }
+            synth_poly_ccw(F->xy, nv[f]);
+            F->area = synth_poly_area((const double (*)[2])F->xy, nv[f]);
+            for (i = 0; i < 3; ++i) { /* three points nudged toward the facet centre */
+                double u, v;
+                int ff;
+                synth_unit_uv(U, 0.5 * (P[f][i][0] + ca), 0.5 * (P[f][i][1] + cb), &u, &v);
+                p[i][2] = synth_unit_roof(U, u, v, &ff);
+                synth_city_to_world(B, u, v, &p[i][0], &p[i][1]);
+            }
+            for (i = 0; i < 3; ++i) { e1[i] = p[1][i] - p[0][i]; e2[i] = p[2][i] - p[0][i]; }
+            n[0] = e1[1] * e2[2] - e1[2] * e2[1];
+            n[1] = e1[2] * e2[0] - e1[0] * e2[2];
+            n[2] = e1[0] * e2[1] - e1[1] * e2[0];
+            len = sqrt(n[0] * n[0] + n[1] * n[1] + n[2] * n[2]);
+            if (n[2] < 0) len = -len;
+            F->plane.nx = n[0] / len; F->plane.ny = n[1] / len; F->plane.nz = n[2] / len;
+            F->plane.d = -(F->plane.nx * p[0][0] + F->plane.ny * p[0][1] + F->plane.nz * p[0][2]);
+        }
+    }
+    B->facet_count = (int)s->facet_count - B->facet_begin;
+    B->roof_planes = B->facet_count;
+    B->wall_planes = 4 + B->unit_count - 1; /* the four sides of the outline, one step per shared wall */
+    B->planar_regions = B->roof_planes + B->wall_planes;
+    return 0;
+}
+
+/* Unit of building B at world (x, y), or NULL. */
+static const synth_unit *synth_city_unit_at(const synth_city *s, const synth_city_building *B, double x, double y,
+                                            double *u, double *v)
+{
+    int k;
+    if (x < B->bbox[0] || y < B->bbox[1] || x > B->bbox[2] || y > B->bbox[3]) return NULL;
+    synth_city_to_frame(B, x, y, u, v);
+    if (*v < 0 || *v >= B->wy || *u < 0 || *u >= B->wx) return NULL;
+    for (k = 0; k < B->unit_count; ++k) {
+        const synth_unit *U = &s->units[B->unit_begin + k];
+        if (*u >= U->ox && *u < U->ox + U->sx) return U;
+    }
+    return NULL;
+}
+
+/* 1 when world (x, y) is inside box b (its rectangle); frame coordinates in *a, *b. */
+static int synth_box_at(const synth_box *bx, double x, double y, double *a, double *b)
+{
+    double c = cos(bx->angle), sn = sin(bx->angle), dx = x - bx->cx, dy = y - bx->cy;
+    *a = c * dx + sn * dy; *b = -sn * dx + c * dy;
+    return fabs(*a) <= 0.5 * bx->lx && fabs(*b) <= 0.5 * bx->ly;
+}
+static int synth_city_in_water(const synth_city *s, double x, double y)
+{
+    double a, b;
+    return s->canal && synth_box_at(&s->water, x, y, &a, &b);
+}
+static int synth_city_occluded(const synth_city *s, double x, double y)
+{
+    size_t i;
+    for (i = 0; i < s->occlusion_count; ++i) {
+        double dx = x - s->occlusions[i][0], dy = y - s->occlusions[i][1];
+        if (dx * dx + dy * dy < s->occlusions[i][2] * s->occlusions[i][2]) return 1;
+    }
+    return 0;
+}
+
+/* Highest hard surface at world (x, y): z, truth surface / object, LAS class; 0 over water. */
+static int synth_city_surface(const synth_city *s, double x, double y, double *z, int32_t *surface,
+                              int32_t *object, int *cls)
+{
+    size_t i;
+    double a, b;
+    *z = synth_city_terrain_z(s, x, y); *surface = SYNTH_GROUND; *object = -1; *cls = SYNTH_LAS_GROUND;
+    if (synth_city_in_water(s, x, y)) return 0;
+    for (i = 0; i < s->building_count; ++i) {
+        double u, v;
+        int f;
+        const synth_unit *U = synth_city_unit_at(s, &s->buildings[i], x, y, &u, &v);
+        if (!U) continue;
+        *z = synth_unit_roof(U, u, v, &f);
+        *surface = U->facet_begin + f; *object = (int32_t)i; *cls = SYNTH_LAS_BUILDING;
+        return 1;
+    }
+    for (i = 0; i < s->car_count; ++i) { /* body 0.9 m high, cabin 1.5 m over its middle */
+        const synth_box *C = &s->cars[i];
+        if (!synth_box_at(C, x, y, &a, &b)) continue;
+        *z = C->z0 + (a > -1.0 && a < 1.3 ? C->h : 0.6 * C->h);
+        *surface = SYNTH_CAR; *object = (int32_t)i; *cls = SYNTH_LAS_OTHER;
+        return 1;
+    }
+    return 1;
+}
+
+/* ---- point arrays ---- */
+typedef struct synth_cpts {
+    size_t n, cap;
+    double *xyz;
+    uint8_t *cls, *ret;
+    int32_t *surface, *object;
+    uint32_t *pulse;
+} synth_cpts;
+static int synth_cpts_push(synth_cpts *P, synth_rng *r, double sigma, double x, double y, double z, int cls,
+                           int32_t surface, int32_t object, int ret, int nret, uint32_t pulse)
+{
+    if (P->n == P->cap) {
+        size_t nc = P->cap ? P->cap * 2 : 8192;
+        double *q = SYNTH_CAST(double *, realloc(P->xyz, nc * 3 * sizeof(double)));
+        uint8_t *c;
+        int32_t *t;
+        uint32_t *pu;
+        if (!q) return -1;
+        P->xyz = q;
+        if (!(c = SYNTH_CAST(uint8_t *, realloc(P->cls, nc)))) return -1;
+        P->cls = c;
+        if (!(c = SYNTH_CAST(uint8_t *, realloc(P->ret, nc)))) return -1;
+        P->ret = c;
+        if (!(t = SYNTH_CAST(int32_t *, realloc(P->surface, nc * sizeof(int32_t))))) return -1;
+        P->surface = t;
+        if (!(t = SYNTH_CAST(int32_t *, realloc(P->object, nc * sizeof(int32_t))))) return -1;
+        P->object = t;
+        if (!(pu = SYNTH_CAST(uint32_t *, realloc(P->pulse, nc * sizeof(uint32_t))))) return -1;
+        P->pulse = pu;
+        P->cap = nc;
+    }
+    P->xyz[3 * P->n + 0] = x + sigma * synth_gauss(r);
+    P->xyz[3 * P->n + 1] = y + sigma * synth_gauss(r);
+    P->xyz[3 * P->n + 2] = z + sigma * synth_gauss(r);
+    P->cls[P->n] = (uint8_t)cls;
+    P->ret[P->n] = (uint8_t)(ret | (nret << 4));
+    P->surface[P->n] = surface; P->object[P->n] = object; P->pulse[P->n] = pulse;
+    P->n++;
+    return 0;
+}
+static void synth_cpts_free(synth_cpts *P)
+{
+    free(P->xyz); free(P->cls); free(P->ret); free(P->surface); free(P->object); free(P->pulse);
+    memset(P, 0, sizeof *P);
+}
+
+/* LAS vegetation class of a point hag metres above the terrain. */
+static int synth_veg_class(double hag)
+{
+    return hag < 0.5 ? SYNTH_LAS_LOW_VEG : hag < 2.0 ? SYNTH_LAS_MEDIUM_VEG : SYNTH_LAS_HIGH_VEG;
+}
+
+/* Vertical extent [lo, hi] (world z) of tree T's crown at world (x, y); 0 when outside. */
+static int synth_tree_span(const synth_tree *T, double x, double y, double *lo, double *hi)
+{
+    double dx = x - T->x, dy = y - T->y, d2 = (dx * dx + dy * dy) / (T->radius * T->radius);
+    if (d2 >= 1.0) return 0;
+    if (T->cone) {
+        *lo = T->z0 + T->base;
+        *hi = T->z0 + T->top - (T->top - T->base) * sqrt(d2);
+    } else {
+        double c = 0.5 * (T->base + T->top), hh = 0.5 * (T->top - T->base), w = hh * sqrt(1.0 - d2);
+        *lo = T->z0 + c - w; *hi = T->z0 + c + w;
+    }
+    return 1;
+}
+
+/* One pulse at world (x, y): returns through the crowns and hedges from the top, then the hard
+ * surface unless the foliage stopped the pulse, up to SYNTH_CITY_MAX_RETURNS. */
+static int synth_city_pulse(synth_city *s, synth_cpts *P, synth_rng *r, double x, double y, uint32_t pulse)
+{
+    typedef struct { double lo, hi, lambda; int32_t surface, object; } span;
+    typedef struct { double z; int32_t surface, object; int cls; } ret;
+    span sp[8];
+    ret rt[SYNTH_CITY_MAX_RETURNS];
+    int ns = 0, nr = 0, i, j, cls, hard;
+    double zs, zt = synth_city_terrain_z(s, x, y), zcur = HUGE_VAL, a, b;
+    int32_t surf, obj;
+    size_t t;
+    hard = synth_city_surface(s, x, y, &zs, &surf, &obj, &cls);
+    for (t = 0; t < s->tree_count && ns < 8; ++t) {
+        double lo, hi;
+        if (!synth_tree_span(&s->trees[t], x, y, &lo, &hi)) continue;
+        if (lo < zs + 0.3) lo = zs + 0.3; /* foliage stands clear of roofs and ground */
+        if (hi <= lo) continue;
+        sp[ns].lo = lo; sp[ns].hi = hi; sp[ns].lambda = 0.25 * (hi - lo) + 0.4;
+        sp[ns].surface = SYNTH_TREE; sp[ns].object = (int32_t)t; ns++;
+    }
+    for (t = 0; t < s->hedge_count && ns < 8; ++t) {
+        const synth_box *H = &s->hedges[t];
+        if (!synth_box_at(H, x, y, &a, &b)) continue;
+        sp[ns].lo = zt + 0.05;
+        sp[ns].hi = zt + H->h * (0.9 + 0.1 * sin(3.1 * a) * cos(2.3 * b + 1.0)); /* rough top */
+        sp[ns].lambda = 0.3; sp[ns].surface = SYNTH_HEDGE; sp[ns].object = (int32_t)t; ns++;
+    }
+    for (i = 1; i < ns; ++i) /* highest first */
+        for (j = i; j > 0 && sp[j].hi > sp[j - 1].hi; --j) { span q = sp[j]; sp[j] = sp[j - 1]; sp[j - 1] = q; }
+    for (i = 0; i < ns && nr < SYNTH_CITY_MAX_RETURNS; ++i) {
+        double z = sp[i].hi < zcur ? sp[i].hi : zcur;
+        while (nr < SYNTH_CITY_MAX_RETURNS) {
+            z -= -sp[i].lambda * log(1.0 - synth_uniform(r));
+            if (z < sp[i].lo) break;
+            rt[nr].z = z; rt[nr].surface = sp[i].surface; rt[nr].object = sp[i].object;
+            rt[nr].cls = synth_veg_class(z - zt); nr++;
+            z -= 1.2; /* the receiver cannot separate returns closer than this */
+        }
+        zcur = z;
+    }
+    if (hard && nr < SYNTH_CITY_MAX_RETURNS && (nr == 0 || synth_uniform(r) < 0.55) && !synth_city_occluded(s, x, y)) {
+        rt[nr].z = zs; rt[nr].surface = surf; rt[nr].object = obj; rt[nr].cls = cls; nr++;
+    }
+    for (i = 0; i < nr; ++i)
+        if (synth_cpts_push(P, r, s->sigma, x, y, rt[i].z, rt[i].cls, rt[i].surface, rt[i].object, i + 1, nr, pulse))
+            return -1;
+    return 0;
+}
+
+/* Wall points of building bi: its four outline sides from the terrain up to the roof edge, and
+ * the steps between neighbouring units. Facades behind a crown are mostly hidden. */
+static int synth_city_walls(synth_city *s, synth_cpts *P, synth_rng *r, int bi, double wd)
+{
+    const synth_city_building *B = &s->buildings[bi];
+    double sp = 1.0 / sqrt(wd);
+    int side;
+    for (side = 0; side < 4 + B->unit_count - 1; ++side) {
+        /* sides 0..3: v = 0, u = wx, v = wy, u = 0; side 4 + j: the wall where unit j + 1 starts */
+        double u0, v0, u1, v1, len, nu, nv;
+        size_t nt, it;
+        if (side == 0) { u0 = 0; v0 = 0; u1 = B->wx; v1 = 0; nu = 0; nv = 1; }
+        else if (side == 1) { u0 = B->wx; v0 = 0; u1 = B->wx; v1 = B->wy; nu = -1; nv = 0; }
+        else if (side == 2) { u0 = B->wx; v0 = B->wy; u1 = 0; v1 = B->wy; nu = 0; nv = -1; }
+        else if (side == 3) { u0 = 0; v0 = B->wy; u1 = 0; v1 = 0; nu = 1; nv = 0; }
+        else { u0 = u1 = s->units[B->unit_begin + side - 3].ox; v0 = 0; v1 = B->wy; nu = 1; nv = 0; }
+        len = sqrt((u1 - u0) * (u1 - u0) + (v1 - v0) * (v1 - v0));
+        nt = (size_t)ceil(len / sp);
+        for (it = 0; it < nt; ++it) {
+            double t = ((double)it + synth_uniform(r)) / (double)nt, u = u0 + t * (u1 - u0), v = v0 + t * (v1 - v0);
+            double x, y, lo, hi, n, xi, yi, ui, vi;
+            const synth_unit *U;
+            int f, nz, iz;
+            synth_city_to_world(B, u, v, &x, &y);
+            synth_city_to_world(B, u + 0.01 * nu, v + 0.01 * nv, &xi, &yi);
+            U = synth_city_unit_at(s, B, xi, yi, &ui, &vi);
+            if (!U) continue;
+            hi = synth_unit_roof(U, ui, vi, &f);
+            if (side < 4) lo = synth_city_terrain_z(s, x, y);
+            else {
+                double xo, yo, uo, vo;
+                const synth_unit *O;
+                synth_city_to_world(B, u - 0.01, v, &xo, &yo);
+                O = synth_city_unit_at(s, B, xo, yo, &uo, &vo);
+                if (!O) continue;
+                lo = synth_unit_roof(O, uo, vo, &f);
+                if (lo > hi) { double q = lo; lo = hi; hi = q; }
+            }
+            if (synth_city_occluded(s, x, y)) continue;
+            n = (hi - lo) / sp;
+            nz = (int)floor(n + synth_uniform(r));
+            for (iz = 0; iz < nz; ++iz) {
+                double z = lo + synth_uniform(r) * (hi - lo);
+                size_t tt;
+                int hidden = 0;
+                for (tt = 0; tt < s->tree_count && !hidden; ++tt) {
+                    const synth_tree *T = &s->trees[tt];
+                    double dx = x - T->x, dy = y - T->y;
+                    if (dx * dx + dy * dy < T->radius * T->radius && z < T->z0 + T->top) hidden = 1;
+                }
+                if (hidden && synth_uniform(r) < 0.7) continue;
+                if (synth_cpts_push(P, r, s->sigma, x, y, z, SYNTH_LAS_BUILDING, SYNTH_WALL, bi, 1, 1,
+                                    (uint32_t)s->pulse_count++)) return -1;
+            }
+        }
+    }
+    return 0;
+}
+
+SYNTH_UNUSED static void synth_city_free(synth_city *s)
+{
+    if (!s) return;
+    free(s->xyz); free(s->cls); free(s->true_cls); free(s->returns); free(s->surface); free(s->object);
+    free(s->pulse); free(s->buildings); free(s->units); free(s->facets); free(s->trees); free(s->hedges);
+    free(s->cars); free(s->occlusions);
+    memset(s, 0, sizeof *s);
+}
+
+/* A wrong class next to the true one, as classifiers confuse them. */
+static int synth_las_confuse(synth_rng *r, int c)
+{
+    static const unsigned char table[8][3] = {
+        {1, 1, 1}, {2, 4, 6}, {3, 6, 1}, {2, 4, 4}, {3, 5, 1}, {4, 6, 6}, {5, 2, 1}, {1, 2, 2}};
+    int k = (int)(synth_uniform(r) * 3.0);
+    if (c < 1 || c > 7) return SYNTH_LAS_OTHER;
+    return table[c][k > 2 ? 2 : k];
+}
+
+/* A random angle on the scene's street grid (two perpendicular directions, a little spread). */
+static double synth_city_angle(synth_rng *r, double street)
+{
+    return street + (synth_uniform(r) < 0.5 ? 0.0 : 1.5707963267948966) + 0.05 * synth_gauss(r);
+}
+
+/* Builds a realistic scene; returns 0, or -1 when out of memory (then *s is zeroed). */
+SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city *s)
+{
+    synth_rng r;
+    synth_cpts P;
+    synth_obb *obs = NULL;
+    size_t nobs = 0, fcap = 0, i, nx, ny, ix, iy;
+    double street, sp, ox, oy;
+    int houses = o->houses > 0 ? o->houses : 0, rows = o->rows > 0 ? o->rows : 0;
+    int ntrees = o->trees > 0 ? o->trees : 0, k, tries;
+    size_t maxunits = (size_t)houses * 2 + (size_t)rows * (size_t)(o->row_units > 0 ? o->row_units : 8);
+    memset(s, 0, sizeof *s);
+    memset(&P, 0, sizeof P);
+    r.s = o->seed * 0xD1B54A32D192ED03ULL + 0x8CB92BA72F3D8DD7ULL;
+    if (!r.s) r.s = 1;
+    s->size[0] = o->size_x > 10.0 ? o->size_x : 10.0;
+    s->size[1] = o->size_y > 10.0 ? o->size_y : 10.0;
+    s->offset[0] = o->offset_x; s->offset[1] = o->offset_y; s->offset[2] = o->offset_z;
+    ox = o->offset_x; oy = o->offset_y;
+    s->bounds[0] = ox; s->bounds[1] = oy; s->bounds[2] = ox + s->size[0]; s->bounds[3] = oy + s->size[1];
+    s->sigma = o->sigma > 0 ? o->sigma : 0.0;
+    s->spacing = 1.0 / sqrt(o->density > 0 ? o->density : 12.0);
+    s->class_error = o->class_error > 0 ? (o->class_error < 1 ? o->class_error : 1.0) : 0.0;
+    s->slope = o->slope > 0 ? (o->slope < 0.15 ? o->slope : 0.15) : 0.0;
+    s->slope_dir = synth_range(&r, 0.0, 6.283185307179586);
+    s->undulation = o->undulation > 0 ? o->undulation : 0.0;
+    {   /* three waves of 60 to 200 m with amplitudes summing to half the peak-to-peak height */
+        double w[3], sum = 0;
+        for (k = 0; k < 3; ++k) { w[k] = synth_range(&r, 0.3, 1.0); sum += w[k]; }
+        for (k = 0; k < 3; ++k) {
+            double len = synth_range(&r, 60.0, 200.0), dir = synth_range(&r, 0.0, 6.283185307179586);
+            s->wave[k][0] = 6.283185307179586 / len * cos(dir);
+            s->wave[k][1] = 6.283185307179586 / len * sin(dir);
+            s->wave[k][2] = synth_range(&r, 0.0, 6.283185307179586);
+            s->wave[k][3] = 0.5 * s->undulation * w[k] / sum;
+        }
+    }
+    street = o->align ? s->slope_dir : synth_range(&r, 0.0, 1.5707963267948966);
+    obs = SYNTH_CAST(synth_obb *, malloc((maxunits + (size_t)ntrees + (size_t)(o->hedges > 0 ? o->hedges : 0) +
+                                          (size_t)(o->cars > 0 ? o->cars : 0) + 2) * sizeof *obs));
+    s->buildings = SYNTH_CAST(synth_city_building *, calloc((size_t)(houses + rows) + 1, sizeof *s->buildings));
+    s->units = SYNTH_CAST(synth_unit *, calloc(maxunits + 1, sizeof *s->units));
+    s->trees = SYNTH_CAST(synth_tree *, calloc((size_t)ntrees + 1, sizeof *s->trees));
+    s->hedges = SYNTH_CAST(synth_box *, calloc((size_t)(o->hedges > 0 ? o->hedges : 0) + 1, sizeof *s->hedges));
+    s->cars = SYNTH_CAST(synth_box *, calloc((size_t)(o->cars > 0 ? o->cars : 0) + 1, sizeof *s->cars));
+    s->occlusions = SYNTH_CAST(double (*)[3], calloc((size_t)(o->occlusions > 0 ? o->occlusions : 0) + 1, sizeof *s->occlusions));
+    if (!obs || !s->buildings || !s->units || !s->trees || !s->hedges || !s->cars || !s->occlusions) goto fail;
+
+    if (o->canal) { /* a straight canal 8 to 14 m wide through the middle part of the scene */
+        double cx = synth_range(&r, 0.35, 0.65) * s->size[0], cy = synth_range(&r, 0.35, 0.65) * s->size[1];
+        double ang = synth_city_angle(&r, street), len = 2.0 * (s->size[0] + s->size[1]);
+        s->canal = 1;
+        s->water.cx = cx + ox; s->water.cy = cy + oy; s->water.angle = ang;
+        s->water.lx = len; s->water.ly = synth_range(&r, 8.0, 14.0);
+        obs[nobs++] = synth_obb_make(cx, cy, ang, 0.5 * len, 0.5 * s->water.ly, SYNTH_OBB_WATER);
+    }
+    for (k = 0; k < rows + houses; ++k) { /* rows first: they need the most room */
+        synth_city_building *B = &s->buildings[s->building_count];
+        int row = k < rows, nu, u;
+        double widths[8], wx = 0, wy, ang = 0, cx = 0, cy = 0;
+        synth_obb box;
+        memset(B, 0, sizeof *B);
+        if (row) {
+            nu = o->row_units > 0 ? o->row_units : 3 + (int)(synth_uniform(&r) * 6.0);
+            if (nu > 8) nu = 8;
+            for (u = 0; u < nu; ++u) { widths[u] = synth_range(&r, 5.0, 8.0); wx += widths[u]; }
+            wy = synth_range(&r, 9.0, 12.0);
+        } else {
+            double a = synth_range(&r, 9.0, 16.0), c = synth_range(&r, 0.4, 0.6);
+            nu = synth_uniform(&r) < 0.4 ? 2 : 1;
+            wy = synth_range(&r, 8.0, 12.0);
+            if (nu == 2) { widths[0] = c * a; widths[1] = a - c * a; } else widths[0] = a;
+            wx = a;
+        }
+        for (tries = 0; tries < 300; ++tries) {
+            ang = o->align ? street : synth_city_angle(&r, street);
+            cx = synth_range(&r, 0.0, s->size[0]); cy = synth_range(&r, 0.0, s->size[1]);
+            box = synth_obb_make(cx, cy, ang, 0.5 * wx, 0.5 * wy, SYNTH_OBB_BUILDING);
+            if (synth_obb_inside(s, &box, 2.0) && synth_obb_free(obs, nobs, &box, SYNTH_OBB_WATER | SYNTH_OBB_BUILDING, 4.0, -1)) break;
+        }
+        if (tries == 300) continue;
+        obs[nobs++] = box;
+        B->row = row; B->unit_begin = (int)s->unit_count; B->unit_count = nu;
+        B->cx = cx + ox; B->cy = cy + oy; B->angle = ang; B->wx = wx; B->wy = wy;
+        {
+            static const double cu[4] = {0, 1, 1, 0}, cv[4] = {0, 0, 1, 1};
+            int c;
+            B->bbox[0] = B->bbox[1] = HUGE_VAL; B->bbox[2] = B->bbox[3] = -HUGE_VAL;
+            for (c = 0; c < 4; ++c) {
+                synth_city_to_world(B, cu[c] * wx, cv[c] * wy, &B->poly[c][0], &B->poly[c][1]);
+                if (B->poly[c][0] < B->bbox[0]) B->bbox[0] = B->poly[c][0];
+                if (B->poly[c][1] < B->bbox[1]) B->bbox[1] = B->poly[c][1];
+                if (B->poly[c][0] > B->bbox[2]) B->bbox[2] = B->poly[c][0];
+                if (B->poly[c][1] > B->bbox[3]) B->bbox[3] = B->poly[c][1];
+            }
+        }
+        {
+            double at = 0;
+            for (u = 0; u < nu; ++u) {
+                synth_unit *U = &s->units[s->unit_count++];
+                double x, y;
+                memset(U, 0, sizeof *U);
+                U->building = (int)s->building_count;
+                U->ox = at; U->oy = 0; U->sx = widths[u]; U->sy = wy; at += widths[u];
+                U->ridge_u = row ? 1 : U->sx >= U->sy;
+                synth_city_to_world(B, U->ox + 0.5 * U->sx, 0.5 * wy, &x, &y);
+                U->base = synth_city_terrain_z(s, x, y);
+                if (row) {
+                    unsigned m = o->roof_mask & (SYNTH_ROOF_FLAT | SYNTH_ROOF_GABLED | SYNTH_ROOF_SHED);
+                    synth_unit_roof_type(&r, U, m ? m : SYNTH_ROOF_GABLED, 5.0, 10.0);
+                } else synth_unit_roof_type(&r, U, o->roof_mask, 3.0, 8.0);
+                if (u > 0) synth_unit_stack(&r, U - 1, U);
+            }
+        }
+        s->building_count++;
+    }
+    for (k = 0; k < ntrees; ++k) {
+        synth_tree *T = &s->trees[s->tree_count];
+        int touch = k < o->trees_touching && s->building_count > 0;
+        long skip = -1;
+        memset(T, 0, sizeof *T);
+        T->touches = -1;
+        for (tries = 0; tries < 300; ++tries) {
+            double tx, ty;
+            synth_obb crown, trunk;
+            T->top = synth_range(&r, 3.0, 20.0);
+            T->radius = T->top * 0.22 + synth_range(&r, 0.5, 1.8);
+            if (T->radius < 2.0) T->radius = 2.0;
+            if (T->radius > 6.0) T->radius = 6.0;
+            T->cone = synth_uniform(&r) < 0.3;
+            if (touch) { /* trunk outside a wall, the crown over the roof edge */
+                int bi = (int)(synth_uniform(&r) * (double)s->building_count) % (int)s->building_count, side = (int)(synth_uniform(&r) * 4.0) % 4;
+                const synth_city_building *B = &s->buildings[bi];
+                double u = synth_range(&r, 0.2, 0.8), d = 0.55 * T->radius, uu, vv, eave = HUGE_VAL;
+                int q;
+                T->radius = synth_range(&r, 3.0, 5.5);
+                d = 0.55 * T->radius;
+                uu = side == 0 ? u * B->wx : side == 1 ? B->wx + d : side == 2 ? u * B->wx : -d;
+                vv = side == 0 ? -d : side == 1 ? u * B->wy : side == 2 ? B->wy + d : u * B->wy;
+                synth_city_to_world(B, uu, vv, &tx, &ty);
+                tx -= ox; ty -= oy;
+                for (q = 0; q < B->unit_count; ++q) {
+                    const synth_unit *U = &s->units[B->unit_begin + q];
+                    if (U->base + U->h < eave) eave = U->base + U->h;
+                }
+                T->z0 = synth_city_terrain_z(s, tx + ox, ty + oy);
+                T->top = eave - T->z0 + synth_range(&r, 1.0, 4.0);
+                T->cone = 0;
+                T->touches = bi;
+                skip = -1;
+                for (q = 0; q < (int)nobs; ++q) /* the obstacle of building bi */
+                    if (obs[q].kind == SYNTH_OBB_BUILDING && fabs(obs[q].cx + ox - B->cx) < 1e-9 && fabs(obs[q].cy + oy - B->cy) < 1e-9) skip = q;
+            } else {
+                tx = synth_range(&r, 0.0, s->size[0]); ty = synth_range(&r, 0.0, s->size[1]);
+                T->z0 = synth_city_terrain_z(s, tx + ox, ty + oy);
+            }
+            T->base = T->top * synth_range(&r, 0.2, 0.45);
+            if (T->base < 1.0) T->base = 1.0;
+            crown = synth_obb_make(tx, ty, 0.0, 0.7 * T->radius, 0.7 * T->radius, 0);
+            trunk = synth_obb_make(tx, ty, 0.0, 0.4, 0.4, SYNTH_OBB_TRUNK);
+            if (tx < 1.0 || ty < 1.0 || tx > s->size[0] - 1.0 || ty > s->size[1] - 1.0) continue;
+            if (!synth_obb_free(obs, nobs, &trunk, SYNTH_OBB_WATER | SYNTH_OBB_BUILDING, 0.8, -1)) continue;
+            if (!synth_obb_free(obs, nobs, &trunk, SYNTH_OBB_TRUNK, 1.5, -1)) continue;
+            if (!synth_obb_free(obs, nobs, &crown, SYNTH_OBB_WATER | SYNTH_OBB_BUILDING, 0.5, skip)) continue;
+            T->x = tx + ox; T->y = ty + oy;
+            obs[nobs++] = trunk;
+            s->tree_count++;
+            break;
+        }
+    }
+    for (k = 0; k < o->hedges + o->cars; ++k) {
+        int car = k >= o->hedges;
+        synth_box *H = car ? &s->cars[s->car_count] : &s->hedges[s->hedge_count];
+        for (tries = 0; tries < 300; ++tries) {
+            synth_obb box;
+            double cx = synth_range(&r, 0.0, s->size[0]), cy = synth_range(&r, 0.0, s->size[1]);
+            H->angle = synth_city_angle(&r, street);
+            if (car) { H->lx = 4.5; H->ly = 1.8; H->h = 1.5; }
+            else { H->lx = synth_range(&r, 5.0, 18.0); H->ly = synth_range(&r, 0.8, 1.5); H->h = synth_range(&r, 1.0, 2.0); }
+            box = synth_obb_make(cx, cy, H->angle, 0.5 * H->lx, 0.5 * H->ly, car ? SYNTH_OBB_CAR : SYNTH_OBB_HEDGE);
+            if (!synth_obb_inside(s, &box, 1.0)) continue;
+            if (!synth_obb_free(obs, nobs, &box, SYNTH_OBB_WATER | SYNTH_OBB_BUILDING, 1.5, -1)) continue;
+            if (!synth_obb_free(obs, nobs, &box, SYNTH_OBB_TRUNK | SYNTH_OBB_HEDGE | SYNTH_OBB_CAR, 0.6, -1)) continue;
+            H->cx = cx + ox; H->cy = cy + oy;
+            H->z0 = synth_city_terrain_z(s, H->cx, H->cy);
+            obs[nobs++] = box;
+            if (car) s->car_count++; else s->hedge_count++;
+            break;
+        }
+    }
+    for (k = 0; k < o->occlusions; ++k) { /* beside a tall object, or on a lower roof by a step */
+        double *D = s->occlusions[s->occlusion_count], rad = synth_range(&r, 1.5, 4.0);
+        size_t nobj = s->building_count + s->tree_count;
+        if (nobj == 0) {
+            D[0] = ox + synth_uniform(&r) * s->size[0]; D[1] = oy + synth_uniform(&r) * s->size[1];
+        } else {
+            size_t pick = (size_t)(synth_uniform(&r) * (double)nobj) % nobj;
+            double ang = synth_range(&r, 0.0, 6.283185307179586);
+            if (pick < s->building_count) {
+                const synth_city_building *B = &s->buildings[pick];
+                if (B->unit_count > 1 && synth_uniform(&r) < 0.5) {
+                    int u = 1 + (int)(synth_uniform(&r) * (double)(B->unit_count - 1)) % (B->unit_count - 1);
+                    const synth_unit *A = &s->units[B->unit_begin + u - 1], *C = &s->units[B->unit_begin + u];
+                    double side = A->base + A->h < C->base + C->h ? -1.0 : 1.0;
+                    rad = synth_range(&r, 1.0, 2.0);
+                    synth_city_to_world(B, C->ox + side * 0.8 * rad, synth_range(&r, 0.2, 0.8) * B->wy, &D[0], &D[1]);
+                } else {
+                    double ext = 0.5 * sqrt(B->wx * B->wx + B->wy * B->wy);
+                    double dx = cos(ang), dy = sin(ang), u, v, t = ext;
+                    while (t > 0 && synth_city_unit_at(s, B, B->cx + dx * t, B->cy + dy * t, &u, &v) == NULL) t -= 0.1;
+                    D[0] = B->cx + dx * (t + 0.5 * rad); D[1] = B->cy + dy * (t + 0.5 * rad);
+                }
+            } else {
+                const synth_tree *T = &s->trees[pick - s->building_count];
+                D[0] = T->x + cos(ang) * (T->radius + 0.5 * rad); D[1] = T->y + sin(ang) * (T->radius + 0.5 * rad);
+            }
+        }
+        D[2] = rad;
+        s->occlusion_count++;
+    }
+    for (i = 0; i < s->building_count; ++i)
+        if (synth_city_add_facets(s, &fcap, (int)i)) goto fail;
+
+    sp = s->spacing;
+    nx = (size_t)ceil(s->size[0] / sp); ny = (size_t)ceil(s->size[1] / sp);
+    for (iy = 0; iy < ny; ++iy)
+        for (ix = 0; ix < nx; ++ix) {
+            double x = ox + ((double)ix + synth_uniform(&r)) * sp, y = oy + ((double)iy + synth_uniform(&r)) * sp;
+            if (x > ox + s->size[0] || y > oy + s->size[1]) continue;
+            if (synth_city_pulse(s, &P, &r, x, y, (uint32_t)s->pulse_count++)) goto fail;
+        }
+    if (o->wall_density > 0)
+        for (i = 0; i < s->building_count; ++i)
+            if (synth_city_walls(s, &P, &r, (int)i, o->wall_density)) goto fail;
+    if (o->outlier_fraction > 0) { /* multipath below the ground, birds and haze above */
+        size_t n = (size_t)(o->outlier_fraction * (double)P.n);
+        for (i = 0; i < n; ++i) {
+            double x = ox + synth_uniform(&r) * s->size[0], y = oy + synth_uniform(&r) * s->size[1];
+            double z = synth_city_terrain_z(s, x, y) + (synth_uniform(&r) < 0.6 ? -synth_range(&r, 0.5, 5.0) : synth_range(&r, 25.0, 60.0));
+            if (synth_cpts_push(&P, &r, 0.0, x, y, z, SYNTH_LAS_NOISE, SYNTH_OUTLIER, -1, 1, 1, (uint32_t)s->pulse_count++)) goto fail;
+        }
+    }
+    s->point_count = P.n;
+    s->xyz = P.xyz; s->true_cls = P.cls; s->returns = P.ret; s->surface = P.surface; s->object = P.object;
+    s->pulse = P.pulse;
+    memset(&P, 0, sizeof P);
+    s->cls = SYNTH_CAST(uint8_t *, malloc(s->point_count + 1));
+    if (!s->cls) goto fail;
+    for (i = 0; i < s->point_count; ++i) {
+        double u = synth_uniform(&r);
+        s->cls[i] = s->true_cls[i];
+        if (u < s->class_error) s->cls[i] = (uint8_t)synth_las_confuse(&r, s->true_cls[i]);
+    }
+    free(obs);
+    return 0;
+fail:
+    free(obs);
+    synth_cpts_free(&P);
+    synth_city_free(s);
+    return -1;
+}
+
+/* Special scene `kind` (SYNTH_SCENE_*) at `density` pulses per m^2 (0: the scene's default);
+ * returns 0, or -1 (unknown kind or out of memory; *s zeroed). */
+SYNTH_UNUSED static int synth_city_make_scene(int kind, unsigned long long seed, double density, synth_city *s)
+{
+    synth_city_options o;
+    memset(s, 0, sizeof *s);
+    if (synth_city_scene_options(kind, seed, &o)) return -1;
+    if (density > 0) o.density = density;
+    return synth_city_make(&o, s);
+}
+
+/* A view of the points as a psimp_pointcloud: xyz, classification = the classes with errors,
+ * labels = the true surface; no normals. Do not free it; valid while s lives. */
+SYNTH_UNUSED static psimp_pointcloud synth_city_cloud(const synth_city *s)
+{
+    psimp_pointcloud c;
+    memset(&c, 0, sizeof c);
+    c.count = s->point_count;
+    c.xyz = s->xyz;
+    c.classification = s->cls;
+    c.labels = s->surface;
+    return c;
+}
+
+/* True planar regions of all buildings. */
+SYNTH_UNUSED static size_t synth_city_planar_regions(const synth_city *s)
+{
+    size_t i, n = 0;
+    for (i = 0; i < s->building_count; ++i) n += (size_t)s->buildings[i].planar_regions;
+    return n;
+}
+
+/* ---- writers ---- */
+static void synth_put16(unsigned char *p, unsigned v) { p[0] = (unsigned char)(v & 255u); p[1] = (unsigned char)((v >> 8) & 255u); }
+static void synth_put32(unsigned char *p, unsigned long v)
+{
+    int k;
+    for (k = 0; k < 4; ++k) p[k] = (unsigned char)((v >> (8 * k)) & 255u);
+}
+static void synth_putf64(unsigned char *p, double d)
+{
+    unsigned long long u;
+    int k;
+    memcpy(&u, &d, 8);
+    for (k = 0; k < 8; ++k) p[k] = (unsigned char)((u >> (8 * k)) & 255u);
+}
+/* Scaled integer coordinate of v (two's complement int32 bits). */
+static unsigned long synth_las_coord(double v, double offset, double scale)
+{
+    double q = floor((v - offset) / scale + 0.5);
+    long long i = (long long)q;
+    return (unsigned long)((unsigned long long)i & 0xFFFFFFFFULL);
+}
+
+/* Writes the points as LAS 1.2, point format 1 (28-byte records: scaled x y z, intensity 0,
+ * return number and number of returns, class (with errors, or the true class when use_true),
+ * GPS time = pulse index in microseconds). scale <= 0 means 0.001 (millimetres); the offsets
+ * are the minima rounded down to whole metres. Returns 0, or -1 (cannot write, or a coordinate
+ * does not fit the 32-bit scaled range). */
+SYNTH_UNUSED static int synth_city_save_las(const synth_city *s, const char *path, double scale, int use_true)
+{
+    unsigned char h[227], rec[28];
+    double mn[3], mx[3], off[3];
+    unsigned long by_return[5] = {0, 0, 0, 0, 0};
+    size_t i;
+    int k;
+    FILE *f;
+    if (!(scale > 0)) scale = 0.001;
+    for (k = 0; k < 3; ++k) { mn[k] = HUGE_VAL; mx[k] = -HUGE_VAL; }
+    for (i = 0; i < s->point_count; ++i) {
+        int rn = s->returns[i] & 15;
+        for (k = 0; k < 3; ++k) {
+            if (s->xyz[3 * i + k] < mn[k]) mn[k] = s->xyz[3 * i + k];
+            if (s->xyz[3 * i + k] > mx[k]) mx[k] = s->xyz[3 * i + k];
+        }
+        if (rn >= 1 && rn <= 5) by_return[rn - 1]++;
+    }
+    if (s->point_count == 0) for (k = 0; k < 3; ++k) mn[k] = mx[k] = 0.0;
+    for (k = 0; k < 3; ++k) {
+        off[k] = floor(mn[k]);
+        if ((mx[k] - off[k]) / scale > 2147483000.0) return -1;
+        mn[k] = off[k] + scale * floor((mn[k] - off[k]) / scale + 0.5);
+        mx[k] = off[k] + scale * floor((mx[k] - off[k]) / scale + 0.5);
+    }
+    memset(h, 0, sizeof h);
+    memcpy(h, "LASF", 4);
+    h[24] = 1; h[25] = 2;
+    memcpy(h + 26, "polysimp synth", 14);
+    memcpy(h + 58, "psimp_synth.h", 13);
+    synth_put16(h + 94, 227);
+    synth_put32(h + 96, 227);
+    synth_put32(h + 100, 0);
+    h[104] = 1;
+    synth_put16(h + 105, 28);
+    if (s->point_count > 0xFFFFFFFFul) return -1;
+    synth_put32(h + 107, (unsigned long)s->point_count);
+    for (k = 0; k < 5; ++k) synth_put32(h + 111 + 4 * k, by_return[k]);
+    for (k = 0; k < 3; ++k) { synth_putf64(h + 131 + 8 * k, scale); synth_putf64(h + 155 + 8 * k, off[k]); }
+    for (k = 0; k < 3; ++k) { synth_putf64(h + 179 + 16 * k, mx[k]); synth_putf64(h + 187 + 16 * k, mn[k]); }
+    f = fopen(path, "wb");
+    if (!f) return -1;
+    if (fwrite(h, 1, sizeof h, f) != sizeof h) { fclose(f); return -1; }
+    for (i = 0; i < s->point_count; ++i) {
+        int rn = s->returns[i] & 15, nr = s->returns[i] >> 4;
+        memset(rec, 0, sizeof rec);
+        for (k = 0; k < 3; ++k) synth_put32(rec + 4 * k, synth_las_coord(s->xyz[3 * i + k], off[k], scale));
+        rec[14] = (unsigned char)((rn & 7) | ((nr & 7) << 3));
+        rec[15] = (unsigned char)((use_true ? s->true_cls[i] : s->cls[i]) & 31);
+        synth_putf64(rec + 20, 1e-6 * (double)s->pulse[i]);
+        if (fwrite(rec, 1, sizeof rec, f) != sizeof rec) { fclose(f); return -1; }
+    }
+    return fclose(f) == 0 ? 0 : -1;
+}
+
+/* Writes the ground truth as text: a summary line per building and tree, then one line per point
+ * in point order: "true_class class surface object return number_of_returns". Returns 0 or -1. */
+SYNTH_UNUSED static int synth_city_save_truth(const synth_city *s, const char *path)
+{
+    FILE *f = fopen(path, "w");
+    size_t i;
+    if (!f) return -1;
+    fprintf(f, "# synth_city truth: surface >= 0 roof facet, -2 ground, -3 outlier, -4 wall, -5 tree, -6 hedge, -7 car\n");
+    fprintf(f, "buildings %zu planar_regions %zu\n", s->building_count, synth_city_planar_regions(s));
+    for (i = 0; i < s->building_count; ++i) {
+        const synth_city_building *B = &s->buildings[i];
+        fprintf(f, "building %zu units %d row %d roof_planes %d wall_planes %d planar_regions %d\n", i, B->unit_count,
+                B->row, B->roof_planes, B->wall_planes, B->planar_regions);
+    }
+    fprintf(f, "trees %zu\n", s->tree_count);
+    for (i = 0; i < s->tree_count; ++i) {
+        const synth_tree *T = &s->trees[i];
+        fprintf(f, "tree %zu x %.3f y %.3f z0 %.3f base %.3f top %.3f radius %.3f cone %d touches %d\n", i, T->x, T->y,
+                T->z0, T->base, T->top, T->radius, T->cone, T->touches);
+    }
+    fprintf(f, "hedges %zu cars %zu canal %d occlusions %zu\n", s->hedge_count, s->car_count, s->canal, s->occlusion_count);
+    fprintf(f, "points %zu\n", s->point_count);
+    for (i = 0; i < s->point_count; ++i)
+        fprintf(f, "%d %d %ld %ld %d %d\n", s->true_cls[i], s->cls[i], (long)s->surface[i], (long)s->object[i],
+                s->returns[i] & 15, s->returns[i] >> 4);
+    return fclose(f) == 0 ? 0 : -1;
+}
 #endif /* PSIMP_SYNTH_H */
