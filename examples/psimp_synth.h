@@ -693,7 +693,7 @@ typedef struct synth_city_options {
     unsigned long long seed;
     double size_x, size_y;        /* extent of the scene, metres */
     double density;               /* pulses per m^2 (AHN3-like 12; sparse 1) */
-    double wall_density;          /* wall points per m^2 of facade */
+    double wall_ratio;            /* wall points per m^2 of facade, as a fraction of density */
     double sigma;                 /* Gaussian noise per axis, metres */
     double outlier_fraction;      /* extra noise points (class 7), fraction of the sampled count */
     double class_error;           /* fraction of points given a neighbouring wrong class */
@@ -766,7 +766,7 @@ SYNTH_UNUSED static synth_city_options synth_city_options_default(void)
     o.seed = 1;
     o.size_x = 100.0; o.size_y = 100.0;
     o.density = 12.0;
-    o.wall_density = 0.5;
+    o.wall_ratio = 0.04;
     o.sigma = 0.05;
     o.outlier_fraction = 0.0005;
     o.class_error = 0.03;
@@ -1489,9 +1489,9 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
             if (x > ox + s->size[0] || y > oy + s->size[1]) continue;
             if (synth_city_pulse(s, &P, &r, x, y, (uint32_t)s->pulse_count++)) goto fail;
         }
-    if (o->wall_density > 0)
+    if (o->wall_ratio > 0)
         for (i = 0; i < s->building_count; ++i)
-            if (synth_city_walls(s, &P, &r, (int)i, o->wall_density)) goto fail;
+            if (synth_city_walls(s, &P, &r, (int)i, o->wall_ratio / (sp * sp))) goto fail;
     if (o->outlier_fraction > 0) { /* multipath below the ground, birds and haze above */
         size_t n = (size_t)(o->outlier_fraction * (double)P.n);
         for (i = 0; i < n; ++i) {
