@@ -28,7 +28,44 @@
  *   synth_roof_facet_count(&s), synth_edges(&s, kind_mask, out, cap): convenience.
  *   synth_save_xyz(&s, path): "x y z" text file. synth_free(&s): frees all, may be called twice.
  * Ground is the plane z = offset_z (flat). Blocks of one building are stacked in height so every
- * step is at least 2.5 m high; adjacent blocks share edges exactly. */
+ * step is at least 2.5 m high; adjacent blocks share edges exactly.
+ *
+ * Realistic airborne scenes (synth_city_*; separate from the above, which stays bit-identical):
+ *   synth_city s; synth_city_make_scene(SYNTH_SCENE_*, seed, density, &s) -> 0, or -1 (bad kind,
+ *     out of memory; s zeroed). density: pulses per m^2, 0 = 12 (AHN3-like); 1 is Autzen-sparse.
+ *     SYNTH_SCENE_TERRAIN   100 x 100 m, 12% slope, 3 m of relief, nothing else
+ *     SYNTH_SCENE_TREE      40 x 40 m, one tree on a 6% slope
+ *     SYNTH_SCENE_TREES     70 x 70 m, six trees on an 8% slope with 1.5 m of relief
+ *     SYNTH_SCENE_HOUSE_TREE 45 x 45 m, one house (1 or 2 units) and a tree overhanging it
+ *     SYNTH_SCENE_ROW_SLOPE 80 x 80 m, a row of 6 attached houses climbing a 10% slope
+ *     SYNTH_SCENE_TOWN      200 x 160 m: about 26 buildings (22 houses, 4 rows of 3 to 8 units),
+ *                           40 trees (8 over houses), 16 hedges, 24 cars, a canal, 16 gaps
+ *   Or synth_city_options o = synth_city_options_default() (or synth_city_scene_options(kind,
+ *   seed, &o)), set fields (used as given, a few clamped), synth_city_make(&o, &s):
+ *     seed, size_x/size_y (m), density (pulses/m^2), wall_ratio (facade points per m^2 as a
+ *     fraction of density: airborne scans see few walls), sigma (noise per axis, m),
+ *     outlier_fraction (class 7 points above and below), class_error (fraction misclassified as
+ *     a neighbouring class), error_patches (fraction of those errors in patches 1-3 m across),
+ *     slope (terrain gradient, <= 0.15, random direction), undulation (peak-to-peak m of relief,
+ *     waves of 60-200 m), houses, rows, row_units (0: 3-8), trees, trees_touching, hedges, cars,
+ *     canal (0/1), occlusions (gaps of missing points beside tall objects), roof_mask, align
+ *     (1: buildings face the slope), offset_x/y/z.
+ *   Buildings: units side by side (s.units), each on the terrain at its centre (walls reach down
+ *     to the terrain), roof flat/gabled/hipped/shed; neighbouring roofs in disjoint height ranges.
+ *     s.buildings[b].planar_regions = roof_planes (its facets in s.facets) + wall_planes (four
+ *     outline sides + one step per shared wall): the true planar region count.
+ *   Trees: crowns (ellipsoid or cone, 3-20 m high, radius 2-6 m) sampled through the volume;
+ *     a pulse gives 1-4 returns, the last often on the ground; touching trees overhang a roof.
+ *   Per point: xyz (world), cls (LAS class with errors), true_cls, returns (return number low 4
+ *     bits, number of returns high 4), surface (roof facet >= 0, SYNTH_GROUND, SYNTH_WALL,
+ *     SYNTH_TREE, SYNTH_HEDGE, SYNTH_CAR, SYNTH_OUTLIER), object (building/tree/hedge/car index,
+ *     -1), pulse. Classes: 2 ground, 6 roofs and walls, 3/4/5 vegetation below 0.5 m / 2 m /
+ *     above (height above terrain), 1 cars, 7 outliers; water (9) has no points. No normals.
+ *   synth_city_cloud(&s): a view (classification = cls, labels = surface, normals NULL); set
+ *     c.classification = NULL for a run without classes. synth_city_terrain_z(&s, x, y),
+ *     synth_city_planar_regions(&s), synth_city_save_las(&s, path, scale, use_true) (LAS 1.2
+ *     point format 1 with classes and returns), synth_city_save_truth(&s, path) (text),
+ *     synth_city_free(&s). examples/make_scene.c writes them: --scene NAME, .las or .ply. */
 #ifndef PSIMP_SYNTH_H
 #define PSIMP_SYNTH_H
 #include "polysimp.h"
@@ -697,6 +734,8 @@ typedef struct synth_city_options {
     double sigma;                 /* Gaussian noise per axis, metres */
     double outlier_fraction;      /* extra noise points (class 7), fraction of the sampled count */
     double class_error;           /* fraction of points given a neighbouring wrong class */
+    double error_patches;         /* fraction of those errors in patches 1 to 3 m across (the
+                                     rest independent per point): classifiers err by regions */
     double slope;                 /* terrain gradient (rise over run), clamped to 0..0.15 */
     double undulation;            /* peak-to-peak height of the low-frequency relief, metres */
     int houses;                   /* detached houses (1 or 2 units) */
@@ -755,7 +794,7 @@ typedef struct synth_city {
     synth_box water;                 /* the canal when canal != 0 (h unused) */
     double slope, slope_dir, undulation;
     double wave[3][4];               /* relief: kx, ky, phase, amplitude */
-    double sigma, spacing, class_error;
+    double sigma, spacing, class_error, error_patches;
     double offset[3], bounds[4], size[2];
 } synth_city;
 
@@ -770,6 +809,7 @@ SYNTH_UNUSED static synth_city_options synth_city_options_default(void)
     o.sigma = 0.05;
     o.outlier_fraction = 0.0005;
     o.class_error = 0.03;
+    o.error_patches = 0.5;
     o.slope = 0.05;
     o.undulation = 1.5;
     o.houses = 6; o.rows = 1; o.row_units = 0;
@@ -1252,6 +1292,56 @@ static int synth_las_confuse(synth_rng *r, int c)
     return table[c][k > 2 ? 2 : k];
 }
 
+/* Grid cell (row-major) of world (x, y), clamped to the grid. */
+static size_t synth_city_cell(const synth_city *s, double cell, size_t nx, size_t ny, double x, double y)
+{
+    double fx = floor((x - s->offset[0]) / cell), fy = floor((y - s->offset[1]) / cell);
+    size_t ix = fx <= 0 ? 0 : fx >= (double)(nx - 1) ? nx - 1 : (size_t)fx;
+    size_t iy = fy <= 0 ? 0 : fy >= (double)(ny - 1) ? ny - 1 : (size_t)fy;
+    return iy * nx + ix;
+}
+
+/* Relabels `budget` points in discs of 1 to 3 m: inside each, the points of the centre's true
+ * class take one wrong neighbouring class. Returns 0, or -1 when out of memory. */
+static int synth_city_error_patches(synth_city *s, synth_rng *r, size_t budget)
+{
+    const double cell = 3.0;
+    size_t n = s->point_count, nx, ny, nc, i, done = 0, tries = 0, *start, *idx;
+    if (budget == 0 || n == 0) return 0;
+    nx = (size_t)ceil(s->size[0] / cell) + 1; ny = (size_t)ceil(s->size[1] / cell) + 1; nc = nx * ny;
+    start = SYNTH_CAST(size_t *, calloc(nc + 1, sizeof(size_t)));
+    idx = SYNTH_CAST(size_t *, malloc(n * sizeof(size_t)));
+    if (!start || !idx) { free(start); free(idx); return -1; }
+#define SYNTH_CELL(k) (synth_city_cell(s, cell, nx, ny, s->xyz[3 * (k)], s->xyz[3 * (k) + 1]))
+    for (i = 0; i < n; ++i) start[SYNTH_CELL(i) + 1]++;
+    for (i = 0; i < nc; ++i) start[i + 1] += start[i];
+    for (i = 0; i < n; ++i) idx[start[SYNTH_CELL(i)]++] = i;
+    for (i = nc; i > 0; --i) start[i] = start[i - 1];
+    start[0] = 0;
+#undef SYNTH_CELL
+    while (done < budget && tries++ < 4 * budget + 100) {
+        size_t c = (size_t)(synth_uniform(r) * (double)n) % n, cx, cy, x0, x1, y0, y1, gx, gy, j;
+        int t = s->true_cls[c], w;
+        double rad = synth_range(r, 0.5, 1.5), px = s->xyz[3 * c], py = s->xyz[3 * c + 1];
+        if (s->cls[c] != t || t == SYNTH_LAS_NOISE) continue;
+        w = synth_las_confuse(r, t);
+        cx = synth_city_cell(s, cell, nx, ny, px, py) % nx; cy = synth_city_cell(s, cell, nx, ny, px, py) / nx;
+        x0 = cx ? cx - 1 : 0; x1 = cx + 1 < nx ? cx + 1 : nx - 1;
+        y0 = cy ? cy - 1 : 0; y1 = cy + 1 < ny ? cy + 1 : ny - 1;
+        for (gy = y0; gy <= y1 && done < budget; ++gy)
+            for (gx = x0; gx <= x1 && done < budget; ++gx)
+                for (j = start[gy * nx + gx]; j < start[gy * nx + gx + 1] && done < budget; ++j) {
+                    size_t k = idx[j];
+                    double dx = s->xyz[3 * k] - px, dy = s->xyz[3 * k + 1] - py;
+                    if (s->true_cls[k] != t || s->cls[k] != t || dx * dx + dy * dy > rad * rad) continue;
+                    s->cls[k] = (uint8_t)w;
+                    done++;
+                }
+    }
+    free(start); free(idx);
+    return 0;
+}
+
 /* A random angle on the scene's street grid (two perpendicular directions, a little spread). */
 static double synth_city_angle(synth_rng *r, double street)
 {
@@ -1281,6 +1371,7 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
     s->sigma = o->sigma > 0 ? o->sigma : 0.0;
     s->spacing = 1.0 / sqrt(o->density > 0 ? o->density : 12.0);
     s->class_error = o->class_error > 0 ? (o->class_error < 1 ? o->class_error : 1.0) : 0.0;
+    s->error_patches = o->error_patches > 0 ? (o->error_patches < 1 ? o->error_patches : 1.0) : 0.0;
     s->slope = o->slope > 0 ? (o->slope < 0.15 ? o->slope : 0.15) : 0.0;
     s->slope_dir = synth_range(&r, 0.0, 6.283185307179586);
     s->undulation = o->undulation > 0 ? o->undulation : 0.0;
@@ -1367,7 +1458,7 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
                 U->base = synth_city_terrain_z(s, x, y);
                 if (row) {
                     unsigned m = o->roof_mask & (SYNTH_ROOF_FLAT | SYNTH_ROOF_GABLED | SYNTH_ROOF_SHED);
-                    synth_unit_roof_type(&r, U, m ? m : SYNTH_ROOF_GABLED, 5.0, 10.0);
+                    synth_unit_roof_type(&r, U, m ? m : (unsigned)SYNTH_ROOF_GABLED, 5.0, 10.0);
                 } else synth_unit_roof_type(&r, U, o->roof_mask, 3.0, 8.0);
                 if (u > 0) synth_unit_stack(&r, U - 1, U);
             }
@@ -1506,10 +1597,14 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
     memset(&P, 0, sizeof P);
     s->cls = SYNTH_CAST(uint8_t *, malloc(s->point_count + 1));
     if (!s->cls) goto fail;
-    for (i = 0; i < s->point_count; ++i) {
-        double u = synth_uniform(&r);
-        s->cls[i] = s->true_cls[i];
-        if (u < s->class_error) s->cls[i] = (uint8_t)synth_las_confuse(&r, s->true_cls[i]);
+    memcpy(s->cls, s->true_cls, s->point_count);
+    {   /* patches first, then independent errors at the rate that makes up the rest */
+        double e = s->class_error, p = s->error_patches, q = e * p < 1.0 ? e * (1.0 - p) / (1.0 - e * p) : 0.0;
+        if (synth_city_error_patches(s, &r, (size_t)(e * p * (double)s->point_count + 0.5))) goto fail;
+        for (i = 0; i < s->point_count; ++i) {
+            double u = synth_uniform(&r);
+            if (u < q && s->cls[i] == s->true_cls[i]) s->cls[i] = (uint8_t)synth_las_confuse(&r, s->true_cls[i]);
+        }
     }
     free(obs);
     return 0;

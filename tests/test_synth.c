@@ -181,39 +181,67 @@ static void test_las_roundtrip(void)
     synth_city_free(&s);
 }
 
+/* Share of the misclassified points with another point of the same wrong class within 1.5 m. */
+static double clustered_share(const synth_city *s)
+{
+    size_t i, j, wrong = 0, near = 0, *w = (size_t *)malloc((s->point_count + 1) * sizeof(size_t));
+    for (i = 0; i < s->point_count; ++i) if (s->cls[i] != s->true_cls[i]) w[wrong++] = i;
+    for (i = 0; i < wrong; ++i)
+        for (j = 0; j < wrong; ++j) {
+            const double *p = s->xyz + 3 * w[i], *q = s->xyz + 3 * w[j];
+            if (i != j && s->cls[w[i]] == s->cls[w[j]] && (p[0] - q[0]) * (p[0] - q[0]) + (p[1] - q[1]) * (p[1] - q[1]) < 2.25) {
+                near++;
+                break;
+            }
+        }
+    free(w);
+    return wrong ? (double)near / (double)wrong : 0.0;
+}
+
 /* The misclassified fraction is the option's (binomial tolerance), the wrong class is a
- * neighbouring one, and the class errors change nothing else. */
+ * neighbouring one, errors come in patches as asked, and the class errors change nothing else. */
 static void test_class_errors(void)
 {
+    static const double patches[3] = {0.5, 1.0, 0.0};
     synth_city_options o;
     synth_city a, b;
-    size_t i, wrong = 0, bad = 0, water = 0;
-    double rate, tol;
+    int t;
     CHECK(synth_city_scene_options(SYNTH_SCENE_TOWN, 2, &o) == 0);
     o.density = 2.0;
-    o.class_error = 0.05;
-    CHECK(synth_city_make(&o, &a) == 0);
     o.class_error = 0.0;
     CHECK(synth_city_make(&o, &b) == 0);
-    CHECK(a.point_count == b.point_count && !memcmp(a.xyz, b.xyz, 3 * a.point_count * sizeof(double)));
-    CHECK(!memcmp(a.true_cls, b.true_cls, a.point_count) && !memcmp(b.cls, b.true_cls, b.point_count));
-    for (i = 0; i < a.point_count; ++i) {
-        int t = a.true_cls[i], c = a.cls[i];
-        if (c == SYNTH_LAS_WATER || t == SYNTH_LAS_WATER) water++;
-        if (c == t) continue;
-        wrong++;
-        /* neighbours: ground-low veg-building-other, vegetation by height, building-high veg */
-        if (!((t == 2 && (c == 3 || c == 6 || c == 1)) || (t == 3 && (c == 2 || c == 4)) ||
-              (t == 4 && (c == 3 || c == 5 || c == 1)) || (t == 5 && (c == 4 || c == 6)) ||
-              (t == 6 && (c == 5 || c == 2 || c == 1)) || (t == 1 && (c == 2 || c == 4 || c == 6)) ||
-              (t == 7 && (c == 1 || c == 2)))) bad++;
+    CHECK(!memcmp(b.cls, b.true_cls, b.point_count));
+    for (t = 0; t < 3; ++t) {
+        size_t i, wrong = 0, bad = 0, water = 0;
+        double rate, tol, share;
+        o.class_error = t == 2 ? 0.02 : 0.05;
+        o.error_patches = patches[t];
+        CHECK(synth_city_make(&o, &a) == 0);
+        CHECK(a.point_count == b.point_count && !memcmp(a.xyz, b.xyz, 3 * a.point_count * sizeof(double)));
+        CHECK(!memcmp(a.true_cls, b.true_cls, a.point_count));
+        for (i = 0; i < a.point_count; ++i) {
+            int tc = a.true_cls[i], c = a.cls[i];
+            if (c == SYNTH_LAS_WATER || tc == SYNTH_LAS_WATER) water++;
+            if (c == tc) continue;
+            wrong++;
+            /* neighbours: ground-low veg-building-other, vegetation by height, building-high veg */
+            if (!((tc == 2 && (c == 3 || c == 6 || c == 1)) || (tc == 3 && (c == 2 || c == 4)) ||
+                  (tc == 4 && (c == 3 || c == 5 || c == 1)) || (tc == 5 && (c == 4 || c == 6)) ||
+                  (tc == 6 && (c == 5 || c == 2 || c == 1)) || (tc == 1 && (c == 2 || c == 4 || c == 6)) ||
+                  (tc == 7 && (c == 1 || c == 2)))) bad++;
+        }
+        rate = (double)wrong / (double)a.point_count;
+        tol = 5.0 * sqrt(o.class_error * (1.0 - o.class_error) / (double)a.point_count);
+        share = clustered_share(&a);
+        printf("metric class_error option=%.2f patches=%.1f measured=%.4f clustered=%.3f points=%zu\n", o.class_error,
+               o.error_patches, rate, share, a.point_count);
+        CHECKM(fabs(rate - o.class_error) < tol, "rate %.4f, tolerance %.4f", rate, tol);
+        CHECK(bad == 0 && water == 0);
+        if (t == 1) CHECKM(share > 0.9, "patches: %.3f clustered", share);
+        if (t == 2) CHECKM(share < 0.3, "independent: %.3f clustered", share);
+        synth_city_free(&a);
     }
-    rate = (double)wrong / (double)a.point_count;
-    tol = 5.0 * sqrt(0.05 * 0.95 / (double)a.point_count);
-    printf("metric class_error option=0.05 measured=%.4f points=%zu\n", rate, a.point_count);
-    CHECKM(fabs(rate - 0.05) < tol, "rate %.4f, tolerance %.4f", rate, tol);
-    CHECK(bad == 0 && water == 0);
-    synth_city_free(&a); synth_city_free(&b);
+    synth_city_free(&b);
 }
 
 /* Least-squares plane z = a x + b y + c through the points (coordinates relative to x0, y0). */
@@ -290,7 +318,7 @@ static void test_trees(void)
 {
     synth_city s;
     size_t i, tree_pts = 0, multi = 0, ground_last = 0, outside = 0, bad_cls = 0, bad_seq = 0, pulses_tree = 0;
-    double depth_sum = 0, depth2 = 0;
+    double depth_sum = 0;
     CHECK(synth_city_make_scene(SYNTH_SCENE_TREES, 4, 0, &s) == 0);
     CHECK(s.tree_count >= 5 && s.building_count == 0);
     for (i = 0; i < s.tree_count; ++i) {
@@ -314,7 +342,7 @@ static void test_trees(void)
             if (cls != want && fabs(hag - 2.0) > 5 * s.sigma && fabs(hag - 0.5) > 5 * s.sigma) bad_cls++;
             if (!synth_tree_span(T, s.xyz[3 * i], s.xyz[3 * i + 1], &lo, &hi) || s.xyz[3 * i + 2] < lo - 5 * s.sigma ||
                 s.xyz[3 * i + 2] > hi + 5 * s.sigma) outside++;
-            else { depth_sum += hi - s.xyz[3 * i + 2]; depth2 += (hi - s.xyz[3 * i + 2]) * (hi - s.xyz[3 * i + 2]); }
+            else depth_sum += hi - s.xyz[3 * i + 2];
         }
     }
     printf("metric trees points=%zu tree_points=%zu pulses=%zu multi=%.3f ground_last=%zu outside=%zu depth_mean=%.2f\n",
