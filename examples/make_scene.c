@@ -100,7 +100,7 @@ int main(int argc, char **argv)
     psimp_diag diag;
     psimp_result r;
     const char *out = NULL, *scene = NULL, *truth = NULL;
-    double class_error = -1.0, sigma = -1.0, density = 0.0;
+    double class_error = -1.0, sigma = -1.0, density = -1.0;
     int i, true_classes = 0, utm = 0;
     o.building_count = 6;
     for (i = 1; i < argc; ++i) {
@@ -117,7 +117,7 @@ int main(int argc, char **argv)
         else if (a[0] != '-' && !out) out = a;
         else { usage(); return 1; }
     }
-    if (!out || (density != 0.0 && !(density > 0)) || (sigma != -1.0 && !(sigma >= 0)) ||
+    if (!out || (density != -1.0 && !(density > 0)) || (sigma != -1.0 && !(sigma >= 0)) ||
         (class_error != -1.0 && !(class_error >= 0 && class_error <= 1))) { usage(); return 1; }
     if (scene) return write_city(out, scene, o.seed, density, sigma, class_error, true_classes, truth, utm);
     if (truth || true_classes || class_error != -1.0 || ends_with(out, ".las")) {
