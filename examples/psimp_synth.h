@@ -39,12 +39,13 @@
  *     SYNTH_SCENE_HOUSE_TREE 45 x 45 m, one house (1 or 2 units) and a tree overhanging it
  *     SYNTH_SCENE_ROW_SLOPE 80 x 80 m, a row of 6 attached houses climbing a 10% slope
  *     SYNTH_SCENE_TOWN      200 x 160 m: about 26 buildings (22 houses, 4 rows of 3 to 8 units),
- *                           40 trees (8 over houses), 16 hedges, 24 cars, a canal, 16 gaps
+ *                           60 trees (10 over houses), 16 hedges, 24 cars, a canal, 16 gaps
  *   Or synth_city_options o = synth_city_options_default() (or synth_city_scene_options(kind,
  *   seed, &o)), set fields (used as given, a few clamped), synth_city_make(&o, &s):
  *     seed, size_x/size_y (m), density (pulses/m^2), wall_ratio (facade points per m^2 as a
  *     fraction of density: airborne scans see few walls), sigma (noise per axis, m),
- *     outlier_fraction (class 7 points above and below), class_error (fraction misclassified as
+ *     outlier_fraction (class 7 points above and below), beam_radius (a pulse across a roof
+ *     edge also returns from below, within this distance of the edge), class_error (fraction misclassified as
  *     a neighbouring class), error_patches (fraction of those errors in patches 1-3 m across),
  *     slope (terrain gradient, <= 0.15, random direction), undulation (peak-to-peak m of relief,
  *     waves of 60-200 m), houses, rows, row_units (0: 3-8), trees, trees_touching, hedges, cars,
@@ -736,6 +737,8 @@ typedef struct synth_city_options {
     double class_error;           /* fraction of points given a neighbouring wrong class */
     double error_patches;         /* fraction of those errors in patches 1 to 3 m across (the
                                      rest independent per point): classifiers err by regions */
+    double beam_radius;           /* laser footprint radius, m: a pulse across a roof edge gives
+                                     a second return below it (ground or lower roof) */
     double slope;                 /* terrain gradient (rise over run), clamped to 0..0.15 */
     double undulation;            /* peak-to-peak height of the low-frequency relief, metres */
     int houses;                   /* detached houses (1 or 2 units) */
@@ -794,7 +797,7 @@ typedef struct synth_city {
     synth_box water;                 /* the canal when canal != 0 (h unused) */
     double slope, slope_dir, undulation;
     double wave[3][4];               /* relief: kx, ky, phase, amplitude */
-    double sigma, spacing, class_error, error_patches;
+    double sigma, spacing, class_error, error_patches, beam_radius;
     double offset[3], bounds[4], size[2];
 } synth_city;
 
@@ -810,6 +813,7 @@ SYNTH_UNUSED static synth_city_options synth_city_options_default(void)
     o.outlier_fraction = 0.0005;
     o.class_error = 0.03;
     o.error_patches = 0.5;
+    o.beam_radius = 0.2;
     o.slope = 0.05;
     o.undulation = 1.5;
     o.houses = 6; o.rows = 1; o.row_units = 0;
@@ -837,8 +841,8 @@ SYNTH_UNUSED static int synth_city_scene_options(int kind, unsigned long long se
         o->size_x = o->size_y = 80.0; o->rows = 1; o->row_units = 6; o->slope = 0.10; o->undulation = 0.0;
         o->align = 1; return 0;
     case SYNTH_SCENE_TOWN:
-        o->size_x = 200.0; o->size_y = 160.0; o->houses = 22; o->rows = 4; o->trees = 40;
-        o->trees_touching = 8; o->hedges = 16; o->cars = 24; o->canal = 1; o->occlusions = 16;
+        o->size_x = 200.0; o->size_y = 160.0; o->houses = 22; o->rows = 4; o->trees = 60;
+        o->trees_touching = 10; o->hedges = 16; o->cars = 24; o->canal = 1; o->occlusions = 16;
         o->slope = 0.03; o->undulation = 1.5; return 0;
     default: return -1;
     }
@@ -1207,6 +1211,26 @@ static int synth_city_pulse(synth_city *s, synth_cpts *P, synth_rng *r, double x
     }
     if (hard && nr < SYNTH_CITY_MAX_RETURNS && (nr == 0 || synth_uniform(r) < 0.55) && !synth_city_occluded(s, x, y)) {
         rt[nr].z = zs; rt[nr].surface = surf; rt[nr].object = obj; rt[nr].cls = cls; nr++;
+        if (surf >= 0 && s->beam_radius > 0 && nr < SYNTH_CITY_MAX_RETURNS) {
+            /* the part of the beam past the nearest edge of the unit returns from below */
+            const synth_city_building *B = &s->buildings[obj];
+            double u, v, d, du = 0, dv = 0, x2, y2, z2;
+            const synth_unit *U = synth_city_unit_at(s, B, x, y, &u, &v);
+            int32_t surf2, obj2;
+            int cls2;
+            if (U) {
+                d = u - U->ox; du = -1;
+                if (U->ox + U->sx - u < d) { d = U->ox + U->sx - u; du = 1; }
+                if (v < d) { d = v; du = 0; dv = -1; }
+                if (B->wy - v < d) { d = B->wy - v; du = 0; dv = 1; }
+                if (d < s->beam_radius && synth_uniform(r) < 0.5 * (1.0 - d / s->beam_radius)) {
+                    synth_city_to_world(B, u + du * (d + 0.01), v + dv * (d + 0.01), &x2, &y2);
+                    if (synth_city_surface(s, x2, y2, &z2, &surf2, &obj2, &cls2) && z2 < zs - 1.2) {
+                        rt[nr].z = z2; rt[nr].surface = surf2; rt[nr].object = obj2; rt[nr].cls = cls2; nr++;
+                    }
+                }
+            }
+        }
     }
     for (i = 0; i < nr; ++i)
         if (synth_cpts_push(P, r, s->sigma, x, y, rt[i].z, rt[i].cls, rt[i].surface, rt[i].object, i + 1, nr, pulse))
@@ -1372,6 +1396,7 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
     s->spacing = 1.0 / sqrt(o->density > 0 ? o->density : 12.0);
     s->class_error = o->class_error > 0 ? (o->class_error < 1 ? o->class_error : 1.0) : 0.0;
     s->error_patches = o->error_patches > 0 ? (o->error_patches < 1 ? o->error_patches : 1.0) : 0.0;
+    s->beam_radius = o->beam_radius > 0 ? o->beam_radius : 0.0;
     s->slope = o->slope > 0 ? (o->slope < 0.15 ? o->slope : 0.15) : 0.0;
     s->slope_dir = synth_range(&r, 0.0, 6.283185307179586);
     s->undulation = o->undulation > 0 ? o->undulation : 0.0;

@@ -374,6 +374,7 @@ static void test_town(void)
 {
     synth_city s;
     size_t i, on_water = 0, in_gap = 0, roof_pts = 0, off_plane = 0, walls = 0, bpts = 0, bad_cls = 0, ground_in = 0;
+    size_t edge_returns = 0;
     size_t *per_facet, facets_with_pts = 0, regions = 0;
     double sum2 = 0;
     CHECK(synth_city_make_scene(SYNTH_SCENE_TOWN, 9, 4.0, &s) == 0);
@@ -430,6 +431,7 @@ static void test_town(void)
             if (s.object[i] != F->building) bad_cls++;
         }
         if (sf == SYNTH_WALL) walls++;
+        if ((s.returns[i] & 15) >= 2 && s.surface[i - 1] >= 0 && (sf == SYNTH_GROUND || sf >= 0)) edge_returns++;
         if (t == SYNTH_LAS_BUILDING) bpts++;
         if ((t == SYNTH_LAS_BUILDING) != (sf >= 0 || sf == SYNTH_WALL)) bad_cls++;
         if ((t == SYNTH_LAS_GROUND) != (sf == SYNTH_GROUND)) bad_cls++;
@@ -438,16 +440,19 @@ static void test_town(void)
         if ((t >= 3 && t <= 5) != (sf == SYNTH_TREE || sf == SYNTH_HEDGE)) bad_cls++;
         if (sf == SYNTH_GROUND && s.object[i] == -1) {
             size_t k;
-            for (k = 0; k < s.building_count; ++k) if (in_footprint(&s.buildings[k], p[0], p[1], 6 * s.sigma)) ground_in++;
+            /* beam edge returns lie up to beam_radius inside */
+            for (k = 0; k < s.building_count; ++k) if (in_footprint(&s.buildings[k], p[0], p[1], s.beam_radius + 6 * s.sigma)) ground_in++;
         }
     }
     for (i = 0; i < s.facet_count; ++i) if (per_facet[i] > 0) facets_with_pts++;
-    printf("metric town roof_points=%zu rms_to_plane=%.4f sigma=%.3f walls=%zu building_points=%zu facets_with_points=%zu/%zu\n",
-           roof_pts, sqrt(sum2 / (double)(roof_pts ? roof_pts : 1)), s.sigma, walls, bpts, facets_with_pts, s.facet_count);
+    printf("metric town roof_points=%zu rms_to_plane=%.4f sigma=%.3f walls=%zu building_points=%zu facets_with_points=%zu/%zu "
+           "edge_returns=%zu\n", roof_pts, sqrt(sum2 / (double)(roof_pts ? roof_pts : 1)), s.sigma, walls, bpts,
+           facets_with_pts, s.facet_count, edge_returns);
     CHECKM(on_water == 0 && in_gap == 0 && ground_in == 0, "%zu points on water, %zu in gaps, %zu ground points in buildings", on_water, in_gap, ground_in);
     CHECK(off_plane == 0 && bad_cls == 0);
     CHECK(fabs(sqrt(sum2 / (double)roof_pts) - s.sigma) < 0.1 * s.sigma);
     CHECK(walls > 0 && walls < bpts / 10); /* airborne: few wall points */
+    CHECKM(edge_returns > 100 && edge_returns < roof_pts / 20, "%zu second returns below roof edges", edge_returns);
     CHECK(facets_with_pts * 100 >= s.facet_count * 95);
     free(per_facet);
     synth_city_free(&s);
