@@ -3,9 +3,10 @@
  * ground RMS distance to the mesh, building points within 0.1 m, roof area without points,
  * buildings and valid solids, face counts. Files that are absent are skipped; never asserts.
  *
- *   bench_real [--data DIR]       every file of DIR (default ../shared/data, else ../../shared/data):
- *                                 ahn3_delft_2.las, autzen_trim.las, building.ply, and a summary
- *                                 of ahn_buildings/0.ply .. 49.ply
+ *   bench_real [--data DIR] [--each]   every file of DIR (default ../shared/data, else
+ *                                 ../../shared/data): ahn3_delft_2.las, autzen_trim.las,
+ *                                 building.ply, and a summary of ahn_buildings/0.ply .. 49.ply
+ *                                 (--each: also one line per building file)
  *   bench_real CLOUD MESH.obj     evaluates a given mesh against a given cloud (any reader format)
  *
  * Columns: points, faces (roof/wall/ground), buildings, valid solids, faces per building, RMS of
@@ -69,8 +70,11 @@ static void print_row(const char *name, const psimp_eval_report *r, double rec_m
     fflush(stdout);
 }
 
-/* Reconstructs and evaluates one file; returns 1 on success (the report and times filled). */
-static int run_file(const char *path, psimp_eval_report *rep, double *rec_ms, double *eval_ms)
+/* Reconstructs and evaluates one file; returns 1 on success (the report and times filled).
+ * metres_per_unit != 1: the reconstruction runs on the file's units as given, and the cloud and
+ * mesh are then scaled to metres for a second evaluation into *rep_m (thresholds are metres). */
+static int run_file_units(const char *path, double metres_per_unit, psimp_eval_report *rep, psimp_eval_report *rep_m,
+                          double *rec_ms, double *eval_ms)
 {
     psimp_pointcloud cloud;
     psimp_mesh mesh;
@@ -97,10 +101,21 @@ static int run_file(const char *path, psimp_eval_report *rep, double *rec_ms, do
     t0 = cpu_ms();
     r = psimp_eval_mesh(&cloud, &mesh, NULL, rep);
     *eval_ms = cpu_ms() - t0;
+    if (r == PSIMP_OK && rep_m && metres_per_unit != 1.0) {
+        size_t i;
+        for (i = 0; i < 3 * cloud.count; ++i) cloud.xyz[i] *= metres_per_unit;
+        for (i = 0; i < 3 * mesh.vertex_count; ++i) mesh.positions[i] *= metres_per_unit;
+        r = psimp_eval_mesh(&cloud, &mesh, NULL, rep_m);
+    }
     psimp_mesh_free(&mesh);
     psimp_pointcloud_free(&cloud);
     if (r != PSIMP_OK) { printf("%s: evaluation failed: %s\n", path, psimp_result_string(r)); return 0; }
     return 1;
+}
+
+static int run_file(const char *path, psimp_eval_report *rep, double *rec_ms, double *eval_ms)
+{
+    return run_file_units(path, 1.0, rep, NULL, rec_ms, eval_ms);
 }
 
 static void print_details(const psimp_eval_report *r)
@@ -170,12 +185,12 @@ static int eval_pair(const char *cloud_path, const char *mesh_path)
     return r == PSIMP_OK ? 0 : 1;
 }
 
-static void run_buildings(const char *dir)
+static void run_buildings(const char *dir, int each)
 {
     char path[1024];
     int i, files = 0, ok = 0;
-    size_t buildings = 0, valid = 0, with_valid = 0, faces = 0;
-    double rms = 0.0, bare = 0.0, rec = 0.0, ev = 0.0;
+    size_t buildings = 0, valid = 0, with_valid = 0, faces = 0, with_building = 0;
+    double rms = 0.0, rms_b = 0.0, bare = 0.0, rec = 0.0, ev = 0.0;
     for (i = 0; i < 50; ++i) {
         psimp_eval_report rep;
         double rec_ms = 0.0, eval_ms = 0.0;
@@ -183,50 +198,68 @@ static void run_buildings(const char *dir)
         if (!file_exists(path)) continue;
         files++;
         if (!run_file(path, &rep, &rec_ms, &eval_ms)) continue;
+        if (each) {
+            char name[32];
+            snprintf(name, sizeof name, "ahn_buildings/%d", i);
+            print_row(name, &rep, rec_ms, eval_ms);
+        }
         ok++;
         buildings += rep.buildings;
         valid += rep.valid_solids;
         with_valid += rep.valid_solids > 0;
         faces += rep.faces;
         rms += rep.all.rms;
+        if (rep.buildings) { with_building++; rms_b += rep.all.rms; }
         bare += rep.roof_uncovered_fraction;
         rec += rec_ms;
         ev += eval_ms;
     }
     if (!files) { printf("ahn_buildings: absent, skipped\n"); return; }
-    printf("ahn_buildings: %d files, %d reconstructed; buildings %lu, valid solids %lu (files with one: %lu), "
-           "faces %lu; mean RMS (all points) %.3f m; mean bare roof %.2f%%; reconstruction %.0f ms, "
-           "evaluation %.0f ms in all\n",
-           files, ok, (unsigned long)buildings, (unsigned long)valid, (unsigned long)with_valid,
-           (unsigned long)faces, ok ? rms / ok : 0.0, ok ? 100.0 * bare / ok : 0.0, rec, ev);
+    printf("ahn_buildings: %d files, %d reconstructed; buildings %lu (files with one: %lu), valid solids %lu "
+           "(files with one: %lu), faces %lu; mean RMS (all points) %.3f m, over the files with a building "
+           "%.3f m; mean bare roof %.2f%%; reconstruction %.0f ms, evaluation %.0f ms in all\n",
+           files, ok, (unsigned long)buildings, (unsigned long)with_building, (unsigned long)valid,
+           (unsigned long)with_valid, (unsigned long)faces, ok ? rms / ok : 0.0,
+           with_building ? rms_b / (double)with_building : 0.0, ok ? 100.0 * bare / ok : 0.0, rec, ev);
 }
 
 int main(int argc, char **argv)
 {
     static const char *const files[3] = {"ahn3_delft_2.las", "autzen_trim.las", "building.ply"};
+    /* Autzen's coordinates are international feet (its GeoTIFF ProjLinearUnitsGeoKey is 9002) */
+    static const double metres_per_unit[3] = {1.0, 0.3048, 1.0};
     const char *dir = NULL;
     char path[1024];
-    int i;
-    if (argc == 3 && strcmp(argv[1], "--data") != 0) return eval_pair(argv[1], argv[2]);
-    if (argc == 3) dir = argv[2];
-    else if (argc != 1) {
-        fprintf(stderr, "usage: bench_real [--data DIR] | bench_real CLOUD MESH\n");
-        return 2;
+    int i, each = 0;
+    if (argc == 3 && argv[1][0] != '-') return eval_pair(argv[1], argv[2]);
+    for (i = 1; i < argc; ++i) {
+        if (!strcmp(argv[i], "--data") && i + 1 < argc) dir = argv[++i];
+        else if (!strcmp(argv[i], "--each")) each = 1;
+        else {
+            fprintf(stderr, "usage: bench_real [--data DIR] [--each] | bench_real CLOUD MESH\n");
+            return 2;
+        }
     }
     if (!dir) {
         dir = "../shared/data";
         snprintf(path, sizeof path, "%s/README.md", dir);
         if (!file_exists(path)) dir = "../../shared/data";
     }
-    printf("data: %s (default options; distances in metres, point to the nearest face)\n", dir);
+    printf("data: %s (default options; distances in the file's units, point to the nearest face)\n", dir);
     print_header();
     for (i = 0; i < 3; ++i) {
-        psimp_eval_report rep;
+        psimp_eval_report rep, rep_m;
         double rec_ms = 0.0, eval_ms = 0.0;
         snprintf(path, sizeof path, "%s/%s", dir, files[i]);
         if (!file_exists(path)) { printf("%-18s absent, skipped\n", files[i]); continue; }
-        if (run_file(path, &rep, &rec_ms, &eval_ms)) print_row(files[i], &rep, rec_ms, eval_ms);
+        if (!run_file_units(path, metres_per_unit[i], &rep, &rep_m, &rec_ms, &eval_ms)) continue;
+        print_row(files[i], &rep, rec_ms, eval_ms);
+        if (metres_per_unit[i] != 1.0) {
+            char name[64];
+            snprintf(name, sizeof name, "  (in metres)");
+            print_row(name, &rep_m, -1.0, 0.0);
+        }
     }
-    run_buildings(dir);
+    run_buildings(dir, each);
     return 0;
 }

@@ -15,12 +15,17 @@
  * (Newell normal through the vertex centroid); inside the polygon (even-odd test in the plane,
  * so non-convex faces work) the distance is the height, else the hypotenuse of the height and the
  * distance to the nearest side in the plane. A bounding-volume hierarchy over the faces' boxes
- * (median splits, nearest child first, pruned by box distance) finds the nearest face.
+ * (median splits, nearest child first, pruned by box distance) finds the nearest face; a face of
+ * many sides (a ground polygon of thousands) gets a uniform grid in its plane for the inside test
+ * and the nearest side, and enters the hierarchy as blocks of that grid, so that its box does not
+ * cover the scene. The roof area without points samples each roof face on one xy lattice of the
+ * whole mesh, weights the samples of a face by its 3D area, and asks a 2D grid of the cloud for a
+ * point within the radius (a face with no lattice node inside is tested at its vertex mean).
  * Groups: a group of kind PSIMP_SURFACE_NONE and no building (what the OBJ reader gives, since
  * OBJ keeps names only) takes its kind and building id from its name, "ground" or
  * "building_<id>_roof|wall|ground", the names psimp_lift_mesh gives.
  * Deterministic: every sum runs in point or face order; ties in the hierarchy's sort are broken by
- * face index. */
+ * piece index. Units: whatever the cloud and mesh use; the thresholds default to metres. */
 #ifndef PSIMP_EVAL_H
 #define PSIMP_EVAL_H
 #include "polysimp.h"
@@ -964,8 +969,10 @@ done:
 /* Evaluates `mesh` against `cloud` (both in world units, metres). opt may be NULL (defaults).
  * Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT (NULL cloud, mesh or rep, a NULL array with a
  * non-zero count, mesh indices out of range) or PSIMP_ERR_OUT_OF_MEMORY; rep is zeroed first.
- * Points of a cloud without classification count in rep->all only. A mesh without faces gives
- * zero distances figures with the counts of points (distances are then undefined: HUGE_VAL max). */
+ * Points of a cloud without classification count in rep->all only. Against a mesh without faces
+ * every distance is HUGE_VAL (and so are rms, mean and max). Faces without a group, or whose group
+ * names no building, belong to no building. Cost: O(faces log faces) to index, about
+ * O(log faces) per point, O(roof area / lattice_step^2) samples, and psimp_mesh_check per building. */
 PSIMP_EVAL_UNUSED static psimp_result psimp_eval_mesh(const psimp_pointcloud *cloud, const psimp_mesh *mesh,
                                                       const psimp_eval_options *opt_in, psimp_eval_report *rep)
 {
