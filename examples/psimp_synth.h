@@ -1660,6 +1660,7 @@ SYNTH_UNUSED static psimp_pointcloud synth_city_cloud(const synth_city *s)
     c.count = s->point_count;
     c.xyz = s->xyz;
     c.classification = s->cls;
+    c.returns = s->returns;
     c.labels = s->surface;
     return c;
 }
