@@ -845,7 +845,8 @@ PSIMP_API psimp_result psimp_terrain_mesh(const psimp_terrain *t, psimp_terrain_
  * where a region meets the data extent are dropped, and (beyond the paper, see the impl banner)
  * directions of one building are regularized and near-collinear duplicates merged. */
 
-enum { PSIMP_SEGMENT_INTERSECTION = 0, PSIMP_SEGMENT_FACADE = 1, PSIMP_SEGMENT_BOUNDARY = 2, PSIMP_SEGMENT_FOOTPRINT = 3 };
+enum { PSIMP_SEGMENT_INTERSECTION = 0, PSIMP_SEGMENT_FACADE = 1, PSIMP_SEGMENT_BOUNDARY = 2, PSIMP_SEGMENT_FOOTPRINT = 3,
+       PSIMP_SEGMENT_EXTENT = 4 /* a side of the data's bounding box (psimp_segments_add_extent) */ };
 
 typedef struct psimp_segment_set {
     size_t count;
@@ -1131,10 +1132,11 @@ typedef struct psimp_lift_input {
     const double *segment_facade;     /* partition->segment_count values in [0, 1]: the prior p_e
                                          of each input segment; may be NULL (0.5 everywhere) */
     /* Terrain mode (set by psimp_reconstruct from >>classes): the ground label follows the
-     * terrain instead of a fitted plane, and a cell takes a roof only where its own non-ground
-     * points support one: a cell of expected point count area / point_spacing^2 of at least
-     * PSIMP_LIFT_SUPPORT_MIN_EXPECTED with fewer non-ground points than PSIMP_LIFT_SUPPORT_SHARE
-     * of that count is ground, and lends no roof to empty cells beside it. */
+     * terrain instead of a fitted plane, and a cell takes a roof only where it has data: a cell
+     * of expected point count area / point_spacing^2 of at least PSIMP_LIFT_SUPPORT_MIN_EXPECTED
+     * holding fewer points than PSIMP_LIFT_SUPPORT_SHARE of that count (water, a gap, beyond the
+     * scan, a tree whose points were left out) is ground, and lends no roof to empty cells beside
+     * it. Where there are points, they decide (ground points vote for the terrain). */
     const psimp_terrain *terrain;     /* may be NULL (no terrain mode) */
     const uint8_t *point_ground;      /* point_count flags, nonzero for ground points; may be NULL */
     double point_spacing;             /* metres: spacing of the non-ground points; 0 = no support test */
@@ -1458,7 +1460,7 @@ typedef struct psimp_class_options {
     double vegetation_returns;   /* a point whose k neighbours are more than this fraction of
                                     multiple returns is vegetation; 0 = 0.5; negative: no test */
     double vegetation_planarity; /* a point whose PCA planarity score lambda0 / (l0 + l1 + l2)
-                                    over its neighbours exceeds this is vegetation; 0 = 0.06;
+                                    over its neighbours exceeds this is vegetation; 0 = 0.15;
                                     negative: no test */
     int k;                       /* neighbours of the vegetation tests; 0 = 10 */
     double terrain_cell;         /* metres: terrain grid; 0 = derived (psimp_terrain_build) */
@@ -1504,20 +1506,30 @@ PSIMP_API psimp_result psimp_pointcloud_subset(const psimp_pointcloud *cloud, co
                                                void *alloc_ctx, psimp_pointcloud *out, psimp_index **out_index);
 PSIMP_API void psimp_index_array_free(void *alloc_ctx, psimp_index *a, size_t count);
 
-/* Drops detected planes that are not roofs or walls of buildings: fewer than min_points
- * inliers or less than min_area m^2 of support (inliers times spacing^2) for non-vertical
- * planes, an RMS above max_rms, or (cloud with returns) more than `max_multi` of the inliers
- * from pulses of several returns. Labels of the dropped planes become -1; planes, labels and
- * adjacency are renumbered in order. Zero thresholds: min_area 2.5 m^2, max_rms 3 x the noise
- * the detection measured (at least 0.1 m), max_multi 0.5. Returns the number dropped in
+/* Drops detected planes that are not roofs or walls of buildings: less than min_area m^2 of
+ * support (inliers times spacing^2) for non-vertical planes, an RMS above max_rms, or (cloud
+ * with returns) more than `max_multi` of the inliers from pulses of several returns. Labels of
+ * the dropped planes become -1; planes, labels and adjacency are renumbered in order. Zero
+ * thresholds: min_area 2.5 m^2, max_rms 3 x the noise the detection measured (the facade noise
+ * for vertical planes; at least 0.1 m), max_multi 0.5 (negative: no return test; the pipeline
+ * tests returns only when no building class decided). Returns the number dropped in
  * *dropped (may be NULL). PSIMP_OK or PSIMP_ERR_OUT_OF_MEMORY (the planes untouched, or freed
  * when the shrinking of the renumbered arrays failed). */
 typedef struct psimp_plane_reject_options {
-    double min_area, max_rms, max_multi;
+    double min_area;  /* m^2 */
+    double max_rms;   /* metres */
+    double max_multi; /* share of multiple returns */
     void *alloc_ctx;
 } psimp_plane_reject_options;
 PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
                                            psimp_planes *planes, size_t *dropped);
+
+/* Appends the four sides of the xy bounding box of `cloud` to `segments` (provenance
+ * PSIMP_SEGMENT_EXTENT, facade likelihood 1, no planes): a tile's border then bounds the cells,
+ * so that a building the border cuts ends there and no cell reaches from it far beyond the
+ * data. PSIMP_OK (nothing added for an empty or flat box), PSIMP_ERR_INVALID_ARGUMENT,
+ * PSIMP_ERR_NONFINITE or PSIMP_ERR_OUT_OF_MEMORY (segments untouched). */
+PSIMP_API psimp_result psimp_segments_add_extent(psimp_segment_set *segments, const psimp_pointcloud *cloud);
 
 /* Planes detected on a subset (psimp_pointcloud_subset with its index array) made planes of the
  * whole cloud: labels grow to `count` points, -1 where the subset had no point. Segments and
@@ -17156,14 +17168,13 @@ static unsigned char *psimp__lift_forced(psimp__lift_tmp *t, const psimp_lift_in
     const psimp_partition *p = in->partition;
     unsigned char *forced = PSIMP__LIFT_TMP(t, unsigned char, p->face_count, 1);
     double s2 = in->point_spacing * in->point_spacing;
-    size_t f, i;
+    size_t f;
+    (void)pt_ids;
     if (!forced) return NULL;
     for (f = 0; f < p->face_count; ++f) {
         double expect = fabs(psimp__lift_face_area(p, (psimp_index)f)) / s2;
-        size_t own = 0;
         if (expect < PSIMP_LIFT_SUPPORT_MIN_EXPECTED) continue;
-        for (i = pt_off[f]; i < pt_off[f + 1]; ++i) own += !(in->point_ground && in->point_ground[pt_ids[i]]);
-        forced[f] = (double)own < PSIMP_LIFT_SUPPORT_SHARE * expect;
+        forced[f] = (double)(pt_off[f + 1] - pt_off[f]) < PSIMP_LIFT_SUPPORT_SHARE * expect;
     }
     return forced;
 }
@@ -20046,7 +20057,7 @@ static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const
     if (k > 64) k = 64;
     if (k < 3) k = 3;
     if (ret_max == 0.0) ret_max = 0.5;
-    if (plan_max == 0.0) plan_max = 0.06;
+    if (plan_max == 0.0) plan_max = 0.15;
     if (ret_max < 0.0) use_ret = 0;
     memset(&tree, 0, sizeof tree);
     if ((r = psimp_pointcloud_subset(cloud, out->role, PSIMP_ROLE_BUILDING, ctx, &sub, &idx)) != PSIMP_OK) return r;
@@ -20223,14 +20234,17 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
 {
     void *ctx = opt ? opt->alloc_ctx : pl ? pl->alloc_ctx : NULL;
     double min_area = opt && opt->min_area > 0.0 ? opt->min_area : 2.5;
-    double max_rms = opt && opt->max_rms > 0.0 ? opt->max_rms : 3.0 * (pl ? pl->noise : 0.0);
-    double max_multi = opt && opt->max_multi > 0.0 ? opt->max_multi : 0.5, s2;
+    double max_rms = opt && opt->max_rms > 0.0 ? opt->max_rms : 0.0, rms_roof, rms_facade;
+    double max_multi = opt && opt->max_multi != 0.0 ? opt->max_multi : 0.5, s2;
     size_t *multi = NULL, k, i, kept = 0, a, na = 0;
     int32_t *remap = NULL;
     if (dropped) *dropped = 0;
     if (!pl || !cloud || (pl->labels && pl->point_count != cloud->count)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (pl->plane_count == 0) return PSIMP_OK;
-    if (max_rms < 0.1) max_rms = 0.1;
+    rms_roof = max_rms > 0.0 ? max_rms : 3.0 * pl->noise;
+    rms_facade = max_rms > 0.0 ? max_rms : 3.0 * (pl->facade_noise > pl->noise ? pl->facade_noise : pl->noise);
+    if (rms_roof < 0.1) rms_roof = 0.1;
+    if (rms_facade < 0.1) rms_facade = 0.1;
     s2 = pl->spacing > 0.0 ? pl->spacing * pl->spacing : 0.0;
     multi = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, pl->plane_count, sizeof(size_t)));
     remap = PSIMP__CAST(int32_t *, psimp__alloc_array(ctx, pl->plane_count, sizeof(int32_t)));
@@ -20244,9 +20258,9 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
             if (pl->labels[i] >= 0 && psimp__class_nret(cloud, i) > 1) multi[pl->labels[i]]++;
     for (k = 0; k < pl->plane_count; ++k) {
         const psimp_detected_plane *d = &pl->planes[k];
-        int bad = d->rms > max_rms;
+        int bad = d->rms > (d->kind == PSIMP_PLANE_VERTICAL ? rms_facade : rms_roof);
         if (d->kind != PSIMP_PLANE_VERTICAL && s2 > 0.0 && (double)d->inlier_count * s2 < min_area) bad = 1;
-        if (cloud->returns && (double)multi[k] > max_multi * (double)d->inlier_count) bad = 1;
+        if (cloud->returns && max_multi > 0.0 && (double)multi[k] > max_multi * (double)d->inlier_count) bad = 1;
         remap[k] = bad ? -1 : (int32_t)kept;
         if (!bad) pl->planes[kept++] = *d;
     }
@@ -20366,6 +20380,60 @@ static psimp_result psimp__scene_append(psimp_mesh *a, psimp_mesh *b)
     a->face_offsets = off; a->face_indices = idx; a->face_count = nf;
     a->face_group = grp; a->groups = groups; a->group_count = ng;
     psimp_mesh_free(b);
+    return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_segments_add_extent(psimp_segment_set *sg, const psimp_pointcloud *cloud)
+{
+    double b[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    void *ctx;
+    size_t i, n;
+    psimp_segment2 *seg;
+    int *prov;
+    double *lik;
+    psimp_index *pl;
+    if (!sg || !cloud || (cloud->count && !cloud->xyz)) return PSIMP_ERR_INVALID_ARGUMENT;
+    for (i = 0; i < cloud->count; ++i) {
+        double x = cloud->xyz[3 * i], y = cloud->xyz[3 * i + 1];
+        if (!psimp__isfinite(x) || !psimp__isfinite(y)) return PSIMP_ERR_NONFINITE;
+        if (x < b[0]) b[0] = x;
+        if (y < b[1]) b[1] = y;
+        if (x > b[2]) b[2] = x;
+        if (y > b[3]) b[3] = y;
+    }
+    if (!(b[2] > b[0]) || !(b[3] > b[1])) return PSIMP_OK;
+    ctx = sg->alloc_ctx;
+    n = sg->count;
+    if (n > (size_t)PSIMP_NONE / 4) return PSIMP_ERR_TOO_LARGE;
+    seg = PSIMP__CAST(psimp_segment2 *, psimp__alloc_array(ctx, n + 4, sizeof(psimp_segment2)));
+    prov = PSIMP__CAST(int *, psimp__alloc_array(ctx, n + 4, sizeof(int)));
+    lik = PSIMP__CAST(double *, psimp__alloc_array(ctx, n + 4, sizeof(double)));
+    pl = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n + 4, 2 * sizeof(psimp_index)));
+    if (!seg || !prov || !lik || !pl) {
+        psimp__free(ctx, seg, (n + 4) * sizeof(psimp_segment2));
+        psimp__free(ctx, prov, (n + 4) * sizeof(int));
+        psimp__free(ctx, lik, (n + 4) * sizeof(double));
+        psimp__free(ctx, pl, (n + 4) * 2 * sizeof(psimp_index));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    if (n) {
+        memcpy(seg, sg->segments, n * sizeof(psimp_segment2));
+        memcpy(prov, sg->provenance, n * sizeof(int));
+        memcpy(lik, sg->facade_likelihood, n * sizeof(double));
+        memcpy(pl, sg->planes, n * 2 * sizeof(psimp_index));
+    }
+    for (i = 0; i < 4; ++i) { /* counter-clockwise: bottom, right, top, left */
+        psimp_segment2 *g = &seg[n + i];
+        g->x0 = b[i == 1 || i == 2 ? 2 : 0]; g->y0 = b[i >= 2 ? 3 : 1];
+        g->x1 = b[i == 0 || i == 1 ? 2 : 0]; g->y1 = b[i == 1 || i == 2 ? 3 : 1];
+        prov[n + i] = PSIMP_SEGMENT_EXTENT;
+        lik[n + i] = 1.0;
+        pl[2 * (n + i)] = pl[2 * (n + i) + 1] = PSIMP_NONE;
+    }
+    psimp_segment_set_free(sg);
+    sg->segments = seg; sg->provenance = prov; sg->facade_likelihood = lik; sg->planes = pl;
+    sg->count = n + 4;
+    sg->alloc_ctx = ctx;
     return PSIMP_OK;
 }
 
@@ -20641,13 +20709,16 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     rep.failed_stage = "planes";
     if ((r = psimp_planes_detect(pc, &o.planes, &planes)) != PSIMP_OK) goto done;
     if (!o.no_roles) {
-        if ((r = psimp_planes_reject(pc, &o.reject, &planes, &rep.planes_rejected)) != PSIMP_OK) goto done;
+        psimp_plane_reject_options ro = o.reject;
+        if (roles.building_source == PSIMP_ROLES_CLASSES && ro.max_multi == 0.0) ro.max_multi = -1.0;
+        if ((r = psimp_planes_reject(pc, &ro, &planes, &rep.planes_rejected)) != PSIMP_OK) goto done;
         if ((r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK) goto done;
     }
     rep.planes = planes.plane_count;
     for (i = 0; i < planes.point_count; ++i) rep.unassigned_points += planes.labels[i] < 0 && (o.no_roles || roles.role[i] == PSIMP_ROLE_BUILDING);
     rep.failed_stage = "segments";
     if ((r = psimp_segments_extract(cloud, &planes, &o.segments, &segs)) != PSIMP_OK) goto done;
+    if (!o.no_roles && segs.count && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK) goto done;
     rep.segments = segs.count;
     if (!o.no_roles && segs.count == 0) { /* no building: the terrain alone */
         rep.failed_stage = "lift";

@@ -34,6 +34,9 @@ static void cli_rec_usage(FILE *f)
             "            (3,4,5,7,9,18; 'none' for an empty list)  --no-classes (ground filter, height and\n"
             "            vegetation tests instead)  --class-property NAME (PLY: integer property as classes)\n"
             "            --min-height F (m above terrain for buildings without classes, 2)\n"
+            "            --vegetation-returns F (share of multiple returns around a point that makes it\n"
+            "            vegetation, 0.5)  --vegetation-planarity F (PCA planarity score above which a point\n"
+            "            is vegetation, 0.15; negative: no test)\n"
             "            --no-roles (every point a building point, one ground plane: the paper's setting)\n"
             " planes:    --plane-distance F (m)  --plane-angle DEG  --min-region N  --k N\n"
             " segments:  --min-segment F (m)  --no-outlines\n"
@@ -125,6 +128,8 @@ static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
         else if (!strcmp(o, "--no-roles")) { a->o.no_roles = 1; used = 0; }
         else if (!strcmp(o, "--class-property")) { ok = v != NULL; a->class_property = v; }
         else if (!strcmp(o, "--min-height")) ok = cli_rec_double(o, v, &a->o.classes.min_height, 0);
+        else if (!strcmp(o, "--vegetation-returns")) ok = cli_parse_double(o, v, &a->o.classes.vegetation_returns);
+        else if (!strcmp(o, "--vegetation-planarity")) ok = cli_parse_double(o, v, &a->o.classes.vegetation_planarity);
         else if (o[0] == '-' && o[1] != '\0') { fprintf(stderr, "polysimp reconstruct: unknown option '%s'\n", o); return 0; }
         else if (!a->in) { a->in = o; used = 0; }
         else { fprintf(stderr, "polysimp reconstruct: more than one input ('%s')\n", o); return 0; }
@@ -211,6 +216,8 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
     }
     t = cli_now_ms();
     if ((r = psimp_planes_detect(pc, &o->planes, &planes)) != PSIMP_OK) { cli_fail("planes", psimp_result_string(r)); goto done; }
+    if (!o->no_roles && roles.building_source == PSIMP_ROLES_CLASSES && o->reject.max_multi == 0.0)
+        o->reject.max_multi = -1.0; /* the classifier decided what is a building */
     if (!o->no_roles && ((r = psimp_planes_reject(pc, &o->reject, &planes, &rejected)) != PSIMP_OK ||
                          (r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK)) {
         cli_fail("planes", psimp_result_string(r));
@@ -220,7 +227,11 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
     if (a->stats) printf("polysimp stage=planes points=%zu planes=%zu unassigned=%zu ms=%.3f building_points=%zu rejected=%zu\n",
                          cloud->count, planes.plane_count, unassigned, cli_now_ms() - t, pc->count, rejected);
     t = cli_now_ms();
-    if ((r = psimp_segments_extract(cloud, &planes, &o->segments, &segs)) != PSIMP_OK) { cli_fail("segments", psimp_result_string(r)); goto done; }
+    if ((r = psimp_segments_extract(cloud, &planes, &o->segments, &segs)) != PSIMP_OK ||
+        (!o->no_roles && segs.count && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK)) {
+        cli_fail("segments", psimp_result_string(r));
+        goto done;
+    }
     if (a->stats) printf("polysimp stage=segments segments=%zu ms=%.3f\n", segs.count, cli_now_ms() - t);
     if (!o->no_roles && segs.count == 0) { /* no building: the terrain alone */
         t = cli_now_ms();
