@@ -1,0 +1,170 @@
+/* tests/test_classes.c - point roles (>>classes) and the whole pipeline on realistic airborne
+ * scenes (examples/psimp_synth.h, synth_city_*): terrain relief, trees with several returns,
+ * hedges, cars, row houses, a canal without points, LAS classes with errors; with the classes and
+ * without them (ground filter, height and vegetation tests), never with normals.
+ *
+ * Measures (printed as "metric ..." lines): buildings found against the truth, roof and wall
+ * facets against the true planar regions, RMS distance of the building and ground points to the
+ * mesh, roof area farther than 2 m (xy) from every point, valid solids. */
+#include "test.h"
+#define POLYSIMP_IMPLEMENTATION
+#include "polysimp.h"
+#include "psimp_synth.h"
+#include "psimp_eval.h"
+
+static void test_class_sets(void)
+{
+    uint32_t s[8];
+    psimp_class_options o = psimp_class_options_default();
+    psimp_class_set_clear(s);
+    CHECK(!psimp_class_set_has(s, 0) && !psimp_class_set_has(s, 255));
+    psimp_class_set_add(s, 0);
+    psimp_class_set_add(s, 31);
+    psimp_class_set_add(s, 32);
+    psimp_class_set_add(s, 255);
+    psimp_class_set_add(s, 256); /* ignored */
+    CHECK(psimp_class_set_has(s, 0) && psimp_class_set_has(s, 31) && psimp_class_set_has(s, 32));
+    CHECK(psimp_class_set_has(s, 255) && !psimp_class_set_has(s, 256) && !psimp_class_set_has(s, 1));
+    CHECK(psimp_class_set_has(o.ground_classes, 2) && !psimp_class_set_has(o.ground_classes, 1));
+    CHECK(psimp_class_set_has(o.building_classes, 6) && psimp_class_set_has(o.ignore_classes, 9));
+    CHECK(psimp_class_set_has(o.ignore_classes, 5) && psimp_class_set_has(o.ignore_classes, 18));
+    CHECK(!psimp_class_set_has(o.ignore_classes, 6) && !psimp_class_set_has(o.ignore_classes, 2));
+}
+
+/* ---- realistic scenes through psimp_reconstruct ---- */
+typedef struct scene_metrics {
+    psimp_result r;
+    size_t buildings, truth_buildings, valid, facets, truth_regions;
+    double brms, grms, bwithin, bare;
+    psimp_reconstruct_report rep;
+} scene_metrics;
+
+/* Roof and wall faces of the buildings. */
+static size_t scene_facets(const psimp_mesh *m)
+{
+    size_t f, n = 0;
+    for (f = 0; f < m->face_count; ++f) {
+        const psimp_mesh_group *g = m->face_group ? &m->groups[m->face_group[f]] : NULL;
+        if (g && g->building != PSIMP_NONE && (g->kind == PSIMP_SURFACE_ROOF || g->kind == PSIMP_SURFACE_WALL)) n++;
+    }
+    return n;
+}
+
+/* Runs the scene with its classes (use_classes) or without; distances are measured on the true
+ * classes (a misclassified point is not the model's error). */
+static void run_city(int kind, unsigned long long seed, int use_classes, scene_metrics *mt)
+{
+    synth_city s;
+    psimp_pointcloud c, truth;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_mesh m;
+    psimp_eval_options eo = psimp_eval_options_default();
+    psimp_eval_report er;
+    memset(mt, 0, sizeof(*mt));
+    CHECK(synth_city_make_scene(kind, seed, 0, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    o.classes.no_classes = !use_classes;
+    mt->r = psimp_reconstruct(&c, &o, &m, &mt->rep);
+    CHECKM(mt->r == PSIMP_OK, "scene %d seed %llu: %s at %s", kind, seed, psimp_result_string(mt->r),
+           mt->rep.failed_stage ? mt->rep.failed_stage : "?");
+    mt->truth_buildings = s.building_count;
+    mt->truth_regions = synth_city_planar_regions(&s);
+    if (mt->r == PSIMP_OK) {
+        truth = c;
+        truth.classification = s.true_cls;
+        CHECK(psimp_eval_mesh(&truth, &m, &eo, &er) == PSIMP_OK);
+        mt->buildings = mt->rep.lift.buildings;
+        mt->valid = mt->rep.lift.valid_solids;
+        mt->facets = scene_facets(&m);
+        mt->brms = er.building.rms;
+        mt->bwithin = er.building.within_fraction;
+        mt->grms = er.ground.rms;
+        mt->bare = er.roof_uncovered_fraction;
+        CHECK(er.buildings == mt->buildings && er.valid_solids == mt->valid);
+    }
+    printf("metric city=%d seed=%llu classes=%d points=%zu buildings=%zu/%zu valid=%zu facets=%zu regions=%zu "
+           "building_rms=%.4f within=%.3f ground_rms=%.4f bare=%.4f ground=%zu building=%zu vegetation=%zu\n",
+           kind, seed, use_classes, s.point_count, mt->buildings, mt->truth_buildings, mt->valid, mt->facets,
+           mt->truth_regions, mt->brms, mt->bwithin, mt->grms, mt->bare, mt->rep.ground_points, mt->rep.building_points,
+           mt->rep.vegetation_points);
+    if (mt->r == PSIMP_OK) psimp_mesh_free(&m);
+    synth_city_free(&s);
+}
+
+/* Bare sloped, undulating terrain and trees alone: no building, with classes or without. */
+static void test_no_buildings(void)
+{
+    static const int kinds[] = {SYNTH_SCENE_TERRAIN, SYNTH_SCENE_TREE, SYNTH_SCENE_TREES};
+    size_t k;
+    int cl;
+    for (k = 0; k < sizeof kinds / sizeof kinds[0]; ++k)
+        for (cl = 0; cl <= 1; ++cl) {
+            scene_metrics mt;
+            run_city(kinds[k], 41 + k, cl, &mt);
+            CHECKM(mt.buildings == 0, "scene %d classes %d: %zu buildings", kinds[k], cl, mt.buildings);
+            CHECKM(mt.grms <= 1.5 * 0.05 + 0.05, "scene %d classes %d: ground rms %.4f", kinds[k], cl, mt.grms);
+        }
+}
+
+/* One house with a tree over it, a row of six houses on a 10% slope, a town block with trees,
+ * hedges, cars and a canal: every building found is a valid solid, the building and ground
+ * points lie close to the mesh, no roof without points, about as many facets as true planar
+ * regions. */
+static void check_city(int kind, unsigned long long seed, int cl, double rms_bound, double facet_factor,
+                       scene_metrics *mt)
+{
+    run_city(kind, seed, cl, mt);
+    CHECKM(mt->buildings > 0 && mt->valid == mt->buildings, "scene %d classes %d: %zu of %zu buildings valid", kind, cl,
+           mt->valid, mt->buildings);
+    CHECKM(mt->brms <= rms_bound, "scene %d classes %d: building rms %.4f > %.4f", kind, cl, mt->brms, rms_bound);
+    CHECKM(mt->grms <= 1.5 * 0.05 + 0.05, "scene %d classes %d: ground rms %.4f", kind, cl, mt->grms);
+    CHECKM(mt->bare <= 0.01, "scene %d classes %d: %.2f%% of the roof area without points", kind, cl, 100 * mt->bare);
+    CHECKM((double)mt->facets <= facet_factor * (double)mt->truth_regions, "scene %d classes %d: %zu facets for %zu regions",
+           kind, cl, mt->facets, mt->truth_regions);
+}
+/* The bounds: RMS at most 1.5 sigma + 5 cm, facets at most 1.3 x the true regions. */
+#define CITY_RMS (1.5 * 0.05 + 0.05)
+#define CITY_FACETS 1.3
+static void house_tree(double facet_factor)
+{
+    scene_metrics mt;
+    int cl;
+    for (cl = 0; cl <= 1; ++cl) {
+        check_city(SYNTH_SCENE_HOUSE_TREE, 51, cl, CITY_RMS, facet_factor, &mt);
+        CHECK(mt.buildings == 1);
+    }
+}
+static void test_house_tree(void) { house_tree(1.5); }
+static void test_row_slope(void)
+{
+    scene_metrics mt;
+    int cl;
+    for (cl = 0; cl <= 1; ++cl) check_city(SYNTH_SCENE_ROW_SLOPE, 52, cl, CITY_RMS, CITY_FACETS, &mt);
+}
+static void town(double rms_without_classes)
+{
+    scene_metrics mt;
+    int cl;
+    for (cl = 0; cl <= 1; ++cl) {
+        check_city(SYNTH_SCENE_TOWN, 53, cl, cl ? CITY_RMS : rms_without_classes, CITY_FACETS, &mt);
+        CHECKM(mt.buildings >= mt.truth_buildings * 9 / 10 && mt.buildings <= mt.truth_buildings * 11 / 10 + 1,
+               "classes %d: %zu buildings for %zu", cl, mt.buildings, mt.truth_buildings);
+    }
+}
+static void test_town(void) { town(0.2); }
+/* The targets where they are not met yet (make test-acceptance). */
+static void test_accept_house_tree_facets(void) { house_tree(CITY_FACETS); }
+static void test_accept_town_rms_without_classes(void) { town(CITY_RMS); }
+
+int main(void)
+{
+    RUN(test_class_sets);
+    RUN(test_no_buildings);
+    RUN(test_house_tree);
+    RUN(test_row_slope);
+    RUN(test_town);
+    ACCEPT(test_accept_house_tree_facets);
+    ACCEPT(test_accept_town_rms_without_classes);
+    return TEST_END();
+}
