@@ -61,7 +61,8 @@
  *     bits, number of returns high 4), surface (roof facet >= 0, SYNTH_GROUND, SYNTH_WALL,
  *     SYNTH_TREE, SYNTH_HEDGE, SYNTH_CAR, SYNTH_OUTLIER), object (building/tree/hedge/car index,
  *     -1), pulse. Classes: 2 ground, 6 roofs and walls, 3/4/5 vegetation below 0.5 m / 2 m /
- *     above (height above terrain), 1 cars, 7 outliers; water (9) has no points. No normals.
+ *     above (height above terrain), 1 cars, 7 outliers; water (9) has no points (crowns on the
+ *     bank may overhang it). No normals.
  *   synth_city_cloud(&s): a view (classification = cls, labels = surface, normals NULL); set
  *     c.classification = NULL for a run without classes. synth_city_terrain_z(&s, x, y),
  *     synth_city_planar_regions(&s), synth_city_save_las(&s, path, scale, use_true) (LAS 1.2
@@ -1521,6 +1522,7 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
                 }
                 T->z0 = synth_city_terrain_z(s, tx + ox, ty + oy);
                 T->top = eave - T->z0 + synth_range(&r, 1.0, 4.0);
+                if (T->top > 20.0) T->top = 20.0;
                 T->cone = 0;
                 T->touches = bi;
                 skip = -1;

@@ -409,7 +409,7 @@ static void test_town(void)
         double a, b;
         int32_t sf = s.surface[i];
         int t = s.true_cls[i];
-        if (sf != SYNTH_OUTLIER) {
+        if (sf != SYNTH_OUTLIER && sf != SYNTH_TREE) { /* crowns on the bank may overhang the water */
             synth_box w = s.water;
             w.lx -= 10 * s.sigma; w.ly -= 10 * s.sigma;
             if (synth_box_at(&w, p[0], p[1], &a, &b)) on_water++;
