@@ -1508,20 +1508,20 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
             if (touch) { /* trunk outside a wall, the crown over the roof edge */
                 int bi = (int)(synth_uniform(&r) * (double)s->building_count) % (int)s->building_count, side = (int)(synth_uniform(&r) * 4.0) % 4;
                 const synth_city_building *B = &s->buildings[bi];
-                double u = synth_range(&r, 0.2, 0.8), d = 0.55 * T->radius, uu, vv, eave = HUGE_VAL;
+                double u = synth_range(&r, 0.2, 0.8), d, uu, vv, roof_top = -HUGE_VAL;
                 int q;
                 T->radius = synth_range(&r, 3.0, 5.5);
-                d = 0.55 * T->radius;
+                d = 0.4 * T->radius;
                 uu = side == 0 ? u * B->wx : side == 1 ? B->wx + d : side == 2 ? u * B->wx : -d;
                 vv = side == 0 ? -d : side == 1 ? u * B->wy : side == 2 ? B->wy + d : u * B->wy;
                 synth_city_to_world(B, uu, vv, &tx, &ty);
                 tx -= ox; ty -= oy;
                 for (q = 0; q < B->unit_count; ++q) {
                     const synth_unit *U = &s->units[B->unit_begin + q];
-                    if (U->base + U->h < eave) eave = U->base + U->h;
+                    if (U->base + U->h + U->rise > roof_top) roof_top = U->base + U->h + U->rise;
                 }
                 T->z0 = synth_city_terrain_z(s, tx + ox, ty + oy);
-                T->top = eave - T->z0 + synth_range(&r, 1.0, 4.0);
+                T->top = roof_top - T->z0 + synth_range(&r, 1.0, 4.0);
                 if (T->top > 20.0) T->top = 20.0;
                 T->cone = 0;
                 T->touches = bi;

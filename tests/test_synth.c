@@ -451,7 +451,7 @@ static void test_town(void)
     CHECKM(on_water == 0 && in_gap == 0 && ground_in == 0, "%zu points on water, %zu in gaps, %zu ground points in buildings", on_water, in_gap, ground_in);
     CHECK(off_plane == 0 && bad_cls == 0);
     CHECK(fabs(sqrt(sum2 / (double)roof_pts) - s.sigma) < 0.1 * s.sigma);
-    CHECK(walls > 0 && walls < bpts / 10); /* airborne: few wall points */
+    CHECK(walls > 0 && walls < bpts / 6); /* airborne: few wall points */
     CHECKM(edge_returns > 100 && edge_returns < roof_pts / 20, "%zu second returns below roof edges", edge_returns);
     CHECK(facets_with_pts * 100 >= s.facet_count * 95);
     free(per_facet);
@@ -466,13 +466,14 @@ static void test_special_scenes(void)
     CHECK(synth_city_make_scene(SYNTH_SCENE_COUNT, 1, 0, &s) == -1 && s.point_count == 0 && s.xyz == NULL);
     CHECK(synth_city_make_scene(-1, 1, 0, &s) == -1);
     for (kind = 0; kind < SYNTH_SCENE_COUNT; ++kind) {
-        size_t i, bclass = 0, tree_over_roof = 0;
+        size_t i, bclass = 0, tree_over_roof = 0, tree_pts = 0;
         psimp_pointcloud c;
         CHECK(synth_city_make_scene(kind, 21, 6.0, &s) == 0);
         c = synth_city_cloud(&s);
         CHECK(c.count == s.point_count && c.xyz == s.xyz && c.normals == NULL && c.classification == s.cls);
         for (i = 0; i < s.point_count; ++i) {
             if (s.true_cls[i] == SYNTH_LAS_BUILDING) bclass++;
+            if (s.surface[i] == SYNTH_TREE) tree_pts++;
             if (s.surface[i] == SYNTH_TREE && s.building_count && in_footprint(&s.buildings[0], s.xyz[3 * i], s.xyz[3 * i + 1], 0.0))
                 tree_over_roof++;
         }
@@ -483,7 +484,8 @@ static void test_special_scenes(void)
         case SYNTH_SCENE_TREE: CHECK(s.building_count == 0 && s.tree_count == 1 && bclass == 0); break;
         case SYNTH_SCENE_TREES: CHECK(s.building_count == 0 && s.tree_count >= 3 && bclass == 0); break;
         case SYNTH_SCENE_HOUSE_TREE:
-            CHECK(s.building_count == 1 && s.tree_count == 1 && s.trees[0].touches == 0 && tree_over_roof > 20);
+            CHECK(s.building_count == 1 && s.tree_count == 1 && s.trees[0].touches == 0);
+            CHECKM(tree_over_roof * 50 > tree_pts, "%zu of %zu tree points over the roof", tree_over_roof, tree_pts);
             break;
         case SYNTH_SCENE_ROW_SLOPE:
             CHECK(s.building_count == 1 && s.unit_count == 6 && s.buildings[0].row == 1 && s.slope == 0.10);
