@@ -6,9 +6,10 @@
  *   make_scene OUT.ply [--seed N] [--buildings N] [--density F] [--sigma F] [--utm]
  * Realistic airborne scenes (synth_city_*: terrain relief, row houses, trees with several returns,
  * hedges, cars, a canal without points, occlusion gaps, LAS classes with errors, no normals):
- *   make_scene OUT.las|OUT.ply --scene NAME [--seed N] [--density F] [--sigma F] [--class-error F]
- *              [--true-classes] [--truth FILE] [--utm]
- *   NAME: terrain, tree, trees, house-tree, row-slope, town, default.
+ *   make_scene OUT.las|OUT.ply --scene NAME [--seed N] [--buildings N] [--density F] [--sigma F]
+ *              [--class-error F] [--true-classes] [--truth FILE] [--utm]
+ *   NAME: terrain, tree, trees, house-tree, row-slope, town, default; --buildings sets the number
+ *   of detached houses (the rows of attached houses come on top).
  * --density: roof and ground points (building scenes) or pulses (realistic scenes) per m^2 (10 / 12);
  * --sigma: noise in metres (0.05); --class-error: fraction of misclassified points (0.03);
  * --true-classes: write the true classes instead; --truth: write the ground truth as text;
@@ -28,8 +29,8 @@ static void usage(void)
 {
     fprintf(stderr, "usage: make_scene OUT.ply [--seed N] [--buildings N] [--density F] [--sigma F] [--utm]\n"
                     "       make_scene OUT.las|OUT.ply --scene terrain|tree|trees|house-tree|row-slope|town|default\n"
-                    "                  [--seed N] [--density F] [--sigma F] [--class-error F] [--true-classes]\n"
-                    "                  [--truth FILE] [--utm]\n");
+                    "                  [--seed N] [--buildings N] [--density F] [--sigma F] [--class-error F]\n"
+                    "                  [--true-classes] [--truth FILE] [--utm]\n");
 }
 
 static int ends_with(const char *s, const char *ext)
@@ -44,8 +45,8 @@ static int ends_with(const char *s, const char *ext)
     return 1;
 }
 
-static int write_city(const char *out, const char *scene, unsigned long long seed, double density, double sigma,
-                      double class_error, int true_classes, const char *truth, int utm)
+static int write_city(const char *out, const char *scene, unsigned long long seed, int houses, double density,
+                      double sigma, double class_error, int true_classes, const char *truth, int utm)
 {
     synth_city_options o;
     synth_city s;
@@ -54,6 +55,7 @@ static int write_city(const char *out, const char *scene, unsigned long long see
     if (kind >= 0) synth_city_scene_options(kind, seed, &o);
     else if (!strcmp(scene, "default")) { o = synth_city_options_default(); o.seed = seed; }
     else { fprintf(stderr, "make_scene: unknown scene '%s'\n", scene); usage(); return 1; }
+    if (houses >= 0) o.houses = houses;
     if (density > 0) o.density = density;
     if (sigma >= 0) o.sigma = sigma;
     if (class_error >= 0) o.class_error = class_error;
@@ -101,12 +103,12 @@ int main(int argc, char **argv)
     psimp_result r;
     const char *out = NULL, *scene = NULL, *truth = NULL;
     double class_error = -1.0, sigma = -1.0, density = -1.0;
-    int i, true_classes = 0, utm = 0;
+    int i, true_classes = 0, utm = 0, buildings_given = 0;
     o.building_count = 6;
     for (i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         if (!strcmp(a, "--seed") && v) { o.seed = strtoull(v, NULL, 10); ++i; }
-        else if (!strcmp(a, "--buildings") && v) { o.building_count = atoi(v); ++i; }
+        else if (!strcmp(a, "--buildings") && v) { o.building_count = atoi(v); buildings_given = 1; ++i; }
         else if (!strcmp(a, "--density") && v) { density = atof(v); ++i; }
         else if (!strcmp(a, "--sigma") && v) { sigma = atof(v); ++i; }
         else if (!strcmp(a, "--scene") && v) { scene = v; ++i; }
@@ -119,7 +121,11 @@ int main(int argc, char **argv)
     }
     if (!out || (density != -1.0 && !(density > 0)) || (sigma != -1.0 && !(sigma >= 0)) ||
         (class_error != -1.0 && !(class_error >= 0 && class_error <= 1))) { usage(); return 1; }
-    if (scene) return write_city(out, scene, o.seed, density, sigma, class_error, true_classes, truth, utm);
+    if (scene) {
+        if (buildings_given && (o.building_count < 0 || o.building_count > 10000)) { usage(); return 1; }
+        return write_city(out, scene, o.seed, buildings_given ? o.building_count : -1, density, sigma, class_error,
+                          true_classes, truth, utm);
+    }
     if (truth || true_classes || class_error != -1.0 || ends_with(out, ".las")) {
         fprintf(stderr, "make_scene: --truth, --class-error, --true-classes and .las output need --scene\n");
         return 1;
