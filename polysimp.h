@@ -20324,6 +20324,62 @@ static void psimp__scene_mask_face(const psimp_partition *p, psimp_index f, cons
     }
 }
 
+/* The ground mesh need not have a vertex per terrain node: the coarsest grid of stride 2^k
+ * (k <= PSIMP__SCENE_MAX_STRIDE_LOG) whose bilinear surface stays within
+ * PSIMP__SCENE_STRIDE_TOLERANCE of the supported nodes (an RMS over them) is meshed instead, so a flat or
+ * gently rolling tile gives a few thousand faces, not two per square metre. A coarse node takes
+ * its fine node's height and coverage; the last row and column may lie up to a stride beyond the
+ * fine grid (clamped), so nothing of the data area is lost. The largest stride bounds that
+ * margin, and the ground squares cut around the buildings, to a few metres. */
+#define PSIMP__SCENE_MAX_STRIDE_LOG 2
+#define PSIMP__SCENE_STRIDE_TOLERANCE 0.02 /* metres: well under airborne noise */
+
+/* Height of coarse node (i, j) of stride s: the fine node's, clamped to the grid. */
+static double psimp__scene_coarse_z(const psimp_terrain *T, size_t s, size_t i, size_t j)
+{
+    size_t fi = i * s < T->nx ? i * s : T->nx - 1, fj = j * s < T->ny ? j * s : T->ny - 1;
+    return T->z[fj * T->nx + fi];
+}
+
+static double psimp__scene_stride_rms(const psimp_terrain *T, size_t s)
+{
+    size_t i, j, n = 0;
+    double ss = 0.0;
+    for (j = 0; j < T->ny; ++j)
+        for (i = 0; i < T->nx; ++i) {
+            size_t i0 = i / s, j0 = j / s;
+            double u = (double)(i % s) / (double)s, v = (double)(j % s) / (double)s, z;
+            if (T->support && !T->support[j * T->nx + i]) continue;
+            z = (1.0 - v) * ((1.0 - u) * psimp__scene_coarse_z(T, s, i0, j0) + u * psimp__scene_coarse_z(T, s, i0 + 1, j0)) +
+                v * ((1.0 - u) * psimp__scene_coarse_z(T, s, i0, j0 + 1) + u * psimp__scene_coarse_z(T, s, i0 + 1, j0 + 1));
+            ss += (z - T->z[j * T->nx + i]) * (z - T->z[j * T->nx + i]);
+            n++;
+        }
+    return n ? sqrt(ss / (double)n) : 0.0;
+}
+
+/* The terrain subsampled at stride s into `out` (z, support and covered arrays of its own). */
+static psimp_result psimp__scene_coarse(const psimp_terrain *T, size_t s, void *ctx, psimp_terrain *out)
+{
+    size_t i, j, nx = (T->nx - 2) / s + 2, ny = (T->ny - 2) / s + 2;
+    memset(out, 0, sizeof(*out));
+    out->alloc_ctx = ctx;
+    out->x0 = T->x0; out->y0 = T->y0; out->cell = T->cell * (double)s; out->rms = T->rms;
+    out->nx = nx; out->ny = ny;
+    out->z = PSIMP__CAST(double *, psimp__alloc_array(ctx, nx * ny, sizeof(double)));
+    out->support = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, nx * ny, 1));
+    out->covered = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, nx * ny, 1));
+    if (!out->z || !out->support || !out->covered) { psimp_terrain_free(out); return PSIMP_ERR_OUT_OF_MEMORY; }
+    for (j = 0; j < ny; ++j)
+        for (i = 0; i < nx; ++i) {
+            size_t fi = i * s < T->nx ? i * s : T->nx - 1, fj = j * s < T->ny ? j * s : T->ny - 1;
+            out->z[j * nx + i] = T->z[fj * T->nx + fi];
+            out->support[j * nx + i] = T->support ? T->support[fj * T->nx + fi] : 1;
+            out->covered[j * nx + i] = T->covered[fj * T->nx + fi];
+        }
+    return PSIMP_OK;
+}
+
 typedef struct psimp__scene_keep { const unsigned char *mask; } psimp__scene_keep;
 static int psimp__scene_keep_square(void *user, const psimp_terrain *T, size_t i, size_t j)
 {
@@ -20466,6 +20522,7 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     psimp_lift_labelling lab;
     psimp_plane3 *pl = NULL;
     psimp_mesh ground;
+    psimp_terrain coarse;
     psimp__scene_keep keep;
     unsigned char *mask = NULL;
     uint8_t *is_ground = NULL;
@@ -20480,6 +20537,7 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     if (report) memset(report, 0, sizeof(*report));
     memset(&lab, 0, sizeof lab);
     memset(&ground, 0, sizeof ground);
+    memset(&coarse, 0, sizeof coarse);
     if (!cloud || !roles || roles->count != cloud->count || (cloud->count && !roles->role)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (planes && planes->labels && planes->point_count != cloud->count) return PSIMP_ERR_INVALID_ARGUMENT;
     T = &roles->terrain;
@@ -20519,6 +20577,17 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
         if ((r = psimp_lift_mesh(partition, &lab, &lo, out, report)) != PSIMP_OK) goto done;
     }
     if (!(opt && opt->no_ground) && T->z && T->nx > 1 && T->ny > 1) {
+        size_t stride = 1, k;
+        for (k = 1; k <= PSIMP__SCENE_MAX_STRIDE_LOG; ++k) {
+            size_t s = (size_t)1 << k;
+            if (T->nx <= s || T->ny <= s) break;
+            if (psimp__scene_stride_rms(T, s) > PSIMP__SCENE_STRIDE_TOLERANCE) break;
+            stride = s;
+        }
+        if (stride > 1) {
+            if ((r = psimp__scene_coarse(T, stride, ctx, &coarse)) != PSIMP_OK) goto done;
+            T = &coarse;
+        }
         squares = (T->nx - 1) * (T->ny - 1);
         if (!(mask = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, squares, 1)))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         if (partition)
@@ -20533,6 +20602,7 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
 done:
     psimp_lift_labelling_free(&lab);
     psimp_mesh_free(&ground);
+    psimp_terrain_free(&coarse);
     psimp__free(ctx, mask, squares);
     psimp__free(ctx, xyz, n * 3 * sizeof(double));
     psimp__free(ctx, labels, n * sizeof(int32_t));
