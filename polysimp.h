@@ -15330,6 +15330,7 @@ typedef struct psimp__lift_mesher {
     psimp_index *cross;                   /* crossing vertex on the edge, or NONE */
     double *floor;                        /* building_count: the floor height used */
     psimp_index *own; size_t own_cap;     /* building of each mesh vertex, NONE: the ground's */
+    psimp_index *vbase; size_t vbase_cap; /* for a saddle arc's copy: the vertex its walls climb from */
     psimp_index *region_of, *rc, *out_b;  /* region growing scratch */
     double *pos; size_t pos_count, pos_cap;            /* 3 per mesh vertex, local */
     psimp_index *idx; size_t idx_count, idx_cap;       /* polygon vertex lists */
@@ -15350,7 +15351,9 @@ static psimp_result psimp__lift_new_vertex(psimp__lift_mesher *m, double x, doub
     if ((r = psimp__grow(m->ctx, (void **)(void *)&m->pos, &m->pos_cap, 3 * (m->pos_count + 1), sizeof(double))) != PSIMP_OK)
         return r;
     if ((r = PSIMP__GROW(m->ctx, m->own, m->own_cap, m->pos_count + 1)) != PSIMP_OK) return r;
+    if ((r = PSIMP__GROW(m->ctx, m->vbase, m->vbase_cap, m->pos_count + 1)) != PSIMP_OK) return r;
     m->own[m->pos_count] = owner;
+    m->vbase[m->pos_count] = PSIMP_NONE;
     m->pos[3 * m->pos_count] = x;
     m->pos[3 * m->pos_count + 1] = y;
     m->pos[3 * m->pos_count + 2] = z;
@@ -15493,6 +15496,174 @@ static psimp_result psimp__lift_vertices(psimp__lift_mesher *m)
         }
     }
     psimp__free(m->ctx, heap, heap_n * sizeof(*heap));
+    return r;
+}
+
+#define PSIMP__LIFT_SADDLE_SHIFT 0.005 /* metres: over val3dity's default snap tolerance (1 mm), under
+                                          the planarity tolerance (1 cm) */
+
+/* Direction into the sector of face(h) at h's origin (unit, 2D) and the shorter of its two sides. */
+static void psimp__lift_sector_dir(const psimp_partition *p, psimp_index h, double *dx, double *dy, double *len)
+{
+    const psimp_partition_face *fc = &p->faces[p->halfedges[h].face];
+    psimp_index pv = h == fc->first ? fc->first + fc->count - 1 : h - 1;
+    double x, y, x1, y1, x2, y2, l1, l2, ux, uy;
+    psimp__lift_vxy(p, p->halfedges[h].origin, &x, &y);
+    psimp__lift_vxy(p, p->halfedges[psimp__lift_next(p, h)].origin, &x1, &y1);
+    psimp__lift_vxy(p, p->halfedges[pv].origin, &x2, &y2);
+    x1 -= x; y1 -= y; x2 -= x; y2 -= y;
+    l1 = sqrt(x1 * x1 + y1 * y1);
+    l2 = sqrt(x2 * x2 + y2 * y2);
+    *len = l1 < l2 ? l1 : l2;
+    if (!(l1 > 0.0) || !(l2 > 0.0)) { *dx = *dy = 0.0; return; }
+    ux = x1 / l1 + x2 / l2;
+    uy = y1 / l1 + y2 / l2;
+    if (ux * ux + uy * uy < 1e-12) { ux = -y1 / l1; uy = x1 / l1; }      /* a straight angle */
+    else if (x1 * y2 - y1 * x2 < 0.0) { ux = -ux; uy = -uy; }           /* a reflex one */
+    l1 = sqrt(ux * ux + uy * uy);
+    *dx = ux / l1;
+    *dy = uy / l1;
+}
+
+/* Saddles: where the sectors of one building around a vertex that reach above some level form
+ * several arcs (high-low-mid-low around it, or two wings touching at a corner), their walls
+ * would all use one vertical edge. Every arc but the one with the highest roof gets its own
+ * copies of its roof vertices, moved PSIMP__LIFT_SADDLE_SHIFT (at most a quarter of its sides)
+ * into the arc, at the heights of its planes there; its walls climb from the arc's base (the
+ * higher of the two sectors beside it) to the copies, or, with the outside on both sides (wings
+ * touching at a corner), the arc gets its own floor vertex as well. The lowest such level per
+ * vertex and building. */
+static psimp_result psimp__lift_saddles(psimp__lift_mesher *m)
+{
+    const psimp_partition *p = m->p;
+    size_t v, i, j, V = p->vertex_count, maxdeg = 1;
+    psimp_index *ring, *lev;
+    psimp_result r = PSIMP_OK;
+    for (v = 0; v < V; ++v)
+        if (m->vout_off[v + 1] - m->vout_off[v] > maxdeg) maxdeg = m->vout_off[v + 1] - m->vout_off[v];
+    ring = PSIMP__LIFT_TMP(&m->t, psimp_index, 2 * maxdeg + 2, 0);
+    lev = PSIMP__LIFT_TMP(&m->t, psimp_index, maxdeg + 2, 0);
+    if (!ring || !lev) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (v = 0; v < V && r == PSIMP_OK; ++v) {
+        size_t deg = m->vout_off[v + 1] - m->vout_off[v], n = 0, ns, back = 0, e0;
+        psimp_index h, h0;
+        int border = 0;
+        const psimp_index *ids = m->vz_id + m->vz_off[v];
+        if (deg < 3) continue;
+        /* the outgoing half-edges counter-clockwise: h -> twin(prev(h)); clockwise: next(twin(h)) */
+        h0 = m->vout[m->vout_off[v]];
+        for (h = h0; h != PSIMP_NONE && back < deg; ++back) {
+            psimp_index tw = p->halfedges[h].twin;
+            if (tw == PSIMP_NONE) { border = 1; break; }
+            h = psimp__lift_next(p, tw);
+            if (h == h0) break;
+        }
+        if (border) h0 = h; /* the most clockwise one: the sector before it is outside the box */
+        for (h = h0; n < deg; ) {
+            const psimp_partition_face *fc = &p->faces[p->halfedges[h].face];
+            psimp_index pv = h == fc->first ? fc->first + fc->count - 1 : h - 1, tw = p->halfedges[pv].twin;
+            ring[n++] = h;
+            if (tw == PSIMP_NONE || tw == h0) break;
+            h = tw;
+        }
+        ns = n + (size_t)border; /* sector i: face(ring[i]); sector n: outside the box */
+        for (e0 = 0; e0 < n && r == PSIMP_OK; ++e0) {
+            psimp_index b = m->l->face_building[p->halfedges[ring[e0]].face], top = 0, kk;
+            size_t b0 = m->vz_n[v], b1 = 0, first = 0;
+            if (b == PSIMP_NONE) continue;
+            for (i = 0; i < e0; ++i)
+                if (m->l->face_building[p->halfedges[ring[i]].face] == b) break;
+            if (i < e0) continue; /* this building was done */
+            for (i = 0; i < m->vz_n[v]; ++i)
+                if (m->own[ids[i]] == b) { if (b0 == m->vz_n[v]) b0 = i; b1 = i + 1; }
+            for (i = 0; i < ns; ++i) { /* level: place in the building's column, 0 = floor */
+                lev[i] = 0;
+                if (i < n && m->l->face_building[p->halfedges[ring[i]].face] == b)
+                    for (j = b0; j < b1; ++j)
+                        if (ids[j] == m->he_vid[ring[i]]) lev[i] = (psimp_index)(j - b0);
+                if (lev[i] > top) top = lev[i];
+            }
+            for (kk = 1; kk <= top; ++kk) {
+                size_t arcs = 0;
+                for (i = 0; i < ns; ++i)
+                    if (lev[i] >= kk && lev[(i + ns - 1) % ns] < kk) { if (arcs++ == 0) first = i; }
+                if (arcs >= 2) break;
+            }
+            if (kk > top) continue;
+            { /* the arcs at level kk, from `first`; the one holding the highest sector stays */
+                size_t s0, main_s = ns, steps;
+                for (i = 0; i < ns; ++i)
+                    if (lev[i] == top) { main_s = i; break; }
+                for (s0 = first, steps = 0; steps < ns && r == PSIMP_OK; ) {
+                    size_t e, len = 0, cnt;
+                    int is_main = 0;
+                    double dx = 0.0, dy = 0.0, minlen = HUGE_VAL, x, y, nx2, ny2, dd, shift;
+                    psimp_index lb, la, base;
+                    if (lev[s0] < kk) { s0 = (s0 + 1) % ns; steps++; continue; }
+                    for (e = s0; lev[e] >= kk && len < ns; e = (e + 1) % ns) {
+                        double ux, uy, l;
+                        if (e == main_s) is_main = 1;
+                        psimp__lift_sector_dir(p, ring[e], &ux, &uy, &l);
+                        dx += ux; dy += uy;
+                        if (l < minlen) minlen = l;
+                        len++;
+                    }
+                    lb = lev[(s0 + ns - 1) % ns];
+                    la = lev[e];
+                    base = ids[b0 + (size_t)(lb > la ? lb : la)];
+                    cnt = len;
+                    steps += len;
+                    dd = sqrt(dx * dx + dy * dy);
+                    shift = PSIMP__LIFT_SADDLE_SHIFT < 0.25 * minlen ? PSIMP__LIFT_SADDLE_SHIFT : 0.25 * minlen;
+                    if (!is_main && dd > 0.0 && shift > 0.0) {
+                        psimp__lift_vxy(p, (psimp_index)v, &x, &y);
+                        nx2 = x + shift * dx / dd;
+                        ny2 = y + shift * dy / dd;
+                        if (lb == 0 && la == 0) { /* outside on both sides: the arc gets its own floor too */
+                            psimp_index fid;
+                            if ((r = psimp__lift_new_vertex(m, nx2, ny2, m->floor[b], b, &fid)) != PSIMP_OK) break;
+                            m->vbase[fid] = base;
+                            for (i = 0; i < cnt; ++i) m->he_floor[ring[(s0 + i) % ns]] = fid;
+                            m->vz_id[m->vz_off[v] + m->vz_n[v]++] = fid;
+                        }
+                        for (i = 0; i < cnt && r == PSIMP_OK; ++i) { /* one copy per roof vertex of the arc */
+                            size_t si = (s0 + i) % ns, q;
+                            psimp_index old = m->he_vid[ring[si]], id;
+                            double zlo = HUGE_VAL, zhi = -HUGE_VAL;
+                            if (m->vbase[old] != PSIMP_NONE) continue; /* already copied for this arc */
+                            for (q = 0; q < cnt; ++q) {
+                                size_t sq = (s0 + q) % ns;
+                                if (m->he_vid[ring[sq]] == old) {
+                                    double z = psimp__lift_h(psimp__lift_abc(m, psimp__lift_label_of(m, p->halfedges[ring[sq]].face)), nx2, ny2);
+                                    if (z < zlo) zlo = z;
+                                    if (z > zhi) zhi = z;
+                                }
+                            }
+                            if ((r = psimp__lift_new_vertex(m, nx2, ny2, 0.5 * (zlo + zhi), b, &id)) != PSIMP_OK) break;
+                            m->vbase[id] = base;
+                            for (q = 0; q < cnt; ++q) {
+                                size_t sq = (s0 + q) % ns;
+                                if (m->he_vid[ring[sq]] == old) m->he_vid[ring[sq]] = id;
+                            }
+                            m->vz_id[m->vz_off[v] + m->vz_n[v]++] = id;
+                        }
+                    }
+                    s0 = e;
+                }
+            }
+            for (i = 1; i < m->vz_n[v]; ++i) { /* the list again by building, then height */
+                psimp_index x = m->vz_id[m->vz_off[v] + i];
+                double z = m->pos[3 * (size_t)x + 2];
+                for (j = i; j > 0; --j) {
+                    psimp_index w = m->vz_id[m->vz_off[v] + j - 1];
+                    double zw = m->pos[3 * (size_t)w + 2];
+                    if (m->own[w] < m->own[x] || (m->own[w] == m->own[x] && (zw < z || (zw == z && w < x)))) break;
+                    m->vz_id[m->vz_off[v] + j] = w;
+                }
+                m->vz_id[m->vz_off[v] + j] = x;
+            }
+        }
+    }
     return r;
 }
 
@@ -15755,6 +15926,9 @@ static int psimp__lift_joinable(const psimp__lift_mesher *m, const psimp__lift_s
     double wa = m->pos[3 * (size_t)qa + 2], wb = m->pos[3 * (size_t)qb + 2];
     if (sp->a == qa && sp->b == qb) return 1;
     if ((za > zb) != (wa > wb)) return 0;
+    if (m->vbase[sp->a] != PSIMP_NONE || m->vbase[sp->b] != PSIMP_NONE || m->vbase[qa] != PSIMP_NONE ||
+        m->vbase[qb] != PSIMP_NONE)
+        return 0; /* a saddle's copy: the two are apart there */
     return sp->a == qa || sp->b == qb;
 }
 
@@ -15799,12 +15973,15 @@ static psimp_result psimp__lift_link_pieces(psimp__lift_mesher *m)
     return PSIMP_OK;
 }
 
-/* Pushes the mesh vertices at partition vertex v strictly between heights of ids lo and hi, in
- * the order from lo to hi. */
+/* Pushes the mesh vertices at partition vertex v strictly between those of ids from and to, in
+ * the order from `from` to `to`. Vertices of one column only: a saddle arc's copies (psimp__lift_
+ * saddles) form their own column above the arc's base, and a wall from below the arc up to a copy
+ * climbs the main column up to the base, then the arc's. */
 static psimp_result psimp__lift_vertical(psimp__lift_mesher *m, psimp_index v, psimp_index from, psimp_index to)
 {
     const psimp_index *ids;
-    size_t n, i, a, b;
+    size_t n, i, a, b, lo, hi;
+    psimp_index tl, th, base;
     psimp_result r = PSIMP_OK;
     if (v == PSIMP_NONE || from == to) return PSIMP_OK;
     ids = m->vz_id + m->vz_off[v];
@@ -15815,8 +15992,21 @@ static psimp_result psimp__lift_vertical(psimp__lift_mesher *m, psimp_index v, p
         if (ids[i] == to) b = i;
     }
     if (a == n || b == n) return PSIMP_OK;
-    if (a < b) for (i = a + 1; i < b && r == PSIMP_OK; ++i) r = psimp__lift_poly_push(m, ids[i]);
-    else for (i = a; i > b + 1 && r == PSIMP_OK; --i) r = psimp__lift_poly_push(m, ids[i - 1]);
+    lo = a < b ? a : b;
+    hi = a < b ? b : a;
+    tl = m->vbase[ids[lo]];
+    th = m->vbase[ids[hi]];
+    base = (tl == PSIMP_NONE && th != PSIMP_NONE) ? th : PSIMP_NONE;
+    for (i = 1; i < hi - lo && r == PSIMP_OK; ++i) {
+        size_t q = a < b ? lo + i : hi - i;
+        psimp_index t = m->vbase[ids[q]];
+        double z = m->pos[3 * (size_t)ids[q] + 2];
+        int take;
+        if (base == PSIMP_NONE) take = t == tl && tl == th;
+        else if (t == PSIMP_NONE) take = ids[q] == base || (base != ids[lo] && z < m->pos[3 * (size_t)base + 2]);
+        else take = t == th && z > m->pos[3 * (size_t)base + 2];
+        if (take) r = psimp__lift_poly_push(m, ids[q]);
+    }
     return r;
 }
 
@@ -16205,7 +16395,7 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
     m->vout = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
     m->vz_off = PSIMP__LIFT_TMP(t, size_t, V + 1, 1);
     m->vz_n = PSIMP__LIFT_TMP(t, psimp_index, V, 1);
-    m->vz_id = PSIMP__LIFT_TMP(t, psimp_index, 2 * H + V, 0);
+    m->vz_id = PSIMP__LIFT_TMP(t, psimp_index, 4 * H + V, 0);
     m->vg = PSIMP__LIFT_TMP(t, psimp_index, V, 0);
     m->he_vid = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
     m->he_floor = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
@@ -16218,7 +16408,7 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (h = 0; h < H; ++h) { m->vout_off[p->halfedges[h].origin + 1]++; m->he_vid[h] = PSIMP_NONE; }
     for (v = 0; v < V; ++v) {
-        m->vz_off[v + 1] = m->vz_off[v] + 2 * m->vout_off[v + 1] + 1; /* a floor and a roof per half-edge */
+        m->vz_off[v + 1] = m->vz_off[v] + 4 * m->vout_off[v + 1] + 1; /* floor, roof, saddle copies per half-edge */
         m->vout_off[v + 1] += m->vout_off[v];
         m->out_b[v] = PSIMP_NONE;
     }
@@ -16257,6 +16447,7 @@ PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lif
     if (!members || !bnd) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     if ((r = psimp__lift_mesh_floors(&m)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_vertices(&m)) != PSIMP_OK) goto done;
+    if ((r = psimp__lift_saddles(&m)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_crossings(&m)) != PSIMP_OK) goto done;
     if (psimp__lift_progress(opt, 0.75)) { r = PSIMP_ERR_CANCELLED; goto done; }
     if ((r = psimp__lift_regions(&m, 0, ground_on, members, bnd)) != PSIMP_OK) goto done;
@@ -16301,6 +16492,7 @@ PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lif
 done:
     psimp__free(ctx, m.pos, m.pos_cap * sizeof(double));
     psimp__free(ctx, m.own, m.own_cap * sizeof(psimp_index));
+    psimp__free(ctx, m.vbase, m.vbase_cap * sizeof(psimp_index));
     psimp__free(ctx, m.idx, m.idx_cap * sizeof(psimp_index));
     psimp__free(ctx, m.pstart, m.poly_cap * sizeof(psimp_index));
     psimp__free(ctx, m.pgroup, m.pgroup_cap * sizeof(psimp_index));

@@ -662,6 +662,27 @@ static int buildings_apart(const psimp_mesh *m)
     return ok;
 }
 
+/* Smallest distance between two distinct vertices used by one building (val3dity merges vertices
+ * closer than its snap tolerance, 1 mm by default). */
+static double building_min_gap(const psimp_mesh *m)
+{
+    psimp_index *owner = (psimp_index *)malloc((m->vertex_count + 1) * sizeof(psimp_index));
+    size_t f, i, j;
+    double best = HUGE_VAL;
+    for (i = 0; i < m->vertex_count; ++i) owner[i] = PSIMP_NONE;
+    for (f = 0; f < m->face_count; ++f)
+        for (j = m->face_offsets[f]; j < m->face_offsets[f + 1]; ++j)
+            if (m->groups[m->face_group[f]].building != PSIMP_NONE) owner[m->face_indices[j]] = m->groups[m->face_group[f]].building;
+    for (i = 0; i < m->vertex_count; ++i)
+        for (j = i + 1; j < m->vertex_count; ++j) {
+            const double *a = m->positions + 3 * i, *b = m->positions + 3 * j;
+            double d = sqrt((a[0] - b[0]) * (a[0] - b[0]) + (a[1] - b[1]) * (a[1] - b[1]) + (a[2] - b[2]) * (a[2] - b[2]));
+            if (owner[i] != PSIMP_NONE && owner[i] == owner[j] && d < best) best = d;
+        }
+    free(owner);
+    return best;
+}
+
 /* Lowest z of building b's vertices. */
 static double building_min_z(const psimp_mesh *m, psimp_index b)
 {
@@ -721,6 +742,7 @@ static void test_touching_solids(void)
         CHECK(psimp_mesh_check(&m, &co, &cr) == PSIMP_OK);
         CHECK(cr.valid_shells == 5);
         CHECK(buildings_apart(&m));
+        CHECK(building_min_gap(&m) > 0.001);
         /* the touching houses: one roof polygon per plane, each house 4 walls around */
         CHECKM(rep.roof_faces == 7, "roof faces %zu", rep.roof_faces);
         if (pass == 0) {
@@ -755,6 +777,35 @@ static void test_touching_solids(void)
     l.building_floor[3] = HUGE_VAL;
     CHECK(psimp_lift_mesh(&g.p, &l, NULL, &m, &rep) == PSIMP_ERR_NONFINITE);
     psimp_lift_labelling_free(&l);
+    grid_free(&g);
+}
+
+/* Saddles: four cells of one building around a vertex, high-low-mid-low (the two upper ones
+ * would touch along one vertical edge, used by four walls), and a building of two wings touching
+ * at a corner only. Both come out valid solids, no two vertices within 1 mm. */
+static void test_saddles(void)
+{
+    static const double xs[5] = {0, 10, 20, 30, 40}, ys[5] = {0, 10, 20, 30, 40};
+    static const double abc[4][3] = {{0, 0, 0}, {0, 0, 9}, {0, 0, 5}, {0.05, 0.02, 6}};
+    int lab[16], bld[16], i, pass;
+    grid_part g;
+    psimp_lift_labelling l;
+    psimp_mesh m;
+    psimp_lift_report rep;
+    CHECK(grid_make(xs, 5, ys, 5, &g) == PSIMP_OK);
+    for (pass = 0; pass < 2; ++pass) {
+        for (i = 0; i < 16; ++i) { lab[i] = 0; bld[i] = -1; }
+        /* the vertex (20, 20): cells 10 (NE), 9 (NW), 5 (SW), 6 (SE) */
+        lab[10] = 1; lab[5] = 3; bld[10] = bld[5] = 0;
+        if (pass == 0) { lab[9] = lab[6] = 2; bld[9] = bld[6] = 0; }
+        hand_labelling(&g, lab, bld, 1, abc, 4, &l);
+        CHECK(psimp_lift_mesh(&g.p, &l, NULL, &m, &rep) == PSIMP_OK);
+        CHECKM(rep.valid_solids == 1, "pass %d: %zu valid", pass, rep.valid_solids);
+        check_mesh_valid(&m, 1);
+        CHECKM(building_min_gap(&m) > 0.001, "pass %d: vertices %g apart", pass, building_min_gap(&m));
+        psimp_mesh_free(&m);
+        psimp_lift_labelling_free(&l);
+    }
     grid_free(&g);
 }
 
@@ -890,6 +941,7 @@ int main(void)
     RUN(test_checker_bowtie);
     RUN(test_cityjson);
     RUN(test_touching_solids);
+    RUN(test_saddles);
     RUN(test_determinism);
     RUN(test_faults_and_errors);
     return TEST_END();
