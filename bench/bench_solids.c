@@ -25,10 +25,11 @@ static void bench_run(const char *name, const psimp_pointcloud *cloud, bench_sum
     psimp_mesh_check_options co = psimp_mesh_check_options_default();
     psimp_mesh_check_report cr;
     psimp_result r;
-    size_t k;
+    size_t k, faces;
     r = psimp_reconstruct(cloud, &o, &mesh, &rep);
     if (r != PSIMP_OK) { printf("%-28s reconstruct failed: %s\n", name, psimp_result_string(r)); return; }
     co.require_closed = 1;
+    faces = mesh.face_count;
     { /* the building faces only: the ground cells are an open surface, not counted */
         size_t f, j, n = 0, ni = 0;
         for (f = 0; f < mesh.face_count; ++f) {
@@ -41,6 +42,7 @@ static void bench_run(const char *name, const psimp_pointcloud *cloud, bench_sum
         mesh.face_count = n;
     }
     r = psimp_mesh_check(&mesh, &co, &cr);
+    mesh.face_count = faces; /* the arrays keep their sizes */
     if (r != PSIMP_OK) { printf("%-28s check failed: %s\n", name, psimp_result_string(r)); psimp_mesh_free(&mesh); return; }
     sum->inputs++;
     sum->buildings += rep.lift.buildings;
