@@ -1107,7 +1107,10 @@ typedef struct psimp_lift_report {
  * surface of their own) unless no_ground. The floor is labelling->building_floor (NULL: the
  * lowest ground height at the building's vertices), lowered where a roof vertex would be less
  * than 2 snap_z above it. A straight facade is one wall polygon even where the roof above it (or
- * below it) steps: its top (bottom) climbs the step. Groups:
+ * below it) steps: its top (bottom) climbs the step. Where roofs of one building would touch
+ * along nothing but a vertical line at a vertex (high-low-mid-low around it, or wings meeting at
+ * a corner), one side's vertices there sit 5 mm into it, so the shell stays 2-manifold.
+ * report->valid_solids is psimp_mesh_check (require_closed) of the result. Groups:
  * "ground" and "building_<id>_roof|wall|ground" with kind and building id. World coordinates.
  * Faces are counter-clockwise seen from outside. Returns PSIMP_OK, _INVALID_ARGUMENT (labelling
  * not of this partition), _OUT_OF_MEMORY, _TOO_LARGE or _CANCELLED; `out` zeroed on failure.
