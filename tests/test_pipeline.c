@@ -199,6 +199,10 @@ static void run_scene(unsigned roof_mask, unsigned long long seed, int buildings
         co.require_closed = 1;
         CHECK(psimp_mesh_check(&m, &co, &mt->check) == PSIMP_OK);
         mt->valid = mt->check.valid;
+        /* every building its own valid solid, and the lift counted them the same */
+        CHECKM(mt->check.valid_shells == rep.lift.buildings && rep.lift.valid_solids == rep.lift.buildings,
+               "valid solids %zu (lift %zu) of %zu buildings", mt->check.valid_shells, rep.lift.valid_solids,
+               rep.lift.buildings);
     }
     printf("metric roofs=%x seed=%llu simplify=%d points=%zu facets=%zu truth=%zu rms=%.4f bound=%.4f "
            "buildings=%zu/%zu right_angles=%zu worst_deg=%.3g valid=%d problems=%zu\n", roof_mask, seed, simplify,
