@@ -16598,8 +16598,28 @@ static int psimp__mesh_seg_meet(const double *a, const double *b, const double *
     return 0;
 }
 
-/* Geometry of one face: planarity, degeneracy, self-intersection. xy: scratch of 2 n doubles. */
-static void psimp__mesh_check_face(const psimp_mesh *m, size_t f, double ptol, double atol, double *xy,
+/* Side i of the projected face (xy) comes before side j in the sweep: by the smaller x of its
+ * ends, then by index. */
+static int psimp__mesh_side_before(const double *xy, size_t n, size_t i, size_t j)
+{
+    double a = xy[2 * i] < xy[2 * ((i + 1) % n)] ? xy[2 * i] : xy[2 * ((i + 1) % n)];
+    double b = xy[2 * j] < xy[2 * ((j + 1) % n)] ? xy[2 * j] : xy[2 * ((j + 1) % n)];
+    return a < b || (a == b && i < j);
+}
+static void psimp__mesh_sift(const double *xy, size_t n, size_t *ord, size_t root, size_t end)
+{
+    while (2 * root + 1 < end) {
+        size_t c = 2 * root + 1, t;
+        if (c + 1 < end && psimp__mesh_side_before(xy, n, ord[c], ord[c + 1])) c++;
+        if (!psimp__mesh_side_before(xy, n, ord[root], ord[c])) return;
+        t = ord[root]; ord[root] = ord[c]; ord[c] = t;
+        root = c;
+    }
+}
+
+/* Geometry of one face: planarity, degeneracy, self-intersection (the sides swept by x: only
+ * pairs whose x ranges overlap are tested). xy: scratch of 2 n doubles, ord of n. */
+static void psimp__mesh_check_face(const psimp_mesh *m, size_t f, double ptol, double atol, double *xy, size_t *ord,
                                    psimp_mesh_check_report *r)
 {
     const psimp_index *ix = m->face_indices + m->face_offsets[f];
@@ -16642,15 +16662,28 @@ static void psimp__mesh_check_face(const psimp_mesh *m, size_t f, double ptol, d
         xy[2 * i] = p[(axis + 1) % 3] - o[(axis + 1) % 3];
         xy[2 * i + 1] = p[(axis + 2) % 3] - o[(axis + 2) % 3];
     }
-    for (i = 0; i < n; ++i)
-        for (j = i + 2; j < n; ++j) {
-            if (i == 0 && j == n - 1) continue; /* adjacent through the wrap */
-            if (psimp__mesh_seg_meet(xy + 2 * i, xy + 2 * ((i + 1) % n), xy + 2 * j, xy + 2 * ((j + 1) % n))) {
+    for (i = 0; i < n; ++i) ord[i] = i;
+    for (i = n / 2; i > 0; --i) psimp__mesh_sift(xy, n, ord, i - 1, n); /* heap sort, no allocation */
+    for (i = n; i > 1; --i) {
+        size_t t = ord[0];
+        ord[0] = ord[i - 1]; ord[i - 1] = t;
+        psimp__mesh_sift(xy, n, ord, 0, i - 1);
+    }
+    for (i = 0; i < n; ++i) {
+        size_t a = ord[i];
+        double hi = xy[2 * a] > xy[2 * ((a + 1) % n)] ? xy[2 * a] : xy[2 * ((a + 1) % n)];
+        for (j = i + 1; j < n; ++j) {
+            size_t b = ord[j], lo_i = a < b ? a : b, hi_i = a < b ? b : a;
+            double lo = xy[2 * b] < xy[2 * ((b + 1) % n)] ? xy[2 * b] : xy[2 * ((b + 1) % n)];
+            if (lo > hi) break; /* this side and all after it start right of side a */
+            if (hi_i == lo_i + 1 || (lo_i == 0 && hi_i == n - 1)) continue; /* neighbours */
+            if (psimp__mesh_seg_meet(xy + 2 * a, xy + 2 * ((a + 1) % n), xy + 2 * b, xy + 2 * ((b + 1) % n))) {
                 r->self_intersecting_faces++;
-                psimp__mesh_problem(r, PSIMP_MESH_PROBLEM_SELF_INTERSECTION, f, ix[i], ix[j], 0.0);
+                psimp__mesh_problem(r, PSIMP_MESH_PROBLEM_SELF_INTERSECTION, f, ix[lo_i], ix[hi_i], 0.0);
                 return;
             }
         }
+    }
 }
 
 typedef struct psimp__mesh_edge { uint64_t key; psimp_index shell, face; int dir; } psimp__mesh_edge;
@@ -16712,6 +16745,7 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
     size_t f, i, ne = 0, maxn = 3, S = 2, N;
     psimp__mesh_edge *e = NULL;
     double *xy = NULL, *vol = NULL;
+    size_t *ord = NULL;
     unsigned char *open = NULL, *has = NULL;
     psimp_result res = PSIMP_OK;
     if (!r) return PSIMP_ERR_INVALID_ARGUMENT;
@@ -16729,10 +16763,11 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
     }
     e = PSIMP__CAST(psimp__mesh_edge *, psimp__alloc_array(ctx, N ? N : 1, sizeof(*e)));
     xy = PSIMP__CAST(double *, psimp__alloc_array(ctx, maxn, 2 * sizeof(double)));
+    ord = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, maxn, sizeof(size_t)));
     vol = PSIMP__CAST(double *, psimp__calloc_array(ctx, S, sizeof(double)));
     open = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, S, 1));
     has = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, S, 1));
-    if (!e || !xy || !vol || !open || !has) { res = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if (!e || !xy || !ord || !vol || !open || !has) { res = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (f = 0; f < m->face_count; ++f) {
         size_t s = m->face_offsets[f], n = m->face_offsets[f + 1] - s, bad = n < 3;
         psimp_index sh = psimp__mesh_shell(m, f, single);
@@ -16745,7 +16780,7 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
             continue;
         }
         i = r->problem_count;
-        psimp__mesh_check_face(m, f, ptol, atol, xy, r);
+        psimp__mesh_check_face(m, f, ptol, atol, xy, ord, r);
         if (r->problem_count != i) has[sh] = 3; /* a face problem: the shell is not valid */
         for (i = 0; i < n; ++i) {
             uint64_t u = m->face_indices[s + i], v = m->face_indices[s + (i + 1) % n];
@@ -16789,6 +16824,7 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
 done:
     psimp__free(ctx, e, (N ? N : 1) * sizeof(*e));
     psimp__free(ctx, xy, maxn * 2 * sizeof(double));
+    psimp__free(ctx, ord, maxn * sizeof(size_t));
     psimp__free(ctx, vol, S * sizeof(double));
     psimp__free(ctx, open, S);
     psimp__free(ctx, has, S);
