@@ -1200,7 +1200,10 @@ typedef struct psimp_lift_report {
  * surface of their own) unless no_ground. The floor is labelling->building_floor (NULL: the
  * lowest ground height at the building's vertices), lowered where a roof vertex would be less
  * than 2 snap_z above it. A straight facade is one wall polygon even where the roof above it (or
- * below it) steps: its top (bottom) climbs the step. Groups:
+ * below it) steps: its top (bottom) climbs the step. Where roofs of one building would touch
+ * along nothing but a vertical line at a vertex (high-low-mid-low around it, or wings meeting at
+ * a corner), one side's vertices there sit 5 mm into it, so the shell stays 2-manifold.
+ * report->valid_solids is psimp_mesh_check (require_closed) of the result. Groups:
  * "ground" and "building_<id>_roof|wall|ground" with kind and building id. World coordinates.
  * Faces are counter-clockwise seen from outside. Returns PSIMP_OK, _INVALID_ARGUMENT (labelling
  * not of this partition), _OUT_OF_MEMORY, _TOO_LARGE or _CANCELLED; `out` zeroed on failure.
@@ -17367,6 +17370,7 @@ typedef struct psimp__lift_mesher {
     psimp_index *cross;                   /* crossing vertex on the edge, or NONE */
     double *floor;                        /* building_count: the floor height used */
     psimp_index *own; size_t own_cap;     /* building of each mesh vertex, NONE: the ground's */
+    psimp_index *vbase; size_t vbase_cap; /* for a saddle arc's copy: the vertex its walls climb from */
     psimp_index *region_of, *rc, *out_b;  /* region growing scratch */
     double *pos; size_t pos_count, pos_cap;            /* 3 per mesh vertex, local */
     psimp_index *idx; size_t idx_count, idx_cap;       /* polygon vertex lists */
@@ -17387,7 +17391,9 @@ static psimp_result psimp__lift_new_vertex(psimp__lift_mesher *m, double x, doub
     if ((r = psimp__grow(m->ctx, (void **)(void *)&m->pos, &m->pos_cap, 3 * (m->pos_count + 1), sizeof(double))) != PSIMP_OK)
         return r;
     if ((r = PSIMP__GROW(m->ctx, m->own, m->own_cap, m->pos_count + 1)) != PSIMP_OK) return r;
+    if ((r = PSIMP__GROW(m->ctx, m->vbase, m->vbase_cap, m->pos_count + 1)) != PSIMP_OK) return r;
     m->own[m->pos_count] = owner;
+    m->vbase[m->pos_count] = PSIMP_NONE;
     m->pos[3 * m->pos_count] = x;
     m->pos[3 * m->pos_count + 1] = y;
     m->pos[3 * m->pos_count + 2] = z;
@@ -17530,6 +17536,174 @@ static psimp_result psimp__lift_vertices(psimp__lift_mesher *m)
         }
     }
     psimp__free(m->ctx, heap, heap_n * sizeof(*heap));
+    return r;
+}
+
+#define PSIMP__LIFT_SADDLE_SHIFT 0.005 /* metres: over val3dity's default snap tolerance (1 mm), under
+                                          the planarity tolerance (1 cm) */
+
+/* Direction into the sector of face(h) at h's origin (unit, 2D) and the shorter of its two sides. */
+static void psimp__lift_sector_dir(const psimp_partition *p, psimp_index h, double *dx, double *dy, double *len)
+{
+    const psimp_partition_face *fc = &p->faces[p->halfedges[h].face];
+    psimp_index pv = h == fc->first ? fc->first + fc->count - 1 : h - 1;
+    double x, y, x1, y1, x2, y2, l1, l2, ux, uy;
+    psimp__lift_vxy(p, p->halfedges[h].origin, &x, &y);
+    psimp__lift_vxy(p, p->halfedges[psimp__lift_next(p, h)].origin, &x1, &y1);
+    psimp__lift_vxy(p, p->halfedges[pv].origin, &x2, &y2);
+    x1 -= x; y1 -= y; x2 -= x; y2 -= y;
+    l1 = sqrt(x1 * x1 + y1 * y1);
+    l2 = sqrt(x2 * x2 + y2 * y2);
+    *len = l1 < l2 ? l1 : l2;
+    if (!(l1 > 0.0) || !(l2 > 0.0)) { *dx = *dy = 0.0; return; }
+    ux = x1 / l1 + x2 / l2;
+    uy = y1 / l1 + y2 / l2;
+    if (ux * ux + uy * uy < 1e-12) { ux = -y1 / l1; uy = x1 / l1; }      /* a straight angle */
+    else if (x1 * y2 - y1 * x2 < 0.0) { ux = -ux; uy = -uy; }           /* a reflex one */
+    l1 = sqrt(ux * ux + uy * uy);
+    *dx = ux / l1;
+    *dy = uy / l1;
+}
+
+/* Saddles: where the sectors of one building around a vertex that reach above some level form
+ * several arcs (high-low-mid-low around it, or two wings touching at a corner), their walls
+ * would all use one vertical edge. Every arc but the one with the highest roof gets its own
+ * copies of its roof vertices, moved PSIMP__LIFT_SADDLE_SHIFT (at most a quarter of its sides)
+ * into the arc, at the heights of its planes there; its walls climb from the arc's base (the
+ * higher of the two sectors beside it) to the copies, or, with the outside on both sides (wings
+ * touching at a corner), the arc gets its own floor vertex as well. The lowest such level per
+ * vertex and building. */
+static psimp_result psimp__lift_saddles(psimp__lift_mesher *m)
+{
+    const psimp_partition *p = m->p;
+    size_t v, i, j, V = p->vertex_count, maxdeg = 1;
+    psimp_index *ring, *lev;
+    psimp_result r = PSIMP_OK;
+    for (v = 0; v < V; ++v)
+        if (m->vout_off[v + 1] - m->vout_off[v] > maxdeg) maxdeg = m->vout_off[v + 1] - m->vout_off[v];
+    ring = PSIMP__LIFT_TMP(&m->t, psimp_index, 2 * maxdeg + 2, 0);
+    lev = PSIMP__LIFT_TMP(&m->t, psimp_index, maxdeg + 2, 0);
+    if (!ring || !lev) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (v = 0; v < V && r == PSIMP_OK; ++v) {
+        size_t deg = m->vout_off[v + 1] - m->vout_off[v], n = 0, ns, back = 0, e0;
+        psimp_index h, h0;
+        int border = 0;
+        const psimp_index *ids = m->vz_id + m->vz_off[v];
+        if (deg < 3) continue;
+        /* the outgoing half-edges counter-clockwise: h -> twin(prev(h)); clockwise: next(twin(h)) */
+        h0 = m->vout[m->vout_off[v]];
+        for (h = h0; h != PSIMP_NONE && back < deg; ++back) {
+            psimp_index tw = p->halfedges[h].twin;
+            if (tw == PSIMP_NONE) { border = 1; break; }
+            h = psimp__lift_next(p, tw);
+            if (h == h0) break;
+        }
+        if (border) h0 = h; /* the most clockwise one: the sector before it is outside the box */
+        for (h = h0; n < deg; ) {
+            const psimp_partition_face *fc = &p->faces[p->halfedges[h].face];
+            psimp_index pv = h == fc->first ? fc->first + fc->count - 1 : h - 1, tw = p->halfedges[pv].twin;
+            ring[n++] = h;
+            if (tw == PSIMP_NONE || tw == h0) break;
+            h = tw;
+        }
+        ns = n + (size_t)border; /* sector i: face(ring[i]); sector n: outside the box */
+        for (e0 = 0; e0 < n && r == PSIMP_OK; ++e0) {
+            psimp_index b = m->l->face_building[p->halfedges[ring[e0]].face], top = 0, kk;
+            size_t b0 = m->vz_n[v], b1 = 0, first = 0;
+            if (b == PSIMP_NONE) continue;
+            for (i = 0; i < e0; ++i)
+                if (m->l->face_building[p->halfedges[ring[i]].face] == b) break;
+            if (i < e0) continue; /* this building was done */
+            for (i = 0; i < m->vz_n[v]; ++i)
+                if (m->own[ids[i]] == b) { if (b0 == m->vz_n[v]) b0 = i; b1 = i + 1; }
+            for (i = 0; i < ns; ++i) { /* level: place in the building's column, 0 = floor */
+                lev[i] = 0;
+                if (i < n && m->l->face_building[p->halfedges[ring[i]].face] == b)
+                    for (j = b0; j < b1; ++j)
+                        if (ids[j] == m->he_vid[ring[i]]) lev[i] = (psimp_index)(j - b0);
+                if (lev[i] > top) top = lev[i];
+            }
+            for (kk = 1; kk <= top; ++kk) {
+                size_t arcs = 0;
+                for (i = 0; i < ns; ++i)
+                    if (lev[i] >= kk && lev[(i + ns - 1) % ns] < kk) { if (arcs++ == 0) first = i; }
+                if (arcs >= 2) break;
+            }
+            if (kk > top) continue;
+            { /* the arcs at level kk, from `first`; the one holding the highest sector stays */
+                size_t s0, main_s = ns, steps;
+                for (i = 0; i < ns; ++i)
+                    if (lev[i] == top) { main_s = i; break; }
+                for (s0 = first, steps = 0; steps < ns && r == PSIMP_OK; ) {
+                    size_t e, len = 0, cnt;
+                    int is_main = 0;
+                    double dx = 0.0, dy = 0.0, minlen = HUGE_VAL, x, y, nx2, ny2, dd, shift;
+                    psimp_index lb, la, base;
+                    if (lev[s0] < kk) { s0 = (s0 + 1) % ns; steps++; continue; }
+                    for (e = s0; lev[e] >= kk && len < ns; e = (e + 1) % ns) {
+                        double ux, uy, l;
+                        if (e == main_s) is_main = 1;
+                        psimp__lift_sector_dir(p, ring[e], &ux, &uy, &l);
+                        dx += ux; dy += uy;
+                        if (l < minlen) minlen = l;
+                        len++;
+                    }
+                    lb = lev[(s0 + ns - 1) % ns];
+                    la = lev[e];
+                    base = ids[b0 + (size_t)(lb > la ? lb : la)];
+                    cnt = len;
+                    steps += len;
+                    dd = sqrt(dx * dx + dy * dy);
+                    shift = PSIMP__LIFT_SADDLE_SHIFT < 0.25 * minlen ? PSIMP__LIFT_SADDLE_SHIFT : 0.25 * minlen;
+                    if (!is_main && dd > 0.0 && shift > 0.0) {
+                        psimp__lift_vxy(p, (psimp_index)v, &x, &y);
+                        nx2 = x + shift * dx / dd;
+                        ny2 = y + shift * dy / dd;
+                        if (lb == 0 && la == 0) { /* outside on both sides: the arc gets its own floor too */
+                            psimp_index fid;
+                            if ((r = psimp__lift_new_vertex(m, nx2, ny2, m->floor[b], b, &fid)) != PSIMP_OK) break;
+                            m->vbase[fid] = base;
+                            for (i = 0; i < cnt; ++i) m->he_floor[ring[(s0 + i) % ns]] = fid;
+                            m->vz_id[m->vz_off[v] + m->vz_n[v]++] = fid;
+                        }
+                        for (i = 0; i < cnt && r == PSIMP_OK; ++i) { /* one copy per roof vertex of the arc */
+                            size_t si = (s0 + i) % ns, q;
+                            psimp_index old = m->he_vid[ring[si]], id;
+                            double zlo = HUGE_VAL, zhi = -HUGE_VAL;
+                            if (m->vbase[old] != PSIMP_NONE) continue; /* already copied for this arc */
+                            for (q = 0; q < cnt; ++q) {
+                                size_t sq = (s0 + q) % ns;
+                                if (m->he_vid[ring[sq]] == old) {
+                                    double z = psimp__lift_h(psimp__lift_abc(m, psimp__lift_label_of(m, p->halfedges[ring[sq]].face)), nx2, ny2);
+                                    if (z < zlo) zlo = z;
+                                    if (z > zhi) zhi = z;
+                                }
+                            }
+                            if ((r = psimp__lift_new_vertex(m, nx2, ny2, 0.5 * (zlo + zhi), b, &id)) != PSIMP_OK) break;
+                            m->vbase[id] = base;
+                            for (q = 0; q < cnt; ++q) {
+                                size_t sq = (s0 + q) % ns;
+                                if (m->he_vid[ring[sq]] == old) m->he_vid[ring[sq]] = id;
+                            }
+                            m->vz_id[m->vz_off[v] + m->vz_n[v]++] = id;
+                        }
+                    }
+                    s0 = e;
+                }
+            }
+            for (i = 1; i < m->vz_n[v]; ++i) { /* the list again by building, then height */
+                psimp_index x = m->vz_id[m->vz_off[v] + i];
+                double z = m->pos[3 * (size_t)x + 2];
+                for (j = i; j > 0; --j) {
+                    psimp_index w = m->vz_id[m->vz_off[v] + j - 1];
+                    double zw = m->pos[3 * (size_t)w + 2];
+                    if (m->own[w] < m->own[x] || (m->own[w] == m->own[x] && (zw < z || (zw == z && w < x)))) break;
+                    m->vz_id[m->vz_off[v] + j] = w;
+                }
+                m->vz_id[m->vz_off[v] + j] = x;
+            }
+        }
+    }
     return r;
 }
 
@@ -17792,6 +17966,9 @@ static int psimp__lift_joinable(const psimp__lift_mesher *m, const psimp__lift_s
     double wa = m->pos[3 * (size_t)qa + 2], wb = m->pos[3 * (size_t)qb + 2];
     if (sp->a == qa && sp->b == qb) return 1;
     if ((za > zb) != (wa > wb)) return 0;
+    if (m->vbase[sp->a] != PSIMP_NONE || m->vbase[sp->b] != PSIMP_NONE || m->vbase[qa] != PSIMP_NONE ||
+        m->vbase[qb] != PSIMP_NONE)
+        return 0; /* a saddle's copy: the two are apart there */
     return sp->a == qa || sp->b == qb;
 }
 
@@ -17836,12 +18013,15 @@ static psimp_result psimp__lift_link_pieces(psimp__lift_mesher *m)
     return PSIMP_OK;
 }
 
-/* Pushes the mesh vertices at partition vertex v strictly between heights of ids lo and hi, in
- * the order from lo to hi. */
+/* Pushes the mesh vertices at partition vertex v strictly between those of ids from and to, in
+ * the order from `from` to `to`. Vertices of one column only: a saddle arc's copies (psimp__lift_
+ * saddles) form their own column above the arc's base, and a wall from below the arc up to a copy
+ * climbs the main column up to the base, then the arc's. */
 static psimp_result psimp__lift_vertical(psimp__lift_mesher *m, psimp_index v, psimp_index from, psimp_index to)
 {
     const psimp_index *ids;
-    size_t n, i, a, b;
+    size_t n, i, a, b, lo, hi;
+    psimp_index tl, th, base;
     psimp_result r = PSIMP_OK;
     if (v == PSIMP_NONE || from == to) return PSIMP_OK;
     ids = m->vz_id + m->vz_off[v];
@@ -17852,8 +18032,21 @@ static psimp_result psimp__lift_vertical(psimp__lift_mesher *m, psimp_index v, p
         if (ids[i] == to) b = i;
     }
     if (a == n || b == n) return PSIMP_OK;
-    if (a < b) for (i = a + 1; i < b && r == PSIMP_OK; ++i) r = psimp__lift_poly_push(m, ids[i]);
-    else for (i = a; i > b + 1 && r == PSIMP_OK; --i) r = psimp__lift_poly_push(m, ids[i - 1]);
+    lo = a < b ? a : b;
+    hi = a < b ? b : a;
+    tl = m->vbase[ids[lo]];
+    th = m->vbase[ids[hi]];
+    base = (tl == PSIMP_NONE && th != PSIMP_NONE) ? th : PSIMP_NONE;
+    for (i = 1; i < hi - lo && r == PSIMP_OK; ++i) {
+        size_t q = a < b ? lo + i : hi - i;
+        psimp_index t = m->vbase[ids[q]];
+        double z = m->pos[3 * (size_t)ids[q] + 2];
+        int take;
+        if (base == PSIMP_NONE) take = t == tl && tl == th;
+        else if (t == PSIMP_NONE) take = ids[q] == base || (base != ids[lo] && z < m->pos[3 * (size_t)base + 2]);
+        else take = t == th && z > m->pos[3 * (size_t)base + 2];
+        if (take) r = psimp__lift_poly_push(m, ids[q]);
+    }
     return r;
 }
 
@@ -18242,7 +18435,7 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
     m->vout = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
     m->vz_off = PSIMP__LIFT_TMP(t, size_t, V + 1, 1);
     m->vz_n = PSIMP__LIFT_TMP(t, psimp_index, V, 1);
-    m->vz_id = PSIMP__LIFT_TMP(t, psimp_index, 2 * H + V, 0);
+    m->vz_id = PSIMP__LIFT_TMP(t, psimp_index, 4 * H + V, 0);
     m->vg = PSIMP__LIFT_TMP(t, psimp_index, V, 0);
     m->he_vid = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
     m->he_floor = PSIMP__LIFT_TMP(t, psimp_index, H, 0);
@@ -18255,7 +18448,7 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (h = 0; h < H; ++h) { m->vout_off[p->halfedges[h].origin + 1]++; m->he_vid[h] = PSIMP_NONE; }
     for (v = 0; v < V; ++v) {
-        m->vz_off[v + 1] = m->vz_off[v] + 2 * m->vout_off[v + 1] + 1; /* a floor and a roof per half-edge */
+        m->vz_off[v + 1] = m->vz_off[v] + 4 * m->vout_off[v + 1] + 1; /* floor, roof, saddle copies per half-edge */
         m->vout_off[v + 1] += m->vout_off[v];
         m->out_b[v] = PSIMP_NONE;
     }
@@ -18294,6 +18487,7 @@ PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lif
     if (!members || !bnd) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     if ((r = psimp__lift_mesh_floors(&m)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_vertices(&m)) != PSIMP_OK) goto done;
+    if ((r = psimp__lift_saddles(&m)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_crossings(&m)) != PSIMP_OK) goto done;
     if (psimp__lift_progress(opt, 0.75)) { r = PSIMP_ERR_CANCELLED; goto done; }
     if ((r = psimp__lift_regions(&m, 0, ground_on, members, bnd)) != PSIMP_OK) goto done;
@@ -18338,6 +18532,7 @@ PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lif
 done:
     psimp__free(ctx, m.pos, m.pos_cap * sizeof(double));
     psimp__free(ctx, m.own, m.own_cap * sizeof(psimp_index));
+    psimp__free(ctx, m.vbase, m.vbase_cap * sizeof(psimp_index));
     psimp__free(ctx, m.idx, m.idx_cap * sizeof(psimp_index));
     psimp__free(ctx, m.pstart, m.poly_cap * sizeof(psimp_index));
     psimp__free(ctx, m.pgroup, m.pgroup_cap * sizeof(psimp_index));
@@ -18440,8 +18635,28 @@ static int psimp__mesh_seg_meet(const double *a, const double *b, const double *
     return 0;
 }
 
-/* Geometry of one face: planarity, degeneracy, self-intersection. xy: scratch of 2 n doubles. */
-static void psimp__mesh_check_face(const psimp_mesh *m, size_t f, double ptol, double atol, double *xy,
+/* Side i of the projected face (xy) comes before side j in the sweep: by the smaller x of its
+ * ends, then by index. */
+static int psimp__mesh_side_before(const double *xy, size_t n, size_t i, size_t j)
+{
+    double a = xy[2 * i] < xy[2 * ((i + 1) % n)] ? xy[2 * i] : xy[2 * ((i + 1) % n)];
+    double b = xy[2 * j] < xy[2 * ((j + 1) % n)] ? xy[2 * j] : xy[2 * ((j + 1) % n)];
+    return a < b || (a == b && i < j);
+}
+static void psimp__mesh_sift(const double *xy, size_t n, size_t *ord, size_t root, size_t end)
+{
+    while (2 * root + 1 < end) {
+        size_t c = 2 * root + 1, t;
+        if (c + 1 < end && psimp__mesh_side_before(xy, n, ord[c], ord[c + 1])) c++;
+        if (!psimp__mesh_side_before(xy, n, ord[root], ord[c])) return;
+        t = ord[root]; ord[root] = ord[c]; ord[c] = t;
+        root = c;
+    }
+}
+
+/* Geometry of one face: planarity, degeneracy, self-intersection (the sides swept by x: only
+ * pairs whose x ranges overlap are tested). xy: scratch of 2 n doubles, ord of n. */
+static void psimp__mesh_check_face(const psimp_mesh *m, size_t f, double ptol, double atol, double *xy, size_t *ord,
                                    psimp_mesh_check_report *r)
 {
     const psimp_index *ix = m->face_indices + m->face_offsets[f];
@@ -18484,15 +18699,28 @@ static void psimp__mesh_check_face(const psimp_mesh *m, size_t f, double ptol, d
         xy[2 * i] = p[(axis + 1) % 3] - o[(axis + 1) % 3];
         xy[2 * i + 1] = p[(axis + 2) % 3] - o[(axis + 2) % 3];
     }
-    for (i = 0; i < n; ++i)
-        for (j = i + 2; j < n; ++j) {
-            if (i == 0 && j == n - 1) continue; /* adjacent through the wrap */
-            if (psimp__mesh_seg_meet(xy + 2 * i, xy + 2 * ((i + 1) % n), xy + 2 * j, xy + 2 * ((j + 1) % n))) {
+    for (i = 0; i < n; ++i) ord[i] = i;
+    for (i = n / 2; i > 0; --i) psimp__mesh_sift(xy, n, ord, i - 1, n); /* heap sort, no allocation */
+    for (i = n; i > 1; --i) {
+        size_t t = ord[0];
+        ord[0] = ord[i - 1]; ord[i - 1] = t;
+        psimp__mesh_sift(xy, n, ord, 0, i - 1);
+    }
+    for (i = 0; i < n; ++i) {
+        size_t a = ord[i];
+        double hi = xy[2 * a] > xy[2 * ((a + 1) % n)] ? xy[2 * a] : xy[2 * ((a + 1) % n)];
+        for (j = i + 1; j < n; ++j) {
+            size_t b = ord[j], lo_i = a < b ? a : b, hi_i = a < b ? b : a;
+            double lo = xy[2 * b] < xy[2 * ((b + 1) % n)] ? xy[2 * b] : xy[2 * ((b + 1) % n)];
+            if (lo > hi) break; /* this side and all after it start right of side a */
+            if (hi_i == lo_i + 1 || (lo_i == 0 && hi_i == n - 1)) continue; /* neighbours */
+            if (psimp__mesh_seg_meet(xy + 2 * a, xy + 2 * ((a + 1) % n), xy + 2 * b, xy + 2 * ((b + 1) % n))) {
                 r->self_intersecting_faces++;
-                psimp__mesh_problem(r, PSIMP_MESH_PROBLEM_SELF_INTERSECTION, f, ix[i], ix[j], 0.0);
+                psimp__mesh_problem(r, PSIMP_MESH_PROBLEM_SELF_INTERSECTION, f, ix[lo_i], ix[hi_i], 0.0);
                 return;
             }
         }
+    }
 }
 
 typedef struct psimp__mesh_edge { uint64_t key; psimp_index shell, face; int dir; } psimp__mesh_edge;
@@ -18554,6 +18782,7 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
     size_t f, i, ne = 0, maxn = 3, S = 2, N;
     psimp__mesh_edge *e = NULL;
     double *xy = NULL, *vol = NULL;
+    size_t *ord = NULL;
     unsigned char *open = NULL, *has = NULL;
     psimp_result res = PSIMP_OK;
     if (!r) return PSIMP_ERR_INVALID_ARGUMENT;
@@ -18571,10 +18800,11 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
     }
     e = PSIMP__CAST(psimp__mesh_edge *, psimp__alloc_array(ctx, N ? N : 1, sizeof(*e)));
     xy = PSIMP__CAST(double *, psimp__alloc_array(ctx, maxn, 2 * sizeof(double)));
+    ord = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, maxn, sizeof(size_t)));
     vol = PSIMP__CAST(double *, psimp__calloc_array(ctx, S, sizeof(double)));
     open = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, S, 1));
     has = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, S, 1));
-    if (!e || !xy || !vol || !open || !has) { res = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if (!e || !xy || !ord || !vol || !open || !has) { res = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (f = 0; f < m->face_count; ++f) {
         size_t s = m->face_offsets[f], n = m->face_offsets[f + 1] - s, bad = n < 3;
         psimp_index sh = psimp__mesh_shell(m, f, single);
@@ -18587,7 +18817,7 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
             continue;
         }
         i = r->problem_count;
-        psimp__mesh_check_face(m, f, ptol, atol, xy, r);
+        psimp__mesh_check_face(m, f, ptol, atol, xy, ord, r);
         if (r->problem_count != i) has[sh] = 3; /* a face problem: the shell is not valid */
         for (i = 0; i < n; ++i) {
             uint64_t u = m->face_indices[s + i], v = m->face_indices[s + (i + 1) % n];
@@ -18631,6 +18861,7 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
 done:
     psimp__free(ctx, e, (N ? N : 1) * sizeof(*e));
     psimp__free(ctx, xy, maxn * 2 * sizeof(double));
+    psimp__free(ctx, ord, maxn * sizeof(size_t));
     psimp__free(ctx, vol, S * sizeof(double));
     psimp__free(ctx, open, S);
     psimp__free(ctx, has, S);
