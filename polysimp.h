@@ -16434,7 +16434,26 @@ typedef struct psimp__lift_lab {
     psimp_index *cvis, *queue;   /* face_count stamps, PSIMP__LIFT_REACH queue */
     const double *tz;            /* terrain mode: terrain height under each point, else NULL */
     const unsigned char *forced; /* terrain mode: 1 for cells without support (ground only) */
+    const double *tv;            /* terrain mode: terrain height at each partition vertex */
+    const double *abc;           /* 3 per label: the height functions */
 } psimp__lift_lab;
+
+/* Terrain mode: a roof plane that passes under the terrain at a corner of the cell by more than
+ * epsilon_z is no candidate there (a plane extrapolated far from its points, a spike down into
+ * the ground; the building's floor would follow it). */
+static int psimp__lift_above_terrain(const psimp__lift_lab *s, const psimp_partition *p, psimp_index c, psimp_index lab)
+{
+    const psimp_partition_face *fc = &p->faces[c];
+    const double *a = s->abc + 3 * (size_t)lab;
+    psimp_index k;
+    if (!s->tv || lab == 0) return 1;
+    for (k = 0; k < fc->count; ++k) {
+        psimp_index v = p->halfedges[fc->first + k].origin;
+        double x = p->frame.scale * p->vertices[v].x, y = p->frame.scale * p->vertices[v].y;
+        if (psimp__lift_h(a, x, y) < s->tv[v] - s->cfg->eps) return 0;
+    }
+    return 1;
+}
 
 static size_t psimp__lift_own(psimp__lift_lab *s, psimp_index c, psimp_index *out)
 {
@@ -16484,6 +16503,7 @@ static size_t psimp__lift_candidates(psimp__lift_lab *s, const psimp_partition *
             psimp_index lab = s->own[i];
             if (s->stamp[lab] == mark) continue;
             s->stamp[lab] = mark;
+            if (!psimp__lift_above_terrain(s, p, c, lab)) continue;
             if (out) out[n] = lab;
             n++;
         }
@@ -17264,6 +17284,15 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
     out->unassigned_points = in->point_count - out->assigned_points;
     for (i = 0; i < F; ++i) out->face_points[i] = s.pt_off[i + 1] - s.pt_off[i];
     s.tz = tz;
+    s.abc = out->label_abc;
+    if (in->terrain) {
+        double *tv = PSIMP__LIFT_TMP(&t, double, p->vertex_count, 0);
+        if (!tv) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0; i < p->vertex_count; ++i)
+            tv[i] = psimp_terrain_height(in->terrain, p->frame.cx + p->frame.scale * p->vertices[i].x,
+                                         p->frame.cy + p->frame.scale * p->vertices[i].y);
+        s.tv = tv;
+    }
     if (in->terrain && in->point_spacing > 0.0 && !(s.forced = psimp__lift_forced(&t, in, pt_off, pt_ids))) {
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
