@@ -801,7 +801,8 @@ typedef struct psimp_terrain {
     double rms;              /* metres: RMS of the ground points' residuals to the surface */
     void *alloc_ctx;
 } psimp_terrain;
-/* xyz: 3*count world coords; is_ground: count bytes, nonzero = a ground point (NULL = all ground).
+/* xyz: 3*count world coords; is_ground: count bytes, nonzero = a ground point (NULL = all ground;
+ * the classes 2 / 1 of psimp_ground_filter are both nonzero: pass class == 2).
  * Every point (ground or not) marks `covered`. cell: 0 = derived (about 1 m, at least 2 point spacings of the ground points).
  * A node's height is the median of the ground points nearest to it (within half a cell in x and y);
  * nodes without one are filled smoothly from the others (coarse-to-fine membrane fill).
@@ -11416,7 +11417,7 @@ PSIMP_API void psimp_terrain_free(psimp_terrain *t)
     t->nx = t->ny = 0;
 }
 
-/* The node heights: per node the lower median of its ground points (bucketed by a counting sort). */
+/* The node heights: per node the median of its ground points (bucketed by a counting sort). */
 static psimp_result psimp__terrain_heights(void *ctx, const double *xyz, size_t count, const uint8_t *is_ground,
                                            const psimp__tgrid *g, psimp_terrain *t)
 {
@@ -11439,7 +11440,14 @@ static psimp_result psimp__terrain_heights(void *ctx, const double *xyz, size_t 
     for (i = 0; i < n; ++i) {
         size_t c = start[i + 1] - start[i];
         t->support[i] = c > 0;
-        t->z[i] = c > 0 ? psimp__terrain_select(zs + start[i], c, (c - 1) / 2) : 0.0;
+        t->z[i] = 0.0;
+        if (c > 0) {
+            double *v = zs + start[i], lo = psimp__terrain_select(v, c, (c - 1) / 2), hi = HUGE_VAL;
+            size_t q;
+            if (c % 2) { t->z[i] = lo; continue; }
+            for (q = c / 2; q < c; ++q) if (v[q] < hi) hi = v[q]; /* the selection left the upper half above */
+            t->z[i] = 0.5 * (lo + hi);
+        }
     }
     psimp__free(ctx, start, (n + 1) * sizeof(size_t));
     psimp__free(ctx, zs, m * sizeof(double));
@@ -11655,15 +11663,17 @@ typedef struct psimp__ground_run {
     unsigned char *known, *obj;
 } psimp__ground_run;
 
-/* Lowest point per cell; a cell far below all of its 8 neighbours (a pit: low noise) takes the
- * lowest of its points that are not that far below them instead, or none. */
+/* Lowest point per cell; a cell far below all but one of its 8 neighbours (a pit: low noise,
+ * alone or in pairs) takes the lowest of its points that are not that far below them instead, or
+ * none. Two rounds, so that the middle of a run of three pits is seen once its ends are gone. */
 static psimp_result psimp__ground_minimum(psimp__ground_run *R)
 {
     const double *xyz = R->cloud->xyz;
-    size_t n = R->cloud->count, i, k, pits = 0;
+    size_t n = R->cloud->count, i, k, pits = 0, nx = R->g.nx, ny = R->g.ny;
     /* low noise lies metres under the ground; a one-cell hole that deep in real ground is rare,
        and its points still get tested against the terrain at the end */
     const double pit_depth = 1.0;
+    int round;
     psimp_result r;
     for (k = 0; k < R->nodes; ++k) R->zmin[k] = HUGE_VAL;
     for (i = 0; i < n; ++i) {
@@ -11671,26 +11681,31 @@ static psimp_result psimp__ground_minimum(psimp__ground_run *R)
         if (xyz[3 * i + 2] < R->zmin[k]) R->zmin[k] = xyz[3 * i + 2];
     }
     for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
-    memcpy(R->a, R->zmin, R->nodes * sizeof(double));
-    if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, R->g.nx, R->g.ny)) != PSIMP_OK) return r;
-    for (k = 0; k < R->nodes; ++k) {
-        size_t ci = k % R->g.nx, cj = k / R->g.nx, i0 = ci ? ci - 1 : 0, j0 = cj ? cj - 1 : 0, ii, jj;
-        double low = HUGE_VAL;
-        R->b[k] = -HUGE_VAL; /* the floor of a cell's points; -inf = no pit */
-        if (!R->known[k]) continue;
-        for (jj = j0; jj <= cj + 1 && jj < R->g.ny; ++jj)
-            for (ii = i0; ii <= ci + 1 && ii < R->g.nx; ++ii)
-                if ((ii != ci || jj != cj) && R->a[jj * R->g.nx + ii] < low) low = R->a[jj * R->g.nx + ii];
-        /* below every neighbour: a concave bank or a ditch has some neighbour as low as itself */
-        if (low < HUGE_VAL && low - R->zmin[k] > pit_depth) { R->b[k] = low - pit_depth; R->zmin[k] = HUGE_VAL; pits++; }
+    for (round = 0; round < 2; ++round) {
+        memcpy(R->a, R->zmin, R->nodes * sizeof(double));
+        if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, nx, ny)) != PSIMP_OK) return r;
+        for (k = 0, pits = 0; k < R->nodes; ++k) {
+            size_t ci = k % nx, cj = k / nx, i0 = ci ? ci - 1 : 0, j0 = cj ? cj - 1 : 0, ii, jj;
+            double low = HUGE_VAL, low2 = HUGE_VAL;
+            R->b[k] = -HUGE_VAL; /* the floor of a cell's points; -inf = no pit */
+            if (!R->known[k]) continue;
+            for (jj = j0; jj <= cj + 1 && jj < ny; ++jj)
+                for (ii = i0; ii <= ci + 1 && ii < nx; ++ii) {
+                    double v = R->a[jj * nx + ii];
+                    if (ii == ci && jj == cj) continue;
+                    if (v < low) { low2 = low; low = v; } else if (v < low2) low2 = v;
+                }
+            /* a concave bank or a ditch has two neighbours about as low as itself */
+            if (low2 < HUGE_VAL && low2 - R->zmin[k] > pit_depth) { R->b[k] = low2 - pit_depth; R->zmin[k] = HUGE_VAL; pits++; }
+        }
+        if (pits == 0) break;
+        for (i = 0; i < n; ++i) {
+            double z = xyz[3 * i + 2];
+            k = psimp__terrain_node(&R->g, xyz[3 * i], xyz[3 * i + 1]);
+            if (R->b[k] > -HUGE_VAL && z >= R->b[k] && z < R->zmin[k]) R->zmin[k] = z;
+        }
+        for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
     }
-    if (pits == 0) return PSIMP_OK;
-    for (i = 0; i < n; ++i) {
-        double z = xyz[3 * i + 2];
-        k = psimp__terrain_node(&R->g, xyz[3 * i], xyz[3 * i + 1]);
-        if (R->b[k] > -HUGE_VAL && z >= R->b[k] && z < R->zmin[k]) R->zmin[k] = z;
-    }
-    for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
     return PSIMP_OK;
 }
 

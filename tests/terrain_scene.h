@@ -102,9 +102,14 @@ static int terrain_scene_make(terrain_scene *s, double size, double density, uns
             if (!terrain_scene_push(s, &cap, x, y, z, 1)) return 0;
         }
     }
-    for (i = 0; i < (size_t)(size * size / 500.0); ++i) { /* low outliers: 2 to 10 m under the ground */
-        double x = size * terrain_scene_u(), y = size * terrain_scene_u();
+    for (i = 0; i < (size_t)(size * size / 500.0); ++i) { /* low outliers: 2 to 10 m under the ground, */
+        double x = size * terrain_scene_u(), y = size * terrain_scene_u(); /* one in four with a second close by */
         if (!terrain_scene_push(s, &cap, x, y, terrain_scene_ground(x, y) - 2.0 - 8.0 * terrain_scene_u(), 1)) return 0;
+        if (i % 4 == 0) {
+            x += 0.5 + terrain_scene_u(); y += terrain_scene_u() - 0.5;
+            if (x < size && y > 0 && y < size &&
+                !terrain_scene_push(s, &cap, x, y, terrain_scene_ground(x, y) - 2.0 - 8.0 * terrain_scene_u(), 1)) return 0;
+        }
     }
     return 1;
 }

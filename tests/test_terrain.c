@@ -140,6 +140,7 @@ static void test_select(void)
         v = psimp__terrain_select(a, n, k);
         for (i = 0; i < n; ++i) { below += b[i] < v; equal += b[i] == v; }
         CHECKM(below <= k && k < below + equal, "n %lu k %lu", (unsigned long)n, (unsigned long)k);
+        for (i = k + 1; i < n; ++i) CHECK(a[i] >= v); /* the median of an even count reads the upper part */
     }
 }
 
