@@ -11182,9 +11182,11 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
  * a coarse-to-fine membrane fill (psimp__terrain_fill): linear in the grid, no iteration count
  * that grows with the hole size (a canal or a big roof is hundreds of cells). Decisions where
  * SMRF's paper is silent or that differ from it: the openings use square windows (separable
- * van Herk / Gil-Werman min and max filters, O(grid) per window whatever its size); single-cell
- * pits in the minimum surface (low noise) are replaced by the next lowest point above them
- * before the openings, since one low point would otherwise drag a whole window down. */
+ * van Herk / Gil-Werman min and max filters, O(grid) per window whatever its size); pits of one
+ * or two cells in the minimum surface (low noise) are replaced by the next lowest point above
+ * them before the openings, since one low point would otherwise drag a whole window down; empty
+ * cells enter the openings filled with their lowest neighbour (bridges over empty water), and
+ * the provisional terrain with the smooth fill; the elevation threshold scales with the cell. */
 
 /* Grids beyond this many nodes are refused (each costs tens of bytes a node). */
 #define PSIMP__TERRAIN_MAX_NODES ((size_t)1 << 27)

@@ -7,7 +7,8 @@
  * DATA_DIR (default ../shared/data) holds ahn3_delft_2.las and autzen_trim.las; a missing file is
  * skipped. For each file: the share of every class labelled ground, the agreement with the file's
  * class 2 over all points and Cohen's kappa, and the agreement on the points of classes 2 and 6
- * only. Then generated tiles (tests/terrain_scene.h) of about 130 k and 1 M points: accuracy
+ * only; the terrain model built from the filter's ground against the one from the file's class
+ * 2. Then generated tiles (tests/terrain_scene.h) of about 130 k and 1 M points: accuracy
  * against their truth and the time (--density: points per m^2 of the first; the second only at
  * the default 3). Never asserts. */
 #define _POSIX_C_SOURCE 200809L
@@ -24,6 +25,34 @@ static double now_ms(void)
     struct timespec t;
     clock_gettime(CLOCK_MONOTONIC, &t);
     return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
+}
+
+/* The terrain model from the filter's ground against the one from the file's class 2: node
+ * height differences over the data area, and each model's RMS to its own ground points. */
+static void terrain_compare(const psimp_pointcloud *c, const uint8_t *cls)
+{
+    uint8_t *g1 = (uint8_t *)malloc(c->count), *g2 = (uint8_t *)malloc(c->count);
+    psimp_terrain t1, t2;
+    size_t i, m = 0;
+    double ss = 0.0, worst = 0.0, t0, ms;
+    for (i = 0; i < c->count; ++i) { g1[i] = cls[i] == 2; g2[i] = c->classification[i] == 2; }
+    t0 = now_ms();
+    if (psimp_terrain_build(c->xyz, c->count, g1, 0.0, NULL, &t1) != PSIMP_OK) { free(g1); free(g2); return; }
+    ms = now_ms() - t0;
+    if (psimp_terrain_build(c->xyz, c->count, g2, t1.cell, NULL, &t2) == PSIMP_OK && t2.nx == t1.nx && t2.ny == t1.ny) {
+        for (i = 0; i < t1.nx * t1.ny; ++i)
+            if (t1.covered[i]) {
+                double e = t1.z[i] - t2.z[i];
+                ss += e * e; m++;
+                if (fabs(e) > worst) worst = fabs(e);
+            }
+        printf("  terrain (cell %.2f m, %lu x %lu nodes, %.1f ms): RMS to its ground points %.3f m (from class 2: %.3f m); "
+               "against the class-2 terrain over the data area: RMS %.3f m, worst %.2f m\n", t1.cell,
+               (unsigned long)t1.nx, (unsigned long)t1.ny, ms, t1.rms, t2.rms, m ? sqrt(ss / (double)m) : 0.0, worst);
+    }
+    psimp_terrain_free(&t1);
+    psimp_terrain_free(&t2);
+    free(g1); free(g2);
 }
 
 static void run_file(const char *dir, const char *name, const psimp_ground_options *o)
@@ -64,6 +93,7 @@ static void run_file(const char *dir, const char *name, const psimp_ground_optio
                               (unsigned long)per[i][0], 100.0 * (double)per[i][1] / (double)per[i][0]);
     printf("  agreement with class 2: %.2f%% of all points, kappa %.4f; on classes 2 and 6: %.2f%%\n",
            100.0 * po, (po - pe) / (1.0 - pe), both ? 100.0 * (double)both_ok / (double)both : 0.0);
+    terrain_compare(&c, cls);
     free(cls);
     psimp_pointcloud_free(&c);
 }
