@@ -787,7 +787,8 @@ typedef struct psimp_ground_options {
 PSIMP_API psimp_ground_options psimp_ground_options_default(void);
 /* Labels every point of the cloud. out_class: cloud->count bytes, 2 = ground, 1 = not ground.
  * opt may be NULL (defaults). Returns PSIMP_OK (also for 0 points), PSIMP_ERR_INVALID_ARGUMENT,
- * PSIMP_ERR_NONFINITE, PSIMP_ERR_TOO_LARGE (the grid would exceed 2^27 cells),
+ * PSIMP_ERR_NONFINITE, PSIMP_ERR_TOO_LARGE (a given cell would make more than 2^27 cells; a
+ * derived one is doubled until the grid has at most max(2^20, 4 n) cells),
  * PSIMP_ERR_OUT_OF_MEMORY or PSIMP_ERR_CANCELLED; out_class is meaningful only on PSIMP_OK. */
 PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const psimp_ground_options *opt, uint8_t *out_class);
 
@@ -807,8 +808,10 @@ typedef struct psimp_terrain {
  * A node's height is the median of the ground points nearest to it (within half a cell in x and y);
  * nodes without one are filled smoothly from the others (coarse-to-fine membrane fill).
  * Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT (xyz NULL with count > 0, cell < 0, no point),
- * PSIMP_ERR_NONFINITE, PSIMP_ERR_DEGENERATE (no ground point), PSIMP_ERR_TOO_LARGE (more than
- * 2^27 nodes) or PSIMP_ERR_OUT_OF_MEMORY; `out` zeroed on failure. Free with psimp_terrain_free. */
+ * PSIMP_ERR_NONFINITE, PSIMP_ERR_DEGENERATE (no ground point), PSIMP_ERR_TOO_LARGE (a given cell
+ * would make more than 2^27 nodes; a derived one is doubled until the grid has at most
+ * max(2^20, 4 count) nodes) or
+ * PSIMP_ERR_OUT_OF_MEMORY; `out` zeroed on failure. Free with psimp_terrain_free. */
 PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, const uint8_t *is_ground, double cell, void *alloc_ctx, psimp_terrain *out);
 /* bilinear height at world (x, y); outside the grid: the height at the nearest point of the grid (clamped). */
 PSIMP_API double psimp_terrain_height(const psimp_terrain *t, double x, double y);
@@ -11224,6 +11227,23 @@ static psimp_result psimp__terrain_grid(const double box[4], double cell, psimp_
     return PSIMP_OK;
 }
 
+/* The grid at `cell`. A derived cell (limit != 0) is doubled until the grid has at most `limit`
+ * nodes, so that scattered points (two clusters kilometres apart) cost memory in proportion to
+ * their number, not to their box. */
+static psimp_result psimp__terrain_grid_fit(const double box[4], double cell, size_t limit, psimp__tgrid *g)
+{
+    psimp_result r = psimp__terrain_grid(box, cell, g);
+    int k;
+    for (k = 0; limit && (r == PSIMP_ERR_TOO_LARGE || (r == PSIMP_OK && g->nx * g->ny > limit)) && k < 64; ++k)
+        r = psimp__terrain_grid(box, cell *= 2.0, g);
+    return r;
+}
+/* The node limit of derived grids: 4 nodes a point, and at least a 1024 x 1024 grid. */
+static size_t psimp__terrain_limit(size_t count)
+{
+    return count < ((size_t)1 << 18) ? (size_t)1 << 20 : (count < PSIMP__TERRAIN_MAX_NODES / 4 ? 4 * count : PSIMP__TERRAIN_MAX_NODES);
+}
+
 static size_t psimp__terrain_node(const psimp__tgrid *g, double x, double y)
 {
     double fx = floor((x - g->x0) / g->cell + 0.5), fy = floor((y - g->y0) / g->cell + 0.5);
@@ -11257,7 +11277,7 @@ static psimp_result psimp__terrain_spacing(void *ctx, const double *xyz, size_t 
     psimp__tgrid g;
     unsigned char *occ;
     size_t i, m = 0, cells = 0, nodes;
-    psimp_result r = psimp__terrain_grid(box, 4.0, &g);
+    psimp_result r = psimp__terrain_grid_fit(box, 4.0, psimp__terrain_limit(n), &g);
     *out = 1.0;
     if (r != PSIMP_OK) return r;
     nodes = g.nx * g.ny;
@@ -11464,6 +11484,7 @@ PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, cons
     psimp_result r;
     size_t i, n, ground = 0, radius;
     double ss = 0.0;
+    int derived;
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof *out);
     out->alloc_ctx = alloc_ctx;
@@ -11471,13 +11492,14 @@ PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, cons
     if ((r = psimp__terrain_box(xyz, count, box)) != PSIMP_OK) return r;
     for (i = 0; i < count; ++i) ground += !is_ground || is_ground[i];
     if (ground == 0) return PSIMP_ERR_DEGENERATE;
-    if (cell == 0.0) {
+    derived = cell == 0.0;
+    if (derived) {
         double sp;
         if ((r = psimp__terrain_spacing(alloc_ctx, xyz, count, is_ground, box, &sp)) != PSIMP_OK) return r;
         /* two spacings put a few ground points in most cells, so the median means something */
         cell = 2.0 * sp > 1.0 ? 2.0 * sp : 1.0;
     }
-    if ((r = psimp__terrain_grid(box, cell, &g)) != PSIMP_OK) return r;
+    if ((r = psimp__terrain_grid_fit(box, cell, derived ? psimp__terrain_limit(count) : 0, &g)) != PSIMP_OK) return r;
     n = g.nx * g.ny;
     out->x0 = g.x0; out->y0 = g.y0; out->cell = g.cell; out->nx = g.nx; out->ny = g.ny;
     out->z = PSIMP__CAST(double *, psimp__alloc_array(alloc_ctx, n, sizeof(double)));
@@ -11860,6 +11882,9 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
         /* SMRF's 1 m, coarser where the points are sparser than one a cell */
         R.cell = sp > 1.0 ? sp : 1.0;
     }
+    if ((r = psimp__terrain_grid_fit(box, R.cell, opt->cell == 0.0 ? psimp__terrain_limit(n) : 0, &R.g)) != PSIMP_OK)
+        return r;
+    R.cell = R.g.cell;
     R.window = opt->max_window > 0.0 ? opt->max_window : 20.0;
     R.slope = opt->slope > 0.0 ? opt->slope : 0.15;
     /* the lowest point of a cell and the bilinear surface between cells drift from the ground
@@ -11867,7 +11892,6 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
        sills, bushes) for ground */
     R.et = opt->elevation_threshold > 0.0 ? opt->elevation_threshold : 0.3 * R.cell;
     R.es = opt->elevation_scale > 0.0 ? opt->elevation_scale : 1.25;
-    if ((r = psimp__terrain_grid(box, R.cell, &R.g)) != PSIMP_OK) return r;
     R.nodes = R.g.nx * R.g.ny;
     line = R.g.nx > R.g.ny ? R.g.nx : R.g.ny;
     R.zmin = PSIMP__CAST(double *, psimp__alloc_array(R.ctx, R.nodes, sizeof(double)));

@@ -179,6 +179,9 @@ static void test_terrain_errors(void)
     CHECK(psimp_terrain_build(xyz, 2, NULL, 0.0, NULL, &t) == PSIMP_ERR_NONFINITE);
     xyz[4] = 1e12;
     CHECK(psimp_terrain_build(xyz, 2, NULL, 0.01, NULL, &t) == PSIMP_ERR_TOO_LARGE);
+    /* a derived cell grows until the grid fits */
+    CHECK(psimp_terrain_build(xyz, 2, NULL, 0.0, NULL, &t) == PSIMP_OK && t.nx * t.ny <= ((size_t)1 << 27));
+    psimp_terrain_free(&t);
     xyz[4] = 1.0;
     memset(&t, 0, sizeof t);
     CHECK(psimp_terrain_mesh(&t, NULL, NULL, NULL, &m) == PSIMP_ERR_INVALID_ARGUMENT);
@@ -280,6 +283,8 @@ static void test_filter_errors(void)
     o.slope = 0.0; o.cell = 0.001;
     s.xyz[0] = 1e7;
     CHECK(psimp_ground_filter(&cloud, &o, cls) == PSIMP_ERR_TOO_LARGE);
+    o.cell = 0.0; /* derived: grows until the grid fits */
+    CHECK(psimp_ground_filter(&cloud, &o, cls) == PSIMP_OK);
     s.xyz[0] = NAN;
     CHECK(psimp_ground_filter(&cloud, NULL, cls) == PSIMP_ERR_NONFINITE);
     s.xyz[0] = 1.0;
