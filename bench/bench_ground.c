@@ -116,6 +116,22 @@ static void run_scene(double size, double density, const psimp_ground_options *o
     for (i = 0; i < s.count && r == PSIMP_OK; ++i) ok += cls[i] == s.truth[i];
     printf("generated %.0f x %.0f m tile: %lu points, %s, %.2f%% right, %.1f ms\n", size, size,
            (unsigned long)s.count, psimp_result_string(r), 100.0 * (double)ok / (double)s.count, ms);
+    if (r == PSIMP_OK) {
+        psimp_terrain t;
+        double ss = 0.0;
+        for (i = 0; i < s.count; ++i) cls[i] = cls[i] == 2;
+        t0 = now_ms();
+        if (psimp_terrain_build(s.xyz, s.count, cls, 0.0, NULL, &t) == PSIMP_OK) {
+            ms = now_ms() - t0;
+            for (i = 0; i < t.nx * t.ny; ++i) {
+                double e = t.z[i] - terrain_scene_ground(t.x0 + (double)(i % t.nx) * t.cell, t.y0 + (double)(i / t.nx) * t.cell);
+                ss += e * e;
+            }
+            printf("  terrain: %lu x %lu nodes of %.2f m in %.1f ms, RMS to its points %.3f m, to the true ground %.3f m\n",
+                   (unsigned long)t.nx, (unsigned long)t.ny, t.cell, ms, t.rms, sqrt(ss / (double)(t.nx * t.ny)));
+            psimp_terrain_free(&t);
+        }
+    }
     free(cls);
     terrain_scene_free(&s);
 }
