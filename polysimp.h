@@ -11734,9 +11734,10 @@ static psimp_result psimp__ground_minimum(psimp__ground_run *R)
 }
 
 /* Fills the cells of z where known is 0 with the lowest known neighbour, layer by layer from the
- * known cells (breadth first, 8-neighbours): an empty canal takes the height of its water or of
- * its lowest bank, so a bridge over it stands out as an object, where a smooth fill would carry
- * the streets across and make the bridge ground. PSIMP_ERR_DEGENERATE when nothing is known. */
+ * known cells (breadth first, 8-neighbours): an empty area (water, a shadow behind a building)
+ * takes the height of its lower surroundings, where a smooth fill would carry the heights of the
+ * objects beside it (roofs, decks) into it and hide their edges from the openings.
+ * PSIMP_ERR_DEGENERATE when nothing is known. */
 static psimp_result psimp__ground_fill_low(void *ctx, double *z, const unsigned char *known, size_t nx, size_t ny)
 {
     size_t n = nx * ny, head = 0, tail = 0, layer_end, k, q;
