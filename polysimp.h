@@ -797,7 +797,7 @@ typedef struct psimp_terrain {
     double x0, y0, cell;     /* world metres: lower-left corner of node (0,0), node spacing */
     size_t nx, ny;           /* nodes */
     double *z;               /* nx * ny heights (world metres), row-major (y then x); every node filled */
-    unsigned char *support;  /* nx * ny: 1 where a ground point lies within one cell of the node, 0 where the height was filled */
+    unsigned char *support;  /* nx * ny: 1 where a ground point lies within half a cell (x and y) of the node, 0 where the height was filled */
     unsigned char *covered;  /* nx * ny: 1 where any input point (ground or not) lies within about 2 m (xy) of the node: the data area */
     double rms;              /* metres: RMS of the ground points' residuals to the surface */
     void *alloc_ctx;
@@ -807,11 +807,11 @@ typedef struct psimp_terrain {
  * Every point (ground or not) marks `covered`. cell: 0 = derived (about 1 m, at least 2 point spacings of the ground points).
  * A node's height is the median of the ground points nearest to it (within half a cell in x and y);
  * nodes without one are filled smoothly from the others (coarse-to-fine membrane fill).
- * Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT (xyz NULL with count > 0, cell < 0, no point),
+ * Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT (xyz NULL, count 0, cell < 0 or not finite),
  * PSIMP_ERR_NONFINITE, PSIMP_ERR_DEGENERATE (no ground point), PSIMP_ERR_TOO_LARGE (a given cell
  * would make more than 2^27 nodes; a derived one is doubled until the grid has at most
- * max(2^20, 4 count) nodes) or
- * PSIMP_ERR_OUT_OF_MEMORY; `out` zeroed on failure. Free with psimp_terrain_free. */
+ * max(2^20, 4 count) nodes) or PSIMP_ERR_OUT_OF_MEMORY; `out` zeroed on failure.
+ * Free with psimp_terrain_free. */
 PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, const uint8_t *is_ground, double cell, void *alloc_ctx, psimp_terrain *out);
 /* bilinear height at world (x, y); outside the grid: the height at the nearest point of the grid (clamped). */
 PSIMP_API double psimp_terrain_height(const psimp_terrain *t, double x, double y);
@@ -11188,8 +11188,9 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
  * van Herk / Gil-Werman min and max filters, O(grid) per window whatever its size); pits of one
  * or two cells in the minimum surface (low noise) are replaced by the next lowest point above
  * them before the openings, since one low point would otherwise drag a whole window down; empty
- * cells enter the openings filled with their lowest neighbour (bridges over empty water), and
- * the provisional terrain with the smooth fill; the elevation threshold scales with the cell. */
+ * cells enter the openings filled with their lowest neighbour (objects beside empty water keep
+ * their edges), and the provisional terrain with the smooth fill; the elevation threshold scales
+ * with the cell. */
 
 /* Grids beyond this many nodes are refused (each costs tens of bytes a node). */
 #define PSIMP__TERRAIN_MAX_NODES ((size_t)1 << 27)
