@@ -11297,7 +11297,8 @@ static psimp_result psimp__terrain_spacing(void *ctx, const double *xyz, size_t 
 }
 
 /* One level of the fill: z[k] valid where known[k]; fills the others. Averages the known nodes
- * onto a grid of half the resolution (tent weights around the even nodes), fills that level
+ * onto a grid of half the resolution (tent weights around the even nodes; a known even node
+ * keeps its value), fills that level
  * recursively, takes its bilinear value at the unknown nodes, then relaxes them with Gauss-Seidel
  * sweeps of the Laplace equation (the known nodes stay fixed). */
 static psimp_result psimp__terrain_fill_level(void *ctx, double *z, unsigned char *known, size_t nx, size_t ny)
@@ -11330,6 +11331,9 @@ static psimp_result psimp__terrain_fill_level(void *ctx, double *z, unsigned cha
                 }
             ck[j * cnx + i] = sw > 0.0;
             cz[j * cnx + i] = sw > 0.0 ? sz / sw : 0.0;
+            /* a known node under the coarse one is its exact value: the average is off-centre
+               along the border of a hole, and that bias grows level by level */
+            if (known[2 * j * nx + 2 * i]) cz[j * cnx + i] = z[2 * j * nx + 2 * i];
         }
     if (cn == n) { r = PSIMP_ERR_INTERNAL; goto done; }
     r = psimp__terrain_fill_level(ctx, cz, ck, cnx, cny);
