@@ -144,6 +144,39 @@ static void test_select(void)
     }
 }
 
+/* The fill stays near a plane across a big hole (80 x 70 nodes, 10 m of rise) and around sparse
+ * known nodes; the small gaps come within 10 cm of it, the known nodes keep their values. */
+static void test_fill_plane(void)
+{
+    enum { NX = 120, NY = 90 };
+    static double z[NX * NY];
+    static unsigned char known[NX * NY];
+    size_t i, j, m = 0;
+    double worst = 0.0, worst_small = 0.0, ss = 0.0;
+    test_seed(8);
+    for (j = 0; j < NY; ++j)
+        for (i = 0; i < NX; ++i) {
+            int hole = (i > 20 && i < 100 && j > 10 && j < 80) || test_uniform() < 0.3;
+            known[j * NX + i] = !hole;
+            z[j * NX + i] = hole ? 1e3 : 2.0 + 0.1 * (double)i - 0.04 * (double)j;
+        }
+    CHECK(psimp__terrain_fill(NULL, z, known, NX, NY) == PSIMP_OK);
+    for (j = 0; j < NY; ++j)
+        for (i = 0; i < NX; ++i) {
+            double e = fabs(z[j * NX + i] - (2.0 + 0.1 * (double)i - 0.04 * (double)j));
+            int big = i > 20 && i < 100 && j > 10 && j < 80;
+            if (known[j * NX + i]) { CHECK(e == 0.0); continue; }
+            if (e > worst) worst = e;
+            if (!big && e > worst_small) worst_small = e;
+            ss += e * e; m++;
+        }
+    printf("  fill: worst %.3f, rms %.3f, outside the big hole %.3f\n", worst, sqrt(ss / (double)m), worst_small);
+    CHECKM(worst < 0.5 && sqrt(ss / (double)m) < 0.2, "worst %g, rms %g", worst, sqrt(ss / (double)m));
+    CHECKM(worst_small < 0.1, "worst outside the big hole %g", worst_small);
+    memset(known, 0, sizeof known);
+    CHECK(psimp__terrain_fill(NULL, z, known, NX, NY) == PSIMP_ERR_DEGENERATE);
+}
+
 /* the van Herk / Gil-Werman sliding min and max against the plain definition */
 static void test_slide(void)
 {
@@ -309,6 +342,7 @@ int main(void)
     RUN(test_mesh_keep);
     RUN(test_select);
     RUN(test_slide);
+    RUN(test_fill_plane);
     RUN(test_terrain_errors);
     RUN(test_filter_scene);
     RUN(test_filter_errors);
