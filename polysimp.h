@@ -797,7 +797,8 @@ typedef struct psimp_ground_options {
 PSIMP_API psimp_ground_options psimp_ground_options_default(void);
 /* Labels every point of the cloud. out_class: cloud->count bytes, 2 = ground, 1 = not ground.
  * opt may be NULL (defaults). Returns PSIMP_OK (also for 0 points), PSIMP_ERR_INVALID_ARGUMENT,
- * PSIMP_ERR_NONFINITE, PSIMP_ERR_TOO_LARGE (the grid would exceed 2^27 cells),
+ * PSIMP_ERR_NONFINITE, PSIMP_ERR_TOO_LARGE (a given cell would make more than 2^27 cells; a
+ * derived one is doubled until the grid has at most max(2^20, 4 n) cells),
  * PSIMP_ERR_OUT_OF_MEMORY or PSIMP_ERR_CANCELLED; out_class is meaningful only on PSIMP_OK. */
 PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const psimp_ground_options *opt, uint8_t *out_class);
 
@@ -806,18 +807,21 @@ typedef struct psimp_terrain {
     double x0, y0, cell;     /* world metres: lower-left corner of node (0,0), node spacing */
     size_t nx, ny;           /* nodes */
     double *z;               /* nx * ny heights (world metres), row-major (y then x); every node filled */
-    unsigned char *support;  /* nx * ny: 1 where a ground point lies within one cell of the node, 0 where the height was filled */
+    unsigned char *support;  /* nx * ny: 1 where a ground point lies within half a cell (x and y) of the node, 0 where the height was filled */
     unsigned char *covered;  /* nx * ny: 1 where any input point (ground or not) lies within about 2 m (xy) of the node: the data area */
     double rms;              /* metres: RMS of the ground points' residuals to the surface */
     void *alloc_ctx;
 } psimp_terrain;
-/* xyz: 3*count world coords; is_ground: count bytes, nonzero = a ground point (NULL = all ground).
+/* xyz: 3*count world coords; is_ground: count bytes, nonzero = a ground point (NULL = all ground;
+ * the classes 2 / 1 of psimp_ground_filter are both nonzero: pass class == 2).
  * Every point (ground or not) marks `covered`. cell: 0 = derived (about 1 m, at least 2 point spacings of the ground points).
  * A node's height is the median of the ground points nearest to it (within half a cell in x and y);
  * nodes without one are filled smoothly from the others (coarse-to-fine membrane fill).
- * Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT (xyz NULL with count > 0, cell < 0, no point),
- * PSIMP_ERR_NONFINITE, PSIMP_ERR_DEGENERATE (no ground point), PSIMP_ERR_TOO_LARGE (more than
- * 2^27 nodes) or PSIMP_ERR_OUT_OF_MEMORY; `out` zeroed on failure. Free with psimp_terrain_free. */
+ * Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT (xyz NULL, count 0, cell < 0 or not finite),
+ * PSIMP_ERR_NONFINITE, PSIMP_ERR_DEGENERATE (no ground point), PSIMP_ERR_TOO_LARGE (a given cell
+ * would make more than 2^27 nodes; a derived one is doubled until the grid has at most
+ * max(2^20, 4 count) nodes) or PSIMP_ERR_OUT_OF_MEMORY; `out` zeroed on failure.
+ * Free with psimp_terrain_free. */
 PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, const uint8_t *is_ground, double cell, void *alloc_ctx, psimp_terrain *out);
 /* bilinear height at world (x, y); outside the grid: the height at the nearest point of the grid (clamped). */
 PSIMP_API double psimp_terrain_height(const psimp_terrain *t, double x, double y);
@@ -12367,9 +12371,12 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
  * a coarse-to-fine membrane fill (psimp__terrain_fill): linear in the grid, no iteration count
  * that grows with the hole size (a canal or a big roof is hundreds of cells). Decisions where
  * SMRF's paper is silent or that differ from it: the openings use square windows (separable
- * van Herk / Gil-Werman min and max filters, O(grid) per window whatever its size); single-cell
- * pits in the minimum surface (low noise) are replaced by the next lowest point above them
- * before the openings, since one low point would otherwise drag a whole window down. */
+ * van Herk / Gil-Werman min and max filters, O(grid) per window whatever its size); pits of one
+ * or two cells in the minimum surface (low noise) are replaced by the next lowest point above
+ * them before the openings, since one low point would otherwise drag a whole window down; empty
+ * cells enter the openings filled with their lowest neighbour (objects beside empty water keep
+ * their edges), and the provisional terrain with the smooth fill; the elevation threshold scales
+ * with the cell. */
 
 /* Grids beyond this many nodes are refused (each costs tens of bytes a node). */
 #define PSIMP__TERRAIN_MAX_NODES ((size_t)1 << 27)
@@ -12407,6 +12414,23 @@ static psimp_result psimp__terrain_grid(const double box[4], double cell, psimp_
     return PSIMP_OK;
 }
 
+/* The grid at `cell`. A derived cell (limit != 0) is doubled until the grid has at most `limit`
+ * nodes, so that scattered points (two clusters kilometres apart) cost memory in proportion to
+ * their number, not to their box. */
+static psimp_result psimp__terrain_grid_fit(const double box[4], double cell, size_t limit, psimp__tgrid *g)
+{
+    psimp_result r = psimp__terrain_grid(box, cell, g);
+    int k;
+    for (k = 0; limit && (r == PSIMP_ERR_TOO_LARGE || (r == PSIMP_OK && g->nx * g->ny > limit)) && k < 64; ++k)
+        r = psimp__terrain_grid(box, cell *= 2.0, g);
+    return r;
+}
+/* The node limit of derived grids: 4 nodes a point, and at least a 1024 x 1024 grid. */
+static size_t psimp__terrain_limit(size_t count)
+{
+    return count < ((size_t)1 << 18) ? (size_t)1 << 20 : (count < PSIMP__TERRAIN_MAX_NODES / 4 ? 4 * count : PSIMP__TERRAIN_MAX_NODES);
+}
+
 static size_t psimp__terrain_node(const psimp__tgrid *g, double x, double y)
 {
     double fx = floor((x - g->x0) / g->cell + 0.5), fy = floor((y - g->y0) / g->cell + 0.5);
@@ -12440,7 +12464,7 @@ static psimp_result psimp__terrain_spacing(void *ctx, const double *xyz, size_t 
     psimp__tgrid g;
     unsigned char *occ;
     size_t i, m = 0, cells = 0, nodes;
-    psimp_result r = psimp__terrain_grid(box, 4.0, &g);
+    psimp_result r = psimp__terrain_grid_fit(box, 4.0, psimp__terrain_limit(n), &g);
     *out = 1.0;
     if (r != PSIMP_OK) return r;
     nodes = g.nx * g.ny;
@@ -12459,7 +12483,8 @@ static psimp_result psimp__terrain_spacing(void *ctx, const double *xyz, size_t 
 }
 
 /* One level of the fill: z[k] valid where known[k]; fills the others. Averages the known nodes
- * onto a grid of half the resolution (tent weights around the even nodes), fills that level
+ * onto a grid of half the resolution (tent weights around the even nodes; a known even node
+ * keeps its value), fills that level
  * recursively, takes its bilinear value at the unknown nodes, then relaxes them with Gauss-Seidel
  * sweeps of the Laplace equation (the known nodes stay fixed). */
 static psimp_result psimp__terrain_fill_level(void *ctx, double *z, unsigned char *known, size_t nx, size_t ny)
@@ -12492,6 +12517,9 @@ static psimp_result psimp__terrain_fill_level(void *ctx, double *z, unsigned cha
                 }
             ck[j * cnx + i] = sw > 0.0;
             cz[j * cnx + i] = sw > 0.0 ? sz / sw : 0.0;
+            /* a known node under the coarse one is its exact value: the average is off-centre
+               along the border of a hole, and that bias grows level by level */
+            if (known[2 * j * nx + 2 * i]) cz[j * cnx + i] = z[2 * j * nx + 2 * i];
         }
     if (cn == n) { r = PSIMP_ERR_INTERNAL; goto done; }
     r = psimp__terrain_fill_level(ctx, cz, ck, cnx, cny);
@@ -12602,7 +12630,7 @@ PSIMP_API void psimp_terrain_free(psimp_terrain *t)
     t->nx = t->ny = 0;
 }
 
-/* The node heights: per node the lower median of its ground points (bucketed by a counting sort). */
+/* The node heights: per node the median of its ground points (bucketed by a counting sort). */
 static psimp_result psimp__terrain_heights(void *ctx, const double *xyz, size_t count, const uint8_t *is_ground,
                                            const psimp__tgrid *g, psimp_terrain *t)
 {
@@ -12625,7 +12653,14 @@ static psimp_result psimp__terrain_heights(void *ctx, const double *xyz, size_t 
     for (i = 0; i < n; ++i) {
         size_t c = start[i + 1] - start[i];
         t->support[i] = c > 0;
-        t->z[i] = c > 0 ? psimp__terrain_select(zs + start[i], c, (c - 1) / 2) : 0.0;
+        t->z[i] = 0.0;
+        if (c > 0) {
+            double *v = zs + start[i], lo = psimp__terrain_select(v, c, (c - 1) / 2), hi = HUGE_VAL;
+            size_t q;
+            if (c % 2) { t->z[i] = lo; continue; }
+            for (q = c / 2; q < c; ++q) if (v[q] < hi) hi = v[q]; /* the selection left the upper half above */
+            t->z[i] = 0.5 * (lo + hi);
+        }
     }
     psimp__free(ctx, start, (n + 1) * sizeof(size_t));
     psimp__free(ctx, zs, m * sizeof(double));
@@ -12640,6 +12675,7 @@ PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, cons
     psimp_result r;
     size_t i, n, ground = 0, radius;
     double ss = 0.0;
+    int derived;
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof *out);
     out->alloc_ctx = alloc_ctx;
@@ -12647,13 +12683,14 @@ PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, cons
     if ((r = psimp__terrain_box(xyz, count, box)) != PSIMP_OK) return r;
     for (i = 0; i < count; ++i) ground += !is_ground || is_ground[i];
     if (ground == 0) return PSIMP_ERR_DEGENERATE;
-    if (cell == 0.0) {
+    derived = cell == 0.0;
+    if (derived) {
         double sp;
         if ((r = psimp__terrain_spacing(alloc_ctx, xyz, count, is_ground, box, &sp)) != PSIMP_OK) return r;
         /* two spacings put a few ground points in most cells, so the median means something */
         cell = 2.0 * sp > 1.0 ? 2.0 * sp : 1.0;
     }
-    if ((r = psimp__terrain_grid(box, cell, &g)) != PSIMP_OK) return r;
+    if ((r = psimp__terrain_grid_fit(box, cell, derived ? psimp__terrain_limit(count) : 0, &g)) != PSIMP_OK) return r;
     n = g.nx * g.ny;
     out->x0 = g.x0; out->y0 = g.y0; out->cell = g.cell; out->nx = g.nx; out->ny = g.ny;
     out->z = PSIMP__CAST(double *, psimp__alloc_array(alloc_ctx, n, sizeof(double)));
@@ -12841,15 +12878,17 @@ typedef struct psimp__ground_run {
     unsigned char *known, *obj;
 } psimp__ground_run;
 
-/* Lowest point per cell; a cell far below all of its 8 neighbours (a pit: low noise) takes the
- * lowest of its points that are not that far below them instead, or none. */
+/* Lowest point per cell; a cell far below all but one of its 8 neighbours (a pit: low noise,
+ * alone or in pairs) takes the lowest of its points that are not that far below them instead, or
+ * none. Two rounds, so that the middle of a run of three pits is seen once its ends are gone. */
 static psimp_result psimp__ground_minimum(psimp__ground_run *R)
 {
     const double *xyz = R->cloud->xyz;
-    size_t n = R->cloud->count, i, k, pits = 0;
+    size_t n = R->cloud->count, i, k, pits = 0, nx = R->g.nx, ny = R->g.ny;
     /* low noise lies metres under the ground; a one-cell hole that deep in real ground is rare,
        and its points still get tested against the terrain at the end */
     const double pit_depth = 1.0;
+    int round;
     psimp_result r;
     for (k = 0; k < R->nodes; ++k) R->zmin[k] = HUGE_VAL;
     for (i = 0; i < n; ++i) {
@@ -12857,33 +12896,39 @@ static psimp_result psimp__ground_minimum(psimp__ground_run *R)
         if (xyz[3 * i + 2] < R->zmin[k]) R->zmin[k] = xyz[3 * i + 2];
     }
     for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
-    memcpy(R->a, R->zmin, R->nodes * sizeof(double));
-    if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, R->g.nx, R->g.ny)) != PSIMP_OK) return r;
-    for (k = 0; k < R->nodes; ++k) {
-        size_t ci = k % R->g.nx, cj = k / R->g.nx, i0 = ci ? ci - 1 : 0, j0 = cj ? cj - 1 : 0, ii, jj;
-        double low = HUGE_VAL;
-        R->b[k] = -HUGE_VAL; /* the floor of a cell's points; -inf = no pit */
-        if (!R->known[k]) continue;
-        for (jj = j0; jj <= cj + 1 && jj < R->g.ny; ++jj)
-            for (ii = i0; ii <= ci + 1 && ii < R->g.nx; ++ii)
-                if ((ii != ci || jj != cj) && R->a[jj * R->g.nx + ii] < low) low = R->a[jj * R->g.nx + ii];
-        /* below every neighbour: a concave bank or a ditch has some neighbour as low as itself */
-        if (low < HUGE_VAL && low - R->zmin[k] > pit_depth) { R->b[k] = low - pit_depth; R->zmin[k] = HUGE_VAL; pits++; }
+    for (round = 0; round < 2; ++round) {
+        memcpy(R->a, R->zmin, R->nodes * sizeof(double));
+        if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, nx, ny)) != PSIMP_OK) return r;
+        for (k = 0, pits = 0; k < R->nodes; ++k) {
+            size_t ci = k % nx, cj = k / nx, i0 = ci ? ci - 1 : 0, j0 = cj ? cj - 1 : 0, ii, jj;
+            double low = HUGE_VAL, low2 = HUGE_VAL;
+            R->b[k] = -HUGE_VAL; /* the floor of a cell's points; -inf = no pit */
+            if (!R->known[k]) continue;
+            for (jj = j0; jj <= cj + 1 && jj < ny; ++jj)
+                for (ii = i0; ii <= ci + 1 && ii < nx; ++ii) {
+                    double v = R->a[jj * nx + ii];
+                    if (ii == ci && jj == cj) continue;
+                    if (v < low) { low2 = low; low = v; } else if (v < low2) low2 = v;
+                }
+            /* a concave bank or a ditch has two neighbours about as low as itself */
+            if (low2 < HUGE_VAL && low2 - R->zmin[k] > pit_depth) { R->b[k] = low2 - pit_depth; R->zmin[k] = HUGE_VAL; pits++; }
+        }
+        if (pits == 0) break;
+        for (i = 0; i < n; ++i) {
+            double z = xyz[3 * i + 2];
+            k = psimp__terrain_node(&R->g, xyz[3 * i], xyz[3 * i + 1]);
+            if (R->b[k] > -HUGE_VAL && z >= R->b[k] && z < R->zmin[k]) R->zmin[k] = z;
+        }
+        for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
     }
-    if (pits == 0) return PSIMP_OK;
-    for (i = 0; i < n; ++i) {
-        double z = xyz[3 * i + 2];
-        k = psimp__terrain_node(&R->g, xyz[3 * i], xyz[3 * i + 1]);
-        if (R->b[k] > -HUGE_VAL && z >= R->b[k] && z < R->zmin[k]) R->zmin[k] = z;
-    }
-    for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
     return PSIMP_OK;
 }
 
 /* Fills the cells of z where known is 0 with the lowest known neighbour, layer by layer from the
- * known cells (breadth first, 8-neighbours): an empty canal takes the height of its water or of
- * its lowest bank, so a bridge over it stands out as an object, where a smooth fill would carry
- * the streets across and make the bridge ground. PSIMP_ERR_DEGENERATE when nothing is known. */
+ * known cells (breadth first, 8-neighbours): an empty area (water, a shadow behind a building)
+ * takes the height of its lower surroundings, where a smooth fill would carry the heights of the
+ * objects beside it (roofs, decks) into it and hide their edges from the openings.
+ * PSIMP_ERR_DEGENERATE when nothing is known. */
 static psimp_result psimp__ground_fill_low(void *ctx, double *z, const unsigned char *known, size_t nx, size_t ny)
 {
     size_t n = nx * ny, head = 0, tail = 0, layer_end, k, q;
@@ -13029,6 +13074,9 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
         /* SMRF's 1 m, coarser where the points are sparser than one a cell */
         R.cell = sp > 1.0 ? sp : 1.0;
     }
+    if ((r = psimp__terrain_grid_fit(box, R.cell, opt->cell == 0.0 ? psimp__terrain_limit(n) : 0, &R.g)) != PSIMP_OK)
+        return r;
+    R.cell = R.g.cell;
     R.window = opt->max_window > 0.0 ? opt->max_window : 20.0;
     R.slope = opt->slope > 0.0 ? opt->slope : 0.15;
     /* the lowest point of a cell and the bilinear surface between cells drift from the ground
@@ -13036,7 +13084,6 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
        sills, bushes) for ground */
     R.et = opt->elevation_threshold > 0.0 ? opt->elevation_threshold : 0.3 * R.cell;
     R.es = opt->elevation_scale > 0.0 ? opt->elevation_scale : 1.25;
-    if ((r = psimp__terrain_grid(box, R.cell, &R.g)) != PSIMP_OK) return r;
     R.nodes = R.g.nx * R.g.ny;
     line = R.g.nx > R.g.ny ? R.g.nx : R.g.ny;
     R.zmin = PSIMP__CAST(double *, psimp__alloc_array(R.ctx, R.nodes, sizeof(double)));
