@@ -808,7 +808,7 @@ typedef struct psimp_terrain {
     size_t nx, ny;           /* nodes */
     double *z;               /* nx * ny heights (world metres), row-major (y then x); every node filled */
     unsigned char *support;  /* nx * ny: 1 where a ground point lies within half a cell (x and y) of the node, 0 where the height was filled */
-    unsigned char *covered;  /* nx * ny: 1 where any input point (ground or not) lies within about 2 m (xy) of the node: the data area */
+    unsigned char *covered;  /* nx * ny: 1 where any input point (ground or not) lies within about 2 m (xy), and at least one node, of the node: the data area */
     double rms;              /* metres: RMS of the ground points' residuals to the surface */
     void *alloc_ctx;
 } psimp_terrain;
@@ -12702,6 +12702,7 @@ PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, cons
     for (i = 0; i < count; ++i) out->covered[psimp__terrain_node(&g, xyz[3 * i], xyz[3 * i + 1])] = 1;
     /* "about 2 m": the data area reaches a little past the last points, not across a street */
     radius = (size_t)floor(2.0 / cell + 0.5);
+    if (radius < 1) radius = 1; /* sparse data: a node next to a point's node is still in the data area */
     if (radius > 0 && (r = psimp__terrain_dilate(alloc_ctx, out->covered, g.nx, g.ny, radius)) != PSIMP_OK) goto fail;
     for (i = 0; i < count; ++i)
         if (!is_ground || is_ground[i]) {
@@ -20263,6 +20264,8 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
 
 /* metres above the lowest point that carry the terrain of a cloud without ground points */
 #define PSIMP__CLASS_LOWEST 0.5
+/* ASPRS classes 0 (created, never classified) and 1 (unclassified): no class at all */
+#define PSIMP__CLASS_UNCLASSIFIED 1u
 
 PSIMP_API void psimp_class_set_add(uint32_t set[8], unsigned cls)
 {
@@ -20436,11 +20439,15 @@ PSIMP_API psimp_result psimp_point_roles_compute(const psimp_pointcloud *cloud, 
         else if (have_building && psimp_class_set_has(o.building_classes, c)) role = PSIMP_ROLE_BUILDING;
         out->role[i] = role;
     }
-    /* The filter: over every point not ignored when no class gives the ground; over the ground
-     * class alone otherwise, where it finds the misclassified points (a roof point labelled 2
-     * would raise the terrain under its building). */
-    for (i = 0; i < n; ++i)
-        is_ground[i] = have_ground ? out->role[i] == PSIMP_ROLE_GROUND : out->role[i] != PSIMP_ROLE_IGNORED;
+    /* The filter runs over every point that may be ground: all but the ignored and the building
+     * classes' when no class gives the ground; else the ground class, where it finds the
+     * misclassified points (a roof point labelled 2 would raise the terrain under its building),
+     * and the points never classified (ASPRS 0 and 1: many surveys leave open fields there). */
+    for (i = 0; i < n; ++i) {
+        unsigned c = use_classes ? cloud->classification[i] : 0u;
+        is_ground[i] = out->role[i] != PSIMP_ROLE_IGNORED && out->role[i] != PSIMP_ROLE_BUILDING &&
+                       (!have_ground || out->role[i] == PSIMP_ROLE_GROUND || c <= PSIMP__CLASS_UNCLASSIFIED);
+    }
     {
         psimp_pointcloud kept;
         psimp_index *idx = NULL;
@@ -20455,8 +20462,8 @@ PSIMP_API psimp_result psimp_point_roles_compute(const psimp_pointcloud *cloud, 
         if (r == PSIMP_OK)
             for (i = 0; i < kept.count; ++i) {
                 uint8_t *role = &out->role[idx[i]];
-                if (have_ground && cls[i] != 2) { *role = PSIMP_ROLE_OTHER; out->ground_rejected++; }
-                else if (!have_ground && cls[i] == 2 && *role != PSIMP_ROLE_BUILDING) *role = PSIMP_ROLE_GROUND;
+                if (cls[i] == 2) *role = PSIMP_ROLE_GROUND;
+                else if (*role == PSIMP_ROLE_GROUND) { *role = PSIMP_ROLE_OTHER; out->ground_rejected++; }
             }
         psimp__free(ctx, cls, kept.count);
         psimp__free(ctx, idx, kept.count * sizeof(psimp_index));
