@@ -77,15 +77,20 @@ compile-check: $(HDR_DIR)/polysimp.h
 bench: $(BENCHES)
 	@for b in $(BENCHES); do echo "== $$b"; $$b || exit 1; done
 
-# The whole pipeline on a generated scene of several buildings (no data needed).
+# The whole pipeline on a generated airborne tile (no data needed): a town on rolling terrain
+# with trees, hedges, cars, row houses and a canal, as LAS with classes and returns; then the
+# same without the classes; then the stages alone on a scene of buildings.
 demo: $(BUILD)/polysimp $(BUILD)/make_scene
 	@mkdir -p $(BUILD)/demo
+	$(BUILD)/make_scene $(BUILD)/demo/town.las --scene town --seed 7
+	$(BUILD)/polysimp reconstruct $(BUILD)/demo/town.las -o $(BUILD)/demo/town.obj --svg $(BUILD)/demo/town --stats
+	$(BUILD)/polysimp reconstruct $(BUILD)/demo/town.las -o $(BUILD)/demo/town.city.json --no-classes --stats --quiet
+	$(BUILD)/polysimp ground $(BUILD)/demo/town.las -o $(BUILD)/demo/town_ground.ply --no-classes --stats --quiet
 	$(BUILD)/make_scene $(BUILD)/demo/scene.ply --seed 7 --buildings 6
-	$(BUILD)/polysimp reconstruct $(BUILD)/demo/scene.ply -o $(BUILD)/demo/city.obj --svg $(BUILD)/demo/city --stats
-	$(BUILD)/polysimp reconstruct $(BUILD)/demo/scene.ply -o $(BUILD)/demo/city.city.json --quiet
+	$(BUILD)/polysimp reconstruct $(BUILD)/demo/scene.ply -o $(BUILD)/demo/city.obj --svg $(BUILD)/demo/city --stats --quiet
 	$(BUILD)/polysimp segments $(BUILD)/demo/scene.ply -o $(BUILD)/demo/segments.txt --svg $(BUILD)/demo/segments.svg --stats
 	$(BUILD)/polysimp partition $(BUILD)/demo/segments.txt -o $(BUILD)/demo/partition.svg --svg-steps $(BUILD)/demo/step --stats --quiet
-	@echo "demo: wrote $(BUILD)/demo/city.obj, city.city.json, city_before.svg, city_after.svg, city_mesh.svg, partition.svg"
+	@echo "demo: wrote $(BUILD)/demo/town.obj, town.city.json, town_mesh.svg, town_ground.ply, city.obj, city_mesh.svg, partition.svg"
 
 fuzz:
 	sh tests/fuzz/run.sh $(FUZZ_SECONDS)

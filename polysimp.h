@@ -1442,16 +1442,18 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
  * Real airborne tiles hold terrain, trees, cars and water besides buildings. Before planes are
  * detected every point gets a role: GROUND (makes the terrain model of >>terrain), BUILDING
  * (makes roofs and walls), OTHER (neither: vegetation, clutter, low objects; it votes nowhere)
- * or IGNORED (noise, water, classes the user drops). With LAS classes (unless no_classes) the
- * roles come from them: ground_classes are the ground; when any point has one of the
- * building_classes only those make buildings; ignore_classes are dropped. Without classes, or
- * with no ground class present (a file of class 1 only), the ground filter of >>terrain finds the
- * ground (with classes it still runs over the ground class alone: the points of it that stand
- * above the filtered terrain, misclassified roofs or cars, become OTHER), and a non-ground point
- * is a building point when it stands at least min_height above
- * the terrain and is not vegetation: its neighbourhood is not mostly multiple returns (where the
- * file has return numbers) and not scattered (PCA planarity). Planes of building points that
- * are small, rough or mostly multiple returns are rejected afterwards (psimp_planes_reject). */
+ * or IGNORED (noise, water, classes the user drops).
+ * - Ground. With LAS classes (unless no_classes), the ground filter of >>terrain runs over the
+ *   ground classes and the never-classified points (0, 1); ground is what it keeps (a roof point
+ *   misclassified as ground becomes OTHER; an open field left in class 1 becomes ground).
+ *   Without classes, or with no ground class present, it runs over every point not ignored.
+ * - Buildings. When any point has one of the building_classes, those points, and only those.
+ *   Otherwise a point that is not ground stands at least min_height above the terrain and is not
+ *   vegetation: its neighbours are not mostly returns before the last of their pulse (where the
+ *   file has return numbers) and not scattered (PCA planarity).
+ * - ignore_classes are dropped.
+ * Planes of building points that are small or rough, or (without building classes) mostly
+ * early returns, are rejected afterwards (psimp_planes_reject). */
 
 enum { PSIMP_ROLE_IGNORED = 0, PSIMP_ROLE_GROUND = 1, PSIMP_ROLE_BUILDING = 2, PSIMP_ROLE_OTHER = 3 };
 /* Where a role came from (psimp_point_roles.ground_source and .building_source). */
@@ -1465,7 +1467,8 @@ typedef struct psimp_class_options {
     double min_height;           /* metres above the terrain for a building point found without
                                     building classes; 0 = 2 */
     double vegetation_returns;   /* a point whose k neighbours are more than this fraction of
-                                    multiple returns is vegetation; 0 = 0.5; negative: no test */
+                                    returns before the last of their pulse (the pulse went on
+                                    through them) is vegetation; 0 = 0.4; negative: no test */
     double vegetation_planarity; /* a point whose PCA planarity score lambda0 / (l0 + l1 + l2)
                                     over its neighbours exceeds this is vegetation; 0 = 0.15;
                                     negative: no test */
@@ -1515,7 +1518,7 @@ PSIMP_API void psimp_index_array_free(void *alloc_ctx, psimp_index *a, size_t co
 
 /* Drops detected planes that are not roofs or walls of buildings: less than min_area m^2 of
  * support (inliers times spacing^2) for non-vertical planes, an RMS above max_rms, or (cloud
- * with returns) more than `max_multi` of the inliers from pulses of several returns. Labels of
+ * with returns) more than `max_multi` of the inliers returns before the last of their pulse. Labels of
  * the dropped planes become -1; planes, labels and adjacency are renumbered in order. Zero
  * thresholds: min_area 2.5 m^2, max_rms 3 x the noise the detection measured (the facade noise
  * for vertical planes; at least 0.1 m), max_multi 0.5 (negative: no return test; the pipeline
@@ -1525,7 +1528,7 @@ PSIMP_API void psimp_index_array_free(void *alloc_ctx, psimp_index *a, size_t co
 typedef struct psimp_plane_reject_options {
     double min_area;  /* m^2 */
     double max_rms;   /* metres */
-    double max_multi; /* share of multiple returns */
+    double max_multi; /* share of returns before the last of their pulse */
     void *alloc_ctx;
 } psimp_plane_reject_options;
 PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
@@ -20254,13 +20257,16 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
  * >>classes   Point roles: ground, building, vegetation, ignored           [impl]
  * =========================================================================
  * Decisions where the paper is silent (its input is building points only):
- * - Classes are trusted where they exist, but a file whose ground class is empty (class 1
- *   only, as many surveys deliver) gets the ground filter: the terrain must come from somewhere.
+ * - Classes are trusted where they exist, but the ground filter still checks the ground class
+ *   (classifiers err by patches) and looks at the never-classified points; a file whose ground
+ *   class is empty (class 1 only, as many surveys deliver) gets the filter over every point:
+ *   the terrain must come from somewhere.
  * - Without building classes, height above the terrain decides first (a roof under min_height
  *   is a shed or a car, not a building of a city model); vegetation is then told apart per point,
  *   from its neighbourhood: tree crowns give several returns per pulse and scattered points,
- *   roofs give single returns on a surface. A point test alone would carve roof edges (a
- *   pulse splits on an eave), so the share of multiple returns is taken over the k neighbours. */
+ *   roofs give last returns on a surface. A point test alone would carve roof edges (a
+ *   pulse splits on an eave), so the share of early returns (the pulse went on) is taken over
+ *   the k neighbours. */
 
 /* metres above the lowest point that carry the terrain of a cloud without ground points */
 #define PSIMP__CLASS_LOWEST 0.5
@@ -20344,15 +20350,15 @@ PSIMP_API psimp_result psimp_pointcloud_subset(const psimp_pointcloud *cloud, co
     return PSIMP_OK;
 }
 
-/* Number of returns of the point's pulse (high nibble of returns), 1 when unknown. */
-static unsigned psimp__class_nret(const psimp_pointcloud *c, size_t i)
+/* 1 when the point is a return before the last of its pulse: the pulse went on through it, as
+ * through foliage (a roof under a crown is a last return, it stays a surface). */
+static int psimp__class_early(const psimp_pointcloud *c, size_t i)
 {
-    unsigned n = c->returns ? (unsigned)(c->returns[i] >> 4) : 1u;
-    return n ? n : 1u;
+    return c->returns && (c->returns[i] & 15u) < (unsigned)(c->returns[i] >> 4);
 }
 
 /* Vegetation among the candidate points (role BUILDING on entry): those whose neighbourhood is
- * mostly multiple returns or scattered become OTHER. */
+ * mostly early returns or scattered become OTHER. */
 static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const psimp_class_options *o,
                                             psimp_point_roles *out)
 {
@@ -20366,7 +20372,7 @@ static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const
     int use_ret = cloud->returns != NULL;
     if (k > 64) k = 64;
     if (k < 3) k = 3;
-    if (ret_max == 0.0) ret_max = 0.5;
+    if (ret_max == 0.0) ret_max = 0.4;
     if (plan_max == 0.0) plan_max = 0.15;
     if (ret_max < 0.0) use_ret = 0;
     memset(&tree, 0, sizeof tree);
@@ -20383,7 +20389,7 @@ static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const
         int veg = plan && plan[i] > plan_max;
         if (!veg && use_ret) {
             size_t m = psimp_kdtree_knn(&tree, sub.xyz + 3 * i, k + 1, nb, NULL), multi = 0;
-            for (j = 0; j < m; ++j) multi += psimp__class_nret(&sub, nb[j]) > 1;
+            for (j = 0; j < m; ++j) multi += (size_t)psimp__class_early(&sub, nb[j]);
             veg = m > 0 && (double)multi > ret_max * (double)m;
         }
         if (veg) { out->role[idx[i]] = PSIMP_ROLE_OTHER; out->vegetation++; }
@@ -20569,7 +20575,7 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     }
     if (cloud->returns && pl->labels)
         for (i = 0; i < cloud->count; ++i)
-            if (pl->labels[i] >= 0 && psimp__class_nret(cloud, i) > 1) multi[pl->labels[i]]++;
+            if (pl->labels[i] >= 0 && psimp__class_early(cloud, i)) multi[pl->labels[i]]++;
     for (k = 0; k < pl->plane_count; ++k) {
         const psimp_detected_plane *d = &pl->planes[k];
         int bad = d->rms > (d->kind == PSIMP_PLANE_VERTICAL ? rms_facade : rms_roof);

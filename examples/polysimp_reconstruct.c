@@ -34,9 +34,9 @@ static void cli_rec_usage(FILE *f)
             "            (3,4,5,7,9,18; 'none' for an empty list)  --no-classes (ground filter, height and\n"
             "            vegetation tests instead)  --class-property NAME (PLY: integer property as classes)\n"
             "            --min-height F (m above terrain for buildings without classes, 2)\n"
-            "            --vegetation-returns F (share of multiple returns around a point that makes it\n"
-            "            vegetation, 0.5)  --vegetation-planarity F (PCA planarity score above which a point\n"
-            "            is vegetation, 0.15; negative: no test)\n"
+            "            --vegetation-returns F (share of returns before the last of their pulse around a\n"
+            "            point that makes it vegetation, 0.4)  --vegetation-planarity F (PCA planarity above\n"
+            "            which a point is vegetation, 0.15; negative: no test)\n"
             "            --no-roles (every point a building point, one ground plane: the paper's setting)\n"
             " planes:    --plane-distance F (m)  --plane-angle DEG  --min-region N  --k N\n"
             " segments:  --min-segment F (m)  --no-outlines\n"
@@ -202,7 +202,7 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
             cli_rec_list(used, g, sizeof g);
             for (k = 0; k < 8; ++k) used[k] = o->classes.building_classes[k] & roles.classes_present[k];
             cli_rec_list(used, b, sizeof b);
-            for (k = 0; k < 8; ++k) used[k] = o->classes.ignore_classes[k] & roles.classes_present[k];
+            for (k = 0; k < 8; ++k) used[k] = o->classes.no_classes ? 0u : o->classes.ignore_classes[k] & roles.classes_present[k];
             cli_rec_list(used, ig, sizeof ig);
             printf("polysimp stage=classes ground_from=%s buildings_from=%s ground_classes=%s building_classes=%s "
                    "ignore_classes=%s ground=%zu building=%zu other=%zu ignored=%zu vegetation=%zu terrain_cell=%.3f "

@@ -118,5 +118,21 @@ printf 'LASF' > "$tmp/x.laz"
 expect_fail reconstruct_laz "$bin" reconstruct "$tmp/x.laz" -o "$tmp/x.obj" --quiet
 if grep -qi 'compress' "$tmp/err"; then ok laz_message; else bad laz_message; fi
 
+# point roles: a generated airborne tile with classes and returns (LAS), with and without its classes
+"$b/make_scene" "$tmp/town.las" --scene house-tree --seed 3 2>"$tmp/err"
+"$bin" reconstruct "$tmp/town.las" -o "$tmp/town.obj" --stats --quiet > "$tmp/stats" 2>"$tmp/err"
+expect_line reconstruct_classes_stats "$tmp/stats" "^polysimp stage=classes ground_from=classes buildings_from=classes ground_classes=2 building_classes=6 ignore_classes=[0-9,]+ ground=$N building=$N other=$N ignored=$N vegetation=0 terrain_cell=$F terrain_rms=$F ms=$F\$"
+expect_line reconstruct_total_solids "$tmp/stats" "^polysimp stage=total faces=$N ms=$F peak_kb=$N buildings=1 valid_solids=1\$"
+"$bin" reconstruct "$tmp/town.las" -o "$tmp/town.obj" --no-classes --stats --quiet > "$tmp/stats" 2>"$tmp/err"
+expect_line reconstruct_no_classes "$tmp/stats" "^polysimp stage=classes ground_from=filter buildings_from=height ground_classes=none building_classes=none "
+expect_line reconstruct_no_classes_total "$tmp/stats" "^polysimp stage=total faces=$N ms=$F peak_kb=$N buildings=1 valid_solids=1\$"
+"$bin" reconstruct "$tmp/town.las" -o "$tmp/town.obj" --ground-classes 2,9 --building-classes 6 --ignore-classes none --stats --quiet > "$tmp/stats" 2>"$tmp/err"
+expect_line reconstruct_class_lists "$tmp/stats" "^polysimp stage=classes .* ignore_classes=none ground=$N building=$N other=$N ignored=0 "
+expect_fail reconstruct_absent_class "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --building-classes 17 --quiet
+if grep -q 'classes present: ' "$tmp/err"; then ok absent_class_message; else bad absent_class_message; cat "$tmp/err"; fi
+expect_fail reconstruct_bad_class_list "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --ground-classes 2,x --quiet
+expect_fail reconstruct_class_out_of_range "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --ignore-classes 300 --quiet
+expect_fail reconstruct_classes_no_classification "$bin" reconstruct "$tmp/scene.ply" -o "$tmp/x.obj" --ground-classes 2 --quiet
+
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]
