@@ -4,7 +4,10 @@
  * PLY and a LAS figure. Prints MB/s (file bytes / time, median of runs) for wall and CPU time
  * (the machine may be shared: CPU time is the steadier figure), minor page faults and peak
  * memory (VmHWM).
- * usage: bench_io [POINTS] [DIR]   (default 10000000 points, files in /tmp). Never asserts. */
+ * usage: bench_io [POINTS] [DIR]   (default 10000000 points, files in /tmp). Never asserts.
+ *        bench_io laz [FILE.laz[=FILE.las] ...]   LAZ decoding only: points per second (CPU time,
+ *        median of 7 runs, one core) of psimp_pointcloud_read_memory, by default on
+ *        tests/data/autzen_trim.laz; with =FILE.las the cloud is also compared with the LAS one. */
 #define _DEFAULT_SOURCE /* madvise, clock_gettime, getrusage */
 #include <sys/mman.h>
 #include <sys/resource.h>
@@ -174,8 +177,74 @@ static void print_load(const char *what, double mb, double *tw, double *tc, int 
            what, 1e3 * w, mb / w, 1e3 * c, mb / c, mb / tc[0], faults);
 }
 
+static unsigned char *slurp(const char *path, size_t *n)
+{
+    FILE *f = fopen(path, "rb");
+    unsigned char *p;
+    long sz;
+    if (!f) return NULL;
+    if (fseek(f, 0, SEEK_END) != 0 || (sz = ftell(f)) < 0 || fseek(f, 0, SEEK_SET) != 0) { fclose(f); return NULL; }
+    p = (unsigned char *)malloc((size_t)sz + 1);
+    if (p && fread(p, 1, (size_t)sz, f) != (size_t)sz) { free(p); p = NULL; }
+    fclose(f);
+    *n = (size_t)sz;
+    return p;
+}
+/* LAZ decoding speed of one file (from memory, so only the decoder is timed), and with `las`
+ * the check that it reads to the same cloud as the uncompressed file. */
+static void bench_laz(const char *laz, const char *las)
+{
+    size_t n = 0, i;
+    unsigned char *p = slurp(laz, &n);
+    double tc[7], tw[7], mc;
+    int k, runs = 7;
+    psimp_pointcloud c, l;
+    psimp_diag d;
+    if (!p) { printf("LAZ %s: cannot read\n", laz); return; }
+    for (k = 0; k < runs; ++k) {
+        double t0 = now_s(), c0 = cpu_s();
+        if (psimp_pointcloud_read_memory(p, n, PSIMP_FORMAT_LAS, NULL, &c, &d) != PSIMP_OK) { printf("LAZ %s: %s\n", laz, d.message); free(p); return; }
+        tc[k] = cpu_s() - c0;
+        tw[k] = now_s() - t0;
+        if (k + 1 < runs) psimp_pointcloud_free(&c);
+    }
+    mc = median(tc, runs); /* sorts: tc[0] is then the best run */
+    printf("LAZ %s: point format %d, %lu points, %.2f MB: CPU median %.1f ms, %.2f M points/s (best %.2f); wall median %.1f ms\n",
+           laz, (int)(p[104] & 0x3F), (unsigned long)c.count, (double)n / 1e6, 1e3 * mc, (double)c.count / 1e6 / mc,
+           (double)c.count / 1e6 / tc[0], 1e3 * median(tw, runs));
+    if (las) {
+        size_t same = 0;
+        if (psimp_pointcloud_load(las, NULL, &l, &d) != PSIMP_OK) printf("  %s: %s\n", las, d.message);
+        else {
+            if (l.count == c.count)
+                for (i = 0; i < c.count; ++i)
+                    same += !memcmp(c.xyz + 3 * i, l.xyz + 3 * i, 3 * sizeof(double)) && c.classification[i] == l.classification[i] &&
+                            c.returns[i] == l.returns[i];
+            printf("  same points as %s (x y z, classification, returns): %s (%lu of %lu)\n", las,
+                   same == c.count && l.count == c.count ? "yes" : "NO", (unsigned long)same, (unsigned long)l.count);
+            psimp_pointcloud_free(&l);
+        }
+    }
+    psimp_pointcloud_free(&c);
+    free(p);
+}
+
 int main(int argc, char **argv)
 {
+    if (argc > 1 && !strcmp(argv[1], "laz")) {
+        int i;
+        print_machine();
+        if (argc == 2) bench_laz("tests/data/autzen_trim.laz", NULL);
+        for (i = 2; i < argc; ++i) {
+            char buf[1024], *eq;
+            snprintf(buf, sizeof(buf), "%s", argv[i]);
+            eq = strchr(buf, '=');
+            if (eq) *eq++ = 0;
+            bench_laz(buf, eq);
+        }
+        return 0;
+    }
+    {
     size_t n = argc > 1 ? (size_t)strtoull(argv[1], NULL, 10) : 10000000u;
     const char *dir = argc > 2 ? argv[2] : "/tmp";
     const char *tun = getenv("GLIBC_TUNABLES");
@@ -290,5 +359,7 @@ int main(int argc, char **argv)
     }
     remove(path);
     remove(path2);
+    bench_laz("tests/data/autzen_trim.laz", NULL);
     return 0;
+    }
 }

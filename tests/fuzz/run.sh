@@ -28,7 +28,10 @@ for t in $targets; do
   cp "$seeds/$t/"* "$out/corpus_$t/" 2>/dev/null
   before=$(ls "$out" | grep "^crash_$t-" | grep -vc "slow-unit")
   slow0=$(ls "$out" | grep "^crash_$t-" | grep -c "slow-unit")
-  "$bin" -max_total_time="$secs" -max_len=65536 -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
+  # LAZ: a chunk of zeros legitimately decodes to ~1,000 points a byte; 8 KiB inputs keep the
+  # largest such cloud (~9 M points) inside the memory and time limits
+  maxlen=65536; [ "$t" = laz ] && maxlen=8192
+  "$bin" -max_total_time="$secs" -max_len=$maxlen -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
       -artifact_prefix="$out/crash_$t-" "$out/corpus_$t" > "$out/fuzz_$t.log" 2>&1
   rc=$?
   execs=$(grep -o 'stat::number_of_executed_units: *[0-9]*' "$out/fuzz_$t.log" | grep -o '[0-9]*$' | tail -n 1)
