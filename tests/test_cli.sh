@@ -89,8 +89,13 @@ if grep -q '"CityJSON"' "$tmp/city.city.json" && grep -q 'RoofSurface' "$tmp/cit
 printf 'ply\nformat binary_little_endian 1.0\nelement vertex 100000000\nproperty float x\nend_header\n' > "$tmp/lie.ply"
 expect_fail reconstruct_truncated_ply "$bin" reconstruct "$tmp/lie.ply" -o "$tmp/x.obj" --quiet
 printf 'LASF' > "$tmp/x.laz"
-expect_fail reconstruct_laz "$bin" reconstruct "$tmp/x.laz" -o "$tmp/x.obj" --quiet
-if grep -qi 'compress' "$tmp/err"; then ok laz_message; else bad laz_message; fi
+expect_fail reconstruct_truncated_laz "$bin" reconstruct "$tmp/x.laz" -o "$tmp/x.obj" --quiet
+if grep -q 'LAS' "$tmp/err"; then ok laz_message; else bad laz_message; fi
+# a real LAZ file (tests/data) reads like a LAS one
+if [ -f tests/data/autzen_trim.laz ]; then
+  "$bin" planes tests/data/autzen_trim.laz -o "$tmp/laz_planes.ply" --stats --quiet >"$tmp/laz_stats" 2>&1
+  expect_line planes_laz "$tmp/laz_stats" "^polysimp stage=planes points=110000 planes=$N "
+fi
 
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]
