@@ -292,6 +292,54 @@ static void test_laz_bad_input(void)
 #undef BAD_EDIT
 }
 
+/* The test writer's files (every point format 0-5, extra bytes, fixed and variable chunks of many
+ * sizes) read back to the records written. A round trip: it proves the items' decoders against
+ * their mirror, the chunking and the extra-byte and wave-packet paths, not conformance. */
+typedef struct rec_cmp { const unsigned char *want; size_t reclen, n, bad; } rec_cmp;
+static psimp_result cmp_visit(void *user, const unsigned char *rec)
+{
+    rec_cmp *c = (rec_cmp *)user;
+    if (memcmp(rec, c->want + c->n * c->reclen, c->reclen) != 0) c->bad++;
+    c->n++;
+    return PSIMP_OK;
+}
+static void test_laz_round_trip(void)
+{
+    int fmt, e, ch;
+    for (fmt = 0; fmt <= 5; ++fmt)
+        for (e = 0; e < 2; ++e)
+            for (ch = 0; ch < 3; ++ch) {
+                static const unsigned extras[2] = {0, 5};
+                size_t n = 700 + 13 * (size_t)fmt;
+                unsigned reclen = laz_item_sizes[fmt] + extras[e];
+                unsigned char *recs = laz_random_records(fmt, extras[e], n, (uint64_t)(fmt * 10 + e * 3 + ch + 1));
+                sb o = {0, 0, 0};
+                psimp__io_src s;
+                psimp__io_las_info li;
+                psimp__laz z;
+                psimp_diag d;
+                psimp_pointcloud c;
+                rec_cmp rc;
+                psimp_result r;
+                CHECK(recs && laz_write(&o, fmt, extras[e], recs, n, ch == 0 ? 50000u : ch == 1 ? 37u : 0xFFFFFFFFu, 60));
+                memset(&li, 0, sizeof(li));
+                memset(&z, 0, sizeof(z));
+                rc.want = recs; rc.reclen = reclen; rc.n = rc.bad = 0;
+                psimp__io_src_memory(&s, o.p, o.n, NULL);
+                r = psimp__io_las_header(&s, &li, &d);
+                if (!r) r = psimp__io_laz_open(&s, &li, &z, &d);
+                if (!r) r = psimp__laz_read(&s, &li, &z, cmp_visit, &rc, &d);
+                psimp__laz_free(&z);
+                CHECKM(r == PSIMP_OK && rc.n == n && rc.bad == 0, "format %d, %u extra bytes, chunking %d: %s, %zu records, %zu differ",
+                       fmt, extras[e], ch, r ? d.message : "ok", rc.n, rc.bad);
+                CHECK(psimp_pointcloud_read_memory(o.p, o.n, PSIMP_FORMAT_AUTO, NULL, &c, &d) == PSIMP_OK && c.count == n);
+                if (c.count == n) CHECK(c.returns[n - 1] == ((recs[(n - 1) * reclen + 14] & 7u) | ((recs[(n - 1) * reclen + 14] & 0x38u) << 1)));
+                psimp_pointcloud_free(&c);
+                sb_free(&o);
+                free(recs);
+            }
+}
+
 /* Every allocation failing in turn: PSIMP_ERR_OUT_OF_MEMORY, nothing leaked. */
 static void test_laz_fault_injection(void)
 {
@@ -322,6 +370,7 @@ int main(void)
     RUN(test_laz_load);
     RUN(test_laz_variants);
     RUN(test_laz_bad_input);
+    RUN(test_laz_round_trip);
     RUN(test_laz_fault_injection);
     sb_free(&autzen);
     return TEST_END();

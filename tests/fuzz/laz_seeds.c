@@ -1,6 +1,7 @@
-/* tests/fuzz/laz_seeds.c - writes small LAZ seeds for fuzz_laz into DIR, cut from a real LAZ file
- * (point format 3): the first points of its first chunk as fixed and variable chunks, two
- * chunks, the table offset at the end of the file.
+/* tests/fuzz/laz_seeds.c - writes small LAZ seeds for fuzz_laz into DIR: cut from a real LAZ file
+ * (point format 3: the first points of its first chunk as fixed and variable chunks, two chunks,
+ * the table offset at the end of the file), and written by the test writer (point formats 0-5
+ * with and without extra bytes, variable chunks), so that every item is reached.
  * usage: laz_seeds LAZ DIR   (run by tests/fuzz/run.sh; needs -I with polysimp.h and tests/) */
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
@@ -46,6 +47,17 @@ int main(int argc, char **argv)
         laz_rebuild(&o, in.p, &L, 2 * pts[k], (uint32_t)pts[k], two.p, two.n, 2, sz, ct, k == 2);
         snprintf(name, sizeof(name), "two_chunks_%d.laz", (int)pts[k]); save(argv[2], name, &o);
         sb_free(&o);
+    }
+    for (k = 0; k < 6; ++k) {
+        unsigned extra = k % 2 ? 3u : 0u;
+        unsigned char *recs = laz_random_records((int)k, extra, 60, k + 1);
+        sb o = {0, 0, 0};
+        char name[64];
+        if (!recs || !laz_write(&o, (int)k, extra, recs, 60, k < 3 ? 25u : 0xFFFFFFFFu, 20)) return 1;
+        snprintf(name, sizeof(name), "written_f%d_e%u.laz", (int)k, extra);
+        save(argv[2], name, &o);
+        sb_free(&o);
+        free(recs);
     }
     sb_free(&two);
     sb_free(&in);
