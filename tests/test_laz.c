@@ -2,7 +2,8 @@
  * variants, bad input, allocation failures.
  * Fixture: tests/data/autzen_trim.laz (PDAL sample data, point format 3, 110,000 points in three
  * fixed chunks of 50,000; see tests/data/README.md). Its records must hash to the value computed
- * once from the uncompressed autzen_trim.las. The variants (variable chunks, the table offset at
+ * once from the uncompressed autzen_trim.las. The variants (variable chunks, a LAS 1.4 header with
+ * the 64-bit count only, the table offset at
  * the end, prefixes, two chunks, lying tables) are built from its bytes by re-encoding the chunk
  * table (tests/fuzz/laz_samples.h); the re-encoder is checked to reproduce the file's own table. */
 #include "test.h"
@@ -160,6 +161,27 @@ static void test_laz_variants(void)
         CHECK(a.count == AUTZEN_POINTS && b.count == a.count && memcmp(a.xyz, b.xyz, 3 * a.count * sizeof(double)) == 0);
         psimp_pointcloud_free(&a);
         psimp_pointcloud_free(&b);
+        sb_free(&o);
+    }
+    { /* the same file as LAS 1.4: 375-byte header, legacy count 0, the 64-bit count at byte 247 */
+        sb o = {0, 0, 0};
+        rec_hash c;
+        psimp_diag d;
+        psimp_pointcloud a;
+        sb_put(&o, autzen.p, 227);
+        o.p[25] = 4;
+        o.p[94] = 375 & 255; o.p[95] = 375 >> 8;
+        laz_set32(o.p + 96, (uint32_t)(AL.data + 148));
+        laz_set32(o.p + 107, 0);
+        sb_zero(&o, 148);
+        laz_set64(o.p + 247, AUTZEN_POINTS);
+        sb_put(&o, autzen.p + 227, autzen.n - 227);
+        laz_set64(o.p + AL.data + 148, AL.table + 148);
+        memset(&c, 0, sizeof(c));
+        CHECKM(decode_hash(o.p, o.n, &c, &d) == PSIMP_OK, "LAS 1.4: %s", d.message);
+        CHECK(c.n == AUTZEN_POINTS && c.h == AUTZEN_RECORDS_FNV);
+        CHECK(psimp_pointcloud_read_memory(o.p, o.n, PSIMP_FORMAT_AUTO, NULL, &a, &d) == PSIMP_OK && a.count == AUTZEN_POINTS);
+        psimp_pointcloud_free(&a);
         sb_free(&o);
     }
     { /* a header count below the table's: the first records only */
