@@ -3,9 +3,10 @@
  * Fixture: tests/data/autzen_trim.laz (PDAL sample data, point format 3, 110,000 points in three
  * fixed chunks of 50,000; see tests/data/README.md). Its records must hash to the value computed
  * once from the uncompressed autzen_trim.las. The variants (variable chunks, a LAS 1.4 header with
- * the 64-bit count only, the table offset at
- * the end, prefixes, two chunks, lying tables) are built from its bytes by re-encoding the chunk
- * table (tests/fuzz/laz_samples.h); the re-encoder is checked to reproduce the file's own table. */
+ * the 64-bit count only, the table offset at the end, prefixes, two chunks, lying tables) are
+ * built from its bytes by re-encoding the chunk table (tests/fuzz/laz_samples.h); the re-encoder
+ * is checked to reproduce the file's own table. Round trips through the test writer cover the
+ * other point formats and extra bytes (self-consistency only, not conformance). */
 #include "test.h"
 static size_t io_max_alloc;
 static void *io_malloc(void *ctx, size_t n) { if (n > io_max_alloc) io_max_alloc = n; return test_malloc(ctx, n); }
