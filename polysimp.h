@@ -1450,7 +1450,7 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
  * - Buildings. When any point has one of the building_classes, those points, and only those.
  *   Otherwise a point that is not ground stands at least min_height above the terrain and is not
  *   vegetation: its neighbours are not mostly returns before the last of their pulse (where the
- *   file has return numbers) and not scattered (PCA planarity).
+ *   file has return numbers), and not scattered (PCA planarity) next to an early return.
  * - ignore_classes are dropped.
  * Planes of building points that are small or rough, or (without building classes) mostly
  * early returns, are rejected afterwards (psimp_planes_reject). */
@@ -1470,8 +1470,10 @@ typedef struct psimp_class_options {
                                     returns before the last of their pulse (the pulse went on
                                     through them) is vegetation; 0 = 0.4; negative: no test */
     double vegetation_planarity; /* a point whose PCA planarity score lambda0 / (l0 + l1 + l2)
-                                    over its neighbours exceeds this is vegetation; 0 = 0.15;
-                                    negative: no test */
+                                    over its neighbours exceeds this is vegetation; 0 = 0.15 and
+                                    only where an early return is among the neighbours (files
+                                    with returns; ridge and hip points also see two planes, and
+                                    the test alone carved them out of the roofs); negative: none */
     int k;                       /* neighbours of the vegetation tests; 0 = 10 */
     double terrain_cell;         /* metres: terrain grid; 0 = derived (psimp_terrain_build) */
     psimp_ground_options ground; /* the ground filter, when it runs */
@@ -20263,10 +20265,13 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
  *   the terrain must come from somewhere.
  * - Without building classes, height above the terrain decides first (a roof under min_height
  *   is a shed or a car, not a building of a city model); vegetation is then told apart per point,
- *   from its neighbourhood: tree crowns give several returns per pulse and scattered points,
- *   roofs give last returns on a surface. A point test alone would carve roof edges (a
- *   pulse splits on an eave), so the share of early returns (the pulse went on) is taken over
- *   the k neighbours. */
+ *   from its neighbourhood: tree crowns give several returns per pulse, roofs give last
+ *   returns on a surface. A point test alone would carve roof edges (a pulse splits on an
+ *   eave), so the share of early returns (the pulse went on) is taken over the k neighbours.
+ *   A scattered neighbourhood (PCA planarity) makes vegetation only next to an early return:
+ *   ridge and hip points see two planes too, and the test alone carved them out of the roofs,
+ *   which broke exact footprint right angles. Without returns the planes of trees are caught
+ *   after detection (small, rough). */
 
 /* metres above the lowest point that carry the terrain of a cloud without ground points */
 #define PSIMP__CLASS_LOWEST 0.5
@@ -20369,12 +20374,12 @@ static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const
     size_t i, j, k = o->k > 0 ? (size_t)o->k : 10;
     psimp_kdtree tree;
     psimp_result r;
-    int use_ret = cloud->returns != NULL;
+    int use_ret = cloud->returns != NULL, gated = o->vegetation_planarity == 0.0;
     if (k > 64) k = 64;
     if (k < 3) k = 3;
     if (ret_max == 0.0) ret_max = 0.4;
-    if (plan_max == 0.0) plan_max = 0.15;
     if (ret_max < 0.0) use_ret = 0;
+    if (plan_max == 0.0) plan_max = use_ret ? 0.15 : -1.0; /* the default: see vegetation_planarity */
     memset(&tree, 0, sizeof tree);
     if ((r = psimp_pointcloud_subset(cloud, out->role, PSIMP_ROLE_BUILDING, ctx, &sub, &idx)) != PSIMP_OK) return r;
     if (sub.count <= k) goto done; /* too few to judge: they stay candidates, plane tests decide */
@@ -20386,11 +20391,11 @@ static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const
     }
     if (use_ret && (r = psimp_kdtree_build(sub.xyz, sub.count, ctx, &tree)) != PSIMP_OK) goto done;
     for (i = 0; i < sub.count; ++i) {
-        int veg = plan && plan[i] > plan_max;
+        int scattered = plan && plan[i] > plan_max, veg = scattered && !(gated && use_ret);
         if (!veg && use_ret) {
             size_t m = psimp_kdtree_knn(&tree, sub.xyz + 3 * i, k + 1, nb, NULL), multi = 0;
             for (j = 0; j < m; ++j) multi += (size_t)psimp__class_early(&sub, nb[j]);
-            veg = m > 0 && (double)multi > ret_max * (double)m;
+            veg = m > 0 && ((double)multi > ret_max * (double)m || (scattered && multi > 0));
         }
         if (veg) { out->role[idx[i]] = PSIMP_ROLE_OTHER; out->vegetation++; }
     }

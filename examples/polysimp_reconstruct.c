@@ -36,7 +36,7 @@ static void cli_rec_usage(FILE *f)
             "            --min-height F (m above terrain for buildings without classes, 2)\n"
             "            --vegetation-returns F (share of returns before the last of their pulse around a\n"
             "            point that makes it vegetation, 0.4)  --vegetation-planarity F (PCA planarity above\n"
-            "            which a point is vegetation, 0.15; negative: no test)\n"
+            "            which a point next to an early return is vegetation, 0.15; negative: no test)\n"
             "            --no-roles (every point a building point, one ground plane: the paper's setting)\n"
             " planes:    --plane-distance F (m)  --plane-angle DEG  --min-region N  --k N\n"
             " segments:  --min-segment F (m)  --no-outlines\n"

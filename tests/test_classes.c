@@ -136,7 +136,8 @@ static void house_tree(double facet_factor)
         CHECK(mt.buildings == 1);
     }
 }
-static void test_house_tree(void) { house_tree(1.6); }
+/* Twice the true regions catches a crown turned into roof facets; the 1.3 is below. */
+static void test_house_tree(void) { house_tree(2.0); }
 static void test_row_slope(void)
 {
     scene_metrics mt;

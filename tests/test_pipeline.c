@@ -13,96 +13,24 @@
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
 #include "psimp_synth.h"
+#include "psimp_eval.h"
 
-/* ---- distance from a point to a planar polygon of the mesh ---- */
-typedef struct face_geo { double lo[3], hi[3], n[3], d; int axis; } face_geo;
-
-static void face_geometry(const psimp_mesh *m, size_t f, face_geo *g)
-{
-    size_t s = m->face_offsets[f], e = m->face_offsets[f + 1], i, k;
-    double N[3] = {0, 0, 0}, len;
-    const double *o = m->positions + 3 * (size_t)m->face_indices[s];
-    for (k = 0; k < 3; ++k) { g->lo[k] = HUGE_VAL; g->hi[k] = -HUGE_VAL; }
-    for (i = s; i < e; ++i) {
-        const double *p = m->positions + 3 * (size_t)m->face_indices[i];
-        const double *q = m->positions + 3 * (size_t)m->face_indices[i + 1 < e ? i + 1 : s];
-        N[0] += (p[1] - q[1]) * (p[2] - o[2] + q[2] - o[2]);
-        N[1] += (p[2] - q[2]) * (p[0] - o[0] + q[0] - o[0]);
-        N[2] += (p[0] - q[0]) * (p[1] - o[1] + q[1] - o[1]);
-        for (k = 0; k < 3; ++k) { if (p[k] < g->lo[k]) g->lo[k] = p[k]; if (p[k] > g->hi[k]) g->hi[k] = p[k]; }
-    }
-    len = sqrt(N[0] * N[0] + N[1] * N[1] + N[2] * N[2]);
-    for (k = 0; k < 3; ++k) g->n[k] = len > 0 ? N[k] / len : 0;
-    g->d = -(g->n[0] * o[0] + g->n[1] * o[1] + g->n[2] * o[2]);
-    g->axis = fabs(g->n[0]) > fabs(g->n[1]) ? (fabs(g->n[0]) > fabs(g->n[2]) ? 0 : 2) : (fabs(g->n[1]) > fabs(g->n[2]) ? 1 : 2);
-}
-
-static double seg_dist2(const double *p, const double *a, const double *b)
-{
-    double ab[3], ap[3], t, dd = 0, x;
-    int k;
-    for (k = 0; k < 3; ++k) { ab[k] = b[k] - a[k]; ap[k] = p[k] - a[k]; }
-    t = ab[0] * ab[0] + ab[1] * ab[1] + ab[2] * ab[2];
-    t = t > 0 ? (ap[0] * ab[0] + ap[1] * ab[1] + ap[2] * ab[2]) / t : 0;
-    if (t < 0) t = 0;
-    if (t > 1) t = 1;
-    for (k = 0; k < 3; ++k) { x = ap[k] - t * ab[k]; dd += x * x; }
-    return dd;
-}
-
-static double face_dist2(const psimp_mesh *m, size_t f, const face_geo *g, const double *p)
-{
-    size_t s = m->face_offsets[f], e = m->face_offsets[f + 1], i;
-    double h = g->n[0] * p[0] + g->n[1] * p[1] + g->n[2] * p[2] + g->d, q[3], best = HUGE_VAL;
-    int u = (g->axis + 1) % 3, v = (g->axis + 2) % 3, inside = 0;
-    q[0] = p[0] - h * g->n[0]; q[1] = p[1] - h * g->n[1]; q[2] = p[2] - h * g->n[2];
-    for (i = s; i < e; ++i) { /* crossing number in the projection */
-        const double *a = m->positions + 3 * (size_t)m->face_indices[i];
-        const double *b = m->positions + 3 * (size_t)m->face_indices[i + 1 < e ? i + 1 : s];
-        if ((a[v] > q[v]) != (b[v] > q[v]) && q[u] < a[u] + (q[v] - a[v]) * (b[u] - a[u]) / (b[v] - a[v])) inside = !inside;
-    }
-    if (inside) return h * h;
-    for (i = s; i < e; ++i) {
-        double d = seg_dist2(p, m->positions + 3 * (size_t)m->face_indices[i],
-                             m->positions + 3 * (size_t)m->face_indices[i + 1 < e ? i + 1 : s]);
-        if (d < best) best = d;
-    }
-    return best;
-}
-
-static double box_dist2(const face_geo *g, const double *p)
-{
-    double dd = 0, x;
-    int k;
-    for (k = 0; k < 3; ++k) {
-        x = p[k] < g->lo[k] ? g->lo[k] - p[k] : (p[k] > g->hi[k] ? p[k] - g->hi[k] : 0);
-        dd += x * x;
-    }
-    return dd;
-}
-
-/* RMS distance of the non-outlier points to the mesh. */
+/* RMS distance of the points (the generator's outliers left out) to the nearest face, exact
+ * point-polygon distances through examples/psimp_eval.h's face hierarchy. */
 static double mesh_rms(const psimp_mesh *m, const synth_scene *s)
 {
-    face_geo *g = (face_geo *)malloc((m->face_count + 1) * sizeof(face_geo));
-    size_t i, f, n = 0, last = 0;
+    psimp_eval_index ix;
+    size_t i, n = 0, f;
     double sum = 0;
-    for (f = 0; f < m->face_count; ++f) face_geometry(m, f, &g[f]);
+    if (psimp_eval_index_build(m, &ix) != PSIMP_OK) return HUGE_VAL;
     for (i = 0; i < s->point_count; ++i) {
-        const double *p = s->xyz + 3 * i;
-        double best;
+        double d;
         if (s->truth[i] == SYNTH_OUTLIER) continue;
-        best = m->face_count ? face_dist2(m, last, &g[last], p) : 1e6;
-        for (f = 0; f < m->face_count; ++f) {
-            double d;
-            if (box_dist2(&g[f], p) >= best) continue;
-            d = face_dist2(m, f, &g[f], p);
-            if (d < best) { best = d; last = f; }
-        }
-        sum += best;
+        d = m->face_count ? psimp_eval_index_distance(&ix, s->xyz + 3 * i, &f) : 1e3;
+        sum += d * d;
         n++;
     }
-    free(g);
+    psimp_eval_index_free(&ix);
     return n ? sqrt(sum / (double)n) : 0;
 }
 
