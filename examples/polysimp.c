@@ -1,9 +1,9 @@
 /* polysimp - command-line driver of polysimp.h: every stage on real files.
  *
  *   polysimp partition   IN.txt -o OUT.svg|OUT.obj|OUT.txt [options] [--stats]
- *   polysimp planes      IN.ply|obj|xyz|las -o OUT.ply [options] [--stats]
- *   polysimp ground      IN.ply|obj|xyz|las -o OUT.ply [--no-classes] [options] [--stats]
- *   polysimp segments    IN.ply|obj|xyz|las -o OUT.txt [--svg OUT.svg] [--stats]
+ *   polysimp planes      IN.ply|obj|xyz|las|laz -o OUT.ply [options] [--stats]
+ *   polysimp ground      IN.ply|obj|xyz|las|laz -o OUT.ply [--no-classes] [options] [--stats]
+ *   polysimp segments    IN.ply|obj|xyz|las|laz -o OUT.txt [--svg OUT.svg] [--stats]
  *   polysimp graphcut    IN.txt [-o OUT.txt] [--stats]
  *   polysimp reconstruct IN.ply|obj|xyz|las -o OUT.obj|OUT.ply|OUT.city.json [options] [--stats]
  *
@@ -106,9 +106,9 @@ static void usage(FILE *f)
             "polysimp %s - point clouds of cities to concise, regular 3D building models\n"
             "usage:\n"
             "  polysimp partition   IN.txt -o OUT.svg|OUT.obj|OUT.txt [options] [--stats]\n"
-            "  polysimp planes      IN.ply|obj|xyz|las -o OUT.ply [options] [--stats]\n"
-            "  polysimp ground      IN.ply|obj|xyz|las -o OUT.ply [--no-classes] [options] [--stats]\n"
-            "  polysimp segments    IN.ply|obj|xyz|las -o OUT.txt [--svg OUT.svg] [--stats]\n"
+            "  polysimp planes      IN.ply|obj|xyz|las|laz -o OUT.ply [options] [--stats]\n"
+            "  polysimp ground      IN.ply|obj|xyz|las|laz -o OUT.ply [--no-classes] [options] [--stats]\n"
+            "  polysimp segments    IN.ply|obj|xyz|las|laz -o OUT.txt [--svg OUT.svg] [--stats]\n"
             "  polysimp graphcut    IN.txt [-o OUT.txt] [--stats]\n"
             "  polysimp reconstruct IN -o OUT.obj|OUT.ply|OUT.city.json [options] [--stats]\n"
             "'polysimp SUBCOMMAND --help' lists the options of each.\n",

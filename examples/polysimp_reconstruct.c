@@ -1,6 +1,6 @@
 /* polysimp reconstruct: a point cloud in, a concise LOD2 building mesh out (the whole pipeline).
  *
- *   polysimp reconstruct IN.ply|IN.obj|IN.xyz|IN.las -o OUT.obj|OUT.ply|OUT.city.json
+ *   polysimp reconstruct IN.ply|IN.obj|IN.xyz|IN.las|IN.laz -o OUT.obj|OUT.ply|OUT.city.json
  *            [--no-simplify] [--svg PREFIX] [--stats] [--quiet] [stage options]
  *
  * The stages are called one by one (the library has no clock) so that each is timed; the result
@@ -23,7 +23,7 @@ enum { CLI_REC_GROUND = 1, CLI_REC_BUILDING = 2, CLI_REC_IGNORE = 4 };
 static void cli_rec_usage(FILE *f)
 {
     fprintf(f,
-            "usage: polysimp reconstruct IN.ply|IN.obj|IN.xyz|IN.las -o OUT.obj|OUT.ply|OUT.city.json [options]\n"
+            "usage: polysimp reconstruct IN.ply|IN.obj|IN.xyz|IN.las|IN.laz -o OUT.obj|OUT.ply|OUT.city.json [options]\n"
             "  --no-simplify         lift the kinetic partition as it is\n"
             "  --svg PREFIX          PREFIX_before.svg, PREFIX_after.svg, PREFIX_mesh.svg\n"
             "  --stats               one line of figures per stage on stdout\n"
