@@ -1142,7 +1142,6 @@ typedef struct psimp_lift_input {
      * scan, a tree whose points were left out) is ground, and lends no roof to empty cells beside
      * it. Where there are points, they decide (ground points vote for the terrain). */
     const psimp_terrain *terrain;     /* may be NULL (no terrain mode) */
-    const uint8_t *point_ground;      /* point_count flags, nonzero for ground points; may be NULL */
     double point_spacing;             /* metres: spacing of the non-ground points; 0 = no support test */
 } psimp_lift_input;
 /* Cells smaller than this many expected points are below what the data resolves: they follow
@@ -17238,14 +17237,12 @@ static psimp_result psimp__lift_terrain(psimp__lift_tmp *t, const psimp_lift_inp
 
 /* Terrain mode: the cells whose own non-ground points cannot support a roof (see
  * psimp_lift_input). */
-static unsigned char *psimp__lift_forced(psimp__lift_tmp *t, const psimp_lift_input *in, const size_t *pt_off,
-                                         const psimp_index *pt_ids)
+static unsigned char *psimp__lift_forced(psimp__lift_tmp *t, const psimp_lift_input *in, const size_t *pt_off)
 {
     const psimp_partition *p = in->partition;
     unsigned char *forced = PSIMP__LIFT_TMP(t, unsigned char, p->face_count, 1);
     double s2 = in->point_spacing * in->point_spacing;
     size_t f;
-    (void)pt_ids;
     if (!forced) return NULL;
     for (f = 0; f < p->face_count; ++f) {
         double expect = fabs(psimp__lift_face_area(p, (psimp_index)f)) / s2;
@@ -17346,7 +17343,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
                                          p->frame.cy + p->frame.scale * p->vertices[i].y);
         s.tv = tv;
     }
-    if (in->terrain && in->point_spacing > 0.0 && !(s.forced = psimp__lift_forced(&t, in, pt_off, pt_ids))) {
+    if (in->terrain && in->point_spacing > 0.0 && !(s.forced = psimp__lift_forced(&t, in, pt_off))) {
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
     }
@@ -20850,7 +20847,6 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     psimp_terrain coarse;
     psimp__scene_keep keep;
     unsigned char *mask = NULL;
-    uint8_t *is_ground = NULL;
     int32_t *labels = NULL;
     double *xyz = NULL;
     size_t nb = 0, ng = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, squares = 0;
@@ -20874,14 +20870,12 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
         n = nb + ng;
         xyz = PSIMP__CAST(double *, psimp__alloc_array(ctx, n, 3 * sizeof(double)));
         labels = PSIMP__CAST(int32_t *, psimp__alloc_array(ctx, n, sizeof(int32_t)));
-        is_ground = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, n, 1));
         if (np) pl = PSIMP__CAST(psimp_plane3 *, psimp__alloc_array(ctx, np, sizeof(psimp_plane3)));
-        if ((n && (!xyz || !labels || !is_ground)) || (np && !pl)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        if ((n && (!xyz || !labels)) || (np && !pl)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         for (i = 0, j = 0; i < cloud->count; ++i) { /* in input order: determinism of the binning */
             if (roles->role[i] != PSIMP_ROLE_GROUND && roles->role[i] != PSIMP_ROLE_BUILDING) continue;
             memcpy(xyz + 3 * j, cloud->xyz + 3 * i, 3 * sizeof(double));
-            is_ground[j] = roles->role[i] == PSIMP_ROLE_GROUND;
-            labels[j] = !is_ground[j] && planes && planes->labels ? planes->labels[i] : -1;
+            labels[j] = roles->role[i] == PSIMP_ROLE_BUILDING && planes && planes->labels ? planes->labels[i] : -1;
             j++;
         }
         for (i = 0; i < np; ++i) pl[i] = planes->planes[i].plane;
@@ -20895,7 +20889,6 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
         if (segments && segments->facade_likelihood && segments->count == partition->segment_count)
             in.segment_facade = segments->facade_likelihood;
         in.terrain = T->z ? T : NULL;
-        in.point_ground = is_ground;
         in.point_spacing = planes ? planes->spacing : 0.0;
         lo.no_ground = 1; /* the terrain mesh below replaces the ground cells */
         if ((r = psimp_lift_label(&in, &lo, &lab)) != PSIMP_OK) goto done;
@@ -20931,7 +20924,6 @@ done:
     psimp__free(ctx, mask, squares);
     psimp__free(ctx, xyz, n * 3 * sizeof(double));
     psimp__free(ctx, labels, n * sizeof(int32_t));
-    psimp__free(ctx, is_ground, n);
     psimp__free(ctx, pl, np * sizeof(psimp_plane3));
     if (r != PSIMP_OK) {
         psimp_mesh_free(out);
@@ -21137,7 +21129,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
         r = PSIMP_OK;
     }
     psimp__pipeline_counts(&part, &rep.lines_out, &rep.vertices_out, &rep.edges_out, &rep.polygons_out);
-    rep.orthogonal_pairs = psimp_partition_count_orthogonal(&part, 1e-4);
+    if (report) rep.orthogonal_pairs = psimp_partition_count_orthogonal(&part, 1e-4); /* for the report alone */
     rep.failed_stage = "lift";
     r = o.no_roles ? psimp_lift_from_detection(cloud, &planes, &segs, &part, &o.lift, out, &rep.lift)
                    : psimp_lift_scene(cloud, &roles, &planes, &segs, &part, &o.lift, out, &rep.lift);

@@ -161,9 +161,37 @@ static void test_town(void) { town(0.6); }
 static void test_accept_house_tree_facets(void) { house_tree(CITY_FACETS); }
 static void test_accept_town_rms(void) { town(CITY_RMS); }
 
+/* Every allocation failure of the roles and of the whole pipeline on a small tile: an error
+ * code, no leak, the outputs zeroed. */
+static void test_allocation_failures(void)
+{
+    synth_city_options so;
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_point_roles roles;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_mesh m;
+    psimp_result r = PSIMP_OK;
+    CHECK(synth_city_scene_options(SYNTH_SCENE_HOUSE_TREE, 61, &so) == 0);
+    so.size_x = so.size_y = 24.0;
+    so.density = 3.0;
+    CHECK(synth_city_make(&so, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    FAULT_INJECT(r, { r = psimp_point_roles_compute(&c, NULL, &roles);
+                      if (r == PSIMP_OK) psimp_point_roles_free(&roles);
+                      else CHECK(roles.role == NULL && roles.terrain.z == NULL); });
+    c.classification = NULL;
+    FAULT_INJECT(r, { r = psimp_reconstruct(&c, &o, &m, NULL);
+                      if (r == PSIMP_OK) { CHECK(m.face_count > 0); psimp_mesh_free(&m); }
+                      else CHECK(m.face_count == 0 && m.positions == NULL); });
+    synth_city_free(&s);
+}
+
 int main(void)
 {
     RUN(test_class_sets);
+    RUN(test_allocation_failures);
     RUN(test_no_buildings);
     RUN(test_house_tree);
     RUN(test_row_slope);
