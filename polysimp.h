@@ -1563,11 +1563,13 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
 /* =========================================================================
  * >>pipeline   psimp_reconstruct: the whole pipeline in one call (paper 3) [api]
  * =========================================================================
- * Point cloud -> planes (>>cloud) -> 2D segments (>>segments) -> kinetic partition (>>kinetic)
- * -> simplification (>>simplify, optional) -> lift (>>lift) -> mesh. Each stage stays callable
- * on its own; psimp_lift_from_detection is the glue between the detection results and the lift
- * for callers that run the stages one by one (the command line does, to time them). The library
- * has no clock: the report holds counts only. */
+ * Point cloud -> point roles and terrain (>>classes, >>terrain) -> planes of the building points
+ * (>>cloud, psimp_planes_reject) -> 2D segments (>>segments) plus the data's bounding box ->
+ * kinetic partition (>>kinetic) -> simplification (>>simplify, optional) -> lift on the terrain
+ * (psimp_lift_scene) -> mesh. With no_roles the roles are skipped (every point a building point,
+ * one fitted ground plane, psimp_lift_from_detection), as in the paper. Each stage stays
+ * callable on its own; the command line runs them one by one, to time them. The library has no
+ * clock: the report holds counts only. */
 
 typedef struct psimp_reconstruct_options {
     psimp_plane_options planes;
@@ -1611,9 +1613,10 @@ typedef struct psimp_reconstruct_report {
     size_t planes_rejected;                       /* by psimp_planes_reject */
 } psimp_reconstruct_report;
 
-/* Runs the whole pipeline on `cloud` (world coordinates, metres; the mesh keeps them).
- * Returns PSIMP_OK or the first failing stage's error (report->failed_stage names it; `out` is
- * zeroed). opt and report may be NULL. Free the mesh with psimp_mesh_free. */
+/* Runs the whole pipeline on `cloud` (world coordinates, metres; the mesh keeps them). A cloud
+ * with no building gives the terrain alone. Returns PSIMP_OK or the first failing stage's error
+ * (report->failed_stage names it: "classes", "planes", ... ; `out` is zeroed). opt and report may
+ * be NULL. Free the mesh with psimp_mesh_free. */
 PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const psimp_reconstruct_options *opt,
                                          psimp_mesh *out, psimp_reconstruct_report *report);
 
