@@ -1090,7 +1090,10 @@ PSIMP_API void psimp_graphcut_text_free(psimp_graphcut_text *t);
  *   10 m step costs 20 times a 0.5 m one, and a whole small building is cheaper to flatten than
  *   to keep; capped, the term stays a metric and mu behaves as the length it is meant to be.
  * - Ground: a plane fitted to the lowest point of each grid cell (trimmed least squares), or a
- *   fixed height; detected planes that coincide with it are merged into it. */
+ *   fixed height; detected planes that coincide with it are merged into it. In terrain mode
+ *   (psimp_lift_input.terrain, set by psimp_lift_scene) the ground label follows the terrain,
+ *   cells without data take no roof, roof planes may not pass under the terrain, and each
+ *   building stands at the lowest terrain under it. */
 
 /* Ground handling of psimp_lift_options.ground_mode. */
 enum { PSIMP_GROUND_FIT = 0, PSIMP_GROUND_FIXED = 1 };
