@@ -14,18 +14,13 @@
 #define _POSIX_C_SOURCE 200809L
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
+#include "bench_util.h"
 #include "terrain_scene.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
-static double now_ms(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_MONOTONIC, &t);
-    return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
-}
 
 /* The terrain model from the filter's ground against the one from the file's class 2: node
  * height differences over the data area, and each model's RMS to its own ground points. */
@@ -36,9 +31,9 @@ static void terrain_compare(const psimp_pointcloud *c, const uint8_t *cls)
     size_t i, m = 0;
     double ss = 0.0, worst = 0.0, t0, ms;
     for (i = 0; i < c->count; ++i) { g1[i] = cls[i] == 2; g2[i] = c->classification[i] == 2; }
-    t0 = now_ms();
+    t0 = bench_wall_ms();
     if (psimp_terrain_build(c->xyz, c->count, g1, 0.0, NULL, &t1) != PSIMP_OK) { free(g1); free(g2); return; }
-    ms = now_ms() - t0;
+    ms = bench_wall_ms() - t0;
     if (psimp_terrain_build(c->xyz, c->count, g2, t1.cell, NULL, &t2) == PSIMP_OK && t2.nx == t1.nx && t2.ny == t1.ny) {
         for (i = 0; i < t1.nx * t1.ny; ++i)
             if (t1.covered[i]) {
@@ -72,9 +67,9 @@ static void run_file(const char *dir, const char *name, const psimp_ground_optio
     }
     n = c.count;
     cls = (uint8_t *)malloc(n ? n : 1);
-    t0 = now_ms();
+    t0 = bench_wall_ms();
     r = psimp_ground_filter(&c, o, cls);
-    ms = now_ms() - t0;
+    ms = bench_wall_ms() - t0;
     if (r != PSIMP_OK) { printf("%s: %s\n", name, psimp_result_string(r)); free(cls); psimp_pointcloud_free(&c); return; }
     memset(per, 0, sizeof per);
     for (i = 0; i < n; ++i) {
@@ -110,9 +105,9 @@ static void run_scene(double size, double density, const psimp_ground_options *o
     memset(&c, 0, sizeof c);
     c.count = s.count; c.xyz = s.xyz;
     cls = (uint8_t *)malloc(s.count);
-    t0 = now_ms();
+    t0 = bench_wall_ms();
     r = psimp_ground_filter(&c, o, cls);
-    ms = now_ms() - t0;
+    ms = bench_wall_ms() - t0;
     for (i = 0; i < s.count && r == PSIMP_OK; ++i) ok += cls[i] == s.truth[i];
     printf("generated %.0f x %.0f m tile: %lu points, %s, %.2f%% right, %.1f ms\n", size, size,
            (unsigned long)s.count, psimp_result_string(r), 100.0 * (double)ok / (double)s.count, ms);
@@ -120,9 +115,9 @@ static void run_scene(double size, double density, const psimp_ground_options *o
         psimp_terrain t;
         double ss = 0.0;
         for (i = 0; i < s.count; ++i) cls[i] = cls[i] == 2;
-        t0 = now_ms();
+        t0 = bench_wall_ms();
         if (psimp_terrain_build(s.xyz, s.count, cls, 0.0, NULL, &t) == PSIMP_OK) {
-            ms = now_ms() - t0;
+            ms = bench_wall_ms() - t0;
             for (i = 0; i < t.nx * t.ny; ++i) {
                 double e = t.z[i] - terrain_scene_ground(t.x0 + (double)(i % t.nx) * t.cell, t.y0 + (double)(i / t.nx) * t.cell);
                 ss += e * e;

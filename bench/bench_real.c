@@ -16,19 +16,13 @@
 #define _POSIX_C_SOURCE 199309L
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
+#include "bench_util.h"
 #include "psimp_eval.h"
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <time.h>
 
-/* Processor time of this process: the machine may be shared, and wall time then says little. */
-static double cpu_ms(void)
-{
-    struct timespec t;
-    clock_gettime(CLOCK_PROCESS_CPUTIME_ID, &t);
-    return 1000.0 * (double)t.tv_sec + 1e-6 * (double)t.tv_nsec;
-}
 
 static int file_exists(const char *path)
 {
@@ -89,18 +83,18 @@ static int run_file_units(const char *path, double metres_per_unit, psimp_eval_r
         printf("%s: cannot read: %s (%s)\n", path, psimp_result_string(r), d.message);
         return 0;
     }
-    t0 = cpu_ms();
+    t0 = bench_cpu_ms();
     r = psimp_reconstruct(&cloud, NULL, &mesh, &rr);
-    *rec_ms = cpu_ms() - t0;
+    *rec_ms = bench_cpu_ms() - t0;
     if (r != PSIMP_OK) {
         printf("%s: reconstruction failed in %s: %s\n", path, rr.failed_stage ? rr.failed_stage : "?",
                psimp_result_string(r));
         psimp_pointcloud_free(&cloud);
         return 0;
     }
-    t0 = cpu_ms();
+    t0 = bench_cpu_ms();
     r = psimp_eval_mesh(&cloud, &mesh, NULL, rep);
-    *eval_ms = cpu_ms() - t0;
+    *eval_ms = bench_cpu_ms() - t0;
     if (r == PSIMP_OK && rep_m && metres_per_unit != 1.0) {
         size_t i;
         for (i = 0; i < 3 * cloud.count; ++i) cloud.xyz[i] *= metres_per_unit;
@@ -170,9 +164,9 @@ static int eval_pair(const char *cloud_path, const char *mesh_path)
         return 1;
     }
     o.whole_mesh_check = 1;
-    t0 = cpu_ms();
+    t0 = bench_cpu_ms();
     r = psimp_eval_mesh(&cloud, &mesh, &o, &rep);
-    ms = cpu_ms() - t0;
+    ms = bench_cpu_ms() - t0;
     if (r == PSIMP_OK) {
         print_header();
         print_row(mesh_path, &rep, -1.0, ms);
