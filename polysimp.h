@@ -319,7 +319,11 @@ PSIMP_API size_t psimp_partition_edge_count(const psimp_partition *p);
 PSIMP_API psimp_vec2 psimp_partition_vertex_world(const psimp_partition *p, psimp_index v);
 /* Signed area of face f in world units (positive: counter-clockwise). */
 PSIMP_API double psimp_partition_face_area(const psimp_partition *p, psimp_index f);
-/* Number of pairs of lines meeting at a vertex whose angle is within tol_degrees of 90. */
+/* Number of pairs of lines meeting at a vertex whose angle is within tol_degrees of 90, into
+ * *out_count (0 on error). Returns PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT or PSIMP_ERR_OUT_OF_MEMORY. */
+PSIMP_API psimp_result psimp_partition_orthogonal_pairs(const psimp_partition *p, double tol_degrees,
+                                                        size_t *out_count);
+/* The same count as a plain number, for figures: 0 also when memory runs out. */
 PSIMP_API size_t psimp_partition_count_orthogonal(const psimp_partition *p, double tol_degrees);
 
 /* The edges as world segments, one per edge (twins once), in half-edge order.
@@ -2467,23 +2471,35 @@ static psimp_result psimp__partition_line_pairs(const psimp_partition *p, const 
 }
 
 /* Box lines are scaffolding, not scene structure: pairs involving one are not counted. */
-PSIMP_API size_t psimp_partition_count_orthogonal(const psimp_partition *p, double tol_degrees)
+PSIMP_API psimp_result psimp_partition_orthogonal_pairs(const psimp_partition *p, double tol_degrees,
+                                                        size_t *out_count)
 {
     uint64_t *inc = NULL, *pairs = NULL;
     size_t n_inc = 0, n_pairs = 0, cap_pairs = 0, i, count = 0;
     double s = sin(tol_degrees * 3.14159265358979323846 / 180.0);
-    if (!p || p->halfedge_count == 0) return 0;
-    if (psimp__partition_incidences(p, &inc, &n_inc) != PSIMP_OK) return 0;
-    if (psimp__partition_line_pairs(p, inc, n_inc, &pairs, &n_pairs, &cap_pairs) == PSIMP_OK) {
-        for (i = 0; i < n_pairs; ++i) {
-            psimp_index a = (psimp_index)(pairs[i] >> 32), b = (psimp_index)(pairs[i] & 0xFFFFFFFFu);
-            if (i > 0 && pairs[i] == pairs[i - 1]) continue;
-            if (p->lines[a].is_boundary || p->lines[b].is_boundary) continue;
-            if (fabs(psimp_line2_dot2d(p->lines[a].line, p->lines[b].line)) <= s) ++count;
-        }
+    psimp_result r;
+    if (!out_count) return PSIMP_ERR_INVALID_ARGUMENT;
+    *out_count = 0;
+    if (!p) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (p->halfedge_count == 0) return PSIMP_OK;
+    if ((r = psimp__partition_incidences(p, &inc, &n_inc)) != PSIMP_OK) return r;
+    r = psimp__partition_line_pairs(p, inc, n_inc, &pairs, &n_pairs, &cap_pairs);
+    for (i = 0; r == PSIMP_OK && i < n_pairs; ++i) {
+        psimp_index a = (psimp_index)(pairs[i] >> 32), b = (psimp_index)(pairs[i] & 0xFFFFFFFFu);
+        if (i > 0 && pairs[i] == pairs[i - 1]) continue;
+        if (p->lines[a].is_boundary || p->lines[b].is_boundary) continue;
+        if (fabs(psimp_line2_dot2d(p->lines[a].line, p->lines[b].line)) <= s) ++count;
     }
     psimp__free(p->alloc_ctx, pairs, cap_pairs * sizeof(uint64_t));
     psimp__free(p->alloc_ctx, inc, p->halfedge_count * 2 * sizeof(uint64_t));
+    if (r == PSIMP_OK) *out_count = count;
+    return r;
+}
+
+PSIMP_API size_t psimp_partition_count_orthogonal(const psimp_partition *p, double tol_degrees)
+{
+    size_t count = 0;
+    (void)psimp_partition_orthogonal_pairs(p, tol_degrees, &count);
     return count;
 }
 
@@ -21135,7 +21151,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
         r = PSIMP_OK;
     }
     psimp__pipeline_counts(&part, &rep.lines_out, &rep.vertices_out, &rep.edges_out, &rep.polygons_out);
-    if (report) rep.orthogonal_pairs = psimp_partition_count_orthogonal(&part, 1e-4); /* for the report alone */
+    if (report && (r = psimp_partition_orthogonal_pairs(&part, 1e-4, &rep.orthogonal_pairs)) != PSIMP_OK) goto done;
     rep.failed_stage = "lift";
     r = o.no_roles ? psimp_lift_from_detection(cloud, &planes, &segs, &part, &o.lift, out, &rep.lift)
                    : psimp_lift_scene(cloud, &roles, &planes, &segs, &part, &o.lift, out, &rep.lift);

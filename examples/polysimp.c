@@ -24,6 +24,13 @@ static void cli_advise_large(void *p, size_t bytes) { (void)madvise(p, bytes, MA
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp_cli.h"
 #include <stdio.h>
+#if defined(_WIN32)
+#include <io.h>
+#define cli_isatty(f) _isatty(_fileno(f))
+#else
+#include <unistd.h>
+#define cli_isatty(f) isatty(fileno(f))
+#endif
 #include <string.h>
 #include <ctype.h>
 #include <stdlib.h>
@@ -91,11 +98,21 @@ int cli_fail(const char *what, const char *message)
     return 1;
 }
 
+/* Progress is for a person watching: a log (stderr not a terminal) gets errors only. The state
+ * is this program's own (one thread): whether stderr is a terminal, and the last line written,
+ * so that a line is written only when its whole percent or its stage changes. */
 int cli_progress(void *user, const char *stage, double fraction)
 {
+    static int terminal = -1, last_percent = -1;
+    static const char *last_stage = NULL;
     const int *quiet = (const int *)user;
+    int percent = (int)(fraction * 100.0 + 0.5);
     if (quiet && *quiet) return 0;
-    fprintf(stderr, "\r%-12s %3d%%", stage, (int)(fraction * 100.0 + 0.5));
+    if (terminal < 0) terminal = cli_isatty(stderr);
+    if (!terminal || (stage == last_stage && percent == last_percent)) return 0;
+    last_stage = stage;
+    last_percent = percent;
+    fprintf(stderr, "\r%-12s %3d%%", stage, percent);
     if (fraction >= 1.0) fputc('\n', stderr);
     return 0;
 }

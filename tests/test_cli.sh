@@ -84,7 +84,9 @@ for st in "planes points=$N planes=$N unassigned=$N ms=$F" "segments segments=$N
   expect_line "reconstruct_$(echo "$st" | cut -d' ' -f1)_stats" "$tmp/stats" "^polysimp stage=$st( |\$)"
 done
 if grep -q '^f ' "$tmp/city.obj" && [ -s "$tmp/city_before.svg" ] && [ -s "$tmp/city_after.svg" ]; then ok reconstruct_outputs; else bad reconstruct_outputs; fi
-"$bin" reconstruct "$tmp/scene.ply" -o "$tmp/city.city.json" --quiet 2>"$tmp/err"
+"$bin" reconstruct "$tmp/scene.ply" -o "$tmp/city.city.json" 2>"$tmp/err"
+# stderr is a file here, not a terminal: no progress, nothing at all on success
+if [ ! -s "$tmp/err" ]; then ok progress_not_in_logs; else bad progress_not_in_logs; head -c 300 "$tmp/err"; echo; fi
 if grep -q '"CityJSON"' "$tmp/city.city.json" && grep -q 'RoofSurface' "$tmp/city.city.json"; then ok reconstruct_cityjson; else bad reconstruct_cityjson; fi
 "$bin" ground "$tmp/scene.ply" -o "$tmp/ground.ply" --ascii --stats --quiet > "$tmp/stats" 2>"$tmp/err"
 expect_line ground_stats "$tmp/stats" "^polysimp stage=ground points=$N ground=$N ms=$F\$"

@@ -171,6 +171,14 @@ static void test_copy_fault_injection(void)
     make_two_squares(&p);
     FAULT_INJECT(r, { r = psimp_partition_copy(&p, &c); psimp_partition_free(&c); });
     FAULT_INJECT(r, { r = psimp_partition_check(&p, 0, NULL); });
+    {   /* the orthogonal count reports a failed allocation instead of a count of 0 */
+        size_t n = 1, want = 0;
+        CHECK(psimp_partition_orthogonal_pairs(&p, 1e-4, &want) == PSIMP_OK);
+        CHECK(want == psimp_partition_count_orthogonal(&p, 1e-4));
+        FAULT_INJECT(r, { r = psimp_partition_orthogonal_pairs(&p, 1e-4, &n); if (r == PSIMP_OK) CHECK(n == want); else CHECK(n == 0); });
+        CHECK(psimp_partition_orthogonal_pairs(NULL, 1e-4, &n) == PSIMP_ERR_INVALID_ARGUMENT && n == 0);
+        CHECK(psimp_partition_orthogonal_pairs(&p, 1e-4, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    }
     psimp_partition_free(&p);
 }
 
