@@ -1541,6 +1541,11 @@ typedef struct psimp_plane_reject_options {
 } psimp_plane_reject_options;
 PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
                                            psimp_planes *planes, size_t *dropped);
+/* The options the pipeline gives psimp_planes_reject for points of these roles: *opt (NULL: all
+ * zero), with the return test off (max_multi -1) when building classes decided the roles and
+ * max_multi is 0: a classifier's roof points under a tree keep their roof. */
+PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_plane_reject_options *opt,
+                                                                    const psimp_point_roles *roles);
 
 /* Appends the four sides of the xy bounding box of `cloud` to `segments` (provenance
  * PSIMP_SEGMENT_EXTENT, facade likelihood 1, no planes): a tile's border then bounds the cells,
@@ -20573,6 +20578,16 @@ static psimp_result psimp__planes_shrink(psimp_planes *pl, size_t planes, size_t
     return PSIMP_OK;
 }
 
+PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_plane_reject_options *opt,
+                                                                    const psimp_point_roles *roles)
+{
+    psimp_plane_reject_options o;
+    if (opt) o = *opt;
+    else memset(&o, 0, sizeof o);
+    if (roles && roles->building_source == PSIMP_ROLES_CLASSES && o.max_multi == 0.0) o.max_multi = -1.0;
+    return o;
+}
+
 PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
                                            psimp_planes *pl, size_t *dropped)
 {
@@ -21118,8 +21133,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     rep.failed_stage = "planes";
     if ((r = psimp_planes_detect(pc, &o.planes, &planes)) != PSIMP_OK) goto done;
     if (!o.no_roles) {
-        psimp_plane_reject_options ro = o.reject;
-        if (roles.building_source == PSIMP_ROLES_CLASSES && ro.max_multi == 0.0) ro.max_multi = -1.0;
+        psimp_plane_reject_options ro = psimp_plane_reject_options_for(&o.reject, &roles);
         if ((r = psimp_planes_reject(pc, &ro, &planes, &rep.planes_rejected)) != PSIMP_OK) goto done;
         if ((r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK) goto done;
     }

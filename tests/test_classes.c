@@ -29,6 +29,21 @@ static void test_class_sets(void)
     CHECK(psimp_class_set_has(o.building_classes, 6) && psimp_class_set_has(o.ignore_classes, 9));
     CHECK(psimp_class_set_has(o.ignore_classes, 5) && psimp_class_set_has(o.ignore_classes, 18));
     CHECK(!psimp_class_set_has(o.ignore_classes, 6) && !psimp_class_set_has(o.ignore_classes, 2));
+    {   /* the return test of the plane rejection is off only when building classes decided */
+        psimp_point_roles roles;
+        psimp_plane_reject_options ro;
+        memset(&roles, 0, sizeof roles);
+        memset(&ro, 0, sizeof ro);
+        roles.building_source = PSIMP_ROLES_CLASSES;
+        CHECK(psimp_plane_reject_options_for(&ro, &roles).max_multi == -1.0);
+        CHECK(psimp_plane_reject_options_for(NULL, &roles).max_multi == -1.0);
+        ro.max_multi = 0.3; /* the user's choice stays */
+        CHECK(psimp_plane_reject_options_for(&ro, &roles).max_multi == 0.3);
+        roles.building_source = PSIMP_ROLES_FILTER;
+        ro.max_multi = 0.0;
+        CHECK(psimp_plane_reject_options_for(&ro, &roles).max_multi == 0.0);
+        CHECK(psimp_plane_reject_options_for(&ro, NULL).max_multi == 0.0);
+    }
 }
 
 /* ---- realistic scenes through psimp_reconstruct ---- */
