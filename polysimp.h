@@ -881,6 +881,12 @@ typedef struct psimp_segment_options {
                                    near-parallel/orthogonal directions of one building to a common
                                    orientation, then merge near-collinear overlapping segments) */
     double snap_angle;          /* degrees: directions this close (modulo 90) are snapped; 0 = 8 */
+    int buildings_known;        /* 1: the planes' points are known building points (classified),
+                                   so a short outline piece up to twice snap_angle off a main
+                                   direction of its building is an edge and turned onto it (its
+                                   ends moving at most two spacings); 0: dropped as a corner cut
+                                   of the tracing (unclassified regions include trees, terrain
+                                   and scan artefacts, whose pieces would close false roofs) */
     size_t min_outline_points;  /* regions with fewer points give no outline; 0 = 32 (about
                                    (2 min_length)^2 / 2 of area at the default lengths) */
     const psimp_segment2 *footprints; /* may be NULL: appended with provenance FOOTPRINT */
@@ -13844,6 +13850,7 @@ static void psimp__seg_snap(psimp_segment2 *s, double ct, double st)
 /* Groups segments closer than `link` (buildings), then within each group greedily clusters
  * directions modulo 90 degrees around the longest unassigned segment (within `snap` radians),
  * and snaps each member to the cluster's length-weighted mean direction. */
+#define PSIMP__SEG_MAINS 8 /* main directions kept per building: more is not a building's plan */
 static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double link, double snap)
 {
     psimp_segment2 *S = R->out->segments;
@@ -13868,7 +13875,8 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
     }
     if ((r = psimp__sort(R->ctx, key, n, sizeof *key, psimp__seg_cmp_key, NULL)) != PSIMP_OK) goto out;
     for (a = 0; a < n; a = b) {
-        double wmax = 0.0;
+        double wmax = 0.0, mains[PSIMP__SEG_MAINS];
+        size_t nmains = 0;
         for (b = a; b < n && key[b].comp == key[a].comp; ++b) {}
         for (i = a; i < b; ++i) {
             double t0, sc = 0.0, ss = 0.0, th, ct, st, w = 0.0;
@@ -13889,15 +13897,28 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
                 if (pass == 0) t0 = th;
             }
             if (w > wmax) wmax = w; /* the first cluster (longest seed) is nearly always the heaviest */
+            if (w >= 0.2 * wmax && nmains < PSIMP__SEG_MAINS) mains[nmains++] = th;
             ct = cos(th); st = sin(th);
             for (j = i; j < b; ++j) {
-                if (done[j] || psimp__seg_adiff90(psimp__seg_ang90(&S[key[j].i]), t0) > snap) continue;
+                double aj = psimp__seg_ang90(&S[key[j].i]);
+                size_t q;
+                if (done[j] || psimp__seg_adiff90(aj, t0) > snap) continue;
                 done[j] = 1;
-                psimp__seg_snap(&S[key[j].i], ct, st);
-                /* a short outline piece off every main direction of its building is a corner cut
-                 * of the occupancy tracing, not an edge: dropped (provenance -1, compacted later) */
-                if (w < 0.2 * wmax && key[j].len < R->cut && R->out->provenance[key[j].i] == PSIMP_SEGMENT_BOUNDARY)
-                    R->out->provenance[key[j].i] = -1;
+                if (!(w < 0.2 * wmax && key[j].len < R->cut && R->out->provenance[key[j].i] == PSIMP_SEGMENT_BOUNDARY)) {
+                    psimp__seg_snap(&S[key[j].i], ct, st);
+                    continue;
+                }
+                /* a short outline piece off every main direction of its building: with
+                 * buildings_known, within twice the snap angle of one and turned onto it with its
+                 * ends moving at most two spacings, an edge whose fit the tracing's corner tilted
+                 * (snapped to it); else a corner cut of the tracing, not an edge: dropped
+                 * (provenance -1, compacted later) */
+                for (q = R->opt->buildings_known ? 0 : nmains; q < nmains; ++q) {
+                    double dq = psimp__seg_adiff90(aj, mains[q]);
+                    if (dq <= 2.0 * snap && 0.5 * key[j].len * sin(dq) <= 2.0 * R->spacing) break;
+                }
+                if (q < nmains) psimp__seg_snap(&S[key[j].i], cos(mains[q]), sin(mains[q]));
+                else R->out->provenance[key[j].i] = -1;
             }
         }
     }
@@ -21134,6 +21155,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     if ((r = psimp_planes_detect(pc, &o.planes, &planes)) != PSIMP_OK) goto done;
     if (!o.no_roles) {
         psimp_plane_reject_options ro = psimp_plane_reject_options_for(&o.reject, &roles);
+        if (roles.building_source == PSIMP_ROLES_CLASSES) o.segments.buildings_known = 1;
         if ((r = psimp_planes_reject(pc, &ro, &planes, &rep.planes_rejected)) != PSIMP_OK) goto done;
         if ((r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK) goto done;
     }

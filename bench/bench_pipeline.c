@@ -7,6 +7,11 @@
  *   bench_pipeline [--runs N] [--small]     (N runs per scene, the median is printed; default 1;
  *                                            --small: only the first two scenes)
  *
+ * Then the same scenes through psimp_reconstruct, once with its defaults (point roles: the
+ * ground filter and the terrain, the vegetation tests, the terrain-mode lift; the new stages of
+ * issue 16, also timed alone) and once with no_roles (the stages above, the paper's setting):
+ * the whole pipeline may not be more than 20% slower with the roles.
+ *
  * Peak memory is the process's VmHWM after the scene (scenes run from small to large, so it is
  * the largest scene's peak so far, generator arrays included). Never asserts. */
 #define _POSIX_C_SOURCE 199309L
@@ -51,6 +56,8 @@ typedef struct row {
     unsigned long long seed;
     size_t points, segments, polygons, polygons_after, faces;
     double t_extract, t_kinetic, t_simplify, t_lift, t_total;
+    double t_roles, t_rec_roles, t_rec_plain; /* psimp_point_roles_compute; psimp_reconstruct with / without roles */
+    size_t faces_roles, buildings_roles;
     long peak;
     int ok;
 } row;
@@ -101,6 +108,22 @@ done:
     return ok;
 }
 
+/* psimp_reconstruct with its defaults or no_roles: ms, faces and buildings; 1 on success. */
+static int run_reconstruct(const psimp_pointcloud *c, int no_roles, double *ms, size_t *faces, size_t *buildings)
+{
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_reconstruct_report rep;
+    psimp_mesh m;
+    double t0 = now_ms();
+    o.no_roles = no_roles;
+    if (psimp_reconstruct(c, &o, &m, &rep) != PSIMP_OK) return 0;
+    *ms = now_ms() - t0;
+    *faces = m.face_count;
+    *buildings = rep.lift.buildings;
+    psimp_mesh_free(&m);
+    return 1;
+}
+
 static void run_row(row *r, int runs)
 {
     synth_options o = synth_options_default();
@@ -126,6 +149,18 @@ static void run_row(row *r, int runs)
         for (i = 0; i < 5; ++i) qsort(t[i], (size_t)k, sizeof(double), cmp_double); /* doubles: ties harmless */
         r->t_extract = t[0][k / 2]; r->t_kinetic = t[1][k / 2]; r->t_simplify = t[2][k / 2];
         r->t_lift = t[3][k / 2]; r->t_total = t[4][k / 2];
+    }
+    if (r->ok) {
+        psimp_point_roles roles;
+        double t0 = now_ms();
+        size_t faces, b;
+        if (psimp_point_roles_compute(&c, NULL, &roles) == PSIMP_OK) {
+            r->t_roles = now_ms() - t0;
+            psimp_point_roles_free(&roles);
+        }
+        if (!run_reconstruct(&c, 0, &r->t_rec_roles, &r->faces_roles, &r->buildings_roles) ||
+            !run_reconstruct(&c, 1, &r->t_rec_plain, &faces, &b))
+            r->ok = 0;
     }
     r->peak = peak_kb();
     synth_free(&s);
@@ -166,6 +201,16 @@ int main(int argc, char **argv)
     BENCH_ROW("#output faces", "%14zu", faces);
     BENCH_ROW("Whole pipeline ms", "%14.1f", t_total);
     BENCH_ROW("Peak memory KiB (VmHWM)", "%14ld", peak);
+    BENCH_ROW("Roles + terrain ms", "%14.1f", t_roles);
+    BENCH_ROW("reconstruct ms, roles", "%14.1f", t_rec_roles);
+    BENCH_ROW("reconstruct ms, no_roles", "%14.1f", t_rec_plain);
+    BENCH_ROW("#faces, roles", "%14zu", faces_roles);
+    BENCH_ROW("#buildings, roles", "%14zu", buildings_roles);
+    printf("%-26s", "roles / no_roles");
+    for (i = 0; i < n; ++i)
+        if (rows[i].ok && rows[i].t_rec_plain > 0.0) printf(" %13.2fx", rows[i].t_rec_roles / rows[i].t_rec_plain);
+        else printf(" %14s", "-");
+    printf("\n");
 #undef BENCH_ROW
     return 0;
 }
