@@ -395,7 +395,8 @@ PSIMP_API psimp_kinetic_options psimp_kinetic_options_default(void);
  * line, not counted. opt: may be NULL for defaults. diag: may be NULL. Vertices: line0/line1
  * are the most transverse pair of the lines through them.
  * out: lines 0..3 are the box sides (is_boundary = 1, no segments, zero fidelity); free it with
- * psimp_partition_free. Near O(n log n) on building-like input (uniform grid, lazy sweep). */
+ * psimp_partition_free. Near O(n log n) on building-like, random, parallel, mostly parallel,
+ * street-grid and star input (uniform grid, lazy sweep; a dominant direction does not walk it). */
 PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, size_t segment_count,
                                                const psimp_kinetic_options *opt, psimp_partition *out,
                                                psimp_diag *diag);
@@ -2806,7 +2807,8 @@ PSIMP_API psimp_result psimp_partition_check(const psimp_partition *p, double to
  *    parallel lines take one exact class direction; members unite into disjoint pieces with two
  *    growing ends each. 3. A point on a line is a "cut" by another line (or by the perpendicular
  *    through an endpoint), ordered exactly. Ends walk a uniform grid lazily (not at all when every
- *    line is parallel); registrations pair them with what is in the cell; one heap in (time, end,
+ *    line is parallel, nor those of a dominant direction, whose lines the others' stretches find
+ *    by offset); registrations pair them with what is in the cell; one heap in (time, end,
  *    line) order. An end at X = L x M stops iff M covers X then; every "covers" answer commits
  *    the covering end never to stop before X, so float ties cannot leave a dangling edge.
  * 4. Arrangement from the final extents (exact sorts along lines and around vertices), vertices
@@ -2871,6 +2873,12 @@ typedef struct psimp__kin {
     double thr;                /* third rule, normalized time; 0 = off */
     psimp_result err;
     size_t stopped;
+    /* dominant direction (psimp__kin_dom_setup): its lines by offset across it, out of the grid */
+    psimp_index *dom_line;
+    double *dom_w;
+    unsigned char *in_dom;     /* per line: 1 when in the dominant direction */
+    size_t ndom;
+    double dom_ux, dom_uy;
 } psimp__kin;
 
 /* ---- cuts and positions along a line ---------------------------------------------------- */
@@ -3122,8 +3130,38 @@ static void psimp__kin_register(psimp__kin *k, size_t c, psimp_index line, psimp
     k->entries[k->nentries].next = h;
     k->cell_head[c] = (psimp_index)k->nentries++;
 }
+/* The stretch [s_a, s_b] of a line outside the dominant direction (or its original piece, tag
+ * >= nends) meets the dominant lines whose offset lies within the stretch's (float, widened by
+ * 1e-9: only a superset matters, every decision is exact later). For each such line L, at the
+ * cut X: the stretch's end gets the event (end, L); of L, only the two ends facing X across its
+ * gap (or its original piece there) can reach X: they get (end of L, line), as a grid cell
+ * shared by both rays would have given them. */
+static void psimp__kin_dom_meet(psimp__kin *k, psimp_index line, double sa, double sb, psimp_index tag)
+{
+    const psimp__kin_line *l = &k->lines[line];
+    double wa = (l->px + l->ux * sa) * k->dom_uy - (l->py + l->uy * sa) * k->dom_ux;
+    double wb = (l->px + l->ux * sb) * k->dom_uy - (l->py + l->uy * sb) * k->dom_ux;
+    double w0 = (wa < wb ? wa : wb) - 1e-9, w1 = (wa < wb ? wb : wa) + 1e-9;
+    psimp_index nend = (psimp_index)k->nends, base = (psimp_index)k->nlines;
+    size_t lo = 0, hi = k->ndom, i;
+    while (lo < hi) { /* first dominant line with offset >= w0 */
+        size_t mid = lo + (hi - lo) / 2;
+        if (k->dom_w[mid] < w0) lo = mid + 1; else hi = mid;
+    }
+    for (i = lo; i < k->ndom && k->dom_w[i] <= w1 && k->err == PSIMP_OK; ++i) {
+        psimp_index L = k->dom_line[i], pf = k->lines[L].piece_first, pc = k->lines[L].piece_count, a = 0, b = pc;
+        if (tag < nend) psimp__kin_try_push(k, tag, L);
+        while (a < b) { /* first piece of L whose hi end is not before X */
+            psimp_index mid = a + (b - a) / 2;
+            if (psimp__kin_order(k, L, base + 2 * (pf + mid) + 1, line) < 0) a = mid + 1; else b = mid;
+        }
+        if (tag >= nend && a < pc) psimp__kin_pair_pieces(k, tag - nend, pf + a);
+        if (a < pc) psimp__kin_try_push(k, 2 * (pf + a), line);
+        if (a > 0) psimp__kin_try_push(k, 2 * (pf + a - 1) + 1, line);
+    }
+}
 /* Registers the stretch [s_a, s_b] of a line (float coordinates) in every cell its slightly
- * inflated bounding box touches. */
+ * inflated bounding box touches (and meets the dominant lines, when there are). */
 static void psimp__kin_register_stretch(psimp__kin *k, psimp_index line, double sa, double sb, psimp_index tag)
 {
     const psimp__kin_line *l = &k->lines[line];
@@ -3142,6 +3180,7 @@ static void psimp__kin_register_stretch(psimp__kin *k, psimp_index line, double 
         memset(k->line_stamp, 0, k->nlines * sizeof(psimp_index));
         k->stamp = 1;
     }
+    if (k->ndom) psimp__kin_dom_meet(k, line, sa, sb, tag);
     if (tag < (psimp_index)k->nends) { /* a growing end: skip the cells of its previous stretch */
         uint32_t *prev = k->ends[tag].cells, now[4] = {0, 0, 0, 0};
         int nn = 0;
@@ -3219,6 +3258,22 @@ static int psimp__kin_next_close(psimp__kin *k, psimp_index e, psimp_index x, do
                 if (en->dir * (sy - sx) >= reach) continue;
                 if (psimp__kin_covers(k, m, en->line, t, e)) return 1;
             }
+    if (k->ndom && !k->in_dom[en->line]) { /* the dominant lines are not in the grid */
+        double wa = xa * k->dom_uy - ya * k->dom_ux, wb = xb * k->dom_uy - yb * k->dom_ux;
+        double w0 = (wa < wb ? wa : wb) - eps, w1 = (wa < wb ? wb : wa) + eps;
+        size_t lo = 0, hi = k->ndom, d;
+        while (lo < hi) {
+            size_t mid = lo + (hi - lo) / 2;
+            if (k->dom_w[mid] < w0) lo = mid + 1; else hi = mid;
+        }
+        for (d = lo; d < k->ndom && k->dom_w[d] <= w1; ++d) {
+            psimp_index m = k->dom_line[d];
+            if (m == x || psimp__kin_ahead(k, e, m, x) <= 0) continue;
+            sy = psimp__kin_s(k, en->line, m);
+            if (en->dir * (sy - sx) >= reach) continue;
+            if (psimp__kin_covers(k, m, en->line, t, e)) return 1;
+        }
+    }
     return 0;
 }
 /* End e reaches its cut by line m at time t. */
@@ -3699,7 +3754,58 @@ static psimp_result psimp__kin_start_parallel(psimp__kin *k)
     }
     return k->err;
 }
-/* Grid, original pieces in their cells, first events. */
+static int psimp__kin_cmp_off(const void *a, const void *b, void *ctx)
+{
+    const psimp__kin_lensort *x = PSIMP__CAST(const psimp__kin_lensort *, a), *y = PSIMP__CAST(const psimp__kin_lensort *, b);
+    (void)ctx;
+    if (x->len != y->len) return x->len < y->len ? -1 : 1;
+    return x->seg < y->seg ? -1 : (x->seg > y->seg);
+}
+/* A direction held by most lines (the box sides aside) is dominant: its rays do not walk the grid
+ * (long parallel rays crossed by a few others would register in every cell they cross, O(n^1.5));
+ * its lines, sorted by offset across the direction, are met by the stretches of the others
+ * (psimp__kin_dom_meet), the only lines their rays can meet. That costs about the dominant lines
+ * the others cross, so it is used while the others are few (o^2 <= 16 d, o others, d dominant):
+ * many others block the dominant rays early, and the grid is cheaper then. */
+static psimp_result psimp__kin_dom_setup(psimp__kin *k)
+{
+    size_t nl = k->nlines, p, votes = 0, count = 0, j = 0, others;
+    psimp_index c = PSIMP_NONE;
+    psimp__kin_lensort *ord;
+    psimp_result r;
+    for (p = 4; p < nl; ++p) { /* majority vote, then a count */
+        if (votes == 0) { c = (psimp_index)p; votes = 1; }
+        else votes = psimp__kin_parallel(k, c, (psimp_index)p) ? votes + 1 : votes - 1;
+    }
+    if (c == PSIMP_NONE) return PSIMP_OK;
+    for (p = 4; p < nl; ++p) count += (size_t)psimp__kin_parallel(k, c, (psimp_index)p);
+    others = nl - 4 - count;
+    if (2 * count <= nl - 4 || others == 0 || (double)others * (double)others > 16.0 * (double)count) return PSIMP_OK;
+    k->in_dom = PSIMP__CAST(unsigned char *, psimp__calloc_array(k->ac, nl, 1));
+    k->dom_line = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, count, sizeof(psimp_index)));
+    k->dom_w = PSIMP__CAST(double *, psimp__alloc_array(k->ac, count, sizeof(double)));
+    ord = PSIMP__CAST(psimp__kin_lensort *, psimp__alloc_array(k->ac, count, sizeof(psimp__kin_lensort)));
+    if (!k->in_dom || !k->dom_line || !k->dom_w || !ord) {
+        psimp__free(k->ac, ord, count * sizeof(psimp__kin_lensort));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    k->dom_ux = k->lines[c].ux; k->dom_uy = k->lines[c].uy;
+    for (p = 4; p < nl; ++p)
+        if (psimp__kin_parallel(k, c, (psimp_index)p)) {
+            k->in_dom[p] = 1;
+            ord[j].len = k->lines[p].px * k->dom_uy - k->lines[p].py * k->dom_ux;
+            ord[j++].seg = (psimp_index)p;
+        }
+    r = psimp__sort(k->ac, ord, count, sizeof(psimp__kin_lensort), psimp__kin_cmp_off, NULL);
+    if (r == PSIMP_OK) {
+        for (j = 0; j < count; ++j) { k->dom_w[j] = ord[j].len; k->dom_line[j] = ord[j].seg; }
+        k->ndom = count;
+    }
+    psimp__free(k->ac, ord, count * sizeof(psimp__kin_lensort));
+    return r;
+}
+/* Grid, original pieces in their cells, first events. grid_max 1 (the all-pairs reference) keeps
+ * every line in the grid. */
 static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
 {
     double w = k->bx1 - k->bx0, h = k->by1 - k->by0, big = w > h ? w : h, sa, sb;
@@ -3726,10 +3832,12 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (p = 5, one_dir = 1; p < k->nlines && one_dir; ++p) one_dir = psimp__kin_parallel(k, 4, (psimp_index)p);
     if (one_dir) return psimp__kin_start_parallel(k);
+    if (grid_max > 1 && (k->err = psimp__kin_dom_setup(k)) != PSIMP_OK) return k->err;
     for (p = 0; p < k->npieces && k->err == PSIMP_OK; ++p) {
         psimp_index l = k->pieces[p].line, base = (psimp_index)k->nlines;
         double s0 = psimp__kin_s(k, l, base + 2 * (psimp_index)p), s1 = psimp__kin_s(k, l, base + 2 * (psimp_index)p + 1);
         size_t i, steps = (size_t)ceil((s1 - s0) / k->step);
+        if (k->ndom && k->in_dom[l]) continue; /* met by the others' stretches */
         if (steps < 1) steps = 1;
         for (i = 0; i < steps && k->err == PSIMP_OK; ++i) {
             sa = s0 + (double)i * k->step;
@@ -3739,6 +3847,14 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     }
     for (e = 0; e < k->nends; ++e) {
         psimp__kin_end *en = &k->ends[e];
+        if (k->ndom && k->in_dom[en->line]) { /* no walk: the box and the next piece at once */
+            en->pushed = 3u;
+            psimp__kin_push(k, psimp__kin_time(k, (psimp_index)e, en->exit_line), (psimp_index)e, en->exit_line + 1u);
+            if (en->neighbour != PSIMP_NONE)
+                psimp__kin_push(k, psimp__kin_time(k, (psimp_index)e, k->ends[en->neighbour].start), (psimp_index)e,
+                                PSIMP__KIN_CODE_JOIN);
+            continue;
+        }
         psimp__kin_push(k, 0.0, (psimp_index)e, PSIMP__KIN_CODE_STEP);
         if (en->neighbour != PSIMP_NONE) en->s_join = psimp__kin_s(k, en->line, k->ends[en->neighbour].start);
     }
@@ -4583,6 +4699,9 @@ static void psimp__kin_free(psimp__kin *k)
     psimp__free(k->ac, k->heap, k->cheap * sizeof(psimp__kin_event));
     psimp__free(k->ac, k->recs, k->crecs * sizeof(psimp__kin_rec));
     psimp__free(k->ac, k->pairs, k->cpairs * sizeof(uint64_t));
+    psimp__free(k->ac, k->in_dom, k->nlines);
+    psimp__free(k->ac, k->dom_line, k->ndom * sizeof(psimp_index));
+    psimp__free(k->ac, k->dom_w, k->ndom * sizeof(double));
 }
 
 /* The whole computation; grid_max bounds the grid side (1 gives the all-pairs reference). */

@@ -1,5 +1,6 @@
-/* bench/bench_kinetic.c - speed and memory of the kinetic partition (paper 5) on building-like and
- * random segment sets (and all-parallel ones) of 213, 813, 1681, 10,000 and 100,000 segments. Prints segments, polygons,
+/* bench/bench_kinetic.c - speed and memory of the kinetic partition (paper 5) on building-like,
+ * random, all-parallel, mostly parallel (10 perpendicular), street-grid and star segment sets of
+ * 213, 813, 1681, 10,000 and 100,000 segments. Prints segments, polygons,
  * median wall-clock milliseconds over several runs (also the minimum, and the median CPU time of
  * the process, which a loaded machine does not inflate), and the peak resident memory (VmHWM,
  * cumulative over the program). Never asserts.
@@ -116,6 +117,50 @@ static size_t make_parallel(psimp_segment2 *s, size_t cap)
     return cap;
 }
 
+/* Mostly parallel: the all-parallel set with its last 10 segments perpendicular (the long
+ * parallel rays are crossed by a few lines only). */
+static size_t make_mostly_parallel(psimp_segment2 *s, size_t cap)
+{
+    size_t i, n = make_parallel(s, cap);
+    for (i = n > 10 ? n - 10 : 0; i < n; ++i) {
+        double l = range(0.5, 50.0);
+        s[i].x1 = s[i].x0 - l * sin(0.3); s[i].y1 = s[i].y0 + l * cos(0.3);
+    }
+    return n;
+}
+
+/* Street grid: axis-aligned lines every 10 m, each block side a segment with gaps at both ends
+ * (many collinear pieces per line, T and X junctions). */
+static size_t make_grid(psimp_segment2 *s, size_t cap)
+{
+    size_t g = 1, i, j, n = 0;
+    while (2 * g * (g + 1) < cap) g++;
+    for (i = 0; i <= g && n < cap; ++i)
+        for (j = 0; j < g && n < cap; ++j) {
+            double a = range(0.5, 3.0), b = range(7.0, 9.5);
+            push(s, &n, cap, 10.0 * (double)j + a, 10.0 * (double)i, 10.0 * (double)j + b, 10.0 * (double)i);
+            push(s, &n, cap, 10.0 * (double)i, 10.0 * (double)j + a, 10.0 * (double)i, 10.0 * (double)j + b);
+        }
+    return n;
+}
+
+/* Stars: centres of 6 to 16 rays of 2 to 15 m (near-concurrent: they start 0.3 m from the centre),
+ * at the density of the random set. */
+static size_t make_stars(psimp_segment2 *s, size_t cap)
+{
+    size_t n = 0;
+    double side = sqrt((double)cap * 120.0);
+    while (n < cap) {
+        double cx = range(0, side), cy = range(0, side), a0 = range(0, 6.2831853);
+        int rays = 6 + (int)range(0, 11), q;
+        for (q = 0; q < rays; ++q) {
+            double a = a0 + q * 6.2831853 / rays, l = range(2.0, 15.0);
+            push(s, &n, cap, cx + 0.3 * cos(a), cy + 0.3 * sin(a), cx + l * cos(a), cy + l * sin(a));
+        }
+    }
+    return n;
+}
+
 /* First line of /proc/<file> that starts with `key` (or the whole first line when key is ""). */
 static void proc_line(const char *path, const char *key, char *out, size_t cap)
 {
@@ -190,6 +235,15 @@ int main(int argc, char **argv)
         rng = 55555 + i;
         n = make_parallel(s, sizes[i]);
         run("all-parallel", s, n, 0, runs);
+        rng = 55555 + i; /* the same set, 10 of its segments turned */
+        n = make_mostly_parallel(s, sizes[i]);
+        run("mostly-par", s, n, 0, runs);
+        rng = 3141 + i;
+        n = make_grid(s, sizes[i]);
+        run("grid", s, n, 0, runs);
+        rng = 2718 + i;
+        n = make_stars(s, sizes[i]);
+        run("stars", s, n, 0, runs);
     }
     free(s);
     return 0;

@@ -563,6 +563,49 @@ static void test_all_parallel(void)
     CHECK(f == 101);
 }
 
+/* Mostly parallel sets (one direction holds most lines, a few others cross it: the dominant
+ * direction's rays do not walk the grid) give exactly the all-pairs answer, under random K,
+ * third rule, speeds and margins, with collinear pieces and touching ends in the direction. */
+static void test_mostly_parallel(void)
+{
+    static psimp_segment2 s[400];
+    double speeds[400];
+    psimp_kinetic_options o;
+    int it;
+    test_seed(777);
+    for (it = 0; it < 300; ++it) {
+        size_t n = it < 290 ? 4 + (size_t)test_range(0, 60) : 300 + (size_t)test_range(0, 90), others, i;
+        double a = it % 3 == 0 ? 0.0 : test_range(0, 3.14159), c = cos(a), sn = sin(a);
+        char what[64];
+        psimp_partition pa, pb;
+        long fa, fb;
+        others = 1 + (size_t)test_range(0, it < 290 ? 4 : 8);
+        for (i = 0; i < n; ++i) {
+            double x = test_range(0, 20), y = test_range(0, 20), l = test_range(0.2, 8);
+            if (i >= n - others) { /* perpendicular, or any direction */
+                double b = test_uniform() < 0.5 ? a + 1.5707963267948966 : test_range(0, 3.14159);
+                s[i] = seg(x, y, x + l * cos(b), y + l * sin(b));
+            } else if (i > 0 && test_uniform() < 0.2) { /* a piece on the line of an earlier one */
+                psimp_segment2 q = s[(size_t)test_range(0, (double)i) % (n - others)];
+                double t0 = test_range(-1.5, 1.5), t1 = t0 + test_range(0.05, 1.0);
+                if (i >= n - others) q = s[0];
+                s[i] = seg(q.x0 + t0 * (q.x1 - q.x0), q.y0 + t0 * (q.y1 - q.y0), q.x0 + t1 * (q.x1 - q.x0), q.y0 + t1 * (q.y1 - q.y0));
+            } else {
+                s[i] = seg(x, y, x + l * c, y + l * sn);
+            }
+            if (it % 3 == 0) { s[i].x0 = floor(s[i].x0); s[i].y0 = floor(s[i].y0); s[i].x1 = floor(s[i].x1); s[i].y1 = floor(s[i].y1); }
+        }
+        random_options(&o, speeds, n);
+        sprintf(what, "mostly parallel it=%d n=%lu K=%d", it, (unsigned long)n, o.crossings);
+        fa = build_check(s, n, &o, &pa, what);
+        if (fa < 0) continue;
+        fb = build_check_g(s, n, &o, &pb, what, 1);
+        CHECKM(fb == fa && same_partition(&pa, &pb), "%s: grid and all-pairs differ (%ld vs %ld faces)", what, fa, fb);
+        if (fb >= 0) psimp_partition_free(&pb);
+        psimp_partition_free(&pa);
+    }
+}
+
 /* The same little scene at extreme magnitudes and offsets: the frame handles all of them. */
 static void test_extreme_coordinates(void)
 {
@@ -647,6 +690,7 @@ int main(void)
     RUN(test_near_concurrent);
     RUN(test_near_concurrent_regressions);
     RUN(test_all_parallel);
+    RUN(test_mostly_parallel);
     RUN(test_extreme_coordinates);
     RUN(test_box_boundary);
     RUN(test_transform_invariance);
