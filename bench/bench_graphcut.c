@@ -1,4 +1,6 @@
 /* bench/bench_graphcut.c - speed of the built-in max-flow and alpha-expansion (>>graphcut).
+ * Target (issue 17): the 4-connected 200 x 200 grid with 8 labels and Potts weights at least 5x
+ * faster than CGAL 5.5's alpha_expansion_graphcut (MaxFlow back end) at the same or lower energy.
  *
  * Generates grid-like graphs (a 4-connected grid plus random short "diagonal" edges) with random
  * unaries in [0, 10) and random Potts weights in [0, 3), solves them from each node's cheapest
@@ -215,6 +217,11 @@ int main(int argc, char **argv)
     free_problem(&b);
     make_sparse(&b, 100, 30000, 100, 8); /* last, so that the graphs above stay the same */
     run("grid 100x100 sparse metric 100L (kept)", &b, runs);
+    free_problem(&b);
+    rng = 20261223ULL; /* issue 17: 4-connected only (2 * 200 * 199 edges), Potts, 8 labels */
+    make_grid(&b, 200, 2 * 200 * 199, 8);
+    run("grid 200x200 4-connected Potts", &b, runs);
+    run_opt("grid 200x200 4-connected Potts (rebuild each move)", &b, runs, -1);
     free_problem(&b);
     printf("peak_kb=%ld\n", peak_kb());
     return 0;
