@@ -3785,6 +3785,7 @@ static psimp_result psimp__kin_dom_setup(psimp__kin *k)
     k->dom_line = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, count, sizeof(psimp_index)));
     k->dom_w = PSIMP__CAST(double *, psimp__alloc_array(k->ac, count, sizeof(double)));
     ord = PSIMP__CAST(psimp__kin_lensort *, psimp__alloc_array(k->ac, count, sizeof(psimp__kin_lensort)));
+    k->ndom = count; /* the size of dom_line and dom_w (freed with k); on failure nothing reads them */
     if (!k->in_dom || !k->dom_line || !k->dom_w || !ord) {
         psimp__free(k->ac, ord, count * sizeof(psimp__kin_lensort));
         return PSIMP_ERR_OUT_OF_MEMORY;
@@ -3797,10 +3798,8 @@ static psimp_result psimp__kin_dom_setup(psimp__kin *k)
             ord[j++].seg = (psimp_index)p;
         }
     r = psimp__sort(k->ac, ord, count, sizeof(psimp__kin_lensort), psimp__kin_cmp_off, NULL);
-    if (r == PSIMP_OK) {
+    if (r == PSIMP_OK)
         for (j = 0; j < count; ++j) { k->dom_w[j] = ord[j].len; k->dom_line[j] = ord[j].seg; }
-        k->ndom = count;
-    }
     psimp__free(k->ac, ord, count * sizeof(psimp__kin_lensort));
     return r;
 }

@@ -674,6 +674,11 @@ static void test_fault_injection(void)
     CHECK(p.vertex_count == 15);
     psimp_partition_free(&p);
     FAULT_INJECT(r, { r = psimp_kinetic_partition(s, 5, NULL, &p, NULL); psimp_partition_free(&p); });
+    for (i = 0; i < 12; ++i) { /* mostly parallel: the dominant direction's set-up fails too */
+        double x = test_range(0, 10), y = test_range(0, 10);
+        s[i] = i < 9 ? seg(x, y, x + 2.0, y + 1.0) : seg(x, y, x - 1.0, y + 2.0);
+    }
+    FAULT_INJECT(r, { r = psimp_kinetic_partition(s, 12, NULL, &p, NULL); psimp_partition_free(&p); });
 }
 
 int main(void)
