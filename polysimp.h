@@ -37,7 +37,7 @@
      >>partition  the partition structure, its frame and its validator
      >>kinetic    kinetic partition of 2D segments (paper 5)
      >>simplify   energy, Riemannian gradient, robust reductions (paper 6, appendix A)
-     >>io         PLY, OBJ, XYZ, LAS readers and writers; segment text files
+     >>io         PLY, OBJ, XYZ, LAS readers and writers; segment text files; GeoJSON footprints
      >>cloud      kd-tree, normals, plane detection by region growing (paper 4)
      >>terrain    ground filter (SMRF) and terrain model: a filled grid of heights
      >>segments   3D line segments and their projection to 2D (paper 4)
@@ -602,6 +602,58 @@ PSIMP_API psimp_result psimp_pointcloud_read_memory(const void *data, size_t siz
  * out: zeroed on failure; free with psimp_mesh_free. diag: may be NULL. */
 PSIMP_API psimp_result psimp_mesh_read_memory(const void *data, size_t size, psimp_file_format format,
                                               void *alloc_ctx, psimp_mesh *out, psimp_diag *diag);
+
+/* ---- building footprints: GeoJSON ---- */
+
+/* Building footprints read from GeoJSON (RFC 7946), in the coordinates of the points (no
+ * reprojection: the CRS member is ignored). Feature f has the polygons
+ * feature_offsets[f] .. feature_offsets[f + 1]) (a Polygon is one, a MultiPolygon keeps all its
+ * parts in its one feature); polygon p has the rings polygon_offsets[p] .. polygon_offsets[p + 1]),
+ * the first the outer ring, the others holes; ring k has the vertices
+ * points[ring_offsets[k] .. ring_offsets[k + 1]), at least 3, not closed (GeoJSON's repeated
+ * last position and consecutive repeats dropped), in the file's order (either orientation).
+ * ids[f]: the feature's "id" (a string as decoded, a number as written), "f<f>" when it has none
+ * (id_given[f] = 0); ids are unique: a later duplicate becomes "<id>~<f>". properties[f]: the
+ * feature's "properties" object as raw JSON text (valid, as written), or NULL (absent or null).
+ * Free with psimp_footprints_free. */
+typedef struct psimp_footprints {
+    size_t feature_count, polygon_count, ring_count, point_count;
+    psimp_vec2 *points;          /* point_count */
+    size_t *ring_offsets;        /* ring_count + 1 */
+    size_t *polygon_offsets;     /* polygon_count + 1 */
+    size_t *feature_offsets;     /* feature_count + 1 */
+    const char **ids;            /* feature_count, NUL-terminated */
+    const char **properties;     /* feature_count, NUL-terminated, or NULL */
+    unsigned char *id_given;     /* feature_count */
+    char *text;                  /* storage of the strings */
+    size_t text_size;
+    void *alloc_ctx;
+} psimp_footprints;
+
+/* Parses GeoJSON footprints: a FeatureCollection, a single Feature, or a bare Polygon or
+ * MultiPolygon geometry (one feature, no id, no properties). The JSON is read strictly
+ * (RFC 8259: no comments, trailing commas, NaN or single quotes; strings valid UTF-8 with valid
+ * escapes; nesting at most PSIMP_JSON_MAX_DEPTH; a member name twice in one object, compared as
+ * written, is an error). Positions take x and y (a third and further coordinates are ignored).
+ * Errors: PSIMP_ERR_PARSE (malformed JSON or GeoJSON: an open ring, a ring of fewer than 3
+ * distinct vertices, a feature without geometry...), PSIMP_ERR_UNSUPPORTED (a geometry that is
+ * not a Polygon or MultiPolygon, e.g. a Point or a GeometryCollection: an error, not skipped, so
+ * that no footprint is lost unnoticed), PSIMP_ERR_NONFINITE (a coordinate that overflows a
+ * double, e.g. 1e400), PSIMP_ERR_TOO_LARGE, PSIMP_ERR_OUT_OF_MEMORY; diag->line (1-based),
+ * diag->byte_offset and a message saying "line L, byte B: ..." point at the offending value.
+ * An empty collection is PSIMP_OK with 0 features. text need not be NUL-terminated. Memory is
+ * proportional to `length`. out: zeroed on failure. diag: may be NULL. */
+#define PSIMP_JSON_MAX_DEPTH 64
+PSIMP_API psimp_result psimp_footprints_parse(const char *text, size_t length, void *alloc_ctx,
+                                              psimp_footprints *out, psimp_diag *diag);
+/* Frees the footprints; accepts a zeroed object and may be called twice. */
+PSIMP_API void psimp_footprints_free(psimp_footprints *fp);
+#ifndef POLYSIMP_NO_STDIO
+/* Reads a GeoJSON file whole and parses it (psimp_footprints_parse); a missing file is
+ * PSIMP_ERR_IO. */
+PSIMP_API psimp_result psimp_footprints_load(const char *path, void *alloc_ctx, psimp_footprints *out,
+                                             psimp_diag *diag);
+#endif
 
 #ifndef POLYSIMP_NO_STDIO
 /* Reads a segment text file (see psimp_segments_parse_text); a missing file is PSIMP_ERR_IO. */
@@ -10928,6 +10980,684 @@ PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh,
     return r;
 }
 #endif /* POLYSIMP_NO_STDIO */
+
+/* ---- JSON (strict RFC 8259) and GeoJSON footprints ----
+ * The JSON parser is iterative (an explicit stack of PSIMP_JSON_MAX_DEPTH containers, no
+ * recursion) and builds a flat array of nodes in document order: a container's members follow
+ * it, and `sub` skips a whole subtree. At most one node per input byte, so memory follows the
+ * input. Member names are nodes of their own, before their values. */
+enum { PSIMP__JSON_NULL = 0, PSIMP__JSON_BOOL = 1, PSIMP__JSON_NUMBER = 2, PSIMP__JSON_STRING = 3,
+       PSIMP__JSON_ARRAY = 4, PSIMP__JSON_OBJECT = 5 };
+typedef struct psimp__json_node {
+    size_t off, len;  /* the value's text (strings with their quotes) */
+    size_t sub;       /* nodes in the subtree, this one included */
+    size_t count;     /* elements of an array, members of an object */
+    double num;       /* NUMBER: the value when finite */
+    int type;
+    int finite;       /* NUMBER: 1 when it fits a double */
+} psimp__json_node;
+typedef struct psimp__json {
+    const char *s;
+    size_t n;
+    psimp__json_node *nodes;
+    size_t count, cap;
+    void *ctx;
+} psimp__json;
+
+static size_t psimp__json_line(const char *s, size_t n, size_t off)
+{
+    size_t i, line = 1;
+    for (i = 0; i < off && i < n; ++i) line += s[i] == '\n';
+    return line;
+}
+static psimp_result psimp__json_fail(const psimp__json *j, psimp_diag *diag, psimp_result r, size_t off, const char *what)
+{
+    size_t line = psimp__json_line(j->s, j->n, off);
+    return psimp__io_fail(diag, r, line, off, "line %z, byte %z: %s", line, off, what);
+}
+static size_t psimp__json_ws(const psimp__json *j, size_t i)
+{
+    while (i < j->n && (j->s[i] == ' ' || j->s[i] == '\t' || j->s[i] == '\n' || j->s[i] == '\r')) ++i;
+    return i;
+}
+static int psimp__json_hex(int c)
+{
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+/* 4 hex digits at s[i..i+4): the code unit, or -1. */
+static long psimp__json_u4(const psimp__json *j, size_t i)
+{
+    long v = 0;
+    size_t k;
+    if (i + 4 > j->n) return -1;
+    for (k = 0; k < 4; ++k) {
+        int h = psimp__json_hex((unsigned char)j->s[i + k]);
+        if (h < 0) return -1;
+        v = v * 16 + h;
+    }
+    return v;
+}
+/* The string starting at the quote s[*i]; *i ends after the closing quote. NULL or the error. */
+static const char *psimp__json_string(const psimp__json *j, size_t *i)
+{
+    const unsigned char *s = PSIMP__CAST(const unsigned char *, j->s);
+    size_t k = *i + 1;
+    for (;;) {
+        unsigned c;
+        if (k >= j->n) { *i = k; return "unterminated string"; }
+        c = s[k];
+        if (c == '"') break;
+        if (c < 0x20) { *i = k; return "control character in a string (escape it)"; }
+        if (c == '\\') {
+            int e = k + 1 < j->n ? s[k + 1] : 0;
+            if (e == 'u') {
+                long u = psimp__json_u4(j, k + 2);
+                if (u < 0) { *i = k; return "bad \\u escape (4 hex digits expected)"; }
+                if (u >= 0xDC00 && u <= 0xDFFF) { *i = k; return "lone low surrogate in a \\u escape"; }
+                if (u >= 0xD800 && u <= 0xDBFF) {
+                    long w = (k + 7 < j->n && s[k + 6] == '\\' && s[k + 7] == 'u') ? psimp__json_u4(j, k + 8) : -1;
+                    if (w < 0xDC00 || w > 0xDFFF) { *i = k; return "high surrogate without its low half in a \\u escape"; }
+                    k += 12;
+                } else {
+                    k += 6;
+                }
+                continue;
+            }
+            if (e != '"' && e != '\\' && e != '/' && e != 'b' && e != 'f' && e != 'n' && e != 'r' && e != 't') {
+                *i = k;
+                return "bad escape in a string";
+            }
+            k += 2;
+            continue;
+        }
+        if (c >= 0x80) { /* UTF-8: shortest form, no surrogates, at most U+10FFFF */
+            size_t len = c >= 0xF0 ? 4 : c >= 0xE0 ? 3 : 2, t;
+            unsigned long cp = c & (len == 2 ? 0x1Fu : len == 3 ? 0x0Fu : 0x07u);
+            if (c < 0xC2 || c > 0xF4 || k + len > j->n) { *i = k; return "invalid UTF-8 in a string"; }
+            for (t = 1; t < len; ++t) {
+                if ((s[k + t] & 0xC0u) != 0x80u) { *i = k; return "invalid UTF-8 in a string"; }
+                cp = cp << 6 | (s[k + t] & 0x3Fu);
+            }
+            if ((len == 3 && cp < 0x800) || (len == 4 && (cp < 0x10000 || cp > 0x10FFFF)) ||
+                (cp >= 0xD800 && cp <= 0xDFFF)) { *i = k; return "invalid UTF-8 in a string"; }
+            k += len;
+            continue;
+        }
+        ++k;
+    }
+    *i = k + 1;
+    return NULL;
+}
+/* The number at s[*i] (JSON grammar); *i ends after it. NULL or the error. */
+static const char *psimp__json_number(const psimp__json *j, size_t *i, psimp__json_node *nd)
+{
+    const char *s = j->s;
+    size_t k = *i, n = j->n, d0;
+    int r;
+    if (k < n && s[k] == '-') ++k;
+    if (k >= n || s[k] < '0' || s[k] > '9') { *i = k; return "bad number (a digit expected)"; }
+    if (s[k] == '0') ++k;
+    else while (k < n && s[k] >= '0' && s[k] <= '9') ++k;
+    if (k < n && s[k] == '.') {
+        d0 = ++k;
+        while (k < n && s[k] >= '0' && s[k] <= '9') ++k;
+        if (k == d0) { *i = k; return "bad number (a digit expected after '.')"; }
+    }
+    if (k < n && (s[k] == 'e' || s[k] == 'E')) {
+        ++k;
+        if (k < n && (s[k] == '+' || s[k] == '-')) ++k;
+        d0 = k;
+        while (k < n && s[k] >= '0' && s[k] <= '9') ++k;
+        if (k == d0) { *i = k; return "bad number (a digit expected in the exponent)"; }
+    }
+    r = psimp__io_parse_double(s + *i, k - *i, &nd->num);
+    nd->finite = r == 1;
+    if (r != 1) nd->num = 0.0; /* overflow, or too long to convert: no coordinate */
+    *i = k;
+    return NULL;
+}
+
+static psimp_result psimp__json_push(psimp__json *j, int type, size_t off, size_t *index)
+{
+    psimp_result r;
+    psimp__json_node *nd;
+    if ((r = PSIMP__GROW(j->ctx, j->nodes, j->cap, j->count + 1)) != PSIMP_OK) return r;
+    nd = &j->nodes[j->count];
+    memset(nd, 0, sizeof(*nd));
+    nd->type = type;
+    nd->off = off;
+    nd->sub = 1;
+    *index = j->count++;
+    return PSIMP_OK;
+}
+
+static int psimp__json_cmp_key(const void *a, const void *b, void *ctx)
+{
+    const psimp__json *j = PSIMP__CAST(const psimp__json *, ctx);
+    const psimp__json_node *x = &j->nodes[*PSIMP__CAST(const size_t *, a)], *y = &j->nodes[*PSIMP__CAST(const size_t *, b)];
+    size_t n = x->len < y->len ? x->len : y->len;
+    int c = memcmp(j->s + x->off, j->s + y->off, n);
+    if (c) return c;
+    return (x->len > y->len) - (x->len < y->len);
+}
+
+/* Every object's member names distinct (as written). */
+static psimp_result psimp__json_unique_keys(psimp__json *j, psimp_diag *diag)
+{
+    size_t *keys = NULL, cap = 0, o, m, k;
+    psimp_result r = PSIMP_OK;
+    for (o = 0; o < j->count && r == PSIMP_OK; ++o) {
+        const psimp__json_node *nd = &j->nodes[o];
+        if (nd->type != PSIMP__JSON_OBJECT || nd->count < 2) continue;
+        if ((r = PSIMP__GROW(j->ctx, keys, cap, nd->count)) != PSIMP_OK) break;
+        for (m = 0, k = o + 1; m < nd->count; ++m) {
+            keys[m] = k;
+            k += 1 + j->nodes[k + 1].sub;
+        }
+        if ((r = psimp__sort(j->ctx, keys, nd->count, sizeof(size_t), psimp__json_cmp_key, j)) != PSIMP_OK) break;
+        for (m = 1; m < nd->count; ++m)
+            if (psimp__json_cmp_key(&keys[m - 1], &keys[m], j) == 0) {
+                size_t at = keys[m - 1] > keys[m] ? keys[m - 1] : keys[m];
+                r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, j->nodes[at].off, "duplicate member name in an object");
+                break;
+            }
+    }
+    psimp__free(j->ctx, keys, cap * sizeof(size_t));
+    return r;
+}
+
+/* Parses the whole text into j->nodes. */
+static psimp_result psimp__json_parse(psimp__json *j, psimp_diag *diag)
+{
+    size_t stack[PSIMP_JSON_MAX_DEPTH], i, k;
+    int depth = 0;
+    psimp_result r;
+    const char *err;
+    i = psimp__json_ws(j, 0);
+    if (j->n >= 3 && (unsigned char)j->s[0] == 0xEF && (unsigned char)j->s[1] == 0xBB && (unsigned char)j->s[2] == 0xBF)
+        return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, 0, "byte order mark (JSON text is UTF-8 without one)");
+    for (;;) {
+        int c;
+        /* a value at i */
+        if (i >= j->n) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "unexpected end of input (a value expected)");
+        c = (unsigned char)j->s[i];
+        if (c == '{' || c == '[') {
+            if (depth == PSIMP_JSON_MAX_DEPTH)
+                return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "nesting deeper than PSIMP_JSON_MAX_DEPTH (64)");
+            if ((r = psimp__json_push(j, c == '{' ? PSIMP__JSON_OBJECT : PSIMP__JSON_ARRAY, i, &k)) != PSIMP_OK) return r;
+            stack[depth++] = k;
+            i = psimp__json_ws(j, i + 1);
+            if (i < j->n && j->s[i] == (c == '{' ? '}' : ']')) {
+                j->nodes[k].len = i + 1 - j->nodes[k].off;
+                depth--;
+                ++i;
+                goto after;
+            }
+            if (c == '[') continue;
+            goto key;
+        }
+        if (c == '"') {
+            if ((r = psimp__json_push(j, PSIMP__JSON_STRING, i, &k)) != PSIMP_OK) return r;
+            if ((err = psimp__json_string(j, &i)) != NULL) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, err);
+        } else if (c == '-' || (c >= '0' && c <= '9')) {
+            if ((r = psimp__json_push(j, PSIMP__JSON_NUMBER, i, &k)) != PSIMP_OK) return r;
+            if ((err = psimp__json_number(j, &i, &j->nodes[k])) != NULL) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, err);
+        } else {
+            static const char *const lit[3] = {"null", "true", "false"};
+            int w;
+            for (w = 0; w < 3; ++w) {
+                size_t ln = strlen(lit[w]);
+                if (j->n - i >= ln && memcmp(j->s + i, lit[w], ln) == 0) break;
+            }
+            if (w == 3) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "unexpected character (a value expected)");
+            if ((r = psimp__json_push(j, w ? PSIMP__JSON_BOOL : PSIMP__JSON_NULL, i, &k)) != PSIMP_OK) return r;
+            i += strlen(lit[w]);
+        }
+        j->nodes[k].len = i - j->nodes[k].off;
+    after:
+        for (;;) { /* after a value: a comma, the end of containers, or the end of the text */
+            psimp__json_node *top;
+            i = psimp__json_ws(j, i);
+            if (depth == 0) {
+                if (i != j->n) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "text after the JSON value");
+                return psimp__json_unique_keys(j, diag);
+            }
+            top = &j->nodes[stack[depth - 1]];
+            if (i >= j->n)
+                return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, top->type == PSIMP__JSON_ARRAY ? "unexpected end of input in an array"
+                                                                                              : "unexpected end of input in an object");
+            if (j->s[i] == ',') {
+                top->count++;
+                i = psimp__json_ws(j, i + 1);
+                if (top->type == PSIMP__JSON_ARRAY) break;
+                goto key;
+            }
+            if (j->s[i] != (top->type == PSIMP__JSON_ARRAY ? ']' : '}'))
+                return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, top->type == PSIMP__JSON_ARRAY ? "',' or ']' expected"
+                                                                                              : "',' or '}' expected");
+            top->count++;
+            top->len = i + 1 - top->off;
+            top->sub = j->count - stack[depth - 1];
+            depth--;
+            ++i;
+        }
+        continue;
+    key:
+        if (i >= j->n || j->s[i] != '"')
+            return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "a member name (a string in double quotes) expected");
+        if ((r = psimp__json_push(j, PSIMP__JSON_STRING, i, &k)) != PSIMP_OK) return r;
+        if ((err = psimp__json_string(j, &i)) != NULL) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, err);
+        j->nodes[k].len = i - j->nodes[k].off;
+        i = psimp__json_ws(j, i);
+        if (i >= j->n || j->s[i] != ':') return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "':' expected after a member name");
+        i = psimp__json_ws(j, i + 1);
+    }
+}
+
+/* Decodes string node k (escapes resolved, UTF-8 out) into out (room for the raw length);
+ * returns the length. */
+static size_t psimp__json_decode(const psimp__json *j, size_t k, char *out)
+{
+    const psimp__json_node *nd = &j->nodes[k];
+    size_t i = nd->off + 1, e = nd->off + nd->len - 1, n = 0;
+    while (i < e) {
+        char c = j->s[i];
+        unsigned long cp;
+        if (c != '\\') { out[n++] = c; ++i; continue; }
+        c = j->s[i + 1];
+        if (c != 'u') {
+            out[n++] = c == 'b' ? '\b' : c == 'f' ? '\f' : c == 'n' ? '\n' : c == 'r' ? '\r' : c == 't' ? '\t' : c;
+            i += 2;
+            continue;
+        }
+        cp = (unsigned long)psimp__json_u4(j, i + 2);
+        i += 6;
+        if (cp >= 0xD800 && cp <= 0xDBFF) { /* validated: a low half follows */
+            cp = 0x10000 + ((cp - 0xD800) << 10) + ((unsigned long)psimp__json_u4(j, i + 2) - 0xDC00);
+            i += 6;
+        }
+        if (cp < 0x80) out[n++] = (char)cp;
+        else if (cp < 0x800) { out[n++] = (char)(0xC0 | (cp >> 6)); out[n++] = (char)(0x80 | (cp & 0x3F)); }
+        else if (cp < 0x10000) {
+            out[n++] = (char)(0xE0 | (cp >> 12)); out[n++] = (char)(0x80 | ((cp >> 6) & 0x3F));
+            out[n++] = (char)(0x80 | (cp & 0x3F));
+        } else {
+            out[n++] = (char)(0xF0 | (cp >> 18)); out[n++] = (char)(0x80 | ((cp >> 12) & 0x3F));
+            out[n++] = (char)(0x80 | ((cp >> 6) & 0x3F)); out[n++] = (char)(0x80 | (cp & 0x3F));
+        }
+    }
+    return n;
+}
+/* 1 when string node k decodes to the ASCII word w. */
+static int psimp__json_is(const psimp__json *j, size_t k, const char *w)
+{
+    char buf[40];
+    size_t n;
+    if (j->nodes[k].type != PSIMP__JSON_STRING || j->nodes[k].len > sizeof(buf)) return 0;
+    n = psimp__json_decode(j, k, buf);
+    return n == strlen(w) && memcmp(buf, w, n) == 0;
+}
+/* The value of member `name` of object node o, or 0 (node 0 is the root, never a member). */
+static size_t psimp__json_member(const psimp__json *j, size_t o, const char *name)
+{
+    size_t m, k = o + 1;
+    for (m = 0; m < j->nodes[o].count; ++m) {
+        if (psimp__json_is(j, k, name)) return k + 1;
+        k += 1 + j->nodes[k + 1].sub;
+    }
+    return 0;
+}
+
+/* ---- GeoJSON ---- */
+typedef struct psimp__geo {
+    psimp__json j;
+    psimp_footprints *fp;
+    size_t cap_pts, cap_ring, cap_poly, cap_feat, cap_text, cap_str;
+    size_t *str;         /* 2 per feature: offsets of id and properties in text, SIZE_MAX for none */
+    psimp_diag *diag;
+} psimp__geo;
+
+static psimp_result psimp__geo_text(psimp__geo *g, const char *s, size_t n, size_t *at)
+{
+    psimp_footprints *fp = g->fp;
+    psimp_result r;
+    if ((r = PSIMP__GROW(g->j.ctx, fp->text, g->cap_text, fp->text_size + n + 1)) != PSIMP_OK) return r;
+    if (n) memcpy(fp->text + fp->text_size, s, n);
+    fp->text[fp->text_size + n] = '\0';
+    *at = fp->text_size;
+    fp->text_size += n + 1;
+    return PSIMP_OK;
+}
+
+static psimp_result psimp__geo_ring(psimp__geo *g, size_t k)
+{
+    psimp__json *j = &g->j;
+    psimp_footprints *fp = g->fp;
+    size_t m, e = k + 1, start = fp->point_count;
+    psimp_result r;
+    if (j->nodes[k].type != PSIMP__JSON_ARRAY) return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[k].off, "a ring (an array of positions) expected");
+    if (j->nodes[k].count < 4)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[k].off, "a ring needs at least 4 positions (closed: the last repeats the first)");
+    for (m = 0; m < j->nodes[k].count; ++m, e += j->nodes[e].sub) {
+        const psimp__json_node *p = &j->nodes[e];
+        psimp_vec2 v;
+        if (p->type != PSIMP__JSON_ARRAY || p->count < 2 || j->nodes[e + 1].type != PSIMP__JSON_NUMBER ||
+            j->nodes[e + 2].type != PSIMP__JSON_NUMBER)
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, p->off, "a position (an array of 2 or 3 numbers) expected");
+        if (!j->nodes[e + 1].finite || !j->nodes[e + 2].finite)
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_NONFINITE, p->off, "a coordinate out of the range of a double");
+        v.x = j->nodes[e + 1].num;
+        v.y = j->nodes[e + 2].num;
+        if (m + 1 == j->nodes[k].count) {
+            if (v.x != fp->points[start].x || v.y != fp->points[start].y)
+                return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, p->off, "the ring is not closed (its last position differs from its first)");
+            break;
+        }
+        if (fp->point_count > start && v.x == fp->points[fp->point_count - 1].x && v.y == fp->points[fp->point_count - 1].y)
+            continue;
+        if ((r = PSIMP__GROW(j->ctx, fp->points, g->cap_pts, fp->point_count + 1)) != PSIMP_OK) return r;
+        fp->points[fp->point_count++] = v;
+    }
+    if (fp->point_count - start < 3)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[k].off, "a ring of fewer than 3 distinct vertices");
+    if ((r = PSIMP__GROW(j->ctx, fp->ring_offsets, g->cap_ring, fp->ring_count + 2)) != PSIMP_OK) return r;
+    fp->ring_offsets[++fp->ring_count] = fp->point_count;
+    return PSIMP_OK;
+}
+
+static psimp_result psimp__geo_polygon(psimp__geo *g, size_t k)
+{
+    psimp__json *j = &g->j;
+    psimp_footprints *fp = g->fp;
+    size_t m, e = k + 1;
+    psimp_result r;
+    if (j->nodes[k].type != PSIMP__JSON_ARRAY || j->nodes[k].count == 0)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[k].off, "a polygon (an array of one or more rings) expected");
+    for (m = 0; m < j->nodes[k].count; ++m, e += j->nodes[e].sub)
+        if ((r = psimp__geo_ring(g, e)) != PSIMP_OK) return r;
+    if ((r = PSIMP__GROW(j->ctx, fp->polygon_offsets, g->cap_poly, fp->polygon_count + 2)) != PSIMP_OK) return r;
+    fp->polygon_offsets[++fp->polygon_count] = fp->ring_count;
+    return PSIMP_OK;
+}
+
+/* Node k: a Feature (is_feature) with its geometry, id and properties, or a bare geometry. */
+static psimp_result psimp__geo_feature(psimp__geo *g, size_t k, int is_feature)
+{
+    psimp__json *j = &g->j;
+    psimp_footprints *fp = g->fp;
+    size_t geo = k, feature = k, type, coords, m, e, *str;
+    psimp_result r;
+    int multi;
+    if ((r = PSIMP__GROW(j->ctx, g->str, g->cap_str, 2 * fp->feature_count + 2)) != PSIMP_OK) return r;
+    str = g->str + 2 * fp->feature_count;
+    str[0] = str[1] = SIZE_MAX;
+    if (is_feature) {
+        size_t id = psimp__json_member(j, feature, "id"), pr = psimp__json_member(j, feature, "properties");
+        geo = psimp__json_member(j, feature, "geometry");
+        if (!geo || j->nodes[geo].type == PSIMP__JSON_NULL)
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[feature].off, "a feature without geometry");
+        if (id && j->nodes[id].type == PSIMP__JSON_STRING) {
+            char *tmp = PSIMP__CAST(char *, psimp__alloc(j->ctx, j->nodes[id].len));
+            size_t n;
+            if (!tmp) return PSIMP_ERR_OUT_OF_MEMORY;
+            n = psimp__json_decode(j, id, tmp);
+            r = psimp__geo_text(g, tmp, n, &str[0]);
+            psimp__free(j->ctx, tmp, j->nodes[id].len);
+            if (r != PSIMP_OK) return r;
+            if (strlen(fp->text + str[0]) != n)
+                return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[id].off, "a feature id holding a NUL character");
+        } else if (id && j->nodes[id].type == PSIMP__JSON_NUMBER) {
+            if ((r = psimp__geo_text(g, j->s + j->nodes[id].off, j->nodes[id].len, &str[0])) != PSIMP_OK) return r;
+        } else if (id) {
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[id].off, "a feature id must be a string or a number");
+        }
+        if (pr && j->nodes[pr].type == PSIMP__JSON_OBJECT) {
+            if ((r = psimp__geo_text(g, j->s + j->nodes[pr].off, j->nodes[pr].len, &str[1])) != PSIMP_OK) return r;
+        } else if (pr && j->nodes[pr].type != PSIMP__JSON_NULL) {
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[pr].off, "feature properties must be an object or null");
+        }
+    }
+    if (j->nodes[geo].type != PSIMP__JSON_OBJECT)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[geo].off, "a geometry (an object) expected");
+    type = psimp__json_member(j, geo, "type");
+    if (!type || j->nodes[type].type != PSIMP__JSON_STRING)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[geo].off, "a geometry without a \"type\" string");
+    multi = psimp__json_is(j, type, "MultiPolygon");
+    if (!multi && !psimp__json_is(j, type, "Polygon")) {
+        size_t line = psimp__json_line(j->s, j->n, j->nodes[type].off);
+        return psimp__io_fail(g->diag, PSIMP_ERR_UNSUPPORTED, line, j->nodes[type].off,
+                              "line %z, byte %z: geometry type %t is no footprint (Polygon or MultiPolygon expected)", line,
+                              j->nodes[type].off, j->s + j->nodes[type].off, j->nodes[type].len);
+    }
+    coords = psimp__json_member(j, geo, "coordinates");
+    if (!coords || j->nodes[coords].type != PSIMP__JSON_ARRAY)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[geo].off, "a geometry without a \"coordinates\" array");
+    if (fp->feature_count + 1 >= (size_t)PSIMP_NONE)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_TOO_LARGE, j->nodes[geo].off, "too many features");
+    if (!multi) {
+        if ((r = psimp__geo_polygon(g, coords)) != PSIMP_OK) return r;
+    } else {
+        if (j->nodes[coords].count == 0)
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[coords].off, "a MultiPolygon without polygons");
+        for (m = 0, e = coords + 1; m < j->nodes[coords].count; ++m, e += j->nodes[e].sub)
+            if ((r = psimp__geo_polygon(g, e)) != PSIMP_OK) return r;
+    }
+    if ((r = PSIMP__GROW(j->ctx, fp->feature_offsets, g->cap_feat, fp->feature_count + 2)) != PSIMP_OK) return r;
+    fp->feature_offsets[++fp->feature_count] = fp->polygon_count;
+    return PSIMP_OK;
+}
+
+/* Appends the decimal digits of v to buf (room for 21); returns the new length. */
+static size_t psimp__geo_utoa(char *buf, size_t n, size_t v)
+{
+    char d[24];
+    size_t k = 0;
+    do { d[k++] = (char)('0' + (int)(v % 10u)); v /= 10u; } while (v);
+    while (k) buf[n++] = d[--k];
+    return n;
+}
+
+static const char *psimp__geo_id(const psimp__geo *g, size_t f) { return g->fp->text + g->str[2 * f]; }
+static int psimp__geo_cmp_id(const void *a, const void *b, void *ctx)
+{
+    const psimp__geo *g = PSIMP__CAST(const psimp__geo *, ctx);
+    size_t x = *PSIMP__CAST(const size_t *, a), y = *PSIMP__CAST(const size_t *, b);
+    int c = strcmp(psimp__geo_id(g, x), psimp__geo_id(g, y));
+    return c ? c : (x > y) - (x < y);
+}
+
+/* Names for features without an id, and unique ids (offsets into the text: it still grows). */
+static psimp_result psimp__geo_finish(psimp__geo *g)
+{
+    psimp_footprints *fp = g->fp;
+    void *ctx = g->j.ctx;
+    size_t F = fp->feature_count, f, *ord = NULL, round;
+    psimp_result r = PSIMP_OK;
+    char name[32];
+    if (F == 0) return PSIMP_OK;
+    fp->ids = PSIMP__CAST(const char **, psimp__alloc_array(ctx, F, sizeof(char *)));
+    fp->properties = PSIMP__CAST(const char **, psimp__alloc_array(ctx, F, sizeof(char *)));
+    fp->id_given = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, F, 1));
+    ord = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, F, sizeof(size_t)));
+    if (!fp->ids || !fp->properties || !fp->id_given || !ord) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (f = 0; f < F; ++f) {
+        fp->id_given[f] = g->str[2 * f] != SIZE_MAX;
+        fp->ids[f] = fp->properties[f] = NULL;
+        name[0] = 'f';
+        if (!fp->id_given[f] && (r = psimp__geo_text(g, name, psimp__geo_utoa(name, 1, f), &g->str[2 * f])) != PSIMP_OK)
+            goto done;
+    }
+    /* a later duplicate becomes "<id>~<f>", again while renamed ids still collide */
+    for (round = 0; round <= F; ++round) {
+        size_t dups = 0;
+        for (f = 0; f < F; ++f) ord[f] = f;
+        if ((r = psimp__sort(ctx, ord, F, sizeof(size_t), psimp__geo_cmp_id, g)) != PSIMP_OK) goto done;
+        for (f = 1; f < F; ++f) {
+            size_t a = ord[f - 1], b = ord[f], at, n0, n;
+            char *tmp;
+            if (strcmp(psimp__geo_id(g, a), psimp__geo_id(g, b)) != 0) continue;
+            n0 = strlen(psimp__geo_id(g, b));
+            tmp = PSIMP__CAST(char *, psimp__alloc(ctx, n0 + 24));
+            if (!tmp) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+            memcpy(tmp, psimp__geo_id(g, b), n0);
+            tmp[n0] = '~';
+            n = psimp__geo_utoa(tmp, n0 + 1, b);
+            r = psimp__geo_text(g, tmp, n, &at);
+            psimp__free(ctx, tmp, n0 + 24);
+            if (r != PSIMP_OK) goto done;
+            g->str[2 * b] = at;
+            dups++;
+        }
+        if (!dups) break;
+    }
+    if (round > F) r = PSIMP_ERR_INTERNAL;
+done:
+    psimp__free(ctx, ord, F * sizeof(size_t));
+    return r;
+}
+
+PSIMP_API void psimp_footprints_free(psimp_footprints *fp)
+{
+    void *ctx;
+    if (!fp) return;
+    ctx = fp->alloc_ctx;
+    psimp__free(ctx, fp->points, fp->point_count * sizeof(psimp_vec2));
+    psimp__free(ctx, fp->ring_offsets, (fp->ring_count + 1) * sizeof(size_t));
+    psimp__free(ctx, fp->polygon_offsets, (fp->polygon_count + 1) * sizeof(size_t));
+    psimp__free(ctx, fp->feature_offsets, (fp->feature_count + 1) * sizeof(size_t));
+    psimp__free(ctx, PSIMP__CAST(void *, fp->ids), fp->feature_count * sizeof(char *));
+    psimp__free(ctx, PSIMP__CAST(void *, fp->properties), fp->feature_count * sizeof(char *));
+    psimp__free(ctx, fp->id_given, fp->feature_count);
+    psimp__free(ctx, fp->text, fp->text_size);
+    memset(fp, 0, sizeof(*fp));
+    fp->alloc_ctx = ctx;
+}
+
+/* Arrays shrunk to their counts, so that psimp_footprints_free knows every size. */
+static psimp_result psimp__geo_shrink(psimp__geo *g)
+{
+    psimp_footprints *fp = g->fp;
+    void *ctx = g->j.ctx;
+    psimp_result r;
+#define PSIMP__GEO_SHRINK(arr, cap, n) \
+    if ((r = psimp__io_shrink(ctx, PSIMP__CAST(void **, PSIMP__CAST(void *, &(arr))), (cap) * sizeof(*(arr)), \
+                              (n) * sizeof(*(arr)))) != PSIMP_OK) return r; \
+    (cap) = (n)
+    PSIMP__GEO_SHRINK(fp->points, g->cap_pts, fp->point_count);
+    PSIMP__GEO_SHRINK(fp->ring_offsets, g->cap_ring, fp->ring_count + 1);
+    PSIMP__GEO_SHRINK(fp->polygon_offsets, g->cap_poly, fp->polygon_count + 1);
+    PSIMP__GEO_SHRINK(fp->feature_offsets, g->cap_feat, fp->feature_count + 1);
+    PSIMP__GEO_SHRINK(fp->text, g->cap_text, fp->text_size);
+#undef PSIMP__GEO_SHRINK
+    return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_footprints_parse(const char *text, size_t length, void *alloc_ctx,
+                                              psimp_footprints *out, psimp_diag *diag)
+{
+    psimp__geo g;
+    psimp__json *j = &g.j;
+    psimp_result r;
+    size_t type;
+    psimp__io_diag_reset(diag);
+    if (out) { memset(out, 0, sizeof(*out)); out->alloc_ctx = alloc_ctx; }
+    if (!out || (!text && length)) return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: NULL argument");
+    memset(&g, 0, sizeof g);
+    j->s = text ? text : "";
+    j->n = length;
+    j->ctx = alloc_ctx;
+    g.fp = out;
+    g.diag = diag;
+    r = PSIMP__GROW(alloc_ctx, out->ring_offsets, g.cap_ring, 1);
+    if (r == PSIMP_OK) r = PSIMP__GROW(alloc_ctx, out->polygon_offsets, g.cap_poly, 1);
+    if (r == PSIMP_OK) r = PSIMP__GROW(alloc_ctx, out->feature_offsets, g.cap_feat, 1);
+    if (r == PSIMP_OK) {
+        out->ring_offsets[0] = out->polygon_offsets[0] = out->feature_offsets[0] = 0;
+        r = psimp__json_parse(j, diag);
+    }
+    if (r == PSIMP_OK && j->nodes[0].type != PSIMP__JSON_OBJECT)
+        r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, j->nodes[0].off, "GeoJSON: the top level is not an object");
+    if (r == PSIMP_OK) {
+        type = psimp__json_member(j, 0, "type");
+        if (!type || j->nodes[type].type != PSIMP__JSON_STRING) {
+            r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, 0, "GeoJSON: no \"type\" string at the top level");
+        } else if (psimp__json_is(j, type, "FeatureCollection")) {
+            size_t fs = psimp__json_member(j, 0, "features"), m, e;
+            if (!fs || j->nodes[fs].type != PSIMP__JSON_ARRAY)
+                r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, 0, "GeoJSON: a FeatureCollection without a \"features\" array");
+            for (m = 0, e = fs + 1; r == PSIMP_OK && m < j->nodes[fs].count; ++m, e += j->nodes[e].sub) {
+                size_t t = j->nodes[e].type == PSIMP__JSON_OBJECT ? psimp__json_member(j, e, "type") : 0;
+                if (!t || !psimp__json_is(j, t, "Feature"))
+                    r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, j->nodes[e].off, "GeoJSON: a member of \"features\" that is not a Feature");
+                else
+                    r = psimp__geo_feature(&g, e, 1);
+            }
+        } else if (psimp__json_is(j, type, "Feature")) {
+            r = psimp__geo_feature(&g, 0, 1);
+        } else {
+            r = psimp__geo_feature(&g, 0, 0);
+        }
+    }
+    if (r == PSIMP_OK) r = psimp__geo_finish(&g);
+    if (r == PSIMP_OK) r = psimp__geo_shrink(&g);
+    if (r == PSIMP_OK) {
+        size_t f;
+        for (f = 0; f < out->feature_count; ++f) {
+            out->ids[f] = out->text + g.str[2 * f];
+            out->properties[f] = g.str[2 * f + 1] == SIZE_MAX ? NULL : out->text + g.str[2 * f + 1];
+        }
+    }
+    if ((r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_TOO_LARGE) && diag && !diag->message[0])
+        psimp__io_fail(diag, r, 0, 0, "out of memory reading footprints");
+    psimp__free(alloc_ctx, j->nodes, j->cap * sizeof(psimp__json_node));
+    psimp__free(alloc_ctx, g.str, g.cap_str * sizeof(size_t));
+    if (r != PSIMP_OK) {
+        psimp__free(alloc_ctx, out->points, g.cap_pts * sizeof(psimp_vec2));
+        psimp__free(alloc_ctx, out->ring_offsets, g.cap_ring * sizeof(size_t));
+        psimp__free(alloc_ctx, out->polygon_offsets, g.cap_poly * sizeof(size_t));
+        psimp__free(alloc_ctx, out->feature_offsets, g.cap_feat * sizeof(size_t));
+        psimp__free(alloc_ctx, PSIMP__CAST(void *, out->ids), out->feature_count * sizeof(char *));
+        psimp__free(alloc_ctx, PSIMP__CAST(void *, out->properties), out->feature_count * sizeof(char *));
+        psimp__free(alloc_ctx, out->id_given, out->feature_count);
+        psimp__free(alloc_ctx, out->text, g.cap_text);
+        memset(out, 0, sizeof(*out));
+        out->alloc_ctx = alloc_ctx;
+    }
+    return r;
+}
+
+#ifndef POLYSIMP_NO_STDIO
+PSIMP_API psimp_result psimp_footprints_load(const char *path, void *alloc_ctx, psimp_footprints *out, psimp_diag *diag)
+{
+    FILE *f;
+    char *buf = NULL;
+    size_t n = 0, cap = 0;
+    psimp_result r = PSIMP_OK;
+    psimp__io_diag_reset(diag);
+    if (out) { memset(out, 0, sizeof(*out)); out->alloc_ctx = alloc_ctx; }
+    if (!out || !path) return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: NULL argument");
+    f = fopen(path, "rb");
+    if (!f) return psimp__io_fail(diag, PSIMP_ERR_IO, 0, 0, "cannot open '%s' for reading", path);
+    for (;;) { /* whole, by doubling: the parser needs the text in one piece */
+        size_t got;
+        if ((r = PSIMP__GROW(alloc_ctx, buf, cap, n + 65536)) != PSIMP_OK) break;
+        got = fread(buf + n, 1, cap - n, f);
+        n += got;
+        if (got == 0) {
+            if (ferror(f)) r = psimp__io_fail(diag, PSIMP_ERR_IO, 0, n, "read error in '%s'", path);
+            break;
+        }
+    }
+    fclose(f);
+    if (r == PSIMP_OK) r = psimp_footprints_parse(buf, n, alloc_ctx, out, diag);
+    else if (!diag || !diag->message[0]) psimp__io_fail(diag, r, 0, n, "out of memory reading '%s'", path);
+    psimp__free(alloc_ctx, buf, cap);
+    return r;
+}
+#endif
 
 /* =========================================================================
  * >>cloud   kd-tree, normals, plane detection by region growing          [impl]

@@ -1,6 +1,6 @@
 #!/bin/sh
 # Builds each libFuzzer target against polysimp.h and runs it for SECONDS seconds.
-# usage: sh tests/fuzz/run.sh SECONDS [TARGET...]   (targets: ply obj xyz las laz segtext; default all)
+# usage: sh tests/fuzz/run.sh SECONDS [TARGET...]   (targets: ply obj xyz las laz segtext geojson; default all)
 # env: PSIMP_HDR_DIR = directory of polysimp.h (default: the repository root).
 # Corpora live in build/fuzz/corpus_<target>, seeded from generated files; crashes are saved as
 # build/fuzz/crash_<target>-* (crash, leak, timeout, oom; "slow-unit" files are reported apart:
@@ -11,7 +11,7 @@ secs=${1:-60}
 root=$(cd "$(dirname "$0")/../.." && pwd)
 hdr=${PSIMP_HDR_DIR:-$root}
 out=$root/build/fuzz
-targets=${*:-"ply obj xyz las laz segtext"}
+targets=${*:-"ply obj xyz las laz segtext geojson"}
 mkdir -p "$out"
 seeds=$out/seeds_$$   # per run, so that two runs at once do not race
 cc -std=c99 -O1 -g -I"$root/tests" "$root/tests/fuzz/seeds.c" -o "$seeds.bin" && "$seeds.bin" "$seeds" || exit 1

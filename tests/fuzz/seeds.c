@@ -55,6 +55,25 @@ int main(int argc, char **argv)
     save_s(dir, "xyz", "a.xyz", "# x y z\n1 2 3\n4.5 5.5 6.5\n-1e3 2e-3 0\n");
     save_s(dir, "xyz", "b.xyz", "1,2,3,0,0,1\n4;5;6;0;1;0\n7 8 9 1 0 0 # c\n");
     save_s(dir, "segtext", "a.txt", "# segments\n0 0 1 1\n1.5 -2 3e2 4 # c\n\n-0.125 7 8 9\n");
+    save_s(dir, "geojson", "fc.geojson",
+           "{\"type\": \"FeatureCollection\", \"crs\": {\"type\": \"name\", \"properties\": {\"name\": \"EPSG:28992\"}},\n"
+           " \"features\": [\n"
+           "  {\"type\": \"Feature\", \"id\": \"a\\u00e9\\ud83d\\ude00\", \"properties\": {\"h\": 1.5e1, \"n\": null, \"l\": [true, false, \"x\"]},\n"
+           "   \"geometry\": {\"type\": \"Polygon\", \"coordinates\": [[[0, 0, 1], [10, 0, 1], [10, 10, 1], [0, 10, 1], [0, 0, 1]],\n"
+           "                                                      [[2, 2], [2, 4], [4, 4], [4, 2], [2, 2]]]}},\n"
+           "  {\"type\": \"Feature\", \"id\": 7, \"geometry\": {\"type\": \"MultiPolygon\", \"coordinates\":\n"
+           "   [[[[10, 0], [20, 0], [20, 10], [10, 10], [10, 0]]], [[[30, 0], [31, 0], [31, 1], [30, 0]]]]}, \"properties\": null},\n"
+           "  {\"type\": \"Feature\", \"geometry\": {\"type\": \"Polygon\", \"coordinates\": [[[-1.5e-3, 2E+2], [1, 2], [3, -4.25], [-1.5e-3, 2E+2]]]}}\n"
+           " ]}\n");
+    save_s(dir, "geojson", "feature.geojson",
+           "{\"type\":\"Feature\",\"id\":\"a\",\"properties\":{},\"geometry\":{\"type\":\"Polygon\",\"coordinates\":[[[0,0],[1,0],[0,1],[0,0]]]}}");
+    save_s(dir, "geojson", "bare.geojson", "{\"coordinates\":[[[0,0],[1,0],[1,1],[0,0]]],\"type\":\"Polygon\"}");
+    save_s(dir, "geojson", "dup.geojson",
+           "{\"type\":\"FeatureCollection\",\"features\":[{\"type\":\"Feature\",\"id\":\"x\",\"geometry\":{\"type\":\"Polygon\","
+           "\"coordinates\":[[[0,0],[1,0],[1,1],[0,0]]]}},{\"type\":\"Feature\",\"id\":\"x\",\"geometry\":{\"type\":\"Polygon\","
+           "\"coordinates\":[[[0,0],[1,0],[1,1],[0,0]]]}},{\"type\":\"Feature\",\"id\":\"x~1\",\"geometry\":{\"type\":\"Polygon\","
+           "\"coordinates\":[[[0,0],[1,0],[1,1],[0,0]]]}}]}");
+    save_s(dir, "geojson", "bad.geojson", "{\"type\":\"Point\",\"coordinates\":[1e400, 2]}");
     {
         double xyz[9] = {500001.5, 5000002.25, 101.0, 500003.0, 5000004.0, 99.5, 499999.0, 4999999.0, 100.0};
         unsigned char cls[3] = {2, 6, 9};
