@@ -1175,6 +1175,9 @@ typedef struct psimp_lift_options {
     int no_refit;           /* 1: keep the detected planes (default 0: after the graph cut the used
                                planes are refitted to their cells' points, and roofs meeting along
                                an edge within epsilon_z are made to meet exactly there) */
+    const psimp_footprints *footprints; /* psimp_lift_scene: one building per footprint (each
+                               cell goes to the footprint around its interior point, cells of none
+                               are ground); NULL = buildings from connectivity. Not copied. */
 } psimp_lift_options;
 /* Defaults: every field 0 (see each field), ground fitted, ground and footprints on. */
 PSIMP_API psimp_lift_options psimp_lift_options_default(void);
@@ -1198,6 +1201,12 @@ typedef struct psimp_lift_input {
      * it. Where there are points, they decide (ground points vote for the terrain). */
     const psimp_terrain *terrain;     /* may be NULL (no terrain mode) */
     double point_spacing;             /* metres: spacing of the non-ground points; 0 = no support test */
+    /* Buildings given (footprints, set by psimp_lift_scene): per cell a building id below
+     * building_count or PSIMP_NONE. A cell of no building is ground; the roofed cells of one id
+     * make that building, connected or not, and touching ids stay apart. NULL: buildings are the
+     * connected components of roofed cells. */
+    const psimp_index *face_building; /* partition->face_count values, or NULL */
+    size_t building_count;
 } psimp_lift_input;
 /* Cells smaller than this many expected points are below what the data resolves: they follow
  * their neighbours (slivers between near-parallel lines inside a roof). */
@@ -1346,6 +1355,14 @@ typedef struct psimp_cityjson_options {
                                  "https://www.opengis.net/def/crs/EPSG/0/32631"; may be NULL */
     const char *id_prefix;    /* CityObject ids are prefix + building id; NULL = "building_" */
     void *alloc_ctx;
+    /* Per building id b < building_info_count (e.g. the footprints' feature index, with
+     * psimp_footprints.ids and .properties): building_names[b] is its CityObject id instead of
+     * prefix + b (the names must be unique), building_attributes[b] a JSON object written as its
+     * "attributes" (it must parse as one: else _INVALID_ARGUMENT). Either array may be NULL, an
+     * entry NULL: the default. */
+    size_t building_info_count;
+    const char *const *building_names;
+    const char *const *building_attributes;
 } psimp_cityjson_options;
 PSIMP_API psimp_cityjson_options psimp_cityjson_options_default(void);
 
@@ -1603,12 +1620,32 @@ PSIMP_API psimp_result psimp_segments_add_extent(psimp_segment_set *segments, co
  * PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT or PSIMP_ERR_OUT_OF_MEMORY (planes untouched). */
 PSIMP_API psimp_result psimp_planes_expand(psimp_planes *planes, const psimp_index *index, size_t count);
 
+/* ---- footprints (psimp_footprints of >>io) ---- */
+/* The feature whose polygons contain (x, y) (even-odd over each polygon's rings, so holes are
+ * outside; the first in file order where footprints overlap), or PSIMP_NONE. O(vertices). */
+PSIMP_API psimp_index psimp_footprints_locate(const psimp_footprints *fp, double x, double y);
+/* Limits the buildings to the footprints: BUILDING points of `roles` outside every footprint
+ * become OTHER (the counts in roles follow). Every footprint must contain a point of `cloud`
+ * (of any role): else PSIMP_ERR_INVALID_ARGUMENT, with diag naming the first empty feature (its
+ * index and id), or saying that no footprint contains any point (another coordinate system?).
+ * Also PSIMP_ERR_TOO_LARGE (more features than building ids) or PSIMP_ERR_OUT_OF_MEMORY; roles
+ * are untouched on failure. O(points x features) bounding-box tests. diag may be NULL. */
+PSIMP_API psimp_result psimp_footprints_apply(const psimp_footprints *fp, const psimp_pointcloud *cloud,
+                                              psimp_point_roles *roles, psimp_diag *diag);
+/* The sides of every ring as 2D segments (a side that two touching footprints share, with the
+ * same two vertices, once), for psimp_segment_options.footprints. *out: free with
+ * psimp_segments_free_array; NULL and 0 on failure. PSIMP_OK, _INVALID_ARGUMENT, _OUT_OF_MEMORY. */
+PSIMP_API psimp_result psimp_footprints_segments(const psimp_footprints *fp, void *alloc_ctx, psimp_segment2 **out,
+                                                 size_t *count);
+
 /* The lift of a scene (psimp_lift_label then psimp_lift_mesh in terrain mode): the BUILDING
  * points of `cloud` (by `roles`) vote for the planes (`planes` of the whole cloud, see
  * psimp_planes_expand), its GROUND points for the ground label, which follows roles->terrain;
  * buildings stand on the terrain; the ground is the terrain mesh over the data area
  * (PSIMP_SURFACE_GROUND, group "ground") outside the buildings. partition may be NULL (no
- * building: the terrain alone). opt->no_ground drops the ground mesh. Returns as
+ * building: the terrain alone). opt->no_ground drops the ground mesh. With opt->footprints each
+ * cell belongs to the footprint around an interior point of it (psimp_footprints_locate), or to
+ * none (then ground); the buildings are the footprints: building id = feature index. Returns as
  * psimp_lift_mesh; `out` zeroed on failure. report may be NULL. */
 PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
                                         const psimp_planes *planes, const psimp_segment_set *segments,
@@ -1643,6 +1680,10 @@ typedef struct psimp_reconstruct_options {
     int no_roles;                     /* 1: every point is a building point and the ground one
                                          fitted plane (the paper's setting, for clouds of buildings
                                          alone); default 0: roles, terrain, vegetation tests */
+    const psimp_footprints *footprints; /* may be NULL; else the buildings are these footprints
+                                         (psimp_footprints_apply, their outlines among the segments,
+                                         psimp_lift_options.footprints): building id = feature
+                                         index. Needs the roles (no_roles 0). Not copied. */
 } psimp_reconstruct_options;
 /* Every sub-option at its own default, simplification on, except the simplification's epsilon:
  * 0, derived from the point spacing (psimp_reconstruct_epsilon). */
@@ -1666,6 +1707,9 @@ typedef struct psimp_reconstruct_report {
     size_t vegetation_points;                     /* of other_points: taken for vegetation */
     int ground_source, building_source;           /* PSIMP_ROLES_* */
     size_t planes_rejected;                       /* by psimp_planes_reject */
+    psimp_diag diag;                              /* a failed stage's diagnostic where it gives
+                                                     one (failed_stage "footprints": the footprint
+                                                     that contains no point), else zero */
 } psimp_reconstruct_report;
 
 /* Runs the whole pipeline on `cloud` (world coordinates, metres; the mesh keeps them). A cloud
@@ -11311,6 +11355,23 @@ static size_t psimp__json_member(const psimp__json *j, size_t o, const char *nam
     return 0;
 }
 
+/* PSIMP_OK when the NUL-terminated text is one JSON object, else _INVALID_ARGUMENT (or
+ * _OUT_OF_MEMORY). */
+PSIMP__MAYBE_UNUSED static psimp_result psimp__json_is_object(const char *text, void *ctx)
+{
+    psimp__json j;
+    psimp_result r;
+    memset(&j, 0, sizeof j);
+    j.s = text;
+    j.n = strlen(text);
+    j.ctx = ctx;
+    r = psimp__json_parse(&j, NULL);
+    if (r == PSIMP_OK && j.nodes[0].type != PSIMP__JSON_OBJECT) r = PSIMP_ERR_INVALID_ARGUMENT;
+    if (r == PSIMP_ERR_PARSE) r = PSIMP_ERR_INVALID_ARGUMENT;
+    psimp__free(ctx, j.nodes, j.cap * sizeof(psimp__json_node));
+    return r;
+}
+
 /* ---- GeoJSON ---- */
 typedef struct psimp__geo {
     psimp__json j;
@@ -17516,12 +17577,23 @@ static psimp_result psimp__lift_edges(psimp__lift_tmp *t, const psimp_lift_input
     return PSIMP_OK;
 }
 
-/* Buildings: connected components of non-ground cells, numbered by their lowest face. */
-static psimp_result psimp__lift_buildings(psimp__lift_tmp *t, const psimp_partition *p, psimp_lift_labelling *l)
+/* Buildings: connected components of non-ground cells, numbered by their lowest face; or the
+ * buildings given by the input (footprints). */
+static psimp_result psimp__lift_buildings(psimp__lift_tmp *t, const psimp_lift_input *in, const psimp_partition *p,
+                                          psimp_lift_labelling *l)
 {
-    psimp_index *queue = PSIMP__LIFT_TMP(t, psimp_index, p->face_count, 0);
+    psimp_index *queue;
     size_t f, head, tail, b = 0;
     psimp_index k;
+    if (in->face_building) {
+        for (f = 0; f < p->face_count; ++f) {
+            if (in->face_building[f] == PSIMP_NONE) l->face_label[f] = 0; /* forced to ground already */
+            l->face_building[f] = l->face_label[f] == 0 ? PSIMP_NONE : in->face_building[f];
+        }
+        l->building_count = in->building_count;
+        return PSIMP_OK;
+    }
+    queue = PSIMP__LIFT_TMP(t, psimp_index, p->face_count, 0);
     if (!queue) return PSIMP_ERR_OUT_OF_MEMORY;
     for (f = 0; f < p->face_count; ++f) l->face_building[f] = PSIMP_NONE;
     for (f = 0; f < p->face_count; ++f) {
@@ -17554,6 +17626,12 @@ static psimp_result psimp__lift_validate_input(const psimp_lift_input *in)
     if ((in->point_count && !in->xyz) || (in->plane_count && !in->planes)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (in->point_count >= PSIMP_NONE || in->plane_count >= PSIMP_NONE - 1) return PSIMP_ERR_TOO_LARGE;
     if (in->partition->face_count >= PSIMP_NONE / 2) return PSIMP_ERR_TOO_LARGE;
+    if (in->face_building) {
+        size_t f;
+        if (in->building_count >= PSIMP_NONE / 4) return PSIMP_ERR_TOO_LARGE;
+        for (f = 0; f < in->partition->face_count; ++f)
+            if (in->face_building[f] != PSIMP_NONE && in->face_building[f] >= in->building_count) return PSIMP_ERR_INVALID_ARGUMENT;
+    }
     return PSIMP_OK;
 }
 
@@ -18007,6 +18085,8 @@ static void psimp__lift_terrain_floors(const psimp_partition *p, const psimp_ter
             if (z < l->building_floor[bi]) l->building_floor[bi] = z;
         }
     }
+    for (b = 0; b < l->building_count; ++b) /* a given building whose cells all became ground */
+        if (!(l->building_floor[b] < HUGE_VAL)) l->building_floor[b] = 0.0;
 }
 
 PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_lift_options *opt,
@@ -18083,6 +18163,12 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
     }
+    if (in->face_building) { /* given buildings: a cell of none is ground */
+        unsigned char *fo = PSIMP__LIFT_TMP(&t, unsigned char, F, 0);
+        if (!fo) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0; i < F; ++i) fo[i] = (unsigned char)((s.forced && s.forced[i]) || in->face_building[i] == PSIMP_NONE);
+        s.forced = fo;
+    }
     if (psimp__lift_progress(opt, 0.3)) { r = PSIMP_ERR_CANCELLED; goto done; }
     s.stamp = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
     s.cnt = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
@@ -18123,7 +18209,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
         (r = psimp_graphcut_expand(&prob, &go, out->face_label, &out->energy_before, &out->energy_after)) != PSIMP_OK)
         goto done;
     if (!(opt && opt->no_refit) && (r = psimp__lift_refit(in, &cfg, pt_off, pt_ids, out, ctx)) != PSIMP_OK) goto done;
-    if ((r = psimp__lift_buildings(&t, p, out)) != PSIMP_OK) goto done;
+    if ((r = psimp__lift_buildings(&t, in, p, out)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_floors(p, out)) != PSIMP_OK) goto done;
     if (in->terrain && out->building_floor) psimp__lift_terrain_floors(p, in->terrain, out);
     if (psimp__lift_progress(opt, 0.7)) r = PSIMP_ERR_CANCELLED;
@@ -18707,6 +18793,7 @@ static psimp_result psimp__lift_regions(psimp__lift_mesher *m, int bottoms, int 
                 if (tw == PSIMP_NONE) continue;
                 g = p->halfedges[tw].face;
                 if (m->region_of[g] != PSIMP_NONE || psimp__lift_key(m, g, bottoms, ground_on) != key) continue;
+                if (m->l->face_building[g] != m->l->face_building[f0]) continue; /* touching buildings: one roof plane, two roofs */
                 if (!psimp__lift_disk_ok(m, g, rid)) continue;
                 psimp__lift_region_add(m, g, rid, 1);
                 members[tail++] = g;
@@ -19320,7 +19407,12 @@ PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lif
         for (f = 0; f < l->label_count; ++f) rep->labels_used += used[f];
         rep->cells = p->face_count;
         rep->labels = l->usable_labels;
-        rep->buildings = l->building_count;
+        {
+            unsigned char *ub = PSIMP__LIFT_TMP(&m.t, unsigned char, l->building_count, 1);
+            if (!ub) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+            for (f = 0; f < p->face_count; ++f)
+                if (l->face_building[f] != PSIMP_NONE && !ub[l->face_building[f]]) { ub[l->face_building[f]] = 1; rep->buildings++; }
+        }
         rep->faces = out->face_count;
         rep->vertices = out->vertex_count;
         rep->assigned_points = l->assigned_points;
@@ -19770,18 +19862,32 @@ static psimp_result psimp__cj_closed(const psimp_mesh *m, const psimp_index *lis
 /* One Building object: faces list[0..n); vertex ids renumbered in order of first use. */
 static psimp_result psimp__cj_building(psimp__cj_out *o, const psimp_mesh *m, const char *prefix, psimp_index b,
                                        const psimp_index *list, size_t n, psimp__mesh_edge *e, void *ctx,
-                                       psimp_index *vmap, psimp_index *order, size_t *used, int first)
+                                       psimp_index *vmap, psimp_index *order, size_t *used, int first,
+                                       const psimp_cityjson_options *opt)
 {
+    const char *name = opt && b < opt->building_info_count && opt->building_names ? opt->building_names[b] : NULL;
+    const char *attr = opt && b < opt->building_info_count && opt->building_attributes ? opt->building_attributes[b] : NULL;
     static const char *const sem[4] = {"null", "0", "1", "2"};
     size_t i, k;
     int closed;
     psimp_result r = psimp__cj_closed(m, list, n, e, ctx, &closed);
     if (r != PSIMP_OK) return r;
     psimp__cj_puts(o, first ? "\n" : ",\n");
-    psimp__cj_puts(o, "\"");
-    psimp__cj_puts(o, prefix);
-    psimp__cj_int(o, (long long)b);
-    psimp__cj_puts(o, "\":{\"type\":\"Building\",\"geometry\":[{\"type\":\"");
+    if (name) {
+        psimp__cj_string(o, name);
+    } else {
+        psimp__cj_puts(o, "\"");
+        psimp__cj_puts(o, prefix);
+        psimp__cj_int(o, (long long)b);
+        psimp__cj_puts(o, "\"");
+    }
+    psimp__cj_puts(o, ":{\"type\":\"Building\",");
+    if (attr) {
+        psimp__cj_puts(o, "\"attributes\":");
+        psimp__cj_puts(o, attr);
+        psimp__cj_puts(o, ",");
+    }
+    psimp__cj_puts(o, "\"geometry\":[{\"type\":\"");
     psimp__cj_puts(o, closed ? "Solid" : "MultiSurface");
     psimp__cj_puts(o, "\",\"lod\":\"2.2\",\"boundaries\":[");
     if (closed) psimp__cj_puts(o, "[");
@@ -19882,6 +19988,8 @@ PSIMP_API psimp_result psimp_cityjson_write(const psimp_mesh *m, const psimp_cit
         if (b != PSIMP_NONE && (size_t)b + 1 > B) B = (size_t)b + 1;
     }
     if (B >= PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
+    for (i = 0; opt && opt->building_attributes && i < opt->building_info_count && i < B; ++i) /* before any output */
+        if (opt->building_attributes[i] && (r = psimp__json_is_object(opt->building_attributes[i], ctx)) != PSIMP_OK) return r;
     boff = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, B + 1, sizeof(psimp_index)));
     fill = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, B + 1, sizeof(psimp_index)));
     list = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m->face_count + 1, sizeof(psimp_index)));
@@ -19902,7 +20010,7 @@ PSIMP_API psimp_result psimp_cityjson_write(const psimp_mesh *m, const psimp_cit
     for (i = 0; i < B && r == PSIMP_OK; ++i) {
         if (boff[i + 1] == boff[i]) continue;
         r = psimp__cj_building(o, m, prefix, (psimp_index)i, list + boff[i], boff[i + 1] - boff[i], e, ctx, vmap,
-                               order, &used, nb++ == 0);
+                               order, &used, nb++ == 0, opt);
         if (o->failed) r = PSIMP_ERR_IO;
     }
     if (r == PSIMP_OK) r = psimp__cj_tail(o, m, opt, order, used, decimals);
@@ -21569,6 +21677,235 @@ PSIMP_API psimp_result psimp_planes_expand(psimp_planes *pl, const psimp_index *
     return PSIMP_OK;
 }
 
+/* ---- footprints ---- */
+static int psimp__fp_ring_in(const psimp_footprints *fp, size_t k, double x, double y)
+{
+    size_t a = fp->ring_offsets[k], b = fp->ring_offsets[k + 1], i, j;
+    int in = 0;
+    for (i = a, j = b - 1; i < b; j = i++) {
+        const psimp_vec2 *p = &fp->points[i], *q = &fp->points[j];
+        if ((p->y > y) != (q->y > y) && x < q->x + (y - q->y) * (p->x - q->x) / (p->y - q->y)) in = !in;
+    }
+    return in;
+}
+static int psimp__fp_feature_in(const psimp_footprints *fp, size_t f, double x, double y)
+{
+    size_t p, k;
+    for (p = fp->feature_offsets[f]; p < fp->feature_offsets[f + 1]; ++p) {
+        int in = 0;
+        for (k = fp->polygon_offsets[p]; k < fp->polygon_offsets[p + 1]; ++k) in ^= psimp__fp_ring_in(fp, k, x, y);
+        if (in) return 1;
+    }
+    return 0;
+}
+static int psimp__fp_valid(const psimp_footprints *fp)
+{
+    return fp && (!fp->feature_count || (fp->feature_offsets && fp->polygon_offsets && fp->ring_offsets && fp->points &&
+                                         fp->feature_offsets[fp->feature_count] == fp->polygon_count &&
+                                         fp->polygon_offsets[fp->polygon_count] == fp->ring_count &&
+                                         fp->ring_offsets[fp->ring_count] == fp->point_count));
+}
+/* The feature around (x, y), testing only those whose box (bb: 4 per feature, or NULL) holds it. */
+static psimp_index psimp__fp_locate(const psimp_footprints *fp, const double *bb, double x, double y)
+{
+    size_t f;
+    for (f = 0; f < fp->feature_count; ++f) {
+        if (bb && (x < bb[4 * f] || y < bb[4 * f + 1] || x > bb[4 * f + 2] || y > bb[4 * f + 3])) continue;
+        if (psimp__fp_feature_in(fp, f, x, y)) return (psimp_index)f;
+    }
+    return PSIMP_NONE;
+}
+PSIMP_API psimp_index psimp_footprints_locate(const psimp_footprints *fp, double x, double y)
+{
+    if (!psimp__fp_valid(fp) || fp->feature_count >= PSIMP_NONE) return PSIMP_NONE;
+    return psimp__fp_locate(fp, NULL, x, y);
+}
+/* Boxes of the features: 4 doubles each (xmin, ymin, xmax, ymax). */
+static double *psimp__fp_boxes(const psimp_footprints *fp, void *ctx)
+{
+    double *bb = PSIMP__CAST(double *, psimp__alloc_array(ctx, fp->feature_count, 4 * sizeof(double)));
+    size_t f, i;
+    if (!bb) return NULL;
+    for (f = 0; f < fp->feature_count; ++f) {
+        double *b = bb + 4 * f;
+        size_t i0 = fp->ring_offsets[fp->polygon_offsets[fp->feature_offsets[f]]];
+        size_t i1 = fp->ring_offsets[fp->polygon_offsets[fp->feature_offsets[f + 1]]];
+        b[0] = b[1] = HUGE_VAL;
+        b[2] = b[3] = -HUGE_VAL;
+        for (i = i0; i < i1; ++i) {
+            if (fp->points[i].x < b[0]) b[0] = fp->points[i].x;
+            if (fp->points[i].y < b[1]) b[1] = fp->points[i].y;
+            if (fp->points[i].x > b[2]) b[2] = fp->points[i].x;
+            if (fp->points[i].y > b[3]) b[3] = fp->points[i].y;
+        }
+    }
+    return bb;
+}
+
+PSIMP_API psimp_result psimp_footprints_apply(const psimp_footprints *fp, const psimp_pointcloud *cloud,
+                                              psimp_point_roles *roles, psimp_diag *diag)
+{
+    void *ctx;
+    double *bb = NULL;
+    size_t *hits = NULL, F, i, f, with = 0;
+    psimp_index *loc = NULL;
+    psimp_result r = PSIMP_OK;
+    psimp__io_diag_reset(diag);
+    if (!psimp__fp_valid(fp) || !cloud || !roles || roles->count != cloud->count || (cloud->count && (!cloud->xyz || !roles->role)))
+        return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: NULL or inconsistent argument");
+    F = fp->feature_count;
+    ctx = roles->alloc_ctx;
+    if (F == 0) return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: no feature");
+    if (F >= PSIMP_NONE / 4) return psimp__io_fail(diag, PSIMP_ERR_TOO_LARGE, 0, 0, "footprints: too many features");
+    bb = psimp__fp_boxes(fp, ctx);
+    hits = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, F, sizeof(size_t)));
+    loc = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, cloud->count, sizeof(psimp_index)));
+    if (!bb || !hits || (cloud->count && !loc)) { r = psimp__io_fail(diag, PSIMP_ERR_OUT_OF_MEMORY, 0, 0, "footprints: out of memory"); goto done; }
+    for (i = 0; i < cloud->count; ++i) {
+        double x = cloud->xyz[3 * i], y = cloud->xyz[3 * i + 1];
+        loc[i] = psimp__isfinite(x) && psimp__isfinite(y) ? psimp__fp_locate(fp, bb, x, y) : PSIMP_NONE;
+        if (loc[i] != PSIMP_NONE) hits[loc[i]]++;
+    }
+    for (f = 0; f < F; ++f) with += hits[f] > 0;
+    if (with == 0) {
+        r = psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0,
+                           "none of the %z footprints contains an input point (are they in the coordinate system of the points?)", F);
+        goto done;
+    }
+    for (f = 0; f < F; ++f)
+        if (!hits[f]) {
+            r = psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, f,
+                               "footprint %z (id '%s') contains no input point (another coordinate system, or outside the tile?)",
+                               f, fp->ids ? fp->ids[f] : "");
+            goto done;
+        }
+    for (i = 0; i < cloud->count; ++i)
+        if (roles->role[i] == PSIMP_ROLE_BUILDING && loc[i] == PSIMP_NONE) {
+            roles->role[i] = PSIMP_ROLE_OTHER;
+            roles->building--;
+            roles->other++;
+        }
+done:
+    psimp__free(ctx, bb, F * 4 * sizeof(double));
+    psimp__free(ctx, hits, F * sizeof(size_t));
+    psimp__free(ctx, loc, cloud->count * sizeof(psimp_index));
+    return r;
+}
+
+typedef struct psimp__fp_side { double k[4]; size_t i; } psimp__fp_side;
+static int psimp__fp_cmp_side(const void *a, const void *b, void *ctx)
+{
+    const psimp__fp_side *x = PSIMP__CAST(const psimp__fp_side *, a), *y = PSIMP__CAST(const psimp__fp_side *, b);
+    int t;
+    (void)ctx;
+    for (t = 0; t < 4; ++t)
+        if (x->k[t] != y->k[t]) return x->k[t] < y->k[t] ? -1 : 1;
+    return (x->i > y->i) - (x->i < y->i);
+}
+
+PSIMP_API psimp_result psimp_footprints_segments(const psimp_footprints *fp, void *alloc_ctx, psimp_segment2 **out,
+                                                 size_t *count)
+{
+    size_t n, k, i, m = 0;
+    psimp__fp_side *sd;
+    unsigned char *dup;
+    psimp_segment2 *seg;
+    psimp_result r;
+    if (out) *out = NULL;
+    if (count) *count = 0;
+    if (!psimp__fp_valid(fp) || !out || !count) return PSIMP_ERR_INVALID_ARGUMENT;
+    n = fp->point_count;
+    if (n == 0) return PSIMP_OK;
+    seg = PSIMP__CAST(psimp_segment2 *, psimp__alloc_array(alloc_ctx, n, sizeof(psimp_segment2)));
+    sd = PSIMP__CAST(psimp__fp_side *, psimp__alloc_array(alloc_ctx, n, sizeof(psimp__fp_side)));
+    dup = PSIMP__CAST(unsigned char *, psimp__calloc_array(alloc_ctx, n, 1));
+    if (!seg || !sd || !dup) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (k = 0; k < fp->ring_count; ++k) {
+        size_t a = fp->ring_offsets[k], b = fp->ring_offsets[k + 1];
+        for (i = a; i < b; ++i) {
+            const psimp_vec2 *p = &fp->points[i], *q = &fp->points[i + 1 < b ? i + 1 : a];
+            int swap = q->x < p->x || (q->x == p->x && q->y < p->y);
+            seg[i].x0 = p->x; seg[i].y0 = p->y; seg[i].x1 = q->x; seg[i].y1 = q->y;
+            sd[i].k[0] = swap ? q->x : p->x; sd[i].k[1] = swap ? q->y : p->y;
+            sd[i].k[2] = swap ? p->x : q->x; sd[i].k[3] = swap ? p->y : q->y;
+            sd[i].i = i;
+        }
+    }
+    if ((r = psimp__sort(alloc_ctx, sd, n, sizeof(*sd), psimp__fp_cmp_side, NULL)) != PSIMP_OK) goto done;
+    for (i = 1; i < n; ++i)
+        if (memcmp(sd[i].k, sd[i - 1].k, sizeof sd[i].k) == 0) dup[sd[i].i] = 1; /* later in file order */
+    for (i = 0; i < n; ++i)
+        if (!dup[i]) seg[m++] = seg[i];
+    if ((r = psimp__io_shrink(alloc_ctx, PSIMP__CAST(void **, PSIMP__CAST(void *, &seg)), n * sizeof(psimp_segment2),
+                              m * sizeof(psimp_segment2))) != PSIMP_OK) goto done;
+    *out = seg;
+    *count = m;
+    seg = NULL;
+done:
+    if (seg) psimp__free(alloc_ctx, seg, n * sizeof(psimp_segment2));
+    psimp__free(alloc_ctx, sd, n * sizeof(psimp__fp_side));
+    psimp__free(alloc_ctx, dup, n);
+    return r;
+}
+
+/* A point inside face f (world): the middle of the widest run of the horizontal line through
+ * the middle of its y range (cells after simplification need not be convex). xs: room for the
+ * face's vertex count. */
+static void psimp__scene_interior(const psimp_partition *p, psimp_index f, double *xs, double *x, double *y)
+{
+    const psimp_partition_face *fc = &p->faces[f];
+    double ylo = HUGE_VAL, yhi = -HUGE_VAL, y0, cx = 0.0, cy = 0.0, best = -1.0;
+    size_t n = 0, k, i;
+    for (k = 0; k < fc->count; ++k) {
+        const psimp_partition_vertex *v = &p->vertices[p->halfedges[fc->first + k].origin];
+        if (v->y < ylo) ylo = v->y;
+        if (v->y > yhi) yhi = v->y;
+        cx += v->x;
+        cy += v->y;
+    }
+    cx /= fc->count ? (double)fc->count : 1.0;
+    cy /= fc->count ? (double)fc->count : 1.0;
+    y0 = 0.5 * (ylo + yhi);
+    for (k = 0; k < fc->count; ++k) {
+        const psimp_partition_vertex *a = &p->vertices[p->halfedges[fc->first + k].origin];
+        const psimp_partition_vertex *b = &p->vertices[p->halfedges[fc->first + (k + 1) % fc->count].origin];
+        if ((a->y > y0) != (b->y > y0)) xs[n++] = a->x + (y0 - a->y) * (b->x - a->x) / (b->y - a->y);
+    }
+    for (k = 1; k < n; ++k) { /* insertion sort: faces are small */
+        double t = xs[k];
+        for (i = k; i > 0 && xs[i - 1] > t; --i) xs[i] = xs[i - 1];
+        xs[i] = t;
+    }
+    for (k = 0; k + 1 < n; k += 2)
+        if (xs[k + 1] - xs[k] > best) { best = xs[k + 1] - xs[k]; cx = 0.5 * (xs[k] + xs[k + 1]); cy = y0; }
+    *x = p->frame.cx + p->frame.scale * cx;
+    *y = p->frame.cy + p->frame.scale * cy;
+}
+
+/* The footprint of each cell (psimp_lift_input.face_building), or NULL on failure. */
+static psimp_index *psimp__scene_face_buildings(const psimp_partition *p, const psimp_footprints *fp, void *ctx)
+{
+    psimp_index *fb = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, p->face_count ? p->face_count : 1, sizeof(psimp_index)));
+    double *bb = fp->feature_count ? psimp__fp_boxes(fp, ctx) : NULL, *xs = NULL;
+    size_t f, maxn = 1;
+    for (f = 0; f < p->face_count; ++f)
+        if (p->faces[f].count > maxn) maxn = p->faces[f].count;
+    xs = PSIMP__CAST(double *, psimp__alloc_array(ctx, maxn, sizeof(double)));
+    if (!fb || !xs || (fp->feature_count && !bb)) {
+        psimp__free(ctx, fb, (p->face_count ? p->face_count : 1) * sizeof(psimp_index));
+        fb = NULL;
+    } else {
+        for (f = 0; f < p->face_count; ++f) {
+            double x, y;
+            psimp__scene_interior(p, (psimp_index)f, xs, &x, &y);
+            fb[f] = psimp__fp_locate(fp, bb, x, y);
+        }
+    }
+    psimp__free(ctx, bb, fp->feature_count * 4 * sizeof(double));
+    psimp__free(ctx, xs, maxn * sizeof(double));
+    return fb;
+}
+
 PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
                                         const psimp_planes *planes, const psimp_segment_set *segments,
                                         const psimp_partition *partition, const psimp_lift_options *opt,
@@ -21585,6 +21922,7 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     unsigned char *mask = NULL;
     int32_t *labels = NULL;
     double *xyz = NULL;
+    psimp_index *fb = NULL;
     size_t nb = 0, ng = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, squares = 0;
     const psimp_terrain *T;
     psimp_result r = PSIMP_OK;
@@ -21597,6 +21935,8 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     memset(&coarse, 0, sizeof coarse);
     if (!cloud || !roles || roles->count != cloud->count || (cloud->count && !roles->role)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (planes && planes->labels && planes->point_count != cloud->count) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (lo.footprints && (!psimp__fp_valid(lo.footprints) || lo.footprints->feature_count >= PSIMP_NONE / 4))
+        return PSIMP_ERR_INVALID_ARGUMENT;
     T = &roles->terrain;
     for (i = 0; i < cloud->count; ++i) {
         ng += roles->role[i] == PSIMP_ROLE_GROUND;
@@ -21626,6 +21966,11 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
             in.segment_facade = segments->facade_likelihood;
         in.terrain = T->z ? T : NULL;
         in.point_spacing = planes ? planes->spacing : 0.0;
+        if (lo.footprints) {
+            if (!(fb = psimp__scene_face_buildings(partition, lo.footprints, ctx))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+            in.face_building = fb;
+            in.building_count = lo.footprints->feature_count;
+        }
         lo.no_ground = 1; /* the terrain mesh below replaces the ground cells */
         if ((r = psimp_lift_label(&in, &lo, &lab)) != PSIMP_OK) goto done;
         if ((r = psimp_lift_mesh(partition, &lab, &lo, out, report)) != PSIMP_OK) goto done;
@@ -21661,6 +22006,7 @@ done:
     psimp__free(ctx, xyz, n * 3 * sizeof(double));
     psimp__free(ctx, labels, n * sizeof(int32_t));
     psimp__free(ctx, pl, np * sizeof(psimp_plane3));
+    psimp__free(ctx, fb, (partition && partition->face_count ? partition->face_count : 1) * sizeof(psimp_index));
     if (r != PSIMP_OK) {
         psimp_mesh_free(out);
         memset(out, 0, sizeof(*out));
@@ -21790,6 +22136,8 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     psimp_pointcloud bcloud;
     const psimp_pointcloud *pc = cloud;
     psimp_index *bindex = NULL;
+    psimp_segment2 *fseg = NULL;
+    size_t nfseg = 0;
     psimp_result r;
     size_t i;
     memset(&roles, 0, sizeof roles);
@@ -21815,9 +22163,22 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     PSIMP__PIPE_PROGRESS(o.classes);
 #undef PSIMP__PIPE_PROGRESS
     rep.points = cloud->count;
+    if (o.footprints && o.no_roles) {
+        rep.failed_stage = "footprints";
+        r = psimp__io_fail(&rep.diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints need the point roles (no_roles 0)");
+        goto done;
+    }
     if (!o.no_roles) {
         rep.failed_stage = "classes";
         if ((r = psimp_point_roles_compute(cloud, &o.classes, &roles)) != PSIMP_OK) goto done;
+        if (o.footprints) {
+            rep.failed_stage = "footprints";
+            if ((r = psimp_footprints_apply(o.footprints, cloud, &roles, &rep.diag)) != PSIMP_OK) goto done;
+            if ((r = psimp_footprints_segments(o.footprints, o.alloc_ctx, &fseg, &nfseg)) != PSIMP_OK) goto done;
+            o.segments.footprints = fseg;
+            o.segments.footprint_count = nfseg;
+            o.lift.footprints = o.footprints;
+        }
         rep.ground_points = roles.ground;
         rep.building_points = roles.building;
         rep.other_points = roles.other;
@@ -21873,6 +22234,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     rep.faces = out->face_count;
     rep.failed_stage = NULL;
 done:
+    psimp_segments_free_array(o.alloc_ctx, fseg, nfseg);
     psimp_index_array_free(o.alloc_ctx, bindex, bcloud.count);
     psimp_pointcloud_free(&bcloud);
     psimp_point_roles_free(&roles);

@@ -1,7 +1,7 @@
 /* polysimp reconstruct: a point cloud in, a concise LOD2 building mesh out (the whole pipeline).
  *
  *   polysimp reconstruct IN.ply|IN.obj|IN.xyz|IN.las|IN.laz -o OUT.obj|OUT.ply|OUT.city.json
- *            [--no-simplify] [--svg PREFIX] [--stats] [--quiet] [stage options]
+ *            [--footprints FILE.geojson] [--no-simplify] [--svg PREFIX] [--stats] [--quiet] [stage options]
  *
  * The stages are called one by one (the library has no clock) so that each is timed; the result
  * is the same as psimp_reconstruct with the same options. --svg PREFIX writes PREFIX_before.svg
@@ -13,7 +13,7 @@
 #include <string.h>
 
 typedef struct cli_rec_args {
-    const char *in, *out, *svg, *class_property;
+    const char *in, *out, *svg, *class_property, *footprints;
     int stats, quiet, ascii, epsg;
     int classes_given;                /* CLI_REC_GROUND | CLI_REC_BUILDING | CLI_REC_IGNORE: set by an option */
     psimp_reconstruct_options o;
@@ -30,6 +30,8 @@ static void cli_rec_usage(FILE *f)
             "  --quiet               no progress on stderr\n"
             "  --ascii               ASCII PLY output\n"
             "  --epsg N              CityJSON metadata.referenceSystem EPSG:N (e.g. 32631 for UTM 31N)\n"
+            "  --footprints FILE     GeoJSON Polygon/MultiPolygon footprints in the points' coordinates:\n"
+            "                        one building per feature (CityJSON id and attributes from the feature)\n"
             " classes:   --ground-classes LIST (2)  --building-classes LIST (6)  --ignore-classes LIST\n"
             "            (3,4,5,7,9,18; 'none' for an empty list)  --no-classes (ground filter, height and\n"
             "            vegetation tests instead)  --class-property NAME (PLY: integer property as classes)\n"
@@ -102,6 +104,7 @@ static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
         else if (!strcmp(o, "--no-bottoms")) { a->o.lift.no_bottoms = 1; used = 0; }
         else if (!strcmp(o, "-o")) { ok = v != NULL; a->out = v; }
         else if (!strcmp(o, "--svg")) { ok = v != NULL; a->svg = v; }
+        else if (!strcmp(o, "--footprints")) { ok = v != NULL; a->footprints = v; }
         else if (!strcmp(o, "--plane-distance")) ok = cli_rec_double(o, v, &a->o.planes.distance_threshold, 0);
         else if (!strcmp(o, "--plane-angle")) ok = cli_rec_double(o, v, &a->o.planes.normal_threshold, 0);
         else if (!strcmp(o, "--min-region")) { ok = cli_parse_int(o, v, &k); a->o.planes.min_region_size = (size_t)k; }
@@ -163,15 +166,16 @@ static int cli_rec_svg(const char *prefix, const char *suffix, const psimp_parti
     return 0;
 }
 
-/* The stages one by one, timed; 0 on success, else the exit status. */
-static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_start)
+/* The stages one by one, timed; 0 on success, else the exit status. fp: footprints or NULL. */
+static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, const psimp_footprints *fp, double t_start)
 {
     psimp_reconstruct_options *o = &a->o;
     psimp_point_roles roles;
     psimp_pointcloud bcloud;
     const psimp_pointcloud *pc = cloud;
     psimp_index *bindex = NULL;
-    size_t rejected = 0;
+    psimp_segment2 *fseg = NULL;
+    size_t rejected = 0, nfseg = 0;
     psimp_planes planes;
     psimp_segment_set segs;
     psimp_partition part;
@@ -190,6 +194,16 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
         char g[1024], b[1024], ig[1024];
         t = cli_now_ms();
         if ((r = psimp_point_roles_compute(cloud, &o->classes, &roles)) != PSIMP_OK) { cli_fail("classes", psimp_result_string(r)); goto done; }
+        if (fp) {
+            if ((r = psimp_footprints_apply(fp, cloud, &roles, &diag)) != PSIMP_OK) {
+                fprintf(stderr, "polysimp: %s: %s\n", a->footprints, diag.message[0] ? diag.message : psimp_result_string(r));
+                goto done;
+            }
+            if ((r = psimp_footprints_segments(fp, NULL, &fseg, &nfseg)) != PSIMP_OK) { cli_fail("footprints", psimp_result_string(r)); goto done; }
+            o->segments.footprints = fseg;
+            o->segments.footprint_count = nfseg;
+            o->lift.footprints = fp;
+        }
         if ((r = psimp_pointcloud_subset(cloud, roles.role, PSIMP_ROLE_BUILDING, NULL, &bcloud, &bindex)) != PSIMP_OK) {
             cli_fail("classes", psimp_result_string(r));
             goto done;
@@ -206,12 +220,14 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, double t_
             cli_rec_list(used, ig, sizeof ig);
             printf("polysimp stage=classes ground_from=%s buildings_from=%s ground_classes=%s building_classes=%s "
                    "ignore_classes=%s ground=%zu building=%zu other=%zu ignored=%zu vegetation=%zu terrain_cell=%.3f "
-                   "terrain_rms=%.4f ms=%.3f\n",
+                   "terrain_rms=%.4f ms=%.3f",
                    roles.ground_source == PSIMP_ROLES_CLASSES ? "classes" : "filter",
                    roles.building_source == PSIMP_ROLES_CLASSES ? "classes" : "height",
                    roles.ground_source == PSIMP_ROLES_CLASSES ? g : "none",
                    roles.building_source == PSIMP_ROLES_CLASSES ? b : "none", ig, roles.ground, roles.building,
                    roles.other, roles.ignored, roles.vegetation, roles.terrain.cell, roles.terrain.rms, cli_now_ms() - t);
+            if (fp) printf(" footprints=%zu", fp->feature_count);
+            printf("\n");
         }
     }
     t = cli_now_ms();
@@ -287,6 +303,11 @@ lifted:
             sprintf(crs, "https://www.opengis.net/def/crs/EPSG/0/%d", a->epsg);
             co.reference_system = crs;
         }
+        if (fp) { /* building id = feature index */
+            co.building_info_count = fp->feature_count;
+            co.building_names = fp->ids;
+            co.building_attributes = fp->properties;
+        }
         r = psimp_cityjson_save(a->out, &mesh, &co);
     } else {
         r = psimp_mesh_save(a->out, &mesh, a->ascii, &diag);
@@ -298,6 +319,7 @@ lifted:
                cli_now_ms() - t_start, cli_peak_kb(), lr.buildings, lr.valid_solids);
     rc = 0;
 done:
+    psimp_segments_free_array(NULL, fseg, nfseg);
     psimp_index_array_free(NULL, bindex, bcloud.count);
     psimp_pointcloud_free(&bcloud);
     psimp_point_roles_free(&roles);
@@ -361,6 +383,7 @@ int psimp_cli_reconstruct(int argc, char **argv)
     cli_rec_args a;
     psimp_pointcloud cloud;
     psimp_read_options ro;
+    psimp_footprints fp;
     psimp_diag diag;
     psimp_result r;
     double t0 = cli_now_ms();
@@ -381,7 +404,17 @@ int psimp_cli_reconstruct(int argc, char **argv)
     if (cloud.count == 0) { psimp_pointcloud_free(&cloud); return cli_fail(a.in, "no points"); }
     if (a.class_property && (rc = cli_rec_class_property(&cloud, a.in)) != 0) { psimp_pointcloud_free(&cloud); return rc; }
     if ((rc = cli_rec_check_classes(&a, &cloud)) != 0) { psimp_pointcloud_free(&cloud); return rc; }
-    rc = cli_rec_run(&a, &cloud, t0);
+    memset(&fp, 0, sizeof fp);
+    if (a.footprints) {
+        if (a.o.no_roles) { psimp_pointcloud_free(&cloud); return cli_fail("--footprints", "needs the point roles (not --no-roles)"); }
+        if ((r = psimp_footprints_load(a.footprints, NULL, &fp, &diag)) != PSIMP_OK) {
+            fprintf(stderr, "polysimp: %s: %s%s%s\n", a.footprints, psimp_result_string(r), diag.message[0] ? ": " : "", diag.message);
+            psimp_pointcloud_free(&cloud);
+            return 1;
+        }
+    }
+    rc = cli_rec_run(&a, &cloud, a.footprints ? &fp : NULL, t0);
+    psimp_footprints_free(&fp);
     psimp_pointcloud_free(&cloud);
     return rc;
 }
