@@ -613,7 +613,8 @@ PSIMP_API psimp_result psimp_mesh_read_memory(const void *data, size_t size, psi
  * points[ring_offsets[k] .. ring_offsets[k + 1]), at least 3, not closed (GeoJSON's repeated
  * last position and consecutive repeats dropped), in the file's order (either orientation).
  * ids[f]: the feature's "id" (a string as decoded, a number as written), "f<f>" when it has none
- * (id_given[f] = 0); ids are unique: a later duplicate becomes "<id>~<f>". properties[f]: the
+ * (id_given[f] = 0); ids are unique: a later duplicate becomes "<id>~<f>" (again, while that
+ * collides; the file's own ids keep their names before ours). properties[f]: the
  * feature's "properties" object as raw JSON text (valid, as written), or NULL (absent or null).
  * Free with psimp_footprints_free. */
 typedef struct psimp_footprints {
@@ -11256,7 +11257,9 @@ static psimp_result psimp__json_parse(psimp__json *j, psimp_diag *diag)
                 size_t ln = strlen(lit[w]);
                 if (j->n - i >= ln && memcmp(j->s + i, lit[w], ln) == 0) break;
             }
-            if (w == 3) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "unexpected character (a value expected)");
+            if (w == 3)
+                return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, c == ']' || c == '}' ? "a value expected (a trailing comma?)"
+                                                                                     : "unexpected character (a value expected)");
             if ((r = psimp__json_push(j, w ? PSIMP__JSON_BOOL : PSIMP__JSON_NULL, i, &k)) != PSIMP_OK) return r;
             i += strlen(lit[w]);
         }
@@ -11379,6 +11382,7 @@ typedef struct psimp__geo {
     size_t cap_pts, cap_ring, cap_poly, cap_feat, cap_text, cap_str;
     size_t *str;         /* 2 per feature: offsets of id and properties in text, SIZE_MAX for none */
     psimp_diag *diag;
+    unsigned char *named; /* per feature: 1 when its id is ours ("f<f>" or renamed), not the file's */
 } psimp__geo;
 
 static psimp_result psimp__geo_text(psimp__geo *g, const char *s, size_t n, size_t *at)
@@ -11527,7 +11531,9 @@ static int psimp__geo_cmp_id(const void *a, const void *b, void *ctx)
     const psimp__geo *g = PSIMP__CAST(const psimp__geo *, ctx);
     size_t x = *PSIMP__CAST(const size_t *, a), y = *PSIMP__CAST(const size_t *, b);
     int c = strcmp(psimp__geo_id(g, x), psimp__geo_id(g, y));
-    return c ? c : (x > y) - (x < y);
+    if (c) return c;
+    if (g->named[x] != g->named[y]) return g->named[x] ? 1 : -1; /* the file's id keeps its name */
+    return (x > y) - (x < y);
 }
 
 /* Names for features without an id, and unique ids (offsets into the text: it still grows). */
@@ -11543,9 +11549,11 @@ static psimp_result psimp__geo_finish(psimp__geo *g)
     fp->properties = PSIMP__CAST(const char **, psimp__alloc_array(ctx, F, sizeof(char *)));
     fp->id_given = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, F, 1));
     ord = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, F, sizeof(size_t)));
-    if (!fp->ids || !fp->properties || !fp->id_given || !ord) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    g->named = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, F, 1));
+    if (!fp->ids || !fp->properties || !fp->id_given || !ord || !g->named) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (f = 0; f < F; ++f) {
         fp->id_given[f] = g->str[2 * f] != SIZE_MAX;
+        g->named[f] = !fp->id_given[f];
         fp->ids[f] = fp->properties[f] = NULL;
         name[0] = 'f';
         if (!fp->id_given[f] && (r = psimp__geo_text(g, name, psimp__geo_utoa(name, 1, f), &g->str[2 * f])) != PSIMP_OK)
@@ -11556,10 +11564,12 @@ static psimp_result psimp__geo_finish(psimp__geo *g)
         size_t dups = 0;
         for (f = 0; f < F; ++f) ord[f] = f;
         if ((r = psimp__sort(ctx, ord, F, sizeof(size_t), psimp__geo_cmp_id, g)) != PSIMP_OK) goto done;
+        for (f = F - 1; f > 0; --f) /* the duplicates as sorted, before any is renamed */
+            if (strcmp(psimp__geo_id(g, ord[f - 1]), psimp__geo_id(g, ord[f])) == 0) ord[f] |= (size_t)1 << (sizeof(size_t) * 8 - 1);
         for (f = 1; f < F; ++f) {
-            size_t a = ord[f - 1], b = ord[f], at, n0, n;
+            size_t b = ord[f] & ~((size_t)1 << (sizeof(size_t) * 8 - 1)), at, n0, n;
             char *tmp;
-            if (strcmp(psimp__geo_id(g, a), psimp__geo_id(g, b)) != 0) continue;
+            if (b == ord[f]) continue;
             n0 = strlen(psimp__geo_id(g, b));
             tmp = PSIMP__CAST(char *, psimp__alloc(ctx, n0 + 24));
             if (!tmp) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
@@ -11570,6 +11580,7 @@ static psimp_result psimp__geo_finish(psimp__geo *g)
             psimp__free(ctx, tmp, n0 + 24);
             if (r != PSIMP_OK) goto done;
             g->str[2 * b] = at;
+            g->named[b] = 1;
             dups++;
         }
         if (!dups) break;
@@ -11577,6 +11588,8 @@ static psimp_result psimp__geo_finish(psimp__geo *g)
     if (round > F) r = PSIMP_ERR_INTERNAL;
 done:
     psimp__free(ctx, ord, F * sizeof(size_t));
+    psimp__free(ctx, g->named, F);
+    g->named = NULL;
     return r;
 }
 
