@@ -11088,7 +11088,7 @@ static long psimp__json_u4(const psimp__json *j, size_t i)
 /* The string starting at the quote s[*i]; *i ends after the closing quote. NULL or the error. */
 static const char *psimp__json_string(const psimp__json *j, size_t *i)
 {
-    const unsigned char *s = PSIMP__CAST(const unsigned char *, j->s);
+    const unsigned char *s = PSIMP__CAST(const unsigned char *, PSIMP__CAST(const void *, j->s));
     size_t k = *i + 1;
     for (;;) {
         unsigned c;

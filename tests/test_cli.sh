@@ -138,6 +138,14 @@ if grep -q 'classes present: ' "$tmp/err"; then ok absent_class_message; else ba
 expect_fail reconstruct_bad_class_list "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --ground-classes 2,x --quiet
 expect_fail reconstruct_class_out_of_range "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --ignore-classes 300 --quiet
 expect_fail reconstruct_classes_no_classification "$bin" reconstruct "$tmp/scene.ply" -o "$tmp/x.obj" --ground-classes 2 --quiet
+# footprints: a malformed file (line and byte in the message), footprints away from the points
+printf '{"type": "FeatureCollection",\n "features": [,]}' > "$tmp/bad.geojson"
+expect_fail reconstruct_footprints_malformed "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --footprints "$tmp/bad.geojson" --quiet
+if grep -q 'line 2, byte 44' "$tmp/err"; then ok footprints_malformed_message; else bad footprints_malformed_message; cat "$tmp/err"; fi
+printf '{"type": "Feature", "id": "far", "geometry": {"type": "Polygon", "coordinates": [[[-1e6, -1e6], [-1e6 , -999990], [-999990, -1e6], [-1e6, -1e6]]]}}' > "$tmp/far.geojson"
+expect_fail reconstruct_footprints_far "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --footprints "$tmp/far.geojson" --quiet
+if grep -q 'coordinate system' "$tmp/err"; then ok footprints_far_message; else bad footprints_far_message; cat "$tmp/err"; fi
+expect_fail reconstruct_footprints_missing "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --footprints "$tmp/none.geojson" --quiet
 
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]
