@@ -45,7 +45,7 @@
      >>lift       labelling cells with planes, the 2.5D mesh (paper 7)
      >>mesh       mesh checker and CityJSON writer
      >>svg        SVG pictures of partitions and meshes
-     >>classes    point roles (ground, building, vegetation, ignored), the lift of a scene
+     >>classes    point roles (ground, building, vegetation, ignored), footprints, the lift of a scene
      >>pipeline   psimp_reconstruct: the whole pipeline in one call
 
    The ABI is not promised across minor versions; new option fields go at the end.
