@@ -1295,7 +1295,9 @@ PSIMP_API psimp_result psimp_lift(const psimp_lift_input *input, const psimp_lif
  * closed shells enclose a positive volume (normals outwards).
  * The CityJSON writer streams CityJSON 2.0 through a callback: one Building per building id,
  * RoofSurface / WallSurface / GroundSurface semantics, LoD 2.2, Solid when the building's faces
- * close, MultiSurface otherwise; integer vertices with a transform (millimetres by default).
+ * close (a MultiSolid, one Solid per shell, when they close into several shells apart: a
+ * footprint of several parts), MultiSurface otherwise; integer vertices with a transform
+ * (millimetres by default).
  * Faces of no building (the ground cells) are not written. */
 
 typedef struct psimp_mesh_check_options {
@@ -19872,7 +19874,61 @@ static psimp_result psimp__cj_closed(const psimp_mesh *m, const psimp_index *lis
     return PSIMP_OK;
 }
 
-/* One Building object: faces list[0..n); vertex ids renumbered in order of first use. */
+/* The local index of mesh face f in the ascending list[0..n). */
+static size_t psimp__cj_local(const psimp_index *list, size_t n, psimp_index f)
+{
+    size_t lo = 0, hi = n;
+    while (hi - lo > 1) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (list[mid] <= f) lo = mid; else hi = mid;
+    }
+    return lo;
+}
+static psimp_index psimp__cj_find(psimp_index *par, psimp_index i)
+{
+    while (par[i] != i) { par[i] = par[par[i]]; i = par[i]; }
+    return i;
+}
+
+/* Faces of a closed building in order of their shells (faces joined across edges; e: the edges
+ * sorted by psimp__cj_closed), shells numbered by their first face: list indices ord[0..n),
+ * shell c at ord[start[c] .. start[c + 1]). Returns the number of shells. par, sh: n scratch. */
+static size_t psimp__cj_shells(const psimp_mesh *m, const psimp_index *list, size_t n, const psimp__mesh_edge *e,
+                               psimp_index *ord, psimp_index *start, psimp_index *par, psimp_index *sh)
+{
+    size_t i, ne = 0, ns = 0;
+    for (i = 0; i < n; ++i) { par[i] = (psimp_index)i; ne += m->face_offsets[list[i] + 1] - m->face_offsets[list[i]]; }
+    for (i = 0; i + 1 < ne; i += 2) { /* closed: the edges come in pairs */
+        psimp_index x = psimp__cj_find(par, (psimp_index)psimp__cj_local(list, n, e[i].face));
+        psimp_index y = psimp__cj_find(par, (psimp_index)psimp__cj_local(list, n, e[i + 1].face));
+        if (x != y) par[x > y ? x : y] = x < y ? x : y; /* the smaller index stays the root */
+    }
+    for (i = 0; i < n; ++i) sh[i] = psimp__cj_find(par, (psimp_index)i);
+    for (i = 0; i < n; ++i) if (sh[i] == i) par[i] = (psimp_index)ns++; /* a root's shell number */
+    for (i = 0; i <= ns; ++i) start[i] = 0;
+    for (i = 0; i < n; ++i) { sh[i] = par[sh[i]]; start[sh[i] + 1]++; }
+    for (i = 0; i < ns; ++i) start[i + 1] += start[i];
+    for (i = 0; i < ns; ++i) par[i] = start[i]; /* cursors */
+    for (i = 0; i < n; ++i) ord[par[sh[i]]++] = (psimp_index)i;
+    return ns;
+}
+
+static void psimp__cj_face(psimp__cj_out *o, const psimp_mesh *m, psimp_index f, psimp_index *vmap, psimp_index *order,
+                           size_t *used, int first)
+{
+    size_t s = m->face_offsets[f], c = m->face_offsets[f + 1] - s, k;
+    psimp__cj_puts(o, first ? "[[" : ",[[");
+    for (k = 0; k < c; ++k) {
+        psimp_index v = m->face_indices[s + k];
+        if (vmap[v] == PSIMP_NONE) { vmap[v] = (psimp_index)*used; order[(*used)++] = v; }
+        if (k) psimp__cj_puts(o, ",");
+        psimp__cj_int(o, (long long)vmap[v]);
+    }
+    psimp__cj_puts(o, "]]");
+}
+
+/* One Building object: faces list[0..n); vertex ids renumbered in order of first use. A closed
+ * building of several shells (a footprint of several parts) is a MultiSolid: one Solid a shell. */
 static psimp_result psimp__cj_building(psimp__cj_out *o, const psimp_mesh *m, const char *prefix, psimp_index b,
                                        const psimp_index *list, size_t n, psimp__mesh_edge *e, void *ctx,
                                        psimp_index *vmap, psimp_index *order, size_t *used, int first,
@@ -19881,10 +19937,20 @@ static psimp_result psimp__cj_building(psimp__cj_out *o, const psimp_mesh *m, co
     const char *name = opt && b < opt->building_info_count && opt->building_names ? opt->building_names[b] : NULL;
     const char *attr = opt && b < opt->building_info_count && opt->building_attributes ? opt->building_attributes[b] : NULL;
     static const char *const sem[4] = {"null", "0", "1", "2"};
-    size_t i, k;
-    int closed;
+    size_t i, c, ns = 1;
+    int closed, pass;
+    psimp_index *ord = NULL, *start = NULL, *par = NULL, *sh = NULL;
     psimp_result r = psimp__cj_closed(m, list, n, e, ctx, &closed);
     if (r != PSIMP_OK) return r;
+    if (closed) {
+        ord = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n, sizeof(psimp_index)));
+        start = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n + 1, sizeof(psimp_index)));
+        par = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n, sizeof(psimp_index)));
+        sh = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n, sizeof(psimp_index)));
+        if (!ord || !start || !par || !sh) r = PSIMP_ERR_OUT_OF_MEMORY;
+        else ns = psimp__cj_shells(m, list, n, e, ord, start, par, sh);
+    }
+    if (r != PSIMP_OK) goto done;
     psimp__cj_puts(o, first ? "\n" : ",\n");
     if (name) {
         psimp__cj_string(o, name);
@@ -19901,31 +19967,41 @@ static psimp_result psimp__cj_building(psimp__cj_out *o, const psimp_mesh *m, co
         psimp__cj_puts(o, ",");
     }
     psimp__cj_puts(o, "\"geometry\":[{\"type\":\"");
-    psimp__cj_puts(o, closed ? "Solid" : "MultiSurface");
+    psimp__cj_puts(o, !closed ? "MultiSurface" : ns > 1 ? "MultiSolid" : "Solid");
     psimp__cj_puts(o, "\",\"lod\":\"2.2\",\"boundaries\":[");
-    if (closed) psimp__cj_puts(o, "[");
-    for (i = 0; i < n; ++i) {
-        size_t s = m->face_offsets[list[i]], c = m->face_offsets[list[i] + 1] - s;
-        psimp__cj_puts(o, i ? ",[[" : "[[");
-        for (k = 0; k < c; ++k) {
-            psimp_index v = m->face_indices[s + k];
-            if (vmap[v] == PSIMP_NONE) { vmap[v] = (psimp_index)*used; order[(*used)++] = v; }
-            if (k) psimp__cj_puts(o, ",");
-            psimp__cj_int(o, (long long)vmap[v]);
+    for (pass = 0; pass < 2; ++pass) { /* the boundaries, then the semantic values, nested alike */
+        if (pass) psimp__cj_puts(o, "],\"semantics\":{\"surfaces\":[{\"type\":\"RoofSurface\"},{\"type\":\"WallSurface\"},"
+                                    "{\"type\":\"GroundSurface\"}],\"values\":[");
+        if (!closed) {
+            for (i = 0; i < n; ++i) {
+                if (!pass) { psimp__cj_face(o, m, list[i], vmap, order, used, i == 0); continue; }
+                c = (size_t)psimp__mesh_kind(m, list[i]);
+                if (i) psimp__cj_puts(o, ",");
+                psimp__cj_puts(o, sem[c <= 3 ? c : 0]);
+            }
+            continue;
         }
-        psimp__cj_puts(o, "]]");
+        for (c = 0; c < ns; ++c) {
+            if (ns > 1) psimp__cj_puts(o, c ? ",[" : "[");
+            psimp__cj_puts(o, "[");
+            for (i = start[c]; i < start[c + 1]; ++i) {
+                psimp_index f = list[ord[i]];
+                int kind = psimp__mesh_kind(m, f);
+                if (!pass) { psimp__cj_face(o, m, f, vmap, order, used, i == start[c]); continue; }
+                if (i > start[c]) psimp__cj_puts(o, ",");
+                psimp__cj_puts(o, sem[kind >= 0 && kind <= 3 ? kind : 0]);
+            }
+            psimp__cj_puts(o, "]");
+            if (ns > 1) psimp__cj_puts(o, "]");
+        }
     }
-    if (closed) psimp__cj_puts(o, "]");
-    psimp__cj_puts(o, "],\"semantics\":{\"surfaces\":[{\"type\":\"RoofSurface\"},{\"type\":\"WallSurface\"},"
-                      "{\"type\":\"GroundSurface\"}],\"values\":[");
-    if (closed) psimp__cj_puts(o, "[");
-    for (i = 0; i < n; ++i) {
-        int kind = psimp__mesh_kind(m, list[i]);
-        if (i) psimp__cj_puts(o, ",");
-        psimp__cj_puts(o, sem[kind >= 0 && kind <= 3 ? kind : 0]);
-    }
-    psimp__cj_puts(o, closed ? "]]}}]}" : "]}}]}");
-    return PSIMP_OK;
+    psimp__cj_puts(o, "]}}]}");
+done:
+    psimp__free(ctx, ord, n * sizeof(psimp_index));
+    psimp__free(ctx, start, (n + 1) * sizeof(psimp_index));
+    psimp__free(ctx, par, n * sizeof(psimp_index));
+    psimp__free(ctx, sh, n * sizeof(psimp_index));
+    return r;
 }
 
 /* "vertices", "transform" and "metadata": integers relative to the floor of the minimum. */

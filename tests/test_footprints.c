@@ -348,6 +348,7 @@ static void test_row_houses(void)
         CHECK(out.p && strstr(out.p, "\"unit 0\":{\"type\":\"Building\",\"attributes\":{\"unit\":0,\"name\":\"h\\u00e4us\"},"));
         CHECK(out.p && strstr(out.p, "\"unit 1\":{\"type\":\"Building\",\"attributes\":{\"unit\":1,"));
         CHECK(out.p && !strstr(out.p, "building_") && !strstr(out.p, "MultiSurface"));
+        CHECK(out.p && psimp__json_is_object(out.p, NULL) == PSIMP_OK);
         /* attributes that are not one JSON object are refused before anything is written */
         {
             const char *bad[2] = {"{\"a\":1}", "{\"a\":1} x"};
@@ -401,6 +402,62 @@ static void test_row_houses(void)
     synth_city_free(&s);
 }
 
+/* Two detached houses under one MultiPolygon feature: one building of two shells, valid, and a
+ * MultiSolid in CityJSON. */
+static void test_multipolygon_building(void)
+{
+    synth_city_options so = synth_city_options_default();
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_footprints fp;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_reconstruct_report rep;
+    psimp_mesh m;
+    psimp_diag d;
+    psimp_cityjson_options co = psimp_cityjson_options_default();
+    membuf out = {NULL, 0, 0};
+    char gj[4096];
+    size_t n = 0, b;
+    psimp_result r;
+    so.seed = 72;
+    so.size_x = so.size_y = 60.0;
+    so.houses = 2; so.rows = 0;
+    so.trees = so.trees_touching = so.hedges = so.cars = so.occlusions = 0;
+    so.slope = 0.0; so.undulation = 0.0;
+    CHECK(synth_city_make(&so, &s) == 0);
+    CHECK(s.building_count == 2);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    n += (size_t)snprintf(gj + n, sizeof gj - n, "{\"type\":\"Feature\",\"id\":\"pair\",\"geometry\":{\"type\":\"MultiPolygon\",\"coordinates\":[");
+    for (b = 0; b < s.building_count && b < 2; ++b) {
+        int i;
+        n += (size_t)snprintf(gj + n, sizeof gj - n, "%s[[", b ? "," : "");
+        for (i = 0; i <= 4; ++i)
+            n += (size_t)snprintf(gj + n, sizeof gj - n, "%s[%.17g,%.17g]", i ? "," : "", s.buildings[b].poly[i % 4][0],
+                                  s.buildings[b].poly[i % 4][1]);
+        n += (size_t)snprintf(gj + n, sizeof gj - n, "]]");
+    }
+    snprintf(gj + n, sizeof gj - n, "]}}");
+    CHECK(parse(gj, &fp, &d) == PSIMP_OK && fp.feature_count == 1 && fp.polygon_count == 2);
+    o.footprints = &fp;
+    r = psimp_reconstruct(&c, &o, &m, &rep);
+    CHECKM(r == PSIMP_OK, "%s: %s", psimp_result_string(r), rep.diag.message);
+    printf("metric multipolygon buildings=%zu valid=%zu\n", rep.lift.buildings, rep.lift.valid_solids);
+    CHECK(rep.lift.buildings == 1 && rep.lift.valid_solids == 1);
+    if (r == PSIMP_OK) {
+        co.building_info_count = 1;
+        co.building_names = fp.ids;
+        CHECK(psimp_cityjson_write(&m, &co, membuf_write, &out) == PSIMP_OK);
+        CHECK(out.p && strstr(out.p, "\"pair\":{\"type\":\"Building\",\"geometry\":[{\"type\":\"MultiSolid\",\"lod\":\"2.2\",\"boundaries\":[[[[["));
+        CHECK(out.p && strstr(out.p, "\"values\":[[[") && !strstr(out.p, "\"Solid\""));
+        CHECK(out.p && psimp__json_is_object(out.p, NULL) == PSIMP_OK); /* well-formed JSON */
+        psimp_mesh_free(&m);
+    }
+    free(out.p);
+    psimp_footprints_free(&fp);
+    synth_city_free(&s);
+}
+
 /* Every allocation failure of applying footprints and of their outlines. */
 static void test_apply_allocation_failures(void)
 {
@@ -443,5 +500,6 @@ int main(void)
     RUN(test_locate_segments);
     RUN(test_apply_allocation_failures);
     RUN(test_row_houses);
+    RUN(test_multipolygon_building);
     return TEST_END();
 }
