@@ -1632,7 +1632,8 @@ PSIMP_API psimp_index psimp_footprints_locate(const psimp_footprints *fp, double
  * (of any role): else PSIMP_ERR_INVALID_ARGUMENT, with diag naming the first empty feature (its
  * index and id), or saying that no footprint contains any point (another coordinate system?).
  * Also PSIMP_ERR_TOO_LARGE (more features than building ids) or PSIMP_ERR_OUT_OF_MEMORY; roles
- * are untouched on failure. O(points x features) bounding-box tests. diag may be NULL. */
+ * are untouched on failure. A grid over the footprints' boxes keeps it near O(points + features)
+ * for footprints of similar sizes. diag may be NULL. */
 PSIMP_API psimp_result psimp_footprints_apply(const psimp_footprints *fp, const psimp_pointcloud *cloud,
                                               psimp_point_roles *roles, psimp_diag *diag);
 /* The sides of every ring as 2D segments (a side that two touching footprints share, with the
@@ -21794,20 +21795,13 @@ static int psimp__fp_valid(const psimp_footprints *fp)
                                          fp->polygon_offsets[fp->polygon_count] == fp->ring_count &&
                                          fp->ring_offsets[fp->ring_count] == fp->point_count));
 }
-/* The feature around (x, y), testing only those whose box (bb: 4 per feature, or NULL) holds it. */
-static psimp_index psimp__fp_locate(const psimp_footprints *fp, const double *bb, double x, double y)
-{
-    size_t f;
-    for (f = 0; f < fp->feature_count; ++f) {
-        if (bb && (x < bb[4 * f] || y < bb[4 * f + 1] || x > bb[4 * f + 2] || y > bb[4 * f + 3])) continue;
-        if (psimp__fp_feature_in(fp, f, x, y)) return (psimp_index)f;
-    }
-    return PSIMP_NONE;
-}
 PSIMP_API psimp_index psimp_footprints_locate(const psimp_footprints *fp, double x, double y)
 {
+    size_t f;
     if (!psimp__fp_valid(fp) || fp->feature_count >= PSIMP_NONE) return PSIMP_NONE;
-    return psimp__fp_locate(fp, NULL, x, y);
+    for (f = 0; f < fp->feature_count; ++f)
+        if (psimp__fp_feature_in(fp, f, x, y)) return (psimp_index)f;
+    return PSIMP_NONE;
 }
 /* Boxes of the features: 4 doubles each (xmin, ymin, xmax, ymax). */
 static double *psimp__fp_boxes(const psimp_footprints *fp, void *ctx)
@@ -21831,28 +21825,132 @@ static double *psimp__fp_boxes(const psimp_footprints *fp, void *ctx)
     return bb;
 }
 
+/* A uniform grid over the features' boxes (about sqrt(features) cells a side), so that a point
+ * tests only the features whose box covers its cell. Ids ascend within a cell: where footprints
+ * overlap the first in file order wins, as in psimp_footprints_locate. */
+typedef struct psimp__fp_grid {
+    const psimp_footprints *fp;
+    double *bb;              /* 4 per feature */
+    double box[4], cw, ch;   /* union of the boxes, cell size */
+    size_t g;                /* cells a side */
+    size_t *off;             /* g * g + 1 */
+    psimp_index *ids;
+    void *ctx;
+} psimp__fp_grid;
+
+static size_t psimp__fp_cell(double v, double lo, double w, size_t g)
+{
+    double t = (v - lo) / w;
+    if (!(t > 0.0)) return 0;
+    if (t >= (double)g) return g - 1;
+    return (size_t)t;
+}
+static void psimp__fp_grid_free(psimp__fp_grid *G)
+{
+    if (G->fp) psimp__free(G->ctx, G->bb, G->fp->feature_count * 4 * sizeof(double));
+    if (G->off) psimp__free(G->ctx, G->ids, G->off[G->g * G->g] * sizeof(psimp_index));
+    psimp__free(G->ctx, G->off, (G->g * G->g + 1) * sizeof(size_t));
+    memset(G, 0, sizeof(*G));
+}
+/* Entries of every feature's cells at g cells a side (counts into off when not NULL). */
+static size_t psimp__fp_grid_entries(const psimp__fp_grid *G, size_t g, size_t *off, psimp_index *ids)
+{
+    size_t f, i, j, n = 0;
+    double cw = (G->box[2] - G->box[0]) / (double)g, ch = (G->box[3] - G->box[1]) / (double)g;
+    if (!(cw > 0.0)) cw = 1.0;
+    if (!(ch > 0.0)) ch = 1.0;
+    for (f = 0; f < G->fp->feature_count; ++f) {
+        const double *b = G->bb + 4 * f;
+        size_t i0 = psimp__fp_cell(b[0], G->box[0], cw, g), i1 = psimp__fp_cell(b[2], G->box[0], cw, g);
+        size_t j0 = psimp__fp_cell(b[1], G->box[1], ch, g), j1 = psimp__fp_cell(b[3], G->box[1], ch, g);
+        n += (i1 - i0 + 1) * (j1 - j0 + 1);
+        if (!off) continue;
+        for (j = j0; j <= j1; ++j)
+            for (i = i0; i <= i1; ++i) {
+                if (ids) ids[off[j * g + i]++] = (psimp_index)f;
+                else off[j * g + i + 1]++;
+            }
+    }
+    return n;
+}
+/* fp has at least one feature. */
+static psimp_result psimp__fp_grid_build(psimp__fp_grid *G, const psimp_footprints *fp, void *ctx)
+{
+    size_t F = fp->feature_count, f, g = 1, n, c;
+    memset(G, 0, sizeof(*G));
+    G->ctx = ctx;
+    G->fp = fp;
+    if (!(G->bb = psimp__fp_boxes(fp, ctx))) { G->fp = NULL; return PSIMP_ERR_OUT_OF_MEMORY; }
+    G->box[0] = G->box[1] = HUGE_VAL;
+    G->box[2] = G->box[3] = -HUGE_VAL;
+    for (f = 0; f < F; ++f) {
+        const double *b = G->bb + 4 * f;
+        if (b[0] < G->box[0]) G->box[0] = b[0];
+        if (b[1] < G->box[1]) G->box[1] = b[1];
+        if (b[2] > G->box[2]) G->box[2] = b[2];
+        if (b[3] > G->box[3]) G->box[3] = b[3];
+    }
+    while (g * g < F) g++;
+    /* large overlapping footprints would fill many cells each: then fewer cells */
+    while (g > 1 && psimp__fp_grid_entries(G, g, NULL, NULL) > 16 * F + 1024) g /= 2;
+    G->g = g;
+    G->cw = (G->box[2] - G->box[0]) / (double)g;
+    G->ch = (G->box[3] - G->box[1]) / (double)g;
+    if (!(G->cw > 0.0)) G->cw = 1.0;
+    if (!(G->ch > 0.0)) G->ch = 1.0;
+    if (!(G->off = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, g * g + 1, sizeof(size_t))))) {
+        psimp__fp_grid_free(G);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    n = psimp__fp_grid_entries(G, g, G->off, NULL);
+    for (c = 0; c < g * g; ++c) G->off[c + 1] += G->off[c];
+    if (!(G->ids = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n ? n : 1, sizeof(psimp_index))))) {
+        G->off[g * g] = 0;
+        psimp__fp_grid_free(G);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    psimp__fp_grid_entries(G, g, G->off, G->ids); /* off[c] now ends cell c: shift back */
+    for (c = g * g; c > 0; --c) G->off[c] = G->off[c - 1];
+    G->off[0] = 0;
+    return PSIMP_OK;
+}
+static psimp_index psimp__fp_grid_locate(const psimp__fp_grid *G, double x, double y)
+{
+    size_t c, k;
+    if (!(x >= G->box[0] && x <= G->box[2] && y >= G->box[1] && y <= G->box[3])) return PSIMP_NONE;
+    c = psimp__fp_cell(y, G->box[1], G->ch, G->g) * G->g + psimp__fp_cell(x, G->box[0], G->cw, G->g);
+    for (k = G->off[c]; k < G->off[c + 1]; ++k) {
+        psimp_index f = G->ids[k];
+        const double *b = G->bb + 4 * (size_t)f;
+        if (x < b[0] || y < b[1] || x > b[2] || y > b[3]) continue;
+        if (psimp__fp_feature_in(G->fp, f, x, y)) return f;
+    }
+    return PSIMP_NONE;
+}
+
 PSIMP_API psimp_result psimp_footprints_apply(const psimp_footprints *fp, const psimp_pointcloud *cloud,
                                               psimp_point_roles *roles, psimp_diag *diag)
 {
     void *ctx;
-    double *bb = NULL;
+    psimp__fp_grid G;
     size_t *hits = NULL, F, i, f, with = 0;
     psimp_index *loc = NULL;
     psimp_result r = PSIMP_OK;
     psimp__io_diag_reset(diag);
+    memset(&G, 0, sizeof G);
     if (!psimp__fp_valid(fp) || !cloud || !roles || roles->count != cloud->count || (cloud->count && (!cloud->xyz || !roles->role)))
         return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: NULL or inconsistent argument");
     F = fp->feature_count;
     ctx = roles->alloc_ctx;
     if (F == 0) return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: no feature");
     if (F >= PSIMP_NONE / 4) return psimp__io_fail(diag, PSIMP_ERR_TOO_LARGE, 0, 0, "footprints: too many features");
-    bb = psimp__fp_boxes(fp, ctx);
+    r = psimp__fp_grid_build(&G, fp, ctx);
     hits = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, F, sizeof(size_t)));
     loc = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, cloud->count, sizeof(psimp_index)));
-    if (!bb || !hits || (cloud->count && !loc)) { r = psimp__io_fail(diag, PSIMP_ERR_OUT_OF_MEMORY, 0, 0, "footprints: out of memory"); goto done; }
+    if (r != PSIMP_OK || !hits || (cloud->count && !loc)) { r = psimp__io_fail(diag, PSIMP_ERR_OUT_OF_MEMORY, 0, 0, "footprints: out of memory"); goto done; }
     for (i = 0; i < cloud->count; ++i) {
         double x = cloud->xyz[3 * i], y = cloud->xyz[3 * i + 1];
-        loc[i] = psimp__isfinite(x) && psimp__isfinite(y) ? psimp__fp_locate(fp, bb, x, y) : PSIMP_NONE;
+        loc[i] = psimp__isfinite(x) && psimp__isfinite(y) ? psimp__fp_grid_locate(&G, x, y) : PSIMP_NONE;
         if (loc[i] != PSIMP_NONE) hits[loc[i]]++;
     }
     for (f = 0; f < F; ++f) with += hits[f] > 0;
@@ -21875,7 +21973,7 @@ PSIMP_API psimp_result psimp_footprints_apply(const psimp_footprints *fp, const 
             roles->other++;
         }
 done:
-    psimp__free(ctx, bb, F * 4 * sizeof(double));
+    psimp__fp_grid_free(&G);
     psimp__free(ctx, hits, F * sizeof(size_t));
     psimp__free(ctx, loc, cloud->count * sizeof(psimp_index));
     return r;
@@ -21974,23 +22072,25 @@ static void psimp__scene_interior(const psimp_partition *p, psimp_index f, doubl
 /* The footprint of each cell (psimp_lift_input.face_building), or NULL on failure. */
 static psimp_index *psimp__scene_face_buildings(const psimp_partition *p, const psimp_footprints *fp, void *ctx)
 {
-    psimp_index *fb = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, p->face_count ? p->face_count : 1, sizeof(psimp_index)));
-    double *bb = fp->feature_count ? psimp__fp_boxes(fp, ctx) : NULL, *xs = NULL;
-    size_t f, maxn = 1;
+    size_t nf = p->face_count ? p->face_count : 1, f, maxn = 1;
+    psimp_index *fb = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nf, sizeof(psimp_index)));
+    double *xs;
+    psimp__fp_grid G;
+    memset(&G, 0, sizeof G);
     for (f = 0; f < p->face_count; ++f)
         if (p->faces[f].count > maxn) maxn = p->faces[f].count;
     xs = PSIMP__CAST(double *, psimp__alloc_array(ctx, maxn, sizeof(double)));
-    if (!fb || !xs || (fp->feature_count && !bb)) {
-        psimp__free(ctx, fb, (p->face_count ? p->face_count : 1) * sizeof(psimp_index));
+    if (!fb || !xs || (fp->feature_count && psimp__fp_grid_build(&G, fp, ctx) != PSIMP_OK)) {
+        psimp__free(ctx, fb, nf * sizeof(psimp_index));
         fb = NULL;
     } else {
         for (f = 0; f < p->face_count; ++f) {
             double x, y;
             psimp__scene_interior(p, (psimp_index)f, xs, &x, &y);
-            fb[f] = psimp__fp_locate(fp, bb, x, y);
+            fb[f] = fp->feature_count ? psimp__fp_grid_locate(&G, x, y) : PSIMP_NONE;
         }
     }
-    psimp__free(ctx, bb, fp->feature_count * 4 * sizeof(double));
+    psimp__fp_grid_free(&G);
     psimp__free(ctx, xs, maxn * sizeof(double));
     return fb;
 }

@@ -256,6 +256,42 @@ static void test_locate_segments(void)
     psimp_footprints_free(&fp);
 }
 
+/* The grid that psimp_footprints_apply and the lift use finds what the plain scan finds: many
+ * small squares, one large footprint over them (the first in file order wins), flat ones. */
+static void test_grid_locate(void)
+{
+    char *gj = (char *)malloc(200000);
+    size_t n = 0, k, bad = 0;
+    int i, j;
+    psimp_footprints fp;
+    psimp_diag d;
+    psimp__fp_grid G;
+    if (!gj) return;
+    n += (size_t)snprintf(gj + n, 200000 - n, "{\"type\":\"FeatureCollection\",\"features\":[");
+    for (j = 0; j < 30; ++j)
+        for (i = 0; i < 30; ++i)
+            n += (size_t)snprintf(gj + n, 200000 - n, "{\"type\":\"Feature\",\"geometry\":{\"type\":\"Polygon\",\"coordinates\":"
+                                  "[[[%d,%d],[%d.8,%d],[%d.8,%d.8],[%d,%d.8],[%d,%d]]]}},", i, j, i, j, i, j, i, j, i, j);
+    n += (size_t)snprintf(gj + n, 200000 - n, "{\"type\":\"Feature\",\"geometry\":{\"type\":\"Polygon\",\"coordinates\":"
+                          "[[[5,5],[25.5,5],[25.5,25.5],[5,5]]]}},");
+    n += (size_t)snprintf(gj + n, 200000 - n, "{\"type\":\"Feature\",\"geometry\":{\"type\":\"Polygon\",\"coordinates\":"
+                          "[[[-3,40],[-2,40],[-1,40],[-3,40]]]}}]}");
+    CHECK(parse(gj, &fp, &d) == PSIMP_OK && fp.feature_count == 902);
+    CHECK(psimp__fp_grid_build(&G, &fp, NULL) == PSIMP_OK && G.g > 1);
+    test_seed(5);
+    for (k = 0; k < 20000; ++k) {
+        double x = test_range(-5.0, 35.0), y = test_range(-5.0, 45.0);
+        if (k % 7 == 0) { x = floor(x) + 0.8; } /* on square sides */
+        if (psimp__fp_grid_locate(&G, x, y) != psimp_footprints_locate(&fp, x, y)) bad++;
+    }
+    CHECKM(bad == 0, "%zu points located differently", bad);
+    CHECK(psimp__fp_grid_locate(&G, 10.9, 6.5) == 900); /* in the triangle, outside every square */
+    CHECK(psimp__fp_grid_locate(&G, 10.5, 6.4) == 6 * 30 + 10); /* a square first in file order */
+    psimp__fp_grid_free(&G);
+    psimp_footprints_free(&fp);
+    free(gj);
+}
+
 /* Footprints of the generated scene: one per unit of each row, the rectangle of the unit. */
 static void scene_geojson(const synth_city *s, double dx, double dy, char *buf, size_t cap)
 {
@@ -458,6 +494,36 @@ static void test_multipolygon_building(void)
     synth_city_free(&s);
 }
 
+/* Every allocation failure of the whole pipeline with footprints on a small tile. */
+static void test_pipeline_allocation_failures(void)
+{
+    synth_city_options so = synth_city_options_default();
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_footprints fp;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_mesh m;
+    psimp_diag d;
+    char gj[4096];
+    psimp_result r = PSIMP_OK;
+    so.seed = 73;
+    so.size_x = so.size_y = 30.0;
+    so.density = 3.0;
+    so.houses = 0; so.rows = 1; so.row_units = 2;
+    so.trees = so.trees_touching = so.hedges = so.cars = so.occlusions = 0;
+    CHECK(synth_city_make(&so, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    scene_geojson(&s, 0.0, 0.0, gj, sizeof gj);
+    CHECK(parse(gj, &fp, &d) == PSIMP_OK);
+    o.footprints = &fp;
+    FAULT_INJECT(r, { r = psimp_reconstruct(&c, &o, &m, NULL);
+                      if (r == PSIMP_OK) { CHECK(m.face_count > 0); psimp_mesh_free(&m); }
+                      else CHECK(m.face_count == 0 && m.positions == NULL); });
+    psimp_footprints_free(&fp);
+    synth_city_free(&s);
+}
+
 /* Every allocation failure of applying footprints and of their outlines. */
 static void test_apply_allocation_failures(void)
 {
@@ -498,8 +564,10 @@ int main(void)
     RUN(test_load);
     RUN(test_parse_allocation_failures);
     RUN(test_locate_segments);
+    RUN(test_grid_locate);
     RUN(test_apply_allocation_failures);
     RUN(test_row_houses);
     RUN(test_multipolygon_building);
+    RUN(test_pipeline_allocation_failures);
     return TEST_END();
 }
