@@ -37,7 +37,7 @@
      >>partition  the partition structure, its frame and its validator
      >>kinetic    kinetic partition of 2D segments (paper 5)
      >>simplify   energy, Riemannian gradient, robust reductions (paper 6, appendix A)
-     >>io         PLY, OBJ, XYZ, LAS readers and writers; segment text files
+     >>io         PLY, OBJ, XYZ, LAS readers and writers; segment text files; GeoJSON footprints
      >>cloud      kd-tree, normals, plane detection by region growing (paper 4)
      >>terrain    ground filter (SMRF) and terrain model: a filled grid of heights
      >>segments   3D line segments and their projection to 2D (paper 4)
@@ -45,7 +45,7 @@
      >>lift       labelling cells with planes, the 2.5D mesh (paper 7)
      >>mesh       mesh checker and CityJSON writer
      >>svg        SVG pictures of partitions and meshes
-     >>classes    point roles (ground, building, vegetation, ignored), the lift of a scene
+     >>classes    point roles (ground, building, vegetation, ignored), footprints, the lift of a scene
      >>pipeline   psimp_reconstruct: the whole pipeline in one call
 
    The ABI is not promised across minor versions; new option fields go at the end.
@@ -608,6 +608,59 @@ PSIMP_API psimp_result psimp_pointcloud_read_memory(const void *data, size_t siz
 PSIMP_API psimp_result psimp_mesh_read_memory(const void *data, size_t size, psimp_file_format format,
                                               void *alloc_ctx, psimp_mesh *out, psimp_diag *diag);
 
+/* ---- building footprints: GeoJSON ---- */
+
+/* Building footprints read from GeoJSON (RFC 7946), in the coordinates of the points (no
+ * reprojection: the CRS member is ignored). Feature f has the polygons
+ * feature_offsets[f] .. feature_offsets[f + 1]) (a Polygon is one, a MultiPolygon keeps all its
+ * parts in its one feature); polygon p has the rings polygon_offsets[p] .. polygon_offsets[p + 1]),
+ * the first the outer ring, the others holes; ring k has the vertices
+ * points[ring_offsets[k] .. ring_offsets[k + 1]), at least 3, not closed (GeoJSON's repeated
+ * last position and consecutive repeats dropped), in the file's order (either orientation).
+ * ids[f]: the feature's "id" (a string as decoded, a number as written), "f<f>" when it has none
+ * (id_given[f] = 0); ids are unique: a later duplicate becomes "<id>~<f>" (again, while that
+ * collides; the file's own ids keep their names before ours). properties[f]: the
+ * feature's "properties" object as raw JSON text (valid, as written), or NULL (absent or null).
+ * Free with psimp_footprints_free. */
+typedef struct psimp_footprints {
+    size_t feature_count, polygon_count, ring_count, point_count;
+    psimp_vec2 *points;          /* point_count */
+    size_t *ring_offsets;        /* ring_count + 1 */
+    size_t *polygon_offsets;     /* polygon_count + 1 */
+    size_t *feature_offsets;     /* feature_count + 1 */
+    const char **ids;            /* feature_count, NUL-terminated */
+    const char **properties;     /* feature_count, NUL-terminated, or NULL */
+    unsigned char *id_given;     /* feature_count */
+    char *text;                  /* storage of the strings */
+    size_t text_size;
+    void *alloc_ctx;
+} psimp_footprints;
+
+/* Parses GeoJSON footprints: a FeatureCollection, a single Feature, or a bare Polygon or
+ * MultiPolygon geometry (one feature, no id, no properties). The JSON is read strictly
+ * (RFC 8259: no comments, trailing commas, NaN or single quotes; strings valid UTF-8 with valid
+ * escapes; nesting at most PSIMP_JSON_MAX_DEPTH; a member name twice in one object, compared as
+ * written, is an error). Positions take x and y (a third and further coordinates are ignored).
+ * Errors: PSIMP_ERR_PARSE (malformed JSON or GeoJSON: an open ring, a ring of fewer than 3
+ * distinct vertices, a feature without geometry...), PSIMP_ERR_UNSUPPORTED (a geometry that is
+ * not a Polygon or MultiPolygon, e.g. a Point or a GeometryCollection: an error, not skipped, so
+ * that no footprint is lost unnoticed), PSIMP_ERR_NONFINITE (a coordinate that overflows a
+ * double, e.g. 1e400), PSIMP_ERR_TOO_LARGE, PSIMP_ERR_OUT_OF_MEMORY; diag->line (1-based),
+ * diag->byte_offset and a message saying "line L, byte B: ..." point at the offending value.
+ * An empty collection is PSIMP_OK with 0 features. text need not be NUL-terminated. Memory is
+ * proportional to `length`. out: zeroed on failure. diag: may be NULL. */
+#define PSIMP_JSON_MAX_DEPTH 64
+PSIMP_API psimp_result psimp_footprints_parse(const char *text, size_t length, void *alloc_ctx,
+                                              psimp_footprints *out, psimp_diag *diag);
+/* Frees the footprints; accepts a zeroed object and may be called twice. */
+PSIMP_API void psimp_footprints_free(psimp_footprints *fp);
+#ifndef POLYSIMP_NO_STDIO
+/* Reads a GeoJSON file whole and parses it (psimp_footprints_parse); a missing file is
+ * PSIMP_ERR_IO. */
+PSIMP_API psimp_result psimp_footprints_load(const char *path, void *alloc_ctx, psimp_footprints *out,
+                                             psimp_diag *diag);
+#endif
+
 #ifndef POLYSIMP_NO_STDIO
 /* Reads a segment text file (see psimp_segments_parse_text); a missing file is PSIMP_ERR_IO. */
 PSIMP_API psimp_result psimp_segments_load_text(const char *path, void *alloc_ctx,
@@ -1134,6 +1187,9 @@ typedef struct psimp_lift_options {
     int no_refit;           /* 1: keep the detected planes (default 0: after the graph cut the used
                                planes are refitted to their cells' points, and roofs meeting along
                                an edge within epsilon_z are made to meet exactly there) */
+    const psimp_footprints *footprints; /* psimp_lift_scene: one building per footprint (each
+                               cell goes to the footprint around its interior point, cells of none
+                               are ground); NULL = buildings from connectivity. Not copied. */
 } psimp_lift_options;
 /* Defaults: every field 0 (see each field), ground fitted, ground and footprints on. */
 PSIMP_API psimp_lift_options psimp_lift_options_default(void);
@@ -1157,6 +1213,12 @@ typedef struct psimp_lift_input {
      * it. Where there are points, they decide (ground points vote for the terrain). */
     const psimp_terrain *terrain;     /* may be NULL (no terrain mode) */
     double point_spacing;             /* metres: spacing of the non-ground points; 0 = no support test */
+    /* Buildings given (footprints, set by psimp_lift_scene): per cell a building id below
+     * building_count or PSIMP_NONE. A cell of no building is ground; the roofed cells of one id
+     * make that building, connected or not, and touching ids stay apart. NULL: buildings are the
+     * connected components of roofed cells. */
+    const psimp_index *face_building; /* partition->face_count values, or NULL */
+    size_t building_count;
 } psimp_lift_input;
 /* Cells smaller than this many expected points are below what the data resolves: they follow
  * their neighbours (slivers between near-parallel lines inside a roof). */
@@ -1244,7 +1306,9 @@ PSIMP_API psimp_result psimp_lift(const psimp_lift_input *input, const psimp_lif
  * closed shells enclose a positive volume (normals outwards).
  * The CityJSON writer streams CityJSON 2.0 through a callback: one Building per building id,
  * RoofSurface / WallSurface / GroundSurface semantics, LoD 2.2, Solid when the building's faces
- * close, MultiSurface otherwise; integer vertices with a transform (millimetres by default).
+ * close (a MultiSolid, one Solid per shell, when they close into several shells apart: a
+ * footprint of several parts), MultiSurface otherwise; integer vertices with a transform
+ * (millimetres by default).
  * Faces of no building (the ground cells) are not written. */
 
 typedef struct psimp_mesh_check_options {
@@ -1305,6 +1369,14 @@ typedef struct psimp_cityjson_options {
                                  "https://www.opengis.net/def/crs/EPSG/0/32631"; may be NULL */
     const char *id_prefix;    /* CityObject ids are prefix + building id; NULL = "building_" */
     void *alloc_ctx;
+    /* Per building id b < building_info_count (e.g. the footprints' feature index, with
+     * psimp_footprints.ids and .properties): building_names[b] is its CityObject id instead of
+     * prefix + b (the names must be unique), building_attributes[b] a JSON object written as its
+     * "attributes" (it must parse as one: else _INVALID_ARGUMENT). Either array may be NULL, an
+     * entry NULL: the default. */
+    size_t building_info_count;
+    const char *const *building_names;
+    const char *const *building_attributes;
 } psimp_cityjson_options;
 PSIMP_API psimp_cityjson_options psimp_cityjson_options_default(void);
 
@@ -1567,12 +1639,33 @@ PSIMP_API psimp_result psimp_segments_add_extent(psimp_segment_set *segments, co
  * PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT or PSIMP_ERR_OUT_OF_MEMORY (planes untouched). */
 PSIMP_API psimp_result psimp_planes_expand(psimp_planes *planes, const psimp_index *index, size_t count);
 
+/* ---- footprints (psimp_footprints of >>io) ---- */
+/* The feature whose polygons contain (x, y) (even-odd over each polygon's rings, so holes are
+ * outside; the first in file order where footprints overlap), or PSIMP_NONE. O(vertices). */
+PSIMP_API psimp_index psimp_footprints_locate(const psimp_footprints *fp, double x, double y);
+/* Limits the buildings to the footprints: BUILDING points of `roles` outside every footprint
+ * become OTHER (the counts in roles follow). Every footprint must contain a point of `cloud`
+ * (of any role): else PSIMP_ERR_INVALID_ARGUMENT, with diag naming the first empty feature (its
+ * index and id), or saying that no footprint contains any point (another coordinate system?).
+ * Also PSIMP_ERR_TOO_LARGE (more features than building ids) or PSIMP_ERR_OUT_OF_MEMORY; roles
+ * are untouched on failure. A grid over the footprints' boxes keeps it near O(points + features)
+ * for footprints of similar sizes. diag may be NULL. */
+PSIMP_API psimp_result psimp_footprints_apply(const psimp_footprints *fp, const psimp_pointcloud *cloud,
+                                              psimp_point_roles *roles, psimp_diag *diag);
+/* The sides of every ring as 2D segments (a side that two touching footprints share, with the
+ * same two vertices, once), for psimp_segment_options.footprints. *out: free with
+ * psimp_segments_free_array; NULL and 0 on failure. PSIMP_OK, _INVALID_ARGUMENT, _OUT_OF_MEMORY. */
+PSIMP_API psimp_result psimp_footprints_segments(const psimp_footprints *fp, void *alloc_ctx, psimp_segment2 **out,
+                                                 size_t *count);
+
 /* The lift of a scene (psimp_lift_label then psimp_lift_mesh in terrain mode): the BUILDING
  * points of `cloud` (by `roles`) vote for the planes (`planes` of the whole cloud, see
  * psimp_planes_expand), its GROUND points for the ground label, which follows roles->terrain;
  * buildings stand on the terrain; the ground is the terrain mesh over the data area
  * (PSIMP_SURFACE_GROUND, group "ground") outside the buildings. partition may be NULL (no
- * building: the terrain alone). opt->no_ground drops the ground mesh. Returns as
+ * building: the terrain alone). opt->no_ground drops the ground mesh. With opt->footprints each
+ * cell belongs to the footprint around an interior point of it (psimp_footprints_locate), or to
+ * none (then ground); the buildings are the footprints: building id = feature index. Returns as
  * psimp_lift_mesh; `out` zeroed on failure. report may be NULL. */
 PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
                                         const psimp_planes *planes, const psimp_segment_set *segments,
@@ -1607,6 +1700,10 @@ typedef struct psimp_reconstruct_options {
     int no_roles;                     /* 1: every point is a building point and the ground one
                                          fitted plane (the paper's setting, for clouds of buildings
                                          alone); default 0: roles, terrain, vegetation tests */
+    const psimp_footprints *footprints; /* may be NULL; else the buildings are these footprints
+                                         (psimp_footprints_apply, their outlines among the segments,
+                                         psimp_lift_options.footprints): building id = feature
+                                         index. Needs the roles (no_roles 0). Not copied. */
 } psimp_reconstruct_options;
 /* Every sub-option at its own default, simplification on, except the simplification's epsilon:
  * 0, derived from the point spacing (psimp_reconstruct_epsilon). */
@@ -1630,6 +1727,9 @@ typedef struct psimp_reconstruct_report {
     size_t vegetation_points;                     /* of other_points: taken for vegetation */
     int ground_source, building_source;           /* PSIMP_ROLES_* */
     size_t planes_rejected;                       /* by psimp_planes_reject */
+    psimp_diag diag;                              /* a failed stage's diagnostic where it gives
+                                                     one (failed_stage "footprints": the footprint
+                                                     that contains no point), else zero */
 } psimp_reconstruct_report;
 
 /* Runs the whole pipeline on `cloud` (world coordinates, metres; the mesh keeps them). A cloud
@@ -11074,6 +11174,713 @@ PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh,
 }
 #endif /* POLYSIMP_NO_STDIO */
 
+/* ---- JSON (strict RFC 8259) and GeoJSON footprints ----
+ * The JSON parser is iterative (an explicit stack of PSIMP_JSON_MAX_DEPTH containers, no
+ * recursion) and builds a flat array of nodes in document order: a container's members follow
+ * it, and `sub` skips a whole subtree. At most one node per input byte, so memory follows the
+ * input. Member names are nodes of their own, before their values. */
+enum { PSIMP__JSON_NULL = 0, PSIMP__JSON_BOOL = 1, PSIMP__JSON_NUMBER = 2, PSIMP__JSON_STRING = 3,
+       PSIMP__JSON_ARRAY = 4, PSIMP__JSON_OBJECT = 5 };
+typedef struct psimp__json_node {
+    size_t off, len;  /* the value's text (strings with their quotes) */
+    size_t sub;       /* nodes in the subtree, this one included */
+    size_t count;     /* elements of an array, members of an object */
+    double num;       /* NUMBER: the value when finite */
+    int type;
+    int finite;       /* NUMBER: 1 when it fits a double */
+} psimp__json_node;
+typedef struct psimp__json {
+    const char *s;
+    size_t n;
+    psimp__json_node *nodes;
+    size_t count, cap;
+    void *ctx;
+} psimp__json;
+
+static size_t psimp__json_line(const char *s, size_t n, size_t off)
+{
+    size_t i, line = 1;
+    for (i = 0; i < off && i < n; ++i) line += s[i] == '\n';
+    return line;
+}
+static psimp_result psimp__json_fail(const psimp__json *j, psimp_diag *diag, psimp_result r, size_t off, const char *what)
+{
+    size_t line = psimp__json_line(j->s, j->n, off);
+    return psimp__io_fail(diag, r, line, off, "line %z, byte %z: %s", line, off, what);
+}
+static size_t psimp__json_ws(const psimp__json *j, size_t i)
+{
+    while (i < j->n && (j->s[i] == ' ' || j->s[i] == '\t' || j->s[i] == '\n' || j->s[i] == '\r')) ++i;
+    return i;
+}
+static int psimp__json_hex(int c)
+{
+    if (c >= '0' && c <= '9') return c - '0';
+    if (c >= 'a' && c <= 'f') return c - 'a' + 10;
+    if (c >= 'A' && c <= 'F') return c - 'A' + 10;
+    return -1;
+}
+/* 4 hex digits at s[i..i+4): the code unit, or -1. */
+static long psimp__json_u4(const psimp__json *j, size_t i)
+{
+    long v = 0;
+    size_t k;
+    if (i + 4 > j->n) return -1;
+    for (k = 0; k < 4; ++k) {
+        int h = psimp__json_hex((unsigned char)j->s[i + k]);
+        if (h < 0) return -1;
+        v = v * 16 + h;
+    }
+    return v;
+}
+/* The string starting at the quote s[*i]; *i ends after the closing quote. NULL or the error. */
+static const char *psimp__json_string(const psimp__json *j, size_t *i)
+{
+    const unsigned char *s = PSIMP__CAST(const unsigned char *, PSIMP__CAST(const void *, j->s));
+    size_t k = *i + 1;
+    for (;;) {
+        unsigned c;
+        if (k >= j->n) { *i = k; return "unterminated string"; }
+        c = s[k];
+        if (c == '"') break;
+        if (c < 0x20) { *i = k; return "control character in a string (escape it)"; }
+        if (c == '\\') {
+            int e = k + 1 < j->n ? s[k + 1] : 0;
+            if (e == 'u') {
+                long u = psimp__json_u4(j, k + 2);
+                if (u < 0) { *i = k; return "bad \\u escape (4 hex digits expected)"; }
+                if (u >= 0xDC00 && u <= 0xDFFF) { *i = k; return "lone low surrogate in a \\u escape"; }
+                if (u >= 0xD800 && u <= 0xDBFF) {
+                    long w = (k + 7 < j->n && s[k + 6] == '\\' && s[k + 7] == 'u') ? psimp__json_u4(j, k + 8) : -1;
+                    if (w < 0xDC00 || w > 0xDFFF) { *i = k; return "high surrogate without its low half in a \\u escape"; }
+                    k += 12;
+                } else {
+                    k += 6;
+                }
+                continue;
+            }
+            if (e != '"' && e != '\\' && e != '/' && e != 'b' && e != 'f' && e != 'n' && e != 'r' && e != 't') {
+                *i = k;
+                return "bad escape in a string";
+            }
+            k += 2;
+            continue;
+        }
+        if (c >= 0x80) { /* UTF-8: shortest form, no surrogates, at most U+10FFFF */
+            size_t len = c >= 0xF0 ? 4 : c >= 0xE0 ? 3 : 2, t;
+            unsigned long cp = c & (len == 2 ? 0x1Fu : len == 3 ? 0x0Fu : 0x07u);
+            if (c < 0xC2 || c > 0xF4 || k + len > j->n) { *i = k; return "invalid UTF-8 in a string"; }
+            for (t = 1; t < len; ++t) {
+                if ((s[k + t] & 0xC0u) != 0x80u) { *i = k; return "invalid UTF-8 in a string"; }
+                cp = cp << 6 | (s[k + t] & 0x3Fu);
+            }
+            if ((len == 3 && cp < 0x800) || (len == 4 && (cp < 0x10000 || cp > 0x10FFFF)) ||
+                (cp >= 0xD800 && cp <= 0xDFFF)) { *i = k; return "invalid UTF-8 in a string"; }
+            k += len;
+            continue;
+        }
+        ++k;
+    }
+    *i = k + 1;
+    return NULL;
+}
+/* The number at s[*i] (JSON grammar); *i ends after it. NULL or the error. */
+static const char *psimp__json_number(const psimp__json *j, size_t *i, psimp__json_node *nd)
+{
+    const char *s = j->s;
+    size_t k = *i, n = j->n, d0;
+    int r;
+    if (k < n && s[k] == '-') ++k;
+    if (k >= n || s[k] < '0' || s[k] > '9') { *i = k; return "bad number (a digit expected)"; }
+    if (s[k] == '0') ++k;
+    else while (k < n && s[k] >= '0' && s[k] <= '9') ++k;
+    if (k < n && s[k] == '.') {
+        d0 = ++k;
+        while (k < n && s[k] >= '0' && s[k] <= '9') ++k;
+        if (k == d0) { *i = k; return "bad number (a digit expected after '.')"; }
+    }
+    if (k < n && (s[k] == 'e' || s[k] == 'E')) {
+        ++k;
+        if (k < n && (s[k] == '+' || s[k] == '-')) ++k;
+        d0 = k;
+        while (k < n && s[k] >= '0' && s[k] <= '9') ++k;
+        if (k == d0) { *i = k; return "bad number (a digit expected in the exponent)"; }
+    }
+    r = psimp__io_parse_double(s + *i, k - *i, &nd->num);
+    nd->finite = r == 1;
+    if (r != 1) nd->num = 0.0; /* overflow, or too long to convert: no coordinate */
+    *i = k;
+    return NULL;
+}
+
+static psimp_result psimp__json_push(psimp__json *j, int type, size_t off, size_t *index)
+{
+    psimp_result r;
+    psimp__json_node *nd;
+    if ((r = PSIMP__GROW(j->ctx, j->nodes, j->cap, j->count + 1)) != PSIMP_OK) return r;
+    nd = &j->nodes[j->count];
+    memset(nd, 0, sizeof(*nd));
+    nd->type = type;
+    nd->off = off;
+    nd->sub = 1;
+    *index = j->count++;
+    return PSIMP_OK;
+}
+
+static int psimp__json_cmp_key(const void *a, const void *b, void *ctx)
+{
+    const psimp__json *j = PSIMP__CAST(const psimp__json *, ctx);
+    const psimp__json_node *x = &j->nodes[*PSIMP__CAST(const size_t *, a)], *y = &j->nodes[*PSIMP__CAST(const size_t *, b)];
+    size_t n = x->len < y->len ? x->len : y->len;
+    int c = memcmp(j->s + x->off, j->s + y->off, n);
+    if (c) return c;
+    return (x->len > y->len) - (x->len < y->len);
+}
+
+/* Every object's member names distinct (as written). */
+static psimp_result psimp__json_unique_keys(psimp__json *j, psimp_diag *diag)
+{
+    size_t *keys = NULL, cap = 0, o, m, k;
+    psimp_result r = PSIMP_OK;
+    for (o = 0; o < j->count && r == PSIMP_OK; ++o) {
+        const psimp__json_node *nd = &j->nodes[o];
+        if (nd->type != PSIMP__JSON_OBJECT || nd->count < 2) continue;
+        if ((r = PSIMP__GROW(j->ctx, keys, cap, nd->count)) != PSIMP_OK) break;
+        for (m = 0, k = o + 1; m < nd->count; ++m) {
+            keys[m] = k;
+            k += 1 + j->nodes[k + 1].sub;
+        }
+        if ((r = psimp__sort(j->ctx, keys, nd->count, sizeof(size_t), psimp__json_cmp_key, j)) != PSIMP_OK) break;
+        for (m = 1; m < nd->count; ++m)
+            if (psimp__json_cmp_key(&keys[m - 1], &keys[m], j) == 0) {
+                size_t at = keys[m - 1] > keys[m] ? keys[m - 1] : keys[m];
+                r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, j->nodes[at].off, "duplicate member name in an object");
+                break;
+            }
+    }
+    psimp__free(j->ctx, keys, cap * sizeof(size_t));
+    return r;
+}
+
+/* Parses the whole text into j->nodes. */
+static psimp_result psimp__json_parse(psimp__json *j, psimp_diag *diag)
+{
+    size_t stack[PSIMP_JSON_MAX_DEPTH], i, k;
+    int depth = 0;
+    psimp_result r;
+    const char *err;
+    i = psimp__json_ws(j, 0);
+    if (j->n >= 3 && (unsigned char)j->s[0] == 0xEF && (unsigned char)j->s[1] == 0xBB && (unsigned char)j->s[2] == 0xBF)
+        return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, 0, "byte order mark (JSON text is UTF-8 without one)");
+    for (;;) {
+        int c;
+        /* a value at i */
+        if (i >= j->n) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "unexpected end of input (a value expected)");
+        c = (unsigned char)j->s[i];
+        if (c == '{' || c == '[') {
+            if (depth == PSIMP_JSON_MAX_DEPTH)
+                return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "nesting deeper than PSIMP_JSON_MAX_DEPTH (64)");
+            if ((r = psimp__json_push(j, c == '{' ? PSIMP__JSON_OBJECT : PSIMP__JSON_ARRAY, i, &k)) != PSIMP_OK) return r;
+            stack[depth++] = k;
+            i = psimp__json_ws(j, i + 1);
+            if (i < j->n && j->s[i] == (c == '{' ? '}' : ']')) {
+                j->nodes[k].len = i + 1 - j->nodes[k].off;
+                depth--;
+                ++i;
+                goto after;
+            }
+            if (c == '[') continue;
+            goto key;
+        }
+        if (c == '"') {
+            if ((r = psimp__json_push(j, PSIMP__JSON_STRING, i, &k)) != PSIMP_OK) return r;
+            if ((err = psimp__json_string(j, &i)) != NULL) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, err);
+        } else if (c == '-' || (c >= '0' && c <= '9')) {
+            if ((r = psimp__json_push(j, PSIMP__JSON_NUMBER, i, &k)) != PSIMP_OK) return r;
+            if ((err = psimp__json_number(j, &i, &j->nodes[k])) != NULL) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, err);
+        } else {
+            static const char *const lit[3] = {"null", "true", "false"};
+            int w;
+            for (w = 0; w < 3; ++w) {
+                size_t ln = strlen(lit[w]);
+                if (j->n - i >= ln && memcmp(j->s + i, lit[w], ln) == 0) break;
+            }
+            if (w == 3)
+                return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, c == ']' || c == '}' ? "a value expected (a trailing comma?)"
+                                                                                     : "unexpected character (a value expected)");
+            if ((r = psimp__json_push(j, w ? PSIMP__JSON_BOOL : PSIMP__JSON_NULL, i, &k)) != PSIMP_OK) return r;
+            i += strlen(lit[w]);
+        }
+        j->nodes[k].len = i - j->nodes[k].off;
+    after:
+        for (;;) { /* after a value: a comma, the end of containers, or the end of the text */
+            psimp__json_node *top;
+            i = psimp__json_ws(j, i);
+            if (depth == 0) {
+                if (i != j->n) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "text after the JSON value");
+                return psimp__json_unique_keys(j, diag);
+            }
+            top = &j->nodes[stack[depth - 1]];
+            if (i >= j->n)
+                return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, top->type == PSIMP__JSON_ARRAY ? "unexpected end of input in an array"
+                                                                                              : "unexpected end of input in an object");
+            if (j->s[i] == ',') {
+                top->count++;
+                i = psimp__json_ws(j, i + 1);
+                if (top->type == PSIMP__JSON_ARRAY) break;
+                goto key;
+            }
+            if (j->s[i] != (top->type == PSIMP__JSON_ARRAY ? ']' : '}'))
+                return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, top->type == PSIMP__JSON_ARRAY ? "',' or ']' expected"
+                                                                                              : "',' or '}' expected");
+            top->count++;
+            top->len = i + 1 - top->off;
+            top->sub = j->count - stack[depth - 1];
+            depth--;
+            ++i;
+        }
+        continue;
+    key:
+        if (i >= j->n || j->s[i] != '"')
+            return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "a member name (a string in double quotes) expected");
+        if ((r = psimp__json_push(j, PSIMP__JSON_STRING, i, &k)) != PSIMP_OK) return r;
+        if ((err = psimp__json_string(j, &i)) != NULL) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, err);
+        j->nodes[k].len = i - j->nodes[k].off;
+        i = psimp__json_ws(j, i);
+        if (i >= j->n || j->s[i] != ':') return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "':' expected after a member name");
+        i = psimp__json_ws(j, i + 1);
+    }
+}
+
+/* Decodes string node k (escapes resolved, UTF-8 out) into out (room for the raw length);
+ * returns the length. */
+static size_t psimp__json_decode(const psimp__json *j, size_t k, char *out)
+{
+    const psimp__json_node *nd = &j->nodes[k];
+    size_t i = nd->off + 1, e = nd->off + nd->len - 1, n = 0;
+    while (i < e) {
+        char c = j->s[i];
+        unsigned long cp;
+        if (c != '\\') { out[n++] = c; ++i; continue; }
+        c = j->s[i + 1];
+        if (c != 'u') {
+            out[n++] = c == 'b' ? '\b' : c == 'f' ? '\f' : c == 'n' ? '\n' : c == 'r' ? '\r' : c == 't' ? '\t' : c;
+            i += 2;
+            continue;
+        }
+        cp = (unsigned long)psimp__json_u4(j, i + 2);
+        i += 6;
+        if (cp >= 0xD800 && cp <= 0xDBFF) { /* validated: a low half follows */
+            cp = 0x10000 + ((cp - 0xD800) << 10) + ((unsigned long)psimp__json_u4(j, i + 2) - 0xDC00);
+            i += 6;
+        }
+        if (cp < 0x80) out[n++] = (char)cp;
+        else if (cp < 0x800) { out[n++] = (char)(0xC0 | (cp >> 6)); out[n++] = (char)(0x80 | (cp & 0x3F)); }
+        else if (cp < 0x10000) {
+            out[n++] = (char)(0xE0 | (cp >> 12)); out[n++] = (char)(0x80 | ((cp >> 6) & 0x3F));
+            out[n++] = (char)(0x80 | (cp & 0x3F));
+        } else {
+            out[n++] = (char)(0xF0 | (cp >> 18)); out[n++] = (char)(0x80 | ((cp >> 12) & 0x3F));
+            out[n++] = (char)(0x80 | ((cp >> 6) & 0x3F)); out[n++] = (char)(0x80 | (cp & 0x3F));
+        }
+    }
+    return n;
+}
+/* 1 when string node k decodes to the ASCII word w. */
+static int psimp__json_is(const psimp__json *j, size_t k, const char *w)
+{
+    char buf[40];
+    size_t n;
+    if (j->nodes[k].type != PSIMP__JSON_STRING || j->nodes[k].len > sizeof(buf)) return 0;
+    n = psimp__json_decode(j, k, buf);
+    return n == strlen(w) && memcmp(buf, w, n) == 0;
+}
+/* The value of member `name` of object node o, or 0 (node 0 is the root, never a member). */
+static size_t psimp__json_member(const psimp__json *j, size_t o, const char *name)
+{
+    size_t m, k = o + 1;
+    for (m = 0; m < j->nodes[o].count; ++m) {
+        if (psimp__json_is(j, k, name)) return k + 1;
+        k += 1 + j->nodes[k + 1].sub;
+    }
+    return 0;
+}
+
+/* PSIMP_OK when the NUL-terminated text is one JSON object, else _INVALID_ARGUMENT (or
+ * _OUT_OF_MEMORY). */
+PSIMP__MAYBE_UNUSED static psimp_result psimp__json_is_object(const char *text, void *ctx)
+{
+    psimp__json j;
+    psimp_result r;
+    memset(&j, 0, sizeof j);
+    j.s = text;
+    j.n = strlen(text);
+    j.ctx = ctx;
+    r = psimp__json_parse(&j, NULL);
+    if (r == PSIMP_OK && j.nodes[0].type != PSIMP__JSON_OBJECT) r = PSIMP_ERR_INVALID_ARGUMENT;
+    if (r == PSIMP_ERR_PARSE) r = PSIMP_ERR_INVALID_ARGUMENT;
+    psimp__free(ctx, j.nodes, j.cap * sizeof(psimp__json_node));
+    return r;
+}
+
+/* ---- GeoJSON ---- */
+typedef struct psimp__geo {
+    psimp__json j;
+    psimp_footprints *fp;
+    size_t cap_pts, cap_ring, cap_poly, cap_feat, cap_text, cap_str;
+    size_t *str;         /* 2 per feature: offsets of id and properties in text, SIZE_MAX for none */
+    psimp_diag *diag;
+    unsigned char *named; /* per feature: 1 when its id is ours ("f<f>" or renamed), not the file's */
+} psimp__geo;
+
+static psimp_result psimp__geo_text(psimp__geo *g, const char *s, size_t n, size_t *at)
+{
+    psimp_footprints *fp = g->fp;
+    psimp_result r;
+    if ((r = PSIMP__GROW(g->j.ctx, fp->text, g->cap_text, fp->text_size + n + 1)) != PSIMP_OK) return r;
+    if (n) memcpy(fp->text + fp->text_size, s, n);
+    fp->text[fp->text_size + n] = '\0';
+    *at = fp->text_size;
+    fp->text_size += n + 1;
+    return PSIMP_OK;
+}
+
+static psimp_result psimp__geo_ring(psimp__geo *g, size_t k)
+{
+    psimp__json *j = &g->j;
+    psimp_footprints *fp = g->fp;
+    size_t m, e = k + 1, start = fp->point_count;
+    psimp_result r;
+    if (j->nodes[k].type != PSIMP__JSON_ARRAY) return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[k].off, "a ring (an array of positions) expected");
+    if (j->nodes[k].count < 4)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[k].off, "a ring needs at least 4 positions (closed: the last repeats the first)");
+    for (m = 0; m < j->nodes[k].count; ++m, e += j->nodes[e].sub) {
+        const psimp__json_node *p = &j->nodes[e];
+        psimp_vec2 v;
+        if (p->type != PSIMP__JSON_ARRAY || p->count < 2 || j->nodes[e + 1].type != PSIMP__JSON_NUMBER ||
+            j->nodes[e + 2].type != PSIMP__JSON_NUMBER)
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, p->off, "a position (an array of 2 or 3 numbers) expected");
+        if (!j->nodes[e + 1].finite || !j->nodes[e + 2].finite)
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_NONFINITE, p->off, "a coordinate out of the range of a double");
+        v.x = j->nodes[e + 1].num;
+        v.y = j->nodes[e + 2].num;
+        if (m + 1 == j->nodes[k].count) {
+            if (v.x != fp->points[start].x || v.y != fp->points[start].y)
+                return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, p->off, "the ring is not closed (its last position differs from its first)");
+            break;
+        }
+        if (fp->point_count > start && v.x == fp->points[fp->point_count - 1].x && v.y == fp->points[fp->point_count - 1].y)
+            continue;
+        if ((r = PSIMP__GROW(j->ctx, fp->points, g->cap_pts, fp->point_count + 1)) != PSIMP_OK) return r;
+        fp->points[fp->point_count++] = v;
+    }
+    if (fp->point_count - start < 3)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[k].off, "a ring of fewer than 3 distinct vertices");
+    if ((r = PSIMP__GROW(j->ctx, fp->ring_offsets, g->cap_ring, fp->ring_count + 2)) != PSIMP_OK) return r;
+    fp->ring_offsets[++fp->ring_count] = fp->point_count;
+    return PSIMP_OK;
+}
+
+static psimp_result psimp__geo_polygon(psimp__geo *g, size_t k)
+{
+    psimp__json *j = &g->j;
+    psimp_footprints *fp = g->fp;
+    size_t m, e = k + 1;
+    psimp_result r;
+    if (j->nodes[k].type != PSIMP__JSON_ARRAY || j->nodes[k].count == 0)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[k].off, "a polygon (an array of one or more rings) expected");
+    for (m = 0; m < j->nodes[k].count; ++m, e += j->nodes[e].sub)
+        if ((r = psimp__geo_ring(g, e)) != PSIMP_OK) return r;
+    if ((r = PSIMP__GROW(j->ctx, fp->polygon_offsets, g->cap_poly, fp->polygon_count + 2)) != PSIMP_OK) return r;
+    fp->polygon_offsets[++fp->polygon_count] = fp->ring_count;
+    return PSIMP_OK;
+}
+
+/* Node k: a Feature (is_feature) with its geometry, id and properties, or a bare geometry. */
+static psimp_result psimp__geo_feature(psimp__geo *g, size_t k, int is_feature)
+{
+    psimp__json *j = &g->j;
+    psimp_footprints *fp = g->fp;
+    size_t geo = k, feature = k, type, coords, m, e, *str;
+    psimp_result r;
+    int multi;
+    if ((r = PSIMP__GROW(j->ctx, g->str, g->cap_str, 2 * fp->feature_count + 2)) != PSIMP_OK) return r;
+    str = g->str + 2 * fp->feature_count;
+    str[0] = str[1] = SIZE_MAX;
+    if (is_feature) {
+        size_t id = psimp__json_member(j, feature, "id"), pr = psimp__json_member(j, feature, "properties");
+        geo = psimp__json_member(j, feature, "geometry");
+        if (!geo || j->nodes[geo].type == PSIMP__JSON_NULL)
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[feature].off, "a feature without geometry");
+        if (id && j->nodes[id].type == PSIMP__JSON_STRING) {
+            char *tmp = PSIMP__CAST(char *, psimp__alloc(j->ctx, j->nodes[id].len));
+            size_t n;
+            if (!tmp) return PSIMP_ERR_OUT_OF_MEMORY;
+            n = psimp__json_decode(j, id, tmp);
+            r = psimp__geo_text(g, tmp, n, &str[0]);
+            psimp__free(j->ctx, tmp, j->nodes[id].len);
+            if (r != PSIMP_OK) return r;
+            if (strlen(fp->text + str[0]) != n)
+                return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[id].off, "a feature id holding a NUL character");
+        } else if (id && j->nodes[id].type == PSIMP__JSON_NUMBER) {
+            if ((r = psimp__geo_text(g, j->s + j->nodes[id].off, j->nodes[id].len, &str[0])) != PSIMP_OK) return r;
+        } else if (id) {
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[id].off, "a feature id must be a string or a number");
+        }
+        if (pr && j->nodes[pr].type == PSIMP__JSON_OBJECT) {
+            if ((r = psimp__geo_text(g, j->s + j->nodes[pr].off, j->nodes[pr].len, &str[1])) != PSIMP_OK) return r;
+        } else if (pr && j->nodes[pr].type != PSIMP__JSON_NULL) {
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[pr].off, "feature properties must be an object or null");
+        }
+    }
+    if (j->nodes[geo].type != PSIMP__JSON_OBJECT)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[geo].off, "a geometry (an object) expected");
+    type = psimp__json_member(j, geo, "type");
+    if (!type || j->nodes[type].type != PSIMP__JSON_STRING)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[geo].off, "a geometry without a \"type\" string");
+    multi = psimp__json_is(j, type, "MultiPolygon");
+    if (!multi && !psimp__json_is(j, type, "Polygon")) {
+        size_t line = psimp__json_line(j->s, j->n, j->nodes[type].off);
+        return psimp__io_fail(g->diag, PSIMP_ERR_UNSUPPORTED, line, j->nodes[type].off,
+                              "line %z, byte %z: geometry type %t is no footprint (Polygon or MultiPolygon expected)", line,
+                              j->nodes[type].off, j->s + j->nodes[type].off, j->nodes[type].len);
+    }
+    coords = psimp__json_member(j, geo, "coordinates");
+    if (!coords || j->nodes[coords].type != PSIMP__JSON_ARRAY)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[geo].off, "a geometry without a \"coordinates\" array");
+    if (fp->feature_count + 1 >= (size_t)PSIMP_NONE)
+        return psimp__json_fail(j, g->diag, PSIMP_ERR_TOO_LARGE, j->nodes[geo].off, "too many features");
+    if (!multi) {
+        if ((r = psimp__geo_polygon(g, coords)) != PSIMP_OK) return r;
+    } else {
+        if (j->nodes[coords].count == 0)
+            return psimp__json_fail(j, g->diag, PSIMP_ERR_PARSE, j->nodes[coords].off, "a MultiPolygon without polygons");
+        for (m = 0, e = coords + 1; m < j->nodes[coords].count; ++m, e += j->nodes[e].sub)
+            if ((r = psimp__geo_polygon(g, e)) != PSIMP_OK) return r;
+    }
+    if ((r = PSIMP__GROW(j->ctx, fp->feature_offsets, g->cap_feat, fp->feature_count + 2)) != PSIMP_OK) return r;
+    fp->feature_offsets[++fp->feature_count] = fp->polygon_count;
+    return PSIMP_OK;
+}
+
+/* Appends the decimal digits of v to buf (room for 21); returns the new length. */
+static size_t psimp__geo_utoa(char *buf, size_t n, size_t v)
+{
+    char d[24];
+    size_t k = 0;
+    do { d[k++] = (char)('0' + (int)(v % 10u)); v /= 10u; } while (v);
+    while (k) buf[n++] = d[--k];
+    return n;
+}
+
+static const char *psimp__geo_id(const psimp__geo *g, size_t f) { return g->fp->text + g->str[2 * f]; }
+static int psimp__geo_cmp_id(const void *a, const void *b, void *ctx)
+{
+    const psimp__geo *g = PSIMP__CAST(const psimp__geo *, ctx);
+    size_t x = *PSIMP__CAST(const size_t *, a), y = *PSIMP__CAST(const size_t *, b);
+    int c = strcmp(psimp__geo_id(g, x), psimp__geo_id(g, y));
+    if (c) return c;
+    if (g->named[x] != g->named[y]) return g->named[x] ? 1 : -1; /* the file's id keeps its name */
+    return (x > y) - (x < y);
+}
+
+/* Names for features without an id, and unique ids (offsets into the text: it still grows). */
+static psimp_result psimp__geo_finish(psimp__geo *g)
+{
+    psimp_footprints *fp = g->fp;
+    void *ctx = g->j.ctx;
+    size_t F = fp->feature_count, f, *ord = NULL, round;
+    psimp_result r = PSIMP_OK;
+    char name[32];
+    if (F == 0) return PSIMP_OK;
+    fp->ids = PSIMP__CAST(const char **, psimp__alloc_array(ctx, F, sizeof(char *)));
+    fp->properties = PSIMP__CAST(const char **, psimp__alloc_array(ctx, F, sizeof(char *)));
+    fp->id_given = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, F, 1));
+    ord = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, F, sizeof(size_t)));
+    g->named = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, F, 1));
+    if (!fp->ids || !fp->properties || !fp->id_given || !ord || !g->named) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (f = 0; f < F; ++f) {
+        fp->id_given[f] = g->str[2 * f] != SIZE_MAX;
+        g->named[f] = !fp->id_given[f];
+        fp->ids[f] = fp->properties[f] = NULL;
+        name[0] = 'f';
+        if (!fp->id_given[f] && (r = psimp__geo_text(g, name, psimp__geo_utoa(name, 1, f), &g->str[2 * f])) != PSIMP_OK)
+            goto done;
+    }
+    /* a later duplicate becomes "<id>~<f>", again while renamed ids still collide */
+    for (round = 0; round <= F; ++round) {
+        size_t dups = 0;
+        for (f = 0; f < F; ++f) ord[f] = f;
+        if ((r = psimp__sort(ctx, ord, F, sizeof(size_t), psimp__geo_cmp_id, g)) != PSIMP_OK) goto done;
+        for (f = F - 1; f > 0; --f) /* the duplicates as sorted, before any is renamed */
+            if (strcmp(psimp__geo_id(g, ord[f - 1]), psimp__geo_id(g, ord[f])) == 0) ord[f] |= (size_t)1 << (sizeof(size_t) * 8 - 1);
+        for (f = 1; f < F; ++f) {
+            size_t b = ord[f] & ~((size_t)1 << (sizeof(size_t) * 8 - 1)), at, n0, n;
+            char *tmp;
+            if (b == ord[f]) continue;
+            n0 = strlen(psimp__geo_id(g, b));
+            tmp = PSIMP__CAST(char *, psimp__alloc(ctx, n0 + 24));
+            if (!tmp) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+            memcpy(tmp, psimp__geo_id(g, b), n0);
+            tmp[n0] = '~';
+            n = psimp__geo_utoa(tmp, n0 + 1, b);
+            r = psimp__geo_text(g, tmp, n, &at);
+            psimp__free(ctx, tmp, n0 + 24);
+            if (r != PSIMP_OK) goto done;
+            g->str[2 * b] = at;
+            g->named[b] = 1;
+            dups++;
+        }
+        if (!dups) break;
+    }
+    if (round > F) r = PSIMP_ERR_INTERNAL;
+done:
+    psimp__free(ctx, ord, F * sizeof(size_t));
+    psimp__free(ctx, g->named, F);
+    g->named = NULL;
+    return r;
+}
+
+PSIMP_API void psimp_footprints_free(psimp_footprints *fp)
+{
+    void *ctx;
+    if (!fp) return;
+    ctx = fp->alloc_ctx;
+    psimp__free(ctx, fp->points, fp->point_count * sizeof(psimp_vec2));
+    psimp__free(ctx, fp->ring_offsets, (fp->ring_count + 1) * sizeof(size_t));
+    psimp__free(ctx, fp->polygon_offsets, (fp->polygon_count + 1) * sizeof(size_t));
+    psimp__free(ctx, fp->feature_offsets, (fp->feature_count + 1) * sizeof(size_t));
+    psimp__free(ctx, PSIMP__CAST(void *, fp->ids), fp->feature_count * sizeof(char *));
+    psimp__free(ctx, PSIMP__CAST(void *, fp->properties), fp->feature_count * sizeof(char *));
+    psimp__free(ctx, fp->id_given, fp->feature_count);
+    psimp__free(ctx, fp->text, fp->text_size);
+    memset(fp, 0, sizeof(*fp));
+    fp->alloc_ctx = ctx;
+}
+
+/* Arrays shrunk to their counts, so that psimp_footprints_free knows every size. */
+static psimp_result psimp__geo_shrink(psimp__geo *g)
+{
+    psimp_footprints *fp = g->fp;
+    void *ctx = g->j.ctx;
+    psimp_result r;
+#define PSIMP__GEO_SHRINK(arr, cap, n) \
+    if ((r = psimp__io_shrink(ctx, PSIMP__CAST(void **, PSIMP__CAST(void *, &(arr))), (cap) * sizeof(*(arr)), \
+                              (n) * sizeof(*(arr)))) != PSIMP_OK) return r; \
+    (cap) = (n)
+    PSIMP__GEO_SHRINK(fp->points, g->cap_pts, fp->point_count);
+    PSIMP__GEO_SHRINK(fp->ring_offsets, g->cap_ring, fp->ring_count + 1);
+    PSIMP__GEO_SHRINK(fp->polygon_offsets, g->cap_poly, fp->polygon_count + 1);
+    PSIMP__GEO_SHRINK(fp->feature_offsets, g->cap_feat, fp->feature_count + 1);
+    PSIMP__GEO_SHRINK(fp->text, g->cap_text, fp->text_size);
+#undef PSIMP__GEO_SHRINK
+    return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_footprints_parse(const char *text, size_t length, void *alloc_ctx,
+                                              psimp_footprints *out, psimp_diag *diag)
+{
+    psimp__geo g;
+    psimp__json *j = &g.j;
+    psimp_result r;
+    size_t type;
+    psimp__io_diag_reset(diag);
+    if (out) { memset(out, 0, sizeof(*out)); out->alloc_ctx = alloc_ctx; }
+    if (!out || (!text && length)) return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: NULL argument");
+    memset(&g, 0, sizeof g);
+    j->s = text ? text : "";
+    j->n = length;
+    j->ctx = alloc_ctx;
+    g.fp = out;
+    g.diag = diag;
+    r = PSIMP__GROW(alloc_ctx, out->ring_offsets, g.cap_ring, 1);
+    if (r == PSIMP_OK) r = PSIMP__GROW(alloc_ctx, out->polygon_offsets, g.cap_poly, 1);
+    if (r == PSIMP_OK) r = PSIMP__GROW(alloc_ctx, out->feature_offsets, g.cap_feat, 1);
+    if (r == PSIMP_OK) {
+        out->ring_offsets[0] = out->polygon_offsets[0] = out->feature_offsets[0] = 0;
+        r = psimp__json_parse(j, diag);
+    }
+    if (r == PSIMP_OK && j->nodes[0].type != PSIMP__JSON_OBJECT)
+        r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, j->nodes[0].off, "GeoJSON: the top level is not an object");
+    if (r == PSIMP_OK) {
+        type = psimp__json_member(j, 0, "type");
+        if (!type || j->nodes[type].type != PSIMP__JSON_STRING) {
+            r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, 0, "GeoJSON: no \"type\" string at the top level");
+        } else if (psimp__json_is(j, type, "FeatureCollection")) {
+            size_t fs = psimp__json_member(j, 0, "features"), m, e;
+            if (!fs || j->nodes[fs].type != PSIMP__JSON_ARRAY)
+                r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, 0, "GeoJSON: a FeatureCollection without a \"features\" array");
+            for (m = 0, e = fs + 1; r == PSIMP_OK && m < j->nodes[fs].count; ++m, e += j->nodes[e].sub) {
+                size_t t = j->nodes[e].type == PSIMP__JSON_OBJECT ? psimp__json_member(j, e, "type") : 0;
+                if (!t || !psimp__json_is(j, t, "Feature"))
+                    r = psimp__json_fail(j, diag, PSIMP_ERR_PARSE, j->nodes[e].off, "GeoJSON: a member of \"features\" that is not a Feature");
+                else
+                    r = psimp__geo_feature(&g, e, 1);
+            }
+        } else if (psimp__json_is(j, type, "Feature")) {
+            r = psimp__geo_feature(&g, 0, 1);
+        } else {
+            r = psimp__geo_feature(&g, 0, 0);
+        }
+    }
+    if (r == PSIMP_OK) r = psimp__geo_finish(&g);
+    if (r == PSIMP_OK) r = psimp__geo_shrink(&g);
+    if (r == PSIMP_OK) {
+        size_t f;
+        for (f = 0; f < out->feature_count; ++f) {
+            out->ids[f] = out->text + g.str[2 * f];
+            out->properties[f] = g.str[2 * f + 1] == SIZE_MAX ? NULL : out->text + g.str[2 * f + 1];
+        }
+    }
+    if ((r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_TOO_LARGE) && diag && !diag->message[0])
+        psimp__io_fail(diag, r, 0, 0, "out of memory reading footprints");
+    psimp__free(alloc_ctx, j->nodes, j->cap * sizeof(psimp__json_node));
+    psimp__free(alloc_ctx, g.str, g.cap_str * sizeof(size_t));
+    if (r != PSIMP_OK) {
+        psimp__free(alloc_ctx, out->points, g.cap_pts * sizeof(psimp_vec2));
+        psimp__free(alloc_ctx, out->ring_offsets, g.cap_ring * sizeof(size_t));
+        psimp__free(alloc_ctx, out->polygon_offsets, g.cap_poly * sizeof(size_t));
+        psimp__free(alloc_ctx, out->feature_offsets, g.cap_feat * sizeof(size_t));
+        psimp__free(alloc_ctx, PSIMP__CAST(void *, out->ids), out->feature_count * sizeof(char *));
+        psimp__free(alloc_ctx, PSIMP__CAST(void *, out->properties), out->feature_count * sizeof(char *));
+        psimp__free(alloc_ctx, out->id_given, out->feature_count);
+        psimp__free(alloc_ctx, out->text, g.cap_text);
+        memset(out, 0, sizeof(*out));
+        out->alloc_ctx = alloc_ctx;
+    }
+    return r;
+}
+
+#ifndef POLYSIMP_NO_STDIO
+PSIMP_API psimp_result psimp_footprints_load(const char *path, void *alloc_ctx, psimp_footprints *out, psimp_diag *diag)
+{
+    FILE *f;
+    char *buf = NULL;
+    size_t n = 0, cap = 0;
+    psimp_result r = PSIMP_OK;
+    psimp__io_diag_reset(diag);
+    if (out) { memset(out, 0, sizeof(*out)); out->alloc_ctx = alloc_ctx; }
+    if (!out || !path) return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: NULL argument");
+    f = fopen(path, "rb");
+    if (!f) return psimp__io_fail(diag, PSIMP_ERR_IO, 0, 0, "cannot open '%s' for reading", path);
+    for (;;) { /* whole, by doubling: the parser needs the text in one piece */
+        size_t got;
+        if ((r = PSIMP__GROW(alloc_ctx, buf, cap, n + 65536)) != PSIMP_OK) break;
+        got = fread(buf + n, 1, cap - n, f);
+        n += got;
+        if (got == 0) {
+            if (ferror(f)) r = psimp__io_fail(diag, PSIMP_ERR_IO, 0, n, "read error in '%s'", path);
+            break;
+        }
+    }
+    fclose(f);
+    if (r == PSIMP_OK) r = psimp_footprints_parse(buf, n, alloc_ctx, out, diag);
+    else if (!diag || !diag->message[0]) psimp__io_fail(diag, r, 0, n, "out of memory reading '%s'", path);
+    psimp__free(alloc_ctx, buf, cap);
+    return r;
+}
+#endif
+
 /* =========================================================================
  * >>cloud   kd-tree, normals, plane detection by region growing          [impl]
  * =========================================================================
@@ -16946,12 +17753,23 @@ static psimp_result psimp__lift_edges(psimp__lift_tmp *t, const psimp_lift_input
     return PSIMP_OK;
 }
 
-/* Buildings: connected components of non-ground cells, numbered by their lowest face. */
-static psimp_result psimp__lift_buildings(psimp__lift_tmp *t, const psimp_partition *p, psimp_lift_labelling *l)
+/* Buildings: connected components of non-ground cells, numbered by their lowest face; or the
+ * buildings given by the input (footprints). */
+static psimp_result psimp__lift_buildings(psimp__lift_tmp *t, const psimp_lift_input *in, const psimp_partition *p,
+                                          psimp_lift_labelling *l)
 {
-    psimp_index *queue = PSIMP__LIFT_TMP(t, psimp_index, p->face_count, 0);
+    psimp_index *queue;
     size_t f, head, tail, b = 0;
     psimp_index k;
+    if (in->face_building) {
+        for (f = 0; f < p->face_count; ++f) {
+            if (in->face_building[f] == PSIMP_NONE) l->face_label[f] = 0; /* forced to ground already */
+            l->face_building[f] = l->face_label[f] == 0 ? PSIMP_NONE : in->face_building[f];
+        }
+        l->building_count = in->building_count;
+        return PSIMP_OK;
+    }
+    queue = PSIMP__LIFT_TMP(t, psimp_index, p->face_count, 0);
     if (!queue) return PSIMP_ERR_OUT_OF_MEMORY;
     for (f = 0; f < p->face_count; ++f) l->face_building[f] = PSIMP_NONE;
     for (f = 0; f < p->face_count; ++f) {
@@ -16984,6 +17802,12 @@ static psimp_result psimp__lift_validate_input(const psimp_lift_input *in)
     if ((in->point_count && !in->xyz) || (in->plane_count && !in->planes)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (in->point_count >= PSIMP_NONE || in->plane_count >= PSIMP_NONE - 1) return PSIMP_ERR_TOO_LARGE;
     if (in->partition->face_count >= PSIMP_NONE / 2) return PSIMP_ERR_TOO_LARGE;
+    if (in->face_building) {
+        size_t f;
+        if (in->building_count >= PSIMP_NONE / 4) return PSIMP_ERR_TOO_LARGE;
+        for (f = 0; f < in->partition->face_count; ++f)
+            if (in->face_building[f] != PSIMP_NONE && in->face_building[f] >= in->building_count) return PSIMP_ERR_INVALID_ARGUMENT;
+    }
     return PSIMP_OK;
 }
 
@@ -17437,6 +18261,8 @@ static void psimp__lift_terrain_floors(const psimp_partition *p, const psimp_ter
             if (z < l->building_floor[bi]) l->building_floor[bi] = z;
         }
     }
+    for (b = 0; b < l->building_count; ++b) /* a given building whose cells all became ground */
+        if (!(l->building_floor[b] < HUGE_VAL)) l->building_floor[b] = 0.0;
 }
 
 PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_lift_options *opt,
@@ -17513,6 +18339,12 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
     }
+    if (in->face_building) { /* given buildings: a cell of none is ground */
+        unsigned char *fo = PSIMP__LIFT_TMP(&t, unsigned char, F, 0);
+        if (!fo) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0; i < F; ++i) fo[i] = (unsigned char)((s.forced && s.forced[i]) || in->face_building[i] == PSIMP_NONE);
+        s.forced = fo;
+    }
     if (psimp__lift_progress(opt, 0.3)) { r = PSIMP_ERR_CANCELLED; goto done; }
     s.stamp = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
     s.cnt = PSIMP__LIFT_TMP(&t, psimp_index, L, 0);
@@ -17553,7 +18385,7 @@ PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_
         (r = psimp_graphcut_expand(&prob, &go, out->face_label, &out->energy_before, &out->energy_after)) != PSIMP_OK)
         goto done;
     if (!(opt && opt->no_refit) && (r = psimp__lift_refit(in, &cfg, pt_off, pt_ids, out, ctx)) != PSIMP_OK) goto done;
-    if ((r = psimp__lift_buildings(&t, p, out)) != PSIMP_OK) goto done;
+    if ((r = psimp__lift_buildings(&t, in, p, out)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_floors(p, out)) != PSIMP_OK) goto done;
     if (in->terrain && out->building_floor) psimp__lift_terrain_floors(p, in->terrain, out);
     if (psimp__lift_progress(opt, 0.7)) r = PSIMP_ERR_CANCELLED;
@@ -18137,6 +18969,7 @@ static psimp_result psimp__lift_regions(psimp__lift_mesher *m, int bottoms, int 
                 if (tw == PSIMP_NONE) continue;
                 g = p->halfedges[tw].face;
                 if (m->region_of[g] != PSIMP_NONE || psimp__lift_key(m, g, bottoms, ground_on) != key) continue;
+                if (m->l->face_building[g] != m->l->face_building[f0]) continue; /* touching buildings: one roof plane, two roofs */
                 if (!psimp__lift_disk_ok(m, g, rid)) continue;
                 psimp__lift_region_add(m, g, rid, 1);
                 members[tail++] = g;
@@ -18750,7 +19583,12 @@ PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lif
         for (f = 0; f < l->label_count; ++f) rep->labels_used += used[f];
         rep->cells = p->face_count;
         rep->labels = l->usable_labels;
-        rep->buildings = l->building_count;
+        {
+            unsigned char *ub = PSIMP__LIFT_TMP(&m.t, unsigned char, l->building_count, 1);
+            if (!ub) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+            for (f = 0; f < p->face_count; ++f)
+                if (l->face_building[f] != PSIMP_NONE && !ub[l->face_building[f]]) { ub[l->face_building[f]] = 1; rep->buildings++; }
+        }
         rep->faces = out->face_count;
         rep->vertices = out->vertex_count;
         rep->assigned_points = l->assigned_points;
@@ -19197,46 +20035,134 @@ static psimp_result psimp__cj_closed(const psimp_mesh *m, const psimp_index *lis
     return PSIMP_OK;
 }
 
-/* One Building object: faces list[0..n); vertex ids renumbered in order of first use. */
+/* The local index of mesh face f in the ascending list[0..n). */
+static size_t psimp__cj_local(const psimp_index *list, size_t n, psimp_index f)
+{
+    size_t lo = 0, hi = n;
+    while (hi - lo > 1) {
+        size_t mid = lo + (hi - lo) / 2;
+        if (list[mid] <= f) lo = mid; else hi = mid;
+    }
+    return lo;
+}
+static psimp_index psimp__cj_find(psimp_index *par, psimp_index i)
+{
+    while (par[i] != i) { par[i] = par[par[i]]; i = par[i]; }
+    return i;
+}
+
+/* Faces of a closed building in order of their shells (faces joined across edges; e: the edges
+ * sorted by psimp__cj_closed), shells numbered by their first face: list indices ord[0..n),
+ * shell c at ord[start[c] .. start[c + 1]). Returns the number of shells. par, sh: n scratch. */
+static size_t psimp__cj_shells(const psimp_mesh *m, const psimp_index *list, size_t n, const psimp__mesh_edge *e,
+                               psimp_index *ord, psimp_index *start, psimp_index *par, psimp_index *sh)
+{
+    size_t i, ne = 0, ns = 0;
+    for (i = 0; i < n; ++i) { par[i] = (psimp_index)i; ne += m->face_offsets[list[i] + 1] - m->face_offsets[list[i]]; }
+    for (i = 0; i + 1 < ne; i += 2) { /* closed: the edges come in pairs */
+        psimp_index x = psimp__cj_find(par, (psimp_index)psimp__cj_local(list, n, e[i].face));
+        psimp_index y = psimp__cj_find(par, (psimp_index)psimp__cj_local(list, n, e[i + 1].face));
+        if (x != y) par[x > y ? x : y] = x < y ? x : y; /* the smaller index stays the root */
+    }
+    for (i = 0; i < n; ++i) sh[i] = psimp__cj_find(par, (psimp_index)i);
+    for (i = 0; i < n; ++i) if (sh[i] == i) par[i] = (psimp_index)ns++; /* a root's shell number */
+    for (i = 0; i <= ns; ++i) start[i] = 0;
+    for (i = 0; i < n; ++i) { sh[i] = par[sh[i]]; start[sh[i] + 1]++; }
+    for (i = 0; i < ns; ++i) start[i + 1] += start[i];
+    for (i = 0; i < ns; ++i) par[i] = start[i]; /* cursors */
+    for (i = 0; i < n; ++i) ord[par[sh[i]]++] = (psimp_index)i;
+    return ns;
+}
+
+static void psimp__cj_face(psimp__cj_out *o, const psimp_mesh *m, psimp_index f, psimp_index *vmap, psimp_index *order,
+                           size_t *used, int first)
+{
+    size_t s = m->face_offsets[f], c = m->face_offsets[f + 1] - s, k;
+    psimp__cj_puts(o, first ? "[[" : ",[[");
+    for (k = 0; k < c; ++k) {
+        psimp_index v = m->face_indices[s + k];
+        if (vmap[v] == PSIMP_NONE) { vmap[v] = (psimp_index)*used; order[(*used)++] = v; }
+        if (k) psimp__cj_puts(o, ",");
+        psimp__cj_int(o, (long long)vmap[v]);
+    }
+    psimp__cj_puts(o, "]]");
+}
+
+/* One Building object: faces list[0..n); vertex ids renumbered in order of first use. A closed
+ * building of several shells (a footprint of several parts) is a MultiSolid: one Solid a shell. */
 static psimp_result psimp__cj_building(psimp__cj_out *o, const psimp_mesh *m, const char *prefix, psimp_index b,
                                        const psimp_index *list, size_t n, psimp__mesh_edge *e, void *ctx,
-                                       psimp_index *vmap, psimp_index *order, size_t *used, int first)
+                                       psimp_index *vmap, psimp_index *order, size_t *used, int first,
+                                       const psimp_cityjson_options *opt)
 {
+    const char *name = opt && b < opt->building_info_count && opt->building_names ? opt->building_names[b] : NULL;
+    const char *attr = opt && b < opt->building_info_count && opt->building_attributes ? opt->building_attributes[b] : NULL;
     static const char *const sem[4] = {"null", "0", "1", "2"};
-    size_t i, k;
-    int closed;
+    size_t i, c, ns = 1;
+    int closed, pass;
+    psimp_index *ord = NULL, *start = NULL, *par = NULL, *sh = NULL;
     psimp_result r = psimp__cj_closed(m, list, n, e, ctx, &closed);
     if (r != PSIMP_OK) return r;
+    if (closed) {
+        ord = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n, sizeof(psimp_index)));
+        start = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n + 1, sizeof(psimp_index)));
+        par = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n, sizeof(psimp_index)));
+        sh = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n, sizeof(psimp_index)));
+        if (!ord || !start || !par || !sh) r = PSIMP_ERR_OUT_OF_MEMORY;
+        else ns = psimp__cj_shells(m, list, n, e, ord, start, par, sh);
+    }
+    if (r != PSIMP_OK) goto done;
     psimp__cj_puts(o, first ? "\n" : ",\n");
-    psimp__cj_puts(o, "\"");
-    psimp__cj_puts(o, prefix);
-    psimp__cj_int(o, (long long)b);
-    psimp__cj_puts(o, "\":{\"type\":\"Building\",\"geometry\":[{\"type\":\"");
-    psimp__cj_puts(o, closed ? "Solid" : "MultiSurface");
+    if (name) {
+        psimp__cj_string(o, name);
+    } else {
+        psimp__cj_puts(o, "\"");
+        psimp__cj_puts(o, prefix);
+        psimp__cj_int(o, (long long)b);
+        psimp__cj_puts(o, "\"");
+    }
+    psimp__cj_puts(o, ":{\"type\":\"Building\",");
+    if (attr) {
+        psimp__cj_puts(o, "\"attributes\":");
+        psimp__cj_puts(o, attr);
+        psimp__cj_puts(o, ",");
+    }
+    psimp__cj_puts(o, "\"geometry\":[{\"type\":\"");
+    psimp__cj_puts(o, !closed ? "MultiSurface" : ns > 1 ? "MultiSolid" : "Solid");
     psimp__cj_puts(o, "\",\"lod\":\"2.2\",\"boundaries\":[");
-    if (closed) psimp__cj_puts(o, "[");
-    for (i = 0; i < n; ++i) {
-        size_t s = m->face_offsets[list[i]], c = m->face_offsets[list[i] + 1] - s;
-        psimp__cj_puts(o, i ? ",[[" : "[[");
-        for (k = 0; k < c; ++k) {
-            psimp_index v = m->face_indices[s + k];
-            if (vmap[v] == PSIMP_NONE) { vmap[v] = (psimp_index)*used; order[(*used)++] = v; }
-            if (k) psimp__cj_puts(o, ",");
-            psimp__cj_int(o, (long long)vmap[v]);
+    for (pass = 0; pass < 2; ++pass) { /* the boundaries, then the semantic values, nested alike */
+        if (pass) psimp__cj_puts(o, "],\"semantics\":{\"surfaces\":[{\"type\":\"RoofSurface\"},{\"type\":\"WallSurface\"},"
+                                    "{\"type\":\"GroundSurface\"}],\"values\":[");
+        if (!closed) {
+            for (i = 0; i < n; ++i) {
+                if (!pass) { psimp__cj_face(o, m, list[i], vmap, order, used, i == 0); continue; }
+                c = (size_t)psimp__mesh_kind(m, list[i]);
+                if (i) psimp__cj_puts(o, ",");
+                psimp__cj_puts(o, sem[c <= 3 ? c : 0]);
+            }
+            continue;
         }
-        psimp__cj_puts(o, "]]");
+        for (c = 0; c < ns; ++c) {
+            if (ns > 1) psimp__cj_puts(o, c ? ",[" : "[");
+            psimp__cj_puts(o, "[");
+            for (i = start[c]; i < start[c + 1]; ++i) {
+                psimp_index f = list[ord[i]];
+                int kind = psimp__mesh_kind(m, f);
+                if (!pass) { psimp__cj_face(o, m, f, vmap, order, used, i == start[c]); continue; }
+                if (i > start[c]) psimp__cj_puts(o, ",");
+                psimp__cj_puts(o, sem[kind >= 0 && kind <= 3 ? kind : 0]);
+            }
+            psimp__cj_puts(o, "]");
+            if (ns > 1) psimp__cj_puts(o, "]");
+        }
     }
-    if (closed) psimp__cj_puts(o, "]");
-    psimp__cj_puts(o, "],\"semantics\":{\"surfaces\":[{\"type\":\"RoofSurface\"},{\"type\":\"WallSurface\"},"
-                      "{\"type\":\"GroundSurface\"}],\"values\":[");
-    if (closed) psimp__cj_puts(o, "[");
-    for (i = 0; i < n; ++i) {
-        int kind = psimp__mesh_kind(m, list[i]);
-        if (i) psimp__cj_puts(o, ",");
-        psimp__cj_puts(o, sem[kind >= 0 && kind <= 3 ? kind : 0]);
-    }
-    psimp__cj_puts(o, closed ? "]]}}]}" : "]}}]}");
-    return PSIMP_OK;
+    psimp__cj_puts(o, "]}}]}");
+done:
+    psimp__free(ctx, ord, n * sizeof(psimp_index));
+    psimp__free(ctx, start, (n + 1) * sizeof(psimp_index));
+    psimp__free(ctx, par, n * sizeof(psimp_index));
+    psimp__free(ctx, sh, n * sizeof(psimp_index));
+    return r;
 }
 
 /* "vertices", "transform" and "metadata": integers relative to the floor of the minimum. */
@@ -19312,6 +20238,8 @@ PSIMP_API psimp_result psimp_cityjson_write(const psimp_mesh *m, const psimp_cit
         if (b != PSIMP_NONE && (size_t)b + 1 > B) B = (size_t)b + 1;
     }
     if (B >= PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
+    for (i = 0; opt && opt->building_attributes && i < opt->building_info_count && i < B; ++i) /* before any output */
+        if (opt->building_attributes[i] && (r = psimp__json_is_object(opt->building_attributes[i], ctx)) != PSIMP_OK) return r;
     boff = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, B + 1, sizeof(psimp_index)));
     fill = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, B + 1, sizeof(psimp_index)));
     list = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m->face_count + 1, sizeof(psimp_index)));
@@ -19332,7 +20260,7 @@ PSIMP_API psimp_result psimp_cityjson_write(const psimp_mesh *m, const psimp_cit
     for (i = 0; i < B && r == PSIMP_OK; ++i) {
         if (boff[i + 1] == boff[i]) continue;
         r = psimp__cj_building(o, m, prefix, (psimp_index)i, list + boff[i], boff[i + 1] - boff[i], e, ctx, vmap,
-                               order, &used, nb++ == 0);
+                               order, &used, nb++ == 0, opt);
         if (o->failed) r = PSIMP_ERR_IO;
     }
     if (r == PSIMP_OK) r = psimp__cj_tail(o, m, opt, order, used, decimals);
@@ -21009,6 +21937,334 @@ PSIMP_API psimp_result psimp_planes_expand(psimp_planes *pl, const psimp_index *
     return PSIMP_OK;
 }
 
+/* ---- footprints ---- */
+static int psimp__fp_ring_in(const psimp_footprints *fp, size_t k, double x, double y)
+{
+    size_t a = fp->ring_offsets[k], b = fp->ring_offsets[k + 1], i, j;
+    int in = 0;
+    for (i = a, j = b - 1; i < b; j = i++) {
+        const psimp_vec2 *p = &fp->points[i], *q = &fp->points[j];
+        if ((p->y > y) != (q->y > y) && x < q->x + (y - q->y) * (p->x - q->x) / (p->y - q->y)) in = !in;
+    }
+    return in;
+}
+static int psimp__fp_feature_in(const psimp_footprints *fp, size_t f, double x, double y)
+{
+    size_t p, k;
+    for (p = fp->feature_offsets[f]; p < fp->feature_offsets[f + 1]; ++p) {
+        int in = 0;
+        for (k = fp->polygon_offsets[p]; k < fp->polygon_offsets[p + 1]; ++k) in ^= psimp__fp_ring_in(fp, k, x, y);
+        if (in) return 1;
+    }
+    return 0;
+}
+static int psimp__fp_valid(const psimp_footprints *fp)
+{
+    return fp && (!fp->feature_count || (fp->feature_offsets && fp->polygon_offsets && fp->ring_offsets && fp->points &&
+                                         fp->feature_offsets[fp->feature_count] == fp->polygon_count &&
+                                         fp->polygon_offsets[fp->polygon_count] == fp->ring_count &&
+                                         fp->ring_offsets[fp->ring_count] == fp->point_count));
+}
+PSIMP_API psimp_index psimp_footprints_locate(const psimp_footprints *fp, double x, double y)
+{
+    size_t f;
+    if (!psimp__fp_valid(fp) || fp->feature_count >= PSIMP_NONE) return PSIMP_NONE;
+    for (f = 0; f < fp->feature_count; ++f)
+        if (psimp__fp_feature_in(fp, f, x, y)) return (psimp_index)f;
+    return PSIMP_NONE;
+}
+/* Boxes of the features: 4 doubles each (xmin, ymin, xmax, ymax). */
+static double *psimp__fp_boxes(const psimp_footprints *fp, void *ctx)
+{
+    double *bb = PSIMP__CAST(double *, psimp__alloc_array(ctx, fp->feature_count, 4 * sizeof(double)));
+    size_t f, i;
+    if (!bb) return NULL;
+    for (f = 0; f < fp->feature_count; ++f) {
+        double *b = bb + 4 * f;
+        size_t i0 = fp->ring_offsets[fp->polygon_offsets[fp->feature_offsets[f]]];
+        size_t i1 = fp->ring_offsets[fp->polygon_offsets[fp->feature_offsets[f + 1]]];
+        b[0] = b[1] = HUGE_VAL;
+        b[2] = b[3] = -HUGE_VAL;
+        for (i = i0; i < i1; ++i) {
+            if (fp->points[i].x < b[0]) b[0] = fp->points[i].x;
+            if (fp->points[i].y < b[1]) b[1] = fp->points[i].y;
+            if (fp->points[i].x > b[2]) b[2] = fp->points[i].x;
+            if (fp->points[i].y > b[3]) b[3] = fp->points[i].y;
+        }
+    }
+    return bb;
+}
+
+/* A uniform grid over the features' boxes (about sqrt(features) cells a side), so that a point
+ * tests only the features whose box covers its cell. Ids ascend within a cell: where footprints
+ * overlap the first in file order wins, as in psimp_footprints_locate. */
+typedef struct psimp__fp_grid {
+    const psimp_footprints *fp;
+    double *bb;              /* 4 per feature */
+    double box[4], cw, ch;   /* union of the boxes, cell size */
+    size_t g;                /* cells a side */
+    size_t *off;             /* g * g + 1 */
+    psimp_index *ids;
+    void *ctx;
+} psimp__fp_grid;
+
+static size_t psimp__fp_cell(double v, double lo, double w, size_t g)
+{
+    double t = (v - lo) / w;
+    if (!(t > 0.0)) return 0;
+    if (t >= (double)g) return g - 1;
+    return (size_t)t;
+}
+static void psimp__fp_grid_free(psimp__fp_grid *G)
+{
+    if (G->fp) psimp__free(G->ctx, G->bb, G->fp->feature_count * 4 * sizeof(double));
+    if (G->off) psimp__free(G->ctx, G->ids, G->off[G->g * G->g] * sizeof(psimp_index));
+    psimp__free(G->ctx, G->off, (G->g * G->g + 1) * sizeof(size_t));
+    memset(G, 0, sizeof(*G));
+}
+/* Entries of every feature's cells at g cells a side (counts into off when not NULL). */
+static size_t psimp__fp_grid_entries(const psimp__fp_grid *G, size_t g, size_t *off, psimp_index *ids)
+{
+    size_t f, i, j, n = 0;
+    double cw = (G->box[2] - G->box[0]) / (double)g, ch = (G->box[3] - G->box[1]) / (double)g;
+    if (!(cw > 0.0)) cw = 1.0;
+    if (!(ch > 0.0)) ch = 1.0;
+    for (f = 0; f < G->fp->feature_count; ++f) {
+        const double *b = G->bb + 4 * f;
+        size_t i0 = psimp__fp_cell(b[0], G->box[0], cw, g), i1 = psimp__fp_cell(b[2], G->box[0], cw, g);
+        size_t j0 = psimp__fp_cell(b[1], G->box[1], ch, g), j1 = psimp__fp_cell(b[3], G->box[1], ch, g);
+        n += (i1 - i0 + 1) * (j1 - j0 + 1);
+        if (!off) continue;
+        for (j = j0; j <= j1; ++j)
+            for (i = i0; i <= i1; ++i) {
+                if (ids) ids[off[j * g + i]++] = (psimp_index)f;
+                else off[j * g + i + 1]++;
+            }
+    }
+    return n;
+}
+/* fp has at least one feature. */
+static psimp_result psimp__fp_grid_build(psimp__fp_grid *G, const psimp_footprints *fp, void *ctx)
+{
+    size_t F = fp->feature_count, f, g = 1, n, c;
+    memset(G, 0, sizeof(*G));
+    G->ctx = ctx;
+    G->fp = fp;
+    if (!(G->bb = psimp__fp_boxes(fp, ctx))) { G->fp = NULL; return PSIMP_ERR_OUT_OF_MEMORY; }
+    G->box[0] = G->box[1] = HUGE_VAL;
+    G->box[2] = G->box[3] = -HUGE_VAL;
+    for (f = 0; f < F; ++f) {
+        const double *b = G->bb + 4 * f;
+        if (b[0] < G->box[0]) G->box[0] = b[0];
+        if (b[1] < G->box[1]) G->box[1] = b[1];
+        if (b[2] > G->box[2]) G->box[2] = b[2];
+        if (b[3] > G->box[3]) G->box[3] = b[3];
+    }
+    while (g * g < F) g++;
+    /* large overlapping footprints would fill many cells each: then fewer cells */
+    while (g > 1 && psimp__fp_grid_entries(G, g, NULL, NULL) > 16 * F + 1024) g /= 2;
+    G->g = g;
+    G->cw = (G->box[2] - G->box[0]) / (double)g;
+    G->ch = (G->box[3] - G->box[1]) / (double)g;
+    if (!(G->cw > 0.0)) G->cw = 1.0;
+    if (!(G->ch > 0.0)) G->ch = 1.0;
+    if (!(G->off = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, g * g + 1, sizeof(size_t))))) {
+        psimp__fp_grid_free(G);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    n = psimp__fp_grid_entries(G, g, G->off, NULL);
+    for (c = 0; c < g * g; ++c) G->off[c + 1] += G->off[c];
+    if (!(G->ids = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n ? n : 1, sizeof(psimp_index))))) {
+        G->off[g * g] = 0;
+        psimp__fp_grid_free(G);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    psimp__fp_grid_entries(G, g, G->off, G->ids); /* off[c] now ends cell c: shift back */
+    for (c = g * g; c > 0; --c) G->off[c] = G->off[c - 1];
+    G->off[0] = 0;
+    return PSIMP_OK;
+}
+static psimp_index psimp__fp_grid_locate(const psimp__fp_grid *G, double x, double y)
+{
+    size_t c, k;
+    if (!(x >= G->box[0] && x <= G->box[2] && y >= G->box[1] && y <= G->box[3])) return PSIMP_NONE;
+    c = psimp__fp_cell(y, G->box[1], G->ch, G->g) * G->g + psimp__fp_cell(x, G->box[0], G->cw, G->g);
+    for (k = G->off[c]; k < G->off[c + 1]; ++k) {
+        psimp_index f = G->ids[k];
+        const double *b = G->bb + 4 * (size_t)f;
+        if (x < b[0] || y < b[1] || x > b[2] || y > b[3]) continue;
+        if (psimp__fp_feature_in(G->fp, f, x, y)) return f;
+    }
+    return PSIMP_NONE;
+}
+
+PSIMP_API psimp_result psimp_footprints_apply(const psimp_footprints *fp, const psimp_pointcloud *cloud,
+                                              psimp_point_roles *roles, psimp_diag *diag)
+{
+    void *ctx;
+    psimp__fp_grid G;
+    size_t *hits = NULL, F, i, f, with = 0;
+    psimp_index *loc = NULL;
+    psimp_result r = PSIMP_OK;
+    psimp__io_diag_reset(diag);
+    memset(&G, 0, sizeof G);
+    if (!psimp__fp_valid(fp) || !cloud || !roles || roles->count != cloud->count || (cloud->count && (!cloud->xyz || !roles->role)))
+        return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: NULL or inconsistent argument");
+    F = fp->feature_count;
+    ctx = roles->alloc_ctx;
+    if (F == 0) return psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints: no feature");
+    if (F >= PSIMP_NONE / 4) return psimp__io_fail(diag, PSIMP_ERR_TOO_LARGE, 0, 0, "footprints: too many features");
+    r = psimp__fp_grid_build(&G, fp, ctx);
+    hits = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, F, sizeof(size_t)));
+    loc = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, cloud->count, sizeof(psimp_index)));
+    if (r != PSIMP_OK || !hits || (cloud->count && !loc)) { r = psimp__io_fail(diag, PSIMP_ERR_OUT_OF_MEMORY, 0, 0, "footprints: out of memory"); goto done; }
+    for (i = 0; i < cloud->count; ++i) {
+        double x = cloud->xyz[3 * i], y = cloud->xyz[3 * i + 1];
+        loc[i] = psimp__isfinite(x) && psimp__isfinite(y) ? psimp__fp_grid_locate(&G, x, y) : PSIMP_NONE;
+        if (loc[i] != PSIMP_NONE) hits[loc[i]]++;
+    }
+    for (f = 0; f < F; ++f) with += hits[f] > 0;
+    if (with == 0) {
+        r = psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0,
+                           "none of the %z footprints contains an input point (are they in the coordinate system of the points?)", F);
+        goto done;
+    }
+    for (f = 0; f < F; ++f)
+        if (!hits[f]) {
+            r = psimp__io_fail(diag, PSIMP_ERR_INVALID_ARGUMENT, 0, f,
+                               "footprint %z (id '%s') contains no input point (another coordinate system, or outside the tile?)",
+                               f, fp->ids ? fp->ids[f] : "");
+            goto done;
+        }
+    for (i = 0; i < cloud->count; ++i)
+        if (roles->role[i] == PSIMP_ROLE_BUILDING && loc[i] == PSIMP_NONE) {
+            roles->role[i] = PSIMP_ROLE_OTHER;
+            roles->building--;
+            roles->other++;
+        }
+done:
+    psimp__fp_grid_free(&G);
+    psimp__free(ctx, hits, F * sizeof(size_t));
+    psimp__free(ctx, loc, cloud->count * sizeof(psimp_index));
+    return r;
+}
+
+typedef struct psimp__fp_side { double k[4]; size_t i; } psimp__fp_side;
+static int psimp__fp_cmp_side(const void *a, const void *b, void *ctx)
+{
+    const psimp__fp_side *x = PSIMP__CAST(const psimp__fp_side *, a), *y = PSIMP__CAST(const psimp__fp_side *, b);
+    int t;
+    (void)ctx;
+    for (t = 0; t < 4; ++t)
+        if (x->k[t] != y->k[t]) return x->k[t] < y->k[t] ? -1 : 1;
+    return (x->i > y->i) - (x->i < y->i);
+}
+
+PSIMP_API psimp_result psimp_footprints_segments(const psimp_footprints *fp, void *alloc_ctx, psimp_segment2 **out,
+                                                 size_t *count)
+{
+    size_t n, k, i, m = 0;
+    psimp__fp_side *sd;
+    unsigned char *dup;
+    psimp_segment2 *seg;
+    psimp_result r;
+    if (out) *out = NULL;
+    if (count) *count = 0;
+    if (!psimp__fp_valid(fp) || !out || !count) return PSIMP_ERR_INVALID_ARGUMENT;
+    n = fp->point_count;
+    if (n == 0) return PSIMP_OK;
+    seg = PSIMP__CAST(psimp_segment2 *, psimp__alloc_array(alloc_ctx, n, sizeof(psimp_segment2)));
+    sd = PSIMP__CAST(psimp__fp_side *, psimp__alloc_array(alloc_ctx, n, sizeof(psimp__fp_side)));
+    dup = PSIMP__CAST(unsigned char *, psimp__calloc_array(alloc_ctx, n, 1));
+    if (!seg || !sd || !dup) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (k = 0; k < fp->ring_count; ++k) {
+        size_t a = fp->ring_offsets[k], b = fp->ring_offsets[k + 1];
+        for (i = a; i < b; ++i) {
+            const psimp_vec2 *p = &fp->points[i], *q = &fp->points[i + 1 < b ? i + 1 : a];
+            int swap = q->x < p->x || (q->x == p->x && q->y < p->y);
+            seg[i].x0 = p->x; seg[i].y0 = p->y; seg[i].x1 = q->x; seg[i].y1 = q->y;
+            sd[i].k[0] = swap ? q->x : p->x; sd[i].k[1] = swap ? q->y : p->y;
+            sd[i].k[2] = swap ? p->x : q->x; sd[i].k[3] = swap ? p->y : q->y;
+            sd[i].i = i;
+        }
+    }
+    if ((r = psimp__sort(alloc_ctx, sd, n, sizeof(*sd), psimp__fp_cmp_side, NULL)) != PSIMP_OK) goto done;
+    for (i = 1; i < n; ++i)
+        if (memcmp(sd[i].k, sd[i - 1].k, sizeof sd[i].k) == 0) dup[sd[i].i] = 1; /* later in file order */
+    for (i = 0; i < n; ++i)
+        if (!dup[i]) seg[m++] = seg[i];
+    if ((r = psimp__io_shrink(alloc_ctx, PSIMP__CAST(void **, PSIMP__CAST(void *, &seg)), n * sizeof(psimp_segment2),
+                              m * sizeof(psimp_segment2))) != PSIMP_OK) goto done;
+    *out = seg;
+    *count = m;
+    seg = NULL;
+done:
+    if (seg) psimp__free(alloc_ctx, seg, n * sizeof(psimp_segment2));
+    psimp__free(alloc_ctx, sd, n * sizeof(psimp__fp_side));
+    psimp__free(alloc_ctx, dup, n);
+    return r;
+}
+
+/* A point inside face f (world): the middle of the widest run of the horizontal line through
+ * the middle of its y range (cells after simplification need not be convex). xs: room for the
+ * face's vertex count. */
+static void psimp__scene_interior(const psimp_partition *p, psimp_index f, double *xs, double *x, double *y)
+{
+    const psimp_partition_face *fc = &p->faces[f];
+    double ylo = HUGE_VAL, yhi = -HUGE_VAL, y0, cx = 0.0, cy = 0.0, best = -1.0;
+    size_t n = 0, k, i;
+    for (k = 0; k < fc->count; ++k) {
+        const psimp_partition_vertex *v = &p->vertices[p->halfedges[fc->first + k].origin];
+        if (v->y < ylo) ylo = v->y;
+        if (v->y > yhi) yhi = v->y;
+        cx += v->x;
+        cy += v->y;
+    }
+    cx /= fc->count ? (double)fc->count : 1.0;
+    cy /= fc->count ? (double)fc->count : 1.0;
+    y0 = 0.5 * (ylo + yhi);
+    for (k = 0; k < fc->count; ++k) {
+        const psimp_partition_vertex *a = &p->vertices[p->halfedges[fc->first + k].origin];
+        const psimp_partition_vertex *b = &p->vertices[p->halfedges[fc->first + (k + 1) % fc->count].origin];
+        if ((a->y > y0) != (b->y > y0)) xs[n++] = a->x + (y0 - a->y) * (b->x - a->x) / (b->y - a->y);
+    }
+    for (k = 1; k < n; ++k) { /* insertion sort: faces are small */
+        double t = xs[k];
+        for (i = k; i > 0 && xs[i - 1] > t; --i) xs[i] = xs[i - 1];
+        xs[i] = t;
+    }
+    for (k = 0; k + 1 < n; k += 2)
+        if (xs[k + 1] - xs[k] > best) { best = xs[k + 1] - xs[k]; cx = 0.5 * (xs[k] + xs[k + 1]); cy = y0; }
+    *x = p->frame.cx + p->frame.scale * cx;
+    *y = p->frame.cy + p->frame.scale * cy;
+}
+
+/* The footprint of each cell (psimp_lift_input.face_building), or NULL on failure. */
+static psimp_index *psimp__scene_face_buildings(const psimp_partition *p, const psimp_footprints *fp, void *ctx)
+{
+    size_t nf = p->face_count ? p->face_count : 1, f, maxn = 1;
+    psimp_index *fb = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nf, sizeof(psimp_index)));
+    double *xs;
+    psimp__fp_grid G;
+    memset(&G, 0, sizeof G);
+    for (f = 0; f < p->face_count; ++f)
+        if (p->faces[f].count > maxn) maxn = p->faces[f].count;
+    xs = PSIMP__CAST(double *, psimp__alloc_array(ctx, maxn, sizeof(double)));
+    if (!fb || !xs || (fp->feature_count && psimp__fp_grid_build(&G, fp, ctx) != PSIMP_OK)) {
+        psimp__free(ctx, fb, nf * sizeof(psimp_index));
+        fb = NULL;
+    } else {
+        for (f = 0; f < p->face_count; ++f) {
+            double x, y;
+            psimp__scene_interior(p, (psimp_index)f, xs, &x, &y);
+            fb[f] = fp->feature_count ? psimp__fp_grid_locate(&G, x, y) : PSIMP_NONE;
+        }
+    }
+    psimp__fp_grid_free(&G);
+    psimp__free(ctx, xs, maxn * sizeof(double));
+    return fb;
+}
+
 PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
                                         const psimp_planes *planes, const psimp_segment_set *segments,
                                         const psimp_partition *partition, const psimp_lift_options *opt,
@@ -21025,6 +22281,7 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     unsigned char *mask = NULL;
     int32_t *labels = NULL;
     double *xyz = NULL;
+    psimp_index *fb = NULL;
     size_t nb = 0, ng = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, squares = 0;
     const psimp_terrain *T;
     psimp_result r = PSIMP_OK;
@@ -21037,6 +22294,8 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     memset(&coarse, 0, sizeof coarse);
     if (!cloud || !roles || roles->count != cloud->count || (cloud->count && !roles->role)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (planes && planes->labels && planes->point_count != cloud->count) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (lo.footprints && (!psimp__fp_valid(lo.footprints) || lo.footprints->feature_count >= PSIMP_NONE / 4))
+        return PSIMP_ERR_INVALID_ARGUMENT;
     T = &roles->terrain;
     for (i = 0; i < cloud->count; ++i) {
         ng += roles->role[i] == PSIMP_ROLE_GROUND;
@@ -21066,6 +22325,11 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
             in.segment_facade = segments->facade_likelihood;
         in.terrain = T->z ? T : NULL;
         in.point_spacing = planes ? planes->spacing : 0.0;
+        if (lo.footprints) {
+            if (!(fb = psimp__scene_face_buildings(partition, lo.footprints, ctx))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+            in.face_building = fb;
+            in.building_count = lo.footprints->feature_count;
+        }
         lo.no_ground = 1; /* the terrain mesh below replaces the ground cells */
         if ((r = psimp_lift_label(&in, &lo, &lab)) != PSIMP_OK) goto done;
         if ((r = psimp_lift_mesh(partition, &lab, &lo, out, report)) != PSIMP_OK) goto done;
@@ -21101,6 +22365,7 @@ done:
     psimp__free(ctx, xyz, n * 3 * sizeof(double));
     psimp__free(ctx, labels, n * sizeof(int32_t));
     psimp__free(ctx, pl, np * sizeof(psimp_plane3));
+    psimp__free(ctx, fb, (partition && partition->face_count ? partition->face_count : 1) * sizeof(psimp_index));
     if (r != PSIMP_OK) {
         psimp_mesh_free(out);
         memset(out, 0, sizeof(*out));
@@ -21230,6 +22495,8 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     psimp_pointcloud bcloud;
     const psimp_pointcloud *pc = cloud;
     psimp_index *bindex = NULL;
+    psimp_segment2 *fseg = NULL;
+    size_t nfseg = 0;
     psimp_result r;
     size_t i;
     memset(&roles, 0, sizeof roles);
@@ -21255,9 +22522,22 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     PSIMP__PIPE_PROGRESS(o.classes);
 #undef PSIMP__PIPE_PROGRESS
     rep.points = cloud->count;
+    if (o.footprints && o.no_roles) {
+        rep.failed_stage = "footprints";
+        r = psimp__io_fail(&rep.diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints need the point roles (no_roles 0)");
+        goto done;
+    }
     if (!o.no_roles) {
         rep.failed_stage = "classes";
         if ((r = psimp_point_roles_compute(cloud, &o.classes, &roles)) != PSIMP_OK) goto done;
+        if (o.footprints) {
+            rep.failed_stage = "footprints";
+            if ((r = psimp_footprints_apply(o.footprints, cloud, &roles, &rep.diag)) != PSIMP_OK) goto done;
+            if ((r = psimp_footprints_segments(o.footprints, o.alloc_ctx, &fseg, &nfseg)) != PSIMP_OK) goto done;
+            o.segments.footprints = fseg;
+            o.segments.footprint_count = nfseg;
+            o.lift.footprints = o.footprints;
+        }
         rep.ground_points = roles.ground;
         rep.building_points = roles.building;
         rep.other_points = roles.other;
@@ -21313,6 +22593,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     rep.faces = out->face_count;
     rep.failed_stage = NULL;
 done:
+    psimp_segments_free_array(o.alloc_ctx, fseg, nfseg);
     psimp_index_array_free(o.alloc_ctx, bindex, bcloud.count);
     psimp_pointcloud_free(&bcloud);
     psimp_point_roles_free(&roles);
