@@ -9490,6 +9490,14 @@ static void psimp__io_las_put(psimp__io_pts *b, const psimp_read_options *opt, c
 #define PSIMP__LAZ_MINLEN 0x01000000u  /* renormalise below 2^24 (the coder keeps 8 bits spare) */
 #define PSIMP__LAZ_BM_SHIFT 13         /* bit models: probabilities in 13 bits */
 #define PSIMP__LAZ_DM_SHIFT 15         /* symbol models: distributions in 15 bits */
+/* The decode table (which symbols a slice of the distribution may hold) only speeds the search:
+ * it changes no result, so every model above 2 symbols gets one, up to 2^8 slices. */
+#define PSIMP__LAZ_TAB_BITS 8
+#if defined(__GNUC__) || defined(__clang__)
+#define PSIMP__LAZ_INLINE static inline __attribute__((always_inline))
+#else
+#define PSIMP__LAZ_INLINE static inline
+#endif
 #define PSIMP__LAZ_MAX_EXTRA 1024      /* extra bytes per point (a model each) beyond this: unsupported */
 /* A point costs at least ~0.007 bits (every model's most likely symbol at its probability
  * ceiling), so no encoder puts more than ~1,100 points in a byte: a chunk that claims more lies. */
@@ -9501,7 +9509,7 @@ typedef struct psimp__laz_ac {
     int bad;
 } psimp__laz_ac;
 
-static void psimp__laz_renorm(psimp__laz_ac *a)
+static void psimp__laz_renorm_slow(psimp__laz_ac *a)
 {
     if (!a->length) { a->bad = 1; a->length = 0xFFFFFFFFu; a->value = 0; return; }
     do {
@@ -9514,6 +9522,17 @@ static void psimp__laz_renorm(psimp__laz_ac *a)
     /* the value always lies inside the interval for a real stream; keeping it there keeps every
      * table look-up below in range whatever the bytes */
     if (a->value >= a->length) { a->bad = 1; a->value = a->length - 1; }
+}
+/* Called with length < 2^24: at most 3 bytes are read, so 3 bytes left need no test per byte. */
+PSIMP__LAZ_INLINE void psimp__laz_renorm(psimp__laz_ac *a)
+{
+    if (a->length && a->end - a->p >= 3) {
+        do {
+            a->value = (a->value << 8) | *a->p++;
+            a->length <<= 8;
+        } while (a->length < PSIMP__LAZ_MINLEN);
+        if (a->value >= a->length) { a->bad = 1; a->value = a->length - 1; }
+    } else psimp__laz_renorm_slow(a);
 }
 
 static void psimp__laz_ac_init(psimp__laz_ac *a, const unsigned char *p, const unsigned char *end)
@@ -9558,9 +9577,11 @@ static inline unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *m)
     return sym;
 }
 
-/* Adaptive model of n symbols (2..2048); above 16 symbols a table narrows the search. */
+/* Adaptive model of n symbols (2..2048); above 2 symbols a table narrows the search. Distribution
+ * and count of a symbol sit side by side in 16 bits each (the distribution is below 2^15, a count
+ * below 2^15 plus one update cycle), so a decode touches one cache line of them. */
 typedef struct psimp__laz_model {
-    uint32_t *dist, *cnt, *tab; /* one block: dist[n], cnt[n], tab[tsize + 2] */
+    uint16_t *dc, *tab; /* one block: dc[2k] the distribution, dc[2k + 1] the count of symbol k; tab[tsize + 2] */
     uint32_t n, tshift, tsize, total, cycle, until, gen;
 } psimp__laz_model;
 
@@ -9569,43 +9590,43 @@ static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint3
 {
     memset(m, 0, sizeof(*m));
     m->n = n;
-    if (n > 16) {
+    if (n > 2) {
         uint32_t tb = 3;
-        while (n > (1u << (tb + 2))) ++tb;
+        while (tb < PSIMP__LAZ_TAB_BITS && n > (1u << (tb - 2))) ++tb;
         m->tsize = 1u << tb;
         m->tshift = PSIMP__LAZ_DM_SHIFT - tb;
     }
-    m->dist = PSIMP__CAST(uint32_t *, psimp__alloc_array(ctx, psimp__laz_model_words(m), sizeof(uint32_t)));
-    if (!m->dist) return PSIMP_ERR_OUT_OF_MEMORY;
-    m->cnt = m->dist + n;
-    m->tab = m->tsize ? m->cnt + n : NULL;
+    m->dc = PSIMP__CAST(uint16_t *, psimp__alloc_array(ctx, psimp__laz_model_words(m), sizeof(uint16_t)));
+    if (!m->dc) return PSIMP_ERR_OUT_OF_MEMORY;
+    m->tab = m->tsize ? m->dc + 2 * (size_t)n : NULL;
     return PSIMP_OK;
 }
 static void psimp__laz_model_free(void *ctx, psimp__laz_model *m)
 {
-    if (m->dist) psimp__free(ctx, m->dist, psimp__laz_model_words(m) * sizeof(uint32_t));
-    m->dist = NULL;
+    if (m->dc) psimp__free(ctx, m->dc, psimp__laz_model_words(m) * sizeof(uint16_t));
+    m->dc = NULL;
 }
 static void psimp__laz_model_update(psimp__laz_model *m)
 {
     uint32_t k, sum = 0, s = 0, scale;
+    uint16_t *dc = m->dc;
     if ((m->total += m->cycle) > (1u << PSIMP__LAZ_DM_SHIFT)) {
         m->total = 0;
-        for (k = 0; k < m->n; ++k) m->total += (m->cnt[k] = (m->cnt[k] + 1) >> 1);
+        for (k = 0; k < m->n; ++k) m->total += (dc[2 * k + 1] = (uint16_t)((dc[2 * k + 1] + 1u) >> 1));
     }
     scale = 0x80000000u / m->total;
     if (!m->tsize) {
-        for (k = 0; k < m->n; ++k) { m->dist[k] = (scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT); sum += m->cnt[k]; }
+        for (k = 0; k < m->n; ++k) { dc[2 * k] = (uint16_t)((scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT)); sum += dc[2 * k + 1]; }
     } else {
         for (k = 0; k < m->n; ++k) {
-            uint32_t w;
-            m->dist[k] = (scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT);
-            sum += m->cnt[k];
-            w = m->dist[k] >> m->tshift;
-            while (s < w) m->tab[++s] = k - 1;
+            uint32_t w, d = (scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT);
+            dc[2 * k] = (uint16_t)d;
+            sum += dc[2 * k + 1];
+            w = d >> m->tshift;
+            while (s < w) m->tab[++s] = (uint16_t)(k - 1);
         }
         m->tab[0] = 0;
-        while (s <= m->tsize) m->tab[++s] = m->n - 1;
+        while (s <= m->tsize) m->tab[++s] = (uint16_t)(m->n - 1);
     }
     m->cycle = (5 * m->cycle) >> 2;
     k = (m->n + 6) << 3;
@@ -9615,35 +9636,36 @@ static void psimp__laz_model_update(psimp__laz_model *m)
 static void psimp__laz_model_init(psimp__laz_model *m)
 {
     uint32_t k;
-    for (k = 0; k < m->n; ++k) m->cnt[k] = 1;
+    for (k = 0; k < m->n; ++k) m->dc[2 * k + 1] = 1;
     m->total = 0;
     m->cycle = m->n;
     psimp__laz_model_update(m);
     m->cycle = m->until = (m->n + 6) >> 1;
 }
-static inline uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
+PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
 {
     uint32_t n, sym, x, y = a->length;
+    const uint16_t *dc = m->dc;
     a->length >>= PSIMP__LAZ_DM_SHIFT;
     if (m->tab) {
         uint32_t dv = a->value / a->length, t = dv >> m->tshift;
         if (t > m->tsize) t = m->tsize;
         sym = m->tab[t];
-        n = m->tab[t + 1] + 1;
+        n = m->tab[t + 1] + 1u;
         while (n > sym + 1) {
             uint32_t k = (sym + n) >> 1;
-            if (m->dist[k] > dv) n = k;
+            if (dc[2 * k] > dv) n = k;
             else sym = k;
         }
-        x = m->dist[sym] * a->length;
-        if (sym != m->n - 1) y = m->dist[sym + 1] * a->length;
+        x = dc[2 * sym] * a->length;
+        if (sym != m->n - 1) y = dc[2 * sym + 2] * a->length;
     } else {
         uint32_t k;
         x = sym = 0;
         n = m->n;
         k = n >> 1;
         do {
-            uint32_t z = a->length * m->dist[k];
+            uint32_t z = a->length * dc[2 * k];
             if (z > a->value) { n = k; y = z; }
             else { sym = k; x = z; }
         } while ((k = (sym + n) >> 1) != sym);
@@ -9651,7 +9673,7 @@ static inline uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
     a->value -= x;
     a->length = y - x;
     if (a->length < PSIMP__LAZ_MINLEN) psimp__laz_renorm(a);
-    ++m->cnt[sym];
+    ++m->dc[2 * sym + 1];
     if (--m->until == 0) psimp__laz_model_update(m);
     return sym;
 }
@@ -9728,7 +9750,7 @@ static void psimp__laz_ic_init(psimp__laz_ic *ic)
     ic->k = 0;
 }
 /* pred + the decoded correction, folded into the range of `bits` bits (mod 2^32 for 32). */
-static inline uint32_t psimp__laz_ic_dec(psimp__laz_ac *a, psimp__laz_ic *ic, uint32_t pred, uint32_t ctx)
+PSIMP__LAZ_INLINE uint32_t psimp__laz_ic_dec(psimp__laz_ac *a, psimp__laz_ic *ic, uint32_t pred, uint32_t ctx)
 {
     uint32_t k = psimp__laz_sym(a, &ic->mb[ctx]), c, real;
     ic->k = k;
@@ -10486,6 +10508,11 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
         b->want_class = 1;
         vis.b = b; vis.opt = opt; vis.li = &li;
         r = psimp__io_laz_open(s, &li, &z, diag);
+        if (r == PSIMP_OK) { /* room for the header's count up front, but never more points than the file has bytes */
+            size_t rem = psimp__io_remaining(s);
+            uint64_t want = li.count < (uint64_t)rem ? li.count : (uint64_t)rem;
+            if (want) r = psimp__io_pts_room(b, (size_t)want, 1);
+        }
         if (r == PSIMP_OK) r = psimp__laz_read(s, &li, &z, psimp__io_las_visit, &vis, diag);
         psimp__laz_free(&z);
         return r;

@@ -41,16 +41,16 @@ SAMPLE_UNUSED static void lzw_bit(lzw *w, psimp__laz_bit *m, unsigned bit)
 SAMPLE_UNUSED static void lzw_sym(lzw *w, psimp__laz_model *m, uint32_t sym)
 {
     uint32_t x, b0 = w->base;
-    if (sym == m->n - 1) { x = m->dist[sym] * (w->length >> PSIMP__LAZ_DM_SHIFT); w->base += x; w->length -= x; }
+    if (sym == m->n - 1) { x = m->dc[2 * sym] * (w->length >> PSIMP__LAZ_DM_SHIFT); w->base += x; w->length -= x; }
     else {
         w->length >>= PSIMP__LAZ_DM_SHIFT;
-        x = m->dist[sym] * w->length;
+        x = m->dc[2 * sym] * w->length;
         w->base += x;
-        w->length = m->dist[sym + 1] * w->length - x;
+        w->length = m->dc[2 * sym + 2] * w->length - x;
     }
     if (b0 > w->base) lzw_carry(w);
     if (w->length < PSIMP__LAZ_MINLEN) lzw_renorm(w);
-    ++m->cnt[sym];
+    ++m->dc[2 * sym + 1];
     if (--m->until == 0) psimp__laz_model_update(m);
 }
 SAMPLE_UNUSED static void lzw_raw(lzw *w, unsigned bits, uint32_t v)
