@@ -10511,7 +10511,7 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
         if (r == PSIMP_OK) { /* room for the header's count up front, but never more points than the file has bytes */
             size_t rem = psimp__io_remaining(s);
             uint64_t want = li.count < (uint64_t)rem ? li.count : (uint64_t)rem;
-            if (want) r = psimp__io_pts_room(b, (size_t)want, 1);
+            if (want && rem != SIZE_MAX) r = psimp__io_pts_room(b, (size_t)want, 1);
         }
         if (r == PSIMP_OK) r = psimp__laz_read(s, &li, &z, psimp__io_las_visit, &vis, diag);
         psimp__laz_free(&z);
