@@ -9858,8 +9858,13 @@ typedef struct psimp__laz_wp {
 } psimp__laz_wp;
 
 enum { PSIMP__LAZ_BYTE = 0, PSIMP__LAZ_POINT10 = 6, PSIMP__LAZ_GPSTIME11 = 7, PSIMP__LAZ_RGB12 = 8,
-       PSIMP__LAZ_WAVEPACKET13 = 9, PSIMP__LAZ_POINT14 = 10 };
+       PSIMP__LAZ_WAVEPACKET13 = 9, PSIMP__LAZ_POINT14 = 10, PSIMP__LAZ_RGB14 = 11, PSIMP__LAZ_RGBNIR14 = 12,
+       PSIMP__LAZ_WAVEPACKET14 = 13, PSIMP__LAZ_BYTE14 = 14 };
 #define PSIMP__LAZ_MAX_ITEMS 8
+typedef struct psimp__laz_p14 psimp__laz_p14;
+typedef struct psimp__laz_rgb14 psimp__laz_rgb14;
+typedef struct psimp__laz_byte14 psimp__laz_byte14;
+typedef struct psimp__laz_wp14 psimp__laz_wp14;
 
 typedef struct psimp__laz {
     void *ctx;
@@ -9872,6 +9877,15 @@ typedef struct psimp__laz {
     psimp__laz_rgb *rgb;
     psimp__laz_byte *byt;
     psimp__laz_wp *wp;
+    /* point formats 6-10: the items, and the chunk's layers (lbase[i]: item i's first) */
+    psimp__laz_p14 *p14;
+    psimp__laz_rgb14 *rgb14;
+    psimp__laz_byte14 *byt14;
+    psimp__laz_wp14 *wp14;
+    int layered;
+    unsigned nlay, lbase[PSIMP__LAZ_MAX_ITEMS];
+    psimp__laz_ac *lay;
+    unsigned char *lon;
 } psimp__laz;
 
 static psimp_result psimp__laz_p10_alloc(void *ctx, psimp__laz_p10 *s)
@@ -9998,6 +10012,26 @@ static void psimp__laz_gps_full(psimp__laz_ac *a, psimp__laz_gps *s)
     s->ld[s->last] = 0;
     s->mec[s->last] = 0;
 }
+/* The codes below UNCHANGED other than 1: the difference as a multiple of the last one (0: an
+ * outlier, coded alone), plus a correction. Shared by gpstime11 and point14's time layer. */
+static void psimp__laz_gps_mul(psimp__laz_ac *a, psimp__laz_gps *s, unsigned L, uint32_t mul)
+{
+    uint32_t ld = (uint32_t)s->ld[L];
+    int32_t d;
+    int extreme = 0;
+    if (mul == 0) { d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, 0, 7)); extreme = 1; }
+    else if (mul < PSIMP__LAZ_GPS_MULTI) d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, mul * ld, mul < 10 ? 2 : 3));
+    else if (mul == PSIMP__LAZ_GPS_MULTI) {
+        d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (uint32_t)PSIMP__LAZ_GPS_MULTI * ld, 4));
+        extreme = 1;
+    } else {
+        uint32_t neg = mul - PSIMP__LAZ_GPS_MULTI; /* the multiple is -neg, 1 <= neg <= 10 */
+        if (neg < 10) d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (0u - neg) * ld, 5));
+        else { d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (0u - 10u) * ld, 6)); extreme = 1; }
+    }
+    if (extreme && ++s->mec[L] > 3) { s->ld[L] = d; s->mec[L] = 0; }
+    s->lt[L] += (uint64_t)(int64_t)d;
+}
 static void psimp__laz_gps_read(psimp__laz_ac *a, psimp__laz_gps *s, unsigned char *item)
 {
     int guard;
@@ -10018,23 +10052,8 @@ static void psimp__laz_gps_read(psimp__laz_ac *a, psimp__laz_gps *s, unsigned ch
             if (mul == 1) {
                 s->lt[L] += (uint64_t)(int64_t)psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (uint32_t)s->ld[L], 1));
                 s->mec[L] = 0;
-            } else if (mul < PSIMP__LAZ_GPS_UNCHANGED) {
-                uint32_t ld = (uint32_t)s->ld[L];
-                int32_t d;
-                int extreme = 0;
-                if (mul == 0) { d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, 0, 7)); extreme = 1; }
-                else if (mul < PSIMP__LAZ_GPS_MULTI) d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, mul * ld, mul < 10 ? 2 : 3));
-                else if (mul == PSIMP__LAZ_GPS_MULTI) {
-                    d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (uint32_t)PSIMP__LAZ_GPS_MULTI * ld, 4));
-                    extreme = 1;
-                } else {
-                    uint32_t neg = mul - PSIMP__LAZ_GPS_MULTI; /* the multiple is -neg, 1 <= neg <= 10 */
-                    if (neg < 10) d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (0u - neg) * ld, 5));
-                    else { d = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (0u - 10u) * ld, 6)); extreme = 1; }
-                }
-                if (extreme && ++s->mec[L] > 3) { s->ld[L] = d; s->mec[L] = 0; }
-                s->lt[L] += (uint64_t)(int64_t)d;
-            } else if (mul == PSIMP__LAZ_GPS_FULL) psimp__laz_gps_full(a, s);
+            } else if (mul < PSIMP__LAZ_GPS_UNCHANGED) psimp__laz_gps_mul(a, s, L, mul);
+            else if (mul == PSIMP__LAZ_GPS_FULL) psimp__laz_gps_full(a, s);
             else if (mul > PSIMP__LAZ_GPS_FULL) { s->last = (L + mul - PSIMP__LAZ_GPS_FULL) & 3u; continue; }
         }
         break;
@@ -10053,31 +10072,36 @@ static void psimp__laz_rgb_init(psimp__laz_rgb *s, const unsigned char *item)
 }
 static unsigned psimp__laz_fold(int v) { return (unsigned)(v < 0 ? v + 256 : v > 255 ? v - 256 : v); }
 static int psimp__laz_clamp(int v) { return v <= 0 ? 0 : v >= 255 ? 255 : v; }
-static void psimp__laz_rgb_read(psimp__laz_ac *a, psimp__laz_rgb *s, unsigned char *item)
+/* The colour of item from the last one l (updated), with the models used and d[6]. */
+static void psimp__laz_rgb_dec(psimp__laz_ac *a, psimp__laz_model *used, psimp__laz_model *d, unsigned *l, unsigned char *item)
 {
-    unsigned sym = psimp__laz_sym(a, &s->used), c[3], *l = s->last;
+    unsigned sym = psimp__laz_sym(a, used), c[3];
     int diff;
-    c[0] = (sym & 1u) ? psimp__laz_fold((int)psimp__laz_sym(a, &s->d[0]) + (int)(l[0] & 255u)) : (l[0] & 255u);
-    c[0] |= (sym & 2u) ? psimp__laz_fold((int)psimp__laz_sym(a, &s->d[1]) + (int)(l[0] >> 8)) << 8 : (l[0] & 0xFF00u);
+    c[0] = (sym & 1u) ? psimp__laz_fold((int)psimp__laz_sym(a, &d[0]) + (int)(l[0] & 255u)) : (l[0] & 255u);
+    c[0] |= (sym & 2u) ? psimp__laz_fold((int)psimp__laz_sym(a, &d[1]) + (int)(l[0] >> 8)) << 8 : (l[0] & 0xFF00u);
     if (sym & 64u) {
         diff = (int)(c[0] & 255u) - (int)(l[0] & 255u);
-        c[1] = (sym & 4u) ? psimp__laz_fold((int)psimp__laz_sym(a, &s->d[2]) + psimp__laz_clamp(diff + (int)(l[1] & 255u)))
+        c[1] = (sym & 4u) ? psimp__laz_fold((int)psimp__laz_sym(a, &d[2]) + psimp__laz_clamp(diff + (int)(l[1] & 255u)))
                           : (l[1] & 255u);
         if (sym & 16u) {
             diff = (diff + ((int)(c[1] & 255u) - (int)(l[1] & 255u))) / 2;
-            c[2] = psimp__laz_fold((int)psimp__laz_sym(a, &s->d[4]) + psimp__laz_clamp(diff + (int)(l[2] & 255u)));
+            c[2] = psimp__laz_fold((int)psimp__laz_sym(a, &d[4]) + psimp__laz_clamp(diff + (int)(l[2] & 255u)));
         } else c[2] = l[2] & 255u;
         diff = (int)(c[0] >> 8) - (int)(l[0] >> 8);
-        c[1] |= (sym & 8u) ? psimp__laz_fold((int)psimp__laz_sym(a, &s->d[3]) + psimp__laz_clamp(diff + (int)(l[1] >> 8))) << 8
+        c[1] |= (sym & 8u) ? psimp__laz_fold((int)psimp__laz_sym(a, &d[3]) + psimp__laz_clamp(diff + (int)(l[1] >> 8))) << 8
                            : (l[1] & 0xFF00u);
         if (sym & 32u) {
             diff = (diff + ((int)(c[1] >> 8) - (int)(l[1] >> 8))) / 2;
-            c[2] |= psimp__laz_fold((int)psimp__laz_sym(a, &s->d[5]) + psimp__laz_clamp(diff + (int)(l[2] >> 8))) << 8;
+            c[2] |= psimp__laz_fold((int)psimp__laz_sym(a, &d[5]) + psimp__laz_clamp(diff + (int)(l[2] >> 8))) << 8;
         } else c[2] |= l[2] & 0xFF00u;
     } else {
         c[1] = c[2] = c[0];
     }
     for (diff = 0; diff < 3; ++diff) { l[diff] = c[diff]; psimp__laz_put16(item + 2 * diff, c[diff]); }
+}
+static void psimp__laz_rgb_read(psimp__laz_ac *a, psimp__laz_rgb *s, unsigned char *item)
+{
+    psimp__laz_rgb_dec(a, &s->used, s->d, s->last, item);
 }
 
 /* Item byte version 2 (extra bytes): each byte the last one plus a symbol of its own model. */
@@ -10106,9 +10130,10 @@ static void psimp__laz_wp_init(psimp__laz_wp *s, const unsigned char *item)
     psimp__laz_ic_init(&s->ic_rp); psimp__laz_ic_init(&s->ic_xyz);
     memcpy(s->last, item + 1, 28);
 }
-static void psimp__laz_wp_read(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char *item)
+/* The wave packet of item from the last one l (28 bytes, updated), with the models and state of s. */
+static void psimp__laz_wp_dec(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char *l, unsigned char *item)
 {
-    unsigned char *t = item + 1, *l = s->last;
+    unsigned char *t = item + 1;
     uint64_t off = psimp__io_le64(l);
     int i;
     item[0] = (unsigned char)psimp__laz_sym(a, &s->index);
@@ -10126,6 +10151,433 @@ static void psimp__laz_wp_read(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char
     psimp__laz_put32(t + 12, psimp__laz_ic_dec(a, &s->ic_rp, psimp__io_le32(l + 12), 0));
     for (i = 0; i < 3; ++i) psimp__laz_put32(t + 16 + 4 * i, psimp__laz_ic_dec(a, &s->ic_xyz, psimp__io_le32(l + 16 + 4 * i), (uint32_t)i));
     memcpy(l, t, 28);
+}
+static void psimp__laz_wp_read(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char *item)
+{
+    psimp__laz_wp_dec(a, s, s->last, item);
+}
+
+/* Allocates a zeroed block for an item's state. */
+static void *psimp__laz_state(void *ctx, size_t n)
+{
+    void *p = psimp__alloc(ctx, n);
+    if (p) memset(p, 0, n);
+    return p;
+}
+
+/* ---- LAS 1.4 layered items (point formats 6-10, item versions 3 and 4) ----
+ * A chunk holds its first record raw, its point count, the byte count of every layer, then the
+ * layers: point14 has nine (returns and x y, z, classification, flags, intensity, scan angle, user
+ * data, point source, gps time), rgb14 one, rgbnir14 two, wavepacket14 one, byte14 one per byte.
+ * Each layer is an arithmetic stream of its own; an empty layer means the field does not change
+ * in the chunk. Predictions run per scanner channel (a context): the first time a channel shows
+ * up in a chunk its context starts from the last point of the context before. The other items
+ * follow point14's context, except that on the point where the context switches to one already
+ * started they still predict from the previous context's last value (as LASzip does). */
+#define PSIMP__LAZ_GPS3_FULL (PSIMP__LAZ_GPS_MULTI - PSIMP__LAZ_GPS_MINUS + 1)
+#define PSIMP__LAZ_GPS3_TOTAL (PSIMP__LAZ_GPS_MULTI - PSIMP__LAZ_GPS_MINUS + 5)
+#define PSIMP__LAZ_P14_LAYERS 9
+enum { PSIMP__LAZ_L_XY, PSIMP__LAZ_L_Z, PSIMP__LAZ_L_CLASS, PSIMP__LAZ_L_FLAGS, PSIMP__LAZ_L_INT, PSIMP__LAZ_L_ANGLE,
+       PSIMP__LAZ_L_USER, PSIMP__LAZ_L_PSID, PSIMP__LAZ_L_GPS };
+
+/* Return number r and number of returns n (4 bits each) -> x/y predictor (6) and height (8). */
+static const unsigned char psimp__laz_rmap14[16][16] = {
+    {0, 1, 2, 3, 4, 5, 3, 4, 4, 5, 5, 5, 5, 5, 5, 5}, {1, 0, 1, 3, 3, 3, 3, 3, 3, 3, 3, 3, 3, 3, 3, 3},
+    {2, 1, 2, 4, 4, 4, 4, 4, 4, 4, 4, 3, 3, 3, 3, 3}, {3, 3, 4, 5, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4},
+    {4, 3, 4, 4, 5, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4}, {5, 3, 4, 4, 4, 5, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4},
+    {3, 3, 4, 4, 4, 4, 5, 4, 4, 4, 4, 4, 4, 4, 4, 4}, {4, 3, 4, 4, 4, 4, 4, 5, 4, 4, 4, 4, 4, 4, 4, 4},
+    {4, 3, 4, 4, 4, 4, 4, 4, 5, 4, 4, 4, 4, 4, 4, 4}, {5, 3, 4, 4, 4, 4, 4, 4, 4, 5, 4, 4, 4, 4, 4, 4},
+    {5, 3, 4, 4, 4, 4, 4, 4, 4, 4, 5, 4, 4, 4, 4, 4}, {5, 3, 3, 4, 4, 4, 4, 4, 4, 4, 4, 5, 5, 4, 4, 4},
+    {5, 3, 3, 4, 4, 4, 4, 4, 4, 4, 4, 5, 5, 5, 4, 4}, {5, 3, 3, 4, 4, 4, 4, 4, 4, 4, 4, 4, 5, 5, 5, 4},
+    {5, 3, 3, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 5, 5, 5}, {5, 3, 3, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 4, 5, 5}};
+static const unsigned char psimp__laz_rlevel14[16][16] = {
+    {0, 1, 2, 3, 4, 5, 6, 7, 7, 7, 7, 7, 7, 7, 7, 7}, {1, 0, 1, 2, 3, 4, 5, 6, 7, 7, 7, 7, 7, 7, 7, 7},
+    {2, 1, 0, 1, 2, 3, 4, 5, 6, 7, 7, 7, 7, 7, 7, 7}, {3, 2, 1, 0, 1, 2, 3, 4, 5, 6, 7, 7, 7, 7, 7, 7},
+    {4, 3, 2, 1, 0, 1, 2, 3, 4, 5, 6, 7, 7, 7, 7, 7}, {5, 4, 3, 2, 1, 0, 1, 2, 3, 4, 5, 6, 7, 7, 7, 7},
+    {6, 5, 4, 3, 2, 1, 0, 1, 2, 3, 4, 5, 6, 7, 7, 7}, {7, 6, 5, 4, 3, 2, 1, 0, 1, 2, 3, 4, 5, 6, 7, 7},
+    {7, 7, 6, 5, 4, 3, 2, 1, 0, 1, 2, 3, 4, 5, 6, 7}, {7, 7, 7, 6, 5, 4, 3, 2, 1, 0, 1, 2, 3, 4, 5, 6},
+    {7, 7, 7, 7, 6, 5, 4, 3, 2, 1, 0, 1, 2, 3, 4, 5}, {7, 7, 7, 7, 7, 6, 5, 4, 3, 2, 1, 0, 1, 2, 3, 4},
+    {7, 7, 7, 7, 7, 7, 6, 5, 4, 3, 2, 1, 0, 1, 2, 3}, {7, 7, 7, 7, 7, 7, 7, 6, 5, 4, 3, 2, 1, 0, 1, 2},
+    {7, 7, 7, 7, 7, 7, 7, 7, 6, 5, 4, 3, 2, 1, 0, 1}, {7, 7, 7, 7, 7, 7, 7, 7, 7, 6, 5, 4, 3, 2, 1, 0}};
+
+/* A model created on first use, fresh (initialised) once per context start `gen`; NULL when out of memory. */
+static psimp__laz_model *psimp__laz_lazy(void *ctx, psimp__laz_model **slot, uint32_t n, uint32_t gen)
+{
+    psimp__laz_model *m = *slot;
+    if (!m) {
+        m = PSIMP__CAST(psimp__laz_model *, psimp__alloc(ctx, sizeof(psimp__laz_model)));
+        if (!m) return NULL;
+        if (psimp__laz_model_alloc(ctx, m, n)) { psimp__free(ctx, m, sizeof(*m)); return NULL; }
+        *slot = m;
+    }
+    if (m->gen != gen) { psimp__laz_model_init(m); m->gen = gen; }
+    return m;
+}
+static void psimp__laz_lazy_free(void *ctx, psimp__laz_model **slot, size_t k)
+{
+    size_t i;
+    for (i = 0; i < k; ++i)
+        if (slot[i]) { psimp__laz_model_free(ctx, slot[i]); psimp__free(ctx, slot[i], sizeof(psimp__laz_model)); slot[i] = NULL; }
+}
+
+/* Item point14 (the 30 bytes of point formats 6-10): one context per scanner channel. */
+typedef struct psimp__laz_p14c {
+    unsigned char last[30];
+    int gps_change; /* the last point's time differed from the one before */
+    uint32_t gen;
+    uint16_t lint[8];
+    uint32_t lz[8];
+    psimp__laz_med5 mx[12], my[12];
+    psimp__laz_model changed[8], scanner, rn_same;
+    psimp__laz_model *nret[16], *rnum[16], *cls[64], *flg[64], *usr[64];
+    psimp__laz_ic ic_dx, ic_dy, ic_z, ic_int, ic_angle, ic_psid;
+    psimp__laz_gps gps;
+} psimp__laz_p14c;
+struct psimp__laz_p14 {
+    psimp__laz_p14c *c[4];
+    unsigned cur, used; /* used: the contexts started in this chunk (bits) */
+    uint32_t stamp;
+};
+
+static void psimp__laz_p14c_free(void *ctx, psimp__laz_p14c *c)
+{
+    int i;
+    for (i = 0; i < 8; ++i) psimp__laz_model_free(ctx, &c->changed[i]);
+    psimp__laz_model_free(ctx, &c->scanner); psimp__laz_model_free(ctx, &c->rn_same);
+    psimp__laz_lazy_free(ctx, c->nret, 16); psimp__laz_lazy_free(ctx, c->rnum, 16);
+    psimp__laz_lazy_free(ctx, c->cls, 64); psimp__laz_lazy_free(ctx, c->flg, 64); psimp__laz_lazy_free(ctx, c->usr, 64);
+    psimp__laz_ic_free(ctx, &c->ic_dx); psimp__laz_ic_free(ctx, &c->ic_dy); psimp__laz_ic_free(ctx, &c->ic_z);
+    psimp__laz_ic_free(ctx, &c->ic_int); psimp__laz_ic_free(ctx, &c->ic_angle); psimp__laz_ic_free(ctx, &c->ic_psid);
+    psimp__laz_model_free(ctx, &c->gps.multi); psimp__laz_model_free(ctx, &c->gps.zero); psimp__laz_ic_free(ctx, &c->gps.ic);
+    psimp__free(ctx, c, sizeof(*c));
+}
+static psimp__laz_p14c *psimp__laz_p14c_alloc(void *ctx)
+{
+    psimp__laz_p14c *c = PSIMP__CAST(psimp__laz_p14c *, psimp__alloc(ctx, sizeof(psimp__laz_p14c)));
+    int i, bad = 0;
+    if (!c) return NULL;
+    memset(c, 0, sizeof(*c));
+    for (i = 0; i < 8; ++i) bad |= psimp__laz_model_alloc(ctx, &c->changed[i], 128) != PSIMP_OK;
+    bad |= psimp__laz_model_alloc(ctx, &c->scanner, 3) != PSIMP_OK;
+    bad |= psimp__laz_model_alloc(ctx, &c->rn_same, 13) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &c->ic_dx, 32, 2) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &c->ic_dy, 32, 22) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &c->ic_z, 32, 20) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &c->ic_int, 16, 4) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &c->ic_angle, 16, 2) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &c->ic_psid, 16, 1) != PSIMP_OK;
+    bad |= psimp__laz_model_alloc(ctx, &c->gps.multi, PSIMP__LAZ_GPS3_TOTAL) != PSIMP_OK;
+    bad |= psimp__laz_model_alloc(ctx, &c->gps.zero, 5) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &c->gps.ic, 32, 9) != PSIMP_OK;
+    if (bad) { psimp__laz_p14c_free(ctx, c); return NULL; }
+    return c;
+}
+/* Starts context k of s in this chunk from the record `item` (30 bytes). */
+static psimp_result psimp__laz_p14_start(void *ctx, psimp__laz_p14 *s, unsigned k, const unsigned char *item)
+{
+    psimp__laz_p14c *c = s->c[k];
+    int i;
+    if (!c && !(c = s->c[k] = psimp__laz_p14c_alloc(ctx))) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (!++s->stamp) s->stamp = 1; /* 0 marks a lazy model never initialised */
+    c->gen = s->stamp;
+    for (i = 0; i < 8; ++i) psimp__laz_model_init(&c->changed[i]);
+    psimp__laz_model_init(&c->scanner); psimp__laz_model_init(&c->rn_same);
+    psimp__laz_ic_init(&c->ic_dx); psimp__laz_ic_init(&c->ic_dy); psimp__laz_ic_init(&c->ic_z);
+    psimp__laz_ic_init(&c->ic_int); psimp__laz_ic_init(&c->ic_angle); psimp__laz_ic_init(&c->ic_psid);
+    for (i = 0; i < 12; ++i) { psimp__laz_med5_init(&c->mx[i]); psimp__laz_med5_init(&c->my[i]); }
+    for (i = 0; i < 8; ++i) { c->lz[i] = psimp__io_le32(item + 8); c->lint[i] = (uint16_t)psimp__laz_le16(item + 12); }
+    psimp__laz_model_init(&c->gps.multi); psimp__laz_model_init(&c->gps.zero); psimp__laz_ic_init(&c->gps.ic);
+    memset(c->gps.ld, 0, sizeof(c->gps.ld)); memset(c->gps.mec, 0, sizeof(c->gps.mec));
+    c->gps.last = c->gps.next = 0;
+    c->gps.lt[0] = psimp__io_le64(item + 22);
+    c->gps.lt[1] = c->gps.lt[2] = c->gps.lt[3] = 0;
+    memcpy(c->last, item, 30);
+    c->gps_change = 0;
+    s->used |= 1u << k;
+    return PSIMP_OK;
+}
+/* point14's time layer: like gpstime11 but the change itself is known (no "unchanged" code). */
+static void psimp__laz_gps3_read(psimp__laz_ac *a, psimp__laz_gps *s)
+{
+    int guard;
+    for (guard = 0; guard < 4; ++guard) { /* an encoder switches sequence once per point */
+        unsigned L = s->last;
+        uint32_t mul;
+        if (s->ld[L] == 0) {
+            mul = psimp__laz_sym(a, &s->zero);
+            if (mul == 0) {
+                s->ld[L] = psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, 0, 0));
+                s->lt[L] += (uint64_t)(int64_t)s->ld[L];
+                s->mec[L] = 0;
+            } else if (mul == 1) psimp__laz_gps_full(a, s);
+            else { s->last = (L + mul - 1) & 3u; continue; }
+        } else {
+            mul = psimp__laz_sym(a, &s->multi);
+            if (mul == 1) {
+                s->lt[L] += (uint64_t)(int64_t)psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (uint32_t)s->ld[L], 1));
+                s->mec[L] = 0;
+            } else if (mul < PSIMP__LAZ_GPS3_FULL) psimp__laz_gps_mul(a, s, L, mul);
+            else if (mul == PSIMP__LAZ_GPS3_FULL) psimp__laz_gps_full(a, s);
+            else { s->last = (L + mul - PSIMP__LAZ_GPS3_FULL) & 3u; continue; }
+        }
+        return;
+    }
+    a->bad = 1;
+}
+/* lay: the chunk's layers (point14's nine first), on[k]: layer k is not empty. */
+static psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s, psimp__laz_ac *lay, const unsigned char *on, unsigned char *item)
+{
+    psimp__laz_ac *a = &lay[PSIMP__LAZ_L_XY];
+    psimp__laz_p14c *c = s->c[s->cur];
+    psimp__laz_model *mm;
+    unsigned char *l = c->last;
+    unsigned lr = l[14] & 15u, ln = l[14] >> 4, cv, n, r, m, lv, cpr, gc, i;
+    uint32_t d, kb;
+    cv = psimp__laz_sym(a, &c->changed[(lr == 1) + (lr >= ln ? 2u : 0u) + (c->gps_change ? 4u : 0u)]);
+    if (cv & 64u) { /* another scanner channel: cur + 1, 2 or 3 (mod 4) */
+        unsigned k = (s->cur + psimp__laz_sym(a, &c->scanner) + 1) & 3u;
+        psimp_result res;
+        if (!(s->used & (1u << k)) && (res = psimp__laz_p14_start(ctx, s, k, l)) != PSIMP_OK) return res;
+        s->cur = k;
+        c = s->c[k];
+        l = c->last;
+        l[15] = (unsigned char)((l[15] & 0xCFu) | (k << 4));
+        lr = l[14] & 15u; ln = l[14] >> 4;
+    }
+    gc = (cv >> 4) & 1u;
+    if (cv & 4u) {
+        if (!(mm = psimp__laz_lazy(ctx, &c->nret[ln], 16, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
+        n = psimp__laz_sym(a, mm);
+    } else n = ln;
+    switch (cv & 3u) {
+    case 0: r = lr; break;
+    case 1: r = (lr + 1) & 15u; break;
+    case 2: r = (lr + 15) & 15u; break;
+    default:
+        if (gc) {
+            if (!(mm = psimp__laz_lazy(ctx, &c->rnum[lr], 16, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
+            r = psimp__laz_sym(a, mm);
+        } else r = (lr + psimp__laz_sym(a, &c->rn_same) + 2) & 15u;
+        break;
+    }
+    l[14] = (unsigned char)(r | (n << 4));
+    m = psimp__laz_rmap14[n][r]; lv = psimp__laz_rlevel14[n][r];
+    cpr = (r == 1) + (r >= n ? 2u : 0u);
+    i = (m << 1) | gc;
+    d = psimp__laz_ic_dec(a, &c->ic_dx, (uint32_t)c->mx[i].v[2], n == 1);
+    psimp__laz_put32(l, psimp__io_le32(l) + d);
+    psimp__laz_med5_add(&c->mx[i], psimp__laz_i32(d));
+    kb = c->ic_dx.k;
+    d = psimp__laz_ic_dec(a, &c->ic_dy, (uint32_t)c->my[i].v[2], (n == 1) + (kb < 20 ? kb & ~1u : 20));
+    psimp__laz_put32(l + 4, psimp__io_le32(l + 4) + d);
+    psimp__laz_med5_add(&c->my[i], psimp__laz_i32(d));
+    if (on[PSIMP__LAZ_L_Z]) {
+        kb = (c->ic_dx.k + c->ic_dy.k) / 2;
+        c->lz[lv] = psimp__laz_ic_dec(&lay[PSIMP__LAZ_L_Z], &c->ic_z, c->lz[lv], (n == 1) + (kb < 18 ? kb & ~1u : 18));
+        psimp__laz_put32(l + 8, c->lz[lv]);
+    }
+    if (on[PSIMP__LAZ_L_CLASS]) {
+        if (!(mm = psimp__laz_lazy(ctx, &c->cls[((l[16] & 0x1Fu) << 1) + (cpr == 3)], 256, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
+        l[16] = (unsigned char)psimp__laz_sym(&lay[PSIMP__LAZ_L_CLASS], mm);
+    }
+    if (on[PSIMP__LAZ_L_FLAGS]) { /* coded as edge, scan direction, the 4 classification flags */
+        unsigned f = ((l[15] >> 7) << 5) | (((l[15] >> 6) & 1u) << 4) | (l[15] & 15u);
+        if (!(mm = psimp__laz_lazy(ctx, &c->flg[f], 64, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
+        f = psimp__laz_sym(&lay[PSIMP__LAZ_L_FLAGS], mm);
+        l[15] = (unsigned char)((l[15] & 0x30u) | (((f >> 5) & 1u) << 7) | (((f >> 4) & 1u) << 6) | (f & 15u));
+    }
+    if (on[PSIMP__LAZ_L_INT]) {
+        unsigned j = (cpr << 1) | gc;
+        c->lint[j] = (uint16_t)psimp__laz_ic_dec(&lay[PSIMP__LAZ_L_INT], &c->ic_int, c->lint[j], cpr);
+        psimp__laz_put16(l + 12, c->lint[j]);
+    }
+    if (on[PSIMP__LAZ_L_ANGLE] && (cv & 8u))
+        psimp__laz_put16(l + 18, psimp__laz_ic_dec(&lay[PSIMP__LAZ_L_ANGLE], &c->ic_angle, psimp__laz_le16(l + 18), gc));
+    if (on[PSIMP__LAZ_L_USER]) {
+        if (!(mm = psimp__laz_lazy(ctx, &c->usr[l[17] >> 2], 256, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
+        l[17] = (unsigned char)psimp__laz_sym(&lay[PSIMP__LAZ_L_USER], mm);
+    }
+    if (on[PSIMP__LAZ_L_PSID] && (cv & 32u))
+        psimp__laz_put16(l + 20, psimp__laz_ic_dec(&lay[PSIMP__LAZ_L_PSID], &c->ic_psid, psimp__laz_le16(l + 20), 0));
+    if (on[PSIMP__LAZ_L_GPS] && gc) {
+        psimp__laz_gps3_read(&lay[PSIMP__LAZ_L_GPS], &c->gps);
+        psimp__laz_put64(l + 22, c->gps.lt[c->gps.last]);
+    }
+    memcpy(item, l, 30);
+    c->gps_change = (int)gc;
+    return PSIMP_OK;
+}
+
+/* Items rgb14 and rgbnir14 (colour layer, near infrared layer) per context. */
+typedef struct psimp__laz_rgbc { unsigned last[4]; psimp__laz_model used, d[6], nused, nd[2]; } psimp__laz_rgbc;
+struct psimp__laz_rgb14 { psimp__laz_rgbc *c[4]; unsigned cur, used, nir; };
+static void psimp__laz_rgbc_free(void *ctx, psimp__laz_rgbc *c)
+{
+    int i;
+    psimp__laz_model_free(ctx, &c->used); psimp__laz_model_free(ctx, &c->nused);
+    for (i = 0; i < 6; ++i) psimp__laz_model_free(ctx, &c->d[i]);
+    psimp__laz_model_free(ctx, &c->nd[0]); psimp__laz_model_free(ctx, &c->nd[1]);
+    psimp__free(ctx, c, sizeof(*c));
+}
+static psimp_result psimp__laz_rgb14_start(void *ctx, psimp__laz_rgb14 *s, unsigned k, const unsigned *last)
+{
+    psimp__laz_rgbc *c = s->c[k];
+    int i;
+    if (!c) {
+        int bad = 0;
+        if (!(c = PSIMP__CAST(psimp__laz_rgbc *, psimp__alloc(ctx, sizeof(psimp__laz_rgbc))))) return PSIMP_ERR_OUT_OF_MEMORY;
+        memset(c, 0, sizeof(*c));
+        bad |= psimp__laz_model_alloc(ctx, &c->used, 128) != PSIMP_OK;
+        for (i = 0; i < 6; ++i) bad |= psimp__laz_model_alloc(ctx, &c->d[i], 256) != PSIMP_OK;
+        if (s->nir) {
+            bad |= psimp__laz_model_alloc(ctx, &c->nused, 4) != PSIMP_OK;
+            bad |= psimp__laz_model_alloc(ctx, &c->nd[0], 256) != PSIMP_OK;
+            bad |= psimp__laz_model_alloc(ctx, &c->nd[1], 256) != PSIMP_OK;
+        }
+        if (bad) { psimp__laz_rgbc_free(ctx, c); return PSIMP_ERR_OUT_OF_MEMORY; }
+        s->c[k] = c;
+    }
+    psimp__laz_model_init(&c->used);
+    for (i = 0; i < 6; ++i) psimp__laz_model_init(&c->d[i]);
+    if (s->nir) { psimp__laz_model_init(&c->nused); psimp__laz_model_init(&c->nd[0]); psimp__laz_model_init(&c->nd[1]); }
+    memcpy(c->last, last, sizeof(c->last));
+    s->used |= 1u << k;
+    return PSIMP_OK;
+}
+static psimp_result psimp__laz_rgb14_read(void *ctx, psimp__laz_rgb14 *s, unsigned k, psimp__laz_ac *lay, const unsigned char *on,
+                                          unsigned char *item)
+{
+    unsigned *l = s->c[s->cur]->last;
+    psimp__laz_rgbc *c;
+    if (k != s->cur) {
+        if (!(s->used & (1u << k))) {
+            psimp_result r = psimp__laz_rgb14_start(ctx, s, k, l);
+            if (r) return r;
+            l = s->c[k]->last;
+        }
+        s->cur = k;
+    }
+    c = s->c[k];
+    if (on[0]) psimp__laz_rgb_dec(&lay[0], &c->used, c->d, l, item);
+    else { psimp__laz_put16(item, l[0]); psimp__laz_put16(item + 2, l[1]); psimp__laz_put16(item + 4, l[2]); }
+    if (s->nir) {
+        if (on[1]) {
+            unsigned sym = psimp__laz_sym(&lay[1], &c->nused), v;
+            v = (sym & 1u) ? psimp__laz_fold((int)psimp__laz_sym(&lay[1], &c->nd[0]) + (int)(l[3] & 255u)) : (l[3] & 255u);
+            v |= (sym & 2u) ? psimp__laz_fold((int)psimp__laz_sym(&lay[1], &c->nd[1]) + (int)(l[3] >> 8)) << 8 : (l[3] & 0xFF00u);
+            l[3] = v;
+        }
+        psimp__laz_put16(item + 6, l[3]);
+    }
+    return PSIMP_OK;
+}
+
+/* Item byte14: one layer per extra byte, each byte from the last one. */
+typedef struct psimp__laz_bytec { unsigned char *last; psimp__laz_model *m; } psimp__laz_bytec;
+struct psimp__laz_byte14 { psimp__laz_bytec *c[4]; unsigned n, cur, used; };
+static void psimp__laz_bytec_free(void *ctx, psimp__laz_bytec *c, unsigned n)
+{
+    unsigned i;
+    if (c->m) {
+        for (i = 0; i < n; ++i) psimp__laz_model_free(ctx, &c->m[i]);
+        psimp__free(ctx, c->m, n * sizeof(psimp__laz_model));
+    }
+    psimp__free(ctx, c->last, n);
+    psimp__free(ctx, c, sizeof(*c));
+}
+static psimp_result psimp__laz_byte14_start(void *ctx, psimp__laz_byte14 *s, unsigned k, const unsigned char *last)
+{
+    psimp__laz_bytec *c = s->c[k];
+    unsigned i;
+    if (!c) {
+        int bad = 0;
+        if (!(c = PSIMP__CAST(psimp__laz_bytec *, psimp__alloc(ctx, sizeof(psimp__laz_bytec))))) return PSIMP_ERR_OUT_OF_MEMORY;
+        c->last = PSIMP__CAST(unsigned char *, psimp__alloc(ctx, s->n));
+        c->m = PSIMP__CAST(psimp__laz_model *, psimp__laz_state(ctx, s->n * sizeof(psimp__laz_model)));
+        if (!c->last || !c->m) bad = 1;
+        for (i = 0; i < s->n && !bad; ++i) bad |= psimp__laz_model_alloc(ctx, &c->m[i], 256) != PSIMP_OK;
+        if (bad) { psimp__laz_bytec_free(ctx, c, s->n); return PSIMP_ERR_OUT_OF_MEMORY; }
+        s->c[k] = c;
+    }
+    for (i = 0; i < s->n; ++i) psimp__laz_model_init(&c->m[i]);
+    memcpy(c->last, last, s->n);
+    s->used |= 1u << k;
+    return PSIMP_OK;
+}
+static psimp_result psimp__laz_byte14_read(void *ctx, psimp__laz_byte14 *s, unsigned k, psimp__laz_ac *lay, const unsigned char *on,
+                                           unsigned char *item)
+{
+    unsigned char *l = s->c[s->cur]->last;
+    psimp__laz_bytec *c;
+    unsigned i;
+    if (k != s->cur) {
+        if (!(s->used & (1u << k))) {
+            psimp_result r = psimp__laz_byte14_start(ctx, s, k, l);
+            if (r) return r;
+            l = s->c[k]->last;
+        }
+        s->cur = k;
+    }
+    c = s->c[k];
+    for (i = 0; i < s->n; ++i) {
+        if (on[i]) l[i] = (unsigned char)(l[i] + psimp__laz_sym(&lay[i], &c->m[i]));
+        item[i] = l[i];
+    }
+    return PSIMP_OK;
+}
+
+/* Item wavepacket14: wavepacket13 per context; an empty layer leaves the bytes of the record before. */
+struct psimp__laz_wp14 { psimp__laz_wp *c[4]; unsigned cur, used; };
+static void psimp__laz_wpc_free(void *ctx, psimp__laz_wp *w)
+{
+    int i;
+    psimp__laz_model_free(ctx, &w->index);
+    for (i = 0; i < 4; ++i) psimp__laz_model_free(ctx, &w->off[i]);
+    psimp__laz_ic_free(ctx, &w->ic_off); psimp__laz_ic_free(ctx, &w->ic_size);
+    psimp__laz_ic_free(ctx, &w->ic_rp); psimp__laz_ic_free(ctx, &w->ic_xyz);
+    psimp__free(ctx, w, sizeof(*w));
+}
+static psimp_result psimp__laz_wpc_alloc(void *ctx, psimp__laz_wp **out)
+{
+    psimp__laz_wp *w = PSIMP__CAST(psimp__laz_wp *, psimp__laz_state(ctx, sizeof(psimp__laz_wp)));
+    int k, bad = 0;
+    if (!w) return PSIMP_ERR_OUT_OF_MEMORY;
+    bad |= psimp__laz_model_alloc(ctx, &w->index, 256) != PSIMP_OK;
+    for (k = 0; k < 4; ++k) bad |= psimp__laz_model_alloc(ctx, &w->off[k], 4) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &w->ic_off, 32, 1) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &w->ic_size, 32, 1) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &w->ic_rp, 32, 1) != PSIMP_OK;
+    bad |= psimp__laz_ic_alloc(ctx, &w->ic_xyz, 32, 3) != PSIMP_OK;
+    if (bad) { psimp__laz_wpc_free(ctx, w); return PSIMP_ERR_OUT_OF_MEMORY; }
+    *out = w;
+    return PSIMP_OK;
+}
+/* item: the 29 bytes the context starts from (the index byte is not predicted). */
+static psimp_result psimp__laz_wp14_start(void *ctx, psimp__laz_wp14 *s, unsigned k, const unsigned char *item)
+{
+    psimp_result r;
+    if (!s->c[k] && (r = psimp__laz_wpc_alloc(ctx, &s->c[k])) != PSIMP_OK) return r;
+    psimp__laz_wp_init(s->c[k], item);
+    s->used |= 1u << k;
+    return PSIMP_OK;
+}
+static psimp_result psimp__laz_wp14_read(void *ctx, psimp__laz_wp14 *s, unsigned k, psimp__laz_ac *lay, const unsigned char *on,
+                                         unsigned char *item)
+{
+    unsigned char *l = s->c[s->cur]->last;
+    if (k != s->cur) {
+        if (!(s->used & (1u << k))) {
+            unsigned char tmp[29];
+            psimp_result r;
+            tmp[0] = 0;
+            memcpy(tmp + 1, l, 28);
+            if ((r = psimp__laz_wp14_start(ctx, s, k, tmp)) != PSIMP_OK) return r;
+            l = s->c[k]->last;
+        }
+        s->cur = k;
+    }
+    if (on[0]) psimp__laz_wp_dec(&lay[0], s->c[k], l, item);
+    return PSIMP_OK;
 }
 
 static void psimp__laz_free(psimp__laz *z)
@@ -10160,65 +10612,92 @@ static void psimp__laz_free(psimp__laz *z)
         psimp__laz_ic_free(ctx, &z->wp->ic_rp); psimp__laz_ic_free(ctx, &z->wp->ic_xyz);
         psimp__free(ctx, z->wp, sizeof(*z->wp));
     }
+    if (z->p14) {
+        int i;
+        for (i = 0; i < 4; ++i) if (z->p14->c[i]) psimp__laz_p14c_free(ctx, z->p14->c[i]);
+        psimp__free(ctx, z->p14, sizeof(*z->p14));
+    }
+    if (z->rgb14) {
+        int i;
+        for (i = 0; i < 4; ++i) if (z->rgb14->c[i]) psimp__laz_rgbc_free(ctx, z->rgb14->c[i]);
+        psimp__free(ctx, z->rgb14, sizeof(*z->rgb14));
+    }
+    if (z->byt14) {
+        int i;
+        for (i = 0; i < 4; ++i) if (z->byt14->c[i]) psimp__laz_bytec_free(ctx, z->byt14->c[i], z->byt14->n);
+        psimp__free(ctx, z->byt14, sizeof(*z->byt14));
+    }
+    if (z->wp14) {
+        int i;
+        for (i = 0; i < 4; ++i) if (z->wp14->c[i]) psimp__laz_wpc_free(ctx, z->wp14->c[i]);
+        psimp__free(ctx, z->wp14, sizeof(*z->wp14));
+    }
+    if (z->lay) psimp__free(ctx, z->lay, z->nlay * sizeof(psimp__laz_ac));
+    if (z->lon) psimp__free(ctx, z->lon, z->nlay);
     z->p10 = NULL; z->gps = NULL; z->rgb = NULL; z->byt = NULL; z->wp = NULL;
+    z->p14 = NULL; z->rgb14 = NULL; z->byt14 = NULL; z->wp14 = NULL; z->lay = NULL; z->lon = NULL;
 }
 
-/* Allocates a zeroed block for an item's state. */
-static void *psimp__laz_state(void *ctx, size_t n)
-{
-    void *p = psimp__alloc(ctx, n);
-    if (p) memset(p, 0, n);
-    return p;
-}
 
 /* Parses the laszip VLR (payload v of len bytes at file offset voff) and builds the item decoders. */
 static psimp_result psimp__laz_setup(psimp__laz *z, const unsigned char *v, size_t len, size_t voff, unsigned fmt,
                                      unsigned reclen, psimp_diag *diag)
 {
     unsigned i, sum = 0, coder, seen = 0;
-    static const char *const names[11] = {"byte", "short", "int", "long", "float", "double", "point10", "gpstime11",
-                                          "rgb12", "wavepacket13", "point14"};
+    static const char *const names[15] = {"byte", "short", "int", "long", "float", "double", "point10", "gpstime11",
+                                          "rgb12", "wavepacket13", "point14", "rgb14", "rgbnir14", "wavepacket14", "byte14"};
     if (len < 34) return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, voff, "LAZ byte %z: laszip VLR shorter than 34 bytes", voff);
     z->compressor = psimp__laz_le16(v);
     coder = psimp__laz_le16(v + 2);
     z->chunk_size = psimp__io_le32(v + 12);
     z->nitems = psimp__laz_le16(v + 32);
+    z->layered = fmt >= 6;
     if (coder != 0) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, voff + 2, "LAZ byte %z: unknown coder %d", voff + 2, (int)coder);
-    if (fmt >= 6 || z->compressor == 3)
-        return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, 104,
-                              "LAZ point format %d (LAS 1.4 layered chunks) is not supported yet; decompress with laszip first", (int)fmt);
-    if (z->compressor != 2)
-        return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, voff, "LAZ byte %z: compressor %d is not supported (only chunked, 2)",
-                              voff, (int)z->compressor);
+    if (z->compressor != (z->layered ? 3u : 2u))
+        return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, voff,
+                              "LAZ byte %z: compressor %d with point format %d is not supported (formats 0-5: chunked, 2; 6-10: layered, 3)",
+                              voff, (int)z->compressor, (int)fmt);
     if (z->chunk_size == 0) return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, voff + 12, "LAZ byte %z: chunk size 0", voff + 12);
     if (z->nitems == 0 || z->nitems > PSIMP__LAZ_MAX_ITEMS || len < 34 + 6 * (size_t)z->nitems)
         return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, voff + 32, "LAZ byte %z: bad item count %d for a VLR of %z bytes",
                               voff + 32, (int)z->nitems, len);
+    z->nlay = 0;
     for (i = 0; i < z->nitems; ++i) {
         const unsigned char *q = v + 34 + 6 * i;
-        unsigned t = psimp__laz_le16(q), sz = psimp__laz_le16(q + 2), ver = psimp__laz_le16(q + 4), want = 0, wver = 2;
+        unsigned t = psimp__laz_le16(q), sz = psimp__laz_le16(q + 2), ver = psimp__laz_le16(q + 4), want = 0, wver = 2, family;
         size_t at = voff + 34 + 6 * i;
-        z->type[i] = t; z->size[i] = sz; z->version[i] = ver; z->off[i] = sum;
+        z->type[i] = t; z->size[i] = sz; z->version[i] = ver; z->off[i] = sum; z->lbase[i] = z->nlay;
         switch (t) {
         case PSIMP__LAZ_BYTE: want = sz; break;
         case PSIMP__LAZ_POINT10: want = 20; break;
         case PSIMP__LAZ_GPSTIME11: want = 8; break;
         case PSIMP__LAZ_RGB12: want = 6; break;
         case PSIMP__LAZ_WAVEPACKET13: want = 29; wver = 1; break;
+        case PSIMP__LAZ_POINT14: want = 30; wver = 3; z->nlay += PSIMP__LAZ_P14_LAYERS; break;
+        case PSIMP__LAZ_RGB14: want = 6; wver = 3; z->nlay += 1; break;
+        case PSIMP__LAZ_RGBNIR14: want = 8; wver = 3; z->nlay += 2; break;
+        case PSIMP__LAZ_WAVEPACKET14: want = 29; wver = 3; z->nlay += 1; break;
+        case PSIMP__LAZ_BYTE14: want = sz; wver = 3; z->nlay += sz; break;
         default:
             return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at, "LAZ byte %z: item type %d (%s) is not supported", at, (int)t,
-                                  t <= 10 ? names[t] : "unknown");
+                                  t <= 14 ? names[t] : "unknown");
         }
+        family = t >= PSIMP__LAZ_POINT14;
+        if (family != (unsigned)z->layered)
+            return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at, "LAZ byte %z: item %s in a point format %d file", at, names[t], (int)fmt);
         if (sz != want || sz == 0)
             return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + 2, "LAZ byte %z: item %s has size %d", at + 2, names[t], (int)sz);
-        if (ver != wver)
-            return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at + 4, "LAZ byte %z: item %s version %d is not supported (only %d)",
-                                  at + 4, names[t], (int)ver, (int)wver);
+        if (ver != wver && !(wver == 3 && ver == 4)) /* versions 3 and 4 of the layered items decode alike */
+            return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at + 4, "LAZ byte %z: item %s version %d is not supported (only %s)",
+                                  at + 4, names[t], (int)ver, wver == 1 ? "1" : wver == 2 ? "2" : "3 and 4");
         if (seen & (1u << t)) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at, "LAZ byte %z: item %s twice", at, names[t]);
         seen |= 1u << t;
-        if ((i == 0) != (t == PSIMP__LAZ_POINT10))
-            return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at, "LAZ byte %z: point10 must be the first item", at);
-        if (t == PSIMP__LAZ_BYTE && sz > PSIMP__LAZ_MAX_EXTRA)
+        if ((seen & (1u << PSIMP__LAZ_RGB14)) && (seen & (1u << PSIMP__LAZ_RGBNIR14)))
+            return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at, "LAZ byte %z: items rgb14 and rgbnir14 together", at);
+        if ((i == 0) != (t == PSIMP__LAZ_POINT10 || t == PSIMP__LAZ_POINT14))
+            return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at, "LAZ byte %z: %s must be the first item", at,
+                                  z->layered ? "point14" : "point10");
+        if ((t == PSIMP__LAZ_BYTE || t == PSIMP__LAZ_BYTE14) && sz > PSIMP__LAZ_MAX_EXTRA)
             return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, at + 2, "LAZ byte %z: %d extra bytes per point (at most %d)", at + 2,
                                   (int)sz, PSIMP__LAZ_MAX_EXTRA);
         sum += sz;
@@ -10226,6 +10705,11 @@ static psimp_result psimp__laz_setup(psimp__laz *z, const unsigned char *v, size
     if (sum != reclen)
         return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, 105, "LAZ byte 105: the items make %d bytes, the record length is %d",
                               (int)sum, (int)reclen);
+    if (z->layered) {
+        z->lay = PSIMP__CAST(psimp__laz_ac *, psimp__laz_state(z->ctx, z->nlay * sizeof(psimp__laz_ac)));
+        z->lon = PSIMP__CAST(unsigned char *, psimp__laz_state(z->ctx, z->nlay));
+        if (!z->lay || !z->lon) return PSIMP_ERR_OUT_OF_MEMORY;
+    }
     for (i = 0; i < z->nitems; ++i) {
         psimp_result r = PSIMP_OK;
         void *ctx = z->ctx;
@@ -10262,6 +10746,20 @@ static psimp_result psimp__laz_setup(psimp__laz *z, const unsigned char *v, size
             for (k = 0; k < z->byt->n && !r; ++k) r = psimp__laz_model_alloc(ctx, &z->byt->m[k], 256);
             break;
         }
+        case PSIMP__LAZ_POINT14:
+            if (!(z->p14 = PSIMP__CAST(psimp__laz_p14 *, psimp__laz_state(ctx, sizeof(psimp__laz_p14))))) return PSIMP_ERR_OUT_OF_MEMORY;
+            break; /* the contexts: when their scanner channel first shows up */
+        case PSIMP__LAZ_RGB14: case PSIMP__LAZ_RGBNIR14:
+            if (!(z->rgb14 = PSIMP__CAST(psimp__laz_rgb14 *, psimp__laz_state(ctx, sizeof(psimp__laz_rgb14))))) return PSIMP_ERR_OUT_OF_MEMORY;
+            z->rgb14->nir = z->type[i] == PSIMP__LAZ_RGBNIR14;
+            break;
+        case PSIMP__LAZ_BYTE14:
+            if (!(z->byt14 = PSIMP__CAST(psimp__laz_byte14 *, psimp__laz_state(ctx, sizeof(psimp__laz_byte14))))) return PSIMP_ERR_OUT_OF_MEMORY;
+            z->byt14->n = z->size[i];
+            break;
+        case PSIMP__LAZ_WAVEPACKET14:
+            if (!(z->wp14 = PSIMP__CAST(psimp__laz_wp14 *, psimp__laz_state(ctx, sizeof(psimp__laz_wp14))))) return PSIMP_ERR_OUT_OF_MEMORY;
+            break;
         default: { /* wavepacket13 */
             int k;
             if (!(z->wp = PSIMP__CAST(psimp__laz_wp *, psimp__laz_state(ctx, sizeof(psimp__laz_wp))))) return PSIMP_ERR_OUT_OF_MEMORY;
@@ -10312,6 +10810,89 @@ static psimp_result psimp__laz_next(psimp__laz *z, unsigned char *rec)
     return PSIMP_OK;
 }
 
+static psimp_result psimp__laz14_start(psimp__laz *z, const unsigned char *rec);
+/* Starts a layered chunk: rec its raw first record, q/len the rest of the chunk (count, layer
+ * sizes, layers), n the points the chunk table gives it. Fails with a message naming the byte. */
+static psimp_result psimp__laz14_chunk_init(psimp__laz *z, const unsigned char *rec, const unsigned char *q, size_t len, size_t n,
+                                            int partial, size_t at, psimp_diag *diag)
+{
+    size_t need = 4 + 4 * (size_t)z->nlay, k;
+    uint64_t sum = 0;
+    uint32_t cnt;
+    const unsigned char *p;
+    if (len < need)
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at, "LAZ byte %z: layered chunk of %z bytes has no room for its %z layer sizes",
+                              at, len, (size_t)z->nlay);
+    cnt = psimp__io_le32(q);
+    if (cnt != n && !(partial && cnt > n))
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at, "LAZ byte %z: layered chunk says %z points, the chunk table %z", at,
+                              (size_t)cnt, n);
+    for (k = 0; k < z->nlay; ++k) sum += psimp__io_le32(q + 4 + 4 * k); /* below 2^32 * 2^11: no overflow */
+    if (sum != (uint64_t)(len - need))
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + 4, "LAZ byte %z: the layers claim %z bytes, the chunk holds %z", at + 4,
+                              (size_t)(sum > (uint64_t)SIZE_MAX ? SIZE_MAX : sum), len - need);
+    p = q + need;
+    for (k = 0; k < z->nlay; ++k) {
+        uint32_t b = psimp__io_le32(q + 4 + 4 * k);
+        z->lon[k] = b != 0;
+        psimp__laz_ac_init(&z->lay[k], p, p + b);
+        if (!b || n < 2) z->lay[k].bad = 0; /* an empty layer is never read; a 1-point chunk reads none */
+        p += b;
+    }
+    return psimp__laz14_start(z, rec);
+}
+/* Starts every item's context of the first record's scanner channel from that record. */
+static psimp_result psimp__laz14_start(psimp__laz *z, const unsigned char *rec)
+{
+    unsigned i, ch = (rec[15] >> 4) & 3u;
+    psimp_result r = PSIMP_OK;
+    for (i = 0; i < z->nitems; ++i) {
+        const unsigned char *it = rec + z->off[i];
+        switch (z->type[i]) {
+        case PSIMP__LAZ_POINT14:
+            z->p14->used = 0; z->p14->cur = ch;
+            r = psimp__laz_p14_start(z->ctx, z->p14, ch, it);
+            break;
+        case PSIMP__LAZ_RGB14: case PSIMP__LAZ_RGBNIR14: {
+            unsigned last[4];
+            last[0] = psimp__laz_le16(it); last[1] = psimp__laz_le16(it + 2); last[2] = psimp__laz_le16(it + 4);
+            last[3] = z->rgb14->nir ? psimp__laz_le16(it + 6) : 0;
+            z->rgb14->used = 0; z->rgb14->cur = ch;
+            r = psimp__laz_rgb14_start(z->ctx, z->rgb14, ch, last);
+            break;
+        }
+        case PSIMP__LAZ_BYTE14:
+            z->byt14->used = 0; z->byt14->cur = ch;
+            r = psimp__laz_byte14_start(z->ctx, z->byt14, ch, it);
+            break;
+        default:
+            z->wp14->used = 0; z->wp14->cur = ch;
+            r = psimp__laz_wp14_start(z->ctx, z->wp14, ch, it);
+            break;
+        }
+        if (r) return r;
+    }
+    return PSIMP_OK;
+}
+/* Decodes the next record of a layered chunk into rec. */
+static psimp_result psimp__laz14_next(psimp__laz *z, unsigned char *rec)
+{
+    unsigned i, k;
+    psimp_result r = psimp__laz_p14_read(z->ctx, z->p14, z->lay, z->lon, rec);
+    if (r) return r;
+    k = z->p14->cur;
+    for (i = 1; i < z->nitems && !r; ++i) {
+        unsigned char *q = rec + z->off[i];
+        unsigned b = z->lbase[i];
+        switch (z->type[i]) {
+        case PSIMP__LAZ_RGB14: case PSIMP__LAZ_RGBNIR14: r = psimp__laz_rgb14_read(z->ctx, z->rgb14, k, z->lay + b, z->lon + b, q); break;
+        case PSIMP__LAZ_BYTE14: r = psimp__laz_byte14_read(z->ctx, z->byt14, k, z->lay + b, z->lon + b, q); break;
+        default: r = psimp__laz_wp14_read(z->ctx, z->wp14, k, z->lay + b, z->lon + b, q); break;
+        }
+    }
+    return r;
+}
+
 /* Moves the read position to absolute offset off (the chunk table sits after the chunks). */
 static int psimp__io_seek(psimp__io_src *s, size_t off)
 {
@@ -10337,7 +10918,7 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
     uint64_t t64;
     uint64_t *sizes = NULL, *pts = NULL;
     unsigned char *rec = NULL;
-    int variable = z->chunk_size == 0xFFFFFFFFu;
+    int variable = z->chunk_size == 0xFFFFFFFFu, full;
     psimp_result r = PSIMP_OK;
     if (total == SIZE_MAX) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, data, "LAZ: the input must be seekable (size unknown)");
     if (li->count > (uint64_t)SIZE_MAX) return psimp__io_fail(diag, PSIMP_ERR_TOO_LARGE, 0, 107, "LAZ: point count too large");
@@ -10411,27 +10992,52 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
         }
         p = s->p + s->pos;
         memcpy(rec, p, li->reclen);
-        psimp__laz_chunk_init(z, rec);
-        if ((r = visit(user, rec)) != PSIMP_OK) goto done;
-        psimp__laz_ac_init(&z->ac, p + li->reclen, p + bytes);
-        for (j = 1; j < n; ++j) {
-            if ((r = psimp__laz_next(z, rec)) != PSIMP_OK) goto done;
-            if (z->ac.bad) break;
-            if ((r = visit(user, rec)) != PSIMP_OK) goto done;
-        }
-        if (z->ac.bad) {
-            size_t where = at + (size_t)(z->ac.p - p);
-            r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, where,
-                               "LAZ byte %z: chunk %z (byte %z) is corrupt or ends early, at its point %z of %z", where, i, at, j, n);
-            goto done;
-        }
         /* the encoder flushes so that the decoder reads exactly the chunk (unless the header's count
          * stopped us inside it) */
-        if (z->ac.p != p + bytes && (variable ? n == pts[i] : (n == z->chunk_size || i + 1 == nch))) {
-            r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + (size_t)(z->ac.p - p),
-                               "LAZ byte %z: chunk %z (byte %z) decoded from %z of its %z bytes (corrupt data or chunk table)",
-                               at + (size_t)(z->ac.p - p), i, at, (size_t)(z->ac.p - p), bytes);
-            goto done;
+        full = variable ? n == pts[i] : (n == z->chunk_size || i + 1 == nch);
+        if (z->layered) {
+            unsigned k;
+            if ((r = psimp__laz14_chunk_init(z, rec, p + li->reclen, bytes - li->reclen, n, !full, at + li->reclen, diag)) != PSIMP_OK)
+                goto done;
+            if ((r = visit(user, rec)) != PSIMP_OK) goto done;
+            for (j = 1; j < n; ++j) {
+                if ((r = psimp__laz14_next(z, rec)) != PSIMP_OK) goto done;
+                if (z->lay[PSIMP__LAZ_L_XY].bad) break;
+                if ((r = visit(user, rec)) != PSIMP_OK) goto done;
+            }
+            for (k = 0; k < z->nlay; ++k) {
+                const psimp__laz_ac *a = &z->lay[k];
+                if (!z->lon[k] || n < 2) continue;
+                if (a->bad || (full && a->p != a->end)) {
+                    size_t where = at + (size_t)(a->p - p);
+                    r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, where,
+                                       a->bad ? "LAZ byte %z: chunk %z (byte %z), layer %z is corrupt or ends early, by its point %z of %z"
+                                              : "LAZ byte %z: chunk %z (byte %z), layer %z is not read to its end (corrupt data or layer sizes)",
+                                       where, i, at, (size_t)k, j, n);
+                    goto done;
+                }
+            }
+        } else {
+            psimp__laz_chunk_init(z, rec);
+            if ((r = visit(user, rec)) != PSIMP_OK) goto done;
+            psimp__laz_ac_init(&z->ac, p + li->reclen, p + bytes);
+            for (j = 1; j < n; ++j) {
+                if ((r = psimp__laz_next(z, rec)) != PSIMP_OK) goto done;
+                if (z->ac.bad) break;
+                if ((r = visit(user, rec)) != PSIMP_OK) goto done;
+            }
+            if (z->ac.bad) {
+                size_t where = at + (size_t)(z->ac.p - p);
+                r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, where,
+                                   "LAZ byte %z: chunk %z (byte %z) is corrupt or ends early, at its point %z of %z", where, i, at, j, n);
+                goto done;
+            }
+            if (z->ac.p != p + bytes && full) {
+                r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + (size_t)(z->ac.p - p),
+                                   "LAZ byte %z: chunk %z (byte %z) decoded from %z of its %z bytes (corrupt data or chunk table)",
+                                   at + (size_t)(z->ac.p - p), i, at, (size_t)(z->ac.p - p), bytes);
+                goto done;
+            }
         }
         s->pos += bytes;
         at += bytes;

@@ -364,6 +364,56 @@ static void test_laz_round_trip(void)
 }
 
 /* Every allocation failing in turn: PSIMP_ERR_OUT_OF_MEMORY, nothing leaked. */
+/* Decodes a LAZ buffer record by record against `want` (n records of reclen bytes). */
+static psimp_result decode_cmp(const sb *o, const unsigned char *want, size_t reclen, rec_cmp *rc, psimp_diag *d)
+{
+    psimp__io_src s;
+    psimp__io_las_info li;
+    psimp__laz z;
+    psimp_result r;
+    memset(&li, 0, sizeof(li));
+    memset(&z, 0, sizeof(z));
+    rc->want = want; rc->reclen = reclen; rc->n = rc->bad = 0;
+    psimp__io_src_memory(&s, o->p, o->n, NULL);
+    r = psimp__io_las_header(&s, &li, d);
+    if (!r) r = psimp__io_laz_open(&s, &li, &z, d);
+    if (!r) r = psimp__laz_read(&s, &li, &z, cmp_visit, rc, d);
+    psimp__laz_free(&z);
+    return r;
+}
+
+/* LAS 1.4 layered files from the test writer (point formats 6-10, extra bytes, item versions 3
+ * and 4, fixed and variable chunks, four scanner channels, fields held still so that their layers
+ * are empty) read back to the records written: the layered decoder against its mirror, not
+ * against LASzip (no LAS 1.4 LAZ file from LASzip is at hand). */
+static void test_laz14_round_trip(void)
+{
+    static const unsigned stills[4] = {0, 1 | 4 | 16 | 64 | 256 | 1024, 2 | 8 | 32 | 128 | 512 | 2048, 0xFFF};
+    int fmt, e, ch, v;
+    for (fmt = 6; fmt <= 10; ++fmt)
+        for (e = 0; e < 2; ++e)
+            for (ch = 0; ch < 3; ++ch)
+                for (v = 0; v < 4; ++v) {
+                    static const unsigned extras[2] = {0, 3};
+                    size_t n = 600 + 17 * (size_t)fmt, reclen = 30 + laz14_rgb_sizes[fmt] + 29 * (fmt >= 9) + extras[e];
+                    unsigned char *recs = laz14_random_records(fmt, extras[e], n, (uint64_t)(fmt * 31 + e * 7 + ch * 3 + v + 1), stills[v]);
+                    sb o = {0, 0, 0};
+                    psimp_diag d;
+                    psimp_pointcloud c;
+                    rec_cmp rc;
+                    psimp_result r;
+                    CHECK(recs && laz_write14(&o, fmt, extras[e], recs, n, ch == 0 ? 50000u : ch == 1 ? 37u : 0xFFFFFFFFu, 40, 3 + (unsigned)(v & 1)));
+                    r = decode_cmp(&o, recs, reclen, &rc, &d);
+                    CHECKM(r == PSIMP_OK && rc.n == n && rc.bad == 0, "format %d, %u extra bytes, chunking %d, still %x: %s, %zu records, %zu differ",
+                           fmt, extras[e], ch, stills[v], r ? d.message : "ok", rc.n, rc.bad);
+                    CHECK(psimp_pointcloud_read_memory(o.p, o.n, PSIMP_FORMAT_AUTO, NULL, &c, &d) == PSIMP_OK && c.count == n);
+                    if (c.count == n) CHECK(c.returns[n - 1] == recs[(n - 1) * reclen + 14] && c.classification[n - 1] == recs[(n - 1) * reclen + 16]);
+                    psimp_pointcloud_free(&c);
+                    sb_free(&o);
+                    free(recs);
+                }
+}
+
 static void test_laz_fault_injection(void)
 {
     size_t u = laz_prefix_bytes(autzen.p, autzen.n, 40);
@@ -394,6 +444,7 @@ int main(void)
     RUN(test_laz_variants);
     RUN(test_laz_bad_input);
     RUN(test_laz_round_trip);
+    RUN(test_laz14_round_trip);
     RUN(test_laz_fault_injection);
     sb_free(&autzen);
     return TEST_END();

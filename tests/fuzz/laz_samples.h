@@ -266,33 +266,33 @@ static void laz_enc_gps(lzw *w, psimp__laz_gps *s, const unsigned char *rec)
     s->ld[s->last] = 0;
     s->mec[s->last] = 0;
 }
-static void laz_enc_rgb(lzw *w, psimp__laz_rgb *s, const unsigned char *rec)
+static void laz_enc_rgb_core(lzw *w, psimp__laz_model *used, psimp__laz_model *dm, unsigned *l, const unsigned char *rec)
 {
-    unsigned c[3], *l = s->last, i;
+    unsigned c[3], i;
     int diff, d2;
     for (i = 0; i < 3; ++i) c[i] = psimp__laz_le16(rec + 2 * i);
-    lzw_sym(w, &s->used, 127);
-    lzw_sym(w, &s->d[0], (c[0] - l[0]) & 255u);
-    lzw_sym(w, &s->d[1], ((c[0] >> 8) - (l[0] >> 8)) & 255u);
+    lzw_sym(w, used, 127);
+    lzw_sym(w, &dm[0], (c[0] - l[0]) & 255u);
+    lzw_sym(w, &dm[1], ((c[0] >> 8) - (l[0] >> 8)) & 255u);
     diff = (int)(c[0] & 255u) - (int)(l[0] & 255u);
-    lzw_sym(w, &s->d[2], (unsigned)((int)(c[1] & 255u) - psimp__laz_clamp(diff + (int)(l[1] & 255u))) & 255u);
+    lzw_sym(w, &dm[2], (unsigned)((int)(c[1] & 255u) - psimp__laz_clamp(diff + (int)(l[1] & 255u))) & 255u);
     d2 = (diff + ((int)(c[1] & 255u) - (int)(l[1] & 255u))) / 2;
-    lzw_sym(w, &s->d[4], (unsigned)((int)(c[2] & 255u) - psimp__laz_clamp(d2 + (int)(l[2] & 255u))) & 255u);
+    lzw_sym(w, &dm[4], (unsigned)((int)(c[2] & 255u) - psimp__laz_clamp(d2 + (int)(l[2] & 255u))) & 255u);
     diff = (int)(c[0] >> 8) - (int)(l[0] >> 8);
-    lzw_sym(w, &s->d[3], (unsigned)((int)(c[1] >> 8) - psimp__laz_clamp(diff + (int)(l[1] >> 8))) & 255u);
+    lzw_sym(w, &dm[3], (unsigned)((int)(c[1] >> 8) - psimp__laz_clamp(diff + (int)(l[1] >> 8))) & 255u);
     d2 = (diff + ((int)(c[1] >> 8) - (int)(l[1] >> 8))) / 2;
-    lzw_sym(w, &s->d[5], (unsigned)((int)(c[2] >> 8) - psimp__laz_clamp(d2 + (int)(l[2] >> 8))) & 255u);
+    lzw_sym(w, &dm[5], (unsigned)((int)(c[2] >> 8) - psimp__laz_clamp(d2 + (int)(l[2] >> 8))) & 255u);
     for (i = 0; i < 3; ++i) l[i] = c[i];
 }
+static void laz_enc_rgb(lzw *w, psimp__laz_rgb *s, const unsigned char *rec) { laz_enc_rgb_core(w, &s->used, s->d, s->last, rec); }
 static void laz_enc_byte(lzw *w, psimp__laz_byte *s, const unsigned char *rec)
 {
     unsigned i;
     for (i = 0; i < s->n; ++i) { lzw_sym(w, &s->m[i], (unsigned char)(rec[i] - s->last[i])); s->last[i] = rec[i]; }
 }
-static void laz_enc_wp(lzw *w, psimp__laz_wp *s, const unsigned char *rec)
+static void laz_enc_wp_core(lzw *w, psimp__laz_wp *s, unsigned char *l, const unsigned char *rec)
 {
     const unsigned char *t = rec + 1;
-    unsigned char *l = s->last;
     uint64_t off = psimp__io_le64(t), lo = psimp__io_le64(l), du = off - lo;
     uint32_t c;
     int i;
@@ -308,6 +308,7 @@ static void laz_enc_wp(lzw *w, psimp__laz_wp *s, const unsigned char *rec)
     for (i = 0; i < 3; ++i) lzw_ic(w, &s->ic_xyz, psimp__io_le32(l + 16 + 4 * i), psimp__io_le32(t + 16 + 4 * i), (uint32_t)i);
     memcpy(l, t, 28);
 }
+static void laz_enc_wp(lzw *w, psimp__laz_wp *s, const unsigned char *rec) { laz_enc_wp_core(w, s, s->last, rec); }
 /* Writes n records (reclen = the format's size + extra) as LAS 1.2 LAZ: chunks of chunk_size
  * points, or variable chunks (chunk_size 0xFFFFFFFF) of 1, 2, ... points in turn up to vmax. */
 SAMPLE_UNUSED static int laz_write(sb *o, int fmt, unsigned extra, const unsigned char *recs, size_t n, uint32_t chunk_size, size_t vmax)
@@ -441,4 +442,316 @@ SAMPLE_UNUSED static unsigned char *laz_random_records(int fmt, unsigned extra, 
 #undef LAZ_RND
     return r;
 }
+/* ---- a LAZ 1.4 writer (point formats 6-10, layered, extra bytes), for round trips ----
+ * The mirror of the library's layered decoder, sharing its state structs. It codes every field it
+ * meets (all colour bytes, both near infrared bytes, gps time as a 32-bit difference or in full)
+ * and drops a layer whose field never changes in a chunk, as LASzip does. It proves that encoder
+ * and decoder agree with each other, not that either agrees with LASzip. */
+static const unsigned laz14_rgb_sizes[11] = {0, 0, 0, 0, 0, 0, 0, 6, 8, 0, 8};
+static void laz_enc_gps3(lzw *w, psimp__laz_gps *s, uint64_t t)
+{
+    unsigned L = s->last;
+    uint64_t du = t - s->lt[L];
+    int fits = (int64_t)du >= -(int64_t)0x7FFFFFFF && (int64_t)du <= 0x7FFFFFFF;
+    int32_t d = fits ? psimp__laz_i32((uint32_t)du) : 0;
+    if (s->ld[L] == 0) {
+        if (fits) { lzw_sym(w, &s->zero, 0); lzw_ic(w, &s->ic, 0, (uint32_t)d, 0); s->ld[L] = d; s->lt[L] = t; s->mec[L] = 0; return; }
+        lzw_sym(w, &s->zero, 1);
+    } else {
+        if (fits) { lzw_sym(w, &s->multi, 1); lzw_ic(w, &s->ic, (uint32_t)s->ld[L], (uint32_t)d, 1); s->lt[L] = t; s->mec[L] = 0; return; }
+        lzw_sym(w, &s->multi, PSIMP__LAZ_GPS3_FULL);
+    }
+    lzw_ic(w, &s->ic, (uint32_t)(s->lt[L] >> 32), (uint32_t)(t >> 32), 8);
+    lzw_raw(w, 32, (uint32_t)t);
+    s->next = (s->next + 1) & 3u;
+    s->lt[s->next] = t;
+    s->last = s->next;
+    s->ld[s->last] = 0;
+    s->mec[s->last] = 0;
+}
+/* w: point14's nine layer writers, chg: which layers saw a change. */
+static void laz_enc_p14(psimp__laz_p14 *s, lzw *w, unsigned char *chg, const unsigned char *rec)
+{
+    psimp__laz_p14c *c = s->c[s->cur], *oc = c;
+    unsigned char *l = c->last;
+    unsigned lr = l[14] & 15u, ln = l[14] >> 4, k = (rec[15] >> 4) & 3u, cv = 0, n = rec[14] >> 4, r = rec[14] & 15u;
+    unsigned m, lv, cpr, gc, i, f, lf;
+    psimp__laz_model *chm = &c->changed[(lr == 1) + (lr >= ln ? 2u : 0u) + (c->gps_change ? 4u : 0u)];
+    uint32_t d, kb;
+    if (k != s->cur) {
+        cv |= 64;
+        if (!(s->used & (1u << k))) psimp__laz_p14_start(NULL, s, k, l);
+        c = s->c[k];
+        l = c->last;
+        l[15] = (unsigned char)((l[15] & 0xCFu) | (k << 4));
+    }
+    lr = l[14] & 15u; ln = l[14] >> 4;
+    if (psimp__laz_le16(rec + 20) != psimp__laz_le16(l + 20)) cv |= 32;
+    if (psimp__io_le64(rec + 22) != psimp__io_le64(l + 22)) cv |= 16;
+    if (psimp__laz_le16(rec + 18) != psimp__laz_le16(l + 18)) cv |= 8;
+    if (n != ln) cv |= 4;
+    if (r == ((lr + 1) & 15u)) cv |= 1;
+    else if (r == ((lr + 15) & 15u)) cv |= 2;
+    else if (r != lr) cv |= 3;
+    lzw_sym(&w[0], chm, cv);
+    if (cv & 64) { lzw_sym(&w[0], &oc->scanner, (k - s->cur - 1) & 3u); s->cur = k; }
+    gc = (cv >> 4) & 1u;
+    if (cv & 4) lzw_sym(&w[0], psimp__laz_lazy(NULL, &c->nret[ln], 16, c->gen), n);
+    if ((cv & 3) == 3) {
+        if (gc) lzw_sym(&w[0], psimp__laz_lazy(NULL, &c->rnum[lr], 16, c->gen), r);
+        else lzw_sym(&w[0], &c->rn_same, (r - lr - 2) & 15u);
+    }
+    l[14] = rec[14];
+    m = psimp__laz_rmap14[n][r]; lv = psimp__laz_rlevel14[n][r];
+    cpr = (r == 1) + (r >= n ? 2u : 0u);
+    i = (m << 1) | gc;
+    d = psimp__io_le32(rec) - psimp__io_le32(l);
+    lzw_ic(&w[0], &c->ic_dx, (uint32_t)c->mx[i].v[2], d, n == 1);
+    psimp__laz_med5_add(&c->mx[i], psimp__laz_i32(d));
+    kb = c->ic_dx.k;
+    d = psimp__io_le32(rec + 4) - psimp__io_le32(l + 4);
+    lzw_ic(&w[0], &c->ic_dy, (uint32_t)c->my[i].v[2], d, (n == 1) + (kb < 20 ? kb & ~1u : 20));
+    psimp__laz_med5_add(&c->my[i], psimp__laz_i32(d));
+    memcpy(l, rec, 8);
+    chg[0] = 1;
+    kb = (c->ic_dx.k + c->ic_dy.k) / 2;
+    d = psimp__io_le32(rec + 8);
+    chg[1] |= d != psimp__io_le32(l + 8);
+    lzw_ic(&w[1], &c->ic_z, c->lz[lv], d, (n == 1) + (kb < 18 ? kb & ~1u : 18));
+    c->lz[lv] = d;
+    chg[2] |= rec[16] != l[16];
+    lzw_sym(&w[2], psimp__laz_lazy(NULL, &c->cls[((l[16] & 0x1Fu) << 1) + (cpr == 3)], 256, c->gen), rec[16]);
+    lf = ((l[15] >> 7) << 5) | (((l[15] >> 6) & 1u) << 4) | (l[15] & 15u);
+    f = ((rec[15] >> 7) << 5) | (((rec[15] >> 6) & 1u) << 4) | (rec[15] & 15u);
+    chg[3] |= f != lf;
+    lzw_sym(&w[3], psimp__laz_lazy(NULL, &c->flg[lf], 64, c->gen), f);
+    {
+        unsigned j = (cpr << 1) | gc, v = psimp__laz_le16(rec + 12);
+        chg[4] |= v != psimp__laz_le16(l + 12);
+        lzw_ic(&w[4], &c->ic_int, c->lint[j], v, cpr);
+        c->lint[j] = (uint16_t)v;
+    }
+    if (cv & 8) { chg[5] = 1; lzw_ic(&w[5], &c->ic_angle, psimp__laz_le16(l + 18), psimp__laz_le16(rec + 18), gc); }
+    chg[6] |= rec[17] != l[17];
+    lzw_sym(&w[6], psimp__laz_lazy(NULL, &c->usr[l[17] >> 2], 256, c->gen), rec[17]);
+    if (cv & 32) { chg[7] = 1; lzw_ic(&w[7], &c->ic_psid, psimp__laz_le16(l + 20), psimp__laz_le16(rec + 20), 0); }
+    if (gc) { chg[8] = 1; laz_enc_gps3(&w[8], &c->gps, psimp__io_le64(rec + 22)); }
+    memcpy(l, rec, 30);
+    c->gps_change = (int)gc;
+}
+static void laz_enc_rgb14(psimp__laz_rgb14 *s, unsigned k, lzw *w, unsigned char *chg, const unsigned char *rec)
+{
+    unsigned *l = s->c[s->cur]->last, v;
+    psimp__laz_rgbc *c;
+    if (k != s->cur) {
+        if (!(s->used & (1u << k))) { psimp__laz_rgb14_start(NULL, s, k, l); l = s->c[k]->last; }
+        s->cur = k;
+    }
+    c = s->c[k];
+    chg[0] |= psimp__laz_le16(rec) != l[0] || psimp__laz_le16(rec + 2) != l[1] || psimp__laz_le16(rec + 4) != l[2];
+    laz_enc_rgb_core(&w[0], &c->used, c->d, l, rec);
+    if (!s->nir) return;
+    v = psimp__laz_le16(rec + 6);
+    chg[1] |= v != l[3];
+    lzw_sym(&w[1], &c->nused, 3);
+    lzw_sym(&w[1], &c->nd[0], ((v & 255u) - (l[3] & 255u)) & 255u);
+    lzw_sym(&w[1], &c->nd[1], ((v >> 8) - (l[3] >> 8)) & 255u);
+    l[3] = v;
+}
+static void laz_enc_byte14(psimp__laz_byte14 *s, unsigned k, lzw *w, unsigned char *chg, const unsigned char *rec)
+{
+    unsigned char *l = s->c[s->cur]->last;
+    unsigned i;
+    if (k != s->cur) {
+        if (!(s->used & (1u << k))) { psimp__laz_byte14_start(NULL, s, k, l); l = s->c[k]->last; }
+        s->cur = k;
+    }
+    for (i = 0; i < s->n; ++i) {
+        chg[i] |= rec[i] != l[i];
+        lzw_sym(&w[i], &s->c[k]->m[i], (unsigned char)(rec[i] - l[i]));
+        l[i] = rec[i];
+    }
+}
+/* prev: the record before (an empty layer repeats its wave packet). */
+static void laz_enc_wp14(psimp__laz_wp14 *s, unsigned k, lzw *w, unsigned char *chg, const unsigned char *rec, const unsigned char *prev)
+{
+    unsigned char *l = s->c[s->cur]->last;
+    if (k != s->cur) {
+        if (!(s->used & (1u << k))) {
+            unsigned char tmp[29];
+            tmp[0] = 0;
+            memcpy(tmp + 1, l, 28);
+            psimp__laz_wp14_start(NULL, s, k, tmp);
+            l = s->c[k]->last;
+        }
+        s->cur = k;
+    }
+    chg[0] |= memcmp(rec, prev, 29) != 0;
+    laz_enc_wp_core(&w[0], s->c[k], l, rec);
+}
+/* Writes n records of point format fmt (6-10) with `extra` bytes as LAS 1.4 LAZ: chunks of
+ * chunk_size points, or variable chunks (0xFFFFFFFF) of 1, 2, ... points in turn up to vmax.
+ * version: the items' version (3 or 4). */
+SAMPLE_UNUSED static int laz_write14(sb *o, int fmt, unsigned extra, const unsigned char *recs, size_t n, uint32_t chunk_size,
+                                     size_t vmax, unsigned version)
+{
+    unsigned rgb = laz14_rgb_sizes[fmt], wp = fmt == 9 || fmt == 10, reclen = 30 + rgb + 29 * wp + extra, ni = 0, it[4][2], i, k;
+    unsigned char vlr[34 + 24];
+    size_t start = o->n, data, pos = 0, nch = 0, j, chunk_n = 1;
+    uint64_t sizes[4096], counts[4096];
+    psimp__laz z;
+    sb hdr = {0, 0, 0};
+    it[ni][0] = 10; it[ni++][1] = 30;
+    if (rgb) { it[ni][0] = rgb == 6 ? 11 : 12; it[ni++][1] = rgb; }
+    if (wp) { it[ni][0] = 13; it[ni++][1] = 29; }
+    if (extra) { it[ni][0] = 14; it[ni++][1] = extra; }
+    memset(vlr, 0, sizeof(vlr));
+    vlr[0] = 3; vlr[4] = 3; vlr[5] = 4;
+    laz_set32(vlr + 12, chunk_size);
+    laz_set64(vlr + 16, ~(uint64_t)0); laz_set64(vlr + 24, ~(uint64_t)0);
+    vlr[32] = (unsigned char)ni;
+    for (i = 0; i < ni; ++i) {
+        vlr[34 + 6 * i] = (unsigned char)it[i][0];
+        vlr[34 + 6 * i + 2] = (unsigned char)it[i][1]; vlr[34 + 6 * i + 3] = (unsigned char)(it[i][1] >> 8);
+        vlr[34 + 6 * i + 4] = (unsigned char)version;
+    }
+    sb_put(&hdr, "LASF", 4);
+    sb_zero(&hdr, 20);
+    { unsigned char v[2] = {1, 4}; sb_put(&hdr, v, 2); }
+    sb_zero(&hdr, 64);
+    sb_u16(&hdr, 1); sb_u16(&hdr, 2026); sb_u16(&hdr, 375);
+    sb_u32(&hdr, (uint32_t)(375 + 54 + 34 + 6 * ni));
+    sb_u32(&hdr, 1);
+    { unsigned char f = (unsigned char)(fmt | 0x80); sb_put(&hdr, &f, 1); }
+    sb_u16(&hdr, reclen);
+    sb_u32(&hdr, 0); /* the legacy count: 0 for formats 6-10, the 64-bit one counts */
+    sb_zero(&hdr, 20);
+    sb_f64(&hdr, 0.001); sb_f64(&hdr, 0.001); sb_f64(&hdr, 0.001);
+    sb_f64(&hdr, 0.0); sb_f64(&hdr, 0.0); sb_f64(&hdr, 0.0);
+    sb_zero(&hdr, 48 + 20);
+    { unsigned char c8[8]; laz_set64(c8, (uint64_t)n); sb_put(&hdr, c8, 8); }
+    sb_zero(&hdr, 120);
+    sb_u16(&hdr, 0);
+    sb_put(&hdr, "laszip encoded\0\0", 16);
+    sb_u16(&hdr, 22204); sb_u16(&hdr, 34 + 6 * ni);
+    sb_zero(&hdr, 32);
+    sb_put(&hdr, vlr, 34 + 6 * ni);
+    sb_put(o, hdr.p, hdr.n);
+    sb_free(&hdr);
+    data = o->n;
+    sb_zero(o, 8);
+    memset(&z, 0, sizeof(z));
+    if (psimp__laz_setup(&z, vlr, 34 + 6 * ni, 0, (unsigned)fmt, reclen, NULL)) { psimp__laz_free(&z); return 0; }
+    while (pos < n) {
+        size_t cn = chunk_size == 0xFFFFFFFFu ? chunk_n : chunk_size, c0 = o->n;
+        sb *lb = (sb *)calloc(z.nlay, sizeof(sb));
+        lzw *w = (lzw *)calloc(z.nlay, sizeof(lzw));
+        unsigned char *chg = (unsigned char *)calloc(z.nlay, 1), cnt[4], *first = (unsigned char *)malloc(reclen);
+        if (!lb || !w || !chg || !first || nch == 4096) { free(lb); free(w); free(chg); free(first); psimp__laz_free(&z); return 0; }
+        if (cn > n - pos) cn = n - pos;
+        memcpy(first, recs + pos * reclen, reclen);
+        sb_put(o, first, reclen);
+        if (psimp__laz14_start(&z, first) != PSIMP_OK) { free(lb); free(w); free(chg); free(first); psimp__laz_free(&z); return 0; }
+        for (k = 0; k < z.nlay; ++k) lzw_init(&w[k], &lb[k]);
+        for (j = 1; j < cn; ++j) {
+            const unsigned char *r = recs + (pos + j) * reclen;
+            unsigned ch;
+            laz_enc_p14(z.p14, w, chg, r);
+            ch = z.p14->cur;
+            for (i = 1; i < z.nitems; ++i) {
+                const unsigned char *q = r + z.off[i];
+                unsigned b = z.lbase[i];
+                switch (z.type[i]) {
+                case 11: case 12: laz_enc_rgb14(z.rgb14, ch, w + b, chg + b, q); break;
+                case 13: laz_enc_wp14(z.wp14, ch, w + b, chg + b, q, q - reclen); break;
+                default: laz_enc_byte14(z.byt14, ch, w + b, chg + b, q); break;
+                }
+            }
+        }
+        laz_set32(cnt, (uint32_t)cn);
+        sb_put(o, cnt, 4);
+        for (k = 0; k < z.nlay; ++k) {
+            if (chg[k]) lzw_done(&w[k]);
+            else lb[k].n = 0;
+            sb_u32(o, (uint32_t)lb[k].n);
+        }
+        for (k = 0; k < z.nlay; ++k) { sb_put(o, lb[k].p, lb[k].n); sb_free(&lb[k]); }
+        free(lb); free(w); free(chg); free(first);
+        sizes[nch] = o->n - c0;
+        counts[nch++] = cn;
+        pos += cn;
+        chunk_n = chunk_n % (vmax ? vmax : 1) + 1;
+    }
+    laz_set64(o->p + data, o->n - start);
+    laz_put_table(o, nch, sizes, chunk_size == 0xFFFFFFFFu ? counts : NULL);
+    psimp__laz_free(&z);
+    return 1;
+}
+
+/* n plausible random records of point format fmt (6-10) with `extra` bytes (seeded). Bits of
+ * `still` hold fields constant (1 z, 2 classification, 4 flags, 8 intensity, 16 scan angle,
+ * 32 user data, 64 point source, 128 gps time, 256 colour, 512 wave packet, 1024 extra bytes,
+ * 2048 one scanner channel), so that their layers come out empty. */
+SAMPLE_UNUSED static unsigned char *laz14_random_records(int fmt, unsigned extra, size_t n, uint64_t seed, unsigned still)
+{
+    unsigned rgb = laz14_rgb_sizes[fmt], wp = fmt == 9 || fmt == 10, reclen = 30 + rgb + 29 * wp + extra;
+    unsigned char *r = (unsigned char *)calloc(n ? n : 1, reclen);
+    uint64_t st = seed * 2654435761u + 7;
+    int32_t x = 1000, y = -5000, zz = 300;
+    uint64_t t = 0x41D0000000000000ull, off = 1000;
+    unsigned ch = 0, cls = 2, user = 0, psid = 7, ang = 0, inten = 100;
+    size_t i, k;
+#define LAZ_RND() (st ^= st << 13, st ^= st >> 7, st ^= st << 17, st)
+    for (i = 0; i < n && r; ++i) {
+        unsigned char *p = r + i * reclen;
+        unsigned nr = (unsigned)(LAZ_RND() % 7) + 1, rn = (unsigned)(LAZ_RND() % nr) + 1;
+        if (LAZ_RND() % 97 == 0) { nr = (unsigned)(LAZ_RND() % 16); rn = (unsigned)(LAZ_RND() % 16); } /* also invalid pairs */
+        x += (int32_t)(LAZ_RND() % 2001) - 1000; y += (int32_t)(LAZ_RND() % 41) - 20;
+        if (!(still & 1)) zz += (int32_t)(LAZ_RND() % 301) - 150;
+        if (LAZ_RND() % 50 == 0) x += 1 << 20;
+        if (!(still & 2048) && LAZ_RND() % 9 == 0) ch = (unsigned)(LAZ_RND() % 4);
+        if (!(still & 2) && LAZ_RND() % 4 == 0) cls = (unsigned)(LAZ_RND() % 256);
+        if (!(still & 8)) inten = (unsigned)(LAZ_RND() % 3 ? LAZ_RND() % 4096 : inten);
+        if (!(still & 16) && LAZ_RND() % 3 == 0) ang = (unsigned)(LAZ_RND() % 65536);
+        if (!(still & 32) && LAZ_RND() % 5 == 0) user = (unsigned)(LAZ_RND() % 256);
+        if (!(still & 64) && LAZ_RND() % 40 == 0) psid = (unsigned)(LAZ_RND() % 65536);
+        if (!(still & 128)) {
+            uint64_t j = LAZ_RND() % 100;
+            t += j < 60 ? 1000 : j < 80 ? 0 : j < 95 ? LAZ_RND() % 100000 : (LAZ_RND() << 20);
+        }
+        laz_set32(p, (uint32_t)x); laz_set32(p + 4, (uint32_t)y); laz_set32(p + 8, (uint32_t)zz);
+        psimp__laz_put16(p + 12, inten);
+        p[14] = (unsigned char)(rn | (nr << 4));
+        p[15] = (unsigned char)((ch << 4) | (still & 4 ? 0x41u : (unsigned)(LAZ_RND() % 256) & 0xCFu));
+        p[16] = (unsigned char)cls;
+        p[17] = (unsigned char)user;
+        psimp__laz_put16(p + 18, ang);
+        psimp__laz_put16(p + 20, psid);
+        laz_set64(p + 22, t);
+        k = 30;
+        if (rgb) {
+            unsigned g = still & 256 ? 1234u : (unsigned)(LAZ_RND() % 65536);
+            psimp__laz_put16(p + k, g);
+            psimp__laz_put16(p + k + 2, still & 256 ? g : LAZ_RND() % 3 ? g : (unsigned)(LAZ_RND() % 65536));
+            psimp__laz_put16(p + k + 4, still & 256 ? g : (unsigned)(LAZ_RND() % 65536));
+            if (rgb == 8) psimp__laz_put16(p + k + 6, still & 256 ? 77u : (unsigned)(LAZ_RND() % 65536));
+            k += rgb;
+        }
+        if (wp) {
+            uint64_t j = LAZ_RND() % 4;
+            if (!(still & 512)) off = j == 0 ? off : j == 1 ? off + 256 : j == 2 ? off + LAZ_RND() % 5000 : (LAZ_RND() << 24);
+            p[k] = (unsigned char)(still & 512 ? 1 : LAZ_RND() % 3);
+            laz_set64(p + k + 1, off);
+            laz_set32(p + k + 9, 256);
+            laz_set32(p + k + 13, still & 512 ? 5u : (uint32_t)LAZ_RND());
+            laz_set32(p + k + 17, still & 512 ? 6u : (uint32_t)LAZ_RND() % 1000); laz_set32(p + k + 21, 7u);
+            laz_set32(p + k + 25, still & 512 ? 8u : (uint32_t)LAZ_RND());
+            k += 29;
+        }
+        for (; k < reclen; ++k) p[k] = (unsigned char)(still & 1024 ? k : k + (LAZ_RND() % 2 ? 0 : LAZ_RND()));
+    }
+#undef LAZ_RND
+    return r;
+}
+
 #endif
