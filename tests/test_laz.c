@@ -315,6 +315,61 @@ static void test_laz_bad_input(void)
 #undef BAD_EDIT
 }
 
+/* Bad LAS 1.4 layered input, made from a test-writer file (format 10, extra bytes, chunks of 37):
+ * lying layer sizes and point counts, truncated layers, corrupt layer bytes, absurd counts; each
+ * a clear error with a byte offset inside the file, no output, small allocations only. */
+static void test_laz14_bad_input(void)
+{
+    size_t n = 200, reclen = 30 + 8 + 29 + 3, c0, sz0, q, k;
+    unsigned char *recs = laz14_random_records(10, 3, n, 99, 0);
+    sb f = {0, 0, 0}, b;
+    laz_layout L;
+    CHECK(recs && laz_write14(&f, 10, 3, recs, n, 37u, 0, 3) && laz_parse(f.p, f.n, &L) && L.nch == 6);
+    c0 = L.first; sz0 = (size_t)L.sizes[0];
+    q = c0 + reclen; /* the chunk's point count, then its 15 layer sizes */
+#define BAD14(name, edit, want, off) do { b.p = (unsigned char *)malloc(f.n); b.n = b.cap = f.n; memcpy(b.p, f.p, f.n); edit; \
+                                          bad_case(name, &b, want, off); sb_free(&b); } while (0)
+    BAD14("1.4: chunk count lies", laz_set32(b.p + q, 36), PSIMP_ERR_PARSE, c0);
+    BAD14("1.4: chunk count huge", laz_set32(b.p + q, 0xFFFFFFFFu), PSIMP_ERR_PARSE, c0);
+    BAD14("1.4: a layer one byte longer", laz_set32(b.p + q + 4 + 4, laz_le32(b.p + q + 4 + 4) + 1), PSIMP_ERR_PARSE, c0);
+    BAD14("1.4: a layer size huge", laz_set32(b.p + q + 4 + 8, 0xFFFFFFF0u), PSIMP_ERR_PARSE, c0);
+    BAD14("1.4: byte moved between layers", (laz_set32(b.p + q + 4, laz_le32(b.p + q + 4) - 1),
+                                             laz_set32(b.p + q + 8, laz_le32(b.p + q + 8) + 1)), PSIMP_ERR_PARSE, c0);
+    BAD14("1.4: xy layer 2 bytes", (laz_set32(b.p + q + 8, laz_le32(b.p + q + 8) + laz_le32(b.p + q + 4) - 2),
+                                    laz_set32(b.p + q + 4, 2)), PSIMP_ERR_PARSE, c0);
+    BAD14("1.4: layers zeroed", memset(b.p + q + 4 + 60, 0, sz0 - reclen - 4 - 60), PSIMP_ERR_PARSE, c0);
+    BAD14("1.4: layers 0xFF", memset(b.p + q + 4 + 60, 0xFF, sz0 - reclen - 4 - 60), PSIMP_ERR_PARSE, c0);
+    BAD14("1.4: truncated inside chunk 1", b.n = c0 + sz0 + 300, PSIMP_ERR_PARSE, L.data);
+    BAD14("1.4: no room for the layer sizes", (b.n = c0 + reclen + 20, laz_set64(b.p + L.data, 0)), PSIMP_ERR_PARSE, L.data);
+    BAD14("1.4: item version 5", b.p[L.vlr + 34 + 4] = 5, PSIMP_ERR_UNSUPPORTED, L.vlr);
+    BAD14("1.4: compressor 2", b.p[L.vlr] = 2, PSIMP_ERR_UNSUPPORTED, L.vlr);
+    BAD14("1.4: point10 item", b.p[L.vlr + 34] = 6, PSIMP_ERR_UNSUPPORTED, L.vlr);
+    BAD14("1.4: rgb14 and rgbnir14", b.p[L.vlr + 34 + 18] = 11, PSIMP_ERR_PARSE, L.vlr);
+    for (k = 0; k < 15; ++k) { /* every layer of chunk 0 with a flipped byte in its middle: an error or other values, never a crash */
+        size_t at = q + 4 + 60, j;
+        psimp_pointcloud c;
+        psimp_diag d;
+        for (j = 0; j < k; ++j) at += laz_le32(f.p + q + 4 + 4 * j);
+        if (!laz_le32(f.p + q + 4 + 4 * k)) continue;
+        b.p = (unsigned char *)malloc(f.n); b.n = b.cap = f.n; memcpy(b.p, f.p, f.n);
+        b.p[at + laz_le32(f.p + q + 4 + 4 * k) / 2] ^= 0x5A;
+        if (psimp_pointcloud_read_memory(b.p, b.n, PSIMP_FORMAT_AUTO, NULL, &c, &d) == PSIMP_OK) psimp_pointcloud_free(&c);
+        else CHECKM(d.byte_offset >= c0 && d.byte_offset <= f.n && d.message[0], "layer %zu flipped: %s (byte %zu)", k, d.message, d.byte_offset);
+        sb_free(&b);
+    }
+    { /* the 64-bit count says 2^40 points: refused from the chunk table, small allocations only */
+        b.p = (unsigned char *)malloc(f.n); b.n = b.cap = f.n; memcpy(b.p, f.p, f.n);
+        laz_set64(b.p + 247, (uint64_t)1 << 40);
+        io_max_alloc = 0;
+        bad_case("1.4: 2^40 points", &b, PSIMP_ERR_PARSE, L.data);
+        CHECKM(io_max_alloc < (1u << 20), "largest allocation %zu bytes", io_max_alloc);
+        sb_free(&b);
+    }
+#undef BAD14
+    sb_free(&f);
+    free(recs);
+}
+
 /* The test writer's files (every point format 0-5, extra bytes, fixed and variable chunks of many
  * sizes) read back to the records written. A round trip: it proves the items' decoders against
  * their mirror, the chunking and the extra-byte and wave-packet paths, not conformance. */
@@ -430,6 +485,15 @@ static void test_laz_fault_injection(void)
                       psimp_pointcloud_free(&c); });
     sb_free(&two);
     sb_free(&o);
+    { /* a LAS 1.4 file: four scanner channels, colour, near infrared, wave packets, extra bytes */
+        unsigned char *recs = laz14_random_records(10, 3, 120, 5, 0);
+        CHECK(recs && laz_write14(&o, 10, 3, recs, 120, 37u, 0, 4));
+        FAULT_INJECT(r, { r = psimp_pointcloud_read_memory(o.p, o.n, PSIMP_FORMAT_AUTO, NULL, &c, NULL);
+                          if (r == PSIMP_OK) { CHECK(c.count == 120 && c.returns); }
+                          psimp_pointcloud_free(&c); });
+        sb_free(&o);
+        free(recs);
+    }
 }
 
 int main(void)
@@ -445,6 +509,7 @@ int main(void)
     RUN(test_laz_bad_input);
     RUN(test_laz_round_trip);
     RUN(test_laz14_round_trip);
+    RUN(test_laz14_bad_input);
     RUN(test_laz_fault_injection);
     sb_free(&autzen);
     return TEST_END();

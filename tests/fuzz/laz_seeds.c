@@ -1,7 +1,8 @@
 /* tests/fuzz/laz_seeds.c - writes small LAZ seeds for fuzz_laz into DIR: cut from a real LAZ file
  * (point format 3: the first points of its first chunk as fixed and variable chunks, two chunks,
  * the table offset at the end of the file), and written by the test writer (point formats 0-5
- * with and without extra bytes, variable chunks), so that every item is reached.
+ * with and without extra bytes, variable chunks; LAS 1.4 formats 6-10 in layered chunks), so that
+ * every item is reached.
  * usage: laz_seeds LAZ DIR   (run by tests/fuzz/run.sh; needs -I with polysimp.h and tests/) */
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
@@ -54,6 +55,18 @@ int main(int argc, char **argv)
         sb o = {0, 0, 0};
         char name[64];
         if (!recs || !laz_write(&o, (int)k, extra, recs, 60, k < 3 ? 25u : 0xFFFFFFFFu, 20)) return 1;
+        snprintf(name, sizeof(name), "written_f%d_e%u.laz", (int)k, extra);
+        save(argv[2], name, &o);
+        sb_free(&o);
+        free(recs);
+    }
+    for (k = 6; k <= 10; ++k) { /* LAS 1.4 layered: small files, the inputs are at most 8 KiB */
+        static const unsigned stills[5] = {0, 0x800, 0x5A5, 0xA5A, 0xFFF};
+        unsigned extra = k % 2 ? 2u : 0u;
+        unsigned char *recs = laz14_random_records((int)k, extra, 40, k + 1, stills[k - 6]);
+        sb o = {0, 0, 0};
+        char name[64];
+        if (!recs || !laz_write14(&o, (int)k, extra, recs, 40, k < 8 ? 15u : 0xFFFFFFFFu, 12, 3 + (unsigned)(k & 1))) return 1;
         snprintf(name, sizeof(name), "written_f%d_e%u.laz", (int)k, extra);
         save(argv[2], name, &o);
         sb_free(&o);
