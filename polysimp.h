@@ -581,11 +581,12 @@ PSIMP_API void psimp_read_options_drop_las_class(psimp_read_options *opt, unsign
  *   of returns in cloud->returns (byte 14); opt->las_drop_classes filters.
  * LAZ (LASzip-compressed LAS: point format byte with bit 7 or 6 set and the "laszip encoded"
  *   VLR 22204), point formats 0-5: items point10, gpstime11, rgb12, byte (version 2) and
- *   wavepacket13, fixed or variable chunks with the chunk table; complete records are decoded
- *   chunk by chunk and read as LAS above. Point formats 6-10 (layered chunks, LAS 1.4 and COPC),
- *   version 1 items and unchunked files are PSIMP_ERR_UNSUPPORTED. A corrupt or truncated chunk,
- *   a chunk table that does not fit the file and impossible coder states are PSIMP_ERR_PARSE with
- *   diag->byte_offset where the decoding stopped.
+ *   wavepacket13; point formats 6-10 (LAS 1.4 layered chunks, so also COPC files, read whole in
+ *   file order): point14, rgb14, rgbnir14, byte14 and wavepacket14 (versions 3 and 4). Fixed or
+ *   variable chunks with the chunk table; complete records are decoded chunk by chunk and read as
+ *   LAS above. Version 1 items and unchunked files are PSIMP_ERR_UNSUPPORTED. A corrupt or
+ *   truncated chunk or layer, a chunk table or layer sizes that do not fit the file and impossible
+ *   coder states are PSIMP_ERR_PARSE with diag->byte_offset where the decoding stopped.
  * Points with a NaN or infinite coordinate are skipped, counted in diag->skipped and reported in
  * diag->message (the call still returns PSIMP_OK). Empty PLY or LAS input is PSIMP_ERR_PARSE.
  * opt: may be NULL (defaults). out: zeroed on failure; free with psimp_pointcloud_free.

@@ -7,7 +7,10 @@
  * usage: bench_io [POINTS] [DIR]   (default 10000000 points, files in /tmp). Never asserts.
  *        bench_io laz [FILE.laz[=FILE.las] ...]   LAZ decoding only: points per second (CPU time,
  *        median of 7 runs, one core) of psimp_pointcloud_read_memory, by default on
- *        tests/data/autzen_trim.laz; with =FILE.las the cloud is also compared with the LAS one. */
+ *        tests/data/autzen_trim.laz; with =FILE.las the cloud is also compared with the LAS one.
+ *        bench_io laz14 FILE.laz ...   the same for LAS 1.4 layered LAZ: each file's records (point
+ *        formats 1 or 3) become point format 6 or 7 records (returns, flags, scan angle carried
+ *        over), written by the test writer (tests/fuzz/laz_samples.h) in chunks of 50,000. */
 #define _DEFAULT_SOURCE /* madvise, clock_gettime, getrusage */
 #include <sys/mman.h>
 #include <sys/resource.h>
@@ -27,6 +30,7 @@ static void bench_advise(void *p, size_t bytes)
 #include <time.h>
 #include "bench_util.h"
 #include "fuzz/io_samples.h" /* the LAS writer of the tests (needs -Itests, as the Makefile gives) */
+#include "fuzz/laz_samples.h" /* and their LAZ 1.4 writer */
 
 static double now_s(void)
 {
@@ -229,8 +233,76 @@ static void bench_laz(const char *laz, const char *las)
     free(p);
 }
 
+/* Collects the records of a LAZ file (the decoder's visitor). */
+typedef struct laz_recs { unsigned char *p; size_t n, cap, reclen; } laz_recs;
+static psimp_result laz_recs_visit(void *user, const unsigned char *rec)
+{
+    laz_recs *r = (laz_recs *)user;
+    if (r->n == r->cap) {
+        unsigned char *q = (unsigned char *)realloc(r->p, (r->cap = r->cap ? 2 * r->cap : 4096) * r->reclen);
+        if (!q) return PSIMP_ERR_OUT_OF_MEMORY;
+        r->p = q;
+    }
+    memcpy(r->p + r->n++ * r->reclen, rec, r->reclen);
+    return PSIMP_OK;
+}
+/* LAS 1.4 layered LAZ speed: the records of a format 1 or 3 LAZ file as format 6 or 7. */
+static void bench_laz14(const char *path)
+{
+    size_t n = 0, i;
+    unsigned char *p = slurp(path, &n), *out;
+    psimp__io_src s;
+    psimp__io_las_info li;
+    psimp__laz z;
+    psimp_diag d;
+    laz_recs rr;
+    sb o = {0, 0, 0};
+    int fmt;
+    char tmp[] = "/tmp/bench_laz14.laz";
+    FILE *f;
+    if (!p) { printf("LAZ %s: cannot read\n", path); return; }
+    memset(&li, 0, sizeof(li)); memset(&z, 0, sizeof(z)); memset(&rr, 0, sizeof(rr));
+    psimp__io_src_memory(&s, p, n, NULL);
+    if (psimp__io_las_header(&s, &li, &d) || (li.fmt != 1 && li.fmt != 3) || !li.laz) { printf("LAZ %s: not a LAZ file of point format 1 or 3\n", path); free(p); return; }
+    rr.reclen = li.reclen;
+    if (psimp__io_laz_open(&s, &li, &z, &d) || psimp__laz_read(&s, &li, &z, laz_recs_visit, &rr, &d)) { printf("LAZ %s: %s\n", path, d.message); psimp__laz_free(&z); free(rr.p); free(p); return; }
+    psimp__laz_free(&z);
+    fmt = li.fmt == 3 ? 7 : 6;
+    out = (unsigned char *)calloc(rr.n ? rr.n : 1, fmt == 7 ? 36 : 30);
+    for (i = 0; out && i < rr.n; ++i) {
+        const unsigned char *a = rr.p + i * rr.reclen;
+        unsigned char *b = out + i * (fmt == 7 ? 36u : 30u);
+        int angle = (int)(signed char)(a[16] >= 128 ? a[16] - 256 : a[16]) * 167; /* degrees to 0.006-degree steps */
+        memcpy(b, a, 14);
+        b[14] = (unsigned char)((a[14] & 7u) | (((a[14] >> 3) & 7u) << 4));
+        b[15] = (unsigned char)((a[15] >> 5) | (((a[14] >> 6) & 1u) << 6) | ((a[14] >> 7) << 7));
+        b[16] = (unsigned char)(a[15] & 31u);
+        b[17] = a[17];
+        psimp__laz_put16(b + 18, (unsigned)(angle & 0xFFFF));
+        memcpy(b + 20, a + 18, 2);
+        memcpy(b + 22, a + 20, 8);
+        if (fmt == 7) memcpy(b + 30, a + 28, 6);
+    }
+    if (!out || !laz_write14(&o, fmt, 0, out, rr.n, 50000u, 0, 3) || !(f = fopen(tmp, "wb"))) { printf("LAZ %s: cannot write the 1.4 copy\n", path); }
+    else {
+        fwrite(o.p, 1, o.n, f);
+        fclose(f);
+        printf("LAZ 1.4 copy of %s (point format %d, %.2f MB, test writer):\n  ", path, fmt, (double)o.n / 1e6);
+        bench_laz(tmp, NULL);
+        remove(tmp);
+    }
+    sb_free(&o);
+    free(out); free(rr.p); free(p);
+}
+
 int main(int argc, char **argv)
 {
+    if (argc > 1 && !strcmp(argv[1], "laz14")) {
+        int i;
+        print_machine();
+        for (i = 2; i < argc; ++i) bench_laz14(argv[i]);
+        return 0;
+    }
     if (argc > 1 && !strcmp(argv[1], "laz")) {
         int i;
         print_machine();
