@@ -10832,6 +10832,8 @@ static psimp_result psimp__laz14_chunk_init(psimp__laz *z, const unsigned char *
     if (sum != (uint64_t)(len - need))
         return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + 4, "LAZ byte %z: the layers claim %z bytes, the chunk holds %z", at + 4,
                               (size_t)(sum > (uint64_t)SIZE_MAX ? SIZE_MAX : sum), len - need);
+    if (n >= 2 && !psimp__io_le32(q + 4)) /* the first layer (returns, x, y) is never empty */
+        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + 4, "LAZ byte %z: layered chunk of %z points with an empty x y layer", at + 4, n);
     p = q + need;
     for (k = 0; k < z->nlay; ++k) {
         uint32_t b = psimp__io_le32(q + 4 + 4 * k);

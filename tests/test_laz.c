@@ -335,6 +335,8 @@ static void test_laz14_bad_input(void)
     BAD14("1.4: a layer size huge", laz_set32(b.p + q + 4 + 8, 0xFFFFFFF0u), PSIMP_ERR_PARSE, c0);
     BAD14("1.4: byte moved between layers", (laz_set32(b.p + q + 4, laz_le32(b.p + q + 4) - 1),
                                              laz_set32(b.p + q + 8, laz_le32(b.p + q + 8) + 1)), PSIMP_ERR_PARSE, c0);
+    BAD14("1.4: empty xy layer", (laz_set32(b.p + q + 8, laz_le32(b.p + q + 8) + laz_le32(b.p + q + 4)), laz_set32(b.p + q + 4, 0)),
+          PSIMP_ERR_PARSE, c0);
     BAD14("1.4: xy layer 2 bytes", (laz_set32(b.p + q + 8, laz_le32(b.p + q + 8) + laz_le32(b.p + q + 4) - 2),
                                     laz_set32(b.p + q + 4, 2)), PSIMP_ERR_PARSE, c0);
     BAD14("1.4: layers zeroed", memset(b.p + q + 4 + 60, 0, sz0 - reclen - 4 - 60), PSIMP_ERR_PARSE, c0);
