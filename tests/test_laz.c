@@ -439,10 +439,40 @@ static psimp_result decode_cmp(const sb *o, const unsigned char *want, size_t re
     return r;
 }
 
+/* A COPC-shaped copy of a LAS 1.4 LAZ buffer f (variable chunks): a "copc" info VLR before the
+ * laszip one and a hierarchy EVLR after the chunk table, as COPC files have them. */
+static sb copc_shape(const sb *f)
+{
+    sb o = {0, 0, 0};
+    laz_layout L;
+    size_t vstart, add = 54 + 160;
+    unsigned char v[54 + 160], e[60 + 32];
+    if (!laz_parse(f->p, f->n, &L)) return o;
+    vstart = L.vlr - 54;
+    memset(v, 0, sizeof(v));
+    memcpy(v + 2, "copc", 4);
+    v[18] = 1; v[20] = 160;
+    memset(e, 0, sizeof(e));
+    memcpy(e + 2, "copc", 4);
+    e[18] = 0xE8; e[19] = 0x03; /* record 1000: the hierarchy */
+    e[20] = 32;
+    sb_put(&o, f->p, vstart);
+    sb_put(&o, v, sizeof(v));
+    sb_put(&o, f->p + vstart, f->n - vstart);
+    laz_set32(o.p + 96, laz_le32(o.p + 96) + (uint32_t)add);
+    laz_set32(o.p + 100, 2);
+    laz_set64(o.p + L.data + add, L.table + add);
+    laz_set64(o.p + 235, o.n); /* the EVLR starts at the end */
+    laz_set32(o.p + 243, 1);
+    sb_put(&o, e, sizeof(e));
+    return o;
+}
+
 /* LAS 1.4 layered files from the test writer (point formats 6-10, extra bytes, item versions 3
  * and 4, fixed and variable chunks, four scanner channels, fields held still so that their layers
- * are empty) read back to the records written: the layered decoder against its mirror, not
- * against LASzip (no LAS 1.4 LAZ file from LASzip is at hand). */
+ * are empty; with variable chunks also COPC-shaped, with the COPC VLR and EVLR) read back to the
+ * records written: the layered decoder against its mirror, not against LASzip (no LAS 1.4 LAZ
+ * file from LASzip is at hand). */
 static void test_laz14_round_trip(void)
 {
     static const unsigned stills[4] = {0, 1 | 4 | 16 | 64 | 256 | 1024, 2 | 8 | 32 | 128 | 512 | 2048, 0xFFF};
@@ -466,6 +496,12 @@ static void test_laz14_round_trip(void)
                     CHECK(psimp_pointcloud_read_memory(o.p, o.n, PSIMP_FORMAT_AUTO, NULL, &c, &d) == PSIMP_OK && c.count == n);
                     if (c.count == n) CHECK(c.returns[n - 1] == recs[(n - 1) * reclen + 14] && c.classification[n - 1] == recs[(n - 1) * reclen + 16]);
                     psimp_pointcloud_free(&c);
+                    if (ch == 2) { /* COPC-shaped: every point, in file order */
+                        sb cp = copc_shape(&o);
+                        r = decode_cmp(&cp, recs, reclen, &rc, &d);
+                        CHECKM(cp.n && r == PSIMP_OK && rc.n == n && rc.bad == 0, "COPC-shaped format %d: %s", fmt, r ? d.message : "ok");
+                        sb_free(&cp);
+                    }
                     sb_free(&o);
                     free(recs);
                 }
