@@ -4754,6 +4754,9 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * 2,423 -> 2,196 of 2,425 right angles exact). (Once, on one scene: 1 ring 2,099, 2 rings
  * 2,112, 3 rings 2,059, all rounds whole 2,074.) */
 #define PSIMP__SIMPLIFY_RINGS 2
+/* Times a round whose rebuild stays invalid puts more back where the round began (the lines
+ * around the spots left, frozen: no merge, no refit) and reduces again before it is undone. */
+#define PSIMP__SIMPLIFY_FREEZES 6
 /* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8
 /* How far (a fraction of epsilon) the line kept by a near-collinear merge may miss a fused point
@@ -6050,6 +6053,9 @@ typedef struct psimp__simplify_merge {
     const unsigned char *carry_l; /* flags on p's lines to map onto q (psimp__simplify_round), or NULL */
     unsigned char *carried_l;     /* what they become on q's lines (rebuild output) */
     unsigned char *lastv, *lastl; /* p's elements near the last rebuild's bad spots (caller's arrays) */
+    const unsigned char *frz_l, *frz_v; /* p's elements put back where the round began, or NULL: no
+                                           merge joins them, forced or not, and the polish does not
+                                           refit those lines (psimp__simplify_round) */
     /* propagation: roots that took part in a union since the last pass that scanned every key
      * (aff_l, aff_v), the lines those touch (tl), and whether such a pass has run (restricted) */
     unsigned char *aff_l, *aff_v, *tl;
@@ -6091,6 +6097,7 @@ static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, 
 {
     psimp_index ra = psimp__simplify_find(g->lpar, a), rb = psimp__simplify_find(g->lpar, b), root, other, keep;
     if (ra == rb || (g->lb[ra] && g->lb[rb]) || (!g->forced && (g->lockl[ra] || g->lockl[rb]))) return 0;
+    if (g->frz_l && (g->frz_l[ra] || g->frz_l[rb])) return 0;
     root = ra < rb ? ra : rb;
     other = ra < rb ? rb : ra;
     /* the merged line keeps the box line, else the heavier line, else the lower index */
@@ -6110,6 +6117,7 @@ static int psimp__simplify_unite_vertices(psimp__simplify_merge *g, psimp_index 
 {
     psimp_index ra = psimp__simplify_find(g->vpar, a), rb = psimp__simplify_find(g->vpar, b);
     if (ra == rb || (!g->forced && (g->lockv[ra] || g->lockv[rb]))) return 0;
+    if (g->frz_v && (g->frz_v[ra] || g->frz_v[rb])) return 0;
     if (ra < rb) g->vpar[rb] = ra;
     else g->vpar[ra] = rb;
     g->point_merges++;
@@ -6882,7 +6890,7 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
  * more than following a point fusion asks (psimp__simplify_lock_bad traces bad spots back along
  * such lines). */
 static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simplify_params *pr,
-                                           unsigned char *moved)
+                                           unsigned char *moved, const unsigned char *frozen)
 {
     psimp__simplify_work w;
     size_t i;
@@ -6890,7 +6898,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     const double far_move = 4.0 * (pr->d_p > pr->d_l ? pr->d_p : pr->d_l);
     psimp_result r = psimp__simplify_work_init(q, pr, &w, 0); /* incidences only: no triplets */
     if (r == PSIMP_OK) {
-        for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
+        for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary || (frozen && frozen[i]) ? 0.0 : 1.0;
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
          * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines, or
          * until the worst miss shrinks by less than a tenth a pass: measured, most rebuilds ran all
@@ -7149,7 +7157,12 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv, pair0)) != PSIMP_OK) goto done;
     moved = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nl + 1, 1));
     if (!moved) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    if ((r = psimp__simplify_polish(q, pr, moved)) != PSIMP_OK) goto done;
+    if (g->frz_l) { /* moved doubles as the polish's frozen lines, then is overwritten */
+        for (i = 0; i < g->nl; ++i)
+            if (g->frz_l[i] && newl[psimp__simplify_find(g->lpar, (psimp_index)i)] != PSIMP_NONE)
+                moved[newl[psimp__simplify_find(g->lpar, (psimp_index)i)]] = 1;
+    }
+    if ((r = psimp__simplify_polish(q, pr, moved, g->frz_l ? moved : NULL)) != PSIMP_OK) goto done;
     if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
      * (the check passes them). Once, only attempts without any were mapped, and a round kept with
@@ -7239,7 +7252,8 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
                                                const psimp__simplify_params *pr, int end_pass,
                                                psimp_partition *q, psimp_simplify_stats *st, int *built,
                                                unsigned char *hold, unsigned char *keepv, size_t *built_held,
-                                               unsigned char *relock_l, unsigned char *relock_v)
+                                               unsigned char *relock_l, unsigned char *relock_v,
+                                               const unsigned char *frz_l, const unsigned char *frz_v)
 {
     psimp__simplify_merge g;
     psimp_result r = PSIMP_OK;
@@ -7285,6 +7299,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         g.lockc = lockc; g.colm = colm;
         g.carry_l = hold;
         g.lastv = prevv; g.lastl = prevl;
+        g.frz_l = frz_l; g.frz_v = frz_v;
         memset(prevv, 0, p->vertex_count);
         memset(prevl, 0, p->line_count);
         memset(colm, 0, p->line_count);
@@ -7321,6 +7336,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
          * 80,749 polygons out against 80,770, 8 of 500 42,256 against 42,207), and slower (a
          * 500-building scene: 3.3 s against 2.1 s). */
         if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && 4 * bad > 3 * last_bad)) break;
+        if (frz_l && attempt >= 1) break; /* the caller grows what it puts back instead */
         last_bad = bad;
         psimp__simplify_partition_release(q);
         /* from the second retry on, the locked region grows by a ring of faces each time: the
@@ -7405,9 +7421,10 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     psimp_partition q;
     double *snapL = NULL, *snapP = NULL;
     unsigned char *relock_l = NULL, *relock_v = NULL; /* see psimp__simplify_reductions */
+    unsigned char *frz_l = NULL, *frz_v = NULL;       /* what goes back where the round began */
     psimp_result r;
     size_t li;
-    int built = 0;
+    int built = 0, freeze;
     *reduced = 0;
     memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
@@ -7430,7 +7447,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     if (collinear) { /* the end pass: its merges only, no descent */
         *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
         *held = 0;
-        r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, hold, keepv, held, NULL, NULL);
+        r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, hold, keepv, held, NULL, NULL, NULL, NULL);
         if (r == PSIMP_OK && built > 0) { psimp__simplify_adopt(p, &q); *reduced = 1; }
         goto done;
     }
@@ -7451,9 +7468,14 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     relock_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
     relock_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
     if (!relock_l || !relock_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
+    r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
     if (r == PSIMP_OK && built < 0) st->rejected_rounds++;
     if (r == PSIMP_OK && built < 0 && hold) {
+        frz_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
+        frz_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
+        if (!frz_l || !frz_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    }
+    for (freeze = 0; r == PSIMP_OK && built < 0 && hold && freeze < PSIMP__SIMPLIFY_FREEZES; ++freeze) {
         /* rather than undo the whole round for a few spots: put the held lines back where the
          * round began (and, as in a step, any line whose neighbourhood that breaks), then
          * reduce again around them, from the locks the first call's retries ended with (the
@@ -7465,12 +7487,20 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
          * to 42,661 (rounding-only changes move such sums by 2%: the simplification is chaotic),
          * 20.0 s to 15.8 s; 1,750 buildings 18,350 to 18,325, 12.9 s to 12.6 s; the bench scene
          * 572 to 467 ms. */
-        size_t i, n = 0;
+        size_t i, n = 0, a;
+        /* what goes back grows by the spots the last call left: the lines held there, the
+         * region its retries locked, and every vertex on those lines */
+        for (i = 0; i < w.nl; ++i)
+            if (((hold[i] & 1) || (relock_l[i] & 1)) && !p->lines[i].is_boundary) frz_l[i] = 1;
+        for (i = 0; i < w.nv; ++i) {
+            if (keepv[i] || relock_v[i]) frz_v[i] = 1;
+            for (a = w.vl_first[i]; a < w.vl_first[i + 1] && !frz_v[i]; ++a) frz_v[i] = frz_l[w.vl[a]];
+        }
         memcpy(w.L0, snapL, w.nl * 3 * sizeof(double)); /* "back" now means where the round began */
         if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
         for (i = 0; i < w.nl; ++i) {
             w.cur[i] = memcmp(w.L + 3 * i, snapL + 3 * i, 3 * sizeof(double)) != 0 ? 1.0 : 0.0;
-            if (!(hold[i] & 1)) continue;
+            if (!frz_l[i]) continue;
             w.cur[i] = 0.0;
             psimp__simplify_apply(&w, i);
             w.lstamp[i] = w.stamp; w.clist2[n++] = (psimp_index)i;
@@ -7481,7 +7511,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         psimp__simplify_settle(p, pr, &w, 2.0);
         psimp__simplify_positions(p, &w);
         psimp__simplify_write_back(p, w.L, w.P);
-        r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
+        r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
     }
     if (r != PSIMP_OK) goto done;
     if (built > 0) {
@@ -7497,6 +7527,8 @@ done:
     psimp__free(w.ctx, snapP, w.nv * 2 * sizeof(double));
     psimp__free(w.ctx, relock_l, w.nl + 1);
     psimp__free(w.ctx, relock_v, w.nv + 1);
+    psimp__free(w.ctx, frz_l, w.nl + 1);
+    psimp__free(w.ctx, frz_v, w.nv + 1);
     psimp__simplify_work_free(&w);
     return r;
 }

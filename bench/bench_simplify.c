@@ -1,13 +1,18 @@
 /* bench_simplify.c - speed of psimp_simplify on kinetic partitions of building-like segments:
  * blocks of rectilinear footprints (rectangles, L and U shapes, random sizes and orientations)
  * with walls in 1 to 3 jittered collinear pieces (1 degree, 5 cm) and roof lines, sized to give
- * about 330, 1422, 2724 (the paper's three scenes, table 1) and 30,000 polygons.
+ * about 330, 1422, 2724 (the paper's three scenes, table 1) and 30,000 polygons; then the issue 17
+ * targets: cities of about 2,200 and 22,000 polygons (at most 1.5 s for the larger, at most 12x the
+ * time of the smaller, peak at most 2 KB per polygon) and a dense old town of over-detected noisy
+ * lines of about 70,000 polygons (scene_segs_oldtown, like a real airborne tile: at least 30%
+ * fewer polygons in at most 4 s).
  * Prints per scene: segments, polygons and lines before and after, outer rounds, gradient steps,
  * edges of the input (one gradient step is linear in them), the median time of 3 runs (wall
  * and CPU ms: the machine is shared) and the peak memory.
  *
  *   cc -std=c99 -O2 -I. -Itests bench/bench_simplify.c -o bench_simplify -lm && ./bench_simplify [N [RUNS [FIRST]]]
- * (scenes FIRST .. N-1 of the four, default 0 .. 3; RUNS 1 to 3 runs each, default 3)
+ * (scenes FIRST .. N-1 of the seven, default 0 .. 6; RUNS 1 to 3 runs each, default 3; the last
+ * three run once whatever RUNS says: they take tens of seconds each)
  * (polysimp.h with the kinetic and simplify sections). Never asserts. */
 #define _POSIX_C_SOURCE 200809L
 #define POLYSIMP_IMPLEMENTATION
@@ -24,8 +29,8 @@ static double now_ms(void)
     return (double)t.tv_sec * 1e3 + (double)t.tv_nsec * 1e-6;
 }
 
-/* buildings from scene_segs_city (tests/simplify_scenes.h) */
-static void run(int buildings, unsigned long long seed, int runs)
+/* buildings from scene_segs_city (tests/simplify_scenes.h), or houses from scene_segs_oldtown */
+static void run(int buildings, unsigned long long seed, int runs, int town)
 {
     scene_segs g;
     psimp_partition p0;
@@ -34,7 +39,8 @@ static void run(int buildings, unsigned long long seed, int runs)
     int k, a, b;
     size_t tri = 0;
     psimp_diag dg;
-    scene_segs_city(buildings, seed, &g);
+    if (town) scene_segs_oldtown(buildings, seed, &g);
+    else scene_segs_city(buildings, seed, &g);
     if (psimp_kinetic_partition(g.s, (size_t)g.n, NULL, &p0, NULL) != PSIMP_OK) {
         printf("buildings %d: kinetic partition failed\n", buildings);
         free(g.s);
@@ -72,13 +78,16 @@ static void run(int buildings, unsigned long long seed, int runs)
         for (h = 0; h < p0.halfedge_count; ++h)
             if (p0.halfedges[h].twin == PSIMP_NONE || p0.halfedges[h].twin > h) ++tri;
     }
-    printf("buildings %5d segments %6d | polygons %6lu -> %6lu | lines %6lu -> %6lu | rounds %4d steps %6lu | "
+    printf("%s %5d segments %6d | polygons %6lu -> %6lu | lines %6lu -> %6lu | rounds %4d steps %6lu | "
            "edges %6lu | median %9.1f ms wall, %9.1f ms cpu | peak %ld kB\n"
            "      merges: lines %lu points %lu, halved line steps %lu, undone rounds %d\n",
-           buildings, g.n, (unsigned long)st.faces_in, (unsigned long)st.faces_out, (unsigned long)st.lines_in,
+           town ? "houses   " : "buildings", buildings, g.n, (unsigned long)st.faces_in, (unsigned long)st.faces_out, (unsigned long)st.lines_in,
            (unsigned long)st.lines_out, st.iterations, (unsigned long)st.gradient_steps, (unsigned long)tri, t[runs / 2],
            c[runs / 2], peak_kb(), (unsigned long)st.line_merges, (unsigned long)st.point_merges, (unsigned long)st.rejected_lines,
            st.rejected_rounds);
+    printf("      polygons kept %.1f%%, peak %.0f bytes per input polygon\n",
+           100.0 * (double)st.faces_out / (double)(st.faces_in ? st.faces_in : 1),
+           1024.0 * (double)peak_kb() / (double)(st.faces_in ? st.faces_in : 1));
     fflush(stdout);
     psimp_partition_free(&p0);
     free(g.s);
@@ -86,12 +95,12 @@ static void run(int buildings, unsigned long long seed, int runs)
 
 int main(int argc, char **argv)
 {
-    static const int sizes[] = {20, 85, 160, 1750};
-    int i, n = argc > 1 ? atoi(argv[1]) : 4, runs = argc > 2 ? atoi(argv[2]) : 3, first = argc > 3 ? atoi(argv[3]) : 0;
+    static const int sizes[] = {20, 85, 160, 1750, 125, 1250, 3600}, towns[] = {0, 0, 0, 0, 0, 0, 1};
+    int i, n = argc > 1 ? atoi(argv[1]) : 7, runs = argc > 2 ? atoi(argv[2]) : 3, first = argc > 3 ? atoi(argv[3]) : 0;
     printf("bench_simplify: psimp_simplify with default options on kinetic partitions of building-like\n"
            "segments (tests/simplify_scenes.h); median of 3 runs; peak = VmHWM of the whole process\n");
     if (runs < 1 || runs > 3) runs = 3;
-    if (first < 0 || first > 3) first = 0;
-    for (i = first; i < n && i < 4; ++i) run(sizes[i], 100 + (unsigned long long)i, runs);
+    if (first < 0 || first > 6) first = 0;
+    for (i = first; i < n && i < 7; ++i) run(sizes[i], 100 + (unsigned long long)i, i >= 4 ? 1 : runs, towns[i]);
     return 0;
 }

@@ -391,6 +391,39 @@ SCENE_FN void scene_segs_city(int count, unsigned long long seed, scene_segs *g)
     }
 }
 
+/* A dense old town of over-detected, noisy lines, like the segments of a real airborne tile:
+ * blocks of row houses (5 to 9 m wide, 8 to 14 m deep) along streets 8 m wide, each house's
+ * walls detected on their own (a party wall twice, a few centimetres apart), walls in 2 to 5
+ * pieces jittered by 2 degrees and 8 cm, a ridge in pieces, and 2 to 4 spurious short lines
+ * (0.5 to 2 m, any direction) per house. `houses`: about that many houses, in rows of 6 to 12. */
+SCENE_FN void scene_segs_oldtown(int houses, unsigned long long seed, scene_segs *g)
+{
+    int rows = 0, side = 1, made = 0;
+    memset(g, 0, sizeof(*g));
+    scene_rng = seed;
+    while (side * side * 9 < houses) ++side;
+    while (made < houses) {
+        int n = 6 + (int)(scene_uniform() * 7), k;
+        double depth = scene_range(8, 14), ox = (rows % side) * 90.0 + scene_range(-3, 3);
+        double oy = (rows / side) * 2.0 * (14.0 + 8.0) + scene_range(-2, 2), rot = scene_range(-0.15, 0.15), x = 0.0;
+        for (k = 0; k < n && made < houses; ++k, ++made) {
+            double w = scene_range(5, 9), d = depth + scene_range(-1, 1), xy[8], q;
+            int j, sp = 2 + (int)(scene_uniform() * 3);
+            xy[0] = x; xy[1] = 0; xy[2] = x + w; xy[3] = 0; xy[4] = x + w; xy[5] = d; xy[6] = x; xy[7] = d;
+            scene_segs_polygon(g, ox, oy, rot, xy, 4, 2 + (int)(scene_uniform() * 4), 2.0, 0.08);
+            scene_segs_wall(g, ox, oy, rot, x + 0.5, 0.5 * d, x + w - 0.5, 0.5 * d, 1 + (int)(scene_uniform() * 2), 2.0, 0.08);
+            for (j = 0; j < sp; ++j) {
+                double cx = x + scene_range(0.5, w - 0.5), cy = scene_range(0.5, d - 0.5), a = scene_range(0, 3.14159265358979);
+                double len = scene_range(0.5, 2.0);
+                q = 0.5 * len;
+                scene_segs_wall(g, ox, oy, rot, cx - q * cos(a), cy - q * sin(a), cx + q * cos(a), cy + q * sin(a), 1, 0.0, 0.0);
+            }
+            x += w + scene_range(0.02, 0.06); /* the next house's wall, detected apart */
+        }
+        ++rows;
+    }
+}
+
 /* Bounding box of segments with a margin. */
 SCENE_FN void scene_segs_box(const scene_segs *g, double margin, double box[4])
 {
