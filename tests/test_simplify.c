@@ -566,6 +566,111 @@ static void test_rebuild_without_merges_keeps_partition(void)
     free(g.s);
 }
 
+/* Issue 17: over-detected noisy lines of a dense old town (split walls, party walls detected
+ * twice, spurious short lines) lose polygons. There, most rounds' first rebuild keeps a spot
+ * that no lock mends, and such a spot once undid the whole round (these two scenes kept 68% and
+ * 72% of their polygons; a real tile of 70,000 polygons kept all). */
+static void test_old_town_loses_polygons(void)
+{
+    static const unsigned long long seeds[2] = {1, 3};
+    int s;
+    for (s = 0; s < 2; ++s) {
+        scene_segs g;
+        psimp_partition p;
+        psimp_simplify_options o = psimp_simplify_options_default();
+        psimp_simplify_stats st;
+        round_check rc;
+        memset(&rc, 0, sizeof(rc));
+        scene_segs_oldtown(100, seeds[s], &g);
+        CHECK(make_kinetic(&g, &p));
+        o.callback = check_each_round; o.callback_user = &rc;
+        CHECK(psimp_simplify(&p, &o, &st) == PSIMP_OK);
+        printf("  old town, seed %llu: polygons %lu -> %lu, rounds %d (%d first rebuilds invalid)\n", seeds[s],
+               (unsigned long)st.faces_in, (unsigned long)st.faces_out, st.iterations, st.rejected_rounds);
+        CHECKM(rc.invalid == 0, "%d invalid rounds: %s", rc.invalid, rc.msg);
+        CHECKM(st.faces_out <= 0.65 * (double)st.faces_in, "seed %llu: %lu polygons out of %lu", seeds[s],
+               (unsigned long)st.faces_out, (unsigned long)st.faces_in);
+        free(g.s);
+        psimp_partition_free(&p);
+    }
+}
+
+/* The locality of the repair (see the >>simplify banner): lines put back where the round began
+ * (frozen) come out of a rebuild bit for bit as they went in, with the same segments, and no
+ * merge joins them or a vertex on them, while the merges elsewhere go ahead. */
+static void test_rebuild_keeps_frozen_region(void)
+{
+    scene_segs g;
+    psimp_partition p, q;
+    psimp_simplify_options o = psimp_simplify_options_default();
+    psimp_simplify_stats st;
+    psimp__simplify_params pr;
+    psimp__simplify_work w;
+    psimp__simplify_merge mg;
+    unsigned char *lockv, *lockl, *frz_l, *frz_v;
+    psimp_index *qline;
+    size_t i, a, bad = 0, frozen = 0, refit = 0, same = 0, joined = 0, pass;
+    int changed = 1;
+    double xmid;
+    memset(&st, 0, sizeof(st));
+    scene_segs_oldtown(60, 5, &g);
+    CHECK(make_kinetic(&g, &p));
+    o.max_rounds = 3; /* a partition with fused points, whose extra lines the polish refits */
+    CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_OK);
+    CHECK(psimp__simplify_params_make(&o, &p, &pr) == PSIMP_OK);
+    CHECK(psimp__simplify_work_init(&p, &pr, &w, 1) == PSIMP_OK);
+    psimp__simplify_descend(&p, &pr, &w, &st); /* a round's descent, then its reductions */
+    lockv = (unsigned char *)calloc(p.vertex_count + 1, 1);
+    lockl = (unsigned char *)calloc(p.line_count + 1, 1);
+    frz_l = (unsigned char *)calloc(p.line_count + 1, 1);
+    frz_v = (unsigned char *)calloc(p.vertex_count + 1, 1);
+    qline = (psimp_index *)malloc((p.segment_count + 1) * sizeof(psimp_index));
+    CHECK(lockv && lockl && frz_l && frz_v && qline);
+    /* frozen: the lines whose segments' centre is left of the middle, and every vertex on them */
+    xmid = 0.5 * (p.box[0] + p.box[2]);
+    for (i = 4; i < p.line_count; ++i) {
+        const psimp_segment2 *sg = &p.segments[p.line_segments[p.lines[i].segment_first]];
+        frz_l[i] = (unsigned char)(p.lines[i].segment_count > 0 && 0.5 * (sg->x0 + sg->x1) < xmid);
+        frozen += frz_l[i];
+    }
+    for (i = 0; i < p.vertex_count; ++i)
+        for (a = w.vl_first[i]; a < w.vl_first[i + 1]; ++a) frz_v[i] |= frz_l[w.vl[a]];
+    CHECK(psimp__simplify_merge_init(&p, &w, &mg) == PSIMP_OK);
+    mg.lockv = lockv; mg.lockl = lockl;
+    mg.frz_l = frz_l; mg.frz_v = frz_v;
+    psimp__simplify_decide(&p, &w, &pr, 0, &mg);
+    for (pass = 0; changed && pass < 1000; ++pass) CHECK(psimp__simplify_propagate(&p, &w, &pr, &mg, &changed) == PSIMP_OK);
+    for (i = 0; i < p.line_count; ++i) refit += frz_l[i] && w.xl_first[i + 1] > w.xl_first[i];
+    printf("  %lu of %lu lines frozen (%lu through fused points); merges elsewhere: %lu lines, %lu points\n",
+           (unsigned long)frozen, (unsigned long)p.line_count, (unsigned long)refit, (unsigned long)mg.line_merges,
+           (unsigned long)mg.point_merges);
+    CHECK(frozen > 100 && refit > 0 && mg.line_merges > 0 && mg.point_merges > 0);
+    for (i = 0; i < p.line_count; ++i) joined += frz_l[i] && psimp__simplify_find(mg.lpar, (psimp_index)i) != i;
+    for (i = 0; i < p.vertex_count; ++i) joined += frz_v[i] && psimp__simplify_find(mg.vpar, (psimp_index)i) != i;
+    for (i = 0; i < p.line_count; ++i)
+        if (!frz_l[i] && psimp__simplify_find(mg.lpar, (psimp_index)i) != i)
+            joined += frz_l[psimp__simplify_find(mg.lpar, (psimp_index)i)];
+    CHECKM(joined == 0, "%lu frozen lines or vertices merged", (unsigned long)joined);
+    CHECK(psimp__simplify_rebuild(&p, &pr, &mg, &q, &bad) == PSIMP_OK);
+    for (i = 0; i < p.segment_count; ++i) qline[i] = PSIMP_NONE;
+    for (i = 0; i < q.line_count; ++i)
+        for (a = 0; a < q.lines[i].segment_count; ++a) qline[q.line_segments[q.lines[i].segment_first + a]] = (psimp_index)i;
+    for (i = 0; i < p.line_count; ++i) {
+        psimp_index k;
+        if (!frz_l[i]) continue;
+        k = qline[p.line_segments[p.lines[i].segment_first]];
+        same += k != PSIMP_NONE && q.lines[k].segment_count == p.lines[i].segment_count &&
+                q.lines[k].line.a == w.L[3 * i] && q.lines[k].line.b == w.L[3 * i + 1] && q.lines[k].line.c == w.L[3 * i + 2];
+    }
+    CHECKM(same == frozen, "%lu of %lu frozen lines came out as they went in", (unsigned long)same, (unsigned long)frozen);
+    psimp__simplify_partition_release(&q);
+    psimp__simplify_merge_free(&mg);
+    psimp__simplify_work_free(&w);
+    free(lockv); free(lockl); free(frz_l); free(frz_v); free(qline);
+    psimp_partition_free(&p);
+    free(g.s);
+}
+
 int main(void)
 {
     RUN(test_derivative_matches_finite_differences);
@@ -579,6 +684,8 @@ int main(void)
     RUN(test_validity_every_round_random);
     RUN(test_city_goes_the_whole_way);
     RUN(test_rebuild_without_merges_keeps_partition);
+    RUN(test_rebuild_keeps_frozen_region);
+    RUN(test_old_town_loses_polygons); /* issue 17 */
     RUN(test_determinism);
     RUN(test_arguments);
     RUN(test_cancel_leaves_valid);
