@@ -411,7 +411,11 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * lambda1 is in metres (about the longest edge that a one-segment line collapses by translation)
  * and lambda2 in m^2 (rotating a segment of length l by d rad costs l^2 d^2 / 8; the pull to 90
  * degrees wins when d < 4 lambda2 / l^2). After every round the partition passes
- * psimp_partition_check at tolerance PSIMP_SIMPLIFY_TOLERANCE (normalized units). */
+ * psimp_partition_check at tolerance PSIMP_SIMPLIFY_TOLERANCE (normalized units).
+ * Locality: a spot that a round's rebuild cannot make valid costs that round only a region put
+ * back around it, which keeps its lines bit for bit; far-apart parts of a partition are not
+ * independent: each can change the other's result (the rounds, their retries and the end test
+ * are global; see the notes in the implementation). */
 
 /* After every round the partition passes psimp_partition_check at this tolerance (normalized
  * frame, R = 1): rebuilt vertices lie on all their lines within it. Fused points are made
@@ -466,7 +470,8 @@ typedef struct psimp_simplify_stats {
     double energy_before, energy_after; /* eq. 1 in m^2 */
     size_t rejected_lines;   /* line steps refused by the validity guard of the descent (no step) */
     int rejected_rounds;     /* rounds whose first rebuild stayed invalid after the retries (then
-                                lines near the bad spots were held and the round retried) */
+                                a region around the bad spots was put back where the round
+                                began and the partition rebuilt again; see the >>simplify banner) */
     size_t squared_lines;    /* lines the last pass turned onto exact right angles (lambda2 > 0) */
 } psimp_simplify_stats;
 
@@ -4702,11 +4707,24 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   box line if any), M_f = M_i + M_j and the union of the segments.
  * - a rebuilt partition with invalid spots is redone with the first decisions near them locked
  *   out (and back along the lines the polish refitted far; 8 retries, the locked region growing
- *   by a ring of faces every second retry). If it stays invalid, the lines around the spots left
- *   are put back where the round began (with any line whose neighbourhood that breaks) and the
- *   reductions run once more; those lines are then held still, and those vertices locked, for
- *   the rest of the run (a spot that failed once fails the same way again, and one spot must not
- *   undo the reductions of a whole city). Only if that too fails is the round undone.
+ *   by a ring of faces every second retry). If it stays invalid, a region around the spots left
+ *   is put back where the round began and frozen (its lines, with any line whose neighbourhood
+ *   that breaks, and every vertex on them: no merge joins them, forced or not, and the polish
+ *   does not refit those lines), and the partition is rebuilt once more; while spots are left
+ *   the region grows by them and by what the last rebuild's locks reached (up to 6 times). The
+ *   lines around the spots are then held still, and those vertices locked, until a round
+ *   reduces. Only if that too fails is the round undone. Spots no lock mends are common on
+ *   over-detected lines (a short edge turned back by a refit of its line through a fused point
+ *   far away, a tiny face turned clockwise): undoing the round for each such spot, as before,
+ *   left most rounds of a large partition of such lines without a reduction.
+ * - locality, what holds: the region a round puts back keeps its lines bit for bit (as they
+ *   began the round) and takes part in no merge, so a spot costs the round that region only,
+ *   not the reductions elsewhere (tests/test_simplify.c, test_rebuild_keeps_frozen_region).
+ *   What does not hold: far-apart parts of a partition can change each other's result. The run
+ *   is one loop over the whole partition: a spot anywhere adds rebuild retries and their locks
+ *   everywhere, the schedule (local rounds, the slower schedule, the end passes) and the end
+ *   test follow the whole partition, every rebuild renumbers and re-polishes all of it, and
+ *   the last squaring pass is kept or dropped as a whole.
  * - beyond the paper, a last pass squares what the descent left near-square: lines meeting within
  *   alpha_max of 90 degrees are grouped and turned onto their group's direction where that keeps
  *   the partition valid (psimp__simplify_square). The descent's guard holds a line next to an
@@ -7336,7 +7354,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
          * 80,749 polygons out against 80,770, 8 of 500 42,256 against 42,207), and slower (a
          * 500-building scene: 3.3 s against 2.1 s). */
         if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && 4 * bad > 3 * last_bad)) break;
-        if (frz_l && attempt >= 1) break; /* the caller grows what it puts back instead */
+        if (frz_l) break; /* the caller grows what it puts back instead: one rebuild a step */
         last_bad = bad;
         psimp__simplify_partition_release(q);
         /* from the second retry on, the locked region grows by a ring of faces each time: the
@@ -7476,17 +7494,10 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         if (!frz_l || !frz_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     }
     for (freeze = 0; r == PSIMP_OK && built < 0 && hold && freeze < PSIMP__SIMPLIFY_FREEZES; ++freeze) {
-        /* rather than undo the whole round for a few spots: put the held lines back where the
-         * round began (and, as in a step, any line whose neighbourhood that breaks), then
-         * reduce again around them, from the locks the first call's retries ended with (the
-         * lines away from the held ones are where they were, so are their merges' problems).
-         * Once a second call with the eta triplets only came first; over 13 scenes
-         * it never made a valid rebuild where the first call had not (71 tries), only other
-         * lines held. Measured against it and no starting locks (bench city, default options):
-         * 48 scenes of 160 buildings 80,775 polygons out both, 24.8 s to 23.9 s; 8 of 500 42,222
-         * to 42,661 (rounding-only changes move such sums by 2%: the simplification is chaotic),
-         * 20.0 s to 15.8 s; 1,750 buildings 18,350 to 18,325, 12.9 s to 12.6 s; the bench scene
-         * 572 to 467 ms. */
+        /* rather than undo the whole round for a few spots: put a region around them back where
+         * the round began (and, as in a step, any line whose neighbourhood that breaks), frozen,
+         * then reduce again from the locks the last call's retries ended with (the lines away
+         * from the region are where they were, so are their merges' problems) */
         size_t i, n = 0, a;
         /* what goes back grows by the spots the last call left: the lines held there, the
          * region its retries locked, and every vertex on those lines */
