@@ -4773,7 +4773,8 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * 2,112, 3 rings 2,059, all rounds whole 2,074.) */
 #define PSIMP__SIMPLIFY_RINGS 2
 /* Times a round whose rebuild stays invalid puts more back where the round began (the lines
- * around the spots left, frozen: no merge, no refit) and reduces again before it is undone. */
+ * around the spots left, frozen: no merge, no refit) and rebuilds again before it is undone: a
+ * bound on the rebuilds a round's spots cost, as the region only grows. */
 #define PSIMP__SIMPLIFY_FREEZES 6
 /* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8

@@ -567,9 +567,9 @@ static void test_rebuild_without_merges_keeps_partition(void)
 }
 
 /* Issue 17: over-detected noisy lines of a dense old town (split walls, party walls detected
- * twice, spurious short lines) lose polygons. There, most rounds' first rebuild keeps a spot
- * that no lock mends, and such a spot once undid the whole round (these two scenes kept 68% and
- * 72% of their polygons; a real tile of 70,000 polygons kept all). */
+ * twice, spurious short lines) lose polygons. There, many rounds' first rebuild keeps a spot
+ * that no lock mends, and such a spot once undid the whole round: both scenes then kept more
+ * than two thirds of their polygons, and a real tile kept all. */
 static void test_old_town_loses_polygons(void)
 {
     static const unsigned long long seeds[2] = {1, 3};
