@@ -473,6 +473,7 @@ typedef struct psimp_simplify_stats {
                                 a region around the bad spots was put back where the round
                                 began and the partition rebuilt again; see the >>simplify banner) */
     size_t squared_lines;    /* lines the last pass turned onto exact right angles (lambda2 > 0) */
+    int undone_rounds;       /* rejected rounds whose repair failed too: their reductions undone */
 } psimp_simplify_stats;
 
 /* Simplifies p in place (paper Algorithm 1). opt may be NULL for defaults; out_stats may be NULL.
@@ -7526,6 +7527,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
     }
     if (r != PSIMP_OK) goto done;
+    if (built < 0) st->undone_rounds++;
     if (built > 0) {
         psimp__simplify_adopt(p, &q);
         *reduced = 1;

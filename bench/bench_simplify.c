@@ -80,11 +80,11 @@ static void run(int buildings, unsigned long long seed, int runs, int town)
     }
     printf("%s %5d segments %6d | polygons %6lu -> %6lu | lines %6lu -> %6lu | rounds %4d steps %6lu | "
            "edges %6lu | median %9.1f ms wall, %9.1f ms cpu | peak %ld kB\n"
-           "      merges: lines %lu points %lu, halved line steps %lu, rounds whose first rebuild was invalid %d\n",
+           "      merges: lines %lu points %lu, halved line steps %lu, rounds whose first rebuild was invalid %d (undone %d)\n",
            town ? "houses   " : "buildings", buildings, g.n, (unsigned long)st.faces_in, (unsigned long)st.faces_out, (unsigned long)st.lines_in,
            (unsigned long)st.lines_out, st.iterations, (unsigned long)st.gradient_steps, (unsigned long)tri, t[runs / 2],
            c[runs / 2], peak_kb(), (unsigned long)st.line_merges, (unsigned long)st.point_merges, (unsigned long)st.rejected_lines,
-           st.rejected_rounds);
+           st.rejected_rounds, st.undone_rounds);
     printf("      polygons kept %.1f%%, peak %.0f bytes per input polygon\n",
            100.0 * (double)st.faces_out / (double)(st.faces_in ? st.faces_in : 1),
            1024.0 * (double)peak_kb() / (double)(st.faces_in ? st.faces_in : 1));

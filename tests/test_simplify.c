@@ -507,8 +507,8 @@ static void test_city_goes_the_whole_way(void)
     CHECK(make_kinetic(&g, &p));
     o.callback = check_each_round; o.callback_user = &rc;
     CHECK(psimp_simplify(&p, &o, &st) == PSIMP_OK);
-    printf("  city: polygons %lu -> %lu, rounds %d (%d undone)\n", (unsigned long)st.faces_in,
-           (unsigned long)st.faces_out, st.iterations, st.rejected_rounds);
+    printf("  city: polygons %lu -> %lu, rounds %d (%d first rebuilds invalid, %d undone)\n", (unsigned long)st.faces_in,
+           (unsigned long)st.faces_out, st.iterations, st.rejected_rounds, st.undone_rounds);
     CHECKM(rc.invalid == 0, "%d invalid rounds: %s", rc.invalid, rc.msg);
     CHECKM(st.faces_out < 1850, "%lu polygons out of %lu", (unsigned long)st.faces_out, (unsigned long)st.faces_in);
     free(g.s);
@@ -585,8 +585,9 @@ static void test_old_town_loses_polygons(void)
         CHECK(make_kinetic(&g, &p));
         o.callback = check_each_round; o.callback_user = &rc;
         CHECK(psimp_simplify(&p, &o, &st) == PSIMP_OK);
-        printf("  old town, seed %llu: polygons %lu -> %lu, rounds %d (%d first rebuilds invalid)\n", seeds[s],
-               (unsigned long)st.faces_in, (unsigned long)st.faces_out, st.iterations, st.rejected_rounds);
+        printf("  old town, seed %llu: polygons %lu -> %lu, rounds %d (%d first rebuilds invalid, %d undone)\n",
+               seeds[s], (unsigned long)st.faces_in, (unsigned long)st.faces_out, st.iterations, st.rejected_rounds,
+               st.undone_rounds);
         CHECKM(rc.invalid == 0, "%d invalid rounds: %s", rc.invalid, rc.msg);
         CHECKM(st.faces_out <= 0.65 * (double)st.faces_in, "seed %llu: %lu polygons out of %lu", seeds[s],
                (unsigned long)st.faces_out, (unsigned long)st.faces_in);
