@@ -416,7 +416,11 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * lambda1 is in metres (about the longest edge that a one-segment line collapses by translation)
  * and lambda2 in m^2 (rotating a segment of length l by d rad costs l^2 d^2 / 8; the pull to 90
  * degrees wins when d < 4 lambda2 / l^2). After every round the partition passes
- * psimp_partition_check at tolerance PSIMP_SIMPLIFY_TOLERANCE (normalized units). */
+ * psimp_partition_check at tolerance PSIMP_SIMPLIFY_TOLERANCE (normalized units).
+ * Locality: a spot that a round's rebuild cannot make valid costs that round only a region put
+ * back around it, which keeps its lines bit for bit; far-apart parts of a partition are not
+ * independent: each can change the other's result (the rounds, their retries and the end test
+ * are global; see the notes in the implementation). */
 
 /* After every round the partition passes psimp_partition_check at this tolerance (normalized
  * frame, R = 1): rebuilt vertices lie on all their lines within it. Fused points are made
@@ -471,8 +475,10 @@ typedef struct psimp_simplify_stats {
     double energy_before, energy_after; /* eq. 1 in m^2 */
     size_t rejected_lines;   /* line steps refused by the validity guard of the descent (no step) */
     int rejected_rounds;     /* rounds whose first rebuild stayed invalid after the retries (then
-                                lines near the bad spots were held and the round retried) */
+                                a region around the bad spots was put back where the round
+                                began and the partition rebuilt again; see the >>simplify banner) */
     size_t squared_lines;    /* lines the last pass turned onto exact right angles (lambda2 > 0) */
+    int undone_rounds;       /* rejected rounds whose repair failed too: their reductions undone */
 } psimp_simplify_stats;
 
 /* Simplifies p in place (paper Algorithm 1). opt may be NULL for defaults; out_stats may be NULL.
@@ -4948,11 +4954,24 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   box line if any), M_f = M_i + M_j and the union of the segments.
  * - a rebuilt partition with invalid spots is redone with the first decisions near them locked
  *   out (and back along the lines the polish refitted far; 8 retries, the locked region growing
- *   by a ring of faces every second retry). If it stays invalid, the lines around the spots left
- *   are put back where the round began (with any line whose neighbourhood that breaks) and the
- *   reductions run once more; those lines are then held still, and those vertices locked, for
- *   the rest of the run (a spot that failed once fails the same way again, and one spot must not
- *   undo the reductions of a whole city). Only if that too fails is the round undone.
+ *   by a ring of faces every second retry). If it stays invalid, a region around the spots left
+ *   is put back where the round began and frozen (its lines, with any line whose neighbourhood
+ *   that breaks, and every vertex on them: no merge joins them, forced or not, and the polish
+ *   does not refit those lines), and the partition is rebuilt once more; while spots are left
+ *   the region grows by them and by what the last rebuild's locks reached (up to 6 times). The
+ *   lines around the spots are then held still, and those vertices locked, until a round
+ *   reduces. Only if that too fails is the round undone. Spots no lock mends are common on
+ *   over-detected lines (a short edge turned back by a refit of its line through a fused point
+ *   far away, a tiny face turned clockwise): undoing the round for each such spot, as before,
+ *   left most rounds of a large partition of such lines without a reduction.
+ * - locality, what holds: the region a round puts back keeps its lines bit for bit (as they
+ *   began the round) and takes part in no merge, so a spot costs the round that region only,
+ *   not the reductions elsewhere (tests/test_simplify.c, test_rebuild_keeps_frozen_region).
+ *   What does not hold: far-apart parts of a partition can change each other's result. The run
+ *   is one loop over the whole partition: a spot anywhere adds rebuild retries and their locks
+ *   everywhere, the schedule (local rounds, the slower schedule, the end passes) and the end
+ *   test follow the whole partition, every rebuild renumbers and re-polishes all of it, and
+ *   the last squaring pass is kept or dropped as a whole.
  * - beyond the paper, a last pass squares what the descent left near-square: lines meeting within
  *   alpha_max of 90 degrees are grouped and turned onto their group's direction where that keeps
  *   the partition valid (psimp__simplify_square). The descent's guard holds a line next to an
@@ -5000,6 +5019,10 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * 2,423 -> 2,196 of 2,425 right angles exact). (Once, on one scene: 1 ring 2,099, 2 rings
  * 2,112, 3 rings 2,059, all rounds whole 2,074.) */
 #define PSIMP__SIMPLIFY_RINGS 2
+/* Times a round whose rebuild stays invalid puts more back where the round began (the lines
+ * around the spots left, frozen: no merge, no refit) and rebuilds again before it is undone: a
+ * bound on the rebuilds a round's spots cost, as the region only grows. */
+#define PSIMP__SIMPLIFY_FREEZES 6
 /* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8
 /* How far (a fraction of epsilon) the line kept by a near-collinear merge may miss a fused point
@@ -6296,6 +6319,9 @@ typedef struct psimp__simplify_merge {
     const unsigned char *carry_l; /* flags on p's lines to map onto q (psimp__simplify_round), or NULL */
     unsigned char *carried_l;     /* what they become on q's lines (rebuild output) */
     unsigned char *lastv, *lastl; /* p's elements near the last rebuild's bad spots (caller's arrays) */
+    const unsigned char *frz_l, *frz_v; /* p's elements put back where the round began, or NULL: no
+                                           merge joins them, forced or not, and the polish does not
+                                           refit those lines (psimp__simplify_round) */
     /* propagation: roots that took part in a union since the last pass that scanned every key
      * (aff_l, aff_v), the lines those touch (tl), and whether such a pass has run (restricted) */
     unsigned char *aff_l, *aff_v, *tl;
@@ -6337,6 +6363,7 @@ static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, 
 {
     psimp_index ra = psimp__simplify_find(g->lpar, a), rb = psimp__simplify_find(g->lpar, b), root, other, keep;
     if (ra == rb || (g->lb[ra] && g->lb[rb]) || (!g->forced && (g->lockl[ra] || g->lockl[rb]))) return 0;
+    if (g->frz_l && (g->frz_l[ra] || g->frz_l[rb])) return 0;
     root = ra < rb ? ra : rb;
     other = ra < rb ? rb : ra;
     /* the merged line keeps the box line, else the heavier line, else the lower index */
@@ -6356,6 +6383,7 @@ static int psimp__simplify_unite_vertices(psimp__simplify_merge *g, psimp_index 
 {
     psimp_index ra = psimp__simplify_find(g->vpar, a), rb = psimp__simplify_find(g->vpar, b);
     if (ra == rb || (!g->forced && (g->lockv[ra] || g->lockv[rb]))) return 0;
+    if (g->frz_v && (g->frz_v[ra] || g->frz_v[rb])) return 0;
     if (ra < rb) g->vpar[rb] = ra;
     else g->vpar[ra] = rb;
     g->point_merges++;
@@ -7128,7 +7156,7 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
  * more than following a point fusion asks (psimp__simplify_lock_bad traces bad spots back along
  * such lines). */
 static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simplify_params *pr,
-                                           unsigned char *moved)
+                                           unsigned char *moved, const unsigned char *frozen)
 {
     psimp__simplify_work w;
     size_t i;
@@ -7136,7 +7164,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     const double far_move = 4.0 * (pr->d_p > pr->d_l ? pr->d_p : pr->d_l);
     psimp_result r = psimp__simplify_work_init(q, pr, &w, 0); /* incidences only: no triplets */
     if (r == PSIMP_OK) {
-        for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary ? 0.0 : 1.0;
+        for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary || (frozen && frozen[i]) ? 0.0 : 1.0;
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
          * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines, or
          * until the worst miss shrinks by less than a tenth a pass: measured, most rebuilds ran all
@@ -7395,7 +7423,12 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv, pair0)) != PSIMP_OK) goto done;
     moved = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nl + 1, 1));
     if (!moved) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    if ((r = psimp__simplify_polish(q, pr, moved)) != PSIMP_OK) goto done;
+    if (g->frz_l) { /* moved doubles as the polish's frozen lines, then is overwritten */
+        for (i = 0; i < g->nl; ++i)
+            if (g->frz_l[i] && newl[psimp__simplify_find(g->lpar, (psimp_index)i)] != PSIMP_NONE)
+                moved[newl[psimp__simplify_find(g->lpar, (psimp_index)i)]] = 1;
+    }
+    if ((r = psimp__simplify_polish(q, pr, moved, g->frz_l ? moved : NULL)) != PSIMP_OK) goto done;
     if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
      * (the check passes them). Once, only attempts without any were mapped, and a round kept with
@@ -7485,7 +7518,8 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
                                                const psimp__simplify_params *pr, int end_pass,
                                                psimp_partition *q, psimp_simplify_stats *st, int *built,
                                                unsigned char *hold, unsigned char *keepv, size_t *built_held,
-                                               unsigned char *relock_l, unsigned char *relock_v)
+                                               unsigned char *relock_l, unsigned char *relock_v,
+                                               const unsigned char *frz_l, const unsigned char *frz_v)
 {
     psimp__simplify_merge g;
     psimp_result r = PSIMP_OK;
@@ -7531,6 +7565,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         g.lockc = lockc; g.colm = colm;
         g.carry_l = hold;
         g.lastv = prevv; g.lastl = prevl;
+        g.frz_l = frz_l; g.frz_v = frz_v;
         memset(prevv, 0, p->vertex_count);
         memset(prevl, 0, p->line_count);
         memset(colm, 0, p->line_count);
@@ -7567,6 +7602,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
          * 80,749 polygons out against 80,770, 8 of 500 42,256 against 42,207), and slower (a
          * 500-building scene: 3.3 s against 2.1 s). */
         if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && 4 * bad > 3 * last_bad)) break;
+        if (frz_l) break; /* the caller grows what it puts back instead: one rebuild a step */
         last_bad = bad;
         psimp__simplify_partition_release(q);
         /* from the second retry on, the locked region grows by a ring of faces each time: the
@@ -7651,9 +7687,10 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     psimp_partition q;
     double *snapL = NULL, *snapP = NULL;
     unsigned char *relock_l = NULL, *relock_v = NULL; /* see psimp__simplify_reductions */
+    unsigned char *frz_l = NULL, *frz_v = NULL;       /* what goes back where the round began */
     psimp_result r;
     size_t li;
-    int built = 0;
+    int built = 0, freeze;
     *reduced = 0;
     memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
@@ -7676,7 +7713,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     if (collinear) { /* the end pass: its merges only, no descent */
         *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
         *held = 0;
-        r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, hold, keepv, held, NULL, NULL);
+        r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, hold, keepv, held, NULL, NULL, NULL, NULL);
         if (r == PSIMP_OK && built > 0) { psimp__simplify_adopt(p, &q); *reduced = 1; }
         goto done;
     }
@@ -7697,26 +7734,32 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     relock_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
     relock_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
     if (!relock_l || !relock_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
+    r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
     if (r == PSIMP_OK && built < 0) st->rejected_rounds++;
     if (r == PSIMP_OK && built < 0 && hold) {
-        /* rather than undo the whole round for a few spots: put the held lines back where the
-         * round began (and, as in a step, any line whose neighbourhood that breaks), then
-         * reduce again around them, from the locks the first call's retries ended with (the
-         * lines away from the held ones are where they were, so are their merges' problems).
-         * Once a second call with the eta triplets only came first; over 13 scenes
-         * it never made a valid rebuild where the first call had not (71 tries), only other
-         * lines held. Measured against it and no starting locks (bench city, default options):
-         * 48 scenes of 160 buildings 80,775 polygons out both, 24.8 s to 23.9 s; 8 of 500 42,222
-         * to 42,661 (rounding-only changes move such sums by 2%: the simplification is chaotic),
-         * 20.0 s to 15.8 s; 1,750 buildings 18,350 to 18,325, 12.9 s to 12.6 s; the bench scene
-         * 572 to 467 ms. */
-        size_t i, n = 0;
+        frz_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
+        frz_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
+        if (!frz_l || !frz_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    }
+    for (freeze = 0; r == PSIMP_OK && built < 0 && hold && freeze < PSIMP__SIMPLIFY_FREEZES; ++freeze) {
+        /* rather than undo the whole round for a few spots: put a region around them back where
+         * the round began (and, as in a step, any line whose neighbourhood that breaks), frozen,
+         * then reduce again from the locks the last call's retries ended with (the lines away
+         * from the region are where they were, so are their merges' problems) */
+        size_t i, n = 0, a;
+        /* what goes back grows by the spots the last call left: the lines held there, the
+         * region its retries locked, and every vertex on those lines */
+        for (i = 0; i < w.nl; ++i)
+            if (((hold[i] & 1) || (relock_l[i] & 1)) && !p->lines[i].is_boundary) frz_l[i] = 1;
+        for (i = 0; i < w.nv; ++i) {
+            if (keepv[i] || relock_v[i]) frz_v[i] = 1;
+            for (a = w.vl_first[i]; a < w.vl_first[i + 1] && !frz_v[i]; ++a) frz_v[i] = frz_l[w.vl[a]];
+        }
         memcpy(w.L0, snapL, w.nl * 3 * sizeof(double)); /* "back" now means where the round began */
         if (++w.stamp == 0) { memset(w.lstamp, 0, w.nl * sizeof(unsigned)); w.stamp = 1; }
         for (i = 0; i < w.nl; ++i) {
             w.cur[i] = memcmp(w.L + 3 * i, snapL + 3 * i, 3 * sizeof(double)) != 0 ? 1.0 : 0.0;
-            if (!(hold[i] & 1)) continue;
+            if (!frz_l[i]) continue;
             w.cur[i] = 0.0;
             psimp__simplify_apply(&w, i);
             w.lstamp[i] = w.stamp; w.clist2[n++] = (psimp_index)i;
@@ -7727,9 +7770,10 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         psimp__simplify_settle(p, pr, &w, 2.0);
         psimp__simplify_positions(p, &w);
         psimp__simplify_write_back(p, w.L, w.P);
-        r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v);
+        r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
     }
     if (r != PSIMP_OK) goto done;
+    if (built < 0) st->undone_rounds++;
     if (built > 0) {
         psimp__simplify_adopt(p, &q);
         *reduced = 1;
@@ -7743,6 +7787,8 @@ done:
     psimp__free(w.ctx, snapP, w.nv * 2 * sizeof(double));
     psimp__free(w.ctx, relock_l, w.nl + 1);
     psimp__free(w.ctx, relock_v, w.nv + 1);
+    psimp__free(w.ctx, frz_l, w.nl + 1);
+    psimp__free(w.ctx, frz_v, w.nv + 1);
     psimp__simplify_work_free(&w);
     return r;
 }
