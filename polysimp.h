@@ -1669,7 +1669,8 @@ PSIMP_API psimp_result psimp_footprints_segments(const psimp_footprints *fp, voi
  * points of `cloud` (by `roles`) vote for the planes (`planes` of the whole cloud, see
  * psimp_planes_expand), its GROUND points for the ground label, which follows roles->terrain;
  * buildings stand on the terrain; the ground is the terrain mesh over the data area
- * (PSIMP_SURFACE_GROUND, group "ground") outside the buildings. partition may be NULL (no
+ * (PSIMP_SURFACE_GROUND, group "ground") outside the buildings (a square a wall cuts stays and
+ * runs on under the wall, inside the solid: no gap along the walls). partition may be NULL (no
  * building: the terrain alone). opt->no_ground drops the ground mesh. With opt->footprints each
  * cell belongs to the footprint around an interior point of it (psimp_footprints_locate), or to
  * none (then ground); the buildings are the footprints: building id = feature index. Returns as
@@ -22390,14 +22391,15 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
 
 /* ---- the lift of a scene with roles: building points on planes, ground on the terrain ---- */
 
-/* Squares of the terrain grid whose centre lies in a building cell: the ground mesh leaves
- * them out (the building's bottom closes its solid there). Scanline fill of every building
- * face, centres on the half-open spans. */
+/* Nodes of the terrain grid in a building cell (scanline fill of every building face, nodes on
+ * the half-open spans). The ground mesh leaves out a square whose four nodes are all in
+ * buildings: one with a corner outside stays and runs on under the wall, inside the solid (the
+ * building's floor is the lowest terrain under it), so the ground has no gap along the walls. */
 static void psimp__scene_mask_face(const psimp_partition *p, psimp_index f, const psimp_terrain *T, unsigned char *mask)
 {
     const psimp_partition_face *fc = &p->faces[f];
     double ymin = 1e300, ymax = -1e300, xs[64];
-    size_t sx = T->nx - 1, sy = T->ny - 1, j, k;
+    size_t sx = T->nx, sy = T->ny, j, k;
     psimp_index e;
     for (e = 0; e < fc->count; ++e) {
         double y = p->frame.cy + p->frame.scale * p->vertices[p->halfedges[fc->first + e].origin].y;
@@ -22405,7 +22407,7 @@ static void psimp__scene_mask_face(const psimp_partition *p, psimp_index f, cons
         if (y > ymax) ymax = y;
     }
     for (j = 0; j < sy; ++j) {
-        double yc = T->y0 + ((double)j + 0.5) * T->cell;
+        double yc = T->y0 + (double)j * T->cell;
         size_t nxs = 0;
         if (yc < ymin || yc >= ymax) continue;
         for (e = 0; e < fc->count; ++e) {
@@ -22423,7 +22425,7 @@ static void psimp__scene_mask_face(const psimp_partition *p, psimp_index f, cons
             xs[m] = x;
         }
         for (k = 0; k + 1 < nxs; k += 2) {
-            double ia = ceil((xs[k] - T->x0) / T->cell - 0.5), ib = ceil((xs[k + 1] - T->x0) / T->cell - 0.5);
+            double ia = ceil((xs[k] - T->x0) / T->cell), ib = ceil((xs[k + 1] - T->x0) / T->cell);
             size_t i;
             if (ia < 0.0) ia = 0.0;
             if (ib > (double)sx) ib = (double)sx;
@@ -22493,7 +22495,8 @@ static int psimp__scene_keep_square(void *user, const psimp_terrain *T, size_t i
 {
     const psimp__scene_keep *k = PSIMP__CAST(const psimp__scene_keep *, user);
     size_t nx = T->nx;
-    if (k->mask[j * (nx - 1) + i]) return 0;
+    const unsigned char *m = k->mask;
+    if (m[j * nx + i] && m[j * nx + i + 1] && m[(j + 1) * nx + i] && m[(j + 1) * nx + i + 1]) return 0;
     return T->covered[j * nx + i] && T->covered[j * nx + i + 1] && T->covered[(j + 1) * nx + i] &&
            T->covered[(j + 1) * nx + i + 1];
 }
@@ -22964,7 +22967,7 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     int32_t *labels = NULL;
     double *xyz = NULL;
     psimp_index *fb = NULL;
-    size_t nb = 0, ng = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, squares = 0;
+    size_t nb = 0, ng = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, nodes = 0;
     const psimp_terrain *T;
     psimp_result r = PSIMP_OK;
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
@@ -23028,8 +23031,8 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
             if ((r = psimp__scene_coarse(T, stride, ctx, &coarse)) != PSIMP_OK) goto done;
             T = &coarse;
         }
-        squares = (T->nx - 1) * (T->ny - 1);
-        if (!(mask = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, squares, 1)))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        nodes = T->nx * T->ny;
+        if (!(mask = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, nodes, 1)))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         if (partition)
             for (i = 0; i < partition->face_count; ++i)
                 if (lab.face_building[i] != PSIMP_NONE) psimp__scene_mask_face(partition, (psimp_index)i, T, mask);
@@ -23043,7 +23046,7 @@ done:
     psimp_lift_labelling_free(&lab);
     psimp_mesh_free(&ground);
     psimp_terrain_free(&coarse);
-    psimp__free(ctx, mask, squares);
+    psimp__free(ctx, mask, nodes);
     psimp__free(ctx, xyz, n * 3 * sizeof(double));
     psimp__free(ctx, labels, n * sizeof(int32_t));
     psimp__free(ctx, pl, np * sizeof(psimp_plane3));

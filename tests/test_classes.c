@@ -176,6 +176,56 @@ static void test_town(void) { town(0.2, CITY_RMS); }
 static void test_accept_house_tree_facets(void) { house_tree(CITY_FACETS); }
 static void test_accept_town_rms(void) { town(CITY_RMS, CITY_RMS); }
 
+/* 1 when (x, y) lies in the xy projection of face f (crossing count; vertical faces never). */
+static int face_covers(const psimp_mesh *m, size_t f, double x, double y)
+{
+    psimp_index a, b = m->face_offsets[f + 1] - 1;
+    int in = 0;
+    for (a = m->face_offsets[f]; a < m->face_offsets[f + 1]; b = a++) {
+        const double *p = m->positions + 3 * (size_t)m->face_indices[a], *q = m->positions + 3 * (size_t)m->face_indices[b];
+        if ((p[1] > y) != (q[1] > y) && x < p[0] + (y - p[1]) / (q[1] - p[1]) * (q[0] - p[0])) in = !in;
+    }
+    return in;
+}
+
+/* The ground mesh meets the walls: every true ground point near the house lies over a ground face
+ * or under the house's bottom (terrain squares cut by a wall stay and run on under it). */
+static void test_ground_meets_walls(void)
+{
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_mesh m;
+    double box[4] = {1e300, 1e300, -1e300, -1e300};
+    size_t i, f, near = 0, bare = 0;
+    CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 51, 0, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    CHECK(psimp_reconstruct(&c, NULL, &m, NULL) == PSIMP_OK);
+    for (f = 0; f < m.face_count; ++f) {
+        psimp_index k;
+        if (!m.face_group || m.groups[m.face_group[f]].building == PSIMP_NONE) continue;
+        for (k = m.face_offsets[f]; k < m.face_offsets[f + 1]; ++k) {
+            const double *p = m.positions + 3 * (size_t)m.face_indices[k];
+            if (p[0] < box[0]) box[0] = p[0];
+            if (p[1] < box[1]) box[1] = p[1];
+            if (p[0] > box[2]) box[2] = p[0];
+            if (p[1] > box[3]) box[3] = p[1];
+        }
+    }
+    CHECK(box[0] < box[2]);
+    for (i = 0; i < c.count; ++i) {
+        double x = c.xyz[3 * i], y = c.xyz[3 * i + 1];
+        int covered = 0;
+        if (s.true_cls[i] != 2 || x < box[0] - 3.0 || x > box[2] + 3.0 || y < box[1] - 3.0 || y > box[3] + 3.0) continue;
+        near++;
+        for (f = 0; f < m.face_count && !covered; ++f) covered = face_covers(&m, f, x, y);
+        bare += !covered;
+    }
+    CHECKM(near > 100 && bare == 0, "%zu of %zu ground points near the house over no face", bare, near);
+    psimp_mesh_free(&m);
+    synth_city_free(&s);
+}
+
 /* Every allocation failure of the roles and of the whole pipeline on a small tile: an error
  * code, no leak, the outputs zeroed. */
 static void test_allocation_failures(void)
@@ -210,6 +260,7 @@ int main(void)
     RUN(test_no_buildings);
     RUN(test_house_tree);
     RUN(test_row_slope);
+    RUN(test_ground_meets_walls);
     RUN(test_town);
     ACCEPT(test_accept_house_tree_facets);
     ACCEPT(test_accept_town_rms);
