@@ -159,22 +159,19 @@ static void test_row_slope(void)
     int cl;
     for (cl = 0; cl <= 1; ++cl) check_city(SYNTH_SCENE_ROW_SLOPE, 52, cl, CITY_RMS, CITY_FACETS, &mt);
 }
-/* A lost roof or a spike puts the RMS far above the bounds. With the classes the issue's bound
- * holds; without them the height and vegetation tests leave it just above (make test-acceptance). */
-static void town(double rms_without_classes, double rms_with_classes)
+/* A lost roof or a spike puts the RMS far above the bound. */
+static void test_town(void)
 {
     scene_metrics mt;
     int cl;
     for (cl = 0; cl <= 1; ++cl) {
-        check_city(SYNTH_SCENE_TOWN, 53, cl, cl ? rms_with_classes : rms_without_classes, CITY_FACETS, &mt);
+        check_city(SYNTH_SCENE_TOWN, 53, cl, CITY_RMS, CITY_FACETS, &mt);
         CHECKM(mt.buildings >= mt.truth_buildings * 9 / 10 && mt.buildings <= mt.truth_buildings * 11 / 10 + 1,
                "classes %d: %zu buildings for %zu", cl, mt.buildings, mt.truth_buildings);
     }
 }
-static void test_town(void) { town(0.2, CITY_RMS); }
-/* The targets where they are not met yet (make test-acceptance). */
+/* The target where it is not met yet (make test-acceptance). */
 static void test_accept_house_tree_facets(void) { house_tree(CITY_FACETS); }
-static void test_accept_town_rms(void) { town(CITY_RMS, CITY_RMS); }
 
 /* 1 when (x, y) lies in the xy projection of face f (crossing count; vertical faces never). */
 static int face_covers(const psimp_mesh *m, size_t f, double x, double y)
@@ -263,6 +260,5 @@ int main(void)
     RUN(test_ground_meets_walls);
     RUN(test_town);
     ACCEPT(test_accept_house_tree_facets);
-    ACCEPT(test_accept_town_rms);
     return TEST_END();
 }
