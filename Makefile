@@ -53,7 +53,7 @@ $(BUILD)/bench/%: bench/%.c $(HEADERS)
 	$(CC) $(STRICT) -O2 -g $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
 
 test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene
-	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)"
+	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)" "sh tests/test_determinism.sh $(BUILD)"
 
 # The acceptance tests of issue targets not met yet (ACCEPT in tests/test.h): expected to fail
 # until those issues are resolved; not part of `make test` or CI.

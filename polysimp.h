@@ -26,8 +26,12 @@
      from different threads, nothing starts threads. Every allocation goes through the hooks with
      the alloc_ctx of the call's options, and is freed on every error path. Outputs are zeroed on
      failure; every *_free accepts a zeroed object and may be called twice. Same input, options
-     and build give bit-identical output. Double precision throughout the geometric core, in a
-     normalized frame (centre at 0, scene in the unit disk); options stay in world units (metres).
+     and build give bit-identical output; so do gcc and clang, C and C++, -O0 to -O3, with or
+     without -march=native (tests/test_determinism.sh), provided GCC compiles the implementation
+     with -ffp-contract=off: GCC ignores the header's #pragma STDC FP_CONTRACT OFF and, outside
+     the ISO C modes (-std=gnu*, C++), fuses a*b+c into FMA where the CPU has it, which changes
+     last bits. Double precision throughout the geometric core, in a normalized frame (centre at
+     0, scene in the unit disk); options stay in world units (metres).
      x87 builds (FLT_EVAL_METHOD != 0) and -ffast-math are not supported.
 
    CONTENTS (search for the tag; each appears twice: declarations, then implementation)
@@ -7883,7 +7887,9 @@ static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simp
         cs = cos(dlt); sn = sin(dlt);
         cx = m[2] / m[5]; cy = m[4] / m[5];
         off = l[0] * cx + l[1] * cy + l[2];
-        na = cs * l[0] - sn * l[1]; nb = sn * l[0] + cs * l[1];
+        /* nb in this operand order: GCC's vectorizer turns the (cs l0 - sn l1, sn l0 + cs l1)
+         * pair into one fused fmaddsub under -march=native even with -ffp-contract=off */
+        na = cs * l[0] - sn * l[1]; nb = cs * l[1] + sn * l[0];
         l[0] = na; l[1] = nb; l[2] = off - na * cx - nb * cy;
         w.step[i] = 1.0; w.cur[i] = 1.0;
         ++*snapped;
