@@ -15461,10 +15461,12 @@ static void psimp__seg_snap(psimp_segment2 *s, double ct, double st)
     s->x0 = mx - h * ux; s->y0 = my - h * uy; s->x1 = mx + h * ux; s->y1 = my + h * uy;
 }
 
+#define PSIMP__SEG_MAINS 8 /* main directions kept per building: more is not a building's plan */
+
 /* Groups segments closer than `link` (buildings), then within each group greedily clusters
  * directions modulo 90 degrees around the longest unassigned segment (within `snap` radians),
- * and snaps each member to the cluster's length-weighted mean direction. */
-#define PSIMP__SEG_MAINS 8 /* main directions kept per building: more is not a building's plan */
+ * and snaps each member to the cluster's length-weighted mean direction. Short outline pieces of
+ * a light cluster are dropped, or with buildings_known turned onto a nearby main direction. */
 static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double link, double snap)
 {
     psimp_segment2 *S = R->out->segments;
