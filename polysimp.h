@@ -1636,6 +1636,9 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
  * max_multi is 0: a classifier's roof points under a tree keep their roof. */
 PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_plane_reject_options *opt,
                                                                     const psimp_point_roles *roles);
+/* The segment options the pipeline uses for points of these roles: *opt (NULL: the defaults),
+ * with buildings_known set when building classes decided the roles. */
+PSIMP_API psimp_segment_options psimp_segment_options_for(const psimp_segment_options *opt, const psimp_point_roles *roles);
 
 /* Appends the four sides of the xy bounding box of `cloud` to `segments` (provenance
  * PSIMP_SEGMENT_EXTENT, facade likelihood 1, no planes): a tile's border then bounds the cells,
@@ -22336,6 +22339,13 @@ static psimp_result psimp__planes_shrink(psimp_planes *pl, size_t planes, size_t
     return PSIMP_OK;
 }
 
+PSIMP_API psimp_segment_options psimp_segment_options_for(const psimp_segment_options *opt, const psimp_point_roles *roles)
+{
+    psimp_segment_options o = opt ? *opt : psimp_segment_options_default();
+    if (roles && roles->building_source == PSIMP_ROLES_CLASSES) o.buildings_known = 1;
+    return o;
+}
+
 PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_plane_reject_options *opt,
                                                                     const psimp_point_roles *roles)
 {
@@ -23246,7 +23256,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     if ((r = psimp_planes_detect(pc, &o.planes, &planes)) != PSIMP_OK) goto done;
     if (!o.no_roles) {
         psimp_plane_reject_options ro = psimp_plane_reject_options_for(&o.reject, &roles);
-        if (roles.building_source == PSIMP_ROLES_CLASSES) o.segments.buildings_known = 1;
+        o.segments = psimp_segment_options_for(&o.segments, &roles);
         if ((r = psimp_planes_reject(pc, &ro, &planes, &rep.planes_rejected)) != PSIMP_OK) goto done;
         if ((r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK) goto done;
     }

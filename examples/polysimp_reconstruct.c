@@ -233,7 +233,7 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, const psi
     t = cli_now_ms();
     if ((r = psimp_planes_detect(pc, &o->planes, &planes)) != PSIMP_OK) { cli_fail("planes", psimp_result_string(r)); goto done; }
     if (!o->no_roles) o->reject = psimp_plane_reject_options_for(&o->reject, &roles);
-    if (!o->no_roles && roles.building_source == PSIMP_ROLES_CLASSES) o->segments.buildings_known = 1;
+    if (!o->no_roles) o->segments = psimp_segment_options_for(&o->segments, &roles);
     if (!o->no_roles && ((r = psimp_planes_reject(pc, &o->reject, &planes, &rejected)) != PSIMP_OK ||
                          (r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK)) {
         cli_fail("planes", psimp_result_string(r));

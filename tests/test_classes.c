@@ -43,6 +43,10 @@ static void test_class_sets(void)
         ro.max_multi = 0.0;
         CHECK(psimp_plane_reject_options_for(&ro, &roles).max_multi == 0.0);
         CHECK(psimp_plane_reject_options_for(&ro, NULL).max_multi == 0.0);
+        CHECK(!psimp_segment_options_for(NULL, &roles).buildings_known);
+        roles.building_source = PSIMP_ROLES_CLASSES;
+        CHECK(psimp_segment_options_for(NULL, &roles).buildings_known);
+        CHECK(!psimp_segment_options_for(NULL, NULL).buildings_known);
     }
 }
 
