@@ -22452,71 +22452,217 @@ static void psimp__scene_mask_face(const psimp_partition *p, psimp_index f, cons
     }
 }
 
-/* The ground mesh need not have a vertex per terrain node: the coarsest grid of stride 2^k
- * (k <= PSIMP__SCENE_MAX_STRIDE_LOG) whose bilinear surface stays within
- * PSIMP__SCENE_STRIDE_TOLERANCE of the supported nodes (an RMS over them) is meshed instead, so a flat or
- * gently rolling tile gives a few thousand faces, not two per square metre. A coarse node takes
- * its fine node's height and coverage; the last row and column may lie up to a stride beyond the
- * fine grid (clamped), so nothing of the data area is lost. The largest stride bounds that
- * margin, and the ground squares cut around the buildings, to a few metres. */
-#define PSIMP__SCENE_MAX_STRIDE_LOG 2
-#define PSIMP__SCENE_STRIDE_TOLERANCE 0.02 /* metres: well under airborne noise */
+/* The ground mesh: a right-triangulated irregular network (RTIN, the bintree of right triangles
+ * whose longest-edge bisections give conforming meshes) over the terrain grid, cut into square
+ * blocks of 2^PSIMP__SCENE_TIN_LOG squares that share their border nodes. A triangle is split
+ * while a bisection under it misses its midpoint node by more than PSIMP__SCENE_TIN_TOLERANCE
+ * (the RTIN measure: a bound on the final error only in practice, not in theory), or while it
+ * holds both unit triangles to mesh and ones to leave out (outside the data area, or inside a
+ * building). Errors and those flags are gathered at the hypotenuse midpoints, which the two
+ * triangles of a diamond share, from the smallest triangles up: a split forces the split of the
+ * neighbour across the hypotenuse and of every ancestor, so the mesh has no crack. A triangle of
+ * unit legs is meshed when its three nodes are covered (the data area) and the four nodes of its
+ * square are not all in buildings: the ground runs on under the walls, inside the solid, and
+ * leaves no gap along them. */
+#define PSIMP__SCENE_TIN_LOG 7            /* 128-square blocks: a block's triangle walk stays short */
+#define PSIMP__SCENE_TIN_TOLERANCE 0.05   /* metres: a third of the 0.15 m the ground is held to */
+enum { PSIMP__TIN_MESH = 1, PSIMP__TIN_OUT = 2 };
+/* node bits of psimp__scene_tin.square */
+enum { PSIMP__TIN_COVERED = 1, PSIMP__TIN_INSIDE = 2 };
 
-/* Height of coarse node (i, j) of stride s: the fine node's, clamped to the grid. */
-static double psimp__scene_coarse_z(const psimp_terrain *T, size_t s, size_t i, size_t j)
+typedef struct psimp__scene_tin {
+    const psimp_terrain *T;
+    const unsigned char *mask;   /* T->nx * T->ny: node in a building */
+    size_t side, px, py;         /* block side in squares; padded grid nodes */
+    double *err;                 /* px * py */
+    unsigned char *square;       /* px * py: PSIMP__TIN_COVERED (the node), PSIMP__TIN_INSIDE (the
+                                    unit square whose lower-left node it is lies in a building) */
+    unsigned char *flag;         /* px * py: PSIMP__TIN_* of the nodes of the diamond around it */
+    psimp_index *vmap;           /* px * py */
+    size_t tris, verts;
+    psimp_index *idx;            /* 3 * tris when writing, else NULL */
+} psimp__scene_tin;
+
+/* Triangle `id` (>= 2) of a block's bintree: a, b (hypotenuse) and c (right angle), in squares. */
+static void psimp__tin_triangle(size_t id, size_t side, size_t v[6])
 {
-    size_t fi = i * s < T->nx ? i * s : T->nx - 1, fj = j * s < T->ny ? j * s : T->ny - 1;
-    return T->z[fj * T->nx + fi];
+    size_t ax = 0, ay = 0, bx = 0, by = 0, cx = 0, cy = 0;
+    if (id & 1u) { bx = by = cx = side; } else { ax = ay = cy = side; }
+    while ((id >>= 1) > 1) {
+        size_t mx = (ax + bx) >> 1, my = (ay + by) >> 1;
+        if (id & 1u) { bx = ax; by = ay; ax = cx; ay = cy; }
+        else { ax = bx; ay = by; bx = cx; by = cy; }
+        cx = mx; cy = my;
+    }
+    v[0] = ax; v[1] = ay; v[2] = bx; v[3] = by; v[4] = cx; v[5] = cy;
 }
 
-static double psimp__scene_stride_rms(const psimp_terrain *T, size_t s)
+static double psimp__tin_z(const psimp__scene_tin *S, size_t i, size_t j)
 {
-    size_t i, j, n = 0;
-    double ss = 0.0;
-    for (j = 0; j < T->ny; ++j)
-        for (i = 0; i < T->nx; ++i) {
-            size_t i0 = i / s, j0 = j / s;
-            double u = (double)(i % s) / (double)s, v = (double)(j % s) / (double)s, z;
-            if (T->support && !T->support[j * T->nx + i]) continue;
-            z = (1.0 - v) * ((1.0 - u) * psimp__scene_coarse_z(T, s, i0, j0) + u * psimp__scene_coarse_z(T, s, i0 + 1, j0)) +
-                v * ((1.0 - u) * psimp__scene_coarse_z(T, s, i0, j0 + 1) + u * psimp__scene_coarse_z(T, s, i0 + 1, j0 + 1));
-            ss += (z - T->z[j * T->nx + i]) * (z - T->z[j * T->nx + i]);
-            n++;
+    const psimp_terrain *T = S->T;
+    if (i >= T->nx) i = T->nx - 1;
+    if (j >= T->ny) j = T->ny - 1;
+    return T->z[j * T->nx + i];
+}
+
+/* PSIMP__TIN_MESH or _OUT of the unit triangle (a, b, c), a and b the diagonal of its square. */
+static unsigned char psimp__tin_unit(const psimp__scene_tin *S, size_t ax, size_t ay, size_t bx, size_t by, size_t cx, size_t cy)
+{
+    size_t px = S->px, sq = (ay < by ? ay : by) * px + (ax < bx ? ax : bx);
+    unsigned char all = (unsigned char)(S->square[ay * px + ax] & S->square[by * px + bx] & S->square[cy * px + cx]);
+    return (all & PSIMP__TIN_COVERED) && !(S->square[sq] & PSIMP__TIN_INSIDE) ? PSIMP__TIN_MESH : PSIMP__TIN_OUT;
+}
+
+/* Errors and flags of every diamond, smallest triangles first, over all blocks at once. */
+static void psimp__tin_errors(psimp__scene_tin *S)
+{
+    const psimp_terrain *T = S->T;
+    size_t side = S->side, ntri = 2 * side * side - 2, nparent = ntri - side * side, t, i, j;
+    size_t bxn = (S->px - 1) / side, byn = (S->py - 1) / side, bxi, byi;
+    for (j = 0; j < S->py; ++j)
+        for (i = 0; i < S->px; ++i) {
+            size_t k = j * S->px + i;
+            unsigned char f = 0;
+            if (i < T->nx && j < T->ny) {
+                size_t q = j * T->nx + i, nx = T->nx;
+                if (T->covered[q]) f |= PSIMP__TIN_COVERED;
+                if (i + 1 < T->nx && j + 1 < T->ny && S->mask[q] && S->mask[q + 1] && S->mask[q + nx] && S->mask[q + nx + 1])
+                    f |= PSIMP__TIN_INSIDE;
+            }
+            S->err[k] = 0.0;
+            S->square[k] = f;
+            S->flag[k] = 0;
         }
-    return n ? sqrt(ss / (double)n) : 0.0;
+    for (t = ntri; t-- > 0;) {
+        size_t v[6];
+        psimp__tin_triangle(t + 2, side, v);
+        for (byi = 0; byi < byn; ++byi)
+            for (bxi = 0; bxi < bxn; ++bxi) {
+                size_t ox = bxi * side, oy = byi * side, px = S->px;
+                size_t ax = ox + v[0], ay = oy + v[1], bx = ox + v[2], by = oy + v[3], cx = ox + v[4], cy = oy + v[5];
+                size_t mx = (ax + bx) >> 1, my = (ay + by) >> 1, m = my * px + mx;
+                double e = fabs(psimp__tin_z(S, mx, my) - 0.5 * (psimp__tin_z(S, ax, ay) + psimp__tin_z(S, bx, by)));
+                unsigned char f;
+                if (t >= nparent) { /* the two unit triangles below: (c, a, m) and (b, c, m) */
+                    f = (unsigned char)(psimp__tin_unit(S, ax, ay, cx, cy, mx, my) | psimp__tin_unit(S, bx, by, cx, cy, mx, my));
+                } else {
+                    size_t l = ((ay + cy) >> 1) * px + ((ax + cx) >> 1), r = ((by + cy) >> 1) * px + ((bx + cx) >> 1);
+                    if (S->err[l] > e) e = S->err[l];
+                    if (S->err[r] > e) e = S->err[r];
+                    f = (unsigned char)(S->flag[l] | S->flag[r]);
+                }
+                if (e > S->err[m]) S->err[m] = e;
+                S->flag[m] = (unsigned char)(S->flag[m] | f);
+            }
+    }
 }
 
-/* The terrain subsampled at stride s into `out` (z, support and covered arrays of its own). */
-static psimp_result psimp__scene_coarse(const psimp_terrain *T, size_t s, void *ctx, psimp_terrain *out)
+/* Emits (or counts, when S->idx is NULL) the triangles of the block at (ox, oy). */
+static void psimp__tin_extract(psimp__scene_tin *S, size_t ox, size_t oy)
 {
-    size_t i, j, nx = (T->nx - 2) / s + 2, ny = (T->ny - 2) / s + 2;
-    memset(out, 0, sizeof(*out));
+    size_t stack[2 * (2 * PSIMP__SCENE_TIN_LOG + 4)][6], top = 0, side = S->side, px = S->px;
+    stack[0][0] = ox; stack[0][1] = oy; stack[0][2] = ox + side; stack[0][3] = oy + side; stack[0][4] = ox + side; stack[0][5] = oy;
+    stack[1][0] = ox + side; stack[1][1] = oy + side; stack[1][2] = ox; stack[1][3] = oy; stack[1][4] = ox; stack[1][5] = oy + side;
+    top = 2;
+    while (top > 0) {
+        size_t v[6], mx, my, leaf, k, n[3];
+        unsigned char f;
+        memcpy(v, stack[--top], sizeof v);
+        mx = (v[0] + v[2]) >> 1; my = (v[1] + v[3]) >> 1;
+        leaf = (v[0] > v[4] ? v[0] - v[4] : v[4] - v[0]) + (v[1] > v[5] ? v[1] - v[5] : v[5] - v[1]) <= 1;
+        f = S->flag[my * px + mx];
+        if (!leaf && (S->err[my * px + mx] > PSIMP__SCENE_TIN_TOLERANCE || f == (PSIMP__TIN_MESH | PSIMP__TIN_OUT))) {
+            /* (c, a, m) then (b, c, m); pushed in reverse so the first is done first */
+            size_t *p = stack[top++];
+            p[0] = v[2]; p[1] = v[3]; p[2] = v[4]; p[3] = v[5]; p[4] = mx; p[5] = my;
+            p = stack[top++];
+            p[0] = v[4]; p[1] = v[5]; p[2] = v[0]; p[3] = v[1]; p[4] = mx; p[5] = my;
+            continue;
+        }
+        n[0] = v[1] * px + v[0]; n[1] = v[3] * px + v[2]; n[2] = v[5] * px + v[4];
+        if (leaf ? psimp__tin_unit(S, v[0], v[1], v[2], v[3], v[4], v[5]) != PSIMP__TIN_MESH : f != PSIMP__TIN_MESH) continue;
+        if (S->idx) {
+            /* counter-clockwise seen from above */
+            double cr = ((double)v[2] - (double)v[0]) * ((double)v[5] - (double)v[1]) -
+                        ((double)v[3] - (double)v[1]) * ((double)v[4] - (double)v[0]);
+            psimp_index *o = S->idx + 3 * S->tris;
+            o[0] = S->vmap[n[0]];
+            o[1] = S->vmap[cr > 0 ? n[1] : n[2]];
+            o[2] = S->vmap[cr > 0 ? n[2] : n[1]];
+        } else {
+            for (k = 0; k < 3; ++k) S->vmap[n[k]] = 0;
+        }
+        S->tris++;
+    }
+}
+
+/* The ground mesh of terrain T without the nodes of `mask` (see above). */
+static psimp_result psimp__scene_tin_mesh(const psimp_terrain *T, const unsigned char *mask, void *ctx, psimp_mesh *out)
+{
+    psimp__scene_tin S;
+    size_t side = 1, n, k, bx, by, bxn, byn, big = (T->nx > T->ny ? T->nx : T->ny) - 1;
+    psimp_result r = PSIMP_OK;
+    memset(out, 0, sizeof *out);
     out->alloc_ctx = ctx;
-    out->x0 = T->x0; out->y0 = T->y0; out->cell = T->cell * (double)s; out->rms = T->rms;
-    out->nx = nx; out->ny = ny;
-    out->z = PSIMP__CAST(double *, psimp__alloc_array(ctx, nx * ny, sizeof(double)));
-    out->support = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, nx * ny, 1));
-    out->covered = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, nx * ny, 1));
-    if (!out->z || !out->support || !out->covered) { psimp_terrain_free(out); return PSIMP_ERR_OUT_OF_MEMORY; }
-    for (j = 0; j < ny; ++j)
-        for (i = 0; i < nx; ++i) {
-            size_t fi = i * s < T->nx ? i * s : T->nx - 1, fj = j * s < T->ny ? j * s : T->ny - 1;
-            out->z[j * nx + i] = T->z[fj * T->nx + fi];
-            out->support[j * nx + i] = T->support ? T->support[fj * T->nx + fi] : 1;
-            out->covered[j * nx + i] = T->covered[fj * T->nx + fi];
-        }
-    return PSIMP_OK;
-}
-
-typedef struct psimp__scene_keep { const unsigned char *mask; } psimp__scene_keep;
-static int psimp__scene_keep_square(void *user, const psimp_terrain *T, size_t i, size_t j)
-{
-    const psimp__scene_keep *k = PSIMP__CAST(const psimp__scene_keep *, user);
-    size_t nx = T->nx;
-    const unsigned char *m = k->mask;
-    if (m[j * nx + i] && m[j * nx + i + 1] && m[(j + 1) * nx + i] && m[(j + 1) * nx + i + 1]) return 0;
-    return T->covered[j * nx + i] && T->covered[j * nx + i + 1] && T->covered[(j + 1) * nx + i] &&
-           T->covered[(j + 1) * nx + i + 1];
+    memset(&S, 0, sizeof S);
+    while (side < big && side < ((size_t)1 << PSIMP__SCENE_TIN_LOG)) side <<= 1;
+    if (side < 2) side = 2;
+    bxn = (T->nx - 2) / side + 1; byn = (T->ny - 2) / side + 1;
+    S.T = T; S.mask = mask; S.side = side; S.px = bxn * side + 1; S.py = byn * side + 1;
+    n = S.px * S.py;
+    S.err = PSIMP__CAST(double *, psimp__alloc_array(ctx, n, sizeof(double)));
+    S.square = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, n, 1));
+    S.flag = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, n, 1));
+    S.vmap = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n, sizeof(psimp_index)));
+    if (!S.err || !S.square || !S.flag || !S.vmap) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    psimp__tin_errors(&S);
+    for (k = 0; k < n; ++k) S.vmap[k] = PSIMP_NONE;
+    for (by = 0; by < byn; ++by)
+        for (bx = 0; bx < bxn; ++bx) psimp__tin_extract(&S, bx * side, by * side);
+    for (k = 0; k < n; ++k) S.verts += S.vmap[k] == 0;
+    if (S.verts >= (size_t)PSIMP_NONE || S.tris >= (size_t)PSIMP_NONE / 3) { r = PSIMP_ERR_TOO_LARGE; goto done; }
+    if (S.tris == 0) goto done;
+    out->positions = PSIMP__CAST(double *, psimp__alloc_array(ctx, S.verts, 3 * sizeof(double)));
+    out->face_offsets = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, S.tris + 1, sizeof(psimp_index)));
+    out->face_indices = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, S.tris, 3 * sizeof(psimp_index)));
+    out->face_group = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, S.tris, sizeof(psimp_index)));
+    out->groups = PSIMP__CAST(psimp_mesh_group *, psimp__calloc_array(ctx, 1, sizeof(psimp_mesh_group)));
+    if (!out->positions || !out->face_offsets || !out->face_indices || !out->face_group || !out->groups) {
+        r = PSIMP_ERR_OUT_OF_MEMORY;
+        goto done;
+    }
+    S.verts = 0;
+    for (k = 0; k < n; ++k) {
+        size_t i = k % S.px, j = k / S.px;
+        if (S.vmap[k] == PSIMP_NONE) continue;
+        S.vmap[k] = (psimp_index)S.verts;
+        out->positions[3 * S.verts] = T->x0 + (double)i * T->cell;
+        out->positions[3 * S.verts + 1] = T->y0 + (double)j * T->cell;
+        out->positions[3 * S.verts + 2] = T->z[j * T->nx + i];
+        S.verts++;
+    }
+    out->face_count = S.tris;
+    S.tris = 0;
+    S.idx = out->face_indices;
+    for (by = 0; by < byn; ++by)
+        for (bx = 0; bx < bxn; ++bx) psimp__tin_extract(&S, bx * side, by * side);
+    for (k = 0; k <= out->face_count; ++k) out->face_offsets[k] = (psimp_index)(3 * k);
+    out->vertex_count = S.verts;
+    out->group_count = 1;
+    memcpy(out->groups[0].name, "ground", 7);
+    out->groups[0].kind = PSIMP_SURFACE_GROUND;
+    out->groups[0].building = PSIMP_NONE;
+done:
+    psimp__free(ctx, S.err, n * sizeof(double));
+    psimp__free(ctx, S.square, n);
+    psimp__free(ctx, S.flag, n);
+    psimp__free(ctx, S.vmap, n * sizeof(psimp_index));
+    if (r != PSIMP_OK) {
+        psimp_mesh_free(out);
+        memset(out, 0, sizeof *out);
+        out->alloc_ctx = ctx;
+    }
+    return r;
 }
 
 /* Appends mesh b to mesh a (groups of b after a's, b freed). */
@@ -22979,8 +23125,6 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     psimp_lift_labelling lab;
     psimp_plane3 *pl = NULL;
     psimp_mesh ground;
-    psimp_terrain coarse;
-    psimp__scene_keep keep;
     unsigned char *mask = NULL;
     int32_t *labels = NULL;
     double *xyz = NULL;
@@ -22994,7 +23138,6 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     if (report) memset(report, 0, sizeof(*report));
     memset(&lab, 0, sizeof lab);
     memset(&ground, 0, sizeof ground);
-    memset(&coarse, 0, sizeof coarse);
     if (!cloud || !roles || roles->count != cloud->count || (cloud->count && !roles->role)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (planes && planes->labels && planes->point_count != cloud->count) return PSIMP_ERR_INVALID_ARGUMENT;
     if (lo.footprints && (!psimp__fp_valid(lo.footprints) || lo.footprints->feature_count >= PSIMP_NONE / 4))
@@ -23038,24 +23181,12 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
         if ((r = psimp_lift_mesh(partition, &lab, &lo, out, report)) != PSIMP_OK) goto done;
     }
     if (!(opt && opt->no_ground) && T->z && T->nx > 1 && T->ny > 1) {
-        size_t stride = 1, k;
-        for (k = 1; k <= PSIMP__SCENE_MAX_STRIDE_LOG; ++k) {
-            size_t s = (size_t)1 << k;
-            if (T->nx <= s || T->ny <= s) break;
-            if (psimp__scene_stride_rms(T, s) > PSIMP__SCENE_STRIDE_TOLERANCE) break;
-            stride = s;
-        }
-        if (stride > 1) {
-            if ((r = psimp__scene_coarse(T, stride, ctx, &coarse)) != PSIMP_OK) goto done;
-            T = &coarse;
-        }
         nodes = T->nx * T->ny;
         if (!(mask = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, nodes, 1)))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         if (partition)
             for (i = 0; i < partition->face_count; ++i)
                 if (lab.face_building[i] != PSIMP_NONE) psimp__scene_mask_face(partition, (psimp_index)i, T, mask);
-        keep.mask = mask;
-        if ((r = psimp_terrain_mesh(T, psimp__scene_keep_square, &keep, ctx, &ground)) != PSIMP_OK) goto done;
+        if ((r = psimp__scene_tin_mesh(T, mask, ctx, &ground)) != PSIMP_OK) goto done;
         if (report) report->ground_faces += ground.face_count;
         if ((r = psimp__scene_append(out, &ground)) != PSIMP_OK) goto done;
         if (report) { report->faces = out->face_count; report->vertices = out->vertex_count; }
@@ -23063,7 +23194,6 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
 done:
     psimp_lift_labelling_free(&lab);
     psimp_mesh_free(&ground);
-    psimp_terrain_free(&coarse);
     psimp__free(ctx, mask, nodes);
     psimp__free(ctx, xyz, n * 3 * sizeof(double));
     psimp__free(ctx, labels, n * sizeof(int32_t));

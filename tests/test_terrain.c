@@ -335,11 +335,121 @@ static void test_filter_errors(void)
     terrain_scene_free(&s);
 }
 
+/* The scene's ground mesh (psimp__scene_tin_mesh) over a 300 x 150 node grid (several RTIN
+ * blocks): hills, a kerb, a pond without data and two buildings. No crack (no vertex inside
+ * another face's edge), every face counter-clockwise seen from above, every vertex a terrain
+ * node, the data area outside the buildings covered, nothing over a building's inside, the
+ * terrain close to the mesh, and far fewer faces than the grid. */
+static int tin_inside(const double *a, const double *b, const double *c, double x, double y)
+{
+    double d0 = (b[0] - a[0]) * (y - a[1]) - (b[1] - a[1]) * (x - a[0]);
+    double d1 = (c[0] - b[0]) * (y - b[1]) - (c[1] - b[1]) * (x - b[0]);
+    double d2 = (a[0] - c[0]) * (y - c[1]) - (a[1] - c[1]) * (x - c[0]);
+    return d0 > 0.0 && d1 > 0.0 && d2 > 0.0;
+}
+/* The face of `m` over (x, y), or m->face_count. */
+static size_t tin_face_at(const psimp_mesh *m, double x, double y)
+{
+    size_t f;
+    for (f = 0; f < m->face_count; ++f) {
+        const psimp_index *v = m->face_indices + m->face_offsets[f];
+        if (tin_inside(m->positions + 3 * (size_t)v[0], m->positions + 3 * (size_t)v[1], m->positions + 3 * (size_t)v[2], x, y))
+            break;
+    }
+    return f;
+}
+static void test_ground_tin(void)
+{
+    enum { NX = 300, NY = 150 };
+    psimp_terrain T;
+    psimp_mesh m;
+    unsigned char *mask = (unsigned char *)calloc(NX * NY, 1);
+    psimp_index *at = (psimp_index *)malloc(NX * NY * sizeof(psimp_index));
+    size_t i, j, f, off_node = 0, cracks = 0, cw = 0, over_building = 0, missed = 0;
+    double worst = 0.0;
+    psimp_result r = PSIMP_OK;
+    memset(&T, 0, sizeof T);
+    T.x0 = 1000.0; T.y0 = 2000.0; T.cell = 1.0; T.nx = NX; T.ny = NY;
+    T.z = (double *)malloc(NX * NY * sizeof(double));
+    T.covered = (unsigned char *)malloc(NX * NY);
+    CHECK(mask && at && T.z && T.covered);
+    for (j = 0; j < NY; ++j)
+        for (i = 0; i < NX; ++i) {
+            double x = (double)i, y = (double)j, dx = x - 90.0, dy = y - 70.0;
+            T.z[j * NX + i] = 3.0 * sin(x / 40.0) * cos(y / 30.0) + (i > 180 ? 0.3 : 0.0) + 0.002 * x;
+            T.covered[j * NX + i] = dx * dx + dy * dy > 15.0 * 15.0;
+            mask[j * NX + i] = (i >= 20 && i <= 45 && j >= 100 && j <= 120) || (i >= 200 && i <= 203 && j >= 10 && j <= 140);
+        }
+    CHECK(psimp__scene_tin_mesh(&T, mask, NULL, &m) == PSIMP_OK);
+    CHECK(m.face_count > 0 && m.group_count == 1 && m.groups[0].kind == PSIMP_SURFACE_GROUND);
+    CHECKM(m.face_count < (NX - 1) * (NY - 1) / 2, "%zu faces over %d squares", m.face_count, (NX - 1) * (NY - 1));
+    for (i = 0; i < NX * NY; ++i) at[i] = PSIMP_NONE;
+    for (i = 0; i < m.vertex_count; ++i) {
+        const double *p = m.positions + 3 * i;
+        double fx = p[0] - T.x0, fy = p[1] - T.y0;
+        size_t xi = (size_t)(fx + 0.5), yj = (size_t)(fy + 0.5);
+        if (fx != (double)xi || fy != (double)yj || xi >= NX || yj >= NY || p[2] != T.z[yj * NX + xi]) off_node++;
+        else at[yj * NX + xi] = (psimp_index)i;
+    }
+    CHECKM(off_node == 0, "%zu vertices off the terrain nodes", off_node);
+    for (f = 0; f < m.face_count && off_node == 0; ++f) {
+        const psimp_index *v = m.face_indices + m.face_offsets[f];
+        const double *p[3];
+        double nx, ny, nz;
+        size_t e;
+        CHECK(m.face_offsets[f + 1] - m.face_offsets[f] == 3);
+        p[0] = m.positions + 3 * (size_t)v[0]; p[1] = m.positions + 3 * (size_t)v[1]; p[2] = m.positions + 3 * (size_t)v[2];
+        nx = (p[1][1] - p[0][1]) * (p[2][2] - p[0][2]) - (p[1][2] - p[0][2]) * (p[2][1] - p[0][1]);
+        ny = (p[1][2] - p[0][2]) * (p[2][0] - p[0][0]) - (p[1][0] - p[0][0]) * (p[2][2] - p[0][2]);
+        nz = (p[1][0] - p[0][0]) * (p[2][1] - p[0][1]) - (p[1][1] - p[0][1]) * (p[2][0] - p[0][0]);
+        if (nz <= 0.0) { cw++; continue; }
+        for (e = 0; e < 3; ++e) { /* the grid nodes strictly inside an edge: none may be a vertex */
+            long x0 = (long)(p[e][0] - T.x0), y0 = (long)(p[e][1] - T.y0);
+            long dx = (long)(p[(e + 1) % 3][0] - T.x0) - x0, dy = (long)(p[(e + 1) % 3][1] - T.y0) - y0;
+            long g = labs(dx) > labs(dy) ? labs(dx) : labs(dy), s;
+            if (dx != 0 && dy != 0 && labs(dx) != labs(dy)) { cracks++; continue; } /* RTIN edges: axis or diagonal */
+            for (s = 1; s < g; ++s)
+                if (at[(size_t)(y0 + s * dy / g) * NX + (size_t)(x0 + s * dx / g)] != PSIMP_NONE) cracks++;
+        }
+        for (j = 0; j < NY; ++j) /* the terrain nodes under the face against its plane */
+            for (i = 0; i < NX; ++i) {
+                double x = T.x0 + (double)i + 1e-7, y = T.y0 + (double)j + 2e-7, z;
+                if (!tin_inside(p[0], p[1], p[2], x, y)) continue;
+                z = p[0][2] - (nx * (x - p[0][0]) + ny * (y - p[0][1])) / nz;
+                if (fabs(z - T.z[j * NX + i]) > worst) worst = fabs(z - T.z[j * NX + i]);
+            }
+    }
+    CHECKM(cw == 0, "%zu faces not counter-clockwise", cw);
+    CHECKM(cracks == 0, "%zu cracks (a vertex inside an edge)", cracks);
+    for (j = 0; j + 1 < NY; ++j)
+        for (i = 0; i + 1 < NX; ++i) {
+            size_t q = j * NX + i;
+            int in_b = mask[q] && mask[q + 1] && mask[q + NX] && mask[q + NX + 1];
+            int data = T.covered[q] && T.covered[q + 1] && T.covered[q + NX] && T.covered[q + NX + 1];
+            double x = T.x0 + (double)i, y = T.y0 + (double)j;
+            if (i % 3 != 0 && !in_b) continue; /* a sample of the squares: the search is linear */
+            if (in_b) over_building += tin_face_at(&m, x + 0.3, y + 0.6) < m.face_count ||
+                                       tin_face_at(&m, x + 0.6, y + 0.3) < m.face_count;
+            else if (data) missed += tin_face_at(&m, x + 0.3, y + 0.6) == m.face_count ||
+                                     tin_face_at(&m, x + 0.6, y + 0.3) == m.face_count;
+        }
+    CHECKM(over_building == 0, "%zu squares inside a building under ground", over_building);
+    CHECKM(missed == 0, "%zu squares of the data area without ground", missed);
+    CHECKM(worst <= 2.0 * PSIMP__SCENE_TIN_TOLERANCE, "terrain %.3f m from the ground mesh", worst);
+    printf("ground tin: %zu faces, %zu vertices, terrain within %.3f m\n", m.face_count, m.vertex_count, worst);
+    psimp_mesh_free(&m);
+    FAULT_INJECT(r, { r = psimp__scene_tin_mesh(&T, mask, NULL, &m);
+                      if (r == PSIMP_OK) psimp_mesh_free(&m);
+                      else CHECK(m.face_count == 0 && m.positions == NULL); });
+    free(T.z); free(T.covered); free(mask); free(at);
+}
+
 int main(void)
 {
     RUN(test_plane_with_hole);
     RUN(test_covered_and_mesh);
     RUN(test_mesh_keep);
+    RUN(test_ground_tin);
     RUN(test_select);
     RUN(test_slide);
     RUN(test_fill_plane);
