@@ -3,6 +3,7 @@
 #ifndef POLYSIMP_CLI_H
 #define POLYSIMP_CLI_H
 #include "polysimp.h"
+#include <stdio.h>
 
 int psimp_cli_partition(int argc, char **argv);
 int psimp_cli_planes(int argc, char **argv);
@@ -25,4 +26,27 @@ int cli_parse_int(const char *opt, const char *s, int *out);
 int cli_fail(const char *what, const char *message);
 /* Progress on stderr ("stage 42%"), throttled; returns 0 (never cancels). user: int *quiet. */
 int cli_progress(void *user, const char *stage, double fraction);
+
+/* ---- one option vocabulary (examples/polysimp_options.c) ----
+ * cli_option_STAGE(o, v, opt) takes the option `o`, with `v` the next argument (NULL at the
+ * end), into the stage's options. It returns CLI_OPT_NONE (not one of the stage's),
+ * CLI_OPT_FLAG (taken, no value), CLI_OPT_VALUE (taken with v: skip it) or CLI_OPT_BAD (bad or
+ * missing value, message printed). The names and checks are the same in every subcommand;
+ * older spellings are aliases (--distance, --angle, --min-size, --min-length, --no-boundaries,
+ * --margin; --progress of graphcut). */
+enum { CLI_OPT_BAD = -1, CLI_OPT_NONE = 0, CLI_OPT_FLAG = 1, CLI_OPT_VALUE = 2 };
+typedef struct cli_common { int stats, quiet, ascii; } cli_common;
+int cli_option_common(const char *o, cli_common *c);                                     /* --stats --quiet --ascii */
+int cli_option_planes(const char *o, const char *v, psimp_plane_options *po);            /* --plane-distance ... */
+int cli_option_segments(const char *o, const char *v, psimp_segment_options *so);        /* --min-segment ... */
+int cli_option_kinetic(const char *o, const char *v, psimp_kinetic_options *ko);         /* --crossings ... */
+int cli_option_simplify(const char *o, const char *v, psimp_simplify_options *so);       /* --lambda1 ... */
+int cli_option_lift(const char *o, const char *v, psimp_lift_options *lo);               /* --epsilon-z ... */
+int cli_option_ground(const char *o, const char *v, psimp_ground_options *go);           /* --ground-cell ... */
+/* The usage lines of each group, for the subcommands' help texts. */
+void cli_usage_planes(FILE *f);
+void cli_usage_segments(FILE *f);
+void cli_usage_kinetic(FILE *f);
+void cli_usage_simplify(FILE *f);
+void cli_usage_ground(FILE *f);
 #endif

@@ -1,6 +1,8 @@
 /* polysimp graphcut: alpha-expansion (>>graphcut) on a labelling problem in a text file.
  *
- *   polysimp graphcut IN.txt [-o OUT.txt] [--stats] [--max-cycles N] [--rebuild] [--progress]
+ *   polysimp graphcut IN.txt [-o OUT.txt] [--stats] [--quiet] [--max-cycles N] [--rebuild]
+ * (progress on stderr when it is a terminal, as in every subcommand; --progress, the old flag
+ * for it, is still accepted)
  *
  * IN.txt: '#' comment lines, then `nodes N labels K edges E`, N lines of K unary costs ("inf"
  * forbids a label), E lines `u v w` (0-based nodes, Potts weight w paid when the labels differ).
@@ -16,12 +18,12 @@
 
 static void gc_usage(FILE *f)
 {
-    fprintf(f, "usage: polysimp graphcut IN.txt [-o OUT.txt] [--stats] [--max-cycles N] [--rebuild] [--progress]\n"
+    fprintf(f, "usage: polysimp graphcut IN.txt [-o OUT.txt] [--stats] [--quiet] [--max-cycles N] [--rebuild]\n"
                "  -o OUT.txt        write the labels, one per line\n"
                "  --stats           print 'polysimp stage=graphcut ...' on stdout\n"
-               "  --max-cycles N    at most N cycles over the labels (default 100)\n"
-               "  --rebuild         rebuild the max-flow network at every move (least memory)\n"
-               "  --progress        progress on stderr\n");
+               "  --quiet           no progress on stderr\n"
+               "  --max-cycles N    at most N cycles over the labels (0: the default, 100)\n"
+               "  --rebuild         rebuild the max-flow network at every move (least memory)\n");
 }
 
 /* Reads a whole file; returns 0 and prints an error on failure. */
@@ -67,7 +69,8 @@ static int gc_write_labels(const char *path, const psimp_index *labels, size_t n
 int psimp_cli_graphcut(int argc, char **argv)
 {
     const char *in = NULL, *out = NULL;
-    int stats = 0, progress = 0, quiet = 0, i, status = 1;
+    int i, status = 1;
+    cli_common common = {0, 0, 0};
     char *text = NULL;
     size_t size = 0, k;
     psimp_graphcut_text prob;
@@ -84,12 +87,13 @@ int psimp_cli_graphcut(int argc, char **argv)
         else if (!strcmp(a, "-o")) {
             if (++i >= argc) return cli_fail("graphcut", "-o needs a file name");
             out = argv[i];
-        } else if (!strcmp(a, "--stats")) stats = 1;
-        else if (!strcmp(a, "--progress")) progress = 1;
+        } else if (cli_option_common(a, &common)) continue;
         else if (!strcmp(a, "--rebuild")) opt.reuse_networks = -1;
         else if (!strcmp(a, "--max-cycles")) {
-            if (!cli_parse_int("--max-cycles", i + 1 < argc ? argv[++i] : NULL, &opt.max_cycles)) return 1;
-            if (opt.max_cycles == 0) return cli_fail("graphcut", "--max-cycles must be at least 1");
+            psimp_lift_options lo = psimp_lift_options_default(); /* the lift's --max-cycles: one name, one check */
+            if (cli_option_lift(a, i + 1 < argc ? argv[i + 1] : NULL, &lo) != CLI_OPT_VALUE) return 1;
+            opt.max_cycles = lo.max_cycles;
+            ++i;
         } else if (a[0] == '-' && a[1] != '\0') {
             fprintf(stderr, "polysimp: graphcut: unknown option '%s'\n", a);
             gc_usage(stderr);
@@ -121,7 +125,8 @@ int psimp_cli_graphcut(int argc, char **argv)
     labels = (psimp_index *)malloc((prob.problem.node_count ? prob.problem.node_count : 1) * sizeof(psimp_index));
     if (!labels) { psimp_graphcut_text_free(&prob); return cli_fail("graphcut", "out of memory"); }
     for (k = 0; k < prob.problem.node_count; ++k) labels[k] = PSIMP_NONE;
-    if (progress) { opt.progress = cli_progress; opt.progress_user = &quiet; }
+    opt.progress = cli_progress;
+    opt.progress_user = &common.quiet;
     t1 = cli_now_ms();
     r = psimp_graphcut_expand_stats(&prob.problem, &opt, labels, &eb, &ea, &st);
     t2 = cli_now_ms();
@@ -129,13 +134,13 @@ int psimp_cli_graphcut(int argc, char **argv)
         fprintf(stderr, "polysimp: graphcut: %s: %s\n", in, psimp_result_string(r));
         goto done;
     }
-    if (stats)
+    if (common.stats)
         printf("polysimp stage=graphcut nodes=%lu labels=%lu edges=%lu energy_before=%.6f energy_after=%.6f ms=%.3f"
                " cycles=%d moves=%lu accepted=%lu converged=%d parse_ms=%.3f\n",
                (unsigned long)prob.problem.node_count, (unsigned long)prob.problem.label_count,
                (unsigned long)prob.problem.edge_count, eb, ea, t2 - t1, st.cycles, (unsigned long)st.moves_tried,
                (unsigned long)st.moves_accepted, st.converged, t1 - t0);
-    if ((out || !stats) && !gc_write_labels(out, labels, prob.problem.node_count)) goto done;
+    if ((out || !common.stats) && !gc_write_labels(out, labels, prob.problem.node_count)) goto done;
     status = 0;
 done:
     free(labels);

@@ -1,8 +1,9 @@
 /* polysimp partition: 2D segments in, a (simplified) kinetic partition out.
  *
  *   polysimp partition IN.txt -o OUT.svg|OUT.obj|OUT.txt [--crossings K] [--time-threshold F]
- *            [--margin F] [--no-simplify] [--lambda1 F] [--lambda2 F] [--epsilon F]
+ *            [--box-margin F] [--no-simplify] [--lambda1 F] [--lambda2 F] [--epsilon F]
  *            [--alpha-max DEG] [--l-min F] [--svg-steps PREFIX] [--stats] [--quiet]
+ * (the option names of every subcommand: examples/polysimp_options.c)
  *
  * IN.txt: one segment `x0 y0 x1 y1` per line, blank lines and # comments allowed. OUT.svg: a
  * picture with histograms; OUT.obj: one face per polygon at z = 0, counter-clockwise from
@@ -21,20 +22,12 @@ typedef struct cli_partition_args {
 
 static void cli_partition_usage(FILE *f)
 {
-    fprintf(f,
-            "usage: polysimp partition IN.txt -o OUT.svg|OUT.obj|OUT.txt [options]\n"
-            "  --crossings K         crossings a growing segment may make before it stops (0)\n"
-            "  --time-threshold F    metres: still cross when the next intersection is nearer (off)\n"
-            "  --margin F            metres around the bounding box (5%% of its diagonal)\n"
-            "  --no-simplify         keep the kinetic partition as it is\n"
-            "  --lambda1 F           weight of edge collapses (concurrency)\n"
-            "  --lambda2 F           weight of right angles (orthogonality)\n"
-            "  --epsilon F           metres: largest distance for an edge collapse\n"
-            "  --alpha-max DEG       largest deviation from 90 degrees pulled to a right angle\n"
-            "  --l-min F             metres: shortest segment length considered relevant\n"
-            "  --svg-steps PREFIX    one SVG per outer simplification round: PREFIX_NNN.svg\n"
-            "  --stats               one line of figures per stage on stdout\n"
-            "  --quiet               no progress on stderr\n");
+    fprintf(f, "usage: polysimp partition IN.txt -o OUT.svg|OUT.obj|OUT.txt [options]\n"
+               "  --no-simplify         keep the kinetic partition as it is\n"
+               "  --svg-steps PREFIX    one SVG per outer simplification round: PREFIX_NNN.svg\n");
+    cli_usage_kinetic(f);
+    cli_usage_simplify(f);
+    fprintf(f, " output:    --stats (one line of figures per stage on stdout)  --quiet (no progress on stderr)\n");
 }
 
 static int cli_partition_parse(int argc, char **argv, cli_partition_args *a)
@@ -46,25 +39,23 @@ static int cli_partition_parse(int argc, char **argv, cli_partition_args *a)
     a->simp = psimp_simplify_options_default();
     for (i = 1; i < argc; ++i) {
         const char *o = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
-        int ok = 1;
+        int got = CLI_OPT_NONE;
+        cli_common c = {0, 0, 0};
         if (!strcmp(o, "-h") || !strcmp(o, "--help")) { cli_partition_usage(stdout); exit(0); }
-        else if (!strcmp(o, "-o")) { if (!v) ok = 0; else a->out = v; ++i; }
-        else if (!strcmp(o, "--stats")) a->stats = 1;
-        else if (!strcmp(o, "--quiet")) a->quiet = 1;
-        else if (!strcmp(o, "--no-simplify")) a->simplify = 0;
-        else if (!strcmp(o, "--svg-steps")) { if (!v) ok = 0; else a->svg_steps = v; ++i; }
-        else if (!strcmp(o, "--crossings")) { ok = cli_parse_int(o, v, &a->kin.crossings); ++i; }
-        else if (!strcmp(o, "--time-threshold")) { ok = cli_parse_double(o, v, &a->kin.crossing_time_threshold) && a->kin.crossing_time_threshold >= 0; ++i; }
-        else if (!strcmp(o, "--margin")) { ok = cli_parse_double(o, v, &a->kin.box_margin) && a->kin.box_margin >= 0; ++i; }
-        else if (!strcmp(o, "--lambda1")) { ok = cli_parse_double(o, v, &a->simp.lambda1) && a->simp.lambda1 >= 0; ++i; }
-        else if (!strcmp(o, "--lambda2")) { ok = cli_parse_double(o, v, &a->simp.lambda2) && a->simp.lambda2 >= 0; ++i; }
-        else if (!strcmp(o, "--epsilon")) { ok = cli_parse_double(o, v, &a->simp.epsilon) && a->simp.epsilon > 0; ++i; }
-        else if (!strcmp(o, "--alpha-max")) { ok = cli_parse_double(o, v, &a->simp.alpha_max) && a->simp.alpha_max >= 0 && a->simp.alpha_max < 45; ++i; }
-        else if (!strcmp(o, "--l-min")) { ok = cli_parse_double(o, v, &a->simp.l_min) && a->simp.l_min > 0; ++i; }
-        else if (o[0] == '-' && o[1] != '\0') { fprintf(stderr, "polysimp partition: unknown option '%s'\n", o); return 0; }
-        else if (!a->in) a->in = o;
+        else if (!strcmp(o, "-o") || !strcmp(o, "--svg-steps")) {
+            if (!v) { fprintf(stderr, "polysimp partition: %s needs a file name\n", o); return 0; }
+            if (o[1] == 'o') a->out = v; else a->svg_steps = v;
+            ++i;
+            continue;
+        }
+        else if (!strcmp(o, "--no-simplify")) { a->simplify = 0; continue; }
+        else if (cli_option_common(o, &c)) { a->stats |= c.stats; a->quiet |= c.quiet; continue; }
+        if ((got = cli_option_kinetic(o, v, &a->kin)) == CLI_OPT_NONE) got = cli_option_simplify(o, v, &a->simp);
+        if (got == CLI_OPT_BAD) return 0;
+        if (got != CLI_OPT_NONE) { i += got == CLI_OPT_VALUE; continue; }
+        if (o[0] == '-' && o[1] != '\0') { fprintf(stderr, "polysimp partition: unknown option '%s'\n", o); return 0; }
+        if (!a->in) a->in = o;
         else { fprintf(stderr, "polysimp partition: more than one input ('%s')\n", o); return 0; }
-        if (!ok) { fprintf(stderr, "polysimp partition: bad or missing value for %s\n", o); return 0; }
     }
     if (!a->in || !a->out) {
         fprintf(stderr, "polysimp partition: need an input file and -o OUT\n");

@@ -1,8 +1,9 @@
 /* polysimp planes: plane detection by region growing on a point cloud.
  *
- *   polysimp planes IN.ply|obj|xyz|las -o OUT.ply [--k N] [--distance F] [--angle DEG]
- *            [--min-size N] [--spacing F] [--noise F] [--pca-normals] [--no-orient]
- *            [--drop-class C] [--ascii] [--stats] [--quiet]
+ *   polysimp planes IN.ply|obj|xyz|las|laz -o OUT.ply [--k N] [--plane-distance F]
+ *            [--plane-angle DEG] [--min-region N] [--spacing F] [--noise F] [--pca-normals]
+ *            [--no-orient] [--drop-class C] [--ascii] [--stats] [--quiet]
+ * (the option names of every subcommand: examples/polysimp_options.c)
  *
  * OUT.ply: the points coloured by plane (a fixed colour per label, grey for none) with the
  * plane index as the `label` property. --stats prints
@@ -23,21 +24,14 @@ int psimp_cli_load_and_detect(const char *what, const char *in, const psimp_read
 
 int psimp_cli_plane_option(const char *o, const char *v, psimp_plane_options *po, psimp_read_options *ro, int *used)
 {
-    int ok = 1, iv = 0;
-    double dv = 0.0;
-    *used = 1;
-    if (!strcmp(o, "--pca-normals")) { po->normals = PSIMP_NORMALS_PCA; *used = 0; return 1; }
-    if (!strcmp(o, "--no-orient")) { po->orientation = PSIMP_ORIENT_NONE; *used = 0; return 1; }
-    if (!strcmp(o, "--k")) { ok = cli_parse_int(o, v, &iv) && iv >= 3 && iv <= 64; po->k = iv; }
-    else if (!strcmp(o, "--min-size")) { ok = cli_parse_int(o, v, &iv) && iv >= 3; po->min_region_size = (size_t)iv; }
-    else if (!strcmp(o, "--drop-class")) { ok = cli_parse_int(o, v, &iv) && iv <= 255; if (ok) psimp_read_options_drop_las_class(ro, (unsigned)iv); }
-    else if (!strcmp(o, "--distance")) { ok = cli_parse_double(o, v, &dv) && dv > 0; po->distance_threshold = dv; }
-    else if (!strcmp(o, "--angle")) { ok = cli_parse_double(o, v, &dv) && dv > 0 && dv < 90; po->normal_threshold = dv; }
-    else if (!strcmp(o, "--spacing")) { ok = cli_parse_double(o, v, &dv) && dv > 0; po->spacing = dv; }
-    else if (!strcmp(o, "--noise")) { ok = cli_parse_double(o, v, &dv) && dv > 0; po->noise = dv; }
-    else return 0;
-    if (!ok) { fprintf(stderr, "polysimp: bad or missing value for %s\n", o); return -1; }
-    return 1;
+    int r = cli_option_planes(o, v, po), c = 0;
+    if (r == CLI_OPT_NONE && !strcmp(o, "--drop-class")) {
+        if (!cli_parse_int(o, v, &c) || c > 255) { fprintf(stderr, "polysimp: %s takes a class from 0 to 255\n", o); return -1; }
+        psimp_read_options_drop_las_class(ro, (unsigned)c);
+        r = CLI_OPT_VALUE;
+    }
+    *used = r == CLI_OPT_VALUE;
+    return r == CLI_OPT_BAD ? -1 : r != CLI_OPT_NONE;
 }
 
 int psimp_cli_load_and_detect(const char *what, const char *in, const psimp_read_options *ro,
@@ -79,20 +73,10 @@ int psimp_cli_load_and_detect(const char *what, const char *in, const psimp_read
 
 static void cli_planes_usage(FILE *f)
 {
-    fprintf(f,
-            "usage: polysimp planes IN.ply|obj|xyz|las -o OUT.ply [options]\n"
-            "  --k N            neighbours for normals and growth (10)\n"
-            "  --distance F     metres: max point-to-plane distance (3 x measured noise)\n"
-            "  --angle DEG      max normal deviation from the plane (from noise, 15..45)\n"
-            "  --min-size N     smallest region in points (max(10, 2 (k + 1)))\n"
-            "  --spacing F      metres: point spacing (measured)\n"
-            "  --noise F        metres: noise (measured)\n"
-            "  --pca-normals    ignore the file's normals\n"
-            "  --no-orient      keep PCA normal signs (default: upwards, for aerial data)\n"
-            "  --drop-class C   LAS: drop points of classification C (repeatable)\n"
-            "  --ascii          ASCII PLY output\n"
-            "  --stats          figures on stdout\n"
-            "  --quiet          no progress on stderr\n");
+    fprintf(f, "usage: polysimp planes IN.ply|obj|xyz|las|laz -o OUT.ply [options]\n");
+    cli_usage_planes(f);
+    fprintf(f, " input:     --drop-class C (LAS: drop points of classification C; repeatable)\n"
+               " output:    --ascii (ASCII PLY)  --stats (figures on stdout)  --quiet (no progress on stderr)\n");
 }
 
 /* A fixed, well spread colour per label (golden-ratio hues); grey for -1. */
@@ -118,7 +102,8 @@ static void cli_label_colour(int32_t label, uint8_t *rgb)
 int psimp_cli_planes(int argc, char **argv)
 {
     const char *in = NULL, *out = NULL;
-    int stats = 0, quiet = 0, ascii = 0, i, rc;
+    int i, rc;
+    cli_common common = {0, 0, 0};
     psimp_plane_options po = psimp_plane_options_default();
     psimp_read_options ro = psimp_read_options_default();
     psimp_pointcloud cloud, view;
@@ -132,9 +117,7 @@ int psimp_cli_planes(int argc, char **argv)
         int used = 0, got;
         if (!strcmp(o, "-h") || !strcmp(o, "--help")) { cli_planes_usage(stdout); return 0; }
         if (!strcmp(o, "-o")) { if (!v) return cli_fail("planes", "-o needs a file name"); out = v; ++i; continue; }
-        if (!strcmp(o, "--stats")) { stats = 1; continue; }
-        if (!strcmp(o, "--quiet")) { quiet = 1; continue; }
-        if (!strcmp(o, "--ascii")) { ascii = 1; continue; }
+        if (cli_option_common(o, &common)) continue;
         got = psimp_cli_plane_option(o, v, &po, &ro, &used);
         if (got < 0) return 1;
         if (got > 0) { i += used; continue; }
@@ -144,7 +127,7 @@ int psimp_cli_planes(int argc, char **argv)
     }
     if (!in || !out) { fprintf(stderr, "polysimp planes: need an input file and -o OUT.ply\n"); cli_planes_usage(stderr); return 1; }
     if (!cli_ends_with(out, ".ply")) return cli_fail("planes", "the output must end in .ply");
-    rc = psimp_cli_load_and_detect("planes", in, &ro, &po, stats, quiet, &cloud, &planes);
+    rc = psimp_cli_load_and_detect("planes", in, &ro, &po, common.stats, common.quiet, &cloud, &planes);
     if (rc) return rc;
     rgb = (uint8_t *)malloc(cloud.count ? 3 * cloud.count : 1);
     if (!rgb) { psimp_planes_free(&planes); psimp_pointcloud_free(&cloud); return cli_fail("planes", "out of memory"); }
@@ -152,7 +135,7 @@ int psimp_cli_planes(int argc, char **argv)
     view = cloud;
     view.labels = planes.labels;
     memset(&diag, 0, sizeof diag);
-    r = psimp_pointcloud_save_ply(out, &view, rgb, ascii, &diag);
+    r = psimp_pointcloud_save_ply(out, &view, rgb, common.ascii, &diag);
     free(rgb);
     psimp_planes_free(&planes);
     psimp_pointcloud_free(&cloud);

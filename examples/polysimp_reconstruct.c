@@ -40,14 +40,16 @@ static void cli_rec_usage(FILE *f)
             "            point that makes it vegetation, 0.4)  --vegetation-planarity F (PCA planarity above\n"
             "            which a point next to an early return is vegetation, 0.15; negative: no test)\n"
             "            --no-roles (every point a building point, one ground plane: the paper's setting)\n"
-            " planes:    --plane-distance F (m)  --plane-angle DEG  --min-region N  --k N\n"
-            " segments:  --min-segment F (m)  --no-outlines\n"
-            " kinetic:   --crossings K  --time-threshold F (m)\n"
-            " simplify:  --lambda1 F (m)  --lambda2 F (m^2)  --epsilon F (m; default 0.6 point spacings)  --alpha-max DEG\n"
             " lift:      --epsilon-z F (m, 0.5)  --mu F (m, smallest feature, 0.5)  --facade-floor F (0.05)\n"
             "            --snap-z F (m, 0.02)  --ground-z F (m, fixed ground height; default fitted)\n"
             "            --pairwise-cap F (m, height differences counted in eq. 15 up to this; 2 epsilon-z;\n"
-            "            negative: no cap)  --no-ground  --no-bottoms  --max-cycles N\n");
+            "            negative: no cap)  --no-ground  --no-bottoms  --max-cycles N (graph-cut cycles, 100)\n");
+    cli_usage_planes(f);
+    cli_usage_segments(f);
+    cli_usage_kinetic(f);
+    cli_usage_simplify(f);
+    fprintf(f, "            (reconstruct's --epsilon default: 0.6 point spacings)\n");
+    cli_usage_ground(f);
 }
 
 static int cli_rec_double(const char *o, const char *v, double *out, double lo)
@@ -88,42 +90,29 @@ static const char *cli_rec_list(const uint32_t set[8], char *buf, size_t cap)
 
 static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
 {
-    int i, k;
+    int i;
     memset(a, 0, sizeof(*a));
     a->o = psimp_reconstruct_options_default();
     for (i = 1; i < argc; ++i) {
         const char *o = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
         int ok = 1, used = 1;
+        cli_common c = {0, 0, 0};
+        int got = CLI_OPT_NONE;
         if (!strcmp(o, "-h") || !strcmp(o, "--help")) { cli_rec_usage(stdout); exit(0); }
-        else if (!strcmp(o, "--stats")) { a->stats = 1; used = 0; }
-        else if (!strcmp(o, "--quiet")) { a->quiet = 1; used = 0; }
-        else if (!strcmp(o, "--ascii")) { a->ascii = 1; used = 0; }
-        else if (!strcmp(o, "--no-simplify")) { a->o.no_simplify = 1; used = 0; }
-        else if (!strcmp(o, "--no-outlines")) { a->o.segments.no_boundaries = 1; used = 0; }
-        else if (!strcmp(o, "--no-ground")) { a->o.lift.no_ground = 1; used = 0; }
-        else if (!strcmp(o, "--no-bottoms")) { a->o.lift.no_bottoms = 1; used = 0; }
+        if (cli_option_common(o, &c)) { a->stats |= c.stats; a->quiet |= c.quiet; a->ascii |= c.ascii; continue; }
+        if (got == CLI_OPT_NONE) got = cli_option_planes(o, v, &a->o.planes);
+        if (got == CLI_OPT_NONE) got = cli_option_segments(o, v, &a->o.segments);
+        if (got == CLI_OPT_NONE) got = cli_option_kinetic(o, v, &a->o.kinetic);
+        if (got == CLI_OPT_NONE) got = cli_option_simplify(o, v, &a->o.simplify);
+        if (got == CLI_OPT_NONE) got = cli_option_lift(o, v, &a->o.lift);
+        if (got == CLI_OPT_NONE) got = cli_option_ground(o, v, &a->o.classes.ground);
+        if (got == CLI_OPT_BAD) return 0;
+        if (got != CLI_OPT_NONE) { i += got == CLI_OPT_VALUE; continue; }
+        if (!strcmp(o, "--no-simplify")) { a->o.no_simplify = 1; used = 0; }
         else if (!strcmp(o, "-o")) { ok = v != NULL; a->out = v; }
         else if (!strcmp(o, "--svg")) { ok = v != NULL; a->svg = v; }
         else if (!strcmp(o, "--footprints")) { ok = v != NULL; a->footprints = v; }
-        else if (!strcmp(o, "--plane-distance")) ok = cli_rec_double(o, v, &a->o.planes.distance_threshold, 0);
-        else if (!strcmp(o, "--plane-angle")) ok = cli_rec_double(o, v, &a->o.planes.normal_threshold, 0);
-        else if (!strcmp(o, "--min-region")) { ok = cli_parse_int(o, v, &k); a->o.planes.min_region_size = (size_t)k; }
-        else if (!strcmp(o, "--k")) ok = cli_parse_int(o, v, &a->o.planes.k);
-        else if (!strcmp(o, "--min-segment")) ok = cli_rec_double(o, v, &a->o.segments.min_length, 0);
-        else if (!strcmp(o, "--crossings")) ok = cli_parse_int(o, v, &a->o.kinetic.crossings);
-        else if (!strcmp(o, "--time-threshold")) ok = cli_rec_double(o, v, &a->o.kinetic.crossing_time_threshold, 0);
-        else if (!strcmp(o, "--lambda1")) ok = cli_rec_double(o, v, &a->o.simplify.lambda1, 0);
-        else if (!strcmp(o, "--lambda2")) ok = cli_rec_double(o, v, &a->o.simplify.lambda2, 0);
-        else if (!strcmp(o, "--epsilon")) ok = cli_rec_double(o, v, &a->o.simplify.epsilon, 0);
-        else if (!strcmp(o, "--alpha-max")) ok = cli_rec_double(o, v, &a->o.simplify.alpha_max, 0);
-        else if (!strcmp(o, "--epsilon-z")) ok = cli_rec_double(o, v, &a->o.lift.epsilon_z, 0);
-        else if (!strcmp(o, "--mu")) ok = cli_rec_double(o, v, &a->o.lift.mu, 0);
-        else if (!strcmp(o, "--facade-floor")) ok = cli_rec_double(o, v, &a->o.lift.facade_floor, 0) && a->o.lift.facade_floor <= 1;
-        else if (!strcmp(o, "--snap-z")) ok = cli_rec_double(o, v, &a->o.lift.snap_z, 0);
-        else if (!strcmp(o, "--ground-z")) { ok = cli_parse_double(o, v, &a->o.lift.ground_z); a->o.lift.ground_mode = PSIMP_GROUND_FIXED; }
-        else if (!strcmp(o, "--max-cycles")) ok = cli_parse_int(o, v, &a->o.lift.max_cycles);
         else if (!strcmp(o, "--epsg")) ok = cli_parse_int(o, v, &a->epsg);
-        else if (!strcmp(o, "--pairwise-cap")) ok = cli_parse_double(o, v, &a->o.lift.pairwise_cap);
         else if (!strcmp(o, "--ground-classes")) { ok = cli_rec_classes(o, v, a->o.classes.ground_classes); a->classes_given |= CLI_REC_GROUND; }
         else if (!strcmp(o, "--building-classes")) { ok = cli_rec_classes(o, v, a->o.classes.building_classes); a->classes_given |= CLI_REC_BUILDING; }
         else if (!strcmp(o, "--ignore-classes")) { ok = cli_rec_classes(o, v, a->o.classes.ignore_classes); a->classes_given |= CLI_REC_IGNORE; }

@@ -1,9 +1,10 @@
 /* polysimp segments: 2D line segments from a point cloud (planes, intersections, facades,
  * outlines), in the text format that `polysimp partition` reads.
  *
- *   polysimp segments IN.ply|obj|xyz|las -o OUT.txt [--svg OUT.svg] [--footprints FP.txt]
- *            [--support F] [--gap F] [--min-length F] [--cell F] [--no-boundaries]
+ *   polysimp segments IN.ply|obj|xyz|las|laz -o OUT.txt [--svg OUT.svg] [--footprints FP.txt]
+ *            [--support F] [--gap F] [--min-segment F] [--segment-cell F] [--no-outlines]
  *            [plane options of `polysimp planes`] [--stats] [--quiet]
+ * (--cell is the old spelling of --segment-cell here; the names: examples/polysimp_options.c)
  *
  * OUT.txt: one segment `x0 y0 x1 y1` per line (world coordinates). OUT.svg: the segments seen
  * from above, coloured by provenance (intersection red, facade blue, outline green, footprint
@@ -21,15 +22,12 @@ int psimp_cli_load_and_detect(const char *what, const char *in, const psimp_read
 
 static void cli_segments_usage(FILE *f)
 {
-    fprintf(f,
-            "usage: polysimp segments IN.ply|obj|xyz|las -o OUT.txt [--svg OUT.svg] [options]\n"
-            "  --footprints FP.txt  footprint segments (x0 y0 x1 y1 lines) to append\n"
-            "  --support F      metres: support distance of intersection lines (3 x spacing)\n"
-            "  --gap F          metres: support gaps that split a segment (4 x spacing)\n"
-            "  --min-length F   metres: shortest segment kept (4 x spacing)\n"
-            "  --cell F         metres: occupancy cell of region outlines (1.5 x spacing)\n"
-            "  --no-boundaries  no region outlines\n"
-            "  plus the plane options of 'polysimp planes --help', --stats and --quiet\n");
+    fprintf(f, "usage: polysimp segments IN.ply|obj|xyz|las|laz -o OUT.txt [--svg OUT.svg] [options]\n"
+               "  --footprints FP.txt  footprint segments (x0 y0 x1 y1 lines) to append\n");
+    cli_usage_segments(f);
+    cli_usage_planes(f);
+    fprintf(f, " input:     --drop-class C (LAS: drop points of classification C; repeatable)\n"
+               " output:    --stats (figures on stdout)  --quiet (no progress on stderr)\n");
 }
 
 /* The segments seen from above (y up), coloured by provenance. Returns 0 or -1. */
@@ -69,7 +67,7 @@ static int cli_write_svg(const char *path, const psimp_segment_set *s)
 
 typedef struct cli_segments_args {
     const char *in, *out, *svg, *footprints;
-    int stats, quiet;
+    cli_common c;            /* --stats, --quiet */
     psimp_plane_options po;
     psimp_read_options ro;
     psimp_segment_options so;
@@ -81,8 +79,7 @@ static int cli_segments_parse(int argc, char **argv, cli_segments_args *a)
     int i;
     for (i = 1; i < argc; ++i) {
         const char *o = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
-        int used = 0, got, ok = 1;
-        double dv = 0.0;
+        int used = 0, got;
         if (!strcmp(o, "-h") || !strcmp(o, "--help")) { cli_segments_usage(stdout); return 0; }
         if (!strcmp(o, "-o") || !strcmp(o, "--svg") || !strcmp(o, "--footprints")) {
             if (!v) { fprintf(stderr, "polysimp segments: %s needs a file name\n", o); return -1; }
@@ -90,19 +87,10 @@ static int cli_segments_parse(int argc, char **argv, cli_segments_args *a)
             ++i;
             continue;
         }
-        if (!strcmp(o, "--stats")) { a->stats = 1; continue; }
-        if (!strcmp(o, "--quiet")) { a->quiet = 1; continue; }
-        if (!strcmp(o, "--no-boundaries")) { a->so.no_boundaries = 1; continue; }
-        if (!strcmp(o, "--support") || !strcmp(o, "--gap") || !strcmp(o, "--min-length") || !strcmp(o, "--cell")) {
-            ok = cli_parse_double(o, v, &dv) && dv > 0;
-            if (!ok) { fprintf(stderr, "polysimp segments: bad or missing value for %s\n", o); return -1; }
-            if (o[2] == 's') a->so.support_distance = dv;
-            else if (o[2] == 'g') a->so.gap = dv;
-            else if (o[2] == 'm') a->so.min_length = dv;
-            else a->so.boundary_cell = dv;
-            ++i;
-            continue;
-        }
+        if (cli_option_common(o, &a->c)) continue;
+        got = cli_option_segments(!strcmp(o, "--cell") ? "--segment-cell" : o, v, &a->so);
+        if (got == CLI_OPT_BAD) return -1;
+        if (got != CLI_OPT_NONE) { i += got == CLI_OPT_VALUE; continue; }
         got = psimp_cli_plane_option(o, v, &a->po, &a->ro, &used);
         if (got < 0) return -1;
         if (got > 0) { i += used; continue; }
@@ -138,9 +126,9 @@ int psimp_cli_segments(int argc, char **argv)
         snprintf(msg, sizeof msg, "%s: %s%s%s", a.footprints, psimp_result_string(r), diag.message[0] ? ": " : "", diag.message);
         return cli_fail("segments", msg);
     }
-    rc = psimp_cli_load_and_detect("segments", a.in, &a.ro, &a.po, a.stats, a.quiet, &cloud, &planes);
+    rc = psimp_cli_load_and_detect("segments", a.in, &a.ro, &a.po, a.c.stats, a.c.quiet, &cloud, &planes);
     if (rc) { psimp_segments_free_array(NULL, fp, fp_count); return rc; }
-    quiet_flag = a.quiet;
+    quiet_flag = a.c.quiet;
     a.so.footprints = fp; a.so.footprint_count = fp_count;
     a.so.progress = cli_progress; a.so.progress_user = &quiet_flag;
     t0 = cli_now_ms();
@@ -153,7 +141,7 @@ int psimp_cli_segments(int argc, char **argv)
         return cli_fail("segments", msg);
     }
     for (i = 0; i < set.count; ++i) if (set.provenance[i] >= 0 && set.provenance[i] <= 3) nprov[set.provenance[i]]++;
-    if (a.stats)
+    if (a.c.stats)
         printf("polysimp stage=segments segments=%zu ms=%.1f intersection=%zu facade=%zu boundary=%zu footprint=%zu peak_kb=%ld\n",
                set.count, cli_now_ms() - t0, nprov[0], nprov[1], nprov[2], nprov[3], cli_peak_kb());
     memset(&diag, 0, sizeof diag);

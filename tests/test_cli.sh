@@ -149,5 +149,26 @@ expect_fail reconstruct_footprints_far "$bin" reconstruct "$tmp/town.las" -o "$t
 if grep -q 'coordinate system' "$tmp/err"; then ok footprints_far_message; else bad footprints_far_message; cat "$tmp/err"; fi
 expect_fail reconstruct_footprints_missing "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --footprints "$tmp/none.geojson" --quiet
 
+# one option vocabulary: the same names and checks in every subcommand, the old spellings aliases
+"$bin" planes "$tmp/scene.ply" -o "$tmp/v1.ply" --plane-distance 0.08 --min-region 40 --quiet 2>"$tmp/err"
+"$bin" planes "$tmp/scene.ply" -o "$tmp/v2.ply" --distance 0.08 --min-size 40 --quiet 2>"$tmp/err"
+if [ -s "$tmp/v1.ply" ] && cmp -s "$tmp/v1.ply" "$tmp/v2.ply"; then ok vocabulary_planes_aliases; else bad vocabulary_planes_aliases; fi
+"$bin" segments "$tmp/scene.ply" -o "$tmp/v1.txt" --min-segment 1.5 --no-outlines --plane-angle 20 --quiet 2>"$tmp/err"
+"$bin" segments "$tmp/scene.ply" -o "$tmp/v2.txt" --min-length 1.5 --no-boundaries --angle 20 --quiet 2>"$tmp/err"
+if [ -s "$tmp/v1.txt" ] && cmp -s "$tmp/v1.txt" "$tmp/v2.txt"; then ok vocabulary_segments_aliases; else bad vocabulary_segments_aliases; fi
+"$bin" partition "$tmp/seg.txt" -o "$tmp/v1.txt" --box-margin 3 --quiet 2>"$tmp/err"
+"$bin" partition "$tmp/seg.txt" -o "$tmp/v2.txt" --margin 3 --quiet 2>"$tmp/err"
+if [ -s "$tmp/v1.txt" ] && cmp -s "$tmp/v1.txt" "$tmp/v2.txt"; then ok vocabulary_partition_aliases; else bad vocabulary_partition_aliases; fi
+for sub in planes segments reconstruct; do
+  case $sub in planes) out="$tmp/x.ply" ;; segments) out="$tmp/x.txt" ;; *) out="$tmp/x.obj" ;; esac
+  expect_fail "vocabulary_k_$sub" "$bin" $sub "$tmp/scene.ply" -o "$out" --k 2 --quiet
+  if grep -q 'from 3 to 64' "$tmp/err"; then ok "vocabulary_k_message_$sub"; else bad "vocabulary_k_message_$sub"; cat "$tmp/err"; fi
+  expect_fail "vocabulary_angle_$sub" "$bin" $sub "$tmp/scene.ply" -o "$out" --plane-angle 95 --quiet
+done
+expect_fail vocabulary_alpha_partition "$bin" partition "$tmp/seg.txt" -o "$tmp/x.svg" --alpha-max 50
+expect_fail vocabulary_alpha_reconstruct "$bin" reconstruct "$tmp/scene.ply" -o "$tmp/x.obj" --alpha-max 50 --quiet
+if "$bin" graphcut "$tmp/gc.txt" -o "$tmp/l1.txt" --quiet 2>"$tmp/err" && "$bin" graphcut "$tmp/gc.txt" -o "$tmp/l2.txt" --progress 2>"$tmp/err" &&
+   cmp -s "$tmp/l1.txt" "$tmp/l2.txt"; then ok vocabulary_graphcut_quiet; else bad vocabulary_graphcut_quiet; fi
+
 echo "$pass passed, $fail failed"
 [ "$fail" -eq 0 ]
