@@ -51,6 +51,7 @@
      >>svg        SVG pictures of partitions and meshes
      >>classes    point roles (ground, building, vegetation, ignored), footprints, the lift of a scene
      >>pipeline   psimp_reconstruct: the whole pipeline in one call
+     >>tiles      tiles with tile-independent buildings; CityJSON Text Sequences
 
    The ABI is not promised across minor versions; new option fields go at the end.
 */
@@ -1783,6 +1784,108 @@ PSIMP_API double psimp_reconstruct_epsilon(const psimp_planes *planes, double ep
  * diagonal already covers it, else the largest shortfall plus 1% of the diagonal plus 0.1. */
 PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, const psimp_segment_set *segments,
                                               double margin);
+
+/* =========================================================================
+ * >>tiles   Tiles with tile-independent buildings; CityJSON Text Sequences [api]
+ * =========================================================================
+ * A city is cut into tiles: a core rectangle [x0, x1) x [y0, y1) and the points of a margin of
+ * `overlap` metres around it. psimp_tile_reconstruct models each building from the points near
+ * it alone, so that its model does not depend on where the tile borders fell:
+ * - Buildings: the 8-connected cells of a grid of `cell` metres, anchored at world 0, that hold
+ *   building points (a LAS building class when the tile's classification holds one, else the
+ *   roles of psimp_point_roles_compute run on the tile).
+ * - Ownership: a building belongs to the tile whose core holds the centre of its cells' box.
+ * - Model: the points in that box grown by `pad`, less the building points of other buildings,
+ *   sorted by x, y, z, classification, returns, label, normal (input order does not matter), go
+ *   through psimp_reconstruct; every building of that mesh is written.
+ * - Cut: a building whose box plus pad, or whose cells' neighbours, reach beyond the margin may
+ *   lack points: the tile still writes it when it owns it, and counts it in report->cut.
+ * GUARANTEE. With the same options and report->cut == 0 in every tile, each building is written
+ * by exactly one tile, and its feature line is byte-identical whatever the tile size, origin,
+ * point order or file split, when building classes decided (report->building_source
+ * PSIMP_ROLES_CLASSES) and every tile stores a point with the same coordinates bits (LAS with
+ * one scale and offset for the whole job, as `polysimp tile` writes). overlap >=
+ * max_building_size / 2 + pad + 2 cell (the default) makes cut == 0 for every building up to
+ * max_building_size across. Without building classes the building points come from the ground
+ * filter and the height test over the tile, which differ near its border: a building whose
+ * points came out the same in both tilings still gets the same bytes (the crop is the same),
+ * but near a border it may not; there is no tolerance promised.
+ * OUTPUT (CityJSONSeq, CityJSON 2.0): psimp_cityjsonseq_header_write writes the first line,
+ *   {"type":"CityJSON","version":"2.0","transform":{"scale":[s,s,s],"translate":[X,Y,Z]},
+ *    "CityObjects":{},"vertices":[],"metadata":{...}}
+ * with the job's transform; psimp_tile_reconstruct writes one line per building,
+ *   {"type":"CityJSONFeature","id":"ID","CityObjects":{"ID":{"type":"Building",...}},
+ *    "vertices":[[x,y,z],...]}
+ * (the Building as psimp_cityjson_write writes it; integer vertices in the job's transform),
+ * sorted by id in byte order (strcmp), so that the lines of all tiles sorted by id are the
+ * city's sequence. ID is id_prefix, then "X_Y": the grid indices of the building's first cell
+ * (lowest y, then lowest x), then "-K" (K from 1) when its crop gave several buildings. */
+
+typedef struct psimp_tile_options {
+    double size;              /* metres: side of a tile's core, for tilers (the CLI); 0 = 250 */
+    double overlap;           /* metres of points around the core; 0 = max_building_size / 2 +
+                                 pad + 2 cell (the least that keeps such buildings whole) */
+    double max_building_size; /* metres: the largest building kept whole by the default
+                                 overlap; 0 = 100 */
+    double cell;              /* metres: grid of building points; buildings closer than about
+                                 one cell are one; 0 = 1 */
+    double pad;               /* metres around a building's box in its crop (terrain and walls
+                                 see ground beyond it); 0 = 5 */
+    size_t min_points;        /* buildings of fewer building points are skipped (report->small);
+                                 0 = 20 */
+    double translate[3];      /* the job's CityJSON translate, whole metres (floored): the same
+                                 for every tile */
+    psimp_cityjson_options cityjson; /* decimals (0 = 3: mm), id_prefix (NULL = "building_",
+                                 at most 63 bytes), reference_system (may be NULL) */
+    psimp_reconstruct_options reconstruct; /* each building's pipeline; footprints unsupported
+                                 here (_UNSUPPORTED); the ground mesh is never built */
+    void *alloc_ctx;          /* used throughout (replaces the nested options' own) */
+    psimp_progress_fn progress; /* may be NULL; stage "tiles": buildings done / owned */
+    void *progress_user;
+} psimp_tile_options;
+
+typedef struct psimp_tile_report {
+    size_t points;            /* points of the cloud inside the core plus the margin */
+    size_t components;        /* buildings seen (connected cells), margin included */
+    size_t owned;             /* of them, owned by this tile */
+    size_t small;             /* owned, under min_points: skipped */
+    size_t cut;               /* owned and cut by the margin: written from the points at hand
+                                 (the overlap is too small for them) */
+    size_t empty;             /* owned, whose crop gave no building */
+    size_t features;          /* CityJSONFeature lines written */
+    size_t crop_points_max;   /* the largest crop given to psimp_reconstruct */
+    int building_source;      /* PSIMP_ROLES_CLASSES or PSIMP_ROLES_FILTER */
+    const char *failed_stage; /* on error: "roles", "grid", "reconstruct" or "write"; else NULL */
+    psimp_diag diag;          /* on error: the message (the building's id for "reconstruct");
+                                 with cut > 0 and PSIMP_OK: the first cut building's id */
+} psimp_tile_report;
+
+/* Defaults: every field 0 (derived), reconstruct = psimp_reconstruct_options_default(). */
+PSIMP_API psimp_tile_options psimp_tile_options_default(void);
+/* The same in place, and a setter by name for bindings (no struct layout needed): "size",
+ * "overlap", "max_building_size", "cell", "pad", "min_points", "decimals", "translate_x",
+ * "translate_y", "translate_z", "no_simplify", "no_classes". Unknown name or bad value:
+ * PSIMP_ERR_INVALID_ARGUMENT. psimp_tile_options_size: sizeof(psimp_tile_options). */
+PSIMP_API void psimp_tile_options_init(psimp_tile_options *opt);
+PSIMP_API psimp_result psimp_tile_options_set(psimp_tile_options *opt, const char *name, double value);
+PSIMP_API size_t psimp_tile_options_size(void);
+/* The overlap in use: opt->overlap, or its default. */
+PSIMP_API double psimp_tile_overlap(const psimp_tile_options *opt);
+
+/* Reconstructs the buildings owned by the tile of core [x0, x1) x [y0, y1) from `cloud` (the
+ * core and its margin; points beyond the margin are ignored) and writes their CityJSONFeature
+ * lines through `write`, in id order. Returns PSIMP_OK (report->cut says whether the overlap was
+ * too small), _INVALID_ARGUMENT, _UNSUPPORTED (footprints), _NONFINITE, _TOO_LARGE (a grid of
+ * more than 2^28 cells: the cell is too small for the tile), _OUT_OF_MEMORY, _CANCELLED, _IO
+ * (the callback failed) or a building's psimp_reconstruct error (report names it). Lines already
+ * written stay written on error. opt and report may be NULL. */
+PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, double x0, double y0, double x1,
+                                              double y1, const psimp_tile_options *opt, psimp_mesh_write_fn write,
+                                              void *user, psimp_tile_report *report);
+/* Writes the CityJSONSeq first line (above) for the job of `opt` (translate, decimals,
+ * reference_system). PSIMP_OK, _INVALID_ARGUMENT or _IO. */
+PSIMP_API psimp_result psimp_cityjsonseq_header_write(const psimp_tile_options *opt, psimp_mesh_write_fn write,
+                                                      void *user);
 
 #ifdef __cplusplus
 }
@@ -20659,6 +20762,7 @@ typedef struct psimp__cj_out {
     void *user;
     size_t n;
     int failed;
+    int oneline; /* 1: no newline between objects (a CityJSONSeq line, >>tiles) */
     char buf[4096];
 } psimp__cj_out;
 
@@ -20806,7 +20910,7 @@ static psimp_result psimp__cj_building(psimp__cj_out *o, const psimp_mesh *m, co
         else ns = psimp__cj_shells(m, list, n, e, ord, start, par, sh);
     }
     if (r != PSIMP_OK) goto done;
-    psimp__cj_puts(o, first ? "\n" : ",\n");
+    psimp__cj_puts(o, first ? (o->oneline ? "" : "\n") : (o->oneline ? "," : ",\n"));
     if (name) {
         psimp__cj_string(o, name);
     } else {
@@ -20859,23 +20963,17 @@ done:
     return r;
 }
 
-/* "vertices", "transform" and "metadata": integers relative to the floor of the minimum. */
-static psimp_result psimp__cj_tail(psimp__cj_out *o, const psimp_mesh *m, const psimp_cityjson_options *opt,
-                                   const psimp_index *order, size_t used, int decimals)
+/* The vertices order[0..used) as integers (position - lo) / 10^-decimals, rounded; `first` goes
+ * before the first one. _TOO_LARGE when one does not fit 2^53. */
+static psimp_result psimp__cj_vertices(psimp__cj_out *o, const psimp_mesh *m, const psimp_index *order, size_t used,
+                                       const double lo[3], int decimals, const char *first)
 {
-    double lo[3] = {0.0, 0.0, 0.0}, mult = 1.0;
+    double mult = 1.0;
     size_t i;
     int k;
     for (k = 0; k < decimals; ++k) mult *= 10.0;
-    for (i = 0; i < used; ++i)
-        for (k = 0; k < 3; ++k) {
-            double x = m->positions[3 * (size_t)order[i] + (size_t)k];
-            if (i == 0 || x < lo[k]) lo[k] = x;
-        }
-    for (k = 0; k < 3; ++k) lo[k] = floor(lo[k]);
-    psimp__cj_puts(o, "\n},\"vertices\":[");
     for (i = 0; i < used; ++i) {
-        psimp__cj_puts(o, i ? ",[" : "\n[");
+        psimp__cj_puts(o, i ? ",[" : first);
         for (k = 0; k < 3; ++k) {
             double q = (m->positions[3 * (size_t)order[i] + (size_t)k] - lo[k]) * mult;
             if (!(fabs(q) < 9e15)) return PSIMP_ERR_TOO_LARGE;
@@ -20884,9 +20982,15 @@ static psimp_result psimp__cj_tail(psimp__cj_out *o, const psimp_mesh *m, const 
         }
         psimp__cj_puts(o, "]");
     }
-    psimp__cj_puts(o, "],\n\"transform\":{\"scale\":[");
+    return PSIMP_OK;
+}
+
+/* {"scale":[10^-decimals x3],"translate":[lo]}; lo holds whole numbers. */
+static void psimp__cj_transform(psimp__cj_out *o, const double lo[3], int decimals)
+{
+    int k, d;
+    psimp__cj_puts(o, "{\"scale\":[");
     for (k = 0; k < 3; ++k) {
-        int d;
         if (k) psimp__cj_puts(o, ",");
         if (decimals == 0) { psimp__cj_puts(o, "1"); continue; }
         psimp__cj_puts(o, "0.");
@@ -20899,6 +21003,26 @@ static psimp_result psimp__cj_tail(psimp__cj_out *o, const psimp_mesh *m, const 
         psimp__cj_int(o, (long long)lo[k]);
     }
     psimp__cj_puts(o, "]}");
+}
+
+/* "vertices", "transform" and "metadata": integers relative to the floor of the minimum. */
+static psimp_result psimp__cj_tail(psimp__cj_out *o, const psimp_mesh *m, const psimp_cityjson_options *opt,
+                                   const psimp_index *order, size_t used, int decimals)
+{
+    double lo[3] = {0.0, 0.0, 0.0};
+    size_t i;
+    int k;
+    psimp_result r;
+    for (i = 0; i < used; ++i)
+        for (k = 0; k < 3; ++k) {
+            double x = m->positions[3 * (size_t)order[i] + (size_t)k];
+            if (i == 0 || x < lo[k]) lo[k] = x;
+        }
+    for (k = 0; k < 3; ++k) lo[k] = floor(lo[k]);
+    psimp__cj_puts(o, "\n},\"vertices\":[");
+    if ((r = psimp__cj_vertices(o, m, order, used, lo, decimals, "\n[")) != PSIMP_OK) return r;
+    psimp__cj_puts(o, "],\n\"transform\":");
+    psimp__cj_transform(o, lo, decimals);
     if (opt && opt->reference_system) {
         psimp__cj_puts(o, ",\n\"metadata\":{\"referenceSystem\":");
         psimp__cj_string(o, opt->reference_system);
@@ -20942,7 +21066,7 @@ PSIMP_API psimp_result psimp_cityjson_write(const psimp_mesh *m, const psimp_cit
     e = PSIMP__CAST(psimp__mesh_edge *, psimp__alloc_array(ctx, N + 1, sizeof(*e)));
     o = PSIMP__CAST(psimp__cj_out *, psimp__alloc(ctx, sizeof(*o)));
     if (!boff || !fill || !list || !vmap || !order || !e || !o) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    o->write = write; o->user = user; o->n = 0; o->failed = 0;
+    o->write = write; o->user = user; o->n = 0; o->failed = 0; o->oneline = 0;
     for (f = 0; f < m->face_count; ++f) { psimp_index b = psimp__mesh_building(m, f); if (b != PSIMP_NONE) boff[b + 1]++; }
     for (i = 0; i < B; ++i) boff[i + 1] += boff[i];
     for (f = 0; f < m->face_count; ++f) {
@@ -23308,6 +23432,593 @@ done:
         memset(out, 0, sizeof(*out));
         out->alloc_ctx = o.alloc_ctx;
     }
+    if (report) *report = rep;
+    return r;
+}
+
+
+/* =========================================================================
+ * >>tiles   Tiles with tile-independent buildings; CityJSON Text Sequences [impl]
+ * =========================================================================
+ * One pass puts the points of the core and margin in a grid of `cell` metres (counting sort by
+ * cell); building cells are joined into components by a scan in cell order, so the first cell of
+ * a component is its lowest (y, x) one, which names it. Each owned component's crop is taken
+ * from the grid, sorted canonically and reconstructed on its own; the features go out through
+ * the >>mesh CityJSON writer's pieces, one line each. */
+
+#define PSIMP__TILE_MAX_CELLS ((size_t)1 << 28) /* 1 GiB of cell tables: a cell far too small */
+#define PSIMP__TILE_ID_MAX 112                 /* prefix (<= 63), two 20-digit indices, "-K" */
+
+PSIMP_API psimp_tile_options psimp_tile_options_default(void)
+{
+    psimp_tile_options o;
+    memset(&o, 0, sizeof o);
+    o.cityjson = psimp_cityjson_options_default();
+    o.reconstruct = psimp_reconstruct_options_default();
+    return o;
+}
+PSIMP_API void psimp_tile_options_init(psimp_tile_options *opt)
+{
+    if (opt) *opt = psimp_tile_options_default();
+}
+PSIMP_API size_t psimp_tile_options_size(void) { return sizeof(psimp_tile_options); }
+
+PSIMP_API psimp_result psimp_tile_options_set(psimp_tile_options *opt, const char *name, double value)
+{
+    if (!opt || !name || !psimp__isfinite(value)) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (!strcmp(name, "translate_x")) { opt->translate[0] = value; return PSIMP_OK; }
+    if (!strcmp(name, "translate_y")) { opt->translate[1] = value; return PSIMP_OK; }
+    if (!strcmp(name, "translate_z")) { opt->translate[2] = value; return PSIMP_OK; }
+    if (value < 0.0) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (!strcmp(name, "size")) opt->size = value;
+    else if (!strcmp(name, "overlap")) opt->overlap = value;
+    else if (!strcmp(name, "max_building_size")) opt->max_building_size = value;
+    else if (!strcmp(name, "cell")) opt->cell = value;
+    else if (!strcmp(name, "pad")) opt->pad = value;
+    else if (!strcmp(name, "min_points") && value < 1e15) opt->min_points = (size_t)value;
+    else if (!strcmp(name, "decimals") && value <= 9.0) opt->cityjson.decimals = (int)value;
+    else if (!strcmp(name, "no_simplify") && value <= 1.0) opt->reconstruct.no_simplify = (int)value;
+    else if (!strcmp(name, "no_classes") && value <= 1.0) opt->reconstruct.classes.no_classes = (int)value;
+    else return PSIMP_ERR_INVALID_ARGUMENT;
+    return PSIMP_OK;
+}
+
+/* The options with their defaults filled in. */
+typedef struct psimp__tile_cfg {
+    double cell, pad, size, overlap;
+    size_t min_points;
+    int decimals;
+    const char *prefix;
+} psimp__tile_cfg;
+
+static psimp_result psimp__tile_config(const psimp_tile_options *opt, psimp__tile_cfg *c)
+{
+    double big = opt->max_building_size > 0.0 ? opt->max_building_size : 100.0;
+    int k;
+    c->cell = opt->cell > 0.0 ? opt->cell : 1.0;
+    c->pad = opt->pad > 0.0 ? opt->pad : 5.0;
+    c->size = opt->size > 0.0 ? opt->size : 250.0;
+    c->overlap = opt->overlap > 0.0 ? opt->overlap : 0.5 * big + c->pad + 2.0 * c->cell;
+    c->min_points = opt->min_points ? opt->min_points : 20;
+    c->decimals = opt->cityjson.decimals > 0 ? opt->cityjson.decimals : 3;
+    c->prefix = opt->cityjson.id_prefix ? opt->cityjson.id_prefix : "building_";
+    if (!psimp__isfinite(opt->cell) || !psimp__isfinite(opt->pad) || !psimp__isfinite(opt->size) ||
+        !psimp__isfinite(opt->overlap) || !psimp__isfinite(opt->max_building_size) || opt->cell < 0.0 ||
+        opt->pad < 0.0 || opt->size < 0.0 || opt->overlap < 0.0 || opt->max_building_size < 0.0 ||
+        opt->cityjson.decimals < 0 || opt->cityjson.decimals > 9 || strlen(c->prefix) > 63)
+        return PSIMP_ERR_INVALID_ARGUMENT;
+    for (k = 0; k < 3; ++k)
+        if (!(fabs(opt->translate[k]) < 9e15)) return PSIMP_ERR_INVALID_ARGUMENT;
+    return PSIMP_OK;
+}
+
+PSIMP_API double psimp_tile_overlap(const psimp_tile_options *opt)
+{
+    psimp_tile_options d = psimp_tile_options_default();
+    psimp__tile_cfg c;
+    if (psimp__tile_config(opt ? opt : &d, &c) != PSIMP_OK) return 0.0;
+    return c.overlap;
+}
+
+static void psimp__tile_translate(const psimp_tile_options *opt, double lo[3])
+{
+    int k;
+    for (k = 0; k < 3; ++k) lo[k] = floor(opt->translate[k]);
+}
+
+PSIMP_API psimp_result psimp_cityjsonseq_header_write(const psimp_tile_options *opt, psimp_mesh_write_fn write,
+                                                      void *user)
+{
+    psimp_tile_options d = psimp_tile_options_default();
+    psimp__tile_cfg c;
+    psimp__cj_out *o;
+    double lo[3];
+    psimp_result r;
+    if (!write) return PSIMP_ERR_INVALID_ARGUMENT;
+    if (!opt) opt = &d;
+    if ((r = psimp__tile_config(opt, &c)) != PSIMP_OK) return r;
+    o = PSIMP__CAST(psimp__cj_out *, psimp__alloc(opt->alloc_ctx, sizeof(*o)));
+    if (!o) return PSIMP_ERR_OUT_OF_MEMORY;
+    o->write = write; o->user = user; o->n = 0; o->failed = 0; o->oneline = 1;
+    psimp__tile_translate(opt, lo);
+    psimp__cj_puts(o, "{\"type\":\"CityJSON\",\"version\":\"2.0\",\"transform\":");
+    psimp__cj_transform(o, lo, c.decimals);
+    psimp__cj_puts(o, ",\"CityObjects\":{},\"vertices\":[],\"metadata\":{");
+    if (opt->cityjson.reference_system) {
+        psimp__cj_puts(o, "\"referenceSystem\":");
+        psimp__cj_string(o, opt->cityjson.reference_system);
+    }
+    psimp__cj_puts(o, "}}\n");
+    psimp__cj_flush(o);
+    r = o->failed ? PSIMP_ERR_IO : PSIMP_OK;
+    psimp__free(opt->alloc_ctx, o, sizeof(*o));
+    return r;
+}
+
+/* A decimal integer into s (no printf: POLYSIMP_NO_STDIO); returns the characters written. */
+static size_t psimp__tile_itoa(char *s, long long v)
+{
+    char d[24];
+    size_t n = 0, k = 0;
+    unsigned long long u = v < 0 ? (unsigned long long)(-(v + 1)) + 1u : (unsigned long long)v;
+    if (v < 0) s[k++] = '-';
+    do { d[n++] = (char)('0' + (int)(u % 10u)); u /= 10u; } while (u && n < 23);
+    while (n > 0) s[k++] = d[--n];
+    s[k] = '\0';
+    return k;
+}
+
+typedef struct psimp__tile_comp {
+    long long fx, fy;            /* world grid indices of the first cell */
+    long long bx0, by0, bx1, by1; /* box of the cells, world grid indices, inclusive */
+    size_t points;               /* building points */
+    int owned, cut;
+    char id[PSIMP__TILE_ID_MAX];
+} psimp__tile_comp;
+
+static int psimp__tile_cmp_comp(const void *a, const void *b, void *ctx)
+{
+    const psimp__tile_comp *x = *(const psimp__tile_comp *const *)a, *y = *(const psimp__tile_comp *const *)b;
+    (void)ctx;
+    return strcmp(x->id, y->id);
+}
+
+/* Canonical order of the crop's points: every attribute psimp_reconstruct reads. */
+static int psimp__tile_cmp_point(const void *a, const void *b, void *ctx)
+{
+    const psimp_pointcloud *c = PSIMP__CAST(const psimp_pointcloud *, ctx);
+    size_t i = *(const psimp_index *)a, j = *(const psimp_index *)b;
+    int k;
+    for (k = 0; k < 3; ++k) {
+        double u = c->xyz[3 * i + (size_t)k], v = c->xyz[3 * j + (size_t)k];
+        if (u != v) return u < v ? -1 : 1;
+    }
+    if (c->classification && c->classification[i] != c->classification[j])
+        return c->classification[i] < c->classification[j] ? -1 : 1;
+    if (c->returns && c->returns[i] != c->returns[j]) return c->returns[i] < c->returns[j] ? -1 : 1;
+    if (c->labels && c->labels[i] != c->labels[j]) return c->labels[i] < c->labels[j] ? -1 : 1;
+    if (c->normals)
+        for (k = 0; k < 3; ++k) {
+            double u = c->normals[3 * i + (size_t)k], v = c->normals[3 * j + (size_t)k];
+            if (u != v) return u < v ? -1 : 1;
+        }
+    return 0;
+}
+
+/* The building (name) order of one crop's mesh. */
+typedef struct psimp__tile_name { psimp_index building; char id[PSIMP__TILE_ID_MAX]; } psimp__tile_name;
+static int psimp__tile_cmp_name(const void *a, const void *b, void *ctx)
+{
+    (void)ctx;
+    return strcmp(((const psimp__tile_name *)a)->id, ((const psimp__tile_name *)b)->id);
+}
+
+/* Writes one CityJSONFeature line per building of `m`, named after comp->id, in id order. */
+static psimp_result psimp__tile_features(psimp__cj_out *o, const psimp_mesh *m, const psimp__tile_comp *comp,
+                                         const psimp__tile_cfg *cfg, const double lo[3], void *ctx,
+                                         size_t *written)
+{
+    size_t f, i, B = 0, nb = 0, N = m->face_count ? m->face_offsets[m->face_count] : 0, used;
+    psimp_index *boff = NULL, *fill = NULL, *list = NULL, *vmap = NULL, *order = NULL;
+    psimp__mesh_edge *e = NULL;
+    psimp__tile_name *names = NULL;
+    const char **cjnames = NULL;
+    psimp_cityjson_options cj = psimp_cityjson_options_default();
+    psimp_result r = PSIMP_OK;
+    for (f = 0; f < m->face_count; ++f) {
+        psimp_index b = psimp__mesh_building(m, f);
+        if (b != PSIMP_NONE && (size_t)b + 1 > B) B = (size_t)b + 1;
+    }
+    if (B == 0) return PSIMP_OK;
+    if (B >= PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
+    boff = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, B + 1, sizeof(psimp_index)));
+    fill = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, B + 1, sizeof(psimp_index)));
+    list = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m->face_count + 1, sizeof(psimp_index)));
+    vmap = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m->vertex_count + 1, sizeof(psimp_index)));
+    order = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m->vertex_count + 1, sizeof(psimp_index)));
+    e = PSIMP__CAST(psimp__mesh_edge *, psimp__alloc_array(ctx, N + 1, sizeof(*e)));
+    names = PSIMP__CAST(psimp__tile_name *, psimp__alloc_array(ctx, B, sizeof(*names)));
+    cjnames = PSIMP__CAST(const char **, psimp__calloc_array(ctx, B, sizeof(*cjnames)));
+    if (!boff || !fill || !list || !vmap || !order || !e || !names || !cjnames) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (f = 0; f < m->face_count; ++f) { psimp_index b = psimp__mesh_building(m, f); if (b != PSIMP_NONE) boff[b + 1]++; }
+    for (i = 0; i < B; ++i) boff[i + 1] += boff[i];
+    for (f = 0; f < m->face_count; ++f) {
+        psimp_index b = psimp__mesh_building(m, f);
+        if (b != PSIMP_NONE) list[boff[b] + fill[b]++] = (psimp_index)f;
+    }
+    for (i = 0; i < B; ++i) if (boff[i + 1] > boff[i]) nb++;
+    for (i = 0, used = 0; i < B; ++i) {
+        size_t n;
+        if (boff[i + 1] == boff[i]) continue;
+        names[used].building = (psimp_index)i;
+        n = strlen(comp->id);
+        memcpy(names[used].id, comp->id, n + 1);
+        if (nb > 1) { names[used].id[n] = '-'; psimp__tile_itoa(names[used].id + n + 1, (long long)used + 1); }
+        used++;
+    }
+    if ((r = psimp__sort(ctx, names, nb, sizeof(*names), psimp__tile_cmp_name, NULL)) != PSIMP_OK) goto done;
+    for (i = 0; i < m->vertex_count; ++i) vmap[i] = PSIMP_NONE;
+    cj.building_info_count = B;
+    cj.building_names = cjnames;
+    for (i = 0; i < nb && r == PSIMP_OK; ++i) {
+        psimp_index b = names[i].building;
+        size_t k;
+        used = 0;
+        cjnames[b] = names[i].id;
+        psimp__cj_puts(o, "{\"type\":\"CityJSONFeature\",\"id\":");
+        psimp__cj_string(o, names[i].id);
+        psimp__cj_puts(o, ",\"CityObjects\":{");
+        r = psimp__cj_building(o, m, cfg->prefix, b, list + boff[b], boff[b + 1] - boff[b], e, ctx, vmap, order,
+                               &used, 1, &cj);
+        if (r == PSIMP_OK) {
+            psimp__cj_puts(o, "},\"vertices\":[");
+            r = psimp__cj_vertices(o, m, order, used, lo, cfg->decimals, "[");
+            psimp__cj_puts(o, "]}\n");
+        }
+        for (k = 0; k < used; ++k) vmap[order[k]] = PSIMP_NONE;
+        cjnames[b] = NULL;
+        if (o->failed) r = PSIMP_ERR_IO;
+        if (r == PSIMP_OK) (*written)++;
+    }
+done:
+    psimp__free(ctx, boff, (B + 1) * sizeof(psimp_index));
+    psimp__free(ctx, fill, (B + 1) * sizeof(psimp_index));
+    psimp__free(ctx, list, (m->face_count + 1) * sizeof(psimp_index));
+    psimp__free(ctx, vmap, (m->vertex_count + 1) * sizeof(psimp_index));
+    psimp__free(ctx, order, (m->vertex_count + 1) * sizeof(psimp_index));
+    psimp__free(ctx, e, (N + 1) * sizeof(*e));
+    psimp__free(ctx, names, B * sizeof(*names));
+    psimp__free(ctx, cjnames, B * sizeof(*cjnames));
+    return r;
+}
+
+/* Free the crop's arrays sized as psimp__tile_crop allocated them (count + 1). */
+static void psimp__tile_crop_free(psimp_pointcloud *c)
+{
+    void *ctx = c->alloc_ctx;
+    size_t n = c->count;
+    psimp__free(ctx, c->xyz, (3 * n + 1) * sizeof(double));
+    psimp__free(ctx, c->normals, (3 * n + 1) * sizeof(double));
+    psimp__free(ctx, c->labels, (n + 1) * sizeof(int32_t));
+    psimp__free(ctx, c->classification, n + 1);
+    psimp__free(ctx, c->returns, n + 1);
+    memset(c, 0, sizeof(*c));
+}
+
+/* The crop of component c (its box plus pad; other components' building points left out) as a
+ * cloud of its own in canonical order. */
+static psimp_result psimp__tile_crop(const psimp_pointcloud *cloud, const uint8_t *isb, const int32_t *comp_of,
+                                     const size_t *cstart, const psimp_index *cpts, long long gx0, long long gy0,
+                                     size_t nx, size_t ny, const psimp__tile_comp *c, int32_t ci, double cell,
+                                     double pad, void *ctx, psimp_pointcloud *out)
+{
+    double rx0 = (double)c->bx0 * cell - pad, rx1 = (double)(c->bx1 + 1) * cell + pad;
+    double ry0 = (double)c->by0 * cell - pad, ry1 = (double)(c->by1 + 1) * cell + pad;
+    long long ix0 = (long long)floor(rx0 / cell) - gx0, ix1 = (long long)floor(rx1 / cell) - gx0;
+    long long iy0 = (long long)floor(ry0 / cell) - gy0, iy1 = (long long)floor(ry1 / cell) - gy0;
+    long long ix, iy;
+    size_t n = 0, cap = 0, i;
+    psimp_index *idx = NULL;
+    psimp_pointcloud view = *cloud; /* the comparator's context is not const */
+    psimp_result r = PSIMP_OK;
+    memset(out, 0, sizeof(*out));
+    if (ix0 < 0) ix0 = 0;
+    if (iy0 < 0) iy0 = 0;
+    if (ix1 > (long long)nx - 1) ix1 = (long long)nx - 1;
+    if (iy1 > (long long)ny - 1) iy1 = (long long)ny - 1;
+    for (iy = iy0; iy <= iy1; ++iy)
+        for (ix = ix0; ix <= ix1; ++ix) {
+            size_t cellk = (size_t)iy * nx + (size_t)ix, k;
+            for (k = cstart[cellk]; k < cstart[cellk + 1]; ++k) {
+                psimp_index p = cpts[k];
+                double x = cloud->xyz[3 * (size_t)p], y = cloud->xyz[3 * (size_t)p + 1];
+                if (x < rx0 || x >= rx1 || y < ry0 || y >= ry1) continue;
+                if (isb[p] && comp_of[cellk] != ci) continue;
+                if ((r = PSIMP__GROW(ctx, idx, cap, n + 1)) != PSIMP_OK) goto fail;
+                idx[n++] = p;
+            }
+        }
+    if ((r = psimp__sort(ctx, idx, n, sizeof(*idx), psimp__tile_cmp_point, &view)) != PSIMP_OK)
+        goto fail;
+    out->alloc_ctx = ctx;
+    out->count = n;
+    out->xyz = PSIMP__CAST(double *, psimp__alloc_array(ctx, 3 * n + 1, sizeof(double)));
+    if (cloud->normals) out->normals = PSIMP__CAST(double *, psimp__alloc_array(ctx, 3 * n + 1, sizeof(double)));
+    if (cloud->labels) out->labels = PSIMP__CAST(int32_t *, psimp__alloc_array(ctx, n + 1, sizeof(int32_t)));
+    if (cloud->classification) out->classification = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, n + 1, 1));
+    if (cloud->returns) out->returns = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, n + 1, 1));
+    if (!out->xyz || (cloud->normals && !out->normals) || (cloud->labels && !out->labels) ||
+        (cloud->classification && !out->classification) || (cloud->returns && !out->returns)) {
+        r = PSIMP_ERR_OUT_OF_MEMORY;
+        goto fail;
+    }
+    for (i = 0; i < n; ++i) {
+        size_t p = idx[i];
+        memcpy(out->xyz + 3 * i, cloud->xyz + 3 * p, 3 * sizeof(double));
+        if (out->normals) memcpy(out->normals + 3 * i, cloud->normals + 3 * p, 3 * sizeof(double));
+        if (out->labels) out->labels[i] = cloud->labels[p];
+        if (out->classification) out->classification[i] = cloud->classification[p];
+        if (out->returns) out->returns[i] = cloud->returns[p];
+    }
+    psimp__free(ctx, idx, cap * sizeof(*idx));
+    return PSIMP_OK;
+fail:
+    psimp__free(ctx, idx, cap * sizeof(*idx));
+    psimp__tile_crop_free(out);
+    return r;
+}
+
+static int psimp__tile_progress(const psimp_tile_options *opt, double fraction)
+{
+    return opt->progress && opt->progress(opt->progress_user, "tiles", fraction) != 0;
+}
+
+PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, double x0, double y0, double x1,
+                                              double y1, const psimp_tile_options *opt, psimp_mesh_write_fn write,
+                                              void *user, psimp_tile_report *report)
+{
+    psimp_tile_options d = psimp_tile_options_default();
+    psimp_tile_report rep;
+    psimp__tile_cfg cfg;
+    psimp_point_roles roles;
+    psimp_reconstruct_options ro;
+    void *ctx;
+    double dx0, dy0, dx1, dy1, lo[3];
+    long long gx0, gy0, gx1, gy1;
+    size_t nx = 0, ny = 0, ncell = 0, i, ncomp = 0, capcomp = 0, nown = 0, done_n = 0, stack_n;
+    uint8_t *isb = NULL;
+    size_t *cstart = NULL;
+    psimp_index *cpts = NULL, *cellof = NULL, *stack = NULL;
+    int32_t *comp_of = NULL;
+    psimp__tile_comp *comps = NULL, **own = NULL;
+    psimp__cj_out *o = NULL;
+    psimp_result r = PSIMP_OK;
+    int use_classes = 0;
+
+    memset(&rep, 0, sizeof rep);
+    memset(&roles, 0, sizeof roles);
+    if (!opt) opt = &d;
+    ctx = opt->alloc_ctx;
+    if (!cloud || !write || (cloud->count && !cloud->xyz) || !(x0 < x1) || !(y0 < y1) || !psimp__isfinite(x0) ||
+        !psimp__isfinite(y0) || !psimp__isfinite(x1) || !psimp__isfinite(y1)) {
+        psimp__diag_set(&rep.diag, 0, 0, "tile: no cloud or callback, or an empty or non-finite core rectangle");
+        r = PSIMP_ERR_INVALID_ARGUMENT;
+        goto done;
+    }
+    if ((r = psimp__tile_config(opt, &cfg)) != PSIMP_OK) {
+        psimp__diag_set(&rep.diag, 0, 0, "tile: an option is negative, non-finite or out of range");
+        goto done;
+    }
+    if (opt->reconstruct.footprints) {
+        psimp__diag_set(&rep.diag, 0, 0, "tile: footprints are not supported by the tiled reconstruction");
+        r = PSIMP_ERR_UNSUPPORTED;
+        goto done;
+    }
+    if (cloud->count >= PSIMP_NONE) { r = PSIMP_ERR_TOO_LARGE; goto done; }
+    psimp__tile_translate(opt, lo);
+    dx0 = x0 - cfg.overlap; dx1 = x1 + cfg.overlap;
+    dy0 = y0 - cfg.overlap; dy1 = y1 + cfg.overlap;
+
+    /* building points, and whether classes decide them */
+    rep.failed_stage = "roles";
+    isb = PSIMP__CAST(uint8_t *, psimp__calloc_array(ctx, cloud->count + 1, 1));
+    if (!isb) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < cloud->count; ++i) {
+        double x = cloud->xyz[3 * i], y = cloud->xyz[3 * i + 1], z = cloud->xyz[3 * i + 2];
+        if (!psimp__isfinite(x) || !psimp__isfinite(y) || !psimp__isfinite(z)) {
+            psimp__diag_set(&rep.diag, 0, i, "tile: a point has a NaN or infinite coordinate");
+            r = PSIMP_ERR_NONFINITE;
+            goto done;
+        }
+        if (x < dx0 || x >= dx1 || y < dy0 || y >= dy1) continue;
+        rep.points++;
+        if (cloud->classification && !opt->reconstruct.classes.no_classes &&
+            psimp_class_set_has(opt->reconstruct.classes.building_classes, cloud->classification[i]))
+            isb[i] = 1, use_classes = 1;
+    }
+    if (!use_classes && rep.points) {
+        psimp_class_options co = opt->reconstruct.classes;
+        co.alloc_ctx = ctx;
+        co.progress = NULL;
+        if ((r = psimp_point_roles_compute(cloud, &co, &roles)) != PSIMP_OK) {
+            psimp__diag_set(&rep.diag, 0, 0, "tile: the point roles of the tile failed");
+            goto done;
+        }
+        for (i = 0; i < cloud->count; ++i) isb[i] = roles.role[i] == PSIMP_ROLE_BUILDING;
+        psimp_point_roles_free(&roles);
+    }
+    rep.building_source = use_classes ? PSIMP_ROLES_CLASSES : PSIMP_ROLES_FILTER;
+
+    /* the grid: points of each cell (counting sort), building cells */
+    rep.failed_stage = "grid";
+    gx0 = (long long)floor(dx0 / cfg.cell); gx1 = (long long)floor(dx1 / cfg.cell);
+    gy0 = (long long)floor(dy0 / cfg.cell); gy1 = (long long)floor(dy1 / cfg.cell);
+    if (!(dx0 / cfg.cell > -9e15 && dx1 / cfg.cell < 9e15 && dy0 / cfg.cell > -9e15 && dy1 / cfg.cell < 9e15) ||
+        (double)(gx1 - gx0 + 1) * (double)(gy1 - gy0 + 1) > (double)PSIMP__TILE_MAX_CELLS) {
+        psimp__diag_set(&rep.diag, 0, 0, "tile: the core plus overlap holds more than 2^28 cells (cell too small)");
+        r = PSIMP_ERR_TOO_LARGE;
+        goto done;
+    }
+    nx = (size_t)(gx1 - gx0 + 1); ny = (size_t)(gy1 - gy0 + 1); ncell = nx * ny;
+    cstart = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, ncell + 1, sizeof(size_t)));
+    comp_of = PSIMP__CAST(int32_t *, psimp__alloc_array(ctx, ncell, sizeof(int32_t)));
+    cellof = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, cloud->count + 1, sizeof(psimp_index)));
+    cpts = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, rep.points + 1, sizeof(psimp_index)));
+    stack = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, ncell, sizeof(psimp_index)));
+    if (!cstart || !comp_of || !cellof || !cpts || !stack) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < ncell; ++i) comp_of[i] = -2; /* -2: no building point, -1: not yet joined */
+    for (i = 0; i < cloud->count; ++i) {
+        double x = cloud->xyz[3 * i], y = cloud->xyz[3 * i + 1];
+        long long ix, iy;
+        if (x < dx0 || x >= dx1 || y < dy0 || y >= dy1) { cellof[i] = PSIMP_NONE; continue; }
+        ix = (long long)floor(x / cfg.cell) - gx0; iy = (long long)floor(y / cfg.cell) - gy0;
+        if (ix < 0) ix = 0;
+        if (iy < 0) iy = 0;
+        if (ix >= (long long)nx) ix = (long long)nx - 1;
+        if (iy >= (long long)ny) iy = (long long)ny - 1;
+        cellof[i] = (psimp_index)((size_t)iy * nx + (size_t)ix);
+        cstart[cellof[i] + 1]++;
+        if (isb[i]) comp_of[cellof[i]] = -1;
+    }
+    for (i = 0; i < ncell; ++i) cstart[i + 1] += cstart[i];
+    for (i = 0; i < cloud->count; ++i)
+        if (cellof[i] != PSIMP_NONE) cpts[cstart[cellof[i]]++] = (psimp_index)i;
+    for (i = ncell; i > 0; --i) cstart[i] = cstart[i - 1]; /* the cursors moved each start one cell on */
+    cstart[0] = 0;
+
+    /* components: 8-connected building cells, scanned in cell order */
+    for (i = 0; i < ncell; ++i) {
+        psimp__tile_comp *c;
+        size_t k;
+        if (comp_of[i] != -1) continue;
+        if (ncomp >= 0x7fffffff) { r = PSIMP_ERR_TOO_LARGE; goto done; }
+        if ((r = PSIMP__GROW(ctx, comps, capcomp, ncomp + 1)) != PSIMP_OK) goto done;
+        c = &comps[ncomp];
+        memset(c, 0, sizeof(*c));
+        c->fx = c->bx0 = c->bx1 = gx0 + (long long)(i % nx);
+        c->fy = c->by0 = c->by1 = gy0 + (long long)(i / nx);
+        comp_of[i] = (int32_t)ncomp;
+        stack[0] = (psimp_index)i;
+        stack_n = 1;
+        while (stack_n) {
+            size_t q = stack[--stack_n], qx = q % nx, qy = q / nx;
+            int ddx, ddy;
+            long long wx = gx0 + (long long)qx, wy = gy0 + (long long)qy;
+            if (wx < c->bx0) c->bx0 = wx;
+            if (wx > c->bx1) c->bx1 = wx;
+            if (wy < c->by0) c->by0 = wy;
+            if (wy > c->by1) c->by1 = wy;
+            for (k = cstart[q]; k < cstart[q + 1]; ++k) c->points += isb[cpts[k]];
+            for (ddy = -1; ddy <= 1; ++ddy)
+                for (ddx = -1; ddx <= 1; ++ddx) {
+                    size_t nq;
+                    if ((ddx == 0 && ddy == 0) || (qx == 0 && ddx < 0) || (qy == 0 && ddy < 0) ||
+                        (qx + 1 == nx && ddx > 0) || (qy + 1 == ny && ddy > 0))
+                        continue;
+                    nq = (size_t)((long long)qy + ddy) * nx + (size_t)((long long)qx + ddx);
+                    if (comp_of[nq] != -1) continue;
+                    comp_of[nq] = (int32_t)ncomp;
+                    stack[stack_n++] = (psimp_index)nq;
+                }
+        }
+        ncomp++;
+    }
+    rep.components = ncomp;
+
+    /* ownership, cuts and names */
+    for (i = 0; i < ncomp; ++i) {
+        psimp__tile_comp *c = &comps[i];
+        double cx = (double)(c->bx0 + c->bx1 + 1) * cfg.cell * 0.5, cy = (double)(c->by0 + c->by1 + 1) * cfg.cell * 0.5;
+        size_t n;
+        c->owned = cx >= x0 && cx < x1 && cy >= y0 && cy < y1;
+        c->cut = !((double)(c->bx0 - 1) * cfg.cell >= dx0 && (double)(c->bx1 + 2) * cfg.cell <= dx1 &&
+                   (double)(c->by0 - 1) * cfg.cell >= dy0 && (double)(c->by1 + 2) * cfg.cell <= dy1 &&
+                   (double)c->bx0 * cfg.cell - cfg.pad >= dx0 && (double)(c->bx1 + 1) * cfg.cell + cfg.pad <= dx1 &&
+                   (double)c->by0 * cfg.cell - cfg.pad >= dy0 && (double)(c->by1 + 1) * cfg.cell + cfg.pad <= dy1);
+        n = strlen(cfg.prefix);
+        memcpy(c->id, cfg.prefix, n);
+        n += psimp__tile_itoa(c->id + n, c->fx);
+        c->id[n++] = '_';
+        psimp__tile_itoa(c->id + n, c->fy);
+        if (c->owned) nown++;
+    }
+    rep.owned = nown;
+    own = PSIMP__CAST(psimp__tile_comp **, psimp__alloc_array(ctx, nown + 1, sizeof(*own)));
+    o = PSIMP__CAST(psimp__cj_out *, psimp__alloc(ctx, sizeof(*o)));
+    if (!own || !o) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    o->write = write; o->user = user; o->n = 0; o->failed = 0; o->oneline = 1;
+    for (i = 0, nown = 0; i < ncomp; ++i) if (comps[i].owned) own[nown++] = &comps[i];
+    if ((r = psimp__sort(ctx, own, nown, sizeof(*own), psimp__tile_cmp_comp, NULL)) != PSIMP_OK) goto done;
+    psimp__free(ctx, stack, ncell * sizeof(psimp_index)); stack = NULL; /* no longer needed */
+    psimp__free(ctx, cellof, (cloud->count + 1) * sizeof(psimp_index)); cellof = NULL;
+
+    /* each owned building on its own */
+    ro = opt->reconstruct;
+    ro.alloc_ctx = ctx;
+    ro.lift.no_ground = 1;
+    rep.failed_stage = NULL;
+    if (psimp__tile_progress(opt, 0.0)) { r = PSIMP_ERR_CANCELLED; goto done; }
+    for (done_n = 0; done_n < nown; ++done_n) {
+        psimp__tile_comp *c = own[done_n];
+        psimp_pointcloud crop;
+        psimp_mesh mesh;
+        psimp_reconstruct_report rr;
+        if (c->points < cfg.min_points) { rep.small++; continue; }
+        if (c->cut) {
+            if (!rep.cut) psimp__diag_set(&rep.diag, 0, 0, c->id);
+            rep.cut++;
+        }
+        r = psimp__tile_crop(cloud, isb, comp_of, cstart, cpts, gx0, gy0, nx, ny, c, (int32_t)(c - comps), cfg.cell,
+                             cfg.pad, ctx, &crop);
+        if (r != PSIMP_OK) { rep.failed_stage = "reconstruct"; goto done; }
+        if (crop.count > rep.crop_points_max) rep.crop_points_max = crop.count;
+        r = psimp_reconstruct(&crop, &ro, &mesh, &rr);
+        psimp__tile_crop_free(&crop);
+        if (r != PSIMP_OK) {
+            char msg[256];
+            size_t n = 0, k;
+            const char *parts[4];
+            parts[0] = "tile: building "; parts[1] = c->id; parts[2] = ": psimp_reconstruct failed in stage ";
+            parts[3] = rr.failed_stage ? rr.failed_stage : "?";
+            for (k = 0; k < 4; ++k) {
+                size_t l = strlen(parts[k]);
+                if (n + l >= sizeof msg) l = sizeof msg - 1 - n;
+                memcpy(msg + n, parts[k], l);
+                n += l;
+            }
+            msg[n] = '\0';
+            psimp__diag_set(&rep.diag, 0, done_n, msg);
+            rep.failed_stage = "reconstruct";
+            goto done;
+        }
+        i = rep.features;
+        r = psimp__tile_features(o, &mesh, c, &cfg, lo, ctx, &rep.features);
+        psimp_mesh_free(&mesh);
+        if (r == PSIMP_OK) { psimp__cj_flush(o); if (o->failed) r = PSIMP_ERR_IO; }
+        if (r != PSIMP_OK) {
+            rep.failed_stage = "write";
+            psimp__diag_set(&rep.diag, 0, done_n, r == PSIMP_ERR_IO ? "tile: the write callback failed"
+                                                                  : "tile: writing a feature failed");
+            goto done;
+        }
+        if (rep.features == i) rep.empty++;
+        if (psimp__tile_progress(opt, (double)(done_n + 1) / (double)nown)) { r = PSIMP_ERR_CANCELLED; goto done; }
+    }
+    if (nown == 0 && psimp__tile_progress(opt, 1.0)) r = PSIMP_ERR_CANCELLED;
+done:
+    if (r == PSIMP_ERR_OUT_OF_MEMORY && !rep.diag.message[0]) psimp__diag_set(&rep.diag, 0, 0, "tile: out of memory");
+    if (r == PSIMP_ERR_CANCELLED) rep.failed_stage = "tiles";
+    if (r == PSIMP_OK) rep.failed_stage = NULL;
+    psimp_point_roles_free(&roles);
+    psimp__free(ctx, isb, cloud ? cloud->count + 1 : 0);
+    psimp__free(ctx, cstart, (ncell + 1) * sizeof(size_t));
+    psimp__free(ctx, comp_of, ncell * sizeof(int32_t));
+    psimp__free(ctx, cellof, cloud ? (cloud->count + 1) * sizeof(psimp_index) : 0);
+    psimp__free(ctx, cpts, (rep.points + 1) * sizeof(psimp_index));
+    psimp__free(ctx, stack, ncell * sizeof(psimp_index));
+    psimp__free(ctx, comps, capcomp * sizeof(*comps));
+    psimp__free(ctx, own, (rep.owned + 1) * sizeof(*own));
+    psimp__free(ctx, o, sizeof(*o));
     if (report) *report = rep;
     return r;
 }
