@@ -6,6 +6,8 @@
  *   polysimp segments    IN.ply|obj|xyz|las|laz -o OUT.txt [--svg OUT.svg] [--stats]
  *   polysimp graphcut    IN.txt [-o OUT.txt] [--stats]
  *   polysimp reconstruct IN.ply|obj|xyz|las -o OUT.obj|OUT.ply|OUT.city.json [options] [--stats]
+ *   polysimp tile        IN... -o DIR [--size M] [--overlap M]
+ *   polysimp reconstruct-tiles DIR -o OUT.city.jsonl [-j N] [--stats]
  *
  * `polysimp SUBCOMMAND --help` lists each one's options. Errors go to stderr with exit status 1.
  * Build: make (gives build/polysimp). */
@@ -128,6 +130,8 @@ static void usage(FILE *f)
             "  polysimp segments    IN.ply|obj|xyz|las|laz -o OUT.txt [--svg OUT.svg] [--stats]\n"
             "  polysimp graphcut    IN.txt [-o OUT.txt] [--stats]\n"
             "  polysimp reconstruct IN -o OUT.obj|OUT.ply|OUT.city.json [options] [--stats]\n"
+            "  polysimp tile        IN... -o DIR [--size M] [--overlap M]\n"
+            "  polysimp reconstruct-tiles DIR -o OUT.city.jsonl [-j N] [--stats]\n"
             "'polysimp SUBCOMMAND --help' lists the options of each.\n",
             psimp_version_string());
 }
@@ -138,6 +142,7 @@ int main(int argc, char **argv)
         {"partition", psimp_cli_partition},   {"planes", psimp_cli_planes},
         {"segments", psimp_cli_segments},     {"graphcut", psimp_cli_graphcut},
         {"reconstruct", psimp_cli_reconstruct}, {"ground", psimp_cli_ground},
+        {"tile", psimp_cli_tile},             {"reconstruct-tiles", psimp_cli_reconstruct_tiles},
     };
     size_t i;
     if (argc < 2) { usage(stderr); return 1; }

@@ -10,6 +10,8 @@ int psimp_cli_segments(int argc, char **argv);
 int psimp_cli_graphcut(int argc, char **argv);
 int psimp_cli_reconstruct(int argc, char **argv);
 int psimp_cli_ground(int argc, char **argv);
+int psimp_cli_tile(int argc, char **argv);
+int psimp_cli_reconstruct_tiles(int argc, char **argv);
 
 /* Milliseconds of wall-clock time since an arbitrary start (monotonic where available). */
 double cli_now_ms(void);
