@@ -95,6 +95,42 @@ static int run_tiling(const psimp_pointcloud *c, double ox, double oy, double si
     return 1;
 }
 
+/* A copy of c with its points in a random order. */
+static psimp_pointcloud shuffle_cloud(const psimp_pointcloud *c)
+{
+    psimp_pointcloud s;
+    size_t i, *perm = (size_t *)malloc(c->count * sizeof *perm);
+    memset(&s, 0, sizeof s);
+    s.count = c->count;
+    s.xyz = (double *)malloc(3 * c->count * sizeof(double));
+    s.classification = c->classification ? (uint8_t *)malloc(c->count) : NULL;
+    s.returns = c->returns ? (uint8_t *)malloc(c->count) : NULL;
+    if (!perm || !s.xyz || (c->classification && !s.classification) || (c->returns && !s.returns)) {
+        free(perm); free(s.xyz); free(s.classification); free(s.returns);
+        memset(&s, 0, sizeof s);
+        return s;
+    }
+    for (i = 0; i < c->count; ++i) perm[i] = i;
+    test_seed(99);
+    for (i = c->count; i > 1; --i) {
+        size_t j = (size_t)(test_uniform() * (double)i), t = perm[i - 1];
+        perm[i - 1] = perm[j];
+        perm[j] = t;
+    }
+    for (i = 0; i < c->count; ++i) {
+        memcpy(s.xyz + 3 * i, c->xyz + 3 * perm[i], 3 * sizeof(double));
+        if (s.classification) s.classification[i] = c->classification[perm[i]];
+        if (s.returns) s.returns[i] = c->returns[perm[i]];
+    }
+    free(perm);
+    return s;
+}
+static void free_shuffled(psimp_pointcloud *s)
+{
+    free(s->xyz); free(s->classification); free(s->returns);
+    memset(s, 0, sizeof *s);
+}
+
 static synth_city town;
 static psimp_pointcloud town_cloud;
 
@@ -121,6 +157,7 @@ static void test_tiling_independent(void)
 {
     psimp_tile_options o;
     lines a, b;
+    psimp_pointcloud shuffled;
     char *la[512], *lb[512], id[128], prev[128];
     size_t na, nb, i, cut_a, cut_b, ta, tb;
     make_town();
@@ -128,7 +165,9 @@ static void test_tiling_independent(void)
     memset(&a, 0, sizeof a);
     memset(&b, 0, sizeof b);
     CHECK(run_tiling(&town_cloud, 0.0, 0.0, 60.0, &o, &a, &cut_a, &ta));
-    CHECK(run_tiling(&town_cloud, 17.0, 23.0, 85.0, &o, &b, &cut_b, &tb));
+    shuffled = shuffle_cloud(&town_cloud);
+    CHECK(run_tiling(&shuffled, 17.0, 23.0, 85.0, &o, &b, &cut_b, &tb));
+    free_shuffled(&shuffled);
     CHECK(cut_a == 0 && cut_b == 0);
     CHECK(ta > tb && tb >= 4);
     na = split_lines(a.text, la, 512);
@@ -146,9 +185,259 @@ static void test_tiling_independent(void)
     lines_free(&b);
 }
 
+/* The x range (metres, with the transform of o) of the vertices of a feature line. */
+static int line_x_range(const char *line, const psimp_tile_options *o, double *lo, double *hi)
+{
+    const char *p = strstr(line, "\"vertices\":[");
+    int n = 0;
+    if (!p) return 0;
+    p += strlen("\"vertices\":[");
+    *lo = 1e300; *hi = -1e300;
+    while (*p == '[' || *p == ',') {
+        long long x, y, z;
+        if (*p == ',') p++;
+        if (sscanf(p, "[%lld,%lld,%lld]", &x, &y, &z) != 3) return 0;
+        {
+            double w = floor(o->translate[0]) + 0.001 * (double)x;
+            if (w < *lo) *lo = w;
+            if (w > *hi) *hi = w;
+        }
+        n++;
+        p = strchr(p, ']');
+        if (!p) return 0;
+        p++;
+    }
+    return n > 0;
+}
+
+/* One house; two tiles split through it: the owner writes it, with the single tile's bytes. */
+static void test_border_ownership(void)
+{
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_tile_options o = psimp_tile_options_default();
+    psimp_tile_report r0, ra, rb;
+    lines one, a, b;
+    double lo = 0, hi = 0, split;
+    memset(&one, 0, sizeof one); memset(&a, 0, sizeof a); memset(&b, 0, sizeof b);
+    CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 3, 6.0, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    o.translate[0] = floor(s.bounds[0]);
+    o.translate[1] = floor(s.bounds[1]);
+    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o,
+                                 lines_write, &one, &r0) == PSIMP_OK);
+    CHECKM(r0.features >= 1 && r0.owned >= 1 && r0.cut == 0, "features %zu owned %zu cut %zu", r0.features, r0.owned, r0.cut);
+    CHECK(one.text && line_x_range(one.text, &o, &lo, &hi));
+    split = 0.5 * (lo + hi);
+    CHECK(hi - lo > 4.0);
+    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, split, s.bounds[3] + 1, &o, lines_write, &a,
+                                 &ra) == PSIMP_OK);
+    CHECK(psimp_tile_reconstruct(&c, split, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o, lines_write, &b,
+                                 &rb) == PSIMP_OK);
+    /* both tiles see the house, one owns it */
+    CHECK(ra.components == r0.components && rb.components == r0.components);
+    CHECK(ra.owned + rb.owned == r0.owned);
+    CHECK(ra.features + rb.features == r0.features);
+    CHECK(ra.cut == 0 && rb.cut == 0);
+    {
+        size_t na = a.n, nb = b.n;
+        char *joined = (char *)malloc(na + nb + 1);
+        char *l1[16], *l2[16];
+        size_t n1, n2, i;
+        CHECK(joined != NULL);
+        if (joined) {
+            if (na) memcpy(joined, a.text, na);
+            if (nb) memcpy(joined + na, b.text, nb);
+            joined[na + nb] = '\0';
+            n1 = split_lines(one.text, l1, 16);
+            n2 = split_lines(joined, l2, 16);
+            CHECK(n1 == n2);
+            for (i = 0; i < n1 && i < n2 && i < 16; ++i) CHECK(strcmp(l1[i], l2[i]) == 0);
+            free(joined);
+        }
+    }
+    lines_free(&one); lines_free(&a); lines_free(&b);
+    synth_city_free(&s);
+}
+
+/* An overlap too small for a building across the border: its owner counts it as cut and names
+ * it in diag. */
+static void test_small_overlap(void)
+{
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_tile_options o = psimp_tile_options_default();
+    psimp_tile_report r0, ra, rb;
+    lines one, a, b;
+    double lo = 0, hi = 0, split;
+    char id[128];
+    memset(&one, 0, sizeof one); memset(&a, 0, sizeof a); memset(&b, 0, sizeof b);
+    CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 3, 6.0, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o,
+                                 lines_write, &one, &r0) == PSIMP_OK);
+    CHECK(one.text && line_x_range(one.text, &o, &lo, &hi) && line_id(one.text, id, sizeof id));
+    split = 0.5 * (lo + hi);
+    o.overlap = 2.0;
+    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, split, s.bounds[3] + 1, &o, lines_write, &a,
+                                 &ra) == PSIMP_OK);
+    CHECK(psimp_tile_reconstruct(&c, split, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o, lines_write, &b,
+                                 &rb) == PSIMP_OK);
+    /* whichever tile owns a piece of it says so (both may: each sees a cut piece whose box
+     * centre falls in its own core, which is why the overlap must be large enough) */
+    CHECKM(ra.cut + rb.cut >= 1, "cut %zu + %zu", ra.cut, rb.cut);
+    CHECK(strncmp(ra.cut ? ra.diag.message : rb.diag.message, "building_", 9) == 0);
+    CHECK(ra.features + rb.features >= 1);
+    lines_free(&one); lines_free(&a); lines_free(&b);
+    synth_city_free(&s);
+}
+
+/* Terrain alone, a tile far from the points, an empty cloud: PSIMP_OK and nothing written. */
+static void test_no_building(void)
+{
+    synth_city s;
+    psimp_pointcloud c, empty;
+    psimp_tile_report rep;
+    lines l;
+    memset(&l, 0, sizeof l);
+    memset(&empty, 0, sizeof empty);
+    CHECK(synth_city_make_scene(SYNTH_SCENE_TERRAIN, 5, 4.0, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    CHECK(psimp_tile_reconstruct(&c, s.bounds[0], s.bounds[1], s.bounds[2], s.bounds[3], NULL, lines_write, &l, &rep) == PSIMP_OK);
+    CHECKM(rep.features == 0 && rep.points == c.count && l.calls == 0, "features %zu points %zu of %zu", rep.features,
+           rep.points, c.count);
+    CHECK(psimp_tile_reconstruct(&c, 1e5, 1e5, 1e5 + 100, 1e5 + 100, NULL, lines_write, &l, &rep) == PSIMP_OK);
+    CHECK(rep.points == 0 && rep.features == 0 && l.calls == 0);
+    CHECK(psimp_tile_reconstruct(&empty, 0, 0, 100, 100, NULL, lines_write, &l, &rep) == PSIMP_OK);
+    CHECK(rep.points == 0 && rep.features == 0 && l.calls == 0);
+    lines_free(&l);
+    synth_city_free(&s);
+}
+
+/* The header and every feature line are JSON objects (the header's strict reader), one line
+ * each, and carry what CityJSONSeq needs. */
+static void test_lines_parse(void)
+{
+    psimp_tile_options o;
+    psimp_tile_report rep;
+    lines l;
+    char *ls[512];
+    size_t n, i;
+    const char *head = "{\"type\":\"CityJSON\",\"version\":\"2.0\",\"transform\":{\"scale\":[0.001,0.001,0.001],"
+                       "\"translate\":[";
+    make_town();
+    o = town_options();
+    o.cityjson.reference_system = "https://www.opengis.net/def/crs/EPSG/0/28992";
+    memset(&l, 0, sizeof l);
+    CHECK(psimp_cityjsonseq_header_write(&o, lines_write, &l) == PSIMP_OK);
+    CHECK(l.text && strncmp(l.text, head, strlen(head)) == 0);
+    CHECK(l.text && strstr(l.text, "\"referenceSystem\":\"https://www.opengis.net/def/crs/EPSG/0/28992\"") != NULL);
+    CHECK(psimp_tile_reconstruct(&town_cloud, 50, 40, 150, 120, &o, lines_write, &l, &rep) == PSIMP_OK);
+    CHECK(rep.features >= 5 && rep.building_source == PSIMP_ROLES_CLASSES);
+    n = split_lines(l.text, ls, 512);
+    CHECK(n == rep.features + 1);
+    for (i = 0; i < n && i < 512; ++i) {
+        char id[128], key[200];
+        CHECKM(psimp__json_is_object(ls[i], NULL) == PSIMP_OK, "line %zu does not parse", i);
+        if (strncmp(ls[i], "{\"type\":\"CityJSON\"", 18) == 0) continue;
+        CHECK(line_id(ls[i], id, sizeof id));
+        snprintf(key, sizeof key, "\"CityObjects\":{\"%s\":{\"type\":\"Building\"", id);
+        CHECK(strstr(ls[i], key) != NULL && strstr(ls[i], "\"vertices\":[[") != NULL);
+    }
+    lines_free(&l);
+}
+
+static int cancel_at_half(void *user, const char *stage, double f)
+{
+    (void)user;
+    return !strcmp(stage, "tiles") && f >= 0.5;
+}
+
+/* Bad arguments, a failing callback, a cancel, options by name. */
+static void test_errors(void)
+{
+    psimp_tile_options o = psimp_tile_options_default();
+    psimp_tile_report rep;
+    psimp_footprints fp;
+    lines l;
+    memset(&l, 0, sizeof l);
+    memset(&fp, 0, sizeof fp);
+    make_town();
+    CHECK(psimp_tile_reconstruct(NULL, 0, 0, 1, 1, NULL, lines_write, &l, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 1, 1, NULL, NULL, &l, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_tile_reconstruct(&town_cloud, 1, 0, 1, 1, NULL, lines_write, &l, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(rep.diag.message[0] != '\0');
+    o.pad = -1.0;
+    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
+    o = psimp_tile_options_default();
+    o.reconstruct.footprints = &fp;
+    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_UNSUPPORTED);
+    o = psimp_tile_options_default();
+    o.cell = 1e-4;
+    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_TOO_LARGE);
+    CHECK(l.calls == 0);
+    o = town_options();
+    l.fail_after = 1;
+    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 200, 160, &o, lines_write, &l, &rep) == PSIMP_ERR_IO);
+    CHECK(rep.failed_stage && !strcmp(rep.failed_stage, "write"));
+    CHECK(psimp_cityjsonseq_header_write(&o, lines_write, &l) == PSIMP_ERR_IO);
+    l.fail_after = 0;
+    o.progress = cancel_at_half;
+    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 200, 160, &o, lines_write, &l, &rep) == PSIMP_ERR_CANCELLED);
+    CHECK(rep.features > 0 && rep.features < 27);
+    lines_free(&l);
+    /* options by name */
+    psimp_tile_options_init(&o);
+    CHECK(psimp_tile_options_size() == sizeof o);
+    CHECK(psimp_tile_options_set(&o, "overlap", 30) == PSIMP_OK && o.overlap == 30.0);
+    CHECK(psimp_tile_options_set(&o, "translate_x", -5) == PSIMP_OK && o.translate[0] == -5.0);
+    CHECK(psimp_tile_options_set(&o, "no_simplify", 1) == PSIMP_OK && o.reconstruct.no_simplify == 1);
+    CHECK(psimp_tile_options_set(&o, "decimals", 12) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_tile_options_set(&o, "cell", -1) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_tile_options_set(&o, "nonsense", 1) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_tile_overlap(NULL) == 0.5 * 100.0 + 5.0 + 2.0);
+    CHECK(psimp_tile_overlap(&o) == 30.0);
+}
+
+/* Every allocation failure: _OUT_OF_MEMORY, nothing leaked, and then the same bytes. */
+static void test_allocation_failures(void)
+{
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_tile_options o = psimp_tile_options_default();
+    psimp_tile_report rep;
+    lines ref, l;
+    psimp_result r = PSIMP_OK;
+    memset(&ref, 0, sizeof ref);
+    memset(&l, 0, sizeof l);
+    CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 3, 2.0, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    o.reconstruct.no_simplify = 1;
+    CHECK(psimp_tile_reconstruct(&c, s.bounds[0], s.bounds[1], s.bounds[2], s.bounds[3], &o, lines_write, &ref, &rep) == PSIMP_OK);
+    CHECK(rep.features >= 1);
+    FAULT_INJECT(r, { l.n = 0; if (l.text) l.text[0] = '\0';
+                      r = psimp_tile_reconstruct(&c, s.bounds[0], s.bounds[1], s.bounds[2], s.bounds[3], &o, lines_write, &l, &rep);
+                      if (r != PSIMP_OK) CHECK(rep.failed_stage != NULL); });
+    CHECK(l.text && ref.text && strcmp(l.text, ref.text) == 0);
+    FAULT_INJECT(r, { r = psimp_cityjsonseq_header_write(&o, lines_write, &l); });
+    lines_free(&ref);
+    lines_free(&l);
+    synth_city_free(&s);
+}
+
 int main(void)
 {
     RUN(test_tiling_independent);
+    RUN(test_border_ownership);
+    RUN(test_small_overlap);
+    RUN(test_no_building);
+    RUN(test_lines_parse);
+    RUN(test_errors);
+    RUN(test_allocation_failures);
     synth_city_free(&town);
     return TEST_END();
 }
