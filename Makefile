@@ -5,6 +5,7 @@
 #   make test-valgrind  the same under valgrind (memcheck)
 #   make compile-check  the header as C99 (gcc, clang) and C++ (g++, clang++) with -Werror
 #   make bench      speed and memory figures (never asserts)
+#   make bench-tiles  a generated city of 20 M points in tiles, -j 1 and -j 2 (minutes)
 #   make fuzz       short libFuzzer runs of every reader (FUZZ_SECONDS each, default 60)
 CC      ?= cc
 STRICT  = -std=c99 -Wall -Wextra -Wpedantic -Werror
@@ -25,7 +26,7 @@ TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC)) $(BUILD)/tests/t
 BENCHES   := $(patsubst bench/%.c,$(BUILD)/bench/%,$(BENCH_SRC))
 HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h bench/*.h)
 
-.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench demo fuzz clean
+.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench bench-tiles demo fuzz clean
 all: $(BUILD)/polysimp $(EXAMPLES) $(TESTS) $(BENCHES)
 
 
@@ -53,7 +54,7 @@ $(BUILD)/bench/%: bench/%.c $(HEADERS)
 	$(CC) $(STRICT) -O2 -g $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
 
 test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene
-	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)" "sh tests/test_determinism.sh $(BUILD)"
+	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)" "sh tests/test_tiles_cli.sh $(BUILD)" "sh tests/test_determinism.sh $(BUILD)"
 
 # The acceptance tests of issue targets not met yet (ACCEPT in tests/test.h): expected to fail
 # until those issues are resolved; not part of `make test` or CI.
@@ -76,6 +77,11 @@ compile-check: $(HDR_DIR)/polysimp.h
 
 bench: $(BENCHES)
 	@for b in $(BENCHES); do echo "== $$b"; $$b || exit 1; done
+
+# A generated city in tiles (bench/bench_tiles.sh: BENCH_TILES_POINTS, default 20 M points):
+# tiling, reconstruct-tiles at -j 1 and -j 2, peak memory per worker. Minutes; never in `make test`.
+bench-tiles: $(BUILD)/polysimp $(BUILD)/make_scene
+	@sh bench/bench_tiles.sh $(BUILD)
 
 # The whole pipeline on a generated airborne tile (no data needed): a town on rolling terrain
 # with trees, hedges, cars, row houses and a canal, as LAS with classes and returns; then the

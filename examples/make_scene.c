@@ -7,13 +7,15 @@
  * Realistic airborne scenes (synth_city_*: terrain relief, row houses, trees with several returns,
  * hedges, cars, a canal without points, occlusion gaps, LAS classes with errors, no normals):
  *   make_scene OUT.las|OUT.ply --scene NAME [--seed N] [--buildings N] [--density F] [--sigma F]
- *              [--class-error F] [--true-classes] [--truth FILE] [--utm]
+ *              [--class-error F] [--true-classes] [--truth FILE] [--utm] [--size X,Y]
  *   NAME: terrain, tree, trees, house-tree, row-slope, town, default; --buildings sets the number
  *   of detached houses (the rows of attached houses come on top).
  * --density: roof and ground points (building scenes) or pulses (realistic scenes) per m^2 (10 / 12);
  * --sigma: noise in metres (0.05); --class-error: fraction of misclassified points (0.03);
  * --true-classes: write the true classes instead; --truth: write the ground truth as text;
- * --utm: add 548875, 4176972 to x, y (UTM-sized coordinates). A .las output is LAS 1.2 point
+ * --utm: add 548875, 4176972 to x, y (UTM-sized coordinates). --size X,Y: the scene's extent in
+ * metres, with its houses, rows, trees, hedges, cars and gaps scaled by the area (a city of the
+ * town's make-up for the tile benchmark). A .las output is LAS 1.2 point
  * format 1 with classes and returns; a .ply one has x y z and uchar classification. Build:
  *   cc -std=c99 -O2 -I. -Iexamples examples/make_scene.c -o make_scene -lm */
 #define POLYSIMP_IMPLEMENTATION
@@ -30,7 +32,7 @@ static void usage(void)
     fprintf(stderr, "usage: make_scene OUT.ply [--seed N] [--buildings N] [--density F] [--sigma F] [--utm]\n"
                     "       make_scene OUT.las|OUT.ply --scene terrain|tree|trees|house-tree|row-slope|town|default\n"
                     "                  [--seed N] [--buildings N] [--density F] [--sigma F] [--class-error F]\n"
-                    "                  [--true-classes] [--truth FILE] [--utm]\n");
+                    "                  [--true-classes] [--truth FILE] [--utm] [--size X,Y]\n");
 }
 
 static int ends_with(const char *s, const char *ext)
@@ -46,7 +48,8 @@ static int ends_with(const char *s, const char *ext)
 }
 
 static int write_city(const char *out, const char *scene, unsigned long long seed, int houses, double density,
-                      double sigma, double class_error, int true_classes, const char *truth, int utm)
+                      double sigma, double class_error, int true_classes, const char *truth, int utm,
+                      const double size[2])
 {
     synth_city_options o;
     synth_city s;
@@ -60,6 +63,13 @@ static int write_city(const char *out, const char *scene, unsigned long long see
     if (sigma >= 0) o.sigma = sigma;
     if (class_error >= 0) o.class_error = class_error;
     if (utm) { o.offset_x = 548875.0; o.offset_y = 4176972.0; }
+    if (size[0] > 0.0) {
+        double k = size[0] * size[1] / (o.size_x * o.size_y);
+        o.size_x = size[0]; o.size_y = size[1];
+        o.houses = (int)(o.houses * k + 0.5); o.rows = (int)(o.rows * k + 0.5); o.trees = (int)(o.trees * k + 0.5);
+        o.trees_touching = (int)(o.trees_touching * k + 0.5); o.hedges = (int)(o.hedges * k + 0.5);
+        o.cars = (int)(o.cars * k + 0.5); o.occlusions = (int)(o.occlusions * k + 0.5);
+    }
     if (synth_city_make(&o, &s) != 0) { fprintf(stderr, "make_scene: out of memory\n"); return 1; }
     if (ends_with(out, ".las")) {
         if (synth_city_save_las(&s, out, 0.001, true_classes) != 0) {
@@ -104,6 +114,7 @@ int main(int argc, char **argv)
     const char *out = NULL, *scene = NULL, *truth = NULL;
     double class_error = -1.0, sigma = -1.0, density = -1.0;
     int i, true_classes = 0, utm = 0, buildings_given = 0;
+    double size[2] = {0.0, 0.0};
     o.building_count = 6;
     for (i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -116,6 +127,11 @@ int main(int argc, char **argv)
         else if (!strcmp(a, "--truth") && v) { truth = v; ++i; }
         else if (!strcmp(a, "--true-classes")) true_classes = 1;
         else if (!strcmp(a, "--utm")) utm = 1;
+        else if (!strcmp(a, "--size") && v) {
+            if (sscanf(v, "%lf,%lf", &size[0], &size[1]) != 2 || !(size[0] >= 10.0 && size[1] >= 10.0 &&
+                                                                   size[0] <= 1e5 && size[1] <= 1e5)) { usage(); return 1; }
+            ++i;
+        }
         else if (a[0] != '-' && !out) out = a;
         else { usage(); return 1; }
     }
@@ -124,10 +140,10 @@ int main(int argc, char **argv)
     if (scene) {
         if (buildings_given && (o.building_count < 0 || o.building_count > 10000)) { usage(); return 1; }
         return write_city(out, scene, o.seed, buildings_given ? o.building_count : -1, density, sigma, class_error,
-                          true_classes, truth, utm);
+                          true_classes, truth, utm, size);
     }
-    if (truth || true_classes || class_error != -1.0 || ends_with(out, ".las")) {
-        fprintf(stderr, "make_scene: --truth, --class-error, --true-classes and .las output need --scene\n");
+    if (truth || true_classes || class_error != -1.0 || size[0] > 0.0 || ends_with(out, ".las")) {
+        fprintf(stderr, "make_scene: --truth, --class-error, --true-classes, --size and .las output need --scene\n");
         return 1;
     }
     if (density > 0) o.density = density;

@@ -23,8 +23,11 @@
  * `reconstruct-tiles` runs psimp_tile_reconstruct on every tile of DIR/index.txt, N processes at
  * a time (fork), each writing OUT.part<K> (its feature lines in id order); then merges them in id
  * order after the CityJSONSeq header line into OUT, and removes the parts. A failed tile (error,
- * signal) is named on stderr and the command fails (no OUT). A tile with buildings cut by its
- * overlap margin is a warning. --stats prints
+ * signal) is named on stderr and the command fails (no OUT). Buildings cut by a tile's overlap
+ * margin (the overlap was too small for them: their models may lack points, and the tiles on
+ * both sides may each write a piece) fail the command too, naming the tiles and the first
+ * building of each; with --allow-cut they are warnings, and of two pieces with one id the
+ * first tile's (index order) is kept, the others counted in a warning. --stats prints
  *   polysimp stage=tiles tiles=N buildings=N ms=F points=N cut=N worker_peak_kb=K */
 #define _POSIX_C_SOURCE 200809L /* fork, waitpid, getline */
 #include "polysimp_cli.h"
@@ -61,7 +64,8 @@ static void cli_rtiles_usage(FILE *f)
             "  --no-simplify     lift the kinetic partitions as they are\n"
             "  --no-classes      building points from the ground filter and height tests, not classes\n"
             "  --min-points N    buildings of fewer building points are skipped (20)\n"
-            "  --epsg N          CityJSON metadata.referenceSystem EPSG:N\n"
+"  --epsg N          CityJSON metadata.referenceSystem EPSG:N\n"
+            "  --allow-cut       buildings cut by the overlap margin are warnings, not an error\n"
             "  --stats           'polysimp stage=tiles tiles=N buildings=N ms=F ...' on stdout\n"
             "  --quiet           no warnings or progress on stderr\n"
             "Writes CityJSON Text Sequences: a CityJSON header line, then one CityJSONFeature a building,\n"
@@ -382,7 +386,7 @@ static int read_index(const char *dir, tile_index *ix, char *msg, size_t cap)
 
 typedef struct rtiles_args {
     const char *dir, *out;
-    int jobs, stats, quiet, no_simplify, no_classes, epsg;
+    int jobs, stats, quiet, no_simplify, no_classes, epsg, allow_cut;
     int min_points;
 } rtiles_args;
 
@@ -441,9 +445,10 @@ static int run_tile(const rtiles_args *a, const tile_index *ix, size_t k)
                 rep.diag.message);
         return 1;
     }
-    if (rep.cut && !a->quiet)
-        fprintf(stderr, "polysimp: reconstruct-tiles: warning: tile %s: %zu building(s) cut by the overlap margin (first %s): "
-                        "their models may lack points; tile again with a larger --overlap\n", t->file, rep.cut, rep.diag.message);
+    if (rep.cut && (!a->quiet || !a->allow_cut))
+        fprintf(stderr, "polysimp: reconstruct-tiles: %stile %s: %zu building(s) cut by the overlap margin (first %s): "
+                        "their models may lack points; tile again with a larger --overlap\n",
+                a->allow_cut ? "warning: " : "", t->file, rep.cut, rep.diag.message);
     snprintf(part, sizeof part, "%s.part%zu.stat", a->out, k);
     f = fopen(part, "w");
     if (!f) return 1;
@@ -494,7 +499,7 @@ static void remove_parts(const rtiles_args *a, size_t n)
 }
 
 /* Merges the parts in id order after the header into OUT; counts the features. */
-static int merge_parts(const rtiles_args *a, const tile_index *ix, size_t *features)
+static int merge_parts(const rtiles_args *a, const tile_index *ix, size_t *features, size_t *dropped)
 {
     part_reader *p = (part_reader *)calloc(ix->count, sizeof *p);
     psimp_tile_options o;
@@ -506,6 +511,7 @@ static int merge_parts(const rtiles_args *a, const tile_index *ix, size_t *featu
     char *last_id = NULL;
     size_t last_cap = 0;
     *features = 0;
+    *dropped = 0;
     memset(&last, 0, sizeof last);
     if (!p) return cli_fail("reconstruct-tiles", "out of memory"), 0;
     for (k = 0; k < ix->count; ++k) {
@@ -531,10 +537,17 @@ static int merge_parts(const rtiles_args *a, const tile_index *ix, size_t *featu
         for (k = 0; k < ix->count; ++k)
             if (p[k].id && (best == ix->count || id_cmp(&p[k], &p[best]) < 0)) best = k;
         if (last_id && last.id_len == p[best].id_len && memcmp(last_id, p[best].id, last.id_len) == 0) {
-            snprintf(msg, sizeof msg, "building %.*s written by two tiles (the second %s)", (int)p[best].id_len, p[best].id,
-                     ix->tiles[best].file);
-            cli_fail("reconstruct-tiles", msg);
-            goto done;
+            if (!a->allow_cut) {
+                snprintf(msg, sizeof msg, "building %.*s written by two tiles (the second %s)", (int)p[best].id_len,
+                         p[best].id, ix->tiles[best].file);
+                cli_fail("reconstruct-tiles", msg);
+                goto done;
+            }
+            (*dropped)++; /* a second piece of a cut building: the first tile's is kept */
+            r = part_next(&p[best]);
+            if (r < 0) { snprintf(msg, sizeof msg, "tile %s: a malformed feature line", ix->tiles[best].file); cli_fail("reconstruct-tiles", msg); goto done; }
+            if (r == 0) live--;
+            continue;
         }
         if (p[best].id_len + 1 > last_cap) {
             char *t = (char *)realloc(last_id, p[best].id_len + 1);
@@ -571,7 +584,7 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
     rtiles_args a;
     tile_index ix;
     pid_t *pids = NULL;
-    size_t next = 0, running = 0, finished = 0, failed = 0, k, features = 0, points = 0, cut = 0;
+    size_t next = 0, running = 0, finished = 0, failed = 0, k, features = 0, points = 0, cut = 0, dropped = 0;
     long worker_peak = 0;
     double t0;
     char msg[4600];
@@ -586,6 +599,7 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
         if (!strcmp(o, "--quiet")) { a.quiet = 1; continue; }
         if (!strcmp(o, "--no-simplify")) { a.no_simplify = 1; continue; }
         if (!strcmp(o, "--no-classes")) { a.no_classes = 1; continue; }
+        if (!strcmp(o, "--allow-cut")) { a.allow_cut = 1; continue; }
         if (!strcmp(o, "-j") || !strcmp(o, "--min-points") || !strcmp(o, "--epsg")) {
             int n;
             if (!cli_parse_int(o, v, &n)) return 1;
@@ -659,7 +673,16 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
         cli_progress(&a.quiet, "tiles", (double)finished / (double)ix.count);
     }
     while (running > 0) { int status; if (waitpid(-1, &status, 0) > 0) running--; else if (errno != EINTR) break; }
-    if (!failed && finished == ix.count && merge_parts(&a, &ix, &features)) {
+    if (!failed && cut && !a.allow_cut) {
+        snprintf(msg, sizeof msg, "%zu building(s) cut by the overlap margin (the tiles above): tile again with a larger "
+                                  "--overlap, or pass --allow-cut", cut);
+        cli_fail("reconstruct-tiles", msg);
+        failed++;
+    }
+    if (!failed && finished == ix.count && merge_parts(&a, &ix, &features, &dropped)) {
+        if (dropped && !a.quiet)
+            fprintf(stderr, "polysimp: reconstruct-tiles: warning: %zu piece(s) of cut buildings with an id already written "
+                            "by another tile: dropped\n", dropped);
         if (a.stats)
             printf("polysimp stage=tiles tiles=%zu buildings=%zu ms=%.1f points=%zu cut=%zu worker_peak_kb=%ld\n", ix.count,
                    features, cli_now_ms() - t0, points, cut, worker_peak);
