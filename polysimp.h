@@ -1792,8 +1792,9 @@ PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, con
  * `overlap` metres around it. psimp_tile_reconstruct models each building from the points near
  * it alone, so that its model does not depend on where the tile borders fell:
  * - Buildings: the 8-connected cells of a grid of `cell` metres, anchored at world 0, that hold
- *   building points (a LAS building class when the tile's classification holds one, else the
- *   roles of psimp_point_roles_compute run on the tile).
+ *   building points: those of a building class when the tile is classified (a class other than
+ *   0 and 1 in it; a classified tile without buildings has none), else the BUILDING role of
+ *   psimp_point_roles_compute run on the tile.
  * - Ownership: a building belongs to the tile whose core holds the centre of its cells' box.
  * - Model: the points in that box grown by `pad`, less the building points of other buildings,
  *   sorted by x, y, z, classification, returns, label, normal (input order does not matter), go
@@ -1802,11 +1803,11 @@ PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, con
  *   lack points: the tile still writes it when it owns it, and counts it in report->cut.
  * GUARANTEE. With the same options and report->cut == 0 in every tile, each building is written
  * by exactly one tile, and its feature line is byte-identical whatever the tile size, origin,
- * point order or file split, when building classes decided (report->building_source
- * PSIMP_ROLES_CLASSES) and every tile stores a point with the same coordinates bits (LAS with
+ * point order or file split, when classes decided (report->building_source
+ * PSIMP_ROLES_CLASSES in every tile) and every tile stores a point with the same coordinates bits (LAS with
  * one scale and offset for the whole job, as `polysimp tile` writes). overlap >=
  * max_building_size / 2 + pad + 2 cell (the default) makes cut == 0 for every building up to
- * max_building_size across. Without building classes the building points come from the ground
+ * max_building_size across. Without classes the building points come from the ground
  * filter and the height test over the tile, which differ near its border: a building whose
  * points came out the same in both tilings still gets the same bytes (the crop is the same),
  * but near a border it may not; there is no tolerance promised.
@@ -23832,9 +23833,9 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
         }
         if (x < dx0 || x >= dx1 || y < dy0 || y >= dy1) continue;
         rep.points++;
-        if (cloud->classification && !opt->reconstruct.classes.no_classes &&
-            psimp_class_set_has(opt->reconstruct.classes.building_classes, cloud->classification[i]))
-            isb[i] = 1, use_classes = 1;
+        if (!cloud->classification || opt->reconstruct.classes.no_classes) continue;
+        if (cloud->classification[i] > 1) use_classes = 1; /* a classified file, not 0 / 1 alone */
+        isb[i] = (uint8_t)psimp_class_set_has(opt->reconstruct.classes.building_classes, cloud->classification[i]);
     }
     if (!use_classes && rep.points) {
         psimp_class_options co = opt->reconstruct.classes;

@@ -309,6 +309,8 @@ static void test_no_building(void)
     CHECK(psimp_tile_reconstruct(&c, s.bounds[0], s.bounds[1], s.bounds[2], s.bounds[3], NULL, lines_write, &l, &rep) == PSIMP_OK);
     CHECKM(rep.features == 0 && rep.points == c.count && l.calls == 0, "features %zu points %zu of %zu", rep.features,
            rep.points, c.count);
+    /* classified: the classes decide (a few misclassified points), not the filter */
+    CHECK(rep.building_source == PSIMP_ROLES_CLASSES);
     CHECK(psimp_tile_reconstruct(&c, 1e5, 1e5, 1e5 + 100, 1e5 + 100, NULL, lines_write, &l, &rep) == PSIMP_OK);
     CHECK(rep.points == 0 && rep.features == 0 && l.calls == 0);
     CHECK(psimp_tile_reconstruct(&empty, 0, 0, 100, 100, NULL, lines_write, &l, &rep) == PSIMP_OK);
@@ -347,6 +349,24 @@ static void test_lines_parse(void)
         snprintf(key, sizeof key, "\"CityObjects\":{\"%s\":{\"type\":\"Building\"", id);
         CHECK(strstr(ls[i], key) != NULL && strstr(ls[i], "\"vertices\":[[") != NULL);
     }
+    lines_free(&l);
+}
+
+/* Without classes the tile's own roles give the buildings. */
+static void test_without_classes(void)
+{
+    psimp_pointcloud c;
+    psimp_tile_options o;
+    psimp_tile_report rep;
+    lines l;
+    memset(&l, 0, sizeof l);
+    make_town();
+    o = town_options();
+    c = town_cloud;
+    c.classification = NULL;
+    CHECK(psimp_tile_reconstruct(&c, 0, 0, 200, 160, &o, lines_write, &l, &rep) == PSIMP_OK);
+    CHECKM(rep.building_source == PSIMP_ROLES_FILTER && rep.features >= 15, "source %d features %zu",
+           rep.building_source, rep.features);
     lines_free(&l);
 }
 
@@ -436,6 +456,7 @@ int main(void)
     RUN(test_small_overlap);
     RUN(test_no_building);
     RUN(test_lines_parse);
+    RUN(test_without_classes);
     RUN(test_errors);
     RUN(test_allocation_failures);
     synth_city_free(&town);
