@@ -210,88 +210,75 @@ static int line_x_range(const char *line, const psimp_tile_options *o, double *l
     return n > 0;
 }
 
-/* One house; two tiles split through it: the owner writes it, with the single tile's bytes. */
-static void test_border_ownership(void)
+/* One house, reconstructed as one tile (r0, one), then as two tiles split through the middle of
+ * its model (ra, a and rb, b) with the given overlap (0: the default). */
+typedef struct split_run { psimp_tile_report r0, ra, rb; lines one, a, b; double width; } split_run;
+static void split_house(double overlap, split_run *sr)
 {
     synth_city s;
     psimp_pointcloud c;
     psimp_tile_options o = psimp_tile_options_default();
-    psimp_tile_report r0, ra, rb;
-    lines one, a, b;
     double lo = 0, hi = 0, split;
-    memset(&one, 0, sizeof one); memset(&a, 0, sizeof a); memset(&b, 0, sizeof b);
+    memset(sr, 0, sizeof *sr);
     CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 3, 6.0, &s) == 0);
     c = synth_city_cloud(&s);
     c.labels = NULL;
     o.translate[0] = floor(s.bounds[0]);
     o.translate[1] = floor(s.bounds[1]);
     CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o,
-                                 lines_write, &one, &r0) == PSIMP_OK);
-    CHECKM(r0.features >= 1 && r0.owned >= 1 && r0.cut == 0, "features %zu owned %zu cut %zu", r0.features, r0.owned, r0.cut);
-    CHECK(one.text && line_x_range(one.text, &o, &lo, &hi));
+                                 lines_write, &sr->one, &sr->r0) == PSIMP_OK);
+    CHECK(sr->one.text && line_x_range(sr->one.text, &o, &lo, &hi));
     split = 0.5 * (lo + hi);
-    CHECK(hi - lo > 4.0);
-    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, split, s.bounds[3] + 1, &o, lines_write, &a,
-                                 &ra) == PSIMP_OK);
-    CHECK(psimp_tile_reconstruct(&c, split, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o, lines_write, &b,
-                                 &rb) == PSIMP_OK);
-    /* both tiles see the house, one owns it */
-    CHECK(ra.components == r0.components && rb.components == r0.components);
-    CHECK(ra.owned + rb.owned == r0.owned);
-    CHECK(ra.features + rb.features == r0.features);
-    CHECK(ra.cut == 0 && rb.cut == 0);
-    {
-        size_t na = a.n, nb = b.n;
-        char *joined = (char *)malloc(na + nb + 1);
-        char *l1[16], *l2[16];
-        size_t n1, n2, i;
-        CHECK(joined != NULL);
-        if (joined) {
-            if (na) memcpy(joined, a.text, na);
-            if (nb) memcpy(joined + na, b.text, nb);
-            joined[na + nb] = '\0';
-            n1 = split_lines(one.text, l1, 16);
-            n2 = split_lines(joined, l2, 16);
-            CHECK(n1 == n2);
-            for (i = 0; i < n1 && i < n2 && i < 16; ++i) CHECK(strcmp(l1[i], l2[i]) == 0);
-            free(joined);
-        }
-    }
-    lines_free(&one); lines_free(&a); lines_free(&b);
+    sr->width = hi - lo;
+    o.overlap = overlap;
+    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, split, s.bounds[3] + 1, &o, lines_write,
+                                 &sr->a, &sr->ra) == PSIMP_OK);
+    CHECK(psimp_tile_reconstruct(&c, split, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o, lines_write,
+                                 &sr->b, &sr->rb) == PSIMP_OK);
     synth_city_free(&s);
 }
+static void split_free(split_run *sr) { lines_free(&sr->one); lines_free(&sr->a); lines_free(&sr->b); }
 
-/* An overlap too small for a building across the border: its owner counts it as cut and names
- * it in diag. */
+/* Two tiles split through a house: both see it, its owner writes it, with the single tile's bytes. */
+static void test_border_ownership(void)
+{
+    split_run sr;
+    char *joined, *l1[16], *l2[16];
+    size_t n1, n2, i;
+    split_house(0.0, &sr);
+    CHECKM(sr.r0.features >= 1 && sr.r0.owned >= 1 && sr.r0.cut == 0, "features %zu owned %zu cut %zu", sr.r0.features,
+           sr.r0.owned, sr.r0.cut);
+    CHECK(sr.width > 4.0);
+    CHECK(sr.ra.components == sr.r0.components && sr.rb.components == sr.r0.components);
+    CHECK(sr.ra.owned + sr.rb.owned == sr.r0.owned);
+    CHECK(sr.ra.features + sr.rb.features == sr.r0.features);
+    CHECK(sr.ra.cut == 0 && sr.rb.cut == 0);
+    joined = (char *)malloc(sr.a.n + sr.b.n + 1);
+    CHECK(joined != NULL);
+    if (joined) {
+        if (sr.a.n) memcpy(joined, sr.a.text, sr.a.n);
+        if (sr.b.n) memcpy(joined + sr.a.n, sr.b.text, sr.b.n);
+        joined[sr.a.n + sr.b.n] = '\0';
+        n1 = split_lines(sr.one.text, l1, 16);
+        n2 = split_lines(joined, l2, 16);
+        CHECK(n1 == n2);
+        for (i = 0; i < n1 && i < n2 && i < 16; ++i) CHECK(strcmp(l1[i], l2[i]) == 0);
+        free(joined);
+    }
+    split_free(&sr);
+}
+
+/* An overlap too small for a building across the border: whichever tile owns a piece of it
+ * counts it as cut and names it in diag (both may: each sees a cut piece whose box centre
+ * falls in its own core, which is why the overlap must be large enough). */
 static void test_small_overlap(void)
 {
-    synth_city s;
-    psimp_pointcloud c;
-    psimp_tile_options o = psimp_tile_options_default();
-    psimp_tile_report r0, ra, rb;
-    lines one, a, b;
-    double lo = 0, hi = 0, split;
-    char id[128];
-    memset(&one, 0, sizeof one); memset(&a, 0, sizeof a); memset(&b, 0, sizeof b);
-    CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 3, 6.0, &s) == 0);
-    c = synth_city_cloud(&s);
-    c.labels = NULL;
-    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o,
-                                 lines_write, &one, &r0) == PSIMP_OK);
-    CHECK(one.text && line_x_range(one.text, &o, &lo, &hi) && line_id(one.text, id, sizeof id));
-    split = 0.5 * (lo + hi);
-    o.overlap = 2.0;
-    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, split, s.bounds[3] + 1, &o, lines_write, &a,
-                                 &ra) == PSIMP_OK);
-    CHECK(psimp_tile_reconstruct(&c, split, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o, lines_write, &b,
-                                 &rb) == PSIMP_OK);
-    /* whichever tile owns a piece of it says so (both may: each sees a cut piece whose box
-     * centre falls in its own core, which is why the overlap must be large enough) */
-    CHECKM(ra.cut + rb.cut >= 1, "cut %zu + %zu", ra.cut, rb.cut);
-    CHECK(strncmp(ra.cut ? ra.diag.message : rb.diag.message, "building_", 9) == 0);
-    CHECK(ra.features + rb.features >= 1);
-    lines_free(&one); lines_free(&a); lines_free(&b);
-    synth_city_free(&s);
+    split_run sr;
+    split_house(2.0, &sr);
+    CHECKM(sr.ra.cut + sr.rb.cut >= 1, "cut %zu + %zu", sr.ra.cut, sr.rb.cut);
+    CHECK(strncmp(sr.ra.cut ? sr.ra.diag.message : sr.rb.diag.message, "building_", 9) == 0);
+    CHECK(sr.ra.features + sr.rb.features >= 1);
+    split_free(&sr);
 }
 
 /* Terrain alone, a tile far from the points, an empty cloud: PSIMP_OK and nothing written. */
