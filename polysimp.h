@@ -23448,7 +23448,7 @@ done:
  * the >>mesh CityJSON writer's pieces, one line each. */
 
 #define PSIMP__TILE_MAX_CELLS ((size_t)1 << 28) /* 1 GiB of cell tables: a cell far too small */
-#define PSIMP__TILE_ID_MAX 112                 /* prefix (<= 63), two 20-digit indices, "-K" */
+#define PSIMP__TILE_ID_MAX 128 /* prefix (<= 63), two indices of up to 20 characters, "_", "-K" */
 
 PSIMP_API psimp_tile_options psimp_tile_options_default(void)
 {
