@@ -3,41 +3,51 @@
 # of `polysimp tile`, and of `polysimp reconstruct-tiles` with one worker process and with two,
 # the throughput (input points a second) and the peak memory of one worker. Prints key=value
 # lines; asserts nothing. usage: sh bench/bench_tiles.sh BUILD_DIR (make bench-tiles)
-#   BENCH_TILES_POINTS  points of the city (default 20000000): the town's make-up
-#                       (make_scene --scene town --size X,Y) on a square of the needed side
-#   BENCH_TILES_GRID    tiles along each side (default 4: 16 tiles)
+#   BENCH_TILES_POINTS  points of the city (default 20000000): blocks of the town's make-up
+#                       (make_scene --scene town --size B,B --offset X,Y), 4 x 4 of them side by
+#                       side (the generator's time grows with points times objects)
+#   BENCH_TILES_GRID    tiles along each side (default 4: 16 tiles, not aligned with the blocks)
 #   BENCH_TILES_DIR     where the city and its tiles go (default BUILD_DIR/bench_tiles; about
-#                       2.5 GB for 20 M points), kept for reruns: delete it to regenerate
+#                       2 GB for 20 M points), kept for reruns: delete it to regenerate
 b=${1:-build}
 points=${BENCH_TILES_POINTS:-20000000}
 grid=${BENCH_TILES_GRID:-4}
 dir=${BENCH_TILES_DIR:-$b/bench_tiles}
 bin="$b/polysimp"
+blocks=4
 mkdir -p "$dir"
 # the town at density 10 holds about 10.95 points a square metre
-side=$(awk -v p="$points" 'BEGIN { printf "%d", sqrt(p / 10.95) + 1 }')
+block=$(awk -v p="$points" -v n="$blocks" 'BEGIN { printf "%d", sqrt(p / 10.95) / n + 1 }')
+side=$((block * blocks))
 size=$(awk -v s="$side" -v g="$grid" 'BEGIN { printf "%d", s / g + 3 }') # the data reach a metre past 0 and side
 now() { date +%s.%N; }
 secs() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.2f", b - a }'; }
-city="$dir/city_${side}.las"
-if [ ! -s "$city" ]; then
+city="$dir/city_$side"
+if [ ! -s "$city/done" ]; then
+  rm -rf "$city"; mkdir -p "$city"
   t0=$(now)
-  "$b/make_scene" "$city" --scene town --size "$side,$side" --density 10 --seed 1 || exit 1
-  echo "bench_tiles stage=generate side_m=$side s=$(secs "$t0" "$(now)")"
+  for j in $(seq 0 $((blocks - 1))); do
+    for i in $(seq 0 $((blocks - 1))); do
+      "$b/make_scene" "$city/block_${i}_$j.las" --scene town --size "$block,$block" --offset "$((i * block)),$((j * block))" \
+          --density 10 --seed $((1 + i + blocks * j)) > /dev/null || exit 1
+    done
+  done
+  echo "bench_tiles stage=generate side_m=$side blocks=$((blocks * blocks)) s=$(secs "$t0" "$(now)")"
+  touch "$city/done"
 fi
 t0=$(now)
 rm -rf "$dir/tiles"
-/usr/bin/time -f "%M" -o "$dir/tile_kb" "$bin" tile "$city" -o "$dir/tiles" --size "$size" --quiet || exit 1
+/usr/bin/time -f "%M" -o "$dir/tile_kb" "$bin" tile "$city"/block_*.las -o "$dir/tiles" --size "$size" --quiet || exit 1
 t1=$(now)
 n=$(awk '/^tiles /{print $2}' "$dir/tiles/index.txt")
 in_points=$(awk 'NR > 7 { s += $6 } END { print s }' "$dir/tiles/index.txt")
-echo "bench_tiles stage=tile side_m=$side tile_m=$size tiles=$n points_with_overlap=$in_points s=$(secs "$t0" "$t1") peak_kb=$(cat "$dir/tile_kb")"
+points=$(for f in "$city"/block_*.las; do od -An -tu4 -j107 -N4 "$f"; done | awk '{ s += $1 } END { print s }')
+echo "bench_tiles stage=tile side_m=$side tile_m=$size tiles=$n points=$points points_with_overlap=$in_points s=$(secs "$t0" "$t1") peak_kb=$(cat "$dir/tile_kb")"
 for j in 1 2; do
   t0=$(now)
   "$bin" reconstruct-tiles "$dir/tiles" -o "$dir/city_j$j.city.jsonl" -j "$j" --stats --quiet > "$dir/stats_j$j" || exit 1
   t1=$(now)
   s=$(secs "$t0" "$t1")
-  pts=$(sed -n 's/.* points=\([0-9]*\).*/\1/p' "$dir/stats_j$j")
   echo "bench_tiles stage=reconstruct-tiles j=$j s=$s $(sed 's/^polysimp stage=tiles //' "$dir/stats_j$j")" \
        "points_per_s=$(awk -v p="$points" -v s="$s" 'BEGIN { printf "%.0f", p / s }')"
 done

@@ -7,7 +7,7 @@
  * Realistic airborne scenes (synth_city_*: terrain relief, row houses, trees with several returns,
  * hedges, cars, a canal without points, occlusion gaps, LAS classes with errors, no normals):
  *   make_scene OUT.las|OUT.ply --scene NAME [--seed N] [--buildings N] [--density F] [--sigma F]
- *              [--class-error F] [--true-classes] [--truth FILE] [--utm] [--size X,Y]
+ *              [--class-error F] [--true-classes] [--truth FILE] [--utm] [--size X,Y] [--offset X,Y]
  *   NAME: terrain, tree, trees, house-tree, row-slope, town, default; --buildings sets the number
  *   of detached houses (the rows of attached houses come on top).
  * --density: roof and ground points (building scenes) or pulses (realistic scenes) per m^2 (10 / 12);
@@ -15,7 +15,8 @@
  * --true-classes: write the true classes instead; --truth: write the ground truth as text;
  * --utm: add 548875, 4176972 to x, y (UTM-sized coordinates). --size X,Y: the scene's extent in
  * metres, with its houses, rows, trees, hedges, cars and gaps scaled by the area (a city of the
- * town's make-up for the tile benchmark). A .las output is LAS 1.2 point
+ * town's make-up; the generator's time grows with points times objects, so a large city is
+ * better made of several such blocks side by side, each moved by --offset X,Y metres). A .las output is LAS 1.2 point
  * format 1 with classes and returns; a .ply one has x y z and uchar classification. Build:
  *   cc -std=c99 -O2 -I. -Iexamples examples/make_scene.c -o make_scene -lm */
 #define POLYSIMP_IMPLEMENTATION
@@ -32,7 +33,7 @@ static void usage(void)
     fprintf(stderr, "usage: make_scene OUT.ply [--seed N] [--buildings N] [--density F] [--sigma F] [--utm]\n"
                     "       make_scene OUT.las|OUT.ply --scene terrain|tree|trees|house-tree|row-slope|town|default\n"
                     "                  [--seed N] [--buildings N] [--density F] [--sigma F] [--class-error F]\n"
-                    "                  [--true-classes] [--truth FILE] [--utm] [--size X,Y]\n");
+                    "                  [--true-classes] [--truth FILE] [--utm] [--size X,Y] [--offset X,Y]\n");
 }
 
 static int ends_with(const char *s, const char *ext)
@@ -49,7 +50,7 @@ static int ends_with(const char *s, const char *ext)
 
 static int write_city(const char *out, const char *scene, unsigned long long seed, int houses, double density,
                       double sigma, double class_error, int true_classes, const char *truth, int utm,
-                      const double size[2])
+                      const double size[2], const double offset[2])
 {
     synth_city_options o;
     synth_city s;
@@ -63,6 +64,8 @@ static int write_city(const char *out, const char *scene, unsigned long long see
     if (sigma >= 0) o.sigma = sigma;
     if (class_error >= 0) o.class_error = class_error;
     if (utm) { o.offset_x = 548875.0; o.offset_y = 4176972.0; }
+    o.offset_x += offset[0];
+    o.offset_y += offset[1];
     if (size[0] > 0.0) {
         double k = size[0] * size[1] / (o.size_x * o.size_y);
         o.size_x = size[0]; o.size_y = size[1];
@@ -114,7 +117,7 @@ int main(int argc, char **argv)
     const char *out = NULL, *scene = NULL, *truth = NULL;
     double class_error = -1.0, sigma = -1.0, density = -1.0;
     int i, true_classes = 0, utm = 0, buildings_given = 0;
-    double size[2] = {0.0, 0.0};
+    double size[2] = {0.0, 0.0}, offset[2] = {0.0, 0.0};
     o.building_count = 6;
     for (i = 1; i < argc; ++i) {
         const char *a = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -132,6 +135,13 @@ int main(int argc, char **argv)
                                                                    size[0] <= 1e5 && size[1] <= 1e5)) { usage(); return 1; }
             ++i;
         }
+        else if (!strcmp(a, "--offset") && v) {
+            if (sscanf(v, "%lf,%lf", &offset[0], &offset[1]) != 2 || !(fabs(offset[0]) <= 1e7 && fabs(offset[1]) <= 1e7)) {
+                usage();
+                return 1;
+            }
+            ++i;
+        }
         else if (a[0] != '-' && !out) out = a;
         else { usage(); return 1; }
     }
@@ -140,10 +150,11 @@ int main(int argc, char **argv)
     if (scene) {
         if (buildings_given && (o.building_count < 0 || o.building_count > 10000)) { usage(); return 1; }
         return write_city(out, scene, o.seed, buildings_given ? o.building_count : -1, density, sigma, class_error,
-                          true_classes, truth, utm, size);
+                          true_classes, truth, utm, size, offset);
     }
-    if (truth || true_classes || class_error != -1.0 || size[0] > 0.0 || ends_with(out, ".las")) {
-        fprintf(stderr, "make_scene: --truth, --class-error, --true-classes, --size and .las output need --scene\n");
+    if (truth || true_classes || class_error != -1.0 || size[0] > 0.0 || offset[0] != 0.0 || offset[1] != 0.0 ||
+        ends_with(out, ".las")) {
+        fprintf(stderr, "make_scene: --truth, --class-error, --true-classes, --size, --offset and .las output need --scene\n");
         return 1;
     }
     if (density > 0) o.density = density;
