@@ -16,8 +16,8 @@ dir=${BENCH_TILES_DIR:-$b/bench_tiles}
 bin="$b/polysimp"
 blocks=4
 mkdir -p "$dir"
-# the town at density 10 holds about 10.95 points a square metre
-block=$(awk -v p="$points" -v n="$blocks" 'BEGIN { printf "%d", sqrt(p / 10.95) / n + 1 }')
+# blocks of the town at density 10 hold about 10.8 points a square metre
+block=$(awk -v p="$points" -v n="$blocks" 'BEGIN { printf "%d", sqrt(p / 10.6) / n + 1 }')
 side=$((block * blocks))
 size=$(awk -v s="$side" -v g="$grid" 'BEGIN { printf "%d", s / g + 3 }') # the data reach a metre past 0 and side
 now() { date +%s.%N; }
@@ -49,7 +49,8 @@ for j in 1 2; do
   t1=$(now)
   s=$(secs "$t0" "$t1")
   echo "bench_tiles stage=reconstruct-tiles j=$j s=$s $(sed 's/^polysimp stage=tiles //' "$dir/stats_j$j")" \
-       "points_per_s=$(awk -v p="$points" -v s="$s" 'BEGIN { printf "%.0f", p / s }')"
+       "points_per_s=$(awk -v p="$points" -v s="$s" 'BEGIN { printf "%.0f", p / s }')" \
+       "points_per_cpu_s=$(sed -n 's/.* worker_cpu_s=\([0-9.]*\).*/\1/p' "$dir/stats_j$j" | awk -v p="$points" '{ printf "%.0f", p / $1 }')"
 done
 if cmp -s "$dir/city_j1.city.jsonl" "$dir/city_j2.city.jsonl"; then echo "bench_tiles same_output_j1_j2=1"; else echo "bench_tiles same_output_j1_j2=0"; fi
 # ---- Dask row (issue 20 item 4): examples/python/city_dask.py on "$dir/tiles" with 2 workers

@@ -28,7 +28,9 @@
  * both sides may each write a piece) fail the command too, naming the tiles and the first
  * building of each; with --allow-cut they are warnings, and of two pieces with one id the
  * first tile's (index order) is kept, the others counted in a warning. --stats prints
- *   polysimp stage=tiles tiles=N buildings=N ms=F points=N cut=N worker_peak_kb=K */
+ *   polysimp stage=tiles tiles=N buildings=N ms=F points=N cut=N worker_peak_kb=K worker_cpu_s=F
+ * (points: in the tile files, overlaps counted again; worker_cpu_s: user + system time of all
+ * the workers). */
 #define _POSIX_C_SOURCE 200809L /* fork, waitpid, getline */
 #include "polysimp_cli.h"
 #include <stdio.h>
@@ -102,7 +104,8 @@ typedef struct tile_src { /* the points of one tile: (input, point) pairs */
     size_t *pt;
 } tile_src;
 
-/* Writes the points `t` of clouds `c` to `path`. Returns 0, or -1 with errno-like failure. */
+/* Writes the points `t` of clouds `c` to `path`. Returns 0; -1: the file cannot be written, -2: a
+ * coordinate does not fit LAS's 32-bit integers, -3: more than 2^32 points. */
 static int write_tile_las(const char *path, const psimp_pointcloud *c, const tile_src *t, const double off[3],
                           size_t *clipped)
 {
@@ -112,7 +115,7 @@ static int write_tile_las(const char *path, const psimp_pointcloud *c, const til
     size_t i;
     int k;
     FILE *f;
-    if (t->n > 0xFFFFFFFFul) return -1;
+    if (t->n > 0xFFFFFFFFul) return -3;
     for (k = 0; k < 3; ++k) { mn[k] = HUGE_VAL; mx[k] = -HUGE_VAL; }
     for (i = 0; i < t->n; ++i) {
         const psimp_pointcloud *p = &c[t->in[i]];
@@ -305,7 +308,8 @@ int psimp_cli_tile(int argc, char **argv)
                         int w = write_tile_las(path, clouds, &t, off, &clipped);
                         if (w != 0) {
                             snprintf(msg, sizeof msg, "%s: %s", path,
-                                     w == -2 ? "a coordinate is too far from the offset for LAS" : "cannot write");
+                                     w == -2 ? "a coordinate is too far from the offset for LAS"
+                                     : w == -3 ? "more than 2^32 points in one tile (a smaller --size)" : "cannot write");
                             cli_fail("tile", msg);
                             goto done;
                         }
@@ -684,8 +688,15 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
             fprintf(stderr, "polysimp: reconstruct-tiles: warning: %zu piece(s) of cut buildings with an id already written "
                             "by another tile: dropped\n", dropped);
         if (a.stats)
-            printf("polysimp stage=tiles tiles=%zu buildings=%zu ms=%.1f points=%zu cut=%zu worker_peak_kb=%ld\n", ix.count,
-                   features, cli_now_ms() - t0, points, cut, worker_peak);
+        {
+            struct rusage ru; /* the workers' processor time, which the machine's load does not inflate */
+            double cpu = 0.0;
+            if (getrusage(RUSAGE_CHILDREN, &ru) == 0)
+                cpu = (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec + (double)ru.ru_stime.tv_sec +
+                      1e-6 * (double)ru.ru_stime.tv_usec;
+            printf("polysimp stage=tiles tiles=%zu buildings=%zu ms=%.1f points=%zu cut=%zu worker_peak_kb=%ld "
+                   "worker_cpu_s=%.2f\n", ix.count, features, cli_now_ms() - t0, points, cut, worker_peak, cpu);
+        }
     } else {
         if (!failed && finished != ix.count) cli_fail("reconstruct-tiles", "not every tile ran");
         failed++;
