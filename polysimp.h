@@ -1794,20 +1794,26 @@ PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, con
  * - Buildings: the 8-connected cells of a grid of `cell` metres, anchored at world 0, that hold
  *   building points: those of a building class when the tile is classified (a class other than
  *   0 and 1 in it; a classified tile without buildings has none), else the BUILDING role of
- *   psimp_point_roles_compute run on the tile.
- * - Ownership: a building belongs to the tile whose core holds the centre of its cells' box.
+ *   psimp_point_roles_compute run on the tile. With reconstruct.footprints the buildings are the
+ *   footprint features whose box meets the margin instead, each named by its id (its
+ *   properties become the Building's attributes).
+ * - Ownership: a building belongs to the tile whose core holds the centre of its box (of its
+ *   cells, or of its footprint).
  * - Model: the points in that box grown by `pad`, less the building points of other buildings,
  *   sorted by x, y, z, classification, returns, label, normal (input order does not matter), go
- *   through psimp_reconstruct; every building of that mesh is written.
+ *   through psimp_reconstruct (with footprints: with that one footprint); every building of
+ *   that mesh is written. A footprint that holds no point of its crop gives no model
+ *   (report->empty).
  * - Cut: a building whose box plus pad, or whose cells' neighbours, reach beyond the margin may
  *   lack points: the tile still writes it when it owns it, and counts it in report->cut.
  * GUARANTEE. With the same options and report->cut == 0 in every tile, each building is written
  * by exactly one tile, and its feature line is byte-identical whatever the tile size, origin,
- * point order or file split, when classes decided (report->building_source
+ * point order or file split, when footprints or classes decided (report->building_source
  * PSIMP_ROLES_CLASSES in every tile) and every tile stores a point with the same coordinates bits (LAS with
  * one scale and offset for the whole job, as `polysimp tile` writes). overlap >=
  * max_building_size / 2 + pad + 2 cell (the default) makes cut == 0 for every building up to
- * max_building_size across. Without classes the building points come from the ground
+ * max_building_size across (with footprints: overlap >= half the largest footprint box + pad).
+ * Without footprints or classes the building points come from the ground
  * filter and the height test over the tile, which differ near its border: a building whose
  * points came out the same in both tilings still gets the same bytes (the crop is the same),
  * but near a border it may not; there is no tolerance promised.
@@ -1820,7 +1826,8 @@ PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, con
  * (the Building as psimp_cityjson_write writes it; integer vertices in the job's transform),
  * sorted by id in byte order (strcmp), so that the lines of all tiles sorted by id are the
  * city's sequence. ID is id_prefix, then "X_Y": the grid indices of the building's first cell
- * (lowest y, then lowest x), then "-K" (K from 1) when its crop gave several buildings. */
+ * (lowest y, then lowest x), then "-K" (K from 1) when its crop gave several buildings; with
+ * footprints it is the feature's id (psimp_footprints.ids). */
 
 typedef struct psimp_tile_options {
     double size;              /* metres: side of a tile's core, for tilers (the CLI); 0 = 250 */
@@ -1838,8 +1845,8 @@ typedef struct psimp_tile_options {
                                  for every tile */
     psimp_cityjson_options cityjson; /* decimals (0 = 3: mm), id_prefix (NULL = "building_",
                                  at most 63 bytes), reference_system (may be NULL) */
-    psimp_reconstruct_options reconstruct; /* each building's pipeline; footprints unsupported
-                                 here (_UNSUPPORTED); the ground mesh is never built */
+    psimp_reconstruct_options reconstruct; /* each building's pipeline (footprints: see above);
+                                 the ground mesh is never built */
     void *alloc_ctx;          /* used throughout (replaces the nested options' own) */
     psimp_progress_fn progress; /* may be NULL; stage "tiles": buildings done / owned */
     void *progress_user;
@@ -1849,10 +1856,10 @@ typedef struct psimp_tile_report {
     size_t points;            /* points of the cloud inside the core plus the margin */
     size_t components;        /* buildings seen (connected cells), margin included */
     size_t owned;             /* of them, owned by this tile */
-    size_t small;             /* owned, under min_points: skipped */
+    size_t small;             /* owned, under min_points: skipped (not with footprints) */
     size_t cut;               /* owned and cut by the margin: written from the points at hand
                                  (the overlap is too small for them) */
-    size_t empty;             /* owned, whose crop gave no building */
+    size_t empty;             /* owned, whose crop gave no building (or, a footprint, held no point) */
     size_t features;          /* CityJSONFeature lines written */
     size_t crop_points_max;   /* the largest crop given to psimp_reconstruct */
     int building_source;      /* PSIMP_ROLES_CLASSES or PSIMP_ROLES_FILTER */
@@ -1876,7 +1883,7 @@ PSIMP_API double psimp_tile_overlap(const psimp_tile_options *opt);
 /* Reconstructs the buildings owned by the tile of core [x0, x1) x [y0, y1) from `cloud` (the
  * core and its margin; points beyond the margin are ignored) and writes their CityJSONFeature
  * lines through `write`, in id order. Returns PSIMP_OK (report->cut says whether the overlap was
- * too small), _INVALID_ARGUMENT, _UNSUPPORTED (footprints), _NONFINITE, _TOO_LARGE (a grid of
+ * too small), _INVALID_ARGUMENT, _NONFINITE, _TOO_LARGE (a grid of
  * more than 2^28 cells: the cell is too small for the tile), _OUT_OF_MEMORY, _CANCELLED, _IO
  * (the callback failed) or a building's psimp_reconstruct error (report names it). Lines already
  * written stay written on error. opt and report may be NULL. */
@@ -23572,8 +23579,11 @@ static size_t psimp__tile_itoa(char *s, long long v)
 typedef struct psimp__tile_comp {
     long long fx, fy;            /* world grid indices of the first cell */
     long long bx0, by0, bx1, by1; /* box of the cells, world grid indices, inclusive */
-    size_t points;               /* building points */
+    double wx0, wy0, wx1, wy1;   /* its box in world coordinates (cells or footprint) */
+    size_t points;               /* building points (cells) */
+    size_t feature;              /* footprint feature, or SIZE_MAX */
     int owned, cut;
+    const char *key;             /* its id: `id` below, or the footprint's */
     char id[PSIMP__TILE_ID_MAX];
 } psimp__tile_comp;
 
@@ -23581,7 +23591,7 @@ static int psimp__tile_cmp_comp(const void *a, const void *b, void *ctx)
 {
     const psimp__tile_comp *x = *(const psimp__tile_comp *const *)a, *y = *(const psimp__tile_comp *const *)b;
     (void)ctx;
-    return strcmp(x->id, y->id);
+    return strcmp(x->key, y->key);
 }
 
 /* Canonical order of the crop's points: every attribute psimp_reconstruct reads. */
@@ -23607,23 +23617,27 @@ static int psimp__tile_cmp_point(const void *a, const void *b, void *ctx)
 }
 
 /* The building (name) order of one crop's mesh. */
-typedef struct psimp__tile_name { psimp_index building; char id[PSIMP__TILE_ID_MAX]; } psimp__tile_name;
+typedef struct psimp__tile_name {
+    psimp_index building;
+    const char *key;           /* the component's key, or id */
+    char id[PSIMP__TILE_ID_MAX];
+} psimp__tile_name;
 static int psimp__tile_cmp_name(const void *a, const void *b, void *ctx)
 {
     (void)ctx;
-    return strcmp(((const psimp__tile_name *)a)->id, ((const psimp__tile_name *)b)->id);
+    return strcmp(((const psimp__tile_name *)a)->key, ((const psimp__tile_name *)b)->key);
 }
 
 /* Writes one CityJSONFeature line per building of `m`, named after comp->id, in id order. */
 static psimp_result psimp__tile_features(psimp__cj_out *o, const psimp_mesh *m, const psimp__tile_comp *comp,
-                                         const psimp__tile_cfg *cfg, const double lo[3], void *ctx,
-                                         size_t *written)
+                                         const psimp__tile_cfg *cfg, const double lo[3], const char *attributes,
+                                         void *ctx, size_t *written)
 {
     size_t f, i, B = 0, nb = 0, N = m->face_count ? m->face_offsets[m->face_count] : 0, used;
     psimp_index *boff = NULL, *fill = NULL, *list = NULL, *vmap = NULL, *order = NULL;
     psimp__mesh_edge *e = NULL;
     psimp__tile_name *names = NULL;
-    const char **cjnames = NULL;
+    const char **cjnames = NULL, **cjattr = NULL;
     psimp_cityjson_options cj = psimp_cityjson_options_default();
     psimp_result r = PSIMP_OK;
     for (f = 0; f < m->face_count; ++f) {
@@ -23640,7 +23654,8 @@ static psimp_result psimp__tile_features(psimp__cj_out *o, const psimp_mesh *m, 
     e = PSIMP__CAST(psimp__mesh_edge *, psimp__alloc_array(ctx, N + 1, sizeof(*e)));
     names = PSIMP__CAST(psimp__tile_name *, psimp__alloc_array(ctx, B, sizeof(*names)));
     cjnames = PSIMP__CAST(const char **, psimp__calloc_array(ctx, B, sizeof(*cjnames)));
-    if (!boff || !fill || !list || !vmap || !order || !e || !names || !cjnames) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    cjattr = PSIMP__CAST(const char **, psimp__calloc_array(ctx, B, sizeof(*cjattr)));
+    if (!boff || !fill || !list || !vmap || !order || !e || !names || !cjnames || !cjattr) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (f = 0; f < m->face_count; ++f) { psimp_index b = psimp__mesh_building(m, f); if (b != PSIMP_NONE) boff[b + 1]++; }
     for (i = 0; i < B; ++i) boff[i + 1] += boff[i];
     for (f = 0; f < m->face_count; ++f) {
@@ -23648,26 +23663,34 @@ static psimp_result psimp__tile_features(psimp__cj_out *o, const psimp_mesh *m, 
         if (b != PSIMP_NONE) list[boff[b] + fill[b]++] = (psimp_index)f;
     }
     for (i = 0; i < B; ++i) if (boff[i + 1] > boff[i]) nb++;
+    if (comp->key != comp->id && nb > 1) { r = PSIMP_ERR_INTERNAL; goto done; } /* a footprint is one building */
     for (i = 0, used = 0; i < B; ++i) {
         size_t n;
         if (boff[i + 1] == boff[i]) continue;
         names[used].building = (psimp_index)i;
-        n = strlen(comp->id);
-        memcpy(names[used].id, comp->id, n + 1);
-        if (nb > 1) { names[used].id[n] = '-'; psimp__tile_itoa(names[used].id + n + 1, (long long)used + 1); }
+        names[used].key = comp->key;
+        if (nb > 1) {
+            n = strlen(comp->id);
+            memcpy(names[used].id, comp->id, n);
+            names[used].id[n] = '-';
+            psimp__tile_itoa(names[used].id + n + 1, (long long)used + 1);
+            names[used].key = names[used].id;
+        }
         used++;
     }
     if ((r = psimp__sort(ctx, names, nb, sizeof(*names), psimp__tile_cmp_name, NULL)) != PSIMP_OK) goto done;
     for (i = 0; i < m->vertex_count; ++i) vmap[i] = PSIMP_NONE;
     cj.building_info_count = B;
     cj.building_names = cjnames;
+    cj.building_attributes = cjattr;
     for (i = 0; i < nb && r == PSIMP_OK; ++i) {
         psimp_index b = names[i].building;
         size_t k;
         used = 0;
-        cjnames[b] = names[i].id;
+        cjnames[b] = names[i].key;
+        cjattr[b] = attributes;
         psimp__cj_puts(o, "{\"type\":\"CityJSONFeature\",\"id\":");
-        psimp__cj_string(o, names[i].id);
+        psimp__cj_string(o, names[i].key);
         psimp__cj_puts(o, ",\"CityObjects\":{");
         r = psimp__cj_building(o, m, cfg->prefix, b, list + boff[b], boff[b + 1] - boff[b], e, ctx, vmap, order,
                                &used, 1, &cj);
@@ -23678,6 +23701,7 @@ static psimp_result psimp__tile_features(psimp__cj_out *o, const psimp_mesh *m, 
         }
         for (k = 0; k < used; ++k) vmap[order[k]] = PSIMP_NONE;
         cjnames[b] = NULL;
+        cjattr[b] = NULL;
         if (o->failed) r = PSIMP_ERR_IO;
         if (r == PSIMP_OK) (*written)++;
     }
@@ -23690,6 +23714,7 @@ done:
     psimp__free(ctx, e, (N + 1) * sizeof(*e));
     psimp__free(ctx, names, B * sizeof(*names));
     psimp__free(ctx, cjnames, B * sizeof(*cjnames));
+    psimp__free(ctx, cjattr, B * sizeof(*cjattr));
     return r;
 }
 
@@ -23713,8 +23738,7 @@ static psimp_result psimp__tile_crop(const psimp_pointcloud *cloud, const uint8_
                                      size_t nx, size_t ny, const psimp__tile_comp *c, int32_t ci, double cell,
                                      double pad, void *ctx, psimp_pointcloud *out)
 {
-    double rx0 = (double)c->bx0 * cell - pad, rx1 = (double)(c->bx1 + 1) * cell + pad;
-    double ry0 = (double)c->by0 * cell - pad, ry1 = (double)(c->by1 + 1) * cell + pad;
+    double rx0 = c->wx0 - pad, rx1 = c->wx1 + pad, ry0 = c->wy0 - pad, ry1 = c->wy1 + pad;
     long long ix0 = (long long)floor(rx0 / cell) - gx0, ix1 = (long long)floor(rx1 / cell) - gx0;
     long long iy0 = (long long)floor(ry0 / cell) - gy0, iy1 = (long long)floor(ry1 / cell) - gy0;
     long long ix, iy;
@@ -23769,6 +23793,47 @@ fail:
     return r;
 }
 
+/* Feature f of fp as footprints of their own (its rings rebased; points, id and properties
+ * viewed in fp), for the crop's psimp_reconstruct. Free with psimp__tile_fp_free. */
+static psimp_result psimp__tile_fp_one(const psimp_footprints *fp, size_t f, void *ctx, psimp_footprints *out)
+{
+    size_t p0 = fp->feature_offsets[f], p1 = fp->feature_offsets[f + 1], r0 = fp->polygon_offsets[p0];
+    size_t r1 = fp->polygon_offsets[p1], v0 = fp->ring_offsets[r0], k;
+    memset(out, 0, sizeof(*out));
+    out->feature_count = 1;
+    out->polygon_count = p1 - p0;
+    out->ring_count = r1 - r0;
+    out->point_count = fp->ring_offsets[r1] - v0;
+    out->points = fp->points + v0;
+    out->ids = fp->ids + f;
+    out->properties = fp->properties ? fp->properties + f : NULL;
+    out->id_given = fp->id_given ? fp->id_given + f : NULL;
+    out->alloc_ctx = ctx;
+    out->ring_offsets = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, out->ring_count + 1, sizeof(size_t)));
+    out->polygon_offsets = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, out->polygon_count + 1, sizeof(size_t)));
+    out->feature_offsets = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, 2, sizeof(size_t)));
+    if (!out->ring_offsets || !out->polygon_offsets || !out->feature_offsets) {
+        psimp__free(ctx, out->ring_offsets, (out->ring_count + 1) * sizeof(size_t));
+        psimp__free(ctx, out->polygon_offsets, (out->polygon_count + 1) * sizeof(size_t));
+        psimp__free(ctx, out->feature_offsets, 2 * sizeof(size_t));
+        memset(out, 0, sizeof(*out));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (k = 0; k <= out->ring_count; ++k) out->ring_offsets[k] = fp->ring_offsets[r0 + k] - v0;
+    for (k = 0; k <= out->polygon_count; ++k) out->polygon_offsets[k] = fp->polygon_offsets[p0 + k] - r0;
+    out->feature_offsets[0] = 0;
+    out->feature_offsets[1] = out->polygon_count;
+    return PSIMP_OK;
+}
+static void psimp__tile_fp_free(psimp_footprints *one)
+{
+    void *ctx = one->alloc_ctx;
+    psimp__free(ctx, one->ring_offsets, (one->ring_count + 1) * sizeof(size_t));
+    psimp__free(ctx, one->polygon_offsets, (one->polygon_count + 1) * sizeof(size_t));
+    psimp__free(ctx, one->feature_offsets, 2 * sizeof(size_t));
+    memset(one, 0, sizeof(*one));
+}
+
 static int psimp__tile_progress(const psimp_tile_options *opt, double fraction)
 {
     return opt->progress && opt->progress(opt->progress_user, "tiles", fraction) != 0;
@@ -23793,11 +23858,14 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
     int32_t *comp_of = NULL;
     psimp__tile_comp *comps = NULL, **own = NULL;
     psimp__cj_out *o = NULL;
+    const psimp_footprints *fp = NULL;
+    psimp_footprints one;
     psimp_result r = PSIMP_OK;
     int use_classes = 0;
 
     memset(&rep, 0, sizeof rep);
     memset(&roles, 0, sizeof roles);
+    memset(&one, 0, sizeof one);
     if (!opt) opt = &d;
     ctx = opt->alloc_ctx;
     if (!cloud || !write || (cloud->count && !cloud->xyz) || !(x0 < x1) || !(y0 < y1) || !psimp__isfinite(x0) ||
@@ -23810,9 +23878,11 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
         psimp__diag_set(&rep.diag, 0, 0, "tile: an option is negative, non-finite or out of range");
         goto done;
     }
-    if (opt->reconstruct.footprints) {
-        psimp__diag_set(&rep.diag, 0, 0, "tile: footprints are not supported by the tiled reconstruction");
-        r = PSIMP_ERR_UNSUPPORTED;
+    fp = opt->reconstruct.footprints;
+    if (fp && fp->feature_count && (!fp->feature_offsets || !fp->polygon_offsets || !fp->ring_offsets || !fp->ids ||
+                                    (fp->point_count && !fp->points))) {
+        psimp__diag_set(&rep.diag, 0, 0, "tile: footprints without their arrays");
+        r = PSIMP_ERR_INVALID_ARGUMENT;
         goto done;
     }
     if (cloud->count >= PSIMP_NONE) { r = PSIMP_ERR_TOO_LARGE; goto done; }
@@ -23833,11 +23903,11 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
         }
         if (x < dx0 || x >= dx1 || y < dy0 || y >= dy1) continue;
         rep.points++;
-        if (!cloud->classification || opt->reconstruct.classes.no_classes) continue;
+        if (fp || !cloud->classification || opt->reconstruct.classes.no_classes) continue;
         if (cloud->classification[i] > 1) use_classes = 1; /* a classified file, not 0 / 1 alone */
         isb[i] = (uint8_t)psimp_class_set_has(opt->reconstruct.classes.building_classes, cloud->classification[i]);
     }
-    if (!use_classes && rep.points) {
+    if (!use_classes && !fp && rep.points) {
         psimp_class_options co = opt->reconstruct.classes;
         co.alloc_ctx = ctx;
         co.progress = NULL;
@@ -23887,8 +23957,29 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
     for (i = ncell; i > 0; --i) cstart[i] = cstart[i - 1]; /* the cursors moved each start one cell on */
     cstart[0] = 0;
 
-    /* components: 8-connected building cells, scanned in cell order */
-    for (i = 0; i < ncell; ++i) {
+    /* components: the footprints whose box meets the margin, or 8-connected building cells
+     * scanned in cell order */
+    for (i = 0; fp && i < fp->feature_count; ++i) {
+        psimp__tile_comp *c;
+        size_t v, v0 = fp->ring_offsets[fp->polygon_offsets[fp->feature_offsets[i]]];
+        size_t v1 = fp->ring_offsets[fp->polygon_offsets[fp->feature_offsets[i + 1]]];
+        double bx0 = HUGE_VAL, by0 = HUGE_VAL, bx1 = -HUGE_VAL, by1 = -HUGE_VAL;
+        for (v = v0; v < v1; ++v) {
+            psimp_vec2 q = fp->points[v];
+            if (q.x < bx0) bx0 = q.x;
+            if (q.x > bx1) bx1 = q.x;
+            if (q.y < by0) by0 = q.y;
+            if (q.y > by1) by1 = q.y;
+        }
+        if (!(bx0 <= bx1) || bx1 < dx0 || bx0 >= dx1 || by1 < dy0 || by0 >= dy1) continue;
+        if ((r = PSIMP__GROW(ctx, comps, capcomp, ncomp + 1)) != PSIMP_OK) goto done;
+        c = &comps[ncomp++];
+        memset(c, 0, sizeof(*c));
+        c->wx0 = bx0; c->wx1 = bx1; c->wy0 = by0; c->wy1 = by1;
+        c->feature = i;
+        c->key = fp->ids[i];
+    }
+    for (i = 0; !fp && i < ncell; ++i) {
         psimp__tile_comp *c;
         size_t k;
         if (comp_of[i] != -1) continue;
@@ -23898,6 +23989,7 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
         memset(c, 0, sizeof(*c));
         c->fx = c->bx0 = c->bx1 = gx0 + (long long)(i % nx);
         c->fy = c->by0 = c->by1 = gy0 + (long long)(i / nx);
+        c->feature = SIZE_MAX;
         comp_of[i] = (int32_t)ncomp;
         stack[0] = (psimp_index)i;
         stack_n = 1;
@@ -23922,6 +24014,8 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
                     stack[stack_n++] = (psimp_index)nq;
                 }
         }
+        c->wx0 = (double)c->bx0 * cfg.cell; c->wx1 = (double)(c->bx1 + 1) * cfg.cell;
+        c->wy0 = (double)c->by0 * cfg.cell; c->wy1 = (double)(c->by1 + 1) * cfg.cell;
         ncomp++;
     }
     rep.components = ncomp;
@@ -23929,18 +24023,20 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
     /* ownership, cuts and names */
     for (i = 0; i < ncomp; ++i) {
         psimp__tile_comp *c = &comps[i];
-        double cx = (double)(c->bx0 + c->bx1 + 1) * cfg.cell * 0.5, cy = (double)(c->by0 + c->by1 + 1) * cfg.cell * 0.5;
+        double cx = 0.5 * (c->wx0 + c->wx1), cy = 0.5 * (c->wy0 + c->wy1);
         size_t n;
         c->owned = cx >= x0 && cx < x1 && cy >= y0 && cy < y1;
-        c->cut = !((double)(c->bx0 - 1) * cfg.cell >= dx0 && (double)(c->bx1 + 2) * cfg.cell <= dx1 &&
-                   (double)(c->by0 - 1) * cfg.cell >= dy0 && (double)(c->by1 + 2) * cfg.cell <= dy1 &&
-                   (double)c->bx0 * cfg.cell - cfg.pad >= dx0 && (double)(c->bx1 + 1) * cfg.cell + cfg.pad <= dx1 &&
-                   (double)c->by0 * cfg.cell - cfg.pad >= dy0 && (double)(c->by1 + 1) * cfg.cell + cfg.pad <= dy1);
-        n = strlen(cfg.prefix);
-        memcpy(c->id, cfg.prefix, n);
-        n += psimp__tile_itoa(c->id + n, c->fx);
-        c->id[n++] = '_';
-        psimp__tile_itoa(c->id + n, c->fy);
+        c->cut = !(c->wx0 - cfg.pad >= dx0 && c->wx1 + cfg.pad <= dx1 && c->wy0 - cfg.pad >= dy0 && c->wy1 + cfg.pad <= dy1);
+        if (!fp) { /* the cells around it must be whole inside the margin too */
+            c->cut |= !((double)(c->bx0 - 1) * cfg.cell >= dx0 && (double)(c->bx1 + 2) * cfg.cell <= dx1 &&
+                        (double)(c->by0 - 1) * cfg.cell >= dy0 && (double)(c->by1 + 2) * cfg.cell <= dy1);
+            n = strlen(cfg.prefix);
+            memcpy(c->id, cfg.prefix, n);
+            n += psimp__tile_itoa(c->id + n, c->fx);
+            c->id[n++] = '_';
+            psimp__tile_itoa(c->id + n, c->fy);
+            c->key = c->id;
+        }
         if (c->owned) nown++;
     }
     rep.owned = nown;
@@ -23964,22 +24060,35 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
         psimp_pointcloud crop;
         psimp_mesh mesh;
         psimp_reconstruct_report rr;
-        if (c->points < cfg.min_points) { rep.small++; continue; }
+        if (!fp && c->points < cfg.min_points) { rep.small++; continue; }
         if (c->cut) {
-            if (!rep.cut) psimp__diag_set(&rep.diag, 0, 0, c->id);
+            if (!rep.cut) psimp__diag_set(&rep.diag, 0, 0, c->key);
             rep.cut++;
         }
         r = psimp__tile_crop(cloud, isb, comp_of, cstart, cpts, gx0, gy0, nx, ny, c, (int32_t)(c - comps), cfg.cell,
                              cfg.pad, ctx, &crop);
         if (r != PSIMP_OK) { rep.failed_stage = "reconstruct"; goto done; }
         if (crop.count > rep.crop_points_max) rep.crop_points_max = crop.count;
+        if (fp && (r = psimp__tile_fp_one(fp, c->feature, ctx, &one)) != PSIMP_OK) {
+            psimp__tile_crop_free(&crop);
+            rep.failed_stage = "reconstruct";
+            goto done;
+        }
+        ro.footprints = fp ? &one : NULL;
         r = psimp_reconstruct(&crop, &ro, &mesh, &rr);
         psimp__tile_crop_free(&crop);
+        psimp__tile_fp_free(&one);
+        if (fp && r == PSIMP_ERR_INVALID_ARGUMENT && rr.failed_stage && !strcmp(rr.failed_stage, "footprints")) {
+            rep.empty++; /* no point in the footprint: no model */
+            r = PSIMP_OK;
+            if (psimp__tile_progress(opt, (double)(done_n + 1) / (double)nown)) { r = PSIMP_ERR_CANCELLED; goto done; }
+            continue;
+        }
         if (r != PSIMP_OK) {
             char msg[256];
             size_t n = 0, k;
             const char *parts[4];
-            parts[0] = "tile: building "; parts[1] = c->id; parts[2] = ": psimp_reconstruct failed in stage ";
+            parts[0] = "tile: building "; parts[1] = c->key; parts[2] = ": psimp_reconstruct failed in stage ";
             parts[3] = rr.failed_stage ? rr.failed_stage : "?";
             for (k = 0; k < 4; ++k) {
                 size_t l = strlen(parts[k]);
@@ -23993,7 +24102,8 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
             goto done;
         }
         i = rep.features;
-        r = psimp__tile_features(o, &mesh, c, &cfg, lo, ctx, &rep.features);
+        r = psimp__tile_features(o, &mesh, c, &cfg, lo, fp && fp->properties ? fp->properties[c->feature] : NULL, ctx,
+                                 &rep.features);
         psimp_mesh_free(&mesh);
         if (r == PSIMP_OK) { psimp__cj_flush(o); if (o->failed) r = PSIMP_ERR_IO; }
         if (r != PSIMP_OK) {

@@ -357,6 +357,78 @@ static void test_without_classes(void)
     lines_free(&l);
 }
 
+/* The town's footprints as GeoJSON: one MultiPolygon feature per building, a polygon a unit. */
+static char *town_geojson(const synth_city *s)
+{
+    size_t cap = 4096 + s->unit_count * 512, n = 0, b, u;
+    char *g = (char *)malloc(cap);
+    if (!g) return NULL;
+    n += (size_t)snprintf(g + n, cap - n, "{\"type\":\"FeatureCollection\",\"features\":[");
+    for (b = 0; b < s->building_count; ++b) {
+        int first = 1;
+        n += (size_t)snprintf(g + n, cap - n, "%s{\"type\":\"Feature\",\"id\":\"b%03lu\",\"properties\":{\"n\":%lu},"
+                              "\"geometry\":{\"type\":\"MultiPolygon\",\"coordinates\":[", b ? "," : "",
+                              (unsigned long)b, (unsigned long)b);
+        for (u = 0; u < s->unit_count; ++u) {
+            const synth_unit *U = &s->units[u];
+            double x[4], y[4];
+            if ((size_t)U->building != b) continue;
+            synth_city_to_world(&s->buildings[b], U->ox, U->oy, &x[0], &y[0]);
+            synth_city_to_world(&s->buildings[b], U->ox + U->sx, U->oy, &x[1], &y[1]);
+            synth_city_to_world(&s->buildings[b], U->ox + U->sx, U->oy + U->sy, &x[2], &y[2]);
+            synth_city_to_world(&s->buildings[b], U->ox, U->oy + U->sy, &x[3], &y[3]);
+            n += (size_t)snprintf(g + n, cap - n, "%s[[[%.17g,%.17g],[%.17g,%.17g],[%.17g,%.17g],[%.17g,%.17g],[%.17g,%.17g]]]",
+                                  first ? "" : ",", x[0], y[0], x[1], y[1], x[2], y[2], x[3], y[3], x[0], y[0]);
+            first = 0;
+        }
+        n += (size_t)snprintf(g + n, cap - n, "]}}");
+    }
+    snprintf(g + n, cap - n, "]}");
+    return g;
+}
+
+/* With footprints the buildings are the features (named by their ids, their properties as
+ * attributes), and the bytes do not depend on the tiling even without classes. */
+static void test_footprints(void)
+{
+    psimp_tile_options o;
+    psimp_footprints fp;
+    psimp_pointcloud c;
+    psimp_diag d;
+    lines a, b;
+    char *la[512], *lb[512], id[128], *g;
+    size_t na, nb, i, cut_a, cut_b, ta, tb;
+    make_town();
+    memset(&a, 0, sizeof a);
+    memset(&b, 0, sizeof b);
+    g = town_geojson(&town);
+    CHECKM(g && psimp_footprints_parse(g, strlen(g), NULL, &fp, &d) == PSIMP_OK && fp.feature_count == town.building_count,
+           "%s", d.message);
+    free(g);
+    o = town_options();
+    o.reconstruct.footprints = &fp;
+    c = town_cloud;
+    c.classification = NULL;
+    CHECK(run_tiling(&c, 0.0, 0.0, 60.0, &o, &a, &cut_a, &ta));
+    CHECK(run_tiling(&c, 17.0, 23.0, 85.0, &o, &b, &cut_b, &tb));
+    CHECK(cut_a == 0 && cut_b == 0);
+    na = split_lines(a.text, la, 512);
+    nb = split_lines(b.text, lb, 512);
+    CHECKM(na == nb && na + 2 >= town.building_count && na <= town.building_count, "%zu and %zu features of %zu",
+           na, nb, town.building_count);
+    for (i = 0; i < na && i < nb && i < 512; ++i) {
+        char key[160];
+        CHECKM(strcmp(la[i], lb[i]) == 0, "feature %zu differs", i);
+        CHECK(line_id(la[i], id, sizeof id) && id[0] == 'b' && strlen(id) == 4);
+        snprintf(key, sizeof key, "\"%s\":{\"type\":\"Building\",\"attributes\":{\"n\":%d}", id, atoi(id + 1));
+        CHECK(strstr(la[i], key) != NULL);
+        CHECK(psimp__json_is_object(la[i], NULL) == PSIMP_OK);
+    }
+    lines_free(&a);
+    lines_free(&b);
+    psimp_footprints_free(&fp);
+}
+
 static int cancel_at_half(void *user, const char *stage, double f)
 {
     (void)user;
@@ -380,8 +452,9 @@ static void test_errors(void)
     o.pad = -1.0;
     CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
     o = psimp_tile_options_default();
+    fp.feature_count = 1;
     o.reconstruct.footprints = &fp;
-    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_UNSUPPORTED);
+    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
     o = psimp_tile_options_default();
     o.cell = 1e-4;
     CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_TOO_LARGE);
@@ -444,6 +517,7 @@ int main(void)
     RUN(test_no_building);
     RUN(test_lines_parse);
     RUN(test_without_classes);
+    RUN(test_footprints);
     RUN(test_errors);
     RUN(test_allocation_failures);
     synth_city_free(&town);
