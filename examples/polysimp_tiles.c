@@ -2,7 +2,7 @@
  *
  *   polysimp tile IN... -o DIR [--size M] [--overlap M] [--origin X,Y] [--quiet]
  *   polysimp reconstruct-tiles DIR -o OUT.city.jsonl [-j N] [--no-simplify] [--no-classes]
- *            [--min-points N] [--epsg N] [--stats] [--quiet]
+ *            [--min-points N] [--epsg N] [--footprints FILE.geojson] [--allow-cut] [--stats] [--quiet]
  *
  * `tile` reads every input whole (any format of psimp_pointcloud_load; memory about 40 bytes a
  * point in all) and writes DIR/tile_<I>_<J>.las (LAS 1.2, point format 1: classification and
@@ -68,6 +68,7 @@ static void cli_rtiles_usage(FILE *f)
             "  --min-points N    buildings of fewer building points are skipped (20)\n"
 "  --epsg N          CityJSON metadata.referenceSystem EPSG:N\n"
             "  --allow-cut       buildings cut by the overlap margin are warnings, not an error\n"
+            "  --footprints FILE GeoJSON footprints: one building per feature, named by its id\n"
             "  --stats           'polysimp stage=tiles tiles=N buildings=N ms=F ...' on stdout\n"
             "  --quiet           no warnings or progress on stderr\n"
             "Writes CityJSON Text Sequences: a CityJSON header line, then one CityJSONFeature a building,\n"
@@ -392,6 +393,8 @@ typedef struct rtiles_args {
     const char *dir, *out;
     int jobs, stats, quiet, no_simplify, no_classes, epsg, allow_cut;
     int min_points;
+    const char *footprints;
+    psimp_footprints fp; /* read once, before the workers start */
 } rtiles_args;
 
 static int file_write(void *user, const void *data, size_t size)
@@ -410,6 +413,7 @@ static void tile_options(const rtiles_args *a, const tile_index *ix, psimp_tile_
     o->min_points = (size_t)a->min_points;
     o->reconstruct.no_simplify = a->no_simplify;
     o->reconstruct.classes.no_classes = a->no_classes;
+    if (a->footprints) o->reconstruct.footprints = &a->fp;
     if (a->epsg > 0) {
         sprintf(epsg_buf, "https://www.opengis.net/def/crs/EPSG/0/%d", a->epsg);
         o->cityjson.reference_system = epsg_buf;
@@ -604,6 +608,12 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
         if (!strcmp(o, "--no-simplify")) { a.no_simplify = 1; continue; }
         if (!strcmp(o, "--no-classes")) { a.no_classes = 1; continue; }
         if (!strcmp(o, "--allow-cut")) { a.allow_cut = 1; continue; }
+        if (!strcmp(o, "--footprints")) {
+            if (!v) return cli_fail("reconstruct-tiles", "--footprints needs a file name");
+            a.footprints = v;
+            ++i;
+            continue;
+        }
         if (!strcmp(o, "-j") || !strcmp(o, "--min-points") || !strcmp(o, "--epsg")) {
             int n;
             if (!cli_parse_int(o, v, &n)) return 1;
@@ -621,6 +631,18 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
     }
     if (!a.dir || !a.out) { fprintf(stderr, "polysimp reconstruct-tiles: need DIR and -o OUT.city.jsonl\n"); cli_rtiles_usage(stderr); return 1; }
     if (!read_index(a.dir, &ix, msg, sizeof msg)) return cli_fail("reconstruct-tiles", msg);
+    if (a.footprints) {
+        psimp_diag diag;
+        psimp_result r;
+        memset(&diag, 0, sizeof diag);
+        r = psimp_footprints_load(a.footprints, NULL, &a.fp, &diag);
+        if (r != PSIMP_OK) {
+            snprintf(msg, sizeof msg, "%s: %s%s%s", a.footprints, psimp_result_string(r), diag.message[0] ? ": " : "",
+                     diag.message);
+            free(ix.tiles);
+            return cli_fail("reconstruct-tiles", msg);
+        }
+    }
     if (fabs(ix.scale - 0.001) > 1e-12 && !a.quiet)
         fprintf(stderr, "polysimp: reconstruct-tiles: note: LAS scale %g; the output keeps millimetres\n", ix.scale);
     pids = (pid_t *)calloc(ix.count, sizeof *pids);
@@ -702,6 +724,7 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
         failed++;
     }
     remove_parts(&a, ix.count);
+    psimp_footprints_free(&a.fp);
     free(pids);
     free(ix.tiles);
     return failed ? 1 : 0;

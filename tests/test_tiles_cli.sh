@@ -58,6 +58,13 @@ if command -v python3 >/dev/null 2>&1; then
 for l in open(sys.argv[1]): json.loads(l)' "$tmp/a1.city.jsonl"; then ok seq_json; else bad seq_json; fi
 fi
 
+# footprints: a footprint far from the points holds none (no building); a malformed file fails
+printf '{"type":"Polygon","coordinates":[[[9000,9000],[9010,9000],[9010,9010],[9000,9000]]]}' > "$tmp/far.geojson"
+"$bin" reconstruct-tiles "$tmp/a" -o "$tmp/fp.city.jsonl" --footprints "$tmp/far.geojson" --stats --quiet > "$tmp/stats" 2>"$tmp/err" && ok rtiles_footprints_far || { bad rtiles_footprints_far; cat "$tmp/err"; }
+expect_line rtiles_footprints_none "$tmp/stats" "^polysimp stage=tiles tiles=$na buildings=0 "
+printf '{"type":"Polygon",' > "$tmp/bad.geojson"
+expect_fail rtiles_footprints_bad "$bin" reconstruct-tiles "$tmp/a" -o "$tmp/fp.city.jsonl" --footprints "$tmp/bad.geojson"
+
 # errors: bad index files, a missing or broken tile, bad arguments
 mkdir -p "$tmp/bad"
 cp "$tmp/a/index.txt" "$tmp/bad/index.txt"; cp "$tmp"/a/*.las "$tmp/bad/"
