@@ -417,7 +417,7 @@ static void test_footprints(void)
     CHECKM(na == nb && na + 2 >= town.building_count && na <= town.building_count, "%zu and %zu features of %zu",
            na, nb, town.building_count);
     for (i = 0; i < na && i < nb && i < 512; ++i) {
-        char key[160];
+        char key[200];
         CHECKM(strcmp(la[i], lb[i]) == 0, "feature %zu differs", i);
         CHECK(line_id(la[i], id, sizeof id) && id[0] == 'b' && strlen(id) == 4);
         snprintf(key, sizeof key, "\"%s\":{\"type\":\"Building\",\"attributes\":{\"n\":%d}", id, atoi(id + 1));
