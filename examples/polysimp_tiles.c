@@ -480,9 +480,10 @@ static int part_next(part_reader *p)
     const char *e;
     p->len = getline(&p->line, &p->cap, p->f);
     if (p->len < 0) { p->id = NULL; return 0; }
-    if (strncmp(p->line, head, sizeof head - 1) != 0 || !(e = strchr(p->line + sizeof head - 1, '"')) ||
-        p->line[p->len - 1] != '\n')
-        return -1;
+    if (strncmp(p->line, head, sizeof head - 1) != 0 || p->line[p->len - 1] != '\n') return -1;
+    for (e = p->line + sizeof head - 1; *e && *e != '"'; ++e) /* the closing quote: escapes skipped */
+        if (*e == '\\' && e[1]) ++e;
+    if (*e != '"') return -1;
     p->id = p->line + sizeof head - 1;
     p->id_len = (size_t)(e - p->id);
     return 1;
