@@ -6,6 +6,7 @@
 #   make compile-check  the header as C99 (gcc, clang) and C++ (g++, clang++) with -Werror
 #   make bench      speed and memory figures (never asserts)
 #   make fuzz       short libFuzzer runs of every reader (FUZZ_SECONDS each, default 60)
+#   make python     build/libpolysimp.so for the Python binding (examples/python/polysimp.py)
 CC      ?= cc
 STRICT  = -std=c99 -Wall -Wextra -Wpedantic -Werror
 OPT     ?= -O2 -g
@@ -25,7 +26,7 @@ TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC)) $(BUILD)/tests/t
 BENCHES   := $(patsubst bench/%.c,$(BUILD)/bench/%,$(BENCH_SRC))
 HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h bench/*.h)
 
-.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench demo fuzz clean
+.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench demo fuzz clean python
 all: $(BUILD)/polysimp $(EXAMPLES) $(TESTS) $(BENCHES)
 
 
@@ -52,8 +53,21 @@ $(BUILD)/bench/%: bench/%.c $(HEADERS)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O2 -g $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
 
-test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene
-	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)" "sh tests/test_determinism.sh $(BUILD)"
+# The Python binding: the header as a shared library. Never sanitized (Python cannot load an
+# ASan library without preloading the runtime) and -ffp-contract=off, which GCC needs for the
+# determinism promise, so its results equal the command line's whatever OPT says.
+PYLIB := $(BUILD)/libpolysimp.so
+python: $(PYLIB)
+$(PYLIB): examples/python/libpolysimp.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) -O2 -g -ffp-contract=off -fPIC -shared $(CPPFLAGS) $< -o $@ $(LDLIBS)
+# `make test` builds it only where a python3 with NumPy can use it (tests/test_python.sh skips
+# otherwise).
+HAVE_NUMPY := $(shell for p in python3 /usr/bin/python3; do $$p -c 'import numpy' >/dev/null 2>&1 && { echo 1; break; }; done)
+TEST_PY := $(if $(HAVE_NUMPY),$(PYLIB))
+
+test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene $(TEST_PY)
+	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)" "sh tests/test_determinism.sh $(BUILD)" "sh tests/test_python.sh $(BUILD)"
 
 # The acceptance tests of issue targets not met yet (ACCEPT in tests/test.h): expected to fail
 # until those issues are resolved; not part of `make test` or CI.
