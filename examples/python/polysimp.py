@@ -30,7 +30,8 @@ __all__ = [
     "Error", "PointCloud", "Planes", "SegmentSet", "Partition", "Mesh", "Labelling",
     "read_points", "read_points_memory", "read_mesh", "write_points", "estimate_normals",
     "detect_planes", "ground_filter", "point_roles", "extract_segments", "kinetic_partition",
-    "simplify", "lift", "lift_label", "reconstruct", "check_mesh", "write_mesh",
+    "simplify", "lift", "lift_label", "reconstruct", "reconstruct_epsilon",
+    "reconstruct_box_margin", "check_mesh", "write_mesh",
     "write_cityjson", "cityjson", "defaults", "version", "NONE",
 ]
 
@@ -291,6 +292,7 @@ _fn("psimp_point_roles_free", None, _P(CPointRoles))
 _fn("psimp_reconstruct_options_default", ReconstructOptions)
 _fn("psimp_reconstruct", _R, _P(CPointCloud), _P(ReconstructOptions), _P(CMesh), _P(ReconstructReport))
 _fn("psimp_reconstruct_epsilon", _d, _P(CPlanes), _d)
+_fn("psimp_reconstruct_box_margin", _d, _P(CPointCloud), _P(CSegmentSet), _d)
 
 
 def version():
@@ -1377,6 +1379,21 @@ def reconstruct(points, footprints=None, progress=None, **options):
     finally:
         if fp:
             fp.free()
+
+
+def reconstruct_epsilon(planes, epsilon=0.0):
+    """The simplification's epsilon that reconstruct uses: epsilon when positive, else 0.6 point
+    spacings of the detection (psimp_reconstruct_epsilon)."""
+    c = planes._c()
+    return _lib.psimp_reconstruct_epsilon(C.byref(c), float(epsilon))
+
+
+def reconstruct_box_margin(points, segments, margin=0.0):
+    """The kinetic box margin that reconstruct uses so that the box covers the points' extent
+    (psimp_reconstruct_box_margin)."""
+    cloud = _cloud(points)
+    cp, cs = cloud._c(), segments._c()
+    return _lib.psimp_reconstruct_box_margin(C.byref(cp), C.byref(cs), float(margin))
 
 
 def _doc_defaults():
