@@ -31,7 +31,7 @@ __all__ = [
     "read_points", "read_points_memory", "read_mesh", "write_points", "estimate_normals",
     "detect_planes", "ground_filter", "point_roles", "extract_segments", "kinetic_partition",
     "simplify", "lift", "lift_label", "reconstruct", "reconstruct_epsilon",
-    "reconstruct_box_margin", "check_mesh", "write_mesh",
+    "reconstruct_box_margin", "tile_reconstruct", "cityjsonseq_header", "tile_overlap", "check_mesh", "write_mesh",
     "write_cityjson", "cityjson", "defaults", "version", "NONE",
 ]
 
@@ -179,6 +179,14 @@ ReconstructReport = _struct("ReconstructReport", [
     ("failed_stage", C.c_char_p), ("simplify_result", _i), ("ground_points", _sz), ("building_points", _sz),
     ("other_points", _sz), ("ignored_points", _sz), ("vegetation_points", _sz), ("ground_source", _i),
     ("building_source", _i), ("planes_rejected", _sz), ("diag", Diag)])
+TileOptions = _struct("TileOptions", [
+    ("size", _d), ("overlap", _d), ("max_building_size", _d), ("cell", _d), ("pad", _d), ("min_points", _sz),
+    ("translate", _d * 3), ("cityjson", CityjsonOptions), ("reconstruct", ReconstructOptions), ("alloc_ctx", _vp),
+    ("progress", PROGRESS_FN), ("progress_user", _vp)])
+TileReport = _struct("TileReport", [
+    ("points", _sz), ("components", _sz), ("owned", _sz), ("small", _sz), ("cut", _sz), ("empty", _sz),
+    ("features", _sz), ("crop_points_max", _sz), ("building_source", _i), ("failed_stage", C.c_char_p),
+    ("diag", Diag)])
 
 # struct -> the name of its psimp_py_sizeof_ function
 _MIRRORED = {
@@ -193,6 +201,7 @@ _MIRRORED = {
     MeshProblem: "mesh_problem", MeshCheckReport: "mesh_check_report", CityjsonOptions: "cityjson_options",
     ClassOptions: "class_options", CPointRoles: "point_roles", PlaneRejectOptions: "plane_reject_options",
     CFootprints: "footprints", ReconstructOptions: "reconstruct_options", ReconstructReport: "reconstruct_report",
+    TileOptions: "tile_options", TileReport: "tile_report",
 }
 
 # ---------------------------------------------------------------------------------------------
@@ -293,6 +302,10 @@ _fn("psimp_reconstruct_options_default", ReconstructOptions)
 _fn("psimp_reconstruct", _R, _P(CPointCloud), _P(ReconstructOptions), _P(CMesh), _P(ReconstructReport))
 _fn("psimp_reconstruct_epsilon", _d, _P(CPlanes), _d)
 _fn("psimp_reconstruct_box_margin", _d, _P(CPointCloud), _P(CSegmentSet), _d)
+_fn("psimp_tile_options_default", TileOptions)
+_fn("psimp_tile_overlap", _d, _P(TileOptions))
+_fn("psimp_tile_reconstruct", _R, _P(CPointCloud), _d, _d, _d, _d, _P(TileOptions), _WRITE_FN, _vp, _P(TileReport))
+_fn("psimp_cityjsonseq_header_write", _R, _P(TileOptions), _WRITE_FN, _vp)
 
 
 def version():
@@ -359,6 +372,7 @@ _OPTION_KINDS = {
     "cityjson": (CityjsonOptions, "psimp_cityjson_options_default"),
     "reject": (PlaneRejectOptions, None),
     "reconstruct": (ReconstructOptions, "psimp_reconstruct_options_default"),
+    "tile": (TileOptions, "psimp_tile_options_default"),
 }
 
 
@@ -408,6 +422,13 @@ def _apply(o, kwargs, where):
             _apply(getattr(o, key), v, name)
         elif t is _CLASS_SET:
             _set_classes(getattr(o, key), v, name)
+        elif isinstance(t, type) and issubclass(t, C.Array) and t._type_ is _d:
+            vals = [float(x) for x in v]
+            if len(vals) != t._length_:
+                raise ValueError("%s takes %d numbers, not %d" % (name, t._length_, len(vals)))
+            arr = getattr(o, key)
+            for k, x in enumerate(vals):
+                arr[k] = x
         elif t is _d:
             if isinstance(v, (bool, np.bool_)) or not isinstance(v, (int, float, np.integer, np.floating)):
                 raise TypeError("%s must be a number, not %s" % (name, type(v).__name__))
@@ -1396,12 +1417,88 @@ def reconstruct_box_margin(points, segments, margin=0.0):
     return _lib.psimp_reconstruct_box_margin(C.byref(cp), C.byref(cs), float(margin))
 
 
+# ---------------------------------------------------------------------------------------------
+# Tiles and CityJSONSeq (>>tiles)
+# ---------------------------------------------------------------------------------------------
+
+
+def _tile_options(options, where):
+    """psimp_tile_options from keywords: size, overlap, max_building_size, cell, pad, min_points,
+    translate (3 numbers), cityjson={decimals}, reconstruct={...}; reference_system and
+    id_prefix as strings."""
+    crs = options.pop("reference_system", None)
+    prefix = options.pop("id_prefix", None)
+    o = _options("tile", options, where)
+    keep = []
+    if crs is not None:
+        keep.append(crs.encode())
+        o.cityjson.reference_system = keep[-1]
+    if prefix is not None:
+        keep.append(prefix.encode())
+        o.cityjson.id_prefix = keep[-1]
+    return o, keep
+
+
+def _collect():
+    chunks = []
+
+    def write(user, data, size):
+        chunks.append(C.string_at(data, size))
+        return 0
+    return chunks, _WRITE_FN(write)
+
+
+def cityjsonseq_header(**options):
+    """The first line of a CityJSONSeq (bytes, newline-terminated) for the job's options
+    (translate, cityjson={"decimals": ...}, reference_system)."""
+    o, keep = _tile_options(dict(options), "cityjsonseq_header")
+    chunks, fn = _collect()
+    _check(_lib.psimp_cityjsonseq_header_write(C.byref(o), fn, None), "cityjsonseq_header")
+    del keep
+    return b"".join(chunks)
+
+
+def tile_overlap(**options):
+    """The overlap (metres) that these tile options use (the default: max_building_size / 2 +
+    pad + 2 cell)."""
+    o, keep = _tile_options(dict(options), "tile_overlap")
+    return _lib.psimp_tile_overlap(C.byref(o))
+
+
+def tile_reconstruct(points, core, progress=None, **options):
+    """Reconstructs the buildings owned by the tile of core (x0, y0, x1, y1), [x0, x1) x [y0, y1),
+    from `points` (the core and its margin), as psimp_tile_reconstruct. Options: the fields of
+    psimp_tile_options (size, overlap, max_building_size, cell, pad, min_points, translate: the
+    job's CityJSON translate, the same for every tile), cityjson={"decimals": ...},
+    reconstruct={... as reconstruct()}, reference_system, id_prefix.
+    Returns (lines, report): the CityJSONFeature lines (bytes, each newline-terminated) in id
+    order, and the report as a dict (cut > 0: the overlap was too small for some building)."""
+    x0, y0, x1, y1 = (float(v) for v in core)
+    o, keep = _tile_options(dict(options), "tile_reconstruct")
+    prog = _Progress(progress) if progress else None
+    if prog:
+        o.progress = prog.c
+    cloud = _cloud(points)
+    chunks, fn = _collect()
+    cp, rep = cloud._c(), TileReport()
+    r = _lib.psimp_tile_reconstruct(C.byref(cp), x0, y0, x1, y1, C.byref(o), fn, None, C.byref(rep))
+    del keep
+    if prog:
+        prog.reraise()
+    if r != 0:
+        stage = rep.failed_stage.decode() if rep.failed_stage else "tile"
+        raise Error(r, "tile_reconstruct: " + stage, rep.diag)
+    text = b"".join(chunks)
+    lines = [ln + b"\n" for ln in text.split(b"\n")[:-1]] if text else []
+    return lines, _to_dict(rep)
+
+
 def _doc_defaults():
     """Appends each function's option defaults (read from C) to its docstring."""
     for fn, kind in ((detect_planes, "planes"), (ground_filter, "ground"), (point_roles, "classes"),
                      (extract_segments, "segments"), (kinetic_partition, "kinetic"), (simplify, "simplify"),
                      (lift, "lift"), (lift_label, "lift"), (check_mesh, "mesh_check"), (cityjson, "cityjson"),
-                     (reconstruct, "reconstruct")):
+                     (reconstruct, "reconstruct"), (tile_reconstruct, "tile")):
         d = defaults(kind)
         flat = ", ".join("%s=%r" % (k, v) for k, v in d.items() if not isinstance(v, dict))
         nested = [k for k, v in d.items() if isinstance(v, dict)]
