@@ -417,6 +417,7 @@ def main():
     extra = os.path.join(HERE, "test_python_dask.py")
     if os.path.exists(extra):
         sys.path.insert(0, HERE)
+        sys.modules.setdefault("test_python", sys.modules[__name__])  # one copy of this module
         import test_python_dask
         suite.addTests(loader.loadTestsFromModule(test_python_dask))
     res = Result()
