@@ -59,16 +59,19 @@ class TestTiles(unittest.TestCase):
         ix = cd.read_index(Tiles.dir)
         self.assertEqual(len(ix["tiles"]), 9)
         opts = cd.tile_options(ix, Args)
-        results = [cd.run_tile(Tiles.dir, t, opts, os.path.dirname(CITY_DASK)) for t in ix["tiles"]]
+        results = [cd.run_tile(Tiles.dir, k, t, opts, os.path.dirname(CITY_DASK)) for k, t in enumerate(ix["tiles"])]
         header = ps.cityjsonseq_header(translate=ix["translate"])
-        text, n = cd.merge(header, results)
+        text, n, dropped = cd.merge(header, results)
         self.assertEqual(text, tp.read(tp.tmp("cli.city.jsonl")))
         self.assertGreaterEqual(n, 20)
-        self.assertEqual(sum(r["cut"] for r in results), 0)
-        # a building written by two tiles is refused
+        self.assertEqual((sum(r["cut"] for r in results), dropped), (0, 0))
+        # a building written by two tiles is refused, or with allow_cut the first tile's piece kept
         some = next(r for r in results if r["lines"])
+        other = dict(some, tile="again", index=len(results), lines=[ln.replace(b'"vertices":[', b'"vertices": [')
+                                                                  for ln in some["lines"]])
         with self.assertRaisesRegex(ValueError, "written by two tiles"):
-            cd.merge(header, results + [dict(some, tile="again")])
+            cd.merge(header, results + [other])
+        self.assertEqual(cd.merge(header, [other] + results, allow_cut=True), (text, n, len(some["lines"])))
 
     @unittest.skipUnless(HAVE_DASK, NO_DASK)
     def test_local_cluster_equals_reconstruct_tiles(self):
@@ -78,15 +81,41 @@ class TestTiles(unittest.TestCase):
         self.assertRegex(out, r"polysimp stage=tiles tiles=9 buildings=\d+ ms=[0-9.]+ points=\d+ cut=0 "
                               r"worker_peak_kb=\d+ workers=2 startup_ms=[0-9.]+")
 
-    @unittest.skipUnless(HAVE_DASK, NO_DASK)
-    def test_scheduler_address(self):
-        """A cluster started elsewhere (here: by this test), reached by its address."""
+
+@unittest.skipUnless(HAVE_DASK, NO_DASK)
+class TestDaskCluster(unittest.TestCase):
+    """A cluster started elsewhere (here: by the test), reached by its address."""
+
+    @classmethod
+    def setUpClass(cls):
+        Tiles.make()
         from dask.distributed import LocalCluster
-        with LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None) as cluster:
-            rc, out, err = city_dask(Tiles.dir, cluster.scheduler_address, "-o", tp.tmp("dask_ns.city.jsonl"),
-                                     "--no-simplify", "--epsg", 32631)
+        cls.cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+
+    @classmethod
+    def tearDownClass(cls):
+        cls.cluster.close()
+
+    def test_scheduler_address(self):
+        rc, out, err = city_dask(Tiles.dir, self.cluster.scheduler_address, "-o", tp.tmp("dask_ns.city.jsonl"),
+                                 "--no-simplify", "--epsg", 32631)
         self.assertEqual(rc, 0, err)
         self.assertEqual(tp.read(tp.tmp("dask_ns.city.jsonl")), tp.read(tp.tmp("cli_ns.city.jsonl")))
+
+    def test_cut_buildings(self):
+        """A too small overlap: an error naming the tiles, no output; --allow-cut: the CLI's bytes."""
+        thin = tp.tmp("thin")
+        tp.run("polysimp", "tile", tp.tmp("town.las"), "-o", thin, "--size", 60, "--overlap", 3, "--quiet")
+        out = tp.tmp("thin_dask.city.jsonl")
+        rc, _, err = city_dask(thin, self.cluster.scheduler_address, "-o", out)
+        self.assertNotEqual(rc, 0)
+        self.assertRegex(err, r"tile tile_\d+_\d+\.las: \d+ building\(s\) cut by the overlap margin \(first building_")
+        self.assertFalse(os.path.exists(out))
+        rc, _, err = city_dask(thin, self.cluster.scheduler_address, "-o", out, "--allow-cut")
+        self.assertEqual(rc, 0, err)
+        self.assertIn("warning: tile", err)
+        tp.run("polysimp", "reconstruct-tiles", thin, "-o", tp.tmp("thin_cli.city.jsonl"), "--allow-cut", "--quiet")
+        self.assertEqual(tp.read(out), tp.read(tp.tmp("thin_cli.city.jsonl")))
 
     def test_bad_directory(self):
         rc, out, err = city_dask(tp.tmp("no_such_dir"), "-o", tp.tmp("x.city.jsonl"))

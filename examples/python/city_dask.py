@@ -2,13 +2,15 @@
 """city_dask.py: the tiles of a city reconstructed as tasks on a dask.distributed cluster.
 
     python3 city_dask.py DIR -o OUT.city.jsonl [SCHEDULER_ADDRESS] [--workers N] [--no-simplify]
-                         [--no-classes] [--min-points N] [--epsg N] [--stats] [--quiet]
+                         [--no-classes] [--min-points N] [--epsg N] [--allow-cut] [--stats] [--quiet]
 
 DIR is a tile directory made by `polysimp tile` (DIR/index.txt and DIR/tile_I_J.las). Each tile
 is one task: a worker reads its LAS file and runs psimp_tile_reconstruct through the Python
 binding (polysimp.py), returning the tile's CityJSONFeature lines. The lines of all tiles are
 gathered, sorted by building id (byte order) after the CityJSONSeq header line and written to
-OUT: the same bytes as `polysimp reconstruct-tiles DIR -o OUT` with the same options.
+OUT: the same bytes as `polysimp reconstruct-tiles DIR -o OUT` with the same options. As there,
+buildings cut by a tile's overlap margin fail the run (no OUT) unless --allow-cut, which makes
+them warnings and keeps, of two pieces with one id, the piece of the first tile in index order.
 
 Without SCHEDULER_ADDRESS a LocalCluster of --workers processes (default 2, one thread each)
 runs on this machine. With an address (e.g. tcp://10.0.0.5:8786) that cluster's workers run the
@@ -84,7 +86,7 @@ def tile_options(ix, args):
     return opts
 
 
-def run_tile(directory, entry, opts, binding_dir):
+def run_tile(directory, index, entry, opts, binding_dir):
     """One task: the tile's feature lines (bytes each) and its figures. Runs on a worker."""
     import resource
     if binding_dir not in sys.path:
@@ -98,7 +100,7 @@ def run_tile(directory, entry, opts, binding_dir):
     cloud = polysimp.read_points(path)
     lines, rep = polysimp.tile_reconstruct(cloud, (x0, y0, x1, y1), **opts)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
-    return {"tile": name, "lines": lines, "points": rep["points"], "cut": rep["cut"],
+    return {"tile": name, "index": index, "lines": lines, "points": rep["points"], "cut": rep["cut"],
             "cut_first": rep["diag"]["message"] if rep["cut"] else "", "peak_kb": peak_kb, "pid": os.getpid()}
 
 
@@ -110,17 +112,23 @@ def feature_id(line):
     return line[len(head):end]
 
 
-def merge(header, results):
-    """The city's sequence: the header, then every tile's lines by id (byte order); an id twice
-    (two tiles wrote one building) is an error."""
+def merge(header, results, allow_cut=False):
+    """The city's sequence: the header, then every tile's lines by id (byte order). An id twice
+    (two tiles wrote pieces of one cut building) is an error, or with allow_cut the piece of the
+    tile first in index order is kept. Returns (bytes, features written, pieces dropped)."""
     keyed = []
     for r in results:
-        keyed.extend((feature_id(ln), ln, r["tile"]) for ln in r["lines"])
-    keyed.sort(key=lambda t: t[0])
-    for a, b in zip(keyed, keyed[1:]):
-        if a[0] == b[0]:
-            raise ValueError("building %s written by two tiles (%s and %s)" % (a[0].decode(), a[2], b[2]))
-    return header + b"".join(ln for _, ln, _ in keyed), len(keyed)
+        keyed.extend((feature_id(ln), r["index"], ln, r["tile"]) for ln in r["lines"])
+    keyed.sort(key=lambda t: (t[0], t[1]))
+    kept, dropped = [], 0
+    for t in keyed:
+        if kept and kept[-1][0] == t[0]:
+            if not allow_cut:
+                raise ValueError("building %s written by two tiles (%s and %s)" % (t[0].decode(), kept[-1][3], t[3]))
+            dropped += 1
+            continue
+        kept.append(t)
+    return header + b"".join(t[2] for t in kept), len(kept), dropped
 
 
 def main(argv=None):
@@ -133,6 +141,7 @@ def main(argv=None):
     ap.add_argument("--no-classes", action="store_true")
     ap.add_argument("--min-points", type=int, default=0, help="buildings of fewer building points skipped (0: 20)")
     ap.add_argument("--epsg", type=int, default=0)
+    ap.add_argument("--allow-cut", action="store_true", help="buildings cut by the overlap margin are warnings")
     ap.add_argument("--stats", action="store_true")
     ap.add_argument("--quiet", action="store_true")
     args = ap.parse_args(argv)
@@ -166,26 +175,34 @@ def main(argv=None):
     t0 = time.time()
     try:
         workers = len(client.scheduler_info()["workers"])
-        futures = [client.submit(run_tile, directory, entry, opts, HERE, key="tile-%s" % entry[0], pure=False)
-                   for entry in ix["tiles"]]
+        futures = [client.submit(run_tile, directory, k, entry, opts, HERE, key="tile-%s" % entry[0], pure=False)
+                   for k, entry in enumerate(ix["tiles"])]
         results = []
         for fut in as_completed(futures):
             try:
                 r = fut.result()
             except Exception as e:  # noqa: BLE001 - named and fatal, as a failed tile of the CLI
                 sys.exit("city_dask.py: tile %s failed: %s" % (fut.key[len("tile-"):], e))
-            if r["cut"] and not args.quiet:
-                print("city_dask.py: warning: tile %s: %d building(s) cut by the overlap margin (first %s); tile "
-                      "again with a larger --overlap" % (r["tile"], r["cut"], r["cut_first"]), file=sys.stderr)
+            if r["cut"] and (not args.quiet or not args.allow_cut):
+                print("city_dask.py: %stile %s: %d building(s) cut by the overlap margin (first %s): their models "
+                      "may lack points; tile again with a larger --overlap" % (
+                          "warning: " if args.allow_cut else "", r["tile"], r["cut"], r["cut_first"]), file=sys.stderr)
             results.append(r)
     finally:
         client.close()
         if cluster is not None:
             cluster.close()
+    cut = sum(r["cut"] for r in results)
+    if cut and not args.allow_cut:
+        sys.exit("city_dask.py: %d building(s) cut by the overlap margin (the tiles above): tile again with a larger "
+                 "--overlap, or pass --allow-cut" % cut)
     try:
-        text, features = merge(header, results)
+        text, features, dropped = merge(header, results, args.allow_cut)
     except ValueError as e:
         sys.exit("city_dask.py: %s" % e)
+    if dropped and not args.quiet:
+        print("city_dask.py: warning: %d piece(s) of cut buildings with an id already written by another tile: "
+              "dropped" % dropped, file=sys.stderr)
     tmp = args.out + ".tmp%d" % os.getpid()
     with open(tmp, "wb") as f:
         f.write(text)
@@ -193,7 +210,7 @@ def main(argv=None):
     if args.stats:
         print("polysimp stage=tiles tiles=%d buildings=%d ms=%.1f points=%d cut=%d worker_peak_kb=%d workers=%d "
               "startup_ms=%.1f" % (len(results), features, (time.time() - t0) * 1000.0,
-                                   sum(r["points"] for r in results), sum(r["cut"] for r in results),
+                                   sum(r["points"] for r in results), cut,
                                    max((r["peak_kb"] for r in results), default=0), workers,
                                    (t0 - t_start) * 1000.0))
     return 0
