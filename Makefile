@@ -94,7 +94,7 @@ bench: $(BENCHES)
 
 # A generated city in tiles (bench/bench_tiles.sh: BENCH_TILES_POINTS, default 20 M points):
 # tiling, reconstruct-tiles at -j 1 and -j 2, peak memory per worker. Minutes; never in `make test`.
-bench-tiles: $(BUILD)/polysimp $(BUILD)/make_scene
+bench-tiles: $(BUILD)/polysimp $(BUILD)/make_scene $(TEST_PY)
 	@sh bench/bench_tiles.sh $(BUILD)
 
 # The whole pipeline on a generated airborne tile (no data needed): a town on rolling terrain

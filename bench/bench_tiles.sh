@@ -42,6 +42,21 @@ for j in 1 2; do
        "points_per_s=$(awk -v p="$points" -v s="$s" 'BEGIN { printf "%.0f", p / s }')"
 done
 if cmp -s "$dir/city_j1.city.jsonl" "$dir/city_j2.city.jsonl"; then echo "bench_tiles same_output_j1_j2=1"; else echo "bench_tiles same_output_j1_j2=0"; fi
-# ---- Dask row (issue 20 item 4): examples/python/city_dask.py on "$dir/tiles" with 2 workers
-# goes here, printing "bench_tiles stage=dask workers=2 s=F ... points_per_s=F worker_peak_kb=K"
-# and comparing its output with "$dir/city_j1.city.jsonl" like the line above.
+# ---- Dask: examples/python/city_dask.py on the same tiles, a LocalCluster of 2 worker processes
+# (one thread each). s is the wall time with the cluster's start; ms and startup_ms come from the
+# script; worker_peak_kb is a worker process's whole peak (Python, NumPy, dask and its tiles).
+py=""
+for p in python3 /usr/bin/python3; do
+  if "$p" -c 'import numpy, dask.distributed' >/dev/null 2>&1; then py=$p; break; fi
+done
+if [ -z "$py" ] || [ ! -f "$b/libpolysimp.so" ]; then
+  echo "bench_tiles stage=dask skipped=1 (needs a python3 with NumPy, dask and distributed, and make python)"
+else
+  t0=$(now)
+  POLYSIMP_LIB="$b/libpolysimp.so" "$py" "$(dirname "$0")/../examples/python/city_dask.py" "$dir/tiles" \
+    -o "$dir/city_dask.city.jsonl" --workers 2 --stats --quiet > "$dir/stats_dask" || exit 1
+  s=$(secs "$t0" "$(now)")
+  echo "bench_tiles stage=dask $(sed 's/^polysimp stage=tiles //' "$dir/stats_dask") s=$s" \
+       "points_per_s=$(awk -v p="$points" -v s="$s" 'BEGIN { printf "%.0f", p / s }')"
+  if cmp -s "$dir/city_j1.city.jsonl" "$dir/city_dask.city.jsonl"; then echo "bench_tiles same_output_j1_dask=1"; else echo "bench_tiles same_output_j1_dask=0"; fi
+fi

@@ -79,7 +79,7 @@ class TestTiles(unittest.TestCase):
         self.assertEqual(rc, 0, err)
         self.assertEqual(tp.read(tp.tmp("dask.city.jsonl")), tp.read(tp.tmp("cli.city.jsonl")))
         self.assertRegex(out, r"polysimp stage=tiles tiles=9 buildings=\d+ ms=[0-9.]+ points=\d+ cut=0 "
-                              r"worker_peak_kb=\d+ workers=2 startup_ms=[0-9.]+")
+                              r"worker_peak_kb=\d+ workers=2 startup_ms=[0-9.]+ worker_base_kb=\d+ tasks_ms=[0-9.]+$")
 
 
 @unittest.skipUnless(HAVE_DASK, NO_DASK)

@@ -18,9 +18,11 @@ tasks: each needs NumPy, polysimp.py (sent by this script) and libpolysimp.so (P
 next to polysimp.py as ../../build/libpolysimp.so), and must see DIR at the same path.
 
 --stats prints "polysimp stage=tiles tiles=N buildings=N ms=F points=N cut=N worker_peak_kb=K
-workers=W startup_ms=F": ms from the cluster being ready to the output written, startup_ms for
-starting (or connecting to) the cluster; worker_peak_kb is the largest peak resident size of a
-worker process seen after a task (the whole worker: Python, dask and the tile).
+workers=W startup_ms=F worker_base_kb=K tasks_ms=F": ms from the cluster being ready to the
+output written, startup_ms for starting (or connecting to) the cluster; worker_peak_kb is the
+largest peak resident size of a worker process seen after a task (the whole worker: Python, dask
+and the tile), worker_base_kb the smallest seen before a task (a worker with the binding loaded
+and no tile yet); tasks_ms the tasks' own time (read and reconstruct), summed.
 """
 import argparse
 import os
@@ -92,6 +94,8 @@ def run_tile(directory, index, entry, opts, binding_dir):
     if binding_dir not in sys.path:
         sys.path.insert(0, binding_dir)
     import polysimp
+    t0 = time.time()
+    base_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     name, x0, y0, x1, y1, _ = entry
     path = os.path.join(directory, name)
     if not os.path.exists(path):
@@ -101,7 +105,8 @@ def run_tile(directory, index, entry, opts, binding_dir):
     lines, rep = polysimp.tile_reconstruct(cloud, (x0, y0, x1, y1), **opts)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     return {"tile": name, "index": index, "lines": lines, "points": rep["points"], "cut": rep["cut"],
-            "cut_first": rep["diag"]["message"] if rep["cut"] else "", "peak_kb": peak_kb, "pid": os.getpid()}
+            "cut_first": rep["diag"]["message"] if rep["cut"] else "", "peak_kb": peak_kb, "base_kb": base_kb,
+            "ms": (time.time() - t0) * 1000.0}
 
 
 def feature_id(line):
@@ -209,10 +214,10 @@ def main(argv=None):
     os.replace(tmp, args.out)
     if args.stats:
         print("polysimp stage=tiles tiles=%d buildings=%d ms=%.1f points=%d cut=%d worker_peak_kb=%d workers=%d "
-              "startup_ms=%.1f" % (len(results), features, (time.time() - t0) * 1000.0,
-                                   sum(r["points"] for r in results), cut,
-                                   max((r["peak_kb"] for r in results), default=0), workers,
-                                   (t0 - t_start) * 1000.0))
+              "startup_ms=%.1f worker_base_kb=%d tasks_ms=%.1f" % (
+                  len(results), features, (time.time() - t0) * 1000.0, sum(r["points"] for r in results), cut,
+                  max((r["peak_kb"] for r in results), default=0), workers, (t0 - t_start) * 1000.0,
+                  min((r["base_kb"] for r in results), default=0), sum(r["ms"] for r in results)))
     return 0
 
 
