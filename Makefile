@@ -62,9 +62,11 @@ python: $(PYLIB)
 $(PYLIB): examples/python/libpolysimp.c $(HEADERS)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O2 -g -ffp-contract=off -fPIC -shared $(CPPFLAGS) $< -o $@ $(LDLIBS)
-# `make test` builds it only where a python3 with NumPy can use it (tests/test_python.sh skips
-# otherwise).
-HAVE_NUMPY := $(shell for p in python3 /usr/bin/python3; do $$p -c 'import numpy' >/dev/null 2>&1 && { echo 1; break; }; done)
+# `make test` (and bench-tiles) build it only where a python3 with NumPy can use it
+# (tests/test_python.sh skips otherwise); other goals do not pay for looking.
+ifneq ($(filter test bench-tiles,$(MAKECMDGOALS)),)
+HAVE_NUMPY := $(shell for p in python3 /usr/bin/python3; do $$p -c 'import importlib.util as u, sys; sys.exit(u.find_spec("numpy") is None)' >/dev/null 2>&1 && { echo 1; break; }; done)
+endif
 TEST_PY := $(if $(HAVE_NUMPY),$(PYLIB))
 
 test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene $(TEST_PY)
