@@ -296,6 +296,26 @@ class TestBinding(unittest.TestCase):
         self.assertAlmostEqual(area / 80.0, 1.0, delta=0.05)
         self.assertTrue((m.face_building[m.face_kind != 3] == 0).all())
 
+    def test_normals_ground_roles(self):
+        c = self.house
+        normals, planarity = ps.estimate_normals(c.xyz[:20000])
+        np.testing.assert_allclose(np.linalg.norm(normals, axis=1), 1.0, atol=1e-12)
+        self.assertTrue((normals[:, 2] >= 0).all())
+        self.assertTrue(((planarity >= 0) & (planarity <= 1.0 / 3.0 + 1e-12)).all())
+        g = ps.ground_filter(ps.PointCloud(c.xyz))
+        self.assertEqual(set(np.unique(g)), {1, 2})
+        truth = c.classification == 2  # the generator's classes: a few per cent wrong on purpose
+        self.assertGreater(float(np.mean((g == 2) == truth)), 0.9)
+        roles = ps.point_roles(c)
+        _, rep = ps.reconstruct(c)
+        self.assertEqual(roles["role"].shape, (len(c),))
+        self.assertEqual([int((roles["role"] == k).sum()) for k in (1, 2, 3, 0)],
+                         [rep["ground_points"], rep["building_points"], rep["other_points"], rep["ignored_points"]])
+        self.assertEqual((roles["ground_source"], roles["building_source"]), (1, 1))  # from the classes
+        t = roles["terrain"]
+        self.assertEqual(t["z"].shape, t["covered"].shape)
+        self.assertTrue(np.isfinite(t["z"]).all())
+
     # ---- files ----
     def test_files_round_trip(self):
         c = ps.PointCloud(self.house.xyz[:5000], classification=self.house.classification[:5000])
