@@ -146,6 +146,10 @@ class TestBinding(unittest.TestCase):
             ps.read_points_memory(b"1 2 3\n4 5\n", format="xyz")
         self.assertEqual((cm.exception.code, cm.exception.diag["line"]), (-4, 2))
         with self.assertRaises(ps.Error) as cm:
+            ps.tile_reconstruct(tmp("no_tile.las"), (0, 0, 10, 10))
+        self.assertEqual(cm.exception.code, -5)
+        self.assertIn("no_tile.las", cm.exception.message)
+        with self.assertRaises(ps.Error) as cm:
             ps.kinetic_partition([[0, 0, 1, 1], [0, 0, 1, np.nan]])
         self.assertEqual(cm.exception.code, -9)
         self.assertIn("segment 1", cm.exception.message)

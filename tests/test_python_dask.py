@@ -65,6 +65,10 @@ class TestTiles(unittest.TestCase):
         self.assertEqual(text, tp.read(tp.tmp("cli.city.jsonl")))
         self.assertGreaterEqual(n, 20)
         self.assertEqual((sum(r["cut"] for r in results), dropped), (0, 0))
+        # a tile given as points (NumPy) and as its file: the same lines
+        name, x0, y0, x1, y1, _ = ix["tiles"][0]
+        from_points, _ = ps.tile_reconstruct(ps.read_points(os.path.join(Tiles.dir, name)), (x0, y0, x1, y1), **opts)
+        self.assertEqual(from_points, results[0]["lines"])
         # a building written by two tiles is refused, or with allow_cut the first tile's piece kept
         some = next(r for r in results if r["lines"])
         other = dict(some, tile="again", index=len(results), lines=[ln.replace(b'"vertices":[', b'"vertices": [')

@@ -101,8 +101,7 @@ def run_tile(directory, index, entry, opts, binding_dir):
     if not os.path.exists(path):
         raise FileNotFoundError("tile %s: %s is not on this worker (%s); workers must see DIR at the same path"
                                 % (name, path, os.uname().nodename))
-    cloud = polysimp.read_points(path)
-    lines, rep = polysimp.tile_reconstruct(cloud, (x0, y0, x1, y1), **opts)
+    lines, rep = polysimp.tile_reconstruct(path, (x0, y0, x1, y1), **opts)
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     return {"tile": name, "index": index, "lines": lines, "points": rep["points"], "cut": rep["cut"],
             "cut_first": rep["diag"]["message"] if rep["cut"] else "", "peak_kb": peak_kb, "base_kb": base_kb,

@@ -1467,7 +1467,8 @@ def tile_overlap(**options):
 
 def tile_reconstruct(points, core, progress=None, **options):
     """Reconstructs the buildings owned by the tile of core (x0, y0, x1, y1), [x0, x1) x [y0, y1),
-    from `points` (the core and its margin), as psimp_tile_reconstruct. Options: the fields of
+    from `points` (the core and its margin: a PointCloud, an N x 3 array, or a file path, read
+    by the C reader and never copied), as psimp_tile_reconstruct. Options: the fields of
     psimp_tile_options (size, overlap, max_building_size, cell, pad, min_points, translate: the
     job's CityJSON translate, the same for every tile), cityjson={"decimals": ...},
     reconstruct={... as reconstruct()}, reference_system, id_prefix.
@@ -1478,10 +1479,20 @@ def tile_reconstruct(points, core, progress=None, **options):
     prog = _Progress(progress) if progress else None
     if prog:
         o.progress = prog.c
-    cloud = _cloud(points)
     chunks, fn = _collect()
-    cp, rep = cloud._c(), TileReport()
-    r = _lib.psimp_tile_reconstruct(C.byref(cp), x0, y0, x1, y1, C.byref(o), fn, None, C.byref(rep))
+    rep = TileReport()
+    if isinstance(points, (str, bytes, os.PathLike)):
+        # a file: read by C and given to C as it is, without a NumPy copy (half the peak memory)
+        cp, diag = CPointCloud(), Diag()
+        r = _lib.psimp_pointcloud_load(os.fsencode(points), None, C.byref(cp), C.byref(diag))
+        try:
+            _check(r, os.fsdecode(points), diag)
+            r = _lib.psimp_tile_reconstruct(C.byref(cp), x0, y0, x1, y1, C.byref(o), fn, None, C.byref(rep))
+        finally:
+            _lib.psimp_pointcloud_free(C.byref(cp))
+    else:
+        cp = _cloud(points)._c()
+        r = _lib.psimp_tile_reconstruct(C.byref(cp), x0, y0, x1, y1, C.byref(o), fn, None, C.byref(rep))
     del keep
     if prog:
         prog.reraise()
