@@ -7,6 +7,7 @@
 #   make bench      speed and memory figures (never asserts)
 #   make bench-tiles  a generated city of 20 M points in tiles, -j 1 and -j 2 (minutes)
 #   make fuzz       short libFuzzer runs of every reader (FUZZ_SECONDS each, default 60)
+#   make python     build/libpolysimp.so for the Python binding (examples/python/polysimp.py)
 CC      ?= cc
 STRICT  = -std=c99 -Wall -Wextra -Wpedantic -Werror
 OPT     ?= -O2 -g
@@ -26,7 +27,7 @@ TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC)) $(BUILD)/tests/t
 BENCHES   := $(patsubst bench/%.c,$(BUILD)/bench/%,$(BENCH_SRC))
 HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h bench/*.h)
 
-.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench bench-tiles demo fuzz clean
+.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench bench-tiles demo fuzz clean python
 all: $(BUILD)/polysimp $(EXAMPLES) $(TESTS) $(BENCHES)
 
 
@@ -53,8 +54,23 @@ $(BUILD)/bench/%: bench/%.c $(HEADERS)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) -O2 -g $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
 
-test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene
-	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)" "sh tests/test_tiles_cli.sh $(BUILD)" "sh tests/test_determinism.sh $(BUILD)"
+# The Python binding: the header as a shared library. Never sanitized (Python cannot load an
+# ASan library without preloading the runtime) and -ffp-contract=off, which GCC needs for the
+# determinism promise, so its results equal the command line's whatever OPT says.
+PYLIB := $(BUILD)/libpolysimp.so
+python: $(PYLIB)
+$(PYLIB): examples/python/libpolysimp.c $(HEADERS)
+	@mkdir -p $(dir $@)
+	$(CC) $(STRICT) -O2 -g -ffp-contract=off -fPIC -shared $(CPPFLAGS) $< -o $@ $(LDLIBS)
+# `make test` (and bench-tiles) build it only where a python3 with NumPy can use it
+# (tests/test_python.sh skips otherwise); other goals do not pay for looking.
+ifneq ($(filter test bench-tiles,$(MAKECMDGOALS)),)
+HAVE_NUMPY := $(shell for p in python3 /usr/bin/python3; do $$p -c 'import importlib.util as u, sys; sys.exit(u.find_spec("numpy") is None)' >/dev/null 2>&1 && { echo 1; break; }; done)
+endif
+TEST_PY := $(if $(HAVE_NUMPY),$(PYLIB))
+
+test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene $(TEST_PY)
+	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)" "sh tests/test_tiles_cli.sh $(BUILD)" "sh tests/test_determinism.sh $(BUILD)" "sh tests/test_python.sh $(BUILD)"
 
 # The acceptance tests of issue targets not met yet (ACCEPT in tests/test.h): expected to fail
 # until those issues are resolved; not part of `make test` or CI.
@@ -80,7 +96,7 @@ bench: $(BENCHES)
 
 # A generated city in tiles (bench/bench_tiles.sh: BENCH_TILES_POINTS, default 20 M points):
 # tiling, reconstruct-tiles at -j 1 and -j 2, peak memory per worker. Minutes; never in `make test`.
-bench-tiles: $(BUILD)/polysimp $(BUILD)/make_scene
+bench-tiles: $(BUILD)/polysimp $(BUILD)/make_scene $(TEST_PY)
 	@sh bench/bench_tiles.sh $(BUILD)
 
 # The whole pipeline on a generated airborne tile (no data needed): a town on rolling terrain
