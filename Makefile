@@ -69,8 +69,10 @@ HAVE_NUMPY := $(shell for p in python3 /usr/bin/python3; do $$p -c 'import impor
 endif
 TEST_PY := $(if $(HAVE_NUMPY),$(PYLIB))
 
+# The longest scripts first: tests/run.sh runs them side by side (one per processor).
 test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene $(TEST_PY)
-	@sh tests/run.sh $(TESTS) "sh tests/test_cli.sh $(BUILD)" "sh tests/test_tiles_cli.sh $(BUILD)" "sh tests/test_determinism.sh $(BUILD)" "sh tests/test_python.sh $(BUILD)"
+	@sh tests/run.sh "sh tests/test_determinism.sh $(BUILD)" "sh tests/test_python.sh $(BUILD)" $(TESTS) \
+	    "sh tests/test_cli.sh $(BUILD)" "sh tests/test_tiles_cli.sh $(BUILD)"
 
 # The acceptance tests of issue targets not met yet (ACCEPT in tests/test.h): expected to fail
 # until those issues are resolved; not part of `make test` or CI.
