@@ -23,7 +23,7 @@ size=$(awk -v s="$side" -v g="$grid" 'BEGIN { printf "%d", s / g + 3 }') # the d
 now() { date +%s.%N; }
 secs() { awk -v a="$1" -v b="$2" 'BEGIN { printf "%.2f", b - a }'; }
 city="$dir/city_$side"
-if [ ! -s "$city/done" ]; then
+if [ ! -e "$city/done" ]; then
   rm -rf "$city"; mkdir -p "$city"
   t0=$(now)
   for j in $(seq 0 $((blocks - 1))); do
