@@ -27,7 +27,7 @@ TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC)) $(BUILD)/tests/t
 BENCHES   := $(patsubst bench/%.c,$(BUILD)/bench/%,$(BENCH_SRC))
 HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h bench/*.h)
 
-.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench bench-tiles demo fuzz clean python
+.PHONY: all test test-build test-acceptance test-asan test-valgrind compile-check bench bench-tiles demo fuzz clean python
 all: $(BUILD)/polysimp $(EXAMPLES) $(TESTS) $(BENCHES)
 
 
@@ -64,15 +64,20 @@ $(PYLIB): examples/python/libpolysimp.c $(HEADERS)
 	$(CC) $(STRICT) -O2 -g -ffp-contract=off -fPIC -shared $(CPPFLAGS) $< -o $@ $(LDLIBS)
 # `make test` (and bench-tiles) build it only where a python3 with NumPy can use it
 # (tests/test_python.sh skips otherwise); other goals do not pay for looking.
-ifneq ($(filter test bench-tiles,$(MAKECMDGOALS)),)
+ifneq ($(filter test test-build bench-tiles,$(MAKECMDGOALS)),)
 HAVE_NUMPY := $(shell for p in python3 /usr/bin/python3; do $$p -c 'import importlib.util as u, sys; sys.exit(u.find_spec("numpy") is None)' >/dev/null 2>&1 && { echo 1; break; }; done)
 endif
 TEST_PY := $(if $(HAVE_NUMPY),$(PYLIB))
 
-# The longest scripts first: tests/run.sh runs them side by side (one per processor).
-test: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene $(TEST_PY)
+# Builds with one job per processor (each test compiles the whole header), then runs the tests,
+# the longest scripts first: tests/run.sh runs them side by side (one per processor).
+NPROC := $(shell nproc 2>/dev/null || echo 1)
+test:
+	@$(MAKE) --no-print-directory -j$(NPROC) test-build
 	@sh tests/run.sh "sh tests/test_determinism.sh $(BUILD)" "sh tests/test_python.sh $(BUILD)" $(TESTS) \
 	    "sh tests/test_cli.sh $(BUILD)" "sh tests/test_tiles_cli.sh $(BUILD)"
+
+test-build: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene $(TEST_PY)
 
 # The acceptance tests of issue targets not met yet (ACCEPT in tests/test.h): expected to fail
 # until those issues are resolved; not part of `make test` or CI.
