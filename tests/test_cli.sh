@@ -6,18 +6,7 @@ b=${1:-build}
 bin="$b/polysimp"
 tmp="$b/cli_tmp"
 rm -rf "$tmp"; mkdir -p "$tmp"
-pass=0; fail=0
-ok()   { pass=$((pass + 1)); echo "pass $1"; }
-bad()  { fail=$((fail + 1)); echo "FAIL $1"; }
-# expect_line NAME FILE REGEX: some line of FILE matches REGEX (extended, anchored by caller)
-expect_line() { if grep -Eq "$3" "$2"; then ok "$1"; else bad "$1"; echo "  no line matching: $3"; sed 's/^/  | /' "$2" | head -20; fi; }
-# expect_fail NAME CMD...: exit status exactly 1 (not a signal) and a message on stderr
-expect_fail() {
-  name=$1; shift
-  "$@" >"$tmp/out" 2>"$tmp/err"; rc=$?
-  if [ "$rc" -eq 1 ] && [ -s "$tmp/err" ]; then ok "$name"; else bad "$name"; echo "  exit $rc"; head -3 "$tmp/err"; fi
-}
-N='[0-9]+'; F='[0-9]+(\.[0-9]+)?([eE][-+]?[0-9]+)?'
+. "$(dirname "$0")/cli_lib.sh"
 
 cat > "$tmp/seg.txt" <<'SEG'
 # an L-shaped outline with an inner roof line, slightly noisy
@@ -170,5 +159,4 @@ expect_fail vocabulary_alpha_reconstruct "$bin" reconstruct "$tmp/scene.ply" -o 
 if "$bin" graphcut "$tmp/gc.txt" -o "$tmp/l1.txt" --quiet 2>"$tmp/err" && "$bin" graphcut "$tmp/gc.txt" -o "$tmp/l2.txt" --progress 2>"$tmp/err" &&
    cmp -s "$tmp/l1.txt" "$tmp/l2.txt"; then ok vocabulary_graphcut_quiet; else bad vocabulary_graphcut_quiet; fi
 
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+cli_summary

@@ -7,18 +7,8 @@ b=${1:-build}
 bin="$b/polysimp"
 tmp="$b/tiles_cli_tmp"
 rm -rf "$tmp"; mkdir -p "$tmp"
-pass=0; fail=0
-ok()   { pass=$((pass + 1)); echo "pass $1"; }
-bad()  { fail=$((fail + 1)); echo "FAIL $1"; }
-expect_line() { if grep -Eq "$3" "$2"; then ok "$1"; else bad "$1"; echo "  no line matching: $3"; sed 's/^/  | /' "$2" | head -20; fi; }
-# expect_fail NAME CMD...: exit status exactly 1 (not a signal) and a message on stderr
-expect_fail() {
-  name=$1; shift
-  "$@" >"$tmp/out" 2>"$tmp/err"; rc=$?
-  if [ "$rc" -eq 1 ] && [ -s "$tmp/err" ]; then ok "$name"; else bad "$name"; echo "  exit $rc"; head -3 "$tmp/err"; fi
-}
+. "$(dirname "$0")/cli_lib.sh"
 same() { if cmp -s "$2" "$3"; then ok "$1"; else bad "$1"; echo "  $2 and $3 differ"; fi; }
-N='[0-9]+'; F='[0-9]+(\.[0-9]+)?([eE][-+]?[0-9]+)?'
 
 "$b/make_scene" "$tmp/town.las" --scene town --seed 7 --density 5 >/dev/null || bad make_scene
 
@@ -101,5 +91,4 @@ expect_line rtiles_thin_warning "$tmp/err" 'warning: tile tile_[0-9]+_[0-9]+\.la
 sed -n 's/^{"type":"CityJSONFeature","id":"\([^"]*\)".*/\1/p' "$tmp/thin.city.jsonl" > "$tmp/ids"
 if [ -z "$(LC_ALL=C sort "$tmp/ids" | uniq -d)" ] && [ -s "$tmp/ids" ]; then ok rtiles_thin_ids_once; else bad rtiles_thin_ids_once; fi
 
-echo "$pass passed, $fail failed"
-[ "$fail" -eq 0 ]
+cli_summary
