@@ -2,7 +2,7 @@
  *
  *   polysimp tile IN... -o DIR [--size M] [--overlap M] [--origin X,Y] [--quiet]
  *   polysimp reconstruct-tiles DIR -o OUT.city.jsonl [-j N] [--no-simplify] [--no-classes]
- *            [--min-points N] [--epsg N] [--stats] [--quiet]
+ *            [--min-points N] [--epsg N] [--footprints FILE.geojson] [--allow-cut] [--stats] [--quiet]
  *
  * `tile` reads every input whole (any format of psimp_pointcloud_load; memory about 40 bytes a
  * point in all) and writes DIR/tile_<I>_<J>.las (LAS 1.2, point format 1: classification and
@@ -28,7 +28,9 @@
  * both sides may each write a piece) fail the command too, naming the tiles and the first
  * building of each; with --allow-cut they are warnings, and of two pieces with one id the
  * first tile's (index order) is kept, the others counted in a warning. --stats prints
- *   polysimp stage=tiles tiles=N buildings=N ms=F points=N cut=N worker_peak_kb=K */
+ *   polysimp stage=tiles tiles=N buildings=N ms=F points=N cut=N worker_peak_kb=K worker_cpu_s=F
+ * (points: in the tile files, overlaps counted again; worker_cpu_s: user + system time of all
+ * the workers). */
 #define _POSIX_C_SOURCE 200809L /* fork, waitpid, getline */
 #include "polysimp_cli.h"
 #include <stdio.h>
@@ -66,6 +68,7 @@ static void cli_rtiles_usage(FILE *f)
             "  --min-points N    buildings of fewer building points are skipped (20)\n"
 "  --epsg N          CityJSON metadata.referenceSystem EPSG:N\n"
             "  --allow-cut       buildings cut by the overlap margin are warnings, not an error\n"
+            "  --footprints FILE GeoJSON footprints: one building per feature, named by its id\n"
             "  --stats           'polysimp stage=tiles tiles=N buildings=N ms=F ...' on stdout\n"
             "  --quiet           no warnings or progress on stderr\n"
             "Writes CityJSON Text Sequences: a CityJSON header line, then one CityJSONFeature a building,\n"
@@ -102,7 +105,8 @@ typedef struct tile_src { /* the points of one tile: (input, point) pairs */
     size_t *pt;
 } tile_src;
 
-/* Writes the points `t` of clouds `c` to `path`. Returns 0, or -1 with errno-like failure. */
+/* Writes the points `t` of clouds `c` to `path`. Returns 0; -1: the file cannot be written, -2: a
+ * coordinate does not fit LAS's 32-bit integers, -3: more than 2^32 points. */
 static int write_tile_las(const char *path, const psimp_pointcloud *c, const tile_src *t, const double off[3],
                           size_t *clipped)
 {
@@ -112,7 +116,7 @@ static int write_tile_las(const char *path, const psimp_pointcloud *c, const til
     size_t i;
     int k;
     FILE *f;
-    if (t->n > 0xFFFFFFFFul) return -1;
+    if (t->n > 0xFFFFFFFFul) return -3;
     for (k = 0; k < 3; ++k) { mn[k] = HUGE_VAL; mx[k] = -HUGE_VAL; }
     for (i = 0; i < t->n; ++i) {
         const psimp_pointcloud *p = &c[t->in[i]];
@@ -305,7 +309,8 @@ int psimp_cli_tile(int argc, char **argv)
                         int w = write_tile_las(path, clouds, &t, off, &clipped);
                         if (w != 0) {
                             snprintf(msg, sizeof msg, "%s: %s", path,
-                                     w == -2 ? "a coordinate is too far from the offset for LAS" : "cannot write");
+                                     w == -2 ? "a coordinate is too far from the offset for LAS"
+                                     : w == -3 ? "more than 2^32 points in one tile (a smaller --size)" : "cannot write");
                             cli_fail("tile", msg);
                             goto done;
                         }
@@ -388,6 +393,8 @@ typedef struct rtiles_args {
     const char *dir, *out;
     int jobs, stats, quiet, no_simplify, no_classes, epsg, allow_cut;
     int min_points;
+    const char *footprints;
+    psimp_footprints fp; /* read once, before the workers start */
 } rtiles_args;
 
 static int file_write(void *user, const void *data, size_t size)
@@ -406,6 +413,7 @@ static void tile_options(const rtiles_args *a, const tile_index *ix, psimp_tile_
     o->min_points = (size_t)a->min_points;
     o->reconstruct.no_simplify = a->no_simplify;
     o->reconstruct.classes.no_classes = a->no_classes;
+    if (a->footprints) o->reconstruct.footprints = &a->fp;
     if (a->epsg > 0) {
         sprintf(epsg_buf, "https://www.opengis.net/def/crs/EPSG/0/%d", a->epsg);
         o->cityjson.reference_system = epsg_buf;
@@ -472,9 +480,10 @@ static int part_next(part_reader *p)
     const char *e;
     p->len = getline(&p->line, &p->cap, p->f);
     if (p->len < 0) { p->id = NULL; return 0; }
-    if (strncmp(p->line, head, sizeof head - 1) != 0 || !(e = strchr(p->line + sizeof head - 1, '"')) ||
-        p->line[p->len - 1] != '\n')
-        return -1;
+    if (strncmp(p->line, head, sizeof head - 1) != 0 || p->line[p->len - 1] != '\n') return -1;
+    for (e = p->line + sizeof head - 1; *e && *e != '"'; ++e) /* the closing quote: escapes skipped */
+        if (*e == '\\' && e[1]) ++e;
+    if (*e != '"') return -1;
     p->id = p->line + sizeof head - 1;
     p->id_len = (size_t)(e - p->id);
     return 1;
@@ -600,6 +609,12 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
         if (!strcmp(o, "--no-simplify")) { a.no_simplify = 1; continue; }
         if (!strcmp(o, "--no-classes")) { a.no_classes = 1; continue; }
         if (!strcmp(o, "--allow-cut")) { a.allow_cut = 1; continue; }
+        if (!strcmp(o, "--footprints")) {
+            if (!v) return cli_fail("reconstruct-tiles", "--footprints needs a file name");
+            a.footprints = v;
+            ++i;
+            continue;
+        }
         if (!strcmp(o, "-j") || !strcmp(o, "--min-points") || !strcmp(o, "--epsg")) {
             int n;
             if (!cli_parse_int(o, v, &n)) return 1;
@@ -617,6 +632,18 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
     }
     if (!a.dir || !a.out) { fprintf(stderr, "polysimp reconstruct-tiles: need DIR and -o OUT.city.jsonl\n"); cli_rtiles_usage(stderr); return 1; }
     if (!read_index(a.dir, &ix, msg, sizeof msg)) return cli_fail("reconstruct-tiles", msg);
+    if (a.footprints) {
+        psimp_diag diag;
+        psimp_result r;
+        memset(&diag, 0, sizeof diag);
+        r = psimp_footprints_load(a.footprints, NULL, &a.fp, &diag);
+        if (r != PSIMP_OK) {
+            snprintf(msg, sizeof msg, "%s: %s%s%s", a.footprints, psimp_result_string(r), diag.message[0] ? ": " : "",
+                     diag.message);
+            free(ix.tiles);
+            return cli_fail("reconstruct-tiles", msg);
+        }
+    }
     if (fabs(ix.scale - 0.001) > 1e-12 && !a.quiet)
         fprintf(stderr, "polysimp: reconstruct-tiles: note: LAS scale %g; the output keeps millimetres\n", ix.scale);
     pids = (pid_t *)calloc(ix.count, sizeof *pids);
@@ -684,13 +711,21 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
             fprintf(stderr, "polysimp: reconstruct-tiles: warning: %zu piece(s) of cut buildings with an id already written "
                             "by another tile: dropped\n", dropped);
         if (a.stats)
-            printf("polysimp stage=tiles tiles=%zu buildings=%zu ms=%.1f points=%zu cut=%zu worker_peak_kb=%ld\n", ix.count,
-                   features, cli_now_ms() - t0, points, cut, worker_peak);
+        {
+            struct rusage ru; /* the workers' processor time, which the machine's load does not inflate */
+            double cpu = 0.0;
+            if (getrusage(RUSAGE_CHILDREN, &ru) == 0)
+                cpu = (double)ru.ru_utime.tv_sec + 1e-6 * (double)ru.ru_utime.tv_usec + (double)ru.ru_stime.tv_sec +
+                      1e-6 * (double)ru.ru_stime.tv_usec;
+            printf("polysimp stage=tiles tiles=%zu buildings=%zu ms=%.1f points=%zu cut=%zu worker_peak_kb=%ld "
+                   "worker_cpu_s=%.2f\n", ix.count, features, cli_now_ms() - t0, points, cut, worker_peak, cpu);
+        }
     } else {
         if (!failed && finished != ix.count) cli_fail("reconstruct-tiles", "not every tile ran");
         failed++;
     }
     remove_parts(&a, ix.count);
+    psimp_footprints_free(&a.fp);
     free(pids);
     free(ix.tiles);
     return failed ? 1 : 0;

@@ -210,88 +210,75 @@ static int line_x_range(const char *line, const psimp_tile_options *o, double *l
     return n > 0;
 }
 
-/* One house; two tiles split through it: the owner writes it, with the single tile's bytes. */
-static void test_border_ownership(void)
+/* One house, reconstructed as one tile (r0, one), then as two tiles split through the middle of
+ * its model (ra, a and rb, b) with the given overlap (0: the default). */
+typedef struct split_run { psimp_tile_report r0, ra, rb; lines one, a, b; double width; } split_run;
+static void split_house(double overlap, split_run *sr)
 {
     synth_city s;
     psimp_pointcloud c;
     psimp_tile_options o = psimp_tile_options_default();
-    psimp_tile_report r0, ra, rb;
-    lines one, a, b;
     double lo = 0, hi = 0, split;
-    memset(&one, 0, sizeof one); memset(&a, 0, sizeof a); memset(&b, 0, sizeof b);
+    memset(sr, 0, sizeof *sr);
     CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 3, 6.0, &s) == 0);
     c = synth_city_cloud(&s);
     c.labels = NULL;
     o.translate[0] = floor(s.bounds[0]);
     o.translate[1] = floor(s.bounds[1]);
     CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o,
-                                 lines_write, &one, &r0) == PSIMP_OK);
-    CHECKM(r0.features >= 1 && r0.owned >= 1 && r0.cut == 0, "features %zu owned %zu cut %zu", r0.features, r0.owned, r0.cut);
-    CHECK(one.text && line_x_range(one.text, &o, &lo, &hi));
+                                 lines_write, &sr->one, &sr->r0) == PSIMP_OK);
+    CHECK(sr->one.text && line_x_range(sr->one.text, &o, &lo, &hi));
     split = 0.5 * (lo + hi);
-    CHECK(hi - lo > 4.0);
-    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, split, s.bounds[3] + 1, &o, lines_write, &a,
-                                 &ra) == PSIMP_OK);
-    CHECK(psimp_tile_reconstruct(&c, split, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o, lines_write, &b,
-                                 &rb) == PSIMP_OK);
-    /* both tiles see the house, one owns it */
-    CHECK(ra.components == r0.components && rb.components == r0.components);
-    CHECK(ra.owned + rb.owned == r0.owned);
-    CHECK(ra.features + rb.features == r0.features);
-    CHECK(ra.cut == 0 && rb.cut == 0);
-    {
-        size_t na = a.n, nb = b.n;
-        char *joined = (char *)malloc(na + nb + 1);
-        char *l1[16], *l2[16];
-        size_t n1, n2, i;
-        CHECK(joined != NULL);
-        if (joined) {
-            if (na) memcpy(joined, a.text, na);
-            if (nb) memcpy(joined + na, b.text, nb);
-            joined[na + nb] = '\0';
-            n1 = split_lines(one.text, l1, 16);
-            n2 = split_lines(joined, l2, 16);
-            CHECK(n1 == n2);
-            for (i = 0; i < n1 && i < n2 && i < 16; ++i) CHECK(strcmp(l1[i], l2[i]) == 0);
-            free(joined);
-        }
-    }
-    lines_free(&one); lines_free(&a); lines_free(&b);
+    sr->width = hi - lo;
+    o.overlap = overlap;
+    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, split, s.bounds[3] + 1, &o, lines_write,
+                                 &sr->a, &sr->ra) == PSIMP_OK);
+    CHECK(psimp_tile_reconstruct(&c, split, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o, lines_write,
+                                 &sr->b, &sr->rb) == PSIMP_OK);
     synth_city_free(&s);
 }
+static void split_free(split_run *sr) { lines_free(&sr->one); lines_free(&sr->a); lines_free(&sr->b); }
 
-/* An overlap too small for a building across the border: its owner counts it as cut and names
- * it in diag. */
+/* Two tiles split through a house: both see it, its owner writes it, with the single tile's bytes. */
+static void test_border_ownership(void)
+{
+    split_run sr;
+    char *joined, *l1[16], *l2[16];
+    size_t n1, n2, i;
+    split_house(0.0, &sr);
+    CHECKM(sr.r0.features >= 1 && sr.r0.owned >= 1 && sr.r0.cut == 0, "features %zu owned %zu cut %zu", sr.r0.features,
+           sr.r0.owned, sr.r0.cut);
+    CHECK(sr.width > 4.0);
+    CHECK(sr.ra.components == sr.r0.components && sr.rb.components == sr.r0.components);
+    CHECK(sr.ra.owned + sr.rb.owned == sr.r0.owned);
+    CHECK(sr.ra.features + sr.rb.features == sr.r0.features);
+    CHECK(sr.ra.cut == 0 && sr.rb.cut == 0);
+    joined = (char *)malloc(sr.a.n + sr.b.n + 1);
+    CHECK(joined != NULL);
+    if (joined) {
+        if (sr.a.n) memcpy(joined, sr.a.text, sr.a.n);
+        if (sr.b.n) memcpy(joined + sr.a.n, sr.b.text, sr.b.n);
+        joined[sr.a.n + sr.b.n] = '\0';
+        n1 = split_lines(sr.one.text, l1, 16);
+        n2 = split_lines(joined, l2, 16);
+        CHECK(n1 == n2);
+        for (i = 0; i < n1 && i < n2 && i < 16; ++i) CHECK(strcmp(l1[i], l2[i]) == 0);
+        free(joined);
+    }
+    split_free(&sr);
+}
+
+/* An overlap too small for a building across the border: whichever tile owns a piece of it
+ * counts it as cut and names it in diag (both may: each sees a cut piece whose box centre
+ * falls in its own core, which is why the overlap must be large enough). */
 static void test_small_overlap(void)
 {
-    synth_city s;
-    psimp_pointcloud c;
-    psimp_tile_options o = psimp_tile_options_default();
-    psimp_tile_report r0, ra, rb;
-    lines one, a, b;
-    double lo = 0, hi = 0, split;
-    char id[128];
-    memset(&one, 0, sizeof one); memset(&a, 0, sizeof a); memset(&b, 0, sizeof b);
-    CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 3, 6.0, &s) == 0);
-    c = synth_city_cloud(&s);
-    c.labels = NULL;
-    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o,
-                                 lines_write, &one, &r0) == PSIMP_OK);
-    CHECK(one.text && line_x_range(one.text, &o, &lo, &hi) && line_id(one.text, id, sizeof id));
-    split = 0.5 * (lo + hi);
-    o.overlap = 2.0;
-    CHECK(psimp_tile_reconstruct(&c, s.bounds[0] - 1, s.bounds[1] - 1, split, s.bounds[3] + 1, &o, lines_write, &a,
-                                 &ra) == PSIMP_OK);
-    CHECK(psimp_tile_reconstruct(&c, split, s.bounds[1] - 1, s.bounds[2] + 1, s.bounds[3] + 1, &o, lines_write, &b,
-                                 &rb) == PSIMP_OK);
-    /* whichever tile owns a piece of it says so (both may: each sees a cut piece whose box
-     * centre falls in its own core, which is why the overlap must be large enough) */
-    CHECKM(ra.cut + rb.cut >= 1, "cut %zu + %zu", ra.cut, rb.cut);
-    CHECK(strncmp(ra.cut ? ra.diag.message : rb.diag.message, "building_", 9) == 0);
-    CHECK(ra.features + rb.features >= 1);
-    lines_free(&one); lines_free(&a); lines_free(&b);
-    synth_city_free(&s);
+    split_run sr;
+    split_house(2.0, &sr);
+    CHECKM(sr.ra.cut + sr.rb.cut >= 1, "cut %zu + %zu", sr.ra.cut, sr.rb.cut);
+    CHECK(strncmp(sr.ra.cut ? sr.ra.diag.message : sr.rb.diag.message, "building_", 9) == 0);
+    CHECK(sr.ra.features + sr.rb.features >= 1);
+    split_free(&sr);
 }
 
 /* Terrain alone, a tile far from the points, an empty cloud: PSIMP_OK and nothing written. */
@@ -309,6 +296,8 @@ static void test_no_building(void)
     CHECK(psimp_tile_reconstruct(&c, s.bounds[0], s.bounds[1], s.bounds[2], s.bounds[3], NULL, lines_write, &l, &rep) == PSIMP_OK);
     CHECKM(rep.features == 0 && rep.points == c.count && l.calls == 0, "features %zu points %zu of %zu", rep.features,
            rep.points, c.count);
+    /* classified: the classes decide (a few misclassified points), not the filter */
+    CHECK(rep.building_source == PSIMP_ROLES_CLASSES);
     CHECK(psimp_tile_reconstruct(&c, 1e5, 1e5, 1e5 + 100, 1e5 + 100, NULL, lines_write, &l, &rep) == PSIMP_OK);
     CHECK(rep.points == 0 && rep.features == 0 && l.calls == 0);
     CHECK(psimp_tile_reconstruct(&empty, 0, 0, 100, 100, NULL, lines_write, &l, &rep) == PSIMP_OK);
@@ -350,6 +339,96 @@ static void test_lines_parse(void)
     lines_free(&l);
 }
 
+/* Without classes the tile's own roles give the buildings. */
+static void test_without_classes(void)
+{
+    psimp_pointcloud c;
+    psimp_tile_options o;
+    psimp_tile_report rep;
+    lines l;
+    memset(&l, 0, sizeof l);
+    make_town();
+    o = town_options();
+    c = town_cloud;
+    c.classification = NULL;
+    CHECK(psimp_tile_reconstruct(&c, 0, 0, 200, 160, &o, lines_write, &l, &rep) == PSIMP_OK);
+    CHECKM(rep.building_source == PSIMP_ROLES_FILTER && rep.features >= 15, "source %d features %zu",
+           rep.building_source, rep.features);
+    lines_free(&l);
+}
+
+/* The town's footprints as GeoJSON: one MultiPolygon feature per building, a polygon a unit. */
+static char *town_geojson(const synth_city *s)
+{
+    size_t cap = 4096 + s->unit_count * 512, n = 0, b, u;
+    char *g = (char *)malloc(cap);
+    if (!g) return NULL;
+    n += (size_t)snprintf(g + n, cap - n, "{\"type\":\"FeatureCollection\",\"features\":[");
+    for (b = 0; b < s->building_count; ++b) {
+        int first = 1;
+        n += (size_t)snprintf(g + n, cap - n, "%s{\"type\":\"Feature\",\"id\":\"b%03lu\",\"properties\":{\"n\":%lu},"
+                              "\"geometry\":{\"type\":\"MultiPolygon\",\"coordinates\":[", b ? "," : "",
+                              (unsigned long)b, (unsigned long)b);
+        for (u = 0; u < s->unit_count; ++u) {
+            const synth_unit *U = &s->units[u];
+            double x[4], y[4];
+            if ((size_t)U->building != b) continue;
+            synth_city_to_world(&s->buildings[b], U->ox, U->oy, &x[0], &y[0]);
+            synth_city_to_world(&s->buildings[b], U->ox + U->sx, U->oy, &x[1], &y[1]);
+            synth_city_to_world(&s->buildings[b], U->ox + U->sx, U->oy + U->sy, &x[2], &y[2]);
+            synth_city_to_world(&s->buildings[b], U->ox, U->oy + U->sy, &x[3], &y[3]);
+            n += (size_t)snprintf(g + n, cap - n, "%s[[[%.17g,%.17g],[%.17g,%.17g],[%.17g,%.17g],[%.17g,%.17g],[%.17g,%.17g]]]",
+                                  first ? "" : ",", x[0], y[0], x[1], y[1], x[2], y[2], x[3], y[3], x[0], y[0]);
+            first = 0;
+        }
+        n += (size_t)snprintf(g + n, cap - n, "]}}");
+    }
+    snprintf(g + n, cap - n, "]}");
+    return g;
+}
+
+/* With footprints the buildings are the features (named by their ids, their properties as
+ * attributes), and the bytes do not depend on the tiling even without classes. */
+static void test_footprints(void)
+{
+    psimp_tile_options o;
+    psimp_footprints fp;
+    psimp_pointcloud c;
+    psimp_diag d;
+    lines a, b;
+    char *la[512], *lb[512], id[128], *g;
+    size_t na, nb, i, cut_a, cut_b, ta, tb;
+    make_town();
+    memset(&a, 0, sizeof a);
+    memset(&b, 0, sizeof b);
+    g = town_geojson(&town);
+    CHECKM(g && psimp_footprints_parse(g, strlen(g), NULL, &fp, &d) == PSIMP_OK && fp.feature_count == town.building_count,
+           "%s", d.message);
+    free(g);
+    o = town_options();
+    o.reconstruct.footprints = &fp;
+    c = town_cloud;
+    c.classification = NULL;
+    CHECK(run_tiling(&c, 0.0, 0.0, 60.0, &o, &a, &cut_a, &ta));
+    CHECK(run_tiling(&c, 17.0, 23.0, 85.0, &o, &b, &cut_b, &tb));
+    CHECK(cut_a == 0 && cut_b == 0);
+    na = split_lines(a.text, la, 512);
+    nb = split_lines(b.text, lb, 512);
+    CHECKM(na == nb && na + 2 >= town.building_count && na <= town.building_count, "%zu and %zu features of %zu",
+           na, nb, town.building_count);
+    for (i = 0; i < na && i < nb && i < 512; ++i) {
+        char key[200];
+        CHECKM(strcmp(la[i], lb[i]) == 0, "feature %zu differs", i);
+        CHECK(line_id(la[i], id, sizeof id) && id[0] == 'b' && strlen(id) == 4);
+        snprintf(key, sizeof key, "\"%s\":{\"type\":\"Building\",\"attributes\":{\"n\":%d}", id, atoi(id + 1));
+        CHECK(strstr(la[i], key) != NULL);
+        CHECK(psimp__json_is_object(la[i], NULL) == PSIMP_OK);
+    }
+    lines_free(&a);
+    lines_free(&b);
+    psimp_footprints_free(&fp);
+}
+
 static int cancel_at_half(void *user, const char *stage, double f)
 {
     (void)user;
@@ -373,8 +452,9 @@ static void test_errors(void)
     o.pad = -1.0;
     CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
     o = psimp_tile_options_default();
+    fp.feature_count = 1;
     o.reconstruct.footprints = &fp;
-    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_UNSUPPORTED);
+    CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_INVALID_ARGUMENT);
     o = psimp_tile_options_default();
     o.cell = 1e-4;
     CHECK(psimp_tile_reconstruct(&town_cloud, 0, 0, 100, 100, &o, lines_write, &l, &rep) == PSIMP_ERR_TOO_LARGE);
@@ -436,6 +516,8 @@ int main(void)
     RUN(test_small_overlap);
     RUN(test_no_building);
     RUN(test_lines_parse);
+    RUN(test_without_classes);
+    RUN(test_footprints);
     RUN(test_errors);
     RUN(test_allocation_failures);
     synth_city_free(&town);
