@@ -77,13 +77,48 @@ class TestTiles(unittest.TestCase):
             cd.merge(header, results + [other])
         self.assertEqual(cd.merge(header, [other] + results, allow_cut=True), (text, n, len(some["lines"])))
 
+    def test_footprints_equal_reconstruct_tiles(self):
+        """--footprints (boxes around the buildings of the classified run): the tasks' lines,
+        merged, are the bytes of reconstruct-tiles --footprints."""
+        import json
+        sys.path.insert(0, os.path.dirname(CITY_DASK))
+        import city_dask as cd
+        ix = cd.read_index(Tiles.dir)
+        lines = tp.read(tp.tmp("cli.city.jsonl")).split(b"\n")
+        head = json.loads(lines[0])
+        scale, tr = head["transform"]["scale"], head["transform"]["translate"]
+        feats = []
+        for ln in lines[1:7]:
+            v = json.loads(ln)["vertices"]
+            xs = [p[0] * scale[0] + tr[0] for p in v]
+            ys = [p[1] * scale[1] + tr[1] for p in v]
+            x0, y0, x1, y1 = min(xs) - 0.5, min(ys) - 0.5, max(xs) + 0.5, max(ys) + 0.5
+            feats.append({"type": "Feature", "id": "fp%d" % len(feats), "properties": {"n": len(feats)},
+                          "geometry": {"type": "Polygon",
+                                       "coordinates": [[[x0, y0], [x1, y0], [x1, y1], [x0, y1], [x0, y0]]]}})
+        path = tp.tmp("boxes.geojson")
+        with open(path, "w") as f:
+            json.dump({"type": "FeatureCollection", "features": feats}, f)
+
+        class Args:
+            no_simplify, no_classes, min_points, epsg, footprints = False, False, 0, 0, path
+        opts = cd.tile_options(ix, Args)
+        results = [cd.run_tile(Tiles.dir, k, t, opts, os.path.dirname(CITY_DASK)) for k, t in enumerate(ix["tiles"])]
+        text, n, _ = cd.merge(ps.cityjsonseq_header(translate=ix["translate"]), results)
+        tp.run("polysimp", "reconstruct-tiles", Tiles.dir, "-o", tp.tmp("cli_fp.city.jsonl"), "--footprints", path,
+               "--quiet")
+        self.assertEqual(text, tp.read(tp.tmp("cli_fp.city.jsonl")))
+        self.assertEqual(n, len(feats))
+        self.assertIn(b'"id":"fp0"', text)
+
     @unittest.skipUnless(HAVE_DASK, NO_DASK)
     def test_local_cluster_equals_reconstruct_tiles(self):
         rc, out, err = city_dask(Tiles.dir, "-o", tp.tmp("dask.city.jsonl"), "--workers", 2, "--stats")
         self.assertEqual(rc, 0, err)
         self.assertEqual(tp.read(tp.tmp("dask.city.jsonl")), tp.read(tp.tmp("cli.city.jsonl")))
         self.assertRegex(out, r"polysimp stage=tiles tiles=9 buildings=\d+ ms=[0-9.]+ points=\d+ cut=0 "
-                              r"worker_peak_kb=\d+ workers=2 startup_ms=[0-9.]+ worker_base_kb=\d+ tasks_ms=[0-9.]+$")
+                              r"worker_peak_kb=\d+ workers=2 startup_ms=[0-9.]+ worker_base_kb=\d+ tasks_ms=[0-9.]+ "
+                              r"worker_cpu_s=[0-9.]+$")
 
 
 @unittest.skipUnless(HAVE_DASK, NO_DASK)
@@ -94,7 +129,7 @@ class TestDaskCluster(unittest.TestCase):
     def setUpClass(cls):
         Tiles.make()
         from dask.distributed import LocalCluster
-        cls.cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=None)
+        cls.cluster = LocalCluster(n_workers=2, threads_per_worker=1, processes=True, dashboard_address=":0")
 
     @classmethod
     def tearDownClass(cls):

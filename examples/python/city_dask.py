@@ -2,7 +2,8 @@
 """city_dask.py: the tiles of a city reconstructed as tasks on a dask.distributed cluster.
 
     python3 city_dask.py DIR -o OUT.city.jsonl [SCHEDULER_ADDRESS] [--workers N] [--no-simplify]
-                         [--no-classes] [--min-points N] [--epsg N] [--allow-cut] [--stats] [--quiet]
+                         [--no-classes] [--min-points N] [--epsg N] [--footprints FILE.geojson]
+                         [--allow-cut] [--stats] [--quiet]
 
 DIR is a tile directory made by `polysimp tile` (DIR/index.txt and DIR/tile_I_J.las). Each tile
 is one task: a worker reads its LAS file and runs psimp_tile_reconstruct through the Python
@@ -22,7 +23,8 @@ workers=W startup_ms=F worker_base_kb=K tasks_ms=F": ms from the cluster being r
 output written, startup_ms for starting (or connecting to) the cluster; worker_peak_kb is the
 largest peak resident size of a worker process seen after a task (the whole worker: Python, dask
 and the tile), worker_base_kb the smallest seen before a task (a worker with the binding loaded
-and no tile yet); tasks_ms the tasks' own time (read and reconstruct), summed.
+and no tile yet); tasks_ms the tasks' own time (read and reconstruct), summed, and
+worker_cpu_s their processor time, summed (which a loaded machine does not inflate).
 """
 import argparse
 import os
@@ -85,6 +87,8 @@ def tile_options(ix, args):
                                                            "classes": {"no_classes": int(args.no_classes)}}}
     if args.epsg > 0:
         opts["reference_system"] = "https://www.opengis.net/def/crs/EPSG/0/%d" % args.epsg
+    if getattr(args, "footprints", None):
+        opts["footprints"] = os.path.abspath(args.footprints)
     return opts
 
 
@@ -94,7 +98,7 @@ def run_tile(directory, index, entry, opts, binding_dir):
     if binding_dir not in sys.path:
         sys.path.insert(0, binding_dir)
     import polysimp
-    t0 = time.time()
+    t0, cpu0 = time.time(), time.process_time()
     base_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss
     name, x0, y0, x1, y1, _ = entry
     path = os.path.join(directory, name)
@@ -105,7 +109,7 @@ def run_tile(directory, index, entry, opts, binding_dir):
     peak_kb = resource.getrusage(resource.RUSAGE_SELF).ru_maxrss  # KiB on Linux
     return {"tile": name, "index": index, "lines": lines, "points": rep["points"], "cut": rep["cut"],
             "cut_first": rep["diag"]["message"] if rep["cut"] else "", "peak_kb": peak_kb, "base_kb": base_kb,
-            "ms": (time.time() - t0) * 1000.0}
+            "ms": (time.time() - t0) * 1000.0, "cpu_s": time.process_time() - cpu0}
 
 
 def feature_id(line):
@@ -145,6 +149,7 @@ def main(argv=None):
     ap.add_argument("--no-classes", action="store_true")
     ap.add_argument("--min-points", type=int, default=0, help="buildings of fewer building points skipped (0: 20)")
     ap.add_argument("--epsg", type=int, default=0)
+    ap.add_argument("--footprints", help="GeoJSON footprints: one building per feature (workers read the file)")
     ap.add_argument("--allow-cut", action="store_true", help="buildings cut by the overlap margin are warnings")
     ap.add_argument("--stats", action="store_true")
     ap.add_argument("--quiet", action="store_true")
@@ -174,7 +179,7 @@ def main(argv=None):
         client.upload_file(os.path.join(HERE, "polysimp.py"))
     else:
         cluster = LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True,
-                               dashboard_address=None)
+                               dashboard_address=":0")
         client = Client(cluster)
     t0 = time.time()
     try:
@@ -213,10 +218,11 @@ def main(argv=None):
     os.replace(tmp, args.out)
     if args.stats:
         print("polysimp stage=tiles tiles=%d buildings=%d ms=%.1f points=%d cut=%d worker_peak_kb=%d workers=%d "
-              "startup_ms=%.1f worker_base_kb=%d tasks_ms=%.1f" % (
+              "startup_ms=%.1f worker_base_kb=%d tasks_ms=%.1f worker_cpu_s=%.2f" % (
                   len(results), features, (time.time() - t0) * 1000.0, sum(r["points"] for r in results), cut,
                   max((r["peak_kb"] for r in results), default=0), workers, (t0 - t_start) * 1000.0,
-                  min((r["base_kb"] for r in results), default=0), sum(r["ms"] for r in results)))
+                  min((r["base_kb"] for r in results), default=0), sum(r["ms"] for r in results),
+                  sum(r["cpu_s"] for r in results)))
     return 0
 
 

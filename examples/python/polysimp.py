@@ -1465,13 +1465,14 @@ def tile_overlap(**options):
     return _lib.psimp_tile_overlap(C.byref(o))
 
 
-def tile_reconstruct(points, core, progress=None, **options):
+def tile_reconstruct(points, core, progress=None, footprints=None, **options):
     """Reconstructs the buildings owned by the tile of core (x0, y0, x1, y1), [x0, x1) x [y0, y1),
     from `points` (the core and its margin: a PointCloud, an N x 3 array, or a file path, read
     by the C reader and never copied), as psimp_tile_reconstruct. Options: the fields of
     psimp_tile_options (size, overlap, max_building_size, cell, pad, min_points, translate: the
     job's CityJSON translate, the same for every tile), cityjson={"decimals": ...},
-    reconstruct={... as reconstruct()}, reference_system, id_prefix.
+    reconstruct={... as reconstruct()}, reference_system, id_prefix; footprints: a GeoJSON path
+    (each feature a building, named by its id).
     Returns (lines, report): the CityJSONFeature lines (bytes, each newline-terminated) in id
     order, and the report as a dict (cut > 0: the overlap was too small for some building)."""
     x0, y0, x1, y1 = (float(v) for v in core)
@@ -1481,6 +1482,26 @@ def tile_reconstruct(points, core, progress=None, **options):
         o.progress = prog.c
     chunks, fn = _collect()
     rep = TileReport()
+    fp = _Footprints(footprints) if footprints is not None else None
+    if fp:
+        o.reconstruct.footprints = C.pointer(fp.c)
+    try:
+        r = _tile_run(points, x0, y0, x1, y1, o, fn, rep)
+    finally:
+        if fp:
+            fp.free()
+    del keep
+    if prog:
+        prog.reraise()
+    if r != 0:
+        stage = rep.failed_stage.decode() if rep.failed_stage else "tile"
+        raise Error(r, "tile_reconstruct: " + stage, rep.diag)
+    text = b"".join(chunks)
+    lines = [ln + b"\n" for ln in text.split(b"\n")[:-1]] if text else []
+    return lines, _to_dict(rep)
+
+
+def _tile_run(points, x0, y0, x1, y1, o, fn, rep):
     if isinstance(points, (str, bytes, os.PathLike)):
         # a file: read by C and given to C as it is, without a NumPy copy (half the peak memory)
         cp, diag = CPointCloud(), Diag()
@@ -1493,15 +1514,7 @@ def tile_reconstruct(points, core, progress=None, **options):
     else:
         cp = _cloud(points)._c()
         r = _lib.psimp_tile_reconstruct(C.byref(cp), x0, y0, x1, y1, C.byref(o), fn, None, C.byref(rep))
-    del keep
-    if prog:
-        prog.reraise()
-    if r != 0:
-        stage = rep.failed_stage.decode() if rep.failed_stage else "tile"
-        raise Error(r, "tile_reconstruct: " + stage, rep.diag)
-    text = b"".join(chunks)
-    lines = [ln + b"\n" for ln in text.split(b"\n")[:-1]] if text else []
-    return lines, _to_dict(rep)
+    return r
 
 
 def _doc_defaults():
