@@ -6334,6 +6334,7 @@ typedef struct psimp__simplify_merge {
      * (aff_l, aff_v), the lines those touch (tl), and whether such a pass has run (restricted) */
     unsigned char *aff_l, *aff_v, *tl;
     int restricted;
+    psimp_index *vnext;           /* circular list of each vertex class (the members of a root) */
     size_t carried_nl;
     size_t line_merges, point_merges, removals;
 } psimp__simplify_merge;
@@ -6353,6 +6354,7 @@ static void psimp__simplify_merge_free(psimp__simplify_merge *g)
     psimp__free(c, g->aff_l, g->nl ? g->nl : 1);
     psimp__free(c, g->aff_v, g->nv ? g->nv : 1);
     psimp__free(c, g->tl, g->nl ? g->nl : 1);
+    psimp__free(c, g->vnext, g->nv ? g->nv : 1);
     psimp__free(c, g->carried_l, g->carried_nl);
     memset(g, 0, sizeof(*g));
     g->ctx = c;
@@ -6394,6 +6396,7 @@ static int psimp__simplify_unite_vertices(psimp__simplify_merge *g, psimp_index 
     if (g->frz_v && (g->frz_v[ra] || g->frz_v[rb])) return 0;
     if (ra < rb) g->vpar[rb] = ra;
     else g->vpar[ra] = rb;
+    { psimp_index t = g->vnext[ra]; g->vnext[ra] = g->vnext[rb]; g->vnext[rb] = t; } /* join the classes */
     g->point_merges++;
     g->aff_v[ra < rb ? ra : rb] = 1;
     return 1;
@@ -6416,7 +6419,9 @@ static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const p
     g->aff_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nl ? g->nl : 1, 1));
     g->aff_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nv ? g->nv : 1, 1));
     g->tl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nl ? g->nl : 1, 1));
-    if (!g->lpar || !g->vpar || !g->Lrep || !g->lw || !g->lb || !g->Q || !g->qok || !g->aff_l || !g->aff_v || !g->tl)
+    g->vnext = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->nv ? g->nv : 1, sizeof(psimp_index)));
+    if (!g->lpar || !g->vpar || !g->Lrep || !g->lw || !g->lb || !g->Q || !g->qok || !g->aff_l || !g->aff_v || !g->tl ||
+        !g->vnext)
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < g->nl; ++i) {
         g->lpar[i] = (psimp_index)i;
@@ -6424,7 +6429,7 @@ static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const p
         g->lb[i] = (unsigned char)(p->lines[i].is_boundary != 0);
     }
     memcpy(g->Lrep, w->L, g->nl * 3 * sizeof(double));
-    for (i = 0; i < g->nv; ++i) g->vpar[i] = (psimp_index)i;
+    for (i = 0; i < g->nv; ++i) g->vpar[i] = g->vnext[i] = (psimp_index)i;
     memcpy(g->Q, w->P, g->nv * 2 * sizeof(double));
     return PSIMP_OK;
 }
@@ -6650,14 +6655,87 @@ static void psimp__simplify_touched(psimp__simplify_merge *g)
     }
 }
 
+/* The incidence of psimp__simplify_incidence brought up to date from the last pass's (g->vl):
+ * only the lists that can differ are made again, from the edges at the members of their class
+ * (w->vh): a vertex no longer a root (empty), a root that took a vertex since the last full scan
+ * (aff_v), a vertex with a line no longer a root. Elsewhere the class, its edges, the edges that
+ * collapsed and the root lines are those of the last pass, so the list is too. The same lists,
+ * at the cost of what the unions touched plus a copy. */
+static psimp_result psimp__simplify_incidence_update(const psimp_partition *p, const psimp__simplify_work *w,
+                                                     psimp__simplify_merge *g)
+{
+    size_t v, a, k, nv = g->nv, total = 0, nt = 0, tcap = 0;
+    psimp_index *first = NULL, *items = NULL, *tmp = NULL, *at = NULL;
+    psimp_result r = PSIMP_OK;
+    at = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, nv + 1, sizeof(psimp_index)));
+    first = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, nv + 1, sizeof(psimp_index)));
+    if (!at || !first) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (v = 0; v < nv; ++v) { /* at[v]: start of v's new list in tmp, or NONE: the old list stays */
+        size_t lo = g->vl_first[v], hi = g->vl_first[v + 1], s;
+        int dirty = 0;
+        at[v] = PSIMP_NONE;
+        if (g->vpar[v] != (psimp_index)v) dirty = hi > lo;
+        else if (g->aff_v[v]) dirty = 1;
+        else for (a = lo; a < hi && !dirty; ++a) dirty = g->lpar[g->vl[a]] != g->vl[a];
+        if (!dirty) { first[v] = (psimp_index)(hi - lo); total += hi - lo; continue; }
+        at[v] = (psimp_index)nt;
+        if (g->vpar[v] == (psimp_index)v) {
+            psimp_index x = (psimp_index)v;
+            do { /* every edge at a member of the class, once (w->vh) */
+                for (a = w->vh_first[x]; a < w->vh_first[x + 1]; ++a) {
+                    psimp_index hh = w->vh[a], o = w->he[hh].u == x ? w->he[hh].d : w->he[hh].u;
+                    if (psimp__simplify_find(g->vpar, o) == (psimp_index)v) continue; /* collapsed */
+                    if ((r = PSIMP__GROW(g->ctx, tmp, tcap, nt + 1)) != PSIMP_OK) goto done;
+                    tmp[nt++] = psimp__simplify_find(g->lpar, p->halfedges[hh].line);
+                }
+                x = g->vnext[x];
+            } while (x != (psimp_index)v);
+        }
+        s = at[v]; /* sort the run (short: insertion sort), then keep unique values */
+        for (a = s + 1; a < nt; ++a) {
+            psimp_index t = tmp[a];
+            for (k = a; k > s && tmp[k - 1] > t; --k) tmp[k] = tmp[k - 1];
+            tmp[k] = t;
+        }
+        for (a = s, k = s; a < nt; ++a)
+            if (a == s || tmp[a] != tmp[a - 1]) tmp[k++] = tmp[a];
+        nt = k;
+        first[v] = (psimp_index)(nt - s);
+        total += nt - s;
+    }
+    items = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, total ? total : 1, sizeof(psimp_index)));
+    if (!items) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (v = 0, k = 0; v < nv; ++v) {
+        size_t n = first[v];
+        const psimp_index *src = at[v] == PSIMP_NONE ? g->vl + g->vl_first[v] : tmp + at[v];
+        first[v] = (psimp_index)k;
+        if (n) memcpy(items + k, src, n * sizeof(psimp_index));
+        k += n;
+    }
+    first[nv] = (psimp_index)k;
+    psimp__free(g->ctx, g->vl_first, (nv + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, g->vl, g->vl_cap * sizeof(psimp_index));
+    g->vl_first = first; g->vl = items; g->vl_cap = total ? total : 1;
+    first = NULL;
+done:
+    psimp__free(g->ctx, at, (nv + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, first, (nv + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, tmp, tcap * sizeof(psimp_index));
+    return r;
+}
+
 /* Root vertex -> root lines over the edges that did not collapse, and root positions from the
  * most transverse pair of their lines (after a full scan, only where unions touched lines). */
 static psimp_result psimp__simplify_incidence(const psimp_partition *p, const psimp__simplify_work *w,
                                               psimp__simplify_merge *g)
 {
     size_t h, m = 0, v;
-    psimp_index *keys, *vals;
+    psimp_index *keys = NULL, *vals = NULL;
     psimp_result r;
+    if (g->restricted && g->vl_first && w->vh_first) { /* the last pass's lists, brought up to date */
+        if ((r = psimp__simplify_incidence_update(p, w, g)) != PSIMP_OK) return r;
+        goto positions;
+    }
     keys = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, 2 * p->halfedge_count + 1, sizeof(psimp_index)));
     vals = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, 2 * p->halfedge_count + 1, sizeof(psimp_index)));
     if (!keys || !vals) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
@@ -6675,6 +6753,7 @@ static psimp_result psimp__simplify_incidence(const psimp_partition *p, const ps
     psimp__free(g->ctx, g->vl, g->vl_cap * sizeof(psimp_index));
     g->vl_first = NULL; g->vl = NULL; g->vl_cap = 0;
     if ((r = psimp__simplify_csr(g->ctx, g->nv, keys, vals, m, &g->vl_first, &g->vl, &g->vl_cap, 0)) != PSIMP_OK) goto done;
+positions:
     if (g->restricted) psimp__simplify_touched(g);
     for (v = 0; v < g->nv; ++v) {
         size_t a, b, n = g->vl_first[v + 1] - g->vl_first[v];
@@ -7178,20 +7257,43 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
          * until the worst miss shrinks by less than a tenth a pass: measured, most rebuilds ran all
          * 64 passes, a tenth of the whole run, stuck at 1.35e-14 (rounding) or creeping down from
          * 1e-6 by 1e-9 a pass (a spot that cannot close; the check then decides) */
+        /* Only the refitted lines change from pass to pass, so after the first pass (which puts
+         * every vertex where psimp__simplify_position has it) only the vertices on them are
+         * recomputed: those they define get new positions, those on them new misses; the worst
+         * miss elsewhere stays what the first pass found (the region: w.vlist, marked in reg). */
+        size_t nreg = 0, k, a, v;
+        double rest = 0.0;
+        unsigned char *reg = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv ? w.nv : 1, 1));
+        if (!reg) { psimp__simplify_work_free(&w); return PSIMP_ERR_OUT_OF_MEMORY; }
+        for (k = 0; k < w.nxlist; ++k) {
+            size_t l = w.xlist[k];
+            if (!psimp__simplify_refits(&w, l)) continue;
+            for (a = w.ld_first[l]; a < w.ld_first[l + 1]; ++a)
+                if (!reg[w.ld[a]]) { reg[w.ld[a]] = 1; w.vlist[nreg++] = w.ld[a]; }
+            for (a = w.xl_first[l]; a < w.xl_first[l + 1]; ++a)
+                if (!reg[w.xl[a]]) { reg[w.xl[a]] = 1; w.vlist[nreg++] = w.xl[a]; }
+        }
         for (i = 0; i < 64; ++i) {
-            size_t v, a;
             double worst = 0.0;
             psimp__simplify_project(q, &w);
-            psimp__simplify_positions(q, &w);
-            for (v = 0; v < w.nv; ++v)
+            if (i == 0) psimp__simplify_positions(q, &w);
+            else for (k = 0; k < nreg; ++k) psimp__simplify_position(q, &w, w.vlist[k]);
+            for (k = 0; k < (i == 0 ? w.nv : nreg); ++k) {
+                double dv = 0.0;
+                v = i == 0 ? k : w.vlist[k];
                 for (a = w.vl_first[v]; a < w.vl_first[v + 1]; ++a) {
                     const double *l = w.L + 3 * w.vl[a];
                     double d = fabs(l[0] * w.P[2 * v] + l[1] * w.P[2 * v + 1] + l[2]);
-                    if (d > worst) worst = d;
+                    if (d > dv) dv = d;
                 }
+                if (dv > worst) worst = dv;
+                if (i == 0 && !reg[v] && dv > rest) rest = dv;
+            }
+            if (rest > worst) worst = rest;
             if (i >= 2 && (worst < 1e-14 || worst > 0.9 * last)) break;
             last = worst;
         }
+        psimp__free(w.ctx, reg, w.nv ? w.nv : 1);
         for (i = 0; i < w.nl; ++i) {
             double x[3];
             x[0] = q->lines[i].line.a; x[1] = q->lines[i].line.b; x[2] = q->lines[i].line.c;
@@ -7332,17 +7434,33 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
      * 18,494 -> 18,349 and 18,442; 2% more instructions on four 160-building scenes. */
     if (*out_bad) {
         int changed = 1, pass;
+        size_t nc = 0, c;
+        /* the half-edges that can pass a lock on (an extra line at their origin that the polish
+         * moved far), in order: the passes below look at them only */
+        psimp_index *cand = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, q->halfedge_count + 1, sizeof(psimp_index)));
+        if (!cand) {
+            psimp__free(g->ctx, badl, q->line_count + 1);
+            psimp__free(g->ctx, multi, q->vertex_count + 1);
+            psimp__free(g->ctx, err, (q->vertex_count + 1) * sizeof(double));
+            return PSIMP_ERR_OUT_OF_MEMORY;
+        }
+        for (h = 0; h < q->halfedge_count; ++h) {
+            const psimp_partition_halfedge *e = &q->halfedges[h];
+            const psimp_partition_vertex *o = &q->vertices[e->origin];
+            if (e->line != o->line0 && e->line != o->line1 && moved[e->line]) cand[nc++] = (psimp_index)h;
+        }
         for (pass = 0; pass < 64 && changed; ++pass) {
             changed = 0;
-            for (h = 0; h < q->halfedge_count; ++h) {
-                const psimp_partition_halfedge *e = &q->halfedges[h];
+            for (c = 0; c < nc; ++c) {
+                const psimp_partition_halfedge *e = &q->halfedges[cand[c]];
                 const psimp_partition_vertex *o = &q->vertices[e->origin];
-                if (e->line == o->line0 || e->line == o->line1 || !moved[e->line] || badl[e->line] < 2) continue;
+                if (badl[e->line] < 2) continue;
                 if (!badv[e->origin]) badv[e->origin] = 2;
                 if (badl[o->line0] < 2) { badl[o->line0] = 2; changed = 1; }
                 if (badl[o->line1] < 2) { badl[o->line1] = 2; changed = 1; }
             }
         }
+        psimp__free(g->ctx, cand, (q->halfedge_count + 1) * sizeof(psimp_index));
     }
     for (i = 0; i < p->vertex_count && *out_bad; ++i) {
         psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)];
