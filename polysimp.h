@@ -7495,6 +7495,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     q->line_count = q->vertex_count = q->halfedge_count = q->face_count = q->line_segment_count = 0;
     if ((r = psimp__simplify_map_faces(p, g, &c0)) != PSIMP_OK) goto done;
     if ((r = psimp__simplify_split(g, &c0, &c1)) != PSIMP_OK) goto done;
+    psimp__simplify_cycles_free(&c0);
     newv = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->nv, sizeof(psimp_index)));
     newl = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->nl, sizeof(psimp_index)));
     if ((g->nv && !newv) || (g->nl && !newl)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
@@ -7547,6 +7548,11 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
         pair0[2 * n] = l0; pair0[2 * n + 1] = l1;
     }
     if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv, pair0)) != PSIMP_OK) goto done;
+    psimp__simplify_cycles_free(&c1); /* not needed from here on: less at the peak (the polish) */
+    psimp__free(g->ctx, pair0, (nv + 1) * 2 * sizeof(psimp_index));
+    psimp__free(g->ctx, cnt, (nv + 1) * sizeof(psimp_index));
+    psimp__free(g->ctx, lcnt, (nl + 1) * sizeof(psimp_index));
+    pair0 = cnt = lcnt = NULL;
     moved = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nl + 1, 1));
     if (!moved) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     if (g->frz_l) { /* moved doubles as the polish's frozen lines, then is overwritten */
