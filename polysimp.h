@@ -7809,7 +7809,8 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
 }
 
 /* One outer round: descent, then reductions (again with the held lines put back when the
- * rebuild is invalid). *reduced tells whether the partition changed combinatorially. */
+ * rebuild is invalid). *reduced tells whether the partition changed combinatorially; *energy
+ * (when not NULL: the callback wants it) the energy before the reductions. */
 static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
                                           psimp_simplify_stats *st, int *reduced, double *energy,
                                           unsigned char *hold, unsigned char *keepv, size_t *held, int first,
@@ -7843,7 +7844,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     memcpy(snapL, w.L, w.nl * 3 * sizeof(double));
     memcpy(snapP, w.P, w.nv * 2 * sizeof(double));
     if (collinear) { /* the end pass: its merges only, no descent */
-        *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
+        if (energy) *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
         *held = 0;
         r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, hold, keepv, held, NULL, NULL, NULL, NULL);
         if (r == PSIMP_OK && built > 0) { psimp__simplify_adopt(p, &q); *reduced = 1; }
@@ -7861,7 +7862,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         for (li = 0; li < w.nl; ++li)
             if ((hold[li] & 16) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
                 hold[li] = (unsigned char)(hold[li] & ~16);
-    *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
+    if (energy) *energy = psimp__simplify_eval(pr, &w, w.L, NULL); /* for the callback only */
     *held = 0;
     relock_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
     relock_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
@@ -8095,8 +8096,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     slow.r = sqrt(pr.r);
     for (round = 1; round <= pr.max_rounds; ++round) {
         /* whole descents: the first round and the first at the slower schedule; local after */
-        if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held, round == 1, !whole,
-                                       collinear)) != PSIMP_OK)
+        if ((r = psimp__simplify_round(p, cur, &st, &reduced, opt->callback ? &e : NULL, hold, keepv, &held,
+                                       round == 1, !whole, collinear)) != PSIMP_OK)
             break;
         whole = 0;
         st.iterations = round;
