@@ -7251,6 +7251,9 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     const double far_move = 4.0 * (pr->d_p > pr->d_l ? pr->d_p : pr->d_l);
     psimp_result r = psimp__simplify_work_init(q, pr, &w, 0); /* incidences only: no triplets */
     if (r == PSIMP_OK) {
+        size_t nreg = 0, k, a, v;
+        double rest = 0.0;
+        unsigned char *reg;
         for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary || (frozen && frozen[i]) ? 0.0 : 1.0;
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
          * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines, or
@@ -7261,9 +7264,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
          * every vertex where psimp__simplify_position has it) only the vertices on them are
          * recomputed: those they define get new positions, those on them new misses; the worst
          * miss elsewhere stays what the first pass found (the region: w.vlist, marked in reg). */
-        size_t nreg = 0, k, a, v;
-        double rest = 0.0;
-        unsigned char *reg = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv ? w.nv : 1, 1));
+        reg = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv ? w.nv : 1, 1));
         if (!reg) { psimp__simplify_work_free(&w); return PSIMP_ERR_OUT_OF_MEMORY; }
         for (k = 0; k < w.nxlist; ++k) {
             size_t l = w.xlist[k];
@@ -7437,7 +7438,8 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
         size_t nc = 0, c;
         /* the half-edges that can pass a lock on (an extra line at their origin that the polish
          * moved far), in order: the passes below look at them only */
-        psimp_index *cand = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, q->halfedge_count + 1, sizeof(psimp_index)));
+        psimp_index *cand = PSIMP__CAST(psimp_index *,
+                                        psimp__alloc_array(g->ctx, q->halfedge_count + 1, sizeof(psimp_index)));
         if (!cand) {
             psimp__free(g->ctx, badl, q->line_count + 1);
             psimp__free(g->ctx, multi, q->vertex_count + 1);
