@@ -52,7 +52,9 @@
      >>classes    point roles (ground, building, vegetation, ignored), footprints, the lift of a scene
      >>pipeline   psimp_reconstruct: the whole pipeline in one call
 
-   The ABI is not promised across minor versions; new option fields go at the end.
+   The ABI is not promised across minor versions; new option fields go at the end (time_budget
+   was appended to the plane, kinetic, simplify, graph-cut, lift and reconstruct options: code
+   built against the older header must be rebuilt).
 */
 #ifndef POLYSIMP_H
 #define POLYSIMP_H
@@ -385,6 +387,8 @@ typedef struct psimp_kinetic_options {
     void *alloc_ctx;                /* passed to POLYSIMP_MALLOC/REALLOC/FREE */
     psimp_progress_fn progress;     /* may be NULL; stage "kinetic"; non-zero cancels */
     void *progress_user;
+    double time_budget;             /* CPU seconds (C99 clock()), checked where progress is
+                                       reported: once spent, PSIMP_ERR_LIMIT; 0 = none */
 } psimp_kinetic_options;
 
 /* Defaults: K = 0, third rule off, default margin, unit speeds, no progress. */
@@ -466,6 +470,8 @@ typedef struct psimp_simplify_options {
     void *callback_user;
     psimp_progress_fn progress;          /* may be NULL; stage "simplify", fraction of max_rounds */
     void *progress_user;
+    double time_budget; /* CPU seconds (C99 clock()), checked after each round: once spent,
+                           PSIMP_ERR_LIMIT (p left valid at that round); 0 = none */
 } psimp_simplify_options;
 
 /* The defaults above, chosen on jittered rectilinear building partitions in metres. */
@@ -810,6 +816,8 @@ typedef struct psimp_plane_options {
     void *alloc_ctx;
     psimp_progress_fn progress; /* may be NULL; stages "normals", "planes" */
     void *progress_user;
+    double time_budget;        /* CPU seconds (C99 clock()), checked where progress is reported:
+                                  once spent, PSIMP_ERR_LIMIT; 0 = none */
 } psimp_plane_options;
 
 /* Unit normals by PCA over each point and its k nearest neighbours (the ones plane detection
@@ -1079,6 +1087,8 @@ typedef struct psimp_graphcut_options {
                                    between moves (flow and search trees reused) when all fit in
                                    256 MiB (counted as 68 bytes per node + 36 per edge, per label);
                                    1 = always; -1 = never (rebuild every move, least memory) */
+    double time_budget;         /* CPU seconds (C99 clock()), checked where progress is reported
+                                   (each expansion move): once spent, PSIMP_ERR_LIMIT; 0 = none */
 } psimp_graphcut_options;
 /* What a run did (psimp_graphcut_expand_stats). */
 typedef struct psimp_graphcut_stats {
@@ -1201,6 +1211,10 @@ typedef struct psimp_lift_options {
     const psimp_footprints *footprints; /* psimp_lift_scene: one building per footprint (each
                                cell goes to the footprint around its interior point, cells of none
                                are ground); NULL = buildings from connectivity. Not copied. */
+    double time_budget;     /* CPU seconds (C99 clock()) of the labelling and the mesh together
+                               (psimp_lift, psimp_lift_scene; each alone when called alone),
+                               checked where progress is reported: once spent, PSIMP_ERR_LIMIT;
+                               0 = none */
 } psimp_lift_options;
 /* Defaults: every field 0 (see each field), ground fitted, ground and footprints on. */
 PSIMP_API psimp_lift_options psimp_lift_options_default(void);
@@ -1719,6 +1733,10 @@ typedef struct psimp_reconstruct_options {
                                          (psimp_footprints_apply, their outlines among the segments,
                                          psimp_lift_options.footprints): building id = feature
                                          index. Needs the roles (no_roles 0). Not copied. */
+    double time_budget;               /* CPU seconds (C99 clock()) of the whole pipeline, checked
+                                         where the stages report progress (besides each stage's
+                                         own budget): once spent, PSIMP_ERR_LIMIT, failed_stage
+                                         the stage it ran out in, diag saying so; 0 = none */
 } psimp_reconstruct_options;
 /* Every sub-option at its own default, simplification on, except the simplification's epsilon:
  * 0, derived from the point spacing (psimp_reconstruct_epsilon). */
@@ -1748,9 +1766,11 @@ typedef struct psimp_reconstruct_report {
 } psimp_reconstruct_report;
 
 /* Runs the whole pipeline on `cloud` (world coordinates, metres; the mesh keeps them). A cloud
- * with no building gives the terrain alone. Returns PSIMP_OK or the first failing stage's error
- * (report->failed_stage names it: "classes", "planes", ... ; `out` is zeroed). opt and report may
- * be NULL. Free the mesh with psimp_mesh_free. */
+ * with no building gives the terrain alone; a cloud of no point an empty mesh. Returns PSIMP_OK or
+ * the first failing stage's error (report->failed_stage names it: "input", "classes", "planes",
+ * ... ; `out` is zeroed): PSIMP_ERR_TOO_LARGE ("input") for a coordinate beyond
+ * PSIMP_RECONSTRUCT_MAX_COORDINATE, PSIMP_ERR_LIMIT when opt->time_budget or a stage's own budget
+ * is spent. opt and report may be NULL. Free the mesh with psimp_mesh_free. */
 PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const psimp_reconstruct_options *opt,
                                          psimp_mesh *out, psimp_reconstruct_report *report);
 
@@ -1777,6 +1797,12 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
 #define PSIMP_RECONSTRUCT_EPSILON_SPACINGS 0.6
 PSIMP_API double psimp_reconstruct_epsilon(const psimp_planes *planes, double epsilon);
 
+/* psimp_reconstruct refuses (PSIMP_ERR_TOO_LARGE, failed_stage "input", diag naming the point)
+ * a cloud with a coordinate beyond 2^43 m: there a double resolves no better than 1/512 m, and
+ * the mesh's vertices could not be planar within psimp_mesh_check's 1 cm. The stages alone
+ * work on at reduced precision (their structures stay valid). */
+#define PSIMP_RECONSTRUCT_MAX_COORDINATE 8796093022208.0
+
 /* The kinetic box margin (metres) that makes the box around `segments` cover the xy extent of
  * `cloud` (segments stop short of the scan border, whose outlines are dropped): `margin` itself
  * when positive (the user's choice), else 0 (the kinetic default) when the default 5% of the
@@ -1801,6 +1827,7 @@ PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, con
 #include <float.h>
 #include <assert.h>
 #include <limits.h>
+#include <time.h>
 #ifndef POLYSIMP_NO_STDIO
 #include <stdio.h>
 #endif
@@ -2042,6 +2069,60 @@ PSIMP__MAYBE_UNUSED static void psimp__diag_set(psimp_diag *diag, size_t line, s
 }
 
 PSIMP__MAYBE_UNUSED static int psimp__isfinite(double x) { return x - x == 0.0; }
+
+/* Time budgets (the time_budget option of the long stages): CPU seconds by C99 clock(), checked
+ * where a stage reports progress. A gate sits in front of the stage's progress callback; when
+ * the budget is spent it answers "cancel" and records the stage, and the stage's CANCELLED then
+ * becomes PSIMP_ERR_LIMIT (psimp__gate_result). A cancel by the user's callback stays CANCELLED.
+ * No budget (<= 0, NaN) or no clock (clock() == -1): the callback is left as it was. */
+typedef struct psimp__gate {
+    psimp_progress_fn fn;  /* the callback behind the gate, may be NULL */
+    void *user;
+    clock_t start;
+    double seconds;
+    const char *stage;     /* the stage that spent the budget, NULL while it lasts */
+} psimp__gate;
+PSIMP__MAYBE_UNUSED static int psimp__gate_progress(void *user, const char *stage, double f)
+{
+    psimp__gate *g = PSIMP__CAST(psimp__gate *, user);
+    clock_t now;
+    if (g->fn && g->fn(g->user, stage, f)) return 1;
+    now = clock();
+    if (now != (clock_t)-1 && (double)(now - g->start) >= g->seconds * (double)CLOCKS_PER_SEC) {
+        g->stage = stage;
+        return 1;
+    }
+    return 0;
+}
+/* Puts gate g (budget `seconds` from now) in front of *fn / *user; nothing without a budget. */
+PSIMP__MAYBE_UNUSED static void psimp__gate_install(psimp__gate *g, double seconds, psimp_progress_fn *fn, void **user)
+{
+    memset(g, 0, sizeof(*g));
+    if (!(seconds > 0.0)) return;
+    g->start = clock();
+    if (g->start == (clock_t)-1) return;
+    g->seconds = seconds;
+    g->fn = *fn;
+    g->user = *user;
+    *fn = psimp__gate_progress;
+    *user = g;
+}
+/* A second gate on the same budget (started with `g`), in front of another callback. */
+PSIMP__MAYBE_UNUSED static void psimp__gate_share(psimp__gate *h, const psimp__gate *g, psimp_progress_fn *fn, void **user)
+{
+    memset(h, 0, sizeof(*h));
+    if (!(g->seconds > 0.0)) return;
+    h->start = g->start;
+    h->seconds = g->seconds;
+    h->fn = *fn;
+    h->user = *user;
+    *fn = psimp__gate_progress;
+    *user = h;
+}
+PSIMP__MAYBE_UNUSED static psimp_result psimp__gate_result(const psimp__gate *g, psimp_result r)
+{
+    return r == PSIMP_ERR_CANCELLED && g->stage ? PSIMP_ERR_LIMIT : r;
+}
 
 PSIMP_API void psimp_pointcloud_free(psimp_pointcloud *c)
 {
@@ -4854,8 +4935,10 @@ static psimp_result psimp__kin_partition(const psimp_segment2 *segments, size_t 
     psimp__kin k;
     psimp__kin_work w;
     psimp__kin_bw b;
+    psimp__gate gate;
     psimp_result r = PSIMP_OK;
     size_t i, n = segment_count, skipped = 0, nf = 0;
+    psimp__gate_install(&gate, o.time_budget, &o.progress, &o.progress_user);
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof(*out));
     memset(&k, 0, sizeof(k)); memset(&w, 0, sizeof(w)); memset(&b, 0, sizeof(b));
@@ -4918,6 +5001,8 @@ done:
         psimp_partition_free(out);
         memset(out, 0, sizeof(*out));
     }
+    r = psimp__gate_result(&gate, r);
+    if (r == PSIMP_ERR_LIMIT) psimp__diag_set(diag, 0, 0, "kinetic: the time budget was spent");
     return r;
 }
 
@@ -7946,10 +8031,14 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     unsigned char *hold, *keepv;
     psimp__simplify_params slow;
     const psimp__simplify_params *cur = &pr;
+    psimp_simplify_options oc;
+    psimp__gate gate;
     memset(&st, 0, sizeof(st));
     if (out_stats) *out_stats = st;
     if (!p) return PSIMP_ERR_INVALID_ARGUMENT;
-    if (!opt) opt = &d;
+    oc = opt ? *opt : d;
+    opt = &oc;
+    psimp__gate_install(&gate, oc.time_budget, &oc.progress, &oc.progress_user);
     if ((r = psimp__simplify_params_make(opt, p, &pr)) != PSIMP_OK) return r;
     r = psimp_partition_check(p, 1e-6, NULL);
     if (r != PSIMP_OK) return r == PSIMP_ERR_OUT_OF_MEMORY ? r : PSIMP_ERR_INVALID_ARGUMENT;
@@ -8011,7 +8100,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     if (out_stats) *out_stats = st;
     psimp__free(p->alloc_ctx, hold, hold_n ? hold_n : 1);
     psimp__free(p->alloc_ctx, keepv, keep_n ? keep_n : 1);
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 /* =========================================================================
@@ -13958,13 +14047,15 @@ PSIMP_API psimp_result psimp_pointcloud_estimate_normals(const psimp_pointcloud 
 PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const psimp_plane_options *opt,
                                            psimp_planes *out)
 {
-    psimp_plane_options defaults = psimp_plane_options_default();
+    psimp_plane_options oc = opt ? *opt : psimp_plane_options_default();
     psimp__cloud_run R;
+    psimp__gate gate;
     psimp_result r = PSIMP_OK;
     size_t i, nsamples_alloc;
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof *out);
-    if (!opt) opt = &defaults;
+    opt = &oc;
+    psimp__gate_install(&gate, oc.time_budget, &oc.progress, &oc.progress_user);
     out->alloc_ctx = opt->alloc_ctx;
     if (!cloud || (cloud->count && !cloud->xyz) || opt->distance_threshold < 0.0 || opt->noise < 0.0 ||
         opt->spacing < 0.0 || opt->normal_threshold < 0.0 || opt->k < 0)
@@ -14014,7 +14105,7 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
         memset(out, 0, sizeof *out);
         out->alloc_ctx = opt->alloc_ctx;
     }
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 /* =========================================================================
@@ -17438,9 +17529,11 @@ PSIMP_API psimp_result psimp_graphcut_expand_stats(const psimp_graphcut_problem 
     psimp_graphcut_options o = opt ? *opt : psimp_graphcut_options_default();
     psimp_graphcut_stats st;
     psimp__gc g;
+    psimp__gate gate;
     psimp_result r;
     double before = 0.0, after = 0.0;
     int have_init = 0;
+    psimp__gate_install(&gate, o.time_budget, &o.progress, &o.progress_user);
     memset(&g, 0, sizeof(g));
     memset(&st, 0, sizeof(st));
     r = psimp__gc_validate(problem, labels);
@@ -17474,7 +17567,7 @@ done:
     if (out_energy_after) *out_energy_after = after;
     if (out_stats) *out_stats = st;
     psimp__gc_free(&g);
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 PSIMP_API psimp_result psimp_graphcut_expand(const psimp_graphcut_problem *problem, const psimp_graphcut_options *opt,
@@ -18959,8 +19052,8 @@ static void psimp__lift_terrain_floors(const psimp_partition *p, const psimp_ter
         if (!(l->building_floor[b] < HUGE_VAL)) l->building_floor[b] = 0.0;
 }
 
-PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_lift_options *opt,
-                                        psimp_lift_labelling *out)
+static psimp_result psimp__lift_label_run(const psimp_lift_input *in, const psimp_lift_options *opt,
+                                          psimp_lift_labelling *out)
 {
     psimp__lift_tmp t;
     psimp__lift_cfg cfg;
@@ -20232,8 +20325,8 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
     return PSIMP_OK;
 }
 
-PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lift_labelling *l,
-                                       const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep)
+static psimp_result psimp__lift_mesh_run(const psimp_partition *p, const psimp_lift_labelling *l,
+                                         const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep)
 {
     psimp__lift_mesher m;
     psimp_index *members, *bnd;
@@ -20324,20 +20417,54 @@ done:
     return r;
 }
 
+/* The lift's options with the gate of its time budget in front of the progress callback (and
+ * the budget taken off, so that the stages inside do not start it again). */
+static const psimp_lift_options *psimp__lift_gated(const psimp_lift_options *opt, psimp_lift_options *copy,
+                                                   psimp__gate *gate)
+{
+    memset(gate, 0, sizeof(*gate));
+    if (!opt || !(opt->time_budget > 0.0)) return opt;
+    *copy = *opt;
+    psimp__gate_install(gate, copy->time_budget, &copy->progress, &copy->progress_user);
+    copy->time_budget = 0.0;
+    return copy;
+}
+
+PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_lift_options *opt,
+                                        psimp_lift_labelling *out)
+{
+    psimp_lift_options oc;
+    psimp__gate gate;
+    opt = psimp__lift_gated(opt, &oc, &gate);
+    return psimp__gate_result(&gate, psimp__lift_label_run(in, opt, out));
+}
+
+PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lift_labelling *l,
+                                       const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep)
+{
+    psimp_lift_options oc;
+    psimp__gate gate;
+    opt = psimp__lift_gated(opt, &oc, &gate);
+    return psimp__gate_result(&gate, psimp__lift_mesh_run(p, l, opt, out, rep));
+}
+
 PSIMP_API psimp_result psimp_lift(const psimp_lift_input *input, const psimp_lift_options *opt, psimp_mesh *out,
                                   psimp_lift_report *report)
 {
     psimp_lift_labelling l;
+    psimp_lift_options oc;
+    psimp__gate gate;
     psimp_result r;
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof(*out));
     out->alloc_ctx = opt ? opt->alloc_ctx : NULL;
     if (report) memset(report, 0, sizeof(*report));
+    opt = psimp__lift_gated(opt, &oc, &gate);
     r = psimp_lift_label(input, opt, &l);
-    if (r != PSIMP_OK) return r;
+    if (r != PSIMP_OK) return psimp__gate_result(&gate, r);
     r = psimp_lift_mesh(input->partition, &l, opt, out, report);
     psimp_lift_labelling_free(&l);
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 /* =========================================================================
@@ -22987,7 +23114,10 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     psimp_index *fb = NULL;
     size_t nb = 0, ng = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, nodes = 0;
     const psimp_terrain *T;
+    psimp__gate gate;
     psimp_result r = PSIMP_OK;
+    psimp__gate_install(&gate, lo.time_budget, &lo.progress, &lo.progress_user);
+    lo.time_budget = 0.0; /* one budget for the labelling and the mesh */
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof(*out));
     out->alloc_ctx = ctx;
@@ -23074,7 +23204,7 @@ done:
         memset(out, 0, sizeof(*out));
         out->alloc_ctx = ctx;
     }
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 /* =========================================================================
@@ -23200,8 +23330,10 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     psimp_index *bindex = NULL;
     psimp_segment2 *fseg = NULL;
     size_t nfseg = 0;
+    psimp__gate gates[7];
     psimp_result r;
     size_t i;
+    memset(gates, 0, sizeof gates);
     memset(&roles, 0, sizeof roles);
     memset(&bcloud, 0, sizeof bcloud);
     memset(&rep, 0, sizeof rep);
@@ -23224,7 +23356,33 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     PSIMP__PIPE_PROGRESS(o.lift);
     PSIMP__PIPE_PROGRESS(o.classes);
 #undef PSIMP__PIPE_PROGRESS
+    /* one budget for the whole run: a gate on it in front of every stage's callback (the ground
+     * filter takes the classes' callback when it has none of its own) */
+    psimp__gate_install(&gates[0], o.time_budget, &o.classes.progress, &o.classes.progress_user);
+    psimp__gate_share(&gates[1], &gates[0], &o.planes.progress, &o.planes.progress_user);
+    psimp__gate_share(&gates[2], &gates[0], &o.segments.progress, &o.segments.progress_user);
+    psimp__gate_share(&gates[3], &gates[0], &o.kinetic.progress, &o.kinetic.progress_user);
+    psimp__gate_share(&gates[4], &gates[0], &o.simplify.progress, &o.simplify.progress_user);
+    psimp__gate_share(&gates[5], &gates[0], &o.lift.progress, &o.lift.progress_user);
+    if (o.classes.ground.progress)
+        psimp__gate_share(&gates[6], &gates[0], &o.classes.ground.progress, &o.classes.ground.progress_user);
     rep.points = cloud->count;
+    r = PSIMP_OK;
+    if (cloud->count && !cloud->xyz) { rep.failed_stage = "input"; r = PSIMP_ERR_INVALID_ARGUMENT; goto done; }
+    if (cloud->count == 0) goto done; /* nothing to model: an empty mesh */
+    for (i = 0; i < cloud->count; ++i) {
+        const double *q = cloud->xyz + 3 * i;
+        if (fabs(q[0]) > PSIMP_RECONSTRUCT_MAX_COORDINATE || fabs(q[1]) > PSIMP_RECONSTRUCT_MAX_COORDINATE ||
+            fabs(q[2]) > PSIMP_RECONSTRUCT_MAX_COORDINATE)
+            break;
+    }
+    if (i < cloud->count) {
+        rep.failed_stage = "input";
+        r = psimp__io_fail(&rep.diag, PSIMP_ERR_TOO_LARGE, 0, i,
+                           "a coordinate beyond 2^43 m (8.8e12): doubles resolve it to worse than 1 mm, too "
+                           "coarse for the mesh's planarity; subtract an offset first");
+        goto done;
+    }
     if (o.footprints && o.no_roles) {
         rep.failed_stage = "footprints";
         r = psimp__io_fail(&rep.diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints need the point roles (no_roles 0)");
@@ -23281,7 +23439,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
         rep.failed_stage = "simplify";
         o.simplify.epsilon = psimp_reconstruct_epsilon(&planes, o.simplify.epsilon);
         r = psimp_simplify(&part, &o.simplify, &rep.simplify);
-        if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_CANCELLED) goto done;
+        if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_CANCELLED || r == PSIMP_ERR_LIMIT) goto done;
         /* any other failure leaves a valid partition (or the input, untouched): lift that */
         rep.simplify_result = r;
         rep.simplified = r == PSIMP_OK;
@@ -23303,6 +23461,10 @@ done:
     psimp_partition_free(&part);
     psimp_segment_set_free(&segs);
     psimp_planes_free(&planes);
+    if (r == PSIMP_ERR_CANCELLED) {
+        for (i = 0; i < 7; ++i) if (gates[i].stage) break;
+        if (i < 7) r = psimp__io_fail(&rep.diag, PSIMP_ERR_LIMIT, 0, 0, "the time budget of the pipeline was spent in stage %s", gates[i].stage);
+    }
     if (r != PSIMP_OK) {
         psimp_mesh_free(out);
         memset(out, 0, sizeof(*out));
