@@ -6,6 +6,7 @@
 #   make compile-check  the header as C99 (gcc, clang) and C++ (g++, clang++) with -Werror
 #   make bench      speed and memory figures (never asserts)
 #   make fuzz       short libFuzzer runs of every reader (FUZZ_SECONDS each, default 60)
+#   make soak       randomized pipelines for SOAK_SECONDS (default 600): validity, determinism
 CC      ?= cc
 STRICT  = -std=c99 -Wall -Wextra -Wpedantic -Werror
 OPT     ?= -O2 -g
@@ -14,6 +15,7 @@ HDR_DIR ?= .
 CPPFLAGS += -I$(HDR_DIR) -Itests
 LDLIBS  = -lm
 FUZZ_SECONDS ?= 60
+SOAK_SECONDS ?= 600
 
 CLI_SRC   := examples/polysimp.c $(sort $(wildcard examples/polysimp_*.c))
 EX_SRC    := $(filter-out $(CLI_SRC),$(sort $(wildcard examples/*.c)))
@@ -25,7 +27,7 @@ TESTS     := $(patsubst tests/%.c,$(BUILD)/tests/%,$(TEST_SRC)) $(BUILD)/tests/t
 BENCHES   := $(patsubst bench/%.c,$(BUILD)/bench/%,$(BENCH_SRC))
 HEADERS   := $(HDR_DIR)/polysimp.h $(wildcard tests/*.h examples/*.h bench/*.h)
 
-.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench demo fuzz clean
+.PHONY: all test test-acceptance test-asan test-valgrind compile-check bench demo fuzz soak clean
 all: $(BUILD)/polysimp $(EXAMPLES) $(TESTS) $(BENCHES)
 
 
@@ -94,6 +96,10 @@ demo: $(BUILD)/polysimp $(BUILD)/make_scene
 
 fuzz:
 	sh tests/fuzz/run.sh $(FUZZ_SECONDS)
+
+# Not part of `make test`: tests/soak.c for SOAK_SECONDS; prints the seed of any failure.
+soak: $(BUILD)/tests/soak
+	SOAK_SECONDS=$(SOAK_SECONDS) $(BUILD)/tests/soak
 
 clean:
 	rm -rf build

@@ -1,0 +1,267 @@
+/* tests/soak.c - `make soak`: randomized pipelines for SOAK_SECONDS (default 600) of wall time.
+ * Each run draws a generated scene (buildings of examples/psimp_synth.h, or an airborne scene
+ * with terrain, trees, hedges and cars, with or without LAS classes, sometimes at UTM-sized
+ * offsets) and options within sane ranges from its seed, then:
+ *   - psimp_reconstruct, twice: both PSIMP_OK, bit-identical meshes (FNV-1a hash), the mesh
+ *     passes psimp_mesh_check;
+ *   - the stages alone (planes, segments, kinetic, simplify) on the same cloud: the kinetic and
+ *     the simplified partitions pass psimp_partition_check, twice bit-identical.
+ * Prints one line per failure with the seed and options, and a summary line; exits 1 on any
+ * failure. Reproduce one run with `build/tests/soak --seed S` (-v prints every run).
+ * Not part of `make test`: it runs for minutes. */
+#define POLYSIMP_IMPLEMENTATION
+#include "polysimp.h"
+#include "psimp_synth.h"
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <time.h>
+
+typedef struct soak_rng { unsigned long long s; } soak_rng;
+static double soak_u(soak_rng *r) /* [0, 1) */
+{
+    r->s ^= r->s >> 12; r->s ^= r->s << 25; r->s ^= r->s >> 27;
+    return (double)((r->s * 2685821657736338717ULL) >> 11) * (1.0 / 9007199254740992.0);
+}
+static double soak_range(soak_rng *r, double lo, double hi) { return lo + (hi - lo) * soak_u(r); }
+static int soak_int(soak_rng *r, int lo, int hi) { return lo + (int)(soak_u(r) * (double)(hi - lo + 1)); }
+
+static unsigned long long fnv(unsigned long long h, const void *data, size_t n)
+{
+    const unsigned char *p = (const unsigned char *)data;
+    size_t i;
+    for (i = 0; i < n; ++i) { h ^= p[i]; h *= 1099511628211ULL; }
+    return h;
+}
+static unsigned long long mesh_hash(const psimp_mesh *m)
+{
+    unsigned long long h = 14695981039346656037ULL;
+    size_t g;
+    h = fnv(h, &m->vertex_count, sizeof m->vertex_count);
+    h = fnv(h, &m->face_count, sizeof m->face_count);
+    if (m->vertex_count) h = fnv(h, m->positions, 3 * m->vertex_count * sizeof(double));
+    if (m->face_count) {
+        h = fnv(h, m->face_offsets, (m->face_count + 1) * sizeof(psimp_index));
+        h = fnv(h, m->face_indices, m->face_offsets[m->face_count] * sizeof(psimp_index));
+        if (m->face_group) h = fnv(h, m->face_group, m->face_count * sizeof(psimp_index));
+    }
+    for (g = 0; g < m->group_count; ++g) {
+        h = fnv(h, m->groups[g].name, strlen(m->groups[g].name));
+        h = fnv(h, &m->groups[g].kind, sizeof(int));
+        h = fnv(h, &m->groups[g].building, sizeof(psimp_index));
+    }
+    return h;
+}
+static unsigned long long partition_hash(const psimp_partition *p)
+{
+    unsigned long long h = 14695981039346656037ULL;
+    size_t i;
+    h = fnv(h, &p->line_count, sizeof p->line_count);
+    h = fnv(h, &p->vertex_count, sizeof p->vertex_count);
+    h = fnv(h, &p->face_count, sizeof p->face_count);
+    for (i = 0; i < p->line_count; ++i) h = fnv(h, &p->lines[i].line, sizeof(psimp_line2));
+    for (i = 0; i < p->vertex_count; ++i) {
+        h = fnv(h, &p->vertices[i].x, sizeof(double));
+        h = fnv(h, &p->vertices[i].y, sizeof(double));
+    }
+    for (i = 0; i < p->halfedge_count; ++i) {
+        h = fnv(h, &p->halfedges[i].origin, sizeof(psimp_index));
+        h = fnv(h, &p->halfedges[i].twin, sizeof(psimp_index));
+    }
+    return h;
+}
+
+/* One run's scene and options, all drawn from its seed. */
+typedef struct soak_case {
+    unsigned long long seed;
+    int city;                 /* 0: synth buildings; 1: airborne scene */
+    int buildings, kind, classes;
+    double density, sigma, offset, size;
+    psimp_reconstruct_options o;
+    char text[512];           /* the drawn values, to print on failure */
+} soak_case;
+
+static void soak_draw(unsigned long long seed, soak_case *c)
+{
+    soak_rng r;
+    psimp_reconstruct_options *o = &c->o;
+    memset(c, 0, sizeof *c);
+    c->seed = seed;
+    r.s = seed * 0x9E3779B97F4A7C15ULL + 1;
+    c->city = soak_u(&r) < 0.5;
+    *o = psimp_reconstruct_options_default();
+    if (c->city) {
+        static const int kinds[4] = {SYNTH_SCENE_HOUSE_TREE, SYNTH_SCENE_ROW_SLOPE, SYNTH_SCENE_TREES, SYNTH_SCENE_TOWN};
+        c->kind = kinds[soak_int(&r, 0, 3)];
+        c->size = soak_range(&r, 25.0, 60.0);
+        c->density = soak_range(&r, 2.0, 10.0);
+        c->classes = soak_u(&r) < 0.5;
+    } else {
+        c->buildings = soak_int(&r, 1, 5);
+        c->density = soak_range(&r, 2.0, 12.0);
+        c->sigma = soak_range(&r, 0.005, 0.08);
+        o->no_roles = soak_u(&r) < 0.5;
+    }
+    c->offset = soak_u(&r) < 0.25 ? 548875.0 + floor(soak_range(&r, 0.0, 1e5)) : 0.0;
+    o->no_simplify = soak_u(&r) < 0.2;
+    o->kinetic.crossings = soak_int(&r, 0, 2);
+    o->simplify.lambda1 = soak_range(&r, 0.0, 1.5);
+    o->simplify.lambda2 = soak_range(&r, 0.0, 40.0);
+    o->lift.mu = soak_range(&r, 0.2, 1.5);
+    o->lift.epsilon_z = soak_range(&r, 0.2, 1.0);
+    o->planes.k = soak_int(&r, 6, 16);
+    snprintf(c->text, sizeof c->text,
+             "%s kind=%d buildings=%d classes=%d density=%.3f sigma=%.4f size=%.1f offset=%.0f no_roles=%d "
+             "no_simplify=%d K=%d lambda1=%.3f lambda2=%.2f mu=%.3f eps_z=%.3f k=%d",
+             c->city ? "city" : "buildings", c->kind, c->buildings, c->classes, c->density, c->sigma, c->size,
+             c->offset, o->no_roles, o->no_simplify, o->kinetic.crossings, o->simplify.lambda1, o->simplify.lambda2,
+             o->lift.mu, o->lift.epsilon_z, o->planes.k);
+}
+
+static int failures;
+static void fail(const soak_case *c, const char *what, psimp_result r)
+{
+    failures++;
+    printf("FAIL seed %llu: %s (%s)\n  options: %s\n  reproduce: build/tests/soak --seed %llu\n", c->seed, what,
+           psimp_result_string(r), c->text, c->seed);
+    fflush(stdout);
+}
+
+/* The stages alone: partitions valid and reproducible. */
+static void soak_stages(const soak_case *c, const psimp_pointcloud *cloud)
+{
+    unsigned long long h[2] = {0, 0};
+    int pass;
+    for (pass = 0; pass < 2; ++pass) {
+        psimp_planes P;
+        psimp_segment_set S;
+        psimp_partition p;
+        psimp_result r;
+        memset(&S, 0, sizeof S);
+        memset(&p, 0, sizeof p);
+        if ((r = psimp_planes_detect(cloud, &c->o.planes, &P)) != PSIMP_OK) { fail(c, "planes", r); return; }
+        if ((r = psimp_segments_extract(cloud, &P, NULL, &S)) != PSIMP_OK) { fail(c, "segments", r); goto next; }
+        if ((r = psimp_kinetic_partition(S.segments, S.count, &c->o.kinetic, &p, NULL)) != PSIMP_OK) { fail(c, "kinetic", r); goto next; }
+        if ((r = psimp_partition_check(&p, 0.0, NULL)) != PSIMP_OK) { fail(c, "kinetic partition check", r); goto next; }
+        if (!c->o.no_simplify) {
+            psimp_simplify_options so = c->o.simplify;
+            so.epsilon = psimp_reconstruct_epsilon(&P, 0.0);
+            r = psimp_simplify(&p, &so, NULL);
+            if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_INTERNAL) { fail(c, "simplify", r); goto next; }
+            if ((r = psimp_partition_check(&p, PSIMP_SIMPLIFY_TOLERANCE, NULL)) != PSIMP_OK) { fail(c, "simplified partition check", r); goto next; }
+        }
+        h[pass] = partition_hash(&p);
+    next:
+        psimp_partition_free(&p);
+        psimp_segment_set_free(&S);
+        psimp_planes_free(&P);
+        if (r != PSIMP_OK && r != PSIMP_ERR_DEGENERATE && r != PSIMP_ERR_LIMIT) return;
+    }
+    if (h[0] != h[1]) fail(c, "the stages gave different partitions on the same input", PSIMP_OK);
+}
+
+static void soak_run(const soak_case *c, int verbose)
+{
+    synth_scene s;
+    synth_city cs;
+    psimp_pointcloud cloud;
+    unsigned long long h[2] = {0, 0};
+    int pass;
+    memset(&s, 0, sizeof s);
+    memset(&cs, 0, sizeof cs);
+    if (c->city) {
+        synth_city_options so;
+        synth_city_scene_options(c->kind, c->seed, &so);
+        so.size_x = so.size_y = c->size;
+        so.density = c->density;
+        if (c->kind == SYNTH_SCENE_TOWN) { so.houses = 3; so.rows = 1; so.trees = 4; so.hedges = 2; so.cars = 2; so.canal = 0; }
+        so.offset_x = c->offset;
+        so.offset_y = c->offset ? 2 * c->offset : 0.0;
+        if (synth_city_make(&so, &cs) != 0) { printf("seed %llu: the generator ran out of memory\n", c->seed); return; }
+        cloud = synth_city_cloud(&cs);
+        if (!c->classes) cloud.classification = NULL;
+    } else {
+        synth_options so = synth_options_default();
+        so.seed = c->seed;
+        so.building_count = c->buildings;
+        so.density = c->density;
+        so.sigma = c->sigma;
+        so.offset_x = c->offset;
+        so.offset_y = c->offset ? 2 * c->offset : 0.0;
+        if (synth_make(&so, &s) != 0) { printf("seed %llu: the generator ran out of memory\n", c->seed); return; }
+        cloud = synth_cloud(&s);
+    }
+    cloud.labels = NULL;
+    for (pass = 0; pass < 2; ++pass) {
+        psimp_mesh m;
+        psimp_reconstruct_report rep;
+        psimp_result r = psimp_reconstruct(&cloud, &c->o, &m, &rep);
+        if (r != PSIMP_OK) {
+            char what[96];
+            snprintf(what, sizeof what, "reconstruct at stage %s", rep.failed_stage ? rep.failed_stage : "?");
+            fail(c, what, r);
+            break;
+        }
+        h[pass] = mesh_hash(&m);
+        if (pass == 0) {
+            psimp_mesh_check_options co = psimp_mesh_check_options_default();
+            psimp_mesh_check_report cr;
+            r = psimp_mesh_check(&m, &co, &cr);
+            if (r != PSIMP_OK) fail(c, "mesh check", r);
+            else if (!cr.valid) {
+                char what[128];
+                snprintf(what, sizeof what, "mesh of %zu faces has %zu problems (first of kind %d, face %u)", cr.faces,
+                         cr.problem_count, cr.problem_count ? cr.problems[0].kind : 0,
+                         cr.problem_count ? (unsigned)cr.problems[0].face : 0u);
+                fail(c, what, PSIMP_OK);
+            }
+            if (verbose)
+                printf("seed %llu: %zu points, %zu faces, %zu buildings; %s\n", c->seed, cloud.count, m.face_count,
+                       rep.lift.buildings, c->text);
+        }
+        psimp_mesh_free(&m);
+    }
+    if (h[0] != h[1]) fail(c, "two runs gave different meshes", PSIMP_OK);
+    soak_stages(c, &cloud);
+    synth_free(&s);
+    synth_city_free(&cs);
+}
+
+int main(int argc, char **argv)
+{
+    double seconds = 600.0;
+    unsigned long long seed = 0, one = 0;
+    int have_one = 0, verbose = 0, i;
+    long runs = 0;
+    time_t t0 = time(NULL);
+    const char *env = getenv("SOAK_SECONDS");
+    if (env && atof(env) > 0) seconds = atof(env);
+    env = getenv("SOAK_SEED");
+    seed = env ? strtoull(env, NULL, 10) : (unsigned long long)t0;
+    for (i = 1; i < argc; ++i) {
+        if (strcmp(argv[i], "--seed") == 0 && i + 1 < argc) { one = strtoull(argv[++i], NULL, 10); have_one = 1; }
+        else if (strcmp(argv[i], "--seconds") == 0 && i + 1 < argc) seconds = atof(argv[++i]);
+        else if (strcmp(argv[i], "--first") == 0 && i + 1 < argc) seed = strtoull(argv[++i], NULL, 10);
+        else if (strcmp(argv[i], "-v") == 0) verbose = 1;
+        else { fprintf(stderr, "usage: soak [--seconds S] [--first SEED] [--seed SEED] [-v]\n"); return 2; }
+    }
+    if (have_one) {
+        soak_case c;
+        soak_draw(one, &c);
+        printf("seed %llu: %s\n", one, c.text);
+        soak_run(&c, 1);
+        printf("soak: 1 run, %d failures\n", failures);
+        return failures ? 1 : 0;
+    }
+    printf("soak: seeds from %llu for %.0f s\n", seed, seconds);
+    fflush(stdout);
+    while (difftime(time(NULL), t0) < seconds) {
+        soak_case c;
+        soak_draw(seed + (unsigned long long)runs, &c);
+        soak_run(&c, verbose);
+        runs++;
+    }
+    printf("soak: %ld runs (seeds %llu to %llu), %d failures, %.0f s\n", runs, seed,
+           seed + (unsigned long long)(runs ? runs - 1 : 0), failures, difftime(time(NULL), t0));
+    return failures ? 1 : 0;
+}
