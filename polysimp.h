@@ -456,7 +456,8 @@ typedef struct psimp_simplify_options {
     double r;           /* step ratio alpha_k = alpha0 r^k (eq. 12 schedule); once a whole descent
                            reduces nothing, the rounds go on with r^(1/2) (so that coupled L1 terms
                            settle exactly) until one again reduces nothing; outside (0, 1) means
-                           default 0.8 */
+                           default 0.8; an r whose descent (alpha0 to alpha_min at r^(1/2)) would
+                           take more than 65536 steps is refused (PSIMP_ERR_INVALID_ARGUMENT) */
     double alpha_min;   /* a round's descent stops when alpha <= alpha_min (Algorithm 1); small
                            enough for terms to fall below eta; <= 0 means default 1e-13 */
     double d_p;         /* normalized frame (R = 1): points closer than this are one point
@@ -1045,8 +1046,9 @@ PSIMP_API psimp_result psimp_maxflow_add_edge(psimp_maxflow *mf, psimp_index u, 
 PSIMP_API psimp_result psimp_maxflow_add_tweights(psimp_maxflow *mf, psimp_index u,
                                                   double cap_source, double cap_sink);
 /* Computes a maximum flow, hence a minimum s-t cut. *out_flow (may be NULL) gets its value,
- * constants of add_tweights included. Deterministic; allocates nothing. Returns PSIMP_OK or
- * _INVALID_ARGUMENT. The network may be extended afterwards (nodes, edges, terminal weights)
+ * constants of add_tweights included. Deterministic; allocates nothing. Returns PSIMP_OK,
+ * _INVALID_ARGUMENT or _LIMIT (more than 65536 (nodes + 1) augmenting paths, a network that
+ * would not end: the flow found so far is kept, solved stays 0). The network may be extended afterwards (nodes, edges, terminal weights)
  * and solved again: the flow found so far is kept and the new value is the new maximum. */
 PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow);
 /* After solve: 1 when node u is on the source side of the minimum cut, else 0. Nodes that
@@ -1119,7 +1121,8 @@ PSIMP_API double psimp_graphcut_energy(const psimp_graphcut_problem *problem, co
  * error (the labelling is still the best found).
  * Returns PSIMP_OK; _INVALID_ARGUMENT (bad index, a label out of range, a repeated sparse
  * label, a node with no allowed label); _NONFINITE (NaN or -INFINITY cost, a non-finite edge
- * weight or pairwise value); _OUT_OF_MEMORY; _TOO_LARGE; _CANCELLED. On error `labels` is left
+ * weight or pairwise value); _OUT_OF_MEMORY; _TOO_LARGE; _CANCELLED; _LIMIT (time_budget spent,
+ * or a max-flow past its augmentation cap, see psimp_maxflow_solve). On error `labels` is left
  * as given and the energies are 0. Memory: O(nodes + edges + sparse entries + labels), times
  * the label count when networks are kept (options.reuse_networks). */
 PSIMP_API psimp_result psimp_graphcut_expand(const psimp_graphcut_problem *problem,
@@ -3527,6 +3530,9 @@ static psimp_result psimp__kin_run(psimp__kin *k, const psimp_kinetic_options *o
     size_t count = 0;
     psimp_index e;
     last.t = -1.0; last.end = PSIMP_NONE; last.code = 0;
+    /* bound: events are pushed only as ends walk forward (one STEP per stretch of k->step, at most
+     * box diagonal / step + 1 per end; a crossing per line entry of each cell entered; one exit,
+     * one join), each popped once */
     while (k->nheap > 0 && k->err == PSIMP_OK) {
         ev = psimp__kin_pop(k);
         if (ev.t == last.t && ev.end == last.end && ev.code == last.code) continue; /* duplicate */
@@ -5163,6 +5169,9 @@ PSIMP_API double psimp_simplify_eta(double d_p, double d_l, double radius)
 
 /* The one place where world-unit options become normalized-frame parameters (scale s: lengths
  * divide by s, E_world = s^2 E_normalized, so lambda1 / s and lambda2 / s^2). */
+/* Gradient steps of one descent at most (the defaults take about 130, 260 at the slower
+ * schedule); psimp__simplify_params_make refuses options that would take more. */
+#define PSIMP__SIMPLIFY_MAX_STEPS 65536.0
 static psimp_result psimp__simplify_params_make(const psimp_simplify_options *o, const psimp_partition *p,
                                                 psimp__simplify_params *pr)
 {
@@ -5188,6 +5197,10 @@ static psimp_result psimp__simplify_params_make(const psimp_simplify_options *o,
     pr->d_p = o->d_p > 0.0 ? o->d_p : d.d_p;
     pr->d_l = o->d_l > 0.0 ? o->d_l : d.d_l;
     pr->max_rounds = o->max_rounds > 0 ? o->max_rounds : d.max_rounds;
+    /* a descent takes log(alpha_min / alpha0) / log(sqrt r) steps at the slower schedule: an r
+     * so close to 1 that this passes PSIMP__SIMPLIFY_MAX_STEPS would not end in any useful time */
+    if (pr->alpha0 > pr->alpha_min && log(pr->alpha_min / pr->alpha0) / log(sqrt(pr->r)) > PSIMP__SIMPLIFY_MAX_STEPS)
+        return PSIMP_ERR_INVALID_ARGUMENT;
     /* R: the normalized box must fit the disk; it does for frames made as documented (R = 1) */
     cx[0] = (p->box[0] - p->frame.cx) / s; cx[1] = (p->box[2] - p->frame.cx) / s;
     cy[0] = (p->box[1] - p->frame.cy) / s; cy[1] = (p->box[3] - p->frame.cy) / s;
@@ -6386,7 +6399,7 @@ static void psimp__simplify_descend(const psimp_partition *p, const psimp__simpl
 {
     size_t frozen;
     double alpha;
-    for (alpha = pr->alpha0; alpha > pr->alpha_min; alpha *= pr->r) {
+    for (alpha = pr->alpha0; alpha > pr->alpha_min; alpha *= pr->r) { /* bound: PSIMP__SIMPLIFY_MAX_STEPS */
         st->rejected_lines += psimp__simplify_step(p, pr, w, alpha, &frozen);
         st->gradient_steps++;
     }
@@ -8058,7 +8071,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     }
     slow = pr;
     slow.r = sqrt(pr.r);
-    for (round = 1; round <= pr.max_rounds; ++round) {
+    for (round = 1; round <= pr.max_rounds; ++round) { /* bound: max_rounds (default 400) */
         /* whole descents: the first round and the first at the slower schedule; local after */
         if ((r = psimp__simplify_round(p, cur, &st, &reduced, &e, hold, keepv, &held, round == 1, !whole,
                                        collinear)) != PSIMP_OK)
@@ -9903,7 +9916,7 @@ typedef struct psimp__laz_ac {
 static void psimp__laz_renorm_slow(psimp__laz_ac *a)
 {
     if (!a->length) { a->bad = 1; a->length = 0xFFFFFFFFu; a->value = 0; return; }
-    do {
+    do { /* bound: length is non-zero and below 2^24, so at most 3 shifts */
         unsigned c = 0;
         if (a->p < a->end) c = *a->p++;
         else a->bad = 1;
@@ -11527,7 +11540,7 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
     b->want_class = 1;
     r = psimp__io_pts_room(b, rem == SIZE_MAX && count > 65536 ? 65536 : count, 1);
     if (r) return r;
-    while (done < count) {
+    while (done < count) { /* bound: each pass reads at least one record (done grows) or returns */
         size_t rows, i;
         const unsigned char *p;
         if (!psimp__io_fill(s, li.reclen))
@@ -12153,7 +12166,7 @@ static psimp_result psimp__json_parse(psimp__json *j, psimp_diag *diag)
     i = psimp__json_ws(j, 0);
     if (j->n >= 3 && (unsigned char)j->s[0] == 0xEF && (unsigned char)j->s[1] == 0xBB && (unsigned char)j->s[2] == 0xBF)
         return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, 0, "byte order mark (JSON text is UTF-8 without one)");
-    for (;;) {
+    for (;;) { /* bound: every pass consumes at least one byte of the text, or returns */
         int c;
         /* a value at i */
         if (i >= j->n) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "unexpected end of input (a value expected)");
@@ -13593,7 +13606,7 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
         size_t fr = 0, nf_next = 0;
         before = tail;
         head = pass == 0 ? 0 : before;
-        while ((pass > 0 && fr < nf) || head < tail) {
+        while ((pass > 0 && fr < nf) || head < tail) { /* bound: a point joins the queue once (labels leave -1 once) */
             size_t i = pass > 0 && fr < nf ? R->front[fr++] : R->queue[head++];
             int open = 0;
             for (j = 0; j < k; ++j) {
@@ -14737,14 +14750,18 @@ static psimp_result psimp__ground_fill_low(void *ctx, double *z, const unsigned 
  * opened height drops by more than slope x window from the previous window's is an object. */
 static psimp_result psimp__ground_open(psimp__ground_run *R)
 {
-    size_t radius, k, last = (size_t)ceil(R->window / R->cell);
+    /* a window past the grid's longer side opens the whole grid, as that side does: no more
+     * openings than that (a huge max_window would not end, and overflow size_t) */
+    size_t radius, k, side = R->g.nx > R->g.ny ? R->g.nx : R->g.ny, last;
+    double want = ceil(R->window / R->cell);
     psimp_result r;
+    last = want < (double)side ? (size_t)want : side;
     memcpy(R->a, R->zmin, R->nodes * sizeof(double));
     if ((r = psimp__ground_fill_low(R->ctx, R->a, R->known, R->g.nx, R->g.ny)) != PSIMP_OK) return r;
     memcpy(R->c, R->a, R->nodes * sizeof(double));
     memset(R->obj, 0, R->nodes);
     if (last < 1) last = 1;
-    for (radius = 1; radius <= last; ++radius) {
+    for (radius = 1; radius <= last; ++radius) { /* bound: min(max_window / cell, grid side) openings */
         double thr = R->slope * (double)radius * R->cell;
         memcpy(R->b, R->a, R->nodes * sizeof(double));
         psimp__ground_morph(R->b, R->g.nx, R->g.ny, radius, 0, R->line, R->gs, R->hs);
@@ -15968,7 +15985,15 @@ typedef struct psimp__mf_run {
     psimp_index time;        /* the clock: only grows, restarted before it wraps */
     size_t state_count;      /* entries of `nodes` (the clock restart clears them all) */
     double flow;
+    double augment_cap;      /* augmentations allowed to one solve (PSIMP__MF_AUGMENT_PER_NODE) */
+    int limited;             /* 1: the solve stopped at augment_cap */
 } psimp__mf_run;
+
+/* Boykov-Kolmogorov on real capacities has no polynomial bound on its augmenting paths (each
+ * saturates one arc, which later paths may open again); graphs of images and of the lift take a
+ * few per arc. A solve stops (PSIMP_ERR_LIMIT) after this many per node: a run that would not
+ * end, not a hard graph. */
+#define PSIMP__MF_AUGMENT_PER_NODE 65536.0
 
 /* Advances the clock; before it wraps, clears every timestamp and starts again (timestamps only
  * matter within one adoption phase, and there is none in progress here). */
@@ -16193,6 +16218,7 @@ static double psimp__mf_greedy(psimp__mf_run *run, size_t n)
 static void psimp__mf_loop(psimp__mf_run *run)
 {
     psimp_index i, a, current = PSIMP_NONE;
+    size_t augments = 0;
     for (;;) {
         i = current;
         if (i != PSIMP_NONE) {
@@ -16206,6 +16232,8 @@ static void psimp__mf_loop(psimp__mf_run *run)
         a = psimp__mf_grow(run, i);
         psimp__mf_tick(run);
         if (a == PSIMP_NONE) { current = PSIMP_NONE; continue; }
+        /* bound: PSIMP__MF_AUGMENT_PER_NODE (nodes + 1) augmentations, then PSIMP_ERR_LIMIT */
+        if ((double)++augments > run->augment_cap) { run->limited = 1; break; }
         run->nodes[i].next_active = i; /* keep i active without queueing it twice */
         current = i;
         psimp__mf_augment(run, a);
@@ -16232,6 +16260,8 @@ static void psimp__mf_run_init(psimp__mf_run *run, psimp_index *parent, struct p
     run->queue_first = run->queue_last = PSIMP_NONE;
     run->time = time;
     run->flow = 0.0;
+    run->augment_cap = PSIMP__MF_AUGMENT_PER_NODE * ((double)state_count + 1.0);
+    run->limited = 0;
 }
 
 /* A maximum flow from scratch (the residuals as they are): greedy pass, trees, main loop. */
@@ -16508,7 +16538,8 @@ PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow)
     for (; mf->marked_count > 0; --mf->marked_count) mf->mark[mf->marked[mf->marked_count - 1]] = 0;
     mf->flow = run.flow;
     mf->time = run.time;
-    mf->solved = 1;
+    mf->solved = !run.limited;
+    if (run.limited) return PSIMP_ERR_LIMIT;
     if (out_flow) *out_flow = mf->flow;
     return PSIMP_OK;
 }
@@ -16580,7 +16611,7 @@ PSIMP__MAYBE_UNUSED static void psimp__mf_solve_reuse(psimp_maxflow *mf)
     psimp__mf_solve_marked(&run, mf->marked, mf->marked_count, mf->mark);
     mf->marked_count = 0;
     mf->time = run.time;
-    mf->solved = 1;
+    mf->solved = !run.limited;
 }
 
 /* ---- alpha-expansion ---- */
@@ -16719,6 +16750,7 @@ typedef struct psimp__gc {
     int full_ready;
     psimp_index *pe_lo, *pe_hi, *pe_h; /* scratch of a partial build: its inner edges (ends, half-edge at hi; m) */
     double *pe_cap;
+    int mf_limited;            /* a solve stopped at its augmentation cap */
 } psimp__gc;
 
 static void psimp__gc_net_free(const psimp__gc *g, psimp__gc_net *net)
@@ -17104,6 +17136,7 @@ static void psimp__gc_net_solve(psimp__gc *g, psimp__gc_net *net, const psimp_in
                        g->orphans, g->clock);
     psimp__mf_solve_fresh(&run, net->nv);
     g->clock = run.time;
+    g->mf_limited |= run.limited;
     if (!g->reuse) return;
     memcpy(net->labs, labels, g->n * sizeof(psimp_index));
     net->built = 1;
@@ -17341,6 +17374,7 @@ static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp
         psimp__mf_solve_marked(&run, g->mk.list, g->mk.count, g->mk.flag);
         g->mk.count = 0;
         g->clock = run.time;
+        g->mf_limited |= run.limited;
     }
     return r;
 }
@@ -17499,7 +17533,7 @@ static psimp_result psimp__gc_cycles(psimp__gc *g, const psimp_graphcut_options 
     size_t version = 0, alpha;
     double scale = 1.0;
     psimp_result r;
-    for (cycle = 0; cycle < max_cycles; ++cycle) {
+    for (cycle = 0; cycle < max_cycles; ++cycle) { /* bound: max_cycles x labels moves */
         st->cycles = cycle + 1;
         changed = 0;
         for (alpha = 0; alpha < g->k; ++alpha) {
@@ -17508,6 +17542,7 @@ static psimp_result psimp__gc_cycles(psimp__gc *g, const psimp_graphcut_options 
             if (o->progress && o->progress(o->progress_user, "graphcut", 1.0 - scale * (1.0 - 0.5 * (double)alpha / (double)g->k)))
                 return PSIMP_ERR_CANCELLED;
             r = psimp__gc_move(g, (psimp_index)alpha, labels, &tried, &accepted);
+            if (r == PSIMP_OK && g->mf_limited) r = PSIMP_ERR_LIMIT;
             if (r != PSIMP_OK) return r;
             st->moves_tried += (size_t)tried;
             st->moves_accepted += (size_t)accepted;
@@ -18308,7 +18343,7 @@ static size_t psimp__lift_candidates(psimp__lift_lab *s, const psimp_partition *
     }
     s->queue[tail++] = c;
     s->cvis[c] = mark;
-    while (head < tail) {
+    while (head < tail) { /* bound: a cell is queued once (cvis) */
         psimp_index g = s->queue[head++];
         const psimp_partition_face *fc = &p->faces[g];
         for (i = s->own_off[g]; i < s->own_off[g + 1]; ++i) {
@@ -18564,7 +18599,7 @@ static psimp_result psimp__lift_buildings(psimp__lift_tmp *t, const psimp_lift_i
         head = tail = 0;
         queue[tail++] = (psimp_index)f;
         l->face_building[f] = (psimp_index)b;
-        while (head < tail) {
+        while (head < tail) { /* bound: a face is queued once (face_building set on entry) */
             const psimp_partition_face *fc = &p->faces[queue[head++]];
             for (k = 0; k < fc->count; ++k) {
                 psimp_index tw = p->halfedges[fc->first + k].twin, g;
@@ -19749,7 +19784,7 @@ static psimp_result psimp__lift_regions(psimp__lift_mesher *m, int bottoms, int 
         head = 0;
         tail = 1;
         psimp__lift_region_add(m, rid, rid, 1);
-        while (head < tail) {
+        while (head < tail) { /* bound: a face is queued once (region_of set on entry) */
             const psimp_partition_face *fc = &p->faces[members[head++]];
             for (k = 0; k < fc->count; ++k) {
                 psimp_index tw = p->halfedges[fc->first + k].twin, g;

@@ -355,6 +355,36 @@ static void test_graphcut_weights(void)
     }
 }
 
+/* Options that would make a loop run for ever: a step ratio next to 1 in the simplification, a
+ * morphological window of 1e300 m in the ground filter. */
+static void test_endless_options(void)
+{
+    psimp_segment2 s[3] = {{0, 0, 10, 0.1}, {0, 5, 10, 5.2}, {3, -2, 3.1, 8}};
+    psimp_partition p;
+    psimp_simplify_options so = psimp_simplify_options_default();
+    psimp_ground_options go = psimp_ground_options_default();
+    double xyz[3 * 400];
+    uint8_t cls[400];
+    psimp_pointcloud c;
+    size_t i;
+    CHECK(psimp_kinetic_partition(s, 3, NULL, &p, NULL) == PSIMP_OK);
+    so.r = 1.0 - 1e-12;
+    CHECK(psimp_simplify(&p, &so, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_partition_check(&p, 0.0, NULL) == PSIMP_OK);
+    so.r = 0.99; /* 2,900 steps a descent: allowed */
+    so.max_rounds = 2;
+    CHECK(psimp_simplify(&p, &so, NULL) == PSIMP_OK);
+    psimp_partition_free(&p);
+    for (i = 0; i < 400; ++i) {
+        xyz[3 * i] = (double)(i % 20); xyz[3 * i + 1] = (double)(i / 20);
+        xyz[3 * i + 2] = (i % 20 > 8 && i % 20 < 12 && i / 20 > 8 && i / 20 < 12) ? 6.0 : 0.0;
+    }
+    c = view(xyz, 400);
+    go.max_window = 1e300;
+    CHECK(psimp_ground_filter(&c, &go, cls) == PSIMP_OK);
+    CHECK(cls[0] == 2 && cls[10 * 20 + 10] == 1);
+}
+
 /* ---- time budgets and cancels ---- */
 typedef struct stage_log { const char *cancel; char seen[16][16]; int nseen; } stage_log;
 /* Cancels at the first report of stage `cancel` (NULL: never; "*": at once), logs the stages. */
@@ -583,6 +613,7 @@ static void test_reconstruct_budgets(void)
 
 int main(void)
 {
+    RUN(test_endless_options);
     RUN(test_stage_budgets);
     RUN(test_graphcut_budget);
     RUN(test_reconstruct_budgets);
