@@ -1,6 +1,7 @@
 #!/bin/sh
 # Builds each libFuzzer target against polysimp.h and runs it for SECONDS seconds.
-# usage: sh tests/fuzz/run.sh SECONDS [TARGET...]   (targets: ply obj xyz las laz segtext geojson; default all)
+# usage: sh tests/fuzz/run.sh SECONDS [TARGET...]   (targets: ply obj xyz las laz segtext geojson pipeline;
+#   default all)
 # env: PSIMP_HDR_DIR = directory of polysimp.h (default: the repository root).
 # Corpora live in build/fuzz/corpus_<target>, seeded from generated files; crashes are saved as
 # build/fuzz/crash_<target>-* (crash, leak, timeout, oom; "slow-unit" files are reported apart:
@@ -11,7 +12,7 @@ secs=${1:-60}
 root=$(cd "$(dirname "$0")/../.." && pwd)
 hdr=${PSIMP_HDR_DIR:-$root}
 out=$root/build/fuzz
-targets=${*:-"ply obj xyz las laz segtext geojson"}
+targets=${*:-"ply obj xyz las laz segtext geojson pipeline"}
 mkdir -p "$out"
 seeds=$out/seeds_$$   # per run, so that two runs at once do not race
 cc -std=c99 -O1 -g -I"$root/tests" "$root/tests/fuzz/seeds.c" -o "$seeds.bin" && "$seeds.bin" "$seeds" || exit 1
@@ -22,7 +23,7 @@ cc -std=c99 -O1 -g -I"$hdr" -I"$root/tests" "$root/tests/fuzz/laz_seeds.c" -o "$
 status=0
 for t in $targets; do
   bin=$out/fuzz_$t
-  clang -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -I"$hdr" -I"$root/tests" \
+  clang -g -O1 -fsanitize=fuzzer,address,undefined -fno-sanitize-recover=all -I"$hdr" -I"$root/tests" -I"$root/examples" \
       "$root/tests/fuzz/fuzz_$t.c" -o "$bin" -lm || { echo "fuzz_$t: build failed"; status=1; continue; }
   mkdir -p "$out/corpus_$t"
   cp "$seeds/$t/"* "$out/corpus_$t/" 2>/dev/null
@@ -31,6 +32,8 @@ for t in $targets; do
   # LAZ: a chunk of zeros legitimately decodes to ~1,000 points a byte; 8 KiB inputs keep the
   # largest such cloud (~9 M points) inside the memory and time limits
   maxlen=65536; [ "$t" = laz ] && maxlen=8192
+  # pipeline: 4,000 points at most are read from an input (6 bytes each)
+  [ "$t" = pipeline ] && maxlen=24576
   "$bin" -max_total_time="$secs" -max_len=$maxlen -rss_limit_mb=2048 -timeout=20 -print_final_stats=1 \
       -artifact_prefix="$out/crash_$t-" "$out/corpus_$t" > "$out/fuzz_$t.log" 2>&1
   rc=$?

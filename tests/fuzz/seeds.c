@@ -88,5 +88,37 @@ int main(int argc, char **argv)
                 sb_free(&b);
             }
     }
+    { /* pipeline: a flat-roofed box on flat ground as points (mode 0), a few segments (mode 1),
+       * generated scenes (mode 2); see fuzz_pipeline.c for the layout */
+        sb b = {0, 0, 0};
+        unsigned char hd[12] = {0, 6, 0, 128, 100, 60, 90, 10, 20, 40, 0, 0};
+        int i, j;
+        sb_put(&b, hd, 10);
+        for (i = 0; i < 40; ++i)
+            for (j = 0; j < 40; ++j) {
+                int in = i >= 10 && i < 30 && j >= 12 && j < 28;
+                sb_u16(&b, (unsigned)(uint16_t)(int16_t)(i * 4)); sb_u16(&b, (unsigned)(uint16_t)(int16_t)(j * 4));
+                sb_u16(&b, (unsigned)(uint16_t)(int16_t)(in ? 100 : 0));
+            }
+        save(dir, "pipeline", "box.bin", b.p, b.n);
+        sb_free(&b);
+        {
+            sb c = {0, 0, 0};
+            unsigned char h1[6] = {1, 0, 20, 100, 50, 30};
+            static const int seg[6][4] = {{0, 0, 100, 2}, {0, 50, 100, 52}, {10, -20, 12, 80}, {60, -20, 58, 80},
+                                          {20, 20, 40, 21}, {30, 10, 31, 60}};
+            sb_put(&c, h1, 6);
+            for (i = 0; i < 6; ++i)
+                for (j = 0; j < 4; ++j) sb_u16(&c, (unsigned)(uint16_t)(int16_t)seg[i][j]);
+            save(dir, "pipeline", "segments.bin", c.p, c.n);
+            sb_free(&c);
+        }
+        for (i = 0; i < 4; ++i) {
+            unsigned char g[16] = {2, 0, 0, 128, 100, 60, 90, 10, 20, 7, 1, 0, 128, 40, 30, 20};
+            g[1] = (unsigned char)(i & 1); g[2] = (unsigned char)(i * 3); g[9] = (unsigned char)(11 + i);
+            snprintf(name, sizeof(name), "synth%d.bin", i);
+            save(dir, "pipeline", name, g, sizeof g);
+        }
+    }
     return 0;
 }
