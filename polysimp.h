@@ -15993,7 +15993,9 @@ typedef struct psimp__mf_run {
  * saturates one arc, which later paths may open again); graphs of images and of the lift take a
  * few per arc. A solve stops (PSIMP_ERR_LIMIT) after this many per node: a run that would not
  * end, not a hard graph. */
+#ifndef PSIMP__MF_AUGMENT_PER_NODE /* tests/test_limits.c sets it low to reach the cap */
 #define PSIMP__MF_AUGMENT_PER_NODE 65536.0
+#endif
 
 /* Advances the clock; before it wraps, clears every timestamp and starts again (timestamps only
  * matter within one adoption phase, and there is none in progress here). */

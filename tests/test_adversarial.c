@@ -568,8 +568,20 @@ static void test_reconstruct_budgets(void)
         o.progress = stage_cb;
         o.progress_user = &L;
         CHECK(psimp_reconstruct(&c, &o, &m, &rep) == PSIMP_OK);
-        psimp_mesh_free(&m);
         for (k = roles ? 0 : 2; k < 9; ++k) CHECKM(seen(&L, stages[k]), "roles %d: stage %s not reported", roles, stages[k]);
+        { /* a budget that is not spent changes nothing */
+            psimp_reconstruct_options ob = psimp_reconstruct_options_default();
+            psimp_mesh mb;
+            ob.no_roles = !roles;
+            ob.time_budget = ob.planes.time_budget = ob.kinetic.time_budget = 1e6;
+            ob.simplify.time_budget = ob.lift.time_budget = 1e6;
+            CHECK(psimp_reconstruct(&c, &ob, &mb, NULL) == PSIMP_OK);
+            CHECK(mb.vertex_count == m.vertex_count && mb.face_count == m.face_count);
+            if (mb.vertex_count == m.vertex_count && m.vertex_count)
+                CHECK(memcmp(mb.positions, m.positions, 3 * m.vertex_count * sizeof(double)) == 0);
+            psimp_mesh_free(&mb);
+        }
+        psimp_mesh_free(&m);
         /* the whole run's budget */
         o = psimp_reconstruct_options_default();
         o.no_roles = !roles;
