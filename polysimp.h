@@ -1048,8 +1048,8 @@ PSIMP_API psimp_result psimp_maxflow_add_tweights(psimp_maxflow *mf, psimp_index
 /* Computes a maximum flow, hence a minimum s-t cut. *out_flow (may be NULL) gets its value,
  * constants of add_tweights included. Deterministic; allocates nothing. Returns PSIMP_OK,
  * _INVALID_ARGUMENT or _LIMIT (more than 65536 (nodes + 1) augmenting paths, a network that
- * would not end: the flow found so far is kept, solved stays 0). The network may be extended afterwards (nodes, edges, terminal weights)
- * and solved again: the flow found so far is kept and the new value is the new maximum. */
+ * would not end: the flow found so far is kept, solved stays 0). The network may be extended
+ * afterwards (nodes, edges, terminal weights) and solved again: the flow found so far is kept and the new value is the new maximum. */
 PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow);
 /* After solve: 1 when node u is on the source side of the minimum cut, else 0. Nodes that
  * either side would fit go to the source side (the sink side is the set of nodes that can still
@@ -1712,8 +1712,8 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
  * kinetic partition (>>kinetic) -> simplification (>>simplify, optional) -> lift on the terrain
  * (psimp_lift_scene) -> mesh. With no_roles the roles are skipped (every point a building point,
  * one fitted ground plane, psimp_lift_from_detection), as in the paper. Each stage stays
- * callable on its own; the command line runs them one by one, to time them. The library has no
- * clock: the report holds counts only. */
+ * callable on its own; the command line runs them one by one, to time them. The library reads
+ * no clock but the CPU time of the time budgets: the report holds counts only. */
 
 typedef struct psimp_reconstruct_options {
     psimp_plane_options planes;
@@ -15990,9 +15990,8 @@ typedef struct psimp__mf_run {
 } psimp__mf_run;
 
 /* Boykov-Kolmogorov on real capacities has no polynomial bound on its augmenting paths (each
- * saturates one arc, which later paths may open again); graphs of images and of the lift take a
- * few per arc. A solve stops (PSIMP_ERR_LIMIT) after this many per node: a run that would not
- * end, not a hard graph. */
+ * saturates one arc, which later paths may open again). A solve stops (PSIMP_ERR_LIMIT) after
+ * this many per node: meant to end a run that would not end, far above what a real graph takes. */
 #ifndef PSIMP__MF_AUGMENT_PER_NODE /* tests/test_limits.c sets it low to reach the cap */
 #define PSIMP__MF_AUGMENT_PER_NODE 65536.0
 #endif
@@ -20151,7 +20150,8 @@ static psimp_result psimp__lift_split_pinches(psimp__lift_mesher *m)
     for (i = 0; i < P && r == PSIMP_OK; ++i) {
         wn = m->pstart[i + 1] - m->pstart[i];
         memcpy(work, m->idx + m->pstart[i], wn * sizeof(psimp_index));
-        for (;;) { /* cut off the first loop between two visits of one vertex, until none is left */
+        for (;;) { /* cut off the first loop between two visits of one vertex, until none is left
+                    * (bound: each cut shortens the ring by b - a >= 1) */
             size_t a = wn, b = wn, len, start;
             for (j = 0; j < wn; ++j) {
                 if (mark[work[j]] != PSIMP_NONE) { a = mark[work[j]]; b = j; break; }
