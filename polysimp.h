@@ -20062,6 +20062,10 @@ static int psimp__lift_cmp_x(const void *a, const void *b, void *ctx)
 }
 
 /* Squared norm of the Newell vector (4 area^2) of a polygon of mesh vertices. */
+/* Ground polygons (group 0, an open surface) under psimp_mesh_check's area tolerance (1e-8 m^2)
+ * are left out: slivers between near-coincident partition lines, whose hole in the ground is
+ * below any use. The value compares with psimp__lift_poly_area2, four times the squared area. */
+#define PSIMP__LIFT_GROUND_MIN_AREA2 4e-16
 static double psimp__lift_poly_area2(const psimp__lift_mesher *m, const psimp_index *ids, size_t n)
 {
     double N[3] = {0.0, 0.0, 0.0};
@@ -20120,8 +20124,9 @@ static psimp_result psimp__lift_weld(psimp__lift_mesher *m)
                 ni = w;
             }
         }
-        if (ni - start < 3 || psimp__lift_poly_area2(m, m->idx + start, ni - start) < 1e-24) {
-            ni = start; /* collapsed onto a line: its sides cancel out */
+        if (ni - start < 3 || psimp__lift_poly_area2(m, m->idx + start, ni - start) < 1e-24 ||
+            (m->pgroup[i] == 0 && psimp__lift_poly_area2(m, m->idx + start, ni - start) < PSIMP__LIFT_GROUND_MIN_AREA2)) {
+            ni = start; /* collapsed onto a line: its sides cancel out; or a ground sliver */
             continue;
         }
         m->pstart[nf] = (psimp_index)start;

@@ -209,11 +209,19 @@ static void soak_run(const soak_case *c, int verbose)
             r = psimp_mesh_check(&m, &co, &cr);
             if (r != PSIMP_OK) fail(c, "mesh check", r);
             else if (!cr.valid) {
-                char what[128];
-                snprintf(what, sizeof what, "mesh of %zu faces has %zu problems (first of kind %d, face %u)", cr.faces,
-                         cr.problem_count, cr.problem_count ? cr.problems[0].kind : 0,
-                         cr.problem_count ? (unsigned)cr.problems[0].face : 0u);
+                char what[256];
+                const psimp_mesh_problem *q = &cr.problems[0];
+                snprintf(what, sizeof what, "mesh of %zu faces has %zu problems (first of kind %d, face %u of %s, value %g)",
+                         cr.faces, cr.problem_count, q->kind, (unsigned)q->face,
+                         m.face_group && q->face < m.face_count ? m.groups[m.face_group[q->face]].name : "?", q->value);
                 fail(c, what, PSIMP_OK);
+                if (verbose && q->face < m.face_count) {
+                    psimp_index k;
+                    for (k = m.face_offsets[q->face]; k < m.face_offsets[q->face + 1]; ++k) {
+                        const double *v = m.positions + 3 * (size_t)m.face_indices[k];
+                        printf("    vertex %u: %.9f %.9f %.9f\n", (unsigned)m.face_indices[k], v[0], v[1], v[2]);
+                    }
+                }
             }
             if (verbose)
                 printf("seed %llu: %zu points, %zu faces, %zu buildings; %s\n", c->seed, cloud.count, m.face_count,
