@@ -53,7 +53,9 @@
      >>pipeline   psimp_reconstruct: the whole pipeline in one call
      >>tiles      tiles with tile-independent buildings; CityJSON Text Sequences
 
-   The ABI is not promised across minor versions; new option fields go at the end.
+   The ABI is not promised across minor versions; new option fields go at the end (time_budget
+   was appended to the plane, kinetic, simplify, graph-cut, lift and reconstruct options: code
+   built against the older header must be rebuilt).
 */
 #ifndef POLYSIMP_H
 #define POLYSIMP_H
@@ -386,6 +388,8 @@ typedef struct psimp_kinetic_options {
     void *alloc_ctx;                /* passed to POLYSIMP_MALLOC/REALLOC/FREE */
     psimp_progress_fn progress;     /* may be NULL; stage "kinetic"; non-zero cancels */
     void *progress_user;
+    double time_budget;             /* CPU seconds (C99 clock()), checked where progress is
+                                       reported: once spent, PSIMP_ERR_LIMIT; 0 = none */
 } psimp_kinetic_options;
 
 /* Defaults: K = 0, third rule off, default margin, unit speeds, no progress. */
@@ -453,7 +457,8 @@ typedef struct psimp_simplify_options {
     double r;           /* step ratio alpha_k = alpha0 r^k (eq. 12 schedule); once a whole descent
                            reduces nothing, the rounds go on with r^(1/2) (so that coupled L1 terms
                            settle exactly) until one again reduces nothing; outside (0, 1) means
-                           default 0.8 */
+                           default 0.8; an r whose descent (alpha0 to alpha_min at r^(1/2)) would
+                           take more than 65536 steps is refused (PSIMP_ERR_INVALID_ARGUMENT) */
     double alpha_min;   /* a round's descent stops when alpha <= alpha_min (Algorithm 1); small
                            enough for terms to fall below eta; <= 0 means default 1e-13 */
     double d_p;         /* normalized frame (R = 1): points closer than this are one point
@@ -467,6 +472,8 @@ typedef struct psimp_simplify_options {
     void *callback_user;
     psimp_progress_fn progress;          /* may be NULL; stage "simplify", fraction of max_rounds */
     void *progress_user;
+    double time_budget; /* CPU seconds (C99 clock()), checked after each round: once spent,
+                           PSIMP_ERR_LIMIT (p left valid at that round); 0 = none */
 } psimp_simplify_options;
 
 /* The defaults above, chosen on jittered rectilinear building partitions in metres. */
@@ -811,6 +818,8 @@ typedef struct psimp_plane_options {
     void *alloc_ctx;
     psimp_progress_fn progress; /* may be NULL; stages "normals", "planes" */
     void *progress_user;
+    double time_budget;        /* CPU seconds (C99 clock()), checked where progress is reported:
+                                  once spent, PSIMP_ERR_LIMIT; 0 = none */
 } psimp_plane_options;
 
 /* Unit normals by PCA over each point and its k nearest neighbours (the ones plane detection
@@ -1038,9 +1047,10 @@ PSIMP_API psimp_result psimp_maxflow_add_edge(psimp_maxflow *mf, psimp_index u, 
 PSIMP_API psimp_result psimp_maxflow_add_tweights(psimp_maxflow *mf, psimp_index u,
                                                   double cap_source, double cap_sink);
 /* Computes a maximum flow, hence a minimum s-t cut. *out_flow (may be NULL) gets its value,
- * constants of add_tweights included. Deterministic; allocates nothing. Returns PSIMP_OK or
- * _INVALID_ARGUMENT. The network may be extended afterwards (nodes, edges, terminal weights)
- * and solved again: the flow found so far is kept and the new value is the new maximum. */
+ * constants of add_tweights included. Deterministic; allocates nothing. Returns PSIMP_OK,
+ * _INVALID_ARGUMENT or _LIMIT (more than 65536 (nodes + 1) augmenting paths, a network that
+ * would not end: the flow found so far is kept, solved stays 0). The network may be extended
+ * afterwards (nodes, edges, terminal weights) and solved again: the flow found so far is kept and the new value is the new maximum. */
 PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow);
 /* After solve: 1 when node u is on the source side of the minimum cut, else 0. Nodes that
  * either side would fit go to the source side (the sink side is the set of nodes that can still
@@ -1080,6 +1090,8 @@ typedef struct psimp_graphcut_options {
                                    between moves (flow and search trees reused) when all fit in
                                    256 MiB (counted as 68 bytes per node + 36 per edge, per label);
                                    1 = always; -1 = never (rebuild every move, least memory) */
+    double time_budget;         /* CPU seconds (C99 clock()), checked where progress is reported
+                                   (each expansion move): once spent, PSIMP_ERR_LIMIT; 0 = none */
 } psimp_graphcut_options;
 /* What a run did (psimp_graphcut_expand_stats). */
 typedef struct psimp_graphcut_stats {
@@ -1110,7 +1122,8 @@ PSIMP_API double psimp_graphcut_energy(const psimp_graphcut_problem *problem, co
  * error (the labelling is still the best found).
  * Returns PSIMP_OK; _INVALID_ARGUMENT (bad index, a label out of range, a repeated sparse
  * label, a node with no allowed label); _NONFINITE (NaN or -INFINITY cost, a non-finite edge
- * weight or pairwise value); _OUT_OF_MEMORY; _TOO_LARGE; _CANCELLED. On error `labels` is left
+ * weight or pairwise value); _OUT_OF_MEMORY; _TOO_LARGE; _CANCELLED; _LIMIT (time_budget spent,
+ * or a max-flow past its augmentation cap, see psimp_maxflow_solve). On error `labels` is left
  * as given and the energies are 0. Memory: O(nodes + edges + sparse entries + labels), times
  * the label count when networks are kept (options.reuse_networks). */
 PSIMP_API psimp_result psimp_graphcut_expand(const psimp_graphcut_problem *problem,
@@ -1202,6 +1215,10 @@ typedef struct psimp_lift_options {
     const psimp_footprints *footprints; /* psimp_lift_scene: one building per footprint (each
                                cell goes to the footprint around its interior point, cells of none
                                are ground); NULL = buildings from connectivity. Not copied. */
+    double time_budget;     /* CPU seconds (C99 clock()) of the labelling and the mesh together
+                               (psimp_lift, psimp_lift_scene; each alone when called alone),
+                               checked where progress is reported: once spent, PSIMP_ERR_LIMIT;
+                               0 = none */
 } psimp_lift_options;
 /* Defaults: every field 0 (see each field), ground fitted, ground and footprints on. */
 PSIMP_API psimp_lift_options psimp_lift_options_default(void);
@@ -1696,8 +1713,8 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
  * kinetic partition (>>kinetic) -> simplification (>>simplify, optional) -> lift on the terrain
  * (psimp_lift_scene) -> mesh. With no_roles the roles are skipped (every point a building point,
  * one fitted ground plane, psimp_lift_from_detection), as in the paper. Each stage stays
- * callable on its own; the command line runs them one by one, to time them. The library has no
- * clock: the report holds counts only. */
+ * callable on its own; the command line runs them one by one, to time them. The library reads
+ * no clock but the CPU time of the time budgets: the report holds counts only. */
 
 typedef struct psimp_reconstruct_options {
     psimp_plane_options planes;
@@ -1720,6 +1737,10 @@ typedef struct psimp_reconstruct_options {
                                          (psimp_footprints_apply, their outlines among the segments,
                                          psimp_lift_options.footprints): building id = feature
                                          index. Needs the roles (no_roles 0). Not copied. */
+    double time_budget;               /* CPU seconds (C99 clock()) of the whole pipeline, checked
+                                         where the stages report progress (besides each stage's
+                                         own budget): once spent, PSIMP_ERR_LIMIT, failed_stage
+                                         the stage it ran out in, diag saying so; 0 = none */
 } psimp_reconstruct_options;
 /* Every sub-option at its own default, simplification on, except the simplification's epsilon:
  * 0, derived from the point spacing (psimp_reconstruct_epsilon). */
@@ -1749,9 +1770,11 @@ typedef struct psimp_reconstruct_report {
 } psimp_reconstruct_report;
 
 /* Runs the whole pipeline on `cloud` (world coordinates, metres; the mesh keeps them). A cloud
- * with no building gives the terrain alone. Returns PSIMP_OK or the first failing stage's error
- * (report->failed_stage names it: "classes", "planes", ... ; `out` is zeroed). opt and report may
- * be NULL. Free the mesh with psimp_mesh_free. */
+ * with no building gives the terrain alone; a cloud of no point an empty mesh. Returns PSIMP_OK or
+ * the first failing stage's error (report->failed_stage names it: "input", "classes", "planes",
+ * ... ; `out` is zeroed): PSIMP_ERR_TOO_LARGE ("input") for a coordinate beyond
+ * PSIMP_RECONSTRUCT_MAX_COORDINATE, PSIMP_ERR_LIMIT when opt->time_budget or a stage's own budget
+ * is spent. opt and report may be NULL. Free the mesh with psimp_mesh_free. */
 PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const psimp_reconstruct_options *opt,
                                          psimp_mesh *out, psimp_reconstruct_report *report);
 
@@ -1777,6 +1800,12 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
  * 22% more, all of the excess in cells on the scan border. */
 #define PSIMP_RECONSTRUCT_EPSILON_SPACINGS 0.6
 PSIMP_API double psimp_reconstruct_epsilon(const psimp_planes *planes, double epsilon);
+
+/* psimp_reconstruct refuses (PSIMP_ERR_TOO_LARGE, failed_stage "input", diag naming the point)
+ * a cloud with a coordinate beyond 2^43 m: there a double resolves no better than 1/512 m, and
+ * the mesh's vertices could not be planar within psimp_mesh_check's 1 cm. The stages alone
+ * work on at reduced precision (their structures stay valid). */
+#define PSIMP_RECONSTRUCT_MAX_COORDINATE 8796093022208.0
 
 /* The kinetic box margin (metres) that makes the box around `segments` cover the xy extent of
  * `cloud` (segments stop short of the scan border, whose outlines are dropped): `margin` itself
@@ -1912,6 +1941,7 @@ PSIMP_API psimp_result psimp_cityjsonseq_header_write(const psimp_tile_options *
 #include <float.h>
 #include <assert.h>
 #include <limits.h>
+#include <time.h>
 #ifndef POLYSIMP_NO_STDIO
 #include <stdio.h>
 #endif
@@ -2153,6 +2183,60 @@ PSIMP__MAYBE_UNUSED static void psimp__diag_set(psimp_diag *diag, size_t line, s
 }
 
 PSIMP__MAYBE_UNUSED static int psimp__isfinite(double x) { return x - x == 0.0; }
+
+/* Time budgets (the time_budget option of the long stages): CPU seconds by C99 clock(), checked
+ * where a stage reports progress. A gate sits in front of the stage's progress callback; when
+ * the budget is spent it answers "cancel" and records the stage, and the stage's CANCELLED then
+ * becomes PSIMP_ERR_LIMIT (psimp__gate_result). A cancel by the user's callback stays CANCELLED.
+ * No budget (<= 0, NaN) or no clock (clock() == -1): the callback is left as it was. */
+typedef struct psimp__gate {
+    psimp_progress_fn fn;  /* the callback behind the gate, may be NULL */
+    void *user;
+    clock_t start;
+    double seconds;
+    const char *stage;     /* the stage that spent the budget, NULL while it lasts */
+} psimp__gate;
+PSIMP__MAYBE_UNUSED static int psimp__gate_progress(void *user, const char *stage, double f)
+{
+    psimp__gate *g = PSIMP__CAST(psimp__gate *, user);
+    clock_t now;
+    if (g->fn && g->fn(g->user, stage, f)) return 1;
+    now = clock();
+    if (now != (clock_t)-1 && (double)(now - g->start) >= g->seconds * (double)CLOCKS_PER_SEC) {
+        g->stage = stage;
+        return 1;
+    }
+    return 0;
+}
+/* Puts gate g (budget `seconds` from now) in front of *fn / *user; nothing without a budget. */
+PSIMP__MAYBE_UNUSED static void psimp__gate_install(psimp__gate *g, double seconds, psimp_progress_fn *fn, void **user)
+{
+    memset(g, 0, sizeof(*g));
+    if (!(seconds > 0.0)) return;
+    g->start = clock();
+    if (g->start == (clock_t)-1) return;
+    g->seconds = seconds;
+    g->fn = *fn;
+    g->user = *user;
+    *fn = psimp__gate_progress;
+    *user = g;
+}
+/* A second gate on the same budget (started with `g`), in front of another callback. */
+PSIMP__MAYBE_UNUSED static void psimp__gate_share(psimp__gate *h, const psimp__gate *g, psimp_progress_fn *fn, void **user)
+{
+    memset(h, 0, sizeof(*h));
+    if (!(g->seconds > 0.0)) return;
+    h->start = g->start;
+    h->seconds = g->seconds;
+    h->fn = *fn;
+    h->user = *user;
+    *fn = psimp__gate_progress;
+    *user = h;
+}
+PSIMP__MAYBE_UNUSED static psimp_result psimp__gate_result(const psimp__gate *g, psimp_result r)
+{
+    return r == PSIMP_ERR_CANCELLED && g->stage ? PSIMP_ERR_LIMIT : r;
+}
 
 PSIMP_API void psimp_pointcloud_free(psimp_pointcloud *c)
 {
@@ -3557,6 +3641,9 @@ static psimp_result psimp__kin_run(psimp__kin *k, const psimp_kinetic_options *o
     size_t count = 0;
     psimp_index e;
     last.t = -1.0; last.end = PSIMP_NONE; last.code = 0;
+    /* bound: events are pushed only as ends walk forward (one STEP per stretch of k->step, at most
+     * box diagonal / step + 1 per end; a crossing per line entry of each cell entered; one exit,
+     * one join), each popped once */
     while (k->nheap > 0 && k->err == PSIMP_OK) {
         ev = psimp__kin_pop(k);
         if (ev.t == last.t && ev.end == last.end && ev.code == last.code) continue; /* duplicate */
@@ -4965,8 +5052,10 @@ static psimp_result psimp__kin_partition(const psimp_segment2 *segments, size_t 
     psimp__kin k;
     psimp__kin_work w;
     psimp__kin_bw b;
+    psimp__gate gate;
     psimp_result r = PSIMP_OK;
     size_t i, n = segment_count, skipped = 0, nf = 0;
+    psimp__gate_install(&gate, o.time_budget, &o.progress, &o.progress_user);
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof(*out));
     memset(&k, 0, sizeof(k)); memset(&w, 0, sizeof(w)); memset(&b, 0, sizeof(b));
@@ -5029,6 +5118,8 @@ done:
         psimp_partition_free(out);
         memset(out, 0, sizeof(*out));
     }
+    r = psimp__gate_result(&gate, r);
+    if (r == PSIMP_ERR_LIMIT) psimp__diag_set(diag, 0, 0, "kinetic: the time budget was spent");
     return r;
 }
 
@@ -5189,6 +5280,9 @@ PSIMP_API double psimp_simplify_eta(double d_p, double d_l, double radius)
 
 /* The one place where world-unit options become normalized-frame parameters (scale s: lengths
  * divide by s, E_world = s^2 E_normalized, so lambda1 / s and lambda2 / s^2). */
+/* Gradient steps of one descent at most (the defaults take about 130, 260 at the slower
+ * schedule); psimp__simplify_params_make refuses options that would take more. */
+#define PSIMP__SIMPLIFY_MAX_STEPS 65536.0
 static psimp_result psimp__simplify_params_make(const psimp_simplify_options *o, const psimp_partition *p,
                                                 psimp__simplify_params *pr)
 {
@@ -5214,6 +5308,10 @@ static psimp_result psimp__simplify_params_make(const psimp_simplify_options *o,
     pr->d_p = o->d_p > 0.0 ? o->d_p : d.d_p;
     pr->d_l = o->d_l > 0.0 ? o->d_l : d.d_l;
     pr->max_rounds = o->max_rounds > 0 ? o->max_rounds : d.max_rounds;
+    /* a descent takes log(alpha_min / alpha0) / log(sqrt r) steps at the slower schedule: an r
+     * so close to 1 that this passes PSIMP__SIMPLIFY_MAX_STEPS would not end in any useful time */
+    if (pr->alpha0 > pr->alpha_min && log(pr->alpha_min / pr->alpha0) / log(sqrt(pr->r)) > PSIMP__SIMPLIFY_MAX_STEPS)
+        return PSIMP_ERR_INVALID_ARGUMENT;
     /* R: the normalized box must fit the disk; it does for frames made as documented (R = 1) */
     cx[0] = (p->box[0] - p->frame.cx) / s; cx[1] = (p->box[2] - p->frame.cx) / s;
     cy[0] = (p->box[1] - p->frame.cy) / s; cy[1] = (p->box[3] - p->frame.cy) / s;
@@ -6412,7 +6510,7 @@ static void psimp__simplify_descend(const psimp_partition *p, const psimp__simpl
 {
     size_t frozen;
     double alpha;
-    for (alpha = pr->alpha0; alpha > pr->alpha_min; alpha *= pr->r) {
+    for (alpha = pr->alpha0; alpha > pr->alpha_min; alpha *= pr->r) { /* bound: PSIMP__SIMPLIFY_MAX_STEPS */
         st->rejected_lines += psimp__simplify_step(p, pr, w, alpha, &frozen);
         st->gradient_steps++;
     }
@@ -8184,10 +8282,14 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     unsigned char *hold, *keepv;
     psimp__simplify_params slow;
     const psimp__simplify_params *cur = &pr;
+    psimp_simplify_options oc;
+    psimp__gate gate;
     memset(&st, 0, sizeof(st));
     if (out_stats) *out_stats = st;
     if (!p) return PSIMP_ERR_INVALID_ARGUMENT;
-    if (!opt) opt = &d;
+    oc = opt ? *opt : d;
+    opt = &oc;
+    psimp__gate_install(&gate, oc.time_budget, &oc.progress, &oc.progress_user);
     if ((r = psimp__simplify_params_make(opt, p, &pr)) != PSIMP_OK) return r;
     r = psimp_partition_check(p, 1e-6, NULL);
     if (r != PSIMP_OK) return r == PSIMP_ERR_OUT_OF_MEMORY ? r : PSIMP_ERR_INVALID_ARGUMENT;
@@ -8207,7 +8309,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     }
     slow = pr;
     slow.r = sqrt(pr.r);
-    for (round = 1; round <= pr.max_rounds; ++round) {
+    for (round = 1; round <= pr.max_rounds; ++round) { /* bound: max_rounds (default 400) */
         /* whole descents: the first round and the first at the slower schedule; local after */
         if ((r = psimp__simplify_round(p, cur, &st, &reduced, opt->callback ? &e : NULL, hold, keepv, &held,
                                        round == 1, !whole, collinear)) != PSIMP_OK)
@@ -8249,7 +8351,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     if (out_stats) *out_stats = st;
     psimp__free(p->alloc_ctx, hold, hold_n ? hold_n : 1);
     psimp__free(p->alloc_ctx, keepv, keep_n ? keep_n : 1);
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 /* =========================================================================
@@ -10052,7 +10154,7 @@ typedef struct psimp__laz_ac {
 static void psimp__laz_renorm_slow(psimp__laz_ac *a)
 {
     if (!a->length) { a->bad = 1; a->length = 0xFFFFFFFFu; a->value = 0; return; }
-    do {
+    do { /* bound: length is non-zero and below 2^24, so at most 3 shifts */
         unsigned c = 0;
         if (a->p < a->end) c = *a->p++;
         else a->bad = 1;
@@ -11676,7 +11778,7 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
     b->want_class = 1;
     r = psimp__io_pts_room(b, rem == SIZE_MAX && count > 65536 ? 65536 : count, 1);
     if (r) return r;
-    while (done < count) {
+    while (done < count) { /* bound: each pass reads at least one record (done grows) or returns */
         size_t rows, i;
         const unsigned char *p;
         if (!psimp__io_fill(s, li.reclen))
@@ -12302,7 +12404,7 @@ static psimp_result psimp__json_parse(psimp__json *j, psimp_diag *diag)
     i = psimp__json_ws(j, 0);
     if (j->n >= 3 && (unsigned char)j->s[0] == 0xEF && (unsigned char)j->s[1] == 0xBB && (unsigned char)j->s[2] == 0xBF)
         return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, 0, "byte order mark (JSON text is UTF-8 without one)");
-    for (;;) {
+    for (;;) { /* bound: every pass consumes at least one byte of the text, or returns */
         int c;
         /* a value at i */
         if (i >= j->n) return psimp__json_fail(j, diag, PSIMP_ERR_PARSE, i, "unexpected end of input (a value expected)");
@@ -13742,7 +13844,7 @@ static size_t psimp__cloud_grow(psimp__cloud_run *R, size_t seed, int32_t label,
         size_t fr = 0, nf_next = 0;
         before = tail;
         head = pass == 0 ? 0 : before;
-        while ((pass > 0 && fr < nf) || head < tail) {
+        while ((pass > 0 && fr < nf) || head < tail) { /* bound: a point joins the queue once (labels leave -1 once) */
             size_t i = pass > 0 && fr < nf ? R->front[fr++] : R->queue[head++];
             int open = 0;
             for (j = 0; j < k; ++j) {
@@ -14196,13 +14298,15 @@ PSIMP_API psimp_result psimp_pointcloud_estimate_normals(const psimp_pointcloud 
 PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const psimp_plane_options *opt,
                                            psimp_planes *out)
 {
-    psimp_plane_options defaults = psimp_plane_options_default();
+    psimp_plane_options oc = opt ? *opt : psimp_plane_options_default();
     psimp__cloud_run R;
+    psimp__gate gate;
     psimp_result r = PSIMP_OK;
     size_t i, nsamples_alloc;
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof *out);
-    if (!opt) opt = &defaults;
+    opt = &oc;
+    psimp__gate_install(&gate, oc.time_budget, &oc.progress, &oc.progress_user);
     out->alloc_ctx = opt->alloc_ctx;
     if (!cloud || (cloud->count && !cloud->xyz) || opt->distance_threshold < 0.0 || opt->noise < 0.0 ||
         opt->spacing < 0.0 || opt->normal_threshold < 0.0 || opt->k < 0)
@@ -14252,7 +14356,7 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
         memset(out, 0, sizeof *out);
         out->alloc_ctx = opt->alloc_ctx;
     }
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 /* =========================================================================
@@ -14884,14 +14988,18 @@ static psimp_result psimp__ground_fill_low(void *ctx, double *z, const unsigned 
  * opened height drops by more than slope x window from the previous window's is an object. */
 static psimp_result psimp__ground_open(psimp__ground_run *R)
 {
-    size_t radius, k, last = (size_t)ceil(R->window / R->cell);
+    /* a window past the grid's longer side opens the whole grid, as that side does: no more
+     * openings than that (a huge max_window would not end, and overflow size_t) */
+    size_t radius, k, side = R->g.nx > R->g.ny ? R->g.nx : R->g.ny, last;
+    double want = ceil(R->window / R->cell);
     psimp_result r;
+    last = want < (double)side ? (size_t)want : side;
     memcpy(R->a, R->zmin, R->nodes * sizeof(double));
     if ((r = psimp__ground_fill_low(R->ctx, R->a, R->known, R->g.nx, R->g.ny)) != PSIMP_OK) return r;
     memcpy(R->c, R->a, R->nodes * sizeof(double));
     memset(R->obj, 0, R->nodes);
     if (last < 1) last = 1;
-    for (radius = 1; radius <= last; ++radius) {
+    for (radius = 1; radius <= last; ++radius) { /* bound: min(max_window / cell, grid side) openings */
         double thr = R->slope * (double)radius * R->cell;
         memcpy(R->b, R->a, R->nodes * sizeof(double));
         psimp__ground_morph(R->b, R->g.nx, R->g.ny, radius, 0, R->line, R->gs, R->hs);
@@ -16115,7 +16223,16 @@ typedef struct psimp__mf_run {
     psimp_index time;        /* the clock: only grows, restarted before it wraps */
     size_t state_count;      /* entries of `nodes` (the clock restart clears them all) */
     double flow;
+    double augment_cap;      /* augmentations allowed to one solve (PSIMP__MF_AUGMENT_PER_NODE) */
+    int limited;             /* 1: the solve stopped at augment_cap */
 } psimp__mf_run;
+
+/* Boykov-Kolmogorov on real capacities has no polynomial bound on its augmenting paths (each
+ * saturates one arc, which later paths may open again). A solve stops (PSIMP_ERR_LIMIT) after
+ * this many per node: meant to end a run that would not end, far above what a real graph takes. */
+#ifndef PSIMP__MF_AUGMENT_PER_NODE /* tests/test_limits.c sets it low to reach the cap */
+#define PSIMP__MF_AUGMENT_PER_NODE 65536.0
+#endif
 
 /* Advances the clock; before it wraps, clears every timestamp and starts again (timestamps only
  * matter within one adoption phase, and there is none in progress here). */
@@ -16340,6 +16457,7 @@ static double psimp__mf_greedy(psimp__mf_run *run, size_t n)
 static void psimp__mf_loop(psimp__mf_run *run)
 {
     psimp_index i, a, current = PSIMP_NONE;
+    size_t augments = 0;
     for (;;) {
         i = current;
         if (i != PSIMP_NONE) {
@@ -16353,6 +16471,8 @@ static void psimp__mf_loop(psimp__mf_run *run)
         a = psimp__mf_grow(run, i);
         psimp__mf_tick(run);
         if (a == PSIMP_NONE) { current = PSIMP_NONE; continue; }
+        /* bound: PSIMP__MF_AUGMENT_PER_NODE (nodes + 1) augmentations, then PSIMP_ERR_LIMIT */
+        if ((double)++augments > run->augment_cap) { run->limited = 1; break; }
         run->nodes[i].next_active = i; /* keep i active without queueing it twice */
         current = i;
         psimp__mf_augment(run, a);
@@ -16379,6 +16499,8 @@ static void psimp__mf_run_init(psimp__mf_run *run, psimp_index *parent, struct p
     run->queue_first = run->queue_last = PSIMP_NONE;
     run->time = time;
     run->flow = 0.0;
+    run->augment_cap = PSIMP__MF_AUGMENT_PER_NODE * ((double)state_count + 1.0);
+    run->limited = 0;
 }
 
 /* A maximum flow from scratch (the residuals as they are): greedy pass, trees, main loop. */
@@ -16655,7 +16777,8 @@ PSIMP_API psimp_result psimp_maxflow_solve(psimp_maxflow *mf, double *out_flow)
     for (; mf->marked_count > 0; --mf->marked_count) mf->mark[mf->marked[mf->marked_count - 1]] = 0;
     mf->flow = run.flow;
     mf->time = run.time;
-    mf->solved = 1;
+    mf->solved = !run.limited;
+    if (run.limited) return PSIMP_ERR_LIMIT;
     if (out_flow) *out_flow = mf->flow;
     return PSIMP_OK;
 }
@@ -16727,7 +16850,7 @@ PSIMP__MAYBE_UNUSED static void psimp__mf_solve_reuse(psimp_maxflow *mf)
     psimp__mf_solve_marked(&run, mf->marked, mf->marked_count, mf->mark);
     mf->marked_count = 0;
     mf->time = run.time;
-    mf->solved = 1;
+    mf->solved = !run.limited;
 }
 
 /* ---- alpha-expansion ---- */
@@ -16866,6 +16989,7 @@ typedef struct psimp__gc {
     int full_ready;
     psimp_index *pe_lo, *pe_hi, *pe_h; /* scratch of a partial build: its inner edges (ends, half-edge at hi; m) */
     double *pe_cap;
+    int mf_limited;            /* a solve stopped at its augmentation cap */
 } psimp__gc;
 
 static void psimp__gc_net_free(const psimp__gc *g, psimp__gc_net *net)
@@ -17251,6 +17375,7 @@ static void psimp__gc_net_solve(psimp__gc *g, psimp__gc_net *net, const psimp_in
                        g->orphans, g->clock);
     psimp__mf_solve_fresh(&run, net->nv);
     g->clock = run.time;
+    g->mf_limited |= run.limited;
     if (!g->reuse) return;
     memcpy(net->labs, labels, g->n * sizeof(psimp_index));
     net->built = 1;
@@ -17488,6 +17613,7 @@ static psimp_result psimp__gc_net_update(psimp__gc *g, psimp__gc_net *net, psimp
         psimp__mf_solve_marked(&run, g->mk.list, g->mk.count, g->mk.flag);
         g->mk.count = 0;
         g->clock = run.time;
+        g->mf_limited |= run.limited;
     }
     return r;
 }
@@ -17646,7 +17772,7 @@ static psimp_result psimp__gc_cycles(psimp__gc *g, const psimp_graphcut_options 
     size_t version = 0, alpha;
     double scale = 1.0;
     psimp_result r;
-    for (cycle = 0; cycle < max_cycles; ++cycle) {
+    for (cycle = 0; cycle < max_cycles; ++cycle) { /* bound: max_cycles x labels moves */
         st->cycles = cycle + 1;
         changed = 0;
         for (alpha = 0; alpha < g->k; ++alpha) {
@@ -17655,6 +17781,7 @@ static psimp_result psimp__gc_cycles(psimp__gc *g, const psimp_graphcut_options 
             if (o->progress && o->progress(o->progress_user, "graphcut", 1.0 - scale * (1.0 - 0.5 * (double)alpha / (double)g->k)))
                 return PSIMP_ERR_CANCELLED;
             r = psimp__gc_move(g, (psimp_index)alpha, labels, &tried, &accepted);
+            if (r == PSIMP_OK && g->mf_limited) r = PSIMP_ERR_LIMIT;
             if (r != PSIMP_OK) return r;
             st->moves_tried += (size_t)tried;
             st->moves_accepted += (size_t)accepted;
@@ -17676,9 +17803,11 @@ PSIMP_API psimp_result psimp_graphcut_expand_stats(const psimp_graphcut_problem 
     psimp_graphcut_options o = opt ? *opt : psimp_graphcut_options_default();
     psimp_graphcut_stats st;
     psimp__gc g;
+    psimp__gate gate;
     psimp_result r;
     double before = 0.0, after = 0.0;
     int have_init = 0;
+    psimp__gate_install(&gate, o.time_budget, &o.progress, &o.progress_user);
     memset(&g, 0, sizeof(g));
     memset(&st, 0, sizeof(st));
     r = psimp__gc_validate(problem, labels);
@@ -17712,7 +17841,7 @@ done:
     if (out_energy_after) *out_energy_after = after;
     if (out_stats) *out_stats = st;
     psimp__gc_free(&g);
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 PSIMP_API psimp_result psimp_graphcut_expand(const psimp_graphcut_problem *problem, const psimp_graphcut_options *opt,
@@ -18453,7 +18582,7 @@ static size_t psimp__lift_candidates(psimp__lift_lab *s, const psimp_partition *
     }
     s->queue[tail++] = c;
     s->cvis[c] = mark;
-    while (head < tail) {
+    while (head < tail) { /* bound: a cell is queued once (cvis) */
         psimp_index g = s->queue[head++];
         const psimp_partition_face *fc = &p->faces[g];
         for (i = s->own_off[g]; i < s->own_off[g + 1]; ++i) {
@@ -18709,7 +18838,7 @@ static psimp_result psimp__lift_buildings(psimp__lift_tmp *t, const psimp_lift_i
         head = tail = 0;
         queue[tail++] = (psimp_index)f;
         l->face_building[f] = (psimp_index)b;
-        while (head < tail) {
+        while (head < tail) { /* bound: a face is queued once (face_building set on entry) */
             const psimp_partition_face *fc = &p->faces[queue[head++]];
             for (k = 0; k < fc->count; ++k) {
                 psimp_index tw = p->halfedges[fc->first + k].twin, g;
@@ -19197,8 +19326,8 @@ static void psimp__lift_terrain_floors(const psimp_partition *p, const psimp_ter
         if (!(l->building_floor[b] < HUGE_VAL)) l->building_floor[b] = 0.0;
 }
 
-PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_lift_options *opt,
-                                        psimp_lift_labelling *out)
+static psimp_result psimp__lift_label_run(const psimp_lift_input *in, const psimp_lift_options *opt,
+                                          psimp_lift_labelling *out)
 {
     psimp__lift_tmp t;
     psimp__lift_cfg cfg;
@@ -19894,7 +20023,7 @@ static psimp_result psimp__lift_regions(psimp__lift_mesher *m, int bottoms, int 
         head = 0;
         tail = 1;
         psimp__lift_region_add(m, rid, rid, 1);
-        while (head < tail) {
+        while (head < tail) { /* bound: a face is queued once (region_of set on entry) */
             const psimp_partition_face *fc = &p->faces[members[head++]];
             for (k = 0; k < fc->count; ++k) {
                 psimp_index tw = p->halfedges[fc->first + k].twin, g;
@@ -20171,6 +20300,10 @@ static int psimp__lift_cmp_x(const void *a, const void *b, void *ctx)
 }
 
 /* Squared norm of the Newell vector (4 area^2) of a polygon of mesh vertices. */
+/* Ground polygons (group 0, an open surface) under psimp_mesh_check's area tolerance (1e-8 m^2)
+ * are left out: slivers between near-coincident partition lines, whose hole in the ground is
+ * below any use. The value compares with psimp__lift_poly_area2, four times the squared area. */
+#define PSIMP__LIFT_GROUND_MIN_AREA2 4e-16
 static double psimp__lift_poly_area2(const psimp__lift_mesher *m, const psimp_index *ids, size_t n)
 {
     double N[3] = {0.0, 0.0, 0.0};
@@ -20229,8 +20362,9 @@ static psimp_result psimp__lift_weld(psimp__lift_mesher *m)
                 ni = w;
             }
         }
-        if (ni - start < 3 || psimp__lift_poly_area2(m, m->idx + start, ni - start) < 1e-24) {
-            ni = start; /* collapsed onto a line: its sides cancel out */
+        if (ni - start < 3 || psimp__lift_poly_area2(m, m->idx + start, ni - start) < 1e-24 ||
+            (m->pgroup[i] == 0 && psimp__lift_poly_area2(m, m->idx + start, ni - start) < PSIMP__LIFT_GROUND_MIN_AREA2)) {
+            ni = start; /* collapsed onto a line: its sides cancel out; or a ground sliver */
             continue;
         }
         m->pstart[nf] = (psimp_index)start;
@@ -20259,7 +20393,8 @@ static psimp_result psimp__lift_split_pinches(psimp__lift_mesher *m)
     for (i = 0; i < P && r == PSIMP_OK; ++i) {
         wn = m->pstart[i + 1] - m->pstart[i];
         memcpy(work, m->idx + m->pstart[i], wn * sizeof(psimp_index));
-        for (;;) { /* cut off the first loop between two visits of one vertex, until none is left */
+        for (;;) { /* cut off the first loop between two visits of one vertex, until none is left
+                    * (bound: each cut shortens the ring by b - a >= 1) */
             size_t a = wn, b = wn, len, start;
             for (j = 0; j < wn; ++j) {
                 if (mark[work[j]] != PSIMP_NONE) { a = mark[work[j]]; b = j; break; }
@@ -20470,8 +20605,8 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
     return PSIMP_OK;
 }
 
-PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lift_labelling *l,
-                                       const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep)
+static psimp_result psimp__lift_mesh_run(const psimp_partition *p, const psimp_lift_labelling *l,
+                                         const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep)
 {
     psimp__lift_mesher m;
     psimp_index *members, *bnd;
@@ -20562,20 +20697,54 @@ done:
     return r;
 }
 
+/* The lift's options with the gate of its time budget in front of the progress callback (and
+ * the budget taken off, so that the stages inside do not start it again). */
+static const psimp_lift_options *psimp__lift_gated(const psimp_lift_options *opt, psimp_lift_options *copy,
+                                                   psimp__gate *gate)
+{
+    memset(gate, 0, sizeof(*gate));
+    if (!opt || !(opt->time_budget > 0.0)) return opt;
+    *copy = *opt;
+    psimp__gate_install(gate, copy->time_budget, &copy->progress, &copy->progress_user);
+    copy->time_budget = 0.0;
+    return copy;
+}
+
+PSIMP_API psimp_result psimp_lift_label(const psimp_lift_input *in, const psimp_lift_options *opt,
+                                        psimp_lift_labelling *out)
+{
+    psimp_lift_options oc;
+    psimp__gate gate;
+    opt = psimp__lift_gated(opt, &oc, &gate);
+    return psimp__gate_result(&gate, psimp__lift_label_run(in, opt, out));
+}
+
+PSIMP_API psimp_result psimp_lift_mesh(const psimp_partition *p, const psimp_lift_labelling *l,
+                                       const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep)
+{
+    psimp_lift_options oc;
+    psimp__gate gate;
+    opt = psimp__lift_gated(opt, &oc, &gate);
+    return psimp__gate_result(&gate, psimp__lift_mesh_run(p, l, opt, out, rep));
+}
+
 PSIMP_API psimp_result psimp_lift(const psimp_lift_input *input, const psimp_lift_options *opt, psimp_mesh *out,
                                   psimp_lift_report *report)
 {
     psimp_lift_labelling l;
+    psimp_lift_options oc;
+    psimp__gate gate;
     psimp_result r;
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof(*out));
     out->alloc_ctx = opt ? opt->alloc_ctx : NULL;
     if (report) memset(report, 0, sizeof(*report));
+    opt = psimp__lift_gated(opt, &oc, &gate);
     r = psimp_lift_label(input, opt, &l);
-    if (r != PSIMP_OK) return r;
+    if (r != PSIMP_OK) return psimp__gate_result(&gate, r);
     r = psimp_lift_mesh(input->partition, &l, opt, out, report);
     psimp_lift_labelling_free(&l);
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 /* =========================================================================
@@ -23390,7 +23559,10 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     psimp_index *fb = NULL;
     size_t nb = 0, ng = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, nodes = 0;
     const psimp_terrain *T;
+    psimp__gate gate;
     psimp_result r = PSIMP_OK;
+    psimp__gate_install(&gate, lo.time_budget, &lo.progress, &lo.progress_user);
+    lo.time_budget = 0.0; /* one budget for the labelling and the mesh */
     if (!out) return PSIMP_ERR_INVALID_ARGUMENT;
     memset(out, 0, sizeof(*out));
     out->alloc_ctx = ctx;
@@ -23463,7 +23635,7 @@ done:
         memset(out, 0, sizeof(*out));
         out->alloc_ctx = ctx;
     }
-    return r;
+    return psimp__gate_result(&gate, r);
 }
 
 /* =========================================================================
@@ -23589,8 +23761,10 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     psimp_index *bindex = NULL;
     psimp_segment2 *fseg = NULL;
     size_t nfseg = 0;
+    psimp__gate gates[7];
     psimp_result r;
     size_t i;
+    memset(gates, 0, sizeof gates);
     memset(&roles, 0, sizeof roles);
     memset(&bcloud, 0, sizeof bcloud);
     memset(&rep, 0, sizeof rep);
@@ -23613,7 +23787,33 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     PSIMP__PIPE_PROGRESS(o.lift);
     PSIMP__PIPE_PROGRESS(o.classes);
 #undef PSIMP__PIPE_PROGRESS
+    /* one budget for the whole run: a gate on it in front of every stage's callback (the ground
+     * filter takes the classes' callback when it has none of its own) */
+    psimp__gate_install(&gates[0], o.time_budget, &o.classes.progress, &o.classes.progress_user);
+    psimp__gate_share(&gates[1], &gates[0], &o.planes.progress, &o.planes.progress_user);
+    psimp__gate_share(&gates[2], &gates[0], &o.segments.progress, &o.segments.progress_user);
+    psimp__gate_share(&gates[3], &gates[0], &o.kinetic.progress, &o.kinetic.progress_user);
+    psimp__gate_share(&gates[4], &gates[0], &o.simplify.progress, &o.simplify.progress_user);
+    psimp__gate_share(&gates[5], &gates[0], &o.lift.progress, &o.lift.progress_user);
+    if (o.classes.ground.progress)
+        psimp__gate_share(&gates[6], &gates[0], &o.classes.ground.progress, &o.classes.ground.progress_user);
     rep.points = cloud->count;
+    r = PSIMP_OK;
+    if (cloud->count && !cloud->xyz) { rep.failed_stage = "input"; r = PSIMP_ERR_INVALID_ARGUMENT; goto done; }
+    if (cloud->count == 0) goto done; /* nothing to model: an empty mesh */
+    for (i = 0; i < cloud->count; ++i) {
+        const double *q = cloud->xyz + 3 * i;
+        if (fabs(q[0]) > PSIMP_RECONSTRUCT_MAX_COORDINATE || fabs(q[1]) > PSIMP_RECONSTRUCT_MAX_COORDINATE ||
+            fabs(q[2]) > PSIMP_RECONSTRUCT_MAX_COORDINATE)
+            break;
+    }
+    if (i < cloud->count) {
+        rep.failed_stage = "input";
+        r = psimp__io_fail(&rep.diag, PSIMP_ERR_TOO_LARGE, 0, i,
+                           "a coordinate beyond 2^43 m (8.8e12): doubles resolve it to worse than 1 mm, too "
+                           "coarse for the mesh's planarity; subtract an offset first");
+        goto done;
+    }
     if (o.footprints && o.no_roles) {
         rep.failed_stage = "footprints";
         r = psimp__io_fail(&rep.diag, PSIMP_ERR_INVALID_ARGUMENT, 0, 0, "footprints need the point roles (no_roles 0)");
@@ -23670,7 +23870,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
         rep.failed_stage = "simplify";
         o.simplify.epsilon = psimp_reconstruct_epsilon(&planes, o.simplify.epsilon);
         r = psimp_simplify(&part, &o.simplify, &rep.simplify);
-        if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_CANCELLED) goto done;
+        if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_CANCELLED || r == PSIMP_ERR_LIMIT) goto done;
         /* any other failure leaves a valid partition (or the input, untouched): lift that */
         rep.simplify_result = r;
         rep.simplified = r == PSIMP_OK;
@@ -23692,6 +23892,10 @@ done:
     psimp_partition_free(&part);
     psimp_segment_set_free(&segs);
     psimp_planes_free(&planes);
+    if (r == PSIMP_ERR_CANCELLED) {
+        for (i = 0; i < 7; ++i) if (gates[i].stage) break;
+        if (i < 7) r = psimp__io_fail(&rep.diag, PSIMP_ERR_LIMIT, 0, 0, "the time budget of the pipeline was spent in stage %s", gates[i].stage);
+    }
     if (r != PSIMP_OK) {
         psimp_mesh_free(out);
         memset(out, 0, sizeof(*out));
