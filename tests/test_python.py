@@ -95,7 +95,8 @@ class TestBinding(unittest.TestCase):
         self.assertEqual(r["classes"]["ignore_classes"], [3, 4, 5, 7, 9, 18])
         self.assertEqual(r["no_simplify"], 0)
         self.assertTrue(all(v == 0 for v in ps.defaults("lift").values()))
-        self.assertEqual(ps.defaults("kinetic"), {"crossings": 0, "crossing_time_threshold": 0.0, "box_margin": 0.0})
+        self.assertEqual(ps.defaults("kinetic"), {"crossings": 0, "crossing_time_threshold": 0.0, "box_margin": 0.0,
+                                                  "time_budget": 0.0})
         # every kind: the dict given back as keywords builds the C default, field by field
         for kind in ps._OPTION_KINDS:
             c_default = ps._default(kind)

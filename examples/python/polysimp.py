@@ -82,11 +82,11 @@ CPartition = _struct("CPartition", [
     ("segments", _P(Segment2)), ("line_segment_count", _sz), ("line_segments", _P(_u32)), ("alloc_ctx", _vp)])
 KineticOptions = _struct("KineticOptions", [
     ("crossings", _i), ("crossing_time_threshold", _d), ("box_margin", _d), ("speeds", _P(_d)), ("alloc_ctx", _vp),
-    ("progress", PROGRESS_FN), ("progress_user", _vp)])
+    ("progress", PROGRESS_FN), ("progress_user", _vp), ("time_budget", _d)])
 SimplifyOptions = _struct("SimplifyOptions", [
     ("lambda1", _d), ("lambda2", _d), ("epsilon", _d), ("alpha_max", _d), ("l_min", _d), ("alpha0", _d), ("r", _d),
     ("alpha_min", _d), ("d_p", _d), ("d_l", _d), ("max_rounds", _i), ("alloc_ctx", _vp), ("callback", _SIMPLIFY_CB),
-    ("callback_user", _vp), ("progress", PROGRESS_FN), ("progress_user", _vp)])
+    ("callback_user", _vp), ("progress", PROGRESS_FN), ("progress_user", _vp), ("time_budget", _d)])
 SimplifyStats = _struct("SimplifyStats", [
     ("lines_in", _sz), ("lines_out", _sz), ("vertices_in", _sz), ("vertices_out", _sz), ("faces_in", _sz),
     ("faces_out", _sz), ("iterations", _i), ("gradient_steps", _sz), ("line_merges", _sz), ("point_merges", _sz),
@@ -103,7 +103,7 @@ PlaneOptions = _struct("PlaneOptions", [
     ("distance_threshold", _d), ("normal_threshold", _d), ("min_region_size", _sz), ("k", _i), ("spacing", _d),
     ("noise", _d), ("normals", _i), ("orientation", _i), ("horizontal_angle", _d), ("vertical_angle", _d),
     ("min_adjacency", _sz), ("merge_angle", _d), ("no_merge", _i), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
-    ("progress_user", _vp)])
+    ("progress_user", _vp), ("time_budget", _d)])
 GroundOptions = _struct("GroundOptions", [
     ("cell", _d), ("max_window", _d), ("slope", _d), ("elevation_threshold", _d), ("elevation_scale", _d),
     ("alloc_ctx", _vp), ("progress", PROGRESS_FN), ("progress_user", _vp)])
@@ -127,7 +127,7 @@ LiftOptions = _struct("LiftOptions", [
     ("epsilon_z", _d), ("mu", _d), ("facade_floor", _d), ("vertical_nz", _d), ("min_inliers", _sz),
     ("ground_mode", _i), ("ground_z", _d), ("ground_cell", _d), ("snap_z", _d), ("no_ground", _i),
     ("no_bottoms", _i), ("max_cycles", _i), ("pairwise_cap", _d), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
-    ("progress_user", _vp), ("no_refit", _i), ("footprints", _P(CFootprints))])
+    ("progress_user", _vp), ("no_refit", _i), ("footprints", _P(CFootprints)), ("time_budget", _d)])
 LiftInput = _struct("LiftInput", [
     ("partition", _P(CPartition)), ("point_count", _sz), ("xyz", _P(_d)), ("point_planes", _P(_i32)),
     ("plane_count", _sz), ("planes", _P(Plane3)), ("segment_facade", _P(_d)), ("terrain", _P(CTerrain)),
@@ -170,7 +170,7 @@ ReconstructOptions = _struct("ReconstructOptions", [
     ("planes", PlaneOptions), ("segments", SegmentOptions), ("kinetic", KineticOptions), ("no_simplify", _i),
     ("simplify", SimplifyOptions), ("lift", LiftOptions), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
     ("progress_user", _vp), ("classes", ClassOptions), ("reject", PlaneRejectOptions), ("no_roles", _i),
-    ("footprints", _P(CFootprints))])
+    ("footprints", _P(CFootprints)), ("time_budget", _d)])
 ReconstructReport = _struct("ReconstructReport", [
     ("points", _sz), ("planes", _sz), ("unassigned_points", _sz), ("segments", _sz), ("kinetic_lines", _sz),
     ("kinetic_vertices", _sz), ("kinetic_edges", _sz), ("kinetic_polygons", _sz), ("simplified", _i),
