@@ -6563,7 +6563,7 @@ static void psimp__simplify_merge_free(psimp__simplify_merge *g)
     psimp__free(c, g->aff_l, g->nl ? g->nl : 1);
     psimp__free(c, g->aff_v, g->nv ? g->nv : 1);
     psimp__free(c, g->tl, g->nl ? g->nl : 1);
-    psimp__free(c, g->vnext, g->nv ? g->nv : 1);
+    psimp__free(c, g->vnext, (g->nv ? g->nv : 1) * sizeof(psimp_index));
     psimp__free(c, g->carried_l, g->carried_nl);
     memset(g, 0, sizeof(*g));
     g->ctx = c;
@@ -23056,6 +23056,14 @@ static psimp_result psimp__scene_tin_mesh(const psimp_terrain *T, const unsigned
     out->face_group = PSIMP__CAST(psimp_index *, psimp__calloc_array(ctx, S.tris, sizeof(psimp_index)));
     out->groups = PSIMP__CAST(psimp_mesh_group *, psimp__calloc_array(ctx, 1, sizeof(psimp_mesh_group)));
     if (!out->positions || !out->face_offsets || !out->face_indices || !out->face_group || !out->groups) {
+        /* freed with their sizes: psimp_mesh_free would read the offsets, not written yet */
+        psimp__free(ctx, out->positions, S.verts * 3 * sizeof(double));
+        psimp__free(ctx, out->face_offsets, (S.tris + 1) * sizeof(psimp_index));
+        psimp__free(ctx, out->face_indices, S.tris * 3 * sizeof(psimp_index));
+        psimp__free(ctx, out->face_group, S.tris * sizeof(psimp_index));
+        psimp__free(ctx, out->groups, sizeof(psimp_mesh_group));
+        memset(out, 0, sizeof *out);
+        out->alloc_ctx = ctx;
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
     }
