@@ -90,7 +90,7 @@ test-asan:
 	$(MAKE) BUILD=build/asan OPT="-O1 -g -fsanitize=address,undefined -fno-sanitize-recover=all -fno-omit-frame-pointer" test
 
 test-valgrind: $(TESTS)
-	@sh tests/run.sh --wrap "valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite" $(TESTS)
+	@PSIMP_TEST_TIMEOUT=0 sh tests/run.sh --wrap "valgrind -q --error-exitcode=99 --leak-check=full --errors-for-leak-kinds=definite" $(TESTS)
 
 compile-check: $(HDR_DIR)/polysimp.h
 	@mkdir -p $(BUILD)

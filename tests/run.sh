@@ -3,6 +3,9 @@
 # number of processors, at most 4), then prints each one's output in the order given and the
 # total "N passed, N failed". A test binary is single-threaded, so on two cores two at a time
 # halve the wall time; the outputs stay in order, and a finished test says so as it ends.
+# A test still running after PSIMP_TEST_TIMEOUT seconds (default 1800, 0 = no limit) is stopped
+# and counted as failed, so that a hang fails the run instead of stalling it (needs coreutils'
+# timeout; without it there is no limit).
 # usage: sh tests/run.sh [--wrap "valgrind -q"] CMD...
 wrap=""
 if [ "$1" = "--wrap" ]; then wrap="$2"; shift 2; fi
@@ -10,6 +13,10 @@ jobs=${PSIMP_TEST_JOBS:-$(nproc 2>/dev/null || echo 1)}
 case "$jobs" in ''|*[!0-9]*) jobs=1 ;; esac
 [ "$jobs" -gt 4 ] && jobs=4
 [ "$jobs" -lt 1 ] && jobs=1
+limit=${PSIMP_TEST_TIMEOUT:-1800}
+case "$limit" in ''|*[!0-9]*) limit=1800 ;; esac
+guard=""
+if [ "$limit" -gt 0 ] && command -v timeout >/dev/null 2>&1; then guard="timeout -k 10 $limit"; fi
 tmp=$(mktemp -d "${TMPDIR:-/tmp}/psimp_run.XXXXXX") || exit 2
 trap 'rm -rf "$tmp"' EXIT INT TERM
 n=0
@@ -22,8 +29,12 @@ worker() {
     if mkdir "$tmp/claim.$i" 2>/dev/null; then
       t=$(cat "$tmp/cmd.$i")
       start=$(date +%s)
-      $wrap $t > "$tmp/out.$i" 2>&1
-      echo $? > "$tmp/rc.$i"
+      $guard $wrap $t > "$tmp/out.$i" 2>&1
+      rc=$?
+      if [ -n "$guard" ] && { [ "$rc" -eq 124 ] || [ "$rc" -eq 137 ]; }; then
+        echo "stopped after the time limit of $limit s (PSIMP_TEST_TIMEOUT): a hang?" >> "$tmp/out.$i"
+      fi
+      echo "$rc" > "$tmp/rc.$i"
       echo "-- done: $t ($(( $(date +%s) - start )) s)"
     fi
     i=$((i + 1))

@@ -38,8 +38,11 @@ class Tiles:
 
 
 def city_dask(*args):
+    """city_dask.py's status and outputs; a run that does not end within 10 minutes is a hang and
+    fails the test (subprocess.TimeoutExpired) instead of stalling the test run."""
     p = subprocess.run([sys.executable, CITY_DASK] + [str(a) for a in args], capture_output=True, text=True,
-                       env=dict(os.environ, POLYSIMP_LIB=os.path.abspath(os.environ.get("POLYSIMP_LIB", ""))))
+                       env=dict(os.environ, POLYSIMP_LIB=os.path.abspath(os.environ.get("POLYSIMP_LIB", ""))),
+                       timeout=600)
     return p.returncode, p.stdout, p.stderr
 
 
@@ -140,6 +143,26 @@ class TestDaskCluster(unittest.TestCase):
                                  "--no-simplify", "--epsg", 32631)
         self.assertEqual(rc, 0, err)
         self.assertEqual(tp.read(tp.tmp("dask_ns.city.jsonl")), tp.read(tp.tmp("cli_ns.city.jsonl")))
+
+    def test_failing_tile(self):
+        """A tile that cannot be read fails its task: the run ends with an error naming the tile,
+        leaves no output, and the cluster runs the next job as before (no hang, no stuck task)."""
+        import shutil
+        broken = tp.tmp("broken_tiles")
+        shutil.rmtree(broken, ignore_errors=True)
+        shutil.copytree(Tiles.dir, broken)
+        with open(os.path.join(broken, "index.txt")) as f:
+            victim = f.read().split("\n")[7].split()[0]
+        with open(os.path.join(broken, victim), "r+b") as f:
+            f.truncate(300)  # inside the first point records: the LAS reader refuses it
+        out = tp.tmp("broken.city.jsonl")
+        rc, _, err = city_dask(broken, self.cluster.scheduler_address, "-o", out, "--no-simplify", "--epsg", 32631)
+        self.assertNotEqual(rc, 0)
+        self.assertIn("tile %s failed" % victim, err)
+        self.assertFalse(os.path.exists(out))
+        rc, _, err = city_dask(Tiles.dir, self.cluster.scheduler_address, "-o", out, "--no-simplify", "--epsg", 32631)
+        self.assertEqual(rc, 0, err)
+        self.assertEqual(tp.read(out), tp.read(tp.tmp("cli_ns.city.jsonl")))
 
     def test_cut_buildings(self):
         """A too small overlap: an error naming the tiles, no output; --allow-cut: the CLI's bytes."""
