@@ -925,7 +925,8 @@ PSIMP_API psimp_result psimp_terrain_mesh(const psimp_terrain *t, psimp_terrain_
  * barely sampled and a flat roof is parallel to the ground), plus user footprints. Every
  * segment is 2D (world xy) and keeps its provenance, its planes and a facade likelihood for the
  * lift's p_e (paper 7). Over-detection is preferred to missing segments (paper 4), but outlines
- * where a region meets the data extent are dropped, and (beyond the paper, see the impl banner)
+ * where a region meets a side of the data's box (a tile's cut) are dropped, and (beyond the
+ * paper, see the impl banner)
  * directions of one building are regularized and near-collinear duplicates merged. */
 
 enum { PSIMP_SEGMENT_INTERSECTION = 0, PSIMP_SEGMENT_FACADE = 1, PSIMP_SEGMENT_BOUNDARY = 2, PSIMP_SEGMENT_FOOTPRINT = 3,
@@ -15130,8 +15131,9 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
  * least squares on its cells' points, then moved onto the edge of the region's points: at up to
  * 8 stations along it, the fixed point e = mean(s | s >= e - D) + D / 2 of the points' outward
  * offsets s (unbiased for a uniform density, insensitive to noise), and a line through them.
- * An outline piece with (almost) no points of other regions beyond it is the data extent (the
- * scan ends there), not an edge: dropped. Beyond the paper (our decision, a known urban pre-step):
+ * An outline piece with (almost) no points of other regions beyond it along a side of the data's
+ * box is a tile's cut, not an edge: dropped (one that ends the data elsewhere is the region's
+ * edge and stays: a building scanned alone, a roof beside water). Beyond the paper (our decision, a known urban pre-step):
  * segments closer than max(1 m, 4 spacing) form groups (buildings); within a group, directions
  * within snap_angle modulo 90 degrees of a greedy cluster (longest first) are snapped to the
  * cluster's length-weighted mean, so parallel/orthogonal lines are exact; short outline pieces of
@@ -15156,6 +15158,7 @@ typedef struct psimp__seg_run {
     psimp_index *rstart, *rpts;  /* points of each region: rpts[rstart[r] .. rstart[r + 1]) */
     size_t nrpts;
     double *rbox;                /* 4 per region: local xmin, ymin, xmax, ymax */
+    double dbox[4];              /* the data's local xy box: xmin, ymin, xmax, ymax */
     psimp__seg_grid all;
     /* scratch, reused */
     double *buf; size_t buf_cap;
@@ -15644,6 +15647,15 @@ static double psimp__seg_outline_likelihood(const psimp__seg_run *R, psimp_index
     return tot > 0.0 ? 0.2 + 0.7 * steps / tot : 0.7;
 }
 
+/* 1 when the segment (a, b) runs along one side of the data's box, within two spacings. */
+static int psimp__seg_on_box_side(const psimp__seg_run *R, double ax, double ay, double bx, double by)
+{
+    double tol = 2.0 * R->spacing;
+    const double *d = R->dbox;
+    return (fabs(ax - d[0]) < tol && fabs(bx - d[0]) < tol) || (fabs(ax - d[2]) < tol && fabs(bx - d[2]) < tol) ||
+           (fabs(ay - d[1]) < tol && fabs(by - d[1]) < tol) || (fabs(ay - d[3]) < tol && fabs(by - d[3]) < tol);
+}
+
 /* One simplified piece of a loop: fit, move to the edge, push. */
 static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
                                      size_t ia, size_t ib, psimp_index reg)
@@ -15670,9 +15682,14 @@ static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g
     tb = (pb[0] - c[0]) * u[0] + (pb[1] - c[1]) * u[1] + 0.5 * g->cell;
     if (tb - ta < R->minlen) return PSIMP_OK;
     lik = psimp__seg_outline_likelihood(R, reg, c, u, nout, 0.0, ta, tb, &outside);
-    /* the region meets the data extent (nothing beyond it: the scan ends): not a building edge */
+    /* nothing beyond the piece: the data end there. Along a side of the data's box that is a
+     * tile's (or a crop's) cut, no building edge (psimp_segments_add_extent bounds the cells
+     * there); elsewhere the scan ends at the region's own edge (a building scanned alone, water,
+     * an unscanned strip), and the model must end there too. */
     expect = (tb - ta) * (R->band - 0.5 * R->spacing) / (R->spacing * R->spacing);
-    if (outside < 0.05 * expect) return PSIMP_OK;
+    if (outside < 0.05 * expect && psimp__seg_on_box_side(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0],
+                                                          c[1] + tb * u[1]))
+        return PSIMP_OK;
     return psimp__seg_push(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0], c[1] + tb * u[1],
                            PSIMP_SEGMENT_BOUNDARY, lik, reg, PSIMP_NONE);
 }
@@ -16080,6 +16097,7 @@ static psimp_result psimp__seg_all(psimp__seg_run *R)
         if (x > box[2]) box[2] = x;
         if (y > box[3]) box[3] = y;
     }
+    memcpy(R->dbox, box, sizeof box);
     r = psimp__seg_grid_build(R, &R->all, NULL, R->cloud->count, box, 4.0 * R->spacing > 1.0 ? 4.0 * R->spacing : 1.0);
     for (i = 0; r == PSIMP_OK && i < P->adjacency_count; ++i, ++done) {
         if ((done & 255u) == 0 && psimp__seg_progress(R, (double)done / (double)steps)) return PSIMP_ERR_CANCELLED;

@@ -9,7 +9,7 @@
  * networks are partial and kept between moves).
  * Target (issue 5): < 38 ms for 10,000 nodes / 30,000 edges / 8 labels (gco-v3: ~190 ms).
  *   cc -std=c99 -O2 -Ibuild/h_gc bench/bench_graphcut.c -o build/h_gc/bench_graphcut -lm
- *   ./build/h_gc/bench_graphcut [runs]                                                     */
+ *   ./build/h_gc/bench_graphcut [runs] [NAME]   (NAME: only the cases whose name contains it)   */
 #define _POSIX_C_SOURCE 200809L
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
@@ -147,6 +147,8 @@ static double cpu_ms(void)
     return (double)ts.tv_sec * 1000.0 + (double)ts.tv_nsec / 1e6;
 }
 
+static const char *only; /* argv[2]: run only the cases whose name contains it (profiling) */
+
 static void run_opt(const char *name, const bench_problem *b, int runs, int reuse)
 {
     psimp_index *lab = (psimp_index *)malloc(b->p.node_count * sizeof(psimp_index));
@@ -157,6 +159,7 @@ static void run_opt(const char *name, const bench_problem *b, int runs, int reus
     int k;
     size_t i;
     memset(&st, 0, sizeof(st));
+    if (only && !strstr(name, only)) { free(lab); return; }
     if (runs > 32) runs = 32;
     for (k = 0; k < runs; ++k) {
         double t0, c0;
@@ -189,6 +192,7 @@ int main(int argc, char **argv)
     int runs = argc > 1 ? atoi(argv[1]) : 7;
     bench_problem b;
     if (runs < 1) runs = 1;
+    only = argc > 2 ? argv[2] : NULL;
 #ifdef __GLIBC__
     /* Keep freed memory in the process between runs, as a long-lived program's heap would: on
      * this VM a first touch of a page costs ~20 us (the first_ms column shows the cold run). */
