@@ -23879,7 +23879,10 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     for (i = 0; i < planes.point_count; ++i) rep.unassigned_points += planes.labels[i] < 0 && (o.no_roles || roles.role[i] == PSIMP_ROLE_BUILDING);
     rep.failed_stage = "segments";
     if ((r = psimp_segments_extract(cloud, &planes, &o.segments, &segs)) != PSIMP_OK) goto done;
-    if (!o.no_roles && segs.count && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK) goto done;
+    /* the data's box bounds the cells; it is the only outline of a building that fills the data
+     * along its sides (a shed cut out of a tile along its walls) */
+    if (!o.no_roles && (segs.count || planes.plane_count) && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK)
+        goto done;
     rep.segments = segs.count;
     if (!o.no_roles && segs.count == 0) { /* no building: the terrain alone */
         rep.failed_stage = "lift";

@@ -233,7 +233,7 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, const psi
                          cloud->count, planes.plane_count, unassigned, cli_now_ms() - t, pc->count, rejected);
     t = cli_now_ms();
     if ((r = psimp_segments_extract(cloud, &planes, &o->segments, &segs)) != PSIMP_OK ||
-        (!o->no_roles && segs.count && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK)) {
+        (!o->no_roles && (segs.count || planes.plane_count) && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK)) {
         cli_fail("segments", psimp_result_string(r));
         goto done;
     }
