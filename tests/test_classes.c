@@ -192,72 +192,77 @@ static int near_quad(const double q[4][2], double x, double y, double pad)
  * is the only outline). The data end at the roof's edge, and that is a
  * building edge (it once was dropped as "the data extent": no building, or a roof out to the
  * box). One valid solid, no roof beyond the points, the roof points on it. */
+static void scanned_alone(unsigned long long seed, int cl, int aligned)
+{
+    synth_city_options so;
+    synth_city s;
+    psimp_pointcloud c, truth;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_reconstruct_report rep;
+    psimp_eval_options eo = psimp_eval_options_default();
+    psimp_eval_report er;
+    psimp_mesh m;
+    size_t i, n = 0;
+    double *xyz;
+    uint8_t *cls, *tcls, *ret;
+    CHECK(synth_city_scene_options(SYNTH_SCENE_HOUSE_TREE, seed, &so) == 0);
+    so.trees = so.trees_touching = 0;
+    so.wall_ratio = 0.0; /* roofs only, as small buildings often are: no facade planes */
+    if (aligned) so.roof_mask = SYNTH_ROOF_FLAT | SYNTH_ROOF_SHED; /* no ridge: no segment inside */
+    CHECK(synth_city_make(&so, &s) == 0 && s.building_count == 1);
+    xyz = (double *)malloc(s.point_count * 3 * sizeof(double));
+    cls = (uint8_t *)malloc(s.point_count);
+    tcls = (uint8_t *)malloc(s.point_count);
+    ret = (uint8_t *)malloc(s.point_count);
+    CHECK(xyz && cls && tcls && ret);
+    for (i = 0; i < s.point_count; ++i) {
+        const double(*q)[2] = (const double(*)[2])s.buildings[0].poly;
+        if (!near_quad(q, s.xyz[3 * i], s.xyz[3 * i + 1], 0.0) &&
+            !(!aligned && s.true_cls[i] == 2 && i % 40 == 0 && near_quad(q, s.xyz[3 * i], s.xyz[3 * i + 1], 3.0)))
+            continue;
+        memcpy(xyz + 3 * n, s.xyz + 3 * i, 3 * sizeof(double));
+        if (aligned) { /* walls along the data's box: the box is the outline */
+            const synth_city_building *B = &s.buildings[0];
+            double dx = s.xyz[3 * i] - B->cx, dy = s.xyz[3 * i + 1] - B->cy;
+            xyz[3 * n] = B->cx + cos(B->angle) * dx + sin(B->angle) * dy;
+            xyz[3 * n + 1] = B->cy - sin(B->angle) * dx + cos(B->angle) * dy;
+        }
+        cls[n] = s.cls[i];
+        tcls[n] = s.true_cls[i];
+        ret[n] = s.returns[i];
+        n++;
+    }
+    memset(&c, 0, sizeof c);
+    c.count = n;
+    c.xyz = xyz;
+    c.classification = cls;
+    c.returns = ret;
+    o.classes.no_classes = !cl;
+    CHECKM(psimp_reconstruct(&c, &o, &m, &rep) == PSIMP_OK, "seed %llu classes %d: %s", seed, cl,
+           rep.failed_stage ? rep.failed_stage : "?");
+    truth = c;
+    truth.classification = tcls;
+    CHECK(psimp_eval_mesh(&truth, &m, &eo, &er) == PSIMP_OK);
+    printf("  alone: seed %llu classes %d aligned %d points %zu buildings %zu valid %zu rms %.3f bare %.4f\n", seed,
+           cl, aligned, n, rep.lift.buildings, rep.lift.valid_solids, er.building.rms, er.roof_uncovered_fraction);
+    CHECKM(rep.lift.buildings == 1 && rep.lift.valid_solids == 1, "seed %llu classes %d: %zu buildings, %zu valid",
+           seed, cl, rep.lift.buildings, rep.lift.valid_solids);
+    CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu classes %d: %.2f%% of the roof without points",
+           seed, cl, 100.0 * er.roof_uncovered_fraction);
+    CHECKM(er.building.rms <= CITY_RMS, "seed %llu classes %d: building rms %.3f", seed, cl, er.building.rms);
+    psimp_mesh_free(&m);
+    free(xyz); free(cls); free(tcls); free(ret);
+    synth_city_free(&s);
+}
+
 static void test_building_scanned_alone(void)
 {
     static const unsigned long long seeds[3] = {61, 62, 63};
-    int k, cl, aligned;
+    int k, cl;
     for (k = 0; k < 3; ++k)
-        for (cl = 0; cl <= 1; ++cl)
-            for (aligned = 0; aligned <= cl; ++aligned) {
-            synth_city_options so;
-            synth_city s;
-            psimp_pointcloud c, truth;
-            psimp_reconstruct_options o = psimp_reconstruct_options_default();
-            psimp_reconstruct_report rep;
-            psimp_eval_options eo = psimp_eval_options_default();
-            psimp_eval_report er;
-            psimp_mesh m;
-            size_t i, n = 0;
-            double *xyz;
-            uint8_t *cls, *tcls, *ret;
-            CHECK(synth_city_scene_options(SYNTH_SCENE_HOUSE_TREE, seeds[k], &so) == 0);
-            so.trees = so.trees_touching = 0;
-            so.wall_ratio = 0.0; /* roofs only, as small buildings often are: no facade planes */
-            if (aligned) so.roof_mask = SYNTH_ROOF_FLAT | SYNTH_ROOF_SHED; /* no ridge: no segment inside */
-            CHECK(synth_city_make(&so, &s) == 0 && s.building_count == 1);
-            xyz = (double *)malloc(s.point_count * 3 * sizeof(double));
-            cls = (uint8_t *)malloc(s.point_count);
-            tcls = (uint8_t *)malloc(s.point_count);
-            ret = (uint8_t *)malloc(s.point_count);
-            CHECK(xyz && cls && tcls && ret);
-            for (i = 0; i < s.point_count; ++i) {
-                const double(*q)[2] = (const double(*)[2])s.buildings[0].poly;
-                if (!near_quad(q, s.xyz[3 * i], s.xyz[3 * i + 1], 0.0) &&
-                    !(!aligned && s.true_cls[i] == 2 && i % 40 == 0 && near_quad(q, s.xyz[3 * i], s.xyz[3 * i + 1], 3.0)))
-                    continue;
-                memcpy(xyz + 3 * n, s.xyz + 3 * i, 3 * sizeof(double));
-                if (aligned) { /* walls along the data's box: the box is the outline */
-                    const synth_city_building *B = &s.buildings[0];
-                    double dx = s.xyz[3 * i] - B->cx, dy = s.xyz[3 * i + 1] - B->cy;
-                    xyz[3 * n] = B->cx + cos(B->angle) * dx + sin(B->angle) * dy;
-                    xyz[3 * n + 1] = B->cy - sin(B->angle) * dx + cos(B->angle) * dy;
-                }
-                cls[n] = s.cls[i];
-                tcls[n] = s.true_cls[i];
-                ret[n] = s.returns[i];
-                n++;
-            }
-            memset(&c, 0, sizeof c);
-            c.count = n;
-            c.xyz = xyz;
-            c.classification = cls;
-            c.returns = ret;
-            o.classes.no_classes = !cl;
-            CHECKM(psimp_reconstruct(&c, &o, &m, &rep) == PSIMP_OK, "seed %llu classes %d: %s", seeds[k], cl,
-                   rep.failed_stage ? rep.failed_stage : "?");
-            truth = c;
-            truth.classification = tcls;
-            CHECK(psimp_eval_mesh(&truth, &m, &eo, &er) == PSIMP_OK);
-            printf("  alone: seed %llu classes %d aligned %d points %zu buildings %zu valid %zu rms %.3f bare %.4f\n", seeds[k],
-                   cl, aligned, n, rep.lift.buildings, rep.lift.valid_solids, er.building.rms, er.roof_uncovered_fraction);
-            CHECKM(rep.lift.buildings == 1 && rep.lift.valid_solids == 1, "seed %llu classes %d: %zu buildings, %zu valid",
-                   seeds[k], cl, rep.lift.buildings, rep.lift.valid_solids);
-            CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu classes %d: %.2f%% of the roof without points",
-                   seeds[k], cl, 100.0 * er.roof_uncovered_fraction);
-            CHECKM(er.building.rms <= CITY_RMS, "seed %llu classes %d: building rms %.3f", seeds[k], cl, er.building.rms);
-            psimp_mesh_free(&m);
-            free(xyz); free(cls); free(tcls); free(ret);
-            synth_city_free(&s);
+        for (cl = 0; cl <= 1; ++cl) {
+            scanned_alone(seeds[k], cl, 0);
+            if (cl) scanned_alone(seeds[k], cl, 1);
         }
 }
 
