@@ -3,7 +3,8 @@
 # usage: sh tests/fuzz/run.sh SECONDS [TARGET...]   (targets: ply obj xyz las laz segtext geojson pipeline;
 #   default all)
 # env: PSIMP_HDR_DIR = directory of polysimp.h (default: the repository root).
-# Corpora live in build/fuzz/corpus_<target>, seeded from generated files; crashes are saved as
+# Corpora live in build/fuzz/corpus_<target>, seeded from generated files and from the kept,
+# minimized corpus tests/fuzz/corpus/<target> (tests/fuzz/minimize.sh refreshes it); crashes are saved as
 # build/fuzz/crash_<target>-* (crash, leak, timeout, oom; "slow-unit" files are reported apart:
 # on a loaded machine they are usually scheduling stalls, re-run them to check).
 # Prints "fuzz_<target>: executions=N crashes=K slow_units=S" per target.
@@ -27,6 +28,7 @@ for t in $targets; do
       "$root/tests/fuzz/fuzz_$t.c" -o "$bin" -lm || { echo "fuzz_$t: build failed"; status=1; continue; }
   mkdir -p "$out/corpus_$t"
   cp "$seeds/$t/"* "$out/corpus_$t/" 2>/dev/null
+  cp "$root/tests/fuzz/corpus/$t/"* "$out/corpus_$t/" 2>/dev/null
   before=$(ls "$out" | grep "^crash_$t-" | grep -vc "slow-unit")
   slow0=$(ls "$out" | grep "^crash_$t-" | grep -c "slow-unit")
   # LAZ: a chunk of zeros legitimately decodes to ~1,000 points a byte; 8 KiB inputs keep the
