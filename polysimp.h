@@ -489,7 +489,8 @@ typedef struct psimp_simplify_stats {
     int rejected_rounds;     /* rounds whose first rebuild stayed invalid after the retries (then
                                 a region around the bad spots was put back where the round
                                 began and the partition rebuilt again; see the >>simplify banner) */
-    size_t squared_lines;    /* lines the last pass turned onto exact right angles (lambda2 > 0) */
+    size_t squared_lines;    /* lines the last passes turned onto exact frames (lambda2 > 0); their
+                                merges are counted in line_merges and point_merges */
     int undone_rounds;       /* rejected rounds whose repair failed too: their reductions undone */
 } psimp_simplify_stats;
 
@@ -5183,10 +5184,12 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   test follow the whole partition, every rebuild renumbers and re-polishes all of it, and
  *   the last squaring pass is kept or dropped as a whole.
  * - beyond the paper, a last pass squares what the descent left near-square: lines meeting within
- *   alpha_max of 90 degrees are grouped and turned onto their group's direction where that keeps
- *   the partition valid (psimp__simplify_square). The descent's guard holds a line next to an
- *   edge that closed, and a line through two fused points cannot turn at all, so on partitions of
- *   detected segments many right angles of the input ended short of exact.
+ *   alpha_max of 90 degrees are grouped, turned onto their group's frame, and those of them that
+ *   meet near-parallel merged, in one rebuild whose bad spots are left out (psimp__simplify_rectify).
+ *   The descent's guard holds a line next to an edge that closed, a line through two fused points
+ *   cannot turn at all, and two pieces of one wall meeting at a small angle cannot both turn onto
+ *   the wall (their vertex would go to infinity), so on partitions of detected segments many
+ *   right angles ended short of exact.
  * - beyond the paper, the right angles of the input stay: lines of a pair within 1e-4 degrees of
  *   90 in the partition given to psimp_simplify only translate for the whole run (segment
  *   extraction squares buildings; the descent was losing those right angles). Right angles the
@@ -6539,6 +6542,9 @@ typedef struct psimp__simplify_merge {
     const unsigned char *frz_l, *frz_v; /* p's elements put back where the round began, or NULL: no
                                            merge joins them, forced or not, and the polish does not
                                            refit those lines (psimp__simplify_round) */
+    const unsigned char *keepdir_l;     /* p's lines whose direction the polish keeps (it only
+                                           translates them through their fused points), or NULL
+                                           (psimp__simplify_rectify) */
     /* propagation: roots that took part in a union since the last pass that scanned every key
      * (aff_l, aff_v), the lines those touch (tl), and whether such a pass has run (restricted) */
     unsigned char *aff_l, *aff_v, *tl;
@@ -7452,7 +7458,8 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
  * more than following a point fusion asks (psimp__simplify_lock_bad traces bad spots back along
  * such lines). */
 static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simplify_params *pr,
-                                           unsigned char *moved, const unsigned char *frozen)
+                                           unsigned char *moved, const unsigned char *frozen,
+                                           const unsigned char *keepdir)
 {
     psimp__simplify_work w;
     size_t i;
@@ -7464,6 +7471,11 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
         double rest = 0.0;
         unsigned char *reg;
         for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary || (frozen && frozen[i]) ? 0.0 : 1.0;
+        if (keepdir) { /* psimp__simplify_refit keeps the direction of these lines */
+            w.fixdir = PSIMP__CAST(unsigned char *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, 1));
+            if (!w.fixdir) { psimp__simplify_work_free(&w); return PSIMP_ERR_OUT_OF_MEMORY; }
+            if (w.nl) memcpy(w.fixdir, keepdir, w.nl);
+        }
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
          * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines, or
          * until the worst miss shrinks by less than a tenth a pass: measured, most rebuilds ran all
@@ -7697,6 +7709,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     unsigned char *badv = NULL;
     psimp_index *pair0 = NULL, *cnt = NULL, *lcnt = NULL; /* p's pairs; p's vertices, lines per q's */
     unsigned char *moved = NULL;                          /* q's lines the polish moved far */
+    unsigned char *keepq = NULL;                          /* q's lines of g->keepdir_l */
     size_t i, nv = 0, nl = 0;
     psimp_result r;
     memset(&c0, 0, sizeof(c0)); memset(&c1, 0, sizeof(c1));
@@ -7771,7 +7784,14 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
             if (g->frz_l[i] && newl[psimp__simplify_find(g->lpar, (psimp_index)i)] != PSIMP_NONE)
                 moved[newl[psimp__simplify_find(g->lpar, (psimp_index)i)]] = 1;
     }
-    if ((r = psimp__simplify_polish(q, pr, moved, g->frz_l ? moved : NULL)) != PSIMP_OK) goto done;
+    if (g->keepdir_l) { /* p's lines keeping their direction, onto q's (moved is free until the polish) */
+        keepq = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nl + 1, 1));
+        if (!keepq) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0; i < g->nl; ++i)
+            if (g->keepdir_l[i] && newl[psimp__simplify_find(g->lpar, (psimp_index)i)] != PSIMP_NONE)
+                keepq[newl[psimp__simplify_find(g->lpar, (psimp_index)i)]] = 1;
+    }
+    if ((r = psimp__simplify_polish(q, pr, moved, g->frz_l ? moved : NULL, keepq)) != PSIMP_OK) goto done;
     if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
      * (the check passes them). Once, only attempts without any were mapped, and a round kept with
@@ -7796,6 +7816,7 @@ done:
     psimp__free(g->ctx, cnt, (nv + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, lcnt, (nl + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, moved, nl + 1);
+    psimp__free(g->ctx, keepq, nl + 1);
     if (r != PSIMP_OK) psimp__simplify_partition_release(q);
     psimp__simplify_cycles_free(&c0);
     psimp__simplify_cycles_free(&c1);
@@ -8137,17 +8158,15 @@ done:
     return r;
 }
 
-/* ---- last pass: exact right angles (beyond the paper) ---------------------- */
+/* ---- last pass: exact frames (beyond the paper) ----------------------------- */
 
-/* The guarded descent can leave a near-right angle short of exact: a line next to an edge that
- * closed is held where it was. This pass groups lines that meet at vertices within alpha_max of
- * 90 degrees (union-find over those pairs; box lines excluded: their direction is arbitrary),
- * picks per group the direction (mod 90 degrees) carried by the most fidelity weight among lines
- * that already agree exactly, and turns the other lines of the group onto it about the centre of
- * their segments. Lines through two fused points or more keep their direction (the points fix
- * it) and count with a large weight. As in a descent step, a line whose turn would break the
- * partition stays put, and the pass is kept only if the whole partition stays valid.
- * *snapped: the lines turned. */
+/* Rebuilds of one rectify pass: each leaves the lines around the bad spots of the one before as
+ * they were (the set only grows, by a ring of faces every second time). */
+#define PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS 10
+/* Rectify passes at most: a pass's merges bring lines together that the next one can square. */
+#define PSIMP__SIMPLIFY_RECTIFY_PASSES 3
+
+/* Lines by group, then direction (the frame of each group). */
 typedef struct psimp__simplify_sq { psimp_index g, i; double a; } psimp__simplify_sq;
 
 static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
@@ -8159,32 +8178,87 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
     return p->i < q->i ? -1 : (p->i > q->i ? 1 : 0);
 }
 
-static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simplify_params *pr, size_t *snapped)
+/* The descent leaves many near-right angles short of exact where two lines of one wall meet at a
+ * small angle (a kink left by a wall detected in pieces, or twice): turning both onto the wall's
+ * direction sends their vertex to infinity, so the guard holds them, and with them the corners of
+ * the lines they meet; lines through fused points cannot turn on their own either. This pass
+ * squares the frames in one rebuild:
+ * - groups: lines meeting at vertices within alpha_max of 90 degrees (union-find over those
+ *   pairs; box lines left out); a group's frame is the direction (mod 90 degrees) that more than
+ *   half of its segment length already agrees on exactly, else the length-weighted mean;
+ * - each line of a group within alpha_max of the frame turns onto it about the centre of its
+ *   segments (one unit vector per group, so turned lines are exactly parallel or orthogonal),
+ *   unless that takes a segment end farther than epsilon (or than before) from the line;
+ * - turned lines that meet within alpha_max of parallel are now parallel, so they merge into one
+ *   line of that direction fitted to all their segments (M_f = sum) when every segment end stays
+ *   within those bounds; where that fails, the lighter side is left as it was;
+ * - the rebuild (merges, propagation, the polish translating turned lines through their fused
+ *   points) decides: the lines around its bad spots are left as they were and it is redone, and
+ *   the result is kept only if it passes psimp_partition_check and every line keeps its bound.
+ * *changed: whether the partition changed; turned lines and merges are added to st. */
+static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__simplify_params *pr,
+                                            psimp_simplify_stats *st, int *changed)
 {
     psimp__simplify_work w;
-    psimp_index *par = NULL;
-    double *ang = NULL, *wt = NULL, *best = NULL, *bestw = NULL;
-    size_t i, k;
+    psimp__simplify_merge g;
+    psimp_partition q;
+    psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL;
+    double *ang = NULL, *wt = NULL, *acc = NULL, *L0 = NULL, *P0 = NULL, *lim = NULL, *msum = NULL;
+    unsigned char *turn = NULL, *lockv = NULL, *lockl = NULL, *scrl = NULL, *scrv = NULL, *scrv2 = NULL, *lastl = NULL;
+    size_t i, k, nl = 0, nv = 0, ns = p->segment_count, turned = 0;
+    int attempt;
     psimp_result r;
     const double quarter = 0.5 * 3.14159265358979323846;
     const double sqtol = sin(1e-4 * 3.14159265358979323846 / 180.0); /* orthogonal_pairs' test */
-    *snapped = 0;
+    const double cos_amax = sqrt(1.0 - pr->sin_amax * pr->sin_amax);
+    *changed = 0;
+    memset(&g, 0, sizeof(g));
+    g.ctx = p->alloc_ctx;
+    memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
-    par = PSIMP__CAST(psimp_index *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(psimp_index)));
-    ang = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
-    wt = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
-    best = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
-    bestw = PSIMP__CAST(double *, psimp__calloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(double)));
-    if (!par || !ang || !wt || !best || !bestw) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    if ((r = psimp__simplify_fix_directions(p, &w, NULL)) != PSIMP_OK) goto done;
-    for (i = 0; i < w.nl; ++i) {
-        size_t extra = w.xl_first[i + 1] - w.xl_first[i] + (w.fixdir[i] ? 2 : 0);
+    nl = w.nl; nv = w.nv;
+    par = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    cl = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    cnext = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    gsz = PSIMP__CAST(psimp_index *, psimp__calloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    segl = PSIMP__CAST(psimp_index *, psimp__calloc_array(p->alloc_ctx, ns + 1, sizeof(psimp_index)));
+    ang = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(double)));
+    wt = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, nl + 1, sizeof(double)));
+    acc = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, nl + 1, 6 * sizeof(double)));
+    L0 = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, nl + 1, 3 * sizeof(double)));
+    P0 = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, nv + 1, 2 * sizeof(double)));
+    lim = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(double)));
+    msum = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, nl + 1, 4 * sizeof(double)));
+    turn = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    lockv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
+    lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    scrl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    lastl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    scrv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
+    scrv2 = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
+    if (!scrl || !lastl || !scrv || !scrv2) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if (!par || !cl || !cnext || !gsz || !segl || !ang || !wt || !acc || !L0 || !P0 || !lim || !msum || !turn ||
+        !lockv || !lockl) {
+        r = PSIMP_ERR_OUT_OF_MEMORY;
+        goto done;
+    }
+    for (i = 0; i < nl; ++i) {
+        const psimp_partition_line *ln = &p->lines[i];
         par[i] = (psimp_index)i;
         /* direction of the normal mod 90 degrees, in [0, pi/2) */
         ang[i] = fmod(atan2(w.L[3 * i + 1], w.L[3 * i]) + 4.0 * quarter, quarter);
         if (!(ang[i] >= 0.0 && ang[i] < quarter)) ang[i] = 0.0;
-        wt[i] = (extra >= 2 ? 1e9 : 1.0) * w.M[6 * i + 5];
+        for (k = 0; k < ln->segment_count; ++k) {
+            psimp_index sg = p->line_segments[ln->segment_first + k];
+            const psimp_segment2 *e = &p->segments[sg];
+            segl[sg] = (psimp_index)i;
+            if (!ln->is_boundary) wt[i] += sqrt((e->x1 - e->x0) * (e->x1 - e->x0) + (e->y1 - e->y0) * (e->y1 - e->y0));
+        }
+        lim[i] = psimp__simplify_farthest(p, w.L + 3 * i, i);
+        if (lim[i] < pr->epsilon) lim[i] = pr->epsilon;
     }
+    memcpy(L0, w.L, nl * 3 * sizeof(double));
+    memcpy(P0, w.P, nv * 2 * sizeof(double));
     for (k = 0; k < w.npair; ++k) {
         psimp_index a = w.pair[2 * k], b = w.pair[2 * k + 1], ra, rb;
         double d = fabs(w.L[3 * a] * w.L[3 * b] + w.L[3 * a + 1] * w.L[3 * b + 1]);
@@ -8192,79 +8266,220 @@ static psimp_result psimp__simplify_square(psimp_partition *p, const psimp__simp
         ra = psimp__simplify_find(par, a); rb = psimp__simplify_find(par, b);
         if (ra != rb) par[ra < rb ? rb : ra] = ra < rb ? ra : rb;
     }
-    /* per group: the exactly agreeing direction with the most weight (lines sorted by group,
-     * then direction; runs of equal direction summed) */
+    /* per group (at its root): acc = sum w cos 4t, sum w sin 4t, sum w, the heaviest run of lines
+     * agreeing exactly (its weight, its direction); lines sorted by group, then direction */
     {
-        psimp__simplify_sq *e = PSIMP__CAST(psimp__simplify_sq *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(psimp__simplify_sq)));
+        psimp__simplify_sq *e = PSIMP__CAST(psimp__simplify_sq *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp__simplify_sq)));
         size_t n = 0, a, b;
         if (!e) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-        for (i = 0; i < w.nl; ++i)
+        for (i = 0; i < nl; ++i)
             if (!p->lines[i].is_boundary) {
-                e[n].g = psimp__simplify_find(par, (psimp_index)i); e[n].i = (psimp_index)i; e[n].a = ang[i];
+                psimp_index gr = psimp__simplify_find(par, (psimp_index)i);
+                e[n].g = gr; e[n].i = (psimp_index)i; e[n].a = ang[i];
                 ++n;
+                gsz[gr]++;
+                acc[6 * gr] += wt[i] * cos(4.0 * ang[i]);
+                acc[6 * gr + 1] += wt[i] * sin(4.0 * ang[i]);
+                acc[6 * gr + 2] += wt[i];
             }
         r = psimp__sort(w.ctx, e, n, sizeof(*e), psimp__simplify_cmp_sq, NULL);
         for (a = 0; a < n && r == PSIMP_OK; a = b) {
             double sum = 0.0;
             for (b = a; b < n && e[b].g == e[a].g && e[b].a - e[a].a < sqtol; ++b) sum += wt[e[b].i];
-            if (sum > bestw[e[a].g]) { bestw[e[a].g] = sum; best[e[a].g] = e[a].a; }
+            if (sum > acc[6 * e[a].g + 3]) { acc[6 * e[a].g + 3] = sum; acc[6 * e[a].g + 4] = e[a].a; }
         }
-        psimp__free(w.ctx, e, (w.nl ? w.nl : 1) * sizeof(psimp__simplify_sq));
+        psimp__free(p->alloc_ctx, e, (nl + 1) * sizeof(psimp__simplify_sq));
         if (r != PSIMP_OK) goto done;
     }
-    memcpy(w.L0, w.L, w.nl * 3 * sizeof(double));
-    for (i = 0; i < w.nl; ++i) { w.step[i] = 0.0; w.cur[i] = 0.0; }
-    for (i = 0; i < w.nl; ++i) {
-        psimp_index g = psimp__simplify_find(par, (psimp_index)i);
-        const double *m = w.M + 6 * i;
-        double *l = w.L + 3 * i, dlt, cs, sn, na, nb, cx, cy, off;
-        if (p->lines[i].is_boundary) continue;
-        if (w.xl_first[i + 1] - w.xl_first[i] >= 2 || w.fixdir[i] || !(bestw[g] > 0.0)) continue;
-        dlt = best[g] - ang[i];
-        if (dlt > 0.5 * quarter) dlt -= quarter;
-        if (dlt < -0.5 * quarter) dlt += quarter;
-        if (fabs(dlt) < 1e-15 || !(fabs(dlt) < asin(pr->sin_amax))) continue;
-        cs = cos(dlt); sn = sin(dlt);
-        cx = m[2] / m[5]; cy = m[4] / m[5];
-        off = l[0] * cx + l[1] * cy + l[2];
-        /* nb in this operand order: GCC's vectorizer turns the (cs l0 - sn l1, sn l0 + cs l1)
-         * pair into one fused fmaddsub under -march=native even with -ffp-contract=off */
-        na = cs * l[0] - sn * l[1]; nb = cs * l[1] + sn * l[0];
-        l[0] = na; l[1] = nb; l[2] = off - na * cx - nb * cy;
-        w.step[i] = 1.0; w.cur[i] = 1.0;
-        ++*snapped;
+    for (i = 0; i < nl; ++i) { /* the frame: (u, v) at acc[4], acc[5] of each root */
+        double t;
+        if (par[i] != (psimp_index)i || gsz[i] < 2) continue;
+        t = acc[6 * i + 4];
+        acc[6 * i + 4] = cos(t); acc[6 * i + 5] = sin(t);
     }
-    if (*snapped == 0) goto done;
-    psimp__simplify_project(p, &w);
-    w.nm = 0;
-    psimp__simplify_guard(p, &w, pr->fuse_p);
-    *snapped -= psimp__simplify_settle(p, pr, &w, 2.0); /* a turn that breaks something: none */
-    psimp__simplify_positions(p, &w);
-    {
-        double *keepL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, 3 * sizeof(double)));
-        double *keepP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv ? w.nv : 1, 2 * sizeof(double)));
-        if (!keepL || !keepP) {
-            r = PSIMP_ERR_OUT_OF_MEMORY;
-        } else {
-            for (i = 0; i < w.nl; ++i) { keepL[3 * i] = p->lines[i].line.a; keepL[3 * i + 1] = p->lines[i].line.b; keepL[3 * i + 2] = p->lines[i].line.c; }
-            for (i = 0; i < w.nv; ++i) { keepP[2 * i] = p->vertices[i].x; keepP[2 * i + 1] = p->vertices[i].y; }
-            psimp__simplify_write_back(p, w.L, w.P);
-            r = psimp_partition_check(p, PSIMP_SIMPLIFY_TOLERANCE, NULL);
-            if (r != PSIMP_OK) { /* not valid everywhere: the pass is dropped */
-                psimp__simplify_write_back(p, keepL, keepP);
-                *snapped = 0;
-                if (r != PSIMP_ERR_OUT_OF_MEMORY) r = PSIMP_OK;
+    for (attempt = 0; attempt <= PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS; ++attempt) {
+        size_t bad = 0, merged = 0;
+        int again, pass, ch;
+        memcpy(w.L, L0, nl * 3 * sizeof(double));
+        memcpy(w.P, P0, nv * 2 * sizeof(double));
+        turned = 0;
+        for (i = 0; i < nl; ++i) { /* turn */
+            psimp_index gr = psimp__simplify_find(par, (psimp_index)i);
+            const double *m = w.M + 6 * i, *f = acc + 6 * gr;
+            double *l = w.L + 3 * i, cand[8], bestd = -2.0, na = 0.0, nb = 0.0, cx, cy, off, keep[3];
+            int c4;
+            turn[i] = 0; cl[i] = (psimp_index)i; cnext[i] = (psimp_index)i;
+            if (p->lines[i].is_boundary || gsz[gr] < 2 || lockl[i] || !(m[5] > 0.0)) continue;
+            cand[0] = f[4]; cand[1] = f[5]; cand[2] = -f[5]; cand[3] = f[4];
+            cand[4] = -f[4]; cand[5] = -f[5]; cand[6] = f[5]; cand[7] = -f[4];
+            for (c4 = 0; c4 < 4; ++c4) {
+                double d = cand[2 * c4] * l[0] + cand[2 * c4 + 1] * l[1];
+                if (d > bestd) { bestd = d; na = cand[2 * c4]; nb = cand[2 * c4 + 1]; }
+            }
+            if (!(bestd >= cos_amax)) continue;
+            memcpy(keep, l, sizeof(keep));
+            cx = m[2] / m[5]; cy = m[4] / m[5];
+            off = l[0] * cx + l[1] * cy + l[2];
+            l[0] = na; l[1] = nb; l[2] = off - na * cx - nb * cy;
+            if (!(psimp__simplify_farthest(p, l, i) <= lim[i])) { memcpy(l, keep, sizeof(keep)); continue; }
+            turn[i] = 1;
+            msum[4 * i] = m[2]; msum[4 * i + 1] = m[4]; msum[4 * i + 2] = m[5]; msum[4 * i + 3] = wt[i];
+            ++turned;
+        }
+        /* turned lines meeting near-parallel: merge into clusters whose fitted line keeps every
+         * member's bound; the pairs that cannot merge turn the lighter cluster back, until none */
+        for (k = 0; k < w.npair; ++k) {
+            psimp_index a = w.pair[2 * k], b = w.pair[2 * k + 1], ra, rb, x;
+            double na, nb, c;
+            int ok = 1;
+            if (!turn[a] || !turn[b] || !(fabs(w.L[3 * a] * w.L[3 * b + 1] - w.L[3 * a + 1] * w.L[3 * b]) < pr->sin_amax)) continue;
+            ra = psimp__simplify_find(cl, a); rb = psimp__simplify_find(cl, b);
+            if (ra == rb) continue;
+            na = w.L[3 * ra]; nb = w.L[3 * ra + 1];
+            c = -(na * (msum[4 * ra] + msum[4 * rb]) + nb * (msum[4 * ra + 1] + msum[4 * rb + 1])) /
+                (msum[4 * ra + 2] + msum[4 * rb + 2]);
+            for (pass = 0; pass < 2 && ok; ++pass) {
+                x = pass ? rb : ra;
+                do {
+                    double t[3], sg = w.L[3 * x] * na + w.L[3 * x + 1] * nb < 0.0 ? -1.0 : 1.0;
+                    t[0] = sg * na; t[1] = sg * nb; t[2] = sg * c;
+                    if (!(psimp__simplify_farthest(p, t, x) <= lim[x])) ok = 0;
+                    x = cnext[x];
+                } while (ok && x != (pass ? rb : ra));
+            }
+            if (!ok) continue;
+            {
+                psimp_index root = ra < rb ? ra : rb, other = ra < rb ? rb : ra, t = cnext[ra];
+                cl[other] = root;
+                cnext[ra] = cnext[rb]; cnext[rb] = t;
+                msum[4 * root] = msum[4 * ra] + msum[4 * rb]; msum[4 * root + 1] = msum[4 * ra + 1] + msum[4 * rb + 1];
+                msum[4 * root + 2] = msum[4 * ra + 2] + msum[4 * rb + 2]; msum[4 * root + 3] = msum[4 * ra + 3] + msum[4 * rb + 3];
+                x = root;
+                do { /* the members take the fitted line, each in its own orientation */
+                    double sg = w.L[3 * x] * na + w.L[3 * x + 1] * nb < 0.0 ? -1.0 : 1.0;
+                    w.L[3 * x] = sg * na; w.L[3 * x + 1] = sg * nb; w.L[3 * x + 2] = sg * c;
+                    x = cnext[x];
+                } while (x != root);
             }
         }
-        psimp__free(w.ctx, keepL, (w.nl ? w.nl : 1) * 3 * sizeof(double));
-        psimp__free(w.ctx, keepP, (w.nv ? w.nv : 1) * 2 * sizeof(double));
+        do {
+            again = 0;
+            for (k = 0; k < w.npair; ++k) {
+                psimp_index a = w.pair[2 * k], b = w.pair[2 * k + 1], ra, rb, x, back;
+                if (!turn[a] || !turn[b] || !(fabs(w.L[3 * a] * w.L[3 * b + 1] - w.L[3 * a + 1] * w.L[3 * b]) < pr->sin_amax)) continue;
+                ra = psimp__simplify_find(cl, a); rb = psimp__simplify_find(cl, b);
+                if (ra == rb) continue;
+                back = msum[4 * ra + 3] < msum[4 * rb + 3] || (msum[4 * ra + 3] == msum[4 * rb + 3] && ra > rb) ? ra : rb;
+                x = back;
+                do {
+                    turn[x] = 0; --turned;
+                    memcpy(w.L + 3 * x, L0 + 3 * x, 3 * sizeof(double));
+                    x = cnext[x];
+                } while (x != back);
+                again = 1;
+            }
+        } while (again);
+        for (i = 0, turned = 0, merged = 0; i < nl; ++i) {
+            turned += turn[i] && memcmp(w.L + 3 * i, L0 + 3 * i, 2 * sizeof(double)) != 0;
+            merged += turn[i] && psimp__simplify_find(cl, (psimp_index)i) != (psimp_index)i;
+        }
+        if (turned == 0 && merged == 0) break; /* the frames are exact already */
+        psimp__simplify_positions(p, &w);
+        psimp__simplify_merge_free(&g);
+        if ((r = psimp__simplify_merge_init(p, &w, &g)) != PSIMP_OK) goto done;
+        /* the rebuild's locks (the faces around its bad spots) land in scratch arrays; only the
+         * lines through bad vertices (lastl) are left as they were in the next attempt */
+        memcpy(scrl, lockl, nl);
+        memset(scrv, 0, nv + 1);
+        memset(lastl, 0, nl + 1);
+        g.lockv = scrv; g.lockl = scrl;
+        g.lastv = scrv2; g.lastl = lastl;
+        g.keepdir_l = turn;
+        for (i = 0; i < nl; ++i)
+            if (turn[i] && psimp__simplify_find(cl, (psimp_index)i) != (psimp_index)i)
+                psimp__simplify_unite_lines(&g, (psimp_index)i, psimp__simplify_find(cl, (psimp_index)i));
+        for (i = 0; i < nl; ++i) { /* a merged line: the fitted coordinates, in its root's orientation */
+            psimp_index gr = psimp__simplify_find(g.lpar, (psimp_index)i);
+            if (turn[i] && gr != (psimp_index)i) memcpy(g.Lrep + 3 * gr, w.L + 3 * gr, 3 * sizeof(double));
+        }
+        for (pass = 0, ch = 1; ch && pass < 100000; ++pass)
+            if ((r = psimp__simplify_propagate(p, &w, pr, &g, &ch)) != PSIMP_OK) goto done;
+        r = psimp__simplify_rebuild(p, pr, &g, &q, &bad);
+        if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; break; }
+        if (r != PSIMP_OK) goto done;
+        {
+            size_t far = 0, j, h;
+            r = psimp_partition_check(&q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
+            if (r == PSIMP_ERR_OUT_OF_MEMORY) goto done;
+            for (j = 0; r == PSIMP_OK && j < q.line_count; ++j) { /* every line within its bound */
+                const psimp_partition_line *ln = &q.lines[j];
+                double x[3], bound = 0.0;
+                if (ln->is_boundary) continue;
+                for (k = 0; k < ln->segment_count; ++k)
+                    if (lim[segl[q.line_segments[ln->segment_first + k]]] > bound)
+                        bound = lim[segl[q.line_segments[ln->segment_first + k]]];
+                x[0] = ln->line.a; x[1] = ln->line.b; x[2] = ln->line.c;
+                if (psimp__simplify_farthest(&q, x, j) <= bound * (1.0 + 1e-9)) continue;
+                for (k = 0; k < ln->segment_count; ++k) lockl[segl[q.line_segments[ln->segment_first + k]]] = 1;
+                ++far;
+            }
+            /* a line the polish dragged off its segments follows the fused points it passes
+             * through: the lines defining those are left as they were too */
+            for (h = 0; far > 0 && h < q.halfedge_count; ++h) {
+                const psimp_partition_vertex *o = &q.vertices[q.halfedges[h].origin];
+                const psimp_partition_line *ln = &q.lines[q.halfedges[h].line];
+                psimp_index d[2];
+                int m;
+                if (q.halfedges[h].line == o->line0 || q.halfedges[h].line == o->line1) continue;
+                if (ln->segment_count == 0 || !lockl[segl[q.line_segments[ln->segment_first]]]) continue;
+                d[0] = o->line0; d[1] = o->line1;
+                for (m = 0; m < 2; ++m)
+                    for (k = 0; k < q.lines[d[m]].segment_count; ++k)
+                        lockl[segl[q.line_segments[q.lines[d[m]].segment_first + k]]] = 1;
+            }
+            if (r == PSIMP_OK && far == 0) {
+                psimp__simplify_adopt(p, &q);
+                memset(&q, 0, sizeof(q));
+                st->squared_lines += turned;
+                st->line_merges += g.line_merges;
+                st->point_merges += g.point_merges;
+                *changed = 1;
+                break;
+            }
+            if (r != PSIMP_OK && bad == 0 && far == 0) { r = PSIMP_OK; break; } /* no spot to leave out */
+            r = PSIMP_OK;
+        }
+        psimp__simplify_partition_release(&q);
+        memset(&q, 0, sizeof(q));
+        {
+            size_t grew = 0;
+            for (i = 0; i < nl; ++i) { grew += lastl[i] && !lockl[i]; lockl[i] = (unsigned char)(lockl[i] | lastl[i]); }
+            if (grew == 0 && bad > 0) /* no new line through a spot: the faces around them */
+                for (i = 0; i < nl; ++i) lockl[i] = (unsigned char)(lockl[i] | scrl[i]);
+        }
     }
 done:
-    psimp__free(w.ctx, par, (w.nl ? w.nl : 1) * sizeof(psimp_index));
-    psimp__free(w.ctx, ang, (w.nl ? w.nl : 1) * sizeof(double));
-    psimp__free(w.ctx, wt, (w.nl ? w.nl : 1) * sizeof(double));
-    psimp__free(w.ctx, best, (w.nl ? w.nl : 1) * sizeof(double));
-    psimp__free(w.ctx, bestw, (w.nl ? w.nl : 1) * sizeof(double));
+    psimp__simplify_partition_release(&q);
+    psimp__simplify_merge_free(&g);
+    psimp__free(p->alloc_ctx, par, (nl + 1) * sizeof(psimp_index));
+    psimp__free(p->alloc_ctx, cl, (nl + 1) * sizeof(psimp_index));
+    psimp__free(p->alloc_ctx, cnext, (nl + 1) * sizeof(psimp_index));
+    psimp__free(p->alloc_ctx, gsz, (nl + 1) * sizeof(psimp_index));
+    psimp__free(p->alloc_ctx, segl, (ns + 1) * sizeof(psimp_index));
+    psimp__free(p->alloc_ctx, ang, (nl + 1) * sizeof(double));
+    psimp__free(p->alloc_ctx, wt, (nl + 1) * sizeof(double));
+    psimp__free(p->alloc_ctx, acc, (nl + 1) * 6 * sizeof(double));
+    psimp__free(p->alloc_ctx, L0, (nl + 1) * 3 * sizeof(double));
+    psimp__free(p->alloc_ctx, P0, (nv + 1) * 2 * sizeof(double));
+    psimp__free(p->alloc_ctx, lim, (nl + 1) * sizeof(double));
+    psimp__free(p->alloc_ctx, msum, (nl + 1) * 4 * sizeof(double));
+    psimp__free(p->alloc_ctx, turn, nl + 1);
+    psimp__free(p->alloc_ctx, lockv, nv + 1);
+    psimp__free(p->alloc_ctx, lockl, nl + 1);
+    psimp__free(p->alloc_ctx, scrl, nl + 1);
+    psimp__free(p->alloc_ctx, lastl, nl + 1);
+    psimp__free(p->alloc_ctx, scrv, nv + 1);
+    psimp__free(p->alloc_ctx, scrv2, nv + 1);
     psimp__simplify_work_free(&w);
     return r;
 }
@@ -8341,7 +8556,11 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         }
         collinear = 0;
     }
-    if (r == PSIMP_OK && pr.lambda2 > 0.0) r = psimp__simplify_square(p, &pr, &st.squared_lines);
+    if (r == PSIMP_OK && pr.lambda2 > 0.0) {
+        int pass, ch = 1;
+        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch && r == PSIMP_OK; ++pass)
+            r = psimp__simplify_rectify(p, &pr, &st, &ch);
+    }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
         psimp_result re = psimp_simplify_energy(p, opt, &e, NULL);
         if (re == PSIMP_OK) st.energy_after = e * s2;

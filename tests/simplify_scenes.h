@@ -424,6 +424,113 @@ SCENE_FN void scene_segs_oldtown(int houses, unsigned long long seed, scene_segs
     }
 }
 
+/* ---- noisy, split, over-detected building outlines with their ground truth (issue 17) ---- */
+
+/* One detected wall p->q (world): cut into 1 to 4 pieces at random places with gaps of up to
+ * 0.4 m and ends stopping up to 0.3 m short of the corners; each piece turned by up to jit_deg
+ * degrees about its middle and moved by up to jit_m metres across; 40% of the pieces detected a
+ * second time, 2 to 8 cm apart, with ends up to 0.5 m off and a jitter of their own. */
+SCENE_FN void scene_segs_detected_wall(scene_segs *g, double px, double py, double qx, double qy, double jit_deg,
+                                     double jit_m)
+{
+    double dx = qx - px, dy = qy - py, len = sqrt(dx * dx + dy * dy), cut[5];
+    int k, n = 1 + (int)(scene_uniform() * 4), dup;
+    if (!(len > 0.0)) return;
+    while (n > 1 && len / n < 2.0) --n;
+    cut[0] = scene_range(0.0, 0.3) / len;
+    cut[n] = 1.0 - scene_range(0.0, 0.3) / len;
+    for (k = 1; k < n; ++k) cut[k] = ((double)k + scene_range(-0.3, 0.3)) / n;
+    for (k = 0; k < n; ++k) {
+        double t0 = cut[k] + (k > 0 ? scene_range(0.0, 0.2) / len : 0.0);
+        double t1 = cut[k + 1] - (k + 1 < n ? scene_range(0.0, 0.2) / len : 0.0);
+        for (dup = 0; dup < 2; ++dup) {
+            double a0 = t0, a1 = t1, off = 0.0, ang, mx, my, hx, hy, ca, sa, ex, ey, nx = -dy / len, ny = dx / len;
+            if (dup == 1) {
+                if (scene_uniform() >= 0.4) break;
+                a0 += scene_range(-0.5, 0.5) / len; a1 += scene_range(-0.5, 0.5) / len;
+                if (a0 < 0.0) a0 = 0.0;
+                if (a1 > 1.0) a1 = 1.0;
+                if (!(a1 - a0 > 0.5 / len)) break;
+                off = scene_range(0.02, 0.08) * (scene_uniform() < 0.5 ? -1.0 : 1.0);
+            }
+            ang = scene_range(-jit_deg, jit_deg) * 3.14159265358979323846 / 180.0;
+            off += scene_range(-jit_m, jit_m);
+            mx = px + dx * 0.5 * (a0 + a1) + off * nx; my = py + dy * 0.5 * (a0 + a1) + off * ny;
+            hx = 0.5 * dx * (a1 - a0); hy = 0.5 * dy * (a1 - a0);
+            ca = cos(ang); sa = sin(ang);
+            ex = ca * hx - sa * hy; ey = sa * hx + ca * hy;
+            scene_segs_add(g, mx - ex, my - ey, mx + ex, my + ey);
+        }
+    }
+}
+
+/* A city of `count` buildings in blocks of up to four (2 x 2, 3 to 8 m apart, streets 15 m wide),
+ * each block turned its own way: rectangles, L, U and T shapes (85%) and non-rectilinear
+ * footprints (a parallelogram of 60 to 75 degrees, a trapezoid, a rectangle with a 45 degree
+ * corner cut off). g: the detected outline segments (scene_segs_detected_wall); truth: the true
+ * outline edges, one segment per edge. Both are reset first. */
+SCENE_FN void scene_segs_noisy_city(int count, unsigned long long seed, double jit_deg, double jit_m, scene_segs *g,
+                                  scene_segs *truth)
+{
+    int blocks = (count + 3) / 4, side = 1, b, made = 0;
+    memset(g, 0, sizeof(*g));
+    memset(truth, 0, sizeof(*truth));
+    scene_rng = seed;
+    while (side * side < blocks) ++side;
+    for (b = 0; b < blocks && made < count; ++b) {
+        double bx = (b % side) * 75.0 + scene_range(-3, 3), by = (b / side) * 75.0 + scene_range(-3, 3);
+        double rot = scene_range(0, 3.14159265358979), c = cos(rot), s = sin(rot), colx = 0.0;
+        int i;
+        for (i = 0; i < 4 && made < count; ++i, ++made) {
+            double w = scene_range(9, 25), h = scene_range(8, 24), xy[16], gx = (i / 2) * 30.0, gy;
+            double u = scene_uniform(), a = scene_range(0.3, 0.7) * w, e = scene_range(0.3, 0.7) * h;
+            int n = 4, k;
+            if (i % 2 == 0) colx = 0.0; /* two columns of two, one above the other */
+            gy = colx;
+            colx += h + scene_range(3, 8);
+            {
+                if (u < 0.35) { /* rectangle */
+                    double q[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+                    q[2] = w; q[4] = w; q[5] = h; q[7] = h; memcpy(xy, q, sizeof(q)); n = 4;
+                } else if (u < 0.57) { /* L */
+                    double q[12] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0};
+                    q[2] = w; q[4] = w; q[5] = e; q[6] = a; q[7] = e; q[8] = a; q[9] = h; q[11] = h;
+                    memcpy(xy, q, sizeof(q)); n = 6;
+                } else if (u < 0.72) { /* U */
+                    double q[16] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0}, t = w / 3;
+                    q[2] = w; q[4] = w; q[5] = h; q[6] = w - t; q[7] = h; q[8] = w - t; q[9] = e;
+                    q[10] = t; q[11] = e; q[12] = t; q[13] = h; q[15] = h;
+                    memcpy(xy, q, sizeof(q)); n = 8;
+                } else if (u < 0.85) { /* T: a bar on top of a stem */
+                    double q[16] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0, 0}, t0 = 0.3 * w, t1 = 0.7 * w;
+                    q[0] = t0; q[2] = t1; q[4] = t1; q[5] = e; q[6] = w; q[7] = e; q[8] = w; q[9] = h;
+                    q[11] = h; q[13] = e; q[14] = t0; q[15] = e;
+                    memcpy(xy, q, sizeof(q)); n = 8;
+                } else if (u < 0.90) { /* parallelogram */
+                    double sk = h / tan(scene_range(60, 75) * 3.14159265358979323846 / 180.0);
+                    double q[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+                    q[2] = w - sk; q[4] = w; q[5] = h; q[6] = sk; q[7] = h; memcpy(xy, q, sizeof(q)); n = 4;
+                } else if (u < 0.95) { /* trapezoid */
+                    double q[8] = {0, 0, 0, 0, 0, 0, 0, 0};
+                    q[2] = w; q[4] = 0.75 * w; q[5] = h; q[6] = 0.25 * w; q[7] = h; memcpy(xy, q, sizeof(q)); n = 4;
+                } else { /* a corner cut at 45 degrees */
+                    double q[10] = {0, 0, 0, 0, 0, 0, 0, 0, 0, 0}, cc = 0.3 * (w < h ? w : h);
+                    q[2] = w - cc; q[4] = w; q[5] = cc; q[6] = w; q[7] = h; q[9] = h;
+                    memcpy(xy, q, sizeof(q)); n = 5;
+                }
+                for (k = 0; k < n; ++k) {
+                    double x0 = gx + xy[2 * k], y0 = gy + xy[2 * k + 1];
+                    double x1 = gx + xy[2 * ((k + 1) % n)], y1 = gy + xy[2 * ((k + 1) % n) + 1];
+                    double wx0 = bx + c * x0 - s * y0, wy0 = by + s * x0 + c * y0;
+                    double wx1 = bx + c * x1 - s * y1, wy1 = by + s * x1 + c * y1;
+                    scene_segs_add(truth, wx0, wy0, wx1, wy1);
+                    scene_segs_detected_wall(g, wx0, wy0, wx1, wy1, jit_deg, jit_m);
+                }
+            }
+        }
+    }
+}
+
 /* Bounding box of segments with a margin. */
 SCENE_FN void scene_segs_box(const scene_segs *g, double margin, double box[4])
 {
@@ -441,5 +548,83 @@ SCENE_FN void scene_segs_box(const scene_segs *g, double margin, double box[4])
         }
     }
     box[0] -= margin; box[1] -= margin; box[2] += margin; box[3] += margin;
+}
+
+/* Length of the true outline `truth` that an edge of p follows: the parts of the truth edges
+ * (sampled every 5 cm) within tol metres of an edge of p running within max_deg degrees of the
+ * truth edge's direction. *kept and *total in metres. Edges found through a grid of 1 m cells
+ * over the truth's box (each edge entered in the cells within 1 m of its samples). */
+typedef struct scene_cell_edge { long cell; int edge; } scene_cell_edge;
+SCENE_FN int scene_cmp_cell_edge(const void *x, const void *y)
+{
+    const scene_cell_edge *a = (const scene_cell_edge *)x, *b = (const scene_cell_edge *)y;
+    if (a->cell != b->cell) return a->cell < b->cell ? -1 : 1;
+    return a->edge < b->edge ? -1 : (a->edge > b->edge);
+}
+SCENE_FN void scene_outline_kept(const psimp_partition *p, const scene_segs *truth, double tol, double max_deg,
+                               double *kept, double *total)
+{
+    psimp_segment2 *e = NULL;
+    size_t ne = 0, i, nc = 0, capc = 0;
+    scene_cell_edge *ce = NULL;
+    double box[4], cosmax = cos(max_deg * 3.14159265358979323846 / 180.0);
+    long gw, gh;
+    int t;
+    *kept = 0.0; *total = 0.0;
+    if (truth->n == 0 || psimp_partition_edges_world(p, &e, &ne) != PSIMP_OK) return;
+    scene_segs_box(truth, 2.0, box);
+    gw = (long)ceil(box[2] - box[0]) + 1; gh = (long)ceil(box[3] - box[1]) + 1;
+    for (i = 0; i < ne; ++i) {
+        double dx = e[i].x1 - e[i].x0, dy = e[i].y1 - e[i].y0, len = sqrt(dx * dx + dy * dy);
+        long ns = (long)ceil(len / 0.5) + 1, k, last = -1;
+        for (k = 0; k <= ns; ++k) {
+            double x = e[i].x0 + dx * k / ns - box[0], y = e[i].y0 + dy * k / ns - box[1];
+            long cx = (long)floor(x), cy = (long)floor(y), ix, iy;
+            if (cx < -1 || cy < -1 || cx > gw || cy > gh) continue;
+            for (iy = cy - 1; iy <= cy + 1; ++iy)
+                for (ix = cx - 1; ix <= cx + 1; ++ix) {
+                    if (ix < 0 || iy < 0 || ix >= gw || iy >= gh || iy * gw + ix == last) continue;
+                    if (nc == capc) {
+                        capc = capc ? 2 * capc : 4096;
+                        ce = (scene_cell_edge *)realloc(ce, capc * sizeof(*ce));
+                    }
+                    ce[nc].cell = iy * gw + ix; ce[nc].edge = (int)i; ++nc;
+                }
+            last = cy * gw + cx;
+        }
+    }
+    qsort(ce, nc, sizeof(*ce), scene_cmp_cell_edge);
+    for (t = 0; t < truth->n; ++t) {
+        const psimp_segment2 *s = &truth->s[t];
+        double dx = s->x1 - s->x0, dy = s->y1 - s->y0, len = sqrt(dx * dx + dy * dy);
+        long ns = (long)ceil(len / 0.05), k;
+        if (!(len > 0.0)) continue;
+        *total += len;
+        for (k = 0; k < ns; ++k) {
+            double x = s->x0 + dx * (k + 0.5) / ns, y = s->y0 + dy * (k + 0.5) / ns;
+            long cell = (long)floor(y - box[1]) * gw + (long)floor(x - box[0]);
+            size_t lo = 0, hi = nc, j;
+            while (lo < hi) { size_t mid = (lo + hi) / 2; if (ce[mid].cell < cell) lo = mid + 1; else hi = mid; }
+            for (j = lo; j < nc && ce[j].cell == cell; ++j) {
+                const psimp_segment2 *q = &e[ce[j].edge];
+                double ex = q->x1 - q->x0, ey = q->y1 - q->y0, el2 = ex * ex + ey * ey, u, px, py;
+                if (!(el2 > 0.0) || fabs(ex * dx + ey * dy) < cosmax * sqrt(el2) * len) continue;
+                u = ((x - q->x0) * ex + (y - q->y0) * ey) / el2;
+                u = u < 0.0 ? 0.0 : (u > 1.0 ? 1.0 : u);
+                px = q->x0 + u * ex - x; py = q->y0 + u * ey - y;
+                if (px * px + py * py <= tol * tol) { *kept += len / ns; break; }
+            }
+        }
+    }
+    free(ce);
+    psimp_partition_free_array(p, e, ne * sizeof(*e));
+}
+
+/* Non-box lines of a partition. */
+SCENE_FN size_t scene_inner_lines(const psimp_partition *p)
+{
+    size_t i, n = 0;
+    for (i = 0; i < p->line_count; ++i) n += !p->lines[i].is_boundary;
+    return n;
 }
 #endif

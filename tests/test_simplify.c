@@ -596,6 +596,46 @@ static void test_old_town_loses_polygons(void)
     }
 }
 
+/* Issue 17: jittered (1 degree, 3 cm), split and over-detected outlines of three cities of 12, 50
+ * and 200 buildings (scene_segs_noisy_city), through the kinetic partition and psimp_simplify
+ * with default options, as `polysimp partition` runs them: valid, at least 40% fewer lines, at
+ * least 95% of the true outline length within 0.5 m of an edge running its way, and of the
+ * touching pairs within alpha_max (5 degrees) of 90, at least half exact (1e-4 degrees). The
+ * issue asks 95% exact, which the last pass (psimp__simplify_rectify) does not reach yet: this
+ * asserts half, which the simplification without that pass missed on all three. */
+static void test_noisy_city_right_angles(void)
+{
+    static const int sizes[3] = {12, 50, 200};
+    int c;
+    for (c = 0; c < 3; ++c) {
+        scene_segs g, truth;
+        psimp_partition p;
+        size_t lines_in, lines_out, near, exact;
+        double kept, total;
+        scene_segs_noisy_city(sizes[c], 1 + (unsigned long long)c, 1.0, 0.03, &g, &truth);
+        CHECK(make_kinetic(&g, &p));
+        lines_in = scene_inner_lines(&p);
+        CHECK(psimp_simplify(&p, NULL, NULL) == PSIMP_OK);
+        CHECK(psimp_partition_check(&p, PSIMP_SIMPLIFY_TOLERANCE, NULL) == PSIMP_OK);
+        lines_out = scene_inner_lines(&p);
+        near = psimp_partition_count_orthogonal(&p, 5.0);
+        exact = psimp_partition_count_orthogonal(&p, 1e-4);
+        scene_outline_kept(&p, &truth, 0.5, 5.0, &kept, &total);
+        printf("  noisy city of %d buildings: lines %lu -> %lu, right angles %lu exact of %lu, outline kept %.1f%%\n",
+               sizes[c], (unsigned long)lines_in, (unsigned long)lines_out, (unsigned long)exact, (unsigned long)near,
+               100.0 * kept / (total > 0.0 ? total : 1.0));
+        CHECKM((double)lines_out <= 0.6 * (double)lines_in, "%d buildings: %lu lines of %lu", sizes[c],
+               (unsigned long)lines_out, (unsigned long)lines_in);
+        CHECKM(total > 0.0 && kept >= 0.95 * total, "%d buildings: %.1f m of %.1f m of outline kept", sizes[c], kept,
+               total);
+        CHECKM(near > 0 && (double)exact >= 0.5 * (double)near, "%d buildings: %lu of %lu near-right pairs exact",
+               sizes[c], (unsigned long)exact, (unsigned long)near);
+        free(g.s);
+        free(truth.s);
+        psimp_partition_free(&p);
+    }
+}
+
 /* The locality of the repair (see the >>simplify banner): lines put back where the round began
  * (frozen) come out of a rebuild bit for bit as they went in, with the same segments, and no
  * merge joins them or a vertex on them, while the merges elsewhere go ahead. */
@@ -687,6 +727,7 @@ int main(void)
     RUN(test_rebuild_without_merges_keeps_partition);
     RUN(test_rebuild_keeps_frozen_region);
     RUN(test_old_town_loses_polygons); /* issue 17 */
+    RUN(test_noisy_city_right_angles); /* issue 17 */
     RUN(test_determinism);
     RUN(test_arguments);
     RUN(test_cancel_leaves_valid);
