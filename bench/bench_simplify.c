@@ -5,7 +5,8 @@
  * targets: cities of about 2,200 and 22,000 polygons (at most 1.5 s for the larger, at most 12x the
  * time of the smaller, peak at most 2 KB per polygon) and a dense old town of over-detected noisy
  * lines of about 70,000 polygons (scene_segs_oldtown, like a real airborne tile: at least 30%
- * fewer polygons in at most 4 s).
+ * fewer polygons in at most 4 s); and jittered, split, over-detected outlines of cities of 12,
+ * 50 and 200 buildings with the issue 17 orthogonality figures (run_noisy).
  * Prints per scene: segments, polygons and lines before and after, outer rounds, gradient steps,
  * edges of the input (one gradient step is linear in them), the median time of 3 runs (wall
  * and CPU ms: the machine is shared) and the peak memory.
@@ -93,6 +94,45 @@ static void run(int buildings, unsigned long long seed, int runs, int town)
     free(g.s);
 }
 
+/* Issue 17 item 2: jittered (1 degree, 3 cm), split and over-detected outlines of a city
+ * (scene_segs_noisy_city) through the kinetic partition and psimp_simplify with default options
+ * (what `polysimp partition` runs): the touching pairs within alpha_max of 90 degrees that are
+ * exact (1e-4 degrees), the lines removed and the true outline length kept within 0.5 m
+ * (targets: 95%, 40%, 95%). */
+static void run_noisy(int buildings, unsigned long long seed)
+{
+    scene_segs g, truth;
+    psimp_partition p;
+    psimp_simplify_stats st;
+    size_t lines_in, near, exact;
+    double kept, total, t0, c0;
+    scene_segs_noisy_city(buildings, seed, 1.0, 0.03, &g, &truth);
+    if (psimp_kinetic_partition(g.s, (size_t)g.n, NULL, &p, NULL) != PSIMP_OK) {
+        printf("noisy city %d: kinetic partition failed\n", buildings);
+        free(g.s); free(truth.s);
+        return;
+    }
+    lines_in = scene_inner_lines(&p);
+    t0 = now_ms();
+    c0 = (double)clock();
+    if (psimp_simplify(&p, NULL, &st) != PSIMP_OK) printf("  simplify failed\n");
+    t0 = now_ms() - t0;
+    c0 = ((double)clock() - c0) * 1000.0 / CLOCKS_PER_SEC;
+    near = psimp_partition_count_orthogonal(&p, 5.0);
+    exact = psimp_partition_count_orthogonal(&p, 1e-4);
+    scene_outline_kept(&p, &truth, 0.5, 5.0, &kept, &total);
+    printf("noisy city %3d buildings %5d segments | right angles exact %5lu of %5lu (%.1f%%) | lines %5lu -> %5lu "
+           "(%.1f%% fewer) | outline kept %.1f%% of %.0f m | %s | %.1f ms wall, %.1f ms cpu\n",
+           buildings, g.n, (unsigned long)exact, (unsigned long)near, 100.0 * (double)exact / (double)(near ? near : 1),
+           (unsigned long)lines_in, (unsigned long)scene_inner_lines(&p),
+           100.0 * (1.0 - (double)scene_inner_lines(&p) / (double)(lines_in ? lines_in : 1)),
+           100.0 * kept / (total > 0.0 ? total : 1.0), total,
+           psimp_partition_check(&p, PSIMP_SIMPLIFY_TOLERANCE, NULL) == PSIMP_OK ? "valid" : "INVALID", t0, c0);
+    fflush(stdout);
+    psimp_partition_free(&p);
+    free(g.s); free(truth.s);
+}
+
 int main(int argc, char **argv)
 {
     static const int sizes[] = {20, 85, 160, 1750, 125, 1250, 3600}, towns[] = {0, 0, 0, 0, 0, 0, 1};
@@ -102,5 +142,10 @@ int main(int argc, char **argv)
     if (runs < 1 || runs > 3) runs = 3;
     if (first < 0 || first > 6) first = 0;
     for (i = first; i < n && i < 7; ++i) run(sizes[i], 100 + (unsigned long long)i, i >= 4 ? 1 : runs, towns[i]);
+    if (first == 0) { /* the cities of tests/test_simplify.c, test_noisy_city_right_angles */
+        run_noisy(12, 1);
+        run_noisy(50, 2);
+        run_noisy(200, 3);
+    }
     return 0;
 }
