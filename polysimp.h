@@ -8184,8 +8184,9 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  * the lines they meet; lines through fused points cannot turn on their own either. This pass
  * squares the frames in one rebuild:
  * - groups: lines meeting at vertices within alpha_max of 90 degrees (union-find over those
- *   pairs; box lines left out); a group's frame is the direction (mod 90 degrees) that more than
- *   half of its segment length already agrees on exactly, else the length-weighted mean;
+ *   pairs; box lines left out); a group's frame is the direction (mod 90 degrees) of the most
+ *   segment length agreeing exactly, the lines of the input's right angles (hold bit 2) first:
+ *   those never turn, and a merge with one takes its line;
  * - each line of a group within alpha_max of the frame turns onto it about the centre of its
  *   segments (one unit vector per group, so turned lines are exactly parallel or orthogonal),
  *   unless that takes a segment end farther than epsilon (or than before) from the line;
@@ -8197,12 +8198,12 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  *   the result is kept only if it passes psimp_partition_check and every line keeps its bound.
  * *changed: whether the partition changed; turned lines and merges are added to st. */
 static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__simplify_params *pr,
-                                            psimp_simplify_stats *st, int *changed)
+                                            psimp_simplify_stats *st, unsigned char *hold, int *changed)
 {
     psimp__simplify_work w;
     psimp__simplify_merge g;
     psimp_partition q;
-    psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL;
+    psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL, *cfix = NULL;
     double *ang = NULL, *wt = NULL, *acc = NULL, *L0 = NULL, *P0 = NULL, *lim = NULL, *msum = NULL;
     unsigned char *turn = NULL, *lockv = NULL, *lockl = NULL, *scrl = NULL, *scrv = NULL, *scrv2 = NULL, *lastl = NULL;
     size_t i, k, nl = 0, nv = 0, ns = p->segment_count, turned = 0;
@@ -8221,6 +8222,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     cl = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
     cnext = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
     gsz = PSIMP__CAST(psimp_index *, psimp__calloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    cfix = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
     segl = PSIMP__CAST(psimp_index *, psimp__calloc_array(p->alloc_ctx, ns + 1, sizeof(psimp_index)));
     ang = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(double)));
     wt = PSIMP__CAST(double *, psimp__calloc_array(p->alloc_ctx, nl + 1, sizeof(double)));
@@ -8237,7 +8239,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     scrv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     scrv2 = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     if (!scrl || !lastl || !scrv || !scrv2) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    if (!par || !cl || !cnext || !gsz || !segl || !ang || !wt || !acc || !L0 || !P0 || !lim || !msum || !turn ||
+    if (!par || !cl || !cnext || !gsz || !cfix || !segl || !ang || !wt || !acc || !L0 || !P0 || !lim || !msum || !turn ||
         !lockv || !lockl) {
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
@@ -8259,6 +8261,9 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     }
     memcpy(L0, w.L, nl * 3 * sizeof(double));
     memcpy(P0, w.P, nv * 2 * sizeof(double));
+    /* the input's right angles stay (hold bit 2, as in the rounds): their lines anchor the frames
+     * and never turn */
+    if ((r = psimp__simplify_fix_directions(p, &w, hold)) != PSIMP_OK) goto done;
     for (k = 0; k < w.npair; ++k) {
         psimp_index a = w.pair[2 * k], b = w.pair[2 * k + 1], ra, rb;
         double d = fabs(w.L[3 * a] * w.L[3 * b] + w.L[3 * a + 1] * w.L[3 * b + 1]);
@@ -8266,8 +8271,8 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         ra = psimp__simplify_find(par, a); rb = psimp__simplify_find(par, b);
         if (ra != rb) par[ra < rb ? rb : ra] = ra < rb ? ra : rb;
     }
-    /* per group (at its root): acc = sum w cos 4t, sum w sin 4t, sum w, the heaviest run of lines
-     * agreeing exactly (its weight, its direction); lines sorted by group, then direction */
+    /* per group (at its root): the heaviest run of lines agreeing exactly, its weight and its
+     * direction at acc[3], acc[4] (lines sorted by group, then direction) */
     {
         psimp__simplify_sq *e = PSIMP__CAST(psimp__simplify_sq *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp__simplify_sq)));
         size_t n = 0, a, b;
@@ -8278,14 +8283,12 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                 e[n].g = gr; e[n].i = (psimp_index)i; e[n].a = ang[i];
                 ++n;
                 gsz[gr]++;
-                acc[6 * gr] += wt[i] * cos(4.0 * ang[i]);
-                acc[6 * gr + 1] += wt[i] * sin(4.0 * ang[i]);
-                acc[6 * gr + 2] += wt[i];
             }
         r = psimp__sort(w.ctx, e, n, sizeof(*e), psimp__simplify_cmp_sq, NULL);
         for (a = 0; a < n && r == PSIMP_OK; a = b) {
             double sum = 0.0;
-            for (b = a; b < n && e[b].g == e[a].g && e[b].a - e[a].a < sqtol; ++b) sum += wt[e[b].i];
+            for (b = a; b < n && e[b].g == e[a].g && e[b].a - e[a].a < sqtol; ++b)
+                sum += (w.fixdir[e[b].i] ? 1e9 : 1.0) * wt[e[b].i];
             if (sum > acc[6 * e[a].g + 3]) { acc[6 * e[a].g + 3] = sum; acc[6 * e[a].g + 4] = e[a].a; }
         }
         psimp__free(p->alloc_ctx, e, (nl + 1) * sizeof(psimp__simplify_sq));
@@ -8308,7 +8311,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             const double *m = w.M + 6 * i, *f = acc + 6 * gr;
             double *l = w.L + 3 * i, cand[8], bestd = -2.0, na = 0.0, nb = 0.0, cx, cy, off, keep[3];
             int c4;
-            turn[i] = 0; cl[i] = (psimp_index)i; cnext[i] = (psimp_index)i;
+            turn[i] = 0; cl[i] = (psimp_index)i; cnext[i] = (psimp_index)i; cfix[i] = PSIMP_NONE;
             if (p->lines[i].is_boundary || gsz[gr] < 2 || lockl[i] || !(m[5] > 0.0)) continue;
             cand[0] = f[4]; cand[1] = f[5]; cand[2] = -f[5]; cand[3] = f[4];
             cand[4] = -f[4]; cand[5] = -f[5]; cand[6] = f[5]; cand[7] = -f[4];
@@ -8317,13 +8320,15 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                 if (d > bestd) { bestd = d; na = cand[2 * c4]; nb = cand[2 * c4 + 1]; }
             }
             if (!(bestd >= cos_amax)) continue;
+            cfix[i] = w.fixdir[i] ? (psimp_index)i : PSIMP_NONE;
+            msum[4 * i] = m[2]; msum[4 * i + 1] = m[4]; msum[4 * i + 2] = m[5]; msum[4 * i + 3] = wt[i];
+            if (w.fixdir[i]) { turn[i] = 1; continue; } /* in the frame as it is: merges only */
             memcpy(keep, l, sizeof(keep));
             cx = m[2] / m[5]; cy = m[4] / m[5];
             off = l[0] * cx + l[1] * cy + l[2];
             l[0] = na; l[1] = nb; l[2] = off - na * cx - nb * cy;
             if (!(psimp__simplify_farthest(p, l, i) <= lim[i])) { memcpy(l, keep, sizeof(keep)); continue; }
             turn[i] = 1;
-            msum[4 * i] = m[2]; msum[4 * i + 1] = m[4]; msum[4 * i + 2] = m[5]; msum[4 * i + 3] = wt[i];
             ++turned;
         }
         /* turned lines meeting near-parallel: merge into clusters whose fitted line keeps every
@@ -8335,9 +8340,14 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             if (!turn[a] || !turn[b] || !(fabs(w.L[3 * a] * w.L[3 * b + 1] - w.L[3 * a + 1] * w.L[3 * b]) < pr->sin_amax)) continue;
             ra = psimp__simplify_find(cl, a); rb = psimp__simplify_find(cl, b);
             if (ra == rb) continue;
+            if (cfix[ra] != PSIMP_NONE && cfix[rb] != PSIMP_NONE) continue; /* two anchors */
             na = w.L[3 * ra]; nb = w.L[3 * ra + 1];
             c = -(na * (msum[4 * ra] + msum[4 * rb]) + nb * (msum[4 * ra + 1] + msum[4 * rb + 1])) /
                 (msum[4 * ra + 2] + msum[4 * rb + 2]);
+            if (cfix[ra] != PSIMP_NONE || cfix[rb] != PSIMP_NONE) { /* the anchor's line, as it is */
+                const double *fl = L0 + 3 * (cfix[ra] != PSIMP_NONE ? cfix[ra] : cfix[rb]);
+                na = fl[0]; nb = fl[1]; c = fl[2];
+            }
             for (pass = 0; pass < 2 && ok; ++pass) {
                 x = pass ? rb : ra;
                 do {
@@ -8351,6 +8361,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             {
                 psimp_index root = ra < rb ? ra : rb, other = ra < rb ? rb : ra, t = cnext[ra];
                 cl[other] = root;
+                cfix[root] = cfix[ra] != PSIMP_NONE ? cfix[ra] : cfix[rb];
                 cnext[ra] = cnext[rb]; cnext[rb] = t;
                 msum[4 * root] = msum[4 * ra] + msum[4 * rb]; msum[4 * root + 1] = msum[4 * ra + 1] + msum[4 * rb + 1];
                 msum[4 * root + 2] = msum[4 * ra + 2] + msum[4 * rb + 2]; msum[4 * root + 3] = msum[4 * ra + 3] + msum[4 * rb + 3];
@@ -8368,8 +8379,9 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                 psimp_index a = w.pair[2 * k], b = w.pair[2 * k + 1], ra, rb, x, back;
                 if (!turn[a] || !turn[b] || !(fabs(w.L[3 * a] * w.L[3 * b + 1] - w.L[3 * a + 1] * w.L[3 * b]) < pr->sin_amax)) continue;
                 ra = psimp__simplify_find(cl, a); rb = psimp__simplify_find(cl, b);
-                if (ra == rb) continue;
+                if (ra == rb || (cfix[ra] != PSIMP_NONE && cfix[rb] != PSIMP_NONE)) continue;
                 back = msum[4 * ra + 3] < msum[4 * rb + 3] || (msum[4 * ra + 3] == msum[4 * rb + 3] && ra > rb) ? ra : rb;
+                if (cfix[back] != PSIMP_NONE) back = back == ra ? rb : ra; /* anchors stay in */
                 x = back;
                 do {
                     turn[x] = 0; --turned;
@@ -8395,6 +8407,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         g.lockv = scrv; g.lockl = scrl;
         g.lastv = scrv2; g.lastl = lastl;
         g.keepdir_l = turn;
+        g.carry_l = hold;
         for (i = 0; i < nl; ++i)
             if (turn[i] && psimp__simplify_find(cl, (psimp_index)i) != (psimp_index)i)
                 psimp__simplify_unite_lines(&g, (psimp_index)i, psimp__simplify_find(cl, (psimp_index)i));
@@ -8438,6 +8451,10 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                         lockl[segl[q.line_segments[q.lines[d[m]].segment_first + k]]] = 1;
             }
             if (r == PSIMP_OK && far == 0) {
+                if (hold && g.carried_l) { /* the flags follow their lines */
+                    memset(hold, 0, nl);
+                    memcpy(hold, g.carried_l, q.line_count);
+                }
                 psimp__simplify_adopt(p, &q);
                 memset(&q, 0, sizeof(q));
                 st->squared_lines += turned;
@@ -8465,6 +8482,7 @@ done:
     psimp__free(p->alloc_ctx, cl, (nl + 1) * sizeof(psimp_index));
     psimp__free(p->alloc_ctx, cnext, (nl + 1) * sizeof(psimp_index));
     psimp__free(p->alloc_ctx, gsz, (nl + 1) * sizeof(psimp_index));
+    psimp__free(p->alloc_ctx, cfix, (nl + 1) * sizeof(psimp_index));
     psimp__free(p->alloc_ctx, segl, (ns + 1) * sizeof(psimp_index));
     psimp__free(p->alloc_ctx, ang, (nl + 1) * sizeof(double));
     psimp__free(p->alloc_ctx, wt, (nl + 1) * sizeof(double));
@@ -8559,7 +8577,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     if (r == PSIMP_OK && pr.lambda2 > 0.0) {
         int pass, ch = 1;
         for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch && r == PSIMP_OK; ++pass)
-            r = psimp__simplify_rectify(p, &pr, &st, &ch);
+            r = psimp__simplify_rectify(p, &pr, &st, hold, &ch);
     }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
         psimp_result re = psimp_simplify_energy(p, opt, &e, NULL);
