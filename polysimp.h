@@ -8165,6 +8165,10 @@ done:
 #define PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS 10
 /* Rectify passes at most: a pass's merges bring lines together that the next one can square. */
 #define PSIMP__SIMPLIFY_RECTIFY_PASSES 3
+/* Lines of one frame, as the descent leaves them, lie within a degree or so of each other; two
+ * nearby frames (blocks turned a little against each other) differ by more: a gap this fraction
+ * of alpha_max between the directions of a group's lines splits it into two frames. */
+#define PSIMP__SIMPLIFY_FRAME_GAP 0.15
 
 /* Lines by group, then direction (the frame of each group). */
 typedef struct psimp__simplify_sq { psimp_index g, i; double a; } psimp__simplify_sq;
@@ -8183,10 +8187,12 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  * direction sends their vertex to infinity, so the guard holds them, and with them the corners of
  * the lines they meet; lines through fused points cannot turn on their own either. This pass
  * squares the frames in one rebuild:
- * - groups: lines meeting at vertices within alpha_max of 90 degrees (union-find over those
- *   pairs; box lines left out); a group's frame is the direction (mod 90 degrees) of the most
- *   segment length agreeing exactly, the lines of the input's right angles (hold bit 2) first:
- *   those never turn, and a merge with one takes its line;
+ * - frames: lines meeting at vertices within alpha_max of 90 degrees are grouped (union-find
+ *   over those pairs; box lines left out), and a group splits where the directions of its lines
+ *   (mod 90 degrees) leave a gap (PSIMP__SIMPLIFY_FRAME_GAP): blocks turned a little against
+ *   each other are two frames. A frame's direction is that of the lines agreeing exactly with
+ *   half its segment length or more, else the length-weighted mean; the lines of the input's
+ *   right angles (hold bit 2) weigh most, never turn, and a merge with one takes its line;
  * - each line of a group within alpha_max of the frame turns onto it about the centre of its
  *   segments (one unit vector per group, so turned lines are exactly parallel or orthogonal),
  *   unless that takes a segment end farther than epsilon (or than before) from the line;
@@ -8194,8 +8200,11 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  *   line of that direction fitted to all their segments (M_f = sum) when every segment end stays
  *   within those bounds; where that fails, the lighter side is left as it was;
  * - the rebuild (merges, propagation, the polish translating turned lines through their fused
- *   points) decides: the lines around its bad spots are left as they were and it is redone, and
- *   the result is kept only if it passes psimp_partition_check and every line keeps its bound.
+ *   points) decides: the lines through its bad spots are left as they were and it is redone
+ *   (when that leaves out nothing more: the faces around the spots, then the whole frames of
+ *   those lines, then a ring of faces more), and the result is kept only if it passes
+ *   psimp_partition_check and every line keeps its bound (a line a fused point dragged off its
+ *   segments leaves out the lines defining that point).
  * *changed: whether the partition changed; turned lines and merges are added to st. */
 static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__simplify_params *pr,
                                             psimp_simplify_stats *st, unsigned char *hold, int *changed)
@@ -8205,7 +8214,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     psimp_partition q;
     psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL, *cfix = NULL;
     double *ang = NULL, *wt = NULL, *acc = NULL, *L0 = NULL, *P0 = NULL, *lim = NULL, *msum = NULL;
-    unsigned char *turn = NULL, *lockv = NULL, *lockl = NULL, *scrl = NULL, *scrv = NULL, *scrv2 = NULL, *lastl = NULL;
+    unsigned char *turn = NULL, *lockl = NULL, *scrl = NULL, *scrv = NULL, *scrv2 = NULL, *lastl = NULL;
     size_t i, k, nl = 0, nv = 0, ns = p->segment_count, turned = 0;
     int attempt;
     psimp_result r;
@@ -8232,15 +8241,14 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     lim = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(double)));
     msum = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, nl + 1, 4 * sizeof(double)));
     turn = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
-    lockv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     scrl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     lastl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     scrv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     scrv2 = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     if (!scrl || !lastl || !scrv || !scrv2) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    if (!par || !cl || !cnext || !gsz || !cfix || !segl || !ang || !wt || !acc || !L0 || !P0 || !lim || !msum || !turn ||
-        !lockv || !lockl) {
+    if (!par || !cl || !cnext || !gsz || !cfix || !segl || !ang || !wt || !acc || !L0 || !P0 || !lim || !msum ||
+        !turn || !lockl) {
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
     }
@@ -8271,20 +8279,40 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         ra = psimp__simplify_find(par, a); rb = psimp__simplify_find(par, b);
         if (ra != rb) par[ra < rb ? rb : ra] = ra < rb ? ra : rb;
     }
-    /* per group (at its root): the heaviest run of lines agreeing exactly, its weight and its
-     * direction at acc[3], acc[4] (lines sorted by group, then direction) */
+    /* a group splits into frames where the directions of its lines (mod 90 degrees, sorted) leave
+     * a gap wider than PSIMP__SIMPLIFY_FRAME_GAP alpha_max; per frame (at acc of its first line,
+     * whose index becomes the frame's id in par): the length-weighted sums of cos 4t and sin 4t,
+     * the total, and the heaviest run of lines agreeing exactly (its weight, its direction) */
     {
         psimp__simplify_sq *e = PSIMP__CAST(psimp__simplify_sq *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp__simplify_sq)));
-        size_t n = 0, a, b;
+        size_t n = 0, a, b, ga, gb;
+        const double gap = PSIMP__SIMPLIFY_FRAME_GAP * asin(pr->sin_amax);
         if (!e) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         for (i = 0; i < nl; ++i)
             if (!p->lines[i].is_boundary) {
-                psimp_index gr = psimp__simplify_find(par, (psimp_index)i);
-                e[n].g = gr; e[n].i = (psimp_index)i; e[n].a = ang[i];
+                e[n].g = psimp__simplify_find(par, (psimp_index)i); e[n].i = (psimp_index)i; e[n].a = ang[i];
                 ++n;
-                gsz[gr]++;
             }
         r = psimp__sort(w.ctx, e, n, sizeof(*e), psimp__simplify_cmp_sq, NULL);
+        for (ga = 0; ga < n && r == PSIMP_OK; ga = gb) {
+            psimp_index first = e[ga].i;
+            for (gb = ga; gb < n && e[gb].g == e[ga].g; ++gb) {}
+            for (a = ga; a < gb; ++a) { /* frames: the wrap at 90 degrees joins the last to the first */
+                if (a > ga && e[a].a - e[a - 1].a > gap) first = e[a].i;
+                e[a].g = first;
+            }
+            if (e[gb - 1].g != e[ga].g && e[ga].a + quarter - e[gb - 1].a <= gap)
+                for (a = gb; a-- > ga && e[a].g == e[gb - 1].g;) e[a].g = e[ga].g;
+        }
+        for (a = 0; a < n; ++a) {
+            double wa = (w.fixdir[e[a].i] ? 1e9 : 1.0) * wt[e[a].i];
+            psimp_index fr = e[a].g;
+            par[e[a].i] = fr;
+            gsz[fr]++;
+            acc[6 * fr] += wa * cos(4.0 * e[a].a);
+            acc[6 * fr + 1] += wa * sin(4.0 * e[a].a);
+            acc[6 * fr + 2] += wa;
+        }
         for (a = 0; a < n && r == PSIMP_OK; a = b) {
             double sum = 0.0;
             for (b = a; b < n && e[b].g == e[a].g && e[b].a - e[a].a < sqtol; ++b)
@@ -8294,10 +8322,10 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         psimp__free(p->alloc_ctx, e, (nl + 1) * sizeof(psimp__simplify_sq));
         if (r != PSIMP_OK) goto done;
     }
-    for (i = 0; i < nl; ++i) { /* the frame: (u, v) at acc[4], acc[5] of each root */
+    for (i = 0; i < nl; ++i) { /* the frame: (u, v) at acc[4], acc[5] of each frame's id */
         double t;
         if (par[i] != (psimp_index)i || gsz[i] < 2) continue;
-        t = acc[6 * i + 4];
+        t = acc[6 * i + 3] >= 0.5 * acc[6 * i + 2] ? acc[6 * i + 4] : 0.25 * atan2(acc[6 * i + 1], acc[6 * i]);
         acc[6 * i + 4] = cos(t); acc[6 * i + 5] = sin(t);
     }
     for (attempt = 0; attempt <= PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS; ++attempt) {
@@ -8468,11 +8496,27 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         }
         psimp__simplify_partition_release(&q);
         memset(&q, 0, sizeof(q));
-        {
+        if (bad > 0) { /* the lines through the spots, else the faces around them, else the frames
+                        * of those lines, else a ring of faces more: whichever first leaves out more */
             size_t grew = 0;
             for (i = 0; i < nl; ++i) { grew += lastl[i] && !lockl[i]; lockl[i] = (unsigned char)(lockl[i] | lastl[i]); }
-            if (grew == 0 && bad > 0) /* no new line through a spot: the faces around them */
-                for (i = 0; i < nl; ++i) lockl[i] = (unsigned char)(lockl[i] | scrl[i]);
+            if (grew == 0)
+                for (i = 0; i < nl; ++i) { grew += scrl[i] && !lockl[i]; lockl[i] = (unsigned char)(lockl[i] | scrl[i]); }
+            if (grew == 0) { /* turn is free until the next attempt: it marks frames here */
+                memset(turn, 0, nl);
+                for (i = 0; i < nl; ++i) if (lastl[i]) turn[psimp__simplify_find(par, (psimp_index)i)] = 1;
+                for (i = 0; i < nl; ++i)
+                    if (!p->lines[i].is_boundary && turn[psimp__simplify_find(par, (psimp_index)i)] && !lockl[i]) {
+                        lockl[i] = 1;
+                        ++grew;
+                    }
+            }
+            if (grew == 0) {
+                memcpy(lastl, lockl, nl);
+                psimp__simplify_dilate_locks(p, scrv, lockl);
+                for (i = 0; i < nl; ++i) grew += lockl[i] && !lastl[i];
+            }
+            if (grew == 0) break; /* nothing left to leave out: the pass changes nothing */
         }
     }
 done:
@@ -8492,7 +8536,6 @@ done:
     psimp__free(p->alloc_ctx, lim, (nl + 1) * sizeof(double));
     psimp__free(p->alloc_ctx, msum, (nl + 1) * 4 * sizeof(double));
     psimp__free(p->alloc_ctx, turn, nl + 1);
-    psimp__free(p->alloc_ctx, lockv, nv + 1);
     psimp__free(p->alloc_ctx, lockl, nl + 1);
     psimp__free(p->alloc_ctx, scrl, nl + 1);
     psimp__free(p->alloc_ctx, lastl, nl + 1);
