@@ -10151,7 +10151,7 @@ typedef struct psimp__laz_ac {
     int bad;
 } psimp__laz_ac;
 
-static void psimp__laz_renorm_slow(psimp__laz_ac *a)
+PSIMP__LAZ_INLINE void psimp__laz_renorm_slow(psimp__laz_ac *a)
 {
     if (!a->length) { a->bad = 1; a->length = 0xFFFFFFFFu; a->value = 0; return; }
     do { /* bound: length is non-zero and below 2^24, so at most 3 shifts */
@@ -10175,6 +10175,23 @@ PSIMP__LAZ_INLINE void psimp__laz_renorm(psimp__laz_ac *a)
         } while (a->length < PSIMP__LAZ_MINLEN);
         if (a->value >= a->length) { a->bad = 1; a->value = a->length - 1; }
     } else psimp__laz_renorm_slow(a);
+}
+/* After a decode step: length back to 2^24 or more. Whether a step renormalises is close to a
+ * coin toss, so with 3 bytes left the byte count comes from the leading zeros, without a branch. */
+PSIMP__LAZ_INLINE void psimp__laz_norm(psimp__laz_ac *a)
+{
+#if defined(__GNUC__) || defined(__clang__)
+    if (a->length && a->end - a->p >= 3) {
+        unsigned s = 8u * ((unsigned)__builtin_clz(a->length) >> 3); /* bits to read: 0, 8, 16 or 24 */
+        uint32_t b = ((uint32_t)a->p[0] << 16) | ((uint32_t)a->p[1] << 8) | a->p[2];
+        a->value = (a->value << s) | (b >> (24 - s));
+        a->length <<= s;
+        a->p += s >> 3;
+        if (a->value >= a->length) { a->bad = 1; a->value = a->length - 1; }
+        return;
+    }
+#endif
+    if (a->length < PSIMP__LAZ_MINLEN) psimp__laz_renorm(a);
 }
 
 static void psimp__laz_ac_init(psimp__laz_ac *a, const unsigned char *p, const unsigned char *end)
@@ -10208,28 +10225,40 @@ static void psimp__laz_bit_update(psimp__laz_bit *m)
     if (m->cycle > 64) m->cycle = 64;
     m->until = m->cycle;
 }
-static inline unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *m)
+PSIMP__LAZ_INLINE unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *m)
 {
     uint32_t x = m->p0 * (a->length >> PSIMP__LAZ_BM_SHIFT);
     unsigned sym = a->value >= x;
     if (!sym) { a->length = x; ++m->c0; }
     else { a->value -= x; a->length -= x; }
-    if (a->length < PSIMP__LAZ_MINLEN) psimp__laz_renorm(a);
+    psimp__laz_norm(a);
     if (--m->until == 0) psimp__laz_bit_update(m);
     return sym;
 }
 
-/* Adaptive model of n symbols (2..2048); above 2 symbols a table narrows the search. Distribution
- * and count of a symbol sit side by side in 16 bits each (the distribution is below 2^15, a count
- * below 2^15 plus one update cycle), so a decode touches one cache line of them. */
+/* Adaptive model of n symbols (2..2048); above 2 symbols a table of slices of the distribution
+ * finds the symbol. Distribution and count of a symbol sit side by side in 16 bits each (the
+ * distribution is below 2^15, a count below 2^15 plus one update cycle), so a decode touches one
+ * cache line of them; two end marks (PSIMP__LAZ_END) follow the last symbol. A slice that meets
+ * at most two symbols holds the first one and the distribution values around it, so that a
+ * decode reads one slice and compares once; a slice that meets more holds the range to search
+ * (lo | PSIMP__LAZ_SEARCH, then the last symbol in d0). */
+#define PSIMP__LAZ_END 0xFFFFu    /* above every distribution value and every quotient of a decode */
+#define PSIMP__LAZ_SEARCH 0x8000u /* above every symbol index */
+typedef struct psimp__laz_slot { uint16_t lo, d0, d1, d2; } psimp__laz_slot;
 typedef struct psimp__laz_model {
-    uint16_t *dc, *tab; /* one block: dc[2k] the distribution, dc[2k + 1] the count of symbol k; tab[tsize + 2] */
+    psimp__laz_slot *slot; /* one block: slot[tsize + 1], then dc, then the scratch tab */
+    uint16_t *dc, *tab;    /* dc[2k] the distribution, dc[2k + 1] the count of symbol k, 2n + 4 in all; tab[tsize + 1] */
     uint32_t n, tshift, tsize, total, cycle, until, gen;
 } psimp__laz_model;
 
-static size_t psimp__laz_model_words(const psimp__laz_model *m) { return 2 * (size_t)m->n + (m->tsize ? m->tsize + 2 : 0); }
+static size_t psimp__laz_model_bytes(const psimp__laz_model *m)
+{
+    return (2 * (size_t)m->n + 4) * sizeof(uint16_t) + (m->tsize ? (m->tsize + 1) * (sizeof(psimp__laz_slot) + sizeof(uint16_t)) : 0);
+}
 static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint32_t n)
 {
+    unsigned char *b;
     memset(m, 0, sizeof(*m));
     m->n = n;
     if (n > 2) {
@@ -10238,38 +10267,57 @@ static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint3
         m->tsize = 1u << tb;
         m->tshift = PSIMP__LAZ_DM_SHIFT - tb;
     }
-    m->dc = PSIMP__CAST(uint16_t *, psimp__alloc_array(ctx, psimp__laz_model_words(m), sizeof(uint16_t)));
-    if (!m->dc) return PSIMP_ERR_OUT_OF_MEMORY;
-    m->tab = m->tsize ? m->dc + 2 * (size_t)n : NULL;
+    b = PSIMP__CAST(unsigned char *, psimp__alloc(ctx, psimp__laz_model_bytes(m)));
+    if (!b) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (m->tsize) { /* the slots first: the block's alignment is theirs */
+        m->slot = PSIMP__CAST(psimp__laz_slot *, (void *)b);
+        b += (m->tsize + 1) * sizeof(psimp__laz_slot);
+    }
+    m->dc = PSIMP__CAST(uint16_t *, (void *)b);
+    m->tab = m->tsize ? m->dc + 2 * (size_t)n + 4 : NULL;
+    m->dc[2 * n] = m->dc[2 * n + 2] = PSIMP__LAZ_END;
+    m->dc[2 * n + 1] = m->dc[2 * n + 3] = 0;
     return PSIMP_OK;
 }
 static void psimp__laz_model_free(void *ctx, psimp__laz_model *m)
 {
-    if (m->dc) psimp__free(ctx, m->dc, psimp__laz_model_words(m) * sizeof(uint16_t));
-    m->dc = NULL;
+    void *b = m->slot ? (void *)m->slot : (void *)m->dc;
+    if (m->dc) psimp__free(ctx, b, psimp__laz_model_bytes(m));
+    m->dc = NULL; m->slot = NULL; m->tab = NULL;
+}
+/* The slices from the distribution: tab[t] first counts the symbols (other than 0) that start in
+ * slice t; running sums then give each slice's first and last symbol. */
+static void psimp__laz_model_slots(psimp__laz_model *m)
+{
+    const uint16_t *dc = m->dc;
+    uint16_t *h = m->tab;
+    uint32_t k, t, lo = 0, sh = m->tshift;
+    memset(h, 0, (m->tsize + 1) * sizeof(uint16_t));
+    for (k = 1; k < m->n; ++k) h[dc[2 * k] >> sh]++;
+    for (t = 0; t <= m->tsize; ++t) {
+        uint32_t hi = lo + h[t];
+        psimp__laz_slot *e = &m->slot[t];
+        if (hi - lo <= 1) {
+            e->lo = (uint16_t)lo;
+            e->d0 = dc[2 * lo]; e->d1 = dc[2 * lo + 2]; e->d2 = dc[2 * lo + 4];
+        } else {
+            e->lo = (uint16_t)(lo | PSIMP__LAZ_SEARCH);
+            e->d0 = (uint16_t)hi; e->d1 = e->d2 = 0;
+        }
+        lo = hi;
+    }
 }
 static void psimp__laz_model_update(psimp__laz_model *m)
 {
-    uint32_t k, sum = 0, s = 0, scale;
+    uint32_t k, sum = 0, scale;
     uint16_t *dc = m->dc;
     if ((m->total += m->cycle) > (1u << PSIMP__LAZ_DM_SHIFT)) {
         m->total = 0;
         for (k = 0; k < m->n; ++k) m->total += (dc[2 * k + 1] = (uint16_t)((dc[2 * k + 1] + 1u) >> 1));
     }
     scale = 0x80000000u / m->total;
-    if (!m->tsize) {
-        for (k = 0; k < m->n; ++k) { dc[2 * k] = (uint16_t)((scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT)); sum += dc[2 * k + 1]; }
-    } else {
-        for (k = 0; k < m->n; ++k) {
-            uint32_t w, d = (scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT);
-            dc[2 * k] = (uint16_t)d;
-            sum += dc[2 * k + 1];
-            w = d >> m->tshift;
-            while (s < w) m->tab[++s] = (uint16_t)(k - 1);
-        }
-        m->tab[0] = 0;
-        while (s <= m->tsize) m->tab[++s] = (uint16_t)(m->n - 1);
-    }
+    for (k = 0; k < m->n; ++k) { dc[2 * k] = (uint16_t)((scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT)); sum += dc[2 * k + 1]; }
+    if (m->tsize) psimp__laz_model_slots(m);
     m->cycle = (5 * m->cycle) >> 2;
     k = (m->n + 6) << 3;
     if (m->cycle > k) m->cycle = k;
@@ -10287,20 +10335,30 @@ static void psimp__laz_model_init(psimp__laz_model *m)
 PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
 {
     uint32_t n, sym, x, y = a->length;
-    const uint16_t *dc = m->dc;
+    uint16_t *dc = m->dc;
     a->length >>= PSIMP__LAZ_DM_SHIFT;
-    if (m->tab) {
+    if (m->slot) {
+        /* value < length keeps dv below 2^15 + 2^7, in slice tsize at most; the clamp is cheap insurance */
         uint32_t dv = a->value / a->length, t = dv >> m->tshift;
+        const psimp__laz_slot *e;
         if (t > m->tsize) t = m->tsize;
-        sym = m->tab[t];
-        n = m->tab[t + 1] + 1u;
-        while (n > sym + 1) {
-            uint32_t k = (sym + n) >> 1;
-            if (dc[2 * k] > dv) n = k;
-            else sym = k;
+        e = &m->slot[t];
+        if (!(e->lo & PSIMP__LAZ_SEARCH)) { /* the symbol is lo or lo + 1: one comparison, no branch */
+            uint32_t up = dv >= e->d1, yd = up ? e->d2 : e->d1;
+            sym = e->lo + up;
+            x = (up ? e->d1 : e->d0) * a->length;
+            y = yd != PSIMP__LAZ_END ? yd * a->length : y;
+        } else {
+            sym = e->lo & (PSIMP__LAZ_SEARCH - 1u);
+            n = e->d0 + 1u;
+            while (n > sym + 1) {
+                uint32_t k = (sym + n) >> 1;
+                if (dc[2 * k] > dv) n = k;
+                else sym = k;
+            }
+            x = dc[2 * sym] * a->length;
+            if (sym != m->n - 1) y = dc[2 * sym + 2] * a->length;
         }
-        x = dc[2 * sym] * a->length;
-        if (sym != m->n - 1) y = dc[2 * sym + 2] * a->length;
     } else {
         uint32_t k;
         x = sym = 0;
@@ -10314,24 +10372,28 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
     }
     a->value -= x;
     a->length = y - x;
-    if (a->length < PSIMP__LAZ_MINLEN) psimp__laz_renorm(a);
+    psimp__laz_norm(a);
     ++m->dc[2 * sym + 1];
     if (--m->until == 0) psimp__laz_model_update(m);
     return sym;
 }
-/* `bits` raw bits (at most 32), low 16 first when more than 19. */
-static uint32_t psimp__laz_raw(psimp__laz_ac *a, unsigned bits)
+/* At most 19 raw bits. */
+PSIMP__LAZ_INLINE uint32_t psimp__laz_raw19(psimp__laz_ac *a, unsigned bits)
 {
-    uint32_t sym, lo;
-    if (bits > 19) {
-        lo = psimp__laz_raw(a, 16);
-        return (psimp__laz_raw(a, bits - 16) << 16) | lo;
-    }
+    uint32_t sym;
     a->length >>= bits;
     sym = a->value / a->length;
     a->value -= a->length * sym;
-    if (a->length < PSIMP__LAZ_MINLEN) psimp__laz_renorm(a);
+    psimp__laz_norm(a);
     return sym;
+}
+/* `bits` raw bits (at most 32), low 16 first when more than 19. */
+PSIMP__LAZ_INLINE uint32_t psimp__laz_raw(psimp__laz_ac *a, unsigned bits)
+{
+    uint32_t lo;
+    if (bits <= 19) return psimp__laz_raw19(a, bits);
+    lo = psimp__laz_raw19(a, 16);
+    return (psimp__laz_raw19(a, bits - 16) << 16) | lo;
 }
 
 /* Two's-complement reading of a uint32 (no implementation-defined conversion). */
@@ -10405,8 +10467,7 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_ic_dec(psimp__laz_ac *a, psimp__laz_ic *ic
             c = (c << k1) | psimp__laz_raw(a, k1);
         }
         /* c in [0, 2^k) stands for [-(2^k - 1), -2^(k-1)] and [2^(k-1) + 1, 2^k] */
-        if (c >= (1u << (k - 1))) c += 1;
-        else c -= (uint32_t)((((uint64_t)1) << k) - 1);
+        c = c + 1u - ((0u - (uint32_t)(c < (1u << (k - 1)))) & (1u << k)); /* no branch: the sign is a coin toss */
     } else c = 0x80000000u; /* the minimum of 32 bits */
     real = pred + c;
     if (ic->range) {
@@ -10427,32 +10488,21 @@ static void psimp__laz_put64(unsigned char *p, uint64_t v) { psimp__laz_put32(p,
 /* Running median of the last five values (the x and y predictors). */
 typedef struct psimp__laz_med5 { int32_t v[5]; int high; } psimp__laz_med5;
 static void psimp__laz_med5_init(psimp__laz_med5 *m) { memset(m->v, 0, sizeof(m->v)); m->high = 1; }
-static void psimp__laz_med5_add(psimp__laz_med5 *m, int32_t x)
+/* The five stay sorted; x replaces the largest after a value went low (high set), else the
+ * smallest, and goes to its place among the other four: min/max without branches. */
+PSIMP__LAZ_INLINE int32_t psimp__laz_min32(int32_t a, int32_t b) { return a < b ? a : b; }
+PSIMP__LAZ_INLINE int32_t psimp__laz_max32(int32_t a, int32_t b) { return a < b ? b : a; }
+PSIMP__LAZ_INLINE void psimp__laz_med5_add(psimp__laz_med5 *m, int32_t x)
 {
     int32_t *v = m->v;
-    if (m->high) {
-        if (x < v[2]) {
-            v[4] = v[3]; v[3] = v[2];
-            if (x < v[0]) { v[2] = v[1]; v[1] = v[0]; v[0] = x; }
-            else if (x < v[1]) { v[2] = v[1]; v[1] = x; }
-            else v[2] = x;
-        } else {
-            if (x < v[3]) { v[4] = v[3]; v[3] = x; }
-            else v[4] = x;
-            m->high = 0;
-        }
-    } else {
-        if (v[2] < x) {
-            v[0] = v[1]; v[1] = v[2];
-            if (v[4] < x) { v[2] = v[3]; v[3] = v[4]; v[4] = x; }
-            else if (v[3] < x) { v[2] = v[3]; v[3] = x; }
-            else v[2] = x;
-        } else {
-            if (v[1] < x) { v[0] = v[1]; v[1] = x; }
-            else v[0] = x;
-            m->high = 1;
-        }
-    }
+    const int32_t *o = v + (m->high ? 0 : 1);
+    int32_t a0 = o[0], a1 = o[1], a2 = o[2], a3 = o[3], v2 = v[2];
+    m->high = m->high ? x < v2 : !(v2 < x);
+    v[0] = psimp__laz_min32(a0, x);
+    v[1] = psimp__laz_min32(a1, psimp__laz_max32(a0, x));
+    v[2] = psimp__laz_min32(a2, psimp__laz_max32(a1, x));
+    v[3] = psimp__laz_min32(a3, psimp__laz_max32(a2, x));
+    v[4] = psimp__laz_max32(a3, x);
 }
 
 /* Return number r and number of returns n -> which of 16 predictors (map) and 8 heights (level). */
@@ -10588,7 +10638,7 @@ static psimp__laz_model *psimp__laz_p10_lazy(void *ctx, psimp__laz_p10 *s, int w
     if (m->gen != s->gen) { psimp__laz_model_init(m); m->gen = s->gen; }
     return m;
 }
-static psimp_result psimp__laz_p10_read(void *ctx, psimp__laz_ac *a, psimp__laz_p10 *s, unsigned char *item)
+PSIMP__LAZ_INLINE psimp_result psimp__laz_p10_read(void *ctx, psimp__laz_ac *a, psimp__laz_p10 *s, unsigned char *item)
 {
     unsigned char *l = s->last;
     uint32_t cv = psimp__laz_sym(a, &s->changed), d, kb;
@@ -10645,7 +10695,7 @@ static void psimp__laz_gps_init(psimp__laz_gps *s, const unsigned char *item)
     s->lt[0] = psimp__io_le64(item);
     s->lt[1] = s->lt[2] = s->lt[3] = 0;
 }
-static void psimp__laz_gps_full(psimp__laz_ac *a, psimp__laz_gps *s)
+PSIMP__LAZ_INLINE void psimp__laz_gps_full(psimp__laz_ac *a, psimp__laz_gps *s)
 {
     uint32_t hi = psimp__laz_ic_dec(a, &s->ic, (uint32_t)(s->lt[s->last] >> 32), 8);
     s->next = (s->next + 1) & 3u;
@@ -10656,7 +10706,7 @@ static void psimp__laz_gps_full(psimp__laz_ac *a, psimp__laz_gps *s)
 }
 /* The codes below UNCHANGED other than 1: the difference as a multiple of the last one (0: an
  * outlier, coded alone), plus a correction. Shared by gpstime11 and point14's time layer. */
-static void psimp__laz_gps_mul(psimp__laz_ac *a, psimp__laz_gps *s, unsigned L, uint32_t mul)
+PSIMP__LAZ_INLINE void psimp__laz_gps_mul(psimp__laz_ac *a, psimp__laz_gps *s, unsigned L, uint32_t mul)
 {
     uint32_t ld = (uint32_t)s->ld[L];
     int32_t d;
@@ -10674,7 +10724,7 @@ static void psimp__laz_gps_mul(psimp__laz_ac *a, psimp__laz_gps *s, unsigned L, 
     if (extreme && ++s->mec[L] > 3) { s->ld[L] = d; s->mec[L] = 0; }
     s->lt[L] += (uint64_t)(int64_t)d;
 }
-static void psimp__laz_gps_read(psimp__laz_ac *a, psimp__laz_gps *s, unsigned char *item)
+PSIMP__LAZ_INLINE void psimp__laz_gps_read(psimp__laz_ac *a, psimp__laz_gps *s, unsigned char *item)
 {
     int guard;
     for (guard = 0;; ++guard) {
@@ -10715,7 +10765,7 @@ static void psimp__laz_rgb_init(psimp__laz_rgb *s, const unsigned char *item)
 static unsigned psimp__laz_fold(int v) { return (unsigned)(v < 0 ? v + 256 : v > 255 ? v - 256 : v); }
 static int psimp__laz_clamp(int v) { return v <= 0 ? 0 : v >= 255 ? 255 : v; }
 /* The colour of item from the last one l (updated), with the models used and d[6]. */
-static void psimp__laz_rgb_dec(psimp__laz_ac *a, psimp__laz_model *used, psimp__laz_model *d, unsigned *l, unsigned char *item)
+PSIMP__LAZ_INLINE void psimp__laz_rgb_dec(psimp__laz_ac *a, psimp__laz_model *used, psimp__laz_model *d, unsigned *l, unsigned char *item)
 {
     unsigned sym = psimp__laz_sym(a, used), c[3];
     int diff;
@@ -10741,7 +10791,7 @@ static void psimp__laz_rgb_dec(psimp__laz_ac *a, psimp__laz_model *used, psimp__
     }
     for (diff = 0; diff < 3; ++diff) { l[diff] = c[diff]; psimp__laz_put16(item + 2 * diff, c[diff]); }
 }
-static void psimp__laz_rgb_read(psimp__laz_ac *a, psimp__laz_rgb *s, unsigned char *item)
+PSIMP__LAZ_INLINE void psimp__laz_rgb_read(psimp__laz_ac *a, psimp__laz_rgb *s, unsigned char *item)
 {
     psimp__laz_rgb_dec(a, &s->used, s->d, s->last, item);
 }
@@ -10753,7 +10803,7 @@ static void psimp__laz_byte_init(psimp__laz_byte *s, const unsigned char *item)
     for (i = 0; i < s->n; ++i) psimp__laz_model_init(&s->m[i]);
     memcpy(s->last, item, s->n);
 }
-static void psimp__laz_byte_read(psimp__laz_ac *a, psimp__laz_byte *s, unsigned char *item)
+PSIMP__LAZ_INLINE void psimp__laz_byte_read(psimp__laz_ac *a, psimp__laz_byte *s, unsigned char *item)
 {
     unsigned i;
     for (i = 0; i < s->n; ++i) s->last[i] = (unsigned char)(s->last[i] + psimp__laz_sym(a, &s->m[i]));
@@ -11436,19 +11486,23 @@ static void psimp__laz_chunk_init(psimp__laz *z, const unsigned char *rec)
 /* Decodes the next record of the chunk into rec. */
 static psimp_result psimp__laz_next(psimp__laz *z, unsigned char *rec)
 {
+    /* the coder's state in a local for the point, so that it lives in registers, not behind
+     * the item bytes' stores (which may alias it) */
+    psimp__laz_ac ac = z->ac;
     unsigned i;
     for (i = 0; i < z->nitems; ++i) {
         unsigned char *q = rec + z->off[i];
         switch (z->type[i]) {
         case PSIMP__LAZ_POINT10:
-            if (psimp__laz_p10_read(z->ctx, &z->ac, z->p10, q)) return PSIMP_ERR_OUT_OF_MEMORY;
+            if (psimp__laz_p10_read(z->ctx, &ac, z->p10, q)) { z->ac = ac; return PSIMP_ERR_OUT_OF_MEMORY; }
             break;
-        case PSIMP__LAZ_GPSTIME11: psimp__laz_gps_read(&z->ac, z->gps, q); break;
-        case PSIMP__LAZ_RGB12: psimp__laz_rgb_read(&z->ac, z->rgb, q); break;
-        case PSIMP__LAZ_BYTE: psimp__laz_byte_read(&z->ac, z->byt, q); break;
-        default: psimp__laz_wp_read(&z->ac, z->wp, q); break;
+        case PSIMP__LAZ_GPSTIME11: psimp__laz_gps_read(&ac, z->gps, q); break;
+        case PSIMP__LAZ_RGB12: psimp__laz_rgb_read(&ac, z->rgb, q); break;
+        case PSIMP__LAZ_BYTE: psimp__laz_byte_read(&ac, z->byt, q); break;
+        default: z->ac = ac; psimp__laz_wp_read(&z->ac, z->wp, q); ac = z->ac; break;
         }
     }
+    z->ac = ac;
     return PSIMP_OK;
 }
 
