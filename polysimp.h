@@ -10343,7 +10343,7 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
         const psimp__laz_slot *e;
         if (t > m->tsize) t = m->tsize;
         e = &m->slot[t];
-        if (!(e->lo & PSIMP__LAZ_SEARCH)) { /* the symbol is lo or lo + 1: one comparison, no branch */
+        if (!(e->lo & PSIMP__LAZ_SEARCH)) { /* the symbol is lo or lo + 1: one comparison */
             uint32_t up = dv >= e->d1, yd = up ? e->d2 : e->d1;
             sym = e->lo + up;
             x = (up ? e->d1 : e->d0) * a->length;
@@ -10497,7 +10497,7 @@ PSIMP__LAZ_INLINE void psimp__laz_med5_add(psimp__laz_med5 *m, int32_t x)
     int32_t *v = m->v;
     const int32_t *o = v + (m->high ? 0 : 1);
     int32_t a0 = o[0], a1 = o[1], a2 = o[2], a3 = o[3], v2 = v[2];
-    m->high = m->high ? x < v2 : !(v2 < x);
+    m->high = (int)((unsigned)(x < v2) | ((unsigned)!m->high & (unsigned)(x == v2)));
     v[0] = psimp__laz_min32(a0, x);
     v[1] = psimp__laz_min32(a1, psimp__laz_max32(a0, x));
     v[2] = psimp__laz_min32(a2, psimp__laz_max32(a1, x));
@@ -10762,7 +10762,7 @@ static void psimp__laz_rgb_init(psimp__laz_rgb *s, const unsigned char *item)
     for (i = 0; i < 6; ++i) psimp__laz_model_init(&s->d[i]);
     for (i = 0; i < 3; ++i) s->last[i] = psimp__laz_le16(item + 2 * i);
 }
-static unsigned psimp__laz_fold(int v) { return (unsigned)(v < 0 ? v + 256 : v > 255 ? v - 256 : v); }
+static unsigned psimp__laz_fold(int v) { return (unsigned)v & 255u; } /* v mod 256 (v is never below -256) */
 static int psimp__laz_clamp(int v) { return v <= 0 ? 0 : v >= 255 ? 255 : v; }
 /* The colour of item from the last one l (updated), with the models used and d[6]. */
 PSIMP__LAZ_INLINE void psimp__laz_rgb_dec(psimp__laz_ac *a, psimp__laz_model *used, psimp__laz_model *d, unsigned *l, unsigned char *item)
