@@ -10989,7 +10989,7 @@ static psimp_result psimp__laz_p14_start(void *ctx, psimp__laz_p14 *s, unsigned 
     return PSIMP_OK;
 }
 /* point14's time layer: like gpstime11 but the change itself is known (no "unchanged" code). */
-static void psimp__laz_gps3_read(psimp__laz_ac *a, psimp__laz_gps *s)
+PSIMP__LAZ_INLINE void psimp__laz_gps3_read(psimp__laz_ac *a, psimp__laz_gps *s)
 {
     int guard;
     for (guard = 0; guard < 4; ++guard) { /* an encoder switches sequence once per point */
@@ -11017,9 +11017,11 @@ static void psimp__laz_gps3_read(psimp__laz_ac *a, psimp__laz_gps *s)
     a->bad = 1;
 }
 /* lay: the chunk's layers (point14's nine first), on[k]: layer k is not empty. */
-static psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s, psimp__laz_ac *lay, const unsigned char *on, unsigned char *item)
+/* The coders live in locals while they decode (registers, not memory the record's bytes may alias):
+ * the xy layer's for the point, the others' for their field. */
+PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s, psimp__laz_ac *lay, const unsigned char *on, unsigned char *item)
 {
-    psimp__laz_ac *a = &lay[PSIMP__LAZ_L_XY];
+    psimp__laz_ac ax = lay[PSIMP__LAZ_L_XY], al, *a = &ax;
     psimp__laz_p14c *c = s->c[s->cur];
     psimp__laz_model *mm;
     unsigned char *l = c->last;
@@ -11029,7 +11031,7 @@ static psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s, psimp__laz
     if (cv & 64u) { /* another scanner channel: cur + 1, 2 or 3 (mod 4) */
         unsigned k = (s->cur + psimp__laz_sym(a, &c->scanner) + 1) & 3u;
         psimp_result res;
-        if (!(s->used & (1u << k)) && (res = psimp__laz_p14_start(ctx, s, k, l)) != PSIMP_OK) return res;
+        if (!(s->used & (1u << k)) && (res = psimp__laz_p14_start(ctx, s, k, l)) != PSIMP_OK) { lay[PSIMP__LAZ_L_XY] = ax; return res; }
         s->cur = k;
         c = s->c[k];
         l = c->last;
@@ -11038,7 +11040,7 @@ static psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s, psimp__laz
     }
     gc = (cv >> 4) & 1u;
     if (cv & 4u) {
-        if (!(mm = psimp__laz_lazy(ctx, &c->nret[ln], 16, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
+        if (!(mm = psimp__laz_lazy(ctx, &c->nret[ln], 16, c->gen))) { lay[PSIMP__LAZ_L_XY] = ax; return PSIMP_ERR_OUT_OF_MEMORY; }
         n = psimp__laz_sym(a, mm);
     } else n = ln;
     switch (cv & 3u) {
@@ -11047,7 +11049,7 @@ static psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s, psimp__laz
     case 2: r = (lr + 15) & 15u; break;
     default:
         if (gc) {
-            if (!(mm = psimp__laz_lazy(ctx, &c->rnum[lr], 16, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
+            if (!(mm = psimp__laz_lazy(ctx, &c->rnum[lr], 16, c->gen))) { lay[PSIMP__LAZ_L_XY] = ax; return PSIMP_ERR_OUT_OF_MEMORY; }
             r = psimp__laz_sym(a, mm);
         } else r = (lr + psimp__laz_sym(a, &c->rn_same) + 2) & 15u;
         break;
@@ -11063,36 +11065,55 @@ static psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s, psimp__laz
     d = psimp__laz_ic_dec(a, &c->ic_dy, (uint32_t)c->my[i].v[2], (n == 1) + (kb < 20 ? kb & ~1u : 20));
     psimp__laz_put32(l + 4, psimp__io_le32(l + 4) + d);
     psimp__laz_med5_add(&c->my[i], psimp__laz_i32(d));
+    lay[PSIMP__LAZ_L_XY] = ax;
     if (on[PSIMP__LAZ_L_Z]) {
+        al = lay[PSIMP__LAZ_L_Z];
         kb = (c->ic_dx.k + c->ic_dy.k) / 2;
-        c->lz[lv] = psimp__laz_ic_dec(&lay[PSIMP__LAZ_L_Z], &c->ic_z, c->lz[lv], (n == 1) + (kb < 18 ? kb & ~1u : 18));
+        c->lz[lv] = psimp__laz_ic_dec(&al, &c->ic_z, c->lz[lv], (n == 1) + (kb < 18 ? kb & ~1u : 18));
         psimp__laz_put32(l + 8, c->lz[lv]);
+        lay[PSIMP__LAZ_L_Z] = al;
     }
     if (on[PSIMP__LAZ_L_CLASS]) {
         if (!(mm = psimp__laz_lazy(ctx, &c->cls[((l[16] & 0x1Fu) << 1) + (cpr == 3)], 256, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
-        l[16] = (unsigned char)psimp__laz_sym(&lay[PSIMP__LAZ_L_CLASS], mm);
+        al = lay[PSIMP__LAZ_L_CLASS];
+        l[16] = (unsigned char)psimp__laz_sym(&al, mm);
+        lay[PSIMP__LAZ_L_CLASS] = al;
     }
     if (on[PSIMP__LAZ_L_FLAGS]) { /* coded as edge, scan direction, the 4 classification flags */
         unsigned f = ((l[15] >> 7) << 5) | (((l[15] >> 6) & 1u) << 4) | (l[15] & 15u);
         if (!(mm = psimp__laz_lazy(ctx, &c->flg[f], 64, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
-        f = psimp__laz_sym(&lay[PSIMP__LAZ_L_FLAGS], mm);
+        al = lay[PSIMP__LAZ_L_FLAGS];
+        f = psimp__laz_sym(&al, mm);
+        lay[PSIMP__LAZ_L_FLAGS] = al;
         l[15] = (unsigned char)((l[15] & 0x30u) | (((f >> 5) & 1u) << 7) | (((f >> 4) & 1u) << 6) | (f & 15u));
     }
     if (on[PSIMP__LAZ_L_INT]) {
         unsigned j = (cpr << 1) | gc;
-        c->lint[j] = (uint16_t)psimp__laz_ic_dec(&lay[PSIMP__LAZ_L_INT], &c->ic_int, c->lint[j], cpr);
+        al = lay[PSIMP__LAZ_L_INT];
+        c->lint[j] = (uint16_t)psimp__laz_ic_dec(&al, &c->ic_int, c->lint[j], cpr);
+        lay[PSIMP__LAZ_L_INT] = al;
         psimp__laz_put16(l + 12, c->lint[j]);
     }
-    if (on[PSIMP__LAZ_L_ANGLE] && (cv & 8u))
-        psimp__laz_put16(l + 18, psimp__laz_ic_dec(&lay[PSIMP__LAZ_L_ANGLE], &c->ic_angle, psimp__laz_le16(l + 18), gc));
+    if (on[PSIMP__LAZ_L_ANGLE] && (cv & 8u)) {
+        al = lay[PSIMP__LAZ_L_ANGLE];
+        psimp__laz_put16(l + 18, psimp__laz_ic_dec(&al, &c->ic_angle, psimp__laz_le16(l + 18), gc));
+        lay[PSIMP__LAZ_L_ANGLE] = al;
+    }
     if (on[PSIMP__LAZ_L_USER]) {
         if (!(mm = psimp__laz_lazy(ctx, &c->usr[l[17] >> 2], 256, c->gen))) return PSIMP_ERR_OUT_OF_MEMORY;
-        l[17] = (unsigned char)psimp__laz_sym(&lay[PSIMP__LAZ_L_USER], mm);
+        al = lay[PSIMP__LAZ_L_USER];
+        l[17] = (unsigned char)psimp__laz_sym(&al, mm);
+        lay[PSIMP__LAZ_L_USER] = al;
     }
-    if (on[PSIMP__LAZ_L_PSID] && (cv & 32u))
-        psimp__laz_put16(l + 20, psimp__laz_ic_dec(&lay[PSIMP__LAZ_L_PSID], &c->ic_psid, psimp__laz_le16(l + 20), 0));
+    if (on[PSIMP__LAZ_L_PSID] && (cv & 32u)) {
+        al = lay[PSIMP__LAZ_L_PSID];
+        psimp__laz_put16(l + 20, psimp__laz_ic_dec(&al, &c->ic_psid, psimp__laz_le16(l + 20), 0));
+        lay[PSIMP__LAZ_L_PSID] = al;
+    }
     if (on[PSIMP__LAZ_L_GPS] && gc) {
-        psimp__laz_gps3_read(&lay[PSIMP__LAZ_L_GPS], &c->gps);
+        al = lay[PSIMP__LAZ_L_GPS];
+        psimp__laz_gps3_read(&al, &c->gps);
+        lay[PSIMP__LAZ_L_GPS] = al;
         psimp__laz_put64(l + 22, c->gps.lt[c->gps.last]);
     }
     memcpy(item, l, 30);
@@ -11136,7 +11157,7 @@ static psimp_result psimp__laz_rgb14_start(void *ctx, psimp__laz_rgb14 *s, unsig
     s->used |= 1u << k;
     return PSIMP_OK;
 }
-static psimp_result psimp__laz_rgb14_read(void *ctx, psimp__laz_rgb14 *s, unsigned k, psimp__laz_ac *lay, const unsigned char *on,
+PSIMP__LAZ_INLINE psimp_result psimp__laz_rgb14_read(void *ctx, psimp__laz_rgb14 *s, unsigned k, psimp__laz_ac *lay, const unsigned char *on,
                                           unsigned char *item)
 {
     unsigned *l = s->c[s->cur]->last;
@@ -11150,14 +11171,19 @@ static psimp_result psimp__laz_rgb14_read(void *ctx, psimp__laz_rgb14 *s, unsign
         s->cur = k;
     }
     c = s->c[k];
-    if (on[0]) psimp__laz_rgb_dec(&lay[0], &c->used, c->d, l, item);
-    else { psimp__laz_put16(item, l[0]); psimp__laz_put16(item + 2, l[1]); psimp__laz_put16(item + 4, l[2]); }
+    if (on[0]) {
+        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_read */
+        psimp__laz_rgb_dec(&a, &c->used, c->d, l, item);
+        lay[0] = a;
+    } else { psimp__laz_put16(item, l[0]); psimp__laz_put16(item + 2, l[1]); psimp__laz_put16(item + 4, l[2]); }
     if (s->nir) {
         if (on[1]) {
-            unsigned sym = psimp__laz_sym(&lay[1], &c->nused), v;
-            v = (sym & 1u) ? psimp__laz_fold((int)psimp__laz_sym(&lay[1], &c->nd[0]) + (int)(l[3] & 255u)) : (l[3] & 255u);
-            v |= (sym & 2u) ? psimp__laz_fold((int)psimp__laz_sym(&lay[1], &c->nd[1]) + (int)(l[3] >> 8)) << 8 : (l[3] & 0xFF00u);
+            psimp__laz_ac a = lay[1];
+            unsigned sym = psimp__laz_sym(&a, &c->nused), v;
+            v = (sym & 1u) ? psimp__laz_fold((int)psimp__laz_sym(&a, &c->nd[0]) + (int)(l[3] & 255u)) : (l[3] & 255u);
+            v |= (sym & 2u) ? psimp__laz_fold((int)psimp__laz_sym(&a, &c->nd[1]) + (int)(l[3] >> 8)) << 8 : (l[3] & 0xFF00u);
             l[3] = v;
+            lay[1] = a;
         }
         psimp__laz_put16(item + 6, l[3]);
     }
@@ -11196,7 +11222,7 @@ static psimp_result psimp__laz_byte14_start(void *ctx, psimp__laz_byte14 *s, uns
     s->used |= 1u << k;
     return PSIMP_OK;
 }
-static psimp_result psimp__laz_byte14_read(void *ctx, psimp__laz_byte14 *s, unsigned k, psimp__laz_ac *lay, const unsigned char *on,
+PSIMP__LAZ_INLINE psimp_result psimp__laz_byte14_read(void *ctx, psimp__laz_byte14 *s, unsigned k, psimp__laz_ac *lay, const unsigned char *on,
                                            unsigned char *item)
 {
     unsigned char *l = s->c[s->cur]->last;
@@ -11212,7 +11238,11 @@ static psimp_result psimp__laz_byte14_read(void *ctx, psimp__laz_byte14 *s, unsi
     }
     c = s->c[k];
     for (i = 0; i < s->n; ++i) {
-        if (on[i]) l[i] = (unsigned char)(l[i] + psimp__laz_sym(&lay[i], &c->m[i]));
+        if (on[i]) {
+            psimp__laz_ac a = lay[i];
+            l[i] = (unsigned char)(l[i] + psimp__laz_sym(&a, &c->m[i]));
+            lay[i] = a;
+        }
         item[i] = l[i];
     }
     return PSIMP_OK;
