@@ -10338,11 +10338,10 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
     uint16_t *dc = m->dc;
     a->length >>= PSIMP__LAZ_DM_SHIFT;
     if (m->slot) {
-        /* value < length keeps dv below 2^15 + 2^7, in slice tsize at most; the clamp is cheap insurance */
-        uint32_t dv = a->value / a->length, t = dv >> m->tshift;
-        const psimp__laz_slot *e;
-        if (t > m->tsize) t = m->tsize;
-        e = &m->slot[t];
+        /* value < length (every step keeps it, whatever the bytes) and length >= 2^24 keep dv below
+         * 2^15 + 2^6, so t is at most tsize (tshift is at least 7): no clamp on this path */
+        uint32_t dv = a->value / a->length;
+        const psimp__laz_slot *e = &m->slot[dv >> m->tshift];
         if (!(e->lo & PSIMP__LAZ_SEARCH)) { /* the symbol is lo or lo + 1: one comparison */
             uint32_t up = dv >= e->d1, yd = up ? e->d2 : e->d1;
             sym = e->lo + up;
