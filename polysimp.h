@@ -10263,7 +10263,7 @@ static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint3
     m->n = n;
     if (n > 2) {
         uint32_t tb = 3;
-        while (tb < PSIMP__LAZ_TAB_BITS && n > (1u << (tb - 2))) ++tb;
+        while (tb < PSIMP__LAZ_TAB_BITS && n > (1u << (tb - 1))) ++tb; /* 2n slices or more: few to rebuild */
         m->tsize = 1u << tb;
         m->tshift = PSIMP__LAZ_DM_SHIFT - tb;
     }
