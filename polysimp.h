@@ -10625,7 +10625,7 @@ static void psimp__laz_p10_init(psimp__laz_p10 *s, const unsigned char *item)
     s->last[12] = s->last[13] = 0; /* the intensity predictor starts from 0 */
 }
 /* The lazy model `which` for context value v, fresh in this chunk; NULL when out of memory. */
-static psimp__laz_model *psimp__laz_p10_lazy(void *ctx, psimp__laz_p10 *s, int which, unsigned v)
+static psimp__laz_model *psimp__laz_p10_lazy_make(void *ctx, psimp__laz_p10 *s, int which, unsigned v)
 {
     psimp__laz_model *m = s->lazy[which][v];
     if (!m) {
@@ -10636,6 +10636,11 @@ static psimp__laz_model *psimp__laz_p10_lazy(void *ctx, psimp__laz_p10 *s, int w
     }
     if (m->gen != s->gen) { psimp__laz_model_init(m); m->gen = s->gen; }
     return m;
+}
+PSIMP__LAZ_INLINE psimp__laz_model *psimp__laz_p10_lazy(void *ctx, psimp__laz_p10 *s, int which, unsigned v)
+{
+    psimp__laz_model *m = s->lazy[which][v];
+    return m && m->gen == s->gen ? m : psimp__laz_p10_lazy_make(ctx, s, which, v);
 }
 PSIMP__LAZ_INLINE psimp_result psimp__laz_p10_read(void *ctx, psimp__laz_ac *a, psimp__laz_p10 *s, unsigned char *item)
 {
@@ -10892,7 +10897,7 @@ static const unsigned char psimp__laz_rlevel14[16][16] = {
     {7, 7, 7, 7, 7, 7, 7, 7, 6, 5, 4, 3, 2, 1, 0, 1}, {7, 7, 7, 7, 7, 7, 7, 7, 7, 6, 5, 4, 3, 2, 1, 0}};
 
 /* A model created on first use, fresh (initialised) once per context start `gen`; NULL when out of memory. */
-static psimp__laz_model *psimp__laz_lazy(void *ctx, psimp__laz_model **slot, uint32_t n, uint32_t gen)
+static psimp__laz_model *psimp__laz_lazy_make(void *ctx, psimp__laz_model **slot, uint32_t n, uint32_t gen)
 {
     psimp__laz_model *m = *slot;
     if (!m) {
@@ -10903,6 +10908,11 @@ static psimp__laz_model *psimp__laz_lazy(void *ctx, psimp__laz_model **slot, uin
     }
     if (m->gen != gen) { psimp__laz_model_init(m); m->gen = gen; }
     return m;
+}
+PSIMP__LAZ_INLINE psimp__laz_model *psimp__laz_lazy(void *ctx, psimp__laz_model **slot, uint32_t n, uint32_t gen)
+{
+    psimp__laz_model *m = *slot;
+    return m && m->gen == gen ? m : psimp__laz_lazy_make(ctx, slot, n, gen);
 }
 static void psimp__laz_lazy_free(void *ctx, psimp__laz_model **slot, size_t k)
 {
