@@ -10827,7 +10827,7 @@ static void psimp__laz_wp_init(psimp__laz_wp *s, const unsigned char *item)
     memcpy(s->last, item + 1, 28);
 }
 /* The wave packet of item from the last one l (28 bytes, updated), with the models and state of s. */
-static void psimp__laz_wp_dec(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char *l, unsigned char *item)
+PSIMP__LAZ_INLINE void psimp__laz_wp_dec(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char *l, unsigned char *item)
 {
     unsigned char *t = item + 1;
     uint64_t off = psimp__io_le64(l);
@@ -10850,7 +10850,9 @@ static void psimp__laz_wp_dec(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char 
 }
 static void psimp__laz_wp_read(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char *item)
 {
-    psimp__laz_wp_dec(a, s, s->last, item);
+    psimp__laz_ac ac = *a; /* in a local while it decodes, as in psimp__laz_next */
+    psimp__laz_wp_dec(&ac, s, s->last, item);
+    *a = ac;
 }
 
 /* Allocates a zeroed block for an item's state. */
@@ -11292,7 +11294,7 @@ static psimp_result psimp__laz_wp14_start(void *ctx, psimp__laz_wp14 *s, unsigne
     s->used |= 1u << k;
     return PSIMP_OK;
 }
-static psimp_result psimp__laz_wp14_read(void *ctx, psimp__laz_wp14 *s, unsigned k, psimp__laz_ac *lay, const unsigned char *on,
+PSIMP__LAZ_INLINE psimp_result psimp__laz_wp14_read(void *ctx, psimp__laz_wp14 *s, unsigned k, psimp__laz_ac *lay, const unsigned char *on,
                                          unsigned char *item)
 {
     unsigned char *l = s->c[s->cur]->last;
@@ -11307,7 +11309,11 @@ static psimp_result psimp__laz_wp14_read(void *ctx, psimp__laz_wp14 *s, unsigned
         }
         s->cur = k;
     }
-    if (on[0]) psimp__laz_wp_dec(&lay[0], s->c[k], l, item);
+    if (on[0]) {
+        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_read */
+        psimp__laz_wp_dec(&a, s->c[k], l, item);
+        lay[0] = a;
+    }
     return PSIMP_OK;
 }
 
