@@ -10180,7 +10180,7 @@ PSIMP__LAZ_INLINE void psimp__laz_renorm(psimp__laz_ac *a)
  * coin toss, so with 3 bytes left the byte count comes from the leading zeros, without a branch. */
 PSIMP__LAZ_INLINE void psimp__laz_norm(psimp__laz_ac *a)
 {
-#if defined(__GNUC__) || defined(__clang__)
+#if (defined(__GNUC__) || defined(__clang__)) && UINT_MAX == 0xFFFFFFFFu
     if (a->length && a->end - a->p >= 3) {
         unsigned s = 8u * ((unsigned)__builtin_clz(a->length) >> 3); /* bits to read: 0, 8, 16 or 24 */
         uint32_t b = ((uint32_t)a->p[0] << 16) | ((uint32_t)a->p[1] << 8) | a->p[2];
@@ -10335,7 +10335,7 @@ static void psimp__laz_model_init(psimp__laz_model *m)
 PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
 {
     uint32_t n, sym, x, y = a->length;
-    uint16_t *dc = m->dc;
+    const uint16_t *dc = m->dc;
     a->length >>= PSIMP__LAZ_DM_SHIFT;
     if (m->slot) {
         /* value < length (every step keeps it, whatever the bytes) and length >= 2^24 keep dv below
