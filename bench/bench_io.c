@@ -9,8 +9,11 @@
  *        median of 7 runs, one core) of psimp_pointcloud_read_memory, by default on
  *        tests/data/autzen_trim.laz; with =FILE.las the cloud is also compared with the LAS one.
  *        bench_io laz14 FILE.laz ...   the same for LAS 1.4 layered LAZ: each file's records (point
- *        formats 1 or 3) become point format 6 or 7 records (returns, flags, scan angle carried
- *        over), written by the test writer (tests/fuzz/laz_samples.h) in chunks of 50,000. */
+ *        formats 1 or 3) become point format 6 to 10 records (returns, flags, scan angle carried
+ *        over; with a format 1 file only 6 and 9, which have no colour), written by the test writer
+ *        (tests/fuzz/laz_samples.h) in chunks of 50,000. Formats 8 and 10 take the red channel as
+ *        near infrared; formats 9 and 10 get made-up wave packets (descriptor 1, packets of 256
+ *        bytes one after the other, a return point that cycles through 8 values, no direction). */
 #define _DEFAULT_SOURCE /* madvise, clock_gettime, getrusage */
 #include <sys/mman.h>
 #include <sys/resource.h>
@@ -246,7 +249,7 @@ static psimp_result laz_recs_visit(void *user, const unsigned char *rec)
     memcpy(r->p + r->n++ * r->reclen, rec, r->reclen);
     return PSIMP_OK;
 }
-/* LAS 1.4 layered LAZ speed: the records of a format 1 or 3 LAZ file as format 6 or 7. */
+/* LAS 1.4 layered LAZ speed: the records of a format 1 or 3 LAZ file as formats 6 to 10. */
 static void bench_laz14(const char *path)
 {
     size_t n = 0, i;
@@ -256,10 +259,8 @@ static void bench_laz14(const char *path)
     psimp__laz z;
     psimp_diag d;
     laz_recs rr;
-    sb o = {0, 0, 0};
     int fmt;
     char tmp[] = "/tmp/bench_laz14.laz";
-    FILE *f;
     if (!p) { printf("LAZ %s: cannot read\n", path); return; }
     memset(&li, 0, sizeof(li)); memset(&z, 0, sizeof(z)); memset(&rr, 0, sizeof(rr));
     psimp__io_src_memory(&s, p, n, NULL);
@@ -267,32 +268,47 @@ static void bench_laz14(const char *path)
     rr.reclen = li.reclen;
     if (psimp__io_laz_open(&s, &li, &z, &d) || psimp__laz_read(&s, &li, &z, laz_recs_visit, &rr, &d)) { printf("LAZ %s: %s\n", path, d.message); psimp__laz_free(&z); free(rr.p); free(p); return; }
     psimp__laz_free(&z);
-    fmt = li.fmt == 3 ? 7 : 6;
-    out = (unsigned char *)calloc(rr.n ? rr.n : 1, fmt == 7 ? 36 : 30);
-    for (i = 0; out && i < rr.n; ++i) {
-        const unsigned char *a = rr.p + i * rr.reclen;
-        unsigned char *b = out + i * (fmt == 7 ? 36u : 30u);
-        int angle = (int)(signed char)(a[16] >= 128 ? a[16] - 256 : a[16]) * 167; /* degrees to 0.006-degree steps */
-        memcpy(b, a, 14);
-        b[14] = (unsigned char)((a[14] & 7u) | (((a[14] >> 3) & 7u) << 4));
-        b[15] = (unsigned char)((a[15] >> 5) | (((a[14] >> 6) & 1u) << 6) | ((a[14] >> 7) << 7));
-        b[16] = (unsigned char)(a[15] & 31u);
-        b[17] = a[17];
-        psimp__laz_put16(b + 18, (unsigned)(angle & 0xFFFF));
-        memcpy(b + 20, a + 18, 2);
-        memcpy(b + 22, a + 20, 8);
-        if (fmt == 7) memcpy(b + 30, a + 28, 6);
+    for (fmt = 6; fmt <= 10; ++fmt) {
+        /* colour (6 bytes, 8 with near infrared) then the wave packet (29 bytes) after the 30 of point14 */
+        unsigned rgb = fmt == 7 ? 6u : fmt == 8 || fmt == 10 ? 8u : 0u, rl = 30u + rgb + (fmt >= 9 ? 29u : 0u);
+        sb o = {0, 0, 0};
+        FILE *f;
+        if (rgb && li.fmt != 3) continue;
+        out = (unsigned char *)calloc(rr.n ? rr.n : 1, rl);
+        for (i = 0; out && i < rr.n; ++i) {
+            const unsigned char *a = rr.p + i * rr.reclen;
+            unsigned char *b = out + i * rl;
+            int angle = (int)(signed char)(a[16] >= 128 ? a[16] - 256 : a[16]) * 167; /* degrees to 0.006-degree steps */
+            memcpy(b, a, 14);
+            b[14] = (unsigned char)((a[14] & 7u) | (((a[14] >> 3) & 7u) << 4));
+            b[15] = (unsigned char)((a[15] >> 5) | (((a[14] >> 6) & 1u) << 6) | ((a[14] >> 7) << 7));
+            b[16] = (unsigned char)(a[15] & 31u);
+            b[17] = a[17];
+            psimp__laz_put16(b + 18, (unsigned)(angle & 0xFFFF));
+            memcpy(b + 20, a + 18, 2);
+            memcpy(b + 22, a + 20, 8);
+            if (rgb) memcpy(b + 30, a + 28, 6);
+            if (rgb == 8) memcpy(b + 36, a + 28, 2);
+            if (fmt >= 9) {
+                unsigned char *w = b + 30 + rgb;
+                w[0] = 1;
+                psimp__laz_put32(w + 1, (uint32_t)(i * 256u));
+                psimp__laz_put32(w + 9, 256u);
+                psimp__laz_put32(w + 13, (uint32_t)(1000u + (i & 7u)));
+            }
+        }
+        if (!out || !laz_write14(&o, fmt, 0, out, rr.n, 50000u, 0, 3) || !(f = fopen(tmp, "wb"))) { printf("LAZ %s: cannot write the 1.4 copy\n", path); }
+        else {
+            fwrite(o.p, 1, o.n, f);
+            fclose(f);
+            printf("LAZ 1.4 copy of %s (point format %d, %.2f MB, test writer):\n  ", path, fmt, (double)o.n / 1e6);
+            bench_laz(tmp, NULL);
+            remove(tmp);
+        }
+        sb_free(&o);
+        free(out);
     }
-    if (!out || !laz_write14(&o, fmt, 0, out, rr.n, 50000u, 0, 3) || !(f = fopen(tmp, "wb"))) { printf("LAZ %s: cannot write the 1.4 copy\n", path); }
-    else {
-        fwrite(o.p, 1, o.n, f);
-        fclose(f);
-        printf("LAZ 1.4 copy of %s (point format %d, %.2f MB, test writer):\n  ", path, fmt, (double)o.n / 1e6);
-        bench_laz(tmp, NULL);
-        remove(tmp);
-    }
-    sb_free(&o);
-    free(out); free(rr.p); free(p);
+    free(rr.p); free(p);
 }
 
 int main(int argc, char **argv)
