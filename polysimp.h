@@ -19908,12 +19908,20 @@ static psimp_index psimp__lift_key(const psimp__lift_mesher *m, psimp_index f, i
 }
 
 /* 1 when region r (a disk) stays a disk with face g added: the vertices of g already in r form
- * one run of g's cycle, not all of it, and the sides inside that run are all shared with r. */
+ * one run of g's cycle, not all of it, and the sides inside that run are all shared with r; or g
+ * fills a notch of r: every side but one shared (its open side then closes r's boundary there;
+ * left out, such a cell would be a polygon of its own, often a sliver far under any tolerance). */
 static int psimp__lift_disk_ok(const psimp__lift_mesher *m, psimp_index g, psimp_index r)
 {
     const psimp_partition *p = m->p;
     const psimp_partition_face *fc = &p->faces[g];
     psimp_index k, n = fc->count, runs = 0, in_count = 0, shared = 0;
+    for (k = 0; k < n; ++k) {
+        psimp_index tw = p->halfedges[fc->first + k].twin;
+        if (tw != PSIMP_NONE && m->region_of[p->halfedges[tw].face] == r) shared++;
+    }
+    if (n >= 3 && shared == n - 1) return 1;
+    shared = 0;
     for (k = 0; k < n; ++k) {
         psimp_index h = fc->first + k, hn = fc->first + (k + 1) % n, hp = fc->first + (k + n - 1) % n;
         int in = m->rc[p->halfedges[h].origin] > 0, in_prev = m->rc[p->halfedges[hp].origin] > 0;
