@@ -20441,6 +20441,131 @@ fail:
     return r;
 }
 
+/* Largest distance of a polygon's vertices to its Newell plane through their centroid (the plane
+ * psimp_mesh_check measures planarity against); N gets the plane's normal, not normalized. */
+static double psimp__lift_poly_dev(const psimp__lift_mesher *m, const psimp_index *ids, size_t n, double N[3])
+{
+    const double *o = m->pos + 3 * (size_t)ids[0];
+    double c[3] = {0.0, 0.0, 0.0}, len, err = 0.0;
+    size_t i;
+    N[0] = N[1] = N[2] = 0.0;
+    for (i = 0; i < n; ++i) {
+        const double *p = m->pos + 3 * (size_t)ids[i], *q = m->pos + 3 * (size_t)ids[(i + 1) % n];
+        N[0] += (p[1] - q[1]) * (p[2] - o[2] + q[2] - o[2]);
+        N[1] += (p[2] - q[2]) * (p[0] - o[0] + q[0] - o[0]);
+        N[2] += (p[0] - q[0]) * (p[1] - o[1] + q[1] - o[1]);
+        c[0] += p[0] - o[0]; c[1] += p[1] - o[1]; c[2] += p[2] - o[2];
+    }
+    len = sqrt(N[0] * N[0] + N[1] * N[1] + N[2] * N[2]);
+    if (!(len > 0.0)) return 0.0;
+    for (i = 0; i < n; ++i) {
+        const double *p = m->pos + 3 * (size_t)ids[i];
+        double d = fabs((p[0] - o[0] - c[0] / (double)n) * N[0] + (p[1] - o[1] - c[1] / (double)n) * N[1] +
+                        (p[2] - o[2] - c[2] / (double)n) * N[2]) / len;
+        if (d > err) err = d;
+    }
+    return err;
+}
+
+/* Ears cut from a twisted polygon have at least this area (m^2): far over psimp_mesh_check's
+ * degenerate-area tolerance (1e-8 m^2). */
+#define PSIMP__LIFT_EAR_MIN_AREA 1e-6
+
+/* 1 when corner j of ring[0..n) is an ear in the projection along axis (polygon orientation
+ * sign s): convex, of at least PSIMP__LIFT_EAR_MIN_AREA, no other corner inside or on it. */
+static int psimp__lift_ear(const psimp__lift_mesher *m, const psimp_index *ring, size_t n, size_t j, int axis, double s)
+{
+    int u = (axis + 1) % 3, w = (axis + 2) % 3;
+    psimp_index ia = ring[(j + n - 1) % n], ib = ring[j], ic = ring[(j + 1) % n];
+    const double *a = m->pos + 3 * (size_t)ia, *b = m->pos + 3 * (size_t)ib, *c = m->pos + 3 * (size_t)ic;
+    double o = s * ((b[u] - a[u]) * (c[w] - a[w]) - (b[w] - a[w]) * (c[u] - a[u]));
+    double scale = fabs(b[u] - a[u]) + fabs(b[w] - a[w]) + fabs(c[u] - a[u]) + fabs(c[w] - a[w]), eps;
+    size_t k;
+    if (!(o >= 2.0 * PSIMP__LIFT_EAR_MIN_AREA)) return 0;
+    eps = 1e-12 * scale * scale;
+    for (k = 0; k < n; ++k) {
+        const double *q = m->pos + 3 * (size_t)ring[k];
+        if (ring[k] == ia || ring[k] == ib || ring[k] == ic) continue;
+        if (s * ((b[u] - a[u]) * (q[w] - a[w]) - (b[w] - a[w]) * (q[u] - a[u])) >= -eps &&
+            s * ((c[u] - b[u]) * (q[w] - b[w]) - (c[w] - b[w]) * (q[u] - b[u])) >= -eps &&
+            s * ((a[u] - c[u]) * (q[w] - c[w]) - (a[w] - c[w]) * (q[u] - c[u])) >= -eps)
+            return 0;
+    }
+    return 1;
+}
+
+/* Faces planar within snap_z / 2 of their own plane. Each vertex lies within snap_z / 2 of its
+ * face's label plane, but where snapped vertices of one face move in opposite directions the
+ * face twists, and its own (Newell) plane can be farther than that from a vertex. Such a face
+ * loses ears (triangles: planar) until the rest is planar, each time the ear that leaves the
+ * flattest rest; the shell stays closed (each diagonal is a side of the ear and of the rest). */
+static psimp_result psimp__lift_planarize(psimp__lift_mesher *m)
+{
+    /* a thousandth under snap_z / 2: room for the rounding of the world coordinates the checker
+       measures in */
+    const double limit = 0.499 * m->cfg.snap;
+    size_t P = m->poly_count, N = m->idx_count, i, j, maxn = 3, cap_i = 0, cap_s = 0, cap_g = 0, ni = 0, np = 0, bad = 0;
+    psimp_index *ring, *rest, *nidx = NULL, *nst = NULL, *ngr = NULL;
+    double Nv[3];
+    psimp_result r = PSIMP_OK;
+    m->pstart[P] = (psimp_index)N;
+    for (i = 0; i < P; ++i) {
+        size_t n = m->pstart[i + 1] - m->pstart[i];
+        if (n > maxn) maxn = n;
+        if (n > 3 && psimp__lift_poly_dev(m, m->idx + m->pstart[i], n, Nv) > limit) bad++;
+    }
+    if (!bad) return PSIMP_OK;
+    ring = PSIMP__LIFT_TMP(&m->t, psimp_index, maxn, 0);
+    rest = PSIMP__LIFT_TMP(&m->t, psimp_index, maxn, 0);
+    if (!ring || !rest) return PSIMP_ERR_OUT_OF_MEMORY;
+    /* each ear adds 3 corners and takes 1 from the rest: at most 3 N corners, P + N polygons */
+    if ((r = PSIMP__GROW(m->ctx, nidx, cap_i, 3 * N + 1)) != PSIMP_OK) goto fail;
+    if ((r = PSIMP__GROW(m->ctx, nst, cap_s, P + N + 1)) != PSIMP_OK) goto fail;
+    if ((r = PSIMP__GROW(m->ctx, ngr, cap_g, P + N + 1)) != PSIMP_OK) goto fail;
+    for (i = 0; i < P; ++i) {
+        size_t wn = m->pstart[i + 1] - m->pstart[i];
+        memcpy(ring, m->idx + m->pstart[i], wn * sizeof(psimp_index));
+        while (wn > 3 && psimp__lift_poly_dev(m, ring, wn, Nv) > limit) { /* bound: each ear takes a corner */
+            size_t best = wn, k;
+            double best_dev = 0.0, s = 0.0, R[3];
+            int axis = fabs(Nv[0]) > fabs(Nv[1]) ? (fabs(Nv[0]) > fabs(Nv[2]) ? 0 : 2) : (fabs(Nv[1]) > fabs(Nv[2]) ? 1 : 2);
+            s = Nv[axis] > 0.0 ? 1.0 : -1.0;
+            for (j = 0; j < wn; ++j) {
+                double d;
+                if (!psimp__lift_ear(m, ring, wn, j, axis, s)) continue;
+                for (k = 0; k + 1 < wn; ++k) rest[k] = ring[k < j ? k : k + 1];
+                d = psimp__lift_poly_dev(m, rest, wn - 1, R);
+                if (best == wn || d < best_dev) { best = j; best_dev = d; }
+            }
+            if (best == wn) break; /* no ear (not expected of a simple polygon): left as it is */
+            nst[np] = (psimp_index)ni;
+            ngr[np++] = m->pgroup[i];
+            nidx[ni++] = ring[(best + wn - 1) % wn];
+            nidx[ni++] = ring[best];
+            nidx[ni++] = ring[(best + 1) % wn];
+            memmove(ring + best, ring + best + 1, (wn - best - 1) * sizeof(psimp_index));
+            wn--;
+        }
+        nst[np] = (psimp_index)ni;
+        ngr[np++] = m->pgroup[i];
+        memcpy(nidx + ni, ring, wn * sizeof(psimp_index));
+        ni += wn;
+    }
+    psimp__free(m->ctx, m->idx, m->idx_cap * sizeof(psimp_index));
+    psimp__free(m->ctx, m->pstart, m->poly_cap * sizeof(psimp_index));
+    psimp__free(m->ctx, m->pgroup, m->pgroup_cap * sizeof(psimp_index));
+    m->idx = nidx; m->idx_cap = cap_i; m->idx_count = ni;
+    m->pstart = nst; m->poly_cap = cap_s; m->poly_count = np;
+    m->pgroup = ngr; m->pgroup_cap = cap_g;
+    m->pstart[np] = (psimp_index)ni;
+    return PSIMP_OK;
+fail:
+    psimp__free(m->ctx, nidx, cap_i * sizeof(psimp_index));
+    psimp__free(m->ctx, nst, cap_s * sizeof(psimp_index));
+    psimp__free(m->ctx, ngr, cap_g * sizeof(psimp_index));
+    return r;
+}
+
 /* Drops removable vertices (degree 2 and collinear in every face using them), unused vertices
  * and groups, and writes the mesh in world coordinates. */
 static psimp_result psimp__lift_finish(psimp__lift_mesher *m, psimp_mesh *out, psimp_lift_report *rep)
@@ -20489,6 +20614,12 @@ static psimp_result psimp__lift_finish(psimp__lift_mesher *m, psimp_mesh *out, p
         gmap[m->pgroup[i]] = 0;
         nf++;
     }
+    m->poly_count = nf;
+    m->idx_count = ni;
+    /* planarity as the faces are written (a dropped vertex moves the centroid of the corners) */
+    if ((r = psimp__lift_planarize(m)) != PSIMP_OK) return r;
+    nf = m->poly_count;
+    ni = m->idx_count;
     m->pstart[nf] = (psimp_index)ni;
     for (i = 0; i < G; ++i) /* groups in id order: ground, then roof, wall, ground of each building */
         if (gmap[i] != PSIMP_NONE) gmap[i] = (psimp_index)ng++;

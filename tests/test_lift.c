@@ -809,6 +809,50 @@ static void test_saddles(void)
     grid_free(&g);
 }
 
+/* A roof whose corners are snapped in opposite directions: the flat roof z = 5 over x 10..20.3,
+ * y 10..20 shares its corner (20, 10) with a roof 19.8 mm higher there and (20.3, 10) with one
+ * 19.8 mm lower (both within snap_z of it at that corner only), and keeps a corner at (20.3, 15)
+ * where the lower roof ends. Each snapped corner moves 9.9 mm, within snap_z / 2 of the roof's
+ * plane, but the polygon twists and its own (Newell) plane is 1.1 cm from a corner: the lift cuts
+ * it into planar pieces and the solid stays valid. */
+static void test_twisted_roof(void)
+{
+    static const double xs[5] = {0, 10, 20, 20.3, 30}, ys[5] = {0, 10, 15, 20, 30};
+    static const double abc[4][3] = {{0, 0, 0}, {0, 0, 5}, {0.1, 0, 5.0198 - 2.0}, {0, -0.1, 4.9802 + 1.0}};
+    int lab[16], bld[16], i;
+    grid_part g;
+    psimp_lift_labelling l;
+    psimp_mesh m;
+    psimp_lift_report rep;
+    psimp_mesh_check_options co = psimp_mesh_check_options_default();
+    psimp_mesh_check_report cr;
+    size_t f, high = 0;
+    CHECK(grid_make(xs, 5, ys, 5, &g) == PSIMP_OK);
+    for (i = 0; i < 16; ++i) { lab[i] = 0; bld[i] = -1; }
+    lab[1 * 4 + 1] = lab[1 * 4 + 2] = lab[2 * 4 + 1] = lab[2 * 4 + 2] = 1; /* the flat roof */
+    lab[0 * 4 + 1] = 2; /* under it at x 10..20: higher at (20, 10) */
+    lab[1 * 4 + 3] = 3; /* beside it at x 20.3..30, y 10..15: lower at (20.3, 10) */
+    for (i = 0; i < 16; ++i) bld[i] = lab[i] ? 0 : -1;
+    hand_labelling(&g, lab, bld, 1, abc, 4, &l);
+    CHECK(psimp_lift_mesh(&g.p, &l, NULL, &m, &rep) == PSIMP_OK);
+    CHECKM(rep.valid_solids == 1, "%zu valid", rep.valid_solids);
+    check_mesh_valid(&m, 1);
+    co.require_closed = 1;
+    CHECK(psimp_mesh_check(&m, &co, &cr) == PSIMP_OK);
+    CHECKM(cr.max_planarity_error < 0.01, "planarity %g", cr.max_planarity_error);
+    for (f = 0; f < m.face_count; ++f) { /* the flat roof: more than one piece, all near z = 5 */
+        psimp_index k;
+        int on = m.groups[m.face_group[f]].kind == PSIMP_SURFACE_ROOF;
+        for (k = m.face_offsets[f]; k < m.face_offsets[f + 1]; ++k)
+            if (fabs(m.positions[3 * (size_t)m.face_indices[k] + 2] - 5.0) > 0.01) on = 0;
+        high += (size_t)on;
+    }
+    CHECKM(high >= 2, "%zu pieces of the flat roof", high);
+    psimp_mesh_free(&m);
+    psimp_lift_labelling_free(&l);
+    grid_free(&g);
+}
+
 /* Same input twice: identical bytes. */
 static void test_determinism(void)
 {
@@ -942,6 +986,7 @@ int main(void)
     RUN(test_cityjson);
     RUN(test_touching_solids);
     RUN(test_saddles);
+    RUN(test_twisted_roof);
     RUN(test_determinism);
     RUN(test_faults_and_errors);
     return TEST_END();

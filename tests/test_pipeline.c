@@ -14,6 +14,7 @@
 #include "polysimp.h"
 #include "psimp_synth.h"
 #include "psimp_eval.h"
+#include "soak_case.h"
 
 /* RMS distance of the points (the generator's outliers left out) to the nearest face, exact
  * point-polygon distances through examples/psimp_eval.h's face hierarchy. */
@@ -221,6 +222,37 @@ static void test_determinism_and_errors(void)
     synth_free(&s);
 }
 
+/* Soak runs (tests/soak_case.h) that once gave a sliver face under psimp_mesh_check's area
+ * tolerance in a footprint or a roof (a cell filling a notch of its region was left a polygon of
+ * its own): every mesh valid, every building a closed valid solid. */
+static void test_soak_slivers(void)
+{
+    static const unsigned long long seeds[4] = {5905, 6178, 7611, 8084};
+    size_t i;
+    for (i = 0; i < 4; ++i) {
+        soak_case c;
+        synth_scene s;
+        synth_city cs;
+        psimp_pointcloud cloud;
+        psimp_mesh m;
+        psimp_reconstruct_report rep;
+        psimp_mesh_check_options co = psimp_mesh_check_options_default();
+        psimp_mesh_check_report cr;
+        soak_draw(seeds[i], &c);
+        CHECK(soak_scene(&c, &s, &cs, &cloud) == 0);
+        CHECK(psimp_reconstruct(&cloud, &c.o, &m, &rep) == PSIMP_OK);
+        co.require_closed = 1;
+        CHECK(psimp_mesh_check(&m, &co, &cr) == PSIMP_OK);
+        CHECKM(cr.valid && cr.degenerate_faces == 0, "seed %llu: %zu problems, %zu degenerate faces", seeds[i],
+               cr.problem_count, cr.degenerate_faces);
+        CHECKM(rep.lift.buildings > 0 && cr.valid_shells == rep.lift.buildings, "seed %llu: %zu valid of %zu buildings",
+               seeds[i], cr.valid_shells, rep.lift.buildings);
+        psimp_mesh_free(&m);
+        synth_free(&s);
+        synth_city_free(&cs);
+    }
+}
+
 /* The lift alone on ideal partitions: the kinetic partition of the ground-truth edges (footprint,
  * step, ridge), detected planes, p_e = 1 on footprints and steps and 0 on ridges. Separates the
  * lift's quality from segment extraction and simplification. 10 buildings of each roof type. */
@@ -312,6 +344,7 @@ int main(void)
 {
     RUN(test_determinism_and_errors);
     RUN(test_lift_on_truth_partitions);
+    RUN(test_soak_slivers);
     RUN(test_quality_flat);
     RUN(test_quality_gabled);
     RUN(test_quality_hipped);
