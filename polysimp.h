@@ -1198,7 +1198,9 @@ typedef struct psimp_lift_options {
     double ground_cell;     /* metres: grid of lowest points for the fit; 0 = max(10, diag / 16) */
     double snap_z;          /* metres: heights of different planes at one vertex closer than this
                                share one mesh vertex at their midrange (roofs meeting at a ridge),
-                               so faces are planar within snap_z / 2; 0 = default 0.02 */
+                               so faces are planar within snap_z / 2 (a face that snapped corners
+                               twist farther off its own plane is cut into planar pieces); 0 =
+                               default 0.02 */
     int no_ground;          /* 1: no polygons for the ground cells (default 0: ground on) */
     int no_bottoms;         /* 1: no footprint under each building (default 0: every building is
                                a closed solid: roof, walls and a downward footprint) */
@@ -1310,7 +1312,9 @@ typedef struct psimp_lift_report {
  * than 2 snap_z above it. A straight facade is one wall polygon even where the roof above it (or
  * below it) steps: its top (bottom) climbs the step. Where roofs of one building would touch
  * along nothing but a vertical line at a vertex (high-low-mid-low around it, or wings meeting at
- * a corner), one side's vertices there sit 5 mm into it, so the shell stays 2-manifold.
+ * a corner), one side's vertices there sit 5 mm into it, so the shell stays 2-manifold. Every
+ * face is planar within snap_z / 2 of its own plane (the Newell plane psimp_mesh_check measures
+ * against): a face twisted farther by its snapped corners is cut into pieces (ears) that are.
  * report->valid_solids is psimp_mesh_check (require_closed) of the result. Groups:
  * "ground" and "building_<id>_roof|wall|ground" with kind and building id. World coordinates.
  * Faces are counter-clockwise seen from outside. Returns PSIMP_OK, _INVALID_ARGUMENT (labelling

@@ -826,6 +826,7 @@ static void test_twisted_roof(void)
     psimp_lift_report rep;
     psimp_mesh_check_options co = psimp_mesh_check_options_default();
     psimp_mesh_check_report cr;
+    psimp_result r;
     size_t f, high = 0;
     CHECK(grid_make(xs, 5, ys, 5, &g) == PSIMP_OK);
     for (i = 0; i < 16; ++i) { lab[i] = 0; bld[i] = -1; }
@@ -849,6 +850,7 @@ static void test_twisted_roof(void)
     }
     CHECKM(high >= 2, "%zu pieces of the flat roof", high);
     psimp_mesh_free(&m);
+    FAULT_INJECT(r, { r = psimp_lift_mesh(&g.p, &l, NULL, &m, NULL); psimp_mesh_free(&m); });
     psimp_lift_labelling_free(&l);
     grid_free(&g);
 }
