@@ -22,7 +22,7 @@ for t in $targets; do
       > "$out/minimize_$t.log" 2>&1; then
     rm -rf "$keep/$t"
     mv "$new" "$keep/$t"
-    echo "minimize $t: $(ls "$keep/$t" | wc -l) inputs, $(du -sk "$keep/$t" | cut -f1) KiB in tests/fuzz/corpus/$t"
+    echo "minimize $t: $(ls "$keep/$t" | wc -l) inputs, $(cat "$keep/$t"/* | wc -c) bytes in tests/fuzz/corpus/$t"
   else
     rm -rf "$new"
     echo "minimize $t: merge failed (see $out/minimize_$t.log); kept corpus unchanged"
