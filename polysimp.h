@@ -21145,10 +21145,209 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
     return PSIMP_OK;
 }
 
+/* Roof junctions. Where the ridge constraints of the refit did not hold (the partition's cells
+ * end beside the true ridge or hip, so forcing the planes through the edge would bend them), the
+ * roof planes of one building still meet near the partition's junction, and lifted as they are
+ * the cells leave small step walls there. So an inner vertex of a building (every cell around it
+ * of that building) where three planes meet moves to their common point, with the vertices next
+ * to it that are on that junction (their labels among the three, within mu of the point, and on
+ * their own intersection line or with their own junction point there): a junction the
+ * partition drew as a cluster of close vertices becomes one point. Only within mu (the smallest
+ * feature the model claims) and where the planes are within 2 epsilon_z (a hip, not a step).
+ * A move is kept only while every cell around the moved vertices stays a simple polygon of its
+ * orientation (or collapses to nothing: a sliver between them; the weld drops it). Vertices
+ * where only two planes meet stay: moved onto the line they shift cells under points the
+ * data put on the other side (the building points' RMS rises). */
+#define PSIMP__LIFT_JUNCTION_SIN 0.2 /* lines crossing at a smaller angle give no stable point */
+#define PSIMP__LIFT_JUNCTION_MAX 16  /* vertices of one junction cluster, at most */
+
+/* 1 when the closed segments ab and cd share a point. */
+static int psimp__lift_seg_meet(const double *a, const double *b, const double *c, const double *d)
+{
+    double d1 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
+    double d2 = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]);
+    double d3 = (d[0] - c[0]) * (a[1] - c[1]) - (d[1] - c[1]) * (a[0] - c[0]);
+    double d4 = (d[0] - c[0]) * (b[1] - c[1]) - (d[1] - c[1]) * (b[0] - c[0]);
+    int i;
+    if (((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0)) && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0)))
+        return 1;
+    if ((d1 == 0.0 && d2 == 0.0) || (d3 == 0.0 && d4 == 0.0)) { /* collinear: overlap of the boxes */
+        for (i = 0; i < 2; ++i) {
+            double lo1 = a[i] < b[i] ? a[i] : b[i], hi1 = a[i] < b[i] ? b[i] : a[i];
+            double lo2 = c[i] < d[i] ? c[i] : d[i], hi2 = c[i] < d[i] ? d[i] : c[i];
+            if (hi1 < lo2 || hi2 < lo1) return 0;
+        }
+        return 1;
+    }
+    for (i = 0; i < 4; ++i) { /* an end on the other segment's interior */
+        const double *P = i == 0 ? a : i == 1 ? b : i == 2 ? c : d, *S = i < 2 ? c : a, *E = i < 2 ? d : b;
+        double cr = i == 0 ? d3 : i == 1 ? d4 : i == 2 ? d1 : d2;
+        double t = (P[0] - S[0]) * (E[0] - S[0]) + (P[1] - S[1]) * (E[1] - S[1]);
+        double ee = (E[0] - S[0]) * (E[0] - S[0]) + (E[1] - S[1]) * (E[1] - S[1]);
+        if (cr == 0.0 && t > 0.0 && t < ee) return 1;
+    }
+    return 0;
+}
+
+/* 1 when face f at the positions vx (local, 2 per vertex) is a simple polygon of positive area
+ * (the partition's faces run counter-clockwise), or has collapsed to at most two points. */
+static int psimp__lift_face_ok(const psimp_partition *p, const double *vx, psimp_index f, double *buf, size_t cap)
+{
+    const psimp_partition_face *fc = &p->faces[f];
+    size_t n = 0, i, j;
+    double a = 0.0;
+    if (fc->count > cap) return 0;
+    for (i = 0; i < fc->count; ++i) {
+        const double *P = vx + 2 * (size_t)p->halfedges[fc->first + i].origin;
+        if (n > 0 && buf[2 * n - 2] == P[0] && buf[2 * n - 1] == P[1]) continue;
+        buf[2 * n] = P[0];
+        buf[2 * n + 1] = P[1];
+        n++;
+    }
+    while (n > 1 && buf[0] == buf[2 * n - 2] && buf[1] == buf[2 * n - 1]) n--;
+    if (n <= 2) return 1;
+    for (i = 0; i < n; ++i) {
+        const double *P = buf + 2 * i, *Q = buf + 2 * ((i + 1) % n);
+        a += P[0] * Q[1] - P[1] * Q[0];
+    }
+    if (!(a > 2e-6)) return 0;
+    for (i = 0; i < n; ++i)
+        for (j = i + 1; j < n; ++j) {
+            const double *A = buf + 2 * i, *B = buf + 2 * ((i + 1) % n), *C = buf + 2 * j, *D = buf + 2 * ((j + 1) % n);
+            if (j == i + 1 || (i == 0 && j == n - 1)) { /* neighbours share one end: no fold back */
+                const double *S = j == i + 1 ? B : A, *O = j == i + 1 ? A : B, *T = j == i + 1 ? D : C;
+                double cr = (O[0] - S[0]) * (T[1] - S[1]) - (O[1] - S[1]) * (T[0] - S[0]);
+                double dt = (O[0] - S[0]) * (T[0] - S[0]) + (O[1] - S[1]) * (T[1] - S[1]);
+                if (cr == 0.0 && dt > 0.0) return 0;
+                continue;
+            }
+            if (psimp__lift_seg_meet(A, B, C, D)) return 0;
+        }
+    return 1;
+}
+
+/* The labels of the cells around vertex v (at most 3) and their building; 0 when v is on the
+ * box, not inside one building, or has more labels. */
+static size_t psimp__lift_vlabels(const psimp__lift_mesher *m, size_t v, psimp_index lab[3], psimp_index *bld)
+{
+    const psimp_partition *p = m->p;
+    size_t i, nl = 0;
+    *bld = PSIMP_NONE;
+    for (i = m->vout_off[v]; i < m->vout_off[v + 1]; ++i) {
+        const psimp_partition_halfedge *he = &p->halfedges[m->vout[i]];
+        psimp_index fb = m->l->face_building[he->face], k = m->l->face_label[he->face], j;
+        if (he->twin == PSIMP_NONE || fb == PSIMP_NONE || (*bld != PSIMP_NONE && fb != *bld)) return 0;
+        *bld = fb;
+        for (j = 0; j < nl && lab[j] != k; ++j) {}
+        if (j < nl) continue;
+        if (nl == 3) return 0;
+        lab[nl++] = k;
+    }
+    return nl;
+}
+
+/* The moved vertices (see above) as a copy of the partition's vertex array in *out, or NULL
+ * when none moves. */
+static psimp_result psimp__lift_junctions(psimp__lift_mesher *m, psimp_partition_vertex **out)
+{
+    const psimp_partition *p = m->p;
+    size_t V = p->vertex_count, v, i, j, moved = 0, maxn = 3;
+    double *vx, *buf, s = p->frame.scale, mu2 = m->cfg.mu * m->cfg.mu;
+    unsigned char *done;
+    *out = NULL;
+    for (i = 0; i < p->face_count; ++i) if (p->faces[i].count > maxn) maxn = p->faces[i].count;
+    vx = PSIMP__LIFT_TMP(&m->t, double, 2 * V, 0);
+    buf = PSIMP__LIFT_TMP(&m->t, double, 2 * maxn, 0);
+    done = PSIMP__LIFT_TMP(&m->t, unsigned char, V, 1);
+    if (!vx || !buf || !done) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (v = 0; v < V; ++v) psimp__lift_vxy(p, (psimp_index)v, &vx[2 * v], &vx[2 * v + 1]);
+    for (v = 0; v < V; ++v) {
+        psimp_index lab[3], b, cl[PSIMP__LIFT_JUNCTION_MAX];
+        double T[2], old[2 * PSIMP__LIFT_JUNCTION_MAX], x, y, lo = HUGE_VAL, hi = -HUGE_VAL, dx, dy;
+        size_t nl, nc = 1, head = 0;
+        int ok = 1;
+        if (done[v] || (nl = psimp__lift_vlabels(m, v, lab, &b)) != 3) continue;
+        x = vx[2 * v];
+        y = vx[2 * v + 1];
+        for (i = 0; i < nl; ++i) {
+            double z = psimp__lift_h(psimp__lift_abc(m, lab[i]), x, y);
+            if (z < lo) lo = z;
+            if (z > hi) hi = z;
+        }
+        if (!(hi - lo <= 2.0 * m->cfg.eps)) continue;
+        {
+            const double *A = psimp__lift_abc(m, lab[0]), *B = psimp__lift_abc(m, lab[1]);
+            double g1x = A[0] - B[0], g1y = A[1] - B[1], c1 = A[2] - B[2], n1 = sqrt(g1x * g1x + g1y * g1y);
+            if (!(n1 >= PSIMP__LIFT_RIDGE_SLOPE)) continue;
+            {
+                const double *C = psimp__lift_abc(m, lab[2]);
+                double g2x = A[0] - C[0], g2y = A[1] - C[1], c2 = A[2] - C[2], n2 = sqrt(g2x * g2x + g2y * g2y);
+                double det = g1x * g2y - g1y * g2x;
+                if (!(n2 >= PSIMP__LIFT_RIDGE_SLOPE) || !(fabs(det) >= PSIMP__LIFT_JUNCTION_SIN * n1 * n2)) continue;
+                T[0] = (-c1 * g2y + c2 * g1y) / det;
+                T[1] = (-g1x * c2 + g2x * c1) / det;
+            }
+        }
+        dx = T[0] - x;
+        dy = T[1] - y;
+        if (!psimp__isfinite(T[0]) || !psimp__isfinite(T[1]) || !(dx * dx + dy * dy <= mu2)) continue;
+        cl[0] = (psimp_index)v;
+        done[v] = 2; /* in the cluster */
+        while (head < nc) { /* the junction's other vertices near T */
+            size_t c = cl[head++];
+            for (i = m->vout_off[c]; i < m->vout_off[c + 1] && nc < PSIMP__LIFT_JUNCTION_MAX; ++i) {
+                psimp_index w = p->halfedges[psimp__lift_next(p, m->vout[i])].origin, wl[3], wb;
+                size_t wn = done[w] ? 0 : psimp__lift_vlabels(m, w, wl, &wb), q;
+                double ex = vx[2 * (size_t)w] - T[0], ey = vx[2 * (size_t)w + 1] - T[1];
+                if (wn < 2 || wb != b || !(ex * ex + ey * ey <= mu2)) continue;
+                for (q = 0; q < wn && (wl[q] == lab[0] || wl[q] == lab[1] || wl[q] == lab[2]); ++q) {}
+                if (q < wn) continue;
+                if (wn == 2) { /* on its line already, or a vertex whose own junction point is T */
+                    const double *A = psimp__lift_abc(m, wl[0]), *B = psimp__lift_abc(m, wl[1]);
+                    double wx = vx[2 * (size_t)w], wy = vx[2 * (size_t)w + 1], gx = A[0] - B[0], gy = A[1] - B[1];
+                    double gap = psimp__lift_h(A, wx, wy) - psimp__lift_h(B, wx, wy), t = gap / (gx * gx + gy * gy);
+                    ex = wx - t * gx - T[0];
+                    ey = wy - t * gy - T[1];
+                    if (!(fabs(gap) <= m->cfg.snap) && !(ex * ex + ey * ey <= mu2 / 16.0)) continue;
+                }
+                done[w] = 2;
+                cl[nc++] = w;
+            }
+        }
+        for (i = 0; i < nc; ++i) {
+            old[2 * i] = vx[2 * (size_t)cl[i]];
+            old[2 * i + 1] = vx[2 * (size_t)cl[i] + 1];
+            vx[2 * (size_t)cl[i]] = T[0];
+            vx[2 * (size_t)cl[i] + 1] = T[1];
+        }
+        for (i = 0; i < nc && ok; ++i)
+            for (j = m->vout_off[cl[i]]; j < m->vout_off[cl[i] + 1] && ok; ++j)
+                ok = psimp__lift_face_ok(p, vx, p->halfedges[m->vout[j]].face, buf, maxn);
+        for (i = 0; i < nc; ++i) {
+            done[cl[i]] = (unsigned char)ok;
+            if (ok) continue;
+            vx[2 * (size_t)cl[i]] = old[2 * i];
+            vx[2 * (size_t)cl[i] + 1] = old[2 * i + 1];
+        }
+        if (ok) moved += nc;
+    }
+    if (!moved) return PSIMP_OK;
+    if (!(*out = PSIMP__LIFT_TMP(&m->t, psimp_partition_vertex, V, 0))) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (v = 0; v < V; ++v) {
+        (*out)[v] = p->vertices[v];
+        if (!done[v]) continue;
+        (*out)[v].x = vx[2 * v] / s;
+        (*out)[v].y = vx[2 * v + 1] / s;
+    }
+    return PSIMP_OK;
+}
+
 static psimp_result psimp__lift_mesh_run(const psimp_partition *p, const psimp_lift_labelling *l,
                                          const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep)
 {
     psimp__lift_mesher m;
+    psimp_partition pc;
+    psimp_partition_vertex *moved = NULL;
     psimp_index *members, *bnd;
     psimp_result r;
     int ground_on = !(opt && opt->no_ground), bottoms_on = !(opt && opt->no_bottoms);
@@ -21167,6 +21366,12 @@ static psimp_result psimp__lift_mesh_run(const psimp_partition *p, const psimp_l
     m.t.ctx = ctx;
     psimp__lift_config(opt, &m.cfg);
     if ((r = psimp__lift_mesher_alloc(&m)) != PSIMP_OK) goto done;
+    if ((r = psimp__lift_junctions(&m, &moved)) != PSIMP_OK) goto done;
+    if (moved) { /* the mesh reads the vertices' positions only: a shallow copy with the moved ones */
+        pc = *p;
+        pc.vertices = moved;
+        m.p = &pc;
+    }
     members = PSIMP__LIFT_TMP(&m.t, psimp_index, p->face_count, 0);
     bnd = PSIMP__LIFT_TMP(&m.t, psimp_index, p->halfedge_count, 0);
     if (!members || !bnd) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
