@@ -6541,6 +6541,7 @@ typedef struct psimp__simplify_merge {
     unsigned char *lockc, *colm;  /* lines near-collinear merges leave alone; lines they merged */
     unsigned char *busy;          /* p's lines of this attempt's merges: bit 3 of their flags in q */
     int forced;                   /* propagation: merges required by the invariants ignore locks */
+    int checked;                  /* the last rebuild passed psimp_partition_check (lock_bad ran it) */
     const unsigned char *carry_l; /* flags on p's lines to map onto q (psimp__simplify_round), or NULL */
     unsigned char *carried_l;     /* what they become on q's lines (rebuild output) */
     unsigned char *lastv, *lastl; /* p's elements near the last rebuild's bad spots (caller's arrays) */
@@ -7532,6 +7533,90 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     return r;
 }
 
+/* A key and the element it came from, sorted by key (psimp__sort_u64 reads the first 8 bytes). */
+typedef struct psimp__simplify_rec { uint64_t key; psimp_index a, b; } psimp__simplify_rec;
+
+/* Sorts recs by key and marks badv at both elements of every record whose key repeats. */
+static psimp_result psimp__simplify_mark_repeats(void *ctx, psimp__simplify_rec *recs, size_t n, unsigned char *badv)
+{
+    size_t i, j;
+    psimp_result r = psimp__sort_u64(ctx, recs, n, sizeof(psimp__simplify_rec));
+    if (r != PSIMP_OK) return r;
+    for (i = 0; i < n; i = j) {
+        for (j = i + 1; j < n && recs[j].key == recs[i].key; ++j) {}
+        if (j - i < 2) continue;
+        for (; i < j; ++i) badv[recs[i].a] = badv[recs[i].b] = 1;
+    }
+    return PSIMP_OK;
+}
+
+/* The invariants of psimp_partition_check that psimp__simplify_lock_bad does not measure, as
+ * spots: marks badv at the vertices of a face that is not counter-clockwise, of a half-edge of
+ * zero length or whose twin disagrees, at a vertex with no edge on one of its defining lines, at
+ * the shared vertices of two lines that share more than one, and at two vertices that share more
+ * than one edge. Run when the geometric measures find nothing and the check still fails, so that
+ * the next attempt's locks reach what the check refuses (else the attempts repeat one rebuild). */
+static psimp_result psimp__simplify_mark_topology(void *ctx, const psimp_partition *q, unsigned char *badv)
+{
+    psimp__simplify_rec *recs = NULL, *pairs = NULL;
+    unsigned char *has = NULL;
+    size_t h, f, i, j, k, n = 0, np = 0, cap = 0;
+    psimp_result r = PSIMP_OK;
+    for (f = 0; f < q->face_count; ++f)
+        if (!(psimp__partition_face_area_normalized(q, (psimp_index)f) > 0.0))
+            for (k = 0; k < q->faces[f].count; ++k) badv[q->halfedges[q->faces[f].first + k].origin] = 1;
+    has = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, q->vertex_count + 1, 1));
+    recs = PSIMP__CAST(psimp__simplify_rec *, psimp__alloc_array(ctx, 2 * q->halfedge_count + 1, sizeof(psimp__simplify_rec)));
+    if (!has || !recs) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (h = 0; h < q->halfedge_count; ++h) {
+        const psimp_partition_halfedge *e = &q->halfedges[h];
+        psimp_index d = q->halfedges[psimp__simplify_next(q, h)].origin;
+        if (d == e->origin) badv[d] = 1;
+        if (e->twin != PSIMP_NONE) {
+            const psimp_partition_halfedge *t = &q->halfedges[e->twin];
+            if (t->twin != h || t->line != e->line || t->origin != d ||
+                q->halfedges[psimp__simplify_next(q, e->twin)].origin != e->origin)
+                badv[e->origin] = badv[d] = 1;
+        }
+        for (k = 0; k < 2; ++k) {
+            psimp_index v = k ? d : e->origin;
+            if (e->line == q->vertices[v].line0) has[v] |= 1;
+            if (e->line == q->vertices[v].line1) has[v] |= 2;
+        }
+        recs[n].key = ((uint64_t)e->origin << 32) | d; recs[n].a = e->origin; recs[n].b = d; ++n;
+    }
+    for (i = 0; i < q->vertex_count; ++i) if (has[i] != 3) badv[i] = 1;
+    if ((r = psimp__simplify_mark_repeats(ctx, recs, n, badv)) != PSIMP_OK) goto done;
+    /* the lines at each vertex, then the pairs of them */
+    for (h = 0, n = 0; h < q->halfedge_count; ++h) {
+        const psimp_partition_halfedge *e = &q->halfedges[h];
+        psimp_index d = q->halfedges[psimp__simplify_next(q, h)].origin;
+        recs[n].key = ((uint64_t)e->origin << 32) | e->line; recs[n].a = recs[n].b = e->origin; ++n;
+        recs[n].key = ((uint64_t)d << 32) | e->line; recs[n].a = recs[n].b = d; ++n;
+    }
+    if ((r = psimp__sort_u64(ctx, recs, n, sizeof(psimp__simplify_rec))) != PSIMP_OK) goto done;
+    for (i = 0, j = 0; i < n; ++i) if (j == 0 || recs[i].key != recs[j - 1].key) recs[j++] = recs[i];
+    n = j;
+    for (i = 0; i < n; i = j) {
+        for (j = i + 1; j < n && (recs[j].key >> 32) == (recs[i].key >> 32); ++j) {}
+        for (k = i; k < j; ++k) {
+            size_t l;
+            for (l = k + 1; l < j; ++l) {
+                if ((r = PSIMP__GROW(ctx, pairs, cap, np + 1)) != PSIMP_OK) goto done;
+                pairs[np].key = ((recs[k].key & 0xFFFFFFFFu) << 32) | (recs[l].key & 0xFFFFFFFFu);
+                pairs[np].a = pairs[np].b = recs[k].a;
+                ++np;
+            }
+        }
+    }
+    r = psimp__simplify_mark_repeats(ctx, pairs, np, badv);
+done:
+    psimp__free(ctx, has, q->vertex_count + 1);
+    psimp__free(ctx, recs, (2 * q->halfedge_count + 1) * sizeof(psimp__simplify_rec));
+    psimp__free(ctx, pairs, cap * sizeof(psimp__simplify_rec));
+    return r;
+}
+
 /* Marks rebuilt vertices that cannot stay: farther than a third of the check tolerance from the
  * line of one of their edges, or on a face that is not strictly convex; then locks their merged
  * groups (vertices and lines) for the next attempt, and those back along the lines the polish
@@ -7634,6 +7719,20 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
         psimp__free(g->ctx, box, q->vertex_count + 1);
     }
     for (i = 0; i < q->vertex_count; ++i) *out_bad += badv[i];
+    /* nothing measured: the check decides, and what it refuses becomes spots */
+    g->checked = 0;
+    if (*out_bad == 0) {
+        psimp_result rc = psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
+        if (rc == PSIMP_OK) g->checked = 1;
+        else if (rc == PSIMP_ERR_OUT_OF_MEMORY ||
+                 (rc = psimp__simplify_mark_topology(g->ctx, q, badv)) != PSIMP_OK) {
+            psimp__free(g->ctx, badl, q->line_count + 1);
+            psimp__free(g->ctx, multi, q->vertex_count + 1);
+            psimp__free(g->ctx, err, (q->vertex_count + 1) * sizeof(double));
+            return rc;
+        }
+        for (i = 0; i < q->vertex_count; ++i) *out_bad += badv[i];
+    }
     /* lock the faces around every bad vertex: the merges that broke them are nearby */
     for (f = 0; f < q->face_count && *out_bad; ++f) {
         const psimp_partition_face *fc = &q->faces[f];
@@ -7978,7 +8077,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
          * merge that broke a spot can sit a few faces away (a line merge moves all its vertices) */
         if (attempt >= 1 && attempt % 2 == 0) psimp__simplify_dilate_locks(p, lockv, lockl);
     }
-    r = psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
+    r = g.checked ? PSIMP_OK : psimp_partition_check(q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
     if (r == PSIMP_ERR_OUT_OF_MEMORY) { psimp__simplify_partition_release(q); goto done; }
     if (r != PSIMP_OK) {
         r = PSIMP_OK;
@@ -8624,8 +8723,9 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     }
     if (r == PSIMP_OK && pr.lambda2 > 0.0) {
         int pass, ch = 1;
-        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch && r == PSIMP_OK; ++pass)
+        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch && r == PSIMP_OK; ++pass) {
             r = psimp__simplify_rectify(p, &pr, &st, hold, &ch);
+        }
     }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
         psimp_result re = psimp_simplify_energy(p, opt, &e, NULL);
