@@ -5213,7 +5213,12 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   through them stayed apart as slivers. The merged line takes coordinates that pass within
  *   epsilon / 8 of every fused point of both, no merge slides a vertex past another, and a merge
  *   whose rebuild is still invalid is locked out on its own.
- * - a rebuild retry whose locks leave as many bad spots as the one before ends the retries. */
+ * - a rebuild retry whose locks leave as many bad spots as the one before ends the retries.
+ * - a rebuild in which the measures of psimp__simplify_lock_bad find no spot is checked with
+ *   psimp_partition_check itself; if that fails, what it refuses and the measures do not see
+ *   (twins, zero edges, clockwise faces, shared vertex pairs: psimp__simplify_mark_topology)
+ *   becomes the spots. Before, such a rebuild was repeated unchanged by every retry and every
+ *   put-back, and the round was undone. */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */

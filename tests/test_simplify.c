@@ -712,6 +712,59 @@ static void test_rebuild_keeps_frozen_region(void)
     free(g.s);
 }
 
+/* The spots of what psimp_partition_check refuses that the rebuild's measures do not see
+ * (psimp__simplify_mark_topology): none on a valid partition; a twin that disagrees marks the
+ * two ends of its half-edge, a vertex with no edge on a defining line marks that vertex, and
+ * nothing else is marked (the retries lock only around them). */
+static void test_topology_spots(void)
+{
+    scene_segs g;
+    psimp_partition p;
+    unsigned char *badv;
+    size_t i, n, h, h2;
+    psimp_index keep, d, v, l;
+    scene_segs_city(20, 3, &g);
+    CHECK(make_kinetic(&g, &p));
+    badv = (unsigned char *)calloc(p.vertex_count + 1, 1);
+    CHECK(badv != NULL);
+    CHECK(psimp__simplify_mark_topology(p.alloc_ctx, &p, badv) == PSIMP_OK);
+    for (i = 0, n = 0; i < p.vertex_count; ++i) n += badv[i];
+    CHECKM(n == 0, "%lu spots on a valid partition", (unsigned long)n);
+    /* a twin that names another half-edge */
+    for (h = 0; h < p.halfedge_count && p.halfedges[h].twin == PSIMP_NONE; ++h) {}
+    for (h2 = h + 1; h2 < p.halfedge_count && (p.halfedges[h2].twin == PSIMP_NONE || p.halfedges[h2].twin == h ||
+                                               p.halfedges[h2].origin == p.halfedges[h].origin); ++h2) {}
+    CHECK(h2 < p.halfedge_count);
+    keep = p.halfedges[h].twin;
+    d = p.halfedges[keep].origin;
+    p.halfedges[h].twin = (psimp_index)h2;
+    CHECK(psimp_partition_check(&p, PSIMP_SIMPLIFY_TOLERANCE, NULL) != PSIMP_OK);
+    CHECK(psimp__simplify_mark_topology(p.alloc_ctx, &p, badv) == PSIMP_OK);
+    for (i = 0, n = 0; i < p.vertex_count; ++i) n += badv[i];
+    CHECKM(n == 2 && badv[p.halfedges[h].origin] && badv[d], "%lu spots for one twin", (unsigned long)n);
+    p.halfedges[h].twin = keep;
+    memset(badv, 0, p.vertex_count + 1);
+    /* a vertex defined by a line that has no edge there */
+    v = p.halfedges[h].origin;
+    for (l = 0; l < p.line_count; ++l) {
+        int at = 0;
+        for (i = 0; i < p.halfedge_count && !at; ++i)
+            at = p.halfedges[i].line == l && (p.halfedges[i].origin == v || p.halfedges[psimp__simplify_next(&p, i)].origin == v);
+        if (!at) break;
+    }
+    CHECK(l < p.line_count);
+    keep = p.vertices[v].line0;
+    p.vertices[v].line0 = l;
+    CHECK(psimp__simplify_mark_topology(p.alloc_ctx, &p, badv) == PSIMP_OK);
+    for (i = 0, n = 0; i < p.vertex_count; ++i) n += badv[i];
+    CHECKM(n == 1 && badv[v], "%lu spots for one vertex", (unsigned long)n);
+    p.vertices[v].line0 = keep;
+    CHECK(psimp_partition_check(&p, PSIMP_SIMPLIFY_TOLERANCE, NULL) == PSIMP_OK);
+    free(badv);
+    psimp_partition_free(&p);
+    free(g.s);
+}
+
 int main(void)
 {
     RUN(test_derivative_matches_finite_differences);
@@ -726,6 +779,7 @@ int main(void)
     RUN(test_city_goes_the_whole_way);
     RUN(test_rebuild_without_merges_keeps_partition);
     RUN(test_rebuild_keeps_frozen_region);
+    RUN(test_topology_spots);
     RUN(test_old_town_loses_polygons); /* issue 17 */
     RUN(test_noisy_city_right_angles); /* issue 17 */
     RUN(test_determinism);
