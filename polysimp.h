@@ -5246,6 +5246,10 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * around the spots left, frozen: no merge, no refit) and rebuilds again before it is undone: a
  * bound on the rebuilds a round's spots cost, as the region only grows. */
 #define PSIMP__SIMPLIFY_FREEZES 6
+/* A local round that removes fewer than this fraction of the lines ends the local rounds of its
+ * schedule as one that removes none would: the rounds after it each cost a rebuild of the whole
+ * partition for a few merges. */
+#define PSIMP__SIMPLIFY_SMALL 1e-3
 /* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8
 /* How far (a fraction of epsilon) the line kept by a near-collinear merge may miss a fused point
@@ -8695,10 +8699,14 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     slow = pr;
     slow.r = sqrt(pr.r);
     for (round = 1; round <= pr.max_rounds; ++round) { /* bound: max_rounds (default 400) */
+        size_t lines0 = p->line_count;
+        int small;
         /* whole descents: the first round and the first at the slower schedule; local after */
         if ((r = psimp__simplify_round(p, cur, &st, &reduced, opt->callback ? &e : NULL, hold, keepv, &held,
                                        round == 1, !whole, collinear)) != PSIMP_OK)
             break;
+        small = reduced && !whole && !collinear &&
+                (double)(lines0 - p->line_count) < PSIMP__SIMPLIFY_SMALL * (double)lines0;
         whole = 0;
         st.iterations = round;
         /* a round undone with new lines held still is retried without them moving (a few times in
@@ -8709,6 +8717,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
             ++holds;
             reduced = 1;
         }
+        if (small) reduced = 0; /* for the schedule: the local rounds have run their course */
         if (opt->callback && opt->callback(opt->callback_user, round, e * s2, p->line_count, p->vertex_count,
                                            p->face_count, p)) { r = PSIMP_ERR_CANCELLED; break; }
         if (opt->progress && opt->progress(opt->progress_user, "simplify", (double)round / pr.max_rounds)) {
