@@ -13,7 +13,12 @@
  *        over; with a format 1 file only 6 and 9, which have no colour), written by the test writer
  *        (tests/fuzz/laz_samples.h) in chunks of 50,000. Formats 8 and 10 take the red channel as
  *        near infrared; formats 9 and 10 get made-up wave packets (descriptor 1, packets of 256
- *        bytes one after the other, a return point that cycles through 8 values, no direction). */
+ *        bytes one after the other, a return point that cycles through 8 values, no direction).
+ *        bench_io lazstep   the arithmetic decoder alone on random bytes: nanoseconds (CPU) per
+ *        decode step of an adaptive model of 3, 33 or 256 symbols and of a bit model, for one
+ *        stream, and for two independent streams decoded step by step in turn. A step's latency
+ *        bounds a chunk's decoding (every step waits for the one before); the second figure shows
+ *        what independent streams overlap. */
 #define _DEFAULT_SOURCE /* madvise, clock_gettime, getrusage */
 #include <sys/mman.h>
 #include <sys/resource.h>
@@ -311,8 +316,53 @@ static void bench_laz14(const char *path)
     free(rr.p); free(p);
 }
 
+/* See lazstep in the usage above. */
+static void bench_lazstep(void)
+{
+    static const unsigned ns[4] = {3, 33, 256, 0}; /* 0: the bit model */
+    size_t nb = 1u << 23, i, steps = 2000000;
+    unsigned char *b = (unsigned char *)malloc(nb);
+    uint64_t st = 1;
+    int k;
+    if (!b) return;
+    for (i = 0; i < nb; ++i) { st = st * 6364136223846793005ull + 1442695040888963407ull; b[i] = (unsigned char)(st >> 56); }
+    for (k = 0; k < 4; ++k) {
+        psimp__laz_model m[2];
+        psimp__laz_bit bm[2];
+        psimp__laz_ac a[2];
+        unsigned long sink = 0;
+        double t0, t1, t2;
+        int j;
+        for (j = 0; j < 2; ++j) {
+            if (ns[k] && psimp__laz_model_alloc(NULL, &m[j], ns[k])) { free(b); return; }
+            if (ns[k]) psimp__laz_model_init(&m[j]);
+            psimp__laz_bit_init(&bm[j]);
+            psimp__laz_ac_init(&a[j], b + j * (nb / 2), b + (j + 1) * (nb / 2));
+        }
+        t0 = cpu_s();
+        for (i = 0; i < steps; ++i) sink += ns[k] ? psimp__laz_sym(&a[0], &m[0]) : psimp__laz_bit_dec(&a[0], &bm[0]);
+        t1 = cpu_s();
+        for (i = 0; i < steps / 2; ++i) {
+            sink += ns[k] ? psimp__laz_sym(&a[0], &m[0]) : psimp__laz_bit_dec(&a[0], &bm[0]);
+            sink += ns[k] ? psimp__laz_sym(&a[1], &m[1]) : psimp__laz_bit_dec(&a[1], &bm[1]);
+        }
+        t2 = cpu_s();
+        if (ns[k]) printf("model of %3u symbols", ns[k]);
+        else printf("bit model          ");
+        printf(": %.2f ns a step on one stream, %.2f ns on two streams in turn (symbol sum %lu%s)\n", 1e9 * (t1 - t0) / (double)steps,
+               1e9 * (t2 - t1) / (double)steps, sink, a[0].bad || a[1].bad ? ", ran off the bytes" : "");
+        for (j = 0; j < 2 && ns[k]; ++j) psimp__laz_model_free(NULL, &m[j]);
+    }
+    free(b);
+}
+
 int main(int argc, char **argv)
 {
+    if (argc > 1 && !strcmp(argv[1], "lazstep")) {
+        print_machine();
+        bench_lazstep();
+        return 0;
+    }
     if (argc > 1 && !strcmp(argv[1], "laz14")) {
         int i;
         print_machine();
