@@ -42,15 +42,6 @@ $(BUILD)/%: examples/%.c $(HEADERS)
 $(BUILD)/tests/%: tests/%.c $(HEADERS)
 	@mkdir -p $(dir $@)
 	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -Iexamples $< -o $@ $(LDLIBS)
-# Tests of the public API alone link one shared build of the implementation (tests/impl_shared.c)
-# instead of compiling the header each; they still build alone with `cc tests/test_X.c`.
-SHARED_IMPL_TESTS := $(patsubst %,$(BUILD)/tests/test_%,classes eval exact lift pipeline synth)
-$(BUILD)/tests/impl_shared.o: tests/impl_shared.c $(HEADERS)
-	@mkdir -p $(dir $@)
-	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -c $< -o $@
-$(SHARED_IMPL_TESTS): $(BUILD)/tests/%: tests/%.c $(BUILD)/tests/impl_shared.o $(HEADERS)
-	@mkdir -p $(dir $@)
-	$(CC) $(STRICT) $(OPT) $(CPPFLAGS) -Iexamples -DPSIMP_TEST_SHARED_IMPL $< $(BUILD)/tests/impl_shared.o -o $@ $(LDLIBS)
 # multi-file and C++ build tests
 $(BUILD)/tests/test_link: tests/test_link.c tests/link_impl.c $(HEADERS)
 	@mkdir -p $(dir $@)

@@ -7,9 +7,7 @@
  * facets against the true planar regions, RMS distance of the building and ground points to the
  * mesh, roof area farther than 2 m (xy) from every point, valid solids. */
 #include "test.h"
-#ifndef PSIMP_TEST_SHARED_IMPL /* the Makefile links build/tests/impl_shared.o instead */
 #define POLYSIMP_IMPLEMENTATION
-#endif
 #include "polysimp.h"
 #include "psimp_synth.h"
 #include "psimp_eval.h"

@@ -2,9 +2,7 @@
  * roof area without points, buildings and valid solids, group names, an OBJ round trip.
  * Every mesh and cloud is made here. */
 #include "test.h"
-#ifndef PSIMP_TEST_SHARED_IMPL /* the Makefile links build/tests/impl_shared.o instead */
 #define POLYSIMP_IMPLEMENTATION
-#endif
 #include "polysimp.h"
 #include "psimp_eval.h"
 

@@ -2,9 +2,7 @@
  * integers (64-bit) and near-degenerate doubles (128-bit integers) where plain double evaluation
  * gets the sign wrong. */
 #include "test.h"
-#ifndef PSIMP_TEST_SHARED_IMPL /* the Makefile links build/tests/impl_shared.o instead */
 #define POLYSIMP_IMPLEMENTATION
-#endif
 #include "polysimp.h"
 
 __extension__ typedef __int128 i128;

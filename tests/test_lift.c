@@ -1,9 +1,7 @@
 /* tests/test_lift.c - the lift (>>lift) and the mesh checker / CityJSON writer (>>mesh) on
  * hand-made partitions: full grids of rectangles whose cells are labelled by hand-made planes. */
 #include "test.h"
-#ifndef PSIMP_TEST_SHARED_IMPL /* the Makefile links build/tests/impl_shared.o instead */
 #define POLYSIMP_IMPLEMENTATION
-#endif
 #include "polysimp.h"
 
 /* ---- a full grid partition: vertical lines x = xs[i], horizontal y = ys[j] ---- */

@@ -10,9 +10,7 @@
  *   right angles: corners of the building outlines (footprint faces) within 10 degrees of 90
  *     must be within 1e-4 degrees of it. */
 #include "test.h"
-#ifndef PSIMP_TEST_SHARED_IMPL /* the Makefile links build/tests/impl_shared.o instead */
 #define POLYSIMP_IMPLEMENTATION
-#endif
 #include "polysimp.h"
 #include "psimp_synth.h"
 #include "psimp_eval.h"

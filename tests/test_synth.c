@@ -5,9 +5,7 @@
  * occlusion gaps, and ground truth counts that agree with the points.
  * Scratch files go to build/ (or /tmp); nothing is read from ../shared. */
 #include "test.h"
-#ifndef PSIMP_TEST_SHARED_IMPL /* the Makefile links build/tests/impl_shared.o instead */
 #define POLYSIMP_IMPLEMENTATION
-#endif
 #include "polysimp.h"
 #include "psimp_synth.h"
 
