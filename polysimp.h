@@ -8737,9 +8737,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     }
     if (r == PSIMP_OK && pr.lambda2 > 0.0) {
         int pass, ch = 1;
-        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch && r == PSIMP_OK; ++pass) {
+        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch && r == PSIMP_OK; ++pass)
             r = psimp__simplify_rectify(p, &pr, &st, hold, &ch);
-        }
     }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
         psimp_result re = psimp_simplify_energy(p, opt, &e, NULL);
@@ -21275,33 +21274,7 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
 #define PSIMP__LIFT_JUNCTION_SIN 0.2 /* lines crossing at a smaller angle give no stable point */
 #define PSIMP__LIFT_JUNCTION_MAX 16  /* vertices of one junction cluster, at most */
 
-/* 1 when the closed segments ab and cd share a point. */
-static int psimp__lift_seg_meet(const double *a, const double *b, const double *c, const double *d)
-{
-    double d1 = (b[0] - a[0]) * (c[1] - a[1]) - (b[1] - a[1]) * (c[0] - a[0]);
-    double d2 = (b[0] - a[0]) * (d[1] - a[1]) - (b[1] - a[1]) * (d[0] - a[0]);
-    double d3 = (d[0] - c[0]) * (a[1] - c[1]) - (d[1] - c[1]) * (a[0] - c[0]);
-    double d4 = (d[0] - c[0]) * (b[1] - c[1]) - (d[1] - c[1]) * (b[0] - c[0]);
-    int i;
-    if (((d1 > 0.0 && d2 < 0.0) || (d1 < 0.0 && d2 > 0.0)) && ((d3 > 0.0 && d4 < 0.0) || (d3 < 0.0 && d4 > 0.0)))
-        return 1;
-    if ((d1 == 0.0 && d2 == 0.0) || (d3 == 0.0 && d4 == 0.0)) { /* collinear: overlap of the boxes */
-        for (i = 0; i < 2; ++i) {
-            double lo1 = a[i] < b[i] ? a[i] : b[i], hi1 = a[i] < b[i] ? b[i] : a[i];
-            double lo2 = c[i] < d[i] ? c[i] : d[i], hi2 = c[i] < d[i] ? d[i] : c[i];
-            if (hi1 < lo2 || hi2 < lo1) return 0;
-        }
-        return 1;
-    }
-    for (i = 0; i < 4; ++i) { /* an end on the other segment's interior */
-        const double *P = i == 0 ? a : i == 1 ? b : i == 2 ? c : d, *S = i < 2 ? c : a, *E = i < 2 ? d : b;
-        double cr = i == 0 ? d3 : i == 1 ? d4 : i == 2 ? d1 : d2;
-        double t = (P[0] - S[0]) * (E[0] - S[0]) + (P[1] - S[1]) * (E[1] - S[1]);
-        double ee = (E[0] - S[0]) * (E[0] - S[0]) + (E[1] - S[1]) * (E[1] - S[1]);
-        if (cr == 0.0 && t > 0.0 && t < ee) return 1;
-    }
-    return 0;
-}
+static int psimp__mesh_seg_meet(const double *a, const double *b, const double *c, const double *d); /* >>mesh */
 
 /* 1 when face f at the positions vx (local, 2 per vertex) is a simple polygon of positive area
  * (the partition's faces run counter-clockwise), or has collapsed to at most two points. */
@@ -21335,7 +21308,7 @@ static int psimp__lift_face_ok(const psimp_partition *p, const double *vx, psimp
                 if (cr == 0.0 && dt > 0.0) return 0;
                 continue;
             }
-            if (psimp__lift_seg_meet(A, B, C, D)) return 0;
+            if (psimp__mesh_seg_meet(A, B, C, D)) return 0;
         }
     return 1;
 }
