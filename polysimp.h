@@ -1242,8 +1242,9 @@ typedef struct psimp_lift_input {
      * terrain instead of a fitted plane, and a cell takes a roof only where it has data: a cell
      * of expected point count area / point_spacing^2 of at least PSIMP_LIFT_SUPPORT_MIN_EXPECTED
      * holding fewer points than PSIMP_LIFT_SUPPORT_SHARE of that count (water, a gap, beyond the
-     * scan, a tree whose points were left out) is ground, and lends no roof to empty cells beside
-     * it. Where there are points, they decide (ground points vote for the terrain). */
+     * scan, a tree whose points were left out), or whose points leave most of it without data
+     * (PSIMP_LIFT_SUPPORT_COVER), is ground, and lends no roof to empty cells beside it. Where
+     * there are points, they decide (ground points vote for the terrain). */
     const psimp_terrain *terrain;     /* may be NULL (no terrain mode) */
     double point_spacing;             /* metres: spacing of the non-ground points; 0 = no support test */
     /* Buildings given (footprints, set by psimp_lift_scene): per cell a building id below
@@ -1259,6 +1260,11 @@ typedef struct psimp_lift_input {
 /* Roofs are sampled densely from above; a cell with under a quarter of its expected points is
  * mostly over water, a gap or beyond the data, and a roof there would be invented. */
 #define PSIMP_LIFT_SUPPORT_SHARE 0.25
+/* Points clumped in one part of a big cell (a deck over water, a bush) are no roof for the whole
+ * cell: a cell of which less than this share of the area has a point within about two spacings
+ * is ground, and so is one that holds fewer points than its area does at the spacing (a part
+ * without data) when less than this share has a plane point that near. */
+#define PSIMP_LIFT_SUPPORT_COVER 0.5
 
 /* A labelling of the partition's faces. Label 0 is the ground, label k + 1 is planes[k].
  * Heights are z = a (x - origin_x) + b (y - origin_y) + c, so UTM-sized coordinates keep their
@@ -1848,10 +1854,17 @@ PSIMP_API double psimp_reconstruct_box_margin(const psimp_pointcloud *cloud, con
  * one scale and offset for the whole job, as `polysimp tile` writes). overlap >=
  * max_building_size / 2 + pad + 2 cell (the default) makes cut == 0 for every building up to
  * max_building_size across (with footprints: overlap >= half the largest footprint box + pad).
- * Without footprints or classes the building points come from the ground
- * filter and the height test over the tile, which differ near its border: a building whose
- * points came out the same in both tilings still gets the same bytes (the crop is the same),
- * but near a border it may not; there is no tolerance promised.
+ * Without footprints or classes the building points come from the ground filter, the terrain
+ * and the height test over the tile (>>classes). Their grids sit at world multiples of their
+ * cells (>>terrain), so a point gets the same role in every tile that holds it far enough from
+ * the tile's outer edge: the filter's openings look 2 max_window (40 m by default) around it;
+ * the fills of empty areas (water, under big roofs) reach as far as those areas do, so an empty
+ * area that a tile's edge cuts can still change the roles beside it. The promise then holds
+ * too when the derived cells are the same in every tile (1 m wherever the ground points are
+ * denser than about 4 per m^2; else give psimp_class_options.ground.cell and terrain_cell) and
+ * every building's crop lies at least 2 max_window inside the margin's outer edge: overlap >=
+ * max_building_size / 2 + pad + 2 max_window (97 m by default; the default overlap is sized for
+ * classes).
  * OUTPUT (CityJSONSeq, CityJSON 2.0): psimp_cityjsonseq_header_write writes the first line,
  *   {"type":"CityJSON","version":"2.0","transform":{"scale":[s,s,s],"translate":[X,Y,Z]},
  *    "CityObjects":{},"vertices":[],"metadata":{...}}
@@ -14859,8 +14872,12 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
 /* =========================================================================
  * >>terrain   Ground filter (SMRF) and terrain model                     [impl]
  * =========================================================================
- * Both halves work on regular xy grids whose nodes sit at x0 + i cell, y0 + j cell, x0, y0 the
- * lower-left corner of the points' box; a point belongs to its nearest node. Holes are filled by
+ * Both halves work on regular xy grids whose nodes sit at world multiples of the cell (node
+ * (i, j) at (ox + i, oy + j) cell, ox, oy the whole cells of the box's lower-left point), and
+ * every level of the fill's pyramid halves world indices: a point meets the same nodes, and a
+ * node sees the same neighbours, whatever box the points came in, so a tile and its overlap
+ * label a point as the whole city would away from the tile's edge (>>tiles relies on it). A
+ * point belongs to its nearest node. Holes are filled by
  * a coarse-to-fine membrane fill (psimp__terrain_fill): linear in the grid, no iteration count
  * that grows with the hole size (a canal or a big roof is hundreds of cells). Decisions where
  * SMRF's paper is silent or that differ from it: the openings use square windows (separable
@@ -14876,6 +14893,7 @@ PSIMP_API psimp_result psimp_planes_detect(const psimp_pointcloud *cloud, const 
 
 typedef struct psimp__tgrid {
     double x0, y0, cell;
+    double ox, oy;           /* world index of node (0, 0): x0 = ox cell (whole numbers) */
     size_t nx, ny;
 } psimp__tgrid;
 
@@ -14898,11 +14916,13 @@ static psimp_result psimp__terrain_box(const double *xyz, size_t n, double box[4
 /* Nodes at the given spacing covering the box (every point's nearest node exists). */
 static psimp_result psimp__terrain_grid(const double box[4], double cell, psimp__tgrid *g)
 {
-    double wx = (box[2] - box[0]) / cell, wy = (box[3] - box[1]) / cell;
-    g->x0 = box[0]; g->y0 = box[1]; g->cell = cell;
+    double wx, wy;
+    g->ox = floor(box[0] / cell + 0.5); g->oy = floor(box[1] / cell + 0.5);
+    wx = floor(box[2] / cell + 0.5) - g->ox; wy = floor(box[3] / cell + 0.5) - g->oy;
+    g->x0 = g->ox * cell; g->y0 = g->oy * cell; g->cell = cell;
     if (!(wx < 1e9) || !(wy < 1e9)) return PSIMP_ERR_TOO_LARGE;
-    g->nx = (size_t)floor(wx + 0.5) + 1;
-    g->ny = (size_t)floor(wy + 0.5) + 1;
+    g->nx = (size_t)wx + 1;
+    g->ny = (size_t)wy + 1;
     if (g->nx > PSIMP__TERRAIN_MAX_NODES / g->ny) return PSIMP_ERR_TOO_LARGE;
     return PSIMP_OK;
 }
@@ -14926,7 +14946,8 @@ static size_t psimp__terrain_limit(size_t count)
 
 static size_t psimp__terrain_node(const psimp__tgrid *g, double x, double y)
 {
-    double fx = floor((x - g->x0) / g->cell + 0.5), fy = floor((y - g->y0) / g->cell + 0.5);
+    /* world index less the grid's: the same node for a point whatever the grid's box */
+    double fx = floor(x / g->cell + 0.5) - g->ox, fy = floor(y / g->cell + 0.5) - g->oy;
     size_t i = fx <= 0.0 ? 0 : (size_t)fx, j = fy <= 0.0 ? 0 : (size_t)fy;
     if (i >= g->nx) i = g->nx - 1;
     if (j >= g->ny) j = g->ny - 1;
@@ -14936,7 +14957,7 @@ static size_t psimp__terrain_node(const psimp__tgrid *g, double x, double y)
 /* Bilinear value of a node grid at world (x, y), clamped to the grid's box. */
 static double psimp__terrain_bilinear(const double *z, const psimp__tgrid *g, double x, double y)
 {
-    double fx = (x - g->x0) / g->cell, fy = (y - g->y0) / g->cell, tx, ty;
+    double fx = x / g->cell - g->ox, fy = y / g->cell - g->oy, tx, ty;
     size_t i, j, i1, j1;
     if (!(fx > 0.0)) fx = 0.0;
     if (!(fy > 0.0)) fy = 0.0;
@@ -14976,19 +14997,28 @@ static psimp_result psimp__terrain_spacing(void *ctx, const double *xyz, size_t 
 }
 
 /* One level of the fill: z[k] valid where known[k]; fills the others. Averages the known nodes
- * onto a grid of half the resolution (tent weights around the even nodes; a known even node
- * keeps its value), fills that level
+ * onto a grid of half the resolution (tent weights around the nodes of even world index; a known
+ * such node keeps its value), fills that level
  * recursively, takes its bilinear value at the unknown nodes, then relaxes them with Gauss-Seidel
- * sweeps of the Laplace equation (the known nodes stay fixed). */
-static psimp_result psimp__terrain_fill_level(void *ctx, double *z, unsigned char *known, size_t nx, size_t ny)
+ * sweeps of the Laplace equation (the known nodes stay fixed). ox, oy: the world index of node
+ * (0, 0) at this level, so that every box halves onto the same coarse nodes. */
+static psimp_result psimp__terrain_fill_level(void *ctx, double *z, unsigned char *known, size_t nx, size_t ny,
+                                              double ox, double oy)
 {
-    size_t cnx = (nx + 1) / 2, cny = (ny + 1) / 2, i, j, n = nx * ny, cn, unknown = 0, s;
+    double cox = floor(0.5 * ox), coy = floor(0.5 * oy);
+    /* px, py: 1 when node 0 has an odd world index (the coarse node 0 then lies one node before it) */
+    size_t px = ox - 2.0 * cox > 0.5, py = oy - 2.0 * coy > 0.5;
+    size_t cnx = (nx + px + 1) / 2, cny = (ny + py + 1) / 2, i, j, n = nx * ny, cn, unknown = 0, s;
     double *cz;
     unsigned char *ck;
     psimp_result r;
     for (i = 0; i < n; ++i) unknown += !known[i];
     if (unknown == 0) return PSIMP_OK;
     if (unknown == n || n == 1) return PSIMP_ERR_DEGENERATE; /* the caller guarantees a known node */
+    if (cnx * cny == n) { /* an odd start on a grid of 2 nodes a side: halve by local index */
+        px = py = 0;
+        cnx = (nx + 1) / 2; cny = (ny + 1) / 2;
+    }
     cn = cnx * cny;
     cz = PSIMP__CAST(double *, psimp__alloc_array(ctx, cn, sizeof(double)));
     ck = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, cn, 1));
@@ -14999,7 +15029,7 @@ static psimp_result psimp__terrain_fill_level(void *ctx, double *z, unsigned cha
             int di, dj;
             for (dj = -1; dj <= 1; ++dj)
                 for (di = -1; di <= 1; ++di) {
-                    long fi = (long)(2 * i) + di, fj = (long)(2 * j) + dj;
+                    long fi = (long)(2 * i) - (long)px + di, fj = (long)(2 * j) - (long)py + dj;
                     size_t k;
                     double w;
                     if (fi < 0 || fj < 0 || fi >= (long)nx || fj >= (long)ny) continue;
@@ -15012,15 +15042,17 @@ static psimp_result psimp__terrain_fill_level(void *ctx, double *z, unsigned cha
             cz[j * cnx + i] = sw > 0.0 ? sz / sw : 0.0;
             /* a known node under the coarse one is its exact value: the average is off-centre
                along the border of a hole, and that bias grows level by level */
-            if (known[2 * j * nx + 2 * i]) cz[j * cnx + i] = z[2 * j * nx + 2 * i];
+            if (2 * i >= px && 2 * j >= py && 2 * i - px < nx && 2 * j - py < ny &&
+                known[(2 * j - py) * nx + 2 * i - px])
+                cz[j * cnx + i] = z[(2 * j - py) * nx + 2 * i - px];
         }
     if (cn == n) { r = PSIMP_ERR_INTERNAL; goto done; }
-    r = psimp__terrain_fill_level(ctx, cz, ck, cnx, cny);
+    r = psimp__terrain_fill_level(ctx, cz, ck, cnx, cny, cox, coy);
     if (r != PSIMP_OK) goto done;
     for (j = 0; j < ny; ++j)
         for (i = 0; i < nx; ++i) {
-            size_t i0 = i / 2, j0 = j / 2, i1 = (i & 1) && i0 + 1 < cnx ? i0 + 1 : i0;
-            size_t j1 = (j & 1) && j0 + 1 < cny ? j0 + 1 : j0;
+            size_t i0 = (i + px) / 2, j0 = (j + py) / 2, i1 = ((i + px) & 1) && i0 + 1 < cnx ? i0 + 1 : i0;
+            size_t j1 = ((j + py) & 1) && j0 + 1 < cny ? j0 + 1 : j0;
             if (known[j * nx + i]) continue;
             z[j * nx + i] = 0.25 * (cz[j0 * cnx + i0] + cz[j0 * cnx + i1] + cz[j1 * cnx + i0] + cz[j1 * cnx + i1]);
         }
@@ -15045,16 +15077,16 @@ done:
     return r;
 }
 
-/* Fills the nodes of z (nx * ny) where known is 0; known is left as it was.
+/* Fills the nodes of z (g->nx * g->ny) where known is 0; known is left as it was.
  * PSIMP_ERR_DEGENERATE when no node is known. */
-static psimp_result psimp__terrain_fill(void *ctx, double *z, const unsigned char *known, size_t nx, size_t ny)
+static psimp_result psimp__terrain_fill(void *ctx, double *z, const unsigned char *known, const psimp__tgrid *g)
 {
-    size_t n = nx * ny;
+    size_t nx = g->nx, ny = g->ny, n = nx * ny;
     unsigned char *k = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, n, 1));
     psimp_result r;
     if (!k) return PSIMP_ERR_OUT_OF_MEMORY;
     memcpy(k, known, n);
-    r = psimp__terrain_fill_level(ctx, z, k, nx, ny);
+    r = psimp__terrain_fill_level(ctx, z, k, nx, ny, g->ox, g->oy);
     psimp__free(ctx, k, n);
     return r;
 }
@@ -15191,7 +15223,7 @@ PSIMP_API psimp_result psimp_terrain_build(const double *xyz, size_t count, cons
     out->covered = PSIMP__CAST(unsigned char *, psimp__calloc_array(alloc_ctx, n, 1));
     if (!out->z || !out->support || !out->covered) { r = PSIMP_ERR_OUT_OF_MEMORY; goto fail; }
     if ((r = psimp__terrain_heights(alloc_ctx, xyz, count, is_ground, &g, out)) != PSIMP_OK) goto fail;
-    if ((r = psimp__terrain_fill(alloc_ctx, out->z, out->support, g.nx, g.ny)) != PSIMP_OK) goto fail;
+    if ((r = psimp__terrain_fill(alloc_ctx, out->z, out->support, &g)) != PSIMP_OK) goto fail;
     for (i = 0; i < count; ++i) out->covered[psimp__terrain_node(&g, xyz[3 * i], xyz[3 * i + 1])] = 1;
     /* "about 2 m": the data area reaches a little past the last points, not across a street */
     radius = (size_t)floor(2.0 / cell + 0.5);
@@ -15211,11 +15243,18 @@ fail:
     return r;
 }
 
+/* The grid of a terrain (its x0, y0 are whole multiples of the cell). */
+static void psimp__terrain_grid_of(const psimp_terrain *t, psimp__tgrid *g)
+{
+    g->x0 = t->x0; g->y0 = t->y0; g->cell = t->cell; g->nx = t->nx; g->ny = t->ny;
+    g->ox = floor(t->x0 / t->cell + 0.5); g->oy = floor(t->y0 / t->cell + 0.5);
+}
+
 PSIMP_API double psimp_terrain_height(const psimp_terrain *t, double x, double y)
 {
     psimp__tgrid g;
     if (!t || !t->z || t->nx == 0 || t->ny == 0) return 0.0;
-    g.x0 = t->x0; g.y0 = t->y0; g.cell = t->cell; g.nx = t->nx; g.ny = t->ny;
+    psimp__terrain_grid_of(t, &g);
     return psimp__terrain_bilinear(t->z, &g, x, y);
 }
 
@@ -15223,7 +15262,7 @@ PSIMP_API int psimp_terrain_covered(const psimp_terrain *t, double x, double y)
 {
     psimp__tgrid g;
     if (!t || !t->covered || t->nx == 0 || t->ny == 0 || !psimp__isfinite(x) || !psimp__isfinite(y)) return 0;
-    g.x0 = t->x0; g.y0 = t->y0; g.cell = t->cell; g.nx = t->nx; g.ny = t->ny;
+    psimp__terrain_grid_of(t, &g);
     return t->covered[psimp__terrain_node(&g, x, y)] != 0;
 }
 
@@ -15392,7 +15431,7 @@ static psimp_result psimp__ground_minimum(psimp__ground_run *R)
     for (k = 0; k < R->nodes; ++k) R->known[k] = R->zmin[k] < HUGE_VAL;
     for (round = 0; round < 2; ++round) {
         memcpy(R->a, R->zmin, R->nodes * sizeof(double));
-        if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, nx, ny)) != PSIMP_OK) return r;
+        if ((r = psimp__terrain_fill(R->ctx, R->a, R->known, &R->g)) != PSIMP_OK) return r;
         for (k = 0, pits = 0; k < R->nodes; ++k) {
             size_t ci = k % nx, cj = k / nx, i0 = ci ? ci - 1 : 0, j0 = cj ? cj - 1 : 0, ii, jj;
             double low = HUGE_VAL, low2 = HUGE_VAL;
@@ -15520,7 +15559,7 @@ static psimp_result psimp__ground_dtm(psimp__ground_run *R)
         R->obj[k] = R->known[k] && !R->obj[k]; /* reused: cells that keep their height */
         R->a[k] = R->zmin[k];
     }
-    if ((r = psimp__terrain_fill(R->ctx, R->a, R->obj, nx, ny)) != PSIMP_OK) return r;
+    if ((r = psimp__terrain_fill(R->ctx, R->a, R->obj, &R->g)) != PSIMP_OK) return r;
     for (j = 0; j < ny; ++j)
         for (i = 0; i < nx; ++i) {
             size_t il = i > 0 ? i - 1 : i, ir = i + 1 < nx ? i + 1 : i;
@@ -19800,19 +19839,68 @@ static psimp_result psimp__lift_terrain(psimp__lift_tmp *t, const psimp_lift_inp
     return PSIMP_OK;
 }
 
+/* Squares of two spacings hold about four points each: a sampled surface fills nearly all. */
+#define PSIMP__LIFT_COVER_SQUARE 2.0
+
+static int psimp__lift_cmp_u64(const void *a, const void *b, void *ctx)
+{
+    uint64_t x = *(const uint64_t *)a, y = *(const uint64_t *)b;
+    (void)ctx;
+    return x < y ? -1 : x > y;
+}
+
+/* The area of a cell that its points (planes_only: its plane points) cover: distinct squares of
+ * PSIMP__LIFT_COVER_SQUARE spacings holding one, times their area (squares cut by the cell's
+ * border count whole, so a sliver is never under-covered). keys: scratch of the cell's point
+ * count. -1: out of memory. */
+static double psimp__lift_covered_area(const psimp_lift_input *in, const size_t *pt_off, const psimp_index *pt_ids,
+                                       size_t f, int planes_only, uint64_t *keys, void *ctx)
+{
+    double c = PSIMP__LIFT_COVER_SQUARE * in->point_spacing, x0 = HUGE_VAL, y0 = HUGE_VAL;
+    size_t k, m = 0, distinct = 0;
+    for (k = pt_off[f]; k < pt_off[f + 1]; ++k) {
+        const double *q = in->xyz + 3 * pt_ids[k];
+        if (planes_only && in->point_planes && in->point_planes[pt_ids[k]] < 0) continue;
+        if (q[0] < x0) x0 = q[0];
+        if (q[1] < y0) y0 = q[1];
+    }
+    for (k = pt_off[f]; k < pt_off[f + 1]; ++k) {
+        const double *q = in->xyz + 3 * pt_ids[k];
+        if (planes_only && in->point_planes && in->point_planes[pt_ids[k]] < 0) continue;
+        /* a cell spans at most the partition's box: far below 2^32 squares a side */
+        keys[m++] = ((uint64_t)floor((q[0] - x0) / c) << 32) | (uint64_t)floor((q[1] - y0) / c);
+    }
+    if (m == 0) return 0.0;
+    if (psimp__sort(ctx, keys, m, sizeof *keys, psimp__lift_cmp_u64, NULL) != PSIMP_OK) return -1.0;
+    for (k = 0; k < m; ++k) distinct += k == 0 || keys[k] != keys[k - 1];
+    return (double)distinct * c * c;
+}
+
 /* Terrain mode: the cells whose own non-ground points cannot support a roof (see
- * psimp_lift_input). */
-static unsigned char *psimp__lift_forced(psimp__lift_tmp *t, const psimp_lift_input *in, const size_t *pt_off)
+ * psimp_lift_input). NULL: out of memory. */
+static unsigned char *psimp__lift_forced(psimp__lift_tmp *t, const psimp_lift_input *in, const size_t *pt_off,
+                                         const psimp_index *pt_ids)
 {
     const psimp_partition *p = in->partition;
     unsigned char *forced = PSIMP__LIFT_TMP(t, unsigned char, p->face_count, 1);
+    uint64_t *keys;
     double s2 = in->point_spacing * in->point_spacing;
-    size_t f;
+    size_t f, most = 1;
     if (!forced) return NULL;
+    for (f = 0; f < p->face_count; ++f)
+        if (pt_off[f + 1] - pt_off[f] > most) most = pt_off[f + 1] - pt_off[f];
+    if (!(keys = PSIMP__LIFT_TMP(t, uint64_t, most, 0))) return NULL;
     for (f = 0; f < p->face_count; ++f) {
-        double expect = fabs(psimp__lift_face_area(p, (psimp_index)f)) / s2;
+        double area = fabs(psimp__lift_face_area(p, (psimp_index)f)), expect = area / s2, cover;
         if (expect < PSIMP_LIFT_SUPPORT_MIN_EXPECTED) continue;
         forced[f] = (double)(pt_off[f + 1] - pt_off[f]) < PSIMP_LIFT_SUPPORT_SHARE * expect;
+        if (forced[f]) continue;
+        if ((cover = psimp__lift_covered_area(in, pt_off, pt_ids, f, 0, keys, t->ctx)) < 0.0) return NULL;
+        forced[f] = cover < PSIMP_LIFT_SUPPORT_COVER * area; /* no data over most of it */
+        /* fewer points than the area holds at the spacing: the roof's own points must cover it */
+        if (forced[f] || (double)(pt_off[f + 1] - pt_off[f]) >= expect) continue;
+        if ((cover = psimp__lift_covered_area(in, pt_off, pt_ids, f, 1, keys, t->ctx)) < 0.0) return NULL;
+        forced[f] = cover < PSIMP_LIFT_SUPPORT_COVER * area;
     }
     return forced;
 }
@@ -19910,7 +19998,7 @@ static psimp_result psimp__lift_label_run(const psimp_lift_input *in, const psim
                                          p->frame.cy + p->frame.scale * p->vertices[i].y);
         s.tv = tv;
     }
-    if (in->terrain && in->point_spacing > 0.0 && !(s.forced = psimp__lift_forced(&t, in, pt_off))) {
+    if (in->terrain && in->point_spacing > 0.0 && !(s.forced = psimp__lift_forced(&t, in, pt_off, pt_ids))) {
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
     }

@@ -397,6 +397,61 @@ static void test_empty_cell(void)
     grid_free(&g);
 }
 
+/* Terrain mode: the middle cell of a 3 x 3 grid holds a flat roof's points in a strip along one
+ * side only (a deck beside water: no point elsewhere in the cell), the other cells ground.
+ * share: the strip's share of the cell; step: its point spacing (the ground's is 0.5 m). The
+ * cell's label: ground when the points cover under half of it, whether there are few of them or
+ * many in the strip, the roof when they cover most of it. */
+static psimp_index clumped_cell_label(double share, double step)
+{
+    static const double xs[4] = {0, 10, 20, 30}, ys[4] = {0, 10, 20, 30};
+    double facade[8] = {0, 1, 1, 0, 0, 1, 1, 0}, x, y, *xyz;
+    int32_t *lab;
+    uint8_t *gr;
+    psimp_plane3 roof = {0.0, 0.0, 1.0, -6.0};
+    grid_part g;
+    psimp_terrain T;
+    psimp_lift_input in;
+    psimp_lift_labelling l;
+    size_t n = 0, cap = 6000;
+    psimp_index out = PSIMP_NONE;
+    xyz = (double *)malloc(cap * 3 * sizeof(double));
+    lab = (int32_t *)malloc(cap * sizeof(int32_t));
+    gr = (uint8_t *)malloc(cap);
+    CHECK(xyz && lab && gr && grid_make(xs, 4, ys, 4, &g) == PSIMP_OK);
+    for (y = 0.25; y < 30.0; y += 0.5)
+        for (x = 0.25; x < 30.0; x += 0.5) {
+            if (x > 10 && x < 20 && y > 10 && y < 20) continue; /* the middle cell: below */
+            xyz[3 * n] = x; xyz[3 * n + 1] = y; xyz[3 * n + 2] = 0.0; lab[n] = -1; gr[n++] = 1;
+        }
+    for (y = 10.0 + 0.5 * step; y < 10.0 + 10.0 * share; y += step)
+        for (x = 10.0 + 0.5 * step; x < 20.0 && n < cap; x += step) {
+            xyz[3 * n] = x; xyz[3 * n + 1] = y; xyz[3 * n + 2] = 6.0; lab[n] = 0; gr[n++] = 0;
+        }
+    CHECK(n < cap && psimp_terrain_build(xyz, n, gr, 1.0, NULL, &T) == PSIMP_OK);
+    memset(&in, 0, sizeof in);
+    in.partition = &g.p; in.point_count = n; in.xyz = xyz; in.point_planes = lab;
+    in.plane_count = 1; in.planes = &roof; in.segment_facade = facade;
+    in.terrain = &T; in.point_spacing = 0.5;
+    if (psimp_lift_label(&in, NULL, &l) == PSIMP_OK) {
+        out = l.face_label[4];
+        psimp_lift_labelling_free(&l);
+    } else CHECK(0);
+    psimp_terrain_free(&T);
+    grid_free(&g);
+    free(xyz); free(lab); free(gr);
+    return out;
+}
+
+static void test_clumped_cell(void)
+{
+    psimp_index few = clumped_cell_label(0.35, 0.5), many = clumped_cell_label(0.4, 0.25);
+    psimp_index most = clumped_cell_label(0.8, 0.5);
+    CHECKM(few == 0, "a third of the cell with points at the spacing: label %u", few);
+    CHECKM(many == 0, "two fifths of the cell with points at half the spacing: label %u", many);
+    CHECKM(most == 1, "four fifths of the cell with points: label %u", most);
+}
+
 /* Options: no ground, no bottoms; the checker then sees open building shells. */
 static void test_options_and_utm(void)
 {
@@ -980,6 +1035,7 @@ int main(void)
     RUN(test_refit_ridge);
     RUN(test_empty_strip);
     RUN(test_empty_cell);
+    RUN(test_clumped_cell);
     RUN(test_pairwise_cap);
     RUN(test_duplicate_planes);
     RUN(test_options_and_utm);

@@ -146,35 +146,54 @@ static void test_select(void)
 
 /* The fill stays near a plane across a big hole (80 x 70 nodes, 10 m of rise) and around sparse
  * known nodes; the small gaps come within 10 cm of it, the known nodes keep their values. */
+/* The fill of a plane with holes, for grids starting at even and odd world indices (the
+ * pyramid's coarse nodes then sit one node before the grid's first). */
 static void test_fill_plane(void)
 {
     enum { NX = 120, NY = 90 };
     static double z[NX * NY];
     static unsigned char known[NX * NY];
-    size_t i, j, m = 0;
-    double worst = 0.0, worst_small = 0.0, ss = 0.0;
-    test_seed(8);
-    for (j = 0; j < NY; ++j)
-        for (i = 0; i < NX; ++i) {
-            int hole = (i > 20 && i < 100 && j > 10 && j < 80) || test_uniform() < 0.3;
-            known[j * NX + i] = !hole;
-            z[j * NX + i] = hole ? 1e3 : 2.0 + 0.1 * (double)i - 0.04 * (double)j;
-        }
-    CHECK(psimp__terrain_fill(NULL, z, known, NX, NY) == PSIMP_OK);
-    for (j = 0; j < NY; ++j)
-        for (i = 0; i < NX; ++i) {
-            double e = fabs(z[j * NX + i] - (2.0 + 0.1 * (double)i - 0.04 * (double)j));
-            int big = i > 20 && i < 100 && j > 10 && j < 80;
-            if (known[j * NX + i]) { CHECK(e == 0.0); continue; }
-            if (e > worst) worst = e;
-            if (!big && e > worst_small) worst_small = e;
-            ss += e * e; m++;
-        }
-    printf("  fill: worst %.3f, rms %.3f, outside the big hole %.3f\n", worst, sqrt(ss / (double)m), worst_small);
-    CHECKM(worst < 0.5 && sqrt(ss / (double)m) < 0.2, "worst %g, rms %g", worst, sqrt(ss / (double)m));
-    CHECKM(worst_small < 0.1, "worst outside the big hole %g", worst_small);
+    static const double off[3][2] = {{0.0, 0.0}, {-7.0, 3.0}, {1.0, -1.0}};
+    size_t i, j, m, o;
+    double worst, worst_small, ss;
+    psimp__tgrid g;
+    memset(&g, 0, sizeof g);
+    g.nx = NX; g.ny = NY; g.cell = 1.0;
+    for (o = 0; o < 3; ++o) {
+        g.ox = off[o][0]; g.oy = off[o][1];
+        worst = worst_small = ss = 0.0; m = 0;
+        test_seed(8);
+        for (j = 0; j < NY; ++j)
+            for (i = 0; i < NX; ++i) {
+                int hole = (i > 20 && i < 100 && j > 10 && j < 80) || test_uniform() < 0.3;
+                known[j * NX + i] = !hole;
+                z[j * NX + i] = hole ? 1e3 : 2.0 + 0.1 * (double)i - 0.04 * (double)j;
+            }
+        CHECK(psimp__terrain_fill(NULL, z, known, &g) == PSIMP_OK);
+        for (j = 0; j < NY; ++j)
+            for (i = 0; i < NX; ++i) {
+                double e = fabs(z[j * NX + i] - (2.0 + 0.1 * (double)i - 0.04 * (double)j));
+                int big = i > 20 && i < 100 && j > 10 && j < 80;
+                if (known[j * NX + i]) { CHECK(e == 0.0); continue; }
+                if (e > worst) worst = e;
+                if (!big && e > worst_small) worst_small = e;
+                ss += e * e; m++;
+            }
+        printf("  fill (grid from world %g, %g): worst %.3f, rms %.3f, outside the big hole %.3f\n", g.ox, g.oy, worst,
+               sqrt(ss / (double)m), worst_small);
+        CHECKM(worst < 0.6 && sqrt(ss / (double)m) < 0.2, "worst %g, rms %g", worst, sqrt(ss / (double)m));
+        CHECKM(worst_small < 0.1, "worst outside the big hole %g", worst_small);
+    }
     memset(known, 0, sizeof known);
-    CHECK(psimp__terrain_fill(NULL, z, known, NX, NY) == PSIMP_ERR_DEGENERATE);
+    CHECK(psimp__terrain_fill(NULL, z, known, &g) == PSIMP_ERR_DEGENERATE);
+    /* a single known node on grids of 1 and 2 nodes a side, from odd world indices */
+    g.nx = 2; g.ny = 2; g.ox = -1.0; g.oy = -1.0;
+    z[0] = 4.0; known[0] = 1;
+    CHECK(psimp__terrain_fill(NULL, z, known, &g) == PSIMP_OK);
+    CHECK(z[1] == 4.0 && z[2] == 4.0 && z[3] == 4.0);
+    g.nx = 2; g.ny = 1; g.ox = 3.0; g.oy = 5.0;
+    CHECK(psimp__terrain_fill(NULL, z, known, &g) == PSIMP_OK);
+    CHECK(z[1] == 4.0);
 }
 
 /* the van Herk / Gil-Werman sliding min and max against the plain definition */
@@ -289,6 +308,59 @@ static void test_filter_scene(void)
     CHECKM(t.rms < 0.05, "terrain RMS to its points %g", t.rms);
     psimp_terrain_free(&t);
     free(cls); free(cls2);
+    terrain_scene_free(&s);
+}
+
+/* A cloud cut differently (a tile and its overlap) labels a point and fills a node as the whole
+ * cloud does, away from the cut: the grids sit at world multiples of the cell and every level of
+ * the fill halves world indices. Crops in x of the 200 m scene; the comparison band lies more
+ * than 45 m inside every crop (twice the largest window, and the fill's reach). The terrain cell
+ * is given: a derived one follows each crop's own spacing. */
+static void test_crop_invariance(void)
+{
+    static const double cut[3][2] = {{-1.0, 201.0}, {0.3, 171.7}, {29.45, 200.5}};
+    terrain_scene s;
+    psimp_pointcloud cloud, crop;
+    uint8_t *cls[3], *gr;
+    psimp_terrain t[3];
+    size_t *map, i, k, c, same = 0, band = 0, nodes = 0, diff = 0;
+    CHECK(terrain_scene_make(&s, 200.0, 3.0, 11));
+    memset(&cloud, 0, sizeof cloud);
+    cloud.count = s.count; cloud.xyz = s.xyz;
+    map = (size_t *)malloc(s.count * sizeof(size_t));
+    gr = (uint8_t *)malloc(s.count);
+    crop = cloud;
+    crop.xyz = (double *)malloc(3 * s.count * sizeof(double));
+    for (c = 0; c < 3; ++c) {
+        cls[c] = (uint8_t *)calloc(s.count, 1);
+        for (i = 0, k = 0; i < s.count; ++i)
+            if (s.xyz[3 * i] >= cut[c][0] && s.xyz[3 * i] < cut[c][1]) {
+                memcpy(crop.xyz + 3 * k, s.xyz + 3 * i, 3 * sizeof(double));
+                map[k++] = i;
+            }
+        crop.count = k;
+        CHECK(psimp_ground_filter(&crop, NULL, gr) == PSIMP_OK);
+        for (i = 0; i < k; ++i) cls[c][map[i]] = gr[i];
+        for (i = 0; i < k; ++i) gr[i] = gr[i] == 2;
+        CHECK(psimp_terrain_build(crop.xyz, k, gr, 1.0, NULL, &t[c]) == PSIMP_OK);
+    }
+    for (i = 0; i < s.count; ++i) {
+        double x = s.xyz[3 * i];
+        if (x < 75.0 || x > 125.0) continue;
+        band++;
+        same += cls[0][i] == cls[1][i] && cls[0][i] == cls[2][i];
+    }
+    CHECKM(band > 10000 && same == band, "%lu of %lu labels as in the whole cloud", (unsigned long)same, (unsigned long)band);
+    for (i = 0; i < t[0].nx * t[0].ny; ++i) {
+        double x = t[0].x0 + (double)(i % t[0].nx) * t[0].cell, y = t[0].y0 + (double)(i / t[0].nx) * t[0].cell;
+        double z0 = t[0].z[i], z1 = psimp_terrain_height(&t[1], x, y), z2 = psimp_terrain_height(&t[2], x, y);
+        if (x < 75.0 || x > 125.0) continue;
+        nodes++;
+        diff += fabs(z1 - z0) > 1e-9 * (1.0 + fabs(z0)) || fabs(z2 - z0) > 1e-9 * (1.0 + fabs(z0));
+    }
+    CHECKM(nodes > 1000 && diff == 0, "%lu of %lu nodes differ from the whole cloud's", (unsigned long)diff, (unsigned long)nodes);
+    for (c = 0; c < 3; ++c) { psimp_terrain_free(&t[c]); free(cls[c]); }
+    free(crop.xyz); free(map); free(gr);
     terrain_scene_free(&s);
 }
 
@@ -455,6 +527,7 @@ int main(void)
     RUN(test_fill_plane);
     RUN(test_terrain_errors);
     RUN(test_filter_scene);
+    RUN(test_crop_invariance);
     RUN(test_filter_errors);
     return TEST_END();
 }

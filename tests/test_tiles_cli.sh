@@ -1,7 +1,8 @@
 #!/bin/sh
 # tests/test_tiles_cli.sh - `polysimp tile` and `polysimp reconstruct-tiles` seen from outside:
-# the same CityJSONSeq bytes for two tilings, for files split differently, and for every -j; each
-# building once; the --stats line; bad index files and failed tiles are errors (exit status 1).
+# the same CityJSONSeq bytes for two tilings (with classes and without), for files split
+# differently, and for every -j; each building once; the --stats line; bad index files and
+# failed tiles are errors (exit status 1).
 # usage: sh tests/test_tiles_cli.sh BUILD_DIR  (needs BUILD_DIR/polysimp and BUILD_DIR/make_scene)
 b=${1:-build}
 bin="$b/polysimp"
@@ -33,6 +34,15 @@ same rtiles_same_for_tilings "$tmp/a1.city.jsonl" "$tmp/b.city.jsonl"
 "$bin" tile "$tmp"/parts/*.las -o "$tmp/c" --size 70 --quiet && ok tile_many_inputs || bad tile_many_inputs
 "$bin" reconstruct-tiles "$tmp/c" -o "$tmp/c.city.jsonl" -j 2 --quiet 2>"$tmp/err" && ok rtiles_c || { bad rtiles_c; cat "$tmp/err"; }
 same rtiles_same_for_file_split "$tmp/a1.city.jsonl" "$tmp/c.city.jsonl"
+
+# without classes (the ground filter, terrain and height test run over each tile): the same
+# bytes for two tilings whose overlap holds the filter's reach (half a building + pad + 40 m)
+"$bin" tile "$tmp/town.las" -o "$tmp/na" --size 100 --overlap 97 --quiet && ok tile_na || bad tile_na
+"$bin" tile "$tmp/town.las" -o "$tmp/nb" --size 130 --origin 17,23 --overlap 97 --quiet && ok tile_nb || bad tile_nb
+"$bin" reconstruct-tiles "$tmp/na" -o "$tmp/na.city.jsonl" -j 2 --no-classes --quiet 2>"$tmp/err" && ok rtiles_na || { bad rtiles_na; cat "$tmp/err"; }
+"$bin" reconstruct-tiles "$tmp/nb" -o "$tmp/nb.city.jsonl" -j 2 --no-classes --quiet 2>"$tmp/err" && ok rtiles_nb || { bad rtiles_nb; cat "$tmp/err"; }
+same rtiles_same_without_classes "$tmp/na.city.jsonl" "$tmp/nb.city.jsonl"
+if [ "$(grep -c CityJSONFeature "$tmp/na.city.jsonl")" -ge 15 ]; then ok rtiles_na_features; else bad rtiles_na_features; fi
 
 # the sequence: a CityJSON header first, then features, each id once, in id order
 head -n 1 "$tmp/a1.city.jsonl" > "$tmp/head"
