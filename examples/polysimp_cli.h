@@ -45,10 +45,12 @@ int cli_option_kinetic(const char *o, const char *v, psimp_kinetic_options *ko);
 int cli_option_simplify(const char *o, const char *v, psimp_simplify_options *so);       /* --lambda1 ... */
 int cli_option_lift(const char *o, const char *v, psimp_lift_options *lo);               /* --epsilon-z ... */
 int cli_option_ground(const char *o, const char *v, psimp_ground_options *go);           /* --ground-cell ... */
+int cli_option_terrain(const char *o, const char *v, psimp_class_options *co);           /* ground's, --terrain-cell */
 /* The usage lines of each group, for the subcommands' help texts. */
 void cli_usage_planes(FILE *f);
 void cli_usage_segments(FILE *f);
 void cli_usage_kinetic(FILE *f);
 void cli_usage_simplify(FILE *f);
 void cli_usage_ground(FILE *f);
+void cli_usage_terrain(FILE *f);
 #endif

@@ -143,6 +143,12 @@ int cli_option_ground(const char *o, const char *v, psimp_ground_options *go)
     return CLI_OPT_NONE;
 }
 
+int cli_option_terrain(const char *o, const char *v, psimp_class_options *co)
+{
+    if (!strcmp(o, "--terrain-cell")) return cli_value(o, v, CLI_CHECK_DEFAULT0, &co->terrain_cell);
+    return cli_option_ground(o, v, &co->ground);
+}
+
 void cli_usage_planes(FILE *f)
 {
     fprintf(f, " planes:    --plane-distance F (m, max point-to-plane distance; 3 x the measured noise)\n"
@@ -173,4 +179,9 @@ void cli_usage_ground(FILE *f)
 {
     fprintf(f, " ground:    --ground-cell F (m, filter grid; about 1)  --slope F (0.15)  --max-window F\n"
                "            (m, the largest building the filter removes; 20)\n");
+}
+void cli_usage_terrain(FILE *f)
+{
+    cli_usage_ground(f);
+    fprintf(f, "            --terrain-cell F (m, terrain grid; about 1, at least 2 ground spacings)\n");
 }

@@ -49,7 +49,7 @@ static void cli_rec_usage(FILE *f)
     cli_usage_kinetic(f);
     cli_usage_simplify(f);
     fprintf(f, "            (reconstruct's --epsilon default: 0.6 point spacings)\n");
-    cli_usage_ground(f);
+    cli_usage_terrain(f);
 }
 
 static int cli_rec_double(const char *o, const char *v, double *out, double lo)
@@ -105,7 +105,7 @@ static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
         if (got == CLI_OPT_NONE) got = cli_option_kinetic(o, v, &a->o.kinetic);
         if (got == CLI_OPT_NONE) got = cli_option_simplify(o, v, &a->o.simplify);
         if (got == CLI_OPT_NONE) got = cli_option_lift(o, v, &a->o.lift);
-        if (got == CLI_OPT_NONE) got = cli_option_ground(o, v, &a->o.classes.ground);
+        if (got == CLI_OPT_NONE) got = cli_option_terrain(o, v, &a->o.classes);
         if (got == CLI_OPT_BAD) return 0;
         if (got != CLI_OPT_NONE) { i += got == CLI_OPT_VALUE; continue; }
         if (!strcmp(o, "--no-simplify")) { a->o.no_simplify = 1; used = 0; }

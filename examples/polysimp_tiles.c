@@ -66,9 +66,12 @@ static void cli_rtiles_usage(FILE *f)
             "  --no-simplify     lift the kinetic partitions as they are\n"
             "  --no-classes      building points from the ground filter and height tests, not classes\n"
             "  --min-points N    buildings of fewer building points are skipped (20)\n"
-"  --epsg N          CityJSON metadata.referenceSystem EPSG:N\n"
+            "  --epsg N          CityJSON metadata.referenceSystem EPSG:N\n"
             "  --allow-cut       buildings cut by the overlap margin are warnings, not an error\n"
             "  --footprints FILE GeoJSON footprints: one building per feature, named by its id\n"
+            "  --ground-cell F, --slope F, --max-window F, --terrain-cell F: as for reconstruct; without\n"
+            "                    classes, give the cells on sparse data (under about 4 ground points\n"
+            "                    per m^2) for the same bytes whatever the tiling\n"
             "  --stats           'polysimp stage=tiles tiles=N buildings=N ms=F ...' on stdout\n"
             "  --quiet           no warnings or progress on stderr\n"
             "Writes CityJSON Text Sequences: a CityJSON header line, then one CityJSONFeature a building,\n"
@@ -395,6 +398,7 @@ typedef struct rtiles_args {
     int min_points;
     const char *footprints;
     psimp_footprints fp; /* read once, before the workers start */
+    psimp_class_options classes; /* --ground-cell, --slope, --max-window, --terrain-cell */
 } rtiles_args;
 
 static int file_write(void *user, const void *data, size_t size)
@@ -413,6 +417,10 @@ static void tile_options(const rtiles_args *a, const tile_index *ix, psimp_tile_
     o->min_points = (size_t)a->min_points;
     o->reconstruct.no_simplify = a->no_simplify;
     o->reconstruct.classes.no_classes = a->no_classes;
+    o->reconstruct.classes.ground.cell = a->classes.ground.cell;
+    o->reconstruct.classes.ground.slope = a->classes.ground.slope;
+    o->reconstruct.classes.ground.max_window = a->classes.ground.max_window;
+    o->reconstruct.classes.terrain_cell = a->classes.terrain_cell;
     if (a->footprints) o->reconstruct.footprints = &a->fp;
     if (a->epsg > 0) {
         sprintf(epsg_buf, "https://www.opengis.net/def/crs/EPSG/0/%d", a->epsg);
@@ -600,8 +608,12 @@ int psimp_cli_reconstruct_tiles(int argc, char **argv)
     int i;
     memset(&a, 0, sizeof a);
     a.jobs = 1;
+    a.classes = psimp_class_options_default();
     for (i = 1; i < argc; ++i) {
         const char *o = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
+        int got = cli_option_terrain(o, v, &a.classes);
+        if (got == CLI_OPT_BAD) return 1;
+        if (got != CLI_OPT_NONE) { i += got == CLI_OPT_VALUE; continue; }
         if (!strcmp(o, "-h") || !strcmp(o, "--help")) { cli_rtiles_usage(stdout); return 0; }
         if (!strcmp(o, "-o")) { if (!v) return cli_fail("reconstruct-tiles", "-o needs a file name"); a.out = v; ++i; continue; }
         if (!strcmp(o, "--stats")) { a.stats = 1; continue; }

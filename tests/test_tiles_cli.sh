@@ -43,6 +43,12 @@ same rtiles_same_for_file_split "$tmp/a1.city.jsonl" "$tmp/c.city.jsonl"
 "$bin" reconstruct-tiles "$tmp/nb" -o "$tmp/nb.city.jsonl" -j 2 --no-classes --quiet 2>"$tmp/err" && ok rtiles_nb || { bad rtiles_nb; cat "$tmp/err"; }
 same rtiles_same_without_classes "$tmp/na.city.jsonl" "$tmp/nb.city.jsonl"
 if [ "$(grep -c CityJSONFeature "$tmp/na.city.jsonl")" -ge 15 ]; then ok rtiles_na_features; else bad rtiles_na_features; fi
+# cells given (what sparse data needs for the same bytes): taken, and the same bytes again
+"$bin" reconstruct-tiles "$tmp/na" -o "$tmp/nc.city.jsonl" -j 2 --no-classes --ground-cell 1.5 --terrain-cell 1.5 --quiet 2>"$tmp/err" && ok rtiles_cells || { bad rtiles_cells; cat "$tmp/err"; }
+"$bin" reconstruct-tiles "$tmp/nb" -o "$tmp/nd.city.jsonl" -j 2 --no-classes --ground-cell 1.5 --terrain-cell 1.5 --quiet 2>"$tmp/err" && ok rtiles_cells_b || { bad rtiles_cells_b; cat "$tmp/err"; }
+same rtiles_same_with_cells "$tmp/nc.city.jsonl" "$tmp/nd.city.jsonl"
+if cmp -s "$tmp/na.city.jsonl" "$tmp/nc.city.jsonl"; then bad rtiles_cells_used; else ok rtiles_cells_used; fi
+expect_fail rtiles_bad_cell "$bin" reconstruct-tiles "$tmp/na" -o "$tmp/x.city.jsonl" --terrain-cell -1
 
 # the sequence: a CityJSON header first, then features, each id once, in id order
 head -n 1 "$tmp/a1.city.jsonl" > "$tmp/head"
