@@ -5187,7 +5187,8 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   is one loop over the whole partition: a spot anywhere adds rebuild retries and their locks
  *   everywhere, the schedule (local rounds, the slower schedule, the end passes) and the end
  *   test follow the whole partition, every rebuild renumbers and re-polishes all of it, and
- *   the last squaring pass is kept or dropped as a whole.
+ *   the last squaring pass is kept or dropped as a whole (a dropped pass is run once more with
+ *   the lines it leaves out frozen).
  * - beyond the paper, a last pass squares what the descent left near-square: lines meeting within
  *   alpha_max of 90 degrees are grouped, turned onto their group's frame, and those of them that
  *   meet near-parallel merged, in one rebuild whose bad spots are left out (psimp__simplify_rectify).
@@ -8303,33 +8304,43 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  * - frames: lines meeting at vertices within alpha_max of 90 degrees are grouped (union-find
  *   over those pairs; box lines left out), and a group splits where the directions of its lines
  *   (mod 90 degrees) leave a gap (PSIMP__SIMPLIFY_FRAME_GAP): blocks turned a little against
- *   each other are two frames. A frame's direction is that of the lines agreeing exactly with
- *   half its segment length or more, else the length-weighted mean; the lines of the input's
+ *   each other are two frames. A frame's direction is that of the heaviest run of two lines or
+ *   more agreeing exactly (a frame an earlier pass squared keeps its direction, so the lines it
+ *   left out turn onto it instead of it turning again), else the length-weighted mean; the
+ *   lines of the input's
  *   right angles (hold bit 2) weigh most, never turn, and a merge with one takes its line;
  * - each line of a group within alpha_max of the frame turns onto it about the centre of its
  *   segments (one unit vector per group, so turned lines are exactly parallel or orthogonal),
  *   unless that takes a segment end farther than epsilon (or than before) from the line;
  * - turned lines that meet within alpha_max of parallel are now parallel, so they merge into one
  *   line of that direction fitted to all their segments (M_f = sum) when every segment end stays
- *   within those bounds; where that fails, the lighter side is left as it was;
+ *   within those bounds; where that fails, the lighter side is left as it was. So do the two end
+ *   lines of an edge (the pieces or the second detection of one wall, a few centimetres apart,
+ *   both ending on a third line) when the bounds hold: left apart, exactly parallel lines that
+ *   close to each other turned the edge between them over, and the lines around it were left
+ *   out;
  * - the rebuild (merges, propagation, the polish translating turned lines through their fused
  *   points) decides: the lines through its bad spots are left as they were and it is redone
  *   (when that leaves out nothing more: the faces around the spots, then the whole frames of
  *   those lines, then a ring of faces more), and the result is kept only if it passes
  *   psimp_partition_check and every line keeps its bound (a line a fused point dragged off its
  *   segments leaves out the lines defining that point).
- * *changed: whether the partition changed; turned lines and merges are added to st. */
+ * frz_on: the lines left out, and every vertex on them, are also frozen in the rebuild (no merge,
+ * no refit: they come out as they went in). Without it, a spot no lock mends (its lines left as
+ * they were, the polish still refits them) ends the retries and drops the whole pass.
+ * *changed: 1 when the partition changed, 0 when the frames were exact already, 2 when the pass
+ * found no valid rebuild (nothing changed); turned lines and merges are added to st. */
 static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__simplify_params *pr,
-                                            psimp_simplify_stats *st, unsigned char *hold, int *changed)
+                                            psimp_simplify_stats *st, unsigned char *hold, int frz_on, int *changed)
 {
     psimp__simplify_work w;
     psimp__simplify_merge g;
     psimp_partition q;
     psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL, *cfix = NULL;
     double *ang = NULL, *wt = NULL, *acc = NULL, *L0 = NULL, *P0 = NULL, *lim = NULL, *msum = NULL;
-    unsigned char *turn = NULL, *lockl = NULL, *scrl = NULL, *scrv = NULL, *scrv2 = NULL, *lastl = NULL;
+    unsigned char *turn = NULL, *lockl = NULL, *frzl = NULL, *frzv = NULL, *scrl = NULL, *scrv = NULL, *scrv2 = NULL, *lastl = NULL;
     size_t i, k, nl = 0, nv = 0, ns = p->segment_count, turned = 0;
-    int attempt;
+    int attempt, exact = 0;
     psimp_result r;
     const double quarter = 0.5 * 3.14159265358979323846;
     const double sqtol = sin(1e-4 * 3.14159265358979323846 / 180.0); /* orthogonal_pairs' test */
@@ -8355,13 +8366,15 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     msum = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, nl + 1, 4 * sizeof(double)));
     turn = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    frzl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    frzv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     scrl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     lastl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     scrv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     scrv2 = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     if (!scrl || !lastl || !scrv || !scrv2) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     if (!par || !cl || !cnext || !gsz || !cfix || !segl || !ang || !wt || !acc || !L0 || !P0 || !lim || !msum ||
-        !turn || !lockl) {
+        !turn || !lockl || !frzl || !frzv) {
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
     }
@@ -8430,6 +8443,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             double sum = 0.0;
             for (b = a; b < n && e[b].g == e[a].g && e[b].a - e[a].a < sqtol; ++b)
                 sum += (w.fixdir[e[b].i] ? 1e9 : 1.0) * wt[e[b].i];
+            if (b - a < 2) continue; /* one line agrees with itself */
             if (sum > acc[6 * e[a].g + 3]) { acc[6 * e[a].g + 3] = sum; acc[6 * e[a].g + 4] = e[a].a; }
         }
         psimp__free(p->alloc_ctx, e, (nl + 1) * sizeof(psimp__simplify_sq));
@@ -8438,7 +8452,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     for (i = 0; i < nl; ++i) { /* the frame: (u, v) at acc[4], acc[5] of each frame's id */
         double t;
         if (par[i] != (psimp_index)i || gsz[i] < 2) continue;
-        t = acc[6 * i + 3] >= 0.5 * acc[6 * i + 2] ? acc[6 * i + 4] : 0.25 * atan2(acc[6 * i + 1], acc[6 * i]);
+        t = acc[6 * i + 3] > 0.0 ? acc[6 * i + 4] : 0.25 * atan2(acc[6 * i + 1], acc[6 * i]);
         acc[6 * i + 4] = cos(t); acc[6 * i + 5] = sin(t);
     }
     for (attempt = 0; attempt <= PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS; ++attempt) {
@@ -8474,10 +8488,15 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         }
         /* turned lines meeting near-parallel: merge into clusters whose fitted line keeps every
          * member's bound; the pairs that cannot merge turn the lighter cluster back, until none */
-        for (k = 0; k < w.npair; ++k) {
-            psimp_index a = w.pair[2 * k], b = w.pair[2 * k + 1], ra, rb, x;
+        for (k = 0; k < w.npair + 3 * w.ntri; ++k) {
+            psimp_index a, b, ra, rb, x;
             double na, nb, c;
             int ok = 1;
+            if (k < w.npair) { a = w.pair[2 * k]; b = w.pair[2 * k + 1]; }
+            else { /* the two end lines of an edge (and the other pairs of its triplet) */
+                size_t t = (k - w.npair) / 3, o = (k - w.npair) % 3;
+                a = w.tri[3 * t + (o == 2 ? 1 : 0)]; b = w.tri[3 * t + (o == 0 ? 1 : 2)];
+            }
             if (!turn[a] || !turn[b] || !(fabs(w.L[3 * a] * w.L[3 * b + 1] - w.L[3 * a + 1] * w.L[3 * b]) < pr->sin_amax)) continue;
             ra = psimp__simplify_find(cl, a); rb = psimp__simplify_find(cl, b);
             if (ra == rb) continue;
@@ -8536,7 +8555,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             turned += turn[i] && memcmp(w.L + 3 * i, L0 + 3 * i, 2 * sizeof(double)) != 0;
             merged += turn[i] && psimp__simplify_find(cl, (psimp_index)i) != (psimp_index)i;
         }
-        if (turned == 0 && merged == 0) break; /* the frames are exact already */
+        if (turned == 0 && merged == 0) { exact = 1; break; } /* the frames are exact already */
         psimp__simplify_positions(p, &w);
         psimp__simplify_merge_free(&g);
         if ((r = psimp__simplify_merge_init(p, &w, &g)) != PSIMP_OK) goto done;
@@ -8549,6 +8568,13 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         g.lastv = scrv2; g.lastl = lastl;
         g.keepdir_l = turn;
         g.carry_l = hold;
+        if (frz_on) { /* the lines left out, and every vertex on them, come out as they are */
+            size_t a;
+            for (i = 0; i < nl; ++i) frzl[i] = (unsigned char)(lockl[i] != 0 && !p->lines[i].is_boundary);
+            for (i = 0; i < nv; ++i)
+                for (frzv[i] = 0, a = w.vl_first[i]; a < w.vl_first[i + 1] && !frzv[i]; ++a) frzv[i] = frzl[w.vl[a]];
+            g.frz_l = frzl; g.frz_v = frzv;
+        }
         for (i = 0; i < nl; ++i)
             if (turn[i] && psimp__simplify_find(cl, (psimp_index)i) != (psimp_index)i)
                 psimp__simplify_unite_lines(&g, (psimp_index)i, psimp__simplify_find(cl, (psimp_index)i));
@@ -8632,6 +8658,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             if (grew == 0) break; /* nothing left to leave out: the pass changes nothing */
         }
     }
+    if (r == PSIMP_OK && !*changed && !exact) *changed = 2;
 done:
     psimp__simplify_partition_release(&q);
     psimp__simplify_merge_free(&g);
@@ -8650,6 +8677,8 @@ done:
     psimp__free(p->alloc_ctx, msum, (nl + 1) * 4 * sizeof(double));
     psimp__free(p->alloc_ctx, turn, nl + 1);
     psimp__free(p->alloc_ctx, lockl, nl + 1);
+    psimp__free(p->alloc_ctx, frzl, nl + 1);
+    psimp__free(p->alloc_ctx, frzv, nv + 1);
     psimp__free(p->alloc_ctx, scrl, nl + 1);
     psimp__free(p->alloc_ctx, lastl, nl + 1);
     psimp__free(p->alloc_ctx, scrv, nv + 1);
@@ -8737,8 +8766,12 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     }
     if (r == PSIMP_OK && pr.lambda2 > 0.0) {
         int pass, ch = 1;
-        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch && r == PSIMP_OK; ++pass)
-            r = psimp__simplify_rectify(p, &pr, &st, hold, &ch);
+        /* a pass that finds no valid rebuild is run once more with what it leaves out frozen:
+         * freezing from the start leaves out more lines where the locks alone would do */
+        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch == 1 && r == PSIMP_OK; ++pass) {
+            r = psimp__simplify_rectify(p, &pr, &st, hold, 0, &ch);
+            if (r == PSIMP_OK && ch == 2) r = psimp__simplify_rectify(p, &pr, &st, hold, 1, &ch);
+        }
     }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
         psimp_result re = psimp_simplify_energy(p, opt, &e, NULL);
