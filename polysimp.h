@@ -8324,7 +8324,9 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  *   (when that leaves out nothing more: the faces around the spots, then the whole frames of
  *   those lines, then a ring of faces more), and the result is kept only if it passes
  *   psimp_partition_check and every line keeps its bound (a line a fused point dragged off its
- *   segments leaves out the lines defining that point).
+ *   segments leaves out the lines defining that point; one the polish drags off again though left
+ *   out, refitting it through its fused points, is frozen: the retries repeated it unchanged and
+ *   the pass was dropped).
  * frz_on: the lines left out, and every vertex on them, are also frozen in the rebuild (no merge,
  * no refit: they come out as they went in). Without it, a spot no lock mends (its lines left as
  * they were, the polish still refits them) ends the retries and drops the whole pass.
@@ -8338,7 +8340,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     psimp_partition q;
     psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL, *cfix = NULL;
     double *ang = NULL, *wt = NULL, *acc = NULL, *L0 = NULL, *P0 = NULL, *lim = NULL, *msum = NULL;
-    unsigned char *turn = NULL, *lockl = NULL, *frzl = NULL, *frzv = NULL, *scrl = NULL, *scrv = NULL, *scrv2 = NULL, *lastl = NULL;
+    unsigned char *turn = NULL, *lockl = NULL, *frzl = NULL, *frz1 = NULL, *frzv = NULL, *scrl = NULL, *scrv = NULL, *scrv2 = NULL, *lastl = NULL;
     size_t i, k, nl = 0, nv = 0, ns = p->segment_count, turned = 0;
     int attempt, exact = 0;
     psimp_result r;
@@ -8367,6 +8369,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     turn = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     frzl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    frz1 = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     frzv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     scrl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
     lastl = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
@@ -8374,7 +8377,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     scrv2 = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nv + 1, 1));
     if (!scrl || !lastl || !scrv || !scrv2) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     if (!par || !cl || !cnext || !gsz || !cfix || !segl || !ang || !wt || !acc || !L0 || !P0 || !lim || !msum ||
-        !turn || !lockl || !frzl || !frzv) {
+        !turn || !lockl || !frzl || !frz1 || !frzv) {
         r = PSIMP_ERR_OUT_OF_MEMORY;
         goto done;
     }
@@ -8568,9 +8571,10 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         g.lastv = scrv2; g.lastl = lastl;
         g.keepdir_l = turn;
         g.carry_l = hold;
-        if (frz_on) { /* the lines left out, and every vertex on them, come out as they are */
+        { /* the lines left out (frz_on) or still dragged off (frz1), and every vertex on them,
+           * come out as they are */
             size_t a;
-            for (i = 0; i < nl; ++i) frzl[i] = (unsigned char)(lockl[i] != 0 && !p->lines[i].is_boundary);
+            for (i = 0; i < nl; ++i) frzl[i] = (unsigned char)(((frz_on && lockl[i]) || frz1[i]) && !p->lines[i].is_boundary);
             for (i = 0; i < nv; ++i)
                 for (frzv[i] = 0, a = w.vl_first[i]; a < w.vl_first[i + 1] && !frzv[i]; ++a) frzv[i] = frzl[w.vl[a]];
             g.frz_l = frzl; g.frz_v = frzv;
@@ -8600,7 +8604,11 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                         bound = lim[segl[q.line_segments[ln->segment_first + k]]];
                 x[0] = ln->line.a; x[1] = ln->line.b; x[2] = ln->line.c;
                 if (psimp__simplify_farthest(&q, x, j) <= bound * (1.0 + 1e-9)) continue;
-                for (k = 0; k < ln->segment_count; ++k) lockl[segl[q.line_segments[ln->segment_first + k]]] = 1;
+                for (k = 0; k < ln->segment_count; ++k) { /* left out already: frozen */
+                    psimp_index o = segl[q.line_segments[ln->segment_first + k]];
+                    if (lockl[o]) frz1[o] = 1;
+                    lockl[o] = 1;
+                }
                 ++far;
             }
             /* a line the polish dragged off its segments follows the fused points it passes
@@ -8678,6 +8686,7 @@ done:
     psimp__free(p->alloc_ctx, turn, nl + 1);
     psimp__free(p->alloc_ctx, lockl, nl + 1);
     psimp__free(p->alloc_ctx, frzl, nl + 1);
+    psimp__free(p->alloc_ctx, frz1, nl + 1);
     psimp__free(p->alloc_ctx, frzv, nv + 1);
     psimp__free(p->alloc_ctx, scrl, nl + 1);
     psimp__free(p->alloc_ctx, lastl, nl + 1);
