@@ -600,9 +600,11 @@ static void test_old_town_loses_polygons(void)
  * and 200 buildings (scene_segs_noisy_city), through the kinetic partition and psimp_simplify
  * with default options, as `polysimp partition` runs them: valid, at least 40% fewer lines, at
  * least 95% of the true outline length within 0.5 m of an edge running its way, and of the
- * touching pairs within alpha_max (5 degrees) of 90, at least half exact (1e-4 degrees). The
- * issue asks 95% exact, which the last pass (psimp__simplify_rectify) does not reach yet: this
- * asserts half, which the simplification without that pass missed on all three. */
+ * touching pairs within alpha_max (5 degrees) of 90, at least 55% exact (1e-4 degrees). The
+ * issue asks 95% exact, which the last pass (psimp__simplify_rectify) does not reach yet (pairs
+ * between blocks turned a degree or more against each other count, and lines left out around
+ * the spots its rebuild cannot make valid stay as they were); 55% holds over other seeds of
+ * these cities too, and the simplification without that pass missed half on all three. */
 static void test_noisy_city_right_angles(void)
 {
     static const int sizes[3] = {12, 50, 200};
@@ -628,7 +630,7 @@ static void test_noisy_city_right_angles(void)
                (unsigned long)lines_out, (unsigned long)lines_in);
         CHECKM(total > 0.0 && kept >= 0.95 * total, "%d buildings: %.1f m of %.1f m of outline kept", sizes[c], kept,
                total);
-        CHECKM(near > 0 && (double)exact >= 0.5 * (double)near, "%d buildings: %lu of %lu near-right pairs exact",
+        CHECKM(near > 0 && (double)exact >= 0.55 * (double)near, "%d buildings: %lu of %lu near-right pairs exact",
                sizes[c], (unsigned long)exact, (unsigned long)near);
         free(g.s);
         free(truth.s);
