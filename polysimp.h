@@ -21356,9 +21356,11 @@ static psimp_result psimp__lift_mesher_alloc(psimp__lift_mesher *m)
  * partition drew as a cluster of close vertices becomes one point. Only within mu (the smallest
  * feature the model claims) and where the planes are within 2 epsilon_z (a hip, not a step).
  * A move is kept only while every cell around the moved vertices stays a simple polygon of its
- * orientation (or collapses to nothing: a sliver between them; the weld drops it). Vertices
- * where only two planes meet stay: moved onto the line they shift cells under points the
- * data put on the other side (the building points' RMS rises). */
+ * orientation (or collapses to nothing: a sliver between them; the weld drops it). Then an
+ * inner vertex where only two planes meet (within 2 epsilon_z, not a step) moves onto their
+ * intersection line, within mu and under the same test: the step walls along a ridge or a hip
+ * go (the cells then cover a few points the data put across the line, which the RMS bounds of
+ * the generated towns allow). */
 #define PSIMP__LIFT_JUNCTION_SIN 0.2 /* lines crossing at a smaller angle give no stable point */
 #define PSIMP__LIFT_JUNCTION_MAX 16  /* vertices of one junction cluster, at most */
 
@@ -21505,6 +21507,31 @@ static psimp_result psimp__lift_junctions(psimp__lift_mesher *m, psimp_partition
             vx[2 * (size_t)cl[i] + 1] = old[2 * i + 1];
         }
         if (ok) moved += nc;
+    }
+    for (v = 0; v < V; ++v) { /* two planes: onto their intersection line (a ridge or a hip) */
+        psimp_index lab[3], b;
+        const double *A, *B;
+        double x, y, gx, gy, gap, t, old[2];
+        int ok = 1;
+        if (done[v] || psimp__lift_vlabels(m, v, lab, &b) != 2) continue;
+        A = psimp__lift_abc(m, lab[0]);
+        B = psimp__lift_abc(m, lab[1]);
+        x = vx[2 * v];
+        y = vx[2 * v + 1];
+        gx = A[0] - B[0]; gy = A[1] - B[1];
+        gap = psimp__lift_h(A, x, y) - psimp__lift_h(B, x, y);
+        if (!(fabs(gap) <= 2.0 * m->cfg.eps) || !(sqrt(gx * gx + gy * gy) >= PSIMP__LIFT_RIDGE_SLOPE)) continue;
+        t = gap / (gx * gx + gy * gy);
+        if (!psimp__isfinite(t) || !(t * t * (gx * gx + gy * gy) <= mu2)) continue;
+        old[0] = x; old[1] = y;
+        vx[2 * v] = x - t * gx;
+        vx[2 * v + 1] = y - t * gy;
+        for (j = m->vout_off[v]; j < m->vout_off[v + 1] && ok; ++j)
+            ok = psimp__lift_face_ok(p, vx, p->halfedges[m->vout[j]].face, buf, maxn);
+        done[v] = (unsigned char)ok;
+        if (ok) { moved++; continue; }
+        vx[2 * v] = old[0];
+        vx[2 * v + 1] = old[1];
     }
     if (!moved) return PSIMP_OK;
     if (!(*out = PSIMP__LIFT_TMP(&m->t, psimp_partition_vertex, V, 0))) return PSIMP_ERR_OUT_OF_MEMORY;
