@@ -15,10 +15,15 @@
  *   overlap O             metres of points around each core in its file
  *   translate X Y Z       whole metres: the LAS offset of every tile and the CityJSON translate
  *   scale F               the LAS scale of every tile (0.001)
+ *   cells G T             the ground filter's and the terrain's cells for every tile, from the
+ *                         whole input's point spacing (optional; reconstruct-tiles uses them
+ *                         unless given others)
  *   tiles N
  *   FILE X0 Y0 X1 Y1 POINTS   N lines: file name (in DIR), core rectangle, points in the file
  * Numbers are written with %.17g. One scale and offset for all tiles: a point has the same
- * coordinate bits in every tile that holds it, which the tile-independence of >>tiles needs.
+ * coordinate bits in every tile that holds it, and one set of cells (each tile would derive its
+ * own from its points' spacing where the data are sparse): the tile-independence of >>tiles
+ * needs both.
  *
  * `reconstruct-tiles` runs psimp_tile_reconstruct on every tile of DIR/index.txt, N processes at
  * a time (fork), each writing OUT.part<K> (its feature lines in id order); then merges them in id
@@ -45,6 +50,32 @@
 #include <unistd.h>
 
 #define CLI_TILES_SCALE 0.001 /* LAS millimetres, as the generator and most surveys */
+#define CLI_TILES_SPACING_CELL 4.0 /* metres: the occupancy grid of the spacing, as >>terrain's derived cells measure it */
+
+/* The points' spacing over all inputs: sqrt(occupied area / points), the area counted in
+ * CLI_TILES_SPACING_CELL squares (>>terrain derives its cells so: the ground filter's max(1 m,
+ * spacing), the terrain's max(1 m, 2 spacings)). 0 when the box is too large for the bitmap. */
+static double tiles_spacing(const psimp_pointcloud *clouds, int nin, const double lo[3], const double hi[3], size_t total)
+{
+    double c = CLI_TILES_SPACING_CELL, wx = floor((hi[0] - lo[0]) / c) + 1.0, wy = floor((hi[1] - lo[1]) / c) + 1.0;
+    size_t nx, ny, occupied = 0, j;
+    unsigned char *bits;
+    int k;
+    if (!(wx * wy <= 4294967296.0)) return 0.0;
+    nx = (size_t)wx; ny = (size_t)wy;
+    bits = (unsigned char *)calloc((nx * ny + 7) / 8, 1);
+    if (!bits) return 0.0;
+    for (k = 0; k < nin; ++k)
+        for (j = 0; j < clouds[k].count; ++j) {
+            size_t i = (size_t)floor((clouds[k].xyz[3 * j] - lo[0]) / c), q = (size_t)floor((clouds[k].xyz[3 * j + 1] - lo[1]) / c), b;
+            if (i >= nx) i = nx - 1;
+            if (q >= ny) q = ny - 1;
+            b = q * nx + i;
+            if (!(bits[b / 8] & (1u << (b % 8)))) { bits[b / 8] |= (unsigned char)(1u << (b % 8)); occupied++; }
+        }
+    free(bits);
+    return sqrt((double)occupied * c * c / (double)total);
+}
 
 static void cli_tile_usage(FILE *f)
 {
@@ -69,9 +100,8 @@ static void cli_rtiles_usage(FILE *f)
             "  --epsg N          CityJSON metadata.referenceSystem EPSG:N\n"
             "  --allow-cut       buildings cut by the overlap margin are warnings, not an error\n"
             "  --footprints FILE GeoJSON footprints: one building per feature, named by its id\n"
-            "  --ground-cell F, --slope F, --max-window F, --terrain-cell F: as for reconstruct; without\n"
-            "                    classes, give the cells on sparse data (under about 4 ground points\n"
-            "                    per m^2) for the same bytes whatever the tiling\n"
+            "  --ground-cell F, --slope F, --max-window F, --terrain-cell F: as for reconstruct (the\n"
+            "                    cells default to the index's, from the whole input's point spacing)\n"
             "  --stats           'polysimp stage=tiles tiles=N buildings=N ms=F ...' on stdout\n"
             "  --quiet           no warnings or progress on stderr\n"
             "Writes CityJSON Text Sequences: a CityJSON header line, then one CityJSONFeature a building,\n"
@@ -282,6 +312,10 @@ int psimp_cli_tile(int argc, char **argv)
     if (!idx) { snprintf(msg, sizeof msg, "%s: cannot write", path); cli_fail("tile", msg); goto done; }
     fprintf(idx, "polysimp-tiles 1\norigin %.17g %.17g\nsize %.17g\noverlap %.17g\ntranslate %.17g %.17g %.17g\n"
                  "scale %.17g\n", origin[0], origin[1], size, overlap, off[0], off[1], off[2], CLI_TILES_SCALE);
+    {
+        double sp = tiles_spacing(clouds, nin, lo, hi, total);
+        if (sp > 0.0) fprintf(idx, "cells %.17g %.17g\n", sp > 1.0 ? sp : 1.0, 2.0 * sp > 1.0 ? 2.0 * sp : 1.0);
+    }
     /* the tiles with a point, counted first so that the count line comes before them */
     {
         size_t count = 0, done_tiles = 0;
@@ -350,6 +384,7 @@ typedef struct tile_entry {
 
 typedef struct tile_index {
     double origin[2], size, overlap, translate[3], scale;
+    double cells[2];       /* ground filter, terrain; 0 0 without a cells line */
     size_t count;
     tile_entry *tiles;
 } tile_index;
@@ -373,7 +408,14 @@ static int read_index(const char *dir, tile_index *ix, char *msg, size_t cap)
     if (!IDX_LINE() || sscanf(line, "translate %lf %lf %lf", &ix->translate[0], &ix->translate[1], &ix->translate[2]) != 3)
         IDX_BAD("expected 'translate X Y Z'");
     if (!IDX_LINE() || sscanf(line, "scale %lf", &ix->scale) != 1 || !(ix->scale > 0.0)) IDX_BAD("expected 'scale F' with F > 0");
-    if (!IDX_LINE() || sscanf(line, "tiles %zu", &ix->count) != 1 || ix->count == 0 || ix->count > 10000000)
+    if (!IDX_LINE()) IDX_BAD("expected 'tiles N'");
+    if (!strncmp(line, "cells ", 6)) {
+        if (sscanf(line, "cells %lf %lf", &ix->cells[0], &ix->cells[1]) != 2 || !(ix->cells[0] > 0.0 && ix->cells[0] < 1e9) ||
+            !(ix->cells[1] > 0.0 && ix->cells[1] < 1e9))
+            IDX_BAD("expected 'cells G T' with 0 < G, T < 1e9");
+        if (!IDX_LINE()) IDX_BAD("expected 'tiles N'");
+    }
+    if (sscanf(line, "tiles %zu", &ix->count) != 1 || ix->count == 0 || ix->count > 10000000)
         IDX_BAD("expected 'tiles N' with 0 < N <= 10^7");
     ix->tiles = (tile_entry *)calloc(ix->count, sizeof *ix->tiles);
     if (!ix->tiles) IDX_BAD("out of memory");
@@ -417,10 +459,10 @@ static void tile_options(const rtiles_args *a, const tile_index *ix, psimp_tile_
     o->min_points = (size_t)a->min_points;
     o->reconstruct.no_simplify = a->no_simplify;
     o->reconstruct.classes.no_classes = a->no_classes;
-    o->reconstruct.classes.ground.cell = a->classes.ground.cell;
+    o->reconstruct.classes.ground.cell = a->classes.ground.cell > 0.0 ? a->classes.ground.cell : ix->cells[0];
     o->reconstruct.classes.ground.slope = a->classes.ground.slope;
     o->reconstruct.classes.ground.max_window = a->classes.ground.max_window;
-    o->reconstruct.classes.terrain_cell = a->classes.terrain_cell;
+    o->reconstruct.classes.terrain_cell = a->classes.terrain_cell > 0.0 ? a->classes.terrain_cell : ix->cells[1];
     if (a->footprints) o->reconstruct.footprints = &a->fp;
     if (a->epsg > 0) {
         sprintf(epsg_buf, "https://www.opengis.net/def/crs/EPSG/0/%d", a->epsg);

@@ -19,6 +19,7 @@ same() { if cmp -s "$2" "$3"; then ok "$1"; else bad "$1"; echo "  $2 and $3 dif
 expect_line index_header "$tmp/a/index.txt" '^polysimp-tiles 1$'
 expect_line index_translate "$tmp/a/index.txt" '^translate -?[0-9]+ -?[0-9]+ -?[0-9]+$'
 expect_line index_tile_line "$tmp/a/index.txt" "^tile_0_0\.las -?$F -?$F -?$F -?$F $N\$"
+expect_line index_cells "$tmp/a/index.txt" "^cells $F $F\$"
 na=$(sed -n 's/^tiles \([0-9]*\)$/\1/p' "$tmp/a/index.txt"); nl=$(grep -c '\.las ' "$tmp/a/index.txt")
 if [ -n "$na" ] && [ "$na" = "$nl" ] && [ "$na" -ge 6 ]; then ok index_count; else bad index_count; echo "  tiles $na, lines $nl"; fi
 
@@ -77,6 +78,10 @@ cp "$tmp/a/index.txt" "$tmp/bad/index.txt"; cp "$tmp"/a/*.las "$tmp/bad/"
 sed 's/^size .*/size -3/' "$tmp/a/index.txt" > "$tmp/bad/index.txt"
 expect_fail rtiles_bad_size "$bin" reconstruct-tiles "$tmp/bad" -o "$tmp/bad.city.jsonl"
 if grep -q 'line 3' "$tmp/err"; then ok rtiles_bad_index_names_line; else bad rtiles_bad_index_names_line; cat "$tmp/err"; fi
+sed 's/^cells .*/cells 0 -1/' "$tmp/a/index.txt" > "$tmp/bad/index.txt"
+expect_fail rtiles_bad_cells "$bin" reconstruct-tiles "$tmp/bad" -o "$tmp/bad.city.jsonl"
+grep -v '^cells ' "$tmp/a/index.txt" > "$tmp/bad/index.txt"
+"$bin" reconstruct-tiles "$tmp/bad" -o "$tmp/nocells.city.jsonl" --quiet 2>"$tmp/err" && ok rtiles_index_without_cells || { bad rtiles_index_without_cells; cat "$tmp/err"; }
 sed '$d' "$tmp/a/index.txt" > "$tmp/bad/index.txt"
 expect_fail rtiles_index_short "$bin" reconstruct-tiles "$tmp/bad" -o "$tmp/bad.city.jsonl"
 printf 'polysimp-tiles 2\n' > "$tmp/bad/index.txt"
