@@ -152,7 +152,7 @@ class TestDaskCluster(unittest.TestCase):
         shutil.rmtree(broken, ignore_errors=True)
         shutil.copytree(Tiles.dir, broken)
         with open(os.path.join(broken, "index.txt")) as f:
-            victim = f.read().split("\n")[7].split()[0]
+            victim = [ln.split()[0] for ln in f.read().split("\n") if ln.split()[:1] and ln.split()[0].endswith(".las")][0]
         with open(os.path.join(broken, victim), "r+b") as f:
             f.truncate(300)  # inside the first point records: the LAS reader refuses it
         out = tp.tmp("broken.city.jsonl")

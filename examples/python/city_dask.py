@@ -36,19 +36,33 @@ HERE = os.path.dirname(os.path.abspath(__file__))
 
 def read_index(directory):
     """DIR/index.txt as written by `polysimp tile` (format 1), strictly: a dict with origin, size,
-    overlap, translate, scale and tiles, a list of (file, x0, y0, x1, y1, points)."""
+    overlap, translate, scale, cells (ground filter and terrain cells; 0 0 when the index has no
+    cells line) and tiles, a list of (file, x0, y0, x1, y1, points)."""
     path = os.path.join(directory, "index.txt")
     with open(path) as f:
         lines = f.read().split("\n")
     if lines and lines[-1] == "":
         lines.pop()
 
+    shift = [0]  # 1 once the cells line is taken out: the file's line numbers of the lines after it
+
     def bad(k, what):
-        raise ValueError("%s: line %d: %s" % (path, k + 1, what))
+        raise ValueError("%s: line %d: %s" % (path, k + 1 + (shift[0] if k >= 6 else 0), what))
 
     heads = [("polysimp-tiles", 1), ("origin", 2), ("size", 1), ("overlap", 1), ("translate", 3), ("scale", 1),
              ("tiles", 1)]
-    ix = {}
+    ix = {"cells": [0.0, 0.0]}
+    if len(lines) > 6 and lines[6].startswith("cells "):  # optional, between scale and tiles
+        words = lines[6].split()
+        try:
+            cells = [float(w) for w in words[1:]]
+        except ValueError:
+            cells = []
+        if len(cells) != 2 or not all(0.0 < c < 1e9 for c in cells):
+            bad(6, "expected 'cells G T' with 0 < G, T < 1e9")
+        ix["cells"] = cells
+        del lines[6]
+        shift[0] = 1
     for k, (key, n) in enumerate(heads):
         words = lines[k].split() if k < len(lines) else []
         if len(words) != n + 1 or words[0] != key:
@@ -83,8 +97,10 @@ def read_index(directory):
 def tile_options(ix, args):
     """The options of psimp_tile_reconstruct, as `polysimp reconstruct-tiles` sets them."""
     opts = {"overlap": ix["overlap"], "size": ix["size"], "translate": ix["translate"],
-            "min_points": args.min_points, "reconstruct": {"no_simplify": int(args.no_simplify),
-                                                           "classes": {"no_classes": int(args.no_classes)}}}
+            "min_points": args.min_points,
+            "reconstruct": {"no_simplify": int(args.no_simplify),
+                            "classes": {"no_classes": int(args.no_classes), "terrain_cell": ix["cells"][1],
+                                        "ground": {"cell": ix["cells"][0]}}}}
     if args.epsg > 0:
         opts["reference_system"] = "https://www.opengis.net/def/crs/EPSG/0/%d" % args.epsg
     if getattr(args, "footprints", None):
