@@ -3185,6 +3185,7 @@ typedef struct psimp__kin_end {
 typedef struct psimp__kin_entry { psimp_index line, tag, next; } psimp__kin_entry;
 typedef struct psimp__kin_event { double t; uint32_t end, code; } psimp__kin_event;
 typedef struct psimp__kin_rec { psimp_index a, b; } psimp__kin_rec;
+typedef struct psimp__kin_bucket { psimp__kin_event *ev; size_t n, cap; } psimp__kin_bucket;
 
 typedef struct psimp__kin {
     void *ac;
@@ -3205,9 +3206,14 @@ typedef struct psimp__kin {
     size_t nentries, centries;
     psimp_index *line_stamp;
     uint32_t stamp;
-    /* heap and records */
-    psimp__kin_event *heap;
-    size_t nheap, cheap;
+    /* events in (time, end, code) order: later time buckets are appended to, the current one is
+       sorted (run) and what is pushed into it goes to a small heap (a heap of every pending event
+       misses the caches on each pop) */
+    psimp__kin_event *heap, *run;
+    size_t nheap, cheap, nrun, crun, rpos;
+    psimp__kin_bucket *bk;
+    size_t nbk, cur, pending;  /* buckets, the current one, events in the later ones */
+    double binv;               /* buckets per unit of time */
     psimp__kin_rec *recs;
     size_t nrecs, crecs;
     uint64_t *pairs;           /* hash set of the (end, line) events pushed, key + 1 (0 = empty) */
@@ -3290,13 +3296,27 @@ static int psimp__kin_less(const psimp__kin_event *a, const psimp__kin_event *b)
     if (a->end != b->end) return a->end < b->end;
     return a->code < b->code;
 }
+/* Bucket of time t: non-decreasing in t, so an earlier bucket holds only earlier events. */
+static size_t psimp__kin_bucket_of(const psimp__kin *k, double t)
+{
+    double q = t * k->binv;
+    if (!(q >= 0.0)) return 0;
+    return q < (double)(k->nbk - 1) ? (size_t)q : k->nbk - 1;
+}
 static void psimp__kin_push(psimp__kin *k, double t, psimp_index end, uint32_t code)
 {
     psimp__kin_event ev;
-    size_t i;
+    size_t i, b;
     if (k->err != PSIMP_OK) return;
-    if (PSIMP__GROW(k->ac, k->heap, k->cheap, k->nheap + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
     ev.t = t; ev.end = end; ev.code = code;
+    if (k->nbk && (b = psimp__kin_bucket_of(k, t)) > k->cur) {
+        psimp__kin_bucket *B = &k->bk[b];
+        if (PSIMP__GROW(k->ac, B->ev, B->cap, B->n + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
+        B->ev[B->n++] = ev;
+        k->pending++;
+        return;
+    }
+    if (PSIMP__GROW(k->ac, k->heap, k->cheap, k->nheap + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
     i = k->nheap++;
     while (i > 0 && psimp__kin_less(&ev, &k->heap[(i - 1) / 4])) { /* 4-ary: half the depth */
         k->heap[i] = k->heap[(i - 1) / 4];
@@ -3304,19 +3324,47 @@ static void psimp__kin_push(psimp__kin *k, double t, psimp_index end, uint32_t c
     }
     k->heap[i] = ev;
 }
-static psimp__kin_event psimp__kin_pop(psimp__kin *k)
+/* Puts ev at slot i of the heap (of n events) and sifts it down. */
+static void psimp__kin_sift(psimp__kin_event *heap, size_t n, size_t i, psimp__kin_event ev)
 {
-    psimp__kin_event top = k->heap[0], last = k->heap[--k->nheap];
-    size_t i = 0, n = k->nheap, c, j, m;
+    size_t c, j, m;
     while ((c = 4 * i + 1) < n) {
         m = c;
         for (j = c + 1; j < c + 4 && j < n; ++j)
-            if (psimp__kin_less(&k->heap[j], &k->heap[m])) m = j;
-        if (!psimp__kin_less(&k->heap[m], &last)) break;
-        k->heap[i] = k->heap[m];
+            if (psimp__kin_less(&heap[j], &heap[m])) m = j;
+        if (!psimp__kin_less(&heap[m], &ev)) break;
+        heap[i] = heap[m];
         i = m;
     }
-    if (n > 0) k->heap[i] = last;
+    heap[i] = ev;
+}
+static int psimp__kin_cmp_event(const void *a, const void *b, void *ctx)
+{
+    const psimp__kin_event *x = PSIMP__CAST(const psimp__kin_event *, a), *y = PSIMP__CAST(const psimp__kin_event *, b);
+    (void)ctx;
+    return psimp__kin_less(x, y) ? -1 : psimp__kin_less(y, x);
+}
+/* Run and heap are empty: the next non-empty bucket, sorted, becomes the run. */
+static void psimp__kin_refill(psimp__kin *k)
+{
+    psimp__kin_bucket *B;
+    psimp_result r;
+    while (k->bk[++k->cur].n == 0) {}
+    B = &k->bk[k->cur];
+    psimp__free(k->ac, k->run, k->crun * sizeof(psimp__kin_event));
+    k->run = B->ev; k->crun = B->cap; k->nrun = B->n; k->rpos = 0;
+    k->pending -= B->n;
+    B->ev = NULL; B->n = B->cap = 0;
+    r = psimp__sort(k->ac, k->run, k->nrun, sizeof(psimp__kin_event), psimp__kin_cmp_event, NULL);
+    if (r != PSIMP_OK) k->err = r;
+}
+static psimp__kin_event psimp__kin_pop(psimp__kin *k)
+{
+    psimp__kin_event top;
+    if (k->rpos == k->nrun && k->nheap == 0) psimp__kin_refill(k);
+    if (k->rpos < k->nrun && (k->nheap == 0 || psimp__kin_less(&k->run[k->rpos], &k->heap[0]))) return k->run[k->rpos++];
+    top = k->heap[0];
+    if (--k->nheap > 0) psimp__kin_sift(k->heap, k->nheap, 0, k->heap[k->nheap]);
     return top;
 }
 /* Inserts (end, line) in the set of scheduled crossings; returns 1 when it was not there. An
@@ -3650,8 +3698,9 @@ static psimp_result psimp__kin_run(psimp__kin *k, const psimp_kinetic_options *o
     /* bound: events are pushed only as ends walk forward (one STEP per stretch of k->step, at most
      * box diagonal / step + 1 per end; a crossing per line entry of each cell entered; one exit,
      * one join), each popped once */
-    while (k->nheap > 0 && k->err == PSIMP_OK) {
+    while ((k->nheap > 0 || k->rpos < k->nrun || k->pending > 0) && k->err == PSIMP_OK) {
         ev = psimp__kin_pop(k);
+        if (k->err != PSIMP_OK) break;
         if (ev.t == last.t && ev.end == last.end && ev.code == last.code) continue; /* duplicate */
         last = ev;
         e = ev.end;
@@ -4153,7 +4202,7 @@ static psimp_result psimp__kin_dom_setup(psimp__kin *k)
  * every line in the grid. */
 static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
 {
-    double w = k->bx1 - k->bx0, h = k->by1 - k->by0, big = w > h ? w : h, sa, sb;
+    double w = k->bx1 - k->bx0, h = k->by1 - k->by0, big = w > h ? w : h, sa, sb, vmin, nb;
     size_t G = 1, cells, p, e;
     int one_dir;
     while (G * G < k->npieces && G < grid_max) G++;
@@ -4172,9 +4221,16 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     if (!k->cell_head || !k->cell_dir || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
     for (p = 0; p < cells; ++p) k->cell_head[p] = PSIMP_NONE;
     /* typical sizes up front: fewer regrowth copies (everything still grows on demand) */
-    if (PSIMP__GROW(k->ac, k->heap, k->cheap, 4 * k->nends + 16) != PSIMP_OK ||
-        PSIMP__GROW(k->ac, k->entries, k->centries, 4 * k->nends + 16) != PSIMP_OK)
-        return PSIMP_ERR_OUT_OF_MEMORY;
+    if (PSIMP__GROW(k->ac, k->entries, k->centries, 4 * k->nends + 16) != PSIMP_OK) return PSIMP_ERR_OUT_OF_MEMORY;
+    /* time buckets of a sixteenth of a step at unit speed (a few events each), up to the time
+       the slowest end takes to cross the box; the last bucket takes any later event */
+    vmin = 1.0;
+    for (e = 0; e < k->nends; ++e) vmin = k->ends[e].speed < vmin ? k->ends[e].speed : vmin;
+    k->binv = 16.0 / k->step;
+    nb = (w + h) / vmin * k->binv;
+    k->nbk = nb < (double)(64 * G) ? (size_t)nb + 2 : 64 * G + 2;
+    k->bk = PSIMP__CAST(psimp__kin_bucket *, psimp__calloc_array(k->ac, k->nbk, sizeof(psimp__kin_bucket)));
+    if (!k->bk) { k->nbk = 0; return PSIMP_ERR_OUT_OF_MEMORY; }
     for (p = 5, one_dir = 1; p < k->nlines && one_dir; ++p) one_dir = psimp__kin_parallel(k, 4, (psimp_index)p);
     if (one_dir) return psimp__kin_start_parallel(k);
     if (grid_max > 1 && (k->err = psimp__kin_dom_setup(k)) != PSIMP_OK) return k->err;
@@ -5034,6 +5090,7 @@ static double psimp__kin_clamp(double v, double lo, double hi) { return v < lo ?
 
 static void psimp__kin_free(psimp__kin *k)
 {
+    size_t i;
     psimp__free(k->ac, k->lines, k->nlines * sizeof(psimp__kin_line));
     psimp__free(k->ac, k->pieces, k->nseg * sizeof(psimp__kin_piece));
     psimp__free(k->ac, k->ends, k->nends * sizeof(psimp__kin_end));
@@ -5042,6 +5099,9 @@ static void psimp__kin_free(psimp__kin *k)
     psimp__free(k->ac, k->entries, k->centries * sizeof(psimp__kin_entry));
     psimp__free(k->ac, k->line_stamp, k->nlines * sizeof(psimp_index));
     psimp__free(k->ac, k->heap, k->cheap * sizeof(psimp__kin_event));
+    psimp__free(k->ac, k->run, k->crun * sizeof(psimp__kin_event));
+    for (i = 0; i < k->nbk; ++i) psimp__free(k->ac, k->bk[i].ev, k->bk[i].cap * sizeof(psimp__kin_event));
+    psimp__free(k->ac, k->bk, k->nbk * sizeof(psimp__kin_bucket));
     psimp__free(k->ac, k->recs, k->crecs * sizeof(psimp__kin_rec));
     psimp__free(k->ac, k->pairs, k->cpairs * sizeof(uint64_t));
     psimp__free(k->ac, k->in_dom, k->nlines);
