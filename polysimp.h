@@ -3182,7 +3182,15 @@ typedef struct psimp__kin_end {
     uint32_t step, pushed;     /* pushed: 1 exit event, 2 join event (scheduled one step ahead) */
     uint32_t cells[4];         /* cells of its previous stretch (+ 1, 0 = none): already registered */
 } psimp__kin_end;
-typedef struct psimp__kin_entry { psimp_index line, tag, next; } psimp__kin_entry;
+/* A cell's entries (line, tag) in chunks of one cache line, newest chunk first: walking a cell
+ * reads a line or two instead of one scattered node per entry. */
+#define PSIMP__KIN_CHUNK 7
+typedef struct psimp__kin_chunk { psimp_index next, n, line[PSIMP__KIN_CHUNK], tag[PSIMP__KIN_CHUNK]; } psimp__kin_chunk;
+typedef struct psimp__kin_cell {
+    psimp_index head;           /* newest chunk */
+    psimp_index dir;            /* line of the first entry; PSIMP_NONE once the cell holds two
+                                   directions (until then nothing in it can meet anything) */
+} psimp__kin_cell;
 typedef struct psimp__kin_event { double t; uint32_t end, code; } psimp__kin_event;
 typedef struct psimp__kin_rec { psimp_index a, b; } psimp__kin_rec;
 typedef struct psimp__kin_bucket { psimp__kin_event *ev; size_t n, cap; } psimp__kin_bucket;
@@ -3199,11 +3207,10 @@ typedef struct psimp__kin {
     /* grid */
     double gx0, gy0, cs, step;
     size_t gw, gh;
-    psimp_index *cell_head;
-    psimp_index *cell_dir;      /* line of the first entry; PSIMP_NONE once the cell holds two
-                                   directions (until then nothing in it can meet anything) */
-    psimp__kin_entry *entries;
-    size_t nentries, centries;
+    psimp__kin_cell *cells;
+    unsigned char *chunk_mem;   /* the allocation; chunks start at its first 64-byte boundary */
+    psimp__kin_chunk *chunks;
+    size_t nchunks, cchunks;
     psimp_index *line_stamp;
     uint32_t stamp;
     /* events in (time, end, code) order: later time buckets are appended to, the current one is
@@ -3367,6 +3374,12 @@ static psimp__kin_event psimp__kin_pop(psimp__kin *k)
     if (--k->nheap > 0) psimp__kin_sift(k->heap, k->nheap, 0, k->heap[k->nheap]);
     return top;
 }
+/* Slot of a key: the end picks a run of 8 slots (one cache line), the line a slot in it, so the
+ * pairs of one end, which come in bursts, share a cache line. */
+static size_t psimp__kin_pair_slot(uint64_t key, size_t cap)
+{
+    return (size_t)((((key >> 32) * 0x9E3779B97F4A7C15ull) >> 17) * 8u + (((uint32_t)key * 0x9E3779B1u) >> 29)) & (cap - 1);
+}
 /* Inserts (end, line) in the set of scheduled crossings; returns 1 when it was not there. An
  * (end, line) pair is scheduled at most once, so every crossing is processed exactly once. */
 static int psimp__kin_pair_new(psimp__kin *k, psimp_index e, psimp_index m)
@@ -3380,14 +3393,14 @@ static int psimp__kin_pair_new(psimp__kin *k, psimp_index e, psimp_index m)
         if (!nk) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return 0; }
         for (j = 0; j < k->cpairs; ++j)
             if (k->pairs[j]) {
-                h = (size_t)((k->pairs[j] * 0x9E3779B97F4A7C15ull) >> 17) & (nc - 1);
+                h = psimp__kin_pair_slot(k->pairs[j], nc);
                 while (nk[h]) h = (h + 1) & (nc - 1);
                 nk[h] = k->pairs[j];
             }
         psimp__free(k->ac, k->pairs, k->cpairs * sizeof(uint64_t));
         k->pairs = nk; k->cpairs = nc;
     }
-    h = (size_t)((key * 0x9E3779B97F4A7C15ull) >> 17) & (k->cpairs - 1);
+    h = psimp__kin_pair_slot(key, k->cpairs);
     for (i = 0; i < k->cpairs; ++i, h = (h + 1) & (k->cpairs - 1)) {
         if (k->pairs[h] == key) return 0;
         if (!k->pairs[h]) { k->pairs[h] = key; k->npairs++; return 1; }
@@ -3478,48 +3491,88 @@ static void psimp__kin_pair_pieces(psimp__kin *k, psimp_index pa, psimp_index pb
     if (b0 == 0 && psimp__kin_pair_new(k, 2 * pb, la)) psimp__kin_push(k, 0.0, 2 * pb, (uint32_t)la + 1u);
     if (b1 == 0 && psimp__kin_pair_new(k, 2 * pb + 1, la)) psimp__kin_push(k, 0.0, 2 * pb + 1, (uint32_t)la + 1u);
 }
-/* Does the intersection of lines a and b (float estimate) lie in cell c, up to a margin? Pairs
+/* Does the intersection of line la and line b (its point and unit direction; float estimate)
+ * lie in cell c, up to a margin? Pairs
  * are only scheduled from the cell of their intersection: both lines register that cell when both
  * reach the point. Ill-conditioned pairs (nearly parallel) are never filtered. */
-static int psimp__kin_in_cell(const psimp__kin *k, size_t c, psimp_index a, psimp_index b)
+static int psimp__kin_in_cell(const psimp__kin *k, size_t c, const psimp__kin_line *la, double bpx, double bpy,
+                              double bux, double buy)
 {
-    const psimp__kin_line *la = &k->lines[a], *lb = &k->lines[b];
-    double den = la->ux * lb->uy - la->uy * lb->ux, t, x, y, x0, y0, m = 1e-9;
+    double den = la->ux * buy - la->uy * bux, t, x, y, x0, y0, m = 1e-9;
     size_t i = c % k->gw, j = c / k->gw;
     if (fabs(den) < 1e-4) return 1;
-    t = ((lb->px - la->px) * lb->uy - (lb->py - la->py) * lb->ux) / den;
+    t = ((bpx - la->px) * buy - (bpy - la->py) * bux) / den;
     x = la->px + t * la->ux; y = la->py + t * la->uy;
     x0 = k->gx0 + (double)i * k->cs; y0 = k->gy0 + (double)j * k->cs;
     if ((i > 0 && x < x0 - m) || (i + 1 < k->gw && x > x0 + k->cs + m)) return 0;
     if ((j > 0 && y < y0 - m) || (j + 1 < k->gh && y > y0 + k->cs + m)) return 0;
     return 1;
 }
-/* Registers (line, tag) in cell c and pairs it with everything already there. Tags below
- * 2 npieces are ends, above them original pieces. */
+/* Room for `need` chunks, aligned to 64 bytes (an alignment that realloc may change: the chunks
+ * move with it). Returns 0 when out of memory. */
+static int psimp__kin_chunks_grow(psimp__kin *k, size_t need)
+{
+    size_t cap = k->cchunks ? k->cchunks : 64, old_off, off, bytes, sz = sizeof(psimp__kin_chunk);
+    unsigned char *mem;
+    if (need <= k->cchunks) return 1;
+    while (cap < need) cap *= 2;
+    if (!psimp__size_mul(cap + 1, sz, &bytes)) return 0;
+    old_off = k->chunk_mem ? (size_t)((unsigned char *)(void *)k->chunks - k->chunk_mem) : 0;
+    mem = PSIMP__CAST(unsigned char *, psimp__realloc(k->ac, k->chunk_mem, k->cchunks ? (k->cchunks + 1) * sz : 0, bytes));
+    if (!mem) return 0;
+    off = (size_t)((64u - (uintptr_t)mem % 64u) % 64u);
+    if (off != old_off && k->nchunks) memmove(mem + off, mem + old_off, k->nchunks * sz);
+    k->chunk_mem = mem;
+    k->chunks = PSIMP__CAST(psimp__kin_chunk *, (void *)(mem + off));
+    k->cchunks = cap;
+    return 1;
+}
+/* Registers (line, tag) in cell c and pairs it with everything already there (newest first).
+ * Tags below 2 npieces are ends, above them original pieces. */
 static void psimp__kin_register(psimp__kin *k, size_t c, psimp_index line, psimp_index tag)
 {
-    psimp_index q, h = k->cell_head[c], nend = (psimp_index)k->nends;
-    if (h != PSIMP_NONE && k->entries[h].line == line && k->entries[h].tag == tag) return;
-    if (h == PSIMP_NONE) k->cell_dir[c] = line;
-    else if (k->cell_dir[c] != PSIMP_NONE && !psimp__kin_parallel(k, k->cell_dir[c], line)) k->cell_dir[c] = PSIMP_NONE;
+    psimp__kin_cell *cl = &k->cells[c];
+    psimp_index q, h = cl->head, nend = (psimp_index)k->nends, i, n;
+    psimp__kin_chunk *ch;
+    const psimp__kin_line *la = &k->lines[line];
+    double gx[PSIMP__KIN_CHUNK], gy[PSIMP__KIN_CHUNK], gu[PSIMP__KIN_CHUNK], gv[PSIMP__KIN_CHUNK];
+    if (h != PSIMP_NONE) {
+        ch = &k->chunks[h];
+        if (ch->line[ch->n - 1] == line && ch->tag[ch->n - 1] == tag) return;
+    }
+    if (h == PSIMP_NONE) cl->dir = line;
+    else if (cl->dir != PSIMP_NONE && !psimp__kin_parallel(k, cl->dir, line)) cl->dir = PSIMP_NONE;
     /* a cell of parallel lines only (all parallel input, long parallel rays) needs no pairing */
-    for (q = k->cell_dir[c] == PSIMP_NONE ? h : PSIMP_NONE; q != PSIMP_NONE; q = k->entries[q].next) {
-        psimp_index m = k->entries[q].line, t = k->entries[q].tag;
-        if (m == line || !psimp__kin_in_cell(k, c, line, m)) continue;
-        if (tag >= nend && t >= nend) { psimp__kin_pair_pieces(k, tag - nend, t - nend); continue; }
-        if (tag < nend && k->line_stamp[m] != k->stamp) {
-            k->line_stamp[m] = k->stamp;
-            psimp__kin_try_push(k, tag, m);
+    for (q = cl->dir == PSIMP_NONE ? h : PSIMP_NONE; q != PSIMP_NONE; q = k->chunks[q].next) {
+        ch = &k->chunks[q]; /* nothing below grows the chunks */
+        n = ch->n;
+        for (i = 0; i < n; ++i) { /* the chunk's lines first: independent loads, their misses overlap */
+            const psimp__kin_line *lb = &k->lines[ch->line[i]];
+            gx[i] = lb->px; gy[i] = lb->py; gu[i] = lb->ux; gv[i] = lb->uy;
         }
-        if (t < nend) psimp__kin_try_push(k, t, line);
+        for (i = n; i-- > 0;) {
+            psimp_index m = ch->line[i], t = ch->tag[i];
+            if (m == line || !psimp__kin_in_cell(k, c, la, gx[i], gy[i], gu[i], gv[i])) continue;
+            if (tag >= nend && t >= nend) { psimp__kin_pair_pieces(k, tag - nend, t - nend); continue; }
+            if (tag < nend && k->line_stamp[m] != k->stamp) {
+                k->line_stamp[m] = k->stamp;
+                psimp__kin_try_push(k, tag, m);
+            }
+            if (t < nend) psimp__kin_try_push(k, t, line);
+        }
     }
     if (k->err != PSIMP_OK) return;
-    if (k->nentries >= 0xFFFFFFF0u) { k->err = PSIMP_ERR_TOO_LARGE; return; }
-    if (PSIMP__GROW(k->ac, k->entries, k->centries, k->nentries + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
-    k->entries[k->nentries].line = line;
-    k->entries[k->nentries].tag = tag;
-    k->entries[k->nentries].next = h;
-    k->cell_head[c] = (psimp_index)k->nentries++;
+    if (h == PSIMP_NONE || k->chunks[h].n == PSIMP__KIN_CHUNK) {
+        if (k->nchunks >= 0xFFFFFFF0u) { k->err = PSIMP_ERR_TOO_LARGE; return; }
+        if (!psimp__kin_chunks_grow(k, k->nchunks + 1)) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
+        k->chunks[k->nchunks].next = h;
+        k->chunks[k->nchunks].n = 0;
+        cl->head = h = (psimp_index)k->nchunks++;
+    }
+    ch = &k->chunks[h];
+    ch->line[ch->n] = line;
+    ch->tag[ch->n] = tag;
+    ch->n++;
 }
 /* The stretch [s_a, s_b] of a line outside the dominant direction (or its original piece, tag
  * >= nends) meets the dominant lines whose offset lies within the stretch's (float, widened by
@@ -3627,7 +3680,7 @@ static int psimp__kin_next_close(psimp__kin *k, psimp_index e, psimp_index x, do
     double sx = psimp__kin_s(k, en->line, x), reach = k->thr * en->speed, sy;
     double xa, ya, xb, yb, eps = 1e-9;
     long i0, i1, j0, j1, i, j;
-    psimp_index q;
+    psimp_index q, u;
     if (en->dir * (en->s_exit - sx) < reach) return 1;
     xa = l->px + l->ux * sx; ya = l->py + l->uy * sx;
     xb = xa + en->dir * l->ux * reach; yb = ya + en->dir * l->uy * reach;
@@ -3641,14 +3694,15 @@ static int psimp__kin_next_close(psimp__kin *k, psimp_index e, psimp_index x, do
     if (j1 >= (long)k->gh) j1 = (long)k->gh - 1;
     for (j = j0; j <= j1; ++j)
         for (i = i0; i <= i1; ++i)
-            for (q = k->cell_head[(size_t)j * k->gw + (size_t)i]; q != PSIMP_NONE; q = k->entries[q].next) {
-                psimp_index m = k->entries[q].line;
-                if (m == en->line || m == x || psimp__kin_parallel(k, en->line, m)) continue;
-                if (psimp__kin_ahead(k, e, m, x) <= 0) continue;
-                sy = psimp__kin_s(k, en->line, m);
-                if (en->dir * (sy - sx) >= reach) continue;
-                if (psimp__kin_covers(k, m, en->line, t, e)) return 1;
-            }
+            for (q = k->cells[(size_t)j * k->gw + (size_t)i].head; q != PSIMP_NONE; q = k->chunks[q].next)
+                for (u = k->chunks[q].n; u-- > 0;) {
+                    psimp_index m = k->chunks[q].line[u];
+                    if (m == en->line || m == x || psimp__kin_parallel(k, en->line, m)) continue;
+                    if (psimp__kin_ahead(k, e, m, x) <= 0) continue;
+                    sy = psimp__kin_s(k, en->line, m);
+                    if (en->dir * (sy - sx) >= reach) continue;
+                    if (psimp__kin_covers(k, m, en->line, t, e)) return 1;
+                }
     if (k->ndom && !k->in_dom[en->line]) { /* the dominant lines are not in the grid */
         double wa = xa * k->dom_uy - ya * k->dom_ux, wb = xb * k->dom_uy - yb * k->dom_ux;
         double w0 = (wa < wb ? wa : wb) - eps, w1 = (wa < wb ? wb : wa) + eps;
@@ -4215,13 +4269,12 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     k->gx0 = k->bx0; k->gy0 = k->by0;
     k->step = 0.5 * k->cs;
     cells = k->gw * k->gh;
-    k->cell_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, cells, sizeof(psimp_index)));
-    k->cell_dir = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, cells, sizeof(psimp_index)));
+    k->cells = PSIMP__CAST(psimp__kin_cell *, psimp__alloc_array(k->ac, cells, sizeof(psimp__kin_cell)));
     k->line_stamp = PSIMP__CAST(psimp_index *, psimp__calloc_array(k->ac, k->nlines, sizeof(psimp_index)));
-    if (!k->cell_head || !k->cell_dir || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (p = 0; p < cells; ++p) k->cell_head[p] = PSIMP_NONE;
+    if (!k->cells || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (p = 0; p < cells; ++p) k->cells[p].head = k->cells[p].dir = PSIMP_NONE;
     /* typical sizes up front: fewer regrowth copies (everything still grows on demand) */
-    if (PSIMP__GROW(k->ac, k->entries, k->centries, 4 * k->nends + 16) != PSIMP_OK) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (!psimp__kin_chunks_grow(k, cells + k->nends / 2 + 16)) return PSIMP_ERR_OUT_OF_MEMORY;
     /* time buckets of a sixteenth of a step at unit speed (a few events each), up to the time
        the slowest end takes to cross the box; the last bucket takes any later event */
     vmin = 1.0;
@@ -5094,9 +5147,8 @@ static void psimp__kin_free(psimp__kin *k)
     psimp__free(k->ac, k->lines, k->nlines * sizeof(psimp__kin_line));
     psimp__free(k->ac, k->pieces, k->nseg * sizeof(psimp__kin_piece));
     psimp__free(k->ac, k->ends, k->nends * sizeof(psimp__kin_end));
-    psimp__free(k->ac, k->cell_head, k->gw * k->gh * sizeof(psimp_index));
-    psimp__free(k->ac, k->cell_dir, k->gw * k->gh * sizeof(psimp_index));
-    psimp__free(k->ac, k->entries, k->centries * sizeof(psimp__kin_entry));
+    psimp__free(k->ac, k->cells, k->gw * k->gh * sizeof(psimp__kin_cell));
+    psimp__free(k->ac, k->chunk_mem, k->cchunks ? (k->cchunks + 1) * sizeof(psimp__kin_chunk) : 0);
     psimp__free(k->ac, k->line_stamp, k->nlines * sizeof(psimp_index));
     psimp__free(k->ac, k->heap, k->cheap * sizeof(psimp__kin_event));
     psimp__free(k->ac, k->run, k->crun * sizeof(psimp__kin_event));
