@@ -3219,7 +3219,7 @@ typedef struct psimp__kin {
     psimp__kin_event *heap, *run;
     size_t nheap, cheap, nrun, crun, rpos;
     psimp__kin_bucket *bk;
-    size_t nbk, cur, pending;  /* buckets, the current one, events in the later ones */
+    size_t nbk, cur, pending;  /* buckets, the next one to load, events in those not loaded */
     double binv;               /* buckets per unit of time */
     psimp__kin_rec *recs;
     size_t nrecs, crecs;
@@ -3316,7 +3316,7 @@ static void psimp__kin_push(psimp__kin *k, double t, psimp_index end, uint32_t c
     size_t i, b;
     if (k->err != PSIMP_OK) return;
     ev.t = t; ev.end = end; ev.code = code;
-    if (k->nbk && (b = psimp__kin_bucket_of(k, t)) > k->cur) {
+    if (k->nbk && (b = psimp__kin_bucket_of(k, t)) >= k->cur) {
         psimp__kin_bucket *B = &k->bk[b];
         if (PSIMP__GROW(k->ac, B->ev, B->cap, B->n + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
         B->ev[B->n++] = ev;
@@ -3356,8 +3356,8 @@ static void psimp__kin_refill(psimp__kin *k)
 {
     psimp__kin_bucket *B;
     psimp_result r;
-    while (k->bk[++k->cur].n == 0) {}
-    B = &k->bk[k->cur];
+    while (k->bk[k->cur].n == 0) k->cur++;
+    B = &k->bk[k->cur++];
     psimp__free(k->ac, k->run, k->crun * sizeof(psimp__kin_event));
     k->run = B->ev; k->crun = B->cap; k->nrun = B->n; k->rpos = 0;
     k->pending -= B->n;
@@ -4275,13 +4275,14 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     for (p = 0; p < cells; ++p) k->cells[p].head = k->cells[p].dir = PSIMP_NONE;
     /* typical sizes up front: fewer regrowth copies (everything still grows on demand) */
     if (!psimp__kin_chunks_grow(k, cells + k->nends / 2 + 16)) return PSIMP_ERR_OUT_OF_MEMORY;
-    /* time buckets of a sixteenth of a step at unit speed (a few events each), up to the time
-       the slowest end takes to cross the box; the last bucket takes any later event */
+    /* time buckets of 1/64 step at unit speed (a few events each; events pushed into the loaded
+       bucket go to the heap), up to the time the slowest end takes to cross the box; the last
+       bucket takes any later event */
     vmin = 1.0;
     for (e = 0; e < k->nends; ++e) vmin = k->ends[e].speed < vmin ? k->ends[e].speed : vmin;
-    k->binv = 16.0 / k->step;
+    k->binv = 64.0 / k->step;
     nb = (w + h) / vmin * k->binv;
-    k->nbk = nb < (double)(64 * G) ? (size_t)nb + 2 : 64 * G + 2;
+    k->nbk = nb < (double)(256 * G) ? (size_t)nb + 2 : 256 * G + 2;
     k->bk = PSIMP__CAST(psimp__kin_bucket *, psimp__calloc_array(k->ac, k->nbk, sizeof(psimp__kin_bucket)));
     if (!k->bk) { k->nbk = 0; return PSIMP_ERR_OUT_OF_MEMORY; }
     for (p = 5, one_dir = 1; p < k->nlines && one_dir; ++p) one_dir = psimp__kin_parallel(k, 4, (psimp_index)p);
@@ -4719,20 +4720,14 @@ static psimp_index psimp__kin_hnext(const psimp_partition *p, psimp_index h)
 }
 /* A pair of lines (la << 32 | lb) at a contracted vertex v. */
 typedef struct psimp__kin_pv { uint64_t key; psimp_index v, pad; } psimp__kin_pv;
-static int psimp__kin_cmp_pv(const void *a, const void *b, void *ctx)
-{
-    const psimp__kin_pv *x = PSIMP__CAST(const psimp__kin_pv *, a), *y = PSIMP__CAST(const psimp__kin_pv *, b);
-    (void)ctx;
-    if (x->key != y->key) return x->key < y->key ? -1 : 1;
-    return (x->v > y->v) - (x->v < y->v);
-}
 /* Scratch of the contraction; fz per vertex: bit 1 frozen, bits 2, 8 and 16 root of an offending
  * cluster (16: the narrower end of a repeated edge), bit 4 to be frozen. */
 typedef struct psimp__kin_ctr {
     psimp_index *cl, *hnew, *fcount, *vnew;
     uint64_t *keys;
     psimp__kin_pv *pairs;
-    unsigned char *fz, *lm;     /* lm per line: 1 when it meets another line twice */
+    unsigned char *fz, *lm;     /* lm per line: bit 1 when it meets another line twice, bit 2
+                                   when it has a kept edge at a non-trivial cluster */
     double *ext;                /* per cluster root: extent, -1 for a singleton */
     double T;
     size_t nkeys, npairs, cpairs;
@@ -4837,10 +4832,15 @@ static psimp_result psimp__kin_ctr_check_edges(void *ac, const psimp_partition *
             c->fz[p->halfedges[best].origin] |= 4u;
             c->fz[p->halfedges[psimp__kin_hnext(p, best)].origin] |= 4u;
         }
+    /* a repeated edge or two lines meeting twice involve a non-trivial cluster (the partition
+       has neither): only the edges at one are compared, only their lines marked */
     for (i = 0; i < p->halfedge_count; ++i)
-        if (c->hnew[i] != PSIMP_NONE)
-            c->keys[n++] = ((uint64_t)c->cl[p->halfedges[i].origin] << 32) |
-                           c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
+        if (c->hnew[i] != PSIMP_NONE) {
+            psimp_index o = c->cl[p->halfedges[i].origin], d = c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
+            if (c->ext[o] < 0.0 && c->ext[d] < 0.0) continue;
+            c->keys[n++] = ((uint64_t)o << 32) | d;
+            c->lm[p->halfedges[i].line] |= 2u;
+        }
     if ((r = psimp__sort_u64(ac, c->keys, n, sizeof(uint64_t))) != PSIMP_OK) return r;
     for (i = 1; i < n; ++i)
         if (c->keys[i] == c->keys[i - 1]) {
@@ -4871,17 +4871,19 @@ static psimp_result psimp__kin_ctr_check_pairs(void *ac, const psimp_partition *
         for (a = s; a < j; ++a)
             for (b = a + 1; b < j; ++b) {
                 uint32_t la = (uint32_t)c->keys[a], lb = (uint32_t)c->keys[b];
+                if (!(c->lm[la] & c->lm[lb] & 2u)) continue;
                 if (PSIMP__GROW(ac, c->pairs, c->cpairs, c->npairs + 1) != PSIMP_OK) return PSIMP_ERR_OUT_OF_MEMORY;
                 c->pairs[c->npairs].key = la < lb ? ((uint64_t)la << 32) | lb : ((uint64_t)lb << 32) | la;
                 c->pairs[c->npairs].v = (psimp_index)(c->keys[s] >> 32); c->pairs[c->npairs].pad = 0;
                 c->npairs++;
             }
     }
-    if ((r = psimp__sort(ac, c->pairs, c->npairs, sizeof(psimp__kin_pv), psimp__kin_cmp_pv, NULL)) != PSIMP_OK) return r;
+    /* by key, stably: the pairs were made in increasing v, so equal keys stay in v order */
+    if ((r = psimp__sort_u64(ac, c->pairs, c->npairs, sizeof(psimp__kin_pv))) != PSIMP_OK) return r;
     for (i = 1; i < c->npairs; ++i)
         if (c->pairs[i].key == c->pairs[i - 1].key) {
             psimp__kin_ctr_bad(c, c->pairs[i].v, c->pairs[i - 1].v, 8u, 0u);
-            c->lm[c->pairs[i].key >> 32] = 1; c->lm[(uint32_t)c->pairs[i].key] = 1;
+            c->lm[c->pairs[i].key >> 32] |= 1u; c->lm[(uint32_t)c->pairs[i].key] |= 1u;
         }
     return PSIMP_OK;
 }
@@ -4901,7 +4903,7 @@ static psimp_result psimp__kin_ctr_valid(void *ac, const psimp_partition *p, psi
         if (c->hnew[i] == PSIMP_NONE) continue;
         if ((fo & 2u) && (fd & 18u)) c->fz[o] |= 4u;
         if ((fd & 2u) && (fo & 18u)) c->fz[d] |= 4u;
-        if (c->lm[p->halfedges[i].line]) {
+        if (c->lm[p->halfedges[i].line] & 1u) {
             if (fo & 8u) c->fz[o] |= 4u;
             if (fd & 8u) c->fz[d] |= 4u;
         }
