@@ -3182,14 +3182,18 @@ typedef struct psimp__kin_end {
     uint32_t step, pushed;     /* pushed: 1 exit event, 2 join event (scheduled one step ahead) */
     uint32_t cells[4];         /* cells of its previous stretch (+ 1, 0 = none): already registered */
 } psimp__kin_end;
-/* A cell's entries (line, tag) in chunks of one cache line, newest chunk first: walking a cell
- * reads a line or two instead of one scattered node per entry. */
+/* A cell's entries (line, tag): its first 14 in the cell's own record (two cache lines), the
+ * later ones in chunks of one cache line, newest chunk first: walking a cell reads a line or two
+ * instead of one scattered node per entry. */
+#define PSIMP__KIN_HOME 14
 #define PSIMP__KIN_CHUNK 7
 typedef struct psimp__kin_chunk { psimp_index next, n, line[PSIMP__KIN_CHUNK], tag[PSIMP__KIN_CHUNK]; } psimp__kin_chunk;
 typedef struct psimp__kin_cell {
-    psimp_index head;           /* newest chunk */
+    psimp_index head;           /* newest chunk, PSIMP_NONE while the entries fit in the cell */
     psimp_index dir;            /* line of the first entry; PSIMP_NONE once the cell holds two
                                    directions (until then nothing in it can meet anything) */
+    psimp_index n, pad;
+    psimp_index line[PSIMP__KIN_HOME], tag[PSIMP__KIN_HOME];
 } psimp__kin_cell;
 typedef struct psimp__kin_event { double t; uint32_t end, code; } psimp__kin_event;
 typedef struct psimp__kin_rec { psimp_index a, b; } psimp__kin_rec;
@@ -3207,7 +3211,8 @@ typedef struct psimp__kin {
     /* grid */
     double gx0, gy0, cs, step;
     size_t gw, gh;
-    psimp__kin_cell *cells;
+    psimp__kin_cell *cells;     /* in cell_mem, from its first 128-byte boundary */
+    unsigned char *cell_mem;
     unsigned char *chunk_mem;   /* the allocation; chunks start at its first 64-byte boundary */
     psimp__kin_chunk *chunks;
     size_t nchunks, cchunks;
@@ -3527,41 +3532,57 @@ static int psimp__kin_chunks_grow(psimp__kin *k, size_t need)
     k->cchunks = cap;
     return 1;
 }
-/* Registers (line, tag) in cell c and pairs it with everything already there (newest first).
- * Tags below 2 npieces are ends, above them original pieces. */
+/* Pairs (line, tag) with the n entries (ls, ts) of cell c, the last one first. */
+static void psimp__kin_pair_entries(psimp__kin *k, size_t c, psimp_index line, psimp_index tag, const psimp_index *ls,
+                                    const psimp_index *ts, psimp_index n)
+{
+    const psimp__kin_line *la = &k->lines[line];
+    double gx[PSIMP__KIN_HOME], gy[PSIMP__KIN_HOME], gu[PSIMP__KIN_HOME], gv[PSIMP__KIN_HOME];
+    psimp_index i, nend = (psimp_index)k->nends;
+    for (i = 0; i < n; ++i) { /* the lines first: independent loads, their misses overlap */
+        const psimp__kin_line *lb = &k->lines[ls[i]];
+        gx[i] = lb->px; gy[i] = lb->py; gu[i] = lb->ux; gv[i] = lb->uy;
+    }
+    for (i = n; i-- > 0;) {
+        psimp_index m = ls[i], t = ts[i];
+        if (m == line || !psimp__kin_in_cell(k, c, la, gx[i], gy[i], gu[i], gv[i])) continue;
+        if (tag >= nend && t >= nend) { psimp__kin_pair_pieces(k, tag - nend, t - nend); continue; }
+        if (tag < nend && k->line_stamp[m] != k->stamp) {
+            k->line_stamp[m] = k->stamp;
+            psimp__kin_try_push(k, tag, m);
+        }
+        if (t < nend) psimp__kin_try_push(k, t, line);
+    }
+}
+/* Registers (line, tag) in cell c and pairs it with everything already there (newest first:
+ * the chunks, then the cell's own entries). Tags below 2 npieces are ends, above them original
+ * pieces. */
 static void psimp__kin_register(psimp__kin *k, size_t c, psimp_index line, psimp_index tag)
 {
     psimp__kin_cell *cl = &k->cells[c];
-    psimp_index q, h = cl->head, nend = (psimp_index)k->nends, i, n;
+    psimp_index q, h = cl->head;
     psimp__kin_chunk *ch;
-    const psimp__kin_line *la = &k->lines[line];
-    double gx[PSIMP__KIN_CHUNK], gy[PSIMP__KIN_CHUNK], gu[PSIMP__KIN_CHUNK], gv[PSIMP__KIN_CHUNK];
     if (h != PSIMP_NONE) {
         ch = &k->chunks[h];
         if (ch->line[ch->n - 1] == line && ch->tag[ch->n - 1] == tag) return;
+    } else if (cl->n > 0 && cl->line[cl->n - 1] == line && cl->tag[cl->n - 1] == tag) {
+        return;
     }
-    if (h == PSIMP_NONE) cl->dir = line;
+    if (h == PSIMP_NONE && cl->n == 0) cl->dir = line;
     else if (cl->dir != PSIMP_NONE && !psimp__kin_parallel(k, cl->dir, line)) cl->dir = PSIMP_NONE;
     /* a cell of parallel lines only (all parallel input, long parallel rays) needs no pairing */
-    for (q = cl->dir == PSIMP_NONE ? h : PSIMP_NONE; q != PSIMP_NONE; q = k->chunks[q].next) {
-        ch = &k->chunks[q]; /* nothing below grows the chunks */
-        n = ch->n;
-        for (i = 0; i < n; ++i) { /* the chunk's lines first: independent loads, their misses overlap */
-            const psimp__kin_line *lb = &k->lines[ch->line[i]];
-            gx[i] = lb->px; gy[i] = lb->py; gu[i] = lb->ux; gv[i] = lb->uy;
-        }
-        for (i = n; i-- > 0;) {
-            psimp_index m = ch->line[i], t = ch->tag[i];
-            if (m == line || !psimp__kin_in_cell(k, c, la, gx[i], gy[i], gu[i], gv[i])) continue;
-            if (tag >= nend && t >= nend) { psimp__kin_pair_pieces(k, tag - nend, t - nend); continue; }
-            if (tag < nend && k->line_stamp[m] != k->stamp) {
-                k->line_stamp[m] = k->stamp;
-                psimp__kin_try_push(k, tag, m);
-            }
-            if (t < nend) psimp__kin_try_push(k, t, line);
-        }
+    if (cl->dir == PSIMP_NONE) { /* nothing below grows the chunks */
+        for (q = h; q != PSIMP_NONE; q = k->chunks[q].next)
+            psimp__kin_pair_entries(k, c, line, tag, k->chunks[q].line, k->chunks[q].tag, k->chunks[q].n);
+        psimp__kin_pair_entries(k, c, line, tag, cl->line, cl->tag, cl->n);
     }
     if (k->err != PSIMP_OK) return;
+    if (h == PSIMP_NONE && cl->n < PSIMP__KIN_HOME) {
+        cl->line[cl->n] = line;
+        cl->tag[cl->n] = tag;
+        cl->n++;
+        return;
+    }
     if (h == PSIMP_NONE || k->chunks[h].n == PSIMP__KIN_CHUNK) {
         if (k->nchunks >= 0xFFFFFFF0u) { k->err = PSIMP_ERR_TOO_LARGE; return; }
         if (!psimp__kin_chunks_grow(k, k->nchunks + 1)) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
@@ -3693,16 +3714,21 @@ static int psimp__kin_next_close(psimp__kin *k, psimp_index e, psimp_index x, do
     if (i1 >= (long)k->gw) i1 = (long)k->gw - 1;
     if (j1 >= (long)k->gh) j1 = (long)k->gh - 1;
     for (j = j0; j <= j1; ++j)
-        for (i = i0; i <= i1; ++i)
-            for (q = k->cells[(size_t)j * k->gw + (size_t)i].head; q != PSIMP_NONE; q = k->chunks[q].next)
-                for (u = k->chunks[q].n; u-- > 0;) {
-                    psimp_index m = k->chunks[q].line[u];
+        for (i = i0; i <= i1; ++i) {
+            const psimp__kin_cell *cl = &k->cells[(size_t)j * k->gw + (size_t)i];
+            for (q = cl->head;; q = k->chunks[q].next) { /* the chunks, then the cell's own entries */
+                const psimp_index *ls = q != PSIMP_NONE ? k->chunks[q].line : cl->line;
+                for (u = q != PSIMP_NONE ? k->chunks[q].n : cl->n; u-- > 0;) {
+                    psimp_index m = ls[u];
                     if (m == en->line || m == x || psimp__kin_parallel(k, en->line, m)) continue;
                     if (psimp__kin_ahead(k, e, m, x) <= 0) continue;
                     sy = psimp__kin_s(k, en->line, m);
                     if (en->dir * (sy - sx) >= reach) continue;
                     if (psimp__kin_covers(k, m, en->line, t, e)) return 1;
                 }
+                if (q == PSIMP_NONE) break;
+            }
+        }
     if (k->ndom && !k->in_dom[en->line]) { /* the dominant lines are not in the grid */
         double wa = xa * k->dom_uy - ya * k->dom_ux, wb = xb * k->dom_uy - yb * k->dom_ux;
         double w0 = (wa < wb ? wa : wb) - eps, w1 = (wa < wb ? wb : wa) + eps;
@@ -4269,12 +4295,13 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     k->gx0 = k->bx0; k->gy0 = k->by0;
     k->step = 0.5 * k->cs;
     cells = k->gw * k->gh;
-    k->cells = PSIMP__CAST(psimp__kin_cell *, psimp__alloc_array(k->ac, cells, sizeof(psimp__kin_cell)));
+    k->cell_mem = PSIMP__CAST(unsigned char *, psimp__alloc_array(k->ac, cells + 1, sizeof(psimp__kin_cell)));
     k->line_stamp = PSIMP__CAST(psimp_index *, psimp__calloc_array(k->ac, k->nlines, sizeof(psimp_index)));
-    if (!k->cells || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (p = 0; p < cells; ++p) k->cells[p].head = k->cells[p].dir = PSIMP_NONE;
+    if (!k->cell_mem || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
+    k->cells = PSIMP__CAST(psimp__kin_cell *, (void *)(k->cell_mem + (128u - (uintptr_t)k->cell_mem % 128u) % 128u));
+    for (p = 0; p < cells; ++p) { k->cells[p].head = k->cells[p].dir = PSIMP_NONE; k->cells[p].n = 0; }
     /* typical sizes up front: fewer regrowth copies (everything still grows on demand) */
-    if (!psimp__kin_chunks_grow(k, cells + k->nends / 2 + 16)) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (!psimp__kin_chunks_grow(k, k->nends / 8 + 16)) return PSIMP_ERR_OUT_OF_MEMORY;
     /* time buckets of 1/64 step at unit speed (a few events each; events pushed into the loaded
        bucket go to the heap), up to the time the slowest end takes to cross the box; the last
        bucket takes any later event */
@@ -5149,7 +5176,7 @@ static void psimp__kin_free(psimp__kin *k)
     psimp__free(k->ac, k->lines, k->nlines * sizeof(psimp__kin_line));
     psimp__free(k->ac, k->pieces, k->nseg * sizeof(psimp__kin_piece));
     psimp__free(k->ac, k->ends, k->nends * sizeof(psimp__kin_end));
-    psimp__free(k->ac, k->cells, k->gw * k->gh * sizeof(psimp__kin_cell));
+    psimp__free(k->ac, k->cell_mem, k->cell_mem ? (k->gw * k->gh + 1) * sizeof(psimp__kin_cell) : 0);
     psimp__free(k->ac, k->chunk_mem, k->cchunks ? (k->cchunks + 1) * sizeof(psimp__kin_chunk) : 0);
     psimp__free(k->ac, k->line_stamp, k->nlines * sizeof(psimp_index));
     psimp__free(k->ac, k->heap, k->cheap * sizeof(psimp__kin_event));
