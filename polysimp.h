@@ -3356,6 +3356,22 @@ static int psimp__kin_cmp_event(const void *a, const void *b, void *ctx)
     (void)ctx;
     return psimp__kin_less(x, y) ? -1 : psimp__kin_less(y, x);
 }
+/* Sorts events: by time with a radix sort of its bits (times are >= 0, whose bits order like
+ * them), then every run of equal times by (end, code), which it mostly is already. */
+static psimp_result psimp__kin_sort_events(void *ac, psimp__kin_event *ev, size_t n)
+{
+    size_t i, j, u;
+    psimp_result r;
+    for (i = 0; i < n && ev[i].t >= 0.0; ++i) {}
+    if (i < n) return psimp__sort(ac, ev, n, sizeof(psimp__kin_event), psimp__kin_cmp_event, NULL);
+    if ((r = psimp__sort_u64(ac, ev, n, sizeof(psimp__kin_event))) != PSIMP_OK) return r;
+    for (i = 0; i < n && r == PSIMP_OK; i = j) {
+        for (j = i + 1; j < n && ev[j].t == ev[i].t; ++j) {}
+        for (u = i + 1; u < j && !psimp__kin_less(&ev[u], &ev[u - 1]); ++u) {}
+        if (u < j) r = psimp__sort(ac, ev + i, j - i, sizeof(psimp__kin_event), psimp__kin_cmp_event, NULL);
+    }
+    return r;
+}
 /* Run and heap are empty: the next non-empty bucket, sorted, becomes the run. */
 static void psimp__kin_refill(psimp__kin *k)
 {
@@ -3367,8 +3383,7 @@ static void psimp__kin_refill(psimp__kin *k)
     k->run = B->ev; k->crun = B->cap; k->nrun = B->n; k->rpos = 0;
     k->pending -= B->n;
     B->ev = NULL; B->n = B->cap = 0;
-    r = psimp__sort(k->ac, k->run, k->nrun, sizeof(psimp__kin_event), psimp__kin_cmp_event, NULL);
-    if (r != PSIMP_OK) k->err = r;
+    if ((r = psimp__kin_sort_events(k->ac, k->run, k->nrun)) != PSIMP_OK) k->err = r;
 }
 static psimp__kin_event psimp__kin_pop(psimp__kin *k)
 {
@@ -4582,14 +4597,7 @@ static double psimp__kin_cross_acc(double a, double b, double c, double d)
     for (i = 0; i < n; ++i) s += h[i];
     return s;
 }
-typedef struct psimp__kin_vkey { psimp_index l0, l1, v; } psimp__kin_vkey;
-static int psimp__kin_cmp_vkey(const void *a, const void *b, void *ctx)
-{
-    const psimp__kin_vkey *x = PSIMP__CAST(const psimp__kin_vkey *, a), *y = PSIMP__CAST(const psimp__kin_vkey *, b);
-    (void)ctx;
-    if (x->l0 != y->l0) return x->l0 < y->l0 ? -1 : 1;
-    return x->l1 < y->l1 ? -1 : (x->l1 > y->l1);
-}
+typedef struct psimp__kin_vkey { uint64_t key; psimp_index v, pad; } psimp__kin_vkey; /* key: l0 << 32 | l1 */
 /* Canonical vertex numbering: by the two lowest lines through the vertex, so the output does not
  * depend on the order in which the simulation met the vertices (grid or all pairs alike). The
  * defining pair is the most transverse pair of all the lines through the vertex. */
@@ -4612,12 +4620,12 @@ static psimp_result psimp__kin_output_vertices(const psimp__kin *k, psimp__kin_b
         if (b->face[i] < nf) b->vmap[b->he_origin[i]] = 0;
     for (i = 0; i < nv; ++i)
         if (b->vmap[i] != PSIMP_NONE) {
-            keys[kv].l0 = vl[vl_off[i]];
-            keys[kv].l1 = vl_off[i + 1] - vl_off[i] > 1 ? vl[vl_off[i] + 1] : PSIMP_NONE;
+            keys[kv].key = ((uint64_t)vl[vl_off[i]] << 32) | (vl_off[i + 1] - vl_off[i] > 1 ? vl[vl_off[i] + 1] : PSIMP_NONE);
             keys[kv].v = (psimp_index)i;
+            keys[kv].pad = 0;
             kv++;
         }
-    if ((r = psimp__sort(k->ac, keys, kv, sizeof(psimp__kin_vkey), psimp__kin_cmp_vkey, NULL)) != PSIMP_OK) goto done;
+    if ((r = psimp__sort_u64(k->ac, keys, kv, sizeof(psimp__kin_vkey))) != PSIMP_OK) goto done; /* stable */
     out->vertices = PSIMP__CAST(psimp_partition_vertex *, psimp__calloc_array(k->ac, kv, sizeof(psimp_partition_vertex)));
     if (kv && !out->vertices) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     out->vertex_count = kv;
