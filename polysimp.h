@@ -3151,8 +3151,9 @@ PSIMP_API psimp_result psimp_partition_check(const psimp_partition *p, double to
  *    growing ends each. 3. A point on a line is a "cut" by another line (or by the perpendicular
  *    through an endpoint), ordered exactly. Ends walk a uniform grid lazily (not at all when every
  *    line is parallel, nor those of a dominant direction, whose lines the others' stretches find
- *    by offset); registrations pair them with what is in the cell; one heap in (time, end,
- *    line) order. An end at X = L x M stops iff M covers X then; every "covers" answer commits
+ *    by offset); registrations pair them with what is in the cell; events processed in (time,
+ *    end, line) order (time buckets, each sorted when reached). An end at X = L x M stops iff M
+ *    covers X then; every "covers" answer commits
  *    the covering end never to stop before X, so float ties cannot leave a dangling edge.
  * 4. Arrangement from the final extents (exact sorts along lines and around vertices), vertices
  *    numbered by their two lowest lines (grid and all-pairs agree bit for bit). 5. Vertices closer
@@ -3487,11 +3488,14 @@ static void psimp__kin_try_push(psimp__kin *k, psimp_index e, psimp_index m)
     const psimp__kin_line *a, *b;
     double s;
     if (!en->alive || m == en->line || psimp__kin_parallel(k, en->line, m)) return;
-    if (psimp__kin_ahead(k, e, m, en->start) < 0) return;
     a = &k->lines[en->line]; b = &k->lines[m];
     if (fabs(a->ux * b->uy - a->uy * b->ux) > 1e-4) { /* well conditioned: drop cuts beyond the box */
         s = psimp__kin_s(k, en->line, m);
         if (en->dir * (s - en->s_exit) > 1e-7) return;
+        /* s and s0 are within 1e-11 there: a cut 1e-9 ahead needs no exact test */
+        if (en->dir * (s - en->s0) <= 1e-9 && psimp__kin_ahead(k, e, m, en->start) < 0) return;
+    } else if (psimp__kin_ahead(k, e, m, en->start) < 0) {
+        return;
     }
     if (psimp__kin_pair_new(k, e, m)) psimp__kin_push(k, psimp__kin_time(k, e, m), e, (uint32_t)m + 1u);
 }
