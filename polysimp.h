@@ -3153,8 +3153,8 @@ PSIMP_API psimp_result psimp_partition_check(const psimp_partition *p, double to
  *    line is parallel, nor those of a dominant direction, whose lines the others' stretches find
  *    by offset); registrations pair them with what is in the cell; events processed in (time,
  *    end, line) order (time buckets, each sorted when reached). An end at X = L x M stops iff M
- *    covers X then; every "covers" answer commits
- *    the covering end never to stop before X, so float ties cannot leave a dangling edge.
+ *    covers X then; every "covers" answer commits the covering end never to stop before X, so
+ *    float ties cannot leave a dangling edge.
  * 4. Arrangement from the final extents (exact sorts along lines and around vertices), vertices
  *    numbered by their two lowest lines (grid and all-pairs agree bit for bit). 5. Vertices closer
  *    than 2^-36 (near-concurrency) are contracted cluster by cluster where that stays valid, the
