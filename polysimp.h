@@ -3516,9 +3516,9 @@ static void psimp__kin_pair_pieces(psimp__kin *k, psimp_index pa, psimp_index pb
     if (b1 == 0 && psimp__kin_pair_new(k, 2 * pb + 1, la)) psimp__kin_push(k, 0.0, 2 * pb + 1, (uint32_t)la + 1u);
 }
 /* Does the intersection of line la and line b (its point and unit direction; float estimate)
- * lie in cell c, up to a margin? Pairs
- * are only scheduled from the cell of their intersection: both lines register that cell when both
- * reach the point. Ill-conditioned pairs (nearly parallel) are never filtered. */
+ * lie in cell c, up to a margin? Pairs are only scheduled from the cell of their intersection:
+ * both lines register that cell when both reach the point. Ill-conditioned pairs (nearly
+ * parallel) are never filtered. */
 static int psimp__kin_in_cell(const psimp__kin *k, size_t c, const psimp__kin_line *la, double bpx, double bpy,
                               double bux, double buy)
 {
