@@ -3212,11 +3212,12 @@ typedef struct psimp__kin {
     /* grid */
     double gx0, gy0, cs, step;
     size_t gw, gh;
-    psimp__kin_cell *cells;     /* in cell_mem, from its first 128-byte boundary */
-    unsigned char *cell_mem;
-    unsigned char *chunk_mem;   /* the allocation; chunks start at its first 64-byte boundary */
-    psimp__kin_chunk *chunks;
-    size_t nchunks, cchunks;
+    psimp_index *cell_of;       /* per grid cell: its record in cells, PSIMP_NONE while empty */
+    psimp__kin_cell *cells;     /* records of the cells in use, in cell_mem from cell_off (a
+                                   128-byte boundary); an empty cell costs 4 bytes */
+    psimp__kin_chunk *chunks;   /* in chunk_mem from chunk_off (a 64-byte boundary) */
+    unsigned char *cell_mem, *chunk_mem;
+    size_t ncells, ccells, cell_off, nchunks, cchunks, chunk_off;
     psimp_index *line_stamp;
     uint32_t stamp;
     /* events in (time, end, code) order: later time buckets are appended to, the current one is
@@ -3532,23 +3533,36 @@ static int psimp__kin_in_cell(const psimp__kin *k, size_t c, const psimp__kin_li
     if ((j > 0 && y < y0 - m) || (j + 1 < k->gh && y > y0 + k->cs + m)) return 0;
     return 1;
 }
-/* Room for `need` chunks, aligned to 64 bytes (an alignment that realloc may change: the chunks
- * move with it). Returns 0 when out of memory. */
+/* Room for `need` elements of elem bytes (a multiple of align) in *mem from *off, an align-byte
+ * boundary that realloc may move: the `used` elements move with it. Returns 0 when out of
+ * memory (nothing changed). */
+static int psimp__kin_agrow(void *ac, unsigned char **mem, size_t *off, size_t *cap, size_t used, size_t need,
+                            size_t elem, size_t align)
+{
+    size_t c = *cap ? *cap : 64, bytes, o;
+    unsigned char *m;
+    if (need <= *cap) return 1;
+    while (c < need) c *= 2;
+    if (!psimp__size_mul(c + 1, elem, &bytes)) return 0;
+    m = PSIMP__CAST(unsigned char *, psimp__realloc(ac, *mem, *cap ? (*cap + 1) * elem : 0, bytes));
+    if (!m) return 0;
+    o = (size_t)((align - (uintptr_t)m % align) % align);
+    if (o != *off && used) memmove(m + o, m + *off, used * elem);
+    *mem = m; *off = o; *cap = c;
+    return 1;
+}
 static int psimp__kin_chunks_grow(psimp__kin *k, size_t need)
 {
-    size_t cap = k->cchunks ? k->cchunks : 64, old_off, off, bytes, sz = sizeof(psimp__kin_chunk);
-    unsigned char *mem;
-    if (need <= k->cchunks) return 1;
-    while (cap < need) cap *= 2;
-    if (!psimp__size_mul(cap + 1, sz, &bytes)) return 0;
-    old_off = k->chunk_mem ? (size_t)((unsigned char *)(void *)k->chunks - k->chunk_mem) : 0;
-    mem = PSIMP__CAST(unsigned char *, psimp__realloc(k->ac, k->chunk_mem, k->cchunks ? (k->cchunks + 1) * sz : 0, bytes));
-    if (!mem) return 0;
-    off = (size_t)((64u - (uintptr_t)mem % 64u) % 64u);
-    if (off != old_off && k->nchunks) memmove(mem + off, mem + old_off, k->nchunks * sz);
-    k->chunk_mem = mem;
-    k->chunks = PSIMP__CAST(psimp__kin_chunk *, (void *)(mem + off));
-    k->cchunks = cap;
+    if (!psimp__kin_agrow(k->ac, &k->chunk_mem, &k->chunk_off, &k->cchunks, k->nchunks, need, sizeof(psimp__kin_chunk), 64))
+        return 0;
+    k->chunks = PSIMP__CAST(psimp__kin_chunk *, (void *)(k->chunk_mem + k->chunk_off));
+    return 1;
+}
+static int psimp__kin_cells_grow(psimp__kin *k, size_t need)
+{
+    if (!psimp__kin_agrow(k->ac, &k->cell_mem, &k->cell_off, &k->ccells, k->ncells, need, sizeof(psimp__kin_cell), 128))
+        return 0;
+    k->cells = PSIMP__CAST(psimp__kin_cell *, (void *)(k->cell_mem + k->cell_off));
     return 1;
 }
 /* Pairs (line, tag) with the n entries (ls, ts) of cell c, the last one first. */
@@ -3578,9 +3592,21 @@ static void psimp__kin_pair_entries(psimp__kin *k, size_t c, psimp_index line, p
  * pieces. */
 static void psimp__kin_register(psimp__kin *k, size_t c, psimp_index line, psimp_index tag)
 {
-    psimp__kin_cell *cl = &k->cells[c];
-    psimp_index q, h = cl->head;
+    psimp__kin_cell *cl;
+    psimp_index q, h;
     psimp__kin_chunk *ch;
+    if (k->cell_of[c] == PSIMP_NONE) { /* its first entry: nothing to pair with */
+        if (k->err != PSIMP_OK) return;
+        if (k->ncells >= 0xFFFFFFF0u) { k->err = PSIMP_ERR_TOO_LARGE; return; }
+        if (!psimp__kin_cells_grow(k, k->ncells + 1)) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
+        cl = &k->cells[k->ncells];
+        k->cell_of[c] = (psimp_index)k->ncells++;
+        cl->head = PSIMP_NONE; cl->dir = line; cl->n = 1; cl->pad = 0;
+        cl->line[0] = line; cl->tag[0] = tag;
+        return;
+    }
+    cl = &k->cells[k->cell_of[c]];
+    h = cl->head;
     if (h != PSIMP_NONE) {
         ch = &k->chunks[h];
         if (ch->line[ch->n - 1] == line && ch->tag[ch->n - 1] == tag) return;
@@ -3734,7 +3760,9 @@ static int psimp__kin_next_close(psimp__kin *k, psimp_index e, psimp_index x, do
     if (j1 >= (long)k->gh) j1 = (long)k->gh - 1;
     for (j = j0; j <= j1; ++j)
         for (i = i0; i <= i1; ++i) {
-            const psimp__kin_cell *cl = &k->cells[(size_t)j * k->gw + (size_t)i];
+            const psimp__kin_cell *cl;
+            if (k->cell_of[(size_t)j * k->gw + (size_t)i] == PSIMP_NONE) continue;
+            cl = &k->cells[k->cell_of[(size_t)j * k->gw + (size_t)i]];
             for (q = cl->head;; q = k->chunks[q].next) { /* the chunks, then the cell's own entries */
                 const psimp_index *ls = q != PSIMP_NONE ? k->chunks[q].line : cl->line;
                 for (u = q != PSIMP_NONE ? k->chunks[q].n : cl->n; u-- > 0;) {
@@ -4314,13 +4342,10 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     k->gx0 = k->bx0; k->gy0 = k->by0;
     k->step = 0.5 * k->cs;
     cells = k->gw * k->gh;
-    k->cell_mem = PSIMP__CAST(unsigned char *, psimp__alloc_array(k->ac, cells + 1, sizeof(psimp__kin_cell)));
+    k->cell_of = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, cells, sizeof(psimp_index)));
     k->line_stamp = PSIMP__CAST(psimp_index *, psimp__calloc_array(k->ac, k->nlines, sizeof(psimp_index)));
-    if (!k->cell_mem || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
-    k->cells = PSIMP__CAST(psimp__kin_cell *, (void *)(k->cell_mem + (128u - (uintptr_t)k->cell_mem % 128u) % 128u));
-    for (p = 0; p < cells; ++p) { k->cells[p].head = k->cells[p].dir = PSIMP_NONE; k->cells[p].n = 0; }
-    /* typical sizes up front: fewer regrowth copies (everything still grows on demand) */
-    if (!psimp__kin_chunks_grow(k, k->nends / 8 + 16)) return PSIMP_ERR_OUT_OF_MEMORY;
+    if (!k->cell_of || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (p = 0; p < cells; ++p) k->cell_of[p] = PSIMP_NONE;
     /* time buckets of 1/64 step at unit speed (a few events each; events pushed into the loaded
        bucket go to the heap), up to the time the slowest end takes to cross the box; the last
        bucket takes any later event */
@@ -4334,6 +4359,10 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     for (p = 5, one_dir = 1; p < k->nlines && one_dir; ++p) one_dir = psimp__kin_parallel(k, 4, (psimp_index)p);
     if (one_dir) return psimp__kin_start_parallel(k);
     if (grid_max > 1 && (k->err = psimp__kin_dom_setup(k)) != PSIMP_OK) return k->err;
+    /* typical sizes up front: fewer regrowth copies (everything still grows on demand) */
+    if (!psimp__kin_cells_grow(k, (k->ndom ? (k->nlines - k->ndom) : k->npieces) + 16) ||
+        !psimp__kin_chunks_grow(k, k->nends / 8 + 16))
+        return PSIMP_ERR_OUT_OF_MEMORY;
     for (p = 0; p < k->npieces && k->err == PSIMP_OK; ++p) {
         psimp_index l = k->pieces[p].line, base = (psimp_index)k->nlines;
         double s0 = psimp__kin_s(k, l, base + 2 * (psimp_index)p), s1 = psimp__kin_s(k, l, base + 2 * (psimp_index)p + 1);
@@ -5188,7 +5217,8 @@ static void psimp__kin_free(psimp__kin *k)
     psimp__free(k->ac, k->lines, k->nlines * sizeof(psimp__kin_line));
     psimp__free(k->ac, k->pieces, k->nseg * sizeof(psimp__kin_piece));
     psimp__free(k->ac, k->ends, k->nends * sizeof(psimp__kin_end));
-    psimp__free(k->ac, k->cell_mem, k->cell_mem ? (k->gw * k->gh + 1) * sizeof(psimp__kin_cell) : 0);
+    psimp__free(k->ac, k->cell_of, k->gw * k->gh * sizeof(psimp_index));
+    psimp__free(k->ac, k->cell_mem, k->ccells ? (k->ccells + 1) * sizeof(psimp__kin_cell) : 0);
     psimp__free(k->ac, k->chunk_mem, k->cchunks ? (k->cchunks + 1) * sizeof(psimp__kin_chunk) : 0);
     psimp__free(k->ac, k->line_stamp, k->nlines * sizeof(psimp_index));
     psimp__free(k->ac, k->heap, k->cheap * sizeof(psimp__kin_event));
