@@ -3164,9 +3164,10 @@ PSIMP_API psimp_result psimp_partition_check(const psimp_partition *p, double to
  *    growing ends each. 3. A point on a line is a "cut" by another line (or by the perpendicular
  *    through an endpoint), ordered exactly. Ends walk a uniform grid lazily (not at all when every
  *    line is parallel, nor those of a dominant direction, whose lines the others' stretches find
- *    by offset); registrations pair them with what is in the cell; one heap in (time, end,
- *    line) order. An end at X = L x M stops iff M covers X then; every "covers" answer commits
- *    the covering end never to stop before X, so float ties cannot leave a dangling edge.
+ *    by offset); registrations pair them with what is in the cell; events processed in (time,
+ *    end, line) order (time buckets, each sorted when reached). An end at X = L x M stops iff M
+ *    covers X then; every "covers" answer commits the covering end never to stop before X, so
+ *    float ties cannot leave a dangling edge.
  * 4. Arrangement from the final extents (exact sorts along lines and around vertices), vertices
  *    numbered by their two lowest lines (grid and all-pairs agree bit for bit). 5. Vertices closer
  *    than 2^-36 (near-concurrency) are contracted cluster by cluster where that stays valid, the
@@ -3195,9 +3196,22 @@ typedef struct psimp__kin_end {
     uint32_t step, pushed;     /* pushed: 1 exit event, 2 join event (scheduled one step ahead) */
     uint32_t cells[4];         /* cells of its previous stretch (+ 1, 0 = none): already registered */
 } psimp__kin_end;
-typedef struct psimp__kin_entry { psimp_index line, tag, next; } psimp__kin_entry;
+/* A cell's entries (line, tag): its first 14 in the cell's own record (two cache lines), the
+ * later ones in chunks of one cache line, newest chunk first: walking a cell reads a line or two
+ * instead of one scattered node per entry. */
+#define PSIMP__KIN_HOME 14
+#define PSIMP__KIN_CHUNK 7
+typedef struct psimp__kin_chunk { psimp_index next, n, line[PSIMP__KIN_CHUNK], tag[PSIMP__KIN_CHUNK]; } psimp__kin_chunk;
+typedef struct psimp__kin_cell {
+    psimp_index head;           /* newest chunk, PSIMP_NONE while the entries fit in the cell */
+    psimp_index dir;            /* line of the first entry; PSIMP_NONE once the cell holds two
+                                   directions (until then nothing in it can meet anything) */
+    psimp_index n, pad;
+    psimp_index line[PSIMP__KIN_HOME], tag[PSIMP__KIN_HOME];
+} psimp__kin_cell;
 typedef struct psimp__kin_event { double t; uint32_t end, code; } psimp__kin_event;
 typedef struct psimp__kin_rec { psimp_index a, b; } psimp__kin_rec;
+typedef struct psimp__kin_bucket { psimp__kin_event *ev; size_t n, cap; } psimp__kin_bucket;
 
 typedef struct psimp__kin {
     void *ac;
@@ -3211,16 +3225,22 @@ typedef struct psimp__kin {
     /* grid */
     double gx0, gy0, cs, step;
     size_t gw, gh;
-    psimp_index *cell_head;
-    psimp_index *cell_dir;      /* line of the first entry; PSIMP_NONE once the cell holds two
-                                   directions (until then nothing in it can meet anything) */
-    psimp__kin_entry *entries;
-    size_t nentries, centries;
+    psimp_index *cell_of;       /* per grid cell: its record in cells, PSIMP_NONE while empty */
+    psimp__kin_cell *cells;     /* records of the cells in use, in cell_mem from cell_off (a
+                                   128-byte boundary); an empty cell costs 4 bytes */
+    psimp__kin_chunk *chunks;   /* in chunk_mem from chunk_off (a 64-byte boundary) */
+    unsigned char *cell_mem, *chunk_mem;
+    size_t ncells, ccells, cell_off, nchunks, cchunks, chunk_off;
     psimp_index *line_stamp;
     uint32_t stamp;
-    /* heap and records */
-    psimp__kin_event *heap;
-    size_t nheap, cheap;
+    /* events in (time, end, code) order: later time buckets are appended to, the current one is
+       sorted (run) and what is pushed into it goes to a small heap (a heap of every pending event
+       misses the caches on each pop) */
+    psimp__kin_event *heap, *run;
+    size_t nheap, cheap, nrun, crun, rpos;
+    psimp__kin_bucket *bk;
+    size_t nbk, cur, pending;  /* buckets, the next one to load, events in those not loaded */
+    double binv;               /* buckets per unit of time */
     psimp__kin_rec *recs;
     size_t nrecs, crecs;
     uint64_t *pairs;           /* hash set of the (end, line) events pushed, key + 1 (0 = empty) */
@@ -3303,13 +3323,27 @@ static int psimp__kin_less(const psimp__kin_event *a, const psimp__kin_event *b)
     if (a->end != b->end) return a->end < b->end;
     return a->code < b->code;
 }
+/* Bucket of time t: non-decreasing in t, so an earlier bucket holds only earlier events. */
+static size_t psimp__kin_bucket_of(const psimp__kin *k, double t)
+{
+    double q = t * k->binv;
+    if (!(q >= 0.0)) return 0;
+    return q < (double)(k->nbk - 1) ? (size_t)q : k->nbk - 1;
+}
 static void psimp__kin_push(psimp__kin *k, double t, psimp_index end, uint32_t code)
 {
     psimp__kin_event ev;
-    size_t i;
+    size_t i, b;
     if (k->err != PSIMP_OK) return;
-    if (PSIMP__GROW(k->ac, k->heap, k->cheap, k->nheap + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
     ev.t = t; ev.end = end; ev.code = code;
+    if (k->nbk && (b = psimp__kin_bucket_of(k, t)) >= k->cur) {
+        psimp__kin_bucket *B = &k->bk[b];
+        if (PSIMP__GROW(k->ac, B->ev, B->cap, B->n + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
+        B->ev[B->n++] = ev;
+        k->pending++;
+        return;
+    }
+    if (PSIMP__GROW(k->ac, k->heap, k->cheap, k->nheap + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
     i = k->nheap++;
     while (i > 0 && psimp__kin_less(&ev, &k->heap[(i - 1) / 4])) { /* 4-ary: half the depth */
         k->heap[i] = k->heap[(i - 1) / 4];
@@ -3317,20 +3351,69 @@ static void psimp__kin_push(psimp__kin *k, double t, psimp_index end, uint32_t c
     }
     k->heap[i] = ev;
 }
-static psimp__kin_event psimp__kin_pop(psimp__kin *k)
+/* Puts ev at slot i of the heap (of n events) and sifts it down. */
+static void psimp__kin_sift(psimp__kin_event *heap, size_t n, size_t i, psimp__kin_event ev)
 {
-    psimp__kin_event top = k->heap[0], last = k->heap[--k->nheap];
-    size_t i = 0, n = k->nheap, c, j, m;
+    size_t c, j, m;
     while ((c = 4 * i + 1) < n) {
         m = c;
         for (j = c + 1; j < c + 4 && j < n; ++j)
-            if (psimp__kin_less(&k->heap[j], &k->heap[m])) m = j;
-        if (!psimp__kin_less(&k->heap[m], &last)) break;
-        k->heap[i] = k->heap[m];
+            if (psimp__kin_less(&heap[j], &heap[m])) m = j;
+        if (!psimp__kin_less(&heap[m], &ev)) break;
+        heap[i] = heap[m];
         i = m;
     }
-    if (n > 0) k->heap[i] = last;
+    heap[i] = ev;
+}
+static int psimp__kin_cmp_event(const void *a, const void *b, void *ctx)
+{
+    const psimp__kin_event *x = PSIMP__CAST(const psimp__kin_event *, a), *y = PSIMP__CAST(const psimp__kin_event *, b);
+    (void)ctx;
+    return psimp__kin_less(x, y) ? -1 : psimp__kin_less(y, x);
+}
+/* Sorts events: by time with a radix sort of its bits (times are >= 0, whose bits order like
+ * them), then every run of equal times by (end, code), which it mostly is already. */
+static psimp_result psimp__kin_sort_events(void *ac, psimp__kin_event *ev, size_t n)
+{
+    size_t i, j, u;
+    psimp_result r;
+    for (i = 0; i < n && ev[i].t >= 0.0; ++i) {}
+    if (i < n) return psimp__sort(ac, ev, n, sizeof(psimp__kin_event), psimp__kin_cmp_event, NULL);
+    if ((r = psimp__sort_u64(ac, ev, n, sizeof(psimp__kin_event))) != PSIMP_OK) return r;
+    for (i = 0; i < n && r == PSIMP_OK; i = j) {
+        for (j = i + 1; j < n && ev[j].t == ev[i].t; ++j) {}
+        for (u = i + 1; u < j && !psimp__kin_less(&ev[u], &ev[u - 1]); ++u) {}
+        if (u < j) r = psimp__sort(ac, ev + i, j - i, sizeof(psimp__kin_event), psimp__kin_cmp_event, NULL);
+    }
+    return r;
+}
+/* Run and heap are empty: the next non-empty bucket, sorted, becomes the run. */
+static void psimp__kin_refill(psimp__kin *k)
+{
+    psimp__kin_bucket *B;
+    psimp_result r;
+    while (k->bk[k->cur].n == 0) k->cur++;
+    B = &k->bk[k->cur++];
+    psimp__free(k->ac, k->run, k->crun * sizeof(psimp__kin_event));
+    k->run = B->ev; k->crun = B->cap; k->nrun = B->n; k->rpos = 0;
+    k->pending -= B->n;
+    B->ev = NULL; B->n = B->cap = 0;
+    if ((r = psimp__kin_sort_events(k->ac, k->run, k->nrun)) != PSIMP_OK) k->err = r;
+}
+static psimp__kin_event psimp__kin_pop(psimp__kin *k)
+{
+    psimp__kin_event top;
+    if (k->rpos == k->nrun && k->nheap == 0) psimp__kin_refill(k);
+    if (k->rpos < k->nrun && (k->nheap == 0 || psimp__kin_less(&k->run[k->rpos], &k->heap[0]))) return k->run[k->rpos++];
+    top = k->heap[0];
+    if (--k->nheap > 0) psimp__kin_sift(k->heap, k->nheap, 0, k->heap[k->nheap]);
     return top;
+}
+/* Slot of a key: the end picks a run of 8 slots (one cache line), the line a slot in it, so the
+ * pairs of one end, which come in bursts, share a cache line. */
+static size_t psimp__kin_pair_slot(uint64_t key, size_t cap)
+{
+    return (size_t)((((key >> 32) * 0x9E3779B97F4A7C15ull) >> 17) * 8u + (((uint32_t)key * 0x9E3779B1u) >> 29)) & (cap - 1);
 }
 /* Inserts (end, line) in the set of scheduled crossings; returns 1 when it was not there. An
  * (end, line) pair is scheduled at most once, so every crossing is processed exactly once. */
@@ -3345,14 +3428,14 @@ static int psimp__kin_pair_new(psimp__kin *k, psimp_index e, psimp_index m)
         if (!nk) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return 0; }
         for (j = 0; j < k->cpairs; ++j)
             if (k->pairs[j]) {
-                h = (size_t)((k->pairs[j] * 0x9E3779B97F4A7C15ull) >> 17) & (nc - 1);
+                h = psimp__kin_pair_slot(k->pairs[j], nc);
                 while (nk[h]) h = (h + 1) & (nc - 1);
                 nk[h] = k->pairs[j];
             }
         psimp__free(k->ac, k->pairs, k->cpairs * sizeof(uint64_t));
         k->pairs = nk; k->cpairs = nc;
     }
-    h = (size_t)((key * 0x9E3779B97F4A7C15ull) >> 17) & (k->cpairs - 1);
+    h = psimp__kin_pair_slot(key, k->cpairs);
     for (i = 0; i < k->cpairs; ++i, h = (h + 1) & (k->cpairs - 1)) {
         if (k->pairs[h] == key) return 0;
         if (!k->pairs[h]) { k->pairs[h] = key; k->npairs++; return 1; }
@@ -3419,11 +3502,14 @@ static void psimp__kin_try_push(psimp__kin *k, psimp_index e, psimp_index m)
     const psimp__kin_line *a, *b;
     double s;
     if (!en->alive || m == en->line || psimp__kin_parallel(k, en->line, m)) return;
-    if (psimp__kin_ahead(k, e, m, en->start) < 0) return;
     a = &k->lines[en->line]; b = &k->lines[m];
     if (fabs(a->ux * b->uy - a->uy * b->ux) > 1e-4) { /* well conditioned: drop cuts beyond the box */
         s = psimp__kin_s(k, en->line, m);
         if (en->dir * (s - en->s_exit) > 1e-7) return;
+        /* s and s0 are within 1e-11 there: a cut 1e-9 ahead needs no exact test */
+        if (en->dir * (s - en->s0) <= 1e-9 && psimp__kin_ahead(k, e, m, en->start) < 0) return;
+    } else if (psimp__kin_ahead(k, e, m, en->start) < 0) {
+        return;
     }
     if (psimp__kin_pair_new(k, e, m)) psimp__kin_push(k, psimp__kin_time(k, e, m), e, (uint32_t)m + 1u);
 }
@@ -3443,34 +3529,69 @@ static void psimp__kin_pair_pieces(psimp__kin *k, psimp_index pa, psimp_index pb
     if (b0 == 0 && psimp__kin_pair_new(k, 2 * pb, la)) psimp__kin_push(k, 0.0, 2 * pb, (uint32_t)la + 1u);
     if (b1 == 0 && psimp__kin_pair_new(k, 2 * pb + 1, la)) psimp__kin_push(k, 0.0, 2 * pb + 1, (uint32_t)la + 1u);
 }
-/* Does the intersection of lines a and b (float estimate) lie in cell c, up to a margin? Pairs
- * are only scheduled from the cell of their intersection: both lines register that cell when both
- * reach the point. Ill-conditioned pairs (nearly parallel) are never filtered. */
-static int psimp__kin_in_cell(const psimp__kin *k, size_t c, psimp_index a, psimp_index b)
+/* Does the intersection of line la and line b (its point and unit direction; float estimate)
+ * lie in cell c, up to a margin? Pairs are only scheduled from the cell of their intersection:
+ * both lines register that cell when both reach the point. Ill-conditioned pairs (nearly
+ * parallel) are never filtered. */
+static int psimp__kin_in_cell(const psimp__kin *k, size_t c, const psimp__kin_line *la, double bpx, double bpy,
+                              double bux, double buy)
 {
-    const psimp__kin_line *la = &k->lines[a], *lb = &k->lines[b];
-    double den = la->ux * lb->uy - la->uy * lb->ux, t, x, y, x0, y0, m = 1e-9;
+    double den = la->ux * buy - la->uy * bux, t, x, y, x0, y0, m = 1e-9;
     size_t i = c % k->gw, j = c / k->gw;
     if (fabs(den) < 1e-4) return 1;
-    t = ((lb->px - la->px) * lb->uy - (lb->py - la->py) * lb->ux) / den;
+    t = ((bpx - la->px) * buy - (bpy - la->py) * bux) / den;
     x = la->px + t * la->ux; y = la->py + t * la->uy;
     x0 = k->gx0 + (double)i * k->cs; y0 = k->gy0 + (double)j * k->cs;
     if ((i > 0 && x < x0 - m) || (i + 1 < k->gw && x > x0 + k->cs + m)) return 0;
     if ((j > 0 && y < y0 - m) || (j + 1 < k->gh && y > y0 + k->cs + m)) return 0;
     return 1;
 }
-/* Registers (line, tag) in cell c and pairs it with everything already there. Tags below
- * 2 npieces are ends, above them original pieces. */
-static void psimp__kin_register(psimp__kin *k, size_t c, psimp_index line, psimp_index tag)
+/* Room for `need` elements of elem bytes (a multiple of align) in *mem from *off, an align-byte
+ * boundary that realloc may move: the `used` elements move with it. Returns 0 when out of
+ * memory (nothing changed). */
+static int psimp__kin_agrow(void *ac, unsigned char **mem, size_t *off, size_t *cap, size_t used, size_t need,
+                            size_t elem, size_t align)
 {
-    psimp_index q, h = k->cell_head[c], nend = (psimp_index)k->nends;
-    if (h != PSIMP_NONE && k->entries[h].line == line && k->entries[h].tag == tag) return;
-    if (h == PSIMP_NONE) k->cell_dir[c] = line;
-    else if (k->cell_dir[c] != PSIMP_NONE && !psimp__kin_parallel(k, k->cell_dir[c], line)) k->cell_dir[c] = PSIMP_NONE;
-    /* a cell of parallel lines only (all parallel input, long parallel rays) needs no pairing */
-    for (q = k->cell_dir[c] == PSIMP_NONE ? h : PSIMP_NONE; q != PSIMP_NONE; q = k->entries[q].next) {
-        psimp_index m = k->entries[q].line, t = k->entries[q].tag;
-        if (m == line || !psimp__kin_in_cell(k, c, line, m)) continue;
+    size_t c = *cap ? *cap : 64, bytes, o;
+    unsigned char *m;
+    if (need <= *cap) return 1;
+    while (c < need) c *= 2;
+    if (!psimp__size_mul(c + 1, elem, &bytes)) return 0;
+    m = PSIMP__CAST(unsigned char *, psimp__realloc(ac, *mem, *cap ? (*cap + 1) * elem : 0, bytes));
+    if (!m) return 0;
+    o = (size_t)((align - (uintptr_t)m % align) % align);
+    if (o != *off && used) memmove(m + o, m + *off, used * elem);
+    *mem = m; *off = o; *cap = c;
+    return 1;
+}
+static int psimp__kin_chunks_grow(psimp__kin *k, size_t need)
+{
+    if (!psimp__kin_agrow(k->ac, &k->chunk_mem, &k->chunk_off, &k->cchunks, k->nchunks, need, sizeof(psimp__kin_chunk), 64))
+        return 0;
+    k->chunks = PSIMP__CAST(psimp__kin_chunk *, (void *)(k->chunk_mem + k->chunk_off));
+    return 1;
+}
+static int psimp__kin_cells_grow(psimp__kin *k, size_t need)
+{
+    if (!psimp__kin_agrow(k->ac, &k->cell_mem, &k->cell_off, &k->ccells, k->ncells, need, sizeof(psimp__kin_cell), 128))
+        return 0;
+    k->cells = PSIMP__CAST(psimp__kin_cell *, (void *)(k->cell_mem + k->cell_off));
+    return 1;
+}
+/* Pairs (line, tag) with the n entries (ls, ts) of cell c, the last one first. */
+static void psimp__kin_pair_entries(psimp__kin *k, size_t c, psimp_index line, psimp_index tag, const psimp_index *ls,
+                                    const psimp_index *ts, psimp_index n)
+{
+    const psimp__kin_line *la = &k->lines[line];
+    double gx[PSIMP__KIN_HOME], gy[PSIMP__KIN_HOME], gu[PSIMP__KIN_HOME], gv[PSIMP__KIN_HOME];
+    psimp_index i, nend = (psimp_index)k->nends;
+    for (i = 0; i < n; ++i) { /* the lines first: independent loads, their misses overlap */
+        const psimp__kin_line *lb = &k->lines[ls[i]];
+        gx[i] = lb->px; gy[i] = lb->py; gu[i] = lb->ux; gv[i] = lb->uy;
+    }
+    for (i = n; i-- > 0;) {
+        psimp_index m = ls[i], t = ts[i];
+        if (m == line || !psimp__kin_in_cell(k, c, la, gx[i], gy[i], gu[i], gv[i])) continue;
         if (tag >= nend && t >= nend) { psimp__kin_pair_pieces(k, tag - nend, t - nend); continue; }
         if (tag < nend && k->line_stamp[m] != k->stamp) {
             k->line_stamp[m] = k->stamp;
@@ -3478,13 +3599,59 @@ static void psimp__kin_register(psimp__kin *k, size_t c, psimp_index line, psimp
         }
         if (t < nend) psimp__kin_try_push(k, t, line);
     }
+}
+/* Registers (line, tag) in cell c and pairs it with everything already there (newest first:
+ * the chunks, then the cell's own entries). Tags below 2 npieces are ends, above them original
+ * pieces. */
+static void psimp__kin_register(psimp__kin *k, size_t c, psimp_index line, psimp_index tag)
+{
+    psimp__kin_cell *cl;
+    psimp_index q, h;
+    psimp__kin_chunk *ch;
+    if (k->cell_of[c] == PSIMP_NONE) { /* its first entry: nothing to pair with */
+        if (k->err != PSIMP_OK) return;
+        if (k->ncells >= 0xFFFFFFF0u) { k->err = PSIMP_ERR_TOO_LARGE; return; }
+        if (!psimp__kin_cells_grow(k, k->ncells + 1)) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
+        cl = &k->cells[k->ncells];
+        k->cell_of[c] = (psimp_index)k->ncells++;
+        cl->head = PSIMP_NONE; cl->dir = line; cl->n = 1; cl->pad = 0;
+        cl->line[0] = line; cl->tag[0] = tag;
+        return;
+    }
+    cl = &k->cells[k->cell_of[c]];
+    h = cl->head;
+    if (h != PSIMP_NONE) {
+        ch = &k->chunks[h];
+        if (ch->line[ch->n - 1] == line && ch->tag[ch->n - 1] == tag) return;
+    } else if (cl->n > 0 && cl->line[cl->n - 1] == line && cl->tag[cl->n - 1] == tag) {
+        return;
+    }
+    if (h == PSIMP_NONE && cl->n == 0) cl->dir = line;
+    else if (cl->dir != PSIMP_NONE && !psimp__kin_parallel(k, cl->dir, line)) cl->dir = PSIMP_NONE;
+    /* a cell of parallel lines only (all parallel input, long parallel rays) needs no pairing */
+    if (cl->dir == PSIMP_NONE) { /* nothing below grows the chunks */
+        for (q = h; q != PSIMP_NONE; q = k->chunks[q].next)
+            psimp__kin_pair_entries(k, c, line, tag, k->chunks[q].line, k->chunks[q].tag, k->chunks[q].n);
+        psimp__kin_pair_entries(k, c, line, tag, cl->line, cl->tag, cl->n);
+    }
     if (k->err != PSIMP_OK) return;
-    if (k->nentries >= 0xFFFFFFF0u) { k->err = PSIMP_ERR_TOO_LARGE; return; }
-    if (PSIMP__GROW(k->ac, k->entries, k->centries, k->nentries + 1) != PSIMP_OK) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
-    k->entries[k->nentries].line = line;
-    k->entries[k->nentries].tag = tag;
-    k->entries[k->nentries].next = h;
-    k->cell_head[c] = (psimp_index)k->nentries++;
+    if (h == PSIMP_NONE && cl->n < PSIMP__KIN_HOME) {
+        cl->line[cl->n] = line;
+        cl->tag[cl->n] = tag;
+        cl->n++;
+        return;
+    }
+    if (h == PSIMP_NONE || k->chunks[h].n == PSIMP__KIN_CHUNK) {
+        if (k->nchunks >= 0xFFFFFFF0u) { k->err = PSIMP_ERR_TOO_LARGE; return; }
+        if (!psimp__kin_chunks_grow(k, k->nchunks + 1)) { k->err = PSIMP_ERR_OUT_OF_MEMORY; return; }
+        k->chunks[k->nchunks].next = h;
+        k->chunks[k->nchunks].n = 0;
+        cl->head = h = (psimp_index)k->nchunks++;
+    }
+    ch = &k->chunks[h];
+    ch->line[ch->n] = line;
+    ch->tag[ch->n] = tag;
+    ch->n++;
 }
 /* The stretch [s_a, s_b] of a line outside the dominant direction (or its original piece, tag
  * >= nends) meets the dominant lines whose offset lies within the stretch's (float, widened by
@@ -3592,7 +3759,7 @@ static int psimp__kin_next_close(psimp__kin *k, psimp_index e, psimp_index x, do
     double sx = psimp__kin_s(k, en->line, x), reach = k->thr * en->speed, sy;
     double xa, ya, xb, yb, eps = 1e-9;
     long i0, i1, j0, j1, i, j;
-    psimp_index q;
+    psimp_index q, u;
     if (en->dir * (en->s_exit - sx) < reach) return 1;
     xa = l->px + l->ux * sx; ya = l->py + l->uy * sx;
     xb = xa + en->dir * l->ux * reach; yb = ya + en->dir * l->uy * reach;
@@ -3605,15 +3772,23 @@ static int psimp__kin_next_close(psimp__kin *k, psimp_index e, psimp_index x, do
     if (i1 >= (long)k->gw) i1 = (long)k->gw - 1;
     if (j1 >= (long)k->gh) j1 = (long)k->gh - 1;
     for (j = j0; j <= j1; ++j)
-        for (i = i0; i <= i1; ++i)
-            for (q = k->cell_head[(size_t)j * k->gw + (size_t)i]; q != PSIMP_NONE; q = k->entries[q].next) {
-                psimp_index m = k->entries[q].line;
-                if (m == en->line || m == x || psimp__kin_parallel(k, en->line, m)) continue;
-                if (psimp__kin_ahead(k, e, m, x) <= 0) continue;
-                sy = psimp__kin_s(k, en->line, m);
-                if (en->dir * (sy - sx) >= reach) continue;
-                if (psimp__kin_covers(k, m, en->line, t, e)) return 1;
+        for (i = i0; i <= i1; ++i) {
+            const psimp__kin_cell *cl;
+            if (k->cell_of[(size_t)j * k->gw + (size_t)i] == PSIMP_NONE) continue;
+            cl = &k->cells[k->cell_of[(size_t)j * k->gw + (size_t)i]];
+            for (q = cl->head;; q = k->chunks[q].next) { /* the chunks, then the cell's own entries */
+                const psimp_index *ls = q != PSIMP_NONE ? k->chunks[q].line : cl->line;
+                for (u = q != PSIMP_NONE ? k->chunks[q].n : cl->n; u-- > 0;) {
+                    psimp_index m = ls[u];
+                    if (m == en->line || m == x || psimp__kin_parallel(k, en->line, m)) continue;
+                    if (psimp__kin_ahead(k, e, m, x) <= 0) continue;
+                    sy = psimp__kin_s(k, en->line, m);
+                    if (en->dir * (sy - sx) >= reach) continue;
+                    if (psimp__kin_covers(k, m, en->line, t, e)) return 1;
+                }
+                if (q == PSIMP_NONE) break;
             }
+        }
     if (k->ndom && !k->in_dom[en->line]) { /* the dominant lines are not in the grid */
         double wa = xa * k->dom_uy - ya * k->dom_ux, wb = xb * k->dom_uy - yb * k->dom_ux;
         double w0 = (wa < wb ? wa : wb) - eps, w1 = (wa < wb ? wb : wa) + eps;
@@ -3663,8 +3838,9 @@ static psimp_result psimp__kin_run(psimp__kin *k, const psimp_kinetic_options *o
     /* bound: events are pushed only as ends walk forward (one STEP per stretch of k->step, at most
      * box diagonal / step + 1 per end; a crossing per line entry of each cell entered; one exit,
      * one join), each popped once */
-    while (k->nheap > 0 && k->err == PSIMP_OK) {
+    while ((k->nheap > 0 || k->rpos < k->nrun || k->pending > 0) && k->err == PSIMP_OK) {
         ev = psimp__kin_pop(k);
+        if (k->err != PSIMP_OK) break;
         if (ev.t == last.t && ev.end == last.end && ev.code == last.code) continue; /* duplicate */
         last = ev;
         e = ev.end;
@@ -4166,7 +4342,7 @@ static psimp_result psimp__kin_dom_setup(psimp__kin *k)
  * every line in the grid. */
 static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
 {
-    double w = k->bx1 - k->bx0, h = k->by1 - k->by0, big = w > h ? w : h, sa, sb;
+    double w = k->bx1 - k->bx0, h = k->by1 - k->by0, big = w > h ? w : h, sa, sb, vmin, nb;
     size_t G = 1, cells, p, e;
     int one_dir;
     while (G * G < k->npieces && G < grid_max) G++;
@@ -4179,18 +4355,27 @@ static psimp_result psimp__kin_start(psimp__kin *k, size_t grid_max)
     k->gx0 = k->bx0; k->gy0 = k->by0;
     k->step = 0.5 * k->cs;
     cells = k->gw * k->gh;
-    k->cell_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, cells, sizeof(psimp_index)));
-    k->cell_dir = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, cells, sizeof(psimp_index)));
+    k->cell_of = PSIMP__CAST(psimp_index *, psimp__alloc_array(k->ac, cells, sizeof(psimp_index)));
     k->line_stamp = PSIMP__CAST(psimp_index *, psimp__calloc_array(k->ac, k->nlines, sizeof(psimp_index)));
-    if (!k->cell_head || !k->cell_dir || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (p = 0; p < cells; ++p) k->cell_head[p] = PSIMP_NONE;
-    /* typical sizes up front: fewer regrowth copies (everything still grows on demand) */
-    if (PSIMP__GROW(k->ac, k->heap, k->cheap, 4 * k->nends + 16) != PSIMP_OK ||
-        PSIMP__GROW(k->ac, k->entries, k->centries, 4 * k->nends + 16) != PSIMP_OK)
-        return PSIMP_ERR_OUT_OF_MEMORY;
+    if (!k->cell_of || !k->line_stamp) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (p = 0; p < cells; ++p) k->cell_of[p] = PSIMP_NONE;
+    /* time buckets of 1/64 step at unit speed (a few events each; events pushed into the loaded
+       bucket go to the heap), up to the time the slowest end takes to cross the box; the last
+       bucket takes any later event */
+    vmin = 1.0;
+    for (e = 0; e < k->nends; ++e) vmin = k->ends[e].speed < vmin ? k->ends[e].speed : vmin;
+    k->binv = 64.0 / k->step;
+    nb = (w + h) / vmin * k->binv;
+    k->nbk = nb < (double)(256 * G) ? (size_t)nb + 2 : 256 * G + 2;
+    k->bk = PSIMP__CAST(psimp__kin_bucket *, psimp__calloc_array(k->ac, k->nbk, sizeof(psimp__kin_bucket)));
+    if (!k->bk) { k->nbk = 0; return PSIMP_ERR_OUT_OF_MEMORY; }
     for (p = 5, one_dir = 1; p < k->nlines && one_dir; ++p) one_dir = psimp__kin_parallel(k, 4, (psimp_index)p);
     if (one_dir) return psimp__kin_start_parallel(k);
     if (grid_max > 1 && (k->err = psimp__kin_dom_setup(k)) != PSIMP_OK) return k->err;
+    /* typical sizes up front: fewer regrowth copies (everything still grows on demand) */
+    if (!psimp__kin_cells_grow(k, (k->ndom ? (k->nlines - k->ndom) : k->npieces) + 16) ||
+        !psimp__kin_chunks_grow(k, k->nends / 8 + 16))
+        return PSIMP_ERR_OUT_OF_MEMORY;
     for (p = 0; p < k->npieces && k->err == PSIMP_OK; ++p) {
         psimp_index l = k->pieces[p].line, base = (psimp_index)k->nlines;
         double s0 = psimp__kin_s(k, l, base + 2 * (psimp_index)p), s1 = psimp__kin_s(k, l, base + 2 * (psimp_index)p + 1);
@@ -4458,14 +4643,7 @@ static double psimp__kin_cross_acc(double a, double b, double c, double d)
     for (i = 0; i < n; ++i) s += h[i];
     return s;
 }
-typedef struct psimp__kin_vkey { psimp_index l0, l1, v; } psimp__kin_vkey;
-static int psimp__kin_cmp_vkey(const void *a, const void *b, void *ctx)
-{
-    const psimp__kin_vkey *x = PSIMP__CAST(const psimp__kin_vkey *, a), *y = PSIMP__CAST(const psimp__kin_vkey *, b);
-    (void)ctx;
-    if (x->l0 != y->l0) return x->l0 < y->l0 ? -1 : 1;
-    return x->l1 < y->l1 ? -1 : (x->l1 > y->l1);
-}
+typedef struct psimp__kin_vkey { uint64_t key; psimp_index v, pad; } psimp__kin_vkey; /* key: l0 << 32 | l1 */
 /* Canonical vertex numbering: by the two lowest lines through the vertex, so the output does not
  * depend on the order in which the simulation met the vertices (grid or all pairs alike). The
  * defining pair is the most transverse pair of all the lines through the vertex. */
@@ -4488,12 +4666,12 @@ static psimp_result psimp__kin_output_vertices(const psimp__kin *k, psimp__kin_b
         if (b->face[i] < nf) b->vmap[b->he_origin[i]] = 0;
     for (i = 0; i < nv; ++i)
         if (b->vmap[i] != PSIMP_NONE) {
-            keys[kv].l0 = vl[vl_off[i]];
-            keys[kv].l1 = vl_off[i + 1] - vl_off[i] > 1 ? vl[vl_off[i] + 1] : PSIMP_NONE;
+            keys[kv].key = ((uint64_t)vl[vl_off[i]] << 32) | (vl_off[i + 1] - vl_off[i] > 1 ? vl[vl_off[i] + 1] : PSIMP_NONE);
             keys[kv].v = (psimp_index)i;
+            keys[kv].pad = 0;
             kv++;
         }
-    if ((r = psimp__sort(k->ac, keys, kv, sizeof(psimp__kin_vkey), psimp__kin_cmp_vkey, NULL)) != PSIMP_OK) goto done;
+    if ((r = psimp__sort_u64(k->ac, keys, kv, sizeof(psimp__kin_vkey))) != PSIMP_OK) goto done; /* stable */
     out->vertices = PSIMP__CAST(psimp_partition_vertex *, psimp__calloc_array(k->ac, kv, sizeof(psimp_partition_vertex)));
     if (kv && !out->vertices) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     out->vertex_count = kv;
@@ -4623,20 +4801,14 @@ static psimp_index psimp__kin_hnext(const psimp_partition *p, psimp_index h)
 }
 /* A pair of lines (la << 32 | lb) at a contracted vertex v. */
 typedef struct psimp__kin_pv { uint64_t key; psimp_index v, pad; } psimp__kin_pv;
-static int psimp__kin_cmp_pv(const void *a, const void *b, void *ctx)
-{
-    const psimp__kin_pv *x = PSIMP__CAST(const psimp__kin_pv *, a), *y = PSIMP__CAST(const psimp__kin_pv *, b);
-    (void)ctx;
-    if (x->key != y->key) return x->key < y->key ? -1 : 1;
-    return (x->v > y->v) - (x->v < y->v);
-}
 /* Scratch of the contraction; fz per vertex: bit 1 frozen, bits 2, 8 and 16 root of an offending
  * cluster (16: the narrower end of a repeated edge), bit 4 to be frozen. */
 typedef struct psimp__kin_ctr {
     psimp_index *cl, *hnew, *fcount, *vnew;
     uint64_t *keys;
     psimp__kin_pv *pairs;
-    unsigned char *fz, *lm;     /* lm per line: 1 when it meets another line twice */
+    unsigned char *fz, *lm;     /* lm per line: bit 1 when it meets another line twice, bit 2
+                                   when it has a kept edge at a non-trivial cluster */
     double *ext;                /* per cluster root: extent, -1 for a singleton */
     double T;
     size_t nkeys, npairs, cpairs;
@@ -4741,10 +4913,15 @@ static psimp_result psimp__kin_ctr_check_edges(void *ac, const psimp_partition *
             c->fz[p->halfedges[best].origin] |= 4u;
             c->fz[p->halfedges[psimp__kin_hnext(p, best)].origin] |= 4u;
         }
+    /* a repeated edge or two lines meeting twice involve a non-trivial cluster (the partition
+       has neither): only the edges at one are compared, only their lines marked */
     for (i = 0; i < p->halfedge_count; ++i)
-        if (c->hnew[i] != PSIMP_NONE)
-            c->keys[n++] = ((uint64_t)c->cl[p->halfedges[i].origin] << 32) |
-                           c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
+        if (c->hnew[i] != PSIMP_NONE) {
+            psimp_index o = c->cl[p->halfedges[i].origin], d = c->cl[p->halfedges[psimp__kin_hnext(p, (psimp_index)i)].origin];
+            if (c->ext[o] < 0.0 && c->ext[d] < 0.0) continue;
+            c->keys[n++] = ((uint64_t)o << 32) | d;
+            c->lm[p->halfedges[i].line] |= 2u;
+        }
     if ((r = psimp__sort_u64(ac, c->keys, n, sizeof(uint64_t))) != PSIMP_OK) return r;
     for (i = 1; i < n; ++i)
         if (c->keys[i] == c->keys[i - 1]) {
@@ -4775,17 +4952,19 @@ static psimp_result psimp__kin_ctr_check_pairs(void *ac, const psimp_partition *
         for (a = s; a < j; ++a)
             for (b = a + 1; b < j; ++b) {
                 uint32_t la = (uint32_t)c->keys[a], lb = (uint32_t)c->keys[b];
+                if (!(c->lm[la] & c->lm[lb] & 2u)) continue;
                 if (PSIMP__GROW(ac, c->pairs, c->cpairs, c->npairs + 1) != PSIMP_OK) return PSIMP_ERR_OUT_OF_MEMORY;
                 c->pairs[c->npairs].key = la < lb ? ((uint64_t)la << 32) | lb : ((uint64_t)lb << 32) | la;
                 c->pairs[c->npairs].v = (psimp_index)(c->keys[s] >> 32); c->pairs[c->npairs].pad = 0;
                 c->npairs++;
             }
     }
-    if ((r = psimp__sort(ac, c->pairs, c->npairs, sizeof(psimp__kin_pv), psimp__kin_cmp_pv, NULL)) != PSIMP_OK) return r;
+    /* by key, stably: the pairs were made in increasing v, so equal keys stay in v order */
+    if ((r = psimp__sort_u64(ac, c->pairs, c->npairs, sizeof(psimp__kin_pv))) != PSIMP_OK) return r;
     for (i = 1; i < c->npairs; ++i)
         if (c->pairs[i].key == c->pairs[i - 1].key) {
             psimp__kin_ctr_bad(c, c->pairs[i].v, c->pairs[i - 1].v, 8u, 0u);
-            c->lm[c->pairs[i].key >> 32] = 1; c->lm[(uint32_t)c->pairs[i].key] = 1;
+            c->lm[c->pairs[i].key >> 32] |= 1u; c->lm[(uint32_t)c->pairs[i].key] |= 1u;
         }
     return PSIMP_OK;
 }
@@ -4805,7 +4984,7 @@ static psimp_result psimp__kin_ctr_valid(void *ac, const psimp_partition *p, psi
         if (c->hnew[i] == PSIMP_NONE) continue;
         if ((fo & 2u) && (fd & 18u)) c->fz[o] |= 4u;
         if ((fd & 2u) && (fo & 18u)) c->fz[d] |= 4u;
-        if (c->lm[p->halfedges[i].line]) {
+        if (c->lm[p->halfedges[i].line] & 1u) {
             if (fo & 8u) c->fz[o] |= 4u;
             if (fd & 8u) c->fz[d] |= 4u;
         }
@@ -5047,14 +5226,18 @@ static double psimp__kin_clamp(double v, double lo, double hi) { return v < lo ?
 
 static void psimp__kin_free(psimp__kin *k)
 {
+    size_t i;
     psimp__free(k->ac, k->lines, k->nlines * sizeof(psimp__kin_line));
     psimp__free(k->ac, k->pieces, k->nseg * sizeof(psimp__kin_piece));
     psimp__free(k->ac, k->ends, k->nends * sizeof(psimp__kin_end));
-    psimp__free(k->ac, k->cell_head, k->gw * k->gh * sizeof(psimp_index));
-    psimp__free(k->ac, k->cell_dir, k->gw * k->gh * sizeof(psimp_index));
-    psimp__free(k->ac, k->entries, k->centries * sizeof(psimp__kin_entry));
+    psimp__free(k->ac, k->cell_of, k->gw * k->gh * sizeof(psimp_index));
+    psimp__free(k->ac, k->cell_mem, k->ccells ? (k->ccells + 1) * sizeof(psimp__kin_cell) : 0);
+    psimp__free(k->ac, k->chunk_mem, k->cchunks ? (k->cchunks + 1) * sizeof(psimp__kin_chunk) : 0);
     psimp__free(k->ac, k->line_stamp, k->nlines * sizeof(psimp_index));
     psimp__free(k->ac, k->heap, k->cheap * sizeof(psimp__kin_event));
+    psimp__free(k->ac, k->run, k->crun * sizeof(psimp__kin_event));
+    for (i = 0; i < k->nbk; ++i) psimp__free(k->ac, k->bk[i].ev, k->bk[i].cap * sizeof(psimp__kin_event));
+    psimp__free(k->ac, k->bk, k->nbk * sizeof(psimp__kin_bucket));
     psimp__free(k->ac, k->recs, k->crecs * sizeof(psimp__kin_rec));
     psimp__free(k->ac, k->pairs, k->cpairs * sizeof(uint64_t));
     psimp__free(k->ac, k->in_dom, k->nlines);
