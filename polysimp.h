@@ -963,7 +963,9 @@ typedef struct psimp_segment_options {
                                    direction of its building is an edge and turned onto it (its
                                    ends moving at most two spacings); 0: dropped as a corner cut
                                    of the tracing (unclassified regions include trees, terrain
-                                   and scan artefacts, whose pieces would close false roofs) */
+                                   and scan artefacts, whose pieces would close false roofs),
+                                   unless it closes a narrow part of its region with a height
+                                   step (a gable end of a roof half) */
     size_t min_outline_points;  /* regions with fewer points give no outline; 0 = 32 (about
                                    (2 min_length)^2 / 2 of area at the default lengths) */
     const psimp_segment2 *footprints; /* may be NULL: appended with provenance FOOTPRINT */
@@ -15633,7 +15635,9 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
  * segments closer than max(1 m, 4 spacing) form groups (buildings); within a group, directions
  * within snap_angle modulo 90 degrees of a greedy cluster (longest first) are snapped to the
  * cluster's length-weighted mean, so parallel/orthogonal lines are exact; short outline pieces of
- * minor clusters (corner cuts of the tracing) are dropped; near-collinear overlapping segments
+ * minor clusters (corner cuts of the tracing) are dropped, except the side closing a narrow part
+ * of a region between two antiparallel long pieces (traced as one piece, kept where it is a
+ * height step); near-collinear overlapping segments
  * are merged into one (exact duplicates of one edge only add slivers to the partition). */
 
 typedef struct psimp__seg_grid {
@@ -15659,6 +15663,9 @@ typedef struct psimp__seg_run {
     /* scratch, reused */
     double *buf; size_t buf_cap;
     unsigned char *flags; size_t flags_cap;
+    unsigned char *side; size_t side_cap; /* per output segment, until the merge: 1 for an outline
+                                             piece that closes its region between two long
+                                             antiparallel pieces (psimp__seg_outline) */
     /* output */
     psimp_segment_set *out;
     size_t cap[4];               /* capacities of segments, provenance, likelihood, planes */
@@ -15734,7 +15741,9 @@ static psimp_result psimp__seg_push(psimp__seg_run *R, double x0, double y0, dou
     if (r == PSIMP_OK) r = PSIMP__GROW(R->ctx, o->provenance, R->cap[1], need);
     if (r == PSIMP_OK) r = PSIMP__GROW(R->ctx, o->facade_likelihood, R->cap[2], need);
     if (r == PSIMP_OK) r = PSIMP__GROW(R->ctx, o->planes, R->cap[3], 2 * need);
+    if (r == PSIMP_OK) r = PSIMP__GROW(R->ctx, R->side, R->side_cap, need);
     if (r != PSIMP_OK) return r;
+    R->side[o->count] = 0;
     o->segments[o->count].x0 = x0 + R->ref[0]; o->segments[o->count].y0 = y0 + R->ref[1];
     o->segments[o->count].x1 = x1 + R->ref[0]; o->segments[o->count].y1 = y1 + R->ref[1];
     o->provenance[o->count] = prov;
@@ -16154,9 +16163,10 @@ static int psimp__seg_on_box_side(const psimp__seg_run *R, double ax, double ay,
 
 /* One simplified piece of a loop: fit, move to the edge, push. */
 static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
-                                     size_t ia, size_t ib, psimp_index reg)
+                                     size_t ia, size_t ib, psimp_index reg, int side)
 {
     double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, lik, outside, expect;
+    size_t before;
     psimp_result r;
     psimp__seg_vertex(g, L->v[ia % L->n], &pa[0], &pa[1]);
     psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
@@ -16186,8 +16196,64 @@ static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g
     if (outside < 0.05 * expect && psimp__seg_on_box_side(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0],
                                                           c[1] + tb * u[1]))
         return PSIMP_OK;
-    return psimp__seg_push(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0], c[1] + tb * u[1],
-                           PSIMP_SEGMENT_BOUNDARY, lik, reg, PSIMP_NONE);
+    before = R->out->count;
+    r = psimp__seg_push(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0], c[1] + tb * u[1],
+                        PSIMP_SEGMENT_BOUNDARY, lik, reg, PSIMP_NONE);
+    if (r == PSIMP_OK && R->out->count > before) R->side[before] = (unsigned char)side;
+    return r;
+}
+
+/* Length and direction of piece q of the simplified loop. */
+static double psimp__seg_chord(const psimp__seg_grid *g, const psimp__seg_loop *L, size_t q, double *u)
+{
+    size_t ia = L->brk[q], ib = q + 1 < L->nb ? L->brk[q + 1] : L->n;
+    double pa[2], pb[2], len;
+    psimp__seg_vertex(g, L->v[ia % L->n], &pa[0], &pa[1]);
+    psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
+    len = sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1]));
+    if (u) { u[0] = len > 0.0 ? (pb[0] - pa[0]) / len : 0.0; u[1] = len > 0.0 ? (pb[1] - pa[1]) / len : 0.0; }
+    return len;
+}
+
+/* The closing run of piece b: a run of at most PSIMP__SEG_SIDE_RUN short pieces (chords under
+ * R->cut) between two long pieces that are antiparallel closes a narrow part of the region (the
+ * end of a roof half, a wing's gable): one side, which the tracing's corners may have cut into a
+ * few pieces of any direction (a run between two perpendicular long pieces may be the tracing's
+ * cut of a corner instead). Pieces at its ends along the direction of the long piece beside them
+ * continue that one (the simplification split it) and are not in the run. Returns 1 when b is
+ * in a closing run, with its first piece and count. */
+#define PSIMP__SEG_SIDE_COS 0.866 /* within 30 degrees: antiparallel (the two long sides of one narrow part), or along */
+#define PSIMP__SEG_SIDE_RUN 3     /* more short pieces in a row are a ragged outline, not one side */
+#define PSIMP__SEG_SIDE_PATH 1.5  /* a run longer than this times its chord turns back: no side (a right-angle zigzag is 1.41) */
+static int psimp__seg_closing_run(const psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L, size_t b,
+                                  size_t *first, size_t *count)
+{
+    double u[2][2], v[2];
+    size_t d, k, nb = L->nb, len[2], lo, n;
+    if (nb < 4 || psimp__seg_chord(g, L, b, NULL) >= R->cut) return 0;
+    for (d = 0; d < 2; ++d) { /* the short pieces before b (d 0) and after it (d 1), to a long one */
+        for (k = 1; k <= PSIMP__SEG_SIDE_RUN; ++k) {
+            size_t q = d ? (b + k) % nb : (b + nb - k) % nb;
+            if (q == b) return 0;
+            if (psimp__seg_chord(g, L, q, u[d]) >= R->cut) break;
+        }
+        if (k > PSIMP__SEG_SIDE_RUN) return 0;
+        len[d] = k - 1;
+    }
+    if (len[0] + len[1] + 1 > PSIMP__SEG_SIDE_RUN || u[0][0] * u[1][0] + u[0][1] * u[1][1] >= -PSIMP__SEG_SIDE_COS) return 0;
+    lo = (b + nb - len[0]) % nb; n = len[0] + len[1] + 1;
+    while (n && (psimp__seg_chord(g, L, lo, v), v[0] * u[0][0] + v[1] * u[0][1] > PSIMP__SEG_SIDE_COS)) { lo = (lo + 1) % nb; n--; }
+    while (n && (psimp__seg_chord(g, L, (lo + n - 1) % nb, v), v[0] * u[1][0] + v[1] * u[1][1] > PSIMP__SEG_SIDE_COS)) n--;
+    if ((b + nb - lo) % nb >= n) return 0;
+    if (n > 1) { /* one side: the run goes along its chord (the tracing's zigzag), no tongue of the region */
+        double path = 0.0, pa[2], pb[2];
+        for (k = 0; k < n; ++k) path += psimp__seg_chord(g, L, (lo + k) % nb, NULL);
+        psimp__seg_vertex(g, L->v[L->brk[lo] % L->n], &pa[0], &pa[1]);
+        psimp__seg_vertex(g, L->v[L->brk[(lo + n) % nb]], &pb[0], &pb[1]);
+        if (path > PSIMP__SEG_SIDE_PATH * sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1]))) return 0;
+    }
+    *first = lo; *count = n;
+    return 1;
 }
 
 /* Occupancy of the region grid in R->flags: occupied cells, plus empty cells with at least
@@ -16243,8 +16309,20 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
             r = psimp__seg_trace(R->ctx, &g, R->flags, c, s, L);
             if (r != PSIMP_OK || !psimp__seg_loop_big(&g, L, 2.0 * R->minlen)) continue;
             r = psimp__seg_simplify(R->ctx, &g, L, R->tol);
-            for (b = 0; r == PSIMP_OK && b < L->nb; ++b)
-                r = psimp__seg_piece(R, &g, L, L->brk[b], b + 1 < L->nb ? L->brk[b + 1] : L->n, reg);
+            for (b = 0; r == PSIMP_OK && b < L->nb; ++b) {
+                /* a closing run is one piece, its side; when that is no straight piece (the
+                 * refit turns away: a corner), its pieces as they are */
+                size_t first = b, cnt = 1, e, k, before = R->out->count;
+                int side = psimp__seg_closing_run(R, &g, L, b, &first, &cnt);
+                if (first != b) continue;
+                e = b + cnt;
+                r = psimp__seg_piece(R, &g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb], reg, side);
+                if (R->out->count > before) continue;
+                for (k = 0; r == PSIMP_OK && cnt > 1 && k < cnt; ++k) {
+                    size_t q = (b + k) % L->nb;
+                    r = psimp__seg_piece(R, &g, L, L->brk[q], q + 1 < L->nb ? L->brk[q + 1] : L->n, reg, 0);
+                }
+            }
         }
     }
     psimp__seg_grid_free(R->ctx, &g);
@@ -16324,11 +16402,15 @@ static void psimp__seg_snap(psimp_segment2 *s, double ct, double st)
 }
 
 #define PSIMP__SEG_MAINS 8 /* main directions kept per building: more is not a building's plan */
+/* facade likelihood of a closing side that is a height step across most of it (or the data's
+ * end): where the surface goes on at its height beyond it (a ramp into the terrain), no edge */
+#define PSIMP__SEG_SIDE_STEP 0.55
 
 /* Groups segments closer than `link` (buildings), then within each group greedily clusters
  * directions modulo 90 degrees around the longest unassigned segment (within `snap` radians),
  * and snaps each member to the cluster's length-weighted mean direction. Short outline pieces of
- * a light cluster are dropped, or with buildings_known turned onto a nearby main direction. */
+ * a light cluster are dropped, or with buildings_known turned onto a nearby main direction, or
+ * without it kept when they close a narrow part with a height step (R->side). */
 static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double link, double snap)
 {
     psimp_segment2 *S = R->out->segments;
@@ -16389,14 +16471,25 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
                 /* a short outline piece off every main direction of its building: with
                  * buildings_known, within twice the snap angle of one and turned onto it with its
                  * ends moving at most two spacings, an edge whose fit the tracing's corner tilted
-                 * (snapped to it); else a corner cut of the tracing, not an edge: dropped
-                 * (provenance -1, compacted later) */
+                 * (snapped to it) */
                 for (q = R->opt->buildings_known ? 0 : nmains; q < nmains; ++q) {
                     double dq = psimp__seg_adiff90(aj, mains[q]);
                     if (dq <= 2.0 * snap && 0.5 * key[j].len * sin(dq) <= 2.0 * R->spacing) break;
                 }
-                if (q < nmains) psimp__seg_snap(&S[key[j].i], cos(mains[q]), sin(mains[q]));
-                else R->out->provenance[key[j].i] = -1;
+                if (q < nmains) { psimp__seg_snap(&S[key[j].i], cos(mains[q]), sin(mains[q])); continue; }
+                if (!R->opt->buildings_known && R->side[key[j].i] && R->out->facade_likelihood[key[j].i] > PSIMP__SEG_SIDE_STEP) {
+                    /* the side closing a narrow part, a height step: an edge. Its chord's ends are
+                     * the tracing's, each up to a tolerance off, so within that angle it takes the
+                     * nearest main direction, beyond it its own (a skewed end) */
+                    double lim = atan2(2.0 * R->tol, key[j].len), best = lim > 2.0 * snap ? lim : 2.0 * snap;
+                    size_t qb = nmains;
+                    for (q = 0; q < nmains; ++q)
+                        if (psimp__seg_adiff90(aj, mains[q]) <= best) { best = psimp__seg_adiff90(aj, mains[q]); qb = q; }
+                    if (qb < nmains) psimp__seg_snap(&S[key[j].i], cos(mains[qb]), sin(mains[qb]));
+                    else psimp__seg_snap(&S[key[j].i], ct, st);
+                    continue;
+                }
+                R->out->provenance[key[j].i] = -1; /* else a corner cut of the tracing: dropped (compacted later) */
             }
         }
     }
@@ -16672,6 +16765,7 @@ PSIMP_API psimp_result psimp_segments_extract(const psimp_pointcloud *cloud, con
     psimp__seg_grid_free(R.ctx, &R.all);
     psimp__free(R.ctx, R.buf, R.buf_cap * sizeof(double));
     psimp__free(R.ctx, R.flags, R.flags_cap);
+    psimp__free(R.ctx, R.side, R.side_cap);
     if (r != PSIMP_OK) { /* free with the capacities actually held */
         psimp__free(R.ctx, out->segments, R.cap[0] * sizeof(psimp_segment2));
         psimp__free(R.ctx, out->provenance, R.cap[1] * sizeof(int));
