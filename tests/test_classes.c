@@ -157,6 +157,21 @@ static void house_tree(double facet_factor)
 }
 /* Twice the true regions catches a crown turned into roof facets; the 1.3 is below. */
 static void test_house_tree(void) { house_tree(2.0); }
+/* Houses with a narrow gabled unit (about 2 m per roof half): the traced gable end of a roof half
+ * is a few short pieces between its two long sides, once dropped as corner cuts of the tracing
+ * (no line closed the unit, which lost its roof: building RMS over 3 m). */
+static void test_house_gable_ends(void)
+{
+    static const unsigned long long seeds[] = {53, 72};
+    size_t k;
+    int cl;
+    for (k = 0; k < sizeof seeds / sizeof seeds[0]; ++k)
+        for (cl = 0; cl <= 1; ++cl) {
+            scene_metrics mt;
+            check_city(SYNTH_SCENE_HOUSE_TREE, seeds[k], cl, CITY_RMS, 2.0, &mt);
+            CHECKM(mt.buildings == 1, "seed %llu classes %d: %zu buildings", seeds[k], cl, mt.buildings);
+        }
+}
 static void test_row_slope(void)
 {
     scene_metrics mt;
@@ -353,6 +368,7 @@ int main(void)
     RUN(test_building_scanned_alone);
     RUN(test_no_buildings);
     RUN(test_house_tree);
+    RUN(test_house_gable_ends);
     RUN(test_row_slope);
     RUN(test_ground_meets_walls);
     RUN(test_town);
