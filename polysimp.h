@@ -15175,9 +15175,8 @@ static size_t psimp__terrain_node(const psimp__tgrid *g, double x, double y)
 {
     /* world index less the grid's: the same node for a point whatever the grid's box */
     double fx = floor(x / g->cell + 0.5) - g->ox, fy = floor(y / g->cell + 0.5) - g->oy;
-    size_t i = fx <= 0.0 ? 0 : (size_t)fx, j = fy <= 0.0 ? 0 : (size_t)fy;
-    if (i >= g->nx) i = g->nx - 1;
-    if (j >= g->ny) j = g->ny - 1;
+    size_t i = !(fx > 0.0) ? 0 : fx >= (double)(g->nx - 1) ? g->nx - 1 : (size_t)fx; /* clamped before the cast */
+    size_t j = !(fy > 0.0) ? 0 : fy >= (double)(g->ny - 1) ? g->ny - 1 : (size_t)fy;
     return j * g->nx + i;
 }
 
@@ -20185,9 +20184,14 @@ static double psimp__lift_covered_area(const psimp_lift_input *in, const size_t 
     }
     for (k = pt_off[f]; k < pt_off[f + 1]; ++k) {
         const double *q = in->xyz + 3 * pt_ids[k];
+        double u, w;
         if (planes_only && in->point_planes && in->point_planes[pt_ids[k]] < 0) continue;
-        /* a cell spans at most the partition's box: far below 2^32 squares a side */
-        keys[m++] = ((uint64_t)floor((q[0] - x0) / c) << 32) | (uint64_t)floor((q[1] - y0) / c);
+        u = floor((q[0] - x0) / c);
+        w = floor((q[1] - y0) / c);
+        /* clamped (a far outlier beside a tiny spacing): the count is then a lower bound */
+        if (!(u < 4294967295.0)) u = 4294967295.0;
+        if (!(w < 4294967295.0)) w = 4294967295.0;
+        keys[m++] = ((uint64_t)u << 32) | (uint64_t)w;
     }
     if (m == 0) return 0.0;
     if (psimp__sort(ctx, keys, m, sizeof *keys, psimp__lift_cmp_u64, NULL) != PSIMP_OK) return -1.0;
