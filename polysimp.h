@@ -882,6 +882,15 @@ PSIMP_API psimp_ground_options psimp_ground_options_default(void);
  * PSIMP_ERR_OUT_OF_MEMORY or PSIMP_ERR_CANCELLED; out_class is meaningful only on PSIMP_OK. */
 PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const psimp_ground_options *opt, uint8_t *out_class);
 
+/* The point spacing the derived cells come from, over the xy of `parts` clouds together (a job's
+ * files): sqrt(occupied area / points), the area counted in 4 m squares (coarser for a huge box).
+ * A ground filter's derived cell is max(1 m, the spacing of its points), a terrain's max(1 m,
+ * 2 spacings of its ground points): a tiler that gives every tile the cells of the whole input
+ * makes them the same in every tile (>>tiles). *out = 1 for no point. PSIMP_OK,
+ * PSIMP_ERR_INVALID_ARGUMENT, PSIMP_ERR_NONFINITE, PSIMP_ERR_TOO_LARGE or
+ * PSIMP_ERR_OUT_OF_MEMORY. */
+PSIMP_API psimp_result psimp_point_spacing(const psimp_pointcloud *clouds, size_t parts, void *alloc_ctx, double *out);
+
 /* ---- terrain model: a regular grid of heights over the xy box of the points given, holes filled ---- */
 typedef struct psimp_terrain {
     double x0, y0, cell;     /* world metres: lower-left corner of node (0,0), node spacing */
@@ -15196,29 +15205,76 @@ static double psimp__terrain_bilinear(const double *z, const psimp__tgrid *g, do
            ty * ((1.0 - tx) * z[j1 * g->nx + i] + tx * z[j1 * g->nx + i1]);
 }
 
-/* Point spacing of the flagged points (flags NULL = all): sqrt(occupied area / count), the area
- * counted in 4 m cells (coarse enough that sparse airborne data fills most of them). */
+/* The spacing's occupancy grid: 4 m squares (coarse enough that sparse airborne data fills most
+ * of them), coarser where the box would need more than psimp__terrain_limit(n) of them. */
+#define PSIMP__TERRAIN_SPACING_CELL 4.0
+
+/* Marks in occ the squares of g that hold a flagged point (flags NULL = all); adds the newly
+ * marked squares to *cells and returns the points counted. */
+static size_t psimp__terrain_occupy(const psimp__tgrid *g, const double *xyz, size_t n, const uint8_t *flags,
+                                    unsigned char *occ, size_t *cells)
+{
+    size_t i, m = 0;
+    for (i = 0; i < n; ++i) {
+        size_t k;
+        if (flags && !flags[i]) continue;
+        k = psimp__terrain_node(g, xyz[3 * i], xyz[3 * i + 1]);
+        m++;
+        if (!occ[k]) { occ[k] = 1; (*cells)++; }
+    }
+    return m;
+}
+
+/* Point spacing of the flagged points (flags NULL = all): sqrt(occupied area / count). */
 static psimp_result psimp__terrain_spacing(void *ctx, const double *xyz, size_t n, const uint8_t *flags,
                                            const double box[4], double *out)
 {
     psimp__tgrid g;
     unsigned char *occ;
-    size_t i, m = 0, cells = 0, nodes;
-    psimp_result r = psimp__terrain_grid_fit(box, 4.0, psimp__terrain_limit(n), &g);
+    size_t m, cells = 0, nodes;
+    psimp_result r = psimp__terrain_grid_fit(box, PSIMP__TERRAIN_SPACING_CELL, psimp__terrain_limit(n), &g);
     *out = 1.0;
     if (r != PSIMP_OK) return r;
     nodes = g.nx * g.ny;
     occ = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, nodes, 1));
     if (!occ) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < n; ++i) {
-        size_t k;
-        if (flags && !flags[i]) continue;
-        k = psimp__terrain_node(&g, xyz[3 * i], xyz[3 * i + 1]);
-        m++;
-        if (!occ[k]) { occ[k] = 1; cells++; }
-    }
+    m = psimp__terrain_occupy(&g, xyz, n, flags, occ, &cells);
     psimp__free(ctx, occ, nodes);
-    if (m > 0) *out = sqrt((double)cells * 16.0 / (double)m);
+    if (m > 0) *out = sqrt((double)cells * PSIMP__TERRAIN_SPACING_CELL * PSIMP__TERRAIN_SPACING_CELL / (double)m);
+    return PSIMP_OK;
+}
+
+PSIMP_API psimp_result psimp_point_spacing(const psimp_pointcloud *clouds, size_t parts, void *alloc_ctx, double *out)
+{
+    psimp__tgrid g;
+    unsigned char *occ;
+    double box[4] = {0.0, 0.0, 0.0, 0.0};
+    size_t i, m = 0, cells = 0, total = 0, nodes;
+    int have = 0;
+    psimp_result r;
+    if (!out || (parts && !clouds)) return PSIMP_ERR_INVALID_ARGUMENT;
+    *out = 1.0;
+    for (i = 0; i < parts; ++i) {
+        double b[4];
+        if (clouds[i].count && !clouds[i].xyz) return PSIMP_ERR_INVALID_ARGUMENT;
+        if (!clouds[i].count) continue;
+        if ((r = psimp__terrain_box(clouds[i].xyz, clouds[i].count, b)) != PSIMP_OK) return r;
+        if (!have || b[0] < box[0]) box[0] = b[0];
+        if (!have || b[1] < box[1]) box[1] = b[1];
+        if (!have || b[2] > box[2]) box[2] = b[2];
+        if (!have || b[3] > box[3]) box[3] = b[3];
+        have = 1;
+        total += clouds[i].count;
+    }
+    if (!have) return PSIMP_OK;
+    if ((r = psimp__terrain_grid_fit(box, PSIMP__TERRAIN_SPACING_CELL, psimp__terrain_limit(total), &g)) != PSIMP_OK)
+        return r;
+    nodes = g.nx * g.ny;
+    occ = PSIMP__CAST(unsigned char *, psimp__calloc_array(alloc_ctx, nodes, 1));
+    if (!occ) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < parts; ++i) m += psimp__terrain_occupy(&g, clouds[i].xyz, clouds[i].count, NULL, occ, &cells);
+    psimp__free(alloc_ctx, occ, nodes);
+    *out = sqrt((double)cells * PSIMP__TERRAIN_SPACING_CELL * PSIMP__TERRAIN_SPACING_CELL / (double)m);
     return PSIMP_OK;
 }
 

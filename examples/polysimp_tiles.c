@@ -50,32 +50,7 @@
 #include <unistd.h>
 
 #define CLI_TILES_SCALE 0.001 /* LAS millimetres, as the generator and most surveys */
-#define CLI_TILES_SPACING_CELL 4.0 /* metres: the occupancy grid of the spacing, as >>terrain's derived cells measure it */
 
-/* The points' spacing over all inputs: sqrt(occupied area / points), the area counted in
- * CLI_TILES_SPACING_CELL squares (>>terrain derives its cells so: the ground filter's max(1 m,
- * spacing), the terrain's max(1 m, 2 spacings)). 0 when the box is too large for the bitmap. */
-static double tiles_spacing(const psimp_pointcloud *clouds, int nin, const double lo[3], const double hi[3], size_t total)
-{
-    double c = CLI_TILES_SPACING_CELL, wx = floor((hi[0] - lo[0]) / c) + 1.0, wy = floor((hi[1] - lo[1]) / c) + 1.0;
-    size_t nx, ny, occupied = 0, j;
-    unsigned char *bits;
-    int k;
-    if (!(wx * wy <= 4294967296.0)) return 0.0;
-    nx = (size_t)wx; ny = (size_t)wy;
-    bits = (unsigned char *)calloc((nx * ny + 7) / 8, 1);
-    if (!bits) return 0.0;
-    for (k = 0; k < nin; ++k)
-        for (j = 0; j < clouds[k].count; ++j) {
-            size_t i = (size_t)floor((clouds[k].xyz[3 * j] - lo[0]) / c), q = (size_t)floor((clouds[k].xyz[3 * j + 1] - lo[1]) / c), b;
-            if (i >= nx) i = nx - 1;
-            if (q >= ny) q = ny - 1;
-            b = q * nx + i;
-            if (!(bits[b / 8] & (1u << (b % 8)))) { bits[b / 8] |= (unsigned char)(1u << (b % 8)); occupied++; }
-        }
-    free(bits);
-    return sqrt((double)occupied * c * c / (double)total);
-}
 
 static void cli_tile_usage(FILE *f)
 {
@@ -312,9 +287,10 @@ int psimp_cli_tile(int argc, char **argv)
     if (!idx) { snprintf(msg, sizeof msg, "%s: cannot write", path); cli_fail("tile", msg); goto done; }
     fprintf(idx, "polysimp-tiles 1\norigin %.17g %.17g\nsize %.17g\noverlap %.17g\ntranslate %.17g %.17g %.17g\n"
                  "scale %.17g\n", origin[0], origin[1], size, overlap, off[0], off[1], off[2], CLI_TILES_SCALE);
-    {
-        double sp = tiles_spacing(clouds, nin, lo, hi, total);
-        if (sp > 0.0) fprintf(idx, "cells %.17g %.17g\n", sp > 1.0 ? sp : 1.0, 2.0 * sp > 1.0 ? 2.0 * sp : 1.0);
+    { /* the cells every tile derives from the whole input (psimp_point_spacing) */
+        double sp;
+        if (psimp_point_spacing(clouds, (size_t)nin, NULL, &sp) != PSIMP_OK) { cli_fail("tile", "cannot measure the point spacing"); goto done; }
+        fprintf(idx, "cells %.17g %.17g\n", sp > 1.0 ? sp : 1.0, 2.0 * sp > 1.0 ? 2.0 * sp : 1.0);
     }
     /* the tiles with a point, counted first so that the count line comes before them */
     {

@@ -245,6 +245,10 @@ static void test_cloud_entry_points(void)
         CHECK(psimp_terrain_build(g.c.xyz, g.c.count, NULL, 0.0, NULL, &T) == PSIMP_OK);
         OOM_SWEEP("terrain_mesh", r, n, (void)0, r = psimp_terrain_mesh(&T, NULL, NULL, NULL, &m),
                   CHECK(mesh_zeroed(&m)), psimp_mesh_free(&m));
+        {
+            double sp = 0.0;
+            OOM_SWEEP("point_spacing", r, n, (void)0, r = psimp_point_spacing(&g.c, 1, NULL, &sp), (void)0, (void)0);
+        }
         psimp_terrain_free(&T);
     }
     stages_free(&g);

@@ -359,6 +359,18 @@ static void test_crop_invariance(void)
         diff += fabs(z1 - z0) > 1e-9 * (1.0 + fabs(z0)) || fabs(z2 - z0) > 1e-9 * (1.0 + fabs(z0));
     }
     CHECKM(nodes > 1000 && diff == 0, "%lu of %lu nodes differ from the whole cloud's", (unsigned long)diff, (unsigned long)nodes);
+    { /* the job's spacing over two files, as `polysimp tile` measures it: that of the whole */
+        psimp_pointcloud part[2];
+        double whole, split;
+        memset(part, 0, sizeof part);
+        part[0].xyz = s.xyz; part[0].count = s.count / 2;
+        part[1].xyz = s.xyz + 3 * (s.count / 2); part[1].count = s.count - s.count / 2;
+        CHECK(psimp_point_spacing(&cloud, 1, NULL, &whole) == PSIMP_OK);
+        CHECK(psimp_point_spacing(part, 2, NULL, &split) == PSIMP_OK);
+        CHECKM(whole == split && whole > 0.4 && whole < 0.8, "spacing %g whole, %g in two parts", whole, split);
+        CHECK(psimp_point_spacing(NULL, 1, NULL, &whole) == PSIMP_ERR_INVALID_ARGUMENT);
+        CHECK(psimp_point_spacing(part, 0, NULL, &whole) == PSIMP_OK && whole == 1.0);
+    }
     for (c = 0; c < 3; ++c) { psimp_terrain_free(&t[c]); free(cls[c]); }
     free(crop.xyz); free(map); free(gr);
     terrain_scene_free(&s);
