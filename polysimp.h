@@ -1694,6 +1694,21 @@ PSIMP_API psimp_result psimp_segments_add_extent(psimp_segment_set *segments, co
  * PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT or PSIMP_ERR_OUT_OF_MEMORY (planes untouched). */
 PSIMP_API psimp_result psimp_planes_expand(psimp_planes *planes, const psimp_index *index, size_t count);
 
+/* Roof planes take the points that lie on them but were kept out of their detection: a patch
+ * of a roof labelled ground, unclassified or vegetation (classification errors come in patches
+ * along eaves and gable ends), or roof points the vegetation test took for a tree. A point of
+ * role OTHER (or IGNORED for a vegetation class, 3 to 5) joins a non-vertical plane when it is
+ * within the plane's distance threshold, a neighbour of the plane's points and most of its
+ * neighbours lie on the plane too (a canopy crossing the plane does not join); the growth goes
+ * on from the points that joined. They become BUILDING points of that plane (the fit is
+ * unchanged). Only where building classes decided the roles (roles->building_source
+ * PSIMP_ROLES_CLASSES): without them the points off the planes are the vegetation test's own
+ * choice, not a file's error. planes must be of the whole cloud (psimp_planes_expand). The number that joined
+ * goes to *out_absorbed (may be NULL). PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT or
+ * PSIMP_ERR_OUT_OF_MEMORY (nothing changed). */
+PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_point_roles *roles,
+                                           psimp_planes *planes, size_t *out_absorbed);
+
 /* ---- footprints (psimp_footprints of >>io) ---- */
 /* The feature whose polygons contain (x, y) (even-odd over each polygon's rings, so holes are
  * outside; the first in file order where footprints overlap), or PSIMP_NONE. O(vertices). */
@@ -1785,6 +1800,9 @@ typedef struct psimp_reconstruct_report {
                                                      the partition it left is lifted; its code */
     size_t ground_points, building_points, other_points, ignored_points; /* roles (>>classes) */
     size_t vegetation_points;                     /* of other_points: taken for vegetation */
+    size_t absorbed_points;                       /* other or ignored points a roof plane they lie
+                                                     on took (psimp_planes_absorb), counted above
+                                                     in their first role */
     int ground_source, building_source;           /* PSIMP_ROLES_* */
     size_t planes_rejected;                       /* by psimp_planes_reject */
     psimp_diag diag;                              /* a failed stage's diagnostic where it gives
@@ -24548,6 +24566,194 @@ PSIMP_API psimp_result psimp_planes_expand(psimp_planes *pl, const psimp_index *
     return PSIMP_OK;
 }
 
+/* Neighbours a candidate of psimp_planes_absorb looks at, the share of them that must lie on the
+ * plane (a roof's patch passes, a canopy's points around the plane do not) and the reach in
+ * spacings beyond which a neighbour does not count (a lone point far off a roof). */
+#define PSIMP__ABSORB_K 10
+#define PSIMP__ABSORB_ON_PLANE 0.7
+#define PSIMP__ABSORB_REACH 3.0
+/* A plane takes points when more than half of its own stand this high above the terrain. */
+#define PSIMP__ABSORB_MIN_HEIGHT 1.0
+/* Candidates lie in the 3 x 3 cells of this side (at least the reach) around a roof point: a
+ * misclassified patch is a metre or two across, and the far trees of a tile are never looked
+ * at. (No height test of the candidates: the terrain under a roof is raised where the ground
+ * filter kept a patch of it.) */
+#define PSIMP__ABSORB_CELL 1.0
+#define PSIMP__ABSORB_MAX_CELLS ((size_t)1 << 22)
+
+static int psimp__absorb_candidate(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
+                                   const psimp_planes *pl, size_t i)
+{
+    if (pl->labels[i] >= 0) return 0;
+    if (roles->role[i] == PSIMP_ROLE_OTHER) return 1;
+    return roles->role[i] == PSIMP_ROLE_IGNORED && cloud->classification && cloud->classification[i] >= 3 &&
+           cloud->classification[i] <= 5;
+}
+/* A point the tree holds as a neighbour of candidates: any point but the left-out ones (noise,
+ * water), so that the share on the plane counts the ground and the trees around it too. */
+static int psimp__absorb_near(const psimp_point_roles *roles, uint8_t mark, size_t i)
+{
+    return (mark & 8) && roles->role[i] != PSIMP_ROLE_IGNORED;
+}
+/* Sets bit `to` on the 3 x 3 block of cells around every cell with bit `from`. */
+static void psimp__absorb_spread(uint8_t *grid, size_t gx, size_t gy, uint8_t from, uint8_t to)
+{
+    size_t i, x, y;
+    for (i = 0; i < gx * gy; ++i) {
+        if (!(grid[i] & from)) continue;
+        for (y = i / gx ? i / gx - 1 : 0; y <= i / gx + 1 && y < gy; ++y)
+            for (x = i % gx ? i % gx - 1 : 0; x <= i % gx + 1 && x < gx; ++x) grid[y * gx + x] |= to;
+    }
+}
+/* A point of a plane that may take others: a roof, not a wall, and not a patch of the terrain
+ * that the classes called building (most of its points stand above the terrain). */
+static int psimp__absorb_roof(const psimp_planes *pl, const uint8_t *roof, size_t i)
+{
+    int32_t l = pl->labels[i];
+    return l >= 0 && (size_t)l < pl->plane_count && roof[l];
+}
+
+PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_point_roles *roles,
+                                           psimp_planes *pl, size_t *out_absorbed)
+{
+    void *ctx;
+    size_t n, i, m = 0, head = 0, tail = 0, absorbed = 0, gx = 0, gy = 0, cells = 0;
+    psimp_index *sel = NULL, *queue = NULL, nb[PSIMP__ABSORB_K + 1];
+    double *xyz = NULL, nd2[PSIMP__ABSORB_K + 1], reach2, thr, lo[2] = {HUGE_VAL, HUGE_VAL}, hi[2] = {-HUGE_VAL, -HUGE_VAL}, cell;
+    uint8_t *state = NULL; /* 0 not a candidate, 1 candidate, 2 queued candidate */
+    uint8_t *roof = NULL;  /* per plane: it may take points (psimp__absorb_roof) */
+    size_t *high = NULL;   /* per plane: its points above PSIMP__ABSORB_MIN_HEIGHT, and all of them */
+    uint8_t *grid = NULL;  /* bit 1: a roof point in the cell, 2: a kept candidate, 4: near a roof, 8: near a kept candidate */
+    psimp_kdtree tree;
+    psimp_result r = PSIMP_OK;
+    if (out_absorbed) *out_absorbed = 0;
+    if (!cloud || !roles || !pl || roles->count != cloud->count || pl->point_count != cloud->count ||
+        (cloud->count && (!cloud->xyz || !roles->role || !pl->labels)))
+        return PSIMP_ERR_INVALID_ARGUMENT;
+    n = cloud->count;
+    ctx = pl->alloc_ctx;
+    memset(&tree, 0, sizeof tree);
+    thr = pl->distance_threshold;
+    reach2 = PSIMP__ABSORB_REACH * pl->spacing;
+    reach2 *= reach2;
+    if (n == 0 || pl->plane_count == 0 || !(thr > 0.0) || !(reach2 > 0.0) || roles->building_source != PSIMP_ROLES_CLASSES)
+        return PSIMP_OK;
+    state = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, n, 1));
+    roof = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, pl->plane_count, 1));
+    high = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, pl->plane_count, 2 * sizeof(size_t)));
+    if (!state || !roof || !high) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    memset(high, 0, pl->plane_count * 2 * sizeof(size_t));
+    for (i = 0; i < n; ++i) {
+        const double *q = cloud->xyz + 3 * i;
+        int32_t l = pl->labels[i];
+        if (l < 0 || (size_t)l >= pl->plane_count) continue;
+        high[2 * l] += q[2] - psimp_terrain_height(&roles->terrain, q[0], q[1]) >= PSIMP__ABSORB_MIN_HEIGHT;
+        high[2 * l + 1]++;
+    }
+    for (i = 0; i < pl->plane_count; ++i)
+        roof[i] = (uint8_t)(pl->planes[i].kind != PSIMP_PLANE_VERTICAL && 2 * high[2 * i] > high[2 * i + 1]);
+    for (i = 0; i < n; ++i) {
+        const double *q = cloud->xyz + 3 * i;
+        state[i] = (uint8_t)psimp__absorb_candidate(cloud, roles, pl, i);
+        m += state[i];
+        if (q[0] < lo[0]) lo[0] = q[0];
+        if (q[0] > hi[0]) hi[0] = q[0];
+        if (q[1] < lo[1]) lo[1] = q[1];
+        if (q[1] > hi[1]) hi[1] = q[1];
+    }
+    if (m == 0) goto done;
+    cell = PSIMP__ABSORB_CELL > sqrt(reach2) ? PSIMP__ABSORB_CELL : sqrt(reach2);
+    /* coarser where the box would need too many cells */
+    while (((hi[0] - lo[0]) / cell + 3.0) * ((hi[1] - lo[1]) / cell + 3.0) > (double)PSIMP__ABSORB_MAX_CELLS) cell *= 2.0;
+    gx = (size_t)((hi[0] - lo[0]) / cell) + 3;
+    gy = (size_t)((hi[1] - lo[1]) / cell) + 3;
+    cells = gx * gy;
+    grid = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, cells, 1));
+    if (!grid) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    memset(grid, 0, cells);
+#define PSIMP__ABSORB_AT(q) ((size_t)(((q)[1] - lo[1]) / cell + 1.0) * gx + (size_t)(((q)[0] - lo[0]) / cell + 1.0))
+    for (i = 0; i < n; ++i)
+        if (psimp__absorb_roof(pl, roof, i)) grid[PSIMP__ABSORB_AT(cloud->xyz + 3 * i)] |= 1;
+    psimp__absorb_spread(grid, gx, gy, 1, 4);
+    for (i = 0; i < n; ++i) /* candidates near a roof */
+        if (state[i]) {
+            uint8_t *g = &grid[PSIMP__ABSORB_AT(cloud->xyz + 3 * i)];
+            if (*g & 4) *g |= 2;
+            else state[i] = 0;
+        }
+    psimp__absorb_spread(grid, gx, gy, 2, 8);
+    for (i = 0, m = 0; i < n; ++i) /* and every point near them */
+        m += state[i] || psimp__absorb_near(roles, grid[PSIMP__ABSORB_AT(cloud->xyz + 3 * i)], i);
+    sel = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m + 1, sizeof(psimp_index)));
+    xyz = PSIMP__CAST(double *, psimp__alloc_array(ctx, m + 1, 3 * sizeof(double)));
+    queue = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m + 1, sizeof(psimp_index)));
+    if (!sel || !xyz || !queue) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0, m = 0; i < n; ++i) {
+        if (!state[i] && !psimp__absorb_near(roles, grid[PSIMP__ABSORB_AT(cloud->xyz + 3 * i)], i)) continue;
+        sel[m] = (psimp_index)i;
+        memcpy(xyz + 3 * m, cloud->xyz + 3 * i, 3 * sizeof(double));
+        if (state[i]) { queue[tail++] = (psimp_index)m; state[i] = 2; }
+        m++;
+    }
+#undef PSIMP__ABSORB_AT
+    if (tail == 0) goto done;
+    if ((r = psimp_kdtree_build(xyz, m, ctx, &tree)) != PSIMP_OK) goto done;
+    /* Every candidate is looked at once, and again whenever a neighbour joins a plane; each join
+     * is final, so the queue holds each candidate at most once at a time and the loop ends. */
+    while (head != tail) {
+        size_t s = queue[head], q = sel[s], k, cnt, best_cnt = 0, on = 0, seen = 0;
+        int32_t best = -1;
+        const double *p = cloud->xyz + 3 * q;
+        head = head + 1 == m + 1 ? 0 : head + 1;
+        state[q] = 1;
+        cnt = psimp_kdtree_knn(&tree, p, PSIMP__ABSORB_K + 1, nb, nd2);
+        for (k = 0; k < cnt; ++k) { /* the plane most of the labelled neighbours carry */
+            int32_t l = pl->labels[sel[nb[k]]];
+            size_t c = 0, j;
+            if (nb[k] == s || nd2[k] > reach2 || l < 0 || l == best) continue;
+            for (j = 0; j < cnt; ++j) c += nd2[j] <= reach2 && pl->labels[sel[nb[j]]] == l;
+            if (c > best_cnt || (c == best_cnt && l < best)) { best_cnt = c; best = l; }
+        }
+        if (best < 0) continue;
+        {
+            const psimp_plane3 *e = &pl->planes[best].plane;
+            if (fabs(e->nx * p[0] + e->ny * p[1] + e->nz * p[2] + e->d) > thr) continue;
+            for (k = 0; k < cnt; ++k) {
+                const double *o = xyz + 3 * (size_t)nb[k];
+                if (nb[k] == s || nd2[k] > reach2) continue;
+                seen++;
+                on += fabs(e->nx * o[0] + e->ny * o[1] + e->nz * o[2] + e->d) <= thr;
+            }
+        }
+        if ((double)on < PSIMP__ABSORB_ON_PLANE * (double)seen) continue;
+        pl->labels[q] = best;
+        if (roles->role[q] == PSIMP_ROLE_OTHER) roles->other--;
+        else roles->ignored--;
+        roles->role[q] = PSIMP_ROLE_BUILDING;
+        roles->building++;
+        state[q] = 0;
+        absorbed++;
+        for (k = 0; k < cnt; ++k) {
+            size_t t = sel[nb[k]];
+            if (state[t] != 1 || nd2[k] > reach2) continue;
+            state[t] = 2;
+            queue[tail] = nb[k];
+            tail = tail + 1 == m + 1 ? 0 : tail + 1;
+        }
+    }
+done:
+    psimp_kdtree_free(&tree);
+    psimp__free(ctx, grid, cells);
+    psimp__free(ctx, queue, (m + 1) * sizeof(psimp_index));
+    psimp__free(ctx, xyz, (m + 1) * 3 * sizeof(double));
+    psimp__free(ctx, sel, (m + 1) * sizeof(psimp_index));
+    psimp__free(ctx, high, pl->plane_count * 2 * sizeof(size_t));
+    psimp__free(ctx, roof, pl->plane_count);
+    psimp__free(ctx, state, n);
+    if (r == PSIMP_OK && out_absorbed) *out_absorbed = absorbed;
+    return r;
+}
+
 /* ---- footprints ---- */
 static int psimp__fp_ring_in(const psimp_footprints *fp, size_t k, double x, double y)
 {
@@ -25182,6 +25388,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
         o.segments = psimp_segment_options_for(&o.segments, &roles);
         if ((r = psimp_planes_reject(pc, &ro, &planes, &rep.planes_rejected)) != PSIMP_OK) goto done;
         if ((r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK) goto done;
+        if ((r = psimp_planes_absorb(cloud, &roles, &planes, &rep.absorbed_points)) != PSIMP_OK) goto done;
     }
     rep.planes = planes.plane_count;
     for (i = 0; i < planes.point_count; ++i) rep.unassigned_points += planes.labels[i] < 0 && (o.no_roles || roles.role[i] == PSIMP_ROLE_BUILDING);

@@ -155,8 +155,20 @@ static void house_tree(double facet_factor)
         CHECK(mt.buildings == 1);
     }
 }
-/* Twice the true regions catches a crown turned into roof facets; the 1.3 is below. */
-static void test_house_tree(void) { house_tree(2.0); }
+/* A crown turned into roof facets, or a gable end lost under a patch of points the file calls
+ * ground (the roof then ran on over the garden), puts the facets above the issue's 1.3. */
+static void test_house_tree(void) { house_tree(CITY_FACETS); }
+/* Patches of roof points the file calls ground, unclassified or vegetation along eaves and gable
+ * ends: the roof planes take them back (psimp_planes_absorb), else the outline follows the
+ * patch (building RMS 0.16 to 0.19 m on these scenes, beyond the bound). */
+static void test_class_error_patches(void)
+{
+    scene_metrics mt;
+    check_city(SYNTH_SCENE_HOUSE_TREE, 42, 1, CITY_RMS, CITY_FACETS, &mt);
+    CHECK(mt.buildings == 1);
+    check_city(SYNTH_SCENE_ROW_SLOPE, 1, 1, CITY_RMS, CITY_FACETS, &mt);
+    CHECK(mt.buildings == 1);
+}
 /* Houses with a narrow gabled unit (about 2 m per roof half): the traced gable end of a roof half
  * is a few short pieces between its two long sides, once dropped as corner cuts of the tracing
  * (no line closed the unit, which lost its roof: building RMS over 3 m). */
@@ -168,7 +180,7 @@ static void test_house_gable_ends(void)
     for (k = 0; k < sizeof seeds / sizeof seeds[0]; ++k)
         for (cl = 0; cl <= 1; ++cl) {
             scene_metrics mt;
-            check_city(SYNTH_SCENE_HOUSE_TREE, seeds[k], cl, CITY_RMS, 2.0, &mt);
+            check_city(SYNTH_SCENE_HOUSE_TREE, seeds[k], cl, CITY_RMS, CITY_FACETS, &mt);
             CHECKM(mt.buildings == 1, "seed %llu classes %d: %zu buildings", seeds[k], cl, mt.buildings);
         }
 }
@@ -281,9 +293,6 @@ static void test_building_scanned_alone(void)
         }
 }
 
-/* The target where it is not met yet (make test-acceptance). */
-static void test_accept_house_tree_facets(void) { house_tree(CITY_FACETS); }
-
 /* 1 when (x, y) lies in the xy projection of face f (crossing count; vertical faces never). */
 static int face_covers(const psimp_mesh *m, size_t f, double x, double y)
 {
@@ -334,6 +343,88 @@ static void test_ground_meets_walls(void)
     synth_city_free(&s);
 }
 
+/* psimp_planes_absorb on a made scene: a flat roof 6 m above flat ground whose west eave patch the
+ * file calls ground and whose other edge a canopy touches, and a patch of the terrain the file
+ * calls building (a plane at the terrain). The roof takes its patch, not the canopy; the
+ * terrain's plane takes nothing; without building classes nothing moves. */
+static void test_absorb_patch(void)
+{
+    enum { MAXP = 14000 };
+    double *xyz = (double *)malloc(3 * MAXP * sizeof(double));
+    uint8_t *role = (uint8_t *)malloc(MAXP), *is_ground = (uint8_t *)malloc(MAXP);
+    int32_t *lab = (int32_t *)malloc(MAXP * sizeof(int32_t));
+    int *kind = (int *)malloc(MAXP * sizeof(int)); /* 0 ground, 1 roof, 2 patch, 3 canopy, 4 terrain patch */
+    size_t n = 0, i, patch = 0, took = 0, canopy = 0, canopy_took = 0, terr = 0, absorbed = 99;
+    psimp_pointcloud c;
+    psimp_point_roles roles;
+    psimp_planes pl;
+    psimp_detected_plane planes[2];
+    double x, y;
+    test_seed(7);
+    for (y = 0.0; y < 30.0; y += 0.3)
+        for (x = 0.0; x < 30.0; x += 0.3) {
+            double px = x + 0.1 * test_uniform(), py = y + 0.1 * test_uniform(), dpx = px - 8.0, dpy = py - 12.0;
+            int roof = px >= 8.0 && px <= 18.0 && py >= 8.0 && py <= 16.0, k;
+            double z = roof ? 6.0 : 0.0;
+            if (roof) k = dpx * dpx + dpy * dpy < 2.0 * 2.0 ? 2 : 1;
+            else k = (px - 24.0) * (px - 24.0) + (py - 24.0) * (py - 24.0) < 1.2 * 1.2 ? 4 : 0;
+            xyz[3 * n] = px; xyz[3 * n + 1] = py; xyz[3 * n + 2] = z + 0.02 * (test_uniform() - 0.5);
+            kind[n++] = k;
+        }
+    for (i = 0; i < 3000 && n < MAXP; ++i) { /* a canopy of radius 2.5 m at roof height over the east eave */
+        double u = 2.0 * test_uniform() - 1.0, v = 2.0 * test_uniform() - 1.0, w = 2.0 * test_uniform() - 1.0;
+        if (u * u + v * v + w * w > 1.0) { --i; continue; }
+        xyz[3 * n] = 20.0 + 2.5 * u; xyz[3 * n + 1] = 12.0 + 2.5 * v; xyz[3 * n + 2] = 6.0 + 2.5 * w;
+        kind[n++] = 3;
+    }
+    CHECK(n < MAXP);
+    for (i = 0; i < n; ++i) {
+        static const uint8_t roles_of[5] = {PSIMP_ROLE_GROUND, PSIMP_ROLE_BUILDING, PSIMP_ROLE_OTHER, PSIMP_ROLE_OTHER,
+                                            PSIMP_ROLE_BUILDING};
+        role[i] = roles_of[kind[i]];
+        is_ground[i] = kind[i] == 0;
+        lab[i] = kind[i] == 1 ? 0 : kind[i] == 4 ? 1 : -1;
+    }
+    memset(&c, 0, sizeof c);
+    c.count = n;
+    c.xyz = xyz;
+    memset(&roles, 0, sizeof roles);
+    roles.count = n;
+    roles.role = role;
+    roles.building_source = PSIMP_ROLES_CLASSES;
+    CHECK(psimp_terrain_build(xyz, n, is_ground, 0.0, NULL, &roles.terrain) == PSIMP_OK);
+    memset(planes, 0, sizeof planes);
+    planes[0].plane.nz = 1.0; planes[0].plane.d = -6.0; planes[0].kind = PSIMP_PLANE_HORIZONTAL;
+    planes[1].plane.nz = 1.0; planes[1].plane.d = 0.0; planes[1].kind = PSIMP_PLANE_HORIZONTAL;
+    memset(&pl, 0, sizeof pl);
+    pl.plane_count = 2;
+    pl.planes = planes;
+    pl.point_count = n;
+    pl.labels = lab;
+    pl.spacing = 0.3;
+    pl.distance_threshold = 0.1;
+    for (i = 0; i < n; ++i) {
+        if (kind[i] == 0 && fabs(xyz[3 * i] - 24.0) < 3.0 && fabs(xyz[3 * i + 1] - 24.0) < 3.0) role[i] = PSIMP_ROLE_OTHER;
+        if (kind[i] == 0 && role[i] == PSIMP_ROLE_OTHER) terr++; /* ground the file left unclassified */
+    }
+    CHECK(terr > 100);
+    roles.building_source = PSIMP_ROLES_FILTER;
+    CHECK(psimp_planes_absorb(&c, &roles, &pl, &absorbed) == PSIMP_OK && absorbed == 0);
+    roles.building_source = PSIMP_ROLES_CLASSES;
+    CHECK(psimp_planes_absorb(&c, NULL, &pl, &absorbed) == PSIMP_ERR_INVALID_ARGUMENT);
+    CHECK(psimp_planes_absorb(&c, &roles, &pl, &absorbed) == PSIMP_OK);
+    for (i = 0; i < n; ++i) {
+        if (kind[i] == 2) { patch++; took += lab[i] == 0 && role[i] == PSIMP_ROLE_BUILDING; }
+        if (kind[i] == 3) { canopy++; canopy_took += lab[i] >= 0; }
+        if (kind[i] == 0) CHECK(lab[i] == -1);
+    }
+    CHECKM(patch > 50 && took == patch, "the roof took %zu of its %zu patch points", took, patch);
+    CHECKM(canopy > 2000 && canopy_took <= 5, "the roof took %zu of %zu canopy points", canopy_took, canopy);
+    CHECK(absorbed == took + canopy_took);
+    psimp_terrain_free(&roles.terrain);
+    free(xyz); free(role); free(is_ground); free(lab); free(kind);
+}
+
 /* Every allocation failure of the roles and of the whole pipeline on a small tile: an error
  * code, no leak, the outputs zeroed. */
 static void test_allocation_failures(void)
@@ -364,14 +455,15 @@ static void test_allocation_failures(void)
 int main(void)
 {
     RUN(test_class_sets);
+    RUN(test_absorb_patch);
     RUN(test_allocation_failures);
     RUN(test_building_scanned_alone);
     RUN(test_no_buildings);
     RUN(test_house_tree);
+    RUN(test_class_error_patches);
     RUN(test_house_gable_ends);
     RUN(test_row_slope);
     RUN(test_ground_meets_walls);
     RUN(test_town);
-    ACCEPT(test_accept_house_tree_facets);
     return TEST_END();
 }

@@ -177,8 +177,8 @@ ReconstructReport = _struct("ReconstructReport", [
     ("simplify", SimplifyStats), ("lines_out", _sz), ("vertices_out", _sz), ("edges_out", _sz),
     ("polygons_out", _sz), ("orthogonal_pairs", _sz), ("lift", LiftReport), ("faces", _sz),
     ("failed_stage", C.c_char_p), ("simplify_result", _i), ("ground_points", _sz), ("building_points", _sz),
-    ("other_points", _sz), ("ignored_points", _sz), ("vegetation_points", _sz), ("ground_source", _i),
-    ("building_source", _i), ("planes_rejected", _sz), ("diag", Diag)])
+    ("other_points", _sz), ("ignored_points", _sz), ("vegetation_points", _sz), ("absorbed_points", _sz),
+    ("ground_source", _i), ("building_source", _i), ("planes_rejected", _sz), ("diag", Diag)])
 TileOptions = _struct("TileOptions", [
     ("size", _d), ("overlap", _d), ("max_building_size", _d), ("cell", _d), ("pad", _d), ("min_points", _sz),
     ("translate", _d * 3), ("cityjson", CityjsonOptions), ("reconstruct", ReconstructOptions), ("alloc_ctx", _vp),
