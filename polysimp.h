@@ -1703,9 +1703,9 @@ PSIMP_API psimp_result psimp_planes_expand(psimp_planes *planes, const psimp_ind
  * on from the points that joined. They become BUILDING points of that plane (the fit is
  * unchanged). Only where building classes decided the roles (roles->building_source
  * PSIMP_ROLES_CLASSES): without them the points off the planes are the vegetation test's own
- * choice, not a file's error. planes must be of the whole cloud (psimp_planes_expand). The number that joined
- * goes to *out_absorbed (may be NULL). PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT or
- * PSIMP_ERR_OUT_OF_MEMORY (nothing changed). */
+ * choice, not a file's error. planes must be of the whole cloud (psimp_planes_expand). The
+ * number that joined goes to *out_absorbed (may be NULL). PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT,
+ * PSIMP_ERR_NONFINITE or PSIMP_ERR_OUT_OF_MEMORY (nothing changed). */
 PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_point_roles *roles,
                                            psimp_planes *planes, size_t *out_absorbed);
 
@@ -24654,6 +24654,7 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
         roof[i] = (uint8_t)(pl->planes[i].kind != PSIMP_PLANE_VERTICAL && 2 * high[2 * i] > high[2 * i + 1]);
     for (i = 0; i < n; ++i) {
         const double *q = cloud->xyz + 3 * i;
+        if (!psimp__isfinite(q[0]) || !psimp__isfinite(q[1]) || !psimp__isfinite(q[2])) { r = PSIMP_ERR_NONFINITE; goto done; }
         state[i] = (uint8_t)psimp__absorb_candidate(cloud, roles, pl, i);
         m += state[i];
         if (q[0] < lo[0]) lo[0] = q[0];
@@ -24710,7 +24711,7 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
         for (k = 0; k < cnt; ++k) { /* the plane most of the labelled neighbours carry */
             int32_t l = pl->labels[sel[nb[k]]];
             size_t c = 0, j;
-            if (nb[k] == s || nd2[k] > reach2 || l < 0 || l == best) continue;
+            if (nb[k] == s || nd2[k] > reach2 || l < 0 || (size_t)l >= pl->plane_count || !roof[l] || l == best) continue;
             for (j = 0; j < cnt; ++j) c += nd2[j] <= reach2 && pl->labels[sel[nb[j]]] == l;
             if (c > best_cnt || (c == best_cnt && l < best)) { best_cnt = c; best = l; }
         }

@@ -353,12 +353,13 @@ static void test_absorb_patch(void)
     double *xyz = (double *)malloc(3 * MAXP * sizeof(double));
     uint8_t *role = (uint8_t *)malloc(MAXP), *is_ground = (uint8_t *)malloc(MAXP);
     int32_t *lab = (int32_t *)malloc(MAXP * sizeof(int32_t));
-    int *kind = (int *)malloc(MAXP * sizeof(int)); /* 0 ground, 1 roof, 2 patch, 3 canopy, 4 terrain patch */
+    int *kind = (int *)malloc(MAXP * sizeof(int)); /* 0 ground, 1 roof, 2 patch, 3 canopy, 4 terrain patch,
+                                                      5 wall, 6 unclassified part of the wall */
     size_t n = 0, i, patch = 0, took = 0, canopy = 0, canopy_took = 0, terr = 0, absorbed = 99;
     psimp_pointcloud c;
     psimp_point_roles roles;
     psimp_planes pl;
-    psimp_detected_plane planes[2];
+    psimp_detected_plane planes[3];
     double x, y;
     test_seed(7);
     for (y = 0.0; y < 30.0; y += 0.3)
@@ -377,13 +378,22 @@ static void test_absorb_patch(void)
         xyz[3 * n] = 20.0 + 2.5 * u; xyz[3 * n + 1] = 12.0 + 2.5 * v; xyz[3 * n + 2] = 6.0 + 2.5 * w;
         kind[n++] = 3;
     }
+    for (x = 8.0; x < 16.0; x += 0.3) { /* the south facade (y = 8) up to the eave: its east half unclassified */
+        double z;
+        for (z = 0.5; z < 5.5 && n < MAXP; z += 0.3) {
+            xyz[3 * n] = x + 0.02 * (test_uniform() - 0.5);
+            xyz[3 * n + 1] = 8.0 - 0.02 * test_uniform();
+            xyz[3 * n + 2] = z;
+            kind[n++] = x < 12.0 ? 5 : 6;
+        }
+    }
     CHECK(n < MAXP);
     for (i = 0; i < n; ++i) {
-        static const uint8_t roles_of[5] = {PSIMP_ROLE_GROUND, PSIMP_ROLE_BUILDING, PSIMP_ROLE_OTHER, PSIMP_ROLE_OTHER,
-                                            PSIMP_ROLE_BUILDING};
+        static const uint8_t roles_of[7] = {PSIMP_ROLE_GROUND, PSIMP_ROLE_BUILDING, PSIMP_ROLE_OTHER, PSIMP_ROLE_OTHER,
+                                            PSIMP_ROLE_BUILDING, PSIMP_ROLE_BUILDING, PSIMP_ROLE_OTHER};
         role[i] = roles_of[kind[i]];
         is_ground[i] = kind[i] == 0;
-        lab[i] = kind[i] == 1 ? 0 : kind[i] == 4 ? 1 : -1;
+        lab[i] = kind[i] == 1 ? 0 : kind[i] == 4 ? 1 : kind[i] == 5 ? 2 : -1;
     }
     memset(&c, 0, sizeof c);
     c.count = n;
@@ -396,8 +406,9 @@ static void test_absorb_patch(void)
     memset(planes, 0, sizeof planes);
     planes[0].plane.nz = 1.0; planes[0].plane.d = -6.0; planes[0].kind = PSIMP_PLANE_HORIZONTAL;
     planes[1].plane.nz = 1.0; planes[1].plane.d = 0.0; planes[1].kind = PSIMP_PLANE_HORIZONTAL;
+    planes[2].plane.ny = 1.0; planes[2].plane.d = -8.0; planes[2].kind = PSIMP_PLANE_VERTICAL;
     memset(&pl, 0, sizeof pl);
-    pl.plane_count = 2;
+    pl.plane_count = 3;
     pl.planes = planes;
     pl.point_count = n;
     pl.labels = lab;
@@ -412,11 +423,18 @@ static void test_absorb_patch(void)
     CHECK(psimp_planes_absorb(&c, &roles, &pl, &absorbed) == PSIMP_OK && absorbed == 0);
     roles.building_source = PSIMP_ROLES_CLASSES;
     CHECK(psimp_planes_absorb(&c, NULL, &pl, &absorbed) == PSIMP_ERR_INVALID_ARGUMENT);
+    {   /* a coordinate that is no number: refused, nothing moved */
+        double keep = xyz[3 * (n - 1)];
+        xyz[3 * (n - 1)] = strtod("nan", NULL);
+        CHECK(psimp_planes_absorb(&c, &roles, &pl, &absorbed) == PSIMP_ERR_NONFINITE && absorbed == 0);
+        xyz[3 * (n - 1)] = keep;
+        for (i = 0; i < n; ++i) CHECK(lab[i] == (kind[i] == 1 ? 0 : kind[i] == 4 ? 1 : kind[i] == 5 ? 2 : -1));
+    }
     CHECK(psimp_planes_absorb(&c, &roles, &pl, &absorbed) == PSIMP_OK);
     for (i = 0; i < n; ++i) {
         if (kind[i] == 2) { patch++; took += lab[i] == 0 && role[i] == PSIMP_ROLE_BUILDING; }
         if (kind[i] == 3) { canopy++; canopy_took += lab[i] >= 0; }
-        if (kind[i] == 0) CHECK(lab[i] == -1);
+        if (kind[i] == 0 || kind[i] == 6) CHECK(lab[i] == -1); /* walls take nothing */
     }
     CHECKM(patch > 50 && took == patch, "the roof took %zu of its %zu patch points", took, patch);
     CHECKM(canopy > 2000 && canopy_took <= 5, "the roof took %zu of %zu canopy points", canopy_took, canopy);
