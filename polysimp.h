@@ -10794,6 +10794,7 @@ static void psimp__io_las_put(psimp__io_pts *b, const psimp_read_options *opt, c
 
 typedef struct psimp__laz_ac {
     const unsigned char *p, *end; /* the bytes of the stream not read yet */
+    const unsigned char *safe;    /* p below safe: 4 bytes or more left */
     uint32_t value, length;
     int bad;
 } psimp__laz_ac;
@@ -10824,17 +10825,19 @@ PSIMP__LAZ_INLINE void psimp__laz_renorm(psimp__laz_ac *a)
     } else psimp__laz_renorm_slow(a);
 }
 /* After a decode step: length back to 2^24 or more. Whether a step renormalises is close to a
- * coin toss, so with 3 bytes left the byte count comes from the leading zeros, without a branch. */
+ * coin toss, so with 4 bytes left the byte count comes from the leading zeros, without a branch. */
 PSIMP__LAZ_INLINE void psimp__laz_norm(psimp__laz_ac *a)
 {
 #if (defined(__GNUC__) || defined(__clang__)) && UINT_MAX == 0xFFFFFFFFu
-    if (a->length && a->end - a->p >= 3) {
-        unsigned s = 8u * ((unsigned)__builtin_clz(a->length) >> 3); /* bits to read: 0, 8, 16 or 24 */
-        uint32_t b = ((uint32_t)a->p[0] << 16) | ((uint32_t)a->p[1] << 8) | a->p[2];
-        a->value = (a->value << s) | (b >> (24 - s));
+    if (a->p < a->safe) {
+        /* No test of the state here: every step leaves length above 0 and value below it whatever
+         * the bytes (a symbol's share of the interval is never empty, the models keep their
+         * totals within 2^15 and 2^13), and shifting both by whole bytes keeps value < length. */
+        unsigned s = (unsigned)__builtin_clz(a->length) & 24u; /* bits to read: 0, 8, 16 or 24 */
+        uint32_t b = ((uint32_t)a->p[0] << 24) | ((uint32_t)a->p[1] << 16) | ((uint32_t)a->p[2] << 8) | a->p[3];
+        a->value = (uint32_t)((((uint64_t)a->value << 32) | b) >> (32 - s));
         a->length <<= s;
         a->p += s >> 3;
-        if (a->value >= a->length) { a->bad = 1; a->value = a->length - 1; }
         return;
     }
 #endif
@@ -10852,6 +10855,7 @@ static void psimp__laz_ac_init(psimp__laz_ac *a, const unsigned char *p, const u
         a->value = (a->value << 8) | c;
     }
     if (a->value == 0xFFFFFFFFu) { a->bad = 1; a->value = 0xFFFFFFFEu; }
+    a->safe = a->end - a->p >= 4 ? a->end - 3 : a->p;
 }
 
 /* Adaptive bit model. */
