@@ -534,6 +534,50 @@ static void test_laz_fault_injection(void)
     }
 }
 
+/* The coder's renormalisation trusts its state (no test on its fast path): after every step
+ * length is at least 2^24 and value below it, and a symbol is below its model's size (the
+ * tables' index), whatever the bytes. Random, constant and sparse byte patterns through every kind of step (bit model,
+ * models of 2 to 516 symbols, raw bits), until and past the end of the bytes. */
+static void test_laz_coder_state(void)
+{
+    static const uint32_t sizes[7] = {2, 3, 6, 17, 33, 256, 516};
+    enum { NB = 1 << 16 };
+    unsigned char *b = (unsigned char *)malloc(NB);
+    psimp__laz_model m[7];
+    psimp__laz_bit bit;
+    int pat, i, ok = 1;
+    uint64_t st = 88172645463325252ull;
+    CHECK(b != NULL);
+    if (!b) return;
+    memset(m, 0, sizeof(m));
+    for (i = 0; i < 7; ++i) CHECK(psimp__laz_model_alloc(NULL, &m[i], sizes[i]) == PSIMP_OK);
+    for (pat = 0; pat < 5 && ok; ++pat) {
+        psimp__laz_ac a;
+        size_t j, steps = 0;
+        for (j = 0; j < NB; ++j) {
+            st ^= st << 13; st ^= st >> 7; st ^= st << 17;
+            b[j] = (unsigned char)(pat == 0 ? st >> 56 : pat == 1 ? 0x00 : pat == 2 ? 0xFF : pat == 3 ? (j & 1 ? 0xFF : 0x00)
+                                                                     : ((st >> 56) < 8 ? st >> 48 : 0));
+        }
+        for (i = 0; i < 7; ++i) psimp__laz_model_init(&m[i]);
+        psimp__laz_bit_init(&bit);
+        psimp__laz_ac_init(&a, b, b + NB);
+        while (a.p < a.end || steps < 400000) { /* on past the end: the slow path keeps the state too */
+            unsigned k, v;
+            st ^= st << 13; st ^= st >> 7; st ^= st << 17;
+            k = (unsigned)(st >> 60) % 10u;
+            if (k < 7) { v = psimp__laz_sym(&a, &m[k]); ok &= v < sizes[k]; }
+            else if (k == 7) { v = psimp__laz_bit_dec(&a, &bit); ok &= v < 2; }
+            else (void)psimp__laz_raw(&a, k == 8 ? 1 + (unsigned)(st >> 40) % 19u : 32); /* (on bad bytes a value may pass its bits: no index) */
+            ok &= a.length >= PSIMP__LAZ_MINLEN && a.value < a.length;
+            if (!ok || ++steps > 2000000) break;
+        }
+        CHECKM(ok, "pattern %d, step %lu: value %lu, length %lu", pat, (unsigned long)steps, (unsigned long)a.value, (unsigned long)a.length);
+    }
+    for (i = 0; i < 7; ++i) psimp__laz_model_free(NULL, &m[i]);
+    free(b);
+}
+
 int main(void)
 {
     if (!load_fixture()) {
@@ -549,6 +593,7 @@ int main(void)
     RUN(test_laz14_round_trip);
     RUN(test_laz14_bad_input);
     RUN(test_laz_fault_injection);
+    RUN(test_laz_coder_state);
     sb_free(&autzen);
     return TEST_END();
 }
