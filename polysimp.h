@@ -7046,8 +7046,44 @@ static int psimp__simplify_cmp_key(const void *x, const void *y, void *ctx)
     return 0;
 }
 
+/* psimp__simplify_cmp_key(x, y) < 0, inline for the sort below. */
+static inline int psimp__simplify_key_less(const psimp__simplify_key *x, const psimp__simplify_key *y)
+{
+    if (x->b != y->b) return x->b < y->b;
+    if (x->t != y->t) return x->t < y->t;
+    return x->v < y->v;
+}
+
+/* Sorts one line's run k[0 .. n) (one a) by psimp__simplify_key_less: insertion sort of blocks
+ * of 16, then bottom-up merges through tmp[0 .. n). No two keys are equal (a vertex lists a line
+ * once), so the order is the one any comparison sort gives. */
+static void psimp__simplify_sort_run(psimp__simplify_key *k, psimp__simplify_key *tmp, size_t n)
+{
+    size_t lo, x, y, width;
+    psimp__simplify_key *src = k, *dst = tmp, *sw;
+    for (lo = 0; lo < n; lo += 16) {
+        size_t hi = lo + 16 < n ? lo + 16 : n;
+        for (x = lo + 1; x < hi; ++x) {
+            psimp__simplify_key t = k[x];
+            for (y = x; y > lo && psimp__simplify_key_less(&t, &k[y - 1]); --y) k[y] = k[y - 1];
+            k[y] = t;
+        }
+    }
+    for (width = 16; width < n; width *= 2) {
+        for (lo = 0; lo < n; lo += 2 * width) {
+            size_t mid = lo + width < n ? lo + width : n, hi = lo + 2 * width < n ? lo + 2 * width : n, o = lo;
+            x = lo; y = mid;
+            while (x < mid && y < hi) dst[o++] = psimp__simplify_key_less(&src[y], &src[x]) ? src[y++] : src[x++];
+            while (x < mid) dst[o++] = src[x++];
+            while (y < hi) dst[o++] = src[y++];
+        }
+        sw = src; src = dst; dst = sw;
+    }
+    if (src != k) memcpy(k, src, n * sizeof(*k));
+}
+
 /* Sorts keys[0 .. nk) by psimp__simplify_cmp_key, every a below nl: a counting sort on a, then
- * each line's run on its own (insertion sort when short). The order is that of one comparison
+ * each line's run on its own (psimp__simplify_sort_run). The order is that of one comparison
  * sort (a leads the key), at a fraction of its cost: the propagation sorts every pass. */
 static psimp_result psimp__simplify_sort_keys(void *ctx, psimp__simplify_key *keys, size_t nk, size_t nl)
 {
@@ -7060,15 +7096,8 @@ static psimp_result psimp__simplify_sort_keys(void *ctx, psimp__simplify_key *ke
     for (l = 0; l < nl; ++l) first[l + 2] += first[l + 1];
     for (i = 0; i < nk; ++i) tmp[first[keys[i].a + 1]++] = keys[i];
     if (nk) memcpy(keys, tmp, nk * sizeof(*keys));
-    for (l = 0; l < nl && r == PSIMP_OK; ++l) { /* run l is [first[l], first[l + 1]) */
-        size_t lo = first[l], hi = first[l + 1], x, y;
-        if (hi - lo > 16) { r = psimp__sort(ctx, keys + lo, hi - lo, sizeof(*keys), psimp__simplify_cmp_key, NULL); continue; }
-        for (x = lo + 1; x < hi; ++x) {
-            psimp__simplify_key t = keys[x];
-            for (y = x; y > lo && psimp__simplify_cmp_key(&keys[y - 1], &t, NULL) > 0; --y) keys[y] = keys[y - 1];
-            keys[y] = t;
-        }
-    }
+    for (l = 0; l < nl; ++l) /* run l is [first[l], first[l + 1]) */
+        if (first[l + 1] > first[l] + 1) psimp__simplify_sort_run(keys + first[l], tmp, first[l + 1] - first[l]);
 done:
     psimp__free(ctx, first, (nl + 2) * sizeof(psimp_index));
     psimp__free(ctx, tmp, (nk ? nk : 1) * sizeof(*keys));
