@@ -7199,7 +7199,18 @@ static psimp_result psimp__simplify_incidence(const psimp_partition *p, const ps
     size_t h, m = 0, v;
     psimp_index *keys = NULL, *vals = NULL;
     psimp_result r;
-    if (g->restricted && g->vl_first && w->vh_first) { /* the last pass's lists, brought up to date */
+    if (!g->vl_first && w->vh_first && w->vl_first) {
+        /* the first pass: w's lists are those of p, which no union had touched yet; the unions
+         * since (aff_l, aff_v, set from merge_init on) are what the update makes again */
+        size_t nvl = w->vl_first[w->nv];
+        g->vl_first = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->nv + 1, sizeof(psimp_index)));
+        g->vl = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, nvl ? nvl : 1, sizeof(psimp_index)));
+        g->vl_cap = nvl ? nvl : 1;
+        if (!g->vl_first || !g->vl) return PSIMP_ERR_OUT_OF_MEMORY;
+        memcpy(g->vl_first, w->vl_first, (g->nv + 1) * sizeof(psimp_index));
+        if (nvl) memcpy(g->vl, w->vl, nvl * sizeof(psimp_index));
+    }
+    if (g->vl_first && w->vh_first) { /* the last pass's lists, brought up to date */
         if ((r = psimp__simplify_incidence_update(p, w, g)) != PSIMP_OK) return r;
         goto positions;
     }
@@ -8829,7 +8840,8 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         if (r != PSIMP_OK) goto done;
         {
             size_t far = 0, j, h;
-            r = psimp_partition_check(&q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
+            /* the rebuild ran the check already when it measured no spot (g.checked) */
+            r = g.checked ? PSIMP_OK : psimp_partition_check(&q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
             if (r == PSIMP_ERR_OUT_OF_MEMORY) goto done;
             for (j = 0; r == PSIMP_OK && j < q.line_count; ++j) { /* every line within its bound */
                 const psimp_partition_line *ln = &q.lines[j];
