@@ -6028,40 +6028,47 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->ctx = ctx;
     w->nl = p->line_count; w->nv = p->vertex_count; w->nh = p->halfedge_count;
     w->L = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
-    w->L0 = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
-    w->M = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 6 * sizeof(double)));
-    w->D = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
-    w->G = PSIMP__CAST(double *, psimp__calloc_array(ctx, w->nl, 3 * sizeof(double)));
     w->step = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
-    w->mark = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
     w->fixed = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
     w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
     w->he = PSIMP__CAST(psimp__simplify_he *, psimp__alloc_array(ctx, w->nh, sizeof(psimp__simplify_he)));
     w->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
-    w->mlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
-    w->clist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
-    w->clist2 = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
     w->vlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv, sizeof(psimp_index)));
-    w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
-    w->lastcur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
-    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->he ||
-        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp || !w->lastcur)
+    if (!w->L || !w->step || !w->fixed || !w->P || !w->he || !w->cur || !w->vlist || !w->vstamp)
         return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
-    memset(w->mark, 0, w->nl);
+    /* the descent's arrays; the polish (energy_terms 0) only refits and positions, and a rebuild
+     * that allocated them for nothing paid their first-touch page faults every time */
+    if (energy_terms) {
+        w->L0 = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
+        w->M = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 6 * sizeof(double)));
+        w->D = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
+        w->G = PSIMP__CAST(double *, psimp__calloc_array(ctx, w->nl, 3 * sizeof(double)));
+        w->mark = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
+        w->mlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+        w->clist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+        w->clist2 = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+        w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
+        w->lastcur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
+        if (!w->L0 || !w->M || !w->D || !w->G || !w->mark || !w->mlist || !w->clist || !w->clist2 || !w->lstamp ||
+            !w->lastcur)
+            return PSIMP_ERR_OUT_OF_MEMORY;
+        for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
+        memset(w->mark, 0, w->nl);
+    }
     for (i = 0; i < w->nl; ++i) { w->cur[i] = 0.0; w->step[i] = 0.0; }
     for (i = 0; i < w->nl; ++i) {
         const psimp_partition_line *l = &p->lines[i];
         double n = l->segment_count > 0 ? (double)l->segment_count : 1.0;
         w->fixed[i] = (unsigned char)(l->is_boundary != 0);
         w->L[3 * i] = l->line.a; w->L[3 * i + 1] = l->line.b; w->L[3 * i + 2] = l->line.c;
+        if (!energy_terms) continue;
         memcpy(w->M + 6 * i, l->fidelity, 6 * sizeof(double));
         w->M[6 * i] += 0.5 * n * pr->lmin2; /* eq. 3: l_min^2 / 2 per segment on the rotation part */
         w->M[6 * i + 3] += 0.5 * n * pr->lmin2;
         if (!(w->M[6 * i + 5] > 0.0)) w->M[6 * i + 5] = 1.0; /* a line without segments: unit metric */
     }
-    memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
+    if (energy_terms) memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
     for (i = 0; i < w->nv; ++i) { w->P[2 * i] = p->vertices[i].x; w->P[2 * i + 1] = p->vertices[i].y; }
     /* travel direction of each half-edge from the side of its face's centroid (convex faces) */
     for (f = 0; f < p->face_count; ++f) {
