@@ -6957,27 +6957,50 @@ static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__s
  * of pieces fuses over successive rounds, each checked against the line that is kept. They stand
  * for what concurrency would do, so lambda1 = 0 turns them off (with both weights 0 nothing but
  * exact duplicates may merge). */
-static void psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
-                                             const psimp__simplify_params *pr, psimp__simplify_merge *g)
+/* The first decisions of a round as a list (psimp__simplify_decide): the tests on lines and
+ * points depend only on the round's lines and positions, not on the union-find or the locks, so
+ * they run once a round and every rebuild attempt replays their unions in the same order. */
+enum { PSIMP__DOP_POINTS, PSIMP__DOP_LINES, PSIMP__DOP_COLLINEAR };
+typedef struct psimp__simplify_dop { psimp_index a, b, keep; unsigned char kind, forced, pad[2]; } psimp__simplify_dop;
+typedef struct psimp__simplify_dlist {
+    psimp__simplify_dop *op;
+    size_t n, cap, removals; /* removals: the (b2) cases, counted only */
+    int ready;
+} psimp__simplify_dlist;
+
+static psimp_result psimp__simplify_dop_push(void *ctx, psimp__simplify_dlist *dl, int kind, int forced,
+                                             psimp_index a, psimp_index b, psimp_index keep)
+{
+    psimp_result r = PSIMP__GROW(ctx, dl->op, dl->cap, dl->n + 1);
+    if (r != PSIMP_OK) return r;
+    dl->op[dl->n].a = a; dl->op[dl->n].b = b; dl->op[dl->n].keep = keep;
+    dl->op[dl->n].kind = (unsigned char)kind; dl->op[dl->n].forced = (unsigned char)forced;
+    dl->op[dl->n].pad[0] = dl->op[dl->n].pad[1] = 0;
+    dl->n++;
+    return PSIMP_OK;
+}
+
+static psimp_result psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
+                                                     const psimp__simplify_params *pr, void *ctx,
+                                                     psimp__simplify_dlist *dl)
 {
     const double sq = sin(1e-4 * 3.14159265358979323846 / 180.0);
     size_t a, b, v;
     int fi, fj;
-    if (!(pr->lambda1 > 0.0)) return;
-    for (v = 0; v < p->vertex_count; ++v)
-        for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
+    psimp_result r = PSIMP_OK;
+    if (!(pr->lambda1 > 0.0)) return PSIMP_OK;
+    for (v = 0; v < p->vertex_count && r == PSIMP_OK; ++v)
+        for (a = w->vl_first[v]; a < w->vl_first[v + 1] && r == PSIMP_OK; ++a)
             for (b = a + 1; b < w->vl_first[v + 1]; ++b) {
                 psimp_index i = w->vl[a], j = w->vl[b], keep, other;
                 const double *li = w->L + 3 * i, *lj = w->L + 3 * j;
+                double wi = w->M[6 * i + 5], wj = w->M[6 * j + 5]; /* the weights of unmerged lines */
                 if (p->lines[i].is_boundary || p->lines[j].is_boundary) continue;
-                if (g->lockc && (g->lockc[i] || g->lockc[j])) continue;
-                if (psimp__simplify_find(g->lpar, i) != i || psimp__simplify_find(g->lpar, j) != j) continue;
-                if (g->lw[i] != w->M[6 * i + 5] || g->lw[j] != w->M[6 * j + 5]) continue; /* merged this pass */
                 if (!(fabs(li[0] * lj[1] - li[1] * lj[0]) < pr->sin_amax)) continue;
                 fi = w->fixdir && w->fixdir[i];
                 fj = w->fixdir && w->fixdir[j];
                 if (fi && fj && !(fabs(li[0] * lj[1] - li[1] * lj[0]) <= sq)) continue; /* two right angles */
-                keep = g->lw[i] > g->lw[j] || (g->lw[i] == g->lw[j] && i < j) ? i : j;
+                keep = wi > wj || (wi == wj && i < j) ? i : j;
                 if (fi != fj) keep = fi ? i : j; /* the merged line only translates: its direction */
                 other = keep == i ? j : i;
                 /* the merged line takes the coordinates of the heavier line, or of the lighter
@@ -6990,21 +7013,23 @@ static void psimp__simplify_decide_collinear(const psimp_partition *p, const psi
                 }
                 if (!(psimp__simplify_farthest(p, w->L + 3 * keep, other) <= pr->epsilon)) continue;
                 if (!psimp__simplify_slides_clear(p, w, pr, keep, other)) continue;
-                if (!psimp__simplify_unite_lines(g, i, j)) continue;
-                memcpy(g->Lrep + 3 * psimp__simplify_find(g->lpar, i), w->L + 3 * keep, 3 * sizeof(double));
-                if (g->colm) g->colm[i] = g->colm[j] = 1;
+                if ((r = psimp__simplify_dop_push(ctx, dl, PSIMP__DOP_COLLINEAR, 0, i, j, keep)) != PSIMP_OK) break;
             }
+    return r;
 }
 
-/* First decisions of a round: the eta triplets of appendix A, and their conditions tested
+/* The list of psimp__simplify_decide: the eta triplets of appendix A, and their conditions tested
  * directly on edges (shorter than d_p) and on lines meeting at a vertex (within d_l), then the
  * near-collinear merges; at the end pass (end_pass), only those. */
-static void psimp__simplify_decide(const psimp_partition *p, const psimp__simplify_work *w,
-                                   const psimp__simplify_params *pr, int end_pass, psimp__simplify_merge *g)
+static psimp_result psimp__simplify_decide_list(const psimp_partition *p, const psimp__simplify_work *w,
+                                                const psimp__simplify_params *pr, int end_pass, void *ctx,
+                                                psimp__simplify_dlist *dl)
 {
     size_t h, a, b, v;
-    if (end_pass) { psimp__simplify_decide_collinear(p, w, pr, g); return; }
-    for (h = 0; h < p->halfedge_count; ++h) {
+    psimp_result r = PSIMP_OK;
+    dl->n = 0; dl->removals = 0;
+    if (end_pass) return psimp__simplify_decide_collinear(p, w, pr, ctx, dl);
+    for (h = 0; h < p->halfedge_count && r == PSIMP_OK; ++h) {
         psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->he[h].d;
         const double *li = w->L + 3 * i;
         double len = (double)w->he[h].s *
@@ -7013,31 +7038,69 @@ static void psimp__simplify_decide(const psimp_partition *p, const psimp__simpli
         /* an edge of zero length (or inverted) must go, locked or not: it is invalid as is; a
          * short edge that is still positive is a decision like any other, so a merge group it
          * starts can be locked out when its rebuild is invalid */
-        g->forced = len < PSIMP__SIMPLIFY_ZERO_EDGE;
-        if (fabs(len) < pr->fuse_p) psimp__simplify_unite_vertices(g, u, d);
-        g->forced = 0;
-        for (a = w->vl_first[u]; a < w->vl_first[u + 1]; ++a)
+        if (fabs(len) < pr->fuse_p &&
+            (r = psimp__simplify_dop_push(ctx, dl, PSIMP__DOP_POINTS, len < PSIMP__SIMPLIFY_ZERO_EDGE, u, d, 0)) != PSIMP_OK)
+            break;
+        for (a = w->vl_first[u]; a < w->vl_first[u + 1] && r == PSIMP_OK; ++a)
             for (b = w->vl_first[d]; b < w->vl_first[d + 1]; ++b) {
-                psimp_index j = w->vl[a], k = w->vl[b];
+                psimp_index j = w->vl[a], k = w->vl[b], x = PSIMP_NONE, y = PSIMP_NONE;
                 psimp_line2 Li, Lj, Lk;
-                int c;
+                int c, kind = PSIMP__DOP_LINES;
                 if (j == i || k == i || j == k) continue;
                 Li = psimp__simplify_L(li); Lj = psimp__simplify_L(w->L + 3 * j); Lk = psimp__simplify_L(w->L + 3 * k);
                 if (!(fabs(psimp_line2_det(Li, Lj, Lk)) < pr->eta)) continue;
                 c = psimp_simplify_classify(Li, Lj, Lk, pr->fuse_p, pr->fuse_l, pr->radius);
-                if (c == PSIMP_REDUCE_LINES_IJ) psimp__simplify_unite_lines(g, i, j);
-                else if (c == PSIMP_REDUCE_LINES_IK) psimp__simplify_unite_lines(g, i, k);
-                else if (c == PSIMP_REDUCE_LINES_JK) psimp__simplify_unite_lines(g, j, k);
-                else if (c == PSIMP_REDUCE_POINTS && fabs(len) < pr->fuse_p) psimp__simplify_unite_vertices(g, u, d);
-                else if (c == PSIMP_REDUCE_OUTSIDE) g->removals++;
+                if (c == PSIMP_REDUCE_LINES_IJ) { x = i; y = j; }
+                else if (c == PSIMP_REDUCE_LINES_IK) { x = i; y = k; }
+                else if (c == PSIMP_REDUCE_LINES_JK) { x = j; y = k; }
+                else if (c == PSIMP_REDUCE_POINTS && fabs(len) < pr->fuse_p) { kind = PSIMP__DOP_POINTS; x = u; y = d; }
+                else if (c == PSIMP_REDUCE_OUTSIDE) dl->removals++;
+                if (x != PSIMP_NONE && (r = psimp__simplify_dop_push(ctx, dl, kind, 0, x, y, 0)) != PSIMP_OK) break;
             }
     }
-    for (v = 0; v < p->vertex_count; ++v)
-        for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
+    for (v = 0; v < p->vertex_count && r == PSIMP_OK; ++v)
+        for (a = w->vl_first[v]; a < w->vl_first[v + 1] && r == PSIMP_OK; ++a)
             for (b = a + 1; b < w->vl_first[v + 1]; ++b)
-                if (psimp__simplify_line_dist(w->L + 3 * w->vl[a], w->L + 3 * w->vl[b]) < pr->fuse_l)
-                    psimp__simplify_unite_lines(g, w->vl[a], w->vl[b]);
-    psimp__simplify_decide_collinear(p, w, pr, g);
+                if (psimp__simplify_line_dist(w->L + 3 * w->vl[a], w->L + 3 * w->vl[b]) < pr->fuse_l &&
+                    (r = psimp__simplify_dop_push(ctx, dl, PSIMP__DOP_LINES, 0, w->vl[a], w->vl[b], 0)) != PSIMP_OK)
+                    break;
+    if (r == PSIMP_OK) r = psimp__simplify_decide_collinear(p, w, pr, ctx, dl);
+    return r;
+}
+
+/* First decisions of a round: the list (made on the first call of the round, dl->ready after)
+ * replayed onto g, each union subject to g's locks as it comes. A near-collinear merge also
+ * needs both lines unmerged and outside the near-collinear locks when its turn comes. */
+static psimp_result psimp__simplify_decide(const psimp_partition *p, const psimp__simplify_work *w,
+                                           const psimp__simplify_params *pr, int end_pass,
+                                           psimp__simplify_merge *g, psimp__simplify_dlist *dl)
+{
+    size_t k;
+    if (!dl->ready) {
+        psimp_result r = psimp__simplify_decide_list(p, w, pr, end_pass, g->ctx, dl);
+        if (r != PSIMP_OK) return r;
+        dl->ready = 1;
+    }
+    for (k = 0; k < dl->n; ++k) {
+        const psimp__simplify_dop *o = &dl->op[k];
+        psimp_index i = o->a, j = o->b;
+        if (o->kind == PSIMP__DOP_POINTS) {
+            g->forced = o->forced;
+            psimp__simplify_unite_vertices(g, i, j);
+            g->forced = 0;
+        } else if (o->kind == PSIMP__DOP_LINES) {
+            psimp__simplify_unite_lines(g, i, j);
+        } else {
+            if (g->lockc && (g->lockc[i] || g->lockc[j])) continue;
+            if (psimp__simplify_find(g->lpar, i) != i || psimp__simplify_find(g->lpar, j) != j) continue;
+            if (g->lw[i] != w->M[6 * i + 5] || g->lw[j] != w->M[6 * j + 5]) continue; /* merged this pass */
+            if (!psimp__simplify_unite_lines(g, i, j)) continue;
+            memcpy(g->Lrep + 3 * psimp__simplify_find(g->lpar, i), w->L + 3 * o->keep, 3 * sizeof(double));
+            if (g->colm) g->colm[i] = g->colm[j] = 1;
+        }
+    }
+    g->removals += dl->removals;
+    return PSIMP_OK;
 }
 
 typedef struct psimp__simplify_key { psimp_index a, b, v, pad; double t; } psimp__simplify_key;
@@ -8254,6 +8317,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
                                                const unsigned char *frz_l, const unsigned char *frz_v)
 {
     psimp__simplify_merge g;
+    psimp__simplify_dlist dl; /* the first decisions, made once for every attempt */
     psimp_result r = PSIMP_OK;
     unsigned char *lockv, *lockl, *prevv, *prevl, *lockc, *colm, *snapl, *snapv, *busy;
     size_t i;
@@ -8261,6 +8325,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     size_t last_bad = (size_t)-1;
     *built = 0;
     memset(&g, 0, sizeof(g));
+    memset(&dl, 0, sizeof(dl));
     g.ctx = p->alloc_ctx;
     lockv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count + 1, 1));
     lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
@@ -8301,7 +8366,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         memset(prevv, 0, p->vertex_count);
         memset(prevl, 0, p->line_count);
         memset(colm, 0, p->line_count);
-        psimp__simplify_decide(p, w, pr, end_pass, &g);
+        if ((r = psimp__simplify_decide(p, w, pr, end_pass, &g, &dl)) != PSIMP_OK) goto done;
         for (pass = 0, changed = 1; changed && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
         if (g.line_merges + g.point_merges == 0) goto done;
@@ -8378,6 +8443,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     st->point_removals += g.removals;
 done:
     psimp__simplify_merge_free(&g);
+    psimp__free(p->alloc_ctx, dl.op, dl.cap * sizeof(*dl.op));
     psimp__free(p->alloc_ctx, lockv, p->vertex_count + 1);
     psimp__free(p->alloc_ctx, lockl, p->line_count + 1);
     psimp__free(p->alloc_ctx, prevv, p->vertex_count + 1);

@@ -650,6 +650,7 @@ static void test_rebuild_keeps_frozen_region(void)
     psimp__simplify_params pr;
     psimp__simplify_work w;
     psimp__simplify_merge mg;
+    psimp__simplify_dlist dl;
     unsigned char *lockv, *lockl, *frz_l, *frz_v;
     psimp_index *qline;
     size_t i, a, bad = 0, frozen = 0, refit = 0, same = 0, joined = 0, pass;
@@ -681,7 +682,8 @@ static void test_rebuild_keeps_frozen_region(void)
     CHECK(psimp__simplify_merge_init(&p, &w, &mg) == PSIMP_OK);
     mg.lockv = lockv; mg.lockl = lockl;
     mg.frz_l = frz_l; mg.frz_v = frz_v;
-    psimp__simplify_decide(&p, &w, &pr, 0, &mg);
+    memset(&dl, 0, sizeof(dl));
+    CHECK(psimp__simplify_decide(&p, &w, &pr, 0, &mg, &dl) == PSIMP_OK);
     for (pass = 0; changed && pass < 1000; ++pass) CHECK(psimp__simplify_propagate(&p, &w, &pr, &mg, &changed) == PSIMP_OK);
     for (i = 0; i < p.line_count; ++i) refit += frz_l[i] && w.xl_first[i + 1] > w.xl_first[i];
     printf("  %lu of %lu lines frozen (%lu through fused points); merges elsewhere: %lu lines, %lu points\n",
@@ -708,6 +710,7 @@ static void test_rebuild_keeps_frozen_region(void)
     CHECKM(same == frozen, "%lu of %lu frozen lines came out as they went in", (unsigned long)same, (unsigned long)frozen);
     psimp__simplify_partition_release(&q);
     psimp__simplify_merge_free(&mg);
+    psimp__free(p.alloc_ctx, dl.op, dl.cap * sizeof(*dl.op));
     psimp__simplify_work_free(&w);
     free(lockv); free(lockl); free(frz_l); free(frz_v); free(qline);
     psimp_partition_free(&p);
