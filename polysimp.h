@@ -6046,40 +6046,47 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->ctx = ctx;
     w->nl = p->line_count; w->nv = p->vertex_count; w->nh = p->halfedge_count;
     w->L = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
-    w->L0 = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
-    w->M = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 6 * sizeof(double)));
-    w->D = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
-    w->G = PSIMP__CAST(double *, psimp__calloc_array(ctx, w->nl, 3 * sizeof(double)));
     w->step = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
-    w->mark = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
     w->fixed = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
     w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
     w->he = PSIMP__CAST(psimp__simplify_he *, psimp__alloc_array(ctx, w->nh, sizeof(psimp__simplify_he)));
     w->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
-    w->mlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
-    w->clist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
-    w->clist2 = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
     w->vlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv, sizeof(psimp_index)));
-    w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
-    w->lastcur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
-    if (!w->L || !w->L0 || !w->M || !w->D || !w->G || !w->step || !w->mark || !w->fixed || !w->P || !w->he ||
-        !w->cur || !w->mlist || !w->clist || !w->clist2 || !w->vlist || !w->lstamp || !w->vstamp || !w->lastcur)
+    if (!w->L || !w->step || !w->fixed || !w->P || !w->he || !w->cur || !w->vlist || !w->vstamp)
         return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
-    memset(w->mark, 0, w->nl);
+    /* the descent's arrays; the polish (energy_terms 0) only refits and positions, and a rebuild
+     * that allocated them for nothing paid their first-touch page faults every time */
+    if (energy_terms) {
+        w->L0 = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
+        w->M = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 6 * sizeof(double)));
+        w->D = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, 3 * sizeof(double)));
+        w->G = PSIMP__CAST(double *, psimp__calloc_array(ctx, w->nl, 3 * sizeof(double)));
+        w->mark = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, w->nl, 1));
+        w->mlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+        w->clist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+        w->clist2 = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nl, sizeof(psimp_index)));
+        w->lstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nl, sizeof(unsigned)));
+        w->lastcur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl ? w->nl : 1, sizeof(double)));
+        if (!w->L0 || !w->M || !w->D || !w->G || !w->mark || !w->mlist || !w->clist || !w->clist2 || !w->lstamp ||
+            !w->lastcur)
+            return PSIMP_ERR_OUT_OF_MEMORY;
+        for (i = 0; i < w->nl; ++i) w->lastcur[i] = 1.0;
+        memset(w->mark, 0, w->nl);
+    }
     for (i = 0; i < w->nl; ++i) { w->cur[i] = 0.0; w->step[i] = 0.0; }
     for (i = 0; i < w->nl; ++i) {
         const psimp_partition_line *l = &p->lines[i];
         double n = l->segment_count > 0 ? (double)l->segment_count : 1.0;
         w->fixed[i] = (unsigned char)(l->is_boundary != 0);
         w->L[3 * i] = l->line.a; w->L[3 * i + 1] = l->line.b; w->L[3 * i + 2] = l->line.c;
+        if (!energy_terms) continue;
         memcpy(w->M + 6 * i, l->fidelity, 6 * sizeof(double));
         w->M[6 * i] += 0.5 * n * pr->lmin2; /* eq. 3: l_min^2 / 2 per segment on the rotation part */
         w->M[6 * i + 3] += 0.5 * n * pr->lmin2;
         if (!(w->M[6 * i + 5] > 0.0)) w->M[6 * i + 5] = 1.0; /* a line without segments: unit metric */
     }
-    memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
+    if (energy_terms) memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
     for (i = 0; i < w->nv; ++i) { w->P[2 * i] = p->vertices[i].x; w->P[2 * i + 1] = p->vertices[i].y; }
     /* travel direction of each half-edge from the side of its face's centroid (convex faces) */
     for (f = 0; f < p->face_count; ++f) {
@@ -6968,27 +6975,50 @@ static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__s
  * of pieces fuses over successive rounds, each checked against the line that is kept. They stand
  * for what concurrency would do, so lambda1 = 0 turns them off (with both weights 0 nothing but
  * exact duplicates may merge). */
-static void psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
-                                             const psimp__simplify_params *pr, psimp__simplify_merge *g)
+/* The first decisions of a round as a list (psimp__simplify_decide): the tests on lines and
+ * points depend only on the round's lines and positions, not on the union-find or the locks, so
+ * they run once a round and every rebuild attempt replays their unions in the same order. */
+enum { PSIMP__DOP_POINTS, PSIMP__DOP_LINES, PSIMP__DOP_COLLINEAR };
+typedef struct psimp__simplify_dop { psimp_index a, b, keep; unsigned char kind, forced, pad[2]; } psimp__simplify_dop;
+typedef struct psimp__simplify_dlist {
+    psimp__simplify_dop *op;
+    size_t n, cap, removals; /* removals: the (b2) cases, counted only */
+    int ready;
+} psimp__simplify_dlist;
+
+static psimp_result psimp__simplify_dop_push(void *ctx, psimp__simplify_dlist *dl, int kind, int forced,
+                                             psimp_index a, psimp_index b, psimp_index keep)
+{
+    psimp_result r = PSIMP__GROW(ctx, dl->op, dl->cap, dl->n + 1);
+    if (r != PSIMP_OK) return r;
+    dl->op[dl->n].a = a; dl->op[dl->n].b = b; dl->op[dl->n].keep = keep;
+    dl->op[dl->n].kind = (unsigned char)kind; dl->op[dl->n].forced = (unsigned char)forced;
+    dl->op[dl->n].pad[0] = dl->op[dl->n].pad[1] = 0;
+    dl->n++;
+    return PSIMP_OK;
+}
+
+static psimp_result psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
+                                                     const psimp__simplify_params *pr, void *ctx,
+                                                     psimp__simplify_dlist *dl)
 {
     const double sq = sin(1e-4 * 3.14159265358979323846 / 180.0);
     size_t a, b, v;
     int fi, fj;
-    if (!(pr->lambda1 > 0.0)) return;
-    for (v = 0; v < p->vertex_count; ++v)
-        for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
+    psimp_result r = PSIMP_OK;
+    if (!(pr->lambda1 > 0.0)) return PSIMP_OK;
+    for (v = 0; v < p->vertex_count && r == PSIMP_OK; ++v)
+        for (a = w->vl_first[v]; a < w->vl_first[v + 1] && r == PSIMP_OK; ++a)
             for (b = a + 1; b < w->vl_first[v + 1]; ++b) {
                 psimp_index i = w->vl[a], j = w->vl[b], keep, other;
                 const double *li = w->L + 3 * i, *lj = w->L + 3 * j;
+                double wi = w->M[6 * i + 5], wj = w->M[6 * j + 5]; /* the weights of unmerged lines */
                 if (p->lines[i].is_boundary || p->lines[j].is_boundary) continue;
-                if (g->lockc && (g->lockc[i] || g->lockc[j])) continue;
-                if (psimp__simplify_find(g->lpar, i) != i || psimp__simplify_find(g->lpar, j) != j) continue;
-                if (g->lw[i] != w->M[6 * i + 5] || g->lw[j] != w->M[6 * j + 5]) continue; /* merged this pass */
                 if (!(fabs(li[0] * lj[1] - li[1] * lj[0]) < pr->sin_amax)) continue;
                 fi = w->fixdir && w->fixdir[i];
                 fj = w->fixdir && w->fixdir[j];
                 if (fi && fj && !(fabs(li[0] * lj[1] - li[1] * lj[0]) <= sq)) continue; /* two right angles */
-                keep = g->lw[i] > g->lw[j] || (g->lw[i] == g->lw[j] && i < j) ? i : j;
+                keep = wi > wj || (wi == wj && i < j) ? i : j;
                 if (fi != fj) keep = fi ? i : j; /* the merged line only translates: its direction */
                 other = keep == i ? j : i;
                 /* the merged line takes the coordinates of the heavier line, or of the lighter
@@ -7001,21 +7031,23 @@ static void psimp__simplify_decide_collinear(const psimp_partition *p, const psi
                 }
                 if (!(psimp__simplify_farthest(p, w->L + 3 * keep, other) <= pr->epsilon)) continue;
                 if (!psimp__simplify_slides_clear(p, w, pr, keep, other)) continue;
-                if (!psimp__simplify_unite_lines(g, i, j)) continue;
-                memcpy(g->Lrep + 3 * psimp__simplify_find(g->lpar, i), w->L + 3 * keep, 3 * sizeof(double));
-                if (g->colm) g->colm[i] = g->colm[j] = 1;
+                if ((r = psimp__simplify_dop_push(ctx, dl, PSIMP__DOP_COLLINEAR, 0, i, j, keep)) != PSIMP_OK) break;
             }
+    return r;
 }
 
-/* First decisions of a round: the eta triplets of appendix A, and their conditions tested
+/* The list of psimp__simplify_decide: the eta triplets of appendix A, and their conditions tested
  * directly on edges (shorter than d_p) and on lines meeting at a vertex (within d_l), then the
  * near-collinear merges; at the end pass (end_pass), only those. */
-static void psimp__simplify_decide(const psimp_partition *p, const psimp__simplify_work *w,
-                                   const psimp__simplify_params *pr, int end_pass, psimp__simplify_merge *g)
+static psimp_result psimp__simplify_decide_list(const psimp_partition *p, const psimp__simplify_work *w,
+                                                const psimp__simplify_params *pr, int end_pass, void *ctx,
+                                                psimp__simplify_dlist *dl)
 {
     size_t h, a, b, v;
-    if (end_pass) { psimp__simplify_decide_collinear(p, w, pr, g); return; }
-    for (h = 0; h < p->halfedge_count; ++h) {
+    psimp_result r = PSIMP_OK;
+    dl->n = 0; dl->removals = 0;
+    if (end_pass) return psimp__simplify_decide_collinear(p, w, pr, ctx, dl);
+    for (h = 0; h < p->halfedge_count && r == PSIMP_OK; ++h) {
         psimp_index i = p->halfedges[h].line, u = p->halfedges[h].origin, d = w->he[h].d;
         const double *li = w->L + 3 * i;
         double len = (double)w->he[h].s *
@@ -7024,31 +7056,69 @@ static void psimp__simplify_decide(const psimp_partition *p, const psimp__simpli
         /* an edge of zero length (or inverted) must go, locked or not: it is invalid as is; a
          * short edge that is still positive is a decision like any other, so a merge group it
          * starts can be locked out when its rebuild is invalid */
-        g->forced = len < PSIMP__SIMPLIFY_ZERO_EDGE;
-        if (fabs(len) < pr->fuse_p) psimp__simplify_unite_vertices(g, u, d);
-        g->forced = 0;
-        for (a = w->vl_first[u]; a < w->vl_first[u + 1]; ++a)
+        if (fabs(len) < pr->fuse_p &&
+            (r = psimp__simplify_dop_push(ctx, dl, PSIMP__DOP_POINTS, len < PSIMP__SIMPLIFY_ZERO_EDGE, u, d, 0)) != PSIMP_OK)
+            break;
+        for (a = w->vl_first[u]; a < w->vl_first[u + 1] && r == PSIMP_OK; ++a)
             for (b = w->vl_first[d]; b < w->vl_first[d + 1]; ++b) {
-                psimp_index j = w->vl[a], k = w->vl[b];
+                psimp_index j = w->vl[a], k = w->vl[b], x = PSIMP_NONE, y = PSIMP_NONE;
                 psimp_line2 Li, Lj, Lk;
-                int c;
+                int c, kind = PSIMP__DOP_LINES;
                 if (j == i || k == i || j == k) continue;
                 Li = psimp__simplify_L(li); Lj = psimp__simplify_L(w->L + 3 * j); Lk = psimp__simplify_L(w->L + 3 * k);
                 if (!(fabs(psimp_line2_det(Li, Lj, Lk)) < pr->eta)) continue;
                 c = psimp_simplify_classify(Li, Lj, Lk, pr->fuse_p, pr->fuse_l, pr->radius);
-                if (c == PSIMP_REDUCE_LINES_IJ) psimp__simplify_unite_lines(g, i, j);
-                else if (c == PSIMP_REDUCE_LINES_IK) psimp__simplify_unite_lines(g, i, k);
-                else if (c == PSIMP_REDUCE_LINES_JK) psimp__simplify_unite_lines(g, j, k);
-                else if (c == PSIMP_REDUCE_POINTS && fabs(len) < pr->fuse_p) psimp__simplify_unite_vertices(g, u, d);
-                else if (c == PSIMP_REDUCE_OUTSIDE) g->removals++;
+                if (c == PSIMP_REDUCE_LINES_IJ) { x = i; y = j; }
+                else if (c == PSIMP_REDUCE_LINES_IK) { x = i; y = k; }
+                else if (c == PSIMP_REDUCE_LINES_JK) { x = j; y = k; }
+                else if (c == PSIMP_REDUCE_POINTS && fabs(len) < pr->fuse_p) { kind = PSIMP__DOP_POINTS; x = u; y = d; }
+                else if (c == PSIMP_REDUCE_OUTSIDE) dl->removals++;
+                if (x != PSIMP_NONE && (r = psimp__simplify_dop_push(ctx, dl, kind, 0, x, y, 0)) != PSIMP_OK) break;
             }
     }
-    for (v = 0; v < p->vertex_count; ++v)
-        for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
+    for (v = 0; v < p->vertex_count && r == PSIMP_OK; ++v)
+        for (a = w->vl_first[v]; a < w->vl_first[v + 1] && r == PSIMP_OK; ++a)
             for (b = a + 1; b < w->vl_first[v + 1]; ++b)
-                if (psimp__simplify_line_dist(w->L + 3 * w->vl[a], w->L + 3 * w->vl[b]) < pr->fuse_l)
-                    psimp__simplify_unite_lines(g, w->vl[a], w->vl[b]);
-    psimp__simplify_decide_collinear(p, w, pr, g);
+                if (psimp__simplify_line_dist(w->L + 3 * w->vl[a], w->L + 3 * w->vl[b]) < pr->fuse_l &&
+                    (r = psimp__simplify_dop_push(ctx, dl, PSIMP__DOP_LINES, 0, w->vl[a], w->vl[b], 0)) != PSIMP_OK)
+                    break;
+    if (r == PSIMP_OK) r = psimp__simplify_decide_collinear(p, w, pr, ctx, dl);
+    return r;
+}
+
+/* First decisions of a round: the list (made on the first call of the round, dl->ready after)
+ * replayed onto g, each union subject to g's locks as it comes. A near-collinear merge also
+ * needs both lines unmerged and outside the near-collinear locks when its turn comes. */
+static psimp_result psimp__simplify_decide(const psimp_partition *p, const psimp__simplify_work *w,
+                                           const psimp__simplify_params *pr, int end_pass,
+                                           psimp__simplify_merge *g, psimp__simplify_dlist *dl)
+{
+    size_t k;
+    if (!dl->ready) {
+        psimp_result r = psimp__simplify_decide_list(p, w, pr, end_pass, g->ctx, dl);
+        if (r != PSIMP_OK) return r;
+        dl->ready = 1;
+    }
+    for (k = 0; k < dl->n; ++k) {
+        const psimp__simplify_dop *o = &dl->op[k];
+        psimp_index i = o->a, j = o->b;
+        if (o->kind == PSIMP__DOP_POINTS) {
+            g->forced = o->forced;
+            psimp__simplify_unite_vertices(g, i, j);
+            g->forced = 0;
+        } else if (o->kind == PSIMP__DOP_LINES) {
+            psimp__simplify_unite_lines(g, i, j);
+        } else {
+            if (g->lockc && (g->lockc[i] || g->lockc[j])) continue;
+            if (psimp__simplify_find(g->lpar, i) != i || psimp__simplify_find(g->lpar, j) != j) continue;
+            if (g->lw[i] != w->M[6 * i + 5] || g->lw[j] != w->M[6 * j + 5]) continue; /* merged this pass */
+            if (!psimp__simplify_unite_lines(g, i, j)) continue;
+            memcpy(g->Lrep + 3 * psimp__simplify_find(g->lpar, i), w->L + 3 * o->keep, 3 * sizeof(double));
+            if (g->colm) g->colm[i] = g->colm[j] = 1;
+        }
+    }
+    g->removals += dl->removals;
+    return PSIMP_OK;
 }
 
 typedef struct psimp__simplify_key { psimp_index a, b, v, pad; double t; } psimp__simplify_key;
@@ -7064,8 +7134,44 @@ static int psimp__simplify_cmp_key(const void *x, const void *y, void *ctx)
     return 0;
 }
 
+/* psimp__simplify_cmp_key(x, y) < 0, inline for the sort below. */
+static inline int psimp__simplify_key_less(const psimp__simplify_key *x, const psimp__simplify_key *y)
+{
+    if (x->b != y->b) return x->b < y->b;
+    if (x->t != y->t) return x->t < y->t;
+    return x->v < y->v;
+}
+
+/* Sorts one line's run k[0 .. n) (one a) by psimp__simplify_key_less: insertion sort of blocks
+ * of 16, then bottom-up merges through tmp[0 .. n). No two keys are equal (a vertex lists a line
+ * once), so the order is the one any comparison sort gives. */
+static void psimp__simplify_sort_run(psimp__simplify_key *k, psimp__simplify_key *tmp, size_t n)
+{
+    size_t lo, x, y, width;
+    psimp__simplify_key *src = k, *dst = tmp, *sw;
+    for (lo = 0; lo < n; lo += 16) {
+        size_t hi = lo + 16 < n ? lo + 16 : n;
+        for (x = lo + 1; x < hi; ++x) {
+            psimp__simplify_key t = k[x];
+            for (y = x; y > lo && psimp__simplify_key_less(&t, &k[y - 1]); --y) k[y] = k[y - 1];
+            k[y] = t;
+        }
+    }
+    for (width = 16; width < n; width *= 2) {
+        for (lo = 0; lo < n; lo += 2 * width) {
+            size_t mid = lo + width < n ? lo + width : n, hi = lo + 2 * width < n ? lo + 2 * width : n, o = lo;
+            x = lo; y = mid;
+            while (x < mid && y < hi) dst[o++] = psimp__simplify_key_less(&src[y], &src[x]) ? src[y++] : src[x++];
+            while (x < mid) dst[o++] = src[x++];
+            while (y < hi) dst[o++] = src[y++];
+        }
+        sw = src; src = dst; dst = sw;
+    }
+    if (src != k) memcpy(k, src, n * sizeof(*k));
+}
+
 /* Sorts keys[0 .. nk) by psimp__simplify_cmp_key, every a below nl: a counting sort on a, then
- * each line's run on its own (insertion sort when short). The order is that of one comparison
+ * each line's run on its own (psimp__simplify_sort_run). The order is that of one comparison
  * sort (a leads the key), at a fraction of its cost: the propagation sorts every pass. */
 static psimp_result psimp__simplify_sort_keys(void *ctx, psimp__simplify_key *keys, size_t nk, size_t nl)
 {
@@ -7078,15 +7184,8 @@ static psimp_result psimp__simplify_sort_keys(void *ctx, psimp__simplify_key *ke
     for (l = 0; l < nl; ++l) first[l + 2] += first[l + 1];
     for (i = 0; i < nk; ++i) tmp[first[keys[i].a + 1]++] = keys[i];
     if (nk) memcpy(keys, tmp, nk * sizeof(*keys));
-    for (l = 0; l < nl && r == PSIMP_OK; ++l) { /* run l is [first[l], first[l + 1]) */
-        size_t lo = first[l], hi = first[l + 1], x, y;
-        if (hi - lo > 16) { r = psimp__sort(ctx, keys + lo, hi - lo, sizeof(*keys), psimp__simplify_cmp_key, NULL); continue; }
-        for (x = lo + 1; x < hi; ++x) {
-            psimp__simplify_key t = keys[x];
-            for (y = x; y > lo && psimp__simplify_cmp_key(&keys[y - 1], &t, NULL) > 0; --y) keys[y] = keys[y - 1];
-            keys[y] = t;
-        }
-    }
+    for (l = 0; l < nl; ++l) /* run l is [first[l], first[l + 1]) */
+        if (first[l + 1] > first[l] + 1) psimp__simplify_sort_run(keys + first[l], tmp, first[l + 1] - first[l]);
 done:
     psimp__free(ctx, first, (nl + 2) * sizeof(psimp_index));
     psimp__free(ctx, tmp, (nk ? nk : 1) * sizeof(*keys));
@@ -7188,7 +7287,18 @@ static psimp_result psimp__simplify_incidence(const psimp_partition *p, const ps
     size_t h, m = 0, v;
     psimp_index *keys = NULL, *vals = NULL;
     psimp_result r;
-    if (g->restricted && g->vl_first && w->vh_first) { /* the last pass's lists, brought up to date */
+    if (!g->vl_first && w->vh_first && w->vl_first) {
+        /* the first pass: w's lists are those of p, which no union had touched yet; the unions
+         * since (aff_l, aff_v, set from merge_init on) are what the update makes again */
+        size_t nvl = w->vl_first[w->nv];
+        g->vl_first = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->nv + 1, sizeof(psimp_index)));
+        g->vl = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, nvl ? nvl : 1, sizeof(psimp_index)));
+        g->vl_cap = nvl ? nvl : 1;
+        if (!g->vl_first || !g->vl) return PSIMP_ERR_OUT_OF_MEMORY;
+        memcpy(g->vl_first, w->vl_first, (g->nv + 1) * sizeof(psimp_index));
+        if (nvl) memcpy(g->vl, w->vl, nvl * sizeof(psimp_index));
+    }
+    if (g->vl_first && w->vh_first) { /* the last pass's lists, brought up to date */
         if ((r = psimp__simplify_incidence_update(p, w, g)) != PSIMP_OK) return r;
         goto positions;
     }
@@ -8225,6 +8335,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
                                                const unsigned char *frz_l, const unsigned char *frz_v)
 {
     psimp__simplify_merge g;
+    psimp__simplify_dlist dl; /* the first decisions, made once for every attempt */
     psimp_result r = PSIMP_OK;
     unsigned char *lockv, *lockl, *prevv, *prevl, *lockc, *colm, *snapl, *snapv, *busy;
     size_t i;
@@ -8232,6 +8343,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     size_t last_bad = (size_t)-1;
     *built = 0;
     memset(&g, 0, sizeof(g));
+    memset(&dl, 0, sizeof(dl));
     g.ctx = p->alloc_ctx;
     lockv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count + 1, 1));
     lockl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->line_count + 1, 1));
@@ -8272,7 +8384,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         memset(prevv, 0, p->vertex_count);
         memset(prevl, 0, p->line_count);
         memset(colm, 0, p->line_count);
-        psimp__simplify_decide(p, w, pr, end_pass, &g);
+        if ((r = psimp__simplify_decide(p, w, pr, end_pass, &g, &dl)) != PSIMP_OK) goto done;
         for (pass = 0, changed = 1; changed && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
         if (g.line_merges + g.point_merges == 0) goto done;
@@ -8349,6 +8461,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     st->point_removals += g.removals;
 done:
     psimp__simplify_merge_free(&g);
+    psimp__free(p->alloc_ctx, dl.op, dl.cap * sizeof(*dl.op));
     psimp__free(p->alloc_ctx, lockv, p->vertex_count + 1);
     psimp__free(p->alloc_ctx, lockl, p->line_count + 1);
     psimp__free(p->alloc_ctx, prevv, p->vertex_count + 1);
@@ -8818,7 +8931,8 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         if (r != PSIMP_OK) goto done;
         {
             size_t far = 0, j, h;
-            r = psimp_partition_check(&q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
+            /* the rebuild ran the check already when it measured no spot (g.checked) */
+            r = g.checked ? PSIMP_OK : psimp_partition_check(&q, PSIMP_SIMPLIFY_TOLERANCE, NULL);
             if (r == PSIMP_ERR_OUT_OF_MEMORY) goto done;
             for (j = 0; r == PSIMP_OK && j < q.line_count; ++j) { /* every line within its bound */
                 const psimp_partition_line *ln = &q.lines[j];
