@@ -444,8 +444,10 @@ typedef int (*psimp_simplify_callback_fn)(void *user, int iteration, double ener
                                           size_t vertices, size_t faces, const psimp_partition *p);
 
 typedef struct psimp_simplify_options {
-    double lambda1;     /* metres, >= 0; weight of concurrency (eq. 1, 6); 0 turns it off. Default 0.6 */
-    double lambda2;     /* m^2, >= 0; weight of orthogonality (eq. 1, 7); 0 turns it off. Default 20 */
+    double lambda1;     /* metres; weight of concurrency (eq. 1, 6); 0 means default 0.6, a negative
+                           value turns the term off (a zeroed struct is the defaults) */
+    double lambda2;     /* m^2; weight of orthogonality (eq. 1, 7); 0 means default 20, a negative
+                           value turns the term off */
     double epsilon;     /* metres; largest |det| (edge length times sines) pulled to an edge
                            collapse (eq. 6); <= 0 means default 0.5 */
     double alpha_max;   /* degrees; largest deviation from 90 pulled to exact orthogonality
@@ -489,7 +491,7 @@ typedef struct psimp_simplify_stats {
     int rejected_rounds;     /* rounds whose first rebuild stayed invalid after the retries (then
                                 a region around the bad spots was put back where the round
                                 began and the partition rebuilt again; see the >>simplify banner) */
-    size_t squared_lines;    /* lines the last passes turned onto exact frames (lambda2 > 0); their
+    size_t squared_lines;    /* lines the last passes turned onto exact frames (orthogonality on); their
                                 merges are counted in line_merges and point_merges */
     int undone_rounds;       /* rejected rounds whose repair failed too: their reductions undone */
 } psimp_simplify_stats;
@@ -5534,13 +5536,13 @@ static psimp_result psimp__simplify_params_make(const psimp_simplify_options *o,
     int i, j;
     if (!(s > 0.0) || !psimp__isfinite(s)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (!o) o = &d;
-    if (!(o->lambda1 >= 0.0) || !(o->lambda2 >= 0.0) || !psimp__isfinite(o->lambda1) ||
+    if (!psimp__isfinite(o->lambda1) ||
         !psimp__isfinite(o->lambda2) || !psimp__isfinite(o->epsilon) || !psimp__isfinite(o->alpha_max) ||
         !psimp__isfinite(o->l_min) || !psimp__isfinite(o->alpha0) || !psimp__isfinite(o->r) ||
         !psimp__isfinite(o->alpha_min) || !psimp__isfinite(o->d_p) || !psimp__isfinite(o->d_l))
         return PSIMP_ERR_INVALID_ARGUMENT;
-    pr->lambda1 = o->lambda1 / s;
-    pr->lambda2 = o->lambda2 / (s * s);
+    pr->lambda1 = (o->lambda1 > 0.0 ? o->lambda1 : o->lambda1 == 0.0 ? d.lambda1 : 0.0) / s;
+    pr->lambda2 = (o->lambda2 > 0.0 ? o->lambda2 : o->lambda2 == 0.0 ? d.lambda2 : 0.0) / (s * s);
     pr->epsilon = (o->epsilon > 0.0 ? o->epsilon : d.epsilon) / s;
     pr->sin_amax = sin((o->alpha_max > 0.0 ? o->alpha_max : d.alpha_max) * 3.14159265358979323846 / 180.0);
     pr->lmin2 = (o->l_min > 0.0 ? o->l_min : d.l_min) / s;
@@ -6973,8 +6975,8 @@ static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__s
  * before the pieces of a jittered wall can fuse, and the pieces, held through those points, stay
  * apart as slivers (29 lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain
  * of pieces fuses over successive rounds, each checked against the line that is kept. They stand
- * for what concurrency would do, so lambda1 = 0 turns them off (with both weights 0 nothing but
- * exact duplicates may merge). */
+ * for what concurrency would do, so concurrency turned off (lambda1 negative) turns them off
+ * (with both terms off nothing but exact duplicates may merge). */
 /* The first decisions of a round as a list (psimp__simplify_decide): the tests on lines and
  * points depend only on the round's lines and positions, not on the union-find or the locks, so
  * they run once a round and every rebuild attempt replays their unions in the same order. */

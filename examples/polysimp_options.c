@@ -109,8 +109,13 @@ int cli_option_kinetic(const char *o, const char *v, psimp_kinetic_options *ko)
 
 int cli_option_simplify(const char *o, const char *v, psimp_simplify_options *so)
 {
-    if (!strcmp(o, "--lambda1")) return cli_value(o, v, CLI_CHECK_NONNEG, &so->lambda1);
-    if (!strcmp(o, "--lambda2")) return cli_value(o, v, CLI_CHECK_NONNEG, &so->lambda2);
+    /* 0 on the command line turns the term off, as it always did; the library's 0 is its default */
+    if (!strcmp(o, "--lambda1") || !strcmp(o, "--lambda2")) {
+        double *w = o[8] == '1' ? &so->lambda1 : &so->lambda2;
+        int r = cli_value(o, v, CLI_CHECK_NONNEG, w);
+        if (r == CLI_OPT_VALUE && *w == 0.0) *w = -1.0;
+        return r;
+    }
     if (!strcmp(o, "--epsilon")) return cli_value(o, v, CLI_CHECK_DEFAULT0, &so->epsilon);
     if (!strcmp(o, "--alpha-max")) return cli_value(o, v, CLI_CHECK_ALPHA, &so->alpha_max);
     if (!strcmp(o, "--l-min")) return cli_value(o, v, CLI_CHECK_DEFAULT0, &so->l_min);
@@ -171,7 +176,8 @@ void cli_usage_kinetic(FILE *f)
 }
 void cli_usage_simplify(FILE *f)
 {
-    fprintf(f, " simplify:  --lambda1 F (m)  --lambda2 F (m^2)  --epsilon F (m, largest edge collapse)\n"
+    fprintf(f, " simplify:  --lambda1 F (m; 0 turns it off)  --lambda2 F (m^2; 0 turns it off)\n"
+               "            --epsilon F (m, largest edge collapse)\n"
                "            --alpha-max DEG (deviation from 90 pulled to a right angle, below 45)\n"
                "            --l-min F (m, shortest relevant segment)\n");
 }

@@ -265,7 +265,7 @@ static void test_zero_weights_change_nothing(void)
         make_lu(1.0, 0.05, seeds[s], &g);
         CHECK(make_kinetic(&g, &p));
         CHECK(psimp_partition_copy(&p, &q) == PSIMP_OK);
-        o.lambda1 = 0.0; o.lambda2 = 0.0;
+        o.lambda1 = -1.0; o.lambda2 = -1.0; /* both terms off */
         CHECK(psimp_simplify(&p, &o, &st) == PSIMP_OK);
         CHECKM(p.line_count == q.line_count && p.face_count == q.face_count && p.vertex_count == q.vertex_count,
                "seed %llu: %lu -> %lu lines", seeds[s], (unsigned long)q.line_count, (unsigned long)p.line_count);
@@ -424,11 +424,24 @@ static void test_arguments(void)
     make_lu(0.5, 0.02, 5, &g);
     CHECK(make_kinetic(&g, &p));
     CHECK(psimp_simplify(NULL, NULL, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
-    o.lambda1 = -1.0;
+    { volatile double z = 0.0; o.lambda1 = z / z; }
     CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
     o.lambda1 = 0.5;
     { volatile double z = 0.0; o.lambda2 = z / z; }
     CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
+    {   /* a zeroed struct is the defaults, bit for bit (0 in every field means its default) */
+        psimp_partition a, b;
+        psimp_simplify_options z;
+        size_t i;
+        memset(&z, 0, sizeof z);
+        CHECK(psimp_partition_copy(&p, &a) == PSIMP_OK && psimp_partition_copy(&p, &b) == PSIMP_OK);
+        CHECK(psimp_simplify(&a, &z, NULL) == PSIMP_OK && psimp_simplify(&b, NULL, NULL) == PSIMP_OK);
+        CHECK(a.line_count < p.line_count && a.line_count == b.line_count && a.vertex_count == b.vertex_count);
+        for (i = 0; i < a.vertex_count && i < b.vertex_count; ++i)
+            CHECK(a.vertices[i].x == b.vertices[i].x && a.vertices[i].y == b.vertices[i].y);
+        psimp_partition_free(&a);
+        psimp_partition_free(&b);
+    }
     /* an invalid partition is refused and left as it was */
     CHECK(psimp_partition_copy(&p, &q) == PSIMP_OK);
     q.vertices[0].x += 0.1;

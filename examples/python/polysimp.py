@@ -1239,7 +1239,8 @@ def kinetic_partition(segments, **options):
 def simplify(partition, **options):
     """Simplifies a copy of the partition (paper Algorithm 1); the argument is not changed.
     Options: lambda1, lambda2, epsilon, alpha_max, l_min, alpha0, r, alpha_min, d_p, d_l,
-    max_rounds. Returns (Partition, stats dict)."""
+    max_rounds (as in psimp_simplify_options: 0 is the default; a negative lambda1 or lambda2
+    turns its term off). Returns (Partition, stats dict)."""
     progress = options.pop("progress", None)
     o = _options("simplify", options, "simplify")
     prog = _Progress(progress) if progress else None
