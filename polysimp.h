@@ -6962,21 +6962,6 @@ static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__s
     return 1;
 }
 
-/* Near-collinear line merges (beyond the paper), among the first decisions of every round and
- * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
- * line when every segment end of the one merged away lies within epsilon of the one kept (the
- * bound every line keeps to its segments). Measured, against epsilon / 2 and epsilon / 3, over 15
- * L + U buildings x 5 lambda1: mean lines out 21.65 (21.69, 21.77; 25.8 without these merges),
- * a larger lambda1 giving more lines 8 times in 60 (11, 16), 160-building bench scene 1,706
- * polygons out (1,711, 1,716). The kept line, whose coordinates the merged line takes, is a line of
- * the input's right angles if one of the two is (it only translates), else the heavier, else the
- * lighter when only that passes near the fused points of both (psimp__simplify_keeps_fused).
- * Why: with a strong lambda1 (2.5 on the L + U test building) edges close into fused points
- * before the pieces of a jittered wall can fuse, and the pieces, held through those points, stay
- * apart as slivers (29 lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain
- * of pieces fuses over successive rounds, each checked against the line that is kept. They stand
- * for what concurrency would do, so concurrency turned off (lambda1 negative) turns them off
- * (with both terms off nothing but exact duplicates may merge). */
 /* The first decisions of a round as a list (psimp__simplify_decide): the tests on lines and
  * points depend only on the round's lines and positions, not on the union-find or the locks, so
  * they run once a round and every rebuild attempt replays their unions in the same order. */
@@ -7000,6 +6985,21 @@ static psimp_result psimp__simplify_dop_push(void *ctx, psimp__simplify_dlist *d
     return PSIMP_OK;
 }
 
+/* Near-collinear line merges (beyond the paper), among the first decisions of every round and
+ * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
+ * line when every segment end of the one merged away lies within epsilon of the one kept (the
+ * bound every line keeps to its segments). Measured, against epsilon / 2 and epsilon / 3, over 15
+ * L + U buildings x 5 lambda1: mean lines out 21.65 (21.69, 21.77; 25.8 without these merges),
+ * a larger lambda1 giving more lines 8 times in 60 (11, 16), 160-building bench scene 1,706
+ * polygons out (1,711, 1,716). The kept line, whose coordinates the merged line takes, is a line of
+ * the input's right angles if one of the two is (it only translates), else the heavier, else the
+ * lighter when only that passes near the fused points of both (psimp__simplify_keeps_fused).
+ * Why: with a strong lambda1 (2.5 on the L + U test building) edges close into fused points
+ * before the pieces of a jittered wall can fuse, and the pieces, held through those points, stay
+ * apart as slivers (29 lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain
+ * of pieces fuses over successive rounds, each checked against the line that is kept. They stand
+ * for what concurrency would do, so concurrency turned off (lambda1 negative) turns them off
+ * (with both terms off nothing but exact duplicates may merge). */
 static psimp_result psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
                                                      const psimp__simplify_params *pr, void *ctx,
                                                      psimp__simplify_dlist *dl)
