@@ -24700,6 +24700,9 @@ PSIMP_API psimp_result psimp_planes_expand(psimp_planes *pl, const psimp_index *
  * filter kept a patch of it.) */
 #define PSIMP__ABSORB_CELL 1.0
 #define PSIMP__ABSORB_MAX_CELLS ((size_t)1 << 22)
+/* Cell marks of psimp_planes_absorb's grid, and the state of a point. */
+enum { PSIMP__ABSORB_ROOF = 1, PSIMP__ABSORB_CAND = 2, PSIMP__ABSORB_NEAR_ROOF = 4, PSIMP__ABSORB_NEAR_CAND = 8 };
+enum { PSIMP__ABSORB_NO = 0, PSIMP__ABSORB_WAITING = 1, PSIMP__ABSORB_QUEUED = 2 };
 
 static int psimp__absorb_candidate(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
                                    const psimp_planes *pl, size_t i)
@@ -24713,7 +24716,7 @@ static int psimp__absorb_candidate(const psimp_pointcloud *cloud, const psimp_po
  * water), so that the share on the plane counts the ground and the trees around it too. */
 static int psimp__absorb_near(const psimp_point_roles *roles, uint8_t mark, size_t i)
 {
-    return (mark & 8) && roles->role[i] != PSIMP_ROLE_IGNORED;
+    return (mark & PSIMP__ABSORB_NEAR_CAND) && roles->role[i] != PSIMP_ROLE_IGNORED;
 }
 /* Sets bit `to` on the 3 x 3 block of cells around every cell with bit `from`. */
 static void psimp__absorb_spread(uint8_t *grid, size_t gx, size_t gy, uint8_t from, uint8_t to)
@@ -24740,10 +24743,10 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
     size_t n, i, m = 0, head = 0, tail = 0, absorbed = 0, gx = 0, gy = 0, cells = 0;
     psimp_index *sel = NULL, *queue = NULL, nb[PSIMP__ABSORB_K + 1];
     double *xyz = NULL, nd2[PSIMP__ABSORB_K + 1], reach2, thr, lo[2] = {HUGE_VAL, HUGE_VAL}, hi[2] = {-HUGE_VAL, -HUGE_VAL}, cell;
-    uint8_t *state = NULL; /* 0 not a candidate, 1 candidate, 2 queued candidate */
+    uint8_t *state = NULL; /* per point: PSIMP__ABSORB_NO, _WAITING (a candidate) or _QUEUED */
     uint8_t *roof = NULL;  /* per plane: it may take points (psimp__absorb_roof) */
     size_t *high = NULL;   /* per plane: its points above PSIMP__ABSORB_MIN_HEIGHT, and all of them */
-    uint8_t *grid = NULL;  /* bit 1: a roof point in the cell, 2: a kept candidate, 4: near a roof, 8: near a kept candidate */
+    uint8_t *grid = NULL;  /* per cell: PSIMP__ABSORB_ROOF, _CAND (a kept candidate), _NEAR_ROOF, _NEAR_CAND */
     psimp_kdtree tree;
     psimp_result r = PSIMP_OK;
     if (out_absorbed) *out_absorbed = 0;
@@ -24775,7 +24778,7 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
     for (i = 0; i < n; ++i) {
         const double *q = cloud->xyz + 3 * i;
         if (!psimp__isfinite(q[0]) || !psimp__isfinite(q[1]) || !psimp__isfinite(q[2])) { r = PSIMP_ERR_NONFINITE; goto done; }
-        state[i] = (uint8_t)psimp__absorb_candidate(cloud, roles, pl, i);
+        state[i] = (uint8_t)(psimp__absorb_candidate(cloud, roles, pl, i) ? PSIMP__ABSORB_WAITING : PSIMP__ABSORB_NO);
         m += state[i];
         if (q[0] < lo[0]) lo[0] = q[0];
         if (q[0] > hi[0]) hi[0] = q[0];
@@ -24794,15 +24797,15 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
     memset(grid, 0, cells);
 #define PSIMP__ABSORB_AT(q) ((size_t)(((q)[1] - lo[1]) / cell + 1.0) * gx + (size_t)(((q)[0] - lo[0]) / cell + 1.0))
     for (i = 0; i < n; ++i)
-        if (psimp__absorb_roof(pl, roof, i)) grid[PSIMP__ABSORB_AT(cloud->xyz + 3 * i)] |= 1;
-    psimp__absorb_spread(grid, gx, gy, 1, 4);
+        if (psimp__absorb_roof(pl, roof, i)) grid[PSIMP__ABSORB_AT(cloud->xyz + 3 * i)] |= PSIMP__ABSORB_ROOF;
+    psimp__absorb_spread(grid, gx, gy, PSIMP__ABSORB_ROOF, PSIMP__ABSORB_NEAR_ROOF);
     for (i = 0; i < n; ++i) /* candidates near a roof */
         if (state[i]) {
             uint8_t *g = &grid[PSIMP__ABSORB_AT(cloud->xyz + 3 * i)];
-            if (*g & 4) *g |= 2;
-            else state[i] = 0;
+            if (*g & PSIMP__ABSORB_NEAR_ROOF) *g |= PSIMP__ABSORB_CAND;
+            else state[i] = PSIMP__ABSORB_NO;
         }
-    psimp__absorb_spread(grid, gx, gy, 2, 8);
+    psimp__absorb_spread(grid, gx, gy, PSIMP__ABSORB_CAND, PSIMP__ABSORB_NEAR_CAND);
     for (i = 0, m = 0; i < n; ++i) /* and every point near them */
         m += state[i] || psimp__absorb_near(roles, grid[PSIMP__ABSORB_AT(cloud->xyz + 3 * i)], i);
     sel = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, m + 1, sizeof(psimp_index)));
@@ -24813,7 +24816,7 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
         if (!state[i] && !psimp__absorb_near(roles, grid[PSIMP__ABSORB_AT(cloud->xyz + 3 * i)], i)) continue;
         sel[m] = (psimp_index)i;
         memcpy(xyz + 3 * m, cloud->xyz + 3 * i, 3 * sizeof(double));
-        if (state[i]) { queue[tail++] = (psimp_index)m; state[i] = 2; }
+        if (state[i]) { queue[tail++] = (psimp_index)m; state[i] = PSIMP__ABSORB_QUEUED; }
         m++;
     }
 #undef PSIMP__ABSORB_AT
@@ -24826,7 +24829,7 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
         int32_t best = -1;
         const double *p = cloud->xyz + 3 * q;
         head = head + 1 == m + 1 ? 0 : head + 1;
-        state[q] = 1;
+        state[q] = PSIMP__ABSORB_WAITING;
         cnt = psimp_kdtree_knn(&tree, p, PSIMP__ABSORB_K + 1, nb, nd2);
         for (k = 0; k < cnt; ++k) { /* the plane most of the labelled neighbours carry */
             int32_t l = pl->labels[sel[nb[k]]];
@@ -24852,12 +24855,12 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
         else roles->ignored--;
         roles->role[q] = PSIMP_ROLE_BUILDING;
         roles->building++;
-        state[q] = 0;
+        state[q] = PSIMP__ABSORB_NO;
         absorbed++;
         for (k = 0; k < cnt; ++k) {
             size_t t = sel[nb[k]];
-            if (state[t] != 1 || nd2[k] > reach2) continue;
-            state[t] = 2;
+            if (state[t] != PSIMP__ABSORB_WAITING || nd2[k] > reach2) continue;
+            state[t] = PSIMP__ABSORB_QUEUED;
             queue[tail] = nb[k];
             tail = tail + 1 == m + 1 ? 0 : tail + 1;
         }
