@@ -16088,7 +16088,11 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
  * offsets s (unbiased for a uniform density, insensitive to noise), and a line through them.
  * An outline piece with (almost) no points of other regions beyond it along a side of the data's
  * box is a tile's cut, not an edge: dropped (one that ends the data elsewhere is the region's
- * edge and stays: a building scanned alone, a roof beside water). Beyond the paper (our decision, a known urban pre-step):
+ * edge and stays: a building scanned alone, a roof beside water); the sides that leave the box
+ * close the cut piece: the ends of the run along the box are simplification breakpoints, such
+ * a side needs only two cells of length, and one whose refit turns away from its chord is split
+ * at its farthest vertex (the chord cut a corner), and a region cut by the box needs no more
+ * points than a plane for an outline. Beyond the paper (our decision, a known urban pre-step):
  * segments closer than max(1 m, 4 spacing) form groups (buildings); within a group, directions
  * within snap_angle modulo 90 degrees of a greedy cluster (longest first) are snapped to the
  * cluster's length-weighted mean, so parallel/orthogonal lines are exact; short outline pieces of
@@ -16376,6 +16380,8 @@ typedef struct psimp__seg_loop {
     size_t *cell;    /* n cells left of the loop's unit edges */
     size_t *brk;     /* nb Douglas-Peucker breakpoints (vertex positions), sorted */
     size_t *stack;
+    size_t run_ext[4];   /* outermost grid column/row of the loop: xmin, ymin, xmax, ymax */
+    unsigned run_sides;  /* bits 0..3: those that meet the data's box (psimp__seg_box_breaks) */
 } psimp__seg_loop;
 
 static void psimp__seg_loop_free(void *ctx, psimp__seg_loop *L)
@@ -16426,26 +16432,111 @@ static void psimp__seg_vertex(const psimp__seg_grid *g, size_t v, double *x, dou
     *y = g->y0 + (double)(v / (g->nx + 1)) * g->cell;
 }
 
-/* Douglas-Peucker on the closed loop; breakpoints sorted in L->brk (first is 0). */
-static psimp_result psimp__seg_simplify(void *ctx, const psimp__seg_grid *g, psimp__seg_loop *L, double tol)
+/* Sides of the data's box (bits 0..3: xmin, ymin, xmax, ymax) within tol of local (x, y). */
+static unsigned psimp__seg_box_sides(const psimp__seg_run *R, double x, double y, double tol)
 {
-    size_t n = L->n, i, f = 0, ns = 0;
-    double x0, y0, best = -1.0;
+    const double *d = R->dbox;
+    return (x - d[0] <= tol ? 1u : 0u) | (y - d[1] <= tol ? 2u : 0u) | (d[2] - x <= tol ? 4u : 0u) |
+           (d[3] - y <= tol ? 8u : 0u);
+}
+
+/* A region's cells reach up to one cell past its points, and its points up to a spacing short
+ * of the data's box where the tile cut it: within this, its outline meets the cut. */
+static double psimp__seg_box_tol(const psimp__seg_run *R, const psimp__seg_grid *g) { return g->cell + R->spacing; }
+
+/* 1 when grid corner v lies on the loop's run along the data's box (psimp__seg_box_breaks). */
+static int psimp__seg_on_run(const psimp__seg_grid *g, const psimp__seg_loop *L, size_t v)
+{
+    size_t w = g->nx + 1, vx = v % w, vy = v / w;
+    unsigned s = L->run_sides;
+    return ((s & 1u) && vx == L->run_ext[0]) || ((s & 2u) && vy == L->run_ext[1]) || ((s & 4u) && vx == L->run_ext[2]) ||
+           ((s & 8u) && vy == L->run_ext[3]);
+}
+
+/* Where a region meets the data's box (a building cut by the tile), the ends of its run along
+ * the box are breakpoints: otherwise the simplification folds the short sides that leave the
+ * box (the end of a narrow cut piece) into the run along it, which is dropped as the cut, and
+ * no line closes the piece. The run is the loop's vertices on its outermost column or row on a
+ * side where that lies within psimp__seg_box_tol of the box. Rotates the loop to start at the
+ * first end; writes the ends to L->brk in loop order (after the rotation). */
+static psimp_result psimp__seg_box_breaks(const psimp__seg_run *R, const psimp__seg_grid *g, psimp__seg_loop *L)
+{
+    size_t n = L->n, i, first = n, w = g->nx + 1, ext[4] = {(size_t)-1, (size_t)-1, 0, 0};
+    double tol = psimp__seg_box_tol(R, g), x, y;
+    unsigned sides = 0;
     psimp_result r;
     L->nb = 0;
-    psimp__seg_vertex(g, L->v[0], &x0, &y0);
-    for (i = 1; i < n; ++i) {
-        double x, y;
-        psimp__seg_vertex(g, L->v[i], &x, &y);
-        if ((x - x0) * (x - x0) + (y - y0) * (y - y0) > best) { best = (x - x0) * (x - x0) + (y - y0) * (y - y0); f = i; }
+    L->run_sides = 0;
+    if (n < 3) return PSIMP_OK;
+    for (i = 0; i < n; ++i) { /* the loop's outermost columns and rows, in grid corners */
+        size_t vx = L->v[i] % w, vy = L->v[i] / w;
+        if (vx < ext[0]) ext[0] = vx;
+        if (vy < ext[1]) ext[1] = vy;
+        if (vx > ext[2]) ext[2] = vx;
+        if (vy > ext[3]) ext[3] = vy;
     }
-    r = PSIMP__GROW(ctx, L->brk, L->cap_b, 2);
-    if (r == PSIMP_OK) r = PSIMP__GROW(ctx, L->stack, L->cap_s, 4);
+    psimp__seg_vertex(g, ext[1] * w + ext[0], &x, &y);
+    sides |= psimp__seg_box_sides(R, x, y, tol) & 3u;
+    psimp__seg_vertex(g, ext[3] * w + ext[2], &x, &y);
+    sides |= psimp__seg_box_sides(R, x, y, tol) & 12u;
+    memcpy(L->run_ext, ext, sizeof ext);
+    L->run_sides = sides;
+    if (!sides) return PSIMP_OK;
+    for (i = 0; i < n; ++i) {
+        if (!psimp__seg_on_run(g, L, L->v[i]) ||
+            (psimp__seg_on_run(g, L, L->v[(i + n - 1) % n]) && psimp__seg_on_run(g, L, L->v[(i + 1) % n])))
+            continue;
+        if ((r = PSIMP__GROW(R->ctx, L->brk, L->cap_b, L->nb + 1)) != PSIMP_OK) return r;
+        if (first == n) first = i;
+        L->brk[L->nb++] = i;
+    }
+    if (L->nb == 0 || first == 0) return PSIMP_OK;
+    {   /* rotate v and cell so that the loop starts at the first end */
+        size_t *tmp = PSIMP__CAST(size_t *, psimp__alloc_array(R->ctx, n, sizeof(size_t)));
+        if (!tmp) return PSIMP_ERR_OUT_OF_MEMORY;
+        for (i = 0; i < n; ++i) tmp[i] = L->v[(i + first) % n];
+        memcpy(L->v, tmp, n * sizeof(size_t));
+        for (i = 0; i < n; ++i) tmp[i] = L->cell[(i + first) % n];
+        memcpy(L->cell, tmp, n * sizeof(size_t));
+        psimp__free(R->ctx, tmp, n * sizeof(size_t));
+        for (i = 0; i < L->nb; ++i) L->brk[i] -= first;
+    }
+    return PSIMP_OK;
+}
+
+/* Douglas-Peucker on the closed loop; breakpoints sorted in L->brk (first is 0). The ends of
+ * runs along the data's box (psimp__seg_box_breaks) are kept as breakpoints. */
+static psimp_result psimp__seg_simplify(const psimp__seg_run *R, const psimp__seg_grid *g, psimp__seg_loop *L,
+                                        double tol)
+{
+    void *ctx = R->ctx;
+    size_t n = L->n, i, f = 0, ns = 0, forced;
+    double x0, y0, best = -1.0;
+    psimp_result r = psimp__seg_box_breaks(R, g, L);
     if (r != PSIMP_OK) return r;
-    L->brk[L->nb++] = 0;
-    if (f == 0) return PSIMP_OK;
-    L->brk[L->nb++] = f;
-    L->stack[ns++] = 0; L->stack[ns++] = f; L->stack[ns++] = f; L->stack[ns++] = n;
+    forced = L->nb;
+    if (forced >= 2) { /* Douglas-Peucker between consecutive ends, the last to the loop's end */
+        if ((r = PSIMP__GROW(ctx, L->stack, L->cap_s, 2 * forced)) != PSIMP_OK) return r;
+        for (i = 0; i < forced; ++i) {
+            L->stack[ns++] = L->brk[i];
+            L->stack[ns++] = i + 1 < forced ? L->brk[i + 1] : n;
+        }
+    } else {
+        L->nb = 0;
+        psimp__seg_vertex(g, L->v[0], &x0, &y0);
+        for (i = 1; i < n; ++i) {
+            double x, y;
+            psimp__seg_vertex(g, L->v[i], &x, &y);
+            if ((x - x0) * (x - x0) + (y - y0) * (y - y0) > best) { best = (x - x0) * (x - x0) + (y - y0) * (y - y0); f = i; }
+        }
+        r = PSIMP__GROW(ctx, L->brk, L->cap_b, 2);
+        if (r == PSIMP_OK) r = PSIMP__GROW(ctx, L->stack, L->cap_s, 4);
+        if (r != PSIMP_OK) return r;
+        L->brk[L->nb++] = 0;
+        if (f == 0) return PSIMP_OK;
+        L->brk[L->nb++] = f;
+        L->stack[ns++] = 0; L->stack[ns++] = f; L->stack[ns++] = f; L->stack[ns++] = n;
+    }
     while (ns) {
         size_t j = L->stack[--ns], a = L->stack[--ns], k, kbest = 0;
         double ax, ay, bx, by, ux, uy, len, dmax = 0.0;
@@ -16618,16 +16709,51 @@ static int psimp__seg_on_box_side(const psimp__seg_run *R, double ax, double ay,
            (fabs(ay - d[1]) < tol && fabs(by - d[1]) < tol) || (fabs(ay - d[3]) < tol && fabs(by - d[3]) < tol);
 }
 
-/* One simplified piece of a loop: fit, move to the edge, push. */
+/* The loop vertex of (ia, ib) farthest from the chord ia-ib, or ia when none lies off it. */
+static size_t psimp__seg_far_vertex(const psimp__seg_grid *g, const psimp__seg_loop *L, size_t ia, size_t ib)
+{
+    double ax, ay, bx, by, ux, uy, len, dmax = 0.0;
+    size_t k, best = ia;
+    psimp__seg_vertex(g, L->v[ia % L->n], &ax, &ay);
+    psimp__seg_vertex(g, L->v[ib % L->n], &bx, &by);
+    ux = bx - ax; uy = by - ay; len = sqrt(ux * ux + uy * uy);
+    if (!(len > 0.0)) return ia;
+    for (k = ia + 1; k < ib; ++k) {
+        double x, y, d;
+        psimp__seg_vertex(g, L->v[k % L->n], &x, &y);
+        d = fabs((x - ax) * uy - (y - ay) * ux) / len;
+        if (d > dmax) { dmax = d; best = k; }
+    }
+    return best;
+}
+
+/* A piece leaving the data's box whose edge refit turns away from its chord is split at its
+ * farthest vertex up to this many times: the chord cut a corner that the simplification's
+ * tolerance hid (the side of a narrow piece of a building the tile cut), and the halves are the
+ * two edges. */
+#define PSIMP__SEG_PIECE_SPLITS 2
+
+static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
+                                        size_t ia, size_t ib, psimp_index reg, int side, int splits);
 static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
                                      size_t ia, size_t ib, psimp_index reg, int side)
 {
-    double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, lik, outside, expect;
+    return psimp__seg_piece_at(R, g, L, ia, ib, reg, side, PSIMP__SEG_PIECE_SPLITS);
+}
+
+static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
+                                        size_t ia, size_t ib, psimp_index reg, int side, int splits)
+{
+    double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, lik, outside, expect, minlen;
     size_t before;
     psimp_result r;
     psimp__seg_vertex(g, L->v[ia % L->n], &pa[0], &pa[1]);
     psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
-    if (sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1])) < R->minlen) return PSIMP_OK;
+    /* a side leaving the data's box closes a region the tile cut: the region's own extent
+     * decides its length (two cells: a notch of the tracing is one deep), not min_length */
+    minlen = psimp__seg_on_run(g, L, L->v[ia % L->n]) != psimp__seg_on_run(g, L, L->v[ib % L->n]) &&
+                     2.0 * g->cell < R->minlen ? 2.0 * g->cell : R->minlen;
+    if (sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1])) < minlen) return PSIMP_OK;
     if (!psimp__seg_fit_piece(R, g, L, ia, ib, c, u)) return PSIMP_OK;
     if (u[0] * (pb[0] - pa[0]) + u[1] * (pb[1] - pa[1]) < 0.0) { u[0] = -u[0]; u[1] = -u[1]; }
     {   /* a short piece's cells can be as deep as long: trust the chord beyond 20 degrees */
@@ -16637,13 +16763,20 @@ static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g
     nout[0] = u[1]; nout[1] = -u[0]; /* inside is on the left */
     r = psimp__seg_to_edge(R, g, c, u, nout, pa, pb);
     if (r != PSIMP_OK) return r;
-    if (u[0] * (pb[0] - pa[0]) + u[1] * (pb[1] - pa[1]) < 0.94 * sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1])))
-        return PSIMP_OK; /* the edge refit turned away from the outline: not a straight piece */
+    if (u[0] * (pb[0] - pa[0]) + u[1] * (pb[1] - pa[1]) < 0.94 * sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1]))) {
+        /* the edge refit turned away from the outline: not a straight piece; leaving the data's
+         * box (a building the tile cut), maybe two */
+        int at_box = psimp__seg_on_run(g, L, L->v[ia % L->n]) != psimp__seg_on_run(g, L, L->v[ib % L->n]);
+        size_t k = splits > 0 && at_box ? psimp__seg_far_vertex(g, L, ia, ib) : ia;
+        if (k == ia) return PSIMP_OK;
+        r = psimp__seg_piece_at(R, g, L, ia, k, reg, side, splits - 1);
+        return r == PSIMP_OK ? psimp__seg_piece_at(R, g, L, k, ib, reg, side, splits - 1) : r;
+    }
     /* the outline's corners are cell corners: half a cell more at each end (the kinetic
      * partition extends segments anyway, a short one loses its corner) */
     ta = (pa[0] - c[0]) * u[0] + (pa[1] - c[1]) * u[1] - 0.5 * g->cell;
     tb = (pb[0] - c[0]) * u[0] + (pb[1] - c[1]) * u[1] + 0.5 * g->cell;
-    if (tb - ta < R->minlen) return PSIMP_OK;
+    if (tb - ta < minlen) return PSIMP_OK;
     lik = psimp__seg_outline_likelihood(R, reg, c, u, nout, 0.0, ta, tb, &outside);
     /* nothing beyond the piece: the data end there. Along a side of the data's box that is a
      * tile's (or a crop's) cut, no building edge (psimp_segments_add_extent bounds the cells
@@ -16744,15 +16877,19 @@ static int psimp__seg_loop_big(const psimp__seg_grid *g, const psimp__seg_loop *
 
 /* Outlines of region reg: occupancy grid, loops, simplification, pieces. Regions of fewer than
  * min_outline points (about (2 min_length)^2 / 2 of area) and loops smaller than two minimum
- * lengths across (specks, small holes) give none. */
+ * lengths across (specks, small holes) give none; a region that reaches the data's box (cut by
+ * the tile: the rest of it lies beyond) needs only the plane detection's own minimum. */
 static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp__seg_loop *L)
 {
     static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
     psimp__seg_grid g;
     size_t cells, c, lo = R->rstart[reg], n = R->rstart[reg + 1] - lo, b;
+    const double *rb = R->rbox + 4 * (size_t)reg;
     psimp_result r;
     int s;
-    if (n < R->min_outline) return PSIMP_OK;
+    if (n < R->min_outline && !(psimp__seg_box_sides(R, rb[0], rb[1], 2.0 * R->spacing) |
+                                psimp__seg_box_sides(R, rb[2], rb[3], 2.0 * R->spacing)))
+        return PSIMP_OK;
     r = psimp__seg_grid_build(R, &g, R->rpts + lo, n, R->rbox + 4 * (size_t)reg, R->cell);
     cells = g.nx * g.ny;
     if (r == PSIMP_OK) r = psimp__seg_need_flags(R, cells);
@@ -16765,7 +16902,7 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
             if ((R->flags[nb] & PSIMP__SEG_OCC) || (R->flags[c] & (1u << s))) continue;
             r = psimp__seg_trace(R->ctx, &g, R->flags, c, s, L);
             if (r != PSIMP_OK || !psimp__seg_loop_big(&g, L, 2.0 * R->minlen)) continue;
-            r = psimp__seg_simplify(R->ctx, &g, L, R->tol);
+            r = psimp__seg_simplify(R, &g, L, R->tol);
             for (b = 0; r == PSIMP_OK && b < L->nb; ++b) {
                 /* a closing run is one piece, its side; when that is no straight piece (the
                  * refit turns away: a corner), its pieces as they are */

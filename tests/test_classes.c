@@ -293,6 +293,75 @@ static void test_building_scanned_alone(void)
         }
 }
 
+/* A town cropped by a straight cut through its buildings, as the edge of every tile of a survey
+ * cuts some (axis 0: x, 1: y; the points below lo + frac (hi - lo) kept). These crops leave
+ * buildings cut to strips one to three metres deep along the data's box, whose short sides
+ * leaving the box the outline simplification once folded into the run along the box (dropped as
+ * the tile's cut) or into a chord that cut the corner: no line closed the strip, which went to
+ * the ground (building RMS 0.72 to 1.05 m). Every building a valid solid, the building points on
+ * the mesh, no roof without points (bench/bench_cuts measures many more crops). */
+static void tile_cut(unsigned long long seed, int axis, double frac, int cl)
+{
+    synth_city s;
+    psimp_pointcloud c, crop, truth;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_reconstruct_report rep;
+    psimp_eval_options eo = psimp_eval_options_default();
+    psimp_eval_report er;
+    psimp_mesh m;
+    double lo = HUGE_VAL, hi = -HUGE_VAL, at;
+    uint8_t *tcls;
+    size_t i, n = 0;
+    CHECK(synth_city_make_scene(SYNTH_SCENE_TOWN, seed, 0, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    for (i = 0; i < c.count; ++i) {
+        if (c.xyz[3 * i + axis] < lo) lo = c.xyz[3 * i + axis];
+        if (c.xyz[3 * i + axis] > hi) hi = c.xyz[3 * i + axis];
+    }
+    at = lo + frac * (hi - lo);
+    crop = c;
+    crop.xyz = (double *)malloc(3 * c.count * sizeof(double));
+    crop.classification = (uint8_t *)malloc(c.count);
+    crop.returns = (uint8_t *)malloc(c.count);
+    tcls = (uint8_t *)malloc(c.count);
+    CHECK(crop.xyz && crop.classification && crop.returns && tcls && c.classification && c.returns);
+    for (i = 0; i < c.count; ++i) {
+        if (!(c.xyz[3 * i + axis] < at)) continue;
+        memcpy(crop.xyz + 3 * n, c.xyz + 3 * i, 3 * sizeof(double));
+        crop.classification[n] = c.classification[i];
+        crop.returns[n] = c.returns[i];
+        tcls[n] = s.true_cls[i];
+        n++;
+    }
+    crop.count = n;
+    o.classes.no_classes = !cl;
+    CHECKM(psimp_reconstruct(&crop, &o, &m, &rep) == PSIMP_OK, "seed %llu classes %d: %s", seed, cl,
+           rep.failed_stage ? rep.failed_stage : "?");
+    truth = crop;
+    truth.classification = tcls;
+    CHECK(psimp_eval_mesh(&truth, &m, &eo, &er) == PSIMP_OK);
+    printf("  cut: seed %llu %s < %.2f classes %d points %zu buildings %zu valid %zu rms %.3f bare %.4f\n", seed,
+           axis ? "y" : "x", frac, cl, n, rep.lift.buildings, rep.lift.valid_solids, er.building.rms,
+           er.roof_uncovered_fraction);
+    CHECKM(rep.lift.buildings > 0 && rep.lift.valid_solids == rep.lift.buildings, "seed %llu: %zu of %zu valid", seed,
+           rep.lift.valid_solids, rep.lift.buildings);
+    CHECKM(er.building.rms <= CITY_RMS, "seed %llu %s < %.2f classes %d: building rms %.3f", seed, axis ? "y" : "x", frac,
+           cl, er.building.rms);
+    CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu: %.2f%% of the roof without points", seed,
+           100.0 * er.roof_uncovered_fraction);
+    psimp_mesh_free(&m);
+    free(crop.xyz); free(crop.classification); free(crop.returns); free(tcls);
+    synth_city_free(&s);
+}
+
+static void test_tile_cut(void)
+{
+    tile_cut(58, 1, 0.35, 0);
+    tile_cut(57, 1, 0.50, 0);
+    tile_cut(56, 0, 0.65, 1);
+}
+
 /* 1 when (x, y) lies in the xy projection of face f (crossing count; vertical faces never). */
 static int face_covers(const psimp_mesh *m, size_t f, double x, double y)
 {
@@ -476,6 +545,7 @@ int main(void)
     RUN(test_absorb_patch);
     RUN(test_allocation_failures);
     RUN(test_building_scanned_alone);
+    RUN(test_tile_cut);
     RUN(test_no_buildings);
     RUN(test_house_tree);
     RUN(test_class_error_patches);
