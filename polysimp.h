@@ -8619,6 +8619,16 @@ done:
 #define PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS 10
 /* Rectify passes at most: a pass's merges bring lines together that the next one can square. */
 #define PSIMP__SIMPLIFY_RECTIFY_PASSES 3
+/* Rebuilds of one rectify pass spent taking back lines it left out (see the retry below): each
+ * halves the pieces blamed for a spot, so this bounds the depth of the search per spot. */
+#define PSIMP__SIMPLIFY_RECTIFY_RETRIES 12
+/* Passes of the turned lines' own check before a rebuild: each turns back the lines that broke
+ * an element, which can break another next to it. */
+#define PSIMP__SIMPLIFY_RECTIFY_GUARD 8
+/* A pass with no valid rebuild of the whole partition is run on this many tiles a side, one
+ * after the other, the lines centred outside the tile frozen: a few tiles keep the added
+ * rebuilds few, enough to confine a spot that no lock mends. */
+#define PSIMP__SIMPLIFY_RECTIFY_TILES 3
 /* Lines of one frame, as the descent leaves them, lie within a degree or so of each other; two
  * nearby frames (blocks turned a little against each other) differ by more: a gap this fraction
  * of alpha_max between the directions of a group's lines splits it into two frames. */
@@ -8667,13 +8677,25 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  *   segments leaves out the lines defining that point; one the polish drags off again though left
  *   out, refitting it through its fused points, is frozen: the retries repeated it unchanged and
  *   the pass was dropped).
+ * - before each rebuild, a line turned on its own (merged with none) that inverts an edge of p,
+ *   turns a corner reflex or sends a vertex to infinity is turned back (the guard of the descent
+ *   on the turned lines): left turned, it crosses a near-parallel line left as it was, the other
+ *   side of a thin face, and the rebuild's spot there leaves out the lines around it;
+ * - once a rebuild is valid with lines left out, it is kept and up to retry_max more rebuilds
+ *   take them back: the left-out lines, in pieces joined by shared vertices, are all tried again;
+ *   a retry that fails halves the pieces blamed for its spots (lines through them or on the faces
+ *   around them, else all), tries the first halves with the rest and the second halves after; a
+ *   single line blamed stays out; a valid retry is kept and its pieces are in.
  * frz_on: the lines left out, and every vertex on them, are also frozen in the rebuild (no merge,
  * no refit: they come out as they went in). Without it, a spot no lock mends (its lines left as
  * they were, the polish still refits them) ends the retries and drops the whole pass.
+ * tiles > 1: only the lines whose segments are centred in tile `tile` of a tiles x tiles grid over
+ * the lines' centres may change; the others are frozen as with frz_on.
  * *changed: 1 when the partition changed, 0 when the frames were exact already, 2 when the pass
  * found no valid rebuild (nothing changed); turned lines and merges are added to st. */
 static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__simplify_params *pr,
-                                            psimp_simplify_stats *st, unsigned char *hold, int frz_on, int *changed)
+                                            psimp_simplify_stats *st, unsigned char *hold, int frz_on, int tile,
+                                            int tiles, int retry_max, int *changed)
 {
     psimp__simplify_work w;
     psimp__simplify_merge g;
@@ -8681,6 +8703,13 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL, *cfix = NULL;
     double *ang = NULL, *wt = NULL, *acc = NULL, *L0 = NULL, *P0 = NULL, *lim = NULL, *msum = NULL;
     unsigned char *turn = NULL, *lockl = NULL, *frzl = NULL, *frz1 = NULL, *frzv = NULL, *scrl = NULL, *scrv = NULL, *scrv2 = NULL, *lastl = NULL;
+    /* the retry: the kept rebuild (best, its flags, figures), its locks, the pieces of them under
+     * test (pc: piece of each line, its smallest line; pst: a piece's state) */
+    psimp_partition best;
+    unsigned char *best_hold = NULL, *acc_lock = NULL, *start_lock = NULL, *pst = NULL;
+    psimp_index *pc = NULL, *pcnt = NULL, *psec = NULL, *pnew = NULL;
+    size_t best_turned = 0, best_lm = 0, best_pm = 0, best_nl = 0;
+    int have_best = 0, retries = 0;
     size_t i, k, nl = 0, nv = 0, ns = p->segment_count, turned = 0;
     int attempt, exact = 0;
     psimp_result r;
@@ -8691,8 +8720,18 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     memset(&g, 0, sizeof(g));
     g.ctx = p->alloc_ctx;
     memset(&q, 0, sizeof(q));
+    memset(&best, 0, sizeof(best));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
     nl = w.nl; nv = w.nv;
+    best_hold = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    acc_lock = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    start_lock = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    pst = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
+    pc = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    pcnt = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    psec = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    pnew = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
+    if (!best_hold || !acc_lock || !start_lock || !pst || !pc || !pcnt || !psec || !pnew) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     par = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
     cl = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
     cnext = PSIMP__CAST(psimp_index *, psimp__alloc_array(p->alloc_ctx, nl + 1, sizeof(psimp_index)));
@@ -8738,6 +8777,28 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     }
     memcpy(L0, w.L, nl * 3 * sizeof(double));
     memcpy(P0, w.P, nv * 2 * sizeof(double));
+    if (tiles > 1) { /* only the lines centred in the tile may change: the others are frozen */
+        double bx0 = HUGE_VAL, by0 = HUGE_VAL, bx1 = -HUGE_VAL, by1 = -HUGE_VAL;
+        int tx = tile % tiles, ty = tile / tiles;
+        for (i = 0; i < nl; ++i) {
+            const double *m = w.M + 6 * i;
+            if (p->lines[i].is_boundary || !(m[5] > 0.0)) continue;
+            if (m[2] / m[5] < bx0) bx0 = m[2] / m[5];
+            if (m[2] / m[5] > bx1) bx1 = m[2] / m[5];
+            if (m[4] / m[5] < by0) by0 = m[4] / m[5];
+            if (m[4] / m[5] > by1) by1 = m[4] / m[5];
+        }
+        for (i = 0; i < nl; ++i) {
+            const double *m = w.M + 6 * i;
+            int cx, cy;
+            if (p->lines[i].is_boundary) continue;
+            cx = m[5] > 0.0 && bx1 > bx0 ? (int)floor((m[2] / m[5] - bx0) / (bx1 - bx0) * tiles) : 0;
+            cy = m[5] > 0.0 && by1 > by0 ? (int)floor((m[4] / m[5] - by0) / (by1 - by0) * tiles) : 0;
+            if (cx >= tiles) cx = tiles - 1;
+            if (cy >= tiles) cy = tiles - 1;
+            if (cx != tx || cy != ty) lockl[i] = frz1[i] = 1;
+        }
+    }
     /* the input's right angles stay (hold bit 2, as in the rounds): their lines anchor the frames
      * and never turn */
     if ((r = psimp__simplify_fix_directions(p, &w, hold)) != PSIMP_OK) goto done;
@@ -8798,9 +8859,15 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         t = acc[6 * i + 3] > 0.0 ? acc[6 * i + 4] : 0.25 * atan2(acc[6 * i + 1], acc[6 * i]);
         acc[6 * i + 4] = cos(t); acc[6 * i + 5] = sin(t);
     }
-    for (attempt = 0; attempt <= PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS; ++attempt) {
+    for (attempt = 0; have_best ? retries < retry_max : attempt <= PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS;
+         ++attempt) {
         size_t bad = 0, merged = 0;
         int again, pass, ch;
+        if (have_best) { /* a retry: the kept locks but the pieces under test */
+            ++retries;
+            for (i = 0; i < nl; ++i) lockl[i] = (unsigned char)(acc_lock[i] && !(pc[i] != PSIMP_NONE && pst[pc[i]] == 1));
+            memcpy(start_lock, lockl, nl);
+        }
         memcpy(w.L, L0, nl * 3 * sizeof(double));
         memcpy(w.P, P0, nv * 2 * sizeof(double));
         turned = 0;
@@ -8894,6 +8961,26 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                 again = 1;
             }
         } while (again);
+        /* a line turned on its own (merged with none) that inverts an edge, turns a corner reflex
+         * or sends a vertex to infinity, the lines as they are turned, is turned back (the merges
+         * collapse edges, so their lines are the rebuild's to judge), until none is */
+        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_GUARD; ++pass) {
+            size_t back = 0, v, h;
+            w.nm = 0;
+            for (v = 0; v < nv; ++v) (void)psimp__simplify_vertex_pos(p, &w, v);
+            for (h = 0; h < w.nelen; ++h) (void)psimp__simplify_check_len(p, &w, w.elen[h], pr->d_p);
+            for (h = 0; h < w.ncorner; ++h) (void)psimp__simplify_check_corner(p, &w, w.corner[h]);
+            for (k = 0; k < w.nm; ++k) {
+                psimp_index l = w.mlist[k];
+                w.mark[l] = 0;
+                if (!turn[l] || w.fixdir[l] || cnext[l] != l) continue;
+                turn[l] = 0;
+                memcpy(w.L + 3 * l, L0 + 3 * l, 3 * sizeof(double));
+                ++back;
+            }
+            w.nm = 0;
+            if (back == 0) break;
+        }
         for (i = 0, turned = 0, merged = 0; i < nl; ++i) {
             turned += turn[i] && memcmp(w.L + 3 * i, L0 + 3 * i, 2 * sizeof(double)) != 0;
             merged += turn[i] && psimp__simplify_find(cl, (psimp_index)i) != (psimp_index)i;
@@ -8966,25 +9053,83 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                     for (k = 0; k < q.lines[d[m]].segment_count; ++k)
                         lockl[segl[q.line_segments[q.lines[d[m]].segment_first + k]]] = 1;
             }
-            if (r == PSIMP_OK && far == 0) {
-                if (hold && g.carried_l) { /* the flags follow their lines */
-                    memset(hold, 0, nl);
-                    memcpy(hold, g.carried_l, q.line_count);
-                }
-                psimp__simplify_adopt(p, &q);
+            if (r == PSIMP_OK && far == 0) { /* kept, until a retry leaves out less */
+                size_t left = 0, pend = 0;
+                psimp__simplify_partition_release(&best);
+                best = q;
                 memset(&q, 0, sizeof(q));
-                st->squared_lines += turned;
-                st->line_merges += g.line_merges;
-                st->point_merges += g.point_merges;
-                *changed = 1;
-                break;
+                best_nl = best.line_count;
+                memset(best_hold, 0, nl + 1);
+                if (hold && g.carried_l) memcpy(best_hold, g.carried_l, best.line_count);
+                best_turned = turned; best_lm = g.line_merges; best_pm = g.point_merges;
+                memcpy(acc_lock, lockl, nl);
+                if (!have_best) { /* the pieces: lines left out, joined where they share a vertex */
+                    size_t a;
+                    for (i = 0; i < nl; ++i) {
+                        pc[i] = acc_lock[i] && !frz1[i] && !p->lines[i].is_boundary ? (psimp_index)i : PSIMP_NONE;
+                        pst[i] = 0;
+                    }
+                    for (i = 0; i < nv; ++i) {
+                        psimp_index first = PSIMP_NONE;
+                        for (a = w.vl_first[i]; a < w.vl_first[i + 1]; ++a) {
+                            psimp_index l = w.vl[a], ra, rb;
+                            if (pc[l] == PSIMP_NONE) continue;
+                            if (first == PSIMP_NONE) { first = l; continue; }
+                            ra = psimp__simplify_find(pc, first); rb = psimp__simplify_find(pc, l);
+                            if (ra != rb) pc[ra < rb ? rb : ra] = ra < rb ? ra : rb;
+                        }
+                    }
+                    for (i = 0; i < nl; ++i)
+                        if (pc[i] != PSIMP_NONE) { pc[i] = psimp__simplify_find(pc, (psimp_index)i); pst[pc[i]] = 1; }
+                    have_best = 1;
+                } else { /* the pieces tried are in: the waiting ones are tried next */
+                    for (i = 0; i < nl; ++i)
+                        if (pc[i] != PSIMP_NONE && pst[pc[i]] == 1) pc[i] = PSIMP_NONE;
+                    for (i = 0; i < nl; ++i)
+                        if (pc[i] != PSIMP_NONE && pst[pc[i]] == 2) pst[pc[i]] = 1;
+                }
+                for (i = 0; i < nl; ++i) { left += acc_lock[i]; pend += pc[i] != PSIMP_NONE; }
+                if (left == 0 || pend == 0) break;
+                continue;
             }
-            if (r != PSIMP_OK && bad == 0 && far == 0) { r = PSIMP_OK; break; } /* no spot to leave out */
+            if (!have_best && r != PSIMP_OK && bad == 0 && far == 0) { r = PSIMP_OK; break; } /* no spot to leave out */
             r = PSIMP_OK;
         }
         psimp__simplify_partition_release(&q);
         memset(&q, 0, sizeof(q));
-        if (bad > 0) { /* the lines through the spots, else the faces around them, else the frames
+        if (have_best) { /* a retry failed: each piece near its spots (all of them when none is) is
+                          * halved in line order, the first half tried next with the pieces not
+                          * blamed, the second half after; a single line stays out */
+            size_t blamed = 0, active = 0;
+            for (i = 0; i < nl; ++i) {
+                psimp_index c = pc[i];
+                if (c != PSIMP_NONE && pst[c] == 1 &&
+                    (lastl[i] || (scrl[i] && !start_lock[i]) || (lockl[i] && !start_lock[i])))
+                    pst[c] = 3;
+            }
+            for (i = 0; i < nl; ++i) blamed += pc[i] != PSIMP_NONE && pst[pc[i]] == 3;
+            for (i = 0; i < nl && blamed == 0; ++i)
+                if (pc[i] != PSIMP_NONE && pst[pc[i]] == 1) pst[pc[i]] = 3;
+            for (i = 0; i < nl; ++i) { pcnt[i] = 0; psec[i] = 0; }
+            for (i = 0; i < nl; ++i) if (pc[i] != PSIMP_NONE && pst[pc[i]] == 3) ++pcnt[pc[i]];
+            for (i = 0; i < nl; ++i) {
+                psimp_index c = pc[i];
+                if (c == PSIMP_NONE || pst[c] != 3) continue;
+                if (pcnt[c] == 1) { pc[i] = PSIMP_NONE; continue; } /* found: it stays out */
+                if (psec[c] == (pcnt[c] + 1) / 2) { pnew[c] = (psimp_index)i; pst[i] = 2; }
+                if (psec[c] >= (pcnt[c] + 1) / 2) pc[i] = pnew[c];
+                ++psec[c];
+            }
+            for (i = 0; i < nl; ++i) {
+                if (pc[i] != PSIMP_NONE && pst[pc[i]] == 3) pst[pc[i]] = 1;
+                active += pc[i] != PSIMP_NONE && pst[pc[i]] == 1;
+            }
+            for (i = 0; i < nl && active == 0; ++i)
+                if (pc[i] != PSIMP_NONE && pst[pc[i]] == 2) pst[pc[i]] = 1;
+            for (i = 0, active = 0; i < nl; ++i) active += pc[i] != PSIMP_NONE;
+            if (active == 0) break; /* every piece tried: the kept rebuild stands */
+        }
+        if (!have_best && bad > 0) { /* the lines through the spots, else the faces around them, else the frames
                         * of those lines, else a ring of faces more: whichever first leaves out more */
             size_t grew = 0;
             for (i = 0; i < nl; ++i) { grew += lastl[i] && !lockl[i]; lockl[i] = (unsigned char)(lockl[i] | lastl[i]); }
@@ -9007,9 +9152,30 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             if (grew == 0) break; /* nothing left to leave out: the pass changes nothing */
         }
     }
+    if (r == PSIMP_OK && have_best) { /* the kept rebuild: the flags follow their lines */
+        if (hold) {
+            memset(hold, 0, nl);
+            memcpy(hold, best_hold, best_nl);
+        }
+        psimp__simplify_adopt(p, &best);
+        memset(&best, 0, sizeof(best));
+        st->squared_lines += best_turned;
+        st->line_merges += best_lm;
+        st->point_merges += best_pm;
+        *changed = 1;
+    }
     if (r == PSIMP_OK && !*changed && !exact) *changed = 2;
 done:
     psimp__simplify_partition_release(&q);
+    psimp__simplify_partition_release(&best);
+    psimp__free(p->alloc_ctx, best_hold, nl + 1);
+    psimp__free(p->alloc_ctx, acc_lock, nl + 1);
+    psimp__free(p->alloc_ctx, start_lock, nl + 1);
+    psimp__free(p->alloc_ctx, pst, nl + 1);
+    psimp__free(p->alloc_ctx, pc, (nl + 1) * sizeof(psimp_index));
+    psimp__free(p->alloc_ctx, pcnt, (nl + 1) * sizeof(psimp_index));
+    psimp__free(p->alloc_ctx, psec, (nl + 1) * sizeof(psimp_index));
+    psimp__free(p->alloc_ctx, pnew, (nl + 1) * sizeof(psimp_index));
     psimp__simplify_merge_free(&g);
     psimp__free(p->alloc_ctx, par, (nl + 1) * sizeof(psimp_index));
     psimp__free(p->alloc_ctx, cl, (nl + 1) * sizeof(psimp_index));
@@ -9119,8 +9285,21 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         /* a pass that finds no valid rebuild is run once more with what it leaves out frozen:
          * freezing from the start leaves out more lines where the locks alone would do */
         for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch == 1 && r == PSIMP_OK; ++pass) {
-            r = psimp__simplify_rectify(p, &pr, &st, hold, 0, &ch);
-            if (r == PSIMP_OK && ch == 2) r = psimp__simplify_rectify(p, &pr, &st, hold, 1, &ch);
+            /* the first pass takes back what it left out where it can (later passes find the
+             * same spots again: their retries cost a rebuild each for little) */
+            int rm = pass == 0 ? PSIMP__SIMPLIFY_RECTIFY_RETRIES : 0, t, any = 0;
+            r = psimp__simplify_rectify(p, &pr, &st, hold, 0, 0, 1, rm, &ch);
+            if (r == PSIMP_OK && ch == 2) r = psimp__simplify_rectify(p, &pr, &st, hold, 1, 0, 1, rm, &ch);
+            if (r != PSIMP_OK || ch != 2) continue;
+            /* no valid rebuild of the whole: tile by tile, the rest frozen, so that a spot no
+             * lock mends costs its tile only */
+            for (t = 0; t < PSIMP__SIMPLIFY_RECTIFY_TILES * PSIMP__SIMPLIFY_RECTIFY_TILES && r == PSIMP_OK; ++t) {
+                r = psimp__simplify_rectify(p, &pr, &st, hold, 0, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
+                if (r == PSIMP_OK && ch == 2)
+                    r = psimp__simplify_rectify(p, &pr, &st, hold, 1, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
+                any |= ch == 1;
+            }
+            ch = any;
         }
     }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {

@@ -6,7 +6,8 @@
  * time of the smaller, peak at most 2 KB per polygon) and a dense old town of over-detected noisy
  * lines of about 70,000 polygons (scene_segs_oldtown, like a real airborne tile: at least 30%
  * fewer polygons in at most 4 s); and jittered, split, over-detected outlines of cities of 12,
- * 50 and 200 buildings with the issue 17 orthogonality figures (run_noisy).
+ * 50 and 200 buildings with the issue 17 orthogonality figures (run_noisy), then over twelve
+ * seeds of each size (run_noisy_seeds: the mean and the worst).
  * Prints per scene: segments, polygons and lines before and after, outer rounds, gradient steps,
  * edges of the input (one gradient step is linear in them), the median time of 3 runs (wall
  * and CPU ms: the machine is shared) and the peak memory.
@@ -133,6 +134,49 @@ static void run_noisy(int buildings, unsigned long long seed)
     free(g.s); free(truth.s);
 }
 
+/* The same figures over twelve cities of each size (seeds 1000 size index + 1 .. 11 and the one
+ * above): the mean and the worst share of exact pairs, the fewest lines removed, the least
+ * outline kept. */
+static void run_noisy_seeds(int buildings, int index)
+{
+    double sum = 0.0, worst = 1.0, fewest = 1.0, least = 1.0, ms = 0.0;
+    int s, runs = 0, invalid = 0;
+    for (s = 0; s < 12; ++s) {
+        scene_segs g, truth;
+        psimp_partition p;
+        size_t lines_in, lines_out, near, exact;
+        double kept, total, fr, c0;
+        unsigned long long seed = s == 0 ? (unsigned long long)(index + 1) : 1000ull * (unsigned long long)(index + 1) + (unsigned long long)s;
+        scene_segs_noisy_city(buildings, seed, 1.0, 0.03, &g, &truth);
+        if (psimp_kinetic_partition(g.s, (size_t)g.n, NULL, &p, NULL) != PSIMP_OK) {
+            free(g.s); free(truth.s);
+            continue;
+        }
+        lines_in = scene_inner_lines(&p);
+        c0 = (double)clock();
+        if (psimp_simplify(&p, NULL, NULL) != PSIMP_OK) invalid++;
+        ms += ((double)clock() - c0) * 1000.0 / CLOCKS_PER_SEC;
+        invalid += psimp_partition_check(&p, PSIMP_SIMPLIFY_TOLERANCE, NULL) != PSIMP_OK;
+        lines_out = scene_inner_lines(&p);
+        near = psimp_partition_count_orthogonal(&p, 5.0);
+        exact = psimp_partition_count_orthogonal(&p, 1e-4);
+        scene_outline_kept(&p, &truth, 0.5, 5.0, &kept, &total);
+        fr = (double)exact / (double)(near ? near : 1);
+        sum += fr;
+        if (fr < worst) worst = fr;
+        if (1.0 - (double)lines_out / (double)(lines_in ? lines_in : 1) < fewest)
+            fewest = 1.0 - (double)lines_out / (double)(lines_in ? lines_in : 1);
+        if (total > 0.0 && kept / total < least) least = kept / total;
+        ++runs;
+        psimp_partition_free(&p);
+        free(g.s); free(truth.s);
+    }
+    printf("noisy cities of %3d buildings, %d seeds: right angles exact %.1f%% on average, %.1f%% at worst | "
+           "lines at least %.1f%% fewer | outline kept at least %.1f%% | %d failed or invalid | %.0f ms cpu in all\n",
+           buildings, runs, 100.0 * sum / (runs ? runs : 1), 100.0 * worst, 100.0 * fewest, 100.0 * least, invalid, ms);
+    fflush(stdout);
+}
+
 int main(int argc, char **argv)
 {
     static const int sizes[] = {20, 85, 160, 1750, 125, 1250, 3600}, towns[] = {0, 0, 0, 0, 0, 0, 1};
@@ -146,6 +190,9 @@ int main(int argc, char **argv)
         run_noisy(12, 1);
         run_noisy(50, 2);
         run_noisy(200, 3);
+        run_noisy_seeds(12, 0);
+        run_noisy_seeds(50, 1);
+        run_noisy_seeds(200, 2);
     }
     return 0;
 }
