@@ -8618,7 +8618,7 @@ done:
  * they were (the set only grows, by a ring of faces every second time). */
 #define PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS 10
 /* Rectify passes at most: a pass's merges bring lines together that the next one can square. */
-#define PSIMP__SIMPLIFY_RECTIFY_PASSES 3
+#define PSIMP__SIMPLIFY_RECTIFY_PASSES 2
 /* Rebuilds of one rectify pass spent taking back lines it left out (see the retry below): each
  * halves the pieces blamed for a spot, so this bounds the depth of the search per spot. */
 #define PSIMP__SIMPLIFY_RECTIFY_RETRIES 12
