@@ -10969,7 +10969,7 @@ PSIMP__LAZ_INLINE void psimp__laz_norm(psimp__laz_ac *a)
          * totals within 2^15 and 2^13), and shifting both by whole bytes keeps value < length. */
         unsigned s = (unsigned)__builtin_clz(a->length) & 24u; /* bits to read: 0, 8, 16 or 24 */
         uint32_t b = ((uint32_t)a->p[0] << 24) | ((uint32_t)a->p[1] << 16) | ((uint32_t)a->p[2] << 8) | a->p[3];
-        a->value = (uint32_t)((((uint64_t)a->value << 32) | b) >> (32 - s));
+        a->value = (uint32_t)(((((uint64_t)a->value << 32) | b) << s) >> 32);
         a->length <<= s;
         a->p += s >> 3;
         return;
@@ -11030,16 +11030,23 @@ PSIMP__LAZ_INLINE unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *
  * (lo | PSIMP__LAZ_SEARCH, then the last symbol in d0). */
 #define PSIMP__LAZ_END 0xFFFFu    /* above every distribution value and every quotient of a decode */
 #define PSIMP__LAZ_SEARCH 0x8000u /* above every symbol index */
+/* A model tries its most frequent symbol first when that symbol holds at least NUM/DEN of the
+ * counts: a guess that fails costs a mispredicted branch, one that holds a division. */
+#define PSIMP__LAZ_LIKELY_NUM 3u
+#define PSIMP__LAZ_LIKELY_DEN 4u
 typedef struct psimp__laz_slot { uint16_t lo, d0, d1, d2; } psimp__laz_slot;
 typedef struct psimp__laz_model {
-    psimp__laz_slot *slot; /* one block: slot[tsize + 1], then dc, then the scratch tab */
-    uint16_t *dc, *tab;    /* dc[2k] the distribution, dc[2k + 1] the count of symbol k, 2n + 4 in all; tab[tsize + 1] */
+    psimp__laz_slot *slot; /* one block: slot[tsize + 1], then dc */
+    uint16_t *dc;          /* dc[2k] the distribution, dc[2k + 1] the count of symbol k, 2n + 4 in all */
     uint32_t n, tshift, tsize, total, cycle, until, gen;
+    /* the likely symbol (see PSIMP__LAZ_LIKELY) and its distribution values; fast: it is likely enough */
+    uint32_t fsym, fast;
+    uint16_t f0, f1;
 } psimp__laz_model;
 
 static size_t psimp__laz_model_bytes(const psimp__laz_model *m)
 {
-    return (2 * (size_t)m->n + 4) * sizeof(uint16_t) + (m->tsize ? (m->tsize + 1) * (sizeof(psimp__laz_slot) + sizeof(uint16_t)) : 0);
+    return (2 * (size_t)m->n + 4) * sizeof(uint16_t) + (m->tsize ? (m->tsize + 1) * sizeof(psimp__laz_slot) : 0);
 }
 static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint32_t n)
 {
@@ -11059,7 +11066,6 @@ static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint3
         b += (m->tsize + 1) * sizeof(psimp__laz_slot);
     }
     m->dc = PSIMP__CAST(uint16_t *, (void *)b);
-    m->tab = m->tsize ? m->dc + 2 * (size_t)n + 4 : NULL;
     m->dc[2 * n] = m->dc[2 * n + 2] = PSIMP__LAZ_END;
     m->dc[2 * n + 1] = m->dc[2 * n + 3] = 0;
     return PSIMP_OK;
@@ -11068,40 +11074,52 @@ static void psimp__laz_model_free(void *ctx, psimp__laz_model *m)
 {
     void *b = m->slot ? (void *)m->slot : (void *)m->dc;
     if (m->dc) psimp__free(ctx, b, psimp__laz_model_bytes(m));
-    m->dc = NULL; m->slot = NULL; m->tab = NULL;
+    m->dc = NULL; m->slot = NULL;
 }
-/* The slices from the distribution: tab[t] first counts the symbols (other than 0) that start in
- * slice t; running sums then give each slice's first and last symbol. */
+/* The slices from the distribution, walking the symbols once: a slice where no symbol starts
+ * repeats the one before it, so runs of them take one store each. */
 static void psimp__laz_model_slots(psimp__laz_model *m)
 {
     const uint16_t *dc = m->dc;
-    uint16_t *h = m->tab;
-    uint32_t k, t, lo = 0, sh = m->tshift;
-    memset(h, 0, (m->tsize + 1) * sizeof(uint16_t));
-    for (k = 1; k < m->n; ++k) h[dc[2 * k] >> sh]++;
-    for (t = 0; t <= m->tsize; ++t) {
-        uint32_t hi = lo + h[t];
-        psimp__laz_slot *e = &m->slot[t];
+    psimp__laz_slot *e = m->slot, run;
+    uint32_t k = 1, t = 0, lo, hi, sh = m->tshift, end;
+    /* the end mark dc[2n] starts in no slice (its slice is past tsize): it stops both scans */
+    while (t <= m->tsize) {
+        lo = k - 1; /* the symbols from 1 that start before slice t: lo is the one holding its start */
+        while ((uint32_t)(dc[2 * k] >> sh) == t) ++k;
+        hi = k - 1;
         if (hi - lo <= 1) {
-            e->lo = (uint16_t)lo;
-            e->d0 = dc[2 * lo]; e->d1 = dc[2 * lo + 2]; e->d2 = dc[2 * lo + 4];
+            e[t].lo = (uint16_t)lo;
+            e[t].d0 = dc[2 * lo]; e[t].d1 = dc[2 * lo + 2]; e[t].d2 = dc[2 * lo + 4];
         } else {
-            e->lo = (uint16_t)(lo | PSIMP__LAZ_SEARCH);
-            e->d0 = (uint16_t)hi; e->d1 = e->d2 = 0;
+            e[t].lo = (uint16_t)(lo | PSIMP__LAZ_SEARCH);
+            e[t].d0 = (uint16_t)hi; e[t].d1 = e[t].d2 = 0;
         }
-        lo = hi;
+        /* slices up to the next symbol's start hold symbol hi alone (or hi and hi + 1) */
+        end = (uint32_t)(dc[2 * k] >> sh);
+        if (end > m->tsize) end = m->tsize + 1;
+        run.lo = (uint16_t)hi; run.d0 = dc[2 * hi]; run.d1 = dc[2 * hi + 2]; run.d2 = dc[2 * hi + 4];
+        for (++t; t < end; ++t) e[t] = run;
     }
 }
 static void psimp__laz_model_update(psimp__laz_model *m)
 {
-    uint32_t k, sum = 0, scale;
+    uint32_t k, sum = 0, scale, best = 0, bc = 0;
     uint16_t *dc = m->dc;
     if ((m->total += m->cycle) > (1u << PSIMP__LAZ_DM_SHIFT)) {
         m->total = 0;
         for (k = 0; k < m->n; ++k) m->total += (dc[2 * k + 1] = (uint16_t)((dc[2 * k + 1] + 1u) >> 1));
     }
     scale = 0x80000000u / m->total;
-    for (k = 0; k < m->n; ++k) { dc[2 * k] = (uint16_t)((scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT)); sum += dc[2 * k + 1]; }
+    for (k = 0; k < m->n; ++k) {
+        dc[2 * k] = (uint16_t)((scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT));
+        if (dc[2 * k + 1] > bc) { bc = dc[2 * k + 1]; best = k; }
+        sum += dc[2 * k + 1];
+    }
+    m->fsym = best;
+    m->f0 = dc[2 * best];
+    m->f1 = dc[2 * best + 2]; /* PSIMP__LAZ_END for the last symbol */
+    m->fast = bc * PSIMP__LAZ_LIKELY_DEN >= m->total * PSIMP__LAZ_LIKELY_NUM;
     if (m->tsize) psimp__laz_model_slots(m);
     m->cycle = (5 * m->cycle) >> 2;
     k = (m->n + 6) << 3;
@@ -11122,6 +11140,15 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
     uint32_t n, sym, x, y = a->length;
     const uint16_t *dc = m->dc;
     a->length >>= PSIMP__LAZ_DM_SHIFT;
+    if (m->fast) {
+        /* the likely symbol's interval from the length alone: when the value falls inside it, the
+         * next step waits on neither the division nor the slot (both only confirm the guess) */
+        uint32_t xl = m->f0 * a->length, xh = m->f1 != PSIMP__LAZ_END ? m->f1 * a->length : y;
+        if (a->value - xl < xh - xl) {
+            sym = m->fsym; x = xl; y = xh;
+            goto found;
+        }
+    }
     if (m->slot) {
         /* value < length (every step keeps it, whatever the bytes) and length >= 2^24 keep dv below
          * 2^15 + 2^6, so t is at most tsize (tshift is at least 7): no clamp on this path */
@@ -11154,6 +11181,7 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
             else { sym = k; x = z; }
         } while ((k = (sym + n) >> 1) != sym);
     }
+found:
     a->value -= x;
     a->length = y - x;
     psimp__laz_norm(a);
