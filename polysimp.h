@@ -11688,6 +11688,9 @@ static void *psimp__laz_state(void *ctx, size_t n)
 #define PSIMP__LAZ_GPS3_FULL (PSIMP__LAZ_GPS_MULTI - PSIMP__LAZ_GPS_MINUS + 1)
 #define PSIMP__LAZ_GPS3_TOTAL (PSIMP__LAZ_GPS_MULTI - PSIMP__LAZ_GPS_MINUS + 5)
 #define PSIMP__LAZ_P14_LAYERS 9
+/* Layered chunks decode in blocks of this many points, each item's layers over the whole block in
+ * turn: a block's records stay in the first level cache. */
+#define PSIMP__LAZ_BLOCK 256
 enum { PSIMP__LAZ_L_XY, PSIMP__LAZ_L_Z, PSIMP__LAZ_L_CLASS, PSIMP__LAZ_L_FLAGS, PSIMP__LAZ_L_INT, PSIMP__LAZ_L_ANGLE,
        PSIMP__LAZ_L_USER, PSIMP__LAZ_L_PSID, PSIMP__LAZ_L_GPS };
 
@@ -12430,23 +12433,39 @@ static psimp_result psimp__laz14_start(psimp__laz *z, const unsigned char *rec)
     }
     return PSIMP_OK;
 }
-/* Decodes the next record of a layered chunk into rec. */
-static psimp_result psimp__laz14_next(psimp__laz *z, unsigned char *rec)
+/* Decodes the next nb records of a layered chunk into blk (nb records one after the other), prev
+ * holding the record before them; ks: nb bytes of scratch. The items take turns over the block
+ * (point14 first: it gives each point's scanner channel), each layer a loop of its own. *got:
+ * the records decoded, fewer than nb when the x y layer went bad (its last one is then the point
+ * that found it). */
+static psimp_result psimp__laz14_block(psimp__laz *z, unsigned char *blk, size_t nb, size_t reclen, const unsigned char *prev,
+                                       unsigned char *ks, size_t *got)
 {
-    unsigned i, k;
-    psimp_result r = psimp__laz_p14_read(z->ctx, z->p14, z->lay, z->lon, rec);
-    if (r) return r;
-    k = z->p14->cur;
-    for (i = 1; i < z->nitems && !r; ++i) {
-        unsigned char *q = rec + z->off[i];
-        unsigned b = z->lbase[i];
-        switch (z->type[i]) {
-        case PSIMP__LAZ_RGB14: case PSIMP__LAZ_RGBNIR14: r = psimp__laz_rgb14_read(z->ctx, z->rgb14, k, z->lay + b, z->lon + b, q); break;
-        case PSIMP__LAZ_BYTE14: r = psimp__laz_byte14_read(z->ctx, z->byt14, k, z->lay + b, z->lon + b, q); break;
-        default: r = psimp__laz_wp14_read(z->ctx, z->wp14, k, z->lay + b, z->lon + b, q); break;
-        }
+    size_t q, cnt = nb;
+    unsigned i;
+    psimp_result r = PSIMP_OK;
+    for (q = 0; q < nb; ++q) {
+        if ((r = psimp__laz_p14_read(z->ctx, z->p14, z->lay, z->lon, blk + q * reclen)) != PSIMP_OK) return r;
+        ks[q] = (unsigned char)z->p14->cur;
+        if (z->lay[PSIMP__LAZ_L_XY].bad) { cnt = q + 1; break; }
     }
-    return r;
+    *got = cnt;
+    for (i = 1; i < z->nitems; ++i) {
+        unsigned b = z->lbase[i], t = z->type[i];
+        unsigned char *q0 = blk + z->off[i];
+        for (q = 0; q < cnt && !r; ++q) {
+            unsigned char *it = q0 + q * reclen;
+            if (t == PSIMP__LAZ_RGB14 || t == PSIMP__LAZ_RGBNIR14) r = psimp__laz_rgb14_read(z->ctx, z->rgb14, ks[q], z->lay + b, z->lon + b, it);
+            else if (t == PSIMP__LAZ_BYTE14) r = psimp__laz_byte14_read(z->ctx, z->byt14, ks[q], z->lay + b, z->lon + b, it);
+            else {
+                /* an empty layer leaves the bytes of the record before */
+                if (!z->lon[b]) memcpy(it, q ? it - reclen : prev + z->off[i], 29);
+                r = psimp__laz_wp14_read(z->ctx, z->wp14, ks[q], z->lay + b, z->lon + b, it);
+            }
+        }
+        if (r) return r;
+    }
+    return PSIMP_OK;
 }
 
 /* Moves the read position to absolute offset off (the chunk table sits after the chunks). */
@@ -12473,7 +12492,7 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
     size_t total = s->total, data = li->offset, first = data + 8, table, nch, i, avail, at, done = 0, count;
     uint64_t t64;
     uint64_t *sizes = NULL, *pts = NULL;
-    unsigned char *rec = NULL;
+    unsigned char *rec = NULL, *blk = NULL, *ks = NULL;
     int variable = z->chunk_size == 0xFFFFFFFFu, full;
     psimp_result r = PSIMP_OK;
     if (total == SIZE_MAX) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, data, "LAZ: the input must be seekable (size unknown)");
@@ -12506,6 +12525,11 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
     sizes = PSIMP__CAST(uint64_t *, psimp__alloc_array(z->ctx, nch ? nch : 1, sizeof(uint64_t)));
     if (variable) pts = PSIMP__CAST(uint64_t *, psimp__alloc_array(z->ctx, nch ? nch : 1, sizeof(uint64_t)));
     rec = PSIMP__CAST(unsigned char *, psimp__alloc(z->ctx, li->reclen));
+    if (z->layered) {
+        blk = PSIMP__CAST(unsigned char *, psimp__alloc_array(z->ctx, PSIMP__LAZ_BLOCK, li->reclen));
+        ks = PSIMP__CAST(unsigned char *, psimp__alloc(z->ctx, PSIMP__LAZ_BLOCK));
+        if (!blk || !ks) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    }
     if (!sizes || (variable && !pts) || !rec) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     if (nch) { /* the table: sizes (and counts) through a 32-bit integer compressor, each predicted by the last */
         psimp__laz_ic ic;
@@ -12556,10 +12580,15 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
             if ((r = psimp__laz14_chunk_init(z, rec, p + li->reclen, bytes - li->reclen, n, !full, at + li->reclen, diag)) != PSIMP_OK)
                 goto done;
             if ((r = visit(user, rec)) != PSIMP_OK) goto done;
-            for (j = 1; j < n; ++j) {
-                if ((r = psimp__laz14_next(z, rec)) != PSIMP_OK) goto done;
+            for (j = 1; j < n;) {
+                size_t nb = n - j < PSIMP__LAZ_BLOCK ? n - j : PSIMP__LAZ_BLOCK, got, q;
+                if ((r = psimp__laz14_block(z, blk, nb, li->reclen, rec, ks, &got)) != PSIMP_OK) goto done;
+                for (q = 0; q < got; ++q, ++j) {
+                    if (q + 1 == got && z->lay[PSIMP__LAZ_L_XY].bad) break;
+                    if ((r = visit(user, blk + q * li->reclen)) != PSIMP_OK) goto done;
+                }
                 if (z->lay[PSIMP__LAZ_L_XY].bad) break;
-                if ((r = visit(user, rec)) != PSIMP_OK) goto done;
+                memcpy(rec, blk + (got - 1) * li->reclen, li->reclen);
             }
             for (k = 0; k < z->nlay; ++k) {
                 const psimp__laz_ac *a = &z->lay[k];
@@ -12603,6 +12632,8 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
         r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, table, "LAZ byte %z: the chunk table holds %z of the header's %z points", table, done, count);
 done:
     psimp__free(z->ctx, rec, li->reclen);
+    if (blk) psimp__free(z->ctx, blk, (size_t)PSIMP__LAZ_BLOCK * li->reclen);
+    if (ks) psimp__free(z->ctx, ks, PSIMP__LAZ_BLOCK);
     psimp__free(z->ctx, sizes, (nch ? nch : 1) * sizeof(uint64_t));
     if (pts) psimp__free(z->ctx, pts, (nch ? nch : 1) * sizeof(uint64_t));
     return r;
