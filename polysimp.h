@@ -11843,22 +11843,32 @@ PSIMP__LAZ_INLINE void psimp__laz_gps3_read(psimp__laz_ac *a, psimp__laz_gps *s)
     }
     a->bad = 1;
 }
-/* lay: the chunk's layers (point14's nine first), on[k]: layer k is not empty. */
-/* The coders live in locals while they decode (registers, not memory the record's bytes may alias):
- * the xy layer's for the point, the others' for their field. */
-PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s, psimp__laz_ac *lay, const unsigned char *on, unsigned char *item)
+/* What point14's first layer tells its other layers about a point: the context (PSIMP__LAZ_P14_NEW
+ * added when the point started it), the changed bits, return number | number of returns << 4 and
+ * the z corrector's context. */
+typedef struct psimp__laz_p14i { unsigned char k, cv, nr, kz; } psimp__laz_p14i;
+#define PSIMP__LAZ_P14_NEW 4u
+/* The first layer (returns, x, y) of a point into item (bytes 0-7 and 14) and *pi. lay: the
+ * chunk's layers (point14's nine first). A context started here copies the whole last record of
+ * the one before; the later layers, run over the block after this one, copy their own fields
+ * again from the record before (psimp__laz_p14_rest), which is complete by then. The coder lives
+ * in a local while it decodes (registers, not memory the record's bytes may alias). */
+PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_xy(void *ctx, psimp__laz_p14 *s, psimp__laz_ac *lay, unsigned char *item, psimp__laz_p14i *pi)
 {
-    psimp__laz_ac ax = lay[PSIMP__LAZ_L_XY], al, *a = &ax;
+    psimp__laz_ac ax = lay[PSIMP__LAZ_L_XY], *a = &ax;
     psimp__laz_p14c *c = s->c[s->cur];
     psimp__laz_model *mm;
     unsigned char *l = c->last;
-    unsigned lr = l[14] & 15u, ln = l[14] >> 4, cv, n, r, m, lv, cpr, gc, i;
+    unsigned lr = l[14] & 15u, ln = l[14] >> 4, cv, n, r, m, gc, i, knew = 0;
     uint32_t d, kb;
     cv = psimp__laz_sym(a, &c->changed[(lr == 1) + (lr >= ln ? 2u : 0u) + (c->gps_change ? 4u : 0u)]);
     if (cv & 64u) { /* another scanner channel: cur + 1, 2 or 3 (mod 4) */
         unsigned k = (s->cur + psimp__laz_sym(a, &c->scanner) + 1) & 3u;
         psimp_result res;
-        if (!(s->used & (1u << k)) && (res = psimp__laz_p14_start(ctx, s, k, l)) != PSIMP_OK) { lay[PSIMP__LAZ_L_XY] = ax; return res; }
+        if (!(s->used & (1u << k))) {
+            if ((res = psimp__laz_p14_start(ctx, s, k, l)) != PSIMP_OK) { lay[PSIMP__LAZ_L_XY] = ax; return res; }
+            knew = PSIMP__LAZ_P14_NEW;
+        }
         s->cur = k;
         c = s->c[k];
         l = c->last;
@@ -11882,8 +11892,7 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s,
         break;
     }
     l[14] = (unsigned char)(r | (n << 4));
-    m = psimp__laz_rmap14[n][r]; lv = psimp__laz_rlevel14[n][r];
-    cpr = (r == 1) + (r >= n ? 2u : 0u);
+    m = psimp__laz_rmap14[n][r];
     i = (m << 1) | gc;
     d = psimp__laz_ic_dec(a, &c->ic_dx, (uint32_t)c->mx[i].v[2], n == 1);
     psimp__laz_put32(l, psimp__io_le32(l) + d);
@@ -11893,10 +11902,39 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s,
     psimp__laz_put32(l + 4, psimp__io_le32(l + 4) + d);
     psimp__laz_med5_add(&c->my[i], psimp__laz_i32(d));
     lay[PSIMP__LAZ_L_XY] = ax;
+    kb = (c->ic_dx.k + c->ic_dy.k) / 2;
+    pi->k = (unsigned char)(s->cur | knew);
+    pi->cv = (unsigned char)cv;
+    pi->nr = l[14];
+    pi->kz = (unsigned char)((n == 1) + (kb < 18 ? kb & ~1u : 18));
+    memcpy(item, l, 8);
+    item[14] = l[14];
+    c->gps_change = (int)gc;
+    return PSIMP_OK;
+}
+/* point14's other layers (z, classification, flags, intensity, scan angle, user data, point source,
+ * gps time) of a point into item (bytes 8-13 and 15-29), after the first layer gave *pi; prev:
+ * the record before (complete). on[k]: layer k is not empty. */
+PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_rest(void *ctx, psimp__laz_p14 *s, psimp__laz_ac *lay, const unsigned char *on,
+                                                   const psimp__laz_p14i *pi, const unsigned char *prev, unsigned char *item)
+{
+    unsigned k = pi->k & 3u, cv = pi->cv, n = pi->nr >> 4, r = pi->nr & 15u, lv, cpr, gc = (cv >> 4) & 1u, i;
+    psimp__laz_p14c *c = s->c[k];
+    psimp__laz_model *mm;
+    unsigned char *l = c->last;
+    psimp__laz_ac al;
+    if (pi->k & PSIMP__LAZ_P14_NEW) { /* the fields of these layers as psimp__laz_p14_start takes them */
+        for (i = 0; i < 8; ++i) { c->lz[i] = psimp__io_le32(prev + 8); c->lint[i] = (uint16_t)psimp__laz_le16(prev + 12); }
+        c->gps.lt[0] = psimp__io_le64(prev + 22);
+        memcpy(l + 8, prev + 8, 6);
+        l[15] = (unsigned char)((prev[15] & 0xCFu) | (k << 4));
+        memcpy(l + 16, prev + 16, 14);
+    }
+    lv = psimp__laz_rlevel14[n][r];
+    cpr = (r == 1) + (r >= n ? 2u : 0u);
     if (on[PSIMP__LAZ_L_Z]) {
         al = lay[PSIMP__LAZ_L_Z];
-        kb = (c->ic_dx.k + c->ic_dy.k) / 2;
-        c->lz[lv] = psimp__laz_ic_dec(&al, &c->ic_z, c->lz[lv], (n == 1) + (kb < 18 ? kb & ~1u : 18));
+        c->lz[lv] = psimp__laz_ic_dec(&al, &c->ic_z, c->lz[lv], pi->kz);
         psimp__laz_put32(l + 8, c->lz[lv]);
         lay[PSIMP__LAZ_L_Z] = al;
     }
@@ -11943,8 +11981,8 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s,
         lay[PSIMP__LAZ_L_GPS] = al;
         psimp__laz_put64(l + 22, c->gps.lt[c->gps.last]);
     }
-    memcpy(item, l, 30);
-    c->gps_change = (int)gc;
+    memcpy(item + 8, l + 8, 6);
+    memcpy(item + 15, l + 15, 15);
     return PSIMP_OK;
 }
 
@@ -11999,7 +12037,7 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_rgb14_read(void *ctx, psimp__laz_rgb14
     }
     c = s->c[k];
     if (on[0]) {
-        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_read */
+        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_xy */
         psimp__laz_rgb_dec(&a, &c->used, c->d, l, item);
         lay[0] = a;
     } else { psimp__laz_put16(item, l[0]); psimp__laz_put16(item + 2, l[1]); psimp__laz_put16(item + 4, l[2]); }
@@ -12126,7 +12164,7 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_wp14_read(void *ctx, psimp__laz_wp14 *
         s->cur = k;
     }
     if (on[0]) {
-        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_read */
+        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_xy */
         psimp__laz_wp_dec(&a, s->c[k], l, item);
         lay[0] = a;
     }
@@ -12434,33 +12472,37 @@ static psimp_result psimp__laz14_start(psimp__laz *z, const unsigned char *rec)
     return PSIMP_OK;
 }
 /* Decodes the next nb records of a layered chunk into blk (nb records one after the other), prev
- * holding the record before them; ks: nb bytes of scratch. The items take turns over the block
- * (point14 first: it gives each point's scanner channel), each layer a loop of its own. *got:
+ * holding the record before them; pi: room for nb. The layers take turns over the block (point14's
+ * first: it gives each point's scanner channel), the items' each in a loop of their own. *got:
  * the records decoded, fewer than nb when the x y layer went bad (its last one is then the point
  * that found it). */
 static psimp_result psimp__laz14_block(psimp__laz *z, unsigned char *blk, size_t nb, size_t reclen, const unsigned char *prev,
-                                       unsigned char *ks, size_t *got)
+                                       psimp__laz_p14i *pi, size_t *got)
 {
     size_t q, cnt = nb;
     unsigned i;
     psimp_result r = PSIMP_OK;
     for (q = 0; q < nb; ++q) {
-        if ((r = psimp__laz_p14_read(z->ctx, z->p14, z->lay, z->lon, blk + q * reclen)) != PSIMP_OK) return r;
-        ks[q] = (unsigned char)z->p14->cur;
+        if ((r = psimp__laz_p14_xy(z->ctx, z->p14, z->lay, blk + q * reclen, &pi[q])) != PSIMP_OK) return r;
         if (z->lay[PSIMP__LAZ_L_XY].bad) { cnt = q + 1; break; }
     }
     *got = cnt;
+    for (q = 0; q < cnt; ++q) {
+        unsigned char *it = blk + q * reclen;
+        if ((r = psimp__laz_p14_rest(z->ctx, z->p14, z->lay, z->lon, &pi[q], q ? it - reclen : prev, it)) != PSIMP_OK) return r;
+    }
     for (i = 1; i < z->nitems; ++i) {
         unsigned b = z->lbase[i], t = z->type[i];
         unsigned char *q0 = blk + z->off[i];
         for (q = 0; q < cnt && !r; ++q) {
             unsigned char *it = q0 + q * reclen;
-            if (t == PSIMP__LAZ_RGB14 || t == PSIMP__LAZ_RGBNIR14) r = psimp__laz_rgb14_read(z->ctx, z->rgb14, ks[q], z->lay + b, z->lon + b, it);
-            else if (t == PSIMP__LAZ_BYTE14) r = psimp__laz_byte14_read(z->ctx, z->byt14, ks[q], z->lay + b, z->lon + b, it);
+            unsigned k = pi[q].k & 3u;
+            if (t == PSIMP__LAZ_RGB14 || t == PSIMP__LAZ_RGBNIR14) r = psimp__laz_rgb14_read(z->ctx, z->rgb14, k, z->lay + b, z->lon + b, it);
+            else if (t == PSIMP__LAZ_BYTE14) r = psimp__laz_byte14_read(z->ctx, z->byt14, k, z->lay + b, z->lon + b, it);
             else {
                 /* an empty layer leaves the bytes of the record before */
                 if (!z->lon[b]) memcpy(it, q ? it - reclen : prev + z->off[i], 29);
-                r = psimp__laz_wp14_read(z->ctx, z->wp14, ks[q], z->lay + b, z->lon + b, it);
+                r = psimp__laz_wp14_read(z->ctx, z->wp14, k, z->lay + b, z->lon + b, it);
             }
         }
         if (r) return r;
@@ -12492,7 +12534,8 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
     size_t total = s->total, data = li->offset, first = data + 8, table, nch, i, avail, at, done = 0, count;
     uint64_t t64;
     uint64_t *sizes = NULL, *pts = NULL;
-    unsigned char *rec = NULL, *blk = NULL, *ks = NULL;
+    unsigned char *rec = NULL, *blk = NULL;
+    psimp__laz_p14i *pi = NULL;
     int variable = z->chunk_size == 0xFFFFFFFFu, full;
     psimp_result r = PSIMP_OK;
     if (total == SIZE_MAX) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, data, "LAZ: the input must be seekable (size unknown)");
@@ -12527,8 +12570,8 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
     rec = PSIMP__CAST(unsigned char *, psimp__alloc(z->ctx, li->reclen));
     if (z->layered) {
         blk = PSIMP__CAST(unsigned char *, psimp__alloc_array(z->ctx, PSIMP__LAZ_BLOCK, li->reclen));
-        ks = PSIMP__CAST(unsigned char *, psimp__alloc(z->ctx, PSIMP__LAZ_BLOCK));
-        if (!blk || !ks) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        pi = PSIMP__CAST(psimp__laz_p14i *, psimp__alloc_array(z->ctx, PSIMP__LAZ_BLOCK, sizeof(psimp__laz_p14i)));
+        if (!blk || !pi) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     }
     if (!sizes || (variable && !pts) || !rec) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     if (nch) { /* the table: sizes (and counts) through a 32-bit integer compressor, each predicted by the last */
@@ -12582,7 +12625,7 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
             if ((r = visit(user, rec)) != PSIMP_OK) goto done;
             for (j = 1; j < n;) {
                 size_t nb = n - j < PSIMP__LAZ_BLOCK ? n - j : PSIMP__LAZ_BLOCK, got, q;
-                if ((r = psimp__laz14_block(z, blk, nb, li->reclen, rec, ks, &got)) != PSIMP_OK) goto done;
+                if ((r = psimp__laz14_block(z, blk, nb, li->reclen, rec, pi, &got)) != PSIMP_OK) goto done;
                 for (q = 0; q < got; ++q, ++j) {
                     if (q + 1 == got && z->lay[PSIMP__LAZ_L_XY].bad) break;
                     if ((r = visit(user, blk + q * li->reclen)) != PSIMP_OK) goto done;
@@ -12633,7 +12676,7 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
 done:
     psimp__free(z->ctx, rec, li->reclen);
     if (blk) psimp__free(z->ctx, blk, (size_t)PSIMP__LAZ_BLOCK * li->reclen);
-    if (ks) psimp__free(z->ctx, ks, PSIMP__LAZ_BLOCK);
+    if (pi) psimp__free(z->ctx, pi, PSIMP__LAZ_BLOCK * sizeof(psimp__laz_p14i));
     psimp__free(z->ctx, sizes, (nch ? nch : 1) * sizeof(uint64_t));
     if (pts) psimp__free(z->ctx, pts, (nch ? nch : 1) * sizeof(uint64_t));
     return r;
