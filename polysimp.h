@@ -11035,8 +11035,9 @@ PSIMP__LAZ_INLINE unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *
 #define PSIMP__LAZ_LIKELY_NUM 3u
 #define PSIMP__LAZ_LIKELY_DEN 4u
 typedef struct psimp__laz_slot { uint16_t lo, d0, d1, d2; } psimp__laz_slot;
+#define PSIMP__LAZ_SLOT_PAD 4 /* slots past the last, written and never read (psimp__laz_model_slots) */
 typedef struct psimp__laz_model {
-    psimp__laz_slot *slot; /* one block: slot[tsize + 1], then dc */
+    psimp__laz_slot *slot; /* one block: slot[tsize + 1 + PSIMP__LAZ_SLOT_PAD], then dc */
     uint16_t *dc;          /* dc[2k] the distribution, dc[2k + 1] the count of symbol k, 2n + 4 in all */
     uint32_t n, tshift, tsize, total, cycle, until, gen;
     /* the likely symbol (see PSIMP__LAZ_LIKELY) and its distribution values; fast: it is likely enough */
@@ -11046,7 +11047,7 @@ typedef struct psimp__laz_model {
 
 static size_t psimp__laz_model_bytes(const psimp__laz_model *m)
 {
-    return (2 * (size_t)m->n + 4) * sizeof(uint16_t) + (m->tsize ? (m->tsize + 1) * sizeof(psimp__laz_slot) : 0);
+    return (2 * (size_t)m->n + 4) * sizeof(uint16_t) + (m->tsize ? (m->tsize + 1 + PSIMP__LAZ_SLOT_PAD) * sizeof(psimp__laz_slot) : 0);
 }
 static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint32_t n)
 {
@@ -11063,7 +11064,7 @@ static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint3
     if (!b) return PSIMP_ERR_OUT_OF_MEMORY;
     if (m->tsize) { /* the slots first: the block's alignment is theirs */
         m->slot = PSIMP__CAST(psimp__laz_slot *, (void *)b);
-        b += (m->tsize + 1) * sizeof(psimp__laz_slot);
+        b += (m->tsize + 1 + PSIMP__LAZ_SLOT_PAD) * sizeof(psimp__laz_slot);
     }
     m->dc = PSIMP__CAST(uint16_t *, (void *)b);
     m->dc[2 * n] = m->dc[2 * n + 2] = PSIMP__LAZ_END;
@@ -11099,7 +11100,11 @@ static void psimp__laz_model_slots(psimp__laz_model *m)
         end = (uint32_t)(dc[2 * k] >> sh);
         if (end > m->tsize) end = m->tsize + 1;
         run.lo = (uint16_t)hi; run.d0 = dc[2 * hi]; run.d1 = dc[2 * hi + 2]; run.d2 = dc[2 * hi + 4];
-        for (++t; t < end; ++t) e[t] = run;
+        /* most runs are short: the first slots unconditionally (the ones past the run are written
+         * again later, or are padding), so that a loop runs only for long runs */
+        e[t + 1] = run; e[t + 2] = run; e[t + 3] = run; e[t + 4] = run;
+        for (t += 5; t < end; ++t) e[t] = run;
+        t = end;
     }
 }
 static void psimp__laz_model_update(psimp__laz_model *m)
