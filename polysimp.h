@@ -12487,28 +12487,41 @@ static psimp_result psimp__laz14_block(psimp__laz *z, unsigned char *blk, size_t
     size_t q, cnt = nb;
     unsigned i;
     psimp_result r = PSIMP_OK;
+    /* each loop keeps its coders in locals over the block: a coder stored with one point and
+     * loaded with the next would add a store-to-load trip to every layer's chain */
+    psimp__laz_ac la[PSIMP__LAZ_P14_LAYERS];
+    memcpy(la, z->lay, sizeof(la));
     for (q = 0; q < nb; ++q) {
-        if ((r = psimp__laz_p14_xy(z->ctx, z->p14, z->lay, blk + q * reclen, &pi[q])) != PSIMP_OK) return r;
-        if (z->lay[PSIMP__LAZ_L_XY].bad) { cnt = q + 1; break; }
+        if ((r = psimp__laz_p14_xy(z->ctx, z->p14, la, blk + q * reclen, &pi[q])) != PSIMP_OK) break;
+        if (la[PSIMP__LAZ_L_XY].bad) { cnt = q + 1; break; }
     }
+    z->lay[PSIMP__LAZ_L_XY] = la[PSIMP__LAZ_L_XY];
+    if (r) return r;
     *got = cnt;
     for (q = 0; q < cnt; ++q) {
         unsigned char *it = blk + q * reclen;
-        if ((r = psimp__laz_p14_rest(z->ctx, z->p14, z->lay, z->lon, &pi[q], q ? it - reclen : prev, it)) != PSIMP_OK) return r;
+        if ((r = psimp__laz_p14_rest(z->ctx, z->p14, la, z->lon, &pi[q], q ? it - reclen : prev, it)) != PSIMP_OK) break;
     }
+    memcpy(z->lay + 1, la + 1, sizeof(la) - sizeof(la[0]));
+    if (r) return r;
     for (i = 1; i < z->nitems; ++i) {
         unsigned b = z->lbase[i], t = z->type[i];
         unsigned char *q0 = blk + z->off[i];
-        for (q = 0; q < cnt && !r; ++q) {
-            unsigned char *it = q0 + q * reclen;
-            unsigned k = pi[q].k & 3u;
-            if (t == PSIMP__LAZ_RGB14 || t == PSIMP__LAZ_RGBNIR14) r = psimp__laz_rgb14_read(z->ctx, z->rgb14, k, z->lay + b, z->lon + b, it);
-            else if (t == PSIMP__LAZ_BYTE14) r = psimp__laz_byte14_read(z->ctx, z->byt14, k, z->lay + b, z->lon + b, it);
-            else {
-                /* an empty layer leaves the bytes of the record before */
-                if (!z->lon[b]) memcpy(it, q ? it - reclen : prev + z->off[i], 29);
-                r = psimp__laz_wp14_read(z->ctx, z->wp14, k, z->lay + b, z->lon + b, it);
+        if (t == PSIMP__LAZ_RGB14 || t == PSIMP__LAZ_RGBNIR14) {
+            la[0] = z->lay[b]; la[1] = z->lay[b + (t == PSIMP__LAZ_RGBNIR14)];
+            for (q = 0; q < cnt && !r; ++q) r = psimp__laz_rgb14_read(z->ctx, z->rgb14, pi[q].k & 3u, la, z->lon + b, q0 + q * reclen);
+            z->lay[b] = la[0];
+            if (t == PSIMP__LAZ_RGBNIR14) z->lay[b + 1] = la[1];
+        } else if (t == PSIMP__LAZ_BYTE14) {
+            for (q = 0; q < cnt && !r; ++q) r = psimp__laz_byte14_read(z->ctx, z->byt14, pi[q].k & 3u, z->lay + b, z->lon + b, q0 + q * reclen);
+        } else {
+            la[0] = z->lay[b];
+            for (q = 0; q < cnt && !r; ++q) {
+                unsigned char *it = q0 + q * reclen;
+                if (!z->lon[b]) memcpy(it, q ? it - reclen : prev + z->off[i], 29); /* an empty layer leaves the bytes of the record before */
+                r = psimp__laz_wp14_read(z->ctx, z->wp14, pi[q].k & 3u, la, z->lon + b, it);
             }
+            z->lay[b] = la[0];
         }
         if (r) return r;
     }
