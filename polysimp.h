@@ -11148,7 +11148,7 @@ PSIMP__LAZ_INLINE void psimp__laz_norm(psimp__laz_ac *a)
          * totals within 2^15 and 2^13), and shifting both by whole bytes keeps value < length. */
         unsigned s = (unsigned)__builtin_clz(a->length) & 24u; /* bits to read: 0, 8, 16 or 24 */
         uint32_t b = ((uint32_t)a->p[0] << 24) | ((uint32_t)a->p[1] << 16) | ((uint32_t)a->p[2] << 8) | a->p[3];
-        a->value = (uint32_t)((((uint64_t)a->value << 32) | b) >> (32 - s));
+        a->value = (uint32_t)(((((uint64_t)a->value << 32) | b) << s) >> 32);
         a->length <<= s;
         a->p += s >> 3;
         return;
@@ -11209,16 +11209,24 @@ PSIMP__LAZ_INLINE unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *
  * (lo | PSIMP__LAZ_SEARCH, then the last symbol in d0). */
 #define PSIMP__LAZ_END 0xFFFFu    /* above every distribution value and every quotient of a decode */
 #define PSIMP__LAZ_SEARCH 0x8000u /* above every symbol index */
+/* A model tries its most frequent symbol first when that symbol holds at least NUM/DEN of the
+ * counts: a guess that fails costs a mispredicted branch, one that holds a division. */
+#define PSIMP__LAZ_LIKELY_NUM 3u
+#define PSIMP__LAZ_LIKELY_DEN 4u
 typedef struct psimp__laz_slot { uint16_t lo, d0, d1, d2; } psimp__laz_slot;
+#define PSIMP__LAZ_SLOT_PAD 4 /* slots past the last, written and never read (psimp__laz_model_slots) */
 typedef struct psimp__laz_model {
-    psimp__laz_slot *slot; /* one block: slot[tsize + 1], then dc, then the scratch tab */
-    uint16_t *dc, *tab;    /* dc[2k] the distribution, dc[2k + 1] the count of symbol k, 2n + 4 in all; tab[tsize + 1] */
+    psimp__laz_slot *slot; /* one block: slot[tsize + 1 + PSIMP__LAZ_SLOT_PAD], then dc */
+    uint16_t *dc;          /* dc[2k] the distribution, dc[2k + 1] the count of symbol k, 2n + 4 in all */
     uint32_t n, tshift, tsize, total, cycle, until, gen;
+    /* the likely symbol (see PSIMP__LAZ_LIKELY) and its distribution values; fast: it is likely enough */
+    uint32_t fsym, fast;
+    uint16_t f0, f1;
 } psimp__laz_model;
 
 static size_t psimp__laz_model_bytes(const psimp__laz_model *m)
 {
-    return (2 * (size_t)m->n + 4) * sizeof(uint16_t) + (m->tsize ? (m->tsize + 1) * (sizeof(psimp__laz_slot) + sizeof(uint16_t)) : 0);
+    return (2 * (size_t)m->n + 4) * sizeof(uint16_t) + (m->tsize ? (m->tsize + 1 + PSIMP__LAZ_SLOT_PAD) * sizeof(psimp__laz_slot) : 0);
 }
 static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint32_t n)
 {
@@ -11235,10 +11243,9 @@ static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint3
     if (!b) return PSIMP_ERR_OUT_OF_MEMORY;
     if (m->tsize) { /* the slots first: the block's alignment is theirs */
         m->slot = PSIMP__CAST(psimp__laz_slot *, (void *)b);
-        b += (m->tsize + 1) * sizeof(psimp__laz_slot);
+        b += (m->tsize + 1 + PSIMP__LAZ_SLOT_PAD) * sizeof(psimp__laz_slot);
     }
     m->dc = PSIMP__CAST(uint16_t *, (void *)b);
-    m->tab = m->tsize ? m->dc + 2 * (size_t)n + 4 : NULL;
     m->dc[2 * n] = m->dc[2 * n + 2] = PSIMP__LAZ_END;
     m->dc[2 * n + 1] = m->dc[2 * n + 3] = 0;
     return PSIMP_OK;
@@ -11247,40 +11254,56 @@ static void psimp__laz_model_free(void *ctx, psimp__laz_model *m)
 {
     void *b = m->slot ? (void *)m->slot : (void *)m->dc;
     if (m->dc) psimp__free(ctx, b, psimp__laz_model_bytes(m));
-    m->dc = NULL; m->slot = NULL; m->tab = NULL;
+    m->dc = NULL; m->slot = NULL;
 }
-/* The slices from the distribution: tab[t] first counts the symbols (other than 0) that start in
- * slice t; running sums then give each slice's first and last symbol. */
+/* The slices from the distribution, walking the symbols once: a slice where no symbol starts
+ * repeats the one before it, so runs of them take one store each. */
 static void psimp__laz_model_slots(psimp__laz_model *m)
 {
     const uint16_t *dc = m->dc;
-    uint16_t *h = m->tab;
-    uint32_t k, t, lo = 0, sh = m->tshift;
-    memset(h, 0, (m->tsize + 1) * sizeof(uint16_t));
-    for (k = 1; k < m->n; ++k) h[dc[2 * k] >> sh]++;
-    for (t = 0; t <= m->tsize; ++t) {
-        uint32_t hi = lo + h[t];
-        psimp__laz_slot *e = &m->slot[t];
+    psimp__laz_slot *e = m->slot, run;
+    uint32_t k = 1, t = 0, lo, hi, sh = m->tshift, end;
+    /* the end mark dc[2n] starts in no slice (its slice is past tsize): it stops both scans */
+    while (t <= m->tsize) {
+        lo = k - 1; /* the symbols from 1 that start before slice t: lo is the one holding its start */
+        while ((uint32_t)(dc[2 * k] >> sh) == t) ++k;
+        hi = k - 1;
         if (hi - lo <= 1) {
-            e->lo = (uint16_t)lo;
-            e->d0 = dc[2 * lo]; e->d1 = dc[2 * lo + 2]; e->d2 = dc[2 * lo + 4];
+            e[t].lo = (uint16_t)lo;
+            e[t].d0 = dc[2 * lo]; e[t].d1 = dc[2 * lo + 2]; e[t].d2 = dc[2 * lo + 4];
         } else {
-            e->lo = (uint16_t)(lo | PSIMP__LAZ_SEARCH);
-            e->d0 = (uint16_t)hi; e->d1 = e->d2 = 0;
+            e[t].lo = (uint16_t)(lo | PSIMP__LAZ_SEARCH);
+            e[t].d0 = (uint16_t)hi; e[t].d1 = e[t].d2 = 0;
         }
-        lo = hi;
+        /* slices up to the next symbol's start hold symbol hi alone (or hi and hi + 1) */
+        end = (uint32_t)(dc[2 * k] >> sh);
+        if (end > m->tsize) end = m->tsize + 1;
+        run.lo = (uint16_t)hi; run.d0 = dc[2 * hi]; run.d1 = dc[2 * hi + 2]; run.d2 = dc[2 * hi + 4];
+        /* most runs are short: the first slots unconditionally (the ones past the run are written
+         * again later, or are padding), so that a loop runs only for long runs */
+        e[t + 1] = run; e[t + 2] = run; e[t + 3] = run; e[t + 4] = run;
+        for (t += 5; t < end; ++t) e[t] = run;
+        t = end;
     }
 }
 static void psimp__laz_model_update(psimp__laz_model *m)
 {
-    uint32_t k, sum = 0, scale;
+    uint32_t k, sum = 0, scale, best = 0, bc = 0;
     uint16_t *dc = m->dc;
     if ((m->total += m->cycle) > (1u << PSIMP__LAZ_DM_SHIFT)) {
         m->total = 0;
         for (k = 0; k < m->n; ++k) m->total += (dc[2 * k + 1] = (uint16_t)((dc[2 * k + 1] + 1u) >> 1));
     }
     scale = 0x80000000u / m->total;
-    for (k = 0; k < m->n; ++k) { dc[2 * k] = (uint16_t)((scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT)); sum += dc[2 * k + 1]; }
+    for (k = 0; k < m->n; ++k) {
+        dc[2 * k] = (uint16_t)((scale * sum) >> (31 - PSIMP__LAZ_DM_SHIFT));
+        if (dc[2 * k + 1] > bc) { bc = dc[2 * k + 1]; best = k; }
+        sum += dc[2 * k + 1];
+    }
+    m->fsym = best;
+    m->f0 = dc[2 * best];
+    m->f1 = dc[2 * best + 2]; /* PSIMP__LAZ_END for the last symbol */
+    m->fast = bc * PSIMP__LAZ_LIKELY_DEN >= m->total * PSIMP__LAZ_LIKELY_NUM;
     if (m->tsize) psimp__laz_model_slots(m);
     m->cycle = (5 * m->cycle) >> 2;
     k = (m->n + 6) << 3;
@@ -11301,6 +11324,15 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
     uint32_t n, sym, x, y = a->length;
     const uint16_t *dc = m->dc;
     a->length >>= PSIMP__LAZ_DM_SHIFT;
+    if (m->fast) {
+        /* the likely symbol's interval from the length alone: when the value falls inside it, the
+         * next step waits on neither the division nor the slot (both only confirm the guess) */
+        uint32_t xl = m->f0 * a->length, xh = m->f1 != PSIMP__LAZ_END ? m->f1 * a->length : y;
+        if (a->value - xl < xh - xl) {
+            sym = m->fsym; x = xl; y = xh;
+            goto found;
+        }
+    }
     if (m->slot) {
         /* value < length (every step keeps it, whatever the bytes) and length >= 2^24 keep dv below
          * 2^15 + 2^6, so t is at most tsize (tshift is at least 7): no clamp on this path */
@@ -11333,6 +11365,7 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
             else { sym = k; x = z; }
         } while ((k = (sym + n) >> 1) != sym);
     }
+found:
     a->value -= x;
     a->length = y - x;
     psimp__laz_norm(a);
@@ -11839,6 +11872,9 @@ static void *psimp__laz_state(void *ctx, size_t n)
 #define PSIMP__LAZ_GPS3_FULL (PSIMP__LAZ_GPS_MULTI - PSIMP__LAZ_GPS_MINUS + 1)
 #define PSIMP__LAZ_GPS3_TOTAL (PSIMP__LAZ_GPS_MULTI - PSIMP__LAZ_GPS_MINUS + 5)
 #define PSIMP__LAZ_P14_LAYERS 9
+/* Layered chunks decode in blocks of this many points, each item's layers over the whole block in
+ * turn: a block's records stay in the first level cache. */
+#define PSIMP__LAZ_BLOCK 256
 enum { PSIMP__LAZ_L_XY, PSIMP__LAZ_L_Z, PSIMP__LAZ_L_CLASS, PSIMP__LAZ_L_FLAGS, PSIMP__LAZ_L_INT, PSIMP__LAZ_L_ANGLE,
        PSIMP__LAZ_L_USER, PSIMP__LAZ_L_PSID, PSIMP__LAZ_L_GPS };
 
@@ -11991,22 +12027,32 @@ PSIMP__LAZ_INLINE void psimp__laz_gps3_read(psimp__laz_ac *a, psimp__laz_gps *s)
     }
     a->bad = 1;
 }
-/* lay: the chunk's layers (point14's nine first), on[k]: layer k is not empty. */
-/* The coders live in locals while they decode (registers, not memory the record's bytes may alias):
- * the xy layer's for the point, the others' for their field. */
-PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s, psimp__laz_ac *lay, const unsigned char *on, unsigned char *item)
+/* What point14's first layer tells its other layers about a point: the context (PSIMP__LAZ_P14_NEW
+ * added when the point started it), the changed bits, return number | number of returns << 4 and
+ * the z corrector's context. */
+typedef struct psimp__laz_p14i { unsigned char k, cv, nr, kz; } psimp__laz_p14i;
+#define PSIMP__LAZ_P14_NEW 4u
+/* The first layer (returns, x, y) of a point into item (bytes 0-7 and 14) and *pi. lay: the
+ * chunk's layers (point14's nine first). A context started here copies the whole last record of
+ * the one before; the later layers, run over the block after this one, copy their own fields
+ * again from the record before (psimp__laz_p14_rest), which is complete by then. The coder lives
+ * in a local while it decodes (registers, not memory the record's bytes may alias). */
+PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_xy(void *ctx, psimp__laz_p14 *s, psimp__laz_ac *lay, unsigned char *item, psimp__laz_p14i *pi)
 {
-    psimp__laz_ac ax = lay[PSIMP__LAZ_L_XY], al, *a = &ax;
+    psimp__laz_ac ax = lay[PSIMP__LAZ_L_XY], *a = &ax;
     psimp__laz_p14c *c = s->c[s->cur];
     psimp__laz_model *mm;
     unsigned char *l = c->last;
-    unsigned lr = l[14] & 15u, ln = l[14] >> 4, cv, n, r, m, lv, cpr, gc, i;
+    unsigned lr = l[14] & 15u, ln = l[14] >> 4, cv, n, r, m, gc, i, knew = 0;
     uint32_t d, kb;
     cv = psimp__laz_sym(a, &c->changed[(lr == 1) + (lr >= ln ? 2u : 0u) + (c->gps_change ? 4u : 0u)]);
     if (cv & 64u) { /* another scanner channel: cur + 1, 2 or 3 (mod 4) */
         unsigned k = (s->cur + psimp__laz_sym(a, &c->scanner) + 1) & 3u;
         psimp_result res;
-        if (!(s->used & (1u << k)) && (res = psimp__laz_p14_start(ctx, s, k, l)) != PSIMP_OK) { lay[PSIMP__LAZ_L_XY] = ax; return res; }
+        if (!(s->used & (1u << k))) {
+            if ((res = psimp__laz_p14_start(ctx, s, k, l)) != PSIMP_OK) { lay[PSIMP__LAZ_L_XY] = ax; return res; }
+            knew = PSIMP__LAZ_P14_NEW;
+        }
         s->cur = k;
         c = s->c[k];
         l = c->last;
@@ -12030,8 +12076,7 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s,
         break;
     }
     l[14] = (unsigned char)(r | (n << 4));
-    m = psimp__laz_rmap14[n][r]; lv = psimp__laz_rlevel14[n][r];
-    cpr = (r == 1) + (r >= n ? 2u : 0u);
+    m = psimp__laz_rmap14[n][r];
     i = (m << 1) | gc;
     d = psimp__laz_ic_dec(a, &c->ic_dx, (uint32_t)c->mx[i].v[2], n == 1);
     psimp__laz_put32(l, psimp__io_le32(l) + d);
@@ -12041,10 +12086,39 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s,
     psimp__laz_put32(l + 4, psimp__io_le32(l + 4) + d);
     psimp__laz_med5_add(&c->my[i], psimp__laz_i32(d));
     lay[PSIMP__LAZ_L_XY] = ax;
+    kb = (c->ic_dx.k + c->ic_dy.k) / 2;
+    pi->k = (unsigned char)(s->cur | knew);
+    pi->cv = (unsigned char)cv;
+    pi->nr = l[14];
+    pi->kz = (unsigned char)((n == 1) + (kb < 18 ? kb & ~1u : 18));
+    memcpy(item, l, 8);
+    item[14] = l[14];
+    c->gps_change = (int)gc;
+    return PSIMP_OK;
+}
+/* point14's other layers (z, classification, flags, intensity, scan angle, user data, point source,
+ * gps time) of a point into item (bytes 8-13 and 15-29), after the first layer gave *pi; prev:
+ * the record before (complete). on[k]: layer k is not empty. */
+PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_rest(void *ctx, psimp__laz_p14 *s, psimp__laz_ac *lay, const unsigned char *on,
+                                                   const psimp__laz_p14i *pi, const unsigned char *prev, unsigned char *item)
+{
+    unsigned k = pi->k & 3u, cv = pi->cv, n = pi->nr >> 4, r = pi->nr & 15u, lv, cpr, gc = (cv >> 4) & 1u, i;
+    psimp__laz_p14c *c = s->c[k];
+    psimp__laz_model *mm;
+    unsigned char *l = c->last;
+    psimp__laz_ac al;
+    if (pi->k & PSIMP__LAZ_P14_NEW) { /* the fields of these layers as psimp__laz_p14_start takes them */
+        for (i = 0; i < 8; ++i) { c->lz[i] = psimp__io_le32(prev + 8); c->lint[i] = (uint16_t)psimp__laz_le16(prev + 12); }
+        c->gps.lt[0] = psimp__io_le64(prev + 22);
+        memcpy(l + 8, prev + 8, 6);
+        l[15] = (unsigned char)((prev[15] & 0xCFu) | (k << 4));
+        memcpy(l + 16, prev + 16, 14);
+    }
+    lv = psimp__laz_rlevel14[n][r];
+    cpr = (r == 1) + (r >= n ? 2u : 0u);
     if (on[PSIMP__LAZ_L_Z]) {
         al = lay[PSIMP__LAZ_L_Z];
-        kb = (c->ic_dx.k + c->ic_dy.k) / 2;
-        c->lz[lv] = psimp__laz_ic_dec(&al, &c->ic_z, c->lz[lv], (n == 1) + (kb < 18 ? kb & ~1u : 18));
+        c->lz[lv] = psimp__laz_ic_dec(&al, &c->ic_z, c->lz[lv], pi->kz);
         psimp__laz_put32(l + 8, c->lz[lv]);
         lay[PSIMP__LAZ_L_Z] = al;
     }
@@ -12091,8 +12165,8 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_p14_read(void *ctx, psimp__laz_p14 *s,
         lay[PSIMP__LAZ_L_GPS] = al;
         psimp__laz_put64(l + 22, c->gps.lt[c->gps.last]);
     }
-    memcpy(item, l, 30);
-    c->gps_change = (int)gc;
+    memcpy(item + 8, l + 8, 6);
+    memcpy(item + 15, l + 15, 15);
     return PSIMP_OK;
 }
 
@@ -12147,7 +12221,7 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_rgb14_read(void *ctx, psimp__laz_rgb14
     }
     c = s->c[k];
     if (on[0]) {
-        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_read */
+        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_xy */
         psimp__laz_rgb_dec(&a, &c->used, c->d, l, item);
         lay[0] = a;
     } else { psimp__laz_put16(item, l[0]); psimp__laz_put16(item + 2, l[1]); psimp__laz_put16(item + 4, l[2]); }
@@ -12274,7 +12348,7 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_wp14_read(void *ctx, psimp__laz_wp14 *
         s->cur = k;
     }
     if (on[0]) {
-        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_read */
+        psimp__laz_ac a = lay[0]; /* in a local while it decodes, as in psimp__laz_p14_xy */
         psimp__laz_wp_dec(&a, s->c[k], l, item);
         lay[0] = a;
     }
@@ -12581,23 +12655,56 @@ static psimp_result psimp__laz14_start(psimp__laz *z, const unsigned char *rec)
     }
     return PSIMP_OK;
 }
-/* Decodes the next record of a layered chunk into rec. */
-static psimp_result psimp__laz14_next(psimp__laz *z, unsigned char *rec)
+/* Decodes the next nb records of a layered chunk into blk (nb records one after the other), prev
+ * holding the record before them; pi: room for nb. The layers take turns over the block (point14's
+ * first: it gives each point's scanner channel), the items' each in a loop of their own. *got:
+ * the records decoded, fewer than nb when the x y layer went bad (its last one is then the point
+ * that found it). */
+static psimp_result psimp__laz14_block(psimp__laz *z, unsigned char *blk, size_t nb, size_t reclen, const unsigned char *prev,
+                                       psimp__laz_p14i *pi, size_t *got)
 {
-    unsigned i, k;
-    psimp_result r = psimp__laz_p14_read(z->ctx, z->p14, z->lay, z->lon, rec);
-    if (r) return r;
-    k = z->p14->cur;
-    for (i = 1; i < z->nitems && !r; ++i) {
-        unsigned char *q = rec + z->off[i];
-        unsigned b = z->lbase[i];
-        switch (z->type[i]) {
-        case PSIMP__LAZ_RGB14: case PSIMP__LAZ_RGBNIR14: r = psimp__laz_rgb14_read(z->ctx, z->rgb14, k, z->lay + b, z->lon + b, q); break;
-        case PSIMP__LAZ_BYTE14: r = psimp__laz_byte14_read(z->ctx, z->byt14, k, z->lay + b, z->lon + b, q); break;
-        default: r = psimp__laz_wp14_read(z->ctx, z->wp14, k, z->lay + b, z->lon + b, q); break;
-        }
+    size_t q, cnt = nb;
+    unsigned i;
+    psimp_result r = PSIMP_OK;
+    /* each loop keeps its coders in locals over the block: a coder stored with one point and
+     * loaded with the next would add a store-to-load trip to every layer's chain */
+    psimp__laz_ac la[PSIMP__LAZ_P14_LAYERS];
+    memcpy(la, z->lay, sizeof(la));
+    for (q = 0; q < nb; ++q) {
+        if ((r = psimp__laz_p14_xy(z->ctx, z->p14, la, blk + q * reclen, &pi[q])) != PSIMP_OK) break;
+        if (la[PSIMP__LAZ_L_XY].bad) { cnt = q + 1; break; }
     }
-    return r;
+    z->lay[PSIMP__LAZ_L_XY] = la[PSIMP__LAZ_L_XY];
+    if (r) return r;
+    *got = cnt;
+    for (q = 0; q < cnt; ++q) {
+        unsigned char *it = blk + q * reclen;
+        if ((r = psimp__laz_p14_rest(z->ctx, z->p14, la, z->lon, &pi[q], q ? it - reclen : prev, it)) != PSIMP_OK) break;
+    }
+    memcpy(z->lay + 1, la + 1, sizeof(la) - sizeof(la[0]));
+    if (r) return r;
+    for (i = 1; i < z->nitems; ++i) {
+        unsigned b = z->lbase[i], t = z->type[i];
+        unsigned char *q0 = blk + z->off[i];
+        if (t == PSIMP__LAZ_RGB14 || t == PSIMP__LAZ_RGBNIR14) {
+            la[0] = z->lay[b]; la[1] = z->lay[b + (t == PSIMP__LAZ_RGBNIR14)];
+            for (q = 0; q < cnt && !r; ++q) r = psimp__laz_rgb14_read(z->ctx, z->rgb14, pi[q].k & 3u, la, z->lon + b, q0 + q * reclen);
+            z->lay[b] = la[0];
+            if (t == PSIMP__LAZ_RGBNIR14) z->lay[b + 1] = la[1];
+        } else if (t == PSIMP__LAZ_BYTE14) {
+            for (q = 0; q < cnt && !r; ++q) r = psimp__laz_byte14_read(z->ctx, z->byt14, pi[q].k & 3u, z->lay + b, z->lon + b, q0 + q * reclen);
+        } else {
+            la[0] = z->lay[b];
+            for (q = 0; q < cnt && !r; ++q) {
+                unsigned char *it = q0 + q * reclen;
+                if (!z->lon[b]) memcpy(it, q ? it - reclen : prev + z->off[i], 29); /* an empty layer leaves the bytes of the record before */
+                r = psimp__laz_wp14_read(z->ctx, z->wp14, pi[q].k & 3u, la, z->lon + b, it);
+            }
+            z->lay[b] = la[0];
+        }
+        if (r) return r;
+    }
+    return PSIMP_OK;
 }
 
 /* Moves the read position to absolute offset off (the chunk table sits after the chunks). */
@@ -12624,7 +12731,8 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
     size_t total = s->total, data = li->offset, first = data + 8, table, nch, i, avail, at, done = 0, count;
     uint64_t t64;
     uint64_t *sizes = NULL, *pts = NULL;
-    unsigned char *rec = NULL;
+    unsigned char *rec = NULL, *blk = NULL;
+    psimp__laz_p14i *pi = NULL;
     int variable = z->chunk_size == 0xFFFFFFFFu, full;
     psimp_result r = PSIMP_OK;
     if (total == SIZE_MAX) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, data, "LAZ: the input must be seekable (size unknown)");
@@ -12657,6 +12765,11 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
     sizes = PSIMP__CAST(uint64_t *, psimp__alloc_array(z->ctx, nch ? nch : 1, sizeof(uint64_t)));
     if (variable) pts = PSIMP__CAST(uint64_t *, psimp__alloc_array(z->ctx, nch ? nch : 1, sizeof(uint64_t)));
     rec = PSIMP__CAST(unsigned char *, psimp__alloc(z->ctx, li->reclen));
+    if (z->layered) {
+        blk = PSIMP__CAST(unsigned char *, psimp__alloc_array(z->ctx, PSIMP__LAZ_BLOCK, li->reclen));
+        pi = PSIMP__CAST(psimp__laz_p14i *, psimp__alloc_array(z->ctx, PSIMP__LAZ_BLOCK, sizeof(psimp__laz_p14i)));
+        if (!blk || !pi) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    }
     if (!sizes || (variable && !pts) || !rec) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     if (nch) { /* the table: sizes (and counts) through a 32-bit integer compressor, each predicted by the last */
         psimp__laz_ic ic;
@@ -12707,10 +12820,15 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
             if ((r = psimp__laz14_chunk_init(z, rec, p + li->reclen, bytes - li->reclen, n, !full, at + li->reclen, diag)) != PSIMP_OK)
                 goto done;
             if ((r = visit(user, rec)) != PSIMP_OK) goto done;
-            for (j = 1; j < n; ++j) {
-                if ((r = psimp__laz14_next(z, rec)) != PSIMP_OK) goto done;
+            for (j = 1; j < n;) {
+                size_t nb = n - j < PSIMP__LAZ_BLOCK ? n - j : PSIMP__LAZ_BLOCK, got, q;
+                if ((r = psimp__laz14_block(z, blk, nb, li->reclen, rec, pi, &got)) != PSIMP_OK) goto done;
+                for (q = 0; q < got; ++q, ++j) {
+                    if (q + 1 == got && z->lay[PSIMP__LAZ_L_XY].bad) break;
+                    if ((r = visit(user, blk + q * li->reclen)) != PSIMP_OK) goto done;
+                }
                 if (z->lay[PSIMP__LAZ_L_XY].bad) break;
-                if ((r = visit(user, rec)) != PSIMP_OK) goto done;
+                memcpy(rec, blk + (got - 1) * li->reclen, li->reclen);
             }
             for (k = 0; k < z->nlay; ++k) {
                 const psimp__laz_ac *a = &z->lay[k];
@@ -12754,6 +12872,8 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
         r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, table, "LAZ byte %z: the chunk table holds %z of the header's %z points", table, done, count);
 done:
     psimp__free(z->ctx, rec, li->reclen);
+    if (blk) psimp__free(z->ctx, blk, (size_t)PSIMP__LAZ_BLOCK * li->reclen);
+    if (pi) psimp__free(z->ctx, pi, PSIMP__LAZ_BLOCK * sizeof(psimp__laz_p14i));
     psimp__free(z->ctx, sizes, (nch ? nch : 1) * sizeof(uint64_t));
     if (pts) psimp__free(z->ctx, pts, (nch ? nch : 1) * sizeof(uint64_t));
     return r;
