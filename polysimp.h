@@ -8629,6 +8629,10 @@ done:
  * after the other, the lines centred outside the tile frozen: a few tiles keep the added
  * rebuilds few, enough to confine a spot that no lock mends. */
 #define PSIMP__SIMPLIFY_RECTIFY_TILES 3
+/* States of a piece of left-out lines in the last pass's retries (pst, by the piece's smallest
+ * line): none yet, under test in the next rebuild, the second half of a blamed piece waiting its
+ * turn, near the spots of the rebuild that failed (to be halved). */
+enum { PSIMP__PIECE_OUT = 0, PSIMP__PIECE_TRY = 1, PSIMP__PIECE_WAIT = 2, PSIMP__PIECE_BLAMED = 3 };
 /* Lines of one frame, as the descent leaves them, lie within a degree or so of each other; two
  * nearby frames (blocks turned a little against each other) differ by more: a gap this fraction
  * of alpha_max between the directions of a group's lines splits it into two frames. */
@@ -8865,7 +8869,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         int again, pass, ch;
         if (have_best) { /* a retry: the kept locks but the pieces under test */
             ++retries;
-            for (i = 0; i < nl; ++i) lockl[i] = (unsigned char)(acc_lock[i] && !(pc[i] != PSIMP_NONE && pst[pc[i]] == 1));
+            for (i = 0; i < nl; ++i) lockl[i] = (unsigned char)(acc_lock[i] && !(pc[i] != PSIMP_NONE && pst[pc[i]] == PSIMP__PIECE_TRY));
             memcpy(start_lock, lockl, nl);
         }
         memcpy(w.L, L0, nl * 3 * sizeof(double));
@@ -9067,7 +9071,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                     size_t a;
                     for (i = 0; i < nl; ++i) {
                         pc[i] = acc_lock[i] && !frz1[i] && !p->lines[i].is_boundary ? (psimp_index)i : PSIMP_NONE;
-                        pst[i] = 0;
+                        pst[i] = PSIMP__PIECE_OUT;
                     }
                     for (i = 0; i < nv; ++i) {
                         psimp_index first = PSIMP_NONE;
@@ -9080,13 +9084,13 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                         }
                     }
                     for (i = 0; i < nl; ++i)
-                        if (pc[i] != PSIMP_NONE) { pc[i] = psimp__simplify_find(pc, (psimp_index)i); pst[pc[i]] = 1; }
+                        if (pc[i] != PSIMP_NONE) { pc[i] = psimp__simplify_find(pc, (psimp_index)i); pst[pc[i]] = PSIMP__PIECE_TRY; }
                     have_best = 1;
                 } else { /* the pieces tried are in: the waiting ones are tried next */
                     for (i = 0; i < nl; ++i)
-                        if (pc[i] != PSIMP_NONE && pst[pc[i]] == 1) pc[i] = PSIMP_NONE;
+                        if (pc[i] != PSIMP_NONE && pst[pc[i]] == PSIMP__PIECE_TRY) pc[i] = PSIMP_NONE;
                     for (i = 0; i < nl; ++i)
-                        if (pc[i] != PSIMP_NONE && pst[pc[i]] == 2) pst[pc[i]] = 1;
+                        if (pc[i] != PSIMP_NONE && pst[pc[i]] == PSIMP__PIECE_WAIT) pst[pc[i]] = PSIMP__PIECE_TRY;
                 }
                 for (i = 0; i < nl; ++i) { left += acc_lock[i]; pend += pc[i] != PSIMP_NONE; }
                 if (left == 0 || pend == 0) break;
@@ -9103,29 +9107,29 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             size_t blamed = 0, active = 0;
             for (i = 0; i < nl; ++i) {
                 psimp_index c = pc[i];
-                if (c != PSIMP_NONE && pst[c] == 1 &&
+                if (c != PSIMP_NONE && pst[c] == PSIMP__PIECE_TRY &&
                     (lastl[i] || (scrl[i] && !start_lock[i]) || (lockl[i] && !start_lock[i])))
-                    pst[c] = 3;
+                    pst[c] = PSIMP__PIECE_BLAMED;
             }
-            for (i = 0; i < nl; ++i) blamed += pc[i] != PSIMP_NONE && pst[pc[i]] == 3;
+            for (i = 0; i < nl; ++i) blamed += pc[i] != PSIMP_NONE && pst[pc[i]] == PSIMP__PIECE_BLAMED;
             for (i = 0; i < nl && blamed == 0; ++i)
-                if (pc[i] != PSIMP_NONE && pst[pc[i]] == 1) pst[pc[i]] = 3;
+                if (pc[i] != PSIMP_NONE && pst[pc[i]] == PSIMP__PIECE_TRY) pst[pc[i]] = PSIMP__PIECE_BLAMED;
             for (i = 0; i < nl; ++i) { pcnt[i] = 0; psec[i] = 0; }
-            for (i = 0; i < nl; ++i) if (pc[i] != PSIMP_NONE && pst[pc[i]] == 3) ++pcnt[pc[i]];
+            for (i = 0; i < nl; ++i) if (pc[i] != PSIMP_NONE && pst[pc[i]] == PSIMP__PIECE_BLAMED) ++pcnt[pc[i]];
             for (i = 0; i < nl; ++i) {
                 psimp_index c = pc[i];
-                if (c == PSIMP_NONE || pst[c] != 3) continue;
+                if (c == PSIMP_NONE || pst[c] != PSIMP__PIECE_BLAMED) continue;
                 if (pcnt[c] == 1) { pc[i] = PSIMP_NONE; continue; } /* found: it stays out */
-                if (psec[c] == (pcnt[c] + 1) / 2) { pnew[c] = (psimp_index)i; pst[i] = 2; }
+                if (psec[c] == (pcnt[c] + 1) / 2) { pnew[c] = (psimp_index)i; pst[i] = PSIMP__PIECE_WAIT; }
                 if (psec[c] >= (pcnt[c] + 1) / 2) pc[i] = pnew[c];
                 ++psec[c];
             }
             for (i = 0; i < nl; ++i) {
-                if (pc[i] != PSIMP_NONE && pst[pc[i]] == 3) pst[pc[i]] = 1;
-                active += pc[i] != PSIMP_NONE && pst[pc[i]] == 1;
+                if (pc[i] != PSIMP_NONE && pst[pc[i]] == PSIMP__PIECE_BLAMED) pst[pc[i]] = PSIMP__PIECE_TRY;
+                active += pc[i] != PSIMP_NONE && pst[pc[i]] == PSIMP__PIECE_TRY;
             }
             for (i = 0; i < nl && active == 0; ++i)
-                if (pc[i] != PSIMP_NONE && pst[pc[i]] == 2) pst[pc[i]] = 1;
+                if (pc[i] != PSIMP_NONE && pst[pc[i]] == PSIMP__PIECE_WAIT) pst[pc[i]] = PSIMP__PIECE_TRY;
             for (i = 0, active = 0; i < nl; ++i) active += pc[i] != PSIMP_NONE;
             if (active == 0) break; /* every piece tried: the kept rebuild stands */
         }
