@@ -25,81 +25,41 @@
 
 typedef struct cuts_sum { int runs, over, invalid; double rms_sum, worst; } cuts_sum;
 
-/* Keeps the points of c with coordinate axis (0 x, 1 y) below `at`; copies classes, returns and
- * the true classes. Returns the count. */
-static size_t cuts_crop(const psimp_pointcloud *c, const uint8_t *true_cls, int axis, double at, psimp_pointcloud *out,
-                        uint8_t *out_true)
-{
-    size_t i, n = 0;
-    for (i = 0; i < c->count; ++i) {
-        if (!(c->xyz[3 * i + axis] < at)) continue;
-        memcpy(out->xyz + 3 * n, c->xyz + 3 * i, 3 * sizeof(double));
-        if (c->classification) out->classification[n] = c->classification[i];
-        if (c->returns) out->returns[n] = c->returns[i];
-        out_true[n] = true_cls[i];
-        n++;
-    }
-    out->count = n;
-    return n;
-}
-
+/* The crop s (synth_city_crop) reconstructed with or without its classes, against the truth. */
 static void cuts_run(const synth_city *s, unsigned long long seed, int axis, double frac, int use_classes, cuts_sum *sum)
 {
-    psimp_pointcloud c = synth_city_cloud(s), crop, truth;
+    psimp_pointcloud c = synth_city_cloud(s), truth;
     psimp_reconstruct_options o = psimp_reconstruct_options_default();
     psimp_reconstruct_report rep;
     psimp_eval_options eo = psimp_eval_options_default();
     psimp_eval_report er;
     psimp_mesh m;
-    double lo = HUGE_VAL, hi = -HUGE_VAL, t0;
-    uint8_t *tcls;
-    size_t i;
+    double t0;
     psimp_result r;
     c.labels = NULL;
-    c.normals = NULL; /* airborne data carry none */
-    for (i = 0; i < c.count; ++i) {
-        double v = c.xyz[3 * i + axis];
-        if (v < lo) lo = v;
-        if (v > hi) hi = v;
-    }
-    crop = c;
-    crop.xyz = (double *)malloc(3 * c.count * sizeof(double));
-    crop.classification = c.classification ? (uint8_t *)malloc(c.count) : NULL;
-    crop.returns = c.returns ? (uint8_t *)malloc(c.count) : NULL;
-    tcls = (uint8_t *)malloc(c.count);
-    if (!crop.xyz || (c.classification && !crop.classification) || (c.returns && !crop.returns) || !tcls) {
-        printf("seed %llu: out of memory\n", seed);
-        exit(1);
-    }
-    cuts_crop(&c, s->true_cls, axis, lo + frac * (hi - lo), &crop, tcls);
     o.classes.no_classes = !use_classes;
     t0 = bench_cpu_ms();
-    r = psimp_reconstruct(&crop, &o, &m, &rep);
+    r = psimp_reconstruct(&c, &o, &m, &rep);
+    sum->runs++;
     if (r != PSIMP_OK) {
         printf("seed %llu %s < %.2f classes %d: %s at %s\n", seed, axis ? "y" : "x", frac, use_classes,
                psimp_result_string(r), rep.failed_stage ? rep.failed_stage : "?");
-        sum->runs++;
         sum->over++;
-    } else {
-        truth = crop;
-        truth.classification = tcls;
-        if (psimp_eval_mesh(&truth, &m, &eo, &er) != PSIMP_OK) memset(&er, 0, sizeof er);
-        printf("seed %llu %s < %.2f classes %d: points %zu buildings %zu valid %zu building_rms %.4f within %.3f "
-               "ground_rms %.4f bare %.4f ms %.0f%s\n",
-               seed, axis ? "y" : "x", frac, use_classes, crop.count, rep.lift.buildings, rep.lift.valid_solids,
-               er.building.rms, er.building.within_fraction, er.ground.rms, er.roof_uncovered_fraction,
-               bench_cpu_ms() - t0, er.building.rms > CUTS_BOUND ? "  over" : "");
-        sum->runs++;
-        sum->over += er.building.rms > CUTS_BOUND;
-        sum->invalid += rep.lift.valid_solids != rep.lift.buildings;
-        sum->rms_sum += er.building.rms;
-        if (er.building.rms > sum->worst) sum->worst = er.building.rms;
-        psimp_mesh_free(&m);
+        return;
     }
-    free(crop.xyz);
-    free(crop.classification);
-    free(crop.returns);
-    free(tcls);
+    truth = c;
+    truth.classification = s->true_cls;
+    if (psimp_eval_mesh(&truth, &m, &eo, &er) != PSIMP_OK) memset(&er, 0, sizeof er);
+    printf("seed %llu %s < %.2f classes %d: points %zu buildings %zu valid %zu building_rms %.4f within %.3f "
+           "ground_rms %.4f bare %.4f ms %.0f%s\n",
+           seed, axis ? "y" : "x", frac, use_classes, c.count, rep.lift.buildings, rep.lift.valid_solids,
+           er.building.rms, er.building.within_fraction, er.ground.rms, er.roof_uncovered_fraction,
+           bench_cpu_ms() - t0, er.building.rms > CUTS_BOUND ? "  over" : "");
+    sum->over += er.building.rms > CUTS_BOUND;
+    sum->invalid += rep.lift.valid_solids != rep.lift.buildings;
+    sum->rms_sum += er.building.rms;
+    if (er.building.rms > sum->worst) sum->worst = er.building.rms;
+    psimp_mesh_free(&m);
 }
 
 int main(int argc, char **argv)
@@ -111,17 +71,25 @@ int main(int argc, char **argv)
     printf("bench_cuts: polysimp %s, towns %llu .. %llu cut along x and y at %d places, with and without classes\n",
            psimp_version_string(), s0, s1, (int)(sizeof fracs / sizeof fracs[0]));
     for (seed = s0; seed <= s1; ++seed) {
-        synth_city s;
         size_t k;
         int axis, cl;
-        if (synth_city_make_scene(SYNTH_SCENE_TOWN, seed, 0, &s) != 0) {
-            printf("seed %llu: no scene\n", seed);
-            return 1;
-        }
         for (axis = 0; axis < 2; ++axis)
-            for (k = 0; k < sizeof fracs / sizeof fracs[0]; ++k)
+            for (k = 0; k < sizeof fracs / sizeof fracs[0]; ++k) {
+                synth_city s;
+                double lo = HUGE_VAL, hi = -HUGE_VAL;
+                size_t i;
+                if (synth_city_make_scene(SYNTH_SCENE_TOWN, seed, 0, &s) != 0) {
+                    printf("seed %llu: no scene\n", seed);
+                    return 1;
+                }
+                for (i = 0; i < s.point_count; ++i) {
+                    if (s.xyz[3 * i + axis] < lo) lo = s.xyz[3 * i + axis];
+                    if (s.xyz[3 * i + axis] > hi) hi = s.xyz[3 * i + axis];
+                }
+                synth_city_crop(&s, axis, lo + fracs[k] * (hi - lo));
                 for (cl = 0; cl <= 1; ++cl) cuts_run(&s, seed, axis, fracs[k], cl, &sum);
-        synth_city_free(&s);
+                synth_city_free(&s);
+            }
     }
     printf("summary: crops %d, building rms above %.3f m: %d, invalid solids in %d, mean building rms %.4f, worst %.4f, "
            "peak %ld KiB\n",

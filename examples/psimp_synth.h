@@ -67,6 +67,7 @@
  *     c.classification = NULL for a run without classes. synth_city_terrain_z(&s, x, y),
  *     synth_city_planar_regions(&s), synth_city_save_las(&s, path, scale, use_true) (LAS 1.2
  *     point format 1 with classes and returns), synth_city_save_truth(&s, path) (text),
+ *     synth_city_crop(&s, axis, at) (the points below a cut, as a tile's edge cuts buildings),
  *     synth_city_free(&s). examples/make_scene.c writes them: --scene NAME, .las or .ply. */
 #ifndef PSIMP_SYNTH_H
 #define PSIMP_SYNTH_H
@@ -1655,6 +1656,27 @@ SYNTH_UNUSED static int synth_city_make_scene(int kind, unsigned long long seed,
 
 /* A view of the points as a psimp_pointcloud: xyz, classification = the classes with errors,
  * labels = the true surface; no normals. Do not free it; valid while s lives. */
+/* Keeps the points whose coordinate `axis` (0: x, 1: y) lies below `at`, as the edge of a tile
+ * cuts a survey (and the buildings on it): every per-point array is compacted in place; the
+ * objects and the truth stay whole. Returns the points kept. */
+SYNTH_UNUSED static size_t synth_city_crop(synth_city *s, int axis, double at)
+{
+    size_t i, n = 0;
+    for (i = 0; i < s->point_count; ++i) {
+        if (!(s->xyz[3 * i + axis] < at)) continue;
+        memmove(s->xyz + 3 * n, s->xyz + 3 * i, 3 * sizeof(double));
+        s->cls[n] = s->cls[i];
+        s->true_cls[n] = s->true_cls[i];
+        s->returns[n] = s->returns[i];
+        s->surface[n] = s->surface[i];
+        s->object[n] = s->object[i];
+        s->pulse[n] = s->pulse[i];
+        n++;
+    }
+    s->point_count = n;
+    return n;
+}
+
 SYNTH_UNUSED static psimp_pointcloud synth_city_cloud(const synth_city *s)
 {
     psimp_pointcloud c;

@@ -213,6 +213,28 @@ static int near_quad(const double q[4][2], double x, double y, double pad)
     return 1;
 }
 
+/* psimp_reconstruct of c (classes used when cl) and psimp_eval_mesh of its mesh against the true
+ * classes tcls; 1 when both ran (the mesh is freed). */
+static int reconstruct_eval(const psimp_pointcloud *c, uint8_t *tcls, int cl, unsigned long long seed,
+                            psimp_reconstruct_report *rep, psimp_eval_report *er)
+{
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_eval_options eo = psimp_eval_options_default();
+    psimp_pointcloud truth = *c;
+    psimp_mesh m;
+    int ok;
+    o.classes.no_classes = !cl;
+    if (psimp_reconstruct(c, &o, &m, rep) != PSIMP_OK) {
+        CHECKM(0, "seed %llu classes %d: %s", seed, cl, rep->failed_stage ? rep->failed_stage : "?");
+        return 0;
+    }
+    truth.classification = tcls;
+    ok = psimp_eval_mesh(&truth, &m, &eo, er) == PSIMP_OK;
+    CHECK(ok);
+    psimp_mesh_free(&m);
+    return ok;
+}
+
 /* A building scanned alone, as building datasets come: the points of its footprint (rotated),
  * no facade points, and one ground point in 40 within 3 m; or, with classes, the footprint's
  * points alone, flat or shed roofs turned so that the walls run along the data's box (the box
@@ -223,12 +245,9 @@ static void scanned_alone(unsigned long long seed, int cl, int aligned)
 {
     synth_city_options so;
     synth_city s;
-    psimp_pointcloud c, truth;
-    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_pointcloud c;
     psimp_reconstruct_report rep;
-    psimp_eval_options eo = psimp_eval_options_default();
     psimp_eval_report er;
-    psimp_mesh m;
     size_t i, n = 0;
     double *xyz;
     uint8_t *cls, *tcls, *ret;
@@ -264,12 +283,7 @@ static void scanned_alone(unsigned long long seed, int cl, int aligned)
     c.xyz = xyz;
     c.classification = cls;
     c.returns = ret;
-    o.classes.no_classes = !cl;
-    CHECKM(psimp_reconstruct(&c, &o, &m, &rep) == PSIMP_OK, "seed %llu classes %d: %s", seed, cl,
-           rep.failed_stage ? rep.failed_stage : "?");
-    truth = c;
-    truth.classification = tcls;
-    CHECK(psimp_eval_mesh(&truth, &m, &eo, &er) == PSIMP_OK);
+    if (!reconstruct_eval(&c, tcls, cl, seed, &rep, &er)) goto out;
     printf("  alone: seed %llu classes %d aligned %d points %zu buildings %zu valid %zu rms %.3f bare %.4f\n", seed,
            cl, aligned, n, rep.lift.buildings, rep.lift.valid_solids, er.building.rms, er.roof_uncovered_fraction);
     CHECKM(rep.lift.buildings == 1 && rep.lift.valid_solids == 1, "seed %llu classes %d: %zu buildings, %zu valid",
@@ -277,7 +291,7 @@ static void scanned_alone(unsigned long long seed, int cl, int aligned)
     CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu classes %d: %.2f%% of the roof without points",
            seed, cl, 100.0 * er.roof_uncovered_fraction);
     CHECKM(er.building.rms <= CITY_RMS, "seed %llu classes %d: building rms %.3f", seed, cl, er.building.rms);
-    psimp_mesh_free(&m);
+out:
     free(xyz); free(cls); free(tcls); free(ret);
     synth_city_free(&s);
 }
@@ -303,46 +317,22 @@ static void test_building_scanned_alone(void)
 static void tile_cut(unsigned long long seed, int axis, double frac, int cl)
 {
     synth_city s;
-    psimp_pointcloud c, crop, truth;
-    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_pointcloud c;
     psimp_reconstruct_report rep;
-    psimp_eval_options eo = psimp_eval_options_default();
     psimp_eval_report er;
-    psimp_mesh m;
-    double lo = HUGE_VAL, hi = -HUGE_VAL, at;
-    uint8_t *tcls;
-    size_t i, n = 0;
+    double lo = HUGE_VAL, hi = -HUGE_VAL;
+    size_t i;
     CHECK(synth_city_make_scene(SYNTH_SCENE_TOWN, seed, 0, &s) == 0);
+    for (i = 0; i < s.point_count; ++i) {
+        if (s.xyz[3 * i + axis] < lo) lo = s.xyz[3 * i + axis];
+        if (s.xyz[3 * i + axis] > hi) hi = s.xyz[3 * i + axis];
+    }
+    synth_city_crop(&s, axis, lo + frac * (hi - lo));
     c = synth_city_cloud(&s);
     c.labels = NULL;
-    for (i = 0; i < c.count; ++i) {
-        if (c.xyz[3 * i + axis] < lo) lo = c.xyz[3 * i + axis];
-        if (c.xyz[3 * i + axis] > hi) hi = c.xyz[3 * i + axis];
-    }
-    at = lo + frac * (hi - lo);
-    crop = c;
-    crop.xyz = (double *)malloc(3 * c.count * sizeof(double));
-    crop.classification = (uint8_t *)malloc(c.count);
-    crop.returns = (uint8_t *)malloc(c.count);
-    tcls = (uint8_t *)malloc(c.count);
-    CHECK(crop.xyz && crop.classification && crop.returns && tcls && c.classification && c.returns);
-    for (i = 0; i < c.count; ++i) {
-        if (!(c.xyz[3 * i + axis] < at)) continue;
-        memcpy(crop.xyz + 3 * n, c.xyz + 3 * i, 3 * sizeof(double));
-        crop.classification[n] = c.classification[i];
-        crop.returns[n] = c.returns[i];
-        tcls[n] = s.true_cls[i];
-        n++;
-    }
-    crop.count = n;
-    o.classes.no_classes = !cl;
-    CHECKM(psimp_reconstruct(&crop, &o, &m, &rep) == PSIMP_OK, "seed %llu classes %d: %s", seed, cl,
-           rep.failed_stage ? rep.failed_stage : "?");
-    truth = crop;
-    truth.classification = tcls;
-    CHECK(psimp_eval_mesh(&truth, &m, &eo, &er) == PSIMP_OK);
+    if (!reconstruct_eval(&c, s.true_cls, cl, seed, &rep, &er)) goto out;
     printf("  cut: seed %llu %s < %.2f classes %d points %zu buildings %zu valid %zu rms %.3f bare %.4f\n", seed,
-           axis ? "y" : "x", frac, cl, n, rep.lift.buildings, rep.lift.valid_solids, er.building.rms,
+           axis ? "y" : "x", frac, cl, c.count, rep.lift.buildings, rep.lift.valid_solids, er.building.rms,
            er.roof_uncovered_fraction);
     CHECKM(rep.lift.buildings > 0 && rep.lift.valid_solids == rep.lift.buildings, "seed %llu: %zu of %zu valid", seed,
            rep.lift.valid_solids, rep.lift.buildings);
@@ -350,8 +340,7 @@ static void tile_cut(unsigned long long seed, int axis, double frac, int cl)
            cl, er.building.rms);
     CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu: %.2f%% of the roof without points", seed,
            100.0 * er.roof_uncovered_fraction);
-    psimp_mesh_free(&m);
-    free(crop.xyz); free(crop.classification); free(crop.returns); free(tcls);
+out:
     synth_city_free(&s);
 }
 
