@@ -16756,6 +16756,15 @@ static int psimp__seg_on_run(const psimp__seg_grid *g, const psimp__seg_loop *L,
            ((s & 8u) && vy == L->run_ext[3]);
 }
 
+/* Rotates a[0..n) left by k in place (three reversals). */
+static void psimp__seg_rotate(size_t *a, size_t n, size_t k)
+{
+    size_t r[3][2], q, i, j, t;
+    r[0][0] = 0; r[0][1] = k; r[1][0] = k; r[1][1] = n; r[2][0] = 0; r[2][1] = n;
+    for (q = 0; q < 3; ++q)
+        for (i = r[q][0], j = r[q][1]; i + 1 < j; ++i, --j) { t = a[i]; a[i] = a[j - 1]; a[j - 1] = t; }
+}
+
 /* Where a region meets the data's box (a building cut by the tile), the ends of its run along
  * the box are breakpoints: otherwise the simplification folds the short sides that leave the
  * box (the end of a narrow cut piece) into the run along it, which is dropped as the cut, and
@@ -16794,16 +16803,9 @@ static psimp_result psimp__seg_box_breaks(const psimp__seg_run *R, const psimp__
         L->brk[L->nb++] = i;
     }
     if (L->nb == 0 || first == 0) return PSIMP_OK;
-    {   /* rotate v and cell so that the loop starts at the first end */
-        size_t *tmp = PSIMP__CAST(size_t *, psimp__alloc_array(R->ctx, n, sizeof(size_t)));
-        if (!tmp) return PSIMP_ERR_OUT_OF_MEMORY;
-        for (i = 0; i < n; ++i) tmp[i] = L->v[(i + first) % n];
-        memcpy(L->v, tmp, n * sizeof(size_t));
-        for (i = 0; i < n; ++i) tmp[i] = L->cell[(i + first) % n];
-        memcpy(L->cell, tmp, n * sizeof(size_t));
-        psimp__free(R->ctx, tmp, n * sizeof(size_t));
-        for (i = 0; i < L->nb; ++i) L->brk[i] -= first;
-    }
+    psimp__seg_rotate(L->v, n, first); /* the loop starts at the first end */
+    psimp__seg_rotate(L->cell, n, first);
+    for (i = 0; i < L->nb; ++i) L->brk[i] -= first;
     return PSIMP_OK;
 }
 
@@ -17049,13 +17051,14 @@ static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid
 {
     double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, lik, outside, expect, minlen;
     size_t before;
+    int leaves_box;
     psimp_result r;
     psimp__seg_vertex(g, L->v[ia % L->n], &pa[0], &pa[1]);
     psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
     /* a side leaving the data's box closes a region the tile cut: the region's own extent
      * decides its length (two cells: a notch of the tracing is one deep), not min_length */
-    minlen = psimp__seg_on_run(g, L, L->v[ia % L->n]) != psimp__seg_on_run(g, L, L->v[ib % L->n]) &&
-                     2.0 * g->cell < R->minlen ? 2.0 * g->cell : R->minlen;
+    leaves_box = psimp__seg_on_run(g, L, L->v[ia % L->n]) != psimp__seg_on_run(g, L, L->v[ib % L->n]);
+    minlen = leaves_box && 2.0 * g->cell < R->minlen ? 2.0 * g->cell : R->minlen;
     if (sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1])) < minlen) return PSIMP_OK;
     if (!psimp__seg_fit_piece(R, g, L, ia, ib, c, u)) return PSIMP_OK;
     if (u[0] * (pb[0] - pa[0]) + u[1] * (pb[1] - pa[1]) < 0.0) { u[0] = -u[0]; u[1] = -u[1]; }
@@ -17069,8 +17072,7 @@ static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid
     if (u[0] * (pb[0] - pa[0]) + u[1] * (pb[1] - pa[1]) < 0.94 * sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1]))) {
         /* the edge refit turned away from the outline: not a straight piece; leaving the data's
          * box (a building the tile cut), maybe two */
-        int at_box = psimp__seg_on_run(g, L, L->v[ia % L->n]) != psimp__seg_on_run(g, L, L->v[ib % L->n]);
-        size_t k = splits > 0 && at_box ? psimp__seg_far_vertex(g, L, ia, ib) : ia;
+        size_t k = splits > 0 && leaves_box ? psimp__seg_far_vertex(g, L, ia, ib) : ia;
         if (k == ia) return PSIMP_OK;
         r = psimp__seg_piece_at(R, g, L, ia, k, reg, side, splits - 1);
         return r == PSIMP_OK ? psimp__seg_piece_at(R, g, L, k, ib, reg, side, splits - 1) : r;
