@@ -1197,7 +1197,12 @@ PSIMP_API void psimp_graphcut_text_free(psimp_graphcut_text *t);
  *   fixed height; detected planes that coincide with it are merged into it. In terrain mode
  *   (psimp_lift_input.terrain, set by psimp_lift_scene) the ground label follows the terrain,
  *   cells without data take no roof, roof planes may not pass under the terrain, and each
- *   building stands at the lowest terrain under it. */
+ *   building stands at the lowest terrain under it.
+ * - Spires and conical or pyramidal tower roofs fit no plane: the labelling gives the tower a
+ *   flat top and the peak's points stand metres above it. A roof face whose points rise at least
+ *   2 m to a peak, and fit a fan of triangles from the apex to the face's boundary with at most a
+ *   third of the face's own squared misfit, becomes that fan (psimp_lift, psimp_lift_scene;
+ *   no_peaks keeps the face). */
 
 /* Ground handling of psimp_lift_options.ground_mode. */
 enum { PSIMP_GROUND_FIT = 0, PSIMP_GROUND_FIXED = 1 };
@@ -1236,6 +1241,9 @@ typedef struct psimp_lift_options {
                                (psimp_lift, psimp_lift_scene; each alone when called alone),
                                checked where progress is reported: once spent, PSIMP_ERR_LIMIT;
                                0 = none */
+    int no_peaks;           /* 1: keep every roof face as labelled (default 0: in psimp_lift and
+                               psimp_lift_scene a roof face whose points rise to a peak, a spire or
+                               a conical tower roof, becomes a fan of triangles to its apex) */
 } psimp_lift_options;
 /* Defaults: every field 0 (see each field), ground fitted, ground and footprints on. */
 PSIMP_API psimp_lift_options psimp_lift_options_default(void);
@@ -1320,6 +1328,7 @@ typedef struct psimp_lift_report {
                                     could not be walked as one loop (mesh still closed) */
     char note[128];              /* first such reason, "" when none */
     size_t valid_solids;         /* buildings whose shell psimp_mesh_check finds closed and valid */
+    size_t peak_roofs;           /* roof faces made fans to a peak (psimp_lift, psimp_lift_scene) */
 } psimp_lift_report;
 
 /* Builds the 2.5D mesh of a labelling: every building its own closed solid with its own vertices
@@ -22603,6 +22612,318 @@ done:
     return r;
 }
 
+/* ---- peaked roofs: spires, conical and pyramidal tower roofs ---- */
+/* Where the paper is silent: a spire or a conical tower roof has no plane, so the labelling gives
+ * the tower a flat (or sloped) top and the points of the peak stand metres above it. A roof face
+ * whose points fit a fan of triangles from one apex to the face's boundary far better than the
+ * face itself becomes that fan. The boundary is kept, so the shell stays closed, and the apex is
+ * one the face is star-shaped around (it sees every side counter-clockwise), so the fan stays
+ * over the face in plan and crosses no other face of the 2.5D solid. */
+#define PSIMP__LIFT_PEAK_RISE 2.0      /* metres: lower rises are chimneys and dormers, not peaks */
+#define PSIMP__LIFT_PEAK_GAIN (1.0 / 3.0) /* the fan must explain two thirds of the face's squared misfit */
+#define PSIMP__LIFT_PEAK_POINTS 12     /* points above half the rise: fewer is a mast or noise */
+#define PSIMP__LIFT_PEAK_CLEAR 0.1     /* metres: the apex's least distance to a side (no slivers) */
+#define PSIMP__LIFT_PEAK_TOP 1.0       /* metres: the apex lies over the points this close to the top */
+
+/* The used points binned to a uniform grid (about four per cell), in input order per cell. */
+typedef struct psimp__lift_pgrid {
+    double x0, y0, cell;
+    size_t nx, ny, count;
+    size_t *start; /* nx * ny + 1 */
+    size_t *ids;   /* count */
+} psimp__lift_pgrid;
+
+static size_t psimp__lift_pgrid_cell(const psimp__lift_pgrid *g, double x, double y)
+{
+    size_t cx = x <= g->x0 ? 0 : (size_t)((x - g->x0) / g->cell), cy = y <= g->y0 ? 0 : (size_t)((y - g->y0) / g->cell);
+    if (cx >= g->nx) cx = g->nx - 1;
+    if (cy >= g->ny) cy = g->ny - 1;
+    return cy * g->nx + cx;
+}
+
+static psimp_result psimp__lift_pgrid_build(psimp__lift_tmp *t, const double *xyz, const unsigned char *use, size_t n,
+                                            psimp__lift_pgrid *g)
+{
+    double bb[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL}, w, h;
+    size_t i, c, *fill;
+    memset(g, 0, sizeof(*g));
+    for (i = 0; i < n; ++i) {
+        if (use && !use[i]) continue;
+        if (xyz[3 * i] < bb[0]) bb[0] = xyz[3 * i];
+        if (xyz[3 * i + 1] < bb[1]) bb[1] = xyz[3 * i + 1];
+        if (xyz[3 * i] > bb[2]) bb[2] = xyz[3 * i];
+        if (xyz[3 * i + 1] > bb[3]) bb[3] = xyz[3 * i + 1];
+        g->count++;
+    }
+    if (!g->count) return PSIMP_OK;
+    w = bb[2] - bb[0] > 1e-3 ? bb[2] - bb[0] : 1e-3;
+    h = bb[3] - bb[1] > 1e-3 ? bb[3] - bb[1] : 1e-3;
+    g->cell = sqrt(w * h / ((double)g->count / 4.0 + 1.0));
+    g->x0 = bb[0];
+    g->y0 = bb[1];
+    for (;;) { /* thin boxes: a cell from the area alone would make too many */
+        g->nx = (size_t)(w / g->cell) + 1;
+        g->ny = (size_t)(h / g->cell) + 1;
+        if (g->nx * g->ny <= 4 * g->count + 16) break;
+        g->cell *= 2.0;
+    }
+    g->start = PSIMP__LIFT_TMP(t, size_t, g->nx * g->ny + 1, 1);
+    fill = PSIMP__LIFT_TMP(t, size_t, g->nx * g->ny, 0);
+    g->ids = PSIMP__LIFT_TMP(t, size_t, g->count, 0);
+    if (!g->start || !fill || !g->ids) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < n; ++i)
+        if (!use || use[i]) g->start[psimp__lift_pgrid_cell(g, xyz[3 * i], xyz[3 * i + 1]) + 1]++;
+    for (c = 0; c < g->nx * g->ny; ++c) {
+        g->start[c + 1] += g->start[c];
+        fill[c] = g->start[c];
+    }
+    for (i = 0; i < n; ++i)
+        if (!use || use[i]) g->ids[fill[psimp__lift_pgrid_cell(g, xyz[3 * i], xyz[3 * i + 1])]++] = i;
+    return PSIMP_OK;
+}
+
+static double psimp__lift_cross2(double ax, double ay, double bx, double by) { return ax * by - ay * bx; }
+
+/* Where (x, y) lies on the fan from (ax, ay) over the ring v (k corners, x y z each, counter-
+ * clockwise): the apex's barycentric weight *wa and the height the ring gives, *base (the fan's
+ * height is *base + *wa * apex z). 0 when no triangle holds the point (rounding at the border). */
+static int psimp__lift_fan_at(const double *v, size_t k, double ax, double ay, double x, double y, double *wa,
+                              double *base)
+{
+    size_t i;
+    for (i = 0; i < k; ++i) {
+        const double *a = v + 3 * i, *b = v + 3 * ((i + 1) % k);
+        double ex = b[0] - a[0], ey = b[1] - a[1], w, t = 0.0;
+        if (psimp__lift_cross2(a[0] - ax, a[1] - ay, x - ax, y - ay) < 0.0 ||
+            psimp__lift_cross2(x - ax, y - ay, b[0] - ax, b[1] - ay) < 0.0)
+            continue;
+        w = psimp__lift_cross2(ex, ey, x - a[0], y - a[1]) / psimp__lift_cross2(ex, ey, ax - a[0], ay - a[1]);
+        w = w < 0.0 ? 0.0 : w > 1.0 ? 1.0 : w;
+        if (w < 1.0) { /* where the ray from the apex through the point meets the side */
+            double qx = (x - w * ax) / (1.0 - w), qy = (y - w * ay) / (1.0 - w);
+            t = ((qx - a[0]) * ex + (qy - a[1]) * ey) / (ex * ex + ey * ey);
+            t = t < 0.0 ? 0.0 : t > 1.0 ? 1.0 : t;
+        }
+        *wa = w;
+        *base = (1.0 - w) * ((1.0 - t) * a[2] + t * b[2]);
+        return 1;
+    }
+    return 0;
+}
+
+/* The apex (world) of the fan that roof face f of m becomes, or 0 when its points say no. v holds
+ * 3 * (face size) doubles, sel and wb the grid's count and twice that (scratch). */
+static int psimp__lift_peak_of(const psimp_mesh *m, size_t f, const double *xyz, const psimp__lift_pgrid *g, double eps,
+                               double *v, size_t *sel, double *wb, double apex[3])
+{
+    size_t s = m->face_offsets[f], k = m->face_offsets[f + 1] - s, i, j, ns = 0, nw = 0, high = 0, top = 0, c0, c1, cy;
+    double N[3] = {0.0, 0.0, 0.0}, C[3] = {0.0, 0.0, 0.0}, bb[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    double rmax = -HUGE_VAL, ax = 0.0, ay = 0.0, hx = 0.0, hy = 0.0, sww = 0.0, swb = 0.0, flat = 0.0, fan = 0.0, az, ox, oy;
+    int top_only = 0;
+    if (k < 3 || !g->count) return 0;
+    ox = m->positions[3 * (size_t)m->face_indices[s]];
+    oy = m->positions[3 * (size_t)m->face_indices[s] + 1];
+    for (i = 0; i < k; ++i) { /* local coordinates: UTM-sized values keep their precision */
+        const double *q = m->positions + 3 * (size_t)m->face_indices[s + i];
+        v[3 * i] = q[0] - ox;
+        v[3 * i + 1] = q[1] - oy;
+        v[3 * i + 2] = q[2];
+        if (q[0] < bb[0]) bb[0] = q[0];
+        if (q[1] < bb[1]) bb[1] = q[1];
+        if (q[0] > bb[2]) bb[2] = q[0];
+        if (q[1] > bb[3]) bb[3] = q[1];
+    }
+    for (i = 0; i < k; ++i) { /* Newell normal and centroid: the face's own plane */
+        const double *a = v + 3 * i, *b = v + 3 * ((i + 1) % k);
+        N[0] += (a[1] - b[1]) * (a[2] + b[2]);
+        N[1] += (a[2] - b[2]) * (a[0] + b[0]);
+        N[2] += (a[0] - b[0]) * (a[1] + b[1]);
+        for (j = 0; j < 3; ++j) C[j] += a[j] / (double)k;
+    }
+    if (!(N[2] > 0.3 * sqrt(N[0] * N[0] + N[1] * N[1] + N[2] * N[2]))) return 0; /* not a roof seen from above */
+#define PSIMP__LIFT_PEAK_R(x, y, z) ((z) - (C[2] - (N[0] * ((x) - C[0]) + N[1] * ((y) - C[1])) / N[2]))
+    c0 = psimp__lift_pgrid_cell(g, bb[0], bb[1]);
+    c1 = psimp__lift_pgrid_cell(g, bb[2], bb[3]);
+    for (cy = c0 / g->nx; cy <= c1 / g->nx; ++cy) {
+        size_t c;
+        for (c = g->start[cy * g->nx + c0 % g->nx]; c < g->start[cy * g->nx + c1 % g->nx + 1]; ++c) {
+            size_t id = g->ids[c];
+            double x = xyz[3 * id] - ox, y = xyz[3 * id + 1] - oy, r;
+            int in = 0;
+            for (i = 0; i < k; ++i) { /* crossings: inside the face in plan */
+                const double *a = v + 3 * i, *b = v + 3 * ((i + 1) % k);
+                if ((a[1] > y) != (b[1] > y) && x < a[0] + (y - a[1]) * (b[0] - a[0]) / (b[1] - a[1])) in = !in;
+            }
+            if (!in) continue;
+            r = PSIMP__LIFT_PEAK_R(x, y, xyz[3 * id + 2]);
+            if (r <= -eps) continue; /* facade and ground points below the roof are not its to fit */
+            sel[ns++] = id;
+            if (r > rmax) { rmax = r; hx = x; hy = y; }
+            if (r >= 0.5 * PSIMP__LIFT_PEAK_RISE) high++;
+        }
+    }
+    if (rmax < PSIMP__LIFT_PEAK_RISE || high < PSIMP__LIFT_PEAK_POINTS) return 0;
+    for (j = 0; j < ns; ++j) {
+        double x = xyz[3 * sel[j]] - ox, y = xyz[3 * sel[j] + 1] - oy;
+        if (PSIMP__LIFT_PEAK_R(x, y, xyz[3 * sel[j] + 2]) < rmax - PSIMP__LIFT_PEAK_TOP) continue;
+        ax += x;
+        ay += y;
+        top++;
+    }
+    ax /= (double)top;
+    ay /= (double)top;
+    for (i = 0; i < k; ++i) { /* star-shaped around the apex, clear of every side */
+        const double *a = v + 3 * i, *b = v + 3 * ((i + 1) % k);
+        double ex = b[0] - a[0], ey = b[1] - a[1], L = sqrt(ex * ex + ey * ey);
+        if (L > 0.0 && psimp__lift_cross2(ex, ey, ax - a[0], ay - a[1]) < PSIMP__LIFT_PEAK_CLEAR * L && !top_only) {
+            ax = hx; /* the centroid of the top may miss the face's kernel where its highest point does not */
+            ay = hy;
+            top_only = 1;
+            i = (size_t)-1;
+            continue;
+        }
+        if (L > 0.0 && psimp__lift_cross2(ex, ey, ax - a[0], ay - a[1]) < PSIMP__LIFT_PEAK_CLEAR * L) return 0;
+    }
+    for (j = 0; j < ns; ++j) { /* least squares of the apex height, the ring fixed */
+        double x = xyz[3 * sel[j]] - ox, y = xyz[3 * sel[j] + 1] - oy, z = xyz[3 * sel[j] + 2], w, base, r;
+        if (!psimp__lift_fan_at(v, k, ax, ay, x, y, &w, &base)) continue;
+        r = PSIMP__LIFT_PEAK_R(x, y, z);
+        wb[2 * nw] = w;
+        wb[2 * nw + 1] = z - base;
+        nw++;
+        sww += w * w;
+        swb += w * (z - base);
+        flat += r * r;
+    }
+#undef PSIMP__LIFT_PEAK_R
+    if (!(sww > 0.0)) return 0;
+    az = swb / sww;
+    if (az - (C[2] - (N[0] * (ax - C[0]) + N[1] * (ay - C[1])) / N[2]) < PSIMP__LIFT_PEAK_RISE) return 0;
+    for (j = 0; j < nw; ++j) {
+        double e = wb[2 * j + 1] - wb[2 * j] * az;
+        fan += e * e;
+    }
+    if (!(fan <= PSIMP__LIFT_PEAK_GAIN * flat)) return 0;
+    apex[0] = ax + ox;
+    apex[1] = ay + oy;
+    apex[2] = az;
+    return 1;
+}
+
+/* Makes the peaked roof faces of m fans to their apex (see above); *made counts them. The points
+ * are xyz (n of them, those with use[i] != 0, or all when use is NULL). eps: metres, the lift's
+ * epsilon_z (points farther below a face are facades or ground). */
+static psimp_result psimp__lift_peaks(psimp_mesh *m, const double *xyz, const unsigned char *use, size_t n, double eps,
+                                      size_t *made)
+{
+    psimp__lift_tmp t;
+    psimp__lift_pgrid g;
+    void *ctx = m->alloc_ctx;
+    size_t F = m->face_count, V = m->vertex_count, NI = F ? (size_t)m->face_offsets[F] : 0, f, i, kmax = 3, nfan = 0;
+    size_t nF = F, nV, nN = NI, o = 0, q = 0;
+    double *v, *wb, *apex, *pos = NULL;
+    size_t *sel;
+    unsigned char *fan;
+    psimp_index *off = NULL, *idx = NULL, *grp = NULL;
+    psimp_result r = PSIMP_OK;
+    *made = 0;
+    if (!F || !m->face_group || !n) return PSIMP_OK;
+    memset(&t, 0, sizeof t);
+    t.ctx = ctx;
+    if ((r = psimp__lift_pgrid_build(&t, xyz, use, n, &g)) != PSIMP_OK) goto done;
+    for (f = 0; f < F; ++f)
+        if ((size_t)(m->face_offsets[f + 1] - m->face_offsets[f]) > kmax) kmax = m->face_offsets[f + 1] - m->face_offsets[f];
+    v = PSIMP__LIFT_TMP(&t, double, 3 * kmax, 0);
+    sel = PSIMP__LIFT_TMP(&t, size_t, g.count, 0);
+    wb = PSIMP__LIFT_TMP(&t, double, 2 * g.count, 0);
+    apex = PSIMP__LIFT_TMP(&t, double, 3 * F, 0);
+    fan = PSIMP__LIFT_TMP(&t, unsigned char, F, 1);
+    if (!v || !sel || !wb || !apex || !fan) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (f = 0; f < F; ++f) {
+        size_t k = m->face_offsets[f + 1] - m->face_offsets[f];
+        if (m->face_group[f] >= m->group_count || m->groups[m->face_group[f]].kind != PSIMP_SURFACE_ROOF) continue;
+        if (!psimp__lift_peak_of(m, f, xyz, &g, eps, v, sel, wb, apex + 3 * f)) continue;
+        fan[f] = 1;
+        nfan++;
+        nF += k - 1;
+        nN += 2 * k; /* k triangles of 3 corners replace k corners */
+    }
+    if (!nfan) goto done;
+    nV = V + nfan;
+    pos = PSIMP__CAST(double *, psimp__alloc_array(ctx, nV, 3 * sizeof(double)));
+    off = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nF + 1, sizeof(psimp_index)));
+    idx = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nN, sizeof(psimp_index)));
+    grp = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nF, sizeof(psimp_index)));
+    if (!pos || !off || !idx || !grp || nV >= PSIMP_NONE || nN >= PSIMP_NONE) {
+        r = !pos || !off || !idx || !grp ? PSIMP_ERR_OUT_OF_MEMORY : PSIMP_ERR_TOO_LARGE;
+        goto done;
+    }
+    memcpy(pos, m->positions, V * 3 * sizeof(double));
+    for (f = 0, nV = V; f < F; ++f) { /* in place, so each group stays one run */
+        size_t s = m->face_offsets[f], k = m->face_offsets[f + 1] - s;
+        if (!fan[f]) {
+            off[o] = (psimp_index)q;
+            grp[o++] = m->face_group[f];
+            for (i = 0; i < k; ++i) idx[q++] = m->face_indices[s + i];
+            continue;
+        }
+        memcpy(pos + 3 * nV, apex + 3 * f, 3 * sizeof(double));
+        for (i = 0; i < k; ++i) {
+            off[o] = (psimp_index)q;
+            grp[o++] = m->face_group[f];
+            idx[q++] = (psimp_index)nV;
+            idx[q++] = m->face_indices[s + i];
+            idx[q++] = m->face_indices[s + (i + 1) % k];
+        }
+        nV++;
+    }
+    off[o] = (psimp_index)q;
+    psimp__free(ctx, m->positions, V * 3 * sizeof(double));
+    psimp__free(ctx, m->face_indices, NI * sizeof(psimp_index));
+    psimp__free(ctx, m->face_offsets, (F + 1) * sizeof(psimp_index));
+    psimp__free(ctx, m->face_group, F * sizeof(psimp_index));
+    m->positions = pos;
+    m->face_indices = idx;
+    m->face_offsets = off;
+    m->face_group = grp;
+    m->vertex_count = nV;
+    m->face_count = nF;
+    pos = NULL;
+    off = idx = grp = NULL;
+    *made = nfan;
+done:
+    psimp__free(ctx, pos, (V + nfan) * 3 * sizeof(double));
+    psimp__free(ctx, off, (nF + 1) * sizeof(psimp_index));
+    psimp__free(ctx, idx, nN * sizeof(psimp_index));
+    psimp__free(ctx, grp, nF * sizeof(psimp_index));
+    psimp__lift_tmp_free(&t);
+    return r;
+}
+
+/* psimp__lift_peaks on a lift's mesh, with the report brought up to date (opt->no_peaks: none). */
+static psimp_result psimp__lift_peaks_run(psimp_mesh *out, const double *xyz, const unsigned char *use, size_t n,
+                                          const psimp_lift_options *opt, psimp_lift_report *rep)
+{
+    psimp__lift_cfg cfg;
+    psimp_mesh_check_options co;
+    psimp_mesh_check_report cr;
+    size_t made = 0, before = out->face_count;
+    psimp_result r;
+    if (opt && opt->no_peaks) return PSIMP_OK;
+    psimp__lift_config(opt, &cfg);
+    if ((r = psimp__lift_peaks(out, xyz, use, n, cfg.eps, &made)) != PSIMP_OK || !made || !rep) return r;
+    rep->peak_roofs = made;
+    rep->roof_faces += out->face_count - before;
+    rep->faces = out->face_count;
+    rep->vertices = out->vertex_count;
+    co = psimp_mesh_check_options_default();
+    co.require_closed = 1;
+    co.alloc_ctx = out->alloc_ctx;
+    if ((r = psimp_mesh_check(out, &co, &cr)) != PSIMP_OK) return r;
+    rep->valid_solids = cr.valid_shells;
+    return PSIMP_OK;
+}
+
 /* The lift's options with the gate of its time budget in front of the progress callback (and
  * the budget taken off, so that the stages inside do not start it again). */
 static const psimp_lift_options *psimp__lift_gated(const psimp_lift_options *opt, psimp_lift_options *copy,
@@ -22649,7 +22970,12 @@ PSIMP_API psimp_result psimp_lift(const psimp_lift_input *input, const psimp_lif
     r = psimp_lift_label(input, opt, &l);
     if (r != PSIMP_OK) return psimp__gate_result(&gate, r);
     r = psimp_lift_mesh(input->partition, &l, opt, out, report);
+    if (r == PSIMP_OK) r = psimp__lift_peaks_run(out, input->xyz, NULL, input->point_count, opt, report);
     psimp_lift_labelling_free(&l);
+    if (r != PSIMP_OK) {
+        psimp_mesh_free(out);
+        if (report) memset(report, 0, sizeof(*report));
+    }
     return psimp__gate_result(&gate, r);
 }
 
@@ -25659,7 +25985,7 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     psimp_lift_labelling lab;
     psimp_plane3 *pl = NULL;
     psimp_mesh ground;
-    unsigned char *mask = NULL;
+    unsigned char *mask = NULL, *bmask = NULL;
     int32_t *labels = NULL;
     double *xyz = NULL;
     psimp_index *fb = NULL;
@@ -25716,6 +26042,11 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
         lo.no_ground = 1; /* the terrain mesh below replaces the ground cells */
         if ((r = psimp_lift_label(&in, &lo, &lab)) != PSIMP_OK) goto done;
         if ((r = psimp_lift_mesh(partition, &lab, &lo, out, report)) != PSIMP_OK) goto done;
+        if (n && !(bmask = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, n, 1)))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0, j = 0; i < cloud->count; ++i) /* the peaks are fitted to building points only */
+            if (roles->role[i] == PSIMP_ROLE_GROUND || roles->role[i] == PSIMP_ROLE_BUILDING)
+                bmask[j++] = roles->role[i] == PSIMP_ROLE_BUILDING;
+        if ((r = psimp__lift_peaks_run(out, xyz, bmask, n, &lo, report)) != PSIMP_OK) goto done;
     }
     if (!(opt && opt->no_ground) && T->z && T->nx > 1 && T->ny > 1) {
         nodes = T->nx * T->ny;
@@ -25732,6 +26063,7 @@ done:
     psimp_lift_labelling_free(&lab);
     psimp_mesh_free(&ground);
     psimp__free(ctx, mask, nodes);
+    psimp__free(ctx, bmask, n);
     psimp__free(ctx, xyz, n * 3 * sizeof(double));
     psimp__free(ctx, labels, n * sizeof(int32_t));
     psimp__free(ctx, pl, np * sizeof(psimp_plane3));

@@ -127,6 +127,7 @@ int cli_option_lift(const char *o, const char *v, psimp_lift_options *lo)
     int r;
     if (!strcmp(o, "--no-ground")) { lo->no_ground = 1; return CLI_OPT_FLAG; }
     if (!strcmp(o, "--no-bottoms")) { lo->no_bottoms = 1; return CLI_OPT_FLAG; }
+    if (!strcmp(o, "--no-peaks")) { lo->no_peaks = 1; return CLI_OPT_FLAG; }
     if (!strcmp(o, "--epsilon-z")) return cli_value(o, v, CLI_CHECK_DEFAULT0, &lo->epsilon_z);
     if (!strcmp(o, "--mu")) return cli_value(o, v, CLI_CHECK_DEFAULT0, &lo->mu);
     if (!strcmp(o, "--facade-floor")) return cli_value(o, v, CLI_CHECK_UNIT, &lo->facade_floor);

@@ -43,7 +43,8 @@ static void cli_rec_usage(FILE *f)
             " lift:      --epsilon-z F (m, 0.5)  --mu F (m, smallest feature, 0.5)  --facade-floor F (0.05)\n"
             "            --snap-z F (m, 0.02)  --ground-z F (m, fixed ground height; default fitted)\n"
             "            --pairwise-cap F (m, height differences counted in eq. 15 up to this; 2 epsilon-z;\n"
-            "            negative: no cap)  --no-ground  --no-bottoms  --max-cycles N (graph-cut cycles, 100)\n");
+            "            negative: no cap)  --no-ground  --no-bottoms  --max-cycles N (graph-cut cycles, 100)\n"
+            "            --no-peaks (keep spires and conical tower roofs flat: no fan to a peak)\n");
     cli_usage_planes(f);
     cli_usage_segments(f);
     cli_usage_kinetic(f);
@@ -282,9 +283,9 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, const psi
 lifted:
     if (a->stats)
         printf("polysimp stage=lift cells=%zu labels=%zu faces=%zu vertices=%zu ms=%.3f labels_used=%zu buildings=%zu "
-               "roof_faces=%zu wall_faces=%zu ground_faces=%zu outside_points=%zu\n", lr.cells, lr.labels, lr.faces, lr.vertices,
-               cli_now_ms() - t, lr.labels_used, lr.buildings, lr.roof_faces, lr.wall_faces, lr.ground_faces,
-               lr.unassigned_points);
+               "roof_faces=%zu wall_faces=%zu ground_faces=%zu outside_points=%zu peak_roofs=%zu\n", lr.cells, lr.labels,
+               lr.faces, lr.vertices, cli_now_ms() - t, lr.labels_used, lr.buildings, lr.roof_faces, lr.wall_faces,
+               lr.ground_faces, lr.unassigned_points, lr.peak_roofs);
     if (lr.note[0] && !a->quiet) fprintf(stderr, "polysimp: lift: %s (%zu regions)\n", lr.note, lr.fallback_regions);
     if (cli_ends_with(a->out, ".json")) {
         psimp_cityjson_options co = psimp_cityjson_options_default();

@@ -1026,6 +1026,59 @@ static void test_duplicate_planes(void)
     grid_free(&g);
 }
 
+/* A tower whose roof is a spire: the points rise in a cone over the flat top the labelling gives
+ * it (they fit no plane: unassigned). The roof becomes a fan to the apex, the solid stays valid;
+ * with no_peaks the top stays flat. A chimney on the same top is no peak. */
+static double peaked_tower(int spire, int no_peaks, psimp_lift_report *rep, double *apex_xy_off)
+{
+    static const double xs[4] = {0, 10, 16, 26}, ys[4] = {0, 10, 16, 26}, box[4] = {0, 0, 26, 26};
+    scene_block b[1] = {{10, 10, 16, 16, 0, 0, 14}};
+    double facade[8] = {0, 1, 1, 0, 0, 1, 1, 0}, top = -1.0;
+    grid_part g;
+    scene s;
+    psimp_lift_input in;
+    psimp_lift_options o = psimp_lift_options_default();
+    psimp_mesh m;
+    size_t i;
+    test_seed(3);
+    CHECK(grid_make(xs, 4, ys, 4, &g) == PSIMP_OK);
+    scene_make(&s, box, 0.4, b, 1, 0.03);
+    for (i = 0; i < s.n; ++i) {
+        double dx = s.xyz[3 * i] - 13.0, dy = s.xyz[3 * i + 1] - 13.0, d = sqrt(dx * dx + dy * dy);
+        if (spire && d < 2.8) { s.xyz[3 * i + 2] += 12.0 * (1.0 - d / 2.8); s.labels[i] = -1; }
+        if (!spire && fabs(dx) < 1.0 && fabs(dy) < 1.0) { s.xyz[3 * i + 2] += 2.5; s.labels[i] = -1; }
+    }
+    in = scene_input(&s, &g, facade);
+    o.no_peaks = no_peaks;
+    CHECK(psimp_lift(&in, &o, &m, rep) == PSIMP_OK);
+    check_mesh_valid(&m, 1);
+    CHECK(rep->valid_solids == 1);
+    for (i = 0; i < m.vertex_count; ++i)
+        if (m.positions[3 * i + 2] > top) {
+            top = m.positions[3 * i + 2];
+            *apex_xy_off = hypot(m.positions[3 * i] - 13.0, m.positions[3 * i + 1] - 13.0);
+        }
+    psimp_mesh_free(&m);
+    scene_free(&s);
+    grid_free(&g);
+    return top;
+}
+
+static void test_peaked_roof(void)
+{
+    psimp_lift_report rep;
+    double off = 0.0, top;
+    top = peaked_tower(1, 0, &rep, &off);
+    CHECKM(rep.peak_roofs == 1, "peak roofs %zu", rep.peak_roofs);
+    CHECKM(rep.roof_faces >= 4, "roof faces %zu", rep.roof_faces); /* one triangle per side of the top */
+    CHECKM(top > 20.0 && top < 26.5 && off < 0.5, "apex at %.2f m, %.2f m off the axis", top, off);
+    top = peaked_tower(1, 1, &rep, &off);
+    CHECKM(rep.peak_roofs == 0 && rep.roof_faces == 1 && top < 14.5, "no_peaks: %zu peaks, %zu roof faces, top %.2f",
+           rep.peak_roofs, rep.roof_faces, top);
+    top = peaked_tower(0, 0, &rep, &off);
+    CHECKM(rep.peak_roofs == 0 && top < 14.5, "chimney: %zu peaks, top %.2f", rep.peak_roofs, top);
+}
+
 int main(void)
 {
     RUN(test_box_building);
@@ -1045,6 +1098,7 @@ int main(void)
     RUN(test_touching_solids);
     RUN(test_saddles);
     RUN(test_twisted_roof);
+    RUN(test_peaked_roof);
     RUN(test_determinism);
     RUN(test_faults_and_errors);
     return TEST_END();

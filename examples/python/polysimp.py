@@ -127,7 +127,8 @@ LiftOptions = _struct("LiftOptions", [
     ("epsilon_z", _d), ("mu", _d), ("facade_floor", _d), ("vertical_nz", _d), ("min_inliers", _sz),
     ("ground_mode", _i), ("ground_z", _d), ("ground_cell", _d), ("snap_z", _d), ("no_ground", _i),
     ("no_bottoms", _i), ("max_cycles", _i), ("pairwise_cap", _d), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
-    ("progress_user", _vp), ("no_refit", _i), ("footprints", _P(CFootprints)), ("time_budget", _d)])
+    ("progress_user", _vp), ("no_refit", _i), ("footprints", _P(CFootprints)), ("time_budget", _d),
+    ("no_peaks", _i)])
 LiftInput = _struct("LiftInput", [
     ("partition", _P(CPartition)), ("point_count", _sz), ("xyz", _P(_d)), ("point_planes", _P(_i32)),
     ("plane_count", _sz), ("planes", _P(Plane3)), ("segment_facade", _P(_d)), ("terrain", _P(CTerrain)),
@@ -142,7 +143,7 @@ LiftReport = _struct("LiftReport", [
     ("cells", _sz), ("labels", _sz), ("labels_used", _sz), ("buildings", _sz), ("roof_faces", _sz),
     ("wall_faces", _sz), ("ground_faces", _sz), ("faces", _sz), ("vertices", _sz), ("assigned_points", _sz),
     ("unassigned_points", _sz), ("energy_before", _d), ("energy_after", _d), ("fallback_regions", _sz),
-    ("note", C.c_char * 128), ("valid_solids", _sz)])
+    ("note", C.c_char * 128), ("valid_solids", _sz), ("peak_roofs", _sz)])
 MeshCheckOptions = _struct("MeshCheckOptions", [
     ("planarity_tolerance", _d), ("area_tolerance", _d), ("require_closed", _i), ("single_shell", _i),
     ("alloc_ctx", _vp)])
