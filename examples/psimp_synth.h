@@ -40,6 +40,7 @@
  *     SYNTH_SCENE_ROW_SLOPE 80 x 80 m, a row of 6 attached houses climbing a 10% slope
  *     SYNTH_SCENE_TOWN      200 x 160 m: about 26 buildings (22 houses, 4 rows of 3 to 8 units),
  *                           60 trees (10 over houses), 16 hedges, 24 cars, a canal, 16 gaps
+ *     SYNTH_SCENE_TOWER     50 x 50 m, one house and a square tower under a conical spire
  *   Or synth_city_options o = synth_city_options_default() (or synth_city_scene_options(kind,
  *   seed, &o)), set fields (used as given, a few clamped), synth_city_make(&o, &s):
  *     seed, size_x/size_y (m), density (pulses/m^2), wall_ratio (facade points per m^2 as a
@@ -48,7 +49,7 @@
  *     edge also returns from below, within this distance of the edge), class_error (fraction misclassified as
  *     a neighbouring class), error_patches (fraction of those errors in patches 1-3 m across),
  *     slope (terrain gradient, <= 0.15, random direction), undulation (peak-to-peak m of relief,
- *     waves of 60-200 m), houses, rows, row_units (0: 3-8), trees, trees_touching, hedges, cars,
+ *     waves of 60-200 m), houses, rows, row_units (0: 3-8), towers, trees, trees_touching, hedges, cars,
  *     canal (0/1), occlusions (gaps of missing points beside tall objects), roof_mask, align
  *     (1: buildings face the slope), offset_x/y/z.
  *   Buildings: units side by side (s.units), each on the terrain at its centre (walls reach down
@@ -59,7 +60,7 @@
  *     a pulse gives 1-4 returns, the last often on the ground; touching trees overhang a roof.
  *   Per point: xyz (world), cls (LAS class with errors), true_cls, returns (return number low 4
  *     bits, number of returns high 4), surface (roof facet >= 0, SYNTH_GROUND, SYNTH_WALL,
- *     SYNTH_TREE, SYNTH_HEDGE, SYNTH_CAR, SYNTH_OUTLIER), object (building/tree/hedge/car index,
+ *     SYNTH_SPIRE, SYNTH_TREE, SYNTH_HEDGE, SYNTH_CAR, SYNTH_OUTLIER), object (building/tree/hedge/car index,
  *     -1), pulse. Classes: 2 ground, 6 roofs and walls, 3/4/5 vegetation below 0.5 m / 2 m /
  *     above (height above terrain), 1 cars, 7 outliers; water (9) has no points (crowns on the
  *     bank may overhang it). No normals.
@@ -722,11 +723,11 @@ SYNTH_UNUSED static int synth_save_xyz(const synth_scene *s, const char *path)
  * pulses on a jittered grid, sparse wall points, no normals). Coordinates of everything stored
  * (points, facets, buildings, trees, boxes) are world coordinates (offset included).
  * The synth_make scenes above are separate and unchanged. */
-enum { SYNTH_TREE = -5, SYNTH_HEDGE = -6, SYNTH_CAR = -7 };
+enum { SYNTH_TREE = -5, SYNTH_HEDGE = -6, SYNTH_CAR = -7, SYNTH_SPIRE = -8 }; /* spire: a cone, no facet */
 enum { SYNTH_LAS_OTHER = 1, SYNTH_LAS_GROUND = 2, SYNTH_LAS_LOW_VEG = 3, SYNTH_LAS_MEDIUM_VEG = 4,
        SYNTH_LAS_HIGH_VEG = 5, SYNTH_LAS_BUILDING = 6, SYNTH_LAS_NOISE = 7, SYNTH_LAS_WATER = 9 };
 enum { SYNTH_SCENE_TERRAIN = 0, SYNTH_SCENE_TREE = 1, SYNTH_SCENE_TREES = 2, SYNTH_SCENE_HOUSE_TREE = 3,
-       SYNTH_SCENE_ROW_SLOPE = 4, SYNTH_SCENE_TOWN = 5, SYNTH_SCENE_COUNT = 6 };
+       SYNTH_SCENE_ROW_SLOPE = 4, SYNTH_SCENE_TOWN = 5, SYNTH_SCENE_TOWER = 6, SYNTH_SCENE_COUNT = 7 };
 #define SYNTH_CITY_MAX_RETURNS 4
 
 typedef struct synth_city_options {
@@ -745,6 +746,8 @@ typedef struct synth_city_options {
     double undulation;            /* peak-to-peak height of the low-frequency relief, metres */
     int houses;                   /* detached houses (1 or 2 units) */
     int rows, row_units;          /* rows of attached houses; units per row (0: 3 to 8 at random) */
+    int towers;                   /* square towers 6-8 m wide, flat tops 10-16 m high, each under a
+                                     conical spire 8-14 m high that no plane fits (church towers) */
     int trees, trees_touching;    /* trees; how many of them overhang a building */
     int hedges, cars;
     int canal;                    /* 1: a canal (water, no points) across the scene */
@@ -758,6 +761,7 @@ typedef struct synth_unit {       /* one house of a row: a rectangle of the buil
     int building, roof, ridge_u;  /* ridge_u: the ridge (or shed slope axis) runs along u */
     double ox, oy, sx, sy;
     double base, h, rise;         /* base: world z of the terrain at its centre; eave h above it */
+    double spire, spire_r;        /* a cone over the unit's middle: height above the roof, base radius */
     int facet_begin, facet_count;
 } synth_unit;
 
@@ -846,6 +850,8 @@ SYNTH_UNUSED static int synth_city_scene_options(int kind, unsigned long long se
         o->size_x = 200.0; o->size_y = 160.0; o->houses = 22; o->rows = 4; o->trees = 60;
         o->trees_touching = 10; o->hedges = 16; o->cars = 24; o->canal = 1; o->occlusions = 16;
         o->slope = 0.03; o->undulation = 1.5; return 0;
+    case SYNTH_SCENE_TOWER:
+        o->size_x = o->size_y = 50.0; o->houses = 1; o->towers = 1; o->slope = 0.03; o->undulation = 0.5; return 0;
     default: return -1;
     }
 }
@@ -1091,6 +1097,10 @@ static int synth_city_surface(const synth_city *s, double x, double y, double *z
         if (!U) continue;
         *z = synth_unit_roof(U, u, v, &f);
         *surface = U->facet_begin + f; *object = (int32_t)i; *cls = SYNTH_LAS_BUILDING;
+        if (U->spire > 0) {
+            double d = hypot(u - U->ox - 0.5 * U->sx, v - U->oy - 0.5 * U->sy);
+            if (d < U->spire_r) { *z += U->spire * (1.0 - d / U->spire_r); *surface = SYNTH_SPIRE; }
+        }
         return 1;
     }
     for (i = 0; i < s->car_count; ++i) { /* body 0.9 m high, cabin 1.5 m over its middle */
@@ -1382,9 +1392,9 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
     synth_obb *obs = NULL;
     size_t nobs = 0, fcap = 0, i, nx, ny, ix, iy;
     double street, sp, ox, oy;
-    int houses = o->houses > 0 ? o->houses : 0, rows = o->rows > 0 ? o->rows : 0;
+    int houses = o->houses > 0 ? o->houses : 0, rows = o->rows > 0 ? o->rows : 0, towers = o->towers > 0 ? o->towers : 0;
     int ntrees = o->trees > 0 ? o->trees : 0, k, tries;
-    size_t maxunits = (size_t)houses * 2 + (size_t)rows * (size_t)(o->row_units > 0 ? o->row_units : 8);
+    size_t maxunits = (size_t)houses * 2 + (size_t)rows * (size_t)(o->row_units > 0 ? o->row_units : 8) + (size_t)towers;
     memset(s, 0, sizeof *s);
     memset(&P, 0, sizeof P);
     r.s = o->seed * 0xD1B54A32D192ED03ULL + 0x8CB92BA72F3D8DD7ULL;
@@ -1416,7 +1426,7 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
     street = o->align ? s->slope_dir : synth_range(&r, 0.0, 1.5707963267948966);
     obs = SYNTH_CAST(synth_obb *, malloc((maxunits + (size_t)ntrees + (size_t)(o->hedges > 0 ? o->hedges : 0) +
                                           (size_t)(o->cars > 0 ? o->cars : 0) + 2) * sizeof *obs));
-    s->buildings = SYNTH_CAST(synth_city_building *, calloc((size_t)(houses + rows) + 1, sizeof *s->buildings));
+    s->buildings = SYNTH_CAST(synth_city_building *, calloc((size_t)(houses + rows + towers) + 1, sizeof *s->buildings));
     s->units = SYNTH_CAST(synth_unit *, calloc(maxunits + 1, sizeof *s->units));
     s->trees = SYNTH_CAST(synth_tree *, calloc((size_t)ntrees + 1, sizeof *s->trees));
     s->hedges = SYNTH_CAST(synth_box *, calloc((size_t)(o->hedges > 0 ? o->hedges : 0) + 1, sizeof *s->hedges));
@@ -1432,9 +1442,9 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
         s->water.lx = len; s->water.ly = synth_range(&r, 8.0, 14.0);
         obs[nobs++] = synth_obb_make(cx, cy, ang, 0.5 * len, 0.5 * s->water.ly, SYNTH_OBB_WATER);
     }
-    for (k = 0; k < rows + houses; ++k) { /* rows first: they need the most room */
+    for (k = 0; k < rows + houses + towers; ++k) { /* rows first: they need the most room; towers last */
         synth_city_building *B = &s->buildings[s->building_count];
-        int row = k < rows, nu, u;
+        int row = k < rows, tower = k >= rows + houses, nu, u;
         double widths[8], wx = 0, wy, ang = 0, cx = 0, cy = 0;
         synth_obb box;
         memset(B, 0, sizeof *B);
@@ -1443,6 +1453,9 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
             if (nu > 8) nu = 8;
             for (u = 0; u < nu; ++u) { widths[u] = synth_range(&r, 5.0, 8.0); wx += widths[u]; }
             wy = synth_range(&r, 9.0, 12.0);
+        } else if (tower) {
+            nu = 1;
+            wx = wy = widths[0] = synth_range(&r, 6.0, 8.0);
         } else {
             double a = synth_range(&r, 9.0, 16.0), c = synth_range(&r, 0.4, 0.6);
             nu = synth_uniform(&r) < 0.4 ? 2 : 1;
@@ -1486,6 +1499,10 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
                 if (row) {
                     unsigned m = o->roof_mask & (SYNTH_ROOF_FLAT | SYNTH_ROOF_GABLED | SYNTH_ROOF_SHED);
                     synth_unit_roof_type(&r, U, m ? m : (unsigned)SYNTH_ROOF_GABLED, 5.0, 10.0);
+                } else if (tower) {
+                    synth_unit_roof_type(&r, U, SYNTH_ROOF_FLAT, 10.0, 16.0);
+                    U->spire = synth_range(&r, 8.0, 14.0);
+                    U->spire_r = 0.5 * U->sx - 0.3; /* a gallery around the spire's foot */
                 } else synth_unit_roof_type(&r, U, o->roof_mask, 3.0, 8.0);
                 if (u > 0) synth_unit_stack(&r, U - 1, U);
             }

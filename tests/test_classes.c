@@ -184,6 +184,24 @@ static void test_house_gable_ends(void)
             CHECKM(mt.buildings == 1, "seed %llu classes %d: %zu buildings", seeds[k], cl, mt.buildings);
         }
 }
+/* A square tower under a conical spire beside a house: no plane fits the spire, region growing
+ * cuts it into steep wedges, and the roof over the tower follows them. Every building stays a
+ * valid solid and the ground keeps its bound; the spire's points are not held to the building
+ * bound (a cone needs a primitive of its own). */
+static void test_tower_spire(void)
+{
+    static const unsigned long long seeds[] = {1, 2, 3};
+    size_t k;
+    int cl;
+    for (k = 0; k < sizeof seeds / sizeof seeds[0]; ++k)
+        for (cl = 0; cl <= 1; ++cl) {
+            scene_metrics mt;
+            run_city(SYNTH_SCENE_TOWER, seeds[k], cl, &mt);
+            CHECKM(mt.r == PSIMP_OK && mt.buildings >= 1 && mt.valid == mt.buildings,
+                   "seed %llu classes %d: %zu of %zu buildings valid", seeds[k], cl, mt.valid, mt.buildings);
+            CHECKM(mt.grms <= CITY_RMS, "seed %llu classes %d: ground rms %.4f", seeds[k], cl, mt.grms);
+        }
+}
 static void test_row_slope(void)
 {
     scene_metrics mt;
@@ -540,6 +558,7 @@ int main(void)
     RUN(test_class_error_patches);
     RUN(test_house_gable_ends);
     RUN(test_row_slope);
+    RUN(test_tower_spire);
     RUN(test_ground_meets_walls);
     RUN(test_town);
     return TEST_END();

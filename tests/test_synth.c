@@ -495,6 +495,17 @@ static void test_special_scenes(void)
                 CHECKM(fabs(fabs(step) - want) < 1e-6, "base step %.4f for %.4f", step, want);
             }
             break;
+        case SYNTH_SCENE_TOWER: { /* a house and a tower; the spire's points are building points of no facet */
+            size_t spire = 0, bad = 0;
+            for (i = 0; i < s.point_count; ++i)
+                if (s.surface[i] == SYNTH_SPIRE) {
+                    spire++;
+                    bad += s.true_cls[i] != SYNTH_LAS_BUILDING || s.object[i] != s.units[s.unit_count - 1].building;
+                }
+            CHECK(s.building_count == 2 && s.unit_count >= 2 && s.units[s.unit_count - 1].spire >= 8.0);
+            CHECKM(spire > 100 && bad == 0, "%zu spire points, %zu of them wrong", spire, bad);
+            break;
+        }
         default: CHECK(s.building_count >= 20 && s.building_count <= 40); break;
         }
         synth_city_free(&s);
