@@ -776,12 +776,15 @@ typedef struct psimp_detected_plane {
     double centroid[3];      /* world coordinates of the inliers' centroid */
 } psimp_detected_plane;
 
+/* A point label of psimp_planes: on a spire, a cone no plane fits (psimp_planes_reject). */
+#define PSIMP_LABEL_SPIRE (-2)
+
 /* Detected planes, point labels and region adjacency. Free with psimp_planes_free. */
 typedef struct psimp_planes {
     size_t plane_count;
     psimp_detected_plane *planes;
     size_t point_count;
-    int32_t *labels;         /* per point, -1 = none */
+    int32_t *labels;         /* per point, -1 = none, PSIMP_LABEL_SPIRE = on a spire (psimp_planes_reject) */
     size_t adjacency_count;
     psimp_index *adjacency;  /* 2 * adjacency_count plane pairs i < j, sorted */
     void *alloc_ctx;
@@ -1200,9 +1203,10 @@ PSIMP_API void psimp_graphcut_text_free(psimp_graphcut_text *t);
  *   building stands at the lowest terrain under it.
  * - Spires and conical or pyramidal tower roofs fit no plane: the labelling gives the tower a
  *   flat top and the peak's points stand metres above it. A roof face whose points rise at least
- *   2 m to a peak, and fit a fan of triangles from the apex to the face's boundary with at most a
- *   third of the face's own squared misfit, becomes that fan (psimp_lift, psimp_lift_scene;
- *   no_peaks keeps the face). */
+ *   2 m to a peak that narrows as it rises, and fit a fan of triangles from the apex to the
+ *   face's sides or a cone on a foot ring inside the face with at most a third of the face's own
+ *   squared misfit, becomes that fan or cone (psimp_lift, psimp_lift_scene; no_peaks keeps the
+ *   face). */
 
 /* Ground handling of psimp_lift_options.ground_mode. */
 enum { PSIMP_GROUND_FIT = 0, PSIMP_GROUND_FIXED = 1 };
@@ -1253,7 +1257,8 @@ typedef struct psimp_lift_input {
     const psimp_partition *partition; /* the cells (typically simplified) */
     size_t point_count;
     const double *xyz;                /* 3 * point_count, world coordinates, metres */
-    const int32_t *point_planes;      /* per point: index into planes or -1; may be NULL (then
+    const int32_t *point_planes;      /* per point: index into planes, -1, or PSIMP_LABEL_SPIRE (a
+                                         spire's point: above a roof it costs half); may be NULL (then
                                          every non-vertical plane is a candidate everywhere) */
     size_t plane_count;
     const psimp_plane3 *planes;       /* world coordinates (n . p + d = 0) */
@@ -1672,7 +1677,11 @@ PSIMP_API void psimp_index_array_free(void *alloc_ctx, psimp_index *a, size_t co
  * the dropped planes become -1; planes, labels and adjacency are renumbered in order. Zero
  * thresholds: min_area 2.5 m^2, max_rms 3 x the noise the detection measured (the facade noise
  * for vertical planes; at least 0.1 m), max_multi 0.5 (negative: no return test; the pipeline
- * tests returns only when no building class decided). Returns the number dropped in
+ * tests returns only when no building class decided). Spires first (unless no_spires): a peak
+ * of the points that falls steeply all round and fits a cone (a spire, a conical tower roof: no
+ * plane fits it) with a gentler plane around its foot (the tower's top) has its inliers labelled
+ * PSIMP_LABEL_SPIRE, taken out of the steep planes that region growing cut the cone into; a plane
+ * that loses more than half of its inliers so is dropped too. Returns the number dropped in
  * *dropped (may be NULL). PSIMP_OK or PSIMP_ERR_OUT_OF_MEMORY (the planes untouched, or freed
  * when the shrinking of the renumbered arrays failed). */
 typedef struct psimp_plane_reject_options {
@@ -1680,6 +1689,7 @@ typedef struct psimp_plane_reject_options {
     double max_rms;   /* metres */
     double max_multi; /* share of returns before the last of their pulse */
     void *alloc_ctx;
+    int no_spires;    /* 1: no spire test (default 0: see above) */
 } psimp_plane_reject_options;
 PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
                                            psimp_planes *planes, size_t *dropped);
@@ -20233,6 +20243,11 @@ static psimp_result psimp__lift_bin(psimp__lift_tmp *t, const psimp_lift_input *
     return PSIMP_OK;
 }
 
+/* A spire's point (PSIMP_LABEL_SPIRE) above a roof stands on it: it costs the roof this share of
+ * the truncation, so that the tower under a spire keeps its roof instead of tying with the
+ * ground (the peaked roofs of the mesh then raise the spire over it). */
+#define PSIMP__LIFT_SPIRE_SHARE 0.5
+
 /* Sparse unaries: candidates of every cell and their eq. 14 costs. */
 static psimp_result psimp__lift_unaries(psimp__lift_tmp *t, psimp__lift_lab *s, const double *abc,
                                         psimp_index **off_out, psimp_index **lab_out, double **cost_out,
@@ -20280,7 +20295,11 @@ static psimp_result psimp__lift_unaries(psimp__lift_tmp *t, psimp__lift_lab *s, 
             double sum = 0.0;
             for (i = s->pt_off[c]; i < s->pt_off[c + 1]; ++i) {
                 const double *q = s->in->xyz + 3 * (size_t)s->pt_ids[i];
-                double d = fabs(q[2] - (lab[k] == 0 && s->tz ? s->tz[s->pt_ids[i]] : psimp__lift_h(a, q[0] - ox, q[1] - oy)));
+                double e = q[2] - (lab[k] == 0 && s->tz ? s->tz[s->pt_ids[i]] : psimp__lift_h(a, q[0] - ox, q[1] - oy));
+                double d = fabs(e);
+                if (d >= s->cfg->eps && e > 0.0 && lab[k] != 0 && s->in->point_planes &&
+                    s->in->point_planes[s->pt_ids[i]] == PSIMP_LABEL_SPIRE)
+                    d = PSIMP__LIFT_SPIRE_SHARE * s->cfg->eps;
                 sum += d < s->cfg->eps ? d : s->cfg->eps;
             }
             cost[k] = area * sum / (double)np;
@@ -22624,6 +22643,12 @@ done:
 #define PSIMP__LIFT_PEAK_POINTS 12     /* points above half the rise: fewer is a mast or noise */
 #define PSIMP__LIFT_PEAK_CLEAR 0.1     /* metres: the apex's least distance to a side (no slivers) */
 #define PSIMP__LIFT_PEAK_TOP 1.0       /* metres: the apex lies over the points this close to the top */
+#define PSIMP__LIFT_PEAK_STEP 0.25     /* metres: the foot radii a cone is tried with */
+#define PSIMP__LIFT_PEAK_BANDS 256     /* height bands of PEAK_TOP checked for points: peaks up to 256 m */
+#define PSIMP__LIFT_PEAK_GAP 2         /* empty bands in a row that a sparsely hit spire may show */
+#define PSIMP__LIFT_PEAK_NARROWS 0.6   /* least anticorrelation of height and distance to the apex */
+#define PSIMP__LIFT_PEAK_SIDES 16      /* a cone's foot is this regular polygon (about 2% off the circle) */
+#define PSIMP__LIFT_PEAK_DOUBLES 7     /* per peak: apex x y z, foot radius (0: fan to the sides), plane */
 
 /* The used points binned to a uniform grid (about four per cell), in input order per cell. */
 typedef struct psimp__lift_pgrid {
@@ -22711,23 +22736,163 @@ static int psimp__lift_fan_at(const double *v, size_t k, double ax, double ay, d
     return 0;
 }
 
-/* The apex (world) of the fan that roof face f of m becomes, or 0 when its points say no. v holds
- * 3 * (face size) doubles, sel and wb the grid's count and twice that (scratch). */
+/* The corners of face f of m in v (x y z each), x and y relative to its first corner (returned in
+ * *ox, *oy): UTM-sized values keep their precision, and the cut and the writing see one ring. */
+static void psimp__lift_face_local(const psimp_mesh *m, size_t f, double *v, double *ox, double *oy)
+{
+    size_t s = m->face_offsets[f], k = m->face_offsets[f + 1] - s, i;
+    *ox = m->positions[3 * (size_t)m->face_indices[s]];
+    *oy = m->positions[3 * (size_t)m->face_indices[s] + 1];
+    for (i = 0; i < k; ++i) {
+        const double *q = m->positions + 3 * (size_t)m->face_indices[s + i];
+        v[3 * i] = q[0] - *ox;
+        v[3 * i + 1] = q[1] - *oy;
+        v[3 * i + 2] = q[2];
+    }
+}
+
+/* 1 when (ax, ay) sees every side of ring v (k corners x y z, counter-clockwise) counter-
+ * clockwise and at least PSIMP__LIFT_PEAK_CLEAR from its line: the fan from it tiles the face. */
+static int psimp__lift_sees_all(const double *v, size_t k, double ax, double ay)
+{
+    size_t i;
+    for (i = 0; i < k; ++i) {
+        const double *a = v + 3 * i, *b = v + 3 * ((i + 1) % k);
+        double ex = b[0] - a[0], ey = b[1] - a[1], L = sqrt(ex * ex + ey * ey);
+        if (L > 0.0 && psimp__lift_cross2(ex, ey, ax - a[0], ay - a[1]) < PSIMP__LIFT_PEAK_CLEAR * L) return 0;
+    }
+    return 1;
+}
+
+/* Scratch of the band cut: polygon corners (x y), their corner ids, the ear list, triangles. */
+typedef struct psimp__lift_band_tmp {
+    double *xy;        /* 2 (kmax + SIDES + 2) */
+    size_t *id, *live; /* kmax + SIDES + 2 each */
+} psimp__lift_band_tmp;
+
+/* The foot ring's corner j (local x y) of peak pk around apex pk[0..1], radius pk[3]; corner 0
+ * lies at angle th0 from the apex. */
+static void psimp__lift_foot(const double *pk, double th0, size_t j, double *x, double *y)
+{
+    double a = th0 + 6.283185307179586 * (double)j / (double)PSIMP__LIFT_PEAK_SIDES;
+    *x = pk[0] + pk[3] * cos(a);
+    *y = pk[1] + pk[3] * sin(a);
+}
+
+/* Cuts the band between ring v (k corners x y z, local, counter-clockwise) and the foot ring of
+ * peak pk (apex pk[0..1] local, radius pk[3]) into k + SIDES triangles by ear clipping, the two
+ * rings bridged from the face corner nearest the apex to the foot corner on the ray to it (the
+ * first corner whose bridge crosses no side). Triangle corners are ids: i < k the face's corner
+ * i, k + j the foot's corner j; written to tri (3 per triangle) unless tri is NULL; *th0 (may be
+ * NULL) gets the angle of the ray. Returns 0 when no bridge or no ear is found. */
+static int psimp__lift_band_cut(const double *v, size_t k, const double *pk, psimp__lift_band_tmp *T, size_t *tri,
+                                double *th0_out)
+{
+    size_t NS = PSIMP__LIFT_PEAK_SIDES, n = k + NS + 2, b = 0, tries, i, j, live, nt = 0;
+    double th0 = 0.0;
+    for (tries = 0; tries < k; ++tries) { /* the bridge: nearest corners first */
+        double best = HUGE_VAL, bx, by;
+        int ok = 1;
+        for (i = 0; i < k; ++i) {
+            double d = (v[3 * i] - pk[0]) * (v[3 * i] - pk[0]) + (v[3 * i + 1] - pk[1]) * (v[3 * i + 1] - pk[1]);
+            int used = 0;
+            for (j = 0; j < tries; ++j) used |= T->live[j] == i;
+            if (!used && d < best) { best = d; b = i; }
+        }
+        T->live[tries] = b;
+        th0 = atan2(v[3 * b + 1] - pk[1], v[3 * b] - pk[0]);
+        psimp__lift_foot(pk, th0, 0, &bx, &by);
+        for (i = 0; i < k && ok; ++i) { /* the bridge (foot corner 0 to corner b) crosses no other side */
+            const double *p0 = v + 3 * i, *p1 = v + 3 * ((i + 1) % k);
+            double d1, d2, d3, d4;
+            if (i == b || (i + 1) % k == b) continue;
+            d1 = psimp__lift_cross2(v[3 * b] - bx, v[3 * b + 1] - by, p0[0] - bx, p0[1] - by);
+            d2 = psimp__lift_cross2(v[3 * b] - bx, v[3 * b + 1] - by, p1[0] - bx, p1[1] - by);
+            d3 = psimp__lift_cross2(p1[0] - p0[0], p1[1] - p0[1], bx - p0[0], by - p0[1]);
+            d4 = psimp__lift_cross2(p1[0] - p0[0], p1[1] - p0[1], v[3 * b] - p0[0], v[3 * b + 1] - p0[1]);
+            if ((d1 > 0.0) != (d2 > 0.0) && (d3 > 0.0) != (d4 > 0.0)) ok = 0;
+        }
+        if (ok) break;
+    }
+    if (tries == k) return 0;
+    for (i = 0; i <= k; ++i) { /* the face's corners from b round to b, then the foot clockwise */
+        T->id[i] = (b + i) % k;
+        T->xy[2 * i] = v[3 * T->id[i]];
+        T->xy[2 * i + 1] = v[3 * T->id[i] + 1];
+    }
+    for (j = 0; j <= NS; ++j) {
+        size_t c = (NS - j) % NS;
+        T->id[k + 1 + j] = k + c;
+        psimp__lift_foot(pk, th0, c, &T->xy[2 * (k + 1 + j)], &T->xy[2 * (k + 1 + j) + 1]);
+    }
+    for (i = 0; i < n; ++i) T->live[i] = i;
+    live = n;
+    while (live > 3) { /* ears: convex corners with no other corner in their triangle */
+        size_t e, best_e = live;
+        double best_q = 0.0;
+        for (e = 0; e < live; ++e) {
+            size_t pa = T->live[(e + live - 1) % live], pb = T->live[e], pc = T->live[(e + 1) % live], o;
+            const double *A = T->xy + 2 * pa, *B = T->xy + 2 * pb, *Cc = T->xy + 2 * pc;
+            double ar = psimp__lift_cross2(B[0] - A[0], B[1] - A[1], Cc[0] - A[0], Cc[1] - A[1]), lab, lbc, lca, q;
+            int inside_any = 0;
+            if (!(ar > 1e-9)) continue;
+            for (o = 0; o < live && !inside_any; ++o) {
+                size_t po = T->live[o];
+                const double *Q = T->xy + 2 * po;
+                if (T->id[po] == T->id[pa] || T->id[po] == T->id[pb] || T->id[po] == T->id[pc]) continue;
+                inside_any = psimp__lift_cross2(B[0] - A[0], B[1] - A[1], Q[0] - A[0], Q[1] - A[1]) >= 0.0 &&
+                             psimp__lift_cross2(Cc[0] - B[0], Cc[1] - B[1], Q[0] - B[0], Q[1] - B[1]) >= 0.0 &&
+                             psimp__lift_cross2(A[0] - Cc[0], A[1] - Cc[1], Q[0] - Cc[0], Q[1] - Cc[1]) >= 0.0;
+            }
+            if (inside_any) continue;
+            lab = (B[0] - A[0]) * (B[0] - A[0]) + (B[1] - A[1]) * (B[1] - A[1]);
+            lbc = (Cc[0] - B[0]) * (Cc[0] - B[0]) + (Cc[1] - B[1]) * (Cc[1] - B[1]);
+            lca = (A[0] - Cc[0]) * (A[0] - Cc[0]) + (A[1] - Cc[1]) * (A[1] - Cc[1]);
+            q = ar / (lab + lbc + lca); /* the roundest ear first: no needles where they can be avoided */
+            if (q > best_q) { best_q = q; best_e = e; }
+        }
+        if (best_e == live) return 0;
+        if (tri) {
+            tri[3 * nt] = T->id[T->live[(best_e + live - 1) % live]];
+            tri[3 * nt + 1] = T->id[T->live[best_e]];
+            tri[3 * nt + 2] = T->id[T->live[(best_e + 1) % live]];
+        }
+        nt++;
+        for (e = best_e; e + 1 < live; ++e) T->live[e] = T->live[e + 1];
+        live--;
+    }
+    if (tri) {
+        tri[3 * nt] = T->id[T->live[0]];
+        tri[3 * nt + 1] = T->id[T->live[1]];
+        tri[3 * nt + 2] = T->id[T->live[2]];
+    }
+    if (th0_out) *th0_out = th0;
+    return psimp__lift_cross2(T->xy[2 * T->live[1]] - T->xy[2 * T->live[0]], T->xy[2 * T->live[1] + 1] - T->xy[2 * T->live[0] + 1],
+                              T->xy[2 * T->live[2]] - T->xy[2 * T->live[0]], T->xy[2 * T->live[2] + 1] - T->xy[2 * T->live[0] + 1]) > 1e-9;
+}
+
+/* Whether roof face f of m is a peak, and which: 1 with peak[] set (apex x y relative to the
+ * face's first corner, apex z, foot radius or 0 for the fan to the sides, the face's plane as
+ * slopes and height under the apex), or 0 when its points say no. Two shapes are fitted to the
+ * points on or above the face: the fan from the apex to the face's sides (a pyramid; only when
+ * the apex sees every side) and a cone on a foot ring of the best radius (a spire on a tower's
+ * top); the better one must explain two thirds of the face's squared misfit, rise at least
+ * PSIMP__LIFT_PEAK_RISE, and narrow as it rises. v holds 3 * (face size) doubles, sel and wb the
+ * grid's count and four times that, T the band cut's scratch. */
 static int psimp__lift_peak_of(const psimp_mesh *m, size_t f, const double *xyz, const psimp__lift_pgrid *g, double eps,
-                               double *v, size_t *sel, double *wb, double apex[3])
+                               double *v, size_t *sel, double *wb, psimp__lift_band_tmp *T,
+                               double peak[PSIMP__LIFT_PEAK_DOUBLES])
 {
     size_t s = m->face_offsets[f], k = m->face_offsets[f + 1] - s, i, j, ns = 0, nw = 0, high = 0, top = 0, c0, c1, cy;
     double N[3] = {0.0, 0.0, 0.0}, C[3] = {0.0, 0.0, 0.0}, bb[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
     double rmax = -HUGE_VAL, ax = 0.0, ay = 0.0, hx = 0.0, hy = 0.0, sww = 0.0, swb = 0.0, flat = 0.0, fan = 0.0, az, ox, oy;
-    int top_only = 0;
+    double za, rfoot = HUGE_VAL, rb, best_rb = 0.0, best_h = 0.0, cone = HUGE_VAL, r3[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    unsigned char band[PSIMP__LIFT_PEAK_BANDS];
+    int star, inside = 0;
     if (k < 3 || !g->count) return 0;
-    ox = m->positions[3 * (size_t)m->face_indices[s]];
-    oy = m->positions[3 * (size_t)m->face_indices[s] + 1];
-    for (i = 0; i < k; ++i) { /* local coordinates: UTM-sized values keep their precision */
+    psimp__lift_face_local(m, f, v, &ox, &oy);
+    for (i = 0; i < k; ++i) {
         const double *q = m->positions + 3 * (size_t)m->face_indices[s + i];
-        v[3 * i] = q[0] - ox;
-        v[3 * i + 1] = q[1] - oy;
-        v[3 * i + 2] = q[2];
         if (q[0] < bb[0]) bb[0] = q[0];
         if (q[1] < bb[1]) bb[1] = q[1];
         if (q[0] > bb[2]) bb[2] = q[0];
@@ -22758,56 +22923,159 @@ static int psimp__lift_peak_of(const psimp_mesh *m, size_t f, const double *xyz,
             r = PSIMP__LIFT_PEAK_R(x, y, xyz[3 * id + 2]);
             if (r <= -eps) continue; /* facade and ground points below the roof are not its to fit */
             sel[ns++] = id;
-            if (r > rmax) { rmax = r; hx = x; hy = y; }
+            if (r > r3[0]) { r3[2] = r3[1]; r3[1] = r3[0]; r3[0] = r; }
+            else if (r > r3[1]) { r3[2] = r3[1]; r3[1] = r; }
+            else if (r > r3[2]) r3[2] = r;
             if (r >= 0.5 * PSIMP__LIFT_PEAK_RISE) high++;
         }
     }
+    rmax = r3[2]; /* the third highest: a stray point or two above the roof (a bird, a cable) is no peak */
     if (rmax < PSIMP__LIFT_PEAK_RISE || high < PSIMP__LIFT_PEAK_POINTS) return 0;
-    for (j = 0; j < ns; ++j) {
-        double x = xyz[3 * sel[j]] - ox, y = xyz[3 * sel[j] + 1] - oy;
-        if (PSIMP__LIFT_PEAK_R(x, y, xyz[3 * sel[j] + 2]) < rmax - PSIMP__LIFT_PEAK_TOP) continue;
+    if (rmax >= PSIMP__LIFT_PEAK_BANDS * PSIMP__LIFT_PEAK_TOP) return 0;
+    memset(band, 0, sizeof band);
+    for (j = 0, i = 0; j < ns; ++j) { /* those strays leave the fit; the apex lies over the top metre */
+        double x = xyz[3 * sel[j]] - ox, y = xyz[3 * sel[j] + 1] - oy, r = PSIMP__LIFT_PEAK_R(x, y, xyz[3 * sel[j] + 2]);
+        if (r > rmax + PSIMP__LIFT_PEAK_TOP) continue;
+        if (r >= 0.5 * PSIMP__LIFT_PEAK_RISE && r <= rmax) band[(size_t)((r - 0.5 * PSIMP__LIFT_PEAK_RISE) / PSIMP__LIFT_PEAK_TOP)] = 1;
+        sel[i++] = sel[j];
+        if (r == rmax) { hx = x; hy = y; }
+        if (r < rmax - PSIMP__LIFT_PEAK_TOP) continue;
         ax += x;
         ay += y;
         top++;
     }
+    ns = i;
+    for (i = 0, j = 0; (double)i * PSIMP__LIFT_PEAK_TOP <= rmax - 0.5 * PSIMP__LIFT_PEAK_RISE; ++i)
+        if ((j = band[i] ? 0 : j + 1) > PSIMP__LIFT_PEAK_GAP) return 0; /* scattered points (noise), not a surface */
     ax /= (double)top;
     ay /= (double)top;
-    for (i = 0; i < k; ++i) { /* star-shaped around the apex, clear of every side */
-        const double *a = v + 3 * i, *b = v + 3 * ((i + 1) % k);
-        double ex = b[0] - a[0], ey = b[1] - a[1], L = sqrt(ex * ex + ey * ey);
-        if (L > 0.0 && psimp__lift_cross2(ex, ey, ax - a[0], ay - a[1]) < PSIMP__LIFT_PEAK_CLEAR * L && !top_only) {
-            ax = hx; /* the centroid of the top may miss the face's kernel where its highest point does not */
-            ay = hy;
-            top_only = 1;
-            i = (size_t)-1;
-            continue;
-        }
-        if (L > 0.0 && psimp__lift_cross2(ex, ey, ax - a[0], ay - a[1]) < PSIMP__LIFT_PEAK_CLEAR * L) return 0;
+    star = psimp__lift_sees_all(v, k, ax, ay);
+    if (!star && psimp__lift_sees_all(v, k, hx, hy)) { /* the top's centroid may miss the kernel */
+        ax = hx;
+        ay = hy;
+        star = 1;
     }
-    for (j = 0; j < ns; ++j) { /* least squares of the apex height, the ring fixed */
-        double x = xyz[3 * sel[j]] - ox, y = xyz[3 * sel[j] + 1] - oy, z = xyz[3 * sel[j] + 2], w, base, r;
-        if (!psimp__lift_fan_at(v, k, ax, ay, x, y, &w, &base)) continue;
+    for (i = 0; i < k; ++i) { /* the apex inside, clear of every side; the cone's foot within that */
+        const double *a = v + 3 * i, *b = v + 3 * ((i + 1) % k);
+        double ex = b[0] - a[0], ey = b[1] - a[1], L2 = ex * ex + ey * ey, t, d;
+        t = L2 > 0.0 ? ((ax - a[0]) * ex + (ay - a[1]) * ey) / L2 : 0.0;
+        t = t < 0.0 ? 0.0 : t > 1.0 ? 1.0 : t;
+        d = sqrt((ax - a[0] - t * ex) * (ax - a[0] - t * ex) + (ay - a[1] - t * ey) * (ay - a[1] - t * ey));
+        if (d - PSIMP__LIFT_PEAK_CLEAR < rfoot) rfoot = d - PSIMP__LIFT_PEAK_CLEAR;
+        if ((a[1] > ay) != (b[1] > ay) && ax < a[0] + (ay - a[1]) * (b[0] - a[0]) / (b[1] - a[1])) inside = !inside;
+    }
+    if (!inside || !(rfoot > 0.0)) return 0;
+    for (j = 0; j < ns; ++j) { /* per point: on the fan to the sides (star faces), height over the face, distance */
+        double x = xyz[3 * sel[j]] - ox, y = xyz[3 * sel[j] + 1] - oy, z = xyz[3 * sel[j] + 2], w = -1.0, base = 0.0, r;
+        if (star && !psimp__lift_fan_at(v, k, ax, ay, x, y, &w, &base)) w = -1.0;
         r = PSIMP__LIFT_PEAK_R(x, y, z);
-        wb[2 * nw] = w;
-        wb[2 * nw + 1] = z - base;
+        wb[4 * nw] = w;
+        wb[4 * nw + 1] = z - base;
+        wb[4 * nw + 2] = r;
+        wb[4 * nw + 3] = sqrt((x - ax) * (x - ax) + (y - ay) * (y - ay));
         nw++;
-        sww += w * w;
-        swb += w * (z - base);
+        if (w >= 0.0) {
+            sww += w * w;
+            swb += w * (z - base);
+        }
         flat += r * r;
     }
 #undef PSIMP__LIFT_PEAK_R
-    if (!(sww > 0.0)) return 0;
-    az = swb / sww;
-    if (az - (C[2] - (N[0] * (ax - C[0]) + N[1] * (ay - C[1])) / N[2]) < PSIMP__LIFT_PEAK_RISE) return 0;
-    for (j = 0; j < nw; ++j) {
-        double e = wb[2 * j + 1] - wb[2 * j] * az;
-        fan += e * e;
+    za = C[2] - (N[0] * (ax - C[0]) + N[1] * (ay - C[1])) / N[2]; /* the face's height under the apex */
+    az = za;
+    fan = HUGE_VAL;
+    if (star && sww > 0.0) { /* the fan to the sides: least squares of the apex height, the ring fixed */
+        az = swb / sww;
+        for (j = 0, fan = 0.0; j < nw; ++j) {
+            double e = wb[4 * j] >= 0.0 ? wb[4 * j + 1] - wb[4 * j] * az : wb[4 * j + 2];
+            fan += e * e;
+        }
     }
-    if (!(fan <= PSIMP__LIFT_PEAK_GAIN * flat)) return 0;
-    apex[0] = ax + ox;
-    apex[1] = ay + oy;
-    apex[2] = az;
+    for (rb = PSIMP__LIFT_PEAK_STEP; rb <= rfoot; rb += PSIMP__LIFT_PEAK_STEP) { /* a cone on a foot of radius rb */
+        double srw = 0.0, sw2 = 0.0, sse;
+        for (j = 0; j < nw; ++j) {
+            double w = wb[4 * j + 3] < rb ? 1.0 - wb[4 * j + 3] / rb : 0.0;
+            srw += wb[4 * j + 2] * w;
+            sw2 += w * w;
+        }
+        if (!(sw2 > 0.0)) continue;
+        sse = flat - srw * srw / sw2;
+        if (sse < cone) {
+            cone = sse;
+            best_rb = rb;
+            best_h = srw / sw2;
+        }
+    }
+    if (best_rb > 0.0 && cone < fan) { /* the cone fits better than the fan, if its band can be cut */
+        double pk[PSIMP__LIFT_PEAK_DOUBLES];
+        pk[0] = ax; pk[1] = ay; pk[3] = best_rb;
+        if (psimp__lift_band_cut(v, k, pk, T, NULL, NULL)) {
+            fan = cone;
+            az = za + best_h;
+        } else best_rb = 0.0;
+    } else best_rb = 0.0;
+    if (az - za < PSIMP__LIFT_PEAK_RISE || !(fan <= PSIMP__LIFT_PEAK_GAIN * flat)) return 0;
+    { /* a peak narrows as it rises: the points well above the face are the lower the farther out */
+        double n1 = 0.0, sh = 0.0, sd = 0.0, shh = 0.0, sdd = 0.0, shd = 0.0, cov, var;
+        for (j = 0; j < nw; ++j) {
+            double h = wb[4 * j + 2], d = wb[4 * j + 3];
+            if (h < 0.5 * PSIMP__LIFT_PEAK_RISE) continue;
+            n1 += 1.0; sh += h; sd += d; shh += h * h; sdd += d * d; shd += h * d;
+        }
+        if (n1 < 3.0) return 0;
+        cov = shd - sh * sd / n1;
+        var = (shh - sh * sh / n1) * (sdd - sd * sd / n1);
+        if (!(var > 0.0) || cov > -PSIMP__LIFT_PEAK_NARROWS * sqrt(var)) return 0; /* a box: a chimney, a dormer */
+    }
+    peak[0] = ax; /* relative to the face's first corner, as the band was cut */
+    peak[1] = ay;
+    peak[2] = az;
+    peak[3] = best_rb;
+    peak[4] = -N[0] / N[2]; /* the face's plane: z = za + peak[4] dx + peak[5] dy around the apex */
+    peak[5] = -N[1] / N[2];
+    peak[6] = za;
     return 1;
+}
+
+/* Writes roof face f of m as a cone on a foot ring (peak pk of psimp__lift_peak_of, relative to
+ * the face's first corner): the apex at pos[apex_at], the ring's PSIMP__LIFT_PEAK_SIDES corners
+ * after it on the face's plane, the cone over the ring and the band between the ring and the
+ * face's sides as psimp__lift_band_cut cut it. v and T: scratch; tri: 3 (k + SIDES) ids. */
+static void psimp__lift_peak_cone(const psimp_mesh *m, size_t f, const double *pk, double *pos, size_t apex_at, double *v,
+                                  psimp__lift_band_tmp *T, size_t *tri, psimp_index *idx, size_t *q, psimp_index *off,
+                                  psimp_index *grp, size_t *o)
+{
+    size_t s = m->face_offsets[f], k = m->face_offsets[f + 1] - s, j, NS = PSIMP__LIFT_PEAK_SIDES;
+    double ox, oy, th0 = 0.0;
+    psimp_index g = m->face_group[f], ring = (psimp_index)(apex_at + 1);
+    psimp__lift_face_local(m, f, v, &ox, &oy);
+    (void)psimp__lift_band_cut(v, k, pk, T, tri, &th0); /* as in psimp__lift_peak_of: it succeeds */
+    pos[3 * apex_at] = pk[0] + ox;
+    pos[3 * apex_at + 1] = pk[1] + oy;
+    pos[3 * apex_at + 2] = pk[2];
+    for (j = 0; j < NS; ++j) {
+        double x, y, *c = pos + 3 * (apex_at + 1 + j);
+        psimp__lift_foot(pk, th0, j, &x, &y);
+        c[0] = x + ox;
+        c[1] = y + oy;
+        c[2] = pk[6] + pk[4] * (x - pk[0]) + pk[5] * (y - pk[1]);
+    }
+    for (j = 0; j < NS; ++j) { /* the cone */
+        off[*o] = (psimp_index)*q;
+        grp[(*o)++] = g;
+        idx[(*q)++] = (psimp_index)apex_at;
+        idx[(*q)++] = ring + (psimp_index)j;
+        idx[(*q)++] = ring + (psimp_index)((j + 1) % NS);
+    }
+    for (j = 0; j < k + NS; ++j) { /* the band */
+        size_t c;
+        off[*o] = (psimp_index)*q;
+        grp[(*o)++] = g;
+        for (c = 0; c < 3; ++c) {
+            size_t id = tri[3 * j + c];
+            idx[(*q)++] = id < k ? m->face_indices[s + id] : ring + (psimp_index)(id - k);
+        }
+    }
 }
 
 /* Makes the peaked roof faces of m fans to their apex (see above); *made counts them. The points
@@ -22820,9 +23088,10 @@ static psimp_result psimp__lift_peaks(psimp_mesh *m, const double *xyz, const un
     psimp__lift_pgrid g;
     void *ctx = m->alloc_ctx;
     size_t F = m->face_count, V = m->vertex_count, NI = F ? (size_t)m->face_offsets[F] : 0, f, i, kmax = 3, nfan = 0;
-    size_t nF = F, nV, nN = NI, o = 0, q = 0;
-    double *v, *wb, *apex, *pos = NULL;
-    size_t *sel;
+    size_t nF = F, nV, nN = NI, o = 0, q = 0, nadd = 0;
+    double *v, *wb, *apex, *pk, *pos = NULL;
+    size_t *sel, *tri;
+    psimp__lift_band_tmp T;
     unsigned char *fan;
     psimp_index *off = NULL, *idx = NULL, *grp = NULL;
     psimp_result r = PSIMP_OK;
@@ -22834,22 +23103,33 @@ static psimp_result psimp__lift_peaks(psimp_mesh *m, const double *xyz, const un
     for (f = 0; f < F; ++f)
         if ((size_t)(m->face_offsets[f + 1] - m->face_offsets[f]) > kmax) kmax = m->face_offsets[f + 1] - m->face_offsets[f];
     v = PSIMP__LIFT_TMP(&t, double, 3 * kmax, 0);
+    T.xy = PSIMP__LIFT_TMP(&t, double, 2 * (kmax + PSIMP__LIFT_PEAK_SIDES + 2), 0);
+    T.id = PSIMP__LIFT_TMP(&t, size_t, kmax + PSIMP__LIFT_PEAK_SIDES + 2, 0);
+    T.live = PSIMP__LIFT_TMP(&t, size_t, kmax + PSIMP__LIFT_PEAK_SIDES + 2, 0);
+    tri = PSIMP__LIFT_TMP(&t, size_t, 3 * (kmax + PSIMP__LIFT_PEAK_SIDES), 0);
     sel = PSIMP__LIFT_TMP(&t, size_t, g.count, 0);
-    wb = PSIMP__LIFT_TMP(&t, double, 2 * g.count, 0);
-    apex = PSIMP__LIFT_TMP(&t, double, 3 * F, 0);
+    wb = PSIMP__LIFT_TMP(&t, double, 4 * g.count, 0);
+    apex = PSIMP__LIFT_TMP(&t, double, PSIMP__LIFT_PEAK_DOUBLES * F, 0);
     fan = PSIMP__LIFT_TMP(&t, unsigned char, F, 1);
-    if (!v || !sel || !wb || !apex || !fan) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    if (!v || !T.xy || !T.id || !T.live || !tri || !sel || !wb || !apex || !fan) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (f = 0; f < F; ++f) {
         size_t k = m->face_offsets[f + 1] - m->face_offsets[f];
         if (m->face_group[f] >= m->group_count || m->groups[m->face_group[f]].kind != PSIMP_SURFACE_ROOF) continue;
-        if (!psimp__lift_peak_of(m, f, xyz, &g, eps, v, sel, wb, apex + 3 * f)) continue;
+        if (!psimp__lift_peak_of(m, f, xyz, &g, eps, v, sel, wb, &T, apex + PSIMP__LIFT_PEAK_DOUBLES * f)) continue;
         fan[f] = 1;
         nfan++;
-        nF += k - 1;
-        nN += 2 * k; /* k triangles of 3 corners replace k corners */
+        if (apex[PSIMP__LIFT_PEAK_DOUBLES * f + 3] > 0.0) { /* cone and ring: N + (k + N) triangles, N + 1 vertices */
+            nF += k + 2 * PSIMP__LIFT_PEAK_SIDES - 1;
+            nN += 3 * (k + 2 * PSIMP__LIFT_PEAK_SIDES) - k;
+            nadd += PSIMP__LIFT_PEAK_SIDES + 1;
+        } else { /* k triangles of 3 corners replace k corners */
+            nF += k - 1;
+            nN += 2 * k;
+            nadd++;
+        }
     }
     if (!nfan) goto done;
-    nV = V + nfan;
+    nV = V + nadd;
     pos = PSIMP__CAST(double *, psimp__alloc_array(ctx, nV, 3 * sizeof(double)));
     off = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nF + 1, sizeof(psimp_index)));
     idx = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nN, sizeof(psimp_index)));
@@ -22867,7 +23147,15 @@ static psimp_result psimp__lift_peaks(psimp_mesh *m, const double *xyz, const un
             for (i = 0; i < k; ++i) idx[q++] = m->face_indices[s + i];
             continue;
         }
-        memcpy(pos + 3 * nV, apex + 3 * f, 3 * sizeof(double));
+        pk = apex + PSIMP__LIFT_PEAK_DOUBLES * f;
+        if (pk[3] > 0.0) {
+            psimp__lift_peak_cone(m, f, pk, pos, nV, v, &T, tri, idx, &q, off, grp, &o);
+            nV += PSIMP__LIFT_PEAK_SIDES + 1;
+            continue;
+        }
+        pos[3 * nV] = pk[0] + m->positions[3 * (size_t)m->face_indices[s]];
+        pos[3 * nV + 1] = pk[1] + m->positions[3 * (size_t)m->face_indices[s] + 1];
+        pos[3 * nV + 2] = pk[2];
         for (i = 0; i < k; ++i) {
             off[o] = (psimp_index)q;
             grp[o++] = m->face_group[f];
@@ -22892,7 +23180,7 @@ static psimp_result psimp__lift_peaks(psimp_mesh *m, const double *xyz, const un
     off = idx = grp = NULL;
     *made = nfan;
 done:
-    psimp__free(ctx, pos, (V + nfan) * 3 * sizeof(double));
+    psimp__free(ctx, pos, (V + nadd) * 3 * sizeof(double));
     psimp__free(ctx, off, (nF + 1) * sizeof(psimp_index));
     psimp__free(ctx, idx, nN * sizeof(psimp_index));
     psimp__free(ctx, grp, nF * sizeof(psimp_index));
@@ -25016,6 +25304,304 @@ PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_
     return o;
 }
 
+/* ---- spires: cones that no plane fits ---- */
+/* Where the paper is silent: a spire or a conical tower roof is a cone around a vertical axis.
+ * Region growing cuts it into many small steep wedges, whose outlines then shred the tower in
+ * the partition and whose planes make spikes. A peak of the building points that falls steeply
+ * all round is fitted with a cone z = top - slope * r; its inliers are taken out of the planes
+ * (a plane left with less than half its inliers is dropped), so the tower keeps the outline and
+ * the roof of its flat top, and the lift makes the peak a fan (psimp_lift_options.no_peaks). */
+#define PSIMP__SPIRE_CELL 1.0        /* metres: grid of highest points (a spire is metres across) */
+#define PSIMP__SPIRE_WINDOW 4.0      /* metres: a peak is the highest point this far around */
+#define PSIMP__SPIRE_PROBE 2.0       /* metres: ... and the tops this far off are all far lower */
+#define PSIMP__SPIRE_SLOPE 1.2       /* rise over run: steeper than roofs (50 degrees) */
+#define PSIMP__SPIRE_HEIGHT 3.0      /* metres: lower cones are roof details */
+#define PSIMP__SPIRE_REACH 10.0      /* metres: the largest base radius looked at */
+#define PSIMP__SPIRE_MIN_POINTS 30   /* inliers: fewer is too little evidence for four parameters */
+#define PSIMP__SPIRE_RING 0.5        /* metres: radial bins of the extent test */
+#define PSIMP__SPIRE_BINS 20         /* bins out to the reach */
+#define PSIMP__SPIRE_RING_POINTS 8   /* a ring of fewer points is too few to end the cone */
+#define PSIMP__SPIRE_FOOT 1.5        /* metres: the tower's top is looked for this far around the foot */
+#define PSIMP__SPIRE_TOP_POINTS 15   /* points of a gentler plane there: the top the cone stands on */
+#define PSIMP__SPIRE_RING_SHARE 0.6  /* the cone ends at the first bin with fewer inliers than this */
+#define PSIMP__SPIRE_OCTANTS 5       /* octants around the axis holding inliers: round, seen from most sides */
+
+typedef struct psimp__spire_grid {
+    double x0, y0, cell;
+    size_t nx, ny;
+    size_t *start, *ids; /* points by cell (CSR, input order) */
+    size_t *top;         /* per cell: its highest point, or (size_t)-1 */
+} psimp__spire_grid;
+
+static void psimp__spire_grid_free(void *ctx, psimp__spire_grid *g, size_t n)
+{
+    psimp__free(ctx, g->start, (g->nx * g->ny + 1) * sizeof(size_t));
+    psimp__free(ctx, g->ids, n * sizeof(size_t));
+    psimp__free(ctx, g->top, g->nx * g->ny * sizeof(size_t));
+    memset(g, 0, sizeof(*g));
+}
+
+static size_t psimp__spire_cell(const psimp__spire_grid *g, double x, double y)
+{
+    double u = (x - g->x0) / g->cell, v = (y - g->y0) / g->cell;
+    size_t cx = u <= 0.0 ? 0 : (size_t)u, cy = v <= 0.0 ? 0 : (size_t)v;
+    if (cx >= g->nx) cx = g->nx - 1;
+    if (cy >= g->ny) cy = g->ny - 1;
+    return cy * g->nx + cx;
+}
+
+static psimp_result psimp__spire_grid_build(void *ctx, const double *xyz, size_t n, psimp__spire_grid *g)
+{
+    double bb[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    size_t i, c, *fill;
+    memset(g, 0, sizeof(*g));
+    for (i = 0; i < n; ++i) {
+        if (xyz[3 * i] < bb[0]) bb[0] = xyz[3 * i];
+        if (xyz[3 * i + 1] < bb[1]) bb[1] = xyz[3 * i + 1];
+        if (xyz[3 * i] > bb[2]) bb[2] = xyz[3 * i];
+        if (xyz[3 * i + 1] > bb[3]) bb[3] = xyz[3 * i + 1];
+    }
+    g->cell = PSIMP__SPIRE_CELL;
+    g->x0 = bb[0];
+    g->y0 = bb[1];
+    for (;;) { /* a sparse cloud over a big area: coarser cells, never more than a few per point */
+        g->nx = (size_t)((bb[2] - bb[0]) / g->cell) + 1;
+        g->ny = (size_t)((bb[3] - bb[1]) / g->cell) + 1;
+        if ((double)g->nx * (double)g->ny <= 4.0 * (double)n + 16.0) break;
+        g->cell *= 2.0;
+    }
+    g->start = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, g->nx * g->ny + 1, sizeof(size_t)));
+    g->ids = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, n, sizeof(size_t)));
+    g->top = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, g->nx * g->ny, sizeof(size_t)));
+    fill = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, g->nx * g->ny, sizeof(size_t)));
+    if (!g->start || !g->ids || !g->top || !fill) {
+        psimp__free(ctx, fill, g->nx * g->ny * sizeof(size_t));
+        psimp__spire_grid_free(ctx, g, n);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (c = 0; c < g->nx * g->ny; ++c) g->top[c] = (size_t)-1;
+    for (i = 0; i < n; ++i) {
+        c = psimp__spire_cell(g, xyz[3 * i], xyz[3 * i + 1]);
+        g->start[c + 1]++;
+        if (g->top[c] == (size_t)-1 || xyz[3 * i + 2] > xyz[3 * g->top[c] + 2]) g->top[c] = i;
+    }
+    for (c = 0; c < g->nx * g->ny; ++c) {
+        g->start[c + 1] += g->start[c];
+        fill[c] = g->start[c];
+    }
+    for (i = 0; i < n; ++i) g->ids[fill[psimp__spire_cell(g, xyz[3 * i], xyz[3 * i + 1])]++] = i;
+    psimp__free(ctx, fill, g->nx * g->ny * sizeof(size_t));
+    return PSIMP_OK;
+}
+
+/* 1 when the top of cell c is a peak: the highest within PSIMP__SPIRE_WINDOW, and the tops
+ * PSIMP__SPIRE_PROBE away fall by the spire's slope in each of eight directions that has points,
+ * and in at least PSIMP__SPIRE_OCTANTS of them. */
+static int psimp__spire_peak(const psimp__spire_grid *g, const double *xyz, size_t c)
+{
+    size_t cx = c % g->nx, cy = c / g->nx, w = (size_t)(PSIMP__SPIRE_WINDOW / g->cell + 0.5), x, y, d, drops = 0;
+    double z, px, py;
+    if (g->top[c] == (size_t)-1) return 0;
+    z = xyz[3 * g->top[c] + 2];
+    px = xyz[3 * g->top[c]];
+    py = xyz[3 * g->top[c] + 1];
+    for (y = cy > w ? cy - w : 0; y <= cy + w && y < g->ny; ++y)
+        for (x = cx > w ? cx - w : 0; x <= cx + w && x < g->nx; ++x) {
+            size_t t = g->top[y * g->nx + x];
+            if (t != (size_t)-1 && (xyz[3 * t + 2] > z || (xyz[3 * t + 2] == z && t < g->top[c]))) return 0;
+        }
+    for (d = 0; d < 8; ++d) { /* the drop in eight directions; a cell without points (a gap) is no vote */
+        double a = 0.7853981633974483 * (double)d, qx = px + PSIMP__SPIRE_PROBE * cos(a), qy = py + PSIMP__SPIRE_PROBE * sin(a);
+        size_t t;
+        if (qx < g->x0 || qy < g->y0) return 0;
+        t = g->top[psimp__spire_cell(g, qx, qy)];
+        if (t == (size_t)-1) continue;
+        if (xyz[3 * t + 2] > z - PSIMP__SPIRE_SLOPE * (PSIMP__SPIRE_PROBE - g->cell)) return 0;
+        drops++;
+    }
+    return drops >= PSIMP__SPIRE_OCTANTS;
+}
+
+/* Least squares of z = top - slope * r over the points ids[0..m) within rmax of axis (ax, ay)
+ * that lie within tol of the cone prev (top, slope; every point when tol is 0): distances to a
+ * cone are measured across its surface, the vertical residual over sqrt(1 + slope^2), since on a
+ * steep cone the horizontal noise shows in z multiplied by the slope. Returns how many
+ * were used (0 when too few to fit), the fit in fit[0..1] and its squared error in *sse. */
+static size_t psimp__spire_ls(const double *xyz, const size_t *ids, size_t m, double ax, double ay, double rmax,
+                              double tol, const double prev[2], double fit[2], double *sse)
+{
+    double s1 = 0.0, sr = 0.0, srr = 0.0, sz = 0.0, srz = 0.0, szz = 0.0, det, t, sl;
+    size_t j, k = 0;
+    for (j = 0; j < m; ++j) {
+        const double *q = xyz + 3 * ids[j];
+        double r = sqrt((q[0] - ax) * (q[0] - ax) + (q[1] - ay) * (q[1] - ay));
+        if (r > rmax || (tol > 0.0 && fabs(q[2] - (prev[0] - prev[1] * r)) > tol * sqrt(1.0 + prev[1] * prev[1]))) continue;
+        s1 += 1.0; sr += r; srr += r * r; sz += q[2]; srz += r * q[2]; szz += q[2] * q[2];
+        k++;
+    }
+    det = s1 * srr - sr * sr;
+    if (k < 6 || !(det > 1e-9 * s1 * s1)) return 0;
+    t = (srr * sz - sr * srz) / det;
+    sl = -(s1 * srz - sr * sz) / det;
+    fit[0] = t;
+    fit[1] = sl;
+    /* sum (z - t + sl r)^2 expanded */
+    *sse = szz + s1 * t * t + sl * sl * srr - 2.0 * t * sz + 2.0 * sl * srz - 2.0 * t * sl * sr;
+    if (*sse < 0.0) *sse = 0.0;
+    return k;
+}
+
+/* The upper envelope of the points around axis (ax, ay): the highest point of each ring of
+ * PSIMP__SPIRE_PROBE / 8 out to PSIMP__SPIRE_PROBE, fitted with z = top - slope r into fit (the
+ * points under a spire's surface, a gallery or the tower seen aslant, do not bend it). Returns
+ * the squared error over the rings, HUGE_VAL when fewer than four hold points. */
+static double psimp__spire_envelope(const double *xyz, const size_t *ids, size_t m, double ax, double ay, double fit[2])
+{
+    double zmax[8], step = PSIMP__SPIRE_PROBE / 8.0, s1 = 0.0, sr = 0.0, srr = 0.0, sz = 0.0, srz = 0.0, det, e2 = 0.0;
+    size_t j, b;
+    for (b = 0; b < 8; ++b) zmax[b] = -HUGE_VAL;
+    for (j = 0; j < m; ++j) {
+        const double *q = xyz + 3 * ids[j];
+        double r = sqrt((q[0] - ax) * (q[0] - ax) + (q[1] - ay) * (q[1] - ay));
+        if ((b = (size_t)(r / step)) < 8 && q[2] > zmax[b]) zmax[b] = q[2];
+    }
+    for (b = 0; b < 8; ++b) {
+        double r = ((double)b + 0.25) * step; /* a ring's highest point lies near its inner side */
+        if (zmax[b] == -HUGE_VAL) continue;
+        s1 += 1.0; sr += r; srr += r * r; sz += zmax[b]; srz += r * zmax[b];
+    }
+    det = s1 * srr - sr * sr;
+    if (s1 < 4.0 || !(det > 0.0)) return HUGE_VAL;
+    fit[0] = (srr * sz - sr * srz) / det;
+    fit[1] = -(s1 * srz - sr * sz) / det;
+    for (b = 0; b < 8; ++b)
+        if (zmax[b] != -HUGE_VAL) {
+            double e = zmax[b] - (fit[0] - fit[1] * ((double)b + 0.25) * step);
+            e2 += e * e;
+        }
+    return e2;
+}
+
+/* Finds the spires among the points (see above) and marks their inliers in `on` (1): only those
+ * with a gentler plane around their foot (labels and planes: the detection's), which carries the
+ * tower's roof once the cone's wedges are gone. Returns the number found, or (size_t)-1 when out
+ * of memory. */
+static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, double noise, const int32_t *labels,
+                                   const psimp_detected_plane *planes, unsigned char *on)
+{
+    psimp__spire_grid g;
+    size_t c, found = 0, *near = NULL, cap = 0, *peaks = NULL, np = 0, pk;
+    double tol = 3.0 * noise > 0.15 ? 3.0 * noise : 0.15, (*axes)[2] = NULL;
+    if (n < PSIMP__SPIRE_MIN_POINTS) return 0;
+    if (psimp__spire_grid_build(ctx, xyz, n, &g) != PSIMP_OK) return (size_t)-1;
+    for (c = 0; c < g.nx * g.ny; ++c) np += (size_t)psimp__spire_peak(&g, xyz, c);
+    if (np && (!(peaks = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, np, sizeof(size_t)))) ||
+               !(axes = PSIMP__CAST(double (*)[2], psimp__alloc_array(ctx, np, 2 * sizeof(double)))))) {
+        found = (size_t)-1;
+        goto done;
+    }
+    for (c = 0, pk = 0; c < g.nx * g.ny && np; ++c)
+        if (psimp__spire_peak(&g, xyz, c)) peaks[pk++] = c;
+    for (pk = 0; pk < np; ++pk) { /* peaks in grid order: deterministic */
+        const double *P = xyz + 3 * g.top[peaks[pk]];
+        size_t w = (size_t)(PSIMP__SPIRE_REACH / g.cell) + 1, cx = peaks[pk] % g.nx, cy = peaks[pk] / g.nx, x, y;
+        size_t m = 0, j, ring[PSIMP__SPIRE_BINS][2], b, oct[8] = {0, 0, 0, 0, 0, 0, 0, 0}, inl = 0, full = 0;
+        double ax = P[0], ay = P[1], best = HUGE_VAL, cone[2] = {0.0, 0.0}, R = 0.0, e;
+        int i, k, octants = 0;
+        for (j = 0; j < found; ++j) /* one cone per spire */
+            if ((axes[j][0] - ax) * (axes[j][0] - ax) + (axes[j][1] - ay) * (axes[j][1] - ay) <
+                PSIMP__SPIRE_WINDOW * PSIMP__SPIRE_WINDOW)
+                break;
+        if (j < found) continue;
+        for (y = cy > w ? cy - w : 0; y <= cy + w && y < g.ny; ++y) /* the points within reach */
+            for (x = cx > w ? cx - w : 0; x <= cx + w && x < g.nx; ++x) {
+                size_t cc = y * g.nx + x, q;
+                for (q = g.start[cc]; q < g.start[cc + 1]; ++q) {
+                    const double *Q = xyz + 3 * g.ids[q];
+                    if ((Q[0] - P[0]) * (Q[0] - P[0]) + (Q[1] - P[1]) * (Q[1] - P[1]) > PSIMP__SPIRE_REACH * PSIMP__SPIRE_REACH)
+                        continue;
+                    if (m == cap) {
+                        size_t nc = cap ? 2 * cap : 256;
+                        size_t *t2 = PSIMP__CAST(size_t *, psimp__realloc(ctx, near, cap * sizeof(size_t), nc * sizeof(size_t)));
+                        if (!t2) { found = (size_t)-1; goto done; }
+                        near = t2;
+                        cap = nc;
+                    }
+                    near[m++] = g.ids[q];
+                }
+            }
+        for (i = -5; i <= 5; ++i) /* the axis: the best envelope near the top, in steps of 0.1 m */
+            for (k = -5; k <= 5; ++k) {
+                double f[2];
+                if ((e = psimp__spire_envelope(xyz, near, m, P[0] + 0.1 * i, P[1] + 0.1 * k, f)) < best) {
+                    best = e;
+                    ax = P[0] + 0.1 * i;
+                    ay = P[1] + 0.1 * k;
+                    cone[0] = f[0];
+                    cone[1] = f[1];
+                }
+            }
+        if (!(best < HUGE_VAL) || cone[1] < PSIMP__SPIRE_SLOPE) continue;
+        R = PSIMP__SPIRE_PROBE;
+        for (i = 0; i < 3; ++i) { /* the extent: out to the first ring of too few inliers; refit */
+            double f[2];
+            for (b = 0; b < PSIMP__SPIRE_BINS; ++b) ring[b][0] = ring[b][1] = 0;
+            for (j = 0; j < m; ++j) {
+                const double *Q = xyz + 3 * near[j];
+                double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
+                double tv = tol * sqrt(1.0 + cone[1] * cone[1]);
+                if (Q[2] > cone[0] + tol || Q[2] < cone[0] - cone[1] * r - tv || (b = (size_t)(r / PSIMP__SPIRE_RING)) >= PSIMP__SPIRE_BINS)
+                    continue; /* points under the surface (a gallery, the tower seen aslant) are no evidence */
+                ring[b][0]++;
+                ring[b][1] += fabs(Q[2] - (cone[0] - cone[1] * r)) <= tv;
+            }
+            for (b = 0; b < PSIMP__SPIRE_BINS && ring[b][0]; ++b) /* a thin ring at the tip (a cross, a vane) passes */
+                if (ring[b][0] >= PSIMP__SPIRE_RING_POINTS && (double)ring[b][1] < PSIMP__SPIRE_RING_SHARE * (double)ring[b][0]) break;
+            R = (double)b * PSIMP__SPIRE_RING;
+            if (!psimp__spire_ls(xyz, near, m, ax, ay, R, tol, cone, f, &e)) break;
+            cone[0] = f[0];
+            cone[1] = f[1];
+        }
+        if (cone[1] < PSIMP__SPIRE_SLOPE || cone[1] * R < PSIMP__SPIRE_HEIGHT) continue;
+        for (j = 0; j < m; ++j) { /* evidence: enough inliers, most of the points, all round the axis */
+            const double *Q = xyz + 3 * near[j];
+            double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
+            if (r > R || Q[2] > cone[0] + tol || Q[2] < cone[0] - cone[1] * r - tol * sqrt(1.0 + cone[1] * cone[1])) continue;
+            full++;
+            if (fabs(Q[2] - (cone[0] - cone[1] * r)) > tol * sqrt(1.0 + cone[1] * cone[1])) continue;
+            inl++;
+            k = (int)((atan2(Q[1] - ay, Q[0] - ax) + 3.141592653589793) / 0.7853981633974483);
+            oct[k > 7 ? 7 : k < 0 ? 0 : k]++;
+        }
+        for (k = 0; k < 8; ++k) octants += oct[k] >= 2;
+        if (inl < PSIMP__SPIRE_MIN_POINTS || octants < PSIMP__SPIRE_OCTANTS ||
+            (double)inl < PSIMP__SPIRE_RING_SHARE * (double)full)
+            continue;
+        for (j = 0, inl = 0; j < m; ++j) { /* a gentler plane at the foot, the top the cone will stand on */
+            const double *Q = xyz + 3 * near[j];
+            double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay)), foot = cone[0] - cone[1] * R;
+            int32_t lb = labels[near[j]];
+            if (r < R - PSIMP__SPIRE_RING || r > R + PSIMP__SPIRE_FOOT || fabs(Q[2] - foot) > PSIMP__SPIRE_FOOT || lb < 0) continue;
+            inl += fabs(planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0;
+        }
+        if (inl < PSIMP__SPIRE_TOP_POINTS) continue; /* without it the tower would lose its roof */
+        for (j = 0; j < m; ++j) {
+            const double *Q = xyz + 3 * near[j];
+            double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
+            if (r <= R && fabs(Q[2] - (cone[0] - cone[1] * r)) <= tol * sqrt(1.0 + cone[1] * cone[1])) on[near[j]] = 1;
+        }
+        axes[found][0] = ax;
+        axes[found][1] = ay;
+        found++;
+    }
+done:
+    psimp__free(ctx, near, cap * sizeof(size_t));
+    psimp__free(ctx, peaks, np * sizeof(size_t));
+    psimp__free(ctx, axes, np * 2 * sizeof(double));
+    psimp__spire_grid_free(ctx, &g, n);
+    return found;
+}
+
 PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
                                            psimp_planes *pl, size_t *dropped)
 {
@@ -25023,11 +25609,31 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     double min_area = opt && opt->min_area > 0.0 ? opt->min_area : 2.5;
     double max_rms = opt && opt->max_rms > 0.0 ? opt->max_rms : 0.0, rms_roof, rms_facade;
     double max_multi = opt && opt->max_multi != 0.0 ? opt->max_multi : 0.5, s2;
-    size_t *multi = NULL, k, i, kept = 0, a, na = 0;
+    size_t *multi = NULL, *lost = NULL, k, i, kept = 0, a, na = 0;
     int32_t *remap = NULL;
+    unsigned char *spire = NULL;
     if (dropped) *dropped = 0;
     if (!pl || !cloud || (pl->labels && pl->point_count != cloud->count)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (pl->plane_count == 0) return PSIMP_OK;
+    if (pl->labels && !(opt && opt->no_spires) && cloud->count) { /* the cones' points leave their wedges of planes */
+        size_t found;
+        spire = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, cloud->count, 1));
+        lost = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, pl->plane_count, sizeof(size_t)));
+        found = spire && lost ? psimp__planes_spires(ctx, cloud->xyz, cloud->count, pl->noise, pl->labels, pl->planes, spire) : (size_t)-1;
+        if (found == (size_t)-1) {
+            psimp__free(ctx, spire, cloud->count);
+            psimp__free(ctx, lost, pl->plane_count * sizeof(size_t));
+            return PSIMP_ERR_OUT_OF_MEMORY;
+        }
+        for (i = 0; found && i < cloud->count; ++i) { /* from steep planes only: a flat top around the foot stays */
+            int32_t lb = pl->labels[i];
+            if (!spire[i] || (lb >= 0 && fabs(pl->planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0))
+                continue;
+            if (lb >= 0) lost[lb]++;
+            pl->labels[i] = PSIMP_LABEL_SPIRE;
+        }
+        for (k = 0; k < pl->plane_count; ++k) pl->planes[k].inlier_count -= lost[k];
+    }
     rms_roof = max_rms > 0.0 ? max_rms : 3.0 * pl->noise;
     rms_facade = max_rms > 0.0 ? max_rms : 3.0 * (pl->facade_noise > pl->noise ? pl->facade_noise : pl->noise);
     if (rms_roof < 0.1) rms_roof = 0.1;
@@ -25038,6 +25644,8 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     if (!multi || !remap) {
         psimp__free(ctx, multi, pl->plane_count * sizeof(size_t));
         psimp__free(ctx, remap, pl->plane_count * sizeof(int32_t));
+        psimp__free(ctx, spire, cloud->count);
+        psimp__free(ctx, lost, pl->plane_count * sizeof(size_t));
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
     if (cloud->returns && pl->labels)
@@ -25048,12 +25656,13 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
         int bad = d->rms > (d->kind == PSIMP_PLANE_VERTICAL ? rms_facade : rms_roof);
         if (d->kind != PSIMP_PLANE_VERTICAL && s2 > 0.0 && (double)d->inlier_count * s2 < min_area) bad = 1;
         if (cloud->returns && max_multi > 0.0 && (double)multi[k] > max_multi * (double)d->inlier_count) bad = 1;
+        if (lost && lost[k] > d->inlier_count) bad = 1; /* more than half of it was on a spire */
         remap[k] = bad ? -1 : (int32_t)kept;
         if (!bad) pl->planes[kept++] = *d;
     }
     if (pl->labels)
         for (i = 0; i < pl->point_count; ++i)
-            if (pl->labels[i] >= 0) pl->labels[i] = remap[pl->labels[i]];
+            if (pl->labels[i] >= 0) pl->labels[i] = remap[pl->labels[i]] >= 0 || !spire || !spire[i] ? remap[pl->labels[i]] : -1;
     for (a = 0; a < pl->adjacency_count; ++a) {
         int32_t u = remap[pl->adjacency[2 * a]], v = remap[pl->adjacency[2 * a + 1]];
         if (u < 0 || v < 0) continue;
@@ -25064,6 +25673,8 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     if (dropped) *dropped = pl->plane_count - kept;
     psimp__free(ctx, multi, pl->plane_count * sizeof(size_t));
     psimp__free(ctx, remap, pl->plane_count * sizeof(int32_t));
+    psimp__free(ctx, spire, cloud->count);
+    psimp__free(ctx, lost, pl->plane_count * sizeof(size_t));
     return psimp__planes_shrink(pl, kept, na);
 }
 

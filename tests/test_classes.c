@@ -184,14 +184,16 @@ static void test_house_gable_ends(void)
             CHECKM(mt.buildings == 1, "seed %llu classes %d: %zu buildings", seeds[k], cl, mt.buildings);
         }
 }
-/* A square tower under a conical spire beside a house: no plane fits the spire, region growing
- * cuts it into steep wedges, and the roof over the tower follows them. Every building stays a
- * valid solid and the ground keeps its bound; the spire's points are not held to the building
- * bound (a cone needs a primitive of its own). */
+/* A square tower under a conical spire beside a house. No plane fits the spire: region growing
+ * cut it into steep wedges, and the roof over the tower followed them (spikes, slabs, the tower
+ * split into buildings; building RMS about 1.8 m on most seeds). The spire is found as a cone,
+ * its wedges dropped, and the tower's top becomes a cone on a foot ring: every building a valid
+ * solid, and the building points near the mesh over seeds and both class modes. */
 static void test_tower_spire(void)
 {
-    static const unsigned long long seeds[] = {1, 2, 3};
-    size_t k;
+    static const unsigned long long seeds[] = {1, 2, 3, 4};
+    size_t k, runs = 0, peaked = 0;
+    double sum = 0.0;
     int cl;
     for (k = 0; k < sizeof seeds / sizeof seeds[0]; ++k)
         for (cl = 0; cl <= 1; ++cl) {
@@ -200,7 +202,12 @@ static void test_tower_spire(void)
             CHECKM(mt.r == PSIMP_OK && mt.buildings >= 1 && mt.valid == mt.buildings,
                    "seed %llu classes %d: %zu of %zu buildings valid", seeds[k], cl, mt.valid, mt.buildings);
             CHECKM(mt.grms <= CITY_RMS, "seed %llu classes %d: ground rms %.4f", seeds[k], cl, mt.grms);
+            sum += mt.brms;
+            runs++;
+            peaked += mt.rep.lift.peak_roofs > 0;
         }
+    CHECKM(sum / (double)runs <= 0.5, "mean building rms %.3f m over %zu runs", sum / (double)runs, runs);
+    CHECKM(peaked * 2 >= runs, "%zu of %zu runs with a peaked roof", peaked, runs);
 }
 static void test_row_slope(void)
 {
