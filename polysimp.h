@@ -11323,6 +11323,15 @@ static void psimp__laz_model_init(psimp__laz_model *m)
     psimp__laz_model_update(m);
     m->cycle = m->until = (m->n + 6) >> 1;
 }
+/* m as freshly initialised, from src freshly initialised with as many symbols: a fresh model
+ * depends on its size alone, and a copy is much cheaper than rebuilding the slices. */
+static void psimp__laz_model_init_as(psimp__laz_model *m, const psimp__laz_model *src)
+{
+    memcpy(m->dc, src->dc, (2 * (size_t)m->n + 4) * sizeof(uint16_t));
+    if (m->tsize) memcpy(m->slot, src->slot, (m->tsize + 1) * sizeof(psimp__laz_slot));
+    m->total = src->total; m->cycle = src->cycle; m->until = src->until;
+    m->fsym = src->fsym; m->fast = src->fast; m->f0 = src->f0; m->f1 = src->f1;
+}
 PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
 {
     uint32_t n, sym, x, y = a->length;
@@ -11448,8 +11457,12 @@ static psimp_result psimp__laz_ic_alloc(void *ctx, psimp__laz_ic *ic, uint32_t b
 static void psimp__laz_ic_init(psimp__laz_ic *ic)
 {
     uint32_t i;
-    for (i = 0; i < ic->ctxs; ++i) psimp__laz_model_init(&ic->mb[i]);
-    for (i = 0; i < ic->bits; ++i) psimp__laz_model_init(&ic->corr[i]);
+    if (ic->ctxs) psimp__laz_model_init(&ic->mb[0]);
+    for (i = 1; i < ic->ctxs; ++i) psimp__laz_model_init_as(&ic->mb[i], &ic->mb[0]);
+    for (i = 0; i < ic->bits; ++i) {
+        if (i < PSIMP__LAZ_IC_HIGH) psimp__laz_model_init(&ic->corr[i]);
+        else psimp__laz_model_init_as(&ic->corr[i], &ic->corr[PSIMP__LAZ_IC_HIGH - 1]); /* all of 2^8 symbols */
+    }
     psimp__laz_bit_init(&ic->c0);
     ic->k = 0;
 }
@@ -11520,6 +11533,7 @@ typedef struct psimp__laz_p10 {
     uint32_t lh[8];
     psimp__laz_med5 mx[16], my[16];
     psimp__laz_model changed, scan[2];
+    psimp__laz_model fresh;        /* a fresh model of 256 symbols, that the lazy ones start from */
     psimp__laz_model *lazy[3][256]; /* the flag byte, classification, user data: by their last value */
     uint32_t gen;                  /* chunk stamp: a lazy model is fresh when its gen differs */
     psimp__laz_ic ic_int, ic_psid, ic_dx, ic_dy, ic_z;
@@ -11584,7 +11598,8 @@ static psimp_result psimp__laz_p10_alloc(void *ctx, psimp__laz_p10 *s)
 {
     memset(s, 0, sizeof(*s));
     if (psimp__laz_model_alloc(ctx, &s->changed, 64) || psimp__laz_model_alloc(ctx, &s->scan[0], 256) ||
-        psimp__laz_model_alloc(ctx, &s->scan[1], 256) || psimp__laz_ic_alloc(ctx, &s->ic_int, 16, 4) ||
+        psimp__laz_model_alloc(ctx, &s->scan[1], 256) || psimp__laz_model_alloc(ctx, &s->fresh, 256) ||
+        psimp__laz_ic_alloc(ctx, &s->ic_int, 16, 4) ||
         psimp__laz_ic_alloc(ctx, &s->ic_psid, 16, 1) || psimp__laz_ic_alloc(ctx, &s->ic_dx, 32, 2) ||
         psimp__laz_ic_alloc(ctx, &s->ic_dy, 32, 22) || psimp__laz_ic_alloc(ctx, &s->ic_z, 32, 20))
         return PSIMP_ERR_OUT_OF_MEMORY;
@@ -11596,6 +11611,7 @@ static void psimp__laz_p10_free(void *ctx, psimp__laz_p10 *s)
     psimp__laz_model_free(ctx, &s->changed);
     psimp__laz_model_free(ctx, &s->scan[0]);
     psimp__laz_model_free(ctx, &s->scan[1]);
+    psimp__laz_model_free(ctx, &s->fresh);
     psimp__laz_ic_free(ctx, &s->ic_int); psimp__laz_ic_free(ctx, &s->ic_psid);
     psimp__laz_ic_free(ctx, &s->ic_dx); psimp__laz_ic_free(ctx, &s->ic_dy); psimp__laz_ic_free(ctx, &s->ic_z);
     for (i = 0; i < 3; ++i)
@@ -11617,7 +11633,8 @@ static void psimp__laz_p10_init(psimp__laz_p10 *s, const unsigned char *item)
     }
     psimp__laz_model_init(&s->changed);
     psimp__laz_model_init(&s->scan[0]);
-    psimp__laz_model_init(&s->scan[1]);
+    psimp__laz_model_init_as(&s->scan[1], &s->scan[0]);
+    psimp__laz_model_init_as(&s->fresh, &s->scan[0]);
     psimp__laz_ic_init(&s->ic_int); psimp__laz_ic_init(&s->ic_psid);
     psimp__laz_ic_init(&s->ic_dx); psimp__laz_ic_init(&s->ic_dy); psimp__laz_ic_init(&s->ic_z);
     s->gen++;
@@ -11635,7 +11652,7 @@ static psimp__laz_model *psimp__laz_p10_lazy_make(void *ctx, psimp__laz_p10 *s, 
         if (psimp__laz_model_alloc(ctx, m, 256)) { psimp__free(ctx, m, sizeof(*m)); return NULL; }
         s->lazy[which][v] = m;
     }
-    if (m->gen != s->gen) { psimp__laz_model_init(m); m->gen = s->gen; }
+    if (m->gen != s->gen) { psimp__laz_model_init_as(m, &s->fresh); m->gen = s->gen; }
     return m;
 }
 PSIMP__LAZ_INLINE psimp__laz_model *psimp__laz_p10_lazy(void *ctx, psimp__laz_p10 *s, int which, unsigned v)
@@ -11764,7 +11781,8 @@ static void psimp__laz_rgb_init(psimp__laz_rgb *s, const unsigned char *item)
 {
     int i;
     psimp__laz_model_init(&s->used);
-    for (i = 0; i < 6; ++i) psimp__laz_model_init(&s->d[i]);
+    psimp__laz_model_init(&s->d[0]);
+    for (i = 1; i < 6; ++i) psimp__laz_model_init_as(&s->d[i], &s->d[0]);
     for (i = 0; i < 3; ++i) s->last[i] = psimp__laz_le16(item + 2 * i);
 }
 static unsigned psimp__laz_fold(int v) { return (unsigned)v & 255u; } /* v mod 256 (v is never below -256) */
@@ -11805,7 +11823,10 @@ PSIMP__LAZ_INLINE void psimp__laz_rgb_read(psimp__laz_ac *a, psimp__laz_rgb *s, 
 static void psimp__laz_byte_init(psimp__laz_byte *s, const unsigned char *item)
 {
     unsigned i;
-    for (i = 0; i < s->n; ++i) psimp__laz_model_init(&s->m[i]);
+    for (i = 0; i < s->n; ++i) {
+        if (i) psimp__laz_model_init_as(&s->m[i], &s->m[0]);
+        else psimp__laz_model_init(&s->m[0]);
+    }
     memcpy(s->last, item, s->n);
 }
 PSIMP__LAZ_INLINE void psimp__laz_byte_read(psimp__laz_ac *a, psimp__laz_byte *s, unsigned char *item)
@@ -11987,7 +12008,8 @@ static psimp_result psimp__laz_p14_start(void *ctx, psimp__laz_p14 *s, unsigned 
     if (!c && !(c = s->c[k] = psimp__laz_p14c_alloc(ctx))) return PSIMP_ERR_OUT_OF_MEMORY;
     if (!++s->stamp) s->stamp = 1; /* 0 marks a lazy model never initialised */
     c->gen = s->stamp;
-    for (i = 0; i < 8; ++i) psimp__laz_model_init(&c->changed[i]);
+    psimp__laz_model_init(&c->changed[0]);
+    for (i = 1; i < 8; ++i) psimp__laz_model_init_as(&c->changed[i], &c->changed[0]);
     psimp__laz_model_init(&c->scanner); psimp__laz_model_init(&c->rn_same);
     psimp__laz_ic_init(&c->ic_dx); psimp__laz_ic_init(&c->ic_dy); psimp__laz_ic_init(&c->ic_z);
     psimp__laz_ic_init(&c->ic_int); psimp__laz_ic_init(&c->ic_angle); psimp__laz_ic_init(&c->ic_psid);
@@ -12204,8 +12226,9 @@ static psimp_result psimp__laz_rgb14_start(void *ctx, psimp__laz_rgb14 *s, unsig
         s->c[k] = c;
     }
     psimp__laz_model_init(&c->used);
-    for (i = 0; i < 6; ++i) psimp__laz_model_init(&c->d[i]);
-    if (s->nir) { psimp__laz_model_init(&c->nused); psimp__laz_model_init(&c->nd[0]); psimp__laz_model_init(&c->nd[1]); }
+    psimp__laz_model_init(&c->d[0]);
+    for (i = 1; i < 6; ++i) psimp__laz_model_init_as(&c->d[i], &c->d[0]);
+    if (s->nir) { psimp__laz_model_init(&c->nused); psimp__laz_model_init_as(&c->nd[0], &c->d[0]); psimp__laz_model_init_as(&c->nd[1], &c->d[0]); }
     memcpy(c->last, last, sizeof(c->last));
     s->used |= 1u << k;
     return PSIMP_OK;
