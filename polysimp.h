@@ -25638,25 +25638,6 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     if (dropped) *dropped = 0;
     if (!pl || !cloud || (pl->labels && pl->point_count != cloud->count)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (pl->plane_count == 0) return PSIMP_OK;
-    if (pl->labels && !(opt && opt->no_spires) && cloud->count) { /* the cones' points leave their wedges of planes */
-        size_t found;
-        spire = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, cloud->count, 1));
-        lost = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, pl->plane_count, sizeof(size_t)));
-        found = spire && lost ? psimp__planes_spires(ctx, cloud->xyz, cloud->count, pl->noise, pl->labels, pl->planes, spire) : (size_t)-1;
-        if (found == (size_t)-1) {
-            psimp__free(ctx, spire, cloud->count);
-            psimp__free(ctx, lost, pl->plane_count * sizeof(size_t));
-            return PSIMP_ERR_OUT_OF_MEMORY;
-        }
-        for (i = 0; found && i < cloud->count; ++i) { /* from steep planes only: a flat top around the foot stays */
-            int32_t lb = pl->labels[i];
-            if (!spire[i] || (lb >= 0 && fabs(pl->planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0))
-                continue;
-            if (lb >= 0) lost[lb]++;
-            pl->labels[i] = PSIMP_LABEL_SPIRE;
-        }
-        for (k = 0; k < pl->plane_count; ++k) pl->planes[k].inlier_count -= lost[k];
-    }
     rms_roof = max_rms > 0.0 ? max_rms : 3.0 * pl->noise;
     rms_facade = max_rms > 0.0 ? max_rms : 3.0 * (pl->facade_noise > pl->noise ? pl->facade_noise : pl->noise);
     if (rms_roof < 0.1) rms_roof = 0.1;
@@ -25667,9 +25648,28 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     if (!multi || !remap) {
         psimp__free(ctx, multi, pl->plane_count * sizeof(size_t));
         psimp__free(ctx, remap, pl->plane_count * sizeof(int32_t));
-        psimp__free(ctx, spire, cloud->count);
-        psimp__free(ctx, lost, pl->plane_count * sizeof(size_t));
         return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    if (pl->labels && !(opt && opt->no_spires) && cloud->count) { /* the cones' points leave their wedges of planes */
+        size_t found;
+        spire = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, cloud->count, 1));
+        lost = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, pl->plane_count, sizeof(size_t)));
+        found = spire && lost ? psimp__planes_spires(ctx, cloud->xyz, cloud->count, pl->noise, pl->labels, pl->planes, spire) : (size_t)-1;
+        if (found == (size_t)-1) { /* nothing changed yet */
+            psimp__free(ctx, spire, cloud->count);
+            psimp__free(ctx, lost, pl->plane_count * sizeof(size_t));
+            psimp__free(ctx, multi, pl->plane_count * sizeof(size_t));
+            psimp__free(ctx, remap, pl->plane_count * sizeof(int32_t));
+            return PSIMP_ERR_OUT_OF_MEMORY;
+        }
+        for (i = 0; found && i < cloud->count; ++i) { /* from steep planes only: a flat top around the foot stays */
+            int32_t lb = pl->labels[i];
+            if (!spire[i] || (lb >= 0 && fabs(pl->planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0))
+                continue;
+            if (lb >= 0) lost[lb]++;
+            pl->labels[i] = PSIMP_LABEL_SPIRE;
+        }
+        for (k = 0; k < pl->plane_count; ++k) pl->planes[k].inlier_count -= lost[k];
     }
     if (cloud->returns && pl->labels)
         for (i = 0; i < cloud->count; ++i)
@@ -25685,7 +25685,7 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     }
     if (pl->labels)
         for (i = 0; i < pl->point_count; ++i)
-            if (pl->labels[i] >= 0) pl->labels[i] = remap[pl->labels[i]] >= 0 || !spire || !spire[i] ? remap[pl->labels[i]] : -1;
+            if (pl->labels[i] >= 0) pl->labels[i] = remap[pl->labels[i]];
     for (a = 0; a < pl->adjacency_count; ++a) {
         int32_t u = remap[pl->adjacency[2 * a]], v = remap[pl->adjacency[2 * a + 1]];
         if (u < 0 || v < 0) continue;
