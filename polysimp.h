@@ -22890,8 +22890,10 @@ static int psimp__lift_band_cut(const double *v, size_t k, const double *pk, psi
         tri[3 * nt + 2] = T->id[T->live[2]];
     }
     if (th0_out) *th0_out = th0;
-    return psimp__lift_cross2(T->xy[2 * T->live[1]] - T->xy[2 * T->live[0]], T->xy[2 * T->live[1] + 1] - T->xy[2 * T->live[0] + 1],
-                              T->xy[2 * T->live[2]] - T->xy[2 * T->live[0]], T->xy[2 * T->live[2] + 1] - T->xy[2 * T->live[0] + 1]) > 1e-9;
+    {
+        const double *A = T->xy + 2 * T->live[0], *B = T->xy + 2 * T->live[1], *Cc = T->xy + 2 * T->live[2];
+        return psimp__lift_cross2(B[0] - A[0], B[1] - A[1], Cc[0] - A[0], Cc[1] - A[1]) > 1e-9;
+    }
 }
 
 /* Whether roof face f of m is a peak, and which: 1 with peak[] set (apex x y relative to the
@@ -22959,7 +22961,8 @@ static int psimp__lift_peak_of(const psimp_mesh *m, size_t f, const double *xyz,
     for (j = 0, i = 0; j < ns; ++j) { /* those strays leave the fit; the apex lies over the top metre */
         double x = xyz[3 * sel[j]] - ox, y = xyz[3 * sel[j] + 1] - oy, r = PSIMP__LIFT_PEAK_R(x, y, xyz[3 * sel[j] + 2]);
         if (r > rmax + PSIMP__LIFT_PEAK_TOP) continue;
-        if (r >= 0.5 * PSIMP__LIFT_PEAK_RISE && r <= rmax) band[(size_t)((r - 0.5 * PSIMP__LIFT_PEAK_RISE) / PSIMP__LIFT_PEAK_TOP)] = 1;
+        if (r >= 0.5 * PSIMP__LIFT_PEAK_RISE && r <= rmax)
+            band[(size_t)((r - 0.5 * PSIMP__LIFT_PEAK_RISE) / PSIMP__LIFT_PEAK_TOP)] = 1;
         sel[i++] = sel[j];
         if (r == rmax) { hx = x; hy = y; }
         if (r < rmax - PSIMP__LIFT_PEAK_TOP) continue;
@@ -25573,13 +25576,16 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
                 const double *Q = xyz + 3 * near[j];
                 double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
                 double tv = tol * sqrt(1.0 + cone[1] * cone[1]);
-                if (Q[2] > cone[0] + tol || Q[2] < cone[0] - cone[1] * r - tv || (b = (size_t)(r / PSIMP__SPIRE_RING)) >= PSIMP__SPIRE_BINS)
+                if (Q[2] > cone[0] + tol || Q[2] < cone[0] - cone[1] * r - tv ||
+                    (b = (size_t)(r / PSIMP__SPIRE_RING)) >= PSIMP__SPIRE_BINS)
                     continue; /* points under the surface (a gallery, the tower seen aslant) are no evidence */
                 ring[b][0]++;
                 ring[b][1] += fabs(Q[2] - (cone[0] - cone[1] * r)) <= tv;
             }
             for (b = 0; b < PSIMP__SPIRE_BINS && ring[b][0]; ++b) /* a thin ring at the tip (a cross, a vane) passes */
-                if (ring[b][0] >= PSIMP__SPIRE_RING_POINTS && (double)ring[b][1] < PSIMP__SPIRE_RING_SHARE * (double)ring[b][0]) break;
+                if (ring[b][0] >= PSIMP__SPIRE_RING_POINTS &&
+                    (double)ring[b][1] < PSIMP__SPIRE_RING_SHARE * (double)ring[b][0])
+                    break;
             R = (double)b * PSIMP__SPIRE_RING;
             if (!psimp__spire_ls(xyz, near, m, ax, ay, R, tol, cone, f, &e)) break;
             cone[0] = f[0];
@@ -25654,7 +25660,8 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
         size_t found;
         spire = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, cloud->count, 1));
         lost = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, pl->plane_count, sizeof(size_t)));
-        found = spire && lost ? psimp__planes_spires(ctx, cloud->xyz, cloud->count, pl->noise, pl->labels, pl->planes, spire) : (size_t)-1;
+        found = spire && lost ? psimp__planes_spires(ctx, cloud->xyz, cloud->count, pl->noise, pl->labels, pl->planes, spire)
+                              : (size_t)-1;
         if (found == (size_t)-1) { /* nothing changed yet */
             psimp__free(ctx, spire, cloud->count);
             psimp__free(ctx, lost, pl->plane_count * sizeof(size_t));
@@ -25664,7 +25671,8 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
         }
         for (i = 0; found && i < cloud->count; ++i) { /* from steep planes only: a flat top around the foot stays */
             int32_t lb = pl->labels[i];
-            if (!spire[i] || (lb >= 0 && fabs(pl->planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0))
+            if (!spire[i] ||
+                (lb >= 0 && fabs(pl->planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0))
                 continue;
             if (lb >= 0) lost[lb]++;
             pl->labels[i] = PSIMP_LABEL_SPIRE;
