@@ -22689,8 +22689,10 @@ static size_t psimp__lift_pgrid_cell(const psimp__lift_pgrid *g, double x, doubl
     return cy * g->nx + cx;
 }
 
+/* cell: metres, or 0 for about four points a cell; doubled while the grid would hold over four
+ * cells a point (a sparse cloud over a big area, a thin box). */
 static psimp_result psimp__lift_pgrid_build(psimp__lift_tmp *t, const double *xyz, const unsigned char *use, size_t n,
-                                            psimp__lift_pgrid *g)
+                                            double cell, psimp__lift_pgrid *g)
 {
     double bb[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL}, w, h;
     size_t i, c, *fill;
@@ -22706,10 +22708,10 @@ static psimp_result psimp__lift_pgrid_build(psimp__lift_tmp *t, const double *xy
     if (!g->count) return PSIMP_OK;
     w = bb[2] - bb[0] > 1e-3 ? bb[2] - bb[0] : 1e-3;
     h = bb[3] - bb[1] > 1e-3 ? bb[3] - bb[1] : 1e-3;
-    g->cell = sqrt(w * h / ((double)g->count / 4.0 + 1.0));
+    g->cell = cell > 0.0 ? cell : sqrt(w * h / ((double)g->count / 4.0 + 1.0));
     g->x0 = bb[0];
     g->y0 = bb[1];
-    for (;;) { /* thin boxes: a cell from the area alone would make too many */
+    for (;;) {
         g->nx = (size_t)(w / g->cell) + 1;
         g->ny = (size_t)(h / g->cell) + 1;
         if (g->nx * g->ny <= 4 * g->count + 16) break;
@@ -23125,7 +23127,7 @@ static psimp_result psimp__lift_peaks(psimp_mesh *m, const double *xyz, const un
     if (!F || !m->face_group || !n) return PSIMP_OK;
     memset(&t, 0, sizeof t);
     t.ctx = ctx;
-    if ((r = psimp__lift_pgrid_build(&t, xyz, use, n, &g)) != PSIMP_OK) goto done;
+    if ((r = psimp__lift_pgrid_build(&t, xyz, use, n, 0.0, &g)) != PSIMP_OK) goto done;
     for (f = 0; f < F; ++f)
         if ((size_t)(m->face_offsets[f + 1] - m->face_offsets[f]) > kmax) kmax = m->face_offsets[f + 1] - m->face_offsets[f];
     v = PSIMP__LIFT_TMP(&t, double, 3 * kmax, 0);
@@ -25352,95 +25354,40 @@ PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_
 #define PSIMP__SPIRE_RING_SHARE 0.6  /* the cone ends at the first bin with fewer inliers than this */
 #define PSIMP__SPIRE_OCTANTS 5       /* octants around the axis holding inliers: round, seen from most sides */
 
-typedef struct psimp__spire_grid {
-    double x0, y0, cell;
-    size_t nx, ny;
-    size_t *start, *ids; /* points by cell (CSR, input order) */
-    size_t *top;         /* per cell: its highest point, or (size_t)-1 */
-} psimp__spire_grid;
-
-static void psimp__spire_grid_free(void *ctx, psimp__spire_grid *g, size_t n)
+/* The highest point of each cell of g (the points xyz), or (size_t)-1 for an empty cell. */
+static size_t *psimp__spire_tops(psimp__lift_tmp *t, const psimp__lift_pgrid *g, const double *xyz)
 {
-    psimp__free(ctx, g->start, (g->nx * g->ny + 1) * sizeof(size_t));
-    psimp__free(ctx, g->ids, n * sizeof(size_t));
-    psimp__free(ctx, g->top, g->nx * g->ny * sizeof(size_t));
-    memset(g, 0, sizeof(*g));
-}
-
-static size_t psimp__spire_cell(const psimp__spire_grid *g, double x, double y)
-{
-    double u = (x - g->x0) / g->cell, v = (y - g->y0) / g->cell;
-    size_t cx = u <= 0.0 ? 0 : (size_t)u, cy = v <= 0.0 ? 0 : (size_t)v;
-    if (cx >= g->nx) cx = g->nx - 1;
-    if (cy >= g->ny) cy = g->ny - 1;
-    return cy * g->nx + cx;
-}
-
-static psimp_result psimp__spire_grid_build(void *ctx, const double *xyz, size_t n, psimp__spire_grid *g)
-{
-    double bb[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
-    size_t i, c, *fill;
-    memset(g, 0, sizeof(*g));
-    for (i = 0; i < n; ++i) {
-        if (xyz[3 * i] < bb[0]) bb[0] = xyz[3 * i];
-        if (xyz[3 * i + 1] < bb[1]) bb[1] = xyz[3 * i + 1];
-        if (xyz[3 * i] > bb[2]) bb[2] = xyz[3 * i];
-        if (xyz[3 * i + 1] > bb[3]) bb[3] = xyz[3 * i + 1];
-    }
-    g->cell = PSIMP__SPIRE_CELL;
-    g->x0 = bb[0];
-    g->y0 = bb[1];
-    for (;;) { /* a sparse cloud over a big area: coarser cells, never more than a few per point */
-        g->nx = (size_t)((bb[2] - bb[0]) / g->cell) + 1;
-        g->ny = (size_t)((bb[3] - bb[1]) / g->cell) + 1;
-        if ((double)g->nx * (double)g->ny <= 4.0 * (double)n + 16.0) break;
-        g->cell *= 2.0;
-    }
-    g->start = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, g->nx * g->ny + 1, sizeof(size_t)));
-    g->ids = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, n, sizeof(size_t)));
-    g->top = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, g->nx * g->ny, sizeof(size_t)));
-    fill = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, g->nx * g->ny, sizeof(size_t)));
-    if (!g->start || !g->ids || !g->top || !fill) {
-        psimp__free(ctx, fill, g->nx * g->ny * sizeof(size_t));
-        psimp__spire_grid_free(ctx, g, n);
-        return PSIMP_ERR_OUT_OF_MEMORY;
-    }
-    for (c = 0; c < g->nx * g->ny; ++c) g->top[c] = (size_t)-1;
-    for (i = 0; i < n; ++i) {
-        c = psimp__spire_cell(g, xyz[3 * i], xyz[3 * i + 1]);
-        g->start[c + 1]++;
-        if (g->top[c] == (size_t)-1 || xyz[3 * i + 2] > xyz[3 * g->top[c] + 2]) g->top[c] = i;
-    }
+    size_t *top = PSIMP__LIFT_TMP(t, size_t, g->nx * g->ny, 0), c, q;
+    if (!top) return NULL;
     for (c = 0; c < g->nx * g->ny; ++c) {
-        g->start[c + 1] += g->start[c];
-        fill[c] = g->start[c];
+        top[c] = (size_t)-1;
+        for (q = g->start[c]; q < g->start[c + 1]; ++q)
+            if (top[c] == (size_t)-1 || xyz[3 * g->ids[q] + 2] > xyz[3 * top[c] + 2]) top[c] = g->ids[q];
     }
-    for (i = 0; i < n; ++i) g->ids[fill[psimp__spire_cell(g, xyz[3 * i], xyz[3 * i + 1])]++] = i;
-    psimp__free(ctx, fill, g->nx * g->ny * sizeof(size_t));
-    return PSIMP_OK;
+    return top;
 }
 
 /* 1 when the top of cell c is a peak: the highest within PSIMP__SPIRE_WINDOW, and the tops
  * PSIMP__SPIRE_PROBE away fall by the spire's slope in each of eight directions that has points,
  * and in at least PSIMP__SPIRE_OCTANTS of them. */
-static int psimp__spire_peak(const psimp__spire_grid *g, const double *xyz, size_t c)
+static int psimp__spire_peak(const psimp__lift_pgrid *g, const size_t *top, const double *xyz, size_t c)
 {
     size_t cx = c % g->nx, cy = c / g->nx, w = (size_t)(PSIMP__SPIRE_WINDOW / g->cell + 0.5), x, y, d, drops = 0;
     double z, px, py;
-    if (g->top[c] == (size_t)-1) return 0;
-    z = xyz[3 * g->top[c] + 2];
-    px = xyz[3 * g->top[c]];
-    py = xyz[3 * g->top[c] + 1];
+    if (top[c] == (size_t)-1) return 0;
+    z = xyz[3 * top[c] + 2];
+    px = xyz[3 * top[c]];
+    py = xyz[3 * top[c] + 1];
     for (y = cy > w ? cy - w : 0; y <= cy + w && y < g->ny; ++y)
         for (x = cx > w ? cx - w : 0; x <= cx + w && x < g->nx; ++x) {
-            size_t t = g->top[y * g->nx + x];
-            if (t != (size_t)-1 && (xyz[3 * t + 2] > z || (xyz[3 * t + 2] == z && t < g->top[c]))) return 0;
+            size_t t = top[y * g->nx + x];
+            if (t != (size_t)-1 && (xyz[3 * t + 2] > z || (xyz[3 * t + 2] == z && t < top[c]))) return 0;
         }
     for (d = 0; d < 8; ++d) { /* the drop in eight directions; a cell without points (a gap) is no vote */
         double a = 0.7853981633974483 * (double)d, qx = px + PSIMP__SPIRE_PROBE * cos(a), qy = py + PSIMP__SPIRE_PROBE * sin(a);
         size_t t;
         if (qx < g->x0 || qy < g->y0) return 0;
-        t = g->top[psimp__spire_cell(g, qx, qy)];
+        t = top[psimp__lift_pgrid_cell(g, qx, qy)];
         if (t == (size_t)-1) continue;
         if (xyz[3 * t + 2] > z - PSIMP__SPIRE_SLOPE * (PSIMP__SPIRE_PROBE - g->cell)) return 0;
         drops++;
@@ -25449,32 +25396,25 @@ static int psimp__spire_peak(const psimp__spire_grid *g, const double *xyz, size
 }
 
 /* Least squares of z = top - slope * r over the points ids[0..m) within rmax of axis (ax, ay)
- * that lie within tol of the cone prev (top, slope; every point when tol is 0): distances to a
- * cone are measured across its surface, the vertical residual over sqrt(1 + slope^2), since on a
- * steep cone the horizontal noise shows in z multiplied by the slope. Returns how many
- * were used (0 when too few to fit), the fit in fit[0..1] and its squared error in *sse. */
-static size_t psimp__spire_ls(const double *xyz, const size_t *ids, size_t m, double ax, double ay, double rmax,
-                              double tol, const double prev[2], double fit[2], double *sse)
+ * that lie within tol of the cone prev (top, slope), into fit. Distances to a cone are measured
+ * across its surface, the vertical residual over sqrt(1 + slope^2): on a steep cone the
+ * horizontal noise shows in z multiplied by the slope. Returns 0 when too few points to fit. */
+static int psimp__spire_ls(const double *xyz, const size_t *ids, size_t m, double ax, double ay, double rmax, double tol,
+                           const double prev[2], double fit[2])
 {
-    double s1 = 0.0, sr = 0.0, srr = 0.0, sz = 0.0, srz = 0.0, szz = 0.0, det, t, sl;
-    size_t j, k = 0;
+    double s1 = 0.0, sr = 0.0, srr = 0.0, sz = 0.0, srz = 0.0, det, tv = tol * sqrt(1.0 + prev[1] * prev[1]);
+    size_t j;
     for (j = 0; j < m; ++j) {
         const double *q = xyz + 3 * ids[j];
         double r = sqrt((q[0] - ax) * (q[0] - ax) + (q[1] - ay) * (q[1] - ay));
-        if (r > rmax || (tol > 0.0 && fabs(q[2] - (prev[0] - prev[1] * r)) > tol * sqrt(1.0 + prev[1] * prev[1]))) continue;
-        s1 += 1.0; sr += r; srr += r * r; sz += q[2]; srz += r * q[2]; szz += q[2] * q[2];
-        k++;
+        if (r > rmax || fabs(q[2] - (prev[0] - prev[1] * r)) > tv) continue;
+        s1 += 1.0; sr += r; srr += r * r; sz += q[2]; srz += r * q[2];
     }
     det = s1 * srr - sr * sr;
-    if (k < 6 || !(det > 1e-9 * s1 * s1)) return 0;
-    t = (srr * sz - sr * srz) / det;
-    sl = -(s1 * srz - sr * sz) / det;
-    fit[0] = t;
-    fit[1] = sl;
-    /* sum (z - t + sl r)^2 expanded */
-    *sse = szz + s1 * t * t + sl * sl * srr - 2.0 * t * sz + 2.0 * sl * srz - 2.0 * t * sl * sr;
-    if (*sse < 0.0) *sse = 0.0;
-    return k;
+    if (s1 < 6.0 || !(det > 1e-9 * s1 * s1)) return 0;
+    fit[0] = (srr * sz - sr * srz) / det;
+    fit[1] = -(s1 * srz - sr * sz) / det;
+    return 1;
 }
 
 /* The upper envelope of the points around axis (ax, ay): the highest point of each ring of
@@ -25515,21 +25455,27 @@ static double psimp__spire_envelope(const double *xyz, const size_t *ids, size_t
 static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, double noise, const int32_t *labels,
                                    const psimp_detected_plane *planes, unsigned char *on)
 {
-    psimp__spire_grid g;
-    size_t c, found = 0, *near = NULL, cap = 0, *peaks = NULL, np = 0, pk;
+    psimp__lift_tmp t;
+    psimp__lift_pgrid g;
+    size_t c, found = 0, *near = NULL, cap = 0, *peaks = NULL, np = 0, pk, *top;
     double tol = 3.0 * noise > 0.15 ? 3.0 * noise : 0.15, (*axes)[2] = NULL;
     if (n < PSIMP__SPIRE_MIN_POINTS) return 0;
-    if (psimp__spire_grid_build(ctx, xyz, n, &g) != PSIMP_OK) return (size_t)-1;
-    for (c = 0; c < g.nx * g.ny; ++c) np += (size_t)psimp__spire_peak(&g, xyz, c);
+    memset(&t, 0, sizeof t);
+    t.ctx = ctx;
+    if (psimp__lift_pgrid_build(&t, xyz, NULL, n, PSIMP__SPIRE_CELL, &g) != PSIMP_OK || !(top = psimp__spire_tops(&t, &g, xyz))) {
+        psimp__lift_tmp_free(&t);
+        return (size_t)-1;
+    }
+    for (c = 0; c < g.nx * g.ny; ++c) np += (size_t)psimp__spire_peak(&g, top, xyz, c);
     if (np && (!(peaks = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, np, sizeof(size_t)))) ||
                !(axes = PSIMP__CAST(double (*)[2], psimp__alloc_array(ctx, np, 2 * sizeof(double)))))) {
         found = (size_t)-1;
         goto done;
     }
     for (c = 0, pk = 0; c < g.nx * g.ny && np; ++c)
-        if (psimp__spire_peak(&g, xyz, c)) peaks[pk++] = c;
+        if (psimp__spire_peak(&g, top, xyz, c)) peaks[pk++] = c;
     for (pk = 0; pk < np; ++pk) { /* peaks in grid order: deterministic */
-        const double *P = xyz + 3 * g.top[peaks[pk]];
+        const double *P = xyz + 3 * top[peaks[pk]];
         size_t w = (size_t)(PSIMP__SPIRE_REACH / g.cell) + 1, cx = peaks[pk] % g.nx, cy = peaks[pk] / g.nx, x, y;
         size_t m = 0, j, ring[PSIMP__SPIRE_BINS][2], b, oct[8] = {0, 0, 0, 0, 0, 0, 0, 0}, inl = 0, full = 0;
         double ax = P[0], ay = P[1], best = HUGE_VAL, cone[2] = {0.0, 0.0}, R = 0.0, e;
@@ -25587,7 +25533,7 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
                     (double)ring[b][1] < PSIMP__SPIRE_RING_SHARE * (double)ring[b][0])
                     break;
             R = (double)b * PSIMP__SPIRE_RING;
-            if (!psimp__spire_ls(xyz, near, m, ax, ay, R, tol, cone, f, &e)) break;
+            if (!psimp__spire_ls(xyz, near, m, ax, ay, R, tol, cone, f)) break;
             cone[0] = f[0];
             cone[1] = f[1];
         }
@@ -25627,7 +25573,7 @@ done:
     psimp__free(ctx, near, cap * sizeof(size_t));
     psimp__free(ctx, peaks, np * sizeof(size_t));
     psimp__free(ctx, axes, np * 2 * sizeof(double));
-    psimp__spire_grid_free(ctx, &g, n);
+    psimp__lift_tmp_free(&t);
     return found;
 }
 
