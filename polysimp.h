@@ -764,7 +764,9 @@ PSIMP_API size_t psimp_kdtree_radius(const psimp_kdtree *tree, const double q[3]
 /* Frees the tree; accepts a zeroed tree and may be called twice. */
 PSIMP_API void psimp_kdtree_free(psimp_kdtree *tree);
 
-enum { PSIMP_PLANE_HORIZONTAL = 0, PSIMP_PLANE_SLOPED = 1, PSIMP_PLANE_VERTICAL = 2 };
+/* PSIMP_PLANE_CONE: the flat plane at the eave of a conical tower roof (psimp_planes_reject);
+ * its inliers are the cone's points, which stand metres above it. */
+enum { PSIMP_PLANE_HORIZONTAL = 0, PSIMP_PLANE_SLOPED = 1, PSIMP_PLANE_VERTICAL = 2, PSIMP_PLANE_CONE = 3 };
 enum { PSIMP_NORMALS_AUTO = 0, PSIMP_NORMALS_PCA = 1 };
 enum { PSIMP_ORIENT_UP = 0, PSIMP_ORIENT_NONE = 1 };
 
@@ -1204,9 +1206,10 @@ PSIMP_API void psimp_graphcut_text_free(psimp_graphcut_text *t);
  * - Spires and conical or pyramidal tower roofs fit no plane: the labelling gives the tower a
  *   flat top and the peak's points stand metres above it. A roof face whose points rise at least
  *   2 m to a peak that narrows as it rises, and fit a fan of triangles from the apex to the
- *   face's sides or a cone on a foot ring inside the face with at most a third of the face's own
- *   squared misfit, becomes that fan or cone (psimp_lift, psimp_lift_scene; no_peaks keeps the
- *   face). */
+ *   face's sides or a cone on a foot ring inside the face (the ring raised over the face where
+ *   the points say so: a bell, a spire wider than the cell the partition left it) with at most
+ *   a third of the face's own squared misfit, becomes that fan or cone (psimp_lift,
+ *   psimp_lift_scene; no_peaks keeps the face). */
 
 /* Ground handling of psimp_lift_options.ground_mode. */
 enum { PSIMP_GROUND_FIT = 0, PSIMP_GROUND_FIXED = 1 };
@@ -1279,7 +1282,11 @@ typedef struct psimp_lift_input {
      * connected components of roofed cells. */
     const psimp_index *face_building; /* partition->face_count values, or NULL */
     size_t building_count;
+    const unsigned char *plane_flags; /* plane_count values of PSIMP_LIFT_PLANE_* bits, or NULL */
 } psimp_lift_input;
+/* plane_flags bit: a conical roof's eave (PSIMP_PLANE_CONE); its points above a roof cost it
+ * half, as a spire's do. */
+enum { PSIMP_LIFT_PLANE_CONE = 1 };
 /* Cells smaller than this many expected points are below what the data resolves: they follow
  * their neighbours (slivers between near-parallel lines inside a roof). */
 #define PSIMP_LIFT_SUPPORT_MIN_EXPECTED 2.0
@@ -1681,8 +1688,11 @@ PSIMP_API void psimp_index_array_free(void *alloc_ctx, psimp_index *a, size_t co
  * of the points that falls steeply all round and fits a cone (a spire, a conical tower roof: no
  * plane fits it) with a gentler plane around its foot (the tower's top) has its inliers labelled
  * PSIMP_LABEL_SPIRE, taken out of the steep planes that region growing cut the cone into; a plane
- * that loses more than half of its inliers so is dropped too. Returns the number dropped in
- * *dropped (may be NULL). PSIMP_OK or PSIMP_ERR_OUT_OF_MEMORY (the planes untouched, or freed
+ * that loses more than half of its inliers so is dropped too. A cone without such a top whose
+ * highest points fall by a wall's drop just past its foot (a round tower's conical roof) gets a
+ * new flat plane at its eave, kind PSIMP_PLANE_CONE, appended after the kept planes: the cone's
+ * and its brim's points are its inliers (rms: their distance to it, metres). Returns the number
+ * dropped in *dropped (may be NULL). PSIMP_OK or PSIMP_ERR_OUT_OF_MEMORY (the planes untouched, or freed
  * when the shrinking of the renumbered arrays failed). */
 typedef struct psimp_plane_reject_options {
     double min_area;  /* m^2 */
@@ -20268,7 +20278,8 @@ static psimp_result psimp__lift_bin(psimp__lift_tmp *t, const psimp_lift_input *
 
 /* A spire's point (PSIMP_LABEL_SPIRE) above a roof stands on it: it costs the roof this share of
  * the truncation, so that the tower under a spire keeps its roof instead of tying with the
- * ground (the peaked roofs of the mesh then raise the spire over it). */
+ * ground (the peaked roofs of the mesh then raise the spire over it). So does a point of a
+ * conical roof's eave plane (psimp_lift_input.plane_flags). */
 #define PSIMP__LIFT_SPIRE_SHARE 0.5
 
 /* Sparse unaries: candidates of every cell and their eq. 14 costs. */
@@ -20320,9 +20331,12 @@ static psimp_result psimp__lift_unaries(psimp__lift_tmp *t, psimp__lift_lab *s, 
                 const double *q = s->in->xyz + 3 * (size_t)s->pt_ids[i];
                 double e = q[2] - (lab[k] == 0 && s->tz ? s->tz[s->pt_ids[i]] : psimp__lift_h(a, q[0] - ox, q[1] - oy));
                 double d = fabs(e);
-                if (d >= s->cfg->eps && e > 0.0 && lab[k] != 0 && s->in->point_planes &&
-                    s->in->point_planes[s->pt_ids[i]] == PSIMP_LABEL_SPIRE)
-                    d = PSIMP__LIFT_SPIRE_SHARE * s->cfg->eps;
+                if (d >= s->cfg->eps && e > 0.0 && lab[k] != 0 && s->in->point_planes) {
+                    int32_t pk = s->in->point_planes[s->pt_ids[i]];
+                    if (pk == PSIMP_LABEL_SPIRE || (pk >= 0 && (size_t)pk < s->in->plane_count && s->in->plane_flags &&
+                                                    (s->in->plane_flags[pk] & PSIMP_LIFT_PLANE_CONE)))
+                        d = PSIMP__LIFT_SPIRE_SHARE * s->cfg->eps;
+                }
                 sum += d < s->cfg->eps ? d : s->cfg->eps;
             }
             cost[k] = area * sum / (double)np;
@@ -21128,6 +21142,7 @@ typedef struct psimp__lift_mesher {
     psimp__lift_piece *pieces; size_t piece_count, piece_cap;
     size_t fallback;
     const char *note;
+    const unsigned char *no_junction;     /* per building, or NULL: 1 = its vertices stay put */
 } psimp__lift_mesher;
 
 static psimp_index psimp__lift_label_of(const psimp__lift_mesher *m, psimp_index f) { return m->l->face_label[f]; }
@@ -22453,7 +22468,7 @@ static psimp_result psimp__lift_junctions(psimp__lift_mesher *m, psimp_partition
         double T[2], old[2 * PSIMP__LIFT_JUNCTION_MAX], x, y, lo = HUGE_VAL, hi = -HUGE_VAL, dx, dy;
         size_t nl, nc = 1, head = 0;
         int ok = 1;
-        if (done[v] || (nl = psimp__lift_vlabels(m, v, lab, &b)) != 3) continue;
+        if (done[v] || (nl = psimp__lift_vlabels(m, v, lab, &b)) != 3 || (m->no_junction && m->no_junction[b])) continue;
         x = vx[2 * v];
         y = vx[2 * v + 1];
         for (i = 0; i < nl; ++i) {
@@ -22523,7 +22538,7 @@ static psimp_result psimp__lift_junctions(psimp__lift_mesher *m, psimp_partition
         const double *A, *B;
         double x, y, gx, gy, gap, t, old[2];
         int ok = 1;
-        if (done[v] || psimp__lift_vlabels(m, v, lab, &b) != 2) continue;
+        if (done[v] || psimp__lift_vlabels(m, v, lab, &b) != 2 || (m->no_junction && m->no_junction[b])) continue;
         A = psimp__lift_abc(m, lab[0]);
         B = psimp__lift_abc(m, lab[1]);
         x = vx[2 * v];
@@ -22554,8 +22569,23 @@ static psimp_result psimp__lift_junctions(psimp__lift_mesher *m, psimp_partition
     return PSIMP_OK;
 }
 
-static psimp_result psimp__lift_mesh_run(const psimp_partition *p, const psimp_lift_labelling *l,
-                                         const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep)
+static psimp_result psimp__mesh_check_run(const psimp_mesh *m, const psimp_mesh_check_options *opt,
+                                          psimp_mesh_check_report *r, unsigned char *bad, size_t bad_cap); /* >>mesh */
+
+/* What a failed mesh leaves: an empty mesh and report. */
+static void psimp__lift_mesh_discard(psimp_mesh *out, void *ctx, psimp_lift_report *rep)
+{
+    psimp_mesh_free(out);
+    memset(out, 0, sizeof(*out));
+    out->alloc_ctx = ctx;
+    if (rep) memset(rep, 0, sizeof(*rep));
+}
+
+/* One mesh of the labelled partition; the buildings flagged in no_junction (may be NULL) keep
+ * their vertices where the partition has them; *moved: whether the junctions moved any. */
+static psimp_result psimp__lift_mesh_once(const psimp_partition *p, const psimp_lift_labelling *l,
+                                          const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep,
+                                          const unsigned char *no_junction, int *moved_any)
 {
     psimp__lift_mesher m;
     psimp_partition pc;
@@ -22576,9 +22606,12 @@ static psimp_result psimp__lift_mesh_run(const psimp_partition *p, const psimp_l
     m.l = l;
     m.ctx = ctx;
     m.t.ctx = ctx;
+    m.no_junction = no_junction;
+    *moved_any = 0;
     psimp__lift_config(opt, &m.cfg);
     if ((r = psimp__lift_mesher_alloc(&m)) != PSIMP_OK) goto done;
     if ((r = psimp__lift_junctions(&m, &moved)) != PSIMP_OK) goto done;
+    *moved_any = moved != NULL;
     if (moved) { /* the mesh reads the vertices' positions only: a shallow copy with the moved ones */
         pc = *p;
         pc.vertices = moved;
@@ -22645,12 +22678,35 @@ done:
     psimp__free(ctx, m.pgroup, m.pgroup_cap * sizeof(psimp_index));
     psimp__free(ctx, m.pieces, m.piece_cap * sizeof(psimp__lift_piece));
     psimp__lift_tmp_free(&m.t);
-    if (r != PSIMP_OK) {
+    if (r != PSIMP_OK) psimp__lift_mesh_discard(out, ctx, rep);
+    return r;
+}
+
+/* The mesh, and where the roof junctions' moves left a building's shell invalid (a sliver cell
+ * between three planes whose corners could not all meet), that building meshed again with its
+ * vertices where the partition has them: its step walls come back, its solid is valid. */
+static psimp_result psimp__lift_mesh_run(const psimp_partition *p, const psimp_lift_labelling *l,
+                                         const psimp_lift_options *opt, psimp_mesh *out, psimp_lift_report *rep)
+{
+    void *ctx = opt ? opt->alloc_ctx : NULL;
+    size_t nb = l ? l->building_count : 0, b, nbad = 0;
+    unsigned char *bad;
+    psimp_mesh_check_options co = psimp_mesh_check_options_default();
+    psimp_mesh_check_report cr;
+    int moved = 0;
+    psimp_result r = psimp__lift_mesh_once(p, l, opt, out, rep, NULL, &moved);
+    if (r != PSIMP_OK || !moved || !nb) return r;
+    if (!(bad = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, nb, 1)))) r = PSIMP_ERR_OUT_OF_MEMORY;
+    co.require_closed = 1;
+    co.alloc_ctx = ctx;
+    if (r == PSIMP_OK) r = psimp__mesh_check_run(out, &co, &cr, bad, nb);
+    for (b = 0; r == PSIMP_OK && b < nb; ++b) nbad += bad[b];
+    if (r == PSIMP_OK && nbad) {
         psimp_mesh_free(out);
-        memset(out, 0, sizeof(*out));
-        out->alloc_ctx = ctx;
-        if (rep) memset(rep, 0, sizeof(*rep));
+        r = psimp__lift_mesh_once(p, l, opt, out, rep, bad, &moved);
     }
+    psimp__free(ctx, bad, nb);
+    if (r != PSIMP_OK) psimp__lift_mesh_discard(out, ctx, rep);
     return r;
 }
 
@@ -22671,7 +22727,7 @@ done:
 #define PSIMP__LIFT_PEAK_GAP 2         /* empty bands in a row that a sparsely hit spire may show */
 #define PSIMP__LIFT_PEAK_NARROWS 0.6   /* least anticorrelation of height and distance to the apex */
 #define PSIMP__LIFT_PEAK_SIDES 16      /* a cone's foot is this regular polygon (about 2% off the circle) */
-#define PSIMP__LIFT_PEAK_DOUBLES 7     /* per peak: apex x y z, foot radius (0: fan to the sides), plane */
+#define PSIMP__LIFT_PEAK_DOUBLES 8     /* per peak: apex x y z, foot radius (0: fan to the sides), plane, ring height */
 
 /* The used points binned to a uniform grid (about four per cell), in input order per cell. */
 typedef struct psimp__lift_pgrid {
@@ -22898,22 +22954,53 @@ static int psimp__lift_band_cut(const double *v, size_t k, const double *pk, psi
     }
 }
 
+/* The share of the foot ring's height at local (x, y) in the band cut into nt triangles tri
+ * (psimp__lift_band_cut's ids: i < k the face's corner i of v, k + j the foot's corner j of peak
+ * pk, corner 0 at angle th0): the barycentric weights of its triangle's ring corners, or -1 when
+ * no triangle holds the point. */
+static double psimp__lift_band_share(const double *v, size_t k, const double *pk, double th0, const size_t *tri, size_t nt,
+                                     double x, double y)
+{
+    size_t t, c;
+    for (t = 0; t < nt; ++t) {
+        double P[3][2], ar, w[3], share = 0.0;
+        for (c = 0; c < 3; ++c) {
+            size_t id = tri[3 * t + c];
+            if (id < k) { P[c][0] = v[3 * id]; P[c][1] = v[3 * id + 1]; }
+            else psimp__lift_foot(pk, th0, id - k, &P[c][0], &P[c][1]);
+        }
+        ar = psimp__lift_cross2(P[1][0] - P[0][0], P[1][1] - P[0][1], P[2][0] - P[0][0], P[2][1] - P[0][1]);
+        if (!(ar > 0.0)) continue;
+        for (c = 0; c < 3; ++c) {
+            const double *A = P[(c + 1) % 3], *B = P[(c + 2) % 3];
+            w[c] = psimp__lift_cross2(B[0] - A[0], B[1] - A[1], x - A[0], y - A[1]) / ar;
+        }
+        if (w[0] < 0.0 || w[1] < 0.0 || w[2] < 0.0) continue;
+        for (c = 0; c < 3; ++c) share += tri[3 * t + c] >= k ? w[c] : 0.0;
+        return share;
+    }
+    return -1.0;
+}
+
 /* Whether roof face f of m is a peak, and which: 1 with peak[] set (apex x y relative to the
  * face's first corner, apex z, foot radius or 0 for the fan to the sides, the face's plane as
- * slopes and height under the apex), or 0 when its points say no. Two shapes are fitted to the
- * points on or above the face: the fan from the apex to the face's sides (a pyramid; only when
- * the apex sees every side) and a cone on a foot ring of the best radius (a spire on a tower's
- * top); the better one must explain two thirds of the face's squared misfit, rise at least
- * PSIMP__LIFT_PEAK_RISE, and narrow as it rises. v holds 3 * (face size) doubles, sel and wb the
- * grid's count and four times that, T the band cut's scratch. */
+ * slopes and height under the apex, the ring's height over the face), or 0 when its points say
+ * no. Two shapes are fitted to the points on or above the face: the fan from the apex to the
+ * face's sides (a pyramid; only when the apex sees every side) and a cone on a foot ring of the
+ * best radius (a spire on a tower's top), the ring at the height that fits best between the face
+ * and the apex, the band from it down to the face's sides; the better one must explain two
+ * thirds of the face's squared misfit, rise at least PSIMP__LIFT_PEAK_RISE, and narrow as it
+ * rises. v holds 3 * (face size) doubles, sel and wb the grid's count and four times that, T and
+ * tri the band cut's scratch. */
 static int psimp__lift_peak_of(const psimp_mesh *m, size_t f, const double *xyz, const psimp__lift_pgrid *g, double eps,
-                               double *v, size_t *sel, double *wb, psimp__lift_band_tmp *T,
+                               double *v, size_t *sel, double *wb, psimp__lift_band_tmp *T, size_t *tri,
                                double peak[PSIMP__LIFT_PEAK_DOUBLES])
 {
     size_t s = m->face_offsets[f], k = m->face_offsets[f + 1] - s, i, j, ns = 0, nw = 0, high = 0, top = 0, c0, c1, cy;
     double N[3] = {0.0, 0.0, 0.0}, C[3] = {0.0, 0.0, 0.0}, bb[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
     double rmax = -HUGE_VAL, ax = 0.0, ay = 0.0, hx = 0.0, hy = 0.0, sww = 0.0, swb = 0.0, flat = 0.0, fan = 0.0, az, ox, oy;
-    double za, rfoot = HUGE_VAL, rb, best_rb = 0.0, best_h = 0.0, cone = HUGE_VAL, r3[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    double za, rfoot = HUGE_VAL, rb, best_rb = 0.0, best_h = 0.0, best_ring = 0.0, cone = HUGE_VAL;
+    double r3[3] = {-HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
     unsigned char band[PSIMP__LIFT_PEAK_BANDS];
     int star, inside = 0;
     if (k < 3 || !g->count) return 0;
@@ -23020,27 +23107,38 @@ static int psimp__lift_peak_of(const psimp_mesh *m, size_t f, const double *xyz,
         }
     }
     for (rb = PSIMP__LIFT_PEAK_STEP; rb <= rfoot; rb += PSIMP__LIFT_PEAK_STEP) { /* a cone on a foot of radius rb */
-        double srw = 0.0, sw2 = 0.0, sse;
+        /* least squares of the apex's and the ring's heights over the face (u, w: their shares
+         * at a point): the cone from the apex to the ring, the band from the ring to the sides */
+        double suu = 0.0, suw = 0.0, sww2 = 0.0, suh = 0.0, swh = 0.0, sse, det, ha, hr, pk[PSIMP__LIFT_PEAK_DOUBLES], th0;
+        pk[0] = ax; pk[1] = ay; pk[3] = rb;
+        if (!psimp__lift_band_cut(v, k, pk, T, tri, &th0)) continue;
         for (j = 0; j < nw; ++j) {
-            double w = wb[4 * j + 3] < rb ? 1.0 - wb[4 * j + 3] / rb : 0.0;
-            srw += wb[4 * j + 2] * w;
-            sw2 += w * w;
+            double d = wb[4 * j + 3], h = wb[4 * j + 2], u = 0.0, w;
+            if (d < rb) { u = 1.0 - d / rb; w = d / rb; }
+            else if ((w = psimp__lift_band_share(v, k, pk, th0, tri, k + PSIMP__LIFT_PEAK_SIDES, xyz[3 * sel[j]] - ox,
+                                                 xyz[3 * sel[j] + 1] - oy)) < 0.0)
+                w = 0.0;
+            suu += u * u; suw += u * w; sww2 += w * w; suh += u * h; swh += w * h;
         }
-        if (!(sw2 > 0.0)) continue;
-        sse = flat - srw * srw / sw2;
+        if (!(suu > 0.0)) continue;
+        det = suu * sww2 - suw * suw;
+        ha = det > 1e-9 * suu * sww2 ? (suh * sww2 - swh * suw) / det : 0.0;
+        hr = det > 1e-9 * suu * sww2 ? (swh * suu - suh * suw) / det : -1.0;
+        if (!(hr >= 0.0) || hr > ha) { /* a ring under the face or over the apex: the ring on the face */
+            hr = 0.0;
+            ha = suh / suu;
+        }
+        sse = flat - 2.0 * (ha * suh + hr * swh) + ha * ha * suu + 2.0 * ha * hr * suw + hr * hr * sww2;
         if (sse < cone) {
             cone = sse;
             best_rb = rb;
-            best_h = srw / sw2;
+            best_h = ha;
+            best_ring = hr;
         }
     }
-    if (best_rb > 0.0 && cone < fan) { /* the cone fits better than the fan, if its band can be cut */
-        double pk[PSIMP__LIFT_PEAK_DOUBLES];
-        pk[0] = ax; pk[1] = ay; pk[3] = best_rb;
-        if (psimp__lift_band_cut(v, k, pk, T, NULL, NULL)) {
-            fan = cone;
-            az = za + best_h;
-        } else best_rb = 0.0;
+    if (best_rb > 0.0 && cone < fan) { /* the cone fits better than the fan */
+        fan = cone;
+        az = za + best_h;
     } else best_rb = 0.0;
     if (az - za < PSIMP__LIFT_PEAK_RISE || !(fan <= PSIMP__LIFT_PEAK_GAIN * flat)) return 0;
     { /* a peak narrows as it rises: the points well above the face are the lower the farther out */
@@ -23062,13 +23160,15 @@ static int psimp__lift_peak_of(const psimp_mesh *m, size_t f, const double *xyz,
     peak[4] = -N[0] / N[2]; /* the face's plane: z = za + peak[4] dx + peak[5] dy around the apex */
     peak[5] = -N[1] / N[2];
     peak[6] = za;
+    peak[7] = best_rb > 0.0 ? best_ring : 0.0;
     return 1;
 }
 
 /* Writes roof face f of m as a cone on a foot ring (peak pk of psimp__lift_peak_of, relative to
  * the face's first corner): the apex at pos[apex_at], the ring's PSIMP__LIFT_PEAK_SIDES corners
- * after it on the face's plane, the cone over the ring and the band between the ring and the
- * face's sides as psimp__lift_band_cut cut it. v and T: scratch; tri: 3 (k + SIDES) ids. */
+ * after it at the ring's height over the face's plane, the cone over the ring and the band
+ * between the ring and the face's sides as psimp__lift_band_cut cut it. v and T: scratch; tri:
+ * 3 (k + SIDES) ids. */
 static void psimp__lift_peak_cone(const psimp_mesh *m, size_t f, const double *pk, double *pos, size_t apex_at, double *v,
                                   psimp__lift_band_tmp *T, size_t *tri, psimp_index *idx, size_t *q, psimp_index *off,
                                   psimp_index *grp, size_t *o)
@@ -23086,7 +23186,7 @@ static void psimp__lift_peak_cone(const psimp_mesh *m, size_t f, const double *p
         psimp__lift_foot(pk, th0, j, &x, &y);
         c[0] = x + ox;
         c[1] = y + oy;
-        c[2] = pk[6] + pk[4] * (x - pk[0]) + pk[5] * (y - pk[1]);
+        c[2] = pk[6] + pk[7] + pk[4] * (x - pk[0]) + pk[5] * (y - pk[1]);
     }
     for (j = 0; j < NS; ++j) { /* the cone */
         off[*o] = (psimp_index)*q;
@@ -23143,7 +23243,7 @@ static psimp_result psimp__lift_peaks(psimp_mesh *m, const double *xyz, const un
     for (f = 0; f < F; ++f) {
         size_t k = m->face_offsets[f + 1] - m->face_offsets[f];
         if (m->face_group[f] >= m->group_count || m->groups[m->face_group[f]].kind != PSIMP_SURFACE_ROOF) continue;
-        if (!psimp__lift_peak_of(m, f, xyz, &g, eps, v, sel, wb, &T, apex + PSIMP__LIFT_PEAK_DOUBLES * f)) continue;
+        if (!psimp__lift_peak_of(m, f, xyz, &g, eps, v, sel, wb, &T, tri, apex + PSIMP__LIFT_PEAK_DOUBLES * f)) continue;
         fan[f] = 1;
         nfan++;
         if (apex[PSIMP__LIFT_PEAK_DOUBLES * f + 3] > 0.0) { /* cone and ring: N + (k + N) triangles, N + 1 vertices */
@@ -23504,8 +23604,10 @@ static void psimp__mesh_check_edges(const psimp_mesh *m, psimp__mesh_edge *e, si
     (void)m;
 }
 
-PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_check_options *opt,
-                                        psimp_mesh_check_report *r)
+/* psimp_mesh_check, and per building b below bad_cap (shells by building) bad[b] = 1 when its
+ * shell is not valid (bad may be NULL). */
+static psimp_result psimp__mesh_check_run(const psimp_mesh *m, const psimp_mesh_check_options *opt,
+                                          psimp_mesh_check_report *r, unsigned char *bad, size_t bad_cap)
 {
     double ptol = (opt && opt->planarity_tolerance > 0.0) ? opt->planarity_tolerance : 0.01;
     double atol = (opt && opt->area_tolerance > 0.0) ? opt->area_tolerance : 1e-8;
@@ -23541,7 +23643,7 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
         size_t s = m->face_offsets[f], n = m->face_offsets[f + 1] - s, bad = n < 3;
         psimp_index sh = psimp__mesh_shell(m, f, single);
         for (i = 0; i < n; ++i) if (m->face_indices[s + i] >= m->vertex_count) bad = 1;
-        has[sh] = 1;
+        if (!has[sh]) has[sh] = 1; /* a face problem (3) found earlier stays */
         if (bad) {
             r->index_errors++;
             open[sh] = 1;
@@ -23580,6 +23682,7 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
     for (i = 0; i < S; ++i) {
         if (!has[i]) continue;
         r->shells++;
+        if (bad && !single && i > 0 && i - 1 < bad_cap) bad[i - 1] = 1;
         if (open[i]) continue;
         r->closed_shells++;
         if (!(vol[i] > 0.0)) {
@@ -23587,6 +23690,7 @@ PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_ch
             psimp__mesh_problem(r, PSIMP_MESH_PROBLEM_INVERTED, 0, (psimp_index)i, PSIMP_NONE, vol[i]);
         } else if (i != 0 && has[i] == 1) {
             r->valid_shells++;
+            if (bad && !single && i - 1 < bad_cap) bad[i - 1] = 0;
         }
     }
     r->valid = r->problem_count == 0;
@@ -23599,6 +23703,12 @@ done:
     psimp__free(ctx, has, S);
     if (res != PSIMP_OK) memset(r, 0, sizeof(*r));
     return res;
+}
+
+PSIMP_API psimp_result psimp_mesh_check(const psimp_mesh *m, const psimp_mesh_check_options *opt,
+                                        psimp_mesh_check_report *r)
+{
+    return psimp__mesh_check_run(m, opt, r, NULL, 0);
 }
 
 /* ---- CityJSON ---- */
@@ -25338,7 +25448,13 @@ PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_
  * the partition and whose planes make spikes. A peak of the building points that falls steeply
  * all round is fitted with a cone z = top - slope * r; its inliers are taken out of the planes
  * (a plane left with less than half its inliers is dropped), so the tower keeps the outline and
- * the roof of its flat top, and the lift makes the peak a fan (psimp_lift_options.no_peaks). */
+ * the roof of its flat top, and the lift makes the peak a fan (psimp_lift_options.no_peaks).
+ * A cone with no flat top around its foot (a round tower's conical roof, a spire as wide as its
+ * tower) is the tower's whole roof: when the highest points fall by a wall's drop within
+ * PSIMP__SPIRE_FOOT of the foot, the cone and its brim out to that edge become the inliers of a
+ * new flat plane at the eave (PSIMP_PLANE_CONE), which gives the tower its outline and a roof
+ * for the lift to raise to the peak; there its points above a roof cost that roof half, as a
+ * spire's do (psimp_lift_input.plane_flags). */
 #define PSIMP__SPIRE_CELL 1.0        /* metres: grid of highest points (a spire is metres across) */
 #define PSIMP__SPIRE_WINDOW 4.0      /* metres: a peak is the highest point this far around */
 #define PSIMP__SPIRE_PROBE 2.0       /* metres: ... and the tops this far off are all far lower */
@@ -25353,6 +25469,8 @@ PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_
 #define PSIMP__SPIRE_TOP_POINTS 15   /* points of a gentler plane there: the top the cone stands on */
 #define PSIMP__SPIRE_RING_SHARE 0.6  /* the cone ends at the first bin with fewer inliers than this */
 #define PSIMP__SPIRE_OCTANTS 5       /* octants around the axis holding inliers: round, seen from most sides */
+#define PSIMP__SPIRE_EAVE_RING 0.25  /* metres: rings of the brim's upper envelope, a few spacings wide */
+#define PSIMP__SPIRE_WALL_DROP 1.0   /* metres: the highest points falling this far below the brim are past its wall */
 
 /* The highest point of each cell of g (the points xyz), or (size_t)-1 for an empty cell. */
 static size_t *psimp__spire_tops(psimp__lift_tmp *t, const psimp__lift_pgrid *g, const double *xyz)
@@ -25448,12 +25566,46 @@ static double psimp__spire_envelope(const double *xyz, const size_t *ids, size_t
     return e2;
 }
 
-/* Finds the spires among the points (see above) and marks their inliers in `on` (1): only those
- * with a gentler plane around their foot (labels and planes: the detection's), which carries the
- * tower's roof once the cone's wedges are gone. Returns the number found, or (size_t)-1 when out
- * of memory. */
+/* The brim of a cone (top, slope) of extent R around (ax, ay) that no flat top surrounds: rings
+ * of PSIMP__SPIRE_EAVE_RING from R outwards, each with its highest point; the edge is the first
+ * ring whose highest point lies PSIMP__SPIRE_WALL_DROP below both the brim so far and the cone's
+ * foot (past the wall: the ground, a lower roof), the eave the lowest of the rings' highest
+ * points before it. Returns 0 when no such edge lies within PSIMP__SPIRE_FOOT of R (the cone
+ * stands on a larger roof: a ridge turret, no tower of its own). */
+static int psimp__spire_eave(const double *xyz, const size_t *ids, size_t m, double ax, double ay, double R,
+                             const double cone[2], double *eave, double *edge)
+{
+    double zmax[16], foot = cone[0] - cone[1] * R, low = HUGE_VAL;
+    size_t j;
+    int b, rings = (int)(PSIMP__SPIRE_FOOT / PSIMP__SPIRE_EAVE_RING + 0.5) + 1;
+    if (rings > 16) rings = 16;
+    for (b = 0; b < rings; ++b) zmax[b] = -HUGE_VAL;
+    for (j = 0; j < m; ++j) {
+        const double *q = xyz + 3 * ids[j];
+        double r = sqrt((q[0] - ax) * (q[0] - ax) + (q[1] - ay) * (q[1] - ay)) - R;
+        if (r < 0.0 || (b = (int)(r / PSIMP__SPIRE_EAVE_RING)) >= rings) continue;
+        if (q[2] > zmax[b]) zmax[b] = q[2];
+    }
+    for (b = 0; b < rings; ++b) {
+        double below = low < foot ? low : foot;
+        if (b > 0 && (zmax[b] == -HUGE_VAL || zmax[b] < below - PSIMP__SPIRE_WALL_DROP)) break;
+        if (zmax[b] != -HUGE_VAL && zmax[b] < low) low = zmax[b];
+    }
+    if (b == rings || !(low < HUGE_VAL)) return 0;
+    *eave = low;
+    *edge = R + (double)b * PSIMP__SPIRE_EAVE_RING;
+    return 1;
+}
+
+/* Finds the spires among the points (see above) and marks their inliers in `on`: 1 for a spire
+ * with a gentler plane around its foot (labels and planes: the detection's), which carries the
+ * tower's roof once the cone's wedges are gone; 2 + j for the points of the j-th cone that is a
+ * tower's whole roof, whose eave height goes to (*eaves)[j] (an array of *eave_cap doubles the
+ * caller frees, *eave_count of them used). Returns the number found, or (size_t)-1 when out of
+ * memory. */
 static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, double noise, const int32_t *labels,
-                                   const psimp_detected_plane *planes, unsigned char *on)
+                                   const psimp_detected_plane *planes, uint32_t *on, double **eaves, size_t *eave_cap,
+                                   size_t *eave_count)
 {
     psimp__lift_tmp t;
     psimp__lift_pgrid g;
@@ -25559,12 +25711,30 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
             if (r < R - PSIMP__SPIRE_RING || r > R + PSIMP__SPIRE_FOOT || fabs(Q[2] - foot) > PSIMP__SPIRE_FOOT || lb < 0) continue;
             inl += fabs(planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0;
         }
-        if (inl < PSIMP__SPIRE_TOP_POINTS) continue; /* without it the tower would lose its roof */
-        for (j = 0; j < m; ++j) {
-            const double *Q = xyz + 3 * near[j];
-            double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
-            if (r <= R && fabs(Q[2] - (cone[0] - cone[1] * r)) <= tol * sqrt(1.0 + cone[1] * cone[1])) on[near[j]] = 1;
-        }
+        if (inl < PSIMP__SPIRE_TOP_POINTS) { /* no top to stand on: the cone is the tower's roof, or no spire */
+            double eave, edge, tv = tol * sqrt(1.0 + cone[1] * cone[1]);
+            if (!psimp__spire_eave(xyz, near, m, ax, ay, R, cone, &eave, &edge)) continue;
+            if (*eave_count == *eave_cap) {
+                size_t nc = *eave_cap ? 2 * *eave_cap : 4;
+                double *e2 = PSIMP__CAST(double *, psimp__realloc(ctx, *eaves, *eave_cap * sizeof(double), nc * sizeof(double)));
+                if (!e2) { found = (size_t)-1; goto done; }
+                *eaves = e2;
+                *eave_cap = nc;
+            }
+            for (j = 0; j < m; ++j) { /* the cone, and the brim above the eave out to the edge */
+                const double *Q = xyz + 3 * near[j];
+                double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
+                if (r >= edge || Q[2] < eave - tol) continue;
+                if (Q[2] <= cone[0] - cone[1] * r + tv || (r > R && Q[2] <= eave + PSIMP__SPIRE_FOOT))
+                    on[near[j]] = 2u + (uint32_t)*eave_count;
+            }
+            (*eaves)[(*eave_count)++] = eave;
+        } else
+            for (j = 0; j < m; ++j) {
+                const double *Q = xyz + 3 * near[j];
+                double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
+                if (r <= R && fabs(Q[2] - (cone[0] - cone[1] * r)) <= tol * sqrt(1.0 + cone[1] * cone[1])) on[near[j]] = 1;
+            }
         axes[found][0] = ax;
         axes[found][1] = ay;
         found++;
@@ -25584,9 +25754,10 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     double min_area = opt && opt->min_area > 0.0 ? opt->min_area : 2.5;
     double max_rms = opt && opt->max_rms > 0.0 ? opt->max_rms : 0.0, rms_roof, rms_facade;
     double max_multi = opt && opt->max_multi != 0.0 ? opt->max_multi : 0.5, s2;
-    size_t *multi = NULL, *lost = NULL, k, i, kept = 0, a, na = 0;
+    size_t *multi = NULL, *lost = NULL, k, i, kept = 0, a, na = 0, P, nr = 0, ecap = 0, found = 0;
     int32_t *remap = NULL;
-    unsigned char *spire = NULL;
+    uint32_t *spire = NULL;
+    double *eaves = NULL;
     if (dropped) *dropped = 0;
     if (!pl || !cloud || (pl->labels && pl->point_count != cloud->count)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (pl->plane_count == 0) return PSIMP_OK;
@@ -25595,35 +25766,63 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     if (rms_roof < 0.1) rms_roof = 0.1;
     if (rms_facade < 0.1) rms_facade = 0.1;
     s2 = pl->spacing > 0.0 ? pl->spacing * pl->spacing : 0.0;
-    multi = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, pl->plane_count, sizeof(size_t)));
-    remap = PSIMP__CAST(int32_t *, psimp__alloc_array(ctx, pl->plane_count, sizeof(int32_t)));
-    if (!multi || !remap) {
-        psimp__free(ctx, multi, pl->plane_count * sizeof(size_t));
-        psimp__free(ctx, remap, pl->plane_count * sizeof(int32_t));
+    P = pl->plane_count;
+    if (pl->labels && !(opt && opt->no_spires) && cloud->count) { /* where the cones are; nothing changes yet */
+        spire = PSIMP__CAST(uint32_t *, psimp__calloc_array(ctx, cloud->count, sizeof(uint32_t)));
+        lost = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, P, sizeof(size_t)));
+        found = spire && lost ? psimp__planes_spires(ctx, cloud->xyz, cloud->count, pl->noise, pl->labels, pl->planes,
+                                                     spire, &eaves, &ecap, &nr)
+                              : (size_t)-1;
+    }
+    if (found != (size_t)-1) {
+        multi = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, P + nr, sizeof(size_t)));
+        remap = PSIMP__CAST(int32_t *, psimp__alloc_array(ctx, P + nr, sizeof(int32_t)));
+    }
+    if (found != (size_t)-1 && multi && remap && nr) { /* room for the planes at conical roofs' eaves: last */
+        void *grown = psimp__realloc(ctx, pl->planes, P * sizeof(psimp_detected_plane), (P + nr) * sizeof(psimp_detected_plane));
+        if (grown) {
+            pl->planes = PSIMP__CAST(psimp_detected_plane *, grown);
+            pl->plane_count = P + nr;
+        }
+    }
+    if (found == (size_t)-1 || !multi || !remap || pl->plane_count != P + nr) { /* nothing changed */
+        psimp__free(ctx, spire, cloud->count * sizeof(uint32_t));
+        psimp__free(ctx, lost, P * sizeof(size_t));
+        psimp__free(ctx, eaves, ecap * sizeof(double));
+        psimp__free(ctx, multi, (P + nr) * sizeof(size_t));
+        psimp__free(ctx, remap, (P + nr) * sizeof(int32_t));
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
-    if (pl->labels && !(opt && opt->no_spires) && cloud->count) { /* the cones' points leave their wedges of planes */
-        size_t found;
-        spire = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, cloud->count, 1));
-        lost = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, pl->plane_count, sizeof(size_t)));
-        found = spire && lost ? psimp__planes_spires(ctx, cloud->xyz, cloud->count, pl->noise, pl->labels, pl->planes, spire)
-                              : (size_t)-1;
-        if (found == (size_t)-1) { /* nothing changed yet */
-            psimp__free(ctx, spire, cloud->count);
-            psimp__free(ctx, lost, pl->plane_count * sizeof(size_t));
-            psimp__free(ctx, multi, pl->plane_count * sizeof(size_t));
-            psimp__free(ctx, remap, pl->plane_count * sizeof(int32_t));
-            return PSIMP_ERR_OUT_OF_MEMORY;
-        }
-        for (i = 0; found && i < cloud->count; ++i) { /* from steep planes only: a flat top around the foot stays */
-            int32_t lb = pl->labels[i];
-            if (!spire[i] ||
-                (lb >= 0 && fabs(pl->planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0))
+    for (k = 0; k < nr; ++k) { /* a flat plane at each conical roof's eave; its points follow */
+        psimp_detected_plane *d = &pl->planes[P + k];
+        memset(d, 0, sizeof(*d));
+        d->plane.nz = 1.0;
+        d->plane.d = -eaves[k];
+        d->kind = PSIMP_PLANE_CONE;
+    }
+    for (i = 0; found && i < cloud->count; ++i) {
+        int32_t lb = pl->labels[i];
+        if (spire[i] == 1u) { /* from steep planes only: a flat top around the foot stays */
+            if (lb >= 0 && fabs(pl->planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0)
                 continue;
-            if (lb >= 0) lost[lb]++;
             pl->labels[i] = PSIMP_LABEL_SPIRE;
-        }
-        for (k = 0; k < pl->plane_count; ++k) pl->planes[k].inlier_count -= lost[k];
+        } else if (spire[i] >= 2u) { /* a conical roof and its brim: all of it is the tower's roof */
+            psimp_detected_plane *d = &pl->planes[P + spire[i] - 2u];
+            const double *q = cloud->xyz + 3 * i;
+            double e = q[2] + d->plane.d, w = (double)d->inlier_count;
+            d->centroid[0] = (d->centroid[0] * w + q[0]) / (w + 1.0);
+            d->centroid[1] = (d->centroid[1] * w + q[1]) / (w + 1.0);
+            d->centroid[2] = (d->centroid[2] * w + q[2]) / (w + 1.0);
+            d->rms += e * e; /* a sum of squares until the end of the loop */
+            d->inlier_count++;
+            pl->labels[i] = (int32_t)(P + spire[i] - 2u);
+        } else
+            continue;
+        if (lb >= 0) lost[lb]++;
+    }
+    for (k = 0; k < P + nr; ++k) {
+        if (k < P && lost) pl->planes[k].inlier_count -= lost[k];
+        if (k >= P) pl->planes[k].rms = pl->planes[k].inlier_count ? sqrt(pl->planes[k].rms / (double)pl->planes[k].inlier_count) : 0.0;
     }
     if (cloud->returns && pl->labels)
         for (i = 0; i < cloud->count; ++i)
@@ -25633,7 +25832,8 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
         int bad = d->rms > (d->kind == PSIMP_PLANE_VERTICAL ? rms_facade : rms_roof);
         if (d->kind != PSIMP_PLANE_VERTICAL && s2 > 0.0 && (double)d->inlier_count * s2 < min_area) bad = 1;
         if (cloud->returns && max_multi > 0.0 && (double)multi[k] > max_multi * (double)d->inlier_count) bad = 1;
-        if (lost && lost[k] > d->inlier_count) bad = 1; /* more than half of it was on a spire */
+        if (k < P && lost && lost[k] > d->inlier_count) bad = 1; /* more than half of it was on a spire */
+        if (k >= P) bad = d->inlier_count == 0; /* a conical roof's eave: judged by its cone */
         remap[k] = bad ? -1 : (int32_t)kept;
         if (!bad) pl->planes[kept++] = *d;
     }
@@ -25648,10 +25848,11 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
         na++;
     }
     if (dropped) *dropped = pl->plane_count - kept;
-    psimp__free(ctx, multi, pl->plane_count * sizeof(size_t));
-    psimp__free(ctx, remap, pl->plane_count * sizeof(int32_t));
-    psimp__free(ctx, spire, cloud->count);
-    psimp__free(ctx, lost, pl->plane_count * sizeof(size_t));
+    psimp__free(ctx, multi, (P + nr) * sizeof(size_t));
+    psimp__free(ctx, remap, (P + nr) * sizeof(int32_t));
+    psimp__free(ctx, spire, cloud->count * sizeof(uint32_t));
+    psimp__free(ctx, lost, P * sizeof(size_t));
+    psimp__free(ctx, eaves, ecap * sizeof(double));
     return psimp__planes_shrink(pl, kept, na);
 }
 
@@ -26562,6 +26763,19 @@ static psimp_index *psimp__scene_face_buildings(const psimp_partition *p, const 
     return fb;
 }
 
+/* The lift's plane flags of planes (PSIMP_LIFT_PLANE_CONE for the eaves of conical roofs) into
+ * *flags (plane_count bytes, NULL when no plane has a flag). */
+static psimp_result psimp__scene_plane_flags(const psimp_planes *planes, void *ctx, unsigned char **flags)
+{
+    size_t k, n = planes ? planes->plane_count : 0, any = 0;
+    *flags = NULL;
+    for (k = 0; k < n; ++k) any += planes->planes[k].kind == PSIMP_PLANE_CONE;
+    if (!any) return PSIMP_OK;
+    if (!(*flags = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, n, 1)))) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (k = 0; k < n; ++k) (*flags)[k] = planes->planes[k].kind == PSIMP_PLANE_CONE ? PSIMP_LIFT_PLANE_CONE : 0;
+    return PSIMP_OK;
+}
+
 PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
                                         const psimp_planes *planes, const psimp_segment_set *segments,
                                         const psimp_partition *partition, const psimp_lift_options *opt,
@@ -26573,7 +26787,7 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     psimp_lift_labelling lab;
     psimp_plane3 *pl = NULL;
     psimp_mesh ground;
-    unsigned char *mask = NULL, *bmask = NULL;
+    unsigned char *mask = NULL, *bmask = NULL, *flags = NULL;
     int32_t *labels = NULL;
     double *xyz = NULL;
     psimp_index *fb = NULL;
@@ -26612,6 +26826,8 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
         }
         for (i = 0; i < np; ++i) pl[i] = planes->planes[i].plane;
         memset(&in, 0, sizeof in);
+        if ((r = psimp__scene_plane_flags(planes, ctx, &flags)) != PSIMP_OK) goto done;
+        in.plane_flags = flags;
         in.partition = partition;
         in.point_count = n;
         in.xyz = xyz;
@@ -26655,6 +26871,7 @@ done:
     psimp__free(ctx, xyz, n * 3 * sizeof(double));
     psimp__free(ctx, labels, n * sizeof(int32_t));
     psimp__free(ctx, pl, np * sizeof(psimp_plane3));
+    psimp__free(ctx, flags, np);
     psimp__free(ctx, fb, (partition && partition->face_count ? partition->face_count : 1) * sizeof(psimp_index));
     if (r != PSIMP_OK) {
         psimp_mesh_free(out);
@@ -26702,6 +26919,7 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
 {
     psimp_lift_input in;
     psimp_plane3 *pl = NULL;
+    unsigned char *flags = NULL;
     size_t k, n = planes ? planes->plane_count : 0;
     void *ctx = opt ? opt->alloc_ctx : NULL;
     psimp_result r;
@@ -26725,7 +26943,11 @@ PSIMP_API psimp_result psimp_lift_from_detection(const psimp_pointcloud *cloud, 
     in.planes = pl;
     if (segments && segments->facade_likelihood && segments->count == partition->segment_count)
         in.segment_facade = segments->facade_likelihood;
-    r = psimp_lift(&in, opt, out, report);
+    if ((r = psimp__scene_plane_flags(planes, ctx, &flags)) == PSIMP_OK) {
+        in.plane_flags = flags;
+        r = psimp_lift(&in, opt, out, report);
+    }
+    psimp__free(ctx, flags, n);
     psimp__free(ctx, pl, n * sizeof(psimp_plane3));
     return r;
 }

@@ -8,7 +8,7 @@
  * hedges, cars, a canal without points, occlusion gaps, LAS classes with errors, no normals):
  *   make_scene OUT.las|OUT.ply --scene NAME [--seed N] [--buildings N] [--density F] [--sigma F]
  *              [--class-error F] [--true-classes] [--truth FILE] [--utm] [--size X,Y] [--offset X,Y]
- *   NAME: terrain, tree, trees, house-tree, row-slope, town, tower, default; --buildings sets the number
+ *   NAME: terrain, tree, trees, house-tree, row-slope, town, tower, tower-cone, default; --buildings sets the number
  *   of detached houses (the rows of attached houses come on top).
  * --density: roof and ground points (building scenes) or pulses (realistic scenes) per m^2 (10 / 12);
  * --sigma: noise in metres (0.05); --class-error: fraction of misclassified points (0.03);
@@ -26,12 +26,13 @@
 #include <stdlib.h>
 #include <string.h>
 
-static const char *const scene_names[SYNTH_SCENE_COUNT] = {"terrain", "tree", "trees", "house-tree", "row-slope", "town", "tower"};
+static const char *const scene_names[SYNTH_SCENE_COUNT] = {"terrain", "tree", "trees", "house-tree", "row-slope", "town", "tower",
+                                                              "tower-cone"};
 
 static void usage(void)
 {
     fprintf(stderr, "usage: make_scene OUT.ply [--seed N] [--buildings N] [--density F] [--sigma F] [--utm]\n"
-                    "       make_scene OUT.las|OUT.ply --scene terrain|tree|trees|house-tree|row-slope|town|tower|default\n"
+                    "       make_scene OUT.las|OUT.ply --scene terrain|tree|trees|house-tree|row-slope|town|tower|tower-cone|default\n"
                     "                  [--seed N] [--buildings N] [--density F] [--sigma F] [--class-error F]\n"
                     "                  [--true-classes] [--truth FILE] [--utm] [--size X,Y] [--offset X,Y]\n");
 }

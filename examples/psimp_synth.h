@@ -41,6 +41,8 @@
  *     SYNTH_SCENE_TOWN      200 x 160 m: about 26 buildings (22 houses, 4 rows of 3 to 8 units),
  *                           60 trees (10 over houses), 16 hedges, 24 cars, a canal, 16 gaps
  *     SYNTH_SCENE_TOWER     50 x 50 m, one house and a square tower under a conical spire
+ *     SYNTH_SCENE_TOWER_CONE 50 x 50 m, the same with the cone over the tower's whole top (no flat
+ *                           top or gallery left: the conical roofs of round towers)
  *   Or synth_city_options o = synth_city_options_default() (or synth_city_scene_options(kind,
  *   seed, &o)), set fields (used as given, a few clamped), synth_city_make(&o, &s):
  *     seed, size_x/size_y (m), density (pulses/m^2), wall_ratio (facade points per m^2 as a
@@ -727,7 +729,8 @@ enum { SYNTH_TREE = -5, SYNTH_HEDGE = -6, SYNTH_CAR = -7, SYNTH_SPIRE = -8 }; /*
 enum { SYNTH_LAS_OTHER = 1, SYNTH_LAS_GROUND = 2, SYNTH_LAS_LOW_VEG = 3, SYNTH_LAS_MEDIUM_VEG = 4,
        SYNTH_LAS_HIGH_VEG = 5, SYNTH_LAS_BUILDING = 6, SYNTH_LAS_NOISE = 7, SYNTH_LAS_WATER = 9 };
 enum { SYNTH_SCENE_TERRAIN = 0, SYNTH_SCENE_TREE = 1, SYNTH_SCENE_TREES = 2, SYNTH_SCENE_HOUSE_TREE = 3,
-       SYNTH_SCENE_ROW_SLOPE = 4, SYNTH_SCENE_TOWN = 5, SYNTH_SCENE_TOWER = 6, SYNTH_SCENE_COUNT = 7 };
+       SYNTH_SCENE_ROW_SLOPE = 4, SYNTH_SCENE_TOWN = 5, SYNTH_SCENE_TOWER = 6,
+       SYNTH_SCENE_TOWER_CONE = 7, SYNTH_SCENE_COUNT = 8 };
 #define SYNTH_CITY_MAX_RETURNS 4
 
 typedef struct synth_city_options {
@@ -748,6 +751,8 @@ typedef struct synth_city_options {
     int rows, row_units;          /* rows of attached houses; units per row (0: 3 to 8 at random) */
     int towers;                   /* square towers 6-8 m wide, flat tops 10-16 m high, each under a
                                      conical spire 8-14 m high that no plane fits (church towers) */
+    int spire_covers;             /* 1: the spire's foot covers the tower's whole top, corners and
+                                     all (a conical roof, as on round towers: no flat top to find) */
     int trees, trees_touching;    /* trees; how many of them overhang a building */
     int hedges, cars;
     int canal;                    /* 1: a canal (water, no points) across the scene */
@@ -852,6 +857,9 @@ SYNTH_UNUSED static int synth_city_scene_options(int kind, unsigned long long se
         o->slope = 0.03; o->undulation = 1.5; return 0;
     case SYNTH_SCENE_TOWER:
         o->size_x = o->size_y = 50.0; o->houses = 1; o->towers = 1; o->slope = 0.03; o->undulation = 0.5; return 0;
+    case SYNTH_SCENE_TOWER_CONE:
+        o->size_x = o->size_y = 50.0; o->houses = 1; o->towers = 1; o->spire_covers = 1; o->slope = 0.03;
+        o->undulation = 0.5; return 0;
     default: return -1;
     }
 }
@@ -1502,7 +1510,8 @@ SYNTH_UNUSED static int synth_city_make(const synth_city_options *o, synth_city 
                 } else if (tower) {
                     synth_unit_roof_type(&r, U, SYNTH_ROOF_FLAT, 10.0, 16.0);
                     U->spire = synth_range(&r, 8.0, 14.0);
-                    U->spire_r = 0.5 * U->sx - 0.3; /* a gallery around the spire's foot */
+                    /* a gallery around the spire's foot, or a cone out almost to the corners */
+                    U->spire_r = o->spire_covers ? 0.55 * U->sx : 0.5 * U->sx - 0.3;
                 } else synth_unit_roof_type(&r, U, o->roof_mask, 3.0, 8.0);
                 if (u > 0) synth_unit_stack(&r, U - 1, U);
             }

@@ -184,6 +184,30 @@ static void test_house_gable_ends(void)
             CHECKM(mt.buildings == 1, "seed %llu classes %d: %zu buildings", seeds[k], cl, mt.buildings);
         }
 }
+/* Runs the scene `kind` on seeds 1 to 4 with and without classes: every building valid, the
+ * ground in bound, each run's building RMS at most max_each; the mean building RMS and the runs
+ * with a peaked roof into *mean and *peaked, of *runs. */
+static void tower_runs(int kind, double max_each, double *mean, size_t *peaked, size_t *runs)
+{
+    static const unsigned long long seeds[] = {1, 2, 3, 4};
+    size_t k;
+    double sum = 0.0;
+    int cl;
+    *peaked = *runs = 0;
+    for (k = 0; k < sizeof seeds / sizeof seeds[0]; ++k)
+        for (cl = 0; cl <= 1; ++cl) {
+            scene_metrics mt;
+            run_city(kind, seeds[k], cl, &mt);
+            CHECKM(mt.r == PSIMP_OK && mt.buildings >= 1 && mt.valid == mt.buildings,
+                   "seed %llu classes %d: %zu of %zu buildings valid", seeds[k], cl, mt.valid, mt.buildings);
+            CHECKM(mt.grms <= CITY_RMS, "seed %llu classes %d: ground rms %.4f", seeds[k], cl, mt.grms);
+            CHECKM(mt.brms <= max_each, "seed %llu classes %d: building rms %.3f m", seeds[k], cl, mt.brms);
+            sum += mt.brms;
+            (*runs)++;
+            *peaked += mt.rep.lift.peak_roofs > 0;
+        }
+    *mean = sum / (double)*runs;
+}
 /* A square tower under a conical spire beside a house. No plane fits the spire: region growing
  * cut it into steep wedges, and the roof over the tower followed them (spikes, slabs, the tower
  * split into buildings; building RMS about 1.8 m on most seeds). The spire is found as a cone,
@@ -191,23 +215,22 @@ static void test_house_gable_ends(void)
  * solid, and the building points near the mesh over seeds and both class modes. */
 static void test_tower_spire(void)
 {
-    static const unsigned long long seeds[] = {1, 2, 3, 4};
-    size_t k, runs = 0, peaked = 0;
-    double sum = 0.0;
-    int cl;
-    for (k = 0; k < sizeof seeds / sizeof seeds[0]; ++k)
-        for (cl = 0; cl <= 1; ++cl) {
-            scene_metrics mt;
-            run_city(SYNTH_SCENE_TOWER, seeds[k], cl, &mt);
-            CHECKM(mt.r == PSIMP_OK && mt.buildings >= 1 && mt.valid == mt.buildings,
-                   "seed %llu classes %d: %zu of %zu buildings valid", seeds[k], cl, mt.valid, mt.buildings);
-            CHECKM(mt.grms <= CITY_RMS, "seed %llu classes %d: ground rms %.4f", seeds[k], cl, mt.grms);
-            sum += mt.brms;
-            runs++;
-            peaked += mt.rep.lift.peak_roofs > 0;
-        }
-    CHECKM(sum / (double)runs <= 0.5, "mean building rms %.3f m over %zu runs", sum / (double)runs, runs);
+    double mean;
+    size_t peaked, runs;
+    tower_runs(SYNTH_SCENE_TOWER, HUGE_VAL, &mean, &peaked, &runs);
+    CHECKM(mean <= 0.5, "mean building rms %.3f m over %zu runs", mean, runs);
     CHECKM(peaked * 2 >= runs, "%zu of %zu runs with a peaked roof", peaked, runs);
+}
+/* A cone over the tower's whole top (a round tower's conical roof): no flat top carries it, so
+ * the cone's points make the roof of their own at its eave, which the lift raises to the apex
+ * (before: half of these runs lost the tower, at 5 to 9 m). */
+static void test_tower_cone(void)
+{
+    double mean;
+    size_t peaked, runs;
+    tower_runs(SYNTH_SCENE_TOWER_CONE, 0.3, &mean, &peaked, &runs);
+    CHECKM(mean <= 0.15, "mean building rms %.3f m over %zu runs", mean, runs);
+    CHECKM(4 * peaked >= 3 * runs, "%zu of %zu runs with a peaked roof", peaked, runs);
 }
 static void test_row_slope(void)
 {
@@ -566,6 +589,7 @@ int main(void)
     RUN(test_house_gable_ends);
     RUN(test_row_slope);
     RUN(test_tower_spire);
+    RUN(test_tower_cone);
     RUN(test_ground_meets_walls);
     RUN(test_town);
     return TEST_END();

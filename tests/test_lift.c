@@ -550,6 +550,7 @@ static void test_checker_broken(void)
     c.positions[3 * (size_t)c.face_indices[c.face_offsets[f]] + 2] += 0.1;
     CHECK(psimp_mesh_check(&c, &co, &r) == PSIMP_OK && !r.valid && r.nonplanar_faces == 1);
     CHECK(r.max_planarity_error > 0.02 && r.max_planarity_error < 0.1);
+    CHECK(r.valid_shells == 0); /* the walls after the roof do not make the shell valid again */
     mesh_copy_free(&c);
     /* everything reversed: consistent but inside out */
     mesh_copy(&m, &c);
@@ -563,7 +564,7 @@ static void test_checker_broken(void)
     mesh_copy(&m, &c);
     f = first_face_of(&c, PSIMP_SURFACE_ROOF);
     c.face_indices[c.face_offsets[f] + 1] = c.face_indices[c.face_offsets[f]];
-    CHECK(psimp_mesh_check(&c, &co, &r) == PSIMP_OK && r.degenerate_faces == 1);
+    CHECK(psimp_mesh_check(&c, &co, &r) == PSIMP_OK && r.degenerate_faces == 1 && r.valid_shells == 0);
     c.face_indices[c.face_offsets[f] + 1] = (psimp_index)c.vertex_count;
     CHECK(psimp_mesh_check(&c, &co, &r) == PSIMP_OK && r.index_errors == 1 && !r.valid);
     mesh_copy_free(&c);

@@ -154,6 +154,32 @@ static void test_reconstruct_house_tree(void)
     synth_city_free(&s);
 }
 
+/* The spire search's second path: a cone over a tower's whole top gets a plane at its eave (the
+ * planes grow), so the sweep covers the growth and its failure (planes untouched). */
+static void test_reject_conical_roof(void)
+{
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_planes P;
+    psimp_result r = PSIMP_OK;
+    size_t dropped = 0, k, cones = 0, i, nb = 0;
+    long n = 0;
+    CHECK(synth_city_make_scene(SYNTH_SCENE_TOWER_CONE, 1, 0.0, &s) == 0);
+    c = synth_city_cloud(&s);
+    for (i = 0; i < c.count; ++i) /* the building points, as the pipeline gives them */
+        if (c.classification[i] == 6) { memmove(c.xyz + 3 * nb, c.xyz + 3 * i, 3 * sizeof(double)); nb++; }
+    c.count = nb;
+    c.normals = NULL; c.labels = NULL; c.classification = NULL; c.returns = NULL;
+    memset(&P, 0, sizeof P);
+    CHECK(psimp_planes_detect(&c, NULL, &P) == PSIMP_OK && psimp_planes_reject(&c, NULL, &P, &dropped) == PSIMP_OK);
+    for (k = 0; k < P.plane_count; ++k) cones += P.planes[k].kind == PSIMP_PLANE_CONE;
+    CHECKM(cones == 1, "%zu planes at conical roofs' eaves", cones);
+    psimp_planes_free(&P);
+    OOM_SWEEP("planes_reject, conical roof", r, n, CHECK(psimp_planes_detect(&c, NULL, &P) == PSIMP_OK),
+              r = psimp_planes_reject(&c, NULL, &P, &dropped), (void)0, psimp_planes_free(&P));
+    synth_city_free(&s);
+}
+
 static void test_reconstruct_no_roles(void)
 {
     synth_options so = synth_options_default();
@@ -368,6 +394,7 @@ int main(void)
     RUN(test_reconstruct_buildings);
     RUN(test_reconstruct_house_tree);
     RUN(test_reconstruct_no_roles);
+    RUN(test_reject_conical_roof);
     RUN(test_cloud_entry_points);
     RUN(test_partition_and_lift_entry_points);
     RUN(test_file_entry_points);

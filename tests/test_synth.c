@@ -495,8 +495,12 @@ static void test_special_scenes(void)
                 CHECKM(fabs(fabs(step) - want) < 1e-6, "base step %.4f for %.4f", step, want);
             }
             break;
-        case SYNTH_SCENE_TOWER: { /* a house and a tower; the spire's points are building points of no facet */
+        case SYNTH_SCENE_TOWER:
+        case SYNTH_SCENE_TOWER_CONE: { /* a house and a tower; the spire's points are building points of no facet */
             size_t spire = 0, bad = 0;
+            const synth_unit *T = &s.units[s.unit_count - 1];
+            /* the cone: inside the top with a gallery, or out past the middle of each wall */
+            CHECK(kind == SYNTH_SCENE_TOWER ? T->spire_r < 0.5 * T->sx : T->spire_r > 0.5 * T->sx);
             for (i = 0; i < s.point_count; ++i)
                 if (s.surface[i] == SYNTH_SPIRE) {
                     spire++;

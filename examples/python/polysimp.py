@@ -132,7 +132,7 @@ LiftOptions = _struct("LiftOptions", [
 LiftInput = _struct("LiftInput", [
     ("partition", _P(CPartition)), ("point_count", _sz), ("xyz", _P(_d)), ("point_planes", _P(_i32)),
     ("plane_count", _sz), ("planes", _P(Plane3)), ("segment_facade", _P(_d)), ("terrain", _P(CTerrain)),
-    ("point_spacing", _d), ("face_building", _P(_u32)), ("building_count", _sz)])
+    ("point_spacing", _d), ("face_building", _P(_u32)), ("building_count", _sz), ("plane_flags", _P(C.c_ubyte))])
 CLiftLabelling = _struct("CLiftLabelling", [
     ("face_count", _sz), ("face_label", _P(_u32)), ("face_building", _P(_u32)), ("face_points", _P(_sz)),
     ("label_count", _sz), ("label_abc", _P(_d)), ("label_usable", _P(_u8)), ("origin_x", _d), ("origin_y", _d),
