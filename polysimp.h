@@ -25469,18 +25469,49 @@ PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_
 #define PSIMP__SPIRE_TOP_POINTS 15   /* points of a gentler plane there: the top the cone stands on */
 #define PSIMP__SPIRE_RING_SHARE 0.6  /* the cone ends at the first bin with fewer inliers than this */
 #define PSIMP__SPIRE_OCTANTS 5       /* octants around the axis holding inliers: round, seen from most sides */
+#define PSIMP__SPIRE_SUPPORT 2.0     /* metres: a top with no point this far below it nearby is noise */
 #define PSIMP__SPIRE_EAVE_RING 0.25  /* metres: rings of the brim's upper envelope, a few spacings wide */
 #define PSIMP__SPIRE_WALL_DROP 1.0   /* metres: the highest points falling this far below the brim are past its wall */
 
-/* The highest point of each cell of g (the points xyz), or (size_t)-1 for an empty cell. */
+/* 1 when point p (in cell c of g) has another point within PSIMP__SPIRE_SUPPORT below it in c or
+ * the eight cells around: a spire's tip has its cone under it, a bird or a noise return none. */
+static int psimp__spire_supported(const psimp__lift_pgrid *g, const double *xyz, size_t c, size_t p)
+{
+    size_t cx = c % g->nx, cy = c / g->nx, x, y, q;
+    double z = xyz[3 * p + 2];
+    for (y = cy > 0 ? cy - 1 : 0; y <= cy + 1 && y < g->ny; ++y)
+        for (x = cx > 0 ? cx - 1 : 0; x <= cx + 1 && x < g->nx; ++x)
+            for (q = g->start[y * g->nx + x]; q < g->start[y * g->nx + x + 1]; ++q) {
+                double zq = xyz[3 * g->ids[q] + 2];
+                if (g->ids[q] != p && zq <= z && zq >= z - PSIMP__SPIRE_SUPPORT) return 1;
+            }
+    return 0;
+}
+
+/* The highest supported point of each cell of g (the points xyz; ties by index), or (size_t)-1
+ * for a cell without one. */
 static size_t *psimp__spire_tops(psimp__lift_tmp *t, const psimp__lift_pgrid *g, const double *xyz)
 {
     size_t *top = PSIMP__LIFT_TMP(t, size_t, g->nx * g->ny, 0), c, q;
     if (!top) return NULL;
     for (c = 0; c < g->nx * g->ny; ++c) {
-        top[c] = (size_t)-1;
-        for (q = g->start[c]; q < g->start[c + 1]; ++q)
-            if (top[c] == (size_t)-1 || xyz[3 * g->ids[q] + 2] > xyz[3 * top[c] + 2]) top[c] = g->ids[q];
+        double zb = HUGE_VAL;
+        size_t ib = (size_t)-1;
+        for (;;) { /* the highest below (zb, ib) until one is supported */
+            size_t best = (size_t)-1;
+            for (q = g->start[c]; q < g->start[c + 1]; ++q) {
+                size_t id = g->ids[q];
+                double z = xyz[3 * id + 2];
+                if (z > zb || (z == zb && id >= ib)) continue;
+                if (best == (size_t)-1 || z > xyz[3 * best + 2] || (z == xyz[3 * best + 2] && id > best)) best = id;
+            }
+            if (best == (size_t)-1 || psimp__spire_supported(g, xyz, c, best)) {
+                top[c] = best;
+                break;
+            }
+            zb = xyz[3 * best + 2];
+            ib = best;
+        }
     }
     return top;
 }
@@ -25535,11 +25566,13 @@ static int psimp__spire_ls(const double *xyz, const size_t *ids, size_t m, doubl
     return 1;
 }
 
-/* The upper envelope of the points around axis (ax, ay): the highest point of each ring of
- * PSIMP__SPIRE_PROBE / 8 out to PSIMP__SPIRE_PROBE, fitted with z = top - slope r into fit (the
- * points under a spire's surface, a gallery or the tower seen aslant, do not bend it). Returns
+/* The upper envelope of the points around axis (ax, ay): the highest point up to ztop (the
+ * peak's supported top: noise above it is left out) of each ring of PSIMP__SPIRE_PROBE / 8 out
+ * to PSIMP__SPIRE_PROBE, fitted with z = top - slope r into fit (the points under a spire's
+ * surface, a gallery or the tower seen aslant, do not bend it). Returns
  * the squared error over the rings, HUGE_VAL when fewer than four hold points. */
-static double psimp__spire_envelope(const double *xyz, const size_t *ids, size_t m, double ax, double ay, double fit[2])
+static double psimp__spire_envelope(const double *xyz, const size_t *ids, size_t m, double ax, double ay, double ztop,
+                                    double fit[2])
 {
     double zmax[8], step = PSIMP__SPIRE_PROBE / 8.0, s1 = 0.0, sr = 0.0, srr = 0.0, sz = 0.0, srz = 0.0, det, e2 = 0.0;
     size_t j, b;
@@ -25547,7 +25580,7 @@ static double psimp__spire_envelope(const double *xyz, const size_t *ids, size_t
     for (j = 0; j < m; ++j) {
         const double *q = xyz + 3 * ids[j];
         double r = sqrt((q[0] - ax) * (q[0] - ax) + (q[1] - ay) * (q[1] - ay));
-        if ((b = (size_t)(r / step)) < 8 && q[2] > zmax[b]) zmax[b] = q[2];
+        if ((b = (size_t)(r / step)) < 8 && q[2] > zmax[b] && q[2] <= ztop) zmax[b] = q[2];
     }
     for (b = 0; b < 8; ++b) {
         double r = ((double)b + 0.25) * step; /* a ring's highest point lies near its inner side */
@@ -25657,7 +25690,7 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
         for (i = -5; i <= 5; ++i) /* the axis: the best envelope near the top, in steps of 0.1 m */
             for (k = -5; k <= 5; ++k) {
                 double f[2];
-                if ((e = psimp__spire_envelope(xyz, near, m, P[0] + 0.1 * i, P[1] + 0.1 * k, f)) < best) {
+                if ((e = psimp__spire_envelope(xyz, near, m, P[0] + 0.1 * i, P[1] + 0.1 * k, P[2], f)) < best) {
                     best = e;
                     ax = P[0] + 0.1 * i;
                     ay = P[1] + 0.1 * k;

@@ -184,24 +184,24 @@ static void test_house_gable_ends(void)
             CHECKM(mt.buildings == 1, "seed %llu classes %d: %zu buildings", seeds[k], cl, mt.buildings);
         }
 }
-/* Runs the scene `kind` on seeds 1 to 4 with and without classes: every building valid, the
+/* Runs the scene `kind` on seeds 1 to `seeds` with and without classes: every building valid, the
  * ground in bound, each run's building RMS at most max_each; the mean building RMS and the runs
  * with a peaked roof into *mean and *peaked, of *runs. */
-static void tower_runs(int kind, double max_each, double *mean, size_t *peaked, size_t *runs)
+static void tower_runs(int kind, unsigned long long seeds, double max_each, double *mean, size_t *peaked,
+                       size_t *runs)
 {
-    static const unsigned long long seeds[] = {1, 2, 3, 4};
-    size_t k;
+    unsigned long long k;
     double sum = 0.0;
     int cl;
     *peaked = *runs = 0;
-    for (k = 0; k < sizeof seeds / sizeof seeds[0]; ++k)
+    for (k = 1; k <= seeds; ++k)
         for (cl = 0; cl <= 1; ++cl) {
             scene_metrics mt;
-            run_city(kind, seeds[k], cl, &mt);
+            run_city(kind, k, cl, &mt);
             CHECKM(mt.r == PSIMP_OK && mt.buildings >= 1 && mt.valid == mt.buildings,
-                   "seed %llu classes %d: %zu of %zu buildings valid", seeds[k], cl, mt.valid, mt.buildings);
-            CHECKM(mt.grms <= CITY_RMS, "seed %llu classes %d: ground rms %.4f", seeds[k], cl, mt.grms);
-            CHECKM(mt.brms <= max_each, "seed %llu classes %d: building rms %.3f m", seeds[k], cl, mt.brms);
+                   "seed %llu classes %d: %zu of %zu buildings valid", k, cl, mt.valid, mt.buildings);
+            CHECKM(mt.grms <= CITY_RMS, "seed %llu classes %d: ground rms %.4f", k, cl, mt.grms);
+            CHECKM(mt.brms <= max_each, "seed %llu classes %d: building rms %.3f m", k, cl, mt.brms);
             sum += mt.brms;
             (*runs)++;
             *peaked += mt.rep.lift.peak_roofs > 0;
@@ -217,18 +217,19 @@ static void test_tower_spire(void)
 {
     double mean;
     size_t peaked, runs;
-    tower_runs(SYNTH_SCENE_TOWER, HUGE_VAL, &mean, &peaked, &runs);
+    tower_runs(SYNTH_SCENE_TOWER, 4, HUGE_VAL, &mean, &peaked, &runs);
     CHECKM(mean <= 0.5, "mean building rms %.3f m over %zu runs", mean, runs);
     CHECKM(peaked * 2 >= runs, "%zu of %zu runs with a peaked roof", peaked, runs);
 }
 /* A cone over the tower's whole top (a round tower's conical roof): no flat top carries it, so
  * the cone's points make the roof of their own at its eave, which the lift raises to the apex
- * (before: half of these runs lost the tower, at 5 to 9 m). */
+ * (before: half of these runs lost the tower, at 5 to 9 m; without classes a noise return far
+ * above a spire's tip hid the peak). */
 static void test_tower_cone(void)
 {
     double mean;
     size_t peaked, runs;
-    tower_runs(SYNTH_SCENE_TOWER_CONE, 0.3, &mean, &peaked, &runs);
+    tower_runs(SYNTH_SCENE_TOWER_CONE, 8, 0.3, &mean, &peaked, &runs);
     CHECKM(mean <= 0.15, "mean building rms %.3f m over %zu runs", mean, runs);
     CHECKM(4 * peaked >= 3 * runs, "%zu of %zu runs with a peaked roof", peaked, runs);
 }
