@@ -5461,6 +5461,13 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   epsilon / 8 of every fused point of both, no merge slides a vertex past another, and a merge
  *   whose rebuild is still invalid is locked out on its own.
  * - a rebuild retry whose locks leave as many bad spots as the one before ends the retries.
+ * - a near-collinear merge whose move alone folds a face at a vertex of the line merged away is
+ *   not decided (psimp__simplify_colm_folds): most bad spots of a round's first rebuild were such
+ *   folds, and each round of retries that locks them out rebuilds the whole partition.
+ * - the polish refits only the lines the merges touched, the extra lines of the fused points
+ *   those define, and so on; elsewhere nothing changed. Refitting every line moved vertices in a
+ *   rebuild without merges (it went on settling a coupled cycle of refits that the rebuild before
+ *   had left within the tolerance), far from any merge.
  * - a rebuild in which the measures of psimp__simplify_lock_bad find no spot is checked with
  *   psimp_partition_check itself; if that fails, what it refuses and the measures do not see
  *   (twins, zero edges, clockwise faces, shared vertex pairs: psimp__simplify_mark_topology)
@@ -6981,6 +6988,61 @@ static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__s
     return 1;
 }
 
+/* 1 when moving line `other` onto `keep` turns a corner of a face at one of other's vertices
+ * reflex: each vertex defined by `other` and a line d moves to keep x d (the others stay), a point
+ * within fuse_p of the one before it in the face is that point (the rebuild fuses them), and a
+ * corner is reflex when its vertex lies more than fuse_p on the wrong side. The rebuild would be
+ * invalid there, and its retry would lock out the merges around the spot: a rebuild of the whole
+ * partition for each such round of retries. Only a prediction: the merge is tested alone, and
+ * without the polish's refits through fused points, so the rebuild still decides. pos (2 per
+ * vertex) and mv (per vertex, PSIMP_NONE) are scratch, left as found. */
+static int psimp__simplify_colm_folds(const psimp_partition *p, const psimp__simplify_work *w,
+                                      const psimp__simplify_params *pr, psimp_index keep, psimp_index other,
+                                      double *pos, psimp_index *mv)
+{
+    const double *k = w->L + 3 * keep;
+    size_t a, b, c, nmv = 0;
+    int fold = 0;
+    for (a = w->ld_first[other]; a < w->ld_first[other + 1]; ++a) {
+        psimp_index v = w->ld[a];
+        psimp_index dl = p->vertices[v].line0 == other ? p->vertices[v].line1 : p->vertices[v].line0;
+        const double *d = w->L + 3 * dl;
+        double hw = k[0] * d[1] - k[1] * d[0];
+        if (dl == keep || !(fabs(hw) > 1e-12)) continue; /* parallel: psimp__simplify_slides_clear refuses */
+        mv[v] = (psimp_index)nmv;
+        pos[2 * nmv] = (k[1] * d[2] - k[2] * d[1]) / hw;
+        pos[2 * nmv + 1] = (k[2] * d[0] - k[0] * d[2]) / hw;
+        ++nmv;
+    }
+    for (a = w->ld_first[other]; a < w->ld_first[other + 1] && !fold; ++a) {
+        psimp_index v = w->ld[a];
+        if (mv[v] == PSIMP_NONE) continue;
+        for (b = w->vh_first[v]; b < w->vh_first[v + 1] && !fold; ++b) {
+            const psimp_partition_face *fc = &p->faces[p->halfedges[w->vh[b]].face];
+            double x[3][2]; /* the last three points kept, around the face and two past its start */
+            size_t n = 0;
+            for (c = 0; c < (size_t)fc->count + 2 && !fold; ++c) {
+                psimp_index u = p->halfedges[fc->first + c % fc->count].origin;
+                const double *q = mv[u] != PSIMP_NONE ? pos + 2 * mv[u] : w->P + 2 * u;
+                double ux, uy, vx, vy;
+                if (n > 0 && fabs(q[0] - x[n - 1][0]) + fabs(q[1] - x[n - 1][1]) < pr->fuse_p) continue;
+                if (n == 3) {
+                    memmove(x[0], x[1], 2 * sizeof(x[0]));
+                    n = 2;
+                }
+                x[n][0] = q[0]; x[n][1] = q[1];
+                if (++n < 3) continue;
+                ux = x[1][0] - x[0][0]; uy = x[1][1] - x[0][1]; vx = x[2][0] - x[1][0]; vy = x[2][1] - x[1][1];
+                if (ux * vy - uy * vx < -1e-9 * sqrt((ux * ux + uy * uy) * (vx * vx + vy * vy)) -
+                                            pr->fuse_p * (sqrt(ux * ux + uy * uy) + sqrt(vx * vx + vy * vy)))
+                    fold = 1;
+            }
+        }
+    }
+    for (a = w->ld_first[other]; a < w->ld_first[other + 1]; ++a) mv[w->ld[a]] = PSIMP_NONE;
+    return fold;
+}
+
 /* The first decisions of a round as a list (psimp__simplify_decide): the tests on lines and
  * points depend only on the round's lines and positions, not on the union-find or the locks, so
  * they run once a round and every rebuild attempt replays their unions in the same order. */
@@ -7027,7 +7089,17 @@ static psimp_result psimp__simplify_decide_collinear(const psimp_partition *p, c
     size_t a, b, v;
     int fi, fj;
     psimp_result r = PSIMP_OK;
+    double *pos;      /* psimp__simplify_colm_folds */
+    psimp_index *mv;
     if (!(pr->lambda1 > 0.0)) return PSIMP_OK;
+    pos = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv + 1, 2 * sizeof(double)));
+    mv = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv + 1, sizeof(psimp_index)));
+    if (!pos || !mv) {
+        psimp__free(ctx, pos, (w->nv + 1) * 2 * sizeof(double));
+        psimp__free(ctx, mv, (w->nv + 1) * sizeof(psimp_index));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    for (v = 0; v < w->nv; ++v) mv[v] = PSIMP_NONE;
     for (v = 0; v < p->vertex_count && r == PSIMP_OK; ++v)
         for (a = w->vl_first[v]; a < w->vl_first[v + 1] && r == PSIMP_OK; ++a)
             for (b = a + 1; b < w->vl_first[v + 1]; ++b) {
@@ -7052,8 +7124,11 @@ static psimp_result psimp__simplify_decide_collinear(const psimp_partition *p, c
                 }
                 if (!(psimp__simplify_farthest(p, w->L + 3 * keep, other) <= pr->epsilon)) continue;
                 if (!psimp__simplify_slides_clear(p, w, pr, keep, other)) continue;
+                if (psimp__simplify_colm_folds(p, w, pr, keep, other, pos, mv)) continue;
                 if ((r = psimp__simplify_dop_push(ctx, dl, PSIMP__DOP_COLLINEAR, 0, i, j, keep)) != PSIMP_OK) break;
             }
+    psimp__free(ctx, pos, (w->nv + 1) * 2 * sizeof(double));
+    psimp__free(ctx, mv, (w->nv + 1) * sizeof(psimp_index));
     return r;
 }
 
@@ -7825,13 +7900,17 @@ done:
 static void psimp__simplify_write_back(psimp_partition *p, const double *L, const double *P);
 
 /* After fusions, the extra lines of every fused vertex are refitted through it (as in the
- * descent), then vertex coordinates follow: fused points become concurrent to rounding.
+ * descent), then vertex coordinates follow: fused points become concurrent to rounding. Only
+ * lines reachable from the touched ones (touched: q's lines, or NULL for all) are refitted: a
+ * touched line, an extra line of a vertex that a refitted line defines, and so on; elsewhere
+ * nothing changed, and a refit there only went on settling a coupled cycle that the rebuild
+ * that made it had left within the tolerance (so a rebuild without merges moved vertices).
  * moved[i] (q's lines): line i ended farther than 4 max(d_p, d_l) from where the rebuild put it,
  * more than following a point fusion asks (psimp__simplify_lock_bad traces bad spots back along
  * such lines). */
 static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simplify_params *pr,
                                            unsigned char *moved, const unsigned char *frozen,
-                                           const unsigned char *keepdir)
+                                           const unsigned char *keepdir, const unsigned char *touched)
 {
     psimp__simplify_work w;
     size_t i;
@@ -7841,11 +7920,45 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     if (r == PSIMP_OK) {
         size_t nreg = 0, k, a, v;
         double rest = 0.0;
-        unsigned char *reg;
+        unsigned char *reg, *out = NULL; /* out: lines left as they are, not reached from touched */
         for (i = 0; i < w.nl; ++i) w.step[i] = w.cur[i] = q->lines[i].is_boundary || (frozen && frozen[i]) ? 0.0 : 1.0;
+        if (touched) { /* step 2 marks a line reached */
+            size_t n = 0, top = 0, b;
+            psimp_index *queue = PSIMP__CAST(psimp_index *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, sizeof(psimp_index)));
+            out = PSIMP__CAST(unsigned char *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, 1));
+            if (!queue || !out) {
+                psimp__free(w.ctx, queue, (w.nl ? w.nl : 1) * sizeof(psimp_index));
+                psimp__free(w.ctx, out, w.nl ? w.nl : 1);
+                psimp__simplify_work_free(&w);
+                return PSIMP_ERR_OUT_OF_MEMORY;
+            }
+            for (i = 0; i < w.nl; ++i)
+                if (touched[i] && w.step[i] > 0.0) { w.step[i] = 2.0; queue[n++] = (psimp_index)i; }
+            while (top < n) {
+                psimp_index l = queue[top++];
+                for (a = w.ld_first[l]; a < w.ld_first[l + 1]; ++a) {
+                    v = w.ld[a];
+                    for (b = w.vl_first[v]; b < w.vl_first[v + 1]; ++b) {
+                        psimp_index m = w.vl[b];
+                        if (w.step[m] == 1.0 && m != q->vertices[v].line0 && m != q->vertices[v].line1) {
+                            w.step[m] = 2.0; queue[n++] = m;
+                        }
+                    }
+                }
+            }
+            psimp__free(w.ctx, queue, (w.nl ? w.nl : 1) * sizeof(psimp_index));
+            for (i = 0; i < w.nl; ++i) {
+                out[i] = (unsigned char)(w.step[i] == 1.0);
+                w.step[i] = w.cur[i] = w.step[i] == 2.0 ? 1.0 : 0.0;
+            }
+        }
         if (keepdir) { /* psimp__simplify_refit keeps the direction of these lines */
             w.fixdir = PSIMP__CAST(unsigned char *, psimp__alloc_array(w.ctx, w.nl ? w.nl : 1, 1));
-            if (!w.fixdir) { psimp__simplify_work_free(&w); return PSIMP_ERR_OUT_OF_MEMORY; }
+            if (!w.fixdir) {
+                psimp__free(w.ctx, out, w.nl ? w.nl : 1);
+                psimp__simplify_work_free(&w);
+                return PSIMP_ERR_OUT_OF_MEMORY;
+            }
             if (w.nl) memcpy(w.fixdir, keepdir, w.nl);
         }
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
@@ -7858,7 +7971,11 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
          * recomputed: those they define get new positions, those on them new misses; the worst
          * miss elsewhere stays what the first pass found (the region: w.vlist, marked in reg). */
         reg = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv ? w.nv : 1, 1));
-        if (!reg) { psimp__simplify_work_free(&w); return PSIMP_ERR_OUT_OF_MEMORY; }
+        if (!reg) {
+            psimp__free(w.ctx, out, w.nl ? w.nl : 1);
+            psimp__simplify_work_free(&w);
+            return PSIMP_ERR_OUT_OF_MEMORY;
+        }
         for (k = 0; k < w.nxlist; ++k) {
             size_t l = w.xlist[k];
             if (!psimp__simplify_refits(&w, l)) continue;
@@ -7878,7 +7995,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
                 for (a = w.vl_first[v]; a < w.vl_first[v + 1]; ++a) {
                     const double *l = w.L + 3 * w.vl[a];
                     double d = fabs(l[0] * w.P[2 * v] + l[1] * w.P[2 * v + 1] + l[2]);
-                    if (d > dv) dv = d;
+                    if (d > dv && !(out && out[w.vl[a]])) dv = d; /* the misses left as they were: not ours */
                 }
                 if (dv > worst) worst = dv;
                 if (i == 0 && !reg[v] && dv > rest) rest = dv;
@@ -7888,6 +8005,7 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
             last = worst;
         }
         psimp__free(w.ctx, reg, w.nv ? w.nv : 1);
+        psimp__free(w.ctx, out, w.nl ? w.nl : 1);
         for (i = 0; i < w.nl; ++i) {
             double x[3];
             x[0] = q->lines[i].line.a; x[1] = q->lines[i].line.b; x[2] = q->lines[i].line.c;
@@ -8180,6 +8298,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     psimp_index *pair0 = NULL, *cnt = NULL, *lcnt = NULL; /* p's pairs; p's vertices, lines per q's */
     unsigned char *moved = NULL;                          /* q's lines the polish moved far */
     unsigned char *keepq = NULL;                          /* q's lines of g->keepdir_l */
+    unsigned char *touchq = NULL;                         /* q's lines the merges touched */
     size_t i, nv = 0, nl = 0;
     psimp_result r;
     memset(&c0, 0, sizeof(c0)); memset(&c1, 0, sizeof(c1));
@@ -8241,6 +8360,21 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
         if (l0 == PSIMP_NONE || l1 == PSIMP_NONE || l0 == l1) continue;
         pair0[2 * n] = l0; pair0[2 * n + 1] = l1;
     }
+    /* what the merges touched, for the polish: q's merged lines and lines that moved, and every
+     * line through a vertex whose defining pair is chosen again (fused, or on a merged line) */
+    touchq = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nl + 1, 1));
+    if (!touchq) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < g->nl; ++i) {
+        psimp_index n = newl[psimp__simplify_find(g->lpar, (psimp_index)i)];
+        const psimp_line2 *a = &q->lines[n == PSIMP_NONE ? 0 : n].line, *b = &p->lines[i].line;
+        if (n != PSIMP_NONE && (lcnt[n] != 1 || a->a != b->a || a->b != b->b || a->c != b->c)) touchq[n] = 1;
+    }
+    for (i = 0; i < g->nv; ++i) {
+        psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)], a, m;
+        if (n == PSIMP_NONE || pair0[2 * n] != PSIMP_NONE || psimp__simplify_find(g->vpar, (psimp_index)i) != i) continue;
+        for (a = g->vl_first[i]; a < g->vl_first[i + 1]; ++a)
+            if ((m = newl[psimp__simplify_find(g->lpar, g->vl[a])]) != PSIMP_NONE) touchq[m] = 1;
+    }
     if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv, pair0)) != PSIMP_OK) goto done;
     psimp__simplify_cycles_free(&c1); /* not needed from here on: less at the peak (the polish) */
     psimp__free(g->ctx, pair0, (nv + 1) * 2 * sizeof(psimp_index));
@@ -8261,7 +8395,9 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
             if (g->keepdir_l[i] && newl[psimp__simplify_find(g->lpar, (psimp_index)i)] != PSIMP_NONE)
                 keepq[newl[psimp__simplify_find(g->lpar, (psimp_index)i)]] = 1;
     }
-    if ((r = psimp__simplify_polish(q, pr, moved, g->frz_l ? moved : NULL, keepq)) != PSIMP_OK) goto done;
+    if ((r = psimp__simplify_polish(q, pr, moved, g->frz_l ? moved : NULL, keepq, touchq)) != PSIMP_OK) goto done;
+    psimp__free(g->ctx, touchq, nl + 1);
+    touchq = NULL;
     if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
      * (the check passes them). Once, only attempts without any were mapped, and a round kept with
@@ -8287,6 +8423,7 @@ done:
     psimp__free(g->ctx, lcnt, (nl + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, moved, nl + 1);
     psimp__free(g->ctx, keepq, nl + 1);
+    psimp__free(g->ctx, touchq, nl + 1);
     if (r != PSIMP_OK) psimp__simplify_partition_release(q);
     psimp__simplify_cycles_free(&c0);
     psimp__simplify_cycles_free(&c1);
