@@ -583,6 +583,99 @@ static void test_rebuild_without_merges_keeps_partition(void)
     free(g.s);
 }
 
+/* Whether a face turns reflex when `other` is moved onto `keep`, looking at every face of p (the
+ * definition psimp__simplify_colm_folds tests on the faces around other's vertices only): the
+ * vertices other defines go to keep x (their other line), points within fuse_p of the last one
+ * kept are that point, a corner is reflex when it turns right by more than 1e-9 rad plus fuse_p. */
+static int folds_anywhere(const psimp_partition *p, const psimp__simplify_work *w, const psimp__simplify_params *pr,
+                          psimp_index keep, psimp_index other, double *P2)
+{
+    const double *k = w->L + 3 * keep;
+    size_t v, f, c;
+    memcpy(P2, w->P, w->nv * 2 * sizeof(double));
+    for (v = 0; v < w->nv; ++v) {
+        psimp_index d0 = p->vertices[v].line0 == other ? p->vertices[v].line1
+                         : p->vertices[v].line1 == other ? p->vertices[v].line0 : PSIMP_NONE;
+        const double *d;
+        double hw;
+        if (d0 == PSIMP_NONE || d0 == keep) continue;
+        d = w->L + 3 * d0;
+        hw = k[0] * d[1] - k[1] * d[0];
+        if (!(fabs(hw) > 1e-12)) continue;
+        P2[2 * v] = (k[1] * d[2] - k[2] * d[1]) / hw;
+        P2[2 * v + 1] = (k[2] * d[0] - k[0] * d[2]) / hw;
+    }
+    for (f = 0; f < p->face_count; ++f) {
+        const psimp_partition_face *fc = &p->faces[f];
+        double x[3][2];
+        size_t n = 0;
+        for (c = 0; c < (size_t)fc->count + 2; ++c) {
+            const double *q = P2 + 2 * p->halfedges[fc->first + c % fc->count].origin;
+            double ux, uy, vx, vy, nu, nw;
+            if (n > 0 && fabs(q[0] - x[n - 1][0]) + fabs(q[1] - x[n - 1][1]) < pr->fuse_p) continue;
+            if (n == 3) { memmove(x[0], x[1], 2 * sizeof(x[0])); n = 2; }
+            x[n][0] = q[0]; x[n][1] = q[1];
+            if (++n < 3) continue;
+            ux = x[1][0] - x[0][0]; uy = x[1][1] - x[0][1]; vx = x[2][0] - x[1][0]; vy = x[2][1] - x[1][1];
+            nu = sqrt(ux * ux + uy * uy); nw = sqrt(vx * vx + vy * vy);
+            if (ux * vy - uy * vx < -1e-9 * nu * nw - pr->fuse_p * (nu + nw)) return 1;
+        }
+    }
+    return 0;
+}
+
+/* Issue 17: a near-collinear merge whose move folds a face is not decided; the test looks only
+ * at the faces around the merged line's vertices, which must be all the faces it can fold (an
+ * over-detected old town, every near-parallel pair of lines meeting at a vertex, both ways, the
+ * scratch arrays left as found so that the answers do not depend on the order). */
+static void test_collinear_fold_test_is_local(void)
+{
+    scene_segs g;
+    psimp_partition p;
+    psimp_simplify_options o = psimp_simplify_options_default();
+    psimp__simplify_params pr;
+    psimp__simplify_work w;
+    double *pos, *P2;
+    psimp_index *mv;
+    size_t v, a, b, pairs = 0, folds = 0, agree = 0, clean = 1;
+    scene_segs_oldtown(100, 1, &g);
+    CHECK(make_kinetic(&g, &p));
+    CHECK(psimp__simplify_params_make(&o, &p, &pr) == PSIMP_OK);
+    CHECK(psimp__simplify_work_init(&p, &pr, &w, 1) == PSIMP_OK);
+    pos = (double *)malloc((w.nv + 1) * 2 * sizeof(double));
+    P2 = (double *)malloc((w.nv + 1) * 2 * sizeof(double));
+    mv = (psimp_index *)malloc((w.nv + 1) * sizeof(psimp_index));
+    CHECK(pos && P2 && mv);
+    for (v = 0; v < w.nv; ++v) mv[v] = PSIMP_NONE;
+    for (v = 0; v < w.nv; ++v)
+        for (a = w.vl_first[v]; a < w.vl_first[v + 1]; ++a)
+            for (b = a + 1; b < w.vl_first[v + 1]; ++b) {
+                psimp_index i = w.vl[a], j = w.vl[b];
+                const double *li = w.L + 3 * i, *lj = w.L + 3 * j;
+                int t;
+                if (p.lines[i].is_boundary || p.lines[j].is_boundary) continue;
+                if (!(fabs(li[0] * lj[1] - li[1] * lj[0]) < pr.sin_amax)) continue;
+                for (t = 0; t < 2; ++t) {
+                    psimp_index keep = t ? j : i, other = t ? i : j;
+                    int local = psimp__simplify_colm_folds(&p, &w, &pr, keep, other, pos, mv);
+                    size_t u;
+                    ++pairs;
+                    folds += (size_t)local;
+                    agree += (size_t)(local == folds_anywhere(&p, &w, &pr, keep, other, P2));
+                    for (u = 0; u < w.nv && clean; ++u) clean = mv[u] == PSIMP_NONE;
+                }
+            }
+    printf("  near-parallel pairs %lu (both ways), folding %lu, local test agrees with all faces %lu\n",
+           (unsigned long)pairs, (unsigned long)folds, (unsigned long)agree);
+    CHECK(pairs > 0 && folds > 0 && folds < pairs); /* both answers occur: the test means something */
+    CHECKM(agree == pairs, "%lu of %lu pairs disagree", (unsigned long)(pairs - agree), (unsigned long)pairs);
+    CHECK(clean);
+    free(pos); free(P2); free(mv);
+    psimp__simplify_work_free(&w);
+    psimp_partition_free(&p);
+    free(g.s);
+}
+
 /* Issue 17: over-detected noisy lines of a dense old town (split walls, party walls detected
  * twice, spurious short lines) lose polygons. There, many rounds' first rebuild keeps a spot
  * that no lock mends, and such a spot once undid the whole round: both scenes then kept more
@@ -804,6 +897,7 @@ int main(void)
     RUN(test_rebuild_without_merges_keeps_partition);
     RUN(test_rebuild_keeps_frozen_region);
     RUN(test_topology_spots);
+    RUN(test_collinear_fold_test_is_local); /* issue 17 */
     RUN(test_old_town_loses_polygons); /* issue 17 */
     RUN(test_noisy_city_right_angles); /* issue 17 */
     RUN(test_determinism);
