@@ -223,7 +223,7 @@ static void test_tower_spire(void)
 }
 /* A cone over the tower's whole top (a round tower's conical roof): no flat top carries it, so
  * the cone's points make the roof of their own at its eave, which the lift raises to the apex
- * (before: half of these runs lost the tower, at 5 to 9 m; without classes a noise return far
+ * (before: seeds 2 and 8 lost the tower, at 5 to 7 m; without classes a noise return far
  * above a spire's tip hid the peak). */
 static void test_tower_cone(void)
 {
