@@ -25610,6 +25610,12 @@ PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_
 #define PSIMP__SPIRE_EAVE_RING 0.25  /* metres: rings of the brim's upper envelope, a few spacings wide */
 #define PSIMP__SPIRE_WALL_DROP 1.0   /* metres: the highest points falling this far below the brim are past its wall */
 
+/* Distance in plan from point q to the vertical axis through (ax, ay). */
+static double psimp__spire_r(const double *q, double ax, double ay)
+{
+    return sqrt((q[0] - ax) * (q[0] - ax) + (q[1] - ay) * (q[1] - ay));
+}
+
 /* 1 when point p (in cell c of g) has another point within PSIMP__SPIRE_SUPPORT below it in c or
  * the eight cells around: a spire's tip has its cone under it, a bird or a noise return none. */
 static int psimp__spire_supported(const psimp__lift_pgrid *g, const double *xyz, size_t c, size_t p)
@@ -25692,7 +25698,7 @@ static int psimp__spire_ls(const double *xyz, const size_t *ids, size_t m, doubl
     size_t j;
     for (j = 0; j < m; ++j) {
         const double *q = xyz + 3 * ids[j];
-        double r = sqrt((q[0] - ax) * (q[0] - ax) + (q[1] - ay) * (q[1] - ay));
+        double r = psimp__spire_r(q, ax, ay);
         if (r > rmax || fabs(q[2] - (prev[0] - prev[1] * r)) > tv) continue;
         s1 += 1.0; sr += r; srr += r * r; sz += q[2]; srz += r * q[2];
     }
@@ -25716,7 +25722,7 @@ static double psimp__spire_envelope(const double *xyz, const size_t *ids, size_t
     for (b = 0; b < 8; ++b) zmax[b] = -HUGE_VAL;
     for (j = 0; j < m; ++j) {
         const double *q = xyz + 3 * ids[j];
-        double r = sqrt((q[0] - ax) * (q[0] - ax) + (q[1] - ay) * (q[1] - ay));
+        double r = psimp__spire_r(q, ax, ay);
         if ((b = (size_t)(r / step)) < 8 && q[2] > zmax[b] && q[2] <= ztop) zmax[b] = q[2];
     }
     for (b = 0; b < 8; ++b) {
@@ -25752,7 +25758,7 @@ static int psimp__spire_eave(const double *xyz, const size_t *ids, size_t m, dou
     for (b = 0; b < rings; ++b) zmax[b] = -HUGE_VAL;
     for (j = 0; j < m; ++j) {
         const double *q = xyz + 3 * ids[j];
-        double r = sqrt((q[0] - ax) * (q[0] - ax) + (q[1] - ay) * (q[1] - ay)) - R;
+        double r = psimp__spire_r(q, ax, ay) - R;
         if (r < 0.0 || (b = (int)(r / PSIMP__SPIRE_EAVE_RING)) >= rings) continue;
         if (q[2] > zmax[b]) zmax[b] = q[2];
     }
@@ -25800,7 +25806,7 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
         const double *P = xyz + 3 * top[peaks[pk]];
         size_t w = (size_t)(PSIMP__SPIRE_REACH / g.cell) + 1, cx = peaks[pk] % g.nx, cy = peaks[pk] / g.nx, x, y;
         size_t m = 0, j, ring[PSIMP__SPIRE_BINS][2], b, oct[8] = {0, 0, 0, 0, 0, 0, 0, 0}, inl = 0, full = 0;
-        double ax = P[0], ay = P[1], best = HUGE_VAL, cone[2] = {0.0, 0.0}, R = 0.0, e;
+        double ax = P[0], ay = P[1], best = HUGE_VAL, cone[2] = {0.0, 0.0}, R = 0.0, e, tv;
         int i, k, octants = 0;
         for (j = 0; j < found; ++j) /* one cone per spire */
             if ((axes[j][0] - ax) * (axes[j][0] - ax) + (axes[j][1] - ay) * (axes[j][1] - ay) <
@@ -25839,11 +25845,11 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
         R = PSIMP__SPIRE_PROBE;
         for (i = 0; i < 3; ++i) { /* the extent: out to the first ring of too few inliers; refit */
             double f[2];
+            tv = tol * sqrt(1.0 + cone[1] * cone[1]);
             for (b = 0; b < PSIMP__SPIRE_BINS; ++b) ring[b][0] = ring[b][1] = 0;
             for (j = 0; j < m; ++j) {
                 const double *Q = xyz + 3 * near[j];
-                double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
-                double tv = tol * sqrt(1.0 + cone[1] * cone[1]);
+                double r = psimp__spire_r(Q, ax, ay);
                 if (Q[2] > cone[0] + tol || Q[2] < cone[0] - cone[1] * r - tv ||
                     (b = (size_t)(r / PSIMP__SPIRE_RING)) >= PSIMP__SPIRE_BINS)
                     continue; /* points under the surface (a gallery, the tower seen aslant) are no evidence */
@@ -25860,12 +25866,13 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
             cone[1] = f[1];
         }
         if (cone[1] < PSIMP__SPIRE_SLOPE || cone[1] * R < PSIMP__SPIRE_HEIGHT) continue;
+        tv = tol * sqrt(1.0 + cone[1] * cone[1]); /* the tolerance across the cone's surface, in z */
         for (j = 0; j < m; ++j) { /* evidence: enough inliers, most of the points, all round the axis */
             const double *Q = xyz + 3 * near[j];
-            double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
-            if (r > R || Q[2] > cone[0] + tol || Q[2] < cone[0] - cone[1] * r - tol * sqrt(1.0 + cone[1] * cone[1])) continue;
+            double r = psimp__spire_r(Q, ax, ay);
+            if (r > R || Q[2] > cone[0] + tol || Q[2] < cone[0] - cone[1] * r - tv) continue;
             full++;
-            if (fabs(Q[2] - (cone[0] - cone[1] * r)) > tol * sqrt(1.0 + cone[1] * cone[1])) continue;
+            if (fabs(Q[2] - (cone[0] - cone[1] * r)) > tv) continue;
             inl++;
             k = (int)((atan2(Q[1] - ay, Q[0] - ax) + 3.141592653589793) / 0.7853981633974483);
             oct[k > 7 ? 7 : k < 0 ? 0 : k]++;
@@ -25876,13 +25883,13 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
             continue;
         for (j = 0, inl = 0; j < m; ++j) { /* a gentler plane at the foot, the top the cone will stand on */
             const double *Q = xyz + 3 * near[j];
-            double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay)), foot = cone[0] - cone[1] * R;
+            double r = psimp__spire_r(Q, ax, ay), foot = cone[0] - cone[1] * R;
             int32_t lb = labels[near[j]];
             if (r < R - PSIMP__SPIRE_RING || r > R + PSIMP__SPIRE_FOOT || fabs(Q[2] - foot) > PSIMP__SPIRE_FOOT || lb < 0) continue;
             inl += fabs(planes[lb].plane.nz) * sqrt(1.0 + PSIMP__SPIRE_SLOPE * PSIMP__SPIRE_SLOPE) >= 1.0;
         }
         if (inl < PSIMP__SPIRE_TOP_POINTS) { /* no top to stand on: the cone is the tower's roof, or no spire */
-            double eave, edge, tv = tol * sqrt(1.0 + cone[1] * cone[1]);
+            double eave, edge;
             if (!psimp__spire_eave(xyz, near, m, ax, ay, R, cone, &eave, &edge)) continue;
             if (*eave_count == *eave_cap) {
                 size_t nc = *eave_cap ? 2 * *eave_cap : 4;
@@ -25893,7 +25900,7 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
             }
             for (j = 0; j < m; ++j) { /* the cone, and the brim above the eave out to the edge */
                 const double *Q = xyz + 3 * near[j];
-                double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
+                double r = psimp__spire_r(Q, ax, ay);
                 if (r >= edge || Q[2] < eave - tol) continue;
                 if (Q[2] <= cone[0] - cone[1] * r + tv || (r > R && Q[2] <= eave + PSIMP__SPIRE_FOOT))
                     on[near[j]] = 2u + (uint32_t)*eave_count;
@@ -25902,8 +25909,8 @@ static size_t psimp__planes_spires(void *ctx, const double *xyz, size_t n, doubl
         } else
             for (j = 0; j < m; ++j) {
                 const double *Q = xyz + 3 * near[j];
-                double r = sqrt((Q[0] - ax) * (Q[0] - ax) + (Q[1] - ay) * (Q[1] - ay));
-                if (r <= R && fabs(Q[2] - (cone[0] - cone[1] * r)) <= tol * sqrt(1.0 + cone[1] * cone[1])) on[near[j]] = 1;
+                double r = psimp__spire_r(Q, ax, ay);
+                if (r <= R && fabs(Q[2] - (cone[0] - cone[1] * r)) <= tv) on[near[j]] = 1;
             }
         axes[found][0] = ax;
         axes[found][1] = ay;
