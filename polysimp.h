@@ -11263,8 +11263,9 @@ static void psimp__io_las_put(psimp__io_pts *b, const psimp_read_options *opt, c
 #define PSIMP__LAZ_BM_SHIFT 13         /* bit models: probabilities in 13 bits */
 #define PSIMP__LAZ_DM_SHIFT 15         /* symbol models: distributions in 15 bits */
 /* The decode table (which symbols a slice of the distribution may hold) only speeds the search:
- * it changes no result, so every model above 2 symbols gets one, up to 2^8 slices. */
-#define PSIMP__LAZ_TAB_BITS 8
+ * it changes no result, so every model gets one, of 2n slices or more up to 2^9 (a slice that
+ * meets two symbols costs a branch a coin toss decides, so finer slices pay back their cache). */
+#define PSIMP__LAZ_TAB_BITS 9
 #if defined(__GNUC__) || defined(__clang__)
 #define PSIMP__LAZ_INLINE static inline __attribute__((always_inline))
 #else
@@ -11370,8 +11371,7 @@ PSIMP__LAZ_INLINE unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *
     return sym;
 }
 
-/* Adaptive model of n symbols (2..2048); above 2 symbols a table of slices of the distribution
- * finds the symbol. Distribution and count of a symbol sit side by side in 16 bits each (the
+/* Adaptive model of n symbols (2..2048); a table of slices of the distribution finds the symbol. Distribution and count of a symbol sit side by side in 16 bits each (the
  * distribution is below 2^15, a count below 2^15 plus one update cycle), so a decode touches one
  * cache line of them; two end marks (PSIMP__LAZ_END) follow the last symbol. A slice that meets
  * at most two symbols holds the first one and the distribution values around it, so that a
@@ -11396,34 +11396,28 @@ typedef struct psimp__laz_model {
 
 static size_t psimp__laz_model_bytes(const psimp__laz_model *m)
 {
-    return (2 * (size_t)m->n + 4) * sizeof(uint16_t) + (m->tsize ? (m->tsize + 1 + PSIMP__LAZ_SLOT_PAD) * sizeof(psimp__laz_slot) : 0);
+    return (2 * (size_t)m->n + 4) * sizeof(uint16_t) + (m->tsize + 1 + PSIMP__LAZ_SLOT_PAD) * sizeof(psimp__laz_slot);
 }
 static psimp_result psimp__laz_model_alloc(void *ctx, psimp__laz_model *m, uint32_t n)
 {
     unsigned char *b;
+    uint32_t tb = 3;
     memset(m, 0, sizeof(*m));
     m->n = n;
-    if (n > 2) {
-        uint32_t tb = 3;
-        while (tb < PSIMP__LAZ_TAB_BITS && n > (1u << (tb - 1))) ++tb; /* 2n slices or more: few to rebuild */
-        m->tsize = 1u << tb;
-        m->tshift = PSIMP__LAZ_DM_SHIFT - tb;
-    }
+    while (tb < PSIMP__LAZ_TAB_BITS && n > (1u << (tb - 1))) ++tb; /* 2n slices or more: few to rebuild */
+    m->tsize = 1u << tb;
+    m->tshift = PSIMP__LAZ_DM_SHIFT - tb;
     b = PSIMP__CAST(unsigned char *, psimp__alloc(ctx, psimp__laz_model_bytes(m)));
     if (!b) return PSIMP_ERR_OUT_OF_MEMORY;
-    if (m->tsize) { /* the slots first: the block's alignment is theirs */
-        m->slot = PSIMP__CAST(psimp__laz_slot *, (void *)b);
-        b += (m->tsize + 1 + PSIMP__LAZ_SLOT_PAD) * sizeof(psimp__laz_slot);
-    }
-    m->dc = PSIMP__CAST(uint16_t *, (void *)b);
+    m->slot = PSIMP__CAST(psimp__laz_slot *, (void *)b); /* the slots first: the block's alignment is theirs */
+    m->dc = PSIMP__CAST(uint16_t *, (void *)(b + (m->tsize + 1 + PSIMP__LAZ_SLOT_PAD) * sizeof(psimp__laz_slot)));
     m->dc[2 * n] = m->dc[2 * n + 2] = PSIMP__LAZ_END;
     m->dc[2 * n + 1] = m->dc[2 * n + 3] = 0;
     return PSIMP_OK;
 }
 static void psimp__laz_model_free(void *ctx, psimp__laz_model *m)
 {
-    void *b = m->slot ? (void *)m->slot : (void *)m->dc;
-    if (m->dc) psimp__free(ctx, b, psimp__laz_model_bytes(m));
+    if (m->slot) psimp__free(ctx, m->slot, psimp__laz_model_bytes(m));
     m->dc = NULL; m->slot = NULL;
 }
 /* The slices from the distribution, walking the symbols once: a slice where no symbol starts
@@ -11474,7 +11468,7 @@ static void psimp__laz_model_update(psimp__laz_model *m)
     m->f0 = dc[2 * best];
     m->f1 = dc[2 * best + 2]; /* PSIMP__LAZ_END for the last symbol */
     m->fast = bc * PSIMP__LAZ_LIKELY_DEN >= m->total * PSIMP__LAZ_LIKELY_NUM;
-    if (m->tsize) psimp__laz_model_slots(m);
+    psimp__laz_model_slots(m);
     m->cycle = (5 * m->cycle) >> 2;
     k = (m->n + 6) << 3;
     if (m->cycle > k) m->cycle = k;
@@ -11494,7 +11488,7 @@ static void psimp__laz_model_init(psimp__laz_model *m)
 static void psimp__laz_model_init_as(psimp__laz_model *m, const psimp__laz_model *src)
 {
     memcpy(m->dc, src->dc, (2 * (size_t)m->n + 4) * sizeof(uint16_t));
-    if (m->tsize) memcpy(m->slot, src->slot, (m->tsize + 1) * sizeof(psimp__laz_slot));
+    memcpy(m->slot, src->slot, (m->tsize + 1) * sizeof(psimp__laz_slot));
     m->total = src->total; m->cycle = src->cycle; m->until = src->until;
     m->fsym = src->fsym; m->fast = src->fast; m->f0 = src->f0; m->f1 = src->f1;
 }
@@ -11512,9 +11506,9 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
             goto found;
         }
     }
-    if (m->slot) {
+    {
         /* value < length (every step keeps it, whatever the bytes) and length >= 2^24 keep dv below
-         * 2^15 + 2^6, so t is at most tsize (tshift is at least 7): no clamp on this path */
+         * 2^15 + 2^6, so t is at most tsize (tshift is at least 6): no clamp on this path */
         uint32_t dv = a->value / a->length;
         const psimp__laz_slot *e = &m->slot[dv >> m->tshift];
         if (!(e->lo & PSIMP__LAZ_SEARCH)) { /* the symbol is lo or lo + 1: one comparison */
@@ -11533,16 +11527,6 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
             x = dc[2 * sym] * a->length;
             if (sym != m->n - 1) y = dc[2 * sym + 2] * a->length;
         }
-    } else {
-        uint32_t k;
-        x = sym = 0;
-        n = m->n;
-        k = n >> 1;
-        do {
-            uint32_t z = a->length * dc[2 * k];
-            if (z > a->value) { n = k; y = z; }
-            else { sym = k; x = z; }
-        } while ((k = (sym + n) >> 1) != sym);
     }
 found:
     a->value -= x;
