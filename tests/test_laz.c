@@ -578,6 +578,64 @@ static void test_laz_coder_state(void)
     free(b);
 }
 
+/* The decode table against the distribution itself: models of every table shape (2 symbols,
+ * fewer slices than symbols, slices that meet many symbols) skewed by updates as a decode makes
+ * them; at checkpoints every quotient a step can meet (up to 2^15 + 2^6) must give the symbol
+ * whose interval holds the value, through the table (likely-symbol guess off) and with the guess. */
+static void test_laz_decode_table(void)
+{
+    static const uint32_t sizes[8] = {2, 3, 6, 17, 33, 256, 516, 2048};
+    static const uint32_t ls[2] = {512, 131071}; /* the smallest and largest length >> 15 */
+    unsigned char bytes[64];
+    uint64_t st = 0x9E3779B97F4A7C15ull;
+    int i, ok = 1, checked = 0;
+    memset(bytes, 0x5A, sizeof(bytes));
+    for (i = 0; i < 8 && ok; ++i) {
+        psimp__laz_model m;
+        uint32_t n = sizes[i], step, skew = 1 + (uint32_t)i % 3u;
+        memset(&m, 0, sizeof(m));
+        CHECK(psimp__laz_model_alloc(NULL, &m, n) == PSIMP_OK);
+        if (!m.dc) return;
+        psimp__laz_model_init(&m);
+        for (step = 0; step < 60000 && ok; ++step) {
+            uint32_t sym;
+            st ^= st << 13; st ^= st >> 7; st ^= st << 17;
+            /* mostly small symbols (a peaked distribution), sometimes any */
+            sym = (st >> 61) ? (uint32_t)((st >> 8) % (1u + (n >> skew))) : (uint32_t)((st >> 20) % n);
+            ++m.dc[2 * sym + 1];
+            if (--m.until == 0) psimp__laz_model_update(&m);
+            if (step % 15000 == 14999) {
+                int li, guess;
+                for (li = 0; li < 2; ++li)
+                    for (guess = 0; guess < 2; ++guess) {
+                        uint32_t L = ls[li], length = (uint32_t)(((uint64_t)L + 1) << 15) - 1u, dv, fast = m.fast, until = m.until;
+                        for (dv = 0; dv <= (length - 1u) / L && ok; ++dv) {
+                            uint64_t v = (uint64_t)dv * L + (dv * 7919u) % L;
+                            psimp__laz_ac a;
+                            uint32_t got, lo, hi;
+                            if (v >= length) continue;
+                            psimp__laz_ac_init(&a, bytes, bytes + sizeof(bytes));
+                            a.value = (uint32_t)v; a.length = length;
+                            m.fast = guess ? fast : 0;
+                            m.until = 0xFFFFFFFFu; /* no update inside the sweep: the table stays the one checked */
+                            got = psimp__laz_sym(&a, &m);
+                            lo = m.dc[2 * got] * L;
+                            hi = got + 1 < n ? m.dc[2 * got + 2] * L : length;
+                            ok &= got < n && lo <= v && v < hi;
+                            if (got < n) --m.dc[2 * got + 1];
+                            ++checked;
+                            CHECKM(ok, "model of %lu symbols, length >> 15 = %lu, quotient %lu: symbol %lu", (unsigned long)n,
+                                   (unsigned long)L, (unsigned long)dv, (unsigned long)got);
+                        }
+                        m.fast = fast; m.until = until;
+                    }
+            }
+        }
+        psimp__laz_model_free(NULL, &m);
+    }
+    CHECK(checked > 1000000);
+}
+
 int main(void)
 {
     if (!load_fixture()) {
@@ -594,6 +652,7 @@ int main(void)
     RUN(test_laz14_bad_input);
     RUN(test_laz_fault_injection);
     RUN(test_laz_coder_state);
+    RUN(test_laz_decode_table);
     sb_free(&autzen);
     return TEST_END();
 }
