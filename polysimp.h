@@ -11371,12 +11371,13 @@ PSIMP__LAZ_INLINE unsigned psimp__laz_bit_dec(psimp__laz_ac *a, psimp__laz_bit *
     return sym;
 }
 
-/* Adaptive model of n symbols (2..2048); a table of slices of the distribution finds the symbol. Distribution and count of a symbol sit side by side in 16 bits each (the
- * distribution is below 2^15, a count below 2^15 plus one update cycle), so a decode touches one
- * cache line of them; two end marks (PSIMP__LAZ_END) follow the last symbol. A slice that meets
- * at most two symbols holds the first one and the distribution values around it, so that a
- * decode reads one slice and compares once; a slice that meets more holds the range to search
- * (lo | PSIMP__LAZ_SEARCH, then the last symbol in d0). */
+/* Adaptive model of n symbols (2..2048); a table of slices of the distribution finds the symbol.
+ * Distribution and count of a symbol sit side by side in 16 bits each (the distribution is below
+ * 2^15, a count below 2^15 plus one update cycle), so a decode touches one cache line of them;
+ * two end marks (PSIMP__LAZ_END) follow the last symbol. A slice that meets at most two symbols
+ * holds the first one and the distribution values around it, so that a decode reads one slice
+ * and compares once; a slice that meets more holds the range to search (lo | PSIMP__LAZ_SEARCH,
+ * then the last symbol in d0). */
 #define PSIMP__LAZ_END 0xFFFFu    /* above every distribution value and every quotient of a decode */
 #define PSIMP__LAZ_SEARCH 0x8000u /* above every symbol index */
 /* A model tries its most frequent symbol first when that symbol holds at least NUM/DEN of the
