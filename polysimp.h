@@ -16618,7 +16618,8 @@ typedef struct psimp__seg_run {
     unsigned char *flags; size_t flags_cap;
     unsigned char *side; size_t side_cap; /* per output segment, until the merge: 1 for an outline
                                              piece that closes its region between two long
-                                             antiparallel pieces (psimp__seg_outline) */
+                                             antiparallel pieces (psimp__seg_outline), 2 for
+                                             one leaving the data's box (psimp__seg_box_side) */
     /* output */
     psimp_segment_set *out;
     size_t cap[4];               /* capacities of segments, provenance, likelihood, planes */
@@ -16945,6 +16946,12 @@ static int psimp__seg_on_run(const psimp__seg_grid *g, const psimp__seg_loop *L,
            ((s & 8u) && vy == L->run_ext[3]);
 }
 
+/* 1 when the loop's piece from vertex ia to ib has one end on the run along the data's box. */
+static int psimp__seg_leaves_box(const psimp__seg_grid *g, const psimp__seg_loop *L, size_t ia, size_t ib)
+{
+    return psimp__seg_on_run(g, L, L->v[ia % L->n]) != psimp__seg_on_run(g, L, L->v[ib % L->n]);
+}
+
 /* Rotates a[0..n) left by k in place (three reversals). */
 static void psimp__seg_rotate(size_t *a, size_t n, size_t k)
 {
@@ -17246,7 +17253,7 @@ static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid
     psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
     /* a side leaving the data's box closes a region the tile cut: the region's own extent
      * decides its length (two cells: a notch of the tracing is one deep), not min_length */
-    leaves_box = psimp__seg_on_run(g, L, L->v[ia % L->n]) != psimp__seg_on_run(g, L, L->v[ib % L->n]);
+    leaves_box = psimp__seg_leaves_box(g, L, ia, ib);
     minlen = leaves_box && 2.0 * g->cell < R->minlen ? 2.0 * g->cell : R->minlen;
     if (sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1])) < minlen) return PSIMP_OK;
     if (!psimp__seg_fit_piece(R, g, L, ia, ib, c, u)) return PSIMP_OK;
@@ -17340,6 +17347,24 @@ static int psimp__seg_closing_run(const psimp__seg_run *R, const psimp__seg_grid
     return 1;
 }
 
+/* 1 when piece b of the loop leaves the data's box (one end on the run along it) between two
+ * pieces at least PSIMP__SEG_BOX_SIDE_RATIO times as long that are antiparallel: the side of a
+ * narrow piece the tile cut, whose long sides may be shorter than a closing run's (a strip a
+ * metre or two deep along the cut); an arc of a round outline has no such neighbours. */
+#define PSIMP__SEG_BOX_SIDE_RATIO 2.0 /* the piece is the short side of its strip */
+#define PSIMP__SEG_SIDE_BOX 2          /* R->side of such a piece (1: a closing run) */
+static int psimp__seg_box_side(const psimp__seg_grid *g, const psimp__seg_loop *L, size_t b)
+{
+    size_t nb = L->nb, ia = L->brk[b], ib = b + 1 < nb ? L->brk[b + 1] : L->n;
+    double len, u[2][2];
+    if (nb < 4 || !psimp__seg_leaves_box(g, L, ia, ib)) return 0;
+    len = psimp__seg_chord(g, L, b, NULL);
+    if (psimp__seg_chord(g, L, (b + nb - 1) % nb, u[0]) < PSIMP__SEG_BOX_SIDE_RATIO * len ||
+        psimp__seg_chord(g, L, (b + 1) % nb, u[1]) < PSIMP__SEG_BOX_SIDE_RATIO * len)
+        return 0;
+    return u[0][0] * u[1][0] + u[0][1] * u[1][1] < -PSIMP__SEG_SIDE_COS;
+}
+
 /* Occupancy of the region grid in R->flags: occupied cells, plus empty cells with at least
  * three occupied side neighbours (one-cell holes of the sampling are not outlines). */
 static void psimp__seg_occupancy(const psimp__seg_grid *g, unsigned char *flags)
@@ -17404,6 +17429,9 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
                 int side = psimp__seg_closing_run(R, &g, L, b, &first, &cnt);
                 if (first != b) continue;
                 e = b + cnt;
+                if (side ? psimp__seg_leaves_box(&g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb])
+                         : psimp__seg_box_side(&g, L, b))
+                    side = PSIMP__SEG_SIDE_BOX;
                 r = psimp__seg_piece(R, &g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb], reg, side);
                 if (R->out->count > before) continue;
                 for (k = 0; r == PSIMP_OK && cnt > 1 && k < cnt; ++k) {
@@ -17565,10 +17593,12 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
                     if (dq <= 2.0 * snap && 0.5 * key[j].len * sin(dq) <= 2.0 * R->spacing) break;
                 }
                 if (q < nmains) { psimp__seg_snap(&S[key[j].i], cos(mains[q]), sin(mains[q])); continue; }
-                if (!R->opt->buildings_known && R->side[key[j].i] && R->out->facade_likelihood[key[j].i] > PSIMP__SEG_SIDE_STEP) {
-                    /* the side closing a narrow part, a height step: an edge. Its chord's ends are
-                     * the tracing's, each up to a tolerance off, so within that angle it takes the
-                     * nearest main direction, beyond it its own (a skewed end) */
+                if (R->opt->buildings_known ? R->side[key[j].i] == PSIMP__SEG_SIDE_BOX
+                                            : R->side[key[j].i] && R->out->facade_likelihood[key[j].i] > PSIMP__SEG_SIDE_STEP) {
+                    /* the side closing a narrow part with a height step, or a known building's
+                     * side leaving the data's box: an edge. Its chord's ends are the tracing's,
+                     * each up to a tolerance off, so within that angle it takes the nearest main
+                     * direction, beyond it its own (a skewed end) */
                     double lim = atan2(2.0 * R->tol, key[j].len), best = lim > 2.0 * snap ? lim : 2.0 * snap;
                     size_t qb = nmains;
                     for (q = 0; q < nmains; ++q)
