@@ -17789,6 +17789,87 @@ static int psimp__seg_progress(const psimp__seg_run *R, double f)
     return R->opt->progress && R->opt->progress(R->opt->progress_user, "segments", f) != 0;
 }
 
+/* A conical tower roof's eave plane (PSIMP_PLANE_CONE) gives the tower its cell, and the lift
+ * raises a peak only inside one cell (psimp__lift_peak_of): a segment of another plane reaching in
+ * towards the apex (a ridge that ends against the tower, a facade trace) would cut the tower's
+ * cell in two with the apex on their common side. Such segments are cut back to the disc around
+ * the apex that holds three quarters of the cone plane's points (on a round tower's whole top, 0.87
+ * of its radius); from there the kinetic partition extends them only up to the tower's outline.
+ * Cut pieces are dropped, a segment crossing the disc is split. */
+#define PSIMP__SEG_CONE_TOP 5 /* the apex is the mean of this many highest points: one return may be a stray */
+static psimp_result psimp__seg_clear_cones(psimp__seg_run *R)
+{
+    const psimp_planes *P = R->pl;
+    const double *xyz = R->cloud->xyz;
+    psimp_segment_set *o = R->out;
+    size_t c, i, w, n0 = o->count;
+    psimp_result r = PSIMP_OK;
+    for (c = 0; r == PSIMP_OK && c < P->plane_count; ++c) {
+        size_t lo = R->rstart[c], m = R->rstart[c + 1] - lo, top[PSIMP__SEG_CONE_TOP], nt = 0, k, n = o->count, half;
+        double ax = 0.0, ay = 0.0, rad;
+        if (P->planes[c].kind != PSIMP_PLANE_CONE || m < 2 * PSIMP__SEG_CONE_TOP) continue;
+        for (k = 0; k < m; ++k) { /* the highest few, kept sorted by height (ties: lower index) */
+            size_t q = R->rpts[lo + k], j;
+            if (nt == PSIMP__SEG_CONE_TOP && xyz[3 * q + 2] <= xyz[3 * top[nt - 1] + 2]) continue;
+            if (nt < PSIMP__SEG_CONE_TOP) nt++;
+            for (j = nt - 1; j > 0 && xyz[3 * top[j - 1] + 2] < xyz[3 * q + 2]; --j) top[j] = top[j - 1];
+            top[j] = q;
+        }
+        for (k = 0; k < nt; ++k) { ax += xyz[3 * top[k]] / (double)nt; ay += xyz[3 * top[k] + 1] / (double)nt; }
+        if ((r = psimp__seg_need_buf(R, m)) != PSIMP_OK) break;
+        for (k = 0; k < m; ++k) {
+            size_t q = R->rpts[lo + k];
+            R->buf[k] = sqrt((xyz[3 * q] - ax) * (xyz[3 * q] - ax) + (xyz[3 * q + 1] - ay) * (xyz[3 * q + 1] - ay));
+        }
+        half = 3 * m / 4; /* that quantile of the distances, by selection */
+        {
+            size_t a = 0, b = m - 1;
+            while (a < b) {
+                double pv = R->buf[(a + b) / 2], t;
+                size_t x = a, y = b;
+                while (x <= y) {
+                    while (R->buf[x] < pv) x++;
+                    while (R->buf[y] > pv) y--;
+                    if (x <= y) { t = R->buf[x]; R->buf[x] = R->buf[y]; R->buf[y] = t; x++; if (y == 0) break; y--; }
+                }
+                if (half <= y) b = y; else if (half >= x) a = x; else break;
+            }
+        }
+        rad = R->buf[half];
+        for (i = 0; r == PSIMP_OK && i < n; ++i) {
+            psimp_segment2 *S = &o->segments[i];
+            double dx = S->x1 - S->x0, dy = S->y1 - S->y0, fx = S->x0 - ax, fy = S->y0 - ay;
+            double qa = dx * dx + dy * dy, qb = 2.0 * (fx * dx + fy * dy), qc = fx * fx + fy * fy - rad * rad, disc, t1, t2;
+            if (o->provenance[i] < 0 || o->planes[2 * i] == (psimp_index)c || o->planes[2 * i + 1] == (psimp_index)c ||
+                !(qa > 0.0) || (disc = qb * qb - 4.0 * qa * qc) <= 0.0)
+                continue;
+            t1 = (-qb - sqrt(disc)) / (2.0 * qa);
+            t2 = (-qb + sqrt(disc)) / (2.0 * qa);
+            if (t2 <= 0.0 || t1 >= 1.0) continue; /* the disc lies beyond an end */
+            if (t1 <= 0.0 && t2 >= 1.0) { o->provenance[i] = -1; continue; } /* inside it */
+            if (t1 > 0.0 && t2 < 1.0) { /* through it: the far part becomes a segment of its own */
+                double ex = S->x1, ey = S->y1, sx = S->x0 + t2 * dx, sy = S->y0 + t2 * dy;
+                S->x1 = S->x0 + t1 * dx; S->y1 = S->y0 + t1 * dy;
+                r = psimp__seg_push(R, sx - R->ref[0], sy - R->ref[1], ex - R->ref[0], ey - R->ref[1], o->provenance[i],
+                                    o->facade_likelihood[i], o->planes[2 * i], o->planes[2 * i + 1]);
+                continue;
+            }
+            if (t1 <= 0.0) { S->x0 += t2 * dx; S->y0 += t2 * dy; }
+            else { S->x1 = S->x0 + t1 * dx; S->y1 = S->y0 + t1 * dy; }
+        }
+    }
+    for (i = 0, w = 0; i < o->count; ++i) {
+        if (o->provenance[i] < 0) continue;
+        o->segments[w] = o->segments[i]; o->provenance[w] = o->provenance[i];
+        o->facade_likelihood[w] = o->facade_likelihood[i];
+        o->planes[2 * w] = o->planes[2 * i]; o->planes[2 * w + 1] = o->planes[2 * i + 1];
+        w++;
+    }
+    (void)n0;
+    o->count = w;
+    return r;
+}
+
 /* Intersections, facades, outlines, footprints, in that order. */
 static psimp_result psimp__seg_all(psimp__seg_run *R)
 {
@@ -17825,6 +17906,7 @@ static psimp_result psimp__seg_all(psimp__seg_run *R)
         r = psimp__seg_regularize(R, n, R->link, R->snap);
         if (r == PSIMP_OK) r = psimp__seg_merge_all(R, n, md);
     }
+    if (r == PSIMP_OK) r = psimp__seg_clear_cones(R);
     for (i = 0; r == PSIMP_OK && i < R->opt->footprint_count; ++i) {
         const psimp_segment2 *f = &R->opt->footprints[i];
         r = psimp__seg_push(R, f->x0 - R->ref[0], f->y0 - R->ref[1], f->x1 - R->ref[0], f->y1 - R->ref[1],
