@@ -17607,6 +17607,9 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
                     else psimp__seg_snap(&S[key[j].i], ct, st);
                     continue;
                 }
+                if (R->out->planes[2 * key[j].i] < R->pl->plane_count &&
+                    R->pl->planes[R->out->planes[2 * key[j].i]].kind == PSIMP_PLANE_CONE)
+                    continue; /* a round tower's outline runs off every main direction: kept as traced */
                 R->out->provenance[key[j].i] = -1; /* else a corner cut of the tracing: dropped (compacted later) */
             }
         }
