@@ -16603,7 +16603,8 @@ typedef struct psimp__seg_run {
     unsigned char *flags; size_t flags_cap;
     unsigned char *side; size_t side_cap; /* per output segment, until the merge: 1 for an outline
                                              piece that closes its region between two long
-                                             antiparallel pieces (psimp__seg_outline) */
+                                             antiparallel pieces (psimp__seg_outline), 2 for
+                                             one leaving the data's box (psimp__seg_box_side) */
     /* output */
     psimp_segment_set *out;
     size_t cap[4];               /* capacities of segments, provenance, likelihood, planes */
@@ -16930,6 +16931,12 @@ static int psimp__seg_on_run(const psimp__seg_grid *g, const psimp__seg_loop *L,
            ((s & 8u) && vy == L->run_ext[3]);
 }
 
+/* 1 when the loop's piece from vertex ia to ib has one end on the run along the data's box. */
+static int psimp__seg_leaves_box(const psimp__seg_grid *g, const psimp__seg_loop *L, size_t ia, size_t ib)
+{
+    return psimp__seg_on_run(g, L, L->v[ia % L->n]) != psimp__seg_on_run(g, L, L->v[ib % L->n]);
+}
+
 /* Rotates a[0..n) left by k in place (three reversals). */
 static void psimp__seg_rotate(size_t *a, size_t n, size_t k)
 {
@@ -17231,7 +17238,7 @@ static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid
     psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
     /* a side leaving the data's box closes a region the tile cut: the region's own extent
      * decides its length (two cells: a notch of the tracing is one deep), not min_length */
-    leaves_box = psimp__seg_on_run(g, L, L->v[ia % L->n]) != psimp__seg_on_run(g, L, L->v[ib % L->n]);
+    leaves_box = psimp__seg_leaves_box(g, L, ia, ib);
     minlen = leaves_box && 2.0 * g->cell < R->minlen ? 2.0 * g->cell : R->minlen;
     if (sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1])) < minlen) return PSIMP_OK;
     if (!psimp__seg_fit_piece(R, g, L, ia, ib, c, u)) return PSIMP_OK;
@@ -17325,6 +17332,24 @@ static int psimp__seg_closing_run(const psimp__seg_run *R, const psimp__seg_grid
     return 1;
 }
 
+/* 1 when piece b of the loop leaves the data's box (one end on the run along it) between two
+ * pieces at least PSIMP__SEG_BOX_SIDE_RATIO times as long that are antiparallel: the side of a
+ * narrow piece the tile cut, whose long sides may be shorter than a closing run's (a strip a
+ * metre or two deep along the cut); an arc of a round outline has no such neighbours. */
+#define PSIMP__SEG_BOX_SIDE_RATIO 2.0 /* the piece is the short side of its strip */
+#define PSIMP__SEG_SIDE_BOX 2          /* R->side of such a piece (1: a closing run) */
+static int psimp__seg_box_side(const psimp__seg_grid *g, const psimp__seg_loop *L, size_t b)
+{
+    size_t nb = L->nb, ia = L->brk[b], ib = b + 1 < nb ? L->brk[b + 1] : L->n;
+    double len, u[2][2];
+    if (nb < 4 || !psimp__seg_leaves_box(g, L, ia, ib)) return 0;
+    len = psimp__seg_chord(g, L, b, NULL);
+    if (psimp__seg_chord(g, L, (b + nb - 1) % nb, u[0]) < PSIMP__SEG_BOX_SIDE_RATIO * len ||
+        psimp__seg_chord(g, L, (b + 1) % nb, u[1]) < PSIMP__SEG_BOX_SIDE_RATIO * len)
+        return 0;
+    return u[0][0] * u[1][0] + u[0][1] * u[1][1] < -PSIMP__SEG_SIDE_COS;
+}
+
 /* Occupancy of the region grid in R->flags: occupied cells, plus empty cells with at least
  * three occupied side neighbours (one-cell holes of the sampling are not outlines). */
 static void psimp__seg_occupancy(const psimp__seg_grid *g, unsigned char *flags)
@@ -17389,6 +17414,9 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
                 int side = psimp__seg_closing_run(R, &g, L, b, &first, &cnt);
                 if (first != b) continue;
                 e = b + cnt;
+                if (side ? psimp__seg_leaves_box(&g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb])
+                         : psimp__seg_box_side(&g, L, b))
+                    side = PSIMP__SEG_SIDE_BOX;
                 r = psimp__seg_piece(R, &g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb], reg, side);
                 if (R->out->count > before) continue;
                 for (k = 0; r == PSIMP_OK && cnt > 1 && k < cnt; ++k) {
@@ -17550,10 +17578,12 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
                     if (dq <= 2.0 * snap && 0.5 * key[j].len * sin(dq) <= 2.0 * R->spacing) break;
                 }
                 if (q < nmains) { psimp__seg_snap(&S[key[j].i], cos(mains[q]), sin(mains[q])); continue; }
-                if (!R->opt->buildings_known && R->side[key[j].i] && R->out->facade_likelihood[key[j].i] > PSIMP__SEG_SIDE_STEP) {
-                    /* the side closing a narrow part, a height step: an edge. Its chord's ends are
-                     * the tracing's, each up to a tolerance off, so within that angle it takes the
-                     * nearest main direction, beyond it its own (a skewed end) */
+                if (R->opt->buildings_known ? R->side[key[j].i] == PSIMP__SEG_SIDE_BOX
+                                            : R->side[key[j].i] && R->out->facade_likelihood[key[j].i] > PSIMP__SEG_SIDE_STEP) {
+                    /* the side closing a narrow part with a height step, or a known building's
+                     * side leaving the data's box: an edge. Its chord's ends are the tracing's,
+                     * each up to a tolerance off, so within that angle it takes the nearest main
+                     * direction, beyond it its own (a skewed end) */
                     double lim = atan2(2.0 * R->tol, key[j].len), best = lim > 2.0 * snap ? lim : 2.0 * snap;
                     size_t qb = nmains;
                     for (q = 0; q < nmains; ++q)
@@ -17562,6 +17592,9 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
                     else psimp__seg_snap(&S[key[j].i], ct, st);
                     continue;
                 }
+                if (R->out->planes[2 * key[j].i] < R->pl->plane_count &&
+                    R->pl->planes[R->out->planes[2 * key[j].i]].kind == PSIMP_PLANE_CONE)
+                    continue; /* a round tower's outline runs off every main direction: kept as traced */
                 R->out->provenance[key[j].i] = -1; /* else a corner cut of the tracing: dropped (compacted later) */
             }
         }
@@ -17744,6 +17777,87 @@ static int psimp__seg_progress(const psimp__seg_run *R, double f)
     return R->opt->progress && R->opt->progress(R->opt->progress_user, "segments", f) != 0;
 }
 
+/* A conical tower roof's eave plane (PSIMP_PLANE_CONE) gives the tower its cell, and the lift
+ * raises a peak only inside one cell (psimp__lift_peak_of): a segment of another plane reaching in
+ * towards the apex (a ridge that ends against the tower, a facade trace) would cut the tower's
+ * cell in two with the apex on their common side. Such segments are cut back to the disc around
+ * the apex that holds three quarters of the cone plane's points (on a round tower's whole top, 0.87
+ * of its radius); from there the kinetic partition extends them only up to the tower's outline.
+ * Cut pieces are dropped, a segment crossing the disc is split. */
+#define PSIMP__SEG_CONE_TOP 5 /* the apex is the mean of this many highest points: one return may be a stray */
+static psimp_result psimp__seg_clear_cones(psimp__seg_run *R)
+{
+    const psimp_planes *P = R->pl;
+    const double *xyz = R->cloud->xyz;
+    psimp_segment_set *o = R->out;
+    size_t c, i, w, n0 = o->count;
+    psimp_result r = PSIMP_OK;
+    for (c = 0; r == PSIMP_OK && c < P->plane_count; ++c) {
+        size_t lo = R->rstart[c], m = R->rstart[c + 1] - lo, top[PSIMP__SEG_CONE_TOP], nt = 0, k, n = o->count, half;
+        double ax = 0.0, ay = 0.0, rad;
+        if (P->planes[c].kind != PSIMP_PLANE_CONE || m < 2 * PSIMP__SEG_CONE_TOP) continue;
+        for (k = 0; k < m; ++k) { /* the highest few, kept sorted by height (ties: lower index) */
+            size_t q = R->rpts[lo + k], j;
+            if (nt == PSIMP__SEG_CONE_TOP && xyz[3 * q + 2] <= xyz[3 * top[nt - 1] + 2]) continue;
+            if (nt < PSIMP__SEG_CONE_TOP) nt++;
+            for (j = nt - 1; j > 0 && xyz[3 * top[j - 1] + 2] < xyz[3 * q + 2]; --j) top[j] = top[j - 1];
+            top[j] = q;
+        }
+        for (k = 0; k < nt; ++k) { ax += xyz[3 * top[k]] / (double)nt; ay += xyz[3 * top[k] + 1] / (double)nt; }
+        if ((r = psimp__seg_need_buf(R, m)) != PSIMP_OK) break;
+        for (k = 0; k < m; ++k) {
+            size_t q = R->rpts[lo + k];
+            R->buf[k] = sqrt((xyz[3 * q] - ax) * (xyz[3 * q] - ax) + (xyz[3 * q + 1] - ay) * (xyz[3 * q + 1] - ay));
+        }
+        half = 3 * m / 4; /* that quantile of the distances, by selection */
+        {
+            size_t a = 0, b = m - 1;
+            while (a < b) {
+                double pv = R->buf[(a + b) / 2], t;
+                size_t x = a, y = b;
+                while (x <= y) {
+                    while (R->buf[x] < pv) x++;
+                    while (R->buf[y] > pv) y--;
+                    if (x <= y) { t = R->buf[x]; R->buf[x] = R->buf[y]; R->buf[y] = t; x++; if (y == 0) break; y--; }
+                }
+                if (half <= y) b = y; else if (half >= x) a = x; else break;
+            }
+        }
+        rad = R->buf[half];
+        for (i = 0; r == PSIMP_OK && i < n; ++i) {
+            psimp_segment2 *S = &o->segments[i];
+            double dx = S->x1 - S->x0, dy = S->y1 - S->y0, fx = S->x0 - ax, fy = S->y0 - ay;
+            double qa = dx * dx + dy * dy, qb = 2.0 * (fx * dx + fy * dy), qc = fx * fx + fy * fy - rad * rad, disc, t1, t2;
+            if (o->provenance[i] < 0 || o->planes[2 * i] == (psimp_index)c || o->planes[2 * i + 1] == (psimp_index)c ||
+                !(qa > 0.0) || (disc = qb * qb - 4.0 * qa * qc) <= 0.0)
+                continue;
+            t1 = (-qb - sqrt(disc)) / (2.0 * qa);
+            t2 = (-qb + sqrt(disc)) / (2.0 * qa);
+            if (t2 <= 0.0 || t1 >= 1.0) continue; /* the disc lies beyond an end */
+            if (t1 <= 0.0 && t2 >= 1.0) { o->provenance[i] = -1; continue; } /* inside it */
+            if (t1 > 0.0 && t2 < 1.0) { /* through it: the far part becomes a segment of its own */
+                double ex = S->x1, ey = S->y1, sx = S->x0 + t2 * dx, sy = S->y0 + t2 * dy;
+                S->x1 = S->x0 + t1 * dx; S->y1 = S->y0 + t1 * dy;
+                r = psimp__seg_push(R, sx - R->ref[0], sy - R->ref[1], ex - R->ref[0], ey - R->ref[1], o->provenance[i],
+                                    o->facade_likelihood[i], o->planes[2 * i], o->planes[2 * i + 1]);
+                continue;
+            }
+            if (t1 <= 0.0) { S->x0 += t2 * dx; S->y0 += t2 * dy; }
+            else { S->x1 = S->x0 + t1 * dx; S->y1 = S->y0 + t1 * dy; }
+        }
+    }
+    for (i = 0, w = 0; i < o->count; ++i) {
+        if (o->provenance[i] < 0) continue;
+        o->segments[w] = o->segments[i]; o->provenance[w] = o->provenance[i];
+        o->facade_likelihood[w] = o->facade_likelihood[i];
+        o->planes[2 * w] = o->planes[2 * i]; o->planes[2 * w + 1] = o->planes[2 * i + 1];
+        w++;
+    }
+    (void)n0;
+    o->count = w;
+    return r;
+}
+
 /* Intersections, facades, outlines, footprints, in that order. */
 static psimp_result psimp__seg_all(psimp__seg_run *R)
 {
@@ -17780,6 +17894,7 @@ static psimp_result psimp__seg_all(psimp__seg_run *R)
         r = psimp__seg_regularize(R, n, R->link, R->snap);
         if (r == PSIMP_OK) r = psimp__seg_merge_all(R, n, md);
     }
+    if (r == PSIMP_OK) r = psimp__seg_clear_cones(R);
     for (i = 0; r == PSIMP_OK && i < R->opt->footprint_count; ++i) {
         const psimp_segment2 *f = &R->opt->footprints[i];
         r = psimp__seg_push(R, f->x0 - R->ref[0], f->y0 - R->ref[1], f->x1 - R->ref[0], f->y1 - R->ref[1],
