@@ -17650,11 +17650,26 @@ static int psimp__seg_try_merge(psimp__seg_run *R, size_t i, size_t j, double di
     return 1;
 }
 
+/* Drops the segments marked in dead (those below n; dead may be NULL) or with provenance -1,
+ * keeping the order of the others. */
+static void psimp__seg_compact(psimp_segment_set *o, const unsigned char *dead, size_t n)
+{
+    size_t i, w;
+    for (i = 0, w = 0; i < o->count; ++i) {
+        if ((dead && i < n && dead[i]) || o->provenance[i] < 0) continue;
+        o->segments[w] = o->segments[i]; o->provenance[w] = o->provenance[i];
+        o->facade_likelihood[w] = o->facade_likelihood[i];
+        o->planes[2 * w] = o->planes[2 * i]; o->planes[2 * w + 1] = o->planes[2 * i + 1];
+        w++;
+    }
+    o->count = w;
+}
+
 /* Merges near-collinear overlapping segments of [0, n) (see above) and compacts the set. */
 static psimp_result psimp__seg_merge_all(psimp__seg_run *R, size_t n, double dist)
 {
     psimp_segment_set *o = R->out;
-    size_t i, j, w, tail = o->count - n;
+    size_t i, j;
     unsigned char *dead = PSIMP__CAST(unsigned char *, psimp__calloc_array(R->ctx, n ? n : 1, 1));
     if (!dead) return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < n; ++i) if (o->provenance[i] < 0) dead[i] = 1;
@@ -17670,15 +17685,7 @@ static psimp_result psimp__seg_merge_all(psimp__seg_run *R, size_t n, double dis
                 }
         }
     }
-    for (i = 0, w = 0; i < o->count; ++i) {
-        if (i < n && (dead[i] || o->provenance[i] < 0)) continue;
-        o->segments[w] = o->segments[i]; o->provenance[w] = o->provenance[i];
-        o->facade_likelihood[w] = o->facade_likelihood[i];
-        o->planes[2 * w] = o->planes[2 * i]; o->planes[2 * w + 1] = o->planes[2 * i + 1];
-        w++;
-    }
-    (void)tail;
-    o->count = w;
+    psimp__seg_compact(o, dead, n);
     psimp__free(R->ctx, dead, n ? n : 1);
     return PSIMP_OK;
 }
@@ -17790,7 +17797,7 @@ static psimp_result psimp__seg_clear_cones(psimp__seg_run *R)
     const psimp_planes *P = R->pl;
     const double *xyz = R->cloud->xyz;
     psimp_segment_set *o = R->out;
-    size_t c, i, w, n0 = o->count;
+    size_t c, i;
     psimp_result r = PSIMP_OK;
     for (c = 0; r == PSIMP_OK && c < P->plane_count; ++c) {
         size_t lo = R->rstart[c], m = R->rstart[c + 1] - lo, top[PSIMP__SEG_CONE_TOP], nt = 0, k, n = o->count, half;
@@ -17846,15 +17853,7 @@ static psimp_result psimp__seg_clear_cones(psimp__seg_run *R)
             else { S->x1 = S->x0 + t1 * dx; S->y1 = S->y0 + t1 * dy; }
         }
     }
-    for (i = 0, w = 0; i < o->count; ++i) {
-        if (o->provenance[i] < 0) continue;
-        o->segments[w] = o->segments[i]; o->provenance[w] = o->provenance[i];
-        o->facade_likelihood[w] = o->facade_likelihood[i];
-        o->planes[2 * w] = o->planes[2 * i]; o->planes[2 * w + 1] = o->planes[2 * i + 1];
-        w++;
-    }
-    (void)n0;
-    o->count = w;
+    psimp__seg_compact(o, NULL, 0);
     return r;
 }
 
