@@ -16635,6 +16635,8 @@ static psimp_result psimp__seg_grid_build(psimp__seg_run *R, psimp__seg_grid *g,
     double w = box[2] - box[0], h = box[3] - box[1];
     size_t i, cells;
     memset(g, 0, sizeof *g);
+    if (!(w >= 0.0)) w = 0.0; /* no points: the box is still inverted */
+    if (!(h >= 0.0)) h = 0.0;
     if (!(cell > 0.0)) cell = 1.0;
     while ((w / cell + 4.0) * (h / cell + 4.0) > 4.0 * (double)n + 4096.0) cell *= 1.5;
     g->cell = cell;
