@@ -16021,25 +16021,6 @@ static psimp_result psimp__terrain_dilate(void *ctx, unsigned char *mark, size_t
     return PSIMP_OK;
 }
 
-/* Deterministic selection of the k-th smallest value of a[0..n) (a is reordered). */
-static double psimp__terrain_select(double *a, size_t n, size_t k)
-{
-    size_t lo = 0, hi = n - 1;
-    while (lo < hi) {
-        double x = a[lo + (hi - lo) / 2], t;
-        size_t i = lo, j = hi;
-        while (i <= j) {
-            while (a[i] < x) i++;
-            while (a[j] > x) j--;
-            if (i <= j) { t = a[i]; a[i] = a[j]; a[j] = t; i++; if (j == 0) break; j--; }
-        }
-        if (k <= j) hi = j;
-        else if (k >= i) lo = i;
-        else break;
-    }
-    return a[k];
-}
-
 PSIMP_API void psimp_terrain_free(psimp_terrain *t)
 {
     size_t n;
@@ -16077,7 +16058,7 @@ static psimp_result psimp__terrain_heights(void *ctx, const double *xyz, size_t 
         t->support[i] = c > 0;
         t->z[i] = 0.0;
         if (c > 0) {
-            double *v = zs + start[i], lo = psimp__terrain_select(v, c, (c - 1) / 2), hi = HUGE_VAL;
+            double *v = zs + start[i], lo = psimp__cloud_nth(v, c, (c - 1) / 2), hi = HUGE_VAL;
             size_t q;
             if (c % 2) { t->z[i] = lo; continue; }
             for (q = c / 2; q < c; ++q) if (v[q] < hi) hi = v[q]; /* the selection left the upper half above */
@@ -17802,7 +17783,7 @@ static psimp_result psimp__seg_clear_cones(psimp__seg_run *R)
     size_t c, i;
     psimp_result r = PSIMP_OK;
     for (c = 0; r == PSIMP_OK && c < P->plane_count; ++c) {
-        size_t lo = R->rstart[c], m = R->rstart[c + 1] - lo, top[PSIMP__SEG_CONE_TOP], nt = 0, k, n = o->count, half;
+        size_t lo = R->rstart[c], m = R->rstart[c + 1] - lo, top[PSIMP__SEG_CONE_TOP], nt = 0, k, n = o->count;
         double ax = 0.0, ay = 0.0, rad;
         if (P->planes[c].kind != PSIMP_PLANE_CONE || m < 2 * PSIMP__SEG_CONE_TOP) continue;
         for (k = 0; k < m; ++k) { /* the highest few, kept sorted by height (ties: lower index) */
@@ -17818,21 +17799,7 @@ static psimp_result psimp__seg_clear_cones(psimp__seg_run *R)
             size_t q = R->rpts[lo + k];
             R->buf[k] = sqrt((xyz[3 * q] - ax) * (xyz[3 * q] - ax) + (xyz[3 * q + 1] - ay) * (xyz[3 * q + 1] - ay));
         }
-        half = 3 * m / 4; /* that quantile of the distances, by selection */
-        {
-            size_t a = 0, b = m - 1;
-            while (a < b) {
-                double pv = R->buf[(a + b) / 2], t;
-                size_t x = a, y = b;
-                while (x <= y) {
-                    while (R->buf[x] < pv) x++;
-                    while (R->buf[y] > pv) y--;
-                    if (x <= y) { t = R->buf[x]; R->buf[x] = R->buf[y]; R->buf[y] = t; x++; if (y == 0) break; y--; }
-                }
-                if (half <= y) b = y; else if (half >= x) a = x; else break;
-            }
-        }
-        rad = R->buf[half];
+        rad = psimp__cloud_nth(R->buf, m, 3 * m / 4); /* that quantile of the distances */
         for (i = 0; r == PSIMP_OK && i < n; ++i) {
             psimp_segment2 *S = &o->segments[i];
             double dx = S->x1 - S->x0, dy = S->y1 - S->y0, fx = S->x0 - ax, fy = S->y0 - ay;

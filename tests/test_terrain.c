@@ -127,6 +127,8 @@ static void test_mesh_keep(void)
     psimp_terrain_free(&t);
 }
 
+/* The selection the terrain's medians use (psimp__cloud_nth): the value of rank k, with every value
+ * after it at least that (the median of an even count reads the upper part). */
 static void test_select(void)
 {
     double a[64], b[64];
@@ -137,7 +139,7 @@ static void test_select(void)
         double v;
         for (i = 0; i < n; ++i) a[i] = b[i] = (double)(int)(test_uniform() * 6.0);
         k = (size_t)(test_uniform() * (double)n);
-        v = psimp__terrain_select(a, n, k);
+        v = psimp__cloud_nth(a, n, k);
         for (i = 0; i < n; ++i) { below += b[i] < v; equal += b[i] == v; }
         CHECKM(below <= k && k < below + equal, "n %lu k %lu", (unsigned long)n, (unsigned long)k);
         for (i = k + 1; i < n; ++i) CHECK(a[i] >= v); /* the median of an even count reads the upper part */
