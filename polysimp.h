@@ -1284,8 +1284,8 @@ typedef struct psimp_lift_input {
     size_t building_count;
     const unsigned char *plane_flags; /* plane_count values of PSIMP_LIFT_PLANE_* bits, or NULL */
 } psimp_lift_input;
-/* plane_flags bit: a conical roof's eave (PSIMP_PLANE_CONE); its points above a roof cost it
- * half, as a spire's do. */
+/* plane_flags bit: a conical roof's eave (PSIMP_PLANE_CONE); its points above it cost it half,
+ * as a spire's points cost any roof under them. */
 enum { PSIMP_LIFT_PLANE_CONE = 1 };
 /* Cells smaller than this many expected points are below what the data resolves: they follow
  * their neighbours (slivers between near-parallel lines inside a roof). */
@@ -17365,7 +17365,10 @@ static int psimp__seg_loop_big(const psimp__seg_grid *g, const psimp__seg_loop *
 /* Outlines of region reg: occupancy grid, loops, simplification, pieces. Regions of fewer than
  * min_outline points (about (2 min_length)^2 / 2 of area) and loops smaller than two minimum
  * lengths across (specks, small holes) give none; a region that reaches the data's box (cut by
- * the tile: the rest of it lies beyond) needs only the plane detection's own minimum. */
+ * the tile: the rest of it lies beyond) needs only the plane detection's own minimum, and when
+ * none of its loops is that large (a small roof filling a crop of itself, or cut to a sliver by
+ * the tile), its loops of one minimum length across are traced instead: without them the cell
+ * runs out to the box's corners, where a steep roof passes under the terrain and is refused. */
 static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp__seg_loop *L)
 {
     static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
@@ -17373,13 +17376,14 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
     size_t cells, c, lo = R->rstart[reg], n = R->rstart[reg + 1] - lo, b;
     const double *rb = R->rbox + 4 * (size_t)reg;
     psimp_result r;
-    int s;
-    if (n < R->min_outline && !(psimp__seg_box_sides(R, rb[0], rb[1], 2.0 * R->spacing) |
-                                psimp__seg_box_sides(R, rb[2], rb[3], 2.0 * R->spacing)))
-        return PSIMP_OK;
+    int s, at_box = (psimp__seg_box_sides(R, rb[0], rb[1], 2.0 * R->spacing) |
+                     psimp__seg_box_sides(R, rb[2], rb[3], 2.0 * R->spacing)) != 0, any_big = 0;
+    double big = 2.0 * R->minlen;
+    if (n < R->min_outline && !at_box) return PSIMP_OK;
     r = psimp__seg_grid_build(R, &g, R->rpts + lo, n, R->rbox + 4 * (size_t)reg, R->cell);
     cells = g.nx * g.ny;
     if (r == PSIMP_OK) r = psimp__seg_need_flags(R, cells);
+retrace:
     if (r == PSIMP_OK) psimp__seg_occupancy(&g, R->flags);
     for (c = 0; r == PSIMP_OK && c < cells; ++c) {
         if (!(R->flags[c] & PSIMP__SEG_OCC)) continue;
@@ -17388,7 +17392,8 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
             size_t nb = (size_t)((ptrdiff_t)c + dx[s] + dy[s] * (ptrdiff_t)g.nx);
             if ((R->flags[nb] & PSIMP__SEG_OCC) || (R->flags[c] & (1u << s))) continue;
             r = psimp__seg_trace(R->ctx, &g, R->flags, c, s, L);
-            if (r != PSIMP_OK || !psimp__seg_loop_big(&g, L, 2.0 * R->minlen)) continue;
+            if (r != PSIMP_OK || !psimp__seg_loop_big(&g, L, big)) continue;
+            any_big = 1;
             r = psimp__seg_simplify(R, &g, L, R->tol);
             for (b = 0; r == PSIMP_OK && b < L->nb; ++b) {
                 /* a closing run is one piece, its side; when that is no straight piece (the
@@ -17408,6 +17413,10 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
                 }
             }
         }
+    }
+    if (r == PSIMP_OK && at_box && !any_big && big > R->minlen) { /* once: big is then minlen */
+        big = R->minlen;
+        goto retrace;
     }
     psimp__seg_grid_free(R->ctx, &g);
     return r;
@@ -20484,7 +20493,9 @@ static psimp_result psimp__lift_bin(psimp__lift_tmp *t, const psimp_lift_input *
 /* A spire's point (PSIMP_LABEL_SPIRE) above a roof stands on it: it costs the roof this share of
  * the truncation, so that the tower under a spire keeps its roof instead of tying with the
  * ground (the peaked roofs of the mesh then raise the spire over it). So does a point of a
- * conical roof's eave plane (psimp_lift_input.plane_flags). */
+ * conical roof's eave plane (psimp_lift_input.plane_flags), but only for that eave's own label:
+ * the cone stands on its eave, not on the roof beside the tower, which would otherwise take a
+ * cell holding the apex as cheaply and split the tower between two faces that fit no peak. */
 #define PSIMP__LIFT_SPIRE_SHARE 0.5
 
 /* Sparse unaries: candidates of every cell and their eq. 14 costs. */
@@ -20539,7 +20550,8 @@ static psimp_result psimp__lift_unaries(psimp__lift_tmp *t, psimp__lift_lab *s, 
                 if (d >= s->cfg->eps && e > 0.0 && lab[k] != 0 && s->in->point_planes) {
                     int32_t pk = s->in->point_planes[s->pt_ids[i]];
                     if (pk == PSIMP_LABEL_SPIRE || (pk >= 0 && (size_t)pk < s->in->plane_count && s->in->plane_flags &&
-                                                    (s->in->plane_flags[pk] & PSIMP_LIFT_PLANE_CONE)))
+                                                    (s->in->plane_flags[pk] & PSIMP_LIFT_PLANE_CONE) &&
+                                                    s->alias[(psimp_index)pk + 1] == lab[k]))
                         d = PSIMP__LIFT_SPIRE_SHARE * s->cfg->eps;
                 }
                 sum += d < s->cfg->eps ? d : s->cfg->eps;

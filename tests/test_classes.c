@@ -290,7 +290,7 @@ static int reconstruct_eval(const psimp_pointcloud *c, uint8_t *tcls, int cl, un
  * is the only outline). The data end at the roof's edge, and that is a
  * building edge (it once was dropped as "the data extent": no building, or a roof out to the
  * box). One valid solid, no roof beyond the points, the roof points on it. */
-static void scanned_alone(unsigned long long seed, int cl, int aligned)
+static void scanned_alone(unsigned long long seed, int cl, int aligned, double density)
 {
     synth_city_options so;
     synth_city s;
@@ -303,6 +303,7 @@ static void scanned_alone(unsigned long long seed, int cl, int aligned)
     CHECK(synth_city_scene_options(SYNTH_SCENE_HOUSE_TREE, seed, &so) == 0);
     so.trees = so.trees_touching = 0;
     so.wall_ratio = 0.0; /* roofs only, as small buildings often are: no facade planes */
+    if (density > 0.0) so.density = density;
     if (aligned) so.roof_mask = SYNTH_ROOF_FLAT | SYNTH_ROOF_SHED; /* no ridge: no segment inside */
     CHECK(synth_city_make(&so, &s) == 0 && s.building_count == 1);
     xyz = (double *)malloc(s.point_count * 3 * sizeof(double));
@@ -333,8 +334,8 @@ static void scanned_alone(unsigned long long seed, int cl, int aligned)
     c.classification = cls;
     c.returns = ret;
     if (!reconstruct_eval(&c, tcls, cl, seed, &rep, &er)) goto out;
-    printf("  alone: seed %llu classes %d aligned %d points %zu buildings %zu valid %zu rms %.3f bare %.4f\n", seed,
-           cl, aligned, n, rep.lift.buildings, rep.lift.valid_solids, er.building.rms, er.roof_uncovered_fraction);
+    printf("  alone: seed %llu classes %d aligned %d density %.1f points %zu buildings %zu valid %zu rms %.3f bare %.4f\n",
+           seed, cl, aligned, so.density, n, rep.lift.buildings, rep.lift.valid_solids, er.building.rms, er.roof_uncovered_fraction);
     CHECKM(rep.lift.buildings == 1 && rep.lift.valid_solids == 1, "seed %llu classes %d: %zu buildings, %zu valid",
            seed, cl, rep.lift.buildings, rep.lift.valid_solids);
     CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu classes %d: %.2f%% of the roof without points",
@@ -351,9 +352,13 @@ static void test_building_scanned_alone(void)
     int k, cl;
     for (k = 0; k < 3; ++k)
         for (cl = 0; cl <= 1; ++cl) {
-            scanned_alone(seeds[k], cl, 0);
-            if (cl) scanned_alone(seeds[k], cl, 1);
+            scanned_alone(seeds[k], cl, 0, 0.0);
+            if (cl) scanned_alone(seeds[k], cl, 1, 0.0);
         }
+    /* Sparse (half a point per square metre): each roof half's loop is less than two minimum
+     * lengths across, which once gave it no outline, so its cell ran out to the box's corners,
+     * where the gable passes under the terrain, and the house went to the ground. */
+    scanned_alone(70, 0, 0, 0.5);
 }
 
 /* A town cropped by a straight cut through its buildings, as the edge of every tile of a survey

@@ -1080,6 +1080,49 @@ static void test_peaked_roof(void)
     CHECKM(rep.peak_roofs == 0 && top < 14.5, "chimney: %zu peaks, top %.2f", rep.peak_roofs, top);
 }
 
+/* A conical tower roof beside a gabled roof, with the cell of the tower's middle holding some
+ * gable points too (as when a ridge's line crosses the tower's foot). The cone's points, of its
+ * eave plane (PSIMP_LIFT_PLANE_CONE), stand on that eave, not on the gable below them: were they
+ * as cheap for the gable, the cell would take the gable, and the tower its peak in neither
+ * face. */
+static void test_cone_on_its_eave(void)
+{
+    static const double xs[6] = {0, 10, 13.5, 16.5, 20, 30}, ys[4] = {0, 10.5, 15.5, 26}, box[4] = {0, 0, 30, 26};
+    scene_block b[1] = {{10, 10.5, 20, 15.5, 0.3, 0.0, 5.0}};
+    double facade[10] = {0, 1, 1, 1, 1, 0, 0, 1, 1, 0}; /* the tower's sides too, as its outline gives */
+    unsigned char flags[3] = {0, 0, PSIMP_LIFT_PLANE_CONE};
+    grid_part g;
+    scene s;
+    psimp_lift_input in;
+    psimp_lift_labelling l;
+    size_t i, cone = 0, gable = 0;
+    test_seed(5);
+    CHECK(grid_make(xs, 6, ys, 4, &g) == PSIMP_OK);
+    scene_make(&s, box, 0.4, b, 1, 0.03);
+    s.planes[2].nx = 0.0; s.planes[2].ny = 0.0; s.planes[2].nz = 1.0; s.planes[2].d = -14.0; /* the eave */
+    s.plane_count = 3;
+    for (i = 0; i < s.n; ++i) { /* the cone: foot radius 2.2 m at (15, 13) on its eave at 14 m */
+        double dx = s.xyz[3 * i] - 15.0, dy = s.xyz[3 * i + 1] - 13.0, d = sqrt(dx * dx + dy * dy);
+        if (d < 2.2) { s.xyz[3 * i + 2] = 14.0 + 9.0 * (1.0 - d / 2.2); s.labels[i] = 2; }
+        if (s.xyz[3 * i] >= 13.5 && s.xyz[3 * i] < 16.5 && s.xyz[3 * i + 1] >= 10.5 && s.xyz[3 * i + 1] < 15.5) {
+            cone += s.labels[i] == 2;
+            gable += s.labels[i] == 1;
+        }
+    }
+    CHECKM(cone > 2 * gable && gable > 0, "the middle cell: %zu cone points, %zu gable points", cone, gable);
+    in = scene_input(&s, &g, facade);
+    in.plane_flags = flags;
+    CHECK(psimp_lift_label(&in, NULL, &l) == PSIMP_OK);
+    /* row 1 (y 10.5 to 15.5) is faces 5 to 9; the tower's middle is face 7 (x 13.5 to 16.5) */
+    CHECKM(l.face_label[7] == 3, "the tower's middle cell took label %u (the eave is 3, the gable 2)",
+           (unsigned)l.face_label[7]);
+    CHECKM(l.face_label[6] == 2 && l.face_label[8] == 2, "the gable's cells took labels %u and %u",
+           (unsigned)l.face_label[6], (unsigned)l.face_label[8]);
+    psimp_lift_labelling_free(&l);
+    scene_free(&s);
+    grid_free(&g);
+}
+
 int main(void)
 {
     RUN(test_box_building);
@@ -1100,6 +1143,7 @@ int main(void)
     RUN(test_saddles);
     RUN(test_twisted_roof);
     RUN(test_peaked_roof);
+    RUN(test_cone_on_its_eave);
     RUN(test_determinism);
     RUN(test_faults_and_errors);
     return TEST_END();
