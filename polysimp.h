@@ -11268,10 +11268,8 @@ static void psimp__io_las_put(psimp__io_pts *b, const psimp_read_options *opt, c
 #define PSIMP__LAZ_TAB_BITS 9
 #if defined(__GNUC__) || defined(__clang__)
 #define PSIMP__LAZ_INLINE static inline __attribute__((always_inline))
-#define PSIMP__LAZ_COLD static __attribute__((noinline))
 #else
 #define PSIMP__LAZ_INLINE static inline
-#define PSIMP__LAZ_COLD static
 #endif
 #define PSIMP__LAZ_MAX_EXTRA 1024      /* extra bytes per point (a model each) beyond this: unsupported */
 /* A point costs at least ~0.007 bits (every model's most likely symbol at its probability
@@ -11495,25 +11493,12 @@ static void psimp__laz_model_init_as(psimp__laz_model *m, const psimp__laz_model
     m->total = src->total; m->cycle = src->cycle; m->until = src->until;
     m->fsym = src->fsym; m->fast = src->fast; m->f0 = src->f0; m->f1 = src->f1;
 }
-/* The symbol in [sym, n) whose distribution range holds dv: out of line for the two-lane steps. */
-PSIMP__LAZ_COLD uint32_t psimp__laz_search(const uint16_t *dc, uint32_t sym, uint32_t n, uint32_t dv)
-{
-    while (n > sym + 1) {
-        uint32_t k = (sym + n) >> 1;
-        if (dc[2 * k] > dv) n = k;
-        else sym = k;
-    }
-    return sym;
-}
-/* two: the step of a two-lane decode (psimp__laz_pair), where the other lane hides the chain's
- * latency but a mispredicted branch flushes both lanes' work: no likely-symbol guess, and the
- * symbol is chosen by masks. */
-PSIMP__LAZ_INLINE uint32_t psimp__laz_sym_x(psimp__laz_ac *a, psimp__laz_model *m, int two)
+PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m)
 {
     uint32_t n, sym, x, y = a->length;
     const uint16_t *dc = m->dc;
     a->length >>= PSIMP__LAZ_DM_SHIFT;
-    if (!two && m->fast) {
+    if (m->fast) {
         /* the likely symbol's interval from the length alone: when the value falls inside it, the
          * next step waits on neither the division nor the slot (both only confirm the guess) */
         uint32_t xl = m->f0 * a->length, xh = m->f1 != PSIMP__LAZ_END ? m->f1 * a->length : y;
@@ -11527,28 +11512,18 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_sym_x(psimp__laz_ac *a, psimp__laz_model *
          * 2^15 + 2^6, so t is at most tsize (tshift is at least 6): no clamp on this path */
         uint32_t dv = a->value / a->length;
         const psimp__laz_slot *e = &m->slot[dv >> m->tshift];
-        if (two && !(e->lo & PSIMP__LAZ_SEARCH)) {
-            uint32_t up = dv >= e->d1, mk = 0u - up, d0 = e->d0, d1 = e->d1, d2 = e->d2, yd, ye;
-            sym = e->lo + up;
-            x = (d0 ^ ((d0 ^ d1) & mk)) * a->length;
-            yd = d1 ^ ((d1 ^ d2) & mk);
-            ye = 0u - (uint32_t)(yd == PSIMP__LAZ_END);
-            y = ((yd * a->length) & ~ye) | (y & ye);
-        } else if (!(e->lo & PSIMP__LAZ_SEARCH)) { /* the symbol is lo or lo + 1: one comparison */
+        if (!(e->lo & PSIMP__LAZ_SEARCH)) { /* the symbol is lo or lo + 1: one comparison */
             uint32_t up = dv >= e->d1, yd = up ? e->d2 : e->d1;
             sym = e->lo + up;
             x = (up ? e->d1 : e->d0) * a->length;
             y = yd != PSIMP__LAZ_END ? yd * a->length : y;
         } else {
-            if (two) sym = psimp__laz_search(dc, e->lo & (PSIMP__LAZ_SEARCH - 1u), e->d0 + 1u, dv);
-            else {
-                sym = e->lo & (PSIMP__LAZ_SEARCH - 1u);
-                n = e->d0 + 1u;
-                while (n > sym + 1) {
-                    uint32_t k = (sym + n) >> 1;
-                    if (dc[2 * k] > dv) n = k;
-                    else sym = k;
-                }
+            sym = e->lo & (PSIMP__LAZ_SEARCH - 1u);
+            n = e->d0 + 1u;
+            while (n > sym + 1) {
+                uint32_t k = (sym + n) >> 1;
+                if (dc[2 * k] > dv) n = k;
+                else sym = k;
             }
             x = dc[2 * sym] * a->length;
             if (sym != m->n - 1) y = dc[2 * sym + 2] * a->length;
@@ -11562,7 +11537,6 @@ found:
     if (--m->until == 0) psimp__laz_model_update(m);
     return sym;
 }
-PSIMP__LAZ_INLINE uint32_t psimp__laz_sym(psimp__laz_ac *a, psimp__laz_model *m) { return psimp__laz_sym_x(a, m, 0); }
 /* At most 19 raw bits. */
 PSIMP__LAZ_INLINE uint32_t psimp__laz_raw19(psimp__laz_ac *a, unsigned bits)
 {
@@ -11644,16 +11618,16 @@ static void psimp__laz_ic_init(psimp__laz_ic *ic)
     ic->k = 0;
 }
 /* pred + the decoded correction, folded into the range of `bits` bits (mod 2^32 for 32). */
-PSIMP__LAZ_INLINE uint32_t psimp__laz_ic_fin(psimp__laz_ac *a, psimp__laz_ic *ic, uint32_t pred, uint32_t k, int two)
+PSIMP__LAZ_INLINE uint32_t psimp__laz_ic_dec(psimp__laz_ac *a, psimp__laz_ic *ic, uint32_t pred, uint32_t ctx)
 {
-    uint32_t c, real;
+    uint32_t k = psimp__laz_sym(a, &ic->mb[ctx]), c, real;
     ic->k = k;
     if (!k) c = psimp__laz_bit_dec(a, &ic->c0);
     else if (k < 32) {
-        if (k <= PSIMP__LAZ_IC_HIGH) c = psimp__laz_sym_x(a, &ic->corr[k - 1], two);
+        if (k <= PSIMP__LAZ_IC_HIGH) c = psimp__laz_sym(a, &ic->corr[k - 1]);
         else {
             uint32_t k1 = k - PSIMP__LAZ_IC_HIGH;
-            c = psimp__laz_sym_x(a, &ic->corr[k - 1], two);
+            c = psimp__laz_sym(a, &ic->corr[k - 1]);
             c = (c << k1) | psimp__laz_raw(a, k1);
         }
         /* c in [0, 2^k) stands for [-(2^k - 1), -2^(k-1)] and [2^(k-1) + 1, 2^k] */
@@ -11665,18 +11639,6 @@ PSIMP__LAZ_INLINE uint32_t psimp__laz_ic_fin(psimp__laz_ac *a, psimp__laz_ic *ic
         else if (real >= ic->range) real -= ic->range;
     }
     return real;
-}
-PSIMP__LAZ_INLINE uint32_t psimp__laz_ic_dec(psimp__laz_ac *a, psimp__laz_ic *ic, uint32_t pred, uint32_t ctx)
-{
-    return psimp__laz_ic_fin(a, ic, pred, psimp__laz_sym(a, &ic->mb[ctx]), 0);
-}
-/* Two integers of two streams (two lanes: see psimp__laz_pair), their steps side by side. */
-PSIMP__LAZ_INLINE void psimp__laz_ic_dec2(psimp__laz_ac *a, psimp__laz_ac *b, psimp__laz_ic *ia, psimp__laz_ic *ib, uint32_t pa, uint32_t pb,
-                                          uint32_t ca, uint32_t cb, uint32_t *ra, uint32_t *rb)
-{
-    uint32_t ka = psimp__laz_sym_x(a, &ia->mb[ca], 1), kb = psimp__laz_sym_x(b, &ib->mb[cb], 1);
-    *ra = psimp__laz_ic_fin(a, ia, pa, ka, 1);
-    *rb = psimp__laz_ic_fin(b, ib, pb, kb, 1);
 }
 
 static unsigned psimp__laz_le16(const unsigned char *p) { return (unsigned)p[0] | ((unsigned)p[1] << 8); }
@@ -11781,7 +11743,6 @@ typedef struct psimp__laz {
     unsigned nlay, lbase[PSIMP__LAZ_MAX_ITEMS];
     psimp__laz_ac *lay;
     unsigned char *lon;
-    struct psimp__laz *two; /* formats 0-5: the second lane (psimp__laz_pair), made when first needed */
 } psimp__laz;
 
 static psimp_result psimp__laz_p10_alloc(void *ctx, psimp__laz_p10 *s)
@@ -11894,64 +11855,6 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_p10_read(void *ctx, psimp__laz_ac *a, 
     return PSIMP_OK;
 }
 
-/* point10 of two chunks at once (see psimp__laz_pair): each lane's step next to the other's, so
- * that their chains overlap. A lazy model that cannot be allocated sets the lane's bit (1: a, 2:
- * b) in *oom and the fresh model stands in until the point ends, which then fails for memory. */
-PSIMP__LAZ_INLINE psimp__laz_model *psimp__laz_p10_lazy2(void *ctx, psimp__laz_p10 *s, int which, unsigned v, unsigned bit, unsigned *oom)
-{
-    psimp__laz_model *m = psimp__laz_p10_lazy(ctx, s, which, v);
-    if (!m) { *oom |= bit; m = &s->fresh; }
-    return m;
-}
-PSIMP__LAZ_COLD void psimp__laz_p10_rest(void *ctx, psimp__laz_ac *a, psimp__laz_p10 *s, uint32_t cv, unsigned bit, unsigned *oom)
-{
-    unsigned char *l = s->last;
-    if (cv & 8) l[15] = (unsigned char)psimp__laz_sym(a, psimp__laz_p10_lazy2(ctx, s, 1, l[15], bit, oom));
-    if (cv & 4) l[16] = (unsigned char)(psimp__laz_sym(a, &s->scan[(l[14] >> 6) & 1u]) + l[16]);
-    if (cv & 2) l[17] = (unsigned char)psimp__laz_sym(a, psimp__laz_p10_lazy2(ctx, s, 2, l[17], bit, oom));
-    if (cv & 1) psimp__laz_put16(l + 18, (uint16_t)psimp__laz_ic_dec(a, &s->ic_psid, psimp__laz_le16(l + 18), 0));
-}
-PSIMP__LAZ_INLINE void psimp__laz_p10_read2(void *ctx, psimp__laz_ac *a, psimp__laz_ac *b, psimp__laz_p10 *s, psimp__laz_p10 *t,
-                                            unsigned char *ia, unsigned char *ib, unsigned *oom)
-{
-    unsigned char *l = s->last, *u = t->last;
-    uint32_t cva = psimp__laz_sym_x(a, &s->changed, 1), cvb = psimp__laz_sym_x(b, &t->changed, 1), da, db, ka, kb;
-    unsigned ma, mb, lva, lvb, onea, oneb;
-    if (cva & 32) l[14] = (unsigned char)psimp__laz_sym(a, psimp__laz_p10_lazy2(ctx, s, 0, l[14], 1, oom));
-    if (cvb & 32) u[14] = (unsigned char)psimp__laz_sym(b, psimp__laz_p10_lazy2(ctx, t, 0, u[14], 2, oom));
-    ma = psimp__laz_rmap[(l[14] >> 3) & 7u][l[14] & 7u]; lva = psimp__laz_rlevel[(l[14] >> 3) & 7u][l[14] & 7u];
-    mb = psimp__laz_rmap[(u[14] >> 3) & 7u][u[14] & 7u]; lvb = psimp__laz_rlevel[(u[14] >> 3) & 7u][u[14] & 7u];
-    onea = ((l[14] >> 3) & 7u) == 1; oneb = ((u[14] >> 3) & 7u) == 1;
-    if ((cva & cvb) & 16) {
-        psimp__laz_ic_dec2(a, b, &s->ic_int, &t->ic_int, s->lint[ma], t->lint[mb], ma < 3 ? ma : 3, mb < 3 ? mb : 3, &da, &db);
-        s->lint[ma] = (uint16_t)da; t->lint[mb] = (uint16_t)db;
-    } else if (cva & 16) s->lint[ma] = (uint16_t)psimp__laz_ic_dec(a, &s->ic_int, s->lint[ma], ma < 3 ? ma : 3);
-    else if (cvb & 16) t->lint[mb] = (uint16_t)psimp__laz_ic_dec(b, &t->ic_int, t->lint[mb], mb < 3 ? mb : 3);
-    psimp__laz_put16(l + 12, s->lint[ma]);
-    psimp__laz_put16(u + 12, t->lint[mb]);
-    if (cva & 15) psimp__laz_p10_rest(ctx, a, s, cva, 1, oom);
-    if (cvb & 15) psimp__laz_p10_rest(ctx, b, t, cvb, 2, oom);
-    psimp__laz_ic_dec2(a, b, &s->ic_dx, &t->ic_dx, (uint32_t)s->mx[ma].v[2], (uint32_t)t->mx[mb].v[2], onea, oneb, &da, &db);
-    psimp__laz_put32(l, psimp__io_le32(l) + da);
-    psimp__laz_put32(u, psimp__io_le32(u) + db);
-    psimp__laz_med5_add(&s->mx[ma], psimp__laz_i32(da));
-    psimp__laz_med5_add(&t->mx[mb], psimp__laz_i32(db));
-    ka = s->ic_dx.k; kb = t->ic_dx.k;
-    psimp__laz_ic_dec2(a, b, &s->ic_dy, &t->ic_dy, (uint32_t)s->my[ma].v[2], (uint32_t)t->my[mb].v[2], onea + (ka < 20 ? ka & ~1u : 20),
-                       oneb + (kb < 20 ? kb & ~1u : 20), &da, &db);
-    psimp__laz_put32(l + 4, psimp__io_le32(l + 4) + da);
-    psimp__laz_put32(u + 4, psimp__io_le32(u + 4) + db);
-    psimp__laz_med5_add(&s->my[ma], psimp__laz_i32(da));
-    psimp__laz_med5_add(&t->my[mb], psimp__laz_i32(db));
-    ka = (s->ic_dx.k + s->ic_dy.k) / 2; kb = (t->ic_dx.k + t->ic_dy.k) / 2;
-    psimp__laz_ic_dec2(a, b, &s->ic_z, &t->ic_z, s->lh[lva], t->lh[lvb], onea + (ka < 18 ? ka & ~1u : 18), oneb + (kb < 18 ? kb & ~1u : 18),
-                       &s->lh[lva], &t->lh[lvb]);
-    psimp__laz_put32(l + 8, s->lh[lva]);
-    psimp__laz_put32(u + 8, t->lh[lvb]);
-    memcpy(ia, l, 20);
-    memcpy(ib, u, 20);
-}
-
 /* Item gpstime11 version 2: four interleaved time sequences, each with its last difference;
  * a difference is coded as a multiple of the last one plus a correction. */
 static void psimp__laz_gps_init(psimp__laz_gps *s, const unsigned char *item)
@@ -11994,10 +11897,7 @@ PSIMP__LAZ_INLINE void psimp__laz_gps_mul(psimp__laz_ac *a, psimp__laz_gps *s, u
     if (extreme && ++s->mec[L] > 3) { s->ld[L] = d; s->mec[L] = 0; }
     s->lt[L] += (uint64_t)(int64_t)d;
 }
-#define PSIMP__LAZ_NOSYM 0xFFFFFFFFu
-/* mul0: the first symbol when already decoded from `multi` (the last difference not 0), else
- * PSIMP__LAZ_NOSYM. */
-PSIMP__LAZ_INLINE void psimp__laz_gps_go(psimp__laz_ac *a, psimp__laz_gps *s, unsigned char *item, uint32_t mul0)
+PSIMP__LAZ_INLINE void psimp__laz_gps_read(psimp__laz_ac *a, psimp__laz_gps *s, unsigned char *item)
 {
     int guard;
     for (guard = 0;; ++guard) {
@@ -12013,8 +11913,7 @@ PSIMP__LAZ_INLINE void psimp__laz_gps_go(psimp__laz_ac *a, psimp__laz_gps *s, un
             } else if (mul == 2) psimp__laz_gps_full(a, s);
             else if (mul > 2) { s->last = (L + mul - 2) & 3u; continue; }
         } else {
-            mul = mul0 != PSIMP__LAZ_NOSYM ? mul0 : psimp__laz_sym(a, &s->multi);
-            mul0 = PSIMP__LAZ_NOSYM;
+            mul = psimp__laz_sym(a, &s->multi);
             if (mul == 1) {
                 s->lt[L] += (uint64_t)(int64_t)psimp__laz_i32(psimp__laz_ic_dec(a, &s->ic, (uint32_t)s->ld[L], 1));
                 s->mec[L] = 0;
@@ -12025,37 +11924,6 @@ PSIMP__LAZ_INLINE void psimp__laz_gps_go(psimp__laz_ac *a, psimp__laz_gps *s, un
         break;
     }
     psimp__laz_put64(item, s->lt[s->last]);
-}
-PSIMP__LAZ_INLINE void psimp__laz_gps_read(psimp__laz_ac *a, psimp__laz_gps *s, unsigned char *item)
-{
-    psimp__laz_gps_go(a, s, item, PSIMP__LAZ_NOSYM);
-}
-/* The uncommon cases of psimp__laz_gps_read2, out of its loop: its code stays small. */
-PSIMP__LAZ_COLD void psimp__laz_gps_cold(psimp__laz_ac *a, psimp__laz_gps *s, unsigned char *item, uint32_t mul0)
-{
-    psimp__laz_gps_go(a, s, item, mul0);
-}
-/* gpstime11 of two chunks at once (see psimp__laz_p10_read2). */
-PSIMP__LAZ_INLINE void psimp__laz_gps_read2(psimp__laz_ac *a, psimp__laz_ac *b, psimp__laz_gps *s, psimp__laz_gps *t, unsigned char *ia,
-                                            unsigned char *ib)
-{
-    unsigned La = s->last, Lb = t->last;
-    if (s->ld[La] && t->ld[Lb]) {
-        uint32_t ma = psimp__laz_sym_x(a, &s->multi, 1), mb = psimp__laz_sym_x(b, &t->multi, 1), da, db;
-        if (ma == 1 && mb == 1) {
-            psimp__laz_ic_dec2(a, b, &s->ic, &t->ic, (uint32_t)s->ld[La], (uint32_t)t->ld[Lb], 1, 1, &da, &db);
-            s->lt[La] += (uint64_t)(int64_t)psimp__laz_i32(da); s->mec[La] = 0;
-            t->lt[Lb] += (uint64_t)(int64_t)psimp__laz_i32(db); t->mec[Lb] = 0;
-            psimp__laz_put64(ia, s->lt[La]);
-            psimp__laz_put64(ib, t->lt[Lb]);
-            return;
-        }
-        psimp__laz_gps_cold(a, s, ia, ma);
-        psimp__laz_gps_cold(b, t, ib, mb);
-    } else {
-        psimp__laz_gps_cold(a, s, ia, PSIMP__LAZ_NOSYM);
-        psimp__laz_gps_cold(b, t, ib, PSIMP__LAZ_NOSYM);
-    }
 }
 
 /* Item rgb12 version 2: which bytes changed, then each changed byte from the last one (green
@@ -12071,9 +11939,9 @@ static void psimp__laz_rgb_init(psimp__laz_rgb *s, const unsigned char *item)
 static unsigned psimp__laz_fold(int v) { return (unsigned)v & 255u; } /* v mod 256 (v is never below -256) */
 static int psimp__laz_clamp(int v) { return v <= 0 ? 0 : v >= 255 ? 255 : v; }
 /* The colour of item from the last one l (updated), with the models used and d[6]. */
-PSIMP__LAZ_INLINE void psimp__laz_rgb_from(psimp__laz_ac *a, unsigned sym, psimp__laz_model *d, unsigned *l, unsigned char *item)
+PSIMP__LAZ_INLINE void psimp__laz_rgb_dec(psimp__laz_ac *a, psimp__laz_model *used, psimp__laz_model *d, unsigned *l, unsigned char *item)
 {
-    unsigned c[3];
+    unsigned sym = psimp__laz_sym(a, used), c[3];
     int diff;
     c[0] = (sym & 1u) ? psimp__laz_fold((int)psimp__laz_sym(a, &d[0]) + (int)(l[0] & 255u)) : (l[0] & 255u);
     c[0] |= (sym & 2u) ? psimp__laz_fold((int)psimp__laz_sym(a, &d[1]) + (int)(l[0] >> 8)) << 8 : (l[0] & 0xFF00u);
@@ -12097,63 +11965,9 @@ PSIMP__LAZ_INLINE void psimp__laz_rgb_from(psimp__laz_ac *a, unsigned sym, psimp
     }
     for (diff = 0; diff < 3; ++diff) { l[diff] = c[diff]; psimp__laz_put16(item + 2 * diff, c[diff]); }
 }
-PSIMP__LAZ_INLINE void psimp__laz_rgb_dec(psimp__laz_ac *a, psimp__laz_model *used, psimp__laz_model *d, unsigned *l, unsigned char *item)
-{
-    psimp__laz_rgb_from(a, psimp__laz_sym(a, used), d, l, item);
-}
 PSIMP__LAZ_INLINE void psimp__laz_rgb_read(psimp__laz_ac *a, psimp__laz_rgb *s, unsigned char *item)
 {
     psimp__laz_rgb_dec(a, &s->used, s->d, s->last, item);
-}
-/* One byte of a colour in a two-lane decode: from its model when `on`, else `keep`. */
-PSIMP__LAZ_INLINE unsigned psimp__laz_rgb_b(psimp__laz_ac *a, unsigned on, psimp__laz_model *m, int pred, unsigned keep)
-{
-    return on ? psimp__laz_fold((int)psimp__laz_sym_x(a, m, 1) + pred) : keep;
-}
-/* rgb12 of two chunks at once (see psimp__laz_p10_read2): psimp__laz_rgb_from's bytes in turn. */
-PSIMP__LAZ_INLINE void psimp__laz_rgb_read2(psimp__laz_ac *a, psimp__laz_ac *b, psimp__laz_rgb *s, psimp__laz_rgb *t, unsigned char *ia,
-                                            unsigned char *ib)
-{
-    unsigned sa = psimp__laz_sym_x(a, &s->used, 1), sb = psimp__laz_sym_x(b, &t->used, 1), ca[3], cb[3], *la = s->last, *lb = t->last;
-    int i, da = 0, db = 0;
-    ca[0] = psimp__laz_rgb_b(a, sa & 1u, &s->d[0], (int)(la[0] & 255u), la[0] & 255u);
-    cb[0] = psimp__laz_rgb_b(b, sb & 1u, &t->d[0], (int)(lb[0] & 255u), lb[0] & 255u);
-    ca[0] |= psimp__laz_rgb_b(a, sa & 2u, &s->d[1], (int)(la[0] >> 8), la[0] >> 8) << 8;
-    cb[0] |= psimp__laz_rgb_b(b, sb & 2u, &t->d[1], (int)(lb[0] >> 8), lb[0] >> 8) << 8;
-    if (sa & 64u) {
-        da = (int)(ca[0] & 255u) - (int)(la[0] & 255u);
-        ca[1] = psimp__laz_rgb_b(a, sa & 4u, &s->d[2], psimp__laz_clamp(da + (int)(la[1] & 255u)), la[1] & 255u);
-    }
-    if (sb & 64u) {
-        db = (int)(cb[0] & 255u) - (int)(lb[0] & 255u);
-        cb[1] = psimp__laz_rgb_b(b, sb & 4u, &t->d[2], psimp__laz_clamp(db + (int)(lb[1] & 255u)), lb[1] & 255u);
-    }
-    if (sa & 64u)
-        ca[2] = psimp__laz_rgb_b(a, sa & 16u, &s->d[4], psimp__laz_clamp((da + ((int)(ca[1] & 255u) - (int)(la[1] & 255u))) / 2 + (int)(la[2] & 255u)),
-                                 la[2] & 255u);
-    if (sb & 64u)
-        cb[2] = psimp__laz_rgb_b(b, sb & 16u, &t->d[4], psimp__laz_clamp((db + ((int)(cb[1] & 255u) - (int)(lb[1] & 255u))) / 2 + (int)(lb[2] & 255u)),
-                                 lb[2] & 255u);
-    if (sa & 64u) {
-        da = (int)(ca[0] >> 8) - (int)(la[0] >> 8);
-        ca[1] |= (sa & 8u) ? psimp__laz_rgb_b(a, 1, &s->d[3], psimp__laz_clamp(da + (int)(la[1] >> 8)), 0) << 8 : (la[1] & 0xFF00u);
-    }
-    if (sb & 64u) {
-        db = (int)(cb[0] >> 8) - (int)(lb[0] >> 8);
-        cb[1] |= (sb & 8u) ? psimp__laz_rgb_b(b, 1, &t->d[3], psimp__laz_clamp(db + (int)(lb[1] >> 8)), 0) << 8 : (lb[1] & 0xFF00u);
-    }
-    if (sa & 64u)
-        ca[2] |= (sa & 32u) ? psimp__laz_rgb_b(a, 1, &s->d[5], psimp__laz_clamp((da + ((int)(ca[1] >> 8) - (int)(la[1] >> 8))) / 2 + (int)(la[2] >> 8)), 0) << 8
-                            : (la[2] & 0xFF00u);
-    else ca[1] = ca[2] = ca[0];
-    if (sb & 64u)
-        cb[2] |= (sb & 32u) ? psimp__laz_rgb_b(b, 1, &t->d[5], psimp__laz_clamp((db + ((int)(cb[1] >> 8) - (int)(lb[1] >> 8))) / 2 + (int)(lb[2] >> 8)), 0) << 8
-                            : (lb[2] & 0xFF00u);
-    else cb[1] = cb[2] = cb[0];
-    for (i = 0; i < 3; ++i) {
-        la[i] = ca[i]; psimp__laz_put16(ia + 2 * i, ca[i]);
-        lb[i] = cb[i]; psimp__laz_put16(ib + 2 * i, cb[i]);
-    }
 }
 
 /* Item byte version 2 (extra bytes): each byte the last one plus a symbol of its own model. */
@@ -12171,17 +11985,6 @@ PSIMP__LAZ_INLINE void psimp__laz_byte_read(psimp__laz_ac *a, psimp__laz_byte *s
     unsigned i;
     for (i = 0; i < s->n; ++i) s->last[i] = (unsigned char)(s->last[i] + psimp__laz_sym(a, &s->m[i]));
     memcpy(item, s->last, s->n);
-}
-PSIMP__LAZ_INLINE void psimp__laz_byte_read2(psimp__laz_ac *a, psimp__laz_ac *b, psimp__laz_byte *s, psimp__laz_byte *t, unsigned char *ia,
-                                             unsigned char *ib)
-{
-    unsigned i;
-    for (i = 0; i < s->n; ++i) {
-        s->last[i] = (unsigned char)(s->last[i] + psimp__laz_sym(a, &s->m[i]));
-        t->last[i] = (unsigned char)(t->last[i] + psimp__laz_sym(b, &t->m[i]));
-    }
-    memcpy(ia, s->last, s->n);
-    memcpy(ib, t->last, t->n);
 }
 
 /* Item wavepacket13 version 1 (point formats 4, 5): descriptor index, offset, size, return
@@ -12223,11 +12026,6 @@ static void psimp__laz_wp_read(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char
     psimp__laz_ac ac = *a; /* in a local while it decodes, as in psimp__laz_next */
     psimp__laz_wp_dec(&ac, s, s->last, item);
     *a = ac;
-}
-
-PSIMP__LAZ_COLD void psimp__laz_wp_cold(psimp__laz_ac *a, psimp__laz_wp *s, unsigned char *item)
-{
-    psimp__laz_wp_dec(a, s, s->last, item);
 }
 
 /* Allocates a zeroed block for an item's state. */
@@ -12789,13 +12587,11 @@ static void psimp__laz_free(psimp__laz *z)
     }
     if (z->lay) psimp__free(ctx, z->lay, z->nlay * sizeof(psimp__laz_ac));
     if (z->lon) psimp__free(ctx, z->lon, z->nlay);
-    if (z->two) { psimp__laz_free(z->two); psimp__free(ctx, z->two, sizeof(*z->two)); z->two = NULL; }
     z->p10 = NULL; z->gps = NULL; z->rgb = NULL; z->byt = NULL; z->wp = NULL;
     z->p14 = NULL; z->rgb14 = NULL; z->byt14 = NULL; z->wp14 = NULL; z->lay = NULL; z->lon = NULL;
 }
 
 
-static psimp_result psimp__laz_items(psimp__laz *z);
 /* Parses the laszip VLR (payload v of len bytes at file offset voff) and builds the item decoders. */
 static psimp_result psimp__laz_setup(psimp__laz *z, const unsigned char *v, size_t len, size_t voff, unsigned fmt,
                                      unsigned reclen, psimp_diag *diag)
@@ -12867,12 +12663,6 @@ static psimp_result psimp__laz_setup(psimp__laz *z, const unsigned char *v, size
         z->lon = PSIMP__CAST(unsigned char *, psimp__laz_state(z->ctx, z->nlay));
         if (!z->lay || !z->lon) return PSIMP_ERR_OUT_OF_MEMORY;
     }
-    return psimp__laz_items(z);
-}
-/* The items' decoders of z (type and size set). */
-static psimp_result psimp__laz_items(psimp__laz *z)
-{
-    unsigned i;
     for (i = 0; i < z->nitems; ++i) {
         psimp_result r = PSIMP_OK;
         void *ctx = z->ctx;
@@ -12975,126 +12765,6 @@ static psimp_result psimp__laz_next(psimp__laz *z, unsigned char *rec)
     }
     z->ac = ac;
     return PSIMP_OK;
-}
-
-typedef psimp_result (*psimp__laz_visit_fn)(void *user, const unsigned char *rec);
-/* A chunk of formats 0-5: its bytes, its file offset and index, its points and whether the
- * encoder flushed its coder at its end (so that its bytes must all be read). */
-typedef struct psimp__laz_ck { const unsigned char *p; size_t bytes, at, i, n; int full; } psimp__laz_ck;
-/* The end of chunk c decoded with z's coder; j: the point that found the stream bad, if it is. */
-static psimp_result psimp__laz_chunk_end(const psimp__laz *z, const psimp__laz_ck *c, size_t j, psimp_diag *diag)
-{
-    size_t used = (size_t)(z->ac.p - c->p);
-    if (z->ac.bad)
-        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, c->at + used, "LAZ byte %z: chunk %z (byte %z) is corrupt or ends early, at its point %z of %z",
-                              c->at + used, c->i, c->at, j, c->n);
-    if (used != c->bytes && c->full)
-        return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, c->at + used,
-                              "LAZ byte %z: chunk %z (byte %z) decoded from %z of its %z bytes (corrupt data or chunk table)", c->at + used, c->i,
-                              c->at, used, c->bytes);
-    return PSIMP_OK;
-}
-/* Points j to n - 1 of chunk c with z (started), each visited from rec, then the chunk's end. */
-static psimp_result psimp__laz_chunk_rest(psimp__laz *z, const psimp__laz_ck *c, size_t j, unsigned char *rec, psimp__laz_visit_fn visit,
-                                          void *user, psimp_diag *diag)
-{
-    psimp_result r;
-    for (; j < c->n; ++j) {
-        if ((r = psimp__laz_next(z, rec)) != PSIMP_OK) return r;
-        if (z->ac.bad) break;
-        if ((r = visit(user, rec)) != PSIMP_OK) return r;
-    }
-    return psimp__laz_chunk_end(z, c, j, diag);
-}
-
-/* Two lanes. A chunk's decode is one chain of dependent coder steps, so two chunks decode
- * together, z's next to y's (the second lane), item by item and step by step, and the core
- * overlaps the two chains. Up to nb points of each into ra and rb (one record after the other);
- * stops after the first point at which either stream goes bad or lacks memory. *got: z's points
- * to visit; *stop: 1 when z's stream went bad at the point after them, 2 when y's went bad at the
- * last of them (y's chunk is then decoded again alone). OUT_OF_MEMORY: either lane lacked it. */
-static psimp_result psimp__laz_pair_block(psimp__laz *z, psimp__laz *y, unsigned char *ra, unsigned char *rb, size_t nb, size_t reclen,
-                                          size_t *got, int *stop)
-{
-    /* both coders in locals over the block (see psimp__laz14_block) */
-    psimp__laz_ac a = z->ac, b = y->ac;
-    size_t q;
-    unsigned i, oom = 0;
-    for (q = 0; q < nb; ++q, ra += reclen, rb += reclen) {
-        for (i = 0; i < z->nitems; ++i) {
-            unsigned o = z->off[i];
-            switch (z->type[i]) {
-            case PSIMP__LAZ_POINT10: psimp__laz_p10_read2(z->ctx, &a, &b, z->p10, y->p10, ra + o, rb + o, &oom); break;
-            case PSIMP__LAZ_GPSTIME11: psimp__laz_gps_read2(&a, &b, z->gps, y->gps, ra + o, rb + o); break;
-            case PSIMP__LAZ_RGB12: psimp__laz_rgb_read2(&a, &b, z->rgb, y->rgb, ra + o, rb + o); break;
-            case PSIMP__LAZ_BYTE: psimp__laz_byte_read2(&a, &b, z->byt, y->byt, ra + o, rb + o); break;
-            default:
-                psimp__laz_wp_cold(&a, z->wp, ra + o);
-                psimp__laz_wp_cold(&b, y->wp, rb + o);
-                break;
-            }
-        }
-        if ((a.bad | b.bad) || oom) break;
-    }
-    z->ac = a; y->ac = b;
-    *got = q; *stop = 0;
-    if (q == nb) return PSIMP_OK;
-    if (oom) return PSIMP_ERR_OUT_OF_MEMORY;
-    if (a.bad) *stop = 1;
-    else { *stop = 2; *got = q + 1; }
-    return PSIMP_OK;
-}
-/* Room for n records of `reclen` bytes in *buf (of *cap records), grown as the points decode: a
- * lying point count allocates nothing ahead. */
-static int psimp__laz_room(void *ctx, unsigned char **buf, size_t *cap, size_t n, size_t reclen)
-{
-    size_t nc = *cap ? *cap : PSIMP__LAZ_BLOCK;
-    unsigned char *nb;
-    if (n <= *cap) return 1;
-    while (nc < n) nc = nc > SIZE_MAX / 2 ? n : 2 * nc;
-    if (nc > SIZE_MAX / reclen || !(nb = PSIMP__CAST(unsigned char *, psimp__alloc(ctx, nc * reclen)))) return 0;
-    if (*cap) { memcpy(nb, *buf, *cap * reclen); psimp__free(ctx, *buf, *cap * reclen); }
-    *buf = nb; *cap = nc;
-    return 1;
-}
-/* Chunk ca whole, and the first points of cb (the chunk after it) beside it in the second lane
- * (z->two): as many as ca has, into *lb (grown; *lcap records), the first record raw. ca's points
- * are visited and its errors reported exactly as alone (cb's come later, in file order). *bok: cb's
- * points up to min(ca->n, cb->n) decoded cleanly, else cb must be decoded again alone. blk: room for
- * PSIMP__LAZ_BLOCK records. */
-static psimp_result psimp__laz_pair(psimp__laz *z, const psimp__laz_ck *ca, const psimp__laz_ck *cb, size_t reclen, unsigned char *rec,
-                                    unsigned char *blk, unsigned char **lb, size_t *lcap, int *bok, psimp__laz_visit_fn visit, void *user,
-                                    psimp_diag *diag)
-{
-    psimp__laz *y = z->two;
-    size_t m = ca->n < cb->n ? ca->n : cb->n, j = 1, got, q;
-    int stop = 0;
-    psimp_result r;
-    *bok = 0;
-    psimp__laz_chunk_init(z, rec);
-    if ((r = visit(user, rec)) != PSIMP_OK) return r;
-    psimp__laz_ac_init(&z->ac, ca->p + reclen, ca->p + ca->bytes);
-    if (!psimp__laz_room(z->ctx, lb, lcap, m < PSIMP__LAZ_BLOCK ? m : PSIMP__LAZ_BLOCK, reclen)) return PSIMP_ERR_OUT_OF_MEMORY;
-    {
-        memcpy(*lb, cb->p, reclen);
-        psimp__laz_chunk_init(y, cb->p);
-        psimp__laz_ac_init(&y->ac, cb->p + reclen, cb->p + cb->bytes);
-        while (j < m) {
-            size_t nb = m - j < PSIMP__LAZ_BLOCK ? m - j : PSIMP__LAZ_BLOCK;
-            if (!psimp__laz_room(z->ctx, lb, lcap, j + nb, reclen)) return PSIMP_ERR_OUT_OF_MEMORY;
-            r = psimp__laz_pair_block(z, y, blk, *lb + j * reclen, nb, reclen, &got, &stop);
-            for (q = 0; q < got; ++q) {
-                psimp_result rv = visit(user, blk + q * reclen);
-                if (rv) return rv;
-            }
-            j += got;
-            if (r) return r;
-            if (stop == 1) return psimp__laz_chunk_end(z, ca, j, diag);
-            if (stop) break;
-        }
-        *bok = !stop;
-    }
-    return psimp__laz_chunk_rest(z, ca, j, rec, visit, user, diag);
 }
 
 static psimp_result psimp__laz14_start(psimp__laz *z, const unsigned char *rec);
@@ -13230,43 +12900,7 @@ static int psimp__io_seek(psimp__io_src *s, size_t off)
     return 0;
 }
 
-/* Whether chunk ca (its checks passed, its bytes in s) decodes beside the next one, chunk cb (set
- * here, `left` points of the header's count after ca's): cb passes the checks it would meet alone,
- * its bytes are in s's window already or fit it without growing it (so that a failing read or
- * allocation is met where it would be alone; ca->p follows the window). Then makes the second
- * lane if there is none: -1 when memory lacks for it (an error, as for any allocation). */
-static int psimp__laz_pairable(psimp__io_src *s, const psimp__io_las_info *li, psimp__laz *z, psimp__laz_ck *ca, psimp__laz_ck *cb,
-                               size_t table, int variable, size_t nch, const uint64_t *sizes, const uint64_t *pts, size_t left)
-{
-    size_t k = ca->i + 1, need;
-    cb->i = k;
-    cb->at = ca->at + ca->bytes;
-    cb->n = variable ? (pts[k] < (uint64_t)left ? (size_t)pts[k] : left) : (z->chunk_size < left ? z->chunk_size : left);
-    if (sizes[k] < li->reclen || sizes[k] > (uint64_t)(table - cb->at) || (variable && pts[k] == 0)) return 0;
-    cb->bytes = (size_t)sizes[k];
-    if (cb->n / PSIMP__LAZ_MAX_PTS_PER_BYTE > cb->bytes) return 0;
-    cb->full = variable ? cb->n == pts[k] : (cb->n == z->chunk_size || k + 1 == nch);
-    need = ca->bytes + cb->bytes; /* both below table - ca->at: no overflow */
-    if (s->len - s->pos < need) {
-#ifndef POLYSIMP_NO_STDIO
-        if (!s->f || need > s->cap || !psimp__io_fill(s, need)) return 0;
-#else
-        return 0;
-#endif
-    }
-    ca->p = s->p + s->pos; /* a read moves the window */
-    cb->p = ca->p + ca->bytes;
-    if (!z->two) {
-        psimp__laz *y = PSIMP__CAST(psimp__laz *, psimp__laz_state(z->ctx, sizeof(psimp__laz)));
-        unsigned i;
-        if (!y) return -1;
-        y->ctx = z->ctx; y->compressor = z->compressor; y->nitems = z->nitems; y->chunk_size = z->chunk_size;
-        for (i = 0; i < z->nitems; ++i) { y->type[i] = z->type[i]; y->size[i] = z->size[i]; y->version[i] = z->version[i]; y->off[i] = z->off[i]; }
-        if (psimp__laz_items(y) != PSIMP_OK) { psimp__laz_free(y); psimp__free(z->ctx, y, sizeof(*y)); return -1; }
-        z->two = y;
-    }
-    return 1;
-}
+typedef psimp_result (*psimp__laz_visit_fn)(void *user, const unsigned char *rec);
 
 /* Decodes every record of a LAZ file; s is at the point data (li->offset), z set up. */
 static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *li, psimp__laz *z, psimp__laz_visit_fn visit,
@@ -13275,8 +12909,7 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
     size_t total = s->total, data = li->offset, first = data + 8, table, nch, i, avail, at, done = 0, count;
     uint64_t t64;
     uint64_t *sizes = NULL, *pts = NULL;
-    unsigned char *rec = NULL, *blk = NULL, *lbuf = NULL;
-    size_t lcap = 0;
+    unsigned char *rec = NULL, *blk = NULL;
     psimp__laz_p14i *pi = NULL;
     int variable = z->chunk_size == 0xFFFFFFFFu, full;
     psimp_result r = PSIMP_OK;
@@ -13388,32 +13021,25 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
                 }
             }
         } else {
-            psimp__laz_ck ca, cb;
-            int bok = 0, pair;
-            ca.p = p; ca.bytes = bytes; ca.at = at; ca.i = i; ca.n = n; ca.full = full;
-            cb.i = 0;
-            pair = i + 1 < nch && done + n < count ? psimp__laz_pairable(s, li, z, &ca, &cb, table, variable, nch, sizes, pts, count - done - n) : 0;
-            if (pair > 0 && !blk && !(blk = PSIMP__CAST(unsigned char *, psimp__alloc_array(z->ctx, PSIMP__LAZ_BLOCK, li->reclen)))) pair = -1;
-            if (pair < 0) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-            if (pair) r = psimp__laz_pair(z, &ca, &cb, li->reclen, rec, blk, &lbuf, &lcap, &bok, visit, user, diag);
-            else {
-                psimp__laz_chunk_init(z, rec);
+            psimp__laz_chunk_init(z, rec);
+            if ((r = visit(user, rec)) != PSIMP_OK) goto done;
+            psimp__laz_ac_init(&z->ac, p + li->reclen, p + bytes);
+            for (j = 1; j < n; ++j) {
+                if ((r = psimp__laz_next(z, rec)) != PSIMP_OK) goto done;
+                if (z->ac.bad) break;
                 if ((r = visit(user, rec)) != PSIMP_OK) goto done;
-                psimp__laz_ac_init(&z->ac, p + li->reclen, p + bytes);
-                r = psimp__laz_chunk_rest(z, &ca, 1, rec, visit, user, diag);
             }
-            if (r) goto done;
-            if (bok) { /* cb's first points are decoded: visited now, in file order, then its rest alone */
-                size_t m = n < cb.n ? n : cb.n;
-                s->pos += bytes;
-                at += bytes;
-                done += n;
-                ++i;
-                for (j = 0; j < m; ++j)
-                    if ((r = visit(user, lbuf + j * li->reclen)) != PSIMP_OK) goto done;
-                if ((r = psimp__laz_chunk_rest(z->two, &cb, m, rec, visit, user, diag)) != PSIMP_OK) goto done;
-                bytes = cb.bytes;
-                n = cb.n;
+            if (z->ac.bad) {
+                size_t where = at + (size_t)(z->ac.p - p);
+                r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, where,
+                                   "LAZ byte %z: chunk %z (byte %z) is corrupt or ends early, at its point %z of %z", where, i, at, j, n);
+                goto done;
+            }
+            if (z->ac.p != p + bytes && full) {
+                r = psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + (size_t)(z->ac.p - p),
+                                   "LAZ byte %z: chunk %z (byte %z) decoded from %z of its %z bytes (corrupt data or chunk table)",
+                                   at + (size_t)(z->ac.p - p), i, at, (size_t)(z->ac.p - p), bytes);
+                goto done;
             }
         }
         s->pos += bytes;
@@ -13425,7 +13051,6 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
 done:
     psimp__free(z->ctx, rec, li->reclen);
     if (blk) psimp__free(z->ctx, blk, (size_t)PSIMP__LAZ_BLOCK * li->reclen);
-    if (lbuf) psimp__free(z->ctx, lbuf, lcap * li->reclen);
     if (pi) psimp__free(z->ctx, pi, PSIMP__LAZ_BLOCK * sizeof(psimp__laz_p14i));
     psimp__free(z->ctx, sizes, (nch ? nch : 1) * sizeof(uint64_t));
     if (pts) psimp__free(z->ctx, pts, (nch ? nch : 1) * sizeof(uint64_t));
