@@ -5529,6 +5529,42 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * be left out of the round (the local fallback needs every first decision to be optional). */
 
 
+/* Flags of a line in the run's per-line array (`hold`), carried onto the rebuilt partition's lines
+ * (psimp__simplify_rebuild) except HELD, which a round that reduces releases. */
+enum {
+    PSIMP__SIMPLIFY_HELD = 1,        /* held still: it is near spots a rebuild broke, until a round reduces */
+    PSIMP__SIMPLIFY_RIGHT_ANGLE = 2, /* a line of the input's right angles: it only translates, all run long */
+    PSIMP__SIMPLIFY_REDUCED = 4,     /* a line of the last reductions: the next local round descends near it */
+    PSIMP__SIMPLIFY_COLM_BROKE = 16  /* its near-collinear merge broke a rebuild: none is tried until it moves */
+};
+/* The locks a round's rebuild retries end with, per line (relock_l of psimp__simplify_reductions):
+ * the next call starts from them. */
+enum {
+    PSIMP__SIMPLIFY_RELOCK_ALL = 1,  /* no first decision joins the line */
+    PSIMP__SIMPLIFY_RELOCK_COLM = 2  /* no near-collinear merge joins it (others may) */
+};
+/* Byte marks over vertices or lines (locks, the active lines): a region grown ring by ring marks
+ * what the current ring reaches RING, then turns those into MARK, so one pass grows one ring. */
+enum { PSIMP__SIMPLIFY_MARK = 1, PSIMP__SIMPLIFY_MARK_RING = 2 };
+/* The rebuild's bad spots (psimp__simplify_lock_bad): badv and badl of q's vertices and lines. */
+enum {
+    PSIMP__SIMPLIFY_BAD = 1,         /* badv: a vertex that cannot stay */
+    PSIMP__SIMPLIFY_BAD_FACE = 2,    /* on a face around a bad vertex: locked for the next attempt */
+    PSIMP__SIMPLIFY_BAD_THROUGH = 3  /* badl: a line through a bad vertex, held still if the round fails */
+};
+/* What a call of psimp__simplify_reductions left in q. */
+enum {
+    PSIMP__SIMPLIFY_BUILT_INVALID = -1, /* merges were decided but no attempt's rebuild passed: q empty */
+    PSIMP__SIMPLIFY_BUILT_NONE = 0,     /* nothing merged: q empty */
+    PSIMP__SIMPLIFY_BUILT_VALID = 1     /* q holds a valid rebuilt partition */
+};
+/* What a pass of psimp__simplify_rectify did. */
+enum {
+    PSIMP__SIMPLIFY_SQUARED_NONE = 0,    /* nothing: the frames were exact already */
+    PSIMP__SIMPLIFY_SQUARED = 1,         /* the partition changed */
+    PSIMP__SIMPLIFY_SQUARED_FAILED = 2   /* no valid rebuild: nothing changed */
+};
+
 typedef struct psimp__simplify_params {
     double lambda1, lambda2, epsilon, sin_amax, lmin2, alpha0, r, alpha_min, d_p, d_l, eta, radius;
     double fuse_p, fuse_l; /* direct tests: d_p capped at 1e-6, d_l */
@@ -6558,8 +6594,8 @@ static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_wo
 /* Right angles already there stay: the lines of every pair that meets at a vertex within 1e-4
  * degrees of 90 (the orthogonal_pairs test; box lines left out) only translate (w->fixdir).
  * Beyond the paper: the guarded descent holds some lines still at times, and a right angle whose
- * other line turned on meanwhile was lost for good. With `carried`, the flags are bit 2 of it
- * instead (the input's right angles, carried through the rebuilds): right angles the descent
+ * other line turned on meanwhile was lost for good. With `carried`, the flags are its
+ * PSIMP__SIMPLIFY_RIGHT_ANGLE bits instead (the input's right angles, carried through the rebuilds): right angles the descent
  * makes along the way are not frozen, as two groups squared apart would then stay apart. */
 static psimp_result psimp__simplify_fix_directions(const psimp_partition *p, psimp__simplify_work *w,
                                                    const unsigned char *carried)
@@ -6569,7 +6605,7 @@ static psimp_result psimp__simplify_fix_directions(const psimp_partition *p, psi
     w->fixdir = PSIMP__CAST(unsigned char *, psimp__calloc_array(w->ctx, w->nl ? w->nl : 1, 1));
     if (!w->fixdir) return PSIMP_ERR_OUT_OF_MEMORY;
     if (carried) {
-        for (k = 0; k < w->nl; ++k) w->fixdir[k] = (unsigned char)((carried[k] & 2) != 0 && !p->lines[k].is_boundary);
+        for (k = 0; k < w->nl; ++k) w->fixdir[k] = (unsigned char)((carried[k] & PSIMP__SIMPLIFY_RIGHT_ANGLE) != 0 && !p->lines[k].is_boundary);
         return PSIMP_OK;
     }
     for (k = 0; k < w->npair; ++k) {
@@ -6581,12 +6617,12 @@ static psimp_result psimp__simplify_fix_directions(const psimp_partition *p, psi
 }
 
 /* Beyond the paper: after the first round, a round descends only near the last reductions. The
- * lines of merged elements (bit 3 of hold, set by the reductions and carried through the rebuild
- * like the other bits) and PSIMP__SIMPLIFY_RINGS rings of lines around them (lines sharing a
+ * lines of merged elements (PSIMP__SIMPLIFY_REDUCED in hold, set by the reductions and carried
+ * through the rebuild) and PSIMP__SIMPLIFY_RINGS rings of lines around them (lines sharing a
  * vertex) are active; the others keep still as if held. Elsewhere the terms are the ones the last
  * whole descent already settled: descending there again only shuffles lines about the same
  * minimum (measured: most lines moved by 1e-4 to 1e-2 per round without a reduction following),
- * so the rounds after the first cost what changed, not the size of the city. Clears bit 3. */
+ * so the rounds after the first cost what changed, not the size of the city. Clears REDUCED. */
 static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__simplify_work *w, unsigned char *hold)
 {
     unsigned char *on;
@@ -6600,20 +6636,21 @@ static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__si
         psimp__free(w->ctx, on, w->nl ? w->nl : 1);
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
-    for (i = 0; i < w->nl; ++i) on[i] = (unsigned char)((hold[i] & 4) != 0);
+    for (i = 0; i < w->nl; ++i) on[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_REDUCED) != 0);
     for (ring = 0; ring < PSIMP__SIMPLIFY_RINGS; ++ring) {
         for (v = 0; v < w->nv; ++v) {
             int any = 0;
-            for (a = w->vl_first[v]; a < w->vl_first[v + 1] && !any; ++a) any = on[w->vl[a]] == 1;
+            for (a = w->vl_first[v]; a < w->vl_first[v + 1] && !any; ++a) any = on[w->vl[a]] == PSIMP__SIMPLIFY_MARK;
             if (any)
-                for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a) if (!on[w->vl[a]]) on[w->vl[a]] = 2;
+                for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
+                    if (!on[w->vl[a]]) on[w->vl[a]] = PSIMP__SIMPLIFY_MARK_RING;
         }
-        for (i = 0; i < w->nl; ++i) if (on[i]) on[i] = 1;
+        for (i = 0; i < w->nl; ++i) if (on[i]) on[i] = PSIMP__SIMPLIFY_MARK;
     }
     w->nact = w->nact_tri = w->nact_pair = 0;
     for (i = 0; i < w->nl; ++i) {
-        hold[i] = (unsigned char)(hold[i] & ~4);
-        if (on[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) w->act[w->nact++] = (psimp_index)i;
+        hold[i] = (unsigned char)(hold[i] & ~PSIMP__SIMPLIFY_REDUCED);
+        if (on[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) w->act[w->nact++] = (psimp_index)i;
         else on[i] = 0;
     }
     for (k = 0, w->nxlist = 0; k < w->nact; ++k) /* the refits: active lines only */
@@ -6751,7 +6788,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         m = w->M + 6 * i; g = w->G + 3 * i;
         w->step[i] = 0.0;
         w->cur[i] = 0.0;
-        if (w->fixed[i] || (w->hold && (w->hold[i] & 1))) continue;
+        if (w->fixed[i] || (w->hold && (w->hold[i] & PSIMP__SIMPLIFY_HELD))) continue;
         if (w->lastcur[i] == 0.0 && (w->tick & 1u)) { w->cur[i] = -1.0; continue; } /* resting: L stays L0 */
         if (w->fixdir && w->fixdir[i]) { /* translation only: the metric of c is m22 */
             w->G[3 * i] = 0.0; w->G[3 * i + 1] = 0.0; w->G[3 * i + 2] = w->D[3 * i + 2] / m[5];
@@ -6819,8 +6856,7 @@ typedef struct psimp__simplify_merge {
     unsigned char *qok;         /* root vertex has two lines or more */
     unsigned char *lockv, *lockl; /* elements that first decisions leave alone (caller's arrays) */
     unsigned char *lockc, *colm;  /* lines near-collinear merges leave alone; lines they merged */
-    unsigned char *busy;          /* p's lines of this attempt's merges: bit 3 of their flags in q */
-    int forced;                   /* propagation: merges required by the invariants ignore locks */
+    unsigned char *busy;          /* p's lines of this attempt's merges: PSIMP__SIMPLIFY_REDUCED in q */
     int checked;                  /* the last rebuild passed psimp_partition_check (lock_bad ran it) */
     const unsigned char *carry_l; /* flags on p's lines to map onto q (psimp__simplify_round), or NULL */
     unsigned char *carried_l;     /* what they become on q's lines (rebuild output) */
@@ -6870,10 +6906,13 @@ static psimp_index psimp__simplify_find(psimp_index *par, psimp_index x)
     return x;
 }
 
-static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, psimp_index b)
+/* Joins the classes of lines a and b; 1 when they were apart and may join. forced: a merge the
+ * invariants require (two lines sharing two vertices), which the locks do not stop (the frozen
+ * region and two box lines still do). */
+static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, psimp_index b, int forced)
 {
     psimp_index ra = psimp__simplify_find(g->lpar, a), rb = psimp__simplify_find(g->lpar, b), root, other, keep;
-    if (ra == rb || (g->lb[ra] && g->lb[rb]) || (!g->forced && (g->lockl[ra] || g->lockl[rb]))) return 0;
+    if (ra == rb || (g->lb[ra] && g->lb[rb]) || (!forced && (g->lockl[ra] || g->lockl[rb]))) return 0;
     if (g->frz_l && (g->frz_l[ra] || g->frz_l[rb])) return 0;
     root = ra < rb ? ra : rb;
     other = ra < rb ? rb : ra;
@@ -6890,10 +6929,12 @@ static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, 
     return 1;
 }
 
-static int psimp__simplify_unite_vertices(psimp__simplify_merge *g, psimp_index a, psimp_index b)
+/* Joins the classes of vertices a and b, as psimp__simplify_unite_lines (forced: an edge of zero
+ * length, or two lines sharing two vertices). */
+static int psimp__simplify_unite_vertices(psimp__simplify_merge *g, psimp_index a, psimp_index b, int forced)
 {
     psimp_index ra = psimp__simplify_find(g->vpar, a), rb = psimp__simplify_find(g->vpar, b);
-    if (ra == rb || (!g->forced && (g->lockv[ra] || g->lockv[rb]))) return 0;
+    if (ra == rb || (!forced && (g->lockv[ra] || g->lockv[rb]))) return 0;
     if (g->frz_v && (g->frz_v[ra] || g->frz_v[rb])) return 0;
     if (ra < rb) g->vpar[rb] = ra;
     else g->vpar[ra] = rb;
@@ -7209,16 +7250,14 @@ static psimp_result psimp__simplify_decide(const psimp_partition *p, const psimp
         const psimp__simplify_dop *o = &dl->op[k];
         psimp_index i = o->a, j = o->b;
         if (o->kind == PSIMP__DOP_POINTS) {
-            g->forced = o->forced;
-            psimp__simplify_unite_vertices(g, i, j);
-            g->forced = 0;
+            psimp__simplify_unite_vertices(g, i, j, o->forced);
         } else if (o->kind == PSIMP__DOP_LINES) {
-            psimp__simplify_unite_lines(g, i, j);
+            psimp__simplify_unite_lines(g, i, j, 0);
         } else {
             if (g->lockc && (g->lockc[i] || g->lockc[j])) continue;
             if (psimp__simplify_find(g->lpar, i) != i || psimp__simplify_find(g->lpar, j) != j) continue;
             if (g->lw[i] != w->M[6 * i + 5] || g->lw[j] != w->M[6 * j + 5]) continue; /* merged this pass */
-            if (!psimp__simplify_unite_lines(g, i, j)) continue;
+            if (!psimp__simplify_unite_lines(g, i, j, 0)) continue;
             memcpy(g->Lrep + 3 * psimp__simplify_find(g->lpar, i), w->L + 3 * o->keep, 3 * sizeof(double));
             if (g->colm) g->colm[i] = g->colm[j] = 1;
         }
@@ -7475,7 +7514,7 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
     const unsigned char *tl = g->restricted ? g->tl : NULL;
     *changed = 0;
     if ((r = psimp__simplify_incidence(p, w, g)) != PSIMP_OK) return r;
-    g->forced = 0; /* lines meeting within d_l and points closer than fuse_p: decisions */
+    /* lines meeting within d_l and points closer than fuse_p: decisions (locks apply) */
     for (v = 0; v < g->nv; ++v) {
         int touched = !tl;
         for (a = g->vl_first[v]; a < g->vl_first[v + 1] && !touched; ++a) touched = tl[g->vl[a]];
@@ -7483,7 +7522,7 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
         for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a)
             for (b = a + 1; b < g->vl_first[v + 1]; ++b)
                 if (psimp__simplify_line_dist(g->Lrep + 3 * g->vl[a], g->Lrep + 3 * g->vl[b]) < pr->fuse_l)
-                    *changed |= psimp__simplify_unite_lines(g, g->vl[a], g->vl[b]);
+                    *changed |= psimp__simplify_unite_lines(g, g->vl[a], g->vl[b], 0);
     }
     if (*changed) return PSIMP_OK;
     /* pairs of lines at two vertices, and vertices along each line (the keys counted first) */
@@ -7515,19 +7554,18 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
         const psimp__simplify_key *x = &keys[i - 1], *y = &keys[i];
         if (x->a != y->a || x->b != y->b || x->v == y->v) continue;
         if (x->b == PSIMP_NONE) {
-            g->forced = 0;
-            if (y->t - x->t < pr->fuse_p) *changed |= psimp__simplify_unite_vertices(g, x->v, y->v);
+            if (y->t - x->t < pr->fuse_p) *changed |= psimp__simplify_unite_vertices(g, x->v, y->v, 0);
         } else {
             double dx = g->Q[2 * x->v] - g->Q[2 * y->v], dy = g->Q[2 * x->v + 1] - g->Q[2 * y->v + 1];
             double dp = sqrt(dx * dx + dy * dy) / pr->d_p;
             double dl = psimp__simplify_line_dist(g->Lrep + 3 * x->a, g->Lrep + 3 * x->b) / pr->d_l;
-            g->forced = 1; /* two lines sharing two vertices: a merge is required */
-            /* both vertices lie on both lines: whichever pair is closer, relative to its
-             * tolerance, is one (a short sliver collapsed at both ends joins its two lines) */
+            /* two lines sharing two vertices: a merge is required (forced). Both vertices lie on
+             * both lines: whichever pair is closer, relative to its tolerance, is one (a short
+             * sliver collapsed at both ends joins its two lines) */
             if (dp <= dl) {
-                *changed |= psimp__simplify_unite_vertices(g, x->v, y->v);
+                *changed |= psimp__simplify_unite_vertices(g, x->v, y->v, 1);
             } else {
-                *changed |= psimp__simplify_unite_lines(g, x->a, x->b);
+                *changed |= psimp__simplify_unite_lines(g, x->a, x->b, 1);
             }
         }
     }
@@ -8145,13 +8183,13 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             const psimp_partition_vertex *a = &q->vertices[ends[0]], *b = &q->vertices[ends[1]];
             if (!((a->x - b->x) * (a->x - b->x) + (a->y - b->y) * (a->y - b->y) >=
                   PSIMP__SIMPLIFY_ZERO_EDGE * PSIMP__SIMPLIFY_ZERO_EDGE))
-                badv[ends[0]] = badv[ends[1]] = 1;
+                badv[ends[0]] = badv[ends[1]] = PSIMP__SIMPLIFY_BAD;
         }
         for (k = 0; k < 2; ++k) {
             const psimp_partition_vertex *v = &q->vertices[ends[k]];
             psimp_line2 l = q->lines[e->line].line;
-            if (fabs(l.a * v->x + l.b * v->y + l.c) > PSIMP_SIMPLIFY_TOLERANCE / 3.0) badv[ends[k]] = 1;
-            if (e->twin == PSIMP_NONE && !q->lines[e->line].is_boundary) badv[ends[k]] = 1;
+            if (fabs(l.a * v->x + l.b * v->y + l.c) > PSIMP_SIMPLIFY_TOLERANCE / 3.0) badv[ends[k]] = PSIMP__SIMPLIFY_BAD;
+            if (e->twin == PSIMP_NONE && !q->lines[e->line].is_boundary) badv[ends[k]] = PSIMP__SIMPLIFY_BAD;
         }
     }
     for (f = 0; f < q->face_count; ++f) {
@@ -8171,7 +8209,7 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             if (!(nu > 0.0) || !(cr >= -lim * nu * nv) || (cr <= 0.9e-9 * nu * nv && ux * vx + uy * vy < 0.0)) convex = 0;
         }
         if (!convex)
-            for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = 1;
+            for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = PSIMP__SIMPLIFY_BAD;
     }
     /* faces around each vertex must cover 2 pi (pi on the box, pi / 2 at its corners) */
     {
@@ -8207,7 +8245,7 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             double want = box[i] ? 3.14159265358979323846 : 2.0 * 3.14159265358979323846;
             if (box[i] && q->lines[q->vertices[i].line0].is_boundary && q->lines[q->vertices[i].line1].is_boundary)
                 want = 0.5 * 3.14159265358979323846;
-            if (!(fabs(sum[i] - want) <= 1e-7)) badv[i] = 1;
+            if (!(fabs(sum[i] - want) <= 1e-7)) badv[i] = PSIMP__SIMPLIFY_BAD;
         }
         psimp__free(g->ctx, sum, (q->vertex_count + 1) * sizeof(double));
         psimp__free(g->ctx, box, q->vertex_count + 1);
@@ -8231,15 +8269,15 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
     for (f = 0; f < q->face_count && *out_bad; ++f) {
         const psimp_partition_face *fc = &q->faces[f];
         size_t k, hit = 0;
-        for (k = 0; k < fc->count; ++k) hit |= badv[q->halfedges[fc->first + k].origin] == 1;
+        for (k = 0; k < fc->count; ++k) hit |= badv[q->halfedges[fc->first + k].origin] == PSIMP__SIMPLIFY_BAD;
         if (!hit) continue;
         for (k = 0; k < fc->count; ++k) {
             const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
             psimp_index d = q->halfedges[fc->first + (k + 1) % fc->count].origin;
-            if (!badv[e->origin]) badv[e->origin] = 2;
-            /* 2: a line of these faces; 3: a line through a bad vertex (what gets held) */
-            if (badl[e->line] < 2) badl[e->line] = 2;
-            if (badv[e->origin] == 1 || badv[d] == 1) badl[e->line] = 3;
+            if (!badv[e->origin]) badv[e->origin] = PSIMP__SIMPLIFY_BAD_FACE;
+            if (badl[e->line] < PSIMP__SIMPLIFY_BAD_FACE) badl[e->line] = PSIMP__SIMPLIFY_BAD_FACE;
+            if (badv[e->origin] == PSIMP__SIMPLIFY_BAD || badv[d] == PSIMP__SIMPLIFY_BAD)
+                badl[e->line] = PSIMP__SIMPLIFY_BAD_THROUGH;
         }
     }
     /* A line the polish moved far was refitted through a fused point that moved, maybe because
@@ -8275,23 +8313,23 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             for (c = 0; c < nc; ++c) {
                 const psimp_partition_halfedge *e = &q->halfedges[cand[c]];
                 const psimp_partition_vertex *o = &q->vertices[e->origin];
-                if (badl[e->line] < 2) continue;
-                if (!badv[e->origin]) badv[e->origin] = 2;
-                if (badl[o->line0] < 2) { badl[o->line0] = 2; changed = 1; }
-                if (badl[o->line1] < 2) { badl[o->line1] = 2; changed = 1; }
+                if (badl[e->line] < PSIMP__SIMPLIFY_BAD_FACE) continue;
+                if (!badv[e->origin]) badv[e->origin] = PSIMP__SIMPLIFY_BAD_FACE;
+                if (badl[o->line0] < PSIMP__SIMPLIFY_BAD_FACE) { badl[o->line0] = PSIMP__SIMPLIFY_BAD_FACE; changed = 1; }
+                if (badl[o->line1] < PSIMP__SIMPLIFY_BAD_FACE) { badl[o->line1] = PSIMP__SIMPLIFY_BAD_FACE; changed = 1; }
             }
         }
         psimp__free(g->ctx, cand, (q->halfedge_count + 1) * sizeof(psimp_index));
     }
     for (i = 0; i < p->vertex_count && *out_bad; ++i) {
         psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)];
-        if (n != PSIMP_NONE && badv[n]) g->lockv[i] = 1;
+        if (n != PSIMP_NONE && badv[n]) g->lockv[i] = PSIMP__SIMPLIFY_MARK;
         if (g->lastv) g->lastv[i] = (unsigned char)(n != PSIMP_NONE && badv[n]);
     }
     for (i = 0; i < p->line_count && *out_bad; ++i) {
         psimp_index n = newl[psimp__simplify_find(g->lpar, (psimp_index)i)];
-        if (n != PSIMP_NONE && badl[n]) g->lockl[i] = 1;
-        if (g->lastl) g->lastl[i] = (unsigned char)(n != PSIMP_NONE && badl[n] == 3);
+        if (n != PSIMP_NONE && badl[n]) g->lockl[i] = PSIMP__SIMPLIFY_MARK;
+        if (g->lastl) g->lastl[i] = (unsigned char)(n != PSIMP_NONE && badl[n] == PSIMP__SIMPLIFY_BAD_THROUGH);
     }
     psimp__free(g->ctx, badl, q->line_count + 1);
     psimp__free(g->ctx, multi, q->vertex_count + 1);
@@ -8413,17 +8451,18 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
      * (the check passes them). Once, only attempts without any were mapped, and a round kept with
      * bad spots left p's flags on q's renumbered lines: lines held at random, no line active in
      * the next round (seed 205 of the 160-building bench scene stopped at 1,895 polygons; 1,678
-     * with the mapping fixed). The holds (bit 1) end here: a round that reduces releases them. */
+     * with the mapping fixed). The holds (HELD) end here: a round that reduces releases them. */
     if (g->carry_l) {
         psimp__free(g->ctx, g->carried_l, g->carried_nl);
         g->carried_nl = q->line_count ? q->line_count : 1;
         g->carried_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->carried_nl, 1));
         if (!g->carried_l) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         for (i = 0; i < g->nl; ++i) {
-            unsigned char flags = (unsigned char)((g->carry_l[i] & 2) | (g->busy && g->busy[i] ? 4 : 0) |
-                                                  (g->lockc && g->lockc[i] ? 16 : 0));
+            unsigned char flags = (unsigned char)((g->carry_l[i] & PSIMP__SIMPLIFY_RIGHT_ANGLE) |
+                                                  (g->busy && g->busy[i] ? PSIMP__SIMPLIFY_REDUCED : 0) |
+                                                  (g->lockc && g->lockc[i] ? PSIMP__SIMPLIFY_COLM_BROKE : 0));
             psimp_index n = flags ? newl[psimp__simplify_find(g->lpar, (psimp_index)i)] : PSIMP_NONE;
-            if (n != PSIMP_NONE) g->carried_l[n] |= flags; /* bits: see psimp__simplify_round */
+            if (n != PSIMP_NONE) g->carried_l[n] |= flags;
         }
     }
 done:
@@ -8449,26 +8488,22 @@ done:
 static void psimp__simplify_dilate_locks(const psimp_partition *p, unsigned char *lockv, unsigned char *lockl)
 {
     size_t f, k;
-    unsigned char *hit = lockv; /* marks of this pass use value 2 so a ring grows once */
     for (f = 0; f < p->face_count; ++f) {
         const psimp_partition_face *fc = &p->faces[f];
         int any = 0;
-        for (k = 0; k < fc->count && !any; ++k) {
-            const psimp_partition_halfedge *e = &p->halfedges[fc->first + k];
-            any = hit[e->origin] == 1;
-        }
+        for (k = 0; k < fc->count && !any; ++k) any = lockv[p->halfedges[fc->first + k].origin] == PSIMP__SIMPLIFY_MARK;
         if (!any) continue;
         for (k = 0; k < fc->count; ++k) {
             const psimp_partition_halfedge *e = &p->halfedges[fc->first + k];
-            if (!lockv[e->origin]) lockv[e->origin] = 2;
-            if (!lockl[e->line]) lockl[e->line] = 2;
+            if (!lockv[e->origin]) lockv[e->origin] = PSIMP__SIMPLIFY_MARK_RING;
+            if (!lockl[e->line]) lockl[e->line] = PSIMP__SIMPLIFY_MARK_RING;
         }
     }
-    for (k = 0; k < p->vertex_count; ++k) if (lockv[k]) lockv[k] = 1;
-    for (k = 0; k < p->line_count; ++k) if (lockl[k]) lockl[k] = 1;
+    for (k = 0; k < p->vertex_count; ++k) if (lockv[k]) lockv[k] = PSIMP__SIMPLIFY_MARK;
+    for (k = 0; k < p->line_count; ++k) if (lockl[k]) lockl[k] = PSIMP__SIMPLIFY_MARK;
 }
 
-/* Marks in g->busy the lines of every element a merge group joins (bit 3 of their flags in the
+/* Marks in g->busy the lines of every element a merge group joins (PSIMP__SIMPLIFY_REDUCED in the
  * rebuilt partition, see psimp__simplify_activate): both lines of a line merge, every line
  * through a vertex of a point merge. Only the attempt that is kept counts. */
 static void psimp__simplify_mark_busy(const psimp_partition *p, const psimp__simplify_work *w,
@@ -8491,10 +8526,9 @@ static void psimp__simplify_mark_busy(const psimp_partition *p, const psimp__sim
 
 /* Reductions(C, L): all the tests, or (end_pass) the end pass's near-collinear merges only.
  * Merged groups that would leave a vertex off its lines are locked out and the decisions
- * retried. *built: 1 when q holds a valid rebuilt partition, 0 when nothing merged, -1 when the
- * rebuild was invalid (q empty). relock_l and
- * relock_v (p's lines and vertices, or NULL): locks to start from (lines: bit 1 every merge, bit
- * 2 near-collinear merges), and, when the rebuild is invalid, the locks the retries ended with. */
+ * retried. *built: PSIMP__SIMPLIFY_BUILT_VALID, _NONE or _INVALID (see there). relock_l and
+ * relock_v (p's lines and vertices, or NULL): locks to start from (lines: PSIMP__SIMPLIFY_RELOCK_*
+ * bits), and, when the rebuild is invalid, the locks the retries ended with. */
 static psimp_result psimp__simplify_reductions(const psimp_partition *p, const psimp__simplify_work *w,
                                                const psimp__simplify_params *pr, int end_pass,
                                                psimp_partition *q, psimp_simplify_stats *st, int *built,
@@ -8509,7 +8543,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     size_t i;
     int changed, pass, attempt;
     size_t last_bad = (size_t)-1;
-    *built = 0;
+    *built = PSIMP__SIMPLIFY_BUILT_NONE;
     memset(&g, 0, sizeof(g));
     memset(&dl, 0, sizeof(dl));
     g.ctx = p->alloc_ctx;
@@ -8529,14 +8563,14 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     /* locks left by undone rounds stay (the partition is the same one) */
     if (hold)
         for (i = 0; i < p->line_count; ++i) {
-            lockl[i] = (unsigned char)(hold[i] & 1);
-            lockc[i] = (unsigned char)((hold[i] & 16) != 0);
+            lockl[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_HELD) != 0);
+            lockc[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_COLM_BROKE) != 0);
         }
     if (keepv) memcpy(lockv, keepv, p->vertex_count);
     if (relock_l && relock_v) {
         for (i = 0; i < p->line_count; ++i) {
-            lockl[i] = (unsigned char)(lockl[i] | (relock_l[i] & 1));
-            lockc[i] = (unsigned char)(lockc[i] | ((relock_l[i] >> 1) & 1));
+            lockl[i] = (unsigned char)(lockl[i] | ((relock_l[i] & PSIMP__SIMPLIFY_RELOCK_ALL) != 0));
+            lockc[i] = (unsigned char)(lockc[i] | ((relock_l[i] & PSIMP__SIMPLIFY_RELOCK_COLM) != 0));
         }
         for (i = 0; i < p->vertex_count; ++i) lockv[i] = (unsigned char)(lockv[i] | relock_v[i]);
     }
@@ -8560,7 +8594,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         memcpy(snapl, lockl, p->line_count);
         memcpy(snapv, lockv, p->vertex_count);
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
-        if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = -1; goto done; }
+        if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = PSIMP__SIMPLIFY_BUILT_INVALID; goto done; }
         if (r != PSIMP_OK) goto done;
         if (bad > 0 && attempt < PSIMP__SIMPLIFY_ATTEMPTS) {
             /* bad spots near a near-collinear merge: only those merges are locked out there, and
@@ -8597,28 +8631,36 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     if (r != PSIMP_OK) {
         r = PSIMP_OK;
         psimp__simplify_partition_release(q);
-        *built = -1;
+        *built = PSIMP__SIMPLIFY_BUILT_INVALID;
         if (relock_l && relock_v) {
-            for (i = 0; i < p->line_count; ++i) relock_l[i] = (unsigned char)(lockl[i] | (lockc[i] << 1));
+            for (i = 0; i < p->line_count; ++i)
+                relock_l[i] = (unsigned char)((lockl[i] ? PSIMP__SIMPLIFY_RELOCK_ALL : 0) |
+                                              (lockc[i] ? PSIMP__SIMPLIFY_RELOCK_COLM : 0));
             memcpy(relock_v, lockv, p->vertex_count);
         }
         /* the round is undone: what stayed broken in the last attempt (the faces around its bad
          * vertices, not the grown retry region) is held still and locked from now on */
         if (hold && keepv) {
             for (i = 0; i < p->line_count; ++i)
-                if (prevl[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) { hold[i] |= 1; ++*built_held; }
+                if (prevl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
+                    hold[i] |= PSIMP__SIMPLIFY_HELD;
+                    ++*built_held;
+                }
             for (i = 0; i < p->vertex_count; ++i)
                 if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
             if (*built_held == 0) { /* that spot was held already: hold the whole retry region */
                 for (i = 0; i < p->line_count; ++i)
-                    if (lockl[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) { hold[i] |= 1; ++*built_held; }
+                    if (lockl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
+                        hold[i] |= PSIMP__SIMPLIFY_HELD;
+                        ++*built_held;
+                    }
                 for (i = 0; i < p->vertex_count; ++i)
                     if (lockv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
             }
         }
         goto done;
     }
-    *built = 1;
+    *built = PSIMP__SIMPLIFY_BUILT_VALID;
     if (hold && keepv && g.carried_l) { /* q's flags; the holds and vertex locks are released */
         memset(hold, 0, p->line_count);
         memset(keepv, 0, p->vertex_count);
@@ -8675,21 +8717,16 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     unsigned char *frz_l = NULL, *frz_v = NULL;       /* what goes back where the round began */
     psimp_result r;
     size_t li;
-    int built = 0, freeze;
+    int built = PSIMP__SIMPLIFY_BUILT_NONE, freeze;
     *reduced = 0;
     memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
-    w.hold = hold;
-    /* hold[i]: bit 1 = held still (near spots a rebuild broke, until a round reduces), bit 2 = a
-     * line of the input's right angles (set in the first round), bit 3 = a line of the last
-     * reductions, bit 5 = a line whose near-collinear merge broke a rebuild (lockc; dropped
-     * below when the line moves); bits 2, 3 and 5 are carried by the rebuilds */
+    w.hold = hold; /* flags: PSIMP__SIMPLIFY_HELD etc.; RIGHT_ANGLE is set in the first round */
     if ((r = psimp__simplify_fix_directions(p, &w, first || !hold ? NULL : hold)) != PSIMP_OK) goto done;
     if (first && hold)
-        for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? 2 : 0));
-    /* hold bit 3: lines of the last reductions (psimp__simplify_activate) */
+        for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? PSIMP__SIMPLIFY_RIGHT_ANGLE : 0));
     if (hold && local && !collinear && (r = psimp__simplify_activate(p, &w, hold)) != PSIMP_OK) goto done;
-    if (hold) for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] & ~4);
+    if (hold) for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] & ~PSIMP__SIMPLIFY_REDUCED);
     snapL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl, 3 * sizeof(double)));
     snapP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv, 2 * sizeof(double)));
     if ((w.nl && !snapL) || (w.nv && !snapP)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
@@ -8699,7 +8736,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         if (energy) *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
         *held = 0;
         r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, hold, keepv, held, NULL, NULL, NULL, NULL);
-        if (r == PSIMP_OK && built > 0) { psimp__simplify_adopt(p, &q); *reduced = 1; }
+        if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_VALID) { psimp__simplify_adopt(p, &q); *reduced = 1; }
         goto done;
     }
     psimp__simplify_descend(p, pr, &w, st);
@@ -8712,21 +8749,22 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
      * instead of 36; time the same on the first two, 15% less on the last. */
     if (hold)
         for (li = 0; li < w.nl; ++li)
-            if ((hold[li] & 16) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
-                hold[li] = (unsigned char)(hold[li] & ~16);
+            if ((hold[li] & PSIMP__SIMPLIFY_COLM_BROKE) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
+                hold[li] = (unsigned char)(hold[li] & ~PSIMP__SIMPLIFY_COLM_BROKE);
     if (energy) *energy = psimp__simplify_eval(pr, &w, w.L, NULL); /* for the callback only */
     *held = 0;
     relock_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
     relock_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
     if (!relock_l || !relock_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
-    if (r == PSIMP_OK && built < 0) st->rejected_rounds++;
-    if (r == PSIMP_OK && built < 0 && hold) {
+    if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID) st->rejected_rounds++;
+    if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID && hold) {
         frz_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
         frz_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
         if (!frz_l || !frz_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     }
-    for (freeze = 0; r == PSIMP_OK && built < 0 && hold && freeze < PSIMP__SIMPLIFY_FREEZES; ++freeze) {
+    for (freeze = 0; r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID && hold && freeze < PSIMP__SIMPLIFY_FREEZES;
+         ++freeze) {
         /* rather than undo the whole round for a few spots: put a region around them back where
          * the round began (and, as in a step, any line whose neighbourhood that breaks), frozen,
          * then reduce again from the locks the last call's retries ended with (the lines away
@@ -8735,7 +8773,8 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         /* what goes back grows by the spots the last call left: the lines held there, the
          * region its retries locked, and every vertex on those lines */
         for (i = 0; i < w.nl; ++i)
-            if (((hold[i] & 1) || (relock_l[i] & 1)) && !p->lines[i].is_boundary) frz_l[i] = 1;
+            if (((hold[i] & PSIMP__SIMPLIFY_HELD) || (relock_l[i] & PSIMP__SIMPLIFY_RELOCK_ALL)) && !p->lines[i].is_boundary)
+                frz_l[i] = 1;
         for (i = 0; i < w.nv; ++i) {
             if (keepv[i] || relock_v[i]) frz_v[i] = 1;
             for (a = w.vl_first[i]; a < w.vl_first[i + 1] && !frz_v[i]; ++a) frz_v[i] = frz_l[w.vl[a]];
@@ -8758,8 +8797,8 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
     }
     if (r != PSIMP_OK) goto done;
-    if (built < 0) st->undone_rounds++;
-    if (built > 0) {
+    if (built == PSIMP__SIMPLIFY_BUILT_INVALID) st->undone_rounds++;
+    if (built == PSIMP__SIMPLIFY_BUILT_VALID) {
         psimp__simplify_adopt(p, &q);
         *reduced = 1;
     } else if ((r = psimp_partition_check(p, PSIMP_SIMPLIFY_TOLERANCE, NULL)) != PSIMP_OK) {
@@ -8828,7 +8867,7 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  *   more agreeing exactly (a frame an earlier pass squared keeps its direction, so the lines it
  *   left out turn onto it instead of it turning again), else the length-weighted mean; the
  *   lines of the input's
- *   right angles (hold bit 2) weigh most, never turn, and a merge with one takes its line;
+ *   right angles (PSIMP__SIMPLIFY_RIGHT_ANGLE) weigh most, never turn, and a merge with one takes its line;
  * - each line of a group within alpha_max of the frame turns onto it about the centre of its
  *   segments (one unit vector per group, so turned lines are exactly parallel or orthogonal),
  *   unless that takes a segment end farther than epsilon (or than before) from the line;
@@ -8861,8 +8900,8 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  * they were, the polish still refits them) ends the retries and drops the whole pass.
  * tiles > 1: only the lines whose segments are centred in tile `tile` of a tiles x tiles grid over
  * the lines' centres may change; the others are frozen as with frz_on.
- * *changed: 1 when the partition changed, 0 when the frames were exact already, 2 when the pass
- * found no valid rebuild (nothing changed); turned lines and merges are added to st. */
+ * *changed: PSIMP__SIMPLIFY_SQUARED, _NONE or _FAILED (see there); turned lines and merges are added
+ * to st. */
 static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__simplify_params *pr,
                                             psimp_simplify_stats *st, unsigned char *hold, int frz_on, int tile,
                                             int tiles, int retry_max, int *changed)
@@ -8886,7 +8925,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     const double quarter = 0.5 * 3.14159265358979323846;
     const double sqtol = sin(1e-4 * 3.14159265358979323846 / 180.0); /* orthogonal_pairs' test */
     const double cos_amax = sqrt(1.0 - pr->sin_amax * pr->sin_amax);
-    *changed = 0;
+    *changed = PSIMP__SIMPLIFY_SQUARED_NONE;
     memset(&g, 0, sizeof(g));
     g.ctx = p->alloc_ctx;
     memset(&q, 0, sizeof(q));
@@ -8969,7 +9008,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             if (cx != tx || cy != ty) lockl[i] = frz1[i] = 1;
         }
     }
-    /* the input's right angles stay (hold bit 2, as in the rounds): their lines anchor the frames
+    /* the input's right angles stay (RIGHT_ANGLE, as in the rounds): their lines anchor the frames
      * and never turn */
     if ((r = psimp__simplify_fix_directions(p, &w, hold)) != PSIMP_OK) goto done;
     for (k = 0; k < w.npair; ++k) {
@@ -9178,7 +9217,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         }
         for (i = 0; i < nl; ++i)
             if (turn[i] && psimp__simplify_find(cl, (psimp_index)i) != (psimp_index)i)
-                psimp__simplify_unite_lines(&g, (psimp_index)i, psimp__simplify_find(cl, (psimp_index)i));
+                psimp__simplify_unite_lines(&g, (psimp_index)i, psimp__simplify_find(cl, (psimp_index)i), 0);
         for (i = 0; i < nl; ++i) { /* a merged line: the fitted coordinates, in its root's orientation */
             psimp_index gr = psimp__simplify_find(g.lpar, (psimp_index)i);
             if (turn[i] && gr != (psimp_index)i) memcpy(g.Lrep + 3 * gr, w.L + 3 * gr, 3 * sizeof(double));
@@ -9332,9 +9371,9 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         st->squared_lines += best_turned;
         st->line_merges += best_lm;
         st->point_merges += best_pm;
-        *changed = 1;
+        *changed = PSIMP__SIMPLIFY_SQUARED;
     }
-    if (r == PSIMP_OK && !*changed && !exact) *changed = 2;
+    if (r == PSIMP_OK && *changed == PSIMP__SIMPLIFY_SQUARED_NONE && !exact) *changed = PSIMP__SIMPLIFY_SQUARED_FAILED;
 done:
     psimp__simplify_partition_release(&q);
     psimp__simplify_partition_release(&best);
@@ -9451,25 +9490,26 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         collinear = 0;
     }
     if (r == PSIMP_OK && pr.lambda2 > 0.0) {
-        int pass, ch = 1;
+        int pass, ch = PSIMP__SIMPLIFY_SQUARED;
         /* a pass that finds no valid rebuild is run once more with what it leaves out frozen:
          * freezing from the start leaves out more lines where the locks alone would do */
-        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch == 1 && r == PSIMP_OK; ++pass) {
+        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch == PSIMP__SIMPLIFY_SQUARED && r == PSIMP_OK; ++pass) {
             /* the first pass takes back what it left out where it can (later passes find the
              * same spots again: their retries cost a rebuild each for little) */
             int rm = pass == 0 ? PSIMP__SIMPLIFY_RECTIFY_RETRIES : 0, t, any = 0;
             r = psimp__simplify_rectify(p, &pr, &st, hold, 0, 0, 1, rm, &ch);
-            if (r == PSIMP_OK && ch == 2) r = psimp__simplify_rectify(p, &pr, &st, hold, 1, 0, 1, rm, &ch);
-            if (r != PSIMP_OK || ch != 2) continue;
+            if (r == PSIMP_OK && ch == PSIMP__SIMPLIFY_SQUARED_FAILED)
+                r = psimp__simplify_rectify(p, &pr, &st, hold, 1, 0, 1, rm, &ch);
+            if (r != PSIMP_OK || ch != PSIMP__SIMPLIFY_SQUARED_FAILED) continue;
             /* no valid rebuild of the whole: tile by tile, the rest frozen, so that a spot no
              * lock mends costs its tile only */
             for (t = 0; t < PSIMP__SIMPLIFY_RECTIFY_TILES * PSIMP__SIMPLIFY_RECTIFY_TILES && r == PSIMP_OK; ++t) {
                 r = psimp__simplify_rectify(p, &pr, &st, hold, 0, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
-                if (r == PSIMP_OK && ch == 2)
+                if (r == PSIMP_OK && ch == PSIMP__SIMPLIFY_SQUARED_FAILED)
                     r = psimp__simplify_rectify(p, &pr, &st, hold, 1, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
-                any |= ch == 1;
+                any |= ch == PSIMP__SIMPLIFY_SQUARED;
             }
-            ch = any;
+            ch = any ? PSIMP__SIMPLIFY_SQUARED : PSIMP__SIMPLIFY_SQUARED_NONE;
         }
     }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
