@@ -5400,9 +5400,9 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * is silent:
  * - alpha restarts at alpha0 after each whole descent (read literally the pseudo-code never
  *   resets it, so every round after the first would be one step at alpha_min). The algorithm ends
- *   after a whole descent followed by no reduction, once at r and once more at r^(1/2)
- *   (r^(1/4) until 2026-12: measured over four 160-building bench scenes, r^(1/2) takes a
- *   third fewer steps, 12,653 against 19,206, for 6,752 polygons out against 6,744).
+ *   after a whole descent followed by no reduction, once at r and once more at r^(1/2) (the
+ *   slower schedule lets the coupled L1 terms settle exactly; r^(1/4) took more steps for the
+ *   same result).
  * - triplets come from edges: an edge on line i from a vertex on lines {i, j..} to one on {i, k..}
  *   gives (i, j, k) (linear in size; all pairs along a line would be quadratic), plus (line0,
  *   line1, m) for every extra line m of a vertex; triplets and pairs are sets; box lines take part
@@ -5434,8 +5434,8 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   lines around the spots are then held still, and those vertices locked, until a round
  *   reduces. Only if that too fails is the round undone. Spots no lock mends are common on
  *   over-detected lines (a short edge turned back by a refit of its line through a fused point
- *   far away, a tiny face turned clockwise): undoing the round for each such spot, as before,
- *   left most rounds of a large partition of such lines without a reduction.
+ *   far away, a tiny face turned clockwise): undoing the round for each such spot would leave
+ *   most rounds of a large partition of such lines without a reduction.
  * - locality, what holds: the region a round puts back keeps its lines bit for bit (as they
  *   began the round) and takes part in no merge, so a spot costs the round that region only,
  *   not the reductions elsewhere (tests/test_simplify.c, test_rebuild_keeps_frozen_region).
@@ -5458,19 +5458,19 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   descent makes are not frozen: two groups squared apart would then stay apart.
  * - beyond the paper, no line leaves its input segments by more than epsilon (or by what it
  *   started a round with, if more): the guard checks the farthest segment end. A line refitted
- *   through fused points follows the lines defining them, a cost the descent does not see; at
- *   lambda1 = 1.2 such a line had turned 15 m off its segments.
+ *   through fused points follows the lines defining them, a cost the descent does not see, and
+ *   without the bound it could end metres off its segments.
  * - beyond the paper, the rounds after the first (and after the first at the slower schedule)
  *   descend only near the last reductions (psimp__simplify_activate): elsewhere a new descent
- *   only shuffled lines about the minimum the last one found. 160-building bench scene: 21 s
- *   to 4.5 s, 2,074 polygons out to 2,059.
+ *   only shuffles lines about the minimum the last one found.
  * - beyond the paper, lines meeting within alpha_max of parallel merge when the segments of one
  *   lie within epsilon of the other (psimp__simplify_decide_collinear): a strong
  *   lambda1 closes edges into fused points first, and the pieces of a jittered wall held
  *   through them stayed apart as slivers. The merged line takes coordinates that pass within
  *   epsilon / 8 of every fused point of both, no merge slides a vertex past another, and a merge
  *   whose rebuild is still invalid is locked out on its own.
- * - a rebuild retry whose locks leave as many bad spots as the one before ends the retries.
+ * - a rebuild retry whose locks take away less than a quarter of the bad spots of the one before
+ *   ends the retries.
  * - a near-collinear merge whose move alone folds a face at a vertex of the line merged away is
  *   not decided (psimp__simplify_colm_folds): most bad spots of a round's first rebuild were such
  *   folds, and each round of retries that locks them out rebuilds the whole partition.
@@ -5481,30 +5481,24 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * - a rebuild in which the measures of psimp__simplify_lock_bad find no spot is checked with
  *   psimp_partition_check itself; if that fails, what it refuses and the measures do not see
  *   (twins, zero edges, clockwise faces, shared vertex pairs: psimp__simplify_mark_topology)
- *   becomes the spots. Before, such a rebuild was repeated unchanged by every retry and every
- *   put-back, and the round was undone. */
+ *   becomes the spots; otherwise every retry and put-back would repeat that rebuild unchanged.
+ * The measurements behind these choices and the constants below are in README.md (the paragraph
+ * on the simplification). */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */
 #define PSIMP__SIMPLIFY_CONCURRENT 1e-12
-/* A blocked line halves its step while the fraction left is above this, then takes no step.
- * Measured: 0.25 (two retries) kept every right angle exact on the test scenes; both fewer and
- * more retries left some corners short of 90 degrees on one scene or another. */
+/* A blocked line halves its step while the fraction left is above this, then takes no step: two
+ * halvings let a line next to a closing edge still turn, where fewer or more left corners short
+ * of 90 degrees. */
 #define PSIMP__SIMPLIFY_RETRY 0.25
-/* Rebuild retries with growing locks before the last resort (fewer made more rounds, no faster). */
+/* Rebuild retries with growing locks before the last resort: fewer make more rounds, no faster. */
 #define PSIMP__SIMPLIFY_ATTEMPTS 8
 /* Edges shorter than this (normalized) are zero for the reductions: their fusion is forced, so a
  * rebuild never leaves one (it would be forced again next round, locks or not). */
 #define PSIMP__SIMPLIFY_ZERO_EDGE 1e-10
-/* Rings of lines around the last reductions that descend in a round after the first (see
- * psimp__simplify_activate). A trade of a little simplification for time, measured (2026-12-15,
- * bench city, default options, 3 rings -> 2 -> 1): 48 scenes of 160 buildings 80,770 -> 81,146
- * -> 81,235 polygons out (interleaved: 26.0 s against 22.8 s for 2 rings; in another run 24.1 s
- * for 2 against 20.8 s for 1); 8 of 500 buildings 42,207 -> 42,258 -> 43,870;
- * 1,750 buildings (two scenes) 18,361 and 18,344 -> 18,412 and 18,494 polygons, 15.6 and 17.4 s
- * -> 11.0 and 11.3 s; 15 L + U buildings x 5 lambda1 the same (17.53 -> 17.54 lines, 2,175 of
- * 2,423 -> 2,196 of 2,425 right angles exact). (Once, on one scene: 1 ring 2,099, 2 rings
- * 2,112, 3 rings 2,059, all rounds whole 2,074.) */
+/* Rings of lines around the last reductions that descend in a round after the first
+ * (psimp__simplify_activate): each ring more buys a little simplification for a lot of time. */
 #define PSIMP__SIMPLIFY_RINGS 2
 /* Times a round whose rebuild stays invalid puts more back where the round began (the lines
  * around the spots left, frozen: no merge, no refit) and rebuilds again before it is undone: a
@@ -5517,12 +5511,8 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
 /* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8
 /* How far (a fraction of epsilon) the line kept by a near-collinear merge may miss a fused point
- * of the other (psimp__simplify_keeps_fused). Measured (2026-12-15) against fuse_p (1e-6, the
- * bound before): over 15 L + U buildings x 5 lambda1, mean lines out 21.88 to 21.61, right angles
- * exact 84% to 88% of the near-right pairs, a larger lambda1 giving more lines 7 to 9 times in 60
- * (the three test buildings: none); over 24 160-building bench scenes the same polygons out
- * (within 0.3%) except one scene that fuse_p left stuck at 2,453 (1,701 now); 18% more
- * instructions on the bench scene. epsilon / 16 and epsilon / 4: 21.41 and 22.04 lines. */
+ * of the other (psimp__simplify_keeps_fused): loose enough for the pieces of a jittered wall to
+ * fuse, tight enough that the refits through the moved points fold no face. */
 #define PSIMP__SIMPLIFY_COLLINEAR_FUSED 0.125
 /* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
  * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
@@ -6621,8 +6611,7 @@ static psimp_result psimp__simplify_fix_directions(const psimp_partition *p, psi
  * through the rebuild) and PSIMP__SIMPLIFY_RINGS rings of lines around them (lines sharing a
  * vertex) are active; the others keep still as if held. Elsewhere the terms are the ones the last
  * whole descent already settled: descending there again only shuffles lines about the same
- * minimum (measured: most lines moved by 1e-4 to 1e-2 per round without a reduction following),
- * so the rounds after the first cost what changed, not the size of the city. Clears REDUCED. */
+ * minimum (they move a little and no reduction follows), so the rounds after the first cost what changed, not the size of the city. Clears REDUCED. */
 static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__simplify_work *w, unsigned char *hold)
 {
     unsigned char *on;
@@ -6764,12 +6753,9 @@ static size_t psimp__simplify_settle(const psimp_partition *p, const psimp__simp
  * back checked again (locally) until nothing new is invalid. Few retries: alpha shrinks from
  * step to step anyway, so a line next to an edge that is collapsing closes in on it over the
  * next steps (six halvings and a global recheck per step cost most of the time on large
- * scenes). Measured, starting blocked lines lower (160-building bench scene): 3.97 s to 3.25 s,
- * 1,817 polygons out to 1,806; over 15 L + U buildings x 5 lambda1, runs left with 25 lines or
- * more went from 15 of 75 to 5. A line whose last try took nothing tries only every other step
- * (most halvings were lines next to a closed edge failing at every step): measured over four
- * 160-building bench scenes, 15% less time for 6,752 polygons out against 6,808. Returns the
- * number of lines left with no step; *frozen counts the same. */
+ * scenes). A line whose last try took nothing tries only every other step: most halvings are
+ * lines next to a closed edge, failing at every step. Returns the number of lines left with no
+ * step; *frozen counts the same. */
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
@@ -6980,8 +6966,8 @@ static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const p
  * of line `other` (a vertex of three lines or more, or one at an edge shorter than fuse_p, whose
  * fusion is pending): merged onto `keep`, `other` moves, and its fused points move onto `keep`
  * with it, their other lines refitted through them by the rebuild. A point the kept line misses
- * by more would drag those lines too far, and the faces around it fold (measured, with no bound:
- * every bad spot of these merges); the rebuild's check still decides each merge. */
+ * by more would drag those lines too far, and the faces around it fold; the rebuild's check still
+ * decides each merge. */
 static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__simplify_work *w,
                                        const psimp__simplify_params *pr, psimp_index keep, psimp_index other)
 {
@@ -7007,8 +6993,8 @@ static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__si
 
 /* 1 when moving line `other` onto `keep` slides none of its vertices past another vertex along
  * the line that crosses it there (a vertex on `keep` itself excepted: the moved one joins it).
- * Such a slide folds the faces between the two, and the rebuild is then invalid. Measured on the
- * 160-building bench scene: 61 rebuilds to 41, 2,884 polygons to 1,711 (was 1,806). */
+ * Such a slide folds the faces between the two, and the rebuild is then invalid: testing it
+ * first saves the rebuilds that would lock it out. */
 static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__simplify_work *w,
                                         const psimp__simplify_params *pr, psimp_index keep, psimp_index other)
 {
@@ -7120,15 +7106,11 @@ static psimp_result psimp__simplify_dop_push(void *ctx, psimp__simplify_dlist *d
 /* Near-collinear line merges (beyond the paper), among the first decisions of every round and
  * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
  * line when every segment end of the one merged away lies within epsilon of the one kept (the
- * bound every line keeps to its segments). Measured, against epsilon / 2 and epsilon / 3, over 15
- * L + U buildings x 5 lambda1: mean lines out 21.65 (21.69, 21.77; 25.8 without these merges),
- * a larger lambda1 giving more lines 8 times in 60 (11, 16), 160-building bench scene 1,706
- * polygons out (1,711, 1,716). The kept line, whose coordinates the merged line takes, is a line of
+ * bound every line keeps to its segments; tighter bounds merge less). The kept line, whose coordinates the merged line takes, is a line of
  * the input's right angles if one of the two is (it only translates), else the heavier, else the
  * lighter when only that passes near the fused points of both (psimp__simplify_keeps_fused).
- * Why: with a strong lambda1 (2.5 on the L + U test building) edges close into fused points
- * before the pieces of a jittered wall can fuse, and the pieces, held through those points, stay
- * apart as slivers (29 lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain
+ * Why: with a strong lambda1 edges close into fused points before the pieces of a jittered wall
+ * can fuse, and the pieces, held through those points, stay apart as slivers. One merge per line per pass: a chain
  * of pieces fuses over successive rounds, each checked against the line that is kept. They stand
  * for what concurrency would do, so concurrency turned off (lambda1 negative) turns them off
  * (with both terms off nothing but exact duplicates may merge). */
@@ -8011,9 +7993,9 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
         }
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
          * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines, or
-         * until the worst miss shrinks by less than a tenth a pass: measured, most rebuilds ran all
-         * 64 passes, a tenth of the whole run, stuck at 1.35e-14 (rounding) or creeping down from
-         * 1e-6 by 1e-9 a pass (a spot that cannot close; the check then decides) */
+         * until the worst miss shrinks by less than a tenth a pass: a miss stuck at rounding, or
+         * creeping down at a spot that cannot close (the check then decides), would run all the
+         * passes */
         /* Only the refitted lines change from pass to pass, so after the first pass (which puts
          * every vertex where psimp__simplify_position has it) only the vertices on them are
          * recomputed: those they define get new positions, those on them new misses; the worst
@@ -8282,14 +8264,9 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
     }
     /* A line the polish moved far was refitted through a fused point that moved, maybe because
      * of another such line: the merge that started it can be several fused points away from the
-     * faces that broke, out of reach of their locks, and then every later round broke the same
-     * way (the 160-building bench city, seed 218: a near-collinear merge moved a line by 1.2e-4,
-     * three refits on, a line through two fused points turned by 0.012 rad; 1,801 polygons out
-     * where the other 47 scenes give 1,640 to 1,780). So the lines defining the fused points of
-     * such a line on those faces are locked too, and so on along the chain. Measured against the
-     * tree before (bench city, default options): 48 scenes of 160 buildings 81,146 -> 81,043
-     * polygons out (seed 218: 1,743), 8 of 500 42,258 -> 42,194, 1,750 buildings 18,412 and
-     * 18,494 -> 18,349 and 18,442; 2% more instructions on four 160-building scenes. */
+     * faces that broke, out of reach of their locks, and then every later round breaks the same
+     * way. So the lines defining the fused points of such a line on those faces are locked too,
+     * and so on along the chain. */
     if (*out_bad) {
         int changed = 1, pass;
         size_t nc = 0, c;
@@ -8374,13 +8351,8 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
      * of a valid partition invalid with no merge nearby: where three lines nearly meet, another
      * pair puts the vertex up to 1e-4 away, the polish refits a line through it, and a junction
      * of that line with a near-parallel one slides by metres; no lock reaches that, and one such
-     * spot ended the simplification of a whole city (1,750 buildings: 21,056 polygons where
-     * 18,300 is usual). Where a merged line passes, the pair is chosen again: the merge can
-     * make the vertex a flat corner of another line (keeping p's pair there gave seed 7 of the
-     * L + U buildings 3 more lines at lambda1 1.2). Measured with the rule below, against the
-     * tree before: 48 scenes of 160 buildings 80,775 -> 80,770 polygons out, 8 of 500 42,661 ->
-     * 42,207 (the largest 5,651 -> 5,383), 15 L + U buildings x 5 lambda1 2,152 -> 2,175 exact
-     * right angles; 2% more instructions on four 160-building scenes. */
+     * spot can end the simplification of a whole city. Where a merged line passes, the pair is
+     * chosen again: the merge can make the vertex a flat corner of another line. */
     pair0 = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, nv + 1, 2 * sizeof(psimp_index)));
     cnt = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, nv + 1, sizeof(psimp_index)));
     lcnt = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, nl + 1, sizeof(psimp_index)));
@@ -8448,10 +8420,8 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     touchq = NULL;
     if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
-     * (the check passes them). Once, only attempts without any were mapped, and a round kept with
-     * bad spots left p's flags on q's renumbered lines: lines held at random, no line active in
-     * the next round (seed 205 of the 160-building bench scene stopped at 1,895 polygons; 1,678
-     * with the mapping fixed). The holds (HELD) end here: a round that reduces releases them. */
+     * (the check passes them), and p's flags left on q's renumbered lines would hold lines at
+     * random. The holds (HELD) end here: a round that reduces releases them. */
     if (g->carry_l) {
         psimp__free(g->ctx, g->carried_l, g->carried_nl);
         g->carried_nl = q->line_count ? q->line_count : 1;
@@ -8612,12 +8582,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         /* a retry whose locks took away less than a quarter of the bad spots left by the one
          * before will not do much better: the spots come from merges the locks do not reach (a
          * forced merge, or a fusion farther along a line through the spot), and with the held
-         * lines put back psimp__simplify_round tries again from these locks. Measured against
-         * ending only when none went away, over the bench city (default options): 1,750
-         * buildings 12.6 s -> 10.3 s, the other scenes the same. Growing the locked region by two
-         * rings of faces once instead, before ending: no better (48 scenes of 160 buildings
-         * 80,749 polygons out against 80,770, 8 of 500 42,256 against 42,207), and slower (a
-         * 500-building scene: 3.3 s against 2.1 s). */
+         * lines put back psimp__simplify_round tries again from these locks. */
         if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && 4 * bad > 3 * last_bad)) break;
         if (frz_l) break; /* the caller grows what it puts back instead: one rebuild a step */
         last_bad = bad;
@@ -8742,11 +8707,8 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     psimp__simplify_descend(p, pr, &w, st);
     psimp__simplify_write_back(p, w.L, w.P);
     /* Near-collinear merges that broke a rebuild stay out while their lines stay put: in local
-     * rounds most lines do not move, and the same merges were decided, rebuilt and locked out
-     * again every round (3 to 8 rebuilds a round on the 160-building bench scene). Measured
-     * against forgetting them each round: 48 160-building scenes 81,348 -> 80,775 polygons out,
-     * 8 500-building scenes 42,497 -> 42,222, the 31k scene 18,514 -> 18,350 in 25 rounds
-     * instead of 36; time the same on the first two, 15% less on the last. */
+     * rounds most lines do not move, and the same merges would be decided, rebuilt and locked out
+     * again every round. */
     if (hold)
         for (li = 0; li < w.nl; ++li)
             if ((hold[li] & PSIMP__SIMPLIFY_COLM_BROKE) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
