@@ -452,6 +452,90 @@ static void test_arguments(void)
     free(g.s);
 }
 
+/* 1 when a and b are the same partition bit for bit (lines, vertices, half-edges, faces). */
+static int same_partition(const psimp_partition *a, const psimp_partition *b)
+{
+    size_t i;
+    if (a->line_count != b->line_count || a->vertex_count != b->vertex_count || a->halfedge_count != b->halfedge_count ||
+        a->face_count != b->face_count)
+        return 0;
+    for (i = 0; i < a->line_count; ++i)
+        if (a->lines[i].line.a != b->lines[i].line.a || a->lines[i].line.b != b->lines[i].line.b ||
+            a->lines[i].line.c != b->lines[i].line.c || a->lines[i].segment_count != b->lines[i].segment_count)
+            return 0;
+    for (i = 0; i < a->vertex_count; ++i)
+        if (a->vertices[i].x != b->vertices[i].x || a->vertices[i].y != b->vertices[i].y) return 0;
+    for (i = 0; i < a->halfedge_count; ++i)
+        if (a->halfedges[i].origin != b->halfedges[i].origin || a->halfedges[i].line != b->halfedges[i].line ||
+            a->halfedges[i].twin != b->halfedges[i].twin)
+            return 0;
+    for (i = 0; i < a->face_count; ++i)
+        if (a->faces[i].first != b->faces[i].first || a->faces[i].count != b->faces[i].count) return 0;
+    return 1;
+}
+
+/* psimp_simplify on a copy of p with options o into *out (freed by the caller). */
+static int simplify_copy(const psimp_partition *p, const psimp_simplify_options *o, psimp_partition *out)
+{
+    if (psimp_partition_copy(p, out) != PSIMP_OK) return 0;
+    return psimp_simplify(out, o, NULL) == PSIMP_OK;
+}
+
+/* Zeroed options are the defaults in every field: each field set to 0 alone gives the defaults'
+ * partition bit for bit, and so does the energy; a negative weight is the documented way to turn
+ * its term off (any negative value the same, and not the defaults). */
+static void test_zeroed_fields_are_defaults(void)
+{
+    static const char *const names[] = {"lambda1", "lambda2", "epsilon", "alpha_max", "l_min", "alpha0", "r",
+                                        "alpha_min", "d_p", "d_l", "max_rounds", "time_budget"};
+    scene_segs g;
+    psimp_partition p, ref, a, b;
+    psimp_simplify_options d = psimp_simplify_options_default(), o, z;
+    double e_ref, e;
+    int k, term;
+    make_lu(1.0, 0.05, 7, &g);
+    CHECK(make_kinetic(&g, &p));
+    CHECK(simplify_copy(&p, &d, &ref));
+    CHECK(ref.line_count < p.line_count);
+    for (k = 0; k < 12; ++k) {
+        o = d;
+        switch (k) {
+        case 0: o.lambda1 = 0.0; break;
+        case 1: o.lambda2 = 0.0; break;
+        case 2: o.epsilon = 0.0; break;
+        case 3: o.alpha_max = 0.0; break;
+        case 4: o.l_min = 0.0; break;
+        case 5: o.alpha0 = 0.0; break;
+        case 6: o.r = 0.0; break;
+        case 7: o.alpha_min = 0.0; break;
+        case 8: o.d_p = 0.0; break;
+        case 9: o.d_l = 0.0; break;
+        case 10: o.max_rounds = 0; break;
+        default: o.time_budget = 0.0; break;
+        }
+        CHECK(simplify_copy(&p, &o, &a));
+        CHECKM(same_partition(&a, &ref), "%s = 0 is not its default (%lu lines, defaults %lu)", names[k],
+               (unsigned long)a.line_count, (unsigned long)ref.line_count);
+        psimp_partition_free(&a);
+        CHECK(psimp_simplify_energy(&p, &o, &e, NULL) == PSIMP_OK && psimp_simplify_energy(&p, &d, &e_ref, NULL) == PSIMP_OK);
+        CHECKM(e == e_ref, "%s = 0: energy %.17g, defaults %.17g", names[k], e, e_ref);
+    }
+    for (term = 0; term < 2; ++term) { /* lambda1, then lambda2 turned off */
+        memset(&z, 0, sizeof z);
+        o = d;
+        if (term == 0) { z.lambda1 = -1.0; o.lambda1 = -5.0; }
+        else { z.lambda2 = -1.0; o.lambda2 = -5.0; }
+        CHECK(simplify_copy(&p, &z, &a) && simplify_copy(&p, &o, &b));
+        CHECKM(same_partition(&a, &b), "lambda%d: -1 in a zeroed struct and -5 in the defaults differ", term + 1);
+        CHECKM(!same_partition(&a, &ref), "lambda%d negative gives the defaults' result: not off", term + 1);
+        psimp_partition_free(&a);
+        psimp_partition_free(&b);
+    }
+    psimp_partition_free(&ref);
+    psimp_partition_free(&p);
+    free(g.s);
+}
+
 static int cancel_at_two(void *user, int it, double e, size_t l, size_t v, size_t f, const psimp_partition *p)
 {
     (void)user; (void)e; (void)l; (void)v; (void)f; (void)p;
@@ -902,6 +986,7 @@ int main(void)
     RUN(test_noisy_city_right_angles); /* issue 17 */
     RUN(test_determinism);
     RUN(test_arguments);
+    RUN(test_zeroed_fields_are_defaults);
     RUN(test_cancel_leaves_valid);
     RUN(test_fault_injection);
     return TEST_END();
