@@ -5488,28 +5488,60 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */
 #define PSIMP__SIMPLIFY_CONCURRENT 1e-12
+/* The repair policy, from the cheapest remedy to the last resort; each bound keeps a bad spot
+ * from costing more than a few rebuilds.
+ * 1. A descent step that would break an element: the lines at it halve their step, then take
+ *    none (PSIMP__SIMPLIFY_RETRY; psimp__simplify_step). */
 /* A blocked line halves its step while the fraction left is above this, then takes no step: two
  * halvings let a line next to a closing edge still turn, where fewer or more left corners short
  * of 90 degrees. */
 #define PSIMP__SIMPLIFY_RETRY 0.25
+/* 2. A rebuild with bad spots: redone with the first decisions near them locked out, the locks
+ *    growing by a ring of faces every second retry (psimp__simplify_reductions). */
 /* Rebuild retries with growing locks before the last resort: fewer make more rounds, no faster. */
 #define PSIMP__SIMPLIFY_ATTEMPTS 8
-/* Edges shorter than this (normalized) are zero for the reductions: their fusion is forced, so a
- * rebuild never leaves one (it would be forced again next round, locks or not). */
-#define PSIMP__SIMPLIFY_ZERO_EDGE 1e-10
-/* Rings of lines around the last reductions that descend in a round after the first
- * (psimp__simplify_activate): each ring more buys a little simplification for a lot of time. */
-#define PSIMP__SIMPLIFY_RINGS 2
+/* 3. Spots left after the retries: a region around them goes back where the round began, frozen,
+ *    and the round reduces again, the region growing (psimp__simplify_round). */
 /* Times a round whose rebuild stays invalid puts more back where the round began (the lines
  * around the spots left, frozen: no merge, no refit) and rebuilds again before it is undone: a
  * bound on the rebuilds a round's spots cost, as the region only grows. */
 #define PSIMP__SIMPLIFY_FREEZES 6
+/* 4. A round undone all the same: the lines around its spots are held still and their vertices
+ *    locked, and the next round tries again (psimp_simplify). */
+/* Rounds in a row that may be undone with new lines held before the schedule takes it as a
+ * round without reductions: each one holds more, so a few suffice to get past a spot. */
+#define PSIMP__SIMPLIFY_HOLD_ROUNDS 6
+/* 5. The last squaring pass (psimp__simplify_rectify): its own retries leave out the lines at its
+ *    spots, take them back piece by piece, and fall back to tiles. */
+/* Rebuilds of one rectify pass: each leaves the lines around the bad spots of the one before as
+ * they were (the set only grows, by a ring of faces every second time). */
+#define PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS 10
+/* Rectify passes at most: a pass's merges bring lines together that the next one can square. */
+#define PSIMP__SIMPLIFY_RECTIFY_PASSES 2
+/* Rebuilds of one rectify pass spent taking back lines it left out (its retries): each
+ * halves the pieces blamed for a spot, so this bounds the depth of the search per spot. */
+#define PSIMP__SIMPLIFY_RECTIFY_RETRIES 12
+/* Passes of the turned lines' own check before a rebuild: each turns back the lines that broke
+ * an element, which can break another next to it. */
+#define PSIMP__SIMPLIFY_RECTIFY_GUARD 8
+/* A pass with no valid rebuild of the whole partition is run on this many tiles a side, one
+ * after the other, the lines centred outside the tile frozen: a few tiles keep the added
+ * rebuilds few, enough to confine a spot that no lock mends. */
+#define PSIMP__SIMPLIFY_RECTIFY_TILES 3
+/* The schedule: local rounds, the slower schedule, the end passes (psimp_simplify). */
+/* Rings of lines around the last reductions that descend in a round after the first
+ * (psimp__simplify_activate): each ring more buys a little simplification for a lot of time. */
+#define PSIMP__SIMPLIFY_RINGS 2
 /* A local round that removes fewer than this fraction of the lines ends the local rounds of its
  * schedule as one that removes none would: the rounds after it each cost a rebuild of the whole
  * partition for a few merges. */
 #define PSIMP__SIMPLIFY_SMALL 1e-3
 /* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8
+/* Tolerances of the reductions. */
+/* Edges shorter than this (normalized) are zero for the reductions: their fusion is forced, so a
+ * rebuild never leaves one (it would be forced again next round, locks or not). */
+#define PSIMP__SIMPLIFY_ZERO_EDGE 1e-10
 /* How far (a fraction of epsilon) the line kept by a near-collinear merge may miss a fused point
  * of the other (psimp__simplify_keeps_fused): loose enough for the pieces of a jittered wall to
  * fuse, tight enough that the refits through the moved points fold no face. */
@@ -8781,21 +8813,6 @@ done:
 
 /* ---- last pass: exact frames (beyond the paper) ----------------------------- */
 
-/* Rebuilds of one rectify pass: each leaves the lines around the bad spots of the one before as
- * they were (the set only grows, by a ring of faces every second time). */
-#define PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS 10
-/* Rectify passes at most: a pass's merges bring lines together that the next one can square. */
-#define PSIMP__SIMPLIFY_RECTIFY_PASSES 2
-/* Rebuilds of one rectify pass spent taking back lines it left out (see the retry below): each
- * halves the pieces blamed for a spot, so this bounds the depth of the search per spot. */
-#define PSIMP__SIMPLIFY_RECTIFY_RETRIES 12
-/* Passes of the turned lines' own check before a rebuild: each turns back the lines that broke
- * an element, which can break another next to it. */
-#define PSIMP__SIMPLIFY_RECTIFY_GUARD 8
-/* A pass with no valid rebuild of the whole partition is run on this many tiles a side, one
- * after the other, the lines centred outside the tile frozen: a few tiles keep the added
- * rebuilds few, enough to confine a spot that no lock mends. */
-#define PSIMP__SIMPLIFY_RECTIFY_TILES 3
 /* States of a piece of left-out lines in the last pass's retries (pst, by the piece's smallest
  * line): none yet, under test in the next rebuild, the second half of a blamed piece waiting its
  * turn, near the spots of the rebuild that failed (to be halved). */
@@ -9429,7 +9446,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
          * a row at most); a reduced round renumbers the lines and releases them all */
         if (reduced) {
             holds = 0;
-        } else if (held > 0 && holds < 6) {
+        } else if (held > 0 && holds < PSIMP__SIMPLIFY_HOLD_ROUNDS) {
             ++holds;
             reduced = 1;
         }
