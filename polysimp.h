@@ -5587,6 +5587,16 @@ enum {
     PSIMP__SIMPLIFY_SQUARED_FAILED = 2   /* no valid rebuild: nothing changed */
 };
 
+/* What one run of psimp_simplify carries from round to round, over the current partition's
+ * lines and vertices (a rebuild renumbers them; the arrays keep the size of the input's). */
+typedef struct psimp__simplify_run {
+    unsigned char *hold;  /* per line: PSIMP__SIMPLIFY_HELD, _RIGHT_ANGLE, _REDUCED, _COLM_BROKE */
+    unsigned char *keepv; /* per vertex: 1 when locked with the HELD lines, until a round reduces */
+    size_t nhold, nkeepv; /* their sizes (allocated) */
+    size_t held;          /* lines held and vertices locked anew by the last round's failure */
+    int held_rounds;      /* rounds in a row undone with new holds (PSIMP__SIMPLIFY_HOLD_ROUNDS) */
+} psimp__simplify_run;
+
 typedef struct psimp__simplify_params {
     double lambda1, lambda2, epsilon, sin_amax, lmin2, alpha0, r, alpha_min, d_p, d_l, eta, radius;
     double fuse_p, fuse_l; /* direct tests: d_p capped at 1e-6, d_l */
@@ -7138,14 +7148,15 @@ static psimp_result psimp__simplify_dop_push(void *ctx, psimp__simplify_dlist *d
 /* Near-collinear line merges (beyond the paper), among the first decisions of every round and
  * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
  * line when every segment end of the one merged away lies within epsilon of the one kept (the
- * bound every line keeps to its segments; tighter bounds merge less). The kept line, whose coordinates the merged line takes, is a line of
- * the input's right angles if one of the two is (it only translates), else the heavier, else the
- * lighter when only that passes near the fused points of both (psimp__simplify_keeps_fused).
- * Why: with a strong lambda1 edges close into fused points before the pieces of a jittered wall
- * can fuse, and the pieces, held through those points, stay apart as slivers. One merge per line per pass: a chain
- * of pieces fuses over successive rounds, each checked against the line that is kept. They stand
- * for what concurrency would do, so concurrency turned off (lambda1 negative) turns them off
- * (with both terms off nothing but exact duplicates may merge). */
+ * bound every line keeps to its segments; tighter bounds merge less). The kept line, whose
+ * coordinates the merged line takes, is a line of the input's right angles if one of the two is
+ * (it only translates), else the heavier, else the lighter when only that passes near the fused
+ * points of both (psimp__simplify_keeps_fused). Why: with a strong lambda1 edges close into fused
+ * points before the pieces of a jittered wall can fuse, and the pieces, held through those points,
+ * stay apart as slivers. One merge per line per pass: a chain of pieces fuses over successive
+ * rounds, each checked against the line that is kept. They stand for what concurrency would do,
+ * so concurrency turned off (lambda1 negative) turns them off (with both terms off nothing but
+ * exact duplicates may merge). */
 static psimp_result psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
                                                      const psimp__simplify_params *pr, void *ctx,
                                                      psimp__simplify_dlist *dl)
@@ -8534,10 +8545,11 @@ static void psimp__simplify_mark_busy(const psimp_partition *p, const psimp__sim
 static psimp_result psimp__simplify_reductions(const psimp_partition *p, const psimp__simplify_work *w,
                                                const psimp__simplify_params *pr, int end_pass,
                                                psimp_partition *q, psimp_simplify_stats *st, int *built,
-                                               unsigned char *hold, unsigned char *keepv, size_t *built_held,
-                                               unsigned char *relock_l, unsigned char *relock_v,
-                                               const unsigned char *frz_l, const unsigned char *frz_v)
+                                               psimp__simplify_run *run, unsigned char *relock_l,
+                                               unsigned char *relock_v, const unsigned char *frz_l,
+                                               const unsigned char *frz_v)
 {
+    unsigned char *hold = run->hold, *keepv = run->keepv;
     psimp__simplify_merge g;
     psimp__simplify_dlist dl; /* the first decisions, made once for every attempt */
     psimp_result r = PSIMP_OK;
@@ -8641,18 +8653,18 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
             for (i = 0; i < p->line_count; ++i)
                 if (prevl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
                     hold[i] |= PSIMP__SIMPLIFY_HELD;
-                    ++*built_held;
+                    ++run->held;
                 }
             for (i = 0; i < p->vertex_count; ++i)
-                if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
-            if (*built_held == 0) { /* that spot was held already: hold the whole retry region */
+                if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++run->held; }
+            if (run->held == 0) { /* that spot was held already: hold the whole retry region */
                 for (i = 0; i < p->line_count; ++i)
                     if (lockl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
                         hold[i] |= PSIMP__SIMPLIFY_HELD;
-                        ++*built_held;
+                        ++run->held;
                     }
                 for (i = 0; i < p->vertex_count; ++i)
-                    if (lockv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
+                    if (lockv[i] && !keepv[i]) { keepv[i] = 1; ++run->held; }
             }
         }
         goto done;
@@ -8704,9 +8716,9 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
  * (when not NULL: the callback wants it) the energy before the reductions. */
 static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
                                           psimp_simplify_stats *st, int *reduced, double *energy,
-                                          unsigned char *hold, unsigned char *keepv, size_t *held, int first,
-                                          int local, int collinear)
+                                          psimp__simplify_run *run, int first, int local, int collinear)
 {
+    unsigned char *hold = run->hold, *keepv = run->keepv;
     psimp__simplify_work w;
     psimp_partition q;
     double *snapL = NULL, *snapP = NULL;
@@ -8731,8 +8743,8 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     memcpy(snapP, w.P, w.nv * 2 * sizeof(double));
     if (collinear) { /* the end pass: its merges only, no descent */
         if (energy) *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
-        *held = 0;
-        r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, hold, keepv, held, NULL, NULL, NULL, NULL);
+        run->held = 0;
+        r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, run, NULL, NULL, NULL, NULL);
         if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_VALID) { psimp__simplify_adopt(p, &q); *reduced = 1; }
         goto done;
     }
@@ -8746,11 +8758,11 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
             if ((hold[li] & PSIMP__SIMPLIFY_COLM_BROKE) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
                 hold[li] = (unsigned char)(hold[li] & ~PSIMP__SIMPLIFY_COLM_BROKE);
     if (energy) *energy = psimp__simplify_eval(pr, &w, w.L, NULL); /* for the callback only */
-    *held = 0;
+    run->held = 0;
     relock_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
     relock_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
     if (!relock_l || !relock_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
+    r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, run, relock_l, relock_v, frz_l, frz_v);
     if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID) st->rejected_rounds++;
     if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID && hold) {
         frz_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
@@ -8788,7 +8800,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         psimp__simplify_settle(p, pr, &w, 2.0);
         psimp__simplify_positions(p, &w);
         psimp__simplify_write_back(p, w.L, w.P);
-        r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
+        r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, run, relock_l, relock_v, frz_l, frz_v);
     }
     if (r != PSIMP_OK) goto done;
     if (built == PSIMP__SIMPLIFY_BUILT_INVALID) st->undone_rounds++;
@@ -8882,9 +8894,10 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  * *changed: PSIMP__SIMPLIFY_SQUARED, _NONE or _FAILED (see there); turned lines and merges are added
  * to st. */
 static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__simplify_params *pr,
-                                            psimp_simplify_stats *st, unsigned char *hold, int frz_on, int tile,
-                                            int tiles, int retry_max, int *changed)
+                                            psimp_simplify_stats *st, psimp__simplify_run *run, int frz_on,
+                                            int tile, int tiles, int retry_max, int *changed)
 {
+    unsigned char *hold = run->hold;
     psimp__simplify_work w;
     psimp__simplify_merge g;
     psimp_partition q;
@@ -9399,9 +9412,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     psimp_simplify_stats st;
     psimp_result r;
     double s2, e = 0.0;
-    int round, reduced = 1, holds = 0, whole = 1, collinear = 0, ends = 0;
-    size_t held = 0, hold_n, keep_n;
-    unsigned char *hold, *keepv;
+    int round, reduced = 1, whole = 1, collinear = 0, ends = 0;
+    psimp__simplify_run run;
     psimp__simplify_params slow;
     const psimp__simplify_params *cur = &pr;
     psimp_simplify_options oc;
@@ -9419,14 +9431,14 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     st.lines_in = p->line_count; st.vertices_in = p->vertex_count; st.faces_in = p->face_count;
     if ((r = psimp_simplify_energy(p, opt, &e, NULL)) != PSIMP_OK) return r;
     st.energy_before = e * s2;
-    hold_n = p->line_count;
-    keep_n = p->vertex_count;
-    /* lines held still and vertices locked after an undone round, until a round reduces */
-    hold = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, hold_n ? hold_n : 1, 1));
-    keepv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, keep_n ? keep_n : 1, 1));
-    if (!hold || !keepv) {
-        psimp__free(p->alloc_ctx, hold, hold_n ? hold_n : 1);
-        psimp__free(p->alloc_ctx, keepv, keep_n ? keep_n : 1);
+    memset(&run, 0, sizeof(run));
+    run.nhold = p->line_count ? p->line_count : 1;
+    run.nkeepv = p->vertex_count ? p->vertex_count : 1;
+    run.hold = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, run.nhold, 1));
+    run.keepv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, run.nkeepv, 1));
+    if (!run.hold || !run.keepv) {
+        psimp__free(p->alloc_ctx, run.hold, run.nhold);
+        psimp__free(p->alloc_ctx, run.keepv, run.nkeepv);
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
     slow = pr;
@@ -9435,8 +9447,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         size_t lines0 = p->line_count;
         int small;
         /* whole descents: the first round and the first at the slower schedule; local after */
-        if ((r = psimp__simplify_round(p, cur, &st, &reduced, opt->callback ? &e : NULL, hold, keepv, &held,
-                                       round == 1, !whole, collinear)) != PSIMP_OK)
+        if ((r = psimp__simplify_round(p, cur, &st, &reduced, opt->callback ? &e : NULL, &run, round == 1, !whole,
+                                       collinear)) != PSIMP_OK)
             break;
         small = reduced && !whole && !collinear &&
                 (double)(lines0 - p->line_count) < PSIMP__SIMPLIFY_SMALL * (double)lines0;
@@ -9445,9 +9457,9 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         /* a round undone with new lines held still is retried without them moving (a few times in
          * a row at most); a reduced round renumbers the lines and releases them all */
         if (reduced) {
-            holds = 0;
-        } else if (held > 0 && holds < PSIMP__SIMPLIFY_HOLD_ROUNDS) {
-            ++holds;
+            run.held_rounds = 0;
+        } else if (run.held > 0 && run.held_rounds < PSIMP__SIMPLIFY_HOLD_ROUNDS) {
+            ++run.held_rounds;
             reduced = 1;
         }
         if (small) reduced = 0; /* for the schedule: the local rounds have run their course */
@@ -9476,16 +9488,16 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
             /* the first pass takes back what it left out where it can (later passes find the
              * same spots again: their retries cost a rebuild each for little) */
             int rm = pass == 0 ? PSIMP__SIMPLIFY_RECTIFY_RETRIES : 0, t, any = 0;
-            r = psimp__simplify_rectify(p, &pr, &st, hold, 0, 0, 1, rm, &ch);
+            r = psimp__simplify_rectify(p, &pr, &st, &run, 0, 0, 1, rm, &ch);
             if (r == PSIMP_OK && ch == PSIMP__SIMPLIFY_SQUARED_FAILED)
-                r = psimp__simplify_rectify(p, &pr, &st, hold, 1, 0, 1, rm, &ch);
+                r = psimp__simplify_rectify(p, &pr, &st, &run, 1, 0, 1, rm, &ch);
             if (r != PSIMP_OK || ch != PSIMP__SIMPLIFY_SQUARED_FAILED) continue;
             /* no valid rebuild of the whole: tile by tile, the rest frozen, so that a spot no
              * lock mends costs its tile only */
             for (t = 0; t < PSIMP__SIMPLIFY_RECTIFY_TILES * PSIMP__SIMPLIFY_RECTIFY_TILES && r == PSIMP_OK; ++t) {
-                r = psimp__simplify_rectify(p, &pr, &st, hold, 0, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
+                r = psimp__simplify_rectify(p, &pr, &st, &run, 0, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
                 if (r == PSIMP_OK && ch == PSIMP__SIMPLIFY_SQUARED_FAILED)
-                    r = psimp__simplify_rectify(p, &pr, &st, hold, 1, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
+                    r = psimp__simplify_rectify(p, &pr, &st, &run, 1, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
                 any |= ch == PSIMP__SIMPLIFY_SQUARED;
             }
             ch = any ? PSIMP__SIMPLIFY_SQUARED : PSIMP__SIMPLIFY_SQUARED_NONE;
@@ -9498,8 +9510,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     }
     st.lines_out = p->line_count; st.vertices_out = p->vertex_count; st.faces_out = p->face_count;
     if (out_stats) *out_stats = st;
-    psimp__free(p->alloc_ctx, hold, hold_n ? hold_n : 1);
-    psimp__free(p->alloc_ctx, keepv, keep_n ? keep_n : 1);
+    psimp__free(p->alloc_ctx, run.hold, run.nhold);
+    psimp__free(p->alloc_ctx, run.keepv, run.nkeepv);
     return psimp__gate_result(&gate, r);
 }
 
