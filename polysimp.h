@@ -2795,6 +2795,39 @@ static double psimp__partition_vertex_error(const psimp_partition *p, psimp_inde
     return 0.5e-15 / (s >= 1.0 ? 1.0 : s > 1e-6 ? s : 1e-6);
 }
 
+/* A face corner as the validator and the simplification's spot finder (psimp__simplify_lock_bad)
+ * both measure it: at vertex o, from the outgoing edge (to d, the next vertex) counter-clockwise
+ * to the incoming one (from q, the one before). err: psimp__partition_vertex_error per vertex. */
+typedef struct psimp__partition_corner {
+    double cr, dt;          /* (d - o) x (q - o), (d - o) . (q - o) */
+    double len_out, len_in; /* |d - o|, |q - o| */
+    double err_out, err_in; /* the angle the coordinates' rounding can bend over each edge:
+                               (err[o] + err[d]) / len_out, (err[o] + err[q]) / len_in */
+} psimp__partition_corner;
+
+static psimp__partition_corner psimp__partition_corner_at(const psimp_partition *p, const double *err, psimp_index o,
+                                                          psimp_index d, psimp_index q)
+{
+    const psimp_partition_vertex *vo = &p->vertices[o], *vd = &p->vertices[d], *vq = &p->vertices[q];
+    double ox = vd->x - vo->x, oy = vd->y - vo->y, ix = vq->x - vo->x, iy = vq->y - vo->y;
+    psimp__partition_corner c;
+    c.cr = ox * iy - oy * ix;
+    c.dt = ox * ix + oy * iy;
+    c.len_out = sqrt(ox * ox + oy * oy);
+    c.len_in = sqrt(ix * ix + iy * iy);
+    c.err_out = (err[o] + err[d]) / c.len_out;
+    c.err_in = (err[o] + err[q]) / c.len_in;
+    return c;
+}
+
+/* The corner's interior angle, in [0, 2 pi). */
+static double psimp__partition_corner_angle(const psimp__partition_corner *c)
+{
+    double a = atan2(c->cr, c->dt);
+    if (a < 0.0) a += 6.28318530717958647692;
+    return a;
+}
+
 static double psimp__partition_face_area_normalized(const psimp_partition *p, psimp_index f)
 {
     /* relative to the first vertex: tiny faces far from the origin keep their sign */
@@ -3084,12 +3117,12 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
             const psimp_partition_halfedge *e = &p->halfedges[h];
             const psimp_partition_vertex *o = &p->vertices[e->origin];
             const psimp_partition_vertex *d = &p->vertices[p->halfedges[hn].origin];
-            const psimp_partition_vertex *q = &p->vertices[p->halfedges[hp].origin];
             psimp_line2 L = p->lines[e->line].line;
-            double ox = d->x - o->x, oy = d->y - o->y, ix = q->x - o->x, iy = q->y - o->y, cr, dt, len, a, tol_a;
+            psimp__partition_corner c = psimp__partition_corner_at(p, err, e->origin, p->halfedges[hn].origin,
+                                                                   p->halfedges[hp].origin);
+            double len = c.len_out, a, tol_a;
             psimp_vec2 po, pd;
             po.x = o->x; po.y = o->y; pd.x = d->x; pd.y = d->y;
-            len = sqrt(ox * ox + oy * oy);
             if (e->origin == p->halfedges[hn].origin || !(len > 0.0))
                 PSIMP__CHECK_FAIL("half-edge %lu (face %lu) has zero length", (unsigned long)h, (unsigned long)f);
             if (!(fabs(psimp_line2_distance(L, po)) <= tol) || !(fabs(psimp_line2_distance(L, pd)) <= tol))
@@ -3107,19 +3140,15 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
                                       (unsigned long)e->twin);
             }
             /* interior angle at o, from the outgoing edge counter-clockwise to the incoming one */
-            cr = ox * iy - oy * ix;
-            dt = ox * ix + oy * iy;
-            a = atan2(cr, dt);
-            if (a < 0.0) a += two_pi;
+            a = psimp__partition_corner_angle(&c);
             /* coordinates carry rounding error (psimp__partition_vertex_error): on an edge of length
              * l that is error / l of angle. Was 1e-15 / l for every vertex: an intersection of
              * lines 0.2 degrees apart carries ~1e-14, and a flat corner next to an edge of 4e-6
              * then bent beyond it by rounding alone (the simplification's rounds were undone
              * there again and again, and a 500-building city came out unsimplified) */
-            tol_a = 1e-9 + (err[e->origin] + err[p->halfedges[hn].origin]) / len +
-                    (err[e->origin] + err[p->halfedges[hp].origin]) / sqrt(ix * ix + iy * iy);
+            tol_a = 1e-9 + c.err_out + c.err_in;
             if (multi[e->origin] || multi[p->halfedges[hn].origin] || multi[p->halfedges[hp].origin])
-                tol_a += 2.0 * tol / len + 2.0 * tol / sqrt(ix * ix + iy * iy);
+                tol_a += 2.0 * tol / len + 2.0 * tol / c.len_in;
             slack[e->origin] += tol_a;
             if (!(a <= 3.14159265358979323846 + tol_a) || !(a > 0.0))
                 PSIMP__CHECK_FAIL("face %lu is not convex at vertex %lu (angle %.17g)", (unsigned long)f,
@@ -5482,6 +5511,10 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   psimp_partition_check itself; if that fails, what it refuses and the measures do not see
  *   (twins, zero edges, clockwise faces, shared vertex pairs: psimp__simplify_mark_topology)
  *   becomes the spots; otherwise every retry and put-back would repeat that rebuild unchanged.
+ *   The measures take each face corner as the check does (psimp__partition_corner_at of
+ *   >>partition: the same products, lengths and rounding allowances) and stay inside the check's
+ *   bounds: nine tenths of each convexity allowance, and angle sums within 1e-7 (the check allows
+ *   1e-6 plus the corners' allowances).
  * The measurements behind these choices and the constants below are in README.md (the paragraph
  * on the simplification). */
 
@@ -8224,14 +8257,14 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
         for (k = 0; k < fc->count && convex; ++k) {
             psimp_index ia = q->halfedges[fc->first + k].origin, ib = q->halfedges[fc->first + (k + 1) % fc->count].origin;
             psimp_index ic = q->halfedges[fc->first + (k + 2) % fc->count].origin;
-            const psimp_partition_vertex *a = &q->vertices[ia], *b = &q->vertices[ib], *c = &q->vertices[ic];
-            double ux = b->x - a->x, uy = b->y - a->y, vx = c->x - b->x, vy = c->y - b->y;
-            double cr = ux * vy - uy * vx, nu = sqrt(ux * ux + uy * uy), nv = sqrt(vx * vx + vy * vy), lim = 0.9e-9;
+            /* the corner at ib as the check measures it (psimp__partition_corner_at) */
+            psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
+            double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
             /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay just
-             * inside it */
-            if (nu > 0.0 && nv > 0.0) lim += 0.9 * ((err[ib] + err[ia]) / nu + (err[ib] + err[ic]) / nv);
+             * inside it, nine tenths of each allowance, on the sine of the corner's turn */
+            if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
             if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
-            if (!(nu > 0.0) || !(cr >= -lim * nu * nv) || (cr <= 0.9e-9 * nu * nv && ux * vx + uy * vy < 0.0)) convex = 0;
+            if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
         }
         if (!convex)
             for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = PSIMP__SIMPLIFY_BAD;
@@ -8253,13 +8286,10 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             size_t k;
             for (k = 0; k < fc->count; ++k) {
                 const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
-                const psimp_partition_vertex *o = &q->vertices[e->origin];
-                const psimp_partition_vertex *d = &q->vertices[q->halfedges[fc->first + (k + 1) % fc->count].origin];
-                const psimp_partition_vertex *b = &q->vertices[q->halfedges[fc->first + (k + fc->count - 1) % fc->count].origin];
-                double ox = d->x - o->x, oy = d->y - o->y, ix = b->x - o->x, iy = b->y - o->y;
-                double a = atan2(ox * iy - oy * ix, ox * ix + oy * iy);
-                if (a < 0.0) a += 2.0 * 3.14159265358979323846;
-                sum[e->origin] += a;
+                psimp__partition_corner cn = psimp__partition_corner_at(
+                    q, err, e->origin, q->halfedges[fc->first + (k + 1) % fc->count].origin,
+                    q->halfedges[fc->first + (k + fc->count - 1) % fc->count].origin);
+                sum[e->origin] += psimp__partition_corner_angle(&cn);
                 if (e->twin == PSIMP_NONE) {
                     box[e->origin] = 1;
                     box[q->halfedges[fc->first + (k + 1) % fc->count].origin] = 1;
