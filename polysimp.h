@@ -2795,6 +2795,39 @@ static double psimp__partition_vertex_error(const psimp_partition *p, psimp_inde
     return 0.5e-15 / (s >= 1.0 ? 1.0 : s > 1e-6 ? s : 1e-6);
 }
 
+/* A face corner as the validator and the simplification's spot finder (psimp__simplify_lock_bad)
+ * both measure it: at vertex o, from the outgoing edge (to d, the next vertex) counter-clockwise
+ * to the incoming one (from q, the one before). err: psimp__partition_vertex_error per vertex. */
+typedef struct psimp__partition_corner {
+    double cr, dt;          /* (d - o) x (q - o), (d - o) . (q - o) */
+    double len_out, len_in; /* |d - o|, |q - o| */
+    double err_out, err_in; /* the angle the coordinates' rounding can bend over each edge:
+                               (err[o] + err[d]) / len_out, (err[o] + err[q]) / len_in */
+} psimp__partition_corner;
+
+static psimp__partition_corner psimp__partition_corner_at(const psimp_partition *p, const double *err, psimp_index o,
+                                                          psimp_index d, psimp_index q)
+{
+    const psimp_partition_vertex *vo = &p->vertices[o], *vd = &p->vertices[d], *vq = &p->vertices[q];
+    double ox = vd->x - vo->x, oy = vd->y - vo->y, ix = vq->x - vo->x, iy = vq->y - vo->y;
+    psimp__partition_corner c;
+    c.cr = ox * iy - oy * ix;
+    c.dt = ox * ix + oy * iy;
+    c.len_out = sqrt(ox * ox + oy * oy);
+    c.len_in = sqrt(ix * ix + iy * iy);
+    c.err_out = (err[o] + err[d]) / c.len_out;
+    c.err_in = (err[o] + err[q]) / c.len_in;
+    return c;
+}
+
+/* The corner's interior angle, in [0, 2 pi). */
+static double psimp__partition_corner_angle(const psimp__partition_corner *c)
+{
+    double a = atan2(c->cr, c->dt);
+    if (a < 0.0) a += 6.28318530717958647692;
+    return a;
+}
+
 static double psimp__partition_face_area_normalized(const psimp_partition *p, psimp_index f)
 {
     /* relative to the first vertex: tiny faces far from the origin keep their sign */
@@ -3084,12 +3117,12 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
             const psimp_partition_halfedge *e = &p->halfedges[h];
             const psimp_partition_vertex *o = &p->vertices[e->origin];
             const psimp_partition_vertex *d = &p->vertices[p->halfedges[hn].origin];
-            const psimp_partition_vertex *q = &p->vertices[p->halfedges[hp].origin];
             psimp_line2 L = p->lines[e->line].line;
-            double ox = d->x - o->x, oy = d->y - o->y, ix = q->x - o->x, iy = q->y - o->y, cr, dt, len, a, tol_a;
+            psimp__partition_corner c = psimp__partition_corner_at(p, err, e->origin, p->halfedges[hn].origin,
+                                                                   p->halfedges[hp].origin);
+            double len = c.len_out, a, tol_a;
             psimp_vec2 po, pd;
             po.x = o->x; po.y = o->y; pd.x = d->x; pd.y = d->y;
-            len = sqrt(ox * ox + oy * oy);
             if (e->origin == p->halfedges[hn].origin || !(len > 0.0))
                 PSIMP__CHECK_FAIL("half-edge %lu (face %lu) has zero length", (unsigned long)h, (unsigned long)f);
             if (!(fabs(psimp_line2_distance(L, po)) <= tol) || !(fabs(psimp_line2_distance(L, pd)) <= tol))
@@ -3107,19 +3140,15 @@ static psimp_result psimp__partition_check_geometry(const psimp_partition *p, do
                                       (unsigned long)e->twin);
             }
             /* interior angle at o, from the outgoing edge counter-clockwise to the incoming one */
-            cr = ox * iy - oy * ix;
-            dt = ox * ix + oy * iy;
-            a = atan2(cr, dt);
-            if (a < 0.0) a += two_pi;
+            a = psimp__partition_corner_angle(&c);
             /* coordinates carry rounding error (psimp__partition_vertex_error): on an edge of length
              * l that is error / l of angle. Was 1e-15 / l for every vertex: an intersection of
              * lines 0.2 degrees apart carries ~1e-14, and a flat corner next to an edge of 4e-6
              * then bent beyond it by rounding alone (the simplification's rounds were undone
              * there again and again, and a 500-building city came out unsimplified) */
-            tol_a = 1e-9 + (err[e->origin] + err[p->halfedges[hn].origin]) / len +
-                    (err[e->origin] + err[p->halfedges[hp].origin]) / sqrt(ix * ix + iy * iy);
+            tol_a = 1e-9 + c.err_out + c.err_in;
             if (multi[e->origin] || multi[p->halfedges[hn].origin] || multi[p->halfedges[hp].origin])
-                tol_a += 2.0 * tol / len + 2.0 * tol / sqrt(ix * ix + iy * iy);
+                tol_a += 2.0 * tol / len + 2.0 * tol / c.len_in;
             slack[e->origin] += tol_a;
             if (!(a <= 3.14159265358979323846 + tol_a) || !(a > 0.0))
                 PSIMP__CHECK_FAIL("face %lu is not convex at vertex %lu (angle %.17g)", (unsigned long)f,
@@ -5400,9 +5429,9 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * is silent:
  * - alpha restarts at alpha0 after each whole descent (read literally the pseudo-code never
  *   resets it, so every round after the first would be one step at alpha_min). The algorithm ends
- *   after a whole descent followed by no reduction, once at r and once more at r^(1/2)
- *   (r^(1/4) until 2026-12: measured over four 160-building bench scenes, r^(1/2) takes a
- *   third fewer steps, 12,653 against 19,206, for 6,752 polygons out against 6,744).
+ *   after a whole descent followed by no reduction, once at r and once more at r^(1/2) (the
+ *   slower schedule lets the coupled L1 terms settle exactly; r^(1/4) took more steps for the
+ *   same result).
  * - triplets come from edges: an edge on line i from a vertex on lines {i, j..} to one on {i, k..}
  *   gives (i, j, k) (linear in size; all pairs along a line would be quadratic), plus (line0,
  *   line1, m) for every extra line m of a vertex; triplets and pairs are sets; box lines take part
@@ -5434,8 +5463,8 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   lines around the spots are then held still, and those vertices locked, until a round
  *   reduces. Only if that too fails is the round undone. Spots no lock mends are common on
  *   over-detected lines (a short edge turned back by a refit of its line through a fused point
- *   far away, a tiny face turned clockwise): undoing the round for each such spot, as before,
- *   left most rounds of a large partition of such lines without a reduction.
+ *   far away, a tiny face turned clockwise): undoing the round for each such spot would leave
+ *   most rounds of a large partition of such lines without a reduction.
  * - locality, what holds: the region a round puts back keeps its lines bit for bit (as they
  *   began the round) and takes part in no merge, so a spot costs the round that region only,
  *   not the reductions elsewhere (tests/test_simplify.c, test_rebuild_keeps_frozen_region).
@@ -5458,19 +5487,19 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  *   descent makes are not frozen: two groups squared apart would then stay apart.
  * - beyond the paper, no line leaves its input segments by more than epsilon (or by what it
  *   started a round with, if more): the guard checks the farthest segment end. A line refitted
- *   through fused points follows the lines defining them, a cost the descent does not see; at
- *   lambda1 = 1.2 such a line had turned 15 m off its segments.
+ *   through fused points follows the lines defining them, a cost the descent does not see, and
+ *   without the bound it could end metres off its segments.
  * - beyond the paper, the rounds after the first (and after the first at the slower schedule)
  *   descend only near the last reductions (psimp__simplify_activate): elsewhere a new descent
- *   only shuffled lines about the minimum the last one found. 160-building bench scene: 21 s
- *   to 4.5 s, 2,074 polygons out to 2,059.
+ *   only shuffles lines about the minimum the last one found.
  * - beyond the paper, lines meeting within alpha_max of parallel merge when the segments of one
  *   lie within epsilon of the other (psimp__simplify_decide_collinear): a strong
  *   lambda1 closes edges into fused points first, and the pieces of a jittered wall held
  *   through them stayed apart as slivers. The merged line takes coordinates that pass within
  *   epsilon / 8 of every fused point of both, no merge slides a vertex past another, and a merge
  *   whose rebuild is still invalid is locked out on its own.
- * - a rebuild retry whose locks leave as many bad spots as the one before ends the retries.
+ * - a rebuild retry whose locks take away less than a quarter of the bad spots of the one before
+ *   ends the retries.
  * - a near-collinear merge whose move alone folds a face at a vertex of the line merged away is
  *   not decided (psimp__simplify_colm_folds): most bad spots of a round's first rebuild were such
  *   folds, and each round of retries that locks them out rebuilds the whole partition.
@@ -5481,53 +5510,125 @@ PSIMP_API psimp_result psimp_kinetic_partition(const psimp_segment2 *segments, s
  * - a rebuild in which the measures of psimp__simplify_lock_bad find no spot is checked with
  *   psimp_partition_check itself; if that fails, what it refuses and the measures do not see
  *   (twins, zero edges, clockwise faces, shared vertex pairs: psimp__simplify_mark_topology)
- *   becomes the spots. Before, such a rebuild was repeated unchanged by every retry and every
- *   put-back, and the round was undone. */
+ *   becomes the spots; otherwise every retry and put-back would repeat that rebuild unchanged.
+ *   The measures take each face corner as the check does (psimp__partition_corner_at of
+ *   >>partition: the same products, lengths and rounding allowances) and stay inside the check's
+ *   bounds: nine tenths of each convexity allowance, and angle sums within 1e-7 (the check allows
+ *   1e-6 plus the corners' allowances).
+ * The measurements behind these choices and the constants below are in README.md (the paragraph
+ * on the simplification). */
 
 /* Fused points must stay fused far below the check tolerance: a flat corner next to a vertex that
  * is r off one of its lines bends by r / edge length, and the check allows 1e-9 rad. */
 #define PSIMP__SIMPLIFY_CONCURRENT 1e-12
-/* A blocked line halves its step while the fraction left is above this, then takes no step.
- * Measured: 0.25 (two retries) kept every right angle exact on the test scenes; both fewer and
- * more retries left some corners short of 90 degrees on one scene or another. */
+/* The repair policy, from the cheapest remedy to the last resort; each bound keeps a bad spot
+ * from costing more than a few rebuilds.
+ * 1. A descent step that would break an element: the lines at it halve their step, then take
+ *    none (PSIMP__SIMPLIFY_RETRY; psimp__simplify_step). */
+/* A blocked line halves its step while the fraction left is above this, then takes no step: two
+ * halvings let a line next to a closing edge still turn, where fewer or more left corners short
+ * of 90 degrees. */
 #define PSIMP__SIMPLIFY_RETRY 0.25
-/* Rebuild retries with growing locks before the last resort (fewer made more rounds, no faster). */
+/* 2. A rebuild with bad spots: redone with the first decisions near them locked out, the locks
+ *    growing by a ring of faces every second retry (psimp__simplify_reductions). */
+/* Rebuild retries with growing locks before the last resort: fewer make more rounds, no faster. */
 #define PSIMP__SIMPLIFY_ATTEMPTS 8
-/* Edges shorter than this (normalized) are zero for the reductions: their fusion is forced, so a
- * rebuild never leaves one (it would be forced again next round, locks or not). */
-#define PSIMP__SIMPLIFY_ZERO_EDGE 1e-10
-/* Rings of lines around the last reductions that descend in a round after the first (see
- * psimp__simplify_activate). A trade of a little simplification for time, measured (2026-12-15,
- * bench city, default options, 3 rings -> 2 -> 1): 48 scenes of 160 buildings 80,770 -> 81,146
- * -> 81,235 polygons out (interleaved: 26.0 s against 22.8 s for 2 rings; in another run 24.1 s
- * for 2 against 20.8 s for 1); 8 of 500 buildings 42,207 -> 42,258 -> 43,870;
- * 1,750 buildings (two scenes) 18,361 and 18,344 -> 18,412 and 18,494 polygons, 15.6 and 17.4 s
- * -> 11.0 and 11.3 s; 15 L + U buildings x 5 lambda1 the same (17.53 -> 17.54 lines, 2,175 of
- * 2,423 -> 2,196 of 2,425 right angles exact). (Once, on one scene: 1 ring 2,099, 2 rings
- * 2,112, 3 rings 2,059, all rounds whole 2,074.) */
-#define PSIMP__SIMPLIFY_RINGS 2
+/* 3. Spots left after the retries: a region around them goes back where the round began, frozen,
+ *    and the round reduces again, the region growing (psimp__simplify_round). */
 /* Times a round whose rebuild stays invalid puts more back where the round began (the lines
  * around the spots left, frozen: no merge, no refit) and rebuilds again before it is undone: a
  * bound on the rebuilds a round's spots cost, as the region only grows. */
 #define PSIMP__SIMPLIFY_FREEZES 6
+/* 4. A round undone all the same: the lines around its spots are held still and their vertices
+ *    locked, and the next round tries again (psimp_simplify). */
+/* Rounds in a row that may be undone with new lines held before the schedule takes it as a
+ * round without reductions: each one holds more, so a few suffice to get past a spot. */
+#define PSIMP__SIMPLIFY_HOLD_ROUNDS 6
+/* 5. The last squaring pass (psimp__simplify_rectify): its own retries leave out the lines at its
+ *    spots, take them back piece by piece, and fall back to tiles. */
+/* Rebuilds of one rectify pass: each leaves the lines around the bad spots of the one before as
+ * they were (the set only grows, by a ring of faces every second time). */
+#define PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS 10
+/* Rectify passes at most: a pass's merges bring lines together that the next one can square. */
+#define PSIMP__SIMPLIFY_RECTIFY_PASSES 2
+/* Rebuilds of one rectify pass spent taking back lines it left out (its retries): each
+ * halves the pieces blamed for a spot, so this bounds the depth of the search per spot. */
+#define PSIMP__SIMPLIFY_RECTIFY_RETRIES 12
+/* Passes of the turned lines' own check before a rebuild: each turns back the lines that broke
+ * an element, which can break another next to it. */
+#define PSIMP__SIMPLIFY_RECTIFY_GUARD 8
+/* A pass with no valid rebuild of the whole partition is run on this many tiles a side, one
+ * after the other, the lines centred outside the tile frozen: a few tiles keep the added
+ * rebuilds few, enough to confine a spot that no lock mends. */
+#define PSIMP__SIMPLIFY_RECTIFY_TILES 3
+/* The schedule: local rounds, the slower schedule, the end passes (psimp_simplify). */
+/* Rings of lines around the last reductions that descend in a round after the first
+ * (psimp__simplify_activate): each ring more buys a little simplification for a lot of time. */
+#define PSIMP__SIMPLIFY_RINGS 2
 /* A local round that removes fewer than this fraction of the lines ends the local rounds of its
  * schedule as one that removes none would: the rounds after it each cost a rebuild of the whole
  * partition for a few merges. */
 #define PSIMP__SIMPLIFY_SMALL 1e-3
 /* Bound on the end passes of near-collinear merges (psimp__simplify_decide_collinear). */
 #define PSIMP__SIMPLIFY_END_PASSES 8
+/* Tolerances of the reductions. */
+/* Edges shorter than this (normalized) are zero for the reductions: their fusion is forced, so a
+ * rebuild never leaves one (it would be forced again next round, locks or not). */
+#define PSIMP__SIMPLIFY_ZERO_EDGE 1e-10
 /* How far (a fraction of epsilon) the line kept by a near-collinear merge may miss a fused point
- * of the other (psimp__simplify_keeps_fused). Measured (2026-12-15) against fuse_p (1e-6, the
- * bound before): over 15 L + U buildings x 5 lambda1, mean lines out 21.88 to 21.61, right angles
- * exact 84% to 88% of the near-right pairs, a larger lambda1 giving more lines 7 to 9 times in 60
- * (the three test buildings: none); over 24 160-building bench scenes the same polygons out
- * (within 0.3%) except one scene that fuse_p left stuck at 2,453 (1,701 now); 18% more
- * instructions on the bench scene. epsilon / 16 and epsilon / 4: 21.41 and 22.04 lines. */
+ * of the other (psimp__simplify_keeps_fused): loose enough for the pieces of a jittered wall to
+ * fuse, tight enough that the refits through the moved points fold no face. */
 #define PSIMP__SIMPLIFY_COLLINEAR_FUSED 0.125
 /* The descent may shorten an edge to zero but never invert it: an inverted edge is invalid as it
  * is, so its fusion would be forced, and a forced fusion that breaks something nearby could not
  * be left out of the round (the local fallback needs every first decision to be optional). */
 
+
+/* Flags of a line in the run's per-line array (`hold`), carried onto the rebuilt partition's lines
+ * (psimp__simplify_rebuild) except HELD, which a round that reduces releases. */
+enum {
+    PSIMP__SIMPLIFY_HELD = 1,        /* held still: it is near spots a rebuild broke, until a round reduces */
+    PSIMP__SIMPLIFY_RIGHT_ANGLE = 2, /* a line of the input's right angles: it only translates, all run long */
+    PSIMP__SIMPLIFY_REDUCED = 4,     /* a line of the last reductions: the next local round descends near it */
+    PSIMP__SIMPLIFY_COLM_BROKE = 16  /* its near-collinear merge broke a rebuild: none is tried until it moves */
+};
+/* The locks a round's rebuild retries end with, per line (relock_l of psimp__simplify_reductions):
+ * the next call starts from them. */
+enum {
+    PSIMP__SIMPLIFY_RELOCK_ALL = 1,  /* no first decision joins the line */
+    PSIMP__SIMPLIFY_RELOCK_COLM = 2  /* no near-collinear merge joins it (others may) */
+};
+/* Byte marks over vertices or lines (locks, the active lines): a region grown ring by ring marks
+ * what the current ring reaches RING, then turns those into MARK, so one pass grows one ring. */
+enum { PSIMP__SIMPLIFY_MARK = 1, PSIMP__SIMPLIFY_MARK_RING = 2 };
+/* The rebuild's bad spots (psimp__simplify_lock_bad): badv and badl of q's vertices and lines. */
+enum {
+    PSIMP__SIMPLIFY_BAD = 1,         /* badv: a vertex that cannot stay */
+    PSIMP__SIMPLIFY_BAD_FACE = 2,    /* on a face around a bad vertex: locked for the next attempt */
+    PSIMP__SIMPLIFY_BAD_THROUGH = 3  /* badl: a line through a bad vertex, held still if the round fails */
+};
+/* What a call of psimp__simplify_reductions left in q. */
+enum {
+    PSIMP__SIMPLIFY_BUILT_INVALID = -1, /* merges were decided but no attempt's rebuild passed: q empty */
+    PSIMP__SIMPLIFY_BUILT_NONE = 0,     /* nothing merged: q empty */
+    PSIMP__SIMPLIFY_BUILT_VALID = 1     /* q holds a valid rebuilt partition */
+};
+/* What a pass of psimp__simplify_rectify did. */
+enum {
+    PSIMP__SIMPLIFY_SQUARED_NONE = 0,    /* nothing: the frames were exact already */
+    PSIMP__SIMPLIFY_SQUARED = 1,         /* the partition changed */
+    PSIMP__SIMPLIFY_SQUARED_FAILED = 2   /* no valid rebuild: nothing changed */
+};
+
+/* What one run of psimp_simplify carries from round to round, over the current partition's
+ * lines and vertices (a rebuild renumbers them; the arrays keep the size of the input's). */
+typedef struct psimp__simplify_run {
+    unsigned char *hold;  /* per line: PSIMP__SIMPLIFY_HELD, _RIGHT_ANGLE, _REDUCED, _COLM_BROKE */
+    unsigned char *keepv; /* per vertex: 1 when locked with the HELD lines, until a round reduces */
+    size_t nhold, nkeepv; /* their sizes (allocated) */
+    size_t held;          /* lines held and vertices locked anew by the last round's failure */
+    int held_rounds;      /* rounds in a row undone with new holds (PSIMP__SIMPLIFY_HOLD_ROUNDS) */
+} psimp__simplify_run;
 
 typedef struct psimp__simplify_params {
     double lambda1, lambda2, epsilon, sin_amax, lmin2, alpha0, r, alpha_min, d_p, d_l, eta, radius;
@@ -6558,8 +6659,8 @@ static void psimp__simplify_project(const psimp_partition *p, psimp__simplify_wo
 /* Right angles already there stay: the lines of every pair that meets at a vertex within 1e-4
  * degrees of 90 (the orthogonal_pairs test; box lines left out) only translate (w->fixdir).
  * Beyond the paper: the guarded descent holds some lines still at times, and a right angle whose
- * other line turned on meanwhile was lost for good. With `carried`, the flags are bit 2 of it
- * instead (the input's right angles, carried through the rebuilds): right angles the descent
+ * other line turned on meanwhile was lost for good. With `carried`, the flags are its
+ * PSIMP__SIMPLIFY_RIGHT_ANGLE bits instead (the input's right angles, carried through the rebuilds): right angles the descent
  * makes along the way are not frozen, as two groups squared apart would then stay apart. */
 static psimp_result psimp__simplify_fix_directions(const psimp_partition *p, psimp__simplify_work *w,
                                                    const unsigned char *carried)
@@ -6569,7 +6670,7 @@ static psimp_result psimp__simplify_fix_directions(const psimp_partition *p, psi
     w->fixdir = PSIMP__CAST(unsigned char *, psimp__calloc_array(w->ctx, w->nl ? w->nl : 1, 1));
     if (!w->fixdir) return PSIMP_ERR_OUT_OF_MEMORY;
     if (carried) {
-        for (k = 0; k < w->nl; ++k) w->fixdir[k] = (unsigned char)((carried[k] & 2) != 0 && !p->lines[k].is_boundary);
+        for (k = 0; k < w->nl; ++k) w->fixdir[k] = (unsigned char)((carried[k] & PSIMP__SIMPLIFY_RIGHT_ANGLE) != 0 && !p->lines[k].is_boundary);
         return PSIMP_OK;
     }
     for (k = 0; k < w->npair; ++k) {
@@ -6581,12 +6682,11 @@ static psimp_result psimp__simplify_fix_directions(const psimp_partition *p, psi
 }
 
 /* Beyond the paper: after the first round, a round descends only near the last reductions. The
- * lines of merged elements (bit 3 of hold, set by the reductions and carried through the rebuild
- * like the other bits) and PSIMP__SIMPLIFY_RINGS rings of lines around them (lines sharing a
+ * lines of merged elements (PSIMP__SIMPLIFY_REDUCED in hold, set by the reductions and carried
+ * through the rebuild) and PSIMP__SIMPLIFY_RINGS rings of lines around them (lines sharing a
  * vertex) are active; the others keep still as if held. Elsewhere the terms are the ones the last
  * whole descent already settled: descending there again only shuffles lines about the same
- * minimum (measured: most lines moved by 1e-4 to 1e-2 per round without a reduction following),
- * so the rounds after the first cost what changed, not the size of the city. Clears bit 3. */
+ * minimum (they move a little and no reduction follows), so the rounds after the first cost what changed, not the size of the city. Clears REDUCED. */
 static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__simplify_work *w, unsigned char *hold)
 {
     unsigned char *on;
@@ -6600,20 +6700,21 @@ static psimp_result psimp__simplify_activate(const psimp_partition *p, psimp__si
         psimp__free(w->ctx, on, w->nl ? w->nl : 1);
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
-    for (i = 0; i < w->nl; ++i) on[i] = (unsigned char)((hold[i] & 4) != 0);
+    for (i = 0; i < w->nl; ++i) on[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_REDUCED) != 0);
     for (ring = 0; ring < PSIMP__SIMPLIFY_RINGS; ++ring) {
         for (v = 0; v < w->nv; ++v) {
             int any = 0;
-            for (a = w->vl_first[v]; a < w->vl_first[v + 1] && !any; ++a) any = on[w->vl[a]] == 1;
+            for (a = w->vl_first[v]; a < w->vl_first[v + 1] && !any; ++a) any = on[w->vl[a]] == PSIMP__SIMPLIFY_MARK;
             if (any)
-                for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a) if (!on[w->vl[a]]) on[w->vl[a]] = 2;
+                for (a = w->vl_first[v]; a < w->vl_first[v + 1]; ++a)
+                    if (!on[w->vl[a]]) on[w->vl[a]] = PSIMP__SIMPLIFY_MARK_RING;
         }
-        for (i = 0; i < w->nl; ++i) if (on[i]) on[i] = 1;
+        for (i = 0; i < w->nl; ++i) if (on[i]) on[i] = PSIMP__SIMPLIFY_MARK;
     }
     w->nact = w->nact_tri = w->nact_pair = 0;
     for (i = 0; i < w->nl; ++i) {
-        hold[i] = (unsigned char)(hold[i] & ~4);
-        if (on[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) w->act[w->nact++] = (psimp_index)i;
+        hold[i] = (unsigned char)(hold[i] & ~PSIMP__SIMPLIFY_REDUCED);
+        if (on[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) w->act[w->nact++] = (psimp_index)i;
         else on[i] = 0;
     }
     for (k = 0, w->nxlist = 0; k < w->nact; ++k) /* the refits: active lines only */
@@ -6727,12 +6828,9 @@ static size_t psimp__simplify_settle(const psimp_partition *p, const psimp__simp
  * back checked again (locally) until nothing new is invalid. Few retries: alpha shrinks from
  * step to step anyway, so a line next to an edge that is collapsing closes in on it over the
  * next steps (six halvings and a global recheck per step cost most of the time on large
- * scenes). Measured, starting blocked lines lower (160-building bench scene): 3.97 s to 3.25 s,
- * 1,817 polygons out to 1,806; over 15 L + U buildings x 5 lambda1, runs left with 25 lines or
- * more went from 15 of 75 to 5. A line whose last try took nothing tries only every other step
- * (most halvings were lines next to a closed edge failing at every step): measured over four
- * 160-building bench scenes, 15% less time for 6,752 polygons out against 6,808. Returns the
- * number of lines left with no step; *frozen counts the same. */
+ * scenes). A line whose last try took nothing tries only every other step: most halvings are
+ * lines next to a closed edge, failing at every step. Returns the number of lines left with no
+ * step; *frozen counts the same. */
 static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simplify_params *pr,
                                    psimp__simplify_work *w, double alpha, size_t *frozen)
 {
@@ -6751,7 +6849,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         m = w->M + 6 * i; g = w->G + 3 * i;
         w->step[i] = 0.0;
         w->cur[i] = 0.0;
-        if (w->fixed[i] || (w->hold && (w->hold[i] & 1))) continue;
+        if (w->fixed[i] || (w->hold && (w->hold[i] & PSIMP__SIMPLIFY_HELD))) continue;
         if (w->lastcur[i] == 0.0 && (w->tick & 1u)) { w->cur[i] = -1.0; continue; } /* resting: L stays L0 */
         if (w->fixdir && w->fixdir[i]) { /* translation only: the metric of c is m22 */
             w->G[3 * i] = 0.0; w->G[3 * i + 1] = 0.0; w->G[3 * i + 2] = w->D[3 * i + 2] / m[5];
@@ -6819,8 +6917,7 @@ typedef struct psimp__simplify_merge {
     unsigned char *qok;         /* root vertex has two lines or more */
     unsigned char *lockv, *lockl; /* elements that first decisions leave alone (caller's arrays) */
     unsigned char *lockc, *colm;  /* lines near-collinear merges leave alone; lines they merged */
-    unsigned char *busy;          /* p's lines of this attempt's merges: bit 3 of their flags in q */
-    int forced;                   /* propagation: merges required by the invariants ignore locks */
+    unsigned char *busy;          /* p's lines of this attempt's merges: PSIMP__SIMPLIFY_REDUCED in q */
     int checked;                  /* the last rebuild passed psimp_partition_check (lock_bad ran it) */
     const unsigned char *carry_l; /* flags on p's lines to map onto q (psimp__simplify_round), or NULL */
     unsigned char *carried_l;     /* what they become on q's lines (rebuild output) */
@@ -6870,10 +6967,13 @@ static psimp_index psimp__simplify_find(psimp_index *par, psimp_index x)
     return x;
 }
 
-static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, psimp_index b)
+/* Joins the classes of lines a and b; 1 when they were apart and may join. forced: a merge the
+ * invariants require (two lines sharing two vertices), which the locks do not stop (the frozen
+ * region and two box lines still do). */
+static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, psimp_index b, int forced)
 {
     psimp_index ra = psimp__simplify_find(g->lpar, a), rb = psimp__simplify_find(g->lpar, b), root, other, keep;
-    if (ra == rb || (g->lb[ra] && g->lb[rb]) || (!g->forced && (g->lockl[ra] || g->lockl[rb]))) return 0;
+    if (ra == rb || (g->lb[ra] && g->lb[rb]) || (!forced && (g->lockl[ra] || g->lockl[rb]))) return 0;
     if (g->frz_l && (g->frz_l[ra] || g->frz_l[rb])) return 0;
     root = ra < rb ? ra : rb;
     other = ra < rb ? rb : ra;
@@ -6890,10 +6990,12 @@ static int psimp__simplify_unite_lines(psimp__simplify_merge *g, psimp_index a, 
     return 1;
 }
 
-static int psimp__simplify_unite_vertices(psimp__simplify_merge *g, psimp_index a, psimp_index b)
+/* Joins the classes of vertices a and b, as psimp__simplify_unite_lines (forced: an edge of zero
+ * length, or two lines sharing two vertices). */
+static int psimp__simplify_unite_vertices(psimp__simplify_merge *g, psimp_index a, psimp_index b, int forced)
 {
     psimp_index ra = psimp__simplify_find(g->vpar, a), rb = psimp__simplify_find(g->vpar, b);
-    if (ra == rb || (!g->forced && (g->lockv[ra] || g->lockv[rb]))) return 0;
+    if (ra == rb || (!forced && (g->lockv[ra] || g->lockv[rb]))) return 0;
     if (g->frz_v && (g->frz_v[ra] || g->frz_v[rb])) return 0;
     if (ra < rb) g->vpar[rb] = ra;
     else g->vpar[ra] = rb;
@@ -6939,8 +7041,8 @@ static psimp_result psimp__simplify_merge_init(const psimp_partition *p, const p
  * of line `other` (a vertex of three lines or more, or one at an edge shorter than fuse_p, whose
  * fusion is pending): merged onto `keep`, `other` moves, and its fused points move onto `keep`
  * with it, their other lines refitted through them by the rebuild. A point the kept line misses
- * by more would drag those lines too far, and the faces around it fold (measured, with no bound:
- * every bad spot of these merges); the rebuild's check still decides each merge. */
+ * by more would drag those lines too far, and the faces around it fold; the rebuild's check still
+ * decides each merge. */
 static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__simplify_work *w,
                                        const psimp__simplify_params *pr, psimp_index keep, psimp_index other)
 {
@@ -6966,8 +7068,8 @@ static int psimp__simplify_keeps_fused(const psimp_partition *p, const psimp__si
 
 /* 1 when moving line `other` onto `keep` slides none of its vertices past another vertex along
  * the line that crosses it there (a vertex on `keep` itself excepted: the moved one joins it).
- * Such a slide folds the faces between the two, and the rebuild is then invalid. Measured on the
- * 160-building bench scene: 61 rebuilds to 41, 2,884 polygons to 1,711 (was 1,806). */
+ * Such a slide folds the faces between the two, and the rebuild is then invalid: testing it
+ * first saves the rebuilds that would lock it out. */
 static int psimp__simplify_slides_clear(const psimp_partition *p, const psimp__simplify_work *w,
                                         const psimp__simplify_params *pr, psimp_index keep, psimp_index other)
 {
@@ -7079,18 +7181,15 @@ static psimp_result psimp__simplify_dop_push(void *ctx, psimp__simplify_dlist *d
 /* Near-collinear line merges (beyond the paper), among the first decisions of every round and
  * alone in the end passes: two lines that meet at a vertex within alpha_max of parallel are one
  * line when every segment end of the one merged away lies within epsilon of the one kept (the
- * bound every line keeps to its segments). Measured, against epsilon / 2 and epsilon / 3, over 15
- * L + U buildings x 5 lambda1: mean lines out 21.65 (21.69, 21.77; 25.8 without these merges),
- * a larger lambda1 giving more lines 8 times in 60 (11, 16), 160-building bench scene 1,706
- * polygons out (1,711, 1,716). The kept line, whose coordinates the merged line takes, is a line of
- * the input's right angles if one of the two is (it only translates), else the heavier, else the
- * lighter when only that passes near the fused points of both (psimp__simplify_keeps_fused).
- * Why: with a strong lambda1 (2.5 on the L + U test building) edges close into fused points
- * before the pieces of a jittered wall can fuse, and the pieces, held through those points, stay
- * apart as slivers (29 lines where lambda1 = 1.2 gives 20). One merge per line per pass: a chain
- * of pieces fuses over successive rounds, each checked against the line that is kept. They stand
- * for what concurrency would do, so concurrency turned off (lambda1 negative) turns them off
- * (with both terms off nothing but exact duplicates may merge). */
+ * bound every line keeps to its segments; tighter bounds merge less). The kept line, whose
+ * coordinates the merged line takes, is a line of the input's right angles if one of the two is
+ * (it only translates), else the heavier, else the lighter when only that passes near the fused
+ * points of both (psimp__simplify_keeps_fused). Why: with a strong lambda1 edges close into fused
+ * points before the pieces of a jittered wall can fuse, and the pieces, held through those points,
+ * stay apart as slivers. One merge per line per pass: a chain of pieces fuses over successive
+ * rounds, each checked against the line that is kept. They stand for what concurrency would do,
+ * so concurrency turned off (lambda1 negative) turns them off (with both terms off nothing but
+ * exact duplicates may merge). */
 static psimp_result psimp__simplify_decide_collinear(const psimp_partition *p, const psimp__simplify_work *w,
                                                      const psimp__simplify_params *pr, void *ctx,
                                                      psimp__simplify_dlist *dl)
@@ -7209,16 +7308,14 @@ static psimp_result psimp__simplify_decide(const psimp_partition *p, const psimp
         const psimp__simplify_dop *o = &dl->op[k];
         psimp_index i = o->a, j = o->b;
         if (o->kind == PSIMP__DOP_POINTS) {
-            g->forced = o->forced;
-            psimp__simplify_unite_vertices(g, i, j);
-            g->forced = 0;
+            psimp__simplify_unite_vertices(g, i, j, o->forced);
         } else if (o->kind == PSIMP__DOP_LINES) {
-            psimp__simplify_unite_lines(g, i, j);
+            psimp__simplify_unite_lines(g, i, j, 0);
         } else {
             if (g->lockc && (g->lockc[i] || g->lockc[j])) continue;
             if (psimp__simplify_find(g->lpar, i) != i || psimp__simplify_find(g->lpar, j) != j) continue;
             if (g->lw[i] != w->M[6 * i + 5] || g->lw[j] != w->M[6 * j + 5]) continue; /* merged this pass */
-            if (!psimp__simplify_unite_lines(g, i, j)) continue;
+            if (!psimp__simplify_unite_lines(g, i, j, 0)) continue;
             memcpy(g->Lrep + 3 * psimp__simplify_find(g->lpar, i), w->L + 3 * o->keep, 3 * sizeof(double));
             if (g->colm) g->colm[i] = g->colm[j] = 1;
         }
@@ -7475,7 +7572,7 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
     const unsigned char *tl = g->restricted ? g->tl : NULL;
     *changed = 0;
     if ((r = psimp__simplify_incidence(p, w, g)) != PSIMP_OK) return r;
-    g->forced = 0; /* lines meeting within d_l and points closer than fuse_p: decisions */
+    /* lines meeting within d_l and points closer than fuse_p: decisions (locks apply) */
     for (v = 0; v < g->nv; ++v) {
         int touched = !tl;
         for (a = g->vl_first[v]; a < g->vl_first[v + 1] && !touched; ++a) touched = tl[g->vl[a]];
@@ -7483,7 +7580,7 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
         for (a = g->vl_first[v]; a < g->vl_first[v + 1]; ++a)
             for (b = a + 1; b < g->vl_first[v + 1]; ++b)
                 if (psimp__simplify_line_dist(g->Lrep + 3 * g->vl[a], g->Lrep + 3 * g->vl[b]) < pr->fuse_l)
-                    *changed |= psimp__simplify_unite_lines(g, g->vl[a], g->vl[b]);
+                    *changed |= psimp__simplify_unite_lines(g, g->vl[a], g->vl[b], 0);
     }
     if (*changed) return PSIMP_OK;
     /* pairs of lines at two vertices, and vertices along each line (the keys counted first) */
@@ -7515,19 +7612,18 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
         const psimp__simplify_key *x = &keys[i - 1], *y = &keys[i];
         if (x->a != y->a || x->b != y->b || x->v == y->v) continue;
         if (x->b == PSIMP_NONE) {
-            g->forced = 0;
-            if (y->t - x->t < pr->fuse_p) *changed |= psimp__simplify_unite_vertices(g, x->v, y->v);
+            if (y->t - x->t < pr->fuse_p) *changed |= psimp__simplify_unite_vertices(g, x->v, y->v, 0);
         } else {
             double dx = g->Q[2 * x->v] - g->Q[2 * y->v], dy = g->Q[2 * x->v + 1] - g->Q[2 * y->v + 1];
             double dp = sqrt(dx * dx + dy * dy) / pr->d_p;
             double dl = psimp__simplify_line_dist(g->Lrep + 3 * x->a, g->Lrep + 3 * x->b) / pr->d_l;
-            g->forced = 1; /* two lines sharing two vertices: a merge is required */
-            /* both vertices lie on both lines: whichever pair is closer, relative to its
-             * tolerance, is one (a short sliver collapsed at both ends joins its two lines) */
+            /* two lines sharing two vertices: a merge is required (forced). Both vertices lie on
+             * both lines: whichever pair is closer, relative to its tolerance, is one (a short
+             * sliver collapsed at both ends joins its two lines) */
             if (dp <= dl) {
-                *changed |= psimp__simplify_unite_vertices(g, x->v, y->v);
+                *changed |= psimp__simplify_unite_vertices(g, x->v, y->v, 1);
             } else {
-                *changed |= psimp__simplify_unite_lines(g, x->a, x->b);
+                *changed |= psimp__simplify_unite_lines(g, x->a, x->b, 1);
             }
         }
     }
@@ -7973,9 +8069,9 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
         }
         /* refits are coupled when a refitted line defines a fused point of another refitted line:
          * iterate (Gauss-Seidel on the incidences) until every fused point is on its lines, or
-         * until the worst miss shrinks by less than a tenth a pass: measured, most rebuilds ran all
-         * 64 passes, a tenth of the whole run, stuck at 1.35e-14 (rounding) or creeping down from
-         * 1e-6 by 1e-9 a pass (a spot that cannot close; the check then decides) */
+         * until the worst miss shrinks by less than a tenth a pass: a miss stuck at rounding, or
+         * creeping down at a spot that cannot close (the check then decides), would run all the
+         * passes */
         /* Only the refitted lines change from pass to pass, so after the first pass (which puts
          * every vertex where psimp__simplify_position has it) only the vertices on them are
          * recomputed: those they define get new positions, those on them new misses; the worst
@@ -8145,13 +8241,13 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             const psimp_partition_vertex *a = &q->vertices[ends[0]], *b = &q->vertices[ends[1]];
             if (!((a->x - b->x) * (a->x - b->x) + (a->y - b->y) * (a->y - b->y) >=
                   PSIMP__SIMPLIFY_ZERO_EDGE * PSIMP__SIMPLIFY_ZERO_EDGE))
-                badv[ends[0]] = badv[ends[1]] = 1;
+                badv[ends[0]] = badv[ends[1]] = PSIMP__SIMPLIFY_BAD;
         }
         for (k = 0; k < 2; ++k) {
             const psimp_partition_vertex *v = &q->vertices[ends[k]];
             psimp_line2 l = q->lines[e->line].line;
-            if (fabs(l.a * v->x + l.b * v->y + l.c) > PSIMP_SIMPLIFY_TOLERANCE / 3.0) badv[ends[k]] = 1;
-            if (e->twin == PSIMP_NONE && !q->lines[e->line].is_boundary) badv[ends[k]] = 1;
+            if (fabs(l.a * v->x + l.b * v->y + l.c) > PSIMP_SIMPLIFY_TOLERANCE / 3.0) badv[ends[k]] = PSIMP__SIMPLIFY_BAD;
+            if (e->twin == PSIMP_NONE && !q->lines[e->line].is_boundary) badv[ends[k]] = PSIMP__SIMPLIFY_BAD;
         }
     }
     for (f = 0; f < q->face_count; ++f) {
@@ -8161,17 +8257,17 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
         for (k = 0; k < fc->count && convex; ++k) {
             psimp_index ia = q->halfedges[fc->first + k].origin, ib = q->halfedges[fc->first + (k + 1) % fc->count].origin;
             psimp_index ic = q->halfedges[fc->first + (k + 2) % fc->count].origin;
-            const psimp_partition_vertex *a = &q->vertices[ia], *b = &q->vertices[ib], *c = &q->vertices[ic];
-            double ux = b->x - a->x, uy = b->y - a->y, vx = c->x - b->x, vy = c->y - b->y;
-            double cr = ux * vy - uy * vx, nu = sqrt(ux * ux + uy * uy), nv = sqrt(vx * vx + vy * vy), lim = 0.9e-9;
+            /* the corner at ib as the check measures it (psimp__partition_corner_at) */
+            psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
+            double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
             /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay just
-             * inside it */
-            if (nu > 0.0 && nv > 0.0) lim += 0.9 * ((err[ib] + err[ia]) / nu + (err[ib] + err[ic]) / nv);
+             * inside it, nine tenths of each allowance, on the sine of the corner's turn */
+            if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
             if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
-            if (!(nu > 0.0) || !(cr >= -lim * nu * nv) || (cr <= 0.9e-9 * nu * nv && ux * vx + uy * vy < 0.0)) convex = 0;
+            if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
         }
         if (!convex)
-            for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = 1;
+            for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = PSIMP__SIMPLIFY_BAD;
     }
     /* faces around each vertex must cover 2 pi (pi on the box, pi / 2 at its corners) */
     {
@@ -8190,13 +8286,10 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             size_t k;
             for (k = 0; k < fc->count; ++k) {
                 const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
-                const psimp_partition_vertex *o = &q->vertices[e->origin];
-                const psimp_partition_vertex *d = &q->vertices[q->halfedges[fc->first + (k + 1) % fc->count].origin];
-                const psimp_partition_vertex *b = &q->vertices[q->halfedges[fc->first + (k + fc->count - 1) % fc->count].origin];
-                double ox = d->x - o->x, oy = d->y - o->y, ix = b->x - o->x, iy = b->y - o->y;
-                double a = atan2(ox * iy - oy * ix, ox * ix + oy * iy);
-                if (a < 0.0) a += 2.0 * 3.14159265358979323846;
-                sum[e->origin] += a;
+                psimp__partition_corner cn = psimp__partition_corner_at(
+                    q, err, e->origin, q->halfedges[fc->first + (k + 1) % fc->count].origin,
+                    q->halfedges[fc->first + (k + fc->count - 1) % fc->count].origin);
+                sum[e->origin] += psimp__partition_corner_angle(&cn);
                 if (e->twin == PSIMP_NONE) {
                     box[e->origin] = 1;
                     box[q->halfedges[fc->first + (k + 1) % fc->count].origin] = 1;
@@ -8207,7 +8300,7 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             double want = box[i] ? 3.14159265358979323846 : 2.0 * 3.14159265358979323846;
             if (box[i] && q->lines[q->vertices[i].line0].is_boundary && q->lines[q->vertices[i].line1].is_boundary)
                 want = 0.5 * 3.14159265358979323846;
-            if (!(fabs(sum[i] - want) <= 1e-7)) badv[i] = 1;
+            if (!(fabs(sum[i] - want) <= 1e-7)) badv[i] = PSIMP__SIMPLIFY_BAD;
         }
         psimp__free(g->ctx, sum, (q->vertex_count + 1) * sizeof(double));
         psimp__free(g->ctx, box, q->vertex_count + 1);
@@ -8231,27 +8324,22 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
     for (f = 0; f < q->face_count && *out_bad; ++f) {
         const psimp_partition_face *fc = &q->faces[f];
         size_t k, hit = 0;
-        for (k = 0; k < fc->count; ++k) hit |= badv[q->halfedges[fc->first + k].origin] == 1;
+        for (k = 0; k < fc->count; ++k) hit |= badv[q->halfedges[fc->first + k].origin] == PSIMP__SIMPLIFY_BAD;
         if (!hit) continue;
         for (k = 0; k < fc->count; ++k) {
             const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
             psimp_index d = q->halfedges[fc->first + (k + 1) % fc->count].origin;
-            if (!badv[e->origin]) badv[e->origin] = 2;
-            /* 2: a line of these faces; 3: a line through a bad vertex (what gets held) */
-            if (badl[e->line] < 2) badl[e->line] = 2;
-            if (badv[e->origin] == 1 || badv[d] == 1) badl[e->line] = 3;
+            if (!badv[e->origin]) badv[e->origin] = PSIMP__SIMPLIFY_BAD_FACE;
+            if (badl[e->line] < PSIMP__SIMPLIFY_BAD_FACE) badl[e->line] = PSIMP__SIMPLIFY_BAD_FACE;
+            if (badv[e->origin] == PSIMP__SIMPLIFY_BAD || badv[d] == PSIMP__SIMPLIFY_BAD)
+                badl[e->line] = PSIMP__SIMPLIFY_BAD_THROUGH;
         }
     }
     /* A line the polish moved far was refitted through a fused point that moved, maybe because
      * of another such line: the merge that started it can be several fused points away from the
-     * faces that broke, out of reach of their locks, and then every later round broke the same
-     * way (the 160-building bench city, seed 218: a near-collinear merge moved a line by 1.2e-4,
-     * three refits on, a line through two fused points turned by 0.012 rad; 1,801 polygons out
-     * where the other 47 scenes give 1,640 to 1,780). So the lines defining the fused points of
-     * such a line on those faces are locked too, and so on along the chain. Measured against the
-     * tree before (bench city, default options): 48 scenes of 160 buildings 81,146 -> 81,043
-     * polygons out (seed 218: 1,743), 8 of 500 42,258 -> 42,194, 1,750 buildings 18,412 and
-     * 18,494 -> 18,349 and 18,442; 2% more instructions on four 160-building scenes. */
+     * faces that broke, out of reach of their locks, and then every later round breaks the same
+     * way. So the lines defining the fused points of such a line on those faces are locked too,
+     * and so on along the chain. */
     if (*out_bad) {
         int changed = 1, pass;
         size_t nc = 0, c;
@@ -8275,23 +8363,23 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             for (c = 0; c < nc; ++c) {
                 const psimp_partition_halfedge *e = &q->halfedges[cand[c]];
                 const psimp_partition_vertex *o = &q->vertices[e->origin];
-                if (badl[e->line] < 2) continue;
-                if (!badv[e->origin]) badv[e->origin] = 2;
-                if (badl[o->line0] < 2) { badl[o->line0] = 2; changed = 1; }
-                if (badl[o->line1] < 2) { badl[o->line1] = 2; changed = 1; }
+                if (badl[e->line] < PSIMP__SIMPLIFY_BAD_FACE) continue;
+                if (!badv[e->origin]) badv[e->origin] = PSIMP__SIMPLIFY_BAD_FACE;
+                if (badl[o->line0] < PSIMP__SIMPLIFY_BAD_FACE) { badl[o->line0] = PSIMP__SIMPLIFY_BAD_FACE; changed = 1; }
+                if (badl[o->line1] < PSIMP__SIMPLIFY_BAD_FACE) { badl[o->line1] = PSIMP__SIMPLIFY_BAD_FACE; changed = 1; }
             }
         }
         psimp__free(g->ctx, cand, (q->halfedge_count + 1) * sizeof(psimp_index));
     }
     for (i = 0; i < p->vertex_count && *out_bad; ++i) {
         psimp_index n = newv[psimp__simplify_find(g->vpar, (psimp_index)i)];
-        if (n != PSIMP_NONE && badv[n]) g->lockv[i] = 1;
+        if (n != PSIMP_NONE && badv[n]) g->lockv[i] = PSIMP__SIMPLIFY_MARK;
         if (g->lastv) g->lastv[i] = (unsigned char)(n != PSIMP_NONE && badv[n]);
     }
     for (i = 0; i < p->line_count && *out_bad; ++i) {
         psimp_index n = newl[psimp__simplify_find(g->lpar, (psimp_index)i)];
-        if (n != PSIMP_NONE && badl[n]) g->lockl[i] = 1;
-        if (g->lastl) g->lastl[i] = (unsigned char)(n != PSIMP_NONE && badl[n] == 3);
+        if (n != PSIMP_NONE && badl[n]) g->lockl[i] = PSIMP__SIMPLIFY_MARK;
+        if (g->lastl) g->lastl[i] = (unsigned char)(n != PSIMP_NONE && badl[n] == PSIMP__SIMPLIFY_BAD_THROUGH);
     }
     psimp__free(g->ctx, badl, q->line_count + 1);
     psimp__free(g->ctx, multi, q->vertex_count + 1);
@@ -8336,13 +8424,8 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
      * of a valid partition invalid with no merge nearby: where three lines nearly meet, another
      * pair puts the vertex up to 1e-4 away, the polish refits a line through it, and a junction
      * of that line with a near-parallel one slides by metres; no lock reaches that, and one such
-     * spot ended the simplification of a whole city (1,750 buildings: 21,056 polygons where
-     * 18,300 is usual). Where a merged line passes, the pair is chosen again: the merge can
-     * make the vertex a flat corner of another line (keeping p's pair there gave seed 7 of the
-     * L + U buildings 3 more lines at lambda1 1.2). Measured with the rule below, against the
-     * tree before: 48 scenes of 160 buildings 80,775 -> 80,770 polygons out, 8 of 500 42,661 ->
-     * 42,207 (the largest 5,651 -> 5,383), 15 L + U buildings x 5 lambda1 2,152 -> 2,175 exact
-     * right angles; 2% more instructions on four 160-building scenes. */
+     * spot can end the simplification of a whole city. Where a merged line passes, the pair is
+     * chosen again: the merge can make the vertex a flat corner of another line. */
     pair0 = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, nv + 1, 2 * sizeof(psimp_index)));
     cnt = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, nv + 1, sizeof(psimp_index)));
     lcnt = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, nl + 1, sizeof(psimp_index)));
@@ -8410,20 +8493,19 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     touchq = NULL;
     if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
-     * (the check passes them). Once, only attempts without any were mapped, and a round kept with
-     * bad spots left p's flags on q's renumbered lines: lines held at random, no line active in
-     * the next round (seed 205 of the 160-building bench scene stopped at 1,895 polygons; 1,678
-     * with the mapping fixed). The holds (bit 1) end here: a round that reduces releases them. */
+     * (the check passes them), and p's flags left on q's renumbered lines would hold lines at
+     * random. The holds (HELD) end here: a round that reduces releases them. */
     if (g->carry_l) {
         psimp__free(g->ctx, g->carried_l, g->carried_nl);
         g->carried_nl = q->line_count ? q->line_count : 1;
         g->carried_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->carried_nl, 1));
         if (!g->carried_l) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         for (i = 0; i < g->nl; ++i) {
-            unsigned char flags = (unsigned char)((g->carry_l[i] & 2) | (g->busy && g->busy[i] ? 4 : 0) |
-                                                  (g->lockc && g->lockc[i] ? 16 : 0));
+            unsigned char flags = (unsigned char)((g->carry_l[i] & PSIMP__SIMPLIFY_RIGHT_ANGLE) |
+                                                  (g->busy && g->busy[i] ? PSIMP__SIMPLIFY_REDUCED : 0) |
+                                                  (g->lockc && g->lockc[i] ? PSIMP__SIMPLIFY_COLM_BROKE : 0));
             psimp_index n = flags ? newl[psimp__simplify_find(g->lpar, (psimp_index)i)] : PSIMP_NONE;
-            if (n != PSIMP_NONE) g->carried_l[n] |= flags; /* bits: see psimp__simplify_round */
+            if (n != PSIMP_NONE) g->carried_l[n] |= flags;
         }
     }
 done:
@@ -8449,26 +8531,22 @@ done:
 static void psimp__simplify_dilate_locks(const psimp_partition *p, unsigned char *lockv, unsigned char *lockl)
 {
     size_t f, k;
-    unsigned char *hit = lockv; /* marks of this pass use value 2 so a ring grows once */
     for (f = 0; f < p->face_count; ++f) {
         const psimp_partition_face *fc = &p->faces[f];
         int any = 0;
-        for (k = 0; k < fc->count && !any; ++k) {
-            const psimp_partition_halfedge *e = &p->halfedges[fc->first + k];
-            any = hit[e->origin] == 1;
-        }
+        for (k = 0; k < fc->count && !any; ++k) any = lockv[p->halfedges[fc->first + k].origin] == PSIMP__SIMPLIFY_MARK;
         if (!any) continue;
         for (k = 0; k < fc->count; ++k) {
             const psimp_partition_halfedge *e = &p->halfedges[fc->first + k];
-            if (!lockv[e->origin]) lockv[e->origin] = 2;
-            if (!lockl[e->line]) lockl[e->line] = 2;
+            if (!lockv[e->origin]) lockv[e->origin] = PSIMP__SIMPLIFY_MARK_RING;
+            if (!lockl[e->line]) lockl[e->line] = PSIMP__SIMPLIFY_MARK_RING;
         }
     }
-    for (k = 0; k < p->vertex_count; ++k) if (lockv[k]) lockv[k] = 1;
-    for (k = 0; k < p->line_count; ++k) if (lockl[k]) lockl[k] = 1;
+    for (k = 0; k < p->vertex_count; ++k) if (lockv[k]) lockv[k] = PSIMP__SIMPLIFY_MARK;
+    for (k = 0; k < p->line_count; ++k) if (lockl[k]) lockl[k] = PSIMP__SIMPLIFY_MARK;
 }
 
-/* Marks in g->busy the lines of every element a merge group joins (bit 3 of their flags in the
+/* Marks in g->busy the lines of every element a merge group joins (PSIMP__SIMPLIFY_REDUCED in the
  * rebuilt partition, see psimp__simplify_activate): both lines of a line merge, every line
  * through a vertex of a point merge. Only the attempt that is kept counts. */
 static void psimp__simplify_mark_busy(const psimp_partition *p, const psimp__simplify_work *w,
@@ -8491,17 +8569,17 @@ static void psimp__simplify_mark_busy(const psimp_partition *p, const psimp__sim
 
 /* Reductions(C, L): all the tests, or (end_pass) the end pass's near-collinear merges only.
  * Merged groups that would leave a vertex off its lines are locked out and the decisions
- * retried. *built: 1 when q holds a valid rebuilt partition, 0 when nothing merged, -1 when the
- * rebuild was invalid (q empty). relock_l and
- * relock_v (p's lines and vertices, or NULL): locks to start from (lines: bit 1 every merge, bit
- * 2 near-collinear merges), and, when the rebuild is invalid, the locks the retries ended with. */
+ * retried. *built: PSIMP__SIMPLIFY_BUILT_VALID, _NONE or _INVALID (see there). relock_l and
+ * relock_v (p's lines and vertices, or NULL): locks to start from (lines: PSIMP__SIMPLIFY_RELOCK_*
+ * bits), and, when the rebuild is invalid, the locks the retries ended with. */
 static psimp_result psimp__simplify_reductions(const psimp_partition *p, const psimp__simplify_work *w,
                                                const psimp__simplify_params *pr, int end_pass,
                                                psimp_partition *q, psimp_simplify_stats *st, int *built,
-                                               unsigned char *hold, unsigned char *keepv, size_t *built_held,
-                                               unsigned char *relock_l, unsigned char *relock_v,
-                                               const unsigned char *frz_l, const unsigned char *frz_v)
+                                               psimp__simplify_run *run, unsigned char *relock_l,
+                                               unsigned char *relock_v, const unsigned char *frz_l,
+                                               const unsigned char *frz_v)
 {
+    unsigned char *hold = run->hold, *keepv = run->keepv;
     psimp__simplify_merge g;
     psimp__simplify_dlist dl; /* the first decisions, made once for every attempt */
     psimp_result r = PSIMP_OK;
@@ -8509,7 +8587,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     size_t i;
     int changed, pass, attempt;
     size_t last_bad = (size_t)-1;
-    *built = 0;
+    *built = PSIMP__SIMPLIFY_BUILT_NONE;
     memset(&g, 0, sizeof(g));
     memset(&dl, 0, sizeof(dl));
     g.ctx = p->alloc_ctx;
@@ -8529,14 +8607,14 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     /* locks left by undone rounds stay (the partition is the same one) */
     if (hold)
         for (i = 0; i < p->line_count; ++i) {
-            lockl[i] = (unsigned char)(hold[i] & 1);
-            lockc[i] = (unsigned char)((hold[i] & 16) != 0);
+            lockl[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_HELD) != 0);
+            lockc[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_COLM_BROKE) != 0);
         }
     if (keepv) memcpy(lockv, keepv, p->vertex_count);
     if (relock_l && relock_v) {
         for (i = 0; i < p->line_count; ++i) {
-            lockl[i] = (unsigned char)(lockl[i] | (relock_l[i] & 1));
-            lockc[i] = (unsigned char)(lockc[i] | ((relock_l[i] >> 1) & 1));
+            lockl[i] = (unsigned char)(lockl[i] | ((relock_l[i] & PSIMP__SIMPLIFY_RELOCK_ALL) != 0));
+            lockc[i] = (unsigned char)(lockc[i] | ((relock_l[i] & PSIMP__SIMPLIFY_RELOCK_COLM) != 0));
         }
         for (i = 0; i < p->vertex_count; ++i) lockv[i] = (unsigned char)(lockv[i] | relock_v[i]);
     }
@@ -8560,7 +8638,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         memcpy(snapl, lockl, p->line_count);
         memcpy(snapv, lockv, p->vertex_count);
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
-        if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = -1; goto done; }
+        if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = PSIMP__SIMPLIFY_BUILT_INVALID; goto done; }
         if (r != PSIMP_OK) goto done;
         if (bad > 0 && attempt < PSIMP__SIMPLIFY_ATTEMPTS) {
             /* bad spots near a near-collinear merge: only those merges are locked out there, and
@@ -8578,12 +8656,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         /* a retry whose locks took away less than a quarter of the bad spots left by the one
          * before will not do much better: the spots come from merges the locks do not reach (a
          * forced merge, or a fusion farther along a line through the spot), and with the held
-         * lines put back psimp__simplify_round tries again from these locks. Measured against
-         * ending only when none went away, over the bench city (default options): 1,750
-         * buildings 12.6 s -> 10.3 s, the other scenes the same. Growing the locked region by two
-         * rings of faces once instead, before ending: no better (48 scenes of 160 buildings
-         * 80,749 polygons out against 80,770, 8 of 500 42,256 against 42,207), and slower (a
-         * 500-building scene: 3.3 s against 2.1 s). */
+         * lines put back psimp__simplify_round tries again from these locks. */
         if (bad == 0 || attempt == PSIMP__SIMPLIFY_ATTEMPTS || (attempt >= 1 && 4 * bad > 3 * last_bad)) break;
         if (frz_l) break; /* the caller grows what it puts back instead: one rebuild a step */
         last_bad = bad;
@@ -8597,28 +8670,36 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     if (r != PSIMP_OK) {
         r = PSIMP_OK;
         psimp__simplify_partition_release(q);
-        *built = -1;
+        *built = PSIMP__SIMPLIFY_BUILT_INVALID;
         if (relock_l && relock_v) {
-            for (i = 0; i < p->line_count; ++i) relock_l[i] = (unsigned char)(lockl[i] | (lockc[i] << 1));
+            for (i = 0; i < p->line_count; ++i)
+                relock_l[i] = (unsigned char)((lockl[i] ? PSIMP__SIMPLIFY_RELOCK_ALL : 0) |
+                                              (lockc[i] ? PSIMP__SIMPLIFY_RELOCK_COLM : 0));
             memcpy(relock_v, lockv, p->vertex_count);
         }
         /* the round is undone: what stayed broken in the last attempt (the faces around its bad
          * vertices, not the grown retry region) is held still and locked from now on */
         if (hold && keepv) {
             for (i = 0; i < p->line_count; ++i)
-                if (prevl[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) { hold[i] |= 1; ++*built_held; }
+                if (prevl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
+                    hold[i] |= PSIMP__SIMPLIFY_HELD;
+                    ++run->held;
+                }
             for (i = 0; i < p->vertex_count; ++i)
-                if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
-            if (*built_held == 0) { /* that spot was held already: hold the whole retry region */
+                if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++run->held; }
+            if (run->held == 0) { /* that spot was held already: hold the whole retry region */
                 for (i = 0; i < p->line_count; ++i)
-                    if (lockl[i] && !p->lines[i].is_boundary && !(hold[i] & 1)) { hold[i] |= 1; ++*built_held; }
+                    if (lockl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
+                        hold[i] |= PSIMP__SIMPLIFY_HELD;
+                        ++run->held;
+                    }
                 for (i = 0; i < p->vertex_count; ++i)
-                    if (lockv[i] && !keepv[i]) { keepv[i] = 1; ++*built_held; }
+                    if (lockv[i] && !keepv[i]) { keepv[i] = 1; ++run->held; }
             }
         }
         goto done;
     }
-    *built = 1;
+    *built = PSIMP__SIMPLIFY_BUILT_VALID;
     if (hold && keepv && g.carried_l) { /* q's flags; the holds and vertex locks are released */
         memset(hold, 0, p->line_count);
         memset(keepv, 0, p->vertex_count);
@@ -8665,9 +8746,9 @@ static void psimp__simplify_write_back(psimp_partition *p, const double *L, cons
  * (when not NULL: the callback wants it) the energy before the reductions. */
 static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simplify_params *pr,
                                           psimp_simplify_stats *st, int *reduced, double *energy,
-                                          unsigned char *hold, unsigned char *keepv, size_t *held, int first,
-                                          int local, int collinear)
+                                          psimp__simplify_run *run, int first, int local, int collinear)
 {
+    unsigned char *hold = run->hold, *keepv = run->keepv;
     psimp__simplify_work w;
     psimp_partition q;
     double *snapL = NULL, *snapP = NULL;
@@ -8675,21 +8756,16 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     unsigned char *frz_l = NULL, *frz_v = NULL;       /* what goes back where the round began */
     psimp_result r;
     size_t li;
-    int built = 0, freeze;
+    int built = PSIMP__SIMPLIFY_BUILT_NONE, freeze;
     *reduced = 0;
     memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
-    w.hold = hold;
-    /* hold[i]: bit 1 = held still (near spots a rebuild broke, until a round reduces), bit 2 = a
-     * line of the input's right angles (set in the first round), bit 3 = a line of the last
-     * reductions, bit 5 = a line whose near-collinear merge broke a rebuild (lockc; dropped
-     * below when the line moves); bits 2, 3 and 5 are carried by the rebuilds */
+    w.hold = hold; /* flags: PSIMP__SIMPLIFY_HELD etc.; RIGHT_ANGLE is set in the first round */
     if ((r = psimp__simplify_fix_directions(p, &w, first || !hold ? NULL : hold)) != PSIMP_OK) goto done;
     if (first && hold)
-        for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? 2 : 0));
-    /* hold bit 3: lines of the last reductions (psimp__simplify_activate) */
+        for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? PSIMP__SIMPLIFY_RIGHT_ANGLE : 0));
     if (hold && local && !collinear && (r = psimp__simplify_activate(p, &w, hold)) != PSIMP_OK) goto done;
-    if (hold) for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] & ~4);
+    if (hold) for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] & ~PSIMP__SIMPLIFY_REDUCED);
     snapL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl, 3 * sizeof(double)));
     snapP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv, 2 * sizeof(double)));
     if ((w.nl && !snapL) || (w.nv && !snapP)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
@@ -8697,36 +8773,34 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     memcpy(snapP, w.P, w.nv * 2 * sizeof(double));
     if (collinear) { /* the end pass: its merges only, no descent */
         if (energy) *energy = psimp__simplify_eval(pr, &w, w.L, NULL);
-        *held = 0;
-        r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, hold, keepv, held, NULL, NULL, NULL, NULL);
-        if (r == PSIMP_OK && built > 0) { psimp__simplify_adopt(p, &q); *reduced = 1; }
+        run->held = 0;
+        r = psimp__simplify_reductions(p, &w, pr, 1, &q, st, &built, run, NULL, NULL, NULL, NULL);
+        if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_VALID) { psimp__simplify_adopt(p, &q); *reduced = 1; }
         goto done;
     }
     psimp__simplify_descend(p, pr, &w, st);
     psimp__simplify_write_back(p, w.L, w.P);
     /* Near-collinear merges that broke a rebuild stay out while their lines stay put: in local
-     * rounds most lines do not move, and the same merges were decided, rebuilt and locked out
-     * again every round (3 to 8 rebuilds a round on the 160-building bench scene). Measured
-     * against forgetting them each round: 48 160-building scenes 81,348 -> 80,775 polygons out,
-     * 8 500-building scenes 42,497 -> 42,222, the 31k scene 18,514 -> 18,350 in 25 rounds
-     * instead of 36; time the same on the first two, 15% less on the last. */
+     * rounds most lines do not move, and the same merges would be decided, rebuilt and locked out
+     * again every round. */
     if (hold)
         for (li = 0; li < w.nl; ++li)
-            if ((hold[li] & 16) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
-                hold[li] = (unsigned char)(hold[li] & ~16);
+            if ((hold[li] & PSIMP__SIMPLIFY_COLM_BROKE) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
+                hold[li] = (unsigned char)(hold[li] & ~PSIMP__SIMPLIFY_COLM_BROKE);
     if (energy) *energy = psimp__simplify_eval(pr, &w, w.L, NULL); /* for the callback only */
-    *held = 0;
+    run->held = 0;
     relock_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
     relock_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
     if (!relock_l || !relock_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
-    if (r == PSIMP_OK && built < 0) st->rejected_rounds++;
-    if (r == PSIMP_OK && built < 0 && hold) {
+    r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, run, relock_l, relock_v, frz_l, frz_v);
+    if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID) st->rejected_rounds++;
+    if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID && hold) {
         frz_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
         frz_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
         if (!frz_l || !frz_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     }
-    for (freeze = 0; r == PSIMP_OK && built < 0 && hold && freeze < PSIMP__SIMPLIFY_FREEZES; ++freeze) {
+    for (freeze = 0; r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID && hold && freeze < PSIMP__SIMPLIFY_FREEZES;
+         ++freeze) {
         /* rather than undo the whole round for a few spots: put a region around them back where
          * the round began (and, as in a step, any line whose neighbourhood that breaks), frozen,
          * then reduce again from the locks the last call's retries ended with (the lines away
@@ -8735,7 +8809,8 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         /* what goes back grows by the spots the last call left: the lines held there, the
          * region its retries locked, and every vertex on those lines */
         for (i = 0; i < w.nl; ++i)
-            if (((hold[i] & 1) || (relock_l[i] & 1)) && !p->lines[i].is_boundary) frz_l[i] = 1;
+            if (((hold[i] & PSIMP__SIMPLIFY_HELD) || (relock_l[i] & PSIMP__SIMPLIFY_RELOCK_ALL)) && !p->lines[i].is_boundary)
+                frz_l[i] = 1;
         for (i = 0; i < w.nv; ++i) {
             if (keepv[i] || relock_v[i]) frz_v[i] = 1;
             for (a = w.vl_first[i]; a < w.vl_first[i + 1] && !frz_v[i]; ++a) frz_v[i] = frz_l[w.vl[a]];
@@ -8755,11 +8830,11 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         psimp__simplify_settle(p, pr, &w, 2.0);
         psimp__simplify_positions(p, &w);
         psimp__simplify_write_back(p, w.L, w.P);
-        r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, hold, keepv, held, relock_l, relock_v, frz_l, frz_v);
+        r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, run, relock_l, relock_v, frz_l, frz_v);
     }
     if (r != PSIMP_OK) goto done;
-    if (built < 0) st->undone_rounds++;
-    if (built > 0) {
+    if (built == PSIMP__SIMPLIFY_BUILT_INVALID) st->undone_rounds++;
+    if (built == PSIMP__SIMPLIFY_BUILT_VALID) {
         psimp__simplify_adopt(p, &q);
         *reduced = 1;
     } else if ((r = psimp_partition_check(p, PSIMP_SIMPLIFY_TOLERANCE, NULL)) != PSIMP_OK) {
@@ -8780,21 +8855,6 @@ done:
 
 /* ---- last pass: exact frames (beyond the paper) ----------------------------- */
 
-/* Rebuilds of one rectify pass: each leaves the lines around the bad spots of the one before as
- * they were (the set only grows, by a ring of faces every second time). */
-#define PSIMP__SIMPLIFY_RECTIFY_ATTEMPTS 10
-/* Rectify passes at most: a pass's merges bring lines together that the next one can square. */
-#define PSIMP__SIMPLIFY_RECTIFY_PASSES 2
-/* Rebuilds of one rectify pass spent taking back lines it left out (see the retry below): each
- * halves the pieces blamed for a spot, so this bounds the depth of the search per spot. */
-#define PSIMP__SIMPLIFY_RECTIFY_RETRIES 12
-/* Passes of the turned lines' own check before a rebuild: each turns back the lines that broke
- * an element, which can break another next to it. */
-#define PSIMP__SIMPLIFY_RECTIFY_GUARD 8
-/* A pass with no valid rebuild of the whole partition is run on this many tiles a side, one
- * after the other, the lines centred outside the tile frozen: a few tiles keep the added
- * rebuilds few, enough to confine a spot that no lock mends. */
-#define PSIMP__SIMPLIFY_RECTIFY_TILES 3
 /* States of a piece of left-out lines in the last pass's retries (pst, by the piece's smallest
  * line): none yet, under test in the next rebuild, the second half of a blamed piece waiting its
  * turn, near the spots of the rebuild that failed (to be halved). */
@@ -8828,7 +8888,7 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  *   more agreeing exactly (a frame an earlier pass squared keeps its direction, so the lines it
  *   left out turn onto it instead of it turning again), else the length-weighted mean; the
  *   lines of the input's
- *   right angles (hold bit 2) weigh most, never turn, and a merge with one takes its line;
+ *   right angles (PSIMP__SIMPLIFY_RIGHT_ANGLE) weigh most, never turn, and a merge with one takes its line;
  * - each line of a group within alpha_max of the frame turns onto it about the centre of its
  *   segments (one unit vector per group, so turned lines are exactly parallel or orthogonal),
  *   unless that takes a segment end farther than epsilon (or than before) from the line;
@@ -8861,12 +8921,13 @@ static int psimp__simplify_cmp_sq(const void *x, const void *y, void *ctx)
  * they were, the polish still refits them) ends the retries and drops the whole pass.
  * tiles > 1: only the lines whose segments are centred in tile `tile` of a tiles x tiles grid over
  * the lines' centres may change; the others are frozen as with frz_on.
- * *changed: 1 when the partition changed, 0 when the frames were exact already, 2 when the pass
- * found no valid rebuild (nothing changed); turned lines and merges are added to st. */
+ * *changed: PSIMP__SIMPLIFY_SQUARED, _NONE or _FAILED (see there); turned lines and merges are added
+ * to st. */
 static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__simplify_params *pr,
-                                            psimp_simplify_stats *st, unsigned char *hold, int frz_on, int tile,
-                                            int tiles, int retry_max, int *changed)
+                                            psimp_simplify_stats *st, psimp__simplify_run *run, int frz_on,
+                                            int tile, int tiles, int retry_max, int *changed)
 {
+    unsigned char *hold = run->hold;
     psimp__simplify_work w;
     psimp__simplify_merge g;
     psimp_partition q;
@@ -8886,7 +8947,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     const double quarter = 0.5 * 3.14159265358979323846;
     const double sqtol = sin(1e-4 * 3.14159265358979323846 / 180.0); /* orthogonal_pairs' test */
     const double cos_amax = sqrt(1.0 - pr->sin_amax * pr->sin_amax);
-    *changed = 0;
+    *changed = PSIMP__SIMPLIFY_SQUARED_NONE;
     memset(&g, 0, sizeof(g));
     g.ctx = p->alloc_ctx;
     memset(&q, 0, sizeof(q));
@@ -8969,7 +9030,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
             if (cx != tx || cy != ty) lockl[i] = frz1[i] = 1;
         }
     }
-    /* the input's right angles stay (hold bit 2, as in the rounds): their lines anchor the frames
+    /* the input's right angles stay (RIGHT_ANGLE, as in the rounds): their lines anchor the frames
      * and never turn */
     if ((r = psimp__simplify_fix_directions(p, &w, hold)) != PSIMP_OK) goto done;
     for (k = 0; k < w.npair; ++k) {
@@ -9178,7 +9239,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         }
         for (i = 0; i < nl; ++i)
             if (turn[i] && psimp__simplify_find(cl, (psimp_index)i) != (psimp_index)i)
-                psimp__simplify_unite_lines(&g, (psimp_index)i, psimp__simplify_find(cl, (psimp_index)i));
+                psimp__simplify_unite_lines(&g, (psimp_index)i, psimp__simplify_find(cl, (psimp_index)i), 0);
         for (i = 0; i < nl; ++i) { /* a merged line: the fitted coordinates, in its root's orientation */
             psimp_index gr = psimp__simplify_find(g.lpar, (psimp_index)i);
             if (turn[i] && gr != (psimp_index)i) memcpy(g.Lrep + 3 * gr, w.L + 3 * gr, 3 * sizeof(double));
@@ -9332,9 +9393,9 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         st->squared_lines += best_turned;
         st->line_merges += best_lm;
         st->point_merges += best_pm;
-        *changed = 1;
+        *changed = PSIMP__SIMPLIFY_SQUARED;
     }
-    if (r == PSIMP_OK && !*changed && !exact) *changed = 2;
+    if (r == PSIMP_OK && *changed == PSIMP__SIMPLIFY_SQUARED_NONE && !exact) *changed = PSIMP__SIMPLIFY_SQUARED_FAILED;
 done:
     psimp__simplify_partition_release(&q);
     psimp__simplify_partition_release(&best);
@@ -9381,9 +9442,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     psimp_simplify_stats st;
     psimp_result r;
     double s2, e = 0.0;
-    int round, reduced = 1, holds = 0, whole = 1, collinear = 0, ends = 0;
-    size_t held = 0, hold_n, keep_n;
-    unsigned char *hold, *keepv;
+    int round, reduced = 1, whole = 1, collinear = 0, ends = 0;
+    psimp__simplify_run run;
     psimp__simplify_params slow;
     const psimp__simplify_params *cur = &pr;
     psimp_simplify_options oc;
@@ -9401,14 +9461,14 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     st.lines_in = p->line_count; st.vertices_in = p->vertex_count; st.faces_in = p->face_count;
     if ((r = psimp_simplify_energy(p, opt, &e, NULL)) != PSIMP_OK) return r;
     st.energy_before = e * s2;
-    hold_n = p->line_count;
-    keep_n = p->vertex_count;
-    /* lines held still and vertices locked after an undone round, until a round reduces */
-    hold = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, hold_n ? hold_n : 1, 1));
-    keepv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, keep_n ? keep_n : 1, 1));
-    if (!hold || !keepv) {
-        psimp__free(p->alloc_ctx, hold, hold_n ? hold_n : 1);
-        psimp__free(p->alloc_ctx, keepv, keep_n ? keep_n : 1);
+    memset(&run, 0, sizeof(run));
+    run.nhold = p->line_count ? p->line_count : 1;
+    run.nkeepv = p->vertex_count ? p->vertex_count : 1;
+    run.hold = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, run.nhold, 1));
+    run.keepv = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, run.nkeepv, 1));
+    if (!run.hold || !run.keepv) {
+        psimp__free(p->alloc_ctx, run.hold, run.nhold);
+        psimp__free(p->alloc_ctx, run.keepv, run.nkeepv);
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
     slow = pr;
@@ -9417,8 +9477,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         size_t lines0 = p->line_count;
         int small;
         /* whole descents: the first round and the first at the slower schedule; local after */
-        if ((r = psimp__simplify_round(p, cur, &st, &reduced, opt->callback ? &e : NULL, hold, keepv, &held,
-                                       round == 1, !whole, collinear)) != PSIMP_OK)
+        if ((r = psimp__simplify_round(p, cur, &st, &reduced, opt->callback ? &e : NULL, &run, round == 1, !whole,
+                                       collinear)) != PSIMP_OK)
             break;
         small = reduced && !whole && !collinear &&
                 (double)(lines0 - p->line_count) < PSIMP__SIMPLIFY_SMALL * (double)lines0;
@@ -9427,9 +9487,9 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         /* a round undone with new lines held still is retried without them moving (a few times in
          * a row at most); a reduced round renumbers the lines and releases them all */
         if (reduced) {
-            holds = 0;
-        } else if (held > 0 && holds < 6) {
-            ++holds;
+            run.held_rounds = 0;
+        } else if (run.held > 0 && run.held_rounds < PSIMP__SIMPLIFY_HOLD_ROUNDS) {
+            ++run.held_rounds;
             reduced = 1;
         }
         if (small) reduced = 0; /* for the schedule: the local rounds have run their course */
@@ -9451,25 +9511,26 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
         collinear = 0;
     }
     if (r == PSIMP_OK && pr.lambda2 > 0.0) {
-        int pass, ch = 1;
+        int pass, ch = PSIMP__SIMPLIFY_SQUARED;
         /* a pass that finds no valid rebuild is run once more with what it leaves out frozen:
          * freezing from the start leaves out more lines where the locks alone would do */
-        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch == 1 && r == PSIMP_OK; ++pass) {
+        for (pass = 0; pass < PSIMP__SIMPLIFY_RECTIFY_PASSES && ch == PSIMP__SIMPLIFY_SQUARED && r == PSIMP_OK; ++pass) {
             /* the first pass takes back what it left out where it can (later passes find the
              * same spots again: their retries cost a rebuild each for little) */
             int rm = pass == 0 ? PSIMP__SIMPLIFY_RECTIFY_RETRIES : 0, t, any = 0;
-            r = psimp__simplify_rectify(p, &pr, &st, hold, 0, 0, 1, rm, &ch);
-            if (r == PSIMP_OK && ch == 2) r = psimp__simplify_rectify(p, &pr, &st, hold, 1, 0, 1, rm, &ch);
-            if (r != PSIMP_OK || ch != 2) continue;
+            r = psimp__simplify_rectify(p, &pr, &st, &run, 0, 0, 1, rm, &ch);
+            if (r == PSIMP_OK && ch == PSIMP__SIMPLIFY_SQUARED_FAILED)
+                r = psimp__simplify_rectify(p, &pr, &st, &run, 1, 0, 1, rm, &ch);
+            if (r != PSIMP_OK || ch != PSIMP__SIMPLIFY_SQUARED_FAILED) continue;
             /* no valid rebuild of the whole: tile by tile, the rest frozen, so that a spot no
              * lock mends costs its tile only */
             for (t = 0; t < PSIMP__SIMPLIFY_RECTIFY_TILES * PSIMP__SIMPLIFY_RECTIFY_TILES && r == PSIMP_OK; ++t) {
-                r = psimp__simplify_rectify(p, &pr, &st, hold, 0, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
-                if (r == PSIMP_OK && ch == 2)
-                    r = psimp__simplify_rectify(p, &pr, &st, hold, 1, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
-                any |= ch == 1;
+                r = psimp__simplify_rectify(p, &pr, &st, &run, 0, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
+                if (r == PSIMP_OK && ch == PSIMP__SIMPLIFY_SQUARED_FAILED)
+                    r = psimp__simplify_rectify(p, &pr, &st, &run, 1, t, PSIMP__SIMPLIFY_RECTIFY_TILES, rm, &ch);
+                any |= ch == PSIMP__SIMPLIFY_SQUARED;
             }
-            ch = any;
+            ch = any ? PSIMP__SIMPLIFY_SQUARED : PSIMP__SIMPLIFY_SQUARED_NONE;
         }
     }
     if (r == PSIMP_OK || r == PSIMP_ERR_CANCELLED) {
@@ -9479,8 +9540,8 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     }
     st.lines_out = p->line_count; st.vertices_out = p->vertex_count; st.faces_out = p->face_count;
     if (out_stats) *out_stats = st;
-    psimp__free(p->alloc_ctx, hold, hold_n ? hold_n : 1);
-    psimp__free(p->alloc_ctx, keepv, keep_n ? keep_n : 1);
+    psimp__free(p->alloc_ctx, run.hold, run.nhold);
+    psimp__free(p->alloc_ctx, run.keepv, run.nkeepv);
     return psimp__gate_result(&gate, r);
 }
 
