@@ -8605,11 +8605,10 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         goto done;
     }
     /* locks left by undone rounds stay (the partition is the same one) */
-    if (hold)
-        for (i = 0; i < p->line_count; ++i) {
-            lockl[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_HELD) != 0);
-            lockc[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_COLM_BROKE) != 0);
-        }
+    for (i = 0; i < p->line_count; ++i) {
+        lockl[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_HELD) != 0);
+        lockc[i] = (unsigned char)((hold[i] & PSIMP__SIMPLIFY_COLM_BROKE) != 0);
+    }
     if (keepv) memcpy(lockv, keepv, p->vertex_count);
     if (relock_l && relock_v) {
         for (i = 0; i < p->line_count; ++i) {
@@ -8634,7 +8633,8 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         for (pass = 0, changed = 1; changed && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, w, pr, &g, &changed)) != PSIMP_OK) goto done;
         if (g.line_merges + g.point_merges == 0) goto done;
-        if (hold) { g.busy = busy; psimp__simplify_mark_busy(p, w, &g); }
+        g.busy = busy;
+        psimp__simplify_mark_busy(p, w, &g);
         memcpy(snapl, lockl, p->line_count);
         memcpy(snapv, lockv, p->vertex_count);
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
@@ -8679,28 +8679,26 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         }
         /* the round is undone: what stayed broken in the last attempt (the faces around its bad
          * vertices, not the grown retry region) is held still and locked from now on */
-        if (hold && keepv) {
+        for (i = 0; i < p->line_count; ++i)
+            if (prevl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
+                hold[i] |= PSIMP__SIMPLIFY_HELD;
+                ++run->held;
+            }
+        for (i = 0; i < p->vertex_count; ++i)
+            if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++run->held; }
+        if (run->held == 0) { /* that spot was held already: hold the whole retry region */
             for (i = 0; i < p->line_count; ++i)
-                if (prevl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
+                if (lockl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
                     hold[i] |= PSIMP__SIMPLIFY_HELD;
                     ++run->held;
                 }
             for (i = 0; i < p->vertex_count; ++i)
-                if (prevv[i] && !keepv[i]) { keepv[i] = 1; ++run->held; }
-            if (run->held == 0) { /* that spot was held already: hold the whole retry region */
-                for (i = 0; i < p->line_count; ++i)
-                    if (lockl[i] && !p->lines[i].is_boundary && !(hold[i] & PSIMP__SIMPLIFY_HELD)) {
-                        hold[i] |= PSIMP__SIMPLIFY_HELD;
-                        ++run->held;
-                    }
-                for (i = 0; i < p->vertex_count; ++i)
-                    if (lockv[i] && !keepv[i]) { keepv[i] = 1; ++run->held; }
-            }
+                if (lockv[i] && !keepv[i]) { keepv[i] = 1; ++run->held; }
         }
         goto done;
     }
     *built = PSIMP__SIMPLIFY_BUILT_VALID;
-    if (hold && keepv && g.carried_l) { /* q's flags; the holds and vertex locks are released */
+    if (g.carried_l) { /* q's flags; the holds and vertex locks are released */
         memset(hold, 0, p->line_count);
         memset(keepv, 0, p->vertex_count);
         memcpy(hold, g.carried_l, q->line_count);
@@ -8761,11 +8759,11 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     memset(&q, 0, sizeof(q));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
     w.hold = hold; /* flags: PSIMP__SIMPLIFY_HELD etc.; RIGHT_ANGLE is set in the first round */
-    if ((r = psimp__simplify_fix_directions(p, &w, first || !hold ? NULL : hold)) != PSIMP_OK) goto done;
-    if (first && hold)
+    if ((r = psimp__simplify_fix_directions(p, &w, first ? NULL : hold)) != PSIMP_OK) goto done;
+    if (first)
         for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] | (w.fixdir[li] ? PSIMP__SIMPLIFY_RIGHT_ANGLE : 0));
-    if (hold && local && !collinear && (r = psimp__simplify_activate(p, &w, hold)) != PSIMP_OK) goto done;
-    if (hold) for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] & ~PSIMP__SIMPLIFY_REDUCED);
+    if (local && !collinear && (r = psimp__simplify_activate(p, &w, hold)) != PSIMP_OK) goto done;
+    for (li = 0; li < w.nl; ++li) hold[li] = (unsigned char)(hold[li] & ~PSIMP__SIMPLIFY_REDUCED);
     snapL = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nl, 3 * sizeof(double)));
     snapP = PSIMP__CAST(double *, psimp__alloc_array(w.ctx, w.nv, 2 * sizeof(double)));
     if ((w.nl && !snapL) || (w.nv && !snapP)) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
@@ -8783,10 +8781,9 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     /* Near-collinear merges that broke a rebuild stay out while their lines stay put: in local
      * rounds most lines do not move, and the same merges would be decided, rebuilt and locked out
      * again every round. */
-    if (hold)
-        for (li = 0; li < w.nl; ++li)
-            if ((hold[li] & PSIMP__SIMPLIFY_COLM_BROKE) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
-                hold[li] = (unsigned char)(hold[li] & ~PSIMP__SIMPLIFY_COLM_BROKE);
+    for (li = 0; li < w.nl; ++li)
+        if ((hold[li] & PSIMP__SIMPLIFY_COLM_BROKE) && memcmp(w.L + 3 * li, snapL + 3 * li, 3 * sizeof(double)) != 0)
+            hold[li] = (unsigned char)(hold[li] & ~PSIMP__SIMPLIFY_COLM_BROKE);
     if (energy) *energy = psimp__simplify_eval(pr, &w, w.L, NULL); /* for the callback only */
     run->held = 0;
     relock_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
@@ -8794,12 +8791,12 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
     if (!relock_l || !relock_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     r = psimp__simplify_reductions(p, &w, pr, 0, &q, st, &built, run, relock_l, relock_v, frz_l, frz_v);
     if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID) st->rejected_rounds++;
-    if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID && hold) {
+    if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID) {
         frz_l = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nl + 1, 1));
         frz_v = PSIMP__CAST(unsigned char *, psimp__calloc_array(w.ctx, w.nv + 1, 1));
         if (!frz_l || !frz_v) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     }
-    for (freeze = 0; r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID && hold && freeze < PSIMP__SIMPLIFY_FREEZES;
+    for (freeze = 0; r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_INVALID && freeze < PSIMP__SIMPLIFY_FREEZES;
          ++freeze) {
         /* rather than undo the whole round for a few spots: put a region around them back where
          * the round began (and, as in a step, any line whose neighbourhood that breaks), frozen,
@@ -9291,7 +9288,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
                 memset(&q, 0, sizeof(q));
                 best_nl = best.line_count;
                 memset(best_hold, 0, nl + 1);
-                if (hold && g.carried_l) memcpy(best_hold, g.carried_l, best.line_count);
+                if (g.carried_l) memcpy(best_hold, g.carried_l, best.line_count);
                 best_turned = turned; best_lm = g.line_merges; best_pm = g.point_merges;
                 memcpy(acc_lock, lockl, nl);
                 if (!have_best) { /* the pieces: lines left out, joined where they share a vertex */
@@ -9384,10 +9381,8 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         }
     }
     if (r == PSIMP_OK && have_best) { /* the kept rebuild: the flags follow their lines */
-        if (hold) {
-            memset(hold, 0, nl);
-            memcpy(hold, best_hold, best_nl);
-        }
+        memset(hold, 0, nl);
+        memcpy(hold, best_hold, best_nl);
         psimp__simplify_adopt(p, &best);
         memset(&best, 0, sizeof(best));
         st->squared_lines += best_turned;
