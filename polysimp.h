@@ -970,6 +970,8 @@ typedef struct psimp_segment_options {
     double spacing;             /* metres; 0 = the spacing recorded by psimp_planes_detect (when
                                    that is 0 too: sqrt(xy box area / points), else 0.1) */
     int no_boundaries;          /* 1: skip region outlines (0 = extract them) */
+    int data_edges;             /* 1: also trace where the data end beside a roof (psimp_segment_options_for
+                                   sets it; 0 = not): see psimp__seg_data_edges */
     int no_regularize;          /* 1: keep directions and duplicates as detected (0 = snap
                                    near-parallel/orthogonal directions of one building to a common
                                    orientation, then merge near-collinear overlapping segments) */
@@ -17478,6 +17480,109 @@ retrace:
     return r;
 }
 
+/* Where the data end beside a roof (our decision beyond the paper: item "no data, no roof"). A
+ * roof's own outline pieces close it only where its region's tracing resolves the side: the ends
+ * of narrow roof strips (a few cells across) and the sides of small roof planes come out skewed or
+ * are dropped, and the roof's cells then run on over ground with no point at all (a house cropped
+ * at its walls, a roof beside water or a shadow). The loops of the occupancy of every point, ground
+ * included, are traced with the region outlines' grid and tolerance, and a piece is kept where the
+ * points just inside it lie mostly on roof planes: the data's edge is then the roof's edge. Pieces
+ * on the data's box are the tile's cut (psimp_segments_add_extent bounds the cells there). */
+#define PSIMP__SEG_DATA_ROOF 0.5   /* share of the points inside a piece on non-vertical planes: a roof's edge */
+#define PSIMP__SEG_DATA_LIK 0.9    /* facade likelihood: the roof ends at the piece, its wall is unseen */
+static psimp_result psimp__seg_data_piece(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
+                                          size_t ia, size_t ib)
+{
+    const double *xyz = R->cloud->xyz;
+    double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, D = R->band, bx[4], cl, ex, ey;
+    size_t x0, y0, x1, y1, ix, iy, k, roof = 0, all = 0, nvote = 0, best = 0;
+    psimp_index plane = PSIMP_NONE;
+    psimp_result r;
+    psimp__seg_vertex(g, L->v[ia % L->n], &pa[0], &pa[1]);
+    psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
+    ex = pb[0] - pa[0]; ey = pb[1] - pa[1];
+    cl = sqrt(ex * ex + ey * ey);
+    if (cl < R->minlen || !psimp__seg_fit_piece(R, g, L, ia, ib, c, u)) return PSIMP_OK;
+    if (u[0] * ex + u[1] * ey < 0.0) { u[0] = -u[0]; u[1] = -u[1]; }
+    if (u[0] * ex + u[1] * ey < 0.94 * cl) { u[0] = ex / cl; u[1] = ey / cl; } /* as psimp__seg_piece_at */
+    nout[0] = u[1]; nout[1] = -u[0]; /* the data are on the left */
+    if ((r = psimp__seg_to_edge(R, g, c, u, nout, pa, pb)) != PSIMP_OK) return r;
+    if (u[0] * ex + u[1] * ey < 0.94 * cl) return PSIMP_OK; /* the refit turned away: no straight piece */
+    ta = (pa[0] - c[0]) * u[0] + (pa[1] - c[1]) * u[1] - 0.5 * g->cell;
+    tb = (pb[0] - c[0]) * u[0] + (pb[1] - c[1]) * u[1] + 0.5 * g->cell;
+    if (tb - ta < R->minlen) return PSIMP_OK;
+    if (psimp__seg_on_box_side(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0], c[1] + tb * u[1])) return PSIMP_OK;
+    {   /* straight: the data's edge stays within a spacing of the line all along (the loop's
+         * simplification tolerance lets a piece run across a step of the outline, a wing's
+         * corner, which the roofs' own outlines resolve) */
+        int ns = (int)((tb - ta) / (1.2 * D)), i;
+        double w, e;
+        if (ns < 2) ns = 2;
+        w = (tb - ta) / ns;
+        for (i = 0; i < ns; ++i) {
+            if (!psimp__seg_edge_offset(R, g, c, u, nout, ta + i * w, ta + (i + 1) * w, &e, &r)) {
+                if (r != PSIMP_OK) return r;
+                continue;
+            }
+            if (fabs(e) > R->spacing) return PSIMP_OK;
+        }
+    }
+    /* the points within a band inside the piece: on roof planes (non-vertical), and which plane most */
+    bx[0] = (pa[0] < pb[0] ? pa[0] : pb[0]) - 2.0 * D; bx[2] = (pa[0] > pb[0] ? pa[0] : pb[0]) + 2.0 * D;
+    bx[1] = (pa[1] < pb[1] ? pa[1] : pb[1]) - 2.0 * D; bx[3] = (pa[1] > pb[1] ? pa[1] : pb[1]) + 2.0 * D;
+    psimp__seg_grid_range(g, bx[0], bx[1], bx[2], bx[3], &x0, &y0, &x1, &y1);
+    for (iy = y0; iy <= y1; ++iy)
+        for (ix = x0; ix <= x1; ++ix)
+            for (k = g->start[iy * g->nx + ix]; k < g->start[iy * g->nx + ix + 1]; ++k) {
+                size_t p = g->pts[k];
+                double x = xyz[3 * p] - R->ref[0] - c[0], y = xyz[3 * p + 1] - R->ref[1] - c[1];
+                double t = x * u[0] + y * u[1], sd = x * nout[0] + y * nout[1];
+                int32_t lab = R->pl->labels[p];
+                if (t < ta || t > tb || sd < -D || sd > 0.5 * D) continue;
+                ++all;
+                if (lab < 0 || (size_t)lab >= R->pl->plane_count || R->pl->planes[lab].kind == PSIMP_PLANE_VERTICAL) continue;
+                ++roof;
+                if ((r = psimp__seg_need_buf(R, nvote + 1)) != PSIMP_OK) return r;
+                R->buf[nvote++] = (double)lab;
+            }
+    if (all < 6 || (double)roof < PSIMP__SEG_DATA_ROOF * (double)all) return PSIMP_OK;
+    /* the plane of most of them (the piece's region, for the merge and the cone test) */
+    if ((r = psimp__sort(R->ctx, R->buf, nvote, sizeof(double), psimp__seg_cmp_double, NULL)) != PSIMP_OK) return r;
+    for (k = 0; k < nvote; k = ix) {
+        for (ix = k; ix < nvote && R->buf[ix] == R->buf[k]; ++ix) {}
+        if (ix - k > best) { best = ix - k; plane = (psimp_index)R->buf[k]; }
+    }
+    return psimp__seg_push(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0], c[1] + tb * u[1],
+                           PSIMP_SEGMENT_BOUNDARY, PSIMP__SEG_DATA_LIK, plane, PSIMP_NONE);
+}
+
+static psimp_result psimp__seg_data_edges(psimp__seg_run *R, psimp__seg_loop *L)
+{
+    static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
+    psimp__seg_grid g;
+    size_t cells, c, b;
+    int s;
+    psimp_result r = psimp__seg_grid_build(R, &g, NULL, R->cloud->count, R->dbox, R->cell);
+    cells = g.nx * g.ny;
+    if (r == PSIMP_OK) r = psimp__seg_need_flags(R, cells);
+    if (r == PSIMP_OK) psimp__seg_occupancy(&g, R->flags);
+    for (c = 0; r == PSIMP_OK && c < cells; ++c) {
+        if (!(R->flags[c] & PSIMP__SEG_OCC)) continue;
+        if (c < g.nx || c >= cells - g.nx || c % g.nx == 0 || c % g.nx == g.nx - 1) continue; /* defensive */
+        for (s = 0; s < 4 && r == PSIMP_OK; ++s) {
+            size_t nb = (size_t)((ptrdiff_t)c + dx[s] + dy[s] * (ptrdiff_t)g.nx);
+            if ((R->flags[nb] & PSIMP__SEG_OCC) || (R->flags[c] & (1u << s))) continue;
+            r = psimp__seg_trace(R->ctx, &g, R->flags, c, s, L);
+            if (r != PSIMP_OK || !psimp__seg_loop_big(&g, L, 2.0 * R->minlen)) continue;
+            r = psimp__seg_simplify(R, &g, L, R->tol);
+            for (b = 0; r == PSIMP_OK && b < L->nb; ++b)
+                r = psimp__seg_data_piece(R, &g, L, L->brk[b], b + 1 < L->nb ? L->brk[b + 1] : L->n);
+        }
+    }
+    psimp__seg_grid_free(R->ctx, &g);
+    return r;
+}
+
 /* ---- regularization and merging (our decision beyond the paper) ---- */
 
 #define PSIMP__SEG_REG_MAX 8000   /* more segments: no regularization (the pair loops are quadratic) */
@@ -17920,6 +18025,7 @@ static psimp_result psimp__seg_all(psimp__seg_run *R)
         if ((done & 15u) == 0 && psimp__seg_progress(R, (double)done / (double)steps)) { r = PSIMP_ERR_CANCELLED; break; }
         if (P->planes[i].kind != PSIMP_PLANE_VERTICAL) r = psimp__seg_outline(R, (psimp_index)i, &L);
     }
+    if (r == PSIMP_OK && !R->opt->no_boundaries && R->opt->data_edges && np) r = psimp__seg_data_edges(R, &L);
     psimp__seg_loop_free(R->ctx, &L);
     if (r == PSIMP_OK && !R->opt->no_regularize && R->out->count <= PSIMP__SEG_REG_MAX) {
         size_t n = R->out->count;
@@ -25702,6 +25808,7 @@ PSIMP_API psimp_segment_options psimp_segment_options_for(const psimp_segment_op
 {
     psimp_segment_options o = opt ? *opt : psimp_segment_options_default();
     if (roles && roles->building_source == PSIMP_ROLES_CLASSES) o.buildings_known = 1;
+    if (roles) o.data_edges = 1;
     return o;
 }
 

@@ -361,6 +361,64 @@ static void test_building_scanned_alone(void)
     scanned_alone(70, 0, 0, 0.5);
 }
 
+/* A house with the ground around it within 3 m, cropped at one wall (`cut`, an edge of its
+ * footprint: no point beyond it), as building datasets cut a house off its street or a roof
+ * meets water. Sparse (5 points per m^2), the roof halves' tracing does not close them at the
+ * cut wall, and their cells ran on beyond it over no point at all (4 to 6% of the roof, as on
+ * real house scans); where the data end at a roof, that is its edge (psimp__seg_data_edges). */
+static void cropped_at_wall(unsigned long long seed, int cl, int cut, double density)
+{
+    synth_city_options so;
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_reconstruct_report rep;
+    psimp_eval_report er;
+    size_t i, n = 0;
+    double *xyz;
+    uint8_t *cls, *tcls, *ret;
+    CHECK(synth_city_scene_options(SYNTH_SCENE_HOUSE_TREE, seed, &so) == 0);
+    so.trees = so.trees_touching = 0;
+    so.wall_ratio = 0.0;
+    so.density = density;
+    CHECK(synth_city_make(&so, &s) == 0 && s.building_count == 1);
+    xyz = (double *)malloc(s.point_count * 3 * sizeof(double));
+    cls = (uint8_t *)malloc(s.point_count);
+    tcls = (uint8_t *)malloc(s.point_count);
+    ret = (uint8_t *)malloc(s.point_count);
+    CHECK(xyz && cls && tcls && ret);
+    for (i = 0; i < s.point_count; ++i) {
+        const double(*q)[2] = (const double(*)[2])s.buildings[0].poly;
+        const double *a = q[cut], *b = q[(cut + 1) % 4], *p = s.xyz + 3 * i;
+        if (!near_quad(q, p[0], p[1], 3.0) || (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) < 0.0) continue;
+        memcpy(xyz + 3 * n, p, 3 * sizeof(double));
+        cls[n] = s.cls[i];
+        tcls[n] = s.true_cls[i];
+        ret[n] = s.returns[i];
+        n++;
+    }
+    memset(&c, 0, sizeof c);
+    c.count = n;
+    c.xyz = xyz;
+    c.classification = cls;
+    c.returns = ret;
+    if (!reconstruct_eval(&c, tcls, cl, seed, &rep, &er)) goto out;
+    printf("  cropped: seed %llu classes %d cut %d points %zu buildings %zu valid %zu rms %.3f bare %.4f\n", seed, cl, cut, n,
+           rep.lift.buildings, rep.lift.valid_solids, er.building.rms, er.roof_uncovered_fraction);
+    CHECKM(rep.lift.buildings == 1 && rep.lift.valid_solids == 1, "seed %llu classes %d: %zu buildings, %zu valid",
+           seed, cl, rep.lift.buildings, rep.lift.valid_solids);
+    CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu classes %d cut %d: %.2f%% of the roof without points", seed, cl,
+           cut, 100.0 * er.roof_uncovered_fraction);
+    CHECKM(er.building.rms <= CITY_RMS, "seed %llu classes %d: building rms %.3f", seed, cl, er.building.rms);
+out:
+    free(xyz); free(cls); free(tcls); free(ret);
+    synth_city_free(&s);
+}
+static void test_cropped_at_wall(void)
+{
+    cropped_at_wall(69, 1, 2, 5.0);
+    cropped_at_wall(72, 0, 0, 5.0);
+}
+
 /* A town cropped by a straight cut through its buildings, as the edge of every tile of a survey
  * cuts some (axis 0: x, 1: y; the points below lo + frac (hi - lo) kept). These crops leave
  * buildings cut to strips one to three metres deep along the data's box, whose short sides
@@ -600,6 +658,7 @@ int main(void)
     RUN(test_absorb_patch);
     RUN(test_allocation_failures);
     RUN(test_building_scanned_alone);
+    RUN(test_cropped_at_wall);
     RUN(test_tile_cut);
     RUN(test_tile_cut_strip);
     RUN(test_no_buildings);

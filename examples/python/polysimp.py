@@ -115,7 +115,8 @@ CSegmentSet = _struct("CSegmentSet", [
     ("planes", _P(_u32)), ("alloc_ctx", _vp)])
 SegmentOptions = _struct("SegmentOptions", [
     ("support_distance", _d), ("gap", _d), ("min_length", _d), ("parallel_angle", _d), ("boundary_cell", _d),
-    ("boundary_tolerance", _d), ("step_height", _d), ("spacing", _d), ("no_boundaries", _i), ("no_regularize", _i),
+    ("boundary_tolerance", _d), ("step_height", _d), ("spacing", _d), ("no_boundaries", _i),
+    ("data_edges", _i), ("no_regularize", _i),
     ("snap_angle", _d), ("buildings_known", _i), ("min_outline_points", _sz), ("footprints", _P(Segment2)),
     ("footprint_count", _sz), ("alloc_ctx", _vp), ("progress", PROGRESS_FN), ("progress_user", _vp)])
 CFootprints = _struct("CFootprints", [
@@ -1035,7 +1036,7 @@ def extract_segments(points, planes, **options):
     """2D segments from the cloud and its planes (paper section 4): intersections, facades,
     outlines. Options: the fields of psimp_segment_options (support_distance, gap, min_length,
     parallel_angle, boundary_cell, boundary_tolerance, step_height, spacing, no_boundaries,
-    no_regularize, snap_angle, buildings_known, min_outline_points) and footprints (S x 4 array
+    data_edges, no_regularize, snap_angle, buildings_known, min_outline_points) and footprints (S x 4 array
     of segments appended as FOOTPRINT). Returns a SegmentSet."""
     footprints = options.pop("footprints", None)
     o = _options("segments", options, "extract_segments")
