@@ -17259,21 +17259,26 @@ static size_t psimp__seg_far_vertex(const psimp__seg_grid *g, const psimp__seg_l
  * tolerance hid (the side of a narrow piece of a building the tile cut), and the halves are the
  * two edges. */
 #define PSIMP__SEG_PIECE_SPLITS 2
+/* facade likelihood of a closing side that is a height step across most of it (or the data's
+ * end): where the surface goes on at its height beyond it (a ramp into the terrain), no edge */
+#define PSIMP__SEG_SIDE_STEP 0.55
 
 static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
-                                        size_t ia, size_t ib, psimp_index reg, int side, int splits);
+                                        size_t ia, size_t ib, psimp_index reg, int side, const double *across, int splits);
+/* across: for the side closing a narrow part (psimp__seg_closing_run), the direction across the
+ * part (perpendicular to its long sides), else NULL */
 static psimp_result psimp__seg_piece(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
-                                     size_t ia, size_t ib, psimp_index reg, int side)
+                                     size_t ia, size_t ib, psimp_index reg, int side, const double *across)
 {
-    return psimp__seg_piece_at(R, g, L, ia, ib, reg, side, PSIMP__SEG_PIECE_SPLITS);
+    return psimp__seg_piece_at(R, g, L, ia, ib, reg, side, across, PSIMP__SEG_PIECE_SPLITS);
 }
 
 static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
-                                        size_t ia, size_t ib, psimp_index reg, int side, int splits)
+                                        size_t ia, size_t ib, psimp_index reg, int side, const double *across, int splits)
 {
     double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, lik, outside, expect, minlen;
     size_t before;
-    int leaves_box;
+    int leaves_box, turned = 0;
     psimp_result r;
     psimp__seg_vertex(g, L->v[ia % L->n], &pa[0], &pa[1]);
     psimp__seg_vertex(g, L->v[ib % L->n], &pb[0], &pb[1]);
@@ -17287,17 +17292,33 @@ static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid
     {   /* a short piece's cells can be as deep as long: trust the chord beyond 20 degrees */
         double cx = pb[0] - pa[0], cy = pb[1] - pa[1], cl = sqrt(cx * cx + cy * cy);
         if ((u[0] * cx + u[1] * cy) < 0.94 * cl) { u[0] = cx / cl; u[1] = cy / cl; }
+        /* The end of a narrow part (a roof half, a strip a few cells across) runs across it:
+         * its tracing is a few cells long, its corners cut, and its chord can lie 30 degrees or
+         * more off (a diagonal of the strip's end). Further off than the snap angle, the end
+         * is taken across the part, at the edge of the points there. */
+        if (across && fabs(u[0] * across[0] + u[1] * across[1]) < cos(R->snap)) {
+            double sg = across[0] * cx + across[1] * cy < 0.0 ? -1.0 : 1.0;
+            u[0] = sg * across[0]; u[1] = sg * across[1];
+            turned = 1;
+        }
     }
     nout[0] = u[1]; nout[1] = -u[0]; /* inside is on the left */
-    r = psimp__seg_to_edge(R, g, c, u, nout, pa, pb);
+    if (turned) { /* the offset alone: a tilt refit on a piece this short would turn it back */
+        double e, t0 = (pa[0] - c[0]) * u[0] + (pa[1] - c[1]) * u[1], t1 = (pb[0] - c[0]) * u[0] + (pb[1] - c[1]) * u[1];
+        r = PSIMP_OK;
+        if (psimp__seg_edge_offset(R, g, c, u, nout, t0 < t1 ? t0 : t1, t0 < t1 ? t1 : t0, &e, &r)) {
+            c[0] += e * nout[0];
+            c[1] += e * nout[1];
+        }
+    } else r = psimp__seg_to_edge(R, g, c, u, nout, pa, pb);
     if (r != PSIMP_OK) return r;
-    if (u[0] * (pb[0] - pa[0]) + u[1] * (pb[1] - pa[1]) < 0.94 * sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1]))) {
+    if (!turned && u[0] * (pb[0] - pa[0]) + u[1] * (pb[1] - pa[1]) < 0.94 * sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1]))) {
         /* the edge refit turned away from the outline: not a straight piece; leaving the data's
          * box (a building the tile cut), maybe two */
         size_t k = splits > 0 && leaves_box ? psimp__seg_far_vertex(g, L, ia, ib) : ia;
         if (k == ia) return PSIMP_OK;
-        r = psimp__seg_piece_at(R, g, L, ia, k, reg, side, splits - 1);
-        return r == PSIMP_OK ? psimp__seg_piece_at(R, g, L, k, ib, reg, side, splits - 1) : r;
+        r = psimp__seg_piece_at(R, g, L, ia, k, reg, side, NULL, splits - 1);
+        return r == PSIMP_OK ? psimp__seg_piece_at(R, g, L, k, ib, reg, side, NULL, splits - 1) : r;
     }
     /* the outline's corners are cell corners: half a cell more at each end (the kinetic
      * partition extends segments anyway, a short one loses its corner) */
@@ -17305,6 +17326,9 @@ static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid
     tb = (pb[0] - c[0]) * u[0] + (pb[1] - c[1]) * u[1] + 0.5 * g->cell;
     if (tb - ta < minlen) return PSIMP_OK;
     lik = psimp__seg_outline_likelihood(R, reg, c, u, nout, 0.0, ta, tb, &outside);
+    /* turned across, it joins its building's main directions, and the regularization keeps it
+     * unasked: without known buildings, a closing side is an edge only at a height step */
+    if (turned && !R->opt->buildings_known && lik <= PSIMP__SEG_SIDE_STEP) return PSIMP_OK;
     /* nothing beyond the piece: the data end there. Along a side of the data's box that is a
      * tile's (or a crop's) cut, no building edge (psimp_segments_add_extent bounds the cells
      * there); elsewhere the scan ends at the region's own edge (a building scanned alone, water,
@@ -17458,16 +17482,25 @@ retrace:
                  * refit turns away: a corner), its pieces as they are */
                 size_t first = b, cnt = 1, e, k, before = R->out->count;
                 int side = psimp__seg_closing_run(R, &g, L, b, &first, &cnt);
+                double across[2], up[2], un[2], ul;
                 if (first != b) continue;
                 e = b + cnt;
                 if (side ? psimp__seg_leaves_box(&g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb])
                          : psimp__seg_box_side(&g, L, b))
                     side = PSIMP__SEG_SIDE_BOX;
-                r = psimp__seg_piece(R, &g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb], reg, side);
+                if (side == 1) { /* across the part: perpendicular to its two long sides (antiparallel) */
+                    psimp__seg_chord(&g, L, (b + L->nb - 1) % L->nb, up);
+                    psimp__seg_chord(&g, L, e % L->nb, un);
+                    across[0] = -(up[1] - un[1]); across[1] = up[0] - un[0];
+                    ul = sqrt(across[0] * across[0] + across[1] * across[1]);
+                    across[0] /= ul; across[1] /= ul;
+                }
+                r = psimp__seg_piece(R, &g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb], reg, side,
+                                     side == 1 ? across : NULL);
                 if (R->out->count > before) continue;
                 for (k = 0; r == PSIMP_OK && cnt > 1 && k < cnt; ++k) {
                     size_t q = (b + k) % L->nb;
-                    r = psimp__seg_piece(R, &g, L, L->brk[q], q + 1 < L->nb ? L->brk[q + 1] : L->n, reg, 0);
+                    r = psimp__seg_piece(R, &g, L, L->brk[q], q + 1 < L->nb ? L->brk[q + 1] : L->n, reg, 0, NULL);
                 }
             }
         }
@@ -17656,9 +17689,6 @@ static void psimp__seg_snap(psimp_segment2 *s, double ct, double st)
 }
 
 #define PSIMP__SEG_MAINS 8 /* main directions kept per building: more is not a building's plan */
-/* facade likelihood of a closing side that is a height step across most of it (or the data's
- * end): where the surface goes on at its height beyond it (a ramp into the terrain), no edge */
-#define PSIMP__SEG_SIDE_STEP 0.55
 
 /* Groups segments closer than `link` (buildings), then within each group greedily clusters
  * directions modulo 90 degrees around the longest unassigned segment (within `snap` radians),

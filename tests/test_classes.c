@@ -417,6 +417,12 @@ static void test_cropped_at_wall(void)
 {
     cropped_at_wall(69, 1, 2, 5.0);
     cropped_at_wall(72, 0, 0, 5.0);
+    /* The house of seed 72 has a narrow gabled wing: each roof half is three or four tracing
+     * cells across, the traced ends of a half came out 30 degrees and more off the true end, and
+     * the half's cell ran along its ridge out past the crop (6% of the roof bare, with and
+     * without classes); such an end is now taken across the half (psimp__seg_piece_at). */
+    cropped_at_wall(72, 0, 2, 5.0);
+    cropped_at_wall(72, 1, 2, 5.0);
 }
 
 /* A town cropped by a straight cut through its buildings, as the edge of every tile of a survey
