@@ -944,7 +944,9 @@ PSIMP_API psimp_result psimp_terrain_mesh(const psimp_terrain *t, psimp_terrain_
  * lift's p_e (paper 7). Over-detection is preferred to missing segments (paper 4), but outlines
  * where a region meets a side of the data's box (a tile's cut) are dropped, and (beyond the
  * paper, see the impl banner)
- * directions of one building are regularized and near-collinear duplicates merged. */
+ * directions of one building are regularized and near-collinear duplicates merged. Where the
+ * data end beside a roof (a house cropped at its walls, water), that is the roof's edge
+ * (data_edges). */
 
 enum { PSIMP_SEGMENT_INTERSECTION = 0, PSIMP_SEGMENT_FACADE = 1, PSIMP_SEGMENT_BOUNDARY = 2, PSIMP_SEGMENT_FOOTPRINT = 3,
        PSIMP_SEGMENT_EXTENT = 4 /* a side of the data's bounding box (psimp_segments_add_extent) */ };
@@ -997,8 +999,8 @@ typedef struct psimp_segment_options {
 PSIMP_API psimp_segment_options psimp_segment_options_default(void);
 /* Extracts 2D segments from the cloud and its planes (from psimp_planes_detect on the same
  * cloud: planes->point_count must equal cloud->count). opt may be NULL for defaults.
- * Order: intersections (in adjacency order), facades (plane order), outlines (plane order), with
- * merged ones in the place of the first, then footprints (never regularized or merged). Facade likelihood: facades 1, intersections with a vertical plane 0.9, other
+ * Order: intersections (in adjacency order), facades (plane order), outlines (plane order), the
+ * data's edges beside roofs (data_edges), with merged ones in the place of the first, then footprints (never regularized or merged). Facade likelihood: facades 1, intersections with a vertical plane 0.9, other
  * intersections (ridges, hips) 0.1, outlines 0.2..0.9 from the height jump across them,
  * footprints 1. Returns PSIMP_OK (also with no segments), PSIMP_ERR_INVALID_ARGUMENT,
  * PSIMP_ERR_NONFINITE, PSIMP_ERR_OUT_OF_MEMORY, PSIMP_ERR_TOO_LARGE or PSIMP_ERR_CANCELLED, with
