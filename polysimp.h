@@ -17120,36 +17120,50 @@ static int psimp__seg_fit_piece(const psimp__seg_run *R, const psimp__seg_grid *
     return 1;
 }
 
-/* Offset e (along the outward normal nout, from c) of the region's edge beside t in [lo, hi]:
- * the fixed point of e = mean(s | s >= e - D) + D / 2 over the region's points there. Returns 1
- * when enough points were found (else e is left). */
-static int psimp__seg_edge_offset(psimp__seg_run *R, const psimp__seg_grid *g, const double *c, const double *u,
-                                  const double *nout, double lo, double hi, double *e, psimp_result *res)
+/* The points beside the line (c, u) with t in [lo, hi] and offset s (along nout) in [smin, smax],
+ * into R->buf as pairs (s, point index); *m: how many. */
+static psimp_result psimp__seg_band(psimp__seg_run *R, const psimp__seg_grid *g, const double *c, const double *u,
+                                    const double *nout, double lo, double hi, double smin, double smax, size_t *m)
 {
     const double *xyz = R->cloud->xyz;
-    double D = R->band, bx[4], pa[2], pb[2], emax = -1e300, est;
-    size_t x0, y0, x1, y1, ix, iy, k, m = 0, it;
+    double bx[4], pa[2], pb[2], w = fabs(smin) > fabs(smax) ? fabs(smin) : fabs(smax);
+    size_t x0, y0, x1, y1, ix, iy, k;
+    psimp_result r;
+    *m = 0;
     pa[0] = c[0] + lo * u[0]; pa[1] = c[1] + lo * u[1]; pb[0] = c[0] + hi * u[0]; pb[1] = c[1] + hi * u[1];
-    bx[0] = (pa[0] < pb[0] ? pa[0] : pb[0]) - 3.0 * D; bx[2] = (pa[0] > pb[0] ? pa[0] : pb[0]) + 3.0 * D;
-    bx[1] = (pa[1] < pb[1] ? pa[1] : pb[1]) - 3.0 * D; bx[3] = (pa[1] > pb[1] ? pa[1] : pb[1]) + 3.0 * D;
+    bx[0] = (pa[0] < pb[0] ? pa[0] : pb[0]) - w; bx[2] = (pa[0] > pb[0] ? pa[0] : pb[0]) + w;
+    bx[1] = (pa[1] < pb[1] ? pa[1] : pb[1]) - w; bx[3] = (pa[1] > pb[1] ? pa[1] : pb[1]) + w;
     psimp__seg_grid_range(g, bx[0], bx[1], bx[2], bx[3], &x0, &y0, &x1, &y1);
     for (iy = y0; iy <= y1; ++iy)
         for (ix = x0; ix <= x1; ++ix)
             for (k = g->start[iy * g->nx + ix]; k < g->start[iy * g->nx + ix + 1]; ++k) {
                 size_t p = g->pts[k];
                 double x = xyz[3 * p] - R->ref[0] - c[0], y = xyz[3 * p + 1] - R->ref[1] - c[1];
-                double t = x * u[0] + y * u[1], s = x * nout[0] + y * nout[1];
-                if (t < lo || t > hi || s < -3.0 * D || s > 2.0 * D) continue;
-                *res = psimp__seg_need_buf(R, m + 1);
-                if (*res != PSIMP_OK) return 0;
-                R->buf[m++] = s;
-                if (s > emax) emax = s;
+                double t = x * u[0] + y * u[1], sv = x * nout[0] + y * nout[1];
+                if (t < lo || t > hi || sv < smin || sv > smax) continue;
+                if ((r = psimp__seg_need_buf(R, 2 * *m + 2)) != PSIMP_OK) return r;
+                R->buf[2 * *m] = sv;
+                R->buf[2 * *m + 1] = (double)p;
+                ++*m;
             }
+    return PSIMP_OK;
+}
+
+/* Offset e (along the outward normal nout, from c) of the region's edge beside t in [lo, hi]:
+ * the fixed point of e = mean(s | s >= e - D) + D / 2 over the region's points there. Returns 1
+ * when enough points were found (else e is left). */
+static int psimp__seg_edge_offset(psimp__seg_run *R, const psimp__seg_grid *g, const double *c, const double *u,
+                                  const double *nout, double lo, double hi, double *e, psimp_result *res)
+{
+    double D = R->band, emax = -1e300, est;
+    size_t k, m, it;
+    if ((*res = psimp__seg_band(R, g, c, u, nout, lo, hi, -3.0 * D, 2.0 * D, &m)) != PSIMP_OK) return 0;
+    for (k = 0; k < m; ++k) if (R->buf[2 * k] > emax) emax = R->buf[2 * k];
     if (m < 6) return 0;
     est = emax;
     for (it = 0; it < 24; ++it) {
         double sum = 0.0, cnt = 0.0, ne;
-        for (k = 0; k < m; ++k) if (R->buf[k] >= est - D) { sum += R->buf[k]; cnt += 1.0; }
+        for (k = 0; k < m; ++k) if (R->buf[2 * k] >= est - D) { sum += R->buf[2 * k]; cnt += 1.0; }
         if (cnt < 3.0) return 0;
         ne = sum / cnt + 0.5 * D;
         if (fabs(ne - est) < 1e-4 * D) { est = ne; break; }
@@ -17446,6 +17460,26 @@ static int psimp__seg_loop_big(const psimp__seg_grid *g, const psimp__seg_loop *
     return (double)(x1 - x0) * g->cell >= size || (double)(y1 - y0) * g->cell >= size;
 }
 
+/* The next outline loop of the occupancy in R->flags, from cell *c and side *s on (both 0 at
+ * first): traced into L, 1; 0 when every outline side has been visited or on an error (*r). */
+static int psimp__seg_next_loop(psimp__seg_run *R, const psimp__seg_grid *g, size_t *c, int *s, psimp__seg_loop *L,
+                                psimp_result *r)
+{
+    static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
+    size_t cells = g->nx * g->ny;
+    for (; *r == PSIMP_OK && *c < cells; ++*c, *s = 0) {
+        if (!(R->flags[*c] & PSIMP__SEG_OCC)) continue;
+        if (*c < g->nx || *c >= cells - g->nx || *c % g->nx == 0 || *c % g->nx == g->nx - 1) continue; /* defensive */
+        for (; *s < 4; ++*s) {
+            size_t nb = (size_t)((ptrdiff_t)*c + dx[*s] + dy[*s] * (ptrdiff_t)g->nx);
+            if ((R->flags[nb] & PSIMP__SEG_OCC) || (R->flags[*c] & (1u << *s))) continue;
+            /* the trace marks this side visited: the next call goes on from here */
+            return (*r = psimp__seg_trace(R->ctx, g, R->flags, *c, *s, L)) == PSIMP_OK;
+        }
+    }
+    return 0;
+}
+
 /* Outlines of region reg: occupancy grid, loops, simplification, pieces. Regions of fewer than
  * min_outline points (about (2 min_length)^2 / 2 of area) and loops smaller than two minimum
  * lengths across (specks, small holes) give none; a region that reaches the data's box (cut by
@@ -17455,7 +17489,6 @@ static int psimp__seg_loop_big(const psimp__seg_grid *g, const psimp__seg_loop *
  * runs out to the box's corners, where a steep roof passes under the terrain and is refused. */
 static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp__seg_loop *L)
 {
-    static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
     psimp__seg_grid g;
     size_t cells, c, lo = R->rstart[reg], n = R->rstart[reg + 1] - lo, b;
     const double *rb = R->rbox + 4 * (size_t)reg;
@@ -17469,41 +17502,35 @@ static psimp_result psimp__seg_outline(psimp__seg_run *R, psimp_index reg, psimp
     if (r == PSIMP_OK) r = psimp__seg_need_flags(R, cells);
 retrace:
     if (r == PSIMP_OK) psimp__seg_occupancy(&g, R->flags);
-    for (c = 0; r == PSIMP_OK && c < cells; ++c) {
-        if (!(R->flags[c] & PSIMP__SEG_OCC)) continue;
-        if (c < g.nx || c >= cells - g.nx || c % g.nx == 0 || c % g.nx == g.nx - 1) continue; /* defensive */
-        for (s = 0; s < 4 && r == PSIMP_OK; ++s) {
-            size_t nb = (size_t)((ptrdiff_t)c + dx[s] + dy[s] * (ptrdiff_t)g.nx);
-            if ((R->flags[nb] & PSIMP__SEG_OCC) || (R->flags[c] & (1u << s))) continue;
-            r = psimp__seg_trace(R->ctx, &g, R->flags, c, s, L);
-            if (r != PSIMP_OK || !psimp__seg_loop_big(&g, L, big)) continue;
-            any_big = 1;
-            r = psimp__seg_simplify(R, &g, L, R->tol);
-            for (b = 0; r == PSIMP_OK && b < L->nb; ++b) {
-                /* a closing run is one piece, its side; when that is no straight piece (the
-                 * refit turns away: a corner), its pieces as they are */
-                size_t first = b, cnt = 1, e, k, before = R->out->count;
-                int side = psimp__seg_closing_run(R, &g, L, b, &first, &cnt);
-                double across[2], up[2], un[2], ul;
-                if (first != b) continue;
-                e = b + cnt;
-                if (side ? psimp__seg_leaves_box(&g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb])
-                         : psimp__seg_box_side(&g, L, b))
-                    side = PSIMP__SEG_SIDE_BOX;
-                if (side == 1) { /* across the part: perpendicular to its two long sides (antiparallel) */
-                    psimp__seg_chord(&g, L, (b + L->nb - 1) % L->nb, up);
-                    psimp__seg_chord(&g, L, e % L->nb, un);
-                    across[0] = -(up[1] - un[1]); across[1] = up[0] - un[0];
-                    ul = sqrt(across[0] * across[0] + across[1] * across[1]);
-                    across[0] /= ul; across[1] /= ul;
-                }
-                r = psimp__seg_piece(R, &g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb], reg, side,
-                                     side == 1 ? across : NULL);
-                if (R->out->count > before) continue;
-                for (k = 0; r == PSIMP_OK && cnt > 1 && k < cnt; ++k) {
-                    size_t q = (b + k) % L->nb;
-                    r = psimp__seg_piece(R, &g, L, L->brk[q], q + 1 < L->nb ? L->brk[q + 1] : L->n, reg, 0, NULL);
-                }
+    c = 0; s = 0;
+    while (psimp__seg_next_loop(R, &g, &c, &s, L, &r)) {
+        if (!psimp__seg_loop_big(&g, L, big)) continue;
+        any_big = 1;
+        r = psimp__seg_simplify(R, &g, L, R->tol);
+        for (b = 0; r == PSIMP_OK && b < L->nb; ++b) {
+            /* a closing run is one piece, its side; when that is no straight piece (the
+             * refit turns away: a corner), its pieces as they are */
+            size_t first = b, cnt = 1, e, k, before = R->out->count;
+            int side = psimp__seg_closing_run(R, &g, L, b, &first, &cnt);
+            double across[2], up[2], un[2], ul;
+            if (first != b) continue;
+            e = b + cnt;
+            if (side ? psimp__seg_leaves_box(&g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb])
+                     : psimp__seg_box_side(&g, L, b))
+                side = PSIMP__SEG_SIDE_BOX;
+            if (side == 1) { /* across the part: perpendicular to its two long sides (antiparallel) */
+                psimp__seg_chord(&g, L, (b + L->nb - 1) % L->nb, up);
+                psimp__seg_chord(&g, L, e % L->nb, un);
+                across[0] = -(up[1] - un[1]); across[1] = up[0] - un[0];
+                ul = sqrt(across[0] * across[0] + across[1] * across[1]);
+                across[0] /= ul; across[1] /= ul;
+            }
+            r = psimp__seg_piece(R, &g, L, L->brk[b], e < L->nb ? L->brk[e] : L->n + L->brk[e - L->nb], reg, side,
+                                 side == 1 ? across : NULL);
+            if (R->out->count > before) continue;
+            for (k = 0; r == PSIMP_OK && cnt > 1 && k < cnt; ++k) {
+                size_t q = (b + k) % L->nb;
+                r = psimp__seg_piece(R, &g, L, L->brk[q], q + 1 < L->nb ? L->brk[q + 1] : L->n, reg, 0, NULL);
             }
         }
     }
@@ -17528,9 +17555,8 @@ retrace:
 static psimp_result psimp__seg_data_piece(psimp__seg_run *R, const psimp__seg_grid *g, const psimp__seg_loop *L,
                                           size_t ia, size_t ib)
 {
-    const double *xyz = R->cloud->xyz;
-    double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, D = R->band, bx[4], cl, ex, ey;
-    size_t x0, y0, x1, y1, ix, iy, k, roof = 0, all = 0, nvote = 0, best = 0;
+    double pa[2], pb[2], c[2], u[2], nout[2], ta, tb, D = R->band, cl, ex, ey;
+    size_t ix, k, roof = 0, all = 0, best = 0;
     psimp_index plane = PSIMP_NONE;
     psimp_result r;
     psimp__seg_vertex(g, L->v[ia % L->n], &pa[0], &pa[1]);
@@ -17563,28 +17589,17 @@ static psimp_result psimp__seg_data_piece(psimp__seg_run *R, const psimp__seg_gr
         }
     }
     /* the points within a band inside the piece: on roof planes (non-vertical), and which plane most */
-    bx[0] = (pa[0] < pb[0] ? pa[0] : pb[0]) - 2.0 * D; bx[2] = (pa[0] > pb[0] ? pa[0] : pb[0]) + 2.0 * D;
-    bx[1] = (pa[1] < pb[1] ? pa[1] : pb[1]) - 2.0 * D; bx[3] = (pa[1] > pb[1] ? pa[1] : pb[1]) + 2.0 * D;
-    psimp__seg_grid_range(g, bx[0], bx[1], bx[2], bx[3], &x0, &y0, &x1, &y1);
-    for (iy = y0; iy <= y1; ++iy)
-        for (ix = x0; ix <= x1; ++ix)
-            for (k = g->start[iy * g->nx + ix]; k < g->start[iy * g->nx + ix + 1]; ++k) {
-                size_t p = g->pts[k];
-                double x = xyz[3 * p] - R->ref[0] - c[0], y = xyz[3 * p + 1] - R->ref[1] - c[1];
-                double t = x * u[0] + y * u[1], sd = x * nout[0] + y * nout[1];
-                int32_t lab = R->pl->labels[p];
-                if (t < ta || t > tb || sd < -D || sd > 0.5 * D) continue;
-                ++all;
-                if (lab < 0 || (size_t)lab >= R->pl->plane_count || R->pl->planes[lab].kind == PSIMP_PLANE_VERTICAL) continue;
-                ++roof;
-                if ((r = psimp__seg_need_buf(R, nvote + 1)) != PSIMP_OK) return r;
-                R->buf[nvote++] = (double)lab;
-            }
+    if ((r = psimp__seg_band(R, g, c, u, nout, ta, tb, -D, 0.5 * D, &all)) != PSIMP_OK) return r;
+    for (k = 0; k < all; ++k) {
+        int32_t lab = R->pl->labels[(size_t)R->buf[2 * k + 1]];
+        if (lab < 0 || (size_t)lab >= R->pl->plane_count || R->pl->planes[lab].kind == PSIMP_PLANE_VERTICAL) continue;
+        R->buf[roof++] = (double)lab; /* roof <= k: the pairs not yet read stay */
+    }
     if (all < 6 || (double)roof < PSIMP__SEG_DATA_ROOF * (double)all) return PSIMP_OK;
     /* the plane of most of them (the piece's region, for the merge and the cone test) */
-    if ((r = psimp__sort(R->ctx, R->buf, nvote, sizeof(double), psimp__seg_cmp_double, NULL)) != PSIMP_OK) return r;
-    for (k = 0; k < nvote; k = ix) {
-        for (ix = k; ix < nvote && R->buf[ix] == R->buf[k]; ++ix) {}
+    if ((r = psimp__sort(R->ctx, R->buf, roof, sizeof(double), psimp__seg_cmp_double, NULL)) != PSIMP_OK) return r;
+    for (k = 0; k < roof; k = ix) {
+        for (ix = k; ix < roof && R->buf[ix] == R->buf[k]; ++ix) {}
         if (ix - k > best) { best = ix - k; plane = (psimp_index)R->buf[k]; }
     }
     return psimp__seg_push(R, c[0] + ta * u[0], c[1] + ta * u[1], c[0] + tb * u[0], c[1] + tb * u[1],
@@ -17593,26 +17608,17 @@ static psimp_result psimp__seg_data_piece(psimp__seg_run *R, const psimp__seg_gr
 
 static psimp_result psimp__seg_data_edges(psimp__seg_run *R, psimp__seg_loop *L)
 {
-    static const int dx[4] = {0, 1, 0, -1}, dy[4] = {-1, 0, 1, 0};
     psimp__seg_grid g;
-    size_t cells, c, b;
-    int s;
+    size_t c = 0, b;
+    int s = 0;
     psimp_result r = psimp__seg_grid_build(R, &g, NULL, R->cloud->count, R->dbox, R->cell);
-    cells = g.nx * g.ny;
-    if (r == PSIMP_OK) r = psimp__seg_need_flags(R, cells);
+    if (r == PSIMP_OK) r = psimp__seg_need_flags(R, g.nx * g.ny);
     if (r == PSIMP_OK) psimp__seg_occupancy(&g, R->flags);
-    for (c = 0; r == PSIMP_OK && c < cells; ++c) {
-        if (!(R->flags[c] & PSIMP__SEG_OCC)) continue;
-        if (c < g.nx || c >= cells - g.nx || c % g.nx == 0 || c % g.nx == g.nx - 1) continue; /* defensive */
-        for (s = 0; s < 4 && r == PSIMP_OK; ++s) {
-            size_t nb = (size_t)((ptrdiff_t)c + dx[s] + dy[s] * (ptrdiff_t)g.nx);
-            if ((R->flags[nb] & PSIMP__SEG_OCC) || (R->flags[c] & (1u << s))) continue;
-            r = psimp__seg_trace(R->ctx, &g, R->flags, c, s, L);
-            if (r != PSIMP_OK || !psimp__seg_loop_big(&g, L, 2.0 * R->minlen)) continue;
-            r = psimp__seg_simplify(R, &g, L, R->tol);
-            for (b = 0; r == PSIMP_OK && b < L->nb; ++b)
-                r = psimp__seg_data_piece(R, &g, L, L->brk[b], b + 1 < L->nb ? L->brk[b + 1] : L->n);
-        }
+    while (psimp__seg_next_loop(R, &g, &c, &s, L, &r)) {
+        if (!psimp__seg_loop_big(&g, L, 2.0 * R->minlen)) continue;
+        r = psimp__seg_simplify(R, &g, L, R->tol);
+        for (b = 0; r == PSIMP_OK && b < L->nb; ++b)
+            r = psimp__seg_data_piece(R, &g, L, L->brk[b], b + 1 < L->nb ? L->brk[b + 1] : L->n);
     }
     psimp__seg_grid_free(R->ctx, &g);
     return r;

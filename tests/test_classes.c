@@ -289,8 +289,10 @@ static int reconstruct_eval(const psimp_pointcloud *c, uint8_t *tcls, int cl, un
  * points alone, flat or shed roofs turned so that the walls run along the data's box (the box
  * is the only outline). The data end at the roof's edge, and that is a
  * building edge (it once was dropped as "the data extent": no building, or a roof out to the
- * box). One valid solid, no roof beyond the points, the roof points on it. */
-static void scanned_alone(unsigned long long seed, int cl, int aligned, double density)
+ * box). With cut 0 to 3: every point within 3 m instead, but none beyond that edge of the
+ * footprint (test_cropped_at_wall). One valid solid, no roof beyond the points, the roof points
+ * on it. */
+static void scanned_alone(unsigned long long seed, int cl, int aligned, double density, int cut)
 {
     synth_city_options so;
     synth_city s;
@@ -313,8 +315,11 @@ static void scanned_alone(unsigned long long seed, int cl, int aligned, double d
     CHECK(xyz && cls && tcls && ret);
     for (i = 0; i < s.point_count; ++i) {
         const double(*q)[2] = (const double(*)[2])s.buildings[0].poly;
-        if (!near_quad(q, s.xyz[3 * i], s.xyz[3 * i + 1], 0.0) &&
-            !(!aligned && s.true_cls[i] == 2 && i % 40 == 0 && near_quad(q, s.xyz[3 * i], s.xyz[3 * i + 1], 3.0)))
+        if (cut >= 0) { /* everything within 3 m, but nothing beyond edge `cut` */
+            const double *a = q[cut], *e = q[(cut + 1) % 4], *p = s.xyz + 3 * i;
+            if (!near_quad(q, p[0], p[1], 3.0) || (e[0] - a[0]) * (p[1] - a[1]) - (e[1] - a[1]) * (p[0] - a[0]) < 0.0) continue;
+        } else if (!near_quad(q, s.xyz[3 * i], s.xyz[3 * i + 1], 0.0) &&
+                   !(!aligned && s.true_cls[i] == 2 && i % 40 == 0 && near_quad(q, s.xyz[3 * i], s.xyz[3 * i + 1], 3.0)))
             continue;
         memcpy(xyz + 3 * n, s.xyz + 3 * i, 3 * sizeof(double));
         if (aligned) { /* walls along the data's box: the box is the outline */
@@ -334,12 +339,13 @@ static void scanned_alone(unsigned long long seed, int cl, int aligned, double d
     c.classification = cls;
     c.returns = ret;
     if (!reconstruct_eval(&c, tcls, cl, seed, &rep, &er)) goto out;
-    printf("  alone: seed %llu classes %d aligned %d density %.1f points %zu buildings %zu valid %zu rms %.3f bare %.4f\n",
-           seed, cl, aligned, so.density, n, rep.lift.buildings, rep.lift.valid_solids, er.building.rms, er.roof_uncovered_fraction);
+    printf("  alone: seed %llu classes %d aligned %d density %.1f cut %d points %zu buildings %zu valid %zu rms %.3f bare %.4f\n",
+           seed, cl, aligned, so.density, cut, n, rep.lift.buildings, rep.lift.valid_solids, er.building.rms,
+           er.roof_uncovered_fraction);
     CHECKM(rep.lift.buildings == 1 && rep.lift.valid_solids == 1, "seed %llu classes %d: %zu buildings, %zu valid",
            seed, cl, rep.lift.buildings, rep.lift.valid_solids);
-    CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu classes %d: %.2f%% of the roof without points",
-           seed, cl, 100.0 * er.roof_uncovered_fraction);
+    CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu classes %d cut %d: %.2f%% of the roof without points",
+           seed, cl, cut, 100.0 * er.roof_uncovered_fraction);
     CHECKM(er.building.rms <= CITY_RMS, "seed %llu classes %d: building rms %.3f", seed, cl, er.building.rms);
 out:
     free(xyz); free(cls); free(tcls); free(ret);
@@ -352,77 +358,30 @@ static void test_building_scanned_alone(void)
     int k, cl;
     for (k = 0; k < 3; ++k)
         for (cl = 0; cl <= 1; ++cl) {
-            scanned_alone(seeds[k], cl, 0, 0.0);
-            if (cl) scanned_alone(seeds[k], cl, 1, 0.0);
+            scanned_alone(seeds[k], cl, 0, 0.0, -1);
+            if (cl) scanned_alone(seeds[k], cl, 1, 0.0, -1);
         }
     /* Sparse (half a point per square metre): each roof half's loop is less than two minimum
      * lengths across, which once gave it no outline, so its cell ran out to the box's corners,
      * where the gable passes under the terrain, and the house went to the ground. */
-    scanned_alone(70, 0, 0, 0.5);
+    scanned_alone(70, 0, 0, 0.5, -1);
 }
 
-/* A house with the ground around it within 3 m, cropped at one wall (`cut`, an edge of its
- * footprint: no point beyond it), as building datasets cut a house off its street or a roof
- * meets water. Sparse (5 points per m^2), the roof halves' tracing does not close them at the
- * cut wall, and their cells ran on beyond it over no point at all (4 to 6% of the roof, as on
- * real house scans); where the data end at a roof, that is its edge (psimp__seg_data_edges). */
-static void cropped_at_wall(unsigned long long seed, int cl, int cut, double density)
-{
-    synth_city_options so;
-    synth_city s;
-    psimp_pointcloud c;
-    psimp_reconstruct_report rep;
-    psimp_eval_report er;
-    size_t i, n = 0;
-    double *xyz;
-    uint8_t *cls, *tcls, *ret;
-    CHECK(synth_city_scene_options(SYNTH_SCENE_HOUSE_TREE, seed, &so) == 0);
-    so.trees = so.trees_touching = 0;
-    so.wall_ratio = 0.0;
-    so.density = density;
-    CHECK(synth_city_make(&so, &s) == 0 && s.building_count == 1);
-    xyz = (double *)malloc(s.point_count * 3 * sizeof(double));
-    cls = (uint8_t *)malloc(s.point_count);
-    tcls = (uint8_t *)malloc(s.point_count);
-    ret = (uint8_t *)malloc(s.point_count);
-    CHECK(xyz && cls && tcls && ret);
-    for (i = 0; i < s.point_count; ++i) {
-        const double(*q)[2] = (const double(*)[2])s.buildings[0].poly;
-        const double *a = q[cut], *b = q[(cut + 1) % 4], *p = s.xyz + 3 * i;
-        if (!near_quad(q, p[0], p[1], 3.0) || (b[0] - a[0]) * (p[1] - a[1]) - (b[1] - a[1]) * (p[0] - a[0]) < 0.0) continue;
-        memcpy(xyz + 3 * n, p, 3 * sizeof(double));
-        cls[n] = s.cls[i];
-        tcls[n] = s.true_cls[i];
-        ret[n] = s.returns[i];
-        n++;
-    }
-    memset(&c, 0, sizeof c);
-    c.count = n;
-    c.xyz = xyz;
-    c.classification = cls;
-    c.returns = ret;
-    if (!reconstruct_eval(&c, tcls, cl, seed, &rep, &er)) goto out;
-    printf("  cropped: seed %llu classes %d cut %d points %zu buildings %zu valid %zu rms %.3f bare %.4f\n", seed, cl, cut, n,
-           rep.lift.buildings, rep.lift.valid_solids, er.building.rms, er.roof_uncovered_fraction);
-    CHECKM(rep.lift.buildings == 1 && rep.lift.valid_solids == 1, "seed %llu classes %d: %zu buildings, %zu valid",
-           seed, cl, rep.lift.buildings, rep.lift.valid_solids);
-    CHECKM(er.roof_uncovered_fraction <= 0.01, "seed %llu classes %d cut %d: %.2f%% of the roof without points", seed, cl,
-           cut, 100.0 * er.roof_uncovered_fraction);
-    CHECKM(er.building.rms <= CITY_RMS, "seed %llu classes %d: building rms %.3f", seed, cl, er.building.rms);
-out:
-    free(xyz); free(cls); free(tcls); free(ret);
-    synth_city_free(&s);
-}
+/* A house with the ground around it within 3 m, cropped at one wall (an edge of its footprint:
+ * no point beyond it), as building datasets cut a house off its street or a roof meets water.
+ * Sparse (5 points per m^2), the roof halves' tracing did not close them at the cut wall, and
+ * their cells ran on beyond it over no point at all (4 to 6% of the roof, as on real house
+ * scans); where the data end at a roof, that is its edge (psimp__seg_data_edges). */
 static void test_cropped_at_wall(void)
 {
-    cropped_at_wall(69, 1, 2, 5.0);
-    cropped_at_wall(72, 0, 0, 5.0);
+    scanned_alone(69, 1, 0, 5.0, 2);
+    scanned_alone(72, 0, 0, 5.0, 0);
     /* The house of seed 72 has a narrow gabled wing: each roof half is three or four tracing
      * cells across, the traced ends of a half came out 30 degrees and more off the true end, and
      * the half's cell ran along its ridge out past the crop (6% of the roof bare, with and
      * without classes); such an end is now taken across the half (psimp__seg_piece_at). */
-    cropped_at_wall(72, 0, 2, 5.0);
-    cropped_at_wall(72, 1, 2, 5.0);
+    scanned_alone(72, 0, 0, 5.0, 2);
+    scanned_alone(72, 1, 0, 5.0, 2);
 }
 
 /* A town cropped by a straight cut through its buildings, as the edge of every tile of a survey
