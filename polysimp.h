@@ -5620,6 +5620,44 @@ enum {
     PSIMP__SIMPLIFY_SQUARED_FAILED = 2   /* no valid rebuild: nothing changed */
 };
 
+/* The corner measures (psimp__simplify_lock_bad) of rebuilt faces that copy one of p's, kept by
+ * p's face over the attempts that rebuild from the same p (one call of psimp__simplify_reductions
+ * or psimp__simplify_rectify): a face whose corners have the same inputs as when it was measured
+ * gets the same measures, so it is measured once instead of once an attempt. The inputs are held
+ * by p's vertex, as the first attempt that copied a face around it had them (written once). */
+typedef struct psimp__simplify_corners {
+    size_t nv, nh, nf;
+    double *v;            /* per p vertex: x, y and psimp__partition_vertex_error */
+    unsigned char *vm;    /* per p vertex: 1 its multi flag (psimp__simplify_lock_bad), 2 v is set */
+    double *ang;          /* per p half-edge: the interior angle of its face at its origin */
+    unsigned char *state; /* per p face: PSIMP__SIMPLIFY_CORNERS_* */
+} psimp__simplify_corners;
+enum { PSIMP__SIMPLIFY_CORNERS_NEW = 0, PSIMP__SIMPLIFY_CORNERS_CONVEX = 1, PSIMP__SIMPLIFY_CORNERS_BENT = 2 };
+
+static void psimp__simplify_corners_free(void *ctx, psimp__simplify_corners *c)
+{
+    psimp__free(ctx, c->v, (c->nv + 1) * 3 * sizeof(double));
+    psimp__free(ctx, c->vm, c->nv + 1);
+    psimp__free(ctx, c->ang, (c->nh + 1) * sizeof(double));
+    psimp__free(ctx, c->state, c->nf + 1);
+    memset(c, 0, sizeof(*c));
+}
+
+static psimp_result psimp__simplify_corners_init(const psimp_partition *p, psimp__simplify_corners *c)
+{
+    memset(c, 0, sizeof(*c));
+    c->nv = p->vertex_count; c->nh = p->halfedge_count; c->nf = p->face_count;
+    c->v = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, c->nv + 1, 3 * sizeof(double)));
+    c->vm = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, c->nv + 1, 1));
+    c->ang = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, c->nh + 1, sizeof(double)));
+    c->state = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, c->nf + 1, 1));
+    if (!c->v || !c->vm || !c->ang || !c->state) {
+        psimp__simplify_corners_free(p->alloc_ctx, c);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    return PSIMP_OK;
+}
+
 /* What one run of psimp_simplify carries from round to round, over the current partition's
  * lines and vertices (a rebuild renumbers them; the arrays keep the size of the input's). */
 typedef struct psimp__simplify_run {
@@ -6933,6 +6971,7 @@ typedef struct psimp__simplify_merge {
     unsigned char *aff_l, *aff_v, *tl;
     int restricted;
     psimp_index *vnext;           /* circular list of each vertex class (the members of a root) */
+    psimp__simplify_corners *corners;    /* p's corner measures so far (the caller's), or NULL */
     size_t carried_nl;
     size_t line_merges, point_merges, removals;
 } psimp__simplify_merge;
@@ -7639,6 +7678,8 @@ typedef struct psimp__simplify_cycles {
     size_t n, cap;
     psimp_index *fo;        /* face offsets, nf + 1 */
     size_t nf, fo_cap;
+    psimp_index *src;       /* per face: p's face when the cycle is that face's, unchanged, else NONE */
+    size_t src_cap;
 } psimp__simplify_cycles;
 
 static void psimp__simplify_cycles_free(psimp__simplify_cycles *c)
@@ -7646,8 +7687,9 @@ static void psimp__simplify_cycles_free(psimp__simplify_cycles *c)
     psimp__free(c->ctx, c->cv, c->cap * sizeof(psimp_index));
     psimp__free(c->ctx, c->cl, c->cap * sizeof(psimp_index));
     psimp__free(c->ctx, c->fo, c->fo_cap * sizeof(psimp_index));
-    c->cv = c->cl = c->fo = NULL;
-    c->n = c->cap = c->nf = c->fo_cap = 0;
+    psimp__free(c->ctx, c->src, c->src_cap * sizeof(psimp_index));
+    c->cv = c->cl = c->fo = c->src = NULL;
+    c->n = c->cap = c->nf = c->fo_cap = c->src_cap = 0;
 }
 
 static psimp_result psimp__simplify_cycles_push(psimp__simplify_cycles *c, psimp_index v, psimp_index l)
@@ -7667,10 +7709,12 @@ static psimp_result psimp__simplify_cycles_push(psimp__simplify_cycles *c, psimp
     return PSIMP_OK;
 }
 
-static psimp_result psimp__simplify_cycles_close(psimp__simplify_cycles *c)
+static psimp_result psimp__simplify_cycles_close(psimp__simplify_cycles *c, psimp_index src)
 {
     psimp_result r = PSIMP__GROW(c->ctx, c->fo, c->fo_cap, c->nf + 2);
+    if (r == PSIMP_OK) r = PSIMP__GROW(c->ctx, c->src, c->src_cap, c->nf + 1);
     if (r != PSIMP_OK) return r;
+    c->src[c->nf] = src;
     if (c->nf == 0) c->fo[0] = 0;
     c->fo[++c->nf] = (psimp_index)c->n;
     return PSIMP_OK;
@@ -7723,12 +7767,14 @@ static psimp_result psimp__simplify_map_faces(const psimp_partition *p, psimp__s
         const psimp_partition_face *fc = &p->faces[f];
         size_t n = fc->count, a, b, lines = 0;
         double area = 0.0;
+        int same;
         for (k = 0; k < n; ++k) {
             tv[k] = psimp__simplify_find(g->vpar, p->halfedges[fc->first + k].origin);
             tl[k] = psimp__simplify_find(g->lpar, p->halfedges[fc->first + k].line);
         }
         n = psimp__simplify_clean_cycle(tv, tl, n, g->qok);
         if (n < 3) continue;
+        same = n == fc->count; /* nothing removed: the cycle is the face's, from the same edge */
         for (a = 0; a < n && lines < 3; ++a) {
             for (b = 0; b < a && tl[b] != tl[a]; ++b) {}
             if (b == a) ++lines;
@@ -7739,7 +7785,7 @@ static psimp_result psimp__simplify_map_faces(const psimp_partition *p, psimp__s
         }
         if (lines < 3 || !(area > 0.0)) continue;
         for (k = 0; k < n && r == PSIMP_OK; ++k) r = psimp__simplify_cycles_push(c, tv[k], tl[k]);
-        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(c);
+        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(c, same ? (psimp_index)f : PSIMP_NONE);
     }
 done:
     psimp__free(g->ctx, tv, (maxc + 1) * sizeof(psimp_index));
@@ -7792,7 +7838,14 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
     for (i = 0; i < g->nv; ++i)
         if (vm[i])
             for (a = g->vl_first[i]; a < g->vl_first[i + 1]; ++a) if (!merged[g->vl[a]]) merged[g->vl[a]] = 2;
-    /* the vertices of each such line that the surviving faces use, sorted along the line */
+    /* the vertices of each such line that the surviving faces use, sorted along the line (counted
+     * first: the keys are the largest allocation of a round, and doubling would leave up to half
+     * of them unused) */
+    for (f = 0; f < in->nf; ++f)
+        for (k = in->fo[f]; k < in->fo[f + 1]; ++k) cap += merged[in->cl[k]] ? 2 : 0;
+    cap = cap ? cap : 1;
+    keys = PSIMP__CAST(psimp__simplify_key *, psimp__alloc_array(g->ctx, cap, sizeof(*keys)));
+    if (!keys) { cap = 0; r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     for (f = 0; f < in->nf && r == PSIMP_OK; ++f) {
         size_t s = in->fo[f], n = in->fo[f + 1] - s;
         for (k = 0; k < 2 * n; ++k) {
@@ -7815,7 +7868,7 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
     for (i = 0; i < nk; ++i) lfirst[keys[i].a + 1]++;
     for (i = 0; i < g->nl; ++i) lfirst[i + 1] += lfirst[i];
     for (f = 0; f < in->nf && r == PSIMP_OK; ++f) {
-        size_t s = in->fo[f], n = in->fo[f + 1] - s;
+        size_t s = in->fo[f], n = in->fo[f + 1] - s, n0 = out->n;
         for (k = 0; k < n && r == PSIMP_OK; ++k) {
             psimp_index u = in->cv[s + k], d = in->cv[s + (k + 1) % n], l = in->cl[s + k];
             psimp__simplify_key ku, kd;
@@ -7831,7 +7884,8 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
             if (iu < id) for (i = iu + 1; i < id && r == PSIMP_OK; ++i) r = psimp__simplify_cycles_push(out, keys[i].v, l);
             else for (i = iu; i > id + 1 && r == PSIMP_OK; --i) r = psimp__simplify_cycles_push(out, keys[i - 1].v, l);
         }
-        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(out);
+        /* no vertex inserted: the cycle stays what it was */
+        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(out, out->n - n0 == n ? in->src[f] : PSIMP_NONE);
     }
 done:
     psimp__free(g->ctx, keys, cap * sizeof(*keys));
@@ -8023,6 +8077,10 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     double last = HUGE_VAL;
     const double far_move = 4.0 * (pr->d_p > pr->d_l ? pr->d_p : pr->d_l);
     psimp_result r = psimp__simplify_work_init(q, pr, &w, 0); /* incidences only: no triplets */
+    if (r == PSIMP_OK) { /* the edges' travel directions served the incidences only: less at the peak */
+        psimp__free(w.ctx, w.he, w.nh * sizeof(psimp__simplify_he));
+        w.he = NULL;
+    }
     if (r == PSIMP_OK) {
         size_t nreg = 0, k, a, v;
         double rest = 0.0;
@@ -8210,11 +8268,14 @@ done:
 /* Marks rebuilt vertices that cannot stay: farther than a third of the check tolerance from the
  * line of one of their edges, or on a face that is not strictly convex; then locks their merged
  * groups (vertices and lines) for the next attempt, and those back along the lines the polish
- * moved (`moved`, see psimp__simplify_polish). *out_bad counts the marked vertices. */
+ * moved (`moved`, see psimp__simplify_polish). *out_bad counts the marked vertices. The corner
+ * measures (convexity, angles) of a face copied from one of p's (srcf) whose vertices have p's
+ * coordinates, rounding allowances and multi flags, bit for bit, are that face's, measured once
+ * over the attempts on p (g->corners): the same arithmetic on the same values. */
 static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__simplify_merge *g,
                                              const psimp_index *newv, const psimp_index *newl,
                                              const psimp_partition *q, unsigned char *badv, size_t *out_bad,
-                                             const unsigned char *moved)
+                                             const unsigned char *moved, const psimp_index *srcf)
 {
     unsigned char *badl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->line_count + 1, 1));
     unsigned char *multi = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
@@ -8250,49 +8311,71 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             if (e->twin == PSIMP_NONE && !q->lines[e->line].is_boundary) badv[ends[k]] = PSIMP__SIMPLIFY_BAD;
         }
     }
-    for (f = 0; f < q->face_count; ++f) {
-        const psimp_partition_face *fc = &q->faces[f];
-        int convex = 1;
-        size_t k;
-        for (k = 0; k < fc->count && convex; ++k) {
-            psimp_index ia = q->halfedges[fc->first + k].origin, ib = q->halfedges[fc->first + (k + 1) % fc->count].origin;
-            psimp_index ic = q->halfedges[fc->first + (k + 2) % fc->count].origin;
-            /* the corner at ib as the check measures it (psimp__partition_corner_at) */
-            psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
-            double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
-            /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay just
-             * inside it, nine tenths of each allowance, on the sine of the corner's turn */
-            if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
-            if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
-            if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
-        }
-        if (!convex)
-            for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = PSIMP__SIMPLIFY_BAD;
-    }
-    /* faces around each vertex must cover 2 pi (pi on the box, pi / 2 at its corners) */
+    /* corners: convexity of each face, and the faces around each vertex must cover 2 pi (pi on
+     * the box, pi / 2 at its corners) */
     {
+        psimp__simplify_corners *pc = g->corners;
         double *sum = PSIMP__CAST(double *, psimp__calloc_array(g->ctx, q->vertex_count + 1, sizeof(double)));
+        double *ang = PSIMP__CAST(double *, psimp__alloc_array(g->ctx, q->halfedge_count + 1, sizeof(double)));
         unsigned char *box = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
-        if (!sum || !box) {
+        if (!sum || !ang || !box) {
             psimp__free(g->ctx, sum, (q->vertex_count + 1) * sizeof(double));
+            psimp__free(g->ctx, ang, (q->halfedge_count + 1) * sizeof(double));
             psimp__free(g->ctx, box, q->vertex_count + 1);
             psimp__free(g->ctx, badl, q->line_count + 1);
             psimp__free(g->ctx, multi, q->vertex_count + 1);
             psimp__free(g->ctx, err, (q->vertex_count + 1) * sizeof(double));
             return PSIMP_ERR_OUT_OF_MEMORY;
         }
+        if (pc && (!srcf || pc->nv != p->vertex_count || pc->nh != p->halfedge_count || pc->nf != p->face_count))
+            pc = NULL;
         for (f = 0; f < q->face_count; ++f) {
             const psimp_partition_face *fc = &q->faces[f];
-            size_t k;
-            for (k = 0; k < fc->count; ++k) {
+            psimp_index pf = pc ? srcf[f] : PSIMP_NONE;
+            int convex = 1, same = pf != PSIMP_NONE && p->faces[pf].count == fc->count;
+            size_t k, n = fc->count;
+            /* the inputs held for p's face: coordinates, rounding allowances, multi flags, bit for bit */
+            for (k = 0; k < n && same; ++k) {
+                psimp_index qv = q->halfedges[fc->first + k].origin, pv = p->halfedges[p->faces[pf].first + k].origin;
+                double *x = pc->v + 3 * pv;
+                if (!pc->vm[pv]) {
+                    x[0] = q->vertices[qv].x; x[1] = q->vertices[qv].y; x[2] = err[qv];
+                    pc->vm[pv] = (unsigned char)(2 | multi[qv]);
+                }
+                same = memcmp(&q->vertices[qv].x, x, sizeof(double)) == 0 &&
+                       memcmp(&q->vertices[qv].y, x + 1, sizeof(double)) == 0 &&
+                       memcmp(err + qv, x + 2, sizeof(double)) == 0 && (pc->vm[pv] & 1) == multi[qv];
+            }
+            if (same && pc->state[pf] != PSIMP__SIMPLIFY_CORNERS_NEW) {
+                convex = pc->state[pf] == PSIMP__SIMPLIFY_CORNERS_CONVEX;
+                memcpy(ang + fc->first, pc->ang + p->faces[pf].first, n * sizeof(double));
+            } else {
+                for (k = 0; k < n; ++k) {
+                    /* the corner at ib as the check measures it (psimp__partition_corner_at) */
+                    psimp_index ia = q->halfedges[fc->first + (k + n - 1) % n].origin;
+                    psimp_index ib = q->halfedges[fc->first + k].origin, ic = q->halfedges[fc->first + (k + 1) % n].origin;
+                    psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
+                    double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
+                    ang[fc->first + k] = psimp__partition_corner_angle(&cn);
+                    if (!convex) continue;
+                    /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points):
+                     * stay just inside it, nine tenths of each allowance, on the sine of the turn */
+                    if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
+                    if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
+                    if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
+                }
+                if (same) {
+                    pc->state[pf] = (unsigned char)(convex ? PSIMP__SIMPLIFY_CORNERS_CONVEX : PSIMP__SIMPLIFY_CORNERS_BENT);
+                    memcpy(pc->ang + p->faces[pf].first, ang + fc->first, n * sizeof(double));
+                }
+            }
+            for (k = 0; k < n; ++k) {
                 const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
-                psimp__partition_corner cn = psimp__partition_corner_at(
-                    q, err, e->origin, q->halfedges[fc->first + (k + 1) % fc->count].origin,
-                    q->halfedges[fc->first + (k + fc->count - 1) % fc->count].origin);
-                sum[e->origin] += psimp__partition_corner_angle(&cn);
+                if (!convex) badv[e->origin] = PSIMP__SIMPLIFY_BAD;
+                sum[e->origin] += ang[fc->first + k];
                 if (e->twin == PSIMP_NONE) {
                     box[e->origin] = 1;
-                    box[q->halfedges[fc->first + (k + 1) % fc->count].origin] = 1;
+                    box[q->halfedges[fc->first + (k + 1) % n].origin] = 1;
                 }
             }
         }
@@ -8303,6 +8386,7 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             if (!(fabs(sum[i] - want) <= 1e-7)) badv[i] = PSIMP__SIMPLIFY_BAD;
         }
         psimp__free(g->ctx, sum, (q->vertex_count + 1) * sizeof(double));
+        psimp__free(g->ctx, ang, (q->halfedge_count + 1) * sizeof(double));
         psimp__free(g->ctx, box, q->vertex_count + 1);
     }
     for (i = 0; i < q->vertex_count; ++i) *out_bad += badv[i];
@@ -8397,7 +8481,8 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     unsigned char *moved = NULL;                          /* q's lines the polish moved far */
     unsigned char *keepq = NULL;                          /* q's lines of g->keepdir_l */
     unsigned char *touchq = NULL;                         /* q's lines the merges touched */
-    size_t i, nv = 0, nl = 0;
+    psimp_index *srcf = NULL;                             /* q's faces: p's face they copy, or NONE */
+    size_t i, nv = 0, nl = 0, srcf_cap = 0;
     psimp_result r;
     memset(&c0, 0, sizeof(c0)); memset(&c1, 0, sizeof(c1));
     c0.ctx = c1.ctx = g->ctx;
@@ -8417,6 +8502,10 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     for (i = 0; i < g->nl; ++i) if (newl[i] == 0) newl[i] = (psimp_index)nl++;
     if (c1.nf == 0) { r = PSIMP_ERR_INTERNAL; goto done; }
     if ((r = psimp__simplify_build_lines(p, g, newl, nl, q)) != PSIMP_OK) goto done;
+    /* the root coordinates are q's now: less at the peak (the polish); an attempt starts a new g */
+    psimp__free(g->ctx, g->Q, g->nv * 2 * sizeof(double));
+    psimp__free(g->ctx, g->Lrep, g->nl * 3 * sizeof(double));
+    g->Q = NULL; g->Lrep = NULL;
     badv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nv + 1, 1));
     if (!badv) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     /* A vertex no merge touched (no fusion, no merged line through it) keeps the lines that
@@ -8469,6 +8558,8 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
             if ((m = newl[psimp__simplify_find(g->lpar, g->vl[a])]) != PSIMP_NONE) touchq[m] = 1;
     }
     if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv, pair0)) != PSIMP_OK) goto done;
+    srcf = c1.src; srcf_cap = c1.src_cap; /* kept for the spot finder */
+    c1.src = NULL; c1.src_cap = 0;
     psimp__simplify_cycles_free(&c1); /* not needed from here on: less at the peak (the polish) */
     psimp__free(g->ctx, pair0, (nv + 1) * 2 * sizeof(psimp_index));
     psimp__free(g->ctx, cnt, (nv + 1) * sizeof(psimp_index));
@@ -8491,7 +8582,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     if ((r = psimp__simplify_polish(q, pr, moved, g->frz_l ? moved : NULL, keepq, touchq)) != PSIMP_OK) goto done;
     psimp__free(g->ctx, touchq, nl + 1);
     touchq = NULL;
-    if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved)) != PSIMP_OK) goto done;
+    if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved, srcf)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
      * (the check passes them), and p's flags left on q's renumbered lines would hold lines at
      * random. The holds (HELD) end here: a round that reduces releases them. */
@@ -8516,6 +8607,7 @@ done:
     psimp__free(g->ctx, moved, nl + 1);
     psimp__free(g->ctx, keepq, nl + 1);
     psimp__free(g->ctx, touchq, nl + 1);
+    psimp__free(g->ctx, srcf, srcf_cap * sizeof(psimp_index));
     if (r != PSIMP_OK) psimp__simplify_partition_release(q);
     psimp__simplify_cycles_free(&c0);
     psimp__simplify_cycles_free(&c1);
@@ -8581,6 +8673,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
 {
     unsigned char *hold = run->hold, *keepv = run->keepv;
     psimp__simplify_merge g;
+    psimp__simplify_corners corners; /* p's faces measured so far, for every attempt */
     psimp__simplify_dlist dl; /* the first decisions, made once for every attempt */
     psimp_result r = PSIMP_OK;
     unsigned char *lockv, *lockl, *prevv, *prevl, *lockc, *colm, *snapl, *snapv, *busy;
@@ -8589,6 +8682,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     size_t last_bad = (size_t)-1;
     *built = PSIMP__SIMPLIFY_BUILT_NONE;
     memset(&g, 0, sizeof(g));
+    memset(&corners, 0, sizeof(corners));
     memset(&dl, 0, sizeof(dl));
     g.ctx = p->alloc_ctx;
     lockv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count + 1, 1));
@@ -8621,6 +8715,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         size_t bad = 0;
         psimp__simplify_merge_free(&g);
         if ((r = psimp__simplify_merge_init(p, w, &g)) != PSIMP_OK) goto done;
+        g.corners = &corners;
         g.lockv = lockv; g.lockl = lockl;
         g.lockc = lockc; g.colm = colm;
         g.carry_l = hold;
@@ -8637,6 +8732,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         psimp__simplify_mark_busy(p, w, &g);
         memcpy(snapl, lockl, p->line_count);
         memcpy(snapv, lockv, p->vertex_count);
+        if (!corners.ang && (r = psimp__simplify_corners_init(p, &corners)) != PSIMP_OK) goto done;
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = PSIMP__SIMPLIFY_BUILT_INVALID; goto done; }
         if (r != PSIMP_OK) goto done;
@@ -8708,6 +8804,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     st->point_removals += g.removals;
 done:
     psimp__simplify_merge_free(&g);
+    psimp__simplify_corners_free(p->alloc_ctx, &corners);
     psimp__free(p->alloc_ctx, dl.op, dl.cap * sizeof(*dl.op));
     psimp__free(p->alloc_ctx, lockv, p->vertex_count + 1);
     psimp__free(p->alloc_ctx, lockl, p->line_count + 1);
@@ -8927,6 +9024,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     unsigned char *hold = run->hold;
     psimp__simplify_work w;
     psimp__simplify_merge g;
+    psimp__simplify_corners corners; /* p's faces measured so far, for every attempt */
     psimp_partition q;
     psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL, *cfix = NULL;
     double *ang = NULL, *wt = NULL, *acc = NULL, *L0 = NULL, *P0 = NULL, *lim = NULL, *msum = NULL;
@@ -8949,6 +9047,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     g.ctx = p->alloc_ctx;
     memset(&q, 0, sizeof(q));
     memset(&best, 0, sizeof(best));
+    memset(&corners, 0, sizeof(corners));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
     nl = w.nl; nv = w.nv;
     best_hold = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
@@ -9217,6 +9316,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         psimp__simplify_positions(p, &w);
         psimp__simplify_merge_free(&g);
         if ((r = psimp__simplify_merge_init(p, &w, &g)) != PSIMP_OK) goto done;
+        g.corners = &corners;
         /* the rebuild's locks (the faces around its bad spots) land in scratch arrays; only the
          * lines through bad vertices (lastl) are left as they were in the next attempt */
         memcpy(scrl, lockl, nl);
@@ -9243,6 +9343,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         }
         for (pass = 0, ch = 1; ch && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, &w, pr, &g, &ch)) != PSIMP_OK) goto done;
+        if (!corners.ang && (r = psimp__simplify_corners_init(p, &corners)) != PSIMP_OK) goto done;
         r = psimp__simplify_rebuild(p, pr, &g, &q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; break; }
         if (r != PSIMP_OK) goto done;
@@ -9394,6 +9495,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
 done:
     psimp__simplify_partition_release(&q);
     psimp__simplify_partition_release(&best);
+    psimp__simplify_corners_free(p->alloc_ctx, &corners);
     psimp__free(p->alloc_ctx, best_hold, nl + 1);
     psimp__free(p->alloc_ctx, acc_lock, nl + 1);
     psimp__free(p->alloc_ctx, start_lock, nl + 1);
