@@ -5631,6 +5631,7 @@ typedef struct psimp__simplify_corners {
     unsigned char *vm;    /* per p vertex: 1 its multi flag (psimp__simplify_lock_bad), 2 v is set */
     double *ang;          /* per p half-edge: the interior angle of its face at its origin */
     unsigned char *state; /* per p face: PSIMP__SIMPLIFY_CORNERS_* */
+    size_t measured, reused; /* rebuilt faces measured, and given measures kept (the locality test) */
 } psimp__simplify_corners;
 enum { PSIMP__SIMPLIFY_CORNERS_NEW = 0, PSIMP__SIMPLIFY_CORNERS_CONVEX = 1, PSIMP__SIMPLIFY_CORNERS_BENT = 2 };
 
@@ -8347,9 +8348,11 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
                        memcmp(err + qv, x + 2, sizeof(double)) == 0 && (pc->vm[pv] & 1) == multi[qv];
             }
             if (same && pc->state[pf] != PSIMP__SIMPLIFY_CORNERS_NEW) {
+                ++pc->reused;
                 convex = pc->state[pf] == PSIMP__SIMPLIFY_CORNERS_CONVEX;
                 memcpy(ang + fc->first, pc->ang + p->faces[pf].first, n * sizeof(double));
             } else {
+                if (pc) ++pc->measured;
                 for (k = 0; k < n; ++k) {
                     /* the corner at ib as the check measures it (psimp__partition_corner_at) */
                     psimp_index ia = q->halfedges[fc->first + (k + n - 1) % n].origin;
