@@ -5624,9 +5624,11 @@ enum {
  * p's face over the attempts that rebuild from the same p (one call of psimp__simplify_reductions
  * or psimp__simplify_rectify): a face whose corners have the same inputs as when it was measured
  * gets the same measures, so it is measured once instead of once an attempt. The inputs are held
- * by p's vertex, as the first attempt that copied a face around it had them (written once). */
+ * by p's vertex, as the first attempt that copied a face around it had them (written once). The
+ * arrays are the run's (psimp__simplify_run), allocated once: a call only clears what it uses. */
 typedef struct psimp__simplify_corners {
-    size_t nv, nh, nf;
+    size_t nv, nh, nf;       /* p's counts */
+    size_t cap_v, cap_h, cap_f; /* allocated */
     double *v;            /* per p vertex: x, y and psimp__partition_vertex_error */
     unsigned char *vm;    /* per p vertex: 1 its multi flag (psimp__simplify_lock_bad), 2 v is set */
     double *ang;          /* per p half-edge: the interior angle of its face at its origin */
@@ -5637,25 +5639,42 @@ enum { PSIMP__SIMPLIFY_CORNERS_NEW = 0, PSIMP__SIMPLIFY_CORNERS_CONVEX = 1, PSIM
 
 static void psimp__simplify_corners_free(void *ctx, psimp__simplify_corners *c)
 {
-    psimp__free(ctx, c->v, (c->nv + 1) * 3 * sizeof(double));
-    psimp__free(ctx, c->vm, c->nv + 1);
-    psimp__free(ctx, c->ang, (c->nh + 1) * sizeof(double));
-    psimp__free(ctx, c->state, c->nf + 1);
+    psimp__free(ctx, c->v, c->cap_v * 3 * sizeof(double));
+    psimp__free(ctx, c->vm, c->cap_v);
+    psimp__free(ctx, c->ang, c->cap_h * sizeof(double));
+    psimp__free(ctx, c->state, c->cap_f);
     memset(c, 0, sizeof(*c));
 }
 
+/* Ready for p: nothing measured (c zeroed, or as a last call left it). */
 static psimp_result psimp__simplify_corners_init(const psimp_partition *p, psimp__simplify_corners *c)
 {
-    memset(c, 0, sizeof(*c));
-    c->nv = p->vertex_count; c->nh = p->halfedge_count; c->nf = p->face_count;
-    c->v = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, c->nv + 1, 3 * sizeof(double)));
-    c->vm = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, c->nv + 1, 1));
-    c->ang = PSIMP__CAST(double *, psimp__alloc_array(p->alloc_ctx, c->nh + 1, sizeof(double)));
-    c->state = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, c->nf + 1, 1));
+    void *ctx = p->alloc_ctx;
+    c->nv = c->nh = c->nf = 0;
+    if (p->vertex_count + 1 > c->cap_v) {
+        psimp__free(ctx, c->v, c->cap_v * 3 * sizeof(double));
+        psimp__free(ctx, c->vm, c->cap_v);
+        c->cap_v = p->vertex_count + 1;
+        c->v = PSIMP__CAST(double *, psimp__alloc_array(ctx, c->cap_v, 3 * sizeof(double)));
+        c->vm = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, c->cap_v, 1));
+    }
+    if (p->halfedge_count + 1 > c->cap_h) {
+        psimp__free(ctx, c->ang, c->cap_h * sizeof(double));
+        c->cap_h = p->halfedge_count + 1;
+        c->ang = PSIMP__CAST(double *, psimp__alloc_array(ctx, c->cap_h, sizeof(double)));
+    }
+    if (p->face_count + 1 > c->cap_f) {
+        psimp__free(ctx, c->state, c->cap_f);
+        c->cap_f = p->face_count + 1;
+        c->state = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, c->cap_f, 1));
+    }
     if (!c->v || !c->vm || !c->ang || !c->state) {
-        psimp__simplify_corners_free(p->alloc_ctx, c);
+        psimp__simplify_corners_free(ctx, c);
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
+    memset(c->vm, 0, p->vertex_count);
+    memset(c->state, 0, p->face_count);
+    c->nv = p->vertex_count; c->nh = p->halfedge_count; c->nf = p->face_count;
     return PSIMP_OK;
 }
 
@@ -5667,6 +5686,7 @@ typedef struct psimp__simplify_run {
     size_t nhold, nkeepv; /* their sizes (allocated) */
     size_t held;          /* lines held and vertices locked anew by the last round's failure */
     int held_rounds;      /* rounds in a row undone with new holds (PSIMP__SIMPLIFY_HOLD_ROUNDS) */
+    psimp__simplify_corners corners; /* the spot finder's measures of the current p's faces */
 } psimp__simplify_run;
 
 typedef struct psimp__simplify_params {
@@ -7817,13 +7837,13 @@ static size_t psimp__simplify_bsearch(const psimp__simplify_key *keys, size_t lo
 static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp__simplify_cycles *in,
                                           psimp__simplify_cycles *out)
 {
-    psimp__simplify_key *keys = NULL;
-    psimp_index *lfirst = NULL;
+    psimp__simplify_key *keys = NULL, *tmp = NULL;
+    psimp_index *lfirst = NULL, *run = NULL;
     /* merged: 1 for a merged root line, 2 for a line a vertex may slide along (both are split);
      * vm: a root vertex that merged or lies on a merged line */
     unsigned char *merged = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nl ? g->nl : 1, 1));
     unsigned char *vm = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nv ? g->nv : 1, 1));
-    size_t nk = 0, cap = 0, f, k, i, a;
+    size_t nk = 0, cap = 0, maxrun = 0, f, k, i, a;
     psimp_result r = PSIMP_OK;
     if (!merged || !vm) {
         psimp__free(g->ctx, merged, g->nl ? g->nl : 1);
@@ -7839,14 +7859,7 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
     for (i = 0; i < g->nv; ++i)
         if (vm[i])
             for (a = g->vl_first[i]; a < g->vl_first[i + 1]; ++a) if (!merged[g->vl[a]]) merged[g->vl[a]] = 2;
-    /* the vertices of each such line that the surviving faces use, sorted along the line (counted
-     * first: the keys are the largest allocation of a round, and doubling would leave up to half
-     * of them unused) */
-    for (f = 0; f < in->nf; ++f)
-        for (k = in->fo[f]; k < in->fo[f + 1]; ++k) cap += merged[in->cl[k]] ? 2 : 0;
-    cap = cap ? cap : 1;
-    keys = PSIMP__CAST(psimp__simplify_key *, psimp__alloc_array(g->ctx, cap, sizeof(*keys)));
-    if (!keys) { cap = 0; r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    /* the vertices of each such line that the surviving faces use, sorted along the line */
     for (f = 0; f < in->nf && r == PSIMP_OK; ++f) {
         size_t s = in->fo[f], n = in->fo[f + 1] - s;
         for (k = 0; k < 2 * n; ++k) {
@@ -7859,8 +7872,33 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
             keys[nk++] = kk;
         }
     }
-    if (r == PSIMP_OK) r = psimp__simplify_sort_keys(g->ctx, keys, nk, g->nl);
     if (r != PSIMP_OK) goto done;
+    /* psimp__simplify_sort_keys' order without its copy of the keys (the round's largest array):
+     * grouped by line in place (a cycle of swaps per misplaced key), then each line's run sorted;
+     * equal keys are the same bits, so the order within a group before its sort does not matter */
+    run = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, 2 * (g->nl + 1), sizeof(psimp_index)));
+    if (!run) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < nk; ++i) run[keys[i].a + 1]++;
+    for (i = 0; i < g->nl; ++i) run[i + 1] += run[i];      /* run[l]: start of line l's group */
+    for (i = 0; i <= g->nl; ++i) run[g->nl + 1 + i] = run[i]; /* and where its next key goes */
+    for (i = 0; i < g->nl; ++i) {
+        psimp_index *next = run + g->nl + 1;
+        while (next[i] < run[i + 1]) {
+            psimp__simplify_key kk = keys[next[i]], t;
+            size_t at = next[i];
+            while (kk.a != (psimp_index)i) { t = keys[next[kk.a]]; keys[next[kk.a]++] = kk; kk = t; }
+            keys[at] = kk;
+            next[i]++;
+        }
+        if (run[i + 1] - run[i] > maxrun) maxrun = run[i + 1] - run[i];
+    }
+    tmp = PSIMP__CAST(psimp__simplify_key *, psimp__alloc_array(g->ctx, maxrun ? maxrun : 1, sizeof(*keys)));
+    if (!tmp) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < g->nl; ++i)
+        if (run[i + 1] > run[i] + 1) psimp__simplify_sort_run(keys + run[i], tmp, run[i + 1] - run[i]);
+    psimp__free(g->ctx, tmp, (maxrun ? maxrun : 1) * sizeof(*keys));
+    psimp__free(g->ctx, run, 2 * (g->nl + 1) * sizeof(psimp_index));
+    tmp = NULL; run = NULL;
     for (i = 0, k = 0; i < nk; ++i)
         if (k == 0 || psimp__simplify_cmp_key(&keys[i], &keys[k - 1], NULL) != 0) keys[k++] = keys[i];
     nk = k;
@@ -7890,6 +7928,8 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
     }
 done:
     psimp__free(g->ctx, keys, cap * sizeof(*keys));
+    psimp__free(g->ctx, tmp, (maxrun ? maxrun : 1) * sizeof(*keys));
+    psimp__free(g->ctx, run, 2 * (g->nl + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, lfirst, (g->nl + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, merged, g->nl ? g->nl : 1);
     psimp__free(g->ctx, vm, g->nv ? g->nv : 1);
@@ -8317,11 +8357,9 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
     {
         psimp__simplify_corners *pc = g->corners;
         double *sum = PSIMP__CAST(double *, psimp__calloc_array(g->ctx, q->vertex_count + 1, sizeof(double)));
-        double *ang = PSIMP__CAST(double *, psimp__alloc_array(g->ctx, q->halfedge_count + 1, sizeof(double)));
         unsigned char *box = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
-        if (!sum || !ang || !box) {
+        if (!sum || !box) {
             psimp__free(g->ctx, sum, (q->vertex_count + 1) * sizeof(double));
-            psimp__free(g->ctx, ang, (q->halfedge_count + 1) * sizeof(double));
             psimp__free(g->ctx, box, q->vertex_count + 1);
             psimp__free(g->ctx, badl, q->line_count + 1);
             psimp__free(g->ctx, multi, q->vertex_count + 1);
@@ -8350,7 +8388,7 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             if (same && pc->state[pf] != PSIMP__SIMPLIFY_CORNERS_NEW) {
                 ++pc->reused;
                 convex = pc->state[pf] == PSIMP__SIMPLIFY_CORNERS_CONVEX;
-                memcpy(ang + fc->first, pc->ang + p->faces[pf].first, n * sizeof(double));
+                for (k = 0; k < n; ++k) sum[q->halfedges[fc->first + k].origin] += pc->ang[p->faces[pf].first + k];
             } else {
                 if (pc) ++pc->measured;
                 for (k = 0; k < n; ++k) {
@@ -8358,8 +8396,9 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
                     psimp_index ia = q->halfedges[fc->first + (k + n - 1) % n].origin;
                     psimp_index ib = q->halfedges[fc->first + k].origin, ic = q->halfedges[fc->first + (k + 1) % n].origin;
                     psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
-                    double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
-                    ang[fc->first + k] = psimp__partition_corner_angle(&cn);
+                    double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9, a = psimp__partition_corner_angle(&cn);
+                    sum[ib] += a;
+                    if (same) pc->ang[p->faces[pf].first + k] = a;
                     if (!convex) continue;
                     /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points):
                      * stay just inside it, nine tenths of each allowance, on the sine of the turn */
@@ -8367,15 +8406,12 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
                     if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
                     if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
                 }
-                if (same) {
+                if (same)
                     pc->state[pf] = (unsigned char)(convex ? PSIMP__SIMPLIFY_CORNERS_CONVEX : PSIMP__SIMPLIFY_CORNERS_BENT);
-                    memcpy(pc->ang + p->faces[pf].first, ang + fc->first, n * sizeof(double));
-                }
             }
             for (k = 0; k < n; ++k) {
                 const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
                 if (!convex) badv[e->origin] = PSIMP__SIMPLIFY_BAD;
-                sum[e->origin] += ang[fc->first + k];
                 if (e->twin == PSIMP_NONE) {
                     box[e->origin] = 1;
                     box[q->halfedges[fc->first + (k + 1) % n].origin] = 1;
@@ -8389,7 +8425,6 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             if (!(fabs(sum[i] - want) <= 1e-7)) badv[i] = PSIMP__SIMPLIFY_BAD;
         }
         psimp__free(g->ctx, sum, (q->vertex_count + 1) * sizeof(double));
-        psimp__free(g->ctx, ang, (q->halfedge_count + 1) * sizeof(double));
         psimp__free(g->ctx, box, q->vertex_count + 1);
     }
     for (i = 0; i < q->vertex_count; ++i) *out_bad += badv[i];
@@ -8676,7 +8711,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
 {
     unsigned char *hold = run->hold, *keepv = run->keepv;
     psimp__simplify_merge g;
-    psimp__simplify_corners corners; /* p's faces measured so far, for every attempt */
+    int measuring = 0;        /* run->corners are p's */
     psimp__simplify_dlist dl; /* the first decisions, made once for every attempt */
     psimp_result r = PSIMP_OK;
     unsigned char *lockv, *lockl, *prevv, *prevl, *lockc, *colm, *snapl, *snapv, *busy;
@@ -8685,7 +8720,6 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     size_t last_bad = (size_t)-1;
     *built = PSIMP__SIMPLIFY_BUILT_NONE;
     memset(&g, 0, sizeof(g));
-    memset(&corners, 0, sizeof(corners));
     memset(&dl, 0, sizeof(dl));
     g.ctx = p->alloc_ctx;
     lockv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g.ctx, p->vertex_count + 1, 1));
@@ -8718,7 +8752,7 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         size_t bad = 0;
         psimp__simplify_merge_free(&g);
         if ((r = psimp__simplify_merge_init(p, w, &g)) != PSIMP_OK) goto done;
-        g.corners = &corners;
+        g.corners = &run->corners;
         g.lockv = lockv; g.lockl = lockl;
         g.lockc = lockc; g.colm = colm;
         g.carry_l = hold;
@@ -8735,7 +8769,8 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         psimp__simplify_mark_busy(p, w, &g);
         memcpy(snapl, lockl, p->line_count);
         memcpy(snapv, lockv, p->vertex_count);
-        if (!corners.ang && (r = psimp__simplify_corners_init(p, &corners)) != PSIMP_OK) goto done;
+        if (!measuring && (r = psimp__simplify_corners_init(p, &run->corners)) != PSIMP_OK) goto done;
+        measuring = 1;
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = PSIMP__SIMPLIFY_BUILT_INVALID; goto done; }
         if (r != PSIMP_OK) goto done;
@@ -8807,7 +8842,6 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
     st->point_removals += g.removals;
 done:
     psimp__simplify_merge_free(&g);
-    psimp__simplify_corners_free(p->alloc_ctx, &corners);
     psimp__free(p->alloc_ctx, dl.op, dl.cap * sizeof(*dl.op));
     psimp__free(p->alloc_ctx, lockv, p->vertex_count + 1);
     psimp__free(p->alloc_ctx, lockl, p->line_count + 1);
@@ -9027,7 +9061,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     unsigned char *hold = run->hold;
     psimp__simplify_work w;
     psimp__simplify_merge g;
-    psimp__simplify_corners corners; /* p's faces measured so far, for every attempt */
+    int measuring = 0; /* run->corners are p's */
     psimp_partition q;
     psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL, *cfix = NULL;
     double *ang = NULL, *wt = NULL, *acc = NULL, *L0 = NULL, *P0 = NULL, *lim = NULL, *msum = NULL;
@@ -9050,7 +9084,6 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     g.ctx = p->alloc_ctx;
     memset(&q, 0, sizeof(q));
     memset(&best, 0, sizeof(best));
-    memset(&corners, 0, sizeof(corners));
     if ((r = psimp__simplify_work_init(p, pr, &w, 1)) != PSIMP_OK) goto done;
     nl = w.nl; nv = w.nv;
     best_hold = PSIMP__CAST(unsigned char *, psimp__calloc_array(p->alloc_ctx, nl + 1, 1));
@@ -9319,7 +9352,7 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         psimp__simplify_positions(p, &w);
         psimp__simplify_merge_free(&g);
         if ((r = psimp__simplify_merge_init(p, &w, &g)) != PSIMP_OK) goto done;
-        g.corners = &corners;
+        g.corners = &run->corners;
         /* the rebuild's locks (the faces around its bad spots) land in scratch arrays; only the
          * lines through bad vertices (lastl) are left as they were in the next attempt */
         memcpy(scrl, lockl, nl);
@@ -9346,7 +9379,8 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         }
         for (pass = 0, ch = 1; ch && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, &w, pr, &g, &ch)) != PSIMP_OK) goto done;
-        if (!corners.ang && (r = psimp__simplify_corners_init(p, &corners)) != PSIMP_OK) goto done;
+        if (!measuring && (r = psimp__simplify_corners_init(p, &run->corners)) != PSIMP_OK) goto done;
+        measuring = 1;
         r = psimp__simplify_rebuild(p, pr, &g, &q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; break; }
         if (r != PSIMP_OK) goto done;
@@ -9498,7 +9532,6 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
 done:
     psimp__simplify_partition_release(&q);
     psimp__simplify_partition_release(&best);
-    psimp__simplify_corners_free(p->alloc_ctx, &corners);
     psimp__free(p->alloc_ctx, best_hold, nl + 1);
     psimp__free(p->alloc_ctx, acc_lock, nl + 1);
     psimp__free(p->alloc_ctx, start_lock, nl + 1);
@@ -9642,6 +9675,7 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     if (out_stats) *out_stats = st;
     psimp__free(p->alloc_ctx, run.hold, run.nhold);
     psimp__free(p->alloc_ctx, run.keepv, run.nkeepv);
+    psimp__simplify_corners_free(p->alloc_ctx, &run.corners);
     return psimp__gate_result(&gate, r);
 }
 
