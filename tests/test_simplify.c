@@ -938,6 +938,7 @@ static void spot_finder_attempts(int rounds)
     CHECK(psimp__simplify_work_init(&p, &pr, &w, 1) == PSIMP_OK);
     psimp__simplify_descend(&p, &pr, &w, &st); /* a round's descent, then its reductions */
     psimp__simplify_write_back(&p, w.L, w.P);
+    memset(&c, 0, sizeof(c));
     CHECK(psimp__simplify_corners_init(&p, &c) == PSIMP_OK);
     /* 0: the first attempt (nothing measured yet), 1: the same merges again, 2: those measuring
      * every face, 3: every third line locked (measures kept), 4: those measuring every face */
