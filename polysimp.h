@@ -5624,64 +5624,6 @@ enum {
     PSIMP__SIMPLIFY_SQUARED_FAILED = 2   /* no valid rebuild: nothing changed */
 };
 
-/* The corner measures (psimp__simplify_lock_bad) of rebuilt faces that copy one of p's, kept by
- * p's face over the attempts that rebuild from the same p (one call of psimp__simplify_reductions
- * or psimp__simplify_rectify): a face whose corners have the same inputs as when it was measured
- * gets the same measures, so it is measured once instead of once an attempt. The inputs are held
- * by p's vertex, as the first attempt that copied a face around it had them (written once). The
- * arrays are the run's (psimp__simplify_run), allocated once: a call only clears what it uses. */
-typedef struct psimp__simplify_corners {
-    size_t nv, nh, nf;       /* p's counts */
-    size_t cap_v, cap_h, cap_f; /* allocated */
-    double *v;            /* per p vertex: x, y and psimp__partition_vertex_error */
-    unsigned char *vm;    /* per p vertex: 1 its multi flag (psimp__simplify_lock_bad), 2 v is set */
-    double *ang;          /* per p half-edge: the interior angle of its face at its origin */
-    unsigned char *state; /* per p face: PSIMP__SIMPLIFY_CORNERS_* */
-    size_t measured, reused; /* rebuilt faces measured, and given measures kept (the locality test) */
-} psimp__simplify_corners;
-enum { PSIMP__SIMPLIFY_CORNERS_NEW = 0, PSIMP__SIMPLIFY_CORNERS_CONVEX = 1, PSIMP__SIMPLIFY_CORNERS_BENT = 2 };
-
-static void psimp__simplify_corners_free(void *ctx, psimp__simplify_corners *c)
-{
-    psimp__free(ctx, c->v, c->cap_v * 3 * sizeof(double));
-    psimp__free(ctx, c->vm, c->cap_v);
-    psimp__free(ctx, c->ang, c->cap_h * sizeof(double));
-    psimp__free(ctx, c->state, c->cap_f);
-    memset(c, 0, sizeof(*c));
-}
-
-/* Ready for p: nothing measured (c zeroed, or as a last call left it). */
-static psimp_result psimp__simplify_corners_init(const psimp_partition *p, psimp__simplify_corners *c)
-{
-    void *ctx = p->alloc_ctx;
-    c->nv = c->nh = c->nf = 0;
-    if (p->vertex_count + 1 > c->cap_v) {
-        psimp__free(ctx, c->v, c->cap_v * 3 * sizeof(double));
-        psimp__free(ctx, c->vm, c->cap_v);
-        c->cap_v = p->vertex_count + 1;
-        c->v = PSIMP__CAST(double *, psimp__alloc_array(ctx, c->cap_v, 3 * sizeof(double)));
-        c->vm = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, c->cap_v, 1));
-    }
-    if (p->halfedge_count + 1 > c->cap_h) {
-        psimp__free(ctx, c->ang, c->cap_h * sizeof(double));
-        c->cap_h = p->halfedge_count + 1;
-        c->ang = PSIMP__CAST(double *, psimp__alloc_array(ctx, c->cap_h, sizeof(double)));
-    }
-    if (p->face_count + 1 > c->cap_f) {
-        psimp__free(ctx, c->state, c->cap_f);
-        c->cap_f = p->face_count + 1;
-        c->state = PSIMP__CAST(unsigned char *, psimp__alloc_array(ctx, c->cap_f, 1));
-    }
-    if (!c->v || !c->vm || !c->ang || !c->state) {
-        psimp__simplify_corners_free(ctx, c);
-        return PSIMP_ERR_OUT_OF_MEMORY;
-    }
-    memset(c->vm, 0, p->vertex_count);
-    memset(c->state, 0, p->face_count);
-    c->nv = p->vertex_count; c->nh = p->halfedge_count; c->nf = p->face_count;
-    return PSIMP_OK;
-}
-
 /* What one run of psimp_simplify carries from round to round, over the current partition's
  * lines and vertices (a rebuild renumbers them; the arrays keep the size of the input's). */
 typedef struct psimp__simplify_run {
@@ -5690,7 +5632,6 @@ typedef struct psimp__simplify_run {
     size_t nhold, nkeepv; /* their sizes (allocated) */
     size_t held;          /* lines held and vertices locked anew by the last round's failure */
     int held_rounds;      /* rounds in a row undone with new holds (PSIMP__SIMPLIFY_HOLD_ROUNDS) */
-    psimp__simplify_corners corners; /* the spot finder's measures of the current p's faces */
 } psimp__simplify_run;
 
 typedef struct psimp__simplify_params {
@@ -6996,7 +6937,6 @@ typedef struct psimp__simplify_merge {
     unsigned char *aff_l, *aff_v, *tl;
     int restricted;
     psimp_index *vnext;           /* circular list of each vertex class (the members of a root) */
-    psimp__simplify_corners *corners;    /* p's corner measures so far (the caller's), or NULL */
     size_t carried_nl;
     size_t line_merges, point_merges, removals;
 } psimp__simplify_merge;
@@ -7703,8 +7643,6 @@ typedef struct psimp__simplify_cycles {
     size_t n, cap;
     psimp_index *fo;        /* face offsets, nf + 1 */
     size_t nf, fo_cap;
-    psimp_index *src;       /* per face: p's face when the cycle is that face's, unchanged, else NONE */
-    size_t src_cap;
 } psimp__simplify_cycles;
 
 static void psimp__simplify_cycles_free(psimp__simplify_cycles *c)
@@ -7712,9 +7650,8 @@ static void psimp__simplify_cycles_free(psimp__simplify_cycles *c)
     psimp__free(c->ctx, c->cv, c->cap * sizeof(psimp_index));
     psimp__free(c->ctx, c->cl, c->cap * sizeof(psimp_index));
     psimp__free(c->ctx, c->fo, c->fo_cap * sizeof(psimp_index));
-    psimp__free(c->ctx, c->src, c->src_cap * sizeof(psimp_index));
-    c->cv = c->cl = c->fo = c->src = NULL;
-    c->n = c->cap = c->nf = c->fo_cap = c->src_cap = 0;
+    c->cv = c->cl = c->fo = NULL;
+    c->n = c->cap = c->nf = c->fo_cap = 0;
 }
 
 static psimp_result psimp__simplify_cycles_push(psimp__simplify_cycles *c, psimp_index v, psimp_index l)
@@ -7734,12 +7671,10 @@ static psimp_result psimp__simplify_cycles_push(psimp__simplify_cycles *c, psimp
     return PSIMP_OK;
 }
 
-static psimp_result psimp__simplify_cycles_close(psimp__simplify_cycles *c, psimp_index src)
+static psimp_result psimp__simplify_cycles_close(psimp__simplify_cycles *c)
 {
     psimp_result r = PSIMP__GROW(c->ctx, c->fo, c->fo_cap, c->nf + 2);
-    if (r == PSIMP_OK) r = PSIMP__GROW(c->ctx, c->src, c->src_cap, c->nf + 1);
     if (r != PSIMP_OK) return r;
-    c->src[c->nf] = src;
     if (c->nf == 0) c->fo[0] = 0;
     c->fo[++c->nf] = (psimp_index)c->n;
     return PSIMP_OK;
@@ -7792,14 +7727,12 @@ static psimp_result psimp__simplify_map_faces(const psimp_partition *p, psimp__s
         const psimp_partition_face *fc = &p->faces[f];
         size_t n = fc->count, a, b, lines = 0;
         double area = 0.0;
-        int same;
         for (k = 0; k < n; ++k) {
             tv[k] = psimp__simplify_find(g->vpar, p->halfedges[fc->first + k].origin);
             tl[k] = psimp__simplify_find(g->lpar, p->halfedges[fc->first + k].line);
         }
         n = psimp__simplify_clean_cycle(tv, tl, n, g->qok);
         if (n < 3) continue;
-        same = n == fc->count; /* nothing removed: the cycle is the face's, from the same edge */
         for (a = 0; a < n && lines < 3; ++a) {
             for (b = 0; b < a && tl[b] != tl[a]; ++b) {}
             if (b == a) ++lines;
@@ -7810,7 +7743,7 @@ static psimp_result psimp__simplify_map_faces(const psimp_partition *p, psimp__s
         }
         if (lines < 3 || !(area > 0.0)) continue;
         for (k = 0; k < n && r == PSIMP_OK; ++k) r = psimp__simplify_cycles_push(c, tv[k], tl[k]);
-        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(c, same ? (psimp_index)f : PSIMP_NONE);
+        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(c);
     }
 done:
     psimp__free(g->ctx, tv, (maxc + 1) * sizeof(psimp_index));
@@ -7841,13 +7774,13 @@ static size_t psimp__simplify_bsearch(const psimp__simplify_key *keys, size_t lo
 static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp__simplify_cycles *in,
                                           psimp__simplify_cycles *out)
 {
-    psimp__simplify_key *keys = NULL, *tmp = NULL;
-    psimp_index *lfirst = NULL, *run = NULL;
+    psimp__simplify_key *keys = NULL;
+    psimp_index *lfirst = NULL;
     /* merged: 1 for a merged root line, 2 for a line a vertex may slide along (both are split);
      * vm: a root vertex that merged or lies on a merged line */
     unsigned char *merged = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nl ? g->nl : 1, 1));
     unsigned char *vm = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, g->nv ? g->nv : 1, 1));
-    size_t nk = 0, cap = 0, maxrun = 0, f, k, i, a;
+    size_t nk = 0, cap = 0, f, k, i, a;
     psimp_result r = PSIMP_OK;
     if (!merged || !vm) {
         psimp__free(g->ctx, merged, g->nl ? g->nl : 1);
@@ -7876,33 +7809,8 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
             keys[nk++] = kk;
         }
     }
+    if (r == PSIMP_OK) r = psimp__simplify_sort_keys(g->ctx, keys, nk, g->nl);
     if (r != PSIMP_OK) goto done;
-    /* psimp__simplify_sort_keys' order without its copy of the keys (the round's largest array):
-     * grouped by line in place (a cycle of swaps per misplaced key), then each line's run sorted;
-     * equal keys are the same bits, so the order within a group before its sort does not matter */
-    run = PSIMP__CAST(psimp_index *, psimp__calloc_array(g->ctx, 2 * (g->nl + 1), sizeof(psimp_index)));
-    if (!run) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    for (i = 0; i < nk; ++i) run[keys[i].a + 1]++;
-    for (i = 0; i < g->nl; ++i) run[i + 1] += run[i];      /* run[l]: start of line l's group */
-    for (i = 0; i <= g->nl; ++i) run[g->nl + 1 + i] = run[i]; /* and where its next key goes */
-    for (i = 0; i < g->nl; ++i) {
-        psimp_index *next = run + g->nl + 1;
-        while (next[i] < run[i + 1]) {
-            psimp__simplify_key kk = keys[next[i]], t;
-            size_t at = next[i];
-            while (kk.a != (psimp_index)i) { t = keys[next[kk.a]]; keys[next[kk.a]++] = kk; kk = t; }
-            keys[at] = kk;
-            next[i]++;
-        }
-        if (run[i + 1] - run[i] > maxrun) maxrun = run[i + 1] - run[i];
-    }
-    tmp = PSIMP__CAST(psimp__simplify_key *, psimp__alloc_array(g->ctx, maxrun ? maxrun : 1, sizeof(*keys)));
-    if (!tmp) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
-    for (i = 0; i < g->nl; ++i)
-        if (run[i + 1] > run[i] + 1) psimp__simplify_sort_run(keys + run[i], tmp, run[i + 1] - run[i]);
-    psimp__free(g->ctx, tmp, (maxrun ? maxrun : 1) * sizeof(*keys));
-    psimp__free(g->ctx, run, 2 * (g->nl + 1) * sizeof(psimp_index));
-    tmp = NULL; run = NULL;
     for (i = 0, k = 0; i < nk; ++i)
         if (k == 0 || psimp__simplify_cmp_key(&keys[i], &keys[k - 1], NULL) != 0) keys[k++] = keys[i];
     nk = k;
@@ -7911,7 +7819,7 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
     for (i = 0; i < nk; ++i) lfirst[keys[i].a + 1]++;
     for (i = 0; i < g->nl; ++i) lfirst[i + 1] += lfirst[i];
     for (f = 0; f < in->nf && r == PSIMP_OK; ++f) {
-        size_t s = in->fo[f], n = in->fo[f + 1] - s, n0 = out->n;
+        size_t s = in->fo[f], n = in->fo[f + 1] - s;
         for (k = 0; k < n && r == PSIMP_OK; ++k) {
             psimp_index u = in->cv[s + k], d = in->cv[s + (k + 1) % n], l = in->cl[s + k];
             psimp__simplify_key ku, kd;
@@ -7927,13 +7835,10 @@ static psimp_result psimp__simplify_split(psimp__simplify_merge *g, const psimp_
             if (iu < id) for (i = iu + 1; i < id && r == PSIMP_OK; ++i) r = psimp__simplify_cycles_push(out, keys[i].v, l);
             else for (i = iu; i > id + 1 && r == PSIMP_OK; --i) r = psimp__simplify_cycles_push(out, keys[i - 1].v, l);
         }
-        /* no vertex inserted: the cycle stays what it was */
-        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(out, out->n - n0 == n ? in->src[f] : PSIMP_NONE);
+        if (r == PSIMP_OK) r = psimp__simplify_cycles_close(out);
     }
 done:
     psimp__free(g->ctx, keys, cap * sizeof(*keys));
-    psimp__free(g->ctx, tmp, (maxrun ? maxrun : 1) * sizeof(*keys));
-    psimp__free(g->ctx, run, 2 * (g->nl + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, lfirst, (g->nl + 1) * sizeof(psimp_index));
     psimp__free(g->ctx, merged, g->nl ? g->nl : 1);
     psimp__free(g->ctx, vm, g->nv ? g->nv : 1);
@@ -8122,10 +8027,6 @@ static psimp_result psimp__simplify_polish(psimp_partition *q, const psimp__simp
     double last = HUGE_VAL;
     const double far_move = 4.0 * (pr->d_p > pr->d_l ? pr->d_p : pr->d_l);
     psimp_result r = psimp__simplify_work_init(q, pr, &w, 0); /* incidences only: no triplets */
-    if (r == PSIMP_OK) { /* the edges' travel directions served the incidences only: less at the peak */
-        psimp__free(w.ctx, w.he, w.nh * sizeof(psimp__simplify_he));
-        w.he = NULL;
-    }
     if (r == PSIMP_OK) {
         size_t nreg = 0, k, a, v;
         double rest = 0.0;
@@ -8313,14 +8214,11 @@ done:
 /* Marks rebuilt vertices that cannot stay: farther than a third of the check tolerance from the
  * line of one of their edges, or on a face that is not strictly convex; then locks their merged
  * groups (vertices and lines) for the next attempt, and those back along the lines the polish
- * moved (`moved`, see psimp__simplify_polish). *out_bad counts the marked vertices. The corner
- * measures (convexity, angles) of a face copied from one of p's (srcf) whose vertices have p's
- * coordinates, rounding allowances and multi flags, bit for bit, are that face's, measured once
- * over the attempts on p (g->corners): the same arithmetic on the same values. */
+ * moved (`moved`, see psimp__simplify_polish). *out_bad counts the marked vertices. */
 static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__simplify_merge *g,
                                              const psimp_index *newv, const psimp_index *newl,
                                              const psimp_partition *q, unsigned char *badv, size_t *out_bad,
-                                             const unsigned char *moved, const psimp_index *srcf)
+                                             const unsigned char *moved)
 {
     unsigned char *badl = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->line_count + 1, 1));
     unsigned char *multi = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
@@ -8356,10 +8254,27 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             if (e->twin == PSIMP_NONE && !q->lines[e->line].is_boundary) badv[ends[k]] = PSIMP__SIMPLIFY_BAD;
         }
     }
-    /* corners: convexity of each face, and the faces around each vertex must cover 2 pi (pi on
-     * the box, pi / 2 at its corners) */
+    for (f = 0; f < q->face_count; ++f) {
+        const psimp_partition_face *fc = &q->faces[f];
+        int convex = 1;
+        size_t k;
+        for (k = 0; k < fc->count && convex; ++k) {
+            psimp_index ia = q->halfedges[fc->first + k].origin, ib = q->halfedges[fc->first + (k + 1) % fc->count].origin;
+            psimp_index ic = q->halfedges[fc->first + (k + 2) % fc->count].origin;
+            /* the corner at ib as the check measures it (psimp__partition_corner_at) */
+            psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
+            double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
+            /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay just
+             * inside it, nine tenths of each allowance, on the sine of the corner's turn */
+            if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
+            if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
+            if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
+        }
+        if (!convex)
+            for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = PSIMP__SIMPLIFY_BAD;
+    }
+    /* faces around each vertex must cover 2 pi (pi on the box, pi / 2 at its corners) */
     {
-        psimp__simplify_corners *pc = g->corners;
         double *sum = PSIMP__CAST(double *, psimp__calloc_array(g->ctx, q->vertex_count + 1, sizeof(double)));
         unsigned char *box = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
         if (!sum || !box) {
@@ -8370,55 +8285,18 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             psimp__free(g->ctx, err, (q->vertex_count + 1) * sizeof(double));
             return PSIMP_ERR_OUT_OF_MEMORY;
         }
-        if (pc && (!srcf || pc->nv != p->vertex_count || pc->nh != p->halfedge_count || pc->nf != p->face_count))
-            pc = NULL;
         for (f = 0; f < q->face_count; ++f) {
             const psimp_partition_face *fc = &q->faces[f];
-            psimp_index pf = pc ? srcf[f] : PSIMP_NONE;
-            int convex = 1, same = pf != PSIMP_NONE && p->faces[pf].count == fc->count;
-            size_t k, n = fc->count;
-            /* the inputs held for p's face: coordinates, rounding allowances, multi flags, bit for bit */
-            for (k = 0; k < n && same; ++k) {
-                psimp_index qv = q->halfedges[fc->first + k].origin, pv = p->halfedges[p->faces[pf].first + k].origin;
-                double *x = pc->v + 3 * pv;
-                if (!pc->vm[pv]) {
-                    x[0] = q->vertices[qv].x; x[1] = q->vertices[qv].y; x[2] = err[qv];
-                    pc->vm[pv] = (unsigned char)(2 | multi[qv]);
-                }
-                same = memcmp(&q->vertices[qv].x, x, sizeof(double)) == 0 &&
-                       memcmp(&q->vertices[qv].y, x + 1, sizeof(double)) == 0 &&
-                       memcmp(err + qv, x + 2, sizeof(double)) == 0 && (pc->vm[pv] & 1) == multi[qv];
-            }
-            if (same && pc->state[pf] != PSIMP__SIMPLIFY_CORNERS_NEW) {
-                ++pc->reused;
-                convex = pc->state[pf] == PSIMP__SIMPLIFY_CORNERS_CONVEX;
-                for (k = 0; k < n; ++k) sum[q->halfedges[fc->first + k].origin] += pc->ang[p->faces[pf].first + k];
-            } else {
-                if (pc) ++pc->measured;
-                for (k = 0; k < n; ++k) {
-                    /* the corner at ib as the check measures it (psimp__partition_corner_at) */
-                    psimp_index ia = q->halfedges[fc->first + (k + n - 1) % n].origin;
-                    psimp_index ib = q->halfedges[fc->first + k].origin, ic = q->halfedges[fc->first + (k + 1) % n].origin;
-                    psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
-                    double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9, a = psimp__partition_corner_angle(&cn);
-                    sum[ib] += a;
-                    if (same) pc->ang[p->faces[pf].first + k] = a;
-                    if (!convex) continue;
-                    /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points):
-                     * stay just inside it, nine tenths of each allowance, on the sine of the turn */
-                    if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
-                    if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
-                    if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
-                }
-                if (same)
-                    pc->state[pf] = (unsigned char)(convex ? PSIMP__SIMPLIFY_CORNERS_CONVEX : PSIMP__SIMPLIFY_CORNERS_BENT);
-            }
-            for (k = 0; k < n; ++k) {
+            size_t k;
+            for (k = 0; k < fc->count; ++k) {
                 const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
-                if (!convex) badv[e->origin] = PSIMP__SIMPLIFY_BAD;
+                psimp__partition_corner cn = psimp__partition_corner_at(
+                    q, err, e->origin, q->halfedges[fc->first + (k + 1) % fc->count].origin,
+                    q->halfedges[fc->first + (k + fc->count - 1) % fc->count].origin);
+                sum[e->origin] += psimp__partition_corner_angle(&cn);
                 if (e->twin == PSIMP_NONE) {
                     box[e->origin] = 1;
-                    box[q->halfedges[fc->first + (k + 1) % n].origin] = 1;
+                    box[q->halfedges[fc->first + (k + 1) % fc->count].origin] = 1;
                 }
             }
         }
@@ -8523,8 +8401,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     unsigned char *moved = NULL;                          /* q's lines the polish moved far */
     unsigned char *keepq = NULL;                          /* q's lines of g->keepdir_l */
     unsigned char *touchq = NULL;                         /* q's lines the merges touched */
-    psimp_index *srcf = NULL;                             /* q's faces: p's face they copy, or NONE */
-    size_t i, nv = 0, nl = 0, srcf_cap = 0;
+    size_t i, nv = 0, nl = 0;
     psimp_result r;
     memset(&c0, 0, sizeof(c0)); memset(&c1, 0, sizeof(c1));
     c0.ctx = c1.ctx = g->ctx;
@@ -8544,10 +8421,6 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     for (i = 0; i < g->nl; ++i) if (newl[i] == 0) newl[i] = (psimp_index)nl++;
     if (c1.nf == 0) { r = PSIMP_ERR_INTERNAL; goto done; }
     if ((r = psimp__simplify_build_lines(p, g, newl, nl, q)) != PSIMP_OK) goto done;
-    /* the root coordinates are q's now: less at the peak (the polish); an attempt starts a new g */
-    psimp__free(g->ctx, g->Q, g->nv * 2 * sizeof(double));
-    psimp__free(g->ctx, g->Lrep, g->nl * 3 * sizeof(double));
-    g->Q = NULL; g->Lrep = NULL;
     badv = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, nv + 1, 1));
     if (!badv) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
     /* A vertex no merge touched (no fusion, no merged line through it) keeps the lines that
@@ -8600,8 +8473,6 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
             if ((m = newl[psimp__simplify_find(g->lpar, g->vl[a])]) != PSIMP_NONE) touchq[m] = 1;
     }
     if ((r = psimp__simplify_build_topology(&c1, newv, newl, nv, q, badv, pair0)) != PSIMP_OK) goto done;
-    srcf = c1.src; srcf_cap = c1.src_cap; /* kept for the spot finder */
-    c1.src = NULL; c1.src_cap = 0;
     psimp__simplify_cycles_free(&c1); /* not needed from here on: less at the peak (the polish) */
     psimp__free(g->ctx, pair0, (nv + 1) * 2 * sizeof(psimp_index));
     psimp__free(g->ctx, cnt, (nv + 1) * sizeof(psimp_index));
@@ -8624,7 +8495,7 @@ static psimp_result psimp__simplify_rebuild(const psimp_partition *p, const psim
     if ((r = psimp__simplify_polish(q, pr, moved, g->frz_l ? moved : NULL, keepq, touchq)) != PSIMP_OK) goto done;
     psimp__free(g->ctx, touchq, nl + 1);
     touchq = NULL;
-    if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved, srcf)) != PSIMP_OK) goto done;
+    if ((r = psimp__simplify_lock_bad(p, g, newv, newl, q, badv, out_bad, moved)) != PSIMP_OK) goto done;
     /* flags follow their lines into q, for every attempt: the one kept can have bad spots left
      * (the check passes them), and p's flags left on q's renumbered lines would hold lines at
      * random. The holds (HELD) end here: a round that reduces releases them. */
@@ -8649,7 +8520,6 @@ done:
     psimp__free(g->ctx, moved, nl + 1);
     psimp__free(g->ctx, keepq, nl + 1);
     psimp__free(g->ctx, touchq, nl + 1);
-    psimp__free(g->ctx, srcf, srcf_cap * sizeof(psimp_index));
     if (r != PSIMP_OK) psimp__simplify_partition_release(q);
     psimp__simplify_cycles_free(&c0);
     psimp__simplify_cycles_free(&c1);
@@ -8715,7 +8585,6 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
 {
     unsigned char *hold = run->hold, *keepv = run->keepv;
     psimp__simplify_merge g;
-    int measuring = 0;        /* run->corners are p's */
     psimp__simplify_dlist dl; /* the first decisions, made once for every attempt */
     psimp_result r = PSIMP_OK;
     unsigned char *lockv, *lockl, *prevv, *prevl, *lockc, *colm, *snapl, *snapv, *busy;
@@ -8756,7 +8625,6 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         size_t bad = 0;
         psimp__simplify_merge_free(&g);
         if ((r = psimp__simplify_merge_init(p, w, &g)) != PSIMP_OK) goto done;
-        g.corners = &run->corners;
         g.lockv = lockv; g.lockl = lockl;
         g.lockc = lockc; g.colm = colm;
         g.carry_l = hold;
@@ -8773,8 +8641,6 @@ static psimp_result psimp__simplify_reductions(const psimp_partition *p, const p
         psimp__simplify_mark_busy(p, w, &g);
         memcpy(snapl, lockl, p->line_count);
         memcpy(snapv, lockv, p->vertex_count);
-        if (!measuring && (r = psimp__simplify_corners_init(p, &run->corners)) != PSIMP_OK) goto done;
-        measuring = 1;
         r = psimp__simplify_rebuild(p, pr, &g, q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; *built = PSIMP__SIMPLIFY_BUILT_INVALID; goto done; }
         if (r != PSIMP_OK) goto done;
@@ -9065,7 +8931,6 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
     unsigned char *hold = run->hold;
     psimp__simplify_work w;
     psimp__simplify_merge g;
-    int measuring = 0; /* run->corners are p's */
     psimp_partition q;
     psimp_index *par = NULL, *cl = NULL, *cnext = NULL, *segl = NULL, *gsz = NULL, *cfix = NULL;
     double *ang = NULL, *wt = NULL, *acc = NULL, *L0 = NULL, *P0 = NULL, *lim = NULL, *msum = NULL;
@@ -9356,7 +9221,6 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         psimp__simplify_positions(p, &w);
         psimp__simplify_merge_free(&g);
         if ((r = psimp__simplify_merge_init(p, &w, &g)) != PSIMP_OK) goto done;
-        g.corners = &run->corners;
         /* the rebuild's locks (the faces around its bad spots) land in scratch arrays; only the
          * lines through bad vertices (lastl) are left as they were in the next attempt */
         memcpy(scrl, lockl, nl);
@@ -9383,8 +9247,6 @@ static psimp_result psimp__simplify_rectify(psimp_partition *p, const psimp__sim
         }
         for (pass = 0, ch = 1; ch && pass < 100000; ++pass)
             if ((r = psimp__simplify_propagate(p, &w, pr, &g, &ch)) != PSIMP_OK) goto done;
-        if (!measuring && (r = psimp__simplify_corners_init(p, &run->corners)) != PSIMP_OK) goto done;
-        measuring = 1;
         r = psimp__simplify_rebuild(p, pr, &g, &q, &bad);
         if (r == PSIMP_ERR_INTERNAL) { r = PSIMP_OK; break; }
         if (r != PSIMP_OK) goto done;
@@ -9679,7 +9541,6 @@ PSIMP_API psimp_result psimp_simplify(psimp_partition *p, const psimp_simplify_o
     if (out_stats) *out_stats = st;
     psimp__free(p->alloc_ctx, run.hold, run.nhold);
     psimp__free(p->alloc_ctx, run.keepv, run.nkeepv);
-    psimp__simplify_corners_free(p->alloc_ctx, &run.corners);
     return psimp__gate_result(&gate, r);
 }
 

@@ -913,87 +913,6 @@ static void test_rebuild_keeps_frozen_region(void)
     free(g.s);
 }
 
-/* Issue 17 item 1, the locality the rebuild reaches: over the attempts that rebuild from the same
- * p, the spot finder measures a face copied from p once. The same merges rebuilt again measure
- * only the faces the merges made or moved, and the spots and locks are those of a measurement of
- * every face, bit for bit; so are those of an attempt with other locks (fewer merges). On the
- * kinetic partition (rounds 0: a first round, with spots) and after four rounds (few merges). */
-static void spot_finder_attempts(int rounds)
-{
-    scene_segs g;
-    psimp_partition p, q;
-    psimp_simplify_options o = psimp_simplify_options_default();
-    psimp_simplify_stats st;
-    psimp__simplify_params pr;
-    psimp__simplify_work w;
-    psimp__simplify_corners c;
-    unsigned char *lv[5], *ll[5];
-    size_t bad[5], faces[5], measured[5], reused[5], run, i, pass;
-    memset(&st, 0, sizeof(st));
-    scene_segs_city(85, 101, &g);
-    CHECK(make_kinetic(&g, &p));
-    o.max_rounds = rounds;
-    if (rounds > 0) CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_OK);
-    CHECK(psimp__simplify_params_make(&o, &p, &pr) == PSIMP_OK);
-    CHECK(psimp__simplify_work_init(&p, &pr, &w, 1) == PSIMP_OK);
-    psimp__simplify_descend(&p, &pr, &w, &st); /* a round's descent, then its reductions */
-    psimp__simplify_write_back(&p, w.L, w.P);
-    memset(&c, 0, sizeof(c));
-    CHECK(psimp__simplify_corners_init(&p, &c) == PSIMP_OK);
-    /* 0: the first attempt (nothing measured yet), 1: the same merges again, 2: those measuring
-     * every face, 3: every third line locked (measures kept), 4: those measuring every face */
-    for (run = 0; run < 5; ++run) {
-        psimp__simplify_merge mg;
-        psimp__simplify_dlist dl;
-        int changed = 1;
-        size_t m0 = c.measured, r0 = c.reused;
-        lv[run] = (unsigned char *)calloc(p.vertex_count + 1, 1);
-        ll[run] = (unsigned char *)calloc(p.line_count + 1, 1);
-        CHECK(lv[run] && ll[run]);
-        for (i = 0; run >= 3 && i < p.line_count; ++i) ll[run][i] = (unsigned char)(i % 3 == 0);
-        CHECK(psimp__simplify_merge_init(&p, &w, &mg) == PSIMP_OK);
-        mg.lockv = lv[run]; mg.lockl = ll[run];
-        mg.corners = run == 2 || run == 4 ? NULL : &c;
-        memset(&dl, 0, sizeof(dl));
-        CHECK(psimp__simplify_decide(&p, &w, &pr, 0, &mg, &dl) == PSIMP_OK);
-        for (pass = 0; changed && pass < 1000; ++pass) CHECK(psimp__simplify_propagate(&p, &w, &pr, &mg, &changed) == PSIMP_OK);
-        CHECK(mg.line_merges + mg.point_merges > 0);
-        CHECK(psimp__simplify_rebuild(&p, &pr, &mg, &q, &bad[run]) == PSIMP_OK);
-        faces[run] = q.face_count;
-        measured[run] = c.measured - m0;
-        reused[run] = c.reused - r0;
-        printf("  after %d rounds, attempt %lu: %lu of %lu faces, %lu measured, %lu measures kept, %lu bad\n", rounds,
-               (unsigned long)run, (unsigned long)faces[run], (unsigned long)p.face_count, (unsigned long)measured[run],
-               (unsigned long)reused[run], (unsigned long)bad[run]);
-        psimp__simplify_partition_release(&q);
-        psimp__simplify_merge_free(&mg);
-        psimp__free(p.alloc_ctx, dl.op, dl.cap * sizeof(*dl.op));
-    }
-    CHECK(measured[0] == faces[0] && reused[0] == 0);
-    CHECK(measured[1] + reused[1] == faces[1] && faces[1] == faces[0] && measured[1] > 0 && measured[1] < faces[1]);
-    if (rounds > 0)
-        CHECKM(10 * measured[1] < faces[1], "%lu of %lu faces measured again", (unsigned long)measured[1],
-               (unsigned long)faces[1]);
-    else
-        CHECK(bad[0] > 0 && bad[3] > 0); /* spots to find */
-    CHECK(reused[3] > 0 && faces[3] >= faces[0]);
-    CHECK(bad[1] == bad[0] && bad[2] == bad[0] && bad[4] == bad[3]);
-    CHECK(memcmp(lv[0], lv[2], p.vertex_count) == 0 && memcmp(ll[0], ll[2], p.line_count) == 0);
-    CHECK(memcmp(lv[1], lv[2], p.vertex_count) == 0 && memcmp(ll[1], ll[2], p.line_count) == 0);
-    CHECK(memcmp(lv[3], lv[4], p.vertex_count) == 0 && memcmp(ll[3], ll[4], p.line_count) == 0);
-    for (run = 0; run < 5; ++run) { free(lv[run]); free(ll[run]); }
-    psimp__simplify_corners_free(p.alloc_ctx, &c);
-    psimp__simplify_work_free(&w);
-    psimp_partition_free(&p);
-    free(g.s);
-}
-
-static void test_spot_finder_measures_faces_once(void)
-{
-    spot_finder_attempts(0);
-    spot_finder_attempts(4);
-}
-
 /* The spots of what psimp_partition_check refuses that the rebuild's measures do not see
  * (psimp__simplify_mark_topology): none on a valid partition; a twin that disagrees marks the
  * two ends of its half-edge, a vertex with no edge on a defining line marks that vertex, and
@@ -1062,7 +981,6 @@ int main(void)
     RUN(test_rebuild_without_merges_keeps_partition);
     RUN(test_rebuild_keeps_frozen_region);
     RUN(test_topology_spots);
-    RUN(test_spot_finder_measures_faces_once);
     RUN(test_collinear_fold_test_is_local); /* issue 17 */
     RUN(test_old_town_loses_polygons); /* issue 17 */
     RUN(test_noisy_city_right_angles); /* issue 17 */
