@@ -370,16 +370,16 @@ static void test_building_scanned_alone(void)
 /* A house with the ground around it within 3 m, cropped at one wall (an edge of its footprint:
  * no point beyond it), as building datasets cut a house off its street or a roof meets water.
  * Sparse (5 points per m^2), the roof halves' tracing did not close them at the cut wall, and
- * their cells ran on beyond it over no point at all (4 to 6% of the roof, as on real house
- * scans); where the data end at a roof, that is its edge (psimp__seg_data_edges). */
+ * their cells ran on beyond it over no point at all, as on real house scans; where the data end
+ * at a roof, that is its edge (psimp__seg_data_edges). */
 static void test_cropped_at_wall(void)
 {
     scanned_alone(69, 1, 0, 5.0, 2);
     scanned_alone(72, 0, 0, 5.0, 0);
     /* The house of seed 72 has a narrow gabled wing: each roof half is three or four tracing
      * cells across, the traced ends of a half came out 30 degrees and more off the true end, and
-     * the half's cell ran along its ridge out past the crop (6% of the roof bare, with and
-     * without classes); such an end is now taken across the half (psimp__seg_piece_at). */
+     * the half's cell ran along its ridge out past the crop, with and without classes; such an
+     * end is now taken across the half (psimp__seg_piece_at). */
     scanned_alone(72, 0, 0, 5.0, 2);
     scanned_alone(72, 1, 0, 5.0, 2);
 }
