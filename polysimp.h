@@ -11331,26 +11331,6 @@ static void psimp__io_las_put(psimp__io_pts *b, const psimp_read_options *opt, c
 #else
 #define PSIMP__LAZ_INLINE static inline
 #endif
-/* On x86-64 the decode loops are built twice, the second time for BMI1, BMI2 and LZCNT, and the
- * processor picks (psimp__laz_fast_isa): every step's renormalisation sits on the chain of
- * dependent steps, and lzcnt and shlx/shrx take a cycle or more off it (same results). */
-#if (defined(__GNUC__) || defined(__clang__)) && defined(__x86_64__) && !(defined(__BMI2__) && defined(__LZCNT__)) && \
-    !defined(POLYSIMP_LAZ_NO_DISPATCH)
-#include <cpuid.h>
-#define PSIMP__LAZ_ISA 1
-#define PSIMP__LAZ_ISA_TARGET __attribute__((target("bmi,bmi2,lzcnt")))
-/* 1 when the processor has BMI1, BMI2 (cpuid leaf 7, ebx bits 3 and 8) and LZCNT (leaf 0x80000001, ecx bit 5). */
-static int psimp__laz_fast_isa(void)
-{
-    unsigned a = 0, b = 0, c = 0, d = 0;
-    if ((unsigned)__get_cpuid_max(0, NULL) < 7u) return 0;
-    __cpuid_count(7, 0, a, b, c, d);
-    if (!((b >> 3) & 1u) || !((b >> 8) & 1u)) return 0;
-    if ((unsigned)__get_cpuid_max(0x80000000u, NULL) < 0x80000001u) return 0;
-    __cpuid(0x80000001u, a, b, c, d);
-    return (int)((c >> 5) & 1u);
-}
-#endif
 #define PSIMP__LAZ_MAX_EXTRA 1024      /* extra bytes per point (a model each) beyond this: unsupported */
 /* A point costs at least ~0.007 bits (every model's most likely symbol at its probability
  * ceiling), so no encoder puts more than ~1,100 points in a byte: a chunk that claims more lies. */
@@ -11823,7 +11803,6 @@ typedef struct psimp__laz {
     unsigned nlay, lbase[PSIMP__LAZ_MAX_ITEMS];
     psimp__laz_ac *lay;
     unsigned char *lon;
-    int generic; /* 1: the generic decode loops even where the processor has the faster ones (tests) */
 } psimp__laz;
 
 static psimp_result psimp__laz_p10_alloc(void *ctx, psimp__laz_p10 *s)
@@ -12826,7 +12805,7 @@ static void psimp__laz_chunk_init(psimp__laz *z, const unsigned char *rec)
     }
 }
 /* Decodes the next record of the chunk into rec. */
-PSIMP__LAZ_INLINE psimp_result psimp__laz_next_in(psimp__laz *z, unsigned char *rec)
+static psimp_result psimp__laz_next(psimp__laz *z, unsigned char *rec)
 {
     /* the coder's state in a local for the point, so that it lives in registers, not behind
      * the item bytes' stores (which may alias it) */
@@ -12847,10 +12826,6 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz_next_in(psimp__laz *z, unsigned char *
     z->ac = ac;
     return PSIMP_OK;
 }
-static psimp_result psimp__laz_next(psimp__laz *z, unsigned char *rec) { return psimp__laz_next_in(z, rec); }
-#ifdef PSIMP__LAZ_ISA
-PSIMP__LAZ_ISA_TARGET static psimp_result psimp__laz_next_isa(psimp__laz *z, unsigned char *rec) { return psimp__laz_next_in(z, rec); }
-#endif
 
 static psimp_result psimp__laz14_start(psimp__laz *z, const unsigned char *rec);
 /* Starts a layered chunk: rec its raw first record, q/len the rest of the chunk (count, layer
@@ -12923,8 +12898,8 @@ static psimp_result psimp__laz14_start(psimp__laz *z, const unsigned char *rec)
  * first: it gives each point's scanner channel), the items' each in a loop of their own. *got:
  * the records decoded, fewer than nb when the x y layer went bad (its last one is then the point
  * that found it). */
-PSIMP__LAZ_INLINE psimp_result psimp__laz14_block_in(psimp__laz *z, unsigned char *blk, size_t nb, size_t reclen, const unsigned char *prev,
-                                                     psimp__laz_p14i *pi, size_t *got)
+static psimp_result psimp__laz14_block(psimp__laz *z, unsigned char *blk, size_t nb, size_t reclen, const unsigned char *prev,
+                                       psimp__laz_p14i *pi, size_t *got)
 {
     size_t q, cnt = nb;
     unsigned i;
@@ -12969,18 +12944,6 @@ PSIMP__LAZ_INLINE psimp_result psimp__laz14_block_in(psimp__laz *z, unsigned cha
     }
     return PSIMP_OK;
 }
-static psimp_result psimp__laz14_block(psimp__laz *z, unsigned char *blk, size_t nb, size_t reclen, const unsigned char *prev,
-                                       psimp__laz_p14i *pi, size_t *got)
-{
-    return psimp__laz14_block_in(z, blk, nb, reclen, prev, pi, got);
-}
-#ifdef PSIMP__LAZ_ISA
-PSIMP__LAZ_ISA_TARGET static psimp_result psimp__laz14_block_isa(psimp__laz *z, unsigned char *blk, size_t nb, size_t reclen,
-                                                                 const unsigned char *prev, psimp__laz_p14i *pi, size_t *got)
-{
-    return psimp__laz14_block_in(z, blk, nb, reclen, prev, pi, got);
-}
-#endif
 
 /* Moves the read position to absolute offset off (the chunk table sits after the chunks). */
 static int psimp__io_seek(psimp__io_src *s, size_t off)
@@ -13010,11 +12973,6 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
     psimp__laz_p14i *pi = NULL;
     int variable = z->chunk_size == 0xFFFFFFFFu, full;
     psimp_result r = PSIMP_OK;
-    psimp_result (*next)(psimp__laz *, unsigned char *) = psimp__laz_next;
-    psimp_result (*block)(psimp__laz *, unsigned char *, size_t, size_t, const unsigned char *, psimp__laz_p14i *, size_t *) = psimp__laz14_block;
-#ifdef PSIMP__LAZ_ISA
-    if (!z->generic && psimp__laz_fast_isa()) { next = psimp__laz_next_isa; block = psimp__laz14_block_isa; }
-#endif
     if (total == SIZE_MAX) return psimp__io_fail(diag, PSIMP_ERR_UNSUPPORTED, 0, data, "LAZ: the input must be seekable (size unknown)");
     if (li->count > (uint64_t)SIZE_MAX) return psimp__io_fail(diag, PSIMP_ERR_TOO_LARGE, 0, 107, "LAZ: point count too large");
     count = (size_t)li->count;
@@ -13102,7 +13060,7 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
             if ((r = visit(user, rec)) != PSIMP_OK) goto done;
             for (j = 1; j < n;) {
                 size_t nb = n - j < PSIMP__LAZ_BLOCK ? n - j : PSIMP__LAZ_BLOCK, got, q;
-                if ((r = block(z, blk, nb, li->reclen, rec, pi, &got)) != PSIMP_OK) goto done;
+                if ((r = psimp__laz14_block(z, blk, nb, li->reclen, rec, pi, &got)) != PSIMP_OK) goto done;
                 for (q = 0; q < got; ++q, ++j) {
                     if (q + 1 == got && z->lay[PSIMP__LAZ_L_XY].bad) break;
                     if ((r = visit(user, blk + q * li->reclen)) != PSIMP_OK) goto done;
@@ -13127,7 +13085,7 @@ static psimp_result psimp__laz_read(psimp__io_src *s, const psimp__io_las_info *
             if ((r = visit(user, rec)) != PSIMP_OK) goto done;
             psimp__laz_ac_init(&z->ac, p + li->reclen, p + bytes);
             for (j = 1; j < n; ++j) {
-                if ((r = next(z, rec)) != PSIMP_OK) goto done;
+                if ((r = psimp__laz_next(z, rec)) != PSIMP_OK) goto done;
                 if (z->ac.bad) break;
                 if ((r = visit(user, rec)) != PSIMP_OK) goto done;
             }

@@ -58,10 +58,6 @@ static int load_fixture(void)
     return laz_parse(autzen.p, autzen.n, &AL);
 }
 
-/* 1: decode_hash and decode_cmp run the generic decode loops (the reader picks faster ones where
- * the processor has BMI2 and LZCNT: see PSIMP__LAZ_ISA). */
-static int laz_generic;
-
 /* Decodes the records of a LAZ buffer through the reader's own path, hashing them. */
 typedef struct rec_hash { uint64_t h; size_t n, reclen, stop; } rec_hash;
 static psimp_result hash_visit(void *user, const unsigned char *rec)
@@ -81,7 +77,6 @@ static psimp_result decode_hash(const unsigned char *p, size_t n, rec_hash *c, p
     psimp_result r;
     memset(&li, 0, sizeof(li));
     memset(&z, 0, sizeof(z));
-    z.generic = laz_generic;
     c->h = 14695981039346656037ull;
     c->n = 0;
     if (!c->stop) c->stop = (size_t)-1;
@@ -435,7 +430,6 @@ static psimp_result decode_cmp(const sb *o, const unsigned char *want, size_t re
     psimp_result r;
     memset(&li, 0, sizeof(li));
     memset(&z, 0, sizeof(z));
-    z.generic = laz_generic;
     rc->want = want; rc->reclen = reclen; rc->n = rc->bad = 0;
     psimp__io_src_memory(&s, o->p, o->n, NULL);
     r = psimp__io_las_header(&s, &li, d);
@@ -642,16 +636,6 @@ static void test_laz_decode_table(void)
     CHECK(checked > 1000000);
 }
 
-/* The generic decode loops on the files above, where the reader itself picks the BMI2 ones. */
-static void test_laz_generic_loops(void)
-{
-    laz_generic = 1;
-    test_laz_conformance();
-    test_laz_variants();
-    test_laz14_round_trip();
-    laz_generic = 0;
-}
-
 int main(void)
 {
     if (!load_fixture()) {
@@ -669,7 +653,6 @@ int main(void)
     RUN(test_laz_fault_injection);
     RUN(test_laz_coder_state);
     RUN(test_laz_decode_table);
-    RUN(test_laz_generic_loops);
     sb_free(&autzen);
     return TEST_END();
 }
