@@ -981,11 +981,13 @@ typedef struct psimp_segment_options {
     int buildings_known;        /* 1: the planes' points are known building points (classified),
                                    so a short outline piece up to twice snap_angle off a main
                                    direction of its building is an edge and turned onto it (its
-                                   ends moving at most two spacings); 0: dropped as a corner cut
-                                   of the tracing (unclassified regions include trees, terrain
-                                   and scan artefacts, whose pieces would close false roofs),
-                                   unless it closes a narrow part of its region with a height
-                                   step (a gable end of a roof half) */
+                                   ends moving at most two spacings); 0: only where it is a
+                                   height step (facade likelihood above 0.55: an eave that a
+                                   crown's bite in the roof's points tilted), else dropped as a
+                                   corner cut of the tracing (unclassified regions include trees,
+                                   terrain and scan artefacts, whose pieces would close false
+                                   roofs), unless it closes a narrow part of its region with a
+                                   height step (a gable end of a roof half) */
     size_t min_outline_points;  /* regions with fewer points give no outline; 0 = 32 (about
                                    (2 min_length)^2 / 2 of area at the default lengths) */
     const psimp_segment2 *footprints; /* may be NULL: appended with provenance FOOTPRINT */
@@ -16614,9 +16616,11 @@ PSIMP_API psimp_result psimp_ground_filter(const psimp_pointcloud *cloud, const 
  * segments closer than max(1 m, 4 spacing) form groups (buildings); within a group, directions
  * within snap_angle modulo 90 degrees of a greedy cluster (longest first) are snapped to the
  * cluster's length-weighted mean, so parallel/orthogonal lines are exact; short outline pieces of
- * minor clusters (corner cuts of the tracing) are dropped, except the side closing a narrow part
- * of a region between two antiparallel long pieces (traced as one piece, kept where it is a
- * height step); near-collinear overlapping segments
+ * minor clusters (corner cuts of the tracing) are dropped, except those within twice snap_angle
+ * of a main direction where the classes know the building or the piece is a height step (turned
+ * onto it: an edge the tracing tilted) and the side closing a narrow part of a region between two
+ * antiparallel long pieces (traced as one piece, kept where it is a height step); near-collinear
+ * overlapping segments
  * are merged into one (exact duplicates of one edge only add slivers to the partition). */
 
 typedef struct psimp__seg_grid {
@@ -17697,12 +17701,16 @@ static void psimp__seg_snap(psimp_segment2 *s, double ct, double st)
 }
 
 #define PSIMP__SEG_MAINS 8 /* main directions kept per building: more is not a building's plan */
+/* A main direction holding this share of its length in height steps is one of walls: hips and
+ * ridges have no step, and a gable roof's frame direction holds its ridge beside its eaves. */
+#define PSIMP__SEG_WALL_SHARE 0.25
 
 /* Groups segments closer than `link` (buildings), then within each group greedily clusters
  * directions modulo 90 degrees around the longest unassigned segment (within `snap` radians),
  * and snaps each member to the cluster's length-weighted mean direction. Short outline pieces of
- * a light cluster are dropped, or with buildings_known turned onto a nearby main direction, or
- * without it kept when they close a narrow part with a height step (R->side). */
+ * a light cluster are dropped, or turned onto a nearby main direction (with buildings_known, or
+ * at a height step), or without buildings_known kept when they close a narrow part with a height
+ * step (R->side). */
 static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double link, double snap)
 {
     psimp_segment2 *S = R->out->segments;
@@ -17728,14 +17736,15 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
     if ((r = psimp__sort(R->ctx, key, n, sizeof *key, psimp__seg_cmp_key, NULL)) != PSIMP_OK) goto out;
     for (a = 0; a < n; a = b) {
         double wmax = 0.0, mains[PSIMP__SEG_MAINS];
+        unsigned char walls[PSIMP__SEG_MAINS]; /* 1: a main direction mostly of height steps */
         size_t nmains = 0;
         for (b = a; b < n && key[b].comp == key[a].comp; ++b) {}
         for (i = a; i < b; ++i) {
-            double t0, sc = 0.0, ss = 0.0, th, ct, st, w = 0.0;
+            double t0, sc = 0.0, ss = 0.0, th, ct, st, w = 0.0, wstep = 0.0;
             if (done[i]) continue;
             t0 = psimp__seg_ang90(&S[key[i].i]);
             for (pass = 0; pass < 2; ++pass) { /* members around the seed, then around their mean */
-                sc = ss = w = 0.0;
+                sc = ss = w = wstep = 0.0;
                 for (j = i; j < b; ++j) {
                     double aj;
                     if (done[j]) continue;
@@ -17743,13 +17752,17 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
                     if (psimp__seg_adiff90(aj, t0) > snap) continue;
                     sc += key[j].len * cos(4.0 * aj); ss += key[j].len * sin(4.0 * aj);
                     w += key[j].len;
+                    if (R->out->facade_likelihood[key[j].i] > PSIMP__SEG_SIDE_STEP) wstep += key[j].len;
                 }
                 th = 0.25 * atan2(ss, sc);
                 if (th < 0.0) th += 0.5 * PSIMP__SEG_PI;
                 if (pass == 0) t0 = th;
             }
             if (w > wmax) wmax = w; /* the first cluster (longest seed) is nearly always the heaviest */
-            if (w >= 0.2 * wmax && nmains < PSIMP__SEG_MAINS) mains[nmains++] = th;
+            if (w >= 0.2 * wmax && nmains < PSIMP__SEG_MAINS) {
+                walls[nmains] = wstep >= PSIMP__SEG_WALL_SHARE * w;
+                mains[nmains++] = th;
+            }
             ct = cos(th); st = sin(th);
             for (j = i; j < b; ++j) {
                 double aj = psimp__seg_ang90(&S[key[j].i]);
@@ -17763,9 +17776,14 @@ static psimp_result psimp__seg_regularize(psimp__seg_run *R, size_t n, double li
                 /* a short outline piece off every main direction of its building: with
                  * buildings_known, within twice the snap angle of one and turned onto it with its
                  * ends moving at most two spacings, an edge whose fit the tracing's corner tilted
-                 * (snapped to it) */
-                for (q = R->opt->buildings_known ? 0 : nmains; q < nmains; ++q) {
+                 * (snapped to it). Without, only a height step onto a direction of walls (not of
+                 * hips): a crown over an eave takes a bite out of the roof's points, the eave's
+                 * pieces beside the bite come out tilted, and dropped they left the roof open to
+                 * the garden (the cell then went to the ground); a corner cut lies further off. */
+                for (q = 0; q < nmains; ++q) {
                     double dq = psimp__seg_adiff90(aj, mains[q]);
+                    if (!R->opt->buildings_known && !(walls[q] && R->out->facade_likelihood[key[j].i] > PSIMP__SEG_SIDE_STEP))
+                        continue;
                     if (dq <= 2.0 * snap && 0.5 * key[j].len * sin(dq) <= 2.0 * R->spacing) break;
                 }
                 if (q < nmains) { psimp__seg_snap(&S[key[j].i], cos(mains[q]), sin(mains[q])); continue; }

@@ -250,6 +250,21 @@ static void test_town(void)
                "classes %d: %zu buildings for %zu", cl, mt.buildings, mt.truth_buildings);
     }
 }
+/* Towns whose trees overhang roofs, without classes: a crown takes a bite out of a roof's
+ * points at its eave, the eave's pieces beside the bite came out tilted and were dropped as
+ * corner cuts, and the roof half, open to the garden, went to the ground (building RMS 0.17 and
+ * 0.23 m on these seeds). */
+static void test_town_crowns(void)
+{
+    static const unsigned long long seeds[2] = {41, 50};
+    scene_metrics mt;
+    size_t k;
+    for (k = 0; k < 2; ++k) {
+        check_city(SYNTH_SCENE_TOWN, seeds[k], 0, CITY_RMS, CITY_FACETS, &mt);
+        CHECKM(mt.buildings == mt.truth_buildings, "seed %llu: %zu buildings for %zu", seeds[k], mt.buildings,
+               mt.truth_buildings);
+    }
+}
 /* 1 when (x, y) lies within `pad` of the convex quadrilateral q (counter-clockwise). */
 static int near_quad(const double q[4][2], double x, double y, double pad)
 {
@@ -635,5 +650,6 @@ int main(void)
     RUN(test_tower_cone);
     RUN(test_ground_meets_walls);
     RUN(test_town);
+    RUN(test_town_crowns);
     return TEST_END();
 }
