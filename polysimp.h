@@ -165,6 +165,9 @@ typedef struct psimp_pointcloud {
     uint8_t *classification; /* count, or NULL: LAS classification */
     void *alloc_ctx;
     uint8_t *returns; /* count, or NULL: LAS return number (low 4 bits) and number of returns (high 4 bits) */
+    double unit_metres;   /* metres per unit of x and y as the file declares them (LAS: the GeoKey
+                             ProjLinearUnits or the WKT's UNIT), 0 = not declared (metres) */
+    double z_unit_metres; /* the same for z (GeoKey VerticalUnits, the WKT's VERT_CS), 0 = as x, y */
 } psimp_pointcloud;
 PSIMP_API void psimp_pointcloud_free(psimp_pointcloud *cloud);
 
@@ -604,7 +607,10 @@ PSIMP_API void psimp_read_options_drop_las_class(psimp_read_options *opt, unsign
  *   line with another count is PSIMP_ERR_PARSE. Empty text is 0 points.
  * LAS 1.0-1.4, point formats 0-10, uncompressed: scaled x, y, z and classification (formats 0-5:
  *   low 5 bits of byte 15; 6-10: byte 16) in cloud->classification, return number and number
- *   of returns in cloud->returns (byte 14); opt->las_drop_classes filters.
+ *   of returns in cloud->returns (byte 14); opt->las_drop_classes filters. The linear units of
+ *   the coordinate system's VLRs (GeoTIFF keys ProjLinearUnits and VerticalUnits: metre, foot,
+ *   US survey foot, kilometre; or the UNIT of the WKT's PROJCS and VERT_CS) in
+ *   cloud->unit_metres and z_unit_metres (0 where none is declared; LAZ too).
  * LAZ (LASzip-compressed LAS: point format byte with bit 7 or 6 set and the "laszip encoded"
  *   VLR 22204), point formats 0-5: items point10, gpstime11, rgb12, byte (version 2) and
  *   wavepacket13; point formats 6-10 (LAS 1.4 layered chunks, so also COPC files, read whole in
@@ -716,6 +722,13 @@ PSIMP_API psimp_result psimp_mesh_load(const char *path, void *alloc_ctx, psimp_
  * PSIMP_ERR_UNSUPPORTED. A face index out of range is PSIMP_ERR_INVALID_ARGUMENT. */
 PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh, int ascii_ply,
                                        psimp_diag *diag);
+/* Metres per unit of the cloud's x and y (unit[0]) and z (unit[1]): override_metres for both when
+ * it is > 0, else the units the file declared (cloud->unit_metres, z_unit_metres), else 1. */
+PSIMP_API void psimp_pointcloud_units(const psimp_pointcloud *cloud, double override_metres, double unit[2]);
+/* Multiply x and y by sxy, z by sz (a cloud in feet to metres: 0.3048, 0.3048); a cloud's declared
+ * units follow (a declared foot becomes a declared metre). */
+PSIMP_API void psimp_pointcloud_scale(psimp_pointcloud *cloud, double sxy, double sz);
+PSIMP_API void psimp_mesh_scale(psimp_mesh *mesh, double sxy, double sz);
 #endif
 
 /* =========================================================================
@@ -1816,6 +1829,11 @@ typedef struct psimp_reconstruct_options {
                                          where the stages report progress (besides each stage's
                                          own budget): once spent, PSIMP_ERR_LIMIT, failed_stage
                                          the stage it ran out in, diag saying so; 0 = none */
+    double unit_metres;               /* metres per unit of the cloud's coordinates (and of the
+                                         footprints'): 0 = the units the file declared
+                                         (psimp_pointcloud_units), else metres; the pipeline runs
+                                         in metres, so its lengths mean what they say, and the mesh
+                                         is given back in the cloud's units */
 } psimp_reconstruct_options;
 /* Every sub-option at its own default, simplification on, except the simplification's epsilon:
  * 0, derived from the point spacing (psimp_reconstruct_epsilon). */
@@ -1847,7 +1865,9 @@ typedef struct psimp_reconstruct_report {
                                                      that contains no point), else zero */
 } psimp_reconstruct_report;
 
-/* Runs the whole pipeline on `cloud` (world coordinates, metres; the mesh keeps them). A cloud
+/* Runs the whole pipeline on `cloud` (world coordinates, in metres or in the units the file or
+ * opt->unit_metres declare: then on a copy in metres, the mesh scaled back; the report's lengths
+ * are metres). A cloud
  * with no building gives the terrain alone; a cloud of no point an empty mesh. Returns PSIMP_OK or
  * the first failing stage's error (report->failed_stage names it: "input", "classes", "planes",
  * ... ; `out` is zeroed): PSIMP_ERR_TOO_LARGE ("input") for a coordinate beyond
@@ -10081,6 +10101,7 @@ typedef struct psimp__io_pts {
     int32_t *lab;
     uint8_t *cls, *ret;                        /* ret: with cls (LAS returns) */
     size_t cap_xyz, cap_nrm, cap_lab, cap_cls, cap_ret; /* in elements of each array */
+    double unit[2];                            /* LAS: metres per unit of x y and of z, 0 = none */
 } psimp__io_pts;
 
 /* Makes room for `need` points; exact when `exact`, else by doubling. */
@@ -10151,6 +10172,8 @@ PSIMP__MAYBE_UNUSED static psimp_result psimp__io_pts_finish(psimp__io_pts *b, p
     out->labels = b->want_labels && n ? b->lab : NULL;
     out->classification = b->want_class && n ? b->cls : NULL;
     out->returns = b->want_class && n ? b->ret : NULL;
+    out->unit_metres = b->unit[0];
+    out->z_unit_metres = b->unit[1];
     out->alloc_ctx = b->ctx;
     memset(b, 0, sizeof(*b));
     return PSIMP_OK;
@@ -11292,6 +11315,115 @@ static psimp_result psimp__io_las_header(psimp__io_src *s, psimp__io_las_info *l
         if (c64 != 0) li->count = c64;
     }
     return PSIMP_OK;
+}
+
+/* ---- the linear units a LAS file declares (its coordinate system's VLRs) ----
+ * The pipeline's lengths are metres; a survey in feet (much of the US) takes them in its own
+ * units when they are known. GeoTIFF keys (VLR "LASF_Projection" 34735): ProjLinearUnitsGeoKey
+ * 3076 and VerticalUnitsGeoKey 4099 with an EPSG unit code; OGC WKT (2112): the UNIT (WKT2:
+ * LENGTHUNIT) directly inside PROJCS (PROJCRS) and VERT_CS (VERTCRS). Anything else, or a unit
+ * code not listed, leaves the units undeclared (0): nothing is refused for them. */
+#define PSIMP__IO_GEOKEYS 34735u
+#define PSIMP__IO_WKT 2112u
+static double psimp__io_unit_code(unsigned code)
+{
+    switch (code) {
+    case 9001u: return 1.0;                /* metre */
+    case 9002u: return 0.3048;             /* foot (international) */
+    case 9003u: return 1200.0 / 3937.0;    /* US survey foot */
+    case 9036u: return 1000.0;             /* kilometre */
+    default: return 0.0;
+    }
+}
+
+static void psimp__io_geokey_units(const unsigned char *d, size_t len, double unit[2])
+{
+    size_t n, k;
+    if (len < 8) return;
+    n = (size_t)d[6] | ((size_t)d[7] << 8);
+    for (k = 0; k < n && 16 + 8 * k <= len; ++k) {
+        const unsigned char *e = d + 8 + 8 * k;
+        unsigned id = (unsigned)e[0] | ((unsigned)e[1] << 8), loc = (unsigned)e[2] | ((unsigned)e[3] << 8);
+        unsigned val = (unsigned)e[6] | ((unsigned)e[7] << 8);
+        if (loc != 0) continue; /* the value lives in another tag: not a unit code */
+        if (id == 3076u) unit[0] = psimp__io_unit_code(val);
+        else if (id == 4099u) unit[1] = psimp__io_unit_code(val);
+    }
+}
+
+/* Index just past the '[' (or '(') of the first node called `name` in w[0, n), or 0. */
+static size_t psimp__io_wkt_node(const char *w, size_t n, const char *name)
+{
+    size_t k = strlen(name), i;
+    for (i = 0; i + k < n; ++i)
+        if (memcmp(w + i, name, k) == 0 && (w[i + k] == '[' || w[i + k] == '(') &&
+            (i == 0 || !((w[i - 1] >= 'A' && w[i - 1] <= 'Z') || w[i - 1] == '_')))
+            return i + k + 1;
+    return 0;
+}
+
+/* Index just past the quoted name that starts at w[i] == '"' ("" is a quote inside it). */
+static size_t psimp__io_wkt_quoted(const char *w, size_t n, size_t i)
+{
+    for (++i; i < n; ++i) {
+        if (w[i] != '"') continue;
+        if (i + 1 < n && w[i + 1] == '"') { ++i; continue; }
+        return i + 1;
+    }
+    return n;
+}
+
+/* The factor of the UNIT or LENGTHUNIT node directly inside the node whose contents start at
+ * `at` (skipping quoted names and deeper nodes): UNIT["US survey foot",0.304800609601219], or 0. */
+static double psimp__io_wkt_unit(const char *w, size_t n, size_t at)
+{
+    size_t i = at;
+    int depth = 1;
+    while (i < n && depth > 0) {
+        char c = w[i];
+        size_t k = 0;
+        if (c == '"') { i = psimp__io_wkt_quoted(w, n, i); continue; }
+        if (c == '[' || c == '(') ++depth;
+        else if (c == ']' || c == ')') --depth;
+        else if (depth == 1 && (i == at || w[i - 1] == ',' || w[i - 1] == ' ')) {
+            if (i + 4 < n && memcmp(w + i, "UNIT", 4) == 0) k = 4;
+            else if (i + 10 < n && memcmp(w + i, "LENGTHUNIT", 10) == 0) k = 10;
+        }
+        if (k && (w[i + k] == '[' || w[i + k] == '(')) {
+            size_t a = i + k + 1, b;
+            double v;
+            while (a < n && w[a] == ' ') ++a;
+            if (a < n && w[a] == '"') a = psimp__io_wkt_quoted(w, n, a);
+            while (a < n && w[a] == ' ') ++a;
+            if (a >= n || w[a] != ',') return 0.0;
+            for (++a; a < n && w[a] == ' '; ++a) {}
+            for (b = a; b < n && w[b] != ',' && w[b] != ']' && w[b] != ')' && w[b] != ' '; ++b) {}
+            return psimp__io_parse_double(w + a, b - a, &v) == 1 && v > 0.0 ? v : 0.0;
+        }
+        ++i;
+    }
+    return 0.0;
+}
+
+static void psimp__io_wkt_units(const unsigned char *d, size_t len, double unit[2])
+{
+    const char *w = (const char *)(const void *)d; /* bytes as chars (both ways valid C and C++) */
+    size_t at = psimp__io_wkt_node(w, len, "PROJCS");
+    if (!at) at = psimp__io_wkt_node(w, len, "PROJCRS");
+    if (at) unit[0] = psimp__io_wkt_unit(w, len, at);
+    at = psimp__io_wkt_node(w, len, "VERT_CS");
+    if (!at) at = psimp__io_wkt_node(w, len, "VERTCRS");
+    if (at) unit[1] = psimp__io_wkt_unit(w, len, at);
+}
+
+/* The units of one VLR (header v of 54 bytes, data d of len bytes) when it is a coordinate
+ * system's: "LASF_Projection" with the GeoKey directory or WKT. */
+static void psimp__io_vlr_units(const unsigned char *v, const unsigned char *d, size_t len, double unit[2])
+{
+    unsigned rec = (unsigned)v[18] | ((unsigned)v[19] << 8);
+    if (memcmp(v + 2, "LASF_Projection", 15) != 0 || v[17] != 0) return;
+    if (rec == PSIMP__IO_GEOKEYS) psimp__io_geokey_units(d, len, unit);
+    else if (rec == PSIMP__IO_WKT) psimp__io_wkt_units(d, len, unit);
 }
 
 /* Appends the point of record p (room made by the caller) unless its class is dropped. */
@@ -13119,23 +13251,51 @@ done:
     return r;
 }
 
+/* The units of a plain LAS file's VLRs (s at the end of its header; s moves on): a VLR that runs
+ * past the point data ends the walk without an error, as the points are readable anyway. */
+static void psimp__io_las_units(psimp__io_src *s, const psimp__io_las_info *li, double unit[2])
+{
+    size_t i;
+    for (i = 0; i < li->nvlr; ++i) {
+        size_t at = psimp__io_offset(s), len;
+        if (at > li->offset || li->offset - at < 54 || !psimp__io_fill(s, 54)) return;
+        len = psimp__laz_le16(s->p + s->pos + 20);
+        if (li->offset - at - 54 < len || !psimp__io_fill(s, 54 + len)) return;
+        psimp__io_vlr_units(s->p + s->pos, s->p + s->pos + 54, len, unit);
+        s->pos += 54 + len;
+    }
+}
+
 /* Walks the VLRs of a LAZ file for the laszip one, sets z up from it and moves s to the point
- * data. s is at byte 0 with the header read into li. */
-static psimp_result psimp__io_laz_open(psimp__io_src *s, const psimp__io_las_info *li, psimp__laz *z, psimp_diag *diag)
+ * data; the units of the coordinate system's VLRs (before the laszip one, or after it while they
+ * are well formed) go to unit. s is at byte 0 with the header read into li. */
+static psimp_result psimp__io_laz_open_units(psimp__io_src *s, const psimp__io_las_info *li, psimp__laz *z, double unit[2],
+                                             psimp_diag *diag)
 {
     size_t i;
     int found = 0;
     if (!psimp__io_skip(s, li->hsize)) return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, 0, "LAS: file shorter than its header");
-    for (i = 0; i < li->nvlr && !found; ++i) {
+    for (i = 0; i < li->nvlr; ++i) {
         size_t at = psimp__io_offset(s), len;
         const unsigned char *v;
-        if (at > li->offset || li->offset - at < 54 || !psimp__io_fill(s, 54))
+        if (at > li->offset || li->offset - at < 54 || !psimp__io_fill(s, 54)) {
+            if (found) break;
             return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, at, "LAS byte %z: VLR %z runs past the point data", at, i);
+        }
         v = s->p + s->pos;
         len = psimp__laz_le16(v + 20);
-        if (li->offset - at - 54 < len)
+        if (li->offset - at - 54 < len) {
+            if (found) break;
             return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, at + 20, "LAS byte %z: VLR %z runs past the point data", at + 20, i);
-        if (memcmp(v + 2, "laszip encoded", 14) == 0 && v[16] == 0 && psimp__laz_le16(v + 18) == 22204) {
+        }
+        if (memcmp(v + 2, "LASF_Projection", 15) == 0) {
+            if (!psimp__io_fill(s, 54 + len)) {
+                if (found) break;
+                return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, at, "LAS byte %z: truncated VLR", at);
+            }
+            psimp__io_vlr_units(s->p + s->pos, s->p + s->pos + 54, len, unit);
+            s->pos += 54 + len;
+        } else if (!found && memcmp(v + 2, "laszip encoded", 14) == 0 && v[16] == 0 && psimp__laz_le16(v + 18) == 22204) {
             psimp_result r;
             s->pos += 54;
             if (!psimp__io_fill(s, len)) return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, at, "LAS byte %z: truncated VLR", at);
@@ -13143,8 +13303,10 @@ static psimp_result psimp__io_laz_open(psimp__io_src *s, const psimp__io_las_inf
             if (r) return r;
             found = 1;
             s->pos += len;
-        } else if (!psimp__io_skip(s, 54 + len))
+        } else if (!psimp__io_skip(s, 54 + len)) {
+            if (found) break;
             return psimp__io_fail(diag, s->err ? s->err : PSIMP_ERR_PARSE, 0, at, "LAS byte %z: truncated VLR", at);
+        }
     }
     if (!found)
         return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, 104, "LAZ: compressed point format but no laszip VLR (user \"laszip encoded\", record 22204)");
@@ -13152,6 +13314,14 @@ static psimp_result psimp__io_laz_open(psimp__io_src *s, const psimp__io_las_inf
         return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, li->offset, "LAS byte 96: point data offset %z is past the end of the file", li->offset);
     return PSIMP_OK;
 }
+/* The same without the units (the tests' and fuzzers' entry). */
+PSIMP__MAYBE_UNUSED static psimp_result psimp__io_laz_open(psimp__io_src *s, const psimp__io_las_info *li, psimp__laz *z,
+                                                           psimp_diag *diag)
+{
+    double unit[2] = {0.0, 0.0};
+    return psimp__io_laz_open_units(s, li, z, unit, diag);
+}
+
 
 typedef struct psimp__io_las_vis { psimp__io_pts *b; const psimp_read_options *opt; const psimp__io_las_info *li; } psimp__io_las_vis;
 static psimp_result psimp__io_las_visit(void *user, const unsigned char *rec)
@@ -13180,7 +13350,7 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
         z.ctx = b->ctx;
         b->want_class = 1;
         vis.b = b; vis.opt = opt; vis.li = &li;
-        r = psimp__io_laz_open(s, &li, &z, diag);
+        r = psimp__io_laz_open_units(s, &li, &z, b->unit, diag);
         if (r == PSIMP_OK) { /* room for the header's count up front, but never more points than the file has bytes */
             size_t rem = psimp__io_remaining(s);
             uint64_t want = li.count < (uint64_t)rem ? li.count : (uint64_t)rem;
@@ -13190,7 +13360,8 @@ static psimp_result psimp__io_las_read(psimp__io_src *s, const psimp_read_option
         psimp__laz_free(&z);
         return r;
     }
-    if (!psimp__io_skip(s, li.offset - psimp__io_offset(s)))
+    if (psimp__io_skip(s, li.hsize)) psimp__io_las_units(s, &li, b->unit);
+    if (psimp__io_offset(s) > li.offset || !psimp__io_skip(s, li.offset - psimp__io_offset(s)))
         return psimp__io_fail(diag, PSIMP_ERR_PARSE, 0, li.offset, "LAS byte 96: point data offset %z is past the end of the file", li.offset);
     rem = psimp__io_remaining(s);
     if (rem != SIZE_MAX && li.count > (uint64_t)(rem / li.reclen))
@@ -13626,6 +13797,42 @@ PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh,
     }
     psimp__free(mesh->alloc_ctx, o, sizeof(*o));
     return r;
+}
+
+PSIMP_API void psimp_pointcloud_units(const psimp_pointcloud *cloud, double override_metres, double unit[2])
+{
+    unit[0] = unit[1] = 1.0;
+    if (override_metres > 0.0 && psimp__isfinite(override_metres)) { unit[0] = unit[1] = override_metres; return; }
+    if (!cloud) return;
+    if (cloud->unit_metres > 0.0 && psimp__isfinite(cloud->unit_metres)) unit[0] = unit[1] = cloud->unit_metres;
+    if (cloud->z_unit_metres > 0.0 && psimp__isfinite(cloud->z_unit_metres)) unit[1] = cloud->z_unit_metres;
+}
+
+PSIMP_API void psimp_pointcloud_scale(psimp_pointcloud *c, double sxy, double sz)
+{
+    size_t i;
+    if (!c || !(sxy > 0.0) || !(sz > 0.0)) return;
+    for (i = 0; c->xyz && i < c->count; ++i) {
+        c->xyz[3 * i] *= sxy;
+        c->xyz[3 * i + 1] *= sxy;
+        c->xyz[3 * i + 2] *= sz;
+    }
+    if (c->unit_metres > 0.0) { /* the same length in the new units: a z declared as x, y keeps its own */
+        if (!(c->z_unit_metres > 0.0)) c->z_unit_metres = c->unit_metres;
+        c->unit_metres /= sxy;
+    }
+    if (c->z_unit_metres > 0.0) c->z_unit_metres /= sz;
+}
+
+PSIMP_API void psimp_mesh_scale(psimp_mesh *m, double sxy, double sz)
+{
+    size_t i;
+    if (!m || !(sxy > 0.0) || !(sz > 0.0)) return;
+    for (i = 0; m->positions && i < m->vertex_count; ++i) {
+        m->positions[3 * i] *= sxy;
+        m->positions[3 * i + 1] *= sxy;
+        m->positions[3 * i + 2] *= sz;
+    }
 }
 #endif /* POLYSIMP_NO_STDIO */
 
@@ -25632,6 +25839,8 @@ PSIMP_API psimp_result psimp_pointcloud_subset(const psimp_pointcloud *cloud, co
     out->alloc_ctx = alloc_ctx;
     if (!cloud || !role || (cloud->count && !cloud->xyz)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (cloud->count >= (size_t)PSIMP_NONE) return PSIMP_ERR_TOO_LARGE;
+    out->unit_metres = cloud->unit_metres;
+    out->z_unit_metres = cloud->z_unit_metres;
     for (i = 0; i < cloud->count; ++i) n += role[i] == which;
     if (n == 0) return PSIMP_OK;
     out->xyz = PSIMP__CAST(double *, psimp__alloc_array(alloc_ctx, n, 3 * sizeof(double)));
@@ -27471,8 +27680,54 @@ static void psimp__pipeline_counts(const psimp_partition *p, size_t *lines, size
     *faces = p->face_count;
 }
 
+static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, const psimp_reconstruct_options *opt,
+                                              psimp_mesh *out, psimp_reconstruct_report *report);
+
+/* A cloud in other units (a survey in feet) runs on a copy in metres, with its footprints. */
 PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const psimp_reconstruct_options *opt,
                                          psimp_mesh *out, psimp_reconstruct_report *report)
+{
+    psimp_reconstruct_options o = opt ? *opt : psimp_reconstruct_options_default();
+    psimp_pointcloud c;
+    psimp_footprints f;
+    double u[2];
+    size_t i;
+    psimp_result r;
+    psimp_pointcloud_units(cloud, o.unit_metres, u);
+    if (!cloud || !out || !cloud->xyz || (u[0] == 1.0 && u[1] == 1.0)) return psimp__reconstruct_metres(cloud, opt, out, report);
+    c = *cloud;
+    c.xyz = PSIMP__CAST(double *, psimp__alloc_array(o.alloc_ctx, cloud->count ? cloud->count : 1, 3 * sizeof(double)));
+    memset(&f, 0, sizeof f);
+    if (o.footprints) {
+        f = *o.footprints;
+        f.points = PSIMP__CAST(psimp_vec2 *, psimp__alloc_array(o.alloc_ctx, f.point_count ? f.point_count : 1, sizeof(psimp_vec2)));
+    }
+    if (!c.xyz || (o.footprints && !f.points)) {
+        psimp__free(o.alloc_ctx, c.xyz, (cloud->count ? cloud->count : 1) * 3 * sizeof(double));
+        if (o.footprints) psimp__free(o.alloc_ctx, f.points, (f.point_count ? f.point_count : 1) * sizeof(psimp_vec2));
+        if (report) { memset(report, 0, sizeof(*report)); report->failed_stage = "input"; }
+        memset(out, 0, sizeof(*out));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    memcpy(c.xyz, cloud->xyz, cloud->count * 3 * sizeof(double));
+    psimp_pointcloud_scale(&c, u[0], u[1]);
+    if (o.footprints) {
+        for (i = 0; i < f.point_count; ++i) {
+            f.points[i].x = o.footprints->points[i].x * u[0];
+            f.points[i].y = o.footprints->points[i].y * u[0];
+        }
+        o.footprints = &f;
+    }
+    o.unit_metres = 1.0;
+    r = psimp__reconstruct_metres(&c, &o, out, report);
+    if (r == PSIMP_OK) psimp_mesh_scale(out, 1.0 / u[0], 1.0 / u[1]);
+    psimp__free(o.alloc_ctx, c.xyz, (cloud->count ? cloud->count : 1) * 3 * sizeof(double));
+    if (f.points) psimp__free(o.alloc_ctx, f.points, (f.point_count ? f.point_count : 1) * sizeof(psimp_vec2));
+    return r;
+}
+
+static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, const psimp_reconstruct_options *opt,
+                                              psimp_mesh *out, psimp_reconstruct_report *report)
 {
     psimp_reconstruct_options o = opt ? *opt : psimp_reconstruct_options_default();
     psimp_reconstruct_report rep;

@@ -1,12 +1,13 @@
 /* polysimp ground: ground / not-ground labels of a point cloud.
  *
  *   polysimp ground IN.ply|obj|xyz|las|laz -o OUT.ply [--no-classes] [--ground-cell F]
- *            [--slope F] [--max-window F] [--ascii] [--stats] [--quiet]
+ *            [--slope F] [--max-window F] [--unit-metres F] [--ascii] [--stats] [--quiet]
  * (--cell is the old spelling of --ground-cell here; the names: examples/polysimp_options.c)
  *
  * OUT.ply: the input points in input order with a `uchar classification` property, 2 = ground,
  * 1 = not ground. When the file has classes and class 2 among them, those are used (class 2 ->
- * 2, any other -> 1); with --no-classes, or without them, the ground filter (SMRF) runs.
+ * 2, any other -> 1); with --no-classes, or without them, the ground filter (SMRF) runs, in
+ * metres (on a copy of a cloud whose LAS declares feet, or as --unit-metres says).
  * --stats prints
  *   polysimp stage=ground points=N ground=N ms=F */
 #include "polysimp_cli.h"
@@ -17,7 +18,8 @@
 static void cli_ground_usage(FILE *f)
 {
     fprintf(f, "usage: polysimp ground IN.ply|obj|xyz|las|laz -o OUT.ply [options]\n"
-               "  --no-classes     run the ground filter even when the file has a class 2\n");
+               "  --no-classes     run the ground filter even when the file has a class 2\n"
+               "  --unit-metres F  metres per unit of the input's coordinates (default: its LAS units, else 1)\n");
     cli_usage_ground(f);
     fprintf(f, " output:    --ascii (ASCII PLY)  --stats (figures on stdout)  --quiet (no progress on stderr)\n");
 }
@@ -33,7 +35,7 @@ int psimp_cli_ground(int argc, char **argv)
     psimp_result r;
     uint8_t *cls;
     size_t k, ground = 0;
-    double t0, ms;
+    double t0, ms, unit_opt = 0.0, u[2];
     char msg[512];
     for (i = 1; i < argc; ++i) {
         const char *o = argv[i], *v = i + 1 < argc ? argv[i + 1] : NULL;
@@ -41,6 +43,11 @@ int psimp_cli_ground(int argc, char **argv)
         if (!strcmp(o, "-o")) { if (!v) return cli_fail("ground", "-o needs a file name"); out = v; ++i; continue; }
         if (cli_option_common(o, &common)) continue;
         if (!strcmp(o, "--no-classes")) { no_classes = 1; continue; }
+        if (!strcmp(o, "--unit-metres")) {
+            if (!cli_parse_double(o, v, &unit_opt) || !(unit_opt > 0.0)) return cli_fail("ground", "--unit-metres needs a positive number");
+            ++i;
+            continue;
+        }
         got = cli_option_ground(!strcmp(o, "--cell") ? "--ground-cell" : o, v, &go);
         if (got == CLI_OPT_BAD) return 1;
         if (got != CLI_OPT_NONE) { i += got == CLI_OPT_VALUE; continue; }
@@ -68,7 +75,19 @@ int psimp_cli_ground(int argc, char **argv)
     if (use_file) {
         for (k = 0; k < cloud.count; ++k) cls[k] = cloud.classification[k] == 2 ? 2 : 1;
         r = PSIMP_OK;
-    } else r = psimp_ground_filter(&cloud, &go, cls);
+    } else {
+        psimp_pointcloud metres = cloud; /* the filter's lengths are metres: a scaled copy, the output keeps the input */
+        psimp_pointcloud_units(&cloud, unit_opt, u);
+        metres.xyz = NULL;
+        if (u[0] != 1.0 || u[1] != 1.0) {
+            metres.xyz = (double *)malloc(cloud.count * 3 * sizeof(double));
+            if (!metres.xyz) { free(cls); psimp_pointcloud_free(&cloud); return cli_fail("ground", "out of memory"); }
+            memcpy(metres.xyz, cloud.xyz, cloud.count * 3 * sizeof(double));
+            psimp_pointcloud_scale(&metres, u[0], u[1]);
+        }
+        r = psimp_ground_filter(metres.xyz ? &metres : &cloud, &go, cls);
+        free(metres.xyz);
+    }
     ms = cli_now_ms() - t0;
     if (r != PSIMP_OK) {
         free(cls);

@@ -16,6 +16,7 @@ typedef struct cli_rec_args {
     const char *in, *out, *svg, *class_property, *footprints;
     int stats, quiet, ascii, epsg;
     int classes_given;                /* CLI_REC_GROUND | CLI_REC_BUILDING | CLI_REC_IGNORE: set by an option */
+    double unit[2];                   /* metres per unit of the input's x y and z (the run is in metres) */
     psimp_reconstruct_options o;
 } cli_rec_args;
 enum { CLI_REC_GROUND = 1, CLI_REC_BUILDING = 2, CLI_REC_IGNORE = 4 };
@@ -32,6 +33,9 @@ static void cli_rec_usage(FILE *f)
             "  --epsg N              CityJSON metadata.referenceSystem EPSG:N (e.g. 32631 for UTM 31N)\n"
             "  --footprints FILE     GeoJSON Polygon/MultiPolygon footprints in the points' coordinates:\n"
             "                        one building per feature (CityJSON id and attributes from the feature)\n"
+            "  --unit-metres F       metres per unit of the input's coordinates (0.3048 for feet); default:\n"
+            "                        the units its LAS coordinate system declares, else 1. Lengths of the\n"
+            "                        options are metres; the mesh keeps the input's units\n"
             " classes:   --ground-classes LIST (2)  --building-classes LIST (6)  --ignore-classes LIST\n"
             "            (3,4,5,7,9,18; 'none' for an empty list)  --no-classes (ground filter, height and\n"
             "            vegetation tests instead)  --class-property NAME (PLY: integer property as classes)\n"
@@ -114,6 +118,7 @@ static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
         else if (!strcmp(o, "--svg")) { ok = v != NULL; a->svg = v; }
         else if (!strcmp(o, "--footprints")) { ok = v != NULL; a->footprints = v; }
         else if (!strcmp(o, "--epsg")) ok = cli_parse_int(o, v, &a->epsg);
+        else if (!strcmp(o, "--unit-metres")) ok = cli_parse_double(o, v, &a->o.unit_metres) && a->o.unit_metres > 0.0;
         else if (!strcmp(o, "--ground-classes")) { ok = cli_rec_classes(o, v, a->o.classes.ground_classes); a->classes_given |= CLI_REC_GROUND; }
         else if (!strcmp(o, "--building-classes")) { ok = cli_rec_classes(o, v, a->o.classes.building_classes); a->classes_given |= CLI_REC_BUILDING; }
         else if (!strcmp(o, "--ignore-classes")) { ok = cli_rec_classes(o, v, a->o.classes.ignore_classes); a->classes_given |= CLI_REC_IGNORE; }
@@ -217,6 +222,7 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, const psi
                    roles.building_source == PSIMP_ROLES_CLASSES ? b : "none", ig, roles.ground, roles.building,
                    roles.other, roles.ignored, roles.vegetation, roles.terrain.cell, roles.terrain.rms, cli_now_ms() - t);
             if (fp) printf(" footprints=%zu", fp->feature_count);
+            if (a->unit[0] != 1.0 || a->unit[1] != 1.0) printf(" unit_metres=%.10g z_unit_metres=%.10g", a->unit[0], a->unit[1]);
             printf("\n");
         }
     }
@@ -287,6 +293,7 @@ lifted:
                lr.faces, lr.vertices, cli_now_ms() - t, lr.labels_used, lr.buildings, lr.roof_faces, lr.wall_faces,
                lr.ground_faces, lr.unassigned_points, lr.peak_roofs);
     if (lr.note[0] && !a->quiet) fprintf(stderr, "polysimp: lift: %s (%zu regions)\n", lr.note, lr.fallback_regions);
+    psimp_mesh_scale(&mesh, 1.0 / a->unit[0], 1.0 / a->unit[1]); /* back to the input's units */
     if (cli_ends_with(a->out, ".json")) {
         psimp_cityjson_options co = psimp_cityjson_options_default();
         char crs[96];
@@ -395,14 +402,18 @@ int psimp_cli_reconstruct(int argc, char **argv)
     if (cloud.count == 0) { psimp_pointcloud_free(&cloud); return cli_fail(a.in, "no points"); }
     if (a.class_property && (rc = cli_rec_class_property(&cloud, a.in)) != 0) { psimp_pointcloud_free(&cloud); return rc; }
     if ((rc = cli_rec_check_classes(&a, &cloud)) != 0) { psimp_pointcloud_free(&cloud); return rc; }
+    psimp_pointcloud_units(&cloud, a.o.unit_metres, a.unit); /* the stages run in metres */
+    psimp_pointcloud_scale(&cloud, a.unit[0], a.unit[1]);
     memset(&fp, 0, sizeof fp);
     if (a.footprints) {
+        size_t k;
         if (a.o.no_roles) { psimp_pointcloud_free(&cloud); return cli_fail("--footprints", "needs the point roles (not --no-roles)"); }
         if ((r = psimp_footprints_load(a.footprints, NULL, &fp, &diag)) != PSIMP_OK) {
             fprintf(stderr, "polysimp: %s: %s%s%s\n", a.footprints, psimp_result_string(r), diag.message[0] ? ": " : "", diag.message);
             psimp_pointcloud_free(&cloud);
             return 1;
         }
+        for (k = 0; k < fp.point_count; ++k) { fp.points[k].x *= a.unit[0]; fp.points[k].y *= a.unit[0]; }
     }
     rc = cli_rec_run(&a, &cloud, a.footprints ? &fp : NULL, t0);
     psimp_footprints_free(&fp);

@@ -265,6 +265,50 @@ static void test_town_crowns(void)
                mt.truth_buildings);
     }
 }
+/* A survey in feet: the cloud declares its unit and the pipeline runs in metres (its lengths are
+ * metres: a 2 m building height, a 2.5 m^2 roof plane), so the house comes out as from the same
+ * survey in metres, the mesh in feet. Taken as metres, feet gave other buildings (autzen_trim). */
+static void test_units_feet(void)
+{
+    synth_city s;
+    psimp_pointcloud c, truth;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_reconstruct_report ra, rb;
+    psimp_eval_options eo = psimp_eval_options_default();
+    psimp_eval_report ea, eb;
+    psimp_mesh ma, mb;
+    double *feet;
+    size_t i;
+    CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 51, 0, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.labels = NULL;
+    o.classes.no_classes = 1;
+    CHECK(psimp_reconstruct(&c, &o, &ma, &ra) == PSIMP_OK);
+    feet = (double *)malloc(3 * c.count * sizeof(double));
+    CHECK(feet != NULL);
+    if (!feet) { psimp_mesh_free(&ma); synth_city_free(&s); return; }
+    for (i = 0; i < 3 * c.count; ++i) feet[i] = c.xyz[i] / 0.3048;
+    truth = c;
+    truth.classification = s.true_cls;
+    c.xyz = feet;
+    c.unit_metres = 0.3048;
+    CHECK(psimp_reconstruct(&c, &o, &mb, &rb) == PSIMP_OK);
+    psimp_mesh_scale(&mb, 0.3048, 0.3048); /* the mesh came back in feet */
+    CHECK(psimp_eval_mesh(&truth, &ma, &eo, &ea) == PSIMP_OK && psimp_eval_mesh(&truth, &mb, &eo, &eb) == PSIMP_OK);
+    printf("  feet: buildings %zu / %zu, valid %zu, faces %zu / %zu, building rms %.4f / %.4f m\n", ra.lift.buildings,
+           rb.lift.buildings, rb.lift.valid_solids, ma.face_count, mb.face_count, ea.building.rms, eb.building.rms);
+    CHECK(ra.lift.buildings == 1 && rb.lift.buildings == 1 && rb.lift.valid_solids == 1);
+    /* the terrain's grid is in metres too (taken as metres, feet gave it seven times the faces) */
+    CHECKM(mb.face_count * 20 <= ma.face_count * 21 && ma.face_count * 20 <= mb.face_count * 21, "faces %zu, %zu",
+           ma.face_count, mb.face_count);
+    CHECKM(fabs(ea.building.rms - eb.building.rms) < 0.005 && eb.building.rms <= CITY_RMS, "rms %.4f in metres, %.4f in feet",
+           ea.building.rms, eb.building.rms);
+    psimp_mesh_free(&ma);
+    psimp_mesh_free(&mb);
+    free(feet);
+    synth_city_free(&s);
+}
+
 /* 1 when (x, y) lies within `pad` of the convex quadrilateral q (counter-clockwise). */
 static int near_quad(const double q[4][2], double x, double y, double pad)
 {
@@ -651,5 +695,6 @@ int main(void)
     RUN(test_ground_meets_walls);
     RUN(test_town);
     RUN(test_town_crowns);
+    RUN(test_units_feet);
     return TEST_END();
 }

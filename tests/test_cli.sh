@@ -112,6 +112,13 @@ if grep -q 'LAS' "$tmp/err"; then ok laz_message; else bad laz_message; fi
 if [ -f tests/data/autzen_trim.laz ]; then
   "$bin" planes tests/data/autzen_trim.laz -o "$tmp/laz_planes.ply" --stats --quiet >"$tmp/laz_stats" 2>&1
   expect_line planes_laz "$tmp/laz_stats" "^polysimp stage=planes points=110000 planes=$N "
+  # its GeoTIFF keys say feet: the run is in metres, the mesh in the file's feet
+  "$bin" reconstruct tests/data/autzen_trim.laz -o "$tmp/laz_rec.obj" --stats --quiet >"$tmp/laz_stats" 2>&1
+  expect_line reconstruct_laz_feet "$tmp/laz_stats" "^polysimp stage=classes .* unit_metres=0.3048 z_unit_metres=0.3048\$"
+  if grep -Eq '^v 63[5-7][0-9]{3}[.]' "$tmp/laz_rec.obj"; then ok reconstruct_laz_mesh_feet; else bad reconstruct_laz_mesh_feet; fi
+  "$bin" reconstruct tests/data/autzen_trim.laz -o "$tmp/laz_rec1.obj" --unit-metres 1 --stats --quiet >"$tmp/laz_stats" 2>&1
+  expect_line reconstruct_laz_unit_given "$tmp/laz_stats" "^polysimp stage=classes .* ms=$F\$"
+  expect_fail reconstruct_bad_unit "$bin" reconstruct tests/data/autzen_trim.laz -o "$tmp/x.obj" --unit-metres -2 --quiet
 fi
 
 # point roles: a generated airborne tile with classes and returns (LAS), with and without its classes

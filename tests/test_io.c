@@ -692,6 +692,101 @@ static void test_las_versions_and_formats(void)
             }
 }
 
+/* sample_las's file with VLRs `vlrs` (n bytes, k records) put before its empty one. */
+static void las_with_vlrs(sb *out, const unsigned char *vlrs, size_t n, unsigned k)
+{
+    static const double xyz[6] = {500001.5, 5000002.25, 101.0, 500003.0, 5000004.0, 99.5};
+    static const unsigned char cls[2] = {2, 6};
+    sb b = {0, 0, 0};
+    uint32_t off, nv;
+    sample_las(&b, 2, 1, 2, xyz, cls, 0, 2, 0);
+    memcpy(&off, b.p + 96, 4); memcpy(&nv, b.p + 100, 4);
+    off += (uint32_t)n; nv += k;
+    memcpy(b.p + 96, &off, 4); memcpy(b.p + 100, &nv, 4);
+    sb_put(out, b.p, 227);
+    sb_put(out, vlrs, n);
+    sb_put(out, b.p + 227, b.n - 227);
+    sb_free(&b);
+}
+/* A VLR header: user id, record id, data length. */
+static void vlr_head(sb *b, const char *user, unsigned rec, size_t len)
+{
+    char u[16];
+    memset(u, 0, sizeof u);
+    memcpy(u, user, strlen(user));
+    sb_zero(b, 2);
+    sb_put(b, u, 16);
+    sb_u16(b, rec);
+    sb_u16(b, (unsigned)len);
+    sb_zero(b, 32);
+}
+static void geokeys(sb *b, unsigned key1, unsigned val1, unsigned key2, unsigned val2)
+{
+    vlr_head(b, "LASF_Projection", 34735, 8 + 2 * 8);
+    sb_u16(b, 1); sb_u16(b, 1); sb_u16(b, 0); sb_u16(b, 2);
+    sb_u16(b, key1); sb_u16(b, 0); sb_u16(b, 1); sb_u16(b, val1);
+    sb_u16(b, key2); sb_u16(b, 0); sb_u16(b, 1); sb_u16(b, val2);
+}
+static int read_units(const sb *f, double *u, double *z)
+{
+    psimp_pointcloud c;
+    psimp_diag d;
+    int ok = psimp_pointcloud_read_memory(f->p, f->n, PSIMP_FORMAT_AUTO, NULL, &c, &d) == PSIMP_OK && c.count == 2 &&
+             fabs(c.xyz[0] - 500001.5) < 1e-9;
+    *u = c.unit_metres;
+    *z = c.z_unit_metres;
+    if (ok) psimp_pointcloud_free(&c);
+    return ok;
+}
+
+/* The linear units a LAS coordinate system declares: GeoTIFF keys, WKT (PROJCS and VERT_CS, the
+ * geographic CRS's degree inside ignored), codes not known or a broken VLR area leave them
+ * undeclared and the points readable. */
+static void test_las_units(void)
+{
+    static const char wkt[] =
+        "COMPD_CS[\"NAD83 / Oregon GIC Lambert (ft) + NAVD88 height (ftUS)\",PROJCS[\"NAD83 / Oregon GIC Lambert (ft)\","
+        "GEOGCS[\"NAD83\",DATUM[\"North_American_Datum_1983\",SPHEROID[\"GRS 1980\",6378137,298.257222101]],"
+        "UNIT[\"degree\",0.0174532925199433]],PROJECTION[\"Lambert_Conformal_Conic_2SP\"],"
+        "PARAMETER[\"standard_parallel_1\",43],UNIT[\"foot\",0.3048,AUTHORITY[\"EPSG\",\"9002\"]]],"
+        "VERT_CS[\"NAVD88 height (ftUS)\",VERT_DATUM[\"North American Vertical Datum 1988\",2005],"
+        "UNIT[\"US survey foot\",0.304800609601219]]]";
+    sb v = {0, 0, 0}, f = {0, 0, 0};
+    double u, z;
+    geokeys(&v, 3076, 9003, 4099, 9001); /* US survey feet, heights in metres */
+    las_with_vlrs(&f, v.p, v.n, 1);
+    CHECK(read_units(&f, &u, &z) && u == 1200.0 / 3937.0 && z == 1.0);
+    sb_free(&f); v.n = 0;
+    vlr_head(&v, "LASF_Projection", 2112, sizeof wkt);
+    sb_put(&v, wkt, sizeof wkt);
+    las_with_vlrs(&f, v.p, v.n, 1);
+    CHECKM(read_units(&f, &u, &z) && u == 0.3048 && z == 0.304800609601219, "wkt: %.15g %.15g", u, z);
+    sb_free(&f); v.n = 0;
+    geokeys(&v, 3076, 9099, 1024, 1); /* a unit code we do not know: undeclared, not refused */
+    las_with_vlrs(&f, v.p, v.n, 1);
+    CHECK(read_units(&f, &u, &z) && u == 0.0 && z == 0.0);
+    sb_free(&f); v.n = 0;
+    vlr_head(&v, "LASF_Projection", 34735, 60000); /* runs past the point data */
+    las_with_vlrs(&f, v.p, v.n, 1);
+    CHECK(read_units(&f, &u, &z) && u == 0.0);
+    sb_free(&f);
+    sb_free(&v);
+    {   /* the units follow a scale; a mesh scales the same */
+        double xyz[3] = {10.0, 20.0, 30.0}, uu[2];
+        psimp_pointcloud c;
+        memset(&c, 0, sizeof c);
+        c.count = 1; c.xyz = xyz; c.unit_metres = 0.3048;
+        psimp_pointcloud_units(&c, 0.0, uu);
+        CHECK(uu[0] == 0.3048 && uu[1] == 0.3048);
+        psimp_pointcloud_units(&c, 2.0, uu);
+        CHECK(uu[0] == 2.0 && uu[1] == 2.0);
+        psimp_pointcloud_scale(&c, 0.3048, 0.3048);
+        CHECK(c.unit_metres == 1.0 && c.z_unit_metres == 1.0 && xyz[0] == 10.0 * 0.3048 && xyz[2] == 30.0 * 0.3048);
+        psimp_pointcloud_units(NULL, 0.0, uu);
+        CHECK(uu[0] == 1.0 && uu[1] == 1.0);
+    }
+}
+
 /* Return number and number of returns: 3 bits each in byte 14 for formats 0-5 (bits 6-7 are the
  * scan direction and edge flags, which must not leak in), 4 bits each for formats 6-10. */
 static void test_las_returns(void)
@@ -982,6 +1077,7 @@ int main(void)
     RUN(test_xyz);
     RUN(test_las_versions_and_formats);
     RUN(test_las_returns);
+    RUN(test_las_units);
     RUN(test_bad_inputs);
     RUN(test_bad_inputs_more);
     RUN(test_files_missing);

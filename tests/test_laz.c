@@ -118,6 +118,9 @@ static void test_laz_load(void)
     CHECKM(psimp_pointcloud_load(tmp_path("autzen.LAZ"), NULL, &a, &d) == PSIMP_OK, "%s", d.message);
     CHECKM(psimp_pointcloud_read_memory(autzen.p, autzen.n, PSIMP_FORMAT_AUTO, NULL, &b, &d) == PSIMP_OK, "%s", d.message);
     CHECK(a.count == AUTZEN_POINTS && b.count == AUTZEN_POINTS && a.classification && a.returns);
+    /* its GeoTIFF keys say international feet (ProjLinearUnitsGeoKey 9002), no vertical unit */
+    CHECKM(a.unit_metres == 0.3048 && b.unit_metres == 0.3048 && a.z_unit_metres == 0.0, "units %g %g %g", a.unit_metres,
+           b.unit_metres, a.z_unit_metres);
     if (a.count == AUTZEN_POINTS && b.count == AUTZEN_POINTS) {
         CHECK(memcmp(a.xyz, b.xyz, 3 * a.count * sizeof(double)) == 0);
         CHECK(memcmp(a.classification, b.classification, a.count) == 0 && memcmp(a.returns, b.returns, a.count) == 0);

@@ -60,7 +60,7 @@ def _struct(name, fields):
 Diag = _struct("Diag", [("line", _sz), ("byte_offset", _sz), ("skipped", _sz), ("message", C.c_char * 256)])
 CPointCloud = _struct("CPointCloud", [
     ("count", _sz), ("xyz", _P(_d)), ("normals", _P(_d)), ("labels", _P(_i32)), ("classification", _P(_u8)),
-    ("alloc_ctx", _vp), ("returns", _P(_u8))])
+    ("alloc_ctx", _vp), ("returns", _P(_u8)), ("unit_metres", _d), ("z_unit_metres", _d)])
 MeshGroup = _struct("MeshGroup", [("name", C.c_char * 64), ("kind", _i), ("building", _u32)])
 CMesh = _struct("CMesh", [
     ("vertex_count", _sz), ("positions", _P(_d)), ("face_count", _sz), ("face_offsets", _P(_u32)),
@@ -173,7 +173,7 @@ ReconstructOptions = _struct("ReconstructOptions", [
     ("planes", PlaneOptions), ("segments", SegmentOptions), ("kinetic", KineticOptions), ("no_simplify", _i),
     ("simplify", SimplifyOptions), ("lift", LiftOptions), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
     ("progress_user", _vp), ("classes", ClassOptions), ("reject", PlaneRejectOptions), ("no_roles", _i),
-    ("footprints", _P(CFootprints)), ("time_budget", _d)])
+    ("footprints", _P(CFootprints)), ("time_budget", _d), ("unit_metres", _d)])
 ReconstructReport = _struct("ReconstructReport", [
     ("points", _sz), ("planes", _sz), ("unassigned_points", _sz), ("segments", _sz), ("kinetic_lines", _sz),
     ("kinetic_vertices", _sz), ("kinetic_edges", _sz), ("kinetic_polygons", _sz), ("simplified", _i),
@@ -545,15 +545,20 @@ def _array(x, dtype, shape_tail, name, count=None):
 class PointCloud:
     """Points: xyz (N x 3 float64) and optional per-point normals (N x 3 float64), labels
     (N int32), classification (N uint8, LAS classes) and returns (N uint8: return number in the
-    low 4 bits, number of returns in the high 4). skipped: points the reader left out (NaN)."""
+    low 4 bits, number of returns in the high 4). skipped: points the reader left out (NaN).
+    unit_metres, z_unit_metres: metres per unit of x y and of z as the file declared them (LAS
+    coordinate systems; 0 = not declared, metres); reconstruct runs in metres and answers in them."""
 
-    def __init__(self, xyz, normals=None, classification=None, returns=None, labels=None):
+    def __init__(self, xyz, normals=None, classification=None, returns=None, labels=None, unit_metres=0.0,
+                 z_unit_metres=0.0):
         self.xyz = _array(xyz, np.float64, (3,), "xyz")
         n = len(self.xyz)
         self.normals = None if normals is None else _array(normals, np.float64, (3,), "normals", n)
         self.classification = None if classification is None else _array(classification, np.uint8, (), "classification", n)
         self.returns = None if returns is None else _array(returns, np.uint8, (), "returns", n)
         self.labels = None if labels is None else _array(labels, np.int32, (), "labels", n)
+        self.unit_metres = float(unit_metres)
+        self.z_unit_metres = float(z_unit_metres)
         self.skipped = 0
 
     def __len__(self):
@@ -571,6 +576,8 @@ class PointCloud:
         c.labels = _ptr(self.labels, _i32)
         c.classification = _ptr(self.classification, _u8)
         c.returns = _ptr(self.returns, _u8)
+        c.unit_metres = self.unit_metres
+        c.z_unit_metres = self.z_unit_metres
         return c
 
     @staticmethod
@@ -580,7 +587,8 @@ class PointCloud:
                         normals=_copy(c.normals, np.float64, 3 * n, (n, 3)) if c.normals else None,
                         classification=_copy(c.classification, np.uint8, n) if c.classification else None,
                         returns=_copy(c.returns, np.uint8, n) if c.returns else None,
-                        labels=_copy(c.labels, np.int32, n) if c.labels else None)
+                        labels=_copy(c.labels, np.int32, n) if c.labels else None,
+                        unit_metres=c.unit_metres, z_unit_metres=c.z_unit_metres)
         if diag is not None:
             pc.skipped = diag.skipped
         return pc
