@@ -682,6 +682,13 @@ PSIMP_API psimp_result psimp_footprints_parse(const char *text, size_t length, v
                                               psimp_footprints *out, psimp_diag *diag);
 /* Frees the footprints; accepts a zeroed object and may be called twice. */
 PSIMP_API void psimp_footprints_free(psimp_footprints *fp);
+/* Metres per unit of the cloud's x and y (unit[0]) and z (unit[1]): override_metres for both when
+ * it is > 0, else the units the file declared (cloud->unit_metres, z_unit_metres), else 1. */
+PSIMP_API void psimp_pointcloud_units(const psimp_pointcloud *cloud, double override_metres, double unit[2]);
+/* Multiply x and y by sxy, z by sz (a cloud in feet to metres: 0.3048, 0.3048); a cloud's declared
+ * units follow (a declared foot becomes a declared metre). */
+PSIMP_API void psimp_pointcloud_scale(psimp_pointcloud *cloud, double sxy, double sz);
+PSIMP_API void psimp_mesh_scale(psimp_mesh *mesh, double sxy, double sz);
 #ifndef POLYSIMP_NO_STDIO
 /* Reads a GeoJSON file whole and parses it (psimp_footprints_parse); a missing file is
  * PSIMP_ERR_IO. */
@@ -722,13 +729,6 @@ PSIMP_API psimp_result psimp_mesh_load(const char *path, void *alloc_ctx, psimp_
  * PSIMP_ERR_UNSUPPORTED. A face index out of range is PSIMP_ERR_INVALID_ARGUMENT. */
 PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh, int ascii_ply,
                                        psimp_diag *diag);
-/* Metres per unit of the cloud's x and y (unit[0]) and z (unit[1]): override_metres for both when
- * it is > 0, else the units the file declared (cloud->unit_metres, z_unit_metres), else 1. */
-PSIMP_API void psimp_pointcloud_units(const psimp_pointcloud *cloud, double override_metres, double unit[2]);
-/* Multiply x and y by sxy, z by sz (a cloud in feet to metres: 0.3048, 0.3048); a cloud's declared
- * units follow (a declared foot becomes a declared metre). */
-PSIMP_API void psimp_pointcloud_scale(psimp_pointcloud *cloud, double sxy, double sz);
-PSIMP_API void psimp_mesh_scale(psimp_mesh *mesh, double sxy, double sz);
 #endif
 
 /* =========================================================================
@@ -11426,6 +11426,42 @@ static void psimp__io_vlr_units(const unsigned char *v, const unsigned char *d, 
     else if (rec == PSIMP__IO_WKT) psimp__io_wkt_units(d, len, unit);
 }
 
+/* ---- units of a cloud, and scaling to metres and back ---- */
+PSIMP_API void psimp_pointcloud_units(const psimp_pointcloud *cloud, double override_metres, double unit[2])
+{
+    unit[0] = unit[1] = 1.0;
+    if (override_metres > 0.0 && psimp__isfinite(override_metres)) { unit[0] = unit[1] = override_metres; return; }
+    if (!cloud) return;
+    if (cloud->unit_metres > 0.0 && psimp__isfinite(cloud->unit_metres)) unit[0] = unit[1] = cloud->unit_metres;
+    if (cloud->z_unit_metres > 0.0 && psimp__isfinite(cloud->z_unit_metres)) unit[1] = cloud->z_unit_metres;
+}
+
+static void psimp__scale_xyz(double *p, size_t n, double sxy, double sz)
+{
+    size_t i;
+    for (i = 0; p && i < n; ++i) {
+        p[3 * i] *= sxy;
+        p[3 * i + 1] *= sxy;
+        p[3 * i + 2] *= sz;
+    }
+}
+
+PSIMP_API void psimp_pointcloud_scale(psimp_pointcloud *c, double sxy, double sz)
+{
+    if (!c || !(sxy > 0.0) || !(sz > 0.0)) return;
+    psimp__scale_xyz(c->xyz, c->count, sxy, sz);
+    if (c->unit_metres > 0.0) { /* the same length in the new units: a z declared as x, y keeps its own */
+        if (!(c->z_unit_metres > 0.0)) c->z_unit_metres = c->unit_metres;
+        c->unit_metres /= sxy;
+    }
+    if (c->z_unit_metres > 0.0) c->z_unit_metres /= sz;
+}
+
+PSIMP_API void psimp_mesh_scale(psimp_mesh *m, double sxy, double sz)
+{
+    if (m && sxy > 0.0 && sz > 0.0) psimp__scale_xyz(m->positions, m->vertex_count, sxy, sz);
+}
+
 /* Appends the point of record p (room made by the caller) unless its class is dropped. */
 static void psimp__io_las_put(psimp__io_pts *b, const psimp_read_options *opt, const psimp__io_las_info *li, const unsigned char *p)
 {
@@ -13799,41 +13835,6 @@ PSIMP_API psimp_result psimp_mesh_save(const char *path, const psimp_mesh *mesh,
     return r;
 }
 
-PSIMP_API void psimp_pointcloud_units(const psimp_pointcloud *cloud, double override_metres, double unit[2])
-{
-    unit[0] = unit[1] = 1.0;
-    if (override_metres > 0.0 && psimp__isfinite(override_metres)) { unit[0] = unit[1] = override_metres; return; }
-    if (!cloud) return;
-    if (cloud->unit_metres > 0.0 && psimp__isfinite(cloud->unit_metres)) unit[0] = unit[1] = cloud->unit_metres;
-    if (cloud->z_unit_metres > 0.0 && psimp__isfinite(cloud->z_unit_metres)) unit[1] = cloud->z_unit_metres;
-}
-
-PSIMP_API void psimp_pointcloud_scale(psimp_pointcloud *c, double sxy, double sz)
-{
-    size_t i;
-    if (!c || !(sxy > 0.0) || !(sz > 0.0)) return;
-    for (i = 0; c->xyz && i < c->count; ++i) {
-        c->xyz[3 * i] *= sxy;
-        c->xyz[3 * i + 1] *= sxy;
-        c->xyz[3 * i + 2] *= sz;
-    }
-    if (c->unit_metres > 0.0) { /* the same length in the new units: a z declared as x, y keeps its own */
-        if (!(c->z_unit_metres > 0.0)) c->z_unit_metres = c->unit_metres;
-        c->unit_metres /= sxy;
-    }
-    if (c->z_unit_metres > 0.0) c->z_unit_metres /= sz;
-}
-
-PSIMP_API void psimp_mesh_scale(psimp_mesh *m, double sxy, double sz)
-{
-    size_t i;
-    if (!m || !(sxy > 0.0) || !(sz > 0.0)) return;
-    for (i = 0; m->positions && i < m->vertex_count; ++i) {
-        m->positions[3 * i] *= sxy;
-        m->positions[3 * i + 1] *= sxy;
-        m->positions[3 * i + 2] *= sz;
-    }
-}
 #endif /* POLYSIMP_NO_STDIO */
 
 /* ---- JSON (strict RFC 8259) and GeoJSON footprints ----

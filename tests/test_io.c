@@ -692,41 +692,6 @@ static void test_las_versions_and_formats(void)
             }
 }
 
-/* sample_las's file with VLRs `vlrs` (n bytes, k records) put before its empty one. */
-static void las_with_vlrs(sb *out, const unsigned char *vlrs, size_t n, unsigned k)
-{
-    static const double xyz[6] = {500001.5, 5000002.25, 101.0, 500003.0, 5000004.0, 99.5};
-    static const unsigned char cls[2] = {2, 6};
-    sb b = {0, 0, 0};
-    uint32_t off, nv;
-    sample_las(&b, 2, 1, 2, xyz, cls, 0, 2, 0);
-    memcpy(&off, b.p + 96, 4); memcpy(&nv, b.p + 100, 4);
-    off += (uint32_t)n; nv += k;
-    memcpy(b.p + 96, &off, 4); memcpy(b.p + 100, &nv, 4);
-    sb_put(out, b.p, 227);
-    sb_put(out, vlrs, n);
-    sb_put(out, b.p + 227, b.n - 227);
-    sb_free(&b);
-}
-/* A VLR header: user id, record id, data length. */
-static void vlr_head(sb *b, const char *user, unsigned rec, size_t len)
-{
-    char u[16];
-    memset(u, 0, sizeof u);
-    memcpy(u, user, strlen(user));
-    sb_zero(b, 2);
-    sb_put(b, u, 16);
-    sb_u16(b, rec);
-    sb_u16(b, (unsigned)len);
-    sb_zero(b, 32);
-}
-static void geokeys(sb *b, unsigned key1, unsigned val1, unsigned key2, unsigned val2)
-{
-    vlr_head(b, "LASF_Projection", 34735, 8 + 2 * 8);
-    sb_u16(b, 1); sb_u16(b, 1); sb_u16(b, 0); sb_u16(b, 2);
-    sb_u16(b, key1); sb_u16(b, 0); sb_u16(b, 1); sb_u16(b, val1);
-    sb_u16(b, key2); sb_u16(b, 0); sb_u16(b, 1); sb_u16(b, val2);
-}
 static int read_units(const sb *f, double *u, double *z)
 {
     psimp_pointcloud c;
@@ -753,21 +718,21 @@ static void test_las_units(void)
         "UNIT[\"US survey foot\",0.304800609601219]]]";
     sb v = {0, 0, 0}, f = {0, 0, 0};
     double u, z;
-    geokeys(&v, 3076, 9003, 4099, 9001); /* US survey feet, heights in metres */
-    las_with_vlrs(&f, v.p, v.n, 1);
+    sample_geokeys(&v, 3076, 9003, 4099, 9001); /* US survey feet, heights in metres */
+    sample_las_vlrs(&f, v.p, v.n, 1);
     CHECK(read_units(&f, &u, &z) && u == 1200.0 / 3937.0 && z == 1.0);
     sb_free(&f); v.n = 0;
-    vlr_head(&v, "LASF_Projection", 2112, sizeof wkt);
+    sample_vlr_head(&v, "LASF_Projection", 2112, sizeof wkt);
     sb_put(&v, wkt, sizeof wkt);
-    las_with_vlrs(&f, v.p, v.n, 1);
+    sample_las_vlrs(&f, v.p, v.n, 1);
     CHECKM(read_units(&f, &u, &z) && u == 0.3048 && z == 0.304800609601219, "wkt: %.15g %.15g", u, z);
     sb_free(&f); v.n = 0;
-    geokeys(&v, 3076, 9099, 1024, 1); /* a unit code we do not know: undeclared, not refused */
-    las_with_vlrs(&f, v.p, v.n, 1);
+    sample_geokeys(&v, 3076, 9099, 1024, 1); /* a unit code we do not know: undeclared, not refused */
+    sample_las_vlrs(&f, v.p, v.n, 1);
     CHECK(read_units(&f, &u, &z) && u == 0.0 && z == 0.0);
     sb_free(&f); v.n = 0;
-    vlr_head(&v, "LASF_Projection", 34735, 60000); /* runs past the point data */
-    las_with_vlrs(&f, v.p, v.n, 1);
+    sample_vlr_head(&v, "LASF_Projection", 34735, 60000); /* runs past the point data */
+    sample_las_vlrs(&f, v.p, v.n, 1);
     CHECK(read_units(&f, &u, &z) && u == 0.0);
     sb_free(&f);
     sb_free(&v);

@@ -129,4 +129,40 @@ SAMPLE_UNUSED static void sample_las(sb *b, int minor, int fmt, size_t n, const 
         sb_zero(b, reclen - (b->n - r0));
     }
 }
+/* sample_las's file with VLRs `vlrs` (n bytes, k records) put before its empty one. */
+SAMPLE_UNUSED static void sample_las_vlrs(sb *out, const unsigned char *vlrs, size_t n, unsigned k)
+{
+    static const double xyz[6] = {500001.5, 5000002.25, 101.0, 500003.0, 5000004.0, 99.5};
+    static const unsigned char cls[2] = {2, 6};
+    sb b = {0, 0, 0};
+    uint32_t off, nv;
+    sample_las(&b, 2, 1, 2, xyz, cls, 0, 2, 0);
+    memcpy(&off, b.p + 96, 4); memcpy(&nv, b.p + 100, 4);
+    off += (uint32_t)n; nv += k;
+    memcpy(b.p + 96, &off, 4); memcpy(b.p + 100, &nv, 4);
+    sb_put(out, b.p, 227);
+    sb_put(out, vlrs, n);
+    sb_put(out, b.p + 227, b.n - 227);
+    sb_free(&b);
+}
+/* A VLR header (54 bytes): user id, record id, data length. */
+SAMPLE_UNUSED static void sample_vlr_head(sb *b, const char *user, unsigned rec, size_t len)
+{
+    char u[16];
+    memset(u, 0, sizeof u);
+    memcpy(u, user, strlen(user));
+    sb_zero(b, 2);
+    sb_put(b, u, 16);
+    sb_u16(b, rec);
+    sb_u16(b, (unsigned)len);
+    sb_zero(b, 32);
+}
+/* A GeoKey directory VLR (LASF_Projection 34735) with two keys whose values are inline. */
+SAMPLE_UNUSED static void sample_geokeys(sb *b, unsigned key1, unsigned val1, unsigned key2, unsigned val2)
+{
+    sample_vlr_head(b, "LASF_Projection", 34735, 8 + 2 * 8);
+    sb_u16(b, 1); sb_u16(b, 1); sb_u16(b, 0); sb_u16(b, 2);
+    sb_u16(b, key1); sb_u16(b, 0); sb_u16(b, 1); sb_u16(b, val1);
+    sb_u16(b, key2); sb_u16(b, 0); sb_u16(b, 1); sb_u16(b, val2);
+}
 #endif

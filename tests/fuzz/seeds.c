@@ -88,6 +88,18 @@ int main(int argc, char **argv)
                 sb_free(&b);
             }
     }
+    { /* a coordinate system's units: GeoTIFF keys, and WKT */
+        static const char wkt[] = "COMPD_CS[\"x\",PROJCS[\"y\",GEOGCS[\"g\",UNIT[\"degree\",0.0174532925199433]],"
+                                  "UNIT[\"foot\",0.3048]],VERT_CS[\"v\",UNIT[\"US survey foot\",0.304800609601219]]]";
+        sb v = {0, 0, 0}, b = {0, 0, 0};
+        sample_geokeys(&v, 3076, 9002, 4099, 9001);
+        sample_vlr_head(&v, "LASF_Projection", 2112, sizeof wkt);
+        sb_put(&v, wkt, sizeof wkt);
+        sample_las_vlrs(&b, v.p, v.n, 2);
+        save(dir, "las", "units.las", b.p, b.n);
+        sb_free(&b);
+        sb_free(&v);
+    }
     { /* pipeline: a flat-roofed box on flat ground as points (mode 0), a few segments (mode 1),
        * generated scenes (mode 2); see fuzz_pipeline.c for the layout */
         sb b = {0, 0, 0};
