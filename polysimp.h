@@ -7662,7 +7662,7 @@ static psimp_result psimp__simplify_propagate(const psimp_partition *p, const ps
 typedef struct psimp__simplify_cycles {
     void *ctx;
     psimp_index *cv, *cl;   /* entries: vertex (root), line (root) of the edge leaving it */
-    size_t n, cap;
+    size_t n, cap, cap_cl;  /* cap: of cv and of the entries; cap_cl: of cl (behind cv when its growth failed) */
     psimp_index *fo;        /* face offsets, nf + 1 */
     size_t nf, fo_cap;
 } psimp__simplify_cycles;
@@ -7670,23 +7670,27 @@ typedef struct psimp__simplify_cycles {
 static void psimp__simplify_cycles_free(psimp__simplify_cycles *c)
 {
     psimp__free(c->ctx, c->cv, c->cap * sizeof(psimp_index));
-    psimp__free(c->ctx, c->cl, c->cap * sizeof(psimp_index));
+    psimp__free(c->ctx, c->cl, c->cap_cl * sizeof(psimp_index));
     psimp__free(c->ctx, c->fo, c->fo_cap * sizeof(psimp_index));
     c->cv = c->cl = c->fo = NULL;
-    c->n = c->cap = c->nf = c->fo_cap = 0;
+    c->n = c->cap = c->cap_cl = c->nf = c->fo_cap = 0;
 }
 
 static psimp_result psimp__simplify_cycles_push(psimp__simplify_cycles *c, psimp_index v, psimp_index l)
 {
-    if (c->n + 1 > c->cap) {
+    if (c->n + 1 > c->cap_cl) { /* cap_cl <= cap */
         size_t nc = c->cap ? 2 * c->cap : 256;
-        psimp_index *a = PSIMP__CAST(psimp_index *, psimp__realloc(c->ctx, c->cv, c->cap * sizeof(psimp_index), nc * sizeof(psimp_index)));
-        if (!a) return PSIMP_ERR_OUT_OF_MEMORY;
-        c->cv = a;
-        a = PSIMP__CAST(psimp_index *, psimp__realloc(c->ctx, c->cl, c->cap * sizeof(psimp_index), nc * sizeof(psimp_index)));
-        if (!a) return PSIMP_ERR_OUT_OF_MEMORY; /* cv already grown: cap stays, both freed at cap */
+        psimp_index *a;
+        if (c->n + 1 > c->cap) {
+            a = PSIMP__CAST(psimp_index *, psimp__realloc(c->ctx, c->cv, c->cap * sizeof(psimp_index), nc * sizeof(psimp_index)));
+            if (!a) return PSIMP_ERR_OUT_OF_MEMORY;
+            c->cv = a;
+            c->cap = nc;
+        }
+        a = PSIMP__CAST(psimp_index *, psimp__realloc(c->ctx, c->cl, c->cap_cl * sizeof(psimp_index), c->cap * sizeof(psimp_index)));
+        if (!a) return PSIMP_ERR_OUT_OF_MEMORY; /* cv grown alone: each is freed at its own capacity */
         c->cl = a;
-        c->cap = nc;
+        c->cap_cl = c->cap;
     }
     c->cv[c->n] = v;
     c->cl[c->n++] = l;
