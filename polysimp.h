@@ -18963,24 +18963,114 @@ typedef struct psimp__gc {
     psimp_index *pe_lo, *pe_hi, *pe_h; /* scratch of a partial build: its inner edges (ends, half-edge at hi; m) */
     double *pe_cap;
     int mf_limited;            /* a solve stopped at its augmentation cap */
+    /* one block for the arrays of a run with full networks (psimp__gc_take) */
+    unsigned char *arena_raw, *arena;
+    size_t arena_raw_size, arena_size, arena_used;
 } psimp__gc;
+
+/* A fresh process first touches every page of the kept networks, one page fault each (most of
+ * the run on a VM). So a run that would allocate at least PSIMP__GC_ARENA_MIN (two huge pages:
+ * below that one block gains nothing) takes its arrays from one block, aligned to
+ * PSIMP__GC_HUGE_PAGE (x86-64's and arm64's transparent huge page) and passed to the user's
+ * POLYSIMP_ADVISE_LARGE hint when defined (>>io). */
+#define PSIMP__GC_ARENA_MIN ((size_t)4 << 20)
+#define PSIMP__GC_HUGE_PAGE ((size_t)2 << 20)
+/* Alignment of each array in the block: a cache line. */
+#define PSIMP__GC_ARENA_ALIGN ((size_t)64)
+
+/* count * elem bytes from the block when it has room, else from the allocator. */
+static void *psimp__gc_take(psimp__gc *g, size_t count, size_t elem)
+{
+    size_t bytes;
+    if (g->arena && psimp__size_mul(count, elem, &bytes) && bytes <= g->arena_size - g->arena_used) {
+        void *q = g->arena + g->arena_used;
+        bytes = (bytes + PSIMP__GC_ARENA_ALIGN - 1) & ~(PSIMP__GC_ARENA_ALIGN - 1);
+        g->arena_used = bytes <= g->arena_size - g->arena_used ? g->arena_used + bytes : g->arena_size;
+        return q;
+    }
+    return psimp__alloc_array(g->ctx, count, elem);
+}
+
+static void *psimp__gc_take_zero(psimp__gc *g, size_t count, size_t elem)
+{
+    void *q = psimp__gc_take(g, count, elem);
+    if (q && count) memset(q, 0, count * elem);
+    return q;
+}
+
+/* Returns what psimp__gc_take gave (a piece of the block stays until the run ends). */
+static void psimp__gc_give(const psimp__gc *g, void *q, size_t bytes)
+{
+    if (!q) return;
+    if (g->arena && (unsigned char *)q >= g->arena && (unsigned char *)q < g->arena + g->arena_size) return;
+    psimp__free(g->ctx, q, bytes);
+}
+
+/* Bytes of one piece of the block (psimp__gc_take's rounding), saturating. */
+static size_t psimp__gc_piece(size_t count, size_t elem)
+{
+    size_t bytes;
+    if (!psimp__size_mul(count, elem, &bytes) || bytes > (size_t)-1 - PSIMP__GC_ARENA_ALIGN) return (size_t)-1 / 2;
+    return (bytes + PSIMP__GC_ARENA_ALIGN - 1) & ~(PSIMP__GC_ARENA_ALIGN - 1);
+}
+
+/* The block for a run whose networks are full (dense unaries or a finite unary_missing): the
+ * arrays of setup, the shared topology and `nets` networks. Smaller runs, and the partial
+ * networks of sparse ones, use the allocator (no block: an allocation failure here only means
+ * none). */
+static void psimp__gc_arena_init(psimp__gc *g, size_t nets)
+{
+    size_t n = g->n, m = g->m, idx = sizeof(psimp_index), total = 0, per = 0, raw, k;
+    uintptr_t at;
+    total += 4 * psimp__gc_piece(n + 1, idx) + psimp__gc_piece(2 * m, idx) * 2; /* adj_off, first, low, ident, adj, adj_nb */
+    total += psimp__gc_piece(g->k + 1, idx) + psimp__gc_piece(g->nnz, idx) + psimp__gc_piece(g->nnz, sizeof(double));
+    total += 2 * psimp__gc_piece(n, sizeof(double)) + 5 * psimp__gc_piece(n, idx) + psimp__gc_piece(g->k, sizeof(size_t));
+    total += psimp__gc_piece(n, sizeof(*g->state)) + psimp__gc_piece(n, 1) + psimp__gc_piece(nets, sizeof(psimp__gc_net));
+    total += 3 * psimp__gc_piece(2 * m, idx); /* full_head, full_sister, full_half */
+    if (g->p->unary_dense || g->missing_allowed) {
+        per = psimp__gc_piece(n, idx) + psimp__gc_piece(n, 1) + psimp__gc_piece(n, sizeof(double)) +
+              psimp__gc_piece(2 * m, sizeof(double));
+        if (!g->p->unary_dense) per += psimp__gc_piece(n, sizeof(double));
+        if (g->reuse) per += psimp__gc_piece(n, idx);
+    }
+    for (k = 0; k < nets && total < (size_t)-1 / 4; ++k) total += per;
+    if (total < PSIMP__GC_ARENA_MIN || total >= (size_t)-1 / 4) return;
+#ifdef POLYSIMP_ADVISE_LARGE
+    total = (total + PSIMP__GC_HUGE_PAGE - 1) & ~(PSIMP__GC_HUGE_PAGE - 1);
+    raw = total + PSIMP__GC_HUGE_PAGE;
+#else
+    raw = total;
+#endif
+    g->arena_raw = PSIMP__CAST(unsigned char *, psimp__alloc(g->ctx, raw));
+    if (!g->arena_raw) return;
+    g->arena_raw_size = raw;
+    at = (uintptr_t)g->arena_raw;
+#ifdef POLYSIMP_ADVISE_LARGE
+    at = (at + PSIMP__GC_HUGE_PAGE - 1) & ~(uintptr_t)(PSIMP__GC_HUGE_PAGE - 1);
+#endif
+    g->arena = g->arena_raw + (at - (uintptr_t)g->arena_raw);
+    g->arena_size = total;
+    g->arena_used = 0;
+#ifdef POLYSIMP_ADVISE_LARGE
+    POLYSIMP_ADVISE_LARGE((void *)g->arena, total);
+#endif
+}
 
 static void psimp__gc_net_free(const psimp__gc *g, psimp__gc_net *net)
 {
-    void *c = g->ctx;
     size_t cn = net->cap_nodes, ca = net->cap_arcs, on = net->own_nodes, oa = net->own_arcs;
-    psimp__free(c, net->parent, cn * sizeof(psimp_index));
-    psimp__free(c, net->sink, cn);
-    psimp__free(c, net->tr, cn * sizeof(double));
-    psimp__free(c, net->ac, net->cap_ac * sizeof(double));
-    psimp__free(c, net->rcap, ca * sizeof(double));
-    psimp__free(c, net->labs, g->n * sizeof(psimp_index));
-    psimp__free(c, net->o_first, (on + 1) * sizeof(psimp_index));
-    psimp__free(c, net->o_var, on * sizeof(psimp_index));
-    psimp__free(c, net->o_head, oa * sizeof(psimp_index));
-    psimp__free(c, net->o_sister, oa * sizeof(psimp_index));
-    psimp__free(c, net->o_half, oa * sizeof(psimp_index));
-    psimp__free(c, net->o_gmap, g->n * sizeof(psimp_index));
+    psimp__gc_give(g, net->parent, cn * sizeof(psimp_index));
+    psimp__gc_give(g, net->sink, cn);
+    psimp__gc_give(g, net->tr, cn * sizeof(double));
+    psimp__gc_give(g, net->ac, net->cap_ac * sizeof(double));
+    psimp__gc_give(g, net->rcap, ca * sizeof(double));
+    psimp__gc_give(g, net->labs, g->n * sizeof(psimp_index));
+    psimp__gc_give(g, net->o_first, (on + 1) * sizeof(psimp_index));
+    psimp__gc_give(g, net->o_var, on * sizeof(psimp_index));
+    psimp__gc_give(g, net->o_head, oa * sizeof(psimp_index));
+    psimp__gc_give(g, net->o_sister, oa * sizeof(psimp_index));
+    psimp__gc_give(g, net->o_half, oa * sizeof(psimp_index));
+    psimp__gc_give(g, net->o_gmap, g->n * sizeof(psimp_index));
 }
 
 static void psimp__gc_free(psimp__gc *g)
@@ -18988,33 +19078,34 @@ static void psimp__gc_free(psimp__gc *g)
     void *c = g->ctx;
     size_t i;
     for (i = 0; i < g->net_count; ++i) psimp__gc_net_free(g, &g->nets[i]);
-    psimp__free(c, g->nets, g->net_count * sizeof(psimp__gc_net));
-    psimp__free(c, g->adj_off, (g->n + 1) * sizeof(psimp_index));
-    psimp__free(c, g->adj, 2 * g->m * sizeof(psimp_index));
-    psimp__free(c, g->adj_nb, 2 * g->m * sizeof(psimp_index));
-    psimp__free(c, g->lab_off, (g->k + 1) * sizeof(psimp_index));
-    psimp__free(c, g->lab_node, g->nnz * sizeof(psimp_index));
-    psimp__free(c, g->lab_cost, g->nnz * sizeof(double));
-    psimp__free(c, g->cur, g->n * sizeof(double));
-    psimp__free(c, g->scratch_cost, g->n * sizeof(double));
-    psimp__free(c, g->list, g->n * sizeof(psimp_index));
-    psimp__free(c, g->init, g->n * sizeof(psimp_index));
-    psimp__free(c, g->start, g->n * sizeof(psimp_index));
-    psimp__free(c, g->last_try, g->k * sizeof(size_t));
-    psimp__free(c, g->orphans, g->n * sizeof(psimp_index));
-    psimp__free(c, g->state, g->n * sizeof(*g->state));
-    psimp__free(c, g->mk.list, g->n * sizeof(psimp_index));
-    psimp__free(c, g->mk.flag, g->n);
-    psimp__free(c, g->ident, g->n * sizeof(psimp_index));
-    psimp__free(c, g->full_first, (g->n + 1) * sizeof(psimp_index));
-    psimp__free(c, g->full_head, g->full_arcs * sizeof(psimp_index));
-    psimp__free(c, g->full_sister, g->full_arcs * sizeof(psimp_index));
-    psimp__free(c, g->full_low, g->n * sizeof(psimp_index));
-    psimp__free(c, g->full_half, g->full_arcs * sizeof(psimp_index));
-    psimp__free(c, g->pe_lo, g->m * sizeof(psimp_index));
-    psimp__free(c, g->pe_hi, g->m * sizeof(psimp_index));
-    psimp__free(c, g->pe_h, g->m * sizeof(psimp_index));
-    psimp__free(c, g->pe_cap, g->m * sizeof(double));
+    psimp__gc_give(g, g->nets, g->net_count * sizeof(psimp__gc_net));
+    psimp__gc_give(g, g->adj_off, (g->n + 1) * sizeof(psimp_index));
+    psimp__gc_give(g, g->adj, 2 * g->m * sizeof(psimp_index));
+    psimp__gc_give(g, g->adj_nb, 2 * g->m * sizeof(psimp_index));
+    psimp__gc_give(g, g->lab_off, (g->k + 1) * sizeof(psimp_index));
+    psimp__gc_give(g, g->lab_node, g->nnz * sizeof(psimp_index));
+    psimp__gc_give(g, g->lab_cost, g->nnz * sizeof(double));
+    psimp__gc_give(g, g->cur, g->n * sizeof(double));
+    psimp__gc_give(g, g->scratch_cost, g->n * sizeof(double));
+    psimp__gc_give(g, g->list, g->n * sizeof(psimp_index));
+    psimp__gc_give(g, g->init, g->n * sizeof(psimp_index));
+    psimp__gc_give(g, g->start, g->n * sizeof(psimp_index));
+    psimp__gc_give(g, g->last_try, g->k * sizeof(size_t));
+    psimp__gc_give(g, g->orphans, g->n * sizeof(psimp_index));
+    psimp__gc_give(g, g->state, g->n * sizeof(*g->state));
+    psimp__gc_give(g, g->mk.list, g->n * sizeof(psimp_index));
+    psimp__gc_give(g, g->mk.flag, g->n);
+    psimp__gc_give(g, g->ident, g->n * sizeof(psimp_index));
+    psimp__gc_give(g, g->full_first, (g->n + 1) * sizeof(psimp_index));
+    psimp__gc_give(g, g->full_head, g->full_arcs * sizeof(psimp_index));
+    psimp__gc_give(g, g->full_sister, g->full_arcs * sizeof(psimp_index));
+    psimp__gc_give(g, g->full_low, g->n * sizeof(psimp_index));
+    psimp__gc_give(g, g->full_half, g->full_arcs * sizeof(psimp_index));
+    psimp__gc_give(g, g->pe_lo, g->m * sizeof(psimp_index));
+    psimp__gc_give(g, g->pe_hi, g->m * sizeof(psimp_index));
+    psimp__gc_give(g, g->pe_h, g->m * sizeof(psimp_index));
+    psimp__gc_give(g, g->pe_cap, g->m * sizeof(double));
+    psimp__free(c, g->arena_raw, g->arena_raw_size); /* last: psimp__gc_give looks at it */
 }
 
 /* Incident edges of every node, counting sort by node (stable: by edge index). */
@@ -19190,34 +19281,33 @@ static inline void psimp__gc_potts_terms(double w, psimp_index llo, psimp_index 
  * kept network takes its own size, the one network of rebuilds the largest once. */
 static psimp_result psimp__gc_net_reserve(psimp__gc *g, psimp__gc_net *net, size_t nv, size_t na, int with_ac)
 {
-    void *c = g->ctx;
     if (nv > net->cap_nodes) {
         size_t cap = g->reuse ? nv : g->n, old = net->cap_nodes;
-        psimp__free(c, net->parent, old * sizeof(psimp_index));
-        psimp__free(c, net->sink, old);
-        psimp__free(c, net->tr, old * sizeof(double));
-        net->parent = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
-        net->sink = PSIMP__CAST(unsigned char *, psimp__alloc_array(c, cap, 1));
-        net->tr = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
+        psimp__gc_give(g, net->parent, old * sizeof(psimp_index));
+        psimp__gc_give(g, net->sink, old);
+        psimp__gc_give(g, net->tr, old * sizeof(double));
+        net->parent = PSIMP__CAST(psimp_index *, psimp__gc_take(g, cap, sizeof(psimp_index)));
+        net->sink = PSIMP__CAST(unsigned char *, psimp__gc_take(g, cap, 1));
+        net->tr = PSIMP__CAST(double *, psimp__gc_take(g, cap, sizeof(double)));
         net->cap_nodes = cap;
         if (!net->parent || !net->sink || !net->tr) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     if (with_ac && nv > net->cap_ac) {
         size_t cap = g->reuse ? nv : g->n;
-        psimp__free(c, net->ac, net->cap_ac * sizeof(double));
-        net->ac = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
+        psimp__gc_give(g, net->ac, net->cap_ac * sizeof(double));
+        net->ac = PSIMP__CAST(double *, psimp__gc_take(g, cap, sizeof(double)));
         net->cap_ac = cap;
         if (!net->ac) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     if (na > net->cap_arcs) {
         size_t cap = g->reuse ? na : 2 * g->m;
-        psimp__free(c, net->rcap, net->cap_arcs * sizeof(double));
-        net->rcap = PSIMP__CAST(double *, psimp__alloc_array(c, cap, sizeof(double)));
+        psimp__gc_give(g, net->rcap, net->cap_arcs * sizeof(double));
+        net->rcap = PSIMP__CAST(double *, psimp__gc_take(g, cap, sizeof(double)));
         net->cap_arcs = cap;
         if (!net->rcap) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     if (g->reuse && !net->labs) {
-        net->labs = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
+        net->labs = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
         if (!net->labs) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     return PSIMP_OK;
@@ -19226,30 +19316,29 @@ static psimp_result psimp__gc_net_reserve(psimp__gc *g, psimp__gc_net *net, size
 /* Own topology arrays of a partial network for nv nodes and na arcs. */
 static psimp_result psimp__gc_net_reserve_own(psimp__gc *g, psimp__gc_net *net, size_t nv, size_t na)
 {
-    void *c = g->ctx;
     size_t i;
     if (!net->o_gmap) {
-        net->o_gmap = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
+        net->o_gmap = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
         if (!net->o_gmap) return PSIMP_ERR_OUT_OF_MEMORY;
         for (i = 0; i < g->n; ++i) net->o_gmap[i] = PSIMP_NONE;
     }
     if (nv > net->own_nodes || !net->o_first) {
         size_t cap = g->reuse ? nv : g->n, old = net->own_nodes;
-        psimp__free(c, net->o_first, (old + 1) * sizeof(psimp_index));
-        psimp__free(c, net->o_var, old * sizeof(psimp_index));
-        net->o_first = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap + 1, sizeof(psimp_index)));
-        net->o_var = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
+        psimp__gc_give(g, net->o_first, (old + 1) * sizeof(psimp_index));
+        psimp__gc_give(g, net->o_var, old * sizeof(psimp_index));
+        net->o_first = PSIMP__CAST(psimp_index *, psimp__gc_take(g, cap + 1, sizeof(psimp_index)));
+        net->o_var = PSIMP__CAST(psimp_index *, psimp__gc_take(g, cap, sizeof(psimp_index)));
         net->own_nodes = cap;
         if (!net->o_first || (cap && !net->o_var)) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     if (na > net->own_arcs) {
         size_t cap = g->reuse ? na : 2 * g->m, old = net->own_arcs;
-        psimp__free(c, net->o_head, old * sizeof(psimp_index));
-        psimp__free(c, net->o_sister, old * sizeof(psimp_index));
-        psimp__free(c, net->o_half, old * sizeof(psimp_index));
-        net->o_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
-        net->o_sister = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index)));
-        net->o_half = g->reuse ? PSIMP__CAST(psimp_index *, psimp__alloc_array(c, cap, sizeof(psimp_index))) : NULL;
+        psimp__gc_give(g, net->o_head, old * sizeof(psimp_index));
+        psimp__gc_give(g, net->o_sister, old * sizeof(psimp_index));
+        psimp__gc_give(g, net->o_half, old * sizeof(psimp_index));
+        net->o_head = PSIMP__CAST(psimp_index *, psimp__gc_take(g, cap, sizeof(psimp_index)));
+        net->o_sister = PSIMP__CAST(psimp_index *, psimp__gc_take(g, cap, sizeof(psimp_index)));
+        net->o_half = g->reuse ? PSIMP__CAST(psimp_index *, psimp__gc_take(g, cap, sizeof(psimp_index))) : NULL;
         net->own_arcs = cap;
         if (!net->o_head || !net->o_sister || (g->reuse && !net->o_half)) return PSIMP_ERR_OUT_OF_MEMORY;
     }
@@ -19293,17 +19382,16 @@ static psimp_result psimp__gc_full_topology(psimp__gc *g)
 {
     const psimp_index *en = g->p->edge_nodes;
     psimp_index *cursor = g->list, acc = 0;
-    void *c = g->ctx;
     size_t i, t, ne = 0;
     if (g->full_ready) return PSIMP_OK;
     for (i = 0; i < g->m; ++i) ne += en[2 * i] != en[2 * i + 1];
     g->full_arcs = 2 * ne;
-    g->ident = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
-    g->full_first = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n + 1, sizeof(psimp_index)));
-    g->full_head = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
-    g->full_sister = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
-    g->full_low = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->n, sizeof(psimp_index)));
-    g->full_half = PSIMP__CAST(psimp_index *, psimp__alloc_array(c, g->full_arcs, sizeof(psimp_index)));
+    g->ident = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
+    g->full_first = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n + 1, sizeof(psimp_index)));
+    g->full_head = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->full_arcs, sizeof(psimp_index)));
+    g->full_sister = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->full_arcs, sizeof(psimp_index)));
+    g->full_low = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
+    g->full_half = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->full_arcs, sizeof(psimp_index)));
     if (!g->ident || !g->full_first || !g->full_low || (ne && (!g->full_head || !g->full_sister || !g->full_half)))
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < g->n; ++i) { /* degrees: every edge once, from its higher end */
@@ -19413,10 +19501,10 @@ static psimp_result psimp__gc_build_partial(psimp__gc *g, psimp__gc_net *net, ps
     if ((r = psimp__gc_net_reserve_own(g, net, nv, 0)) != PSIMP_OK) return r;
     if ((r = psimp__gc_net_reserve(g, net, nv, 0, 1)) != PSIMP_OK) return r;
     if (!g->pe_lo && g->m) { /* the inner edges of a build (m each) */
-        g->pe_lo = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
-        g->pe_hi = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
-        g->pe_h = PSIMP__CAST(psimp_index *, psimp__alloc_array(g->ctx, g->m, sizeof(psimp_index)));
-        g->pe_cap = PSIMP__CAST(double *, psimp__alloc_array(g->ctx, g->m, sizeof(double)));
+        g->pe_lo = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->m, sizeof(psimp_index)));
+        g->pe_hi = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->m, sizeof(psimp_index)));
+        g->pe_h = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->m, sizeof(psimp_index)));
+        g->pe_cap = PSIMP__CAST(double *, psimp__gc_take(g, g->m, sizeof(double)));
         if (!g->pe_lo || !g->pe_hi || !g->pe_h || !g->pe_cap) return PSIMP_ERR_OUT_OF_MEMORY;
     }
     net->gmap = net->o_gmap;
@@ -19683,23 +19771,24 @@ static psimp_result psimp__gc_setup(psimp__gc *g, const psimp_graphcut_problem *
     per_label = 68.0 * (double)g->n + 36.0 * (double)g->m;
     g->reuse = o->reuse_networks > 0 || (o->reuse_networks == 0 && per_label * (double)g->k <= 268435456.0);
     nets = g->reuse ? g->k : 1;
-    g->adj_off = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n + 1, sizeof(psimp_index)));
-    g->adj = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, 2 * g->m, sizeof(psimp_index)));
-    g->adj_nb = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, 2 * g->m, sizeof(psimp_index)));
-    g->lab_off = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->k + 1, sizeof(psimp_index)));
-    g->lab_node = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->nnz, sizeof(psimp_index)));
-    g->lab_cost = PSIMP__CAST(double *, psimp__alloc_array(ctx, g->nnz, sizeof(double)));
-    g->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, g->n, sizeof(double)));
-    g->scratch_cost = PSIMP__CAST(double *, psimp__alloc_array(ctx, g->n, sizeof(double)));
-    g->list = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
-    g->init = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
-    g->start = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
-    g->last_try = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, g->k, sizeof(size_t)));
-    g->orphans = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
-    g->state = PSIMP__CAST(struct psimp__maxflow_node *, psimp__alloc_array(ctx, g->n, sizeof(*g->state)));
-    g->mk.list = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, g->n, sizeof(psimp_index)));
-    g->mk.flag = PSIMP__CAST(unsigned char *, psimp__calloc_array(ctx, g->n, 1));
-    g->nets = PSIMP__CAST(psimp__gc_net *, psimp__calloc_array(ctx, nets, sizeof(psimp__gc_net)));
+    psimp__gc_arena_init(g, nets);
+    g->adj_off = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n + 1, sizeof(psimp_index)));
+    g->adj = PSIMP__CAST(psimp_index *, psimp__gc_take(g, 2 * g->m, sizeof(psimp_index)));
+    g->adj_nb = PSIMP__CAST(psimp_index *, psimp__gc_take(g, 2 * g->m, sizeof(psimp_index)));
+    g->lab_off = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->k + 1, sizeof(psimp_index)));
+    g->lab_node = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->nnz, sizeof(psimp_index)));
+    g->lab_cost = PSIMP__CAST(double *, psimp__gc_take(g, g->nnz, sizeof(double)));
+    g->cur = PSIMP__CAST(double *, psimp__gc_take(g, g->n, sizeof(double)));
+    g->scratch_cost = PSIMP__CAST(double *, psimp__gc_take(g, g->n, sizeof(double)));
+    g->list = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
+    g->init = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
+    g->start = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
+    g->last_try = PSIMP__CAST(size_t *, psimp__gc_take(g, g->k, sizeof(size_t)));
+    g->orphans = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
+    g->state = PSIMP__CAST(struct psimp__maxflow_node *, psimp__gc_take(g, g->n, sizeof(*g->state)));
+    g->mk.list = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
+    g->mk.flag = PSIMP__CAST(unsigned char *, psimp__gc_take_zero(g, g->n, 1));
+    g->nets = PSIMP__CAST(psimp__gc_net *, psimp__gc_take_zero(g, nets, sizeof(psimp__gc_net)));
     if (g->nets) g->net_count = nets;
     if (!g->adj_off || (g->m && (!g->adj || !g->adj_nb)) || !g->lab_off || (g->nnz && (!g->lab_node || !g->lab_cost)) ||
         !g->cur || !g->scratch_cost || !g->list || !g->init || !g->start || !g->last_try || !g->orphans || !g->state ||

@@ -9,7 +9,9 @@
  * networks are partial and kept between moves).
  * Target (issue 5): < 38 ms for 10,000 nodes / 30,000 edges / 8 labels (gco-v3: ~190 ms).
  *   cc -std=c99 -O2 -Ibuild/h_gc bench/bench_graphcut.c -o build/h_gc/bench_graphcut -lm
- *   ./build/h_gc/bench_graphcut [runs] [NAME]   (NAME: only the cases whose name contains it)   */
+ *   ./build/h_gc/bench_graphcut [runs] [NAME]   (NAME: only the cases whose name contains it)
+ *   ./build/h_gc/bench_graphcut --dump FILE     (writes the issue-17 grid in the text format of
+ *                                                `polysimp graphcut`, to time it in a fresh process) */
 #define _POSIX_C_SOURCE 200809L
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
@@ -106,6 +108,25 @@ static void make_sparse(bench_problem *b, size_t side, size_t edges, size_t labe
     b->p.pairwise_user = b;
 }
 
+/* Writes the problem in the text format of `polysimp graphcut` (%.17g: the doubles read back exactly). */
+static int dump_problem(const bench_problem *b, const char *path)
+{
+    FILE *f = fopen(path, "w");
+    size_t i, l, n = b->p.node_count, k = b->p.label_count;
+    int ok;
+    if (!f) { fprintf(stderr, "bench_graphcut: cannot write %s\n", path); return 0; }
+    fprintf(f, "# bench_graphcut --dump: 200 x 200 4-connected grid, 8 labels, Potts (issue 17), rng 20261223\n");
+    fprintf(f, "nodes %zu labels %zu edges %zu\n", n, k, b->p.edge_count);
+    for (i = 0; i < n; ++i)
+        for (l = 0; l < k; ++l) fprintf(f, "%.17g%c", b->unary[i * k + l], l + 1 < k ? ' ' : '\n');
+    for (i = 0; i < b->p.edge_count; ++i)
+        fprintf(f, "%u %u %.17g\n", (unsigned)b->en[2 * i], (unsigned)b->en[2 * i + 1], b->w[i]);
+    ok = !ferror(f);
+    ok = (fclose(f) == 0) && ok;
+    if (!ok) fprintf(stderr, "bench_graphcut: error writing %s\n", path);
+    return ok;
+}
+
 static void free_problem(bench_problem *b)
 {
     free(b->unary); free(b->w); free(b->h); free(b->costs); free(b->en); free(b->off); free(b->labs);
@@ -191,6 +212,14 @@ int main(int argc, char **argv)
 {
     int runs = argc > 1 ? atoi(argv[1]) : 7;
     bench_problem b;
+    if (argc == 3 && !strcmp(argv[1], "--dump")) { /* the same instance as the last case below */
+        int ok;
+        rng = 20261223ULL;
+        make_grid(&b, 200, 2 * 200 * 199, 8);
+        ok = dump_problem(&b, argv[2]);
+        free_problem(&b);
+        return ok ? 0 : 1;
+    }
     if (runs < 1) runs = 1;
     only = argc > 2 ? argv[2] : NULL;
 #ifdef __GLIBC__
