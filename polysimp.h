@@ -18957,7 +18957,8 @@ typedef struct psimp__gc {
     psimp_index *ident;        /* i -> i (n): gmap and var of a full network */
     psimp_index *full_first, *full_head, *full_sister;
     psimp_index *full_low;     /* node i's arcs to lower nodes are [full_first[i], full_low[i]) */
-    psimp_index *full_half;    /* the half-edge of each arc, at its tail */
+    psimp_index *full_half;    /* the half-edge of each arc, at its tail (not Potts) */
+    double *full_w;            /* Potts: the weight of each arc's edge, read in order */
     size_t full_arcs;
     int full_ready;
     psimp_index *pe_lo, *pe_hi, *pe_h; /* scratch of a partial build: its inner edges (ends, half-edge at hi; m) */
@@ -19026,7 +19027,8 @@ static void psimp__gc_arena_init(psimp__gc *g, size_t nets)
     total += psimp__gc_piece(g->k + 1, idx) + psimp__gc_piece(g->nnz, idx) + psimp__gc_piece(g->nnz, sizeof(double));
     total += 2 * psimp__gc_piece(n, sizeof(double)) + 5 * psimp__gc_piece(n, idx) + psimp__gc_piece(g->k, sizeof(size_t));
     total += psimp__gc_piece(n, sizeof(*g->state)) + psimp__gc_piece(n, 1) + psimp__gc_piece(nets, sizeof(psimp__gc_net));
-    total += 3 * psimp__gc_piece(2 * m, idx); /* full_head, full_sister, full_half */
+    total += 2 * psimp__gc_piece(2 * m, idx); /* full_head, full_sister */
+    total += g->potts ? psimp__gc_piece(2 * m, sizeof(double)) : psimp__gc_piece(2 * m, idx); /* full_w or full_half */
     if (g->p->unary_dense || g->missing_allowed) {
         per = psimp__gc_piece(n, idx) + psimp__gc_piece(n, 1) + psimp__gc_piece(n, sizeof(double)) +
               psimp__gc_piece(2 * m, sizeof(double));
@@ -19101,6 +19103,7 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__gc_give(g, g->full_sister, g->full_arcs * sizeof(psimp_index));
     psimp__gc_give(g, g->full_low, g->n * sizeof(psimp_index));
     psimp__gc_give(g, g->full_half, g->full_arcs * sizeof(psimp_index));
+    psimp__gc_give(g, g->full_w, g->full_arcs * sizeof(double));
     psimp__gc_give(g, g->pe_lo, g->m * sizeof(psimp_index));
     psimp__gc_give(g, g->pe_hi, g->m * sizeof(psimp_index));
     psimp__gc_give(g, g->pe_h, g->m * sizeof(psimp_index));
@@ -19391,8 +19394,10 @@ static psimp_result psimp__gc_full_topology(psimp__gc *g)
     g->full_head = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->full_arcs, sizeof(psimp_index)));
     g->full_sister = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->full_arcs, sizeof(psimp_index)));
     g->full_low = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
-    g->full_half = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->full_arcs, sizeof(psimp_index)));
-    if (!g->ident || !g->full_first || !g->full_low || (ne && (!g->full_head || !g->full_sister || !g->full_half)))
+    if (g->potts) g->full_w = PSIMP__CAST(double *, psimp__gc_take(g, g->full_arcs, sizeof(double)));
+    else g->full_half = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->full_arcs, sizeof(psimp_index)));
+    if (!g->ident || !g->full_first || !g->full_low || (ne && (!g->full_head || !g->full_sister)) ||
+        (ne && (g->potts ? !g->full_w : !g->full_half)))
         return PSIMP_ERR_OUT_OF_MEMORY;
     for (i = 0; i < g->n; ++i) { /* degrees: every edge once, from its higher end */
         g->ident[i] = (psimp_index)i;
@@ -19417,10 +19422,14 @@ static psimp_result psimp__gc_full_topology(psimp__gc *g)
             b = cursor[i]++;
             g->full_head[a] = (psimp_index)i;
             g->full_sister[a] = b;
-            g->full_half[a] = h ^ 1;
             g->full_head[b] = j;
             g->full_sister[b] = a;
-            g->full_half[b] = h;
+            if (g->potts) {
+                g->full_w[a] = g->full_w[b] = g->p->edge_weights ? g->p->edge_weights[h >> 1] : 1.0;
+            } else {
+                g->full_half[a] = h ^ 1;
+                g->full_half[b] = h;
+            }
         }
         g->full_low[i] = cursor[i];
     }
@@ -19465,6 +19474,28 @@ static psimp_result psimp__gc_build_full(psimp__gc *g, psimp__gc_net *net, psimp
     } else {
         psimp__gc_net_nodes(g, net, alpha, labels, 0, 2);
         for (i = 0; i < g->n; ++i) tr[i] = PSIMP__GC_UNARY_TR(g, net, alpha, labels, i, i);
+    }
+    if (g->potts) { /* psimp__gc_potts_terms inline, tr[i] in a register: the same sums in the same order */
+        const psimp_index *first = g->full_first, *low = g->full_low, *head = g->full_head, *sister = g->full_sister;
+        const double *fw = g->full_w;
+        double *rcap = net->rcap;
+        for (i = 0; i < g->n; ++i) {
+            psimp_index b, end = low[i], li = labels[i];
+            double tri = tr[i], ci = li != alpha ? 1.0 : 0.0;
+            for (b = first[i]; b < end; ++b) {
+                psimp_index lj = labels[head[b]];
+                double we = fw[b], a = we * (double)(lj != li), bj = we * (double)(lj != alpha), c = we * ci, k = bj + c - a;
+                if (k < 0.0) { a = bj + c; k = 0.0; }
+                if (!(k <= DBL_MAX)) return PSIMP_ERR_NONFINITE;
+                tr[head[b]] += c - a;
+                tri += -c;
+                rcap[sister[b]] = k;
+                rcap[b] = 0.0;
+            }
+            tr[i] = tri;
+        }
+        psimp__gc_net_solve(g, net, labels);
+        return PSIMP_OK;
     }
     for (i = 0; i < g->n; ++i) { /* every edge once, from its higher end: the arcs b = i -> j < i */
         psimp_index b, end = g->full_low[i];
@@ -19587,8 +19618,8 @@ static psimp_result psimp__gc_update_full_potts(psimp__gc *g, psimp__gc_net *net
                                                 size_t *out_count)
 {
     const psimp_index *labs = net->labs, *first = g->full_first, *low = g->full_low, *head = g->full_head;
-    const psimp_index *sister = g->full_sister, *half = g->full_half;
-    const double *w = g->p->edge_weights;
+    const psimp_index *sister = g->full_sister;
+    const double *fw = g->full_w;
     size_t i, count = 0;
     psimp_result r = PSIMP_OK;
     for (i = 0; i < g->n; ++i) {
@@ -19602,7 +19633,7 @@ static psimp_result psimp__gc_update_full_potts(psimp__gc *g, psimp__gc_net *net
         for (a = first[i]; a < low[i]; ++a) { /* edges to lower nodes, unless done from there */
             psimp_index j = head[a], lj = labels[j], oj = labs[j];
             if (lj != oj) continue;
-            we = w ? w[half[a] >> 1] : 1.0;
+            we = fw[a];
             psimp__gc_potts_terms(we, lj, li, alpha, &clo, &chi, &cap);
             psimp__gc_potts_terms(we, oj, labs[i], alpha, &olo, &ohi, &ocap); /* as last set */
             if (!(cap <= DBL_MAX)) { r = PSIMP_ERR_NONFINITE; continue; }
@@ -19612,7 +19643,7 @@ static psimp_result psimp__gc_update_full_potts(psimp__gc *g, psimp__gc_net *net
         }
         for (a = low[i]; a < first[i + 1]; ++a) { /* edges to higher nodes */
             psimp_index j = head[a];
-            we = w ? w[half[a] >> 1] : 1.0;
+            we = fw[a];
             psimp__gc_potts_terms(we, li, labels[j], alpha, &clo, &chi, &cap);
             psimp__gc_potts_terms(we, labs[i], labs[j], alpha, &olo, &ohi, &ocap);
             if (!(cap <= DBL_MAX)) { r = PSIMP_ERR_NONFINITE; continue; }
