@@ -1,6 +1,17 @@
 /* tests/test_graphcut.c - max-flow against brute force and Edmonds-Karp, expansion moves against
  * brute force, alpha-expansion bounds, sparse labels, the text parser, failures. */
 #include "test.h"
+#include <stdint.h>
+/* The huge-page hint, recorded: test_arena checks where the expansion's block goes, and fills
+ * the hinted range with garbage (the block is uninitialised memory; nothing may rely on zeros). */
+static long hint_calls, hint_misaligned;
+static void hint_large(void *p, size_t bytes)
+{
+    hint_calls++;
+    if ((uintptr_t)p % ((size_t)2 << 20) != 0 || bytes % ((size_t)2 << 20) != 0) hint_misaligned++;
+    memset(p, 0xA5, bytes);
+}
+#define POLYSIMP_ADVISE_LARGE(ptr, bytes) hint_large((ptr), (bytes))
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
 
@@ -851,6 +862,78 @@ static void test_bad_inputs(void)
     }
 }
 
+/* A grid large enough (about 7 MB of kept networks) for the expansion's one block: the same
+ * labels, bit for bit, as without it (its allocation, the first one, failed: every array then
+ * comes from the allocator), for Potts, a metric pairwise term and sparse unaries with a
+ * finite unary_missing (full networks with their own unaries); the block is hinted once,
+ * aligned to 2 MiB. */
+static double arena_pair(void *user, psimp_index e, psimp_index a, psimp_index b)
+{
+    const double *w = (const double *)user;
+    return w[e] * fabs((double)a - (double)b);
+}
+
+static void test_arena(void)
+{
+    const size_t side = 120, n = side * side, k = 8;
+    double *unary = (double *)malloc(n * k * sizeof(double)), *w = (double *)malloc(2 * n * sizeof(double));
+    double *cost = (double *)malloc(n * 2 * sizeof(double));
+    psimp_index *en = (psimp_index *)malloc(4 * n * sizeof(psimp_index)), *off = (psimp_index *)malloc((n + 1) * sizeof(psimp_index));
+    psimp_index *sl = (psimp_index *)malloc(n * 2 * sizeof(psimp_index));
+    psimp_index *la = (psimp_index *)malloc(n * sizeof(psimp_index)), *lb = (psimp_index *)malloc(n * sizeof(psimp_index));
+    size_t i, m = 0;
+    int kind;
+    test_seed(41);
+    for (i = 0; i < n * k; ++i) unary[i] = test_range(0.0, 10.0);
+    for (i = 0; i < n; ++i) {
+        if (i % side + 1 < side) { en[2 * m] = (psimp_index)i; en[2 * m + 1] = (psimp_index)(i + 1); w[m++] = test_range(0.0, 3.0); }
+        if (i + side < n) { en[2 * m] = (psimp_index)i; en[2 * m + 1] = (psimp_index)(i + side); w[m++] = test_range(0.0, 3.0); }
+        off[i] = (psimp_index)(2 * i);
+        sl[2 * i] = (psimp_index)(i % k);
+        sl[2 * i + 1] = (psimp_index)((i / side) % k == i % k ? (i + 1) % k : (i / side) % k);
+        cost[2 * i] = test_range(0.0, 4.0);
+        cost[2 * i + 1] = test_range(0.0, 4.0);
+    }
+    off[n] = (psimp_index)(2 * n);
+    for (kind = 0; kind < 3; ++kind) {
+        psimp_graphcut_problem p;
+        psimp_graphcut_stats sa, sb;
+        double eba, eaa, ebb, eab;
+        psimp_result ra, rb;
+        memset(&p, 0, sizeof(p));
+        p.node_count = n;
+        p.label_count = k;
+        p.edge_count = m;
+        p.edge_nodes = en;
+        p.edge_weights = w;
+        if (kind == 2) {
+            p.unary_offsets = off;
+            p.unary_labels = sl;
+            p.unary_costs = cost;
+            p.unary_missing = 5.0;
+        } else {
+            p.unary_dense = unary;
+            p.unary_missing = HUGE_VAL;
+        }
+        if (kind == 1) { p.pairwise = arena_pair; p.pairwise_user = w; }
+        for (i = 0; i < n; ++i) la[i] = lb[i] = PSIMP_NONE;
+        hint_calls = hint_misaligned = 0;
+        ra = psimp_graphcut_expand_stats(&p, NULL, la, &eba, &eaa, &sa);
+        CHECKM(hint_calls == 1 && hint_misaligned == 0, "kind %d: %ld hints, %ld misaligned", kind, hint_calls, hint_misaligned);
+        test_alloc_reset(0); /* the block's allocation fails: no block */
+        rb = psimp_graphcut_expand_stats(&p, NULL, lb, &ebb, &eab, &sb);
+        CHECK(test_fail_happened);
+        test_alloc_reset(-1);
+        CHECK(hint_calls == 1);
+        CHECK(ra == PSIMP_OK && rb == PSIMP_OK);
+        CHECKM(memcmp(la, lb, n * sizeof(psimp_index)) == 0, "kind %d: labels differ with and without the block", kind);
+        CHECK(memcmp(&eaa, &eab, sizeof(double)) == 0 && memcmp(&eba, &ebb, sizeof(double)) == 0);
+        CHECK(sa.moves_tried == sb.moves_tried && sa.moves_accepted == sb.moves_accepted && sa.moves_accepted > 0);
+        CHECK(eaa < eba);
+    }
+    free(unary); free(w); free(cost); free(en); free(off); free(sl); free(la); free(lb);
+}
+
 static void test_fault_injection(void)
 {
     sparse_prob s;
@@ -1030,6 +1113,7 @@ int main(void)
     RUN(test_cancel_and_cycles);
     RUN(test_bad_inputs);
     RUN(test_fault_injection);
+    RUN(test_arena);
     RUN(test_parse_text);
     RUN(test_parse_garbage);
     return TEST_END();
