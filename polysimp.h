@@ -19027,9 +19027,9 @@ static void psimp__gc_arena_init(psimp__gc *g, size_t nets)
     total += psimp__gc_piece(g->k + 1, idx) + psimp__gc_piece(g->nnz, idx) + psimp__gc_piece(g->nnz, sizeof(double));
     total += 2 * psimp__gc_piece(n, sizeof(double)) + 5 * psimp__gc_piece(n, idx) + psimp__gc_piece(g->k, sizeof(size_t));
     total += psimp__gc_piece(n, sizeof(*g->state)) + psimp__gc_piece(n, 1) + psimp__gc_piece(nets, sizeof(psimp__gc_net));
-    total += 2 * psimp__gc_piece(2 * m, idx); /* full_head, full_sister */
-    total += g->potts ? psimp__gc_piece(2 * m, sizeof(double)) : psimp__gc_piece(2 * m, idx); /* full_w or full_half */
     if (g->p->unary_dense || g->missing_allowed) {
+        total += 2 * psimp__gc_piece(2 * m, idx); /* full_head, full_sister */
+        total += g->potts ? psimp__gc_piece(2 * m, sizeof(double)) : psimp__gc_piece(2 * m, idx); /* full_w or full_half */
         per = psimp__gc_piece(n, idx) + psimp__gc_piece(n, 1) + psimp__gc_piece(n, sizeof(double)) +
               psimp__gc_piece(2 * m, sizeof(double));
         if (!g->p->unary_dense) per += psimp__gc_piece(n, sizeof(double));
