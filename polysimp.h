@@ -1149,7 +1149,10 @@ PSIMP_API double psimp_graphcut_energy(const psimp_graphcut_problem *problem, co
  * weight or pairwise value); _OUT_OF_MEMORY; _TOO_LARGE; _CANCELLED; _LIMIT (time_budget spent,
  * or a max-flow past its augmentation cap, see psimp_maxflow_solve). On error `labels` is left
  * as given and the energies are 0. Memory: O(nodes + edges + sparse entries + labels), times
- * the label count when networks are kept (options.reuse_networks). */
+ * the label count when networks are kept (options.reuse_networks). A run that needs at least
+ * 4 MiB takes its arrays from one block; when the implementation file defines
+ * POLYSIMP_ADVISE_LARGE (>>io; the `polysimp` program does), the block is aligned to 2 MiB and
+ * passed to it, so that a fresh process touches it in huge pages rather than page by page. */
 PSIMP_API psimp_result psimp_graphcut_expand(const psimp_graphcut_problem *problem,
                                              const psimp_graphcut_options *opt, psimp_index *labels,
                                              double *out_energy_before, double *out_energy_after);

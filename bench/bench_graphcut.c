@@ -13,6 +13,16 @@
  *   ./build/h_gc/bench_graphcut --dump FILE     (writes the issue-17 grid in the text format of
  *                                                `polysimp graphcut`, to time it in a fresh process) */
 #define _POSIX_C_SOURCE 200809L
+#if defined(__linux__)
+#define _DEFAULT_SOURCE /* madvise */
+#include <sys/mman.h>
+#endif
+#if defined(__linux__) && defined(MADV_HUGEPAGE)
+/* The library's hint for large blocks, as the `polysimp` program sets it: the expansion's block
+ * of kept networks is then first touched in huge pages (the first_ms column). */
+static void bench_advise(void *p, size_t bytes) { (void)madvise(p, bytes, MADV_HUGEPAGE); }
+#define POLYSIMP_ADVISE_LARGE(ptr, bytes) bench_advise((ptr), (bytes))
+#endif
 #define POLYSIMP_IMPLEMENTATION
 #include "polysimp.h"
 #include "bench_util.h"
