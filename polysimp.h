@@ -18485,19 +18485,25 @@ static void psimp__mf_solve_fresh(psimp__mf_run *run, size_t n)
     struct psimp__maxflow_node *nodes = run->nodes;
     psimp_index *parent = run->parent;
     size_t k;
+    psimp_index last = PSIMP_NONE;
+    const double *tr = run->tr;
+    unsigned char *sk = run->sink;
     run->flow += psimp__mf_greedy(run, n);
-    for (k = 0; k < n; ++k) {
+    for (k = 0; k < n; ++k) { /* every node with a terminal residual is active, queued in order */
         struct psimp__maxflow_node *nd = &nodes[k];
-        nd->next_active = PSIMP_NONE;
+        int linked = tr[k] != 0.0;
         nd->ts = 0;
         nd->dist = 1;
-        parent[k] = PSIMP_NONE;
-        run->sink[k] = (unsigned char)(run->tr[k] < 0.0); /* defined for free nodes too: read without branches */
-        if (run->tr[k] != 0.0) {
-            parent[k] = PSIMP__MF_TERMINAL;
-            psimp__mf_set_active(run, (psimp_index)k);
+        sk[k] = (unsigned char)(tr[k] < 0.0); /* defined for free nodes too: read without branches */
+        parent[k] = linked ? PSIMP__MF_TERMINAL : PSIMP_NONE;
+        nd->next_active = linked ? (psimp_index)k : PSIMP_NONE;
+        if (linked) {
+            if (last != PSIMP_NONE) nodes[last].next_active = (psimp_index)k;
+            else run->queue_first = (psimp_index)k;
+            last = (psimp_index)k;
         }
     }
+    if (last != PSIMP_NONE) run->queue_last = last;
     psimp__mf_loop(run);
 }
 
