@@ -18962,6 +18962,7 @@ typedef struct psimp__gc {
     struct psimp__maxflow_node *state; /* (n) the solve state of the nodes of the network being solved */
     psimp_index clock;         /* of the search-tree heuristics, for every network */
     psimp__mf_marks mk;        /* changed nodes of the network being updated (n, n) */
+    unsigned char *swf;        /* Potts: 1 for the nodes that switch in the move being weighed (n), else 0 */
     /* the graph as one network (self-loops left out), shared by the full networks; built once */
     psimp_index *ident;        /* i -> i (n): gmap and var of a full network */
     psimp_index *full_first, *full_head, *full_sister;
@@ -19035,7 +19036,7 @@ static void psimp__gc_arena_init(psimp__gc *g, size_t nets)
     total += 4 * psimp__gc_piece(n + 1, idx) + psimp__gc_piece(2 * m, idx) * 2; /* adj_off, first, low, ident, adj, adj_nb */
     total += psimp__gc_piece(g->k + 1, idx) + psimp__gc_piece(g->nnz, idx) + psimp__gc_piece(g->nnz, sizeof(double));
     total += 2 * psimp__gc_piece(n, sizeof(double)) + 5 * psimp__gc_piece(n, idx) + psimp__gc_piece(g->k, sizeof(size_t));
-    total += psimp__gc_piece(n, sizeof(*g->state)) + psimp__gc_piece(n, 1) + psimp__gc_piece(nets, sizeof(psimp__gc_net));
+    total += psimp__gc_piece(n, sizeof(*g->state)) + 2 * psimp__gc_piece(n, 1) + psimp__gc_piece(nets, sizeof(psimp__gc_net));
     if (g->p->unary_dense || g->missing_allowed) {
         total += 2 * psimp__gc_piece(2 * m, idx); /* full_head, full_sister */
         total += g->potts ? psimp__gc_piece(2 * m, sizeof(double)) : psimp__gc_piece(2 * m, idx); /* full_w or full_half */
@@ -19106,6 +19107,7 @@ static void psimp__gc_free(psimp__gc *g)
     psimp__gc_give(g, g->state, g->n * sizeof(*g->state));
     psimp__gc_give(g, g->mk.list, g->n * sizeof(psimp_index));
     psimp__gc_give(g, g->mk.flag, g->n);
+    psimp__gc_give(g, g->swf, g->n);
     psimp__gc_give(g, g->ident, g->n * sizeof(psimp_index));
     psimp__gc_give(g, g->full_first, (g->n + 1) * sizeof(psimp_index));
     psimp__gc_give(g, g->full_head, g->full_arcs * sizeof(psimp_index));
@@ -19734,6 +19736,27 @@ static double psimp__gc_gain(const psimp__gc *g, const psimp__gc_net *net, psimp
 {
     double delta = 0.0, mag = 0.0;
     size_t k, t;
+    if (g->potts) { /* the same sums, with the switching nodes flagged in swf and without branches */
+        const double *w = g->p->edge_weights;
+        for (k = 0; k < ns; ++k) g->swf[net->var[sw[k]]] = 1;
+        for (k = 0; k < ns; ++k) {
+            psimp_index gi = sw[k], i = net->var[gi], li = labels[i];
+            double ac = PSIMP__GC_AC(g, net, alpha, i, gi);
+            delta += ac - g->cur[i];
+            mag += fabs(ac) + fabs(g->cur[i]);
+            for (t = g->adj_off[i]; t < g->adj_off[i + 1]; ++t) {
+                psimp_index j = g->adj_nb[t], lj = labels[j];
+                int js = g->swf[j], keep = (j != i) & !(js & (j < i)); /* an edge between two switching nodes: from the lower */
+                double we = w ? w[g->adj[t] >> 1] : 1.0;
+                double vn = we * (double)(keep & (alpha != (js ? alpha : lj))), vo = we * (double)(keep & (li != lj));
+                delta += vn - vo;
+                mag += fabs(vn) + fabs(vo);
+            }
+        }
+        for (k = 0; k < ns; ++k) g->swf[net->var[sw[k]]] = 0;
+        *out_mag = mag;
+        return delta;
+    }
     for (k = 0; k < ns; ++k) {
         psimp_index gi = sw[k], i = net->var[gi];
         double ac = PSIMP__GC_AC(g, net, alpha, i, gi);
@@ -19828,11 +19851,12 @@ static psimp_result psimp__gc_setup(psimp__gc *g, const psimp_graphcut_problem *
     g->state = PSIMP__CAST(struct psimp__maxflow_node *, psimp__gc_take(g, g->n, sizeof(*g->state)));
     g->mk.list = PSIMP__CAST(psimp_index *, psimp__gc_take(g, g->n, sizeof(psimp_index)));
     g->mk.flag = PSIMP__CAST(unsigned char *, psimp__gc_take_zero(g, g->n, 1));
+    if (g->potts) g->swf = PSIMP__CAST(unsigned char *, psimp__gc_take_zero(g, g->n, 1));
     g->nets = PSIMP__CAST(psimp__gc_net *, psimp__gc_take_zero(g, nets, sizeof(psimp__gc_net)));
     if (g->nets) g->net_count = nets;
     if (!g->adj_off || (g->m && (!g->adj || !g->adj_nb)) || !g->lab_off || (g->nnz && (!g->lab_node || !g->lab_cost)) ||
         !g->cur || !g->scratch_cost || !g->list || !g->init || !g->start || !g->last_try || !g->orphans || !g->state ||
-        !g->mk.list || !g->mk.flag || !g->nets)
+        !g->mk.list || !g->mk.flag || !g->nets || (g->potts && !g->swf))
         return PSIMP_ERR_OUT_OF_MEMORY;
     psimp__gc_build_adjacency(g);
     for (i = 0; i < g->k; ++i) g->last_try[i] = (size_t)-1;

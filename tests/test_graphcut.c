@@ -934,6 +934,51 @@ static void test_arena(void)
     free(unary); free(w); free(cost); free(en); free(off); free(sl); free(la); free(lb);
 }
 
+/* The gain of a move (its switching nodes read from the solved network) on Potts problems with
+ * random labellings and self-loops: the Potts sums equal the general ones bit for bit, and the
+ * true change of energy. White box: the private setup, build and gain of the expansion. */
+static void test_potts_gain(void)
+{
+    int trial;
+    test_seed(43);
+    for (trial = 0; trial < 200; ++trial) {
+        prob q;
+        psimp__gc g;
+        psimp_graphcut_options o = psimp_graphcut_options_default();
+        psimp_index lab[12], after[12], alpha;
+        size_t i;
+        prob_random(&q, 12, 4, 30, 0);
+        if (trial % 3 == 0) q.en[1] = q.en[0]; /* a self-loop */
+        if (trial % 4 == 1) q.p.edge_weights = NULL;
+        for (i = 0; i < 12; ++i) lab[i] = (psimp_index)(test_uniform() * 4.0);
+        memset(&g, 0, sizeof(g));
+        o.reuse_networks = trial % 2 ? 1 : -1;
+        CHECK(psimp__gc_setup(&g, &q.p, &o) == PSIMP_OK);
+        CHECK(psimp__gc_fix_labels(&g, lab, 1) == PSIMP_OK);
+        for (alpha = 0; alpha < 4; ++alpha) {
+            psimp__gc_net *net = g.reuse ? &g.nets[alpha] : &g.nets[0];
+            size_t ns = 0, t;
+            double d1, d2, m1, m2, e0, e1;
+            CHECK(psimp__gc_net_build(&g, net, alpha, lab) == PSIMP_OK);
+            for (t = 0; t < net->nv; ++t)
+                if (net->sink[t] && net->parent[t] != PSIMP_NONE && lab[net->var[t]] != alpha) g.list[ns++] = (psimp_index)t;
+            d1 = psimp__gc_gain(&g, net, alpha, lab, g.list, ns, &m1);
+            g.potts = 0;
+            d2 = psimp__gc_gain(&g, net, alpha, lab, g.list, ns, &m2);
+            g.potts = 1;
+            CHECKM(memcmp(&d1, &d2, sizeof(double)) == 0 && m1 == m2, "trial %d alpha %u: %.17g against %.17g", trial, (unsigned)alpha, d1, d2);
+            memcpy(after, lab, sizeof(lab));
+            for (t = 0; t < ns; ++t) after[net->var[g.list[t]]] = alpha;
+            e0 = psimp_graphcut_energy(&q.p, lab);
+            e1 = psimp_graphcut_energy(&q.p, after);
+            CHECKM(fabs((e1 - e0) - d1) <= 1e-9 * (1.0 + m1), "trial %d alpha %u: gain %.17g, true %.17g", trial, (unsigned)alpha, d1, e1 - e0);
+            CHECK(d1 <= 1e-9 * (1.0 + m1)); /* an optimal Potts move never raises the energy */
+            for (t = 0; t < g.n; ++t) CHECK(g.swf[t] == 0); /* left clear for the next move */
+        }
+        psimp__gc_free(&g);
+    }
+}
+
 static void test_fault_injection(void)
 {
     sparse_prob s;
@@ -1114,6 +1159,7 @@ int main(void)
     RUN(test_bad_inputs);
     RUN(test_fault_injection);
     RUN(test_arena);
+    RUN(test_potts_gain);
     RUN(test_parse_text);
     RUN(test_parse_garbage);
     return TEST_END();
