@@ -19009,11 +19009,12 @@ static void *psimp__gc_take_zero(psimp__gc *g, size_t count, size_t elem)
     return q;
 }
 
-/* Returns what psimp__gc_take gave (a piece of the block stays until the run ends). */
+/* Returns what psimp__gc_take gave (a piece of the block stays until the run ends; an empty
+ * piece may sit at the block's very end). */
 static void psimp__gc_give(const psimp__gc *g, void *q, size_t bytes)
 {
     if (!q) return;
-    if (g->arena && (unsigned char *)q >= g->arena && (unsigned char *)q < g->arena + g->arena_size) return;
+    if (g->arena && (unsigned char *)q >= g->arena && (unsigned char *)q <= g->arena + g->arena_size) return;
     psimp__free(g->ctx, q, bytes);
 }
 
