@@ -27866,6 +27866,7 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
         if (o.footprints) psimp__free(o.alloc_ctx, f.points, (f.point_count ? f.point_count : 1) * sizeof(psimp_vec2));
         if (report) { memset(report, 0, sizeof(*report)); report->failed_stage = "input"; }
         memset(out, 0, sizeof(*out));
+        out->alloc_ctx = o.alloc_ctx;
         return PSIMP_ERR_OUT_OF_MEMORY;
     }
     memcpy(c.xyz, cloud->xyz, cloud->count * 3 * sizeof(double));

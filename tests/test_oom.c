@@ -132,6 +132,10 @@ static void test_reconstruct_buildings(void)
     c = synth_cloud(&s);
     c.labels = NULL;
     sweep_reconstruct("two buildings, roles", &c, &o);
+    /* the same cloud declared in feet: the copy in metres and the footprint-free scale back */
+    o.unit_metres = 0.3048;
+    o.no_simplify = 1;
+    sweep_reconstruct("two buildings in feet", &c, &o);
     synth_free(&s);
 }
 
