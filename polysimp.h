@@ -17547,9 +17547,12 @@ static psimp_result psimp__seg_piece_at(psimp__seg_run *R, const psimp__seg_grid
         }
     } else r = psimp__seg_to_edge(R, g, c, u, nout, pa, pb);
     if (r != PSIMP_OK) return r;
-    if (!turned && u[0] * (pb[0] - pa[0]) + u[1] * (pb[1] - pa[1]) < 0.94 * sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1]))) {
+    if (!turned && u[0] * (pb[0] - pa[0]) + u[1] * (pb[1] - pa[1]) < 0.94 * sqrt((pb[0] - pa[0]) * (pb[0] - pa[0]) + (pb[1] - pa[1]) * (pb[1] - pa[1])) &&
+        !(across && fabs(u[0] * across[0] + u[1] * across[1]) >= 0.94)) {
         /* the edge refit turned away from the outline: not a straight piece; leaving the data's
-         * box (a building the tile cut), maybe two */
+         * box (a building the tile cut), maybe two. A closing side's refit may leave its chord
+         * towards the direction across the part: the chord is the one cut by the tracing's
+         * corners (or by a crown hiding the roof's end), the refit measured the edge. */
         size_t k = splits > 0 && leaves_box ? psimp__seg_far_vertex(g, L, ia, ib) : ia;
         if (k == ia) return PSIMP_OK;
         r = psimp__seg_piece_at(R, g, L, ia, k, reg, side, NULL, splits - 1);

@@ -253,13 +253,15 @@ static void test_town(void)
 /* Towns whose trees overhang roofs, without classes: a crown takes a bite out of a roof's
  * points at its eave, the eave's pieces beside the bite came out tilted and were dropped as
  * corner cuts, and the roof half, open to the garden, went to the ground (building RMS 0.17 and
- * 0.23 m on these seeds). */
+ * 0.23 m on the first two seeds). On the third a crown bites a roof half's gable end: the end's
+ * chord leans 20 degrees off, its refit follows the edge across the half, and the end was
+ * dropped as a corner cut (building RMS 0.145 m). */
 static void test_town_crowns(void)
 {
-    static const unsigned long long seeds[2] = {41, 50};
+    static const unsigned long long seeds[3] = {41, 50, 42};
     scene_metrics mt;
     size_t k;
-    for (k = 0; k < 2; ++k) {
+    for (k = 0; k < 3; ++k) {
         check_city(SYNTH_SCENE_TOWN, seeds[k], 0, CITY_RMS, CITY_FACETS, &mt);
         CHECKM(mt.buildings == mt.truth_buildings, "seed %llu: %zu buildings for %zu", seeds[k], mt.buildings,
                mt.truth_buildings);

@@ -308,6 +308,124 @@ static void test_extent_and_regularize(void)
     synth_free(&s);
 }
 
+static double crown_rand(unsigned long long *s)
+{
+    *s = *s * 6364136223846793005ULL + 1442695040888963407ULL;
+    return (double)(*s >> 11) / 9007199254740992.0;
+}
+/* Number of gable ends, of the roof halves of a 10 x 7 m gable house turned by `deg`, that no
+ * segment follows over half of their part outside a tree crown of radius cr centred at (cs, ct)
+ * in the house's frame (s along the ridge, t across). The crown's points replace the roof's and
+ * the ground's there; planes come from the roof's points alone (the pipeline's building points:
+ * crowns and ground are not), then label every point. *checked: visible ends looked at. */
+static int crown_missing_ends(double deg, double cs, double ct, double cr, int *checked)
+{
+    const double sp = 0.35, ox = 548875.0, oy = 4176972.0, pi = 3.14159265358979;
+    double ang = deg * pi / 180.0, ca = cos(ang), sa = sin(ang), ex = ca * cs - sa * ct, ey = sa * cs + ca * ct, x, y;
+    double *xyz = (double *)malloc(3 * 2 * 8464 * sizeof(double)), *gnd = xyz + 3 * 8464;
+    psimp_index *idx = (psimp_index *)malloc(8464 * sizeof(psimp_index));
+    size_t *cnt = NULL, n = 0, ng = 0, i;
+    double *mt = NULL;
+    unsigned long long seed = 7;
+    psimp_pointcloud c;
+    psimp_planes P;
+    psimp_segment_set S;
+    psimp_segment_options so = psimp_segment_options_default();
+    int miss = 0, end, k;
+    psimp_index h;
+    memset(&S, 0, sizeof S);
+    memset(&P, 0, sizeof P);
+    CHECK(xyz != NULL && idx != NULL);
+    if (!xyz || !idx) { free(xyz); free(idx); return 0; }
+    for (y = -16.0; y < 15.99; y += sp)
+        for (x = -16.0; x < 15.99; x += sp) {
+            double px = x + 0.2 * sp * (crown_rand(&seed) - 0.5), py = y + 0.2 * sp * (crown_rand(&seed) - 0.5);
+            double s = ca * px + sa * py, t = -sa * px + ca * py, z = 0.02 * (crown_rand(&seed) - 0.5);
+            int roof = fabs(s) <= 5.0 && fabs(t) <= 3.5; /* the ground after the building points */
+            double *q;
+            if (roof) z = 8.0 - 0.5 * fabs(t) + 0.02 * (crown_rand(&seed) - 0.5);
+            if ((px - ex) * (px - ex) + (py - ey) * (py - ey) < cr * cr) { z = 9.0 + 2.5 * crown_rand(&seed); roof = 0; }
+            if (n + ng >= 8464) continue;
+            q = roof ? xyz + 3 * n++ : gnd + 3 * ng++;
+            q[0] = ox + px; q[1] = oy + py; q[2] = z;
+        }
+    memmove(xyz + 3 * n, gnd, 3 * ng * sizeof(double));
+    memset(&c, 0, sizeof c);
+    c.xyz = xyz;
+    c.count = n;
+    for (i = 0; i < n; ++i) idx[i] = (psimp_index)i;
+    so.data_edges = 1;
+    CHECK(psimp_planes_detect(&c, NULL, &P) == PSIMP_OK);
+    CHECK(psimp_planes_expand(&P, idx, n + ng) == PSIMP_OK);
+    c.count = n + ng;
+    CHECK(psimp_segments_extract(&c, &P, &so, &S) == PSIMP_OK);
+    if (P.plane_count) {
+        cnt = (size_t *)calloc(P.plane_count, sizeof *cnt);
+        mt = (double *)calloc(P.plane_count, sizeof *mt);
+    }
+    for (i = 0; cnt && mt && i < n; ++i)
+        if (P.labels[i] >= 0) {
+            cnt[P.labels[i]]++;
+            mt[P.labels[i]] += -sa * (xyz[3 * i] - ox) + ca * (xyz[3 * i + 1] - oy);
+        }
+    for (h = 0; cnt && mt && h < P.plane_count; ++h) {
+        double sg = mt[h] > 0.0 ? 1.0 : -1.0;
+        if (cnt[h] < 100) continue; /* a plane in the crown */
+        for (end = -1; end <= 1; end += 2) {
+            int vis = 0, hit = 0;
+            for (k = 0; k < 20; ++k) {
+                double tt = sg * 3.5 * (k + 0.5) / 20.0, qx = ca * 5.0 * end - sa * tt, qy = sa * 5.0 * end + ca * tt;
+                if ((qx - ex) * (qx - ex) + (qy - ey) * (qy - ey) < (cr + 0.5) * (cr + 0.5)) continue;
+                vis++;
+                for (i = 0; i < S.count; ++i) {
+                    const psimp_segment2 *g = &S.segments[i];
+                    double dx = g->x1 - g->x0, dy = g->y1 - g->y0, l2 = dx * dx + dy * dy, u, rx, ry;
+                    if (l2 <= 0.0 || fabs(-sa * dx + ca * dy) < cos(15.0 * pi / 180.0) * sqrt(l2)) continue;
+                    u = ((qx + ox - g->x0) * dx + (qy + oy - g->y0) * dy) / l2;
+                    u = u < 0.0 ? 0.0 : u > 1.0 ? 1.0 : u;
+                    rx = g->x0 + u * dx - ox - qx; ry = g->y0 + u * dy - oy - qy;
+                    if (rx * rx + ry * ry < 0.36) { hit++; break; }
+                }
+            }
+            if (vis < 6) continue; /* mostly under the crown */
+            ++*checked;
+            if (2 * hit < vis) {
+                miss++;
+                printf("  turned %.0f, crown at (%.2f, %.2f) r %.0f: the end at s %+d of the half at t %+.0f, %d of %d\n", deg,
+                       cs, ct, cr, 5 * end, sg, hit, vis);
+            }
+        }
+    }
+    free(cnt);
+    free(mt);
+    psimp_segment_set_free(&S);
+    psimp_planes_free(&P);
+    free(xyz);
+    free(idx);
+    return miss;
+}
+/* Crowns overhanging a gable house's end: the crown bites a roof half's points at its gable, the
+ * end's tracing (a few cells across the half) gets a chord leaning off across the half, and
+ * the end's refit, following the points' edge across the half, turned away from that chord:
+ * the end was dropped as a corner cut and the half, open on that side, ran out (a roof half
+ * of the generated town went to the ground). The end is kept when the refit runs across the
+ * half. */
+static void test_crown_gable_ends(void)
+{
+    double deg, cs, ct, cr;
+    int houses = 0, bad = 0, checked = 0;
+    for (deg = 5.0; deg < 90.0; deg += 10.0)
+        for (cs = -7.5; cs <= -4.99; cs += 1.25)
+            for (ct = -3.5; ct <= 3.51; ct += 1.75)
+                for (cr = 2.0; cr <= 3.0; cr += 1.0) {
+                    bad += crown_missing_ends(deg, cs, ct, cr, &checked) > 0;
+                    houses++;
+                }
+    printf("  %d of %d houses with a visible gable end lost (%d ends looked at)\n", bad, houses, checked);
+    CHECK(checked > 3 * houses);
+    CHECKM(30 * bad <= houses, "%d of %d houses lost a gable end", bad, houses);
+}
+
 int main(void)
 {
     RUN(test_coverage_scenes);
@@ -317,5 +435,6 @@ int main(void)
     RUN(test_faults_and_cancel);
     RUN(test_degenerate);
     RUN(test_extent_and_regularize);
+    RUN(test_crown_gable_ends);
     return TEST_END();
 }
