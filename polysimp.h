@@ -1635,7 +1635,8 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
  *   file has return numbers), and not scattered (PCA planarity) next to an early return.
  * - ignore_classes are dropped.
  * Planes of building points that are small or rough, or (without building classes) mostly
- * early returns, are rejected afterwards (psimp_planes_reject). */
+ * early returns, are rejected afterwards (psimp_planes_reject); without returns either, planes
+ * over points that a roof would hide (psimp_planes_reject_canopy). */
 
 enum { PSIMP_ROLE_IGNORED = 0, PSIMP_ROLE_GROUND = 1, PSIMP_ROLE_BUILDING = 2, PSIMP_ROLE_OTHER = 3 };
 /* Where a role came from (psimp_point_roles.ground_source and .building_source). */
@@ -1722,9 +1723,27 @@ typedef struct psimp_plane_reject_options {
     double max_multi; /* share of returns before the last of their pulse */
     void *alloc_ctx;
     int no_spires;    /* 1: no spire test (default 0: see above) */
+    double canopy_share; /* psimp_planes_reject_canopy: 0 = 0.5; negative: no canopy test */
+    double canopy_drop;  /* metres below a plane that count as under it; 0 = 1 */
 } psimp_plane_reject_options;
 PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
                                            psimp_planes *planes, size_t *dropped);
+/* Drops the planes of tree crowns in a cloud without return numbers (with them, the early-return
+ * tests above catch crowns): such planes pass the size and roughness tests, since region growing
+ * keeps inliers near a plane by construction. An airborne pulse that meets a roof ends there,
+ * one that meets a crown goes on to the branches and the ground. In a grid of two spacings (at
+ * least 0.5 m), the cells that hold a non-vertical plane's inliers and whose eight neighbours do
+ * too are its interior; a plane with at least three such cells, more than canopy_share of them
+ * holding a point of the scene (any role but IGNORED) more than canopy_drop below the plane, is
+ * a crown. When crowns hold more than half of the inliers of the planes judged, the scan sees
+ * under roofs (a terrestrial scan, a model sampled inside and out) and nothing is dropped.
+ * `planes` label the points of `cloud` (psimp_planes_expand), `roles` are theirs. Renumbers as
+ * psimp_planes_reject does; *dropped (may be NULL) counts the dropped planes. PSIMP_OK,
+ * PSIMP_ERR_INVALID_ARGUMENT or PSIMP_ERR_OUT_OF_MEMORY (the planes untouched, or freed when the
+ * shrinking of the renumbered arrays failed). */
+PSIMP_API psimp_result psimp_planes_reject_canopy(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
+                                                  const psimp_plane_reject_options *opt, psimp_planes *planes,
+                                                  size_t *dropped);
 /* The options the pipeline gives psimp_planes_reject for points of these roles: *opt (NULL: all
  * zero), with the return test off (max_multi -1) when building classes decided the roles and
  * max_multi is 0: a classifier's roof points under a tree keep their roof. */
@@ -25943,7 +25962,7 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
  *   A scattered neighbourhood (PCA planarity) makes vegetation only next to an early return:
  *   ridge and hip points see two planes too, and the test alone carved them out of the roofs,
  *   which broke exact footprint right angles. Without returns the planes of trees are caught
- *   after detection (small, rough). */
+ *   after detection: small, rough, or over points a roof would hide (a canopy). */
 
 /* metres above the lowest point that carry the terrain of a cloud without ground points */
 #define PSIMP__CLASS_LOWEST 0.5
@@ -26228,6 +26247,31 @@ static psimp_result psimp__planes_shrink(psimp_planes *pl, size_t planes, size_t
     return PSIMP_OK;
 }
 
+/* Keeps the planes whose remap[k] is not negative, in order; the others' points get label -1.
+ * Labels and adjacency are renumbered, remap[k] becoming the new index. *dropped (may be NULL)
+ * counts the others. On PSIMP_ERR_OUT_OF_MEMORY the planes are freed (psimp__planes_shrink). */
+static psimp_result psimp__planes_keep(psimp_planes *pl, int32_t *remap, size_t *dropped)
+{
+    size_t k, i, a, kept = 0, na = 0;
+    for (k = 0; k < pl->plane_count; ++k) {
+        if (remap[k] < 0) continue;
+        remap[k] = (int32_t)kept;
+        pl->planes[kept++] = pl->planes[k];
+    }
+    if (pl->labels)
+        for (i = 0; i < pl->point_count; ++i)
+            if (pl->labels[i] >= 0) pl->labels[i] = remap[pl->labels[i]];
+    for (a = 0; a < pl->adjacency_count; ++a) {
+        int32_t u = remap[pl->adjacency[2 * a]], v = remap[pl->adjacency[2 * a + 1]];
+        if (u < 0 || v < 0) continue;
+        pl->adjacency[2 * na] = (psimp_index)u;
+        pl->adjacency[2 * na + 1] = (psimp_index)v;
+        na++;
+    }
+    if (dropped) *dropped = pl->plane_count - kept;
+    return psimp__planes_shrink(pl, kept, na);
+}
+
 PSIMP_API psimp_segment_options psimp_segment_options_for(const psimp_segment_options *opt, const psimp_point_roles *roles)
 {
     psimp_segment_options o = opt ? *opt : psimp_segment_options_default();
@@ -26243,6 +26287,7 @@ PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_
     if (opt) o = *opt;
     else memset(&o, 0, sizeof o);
     if (roles && roles->building_source == PSIMP_ROLES_CLASSES && o.max_multi == 0.0) o.max_multi = -1.0;
+    if (roles && roles->building_source == PSIMP_ROLES_CLASSES && o.canopy_share == 0.0) o.canopy_share = -1.0;
     return o;
 }
 
@@ -26598,10 +26643,11 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
     double min_area = opt && opt->min_area > 0.0 ? opt->min_area : 2.5;
     double max_rms = opt && opt->max_rms > 0.0 ? opt->max_rms : 0.0, rms_roof, rms_facade;
     double max_multi = opt && opt->max_multi != 0.0 ? opt->max_multi : 0.5, s2;
-    size_t *multi = NULL, *lost = NULL, k, i, kept = 0, a, na = 0, P, nr = 0, ecap = 0, found = 0;
+    size_t *multi = NULL, *lost = NULL, k, i, P, nr = 0, ecap = 0, found = 0;
     int32_t *remap = NULL;
     uint32_t *spire = NULL;
     double *eaves = NULL;
+    psimp_result r;
     if (dropped) *dropped = 0;
     if (!pl || !cloud || (pl->labels && pl->point_count != cloud->count)) return PSIMP_ERR_INVALID_ARGUMENT;
     if (pl->plane_count == 0) return PSIMP_OK;
@@ -26678,26 +26724,138 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
         if (cloud->returns && max_multi > 0.0 && (double)multi[k] > max_multi * (double)d->inlier_count) bad = 1;
         if (k < P && lost && lost[k] > d->inlier_count) bad = 1; /* more than half of it was on a spire */
         if (k >= P) bad = d->inlier_count == 0; /* a conical roof's eave: judged by its cone */
-        remap[k] = bad ? -1 : (int32_t)kept;
-        if (!bad) pl->planes[kept++] = *d;
+        remap[k] = bad ? -1 : 0;
     }
-    if (pl->labels)
-        for (i = 0; i < pl->point_count; ++i)
-            if (pl->labels[i] >= 0) pl->labels[i] = remap[pl->labels[i]];
-    for (a = 0; a < pl->adjacency_count; ++a) {
-        int32_t u = remap[pl->adjacency[2 * a]], v = remap[pl->adjacency[2 * a + 1]];
-        if (u < 0 || v < 0) continue;
-        pl->adjacency[2 * na] = (psimp_index)u;
-        pl->adjacency[2 * na + 1] = (psimp_index)v;
-        na++;
-    }
-    if (dropped) *dropped = pl->plane_count - kept;
     psimp__free(ctx, multi, (P + nr) * sizeof(size_t));
-    psimp__free(ctx, remap, (P + nr) * sizeof(int32_t));
     psimp__free(ctx, spire, cloud->count * sizeof(uint32_t));
     psimp__free(ctx, lost, P * sizeof(size_t));
     psimp__free(ctx, eaves, ecap * sizeof(double));
-    return psimp__planes_shrink(pl, kept, na);
+    r = psimp__planes_keep(pl, remap, dropped);
+    psimp__free(ctx, remap, (P + nr) * sizeof(int32_t));
+    return r;
+}
+
+/* ---- canopies: planes over points that a roof would hide ---- */
+/* Where the paper is silent (its input is building points only): without building classes or
+ * returns, a tree's crown still gives planes that pass the size and roughness tests (the region
+ * growing keeps its inliers near a plane by construction). What tells a crown from a roof is
+ * what lies under it: an airborne pulse that meets a roof ends there, one that meets a crown goes
+ * on to branches, undergrowth and the ground. A plane's cells are the grid cells holding its
+ * inliers; only those whose eight neighbours are its cells too are asked (an edge cell sees the
+ * wall and the ground beyond the eave), and too few such cells give no verdict. */
+#define PSIMP__CANOPY_CELL 2.0         /* spacings: a cell of a plane's interior holds an inlier almost surely */
+#define PSIMP__CANOPY_MIN_CELL 0.5     /* metres: the least cell; in a dense cloud two spacings would put the interior centimetres from the eave */
+#define PSIMP__CANOPY_MIN_INTERIOR 3   /* interior cells of a plane, fewer give no verdict */
+#define PSIMP__CANOPY_SPARSE 16        /* box cells per inlier beyond which a plane is too sparse to grid */
+#define PSIMP__CANOPY_SCENE 0.5        /* share of the judged inliers on crowns beyond which the scan is not airborne's */
+
+/* The canopy verdicts: keep[k] becomes -1 for a crown (keep zeroed on entry). The inliers of
+ * plane k are ids[first[k]..first[k+1]), points of cloud. PSIMP_OK or PSIMP_ERR_OUT_OF_MEMORY. */
+static psimp_result psimp__planes_canopy_marks(void *ctx, const psimp_pointcloud *cloud, const psimp_point_roles *roles,
+                                               const psimp_planes *pl, double cell, double drop, double share,
+                                               const size_t *first, const size_t *ids, int32_t *keep)
+{
+    psimp__lift_tmp t;
+    psimp__lift_pgrid g;
+    unsigned char *use = NULL, *mark = NULL;
+    size_t k, i, mcap = 0, judged = 0, crowns = 0;
+    psimp_result r = PSIMP_OK;
+    memset(&t, 0, sizeof t);
+    t.ctx = ctx;
+    if (!(use = PSIMP__LIFT_TMP(&t, unsigned char, cloud->count, 0))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < cloud->count; ++i) use[i] = roles->role[i] != PSIMP_ROLE_IGNORED;
+    if ((r = psimp__lift_pgrid_build(&t, cloud->xyz, use, cloud->count, cell, &g)) != PSIMP_OK || !g.count) goto done;
+    for (k = 0; k < pl->plane_count; ++k) {
+        const psimp_detected_plane *d = &pl->planes[k];
+        size_t n = first[k + 1] - first[k], cx0 = (size_t)-1, cy0 = (size_t)-1, cx1 = 0, cy1 = 0, w, h, c, interior = 0, under = 0;
+        if (d->kind == PSIMP_PLANE_VERTICAL || n == 0) continue;
+        for (i = first[k]; i < first[k + 1]; ++i) {
+            size_t cc = psimp__lift_pgrid_cell(&g, cloud->xyz[3 * ids[i]], cloud->xyz[3 * ids[i] + 1]), x = cc % g.nx, y = cc / g.nx;
+            if (x < cx0) cx0 = x;
+            if (x > cx1) cx1 = x;
+            if (y < cy0) cy0 = y;
+            if (y > cy1) cy1 = y;
+        }
+        w = cx1 - cx0 + 3; /* a ring of empty cells around: every inlier cell has eight neighbours */
+        h = cy1 - cy0 + 3;
+        if (w * h > PSIMP__CANOPY_SPARSE * n + 64) continue;
+        if (w * h > mcap) {
+            psimp__free(t.ctx, mark, mcap);
+            mcap = w * h;
+            if (!(mark = PSIMP__CAST(unsigned char *, psimp__alloc(t.ctx, mcap)))) { mcap = 0; r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        }
+        memset(mark, 0, w * h);
+        for (i = first[k]; i < first[k + 1]; ++i) {
+            size_t cc = psimp__lift_pgrid_cell(&g, cloud->xyz[3 * ids[i]], cloud->xyz[3 * ids[i] + 1]);
+            mark[(cc / g.nx - cy0 + 1) * w + (cc % g.nx - cx0 + 1)] = 1;
+        }
+        for (c = 0; c < w * h; ++c) {
+            size_t x = c % w, y = c / w, q;
+            if (!mark[c] || !mark[c - 1] || !mark[c + 1] || !mark[c - w] || !mark[c + w] || !mark[c - w - 1] ||
+                !mark[c - w + 1] || !mark[c + w - 1] || !mark[c + w + 1])
+                continue; /* never on the ring: its cells are empty */
+            interior++;
+            x = x + cx0 - 1;
+            y = y + cy0 - 1;
+            for (q = g.start[y * g.nx + x]; q < g.start[y * g.nx + x + 1]; ++q) {
+                const double *p = cloud->xyz + 3 * g.ids[q];
+                if (d->plane.nx * p[0] + d->plane.ny * p[1] + d->plane.nz * p[2] + d->plane.d < -drop) {
+                    under++;
+                    break;
+                }
+            }
+        }
+        if (interior < PSIMP__CANOPY_MIN_INTERIOR) continue;
+        judged += n;
+        if ((double)under > share * (double)interior) {
+            keep[k] = -1;
+            crowns += n;
+        }
+    }
+    if ((double)crowns > PSIMP__CANOPY_SCENE * (double)judged) /* the scan sees under roofs: no verdict */
+        for (k = 0; k < pl->plane_count; ++k) keep[k] = 0;
+done:
+    psimp__free(t.ctx, mark, mcap);
+    psimp__lift_tmp_free(&t);
+    return r;
+}
+
+PSIMP_API psimp_result psimp_planes_reject_canopy(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
+                                                  const psimp_plane_reject_options *opt, psimp_planes *pl, size_t *dropped)
+{
+    double share = opt && opt->canopy_share != 0.0 ? opt->canopy_share : 0.5;
+    double drop = opt && opt->canopy_drop > 0.0 ? opt->canopy_drop : 1.0, cell;
+    void *ctx = opt ? opt->alloc_ctx : pl ? pl->alloc_ctx : NULL;
+    size_t *first = NULL, *ids = NULL, k, i, P, n;
+    int32_t *remap = NULL;
+    psimp_result r = PSIMP_OK;
+    if (dropped) *dropped = 0;
+    if (!cloud || !roles || !pl || roles->count != cloud->count || (cloud->count && (!cloud->xyz || !roles->role)) ||
+        (pl->plane_count && (!pl->labels || pl->point_count != cloud->count)))
+        return PSIMP_ERR_INVALID_ARGUMENT;
+    if (share < 0.0 || cloud->returns || pl->plane_count == 0 || cloud->count == 0) return PSIMP_OK; /* returns: the early-return tests */
+    P = pl->plane_count;
+    n = cloud->count;
+    cell = PSIMP__CANOPY_CELL * pl->spacing;
+    if (!(cell >= PSIMP__CANOPY_MIN_CELL)) cell = PSIMP__CANOPY_MIN_CELL;
+    first = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, P + 1, sizeof(size_t)));
+    remap = PSIMP__CAST(int32_t *, psimp__calloc_array(ctx, P, sizeof(int32_t)));
+    if (!first || !remap) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < n; ++i) /* the inliers by plane, in input order */
+        if (pl->labels[i] >= 0) first[pl->labels[i] + 1]++;
+    for (k = 0; k < P; ++k) first[k + 1] += first[k];
+    if (!(ids = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, first[P] + 1, sizeof(size_t))))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < n; ++i)
+        if (pl->labels[i] >= 0) ids[first[pl->labels[i]]++] = i;
+    for (k = P; k > 0; --k) first[k] = first[k - 1];
+    first[0] = 0;
+    if ((r = psimp__planes_canopy_marks(ctx, cloud, roles, pl, cell, drop, share, first, ids, remap)) != PSIMP_OK) goto done;
+    r = psimp__planes_keep(pl, remap, dropped);
+done:
+    psimp__free(ctx, first, (P + 1) * sizeof(size_t));
+    psimp__free(ctx, ids, (first ? first[P] + 1 : 0) * sizeof(size_t));
+    psimp__free(ctx, remap, P * sizeof(int32_t));
+    return r;
 }
 
 /* ---- the lift of a scene with roles: building points on planes, ground on the terrain ---- */
@@ -27899,7 +28057,7 @@ static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, con
     const psimp_pointcloud *pc = cloud;
     psimp_index *bindex = NULL;
     psimp_segment2 *fseg = NULL;
-    size_t nfseg = 0;
+    size_t nfseg = 0, canopies = 0;
     psimp__gate gates[7];
     psimp_result r;
     size_t i;
@@ -27987,6 +28145,8 @@ static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, con
         o.segments = psimp_segment_options_for(&o.segments, &roles);
         if ((r = psimp_planes_reject(pc, &ro, &planes, &rep.planes_rejected)) != PSIMP_OK) goto done;
         if ((r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK) goto done;
+        if ((r = psimp_planes_reject_canopy(cloud, &roles, &ro, &planes, &canopies)) != PSIMP_OK) goto done;
+        rep.planes_rejected += canopies;
         if ((r = psimp_planes_absorb(cloud, &roles, &planes, &rep.absorbed_points)) != PSIMP_OK) goto done;
     }
     rep.planes = planes.plane_count;

@@ -168,7 +168,7 @@ CPointRoles = _struct("CPointRoles", [
     ("ground", _sz), ("building", _sz), ("other", _sz), ("ignored", _sz), ("vegetation", _sz),
     ("ground_rejected", _sz), ("classes_present", _CLASS_SET), ("alloc_ctx", _vp)])
 PlaneRejectOptions = _struct("PlaneRejectOptions", [("min_area", _d), ("max_rms", _d), ("max_multi", _d), ("alloc_ctx", _vp),
-    ("no_spires", _i)])
+    ("no_spires", _i), ("canopy_share", _d), ("canopy_drop", _d)])
 ReconstructOptions = _struct("ReconstructOptions", [
     ("planes", PlaneOptions), ("segments", SegmentOptions), ("kinetic", KineticOptions), ("no_simplify", _i),
     ("simplify", SimplifyOptions), ("lift", LiftOptions), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
