@@ -1819,10 +1819,11 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
  * >>pipeline   psimp_reconstruct: the whole pipeline in one call (paper 3) [api]
  * =========================================================================
  * Point cloud -> point roles and terrain (>>classes, >>terrain) -> planes of the building points
- * (>>cloud, psimp_planes_reject) -> 2D segments (>>segments) plus the data's bounding box ->
- * kinetic partition (>>kinetic) -> simplification (>>simplify, optional) -> lift on the terrain
- * (psimp_lift_scene) -> mesh. With no_roles the roles are skipped (every point a building point,
- * one fitted ground plane, psimp_lift_from_detection), as in the paper. Each stage stays
+ * (>>cloud, psimp_planes_reject, psimp_planes_reject_canopy) -> 2D segments (>>segments) plus
+ * the data's bounding box -> kinetic partition (>>kinetic) -> simplification (>>simplify,
+ * optional) -> lift on the terrain (psimp_lift_scene) -> mesh. With no_roles the roles are
+ * skipped (every point a building point, one fitted ground plane, psimp_lift_from_detection),
+ * as in the paper. Each stage stays
  * callable on its own; the command line runs them one by one, to time them. The library reads
  * no clock but the CPU time of the time budgets: the report holds counts only. */
 

@@ -170,7 +170,7 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, const psi
     const psimp_pointcloud *pc = cloud;
     psimp_index *bindex = NULL;
     psimp_segment2 *fseg = NULL;
-    size_t rejected = 0, nfseg = 0, absorbed = 0;
+    size_t rejected = 0, canopies = 0, nfseg = 0, absorbed = 0;
     psimp_planes planes;
     psimp_segment_set segs;
     psimp_partition part;
@@ -232,13 +232,14 @@ static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, const psi
     if (!o->no_roles) o->segments = psimp_segment_options_for(&o->segments, &roles);
     if (!o->no_roles && ((r = psimp_planes_reject(pc, &o->reject, &planes, &rejected)) != PSIMP_OK ||
                          (r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK ||
+                         (r = psimp_planes_reject_canopy(cloud, &roles, &o->reject, &planes, &canopies)) != PSIMP_OK ||
                          (r = psimp_planes_absorb(cloud, &roles, &planes, &absorbed)) != PSIMP_OK)) {
         cli_fail("planes", psimp_result_string(r));
         goto done;
     }
     for (i = 0; i < planes.point_count; ++i) unassigned += planes.labels[i] < 0 && (o->no_roles || roles.role[i] == PSIMP_ROLE_BUILDING);
     if (a->stats) printf("polysimp stage=planes points=%zu planes=%zu unassigned=%zu ms=%.3f building_points=%zu rejected=%zu absorbed=%zu\n",
-                         cloud->count, planes.plane_count, unassigned, cli_now_ms() - t, pc->count, rejected, absorbed);
+                         cloud->count, planes.plane_count, unassigned, cli_now_ms() - t, pc->count, rejected + canopies, absorbed);
     t = cli_now_ms();
     if ((r = psimp_segments_extract(cloud, &planes, &o->segments, &segs)) != PSIMP_OK ||
         (!o->no_roles && (segs.count || planes.plane_count) && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK)) {
