@@ -1635,8 +1635,8 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
  *   file has return numbers), and not scattered (PCA planarity) next to an early return.
  * - ignore_classes are dropped.
  * Planes of building points that are small or rough, or (without building classes) mostly
- * early returns, are rejected afterwards (psimp_planes_reject); without returns either, planes
- * over points that a roof would hide (psimp_planes_reject_canopy). */
+ * early returns, are rejected afterwards (psimp_planes_reject), and so are planes over points
+ * that a roof would hide (psimp_planes_reject_canopy). */
 
 enum { PSIMP_ROLE_IGNORED = 0, PSIMP_ROLE_GROUND = 1, PSIMP_ROLE_BUILDING = 2, PSIMP_ROLE_OTHER = 3 };
 /* Where a role came from (psimp_point_roles.ground_source and .building_source). */
@@ -1728,15 +1728,16 @@ typedef struct psimp_plane_reject_options {
 } psimp_plane_reject_options;
 PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const psimp_plane_reject_options *opt,
                                            psimp_planes *planes, size_t *dropped);
-/* Drops the planes of tree crowns in a cloud without return numbers (with them, the early-return
- * tests above catch crowns): such planes pass the size and roughness tests, since region growing
- * keeps inliers near a plane by construction. An airborne pulse that meets a roof ends there,
- * one that meets a crown goes on to the branches and the ground. In a grid of two spacings (at
- * least 0.5 m), the cells that hold a non-vertical plane's inliers and whose eight neighbours do
- * too are its interior; a plane with at least three such cells, more than canopy_share of them
- * holding a point of the scene (any role but IGNORED) more than canopy_drop below the plane, is
- * a crown. When crowns hold more than half of the inliers of the planes judged, the scan sees
- * under roofs (a terrestrial scan, a model sampled inside and out) and nothing is dropped.
+/* Drops the planes of tree crowns that pass the tests above (region growing keeps inliers near a
+ * plane by construction, and without return numbers, or where a crown gave single returns, no
+ * return test sees them): an airborne pulse that meets a roof ends there, one that meets a crown
+ * goes on to the branches and the ground. In a grid of two spacings (at least 0.5 m), the cells
+ * that hold a non-vertical plane's inliers and whose eight neighbours do too are its interior; a
+ * plane with at least three such cells, more than canopy_share of them holding a point of the
+ * scene (any role but IGNORED) more than canopy_drop below the plane, is a crown. When crowns
+ * hold most of the inliers of the planes with a verdict and one of them has 100 interior cells
+ * or more, the scan sees under its roofs (a terrestrial scan, a model sampled inside and out)
+ * and nothing is dropped.
  * `planes` label the points of `cloud` (psimp_planes_expand), `roles` are theirs. Renumbers as
  * psimp_planes_reject does; *dropped (may be NULL) counts the dropped planes. PSIMP_OK,
  * PSIMP_ERR_INVALID_ARGUMENT or PSIMP_ERR_OUT_OF_MEMORY (the planes untouched, or freed when the
@@ -26737,18 +26738,26 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
 }
 
 /* ---- canopies: planes over points that a roof would hide ---- */
-/* Where the paper is silent (its input is building points only): without building classes or
- * returns, a tree's crown still gives planes that pass the size and roughness tests (the region
- * growing keeps its inliers near a plane by construction). What tells a crown from a roof is
- * what lies under it: an airborne pulse that meets a roof ends there, one that meets a crown goes
- * on to branches, undergrowth and the ground. A plane's cells are the grid cells holding its
- * inliers; only those whose eight neighbours are its cells too are asked (an edge cell sees the
- * wall and the ground beyond the eave), and too few such cells give no verdict. */
-#define PSIMP__CANOPY_CELL 2.0         /* spacings: a cell of a plane's interior holds an inlier almost surely */
-#define PSIMP__CANOPY_MIN_CELL 0.5     /* metres: the least cell; in a dense cloud two spacings would put the interior centimetres from the eave */
-#define PSIMP__CANOPY_MIN_INTERIOR 3   /* interior cells of a plane, fewer give no verdict */
-#define PSIMP__CANOPY_SPARSE 16        /* box cells per inlier beyond which a plane is too sparse to grid */
-#define PSIMP__CANOPY_SCENE 0.5        /* share of the judged inliers on crowns beyond which the scan is not airborne's */
+/* Where the paper is silent (its input is building points only): without building classes, a
+ * tree's crown can give planes that pass the size and roughness tests (the region growing keeps
+ * its inliers near a plane by construction) and, without returns or where a crown gave single
+ * returns, the return tests. What tells a crown from a roof is what lies under it: an airborne
+ * pulse that meets a roof ends there, one that meets a crown goes on to branches, undergrowth
+ * and the ground. A plane's cells are the grid cells holding its inliers; only those whose eight
+ * neighbours are its cells too are asked (an edge cell sees the wall and the ground beyond the
+ * eave), and too few such cells give no verdict. */
+/* spacings: a cell of a plane's interior then holds an inlier almost surely */
+#define PSIMP__CANOPY_CELL 2.0
+/* metres: the least cell; in a dense cloud, two spacings would put the interior centimetres
+ * from the eave */
+#define PSIMP__CANOPY_MIN_CELL 0.5
+/* interior cells of a plane: fewer give no verdict */
+#define PSIMP__CANOPY_MIN_INTERIOR 3
+/* cells of a plane's box per inlier beyond which the plane is too sparse to grid */
+#define PSIMP__CANOPY_SPARSE 16
+/* interior cells of a plane larger than crowns give: over points, it says the scan sees under
+ * its roofs, when crowns also hold most of the inliers judged */
+#define PSIMP__CANOPY_ROOF 100
 
 /* The canopy verdicts: keep[k] becomes -1 for a crown (keep zeroed on entry). The inliers of
  * plane k are ids[first[k]..first[k+1]), points of cloud. PSIMP_OK or PSIMP_ERR_OUT_OF_MEMORY. */
@@ -26760,6 +26769,7 @@ static psimp_result psimp__planes_canopy_marks(void *ctx, const psimp_pointcloud
     psimp__lift_pgrid g;
     unsigned char *use = NULL, *mark = NULL;
     size_t k, i, mcap = 0, judged = 0, crowns = 0;
+    int large = 0;
     psimp_result r = PSIMP_OK;
     memset(&t, 0, sizeof t);
     t.ctx = ctx;
@@ -26808,12 +26818,12 @@ static psimp_result psimp__planes_canopy_marks(void *ctx, const psimp_pointcloud
         }
         if (interior < PSIMP__CANOPY_MIN_INTERIOR) continue;
         judged += n;
-        if ((double)under > share * (double)interior) {
-            keep[k] = -1;
-            crowns += n;
-        }
+        if (!((double)under > share * (double)interior)) continue;
+        keep[k] = -1;
+        crowns += n;
+        large |= interior >= PSIMP__CANOPY_ROOF;
     }
-    if ((double)crowns > PSIMP__CANOPY_SCENE * (double)judged) /* the scan sees under roofs: no verdict */
+    if (large && 2 * crowns > judged) /* a terrestrial scan, a model sampled inside and out: no verdict */
         for (k = 0; k < pl->plane_count; ++k) keep[k] = 0;
 done:
     psimp__free(t.ctx, mark, mcap);
@@ -26834,7 +26844,7 @@ PSIMP_API psimp_result psimp_planes_reject_canopy(const psimp_pointcloud *cloud,
     if (!cloud || !roles || !pl || roles->count != cloud->count || (cloud->count && (!cloud->xyz || !roles->role)) ||
         (pl->plane_count && (!pl->labels || pl->point_count != cloud->count)))
         return PSIMP_ERR_INVALID_ARGUMENT;
-    if (share < 0.0 || cloud->returns || pl->plane_count == 0 || cloud->count == 0) return PSIMP_OK; /* returns: the early-return tests */
+    if (share < 0.0 || pl->plane_count == 0 || cloud->count == 0) return PSIMP_OK;
     P = pl->plane_count;
     n = cloud->count;
     cell = PSIMP__CANOPY_CELL * pl->spacing;

@@ -654,7 +654,8 @@ static void test_absorb_patch(void)
 
 /* A crown's plane over the ground it lets pulses through to (no returns to tell), beside a roof
  * with nothing under it: psimp_planes_reject_canopy drops the crown's plane alone. floor: points
- * under the roof too (a scan that sees inside); returns: the cloud has return numbers. */
+ * under the roof too (a scan that sees inside); returns: the cloud has return numbers (single
+ * returns, as a dense crown may give). */
 static void canopy_case(int floor, int returns, size_t *planes_left, size_t *dropped, int *roof_kept, int *crown_gone)
 {
     enum { MAXP = 40000 };
@@ -733,8 +734,8 @@ static void test_canopy_planes(void)
            dropped, roof_kept, crown_gone);
     canopy_case(1, 0, &left, &dropped, &roof_kept, &crown_gone); /* points under every plane: not an airborne scan */
     CHECKM(left == 2 && dropped == 0, "under roofs: %zu planes left, %zu dropped", left, dropped);
-    canopy_case(0, 1, &left, &dropped, &roof_kept, &crown_gone); /* returns: the early-return tests decide */
-    CHECKM(left == 2 && dropped == 0, "with returns: %zu planes left, %zu dropped", left, dropped);
+    canopy_case(0, 1, &left, &dropped, &roof_kept, &crown_gone); /* single returns: a crown the return tests miss */
+    CHECKM(left == 1 && dropped == 1 && roof_kept && crown_gone, "with returns: %zu planes left, %zu dropped", left, dropped);
 }
 /* A town given as x y z alone (no classes, no return numbers, as many PLY and XYZ files come):
  * crowns made planes that pass the size and roughness tests, and buildings of their own. The
