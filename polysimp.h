@@ -1740,8 +1740,9 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
  * and nothing is dropped.
  * `planes` label the points of `cloud` (psimp_planes_expand), `roles` are theirs. Renumbers as
  * psimp_planes_reject does; *dropped (may be NULL) counts the dropped planes. PSIMP_OK,
- * PSIMP_ERR_INVALID_ARGUMENT or PSIMP_ERR_OUT_OF_MEMORY (the planes untouched, or freed when the
- * shrinking of the renumbered arrays failed). */
+ * PSIMP_ERR_INVALID_ARGUMENT (also a label beyond the planes), PSIMP_ERR_NONFINITE (a point not
+ * ignored with a NaN or infinite coordinate) or PSIMP_ERR_OUT_OF_MEMORY (the planes untouched,
+ * or freed when the shrinking of the renumbered arrays failed). */
 PSIMP_API psimp_result psimp_planes_reject_canopy(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
                                                   const psimp_plane_reject_options *opt, psimp_planes *planes,
                                                   size_t *dropped);
@@ -26850,6 +26851,12 @@ PSIMP_API psimp_result psimp_planes_reject_canopy(const psimp_pointcloud *cloud,
     if (share < 0.0 || pl->plane_count == 0 || cloud->count == 0) return PSIMP_OK;
     P = pl->plane_count;
     n = cloud->count;
+    for (i = 0; i < n; ++i) {
+        if (pl->labels[i] >= (int32_t)P) return PSIMP_ERR_INVALID_ARGUMENT;
+        if (roles->role[i] != PSIMP_ROLE_IGNORED &&
+            !(psimp__isfinite(cloud->xyz[3 * i]) && psimp__isfinite(cloud->xyz[3 * i + 1]) && psimp__isfinite(cloud->xyz[3 * i + 2])))
+            return PSIMP_ERR_NONFINITE;
+    }
     cell = PSIMP__CANOPY_CELL * pl->spacing;
     if (!(cell >= PSIMP__CANOPY_MIN_CELL)) cell = PSIMP__CANOPY_MIN_CELL;
     first = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, P + 1, sizeof(size_t)));

@@ -715,6 +715,17 @@ static void canopy_case(int floor, int returns, size_t *planes_left, size_t *dro
         CHECK(psimp_planes_reject_canopy(&c, &roles, &ro, &pl, &none) == PSIMP_OK && none == 0 && pl.plane_count == 2);
         CHECK(psimp_planes_reject_canopy(&c, NULL, &ro, &pl, NULL) == PSIMP_ERR_INVALID_ARGUMENT);
         roles.building_source = PSIMP_ROLES_FILTER;
+        ro = psimp_plane_reject_options_for(NULL, &roles);
+        {   /* a coordinate that is no number, a label beyond the planes: refused, nothing moved */
+            double keep = xyz[3 * (n - 1) + 2];
+            int32_t lab = pl.labels[0];
+            xyz[3 * (n - 1) + 2] = strtod("nan", NULL);
+            CHECK(psimp_planes_reject_canopy(&c, &roles, &ro, &pl, &none) == PSIMP_ERR_NONFINITE && pl.plane_count == 2);
+            xyz[3 * (n - 1) + 2] = keep;
+            pl.labels[0] = 2;
+            CHECK(psimp_planes_reject_canopy(&c, &roles, &ro, &pl, &none) == PSIMP_ERR_INVALID_ARGUMENT && pl.plane_count == 2);
+            pl.labels[0] = lab;
+        }
     }
     ro = psimp_plane_reject_options_for(NULL, &roles);
     CHECK(psimp_planes_reject_canopy(&c, &roles, &ro, &pl, dropped) == PSIMP_OK);
