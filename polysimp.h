@@ -26873,8 +26873,8 @@ PSIMP_API psimp_result psimp_planes_reject_canopy(const psimp_pointcloud *cloud,
     if ((r = psimp__planes_canopy_marks(ctx, cloud, roles, pl, cell, drop, share, first, ids, remap)) != PSIMP_OK) goto done;
     r = psimp__planes_keep(pl, remap, dropped);
 done:
-    psimp__free(ctx, first, (P + 1) * sizeof(size_t));
     psimp__free(ctx, ids, (first ? first[P] + 1 : 0) * sizeof(size_t));
+    psimp__free(ctx, first, (P + 1) * sizeof(size_t));
     psimp__free(ctx, remap, P * sizeof(int32_t));
     return r;
 }
