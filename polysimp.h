@@ -1746,9 +1746,10 @@ PSIMP_API psimp_result psimp_planes_reject(const psimp_pointcloud *cloud, const 
 PSIMP_API psimp_result psimp_planes_reject_canopy(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
                                                   const psimp_plane_reject_options *opt, psimp_planes *planes,
                                                   size_t *dropped);
-/* The options the pipeline gives psimp_planes_reject for points of these roles: *opt (NULL: all
- * zero), with the return test off (max_multi -1) when building classes decided the roles and
- * max_multi is 0: a classifier's roof points under a tree keep their roof. */
+/* The options the pipeline gives psimp_planes_reject and psimp_planes_reject_canopy for points
+ * of these roles: *opt (NULL: all zero), with the return test off (max_multi -1) and the canopy
+ * test off (canopy_share -1) where they are 0 and building classes decided the roles: a
+ * classifier's roof points under a tree keep their roof. */
 PSIMP_API psimp_plane_reject_options psimp_plane_reject_options_for(const psimp_plane_reject_options *opt,
                                                                     const psimp_point_roles *roles);
 /* The segment options the pipeline uses for points of these roles: *opt (NULL: the defaults),
