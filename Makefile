@@ -79,7 +79,7 @@ test:
 	@sh tests/run.sh "sh tests/test_determinism.sh $(BUILD)" "sh tests/test_python.sh $(BUILD)" $(TESTS) \
 	    "sh tests/test_cli.sh $(BUILD)" "sh tests/test_tiles_cli.sh $(BUILD)"
 
-test-build: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene $(TEST_PY)
+test-build: $(TESTS) $(BUILD)/polysimp $(BUILD)/make_scene $(BUILD)/tests/reconstruct_driver $(TEST_PY)
 
 # The acceptance tests of issue targets not met yet (ACCEPT in tests/test.h): expected to fail
 # until those issues are resolved; not part of `make test` or CI.

@@ -1,7 +1,8 @@
 #!/bin/sh
 # tests/test_cli.sh - the command-line contract seen from outside: the exact --stats lines of
 # every subcommand, outputs written, and bad input giving exit status 1 (never a crash).
-# usage: sh tests/test_cli.sh BUILD_DIR  (needs BUILD_DIR/polysimp and BUILD_DIR/make_scene)
+# usage: sh tests/test_cli.sh BUILD_DIR  (needs BUILD_DIR/polysimp, BUILD_DIR/make_scene and
+# BUILD_DIR/tests/reconstruct_driver)
 b=${1:-build}
 bin="$b/polysimp"
 tmp="$b/cli_tmp"
@@ -136,6 +137,21 @@ if grep -q 'classes present: ' "$tmp/err"; then ok absent_class_message; else ba
 expect_fail reconstruct_bad_class_list "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --ground-classes 2,x --quiet
 expect_fail reconstruct_class_out_of_range "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --ignore-classes 300 --quiet
 expect_fail reconstruct_classes_no_classification "$bin" reconstruct "$tmp/scene.ply" -o "$tmp/x.obj" --ground-classes 2 --quiet
+# the command line runs the pipeline's stages one by one: the same ones, in the same order, as
+# psimp_reconstruct (the same planes, rejected planes, faces and buildings)
+same_as_library() { # name cloud [--no-classes]
+  name=$1; shift
+  "$bin" reconstruct "$@" -o "$tmp/same.obj" --stats --quiet > "$tmp/same_stats" 2>"$tmp/err"
+  cli=$(sed -n 's/^polysimp stage=planes .*planes=\([0-9]*\) unassigned=.* rejected=\([0-9]*\) .*/planes=\1 rejected=\2/p;
+                s/^polysimp stage=total faces=\([0-9]*\) .* \(buildings=[0-9]* valid_solids=[0-9]*\)$/faces=\1 \2/p' "$tmp/same_stats" | tr '\n' ' ')
+  lib=$("$b/tests/reconstruct_driver" "$@" 2>>"$tmp/err")
+  if [ -n "$lib" ] && [ "$cli" = "$lib " ]; then ok "$name"; else bad "$name"; echo "  cli: $cli"; echo "  lib: $lib"; fi
+}
+same_as_library cli_as_library_ply "$tmp/scene.ply"
+same_as_library cli_as_library_las "$tmp/town.las"
+same_as_library cli_as_library_no_classes "$tmp/town.las" --no-classes
+"$b/make_scene" "$tmp/tree.ply" --scene tree --seed 3 2>"$tmp/err" # x y z alone: crowns the canopy test drops
+same_as_library cli_as_library_crowns "$tmp/tree.ply"
 # footprints: a malformed file (line and byte in the message), footprints away from the points
 printf '{"type": "FeatureCollection",\n "features": [,]}' > "$tmp/bad.geojson"
 expect_fail reconstruct_footprints_malformed "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --footprints "$tmp/bad.geojson" --quiet
