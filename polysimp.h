@@ -1827,8 +1827,30 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
  * optional) -> lift on the terrain (psimp_lift_scene) -> mesh. With no_roles the roles are
  * skipped (every point a building point, one fitted ground plane, psimp_lift_from_detection),
  * as in the paper. Each stage stays
- * callable on its own; the command line runs them one by one, to time them. The library reads
- * no clock but the CPU time of the time budgets: the report holds counts only. */
+ * callable on its own. The library reads no clock but the CPU time of the time budgets: the
+ * report holds counts only; a caller that wants each stage's time or its intermediate results
+ * (the command line's stats lines and pictures) takes them in on_stage. */
+
+/* What psimp_reconstruct shows after each stage (psimp_reconstruct_options.on_stage). The
+ * pointers are valid during the call only and must not be changed; lengths are metres (a cloud
+ * in other units runs on a copy in metres). */
+typedef struct psimp_reconstruct_stage {
+    const char *name;                 /* "classes" (not with no_roles), "planes", "segments",
+                                         "kinetic", "simplify" (also with no_simplify), "lift";
+                                         without buildings "segments" is followed by "lift" */
+    const struct psimp_reconstruct_report *report; /* the counts so far */
+    const psimp_pointcloud *cloud;    /* the points the stages run on */
+    const psimp_point_roles *roles;   /* from "classes" on; NULL with no_roles */
+    const psimp_planes *planes;       /* from "planes" on */
+    const psimp_segment_set *segments; /* from "segments" on */
+    const psimp_partition *partition; /* "kinetic": the kinetic partition; "simplify", "lift": the
+                                         one lifted (NULL in "lift" without buildings) */
+    const psimp_mesh *mesh;           /* "lift": the mesh, in metres */
+    double epsilon;                   /* "simplify": the simplification's epsilon (metres) */
+} psimp_reconstruct_stage;
+/* Return non-zero to cancel: psimp_reconstruct then returns PSIMP_ERR_CANCELLED, failed_stage
+ * the stage just reported. */
+typedef int (*psimp_reconstruct_stage_fn)(void *user, const psimp_reconstruct_stage *stage);
 
 typedef struct psimp_reconstruct_options {
     psimp_plane_options planes;
@@ -1860,6 +1882,8 @@ typedef struct psimp_reconstruct_options {
                                          (psimp_pointcloud_units), else metres; the pipeline runs
                                          in metres, so its lengths mean what they say, and the mesh
                                          is given back in the cloud's units */
+    psimp_reconstruct_stage_fn on_stage; /* may be NULL; called after each stage */
+    void *on_stage_user;
 } psimp_reconstruct_options;
 /* Every sub-option at its own default, simplification on, except the simplification's epsilon:
  * 0, derived from the point spacing (psimp_reconstruct_epsilon). */
@@ -28066,6 +28090,30 @@ PSIMP_API psimp_result psimp_reconstruct(const psimp_pointcloud *cloud, const ps
     return r;
 }
 
+/* Shows the caller a finished stage (psimp_reconstruct_options.on_stage): PSIMP_ERR_CANCELLED
+ * when it asks to stop, with failed_stage that stage. */
+static psimp_result psimp__pipe_stage(const psimp_reconstruct_options *o, const char *name, psimp_reconstruct_report *rep,
+                                      const psimp_pointcloud *cloud, const psimp_point_roles *roles,
+                                      const psimp_planes *planes, const psimp_segment_set *segs,
+                                      const psimp_partition *part, const psimp_mesh *mesh, double epsilon)
+{
+    psimp_reconstruct_stage st;
+    if (!o->on_stage) return PSIMP_OK;
+    memset(&st, 0, sizeof st);
+    st.name = name;
+    st.report = rep;
+    st.cloud = cloud;
+    st.roles = o->no_roles ? NULL : roles;
+    st.planes = planes;
+    st.segments = segs;
+    st.partition = part;
+    st.mesh = mesh;
+    st.epsilon = epsilon;
+    if (!o->on_stage(o->on_stage_user, &st)) return PSIMP_OK;
+    rep->failed_stage = name;
+    return PSIMP_ERR_CANCELLED;
+}
+
 static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, const psimp_reconstruct_options *opt,
                                               psimp_mesh *out, psimp_reconstruct_report *report)
 {
@@ -28159,6 +28207,7 @@ static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, con
         if ((r = psimp_pointcloud_subset(cloud, roles.role, PSIMP_ROLE_BUILDING, o.alloc_ctx, &bcloud, &bindex)) != PSIMP_OK)
             goto done;
         pc = &bcloud;
+        if ((r = psimp__pipe_stage(&o, "classes", &rep, cloud, &roles, NULL, NULL, NULL, NULL, 0.0)) != PSIMP_OK) goto done;
     }
     rep.failed_stage = "planes";
     if ((r = psimp_planes_detect(pc, &o.planes, &planes)) != PSIMP_OK) goto done;
@@ -28173,6 +28222,7 @@ static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, con
     }
     rep.planes = planes.plane_count;
     for (i = 0; i < planes.point_count; ++i) rep.unassigned_points += planes.labels[i] < 0 && (o.no_roles || roles.role[i] == PSIMP_ROLE_BUILDING);
+    if ((r = psimp__pipe_stage(&o, "planes", &rep, cloud, &roles, &planes, NULL, NULL, NULL, 0.0)) != PSIMP_OK) goto done;
     rep.failed_stage = "segments";
     if ((r = psimp_segments_extract(cloud, &planes, &o.segments, &segs)) != PSIMP_OK) goto done;
     /* the data's box bounds the cells; it is the only outline of a building that fills the data
@@ -28180,20 +28230,23 @@ static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, con
     if (!o.no_roles && (segs.count || planes.plane_count) && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK)
         goto done;
     rep.segments = segs.count;
+    if ((r = psimp__pipe_stage(&o, "segments", &rep, cloud, &roles, &planes, &segs, NULL, NULL, 0.0)) != PSIMP_OK) goto done;
     if (!o.no_roles && segs.count == 0) { /* no building: the terrain alone */
         rep.failed_stage = "lift";
         if ((r = psimp_lift_scene(cloud, &roles, &planes, &segs, NULL, &o.lift, out, &rep.lift)) != PSIMP_OK) goto done;
         rep.faces = out->face_count;
+        if ((r = psimp__pipe_stage(&o, "lift", &rep, cloud, &roles, &planes, &segs, NULL, out, 0.0)) != PSIMP_OK) goto done;
         rep.failed_stage = NULL;
         goto done;
     }
     rep.failed_stage = "kinetic";
     o.kinetic.box_margin = psimp_reconstruct_box_margin(cloud, &segs, o.kinetic.box_margin);
-    if ((r = psimp_kinetic_partition(segs.segments, segs.count, &o.kinetic, &part, NULL)) != PSIMP_OK) goto done;
+    if ((r = psimp_kinetic_partition(segs.segments, segs.count, &o.kinetic, &part, &rep.diag)) != PSIMP_OK) goto done;
     psimp__pipeline_counts(&part, &rep.kinetic_lines, &rep.kinetic_vertices, &rep.kinetic_edges, &rep.kinetic_polygons);
+    if ((r = psimp__pipe_stage(&o, "kinetic", &rep, cloud, &roles, &planes, &segs, &part, NULL, 0.0)) != PSIMP_OK) goto done;
+    o.simplify.epsilon = psimp_reconstruct_epsilon(&planes, o.simplify.epsilon);
     if (!o.no_simplify) {
         rep.failed_stage = "simplify";
-        o.simplify.epsilon = psimp_reconstruct_epsilon(&planes, o.simplify.epsilon);
         r = psimp_simplify(&part, &o.simplify, &rep.simplify);
         if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_CANCELLED || r == PSIMP_ERR_LIMIT) goto done;
         /* any other failure leaves a valid partition (or the input, untouched): lift that */
@@ -28202,12 +28255,17 @@ static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, con
         r = PSIMP_OK;
     }
     psimp__pipeline_counts(&part, &rep.lines_out, &rep.vertices_out, &rep.edges_out, &rep.polygons_out);
-    if (report && (r = psimp_partition_orthogonal_pairs(&part, 1e-4, &rep.orthogonal_pairs)) != PSIMP_OK) goto done;
+    if ((report || o.on_stage) && (r = psimp_partition_orthogonal_pairs(&part, 1e-4, &rep.orthogonal_pairs)) != PSIMP_OK)
+        goto done;
+    if ((r = psimp__pipe_stage(&o, "simplify", &rep, cloud, &roles, &planes, &segs, &part, NULL, o.simplify.epsilon)) != PSIMP_OK)
+        goto done;
     rep.failed_stage = "lift";
     r = o.no_roles ? psimp_lift_from_detection(cloud, &planes, &segs, &part, &o.lift, out, &rep.lift)
                    : psimp_lift_scene(cloud, &roles, &planes, &segs, &part, &o.lift, out, &rep.lift);
     if (r != PSIMP_OK) goto done;
     rep.faces = out->face_count;
+    if ((r = psimp__pipe_stage(&o, "lift", &rep, cloud, &roles, &planes, &segs, &part, out, o.simplify.epsilon)) != PSIMP_OK)
+        goto done;
     rep.failed_stage = NULL;
 done:
     psimp_segments_free_array(o.alloc_ctx, fseg, nfseg);

@@ -3,8 +3,8 @@
  *   polysimp reconstruct IN.ply|IN.obj|IN.xyz|IN.las|IN.laz -o OUT.obj|OUT.ply|OUT.city.json
  *            [--footprints FILE.geojson] [--no-simplify] [--svg PREFIX] [--stats] [--quiet] [stage options]
  *
- * The stages are called one by one (the library has no clock) so that each is timed; the result
- * is the same as psimp_reconstruct with the same options. --svg PREFIX writes PREFIX_before.svg
+ * psimp_reconstruct, with its stage callback timing each stage (the library reads no clock) and
+ * drawing the partitions. --svg PREFIX writes PREFIX_before.svg
  * and PREFIX_after.svg (the partition before and after simplification) and PREFIX_mesh.svg (the
  * mesh seen from above at an angle). --stats prints one line per stage on stdout. */
 #include "polysimp_cli.h"
@@ -161,140 +161,116 @@ static int cli_rec_svg(const char *prefix, const char *suffix, const psimp_parti
     return 0;
 }
 
-/* The stages one by one, timed; 0 on success, else the exit status. fp: footprints or NULL. */
+/* What the stage callback needs: the arguments, the footprints' count, when the stage now
+ * reported began, and an exit status once a picture could not be written. */
+typedef struct cli_rec_state {
+    const cli_rec_args *a;
+    const psimp_footprints *fp;
+    double t;
+    int failed;
+} cli_rec_state;
+
+static void cli_rec_print_classes(const cli_rec_state *S, const psimp_point_roles *roles, double ms)
+{
+    const psimp_class_options *c = &S->a->o.classes;
+    char g[1024], b[1024], ig[1024];
+    uint32_t used[8];
+    int k;
+    for (k = 0; k < 8; ++k) used[k] = c->ground_classes[k] & roles->classes_present[k];
+    cli_rec_list(used, g, sizeof g);
+    for (k = 0; k < 8; ++k) used[k] = c->building_classes[k] & roles->classes_present[k];
+    cli_rec_list(used, b, sizeof b);
+    for (k = 0; k < 8; ++k) used[k] = c->no_classes ? 0u : c->ignore_classes[k] & roles->classes_present[k];
+    cli_rec_list(used, ig, sizeof ig);
+    printf("polysimp stage=classes ground_from=%s buildings_from=%s ground_classes=%s building_classes=%s "
+           "ignore_classes=%s ground=%zu building=%zu other=%zu ignored=%zu vegetation=%zu terrain_cell=%.3f "
+           "terrain_rms=%.4f ms=%.3f",
+           roles->ground_source == PSIMP_ROLES_CLASSES ? "classes" : "filter",
+           roles->building_source == PSIMP_ROLES_CLASSES ? "classes" : "height",
+           roles->ground_source == PSIMP_ROLES_CLASSES ? g : "none",
+           roles->building_source == PSIMP_ROLES_CLASSES ? b : "none", ig, roles->ground, roles->building,
+           roles->other, roles->ignored, roles->vegetation, roles->terrain.cell, roles->terrain.rms, ms);
+    if (S->fp) printf(" footprints=%zu", S->fp->feature_count);
+    if (S->a->unit[0] != 1.0 || S->a->unit[1] != 1.0)
+        printf(" unit_metres=%.10g z_unit_metres=%.10g", S->a->unit[0], S->a->unit[1]);
+    printf("\n");
+}
+
+/* psimp_reconstruct's stage callback: each stage's stats line (timed from the end of the one
+ * before) and the partitions' pictures. Non-zero (a picture failed) cancels the run. */
+static int cli_rec_stage(void *user, const psimp_reconstruct_stage *st)
+{
+    cli_rec_state *S = (cli_rec_state *)user;
+    const cli_rec_args *a = S->a;
+    const psimp_reconstruct_report *rp = st->report;
+    const psimp_partition *part = st->partition;
+    double ms = cli_now_ms() - S->t;
+    if (!strcmp(st->name, "classes")) {
+        if (a->stats) cli_rec_print_classes(S, st->roles, ms);
+    } else if (!strcmp(st->name, "planes")) {
+        if (a->stats)
+            printf("polysimp stage=planes points=%zu planes=%zu unassigned=%zu ms=%.3f building_points=%zu rejected=%zu "
+                   "absorbed=%zu\n", st->cloud->count, st->planes->plane_count, rp->unassigned_points, ms,
+                   a->o.no_roles ? st->cloud->count : rp->building_points, rp->planes_rejected, rp->absorbed_points);
+    } else if (!strcmp(st->name, "segments")) {
+        if (a->stats) printf("polysimp stage=segments segments=%zu ms=%.3f\n", st->segments->count, ms);
+    } else if (!strcmp(st->name, "kinetic")) {
+        if (a->stats)
+            printf("polysimp stage=kinetic segments=%zu lines=%zu vertices=%zu edges=%zu polygons=%zu ms=%.3f\n",
+                   st->segments->count, part->line_count, part->vertex_count, psimp_partition_edge_count(part),
+                   part->face_count, ms);
+        if (a->svg && !S->failed) S->failed = cli_rec_svg(a->svg, "_before.svg", part, NULL, "kinetic partition");
+    } else if (!strcmp(st->name, "simplify")) {
+        if (rp->simplify_result != PSIMP_OK)
+            fprintf(stderr, "polysimp: simplify: %s; lifting the partition as it is\n", psimp_result_string(rp->simplify_result));
+        if (a->stats)
+            printf("polysimp stage=simplify lines_in=%zu lines_out=%zu vertices_out=%zu polygons_in=%zu polygons_out=%zu "
+                   "orthogonal_pairs=%zu iterations=%d ms=%.3f epsilon=%.4f\n", rp->kinetic_lines, part->line_count,
+                   part->vertex_count, rp->kinetic_polygons, part->face_count, rp->orthogonal_pairs,
+                   rp->simplify.iterations, ms, st->epsilon);
+        if (a->svg && !S->failed)
+            S->failed = cli_rec_svg(a->svg, "_after.svg", part, NULL, a->o.no_simplify ? "not simplified" : "simplified partition");
+    } else if (!strcmp(st->name, "lift")) {
+        const psimp_lift_report *lr = &rp->lift;
+        if (a->stats)
+            printf("polysimp stage=lift cells=%zu labels=%zu faces=%zu vertices=%zu ms=%.3f labels_used=%zu buildings=%zu "
+                   "roof_faces=%zu wall_faces=%zu ground_faces=%zu outside_points=%zu peak_roofs=%zu\n", lr->cells,
+                   lr->labels, lr->faces, lr->vertices, ms, lr->labels_used, lr->buildings, lr->roof_faces,
+                   lr->wall_faces, lr->ground_faces, lr->unassigned_points, lr->peak_roofs);
+        if (lr->note[0] && !a->quiet) fprintf(stderr, "polysimp: lift: %s (%zu regions)\n", lr->note, lr->fallback_regions);
+    }
+    if (a->stats) fflush(stdout);
+    S->t = cli_now_ms(); /* the callback's own time (pictures) belongs to no stage */
+    return S->failed;
+}
+
+/* psimp_reconstruct with the stats lines and pictures of its stages, then the outputs; 0 on
+ * success, else the exit status. fp: footprints or NULL. */
 static int cli_rec_run(cli_rec_args *a, const psimp_pointcloud *cloud, const psimp_footprints *fp, double t_start)
 {
-    psimp_reconstruct_options *o = &a->o;
-    psimp_point_roles roles;
-    psimp_pointcloud bcloud;
-    const psimp_pointcloud *pc = cloud;
-    psimp_index *bindex = NULL;
-    psimp_segment2 *fseg = NULL;
-    size_t rejected = 0, canopies = 0, nfseg = 0, absorbed = 0;
-    psimp_planes planes;
-    psimp_segment_set segs;
-    psimp_partition part;
-    psimp_simplify_stats st;
+    cli_rec_state S;
+    psimp_reconstruct_report rep;
     psimp_mesh mesh;
-    psimp_lift_report lr;
     psimp_diag diag;
     psimp_result r;
-    double t;
-    size_t i, unassigned = 0, lines_in, polys_in;
     int rc = 1;
-    memset(&planes, 0, sizeof planes); memset(&segs, 0, sizeof segs); memset(&part, 0, sizeof part);
-    memset(&mesh, 0, sizeof mesh); memset(&st, 0, sizeof st); memset(&diag, 0, sizeof diag);
-    memset(&roles, 0, sizeof roles); memset(&bcloud, 0, sizeof bcloud); memset(&lr, 0, sizeof lr);
-    if (!o->no_roles) {
-        char g[1024], b[1024], ig[1024];
-        t = cli_now_ms();
-        if ((r = psimp_point_roles_compute(cloud, &o->classes, &roles)) != PSIMP_OK) { cli_fail("classes", psimp_result_string(r)); goto done; }
-        if (fp) {
-            if ((r = psimp_footprints_apply(fp, cloud, &roles, &diag)) != PSIMP_OK) {
-                fprintf(stderr, "polysimp: %s: %s\n", a->footprints, diag.message[0] ? diag.message : psimp_result_string(r));
-                goto done;
-            }
-            if ((r = psimp_footprints_segments(fp, NULL, &fseg, &nfseg)) != PSIMP_OK) { cli_fail("footprints", psimp_result_string(r)); goto done; }
-            o->segments.footprints = fseg;
-            o->segments.footprint_count = nfseg;
-            o->lift.footprints = fp;
-        }
-        if ((r = psimp_pointcloud_subset(cloud, roles.role, PSIMP_ROLE_BUILDING, NULL, &bcloud, &bindex)) != PSIMP_OK) {
-            cli_fail("classes", psimp_result_string(r));
-            goto done;
-        }
-        pc = &bcloud;
-        if (a->stats) {
-            uint32_t used[8];
-            int k;
-            for (k = 0; k < 8; ++k) used[k] = o->classes.ground_classes[k] & roles.classes_present[k];
-            cli_rec_list(used, g, sizeof g);
-            for (k = 0; k < 8; ++k) used[k] = o->classes.building_classes[k] & roles.classes_present[k];
-            cli_rec_list(used, b, sizeof b);
-            for (k = 0; k < 8; ++k) used[k] = o->classes.no_classes ? 0u : o->classes.ignore_classes[k] & roles.classes_present[k];
-            cli_rec_list(used, ig, sizeof ig);
-            printf("polysimp stage=classes ground_from=%s buildings_from=%s ground_classes=%s building_classes=%s "
-                   "ignore_classes=%s ground=%zu building=%zu other=%zu ignored=%zu vegetation=%zu terrain_cell=%.3f "
-                   "terrain_rms=%.4f ms=%.3f",
-                   roles.ground_source == PSIMP_ROLES_CLASSES ? "classes" : "filter",
-                   roles.building_source == PSIMP_ROLES_CLASSES ? "classes" : "height",
-                   roles.ground_source == PSIMP_ROLES_CLASSES ? g : "none",
-                   roles.building_source == PSIMP_ROLES_CLASSES ? b : "none", ig, roles.ground, roles.building,
-                   roles.other, roles.ignored, roles.vegetation, roles.terrain.cell, roles.terrain.rms, cli_now_ms() - t);
-            if (fp) printf(" footprints=%zu", fp->feature_count);
-            if (a->unit[0] != 1.0 || a->unit[1] != 1.0) printf(" unit_metres=%.10g z_unit_metres=%.10g", a->unit[0], a->unit[1]);
-            printf("\n");
-        }
-    }
-    t = cli_now_ms();
-    if ((r = psimp_planes_detect(pc, &o->planes, &planes)) != PSIMP_OK) { cli_fail("planes", psimp_result_string(r)); goto done; }
-    if (!o->no_roles) o->reject = psimp_plane_reject_options_for(&o->reject, &roles);
-    if (!o->no_roles) o->segments = psimp_segment_options_for(&o->segments, &roles);
-    if (!o->no_roles && ((r = psimp_planes_reject(pc, &o->reject, &planes, &rejected)) != PSIMP_OK ||
-                         (r = psimp_planes_expand(&planes, bindex, cloud->count)) != PSIMP_OK ||
-                         (r = psimp_planes_reject_canopy(cloud, &roles, &o->reject, &planes, &canopies)) != PSIMP_OK ||
-                         (r = psimp_planes_absorb(cloud, &roles, &planes, &absorbed)) != PSIMP_OK)) {
-        cli_fail("planes", psimp_result_string(r));
-        goto done;
-    }
-    for (i = 0; i < planes.point_count; ++i) unassigned += planes.labels[i] < 0 && (o->no_roles || roles.role[i] == PSIMP_ROLE_BUILDING);
-    if (a->stats) printf("polysimp stage=planes points=%zu planes=%zu unassigned=%zu ms=%.3f building_points=%zu rejected=%zu absorbed=%zu\n",
-                         cloud->count, planes.plane_count, unassigned, cli_now_ms() - t, pc->count, rejected + canopies, absorbed);
-    t = cli_now_ms();
-    if ((r = psimp_segments_extract(cloud, &planes, &o->segments, &segs)) != PSIMP_OK ||
-        (!o->no_roles && (segs.count || planes.plane_count) && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK)) {
-        cli_fail("segments", psimp_result_string(r));
-        goto done;
-    }
-    if (a->stats) printf("polysimp stage=segments segments=%zu ms=%.3f\n", segs.count, cli_now_ms() - t);
-    if (!o->no_roles && segs.count == 0) { /* no building: the terrain alone */
-        t = cli_now_ms();
-        if ((r = psimp_lift_scene(cloud, &roles, &planes, &segs, NULL, &o->lift, &mesh, &lr)) != PSIMP_OK) {
-            cli_fail("lift", psimp_result_string(r));
-            goto done;
-        }
-        goto lifted;
-    }
-    t = cli_now_ms();
-    o->kinetic.box_margin = psimp_reconstruct_box_margin(cloud, &segs, o->kinetic.box_margin);
-    if ((r = psimp_kinetic_partition(segs.segments, segs.count, &o->kinetic, &part, &diag)) != PSIMP_OK) {
-        cli_fail("kinetic", diag.message[0] ? diag.message : psimp_result_string(r));
-        goto done;
-    }
-    if (a->stats)
-        printf("polysimp stage=kinetic segments=%zu lines=%zu vertices=%zu edges=%zu polygons=%zu ms=%.3f\n", segs.count,
-               part.line_count, part.vertex_count, psimp_partition_edge_count(&part), part.face_count, cli_now_ms() - t);
-    if (a->svg && cli_rec_svg(a->svg, "_before.svg", &part, NULL, "kinetic partition")) goto done;
-    lines_in = part.line_count;
-    polys_in = part.face_count;
-    o->simplify.epsilon = psimp_reconstruct_epsilon(&planes, o->simplify.epsilon); /* from the spacing */
-    t = cli_now_ms();
-    if (!o->no_simplify && (r = psimp_simplify(&part, &o->simplify, &st)) != PSIMP_OK) {
-        if (r == PSIMP_ERR_OUT_OF_MEMORY || r == PSIMP_ERR_CANCELLED) { cli_fail("simplify", psimp_result_string(r)); goto done; }
-        fprintf(stderr, "polysimp: simplify: %s; lifting the partition as it is\n", psimp_result_string(r));
-    }
-    if (a->stats)
-        printf("polysimp stage=simplify lines_in=%zu lines_out=%zu vertices_out=%zu polygons_in=%zu polygons_out=%zu "
-               "orthogonal_pairs=%zu iterations=%d ms=%.3f epsilon=%.4f\n", lines_in, part.line_count, part.vertex_count,
-               polys_in, part.face_count, psimp_partition_count_orthogonal(&part, 1e-4), st.iterations, cli_now_ms() - t,
-               o->simplify.epsilon);
-    if (a->svg && cli_rec_svg(a->svg, "_after.svg", &part, NULL, o->no_simplify ? "not simplified" : "simplified partition"))
-        goto done;
-    t = cli_now_ms();
-    r = o->no_roles ? psimp_lift_from_detection(cloud, &planes, &segs, &part, &o->lift, &mesh, &lr)
-                    : psimp_lift_scene(cloud, &roles, &planes, &segs, &part, &o->lift, &mesh, &lr);
+    memset(&mesh, 0, sizeof mesh);
+    memset(&diag, 0, sizeof diag);
+    memset(&S, 0, sizeof S);
+    S.a = a;
+    S.fp = fp;
+    S.t = cli_now_ms();
+    a->o.footprints = fp;
+    a->o.on_stage = cli_rec_stage;
+    a->o.on_stage_user = &S;
+    r = psimp_reconstruct(cloud, &a->o, &mesh, &rep);
     if (r != PSIMP_OK) {
-        cli_fail("lift", psimp_result_string(r));
-        goto done;
+        const char *what = rep.failed_stage ? rep.failed_stage : "reconstruct";
+        if (S.failed) return S.failed; /* a picture failed and said so */
+        if (!strcmp(what, "footprints")) what = a->footprints;
+        fprintf(stderr, "polysimp: %s: %s\n", what, rep.diag.message[0] ? rep.diag.message : psimp_result_string(r));
+        return 1;
     }
-lifted:
-    if (a->stats)
-        printf("polysimp stage=lift cells=%zu labels=%zu faces=%zu vertices=%zu ms=%.3f labels_used=%zu buildings=%zu "
-               "roof_faces=%zu wall_faces=%zu ground_faces=%zu outside_points=%zu peak_roofs=%zu\n", lr.cells, lr.labels,
-               lr.faces, lr.vertices, cli_now_ms() - t, lr.labels_used, lr.buildings, lr.roof_faces, lr.wall_faces,
-               lr.ground_faces, lr.unassigned_points, lr.peak_roofs);
-    if (lr.note[0] && !a->quiet) fprintf(stderr, "polysimp: lift: %s (%zu regions)\n", lr.note, lr.fallback_regions);
-    psimp_mesh_scale(&mesh, 1.0 / a->unit[0], 1.0 / a->unit[1]); /* back to the input's units */
     if (cli_ends_with(a->out, ".json")) {
         psimp_cityjson_options co = psimp_cityjson_options_default();
         char crs[96];
@@ -315,17 +291,10 @@ lifted:
     if (a->svg && cli_rec_svg(a->svg, "_mesh.svg", NULL, &mesh, NULL)) goto done;
     if (a->stats)
         printf("polysimp stage=total faces=%zu ms=%.3f peak_kb=%ld buildings=%zu valid_solids=%zu\n", mesh.face_count,
-               cli_now_ms() - t_start, cli_peak_kb(), lr.buildings, lr.valid_solids);
+               cli_now_ms() - t_start, cli_peak_kb(), rep.lift.buildings, rep.lift.valid_solids);
     rc = 0;
 done:
-    psimp_segments_free_array(NULL, fseg, nfseg);
-    psimp_index_array_free(NULL, bindex, bcloud.count);
-    psimp_pointcloud_free(&bcloud);
-    psimp_point_roles_free(&roles);
     psimp_mesh_free(&mesh);
-    psimp_partition_free(&part);
-    psimp_segment_set_free(&segs);
-    psimp_planes_free(&planes);
     return rc;
 }
 
@@ -403,18 +372,15 @@ int psimp_cli_reconstruct(int argc, char **argv)
     if (cloud.count == 0) { psimp_pointcloud_free(&cloud); return cli_fail(a.in, "no points"); }
     if (a.class_property && (rc = cli_rec_class_property(&cloud, a.in)) != 0) { psimp_pointcloud_free(&cloud); return rc; }
     if ((rc = cli_rec_check_classes(&a, &cloud)) != 0) { psimp_pointcloud_free(&cloud); return rc; }
-    psimp_pointcloud_units(&cloud, a.o.unit_metres, a.unit); /* the stages run in metres */
-    psimp_pointcloud_scale(&cloud, a.unit[0], a.unit[1]);
+    psimp_pointcloud_units(&cloud, a.o.unit_metres, a.unit); /* for the stats: psimp_reconstruct runs in metres */
     memset(&fp, 0, sizeof fp);
     if (a.footprints) {
-        size_t k;
         if (a.o.no_roles) { psimp_pointcloud_free(&cloud); return cli_fail("--footprints", "needs the point roles (not --no-roles)"); }
         if ((r = psimp_footprints_load(a.footprints, NULL, &fp, &diag)) != PSIMP_OK) {
             fprintf(stderr, "polysimp: %s: %s%s%s\n", a.footprints, psimp_result_string(r), diag.message[0] ? ": " : "", diag.message);
             psimp_pointcloud_free(&cloud);
             return 1;
         }
-        for (k = 0; k < fp.point_count; ++k) { fp.points[k].x *= a.unit[0]; fp.points[k].y *= a.unit[0]; }
     }
     rc = cli_rec_run(&a, &cloud, a.footprints ? &fp : NULL, t0);
     psimp_footprints_free(&fp);

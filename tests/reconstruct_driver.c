@@ -1,7 +1,7 @@
 /* tests/reconstruct_driver.c - psimp_reconstruct on a point cloud file with default options
  * (--no-classes: classes.no_classes), printing the figures that `polysimp reconstruct --stats`
- * prints for the same run: the command line runs the stages one by one (to time them), and
- * tests/test_cli.sh checks that it runs the same ones as the library.
+ * prints for the same run: tests/test_cli.sh checks that the command line's stats lines (printed
+ * from psimp_reconstruct's stage callback) say what the library reports.
  * usage: reconstruct_driver CLOUD [--no-classes]; prints
  * "planes=N rejected=N faces=N buildings=N valid_solids=N". */
 #define POLYSIMP_IMPLEMENTATION

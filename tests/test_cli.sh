@@ -137,8 +137,8 @@ if grep -q 'classes present: ' "$tmp/err"; then ok absent_class_message; else ba
 expect_fail reconstruct_bad_class_list "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --ground-classes 2,x --quiet
 expect_fail reconstruct_class_out_of_range "$bin" reconstruct "$tmp/town.las" -o "$tmp/x.obj" --ignore-classes 300 --quiet
 expect_fail reconstruct_classes_no_classification "$bin" reconstruct "$tmp/scene.ply" -o "$tmp/x.obj" --ground-classes 2 --quiet
-# the command line runs the pipeline's stages one by one: the same ones, in the same order, as
-# psimp_reconstruct (the same planes, rejected planes, faces and buildings)
+# the command line's stats lines (from psimp_reconstruct's stage callback) say what the library
+# reports for the same run (the same planes, rejected planes, faces and buildings)
 same_as_library() { # name cloud [--no-classes]
   name=$1; shift
   "$bin" reconstruct "$@" -o "$tmp/same.obj" --stats --quiet > "$tmp/same_stats" 2>"$tmp/err"

@@ -223,6 +223,103 @@ static void test_determinism_and_errors(void)
     synth_free(&s);
 }
 
+/* What the stage callback saw: the names in order, the lifted partition's polygons, and the
+ * buildings at "lift"; cancel_at names the stage to cancel in (or NULL). */
+typedef struct stage_log {
+    char names[160];
+    size_t polygons_simplify, buildings_lift, faces_lift;
+    int partition_missing;
+    const char *cancel_at;
+} stage_log;
+
+static int log_stage(void *user, const psimp_reconstruct_stage *st)
+{
+    stage_log *L = (stage_log *)user;
+    if (strlen(L->names) + strlen(st->name) + 2 < sizeof L->names) {
+        if (L->names[0]) strcat(L->names, " ");
+        strcat(L->names, st->name);
+    }
+    if (!st->report || !st->cloud) L->partition_missing = 1;
+    if (!strcmp(st->name, "kinetic") || !strcmp(st->name, "simplify")) {
+        if (!st->partition || !st->segments || !st->planes) L->partition_missing = 1;
+        else if (!strcmp(st->name, "simplify")) L->polygons_simplify = st->partition->face_count;
+    }
+    if (!strcmp(st->name, "simplify") && !(st->epsilon > 0.0)) L->partition_missing = 1;
+    if (!strcmp(st->name, "lift")) {
+        L->buildings_lift = st->report->lift.buildings;
+        L->faces_lift = st->mesh ? st->mesh->face_count : 0;
+    }
+    return L->cancel_at && !strcmp(L->cancel_at, st->name);
+}
+
+/* psimp_reconstruct's on_stage: every stage reported once, in order, with what it made (the
+ * command line's stats lines and pictures come from it); a non-zero return cancels there. */
+static void test_stage_callback(void)
+{
+    synth_options so = synth_options_default();
+    synth_scene s;
+    psimp_pointcloud c, flat;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    psimp_reconstruct_report rep;
+    psimp_mesh m;
+    stage_log L;
+    double *xyz;
+    size_t i;
+    so.seed = 5;
+    so.building_count = 2;
+    CHECK(synth_make(&so, &s) == 0);
+    c = synth_cloud(&s);
+    c.labels = NULL;
+    memset(&L, 0, sizeof L);
+    o.on_stage = log_stage;
+    o.on_stage_user = &L;
+    CHECK(psimp_reconstruct(&c, &o, &m, &rep) == PSIMP_OK);
+    CHECKM(strcmp(L.names, "classes planes segments kinetic simplify lift") == 0, "stages: %s", L.names);
+    CHECK(!L.partition_missing && L.polygons_simplify == rep.polygons_out && L.buildings_lift == rep.lift.buildings);
+    CHECK(L.faces_lift == m.face_count && rep.lift.buildings > 0);
+    psimp_mesh_free(&m);
+    /* without the simplification its stage is still reported, with the kinetic partition */
+    memset(&L, 0, sizeof L);
+    o.no_simplify = 1;
+    CHECK(psimp_reconstruct(&c, &o, &m, &rep) == PSIMP_OK);
+    CHECKM(strcmp(L.names, "classes planes segments kinetic simplify lift") == 0, "stages: %s", L.names);
+    CHECK(L.polygons_simplify == rep.kinetic_polygons && !rep.simplified);
+    psimp_mesh_free(&m);
+    o.no_simplify = 0;
+    /* a cancel stops the run in that stage, the mesh empty */
+    memset(&L, 0, sizeof L);
+    L.cancel_at = "kinetic";
+    CHECK(psimp_reconstruct(&c, &o, &m, &rep) == PSIMP_ERR_CANCELLED);
+    CHECK(m.face_count == 0 && rep.failed_stage && strcmp(rep.failed_stage, "kinetic") == 0);
+    CHECKM(strcmp(L.names, "classes planes segments kinetic") == 0, "stages: %s", L.names);
+    /* with no_roles there is no classes stage */
+    memset(&L, 0, sizeof L);
+    o.no_roles = 1;
+    CHECK(psimp_reconstruct(&c, &o, &m, &rep) == PSIMP_OK);
+    CHECKM(strcmp(L.names, "planes segments kinetic simplify lift") == 0, "stages: %s", L.names);
+    psimp_mesh_free(&m);
+    o.no_roles = 0;
+    synth_free(&s);
+    /* bare flat ground: no segment, so no partition: the terrain is lifted alone */
+    xyz = (double *)malloc(3 * 400 * sizeof(double));
+    CHECK(xyz != NULL);
+    if (!xyz) return;
+    for (i = 0; i < 400; ++i) {
+        xyz[3 * i] = (double)(i % 20);
+        xyz[3 * i + 1] = (double)(i / 20);
+        xyz[3 * i + 2] = 0.01 * (double)((i * 7) % 3);
+    }
+    memset(&flat, 0, sizeof flat);
+    flat.count = 400;
+    flat.xyz = xyz;
+    memset(&L, 0, sizeof L);
+    CHECK(psimp_reconstruct(&flat, &o, &m, &rep) == PSIMP_OK);
+    CHECKM(strcmp(L.names, "classes planes segments lift") == 0, "stages: %s", L.names);
+    CHECK(L.buildings_lift == 0 && L.faces_lift == m.face_count && m.face_count > 0);
+    psimp_mesh_free(&m);
+    free(xyz);
+}
+
 /* Soak runs (tests/soak_case.h) that once gave a sliver face under psimp_mesh_check's area
  * tolerance in a footprint or a roof (a cell filling a notch of its region was left a polygon of
  * its own): every mesh valid, every building a closed valid solid. */
@@ -344,6 +441,7 @@ static void test_lift_on_truth_partitions(void)
 int main(void)
 {
     RUN(test_determinism_and_errors);
+    RUN(test_stage_callback);
     RUN(test_lift_on_truth_partitions);
     RUN(test_soak_slivers);
     RUN(test_quality_flat);

@@ -173,7 +173,8 @@ ReconstructOptions = _struct("ReconstructOptions", [
     ("planes", PlaneOptions), ("segments", SegmentOptions), ("kinetic", KineticOptions), ("no_simplify", _i),
     ("simplify", SimplifyOptions), ("lift", LiftOptions), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
     ("progress_user", _vp), ("classes", ClassOptions), ("reject", PlaneRejectOptions), ("no_roles", _i),
-    ("footprints", _P(CFootprints)), ("time_budget", _d), ("unit_metres", _d)])
+    ("footprints", _P(CFootprints)), ("time_budget", _d), ("unit_metres", _d),
+    ("on_stage", _vp), ("on_stage_user", _vp)])  # the stage callback: not used from Python
 ReconstructReport = _struct("ReconstructReport", [
     ("points", _sz), ("planes", _sz), ("unassigned_points", _sz), ("segments", _sz), ("kinetic_lines", _sz),
     ("kinetic_vertices", _sz), ("kinetic_edges", _sz), ("kinetic_polygons", _sz), ("simplified", _i),
