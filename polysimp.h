@@ -1273,6 +1273,12 @@ typedef struct psimp_lift_options {
     int no_peaks;           /* 1: keep every roof face as labelled (default 0: in psimp_lift and
                                psimp_lift_scene a roof face whose points rise to a peak, a spire or
                                a conical tower roof, becomes a fan of triangles to its apex) */
+    int no_cut_walls;       /* 1: no prisms for cut buildings (default 0: where building classes
+                               decided the roles, psimp_lift_scene models a building that the data's
+                               edge cut a metre or two behind its facade, which leaves the facade's
+                               points but too few roof points for a plane, as a prism from the
+                               facade out to the edge, up to the top of its points; tiles, whose
+                               margins hold such buildings whole, turn it off) */
 } psimp_lift_options;
 /* Defaults: every field 0 (see each field), ground fitted, ground and footprints on. */
 PSIMP_API psimp_lift_options psimp_lift_options_default(void);
@@ -27811,6 +27817,360 @@ static psimp_index *psimp__scene_face_buildings(const psimp_partition *p, const 
     return fb;
 }
 
+/* ---- what the data's edge left of a building: its facade ---- */
+/* A building that the data's edge cut a metre or two behind its facade leaves the facade's
+ * points and too few roof points for a plane, so the labelling has no roof to give it (and its
+ * strip is narrower than mu). A vertical plane of building points within this reach of a side
+ * of the data's box, with no roof plane's points between it and the side nor as far in front of
+ * it (a wall whose roof is inside the data bounds that roof), and more building points than
+ * others (vegetation, unclassified) between it and the side, becomes a prism: from the wall out
+ * to the side, up to the top of its points. Only where building classes decided the roles:
+ * without them trees at the edge give such planes too. */
+#define PSIMP__CUT_WALL_REACH 2.0
+/* cos 45 degrees: the facade runs along the side more than across it (a side wall is not cut). */
+#define PSIMP__CUT_WALL_COS 0.70710678118654752
+/* metres along the side: shorter vertical patches are posts and chimneys, not facades. */
+#define PSIMP__CUT_WALL_MIN_LENGTH 1.0
+/* metres above the terrain for the wall's top: lower ones are fences and hedges. */
+#define PSIMP__CUT_WALL_MIN_RISE 2.0
+/* share of the strip's building points under the roof: a stray high point does not raise it. */
+#define PSIMP__CUT_WALL_TOP 0.95
+/* points of a roof plane near the wall that mean its roof is there already. */
+#define PSIMP__CUT_WALL_ROOF_POINTS 3
+#define PSIMP__CUT_WALL_NONE ((size_t)-1)
+
+typedef struct psimp__cut_wall {
+    size_t plane;        /* the vertical plane */
+    int side;            /* 0 xmin, 1 ymin, 2 xmax, 3 ymax */
+    double reach;        /* its inliers' largest distance from the side */
+    double lo, hi;       /* its inliers' extent along the side */
+    double t0, t1;       /* and along the wall, from the point of the wall nearest its centroid */
+    size_t points, roof; /* building points in its strip; points of roof planes in the strip or
+                            in the band as wide in front of it */
+    size_t others;       /* the strip's points of neither the ground nor buildings */
+    double *z;           /* the heights of the strip's building points */
+} psimp__cut_wall;
+
+/* Distance of (x, y) from side s of box b (positive inside) and the coordinate along the side. */
+static double psimp__cut_wall_in(const double *b, int s, double x, double y, double *along)
+{
+    *along = (s & 1) ? x : y;
+    return s == 0 ? x - b[0] : s == 1 ? y - b[1] : s == 2 ? b[2] - x : b[3] - y;
+}
+
+/* (x, y) in the wall's strip (widen 0), or in the strip and the band in front of it (widen 1). */
+static int psimp__cut_wall_has(const psimp__cut_wall *w, const double *b, double x, double y, int widen)
+{
+    double along, in = psimp__cut_wall_in(b, w->side, x, y, &along);
+    return in <= w->reach + (widen ? PSIMP__CUT_WALL_REACH : 0.0) && along >= w->lo && along <= w->hi;
+}
+
+/* The wall's line in xy: unit normal (nx, ny) and the point (ox, oy) nearest the plane's centroid. */
+static void psimp__cut_wall_frame(const psimp_detected_plane *P, double *nx, double *ny, double *ox, double *oy)
+{
+    double h = sqrt(P->plane.nx * P->plane.nx + P->plane.ny * P->plane.ny), e;
+    *nx = P->plane.nx / h;
+    *ny = P->plane.ny / h;
+    e = *nx * P->centroid[0] + *ny * P->centroid[1] + P->plane.d / h;
+    *ox = P->centroid[0] - e * *nx;
+    *oy = P->centroid[1] - e * *ny;
+}
+
+/* Even-odd test of (x, y) against face f of the partition (world coordinates). */
+static int psimp__scene_face_has(const psimp_partition *p, psimp_index f, double x, double y)
+{
+    const psimp_partition_face *fc = &p->faces[f];
+    psimp_index k;
+    int in = 0;
+    for (k = 0; k < fc->count; ++k) {
+        const psimp_partition_vertex *a = &p->vertices[p->halfedges[fc->first + k].origin];
+        const psimp_partition_vertex *c = &p->vertices[p->halfedges[fc->first + (k + 1) % fc->count].origin];
+        double ax = p->frame.cx + p->frame.scale * a->x, ay = p->frame.cy + p->frame.scale * a->y;
+        double cx = p->frame.cx + p->frame.scale * c->x, cy = p->frame.cy + p->frame.scale * c->y;
+        if ((ay > y) != (cy > y) && x < ax + (y - ay) * (cx - ax) / (cy - ay)) in = !in;
+    }
+    return in;
+}
+
+/* The walls the data's edge cut (see above), each with its footprint (3 or 4 corners,
+ * counter-clockwise, into corners[8 k ..]) and top height: *count of them, in the arrays the
+ * caller frees (capacity *cap). */
+static psimp_result psimp__scene_cut_walls(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
+                                           const psimp_planes *pl, void *ctx, double **corners, size_t **ncorner,
+                                           double **tops, size_t *count, size_t *cap)
+{
+    size_t n = cloud->count, np = pl ? pl->plane_count : 0, i, k, nw = 0, wcap = 0, take, cap_z = 0;
+    double b[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    psimp__cut_wall *w = NULL;
+    double *zbuf = NULL;
+    size_t *slot = NULL; /* per plane: its wall's first entry in w, or PSIMP__CUT_WALL_NONE */
+    psimp_result r = PSIMP_OK;
+    *count = *cap = 0;
+    *corners = *tops = NULL;
+    *ncorner = NULL;
+    if (!pl || !pl->labels || n == 0) return PSIMP_OK;
+    for (i = 0; i < n; ++i) {
+        const double *q = cloud->xyz + 3 * i;
+        if (!psimp__isfinite(q[0]) || !psimp__isfinite(q[1])) continue;
+        if (q[0] < b[0]) b[0] = q[0];
+        if (q[1] < b[1]) b[1] = q[1];
+        if (q[0] > b[2]) b[2] = q[0];
+        if (q[1] > b[3]) b[3] = q[1];
+    }
+    for (k = 0; k < np; ++k) nw += pl->planes[k].kind == PSIMP_PLANE_VERTICAL;
+    if (nw == 0 || !(b[2] > b[0]) || !(b[3] > b[1])) return PSIMP_OK;
+    wcap = 4 * nw;
+    w = PSIMP__CAST(psimp__cut_wall *, psimp__calloc_array(ctx, wcap, sizeof(psimp__cut_wall)));
+    slot = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, np, sizeof(size_t)));
+    if (!w || !slot) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (k = 0, nw = 0; k < np; ++k) { /* four candidates per wall: one per side */
+        const psimp_plane3 *P = &pl->planes[k].plane;
+        int s;
+        slot[k] = PSIMP__CUT_WALL_NONE;
+        if (pl->planes[k].kind != PSIMP_PLANE_VERTICAL || !(P->nx * P->nx + P->ny * P->ny > 0.0)) continue;
+        slot[k] = 4 * nw;
+        for (s = 0; s < 4; ++s) {
+            psimp__cut_wall *c = &w[4 * nw + (size_t)s];
+            c->plane = k; c->side = s; c->reach = -HUGE_VAL; c->lo = c->t0 = HUGE_VAL; c->hi = c->t1 = -HUGE_VAL;
+        }
+        nw++;
+    }
+    for (i = 0; i < n; ++i) { /* each wall's reach from each side, its extents along the side and itself */
+        const double *q = cloud->xyz + 3 * i;
+        int32_t l = pl->labels[i];
+        double a, c, ox, oy, t;
+        int s;
+        if (l < 0 || (size_t)l >= np || slot[l] == PSIMP__CUT_WALL_NONE || roles->role[i] != PSIMP_ROLE_BUILDING) continue;
+        psimp__cut_wall_frame(&pl->planes[l], &a, &c, &ox, &oy);
+        t = -c * (q[0] - ox) + a * (q[1] - oy);
+        for (s = 0; s < 4; ++s) {
+            psimp__cut_wall *cw = &w[slot[l] + (size_t)s];
+            double along, in = psimp__cut_wall_in(b, s, q[0], q[1], &along);
+            if (in > cw->reach) cw->reach = in;
+            if (along < cw->lo) cw->lo = along;
+            if (along > cw->hi) cw->hi = along;
+            if (t < cw->t0) cw->t0 = t;
+            if (t > cw->t1) cw->t1 = t;
+        }
+    }
+    for (k = 0, take = 0; k < 4 * nw; k += 4) { /* a wall's nearest side that it runs along, near enough */
+        const psimp_plane3 *P = &pl->planes[w[k].plane].plane;
+        double h = sqrt(P->nx * P->nx + P->ny * P->ny);
+        int s, best = -1;
+        for (s = 0; s < 4; ++s) {
+            const psimp__cut_wall *c = &w[k + (size_t)s];
+            double across = (s & 1) ? fabs(P->ny) : fabs(P->nx);
+            if (across < PSIMP__CUT_WALL_COS * h || !(c->reach <= PSIMP__CUT_WALL_REACH) || c->hi - c->lo < PSIMP__CUT_WALL_MIN_LENGTH)
+                continue;
+            if (best < 0 || c->reach < w[k + (size_t)best].reach) best = s;
+        }
+        if (best >= 0) w[take++] = w[k + (size_t)best];
+    }
+    nw = take;
+    for (i = 0; i < n && nw; ++i) { /* roof planes' points near each wall; the strip's building points */
+        const double *q = cloud->xyz + 3 * i;
+        int32_t l = pl->labels[i];
+        for (k = 0; k < nw; ++k) {
+            if (!psimp__cut_wall_has(&w[k], b, q[0], q[1], 1)) continue;
+            if (l >= 0 && (size_t)l < np && pl->planes[l].kind != PSIMP_PLANE_VERTICAL) w[k].roof++;
+            if (!psimp__cut_wall_has(&w[k], b, q[0], q[1], 0)) continue;
+            if (roles->role[i] == PSIMP_ROLE_BUILDING) w[k].points++;
+            else if (roles->role[i] != PSIMP_ROLE_GROUND) w[k].others++;
+        }
+    }
+    for (k = 0; k < nw; ++k) /* no roof near it, and mostly building points: a tree's misclassified points are not */
+        if (w[k].roof >= PSIMP__CUT_WALL_ROOF_POINTS || w[k].others > w[k].points) w[k].points = 0;
+    for (k = 0; k < nw; ++k) cap_z += w[k].points;
+    if (cap_z == 0) goto done;
+    zbuf = PSIMP__CAST(double *, psimp__alloc_array(ctx, cap_z, sizeof(double)));
+    *corners = PSIMP__CAST(double *, psimp__alloc_array(ctx, nw, 8 * sizeof(double)));
+    *ncorner = PSIMP__CAST(size_t *, psimp__alloc_array(ctx, nw, sizeof(size_t)));
+    *tops = PSIMP__CAST(double *, psimp__alloc_array(ctx, nw, sizeof(double)));
+    *cap = nw;
+    if (!zbuf || !*corners || !*ncorner || !*tops) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (k = 0, take = 0; k < nw; ++k) {
+        w[k].z = w[k].points ? zbuf + take : NULL;
+        take += w[k].points;
+        w[k].points = 0;
+    }
+    for (i = 0; i < n; ++i) {
+        const double *q = cloud->xyz + 3 * i;
+        if (roles->role[i] != PSIMP_ROLE_BUILDING) continue;
+        for (k = 0; k < nw; ++k)
+            if (w[k].z && psimp__cut_wall_has(&w[k], b, q[0], q[1], 0)) w[k].z[w[k].points++] = q[2];
+    }
+    for (k = 0; k < nw; ++k) { /* the footprint: the wall between its ends, clipped to the box, out to the side */
+        const psimp_detected_plane *P = &pl->planes[w[k].plane];
+        double a, c, ox, oy, e[2][2], in[2], along, top, *q = *corners + 8 * *count;
+        int s = w[k].side, j;
+        size_t m = 0;
+        if (!w[k].z || w[k].points < PSIMP__CUT_WALL_ROOF_POINTS) continue;
+        top = psimp__cloud_nth(w[k].z, w[k].points, (size_t)(PSIMP__CUT_WALL_TOP * (double)(w[k].points - 1)));
+        if (top - psimp_terrain_height(&roles->terrain, P->centroid[0], P->centroid[1]) < PSIMP__CUT_WALL_MIN_RISE) continue;
+        psimp__cut_wall_frame(P, &a, &c, &ox, &oy);
+        for (j = 0; j < 2; ++j) {
+            double t = j ? w[k].t1 : w[k].t0;
+            e[j][0] = ox - c * t;
+            e[j][1] = oy + a * t;
+            in[j] = psimp__cut_wall_in(b, s, e[j][0], e[j][1], &along);
+        }
+        if (!(in[0] > 0.0) && !(in[1] > 0.0)) continue; /* the wall is the edge */
+        for (j = 0; j < 2; ++j) /* an end beyond the side: the wall's crossing of the side */
+            if (!(in[j] > 0.0)) {
+                double f = in[1 - j] / (in[1 - j] - in[j]);
+                e[j][0] = e[1 - j][0] + f * (e[j][0] - e[1 - j][0]);
+                e[j][1] = e[1 - j][1] + f * (e[j][1] - e[1 - j][1]);
+                in[j] = 0.0;
+            }
+        /* the ring: e0, e1, then their feet on the side (a foot of an end on the side is the end) */
+        q[2 * m] = e[0][0]; q[2 * m + 1] = e[0][1]; m++;
+        q[2 * m] = e[1][0]; q[2 * m + 1] = e[1][1]; m++;
+        for (j = 1; j >= 0; --j) {
+            if (!(in[j] > 0.0)) continue;
+            q[2 * m] = (s & 1) ? e[j][0] : b[s];
+            q[2 * m + 1] = (s & 1) ? b[s] : e[j][1];
+            m++;
+        }
+        if (m < 3) continue;
+        { /* counter-clockwise seen from above */
+            double area2 = 0.0;
+            size_t u;
+            for (u = 0; u < m; ++u) area2 += q[2 * u] * q[2 * ((u + 1) % m) + 1] - q[2 * ((u + 1) % m)] * q[2 * u + 1];
+            if (!(fabs(area2) > 2e-4)) continue; /* under 1 cm^2: nothing to model */
+            if (area2 < 0.0)
+                for (u = 0; u < m / 2; ++u) {
+                    double tx = q[2 * u], ty = q[2 * u + 1];
+                    q[2 * u] = q[2 * (m - 1 - u)]; q[2 * u + 1] = q[2 * (m - 1 - u) + 1];
+                    q[2 * (m - 1 - u)] = tx; q[2 * (m - 1 - u) + 1] = ty;
+                }
+        }
+        (*ncorner)[*count] = m;
+        (*tops)[*count] = top;
+        (*count)++;
+    }
+done:
+    psimp__free(ctx, zbuf, cap_z * sizeof(double));
+    psimp__free(ctx, slot, np * sizeof(size_t));
+    psimp__free(ctx, w, wcap * sizeof(psimp__cut_wall));
+    return r;
+}
+
+/* A prism over a footprint ring (m corners, counter-clockwise) from `floor` to `top`: a roof, m
+ * walls and a bottom, groups building_<id>_roof|wall|ground. */
+static psimp_result psimp__scene_prism(const double *ring, size_t m, double floor, double top, psimp_index id, void *ctx,
+                                       psimp_mesh *out)
+{
+    static const int kinds[3] = {PSIMP_SURFACE_ROOF, PSIMP_SURFACE_WALL, PSIMP_SURFACE_GROUND};
+    static const char *const names[3] = {"roof", "wall", "ground"};
+    size_t u, f = 0, ix = 0, nf = m + 2, ni = 2 * m + 4 * m;
+    int g;
+    memset(out, 0, sizeof *out);
+    out->alloc_ctx = ctx;
+    out->positions = PSIMP__CAST(double *, psimp__alloc_array(ctx, 2 * m, 3 * sizeof(double)));
+    out->face_offsets = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nf + 1, sizeof(psimp_index)));
+    out->face_indices = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, ni, sizeof(psimp_index)));
+    out->face_group = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, nf, sizeof(psimp_index)));
+    out->groups = PSIMP__CAST(psimp_mesh_group *, psimp__calloc_array(ctx, 3, sizeof(psimp_mesh_group)));
+    if (!out->positions || !out->face_offsets || !out->face_indices || !out->face_group || !out->groups) {
+        psimp__free(ctx, out->positions, 2 * m * 3 * sizeof(double));
+        psimp__free(ctx, out->face_offsets, (nf + 1) * sizeof(psimp_index));
+        psimp__free(ctx, out->face_indices, ni * sizeof(psimp_index));
+        psimp__free(ctx, out->face_group, nf * sizeof(psimp_index));
+        psimp__free(ctx, out->groups, 3 * sizeof(psimp_mesh_group));
+        memset(out, 0, sizeof *out);
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    out->vertex_count = 2 * m;
+    out->face_count = nf;
+    out->group_count = 3;
+    for (g = 0; g < 3; ++g) {
+        sprintf(out->groups[g].name, "building_%lu_%s", (unsigned long)id, names[g]);
+        out->groups[g].kind = kinds[g];
+        out->groups[g].building = id;
+    }
+    for (u = 0; u < m; ++u) { /* bottom ring 0 .. m-1, top ring m .. 2m-1 */
+        double *pb = out->positions + 3 * u, *pt = out->positions + 3 * (m + u);
+        pb[0] = pt[0] = ring[2 * u];
+        pb[1] = pt[1] = ring[2 * u + 1];
+        pb[2] = floor;
+        pt[2] = top;
+    }
+    out->face_offsets[0] = 0;
+    for (u = 0; u < m; ++u) out->face_indices[ix++] = (psimp_index)(m + u); /* the roof, facing up */
+    out->face_group[f] = 0;
+    out->face_offsets[++f] = (psimp_index)ix;
+    for (u = 0; u < m; ++u) { /* each wall faces out: the ring turns left, its outside is on the right */
+        out->face_indices[ix++] = (psimp_index)u;
+        out->face_indices[ix++] = (psimp_index)((u + 1) % m);
+        out->face_indices[ix++] = (psimp_index)(m + (u + 1) % m);
+        out->face_indices[ix++] = (psimp_index)(m + u);
+        out->face_group[f] = 1;
+        out->face_offsets[++f] = (psimp_index)ix;
+    }
+    for (u = m; u-- > 0;) out->face_indices[ix++] = (psimp_index)u; /* the bottom, facing down */
+    out->face_group[f] = 2;
+    out->face_offsets[++f] = (psimp_index)ix;
+    return PSIMP_OK;
+}
+
+/* The prisms of the walls the data's edge cut (psimp__scene_cut_walls) appended to the lift's
+ * mesh, as buildings first_id, first_id + 1, ...: those whose footprint no building cell of the
+ * labelling covers, standing at the lowest terrain under their corners. */
+static psimp_result psimp__scene_add_cut_walls(const psimp_pointcloud *cloud, const psimp_point_roles *roles,
+                                               const psimp_planes *planes, const psimp_partition *p,
+                                               const psimp_lift_labelling *lab, void *ctx, psimp_mesh *out,
+                                               psimp_lift_report *report)
+{
+    double *corners = NULL, *tops = NULL;
+    size_t *nc = NULL, count = 0, cap = 0, k, added = 0;
+    psimp_mesh prism;
+    psimp_mesh_check_options co = psimp_mesh_check_options_default();
+    psimp_mesh_check_report cr;
+    psimp_result r;
+    memset(&prism, 0, sizeof prism);
+    co.require_closed = 1;
+    if ((r = psimp__scene_cut_walls(cloud, roles, planes, ctx, &corners, &nc, &tops, &count, &cap)) != PSIMP_OK) goto done;
+    for (k = 0; k < count; ++k) {
+        const double *q = corners + 8 * k;
+        double cx = 0.0, cy = 0.0, floor = HUGE_VAL;
+        size_t u, m = nc[k], f;
+        int covered = 0;
+        for (u = 0; u < m; ++u) { cx += q[2 * u] / (double)m; cy += q[2 * u + 1] / (double)m; }
+        for (f = 0; f < p->face_count && !covered; ++f) { /* a building's cell over it: its roof is modelled */
+            if (lab->face_building[f] == PSIMP_NONE) continue;
+            covered = psimp__scene_face_has(p, (psimp_index)f, cx, cy);
+            for (u = 0; u < m && !covered; ++u)
+                covered = psimp__scene_face_has(p, (psimp_index)f, q[2 * u] + 0.25 * (cx - q[2 * u]), q[2 * u + 1] + 0.25 * (cy - q[2 * u + 1]));
+        }
+        if (covered) continue;
+        for (u = 0; u < m; ++u) {
+            double h = psimp_terrain_height(&roles->terrain, q[2 * u], q[2 * u + 1]);
+            if (h < floor) floor = h;
+        }
+        if (!(tops[k] - floor >= PSIMP__CUT_WALL_MIN_RISE)) continue;
+        if ((r = psimp__scene_prism(q, m, floor, tops[k], (psimp_index)(lab->building_count + added), ctx, &prism)) != PSIMP_OK)
+            goto done;
+        co.alloc_ctx = ctx;
+        if ((r = psimp_mesh_check(&prism, &co, &cr)) != PSIMP_OK) goto done;
+        if ((r = psimp__scene_append(out, &prism)) != PSIMP_OK) goto done;
+        added++;
+        if (report) {
+            report->buildings++;
+            report->valid_solids += cr.valid_shells;
+            report->roof_faces++;
+            report->wall_faces += m;
+            report->faces = out->face_count;
+            report->vertices = out->vertex_count;
+        }
+    }
+done:
+    psimp_mesh_free(&prism);
+    psimp__free(ctx, corners, cap * 8 * sizeof(double));
+    psimp__free(ctx, nc, cap * sizeof(size_t));
+    psimp__free(ctx, tops, cap * sizeof(double));
+    return r;
+}
+
 /* The lift's plane flags of planes (PSIMP_LIFT_PLANE_CONE for the eaves of conical roofs) into
  * *flags (plane_count bytes, NULL when no plane has a flag). */
 static psimp_result psimp__scene_plane_flags(const psimp_planes *planes, void *ctx, unsigned char **flags)
@@ -27899,6 +28259,9 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
             if (roles->role[i] == PSIMP_ROLE_GROUND || roles->role[i] == PSIMP_ROLE_BUILDING)
                 bmask[j++] = roles->role[i] == PSIMP_ROLE_BUILDING;
         if ((r = psimp__lift_peaks_run(out, xyz, bmask, n, &lo, report)) != PSIMP_OK) goto done;
+        if (!lo.footprints && !lo.no_cut_walls && roles->building_source == PSIMP_ROLES_CLASSES &&
+            (r = psimp__scene_add_cut_walls(cloud, roles, planes, partition, &lab, ctx, out, report)) != PSIMP_OK)
+            goto done;
     }
     if (!(opt && opt->no_ground) && T->z && T->nx > 1 && T->ny > 1) {
         nodes = T->nx * T->ny;
@@ -28897,6 +29260,7 @@ PSIMP_API psimp_result psimp_tile_reconstruct(const psimp_pointcloud *cloud, dou
     ro = opt->reconstruct;
     ro.alloc_ctx = ctx;
     ro.lift.no_ground = 1;
+    ro.lift.no_cut_walls = 1; /* the margin holds the buildings the crop's edge cuts */
     rep.failed_stage = NULL;
     if (psimp__tile_progress(opt, 0.0)) { r = PSIMP_ERR_CANCELLED; goto done; }
     for (done_n = 0; done_n < nown; ++done_n) {

@@ -504,6 +504,93 @@ static void test_tile_cut_strip(void)
     tile_cut(55, 0, 0.65, 0, 0.2);
 }
 
+/* A building that the data's edge cut just behind its facade leaves the facade's points and a
+ * few roof points, no plane for the lift to give them: it is modelled as a prism from the facade
+ * out to the edge (town 58 cut along y at 0.65: building RMS 0.175 m before, the facade's 51
+ * points 4 m from the mesh; town 56 along y at 0.5: 0.232 m). */
+static void test_tile_cut_facade(void)
+{
+    tile_cut(58, 1, 0.65, 1, CITY_RMS);
+    tile_cut(56, 1, 0.50, 1, CITY_RMS);
+}
+
+/* A ground grid 30 m square (class 2) with a vertical sheet of class-6 points 0.5 m inside its
+ * north edge (x 10 to 20, z 0.5 to 9) and, with `crown`, a tree's class-5 points around a
+ * sparse sheet instead (the few points of a crown a classifier called building). */
+static void edge_sheet(int crown, psimp_mesh *m, psimp_reconstruct_report *rep, psimp_result *r)
+{
+    size_t cap = 61 * 61 + 34 * 30 + 900, n = 0, i, j;
+    double *xyz = (double *)malloc(3 * cap * sizeof(double));
+    uint8_t *cls = (uint8_t *)malloc(cap);
+    psimp_pointcloud c;
+    unsigned long long st = 7;
+    memset(&c, 0, sizeof c);
+    memset(m, 0, sizeof *m);
+    *r = PSIMP_ERR_OUT_OF_MEMORY;
+    if (!xyz || !cls) { free(xyz); free(cls); CHECK(0); return; }
+#define EDGE_PUT(X, Y, Z, C) do { xyz[3 * n] = (X); xyz[3 * n + 1] = (Y); xyz[3 * n + 2] = (Z); cls[n++] = (C); } while (0)
+    for (j = 0; j <= 60; ++j)
+        for (i = 0; i <= 60; ++i) EDGE_PUT(0.5 * (double)i, 0.5 * (double)j, 0.02 * (double)((i * 7 + j * 3) % 5) - 0.04, 2);
+    if (!crown) {
+        for (j = 0; j < 30; ++j) /* the facade, 0.3 m apart, a little rough */
+            for (i = 0; i < 34; ++i)
+                EDGE_PUT(10.0 + 0.3 * (double)i, 29.5 + 0.01 * (double)((i + j) % 3) - 0.01, 0.5 + 0.29 * (double)j, 6);
+    } else {
+        for (j = 0; j < 8; ++j) /* the sheet a classifier left in a crown */
+            for (i = 0; i < 8; ++i) EDGE_PUT(13.0 + 0.5 * (double)i, 29.5, 5.0 + (double)j, 6);
+        for (i = 0; i < 900; ++i) { /* the crown: points spread over x 12..18, y 27..30, z 4..13 */
+            double u[3];
+            for (j = 0; j < 3; ++j) {
+                st = st * 6364136223846793005ULL + 1442695040888963407ULL;
+                u[j] = (double)(st >> 11) / 9007199254740992.0;
+            }
+            EDGE_PUT(12.0 + 6.0 * u[0], 27.0 + 3.0 * u[1], 4.0 + 9.0 * u[2], 5);
+        }
+    }
+#undef EDGE_PUT
+    c.count = n;
+    c.xyz = xyz;
+    c.classification = cls;
+    *r = psimp_reconstruct(&c, NULL, m, rep);
+    free(xyz);
+    free(cls);
+}
+
+/* The facade at the edge becomes a closed prism from the facade to the edge, up to the top of
+ * its points; the crown's sheet makes no building (its strip holds more of the crown's points
+ * than building points). */
+static void test_edge_facade(void)
+{
+    psimp_mesh m;
+    psimp_reconstruct_report rep;
+    psimp_result r;
+    size_t f;
+    double zmax = -1e300, ymin = 1e300, xmin = 1e300, xmax = -1e300;
+    edge_sheet(0, &m, &rep, &r);
+    CHECK(r == PSIMP_OK);
+    CHECKM(rep.lift.buildings == 1 && rep.lift.valid_solids == 1, "%zu buildings, %zu valid", rep.lift.buildings,
+           rep.lift.valid_solids);
+    for (f = 0; f < m.face_count; ++f) {
+        psimp_index k;
+        if (!m.face_group || m.groups[m.face_group[f]].building == PSIMP_NONE) continue;
+        for (k = m.face_offsets[f]; k < m.face_offsets[f + 1]; ++k) {
+            const double *p = m.positions + 3 * (size_t)m.face_indices[k];
+            if (p[2] > zmax) zmax = p[2];
+            if (p[1] < ymin) ymin = p[1];
+            if (p[0] < xmin) xmin = p[0];
+            if (p[0] > xmax) xmax = p[0];
+        }
+    }
+    if (rep.lift.buildings == 1)
+        CHECKM(fabs(zmax - 8.6) < 0.4 && fabs(ymin - 29.5) < 0.1 && fabs(xmin - 10.0) < 0.2 && fabs(xmax - 19.9) < 0.2,
+               "prism top %.2f, south side %.2f, x %.2f .. %.2f", zmax, ymin, xmin, xmax);
+    psimp_mesh_free(&m);
+    edge_sheet(1, &m, &rep, &r);
+    CHECK(r == PSIMP_OK);
+    CHECKM(rep.lift.buildings == 0, "%zu buildings from a crown's sheet", rep.lift.buildings);
+    psimp_mesh_free(&m);
+}
+
 /* 1 when (x, y) lies in the xy projection of face f (crossing count; vertical faces never). */
 static int face_covers(const psimp_mesh *m, size_t f, double x, double y)
 {
@@ -802,6 +889,8 @@ int main(void)
     RUN(test_cropped_at_wall);
     RUN(test_tile_cut);
     RUN(test_tile_cut_strip);
+    RUN(test_tile_cut_facade);
+    RUN(test_edge_facade);
     RUN(test_no_buildings);
     RUN(test_house_tree);
     RUN(test_class_error_patches);

@@ -158,6 +158,38 @@ static void test_reconstruct_house_tree(void)
     synth_city_free(&s);
 }
 
+/* A facade 0.5 m inside the data's edge with classes and nothing behind it: the prism of a
+ * building the edge cut (psimp_lift_scene), its search and its mesh under failing allocations. */
+static void test_reconstruct_cut_facade(void)
+{
+    double xyz[3 * (31 * 31 + 20 * 15)];
+    uint8_t cls[31 * 31 + 20 * 15];
+    psimp_pointcloud c;
+    psimp_reconstruct_options o = psimp_reconstruct_options_default();
+    size_t i, j, n = 0;
+    for (j = 0; j <= 30; ++j)
+        for (i = 0; i <= 30; ++i, ++n) {
+            xyz[3 * n] = 0.5 * (double)i; xyz[3 * n + 1] = 0.5 * (double)j; xyz[3 * n + 2] = 0.01 * (double)((i + 2 * j) % 3);
+            cls[n] = 2;
+        }
+    for (j = 0; j < 15; ++j)
+        for (i = 0; i < 20; ++i, ++n) {
+            xyz[3 * n] = 4.0 + 0.3 * (double)i; xyz[3 * n + 1] = 14.5 + 0.01 * (double)((i + j) % 3);
+            xyz[3 * n + 2] = 0.5 + 0.5 * (double)j; cls[n] = 6;
+        }
+    memset(&c, 0, sizeof c);
+    c.count = n;
+    c.xyz = xyz;
+    c.classification = cls;
+    { /* the path is taken: the prism is the one building */
+        psimp_mesh m;
+        psimp_reconstruct_report rep;
+        CHECK(psimp_reconstruct(&c, &o, &m, &rep) == PSIMP_OK && rep.lift.buildings == 1 && rep.lift.valid_solids == 1);
+        psimp_mesh_free(&m);
+    }
+    sweep_reconstruct("a facade the data's edge cut", &c, &o);
+}
+
 /* The spire search's second path: a cone over a tower's whole top gets a plane at its eave (the
  * planes grow), so the sweep covers the growth and its failure (planes untouched). */
 static void test_reject_conical_roof(void)
@@ -398,6 +430,7 @@ int main(void)
     RUN(test_reconstruct_buildings);
     RUN(test_reconstruct_house_tree);
     RUN(test_reconstruct_no_roles);
+    RUN(test_reconstruct_cut_facade);
     RUN(test_reject_conical_roof);
     RUN(test_cloud_entry_points);
     RUN(test_partition_and_lift_entry_points);

@@ -129,7 +129,7 @@ LiftOptions = _struct("LiftOptions", [
     ("ground_mode", _i), ("ground_z", _d), ("ground_cell", _d), ("snap_z", _d), ("no_ground", _i),
     ("no_bottoms", _i), ("max_cycles", _i), ("pairwise_cap", _d), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
     ("progress_user", _vp), ("no_refit", _i), ("footprints", _P(CFootprints)), ("time_budget", _d),
-    ("no_peaks", _i)])
+    ("no_peaks", _i), ("no_cut_walls", _i)])
 LiftInput = _struct("LiftInput", [
     ("partition", _P(CPartition)), ("point_count", _sz), ("xyz", _P(_d)), ("point_planes", _P(_i32)),
     ("plane_count", _sz), ("planes", _P(Plane3)), ("segment_facade", _P(_d)), ("terrain", _P(CTerrain)),
