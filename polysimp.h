@@ -6357,7 +6357,7 @@ static void psimp__simplify_tri_grad(const psimp__simplify_params *pr, const psi
 {
     const psimp_index *t = w->tri + 3 * k;
     const double *x = L + 3 * t[0], *y = L + 3 * t[1], *z = L + 3 * t[2];
-    double s = det > 0.0 ? pr->lambda1 : -pr->lambda1;
+    double s = copysign(pr->lambda1, det); /* det > 0 ? lambda1 : -lambda1 (det != 0), without a branch on a random sign */
     D[3 * t[0]] += s * (y[1] * z[2] - y[2] * z[1]);
     D[3 * t[0] + 1] += s * (y[2] * z[0] - y[0] * z[2]);
     D[3 * t[0] + 2] += s * (y[0] * z[1] - y[1] * z[0]);
@@ -6391,7 +6391,7 @@ static inline double psimp__simplify_pair_term(const psimp__simplify_params *pr,
     double d = x[0] * y[0] + x[1] * y[1], s;
     if (!(fabs(d) < pr->sin_amax)) return pr->sin_amax;
     if (!D || d == 0.0) return fabs(d);
-    s = d > 0.0 ? pr->lambda2 : -pr->lambda2;
+    s = copysign(pr->lambda2, d); /* d > 0 ? lambda2 : -lambda2 (d != 0), without a branch on a random sign */
     D[3 * a] += s * y[0];
     D[3 * a + 1] += s * y[1];
     D[3 * b] += s * x[0];
