@@ -6293,7 +6293,7 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
             const double *l = w->L + 3 * p->halfedges[fc->first + k].line;
             /* from the edge itself (valid input: positive length); on a zero-length edge, from
              * the side of the centroid: the left of direction (b, -a) is where a x + b y + c > 0 */
-            size_t h = fc->first + k, hn = fc->first + (k + 1) % fc->count;
+            size_t h = fc->first + k, hn = k + 1 < fc->count ? h + 1 : fc->first;
             const psimp_partition_vertex *o = &p->vertices[p->halfedges[h].origin];
             const psimp_partition_vertex *e = &p->vertices[p->halfedges[hn].origin];
             double t = (e->x - o->x) * l[1] - (e->y - o->y) * l[0];
@@ -6301,9 +6301,9 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
             else w->he[h].s = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
         }
         for (k = 0; k < fc->count; ++k) {
-            size_t h = fc->first + k, hp = fc->first + (k + fc->count - 1) % fc->count;
+            size_t h = fc->first + k, hp = k > 0 ? h - 1 : fc->first + fc->count - 1;
             psimp__simplify_he *e = &w->he[h];
-            e->u = p->halfedges[h].origin; e->d = p->halfedges[fc->first + (k + 1) % fc->count].origin;
+            e->u = p->halfedges[h].origin; e->d = p->halfedges[k + 1 < fc->count ? h + 1 : fc->first].origin;
             e->li = p->halfedges[h].line; e->lp = p->halfedges[hp].line;
             e->sp = w->he[hp].s; e->pad = 0;
             e->first = (signed char)(p->halfedges[h].twin == PSIMP_NONE || p->halfedges[h].twin > h);
@@ -8306,26 +8306,8 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             if (e->twin == PSIMP_NONE && !q->lines[e->line].is_boundary) badv[ends[k]] = PSIMP__SIMPLIFY_BAD;
         }
     }
-    for (f = 0; f < q->face_count; ++f) {
-        const psimp_partition_face *fc = &q->faces[f];
-        int convex = 1;
-        size_t k;
-        for (k = 0; k < fc->count && convex; ++k) {
-            psimp_index ia = q->halfedges[fc->first + k].origin, ib = q->halfedges[fc->first + (k + 1) % fc->count].origin;
-            psimp_index ic = q->halfedges[fc->first + (k + 2) % fc->count].origin;
-            /* the corner at ib as the check measures it (psimp__partition_corner_at) */
-            psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
-            double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
-            /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay just
-             * inside it, nine tenths of each allowance, on the sine of the corner's turn */
-            if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
-            if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
-            if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
-        }
-        if (!convex)
-            for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = PSIMP__SIMPLIFY_BAD;
-    }
-    /* faces around each vertex must cover 2 pi (pi on the box, pi / 2 at its corners) */
+    /* every face strictly convex, and the faces around each vertex cover 2 pi (pi on the box,
+     * pi / 2 at its corners): one pass over the corners for both */
     {
         double *sum = PSIMP__CAST(double *, psimp__calloc_array(g->ctx, q->vertex_count + 1, sizeof(double)));
         unsigned char *box = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
@@ -8339,18 +8321,25 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
         }
         for (f = 0; f < q->face_count; ++f) {
             const psimp_partition_face *fc = &q->faces[f];
-            size_t k;
-            for (k = 0; k < fc->count; ++k) {
-                const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
-                psimp__partition_corner cn = psimp__partition_corner_at(
-                    q, err, e->origin, q->halfedges[fc->first + (k + 1) % fc->count].origin,
-                    q->halfedges[fc->first + (k + fc->count - 1) % fc->count].origin);
-                sum[e->origin] += psimp__partition_corner_angle(&cn);
-                if (e->twin == PSIMP_NONE) {
-                    box[e->origin] = 1;
-                    box[q->halfedges[fc->first + (k + 1) % fc->count].origin] = 1;
-                }
+            const psimp_partition_halfedge *he = q->halfedges + fc->first;
+            int convex = 1;
+            size_t k, n = fc->count;
+            for (k = 0; k < n; ++k) {
+                psimp_index ib = he[k].origin, ic = he[k + 1 < n ? k + 1 : 0].origin, ia = he[k > 0 ? k - 1 : n - 1].origin;
+                /* the corner at ib as the check measures it (psimp__partition_corner_at) */
+                psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
+                double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
+                sum[ib] += psimp__partition_corner_angle(&cn);
+                if (he[k].twin == PSIMP_NONE) box[ib] = box[ic] = 1;
+                if (!convex) continue;
+                /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay
+                 * just inside it, nine tenths of each allowance, on the sine of the corner's turn */
+                if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
+                if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
+                if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
             }
+            if (!convex)
+                for (k = 0; k < n; ++k) badv[he[k].origin] = PSIMP__SIMPLIFY_BAD;
         }
         for (i = 0; i < q->vertex_count; ++i) {
             double want = box[i] ? 3.14159265358979323846 : 2.0 * 3.14159265358979323846;
