@@ -6399,6 +6399,21 @@ static inline double psimp__simplify_pair_term(const psimp__simplify_params *pr,
     return fabs(d);
 }
 
+/* The sub-gradient of pair k alone, for a step, without a branch on whether the pair is clamped
+ * (clamped and near-right pairs come mixed, and that branch was the descent's most mispredicted):
+ * a clamped pair adds -0.0, which leaves every value as it was, signed zeros included. */
+static inline void psimp__simplify_pair_grad(const psimp__simplify_params *pr, const psimp__simplify_work *w, size_t k)
+{
+    psimp_index a = w->pair[2 * k], b = w->pair[2 * k + 1];
+    const double *x = w->L + 3 * a, *y = w->L + 3 * b;
+    double d = x[0] * y[0] + x[1] * y[1], s = copysign(pr->lambda2, d), *D = w->D;
+    int on = fabs(d) < pr->sin_amax && d != 0.0;
+    D[3 * a] += on ? s * y[0] : -0.0;
+    D[3 * a + 1] += on ? s * y[1] : -0.0;
+    D[3 * b] += on ? s * x[0] : -0.0;
+    D[3 * b + 1] += on ? s * x[1] : -0.0;
+}
+
 /* E (normalized frame) of lines L with metrics M; D (3 per line) receives dE/dL when not NULL. */
 static double psimp__simplify_eval(const psimp__simplify_params *pr, const psimp__simplify_work *w,
                                    const double *L, double *D)
@@ -6418,7 +6433,16 @@ static void psimp__simplify_eval_active(const psimp__simplify_params *pr, psimp_
     size_t k;
     for (k = 0; k < w->nact; ++k) (void)psimp__simplify_fid_term(w, w->L, w->act[k], w->D);
     for (k = 0; k < w->nact_tri; ++k) (void)psimp__simplify_tri_term(pr, w, w->L, w->act_tri[k], w->D);
-    for (k = 0; k < w->nact_pair; ++k) (void)psimp__simplify_pair_term(pr, w, w->L, w->act_pair[k], w->D);
+    for (k = 0; k < w->nact_pair; ++k) psimp__simplify_pair_grad(pr, w, w->act_pair[k]);
+}
+
+/* D of every line, for a step (no energy). */
+static void psimp__simplify_eval_all(const psimp__simplify_params *pr, psimp__simplify_work *w)
+{
+    size_t k;
+    for (k = 0; k < w->nl; ++k) (void)psimp__simplify_fid_term(w, w->L, k, w->D);
+    for (k = 0; k < w->ntri; ++k) (void)psimp__simplify_tri_term(pr, w, w->L, k, w->D);
+    for (k = 0; k < w->npair; ++k) psimp__simplify_pair_grad(pr, w, k);
 }
 
 PSIMP_API psimp_result psimp_simplify_energy(const psimp_partition *p, const psimp_simplify_options *opt,
@@ -6891,7 +6915,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         psimp__simplify_eval_active(pr, w);
         for (k = 0; k < n; ++k) memcpy(w->L0 + 3 * w->act[k], w->L + 3 * w->act[k], 3 * sizeof(double));
     } else {
-        psimp__simplify_eval(pr, w, w->L, w->D);
+        psimp__simplify_eval_all(pr, w);
         memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
     }
     for (k = 0; k < n; ++k) {
