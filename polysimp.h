@@ -5966,7 +5966,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->mlist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist2, w->nl * sizeof(psimp_index));
-    psimp__free(c, w->vlist, w->nv * sizeof(psimp_index));
+    psimp__free(c, w->vlist, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->lstamp, w->nl * sizeof(unsigned));
     psimp__free(c, w->vstamp, w->nv * sizeof(unsigned));
     memset(w, 0, sizeof(*w));
@@ -6242,7 +6242,9 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
     w->he = PSIMP__CAST(psimp__simplify_he *, psimp__alloc_array(ctx, w->nh, sizeof(psimp__simplify_he)));
     w->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
-    w->vlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv, sizeof(psimp_index)));
+    /* one more than the vertices: psimp__simplify_guard_local writes each candidate before it
+     * counts it */
+    w->vlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv + 1, sizeof(psimp_index)));
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
     if (!w->L || !w->step || !w->fixed || !w->P || !w->he || !w->cur || !w->vlist || !w->vstamp)
         return PSIMP_ERR_OUT_OF_MEMORY;
@@ -6540,13 +6542,21 @@ static size_t psimp__simplify_mark_edge(const psimp_partition *p, psimp__simplif
     return (size_t)(inverted + reflex);
 }
 
-/* Half-edge h (and so its twin) not inverted by more than d_p. Inline: the guard's inner loop. */
-static inline size_t psimp__simplify_check_len(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
+/* Half-edge h (and so its twin) not inverted by more than d_p, when `want` (else no test: the
+ * length is measured all the same, so that the caller's choice and the test make one branch,
+ * rarely taken). Inline: the guard's inner loop. */
+static inline size_t psimp__simplify_check_len_if(const psimp_partition *p, psimp__simplify_work *w, size_t h,
+                                                  double d_p, int want)
 {
     const psimp__simplify_he *e = &w->he[h];
     const double *l = w->L + 3 * e->li, *pu = w->P + 2 * e->u, *pd = w->P + 2 * e->d;
     double len = (double)e->s * ((pd[0] - pu[0]) * l[1] - (pd[1] - pu[1]) * l[0]);
-    return len >= -d_p ? 0 : psimp__simplify_mark_edge(p, w, h, 1, 0);
+    return (want & !(len >= -d_p)) ? psimp__simplify_mark_edge(p, w, h, 1, 0) : 0;
+}
+
+static inline size_t psimp__simplify_check_len(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
+{
+    return psimp__simplify_check_len_if(p, w, h, d_p, 1);
 }
 
 /* The corner at the origin of half-edge h turns left (the directions (b, -a) of the incoming and
@@ -6607,13 +6617,19 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
                                           const psimp_index *lines, size_t n)
 {
     size_t k, a, nvx = 0, bad = 0;
+    unsigned *vstamp = w->vstamp, stamp;
     if (++w->stamp == 0) { memset(w->vstamp, 0, w->nv * sizeof(unsigned)); w->stamp = 1; }
-    for (k = 0; k < n; ++k) {
-        psimp_index l = lines[k];
-        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a)
-            if (w->vstamp[w->ld[a]] != w->stamp) { w->vstamp[w->ld[a]] = w->stamp; w->vlist[nvx++] = w->ld[a]; }
-        for (a = w->xl_first[l]; a < w->xl_first[l + 1]; ++a)
-            if (w->vstamp[w->xl[a]] != w->stamp) { w->vstamp[w->xl[a]] = w->stamp; w->vlist[nvx++] = w->xl[a]; }
+    stamp = w->stamp;
+    for (k = 0; k < n; ++k) { /* each vertex once, in order of first sight (no branch on it: random) */
+        psimp_index l = lines[k], x;
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
+            x = w->ld[a];
+            w->vlist[nvx] = x; nvx += vstamp[x] != stamp; vstamp[x] = stamp;
+        }
+        for (a = w->xl_first[l]; a < w->xl_first[l + 1]; ++a) {
+            x = w->xl[a];
+            w->vlist[nvx] = x; nvx += vstamp[x] != stamp; vstamp[x] = stamp;
+        }
     }
     for (k = 0; k < nvx; ++k) bad += (size_t)!psimp__simplify_vertex_pos(p, w, w->vlist[k]);
     for (k = 0; k < n; ++k) bad += psimp__simplify_check_fidelity(p, w, lines[k]);
@@ -6630,7 +6646,7 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
             }
             if (corners) bad += psimp__simplify_check_corner(p, w, h);
             /* each edge once: from the origin of its first half-edge when that is listed */
-            if (e->first || w->vstamp[e->d] != w->stamp) bad += psimp__simplify_check_len(p, w, h, d_p);
+            bad += psimp__simplify_check_len_if(p, w, h, d_p, e->first | (w->vstamp[e->d] != w->stamp));
         }
     }
     return bad;
