@@ -5909,6 +5909,8 @@ typedef struct psimp__simplify_work {
     double *lastcur;         /* the fraction each line ended its last try with (1 at first); 0: it
                                 took nothing, and then tries only every other step */
     unsigned tick;           /* steps taken this round */
+    double *segn;            /* during a descent, or NULL: the input segment ends in the normalized
+                                frame, 4 per entry of p->line_segments (psimp__simplify_farthest_n) */
     psimp_index *act;        /* the lines that descend this round, or NULL: all (psimp__simplify_activate) */
     psimp_index *act_tri, *act_pair; /* the triplets and pairs with an active line in them */
     size_t nact, nact_tri, nact_pair;
@@ -6222,6 +6224,23 @@ static double psimp__simplify_farthest(const psimp_partition *p, const double *L
         const psimp_segment2 *g = &p->segments[p->line_segments[ln->segment_first + k]];
         double d0 = fabs(L[0] * ((g->x0 - cx) / s) + L[1] * ((g->y0 - cy) / s) + L[2]);
         double d1 = fabs(L[0] * ((g->x1 - cx) / s) + L[1] * ((g->y1 - cy) / s) + L[2]);
+        if (d0 > worst) worst = d0;
+        if (d1 > worst) worst = d1;
+    }
+    return worst;
+}
+
+/* psimp__simplify_farthest from the segment ends normalized once (w->segn): the same
+ * quotients, so the same bits, without four divisions per segment at every measure. */
+static double psimp__simplify_farthest_n(const psimp_partition *p, const double *segn, const double *L, size_t i)
+{
+    const psimp_partition_line *ln = &p->lines[i];
+    const double *g = segn + 4 * (size_t)ln->segment_first;
+    double worst = 0.0;
+    size_t k;
+    for (k = 0; k < ln->segment_count; ++k, g += 4) {
+        double d0 = fabs(L[0] * g[0] + L[1] * g[1] + L[2]);
+        double d1 = fabs(L[0] * g[2] + L[1] * g[3] + L[2]);
         if (d0 > worst) worst = d0;
         if (d1 > worst) worst = d1;
     }
@@ -6577,7 +6596,7 @@ static size_t psimp__simplify_measure_fidelity(const psimp_partition *p, psimp__
 {
     size_t a;
     const double *l = w->L + 3 * i;
-    double *f = w->far + 5 * i, d = psimp__simplify_farthest(p, l, i);
+    double *f = w->far + 5 * i, d = w->segn ? psimp__simplify_farthest_n(p, w->segn, l, i) : psimp__simplify_farthest(p, l, i);
     f[0] = d;
     memcpy(f + 1, l, 3 * sizeof(double));
     if (d <= w->fidlim[i]) return 0;
@@ -6986,12 +7005,23 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
 static void psimp__simplify_descend(const psimp_partition *p, const psimp__simplify_params *pr,
                                     psimp__simplify_work *w, psimp_simplify_stats *st)
 {
-    size_t frozen;
-    double alpha;
+    size_t frozen, j, ns = p->line_segment_count;
+    double alpha, s = p->frame.scale, cx = p->frame.cx, cy = p->frame.cy;
+    /* the segment ends normalized once for the guard's fidelity measures (speed only: without
+     * memory for them the measures divide as before); freed before the reductions, whose
+     * rebuilds make the run's peak */
+    w->segn = PSIMP__CAST(double *, psimp__alloc_array(w->ctx, ns ? ns : 1, 4 * sizeof(double)));
+    for (j = 0; j < ns && w->segn; ++j) {
+        const psimp_segment2 *g = &p->segments[p->line_segments[j]];
+        w->segn[4 * j] = (g->x0 - cx) / s; w->segn[4 * j + 1] = (g->y0 - cy) / s;
+        w->segn[4 * j + 2] = (g->x1 - cx) / s; w->segn[4 * j + 3] = (g->y1 - cy) / s;
+    }
     for (alpha = pr->alpha0; alpha > pr->alpha_min; alpha *= pr->r) { /* bound: PSIMP__SIMPLIFY_MAX_STEPS */
         st->rejected_lines += psimp__simplify_step(p, pr, w, alpha, &frozen);
         st->gradient_steps++;
     }
+    psimp__free(w->ctx, w->segn, (ns ? ns : 1) * 4 * sizeof(double));
+    w->segn = NULL;
 }
 
 /* ---- reductions: union-find decisions and their propagation (6.4) --------- */
