@@ -6006,8 +6006,11 @@ static psimp_result psimp__simplify_csr(void *ctx, size_t n, const psimp_index *
             items[y] = t;
         }
         first[k] = (psimp_index)i;
-        for (x = a; x < b; ++x)
-            if (x == a || items[x] != items[x - 1]) items[i++] = items[x];
+        for (x = a; x < b; ++x) { /* i <= x: written in place, kept when new (no branch on it) */
+            int fresh = x == a || items[x] != items[x - 1];
+            items[i] = items[x];
+            i += (size_t)fresh;
+        }
     }
     first[n] = (psimp_index)i;
     psimp__free(ctx, fill, (n + 1) * sizeof(psimp_index));
@@ -6318,8 +6321,8 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
             const psimp_partition_vertex *o = &p->vertices[p->halfedges[h].origin];
             const psimp_partition_vertex *e = &p->vertices[p->halfedges[hn].origin];
             double t = (e->x - o->x) * l[1] - (e->y - o->y) * l[0];
-            if (t != 0.0) w->he[h].s = (signed char)(t > 0.0 ? 1 : -1);
-            else w->he[h].s = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
+            double side = t != 0.0 ? t : l[0] * cx + l[1] * cy + l[2]; /* a select, not a branch on a random sign */
+            w->he[h].s = (signed char)(side > 0.0 ? 1 : -1);
         }
         for (k = 0; k < fc->count; ++k) {
             size_t h = fc->first + k, hp = k > 0 ? h - 1 : fc->first + fc->count - 1;
