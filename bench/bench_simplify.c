@@ -15,6 +15,10 @@
  *   cc -std=c99 -O2 -I. -Itests bench/bench_simplify.c -o bench_simplify -lm && ./bench_simplify [N [RUNS [FIRST]]]
  * (scenes FIRST .. N-1 of the seven, default 0 .. 6; RUNS 1 to 3 runs each, default 3; the last
  * three run once whatever RUNS says: they take tens of seconds each)
+ *   ./bench_simplify --dump FILE [N [FIRST]]
+ * writes the simplified partitions of those scenes and of the three noisy cities to FILE (raw
+ * bytes: counts, lines, vertices, half-edges, faces, segment lists and the stats), so that a
+ * change meant to keep the output can be checked by `cmp` of the files of the two headers.
  * (polysimp.h with the kinetic and simplify sections). Never asserts. */
 #define _POSIX_C_SOURCE 200809L
 #define POLYSIMP_IMPLEMENTATION
@@ -93,6 +97,37 @@ static void run(int buildings, unsigned long long seed, int runs, int town)
     fflush(stdout);
     psimp_partition_free(&p0);
     free(g.s);
+}
+
+/* --dump: the raw bytes of p and st after psimp_simplify, behind a header line. */
+static void dump_partition(FILE *f, const char *name, const psimp_partition *p, psimp_result r, const psimp_simplify_stats *st)
+{
+    fprintf(f, "\n== %s r=%d\n", name, (int)r);
+    fwrite(&p->frame, sizeof p->frame, 1, f);
+    fwrite(p->box, sizeof p->box, 1, f);
+    fwrite(&p->line_count, sizeof(size_t), 1, f); fwrite(&p->vertex_count, sizeof(size_t), 1, f);
+    fwrite(&p->halfedge_count, sizeof(size_t), 1, f); fwrite(&p->face_count, sizeof(size_t), 1, f);
+    fwrite(p->lines, sizeof *p->lines, p->line_count, f);
+    fwrite(p->vertices, sizeof *p->vertices, p->vertex_count, f);
+    fwrite(p->halfedges, sizeof *p->halfedges, p->halfedge_count, f);
+    fwrite(p->faces, sizeof *p->faces, p->face_count, f);
+    fwrite(p->line_segments, sizeof *p->line_segments, p->line_segment_count, f);
+    fwrite(st, sizeof *st, 1, f);
+}
+
+static void dump_scene(FILE *f, const char *name, const scene_segs *g)
+{
+    psimp_partition p;
+    psimp_simplify_stats st;
+    psimp_result r;
+    memset(&st, 0, sizeof st);
+    if (psimp_kinetic_partition(g->s, (size_t)g->n, NULL, &p, NULL) != PSIMP_OK) {
+        fprintf(f, "\n== %s: kinetic partition failed\n", name);
+        return;
+    }
+    r = psimp_simplify(&p, NULL, &st);
+    dump_partition(f, name, &p, r, &st);
+    psimp_partition_free(&p);
 }
 
 /* Issue 17 item 2: jittered (1 degree, 3 cm), split and over-detected outlines of a city
@@ -181,6 +216,31 @@ int main(int argc, char **argv)
 {
     static const int sizes[] = {20, 85, 160, 1750, 125, 1250, 3600}, towns[] = {0, 0, 0, 0, 0, 0, 1};
     int i, n = argc > 1 ? atoi(argv[1]) : 7, runs = argc > 2 ? atoi(argv[2]) : 3, first = argc > 3 ? atoi(argv[3]) : 0;
+    if (argc > 2 && strcmp(argv[1], "--dump") == 0) {
+        FILE *f = fopen(argv[2], "wb");
+        char name[64];
+        n = argc > 3 ? atoi(argv[3]) : 7;
+        first = argc > 4 ? atoi(argv[4]) : 0;
+        if (!f) { printf("cannot write %s\n", argv[2]); return 1; }
+        for (i = first < 0 ? 0 : first; i < n && i < 7; ++i) {
+            scene_segs g;
+            if (towns[i]) scene_segs_oldtown(sizes[i], 100 + (unsigned long long)i, &g);
+            else scene_segs_city(sizes[i], 100 + (unsigned long long)i, &g);
+            sprintf(name, "scene %d (%s %d)", i, towns[i] ? "houses" : "buildings", sizes[i]);
+            dump_scene(f, name, &g);
+            free(g.s);
+        }
+        for (i = 0; i < 3; ++i) {
+            static const int noisy[] = {12, 50, 200};
+            scene_segs g, truth;
+            scene_segs_noisy_city(noisy[i], 1 + (unsigned long long)i, 1.0, 0.03, &g, &truth);
+            sprintf(name, "noisy city %d", noisy[i]);
+            dump_scene(f, name, &g);
+            free(g.s); free(truth.s);
+        }
+        fclose(f);
+        return 0;
+    }
     printf("bench_simplify: psimp_simplify with default options on kinetic partitions of building-like\n"
            "segments (tests/simplify_scenes.h); median of 3 runs; peak = VmHWM of the whole process\n");
     if (runs < 1 || runs > 3) runs = 3;
