@@ -59,6 +59,46 @@ static void test_derivative_matches_finite_differences(void)
     psimp_partition_free(&p);
 }
 
+/* A step's derivative (psimp__simplify_eval_all and _eval_active: no energy sums, the pair terms
+ * without a branch on clamping) is the one psimp_simplify_energy reports, bit for bit: both paths
+ * must add the same terms in the same order (a speed change that broke this would change the
+ * simplification's output). With alpha_max 1 degree many pairs are clamped, with the defaults few. */
+static void test_step_derivative_is_the_energy_derivative(void)
+{
+    scene_segs g;
+    psimp_partition p;
+    int c, differ = 0, active = 0;
+    make_lu(1.0, 0.05, 11, &g);
+    CHECK(make_kinetic(&g, &p));
+    for (c = 0; c < 2; ++c) {
+        psimp_simplify_options o = psimp_simplify_options_default();
+        psimp__simplify_params pr;
+        psimp__simplify_work w;
+        unsigned char *hold = (unsigned char *)calloc(p.line_count, 1);
+        double *D = (double *)malloc(p.line_count * 3 * sizeof(double));
+        size_t i, k;
+        if (c == 1) { o.epsilon = 2.0; o.alpha_max = 1.0; }
+        CHECK(hold && D && psimp_simplify_energy(&p, &o, NULL, D) == PSIMP_OK);
+        CHECK(psimp__simplify_params_make(&o, &p, &pr) == PSIMP_OK);
+        CHECK(psimp__simplify_work_init(&p, &pr, &w, 1) == PSIMP_OK);
+        psimp__simplify_eval_all(&pr, &w);
+        differ += memcmp(D, w.D, p.line_count * 3 * sizeof(double)) != 0;
+        for (i = 0; i < p.line_count; ++i) hold[i] = PSIMP__SIMPLIFY_REDUCED; /* every line active */
+        CHECK(psimp__simplify_activate(&p, &w, hold) == PSIMP_OK);
+        for (i = 0; i < w.nl * 3; ++i) w.D[i] = 1.0; /* stale values: the active ones are rewritten */
+        psimp__simplify_eval_active(&pr, &w);
+        for (k = 0; k < w.nact; ++k) differ += memcmp(D + 3 * w.act[k], w.D + 3 * w.act[k], 3 * sizeof(double)) != 0;
+        active += (int)w.nact;
+        psimp__simplify_work_free(&w);
+        free(hold);
+        free(D);
+    }
+    CHECKM(differ == 0, "%d derivatives differ", differ);
+    CHECK(active > 20);
+    free(g.s);
+    psimp_partition_free(&p);
+}
+
 static void test_riemannian_step_tangent_and_normalized(void)
 {
     int t, bad_tangent = 0, bad_norm = 0, bad_solve = 0, bad_descent = 0;
@@ -969,6 +1009,7 @@ static void test_topology_spots(void)
 int main(void)
 {
     RUN(test_derivative_matches_finite_differences);
+    RUN(test_step_derivative_is_the_energy_derivative);
     RUN(test_riemannian_step_tangent_and_normalized);
     RUN(test_eta_bound);
     RUN(test_rectilinear_building);
