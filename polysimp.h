@@ -7005,16 +7005,16 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
 /* The inner loop of Algorithm 1: alpha_k = alpha0 r^k while alpha > alpha_min. (Stopping the
  * descent early when edges collapse, for their fusions, was tried: on large scenes some edge is
  * always collapsing, so the rounds multiplied and each fused little.) */
-static void psimp__simplify_descend(const psimp_partition *p, const psimp__simplify_params *pr,
-                                    psimp__simplify_work *w, psimp_simplify_stats *st)
+static psimp_result psimp__simplify_descend(const psimp_partition *p, const psimp__simplify_params *pr,
+                                            psimp__simplify_work *w, psimp_simplify_stats *st)
 {
     size_t frozen, j, ns = p->line_segment_count;
     double alpha, s = p->frame.scale, cx = p->frame.cx, cy = p->frame.cy;
-    /* the segment ends normalized once for the guard's fidelity measures (speed only: without
-     * memory for them the measures divide as before); freed before the reductions, whose
-     * rebuilds make the run's peak */
+    /* the segment ends normalized once for the guard's fidelity measures; freed before the
+     * reductions, whose rebuilds make the run's peak */
     w->segn = PSIMP__CAST(double *, psimp__alloc_array(w->ctx, ns ? ns : 1, 4 * sizeof(double)));
-    for (j = 0; j < ns && w->segn; ++j) {
+    if (!w->segn) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (j = 0; j < ns; ++j) {
         const psimp_segment2 *g = &p->segments[p->line_segments[j]];
         w->segn[4 * j] = (g->x0 - cx) / s; w->segn[4 * j + 1] = (g->y0 - cy) / s;
         w->segn[4 * j + 2] = (g->x1 - cx) / s; w->segn[4 * j + 3] = (g->y1 - cy) / s;
@@ -7025,6 +7025,7 @@ static void psimp__simplify_descend(const psimp_partition *p, const psimp__simpl
     }
     psimp__free(w->ctx, w->segn, (ns ? ns : 1) * 4 * sizeof(double));
     w->segn = NULL;
+    return PSIMP_OK;
 }
 
 /* ---- reductions: union-find decisions and their propagation (6.4) --------- */
@@ -8894,7 +8895,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_VALID) { psimp__simplify_adopt(p, &q); *reduced = 1; }
         goto done;
     }
-    psimp__simplify_descend(p, pr, &w, st);
+    if ((r = psimp__simplify_descend(p, pr, &w, st)) != PSIMP_OK) goto done;
     psimp__simplify_write_back(p, w.L, w.P);
     /* Near-collinear merges that broke a rebuild stay out while their lines stay put: in local
      * rounds most lines do not move, and the same merges would be decided, rebuilt and locked out

@@ -899,7 +899,7 @@ static void test_rebuild_keeps_frozen_region(void)
     CHECK(psimp_simplify(&p, &o, NULL) == PSIMP_OK);
     CHECK(psimp__simplify_params_make(&o, &p, &pr) == PSIMP_OK);
     CHECK(psimp__simplify_work_init(&p, &pr, &w, 1) == PSIMP_OK);
-    psimp__simplify_descend(&p, &pr, &w, &st); /* a round's descent, then its reductions */
+    CHECK(psimp__simplify_descend(&p, &pr, &w, &st) == PSIMP_OK); /* a round's descent, then its reductions */
     lockv = (unsigned char *)calloc(p.vertex_count + 1, 1);
     lockl = (unsigned char *)calloc(p.line_count + 1, 1);
     frz_l = (unsigned char *)calloc(p.line_count + 1, 1);
