@@ -5939,6 +5939,8 @@ typedef struct psimp__simplify_work {
     double *lastcur;         /* the fraction each line ended its last try with (1 at first); 0: it
                                 took nothing, and then tries only every other step */
     unsigned tick;           /* steps taken this round */
+    double *segn;            /* during a descent, or NULL: the input segment ends in the normalized
+                                frame, 4 per entry of p->line_segments (psimp__simplify_farthest_n) */
     psimp_index *act;        /* the lines that descend this round, or NULL: all (psimp__simplify_activate) */
     psimp_index *act_tri, *act_pair; /* the triplets and pairs with an active line in them */
     size_t nact, nact_tri, nact_pair;
@@ -5996,7 +5998,7 @@ static void psimp__simplify_work_free(psimp__simplify_work *w)
     psimp__free(c, w->mlist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist, w->nl * sizeof(psimp_index));
     psimp__free(c, w->clist2, w->nl * sizeof(psimp_index));
-    psimp__free(c, w->vlist, w->nv * sizeof(psimp_index));
+    psimp__free(c, w->vlist, (w->nv + 1) * sizeof(psimp_index));
     psimp__free(c, w->lstamp, w->nl * sizeof(unsigned));
     psimp__free(c, w->vstamp, w->nv * sizeof(unsigned));
     memset(w, 0, sizeof(*w));
@@ -6034,8 +6036,11 @@ static psimp_result psimp__simplify_csr(void *ctx, size_t n, const psimp_index *
             items[y] = t;
         }
         first[k] = (psimp_index)i;
-        for (x = a; x < b; ++x)
-            if (x == a || items[x] != items[x - 1]) items[i++] = items[x];
+        for (x = a; x < b; ++x) { /* i <= x: written in place, kept when new (no branch on it) */
+            int fresh = x == a || items[x] != items[x - 1];
+            items[i] = items[x];
+            i += (size_t)fresh;
+        }
     }
     first[n] = (psimp_index)i;
     psimp__free(ctx, fill, (n + 1) * sizeof(psimp_index));
@@ -6258,6 +6263,23 @@ static double psimp__simplify_farthest(const psimp_partition *p, const double *L
     return worst;
 }
 
+/* psimp__simplify_farthest from the segment ends normalized once (w->segn): the same
+ * quotients, so the same bits, without four divisions per segment at every measure. */
+static double psimp__simplify_farthest_n(const psimp_partition *p, const double *segn, const double *L, size_t i)
+{
+    const psimp_partition_line *ln = &p->lines[i];
+    const double *g = segn + 4 * (size_t)ln->segment_first;
+    double worst = 0.0;
+    size_t k;
+    for (k = 0; k < ln->segment_count; ++k, g += 4) {
+        double d0 = fabs(L[0] * g[0] + L[1] * g[1] + L[2]);
+        double d1 = fabs(L[0] * g[2] + L[1] * g[3] + L[2]);
+        if (d0 > worst) worst = d0;
+        if (d1 > worst) worst = d1;
+    }
+    return worst;
+}
+
 static psimp_result psimp__simplify_work_init(const psimp_partition *p, const psimp__simplify_params *pr,
                                               psimp__simplify_work *w, int energy_terms)
 {
@@ -6272,7 +6294,9 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
     w->P = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nv, 2 * sizeof(double)));
     w->he = PSIMP__CAST(psimp__simplify_he *, psimp__alloc_array(ctx, w->nh, sizeof(psimp__simplify_he)));
     w->cur = PSIMP__CAST(double *, psimp__alloc_array(ctx, w->nl, sizeof(double)));
-    w->vlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv, sizeof(psimp_index)));
+    /* one more than the vertices: psimp__simplify_guard_local writes each candidate before it
+     * counts it */
+    w->vlist = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, w->nv + 1, sizeof(psimp_index)));
     w->vstamp = PSIMP__CAST(unsigned *, psimp__calloc_array(ctx, w->nv, sizeof(unsigned)));
     if (!w->L || !w->step || !w->fixed || !w->P || !w->he || !w->cur || !w->vlist || !w->vstamp)
         return PSIMP_ERR_OUT_OF_MEMORY;
@@ -6323,17 +6347,17 @@ static psimp_result psimp__simplify_work_init(const psimp_partition *p, const ps
             const double *l = w->L + 3 * p->halfedges[fc->first + k].line;
             /* from the edge itself (valid input: positive length); on a zero-length edge, from
              * the side of the centroid: the left of direction (b, -a) is where a x + b y + c > 0 */
-            size_t h = fc->first + k, hn = fc->first + (k + 1) % fc->count;
+            size_t h = fc->first + k, hn = k + 1 < fc->count ? h + 1 : fc->first;
             const psimp_partition_vertex *o = &p->vertices[p->halfedges[h].origin];
             const psimp_partition_vertex *e = &p->vertices[p->halfedges[hn].origin];
             double t = (e->x - o->x) * l[1] - (e->y - o->y) * l[0];
-            if (t != 0.0) w->he[h].s = (signed char)(t > 0.0 ? 1 : -1);
-            else w->he[h].s = (signed char)(l[0] * cx + l[1] * cy + l[2] > 0.0 ? 1 : -1);
+            double side = t != 0.0 ? t : l[0] * cx + l[1] * cy + l[2]; /* a select, not a branch on a random sign */
+            w->he[h].s = (signed char)(side > 0.0 ? 1 : -1);
         }
         for (k = 0; k < fc->count; ++k) {
-            size_t h = fc->first + k, hp = fc->first + (k + fc->count - 1) % fc->count;
+            size_t h = fc->first + k, hp = k > 0 ? h - 1 : fc->first + fc->count - 1;
             psimp__simplify_he *e = &w->he[h];
-            e->u = p->halfedges[h].origin; e->d = p->halfedges[fc->first + (k + 1) % fc->count].origin;
+            e->u = p->halfedges[h].origin; e->d = p->halfedges[k + 1 < fc->count ? h + 1 : fc->first].origin;
             e->li = p->halfedges[h].line; e->lp = p->halfedges[hp].line;
             e->sp = w->he[hp].s; e->pad = 0;
             e->first = (signed char)(p->halfedges[h].twin == PSIMP_NONE || p->halfedges[h].twin > h);
@@ -6387,7 +6411,7 @@ static void psimp__simplify_tri_grad(const psimp__simplify_params *pr, const psi
 {
     const psimp_index *t = w->tri + 3 * k;
     const double *x = L + 3 * t[0], *y = L + 3 * t[1], *z = L + 3 * t[2];
-    double s = det > 0.0 ? pr->lambda1 : -pr->lambda1;
+    double s = copysign(pr->lambda1, det); /* det > 0 ? lambda1 : -lambda1 (det != 0), without a branch on a random sign */
     D[3 * t[0]] += s * (y[1] * z[2] - y[2] * z[1]);
     D[3 * t[0] + 1] += s * (y[2] * z[0] - y[0] * z[2]);
     D[3 * t[0] + 2] += s * (y[0] * z[1] - y[1] * z[0]);
@@ -6421,12 +6445,27 @@ static inline double psimp__simplify_pair_term(const psimp__simplify_params *pr,
     double d = x[0] * y[0] + x[1] * y[1], s;
     if (!(fabs(d) < pr->sin_amax)) return pr->sin_amax;
     if (!D || d == 0.0) return fabs(d);
-    s = d > 0.0 ? pr->lambda2 : -pr->lambda2;
+    s = copysign(pr->lambda2, d); /* d > 0 ? lambda2 : -lambda2 (d != 0), without a branch on a random sign */
     D[3 * a] += s * y[0];
     D[3 * a + 1] += s * y[1];
     D[3 * b] += s * x[0];
     D[3 * b + 1] += s * x[1];
     return fabs(d);
+}
+
+/* The sub-gradient of pair k alone, for a step, without a branch on whether the pair is clamped
+ * (clamped and near-right pairs come mixed, and that branch was the descent's most mispredicted):
+ * a clamped pair adds -0.0, which leaves every value as it was, signed zeros included. */
+static inline void psimp__simplify_pair_grad(const psimp__simplify_params *pr, const psimp__simplify_work *w, size_t k)
+{
+    psimp_index a = w->pair[2 * k], b = w->pair[2 * k + 1];
+    const double *x = w->L + 3 * a, *y = w->L + 3 * b;
+    double d = x[0] * y[0] + x[1] * y[1], s = copysign(pr->lambda2, d), *D = w->D;
+    int on = fabs(d) < pr->sin_amax && d != 0.0;
+    D[3 * a] += on ? s * y[0] : -0.0;
+    D[3 * a + 1] += on ? s * y[1] : -0.0;
+    D[3 * b] += on ? s * x[0] : -0.0;
+    D[3 * b + 1] += on ? s * x[1] : -0.0;
 }
 
 /* E (normalized frame) of lines L with metrics M; D (3 per line) receives dE/dL when not NULL. */
@@ -6448,7 +6487,16 @@ static void psimp__simplify_eval_active(const psimp__simplify_params *pr, psimp_
     size_t k;
     for (k = 0; k < w->nact; ++k) (void)psimp__simplify_fid_term(w, w->L, w->act[k], w->D);
     for (k = 0; k < w->nact_tri; ++k) (void)psimp__simplify_tri_term(pr, w, w->L, w->act_tri[k], w->D);
-    for (k = 0; k < w->nact_pair; ++k) (void)psimp__simplify_pair_term(pr, w, w->L, w->act_pair[k], w->D);
+    for (k = 0; k < w->nact_pair; ++k) psimp__simplify_pair_grad(pr, w, w->act_pair[k]);
+}
+
+/* D of every line, for a step (no energy). */
+static void psimp__simplify_eval_all(const psimp__simplify_params *pr, psimp__simplify_work *w)
+{
+    size_t k;
+    for (k = 0; k < w->nl; ++k) (void)psimp__simplify_fid_term(w, w->L, k, w->D);
+    for (k = 0; k < w->ntri; ++k) (void)psimp__simplify_tri_term(pr, w, w->L, k, w->D);
+    for (k = 0; k < w->npair; ++k) psimp__simplify_pair_grad(pr, w, k);
 }
 
 PSIMP_API psimp_result psimp_simplify_energy(const psimp_partition *p, const psimp_simplify_options *opt,
@@ -6546,13 +6594,21 @@ static size_t psimp__simplify_mark_edge(const psimp_partition *p, psimp__simplif
     return (size_t)(inverted + reflex);
 }
 
-/* Half-edge h (and so its twin) not inverted by more than d_p. Inline: the guard's inner loop. */
-static inline size_t psimp__simplify_check_len(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
+/* Half-edge h (and so its twin) not inverted by more than d_p, when `want` (else no test: the
+ * length is measured all the same, so that the caller's choice and the test make one branch,
+ * rarely taken). Inline: the guard's inner loop. */
+static inline size_t psimp__simplify_check_len_if(const psimp_partition *p, psimp__simplify_work *w, size_t h,
+                                                  double d_p, int want)
 {
     const psimp__simplify_he *e = &w->he[h];
     const double *l = w->L + 3 * e->li, *pu = w->P + 2 * e->u, *pd = w->P + 2 * e->d;
     double len = (double)e->s * ((pd[0] - pu[0]) * l[1] - (pd[1] - pu[1]) * l[0]);
-    return len >= -d_p ? 0 : psimp__simplify_mark_edge(p, w, h, 1, 0);
+    return (want & !(len >= -d_p)) ? psimp__simplify_mark_edge(p, w, h, 1, 0) : 0;
+}
+
+static inline size_t psimp__simplify_check_len(const psimp_partition *p, psimp__simplify_work *w, size_t h, double d_p)
+{
+    return psimp__simplify_check_len_if(p, w, h, d_p, 1);
 }
 
 /* The corner at the origin of half-edge h turns left (the directions (b, -a) of the incoming and
@@ -6573,7 +6629,7 @@ static size_t psimp__simplify_measure_fidelity(const psimp_partition *p, psimp__
 {
     size_t a;
     const double *l = w->L + 3 * i;
-    double *f = w->far + 5 * i, d = psimp__simplify_farthest(p, l, i);
+    double *f = w->far + 5 * i, d = w->segn ? psimp__simplify_farthest_n(p, w->segn, l, i) : psimp__simplify_farthest(p, l, i);
     f[0] = d;
     memcpy(f + 1, l, 3 * sizeof(double));
     if (d <= w->fidlim[i]) return 0;
@@ -6613,13 +6669,19 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
                                           const psimp_index *lines, size_t n)
 {
     size_t k, a, nvx = 0, bad = 0;
+    unsigned *vstamp = w->vstamp, stamp;
     if (++w->stamp == 0) { memset(w->vstamp, 0, w->nv * sizeof(unsigned)); w->stamp = 1; }
-    for (k = 0; k < n; ++k) {
-        psimp_index l = lines[k];
-        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a)
-            if (w->vstamp[w->ld[a]] != w->stamp) { w->vstamp[w->ld[a]] = w->stamp; w->vlist[nvx++] = w->ld[a]; }
-        for (a = w->xl_first[l]; a < w->xl_first[l + 1]; ++a)
-            if (w->vstamp[w->xl[a]] != w->stamp) { w->vstamp[w->xl[a]] = w->stamp; w->vlist[nvx++] = w->xl[a]; }
+    stamp = w->stamp;
+    for (k = 0; k < n; ++k) { /* each vertex once, in order of first sight (no branch on it: random) */
+        psimp_index l = lines[k], x;
+        for (a = w->ld_first[l]; a < w->ld_first[l + 1]; ++a) {
+            x = w->ld[a];
+            w->vlist[nvx] = x; nvx += vstamp[x] != stamp; vstamp[x] = stamp;
+        }
+        for (a = w->xl_first[l]; a < w->xl_first[l + 1]; ++a) {
+            x = w->xl[a];
+            w->vlist[nvx] = x; nvx += vstamp[x] != stamp; vstamp[x] = stamp;
+        }
     }
     for (k = 0; k < nvx; ++k) bad += (size_t)!psimp__simplify_vertex_pos(p, w, w->vlist[k]);
     for (k = 0; k < n; ++k) bad += psimp__simplify_check_fidelity(p, w, lines[k]);
@@ -6636,7 +6698,7 @@ static size_t psimp__simplify_guard_local(const psimp_partition *p, psimp__simpl
             }
             if (corners) bad += psimp__simplify_check_corner(p, w, h);
             /* each edge once: from the origin of its first half-edge when that is listed */
-            if (e->first || w->vstamp[e->d] != w->stamp) bad += psimp__simplify_check_len(p, w, h, d_p);
+            bad += psimp__simplify_check_len_if(p, w, h, d_p, e->first | (w->vstamp[e->d] != w->stamp));
         }
     }
     return bad;
@@ -6921,7 +6983,7 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
         psimp__simplify_eval_active(pr, w);
         for (k = 0; k < n; ++k) memcpy(w->L0 + 3 * w->act[k], w->L + 3 * w->act[k], 3 * sizeof(double));
     } else {
-        psimp__simplify_eval(pr, w, w->L, w->D);
+        psimp__simplify_eval_all(pr, w);
         memcpy(w->L0, w->L, w->nl * 3 * sizeof(double));
     }
     for (k = 0; k < n; ++k) {
@@ -6973,15 +7035,27 @@ static size_t psimp__simplify_step(const psimp_partition *p, const psimp__simpli
 /* The inner loop of Algorithm 1: alpha_k = alpha0 r^k while alpha > alpha_min. (Stopping the
  * descent early when edges collapse, for their fusions, was tried: on large scenes some edge is
  * always collapsing, so the rounds multiplied and each fused little.) */
-static void psimp__simplify_descend(const psimp_partition *p, const psimp__simplify_params *pr,
-                                    psimp__simplify_work *w, psimp_simplify_stats *st)
+static psimp_result psimp__simplify_descend(const psimp_partition *p, const psimp__simplify_params *pr,
+                                            psimp__simplify_work *w, psimp_simplify_stats *st)
 {
-    size_t frozen;
-    double alpha;
+    size_t frozen, j, ns = p->line_segment_count;
+    double alpha, s = p->frame.scale, cx = p->frame.cx, cy = p->frame.cy;
+    /* the segment ends normalized once for the guard's fidelity measures; freed before the
+     * reductions, whose rebuilds make the run's peak */
+    w->segn = PSIMP__CAST(double *, psimp__alloc_array(w->ctx, ns ? ns : 1, 4 * sizeof(double)));
+    if (!w->segn) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (j = 0; j < ns; ++j) {
+        const psimp_segment2 *g = &p->segments[p->line_segments[j]];
+        w->segn[4 * j] = (g->x0 - cx) / s; w->segn[4 * j + 1] = (g->y0 - cy) / s;
+        w->segn[4 * j + 2] = (g->x1 - cx) / s; w->segn[4 * j + 3] = (g->y1 - cy) / s;
+    }
     for (alpha = pr->alpha0; alpha > pr->alpha_min; alpha *= pr->r) { /* bound: PSIMP__SIMPLIFY_MAX_STEPS */
         st->rejected_lines += psimp__simplify_step(p, pr, w, alpha, &frozen);
         st->gradient_steps++;
     }
+    psimp__free(w->ctx, w->segn, (ns ? ns : 1) * 4 * sizeof(double));
+    w->segn = NULL;
+    return PSIMP_OK;
 }
 
 /* ---- reductions: union-find decisions and their propagation (6.4) --------- */
@@ -8336,26 +8410,8 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
             if (e->twin == PSIMP_NONE && !q->lines[e->line].is_boundary) badv[ends[k]] = PSIMP__SIMPLIFY_BAD;
         }
     }
-    for (f = 0; f < q->face_count; ++f) {
-        const psimp_partition_face *fc = &q->faces[f];
-        int convex = 1;
-        size_t k;
-        for (k = 0; k < fc->count && convex; ++k) {
-            psimp_index ia = q->halfedges[fc->first + k].origin, ib = q->halfedges[fc->first + (k + 1) % fc->count].origin;
-            psimp_index ic = q->halfedges[fc->first + (k + 2) % fc->count].origin;
-            /* the corner at ib as the check measures it (psimp__partition_corner_at) */
-            psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
-            double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
-            /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay just
-             * inside it, nine tenths of each allowance, on the sine of the corner's turn */
-            if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
-            if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
-            if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
-        }
-        if (!convex)
-            for (k = 0; k < fc->count; ++k) badv[q->halfedges[fc->first + k].origin] = PSIMP__SIMPLIFY_BAD;
-    }
-    /* faces around each vertex must cover 2 pi (pi on the box, pi / 2 at its corners) */
+    /* every face strictly convex, and the faces around each vertex cover 2 pi (pi on the box,
+     * pi / 2 at its corners): one pass over the corners for both */
     {
         double *sum = PSIMP__CAST(double *, psimp__calloc_array(g->ctx, q->vertex_count + 1, sizeof(double)));
         unsigned char *box = PSIMP__CAST(unsigned char *, psimp__calloc_array(g->ctx, q->vertex_count + 1, 1));
@@ -8369,18 +8425,25 @@ static psimp_result psimp__simplify_lock_bad(const psimp_partition *p, psimp__si
         }
         for (f = 0; f < q->face_count; ++f) {
             const psimp_partition_face *fc = &q->faces[f];
-            size_t k;
-            for (k = 0; k < fc->count; ++k) {
-                const psimp_partition_halfedge *e = &q->halfedges[fc->first + k];
-                psimp__partition_corner cn = psimp__partition_corner_at(
-                    q, err, e->origin, q->halfedges[fc->first + (k + 1) % fc->count].origin,
-                    q->halfedges[fc->first + (k + fc->count - 1) % fc->count].origin);
-                sum[e->origin] += psimp__partition_corner_angle(&cn);
-                if (e->twin == PSIMP_NONE) {
-                    box[e->origin] = 1;
-                    box[q->halfedges[fc->first + (k + 1) % fc->count].origin] = 1;
-                }
+            const psimp_partition_halfedge *he = q->halfedges + fc->first;
+            int convex = 1;
+            size_t k, n = fc->count;
+            for (k = 0; k < n; ++k) {
+                psimp_index ib = he[k].origin, ic = he[k + 1 < n ? k + 1 : 0].origin, ia = he[k > 0 ? k - 1 : n - 1].origin;
+                /* the corner at ib as the check measures it (psimp__partition_corner_at) */
+                psimp__partition_corner cn = psimp__partition_corner_at(q, err, ib, ic, ia);
+                double nu = cn.len_in, nv = cn.len_out, lim = 0.9e-9;
+                sum[ib] += psimp__partition_corner_angle(&cn);
+                if (he[k].twin == PSIMP_NONE) box[ib] = box[ic] = 1;
+                if (!convex) continue;
+                /* the check allows 1e-9 rad beyond pi, plus rounding (more at fused points): stay
+                 * just inside it, nine tenths of each allowance, on the sine of the corner's turn */
+                if (nu > 0.0 && nv > 0.0) lim += 0.9 * (cn.err_in + cn.err_out);
+                if (multi[ia] || multi[ib] || multi[ic]) lim += nu > 0.0 && nv > 0.0 ? 1.8 * tol / nu + 1.8 * tol / nv : 0.0;
+                if (!(nu > 0.0) || !(cn.cr >= -lim * nu * nv) || (cn.cr <= 0.9e-9 * nu * nv && cn.dt > 0.0)) convex = 0;
             }
+            if (!convex)
+                for (k = 0; k < n; ++k) badv[he[k].origin] = PSIMP__SIMPLIFY_BAD;
         }
         for (i = 0; i < q->vertex_count; ++i) {
             double want = box[i] ? 3.14159265358979323846 : 2.0 * 3.14159265358979323846;
@@ -8862,7 +8925,7 @@ static psimp_result psimp__simplify_round(psimp_partition *p, const psimp__simpl
         if (r == PSIMP_OK && built == PSIMP__SIMPLIFY_BUILT_VALID) { psimp__simplify_adopt(p, &q); *reduced = 1; }
         goto done;
     }
-    psimp__simplify_descend(p, pr, &w, st);
+    if ((r = psimp__simplify_descend(p, pr, &w, st)) != PSIMP_OK) goto done;
     psimp__simplify_write_back(p, w.L, w.P);
     /* Near-collinear merges that broke a rebuild stay out while their lines stay put: in local
      * rounds most lines do not move, and the same merges would be decided, rebuilt and locked out
