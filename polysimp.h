@@ -27900,7 +27900,7 @@ static psimp_index *psimp__scene_face_buildings(const psimp_partition *p, const 
 #define PSIMP__CUT_WALL_TOP 0.95
 /* points of a roof plane near the wall that mean its roof is there already. */
 #define PSIMP__CUT_WALL_ROOF_POINTS 3
-#define PSIMP__CUT_WALL_NONE ((size_t)-1)
+#define PSIMP__CUT_WALL_NONE ((size_t)-1) /* a plane that is no wall */
 
 typedef struct psimp__cut_wall {
     size_t plane;        /* the vertical plane */
@@ -27971,7 +27971,7 @@ static psimp_result psimp__scene_cut_walls(const psimp_pointcloud *cloud, const 
     *count = *cap = 0;
     *corners = *tops = NULL;
     *ncorner = NULL;
-    if (!pl || !pl->labels || n == 0) return PSIMP_OK;
+    if (!pl || !pl->labels || n == 0 || !roles->terrain.z) return PSIMP_OK;
     for (i = 0; i < n; ++i) {
         const double *q = cloud->xyz + 3 * i;
         if (!psimp__isfinite(q[0]) || !psimp__isfinite(q[1])) continue;
@@ -28124,7 +28124,6 @@ static psimp_result psimp__scene_prism(const double *ring, size_t m, double floo
                                        psimp_mesh *out)
 {
     static const int kinds[3] = {PSIMP_SURFACE_ROOF, PSIMP_SURFACE_WALL, PSIMP_SURFACE_GROUND};
-    static const char *const names[3] = {"roof", "wall", "ground"};
     size_t u, f = 0, ix = 0, nf = m + 2, ni = 2 * m + 4 * m;
     int g;
     memset(out, 0, sizeof *out);
@@ -28147,7 +28146,7 @@ static psimp_result psimp__scene_prism(const double *ring, size_t m, double floo
     out->face_count = nf;
     out->group_count = 3;
     for (g = 0; g < 3; ++g) {
-        sprintf(out->groups[g].name, "building_%lu_%s", (unsigned long)id, names[g]);
+        psimp__lift_group_name(out->groups[g].name, id, kinds[g]);
         out->groups[g].kind = kinds[g];
         out->groups[g].building = id;
     }
