@@ -3,7 +3,8 @@
 #   make test       build and run every test; ends with "N passed, N failed"
 #   make test-asan  the same under AddressSanitizer and UndefinedBehaviorSanitizer
 #   make test-valgrind  the same under valgrind (memcheck)
-#   make compile-check  the header as C99 (gcc, clang) and C++ (g++, clang++) with -Werror
+#   make compile-check  the header as C99 (gcc, clang) and C++ (g++, clang++) with -Werror, and
+#                   with POLYSIMP_NO_STDIO (gcc, g++)
 #   make bench      speed and memory figures (never asserts)
 #   make bench-tiles  a generated city of 20 M points in tiles, -j 1 and -j 2 (minutes)
 #   make fuzz       short libFuzzer runs of every reader (FUZZ_SECONDS each, default 60)
@@ -99,6 +100,9 @@ compile-check: $(HDR_DIR)/polysimp.h
 	clang -std=c99 -Wall -Wextra -Wpedantic -Werror -I$(HDR_DIR) -c $(BUILD)/cc_check.c -o $(BUILD)/cc_check.o
 	g++ -x c++ -std=c++11 -Wall -Wextra -Wpedantic -Werror -I$(HDR_DIR) -c $(BUILD)/cc_check.c -o $(BUILD)/cc_check.o
 	clang++ -x c++ -std=c++11 -Wall -Wextra -Wpedantic -Werror -I$(HDR_DIR) -c $(BUILD)/cc_check.c -o $(BUILD)/cc_check.o
+	@printf '#define POLYSIMP_NO_STDIO\n#define POLYSIMP_IMPLEMENTATION\n#include "polysimp.h"\nint main(void){return 0;}\n' > $(BUILD)/cc_check_nostdio.c
+	gcc -std=c99 -Wall -Wextra -Wpedantic -Werror -I$(HDR_DIR) -c $(BUILD)/cc_check_nostdio.c -o $(BUILD)/cc_check.o
+	g++ -x c++ -std=c++11 -Wall -Wextra -Wpedantic -Werror -I$(HDR_DIR) -c $(BUILD)/cc_check_nostdio.c -o $(BUILD)/cc_check.o
 
 bench: $(BENCHES)
 	@for b in $(BENCHES); do echo "== $$b"; $$b || exit 1; done
