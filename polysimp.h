@@ -27908,6 +27908,7 @@ typedef struct psimp__cut_wall {
     double reach;        /* its inliers' largest distance from the side */
     double lo, hi;       /* its inliers' extent along the side */
     double t0, t1;       /* and along the wall, from the point of the wall nearest its centroid */
+    double nx, ny, ox, oy; /* the wall's line (psimp__cut_wall_frame) */
     size_t points, roof; /* building points in its strip; points of roof planes in the strip or
                             in the band as wide in front of it */
     size_t others;       /* the strip's points of neither the ground nor buildings */
@@ -27995,17 +27996,19 @@ static psimp_result psimp__scene_cut_walls(const psimp_pointcloud *cloud, const 
         for (s = 0; s < 4; ++s) {
             psimp__cut_wall *c = &w[4 * nw + (size_t)s];
             c->plane = k; c->side = s; c->reach = -HUGE_VAL; c->lo = c->t0 = HUGE_VAL; c->hi = c->t1 = -HUGE_VAL;
+            psimp__cut_wall_frame(&pl->planes[k], &c->nx, &c->ny, &c->ox, &c->oy);
         }
         nw++;
     }
     for (i = 0; i < n; ++i) { /* each wall's reach from each side, its extents along the side and itself */
         const double *q = cloud->xyz + 3 * i;
         int32_t l = pl->labels[i];
-        double a, c, ox, oy, t;
+        const psimp__cut_wall *f;
+        double t;
         int s;
         if (l < 0 || (size_t)l >= np || slot[l] == PSIMP__CUT_WALL_NONE || roles->role[i] != PSIMP_ROLE_BUILDING) continue;
-        psimp__cut_wall_frame(&pl->planes[l], &a, &c, &ox, &oy);
-        t = -c * (q[0] - ox) + a * (q[1] - oy);
+        f = &w[slot[l]];
+        t = -f->ny * (q[0] - f->ox) + f->nx * (q[1] - f->oy);
         for (s = 0; s < 4; ++s) {
             psimp__cut_wall *cw = &w[slot[l] + (size_t)s];
             double along, in = psimp__cut_wall_in(b, s, q[0], q[1], &along);
@@ -28064,17 +28067,16 @@ static psimp_result psimp__scene_cut_walls(const psimp_pointcloud *cloud, const 
     }
     for (k = 0; k < nw; ++k) { /* the footprint: the wall between its ends, clipped to the box, out to the side */
         const psimp_detected_plane *P = &pl->planes[w[k].plane];
-        double a, c, ox, oy, e[2][2], in[2], along, top, *q = *corners + 8 * *count;
+        double e[2][2], in[2], along, top, *q = *corners + 8 * *count;
         int s = w[k].side, j;
         size_t m = 0;
         if (!w[k].z || w[k].points < PSIMP__CUT_WALL_ROOF_POINTS) continue;
         top = psimp__cloud_nth(w[k].z, w[k].points, (size_t)(PSIMP__CUT_WALL_TOP * (double)(w[k].points - 1)));
         if (top - psimp_terrain_height(&roles->terrain, P->centroid[0], P->centroid[1]) < PSIMP__CUT_WALL_MIN_RISE) continue;
-        psimp__cut_wall_frame(P, &a, &c, &ox, &oy);
         for (j = 0; j < 2; ++j) {
             double t = j ? w[k].t1 : w[k].t0;
-            e[j][0] = ox - c * t;
-            e[j][1] = oy + a * t;
+            e[j][0] = w[k].ox - w[k].ny * t;
+            e[j][1] = w[k].oy + w[k].nx * t;
             in[j] = psimp__cut_wall_in(b, s, e[j][0], e[j][1], &along);
         }
         if (!(in[0] > 0.0) && !(in[1] > 0.0)) continue; /* the wall is the edge */

@@ -191,20 +191,26 @@ static int cancel_in_lift(void *user, const char *stage, double f)
     return strcmp(stage, "lift") == 0;
 }
 
-static void test_determinism_and_errors(void)
+/* Two generated buildings (seed 5), their points without the true labels. */
+static void two_buildings(synth_scene *s, psimp_pointcloud *c)
 {
     synth_options so = synth_options_default();
+    so.seed = 5;
+    so.building_count = 2;
+    CHECK(synth_make(&so, s) == 0);
+    *c = synth_cloud(s);
+    c->labels = NULL;
+}
+
+static void test_determinism_and_errors(void)
+{
     synth_scene s;
     psimp_pointcloud c;
     psimp_reconstruct_options o = psimp_reconstruct_options_default();
     psimp_reconstruct_report rep;
     psimp_mesh a, b;
     psimp_result r;
-    so.seed = 5;
-    so.building_count = 2;
-    CHECK(synth_make(&so, &s) == 0);
-    c = synth_cloud(&s);
-    c.labels = NULL;
+    two_buildings(&s, &c);
     CHECK(psimp_reconstruct(&c, NULL, &a, &rep) == PSIMP_OK);
     CHECK(psimp_reconstruct(&c, NULL, &b, NULL) == PSIMP_OK);
     CHECK(a.vertex_count == b.vertex_count && a.face_count == b.face_count && a.face_count > 0);
@@ -256,7 +262,6 @@ static int log_stage(void *user, const psimp_reconstruct_stage *st)
  * command line's stats lines and pictures come from it); a non-zero return cancels there. */
 static void test_stage_callback(void)
 {
-    synth_options so = synth_options_default();
     synth_scene s;
     psimp_pointcloud c, flat;
     psimp_reconstruct_options o = psimp_reconstruct_options_default();
@@ -265,11 +270,7 @@ static void test_stage_callback(void)
     stage_log L;
     double *xyz;
     size_t i;
-    so.seed = 5;
-    so.building_count = 2;
-    CHECK(synth_make(&so, &s) == 0);
-    c = synth_cloud(&s);
-    c.labels = NULL;
+    two_buildings(&s, &c);
     memset(&L, 0, sizeof L);
     o.on_stage = log_stage;
     o.on_stage_user = &L;
