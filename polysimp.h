@@ -1311,6 +1311,13 @@ typedef struct psimp_lift_input {
     const psimp_index *face_building; /* partition->face_count values, or NULL */
     size_t building_count;
     const unsigned char *plane_flags; /* plane_count values of PSIMP_LIFT_PLANE_* bits, or NULL */
+    /* Terrain mode: points that hide what is under them (vegetation: psimp_lift_scene gives its
+     * OTHER points when no building class decided the roles), world coordinates. They vote for
+     * no label; the support test counts the area they cover as seen, so that a roof's cell
+     * running on under a crown that hides the roof's edge is not taken for a cell without data.
+     * May be NULL. */
+    size_t cover_count;
+    const double *cover_xyz;          /* 3 * cover_count */
 } psimp_lift_input;
 /* plane_flags bit: a conical roof's eave (PSIMP_PLANE_CONE); its points above it cost it half,
  * as a spire's points cost any roof under them. */
@@ -1638,7 +1645,8 @@ PSIMP_API psimp_result psimp_svg_mesh_save(const char *path, const psimp_mesh *m
  * - Buildings. When any point has one of the building_classes, those points, and only those.
  *   Otherwise a point that is not ground stands at least min_height above the terrain and is not
  *   vegetation: its neighbours are not mostly returns before the last of their pulse (where the
- *   file has return numbers), and not scattered (PCA planarity) next to an early return.
+ *   file has return numbers), and not scattered (PCA planarity) next to an early return; without
+ *   return numbers, it does not lie among points whose normals disagree with their neighbours'.
  * - ignore_classes are dropped.
  * Planes of building points that are small or rough, or (without building classes) mostly
  * early returns, are rejected afterwards (psimp_planes_reject), and so are planes over points
@@ -1663,6 +1671,11 @@ typedef struct psimp_class_options {
                                     only where an early return is among the neighbours (files
                                     with returns; ridge and hip points also see two planes, and
                                     the test alone carved them out of the roofs); negative: none */
+    double vegetation_coherence; /* files without return numbers: a point whose PCA normal agrees
+                                    (within 25 degrees) with fewer than this share of its k
+                                    neighbours' normals is scattered, and a scattered point among
+                                    mostly scattered ones (3 in 5 of its 20 nearest: a crown, not
+                                    a ridge or an edge) is vegetation; 0 = 0.5; negative: none */
     int k;                       /* neighbours of the vegetation tests; 0 = 10 */
     double terrain_cell;         /* metres: terrain grid; 0 = derived (psimp_terrain_build) */
     psimp_ground_options ground; /* the ground filter, when it runs */
@@ -1777,14 +1790,17 @@ PSIMP_API psimp_result psimp_planes_expand(psimp_planes *planes, const psimp_ind
 
 /* Roof planes take the points that lie on them but were kept out of their detection: a patch
  * of a roof labelled ground, unclassified or vegetation (classification errors come in patches
- * along eaves and gable ends), or roof points the vegetation test took for a tree. A point of
- * role OTHER (or IGNORED for a vegetation class, 3 to 5) joins a non-vertical plane when it is
- * within the plane's distance threshold, a neighbour of the plane's points and most of its
- * neighbours lie on the plane too (a canopy crossing the plane does not join); the growth goes
- * on from the points that joined. They become BUILDING points of that plane (the fit is
- * unchanged). Only where building classes decided the roles (roles->building_source
- * PSIMP_ROLES_CLASSES): without them the points off the planes are the vegetation test's own
- * choice, not a file's error. planes must be of the whole cloud (psimp_planes_expand). The
+ * along eaves and gable ends), or roof points the vegetation test took for a tree (under a
+ * crown, a roof point's neighbours are the crown's). A point of role OTHER (or IGNORED for a
+ * vegetation class, 3 to 5) joins a non-vertical plane when it is within the plane's distance
+ * threshold, a neighbour of the plane's points and most of its neighbours lie on the plane too
+ * (a canopy crossing the plane does not join); the growth goes on from the points that joined.
+ * They become BUILDING points of that plane (the fit is unchanged). Where building classes
+ * decided the roles (roles->building_source PSIMP_ROLES_CLASSES), or where the normal test of a
+ * cloud without return numbers took points for vegetation (roles->vegetation > 0 and
+ * cloud->returns NULL; there the neighbours above the plane do not count: a crown over the roof
+ * is what the pulses to it passed through); elsewhere the points off the planes are the tests'
+ * own choice, not a file's error. planes must be of the whole cloud (psimp_planes_expand). The
  * number that joined goes to *out_absorbed (may be NULL). PSIMP_OK, PSIMP_ERR_INVALID_ARGUMENT,
  * PSIMP_ERR_NONFINITE or PSIMP_ERR_OUT_OF_MEMORY (nothing changed). */
 PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_point_roles *roles,
@@ -21160,10 +21176,9 @@ static psimp_result psimp__lift_labels(const psimp_lift_input *in, const psimp__
 }
 
 /* Bins every point to its face: pt_off (face_count + 1) and pt_ids. */
-static psimp_result psimp__lift_bin(psimp__lift_tmp *t, const psimp_lift_input *in, size_t **pt_off,
-                                    psimp_index **pt_ids, size_t *assigned)
+static psimp_result psimp__lift_bin(psimp__lift_tmp *t, const psimp_partition *p, const double *xyz, size_t count,
+                                    size_t **pt_off, psimp_index **pt_ids, size_t *assigned)
 {
-    const psimp_partition *p = in->partition;
     psimp__lift_grid g;
     psimp_index *face_of, f, hint = PSIMP_NONE;
     size_t i, *fill;
@@ -21173,12 +21188,12 @@ static psimp_result psimp__lift_bin(psimp__lift_tmp *t, const psimp_lift_input *
     *assigned = 0;
     if ((r = psimp__lift_grid_build(t, p, &g)) != PSIMP_OK) return r;
     if (!(eq = psimp__lift_side_eqs(t, p))) return PSIMP_ERR_OUT_OF_MEMORY;
-    face_of = PSIMP__LIFT_TMP(t, psimp_index, in->point_count, 0);
+    face_of = PSIMP__LIFT_TMP(t, psimp_index, count, 0);
     *pt_off = PSIMP__LIFT_TMP(t, size_t, p->face_count + 1, 1);
     fill = PSIMP__LIFT_TMP(t, size_t, p->face_count, 1);
     if (!face_of || !*pt_off || !fill) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < in->point_count; ++i) {
-        const double *q = in->xyz + 3 * i;
+    for (i = 0; i < count; ++i) {
+        const double *q = xyz + 3 * i;
         if (!psimp__isfinite(q[0]) || !psimp__isfinite(q[1]) || !psimp__isfinite(q[2])) return PSIMP_ERR_NONFINITE;
         f = psimp__lift_locate(p, &g, eq, (q[0] - p->frame.cx) / p->frame.scale, (q[1] - p->frame.cy) / p->frame.scale,
                                &hint);
@@ -21188,7 +21203,7 @@ static psimp_result psimp__lift_bin(psimp__lift_tmp *t, const psimp_lift_input *
     for (i = 0; i < p->face_count; ++i) (*pt_off)[i + 1] += (*pt_off)[i];
     *pt_ids = PSIMP__LIFT_TMP(t, psimp_index, *assigned, 0);
     if (!*pt_ids) return PSIMP_ERR_OUT_OF_MEMORY;
-    for (i = 0; i < in->point_count; ++i)
+    for (i = 0; i < count; ++i)
         if ((f = face_of[i]) != PSIMP_NONE) (*pt_ids)[(*pt_off)[f] + fill[f]++] = (psimp_index)i;
     return PSIMP_OK;
 }
@@ -21788,32 +21803,35 @@ static int psimp__lift_cmp_u64(const void *a, const void *b, void *ctx)
     return x < y ? -1 : x > y;
 }
 
-/* The area of a cell that its points (planes_only: its plane points) cover: distinct squares of
- * PSIMP__LIFT_COVER_SQUARE spacings holding one, times their area (squares cut by the cell's
- * border count whole, so a sliver is never under-covered). keys: scratch of the cell's point
- * count. -1: out of memory. */
+/* The area of a cell that its points (planes_only: its plane points) and its cover points
+ * (psimp_lift_input.cover_xyz, binned in cv_off / cv_ids; cv_off may be NULL) cover: distinct
+ * squares of PSIMP__LIFT_COVER_SQUARE spacings holding one, times their area (squares cut by
+ * the cell's border count whole, so a sliver is never under-covered). keys: scratch of the
+ * cell's point count plus its cover count. -1: out of memory. */
 static double psimp__lift_covered_area(const psimp_lift_input *in, const size_t *pt_off, const psimp_index *pt_ids,
-                                       size_t f, int planes_only, uint64_t *keys, void *ctx)
+                                       const size_t *cv_off, const psimp_index *cv_ids, size_t f, int planes_only,
+                                       uint64_t *keys, void *ctx)
 {
     double c = PSIMP__LIFT_COVER_SQUARE * in->point_spacing, x0 = HUGE_VAL, y0 = HUGE_VAL;
-    size_t k, m = 0, distinct = 0;
-    for (k = pt_off[f]; k < pt_off[f + 1]; ++k) {
-        const double *q = in->xyz + 3 * pt_ids[k];
-        if (planes_only && in->point_planes && in->point_planes[pt_ids[k]] < 0) continue;
-        if (q[0] < x0) x0 = q[0];
-        if (q[1] < y0) y0 = q[1];
-    }
-    for (k = pt_off[f]; k < pt_off[f + 1]; ++k) {
-        const double *q = in->xyz + 3 * pt_ids[k];
-        double u, w;
-        if (planes_only && in->point_planes && in->point_planes[pt_ids[k]] < 0) continue;
-        u = floor((q[0] - x0) / c);
-        w = floor((q[1] - y0) / c);
-        /* clamped (a far outlier beside a tiny spacing): the count is then a lower bound */
-        if (!(u < 4294967295.0)) u = 4294967295.0;
-        if (!(w < 4294967295.0)) w = 4294967295.0;
-        keys[m++] = ((uint64_t)u << 32) | (uint64_t)w;
-    }
+    size_t k, m = 0, distinct = 0, nc = cv_off ? cv_off[f + 1] - cv_off[f] : 0, n = pt_off[f + 1] - pt_off[f];
+    int pass;
+    for (pass = 0; pass < 2; ++pass)
+        for (k = 0; k < n + nc; ++k) {
+            const double *q = k < n ? in->xyz + 3 * pt_ids[pt_off[f] + k] : in->cover_xyz + 3 * cv_ids[cv_off[f] + k - n];
+            double u, w;
+            if (k < n && planes_only && in->point_planes && in->point_planes[pt_ids[pt_off[f] + k]] < 0) continue;
+            if (pass == 0) {
+                if (q[0] < x0) x0 = q[0];
+                if (q[1] < y0) y0 = q[1];
+                continue;
+            }
+            u = floor((q[0] - x0) / c);
+            w = floor((q[1] - y0) / c);
+            /* clamped (a far outlier beside a tiny spacing): the count is then a lower bound */
+            if (!(u < 4294967295.0)) u = 4294967295.0;
+            if (!(w < 4294967295.0)) w = 4294967295.0;
+            keys[m++] = ((uint64_t)u << 32) | (uint64_t)w;
+        }
     if (m == 0) return 0.0;
     if (psimp__sort(ctx, keys, m, sizeof *keys, psimp__lift_cmp_u64, NULL) != PSIMP_OK) return -1.0;
     for (k = 0; k < m; ++k) distinct += k == 0 || keys[k] != keys[k - 1];
@@ -21829,21 +21847,28 @@ static unsigned char *psimp__lift_forced(psimp__lift_tmp *t, const psimp_lift_in
     unsigned char *forced = PSIMP__LIFT_TMP(t, unsigned char, p->face_count, 1);
     uint64_t *keys;
     double s2 = in->point_spacing * in->point_spacing;
-    size_t f, most = 1;
+    size_t f, most = 1, *cv_off = NULL, binned = 0;
+    psimp_index *cv_ids = NULL;
     if (!forced) return NULL;
-    for (f = 0; f < p->face_count; ++f)
-        if (pt_off[f + 1] - pt_off[f] > most) most = pt_off[f + 1] - pt_off[f];
+    if (in->cover_xyz && in->cover_count &&
+        psimp__lift_bin(t, p, in->cover_xyz, in->cover_count, &cv_off, &cv_ids, &binned) != PSIMP_OK)
+        return NULL;
+    for (f = 0; f < p->face_count; ++f) {
+        size_t m = pt_off[f + 1] - pt_off[f] + (cv_off ? cv_off[f + 1] - cv_off[f] : 0);
+        if (m > most) most = m;
+    }
     if (!(keys = PSIMP__LIFT_TMP(t, uint64_t, most, 0))) return NULL;
     for (f = 0; f < p->face_count; ++f) {
         double area = fabs(psimp__lift_face_area(p, (psimp_index)f)), expect = area / s2, cover;
         if (expect < PSIMP_LIFT_SUPPORT_MIN_EXPECTED) continue;
         forced[f] = (double)(pt_off[f + 1] - pt_off[f]) < PSIMP_LIFT_SUPPORT_SHARE * expect;
         if (forced[f]) continue;
-        if ((cover = psimp__lift_covered_area(in, pt_off, pt_ids, f, 0, keys, t->ctx)) < 0.0) return NULL;
+        if ((cover = psimp__lift_covered_area(in, pt_off, pt_ids, cv_off, cv_ids, f, 0, keys, t->ctx)) < 0.0) return NULL;
         forced[f] = cover < PSIMP_LIFT_SUPPORT_COVER * area; /* no data over most of it */
-        /* fewer points than the area holds at the spacing: the roof's own points must cover it */
+        /* fewer points than the area holds at the spacing: the roof's own points must cover it
+         * (or hidden under a crown) */
         if (forced[f] || (double)(pt_off[f + 1] - pt_off[f]) >= expect) continue;
-        if ((cover = psimp__lift_covered_area(in, pt_off, pt_ids, f, 1, keys, t->ctx)) < 0.0) return NULL;
+        if ((cover = psimp__lift_covered_area(in, pt_off, pt_ids, cv_off, cv_ids, f, 1, keys, t->ctx)) < 0.0) return NULL;
         forced[f] = cover < PSIMP_LIFT_SUPPORT_COVER * area;
     }
     return forced;
@@ -21927,7 +21952,8 @@ static psimp_result psimp__lift_label_run(const psimp_lift_input *in, const psim
     s.alias = alias;
     for (i = 0; i < L; ++i) out->usable_labels += out->label_usable[i];
     s.in = in; s.cfg = &cfg; s.usable = out->label_usable; s.label_count = L;
-    if ((r = psimp__lift_bin(&t, in, &pt_off, &pt_ids, &out->assigned_points)) != PSIMP_OK) goto done;
+    if ((r = psimp__lift_bin(&t, p, in->xyz, in->point_count, &pt_off, &pt_ids, &out->assigned_points)) != PSIMP_OK)
+        goto done;
     s.pt_off = pt_off;
     s.pt_ids = pt_ids;
     out->unassigned_points = in->point_count - out->assigned_points;
@@ -26155,6 +26181,64 @@ static int psimp__class_early(const psimp_pointcloud *c, size_t i)
     return c->returns && (c->returns[i] & 15u) < (unsigned)(c->returns[i] >> 4);
 }
 
+/* Normal coherence, for files without return numbers. A roof's normals agree with their
+ * neighbours' (on a ridge, with those of their own side: half of them or more); a crown's point
+ * in all directions. One scattered point is a ridge, an edge or a wall's sparse sample; a crown
+ * is a mass of them. */
+#define PSIMP__VEG_COS 0.90630778703664996 /* cos 25 degrees: two normals that agree */
+#define PSIMP__VEG_MASS_K 20               /* nearest points judging whether a scattered point is in a mass */
+#define PSIMP__VEG_MASS_SHARE 0.6          /* ... of which more than this share scattered */
+#define PSIMP__VEG_THICK 1.0               /* metres: a mass thinner than this (the smallest axis of
+                                              its points' spread) is a facade's relief, not a crown */
+
+/* The masses of scattered points (scat 2), joined through their PSIMP__VEG_MASS_K nearest: those
+ * thicker than PSIMP__VEG_THICK every way are crowns (scat 3). A facade's windows, sills and
+ * pilasters scatter normals as much, in a slab along the wall. */
+static psimp_result psimp__class_crowns(const psimp_pointcloud *sub, const psimp_kdtree *tree, uint8_t *scat, void *ctx)
+{
+    size_t i, j, n = sub->count, nc = 0;
+    psimp_index *parent, *slot, nb[PSIMP__VEG_MASS_K + 1];
+    psimp__cloud_acc *acc = NULL;
+    psimp_result r = PSIMP_OK;
+    parent = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n, sizeof(psimp_index)));
+    slot = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n, sizeof(psimp_index)));
+    if (!parent || !slot) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < n; ++i) { parent[i] = (psimp_index)i; slot[i] = PSIMP_NONE; }
+    for (i = 0; i < n; ++i) {
+        size_t m;
+        if (scat[i] != 2) continue;
+        m = psimp_kdtree_knn(tree, sub->xyz + 3 * i, PSIMP__VEG_MASS_K + 1, nb, NULL);
+        for (j = 0; j < m; ++j) {
+            psimp_index a, b;
+            if (scat[nb[j]] != 2) continue;
+            a = psimp__cloud_find(parent, (psimp_index)i); b = psimp__cloud_find(parent, nb[j]);
+            if (a != b) parent[a > b ? a : b] = a < b ? a : b;
+        }
+    }
+    for (i = 0; i < n; ++i) nc += scat[i] == 2 && psimp__cloud_find(parent, (psimp_index)i) == (psimp_index)i;
+    acc = PSIMP__CAST(psimp__cloud_acc *, psimp__alloc_array(ctx, nc ? nc : 1, sizeof(psimp__cloud_acc)));
+    if (!acc) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0, nc = 0; i < n; ++i) {
+        psimp_index a;
+        if (scat[i] != 2) continue;
+        a = psimp__cloud_find(parent, (psimp_index)i);
+        if (slot[a] == PSIMP_NONE) { slot[a] = (psimp_index)nc; psimp__cloud_acc_init(&acc[nc++], sub->xyz + 3 * i); }
+        psimp__cloud_acc_add(&acc[slot[a]], sub->xyz + 3 * i);
+    }
+    for (j = 0; j < nc; ++j) { /* the verdict of mass j, in its count: 1 crown, 0 not */
+        double nrm[3], cen[3], w[3] = {0.0, 0.0, 0.0};
+        if (acc[j].n >= 4.0) (void)psimp__cloud_acc_fit(&acc[j], NULL, nrm, cen, w);
+        acc[j].n = acc[j].n >= 4.0 && w[0] > PSIMP__VEG_THICK * PSIMP__VEG_THICK ? 1.0 : 0.0;
+    }
+    for (i = 0; i < n; ++i)
+        if (scat[i] == 2 && acc[slot[psimp__cloud_find(parent, (psimp_index)i)]].n == 1.0) scat[i] = 3;
+done:
+    psimp__free(ctx, parent, n * sizeof(psimp_index));
+    psimp__free(ctx, slot, n * sizeof(psimp_index));
+    psimp__free(ctx, acc, (nc ? nc : 1) * sizeof(psimp__cloud_acc));
+    return r;
+}
+
 /* Vegetation among the candidate points (role BUILDING on entry): those whose neighbourhood is
  * mostly early returns or scattered become OTHER. */
 static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const psimp_class_options *o,
@@ -26167,7 +26251,10 @@ static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const
     size_t i, j, k = o->k > 0 ? (size_t)o->k : 10;
     psimp_kdtree tree;
     psimp_result r;
+    double coh_min = o->vegetation_coherence == 0.0 ? 0.5 : o->vegetation_coherence;
     int use_ret = cloud->returns != NULL, gated = o->vegetation_planarity == 0.0;
+    int use_coh = !use_ret && coh_min > 0.0;
+    uint8_t *scat = NULL;
     if (k > 64) k = 64;
     if (k < 3) k = 3;
     if (ret_max == 0.0) ret_max = 0.4;
@@ -26175,14 +26262,48 @@ static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const
     if (plan_max == 0.0) plan_max = use_ret ? 0.15 : -1.0; /* the default: see vegetation_planarity */
     memset(&tree, 0, sizeof tree);
     if ((r = psimp_pointcloud_subset(cloud, out->role, PSIMP_ROLE_BUILDING, ctx, &sub, &idx)) != PSIMP_OK) return r;
-    if (sub.count <= k) goto done; /* too few to judge: they stay candidates, plane tests decide */
-    if (plan_max > 0.0) {
+    if (sub.count <= k || (use_coh && sub.count <= PSIMP__VEG_MASS_K))
+        goto done; /* too few to judge: they stay candidates, plane tests decide */
+    if (plan_max > 0.0 || use_coh) {
         nrm = PSIMP__CAST(double *, psimp__alloc_array(ctx, sub.count, 3 * sizeof(double)));
         plan = PSIMP__CAST(double *, psimp__alloc_array(ctx, sub.count, sizeof(double)));
         if (!nrm || !plan) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
         if ((r = psimp_pointcloud_estimate_normals(&sub, (int)k, PSIMP_ORIENT_UP, ctx, nrm, plan)) != PSIMP_OK) goto done;
     }
-    if (use_ret && (r = psimp_kdtree_build(sub.xyz, sub.count, ctx, &tree)) != PSIMP_OK) goto done;
+    if ((use_ret || use_coh) && (r = psimp_kdtree_build(sub.xyz, sub.count, ctx, &tree)) != PSIMP_OK) goto done;
+    if (use_coh) {
+        scat = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, sub.count, 1));
+        if (!scat) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+        for (i = 0; i < sub.count; ++i) {
+            size_t m = psimp_kdtree_knn(&tree, sub.xyz + 3 * i, k + 1, nb, NULL), agree = 0, others = 0;
+            const double *a = nrm + 3 * i;
+            for (j = 0; j < m; ++j) {
+                const double *b = nrm + 3 * (size_t)nb[j];
+                if ((size_t)nb[j] == i) continue;
+                others++;
+                agree += fabs(a[0] * b[0] + a[1] * b[1] + a[2] * b[2]) > PSIMP__VEG_COS;
+            }
+            scat[i] = (uint8_t)(others > 0 && (double)agree < coh_min * (double)others);
+        }
+        for (i = 0; i < sub.count; ++i) {
+            size_t m, many = 0, others = 0;
+            if (!scat[i]) continue;
+            m = psimp_kdtree_knn(&tree, sub.xyz + 3 * i, PSIMP__VEG_MASS_K + 1, nb, NULL);
+            for (j = 0; j < m; ++j) {
+                if ((size_t)nb[j] == i) continue;
+                others++;
+                many += scat[nb[j]] != 0;
+            }
+            if (others > 0 && (double)many > PSIMP__VEG_MASS_SHARE * (double)others) scat[i] = 2;
+        }
+        r = psimp__class_crowns(&sub, &tree, scat, ctx);
+        for (i = 0; i < sub.count && r == PSIMP_OK; ++i)
+            if (scat[i] == 3) {
+                out->role[idx[i]] = PSIMP_ROLE_OTHER;
+                out->vegetation++;
+            }
+        goto done;
+    }
     for (i = 0; i < sub.count; ++i) {
         int scattered = plan && plan[i] > plan_max, veg = scattered && !(gated && use_ret);
         if (!veg && use_ret) {
@@ -26194,6 +26315,7 @@ static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const
     }
 done:
     psimp_kdtree_free(&tree);
+    psimp__free(ctx, scat, sub.count);
     psimp__free(ctx, nrm, sub.count * 3 * sizeof(double));
     psimp__free(ctx, plan, sub.count * sizeof(double));
     psimp__free(ctx, idx, sub.count * sizeof(psimp_index));
@@ -27288,15 +27410,279 @@ static psimp_result psimp__scene_append(psimp_mesh *a, psimp_mesh *b)
     return PSIMP_OK;
 }
 
-PSIMP_API psimp_result psimp_segments_add_extent(psimp_segment_set *sg, const psimp_pointcloud *cloud)
+/* Room for `extra` more segments: the set's arrays copied into new ones of count + extra (the
+ * new entries for the caller to fill, the count unchanged). */
+static psimp_result psimp__segset_grow(psimp_segment_set *sg, size_t extra)
 {
-    double b[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
-    void *ctx;
-    size_t i, n;
+    void *ctx = sg->alloc_ctx;
+    size_t n = sg->count;
     psimp_segment2 *seg;
     int *prov;
     double *lik;
     psimp_index *pl;
+    if (n > (size_t)PSIMP_NONE / 4 || extra > (size_t)PSIMP_NONE / 4) return PSIMP_ERR_TOO_LARGE;
+    seg = PSIMP__CAST(psimp_segment2 *, psimp__alloc_array(ctx, n + extra, sizeof(psimp_segment2)));
+    prov = PSIMP__CAST(int *, psimp__alloc_array(ctx, n + extra, sizeof(int)));
+    lik = PSIMP__CAST(double *, psimp__alloc_array(ctx, n + extra, sizeof(double)));
+    pl = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n + extra, 2 * sizeof(psimp_index)));
+    if (!seg || !prov || !lik || !pl) {
+        psimp__free(ctx, seg, (n + extra) * sizeof(psimp_segment2));
+        psimp__free(ctx, prov, (n + extra) * sizeof(int));
+        psimp__free(ctx, lik, (n + extra) * sizeof(double));
+        psimp__free(ctx, pl, (n + extra) * 2 * sizeof(psimp_index));
+        return PSIMP_ERR_OUT_OF_MEMORY;
+    }
+    if (n) {
+        memcpy(seg, sg->segments, n * sizeof(psimp_segment2));
+        memcpy(prov, sg->provenance, n * sizeof(int));
+        memcpy(lik, sg->facade_likelihood, n * sizeof(double));
+        memcpy(pl, sg->planes, n * 2 * sizeof(psimp_index));
+    }
+    psimp_segment_set_free(sg);
+    sg->segments = seg; sg->provenance = prov; sg->facade_likelihood = lik; sg->planes = pl;
+    sg->count = n;
+    sg->alloc_ctx = ctx;
+    return PSIMP_OK;
+}
+
+/* Roof sides a crown hides. Without return numbers the normal test takes a roof's points under
+ * a crown for the crown's (their neighbours are), and psimp_planes_absorb gives back only those
+ * with no crown beside them: a roof's side under a crown then has no segment (a gable end, the
+ * facade of one unit of a row), its cell runs on under the crown, and the roof goes to the
+ * ground or out into the garden. Where a segment along a roof (a boundary or an intersection of
+ * a non-vertical plane a) ends on another segment of a that crosses it (a ridge, the step to the
+ * next unit), and beyond that end lie the points of another roof plane b, the segment is carried
+ * on across b, out to b's farthest point along it, when no segment runs along the carried line
+ * within PSIMP__HIDDEN_BAND and at least PSIMP__HIDDEN_CROWN vegetation points (OTHER) stand over
+ * b within that band of it: b's side lies there, hidden. */
+#define PSIMP__HIDDEN_REACH 2.0   /* spacings: a segment's end this near a crossing one ends on it */
+#define PSIMP__HIDDEN_BAND 1.0    /* metres: a segment this near the carried line bounds b already;
+                                     the crown and b's first points are sought as near */
+#define PSIMP__HIDDEN_COS 0.98480775301220806 /* cos 10 degrees: such a segment runs along it */
+#define PSIMP__HIDDEN_CROSS 0.86602540378443865 /* cos 30 degrees: a segment this far off crosses */
+#define PSIMP__HIDDEN_CROWN 5     /* vegetation points over b along the carried line */
+#define PSIMP__HIDDEN_MIN 1.0     /* metres: a shorter carried side is left out */
+
+typedef struct psimp__hidden_seg { psimp_segment2 g; psimp_index plane; double lik; } psimp__hidden_seg;
+/* A bucket grid over some points of a cloud: cell c holds ids[off[c] .. off[c + 1]). */
+typedef struct psimp__hidden_grid { double lo[2], hi[2], cell; size_t gx, gy, n, *off; psimp_index *ids; } psimp__hidden_grid;
+
+/* Distance from (x, y) to the segment g. */
+static double psimp__hidden_dist(const psimp_segment2 *g, double x, double y)
+{
+    double dx = g->x1 - g->x0, dy = g->y1 - g->y0, l2 = dx * dx + dy * dy, t = 0.0;
+    if (l2 > 0.0) t = ((x - g->x0) * dx + (y - g->y0) * dy) / l2;
+    if (t < 0.0) t = 0.0;
+    if (t > 1.0) t = 1.0;
+    dx = g->x0 + t * dx - x; dy = g->y0 + t * dy - y;
+    return sqrt(dx * dx + dy * dy);
+}
+
+static size_t psimp__hidden_cell(const psimp__hidden_grid *G, const double *q)
+{
+    return (size_t)((q[1] - G->lo[1]) / G->cell) * G->gx + (size_t)((q[0] - G->lo[0]) / G->cell);
+}
+
+/* The grid of the n points listed (input order kept within each cell). */
+static psimp_result psimp__hidden_grid_build(void *ctx, const psimp_pointcloud *cloud, const psimp_index *list, size_t n,
+                                             psimp__hidden_grid *G)
+{
+    size_t i, cells;
+    memset(G, 0, sizeof *G);
+    G->lo[0] = G->lo[1] = HUGE_VAL;
+    G->hi[0] = G->hi[1] = -HUGE_VAL;
+    G->cell = 2.0 * PSIMP__HIDDEN_BAND;
+    G->n = n;
+    for (i = 0; i < n; ++i) {
+        const double *q = cloud->xyz + 3 * (size_t)list[i];
+        if (q[0] < G->lo[0]) G->lo[0] = q[0];
+        if (q[1] < G->lo[1]) G->lo[1] = q[1];
+        if (q[0] > G->hi[0]) G->hi[0] = q[0];
+        if (q[1] > G->hi[1]) G->hi[1] = q[1];
+    }
+    if (n == 0) { G->lo[0] = G->lo[1] = G->hi[0] = G->hi[1] = 0.0; }
+    while (((G->hi[0] - G->lo[0]) / G->cell + 1.0) * ((G->hi[1] - G->lo[1]) / G->cell + 1.0) > (double)((size_t)1 << 22))
+        G->cell *= 2.0;
+    G->gx = (size_t)((G->hi[0] - G->lo[0]) / G->cell) + 1;
+    G->gy = (size_t)((G->hi[1] - G->lo[1]) / G->cell) + 1;
+    cells = G->gx * G->gy;
+    G->off = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, cells + 1, sizeof(size_t)));
+    G->ids = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n ? n : 1, sizeof(psimp_index)));
+    if (!G->off || !G->ids) return PSIMP_ERR_OUT_OF_MEMORY;
+    for (i = 0; i < n; ++i) G->off[psimp__hidden_cell(G, cloud->xyz + 3 * (size_t)list[i]) + 1]++;
+    for (i = 0; i < cells; ++i) G->off[i + 1] += G->off[i];
+    for (i = n; i-- > 0;) G->ids[--G->off[psimp__hidden_cell(G, cloud->xyz + 3 * (size_t)list[i]) + 1]] = list[i];
+    for (i = 0; i < cells; ++i) G->off[i] = G->off[i + 1]; /* off[c + 1] was left at c's start */
+    G->off[cells] = n;
+    return PSIMP_OK;
+}
+
+static void psimp__hidden_grid_free(void *ctx, psimp__hidden_grid *G)
+{
+    psimp__free(ctx, G->off, (G->gx * G->gy + 1) * sizeof(size_t));
+    psimp__free(ctx, G->ids, (G->n ? G->n : 1) * sizeof(psimp_index));
+    memset(G, 0, sizeof *G);
+}
+
+/* The cells of G over the box b (x0, y0, x1, y1): *c0 .. *c1 in x and y; 0 when none. */
+static int psimp__hidden_range(const psimp__hidden_grid *G, const double *b, size_t *cx0, size_t *cy0, size_t *cx1,
+                               size_t *cy1)
+{
+    if (G->n == 0 || b[2] < G->lo[0] || b[3] < G->lo[1] || b[0] > G->hi[0] || b[1] > G->hi[1]) return 0;
+    *cx0 = b[0] > G->lo[0] ? (size_t)((b[0] - G->lo[0]) / G->cell) : 0;
+    *cy0 = b[1] > G->lo[1] ? (size_t)((b[1] - G->lo[1]) / G->cell) : 0;
+    *cx1 = b[2] < G->hi[0] ? (size_t)((b[2] - G->lo[0]) / G->cell) : G->gx - 1;
+    *cy1 = b[3] < G->hi[1] ? (size_t)((b[3] - G->lo[1]) / G->cell) : G->gy - 1;
+    return 1;
+}
+
+static psimp_result psimp__segments_add_hidden_ends(psimp_segment_set *sg, const psimp_pointcloud *cloud,
+                                                    const psimp_point_roles *roles, const psimp_planes *pl)
+{
+    void *ctx = sg->alloc_ctx;
+    size_t np = pl->plane_count, n0 = sg->count, i, k, nadd = 0, cap = 0, nother = 0, nin = 0;
+    size_t *off = NULL, *fill = NULL, *votes = NULL;
+    psimp_index *ids = NULL, *list = NULL;
+    psimp__hidden_seg *add = NULL;
+    psimp__hidden_grid crowns, inliers;
+    psimp_result r = PSIMP_OK;
+    memset(&crowns, 0, sizeof crowns);
+    memset(&inliers, 0, sizeof inliers);
+    if (np == 0 || n0 == 0 || !pl->labels || pl->point_count != cloud->count) return PSIMP_OK;
+    /* inliers by plane, grids of the OTHER points and of the roofs' inliers */
+    off = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, np + 1, sizeof(size_t)));
+    fill = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, np, sizeof(size_t)));
+    votes = PSIMP__CAST(size_t *, psimp__calloc_array(ctx, np, sizeof(size_t)));
+    list = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, cloud->count ? cloud->count : 1, sizeof(psimp_index)));
+    if (!off || !fill || !votes || !list) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < cloud->count; ++i) {
+        int32_t l = pl->labels[i];
+        if (l >= 0 && (size_t)l < np) off[l + 1]++;
+        if (roles->role[i] == PSIMP_ROLE_OTHER) list[nother++] = (psimp_index)i;
+    }
+    if (nother == 0) goto done;
+    if ((r = psimp__hidden_grid_build(ctx, cloud, list, nother, &crowns)) != PSIMP_OK) goto done;
+    for (i = 0; i < cloud->count; ++i)
+        if (pl->labels[i] >= 0 && (size_t)pl->labels[i] < np && fabs(pl->planes[pl->labels[i]].plane.nz) >= 0.1)
+            list[nin++] = (psimp_index)i;
+    if ((r = psimp__hidden_grid_build(ctx, cloud, list, nin, &inliers)) != PSIMP_OK) goto done;
+    for (i = 0; i < np; ++i) off[i + 1] += off[i];
+    ids = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, off[np] ? off[np] : 1, sizeof(psimp_index)));
+    if (!ids) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
+    for (i = 0; i < cloud->count; ++i) {
+        int32_t l = pl->labels[i];
+        if (l >= 0 && (size_t)l < np) ids[off[l] + fill[l]++] = (psimp_index)i;
+    }
+    for (i = 0; i < n0; ++i) {
+        const psimp_segment2 *s = &sg->segments[i];
+        double len = sqrt((s->x1 - s->x0) * (s->x1 - s->x0) + (s->y1 - s->y0) * (s->y1 - s->y0));
+        int side, end;
+        if ((sg->provenance[i] != PSIMP_SEGMENT_BOUNDARY && sg->provenance[i] != PSIMP_SEGMENT_INTERSECTION) || !(len > 0.0))
+            continue;
+        for (side = 0; side < 2; ++side) /* a segment along roof a ... */
+            for (end = 0; end < 2; ++end) {
+                psimp_index a = sg->planes[2 * i + side], b = PSIMP_NONE;
+                double ex = end ? s->x1 : s->x0, ey = end ? s->y1 : s->y0, dx, dy, tmax = 0.0, bx[4];
+                size_t crown = 0, best = 0, cx0, cy0, cx1, cy1, cx, cy;
+                int crossed = 0, bounded = 0;
+                const psimp_plane3 *e;
+                if (a == PSIMP_NONE || (size_t)a >= np || fabs(pl->planes[a].plane.nz) < 0.1) continue;
+                dx = (end ? s->x1 - s->x0 : s->x0 - s->x1) / len;
+                dy = (end ? s->y1 - s->y0 : s->y0 - s->y1) / len;
+                /* b: the roof whose points lie just beyond the end, along the line */
+                bx[0] = ex - 2.0 * PSIMP__HIDDEN_BAND; bx[1] = ey - 2.0 * PSIMP__HIDDEN_BAND;
+                bx[2] = ex + 2.0 * PSIMP__HIDDEN_BAND; bx[3] = ey + 2.0 * PSIMP__HIDDEN_BAND;
+                if (!psimp__hidden_range(&inliers, bx, &cx0, &cy0, &cx1, &cy1)) continue;
+                for (cy = cy0; cy <= cy1; ++cy)
+                    for (cx = cx0; cx <= cx1; ++cx)
+                        for (k = inliers.off[cy * inliers.gx + cx]; k < inliers.off[cy * inliers.gx + cx + 1]; ++k) {
+                            const double *p = cloud->xyz + 3 * (size_t)inliers.ids[k];
+                            double tt = (p[0] - ex) * dx + (p[1] - ey) * dy, ss = (p[0] - ex) * dy - (p[1] - ey) * dx;
+                            int32_t l = pl->labels[inliers.ids[k]];
+                            if (tt <= 0.0 || tt > 2.0 * PSIMP__HIDDEN_BAND || fabs(ss) > PSIMP__HIDDEN_BAND || l == (int32_t)a)
+                                continue;
+                            if (++votes[l] > best || (votes[l] == best && (psimp_index)l < b)) { best = votes[l]; b = (psimp_index)l; }
+                        }
+                for (cy = cy0; cy <= cy1; ++cy) /* the votes back to zero */
+                    for (cx = cx0; cx <= cx1; ++cx)
+                        for (k = inliers.off[cy * inliers.gx + cx]; k < inliers.off[cy * inliers.gx + cx + 1]; ++k)
+                            votes[pl->labels[inliers.ids[k]]] = 0;
+                if (b == PSIMP_NONE) continue;
+                e = &pl->planes[b].plane;
+                for (k = off[b]; k < off[b + 1]; ++k) { /* b's extent beyond the end */
+                    const double *p = cloud->xyz + 3 * (size_t)ids[k];
+                    double tt = (p[0] - ex) * dx + (p[1] - ey) * dy;
+                    if (tt > tmax) tmax = tt;
+                }
+                if (tmax < PSIMP__HIDDEN_MIN) continue;
+                /* the crown over b along the carried line */
+                bx[0] = (dx < 0.0 ? ex + tmax * dx : ex) - PSIMP__HIDDEN_BAND;
+                bx[2] = (dx < 0.0 ? ex : ex + tmax * dx) + PSIMP__HIDDEN_BAND;
+                bx[1] = (dy < 0.0 ? ey + tmax * dy : ey) - PSIMP__HIDDEN_BAND;
+                bx[3] = (dy < 0.0 ? ey : ey + tmax * dy) + PSIMP__HIDDEN_BAND;
+                if (!psimp__hidden_range(&crowns, bx, &cx0, &cy0, &cx1, &cy1)) continue;
+                for (cy = cy0; cy <= cy1 && crown < PSIMP__HIDDEN_CROWN; ++cy)
+                    for (cx = cx0; cx <= cx1 && crown < PSIMP__HIDDEN_CROWN; ++cx)
+                        for (k = crowns.off[cy * crowns.gx + cx]; k < crowns.off[cy * crowns.gx + cx + 1]; ++k) {
+                            const double *p = cloud->xyz + 3 * (size_t)crowns.ids[k];
+                            double tt = (p[0] - ex) * dx + (p[1] - ey) * dy, ss = (p[0] - ex) * dy - (p[1] - ey) * dx;
+                            if (tt <= 0.0 || tt >= tmax || fabs(ss) > PSIMP__HIDDEN_BAND) continue;
+                            crown += e->nx * p[0] + e->ny * p[1] + e->nz * p[2] + e->d > pl->distance_threshold;
+                        }
+                if (crown < PSIMP__HIDDEN_CROWN) continue;
+                for (k = 0; k < n0 && !crossed; ++k) { /* ending on a segment that crosses it */
+                    const psimp_segment2 *t = &sg->segments[k];
+                    double ux = t->x1 - t->x0, uy = t->y1 - t->y0, tl = sqrt(ux * ux + uy * uy);
+                    if (k == i || !(tl > 0.0) || fabs(ux * dx + uy * dy) > PSIMP__HIDDEN_CROSS * tl) continue;
+                    crossed = psimp__hidden_dist(t, ex, ey) <= PSIMP__HIDDEN_REACH * pl->spacing;
+                }
+                if (!crossed) continue;
+                for (k = 0; k < n0 + nadd && !bounded; ++k) { /* a segment along the carried line */
+                    const psimp_segment2 *g = k < n0 ? &sg->segments[k] : &add[k - n0].g;
+                    double ux = g->x1 - g->x0, uy = g->y1 - g->y0, gl = sqrt(ux * ux + uy * uy), t0, t1, s0, s1;
+                    if (k == i || !(gl > 0.0) || fabs(ux * dx + uy * dy) < PSIMP__HIDDEN_COS * gl) continue;
+                    t0 = (g->x0 - ex) * dx + (g->y0 - ey) * dy; t1 = (g->x1 - ex) * dx + (g->y1 - ey) * dy;
+                    s0 = (g->x0 - ex) * dy - (g->y0 - ey) * dx; s1 = (g->x1 - ex) * dy - (g->y1 - ey) * dx;
+                    bounded = fabs(0.5 * (s0 + s1)) < PSIMP__HIDDEN_BAND && (t0 > t1 ? t0 : t1) > 0.0 &&
+                              (t0 < t1 ? t0 : t1) < tmax;
+                }
+                if (bounded) continue;
+                if ((r = PSIMP__GROW(ctx, add, cap, nadd + 1)) != PSIMP_OK) goto done;
+                add[nadd].g.x0 = ex; add[nadd].g.y0 = ey;
+                add[nadd].g.x1 = ex + tmax * dx; add[nadd].g.y1 = ey + tmax * dy;
+                add[nadd].plane = b;
+                add[nadd].lik = sg->facade_likelihood[i];
+                nadd++;
+            }
+    }
+    if (nadd) {
+        if ((r = psimp__segset_grow(sg, nadd)) != PSIMP_OK) goto done;
+        for (k = 0; k < nadd; ++k) {
+            sg->segments[n0 + k] = add[k].g;
+            sg->provenance[n0 + k] = PSIMP_SEGMENT_BOUNDARY;
+            sg->facade_likelihood[n0 + k] = add[k].lik;
+            sg->planes[2 * (n0 + k)] = add[k].plane;
+            sg->planes[2 * (n0 + k) + 1] = PSIMP_NONE;
+        }
+        sg->count = n0 + nadd;
+    }
+done:
+    psimp__hidden_grid_free(ctx, &crowns);
+    psimp__hidden_grid_free(ctx, &inliers);
+    psimp__free(ctx, ids, (off && off[np] ? off[np] : 1) * sizeof(psimp_index));
+    psimp__free(ctx, off, (np + 1) * sizeof(size_t));
+    psimp__free(ctx, fill, np * sizeof(size_t));
+    psimp__free(ctx, votes, np * sizeof(size_t));
+    psimp__free(ctx, list, (cloud->count ? cloud->count : 1) * sizeof(psimp_index));
+    psimp__free(ctx, add, cap * sizeof(psimp__hidden_seg));
+    return r;
+}
+
+PSIMP_API psimp_result psimp_segments_add_extent(psimp_segment_set *sg, const psimp_pointcloud *cloud)
+{
+    double b[4] = {HUGE_VAL, HUGE_VAL, -HUGE_VAL, -HUGE_VAL};
+    size_t i, n;
+    psimp_result r;
     if (!sg || !cloud || (cloud->count && !cloud->xyz)) return PSIMP_ERR_INVALID_ARGUMENT;
     for (i = 0; i < cloud->count; ++i) {
         double x = cloud->xyz[3 * i], y = cloud->xyz[3 * i + 1];
@@ -27307,38 +27693,17 @@ PSIMP_API psimp_result psimp_segments_add_extent(psimp_segment_set *sg, const ps
         if (y > b[3]) b[3] = y;
     }
     if (!(b[2] > b[0]) || !(b[3] > b[1])) return PSIMP_OK;
-    ctx = sg->alloc_ctx;
     n = sg->count;
-    if (n > (size_t)PSIMP_NONE / 4) return PSIMP_ERR_TOO_LARGE;
-    seg = PSIMP__CAST(psimp_segment2 *, psimp__alloc_array(ctx, n + 4, sizeof(psimp_segment2)));
-    prov = PSIMP__CAST(int *, psimp__alloc_array(ctx, n + 4, sizeof(int)));
-    lik = PSIMP__CAST(double *, psimp__alloc_array(ctx, n + 4, sizeof(double)));
-    pl = PSIMP__CAST(psimp_index *, psimp__alloc_array(ctx, n + 4, 2 * sizeof(psimp_index)));
-    if (!seg || !prov || !lik || !pl) {
-        psimp__free(ctx, seg, (n + 4) * sizeof(psimp_segment2));
-        psimp__free(ctx, prov, (n + 4) * sizeof(int));
-        psimp__free(ctx, lik, (n + 4) * sizeof(double));
-        psimp__free(ctx, pl, (n + 4) * 2 * sizeof(psimp_index));
-        return PSIMP_ERR_OUT_OF_MEMORY;
-    }
-    if (n) {
-        memcpy(seg, sg->segments, n * sizeof(psimp_segment2));
-        memcpy(prov, sg->provenance, n * sizeof(int));
-        memcpy(lik, sg->facade_likelihood, n * sizeof(double));
-        memcpy(pl, sg->planes, n * 2 * sizeof(psimp_index));
-    }
+    if ((r = psimp__segset_grow(sg, 4)) != PSIMP_OK) return r;
     for (i = 0; i < 4; ++i) { /* counter-clockwise: bottom, right, top, left */
-        psimp_segment2 *g = &seg[n + i];
+        psimp_segment2 *g = &sg->segments[n + i];
         g->x0 = b[i == 1 || i == 2 ? 2 : 0]; g->y0 = b[i >= 2 ? 3 : 1];
         g->x1 = b[i == 0 || i == 1 ? 2 : 0]; g->y1 = b[i == 1 || i == 2 ? 3 : 1];
-        prov[n + i] = PSIMP_SEGMENT_EXTENT;
-        lik[n + i] = 1.0;
-        pl[2 * (n + i)] = pl[2 * (n + i) + 1] = PSIMP_NONE;
+        sg->provenance[n + i] = PSIMP_SEGMENT_EXTENT;
+        sg->facade_likelihood[n + i] = 1.0;
+        sg->planes[2 * (n + i)] = sg->planes[2 * (n + i) + 1] = PSIMP_NONE;
     }
-    psimp_segment_set_free(sg);
-    sg->segments = seg; sg->provenance = prov; sg->facade_likelihood = lik; sg->planes = pl;
     sg->count = n + 4;
-    sg->alloc_ctx = ctx;
     return PSIMP_OK;
 }
 
@@ -27423,6 +27788,7 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
     uint8_t *grid = NULL;  /* per cell: PSIMP__ABSORB_ROOF, _CAND (a kept candidate), _NEAR_ROOF, _NEAR_CAND */
     psimp_kdtree tree;
     psimp_result r = PSIMP_OK;
+    int hidden;
     if (out_absorbed) *out_absorbed = 0;
     if (!cloud || !roles || !pl || roles->count != cloud->count || pl->point_count != cloud->count ||
         (cloud->count && (!cloud->xyz || !roles->role || !pl->labels)))
@@ -27433,7 +27799,11 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
     thr = pl->distance_threshold;
     reach2 = PSIMP__ABSORB_REACH * pl->spacing;
     reach2 *= reach2;
-    if (n == 0 || pl->plane_count == 0 || !(thr > 0.0) || !(reach2 > 0.0) || roles->building_source != PSIMP_ROLES_CLASSES)
+    /* the normal test took the points under a crown too (their neighbours are the crown's); the
+     * crown over them is what the pulses to the roof passed through, not a canopy crossing it */
+    hidden = roles->building_source != PSIMP_ROLES_CLASSES;
+    if (n == 0 || pl->plane_count == 0 || !(thr > 0.0) || !(reach2 > 0.0) ||
+        (roles->building_source != PSIMP_ROLES_CLASSES && (roles->vegetation == 0 || cloud->returns)))
         return PSIMP_OK;
     state = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, n, 1));
     roof = PSIMP__CAST(uint8_t *, psimp__alloc_array(ctx, pl->plane_count, 1));
@@ -27518,9 +27888,10 @@ PSIMP_API psimp_result psimp_planes_absorb(const psimp_pointcloud *cloud, psimp_
             if (fabs(e->nx * p[0] + e->ny * p[1] + e->nz * p[2] + e->d) > thr) continue;
             for (k = 0; k < cnt; ++k) {
                 const double *o = xyz + 3 * (size_t)nb[k];
-                if (nb[k] == s || nd2[k] > reach2) continue;
+                double dist = e->nx * o[0] + e->ny * o[1] + e->nz * o[2] + e->d;
+                if (nb[k] == s || nd2[k] > reach2 || (hidden && dist > thr)) continue;
                 seen++;
-                on += fabs(e->nx * o[0] + e->ny * o[1] + e->nz * o[2] + e->d) <= thr;
+                on += fabs(dist) <= thr;
             }
         }
         if ((double)on < PSIMP__ABSORB_ON_PLANE * (double)seen) continue;
@@ -28261,9 +28632,9 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     psimp_mesh ground;
     unsigned char *mask = NULL, *bmask = NULL, *flags = NULL;
     int32_t *labels = NULL;
-    double *xyz = NULL;
+    double *xyz = NULL, *cover = NULL;
     psimp_index *fb = NULL;
-    size_t nb = 0, ng = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, nodes = 0;
+    size_t nb = 0, ng = 0, nc = 0, n = 0, i, j, np = planes ? planes->plane_count : 0, nodes = 0;
     const psimp_terrain *T;
     psimp__gate gate;
     psimp_result r = PSIMP_OK;
@@ -28283,7 +28654,12 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
     for (i = 0; i < cloud->count; ++i) {
         ng += roles->role[i] == PSIMP_ROLE_GROUND;
         nb += roles->role[i] == PSIMP_ROLE_BUILDING;
+        nc += roles->role[i] == PSIMP_ROLE_OTHER;
     }
+    /* without building classes, OTHER points are vegetation and clutter the tests set apart from
+     * the building points (with them, unclassified points: the file's vegetation classes are
+     * left out, and so is what they hide) */
+    if (roles->building_source == PSIMP_ROLES_CLASSES) nc = 0;
     if (partition) {
         n = nb + ng;
         xyz = PSIMP__CAST(double *, psimp__alloc_array(ctx, n, 3 * sizeof(double)));
@@ -28310,6 +28686,16 @@ PSIMP_API psimp_result psimp_lift_scene(const psimp_pointcloud *cloud, const psi
             in.segment_facade = segments->facade_likelihood;
         in.terrain = T->z ? T : NULL;
         in.point_spacing = planes ? planes->spacing : 0.0;
+        if (nc) {
+            if (!(cover = PSIMP__CAST(double *, psimp__alloc_array(ctx, nc, 3 * sizeof(double))))) {
+                r = PSIMP_ERR_OUT_OF_MEMORY;
+                goto done;
+            }
+            for (i = 0, j = 0; i < cloud->count; ++i)
+                if (roles->role[i] == PSIMP_ROLE_OTHER) memcpy(cover + 3 * j++, cloud->xyz + 3 * i, 3 * sizeof(double));
+            in.cover_count = nc;
+            in.cover_xyz = cover;
+        }
         if (lo.footprints) {
             if (!(fb = psimp__scene_face_buildings(partition, lo.footprints, ctx))) { r = PSIMP_ERR_OUT_OF_MEMORY; goto done; }
             in.face_building = fb;
@@ -28344,6 +28730,7 @@ done:
     psimp__free(ctx, mask, nodes);
     psimp__free(ctx, bmask, n);
     psimp__free(ctx, xyz, n * 3 * sizeof(double));
+    psimp__free(ctx, cover, nc * 3 * sizeof(double));
     psimp__free(ctx, labels, n * sizeof(int32_t));
     psimp__free(ctx, pl, np * sizeof(psimp_plane3));
     psimp__free(ctx, flags, np);
@@ -28655,6 +29042,9 @@ static psimp_result psimp__reconstruct_metres(const psimp_pointcloud *cloud, con
     /* the data's box bounds the cells; it is the only outline of a building that fills the data
      * along its sides (a shed cut out of a tile along its walls) */
     if (!o.no_roles && (segs.count || planes.plane_count) && (r = psimp_segments_add_extent(&segs, cloud)) != PSIMP_OK)
+        goto done;
+    if (!o.no_roles && roles.building_source != PSIMP_ROLES_CLASSES && roles.vegetation && !cloud->returns &&
+        (r = psimp__segments_add_hidden_ends(&segs, cloud, &roles, &planes)) != PSIMP_OK)
         goto done;
     rep.segments = segs.count;
     if ((r = psimp__pipe_stage(&o, "segments", &rep, cloud, &roles, &planes, &segs, NULL, NULL, 0.0)) != PSIMP_OK) goto done;

@@ -43,6 +43,9 @@ static void cli_rec_usage(FILE *f)
             "            --vegetation-returns F (share of returns before the last of their pulse around a\n"
             "            point that makes it vegetation, 0.4)  --vegetation-planarity F (PCA planarity above\n"
             "            which a point next to an early return is vegetation, 0.15; negative: no test)\n"
+            "            --vegetation-coherence F (no return numbers: share of neighbours whose normals a\n"
+            "            point's agrees with below which it is scattered; a mass of scattered points over a\n"
+            "            metre thick is vegetation; 0.5; negative: no test)\n"
             "            --no-roles (every point a building point, one ground plane: the paper's setting)\n"
             " lift:      --epsilon-z F (m, 0.5)  --mu F (m, smallest feature, 0.5)  --facade-floor F (0.05)\n"
             "            --snap-z F (m, 0.02)  --ground-z F (m, fixed ground height; default fitted)\n"
@@ -128,6 +131,7 @@ static int cli_rec_parse(int argc, char **argv, cli_rec_args *a)
         else if (!strcmp(o, "--min-height")) ok = cli_rec_double(o, v, &a->o.classes.min_height, 0);
         else if (!strcmp(o, "--vegetation-returns")) ok = cli_parse_double(o, v, &a->o.classes.vegetation_returns);
         else if (!strcmp(o, "--vegetation-planarity")) ok = cli_parse_double(o, v, &a->o.classes.vegetation_planarity);
+        else if (!strcmp(o, "--vegetation-coherence")) ok = cli_parse_double(o, v, &a->o.classes.vegetation_coherence);
         else if (o[0] == '-' && o[1] != '\0') { fprintf(stderr, "polysimp reconstruct: unknown option '%s'\n", o); return 0; }
         else if (!a->in) { a->in = o; used = 0; }
         else { fprintf(stderr, "polysimp reconstruct: more than one input ('%s')\n", o); return 0; }

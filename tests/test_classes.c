@@ -838,19 +838,83 @@ static void test_canopy_planes(void)
     CHECKM(left == 1 && dropped == 1 && roof_kept && crown_gone, "with returns: %zu planes left, %zu dropped", left, dropped);
 }
 /* A town given as x y z alone (no classes, no return numbers, as many PLY and XYZ files come):
- * crowns made planes that pass the size and roughness tests, and buildings of their own. The
- * third town meets the building count but not yet the facet bound (see the README). */
+ * crowns made planes that pass the size and roughness tests, and buildings of their own; then,
+ * with the crowns' planes dropped, their many small planes still cut the walls they touch into
+ * steps (towns 55 and 56: 1.40 times the true facets) and took a roof's side (town 57: building
+ * RMS 0.161 m), until the crowns' points were told apart by their normals. Then a crown hid a
+ * unit's facade in a row (town 52: the row split in two) and a roof half's gable end (town 58:
+ * the half ran on under the crown into the next house), until the sides beside them were
+ * carried on under the crown. */
 static void test_town_no_returns(void)
 {
-    static const unsigned long long seeds[3] = {41, 50, 55};
+    static const unsigned long long seeds[7] = {41, 50, 52, 55, 56, 57, 58};
     scene_metrics mt;
     size_t k;
-    for (k = 0; k < 3; ++k) {
-        if (k < 2) check_city(SYNTH_SCENE_TOWN, seeds[k], CITY_NO_RETURNS, CITY_RMS, CITY_FACETS, &mt);
-        else run_city(SYNTH_SCENE_TOWN, seeds[k], CITY_NO_RETURNS, &mt);
+    for (k = 0; k < 7; ++k) {
+        check_city(SYNTH_SCENE_TOWN, seeds[k], CITY_NO_RETURNS, CITY_RMS, CITY_FACETS, &mt);
         CHECKM(mt.buildings == mt.truth_buildings && mt.valid == mt.buildings, "seed %llu: %zu buildings for %zu, %zu valid",
                seeds[k], mt.buildings, mt.truth_buildings, mt.valid);
     }
+}
+
+/* The roles' vegetation test without return numbers: a house under a tree loses its crown's
+ * points (and never its roof's) to OTHER; a facade whose relief scatters the normals in a slab
+ * under a metre thick keeps its points; a negative vegetation_coherence turns the test off. */
+static void test_crowns_without_returns(void)
+{
+    synth_city s;
+    psimp_pointcloud c;
+    psimp_point_roles roles;
+    psimp_class_options co = psimp_class_options_default();
+    size_t i, crown = 0, crown_other = 0, roof = 0, roof_other = 0, wall = 0, wall_other = 0;
+    double *xyz;
+    unsigned long long rng = 7;
+    CHECK(synth_city_make_scene(SYNTH_SCENE_HOUSE_TREE, 51, 0, &s) == 0);
+    c = synth_city_cloud(&s);
+    c.returns = NULL;
+    co.no_classes = 1;
+    CHECK(psimp_point_roles_compute(&c, &co, &roles) == PSIMP_OK);
+    for (i = 0; i < s.point_count; ++i) {
+        double h = s.xyz[3 * i + 2] - psimp_terrain_height(&roles.terrain, s.xyz[3 * i], s.xyz[3 * i + 1]);
+        if (s.surface[i] == SYNTH_TREE && h > 4.0) { crown++; crown_other += roles.role[i] == PSIMP_ROLE_OTHER; }
+        if (s.surface[i] >= 0) { roof++; roof_other += roles.role[i] == PSIMP_ROLE_OTHER; }
+    }
+    CHECKM(crown > 100 && crown_other > 0.7 * (double)crown, "%zu of %zu crown points taken for vegetation", crown_other, crown);
+    CHECKM(roof > 100 && roof_other <= roof / 100, "%zu of %zu roof points taken for vegetation", roof_other, roof);
+    psimp_point_roles_free(&roles);
+    co.vegetation_coherence = -1.0;
+    CHECK(psimp_point_roles_compute(&c, &co, &roles) == PSIMP_OK);
+    CHECKM(roles.vegetation == 0, "test off: %zu points taken for vegetation", roles.vegetation);
+    psimp_point_roles_free(&roles);
+    synth_city_free(&s);
+    /* a 20 x 10 m facade 0.8 m deep in relief (recesses, sills: every point at a random depth),
+     * 10 points per m^2 of it (half of them scattered among scattered ones), on a 40 x 40 m
+     * ground grid of 4 points per m^2 */
+    memset(&c, 0, sizeof c);
+    c.count = 2000 + 80 * 80;
+    xyz = (double *)malloc(3 * c.count * sizeof(double));
+    CHECK(xyz != NULL);
+    if (!xyz) return;
+    for (i = 0; i < 2000; ++i) {
+        rng = rng * 6364136223846793005ULL + 1442695040888963407ULL;
+        xyz[3 * i] = 10.0 + 20.0 * (double)((rng >> 11) & 1048575u) / 1048576.0;
+        xyz[3 * i + 1] = 20.0 + 0.8 * (double)((rng >> 31) & 1048575u) / 1048576.0;
+        rng = rng * 6364136223846793005ULL + 1442695040888963407ULL;
+        xyz[3 * i + 2] = 10.0 * (double)((rng >> 11) & 1048575u) / 1048576.0;
+    }
+    for (i = 2000; i < c.count; ++i) {
+        xyz[3 * i] = 0.5 * (double)((i - 2000) % 80);
+        xyz[3 * i + 1] = 0.5 * (double)((i - 2000) / 80);
+        xyz[3 * i + 2] = 0.0;
+    }
+    c.xyz = xyz;
+    co = psimp_class_options_default();
+    CHECK(psimp_point_roles_compute(&c, &co, &roles) == PSIMP_OK);
+    for (i = 0; i < 2000; ++i)
+        if (xyz[3 * i + 2] > 3.0) { wall++; wall_other += roles.role[i] == PSIMP_ROLE_OTHER; }
+    CHECKM(wall > 1000 && wall_other == 0, "%zu of %zu facade points taken for vegetation", wall_other, wall);
+    psimp_point_roles_free(&roles);
+    free(xyz);
 }
 
 /* Every allocation failure of the roles and of the whole pipeline on a small tile: an error
@@ -904,5 +968,6 @@ int main(void)
     RUN(test_units_feet);
     RUN(test_canopy_planes);
     RUN(test_town_no_returns);
+    RUN(test_crowns_without_returns);
     return TEST_END();
 }

@@ -133,7 +133,8 @@ LiftOptions = _struct("LiftOptions", [
 LiftInput = _struct("LiftInput", [
     ("partition", _P(CPartition)), ("point_count", _sz), ("xyz", _P(_d)), ("point_planes", _P(_i32)),
     ("plane_count", _sz), ("planes", _P(Plane3)), ("segment_facade", _P(_d)), ("terrain", _P(CTerrain)),
-    ("point_spacing", _d), ("face_building", _P(_u32)), ("building_count", _sz), ("plane_flags", _P(C.c_ubyte))])
+    ("point_spacing", _d), ("face_building", _P(_u32)), ("building_count", _sz), ("plane_flags", _P(C.c_ubyte)),
+    ("cover_count", _sz), ("cover_xyz", _P(_d))])
 CLiftLabelling = _struct("CLiftLabelling", [
     ("face_count", _sz), ("face_label", _P(_u32)), ("face_building", _P(_u32)), ("face_points", _P(_sz)),
     ("label_count", _sz), ("label_abc", _P(_d)), ("label_usable", _P(_u8)), ("origin_x", _d), ("origin_y", _d),
@@ -161,7 +162,7 @@ CityjsonOptions = _struct("CityjsonOptions", [
 ClassOptions = _struct("ClassOptions", [
     ("no_classes", _i), ("ground_classes", _CLASS_SET), ("building_classes", _CLASS_SET),
     ("ignore_classes", _CLASS_SET), ("min_height", _d), ("vegetation_returns", _d), ("vegetation_planarity", _d),
-    ("k", _i), ("terrain_cell", _d), ("ground", GroundOptions), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
+    ("vegetation_coherence", _d), ("k", _i), ("terrain_cell", _d), ("ground", GroundOptions), ("alloc_ctx", _vp), ("progress", PROGRESS_FN),
     ("progress_user", _vp)])
 CPointRoles = _struct("CPointRoles", [
     ("count", _sz), ("role", _P(_u8)), ("terrain", CTerrain), ("ground_source", _i), ("building_source", _i),
@@ -982,8 +983,8 @@ ROLE_NAMES = {0: "ignored", 1: "ground", 2: "building", 3: "other"}
 def point_roles(points, **options):
     """Point roles (0 ignored, 1 ground, 2 building, 3 other) and the terrain model. Options: the
     fields of psimp_class_options (no_classes, ground_classes, building_classes, ignore_classes
-    as class lists, min_height, vegetation_returns, vegetation_planarity, k, terrain_cell,
-    ground={...}). Returns a dict: role (N uint8), the counts, ground_source, building_source,
+    as class lists, min_height, vegetation_returns, vegetation_planarity, vegetation_coherence, k,
+    terrain_cell, ground={...}). Returns a dict: role (N uint8), the counts, ground_source, building_source,
     classes_present and terrain (x0, y0, cell, z (ny x nx), support, covered, rms)."""
     o = _options("classes", options, "point_roles")
     cloud = _cloud(points)
