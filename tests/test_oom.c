@@ -155,6 +155,10 @@ static void test_reconstruct_house_tree(void)
     o.no_simplify = 1;
     c.classification = NULL;
     sweep_reconstruct("house and tree, no classes, no simplification", &c, &o);
+    /* without return numbers: the normal test, the roofs taking back points under the crown,
+     * the hidden sides, the lift's cover */
+    c.returns = NULL;
+    sweep_reconstruct("house and tree, no classes, no returns, no simplification", &c, &o);
     synth_city_free(&s);
 }
 
