@@ -1673,9 +1673,11 @@ typedef struct psimp_class_options {
                                     the test alone carved them out of the roofs); negative: none */
     double vegetation_coherence; /* files without return numbers: a point whose PCA normal agrees
                                     (within 25 degrees) with fewer than this share of its k
-                                    neighbours' normals is scattered, and a scattered point among
-                                    mostly scattered ones (3 in 5 of its 20 nearest: a crown, not
-                                    a ridge or an edge) is vegetation; 0 = 0.5; negative: none */
+                                    neighbours' normals is scattered; scattered points among
+                                    mostly scattered ones (3 in 5 of their 20 nearest: not a
+                                    ridge or an edge) make masses, and a mass over a metre thick
+                                    every way (a crown, not a facade's relief) is vegetation;
+                                    0 = 0.5; negative: none */
     int k;                       /* neighbours of the vegetation tests; 0 = 10 */
     double terrain_cell;         /* metres: terrain grid; 0 = derived (psimp_terrain_build) */
     psimp_ground_options ground; /* the ground filter, when it runs */
@@ -26297,8 +26299,8 @@ static psimp_result psimp__class_vegetation(const psimp_pointcloud *cloud, const
             if (others > 0 && (double)many > PSIMP__VEG_MASS_SHARE * (double)others) scat[i] = 2;
         }
         r = psimp__class_crowns(&sub, &tree, scat, ctx);
-        for (i = 0; i < sub.count && r == PSIMP_OK; ++i)
-            if (scat[i] == 3) {
+        for (i = 0; i < sub.count && r == PSIMP_OK; ++i) /* a planarity bound the user gave holds too */
+            if (scat[i] == 3 || (plan_max > 0.0 && plan[i] > plan_max)) {
                 out->role[idx[i]] = PSIMP_ROLE_OTHER;
                 out->vegetation++;
             }
@@ -27450,8 +27452,8 @@ static psimp_result psimp__segset_grow(psimp_segment_set *sg, size_t extra)
  * with no crown beside them: a roof's side under a crown then has no segment (a gable end, the
  * facade of one unit of a row), its cell runs on under the crown, and the roof goes to the
  * ground or out into the garden. Where a segment along a roof (a boundary or an intersection of
- * a non-vertical plane a) ends on another segment of a that crosses it (a ridge, the step to the
- * next unit), and beyond that end lie the points of another roof plane b, the segment is carried
+ * a non-vertical plane a) ends on a segment that crosses it (a ridge, the step to the next
+ * unit), and beyond that end lie the points of another roof plane b, the segment is carried
  * on across b, out to b's farthest point along it, when no segment runs along the carried line
  * within PSIMP__HIDDEN_BAND and at least PSIMP__HIDDEN_CROWN vegetation points (OTHER) stand over
  * b within that band of it: b's side lies there, hidden. */
